@@ -1,0 +1,469 @@
+"""Configuration: TOML file -> validated, frozen :class:`Config`.
+
+SI units throughout (m, kg, s, rad, N, N m). Frames and sign conventions are those of the
+project's MODEL.md: body frames are parallel to the bus frame in the deployed configuration,
+the array extends along +y of the bus, inertias are about each body's centre of mass in its
+own axes.
+
+A user file is read over the shipped default (``default_config.toml``, equal to the
+reference configuration): every key it gives replaces the default, keys it omits keep the
+default. Unknown sections or keys are errors, so a typo never passes silently. Every error
+is a :class:`ConfigError` whose message names the dotted key, the value and what is allowed.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, fields
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+FRICTION_LAWS = ("stribeck", "lugre")
+
+Matrix3 = tuple[tuple[float, float, float], ...]
+Vector3 = tuple[float, float, float]
+
+
+class ConfigError(ValueError):
+    """A configuration value is missing, of the wrong type or outside its allowed range."""
+
+
+# ----------------------------------------------------------------------------- dataclasses
+@dataclass(frozen=True)
+class BusConfig:
+    """Spacecraft main body. Frame origin at its centre of mass."""
+
+    mass: float  #: kg
+    inertia: Matrix3  #: kg m^2, about the CoM, bus axes
+    size: Vector3  #: m, box edge lengths (drawing only)
+
+
+@dataclass(frozen=True)
+class YokeConfig:
+    """Yoke between the bus and the first panel (hinge 1 -> hinge 2)."""
+
+    mass: float  #: kg
+    length: float  #: m, hinge 1 -> hinge 2 along +y when deployed
+    inertia: Matrix3  #: kg m^2, about the CoM (mid-length), yoke axes
+
+
+@dataclass(frozen=True)
+class PanelConfig:
+    """The identical solar panels."""
+
+    count: int  #: number of panels N >= 1
+    mass: float  #: kg
+    length: float  #: m, hinge to hinge along +y when deployed
+    width: float  #: m, along the hinge line (drawing only)
+    thickness: float  #: m, along x (drawing only)
+    inertia: Matrix3  #: kg m^2, about the CoM (panel centre), panel axes
+
+
+@dataclass(frozen=True)
+class HingesConfig:
+    """Hinge geometry. Hinge k joins body k-1 (parent) to body k (child), k = 1..N+1."""
+
+    root_point: Vector3  #: m, hinge 1 point in bus axes relative to the bus CoM
+    axes: tuple[Vector3, ...]  #: unit hinge axes (constant in parent and child frames)
+    deployed_angle: tuple[float, ...]  #: rad, joint angle of the straight, deployed array
+    stowed_angle: tuple[float, ...]  #: rad, joint angle of the stowed stack
+
+
+@dataclass(frozen=True)
+class SpringsConfig:
+    """Drive torsion springs, eq. (1): T = k_drive (deployed_angle - theta)."""
+
+    k_drive: float  #: N m/rad
+
+
+@dataclass(frozen=True)
+class CclConfig:
+    """Closed cable loops, eqs. (2)-(3): k_1 = cable_stiffness r1^2, k_j = k_1/4."""
+
+    cable_stiffness: float  #: N/m
+    r1: float  #: m, pulley radius at hinge 1
+
+
+@dataclass(frozen=True)
+class LatchConfig:
+    """Latch, eqs. (4)-(5): STEP x BISTOP, offsets from each hinge's deployed angle."""
+
+    x1_offset: float  #: rad, step starts
+    x2_offset: float  #: rad, step complete
+    x3_offset: float  #: rad, lower stop
+    x4_offset: float  #: rad, upper stop
+    k: float  #: N m/rad^e, stop stiffness
+    e: float  #: stiffness exponent
+    cmax: float  #: N m s/rad, maximum stop damping
+    d: float  #: rad, penetration at which cmax is reached
+
+
+@dataclass(frozen=True)
+class FrictionConfig:
+    """3-D revolute-joint friction, identical at every hinge (MODEL.md)."""
+
+    law: str  #: "stribeck" or "lugre"
+    mu_static: float  #: static friction coefficient
+    mu_dynamic: float  #: dynamic (Coulomb) friction coefficient
+    stribeck_velocity: float  #: m/s, Stribeck sliding speed at the pin surface
+    tanh_velocity: float  #: m/s, regularisation of sign(v) (stribeck law)
+    pin_radius: float  #: m, r_p
+    thrust_radius: float  #: m, r_a, where the axial load acts
+    bearing_span: float  #: m, l_p, distance between the two hinge brackets
+    preload: float  #: N, radial preload of the hinge bearings
+    norm_epsilon: float  #: N or N m, smoothing of |.| in the load norms
+    sigma0: float  #: 1/m, LuGre bristle stiffness (friction coefficient per metre)
+    sigma1: float  #: s/m, LuGre bristle damping
+    viscous: float  #: N m s/rad, viscous hinge damping
+
+
+@dataclass(frozen=True)
+class ControlConfig:
+    """Fuzzy adaptive PD attitude controller (MODEL.md)."""
+
+    kp: Vector3  #: N m/rad, base proportional gains per bus axis
+    kd: Vector3  #: N m s/rad, base derivative gains per bus axis
+    torque_limit: float  #: N m per axis
+    error_scale: float  #: rad, |e| mapped to the fuzzy universe edge 3
+    rate_scale: float  #: rad/s, |e_dot| mapped to the fuzzy universe edge 3
+    dkp_scale: float  #: N m/rad per fuzzy output unit
+    dkd_scale: float  #: N m s/rad per fuzzy output unit
+    sample_time: float  #: s, 0 = continuous, > 0 = zero-order hold
+
+
+@dataclass(frozen=True)
+class ScenarioConfig:
+    """Simulation scenario."""
+
+    duration: float  #: s
+    initial_angles: tuple[float, ...]  #: rad, joint angles at t = 0
+
+
+@dataclass(frozen=True)
+class Config:
+    """The whole validated configuration."""
+
+    bus: BusConfig
+    yoke: YokeConfig
+    panel: PanelConfig
+    hinges: HingesConfig
+    springs: SpringsConfig
+    ccl: CclConfig
+    latch: LatchConfig
+    friction: FrictionConfig
+    control: ControlConfig
+    scenario: ScenarioConfig
+
+    @property
+    def hinge_count(self) -> int:
+        """Number of hinges N + 1 (bus-yoke plus one per panel)."""
+        return self.panel.count + 1
+
+    def to_dict(self) -> dict[str, dict[str, Any]]:
+        """Plain nested dict (TOML layout) of every value."""
+        out: dict[str, dict[str, Any]] = {}
+        for section in fields(self):
+            sec = getattr(self, section.name)
+            out[section.name] = {f.name: _to_plain(getattr(sec, f.name)) for f in fields(sec)}
+        return out
+
+
+def _to_plain(value: Any) -> Any:
+    if isinstance(value, tuple):
+        return [_to_plain(v) for v in value]
+    return value
+
+
+# ----------------------------------------------------------------------------- checks
+def _fail(key: str, value: Any, allowed: str) -> ConfigError:
+    return ConfigError(f"{key} = {value!r}: {allowed}")
+
+
+def _real(key: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise _fail(key, value, "must be a number")
+    x = float(value)
+    if not math.isfinite(x):
+        raise _fail(key, value, "must be finite")
+    return x
+
+
+def _positive(key: str, value: Any) -> float:
+    x = _real(key, value)
+    if x <= 0.0:
+        raise _fail(key, value, "must be > 0")
+    return x
+
+
+def _nonnegative(key: str, value: Any) -> float:
+    x = _real(key, value)
+    if x < 0.0:
+        raise _fail(key, value, "must be >= 0")
+    return x
+
+
+def _vector(key: str, value: Any, length: int, element: Callable[[str, Any], float] = _real) -> tuple:
+    if not isinstance(value, list) or len(value) != length:
+        raise _fail(key, value, f"must be a list of {length} numbers")
+    return tuple(element(f"{key}[{i}]", v) for i, v in enumerate(value))
+
+
+def _inertia(key: str, value: Any) -> Matrix3:
+    if not isinstance(value, list) or len(value) != 3:
+        raise _fail(key, value, "must be a 3x3 list of lists")
+    rows = tuple(_vector(f"{key}[{i}]", row, 3) for i, row in enumerate(value))
+    a = np.array(rows)
+    scale = max(float(np.max(np.abs(a))), 1e-300)
+    for i in range(3):
+        for j in range(i + 1, 3):
+            if abs(a[i, j] - a[j, i]) > 1e-12 * scale:
+                raise _fail(f"{key}[{i},{j}]", a[i, j], f"must equal {key}[{j},{i}] = {a[j, i]!r} (symmetric)")
+    eig = np.linalg.eigvalsh(a)
+    if eig[0] <= 0.0:
+        raise _fail(key, value, f"must be positive definite (eigenvalues {eig.tolist()})")
+    # principal moments of a physical body satisfy the triangle inequality
+    for i in range(3):
+        others = eig.sum() - eig[i]
+        if eig[i] > others * (1.0 + 1e-12):
+            raise _fail(key, value, f"principal moments {eig.tolist()} violate the triangle inequality")
+    return rows
+
+
+def _unit_axis(key: str, value: Any) -> Vector3:
+    axis = _vector(key, value, 3)
+    norm = math.sqrt(sum(c * c for c in axis))
+    if abs(norm - 1.0) > 1e-9:
+        raise _fail(key, value, f"must be a unit vector (norm is {norm!r})")
+    return axis
+
+
+def _count(key: str, value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise _fail(key, value, "must be an integer >= 1")
+    if value < 1:
+        raise _fail(key, value, "must be an integer >= 1")
+    return value
+
+
+def _choice(key: str, value: Any, allowed: tuple[str, ...]) -> str:
+    if not isinstance(value, str) or value not in allowed:
+        raise _fail(key, value, f"must be one of {', '.join(allowed)}")
+    return value
+
+
+# ----------------------------------------------------------------------------- building
+class _Section:
+    """Reads the keys of one TOML section, remembering which were used."""
+
+    def __init__(self, name: str, data: Mapping[str, Any]) -> None:
+        self.name = name
+        self.data = data
+        self.used: set[str] = set()
+
+    def get(self, key: str, check: Callable[[str, Any], Any], *args: Any) -> Any:
+        self.used.add(key)
+        if key not in self.data:
+            raise ConfigError(f"{self.name}.{key} is missing: it is required")
+        return check(f"{self.name}.{key}", self.data[key], *args)
+
+    def finish(self) -> None:
+        unknown = sorted(set(self.data) - self.used)
+        if unknown:
+            key = unknown[0]
+            raise _fail(f"{self.name}.{key}", self.data[key],
+                        f"unknown key (allowed: {', '.join(sorted(self.used))})")
+
+
+def _per_hinge(key: str, value: Any, n: int, element: Callable[[str, Any], Any]) -> tuple:
+    if not isinstance(value, list) or len(value) != n:
+        raise _fail(key, value, f"must be a list of {n} entries (one per hinge: panel.count + 1)")
+    return tuple(element(f"{key}[{i}]", v) for i, v in enumerate(value))
+
+
+def config_from_dict(data: Mapping[str, Any]) -> Config:
+    """Validate a complete nested mapping (TOML layout) and build the :class:`Config`."""
+    sections = {f.name for f in fields(Config)}
+    for name in data:
+        if name not in sections:
+            raise _fail(name, "[section]", f"unknown section (allowed: {', '.join(sorted(sections))})")
+        if not isinstance(data[name], Mapping):
+            raise _fail(name, data[name], "must be a TOML table")
+    for name in sections:
+        if name not in data:
+            raise ConfigError(f"[{name}] is missing: it is required")
+    s = {name: _Section(name, data[name]) for name in sections}
+
+    bus = BusConfig(
+        mass=s["bus"].get("mass", _positive),
+        inertia=s["bus"].get("inertia", _inertia),
+        size=s["bus"].get("size", _vector, 3, _positive),
+    )
+    yoke = YokeConfig(
+        mass=s["yoke"].get("mass", _positive),
+        length=s["yoke"].get("length", _positive),
+        inertia=s["yoke"].get("inertia", _inertia),
+    )
+    panel = PanelConfig(
+        count=s["panel"].get("count", _count),
+        mass=s["panel"].get("mass", _positive),
+        length=s["panel"].get("length", _positive),
+        width=s["panel"].get("width", _positive),
+        thickness=s["panel"].get("thickness", _positive),
+        inertia=s["panel"].get("inertia", _inertia),
+    )
+    n_hinges = panel.count + 1
+    h = s["hinges"]
+    hinges = HingesConfig(
+        root_point=h.get("root_point", _vector, 3),
+        axes=h.get("axes", _per_hinge, n_hinges, _unit_axis),
+        deployed_angle=h.get("deployed_angle", _per_hinge, n_hinges, _real),
+        stowed_angle=h.get("stowed_angle", _per_hinge, n_hinges, _real),
+    )
+    springs = SpringsConfig(k_drive=s["springs"].get("k_drive", _nonnegative))
+    ccl = CclConfig(
+        cable_stiffness=s["ccl"].get("cable_stiffness", _nonnegative),
+        r1=s["ccl"].get("r1", _positive),
+    )
+    la = s["latch"]
+    latch = LatchConfig(
+        x1_offset=la.get("x1_offset", _real),
+        x2_offset=la.get("x2_offset", _real),
+        x3_offset=la.get("x3_offset", _real),
+        x4_offset=la.get("x4_offset", _real),
+        k=la.get("k", _nonnegative),
+        e=la.get("e", _positive),
+        cmax=la.get("cmax", _nonnegative),
+        d=la.get("d", _positive),
+    )
+    if not latch.x1_offset < latch.x2_offset:
+        raise _fail("latch.x1_offset", latch.x1_offset,
+                    f"must be < latch.x2_offset = {latch.x2_offset!r} (x1 < x2)")
+    if not latch.x3_offset < latch.x4_offset:
+        raise _fail("latch.x3_offset", latch.x3_offset,
+                    f"must be < latch.x4_offset = {latch.x4_offset!r} (x3 < x4)")
+    fr = s["friction"]
+    friction = FrictionConfig(
+        law=fr.get("law", _choice, FRICTION_LAWS),
+        mu_static=fr.get("mu_static", _nonnegative),
+        mu_dynamic=fr.get("mu_dynamic", _nonnegative),
+        stribeck_velocity=fr.get("stribeck_velocity", _positive),
+        tanh_velocity=fr.get("tanh_velocity", _positive),
+        pin_radius=fr.get("pin_radius", _positive),
+        thrust_radius=fr.get("thrust_radius", _nonnegative),
+        bearing_span=fr.get("bearing_span", _positive),
+        preload=fr.get("preload", _nonnegative),
+        norm_epsilon=fr.get("norm_epsilon", _positive),
+        sigma0=fr.get("sigma0", _positive),
+        sigma1=fr.get("sigma1", _nonnegative),
+        viscous=fr.get("viscous", _nonnegative),
+    )
+    if friction.mu_static < friction.mu_dynamic:
+        raise _fail("friction.mu_static", friction.mu_static,
+                    f"must be >= friction.mu_dynamic = {friction.mu_dynamic!r}")
+    co = s["control"]
+    control = ControlConfig(
+        kp=co.get("kp", _vector, 3, _nonnegative),
+        kd=co.get("kd", _vector, 3, _nonnegative),
+        torque_limit=co.get("torque_limit", _positive),
+        error_scale=co.get("error_scale", _positive),
+        rate_scale=co.get("rate_scale", _positive),
+        dkp_scale=co.get("dkp_scale", _nonnegative),
+        dkd_scale=co.get("dkd_scale", _nonnegative),
+        sample_time=co.get("sample_time", _nonnegative),
+    )
+    sc = s["scenario"]
+    scenario = ScenarioConfig(
+        duration=sc.get("duration", _positive),
+        initial_angles=sc.get("initial_angles", _per_hinge, n_hinges, _real),
+    )
+    for sec in s.values():
+        sec.finish()
+    return Config(bus, yoke, panel, hinges, springs, ccl, latch, friction, control, scenario)
+
+
+def default_config_text() -> str:
+    """The shipped default configuration (equal to the reference configuration) as TOML."""
+    return resources.files("modeling").joinpath("default_config.toml").read_text(encoding="utf-8")
+
+
+def _merge(base: Mapping[str, Any], override: Mapping[str, Any]) -> dict[str, Any]:
+    out = {k: dict(v) if isinstance(v, Mapping) else v for k, v in base.items()}
+    for name, table in override.items():
+        if isinstance(table, Mapping) and isinstance(out.get(name), dict):
+            out[name].update(table)
+        else:
+            out[name] = table
+    return out
+
+
+def parse_toml(text: str, source: str = "<string>") -> dict[str, Any]:
+    """Parse TOML text, turning syntax errors into :class:`ConfigError`."""
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{source}: not valid TOML: {exc}") from None
+
+
+def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | None = None) -> Config:
+    """Load the default configuration, a user file read over it, then ``overrides``.
+
+    ``overrides`` maps TOML sections to tables of keys, e.g. ``{"panel": {"count": 2}}``.
+    """
+    data = parse_toml(default_config_text(), "default_config.toml")
+    if path is not None:
+        p = Path(path)
+        try:
+            text = p.read_text(encoding="utf-8")
+        except OSError as exc:
+            raise ConfigError(f"--config {str(p)!r}: cannot read the file: {exc.strerror}") from None
+        data = _merge(data, parse_toml(text, str(p)))
+    if overrides:
+        data = _merge(data, overrides)
+    return config_from_dict(data)
+
+
+def with_panel_count(data: Mapping[str, Any], count: int) -> dict[str, Any]:
+    """Return a copy of a TOML-layout dict resized to ``count`` panels.
+
+    Per-hinge arrays are extended by repeating the last panel hinge's entry with the axis
+    sign alternating (the accordion fold), or truncated.
+    """
+    out = _merge(data, {})
+    out["panel"]["count"] = count
+    n = count + 1
+    h = dict(out["hinges"])
+    for key in ("axes", "deployed_angle", "stowed_angle"):
+        values = list(h[key])
+        while len(values) < n:
+            prev = values[-1]
+            values.append([-c for c in prev] if key == "axes" else prev)
+        h[key] = values[:n]
+    out["hinges"] = h
+    sc = dict(out["scenario"])
+    angles = list(sc["initial_angles"])
+    while len(angles) < n:
+        angles.append(angles[-1])
+    sc["initial_angles"] = angles[:n]
+    out["scenario"] = sc
+    return out
+
+
+def load_config_for(path: str | Path | None = None, panels: int | None = None,
+                    friction_law: str | None = None) -> Config:
+    """Load a configuration and optionally change its structure (panel count, friction law)."""
+    data = parse_toml(default_config_text(), "default_config.toml")
+    if path is not None:
+        cfg = load_config(path)
+        data = cfg.to_dict()
+    if panels is not None:
+        _count("--panels", panels)
+        data = with_panel_count(data, panels)
+    if friction_law is not None:
+        _choice("--friction", friction_law, FRICTION_LAWS)
+        data = _merge(data, {"friction": {"law": friction_law}})
+    return config_from_dict(data)

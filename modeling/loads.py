@@ -1,0 +1,132 @@
+"""Hinge loads as small pure SymPy functions: drive springs, closed cable loops, the latch
+(MSC ADAMS STEP and BISTOP), and the 3-D revolute-joint friction laws.
+
+Every hinge torque acts about the hinge axis a_k on the child body, with the opposite
+torque on the parent; its generalized force is therefore the torque itself on theta_k.
+Angles in rad, torques in N m, speeds in rad/s (joint) or m/s (pin surface).
+"""
+
+from __future__ import annotations
+
+import sympy as sp
+
+from modeling.parameters import ParameterSet
+
+
+def drive_spring_torque(theta: sp.Expr, deployed: sp.Expr, k_drive: sp.Expr) -> sp.Expr:
+    """Eq. (1): T_drive = k_drive (deployed - theta), N m."""
+    return k_drive * (deployed - theta)
+
+
+def ccl_stiffnesses(n_hinges: int, cable_stiffness: sp.Expr, r1: sp.Expr) -> list[sp.Expr]:
+    """Eqs. (2)-(3): k_1 = cable_stiffness r1^2 and k_j = k_1 / 4 (r_j = r1 / 2), N m/rad.
+
+    There is one cable loop per panel (n_hinges - 1 loops).
+    """
+    k1 = cable_stiffness * r1**2
+    return [k1] + [k1 / 4] * (n_hinges - 2)
+
+
+def ccl_potential(theta: list[sp.Expr], cable_stiffness: sp.Expr, r1: sp.Expr) -> sp.Expr:
+    """Closed-cable-loop potential, J (MODEL.md, conservative form).
+
+    V = 1/2 k_1 (2 theta_1 - theta_2)^2 + sum_{j>=2} 1/2 k_j (theta_j - theta_{j+1})^2.
+    """
+    n = len(theta)
+    ks = ccl_stiffnesses(n, cable_stiffness, r1)
+    if n < 2:
+        return sp.Integer(0)
+    v = ks[0] * (2 * theta[0] - theta[1]) ** 2 / 2
+    for j in range(1, n - 1):
+        v += ks[j] * (theta[j] - theta[j + 1]) ** 2 / 2
+    return v
+
+
+def ccl_torques(theta: list[sp.Expr], cable_stiffness: sp.Expr, r1: sp.Expr) -> list[sp.Expr]:
+    """Generalized cable-loop torques Q_k = -dV_ccl/dtheta_k, N m."""
+    v = ccl_potential(theta, cable_stiffness, r1)
+    return [-sp.diff(v, th) for th in theta]
+
+
+def step(x: sp.Expr, x0: sp.Expr, h0: sp.Expr, x1: sp.Expr, h1: sp.Expr) -> sp.Expr:
+    """MSC ADAMS STEP: h0 below x0, h1 above x1, cubic blend h0 + (h1-h0) s^2 (3 - 2 s) between."""
+    s = (x - x0) / (x1 - x0)
+    return sp.Piecewise(
+        (h0, x <= x0),
+        (h0 + (h1 - h0) * s**2 * (3 - 2 * s), x < x1),
+        (h1, True),
+    )
+
+
+def bistop(x: sp.Expr, x_dot: sp.Expr, x3: sp.Expr, x4: sp.Expr, k: sp.Expr, e: sp.Expr,
+           cmax: sp.Expr, d: sp.Expr) -> sp.Expr:
+    """MSC ADAMS BISTOP torque, N m: zero on [x3, x4], stiff damped stops outside.
+
+    Below x3: max(0, k (x3-x)^e - STEP(x, x3-d, cmax, x3, 0) x_dot).
+    Above x4: min(0, -k (x-x4)^e - STEP(x, x4, 0, x4+d, cmax) x_dot).
+    """
+    lower = sp.Max(0, k * (x3 - x) ** e - step(x, x3 - d, cmax, x3, 0) * x_dot)
+    upper = sp.Min(0, -k * (x - x4) ** e - step(x, x4, 0, x4 + d, cmax) * x_dot)
+    return sp.Piecewise((lower, x < x3), (upper, x > x4), (0, True))
+
+
+def latch_torque(theta: sp.Expr, theta_dot: sp.Expr, deployed: sp.Expr,
+                 p: ParameterSet) -> sp.Expr:
+    """Eqs. (4)-(5): T_lock = STEP(theta, x1, 0, x2, 1) BISTOP(theta, theta_dot, x3, x4, k, e, cmax, d).
+
+    x1..x4 are the hinge's deployed angle plus the offsets of ``[latch]``.
+    """
+    x1, x2, x3, x4 = (deployed + p[f"latch.x{i}_offset"] for i in range(1, 5))
+    engaged = step(theta, x1, 0, x2, 1)
+    return engaged * bistop(theta, theta_dot, x3, x4, p["latch.k"], p["latch.e"],
+                            p["latch.cmax"], p["latch.d"])
+
+
+# ----------------------------------------------------------------------------- friction
+def smooth_norm(v: sp.Matrix, eps: sp.Expr) -> sp.Expr:
+    """sqrt(|v|^2 + eps^2) - eps: a smooth |v| that is 0 at v = 0."""
+    return sp.sqrt((v.T * v)[0, 0] + eps**2) - eps
+
+
+def equivalent_radial_load(wrench: sp.Matrix, axis: sp.Matrix, p: ParameterSet) -> sp.Expr:
+    """N_k = preload + |F_r| + (r_a/r_p) |F_a| + (2/l_p) |M_b|, N (MODEL.md).
+
+    ``wrench`` = [F; M] (6) is the interaction wrench of the parent on the child at the
+    hinge point, child components; ``axis`` the unit hinge axis in the same components.
+    """
+    f = wrench[:3, 0]
+    m = wrench[3:, 0]
+    eps = p["friction.norm_epsilon"]
+    f_axial = (axis.T * f)[0, 0]
+    f_radial = f - axis * f_axial
+    m_bending = m - axis * (axis.T * m)[0, 0]
+    return (p["friction.preload"] + smooth_norm(f_radial, eps)
+            + p["friction.thrust_radius"] / p["friction.pin_radius"] * smooth_norm(sp.Matrix([f_axial]), eps)
+            + 2 / p["friction.bearing_span"] * smooth_norm(m_bending, eps))
+
+
+def stribeck_curve(s: sp.Expr, p: ParameterSet) -> sp.Expr:
+    """g(s) = mu_d + (mu_s - mu_d) exp(-(s/v_s)^2), the Stribeck friction coefficient level."""
+    mu_s, mu_d = p["friction.mu_static"], p["friction.mu_dynamic"]
+    return mu_d + (mu_s - mu_d) * sp.exp(-((s / p["friction.stribeck_velocity"]) ** 2))
+
+
+def stribeck_coefficient(s: sp.Expr, p: ParameterSet) -> sp.Expr:
+    """Memoryless Stribeck law: mu = g(s) tanh(s / v_t)."""
+    return stribeck_curve(s, p) * sp.tanh(s / p["friction.tanh_velocity"])
+
+
+def lugre_bristle_rate(s: sp.Expr, z: sp.Expr, p: ParameterSet) -> sp.Expr:
+    """LuGre bristle dynamics z_dot = s - sigma0 |s| z / g(s), m/s."""
+    return s - p["friction.sigma0"] * sp.Abs(s) * z / stribeck_curve(s, p)
+
+
+def lugre_coefficient(s: sp.Expr, z: sp.Expr, p: ParameterSet) -> sp.Expr:
+    """LuGre friction coefficient mu = sigma0 z + sigma1 z_dot."""
+    return p["friction.sigma0"] * z + p["friction.sigma1"] * lugre_bristle_rate(s, z, p)
+
+
+def friction_torque(theta_dot: sp.Expr, radial_load: sp.Expr, mu: sp.Expr,
+                    p: ParameterSet) -> sp.Expr:
+    """T_f = -r_p N mu - viscous theta_dot, N m, about the hinge axis on the child."""
+    return -p["friction.pin_radius"] * radial_load * mu - p["friction.viscous"] * theta_dot

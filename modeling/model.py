@@ -1,0 +1,215 @@
+"""The :class:`SymbolicModel`: everything codegen needs, derived for one model structure.
+
+The structure is the hinge count and the friction law; every number is a parameter symbol
+(:mod:`modeling.parameters`). Derivations are cached (in memory and on disk) by structure
+and by the source of this package, never by numeric values, so regenerating after a
+parameter change costs nothing symbolic.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import pickle
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import sympy as sp
+
+from modeling import loads
+from modeling.config import FRICTION_LAWS, Config
+from modeling.intermediates import Definitions
+from modeling.kane import chain_kinematics, kane_equations
+from modeling.parameters import ParameterSet
+from modeling.quantities import quantities
+from modeling.states import StateSymbols, quaternion_matrix, quaternion_rate, state_symbols
+from modeling.topology import build_topology
+
+Progress = Callable[[str, float], None]
+
+
+@dataclass(frozen=True)
+class SymbolicModel:
+    """Exact equations of one structure (n_hinges, friction_law), in terms of:
+    states (:class:`StateSymbols`), parameters ``params`` and the named ``definitions``.
+
+    Rigid-body part: ``mass_matrix`` u_dot = ``forcing`` (forcing contains the control torque
+    symbols ``states.tau_c`` and the friction torque symbols ``states.tau_f``).
+    Wrench map: W = ``wrench_a`` u_dot + ``wrench_b``; W_k = rows 6k..6k+5 = [F; M] at H_k,
+    child axes (N, N m). Friction law, separate so that codegen closes the loop:
+    ``friction_torque`` (T_f, N m) and ``bristle_rate`` (z_dot, m/s; LuGre only) as functions
+    of ``wrench_symbols`` (6 x n_hinges), theta_dot, z and p.
+    """
+
+    n_hinges: int
+    friction_law: str
+    params: ParameterSet
+    states: StateSymbols
+    definitions: tuple[tuple[sp.Symbol, sp.Expr], ...]
+    mass_matrix: sp.Matrix
+    forcing: sp.Matrix
+    hinge_torque: sp.Matrix  #: applied hinge torques without friction (drive + cable + latch)
+    wrench_a: sp.Matrix
+    wrench_b: sp.Matrix
+    wrench_symbols: sp.Matrix
+    friction_torque: sp.Matrix
+    bristle_rate: sp.Matrix
+    position_rate: sp.Matrix  #: r_dot = R(quat) v, N axes
+    quaternion_rate: sp.Matrix
+    kinetic_energy: sp.Expr
+    potential_energy: sp.Expr
+    linear_momentum: sp.Matrix
+    angular_momentum: sp.Matrix
+    com_positions: sp.Matrix  #: 3 x (n_hinges + 1), N axes
+    hinge_positions: sp.Matrix  #: 3 x n_hinges, N axes
+    rotations: tuple[sp.Matrix, ...]  #: R_N_body per body
+
+    @property
+    def n_u(self) -> int:
+        return 6 + self.n_hinges
+
+    @property
+    def n_z(self) -> int:
+        return self.n_hinges if self.friction_law == "lugre" else 0
+
+    def required_definitions(self, exprs: Sequence[sp.Expr]) -> list[tuple[sp.Symbol, sp.Expr]]:
+        defs = Definitions()
+        defs.items = list(self.definitions)
+        return defs.required(list(exprs))
+
+    def lambdify(self, inputs: Sequence[sp.Symbol], outputs: Sequence[sp.Expr]
+                 ) -> Callable[..., np.ndarray]:
+        """A numeric function of ``inputs`` (scalars) returning the flat ``outputs`` as a
+        float array, evaluating the needed named definitions in order (math module)."""
+        outputs = [sp.sympify(o) for o in outputs]
+        needed = self.required_definitions(outputs)
+        fn = sp.lambdify(list(inputs), outputs, modules="math",
+                         cse=lambda exprs: (needed, exprs))
+        return lambda *args: np.array(fn(*args), dtype=float)
+
+
+# ----------------------------------------------------------------------------- derivation
+def _friction_law(law: str, p: ParameterSet, s: StateSymbols, topo_axes: list[sp.Matrix],
+                  wrench: sp.Matrix) -> tuple[sp.Matrix, sp.Matrix]:
+    torques, rates = [], []
+    for k in range(s.n_hinges):
+        radial = loads.equivalent_radial_load(wrench[:, k], topo_axes[k], p)
+        sliding = p["friction.pin_radius"] * s.theta_dot[k]
+        if law == "stribeck":
+            mu = loads.stribeck_coefficient(sliding, p)
+        else:
+            mu = loads.lugre_coefficient(sliding, s.z[k], p)
+            rates.append(loads.lugre_bristle_rate(sliding, s.z[k], p))
+        torques.append(loads.friction_torque(s.theta_dot[k], radial, mu, p))
+    return sp.Matrix(torques), sp.Matrix(rates) if rates else sp.zeros(0, 1)
+
+
+def derive(n_hinges: int, friction_law: str, progress: Progress | None = None) -> SymbolicModel:
+    """Derive the model for ``n_hinges`` hinges (N = n_hinges - 1 panels) from scratch."""
+    if n_hinges < 2:
+        raise ValueError(f"n_hinges = {n_hinges}: must be >= 2 (panel.count >= 1)")
+    if friction_law not in FRICTION_LAWS:
+        raise ValueError(f"friction_law = {friction_law!r}: must be one of {FRICTION_LAWS}")
+    report = progress or (lambda stage, seconds: None)
+    t0 = time.perf_counter()
+    p = ParameterSet(n_hinges, friction_law)
+    s = state_symbols(n_hinges)
+    topo = build_topology(p)
+    defs = Definitions()
+    kin = chain_kinematics(topo, s, defs)
+    report("kinematics", time.perf_counter() - t0)
+
+    t0 = time.perf_counter()
+    eqs = kane_equations(topo, kin, defs)
+    hinge_torque = []
+    ccl = loads.ccl_torques(list(s.theta), p["ccl.cable_stiffness"], p["ccl.r1"])
+    for k, hinge in enumerate(topo.hinges):
+        hinge_torque.append(
+            loads.drive_spring_torque(s.theta[k], hinge.deployed, p["springs.k_drive"])
+            + ccl[k] + loads.latch_torque(s.theta[k], s.theta_dot[k], hinge.deployed, p))
+    generalized = sp.zeros(s.n_u, 1)
+    for i in range(3):
+        generalized[3 + i] = s.tau_c[i]
+    for k in range(n_hinges):
+        generalized[6 + k] = hinge_torque[k] + s.tau_f[k]
+    forcing = eqs.inertial_forcing + generalized
+    report("kane equations and wrenches", time.perf_counter() - t0)
+
+    t0 = time.perf_counter()
+    wrench_symbols = sp.Matrix(6, n_hinges, lambda i, k: sp.Symbol(f"W{k}_{i}", real=True))
+    friction, rates = _friction_law(friction_law, p, s, [h.axis for h in topo.hinges],
+                                    wrench_symbols)
+    q = quantities(topo, kin, p, s)
+    report("friction law, energy, momentum, poses", time.perf_counter() - t0)
+    return SymbolicModel(
+        n_hinges=n_hinges, friction_law=friction_law, params=p, states=s,
+        definitions=tuple(defs.items), mass_matrix=eqs.mass_matrix, forcing=forcing,
+        hinge_torque=sp.Matrix(hinge_torque), wrench_a=eqs.wrench_a, wrench_b=eqs.wrench_b,
+        wrench_symbols=wrench_symbols, friction_torque=friction, bristle_rate=rates,
+        position_rate=quaternion_matrix(s.quat) * sp.Matrix(s.v),
+        quaternion_rate=quaternion_rate(s.quat, s.omega),
+        kinetic_energy=q.kinetic, potential_energy=q.potential,
+        linear_momentum=q.linear_momentum, angular_momentum=q.angular_momentum,
+        com_positions=q.com_positions, hinge_positions=q.hinge_positions,
+        rotations=tuple(q.rotations),
+    )
+
+
+# ----------------------------------------------------------------------------- caching
+def _source_digest() -> str:
+    h = hashlib.sha256(sp.__version__.encode())
+    pkg = resources.files("modeling")
+    for name in sorted(p.name for p in pkg.iterdir() if p.name.endswith(".py")):
+        h.update(name.encode())
+        h.update(pkg.joinpath(name).read_bytes())
+    return h.hexdigest()[:16]
+
+
+def cache_dir() -> Path:
+    """Where derived models are cached: $SOLARDEPLOY_CACHE or ~/.cache/solardeploy."""
+    env = os.environ.get("SOLARDEPLOY_CACHE")
+    return Path(env) if env else Path.home() / ".cache" / "solardeploy"
+
+
+_MEMORY: dict[tuple[int, str, str], SymbolicModel] = {}
+
+
+def derive_cached(n_hinges: int, friction_law: str, progress: Progress | None = None,
+                  use_disk: bool = True) -> SymbolicModel:
+    """:func:`derive`, cached by structure and modeling source (memory, then disk)."""
+    key = (n_hinges, friction_law, _source_digest())
+    if key in _MEMORY:
+        return _MEMORY[key]
+    path = cache_dir() / f"model-{n_hinges}-{friction_law}-{key[2]}.pkl"
+    model = None
+    if use_disk and path.exists():
+        try:
+            with path.open("rb") as fh:
+                model = pickle.load(fh)
+            if progress:
+                progress(f"loaded cached derivation {path.name}", 0.0)
+        except Exception:  # a corrupt or incompatible cache entry is re-derived
+            model = None
+    if model is None:
+        model = derive(n_hinges, friction_law, progress)
+        if use_disk:
+            try:
+                path.parent.mkdir(parents=True, exist_ok=True)
+                tmp = path.with_suffix(f".tmp{os.getpid()}")
+                with tmp.open("wb") as fh:
+                    pickle.dump(model, fh, protocol=pickle.HIGHEST_PROTOCOL)
+                tmp.replace(path)
+            except OSError as exc:
+                print(f"warning: cannot write derivation cache {path}: {exc}", file=sys.stderr)
+    _MEMORY[key] = model
+    return model
+
+
+def build_model(config: Config, progress: Progress | None = None) -> SymbolicModel:
+    """The symbolic model for the structure of ``config`` (its numbers stay parameters)."""
+    return derive_cached(config.hinge_count, config.friction.law, progress)

@@ -1,0 +1,74 @@
+"""Energy, momentum and body poses from the named chain kinematics.
+
+Units: J, kg m/s, kg m^2/s, m. Momentum and poses are in inertial (N) components, obtained
+from bus components with R(quat).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import sympy as sp
+
+from modeling.kane import ChainKinematics
+from modeling.loads import ccl_potential
+from modeling.parameters import ParameterSet
+from modeling.states import StateSymbols, quaternion_matrix
+from modeling.topology import Topology
+
+
+@dataclass(frozen=True)
+class Quantities:
+    kinetic: sp.Expr  #: J, sum over bodies of 1/2 m v.v + 1/2 w.I.w
+    potential: sp.Expr  #: J, drive springs + cable loops
+    linear_momentum: sp.Matrix  #: kg m/s, N components
+    angular_momentum: sp.Matrix  #: kg m^2/s, about the system CoM, N components
+    com_positions: sp.Matrix  #: 3 x n_bodies, body CoMs in N, m
+    rotations: list[sp.Matrix]  #: R_N_body (body components -> N), per body
+    hinge_positions: sp.Matrix  #: 3 x n_hinges, hinge points in N, m
+
+
+def spring_potential(p: ParameterSet, s: StateSymbols) -> sp.Expr:
+    """Drive-spring potential sum 1/2 k_drive (deployed_k - theta_k)^2, J."""
+    k = p["springs.k_drive"]
+    return sum((k * (p[f"hinges.deployed_angle[{i}]"] - th) ** 2 / 2
+                for i, th in enumerate(s.theta)), sp.Integer(0))
+
+
+def potential_energy(p: ParameterSet, s: StateSymbols) -> sp.Expr:
+    """Drive springs + closed cable loops, J (the latch is not conservative)."""
+    return spring_potential(p, s) + ccl_potential(list(s.theta), p["ccl.cable_stiffness"],
+                                                  p["ccl.r1"])
+
+
+def quantities(topo: Topology, kin: ChainKinematics, p: ParameterSet,
+               s: StateSymbols) -> Quantities:
+    kinetic = sp.Integer(0)
+    lin_bus = sp.zeros(3, 1)
+    ang_bus = sp.zeros(3, 1)
+    mass_total = sp.Integer(0)
+    first_moment = sp.zeros(3, 1)
+    for k, body in enumerate(topo.bodies):
+        v, w = kin.velocity[k], kin.omega[k]
+        kinetic += body.mass * (v.T * v)[0, 0] / 2 + (w.T * body.inertia * w)[0, 0] / 2
+        v_bus = kin.rotation_to_bus[k] * v  # absolute CoM velocity, bus axes
+        pos = kin.com_in_bus[k]
+        lin_bus += body.mass * v_bus
+        ang_bus += body.mass * pos.cross(v_bus) + kin.rotation_to_bus[k] * (body.inertia * w)
+        mass_total += body.mass
+        first_moment += body.mass * pos
+    # about the system CoM: H_c = H_O - r_c x L
+    ang_bus -= (first_moment / mass_total).cross(lin_bus)
+    rq = quaternion_matrix(s.quat)
+    r = sp.Matrix(s.r)
+    com_positions = sp.Matrix.hstack(*[r + rq * pos for pos in kin.com_in_bus])
+    hinge_positions = sp.Matrix.hstack(*[r + rq * pos for pos in kin.hinge_in_bus])
+    return Quantities(
+        kinetic=kinetic,
+        potential=potential_energy(p, s),
+        linear_momentum=rq * lin_bus,
+        angular_momentum=rq * ang_bus,
+        com_positions=com_positions,
+        rotations=[rq * rb for rb in kin.rotation_to_bus],
+        hinge_positions=hinge_positions,
+    )

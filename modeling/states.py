@@ -1,0 +1,84 @@
+"""Symbols of the state, its derivative and the inputs (MODEL.md "Generalized coordinates").
+
+q = [r (3, m, N frame); quat (4, w x y z, bus -> N); theta (n_hinges, rad)]
+u = [v (3, m/s, bus axes); omega (3, rad/s, bus axes); theta_dot (n_hinges, rad/s)]
+z = bristle deflections (n_hinges, m), LuGre law only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import sympy as sp
+
+
+def _symbols(prefix: str, n: int) -> tuple[sp.Symbol, ...]:
+    return tuple(sp.Symbol(f"{prefix}{i}", real=True) for i in range(n))
+
+
+@dataclass(frozen=True)
+class StateSymbols:
+    """All state and input symbols of a model with ``n_hinges`` hinges."""
+
+    n_hinges: int
+    r: tuple[sp.Symbol, ...]
+    quat: tuple[sp.Symbol, ...]
+    theta: tuple[sp.Symbol, ...]
+    v: tuple[sp.Symbol, ...]
+    omega: tuple[sp.Symbol, ...]
+    theta_dot: tuple[sp.Symbol, ...]
+    z: tuple[sp.Symbol, ...]
+    u_dot: tuple[sp.Symbol, ...]
+    tau_c: tuple[sp.Symbol, ...]
+    tau_f: tuple[sp.Symbol, ...]
+
+    @property
+    def q(self) -> tuple[sp.Symbol, ...]:
+        return self.r + self.quat + self.theta
+
+    @property
+    def u(self) -> tuple[sp.Symbol, ...]:
+        return self.v + self.omega + self.theta_dot
+
+    @property
+    def n_u(self) -> int:
+        return 6 + self.n_hinges
+
+
+def state_symbols(n_hinges: int) -> StateSymbols:
+    """Create the symbols (names are stable: they appear in generated code)."""
+    return StateSymbols(
+        n_hinges=n_hinges,
+        r=_symbols("r", 3),
+        quat=tuple(sp.Symbol(f"quat_{c}", real=True) for c in "wxyz"),
+        theta=_symbols("theta", n_hinges),
+        v=_symbols("v", 3),
+        omega=_symbols("omega", 3),
+        theta_dot=_symbols("theta_dot", n_hinges),
+        z=_symbols("z", n_hinges),
+        u_dot=_symbols("u_dot", 6 + n_hinges),
+        tau_c=_symbols("tau_c", 3),
+        tau_f=_symbols("tau_f", n_hinges),
+    )
+
+
+def quaternion_matrix(quat: tuple[sp.Expr, ...]) -> sp.Matrix:
+    """R(quat): bus components -> N components, for the unit quaternion (w, x, y, z)."""
+    w, x, y, z = quat
+    return sp.Matrix([
+        [1 - 2 * (y**2 + z**2), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x**2 + z**2), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x**2 + y**2)],
+    ])
+
+
+def quaternion_rate(quat: tuple[sp.Expr, ...], omega: tuple[sp.Expr, ...]) -> sp.Matrix:
+    """quat_dot = 0.5 quat (x) (0, omega), omega in bus components."""
+    w, x, y, z = quat
+    p, q, r = omega
+    return sp.Matrix([
+        -x * p - y * q - z * r,
+        w * p + y * r - z * q,
+        w * q + z * p - x * r,
+        w * r + x * q - y * p,
+    ]) / 2
