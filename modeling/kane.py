@@ -143,8 +143,10 @@ class KaneEquations:
     wrench_b: sp.Matrix  #: 6 n_hinges
 
 
-def kane_equations(topo: Topology, kin: ChainKinematics, defs: Definitions) -> KaneEquations:
-    """Assemble M and the velocity-product forcing, then the backward wrench pass."""
+def kane_equations(topo: Topology, kin: ChainKinematics, defs: Definitions,
+                   with_wrenches: bool = True) -> KaneEquations:
+    """Assemble M and the velocity-product forcing, then (unless ``with_wrenches`` is False,
+    for benchmarks) the backward wrench pass."""
     n_u = kin.jac_v[0].shape[1]
     mass = sp.zeros(n_u, n_u)
     forcing = sp.zeros(n_u, 1)
@@ -160,6 +162,8 @@ def kane_equations(topo: Topology, kin: ChainKinematics, defs: Definitions) -> K
         inertial_force.append((m * jv, m * kin.bias_v[k], i_jw, gyro))
     mass = sp.Matrix(n_u, n_u, lambda i, j: mass[min(i, j), max(i, j)])
 
+    if not with_wrenches:
+        return KaneEquations(mass, forcing, sp.zeros(0, n_u), sp.zeros(0, 1))
     rows_a: list[sp.Matrix] = [sp.zeros(0, n_u)] * topo.n_hinges
     rows_b: list[sp.Matrix] = [sp.zeros(0, 1)] * topo.n_hinges
     outboard_a: sp.Matrix | None = None

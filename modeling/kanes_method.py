@@ -61,7 +61,7 @@ def kanes_method(topo: Topology, p: ParameterSet, s: StateSymbols) -> KanesMetho
     kd = [chain.theta[k].diff(t) - chain.u[6 + k] for k in range(topo.n_hinges)]
     km = me.KanesMethod(chain.inertial, q_ind=chain.theta, u_ind=chain.u, kd_eqs=kd,
                         u_auxiliary=chain.auxiliary)
-    fr, frstar = km.kanes_equations(chain.bodies, hinge_loads(chain, topo, p, s))
+    _fr, frstar = km.kanes_equations(chain.bodies, hinge_loads(chain, topo, p, s))
     n_u = len(chain.u)
     zero_aux = {a: 0 for a in chain.auxiliary} | {a.diff(t): 0 for a in chain.auxiliary}
     raw_aux = frstar[n_u:, 0].xreplace(chain.to_plain)

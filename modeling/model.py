@@ -109,8 +109,13 @@ def _friction_law(law: str, p: ParameterSet, s: StateSymbols, topo_axes: list[sp
     return sp.Matrix(torques), sp.Matrix(rates) if rates else sp.zeros(0, 1)
 
 
-def derive(n_hinges: int, friction_law: str, progress: Progress | None = None) -> SymbolicModel:
-    """Derive the model for ``n_hinges`` hinges (N = n_hinges - 1 panels) from scratch."""
+def derive(n_hinges: int, friction_law: str, progress: Progress | None = None,
+           with_wrenches: bool = True) -> SymbolicModel:
+    """Derive the model for ``n_hinges`` hinges (N = n_hinges - 1 panels) from scratch.
+
+    ``with_wrenches=False`` skips the hinge-wrench pass (benchmarks only: such a model cannot
+    close the friction loop).
+    """
     if n_hinges < 2:
         raise ValueError(f"n_hinges = {n_hinges}: must be >= 2 (panel.count >= 1)")
     if friction_law not in FRICTION_LAWS:
@@ -125,7 +130,7 @@ def derive(n_hinges: int, friction_law: str, progress: Progress | None = None) -
     report("kinematics", time.perf_counter() - t0)
 
     t0 = time.perf_counter()
-    eqs = kane_equations(topo, kin, defs)
+    eqs = kane_equations(topo, kin, defs, with_wrenches)
     hinge_torque = []
     ccl = loads.ccl_torques(list(s.theta), p["ccl.cable_stiffness"], p["ccl.r1"])
     for k, hinge in enumerate(topo.hinges):

@@ -1,0 +1,72 @@
+"""Configuration loading: the default equals the reference, and bad input is rejected by name."""
+
+from __future__ import annotations
+
+import tomllib
+
+import pytest
+
+from modeling.config import ConfigError, default_config_text, load_config, parse_toml
+
+
+def test_default_equals_reference(shared_dir):
+    ref = shared_dir / "reference.toml"
+    if not ref.exists():
+        pytest.skip("../shared/reference.toml is not present")
+    reference = tomllib.loads(ref.read_text())
+    assert load_config().to_dict() == reference
+    assert tomllib.loads(default_config_text()) == reference
+
+
+BAD = [
+    ("[bus]\nmass = -1.0\n", "bus.mass"),
+    ("[bus]\ninertia = [[1.0, 0, 0], [0, 1.0, 0], [0, 0, -1.0]]\n", "bus.inertia"),
+    ("[bus]\ninertia = [[1.0, 0.5, 0], [0, 1.0, 0], [0, 0, 1.0]]\n", "bus.inertia[0,1]"),
+    ("[yoke]\ninertia = [[0.1, 0, 0], [0, 0.1, 0], [0, 0, 5.0]]\n", "yoke.inertia"),
+    ("[yoke]\nlength = nan\n", "yoke.length"),
+    ("[panel]\ncount = 0\n", "panel.count"),
+    ("[panel]\ncount = 1.5\n", "panel.count"),
+    ("[panel]\nmasss = 10.0\n", "panel.masss"),
+    ("[panels]\ncount = 3\n", "panels"),
+    ("[panel]\nmass = \"ten\"\n", "panel.mass"),
+    ("[latch]\nx1_offset = 0.0\nx2_offset = -0.005\n", "latch.x1_offset"),
+    ("[latch]\nx3_offset = 0.01\n", "latch.x3_offset"),
+    ("[friction]\nmu_static = 0.05\n", "friction.mu_static"),
+    ("[friction]\nlaw = \"coulomb\"\n", "friction.law"),
+    ("[hinges]\naxes = [[0, 0, 1], [0, 0, -1], [0, 0, 2], [0, 0, -1]]\n", "hinges.axes[2]"),
+    ("[hinges]\ndeployed_angle = [1.57, 3.14]\n", "hinges.deployed_angle"),
+    ("[control]\nkp = [40.0, 40.0]\n", "control.kp"),
+    ("[friction]\npin_radius = inf\n", "friction.pin_radius"),
+]
+
+
+@pytest.mark.parametrize(("text", "key"), BAD)
+def test_bad_file_rejected_naming_key(tmp_path, text, key):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(ConfigError) as err:
+        load_config(path)
+    message = str(err.value)
+    assert message.startswith(key), message
+    assert "\n" not in message
+
+
+def test_message_names_value_and_allowed(tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_text("[bus]\nmass = -3.5\n")
+    with pytest.raises(ConfigError, match=r"bus\.mass = -3\.5: must be > 0"):
+        load_config(path)
+
+
+def test_syntax_error_is_config_error():
+    with pytest.raises(ConfigError, match="not valid TOML"):
+        parse_toml("[bus\nmass = 1", "x.toml")
+
+
+def test_override_keeps_other_defaults(tmp_path):
+    path = tmp_path / "lugre.toml"
+    path.write_text('[friction]\nlaw = "lugre"\n[bus]\nmass = 900.0\n')
+    cfg = load_config(path)
+    assert cfg.friction.law == "lugre"
+    assert cfg.bus.mass == 900.0
+    assert cfg.yoke.length == 0.80
