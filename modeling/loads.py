@@ -65,8 +65,10 @@ def bistop(x: sp.Expr, x_dot: sp.Expr, x3: sp.Expr, x4: sp.Expr, k: sp.Expr, e: 
     Below x3: max(0, k (x3-x)^e - STEP(x, x3-d, cmax, x3, 0) x_dot).
     Above x4: min(0, -k (x-x4)^e - STEP(x, x4, 0, x4+d, cmax) x_dot).
     """
-    lower = sp.Max(0, k * (x3 - x) ** e - step(x, x3 - d, cmax, x3, 0) * x_dot)
-    upper = sp.Min(0, -k * (x - x4) ** e - step(x, x4, 0, x4 + d, cmax) * x_dot)
+    # the penetrations are positive on the branch that uses them; Max(., 0) keeps the real
+    # power defined when generated code evaluates both branches of the Piecewise
+    lower = sp.Max(0, k * sp.Max(x3 - x, 0) ** e - step(x, x3 - d, cmax, x3, 0) * x_dot)
+    upper = sp.Min(0, -k * sp.Max(x - x4, 0) ** e - step(x, x4, 0, x4 + d, cmax) * x_dot)
     return sp.Piecewise((lower, x < x3), (upper, x > x4), (0, True))
 
 
