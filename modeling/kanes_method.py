@@ -31,7 +31,6 @@ class KanesMethodResult:
     mass_matrix: sp.Matrix  #: in plain state symbols
     forcing: sp.Matrix  #: with tau_c and tau_f symbols
     wrench: sp.Matrix  #: 6 n_hinges, linear in the u_dot symbols
-    raw_auxiliary: sp.Matrix  #: the auxiliary frstar rows before zeroing the auxiliary speeds
     chain: MechanicsChain
 
 
@@ -64,11 +63,10 @@ def kanes_method(topo: Topology, p: ParameterSet, s: StateSymbols) -> KanesMetho
     _fr, frstar = km.kanes_equations(chain.bodies, hinge_loads(chain, topo, p, s))
     n_u = len(chain.u)
     zero_aux = {a: 0 for a in chain.auxiliary} | {a.diff(t): 0 for a in chain.auxiliary}
-    raw_aux = frstar[n_u:, 0].xreplace(chain.to_plain)
     wrench = (-frstar[n_u:, 0]).xreplace(zero_aux).xreplace(chain.to_plain)
     mass = km.mass_matrix.xreplace(zero_aux).xreplace(chain.to_plain)
     forcing = km.forcing.xreplace(zero_aux).xreplace(chain.to_plain)
-    return KanesMethodResult(mass, forcing, wrench, raw_aux, chain)
+    return KanesMethodResult(mass, forcing, wrench, chain)
 
 
 def auxiliary_leaks(result: KanesMethodResult) -> set:
