@@ -1,0 +1,1 @@
+"""Generated models (written by `solardeploy generate`; see manifest.json)."""

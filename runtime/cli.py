@@ -6,6 +6,7 @@ import argparse
 import sys
 import time
 from collections.abc import Sequence
+from pathlib import Path
 
 
 def _stage_printer(prefix: str = "  "):
@@ -33,6 +34,49 @@ def _cmd_derive(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_generate(args: argparse.Namespace) -> int:
+    from codegen.generate import (
+        GENERATED_DIR,
+        compile_and_check,
+        render_tree,
+        tree_differences,
+        write_tree,
+    )
+    from modeling.config import load_config_for
+
+    laws = [args.friction] if args.friction else None
+    base = load_config_for(args.config, args.panels, args.friction)
+    if laws is None:
+        other = "lugre" if base.friction.law == "stribeck" else "stribeck"
+        configs = [base, load_config_for(args.config, args.panels, other)]
+    else:
+        configs = [base]
+    out = Path(args.out) if args.out else GENERATED_DIR
+    report = _stage_printer()
+    t0 = time.perf_counter()
+    files, rendered = render_tree(configs, report)
+    if args.check:
+        diffs = tree_differences(files, out)
+        if diffs:
+            print(f"solardeploy generate --check: {out} is stale; regenerate with "
+                  "`solardeploy generate`:", file=sys.stderr)
+            for line in diffs:
+                print(f"  {line}", file=sys.stderr)
+            return 1
+        print(f"{out}: up to date ({len(files)} files)")
+        return 0
+    t_write = time.perf_counter()
+    write_tree(files, out)
+    report(f"write {len(files)} files to {out}", time.perf_counter() - t_write)
+    if not args.no_compile:
+        worst = compile_and_check(rendered, out, report)
+        for name, errs in worst.items():
+            print(f"{name}: compiled C matches CasADi, max relative difference "
+                  f"{max(errs.values()):.1e}")
+    print(f"generated {', '.join(r.name for r in rendered)} in {time.perf_counter() - t0:.2f} s")
+    return 0
+
+
 def _cmd_config(args: argparse.Namespace) -> int:
     from modeling.config import default_config_text, load_config
 
@@ -57,6 +101,16 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--friction", help="friction law: stribeck | lugre")
     d.add_argument("--no-cache", action="store_true", help="derive from scratch")
     d.set_defaults(func=_cmd_derive)
+
+    g = sub.add_parser("generate", help="write CasADi functions and C for the models (generated/)")
+    g.add_argument("--config", help="TOML configuration read over the default")
+    g.add_argument("--panels", type=int, help="number of panels N (overrides the configuration)")
+    g.add_argument("--friction", help="one friction law (stribeck | lugre); default: both")
+    g.add_argument("--out", help="output directory (default: the package's generated/)")
+    g.add_argument("--no-compile", action="store_true", help="skip compiling and checking the C")
+    g.add_argument("--check", action="store_true",
+                   help="exit 1, naming the files, when the output directory is stale")
+    g.set_defaults(func=_cmd_generate)
 
     c = sub.add_parser("config", help="validate a configuration file or print the default")
     c.add_argument("file", nargs="?", help="TOML file (default: the shipped default)")

@@ -57,7 +57,7 @@ def test_functions_equal_symbolic_model(law):
         theta, u = x[7:7 + n], x[7 + n:13 + 2 * n]
         m = np.array(fns["mass_matrix"](theta, p))
         assert _rel(m, num.mass_matrix(theta)) < 1e-13
-        x_dot, w, tf, res = (np.array(v) for v in fns["forward_dynamics"](x, tau_c, p))
+        x_dot, w, tf, res, _ = (np.array(v) for v in fns["forward_dynamics"](x, tau_c, p))
         tf = tf.ravel()
         u_dot = num.accelerations(theta, u, tau_c, tf)
         assert _rel(x_dot[7 + n:13 + 2 * n].ravel(), u_dot) < 1e-10
@@ -91,7 +91,7 @@ def test_friction_loop_consistent_and_matches_brute_force(law, regime):
         x, tau_c = _state(rng, n, law, theta, theta_dot)
         theta, u, z = x[7:7 + n], x[7 + n:13 + 2 * n], x[13 + 2 * n:]
         z_full = np.concatenate([z, np.zeros(n - len(z))])
-        x_dot, w, tf, _ = (np.array(v) for v in fns["forward_dynamics"](x, tau_c, p))
+        x_dot, w, tf, _, _ = (np.array(v) for v in fns["forward_dynamics"](x, tau_c, p))
         u_dot, tf = x_dot[7 + n:13 + 2 * n].ravel(), tf.ravel()
         # all three relations at once
         assert _rel(w, num.wrench(theta, u, u_dot)) < 1e-10
@@ -134,7 +134,7 @@ def test_parameters_are_inputs_not_constants():
     for _ in range(5):
         x, tau_c = _state(rng, n, "stribeck")
         theta, u = x[7:7 + n], x[7 + n:13 + 2 * n]
-        x_dot, w, tf, _ = (np.array(v) for v in fns["forward_dynamics"](x, tau_c, p))
+        x_dot, w, tf, _, _ = (np.array(v) for v in fns["forward_dynamics"](x, tau_c, p))
         u_dot = x_dot[7 + n:13 + 2 * n].ravel()
         w_ne = ne.hinge_wrenches(theta, u, u_dot)
         assert _rel(w, w_ne) < 1e-9

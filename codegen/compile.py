@@ -1,0 +1,49 @@
+"""Compiling generated C into shared libraries (gcc or $CC), with the project's warning flags."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+from collections.abc import Sequence
+from pathlib import Path
+
+WARNING_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror")
+
+
+class CompileError(RuntimeError):
+    """The C compiler failed; the message holds its command line and output."""
+
+
+def c_compiler() -> str:
+    """The compiler to use: $CC if set, else gcc, else cc."""
+    for candidate in (os.environ.get("CC"), "gcc", "cc"):
+        if candidate and shutil.which(candidate):
+            return candidate
+    raise CompileError("no C compiler found: set CC or install gcc")
+
+
+def compile_shared(sources: Sequence[Path], output: Path, include_dirs: Sequence[Path] = (),
+                   optimisation: str = "-O2") -> Path:
+    """Compile ``sources`` into the shared library ``output`` with -Wall -Wextra -Werror."""
+    output.parent.mkdir(parents=True, exist_ok=True)
+    tmp = output.with_name(output.name + f".{os.getpid()}.tmp")
+    cmd = [c_compiler(), *WARNING_FLAGS, optimisation, "-fPIC", "-shared",
+           *(f"-I{d}" for d in include_dirs), *map(str, sources), "-o", str(tmp), "-lm"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    if proc.returncode != 0:
+        raise CompileError(f"{' '.join(cmd)} failed:\n{proc.stderr[-4000:]}")
+    tmp.replace(output)  # atomic, so concurrent users never load a half-written library
+    return output
+
+
+def compile_executable(sources: Sequence[Path], output: Path, include_dirs: Sequence[Path] = (),
+                       optimisation: str = "-O2") -> Path:
+    """Compile and link a C program with -Wall -Wextra -Werror."""
+    output.parent.mkdir(parents=True, exist_ok=True)
+    cmd = [c_compiler(), *WARNING_FLAGS, optimisation, *(f"-I{d}" for d in include_dirs),
+           *map(str, sources), "-o", str(output), "-lm"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    if proc.returncode != 0:
+        raise CompileError(f"{' '.join(cmd)} failed:\n{proc.stderr[-4000:]}")
+    return output

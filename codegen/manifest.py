@@ -1,0 +1,106 @@
+"""The machine-readable description of a generated model (``generated/manifest.json`` entries)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import casadi as ca
+
+from codegen.functions import StateLayout
+from modeling.config import Config
+from modeling.model import SymbolicModel
+
+#: (doc, {io name: (unit, doc)}) per exported function
+FUNCTION_DOCS: dict[str, tuple[str, dict[str, tuple[str, str]]]] = {
+    "mass_matrix": ("mass matrix M(theta) of T = 0.5 u^T M u", {
+        "theta": ("rad", "hinge angles"),
+        "M": ("SI (kg, kg*m, kg*m^2)", "symmetric positive definite mass matrix, u order"),
+    }),
+    "forward_dynamics": (
+        "state derivative with the hinge friction loop closed by Newton steps in the code", {
+            "x": ("SI, see state layout", "state [q; u; z]"),
+            "tau_c": ("N*m", "control torque on the bus, bus axes"),
+            "x_dot": ("SI per second", "time derivative of x"),
+            "wrench": ("N (rows 0-2), N*m (rows 3-5)",
+                       "column k: [F; M] parent on child at hinge k, child axes"),
+            "tau_friction": ("N*m", "friction torque on each child about its hinge axis"),
+            "friction_residual": ("1", "relative residual of the friction loop (convergence check)"),
+            "tau_latch": ("N*m", "latch (STEP*BISTOP) torque on each child about its hinge axis"),
+        }),
+    "implicit_dynamics": ("residual that is zero when x_dot is the motion (friction loop included)", {
+        "x": ("SI, see state layout", "state"),
+        "x_dot": ("SI per second", "candidate time derivative of x"),
+        "tau_c": ("N*m", "control torque on the bus, bus axes"),
+        "residual": ("mixed", "kinematic rows, M u_dot - f(T_f(W(u_dot))), bristle rows"),
+    }),
+    "implicit_dynamics_jacobian": ("Jacobian blocks of implicit_dynamics", {
+        "x": ("SI, see state layout", "state"),
+        "x_dot": ("SI per second", "candidate time derivative of x"),
+        "tau_c": ("N*m", "control torque on the bus, bus axes"),
+        "d_residual_d_x": ("mixed", "d residual / d x"),
+        "d_residual_d_x_dot": ("mixed", "d residual / d x_dot"),
+    }),
+    "energy": ("kinetic and potential energy (drive springs + cable loops)", {
+        "x": ("SI, see state layout", "state"),
+        "kinetic": ("J", "kinetic energy T"),
+        "potential": ("J", "potential energy V"),
+    }),
+    "momentum": ("system linear momentum and angular momentum about the system CoM, N axes", {
+        "x": ("SI, see state layout", "state"),
+        "linear": ("kg*m/s", "linear momentum"),
+        "angular": ("kg*m^2/s", "angular momentum about the system CoM"),
+    }),
+    "controller": ("fuzzy adaptive PD attitude law (MODEL.md), saturated", {
+        "e": ("rad", "attitude error rotation vector, bus axes"),
+        "e_dot": ("rad/s", "attitude error rate (omega), bus axes"),
+        "tau_c": ("N*m", "control torque on the bus, bus axes"),
+    }),
+    "pd_controller": ("plain PD attitude law with the base gains, saturated", {
+        "e": ("rad", "attitude error rotation vector, bus axes"),
+        "e_dot": ("rad/s", "attitude error rate (omega), bus axes"),
+        "tau_c": ("N*m", "control torque on the bus, bus axes"),
+    }),
+    "attitude_error": ("rotation vector of the bus relative to a reference attitude", {
+        "quat": ("1", "bus attitude (w, x, y, z), bus to N"),
+        "quat_ref": ("1", "reference attitude (w, x, y, z), bus to N"),
+        "e": ("rad", "rotation vector, bus axes"),
+    }),
+}
+_P_DOC = ("SI, see parameters", "parameter vector p (manifest order)")
+
+
+def _state_units(layout: StateLayout) -> list[dict[str, str]]:
+    units = (["m"] * 3 + ["1"] * 4 + ["rad"] * layout.n_hinges + ["m/s"] * 3 + ["rad/s"] * 3
+             + ["rad/s"] * layout.n_hinges + ["m"] * layout.n_z)
+    return [{"name": n, "unit": u} for n, u in zip(layout.names(), units, strict=True)]
+
+
+def _io(function: ca.Function, index: int, is_input: bool, docs: Mapping[str, tuple[str, str]]
+        ) -> dict[str, Any]:
+    name = function.name_in(index) if is_input else function.name_out(index)
+    shape = function.size_in(index) if is_input else function.size_out(index)
+    unit, doc = _P_DOC if name == "p" else docs[name]
+    return {"name": name, "shape": [int(shape[0]), int(shape[1])], "unit": unit, "doc": doc}
+
+
+def model_entry(name: str, model: SymbolicModel, config: Config,
+                functions: Mapping[str, ca.Function]) -> dict[str, Any]:
+    """The manifest entry of one model; paths are relative to ``generated/``."""
+    entries = []
+    for fname, function in functions.items():
+        doc, io_docs = FUNCTION_DOCS[fname]
+        entries.append({
+            "name": fname, "doc": doc, "file": f"{name}/{fname}.casadi", "c_symbol": fname,
+            "inputs": [_io(function, i, True, io_docs) for i in range(function.n_in())],
+            "outputs": [_io(function, i, False, io_docs) for i in range(function.n_out())],
+        })
+    values = model.params.values(config)
+    return {
+        "panels": model.n_hinges - 1, "hinges": model.n_hinges, "friction_law": model.friction_law,
+        "c_source": f"{name}/{name}.c", "c_header": f"{name}/{name}.h",
+        "state": _state_units(StateLayout(model.n_hinges, model.n_z)),
+        "parameters": [{"name": e.name, "default": float(v), "unit": e.unit}
+                       for e, v in zip(model.params.entries, values, strict=True)],
+        "functions": entries,
+    }
