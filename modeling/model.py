@@ -166,7 +166,8 @@ def derive(n_hinges: int, friction_law: str, progress: Progress | None = None,
 
 
 # ----------------------------------------------------------------------------- caching
-def _source_digest() -> str:
+def source_digest() -> str:
+    """Digest of the modeling source and the SymPy version (cache keys)."""
     h = hashlib.sha256(sp.__version__.encode())
     pkg = resources.files("modeling")
     for name in sorted(p.name for p in pkg.iterdir() if p.name.endswith(".py")):
@@ -187,7 +188,7 @@ _MEMORY: dict[tuple[int, str, str], SymbolicModel] = {}
 def derive_cached(n_hinges: int, friction_law: str, progress: Progress | None = None,
                   use_disk: bool = True) -> SymbolicModel:
     """:func:`derive`, cached by structure and modeling source (memory, then disk)."""
-    key = (n_hinges, friction_law, _source_digest())
+    key = (n_hinges, friction_law, source_digest())
     if key in _MEMORY:
         return _MEMORY[key]
     path = cache_dir() / f"model-{n_hinges}-{friction_law}-{key[2]}.pkl"

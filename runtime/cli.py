@@ -8,6 +8,8 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
+from tqdm import tqdm
+
 
 def _stage_printer(prefix: str = "  "):
     def report(stage: str, seconds: float) -> None:
@@ -77,6 +79,48 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from modeling.config import load_config
+    from runtime.integrate import IntegrationError, IntegratorOptions
+    from runtime.metrics import derived_series, summary
+    from runtime.models import generated_model
+    from runtime.plots import plot_all
+    from runtime.report import summary_table, write_summary, write_trajectory
+    from runtime.scenarios import DEFAULT_SCENARIOS, run_scenario, scenario, scenario_parameters
+
+    t_start = time.perf_counter()
+    cfg = load_config(args.config)
+    names = args.scenario or list(DEFAULT_SCENARIOS)
+    scenarios = [scenario(n) for n in names]
+    options = IntegratorOptions(rtol=args.rtol, atol=args.rtol * 1e-2)
+    model = generated_model(cfg)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    runs, summaries = {}, {}
+    for sc in tqdm(scenarios, desc="scenarios", unit="run", disable=None, file=sys.stderr):
+        try:
+            tr = run_scenario(cfg, sc, options)
+        except IntegrationError as exc:
+            print(f"solardeploy: scenario {sc.name}: {exc}", file=sys.stderr)
+            return 1
+        p = scenario_parameters(cfg, model, sc)
+        series = derived_series(model, p, tr)
+        summaries[sc.name] = summary(model, p, tr, series)
+        runs[sc.title] = (tr, series)
+        write_trajectory(out / f"trajectory_{sc.name}", model, tr, series)
+    sim_wall = sum(d["wall_time_s"] for d in summaries.values())
+    print(f"{model.name}: {cfg.panel.count} panels, friction law {cfg.friction.law!r}, "
+          f"{cfg.scenario.duration:g} s, rtol {args.rtol:g}")
+    print(summary_table(summaries, {sc.name: sc.title for sc in scenarios}))
+    plots = [] if args.no_plots else plot_all(runs, out)
+    write_summary(out / "summary.json", summaries,
+                  {"model": model.name, "rtol": args.rtol, "simulation_wall_time_s": sim_wall})
+    print(f"wrote {out / 'summary.json'}, {len(scenarios)} trajectories (CSV + npz) and "
+          f"{len(plots)} plots to {out}/ in {time.perf_counter() - t_start:.2f} s "
+          f"(integration {sim_wall:.2f} s)")
+    return 0
+
+
 def _cmd_config(args: argparse.Namespace) -> int:
     from modeling.config import default_config_text, load_config
 
@@ -112,6 +156,16 @@ def build_parser() -> argparse.ArgumentParser:
                    help="exit 1, naming the files, when the output directory is stale")
     g.set_defaults(func=_cmd_generate)
 
+    s = sub.add_parser("simulate", help="simulate the deployment scenarios, print a summary, plot")
+    s.add_argument("--config", help="TOML configuration read over the default")
+    s.add_argument("--scenario", action="append",
+                   help="scenario to run (repeatable): free, friction, friction_pd, friction_fuzzy "
+                        "(default: all four)")
+    s.add_argument("--out", default="solardeploy-out", help="output directory (default: %(default)s)")
+    s.add_argument("--rtol", type=float, default=1e-9, help="integrator relative tolerance")
+    s.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    s.set_defaults(func=_cmd_simulate)
+
     c = sub.add_parser("config", help="validate a configuration file or print the default")
     c.add_argument("file", nargs="?", help="TOML file (default: the shipped default)")
     c.add_argument("--print-default", action="store_true", help="print the default configuration")
@@ -125,7 +179,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except ConfigError as exc:
+    except (ConfigError, ValueError) as exc:
         print(f"solardeploy: error: {exc}", file=sys.stderr)
         return 2
 

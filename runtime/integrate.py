@@ -1,0 +1,151 @@
+"""Integrating a deployment: x0, p and options in, a :class:`Trajectory` out (the C loop does the work).
+
+The method, chosen by measurement (``solardeploy bench``): Dormand-Prince 5(4) with error control
+in C. The latch impacts (k = 2e4 N m/rad^1.5, c up to 2000 N m s/rad) and the tanh-regularised
+stick make the system stiff only for milliseconds at a time; there the step size drops to the
+explicit stability limit for those few steps and recovers after, which costs less than an
+implicit method's Jacobians and factorisations over the whole run.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from runtime.models import GeneratedModel
+from runtime.native import N_QUADRATURES, SdOptions, SdSummary, simulation_library
+
+CONTROL_MODES = {"none": 0, "pd": 1, "fuzzy": 2}
+QUADRATURE_NAMES = ("friction_work", "latch_work", "control_work", "control_abs_integral",
+                    "control_square_integral", "control_abs_power_integral")
+
+
+class IntegrationError(RuntimeError):
+    """The integration failed: time, state and reason are attributes and in the message."""
+
+    def __init__(self, reason: str, t: float, state: np.ndarray, state_names: list[str]) -> None:
+        shown = ", ".join(f"{n}={v:.6g}" for n, v in zip(state_names, state, strict=True))
+        super().__init__(f"integration failed at t = {t:.6f} s: {reason}; state: {shown}")
+        self.reason, self.t, self.state = reason, t, state
+
+
+@dataclass(frozen=True)
+class IntegratorOptions:
+    """Error control and limits of the DOPRI5 integrator (SI units)."""
+
+    rtol: float = 1e-9
+    atol: float = 1e-11
+    h_init: float = 1e-4
+    h_max: float = 0.05
+    h_min: float = 1e-12
+    max_steps: int = 5_000_000
+    output_step: float = 0.01  #: s, spacing of the returned samples (dense output)
+
+    def check(self) -> None:
+        for name in ("rtol", "atol", "h_init", "h_max", "h_min", "output_step"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"integrator.{name} = {value!r}: must be a positive finite number")
+        if self.max_steps < 1:
+            raise ValueError(f"integrator.max_steps = {self.max_steps!r}: must be >= 1")
+
+
+@dataclass
+class Trajectory:
+    """Samples of one run; arrays are (n_samples, ...), units as in the manifest."""
+
+    t: np.ndarray
+    x: np.ndarray
+    quadratures: np.ndarray  #: columns QUADRATURE_NAMES (J, J, J, N m s, N^2 m^2 s, J)
+    tau_c: np.ndarray  #: N m, bus axes
+    tau_friction: np.ndarray  #: N m per hinge
+    tau_latch: np.ndarray  #: N m per hinge
+    wrench: np.ndarray  #: (n, 6, n_hinges), child axes
+    latch_time: np.ndarray  #: s, first latch per hinge (nan if never)
+    latch_min_margin: np.ndarray  #: rad, min of theta - release angle after latching
+    peak_error: np.ndarray  #: rad, per axis, over every accepted step
+    peak_radial: np.ndarray  #: N, per hinge
+    peak_axial: np.ndarray  #: N, per hinge
+    peak_bending: np.ndarray  #: N m, per hinge
+    peak_friction_residual: float
+    steps: int
+    rejected: int
+    evaluations: int
+    wall_time: float
+    extra: dict = field(default_factory=dict)
+
+
+def simulate(model: GeneratedModel, p: np.ndarray, x0: np.ndarray, duration: float,
+             control: str = "none", sample_time: float = 0.0,
+             options: IntegratorOptions | None = None) -> Trajectory:
+    """Integrate from x0 over [0, duration] with the given controller ('none', 'pd', 'fuzzy')."""
+    options = options or IntegratorOptions()
+    options.check()
+    if control not in CONTROL_MODES:
+        raise ValueError(f"control = {control!r}: allowed {sorted(CONTROL_MODES)}")
+    if not (np.isfinite(duration) and duration > 0):
+        raise ValueError(f"scenario.duration = {duration!r}: must be a positive finite number")
+    if not (np.isfinite(sample_time) and sample_time >= 0):
+        raise ValueError(f"control.sample_time = {sample_time!r}: must be >= 0")
+    lib = simulation_library(model)
+    n_x, n_h = model.n_x, model.n_hinges
+    names = model.parameter_names
+    p = np.ascontiguousarray(p, dtype=float)
+    x0 = np.ascontiguousarray(x0, dtype=float)
+    if p.shape != (len(names),) or x0.shape != (n_x,):
+        raise ValueError(f"p has shape {p.shape} and x0 {x0.shape}; the model needs ({len(names)},) "
+                         f"and ({n_x},)")
+
+    def value(name: str) -> float:
+        return float(p[names.index(name)])
+
+    deployed = np.array([value(f"hinges.deployed_angle[{k}]") for k in range(n_h)])
+    latch_on = np.ascontiguousarray(deployed + value("latch.x2_offset"))
+    latch_off = np.ascontiguousarray(deployed + value("latch.x1_offset"))
+    axes = np.ascontiguousarray([[value(f"hinges.axes[{k},{i}]") for i in range(3)] for k in range(n_h)])
+    quat_ref = np.ascontiguousarray(x0[3:7])
+    n_out = int(np.floor(duration / options.output_step + 1e-9)) + 1
+    t_out = np.ascontiguousarray(np.minimum(np.arange(n_out) * options.output_step, duration))
+    if t_out[-1] < duration:
+        t_out = np.append(t_out, duration)
+        n_out += 1
+    x_out = np.zeros((n_out, n_x))
+    quad = np.zeros((n_out, N_QUADRATURES))
+    tau_c = np.zeros((n_out, 3))
+    tau_f = np.zeros((n_out, n_h))
+    tau_l = np.zeros((n_out, n_h))
+    wrench = np.zeros((n_out, n_h, 6))
+    summary = SdSummary()
+    fail_x = np.zeros(n_x + N_QUADRATURES)
+    msg = ctypes.create_string_buffer(512)
+    opts = SdOptions(duration, options.rtol, options.atol, options.h_init, options.h_max, options.h_min,
+                     sample_time, options.max_steps, CONTROL_MODES[control], n_x, n_h)
+
+    def ptr(a: np.ndarray):
+        return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+
+    t0 = time.perf_counter()
+    status = lib.sd_simulate(ctypes.byref(opts), ptr(x0), ptr(p), ptr(quat_ref), ptr(axes), ptr(latch_on),
+                             ptr(latch_off), n_out, ptr(t_out), ptr(x_out), ptr(quad), ptr(tau_c),
+                             ptr(tau_f), ptr(tau_l), ptr(wrench), ctypes.byref(summary), ptr(fail_x),
+                             msg, len(msg))
+    wall = time.perf_counter() - t0
+    if status != 0:
+        state_names = [s["name"] for s in model.entry["state"]]
+        raise IntegrationError(msg.value.decode(), summary.fail_t, fail_x[:n_x], state_names)
+    if not np.all(np.isfinite(x_out)):
+        raise IntegrationError("non-finite sample in the output", float("nan"), x_out[-1],
+                               [s["name"] for s in model.entry["state"]])
+    latch_time = np.array(summary.latch_time[:n_h])
+    latch_time[latch_time < 0] = np.nan
+    return Trajectory(
+        t=t_out, x=x_out, quadratures=quad, tau_c=tau_c, tau_friction=tau_f, tau_latch=tau_l,
+        wrench=wrench.transpose(0, 2, 1), latch_time=latch_time,
+        latch_min_margin=np.array(summary.min_margin[:n_h]), peak_error=np.array(summary.peak_error[:]),
+        peak_radial=np.array(summary.peak_radial[:n_h]), peak_axial=np.array(summary.peak_axial[:n_h]),
+        peak_bending=np.array(summary.peak_bending[:n_h]),
+        peak_friction_residual=float(summary.peak_friction_residual), steps=int(summary.steps),
+        rejected=int(summary.rejected), evaluations=int(summary.evaluations), wall_time=wall)

@@ -1,0 +1,95 @@
+"""Derived series (energy, momentum, attitude error, hinge loads) and the per-scenario summary."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from runtime.integrate import Trajectory
+from runtime.models import GeneratedModel
+
+
+@dataclass
+class Series:
+    """Time series derived from a trajectory's samples (SI units; attitude in rad)."""
+
+    attitude_error: np.ndarray  #: (n, 3) rotation vector, bus axes
+    kinetic: np.ndarray
+    potential: np.ndarray
+    linear_momentum: np.ndarray  #: (n, 3), N axes
+    angular_momentum: np.ndarray  #: (n, 3), about the system CoM, N axes
+    radial_load: np.ndarray  #: (n, n_hinges) |F_r|, N
+    axial_load: np.ndarray  #: (n, n_hinges) |F_a|, N
+    bending_moment: np.ndarray  #: (n, n_hinges) |M_b|, N m
+
+
+def hinge_loads(wrench: np.ndarray, axes: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(|F_r|, |F_a|, |M_b|) per sample and hinge from wrenches (n, 6, n_h) and unit axes (n_h, 3)."""
+    force, moment = wrench[:, :3, :], wrench[:, 3:, :]
+    f_axial = np.einsum("nik,ki->nk", force, axes)
+    m_axial = np.einsum("nik,ki->nk", moment, axes)
+    f_radial = force - f_axial[:, None, :] * axes.T[None]
+    m_bending = moment - m_axial[:, None, :] * axes.T[None]
+    return (np.linalg.norm(f_radial, axis=1), np.abs(f_axial), np.linalg.norm(m_bending, axis=1))
+
+
+def _mapped(model: GeneratedModel, name: str, *args: np.ndarray) -> list[np.ndarray]:
+    f = model.function(name)
+    n = args[0].shape[1]
+    return [np.asarray(out) for out in f.map(n).call(list(args))]
+
+
+def parameter(model: GeneratedModel, p: np.ndarray, name: str) -> float:
+    return float(p[model.parameter_names.index(name)])
+
+
+def hinge_axes(model: GeneratedModel, p: np.ndarray) -> np.ndarray:
+    return np.array([[parameter(model, p, f"hinges.axes[{k},{i}]") for i in range(3)]
+                     for k in range(model.n_hinges)])
+
+
+def derived_series(model: GeneratedModel, p: np.ndarray, tr: Trajectory) -> Series:
+    """Energy, momentum, attitude error and hinge loads at every sample (one mapped call each)."""
+    xs = tr.x.T
+    n = xs.shape[1]
+    p_cols = np.repeat(p[:, None], n, axis=1)
+    quat_ref = np.repeat(tr.x[0, 3:7][:, None], n, axis=1)
+    (err,) = _mapped(model, "attitude_error", xs[3:7], quat_ref)
+    kin, pot = _mapped(model, "energy", xs, p_cols)
+    lin, ang = _mapped(model, "momentum", xs, p_cols)
+    radial, axial, bending = hinge_loads(tr.wrench, hinge_axes(model, p))
+    return Series(err.T, kin.ravel(), pot.ravel(), lin.T, ang.T, radial, axial, bending)
+
+
+def summary(model: GeneratedModel, p: np.ndarray, tr: Trajectory, series: Series) -> dict:
+    """The printed/JSON summary of one run (units in the keys)."""
+    n_h = model.n_hinges
+    latched = np.isfinite(tr.latch_time)
+    stays = bool(np.all(latched) and np.all(tr.latch_min_margin >= 0.0))
+    q = tr.quadratures[-1]
+    drift = np.linalg.norm(tr.x[:, 0:3] - tr.x[0, 0:3], axis=1)
+    return {
+        "first_latch_time_s": [None if not ok else float(t) for ok, t in zip(latched, tr.latch_time, strict=True)],
+        "all_latched_and_stay_latched": stays,
+        "deployment_time_s": float(np.max(tr.latch_time)) if np.all(latched) else None,
+        "peak_attitude_deg": np.degrees(np.maximum(tr.peak_error, np.max(np.abs(series.attitude_error), axis=0))).tolist(),
+        "final_attitude_deg": np.degrees(series.attitude_error[-1]).tolist(),
+        "final_bus_position_drift_m": float(drift[-1]),
+        "max_bus_position_drift_m": float(np.max(drift)),
+        "peak_radial_load_N": np.maximum(tr.peak_radial, series.radial_load.max(axis=0)).tolist(),
+        "peak_axial_load_N": np.maximum(tr.peak_axial, series.axial_load.max(axis=0)).tolist(),
+        "peak_bending_moment_Nm": np.maximum(tr.peak_bending, series.bending_moment.max(axis=0)).tolist(),
+        "friction_work_J": float(q[0]),
+        "latch_work_J": float(q[1]),
+        "control_work_J": float(q[2]),
+        "control_abs_integral_Nms": float(q[3]),
+        "control_square_integral_N2m2s": float(q[4]),
+        "control_abs_power_integral_J": float(q[5]),
+        "peak_friction_residual": tr.peak_friction_residual,
+        "hinges": n_h,
+        "integrator_steps": tr.steps,
+        "rejected_steps": tr.rejected,
+        "function_evaluations": tr.evaluations,
+        "wall_time_s": tr.wall_time,
+    }

@@ -1,0 +1,87 @@
+"""The compiled simulation library of a model: runtime C emitted from its CasADi files + simulate.c.
+
+One CasADi call from Python costs 60-100 us whatever the function, so the time loop runs in C
+(``runtime/csrc/simulate.c``) and Python hands over whole horizons. The library is built from the
+model's saved functions (forward_dynamics, controller, pd_controller, attitude_error) at -O2 and
+cached by the hash of its sources and flags; the first use of a model compiles it (seconds),
+later uses load it at once.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import sys
+import time
+from functools import cache
+from pathlib import Path
+
+from codegen.c_emission import emit_c
+from codegen.compile import WARNING_FLAGS, compile_shared
+from modeling.model import cache_dir
+from runtime.models import GeneratedModel
+
+SIMULATE_C = Path(__file__).resolve().parent / "csrc" / "simulate.c"
+RUNTIME_FUNCTIONS = ("forward_dynamics", "controller", "pd_controller", "attitude_error")
+MAX_HINGES = 32  # SD_MAXH in simulate.c
+N_QUADRATURES = 6
+
+
+class SdOptions(ctypes.Structure):
+    _fields_ = [("t_end", ctypes.c_double), ("rtol", ctypes.c_double), ("atol", ctypes.c_double),
+                ("h_init", ctypes.c_double), ("h_max", ctypes.c_double), ("h_min", ctypes.c_double),
+                ("sample_time", ctypes.c_double), ("max_steps", ctypes.c_long),
+                ("control_mode", ctypes.c_int), ("n_x", ctypes.c_int), ("n_h", ctypes.c_int)]
+
+
+class SdSummary(ctypes.Structure):
+    _fields_ = [("steps", ctypes.c_long), ("rejected", ctypes.c_long), ("evaluations", ctypes.c_long),
+                ("latch_time", ctypes.c_double * MAX_HINGES), ("min_margin", ctypes.c_double * MAX_HINGES),
+                ("peak_error", ctypes.c_double * 3), ("peak_radial", ctypes.c_double * MAX_HINGES),
+                ("peak_axial", ctypes.c_double * MAX_HINGES),
+                ("peak_bending", ctypes.c_double * MAX_HINGES),
+                ("peak_friction_residual", ctypes.c_double), ("fail_t", ctypes.c_double)]
+
+
+def _runtime_source(model: GeneratedModel) -> str:
+    functions = {name: model.function(name) for name in RUNTIME_FUNCTIONS}
+    c_text, _ = emit_c(functions, f"{model.name}_runtime")
+    return c_text
+
+
+def simulation_library(model: GeneratedModel) -> ctypes.CDLL:
+    """Load (building on first use) the simulation library of ``model``."""
+    return _library(model.folder, model.name)
+
+
+@cache
+def _library(folder: Path, name: str) -> ctypes.CDLL:
+    model = GeneratedModel(name, folder, {})
+    c_text = _runtime_source(model)
+    _, h_text = emit_c({name: model.function(name) for name in RUNTIME_FUNCTIONS},
+                       f"{model.name}_runtime")
+    digest = hashlib.sha256()
+    for part in (c_text, h_text, SIMULATE_C.read_text(), " ".join(WARNING_FLAGS), "-O2"):
+        digest.update(part.encode())
+    key = digest.hexdigest()[:20]
+    folder = cache_dir() / "lib" / f"{name}-{key}"
+    lib_path = folder / f"lib{model.name}_sim.so"
+    if not lib_path.exists():
+        folder.mkdir(parents=True, exist_ok=True)
+        (folder / f"{model.name}_runtime.c").write_text(c_text)
+        (folder / f"{model.name}_runtime.h").write_text(h_text)
+        print(f"solardeploy: compiling the simulation library of {model.name} (first use, -O2) ...",
+              file=sys.stderr, flush=True)
+        t0 = time.perf_counter()
+        sim_c = folder / "simulate.c"
+        sim_c.write_text(f'#define SD_MODEL_HEADER "{model.name}_runtime.h"\n' + SIMULATE_C.read_text())
+        compile_shared([sim_c, folder / f"{model.name}_runtime.c"], lib_path, include_dirs=[folder])
+        print(f"solardeploy: compiled in {time.perf_counter() - t0:.1f} s -> {lib_path}",
+              file=sys.stderr, flush=True)
+    lib = ctypes.CDLL(str(lib_path))
+    dbl = ctypes.POINTER(ctypes.c_double)
+    lib.sd_simulate.restype = ctypes.c_int
+    lib.sd_simulate.argtypes = [ctypes.POINTER(SdOptions), dbl, dbl, dbl, dbl, dbl, dbl, ctypes.c_int,
+                                dbl, dbl, dbl, dbl, dbl, dbl, dbl, ctypes.POINTER(SdSummary), dbl,
+                                ctypes.c_char_p, ctypes.c_int]
+    return lib

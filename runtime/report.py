@@ -1,0 +1,84 @@
+"""Writing a run: the summary table (text and JSON) and the trajectories (CSV with units, npz)."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+
+from runtime.integrate import QUADRATURE_NAMES, Trajectory
+from runtime.metrics import Series
+from runtime.models import GeneratedModel
+
+_QUAD_UNITS = ("J", "J", "J", "N*m*s", "N^2*m^2*s", "J")
+
+
+def trajectory_columns(model: GeneratedModel, tr: Trajectory, s: Series) -> tuple[list[str], np.ndarray]:
+    """Column headers 'name [unit]' and the data matrix of one trajectory."""
+    n_h = model.n_hinges
+    heads = ["t [s]"] + [f"{st['name']} [{st['unit']}]" for st in model.entry["state"]]
+    cols = [tr.t[:, None], tr.x]
+    heads += [f"e[{i}] [rad]" for i in range(3)] + [f"tau_c[{i}] [N*m]" for i in range(3)]
+    cols += [s.attitude_error, tr.tau_c]
+    heads += [f"tau_friction[{k}] [N*m]" for k in range(n_h)] + [f"tau_latch[{k}] [N*m]" for k in range(n_h)]
+    cols += [tr.tau_friction, tr.tau_latch]
+    heads += [f"radial_load[{k}] [N]" for k in range(n_h)] + [f"axial_load[{k}] [N]" for k in range(n_h)]
+    heads += [f"bending_moment[{k}] [N*m]" for k in range(n_h)]
+    cols += [s.radial_load, s.axial_load, s.bending_moment]
+    heads += ["kinetic_energy [J]", "potential_energy [J]"]
+    cols += [s.kinetic[:, None], s.potential[:, None]]
+    heads += [f"linear_momentum[{i}] [kg*m/s]" for i in range(3)]
+    heads += [f"angular_momentum[{i}] [kg*m^2/s]" for i in range(3)]
+    cols += [s.linear_momentum, s.angular_momentum]
+    heads += [f"{n} [{u}]" for n, u in zip(QUADRATURE_NAMES, _QUAD_UNITS, strict=True)]
+    cols += [tr.quadratures]
+    return heads, np.hstack(cols)
+
+
+def write_trajectory(path_stem: Path, model: GeneratedModel, tr: Trajectory, s: Series) -> list[Path]:
+    heads, data = trajectory_columns(model, tr, s)
+    csv = path_stem.with_suffix(".csv")
+    np.savetxt(csv, data, delimiter=",", header=",".join(heads), comments="", fmt="%.10g")
+    npz = path_stem.with_suffix(".npz")
+    np.savez_compressed(npz, data=data, columns=np.array(heads))
+    return [csv, npz]
+
+
+def _fmt(values, fmt: str) -> str:
+    return " ".join("-" if v is None else format(v, fmt) for v in values)
+
+
+def summary_table(summaries: Mapping[str, dict], titles: Mapping[str, str]) -> str:
+    """A plain-text table, one column block per scenario."""
+    rows = [
+        ("first latch per hinge [s]", lambda d: _fmt(d["first_latch_time_s"], ".3f")),
+        ("all latched, stay latched", lambda d: "yes" if d["all_latched_and_stay_latched"] else "NO"),
+        ("deployment time [s]", lambda d: _fmt([d["deployment_time_s"]], ".3f")),
+        ("peak attitude x y z [deg]", lambda d: _fmt(d["peak_attitude_deg"], ".4f")),
+        ("final attitude x y z [deg]", lambda d: _fmt(d["final_attitude_deg"], ".4f")),
+        ("bus position drift final/max [m]",
+         lambda d: _fmt([d["final_bus_position_drift_m"], d["max_bus_position_drift_m"]], ".4f")),
+        ("peak radial load per hinge [N]", lambda d: _fmt(d["peak_radial_load_N"], ".1f")),
+        ("peak axial load per hinge [N]", lambda d: _fmt(d["peak_axial_load_N"], ".1f")),
+        ("peak bending moment per hinge [N m]", lambda d: _fmt(d["peak_bending_moment_Nm"], ".1f")),
+        ("friction work [J]", lambda d: _fmt([d["friction_work_J"]], ".4f")),
+        ("latch work [J]", lambda d: _fmt([d["latch_work_J"]], ".4f")),
+        ("int |tau| dt [N m s]", lambda d: _fmt([d["control_abs_integral_Nms"]], ".4f")),
+        ("int tau^2 dt [N^2 m^2 s]", lambda d: _fmt([d["control_square_integral_N2m2s"]], ".4f")),
+        ("int |tau . omega| dt [J]", lambda d: _fmt([d["control_abs_power_integral_J"]], ".3e")),
+        ("integrator steps (rejected)", lambda d: f"{d['integrator_steps']} ({d['rejected_steps']})"),
+        ("wall time [s]", lambda d: _fmt([d["wall_time_s"]], ".3f")),
+    ]
+    width = max(len(r[0]) for r in rows) + 2
+    lines = []
+    for name, d in summaries.items():
+        lines.append(f"== {titles.get(name, name)} [{name}]")
+        lines += [f"  {label:<{width}}{fn(d)}" for label, fn in rows]
+    return "\n".join(lines)
+
+
+def write_summary(path: Path, summaries: Mapping[str, dict], extra: Mapping[str, object]) -> Path:
+    path.write_text(json.dumps({"scenarios": summaries, **extra}, indent=1, sort_keys=True) + "\n")
+    return path
