@@ -70,10 +70,12 @@ def summary(model: GeneratedModel, p: np.ndarray, tr: Trajectory, series: Series
     q = tr.quadratures[-1]
     drift = np.linalg.norm(tr.x[:, 0:3] - tr.x[0, 0:3], axis=1)
     return {
-        "first_latch_time_s": [None if not ok else float(t) for ok, t in zip(latched, tr.latch_time, strict=True)],
+        "first_latch_time_s": [float(t) if ok else None
+                               for ok, t in zip(latched, tr.latch_time, strict=True)],
         "all_latched_and_stay_latched": stays,
         "deployment_time_s": float(np.max(tr.latch_time)) if np.all(latched) else None,
-        "peak_attitude_deg": np.degrees(np.maximum(tr.peak_error, np.max(np.abs(series.attitude_error), axis=0))).tolist(),
+        "peak_attitude_deg": np.degrees(np.maximum(
+            tr.peak_error, np.max(np.abs(series.attitude_error), axis=0))).tolist(),
         "final_attitude_deg": np.degrees(series.attitude_error[-1]).tolist(),
         "final_bus_position_drift_m": float(drift[-1]),
         "max_bus_position_drift_m": float(np.max(drift)),

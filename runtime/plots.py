@@ -8,11 +8,11 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from runtime.integrate import Trajectory  # noqa: E402
-from runtime.metrics import Series  # noqa: E402
+from runtime.integrate import Trajectory
+from runtime.metrics import Series
 
 Runs = Mapping[str, tuple[Trajectory, Series]]
 

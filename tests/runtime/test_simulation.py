@@ -1,0 +1,149 @@
+"""Whole deployments through the C integrator: invariants, energy balance, latching, step-size
+independence, the controllers' targets, failure reporting."""
+
+from __future__ import annotations
+
+from functools import cache
+
+import numpy as np
+import pytest
+
+from modeling.config import load_config
+from runtime.integrate import IntegrationError, IntegratorOptions, simulate
+from runtime.metrics import derived_series, parameter, summary
+from runtime.models import generated_model
+from runtime.scenarios import SCENARIOS, initial_state, run_scenario, scenario, scenario_parameters
+
+TIGHT = IntegratorOptions(rtol=1e-10, atol=1e-12)
+
+
+@cache
+def _run(name: str, rtol: float = 1e-10):
+    cfg = load_config()
+    model = generated_model(cfg)
+    sc = SCENARIOS[name]
+    tr = run_scenario(cfg, sc, IntegratorOptions(rtol=rtol, atol=rtol * 1e-2))
+    p = scenario_parameters(cfg, model, sc)
+    series = derived_series(model, p, tr)
+    return model, p, tr, series, summary(model, p, tr, series)
+
+
+def _bus_scales(model, p, tr) -> tuple[float, float]:
+    """Peak magnitude of the bus's own linear and angular momentum: the scale the system
+    momentum (zero at rest) is compared with."""
+    n = model.n_hinges
+    inertia = np.array([[parameter(model, p, f"bus.inertia[{i},{j}]") for j in range(3)] for i in range(3)])
+    v, omega = tr.x[:, 7 + n:10 + n], tr.x[:, 10 + n:13 + n]
+    return (parameter(model, p, "bus.mass") * float(np.max(np.linalg.norm(v, axis=1))),
+            float(np.max(np.linalg.norm(omega @ inertia, axis=1))))
+
+
+@pytest.mark.parametrize("name", ["free", "friction"])
+def test_momentum_conserved_without_control(name):
+    model, p, tr, s, _ = _run(name)
+    lin_scale, ang_scale = _bus_scales(model, p, tr)
+    assert lin_scale > 1.0 and ang_scale > 1.0  # the deployment does move the bus
+    lin_drift = np.max(np.linalg.norm(s.linear_momentum - s.linear_momentum[0], axis=1))
+    ang_drift = np.max(np.linalg.norm(s.angular_momentum - s.angular_momentum[0], axis=1))
+    assert lin_drift / lin_scale < 1e-9
+    assert ang_drift / ang_scale < 1e-9
+    assert tr.t[-1] == pytest.approx(40.0)
+
+
+def _first_contact_index(model, p, tr) -> int:
+    n = model.n_hinges
+    deployed = np.array([parameter(model, p, f"hinges.deployed_angle[{k}]") for k in range(n)])
+    start = deployed + parameter(model, p, "latch.x1_offset")
+    return int(np.argmax(np.any(tr.x[:, 7:7 + n] >= start, axis=1)))
+
+
+def test_frictionless_energy_conserved_until_latch_contact():
+    model, p, tr, s, _ = _run("free")
+    energy = s.kinetic + s.potential
+    contact = _first_contact_index(model, p, tr)
+    assert tr.t[contact] > 5.0
+    assert np.max(np.abs(energy[:contact] - energy[0])) / energy[0] < 1e-7
+    assert np.all(tr.quadratures[:, 0] == 0.0)  # no friction work at all
+    # after contact the latch dissipates: T + V drops by exactly the latch work
+    assert energy[-1] < 0.9 * energy[0]
+    assert np.max(np.abs(energy - energy[0] - tr.quadratures[:, 1])) / energy[0] < 1e-7
+
+
+def test_friction_energy_balance():
+    _, _, tr, s, _ = _run("friction")
+    energy = s.kinetic + s.potential
+    friction_work, latch_work = tr.quadratures[:, 0], tr.quadratures[:, 1]
+    assert friction_work[-1] < -0.1  # friction dissipates measurably
+    assert np.all(np.diff(friction_work) <= 1e-12)  # and never feeds energy in
+    balance = energy - energy[0] - friction_work - latch_work
+    assert np.max(np.abs(balance)) / energy[0] < 1e-6
+
+
+@pytest.mark.parametrize("name", list(SCENARIOS))
+def test_all_hinges_latch_and_stay_latched(name):
+    *_, d = _run(name)
+    assert all(t is not None for t in d["first_latch_time_s"])
+    assert d["all_latched_and_stay_latched"]
+
+
+def test_friction_slows_the_deployment():
+    free = _run("free")[-1]["deployment_time_s"]
+    friction = _run("friction")[-1]["deployment_time_s"]
+    assert friction > free + 0.3
+
+
+def test_results_independent_of_tolerance():
+    """Halving the tolerance moves latch times by < 1 ms and the peak attitude by < 1e-4 deg."""
+    for name in ("friction", "friction_fuzzy"):
+        a = _run(name, 1e-9)[-1]
+        b = _run(name, 5e-10)[-1]
+        assert np.max(np.abs(np.subtract(a["first_latch_time_s"], b["first_latch_time_s"]))) < 1e-3
+        assert np.max(np.abs(np.subtract(a["peak_attitude_deg"], b["peak_attitude_deg"]))) < 1e-4
+
+
+def test_pd_brings_attitude_below_0p05_deg():
+    *_, d = _run("friction_pd")
+    assert max(abs(v) for v in d["final_attitude_deg"]) < 0.05
+    assert max(d["peak_attitude_deg"]) < 0.5  # vs 1.64 deg without control
+
+
+@pytest.mark.xfail(strict=True, reason="with the reference gains and scales the fuzzy law's ZO/ZO "
+                   "rule lowers kd by dkd_scale near zero error; the loop is underdamped and is at "
+                   "0.055 deg on its slow overshoot at 40 s (measured; see issue 4 note)")
+def test_fuzzy_brings_attitude_below_0p05_deg():
+    *_, d = _run("friction_fuzzy")
+    assert max(abs(v) for v in d["final_attitude_deg"]) < 0.05
+
+
+def test_controllers_respect_torque_limit():
+    for name in ("friction_pd", "friction_fuzzy"):
+        model, p, tr, *_ = _run(name)
+        limit = parameter(model, p, "control.torque_limit")
+        assert np.max(np.abs(tr.tau_c)) <= limit + 1e-12
+        assert np.max(np.abs(tr.tau_c)) == pytest.approx(limit)  # the deployment saturates it
+
+
+def test_failure_reports_time_and_state():
+    cfg = load_config()
+    model = generated_model(cfg)
+    p = scenario_parameters(cfg, model, scenario("friction"))
+    p[model.parameter_names.index("latch.e")] = -1.5  # x**-1.5 at the stop: blows up at contact
+    with pytest.raises(IntegrationError) as info:
+        simulate(model, p, initial_state(cfg, model), 40.0, "none",
+                 options=IntegratorOptions(rtol=1e-9, atol=1e-11, max_steps=200_000))
+    err = info.value
+    assert 5.0 < err.t < 40.0
+    assert np.all(np.isfinite(err.state)) and err.state.shape == (model.n_x,)
+    assert "t = " in str(err) and "theta[0]=" in str(err)
+
+
+def test_bad_inputs_are_named():
+    with pytest.raises(ValueError, match="scenario = 'nope'"):
+        scenario("nope")
+    cfg = load_config()
+    model = generated_model(cfg)
+    p = scenario_parameters(cfg, model, scenario("free"))
+    with pytest.raises(ValueError, match=r"integrator\.rtol"):
+        simulate(model, p, initial_state(cfg, model), 1.0, options=IntegratorOptions(rtol=-1.0))
+    with pytest.raises(ValueError, match="control = 'lqr'"):
+        simulate(model, p, initial_state(cfg, model), 1.0, control="lqr")
