@@ -1,0 +1,142 @@
+"""The generated tree: up to date, deterministic, compiled C equal to CasADi, other panel counts,
+and the stand-alone C example against the same RK4 integration done through CasADi."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from codegen.compile import compile_executable
+from codegen.generate import (
+    GENERATED_DIR,
+    compile_and_check,
+    reference_configs,
+    render_tree,
+    tree_differences,
+    write_tree,
+)
+from modeling.config import load_config_for
+from runtime.models import generated_model, parameter_vector
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_committed_tree_is_up_to_date():
+    files, _ = render_tree(reference_configs())
+    assert tree_differences(files, GENERATED_DIR) == []
+
+
+def test_manifest_names_functions_and_parameters():
+    manifest = json.loads((GENERATED_DIR / "manifest.json").read_text())
+    assert manifest["default"] == "array3_stribeck"
+    assert set(manifest["models"]) == {"array3_stribeck", "array3_lugre"}
+    entry = manifest["models"]["array3_stribeck"]
+    names = [p["name"] for p in entry["parameters"]]
+    assert "latch.cmax" in names and "bus.inertia[0,1]" in names and "hinges.root_point[2]" in names
+    assert entry["parameters"][names.index("latch.cmax")]["default"] == 2000.0
+    fns = {f["name"]: f for f in entry["functions"]}
+    assert {"mass_matrix", "forward_dynamics", "energy", "momentum", "controller"} <= set(fns)
+    fd = fns["forward_dynamics"]
+    assert [i["name"] for i in fd["inputs"]] == ["x", "tau_c", "p"]
+    assert [o["name"] for o in fd["outputs"]][:3] == ["x_dot", "wrench", "tau_friction"]
+    assert fd["outputs"][1]["shape"] == [6, 4]
+    for f in entry["functions"]:
+        assert (GENERATED_DIR / f["file"]).exists()
+    text = "".join(p.read_text(errors="replace") for p in GENERATED_DIR.rglob("*") if p.is_file()
+                   and p.suffix in {".c", ".h", ".json", ".md", ".txt", ""})
+    assert str(ROOT) not in text  # no absolute paths
+
+
+def test_generation_is_deterministic_across_hash_seeds(tmp_path):
+    """Two fresh generator processes (empty derivation caches) under different hash seeds."""
+    def run(seed: int) -> Path:
+        out = tmp_path / f"out{seed}"
+        env = {**os.environ, "PYTHONHASHSEED": str(seed), "SOLARDEPLOY_CACHE": str(tmp_path / f"c{seed}")}
+        subprocess.run([sys.executable, "-m", "runtime.cli", "generate", "--no-compile", "--out", str(out)],
+                       check=True, env=env, cwd=ROOT, capture_output=True)
+        return out
+    with ThreadPoolExecutor(2) as pool:
+        a, b = pool.map(run, (1, 4242))
+    files_a = {p.relative_to(a): p.read_bytes() for p in a.rglob("*") if p.is_file()}
+    files_b = {p.relative_to(b): p.read_bytes() for p in b.rglob("*") if p.is_file()}
+    assert len(files_a) > 20
+    assert files_a == files_b
+    committed = {p.relative_to(GENERATED_DIR): p.read_bytes() for p in GENERATED_DIR.rglob("*")
+                 if p.is_file() and "__pycache__" not in p.parts}
+    assert files_a == committed
+
+
+def test_check_command_names_stale_files(tmp_path):
+    files, _ = render_tree(reference_configs())
+    write_tree(files, tmp_path)
+    target = tmp_path / "array3_stribeck" / "energy.casadi"
+    target.write_bytes(target.read_bytes() + b" ")
+    (tmp_path / "stray.txt").write_text("x")
+    proc = subprocess.run([sys.executable, "-m", "runtime.cli", "generate", "--check", "--out", str(tmp_path)],
+                          cwd=ROOT, capture_output=True, text=True)
+    assert proc.returncode == 1
+    assert "differs: array3_stribeck/energy.casadi" in proc.stderr
+    assert "extra: stray.txt" in proc.stderr
+
+
+@pytest.mark.parametrize("panels", [1, 2, 4])
+def test_other_panel_counts_generate_compile_and_match(tmp_path, panels):
+    """N = 1, 2, 4 panels: derive, render, write, compile (-Wall -Wextra -Werror), load, compare."""
+    cfg = load_config_for(panels=panels)
+    files, rendered = render_tree([cfg])
+    write_tree(files, tmp_path)
+    worst = compile_and_check(rendered, tmp_path)
+    assert max(worst[rendered[0].name].values()) < 1e-12
+    assert rendered[0].model.n_hinges == panels + 1
+
+
+def test_committed_c_matches_casadi():
+    _, rendered = render_tree(reference_configs())
+    worst = compile_and_check(rendered, GENERATED_DIR)
+    for name, errs in worst.items():
+        assert max(errs.values()) < 1e-12, (name, errs)
+
+
+def _casadi_rk4(fd: ca.Function, p: np.ndarray, x0: np.ndarray, h: float, steps: int) -> np.ndarray:
+    x = ca.SX.sym("x", x0.size)
+    tau = ca.DM.zeros(3)
+
+    def f(z):
+        return fd(z, tau, p)[0]
+    k1 = f(x)
+    k2 = f(x + h / 2 * k1)
+    k3 = f(x + h / 2 * k2)
+    k4 = f(x + h * k3)
+    step = ca.Function("rk4_step", [x], [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
+    return np.array(step.mapaccum("rk4", steps)(x0))[:, -1]
+
+
+def test_c_example_matches_python_rk4(tmp_path):
+    folder = GENERATED_DIR / "array3_stribeck"
+    exe = compile_executable([ROOT / "examples" / "c" / "deploy_rk4.c", folder / "array3_stribeck.c"],
+                             tmp_path / "deploy_rk4", include_dirs=[folder], optimisation="-O1")
+    t_end, h = 15.0, 1e-3
+    out = subprocess.run([str(exe), str(t_end), str(h)], capture_output=True, text=True, check=True).stdout
+    lines = dict(line.split(" ", 1) for line in out.strip().splitlines())
+    x_c = np.array([float(lines[str(i)]) for i in range(21)])
+    assert float(lines["t"]) == pytest.approx(t_end)
+    assert float(lines["max_friction_residual"]) < 1e-12
+
+    cfg = load_config_for()
+    model = generated_model(cfg)
+    p = parameter_vector(cfg, model)
+    x0 = np.zeros(model.n_x)
+    x0[3] = 1.0
+    x_py = _casadi_rk4(model.function("forward_dynamics"), p, x0, h, round(t_end / h))
+    assert np.max(np.abs(x_c - x_py)) < 1e-9
+    # and it did deploy: every hinge inside its latch (above the release angle) at 15 s
+    deployed = np.array(cfg.hinges.deployed_angle)
+    assert np.all(x_c[7:11] > deployed + cfg.latch.x1_offset)
