@@ -214,4 +214,15 @@ def build_functions(model: SymbolicModel) -> dict[str, ca.Function]:
             "implicit_dynamics": implicit_dynamics, "implicit_dynamics_jacobian": implicit_jacobian,
             "energy": energy, "momentum": momentum,
             "controller": build_controller(p, names), "pd_controller": build_pd_controller(p, names),
+            "controller_smooth": build_controller(p, names, smooth=True, name="controller_smooth"),
             "attitude_error": build_attitude_error()}
+
+
+def build_frictionless_dynamics(model: SymbolicModel) -> ca.Function:
+    """``forward_dynamics_frictionless(x, tau_c, p) -> u_dot``: the rigid-body accelerations with
+    T_f = 0 and no wrench or friction loop (the baseline of the speed benchmark)."""
+    b = _Builder(model)
+    mass = b.tr.matrix(model.mass_matrix)
+    forcing0 = ca.substitute(b.tr.matrix(model.forcing), b.tau_f, ca.DM.zeros(model.n_hinges))
+    return ca.Function("forward_dynamics_frictionless", [b.x, b.tau_c, b.p],
+                       [cholesky_solve(mass, forcing0)], ["x", "tau_c", "p"], ["u_dot"])

@@ -56,6 +56,11 @@ FUNCTION_DOCS: dict[str, tuple[str, dict[str, tuple[str, str]]]] = {
         "e_dot": ("rad/s", "attitude error rate (omega), bus axes"),
         "tau_c": ("N*m", "control torque on the bus, bus axes"),
     }),
+    "controller_smooth": ("smooth variant of the fuzzy adaptive PD for gradient-based tuning", {
+        "e": ("rad", "attitude error rotation vector, bus axes"),
+        "e_dot": ("rad/s", "attitude error rate (omega), bus axes"),
+        "tau_c": ("N*m", "control torque on the bus, bus axes"),
+    }),
     "pd_controller": ("plain PD attitude law with the base gains, saturated", {
         "e": ("rad", "attitude error rotation vector, bus axes"),
         "e_dot": ("rad/s", "attitude error rate (omega), bus axes"),

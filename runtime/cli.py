@@ -121,6 +121,78 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from runtime.bench import BENCH_SECTIONS, run_bench
+
+    sections = args.section or list(BENCH_SECTIONS)
+    bad = [s for s in sections if s not in BENCH_SECTIONS]
+    if bad:
+        raise ValueError(f"--section = {bad[0]!r}: allowed {', '.join(BENCH_SECTIONS)}")
+    run_bench(Path(args.out), args.calls, not args.quick, sections)
+    return 0
+
+
+def _cmd_tune(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from modeling.config import load_config
+    from runtime.integrate import IntegratorOptions
+    from runtime.metrics import derived_series, summary
+    from runtime.models import generated_model
+    from runtime.scenarios import run_scenario, scenario, scenario_parameters
+    from runtime.tuning import controller_toml, load_tuning_spec, tune
+
+    cfg = load_config(args.config)
+    params = [p.strip() for p in args.params.split(",")] if args.params else None
+    spec = load_tuning_spec(args.tuning, params)
+    print(f"tuning {', '.join(spec.params)} by {args.method} on {cfg.scenario.duration:g} s "
+          f"(RK4 step {spec.step:g} s, smooth fuzzy law)", file=sys.stderr)
+    result = tune(cfg, spec, args.method, args.max_iter, progress=lambda m: print(m, file=sys.stderr))
+    loop = result.pop("loop")
+    theta = np.array(result["theta"])
+    text = controller_toml(cfg, spec.params, theta)
+    Path(args.out).write_text(text)
+    sim_cost = loop.simulated_cost(theta)
+    print(f"cost {result['cost0']:.6e} -> {result['cost']:.6e} in {result['evaluations']} evaluations, "
+          f"{result['wall_s']:.1f} s; re-simulated (DOPRI5, simulate's path): {sim_cost:.6e}")
+    for name, v0, v in zip(spec.params, result["theta0"], theta, strict=True):
+        print(f"  {name:<22s} {v0:12.6g} -> {v:12.6g}")
+    tuned = load_config(args.config, _toml_dict(text))
+    print("metrics from full simulations (before -> after):")
+    for sc_name in ("friction_fuzzy_smooth", "friction_fuzzy"):
+        rows = []
+        for c in (cfg, tuned):
+            sc = scenario(sc_name)
+            tr = run_scenario(c, sc, IntegratorOptions())
+            m = generated_model(c)
+            p = scenario_parameters(c, m, sc)
+            series = derived_series(m, p, tr)
+            d = summary(m, p, tr, series)
+            err = np.degrees(np.linalg.norm(series.attitude_error, axis=1))
+            settle = _settling_time(tr.t, err, 0.05)
+            rows.append((max(d["peak_attitude_deg"]), max(abs(v) for v in d["final_attitude_deg"]), settle,
+                         d["control_square_integral_N2m2s"], d["control_abs_power_integral_J"]))
+        (a, b) = rows
+        print(f"  {sc_name}: peak {a[0]:.4f} -> {b[0]:.4f} deg, final {a[1]:.4f} -> {b[1]:.4f} deg, "
+              f"settling(0.05 deg) {a[2]} -> {b[2]} s, int tau^2 {a[3]:.3f} -> {b[3]:.3f}, "
+              f"int |tau.omega| {a[4]:.3e} -> {b[4]:.3e} J")
+    print(f"wrote {args.out} (use: solardeploy simulate --config {args.out})")
+    return 0
+
+
+def _toml_dict(text: str) -> dict:
+    import tomllib
+    return tomllib.loads(text)
+
+
+def _settling_time(t, err_deg, band: float) -> str:
+    outside = err_deg > band
+    if not outside.any():
+        return "0"
+    last = int(outside.nonzero()[0][-1])
+    return "never" if last == len(t) - 1 else f"{t[last + 1]:.2f}"
+
+
 def _cmd_config(args: argparse.Namespace) -> int:
     from modeling.config import default_config_text, load_config
 
@@ -162,9 +234,25 @@ def build_parser() -> argparse.ArgumentParser:
                    help="scenario to run (repeatable): free, friction, friction_pd, friction_fuzzy "
                         "(default: all four)")
     s.add_argument("--out", default="solardeploy-out", help="output directory (default: %(default)s)")
-    s.add_argument("--rtol", type=float, default=1e-9, help="integrator relative tolerance")
+    s.add_argument("--rtol", type=float, default=1e-8, help="integrator relative tolerance")
     s.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     s.set_defaults(func=_cmd_simulate)
+
+    b = sub.add_parser("bench", help="measure derivation, generation, C speed, simulation, tuning")
+    b.add_argument("--out", default="benchmarks/results.json", help="JSON output (default: %(default)s)")
+    b.add_argument("--calls", type=int, default=1_000_000, help="C harness calls per function")
+    b.add_argument("--quick", action="store_true", help="skip the -O2 compile of the full model C")
+    b.add_argument("--section", action="append", help="run only these sections (repeatable)")
+    b.set_defaults(func=_cmd_bench)
+
+    t = sub.add_parser("tune", help="tune the fuzzy controller by gradients through the deployment")
+    t.add_argument("--config", help="TOML configuration read over the default")
+    t.add_argument("--tuning", help="TOML file with a [tuning] section: params, bounds, weights, step")
+    t.add_argument("--params", help="comma-separated parameters to tune, e.g. control.kp[0],control.kd[0]")
+    t.add_argument("--method", default="lbfgs", help="lbfgs (scipy L-BFGS-B) | ipopt (casadi.nlpsol)")
+    t.add_argument("--max-iter", type=int, default=15, help="optimiser iterations")
+    t.add_argument("--out", default="tuned.toml", help="output TOML (default: %(default)s)")
+    t.set_defaults(func=_cmd_tune)
 
     c = sub.add_parser("config", help="validate a configuration file or print the default")
     c.add_argument("file", nargs="?", help="TOML file (default: the shipped default)")

@@ -18,9 +18,10 @@ import numpy as np
 from runtime.models import GeneratedModel
 from runtime.native import N_QUADRATURES, SdOptions, SdSummary, simulation_library
 
-CONTROL_MODES = {"none": 0, "pd": 1, "fuzzy": 2}
+CONTROL_MODES = {"none": 0, "pd": 1, "fuzzy": 2, "fuzzy_smooth": 3}
 QUADRATURE_NAMES = ("friction_work", "latch_work", "control_work", "control_abs_integral",
-                    "control_square_integral", "control_abs_power_integral")
+                    "control_square_integral", "control_abs_power_integral", "error_square_integral",
+                    "error_eighth_power_integral")
 
 
 class IntegrationError(RuntimeError):
@@ -36,8 +37,8 @@ class IntegrationError(RuntimeError):
 class IntegratorOptions:
     """Error control and limits of the DOPRI5 integrator (SI units)."""
 
-    rtol: float = 1e-9
-    atol: float = 1e-11
+    rtol: float = 1e-8
+    atol: float = 1e-10
     h_init: float = 1e-4
     h_max: float = 0.05
     h_min: float = 1e-12
@@ -59,7 +60,7 @@ class Trajectory:
 
     t: np.ndarray
     x: np.ndarray
-    quadratures: np.ndarray  #: columns QUADRATURE_NAMES (J, J, J, N m s, N^2 m^2 s, J)
+    quadratures: np.ndarray  #: columns QUADRATURE_NAMES (J, J, J, N m s, N^2 m^2 s, J, rad^2 s, rad^8 s)
     tau_c: np.ndarray  #: N m, bus axes
     tau_friction: np.ndarray  #: N m per hinge
     tau_latch: np.ndarray  #: N m per hinge

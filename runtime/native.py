@@ -22,9 +22,10 @@ from modeling.model import cache_dir
 from runtime.models import GeneratedModel
 
 SIMULATE_C = Path(__file__).resolve().parent / "csrc" / "simulate.c"
-RUNTIME_FUNCTIONS = ("forward_dynamics", "controller", "pd_controller", "attitude_error")
+RUNTIME_FUNCTIONS = ("forward_dynamics", "controller", "pd_controller", "controller_smooth",
+                     "attitude_error")
 MAX_HINGES = 32  # SD_MAXH in simulate.c
-N_QUADRATURES = 6
+N_QUADRATURES = 8
 
 
 class SdOptions(ctypes.Structure):

@@ -12,7 +12,7 @@ from runtime.integrate import QUADRATURE_NAMES, Trajectory
 from runtime.metrics import Series
 from runtime.models import GeneratedModel
 
-_QUAD_UNITS = ("J", "J", "J", "N*m*s", "N^2*m^2*s", "J")
+_QUAD_UNITS = ("J", "J", "J", "N*m*s", "N^2*m^2*s", "J", "rad^2*s", "rad^8*s")
 
 
 def trajectory_columns(model: GeneratedModel, tr: Trajectory, s: Series) -> tuple[list[str], np.ndarray]:

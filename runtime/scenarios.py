@@ -26,8 +26,10 @@ SCENARIOS: dict[str, Scenario] = {s.name: s for s in (
     Scenario("friction", "(2) friction, no control", friction=True, control="none"),
     Scenario("friction_pd", "(3) friction + PD", friction=True, control="pd"),
     Scenario("friction_fuzzy", "(4) friction + fuzzy adaptive PD", friction=True, control="fuzzy"),
+    Scenario("friction_fuzzy_smooth", "(4s) friction + smooth fuzzy PD (the tuning variant)",
+             friction=True, control="fuzzy_smooth"),
 )}
-DEFAULT_SCENARIOS = tuple(SCENARIOS)
+DEFAULT_SCENARIOS = ("free", "friction", "friction_pd", "friction_fuzzy")
 
 #: the entries of p zeroed to switch the hinge friction off, per law: with them zero the friction
 #: torque is identically zero (stribeck: mu = 0; lugre: sigma0 = sigma1 = 0, so mu = 0 and the

@@ -161,6 +161,24 @@ int pd_controller_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int 
 #define pd_controller_SZ_RES 1
 #define pd_controller_SZ_IW 0
 #define pd_controller_SZ_W 0
+int controller_smooth(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int controller_smooth_checkout(void);
+void controller_smooth_release(int mem);
+void controller_smooth_incref(void);
+void controller_smooth_decref(void);
+casadi_int controller_smooth_n_in(void);
+casadi_int controller_smooth_n_out(void);
+casadi_real controller_smooth_default_in(casadi_int i);
+const char* controller_smooth_name_in(casadi_int i);
+const char* controller_smooth_name_out(casadi_int i);
+const casadi_int* controller_smooth_sparsity_in(casadi_int i);
+const casadi_int* controller_smooth_sparsity_out(casadi_int i);
+int controller_smooth_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int controller_smooth_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define controller_smooth_SZ_ARG 3
+#define controller_smooth_SZ_RES 1
+#define controller_smooth_SZ_IW 0
+#define controller_smooth_SZ_W 0
 int attitude_error(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int attitude_error_checkout(void);
 void attitude_error_release(int mem);

@@ -23,7 +23,7 @@
 
 #include SD_MODEL_HEADER
 
-#define SD_NQUAD 6
+#define SD_NQUAD 8
 #define SD_MAXX 256
 #define SD_MAXH 32
 #define SD_MAXY (SD_MAXX + SD_NQUAD)
@@ -32,7 +32,7 @@ typedef struct {
     double t_end, rtol, atol, h_init, h_max, h_min;
     double sample_time;  /* 0: continuous control, >0: zero-order hold */
     long max_steps;
-    int control_mode;    /* 0 none, 1 plain PD, 2 fuzzy adaptive PD */
+    int control_mode;    /* 0 none, 1 plain PD, 2 fuzzy adaptive PD, 3 its smooth variant */
     int n_x, n_h;
 } SdOptions;
 
@@ -62,15 +62,20 @@ typedef struct {
     casadi_real w[1024];
 } SdContext;
 
+static int attitude(SdContext *c, const double *x, double *e) {
+    c->arg[0] = x + 3; c->arg[1] = c->quat_ref; c->res[0] = e;
+    return attitude_error(c->arg, c->res, c->iw, c->w, 0);
+}
+
 static int control_torque(SdContext *c, const double *x, double *tau) {
     int nh = c->opt->n_h, i;
     double e[3];
-    const double *quat = x + 3, *omega = x + 7 + nh + 3;
+    const double *omega = x + 7 + nh + 3;
     if (c->mode == 0) { tau[0] = tau[1] = tau[2] = 0.0; return 0; }
-    c->arg[0] = quat; c->arg[1] = c->quat_ref; c->res[0] = e;
-    if (attitude_error(c->arg, c->res, c->iw, c->w, 0)) return 1;
+    if (attitude(c, x, e)) return 1;
     c->arg[0] = e; c->arg[1] = omega; c->arg[2] = c->p; c->res[0] = tau;
     if (c->mode == 1) { if (pd_controller(c->arg, c->res, c->iw, c->w, 0)) return 1; }
+    else if (c->mode == 3) { if (controller_smooth(c->arg, c->res, c->iw, c->w, 0)) return 1; }
     else if (controller(c->arg, c->res, c->iw, c->w, 0)) return 1;
     for (i = 0; i < 3; ++i) if (!isfinite(tau[i])) return 1;
     return 0;
@@ -80,7 +85,8 @@ static int control_torque(SdContext *c, const double *x, double *tau) {
 static int rhs(SdContext *c, const double *y, double *dy, double *wrench, double *tau_f_out,
                double *tau_l_out, double *tau_c_out, double *residual_out) {
     int nx = c->opt->n_x, nh = c->opt->n_h, i;
-    double tau[3], tau_f[SD_MAXH], tau_l[SD_MAXH], residual = 0.0, pf = 0.0, pl = 0.0, pc, a1, a2;
+    double tau[3], tau_f[SD_MAXH], tau_l[SD_MAXH], residual = 0.0, pf = 0.0, pl = 0.0, pc, a1, a2,
+        e[3], e2;
     const double *omega = y + 7 + nh + 3, *theta_dot = y + 7 + nh + 6;
     if (c->holding) memcpy(tau, c->tau_hold, sizeof tau);
     else if (control_torque(c, y, tau)) return 1;
@@ -94,6 +100,9 @@ static int rhs(SdContext *c, const double *y, double *dy, double *wrench, double
     a2 = tau[0] * tau[0] + tau[1] * tau[1] + tau[2] * tau[2];
     dy[nx + 0] = pf; dy[nx + 1] = pl; dy[nx + 2] = pc;
     dy[nx + 3] = a1; dy[nx + 4] = a2; dy[nx + 5] = fabs(pc);
+    if (attitude(c, y, e)) return 1;
+    e2 = e[0] * e[0] + e[1] * e[1] + e[2] * e[2];
+    dy[nx + 6] = e2; dy[nx + 7] = e2 * e2 * e2 * e2;
     for (i = 0; i < nx + SD_NQUAD; ++i) if (!isfinite(dy[i])) return 2;
     if (tau_f_out) memcpy(tau_f_out, tau_f, nh * sizeof(double));
     if (tau_l_out) memcpy(tau_l_out, tau_l, nh * sizeof(double));

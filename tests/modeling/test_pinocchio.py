@@ -16,29 +16,7 @@ from tests.conftest import config_for, model_for
 from tests.modeling.numeric import NumericModel, hinge_torques, random_state
 
 pin = pytest.importorskip("pinocchio", reason="pinocchio (pip package 'pin') is not installed")
-
-
-def _pinocchio_model(cfg):
-    model = pin.Model()
-    model.gravity = pin.Motion.Zero()  # free-floating: no gravity
-    n = cfg.hinge_count
-    masses = [cfg.yoke.mass] + [cfg.panel.mass] * cfg.panel.count
-    inertias = [np.array(cfg.yoke.inertia)] + [np.array(cfg.panel.inertia)] * cfg.panel.count
-    lengths = [cfg.yoke.length] + [cfg.panel.length] * cfg.panel.count
-    bus = model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "bus")
-    model.appendBodyToJoint(bus, pin.Inertia(cfg.bus.mass, np.zeros(3), np.array(cfg.bus.inertia)),
-                            pin.SE3.Identity())
-    parent = bus
-    offset = np.array(cfg.hinges.root_point, float)
-    for k in range(n):
-        axis = np.array(cfg.hinges.axes[k], float)
-        j = model.addJoint(parent, pin.JointModelRevoluteUnaligned(axis),
-                           pin.SE3(np.eye(3), offset), f"hinge{k + 1}")
-        model.appendBodyToJoint(j, pin.Inertia(masses[k], np.array([0, lengths[k] / 2, 0]), inertias[k]),
-                                pin.SE3.Identity())
-        parent = j
-        offset = np.array([0, lengths[k], 0])
-    return model
+from runtime.crosscheck import pinocchio_tree  # noqa: E402
 
 
 @pytest.mark.parametrize("panels", [1, 3])
@@ -46,7 +24,7 @@ def test_mass_matrix_bias_and_wrenches_match_pinocchio(panels):
     cfg = config_for(panels)
     model = model_for(panels)
     num = NumericModel(model, model.params.values(cfg))
-    pm = _pinocchio_model(cfg)
+    pm = pinocchio_tree(cfg)
     data = pm.createData()
     n = cfg.hinge_count
     dep = np.array(cfg.hinges.deployed_angle)

@@ -1,0 +1,208 @@
+"""``solardeploy bench``: the speed figures the issues ask for, measured side by side in one run.
+
+Sections (each skipped, with the reason, when its tool is missing):
+- derivation: a fresh ``solardeploy derive --no-cache`` process (SymPy import included);
+- generation: a fresh ``solardeploy generate --friction stribeck`` (derive + translate + write +
+  compile -O0 + check), the C size, and the -O2 compile time of the full model C;
+- C speed: ns per call of forward_dynamics with the friction loop, and of the frictionless
+  accelerations, from a C harness (-O2, 1e6 calls by default), against Pinocchio's aba on the same
+  tree (frictionless; from Python);
+- simulation: scenario (4) wall time in-process, the default four-scenario CLI run (plots
+  included) as a fresh process, and MuJoCo stepping the frictionless tree for 40 s at 1e-4 s;
+- tuning: the ratio of one cost+gradient evaluation to one cost evaluation.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from codegen.c_emission import emit_c
+from codegen.compile import compile_executable, compile_shared
+from codegen.functions import build_frictionless_dynamics, build_functions
+from modeling.config import load_config
+from modeling.model import derive_cached
+from runtime.models import generated_model, parameter_vector
+
+_HARNESS = """#define _POSIX_C_SOURCE 199309L
+#include <stdio.h>
+#include <stdlib.h>
+#include <time.h>
+#include "bench_model.h"
+static double now(void) {{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return ts.tv_sec + 1e-9 * ts.tv_nsec;
+}}
+static const double X0[{nx}] = {{{x}}};
+static const double P[{np}] = {{{p}}};
+int main(int argc, char **argv) {{
+    long n = argc > 1 ? atol(argv[1]) : 1000000L, i;
+    double x[{nx}], tau[3] = {{0.1, -0.2, 0.05}}, out[{nout}], w6[{nw}], tf[{nh}], res, tl[{nh}],
+        acc = 0.0, t0, t1, t2;
+    const casadi_real *arg[16];
+    casadi_real *r[16];
+    casadi_int iw[64];
+    casadi_real w[64];
+    int k;
+    for (k = 0; k < {nx}; ++k) x[k] = X0[k];
+    arg[0] = x; arg[1] = tau; arg[2] = P;
+    r[0] = out; r[1] = w6; r[2] = tf; r[3] = &res; r[4] = tl;
+    t0 = now();
+    for (i = 0; i < n; ++i) {{ x[{ix}] += 1e-12; forward_dynamics(arg, r, iw, w, 0); acc += out[{iout}]; }}
+    t1 = now();
+    r[0] = out;
+    for (i = 0; i < n; ++i) {{
+        x[{ix}] += 1e-12; forward_dynamics_frictionless(arg, r, iw, w, 0); acc += out[0];
+    }}
+    t2 = now();
+    printf("%.3f %.3f %g\\n", 1e9 * (t1 - t0) / n, 1e9 * (t2 - t1) / n, acc);
+    return 0;
+}}
+"""
+
+
+def _timed_process(cmd: list[str], env: dict | None = None) -> float:
+    t0 = time.perf_counter()
+    subprocess.run(cmd, check=True, capture_output=True, env=env)
+    return time.perf_counter() - t0
+
+
+def bench_derivation(results: dict) -> None:
+    with tempfile.TemporaryDirectory() as tmp:
+        env = {**os.environ, "SOLARDEPLOY_CACHE": tmp}
+        results["derive_reference_s"] = _timed_process(
+            [sys.executable, "-m", "runtime.cli", "derive", "--no-cache"], env)
+
+
+def bench_generation(results: dict, full_o2: bool) -> None:
+    with tempfile.TemporaryDirectory() as tmp:
+        env = {**os.environ, "SOLARDEPLOY_CACHE": str(Path(tmp) / "cache")}
+        results["generate_reference_fresh_s"] = _timed_process(
+            [sys.executable, "-m", "runtime.cli", "generate", "--friction", "stribeck", "--out",
+             str(Path(tmp) / "out")], env)
+        c_file = Path(tmp) / "out" / "array3_stribeck" / "array3_stribeck.c"
+        results["c_source_bytes"] = c_file.stat().st_size
+        results["c_source_lines"] = c_file.read_text().count("\n")
+        if full_o2:
+            t0 = time.perf_counter()
+            compile_shared([c_file], Path(tmp) / "full.so", optimisation="-O2")
+            results["compile_full_c_O2_s"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        compile_shared([c_file], Path(tmp) / "full0.so", optimisation="-O0")
+        results["compile_full_c_O0_s"] = time.perf_counter() - t0
+
+
+def bench_c_speed(results: dict, calls: int) -> None:
+    cfg = load_config()
+    model = derive_cached(cfg.hinge_count, cfg.friction.law)
+    fns = build_functions(model)
+    pair = {"forward_dynamics": fns["forward_dynamics"],
+            "forward_dynamics_frictionless": build_frictionless_dynamics(model)}
+    results["forward_dynamics_sx_instructions"] = fns["forward_dynamics"].n_instructions()
+    results["frictionless_sx_instructions"] = pair["forward_dynamics_frictionless"].n_instructions()
+    p = model.params.values(cfg)
+    n = model.n_hinges
+    rng = np.random.default_rng(0)
+    x = np.zeros(fns["forward_dynamics"].size1_in(0))
+    x[3] = 1.0
+    x[7:7 + n] = rng.uniform(0.3, 1.2, n)
+    x[7 + n:] = rng.normal(scale=0.05, size=x.size - 7 - n)
+    c_text, h_text = emit_c(pair, "bench_model")
+    with tempfile.TemporaryDirectory() as tmp:
+        d = Path(tmp)
+        (d / "bench_model.c").write_text(c_text)
+        (d / "bench_model.h").write_text(h_text)
+        (d / "harness.c").write_text(_HARNESS.format(
+            nx=x.size, np=p.size, x=", ".join(repr(float(v)) for v in x),
+            p=", ".join(repr(float(v)) for v in p), nout=x.size, nw=6 * n, nh=n, ix=7 + n, iout=7 + n))
+        exe = compile_executable([d / "harness.c", d / "bench_model.c"], d / "harness", [d])
+        out = subprocess.run([str(exe), str(calls)], check=True, capture_output=True, text=True).stdout
+    ns_friction, ns_free, _ = out.split()
+    results["c_forward_dynamics_friction_ns"] = float(ns_friction)
+    results["c_forward_dynamics_frictionless_ns"] = float(ns_free)
+    try:
+        import pinocchio as pin
+
+        from runtime.crosscheck import pinocchio_tree
+    except ImportError as exc:
+        results["pinocchio_aba"] = f"skipped: {exc}"
+        return
+    pm = pinocchio_tree(cfg)
+    data = pm.createData()
+    q = np.concatenate([np.zeros(3), [0, 0, 0, 1], x[7:7 + n] - np.array(cfg.hinges.deployed_angle)])
+    v = x[7 + n:13 + 2 * n]
+    tau = rng.normal(size=6 + n)
+    reps = 100_000
+    t0 = time.perf_counter()
+    for _ in range(reps):
+        pin.aba(pm, data, q, v, tau)
+    results["pinocchio_aba_python_ns"] = 1e9 * (time.perf_counter() - t0) / reps
+    results["ratio_c_friction_over_pinocchio_aba"] = (results["c_forward_dynamics_friction_ns"]
+                                                      / results["pinocchio_aba_python_ns"])
+
+
+def bench_simulation(results: dict) -> None:
+    from runtime.scenarios import SCENARIOS, run_scenario
+
+    cfg = load_config()
+    run_scenario(cfg, SCENARIOS["free"])  # builds/loads the library outside the timing
+    walls = []
+    for _ in range(3):
+        walls.append(run_scenario(cfg, SCENARIOS["friction_fuzzy"]).wall_time)
+    results["scenario4_wall_s"] = min(walls)
+    with tempfile.TemporaryDirectory() as tmp:
+        results["simulate_cli_default_s"] = _timed_process(
+            [sys.executable, "-m", "runtime.cli", "simulate", "--out", tmp])
+    try:
+        from runtime.crosscheck import mujoco_deployment
+    except ImportError as exc:
+        results["mujoco_40s_1e-4"] = f"skipped: {exc}"
+        return
+    t0 = time.perf_counter()
+    mujoco_deployment(cfg, generated_model(cfg), duration=40.0, timestep=1e-4)
+    results["mujoco_40s_1e-4_s"] = time.perf_counter() - t0
+
+
+def bench_tuning(results: dict) -> None:
+    try:
+        from runtime.tuning import gradient_cost_ratio
+    except ImportError as exc:
+        results["tuning"] = f"skipped: {exc}"
+        return
+    results.update(gradient_cost_ratio(load_config()))
+
+
+def run_bench(out: Path, calls: int, full_o2: bool, sections: list[str]) -> dict:
+    """Run the chosen sections, print a table, write JSON; returns the results."""
+    if shutil.which(os.environ.get("CC", "gcc")) is None:
+        raise RuntimeError("no C compiler: the benchmark needs gcc (or $CC)")
+    results: dict = {"machine_cpus": os.cpu_count()}
+    table = {"derivation": bench_derivation, "generation": lambda r: bench_generation(r, full_o2),
+             "c_speed": lambda r: bench_c_speed(r, calls), "simulation": bench_simulation,
+             "tuning": bench_tuning}
+    for name in sections:
+        t0 = time.perf_counter()
+        print(f"bench: {name} ...", file=sys.stderr, flush=True)
+        table[name](results)
+        print(f"bench: {name} done in {time.perf_counter() - t0:.1f} s", file=sys.stderr, flush=True)
+    width = max(len(k) for k in results) + 2
+    for key, value in results.items():
+        shown = f"{value:.4g}" if isinstance(value, float) else str(value)
+        print(f"{key:<{width}}{shown}")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(results, indent=1, sort_keys=True) + "\n")
+    print(f"wrote {out}")
+    return results
+
+
+BENCH_SECTIONS = ("derivation", "generation", "c_speed", "simulation", "tuning")
+__all__ = ["BENCH_SECTIONS", "parameter_vector", "run_bench"]

@@ -1,0 +1,302 @@
+"""Gradient-based tuning of the attitude controller through the closed-loop deployment.
+
+The closed loop is a CasADi graph: one fixed RK4 step of [x; cost quadratures] with the fuzzy
+controller evaluated at each stage (continuous control), built from the model's saved
+forward_dynamics, controller and attitude_error, then ``mapaccum``-ed over the horizon. The step
+and its reverse-mode derivative ``adj1_step`` are compiled to C (cached) and loaded with
+``casadi.external``, so the horizon loop and its adjoint sweep run in compiled code and the
+gradient costs a small multiple of one simulation whatever the number of tuned parameters.
+
+Cost (weights from TOML, see :class:`TuningSpec`):
+J = w_error int |e|^2 dt + w_torque int |tau|^2 dt + w_peak (int |e|^8 dt / T)^(1/8) + w_final |e(T)|^2,
+with e in rad, tau in N m, t in s. The (.)^(1/8) mean is a smooth stand-in for the peak error.
+
+Non-smooth parts: the exact fuzzy law (min/max inference, centroid with its case split, clipped
+inputs, saturation, gain floor) is piecewise smooth with thousands of kinks crossed along a
+deployment; central differences of the cost then disagree with the AD gradient by 1e-4..3e-2
+(measured). Tuning therefore uses the smooth variant ``controller_smooth`` (MODEL.md: product rule
+strength, centre-of-sets defuzzification, tanh input and torque limits, softplus gain floor);
+only the triangular memberships' kinks remain (crossed at isolated instants). The tuned gains are
+then reported for both the smooth law (which ``solardeploy simulate --scenario
+friction_fuzzy_smooth`` runs and which reproduces the optimiser's cost) and the exact law.
+The latch keeps its exact form (its Max guard is C1 at contact for e = 1.5).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import sys
+import time
+import tomllib
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from codegen.c_emission import silence_unused_parameters
+from codegen.compile import compile_shared
+from modeling.config import Config, ConfigError
+from modeling.model import cache_dir
+from runtime.integrate import QUADRATURE_NAMES, IntegratorOptions, simulate
+from runtime.models import GeneratedModel, generated_model
+from runtime.scenarios import SCENARIOS, initial_state, scenario_parameters
+
+TUNABLE = ("control.kp[0]", "control.kp[1]", "control.kp[2]", "control.kd[0]", "control.kd[1]",
+           "control.kd[2]", "control.error_scale", "control.rate_scale", "control.dkp_scale",
+           "control.dkd_scale")
+DEFAULT_BOUNDS = {"control.kp": (0.0, 1000.0), "control.kd": (0.0, 10000.0),
+                  "control.error_scale": (1e-4, 1.0), "control.rate_scale": (1e-5, 0.1),
+                  "control.dkp_scale": (0.0, 500.0), "control.dkd_scale": (0.0, 5000.0)}
+
+
+@dataclass(frozen=True)
+class TuningSpec:
+    """What to tune and the cost (SI units)."""
+
+    params: tuple[str, ...] = ("control.kp[0]", "control.kp[1]", "control.kp[2]", "control.kd[0]",
+                               "control.kd[1]", "control.kd[2]")
+    bounds: dict[str, tuple[float, float]] = field(default_factory=dict)
+    w_error: float = 1e4  #: per rad^2 s
+    w_torque: float = 1e-2  #: per N^2 m^2 s
+    w_peak: float = 10.0  #: per rad
+    w_final: float = 1e5  #: per rad^2
+    step: float = 1e-3  #: s, RK4 step of the tuning horizon
+    duration: float | None = None  #: s, default: scenario.duration
+
+    def check(self) -> None:
+        unknown = [p for p in self.params if p not in TUNABLE]
+        if unknown:
+            raise ConfigError(f"tuning.params = {unknown[0]!r}: allowed {', '.join(TUNABLE)}")
+        if not self.params:
+            raise ConfigError("tuning.params = []: name at least one parameter")
+        for name in ("w_error", "w_torque", "w_peak", "w_final"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v >= 0):
+                raise ConfigError(f"tuning.{name} = {v!r}: must be a finite number >= 0")
+        if self.w_error + self.w_torque + self.w_peak + self.w_final <= 0:
+            raise ConfigError("tuning weights are all zero: at least one must be positive")
+        if not (np.isfinite(self.step) and 0 < self.step <= 0.01):
+            raise ConfigError(f"tuning.step = {self.step!r}: must be in (0, 0.01] s")
+        for name, (lo, hi) in self.bounds.items():
+            if name not in TUNABLE:
+                raise ConfigError(f"tuning.bounds.{name}: unknown parameter; allowed {', '.join(TUNABLE)}")
+            if not (np.isfinite(lo) and np.isfinite(hi) and lo <= hi):
+                raise ConfigError(f"tuning.bounds.{name} = [{lo!r}, {hi!r}]: need finite lower <= upper")
+
+    def bound(self, name: str) -> tuple[float, float]:
+        if name in self.bounds:
+            return self.bounds[name]
+        return DEFAULT_BOUNDS[name.split("[")[0]]
+
+
+def load_tuning_spec(path: str | None, params: list[str] | None = None) -> TuningSpec:
+    """[tuning] of a TOML file (keys as the TuningSpec fields; bounds a table name -> [lo, hi])."""
+    data: dict = {}
+    if path:
+        with open(path, "rb") as fh:
+            data = tomllib.load(fh).get("tuning", {})
+    allowed = {"params", "bounds", "w_error", "w_torque", "w_peak", "w_final", "step", "duration"}
+    for key in data:
+        if key not in allowed:
+            raise ConfigError(f"tuning.{key}: unknown key; allowed {', '.join(sorted(allowed))}")
+    kwargs = dict(data)
+    if "params" in kwargs:
+        kwargs["params"] = tuple(kwargs["params"])
+    if params:
+        kwargs["params"] = tuple(params)
+    if "bounds" in kwargs:
+        kwargs["bounds"] = {k: (float(v[0]), float(v[1])) for k, v in kwargs["bounds"].items()}
+    spec = TuningSpec(**kwargs)
+    spec.check()
+    return spec
+
+
+class ClosedLoop:
+    """Cost and gradient of the fuzzy-controlled deployment as compiled CasADi functions."""
+
+    def __init__(self, config: Config, spec: TuningSpec, compiled: bool = True) -> None:
+        spec.check()
+        self.config, self.spec = config, spec
+        self.model: GeneratedModel = generated_model(config)
+        sc = SCENARIOS["friction_fuzzy"]
+        self.p0 = scenario_parameters(config, self.model, sc)
+        self.x0 = initial_state(config, self.model)
+        names = self.model.parameter_names
+        self.index = [names.index(n) for n in spec.params]
+        self.duration = spec.duration or config.scenario.duration
+        self.n_steps = round(self.duration / spec.step)
+        if abs(self.n_steps * spec.step - self.duration) > 1e-9 * self.duration:
+            raise ConfigError(f"tuning.step = {spec.step!r}: must divide the duration {self.duration!r}")
+        step = self._step_function()
+        if compiled:
+            step = self._compiled(step)
+        theta = ca.MX.sym("theta", len(spec.params))
+        y0 = np.concatenate([self.x0, np.zeros(3)])
+        final = step.mapaccum("horizon", self.n_steps)(y0, theta)[:, -1]
+        cost = self._cost(final)
+        self.cost = ca.Function("tuning_cost", [theta], [cost])
+        self.cost_and_gradient = ca.Function("tuning_cost_grad", [theta], [cost, ca.gradient(cost, theta)])
+
+    def _step_function(self) -> ca.Function:
+        m, n = self.model, self.model.n_hinges
+        fd, ctrl, att = (m.function(k) for k in ("forward_dynamics", "controller_smooth", "attitude_error"))
+        y = ca.SX.sym("y", m.n_x + 3)
+        theta = ca.SX.sym("theta", len(self.index))
+        p = ca.SX(ca.DM(self.p0))
+        for k, i in enumerate(self.index):
+            p[i] = theta[k]
+        quat_ref = ca.DM(self.x0[3:7])
+
+        def rate(z: ca.SX) -> ca.SX:
+            x = z[:m.n_x]
+            e = att(x[3:7], quat_ref)
+            tau = ctrl(e, x[10 + n:13 + n], p)
+            e2 = ca.sumsqr(e)
+            return ca.vertcat(fd(x, tau, p)[0], e2, ca.sumsqr(tau), (e2 * e2) * (e2 * e2))
+        h = self.spec.step
+        k1 = rate(y)
+        k2 = rate(y + h / 2 * k1)
+        k3 = rate(y + h / 2 * k2)
+        k4 = rate(y + h * k3)
+        y_next = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        # renormalise the quaternion each step, as the simulation path does
+        q = y_next[3:7]
+        y_next = ca.vertcat(y_next[:3], q / ca.norm_2(q), y_next[7:])
+        return ca.Function("step", [y, theta], [y_next], ["y", "theta"], ["y_next"])
+
+    def _compiled(self, step: ca.Function) -> ca.Function:
+        gen = ca.CodeGenerator("tuning_step.c")
+        gen.add(step)
+        gen.add(step.reverse(1))
+        c_text = silence_unused_parameters(gen.dump())
+        key = hashlib.sha256(c_text.encode()).hexdigest()[:20]
+        folder = cache_dir() / "tuning" / key
+        lib = folder / "libtuning_step.so"
+        if not lib.exists():
+            folder.mkdir(parents=True, exist_ok=True)
+            (folder / "tuning_step.c").write_text(c_text)
+            print("solardeploy: compiling the tuning step and its adjoint (first use) ...",
+                  file=sys.stderr, flush=True)
+            t0 = time.perf_counter()
+            compile_shared([folder / "tuning_step.c"], lib, optimisation="-O1")
+            print(f"solardeploy: compiled in {time.perf_counter() - t0:.1f} s", file=sys.stderr, flush=True)
+        return ca.external("step", str(lib))
+
+    def _cost(self, final: ca.MX) -> ca.MX:
+        s, n_x = self.spec, self.model.n_x
+        int_e2, int_tau2, int_e8 = final[n_x], final[n_x + 1], final[n_x + 2]
+        e_final = self.model.function("attitude_error")(final[3:7], ca.DM(self.x0[3:7]))
+        peak = (int_e8 / self.duration + 1e-300) ** (1.0 / 8.0)
+        return s.w_error * int_e2 + s.w_torque * int_tau2 + s.w_peak * peak + s.w_final * ca.sumsqr(e_final)
+
+    def theta0(self) -> np.ndarray:
+        return self.p0[self.index].copy()
+
+    def evaluate(self, theta: np.ndarray) -> tuple[float, np.ndarray]:
+        c, g = self.cost_and_gradient(theta)
+        return float(c), np.asarray(g).ravel()
+
+    def simulated_cost(self, theta: np.ndarray, rtol: float = 1e-10) -> float:
+        """The same cost from ``solardeploy simulate``'s path (adaptive DOPRI5 in C)."""
+        p = self.p0.copy()
+        p[self.index] = theta
+        tr = simulate(self.model, p, self.x0, self.duration, "fuzzy_smooth", 0.0,
+                      IntegratorOptions(rtol=rtol, atol=rtol * 1e-2))
+        q = dict(zip(QUADRATURE_NAMES, tr.quadratures[-1], strict=True))
+        e_final = np.asarray(self.model.function("attitude_error")(tr.x[-1, 3:7], self.x0[3:7])).ravel()
+        s = self.spec
+        return float(s.w_error * q["error_square_integral"] + s.w_torque * q["control_square_integral"]
+                     + s.w_peak * (q["error_eighth_power_integral"] / self.duration) ** 0.125
+                     + s.w_final * float(e_final @ e_final))
+
+
+def tune(config: Config, spec: TuningSpec, method: str = "lbfgs", max_iter: int = 30,
+         progress=print) -> dict:
+    """Minimise the cost from the configuration's gains; returns a result dict."""
+    if method not in ("lbfgs", "ipopt"):
+        raise ConfigError(f"--method = {method!r}: allowed lbfgs, ipopt")
+    t0 = time.perf_counter()
+    loop = ClosedLoop(config, spec)
+    t_build = time.perf_counter() - t0
+    theta0 = loop.theta0()
+    bounds = [spec.bound(n) for n in spec.params]
+    for name, v, (lo, hi) in zip(spec.params, theta0, bounds, strict=True):
+        if not lo <= v <= hi:
+            raise ConfigError(f"{name} = {v!r}: starting value outside its bounds [{lo}, {hi}]")
+    scale = np.maximum(np.abs(theta0), 1e-6)  # optimise in units of the starting values
+    history: list[dict] = []
+    last = {"theta": theta0}
+
+    def fun(z: np.ndarray) -> tuple[float, np.ndarray]:
+        theta = z * scale
+        c, g = loop.evaluate(theta)
+        step = float(np.linalg.norm(theta - last["theta"]))
+        last["theta"] = theta
+        history.append({"cost": c, "grad_norm": float(np.linalg.norm(g * scale)), "step": step})
+        progress(f"  eval {len(history):3d}: cost {c:.6e}  |grad| {np.linalg.norm(g * scale):.3e}  "
+                 f"|step| {step:.3e}")
+        return c, g * scale
+
+    cost0, _ = fun(theta0 / scale)
+    if method == "lbfgs":
+        import scipy.optimize
+
+        scaled_bounds = [(lo / s, hi / s) for (lo, hi), s in zip(bounds, scale, strict=True)]
+        res = scipy.optimize.minimize(fun, theta0 / scale, jac=True, method="L-BFGS-B",
+                                      bounds=scaled_bounds, options={"maxiter": max_iter})
+        z_best = res.x
+    else:
+        z = ca.MX.sym("z", len(theta0))
+        f = ca.Function("f", [z], [loop.cost(z * scale)])
+        solver = ca.nlpsol("tune", "ipopt", {"x": z, "f": f(z)},
+                           {"ipopt.max_iter": max_iter, "ipopt.hessian_approximation": "limited-memory",
+                            "ipopt.print_level": 5, "print_time": False})
+        sol = solver(x0=theta0 / scale, lbx=[lo / s for (lo, _), s in zip(bounds, scale, strict=True)],
+                     ubx=[hi / s for (_, hi), s in zip(bounds, scale, strict=True)])
+        z_best = np.asarray(sol["x"]).ravel()
+    theta = z_best * scale
+    cost_final, _ = loop.evaluate(theta)
+    return {"params": list(spec.params), "theta0": theta0.tolist(), "theta": theta.tolist(),
+            "cost0": cost0, "cost": cost_final, "evaluations": len(history), "history": history,
+            "build_s": t_build, "wall_s": time.perf_counter() - t0, "loop": loop}
+
+
+def controller_toml(config: Config, params: list[str], theta: np.ndarray) -> str:
+    """The [control] section with the tuned values, as ``solardeploy simulate --config`` reads it."""
+    c = config.control
+    values = {"kp": list(c.kp), "kd": list(c.kd), "torque_limit": c.torque_limit,
+              "error_scale": c.error_scale, "rate_scale": c.rate_scale, "dkp_scale": c.dkp_scale,
+              "dkd_scale": c.dkd_scale, "sample_time": c.sample_time}
+    for name, v in zip(params, theta, strict=True):
+        key = name.removeprefix("control.")
+        if "[" in key:
+            base, idx = key[:-1].split("[")
+            values[base][int(idx)] = float(v)
+        else:
+            values[key] = float(v)
+    lines = ["# tuned by `solardeploy tune`", "[control]"]
+    for key, v in values.items():
+        lines.append(f"{key} = [{', '.join(repr(float(x)) for x in v)}]" if isinstance(v, list)
+                     else f"{key} = {float(v)!r}")
+    return "\n".join(lines) + "\n"
+
+
+def gradient_cost_ratio(config: Config, repeats: int = 3) -> dict:
+    """Wall time of cost+gradient over cost alone, for 2, 6 and 10 tuned parameters (bench)."""
+    out = {}
+    for params in (TUNABLE[:2], TUNABLE[:6], TUNABLE):
+        loop = ClosedLoop(config, TuningSpec(params=params))
+        theta = loop.theta0()
+        t_cost = min(_timed(loop.cost, theta) for _ in range(repeats))
+        t_grad = min(_timed(loop.evaluate, theta) for _ in range(repeats))
+        out[f"tuning_cost_s_{len(params)}p"] = t_cost
+        out[f"tuning_gradient_over_cost_{len(params)}p"] = t_grad / t_cost
+    return out
+
+
+def _timed(fn, *args) -> float:
+    t0 = time.perf_counter()
+    fn(*args)
+    return time.perf_counter() - t0
+
+
