@@ -30,7 +30,7 @@ from codegen.compile import compile_executable, compile_shared
 from codegen.functions import build_frictionless_dynamics, build_functions
 from modeling.config import load_config
 from modeling.model import derive_cached
-from runtime.models import generated_model, parameter_vector
+from runtime.models import parameter_vector
 
 _HARNESS = """#define _POSIX_C_SOURCE 199309L
 #include <stdio.h>
@@ -132,7 +132,7 @@ def bench_c_speed(results: dict, calls: int) -> None:
     try:
         import pinocchio as pin
 
-        from runtime.crosscheck import pinocchio_tree
+        from runtime.crosscheck.pinocchio_tree import pinocchio_tree
     except ImportError as exc:
         results["pinocchio_aba"] = f"skipped: {exc}"
         return
@@ -163,13 +163,18 @@ def bench_simulation(results: dict) -> None:
         results["simulate_cli_default_s"] = _timed_process(
             [sys.executable, "-m", "runtime.cli", "simulate", "--out", tmp])
     try:
-        from runtime.crosscheck import mujoco_deployment
+        import mujoco
+
+        from runtime.crosscheck.mujoco_tree import mjcf
     except ImportError as exc:
         results["mujoco_40s_1e-4"] = f"skipped: {exc}"
         return
+    mj = mujoco.MjModel.from_xml_string(mjcf(cfg, 1e-4))
+    data = mujoco.MjData(mj)
     t0 = time.perf_counter()
-    mujoco_deployment(cfg, generated_model(cfg), duration=40.0, timestep=1e-4)
-    results["mujoco_40s_1e-4_s"] = time.perf_counter() - t0
+    for _ in range(400_000):  # bare mj_step (springs and cable loops native, no latch callback)
+        mujoco.mj_step(mj, data)
+    results["mujoco_mj_step_40s_at_1e-4_s"] = time.perf_counter() - t0
 
 
 def bench_tuning(results: dict) -> None:

@@ -211,12 +211,12 @@ class ClosedLoop:
 
 
 def tune(config: Config, spec: TuningSpec, method: str = "lbfgs", max_iter: int = 30,
-         progress=print) -> dict:
+         progress=print, compiled: bool = True) -> dict:
     """Minimise the cost from the configuration's gains; returns a result dict."""
     if method not in ("lbfgs", "ipopt"):
         raise ConfigError(f"--method = {method!r}: allowed lbfgs, ipopt")
     t0 = time.perf_counter()
-    loop = ClosedLoop(config, spec)
+    loop = ClosedLoop(config, spec, compiled)
     t_build = time.perf_counter() - t0
     theta0 = loop.theta0()
     bounds = [spec.bound(n) for n in spec.params]

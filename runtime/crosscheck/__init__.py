@@ -1,5 +1,5 @@
-"""Independent multibody codes built from the same configuration (Pinocchio, MuJoCo)."""
+"""Independent multibody codes built from the same configuration (Pinocchio, MuJoCo).
 
-from runtime.crosscheck.pinocchio_tree import pinocchio_tree
-
-__all__ = ["pinocchio_tree"]
+Import the submodules directly (``runtime.crosscheck.pinocchio_tree``,
+``runtime.crosscheck.mujoco_tree``); each needs its package from the test extra.
+"""

@@ -16,7 +16,7 @@ from tests.conftest import config_for, model_for
 from tests.modeling.numeric import NumericModel, hinge_torques, random_state
 
 pin = pytest.importorskip("pinocchio", reason="pinocchio (pip package 'pin') is not installed")
-from runtime.crosscheck import pinocchio_tree  # noqa: E402
+from runtime.crosscheck.pinocchio_tree import pinocchio_tree  # noqa: E402
 
 
 @pytest.mark.parametrize("panels", [1, 3])

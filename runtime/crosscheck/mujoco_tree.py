@@ -1,0 +1,114 @@
+"""The array in MuJoCo, from the same configuration, for the frictionless trajectory comparison.
+
+MJCF written here: a free joint for the bus (body frame at its CoM), one hinge joint per hinge at
+H_k about a_k with the bodies' frames parallel to the bus's in the deployed configuration, so
+that MuJoCo's joint angle is phi_k = theta_k - deployed_k. The drive springs are the joints'
+stiffness (springref 0), the closed cable loops fixed tendons with stiffness k_j over
+(2 phi_1 - phi_2) and (phi_j - phi_j+1) (equal to MODEL.md's theta combinations because
+2 deployed_1 = deployed_2 and deployed_j = deployed_j+1), and the latch torques
+(STEP * BISTOP, re-implemented here in numpy from MODEL.md) are applied through qfrc_applied at
+the start of every step. No gravity, no contacts, RK4 at the given time step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from modeling.config import Config
+
+
+def _vec(v) -> str:
+    return " ".join(repr(float(x)) for x in np.ravel(v))
+
+
+def mjcf(cfg: Config, timestep: float) -> str:
+    """MJCF text of the array (deployed reference configuration)."""
+    n = cfg.hinge_count
+    masses = [cfg.yoke.mass] + [cfg.panel.mass] * cfg.panel.count
+    inertias = [np.array(cfg.yoke.inertia)] + [np.array(cfg.panel.inertia)] * cfg.panel.count
+    lengths = [cfg.yoke.length] + [cfg.panel.length] * cfg.panel.count
+
+    def full(i: np.ndarray) -> str:
+        return _vec([i[0, 0], i[1, 1], i[2, 2], i[0, 1], i[0, 2], i[1, 2]])
+
+    body = (f'<body name="bus" pos="0 0 0"><freejoint name="bus"/>'
+            f'<inertial pos="0 0 0" mass="{cfg.bus.mass!r}" fullinertia="{full(np.array(cfg.bus.inertia))}"/>')
+    closing = "</body>"
+    offset = np.array(cfg.hinges.root_point, float)
+    for k in range(n):
+        body += (f'<body name="b{k + 1}" pos="{_vec(offset)}">'
+                 f'<joint name="h{k + 1}" type="hinge" axis="{_vec(cfg.hinges.axes[k])}" pos="0 0 0" '
+                 f'stiffness="{cfg.springs.k_drive!r}" springref="0" damping="0" armature="0"/>'
+                 f'<inertial pos="0 {lengths[k] / 2!r} 0" mass="{masses[k]!r}" fullinertia="{full(inertias[k])}"/>')
+        closing += "</body>"
+        offset = np.array([0.0, lengths[k], 0.0])
+    k1 = cfg.ccl.cable_stiffness * cfg.ccl.r1**2
+    tendons = [f'<fixed name="ccl1" stiffness="{k1!r}" springlength="0">'
+               '<joint joint="h1" coef="2"/><joint joint="h2" coef="-1"/></fixed>'] if n >= 2 else []
+    for j in range(2, n):
+        tendons.append(f'<fixed name="ccl{j}" stiffness="{k1 / 4!r}" springlength="0">'
+                       f'<joint joint="h{j}" coef="1"/><joint joint="h{j + 1}" coef="-1"/></fixed>')
+    return (f'<mujoco model="solardeploy"><option timestep="{timestep!r}" integrator="RK4" gravity="0 0 0">'
+            '<flag contact="disable" constraint="disable"/></option>'
+            f'<worldbody>{body}{closing[len("</body>"):]}</body></worldbody>'
+            f'<tendon>{"".join(tendons)}</tendon></mujoco>')
+
+
+def _step(x: np.ndarray, x0: float, h0: float, x1: float, h1: float) -> np.ndarray:
+    s = np.clip((x - x0) / (x1 - x0), 0.0, 1.0)
+    return h0 + (h1 - h0) * s * s * (3.0 - 2.0 * s)
+
+
+def latch_torques(cfg: Config, theta: np.ndarray, theta_dot: np.ndarray) -> np.ndarray:
+    """MODEL.md's STEP(theta, x1, 0, x2, 1) * BISTOP(theta, theta_dot, x3, x4, k, e, cmax, d)."""
+    lt = cfg.latch
+    dep = np.array(cfg.hinges.deployed_angle)
+    x1, x2, x3, x4 = dep + lt.x1_offset, dep + lt.x2_offset, dep + lt.x3_offset, dep + lt.x4_offset
+    below = np.maximum(0.0, lt.k * np.maximum(x3 - theta, 0.0) ** lt.e
+                       - _step(theta, x3 - lt.d, lt.cmax, x3, 0.0) * theta_dot)
+    above = np.minimum(0.0, -lt.k * np.maximum(theta - x4, 0.0) ** lt.e
+                       - _step(theta, x4, 0.0, x4 + lt.d, lt.cmax) * theta_dot)
+    bistop = np.where(theta < x3, below, np.where(theta > x4, above, 0.0))
+    return _step(theta, x1, 0.0, x2, 1.0) * bistop
+
+
+@dataclass
+class MujocoRun:
+    t: np.ndarray
+    theta: np.ndarray  #: (n, hinges) rad, MODEL.md's theta
+    quat: np.ndarray  #: (n, 4) bus attitude (w, x, y, z)
+    position: np.ndarray  #: (n, 3) bus CoM, m
+    wall_time: float
+
+
+def mujoco_deployment(cfg: Config, duration: float, timestep: float = 1e-4,
+                      output_step: float = 0.01) -> MujocoRun:
+    """Step the frictionless deployment in MuJoCo from the scenario's initial angles."""
+    import time
+
+    model = mujoco.MjModel.from_xml_string(mjcf(cfg, timestep))
+    data = mujoco.MjData(model)
+    n = cfg.hinge_count
+    dep = np.array(cfg.hinges.deployed_angle)
+    data.qpos[7:7 + n] = np.array(cfg.scenario.initial_angles) - dep
+    mujoco.mj_forward(model, data)
+    every = round(output_step / timestep)
+    steps = round(duration / timestep)
+    out_t, out_th, out_q, out_r = [], [], [], []
+    t0 = time.perf_counter()
+    for i in range(steps + 1):
+        if i % every == 0:
+            out_t.append(data.time)
+            out_th.append(data.qpos[7:7 + n] + dep)
+            out_q.append(data.qpos[3:7].copy())
+            out_r.append(data.qpos[0:3].copy())
+        if i == steps:
+            break
+        theta = data.qpos[7:7 + n] + dep
+        data.qfrc_applied[6:6 + n] = latch_torques(cfg, theta, data.qvel[6:6 + n])
+        mujoco.mj_step(model, data)
+    return MujocoRun(np.array(out_t), np.array(out_th), np.array(out_q), np.array(out_r),
+                     time.perf_counter() - t0)

@@ -1,0 +1,77 @@
+"""Controller tuning: AD gradient vs central differences, the optimiser lowers the cost, the
+simulate path reproduces the cost, bad input is named."""
+
+from __future__ import annotations
+
+from functools import cache
+
+import numpy as np
+import pytest
+
+from modeling.config import ConfigError, config_from_dict, load_config
+from runtime.tuning import ClosedLoop, TuningSpec, controller_toml, load_tuning_spec, tune
+
+PARAMS = ("control.kp[0]", "control.kd[2]", "control.dkp_scale", "control.error_scale",
+          "control.rate_scale")
+
+
+def _short_config(duration: float = 2.0):
+    """The reference array started 0.25 rad short of deployed: the latch impacts happen early."""
+    d = load_config().to_dict()
+    d["scenario"]["initial_angles"] = [a - 0.25 for a in d["hinges"]["deployed_angle"]]
+    d["scenario"]["duration"] = duration
+    return config_from_dict(d)
+
+
+SPEC = TuningSpec(params=PARAMS, step=2.5e-4)
+
+
+@cache
+def _loop() -> ClosedLoop:
+    return ClosedLoop(_short_config(), SPEC)  # compiled step + adjoint (cached on disk)
+
+
+@pytest.mark.parametrize("point", [0, 1])
+def test_gradient_matches_central_differences(point):
+    loop = _loop()
+    theta = loop.theta0() * (1.0 if point == 0 else np.array([1.5, 0.7, 1.3, 0.8, 1.2]))
+    cost, grad = loop.evaluate(theta)
+    assert cost > 0
+    scale = np.max(np.abs(grad))
+    for i in range(len(theta)):
+        d = 1e-6 * abs(theta[i])
+        up, down = theta.copy(), theta.copy()
+        up[i] += d
+        down[i] -= d
+        fd = (float(loop.cost(up)) - float(loop.cost(down))) / (2 * d)
+        # relative to the component, or to the gradient's largest component when this one is
+        # tiny (kp[0] barely matters over 2 s and central differences then see membership kinks)
+        assert abs(grad[i] - fd) <= 1e-5 * max(abs(fd), 1e-3 * scale), (PARAMS[i], grad[i], fd)
+
+
+def test_tuning_lowers_cost_and_simulate_path_reproduces_it():
+    cfg = _short_config()
+    spec = SPEC
+    result = tune(cfg, spec, "lbfgs", max_iter=3, progress=lambda m: None)
+    assert result["cost"] < 0.9 * result["cost0"]
+    loop = result["loop"]
+    theta = np.array(result["theta"])
+    assert loop.simulated_cost(theta) == pytest.approx(result["cost"], rel=1e-6)
+    # the written section is accepted by the configuration loader and holds the tuned values
+    import tomllib
+    tuned = load_config(None, tomllib.loads(controller_toml(cfg, list(spec.params), theta)))
+    assert tuned.control.kp[0] == pytest.approx(theta[0], rel=1e-15)
+    assert tuned.control.error_scale == pytest.approx(theta[3], rel=1e-15)
+
+
+def test_bad_tuning_input_is_named(tmp_path):
+    with pytest.raises(ConfigError, match=r"tuning.params = 'control\.kq\[0\]'"):
+        TuningSpec(params=("control.kq[0]",)).check()
+    with pytest.raises(ConfigError, match=r"tuning.bounds.control.kp\[0\] = \[5.0, 1.0\]"):
+        TuningSpec(bounds={"control.kp[0]": (5.0, 1.0)}).check()
+    with pytest.raises(ConfigError, match="tuning.w_torque = -1"):
+        TuningSpec(w_torque=-1.0).check()
+    f = tmp_path / "t.toml"
+    f.write_text("[tuning]\nweights = 3\n")
+    with pytest.raises(ConfigError, match="tuning.weights: unknown key"):
+        load_tuning_spec(str(f))
