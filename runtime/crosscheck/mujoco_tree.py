@@ -42,7 +42,8 @@ def mjcf(cfg: Config, timestep: float) -> str:
         body += (f'<body name="b{k + 1}" pos="{_vec(offset)}">'
                  f'<joint name="h{k + 1}" type="hinge" axis="{_vec(cfg.hinges.axes[k])}" pos="0 0 0" '
                  f'stiffness="{cfg.springs.k_drive!r}" springref="0" damping="0" armature="0"/>'
-                 f'<inertial pos="0 {lengths[k] / 2!r} 0" mass="{masses[k]!r}" fullinertia="{full(inertias[k])}"/>')
+                 f'<inertial pos="0 {lengths[k] / 2!r} 0" mass="{masses[k]!r}" '
+                 f'fullinertia="{full(inertias[k])}"/>')
         closing += "</body>"
         offset = np.array([0.0, lengths[k], 0.0])
     k1 = cfg.ccl.cable_stiffness * cfg.ccl.r1**2

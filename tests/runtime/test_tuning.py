@@ -69,9 +69,9 @@ def test_bad_tuning_input_is_named(tmp_path):
         TuningSpec(params=("control.kq[0]",)).check()
     with pytest.raises(ConfigError, match=r"tuning.bounds.control.kp\[0\] = \[5.0, 1.0\]"):
         TuningSpec(bounds={"control.kp[0]": (5.0, 1.0)}).check()
-    with pytest.raises(ConfigError, match="tuning.w_torque = -1"):
+    with pytest.raises(ConfigError, match=r"tuning\.w_torque = -1"):
         TuningSpec(w_torque=-1.0).check()
     f = tmp_path / "t.toml"
     f.write_text("[tuning]\nweights = 3\n")
-    with pytest.raises(ConfigError, match="tuning.weights: unknown key"):
+    with pytest.raises(ConfigError, match=r"tuning\.weights: unknown key"):
         load_tuning_spec(str(f))
