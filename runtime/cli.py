@@ -193,6 +193,25 @@ def _settling_time(t, err_deg, band: float) -> str:
     return "never" if last == len(t) - 1 else f"{t[last + 1]:.2f}"
 
 
+def _cmd_validate(args: argparse.Namespace) -> int:
+    from modeling.config import load_config
+    from runtime.validate import validate
+
+    rows = validate(load_config(args.config), Path(args.out))
+    failed = 0
+    for r in rows:
+        if r.get("skipped"):
+            print(f"SKIP  {r['comparison']}: {r['skipped']}")
+            continue
+        value = r.get("max_relative_difference", r.get("max_difference"))
+        kind = "rel" if "max_relative_difference" in r else "abs"
+        status = "PASS" if r["pass"] else "FAIL"
+        failed += not r["pass"]
+        print(f"{status}  {r['comparison']:<70s} {kind} {value:.3e}  (tolerance {r['tolerance']:.0e})")
+    print(f"wrote {Path(args.out) / 'validate.json'}")
+    return 1 if failed else 0
+
+
 def _cmd_config(args: argparse.Namespace) -> int:
     from modeling.config import default_config_text, load_config
 
@@ -253,6 +272,11 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--max-iter", type=int, default=15, help="optimiser iterations")
     t.add_argument("--out", default="tuned.toml", help="output TOML (default: %(default)s)")
     t.set_defaults(func=_cmd_tune)
+
+    v = sub.add_parser("validate", help="compare the dynamics with Pinocchio and MuJoCo")
+    v.add_argument("--config", help="TOML configuration read over the default")
+    v.add_argument("--out", default="solardeploy-validate", help="output directory (default: %(default)s)")
+    v.set_defaults(func=_cmd_validate)
 
     c = sub.add_parser("config", help="validate a configuration file or print the default")
     c.add_argument("file", nargs="?", help="TOML file (default: the shipped default)")
