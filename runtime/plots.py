@@ -31,8 +31,8 @@ def _save(fig: plt.Figure, path: Path) -> Path:
     for ax in fig.axes:
         if ax.get_visible():
             ax.grid(True, alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.subplots_adjust(left=0.09, right=0.98, bottom=0.08, top=0.9, wspace=0.28, hspace=0.35)
+    fig.savefig(path, dpi=100)
     plt.close(fig)
     return path
 
