@@ -75,3 +75,10 @@ def test_bad_tuning_input_is_named(tmp_path):
     f.write_text("[tuning]\nweights = 3\n")
     with pytest.raises(ConfigError, match=r"tuning\.weights: unknown key"):
         load_tuning_spec(str(f))
+
+
+def test_ipopt_lowers_cost_too():
+    result = tune(_short_config(), SPEC, "ipopt", max_iter=2, progress=lambda m: None)
+    assert result["cost"] < 0.95 * result["cost0"]
+    lo, hi = SPEC.bound("control.kd[2]")
+    assert lo <= result["theta"][1] <= hi
