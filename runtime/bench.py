@@ -30,7 +30,6 @@ from codegen.compile import compile_executable, compile_shared
 from codegen.functions import build_frictionless_dynamics, build_functions
 from modeling.config import load_config
 from modeling.model import derive_cached
-from runtime.models import parameter_vector
 
 _HARNESS = """#define _POSIX_C_SOURCE 199309L
 #include <stdio.h>
@@ -210,4 +209,3 @@ def run_bench(out: Path, calls: int, full_o2: bool, sections: list[str]) -> dict
 
 
 BENCH_SECTIONS = ("derivation", "generation", "c_speed", "simulation", "tuning")
-__all__ = ["BENCH_SECTIONS", "parameter_vector", "run_bench"]

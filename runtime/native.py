@@ -44,12 +44,6 @@ class SdSummary(ctypes.Structure):
                 ("peak_friction_residual", ctypes.c_double), ("fail_t", ctypes.c_double)]
 
 
-def _runtime_source(model: GeneratedModel) -> str:
-    functions = {name: model.function(name) for name in RUNTIME_FUNCTIONS}
-    c_text, _ = emit_c(functions, f"{model.name}_runtime")
-    return c_text
-
-
 def simulation_library(model: GeneratedModel) -> ctypes.CDLL:
     """Load (building on first use) the simulation library of ``model``."""
     return _library(model.folder, model.name)
@@ -58,9 +52,7 @@ def simulation_library(model: GeneratedModel) -> ctypes.CDLL:
 @cache
 def _library(folder: Path, name: str) -> ctypes.CDLL:
     model = GeneratedModel(name, folder, {})
-    c_text = _runtime_source(model)
-    _, h_text = emit_c({name: model.function(name) for name in RUNTIME_FUNCTIONS},
-                       f"{model.name}_runtime")
+    c_text, h_text = emit_c({fn: model.function(fn) for fn in RUNTIME_FUNCTIONS}, f"{name}_runtime")
     digest = hashlib.sha256()
     for part in (c_text, h_text, SIMULATE_C.read_text(), " ".join(WARNING_FLAGS), "-O2"):
         digest.update(part.encode())
