@@ -41,6 +41,8 @@ from runtime.integrate import QUADRATURE_NAMES, IntegratorOptions, simulate
 from runtime.models import GeneratedModel, generated_model
 from runtime.scenarios import SCENARIOS, initial_state, scenario_parameters
 
+#: optimisation of the compiled tuning step and adjoint
+TUNING_OPTIMISATION = "-O1"
 TUNABLE = ("control.kp[0]", "control.kp[1]", "control.kp[2]", "control.kd[0]", "control.kd[1]",
            "control.kd[2]", "control.error_scale", "control.rate_scale", "control.dkp_scale",
            "control.dkd_scale")
@@ -130,12 +132,26 @@ class ClosedLoop:
         step = self._step_function()
         if compiled:
             step = self._compiled(step)
-        theta = ca.MX.sym("theta", len(spec.params))
-        y0 = np.concatenate([self.x0, np.zeros(3)])
-        final = step.mapaccum("horizon", self.n_steps)(y0, theta)[:, -1]
+        n_theta = len(spec.params)
+        theta = ca.MX.sym("theta", n_theta)
+        self.y0 = np.concatenate([self.x0, np.zeros(3)])
+        self._horizon = step.mapaccum("horizon", self.n_steps)
+        final = self._horizon(self.y0, theta)[:, -1]
         cost = self._cost(final)
+        #: cost alone (and through CasADi's own AD of the mapaccum: IPOPT's path)
         self.cost = ca.Function("tuning_cost", [theta], [cost])
-        self.cost_and_gradient = ca.Function("tuning_cost_grad", [theta], [cost, ca.gradient(cost, theta)])
+        y_final = ca.MX.sym("y_final", self.y0.size)
+        j_final = self._cost(y_final)
+        self._terminal = ca.Function("terminal", [y_final], [j_final, ca.gradient(j_final, y_final)])
+        # the discrete adjoint, swept backwards by hand: lambda_k = (d y_k+1 / d y_k)^T lambda_k+1 and
+        # g += (d y_k+1 / d theta)^T lambda_k+1, one adj1_step per step over the stored states
+        reverse = step.reverse(1)
+        acc, y_k, y_next = (ca.MX.sym(n, s) for n, s in (("acc", self.y0.size + n_theta),
+                                                        ("y_k", self.y0.size), ("y_next", self.y0.size)))
+        adj_y, adj_theta = reverse(y_k, theta, y_next, acc[:self.y0.size])
+        adjoint_step = ca.Function("adjoint_step", [acc, y_k, theta, y_next],
+                                   [ca.vertcat(adj_y, acc[self.y0.size:] + adj_theta)])
+        self._adjoint = adjoint_step.mapaccum("adjoint", self.n_steps)
 
     def _step_function(self) -> ca.Function:
         m, n = self.model, self.model.n_hinges
@@ -169,7 +185,7 @@ class ClosedLoop:
         gen.add(step)
         gen.add(step.reverse(1))
         c_text = silence_unused_parameters(gen.dump())
-        key = hashlib.sha256(c_text.encode()).hexdigest()[:20]
+        key = hashlib.sha256((c_text + TUNING_OPTIMISATION).encode()).hexdigest()[:20]
         folder = cache_dir() / "tuning" / key
         lib = folder / "libtuning_step.so"
         if not lib.exists():
@@ -178,7 +194,7 @@ class ClosedLoop:
             print("solardeploy: compiling the tuning step and its adjoint (first use) ...",
                   file=sys.stderr, flush=True)
             t0 = time.perf_counter()
-            compile_shared([folder / "tuning_step.c"], lib, optimisation="-O1")
+            compile_shared([folder / "tuning_step.c"], lib, optimisation=TUNING_OPTIMISATION)
             print(f"solardeploy: compiled in {time.perf_counter() - t0:.1f} s", file=sys.stderr, flush=True)
         return ca.external("step", str(lib))
 
@@ -193,8 +209,13 @@ class ClosedLoop:
         return self.p0[self.index].copy()
 
     def evaluate(self, theta: np.ndarray) -> tuple[float, np.ndarray]:
-        c, g = self.cost_and_gradient(theta)
-        return float(c), np.asarray(g).ravel()
+        """Cost and its exact gradient: one forward sweep storing the states, one adjoint sweep."""
+        states = np.asarray(self._horizon(self.y0, theta))
+        cost, seed = self._terminal(states[:, -1])
+        before = np.column_stack([self.y0, states[:, :-1]])
+        acc = self._adjoint(np.concatenate([np.asarray(seed).ravel(), np.zeros(len(self.index))]),
+                            before[:, ::-1], theta, states[:, ::-1])
+        return float(cost), np.asarray(acc[self.y0.size:, -1]).ravel()
 
     def simulated_cost(self, theta: np.ndarray, rtol: float = 1e-10) -> float:
         """The same cost from ``solardeploy simulate``'s path (adaptive DOPRI5 in C)."""

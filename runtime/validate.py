@@ -7,6 +7,11 @@ comparison), as a table of comparisons with tolerances, JSON and figures.
 - MuJoCo: the frictionless 40 s deployment with springs, cable loops and latches, RK4 at 1e-4 s,
   against solardeploy's DOPRI5 at rtol 1e-11: hinge angles, bus attitude and position.
 
+- Newton-Euler brute force (runtime.crosscheck.newton_euler): the friction deployment, which
+  neither code can express with load-dependent friction, against numpy Newton-Euler per body with
+  the friction loop iterated to convergence, integrated by scipy's DOP853: hinge angles over
+  15 s (through the latch impacts); and forward dynamics at random states, both friction laws.
+
 Each comparison is skipped with the reason when its package is missing.
 """
 
@@ -18,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from modeling.config import Config
+from runtime.crosscheck.hinge_loads import cable_loop_torques
 from runtime.integrate import IntegratorOptions
 from runtime.models import generated_model
 from runtime.scenarios import SCENARIOS, run_scenario, scenario_parameters
@@ -27,6 +33,10 @@ PINOCCHIO_TOLERANCE = 1e-9
 #: difference is set by the impacts: measured 5.6e-4 rad; before the first contact 1e-11 rad.
 MUJOCO_ANGLE_TOLERANCE = 1e-3
 MUJOCO_PRE_CONTACT_TOLERANCE = 1e-8
+#: both integrators at rtol 1e-11 (measured difference in the note / validate.json)
+BRUTE_FORCE_ANGLE_TOLERANCE = 1e-6
+BRUTE_FORCE_DURATION = 15.0
+BRUTE_FORCE_STATE_TOLERANCE = 1e-9
 
 
 def _rel(a: np.ndarray, b: np.ndarray) -> float:
@@ -63,7 +73,7 @@ def pinocchio_comparison(cfg: Config, samples: int = 20, seed: int = 0) -> list[
         x_dot, wrench, _, _, tau_latch = (np.asarray(v) for v in fd(x, tau_c, p))
         u_dot = x_dot[7 + n:13 + 2 * n].ravel()
         # generalized forces: control on the bus, hinge torques = drive + CCL + latch (friction zero)
-        hinge = (cfg.springs.k_drive * (dep - theta) + _ccl_torques(cfg, theta) + tau_latch.ravel())
+        hinge = (cfg.springs.k_drive * (dep - theta) + cable_loop_torques(cfg, theta) + tau_latch.ravel())
         tau_pin = np.concatenate([np.zeros(3), tau_c, hinge])
         u_dot_pin = pin.aba(pm, data, q_pin, u, tau_pin)
         worst["accelerations vs aba (springs, CCL, latch, control)"] = max(
@@ -73,20 +83,6 @@ def pinocchio_comparison(cfg: Config, samples: int = 20, seed: int = 0) -> list[
         worst["hinge wrenches (rnea data.f)"] = max(worst["hinge wrenches (rnea data.f)"], _rel(wrench, w_pin))
     return [{"comparison": f"Pinocchio: {k}", "max_relative_difference": v, "tolerance": PINOCCHIO_TOLERANCE,
              "pass": v <= PINOCCHIO_TOLERANCE, "samples": samples} for k, v in worst.items()]
-
-
-def _ccl_torques(cfg: Config, theta: np.ndarray) -> np.ndarray:
-    k1 = cfg.ccl.cable_stiffness * cfg.ccl.r1**2
-    q = np.zeros_like(theta)
-    if theta.size >= 2:
-        s = 2 * theta[0] - theta[1]
-        q[0] -= 2 * k1 * s
-        q[1] += k1 * s
-    for j in range(1, theta.size - 1):
-        s = theta[j] - theta[j + 1]
-        q[j] -= k1 / 4 * s
-        q[j + 1] += k1 / 4 * s
-    return q
 
 
 def mujoco_comparison(cfg: Config, out_dir: Path | None, duration: float = 40.0,
@@ -159,10 +155,101 @@ def _plot_mujoco(out_dir: Path, t, th_sd, th_mj, e_sd, e_mj, r_sd, r_mj) -> None
     plt.close(fig)
 
 
+def brute_force_state_comparison(cfg: Config, samples: int = 20, seed: int = 0) -> list[dict]:
+    """forward_dynamics (u_dot, W, T_f, and for LuGre z_dot) against the brute-force Newton-Euler at
+    random states with friction on, as max relative differences."""
+    from runtime.crosscheck.newton_euler import BruteForceDynamics
+
+    model = generated_model(cfg)
+    p = scenario_parameters(cfg, model, SCENARIOS["friction"])
+    fd = model.function("forward_dynamics")
+    ref = BruteForceDynamics(cfg)
+    n = model.n_hinges
+    lugre = cfg.friction.law == "lugre"
+    rng = np.random.default_rng(seed)
+    dep = np.array(cfg.hinges.deployed_angle)
+    worst = {"accelerations": 0.0, "hinge wrenches": 0.0, "friction torques": 0.0}
+    for _ in range(samples):
+        theta = dep + rng.uniform(-2.5, 0.008, n)
+        # hinge rates from stick (|s| << v_t) to slip, so both branches of the law are exercised
+        u = np.concatenate([rng.normal(scale=0.05, size=6), rng.normal(size=n) * 10.0 ** rng.uniform(-4, 0, n)])
+        tau_c = rng.normal(size=3)
+        z = rng.normal(scale=1e-6, size=n) if lugre else None
+        quat = rng.normal(size=4)
+        x = np.concatenate([rng.normal(size=3), quat / np.linalg.norm(quat), theta, u]
+                           + ([z] if lugre else []))
+        x_dot, wrench, t_f, _, _ = (np.asarray(v) for v in fd(x, tau_c, p))
+        u_dot_ref, w_ref, t_f_ref = ref.accelerations(theta, u, tau_c, z)
+        worst["accelerations"] = max(worst["accelerations"], _rel(x_dot[7 + n:13 + 2 * n].ravel(), u_dot_ref))
+        worst["hinge wrenches"] = max(worst["hinge wrenches"], _rel(wrench, w_ref.T))
+        worst["friction torques"] = max(worst["friction torques"], _rel(t_f.ravel(), t_f_ref))
+    return [{"comparison": f"Newton-Euler brute force ({cfg.friction.law}): {k} at random states",
+             "max_relative_difference": v, "tolerance": BRUTE_FORCE_STATE_TOLERANCE,
+             "pass": v <= BRUTE_FORCE_STATE_TOLERANCE, "samples": samples} for k, v in worst.items()]
+
+
+def brute_force_comparison(cfg: Config, out_dir: Path | None, duration: float = BRUTE_FORCE_DURATION,
+                           rtol: float = 1e-11) -> list[dict]:
+    """The friction deployment (no control) against the brute-force Newton-Euler reference."""
+    from runtime.crosscheck.newton_euler import reference_deployment
+
+    print(f"validate: brute-force Newton-Euler friction deployment, {duration:g} s (about a minute) ...",
+          flush=True)
+    ref = reference_deployment(cfg, duration, rtol=rtol, atol=rtol * 1e-2)
+    model = generated_model(cfg)
+    p = scenario_parameters(cfg, model, SCENARIOS["friction"])
+    from runtime.integrate import simulate
+    from runtime.scenarios import initial_state
+
+    tr = simulate(model, p, initial_state(cfg, model), duration, "none", 0.0,
+                  IntegratorOptions(rtol=rtol, atol=rtol * 1e-2))
+    n_h = model.n_hinges
+    m = min(len(ref.t), len(tr.t))
+    if np.max(np.abs(ref.t[:m] - tr.t[:m])) > 1e-9:
+        raise RuntimeError("brute-force reference and solardeploy sample times differ")
+    th_sd = tr.x[:m, 7:7 + n_h]
+    diff = np.abs(th_sd - ref.theta[:m])
+    worst = float(diff.max())
+    rows = [{"comparison": f"Newton-Euler brute force ({cfg.friction.law}): hinge angles with friction, "
+                           f"0-{duration:g} s [rad]",
+             "max_difference": worst, "tolerance": BRUTE_FORCE_ANGLE_TOLERANCE,
+             "pass": worst <= BRUTE_FORCE_ANGLE_TOLERANCE,
+             "at_time": float(tr.t[int(np.argmax(diff.max(axis=1)))]),
+             "reference_evaluations": ref.evaluations, "reference_wall_time": ref.wall_time,
+             "friction_iterations_max": ref.friction_iterations}]
+    if out_dir is not None:
+        _plot_brute_force(out_dir, tr.t[:m], th_sd, ref.theta[:m])
+    return rows
+
+
+def _plot_brute_force(out_dir: Path, t, th_sd, th_ref) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    axes[0].plot(t, np.degrees(th_sd), lw=1)
+    axes[0].plot(t, np.degrees(th_ref), "--", lw=1)
+    axes[0].set_ylabel("theta [deg] (solid: solardeploy,\ndashed: Newton-Euler brute force)")
+    axes[1].semilogy(t, np.abs(th_sd - th_ref) + 1e-16, lw=1)
+    axes[1].set_ylabel("|difference| [rad]")
+    axes[1].set_xlabel("t [s]")
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+    fig.suptitle("Deployment with stick-slip hinge friction: solardeploy vs brute-force reference")
+    fig.tight_layout()
+    out_dir.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out_dir / "validate_friction.png", dpi=110)
+    plt.close(fig)
+
+
 def validate(cfg: Config, out_dir: Path) -> list[dict]:
     rows: list[dict] = []
     for name, fn in (("pinocchio", lambda: pinocchio_comparison(cfg)),
-                     ("mujoco", lambda: mujoco_comparison(cfg, out_dir))):
+                     ("mujoco", lambda: mujoco_comparison(cfg, out_dir)),
+                     ("brute force, states", lambda: brute_force_state_comparison(cfg)),
+                     ("brute force, deployment", lambda: brute_force_comparison(cfg, out_dir))):
         try:
             rows += fn()
         except ImportError as exc:

@@ -18,6 +18,7 @@ import mujoco
 import numpy as np
 
 from modeling.config import Config
+from runtime.crosscheck.hinge_loads import latch_torques
 
 
 def _vec(v) -> str:
@@ -56,24 +57,6 @@ def mjcf(cfg: Config, timestep: float) -> str:
             '<flag contact="disable" constraint="disable"/></option>'
             f'<worldbody>{body}{closing[len("</body>"):]}</body></worldbody>'
             f'<tendon>{"".join(tendons)}</tendon></mujoco>')
-
-
-def _step(x: np.ndarray, x0: float, h0: float, x1: float, h1: float) -> np.ndarray:
-    s = np.clip((x - x0) / (x1 - x0), 0.0, 1.0)
-    return h0 + (h1 - h0) * s * s * (3.0 - 2.0 * s)
-
-
-def latch_torques(cfg: Config, theta: np.ndarray, theta_dot: np.ndarray) -> np.ndarray:
-    """MODEL.md's STEP(theta, x1, 0, x2, 1) * BISTOP(theta, theta_dot, x3, x4, k, e, cmax, d)."""
-    lt = cfg.latch
-    dep = np.array(cfg.hinges.deployed_angle)
-    x1, x2, x3, x4 = dep + lt.x1_offset, dep + lt.x2_offset, dep + lt.x3_offset, dep + lt.x4_offset
-    below = np.maximum(0.0, lt.k * np.maximum(x3 - theta, 0.0) ** lt.e
-                       - _step(theta, x3 - lt.d, lt.cmax, x3, 0.0) * theta_dot)
-    above = np.minimum(0.0, -lt.k * np.maximum(theta - x4, 0.0) ** lt.e
-                       - _step(theta, x4, 0.0, x4 + lt.d, lt.cmax) * theta_dot)
-    bistop = np.where(theta < x3, below, np.where(theta > x4, above, 0.0))
-    return _step(theta, x1, 0.0, x2, 1.0) * bistop
 
 
 @dataclass

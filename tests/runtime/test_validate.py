@@ -30,3 +30,27 @@ def test_frictionless_deployment_matches_mujoco(tmp_path):
     assert (tmp_path / "validate_mujoco.png").exists()
     by_name = {r["comparison"].split(" [")[0]: r for r in rows}
     assert by_name["MuJoCo: hinge angles, 0-40 s"]["max_difference"] < 1e-3
+
+
+@pytest.mark.parametrize("law", ["stribeck", "lugre"])
+def test_forward_dynamics_with_friction_matches_brute_force_newton_euler(law):
+    """Accelerations, hinge wrenches and friction torques of the generated friction loop equal the
+    numpy Newton-Euler reference's (fixed point iterated to round-off) at stick and slip states."""
+    from runtime.validate import brute_force_state_comparison
+
+    rows = brute_force_state_comparison(load_config_for(friction_law=law), samples=20, seed=7)
+    assert len(rows) == 3
+    for row in rows:
+        assert row["max_relative_difference"] < 1e-9, row
+
+
+def test_friction_deployment_matches_brute_force_reference(tmp_path):
+    """15 s of deployment with stick-slip friction, through the first latch impacts: solardeploy's
+    DOPRI5 over the generated C against scipy DOP853 over the brute-force Newton-Euler, both at
+    rtol 1e-10 (measured 8.5e-10 rad; 1.3e-9 with both at 1e-11); the hinge angles agree to 1e-6 rad."""
+    from runtime.validate import brute_force_comparison
+
+    (row,) = brute_force_comparison(load_config_for(), tmp_path, duration=15.0, rtol=1e-10)
+    assert row["max_difference"] < 1e-6, row
+    assert row["friction_iterations_max"] >= 2  # the loop was iterated, not lagged
+    assert (tmp_path / "validate_friction.png").exists()

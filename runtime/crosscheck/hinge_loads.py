@@ -1,0 +1,58 @@
+"""Hinge torques of MODEL.md in plain numpy, written from the paper's formulas (drive springs,
+closed cable loops, latches), for the independent references: no symbolic code is shared.
+
+All torques act about a_k on the child of hinge k, N m; angles in rad, rates in rad/s.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from modeling.config import Config
+
+
+def adams_step(x: np.ndarray, x0: float | np.ndarray, h0: float, x1: float | np.ndarray,
+               h1: float) -> np.ndarray:
+    """MSC ADAMS STEP: h0 below x0, h1 above x1, the cubic 3s^2 - 2s^3 blend between."""
+    s = np.clip((x - x0) / (x1 - x0), 0.0, 1.0)
+    return h0 + (h1 - h0) * s * s * (3.0 - 2.0 * s)
+
+
+def drive_torques(cfg: Config, theta: np.ndarray) -> np.ndarray:
+    """Eq. (1): k_drive (deployed - theta)."""
+    return cfg.springs.k_drive * (np.array(cfg.hinges.deployed_angle) - theta)
+
+
+def cable_loop_torques(cfg: Config, theta: np.ndarray) -> np.ndarray:
+    """-dV_ccl/dtheta with V_ccl = k1/2 (2 t1 - t2)^2 + sum_j k1/8 (t_j - t_j+1)^2."""
+    k1 = cfg.ccl.cable_stiffness * cfg.ccl.r1**2
+    q = np.zeros_like(theta)
+    if theta.size >= 2:
+        s = 2 * theta[0] - theta[1]
+        q[0] -= 2 * k1 * s
+        q[1] += k1 * s
+    for j in range(1, theta.size - 1):
+        s = theta[j] - theta[j + 1]
+        q[j] -= k1 / 4 * s
+        q[j + 1] += k1 / 4 * s
+    return q
+
+
+def latch_torques(cfg: Config, theta: np.ndarray, theta_dot: np.ndarray) -> np.ndarray:
+    """Eqs. (4)-(5): STEP(theta, x1, 0, x2, 1) * BISTOP(theta, theta_dot, x3, x4, k, e, cmax, d)."""
+    lt = cfg.latch
+    dep = np.array(cfg.hinges.deployed_angle)
+    x1, x2, x3, x4 = dep + lt.x1_offset, dep + lt.x2_offset, dep + lt.x3_offset, dep + lt.x4_offset
+    below = np.maximum(0.0, lt.k * np.maximum(x3 - theta, 0.0) ** lt.e
+                       - adams_step(theta, x3 - lt.d, lt.cmax, x3, 0.0) * theta_dot)
+    above = np.minimum(0.0, -lt.k * np.maximum(theta - x4, 0.0) ** lt.e
+                       - adams_step(theta, x4, 0.0, x4 + lt.d, lt.cmax) * theta_dot)
+    bistop = np.where(theta < x3, below, np.where(theta > x4, above, 0.0))
+    return adams_step(theta, x1, 0.0, x2, 1.0) * bistop
+
+
+def hinge_torques(cfg: Config, theta: np.ndarray, theta_dot: np.ndarray) -> np.ndarray:
+    """Drive + cable-loop + latch torque per hinge (friction excluded), N m."""
+    theta = np.asarray(theta, float)
+    return drive_torques(cfg, theta) + cable_loop_torques(cfg, theta) + latch_torques(
+        cfg, theta, np.asarray(theta_dot, float))

@@ -1,0 +1,318 @@
+"""Brute-force reference dynamics: Newton-Euler body by body in numpy, with the hinge friction
+iterated to convergence. It shares no code with the symbolic path (modeling/, codegen/).
+
+Axes: the inertial frame aligned with the bus at the instant considered, origin at the bus CoM,
+so bus components and inertial components coincide. Each body's CoM acceleration and angular
+acceleration are built outward along the chain from (u, u_dot); its rate of change of momentum
+is m a and I alpha + omega x I omega; the wrench W_k that the parent exerts on the child at H_k
+is the momentum rate of the whole outboard subtree about H_k (nothing else acts on it). The
+equations of motion are Kane's projection of those momentum rates on each generalized speed:
+total force = 0, total moment about the bus CoM = tau_c, and for hinge k the axial component of
+W_k = the hinge torque (drive + cable loops + latch + friction). Every quantity is affine in
+u_dot, so one vectorised pass over u_dot = 0 and the unit vectors gives M, the bias, and W_k as
+affine functions of u_dot; the friction loop T_f -> u_dot -> W -> N -> T_f is then iterated by
+plain fixed-point substitution until the torque stops changing.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from modeling.config import Config
+from runtime.crosscheck.hinge_loads import hinge_torques
+
+#: the friction fixed point stops when no hinge torque changes by more than this, relative to
+#: the largest hinge torque acting (at least 1 N m): a few units of round-off
+FRICTION_TOLERANCE = 1e-13
+FRICTION_MAX_ITERATIONS = 100
+
+
+def rodrigues(axis: np.ndarray, angle: float) -> np.ndarray:
+    """Rotation matrix of ``angle`` [rad] about the unit vector ``axis``."""
+    a = np.asarray(axis, float)
+    k = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+    return np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * (k @ k)
+
+
+def _skew(a: np.ndarray) -> np.ndarray:
+    """The matrix of a x ."""
+    a0, a1, a2 = a.tolist()
+    return np.array([[0.0, -a2, a1], [a2, 0.0, -a0], [-a1, a0, 0.0]])
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b over the last axis, broadcasting (np.cross's axis handling costs ~50 us a call)."""
+    if a.ndim == 1:
+        return b @ _skew(a).T
+    if b.ndim == 1:
+        return -(a @ _skew(b).T)
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
+def _col(x: np.ndarray) -> np.ndarray:
+    """Scalar (or batch of scalars) as something that scales a 3-vector."""
+    return np.asarray(x)[..., None]
+
+
+class NewtonEuler:
+    """The bus + yoke + panels chain in numpy. ``u_dot`` may carry leading batch axes."""
+
+    def __init__(self, config: Config) -> None:
+        c = config
+        self.n = c.hinge_count
+        self.masses = [c.bus.mass, c.yoke.mass] + [c.panel.mass] * c.panel.count
+        self.inertias = [np.array(c.bus.inertia), np.array(c.yoke.inertia)] + [
+            np.array(c.panel.inertia)] * c.panel.count
+        self.lengths = [0.0, c.yoke.length] + [c.panel.length] * c.panel.count
+        self.axes = [np.array(a, float) for a in c.hinges.axes]
+        self.deployed = np.array(c.hinges.deployed_angle)
+        self.root = np.array(c.hinges.root_point, float)
+
+    def poses(self, theta):
+        """Body rotations R_bus_body, CoM positions and hinge points (bus axes, m)."""
+        rots, coms, hinges = [np.eye(3)], [np.zeros(3)], []
+        for k in range(self.n):
+            rp = rots[k]
+            h = self.root if k == 0 else coms[k] + rp @ np.array([0, self.lengths[k] / 2, 0])
+            r = rp @ rodrigues(self.axes[k], theta[k] - self.deployed[k])
+            hinges.append(h)
+            rots.append(r)
+            coms.append(h + r @ np.array([0, self.lengths[k + 1] / 2, 0]))
+        return rots, coms, hinges
+
+    def motion(self, theta, u, u_dot):
+        """Per body: angular velocity, angular acceleration, CoM velocity, CoM acceleration."""
+        rots, coms, hinges = self.poses(theta)
+        v, w = u[0:3], u[3:6]
+        w_b, a_w = [w], [u_dot[..., 3:6]]
+        v_b, a_v = [v], [u_dot[..., 0:3] + _cross(w, v)]
+        for k in range(self.n):
+            z = rots[k] @ self.axes[k]
+            td, tdd = u[6 + k], u_dot[..., 6 + k]
+            wk = w_b[k] + z * td
+            ak = a_w[k] + _col(tdd) * z + _cross(w_b[k], z * td)
+            rh = hinges[k] - coms[k]
+            vh = v_b[k] + _cross(w_b[k], rh)
+            ah = a_v[k] + _cross(a_w[k], rh) + _cross(w_b[k], _cross(w_b[k], rh))
+            rc = coms[k + 1] - hinges[k]
+            w_b.append(wk)
+            a_w.append(ak)
+            v_b.append(vh + _cross(wk, rc))
+            a_v.append(ah + _cross(ak, rc) + _cross(wk, _cross(wk, rc)))
+        return rots, coms, hinges, w_b, a_w, v_b, a_v
+
+    def kinetic_energy(self, theta, u) -> float:
+        rots, _, _, w_b, _, v_b, _ = self.motion(theta, u, np.zeros_like(u))
+        t = 0.0
+        for j in range(self.n + 1):
+            i_world = rots[j] @ self.inertias[j] @ rots[j].T
+            t += 0.5 * self.masses[j] * v_b[j] @ v_b[j] + 0.5 * w_b[j] @ i_world @ w_b[j]
+        return t
+
+    def body_wrenches(self, theta, u, u_dot):
+        """Rate of change of momentum of each body (force; moment about its CoM), inertial axes."""
+        rots, coms, hinges, w_b, a_w, _v_b, a_v = self.motion(theta, u, u_dot)
+        out = []
+        for j in range(self.n + 1):
+            i_world = rots[j] @ self.inertias[j] @ rots[j].T
+            out.append((self.masses[j] * a_v[j], a_w[j] @ i_world.T + _cross(w_b[j], i_world @ w_b[j])))
+        return rots, coms, hinges, out
+
+    def _subtree_wrenches(self, coms, hinges, rates) -> list[tuple[np.ndarray, np.ndarray]]:
+        """W_k in inertial axes: the outboard subtree's momentum rate about H_k, summed inward
+        from the tip (W_k = body k+1's rate about H_k + W_k+1 moved from H_k+1 to H_k)."""
+        out: list[tuple[np.ndarray, np.ndarray]] = []
+        force = moment = None
+        for k in reversed(range(self.n)):
+            f, m = rates[k + 1]
+            m = m + _cross(coms[k + 1] - hinges[k], f)
+            if force is not None:
+                m = m + moment + _cross(hinges[k + 1] - hinges[k], force)
+                f = f + force
+            force, moment = f, m
+            out.append((force, moment))
+        return out[::-1]
+
+    def hinge_wrench_stack(self, theta, u, u_dot) -> np.ndarray:
+        """W_k = [F; M] in child axes, shape (..., n_hinges, 6)."""
+        return self.equations_and_wrenches(theta, u, u_dot)[1]
+
+    def hinge_wrenches(self, theta, u, u_dot) -> np.ndarray:
+        """6 x n_hinges, column k = W_k = [F; M] (child axes)."""
+        return self.hinge_wrench_stack(theta, u, u_dot).T
+
+    def equations_and_wrenches(self, theta, u, u_dot) -> tuple[np.ndarray, np.ndarray]:
+        """Kane's projection of the momentum rates on each speed, [total force; total moment
+        about the bus CoM; axial moment of W_k] (..., n_u), which equals M u_dot + bias; and
+        W_k = [F; M] in child axes (..., n_hinges, 6)."""
+        rots, coms, hinges, rates = self.body_wrenches(theta, u, u_dot)
+        force = sum(f for f, _ in rates)
+        moment = sum(m + _cross(c, f) for (f, m), c in zip(rates, coms, strict=True))
+        subtree = self._subtree_wrenches(coms, hinges, rates)
+        axial = [m @ (rots[k] @ self.axes[k]) for k, (_, m) in enumerate(subtree)]
+        equations = np.concatenate([force, moment, np.stack(axial, axis=-1)], axis=-1)
+        wrenches = np.stack([np.concatenate([f @ rots[k + 1], m @ rots[k + 1]], axis=-1)
+                             for k, (f, m) in enumerate(subtree)], axis=-2)
+        return equations, wrenches
+
+    def bus_residual(self, theta, u, u_dot, tau_c) -> np.ndarray:
+        """Bus Newton-Euler: rate of momentum minus (control torque - hinge-1 wrench), inertial axes."""
+        rots, _coms, hinges, rates = self.body_wrenches(theta, u, u_dot)
+        w1 = self.hinge_wrenches(theta, u, u_dot)[:, 0]
+        f1 = rots[1] @ w1[:3]
+        m1 = rots[1] @ w1[3:]
+        f0, m0 = rates[0]
+        return np.concatenate([f0 + f1, m0 - (tau_c - m1 - _cross(hinges[0], f1))])
+
+    def momentum_rates(self, theta, u, u_dot) -> tuple[np.ndarray, np.ndarray]:
+        """d/dt of linear momentum and of angular momentum about the system CoM."""
+        _rots, coms, _hinges, rates = self.body_wrenches(theta, u, u_dot)
+        m = np.array(self.masses)
+        cm = sum(mj * cj for mj, cj in zip(m, coms, strict=True)) / m.sum()
+        lin = sum(f for f, _ in rates)
+        ang = sum(mo + _cross(c - cm, f) for (f, mo), c in zip(rates, coms, strict=True))
+        return lin, ang
+
+
+def _smooth_norm(x: np.ndarray, eps: float) -> np.ndarray:
+    return np.sqrt(np.sum(x * x, axis=-1) + eps * eps) - eps
+
+
+class FrictionLaw:
+    """MODEL.md's 3-D revolute-joint friction from the hinge wrenches (numpy)."""
+
+    def __init__(self, config: Config) -> None:
+        self.f = config.friction
+        self.axes = np.array(config.hinges.axes, float)
+
+    def radial_load(self, wrench: np.ndarray) -> np.ndarray:
+        """Equivalent radial load N_k [N] from W_k (rows, child axes)."""
+        f = self.f
+        a = self.axes
+        force, moment = wrench[:, :3], wrench[:, 3:]
+        f_a = np.sum(force * a, axis=1)
+        f_r = force - f_a[:, None] * a
+        m_b = moment - np.sum(moment * a, axis=1)[:, None] * a
+        eps = f.norm_epsilon
+        return (f.preload + _smooth_norm(f_r, eps) + f.thrust_radius / f.pin_radius * _smooth_norm(
+            f_a[:, None], eps) + 2.0 / f.bearing_span * _smooth_norm(m_b, eps))
+
+    def _g(self, s: np.ndarray) -> np.ndarray:
+        f = self.f
+        return f.mu_dynamic + (f.mu_static - f.mu_dynamic) * np.exp(-(s / f.stribeck_velocity) ** 2)
+
+    def bristle_rate(self, theta_dot: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """LuGre z_dot [m/s]."""
+        s = self.f.pin_radius * theta_dot
+        return s - self.f.sigma0 * np.abs(s) * z / self._g(s)
+
+    def torque(self, wrench: np.ndarray, theta_dot: np.ndarray, z: np.ndarray | None) -> np.ndarray:
+        """T_f_k on the child about a_k [N m]."""
+        f = self.f
+        s = f.pin_radius * theta_dot
+        if f.law == "stribeck":
+            mu = self._g(s) * np.tanh(s / f.tanh_velocity)
+        else:
+            mu = f.sigma0 * z + f.sigma1 * self.bristle_rate(theta_dot, z)
+        return -f.pin_radius * self.radial_load(wrench) * mu - f.viscous * theta_dot
+
+
+class FrictionLoopError(RuntimeError):
+    """The friction fixed point did not converge."""
+
+
+@dataclass
+class BruteForceDynamics:
+    """Accelerations of the free-floating chain with the friction loop iterated to convergence."""
+
+    config: Config
+    friction: bool = True
+
+    def __post_init__(self) -> None:
+        self.chain = NewtonEuler(self.config)
+        self.law = FrictionLaw(self.config)
+        self.n = self.config.hinge_count
+        self.n_u = 6 + self.n
+        self._probe = np.vstack([np.zeros(self.n_u), np.eye(self.n_u)])
+        self.iterations = 0
+
+    def accelerations(self, theta, u, tau_c, z=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(u_dot, W as (n, 6) child axes, T_f) at (theta, u) with control torque tau_c."""
+        probe = self._probe
+        g, w = self.chain.equations_and_wrenches(theta, u, probe)
+        bias, mass = g[0], (g[1:] - g[0]).T
+        w0, w_a = w[0], w[1:] - w[0]
+        inverse = np.linalg.inv(mass)
+        applied = np.concatenate([np.zeros(3), tau_c, hinge_torques(self.config, theta, u[6:])])
+        t_f = np.zeros(self.n)
+        for i in range(FRICTION_MAX_ITERATIONS):
+            rhs = applied.copy()
+            rhs[6:] += t_f
+            u_dot = inverse @ (rhs - bias)
+            wrench = w0 + np.einsum("i,ikl->kl", u_dot, w_a)
+            if not self.friction:
+                return u_dot, wrench, t_f
+            t_new = self.law.torque(wrench, u[6:], z)
+            change = np.max(np.abs(t_new - t_f))
+            t_f = t_new
+            scale = max(1.0, float(np.max(np.abs(applied[6:]))), float(np.max(np.abs(t_f))))
+            if change <= FRICTION_TOLERANCE * scale:
+                self.iterations = max(self.iterations, i + 1)
+                rhs = applied.copy()
+                rhs[6:] += t_f
+                u_dot = inverse @ (rhs - bias)
+                return u_dot, w0 + np.einsum("i,ikl->kl", u_dot, w_a), t_f
+        raise FrictionLoopError(f"friction loop did not converge in {FRICTION_MAX_ITERATIONS} "
+                                f"iterations at theta={theta}, u={u} (last change {change:.3e} N m)")
+
+    def rate(self, y: np.ndarray) -> np.ndarray:
+        """d/dt of y = [theta; u; z (lugre)] with no control torque. A trial stage far outside
+        the physical range (a too-long step into a latch stop) gets inf, which the integrator's
+        error control rejects; an accepted step never carries it."""
+        if not np.all(np.abs(y) < 1e6):
+            return np.full_like(y, np.inf)
+        n = self.n
+        theta, u = y[:n], y[n:n + self.n_u]
+        lugre = self.config.friction.law == "lugre"
+        z = y[n + self.n_u:] if lugre else None
+        u_dot, _, _ = self.accelerations(theta, u, np.zeros(3), z)
+        parts = [u[6:], u_dot]
+        if lugre:
+            parts.append(self.law.bristle_rate(u[6:], z) if self.friction else np.zeros(n))
+        return np.concatenate(parts)
+
+
+@dataclass
+class ReferenceRun:
+    t: np.ndarray  #: (m,) s
+    theta: np.ndarray  #: (m, n_hinges) rad
+    u: np.ndarray  #: (m, 6 + n_hinges) MODEL.md's speeds
+    evaluations: int
+    friction_iterations: int  #: the most fixed-point iterations any evaluation needed
+    wall_time: float  #: s
+
+
+def reference_deployment(cfg: Config, duration: float, output_step: float = 0.01,
+                         friction: bool = True, rtol: float = 1e-11, atol: float = 1e-13) -> ReferenceRun:
+    """Integrate the brute-force dynamics from rest at the scenario's initial angles, no control,
+    with scipy's DOP853 (an integrator independent of the project's DOPRI5)."""
+    dyn = BruteForceDynamics(cfg, friction=friction)
+    n = cfg.hinge_count
+    y0 = np.zeros(n + dyn.n_u + (n if cfg.friction.law == "lugre" else 0))
+    y0[:n] = cfg.scenario.initial_angles
+    t_out = np.arange(0.0, duration + 0.5 * output_step, output_step)
+    start = time.perf_counter()
+    with np.errstate(invalid="ignore"):  # a rejected trial stage's inf makes scipy's error norm nan
+        sol = solve_ivp(lambda _t, y: dyn.rate(y), (0.0, float(t_out[-1])), y0, method="DOP853",
+                        t_eval=t_out, rtol=rtol, atol=atol)
+    if sol.status != 0:
+        raise RuntimeError(f"reference integration failed at t = {sol.t[-1]:.6f} s: {sol.message}")
+    y = sol.y.T
+    return ReferenceRun(sol.t, y[:, :n], y[:, n:n + dyn.n_u], sol.nfev, dyn.iterations,
+                        time.perf_counter() - start)
