@@ -27,17 +27,12 @@ from codegen.compile import compile_shared
 from codegen.functions import build_functions
 from codegen.library_files import c_readme, cmakelists, makefile, parameters_header
 from codegen.manifest import model_entry
+from codegen.naming import model_name
 from modeling.config import Config, load_config_for
 from modeling.model import SymbolicModel, derive_cached
 
 Progress = Callable[[str, float], None]
-GENERATED_DIR = Path(__file__).resolve().parents[1] / "generated"
 _INIT = '"""Generated models (written by `solardeploy generate`; see manifest.json)."""\n'
-
-
-def model_name(config: Config) -> str:
-    """Folder and C prefix of a model: ``array<panels>_<law>``."""
-    return f"array{config.panel.count}_{config.friction.law}"
 
 
 def reference_configs(config_path: str | None = None) -> list[Config]:

@@ -467,3 +467,15 @@ def load_config_for(path: str | Path | None = None, panels: int | None = None,
         _choice("--friction", friction_law, FRICTION_LAWS)
         data = _merge(data, {"friction": {"law": friction_law}})
     return config_from_dict(data)
+
+
+def parameter_value(data: Mapping[str, Any], name: str) -> float:
+    """The number a parameter-vector entry names (dotted TOML path, index suffix for arrays:
+    ``control.kp[0]``, ``hinges.axes[1,2]``) in ``Config.to_dict()`` data."""
+    base, _, index = name.partition("[")
+    section, key = base.split(".")
+    value: Any = data[section][key]
+    if index:
+        for i in index.rstrip("]").split(","):
+            value = value[int(i)]
+    return float(value)

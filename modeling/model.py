@@ -16,12 +16,12 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from importlib import resources
-from pathlib import Path
 
 import numpy as np
 import sympy as sp
 
 from modeling import loads
+from modeling.cache import cache_dir
 from modeling.config import FRICTION_LAWS, Config
 from modeling.intermediates import Definitions
 from modeling.kane import chain_kinematics, kane_equations
@@ -174,12 +174,6 @@ def source_digest() -> str:
         h.update(name.encode())
         h.update(pkg.joinpath(name).read_bytes())
     return h.hexdigest()[:16]
-
-
-def cache_dir() -> Path:
-    """Where derived models are cached: $SOLARDEPLOY_CACHE or ~/.cache/solardeploy."""
-    env = os.environ.get("SOLARDEPLOY_CACHE")
-    return Path(env) if env else Path.home() / ".cache" / "solardeploy"
 
 
 _MEMORY: dict[tuple[int, str, str], SymbolicModel] = {}

@@ -9,12 +9,11 @@ generated code takes p as an input and a parameter change needs no regeneration.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 import sympy as sp
 
-from modeling.config import Config
+from modeling.config import Config, parameter_value
 
 
 @dataclass(frozen=True)
@@ -151,14 +150,4 @@ class ParameterSet:
                 f"{config.friction.law!r}; this parameter set is for {self.n_hinges} hinges and "
                 f"{self.friction_law!r}")
         data = config.to_dict()
-        return np.array([_lookup(data, e.name) for e in self.entries], dtype=float)
-
-
-def _lookup(data: dict[str, Any], name: str) -> float:
-    base, _, index = name.partition("[")
-    section, key = base.split(".")
-    value: Any = data[section][key]
-    if index:
-        for i in index.rstrip("]").split(","):
-            value = value[int(i)]
-    return float(value)
+        return np.array([parameter_value(data, e.name) for e in self.entries], dtype=float)

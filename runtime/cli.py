@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor, as_completed
+from functools import partial
 from pathlib import Path
 
 from tqdm import tqdm
@@ -81,10 +84,12 @@ def _cmd_generate(args: argparse.Namespace) -> int:
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from modeling.config import load_config
+    from runtime.forked import run_forked
     from runtime.integrate import IntegrationError, IntegratorOptions
     from runtime.metrics import derived_series, summary
     from runtime.models import generated_model
-    from runtime.plots import plot_all
+    from runtime.native import simulation_library
+    from runtime.plots import figure_jobs
     from runtime.report import summary_table, write_summary, write_trajectory
     from runtime.scenarios import DEFAULT_SCENARIOS, run_scenario, scenario, scenario_parameters
 
@@ -97,9 +102,20 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     runs, summaries = {}, {}
-    for sc in tqdm(scenarios, desc="scenarios", unit="run", disable=None, file=sys.stderr):
+    outputs: list = []
+    simulation_library(model)  # build (first use) or load once, before the worker threads
+    t_integration = time.perf_counter()
+    # the C integrator releases the GIL, so the scenarios run side by side on the machine's cores
+    with ThreadPoolExecutor(max_workers=max(1, min(len(scenarios), os.cpu_count() or 1))) as pool:
+        # the default list ends with the costliest (controlled) runs: start those first
+        futures = {sc.name: pool.submit(run_scenario, cfg, sc, options) for sc in reversed(scenarios)}
+        for _ in tqdm(as_completed(futures.values()), total=len(futures), desc="scenarios", unit="run",
+                      disable=None, file=sys.stderr):
+            pass
+    integration_wall = time.perf_counter() - t_integration
+    for sc in scenarios:
         try:
-            tr = run_scenario(cfg, sc, options)
+            tr = futures[sc.name].result()
         except IntegrationError as exc:
             print(f"solardeploy: scenario {sc.name}: {exc}", file=sys.stderr)
             return 1
@@ -107,17 +123,17 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         series = derived_series(model, p, tr)
         summaries[sc.name] = summary(model, p, tr, series)
         runs[sc.title] = (tr, series)
-        write_trajectory(out / f"trajectory_{sc.name}", model, tr, series)
-    sim_wall = sum(d["wall_time_s"] for d in summaries.values())
+        outputs.append(partial(write_trajectory, out / f"trajectory_{sc.name}", model, tr, series))
     print(f"{model.name}: {cfg.panel.count} panels, friction law {cfg.friction.law!r}, "
           f"{cfg.scenario.duration:g} s, rtol {args.rtol:g}")
     print(summary_table(summaries, {sc.name: sc.title for sc in scenarios}))
-    plots = [] if args.no_plots else plot_all(runs, out)
+    plots = [] if args.no_plots else figure_jobs(runs, out)
+    run_forked(outputs + plots)  # trajectory files and figures side by side
     write_summary(out / "summary.json", summaries,
-                  {"model": model.name, "rtol": args.rtol, "simulation_wall_time_s": sim_wall})
+                  {"model": model.name, "rtol": args.rtol, "simulation_wall_time_s": integration_wall})
     print(f"wrote {out / 'summary.json'}, {len(scenarios)} trajectories (CSV + npz) and "
           f"{len(plots)} plots to {out}/ in {time.perf_counter() - t_start:.2f} s "
-          f"(integration {sim_wall:.2f} s)")
+          f"(integration of all scenarios, side by side: {integration_wall:.2f} s)")
     return 0
 
 

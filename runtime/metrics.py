@@ -8,6 +8,7 @@ import numpy as np
 
 from runtime.integrate import Trajectory
 from runtime.models import GeneratedModel
+from runtime.native import compiled_function
 
 
 @dataclass
@@ -35,8 +36,9 @@ def hinge_loads(wrench: np.ndarray, axes: np.ndarray) -> tuple[np.ndarray, np.nd
 
 
 def _mapped(model: GeneratedModel, name: str, *args: np.ndarray) -> list[np.ndarray]:
-    f = model.function(name)
-    n = args[0].shape[1]
+    """``name`` evaluated at every column of the args (single columns are broadcast), compiled C."""
+    f = compiled_function(model, name)
+    n = max(a.shape[1] for a in args)
     return [np.asarray(out) for out in f.map(n).call(list(args))]
 
 
@@ -52,9 +54,8 @@ def hinge_axes(model: GeneratedModel, p: np.ndarray) -> np.ndarray:
 def derived_series(model: GeneratedModel, p: np.ndarray, tr: Trajectory) -> Series:
     """Energy, momentum, attitude error and hinge loads at every sample (one mapped call each)."""
     xs = tr.x.T
-    n = xs.shape[1]
-    p_cols = np.repeat(p[:, None], n, axis=1)
-    quat_ref = np.repeat(tr.x[0, 3:7][:, None], n, axis=1)
+    p_cols = p[:, None]
+    quat_ref = tr.x[0, 3:7][:, None]
     (err,) = _mapped(model, "attitude_error", xs[3:7], quat_ref)
     kin, pot = _mapped(model, "energy", xs, p_cols)
     lin, ang = _mapped(model, "momentum", xs, p_cols)

@@ -18,10 +18,9 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from codegen.generate import GENERATED_DIR, model_name, render_tree, write_tree
-from modeling.config import Config
-from modeling.model import cache_dir, source_digest
-from modeling.parameters import ParameterSet
+from codegen.naming import GENERATED_DIR, model_name
+from modeling.cache import cache_dir
+from modeling.config import Config, parameter_value
 
 
 @dataclass(frozen=True, eq=False)
@@ -73,6 +72,10 @@ def generated_model(config: Config) -> GeneratedModel:
     found = _from_tree(GENERATED_DIR, name)
     if found is not None:
         return found
+    # any other structure: generated into the cache (needs SymPy, so imported only here)
+    from codegen.generate import render_tree, write_tree
+    from modeling.model import source_digest
+
     tree = cache_dir() / "models" / f"{name}-{source_digest()[:16]}"
     found = _from_tree(tree, name)
     if found is None:
@@ -86,9 +89,14 @@ def generated_model(config: Config) -> GeneratedModel:
 
 
 def parameter_vector(config: Config, model: GeneratedModel) -> np.ndarray:
-    """p for the configuration, checked against the model's manifest order."""
-    params = ParameterSet(config.hinge_count, config.friction.law)
-    if list(params.names) != model.parameter_names:
-        raise RuntimeError(f"model {model.name}: the manifest's parameter order differs from this "
-                           "version of modeling/parameters.py; run `solardeploy generate`")
-    return np.asarray(params.values(config), dtype=float)
+    """p for the configuration, in the order of the model's manifest (each entry looked up by its
+    dotted name; ``solardeploy generate --check`` guards the manifest against modeling/)."""
+    if config.hinge_count != model.n_hinges:
+        raise ValueError(f"configuration has {config.hinge_count} hinges; model {model.name} has "
+                         f"{model.n_hinges}")
+    data = config.to_dict()
+    try:
+        return np.array([parameter_value(data, n) for n in model.parameter_names], dtype=float)
+    except (KeyError, IndexError) as exc:
+        raise RuntimeError(f"model {model.name}: its manifest names parameter {exc} that this "
+                           "configuration lacks; run `solardeploy generate`") from exc

@@ -16,14 +16,16 @@ import time
 from functools import cache
 from pathlib import Path
 
+import casadi as ca
+
 from codegen.c_emission import emit_c
 from codegen.compile import WARNING_FLAGS, compile_shared
-from modeling.model import cache_dir
+from modeling.cache import cache_dir
 from runtime.models import GeneratedModel
 
 SIMULATE_C = Path(__file__).resolve().parent / "csrc" / "simulate.c"
 RUNTIME_FUNCTIONS = ("forward_dynamics", "controller", "pd_controller", "controller_smooth",
-                     "attitude_error")
+                     "attitude_error", "energy", "momentum")
 MAX_HINGES = 32  # SD_MAXH in simulate.c
 N_QUADRATURES = 8
 
@@ -47,6 +49,19 @@ class SdSummary(ctypes.Structure):
 def simulation_library(model: GeneratedModel) -> ctypes.CDLL:
     """Load (building on first use) the simulation library of ``model``."""
     return _library(model.folder, model.name)
+
+
+def compiled_function(model: GeneratedModel, name: str) -> ca.Function:
+    """One of RUNTIME_FUNCTIONS from the compiled library, as a CasADi Function (casadi.external):
+    same inputs and outputs as the saved one, evaluated in C (``.map(n)`` loops in C too)."""
+    if name not in RUNTIME_FUNCTIONS:
+        raise ValueError(f"function = {name!r}: the simulation library has {', '.join(RUNTIME_FUNCTIONS)}")
+    return _external(simulation_library(model)._name, name)
+
+
+@cache
+def _external(path: str, name: str) -> ca.Function:
+    return ca.external(name, path)
 
 
 @cache

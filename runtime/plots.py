@@ -2,48 +2,60 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
+from functools import partial
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
+from runtime.forked import run_forked
 from runtime.integrate import Trajectory
 from runtime.metrics import Series
 
 Runs = Mapping[str, tuple[Trajectory, Series]]
 
 
-def _grid(n: int, title: str) -> tuple[plt.Figure, np.ndarray]:
+def _figure(rows: int, cols: int, size: tuple[float, float]) -> tuple[Figure, np.ndarray]:
+    """A figure of shared-x axes on the Agg canvas (no pyplot: nothing global, cheaper to import)."""
+    fig = Figure(figsize=size)
+    FigureCanvasAgg(fig)
+    return fig, fig.subplots(rows, cols, sharex=True, squeeze=False)
+
+
+def _title(ax: Axes, text: str) -> None:
+    # a fixed y skips matplotlib's automatic title placement, which costs ~30 ms per axes
+    ax.set_title(text, y=1.0, pad=3, fontsize=9)
+
+
+def _grid(n: int, title: str) -> tuple[Figure, np.ndarray]:
     cols = min(n, 2)
     rows = (n + cols - 1) // cols
-    fig, axes = plt.subplots(rows, cols, figsize=(6.2 * cols, 3.0 * rows), sharex=True, squeeze=False)
+    fig, axes = _figure(rows, cols, (6.2 * cols, 3.0 * rows))
     fig.suptitle(title)
     for ax in axes.flat[n:]:
         ax.set_visible(False)
     return fig, axes.flat
 
 
-def _save(fig: plt.Figure, path: Path) -> Path:
+def _save(fig: Figure, path: Path) -> Path:
     for ax in fig.axes:
         if ax.get_visible():
             ax.grid(True, alpha=0.3)
     fig.subplots_adjust(left=0.09, right=0.98, bottom=0.08, top=0.9, wspace=0.28, hspace=0.35)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    fig.savefig(path, dpi=100, pil_kwargs={"compress_level": 3})
     return path
 
 
-def _per_hinge(runs: Runs, path: Path, title: str, ylabel: str, values) -> Path:
+def _per_hinge(runs: Runs, path: Path, *, title: str, ylabel: str, values) -> Path:
     n_h = next(iter(runs.values()))[0].tau_friction.shape[1]
     fig, axes = _grid(n_h, title)
     for k, ax in enumerate(axes[:n_h]):
         for label, (tr, s) in runs.items():
             ax.plot(tr.t, values(tr, s)[:, k], label=label, lw=1)
-        ax.set_title(f"hinge {k + 1}")
+        _title(ax, f"hinge {k + 1}")
         ax.set_ylabel(ylabel)
     axes[0].legend(fontsize=7)
     for ax in axes[max(0, n_h - 2):n_h]:
@@ -51,8 +63,9 @@ def _per_hinge(runs: Runs, path: Path, title: str, ylabel: str, values) -> Path:
     return _save(fig, path)
 
 
-def _per_axis(runs: Runs, path: Path, title: str, ylabel: str, values) -> Path:
-    fig, axes = plt.subplots(3, 1, figsize=(7.5, 7.0), sharex=True)
+def _per_axis(runs: Runs, path: Path, *, title: str, ylabel: str, values) -> Path:
+    fig, axes = _figure(3, 1, (7.5, 7.0))
+    axes = axes[:, 0]
     fig.suptitle(title)
     for i, ax in enumerate(axes):
         for label, (tr, s) in runs.items():
@@ -63,24 +76,9 @@ def _per_axis(runs: Runs, path: Path, title: str, ylabel: str, values) -> Path:
     return _save(fig, path)
 
 
-def plot_all(runs: Runs, out_dir: Path) -> list[Path]:
-    """Write every figure; returns their paths."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    paths = [
-        _per_hinge(runs, out_dir / "hinge_angles.png", "Hinge angles", "theta [deg]",
-                   lambda tr, s: np.degrees(tr.x[:, 7:7 + tr.tau_friction.shape[1]])),
-        _per_axis(runs, out_dir / "bus_attitude.png", "Bus attitude error (rotation vector)", "e [deg]",
-                  lambda tr, s: np.degrees(s.attitude_error)),
-        _per_axis(runs, out_dir / "control_torque.png", "Control torque on the bus", "tau_c [N m]",
-                  lambda tr, s: tr.tau_c),
-        _per_hinge(runs, out_dir / "friction_torque.png", "Hinge friction torque", "T_f [N m]",
-                   lambda tr, s: tr.tau_friction),
-        _per_hinge(runs, out_dir / "hinge_radial_load.png", "Hinge radial load |F_r|", "[N]",
-                   lambda tr, s: s.radial_load),
-        _per_hinge(runs, out_dir / "hinge_bending_moment.png", "Hinge bending moment |M_b|", "[N m]",
-                   lambda tr, s: s.bending_moment),
-    ]
-    fig, axes = plt.subplots(3, 1, figsize=(7.5, 7.5), sharex=True)
+def _energy_momentum(runs: Runs, path: Path) -> Path:
+    fig, axes = _figure(3, 1, (7.5, 7.5))
+    axes = axes[:, 0]
     fig.suptitle("Energy and momentum")
     for label, (tr, s) in runs.items():
         axes[0].plot(tr.t, s.kinetic + s.potential, label=f"{label}: T + V", lw=1)
@@ -91,5 +89,36 @@ def plot_all(runs: Runs, out_dir: Path) -> list[Path]:
     axes[2].set_ylabel("|H_cm| [kg m^2/s]")
     axes[2].set_xlabel("t [s]")
     axes[0].legend(fontsize=7)
-    paths.append(_save(fig, out_dir / "energy_momentum.png"))
-    return paths
+    return _save(fig, path)
+
+
+def _hinge_angles(tr: Trajectory, s: Series) -> np.ndarray:
+    return np.degrees(tr.x[:, 7:7 + tr.tau_friction.shape[1]])
+
+
+#: every figure: file name and how to draw it
+FIGURES: tuple[tuple[str, Callable[[Runs, Path], Path]], ...] = (
+    ("hinge_angles.png", partial(_per_hinge, title="Hinge angles", ylabel="theta [deg]",
+                                 values=_hinge_angles)),
+    ("bus_attitude.png", partial(_per_axis, title="Bus attitude error (rotation vector)", ylabel="e [deg]",
+                                 values=lambda tr, s: np.degrees(s.attitude_error))),
+    ("control_torque.png", partial(_per_axis, title="Control torque on the bus", ylabel="tau_c [N m]",
+                                   values=lambda tr, s: tr.tau_c)),
+    ("friction_torque.png", partial(_per_hinge, title="Hinge friction torque", ylabel="T_f [N m]",
+                                    values=lambda tr, s: tr.tau_friction)),
+    ("hinge_radial_load.png", partial(_per_hinge, title="Hinge radial load |F_r|", ylabel="[N]",
+                                      values=lambda tr, s: s.radial_load)),
+    ("hinge_bending_moment.png", partial(_per_hinge, title="Hinge bending moment |M_b|", ylabel="[N m]",
+                                         values=lambda tr, s: s.bending_moment)),
+    ("energy_momentum.png", _energy_momentum),
+)
+
+def figure_jobs(runs: Runs, out_dir: Path) -> list[Callable[[], Path]]:
+    """One zero-argument job per figure, each writing its PNG into ``out_dir``."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    return [partial(draw, runs, out_dir / name) for name, draw in FIGURES]
+
+
+def plot_all(runs: Runs, out_dir: Path, workers: int | None = None) -> list[Path]:
+    """Write every figure (side by side in forked workers); returns their paths."""
+    return run_forked(figure_jobs(runs, out_dir), workers)

@@ -42,7 +42,7 @@ def write_trajectory(path_stem: Path, model: GeneratedModel, tr: Trajectory, s: 
     csv = path_stem.with_suffix(".csv")
     np.savetxt(csv, data, delimiter=",", header=",".join(heads), comments="", fmt="%.10g")
     npz = path_stem.with_suffix(".npz")
-    np.savez_compressed(npz, data=data, columns=np.array(heads))
+    np.savez(npz, data=data, columns=np.array(heads))
     return [csv, npz]
 
 

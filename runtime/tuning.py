@@ -4,8 +4,11 @@ The closed loop is a CasADi graph: one fixed RK4 step of [x; cost quadratures] w
 controller evaluated at each stage (continuous control), built from the model's saved
 forward_dynamics, controller and attitude_error, then ``mapaccum``-ed over the horizon. The step
 and its reverse-mode derivative ``adj1_step`` are compiled to C (cached) and loaded with
-``casadi.external``, so the horizon loop and its adjoint sweep run in compiled code and the
-gradient costs a small multiple of one simulation whatever the number of tuned parameters.
+``casadi.external``. The gradient is the discrete adjoint swept by hand: one forward mapaccum that
+stores every state, then one backward mapaccum of adj1_step over the stored states, accumulating
+lambda_k = (dy_k+1/dy_k)^T lambda_k+1 and the parameter gradient. (CasADi's own reverse mode of the
+mapaccum, still used by the IPOPT path, measured twice as slow.) Both sweeps run in compiled code
+and the gradient costs a fixed multiple of one simulation whatever the number of tuned parameters.
 
 Cost (weights from TOML, see :class:`TuningSpec`):
 J = w_error int |e|^2 dt + w_torque int |tau|^2 dt + w_peak (int |e|^8 dt / T)^(1/8) + w_final |e(T)|^2,
@@ -35,8 +38,8 @@ import numpy as np
 
 from codegen.c_emission import silence_unused_parameters
 from codegen.compile import compile_shared
+from modeling.cache import cache_dir
 from modeling.config import Config, ConfigError
-from modeling.model import cache_dir
 from runtime.integrate import QUADRATURE_NAMES, IntegratorOptions, simulate
 from runtime.models import GeneratedModel, generated_model
 from runtime.scenarios import SCENARIOS, initial_state, scenario_parameters
@@ -250,7 +253,10 @@ def tune(config: Config, spec: TuningSpec, method: str = "lbfgs", max_iter: int 
 
     def fun(z: np.ndarray) -> tuple[float, np.ndarray]:
         theta = z * scale
+        if history and np.array_equal(theta, last["theta"]):  # the optimiser's first call repeats ours
+            return last["cost"], last["gradient"] * scale
         c, g = loop.evaluate(theta)
+        last["cost"], last["gradient"] = c, g
         step = float(np.linalg.norm(theta - last["theta"]))
         last["theta"] = theta
         history.append({"cost": c, "grad_norm": float(np.linalg.norm(g * scale)), "step": step})
