@@ -168,6 +168,7 @@ int sd_simulate(const SdOptions *opt, const double *x0, const double *p, const d
         k4[SD_MAXY], k5[SD_MAXY], k6[SD_MAXY], k7[SD_MAXY], rc[5 * SD_MAXY];
     double wrench[6 * SD_MAXH], t = 0.0, h, err_old = 1e-4, residual = 0.0;
     double next_sample = opt->sample_time > 0.0 ? 0.0 : INFINITY;
+    long sample_index = 1;  /* next_sample = sample_index * sample_time, without summed round-off */
     int i, j = 0, k, status, last;
     SdContext c;
     memset(&c, 0, sizeof c);
@@ -303,7 +304,7 @@ int sd_simulate(const SdOptions *opt, const double *x0, const double *p, const d
         }
         if (last == 2) {  /* sample instant: new held torque, restart the FSAL derivative */
             if (control_torque(&c, y, c.tau_hold)) { fail(s, t, y, nx, fail_x, msg, msg_len, "controller returned a non-finite torque"); return 1; }
-            next_sample += opt->sample_time;
+            next_sample = (double)(++sample_index) * opt->sample_time;
             if (rhs(&c, y, k7, NULL, NULL, NULL, NULL, NULL)) { fail(s, t, y, nx, fail_x, msg, msg_len, "non-finite derivative"); return 1; }
         }
         memcpy(k1, k7, ny * sizeof(double));

@@ -123,6 +123,47 @@ def test_controllers_respect_torque_limit():
         assert np.max(np.abs(tr.tau_c)) == pytest.approx(limit)  # the deployment saturates it
 
 
+@pytest.mark.parametrize("control, function", [("pd", "pd_controller"), ("fuzzy", "controller")])
+def test_zero_order_hold_holds_the_torque_computed_at_each_sample(control, function):
+    """sample_time = output_step = 0.02 s: the output at t_k = k T shows the torque held over
+    [t_k-1, t_k), which must be the controller evaluated (independently, in CasADi) at the state
+    sampled at t_k-1; and it must change only at sample instants."""
+    cfg = load_config()
+    model = generated_model(cfg)
+    p = scenario_parameters(cfg, model, SCENARIOS["friction_fuzzy"])
+    x0 = initial_state(cfg, model)
+    sample = 0.02
+    tr = simulate(model, p, x0, 14.0, control, sample,
+                  IntegratorOptions(rtol=1e-9, atol=1e-11, output_step=sample))
+    n = model.n_hinges
+    e = np.asarray(model.function("attitude_error").map(len(tr.t))(tr.x[:, 3:7].T, x0[3:7][:, None])).T
+    tau = np.asarray(model.function(function).map(len(tr.t))(e.T, tr.x[:, 10 + n:13 + n].T, p[:, None])).T
+    assert np.max(np.abs(tau)) > 0.1  # the deployment disturbs the bus: the check is not vacuous
+    assert np.max(np.abs(tr.tau_c[1:] - tau[:-1])) < 1e-12
+    assert np.max(np.abs(tr.tau_c[0] - tau[0])) < 1e-12
+    # between samples: the same held value at finer outputs
+    fine = simulate(model, p, x0, 2.0, control, sample, IntegratorOptions(rtol=1e-9, atol=1e-11,
+                                                                           output_step=0.005))
+    held = fine.tau_c[1:].reshape(-1, 4, 3)  # outputs (k T, k T + 5 ms, ..., (k+1) T]
+    assert np.max(np.abs(held - held[:, :1])) == 0.0
+
+
+def test_zero_order_hold_converges_to_continuous_control():
+    """Holding the PD torque for 1 ms instead of evaluating it continuously changes the 40 s
+    deployment's peak attitude by less than 0.1 % and the final error by < 1e-3 deg."""
+    cfg = load_config()
+    model = generated_model(cfg)
+    p = scenario_parameters(cfg, model, SCENARIOS["friction_pd"])
+    x0 = initial_state(cfg, model)
+    continuous = simulate(model, p, x0, 40.0, "pd", 0.0)
+    held = simulate(model, p, x0, 40.0, "pd", 1e-3)
+    assert np.max(np.abs(held.peak_error - continuous.peak_error)) < 1e-3 * np.max(continuous.peak_error)
+    e_c = np.asarray(model.function("attitude_error")(continuous.x[-1, 3:7], x0[3:7])).ravel()
+    e_h = np.asarray(model.function("attitude_error")(held.x[-1, 3:7], x0[3:7])).ravel()
+    assert np.degrees(np.max(np.abs(e_c - e_h))) < 1e-3
+    assert held.steps > 40.0 / 1e-3  # the steps did end on every sample instant
+
+
 def test_failure_reports_time_and_state():
     cfg = load_config()
     model = generated_model(cfg)
