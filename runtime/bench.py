@@ -9,7 +9,8 @@ Sections (each skipped, with the reason, when its tool is missing):
   tree (frictionless; from Python);
 - simulation: scenario (4) wall time in-process, the default four-scenario CLI run (plots
   included) as a fresh process, and MuJoCo stepping the frictionless tree for 40 s at 1e-4 s;
-- tuning: the ratio of one cost+gradient evaluation to one cost evaluation.
+- tuning: the ratio of one cost+gradient evaluation to one cost evaluation (2, 6, 10 parameters),
+  and a whole default ``solardeploy tune`` run as a fresh process.
 """
 
 from __future__ import annotations
@@ -183,6 +184,9 @@ def bench_tuning(results: dict) -> None:
         results["tuning"] = f"skipped: {exc}"
         return
     results.update(gradient_cost_ratio(load_config()))
+    with tempfile.TemporaryDirectory() as tmp:  # a whole default run, as users start it
+        results["tune_cli_default_s"] = _timed_process(
+            [sys.executable, "-m", "runtime.cli", "tune", "--out", str(Path(tmp) / "tuned.toml")])
 
 
 def run_bench(out: Path, calls: int, full_o2: bool, sections: list[str]) -> dict:

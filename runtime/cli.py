@@ -148,6 +148,9 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+DEFAULT_FTOL = 1e-4  # runtime.tuning.DEFAULT_FTOL (not imported here: it would load CasADi for --help)
+
+
 def _cmd_tune(args: argparse.Namespace) -> int:
     import numpy as np
 
@@ -163,7 +166,8 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     spec = load_tuning_spec(args.tuning, params)
     print(f"tuning {', '.join(spec.params)} by {args.method} on {cfg.scenario.duration:g} s "
           f"(RK4 step {spec.step:g} s, smooth fuzzy law)", file=sys.stderr)
-    result = tune(cfg, spec, args.method, args.max_iter, progress=lambda m: print(m, file=sys.stderr))
+    result = tune(cfg, spec, args.method, args.max_iter, progress=lambda m: print(m, file=sys.stderr),
+                  ftol=args.ftol)
     loop = result.pop("loop")
     theta = np.array(result["theta"])
     text = controller_toml(cfg, spec.params, theta)
@@ -285,7 +289,10 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--tuning", help="TOML file with a [tuning] section: params, bounds, weights, step")
     t.add_argument("--params", help="comma-separated parameters to tune, e.g. control.kp[0],control.kd[0]")
     t.add_argument("--method", default="lbfgs", help="lbfgs (scipy L-BFGS-B) | ipopt (casadi.nlpsol)")
-    t.add_argument("--max-iter", type=int, default=15, help="optimiser iterations")
+    t.add_argument("--max-iter", type=int, default=15, help="optimiser iterations (default: %(default)s)")
+    t.add_argument("--ftol", type=float, default=DEFAULT_FTOL,
+                   help="stop when an iteration lowers the cost by less than this, relative "
+                        "(default: %(default)s)")
     t.add_argument("--out", default="tuned.toml", help="output TOML (default: %(default)s)")
     t.set_defaults(func=_cmd_tune)
 

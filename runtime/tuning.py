@@ -76,10 +76,8 @@ class TuningSpec:
             raise ConfigError("tuning.params = []: name at least one parameter")
         for name in ("w_error", "w_torque", "w_peak", "w_final"):
             v = getattr(self, name)
-            if not (np.isfinite(v) and v >= 0):
-                raise ConfigError(f"tuning.{name} = {v!r}: must be a finite number >= 0")
-        if self.w_error + self.w_torque + self.w_peak + self.w_final <= 0:
-            raise ConfigError("tuning weights are all zero: at least one must be positive")
+            if not (np.isfinite(v) and v > 0):
+                raise ConfigError(f"tuning.{name} = {v!r}: must be a finite number > 0")
         if not (np.isfinite(self.step) and 0 < self.step <= 0.01):
             raise ConfigError(f"tuning.step = {self.step!r}: must be in (0, 0.01] s")
         for name, (lo, hi) in self.bounds.items():
@@ -234,11 +232,21 @@ class ClosedLoop:
                      + s.w_final * float(e_final @ e_final))
 
 
+#: relative cost change per iteration below which the optimiser stops: the fixed-step cost has kinks
+#: (triangular memberships, latch contacts) that make changes below ~1e-4 line-search noise (measured)
+DEFAULT_FTOL = 1e-4
+
+
 def tune(config: Config, spec: TuningSpec, method: str = "lbfgs", max_iter: int = 30,
-         progress=print, compiled: bool = True) -> dict:
-    """Minimise the cost from the configuration's gains; returns a result dict."""
+         progress=print, compiled: bool = True, ftol: float = DEFAULT_FTOL) -> dict:
+    """Minimise the cost from the configuration's gains; returns a result dict. Stops after
+    ``max_iter`` iterations or when an iteration lowers the cost by less than ``ftol`` relative."""
     if method not in ("lbfgs", "ipopt"):
         raise ConfigError(f"--method = {method!r}: allowed lbfgs, ipopt")
+    if not (np.isfinite(ftol) and 0 < ftol < 1):
+        raise ConfigError(f"--ftol = {ftol!r}: must be in (0, 1)")
+    if max_iter < 1:
+        raise ConfigError(f"--max-iter = {max_iter!r}: must be >= 1")
     t0 = time.perf_counter()
     loop = ClosedLoop(config, spec, compiled)
     t_build = time.perf_counter() - t0
@@ -270,13 +278,14 @@ def tune(config: Config, spec: TuningSpec, method: str = "lbfgs", max_iter: int 
 
         scaled_bounds = [(lo / s, hi / s) for (lo, hi), s in zip(bounds, scale, strict=True)]
         res = scipy.optimize.minimize(fun, theta0 / scale, jac=True, method="L-BFGS-B",
-                                      bounds=scaled_bounds, options={"maxiter": max_iter})
+                                      bounds=scaled_bounds, options={"maxiter": max_iter, "ftol": ftol})
         z_best = res.x
     else:
         z = ca.MX.sym("z", len(theta0))
         f = ca.Function("f", [z], [loop.cost(z * scale)])
         solver = ca.nlpsol("tune", "ipopt", {"x": z, "f": f(z)},
                            {"ipopt.max_iter": max_iter, "ipopt.hessian_approximation": "limited-memory",
+                            "ipopt.acceptable_obj_change_tol": ftol, "ipopt.acceptable_iter": 3,
                             "ipopt.print_level": 5, "print_time": False})
         sol = solver(x0=theta0 / scale, lbx=[lo / s for (lo, _), s in zip(bounds, scale, strict=True)],
                      ubx=[hi / s for (_, hi), s in zip(bounds, scale, strict=True)])

@@ -71,6 +71,8 @@ def test_bad_tuning_input_is_named(tmp_path):
         TuningSpec(bounds={"control.kp[0]": (5.0, 1.0)}).check()
     with pytest.raises(ConfigError, match=r"tuning\.w_torque = -1"):
         TuningSpec(w_torque=-1.0).check()
+    with pytest.raises(ConfigError, match=r"tuning\.w_peak = 0\.0: must be a finite number > 0"):
+        TuningSpec(w_peak=0.0).check()
     f = tmp_path / "t.toml"
     f.write_text("[tuning]\nweights = 3\n")
     with pytest.raises(ConfigError, match=r"tuning\.weights: unknown key"):
@@ -82,3 +84,10 @@ def test_ipopt_lowers_cost_too():
     assert result["cost"] < 0.95 * result["cost0"]
     lo, hi = SPEC.bound("control.kd[2]")
     assert lo <= result["theta"][1] <= hi
+
+
+def test_cli_default_ftol_is_the_tuning_default():
+    """The CLI keeps its own copy (so --help does not load CasADi); the two must agree."""
+    from runtime import cli, tuning
+
+    assert cli.DEFAULT_FTOL == tuning.DEFAULT_FTOL
