@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import platform
 import shutil
 import subprocess
 from collections.abc import Sequence
@@ -23,12 +24,38 @@ def c_compiler() -> str:
     raise CompileError("no C compiler found: set CC or install gcc")
 
 
+#: flags of the runtime's own libraries (cached per machine, never shipped): calls between the
+#: functions of one library bind locally (so CasADi's small helpers inline), and the host's
+#: instruction set is used
+HOST_FLAGS = ("-fno-semantic-interposition", "-march=native")
+
+
+def host_signature() -> str:
+    """What a library built with HOST_FLAGS depends on: compiler and CPU (for cache keys)."""
+    parts = [c_compiler(), platform.machine()]
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as fh:
+            parts += sorted({line for line in fh if line.startswith(("model name", "flags"))})
+    except OSError:
+        parts.append(platform.processor())
+    return "\n".join(parts)
+
+
+def compile_host_library(sources: Sequence[Path], output: Path, include_dirs: Sequence[Path] = (),
+                         optimisation: str = "-O2") -> Path:
+    """:func:`compile_shared` with HOST_FLAGS, or without them where the compiler rejects them."""
+    try:
+        return compile_shared(sources, output, include_dirs, optimisation, HOST_FLAGS)
+    except CompileError:
+        return compile_shared(sources, output, include_dirs, optimisation)
+
+
 def compile_shared(sources: Sequence[Path], output: Path, include_dirs: Sequence[Path] = (),
-                   optimisation: str = "-O2") -> Path:
+                   optimisation: str = "-O2", extra_flags: Sequence[str] = ()) -> Path:
     """Compile ``sources`` into the shared library ``output`` with -Wall -Wextra -Werror."""
     output.parent.mkdir(parents=True, exist_ok=True)
     tmp = output.with_name(output.name + f".{os.getpid()}.tmp")
-    cmd = [c_compiler(), *WARNING_FLAGS, optimisation, "-fPIC", "-shared",
+    cmd = [c_compiler(), *WARNING_FLAGS, optimisation, *extra_flags, "-fPIC", "-shared",
            *(f"-I{d}" for d in include_dirs), *map(str, sources), "-o", str(tmp), "-lm"]
     proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
     if proc.returncode != 0:

@@ -79,12 +79,14 @@ def cholesky_solve(a: ca.SX, b: ca.SX) -> ca.SX:
     """
     n = a.shape[0]
     low: list[list[ca.SX]] = [[ca.SX(0.0)] * n for _ in range(n)]
+    inv_diag: list[ca.SX] = []  # 1 / L_jj once, so each substitution multiplies instead of divides
     for j in range(n):
         s = a[j, j]
         for k in range(j):
             s = s - low[j][k] * low[j][k]
         low[j][j] = ca.sqrt(s)
         inv = 1 / low[j][j]
+        inv_diag.append(inv)
         for i in range(j + 1, n):
             s = a[i, j]
             for k in range(j):
@@ -97,13 +99,13 @@ def cholesky_solve(a: ca.SX, b: ca.SX) -> ca.SX:
             s = b[i, c]
             for k in range(i):
                 s = s - low[i][k] * y[k]
-            y.append(s / low[i][i])
+            y.append(s * inv_diag[i])
         sol: list[ca.SX] = [ca.SX(0.0)] * n
         for i in reversed(range(n)):
             s = y[i]
             for k in range(i + 1, n):
                 s = s - low[k][i] * sol[k]
-            sol[i] = s / low[i][i]
+            sol[i] = s * inv_diag[i]
         columns.append(ca.vertcat(*sol))
     return ca.horzcat(*columns)
 

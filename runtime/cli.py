@@ -13,6 +13,10 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+# OpenBLAS's idle worker threads spin and take cores from the C integrator's scenario threads;
+# numpy's matrices here are tiny, so one BLAS thread loses nothing (set before numpy loads)
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 
 def _stage_printer(prefix: str = "  "):
     def report(stage: str, seconds: float) -> None:
@@ -41,12 +45,12 @@ def _cmd_derive(args: argparse.Namespace) -> int:
 
 def _cmd_generate(args: argparse.Namespace) -> int:
     from codegen.generate import (
-        GENERATED_DIR,
         compile_and_check,
         render_tree,
         tree_differences,
         write_tree,
     )
+    from codegen.naming import GENERATED_DIR
     from modeling.config import load_config_for
 
     laws = [args.friction] if args.friction else None

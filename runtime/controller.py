@@ -83,15 +83,19 @@ def _segment_integrals(a: ca.SX, b: ca.SX) -> tuple[ca.SX, ca.SX]:
     s_star = ca.if_else(ca.logic_and(a <= b, a <= 0.5), a,
                         ca.if_else(ca.logic_and(b <= a, b <= 0.5), 1.0 - b, 0.5))
 
+    half, third = 0.5, 1.0 / 3.0  # multiplications: a division costs several times more in C
+
     def left(t: ca.SX) -> tuple[ca.SX, ca.SX]:  # integrals over [0, t] of min(a, 1-s) and s*min(a, 1-s)
         m = ca.fmin(t, 1.0 - a)
-        area = a * m + (t - t**2 / 2) - (m - m**2 / 2)
-        moment = a * m**2 / 2 + (t**2 / 2 - t**3 / 3) - (m**2 / 2 - m**3 / 3)
+        t2, m2 = t * t, m * m
+        area = a * m + (t - half * t2) - (m - half * m2)
+        moment = half * a * m2 + (half * t2 - third * t2 * t) - (half * m2 - third * m2 * m)
         return area, moment
 
     def right(t: ca.SX) -> tuple[ca.SX, ca.SX]:  # integrals over [0, t] of min(b, s) and s*min(b, s)
         m = ca.fmin(t, b)
-        return m**2 / 2 + b * (t - m), m**3 / 3 + b * (t**2 - m**2) / 2
+        m2 = m * m
+        return half * m2 + b * (t - m), third * m2 * m + half * b * (t * t - m2)
 
     la, lm = left(s_star)
     ra1, rm1 = right(ca.SX(1.0))

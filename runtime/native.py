@@ -2,9 +2,10 @@
 
 One CasADi call from Python costs 60-100 us whatever the function, so the time loop runs in C
 (``runtime/csrc/simulate.c``) and Python hands over whole horizons. The library is built from the
-model's saved functions (forward_dynamics, controller, pd_controller, attitude_error) at -O2 and
-cached by the hash of its sources and flags; the first use of a model compiles it (seconds),
-later uses load it at once.
+model's saved functions (forward_dynamics, the controllers, attitude_error, energy, momentum) at
+-O2 for the host CPU, with CasADi's fmin/fmax as comparisons (codegen.c_emission), and cached by
+the hash of its sources, flags and the host; the first use of a model compiles it (seconds), later
+uses load it at once.
 """
 
 from __future__ import annotations
@@ -18,8 +19,8 @@ from pathlib import Path
 
 import casadi as ca
 
-from codegen.c_emission import emit_c
-from codegen.compile import WARNING_FLAGS, compile_shared
+from codegen.c_emission import comparison_min_max, emit_c
+from codegen.compile import HOST_FLAGS, WARNING_FLAGS, compile_host_library, host_signature
 from modeling.cache import cache_dir
 from runtime.models import GeneratedModel
 
@@ -68,8 +69,10 @@ def _external(path: str, name: str) -> ca.Function:
 def _library(folder: Path, name: str) -> ctypes.CDLL:
     model = GeneratedModel(name, folder, {})
     c_text, h_text = emit_c({fn: model.function(fn) for fn in RUNTIME_FUNCTIONS}, f"{name}_runtime")
+    c_text = comparison_min_max(c_text)
     digest = hashlib.sha256()
-    for part in (c_text, h_text, SIMULATE_C.read_text(), " ".join(WARNING_FLAGS), "-O2"):
+    for part in (c_text, h_text, SIMULATE_C.read_text(), " ".join(WARNING_FLAGS + HOST_FLAGS), "-O2",
+                 host_signature()):
         digest.update(part.encode())
     key = digest.hexdigest()[:20]
     folder = cache_dir() / "lib" / f"{name}-{key}"
@@ -83,7 +86,7 @@ def _library(folder: Path, name: str) -> ctypes.CDLL:
         t0 = time.perf_counter()
         sim_c = folder / "simulate.c"
         sim_c.write_text(f'#define SD_MODEL_HEADER "{model.name}_runtime.h"\n' + SIMULATE_C.read_text())
-        compile_shared([sim_c, folder / f"{model.name}_runtime.c"], lib_path, include_dirs=[folder])
+        compile_host_library([sim_c, folder / f"{model.name}_runtime.c"], lib_path, include_dirs=[folder])
         print(f"solardeploy: compiled in {time.perf_counter() - t0:.1f} s -> {lib_path}",
               file=sys.stderr, flush=True)
     lib = ctypes.CDLL(str(lib_path))

@@ -36,8 +36,8 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from codegen.c_emission import silence_unused_parameters
-from codegen.compile import compile_shared
+from codegen.c_emission import comparison_min_max, silence_unused_parameters
+from codegen.compile import compile_host_library, host_signature
 from modeling.cache import cache_dir
 from modeling.config import Config, ConfigError
 from runtime.integrate import QUADRATURE_NAMES, IntegratorOptions, simulate
@@ -185,8 +185,8 @@ class ClosedLoop:
         gen = ca.CodeGenerator("tuning_step.c")
         gen.add(step)
         gen.add(step.reverse(1))
-        c_text = silence_unused_parameters(gen.dump())
-        key = hashlib.sha256((c_text + TUNING_OPTIMISATION).encode()).hexdigest()[:20]
+        c_text = comparison_min_max(silence_unused_parameters(gen.dump()))
+        key = hashlib.sha256((c_text + TUNING_OPTIMISATION + host_signature()).encode()).hexdigest()[:20]
         folder = cache_dir() / "tuning" / key
         lib = folder / "libtuning_step.so"
         if not lib.exists():
@@ -195,7 +195,7 @@ class ClosedLoop:
             print("solardeploy: compiling the tuning step and its adjoint (first use) ...",
                   file=sys.stderr, flush=True)
             t0 = time.perf_counter()
-            compile_shared([folder / "tuning_step.c"], lib, optimisation=TUNING_OPTIMISATION)
+            compile_host_library([folder / "tuning_step.c"], lib, optimisation=TUNING_OPTIMISATION)
             print(f"solardeploy: compiled in {time.perf_counter() - t0:.1f} s", file=sys.stderr, flush=True)
         return ca.external("step", str(lib))
 

@@ -16,13 +16,13 @@ import pytest
 
 from codegen.compile import compile_executable
 from codegen.generate import (
-    GENERATED_DIR,
     compile_and_check,
     reference_configs,
     render_tree,
     tree_differences,
     write_tree,
 )
+from codegen.naming import GENERATED_DIR
 from modeling.config import load_config_for
 from runtime.models import generated_model, parameter_vector
 
