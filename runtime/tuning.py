@@ -45,7 +45,7 @@ from runtime.models import GeneratedModel, generated_model
 from runtime.scenarios import SCENARIOS, initial_state, scenario_parameters
 
 #: optimisation of the compiled tuning step and adjoint
-TUNING_OPTIMISATION = "-O1"
+TUNING_OPTIMISATION = "-O2"
 TUNABLE = ("control.kp[0]", "control.kp[1]", "control.kp[2]", "control.kd[0]", "control.kd[1]",
            "control.kd[2]", "control.error_scale", "control.rate_scale", "control.dkp_scale",
            "control.dkd_scale")
@@ -146,13 +146,21 @@ class ClosedLoop:
         self._terminal = ca.Function("terminal", [y_final], [j_final, ca.gradient(j_final, y_final)])
         # the discrete adjoint, swept backwards by hand: lambda_k = (d y_k+1 / d y_k)^T lambda_k+1 and
         # g += (d y_k+1 / d theta)^T lambda_k+1, one adj1_step per step over the stored states
-        reverse = step.reverse(1)
-        acc, y_k, y_next = (ca.MX.sym(n, s) for n, s in (("acc", self.y0.size + n_theta),
-                                                        ("y_k", self.y0.size), ("y_next", self.y0.size)))
-        adj_y, adj_theta = reverse(y_k, theta, y_next, acc[:self.y0.size])
-        adjoint_step = ca.Function("adjoint_step", [acc, y_k, theta, y_next],
+        reverse = step.reverse(1)  # adj1_step(y, theta, y_next, adj_y_next): y_next is not read (0 nnz)
+        acc, y_k = ca.MX.sym("acc", self.y0.size + n_theta), ca.MX.sym("y_k", self.y0.size)
+        unused_output = ca.MX(reverse.sparsity_in(2))
+        adj_y, adj_theta = reverse(y_k, theta, unused_output, acc[:self.y0.size])
+        adjoint_step = ca.Function("adjoint_step", [acc, y_k, theta],
                                    [ca.vertcat(adj_y, acc[self.y0.size:] + adj_theta)])
-        self._adjoint = adjoint_step.mapaccum("adjoint", self.n_steps)
+        adjoint = adjoint_step.fold(self.n_steps)  # only the final accumulator is returned
+        # one graph: forward sweep storing every state, terminal seed, backward sweep over the
+        # states latest first (a gather inside CasADi: no copies through Python)
+        states = self._horizon(self.y0, theta)
+        j_end, seed = self._terminal(states[:, -1])
+        before = ca.horzcat(states[:, self.n_steps - 2::-1], ca.DM(self.y0))
+        acc_end = adjoint(ca.vertcat(seed, ca.MX.zeros(n_theta)), before, theta)
+        self._cost_and_gradient = ca.Function("tuning_cost_gradient", [theta],
+                                              [j_end, acc_end[self.y0.size:]])
 
     def _step_function(self) -> ca.Function:
         m, n = self.model, self.model.n_hinges
@@ -211,12 +219,8 @@ class ClosedLoop:
 
     def evaluate(self, theta: np.ndarray) -> tuple[float, np.ndarray]:
         """Cost and its exact gradient: one forward sweep storing the states, one adjoint sweep."""
-        states = np.asarray(self._horizon(self.y0, theta))
-        cost, seed = self._terminal(states[:, -1])
-        before = np.column_stack([self.y0, states[:, :-1]])
-        acc = self._adjoint(np.concatenate([np.asarray(seed).ravel(), np.zeros(len(self.index))]),
-                            before[:, ::-1], theta, states[:, ::-1])
-        return float(cost), np.asarray(acc[self.y0.size:, -1]).ravel()
+        cost, gradient = self._cost_and_gradient(theta)
+        return float(cost), np.asarray(gradient).ravel()
 
     def simulated_cost(self, theta: np.ndarray, rtol: float = 1e-10) -> float:
         """The same cost from ``solardeploy simulate``'s path (adaptive DOPRI5 in C)."""
