@@ -132,7 +132,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
           f"{cfg.scenario.duration:g} s, rtol {args.rtol:g}")
     print(summary_table(summaries, {sc.name: sc.title for sc in scenarios}))
     plots = [] if args.no_plots else figure_jobs(runs, out)
-    run_forked(outputs + plots)  # trajectory files and figures side by side
+    run_forked(plots + outputs)  # figures (the longer jobs) first, then the trajectory files
     write_summary(out / "summary.json", summaries,
                   {"model": model.name, "rtol": args.rtol, "simulation_wall_time_s": integration_wall})
     print(f"wrote {out / 'summary.json'}, {len(scenarios)} trajectories (CSV + npz) and "
