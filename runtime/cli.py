@@ -273,9 +273,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("simulate", help="simulate the deployment scenarios, print a summary, plot")
     s.add_argument("--config", help="TOML configuration read over the default")
-    s.add_argument("--scenario", action="append",
-                   help="scenario to run (repeatable): free, friction, friction_pd, friction_fuzzy "
-                        "(default: all four)")
+    s.add_argument("--scenario", action="extend", nargs="+", metavar="NAME",
+                   help="scenarios to run (one or more names): free, friction, friction_pd, "
+                        "friction_fuzzy, friction_fuzzy_smooth (default: the first four)")
     s.add_argument("--out", default="solardeploy-out", help="output directory (default: %(default)s)")
     s.add_argument("--rtol", type=float, default=1e-8, help="integrator relative tolerance")
     s.add_argument("--no-plots", action="store_true", help="skip the PNG figures")

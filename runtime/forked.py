@@ -1,13 +1,14 @@
 """Run independent output jobs (figures, trajectory files) side by side in forked processes.
 
 The jobs are closures over large in-memory results; forked workers inherit them instead of
-receiving pickles. Where the platform cannot fork, or one worker is asked for, they run in turn.
+receiving pickles. Elsewhere than Linux, or with one worker, they run in turn.
 """
 
 from __future__ import annotations
 
 import multiprocessing
 import os
+import sys
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from typing import TypeVar
@@ -25,7 +26,8 @@ def run_forked(jobs: Sequence[Callable[[], T]], workers: int | None = None) -> l
     """Results of ``jobs`` in order; ``workers`` processes (default: one per core)."""
     global _JOBS
     workers = min(workers or os.cpu_count() or 1, len(jobs))
-    if workers <= 1 or "fork" not in multiprocessing.get_all_start_methods():
+    # fork only where it is the platform's own model (Linux); macOS frameworks are not fork-safe
+    if workers <= 1 or not sys.platform.startswith("linux"):
         return [job() for job in jobs]
     _JOBS = jobs
     try:

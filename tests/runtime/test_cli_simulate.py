@@ -1,0 +1,58 @@
+"""``solardeploy simulate`` end to end: the scenarios run side by side in threads and the files are
+written by forked workers; what lands on disk must equal a direct serial run of each scenario."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from modeling.config import load_config
+from runtime.cli import main
+from runtime.integrate import IntegratorOptions
+from runtime.scenarios import SCENARIOS, run_scenario
+
+FIGURES = ("hinge_angles.png", "bus_attitude.png", "control_torque.png", "friction_torque.png",
+           "hinge_radial_load.png", "hinge_bending_moment.png", "energy_momentum.png")
+
+
+@pytest.fixture(scope="module")
+def out_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("simulate")
+    assert main(["simulate", "--scenario", "free", "friction_pd", "--out", str(out)]) == 0
+    return out
+
+
+def test_summary_and_trajectories_equal_a_serial_run(out_dir):
+    summary = json.loads((out_dir / "summary.json").read_text())["scenarios"]
+    assert set(summary) == {"free", "friction_pd"}
+    cfg = load_config()
+    for name in ("free", "friction_pd"):
+        tr = run_scenario(cfg, SCENARIOS[name], IntegratorOptions())
+        # the threaded run is the same computation: bit-identical latch times and states
+        assert summary[name]["first_latch_time_s"] == tr.latch_time.tolist()
+        assert summary[name]["integrator_steps"] == tr.steps
+        npz = np.load(out_dir / f"trajectory_{name}.npz")
+        columns = [str(c) for c in npz["columns"]]
+        data = npz["data"]
+        assert np.array_equal(data[:, 0], tr.t)
+        first_state = columns.index("r[0] [m]")
+        assert np.array_equal(data[:, first_state:first_state + tr.x.shape[1]], tr.x)
+        csv = out_dir / f"trajectory_{name}.csv"
+        header = csv.read_text().split("\n", 1)[0].split(",")
+        assert header == columns
+        assert all(h.endswith("]") and " [" in h for h in header)  # every column names its unit
+        assert np.allclose(np.loadtxt(csv, delimiter=",", skiprows=1), data, rtol=1e-9, atol=1e-300)
+
+
+def test_every_figure_is_a_png(out_dir):
+    for name in FIGURES:
+        data = (out_dir / name).read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n", name
+        assert len(data) > 20_000, name  # axes, lines and labels were drawn, not an empty canvas
+
+
+def test_unknown_scenario_is_named(tmp_path, capsys):
+    assert main(["simulate", "--scenario", "frictionless", "--out", str(tmp_path)]) == 2
+    assert "scenario = 'frictionless': allowed free, friction" in capsys.readouterr().err
