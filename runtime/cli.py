@@ -192,8 +192,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
             p = scenario_parameters(c, m, sc)
             series = derived_series(m, p, tr)
             d = summary(m, p, tr, series)
-            err = np.degrees(np.linalg.norm(series.attitude_error, axis=1))
-            settle = _settling_time(tr.t, err, 0.05)
+            settle = "never" if d["settling_time_s"] is None else f"{d['settling_time_s']:.2f}"
             rows.append((max(d["peak_attitude_deg"]), max(abs(v) for v in d["final_attitude_deg"]), settle,
                          d["control_square_integral_N2m2s"], d["control_abs_power_integral_J"]))
         (a, b) = rows
@@ -207,14 +206,6 @@ def _cmd_tune(args: argparse.Namespace) -> int:
 def _toml_dict(text: str) -> dict:
     import tomllib
     return tomllib.loads(text)
-
-
-def _settling_time(t, err_deg, band: float) -> str:
-    outside = err_deg > band
-    if not outside.any():
-        return "0"
-    last = int(outside.nonzero()[0][-1])
-    return "never" if last == len(t) - 1 else f"{t[last + 1]:.2f}"
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:

@@ -63,6 +63,21 @@ def derived_series(model: GeneratedModel, p: np.ndarray, tr: Trajectory) -> Seri
     return Series(err.T, kin.ravel(), pot.ravel(), lin.T, ang.T, radial, axial, bending)
 
 
+#: attitude band of the settling time [deg] (the controllers' target in the reference scenarios)
+SETTLING_BAND_DEG = 0.05
+
+
+def settling_time(t: np.ndarray, attitude_error: np.ndarray,
+                  band_deg: float = SETTLING_BAND_DEG) -> float | None:
+    """First sample time from which |e| stays within ``band_deg`` to the end [s]; None if the last
+    sample is outside (not settled within the run)."""
+    outside = np.degrees(np.linalg.norm(attitude_error, axis=1)) > band_deg
+    if not outside.any():
+        return float(t[0])
+    last = int(outside.nonzero()[0][-1])
+    return None if last == len(t) - 1 else float(t[last + 1])
+
+
 def summary(model: GeneratedModel, p: np.ndarray, tr: Trajectory, series: Series) -> dict:
     """The printed/JSON summary of one run (units in the keys)."""
     n_h = model.n_hinges
@@ -78,6 +93,7 @@ def summary(model: GeneratedModel, p: np.ndarray, tr: Trajectory, series: Series
         "peak_attitude_deg": np.degrees(np.maximum(
             tr.peak_error, np.max(np.abs(series.attitude_error), axis=0))).tolist(),
         "final_attitude_deg": np.degrees(series.attitude_error[-1]).tolist(),
+        "settling_time_s": settling_time(tr.t, series.attitude_error),
         "final_bus_position_drift_m": float(drift[-1]),
         "max_bus_position_drift_m": float(np.max(drift)),
         "peak_radial_load_N": np.maximum(tr.peak_radial, series.radial_load.max(axis=0)).tolist(),

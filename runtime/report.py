@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from runtime.integrate import QUADRATURE_NAMES, Trajectory
-from runtime.metrics import Series
+from runtime.metrics import SETTLING_BAND_DEG, Series
 from runtime.models import GeneratedModel
 
 _QUAD_UNITS = ("J", "J", "J", "N*m*s", "N^2*m^2*s", "J", "rad^2*s", "rad^8*s")
@@ -58,6 +58,8 @@ def summary_table(summaries: Mapping[str, dict], titles: Mapping[str, str]) -> s
         ("deployment time [s]", lambda d: _fmt([d["deployment_time_s"]], ".3f")),
         ("peak attitude x y z [deg]", lambda d: _fmt(d["peak_attitude_deg"], ".4f")),
         ("final attitude x y z [deg]", lambda d: _fmt(d["final_attitude_deg"], ".4f")),
+        (f"settled within {SETTLING_BAND_DEG:g} deg from [s]",
+         lambda d: "not by the end" if d["settling_time_s"] is None else f"{d['settling_time_s']:.2f}"),
         ("bus position drift final/max [m]",
          lambda d: _fmt([d["final_bus_position_drift_m"], d["max_bus_position_drift_m"]], ".4f")),
         ("peak radial load per hinge [N]", lambda d: _fmt(d["peak_radial_load_N"], ".1f")),

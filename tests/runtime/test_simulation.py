@@ -107,6 +107,16 @@ def test_pd_brings_attitude_below_0p05_deg():
     assert max(d["peak_attitude_deg"]) < 0.5  # vs 1.64 deg without control
 
 
+def test_settling_time_is_where_the_error_enters_the_band_for_good():
+    _, _, tr, s, d = _run("friction_pd")
+    t_settle = d["settling_time_s"]
+    assert t_settle is not None and 12.0 < t_settle < 40.0  # after the latch impacts, before the end
+    err_deg = np.degrees(np.linalg.norm(s.attitude_error, axis=1))
+    assert np.all(err_deg[tr.t >= t_settle] <= 0.05)
+    assert err_deg[tr.t < t_settle][-1] > 0.05
+    assert _run("free")[4]["settling_time_s"] is None  # uncontrolled: 1.6 deg at the end
+
+
 @pytest.mark.xfail(strict=True, reason="with the reference gains and scales the fuzzy law's ZO/ZO "
                    "rule lowers kd by dkd_scale near zero error; the loop is underdamped and is at "
                    "0.055 deg on its slow overshoot at 40 s (measured; see issue 4 note)")
