@@ -241,6 +241,42 @@ class ClosedLoop:
 DEFAULT_FTOL = 1e-4
 
 
+class AdjointCost(ca.Callback):
+    """The closed-loop cost as a CasADi Function whose Jacobian (the gradient, as a row) is the
+    hand-swept discrete adjoint of :class:`ClosedLoop`, not CasADi's AD of the horizon graph."""
+
+    def __init__(self, loop: ClosedLoop) -> None:
+        ca.Callback.__init__(self)
+        self.loop = loop
+        self.n = len(loop.index)
+        self._jacobian: ca.Function | None = None
+        self.construct("tuning_cost_adjoint", {"enable_fd": False})
+
+    def get_n_in(self) -> int:
+        return 1
+
+    def get_n_out(self) -> int:
+        return 1
+
+    def get_sparsity_in(self, i: int) -> ca.Sparsity:
+        return ca.Sparsity.dense(self.n, 1)
+
+    def get_sparsity_out(self, i: int) -> ca.Sparsity:
+        return ca.Sparsity.dense(1, 1)
+
+    def eval(self, arg):
+        return [self.loop.cost(arg[0])]
+
+    def has_jacobian(self) -> bool:
+        return True
+
+    def get_jacobian(self, name, inames, onames, opts):
+        theta, nominal = ca.MX.sym("theta", self.n), ca.MX.sym("cost", 1)
+        _, gradient = self.loop._cost_and_gradient(theta)
+        self._jacobian = ca.Function(name, [theta, nominal], [gradient.T], inames, onames, opts)
+        return self._jacobian
+
+
 def tune(config: Config, spec: TuningSpec, method: str = "lbfgs", max_iter: int = 30,
          progress=print, compiled: bool = True, ftol: float = DEFAULT_FTOL) -> dict:
     """Minimise the cost from the configuration's gains; returns a result dict. Stops after
@@ -286,8 +322,8 @@ def tune(config: Config, spec: TuningSpec, method: str = "lbfgs", max_iter: int 
         z_best = res.x
     else:
         z = ca.MX.sym("z", len(theta0))
-        f = ca.Function("f", [z], [loop.cost(z * scale)])
-        solver = ca.nlpsol("tune", "ipopt", {"x": z, "f": f(z)},
+        cost_fn = AdjointCost(loop)  # IPOPT's gradient then comes from the hand-swept adjoint
+        solver = ca.nlpsol("tune", "ipopt", {"x": z, "f": cost_fn(z * scale)},
                            {"ipopt.max_iter": max_iter, "ipopt.hessian_approximation": "limited-memory",
                             "ipopt.acceptable_obj_change_tol": ftol, "ipopt.acceptable_iter": 3,
                             "ipopt.print_level": 5, "print_time": False})

@@ -79,6 +79,22 @@ def test_bad_tuning_input_is_named(tmp_path):
         load_tuning_spec(str(f))
 
 
+def test_ipopt_gradient_is_the_adjoint():
+    """The Function handed to IPOPT differentiates to the hand-swept adjoint gradient."""
+    import casadi as ca
+
+    from runtime.tuning import AdjointCost, ClosedLoop
+
+    loop = ClosedLoop(_short_config(), SPEC)
+    fn = AdjointCost(loop)
+    theta = loop.theta0() * 1.1
+    z = ca.MX.sym("z", len(theta))
+    grad = ca.Function("g", [z], [ca.gradient(fn(z), z)])
+    cost, expected = loop.evaluate(theta)
+    assert float(fn(theta)) == pytest.approx(cost, rel=1e-14)
+    assert np.max(np.abs(np.asarray(grad(theta)).ravel() - expected)) <= 1e-14 * np.max(np.abs(expected))
+
+
 def test_ipopt_lowers_cost_too():
     result = tune(_short_config(), SPEC, "ipopt", max_iter=2, progress=lambda m: None)
     assert result["cost"] < 0.95 * result["cost0"]
