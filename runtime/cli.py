@@ -13,6 +13,9 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+# no tqdm monitor thread: `simulate` forks its output writers, and forking leaves other threads behind
+tqdm.monitor_interval = 0
+
 # OpenBLAS's idle worker threads spin and take cores from the C integrator's scenario threads;
 # numpy's matrices here are tiny, so one BLAS thread loses nothing (set before numpy loads)
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
