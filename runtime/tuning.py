@@ -4,11 +4,12 @@ The closed loop is a CasADi graph: one fixed RK4 step of [x; cost quadratures] w
 controller evaluated at each stage (continuous control), built from the model's saved
 forward_dynamics, controller and attitude_error, then ``mapaccum``-ed over the horizon. The step
 and its reverse-mode derivative ``adj1_step`` are compiled to C (cached) and loaded with
-``casadi.external``. The gradient is the discrete adjoint swept by hand: one forward mapaccum that
-stores every state, then one backward mapaccum of adj1_step over the stored states, accumulating
-lambda_k = (dy_k+1/dy_k)^T lambda_k+1 and the parameter gradient. (CasADi's own reverse mode of the
-mapaccum, still used by the IPOPT path, measured twice as slow.) Both sweeps run in compiled code
-and the gradient costs a fixed multiple of one simulation whatever the number of tuned parameters.
+``casadi.external``. The gradient is the discrete adjoint swept by hand, in one CasADi graph: a
+forward mapaccum that stores every state, the states gathered latest first, and a backward fold
+of adj1_step over them, accumulating lambda_k = (dy_k+1/dy_k)^T lambda_k+1 and the parameter
+gradient. (CasADi's own reverse mode of the mapaccum measured twice as slow.) Both L-BFGS-B and
+IPOPT (through :class:`AdjointCost`) use it; both sweeps run in compiled code, and the gradient
+costs a fixed multiple (measured 3.3-3.9) of one simulation whatever the number of parameters.
 
 Cost (weights from TOML, see :class:`TuningSpec`):
 J = w_error int |e|^2 dt + w_torque int |tau|^2 dt + w_peak (int |e|^8 dt / T)^(1/8) + w_final |e(T)|^2,
