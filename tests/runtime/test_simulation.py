@@ -118,8 +118,9 @@ def test_settling_time_is_where_the_error_enters_the_band_for_good():
 
 
 @pytest.mark.xfail(strict=True, reason="with the reference gains and scales the fuzzy law's ZO/ZO "
-                   "rule lowers kd by dkd_scale near zero error; the loop is underdamped and is at "
-                   "0.055 deg on its slow overshoot at 40 s (measured; see issue 4 note)")
+                   "rule lowers kd by dkd_scale near zero error; the loop is underdamped, is at "
+                   "0.055 deg per axis at 40 s and enters the 0.05 deg band for good only at 47.9 s "
+                   "(measured; issue 4 is blocked on this)")
 def test_fuzzy_brings_attitude_below_0p05_deg():
     *_, d = _run("friction_fuzzy")
     assert max(abs(v) for v in d["final_attitude_deg"]) < 0.05
