@@ -93,6 +93,17 @@ def c_readme(name: str, model_entry: Mapping[str, Any]) -> str:
         f"  `{name}_parameters.h` holds the same default p as a C array (`{name}_p_default`), the",
         "  sizes and the state layout.",
         "",
+        "## Speed",
+        "- The kernels call the small helpers `casadi_sq`, `casadi_fmin` and `casadi_fmax` thousands",
+        "  of times. In a shared library built with -fPIC, GCC calls them through the PLT unless",
+        "  `-fno-semantic-interposition` is given, which lets them inline (static builds inline them",
+        "  anyway). `casadi_fmin`/`casadi_fmax` call C99 `fmin`/`fmax`, which compilers keep out of",
+        "  line for their NaN rules. solardeploy's own simulation library replaces them with",
+        "  comparisons and adds `-march=native`: with local binding, about 1.9x faster over a whole",
+        "  deployment (measured side by side, step by step: 0.87 x 0.74 x 0.82 of the time).",
+        "  Comparisons return the same values for finite operands but propagate a NaN operand;",
+        "  decide whether your flight code may do that before copying the change.",
+        "",
         "## Functions",
     ]
     for entry in model_entry["functions"]:
