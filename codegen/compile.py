@@ -6,6 +6,7 @@ import os
 import platform
 import shutil
 import subprocess
+import sys
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -43,10 +44,13 @@ def host_signature() -> str:
 
 def compile_host_library(sources: Sequence[Path], output: Path, include_dirs: Sequence[Path] = (),
                          optimisation: str = "-O2") -> Path:
-    """:func:`compile_shared` with HOST_FLAGS, or without them where the compiler rejects them."""
+    """:func:`compile_shared` with HOST_FLAGS, or without them (said on stderr) where the
+    compiler rejects them."""
     try:
         return compile_shared(sources, output, include_dirs, optimisation, HOST_FLAGS)
     except CompileError:
+        print(f"solardeploy: {c_compiler()} rejected {' '.join(HOST_FLAGS)}; building {output.name} "
+              "without them (slower)", file=sys.stderr, flush=True)
         return compile_shared(sources, output, include_dirs, optimisation)
 
 

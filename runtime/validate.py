@@ -23,10 +23,11 @@ from pathlib import Path
 import numpy as np
 
 from modeling.config import Config
-from runtime.crosscheck.hinge_loads import cable_loop_torques
-from runtime.integrate import IntegratorOptions
+from runtime.crosscheck.hinge_loads import cable_loop_torques, drive_torques
+from runtime.crosscheck.newton_euler import BruteForceDynamics, reference_deployment
+from runtime.integrate import IntegratorOptions, simulate
 from runtime.models import generated_model
-from runtime.scenarios import SCENARIOS, run_scenario, scenario_parameters
+from runtime.scenarios import SCENARIOS, initial_state, run_scenario, scenario_parameters
 
 PINOCCHIO_TOLERANCE = 1e-9
 #: MuJoCo applies the latch torque held over each 1e-4 s step (first order at contact), so the
@@ -73,7 +74,7 @@ def pinocchio_comparison(cfg: Config, samples: int = 20, seed: int = 0) -> list[
         x_dot, wrench, _, _, tau_latch = (np.asarray(v) for v in fd(x, tau_c, p))
         u_dot = x_dot[7 + n:13 + 2 * n].ravel()
         # generalized forces: control on the bus, hinge torques = drive + CCL + latch (friction zero)
-        hinge = (cfg.springs.k_drive * (dep - theta) + cable_loop_torques(cfg, theta) + tau_latch.ravel())
+        hinge = drive_torques(cfg, theta) + cable_loop_torques(cfg, theta) + tau_latch.ravel()
         tau_pin = np.concatenate([np.zeros(3), tau_c, hinge])
         u_dot_pin = pin.aba(pm, data, q_pin, u, tau_pin)
         worst["accelerations vs aba (springs, CCL, latch, control)"] = max(
@@ -158,8 +159,6 @@ def _plot_mujoco(out_dir: Path, t, th_sd, th_mj, e_sd, e_mj, r_sd, r_mj) -> None
 def brute_force_state_comparison(cfg: Config, samples: int = 20, seed: int = 0) -> list[dict]:
     """forward_dynamics (u_dot, W, T_f, and for LuGre z_dot) against the brute-force Newton-Euler at
     random states with friction on, as max relative differences."""
-    from runtime.crosscheck.newton_euler import BruteForceDynamics
-
     model = generated_model(cfg)
     p = scenario_parameters(cfg, model, SCENARIOS["friction"])
     fd = model.function("forward_dynamics")
@@ -191,16 +190,11 @@ def brute_force_state_comparison(cfg: Config, samples: int = 20, seed: int = 0) 
 def brute_force_comparison(cfg: Config, out_dir: Path | None, duration: float = BRUTE_FORCE_DURATION,
                            rtol: float = 1e-11) -> list[dict]:
     """The friction deployment (no control) against the brute-force Newton-Euler reference."""
-    from runtime.crosscheck.newton_euler import reference_deployment
-
     print(f"validate: brute-force Newton-Euler friction deployment, {duration:g} s (about a minute) ...",
           flush=True)
     ref = reference_deployment(cfg, duration, rtol=rtol, atol=rtol * 1e-2)
     model = generated_model(cfg)
     p = scenario_parameters(cfg, model, SCENARIOS["friction"])
-    from runtime.integrate import simulate
-    from runtime.scenarios import initial_state
-
     tr = simulate(model, p, initial_state(cfg, model), duration, "none", 0.0,
                   IntegratorOptions(rtol=rtol, atol=rtol * 1e-2))
     n_h = model.n_hinges

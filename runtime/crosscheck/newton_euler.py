@@ -250,24 +250,25 @@ class BruteForceDynamics:
         w0, w_a = w[0], w[1:] - w[0]
         inverse = np.linalg.inv(mass)
         applied = np.concatenate([np.zeros(3), tau_c, hinge_torques(self.config, theta, u[6:])])
-        t_f = np.zeros(self.n)
-        for i in range(FRICTION_MAX_ITERATIONS):
+        def motion_with(t_f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             rhs = applied.copy()
             rhs[6:] += t_f
             u_dot = inverse @ (rhs - bias)
-            wrench = w0 + np.einsum("i,ikl->kl", u_dot, w_a)
-            if not self.friction:
-                return u_dot, wrench, t_f
+            return u_dot, w0 + np.einsum("i,ikl->kl", u_dot, w_a)
+
+        t_f = np.zeros(self.n)
+        u_dot, wrench = motion_with(t_f)
+        if not self.friction:
+            return u_dot, wrench, t_f
+        for i in range(FRICTION_MAX_ITERATIONS):
             t_new = self.law.torque(wrench, u[6:], z)
             change = np.max(np.abs(t_new - t_f))
             t_f = t_new
+            u_dot, wrench = motion_with(t_f)
             scale = max(1.0, float(np.max(np.abs(applied[6:]))), float(np.max(np.abs(t_f))))
             if change <= FRICTION_TOLERANCE * scale:
                 self.iterations = max(self.iterations, i + 1)
-                rhs = applied.copy()
-                rhs[6:] += t_f
-                u_dot = inverse @ (rhs - bias)
-                return u_dot, w0 + np.einsum("i,ikl->kl", u_dot, w_a), t_f
+                return u_dot, wrench, t_f
         raise FrictionLoopError(f"friction loop did not converge in {FRICTION_MAX_ITERATIONS} "
                                 f"iterations at theta={theta}, u={u} (last change {change:.3e} N m)")
 
