@@ -20,14 +20,14 @@ import json, resource, sys, time
 n, law, mode = int(sys.argv[1]), sys.argv[2], sys.argv[3]
 t0 = time.perf_counter()
 if mode == "kanesmethod":
-    from modeling.kanes_method import kanes_method
-    from modeling.parameters import ParameterSet
-    from modeling.states import state_symbols
-    from modeling.topology import build_topology
+    from solardeploy.validation.kanes_method import kanes_method
+    from solardeploy.modeling.parameters import ParameterSet
+    from solardeploy.modeling.states import state_symbols
+    from solardeploy.modeling.topology import build_topology
     p = ParameterSet(n, law)
     kanes_method(build_topology(p), p, state_symbols(n))
 else:
-    from modeling.model import derive
+    from solardeploy.modeling.model import derive
     derive(n, law, with_wrenches=(mode == "wrenches"))
 elapsed = time.perf_counter() - t0
 peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0

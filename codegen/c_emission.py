@@ -22,27 +22,6 @@ _KERNEL = re.compile(
 _RELEASE = re.compile(r"^(CASADI_SYMBOL_EXPORT void \w+_release\(int mem\) \{\n)", re.MULTILINE)
 
 
-_MIN_MAX = {op: re.compile(rf"^(casadi_real casadi_{op}\(casadi_real x, casadi_real y\) \{{\n).*?^\}}",
-                            re.MULTILINE | re.DOTALL) for op in ("fmin", "fmax")}
-
-
-def comparison_min_max(source: str) -> str:
-    """casadi_fmin/casadi_fmax as plain comparisons instead of C99 fmin/fmax.
-
-    libm's fmin/fmax are out-of-line calls (their NaN rules keep compilers from emitting one
-    min/max instruction), and CasADi's kernels call them hundreds of times: the simulation
-    library measured 25-35% faster with comparisons. Results are identical for finite operands;
-    a NaN operand propagates instead of being dropped (the integrator rejects non-finite values).
-    Used for the runtime's own libraries; the committed C of ``generated/`` keeps CasADi's text.
-    """
-    out = source
-    for op, sign in (("fmin", "<"), ("fmax", ">")):
-        out, count = _MIN_MAX[op].subn(rf"\1  return x {sign} y ? x : y;\n}}", out, count=1)
-        if count != 1 and f"casadi_{op}(" in source:
-            raise ValueError(f"casadi_{op} definition not found in the generated C")
-    return out
-
-
 def silence_unused_parameters(source: str) -> str:
     """Insert ``(void)`` casts for the kernel and release parameters CasADi may leave unused."""
     source = _KERNEL.sub(r"\1  (void)arg; (void)res; (void)iw; (void)w; (void)mem;\n", source)

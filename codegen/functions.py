@@ -1,4 +1,4 @@
-"""The exported CasADi functions of a :class:`~modeling.model.SymbolicModel` (MODEL.md names).
+"""The exported CasADi functions of a :class:`~modeling.model.SymbolicModel` (names as in docs/model.md).
 
 - ``mass_matrix(theta, p) -> M``
 - ``forward_dynamics(x, tau_c, p) -> (x_dot, wrench, tau_friction, friction_residual, tau_latch)``
@@ -7,7 +7,7 @@
 - ``energy(x, p) -> (kinetic, potential)``
 - ``momentum(x, p) -> (linear, angular)`` (about the system CoM, N components)
 - ``controller(e, e_dot, p) -> tau_c`` (fuzzy adaptive PD), ``pd_controller`` (plain PD),
-  ``attitude_error(quat, quat_ref) -> e`` (runtime/controller.py)
+  ``attitude_error(quat, quat_ref) -> e`` (codegen/control_laws.py)
 
 The implicit form
 -----------------
@@ -34,42 +34,14 @@ caller can see convergence. The friction is never lagged by a step.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import casadi as ca
 
-from codegen.sympy_to_casadi import SxTranslator
-from modeling.model import SymbolicModel
-from runtime.controller import build_attitude_error, build_controller, build_pd_controller
+from solardeploy.codegen.control_laws import build_attitude_error, build_controller, build_pd_controller
+from solardeploy.codegen.layout import StateLayout
+from solardeploy.codegen.sympy_to_casadi import SxTranslator
+from solardeploy.modeling.model import SymbolicModel
 
 NEWTON_STEPS = 2
-
-
-@dataclass(frozen=True)
-class StateLayout:
-    """Index ranges of x = [r(3); quat(4); theta(n); v(3); omega(3); theta_dot(n); z(n_z)]."""
-
-    n_hinges: int
-    n_z: int
-
-    @property
-    def n_q(self) -> int:
-        return 7 + self.n_hinges
-
-    @property
-    def n_u(self) -> int:
-        return 6 + self.n_hinges
-
-    @property
-    def n_x(self) -> int:
-        return self.n_q + self.n_u + self.n_z
-
-    def names(self) -> list[str]:
-        n = self.n_hinges
-        return ([f"r[{i}]" for i in range(3)] + [f"quat_{c}" for c in "wxyz"]
-                + [f"theta[{k}]" for k in range(n)] + [f"v[{i}]" for i in range(3)]
-                + [f"omega[{i}]" for i in range(3)] + [f"theta_dot[{k}]" for k in range(n)]
-                + [f"z[{k}]" for k in range(self.n_z)])
 
 
 def cholesky_solve(a: ca.SX, b: ca.SX) -> ca.SX:
@@ -171,9 +143,8 @@ def build_functions(model: SymbolicModel) -> dict[str, ca.Function]:
         jac = ca.DM.eye(n_h) - ca.mtimes(law_jac(w, x, p), w_gain)
         tf = tf - ca.solve(jac, r)
     w = w0 + ca.mtimes(w_gain, tf)
-    scale = (p[model.params.names.index("friction.pin_radius")]
-             * p[model.params.names.index("friction.preload")]
-             * p[model.params.names.index("friction.mu_static")])
+    at = model.params.index
+    scale = p[at["friction.pin_radius"]] * p[at["friction.preload"]] * p[at["friction.mu_static"]]
     residual = ca.norm_inf(tf - law(w, x, p)) / (ca.norm_inf(tf) + scale + 1e-300)
     u_dot = u_dot0 + ca.mtimes(gain, tf)
 

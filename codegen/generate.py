@@ -1,45 +1,43 @@
-"""``solardeploy generate``: derive, translate, write the generated tree, compile and check it.
+"""``solardeploy generate``: derive, translate, render and write the generated tree; check it.
 
 The tree (``generated/`` by default) holds ``manifest.json``, ``__init__.py`` and one folder per
 model named ``array<N>_<law>``: every exported function as a CasADi file (``Function.save``
 format), ``<model>.c``/``<model>.h``, a Makefile, a CMakeLists.txt and a README for C users.
 Everything is rendered in memory first, so that ``--check`` compares byte for byte without
-writing. The output depends only on the configurations' structure and parameter values: no
+writing. The manifest lists every file the generator wrote (``files``): a later write removes
+only those of them it no longer produces, and never a file it did not write. The output depends only on the configurations' structure and parameter values: no
 timestamps, no absolute paths, no hash-seed dependence (sorted keys, fixed function order).
 """
 
 from __future__ import annotations
 
 import json
-import os
 import tempfile
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
-from codegen.c_emission import emit_c
-from codegen.compile import compile_shared
-from codegen.functions import build_functions
-from codegen.library_files import c_readme, cmakelists, makefile, parameters_header
-from codegen.manifest import model_entry
-from codegen.naming import model_name
-from modeling.config import Config, load_config_for
-from modeling.model import SymbolicModel, derive_cached
+from solardeploy.codegen.c_emission import emit_c
+from solardeploy.codegen.functions import build_functions
+from solardeploy.codegen.library_files import c_readme, cmakelists, makefile, parameters_header
+from solardeploy.codegen.manifest import model_entry
+from solardeploy.modeling.config import FRICTION_LAWS, Config, load_config_for
+from solardeploy.modeling.model import SymbolicModel, derive_cached
 
 Progress = Callable[[str, float], None]
 _INIT = '"""Generated models (written by `solardeploy generate`; see manifest.json)."""\n'
 
 
-def reference_configs(config_path: str | None = None) -> list[Config]:
-    """The committed set: the configuration for both friction laws, the first being the default."""
-    base = load_config_for(config_path)
-    other = "lugre" if base.friction.law == "stribeck" else "stribeck"
-    return [base, load_config_for(config_path, friction_law=other)]
+def reference_configs(config_path: str | None = None, panels: int | None = None) -> list[Config]:
+    """The committed set: the configuration for every registered friction law, its own law first
+    (the manifest's default)."""
+    base = load_config_for(config_path, panels)
+    others = [law for law in FRICTION_LAWS if law != base.friction.law]
+    return [base] + [load_config_for(config_path, panels, friction_law=law) for law in others]
 
 
 @dataclass
@@ -62,7 +60,7 @@ def _timed(progress: Progress | None, stage: str, fn: Callable[[], object]) -> o
 
 def render_model(config: Config, progress: Progress | None = None) -> RenderedModel:
     """Derive (cached), translate and render every file of one model, in memory."""
-    name = model_name(config)
+    name = config.model_name
     model = _timed(progress, f"{name}: derive (cached)",
                    lambda: derive_cached(config.hinge_count, config.friction.law))
     functions = _timed(progress, f"{name}: translate to CasADi", lambda: build_functions(model))
@@ -96,41 +94,53 @@ def render_tree(configs: Sequence[Config], progress: Progress | None = None
         "default": rendered[0].name,
         "models": {r.name: r.entry for r in rendered},
     }
-    files: dict[str, bytes] = {"__init__.py": _INIT.encode(),
-                               "manifest.json": (json.dumps(manifest, indent=1, sort_keys=True)
-                                                 + "\n").encode()}
+    files: dict[str, bytes] = {"__init__.py": _INIT.encode()}
     for r in rendered:
         files.update(r.files)
+    manifest["files"] = sorted(files)
+    files["manifest.json"] = (json.dumps(manifest, indent=1, sort_keys=True) + "\n").encode()
     return dict(sorted(files.items())), rendered
 
 
+def written_files(out_dir: Path) -> set[str]:
+    """The files a previous ``solardeploy generate`` wrote into ``out_dir`` (from its manifest:
+    ``files`` and manifest.json itself); empty when the folder holds no generated tree."""
+    try:
+        manifest = json.loads((out_dir / "manifest.json").read_text())
+    except (OSError, ValueError):
+        return set()
+    if not isinstance(manifest, dict) or manifest.get("generator") != "solardeploy generate":
+        return set()
+    listed = manifest.get("files", [])
+    return {"manifest.json", *(f for f in listed if isinstance(f, str))}
+
+
 def write_tree(files: dict[str, bytes], out_dir: Path) -> None:
-    """Write the tree, removing stale model folders' files the generator no longer produces."""
+    """Write the tree; of the files the previous generation wrote (its manifest's list), remove
+    those no longer produced. Nothing else in ``out_dir`` is touched."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    for stale in tree_differences(files, out_dir):
-        if stale.startswith("extra: "):
-            (out_dir / stale.removeprefix("extra: ")).unlink()
+    for rel in sorted(written_files(out_dir) - set(files)):
+        path = out_dir / rel
+        if path.is_file():
+            path.unlink()
     for rel, content in files.items():
         path = out_dir / rel
         path.parent.mkdir(parents=True, exist_ok=True)
         if not path.exists() or path.read_bytes() != content:
-            path.write_bytes(content)
-
-
-def _tree_listing(out_dir: Path) -> set[str]:
-    if not out_dir.exists():
-        return set()
-    return {p.relative_to(out_dir).as_posix() for p in out_dir.rglob("*")
-            if p.is_file() and "__pycache__" not in p.parts}
+            tmp = path.with_name(f".{path.name}.tmp")
+            tmp.write_bytes(content)
+            tmp.replace(path)
 
 
 def tree_differences(files: dict[str, bytes], out_dir: Path) -> list[str]:
-    """'missing: f', 'differs: f' and 'extra: f' lines; empty when out_dir matches exactly."""
-    present = _tree_listing(out_dir)
-    diffs = [f"missing: {rel}" for rel in files if rel not in present]
+    """'missing: f', 'differs: f' and 'extra: f' lines; empty when out_dir holds exactly the files
+    of ``files`` among those the generator writes (other files, such as build products, are not
+    the generator's and are not compared)."""
+    diffs = [f"missing: {rel}" for rel in files if not (out_dir / rel).is_file()]
     diffs += [f"differs: {rel}" for rel, content in files.items()
-              if rel in present and (out_dir / rel).read_bytes() != content]
-    diffs += [f"extra: {rel}" for rel in sorted(present - set(files))]
+              if (out_dir / rel).is_file() and (out_dir / rel).read_bytes() != content]
+    diffs += [f"extra: {rel}" for rel in sorted(written_files(out_dir) - set(files))
+              if (out_dir / rel).is_file()]
     return sorted(diffs)
 
 
@@ -166,29 +176,3 @@ def compiled_mismatch(rendered: RenderedModel, tree: Path, library: Path,
                           float(np.max(np.abs(np.asarray(out_file) - r))) / scale)
         worst[fname] = err
     return worst
-
-
-def compile_and_check(rendered: Sequence[RenderedModel], tree: Path, progress: Progress | None = None,
-                      tolerance: float = 1e-12) -> dict[str, dict[str, float]]:
-    """Compile each model's C (-Wall -Wextra -Werror), load it back and compare with CasADi."""
-    results = {}
-    with tempfile.TemporaryDirectory() as tmp:
-        libs = {r.name: Path(tmp) / f"lib{r.name}.so" for r in rendered}
-
-        def compile_all() -> None:  # one compiler process per model, side by side
-            with ThreadPoolExecutor(max_workers=max(1, min(len(rendered), os.cpu_count() or 1))) as pool:
-                jobs = [pool.submit(compile_shared, [tree / r.name / f"{r.name}.c"], libs[r.name],
-                                    optimisation="-O0") for r in rendered]
-                for job in jobs:
-                    job.result()
-        _timed(progress, f"compile C of {len(rendered)} model(s) (-O0, -Wall -Wextra -Werror)",
-               compile_all)
-        for r in rendered:
-            lib = libs[r.name]
-            worst = _timed(progress, f"{r.name}: check C and files against CasADi",
-                           lambda r=r, lib=lib: compiled_mismatch(r, tree, lib))
-            bad = {k: v for k, v in worst.items() if not v <= tolerance}
-            if bad:
-                raise RuntimeError(f"{r.name}: compiled C differs from CasADi beyond {tolerance}: {bad}")
-            results[r.name] = worst
-    return results

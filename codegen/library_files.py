@@ -135,7 +135,14 @@ def parameters_header(name: str, model_entry: Mapping[str, Any], initial_angles:
         f"static const double {name}_p_default[{len(params)}] = {{",
     ]
     lines += [f"    {p['default']!r},  /* {i:2d} {p['name']} [{p['unit']}] */" for i, p in enumerate(params)]
-    lines += ["};", "", "/* state x: index, name [unit] */"]
+    lines += ["};", "", "/* state blocks: x[NAME_X_<BLOCK> .. NAME_X_<BLOCK> + NAME_N_<BLOCK> - 1] */"]
+    for block, b in model_entry["state_blocks"].items():
+        lines += [f"#define {name.upper()}_X_{block.upper()} {b['start']}  /* {b['doc']} [{b['unit']}] */",
+                  f"#define {name.upper()}_N_{block.upper()} {b['stop'] - b['start']}"]
+    lines += ["", "/* control modes of the attitude controller */"]
+    lines += [f"#define {name.upper()}_CONTROL_{mode.upper()} {m['number']}  /* {m['doc']} */"
+              for mode, m in model_entry["control_modes"].items()]
+    lines += ["", "/* state x: index, name [unit] */"]
     lines += [f"/* {i:2d} {s['name']} [{s['unit']}] */" for i, s in enumerate(state)]
     lines += ["", "/* initial hinge angles of the configuration's scenario (rad) */",
               f"static const double {name}_initial_angles[{len(initial_angles)}] = {{"

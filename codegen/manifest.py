@@ -7,9 +7,9 @@ from typing import Any
 
 import casadi as ca
 
-from codegen.functions import StateLayout
-from modeling.config import Config
-from modeling.model import SymbolicModel
+from solardeploy.codegen.layout import CONTROL_MODES, StateLayout
+from solardeploy.modeling.config import Config
+from solardeploy.modeling.model import SymbolicModel
 
 #: (doc, {io name: (unit, doc)}) per exported function
 FUNCTION_DOCS: dict[str, tuple[str, dict[str, tuple[str, str]]]] = {
@@ -51,7 +51,7 @@ FUNCTION_DOCS: dict[str, tuple[str, dict[str, tuple[str, str]]]] = {
         "linear": ("kg*m/s", "linear momentum"),
         "angular": ("kg*m^2/s", "angular momentum about the system CoM"),
     }),
-    "controller": ("fuzzy adaptive PD attitude law (MODEL.md), saturated", {
+    "controller": ("fuzzy adaptive PD attitude law (docs/model.md), saturated", {
         "e": ("rad", "attitude error rotation vector, bus axes"),
         "e_dot": ("rad/s", "attitude error rate (omega), bus axes"),
         "tau_c": ("N*m", "control torque on the bus, bus axes"),
@@ -75,10 +75,13 @@ FUNCTION_DOCS: dict[str, tuple[str, dict[str, tuple[str, str]]]] = {
 _P_DOC = ("SI, see parameters", "parameter vector p (manifest order)")
 
 
-def _state_units(layout: StateLayout) -> list[dict[str, str]]:
-    units = (["m"] * 3 + ["1"] * 4 + ["rad"] * layout.n_hinges + ["m/s"] * 3 + ["rad/s"] * 3
-             + ["rad/s"] * layout.n_hinges + ["m"] * layout.n_z)
-    return [{"name": n, "unit": u} for n, u in zip(layout.names(), units, strict=True)]
+def _state_entries(layout: StateLayout) -> list[dict[str, str]]:
+    return [{"name": n, "unit": u} for n, u in zip(layout.names(), layout.units(), strict=True)]
+
+
+def _state_blocks(layout: StateLayout) -> dict[str, dict[str, Any]]:
+    return {b.name: {"start": b.start, "stop": b.stop, "unit": b.unit, "doc": b.doc}
+            for b in layout.blocks()}
 
 
 def _io(function: ca.Function, index: int, is_input: bool, docs: Mapping[str, tuple[str, str]]
@@ -101,10 +104,14 @@ def model_entry(name: str, model: SymbolicModel, config: Config,
             "outputs": [_io(function, i, False, io_docs) for i in range(function.n_out())],
         })
     values = model.params.values(config)
+    layout = StateLayout(model.n_hinges, model.n_z)
     return {
         "panels": model.n_hinges - 1, "hinges": model.n_hinges, "friction_law": model.friction_law,
         "c_source": f"{name}/{name}.c", "c_header": f"{name}/{name}.h",
-        "state": _state_units(StateLayout(model.n_hinges, model.n_z)),
+        "state": _state_entries(layout),
+        "state_blocks": _state_blocks(layout),
+        "control_modes": {m.name: {"number": m.number, "function": m.function, "doc": m.doc}
+                          for m in CONTROL_MODES},
         "parameters": [{"name": e.name, "default": float(v), "unit": e.unit}
                        for e, v in zip(model.params.entries, values, strict=True)],
         "functions": entries,

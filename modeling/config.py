@@ -1,7 +1,7 @@
 """Configuration: TOML file -> validated, frozen :class:`Config`.
 
 SI units throughout (m, kg, s, rad, N, N m). Frames and sign conventions are those of the
-project's MODEL.md: body frames are parallel to the bus frame in the deployed configuration,
+project's docs/model.md: body frames are parallel to the bus frame in the deployed configuration,
 the array extends along +y of the bus, inertias are about each body's centre of mass in its
 own axes.
 
@@ -23,7 +23,10 @@ from typing import Any
 
 import numpy as np
 
-FRICTION_LAWS = ("stribeck", "lugre")
+from solardeploy.modeling.friction_laws import FRICTION_LAWS as FRICTION_LAW_REGISTRY
+
+#: the registered friction-law names (modeling/friction_laws.py is the registry)
+FRICTION_LAWS = tuple(FRICTION_LAW_REGISTRY)
 
 Matrix3 = tuple[tuple[float, float, float], ...]
 Vector3 = tuple[float, float, float]
@@ -105,7 +108,7 @@ class LatchConfig:
 
 @dataclass(frozen=True)
 class FrictionConfig:
-    """3-D revolute-joint friction, identical at every hinge (MODEL.md)."""
+    """3-D revolute-joint friction, identical at every hinge (docs/model.md)."""
 
     law: str  #: "stribeck" or "lugre"
     mu_static: float  #: static friction coefficient
@@ -124,7 +127,7 @@ class FrictionConfig:
 
 @dataclass(frozen=True)
 class ControlConfig:
-    """Fuzzy adaptive PD attitude controller (MODEL.md)."""
+    """Fuzzy adaptive PD attitude controller (docs/model.md)."""
 
     kp: Vector3  #: N m/rad, base proportional gains per bus axis
     kd: Vector3  #: N m s/rad, base derivative gains per bus axis
@@ -158,6 +161,12 @@ class Config:
     friction: FrictionConfig
     control: ControlConfig
     scenario: ScenarioConfig
+
+    @property
+    def model_name(self) -> str:
+        """Name of the generated model of this structure (folder and C prefix):
+        ``array<panels>_<friction law>``."""
+        return f"array{self.panel.count}_{self.friction.law}"
 
     @property
     def hinge_count(self) -> int:
@@ -388,7 +397,7 @@ def config_from_dict(data: Mapping[str, Any]) -> Config:
 
 def default_config_text() -> str:
     """The shipped default configuration (equal to the reference configuration) as TOML."""
-    return resources.files("modeling").joinpath("default_config.toml").read_text(encoding="utf-8")
+    return resources.files("solardeploy.modeling").joinpath("default_config.toml").read_text(encoding="utf-8")
 
 
 def _merge(base: Mapping[str, Any], override: Mapping[str, Any]) -> dict[str, Any]:

@@ -54,10 +54,3 @@ class Definitions:
             needed.add(i)
             stack.extend(s for s in self.items[i][1].free_symbols if s in index)
         return [self.items[i] for i in sorted(needed)]
-
-    def substitute_all(self, exprs: list[sp.Expr]) -> list[sp.Expr]:
-        """Expand the names away (for small models and tests only: this swells)."""
-        table: dict[sp.Symbol, sp.Expr] = {}
-        for sym, expr in self.items:
-            table[sym] = expr.xreplace(table)
-        return [sp.sympify(e).xreplace(table) for e in exprs]

@@ -1,6 +1,6 @@
 """Kane's equations of the chain in recursive (body-by-body) form, with the hinge wrenches.
 
-Generalized speeds (MODEL.md): u = [v; omega; theta_dot], v and omega of the bus in bus
+Generalized speeds (docs/model.md): u = [v; omega; theta_dot], v and omega of the bus in bus
 components. For each body k the partial velocities are the columns of its Jacobians
 
     v_k = Jv_k u,   omega_k = Jw_k u        (CoM velocity and angular velocity, body-k axes)
@@ -53,9 +53,9 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from modeling.intermediates import Definitions
-from modeling.states import StateSymbols
-from modeling.topology import Topology, skew
+from solardeploy.modeling.intermediates import Definitions
+from solardeploy.modeling.states import StateSymbols
+from solardeploy.modeling.topology import Topology, skew
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import sympy as sp
 
-from modeling.parameters import ParameterSet
+from solardeploy.modeling.parameters import ParameterSet
 
 
 def drive_spring_torque(theta: sp.Expr, deployed: sp.Expr, k_drive: sp.Expr) -> sp.Expr:
@@ -28,7 +28,7 @@ def ccl_stiffnesses(n_hinges: int, cable_stiffness: sp.Expr, r1: sp.Expr) -> lis
 
 
 def ccl_potential(theta: list[sp.Expr], cable_stiffness: sp.Expr, r1: sp.Expr) -> sp.Expr:
-    """Closed-cable-loop potential, J (MODEL.md, conservative form).
+    """Closed-cable-loop potential, J (docs/model.md, conservative form).
 
     V = 1/2 k_1 (2 theta_1 - theta_2)^2 + sum_{j>=2} 1/2 k_j (theta_j - theta_{j+1})^2.
     """
@@ -91,7 +91,7 @@ def smooth_norm(v: sp.Matrix, eps: sp.Expr) -> sp.Expr:
 
 
 def equivalent_radial_load(wrench: sp.Matrix, axis: sp.Matrix, p: ParameterSet) -> sp.Expr:
-    """N_k = preload + |F_r| + (r_a/r_p) |F_a| + (2/l_p) |M_b|, N (MODEL.md).
+    """N_k = preload + |F_r| + (r_a/r_p) |F_a| + (2/l_p) |M_b|, N (docs/model.md).
 
     ``wrench`` = [F; M] (6) is the interaction wrench of the parent on the child at the
     hinge point, child components; ``axis`` the unit hinge axis in the same components.

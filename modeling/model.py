@@ -8,27 +8,27 @@ parameter change costs nothing symbolic.
 
 from __future__ import annotations
 
-import hashlib
 import os
 import pickle
 import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from importlib import resources
 
 import numpy as np
 import sympy as sp
 
-from modeling import loads
-from modeling.cache import cache_dir
-from modeling.config import FRICTION_LAWS, Config
-from modeling.intermediates import Definitions
-from modeling.kane import chain_kinematics, kane_equations
-from modeling.parameters import ParameterSet
-from modeling.quantities import quantities
-from modeling.states import StateSymbols, quaternion_matrix, quaternion_rate, state_symbols
-from modeling.topology import build_topology
+from solardeploy.modeling import loads
+from solardeploy.modeling.cache import cache_dir, source_files_digest
+from solardeploy.modeling.config import Config
+from solardeploy.modeling.friction_laws import FrictionLaw
+from solardeploy.modeling.friction_laws import friction_law as friction_law_entry
+from solardeploy.modeling.intermediates import Definitions
+from solardeploy.modeling.kane import chain_kinematics, kane_equations
+from solardeploy.modeling.parameters import ParameterSet
+from solardeploy.modeling.quantities import quantities
+from solardeploy.modeling.states import StateSymbols, quaternion_matrix, quaternion_rate, state_symbols
+from solardeploy.modeling.topology import build_topology
 
 Progress = Callable[[str, float], None]
 
@@ -75,7 +75,7 @@ class SymbolicModel:
 
     @property
     def n_z(self) -> int:
-        return self.n_hinges if self.friction_law == "lugre" else 0
+        return friction_law_entry(self.friction_law).bristle_states(self.n_hinges)
 
     def required_definitions(self, exprs: Sequence[sp.Expr]) -> list[tuple[sp.Symbol, sp.Expr]]:
         defs = Definitions()
@@ -94,17 +94,15 @@ class SymbolicModel:
 
 
 # ----------------------------------------------------------------------------- derivation
-def _friction_law(law: str, p: ParameterSet, s: StateSymbols, topo_axes: list[sp.Matrix],
+def _friction_law(law: FrictionLaw, p: ParameterSet, s: StateSymbols, topo_axes: list[sp.Matrix],
                   wrench: sp.Matrix) -> tuple[sp.Matrix, sp.Matrix]:
     torques, rates = [], []
     for k in range(s.n_hinges):
         radial = loads.equivalent_radial_load(wrench[:, k], topo_axes[k], p)
         sliding = p["friction.pin_radius"] * s.theta_dot[k]
-        if law == "stribeck":
-            mu = loads.stribeck_coefficient(sliding, p)
-        else:
-            mu = loads.lugre_coefficient(sliding, s.z[k], p)
-            rates.append(loads.lugre_bristle_rate(sliding, s.z[k], p))
+        mu, z_rate = law.coefficient(sliding, s.z[k] if law.has_bristles else None, p)
+        if law.has_bristles:
+            rates.append(z_rate)
         torques.append(loads.friction_torque(s.theta_dot[k], radial, mu, p))
     return sp.Matrix(torques), sp.Matrix(rates) if rates else sp.zeros(0, 1)
 
@@ -118,8 +116,7 @@ def derive(n_hinges: int, friction_law: str, progress: Progress | None = None,
     """
     if n_hinges < 2:
         raise ValueError(f"n_hinges = {n_hinges}: must be >= 2 (panel.count >= 1)")
-    if friction_law not in FRICTION_LAWS:
-        raise ValueError(f"friction_law = {friction_law!r}: must be one of {FRICTION_LAWS}")
+    law = friction_law_entry(friction_law, "friction_law")
     report = progress or (lambda stage, seconds: None)
     t0 = time.perf_counter()
     p = ParameterSet(n_hinges, friction_law)
@@ -147,7 +144,7 @@ def derive(n_hinges: int, friction_law: str, progress: Progress | None = None,
 
     t0 = time.perf_counter()
     wrench_symbols = sp.Matrix(6, n_hinges, lambda i, k: sp.Symbol(f"W{k}_{i}", real=True))
-    friction, rates = _friction_law(friction_law, p, s, [h.axis for h in topo.hinges],
+    friction, rates = _friction_law(law, p, s, [h.axis for h in topo.hinges],
                                     wrench_symbols)
     q = quantities(topo, kin, p, s)
     report("friction law, energy, momentum, poses", time.perf_counter() - t0)
@@ -167,13 +164,8 @@ def derive(n_hinges: int, friction_law: str, progress: Progress | None = None,
 
 # ----------------------------------------------------------------------------- caching
 def source_digest() -> str:
-    """Digest of the modeling source and the SymPy version (cache keys)."""
-    h = hashlib.sha256(sp.__version__.encode())
-    pkg = resources.files("modeling")
-    for name in sorted(p.name for p in pkg.iterdir() if p.name.endswith(".py")):
-        h.update(name.encode())
-        h.update(pkg.joinpath(name).read_bytes())
-    return h.hexdigest()[:16]
+    """Digest of the modeling source and the SymPy version (derivation cache keys)."""
+    return source_files_digest(["modeling"], extra=sp.__version__)
 
 
 _MEMORY: dict[tuple[int, str, str], SymbolicModel] = {}
@@ -208,8 +200,3 @@ def derive_cached(n_hinges: int, friction_law: str, progress: Progress | None = 
                 print(f"warning: cannot write derivation cache {path}: {exc}", file=sys.stderr)
     _MEMORY[key] = model
     return model
-
-
-def build_model(config: Config, progress: Progress | None = None) -> SymbolicModel:
-    """The symbolic model for the structure of ``config`` (its numbers stay parameters)."""
-    return derive_cached(config.hinge_count, config.friction.law, progress)

@@ -13,7 +13,9 @@ from dataclasses import dataclass
 import numpy as np
 import sympy as sp
 
-from modeling.config import Config, parameter_value
+from solardeploy.modeling.config import Config, parameter_value
+from solardeploy.modeling.friction_laws import FRICTION_LAWS
+from solardeploy.modeling.friction_laws import friction_law as friction_law_entry
 
 
 @dataclass(frozen=True)
@@ -33,49 +35,49 @@ def _symbol_name(name: str) -> str:
 
 _INERTIA = "kg*m^2"
 
-# (section.key, shape, unit, laws it belongs to or None for all)
-_SCALARS: tuple[tuple[str, tuple[int, ...] | str, str, tuple[str, ...] | None], ...] = (
-    ("bus.mass", (), "kg", None),
-    ("bus.inertia", (3, 3), _INERTIA, None),
-    ("yoke.mass", (), "kg", None),
-    ("yoke.length", (), "m", None),
-    ("yoke.inertia", (3, 3), _INERTIA, None),
-    ("panel.mass", (), "kg", None),
-    ("panel.length", (), "m", None),
-    ("panel.inertia", (3, 3), _INERTIA, None),
-    ("hinges.root_point", (3,), "m", None),
-    ("hinges.axes", "hinge3", "1", None),
-    ("hinges.deployed_angle", "hinge", "rad", None),
-    ("springs.k_drive", (), "N*m/rad", None),
-    ("ccl.cable_stiffness", (), "N/m", None),
-    ("ccl.r1", (), "m", None),
-    ("latch.x1_offset", (), "rad", None),
-    ("latch.x2_offset", (), "rad", None),
-    ("latch.x3_offset", (), "rad", None),
-    ("latch.x4_offset", (), "rad", None),
-    ("latch.k", (), "N*m/rad^e", None),
-    ("latch.e", (), "1", None),
-    ("latch.cmax", (), "N*m*s/rad", None),
-    ("latch.d", (), "rad", None),
-    ("friction.mu_static", (), "1", None),
-    ("friction.mu_dynamic", (), "1", None),
-    ("friction.stribeck_velocity", (), "m/s", None),
-    ("friction.tanh_velocity", (), "m/s", ("stribeck",)),
-    ("friction.pin_radius", (), "m", None),
-    ("friction.thrust_radius", (), "m", None),
-    ("friction.bearing_span", (), "m", None),
-    ("friction.preload", (), "N", None),
-    ("friction.norm_epsilon", (), "N", None),
-    ("friction.sigma0", (), "1/m", ("lugre",)),
-    ("friction.sigma1", (), "s/m", ("lugre",)),
-    ("friction.viscous", (), "N*m*s/rad", None),
-    ("control.kp", (3,), "N*m/rad", None),
-    ("control.kd", (3,), "N*m*s/rad", None),
-    ("control.torque_limit", (), "N*m", None),
-    ("control.error_scale", (), "rad", None),
-    ("control.rate_scale", (), "rad/s", None),
-    ("control.dkp_scale", (), "N*m/rad", None),
-    ("control.dkd_scale", (), "N*m*s/rad", None),
+# (section.key, shape, unit); a [friction] key that a registered law claims is in p only for that law
+_SCALARS: tuple[tuple[str, tuple[int, ...] | str, str], ...] = (
+    ("bus.mass", (), "kg"),
+    ("bus.inertia", (3, 3), _INERTIA),
+    ("yoke.mass", (), "kg"),
+    ("yoke.length", (), "m"),
+    ("yoke.inertia", (3, 3), _INERTIA),
+    ("panel.mass", (), "kg"),
+    ("panel.length", (), "m"),
+    ("panel.inertia", (3, 3), _INERTIA),
+    ("hinges.root_point", (3,), "m"),
+    ("hinges.axes", "hinge3", "1"),
+    ("hinges.deployed_angle", "hinge", "rad"),
+    ("springs.k_drive", (), "N*m/rad"),
+    ("ccl.cable_stiffness", (), "N/m"),
+    ("ccl.r1", (), "m"),
+    ("latch.x1_offset", (), "rad"),
+    ("latch.x2_offset", (), "rad"),
+    ("latch.x3_offset", (), "rad"),
+    ("latch.x4_offset", (), "rad"),
+    ("latch.k", (), "N*m/rad^e"),
+    ("latch.e", (), "1"),
+    ("latch.cmax", (), "N*m*s/rad"),
+    ("latch.d", (), "rad"),
+    ("friction.mu_static", (), "1"),
+    ("friction.mu_dynamic", (), "1"),
+    ("friction.stribeck_velocity", (), "m/s"),
+    ("friction.tanh_velocity", (), "m/s"),
+    ("friction.pin_radius", (), "m"),
+    ("friction.thrust_radius", (), "m"),
+    ("friction.bearing_span", (), "m"),
+    ("friction.preload", (), "N"),
+    ("friction.norm_epsilon", (), "N"),
+    ("friction.sigma0", (), "1/m"),
+    ("friction.sigma1", (), "s/m"),
+    ("friction.viscous", (), "N*m*s/rad"),
+    ("control.kp", (3,), "N*m/rad"),
+    ("control.kd", (3,), "N*m*s/rad"),
+    ("control.torque_limit", (), "N*m"),
+    ("control.error_scale", (), "rad"),
+    ("control.rate_scale", (), "rad/s"),
+    ("control.dkp_scale", (), "N*m/rad"),
+    ("control.dkd_scale", (), "N*m*s/rad"),
 )
 
 
@@ -94,8 +96,11 @@ class ParameterSet:
         self.n_hinges = n_hinges
         self.friction_law = friction_law
         entries: list[Parameter] = []
-        for path, shape, unit, laws in _SCALARS:
-            if laws is not None and friction_law not in laws:
+        law = friction_law_entry(friction_law, "friction_law")
+        claimed = {f"friction.{key}" for entry in FRICTION_LAWS.values() for key in entry.parameters}
+        own = {f"friction.{key}" for key in law.parameters}
+        for path, shape, unit in _SCALARS:
+            if path in claimed and path not in own:
                 continue
             if shape == "hinge":
                 dims: tuple[int, ...] = (n_hinges,)
@@ -124,6 +129,11 @@ class ParameterSet:
     @property
     def names(self) -> tuple[str, ...]:
         return tuple(e.name for e in self.entries)
+
+    @property
+    def index(self) -> dict[str, int]:
+        """Position in p of each parameter, by dotted name."""
+        return {e.name: i for i, e in enumerate(self.entries)}
 
     def vector(self, path: str, n: int) -> sp.Matrix:
         """Column of symbols ``path[0..n-1]``."""

@@ -10,11 +10,11 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from modeling.kane import ChainKinematics
-from modeling.loads import ccl_potential
-from modeling.parameters import ParameterSet
-from modeling.states import StateSymbols, quaternion_matrix
-from modeling.topology import Topology
+from solardeploy.modeling.kane import ChainKinematics
+from solardeploy.modeling.loads import ccl_potential
+from solardeploy.modeling.parameters import ParameterSet
+from solardeploy.modeling.states import StateSymbols, quaternion_matrix
+from solardeploy.modeling.topology import Topology
 
 
 @dataclass(frozen=True)

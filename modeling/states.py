@@ -1,4 +1,4 @@
-"""Symbols of the state, its derivative and the inputs (MODEL.md "Generalized coordinates").
+"""Symbols of the state, its derivative and the inputs (docs/model.md "Generalized coordinates").
 
 q = [r (3, m, N frame); quat (4, w x y z, bus -> N); theta (n_hinges, rad)]
 u = [v (3, m/s, bus axes); omega (3, rad/s, bus axes); theta_dot (n_hinges, rad/s)]

@@ -1,4 +1,4 @@
-"""Bodies, hinges and frames of the bus + yoke + N panel chain (MODEL.md topology).
+"""Bodies, hinges and frames of the bus + yoke + N panel chain (docs/model.md topology).
 
 B0 is the bus, B1 the yoke, B2..B(N+1) the panels; hinge k (k = 1..N+1, index k-1 here)
 joins parent B(k-1) to child Bk. Every body frame is parallel to the bus frame in the
@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from modeling.parameters import ParameterSet
+from solardeploy.modeling.parameters import ParameterSet
 
 
 @dataclass(frozen=True)
@@ -27,7 +27,7 @@ class Body:
 
 @dataclass(frozen=True)
 class Hinge:
-    """Revolute hinge ``index`` (0-based; hinge index+1 of MODEL.md) from ``parent`` to ``child``.
+    """Revolute hinge ``index`` (0-based; hinge index+1 of docs/model.md) from ``parent`` to ``child``.
 
     ``point_in_parent`` is H relative to the parent CoM (parent axes, m); ``com_in_child`` is
     the child CoM relative to H (child axes, m); ``axis`` the unit axis, the same in both frames.

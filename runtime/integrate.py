@@ -15,13 +15,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from runtime.models import GeneratedModel
-from runtime.native import N_QUADRATURES, SdOptions, SdSummary, simulation_library
-
-CONTROL_MODES = {"none": 0, "pd": 1, "fuzzy": 2, "fuzzy_smooth": 3}
-QUADRATURE_NAMES = ("friction_work", "latch_work", "control_work", "control_abs_integral",
-                    "control_square_integral", "control_abs_power_integral", "error_square_integral",
-                    "error_eighth_power_integral")
+from solardeploy.runtime.model_store import GeneratedModel
+from solardeploy.runtime.native.simulation_library import SdOptions, SdSummary, simulation_library
+from solardeploy.runtime.quadratures import N_QUADRATURES
 
 
 class IntegrationError(RuntimeError):
@@ -60,7 +56,7 @@ class Trajectory:
 
     t: np.ndarray
     x: np.ndarray
-    quadratures: np.ndarray  #: columns QUADRATURE_NAMES (J, J, J, N m s, N^2 m^2 s, J, rad^2 s, rad^8 s)
+    quadratures: np.ndarray  #: columns as runtime.quadratures.QUADRATURES (names and units there)
     tau_c: np.ndarray  #: N m, bus axes
     tau_friction: np.ndarray  #: N m per hinge
     tau_latch: np.ndarray  #: N m per hinge
@@ -82,32 +78,33 @@ class Trajectory:
 def simulate(model: GeneratedModel, p: np.ndarray, x0: np.ndarray, duration: float,
              control: str = "none", sample_time: float = 0.0,
              options: IntegratorOptions | None = None) -> Trajectory:
-    """Integrate from x0 over [0, duration] with the given controller ('none', 'pd', 'fuzzy')."""
+    """Integrate from x0 over [0, duration] with the given control mode (one of the model's
+    ``control_modes``: none, pd, fuzzy, fuzzy_smooth)."""
     options = options or IntegratorOptions()
     options.check()
-    if control not in CONTROL_MODES:
-        raise ValueError(f"control = {control!r}: allowed {sorted(CONTROL_MODES)}")
+    if control not in model.control_modes:
+        raise ValueError(f"control = {control!r}: allowed {', '.join(model.control_modes)}")
     if not (np.isfinite(duration) and duration > 0):
         raise ValueError(f"scenario.duration = {duration!r}: must be a positive finite number")
     if not (np.isfinite(sample_time) and sample_time >= 0):
         raise ValueError(f"control.sample_time = {sample_time!r}: must be >= 0")
     lib = simulation_library(model)
     n_x, n_h = model.n_x, model.n_hinges
-    names = model.parameter_names
+    n_p = len(model.parameter_names)
     p = np.ascontiguousarray(p, dtype=float)
     x0 = np.ascontiguousarray(x0, dtype=float)
-    if p.shape != (len(names),) or x0.shape != (n_x,):
-        raise ValueError(f"p has shape {p.shape} and x0 {x0.shape}; the model needs ({len(names)},) "
+    if p.shape != (n_p,) or x0.shape != (n_x,):
+        raise ValueError(f"p has shape {p.shape} and x0 {x0.shape}; the model needs ({n_p},) "
                          f"and ({n_x},)")
 
     def value(name: str) -> float:
-        return float(p[names.index(name)])
+        return float(p[model.parameter_position(name)])
 
     deployed = np.array([value(f"hinges.deployed_angle[{k}]") for k in range(n_h)])
     latch_on = np.ascontiguousarray(deployed + value("latch.x2_offset"))
     latch_off = np.ascontiguousarray(deployed + value("latch.x1_offset"))
     axes = np.ascontiguousarray([[value(f"hinges.axes[{k},{i}]") for i in range(3)] for k in range(n_h)])
-    quat_ref = np.ascontiguousarray(x0[3:7])
+    quat_ref = np.ascontiguousarray(x0[model.state_slice("quat")])
     n_out = int(np.floor(duration / options.output_step + 1e-9)) + 1
     t_out = np.ascontiguousarray(np.minimum(np.arange(n_out) * options.output_step, duration))
     if t_out[-1] < duration:
@@ -123,7 +120,7 @@ def simulate(model: GeneratedModel, p: np.ndarray, x0: np.ndarray, duration: flo
     fail_x = np.zeros(n_x + N_QUADRATURES)
     msg = ctypes.create_string_buffer(512)
     opts = SdOptions(duration, options.rtol, options.atol, options.h_init, options.h_max, options.h_min,
-                     sample_time, options.max_steps, CONTROL_MODES[control], n_x, n_h)
+                     sample_time, options.max_steps, model.control_modes[control]["number"], n_x, n_h)
 
     def ptr(a: np.ndarray):
         return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
@@ -135,11 +132,10 @@ def simulate(model: GeneratedModel, p: np.ndarray, x0: np.ndarray, duration: flo
                              msg, len(msg))
     wall = time.perf_counter() - t0
     if status != 0:
-        state_names = [s["name"] for s in model.entry["state"]]
-        raise IntegrationError(msg.value.decode(), summary.fail_t, fail_x[:n_x], state_names)
+        raise IntegrationError(msg.value.decode(), summary.fail_t, fail_x[:n_x], model.state_names)
     if not np.all(np.isfinite(x_out)):
         raise IntegrationError("non-finite sample in the output", float("nan"), x_out[-1],
-                               [s["name"] for s in model.entry["state"]])
+                               model.state_names)
     latch_time = np.array(summary.latch_time[:n_h])
     latch_time[latch_time < 0] = np.nan
     return Trajectory(

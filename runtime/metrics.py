@@ -6,15 +6,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from runtime.integrate import Trajectory
-from runtime.models import GeneratedModel
-from runtime.native import compiled_function
+from solardeploy.runtime.integrate import Trajectory
+from solardeploy.runtime.model_store import GeneratedModel
+from solardeploy.runtime.native.simulation_library import compiled_function
 
 
 @dataclass
 class Series:
     """Time series derived from a trajectory's samples (SI units; attitude in rad)."""
 
+    hinge_angle: np.ndarray  #: (n, n_hinges) theta, rad
     attitude_error: np.ndarray  #: (n, 3) rotation vector, bus axes
     kinetic: np.ndarray
     potential: np.ndarray
@@ -43,7 +44,7 @@ def _mapped(model: GeneratedModel, name: str, *args: np.ndarray) -> list[np.ndar
 
 
 def parameter(model: GeneratedModel, p: np.ndarray, name: str) -> float:
-    return float(p[model.parameter_names.index(name)])
+    return float(p[model.parameter_position(name)])
 
 
 def hinge_axes(model: GeneratedModel, p: np.ndarray) -> np.ndarray:
@@ -55,12 +56,13 @@ def derived_series(model: GeneratedModel, p: np.ndarray, tr: Trajectory) -> Seri
     """Energy, momentum, attitude error and hinge loads at every sample (one mapped call each)."""
     xs = tr.x.T
     p_cols = p[:, None]
-    quat_ref = tr.x[0, 3:7][:, None]
-    (err,) = _mapped(model, "attitude_error", xs[3:7], quat_ref)
+    quat = model.state_slice("quat")
+    (err,) = _mapped(model, "attitude_error", xs[quat], tr.x[0, quat][:, None])
     kin, pot = _mapped(model, "energy", xs, p_cols)
     lin, ang = _mapped(model, "momentum", xs, p_cols)
     radial, axial, bending = hinge_loads(tr.wrench, hinge_axes(model, p))
-    return Series(err.T, kin.ravel(), pot.ravel(), lin.T, ang.T, radial, axial, bending)
+    return Series(tr.x[:, model.state_slice("theta")], err.T, kin.ravel(), pot.ravel(), lin.T, ang.T,
+                  radial, axial, bending)
 
 
 #: attitude band of the settling time [deg] (the controllers' target in the reference scenarios)
@@ -84,7 +86,8 @@ def summary(model: GeneratedModel, p: np.ndarray, tr: Trajectory, series: Series
     latched = np.isfinite(tr.latch_time)
     stays = bool(np.all(latched) and np.all(tr.latch_min_margin >= 0.0))
     q = tr.quadratures[-1]
-    drift = np.linalg.norm(tr.x[:, 0:3] - tr.x[0, 0:3], axis=1)
+    r = model.state_slice("r")
+    drift = np.linalg.norm(tr.x[:, r] - tr.x[0, r], axis=1)
     return {
         "first_latch_time_s": [float(t) if ok else None
                                for ok, t in zip(latched, tr.latch_time, strict=True)],

@@ -11,9 +11,8 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from runtime.forked import run_forked
-from runtime.integrate import Trajectory
-from runtime.metrics import Series
+from solardeploy.runtime.integrate import Trajectory
+from solardeploy.runtime.metrics import Series
 
 Runs = Mapping[str, tuple[Trajectory, Series]]
 
@@ -93,7 +92,7 @@ def _energy_momentum(runs: Runs, path: Path) -> Path:
 
 
 def _hinge_angles(tr: Trajectory, s: Series) -> np.ndarray:
-    return np.degrees(tr.x[:, 7:7 + tr.tau_friction.shape[1]])
+    return np.degrees(s.hinge_angle)
 
 
 #: every figure: file name and how to draw it
@@ -113,12 +112,8 @@ FIGURES: tuple[tuple[str, Callable[[Runs, Path], Path]], ...] = (
     ("energy_momentum.png", _energy_momentum),
 )
 
+
 def figure_jobs(runs: Runs, out_dir: Path) -> list[Callable[[], Path]]:
     """One zero-argument job per figure, each writing its PNG into ``out_dir``."""
     out_dir.mkdir(parents=True, exist_ok=True)
     return [partial(draw, runs, out_dir / name) for name, draw in FIGURES]
-
-
-def plot_all(runs: Runs, out_dir: Path, workers: int | None = None) -> list[Path]:
-    """Write every figure (side by side in forked workers); returns their paths."""
-    return run_forked(figure_jobs(runs, out_dir), workers)

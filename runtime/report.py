@@ -8,12 +8,10 @@ from pathlib import Path
 
 import numpy as np
 
-from runtime.integrate import QUADRATURE_NAMES, Trajectory
-from runtime.metrics import SETTLING_BAND_DEG, Series
-from runtime.models import GeneratedModel
-
-_QUAD_UNITS = ("J", "J", "J", "N*m*s", "N^2*m^2*s", "J", "rad^2*s", "rad^8*s")
-
+from solardeploy.runtime.integrate import Trajectory
+from solardeploy.runtime.metrics import SETTLING_BAND_DEG, Series
+from solardeploy.runtime.model_store import GeneratedModel
+from solardeploy.runtime.quadratures import QUADRATURES
 
 def trajectory_columns(model: GeneratedModel, tr: Trajectory, s: Series) -> tuple[list[str], np.ndarray]:
     """Column headers 'name [unit]' and the data matrix of one trajectory."""
@@ -32,7 +30,7 @@ def trajectory_columns(model: GeneratedModel, tr: Trajectory, s: Series) -> tupl
     heads += [f"linear_momentum[{i}] [kg*m/s]" for i in range(3)]
     heads += [f"angular_momentum[{i}] [kg*m^2/s]" for i in range(3)]
     cols += [s.linear_momentum, s.angular_momentum]
-    heads += [f"{n} [{u}]" for n, u in zip(QUADRATURE_NAMES, _QUAD_UNITS, strict=True)]
+    heads += [f"{q.name} [{q.unit}]" for q in QUADRATURES]
     cols += [tr.quadratures]
     return heads, np.hstack(cols)
 

@@ -6,9 +6,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from modeling.config import Config
-from runtime.integrate import IntegratorOptions, Trajectory, simulate
-from runtime.models import GeneratedModel, generated_model, parameter_vector
+from solardeploy.modeling.config import Config
+from solardeploy.modeling.friction_laws import friction_law
+from solardeploy.runtime.integrate import IntegratorOptions, Trajectory, simulate
+from solardeploy.runtime.model_store import GeneratedModel, find_model, parameter_vector
 
 
 @dataclass(frozen=True)
@@ -31,13 +32,6 @@ SCENARIOS: dict[str, Scenario] = {s.name: s for s in (
 )}
 DEFAULT_SCENARIOS = ("free", "friction", "friction_pd", "friction_fuzzy")
 
-#: the entries of p zeroed to switch the hinge friction off, per law: with them zero the friction
-#: torque is identically zero (stribeck: mu = 0; lugre: sigma0 = sigma1 = 0, so mu = 0 and the
-#: bristle rate stays finite), and the viscous term is zeroed for both.
-FRICTIONLESS = {"stribeck": ("friction.mu_static", "friction.mu_dynamic", "friction.viscous"),
-                "lugre": ("friction.sigma0", "friction.sigma1", "friction.viscous")}
-
-
 def scenario(name: str) -> Scenario:
     """The scenario called ``name``; a clear error naming the allowed ones otherwise."""
     if name not in SCENARIOS:
@@ -49,22 +43,23 @@ def scenario_parameters(config: Config, model: GeneratedModel, sc: Scenario) -> 
     """p of the configuration, with the friction switched off when the scenario says so."""
     p = parameter_vector(config, model).copy()
     if not sc.friction:
-        for name in FRICTIONLESS[config.friction.law]:
-            p[model.parameter_names.index(name)] = 0.0
+        # the law's own list of entries that, all zero, make its friction torque vanish
+        for name in friction_law(config.friction.law).zero_friction:
+            p[model.parameter_position(name)] = 0.0
     return p
 
 
 def initial_state(config: Config, model: GeneratedModel) -> np.ndarray:
     """Bus at rest at the origin with identity attitude, hinges at the scenario's initial angles."""
     x0 = np.zeros(model.n_x)
-    x0[3] = 1.0
-    x0[7:7 + model.n_hinges] = config.scenario.initial_angles
+    x0[model.state_slice("quat").start] = 1.0  # w: identity attitude
+    x0[model.state_slice("theta")] = config.scenario.initial_angles
     return x0
 
 
 def run_scenario(config: Config, sc: Scenario, options: IntegratorOptions | None = None) -> Trajectory:
     """Simulate one scenario of the configuration over scenario.duration."""
-    model = generated_model(config)
+    model = find_model(config)
     p = scenario_parameters(config, model, sc)
     return simulate(model, p, initial_state(config, model), config.scenario.duration, sc.control,
                     config.control.sample_time, options)

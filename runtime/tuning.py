@@ -18,7 +18,7 @@ with e in rad, tau in N m, t in s. The (.)^(1/8) mean is a smooth stand-in for t
 Non-smooth parts: the exact fuzzy law (min/max inference, centroid with its case split, clipped
 inputs, saturation, gain floor) is piecewise smooth with thousands of kinks crossed along a
 deployment; central differences of the cost then disagree with the AD gradient by 1e-4..3e-2
-(measured). Tuning therefore uses the smooth variant ``controller_smooth`` (MODEL.md: product rule
+(measured). Tuning therefore uses the smooth variant ``controller_smooth`` (docs/model.md: product rule
 strength, centre-of-sets defuzzification, tanh input and torque limits, softplus gain floor);
 only the triangular memberships' kinks remain (crossed at isolated instants). The tuned gains are
 then reported for both the smooth law (which ``solardeploy simulate --scenario
@@ -28,7 +28,6 @@ The latch keeps its exact form (its Max guard is C1 at contact for e = 1.5).
 
 from __future__ import annotations
 
-import hashlib
 import sys
 import time
 import tomllib
@@ -37,13 +36,13 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from codegen.c_emission import comparison_min_max, silence_unused_parameters
-from codegen.compile import compile_host_library, host_signature
-from modeling.cache import cache_dir
-from modeling.config import Config, ConfigError
-from runtime.integrate import QUADRATURE_NAMES, IntegratorOptions, simulate
-from runtime.models import GeneratedModel, generated_model
-from runtime.scenarios import SCENARIOS, initial_state, scenario_parameters
+from solardeploy.modeling.config import Config, ConfigError
+from solardeploy.runtime.integrate import IntegratorOptions, simulate
+from solardeploy.runtime.model_store import GeneratedModel, find_model
+from solardeploy.runtime.native.c_source import comparison_min_max
+from solardeploy.runtime.native.library_cache import host_library
+from solardeploy.runtime.quadratures import QUADRATURE_NAMES
+from solardeploy.runtime.scenarios import SCENARIOS, initial_state, scenario_parameters
 
 #: optimisation of the compiled tuning step and adjoint
 TUNING_OPTIMISATION = "-O2"
@@ -121,12 +120,11 @@ class ClosedLoop:
     def __init__(self, config: Config, spec: TuningSpec, compiled: bool = True) -> None:
         spec.check()
         self.config, self.spec = config, spec
-        self.model: GeneratedModel = generated_model(config)
+        self.model: GeneratedModel = find_model(config)
         sc = SCENARIOS["friction_fuzzy"]
         self.p0 = scenario_parameters(config, self.model, sc)
         self.x0 = initial_state(config, self.model)
-        names = self.model.parameter_names
-        self.index = [names.index(n) for n in spec.params]
+        self.index = [self.model.parameter_position(n) for n in spec.params]
         self.duration = spec.duration or config.scenario.duration
         self.n_steps = round(self.duration / spec.step)
         if abs(self.n_steps * spec.step - self.duration) > 1e-9 * self.duration:
@@ -134,49 +132,50 @@ class ClosedLoop:
         step = self._step_function()
         if compiled:
             step = self._compiled(step)
-        n_theta = len(spec.params)
-        theta = ca.MX.sym("theta", n_theta)
+        n_gains = len(spec.params)
+        gains = ca.MX.sym("gains", n_gains)
         self.y0 = np.concatenate([self.x0, np.zeros(3)])
         self._horizon = step.mapaccum("horizon", self.n_steps)
-        final = self._horizon(self.y0, theta)[:, -1]
+        final = self._horizon(self.y0, gains)[:, -1]
         cost = self._cost(final)
         #: cost alone (and through CasADi's own AD of the mapaccum: IPOPT's path)
-        self.cost = ca.Function("tuning_cost", [theta], [cost])
+        self.cost = ca.Function("tuning_cost", [gains], [cost])
         y_final = ca.MX.sym("y_final", self.y0.size)
         j_final = self._cost(y_final)
         self._terminal = ca.Function("terminal", [y_final], [j_final, ca.gradient(j_final, y_final)])
         # the discrete adjoint, swept backwards by hand: lambda_k = (d y_k+1 / d y_k)^T lambda_k+1 and
-        # g += (d y_k+1 / d theta)^T lambda_k+1, one adj1_step per step over the stored states
-        reverse = step.reverse(1)  # adj1_step(y, theta, y_next, adj_y_next): y_next is not read (0 nnz)
-        acc, y_k = ca.MX.sym("acc", self.y0.size + n_theta), ca.MX.sym("y_k", self.y0.size)
+        # g += (d y_k+1 / d gains)^T lambda_k+1, one adj1_step per step over the stored states
+        reverse = step.reverse(1)  # adj1_step(y, gains, y_next, adj_y_next): y_next is not read (0 nnz)
+        acc, y_k = ca.MX.sym("acc", self.y0.size + n_gains), ca.MX.sym("y_k", self.y0.size)
         unused_output = ca.MX(reverse.sparsity_in(2))
-        adj_y, adj_theta = reverse(y_k, theta, unused_output, acc[:self.y0.size])
-        adjoint_step = ca.Function("adjoint_step", [acc, y_k, theta],
-                                   [ca.vertcat(adj_y, acc[self.y0.size:] + adj_theta)])
+        adj_y, adj_gains = reverse(y_k, gains, unused_output, acc[:self.y0.size])
+        adjoint_step = ca.Function("adjoint_step", [acc, y_k, gains],
+                                   [ca.vertcat(adj_y, acc[self.y0.size:] + adj_gains)])
         adjoint = adjoint_step.fold(self.n_steps)  # only the final accumulator is returned
         # one graph: forward sweep storing every state, terminal seed, backward sweep over the
         # states latest first (a gather inside CasADi: no copies through Python)
-        states = self._horizon(self.y0, theta)
+        states = self._horizon(self.y0, gains)
         j_end, seed = self._terminal(states[:, -1])
         before = ca.horzcat(states[:, self.n_steps - 2::-1], ca.DM(self.y0))
-        acc_end = adjoint(ca.vertcat(seed, ca.MX.zeros(n_theta)), before, theta)
-        self._cost_and_gradient = ca.Function("tuning_cost_gradient", [theta],
+        acc_end = adjoint(ca.vertcat(seed, ca.MX.zeros(n_gains)), before, gains)
+        self._cost_and_gradient = ca.Function("tuning_cost_gradient", [gains],
                                               [j_end, acc_end[self.y0.size:]])
 
     def _step_function(self) -> ca.Function:
-        m, n = self.model, self.model.n_hinges
+        m = self.model
+        quat, omega = m.state_slice("quat"), m.state_slice("omega")
         fd, ctrl, att = (m.function(k) for k in ("forward_dynamics", "controller_smooth", "attitude_error"))
         y = ca.SX.sym("y", m.n_x + 3)
-        theta = ca.SX.sym("theta", len(self.index))
+        gains = ca.SX.sym("gains", len(self.index))
         p = ca.SX(ca.DM(self.p0))
         for k, i in enumerate(self.index):
-            p[i] = theta[k]
-        quat_ref = ca.DM(self.x0[3:7])
+            p[i] = gains[k]
+        quat_ref = ca.DM(self.x0[quat])
 
         def rate(z: ca.SX) -> ca.SX:
             x = z[:m.n_x]
-            e = att(x[3:7], quat_ref)
-            tau = ctrl(e, x[10 + n:13 + n], p)
+            e = att(x[quat], quat_ref)
+            tau = ctrl(e, x[omega], p)
             e2 = ca.sumsqr(e)
             return ca.vertcat(fd(x, tau, p)[0], e2, ca.sumsqr(tau), (e2 * e2) * (e2 * e2))
         h = self.spec.step
@@ -186,51 +185,43 @@ class ClosedLoop:
         k4 = rate(y + h * k3)
         y_next = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         # renormalise the quaternion each step, as the simulation path does
-        q = y_next[3:7]
-        y_next = ca.vertcat(y_next[:3], q / ca.norm_2(q), y_next[7:])
-        return ca.Function("step", [y, theta], [y_next], ["y", "theta"], ["y_next"])
+        q = y_next[quat]
+        y_next = ca.vertcat(y_next[:quat.start], q / ca.norm_2(q), y_next[quat.stop:])
+        return ca.Function("step", [y, gains], [y_next], ["y", "gains"], ["y_next"])
 
     def _compiled(self, step: ca.Function) -> ca.Function:
         gen = ca.CodeGenerator("tuning_step.c")
         gen.add(step)
         gen.add(step.reverse(1))
-        c_text = comparison_min_max(silence_unused_parameters(gen.dump()))
-        key = hashlib.sha256((c_text + TUNING_OPTIMISATION + host_signature()).encode()).hexdigest()[:20]
-        folder = cache_dir() / "tuning" / key
-        lib = folder / "libtuning_step.so"
-        if not lib.exists():
-            folder.mkdir(parents=True, exist_ok=True)
-            (folder / "tuning_step.c").write_text(c_text)
-            print("solardeploy: compiling the tuning step and its adjoint (first use) ...",
-                  file=sys.stderr, flush=True)
-            t0 = time.perf_counter()
-            compile_host_library([folder / "tuning_step.c"], lib, optimisation=TUNING_OPTIMISATION)
-            print(f"solardeploy: compiled in {time.perf_counter() - t0:.1f} s", file=sys.stderr, flush=True)
+        lib = host_library("tuning_step", {"tuning_step.c": comparison_min_max(gen.dump())},
+                           optimisation=TUNING_OPTIMISATION)
         return ca.external("step", str(lib))
 
     def _cost(self, final: ca.MX) -> ca.MX:
         s, n_x = self.spec, self.model.n_x
         int_e2, int_tau2, int_e8 = final[n_x], final[n_x + 1], final[n_x + 2]
-        e_final = self.model.function("attitude_error")(final[3:7], ca.DM(self.x0[3:7]))
+        quat = self.model.state_slice("quat")
+        e_final = self.model.function("attitude_error")(final[quat], ca.DM(self.x0[quat]))
         peak = (int_e8 / self.duration + 1e-300) ** (1.0 / 8.0)
         return s.w_error * int_e2 + s.w_torque * int_tau2 + s.w_peak * peak + s.w_final * ca.sumsqr(e_final)
 
-    def theta0(self) -> np.ndarray:
+    def gains0(self) -> np.ndarray:
         return self.p0[self.index].copy()
 
-    def evaluate(self, theta: np.ndarray) -> tuple[float, np.ndarray]:
+    def evaluate(self, gains: np.ndarray) -> tuple[float, np.ndarray]:
         """Cost and its exact gradient: one forward sweep storing the states, one adjoint sweep."""
-        cost, gradient = self._cost_and_gradient(theta)
+        cost, gradient = self._cost_and_gradient(gains)
         return float(cost), np.asarray(gradient).ravel()
 
-    def simulated_cost(self, theta: np.ndarray, rtol: float = 1e-10) -> float:
+    def simulated_cost(self, gains: np.ndarray, rtol: float = 1e-10) -> float:
         """The same cost from ``solardeploy simulate``'s path (adaptive DOPRI5 in C)."""
         p = self.p0.copy()
-        p[self.index] = theta
+        p[self.index] = gains
         tr = simulate(self.model, p, self.x0, self.duration, "fuzzy_smooth", 0.0,
                       IntegratorOptions(rtol=rtol, atol=rtol * 1e-2))
         q = dict(zip(QUADRATURE_NAMES, tr.quadratures[-1], strict=True))
-        e_final = np.asarray(self.model.function("attitude_error")(tr.x[-1, 3:7], self.x0[3:7])).ravel()
+        quat = self.model.state_slice("quat")
+        e_final = np.asarray(self.model.function("attitude_error")(tr.x[-1, quat], self.x0[quat])).ravel()
         s = self.spec
         return float(s.w_error * q["error_square_integral"] + s.w_torque * q["control_square_integral"]
                      + s.w_peak * (q["error_eighth_power_integral"] / self.duration) ** 0.125
@@ -272,9 +263,9 @@ class AdjointCost(ca.Callback):
         return True
 
     def get_jacobian(self, name, inames, onames, opts):
-        theta, nominal = ca.MX.sym("theta", self.n), ca.MX.sym("cost", 1)
-        _, gradient = self.loop._cost_and_gradient(theta)
-        self._jacobian = ca.Function(name, [theta, nominal], [gradient.T], inames, onames, opts)
+        gains, nominal = ca.MX.sym("gains", self.n), ca.MX.sym("cost", 1)
+        _, gradient = self.loop._cost_and_gradient(gains)
+        self._jacobian = ca.Function(name, [gains, nominal], [gradient.T], inames, onames, opts)
         return self._jacobian
 
 
@@ -291,60 +282,60 @@ def tune(config: Config, spec: TuningSpec, method: str = "lbfgs", max_iter: int 
     t0 = time.perf_counter()
     loop = ClosedLoop(config, spec, compiled)
     t_build = time.perf_counter() - t0
-    theta0 = loop.theta0()
+    gains0 = loop.gains0()
     bounds = [spec.bound(n) for n in spec.params]
-    for name, v, (lo, hi) in zip(spec.params, theta0, bounds, strict=True):
+    for name, v, (lo, hi) in zip(spec.params, gains0, bounds, strict=True):
         if not lo <= v <= hi:
             raise ConfigError(f"{name} = {v!r}: starting value outside its bounds [{lo}, {hi}]")
-    scale = np.maximum(np.abs(theta0), 1e-6)  # optimise in units of the starting values
+    scale = np.maximum(np.abs(gains0), 1e-6)  # optimise in units of the starting values
     history: list[dict] = []
-    last = {"theta": theta0}
+    last = {"gains": gains0}
 
     def fun(z: np.ndarray) -> tuple[float, np.ndarray]:
-        theta = z * scale
-        if history and np.array_equal(theta, last["theta"]):  # the optimiser's first call repeats ours
+        gains = z * scale
+        if history and np.array_equal(gains, last["gains"]):  # the optimiser's first call repeats ours
             return last["cost"], last["gradient"] * scale
-        c, g = loop.evaluate(theta)
+        c, g = loop.evaluate(gains)
         last["cost"], last["gradient"] = c, g
-        step = float(np.linalg.norm(theta - last["theta"]))
-        last["theta"] = theta
+        step = float(np.linalg.norm(gains - last["gains"]))
+        last["gains"] = gains
         history.append({"cost": c, "grad_norm": float(np.linalg.norm(g * scale)), "step": step})
         progress(f"  eval {len(history):3d}: cost {c:.6e}  |grad| {np.linalg.norm(g * scale):.3e}  "
                  f"|step| {step:.3e}")
         return c, g * scale
 
-    cost0, _ = fun(theta0 / scale)
+    cost0, _ = fun(gains0 / scale)
     if method == "lbfgs":
         import scipy.optimize
 
         scaled_bounds = [(lo / s, hi / s) for (lo, hi), s in zip(bounds, scale, strict=True)]
-        res = scipy.optimize.minimize(fun, theta0 / scale, jac=True, method="L-BFGS-B",
+        res = scipy.optimize.minimize(fun, gains0 / scale, jac=True, method="L-BFGS-B",
                                       bounds=scaled_bounds, options={"maxiter": max_iter, "ftol": ftol})
         z_best = res.x
     else:
-        z = ca.MX.sym("z", len(theta0))
+        z = ca.MX.sym("z", len(gains0))
         cost_fn = AdjointCost(loop)  # IPOPT's gradient then comes from the hand-swept adjoint
         solver = ca.nlpsol("tune", "ipopt", {"x": z, "f": cost_fn(z * scale)},
                            {"ipopt.max_iter": max_iter, "ipopt.hessian_approximation": "limited-memory",
                             "ipopt.acceptable_obj_change_tol": ftol, "ipopt.acceptable_iter": 3,
                             "ipopt.print_level": 5, "print_time": False})
-        sol = solver(x0=theta0 / scale, lbx=[lo / s for (lo, _), s in zip(bounds, scale, strict=True)],
+        sol = solver(x0=gains0 / scale, lbx=[lo / s for (lo, _), s in zip(bounds, scale, strict=True)],
                      ubx=[hi / s for (_, hi), s in zip(bounds, scale, strict=True)])
         z_best = np.asarray(sol["x"]).ravel()
-    theta = z_best * scale
-    cost_final, _ = loop.evaluate(theta)
-    return {"params": list(spec.params), "theta0": theta0.tolist(), "theta": theta.tolist(),
+    gains = z_best * scale
+    cost_final, _ = loop.evaluate(gains)
+    return {"params": list(spec.params), "gains0": gains0.tolist(), "gains": gains.tolist(),
             "cost0": cost0, "cost": cost_final, "evaluations": len(history), "history": history,
             "build_s": t_build, "wall_s": time.perf_counter() - t0, "loop": loop}
 
 
-def controller_toml(config: Config, params: list[str], theta: np.ndarray) -> str:
+def controller_toml(config: Config, params: list[str], gains: np.ndarray) -> str:
     """The [control] section with the tuned values, as ``solardeploy simulate --config`` reads it."""
     c = config.control
     values = {"kp": list(c.kp), "kd": list(c.kd), "torque_limit": c.torque_limit,
               "error_scale": c.error_scale, "rate_scale": c.rate_scale, "dkp_scale": c.dkp_scale,
               "dkd_scale": c.dkd_scale, "sample_time": c.sample_time}
-    for name, v in zip(params, theta, strict=True):
+    for name, v in zip(params, gains, strict=True):
         key = name.removeprefix("control.")
         if "[" in key:
             base, idx = key[:-1].split("[")
@@ -363,9 +354,9 @@ def gradient_cost_ratio(config: Config, repeats: int = 3) -> dict:
     out = {}
     for params in (TUNABLE[:2], TUNABLE[:6], TUNABLE):
         loop = ClosedLoop(config, TuningSpec(params=params))
-        theta = loop.theta0()
-        t_cost = min(_timed(loop.cost, theta) for _ in range(repeats))
-        t_grad = min(_timed(loop.evaluate, theta) for _ in range(repeats))
+        gains = loop.gains0()
+        t_cost = min(_timed(loop.cost, gains) for _ in range(repeats))
+        t_grad = min(_timed(loop.evaluate, gains) for _ in range(repeats))
         out[f"tuning_cost_s_{len(params)}p"] = t_cost
         out[f"tuning_gradient_over_cost_{len(params)}p"] = t_grad / t_cost
     return out

@@ -93,6 +93,28 @@ static const double array3_stribeck_p_default[83] = {
     200.0,  /* 82 control.dkd_scale [N*m*s/rad] */
 };
 
+/* state blocks: x[NAME_X_<BLOCK> .. NAME_X_<BLOCK> + NAME_N_<BLOCK> - 1] */
+#define ARRAY3_STRIBECK_X_R 0  /* bus CoM position, N axes [m] */
+#define ARRAY3_STRIBECK_N_R 3
+#define ARRAY3_STRIBECK_X_QUAT 3  /* bus attitude quaternion (w, x, y, z), bus to N [1] */
+#define ARRAY3_STRIBECK_N_QUAT 4
+#define ARRAY3_STRIBECK_X_THETA 7  /* hinge angles [rad] */
+#define ARRAY3_STRIBECK_N_THETA 4
+#define ARRAY3_STRIBECK_X_V 11  /* bus CoM velocity, bus axes [m/s] */
+#define ARRAY3_STRIBECK_N_V 3
+#define ARRAY3_STRIBECK_X_OMEGA 14  /* bus angular velocity, bus axes [rad/s] */
+#define ARRAY3_STRIBECK_N_OMEGA 3
+#define ARRAY3_STRIBECK_X_THETA_DOT 17  /* hinge rates [rad/s] */
+#define ARRAY3_STRIBECK_N_THETA_DOT 4
+#define ARRAY3_STRIBECK_X_Z 21  /* LuGre bristle deflections at the pin surface [m] */
+#define ARRAY3_STRIBECK_N_Z 0
+
+/* control modes of the attitude controller */
+#define ARRAY3_STRIBECK_CONTROL_NONE 0  /* no control torque */
+#define ARRAY3_STRIBECK_CONTROL_PD 1  /* plain PD with the base gains */
+#define ARRAY3_STRIBECK_CONTROL_FUZZY 2  /* fuzzy adaptive PD (exact Mamdani law) */
+#define ARRAY3_STRIBECK_CONTROL_FUZZY_SMOOTH 3  /* smooth fuzzy adaptive PD (for tuning) */
+
 /* state x: index, name [unit] */
 /*  0 r[0] [m] */
 /*  1 r[1] [m] */

@@ -10,10 +10,10 @@ import pytest
 import scipy.optimize
 import sympy as sp
 
-from codegen.functions import build_functions
-from modeling.config import config_from_dict
-from tests.conftest import config_for, model_for
-from tests.modeling.numeric import NewtonEuler, NumericModel, hinge_torques, random_state
+from solardeploy.codegen.functions import build_functions
+from solardeploy.modeling.config import config_from_dict
+from solardeploy.tests.conftest import config_for, model_for
+from solardeploy.tests.modeling.numeric import NewtonEuler, NumericModel, hinge_torques, random_state
 
 
 @cache

@@ -14,19 +14,15 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from codegen.compile import compile_executable
-from codegen.generate import (
-    compile_and_check,
-    reference_configs,
-    render_tree,
-    tree_differences,
-    write_tree,
-)
-from codegen.naming import GENERATED_DIR
-from modeling.config import load_config_for
-from runtime.models import generated_model, parameter_vector
+from solardeploy.codegen.generate import reference_configs, render_tree, tree_differences, write_tree
+from solardeploy.modeling.config import load_config_for
+from solardeploy.pipeline import compile_and_check, ensure_model
+from solardeploy.runtime.model_store import COMMITTED_TREE as GENERATED_DIR
+from solardeploy.runtime.model_store import parameter_vector
+from solardeploy.runtime.native.compiler import compile_executable
+from solardeploy.tests.conftest import source_checkout
 
-ROOT = Path(__file__).resolve().parents[2]
+PACKAGE = GENERATED_DIR.parent
 
 
 def test_committed_tree_is_up_to_date():
@@ -52,7 +48,10 @@ def test_manifest_names_functions_and_parameters():
         assert (GENERATED_DIR / f["file"]).exists()
     text = "".join(p.read_text(errors="replace") for p in GENERATED_DIR.rglob("*") if p.is_file()
                    and p.suffix in {".c", ".h", ".json", ".md", ".txt", ""})
-    assert str(ROOT) not in text  # no absolute paths
+    assert str(PACKAGE) not in text  # no absolute paths
+    assert str(PACKAGE.parent) not in text
+    checkout = source_checkout()
+    assert checkout is None or str(checkout) not in text
 
 
 def test_generation_is_deterministic_across_hash_seeds(tmp_path):
@@ -60,8 +59,8 @@ def test_generation_is_deterministic_across_hash_seeds(tmp_path):
     def run(seed: int) -> Path:
         out = tmp_path / f"out{seed}"
         env = {**os.environ, "PYTHONHASHSEED": str(seed), "SOLARDEPLOY_CACHE": str(tmp_path / f"c{seed}")}
-        subprocess.run([sys.executable, "-m", "runtime.cli", "generate", "--no-compile", "--out", str(out)],
-                       check=True, env=env, cwd=ROOT, capture_output=True)
+        subprocess.run([sys.executable, "-m", "solardeploy", "generate", "--no-compile", "--out", str(out)],
+                       check=True, env=env, cwd=tmp_path, capture_output=True)
         return out
     with ThreadPoolExecutor(2) as pool:
         a, b = pool.map(run, (1, 4242))
@@ -74,17 +73,53 @@ def test_generation_is_deterministic_across_hash_seeds(tmp_path):
     assert files_a == committed
 
 
-def test_check_command_names_stale_files(tmp_path):
+def test_check_command_names_stale_files_and_the_fix(tmp_path):
     files, _ = render_tree(reference_configs())
-    write_tree(files, tmp_path)
-    target = tmp_path / "array3_stribeck" / "energy.casadi"
+    out = tmp_path / "tree"
+    manifest = json.loads(files["manifest.json"])
+    older = dict(manifest, files=sorted([*manifest["files"], "array3_stribeck/obsolete.casadi"]))
+    older_files = {**files, "array3_stribeck/obsolete.casadi": b"old",  # an older generator wrote it
+                   "manifest.json": json.dumps(older).encode()}
+    write_tree(older_files, out)
+    write_tree(files, out)  # no longer produced: removed, since the old manifest lists it as written
+    assert not (out / "array3_stribeck" / "obsolete.casadi").exists()
+    write_tree(older_files, out)
+    target = out / "array3_stribeck" / "energy.casadi"
     target.write_bytes(target.read_bytes() + b" ")
-    (tmp_path / "stray.txt").write_text("x")
-    proc = subprocess.run([sys.executable, "-m", "runtime.cli", "generate", "--check", "--out", str(tmp_path)],
-                          cwd=ROOT, capture_output=True, text=True)
+    (out / "array3_stribeck" / "deploy.o").write_bytes(b"a user's build product")
+    # the old manifest (with obsolete.casadi) is what the folder holds now
+    proc = subprocess.run([sys.executable, "-m", "solardeploy", "generate", "--check", "--out", str(out)],
+                          cwd=tmp_path, capture_output=True, text=True)
     assert proc.returncode == 1
     assert "differs: array3_stribeck/energy.casadi" in proc.stderr
-    assert "extra: stray.txt" in proc.stderr
+    assert "extra: array3_stribeck/obsolete.casadi" in proc.stderr
+    assert "deploy.o" not in proc.stderr  # not the generator's file
+    assert f"solardeploy generate --out {out}" in proc.stderr  # the command that fixes this folder
+    assert "array3_stribeck/energy.casadi" in manifest["files"]
+
+
+def test_generate_never_removes_files_it_did_not_write(tmp_path):
+    out = tmp_path / "d"
+    (out / "sub").mkdir(parents=True)
+    (out / "a.txt").write_text("x")
+    (out / "sub" / "b.csv").write_text("y")
+    (out / ".hidden").mkdir()
+    (out / ".hidden" / "c").write_text("z")
+    files, _ = render_tree(reference_configs()[:1])
+    write_tree(files, out)
+    write_tree(files, out)
+    assert (out / "a.txt").read_text() == "x"
+    assert (out / "sub" / "b.csv").read_text() == "y"
+    assert (out / ".hidden" / "c").read_text() == "z"
+    assert tree_differences(files, out) == []
+
+
+def test_generate_outside_a_checkout_needs_out(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "solardeploy", "generate", "--no-compile"],
+                          cwd=tmp_path, capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert "--out is required" in proc.stderr
+    assert list(tmp_path.iterdir()) == []
 
 
 @pytest.mark.parametrize("panels", [1, 2, 4])
@@ -120,8 +155,11 @@ def _casadi_rk4(fd: ca.Function, p: np.ndarray, x0: np.ndarray, h: float, steps:
 
 
 def test_c_example_matches_python_rk4(tmp_path):
+    checkout = source_checkout()
+    if checkout is None:
+        pytest.skip("examples/c is in the source checkout only (set SOLARDEPLOY_SOURCE)")
     folder = GENERATED_DIR / "array3_stribeck"
-    exe = compile_executable([ROOT / "examples" / "c" / "deploy_rk4.c", folder / "array3_stribeck.c"],
+    exe = compile_executable([checkout / "examples" / "c" / "deploy_rk4.c", folder / "array3_stribeck.c"],
                              tmp_path / "deploy_rk4", include_dirs=[folder], optimisation="-O1")
     t_end, h = 15.0, 1e-3
     out = subprocess.run([str(exe), str(t_end), str(h)], capture_output=True, text=True, check=True).stdout
@@ -131,7 +169,7 @@ def test_c_example_matches_python_rk4(tmp_path):
     assert float(lines["max_friction_residual"]) < 1e-12
 
     cfg = load_config_for()
-    model = generated_model(cfg)
+    model = ensure_model(cfg)
     p = parameter_vector(cfg, model)
     x0 = np.zeros(model.n_x)
     x0[3] = 1.0

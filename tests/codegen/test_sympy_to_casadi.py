@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from codegen.sympy_to_casadi import SxTranslator, TranslationError
+from solardeploy.codegen.sympy_to_casadi import SxTranslator, TranslationError
 
 X = sp.symbols("x0:4", real=True)
 

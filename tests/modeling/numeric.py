@@ -1,5 +1,5 @@
 """Numeric wrappers of the symbolic model, and the independent numpy Newton-Euler and hinge
-torques (runtime.crosscheck, which share no code with modeling/) re-exported for the tests.
+torques (solardeploy.validation, which share no code with modeling/) re-exported for the tests.
 """
 
 from __future__ import annotations
@@ -8,9 +8,9 @@ from functools import cached_property
 
 import numpy as np
 
-from modeling.model import SymbolicModel
-from runtime.crosscheck.hinge_loads import hinge_torques
-from runtime.crosscheck.newton_euler import NewtonEuler
+from solardeploy.modeling.model import SymbolicModel
+from solardeploy.validation.hinge_torques import hinge_torques
+from solardeploy.validation.newton_euler import NewtonEuler
 
 __all__ = ["NewtonEuler", "NumericModel", "hinge_torques", "random_state"]
 

@@ -3,19 +3,38 @@
 from __future__ import annotations
 
 import tomllib
+from pathlib import Path
 
 import pytest
 
-from modeling.config import ConfigError, default_config_text, load_config, parse_toml
+from solardeploy.modeling.config import ConfigError, default_config_text, load_config, parse_toml
 
 
-def test_default_equals_reference(shared_dir):
-    ref = shared_dir / "reference.toml"
-    if not ref.exists():
-        pytest.skip("../shared/reference.toml is not present")
-    reference = tomllib.loads(ref.read_text())
+REFERENCE = Path(__file__).resolve().parents[1] / "data" / "reference.toml"
+#: sections of the reference the model does not have yet (issue 15: the stowed-side stop)
+NOT_YET_MODELLED = ("stowed_stop",)
+
+
+def test_default_equals_reference():
+    reference = tomllib.loads(REFERENCE.read_text())
+    for section in NOT_YET_MODELLED:
+        reference.pop(section)
     assert load_config().to_dict() == reference
     assert tomllib.loads(default_config_text()) == reference
+
+
+@pytest.mark.xfail(strict=True, reason="issue 15: the stowed-side stop is not in the model yet")
+def test_default_has_every_reference_section():
+    reference = tomllib.loads(REFERENCE.read_text())
+    assert set(tomllib.loads(default_config_text())) == set(reference)
+
+
+def test_reference_copy_is_current(shared_dir):
+    """The project's copy of the reference numbers equals ../shared/reference.toml where present."""
+    shared = shared_dir / "reference.toml"
+    if not shared.exists():
+        pytest.skip("no ../shared/reference.toml beside this checkout (the copy is the reference)")
+    assert tomllib.loads(REFERENCE.read_text()) == tomllib.loads(shared.read_text())
 
 
 BAD = [

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tests.conftest import config_for, model_for
-from tests.modeling.numeric import NewtonEuler, NumericModel, hinge_torques, random_state
-from tests.modeling.test_references import random_geometry_config
+from solardeploy.tests.conftest import config_for, model_for
+from solardeploy.tests.modeling.numeric import NewtonEuler, NumericModel, hinge_torques, random_state
+from solardeploy.tests.modeling.test_references import random_geometry_config
 
 
 def _setup(panels: int, random_geometry: bool = False):
@@ -87,7 +87,7 @@ def test_poses_deployed_and_stowed():
     out = fn(*num.p, *r, *quat, *cfg.hinges.deployed_angle)
     coms = out[:15].reshape(3, 5).T
     hinges = out[15:].reshape(3, 4).T
-    # MODEL.md's listed points
+    # docs/model.md's listed points
     assert np.allclose(hinges, [[-0.40, 1.00, 0.30], [-0.40, 1.80, 0.30], [-0.40, 3.20, 0.30],
                                 [-0.40, 4.60, 0.30]], atol=1e-14)
     assert np.allclose(coms[1:], [[-0.40, 1.40, 0.30], [-0.40, 2.50, 0.30], [-0.40, 3.90, 0.30],

@@ -4,7 +4,7 @@ Pinocchio's free-flyer velocity is the bus body velocity (v, omega) in bus axes 
 origin, placed at the bus CoM, and its acceleration their time derivative: exactly u and u_dot.
 Each revolute joint sits at H_k with identity placement rotation and joint angle
 theta_k - deployed_k. rnea's data.f[k] is the spatial force that the parent transmits to the
-subtree of joint k, at the joint origin, in joint axes: MODEL.md's W_k.
+subtree of joint k, at the joint origin, in joint axes: docs/model.md's W_k.
 """
 
 from __future__ import annotations
@@ -12,11 +12,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tests.conftest import config_for, model_for
-from tests.modeling.numeric import NumericModel, hinge_torques, random_state
+from solardeploy.tests.conftest import config_for, model_for
+from solardeploy.tests.modeling.numeric import NumericModel, hinge_torques, random_state
 
 pin = pytest.importorskip("pinocchio", reason="pinocchio (pip package 'pin') is not installed")
-from runtime.crosscheck.pinocchio_tree import pinocchio_tree  # noqa: E402
+from solardeploy.validation.pinocchio_tree import pinocchio_tree  # noqa: E402
 
 
 @pytest.mark.parametrize("panels", [1, 3])

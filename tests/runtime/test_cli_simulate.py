@@ -8,10 +8,10 @@ import json
 import numpy as np
 import pytest
 
-from modeling.config import load_config
-from runtime.cli import main
-from runtime.integrate import IntegratorOptions
-from runtime.scenarios import SCENARIOS, run_scenario
+from solardeploy.modeling.config import load_config
+from solardeploy.cli import main
+from solardeploy.runtime.integrate import IntegratorOptions
+from solardeploy.runtime.scenarios import SCENARIOS, run_scenario
 
 FIGURES = ("hinge_angles.png", "bus_attitude.png", "control_torque.png", "friction_torque.png",
            "hinge_radial_load.png", "hinge_bending_moment.png", "energy_momentum.png")

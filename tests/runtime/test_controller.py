@@ -7,9 +7,10 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from modeling.config import load_config
-from runtime.controller import DKD_RULES, DKP_RULES, fuzzy_gain_changes, membership
-from runtime.models import generated_model, parameter_vector
+from solardeploy.modeling.config import load_config
+from solardeploy.codegen.control_laws import DKD_RULES, DKP_RULES, fuzzy_gain_changes, membership
+from solardeploy.pipeline import ensure_model
+from solardeploy.runtime.model_store import parameter_vector
 
 _E = ca.SX.sym("E")
 _R = ca.SX.sym("R")
@@ -80,7 +81,7 @@ def test_exact_centroid_matches_brute_force(seed):
 
 def _controller_and_p():
     cfg = load_config()
-    model = generated_model(cfg)
+    model = ensure_model(cfg)
     return model.function("controller"), model.function("pd_controller"), parameter_vector(cfg, model), model
 
 

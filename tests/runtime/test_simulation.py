@@ -8,11 +8,11 @@ from functools import cache
 import numpy as np
 import pytest
 
-from modeling.config import load_config
-from runtime.integrate import IntegrationError, IntegratorOptions, simulate
-from runtime.metrics import derived_series, parameter, summary
-from runtime.models import generated_model
-from runtime.scenarios import SCENARIOS, initial_state, run_scenario, scenario, scenario_parameters
+from solardeploy.modeling.config import load_config
+from solardeploy.runtime.integrate import IntegrationError, IntegratorOptions, simulate
+from solardeploy.runtime.metrics import derived_series, parameter, summary
+from solardeploy.pipeline import ensure_model
+from solardeploy.runtime.scenarios import SCENARIOS, initial_state, run_scenario, scenario, scenario_parameters
 
 TIGHT = IntegratorOptions(rtol=1e-10, atol=1e-12)
 
@@ -20,7 +20,7 @@ TIGHT = IntegratorOptions(rtol=1e-10, atol=1e-12)
 @cache
 def _run(name: str, rtol: float = 1e-10):
     cfg = load_config()
-    model = generated_model(cfg)
+    model = ensure_model(cfg)
     sc = SCENARIOS[name]
     tr = run_scenario(cfg, sc, IntegratorOptions(rtol=rtol, atol=rtol * 1e-2))
     p = scenario_parameters(cfg, model, sc)
@@ -140,7 +140,7 @@ def test_zero_order_hold_holds_the_torque_computed_at_each_sample(control, funct
     [t_k-1, t_k), which must be the controller evaluated (independently, in CasADi) at the state
     sampled at t_k-1; and it must change only at sample instants."""
     cfg = load_config()
-    model = generated_model(cfg)
+    model = ensure_model(cfg)
     p = scenario_parameters(cfg, model, SCENARIOS["friction_fuzzy"])
     x0 = initial_state(cfg, model)
     sample = 0.02
@@ -163,7 +163,7 @@ def test_zero_order_hold_converges_to_continuous_control():
     """Holding the PD torque for 1 ms instead of evaluating it continuously changes the 40 s
     deployment's peak attitude by less than 0.1 % and the final error by < 1e-3 deg."""
     cfg = load_config()
-    model = generated_model(cfg)
+    model = ensure_model(cfg)
     p = scenario_parameters(cfg, model, SCENARIOS["friction_pd"])
     x0 = initial_state(cfg, model)
     continuous = simulate(model, p, x0, 40.0, "pd", 0.0)
@@ -177,7 +177,7 @@ def test_zero_order_hold_converges_to_continuous_control():
 
 def test_failure_reports_time_and_state():
     cfg = load_config()
-    model = generated_model(cfg)
+    model = ensure_model(cfg)
     p = scenario_parameters(cfg, model, scenario("friction"))
     p[model.parameter_names.index("latch.e")] = -1.5  # x**-1.5 at the stop: blows up at contact
     with pytest.raises(IntegrationError) as info:
@@ -193,7 +193,7 @@ def test_bad_inputs_are_named():
     with pytest.raises(ValueError, match="scenario = 'nope'"):
         scenario("nope")
     cfg = load_config()
-    model = generated_model(cfg)
+    model = ensure_model(cfg)
     p = scenario_parameters(cfg, model, scenario("free"))
     with pytest.raises(ValueError, match=r"integrator\.rtol"):
         simulate(model, p, initial_state(cfg, model), 1.0, options=IntegratorOptions(rtol=-1.0))

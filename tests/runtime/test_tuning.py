@@ -8,8 +8,8 @@ from functools import cache
 import numpy as np
 import pytest
 
-from modeling.config import ConfigError, config_from_dict, load_config
-from runtime.tuning import ClosedLoop, TuningSpec, controller_toml, load_tuning_spec, tune
+from solardeploy.modeling.config import ConfigError, config_from_dict, load_config
+from solardeploy.runtime.tuning import ClosedLoop, TuningSpec, controller_toml, load_tuning_spec, tune
 
 PARAMS = ("control.kp[0]", "control.kd[2]", "control.dkp_scale", "control.error_scale",
           "control.rate_scale")
@@ -34,7 +34,7 @@ def _loop() -> ClosedLoop:
 @pytest.mark.parametrize("point", [0, 1])
 def test_gradient_matches_central_differences(point):
     loop = _loop()
-    theta = loop.theta0() * (1.0 if point == 0 else np.array([1.5, 0.7, 1.3, 0.8, 1.2]))
+    theta = loop.gains0() * (1.0 if point == 0 else np.array([1.5, 0.7, 1.3, 0.8, 1.2]))
     cost, grad = loop.evaluate(theta)
     assert cost > 0
     scale = np.max(np.abs(grad))
@@ -55,7 +55,7 @@ def test_tuning_lowers_cost_and_simulate_path_reproduces_it():
     result = tune(cfg, spec, "lbfgs", max_iter=3, progress=lambda m: None)
     assert result["cost"] < 0.9 * result["cost0"]
     loop = result["loop"]
-    theta = np.array(result["theta"])
+    theta = np.array(result["gains"])
     assert loop.simulated_cost(theta) == pytest.approx(result["cost"], rel=1e-6)
     # the written section is accepted by the configuration loader and holds the tuned values
     import tomllib
@@ -83,11 +83,11 @@ def test_ipopt_gradient_is_the_adjoint():
     """The Function handed to IPOPT differentiates to the hand-swept adjoint gradient."""
     import casadi as ca
 
-    from runtime.tuning import AdjointCost, ClosedLoop
+    from solardeploy.runtime.tuning import AdjointCost, ClosedLoop
 
     loop = ClosedLoop(_short_config(), SPEC)
     fn = AdjointCost(loop)
-    theta = loop.theta0() * 1.1
+    theta = loop.gains0() * 1.1
     z = ca.MX.sym("z", len(theta))
     grad = ca.Function("g", [z], [ca.gradient(fn(z), z)])
     cost, expected = loop.evaluate(theta)
@@ -99,11 +99,11 @@ def test_ipopt_lowers_cost_too():
     result = tune(_short_config(), SPEC, "ipopt", max_iter=2, progress=lambda m: None)
     assert result["cost"] < 0.95 * result["cost0"]
     lo, hi = SPEC.bound("control.kd[2]")
-    assert lo <= result["theta"][1] <= hi
+    assert lo <= result["gains"][1] <= hi
 
 
 def test_cli_default_ftol_is_the_tuning_default():
     """The CLI keeps its own copy (so --help does not load CasADi); the two must agree."""
-    from runtime import cli, tuning
+    from solardeploy.runtime import cli, tuning
 
     assert cli.DEFAULT_FTOL == tuning.DEFAULT_FTOL

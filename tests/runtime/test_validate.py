@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import pytest
 
-from modeling.config import load_config_for
+from solardeploy.modeling.config import load_config_for
 
 
 @pytest.mark.parametrize("panels", [1, 3])
 def test_generated_functions_match_pinocchio(panels):
     pytest.importorskip("pinocchio", reason="pinocchio (pip package 'pin') is not installed")
-    from runtime.validate import pinocchio_comparison
+    from solardeploy.validation.validate import pinocchio_comparison
 
     rows = pinocchio_comparison(load_config_for(panels=panels), samples=20, seed=panels)
     assert len(rows) == 3
@@ -22,7 +22,7 @@ def test_frictionless_deployment_matches_mujoco(tmp_path):
     """Both integrate the same 40 s deployment; MuJoCo's RK4 at 1e-4 s holds the latch torque over
     each step, so after contact the difference is O(1e-4 s) impact timing: under 1e-3 rad."""
     pytest.importorskip("mujoco", reason="mujoco is not installed")
-    from runtime.validate import mujoco_comparison
+    from solardeploy.validation.validate import mujoco_comparison
 
     rows = mujoco_comparison(load_config_for(), tmp_path)
     for row in rows:
@@ -36,7 +36,7 @@ def test_frictionless_deployment_matches_mujoco(tmp_path):
 def test_forward_dynamics_with_friction_matches_brute_force_newton_euler(law):
     """Accelerations, hinge wrenches and friction torques of the generated friction loop equal the
     numpy Newton-Euler reference's (fixed point iterated to round-off) at stick and slip states."""
-    from runtime.validate import brute_force_state_comparison
+    from solardeploy.validation.validate import brute_force_state_comparison
 
     rows = brute_force_state_comparison(load_config_for(friction_law=law), samples=20, seed=7)
     assert len(rows) == 3
@@ -48,7 +48,7 @@ def test_friction_deployment_matches_brute_force_reference(tmp_path):
     """15 s of deployment with stick-slip friction, through the first latch impacts: solardeploy's
     DOPRI5 over the generated C against scipy DOP853 over the brute-force Newton-Euler, both at
     rtol 1e-10 (measured 8.5e-10 rad; 1.3e-9 with both at 1e-11); the hinge angles agree to 1e-6 rad."""
-    from runtime.validate import brute_force_comparison
+    from solardeploy.validation.validate import brute_force_comparison
 
     (row,) = brute_force_comparison(load_config_for(), tmp_path, duration=15.0, rtol=1e-10)
     assert row["max_difference"] < 1e-6, row

@@ -22,8 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from modeling.config import Config
-from runtime.crosscheck.hinge_loads import hinge_torques
+from solardeploy.modeling.config import Config
+from solardeploy.validation.hinge_torques import hinge_torques
 
 #: the friction fixed point stops when no hinge torque changes by more than this, relative to
 #: the largest hinge torque acting (at least 1 N m): a few units of round-off
@@ -185,11 +185,18 @@ def _smooth_norm(x: np.ndarray, eps: float) -> np.ndarray:
 
 
 class FrictionLaw:
-    """MODEL.md's 3-D revolute-joint friction from the hinge wrenches (numpy)."""
+    """The 3-D revolute-joint friction of docs/model.md from the hinge wrenches (numpy), with its
+    own table of coefficient laws by name (an unknown law is an error)."""
 
     def __init__(self, config: Config) -> None:
         self.f = config.friction
         self.axes = np.array(config.hinges.axes, float)
+        laws = {"stribeck": self._stribeck, "lugre": self._lugre}
+        if self.f.law not in laws:
+            raise ValueError(f"friction.law = {self.f.law!r}: the Newton-Euler reference implements "
+                             f"{', '.join(laws)}")
+        self.coefficient = laws[self.f.law]
+        self.has_bristles = self.f.law == "lugre"
 
     def radial_load(self, wrench: np.ndarray) -> np.ndarray:
         """Equivalent radial load N_k [N] from W_k (rows, child axes)."""
@@ -212,14 +219,17 @@ class FrictionLaw:
         s = self.f.pin_radius * theta_dot
         return s - self.f.sigma0 * np.abs(s) * z / self._g(s)
 
+    def _stribeck(self, theta_dot: np.ndarray, z: np.ndarray | None) -> np.ndarray:
+        s = self.f.pin_radius * theta_dot
+        return self._g(s) * np.tanh(s / self.f.tanh_velocity)
+
+    def _lugre(self, theta_dot: np.ndarray, z: np.ndarray | None) -> np.ndarray:
+        return self.f.sigma0 * z + self.f.sigma1 * self.bristle_rate(theta_dot, z)
+
     def torque(self, wrench: np.ndarray, theta_dot: np.ndarray, z: np.ndarray | None) -> np.ndarray:
         """T_f_k on the child about a_k [N m]."""
         f = self.f
-        s = f.pin_radius * theta_dot
-        if f.law == "stribeck":
-            mu = self._g(s) * np.tanh(s / f.tanh_velocity)
-        else:
-            mu = f.sigma0 * z + f.sigma1 * self.bristle_rate(theta_dot, z)
+        mu = self.coefficient(theta_dot, z)
         return -f.pin_radius * self.radial_load(wrench) * mu - f.viscous * theta_dot
 
 
@@ -280,7 +290,7 @@ class BruteForceDynamics:
             return np.full_like(y, np.inf)
         n = self.n
         theta, u = y[:n], y[n:n + self.n_u]
-        lugre = self.config.friction.law == "lugre"
+        lugre = self.law.has_bristles
         z = y[n + self.n_u:] if lugre else None
         u_dot, _, _ = self.accelerations(theta, u, np.zeros(3), z)
         parts = [u[6:], u_dot]
@@ -293,7 +303,7 @@ class BruteForceDynamics:
 class ReferenceRun:
     t: np.ndarray  #: (m,) s
     theta: np.ndarray  #: (m, n_hinges) rad
-    u: np.ndarray  #: (m, 6 + n_hinges) MODEL.md's speeds
+    u: np.ndarray  #: (m, 6 + n_hinges) docs/model.md's speeds
     evaluations: int
     friction_iterations: int  #: the most fixed-point iterations any evaluation needed
     wall_time: float  #: s
@@ -305,7 +315,7 @@ def reference_deployment(cfg: Config, duration: float, output_step: float = 0.01
     with scipy's DOP853 (an integrator independent of the project's DOPRI5)."""
     dyn = BruteForceDynamics(cfg, friction=friction)
     n = cfg.hinge_count
-    y0 = np.zeros(n + dyn.n_u + (n if cfg.friction.law == "lugre" else 0))
+    y0 = np.zeros(n + dyn.n_u + (n if dyn.law.has_bristles else 0))
     y0[:n] = cfg.scenario.initial_angles
     t_out = np.arange(0.0, duration + 0.5 * output_step, output_step)
     start = time.perf_counter()

@@ -1,4 +1,6 @@
-"""Compiling generated C into shared libraries (gcc or $CC), with the project's warning flags."""
+"""Running the C compiler (gcc or $CC) with the project's warning flags: shared libraries and
+programs. The runtime's own libraries (built for this host, never shipped) go through
+:mod:`solardeploy.runtime.native.library_cache`."""
 
 from __future__ import annotations
 
@@ -11,6 +13,9 @@ from collections.abc import Sequence
 from pathlib import Path
 
 WARNING_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror")
+#: the runtime's libraries compile CasADi's C as CasADi writes it: its kernels take parameters
+#: they may not use (the committed C of generated/ silences those with (void) casts instead)
+RUNTIME_WARNING_FLAGS = (*WARNING_FLAGS, "-Wno-unused-parameter")
 
 
 class CompileError(RuntimeError):
@@ -47,19 +52,22 @@ def compile_host_library(sources: Sequence[Path], output: Path, include_dirs: Se
     """:func:`compile_shared` with HOST_FLAGS, or without them (said on stderr) where the
     compiler rejects them."""
     try:
-        return compile_shared(sources, output, include_dirs, optimisation, HOST_FLAGS)
+        return compile_shared(sources, output, include_dirs, optimisation, HOST_FLAGS,
+                              warning_flags=RUNTIME_WARNING_FLAGS)
     except CompileError:
         print(f"solardeploy: {c_compiler()} rejected {' '.join(HOST_FLAGS)}; building {output.name} "
               "without them (slower)", file=sys.stderr, flush=True)
-        return compile_shared(sources, output, include_dirs, optimisation)
+        return compile_shared(sources, output, include_dirs, optimisation,
+                              warning_flags=RUNTIME_WARNING_FLAGS)
 
 
 def compile_shared(sources: Sequence[Path], output: Path, include_dirs: Sequence[Path] = (),
-                   optimisation: str = "-O2", extra_flags: Sequence[str] = ()) -> Path:
+                   optimisation: str = "-O2", extra_flags: Sequence[str] = (),
+                   warning_flags: Sequence[str] = WARNING_FLAGS) -> Path:
     """Compile ``sources`` into the shared library ``output`` with -Wall -Wextra -Werror."""
     output.parent.mkdir(parents=True, exist_ok=True)
     tmp = output.with_name(output.name + f".{os.getpid()}.tmp")
-    cmd = [c_compiler(), *WARNING_FLAGS, optimisation, *extra_flags, "-fPIC", "-shared",
+    cmd = [c_compiler(), *warning_flags, optimisation, *extra_flags, "-fPIC", "-shared",
            *(f"-I{d}" for d in include_dirs), *map(str, sources), "-o", str(tmp), "-lm"]
     proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
     if proc.returncode != 0:

@@ -6,8 +6,8 @@
  * to unit length after every accepted step, and the attitude controller evaluated inside the
  * right-hand side (continuous) or held between sample instants (zero-order hold; steps then end
  * exactly on the instants). Quadratures integrated alongside the state, with the same error
- * control: friction work, latch work, control work, integral of |tau|_1, of |tau|^2 and of
- * |tau . omega|. Per accepted step it tracks the first latch crossing of each hinge (located on
+ * control (the table of runtime/quadratures.py: friction work, latch work, control work, integrals
+ * of |tau|_1, |tau|^2, |tau . omega|, |e|^2 and |e|^8). Per accepted step it tracks the first latch crossing of each hinge (located on
  * the dense output), whether the hinge later falls back below its release angle, the peak
  * attitude error per axis, the peak radial load, axial load and bending moment per hinge, and the
  * largest friction-loop residual.
@@ -23,7 +23,8 @@
 
 #include SD_MODEL_HEADER
 
-#define SD_NQUAD 8
+/* SD_NQUAD, SD_Q_* (quadrature columns), SD_X_* (state offsets) and SD_MODE_* (control modes) come
+ * from sd_model_tables.h, written by the runtime from the model's manifest and its quadrature table */
 #define SD_MAXX 256
 #define SD_MAXH 32
 #define SD_MAXY (SD_MAXX + SD_NQUAD)
@@ -32,7 +33,7 @@ typedef struct {
     double t_end, rtol, atol, h_init, h_max, h_min;
     double sample_time;  /* 0: continuous control, >0: zero-order hold */
     long max_steps;
-    int control_mode;    /* 0 none, 1 plain PD, 2 fuzzy adaptive PD, 3 its smooth variant */
+    int control_mode;    /* one of SD_MODE_* */
     int n_x, n_h;
 } SdOptions;
 
@@ -63,20 +64,21 @@ typedef struct {
 } SdContext;
 
 static int attitude(SdContext *c, const double *x, double *e) {
-    c->arg[0] = x + 3; c->arg[1] = c->quat_ref; c->res[0] = e;
+    c->arg[0] = x + SD_X_QUAT; c->arg[1] = c->quat_ref; c->res[0] = e;
     return attitude_error(c->arg, c->res, c->iw, c->w, 0);
 }
 
 static int control_torque(SdContext *c, const double *x, double *tau) {
-    int nh = c->opt->n_h, i;
+    int i;
     double e[3];
-    const double *omega = x + 7 + nh + 3;
-    if (c->mode == 0) { tau[0] = tau[1] = tau[2] = 0.0; return 0; }
+    const double *omega = x + SD_X_OMEGA;
+    if (c->mode == SD_MODE_NONE) { tau[0] = tau[1] = tau[2] = 0.0; return 0; }
     if (attitude(c, x, e)) return 1;
     c->arg[0] = e; c->arg[1] = omega; c->arg[2] = c->p; c->res[0] = tau;
-    if (c->mode == 1) { if (pd_controller(c->arg, c->res, c->iw, c->w, 0)) return 1; }
-    else if (c->mode == 3) { if (controller_smooth(c->arg, c->res, c->iw, c->w, 0)) return 1; }
-    else if (controller(c->arg, c->res, c->iw, c->w, 0)) return 1;
+    if (c->mode == SD_MODE_PD) { if (pd_controller(c->arg, c->res, c->iw, c->w, 0)) return 1; }
+    else if (c->mode == SD_MODE_FUZZY_SMOOTH) { if (controller_smooth(c->arg, c->res, c->iw, c->w, 0)) return 1; }
+    else if (c->mode == SD_MODE_FUZZY) { if (controller(c->arg, c->res, c->iw, c->w, 0)) return 1; }
+    else return 1;
     for (i = 0; i < 3; ++i) if (!isfinite(tau[i])) return 1;
     return 0;
 }
@@ -87,7 +89,7 @@ static int rhs(SdContext *c, const double *y, double *dy, double *wrench, double
     int nx = c->opt->n_x, nh = c->opt->n_h, i;
     double tau[3], tau_f[SD_MAXH], tau_l[SD_MAXH], residual = 0.0, pf = 0.0, pl = 0.0, pc, a1, a2,
         e[3], e2;
-    const double *omega = y + 7 + nh + 3, *theta_dot = y + 7 + nh + 6;
+    const double *omega = y + SD_X_OMEGA, *theta_dot = y + SD_X_THETA_DOT;
     if (c->holding) memcpy(tau, c->tau_hold, sizeof tau);
     else if (control_torque(c, y, tau)) return 1;
     c->arg[0] = y; c->arg[1] = tau; c->arg[2] = c->p;
@@ -98,11 +100,12 @@ static int rhs(SdContext *c, const double *y, double *dy, double *wrench, double
     pc = tau[0] * omega[0] + tau[1] * omega[1] + tau[2] * omega[2];
     a1 = fabs(tau[0]) + fabs(tau[1]) + fabs(tau[2]);
     a2 = tau[0] * tau[0] + tau[1] * tau[1] + tau[2] * tau[2];
-    dy[nx + 0] = pf; dy[nx + 1] = pl; dy[nx + 2] = pc;
-    dy[nx + 3] = a1; dy[nx + 4] = a2; dy[nx + 5] = fabs(pc);
+    dy[nx + SD_Q_FRICTION_WORK] = pf; dy[nx + SD_Q_LATCH_WORK] = pl; dy[nx + SD_Q_CONTROL_WORK] = pc;
+    dy[nx + SD_Q_CONTROL_ABS_INTEGRAL] = a1; dy[nx + SD_Q_CONTROL_SQUARE_INTEGRAL] = a2;
+    dy[nx + SD_Q_CONTROL_ABS_POWER_INTEGRAL] = fabs(pc);
     if (attitude(c, y, e)) return 1;
     e2 = e[0] * e[0] + e[1] * e[1] + e[2] * e[2];
-    dy[nx + 6] = e2; dy[nx + 7] = e2 * e2 * e2 * e2;
+    dy[nx + SD_Q_ERROR_SQUARE_INTEGRAL] = e2; dy[nx + SD_Q_ERROR_EIGHTH_POWER_INTEGRAL] = e2 * e2 * e2 * e2;
     for (i = 0; i < nx + SD_NQUAD; ++i) if (!isfinite(dy[i])) return 2;
     if (tau_f_out) memcpy(tau_f_out, tau_f, nh * sizeof(double));
     if (tau_l_out) memcpy(tau_l_out, tau_l, nh * sizeof(double));
@@ -155,7 +158,7 @@ static double dense(const double *r, int n, int i, double th) {
 /*
  * Returns 0 on success, 1 on failure (message, fail_t and fail_x filled).
  * Outputs at t_out[j] (increasing, within [0, t_end]): x_out (n_out x n_x), quad_out
- * (n_out x 6), tau_c_out (n_out x 3), tau_f_out, tau_l_out (n_out x n_h), wrench_out
+ * (n_out x SD_NQUAD), tau_c_out (n_out x 3), tau_f_out, tau_l_out (n_out x n_h), wrench_out
  * (n_out x 6 n_h).
  */
 int sd_simulate(const SdOptions *opt, const double *x0, const double *p, const double *quat_ref,
@@ -258,7 +261,7 @@ int sd_simulate(const SdOptions *opt, const double *x0, const double *p, const d
         }
         /* latch crossings on the dense output (bisection on the interpolant) */
         for (k = 0; k < nh; ++k) {
-            int idx = 7 + k;
+            int idx = SD_X_THETA + k;
             if (s->latch_time[k] < 0.0 && y1[idx] >= latch_on[k]) {
                 double lo = 0.0, hi = 1.0;
                 int it;
@@ -276,8 +279,8 @@ int sd_simulate(const SdOptions *opt, const double *x0, const double *p, const d
         while (j < n_out && t_out[j] <= t + h_eff) {
             double th = (t_out[j] - t) / h_eff, tc[3], qn = 0.0;
             for (i = 0; i < ny; ++i) yt[i] = dense(rc, ny, i, th);
-            for (i = 3; i < 7; ++i) qn += yt[i] * yt[i];
-            for (i = 3; i < 7; ++i) yt[i] /= sqrt(qn);
+            for (i = SD_X_QUAT; i < SD_X_QUAT + 4; ++i) qn += yt[i] * yt[i];
+            for (i = SD_X_QUAT; i < SD_X_QUAT + 4; ++i) yt[i] /= sqrt(qn);
             if (rhs(&c, yt, k2, wrench_out + (size_t)j * 6 * nh, tau_f_out + (size_t)j * nh,
                     tau_l_out + (size_t)j * nh, tc, NULL)) {
                 fail(s, t_out[j], yt, nx, fail_x, msg, msg_len, "non-finite derivative at an output time"); return 1;
@@ -290,15 +293,16 @@ int sd_simulate(const SdOptions *opt, const double *x0, const double *p, const d
         t = last == 1 ? opt->t_end : (last == 2 ? next_sample : t + h_eff);
         memcpy(y, y1, ny * sizeof(double));
         {   /* project the quaternion back to unit length */
-            double qn = sqrt(y[3] * y[3] + y[4] * y[4] + y[5] * y[5] + y[6] * y[6]);
-            for (i = 3; i < 7; ++i) y[i] /= qn;
+            const double *q = y + SD_X_QUAT;
+            double qn = sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+            for (i = SD_X_QUAT; i < SD_X_QUAT + 4; ++i) y[i] /= qn;
         }
         s->steps++;
         track_loads(opt, axes, wrench, s);
         if (residual > s->peak_friction_residual) s->peak_friction_residual = residual;
         {
             double e[3];
-            c.arg[0] = y + 3; c.arg[1] = quat_ref; c.res[0] = e;
+            c.arg[0] = y + SD_X_QUAT; c.arg[1] = quat_ref; c.res[0] = e;
             attitude_error(c.arg, c.res, c.iw, c.w, 0);
             for (i = 0; i < 3; ++i) if (fabs(e[i]) > s->peak_error[i]) s->peak_error[i] = fabs(e[i]);
         }

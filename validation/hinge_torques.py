@@ -1,4 +1,4 @@
-"""Hinge torques of MODEL.md in plain numpy, written from the paper's formulas (drive springs,
+"""Hinge torques of docs/model.md in plain numpy, written from the paper's formulas (drive springs,
 closed cable loops, latches), for the independent references: no symbolic code is shared.
 
 All torques act about a_k on the child of hinge k, N m; angles in rad, rates in rad/s.
@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from modeling.config import Config
+from solardeploy.modeling.config import Config
 
 
 def adams_step(x: np.ndarray, x0: float | np.ndarray, h0: float, x1: float | np.ndarray,

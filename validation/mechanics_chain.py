@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import sympy as sp
 import sympy.physics.mechanics as me
 
-from modeling.states import StateSymbols
-from modeling.topology import Topology
+from solardeploy.modeling.states import StateSymbols
+from solardeploy.modeling.topology import Topology
 
 
 @dataclass

@@ -20,12 +20,12 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from modeling import loads
-from modeling.mechanics_chain import mechanics_chain
-from modeling.parameters import ParameterSet
-from modeling.quantities import potential_energy
-from modeling.states import StateSymbols
-from modeling.topology import Topology
+from solardeploy.modeling import loads
+from solardeploy.validation.mechanics_chain import mechanics_chain
+from solardeploy.modeling.parameters import ParameterSet
+from solardeploy.modeling.quantities import potential_energy
+from solardeploy.modeling.states import StateSymbols
+from solardeploy.modeling.topology import Topology
 
 
 @dataclass(frozen=True)

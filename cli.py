@@ -13,6 +13,8 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from solardeploy.modeling.friction_laws import FRICTION_LAWS
+
 # no tqdm monitor thread: `simulate` forks its output writers, and forking leaves other threads behind
 tqdm.monitor_interval = 0
 
@@ -28,8 +30,8 @@ def _stage_printer(prefix: str = "  "):
 
 
 def _cmd_derive(args: argparse.Namespace) -> int:
-    from modeling.config import load_config_for
-    from modeling.model import derive, derive_cached
+    from solardeploy.modeling.config import load_config_for
+    from solardeploy.modeling.model import derive, derive_cached
 
     cfg = load_config_for(args.config, args.panels, args.friction)
     n = cfg.hinge_count
@@ -46,32 +48,58 @@ def _cmd_derive(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cmd_generate(args: argparse.Namespace) -> int:
-    from codegen.generate import (
-        compile_and_check,
-        render_tree,
-        tree_differences,
-        write_tree,
-    )
-    from codegen.naming import GENERATED_DIR
-    from modeling.config import load_config_for
+def source_checkout(start: Path | None = None) -> Path | None:
+    """The solardeploy source checkout holding ``start`` (default: the working directory), or None:
+    the nearest folder upwards with a pyproject.toml naming the project and a generated/ tree."""
+    import tomllib
 
-    laws = [args.friction] if args.friction else None
-    base = load_config_for(args.config, args.panels, args.friction)
-    if laws is None:
-        other = "lugre" if base.friction.law == "stribeck" else "stribeck"
-        configs = [base, load_config_for(args.config, args.panels, other)]
+    here = (start or Path.cwd()).resolve()
+    for folder in (here, *here.parents):
+        pyproject = folder / "pyproject.toml"
+        if pyproject.is_file() and (folder / "generated").is_dir():
+            try:
+                name = tomllib.loads(pyproject.read_text()).get("project", {}).get("name")
+            except (OSError, ValueError):
+                continue
+            if name == "solardeploy":
+                return folder
+    return None
+
+
+def _generate_command(args: argparse.Namespace, out: Path) -> str:
+    words = ["solardeploy generate"]
+    for flag, value in (("--config", args.config), ("--panels", args.panels), ("--friction", args.friction)):
+        if value is not None:
+            words.append(f"{flag} {value}")
+    words.append(f"--out {out}")
+    return " ".join(words)
+
+
+def _cmd_generate(args: argparse.Namespace) -> int:
+    from solardeploy.codegen.generate import reference_configs, render_tree, tree_differences, write_tree
+    from solardeploy.modeling.config import load_config_for
+    from solardeploy.pipeline import compile_and_check
+
+    if args.out:
+        out = Path(args.out)
     else:
-        configs = [base]
-    out = Path(args.out) if args.out else GENERATED_DIR
+        checkout = source_checkout()
+        if checkout is None:
+            raise ValueError("--out is required outside a solardeploy source checkout (inside one, "
+                             "the default is its generated/ folder)")
+        out = checkout / "generated"
+    if args.friction:
+        configs = [load_config_for(args.config, args.panels, args.friction)]
+    else:
+        configs = reference_configs(args.config, args.panels)
     report = _stage_printer()
     t0 = time.perf_counter()
     files, rendered = render_tree(configs, report)
     if args.check:
         diffs = tree_differences(files, out)
         if diffs:
-            print(f"solardeploy generate --check: {out} is stale; regenerate with "
-                  "`solardeploy generate`:", file=sys.stderr)
+            print(f"solardeploy generate --check: {out} is stale; regenerate it with "
+                  f"`{_generate_command(args, out)}`:", file=sys.stderr)
             for line in diffs:
                 print(f"  {line}", file=sys.stderr)
             return 1
@@ -90,22 +118,22 @@ def _cmd_generate(args: argparse.Namespace) -> int:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from modeling.config import load_config
-    from runtime.forked import run_forked
-    from runtime.integrate import IntegrationError, IntegratorOptions
-    from runtime.metrics import derived_series, summary
-    from runtime.models import generated_model
-    from runtime.native import simulation_library
-    from runtime.plots import figure_jobs
-    from runtime.report import summary_table, write_summary, write_trajectory
-    from runtime.scenarios import DEFAULT_SCENARIOS, run_scenario, scenario, scenario_parameters
+    from solardeploy.modeling.config import load_config
+    from solardeploy.runtime.forked import run_forked
+    from solardeploy.runtime.integrate import IntegrationError, IntegratorOptions
+    from solardeploy.runtime.metrics import derived_series, summary
+    from solardeploy.pipeline import ensure_model
+    from solardeploy.runtime.native.simulation_library import simulation_library
+    from solardeploy.runtime.plots import figure_jobs
+    from solardeploy.runtime.report import summary_table, write_summary, write_trajectory
+    from solardeploy.runtime.scenarios import DEFAULT_SCENARIOS, run_scenario, scenario, scenario_parameters
 
     t_start = time.perf_counter()
     cfg = load_config(args.config)
     names = args.scenario or list(DEFAULT_SCENARIOS)
     scenarios = [scenario(n) for n in names]
     options = IntegratorOptions(rtol=args.rtol, atol=args.rtol * 1e-2)
-    model = generated_model(cfg)
+    model = ensure_model(cfg)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     runs, summaries = {}, {}
@@ -145,13 +173,14 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
-    from runtime.bench import BENCH_SECTIONS, run_bench
+    from solardeploy.validation.bench import BENCH_SECTIONS, run_bench
 
     sections = args.section or list(BENCH_SECTIONS)
     bad = [s for s in sections if s not in BENCH_SECTIONS]
     if bad:
         raise ValueError(f"--section = {bad[0]!r}: allowed {', '.join(BENCH_SECTIONS)}")
-    run_bench(Path(args.out), args.calls, not args.quick, sections)
+    out = Path(args.out)
+    run_bench(out / "results.json", args.calls, not args.quick, sections)
     return 0
 
 
@@ -161,14 +190,15 @@ DEFAULT_FTOL = 1e-4  # runtime.tuning.DEFAULT_FTOL (not imported here: it would 
 def _cmd_tune(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from modeling.config import load_config
-    from runtime.integrate import IntegratorOptions
-    from runtime.metrics import derived_series, summary
-    from runtime.models import generated_model
-    from runtime.scenarios import run_scenario, scenario, scenario_parameters
-    from runtime.tuning import controller_toml, load_tuning_spec, tune
+    from solardeploy.modeling.config import load_config
+    from solardeploy.runtime.integrate import IntegratorOptions
+    from solardeploy.runtime.metrics import derived_series, summary
+    from solardeploy.pipeline import ensure_model
+    from solardeploy.runtime.scenarios import run_scenario, scenario, scenario_parameters
+    from solardeploy.runtime.tuning import controller_toml, load_tuning_spec, tune
 
     cfg = load_config(args.config)
+    ensure_model(cfg)
     params = [p.strip() for p in args.params.split(",")] if args.params else None
     spec = load_tuning_spec(args.tuning, params)
     print(f"tuning {', '.join(spec.params)} by {args.method} on {cfg.scenario.duration:g} s "
@@ -176,13 +206,13 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     result = tune(cfg, spec, args.method, args.max_iter, progress=lambda m: print(m, file=sys.stderr),
                   ftol=args.ftol)
     loop = result.pop("loop")
-    theta = np.array(result["theta"])
+    theta = np.array(result["gains"])
     text = controller_toml(cfg, spec.params, theta)
     Path(args.out).write_text(text)
     sim_cost = loop.simulated_cost(theta)
     print(f"cost {result['cost0']:.6e} -> {result['cost']:.6e} in {result['evaluations']} evaluations, "
           f"{result['wall_s']:.1f} s; re-simulated (DOPRI5, simulate's path): {sim_cost:.6e}")
-    for name, v0, v in zip(spec.params, result["theta0"], theta, strict=True):
+    for name, v0, v in zip(spec.params, result["gains0"], theta, strict=True):
         print(f"  {name:<22s} {v0:12.6g} -> {v:12.6g}")
     tuned = load_config(args.config, _toml_dict(text))
     print("metrics from full simulations (before -> after):")
@@ -191,7 +221,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         for c in (cfg, tuned):
             sc = scenario(sc_name)
             tr = run_scenario(c, sc, IntegratorOptions())
-            m = generated_model(c)
+            m = ensure_model(c)
             p = scenario_parameters(c, m, sc)
             series = derived_series(m, p, tr)
             d = summary(m, p, tr, series)
@@ -212,14 +242,18 @@ def _toml_dict(text: str) -> dict:
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
-    from modeling.config import load_config
-    from runtime.validate import validate
+    from solardeploy.modeling.config import load_config
+    from solardeploy.pipeline import ensure_model
+    from solardeploy.validation.validate import validate
 
-    rows = validate(load_config(args.config), Path(args.out))
+    cfg = load_config(args.config)
+    ensure_model(cfg)
+    rows = validate(cfg, Path(args.out))
     failed = 0
     for r in rows:
-        if r.get("skipped"):
-            print(f"SKIP  {r['comparison']}: {r['skipped']}")
+        if r.get("skipped"):  # a missing independent code is a failure: nothing was compared
+            print(f"SKIP  {r['comparison']}: {r['skipped']} (counts as a failure: install the test extra)")
+            failed += 1
             continue
         value = r.get("max_relative_difference", r.get("max_difference"))
         kind = "rel" if "max_relative_difference" in r else "abs"
@@ -231,7 +265,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 
 
 def _cmd_config(args: argparse.Namespace) -> int:
-    from modeling.config import default_config_text, load_config
+    from solardeploy.modeling.config import default_config_text, load_config
 
     if args.print_default:
         sys.stdout.write(default_config_text())
@@ -251,15 +285,16 @@ def build_parser() -> argparse.ArgumentParser:
     d = sub.add_parser("derive", help="derive the symbolic equations of motion (cached)")
     d.add_argument("--config", help="TOML configuration read over the default")
     d.add_argument("--panels", type=int, help="number of panels N (overrides the configuration)")
-    d.add_argument("--friction", help="friction law: stribeck | lugre")
+    d.add_argument("--friction", help=f"friction law: {' | '.join(FRICTION_LAWS)}")
     d.add_argument("--no-cache", action="store_true", help="derive from scratch")
     d.set_defaults(func=_cmd_derive)
 
     g = sub.add_parser("generate", help="write CasADi functions and C for the models (generated/)")
     g.add_argument("--config", help="TOML configuration read over the default")
     g.add_argument("--panels", type=int, help="number of panels N (overrides the configuration)")
-    g.add_argument("--friction", help="one friction law (stribeck | lugre); default: both")
-    g.add_argument("--out", help="output directory (default: the package's generated/)")
+    g.add_argument("--friction", help=f"one friction law ({' | '.join(FRICTION_LAWS)}); default: all")
+    g.add_argument("--out", help="output directory (default inside a source checkout: its generated/; "
+                                 "required elsewhere)")
     g.add_argument("--no-compile", action="store_true", help="skip compiling and checking the C")
     g.add_argument("--check", action="store_true",
                    help="exit 1, naming the files, when the output directory is stale")
@@ -276,7 +311,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=_cmd_simulate)
 
     b = sub.add_parser("bench", help="measure derivation, generation, C speed, simulation, tuning")
-    b.add_argument("--out", default="benchmarks/results.json", help="JSON output (default: %(default)s)")
+    b.add_argument("--out", default="solardeploy-bench",
+                   help="output folder for results.json (default: %(default)s)")
     b.add_argument("--calls", type=int, default=1_000_000, help="C harness calls per function")
     b.add_argument("--quick", action="store_true", help="skip the -O2 compile of the full model C")
     b.add_argument("--section", action="append", help="run only these sections (repeatable)")
@@ -294,7 +330,8 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--out", default="tuned.toml", help="output TOML (default: %(default)s)")
     t.set_defaults(func=_cmd_tune)
 
-    v = sub.add_parser("validate", help="compare the dynamics with Pinocchio and MuJoCo")
+    v = sub.add_parser("validate", help="compare the dynamics with independent codes: Pinocchio, MuJoCo "
+                                         "and a brute-force Newton-Euler reference with friction")
     v.add_argument("--config", help="TOML configuration read over the default")
     v.add_argument("--out", default="solardeploy-validate", help="output directory (default: %(default)s)")
     v.set_defaults(func=_cmd_validate)
@@ -307,7 +344,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    from modeling.config import ConfigError
+    from solardeploy.modeling.config import ConfigError
 
     args = build_parser().parse_args(argv)
     try:
@@ -315,7 +352,3 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ConfigError, ValueError) as exc:
         print(f"solardeploy: error: {exc}", file=sys.stderr)
         return 2
-
-
-if __name__ == "__main__":
-    sys.exit(main())

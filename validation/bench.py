@@ -1,6 +1,6 @@
 """``solardeploy bench``: the speed figures the issues ask for, measured side by side in one run.
 
-Sections (each skipped, with the reason, when its tool is missing):
+Sections (a section whose tool is missing fails the run, naming what is missing):
 - derivation: a fresh ``solardeploy derive --no-cache`` process (SymPy import included);
 - generation: a fresh ``solardeploy generate --friction stribeck`` (derive + translate + write +
   compile -O0 + check), the C size, and the -O2 compile time of the full model C;
@@ -26,11 +26,12 @@ from pathlib import Path
 
 import numpy as np
 
-from codegen.c_emission import emit_c
-from codegen.compile import compile_executable, compile_shared
-from codegen.functions import build_frictionless_dynamics, build_functions
-from modeling.config import load_config
-from modeling.model import derive_cached
+from solardeploy.codegen.c_emission import emit_c
+from solardeploy.codegen.functions import build_frictionless_dynamics, build_functions
+from solardeploy.codegen.layout import StateLayout
+from solardeploy.modeling.config import load_config
+from solardeploy.modeling.model import derive_cached
+from solardeploy.runtime.native.compiler import compile_executable, compile_shared
 
 _HARNESS = """#define _POSIX_C_SOURCE 199309L
 #include <stdio.h>
@@ -80,14 +81,14 @@ def bench_derivation(results: dict) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         env = {**os.environ, "SOLARDEPLOY_CACHE": tmp}
         results["derive_reference_s"] = _timed_process(
-            [sys.executable, "-m", "runtime.cli", "derive", "--no-cache"], env)
+            [sys.executable, "-m", "solardeploy", "derive", "--no-cache"], env)
 
 
 def bench_generation(results: dict, full_o2: bool) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         env = {**os.environ, "SOLARDEPLOY_CACHE": str(Path(tmp) / "cache")}
         results["generate_reference_fresh_s"] = _timed_process(
-            [sys.executable, "-m", "runtime.cli", "generate", "--friction", "stribeck", "--out",
+            [sys.executable, "-m", "solardeploy", "generate", "--friction", "stribeck", "--out",
              str(Path(tmp) / "out")], env)
         c_file = Path(tmp) / "out" / "array3_stribeck" / "array3_stribeck.c"
         results["c_source_bytes"] = c_file.stat().st_size
@@ -111,11 +112,13 @@ def bench_c_speed(results: dict, calls: int) -> None:
     results["frictionless_sx_instructions"] = pair["forward_dynamics_frictionless"].n_instructions()
     p = model.params.values(cfg)
     n = model.n_hinges
+    layout = StateLayout(n, model.n_z)
+    theta, speeds = layout.slice("theta"), slice(layout.n_q, layout.n_x)
     rng = np.random.default_rng(0)
-    x = np.zeros(fns["forward_dynamics"].size1_in(0))
-    x[3] = 1.0
-    x[7:7 + n] = rng.uniform(0.3, 1.2, n)
-    x[7 + n:] = rng.normal(scale=0.05, size=x.size - 7 - n)
+    x = np.zeros(layout.n_x)
+    x[layout.block("quat").start] = 1.0
+    x[theta] = rng.uniform(0.3, 1.2, n)
+    x[speeds] = rng.normal(scale=0.05, size=layout.n_x - layout.n_q)
     c_text, h_text = emit_c(pair, "bench_model")
     with tempfile.TemporaryDirectory() as tmp:
         d = Path(tmp)
@@ -123,23 +126,21 @@ def bench_c_speed(results: dict, calls: int) -> None:
         (d / "bench_model.h").write_text(h_text)
         (d / "harness.c").write_text(_HARNESS.format(
             nx=x.size, np=p.size, x=", ".join(repr(float(v)) for v in x),
-            p=", ".join(repr(float(v)) for v in p), nout=x.size, nw=6 * n, nh=n, ix=7 + n, iout=7 + n))
+            p=", ".join(repr(float(v)) for v in p), nout=x.size, nw=6 * n, nh=n, ix=layout.n_q,
+            iout=layout.n_q))
         exe = compile_executable([d / "harness.c", d / "bench_model.c"], d / "harness", [d])
         out = subprocess.run([str(exe), str(calls)], check=True, capture_output=True, text=True).stdout
     ns_friction, ns_free, _ = out.split()
     results["c_forward_dynamics_friction_ns"] = float(ns_friction)
     results["c_forward_dynamics_frictionless_ns"] = float(ns_free)
-    try:
-        import pinocchio as pin
+    import pinocchio as pin
 
-        from runtime.crosscheck.pinocchio_tree import pinocchio_tree
-    except ImportError as exc:
-        results["pinocchio_aba"] = f"skipped: {exc}"
-        return
+    from solardeploy.validation.pinocchio_tree import pinocchio_tree
+
     pm = pinocchio_tree(cfg)
     data = pm.createData()
-    q = np.concatenate([np.zeros(3), [0, 0, 0, 1], x[7:7 + n] - np.array(cfg.hinges.deployed_angle)])
-    v = x[7 + n:13 + 2 * n]
+    q = np.concatenate([np.zeros(3), [0, 0, 0, 1], x[theta] - np.array(cfg.hinges.deployed_angle)])
+    v = x[layout.n_q:layout.n_q + layout.n_u]
     tau = rng.normal(size=6 + n)
     reps = 100_000
     t0 = time.perf_counter()
@@ -151,7 +152,7 @@ def bench_c_speed(results: dict, calls: int) -> None:
 
 
 def bench_simulation(results: dict) -> None:
-    from runtime.scenarios import SCENARIOS, run_scenario
+    from solardeploy.runtime.scenarios import SCENARIOS, run_scenario
 
     cfg = load_config()
     run_scenario(cfg, SCENARIOS["free"])  # builds/loads the library outside the timing
@@ -161,14 +162,11 @@ def bench_simulation(results: dict) -> None:
     results["scenario4_wall_s"] = min(walls)
     with tempfile.TemporaryDirectory() as tmp:
         results["simulate_cli_default_s"] = _timed_process(
-            [sys.executable, "-m", "runtime.cli", "simulate", "--out", tmp])
-    try:
-        import mujoco
+            [sys.executable, "-m", "solardeploy", "simulate", "--out", tmp])
+    import mujoco
 
-        from runtime.crosscheck.mujoco_tree import mjcf
-    except ImportError as exc:
-        results["mujoco_40s_1e-4"] = f"skipped: {exc}"
-        return
+    from solardeploy.validation.mujoco_tree import mjcf
+
     mj = mujoco.MjModel.from_xml_string(mjcf(cfg, 1e-4))
     data = mujoco.MjData(mj)
     t0 = time.perf_counter()
@@ -178,15 +176,12 @@ def bench_simulation(results: dict) -> None:
 
 
 def bench_tuning(results: dict) -> None:
-    try:
-        from runtime.tuning import gradient_cost_ratio
-    except ImportError as exc:
-        results["tuning"] = f"skipped: {exc}"
-        return
+    from solardeploy.runtime.tuning import gradient_cost_ratio
+
     results.update(gradient_cost_ratio(load_config()))
     with tempfile.TemporaryDirectory() as tmp:  # a whole default run, as users start it
         results["tune_cli_default_s"] = _timed_process(
-            [sys.executable, "-m", "runtime.cli", "tune", "--out", str(Path(tmp) / "tuned.toml")])
+            [sys.executable, "-m", "solardeploy", "tune", "--out", str(Path(tmp) / "tuned.toml")])
 
 
 def run_bench(out: Path, calls: int, full_o2: bool, sections: list[str]) -> dict:
@@ -200,7 +195,11 @@ def run_bench(out: Path, calls: int, full_o2: bool, sections: list[str]) -> dict
     for name in sections:
         t0 = time.perf_counter()
         print(f"bench: {name} ...", file=sys.stderr, flush=True)
-        table[name](results)
+        try:
+            table[name](results)
+        except ImportError as exc:  # an independent code of the test extra is missing
+            raise RuntimeError(f"bench section {name!r} needs {exc.name}: install the test extra "
+                               "(pip install 'solardeploy[test]')") from exc
         print(f"bench: {name} done in {time.perf_counter() - t0:.1f} s", file=sys.stderr, flush=True)
     width = max(len(k) for k in results) + 2
     for key, value in results.items():

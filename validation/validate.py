@@ -7,12 +7,12 @@ comparison), as a table of comparisons with tolerances, JSON and figures.
 - MuJoCo: the frictionless 40 s deployment with springs, cable loops and latches, RK4 at 1e-4 s,
   against solardeploy's DOPRI5 at rtol 1e-11: hinge angles, bus attitude and position.
 
-- Newton-Euler brute force (runtime.crosscheck.newton_euler): the friction deployment, which
+- Newton-Euler brute force (solardeploy.validation.newton_euler): the friction deployment, which
   neither code can express with load-dependent friction, against numpy Newton-Euler per body with
   the friction loop iterated to convergence, integrated by scipy's DOP853: hinge angles over
   15 s (through the latch impacts); and forward dynamics at random states, both friction laws.
 
-Each comparison is skipped with the reason when its package is missing.
+A comparison whose package is missing is reported as skipped, with the reason, and fails the run.
 """
 
 from __future__ import annotations
@@ -22,12 +22,12 @@ from pathlib import Path
 
 import numpy as np
 
-from modeling.config import Config
-from runtime.crosscheck.hinge_loads import cable_loop_torques, drive_torques
-from runtime.crosscheck.newton_euler import BruteForceDynamics, reference_deployment
-from runtime.integrate import IntegratorOptions, simulate
-from runtime.models import generated_model
-from runtime.scenarios import SCENARIOS, initial_state, run_scenario, scenario_parameters
+from solardeploy.modeling.config import Config
+from solardeploy.validation.hinge_torques import cable_loop_torques, drive_torques
+from solardeploy.validation.newton_euler import BruteForceDynamics, reference_deployment
+from solardeploy.runtime.integrate import IntegratorOptions, simulate
+from solardeploy.runtime.model_store import find_model
+from solardeploy.runtime.scenarios import SCENARIOS, initial_state, run_scenario, scenario_parameters
 
 PINOCCHIO_TOLERANCE = 1e-9
 #: MuJoCo applies the latch torque held over each 1e-4 s step (first order at contact), so the
@@ -47,12 +47,13 @@ def _rel(a: np.ndarray, b: np.ndarray) -> float:
 def pinocchio_comparison(cfg: Config, samples: int = 20, seed: int = 0) -> list[dict]:
     import pinocchio as pin
 
-    from runtime.crosscheck.pinocchio_tree import pinocchio_tree
+    from solardeploy.validation.pinocchio_tree import pinocchio_tree
 
-    model = generated_model(cfg)
+    model = find_model(cfg)
     p = scenario_parameters(cfg, model, SCENARIOS["free"])
     n = model.n_hinges
     mass_fn, fd = model.function("mass_matrix"), model.function("forward_dynamics")
+    speeds = slice(model.state_slice("v").start, model.state_slice("theta_dot").stop)
     pm = pinocchio_tree(cfg)
     data = pm.createData()
     dep = np.array(cfg.hinges.deployed_angle)
@@ -65,14 +66,16 @@ def pinocchio_comparison(cfg: Config, samples: int = 20, seed: int = 0) -> list[
         tau_c = rng.normal(size=3)
         quat = rng.normal(size=4)
         quat /= np.linalg.norm(quat)
-        x = np.concatenate([rng.normal(size=3), quat, theta, u])
+        x = np.zeros(model.n_x)  # bristle states (LuGre) stay zero: frictionless scenario
+        x[model.state_slice("r")], x[model.state_slice("quat")] = rng.normal(size=3), quat
+        x[model.state_slice("theta")], x[speeds] = theta, u
         q_pin = np.concatenate([np.zeros(3), [0, 0, 0, 1], theta - dep])
         m = np.asarray(mass_fn(theta, p))
         m_pin = pin.crba(pm, data, q_pin)
         m_pin = np.triu(m_pin) + np.triu(m_pin, 1).T
         worst["mass matrix (crba)"] = max(worst["mass matrix (crba)"], _rel(m, m_pin))
         x_dot, wrench, _, _, tau_latch = (np.asarray(v) for v in fd(x, tau_c, p))
-        u_dot = x_dot[7 + n:13 + 2 * n].ravel()
+        u_dot = x_dot[speeds].ravel()
         # generalized forces: control on the bus, hinge torques = drive + CCL + latch (friction zero)
         hinge = drive_torques(cfg, theta) + cable_loop_torques(cfg, theta) + tau_latch.ravel()
         tau_pin = np.concatenate([np.zeros(3), tau_c, hinge])
@@ -88,21 +91,22 @@ def pinocchio_comparison(cfg: Config, samples: int = 20, seed: int = 0) -> list[
 
 def mujoco_comparison(cfg: Config, out_dir: Path | None, duration: float = 40.0,
                       timestep: float = 1e-4) -> list[dict]:
-    from runtime.crosscheck.mujoco_tree import mujoco_deployment
+    from solardeploy.validation.mujoco_tree import mujoco_deployment
 
     mj = mujoco_deployment(cfg, duration, timestep)
     tr = run_scenario(cfg, SCENARIOS["free"], IntegratorOptions(rtol=1e-11, atol=1e-13))
     n = min(len(mj.t), len(tr.t))
     if np.max(np.abs(mj.t[:n] - tr.t[:n])) > 1e-6:
         raise RuntimeError("MuJoCo and solardeploy sample times differ")
-    model = generated_model(cfg)
+    model = find_model(cfg)
     n_h = model.n_hinges
-    d_theta = np.abs(mj.theta[:n] - tr.x[:n, 7:7 + n_h])
+    theta, quat, r = (model.state_slice(b) for b in ("theta", "quat", "r"))
+    d_theta = np.abs(mj.theta[:n] - tr.x[:n, theta])
     dep = np.array(cfg.hinges.deployed_angle)
-    contact = np.any(tr.x[:n, 7:7 + n_h] >= dep + cfg.latch.x1_offset, axis=1)
+    contact = np.any(tr.x[:n, theta] >= dep + cfg.latch.x1_offset, axis=1)
     first = int(np.argmax(contact)) if contact.any() else n
     att = model.function("attitude_error")
-    e_sd = np.asarray(att.map(n)(tr.x[:n, 3:7].T, np.repeat(tr.x[0, 3:7][:, None], n, 1))).T
+    e_sd = np.asarray(att.map(n)(tr.x[:n, quat].T, np.repeat(tr.x[0, quat][:, None], n, 1))).T
     e_mj = np.asarray(att.map(n)(mj.quat[:n].T, np.repeat(mj.quat[0][:, None], n, 1))).T
     rows = [
         {"comparison": f"MuJoCo: hinge angles, 0-{duration:g} s [rad]", "max_difference": float(d_theta.max()),
@@ -114,12 +118,12 @@ def mujoco_comparison(cfg: Config, out_dir: Path | None, duration: float = 40.0,
          "max_difference": float(np.abs(e_sd - e_mj).max()), "tolerance": MUJOCO_ANGLE_TOLERANCE,
          "pass": float(np.abs(e_sd - e_mj).max()) <= MUJOCO_ANGLE_TOLERANCE},
         {"comparison": "MuJoCo: bus position [m]",
-         "max_difference": float(np.abs(mj.position[:n] - tr.x[:n, 0:3]).max()), "tolerance": 1e-3,
-         "pass": float(np.abs(mj.position[:n] - tr.x[:n, 0:3]).max()) <= 1e-3},
+         "max_difference": float(np.abs(mj.position[:n] - tr.x[:n, r]).max()), "tolerance": 1e-3,
+         "pass": float(np.abs(mj.position[:n] - tr.x[:n, r]).max()) <= 1e-3},
     ]
     if out_dir is not None:
-        _plot_mujoco(out_dir, tr.t[:n], tr.x[:n, 7:7 + n_h], mj.theta[:n], e_sd, e_mj,
-                     tr.x[:n, 0:3], mj.position[:n])
+        _plot_mujoco(out_dir, tr.t[:n], tr.x[:n, theta], mj.theta[:n], e_sd, e_mj,
+                     tr.x[:n, r], mj.position[:n])
     return rows
 
 
@@ -159,11 +163,12 @@ def _plot_mujoco(out_dir: Path, t, th_sd, th_mj, e_sd, e_mj, r_sd, r_mj) -> None
 def brute_force_state_comparison(cfg: Config, samples: int = 20, seed: int = 0) -> list[dict]:
     """forward_dynamics (u_dot, W, T_f, and for LuGre z_dot) against the brute-force Newton-Euler at
     random states with friction on, as max relative differences."""
-    model = generated_model(cfg)
+    model = find_model(cfg)
     p = scenario_parameters(cfg, model, SCENARIOS["friction"])
     fd = model.function("forward_dynamics")
     ref = BruteForceDynamics(cfg)
     n = model.n_hinges
+    speeds = slice(model.state_slice("v").start, model.state_slice("theta_dot").stop)
     lugre = cfg.friction.law == "lugre"
     rng = np.random.default_rng(seed)
     dep = np.array(cfg.hinges.deployed_angle)
@@ -176,10 +181,10 @@ def brute_force_state_comparison(cfg: Config, samples: int = 20, seed: int = 0) 
         z = rng.normal(scale=1e-6, size=n) if lugre else None
         quat = rng.normal(size=4)
         x = np.concatenate([rng.normal(size=3), quat / np.linalg.norm(quat), theta, u]
-                           + ([z] if lugre else []))
+                           + ([z] if lugre else []))  # the layout's block order: r, quat, theta, u, z
         x_dot, wrench, t_f, _, _ = (np.asarray(v) for v in fd(x, tau_c, p))
         u_dot_ref, w_ref, t_f_ref = ref.accelerations(theta, u, tau_c, z)
-        worst["accelerations"] = max(worst["accelerations"], _rel(x_dot[7 + n:13 + 2 * n].ravel(), u_dot_ref))
+        worst["accelerations"] = max(worst["accelerations"], _rel(x_dot[speeds].ravel(), u_dot_ref))
         worst["hinge wrenches"] = max(worst["hinge wrenches"], _rel(wrench, w_ref.T))
         worst["friction torques"] = max(worst["friction torques"], _rel(t_f.ravel(), t_f_ref))
     return [{"comparison": f"Newton-Euler brute force ({cfg.friction.law}): {k} at random states",
@@ -193,15 +198,14 @@ def brute_force_comparison(cfg: Config, out_dir: Path | None, duration: float = 
     print(f"validate: brute-force Newton-Euler friction deployment, {duration:g} s (about a minute) ...",
           flush=True)
     ref = reference_deployment(cfg, duration, rtol=rtol, atol=rtol * 1e-2)
-    model = generated_model(cfg)
+    model = find_model(cfg)
     p = scenario_parameters(cfg, model, SCENARIOS["friction"])
     tr = simulate(model, p, initial_state(cfg, model), duration, "none", 0.0,
                   IntegratorOptions(rtol=rtol, atol=rtol * 1e-2))
-    n_h = model.n_hinges
     m = min(len(ref.t), len(tr.t))
     if np.max(np.abs(ref.t[:m] - tr.t[:m])) > 1e-9:
         raise RuntimeError("brute-force reference and solardeploy sample times differ")
-    th_sd = tr.x[:m, 7:7 + n_h]
+    th_sd = tr.x[:m, model.state_slice("theta")]
     diff = np.abs(th_sd - ref.theta[:m])
     worst = float(diff.max())
     rows = [{"comparison": f"Newton-Euler brute force ({cfg.friction.law}): hinge angles with friction, "

@@ -4,7 +4,7 @@ The hinge wrenches are brought into evidence with six auxiliary generalized spee
 (``u_auxiliary``): a relative translation of the child at the hinge point and a relative
 rotation, in child axes. The auxiliary rows of Kane's equations give F_aux + F*_aux = 0 for
 each outboard subtree, so the total interaction wrench of the parent on the child is
-W_k = -F*_aux (MODEL.md's [F; M] at H_k, child axes; the axial moment row is the transmitted
+W_k = -F*_aux (docs/model.md's [F; M] at H_k, child axes; the axial moment row is the transmitted
 hinge torque). This expanded derivation is the independent check on :mod:`modeling.kane`;
 it swells with N and is meant for small models.
 
@@ -19,11 +19,11 @@ from dataclasses import dataclass
 import sympy as sp
 import sympy.physics.mechanics as me
 
-from modeling import loads
-from modeling.mechanics_chain import MechanicsChain, mechanics_chain
-from modeling.parameters import ParameterSet
-from modeling.states import StateSymbols
-from modeling.topology import Topology
+from solardeploy.modeling import loads
+from solardeploy.validation.mechanics_chain import MechanicsChain, mechanics_chain
+from solardeploy.modeling.parameters import ParameterSet
+from solardeploy.modeling.states import StateSymbols
+from solardeploy.modeling.topology import Topology
 
 
 @dataclass(frozen=True)

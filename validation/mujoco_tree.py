@@ -4,9 +4,9 @@ MJCF written here: a free joint for the bus (body frame at its CoM), one hinge j
 H_k about a_k with the bodies' frames parallel to the bus's in the deployed configuration, so
 that MuJoCo's joint angle is phi_k = theta_k - deployed_k. The drive springs are the joints'
 stiffness (springref 0), the closed cable loops fixed tendons with stiffness k_j over
-(2 phi_1 - phi_2) and (phi_j - phi_j+1) (equal to MODEL.md's theta combinations because
+(2 phi_1 - phi_2) and (phi_j - phi_j+1) (equal to docs/model.md's theta combinations because
 2 deployed_1 = deployed_2 and deployed_j = deployed_j+1), and the latch torques
-(STEP * BISTOP, re-implemented here in numpy from MODEL.md) are applied through qfrc_applied at
+(STEP * BISTOP, re-implemented here in numpy from docs/model.md) are applied through qfrc_applied at
 the start of every step. No gravity, no contacts, RK4 at the given time step.
 """
 
@@ -17,8 +17,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from modeling.config import Config
-from runtime.crosscheck.hinge_loads import latch_torques
+from solardeploy.modeling.config import Config
+from solardeploy.validation.hinge_torques import latch_torques
 
 
 def _vec(v) -> str:
@@ -62,7 +62,7 @@ def mjcf(cfg: Config, timestep: float) -> str:
 @dataclass
 class MujocoRun:
     t: np.ndarray
-    theta: np.ndarray  #: (n, hinges) rad, MODEL.md's theta
+    theta: np.ndarray  #: (n, hinges) rad, docs/model.md's theta
     quat: np.ndarray  #: (n, 4) bus attitude (w, x, y, z)
     position: np.ndarray  #: (n, 3) bus CoM, m
     wall_time: float

@@ -1,4 +1,4 @@
-"""Bus attitude controllers as CasADi SX functions: the fuzzy adaptive PD of MODEL.md and a plain PD.
+"""Bus attitude controllers as CasADi SX functions: the fuzzy adaptive PD of docs/model.md and a plain PD.
 
 Both are pure functions of (e, e_dot, p) so that they are exported to C with the model and can be
 differentiated for tuning. e is the attitude error of the bus (small-angle rotation vector of the
@@ -8,7 +8,7 @@ tau_c is the control torque on the bus (bus axes, N m).
 The fuzzy part (per axis)
 -------------------------
 Inputs E = 3 (-e) / error_scale and R = 3 (-e_dot) / rate_scale, clipped to [-3, 3] (the rule
-tables assume error = reference - measurement, MODEL.md). Seven triangular sets NB..PB peak at
+tables assume error = reference - measurement, docs/model.md). Seven triangular sets NB..PB peak at
 -3..3 and reach zero at the neighbouring peaks; rule strength is the min of the two memberships;
 each output set's activation is the max over the rules that name it (Mamdani, max aggregation of
 min-clipped output triangles); the crisp value is the exact centroid of the aggregated
@@ -21,7 +21,7 @@ The rule tables are the standard fuzzy self-tuning PID tables of Liu Jinkun, "Ad
 Control and MATLAB Simulation" (Publishing House of Electronics Industry), section on fuzzy
 self-tuning PID: rows E, columns R (both NB..PB).
 
-``smooth=True`` gives the variant for gradient-based tuning (MODEL.md): product rule strength and
+``smooth=True`` gives the variant for gradient-based tuning (docs/model.md): product rule strength and
 the centre-of-sets average sum(w_ij c_ij) / sum(w_ij) instead of min/max/centroid, the input
 clip and the saturation replaced by smooth tanh-type limits, and the gain floor by a softplus.
 """
@@ -150,7 +150,8 @@ def _control_values(p: ca.SX, names: Sequence[str]) -> dict[str, ca.SX]:
     missing = [n for n in CONTROL_PARAMETERS if n not in names]
     if missing:
         raise KeyError(f"parameter vector lacks controller entries {missing}")
-    return {n: p[list(names).index(n)] for n in CONTROL_PARAMETERS}
+    position = {n: i for i, n in enumerate(names)}
+    return {n: p[position[n]] for n in CONTROL_PARAMETERS}
 
 
 def build_controller(p: ca.SX, names: Sequence[str], smooth: bool = False,

@@ -4,7 +4,7 @@ Pinocchio's free-flyer velocity is the bus body velocity (v, omega) in bus axes 
 origin, placed at the bus CoM, and its acceleration their time derivative: exactly u and u_dot.
 Each revolute joint sits at H_k with identity placement rotation and joint angle
 theta_k - deployed_k. rnea's data.f[k] is the spatial force that the parent transmits to the
-subtree of joint k, at the joint origin, in joint axes: MODEL.md's W_k. Gravity is zero.
+subtree of joint k, at the joint origin, in joint axes: docs/model.md's W_k. Gravity is zero.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from modeling.config import Config
+from solardeploy.modeling.config import Config
 
 
 def pinocchio_tree(cfg: Config) -> pin.Model:

@@ -1,0 +1,103 @@
+"""The state layout and the control modes of a generated model: defined here once, emitted to the
+manifest (Python and JSON readers) and to ``<model>_parameters.h`` (C readers).
+
+State x = [r(3); quat(4); theta(n); v(3); omega(3); theta_dot(n); z(n_z)], SI units:
+r (m, bus CoM in N), quat (w, x, y, z; bus to N), theta (rad, hinge angles), v (m/s, bus CoM
+velocity in bus axes), omega (rad/s, bus angular velocity in bus axes), theta_dot (rad/s) and z
+(m, LuGre bristle deflections at the pin surface; none for memoryless laws).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class StateBlock:
+    """One named block of the state vector: x[start:stop], each entry in ``unit``."""
+
+    name: str
+    start: int
+    stop: int
+    unit: str
+    doc: str
+
+    @property
+    def size(self) -> int:
+        return self.stop - self.start
+
+
+@dataclass(frozen=True)
+class StateLayout:
+    """Index ranges of x for ``n_hinges`` hinges and ``n_z`` bristle states."""
+
+    n_hinges: int
+    n_z: int
+
+    def blocks(self) -> tuple[StateBlock, ...]:
+        n, out, start = self.n_hinges, [], 0
+        for name, size, unit, doc in (
+                ("r", 3, "m", "bus CoM position, N axes"),
+                ("quat", 4, "1", "bus attitude quaternion (w, x, y, z), bus to N"),
+                ("theta", n, "rad", "hinge angles"),
+                ("v", 3, "m/s", "bus CoM velocity, bus axes"),
+                ("omega", 3, "rad/s", "bus angular velocity, bus axes"),
+                ("theta_dot", n, "rad/s", "hinge rates"),
+                ("z", self.n_z, "m", "LuGre bristle deflections at the pin surface")):
+            out.append(StateBlock(name, start, start + size, unit, doc))
+            start += size
+        return tuple(out)
+
+    def block(self, name: str) -> StateBlock:
+        for b in self.blocks():
+            if b.name == name:
+                return b
+        raise KeyError(f"state block {name!r}: allowed {', '.join(b.name for b in self.blocks())}")
+
+    def slice(self, name: str) -> slice:
+        b = self.block(name)
+        return slice(b.start, b.stop)
+
+    @property
+    def n_q(self) -> int:
+        return self.block("v").start
+
+    @property
+    def n_u(self) -> int:
+        return self.block("z").start - self.n_q
+
+    @property
+    def n_x(self) -> int:
+        return self.blocks()[-1].stop
+
+    def names(self) -> list[str]:
+        out = []
+        for b in self.blocks():
+            if b.name == "quat":
+                out += [f"quat_{c}" for c in "wxyz"]
+            else:
+                out += [f"{b.name}[{i}]" for i in range(b.size)]
+        return out
+
+    def units(self) -> list[str]:
+        return [b.unit for b in self.blocks() for _ in range(b.size)]
+
+
+@dataclass(frozen=True)
+class ControlMode:
+    """An attitude control mode: its number (as the C integrator takes it) and the exported
+    function it evaluates (None: no control torque)."""
+
+    name: str
+    number: int
+    function: str | None
+    doc: str
+
+
+#: every control mode, by name; a new controller is one new entry (and its exported function)
+CONTROL_MODES: tuple[ControlMode, ...] = (
+    ControlMode("none", 0, None, "no control torque"),
+    ControlMode("pd", 1, "pd_controller", "plain PD with the base gains"),
+    ControlMode("fuzzy", 2, "controller", "fuzzy adaptive PD (exact Mamdani law)"),
+    ControlMode("fuzzy_smooth", 3, "controller_smooth", "smooth fuzzy adaptive PD (for tuning)"),
+)

@@ -1,0 +1,73 @@
+"""What only the top of the package may wire across layers: generation on demand and the check of a
+generated tree's C.
+
+The runtime finds models; it never derives or generates them (it raises ModelNotGenerated).
+:func:`ensure_model` is the one place that answers that by running the generator into the
+runtime's cache tree. :func:`compile_and_check` compiles a rendered tree's C with the runtime's
+compiler and compares it with the CasADi evaluation (codegen).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from solardeploy.modeling.config import Config
+from solardeploy.runtime.model_store import GeneratedModel, ModelNotGenerated, find_model
+from solardeploy.runtime.native.compiler import compile_shared
+
+if TYPE_CHECKING:
+    from solardeploy.codegen.generate import RenderedModel
+
+Progress = Callable[[str, float], None]
+
+
+def ensure_model(config: Config) -> GeneratedModel:
+    """The generated model of the configuration's structure, generating it into the cache first
+    when neither the committed tree nor the cache holds it (SymPy is imported only then)."""
+    try:
+        return find_model(config)
+    except ModelNotGenerated as missing:
+        from solardeploy.codegen.generate import render_tree, write_tree
+
+        print(f"solardeploy: generating model {missing.name} into {missing.cache_tree} "
+              "(first use of this structure)", file=sys.stderr, flush=True)
+        files, _ = render_tree([config])
+        write_tree(files, missing.cache_tree)
+        return find_model(config)
+
+
+def compile_and_check(rendered: Sequence[RenderedModel], tree: Path, progress: Progress | None = None,
+                      tolerance: float = 1e-12) -> dict[str, dict[str, float]]:
+    """Compile each model's C of ``tree`` (-Wall -Wextra -Werror), load it back and compare every
+    function with the CasADi evaluation; RuntimeError beyond ``tolerance`` (relative)."""
+    from solardeploy.codegen.generate import compiled_mismatch
+
+    results = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        libs = {r.name: Path(tmp) / f"lib{r.name}.so" for r in rendered}
+        t0 = time.perf_counter()
+        with ThreadPoolExecutor(max_workers=max(1, min(len(rendered), os.cpu_count() or 1))) as pool:
+            jobs = [pool.submit(compile_shared, [tree / r.name / f"{r.name}.c"], libs[r.name],
+                                optimisation="-O0") for r in rendered]
+            for job in jobs:
+                job.result()
+        if progress:
+            progress(f"compile C of {len(rendered)} model(s) (-O0, -Wall -Wextra -Werror)",
+                     time.perf_counter() - t0)
+        for r in rendered:
+            t0 = time.perf_counter()
+            worst = compiled_mismatch(r, tree, libs[r.name])
+            if progress:
+                progress(f"{r.name}: check C and files against CasADi", time.perf_counter() - t0)
+            bad = {k: v for k, v in worst.items() if not v <= tolerance}
+            if bad:
+                raise RuntimeError(f"{r.name}: compiled C differs from CasADi beyond {tolerance}: {bad}")
+            results[r.name] = worst
+    return results

@@ -1,0 +1,150 @@
+"""Finding a configuration's generated model and reading what the runtime needs from its manifest.
+
+A model is looked up by its structure's name (``array<N>_<law>``, :attr:`Config.model_name`):
+first in the committed tree shipped with the package (:mod:`solardeploy.generated`), then in the
+cache tree for this version of the generator (``$SOLARDEPLOY_CACHE/models/<name>-<digest>``).
+The runtime never derives or generates: a structure found in neither raises
+:class:`ModelNotGenerated`, which names the folder to generate into and the command that does it.
+(The ``solardeploy`` command does that on first use of a structure.)
+
+Everything the runtime knows about a model comes from its manifest entry: the state layout
+(``state_blocks``), the parameter index (name -> position in p), the control modes and the
+exported functions. Numbers never need regeneration: they enter through p.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from functools import cache, cached_property
+from importlib import resources
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from solardeploy.modeling.cache import cache_dir, source_files_digest
+from solardeploy.modeling.config import Config, parameter_value
+
+#: the committed tree installed with the package
+COMMITTED_TREE = Path(str(resources.files("solardeploy.generated")))
+
+
+class ModelNotGenerated(LookupError):
+    """No generated tree holds the model; ``cache_tree`` is where the CLI generates it."""
+
+    def __init__(self, name: str, cache_tree: Path, panels: int, law: str) -> None:
+        super().__init__(
+            f"model {name} is not generated: it is neither in {COMMITTED_TREE} nor in {cache_tree}; "
+            f"generate it with `solardeploy generate --panels {panels} --friction {law} --out {cache_tree}` "
+            "(any solardeploy command generates it there on first use)")
+        self.name, self.cache_tree = name, cache_tree
+
+
+@dataclass(frozen=True, eq=False)
+class GeneratedModel:
+    """One model of a generated tree: its folder, its manifest entry and its CasADi functions."""
+
+    name: str
+    folder: Path
+    entry: dict
+
+    @property
+    def n_hinges(self) -> int:
+        return int(self.entry["hinges"])
+
+    @property
+    def n_x(self) -> int:
+        return len(self.entry["state"])
+
+    @property
+    def state_names(self) -> list[str]:
+        return [s["name"] for s in self.entry["state"]]
+
+    def state_slice(self, block: str) -> slice:
+        """x[...] of one state block (r, quat, theta, v, omega, theta_dot, z)."""
+        blocks = self.entry["state_blocks"]
+        if block not in blocks:
+            raise KeyError(f"state block {block!r}: model {self.name} has {', '.join(blocks)}")
+        return slice(blocks[block]["start"], blocks[block]["stop"])
+
+    @property
+    def parameter_names(self) -> list[str]:
+        return [p["name"] for p in self.entry["parameters"]]
+
+    @cached_property
+    def parameter_index(self) -> dict[str, int]:
+        """Position in p of each parameter, by dotted name."""
+        return {name: i for i, name in enumerate(self.parameter_names)}
+
+    def parameter_position(self, name: str) -> int:
+        try:
+            return self.parameter_index[name]
+        except KeyError:
+            raise KeyError(f"parameter {name!r}: model {self.name} has no such entry in p") from None
+
+    @property
+    def control_modes(self) -> dict[str, dict]:
+        """Control mode name -> {number, function, doc}."""
+        return self.entry["control_modes"]
+
+    def function(self, name: str) -> ca.Function:
+        return _load_function(self.folder / f"{name}.casadi")
+
+    @property
+    def c_source(self) -> Path:
+        return self.folder / f"{self.name}.c"
+
+
+@cache
+def _load_function(path: Path) -> ca.Function:
+    return ca.Function.load(str(path))
+
+
+_FOUND: dict[tuple[Path, str, bytes], GeneratedModel] = {}
+
+
+def read_tree(tree: Path, name: str) -> GeneratedModel | None:
+    """The model ``name`` of the tree at ``tree``, or None when the tree does not hold it.
+    The same manifest gives the same object (so its compiled library is loaded once)."""
+    manifest = tree / "manifest.json"
+    try:
+        text = manifest.read_bytes()
+    except FileNotFoundError:
+        return None
+    key = (tree, name, text)
+    if key not in _FOUND:
+        models = json.loads(text)["models"]
+        if name not in models:
+            return None
+        _FOUND[key] = GeneratedModel(name, tree / name, models[name])
+    return _FOUND[key]
+
+
+def cache_tree(config: Config) -> Path:
+    """Where a structure that is not committed is generated: keyed by the generator's source."""
+    return cache_dir() / "models" / f"{config.model_name}-{source_files_digest(['modeling', 'codegen'])}"
+
+
+def find_model(config: Config) -> GeneratedModel:
+    """The generated model of the configuration's structure (committed tree, then cache)."""
+    name = config.model_name
+    for tree in (COMMITTED_TREE, cache_tree(config)):
+        found = read_tree(tree, name)
+        if found is not None:
+            return found
+    raise ModelNotGenerated(name, cache_tree(config), config.panel.count, config.friction.law)
+
+
+def parameter_vector(config: Config, model: GeneratedModel) -> np.ndarray:
+    """p for the configuration, in the order of the model's manifest (each entry looked up by its
+    dotted name; ``solardeploy generate --check`` guards the manifest against modeling/)."""
+    if config.hinge_count != model.n_hinges:
+        raise ValueError(f"configuration has {config.hinge_count} hinges; model {model.name} has "
+                         f"{model.n_hinges}")
+    data = config.to_dict()
+    try:
+        return np.array([parameter_value(data, n) for n in model.parameter_names], dtype=float)
+    except (KeyError, IndexError) as exc:
+        raise RuntimeError(f"model {model.name}: its manifest names parameter {exc} that this "
+                           "configuration lacks; regenerate it with `solardeploy generate`") from exc

@@ -1,0 +1,101 @@
+"""The compiled simulation library of a model: host C emitted from its CasADi files + simulate.c.
+
+One CasADi call from Python costs 60-100 us whatever the function, so the time loop runs in C
+(``csrc/simulate.c``) and Python hands over whole horizons. The library is built from the
+model's saved functions (forward_dynamics, the controllers of its control modes, attitude_error,
+energy, momentum) at -O2 for the host CPU and cached (:mod:`.library_cache`); the first use of a
+model compiles it (seconds), later uses load it at once. simulate.c reads the state layout, the
+quadrature table and the control-mode numbers from ``sd_model_tables.h``, written here from the
+model's manifest and :mod:`solardeploy.runtime.quadratures`, never from numbers of its own.
+"""
+
+from __future__ import annotations
+
+import ctypes
+from functools import cache
+from importlib import resources
+from pathlib import Path
+
+import casadi as ca
+
+from solardeploy.runtime.model_store import GeneratedModel
+from solardeploy.runtime.native.c_source import host_c_sources
+from solardeploy.runtime.native.library_cache import host_library
+from solardeploy.runtime.quadratures import N_QUADRATURES, QUADRATURES
+
+SIMULATE_C = Path(str(resources.files("solardeploy.runtime.native").joinpath("csrc", "simulate.c")))
+#: functions every simulation library holds besides the control laws of the control modes
+CORE_FUNCTIONS = ("forward_dynamics", "attitude_error", "energy", "momentum")
+MAX_HINGES = 32  # SD_MAXH in simulate.c
+
+
+class SdOptions(ctypes.Structure):
+    _fields_ = [("t_end", ctypes.c_double), ("rtol", ctypes.c_double), ("atol", ctypes.c_double),
+                ("h_init", ctypes.c_double), ("h_max", ctypes.c_double), ("h_min", ctypes.c_double),
+                ("sample_time", ctypes.c_double), ("max_steps", ctypes.c_long),
+                ("control_mode", ctypes.c_int), ("n_x", ctypes.c_int), ("n_h", ctypes.c_int)]
+
+
+class SdSummary(ctypes.Structure):
+    _fields_ = [("steps", ctypes.c_long), ("rejected", ctypes.c_long), ("evaluations", ctypes.c_long),
+                ("latch_time", ctypes.c_double * MAX_HINGES), ("min_margin", ctypes.c_double * MAX_HINGES),
+                ("peak_error", ctypes.c_double * 3), ("peak_radial", ctypes.c_double * MAX_HINGES),
+                ("peak_axial", ctypes.c_double * MAX_HINGES),
+                ("peak_bending", ctypes.c_double * MAX_HINGES),
+                ("peak_friction_residual", ctypes.c_double), ("fail_t", ctypes.c_double)]
+
+
+def runtime_functions(model: GeneratedModel) -> tuple[str, ...]:
+    """The exported functions the simulation library of ``model`` holds."""
+    controls = [m["function"] for m in model.control_modes.values() if m["function"]]
+    return (*CORE_FUNCTIONS, *controls)
+
+
+def model_tables_header(model: GeneratedModel) -> str:
+    """``sd_model_tables.h``: the manifest's state offsets and control modes and the quadrature
+    table, as the C constants simulate.c uses."""
+    lines = [f"/* {model.name}: tables for simulate.c, written by solardeploy from the manifest */",
+             "#ifndef SD_MODEL_TABLES_H", "#define SD_MODEL_TABLES_H"]
+    for block, b in model.entry["state_blocks"].items():
+        lines.append(f"#define SD_X_{block.upper()} {b['start']}")
+    lines.append(f"#define SD_NQUAD {N_QUADRATURES}")
+    lines += [f"#define SD_Q_{q.name.upper()} {i}  /* {q.unit}: {q.doc} */" for i, q in enumerate(QUADRATURES)]
+    for mode, m in model.control_modes.items():
+        lines.append(f"#define SD_MODE_{mode.upper()} {m['number']}")
+    lines += ["#endif", ""]
+    return "\n".join(lines)
+
+
+def simulation_library(model: GeneratedModel) -> ctypes.CDLL:
+    """Load (building on first use) the simulation library of ``model``."""
+    return _library(model)
+
+
+def compiled_function(model: GeneratedModel, name: str) -> ca.Function:
+    """One of :func:`runtime_functions` from the compiled library, as a CasADi Function
+    (casadi.external): same inputs and outputs as the saved one, evaluated in C."""
+    allowed = runtime_functions(model)
+    if name not in allowed:
+        raise ValueError(f"function = {name!r}: the simulation library has {', '.join(allowed)}")
+    return _external(simulation_library(model)._name, name)
+
+
+@cache
+def _external(path: str, name: str) -> ca.Function:
+    return ca.external(name, path)
+
+
+@cache
+def _library(model: GeneratedModel) -> ctypes.CDLL:
+    stem = f"{model.name}_runtime"
+    sources = host_c_sources([model.function(fn) for fn in runtime_functions(model)], stem)
+    sources["sd_model_tables.h"] = model_tables_header(model)
+    sources["simulate.c"] = (f'#define SD_MODEL_HEADER "{stem}.h"\n'
+                             '#include "sd_model_tables.h"\n' + SIMULATE_C.read_text())
+    lib = ctypes.CDLL(str(host_library(f"{model.name}_sim", sources)))
+    dbl = ctypes.POINTER(ctypes.c_double)
+    lib.sd_simulate.restype = ctypes.c_int
+    lib.sd_simulate.argtypes = [ctypes.POINTER(SdOptions), dbl, dbl, dbl, dbl, dbl, dbl, ctypes.c_int,
+                                dbl, dbl, dbl, dbl, dbl, dbl, dbl, ctypes.POINTER(SdSummary), dbl,
+                                ctypes.c_char_p, ctypes.c_int]
+    return lib
