@@ -119,10 +119,10 @@ def _cmd_generate(args: argparse.Namespace) -> int:
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from solardeploy.modeling.config import load_config
+    from solardeploy.pipeline import ensure_model
     from solardeploy.runtime.forked import run_forked
     from solardeploy.runtime.integrate import IntegrationError, IntegratorOptions
     from solardeploy.runtime.metrics import derived_series, summary
-    from solardeploy.pipeline import ensure_model
     from solardeploy.runtime.native.simulation_library import simulation_library
     from solardeploy.runtime.plots import figure_jobs
     from solardeploy.runtime.report import summary_table, write_summary, write_trajectory
@@ -191,9 +191,9 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     import numpy as np
 
     from solardeploy.modeling.config import load_config
+    from solardeploy.pipeline import ensure_model
     from solardeploy.runtime.integrate import IntegratorOptions
     from solardeploy.runtime.metrics import derived_series, summary
-    from solardeploy.pipeline import ensure_model
     from solardeploy.runtime.scenarios import run_scenario, scenario, scenario_parameters
     from solardeploy.runtime.tuning import controller_toml, load_tuning_spec, tune
 

@@ -1,7 +1,7 @@
 """What only the top of the package may wire across layers: generation on demand and the check of a
 generated tree's C.
 
-The runtime finds models; it never derives or generates them (it raises ModelNotGenerated).
+The runtime finds models; it never derives or generates them (it raises ModelNotGeneratedError).
 :func:`ensure_model` is the one place that answers that by running the generator into the
 runtime's cache tree. :func:`compile_and_check` compiles a rendered tree's C with the runtime's
 compiler and compares it with the CasADi evaluation (codegen).
@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from solardeploy.modeling.config import Config
-from solardeploy.runtime.model_store import GeneratedModel, ModelNotGenerated, find_model
+from solardeploy.runtime.model_store import GeneratedModel, ModelNotGeneratedError, find_model
 from solardeploy.runtime.native.compiler import compile_shared
 
 if TYPE_CHECKING:
@@ -33,7 +33,7 @@ def ensure_model(config: Config) -> GeneratedModel:
     when neither the committed tree nor the cache holds it (SymPy is imported only then)."""
     try:
         return find_model(config)
-    except ModelNotGenerated as missing:
+    except ModelNotGeneratedError as missing:
         from solardeploy.codegen.generate import render_tree, write_tree
 
         print(f"solardeploy: generating model {missing.name} into {missing.cache_tree} "

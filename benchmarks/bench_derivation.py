@@ -24,8 +24,8 @@ if mode == "kanesmethod":
     from solardeploy.modeling.parameters import ParameterSet
     from solardeploy.modeling.states import state_symbols
     from solardeploy.modeling.topology import build_topology
-    p = ParameterSet(n, law)
-    kanes_method(build_topology(p), p, state_symbols(n))
+    params = ParameterSet(n, law)
+    kanes_method(build_topology(params), params, state_symbols(n))
 else:
     from solardeploy.modeling.model import derive
     derive(n, law, with_wrenches=(mode == "wrenches"))

@@ -5,8 +5,9 @@ model named ``array<N>_<law>``: every exported function as a CasADi file (``Func
 format), ``<model>.c``/``<model>.h``, a Makefile, a CMakeLists.txt and a README for C users.
 Everything is rendered in memory first, so that ``--check`` compares byte for byte without
 writing. The manifest lists every file the generator wrote (``files``): a later write removes
-only those of them it no longer produces, and never a file it did not write. The output depends only on the configurations' structure and parameter values: no
-timestamps, no absolute paths, no hash-seed dependence (sorted keys, fixed function order).
+only those of them it no longer produces, and never a file it did not write. The output depends
+only on the configurations' structure and parameter values: no timestamps, no absolute paths, no
+hash-seed dependence (sorted keys, fixed function order).
 """
 
 from __future__ import annotations

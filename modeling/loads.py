@@ -73,15 +73,15 @@ def bistop(x: sp.Expr, x_dot: sp.Expr, x3: sp.Expr, x4: sp.Expr, k: sp.Expr, e: 
 
 
 def latch_torque(theta: sp.Expr, theta_dot: sp.Expr, deployed: sp.Expr,
-                 p: ParameterSet) -> sp.Expr:
+                 params: ParameterSet) -> sp.Expr:
     """Eqs. (4)-(5): T_lock = STEP(theta, x1, 0, x2, 1) BISTOP(theta, theta_dot, x3, x4, k, e, cmax, d).
 
     x1..x4 are the hinge's deployed angle plus the offsets of ``[latch]``.
     """
-    x1, x2, x3, x4 = (deployed + p[f"latch.x{i}_offset"] for i in range(1, 5))
+    x1, x2, x3, x4 = (deployed + params[f"latch.x{i}_offset"] for i in range(1, 5))
     engaged = step(theta, x1, 0, x2, 1)
-    return engaged * bistop(theta, theta_dot, x3, x4, p["latch.k"], p["latch.e"],
-                            p["latch.cmax"], p["latch.d"])
+    return engaged * bistop(theta, theta_dot, x3, x4, params["latch.k"], params["latch.e"],
+                            params["latch.cmax"], params["latch.d"])
 
 
 # ----------------------------------------------------------------------------- friction
@@ -90,7 +90,7 @@ def smooth_norm(v: sp.Matrix, eps: sp.Expr) -> sp.Expr:
     return sp.sqrt((v.T * v)[0, 0] + eps**2) - eps
 
 
-def equivalent_radial_load(wrench: sp.Matrix, axis: sp.Matrix, p: ParameterSet) -> sp.Expr:
+def equivalent_radial_load(wrench: sp.Matrix, axis: sp.Matrix, params: ParameterSet) -> sp.Expr:
     """N_k = preload + |F_r| + (r_a/r_p) |F_a| + (2/l_p) |M_b|, N (docs/model.md).
 
     ``wrench`` = [F; M] (6) is the interaction wrench of the parent on the child at the
@@ -98,37 +98,38 @@ def equivalent_radial_load(wrench: sp.Matrix, axis: sp.Matrix, p: ParameterSet) 
     """
     f = wrench[:3, 0]
     m = wrench[3:, 0]
-    eps = p["friction.norm_epsilon"]
+    eps = params["friction.norm_epsilon"]
     f_axial = (axis.T * f)[0, 0]
     f_radial = f - axis * f_axial
     m_bending = m - axis * (axis.T * m)[0, 0]
-    return (p["friction.preload"] + smooth_norm(f_radial, eps)
-            + p["friction.thrust_radius"] / p["friction.pin_radius"] * smooth_norm(sp.Matrix([f_axial]), eps)
-            + 2 / p["friction.bearing_span"] * smooth_norm(m_bending, eps))
+    return (params["friction.preload"] + smooth_norm(f_radial, eps)
+            + params["friction.thrust_radius"] / params["friction.pin_radius"]
+            * smooth_norm(sp.Matrix([f_axial]), eps)
+            + 2 / params["friction.bearing_span"] * smooth_norm(m_bending, eps))
 
 
-def stribeck_curve(s: sp.Expr, p: ParameterSet) -> sp.Expr:
+def stribeck_curve(s: sp.Expr, params: ParameterSet) -> sp.Expr:
     """g(s) = mu_d + (mu_s - mu_d) exp(-(s/v_s)^2), the Stribeck friction coefficient level."""
-    mu_s, mu_d = p["friction.mu_static"], p["friction.mu_dynamic"]
-    return mu_d + (mu_s - mu_d) * sp.exp(-((s / p["friction.stribeck_velocity"]) ** 2))
+    mu_s, mu_d = params["friction.mu_static"], params["friction.mu_dynamic"]
+    return mu_d + (mu_s - mu_d) * sp.exp(-((s / params["friction.stribeck_velocity"]) ** 2))
 
 
-def stribeck_coefficient(s: sp.Expr, p: ParameterSet) -> sp.Expr:
+def stribeck_coefficient(s: sp.Expr, params: ParameterSet) -> sp.Expr:
     """Memoryless Stribeck law: mu = g(s) tanh(s / v_t)."""
-    return stribeck_curve(s, p) * sp.tanh(s / p["friction.tanh_velocity"])
+    return stribeck_curve(s, params) * sp.tanh(s / params["friction.tanh_velocity"])
 
 
-def lugre_bristle_rate(s: sp.Expr, z: sp.Expr, p: ParameterSet) -> sp.Expr:
+def lugre_bristle_rate(s: sp.Expr, z: sp.Expr, params: ParameterSet) -> sp.Expr:
     """LuGre bristle dynamics z_dot = s - sigma0 |s| z / g(s), m/s."""
-    return s - p["friction.sigma0"] * sp.Abs(s) * z / stribeck_curve(s, p)
+    return s - params["friction.sigma0"] * sp.Abs(s) * z / stribeck_curve(s, params)
 
 
-def lugre_coefficient(s: sp.Expr, z: sp.Expr, p: ParameterSet) -> sp.Expr:
+def lugre_coefficient(s: sp.Expr, z: sp.Expr, params: ParameterSet) -> sp.Expr:
     """LuGre friction coefficient mu = sigma0 z + sigma1 z_dot."""
-    return p["friction.sigma0"] * z + p["friction.sigma1"] * lugre_bristle_rate(s, z, p)
+    return params["friction.sigma0"] * z + params["friction.sigma1"] * lugre_bristle_rate(s, z, params)
 
 
 def friction_torque(theta_dot: sp.Expr, radial_load: sp.Expr, mu: sp.Expr,
-                    p: ParameterSet) -> sp.Expr:
+                    params: ParameterSet) -> sp.Expr:
     """T_f = -r_p N mu - viscous theta_dot, N m, about the hinge axis on the child."""
-    return -p["friction.pin_radius"] * radial_load * mu - p["friction.viscous"] * theta_dot
+    return -params["friction.pin_radius"] * radial_load * mu - params["friction.viscous"] * theta_dot

@@ -20,7 +20,6 @@ import sympy as sp
 
 from solardeploy.modeling import loads
 from solardeploy.modeling.cache import cache_dir, source_files_digest
-from solardeploy.modeling.config import Config
 from solardeploy.modeling.friction_laws import FrictionLaw
 from solardeploy.modeling.friction_laws import friction_law as friction_law_entry
 from solardeploy.modeling.intermediates import Definitions
@@ -43,7 +42,7 @@ class SymbolicModel:
     Wrench map: W = ``wrench_a`` u_dot + ``wrench_b``; W_k = rows 6k..6k+5 = [F; M] at H_k,
     child axes (N, N m). Friction law, separate so that codegen closes the loop:
     ``friction_torque`` (T_f, N m) and ``bristle_rate`` (z_dot, m/s; LuGre only) as functions
-    of ``wrench_symbols`` (6 x n_hinges), theta_dot, z and p.
+    of ``wrench_symbols`` (6 x n_hinges), theta_dot, z and params (p).
     """
 
     n_hinges: int
@@ -94,16 +93,16 @@ class SymbolicModel:
 
 
 # ----------------------------------------------------------------------------- derivation
-def _friction_law(law: FrictionLaw, p: ParameterSet, s: StateSymbols, topo_axes: list[sp.Matrix],
+def _friction_law(law: FrictionLaw, params: ParameterSet, s: StateSymbols, topo_axes: list[sp.Matrix],
                   wrench: sp.Matrix) -> tuple[sp.Matrix, sp.Matrix]:
     torques, rates = [], []
     for k in range(s.n_hinges):
-        radial = loads.equivalent_radial_load(wrench[:, k], topo_axes[k], p)
-        sliding = p["friction.pin_radius"] * s.theta_dot[k]
-        mu, z_rate = law.coefficient(sliding, s.z[k] if law.has_bristles else None, p)
+        radial = loads.equivalent_radial_load(wrench[:, k], topo_axes[k], params)
+        sliding = params["friction.pin_radius"] * s.theta_dot[k]
+        mu, z_rate = law.coefficient(sliding, s.z[k] if law.has_bristles else None, params)
         if law.has_bristles:
             rates.append(z_rate)
-        torques.append(loads.friction_torque(s.theta_dot[k], radial, mu, p))
+        torques.append(loads.friction_torque(s.theta_dot[k], radial, mu, params))
     return sp.Matrix(torques), sp.Matrix(rates) if rates else sp.zeros(0, 1)
 
 
@@ -119,9 +118,9 @@ def derive(n_hinges: int, friction_law: str, progress: Progress | None = None,
     law = friction_law_entry(friction_law, "friction_law")
     report = progress or (lambda stage, seconds: None)
     t0 = time.perf_counter()
-    p = ParameterSet(n_hinges, friction_law)
+    params = ParameterSet(n_hinges, friction_law)
     s = state_symbols(n_hinges)
-    topo = build_topology(p)
+    topo = build_topology(params)
     defs = Definitions()
     kin = chain_kinematics(topo, s, defs)
     report("kinematics", time.perf_counter() - t0)
@@ -129,11 +128,11 @@ def derive(n_hinges: int, friction_law: str, progress: Progress | None = None,
     t0 = time.perf_counter()
     eqs = kane_equations(topo, kin, defs, with_wrenches)
     hinge_torque = []
-    ccl = loads.ccl_torques(list(s.theta), p["ccl.cable_stiffness"], p["ccl.r1"])
+    ccl = loads.ccl_torques(list(s.theta), params["ccl.cable_stiffness"], params["ccl.r1"])
     for k, hinge in enumerate(topo.hinges):
         hinge_torque.append(
-            loads.drive_spring_torque(s.theta[k], hinge.deployed, p["springs.k_drive"])
-            + ccl[k] + loads.latch_torque(s.theta[k], s.theta_dot[k], hinge.deployed, p))
+            loads.drive_spring_torque(s.theta[k], hinge.deployed, params["springs.k_drive"])
+            + ccl[k] + loads.latch_torque(s.theta[k], s.theta_dot[k], hinge.deployed, params))
     generalized = sp.zeros(s.n_u, 1)
     for i in range(3):
         generalized[3 + i] = s.tau_c[i]
@@ -144,12 +143,12 @@ def derive(n_hinges: int, friction_law: str, progress: Progress | None = None,
 
     t0 = time.perf_counter()
     wrench_symbols = sp.Matrix(6, n_hinges, lambda i, k: sp.Symbol(f"W{k}_{i}", real=True))
-    friction, rates = _friction_law(law, p, s, [h.axis for h in topo.hinges],
+    friction, rates = _friction_law(law, params, s, [h.axis for h in topo.hinges],
                                     wrench_symbols)
-    q = quantities(topo, kin, p, s)
+    q = quantities(topo, kin, params, s)
     report("friction law, energy, momentum, poses", time.perf_counter() - t0)
     return SymbolicModel(
-        n_hinges=n_hinges, friction_law=friction_law, params=p, states=s,
+        n_hinges=n_hinges, friction_law=friction_law, params=params, states=s,
         definitions=tuple(defs.items), mass_matrix=eqs.mass_matrix, forcing=forcing,
         hinge_torque=sp.Matrix(hinge_torque), wrench_a=eqs.wrench_a, wrench_b=eqs.wrench_b,
         wrench_symbols=wrench_symbols, friction_torque=friction, bristle_rate=rates,

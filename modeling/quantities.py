@@ -28,20 +28,20 @@ class Quantities:
     hinge_positions: sp.Matrix  #: 3 x n_hinges, hinge points in N, m
 
 
-def spring_potential(p: ParameterSet, s: StateSymbols) -> sp.Expr:
+def spring_potential(params: ParameterSet, s: StateSymbols) -> sp.Expr:
     """Drive-spring potential sum 1/2 k_drive (deployed_k - theta_k)^2, J."""
-    k = p["springs.k_drive"]
-    return sum((k * (p[f"hinges.deployed_angle[{i}]"] - th) ** 2 / 2
+    k = params["springs.k_drive"]
+    return sum((k * (params[f"hinges.deployed_angle[{i}]"] - th) ** 2 / 2
                 for i, th in enumerate(s.theta)), sp.Integer(0))
 
 
-def potential_energy(p: ParameterSet, s: StateSymbols) -> sp.Expr:
+def potential_energy(params: ParameterSet, s: StateSymbols) -> sp.Expr:
     """Drive springs + closed cable loops, J (the latch is not conservative)."""
-    return spring_potential(p, s) + ccl_potential(list(s.theta), p["ccl.cable_stiffness"],
-                                                  p["ccl.r1"])
+    return spring_potential(params, s) + ccl_potential(list(s.theta), params["ccl.cable_stiffness"],
+                                                  params["ccl.r1"])
 
 
-def quantities(topo: Topology, kin: ChainKinematics, p: ParameterSet,
+def quantities(topo: Topology, kin: ChainKinematics, params: ParameterSet,
                s: StateSymbols) -> Quantities:
     kinetic = sp.Integer(0)
     lin_bus = sp.zeros(3, 1)
@@ -65,7 +65,7 @@ def quantities(topo: Topology, kin: ChainKinematics, p: ParameterSet,
     hinge_positions = sp.Matrix.hstack(*[r + rq * pos for pos in kin.hinge_in_bus])
     return Quantities(
         kinetic=kinetic,
-        potential=potential_energy(p, s),
+        potential=potential_energy(params, s),
         linear_momentum=rq * lin_bus,
         angular_momentum=rq * ang_bus,
         com_positions=com_positions,

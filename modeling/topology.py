@@ -69,26 +69,26 @@ def skew(a: sp.Matrix) -> sp.Matrix:
     return sp.Matrix([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
 
 
-def build_topology(p: ParameterSet) -> Topology:
-    """Bodies and hinges for ``p.n_hinges`` hinges (N = n_hinges - 1 panels)."""
-    n = p.n_hinges
-    bodies = [Body("bus", p["bus.mass"], p.inertia("bus.inertia"), sp.Integer(0)),
-              Body("yoke", p["yoke.mass"], p.inertia("yoke.inertia"), p["yoke.length"])]
+def build_topology(params: ParameterSet) -> Topology:
+    """Bodies and hinges for ``params.n_hinges`` hinges (N = n_hinges - 1 panels)."""
+    n = params.n_hinges
+    bodies = [Body("bus", params["bus.mass"], params.inertia("bus.inertia"), sp.Integer(0)),
+              Body("yoke", params["yoke.mass"], params.inertia("yoke.inertia"), params["yoke.length"])]
     for j in range(1, n):
-        bodies.append(Body(f"panel{j}", p["panel.mass"], p.inertia("panel.inertia"),
-                           p["panel.length"]))
+        bodies.append(Body(f"panel{j}", params["panel.mass"], params.inertia("panel.inertia"),
+                           params["panel.length"]))
     hinges = []
     for k in range(n):
         parent, child = bodies[k], bodies[k + 1]
         if k == 0:
-            point = p.vector("hinges.root_point", 3)
+            point = params.vector("hinges.root_point", 3)
         else:
             point = sp.Matrix([0, parent.length / 2, 0])
         hinges.append(Hinge(
             index=k, parent=k, child=k + 1, point_in_parent=point,
             com_in_child=sp.Matrix([0, child.length / 2, 0]),
-            axis=sp.Matrix([p[f"hinges.axes[{k},{i}]"] for i in range(3)]),
-            deployed=p[f"hinges.deployed_angle[{k}]"],
+            axis=sp.Matrix([params[f"hinges.axes[{k},{i}]"] for i in range(3)]),
+            deployed=params[f"hinges.deployed_angle[{k}]"],
         ))
     return Topology(tuple(bodies), tuple(hinges))
 

@@ -4,7 +4,7 @@ A model is looked up by its structure's name (``array<N>_<law>``, :attr:`Config.
 first in the committed tree shipped with the package (:mod:`solardeploy.generated`), then in the
 cache tree for this version of the generator (``$SOLARDEPLOY_CACHE/models/<name>-<digest>``).
 The runtime never derives or generates: a structure found in neither raises
-:class:`ModelNotGenerated`, which names the folder to generate into and the command that does it.
+:class:`ModelNotGeneratedError`, which names the folder to generate into and the command that does it.
 (The ``solardeploy`` command does that on first use of a structure.)
 
 Everything the runtime knows about a model comes from its manifest entry: the state layout
@@ -30,7 +30,7 @@ from solardeploy.modeling.config import Config, parameter_value
 COMMITTED_TREE = Path(str(resources.files("solardeploy.generated")))
 
 
-class ModelNotGenerated(LookupError):
+class ModelNotGeneratedError(LookupError):
     """No generated tree holds the model; ``cache_tree`` is where the CLI generates it."""
 
     def __init__(self, name: str, cache_tree: Path, panels: int, law: str) -> None:
@@ -133,7 +133,7 @@ def find_model(config: Config) -> GeneratedModel:
         found = read_tree(tree, name)
         if found is not None:
             return found
-    raise ModelNotGenerated(name, cache_tree(config), config.panel.count, config.friction.law)
+    raise ModelNotGeneratedError(name, cache_tree(config), config.panel.count, config.friction.law)
 
 
 def parameter_vector(config: Config, model: GeneratedModel) -> np.ndarray:

@@ -13,6 +13,7 @@ from solardeploy.runtime.metrics import SETTLING_BAND_DEG, Series
 from solardeploy.runtime.model_store import GeneratedModel
 from solardeploy.runtime.quadratures import QUADRATURES
 
+
 def trajectory_columns(model: GeneratedModel, tr: Trajectory, s: Series) -> tuple[list[str], np.ndarray]:
     """Column headers 'name [unit]' and the data matrix of one trajectory."""
     n_h = model.n_hinges

@@ -28,7 +28,6 @@ The latch keeps its exact form (its Max guard is C1 at contact for e = 1.5).
 
 from __future__ import annotations
 
-import sys
 import time
 import tomllib
 from dataclasses import dataclass, field

@@ -20,10 +20,10 @@ import sympy as sp
 import sympy.physics.mechanics as me
 
 from solardeploy.modeling import loads
-from solardeploy.validation.mechanics_chain import MechanicsChain, mechanics_chain
 from solardeploy.modeling.parameters import ParameterSet
 from solardeploy.modeling.states import StateSymbols
 from solardeploy.modeling.topology import Topology
+from solardeploy.validation.mechanics_chain import MechanicsChain, mechanics_chain
 
 
 @dataclass(frozen=True)
@@ -34,18 +34,18 @@ class KanesMethodResult:
     chain: MechanicsChain
 
 
-def hinge_loads(chain: MechanicsChain, topo: Topology, p: ParameterSet, s: StateSymbols
+def hinge_loads(chain: MechanicsChain, topo: Topology, params: ParameterSet, s: StateSymbols
                 ) -> list[tuple]:
     """(frame, torque) pairs: every hinge torque on the child and its reaction on the parent,
     and the control torque on the bus, in dynamicsymbols."""
     th = chain.theta
     thd = chain.u[6:]
-    ccl = loads.ccl_torques(list(th), p["ccl.cable_stiffness"], p["ccl.r1"])
+    ccl = loads.ccl_torques(list(th), params["ccl.cable_stiffness"], params["ccl.r1"])
     out = []
     for hinge in topo.hinges:
         k = hinge.index
-        torque = (loads.drive_spring_torque(th[k], hinge.deployed, p["springs.k_drive"])
-                  + ccl[k] + loads.latch_torque(th[k], thd[k], hinge.deployed, p) + s.tau_f[k])
+        torque = (loads.drive_spring_torque(th[k], hinge.deployed, params["springs.k_drive"])
+                  + ccl[k] + loads.latch_torque(th[k], thd[k], hinge.deployed, params) + s.tau_f[k])
         axis = chain.axis_vector(hinge.parent, hinge.axis)
         out.append((chain.frames[hinge.child], torque * axis))
         out.append((chain.frames[hinge.parent], -torque * axis))
@@ -54,13 +54,13 @@ def hinge_loads(chain: MechanicsChain, topo: Topology, p: ParameterSet, s: State
     return out
 
 
-def kanes_method(topo: Topology, p: ParameterSet, s: StateSymbols) -> KanesMethodResult:
+def kanes_method(topo: Topology, params: ParameterSet, s: StateSymbols) -> KanesMethodResult:
     chain = mechanics_chain(topo, s, auxiliary=True)
     t = me.dynamicsymbols._t
     kd = [chain.theta[k].diff(t) - chain.u[6 + k] for k in range(topo.n_hinges)]
     km = me.KanesMethod(chain.inertial, q_ind=chain.theta, u_ind=chain.u, kd_eqs=kd,
                         u_auxiliary=chain.auxiliary)
-    _fr, frstar = km.kanes_equations(chain.bodies, hinge_loads(chain, topo, p, s))
+    _fr, frstar = km.kanes_equations(chain.bodies, hinge_loads(chain, topo, params, s))
     n_u = len(chain.u)
     zero_aux = {a: 0 for a in chain.auxiliary} | {a.diff(t): 0 for a in chain.auxiliary}
     wrench = (-frstar[n_u:, 0]).xreplace(zero_aux).xreplace(chain.to_plain)

@@ -21,11 +21,11 @@ from dataclasses import dataclass
 import sympy as sp
 
 from solardeploy.modeling import loads
-from solardeploy.validation.mechanics_chain import mechanics_chain
 from solardeploy.modeling.parameters import ParameterSet
 from solardeploy.modeling.quantities import potential_energy
 from solardeploy.modeling.states import StateSymbols
 from solardeploy.modeling.topology import Topology
+from solardeploy.validation.mechanics_chain import mechanics_chain
 
 
 @dataclass(frozen=True)
@@ -35,7 +35,7 @@ class LagrangeResult:
     kinetic_energy: sp.Expr
 
 
-def lagrange(topo: Topology, p: ParameterSet, s: StateSymbols) -> LagrangeResult:
+def lagrange(topo: Topology, params: ParameterSet, s: StateSymbols) -> LagrangeResult:
     chain = mechanics_chain(topo, s, auxiliary=False)
     kinetic = sum((b.kinetic_energy(chain.inertial) for b in chain.bodies), sp.Integer(0))
     kinetic = kinetic.xreplace(chain.to_plain)
@@ -50,13 +50,13 @@ def lagrange(topo: Topology, p: ParameterSet, s: StateSymbols) -> LagrangeResult
     grad = sp.Matrix([kinetic.diff(x) for x in u])
     grad_v, grad_w = grad[0:3, 0], grad[3:6, 0]
     v, w = sp.Matrix(u[0:3]), sp.Matrix(u[3:6])
-    potential = potential_energy(p, s)
+    potential = potential_energy(params, s)
     eq_v = sp.Matrix([time_derivative(g) for g in grad_v]) + w.cross(grad_v)
     eq_w = (sp.Matrix([time_derivative(g) for g in grad_w]) + w.cross(grad_w)
             + v.cross(grad_v) - sp.Matrix(s.tau_c))
     eq_t = []
     for k, hinge in enumerate(topo.hinges):
-        latch = loads.latch_torque(th[k], thd[k], hinge.deployed, p)
+        latch = loads.latch_torque(th[k], thd[k], hinge.deployed, params)
         eq_t.append(time_derivative(grad[6 + k]) - kinetic.diff(th[k])
                     + potential.diff(th[k]) - latch)
     residual = sp.Matrix(list(eq_v) + list(eq_w) + eq_t)

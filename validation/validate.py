@@ -23,11 +23,11 @@ from pathlib import Path
 import numpy as np
 
 from solardeploy.modeling.config import Config
-from solardeploy.validation.hinge_torques import cable_loop_torques, drive_torques
-from solardeploy.validation.newton_euler import BruteForceDynamics, reference_deployment
 from solardeploy.runtime.integrate import IntegratorOptions, simulate
 from solardeploy.runtime.model_store import find_model
 from solardeploy.runtime.scenarios import SCENARIOS, initial_state, run_scenario, scenario_parameters
+from solardeploy.validation.hinge_torques import cable_loop_torques, drive_torques
+from solardeploy.validation.newton_euler import BruteForceDynamics, reference_deployment
 
 PINOCCHIO_TOLERANCE = 1e-9
 #: MuJoCo applies the latch torque held over each 1e-4 s step (first order at contact), so the
@@ -99,7 +99,6 @@ def mujoco_comparison(cfg: Config, out_dir: Path | None, duration: float = 40.0,
     if np.max(np.abs(mj.t[:n] - tr.t[:n])) > 1e-6:
         raise RuntimeError("MuJoCo and solardeploy sample times differ")
     model = find_model(cfg)
-    n_h = model.n_hinges
     theta, quat, r = (model.state_slice(b) for b in ("theta", "quat", "r"))
     d_theta = np.abs(mj.theta[:n] - tr.x[:n, theta])
     dep = np.array(cfg.hinges.deployed_angle)

@@ -9,7 +9,6 @@ import pytest
 
 from solardeploy.modeling.config import ConfigError, default_config_text, load_config, parse_toml
 
-
 REFERENCE = Path(__file__).resolve().parents[1] / "data" / "reference.toml"
 #: sections of the reference the model does not have yet (issue 15: the stowed-side stop)
 NOT_YET_MODELLED = ("stowed_stop",)

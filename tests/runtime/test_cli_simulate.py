@@ -8,8 +8,8 @@ import json
 import numpy as np
 import pytest
 
-from solardeploy.modeling.config import load_config
 from solardeploy.cli import main
+from solardeploy.modeling.config import load_config
 from solardeploy.runtime.integrate import IntegratorOptions
 from solardeploy.runtime.scenarios import SCENARIOS, run_scenario
 

@@ -7,8 +7,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from solardeploy.modeling.config import load_config
 from solardeploy.codegen.control_laws import DKD_RULES, DKP_RULES, fuzzy_gain_changes, membership
+from solardeploy.modeling.config import load_config
 from solardeploy.pipeline import ensure_model
 from solardeploy.runtime.model_store import parameter_vector
 

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from solardeploy.modeling.config import load_config
+from solardeploy.pipeline import ensure_model
 from solardeploy.runtime.integrate import IntegrationError, IntegratorOptions, simulate
 from solardeploy.runtime.metrics import derived_series, parameter, summary
-from solardeploy.pipeline import ensure_model
 from solardeploy.runtime.scenarios import SCENARIOS, initial_state, run_scenario, scenario, scenario_parameters
 
 TIGHT = IntegratorOptions(rtol=1e-10, atol=1e-12)

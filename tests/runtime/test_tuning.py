@@ -104,6 +104,7 @@ def test_ipopt_lowers_cost_too():
 
 def test_cli_default_ftol_is_the_tuning_default():
     """The CLI keeps its own copy (so --help does not load CasADi); the two must agree."""
-    from solardeploy.runtime import cli, tuning
+    from solardeploy import cli
+    from solardeploy.runtime import tuning
 
     assert cli.DEFAULT_FTOL == tuning.DEFAULT_FTOL

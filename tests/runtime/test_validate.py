@@ -5,14 +5,18 @@ from __future__ import annotations
 import pytest
 
 from solardeploy.modeling.config import load_config_for
+from solardeploy.pipeline import ensure_model
 
 
-@pytest.mark.parametrize("panels", [1, 3])
-def test_generated_functions_match_pinocchio(panels):
+@pytest.mark.parametrize(("panels", "law"), [(1, "stribeck"), (3, "stribeck"), (3, "lugre")])
+def test_generated_functions_match_pinocchio(panels, law):
+    """Also LuGre, whose state carries the bristle block after the speeds."""
     pytest.importorskip("pinocchio", reason="pinocchio (pip package 'pin') is not installed")
     from solardeploy.validation.validate import pinocchio_comparison
 
-    rows = pinocchio_comparison(load_config_for(panels=panels), samples=20, seed=panels)
+    cfg = load_config_for(panels=panels, friction_law=law)
+    ensure_model(cfg)
+    rows = pinocchio_comparison(cfg, samples=20, seed=panels)
     assert len(rows) == 3
     for row in rows:
         assert row["max_relative_difference"] < 1e-9, row

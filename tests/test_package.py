@@ -1,0 +1,144 @@
+"""The installed package: one top-level name, every source subpackage in the wheel, the layers'
+import arrows, and a simulation that never imports SymPy."""
+
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+
+import solardeploy
+from solardeploy.tests.conftest import source_checkout
+
+PACKAGE = Path(solardeploy.__file__).resolve().parent
+LAYERS = ("modeling", "codegen", "generated", "runtime", "validation", "tests")
+#: what each production layer may import of the package (besides itself); validation and tests
+#: may import everything, the top-level modules (cli, pipeline) every layer
+ALLOWED = {
+    "modeling": set(),
+    "codegen": {"modeling"},
+    "runtime": {"modeling"},
+    "generated": set(),
+}
+
+
+def _imports(path: Path) -> set[str]:
+    """Absolute module names a source file imports (at any depth: lazy imports count too)."""
+    names: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            names.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            names.add(node.module)
+    return names
+
+
+def _layer_files(layer: str) -> list[Path]:
+    return sorted(p for p in (PACKAGE / layer).rglob("*.py") if "__pycache__" not in p.parts)
+
+
+@pytest.mark.parametrize("layer", sorted(ALLOWED))
+def test_layers_import_only_downstream(layer):
+    bad = []
+    for path in _layer_files(layer):
+        for name in _imports(path):
+            parts = name.split(".")
+            if parts[0] != "solardeploy" or len(parts) < 2:
+                continue
+            target = parts[1]
+            if target != layer and target not in ALLOWED[layer]:
+                bad.append(f"{path.relative_to(PACKAGE)} imports {name}")
+    assert bad == []
+
+
+def test_runtime_imports_neither_sympy_nor_the_generator():
+    bad = [f"{p.relative_to(PACKAGE)} imports {n}" for p in _layer_files("runtime") for n in _imports(p)
+           if n.split(".")[0] == "sympy" or n.startswith("solardeploy.codegen")]
+    assert bad == []
+
+
+def _module_level_imports(path: Path) -> set[str]:
+    tree = ast.parse(path.read_text(), str(path))
+    return {a.name for node in tree.body if isinstance(node, ast.Import) for a in node.names} | {
+        node.module for node in tree.body if isinstance(node, ast.ImportFrom) and node.module}
+
+
+def test_no_production_module_imports_validation_or_tests():
+    """Only the command line reaches validation, and only inside the validate and bench commands."""
+    production = [*(PACKAGE / n for n in ("__init__.py", "__main__.py", "pipeline.py")),
+                  *(p for layer in ALLOWED for p in _layer_files(layer))]
+    bad = [f"{p.relative_to(PACKAGE)} imports {n}" for p in production for n in _imports(p)
+           if n.startswith(("solardeploy.validation", "solardeploy.tests"))]
+    assert bad == []
+    cli = PACKAGE / "cli.py"
+    top_level = _module_level_imports(cli)
+    assert not any(n.startswith(("solardeploy.validation", "solardeploy.tests")) for n in top_level)
+    assert {n for n in _imports(cli) if n.startswith("solardeploy.validation")} == {
+        "solardeploy.validation.validate", "solardeploy.validation.bench"}
+
+
+def test_simulate_imports_no_sympy(tmp_path):
+    """The default simulation in a fresh process: SymPy is never loaded (nor the generator)."""
+    code = ("import sys\n"
+            "from solardeploy.cli import main\n"
+            f"rc = main(['simulate', '--scenario', 'free', '--no-plots', '--out', {str(tmp_path / 'out')!r}])\n"
+            "loaded = sorted(m for m in sys.modules if m.split('.')[0] == 'sympy' "
+            "or m.startswith('solardeploy.codegen'))\n"
+            "print('LOADED', loaded)\n"
+            "sys.exit(rc)\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert "LOADED []" in proc.stdout
+    assert (tmp_path / "out" / "summary.json").is_file()
+
+
+def test_python_dash_m_runs_the_command(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "solardeploy", "config"], capture_output=True, text=True,
+                          cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert "valid (3 panels" in proc.stdout
+
+
+def _source_packages(root: Path) -> set[str]:
+    found = {"solardeploy"}
+    for layer in LAYERS:
+        for init in (root / layer).rglob("__init__.py"):
+            if "__pycache__" not in init.parts:
+                found.add(".".join(["solardeploy", *init.parent.relative_to(root).parts]))
+    return found
+
+
+def test_wheel_holds_one_top_level_package_with_every_subpackage(tmp_path):
+    checkout = source_checkout()
+    if checkout is None:
+        pytest.skip("needs the source checkout (set SOLARDEPLOY_SOURCE or install from a local folder)")
+    proc = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(tmp_path),
+                           str(checkout)], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    (wheel,) = tmp_path.glob("solardeploy-*.whl")
+    names = zipfile.ZipFile(wheel).namelist()
+    top = {n.split("/")[0] for n in names if not n.split("/")[0].endswith(".dist-info")}
+    assert top == {"solardeploy"}
+    in_wheel = {".".join(Path(n).parent.parts) for n in names if n.endswith("/__init__.py")}
+    assert _source_packages(checkout) <= in_wheel
+    # and the files the runtime reads at run time
+    for data in ("solardeploy/runtime/native/csrc/simulate.c", "solardeploy/modeling/default_config.toml",
+                 "solardeploy/generated/manifest.json", "solardeploy/tests/data/reference.toml"):
+        assert data in names
+    assert "solardeploy/setup.py" not in names
+
+
+def test_installed_package_has_every_source_module():
+    """What is installed is what the checkout holds (a left-out subpackage fails here too)."""
+    checkout = source_checkout()
+    if checkout is None:
+        pytest.skip("needs the source checkout (set SOLARDEPLOY_SOURCE or install from a local folder)")
+    installed = {p.relative_to(PACKAGE).as_posix() for p in PACKAGE.rglob("*.py")
+                 if "__pycache__" not in p.parts}
+    source = {p.relative_to(checkout).as_posix() for layer in LAYERS for p in (checkout / layer).rglob("*.py")
+              if "__pycache__" not in p.parts}
+    assert source <= installed
