@@ -7,7 +7,6 @@ import os
 import sys
 import time
 from collections.abc import Sequence
-from concurrent.futures import ThreadPoolExecutor, as_completed
 from functools import partial
 from pathlib import Path
 
@@ -31,17 +30,14 @@ def _stage_printer(prefix: str = "  "):
 
 def _cmd_derive(args: argparse.Namespace) -> int:
     from solardeploy.modeling.config import load_config_for
-    from solardeploy.modeling.model import derive, derive_cached
+    from solardeploy.modeling.model import derive
 
     cfg = load_config_for(args.config, args.panels, args.friction)
     n = cfg.hinge_count
     print(f"deriving {cfg.panel.count}-panel model ({n} hinges, friction law "
           f"{cfg.friction.law!r})", file=sys.stderr)
     t0 = time.perf_counter()
-    if args.no_cache:
-        model = derive(n, cfg.friction.law, _stage_printer())
-    else:
-        model = derive_cached(n, cfg.friction.law, _stage_printer())
+    model = derive(n, cfg.friction.law, _stage_printer())
     elapsed = time.perf_counter() - t0
     print(f"derived in {elapsed:.3f} s: {model.n_u} generalized speeds, "
           f"{len(model.definitions)} named intermediates, {len(model.params)} parameters")
@@ -126,34 +122,29 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from solardeploy.runtime.native.simulation_library import simulation_library
     from solardeploy.runtime.plots import figure_jobs
     from solardeploy.runtime.report import summary_table, write_summary, write_trajectory
-    from solardeploy.runtime.scenarios import DEFAULT_SCENARIOS, run_scenario, scenario, scenario_parameters
+    from solardeploy.runtime.run_folder import begin_run, finish_run
+    from solardeploy.runtime.scenarios import DEFAULT_SCENARIOS, scenario, scenario_parameters
+    from solardeploy.runtime.side_by_side import run_side_by_side
 
     t_start = time.perf_counter()
     cfg = load_config(args.config)
     names = args.scenario or list(DEFAULT_SCENARIOS)
     scenarios = [scenario(n) for n in names]
     options = IntegratorOptions(rtol=args.rtol, atol=args.rtol * 1e-2)
+    options.check()
     model = ensure_model(cfg)
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    runs, summaries = {}, {}
-    outputs: list = []
     simulation_library(model)  # build (first use) or load once, before the worker threads
+    begin_run(out)  # the previous run's files go first: nothing old can pass for this run's
     t_integration = time.perf_counter()
-    # the C integrator releases the GIL, so the scenarios run side by side on the machine's cores
-    with ThreadPoolExecutor(max_workers=max(1, min(len(scenarios), os.cpu_count() or 1))) as pool:
-        # the default list ends with the costliest (controlled) runs: start those first
-        futures = {sc.name: pool.submit(run_scenario, cfg, sc, options) for sc in reversed(scenarios)}
-        for _ in tqdm(as_completed(futures.values()), total=len(futures), desc="scenarios", unit="run",
-                      disable=None, file=sys.stderr):
-            pass
+    results = run_side_by_side(cfg, scenarios, options, args.max_wall)
     integration_wall = time.perf_counter() - t_integration
+    runs, summaries, failures, outputs = {}, {}, {}, []
     for sc in scenarios:
-        try:
-            tr = futures[sc.name].result()
-        except IntegrationError as exc:
-            print(f"solardeploy: scenario {sc.name}: {exc}", file=sys.stderr)
-            return 1
+        tr = results[sc.name]
+        if isinstance(tr, IntegrationError):
+            failures[sc.name] = {"reason": tr.reason, "t_s": tr.t, "diagnosis": tr.diagnosis}
+            continue
         p = scenario_parameters(cfg, model, sc)
         series = derived_series(model, p, tr)
         summaries[sc.name] = summary(model, p, tr, series)
@@ -161,14 +152,24 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         outputs.append(partial(write_trajectory, out / f"trajectory_{sc.name}", model, tr, series))
     print(f"{model.name}: {cfg.panel.count} panels, friction law {cfg.friction.law!r}, "
           f"{cfg.scenario.duration:g} s, rtol {args.rtol:g}")
-    print(summary_table(summaries, {sc.name: sc.title for sc in scenarios}))
-    plots = [] if args.no_plots else figure_jobs(runs, out)
-    run_forked(plots + outputs)  # figures (the longer jobs) first, then the trajectory files
-    write_summary(out / "summary.json", summaries,
-                  {"model": model.name, "rtol": args.rtol, "simulation_wall_time_s": integration_wall})
-    print(f"wrote {out / 'summary.json'}, {len(scenarios)} trajectories (CSV + npz) and "
-          f"{len(plots)} plots to {out}/ in {time.perf_counter() - t_start:.2f} s "
+    if summaries:
+        print(summary_table(summaries, {sc.name: sc.title for sc in scenarios}))
+    for name, f in failures.items():
+        print(f"== [{name}] FAILED at t = {f['t_s']:.3f} s: {f['reason']}; {f['diagnosis']}")
+    plots = [] if (args.no_plots or not runs) else figure_jobs(runs, out)
+    written = [p for job in run_forked(plots + outputs) for p in (job if isinstance(job, list) else [job])]
+    written.append(write_summary(out / "summary.json", summaries, {
+        "model": model.name, "rtol": args.rtol, "simulation_wall_time_s": integration_wall,
+        "failed": failures, "status": "partial" if failures else "complete"}))
+    finish_run(out, written, {n: f"{f['reason']}; {f['diagnosis']}" for n, f in failures.items()},
+               {"command": "simulate", "model": model.name, "scenarios": names})
+    print(f"wrote {out / 'summary.json'}, {len(outputs)} trajectories (CSV + npz), {len(plots)} plots and "
+          f"run.json to {out}/ in {time.perf_counter() - t_start:.2f} s "
           f"(integration of all scenarios, side by side: {integration_wall:.2f} s)")
+    if failures:
+        print(f"solardeploy: {len(failures)} of {len(scenarios)} scenarios failed: {', '.join(failures)} "
+              f"(the others are written; {out / 'run.json'} says \"partial\")", file=sys.stderr)
+        return 1
     return 0
 
 
@@ -282,11 +283,12 @@ def build_parser() -> argparse.ArgumentParser:
         description="Deployment dynamics of spacecraft solar arrays with stick-slip hinge friction.")
     sub = parser.add_subparsers(dest="command", required=True)
 
-    d = sub.add_parser("derive", help="derive the symbolic equations of motion (cached)")
+    d = sub.add_parser("derive", help="derive the symbolic equations of motion (timed by stage)")
     d.add_argument("--config", help="TOML configuration read over the default")
     d.add_argument("--panels", type=int, help="number of panels N (overrides the configuration)")
     d.add_argument("--friction", help=f"friction law: {' | '.join(FRICTION_LAWS)}")
-    d.add_argument("--no-cache", action="store_true", help="derive from scratch")
+    d.add_argument("--no-cache", action="store_true",
+                   help="accepted for old scripts: derivations are never cached on disk")
     d.set_defaults(func=_cmd_derive)
 
     g = sub.add_parser("generate", help="write CasADi functions and C for the models (generated/)")
@@ -308,6 +310,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", default="solardeploy-out", help="output directory (default: %(default)s)")
     s.add_argument("--rtol", type=float, default=1e-8, help="integrator relative tolerance")
     s.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    s.add_argument("--max-wall", type=float, default=120.0,
+                   help="wall-clock budget of each scenario in seconds; a run past it stops and is "
+                        "reported as failed (default: %(default)s)")
     s.set_defaults(func=_cmd_simulate)
 
     b = sub.add_parser("bench", help="measure derivation, generation, C speed, simulation, tuning")
@@ -343,7 +348,15 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: exit codes of every command
+EXIT_OK = 0
+EXIT_FAILED = 1  #: a scenario, comparison or section failed, or a model file is damaged (message says)
+EXIT_BAD_INPUT = 2  #: bad configuration, option or folder (message names it)
+EXIT_INTERRUPTED = 130  #: Ctrl-C
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    """The ``solardeploy`` command; returns the exit code (EXIT_*)."""
     from solardeploy.modeling.config import ConfigError
 
     args = build_parser().parse_args(argv)
@@ -351,4 +364,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         return args.func(args)
     except (ConfigError, ValueError) as exc:
         print(f"solardeploy: error: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("solardeploy: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except (RuntimeError, LookupError) as exc:
+        if not _reported_failure(exc):
+            raise
+        print(f"solardeploy: error: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+
+
+def _reported_failure(exc: BaseException) -> bool:
+    """A failure whose message says what happened and what to do (no traceback needed)."""
+    from solardeploy.runtime.integrate import IntegrationError
+    from solardeploy.runtime.model_store import ModelFilesError, ModelNotGeneratedError
+    from solardeploy.runtime.native.compiler import CompileError
+
+    return isinstance(exc, (ModelFilesError, ModelNotGeneratedError, CompileError, IntegrationError))

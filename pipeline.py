@@ -19,7 +19,13 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from solardeploy.modeling.config import Config
-from solardeploy.runtime.model_store import GeneratedModel, ModelNotGeneratedError, find_model
+from solardeploy.runtime.model_store import (
+    COMMITTED_TREE,
+    GeneratedModel,
+    ModelFilesError,
+    ModelNotGeneratedError,
+    find_model,
+)
 from solardeploy.runtime.native.compiler import compile_shared
 
 if TYPE_CHECKING:
@@ -34,13 +40,31 @@ def ensure_model(config: Config) -> GeneratedModel:
     try:
         return find_model(config)
     except ModelNotGeneratedError as missing:
-        from solardeploy.codegen.generate import render_tree, write_tree
+        reason = "first use of this structure"
+        tree = missing.cache_tree
+    except ModelFilesError as damaged:
+        if damaged.tree == COMMITTED_TREE:
+            raise
+        reason = f"the cached tree failed its check: {damaged.problem}"
+        tree = damaged.tree
+    from solardeploy.codegen.generate import render_tree, write_tree
 
-        print(f"solardeploy: generating model {missing.name} into {missing.cache_tree} "
-              "(first use of this structure)", file=sys.stderr, flush=True)
-        files, _ = render_tree([config])
-        write_tree(files, missing.cache_tree)
-        return find_model(config)
+    estimate = generation_estimate(config.panel.count)
+    print(f"solardeploy: generating model {config.model_name} into {tree} ({reason}){estimate}",
+          file=sys.stderr, flush=True)
+    files, _ = render_tree([config])
+    write_tree(files, tree, repair=True)
+    return find_model(config)
+
+
+def generation_estimate(panels: int) -> str:
+    """', expect about ... s and ... MB' for a large array, from measured generation runs (3 panels
+    6 s; 12 panels 16 s of compiling; 30 panels 437 s and 756 MB of cache), else ''."""
+    if panels <= 7:
+        return ""
+    seconds = 16.0 * (panels / 12.0) ** 3.6
+    megabytes = 756.0 * (panels / 30.0) ** 2.5
+    return f"; a {panels}-panel model: expect roughly {seconds:.0f} s and {megabytes:.0f} MB of cache"
 
 
 def compile_and_check(rendered: Sequence[RenderedModel], tree: Path, progress: Progress | None = None,

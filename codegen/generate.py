@@ -4,15 +4,19 @@ The tree (``generated/`` by default) holds ``manifest.json``, ``__init__.py`` an
 model named ``array<N>_<law>``: every exported function as a CasADi file (``Function.save``
 format), ``<model>.c``/``<model>.h``, a Makefile, a CMakeLists.txt and a README for C users.
 Everything is rendered in memory first, so that ``--check`` compares byte for byte without
-writing. The manifest lists every file the generator wrote (``files``): a later write removes
-only those of them it no longer produces, and never a file it did not write. The output depends
+writing. The manifest lists every file the generator wrote with its SHA-256 (``files``; the
+runtime verifies a model's files against it before loading them). A later write removes only
+those files of the previous manifest it no longer produces, never a file it did not write, and
+it refuses a non-empty folder that holds no solardeploy tree. The output depends
 only on the configurations' structure and parameter values: no timestamps, no absolute paths, no
 hash-seed dependence (sorted keys, fixed function order).
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
+import os
 import tempfile
 import time
 from collections.abc import Callable, Sequence
@@ -98,7 +102,7 @@ def render_tree(configs: Sequence[Config], progress: Progress | None = None
     files: dict[str, bytes] = {"__init__.py": _INIT.encode()}
     for r in rendered:
         files.update(r.files)
-    manifest["files"] = sorted(files)
+    manifest["files"] = {rel: hashlib.sha256(content).hexdigest() for rel, content in sorted(files.items())}
     files["manifest.json"] = (json.dumps(manifest, indent=1, sort_keys=True) + "\n").encode()
     return dict(sorted(files.items())), rendered
 
@@ -116,19 +120,30 @@ def written_files(out_dir: Path) -> set[str]:
     return {"manifest.json", *(f for f in listed if isinstance(f, str))}
 
 
-def write_tree(files: dict[str, bytes], out_dir: Path) -> None:
+class ForeignFolderError(ValueError):
+    """The output folder holds files but no solardeploy tree: writing there is refused."""
+
+
+def write_tree(files: dict[str, bytes], out_dir: Path, repair: bool = False) -> None:
     """Write the tree; of the files the previous generation wrote (its manifest's list), remove
-    those no longer produced. Nothing else in ``out_dir`` is touched."""
+    those no longer produced. Nothing else in ``out_dir`` is touched, and a non-empty folder that
+    holds no solardeploy tree is refused (:class:`ForeignFolderError`), unless ``repair`` (a tree
+    of the runtime's cache whose manifest is damaged: its files are rewritten in place). Each file
+    is written under a temporary name and renamed, the manifest last."""
+    if not repair and out_dir.is_dir() and any(out_dir.iterdir()) and not written_files(out_dir):
+        raise ForeignFolderError(
+            f"--out = {str(out_dir)!r}: the folder is not empty and holds no solardeploy tree (no "
+            "manifest.json written by `solardeploy generate`); choose an empty or new folder")
     out_dir.mkdir(parents=True, exist_ok=True)
     for rel in sorted(written_files(out_dir) - set(files)):
         path = out_dir / rel
         if path.is_file():
             path.unlink()
-    for rel, content in files.items():
-        path = out_dir / rel
+    for rel in sorted(files, key=lambda r: r == "manifest.json"):  # the manifest last
+        content, path = files[rel], out_dir / rel
         path.parent.mkdir(parents=True, exist_ok=True)
         if not path.exists() or path.read_bytes() != content:
-            tmp = path.with_name(f".{path.name}.tmp")
+            tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
             tmp.write_bytes(content)
             tmp.replace(path)
 

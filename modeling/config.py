@@ -25,6 +25,9 @@ import numpy as np
 
 from solardeploy.modeling.friction_laws import FRICTION_LAWS as FRICTION_LAW_REGISTRY
 
+#: the largest array the runtime's C integrator takes (SD_MAXH hinges = MAX_PANELS + 1)
+MAX_PANELS = 31
+
 #: the registered friction-law names (modeling/friction_laws.py is the registry)
 FRICTION_LAWS = tuple(FRICTION_LAW_REGISTRY)
 
@@ -259,6 +262,13 @@ def _count(key: str, value: Any) -> int:
     return value
 
 
+def _panel_count(key: str, value: Any) -> int:
+    count = _count(key, value)
+    if count > MAX_PANELS:
+        raise _fail(key, value, f"must be <= {MAX_PANELS} (the largest array the C integrator takes)")
+    return count
+
+
 def _choice(key: str, value: Any, allowed: tuple[str, ...]) -> str:
     if not isinstance(value, str) or value not in allowed:
         raise _fail(key, value, f"must be one of {', '.join(allowed)}")
@@ -318,7 +328,7 @@ def config_from_dict(data: Mapping[str, Any]) -> Config:
         inertia=s["yoke"].get("inertia", _inertia),
     )
     panel = PanelConfig(
-        count=s["panel"].get("count", _count),
+        count=s["panel"].get("count", _panel_count),
         mass=s["panel"].get("mass", _positive),
         length=s["panel"].get("length", _positive),
         width=s["panel"].get("width", _positive),
@@ -392,7 +402,27 @@ def config_from_dict(data: Mapping[str, Any]) -> Config:
     )
     for sec in s.values():
         sec.finish()
+    _check_travel(hinges, latch, scenario)
     return Config(bus, yoke, panel, hinges, springs, ccl, latch, friction, control, scenario)
+
+
+def _check_travel(hinges: HingesConfig, latch: LatchConfig, scenario: ScenarioConfig) -> None:
+    """Per hinge: stowed angle < latch release angle (deployed + x1_offset) < deployed angle, and
+    the initial angle within [stowed, release): the travel the drive springs deploy through."""
+    for k, (stowed, deployed, start) in enumerate(zip(hinges.stowed_angle, hinges.deployed_angle,
+                                                      scenario.initial_angles, strict=True)):
+        release = deployed + latch.x1_offset
+        if not release < deployed:
+            raise _fail("latch.x1_offset", latch.x1_offset, "must be < 0 (the latch engages before the "
+                        "deployed angle)")
+        if not stowed < release:
+            raise _fail(f"hinges.deployed_angle[{k}]", deployed,
+                        f"must exceed hinges.stowed_angle[{k}] = {stowed!r} by more than -latch.x1_offset "
+                        f"= {-latch.x1_offset!r} (stowed < latch release < deployed)")
+        if not stowed <= start < release:
+            raise _fail(f"scenario.initial_angles[{k}]", start,
+                        f"must be within the travel [{stowed!r}, {release!r}) rad: from the stowed angle "
+                        "up to where the latch engages")
 
 
 def default_config_text() -> str:

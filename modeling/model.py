@@ -1,16 +1,12 @@
 """The :class:`SymbolicModel`: everything codegen needs, derived for one model structure.
 
 The structure is the hinge count and the friction law; every number is a parameter symbol
-(:mod:`modeling.parameters`). Derivations are cached (in memory and on disk) by structure
-and by the source of this package, never by numeric values, so regenerating after a
-parameter change costs nothing symbolic.
+(:mod:`modeling.parameters`). Derivations are cached in memory by structure, never by numeric
+values; a parameter change needs no derivation at all (numbers enter the generated code as p).
 """
 
 from __future__ import annotations
 
-import os
-import pickle
-import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -19,7 +15,6 @@ import numpy as np
 import sympy as sp
 
 from solardeploy.modeling import loads
-from solardeploy.modeling.cache import cache_dir, source_files_digest
 from solardeploy.modeling.friction_laws import FrictionLaw
 from solardeploy.modeling.friction_laws import friction_law as friction_law_entry
 from solardeploy.modeling.intermediates import Definitions
@@ -162,40 +157,18 @@ def derive(n_hinges: int, friction_law: str, progress: Progress | None = None,
 
 
 # ----------------------------------------------------------------------------- caching
-def source_digest() -> str:
-    """Digest of the modeling source and the SymPy version (derivation cache keys)."""
-    return source_files_digest(["modeling"], extra=sp.__version__)
+_MEMORY: dict[tuple[int, str], SymbolicModel] = {}
 
 
-_MEMORY: dict[tuple[int, str, str], SymbolicModel] = {}
+def derive_cached(n_hinges: int, friction_law: str, progress: Progress | None = None) -> SymbolicModel:
+    """:func:`derive`, once per process and structure.
 
-
-def derive_cached(n_hinges: int, friction_law: str, progress: Progress | None = None,
-                  use_disk: bool = True) -> SymbolicModel:
-    """:func:`derive`, cached by structure and modeling source (memory, then disk)."""
-    key = (n_hinges, friction_law, source_digest())
-    if key in _MEMORY:
-        return _MEMORY[key]
-    path = cache_dir() / f"model-{n_hinges}-{friction_law}-{key[2]}.pkl"
-    model = None
-    if use_disk and path.exists():
-        try:
-            with path.open("rb") as fh:
-                model = pickle.load(fh)
-            if progress:
-                progress(f"loaded cached derivation {path.name}", 0.0)
-        except Exception:  # a corrupt or incompatible cache entry is re-derived
-            model = None
-    if model is None:
-        model = derive(n_hinges, friction_law, progress)
-        if use_disk:
-            try:
-                path.parent.mkdir(parents=True, exist_ok=True)
-                tmp = path.with_suffix(f".tmp{os.getpid()}")
-                with tmp.open("wb") as fh:
-                    pickle.dump(model, fh, protocol=pickle.HIGHEST_PROTOCOL)
-                tmp.replace(path)
-            except OSError as exc:
-                print(f"warning: cannot write derivation cache {path}: {exc}", file=sys.stderr)
-    _MEMORY[key] = model
-    return model
+    Derivations are not cached on disk: a SymbolicModel holds SymPy objects, whose only complete
+    serialisations (pickle, srepr) execute code when read, and whoever can write a cache folder
+    must not be able to run code as the user. The runtime never needs a derivation (it reads the
+    generated tree, which is verified by hash), so only ``generate`` pays for one.
+    """
+    key = (n_hinges, friction_law)
+    if key not in _MEMORY:
+        _MEMORY[key] = derive(n_hinges, friction_law, progress)
+    return _MEMORY[key]

@@ -1,13 +1,17 @@
 """Run independent output jobs (figures, trajectory files) side by side in forked processes.
 
 The jobs are closures over large in-memory results; forked workers inherit them instead of
-receiving pickles. Elsewhere than Linux, or with one worker, they run in turn.
+receiving pickles. Elsewhere than Linux, or with one worker, they run in turn. A worker dies
+with its parent whatever signal ends the parent (Linux's parent-death signal), and ignores the
+terminal's Ctrl-C, which the parent handles: no worker outlives the command.
 """
 
 from __future__ import annotations
 
+import ctypes
 import multiprocessing
 import os
+import signal
 import sys
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
@@ -16,6 +20,15 @@ from typing import TypeVar
 T = TypeVar("T")
 
 _JOBS: Sequence[Callable[[], object]] = ()  # what forked workers run (inherited at fork, never pickled)
+_PR_SET_PDEATHSIG = 1
+
+
+def _worker_init(parent: int) -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    libc = ctypes.CDLL(None, use_errno=True)
+    libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+    if os.getppid() != parent:  # the parent died before the signal was armed
+        os._exit(1)
 
 
 def _run_job(index: int) -> object:
@@ -30,8 +43,16 @@ def run_forked(jobs: Sequence[Callable[[], T]], workers: int | None = None) -> l
     if workers <= 1 or not sys.platform.startswith("linux"):
         return [job() for job in jobs]
     _JOBS = jobs
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork"),
+                               initializer=_worker_init, initargs=(os.getpid(),))
     try:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork")) as pool:
-            return list(pool.map(_run_job, range(len(jobs))))
+        results = list(pool.map(_run_job, range(len(jobs))))
+    except BaseException:  # Ctrl-C or a failed job: stop the workers now, not after their jobs
+        for process in list(getattr(pool, "_processes", {}).values()):
+            process.kill()
+        pool.shutdown(wait=True, cancel_futures=True)
+        raise
     finally:
         _JOBS = ()
+    pool.shutdown(wait=True)
+    return results

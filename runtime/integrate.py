@@ -19,14 +19,65 @@ from solardeploy.runtime.model_store import GeneratedModel
 from solardeploy.runtime.native.simulation_library import SdOptions, SdSummary, simulation_library
 from solardeploy.runtime.quadratures import N_QUADRATURES
 
+#: the largest sample arrays one run may allocate [bytes]
+MAX_OUTPUT_BYTES = 4 * 2**30
+
 
 class IntegrationError(RuntimeError):
-    """The integration failed: time, state and reason are attributes and in the message."""
+    """The integration failed: time, state and reason are attributes and in the message;
+    ``diagnosis`` says in engineering words where the deployment stood (which hinges had not
+    latched by then, at what angles)."""
 
-    def __init__(self, reason: str, t: float, state: np.ndarray, state_names: list[str]) -> None:
+    def __init__(self, reason: str, t: float, state: np.ndarray, state_names: list[str],
+                 diagnosis: str = "") -> None:
         shown = ", ".join(f"{n}={v:.6g}" for n, v in zip(state_names, state, strict=True))
-        super().__init__(f"integration failed at t = {t:.6f} s: {reason}; state: {shown}")
-        self.reason, self.t, self.state = reason, t, state
+        lead = f"integration failed at t = {t:.6f} s: {reason}"
+        super().__init__(f"{lead}; {diagnosis}; state: {shown}" if diagnosis else f"{lead}; state: {shown}")
+        self.reason, self.t, self.state, self.diagnosis = reason, t, state, diagnosis
+
+
+class IntegrationCancelledError(IntegrationError):
+    """The run was stopped from outside (Ctrl-C, a wall-clock budget) through its :class:`RunMonitor`."""
+
+
+class RunMonitor:
+    """A live view of one C integration, shared with the integrator while it runs (thread-safe to
+    read): ``t`` is the time of the last accepted step [s]; :meth:`cancel` stops the run at its
+    next step (within microseconds), which then raises :class:`IntegrationCancelledError` with
+    the given reason."""
+
+    def __init__(self) -> None:
+        self._flag = ctypes.c_int(0)
+        self._t = ctypes.c_double(0.0)
+        self.reason = ""
+
+    @property
+    def t(self) -> float:
+        return self._t.value
+
+    @property
+    def cancelled(self) -> bool:
+        return bool(self._flag.value)
+
+    def cancel(self, reason: str) -> None:
+        if not self._flag.value:
+            self.reason = reason
+            self._flag.value = 1
+
+
+def _latch_diagnosis(model: GeneratedModel, state: np.ndarray, latch_time: np.ndarray,
+                     latch_on: np.ndarray, t: float) -> str:
+    """'hinges 2, 3 had not latched by t = ... s (theta = ... deg; latch engages at ... deg)'."""
+    open_hinges = [k for k in range(model.n_hinges) if not latch_time[k] >= 0.0]
+    if not open_hinges:
+        return f"all {model.n_hinges} hinges had latched"
+    theta = state[model.state_slice("theta")]
+    names = ", ".join(str(k + 1) for k in open_hinges)
+    angles = ", ".join(f"{np.degrees(theta[k]):.1f}" for k in open_hinges)
+    engage = ", ".join(f"{np.degrees(latch_on[k]):.1f}" for k in open_hinges)
+    noun = "hinge" if len(open_hinges) == 1 else "hinges"
+    return (f"{noun} {names} had not latched by t = {t:.3f} s (theta = {angles} deg; "
+            f"latch engages at {engage} deg)")
 
 
 @dataclass(frozen=True)
@@ -77,7 +128,7 @@ class Trajectory:
 
 def simulate(model: GeneratedModel, p: np.ndarray, x0: np.ndarray, duration: float,
              control: str = "none", sample_time: float = 0.0,
-             options: IntegratorOptions | None = None) -> Trajectory:
+             options: IntegratorOptions | None = None, monitor: RunMonitor | None = None) -> Trajectory:
     """Integrate from x0 over [0, duration] with the given control mode (one of the model's
     ``control_modes``: none, pd, fuzzy, fuzzy_smooth)."""
     options = options or IntegratorOptions()
@@ -105,6 +156,13 @@ def simulate(model: GeneratedModel, p: np.ndarray, x0: np.ndarray, duration: flo
     latch_off = np.ascontiguousarray(deployed + value("latch.x1_offset"))
     axes = np.ascontiguousarray([[value(f"hinges.axes[{k},{i}]") for i in range(3)] for k in range(n_h)])
     quat_ref = np.ascontiguousarray(x0[model.state_slice("quat")])
+    n_samples = duration / options.output_step + 2
+    sample_bytes = 8 * (1 + n_x + N_QUADRATURES + 3 + 8 * n_h)
+    if n_samples * sample_bytes > MAX_OUTPUT_BYTES:
+        raise ValueError(
+            f"scenario.duration = {duration!r} s at an output step of {options.output_step!r} s needs "
+            f"{n_samples:.3g} samples ({n_samples * sample_bytes / 2**30:.3g} GiB); allowed up to "
+            f"{MAX_OUTPUT_BYTES / 2**30:.0f} GiB of samples: shorten the duration or lengthen the output step")
     n_out = int(np.floor(duration / options.output_step + 1e-9)) + 1
     t_out = np.ascontiguousarray(np.minimum(np.arange(n_out) * options.output_step, duration))
     if t_out[-1] < duration:
@@ -121,6 +179,9 @@ def simulate(model: GeneratedModel, p: np.ndarray, x0: np.ndarray, duration: flo
     msg = ctypes.create_string_buffer(512)
     opts = SdOptions(duration, options.rtol, options.atol, options.h_init, options.h_max, options.h_min,
                      sample_time, options.max_steps, model.control_modes[control]["number"], n_x, n_h)
+    if monitor is not None:
+        opts.cancel = ctypes.pointer(monitor._flag)
+        opts.progress_t = ctypes.pointer(monitor._t)
 
     def ptr(a: np.ndarray):
         return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
@@ -132,7 +193,13 @@ def simulate(model: GeneratedModel, p: np.ndarray, x0: np.ndarray, duration: flo
                              msg, len(msg))
     wall = time.perf_counter() - t0
     if status != 0:
-        raise IntegrationError(msg.value.decode(), summary.fail_t, fail_x[:n_x], model.state_names)
+        latch_time = np.array(summary.latch_time[:n_h])
+        diagnosis = _latch_diagnosis(model, fail_x[:n_x], latch_time, latch_on, summary.fail_t)
+        if status == 3:
+            raise IntegrationCancelledError(monitor.reason if monitor else "cancelled", summary.fail_t,
+                                            fail_x[:n_x], model.state_names, diagnosis)
+        raise IntegrationError(msg.value.decode(), summary.fail_t, fail_x[:n_x], model.state_names,
+                               diagnosis)
     if not np.all(np.isfinite(x_out)):
         raise IntegrationError("non-finite sample in the output", float("nan"), x_out[-1],
                                model.state_names)

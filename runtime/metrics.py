@@ -26,7 +26,7 @@ class Series:
     bending_moment: np.ndarray  #: (n, n_hinges) |M_b|, N m
 
 
-def hinge_loads(wrench: np.ndarray, axes: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def hinge_load_components(wrench: np.ndarray, axes: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(|F_r|, |F_a|, |M_b|) per sample and hinge from wrenches (n, 6, n_h) and unit axes (n_h, 3)."""
     force, moment = wrench[:, :3, :], wrench[:, 3:, :]
     f_axial = np.einsum("nik,ki->nk", force, axes)
@@ -60,7 +60,7 @@ def derived_series(model: GeneratedModel, p: np.ndarray, tr: Trajectory) -> Seri
     (err,) = _mapped(model, "attitude_error", xs[quat], tr.x[0, quat][:, None])
     kin, pot = _mapped(model, "energy", xs, p_cols)
     lin, ang = _mapped(model, "momentum", xs, p_cols)
-    radial, axial, bending = hinge_loads(tr.wrench, hinge_axes(model, p))
+    radial, axial, bending = hinge_load_components(tr.wrench, hinge_axes(model, p))
     return Series(tr.x[:, model.state_slice("theta")], err.T, kin.ravel(), pot.ravel(), lin.T, ang.T,
                   radial, axial, bending)
 

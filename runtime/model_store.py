@@ -7,6 +7,11 @@ The runtime never derives or generates: a structure found in neither raises
 :class:`ModelNotGeneratedError`, which names the folder to generate into and the command that does it.
 (The ``solardeploy`` command does that on first use of a structure.)
 
+Before a model is returned, every CasADi file of it is checked against the SHA-256 its manifest
+records (a flipped bit in a cached ``.casadi`` file would otherwise load and give other numbers,
+or crash); a tree that fails raises :class:`ModelFilesError`, which the CLI answers by
+regenerating a cache tree (the committed tree is part of the installation: reinstall).
+
 Everything the runtime knows about a model comes from its manifest entry: the state layout
 (``state_blocks``), the parameter index (name -> position in p), the control modes and the
 exported functions. Numbers never need regeneration: they enter through p.
@@ -14,6 +19,7 @@ exported functions. Numbers never need regeneration: they enter through p.
 
 from __future__ import annotations
 
+import hashlib
 import json
 from dataclasses import dataclass
 from functools import cache, cached_property
@@ -39,6 +45,16 @@ class ModelNotGeneratedError(LookupError):
             f"generate it with `solardeploy generate --panels {panels} --friction {law} --out {cache_tree}` "
             "(any solardeploy command generates it there on first use)")
         self.name, self.cache_tree = name, cache_tree
+
+
+class ModelFilesError(RuntimeError):
+    """A generated tree's manifest is unreadable or a model file does not match its recorded hash."""
+
+    def __init__(self, tree: Path, problem: str) -> None:
+        fix = ("reinstall solardeploy (the installed package is damaged)" if tree == COMMITTED_TREE
+               else "it is regenerated on the next solardeploy command")
+        super().__init__(f"generated tree {tree}: {problem}; {fix}")
+        self.tree, self.problem = tree, problem
 
 
 @dataclass(frozen=True, eq=False)
@@ -104,20 +120,44 @@ def _load_function(path: Path) -> ca.Function:
 _FOUND: dict[tuple[Path, str, bytes], GeneratedModel] = {}
 
 
+def _verified_files(tree: Path, name: str, manifest: dict) -> None:
+    files = manifest.get("files")
+    if not isinstance(files, dict):
+        raise ModelFilesError(tree, "manifest.json records no file hashes (an older solardeploy wrote it)")
+    listed = {rel: digest for rel, digest in files.items() if rel.startswith(f"{name}/") and
+              rel.endswith(".casadi")}
+    if not listed:
+        raise ModelFilesError(tree, f"manifest.json lists no CasADi files of {name}")
+    for rel, digest in sorted(listed.items()):
+        try:
+            data = (tree / rel).read_bytes()
+        except OSError as exc:
+            raise ModelFilesError(tree, f"{rel} cannot be read ({exc.strerror})") from None
+        if hashlib.sha256(data).hexdigest() != digest:
+            raise ModelFilesError(tree, f"{rel} does not match the hash its manifest records")
+
+
 def read_tree(tree: Path, name: str) -> GeneratedModel | None:
-    """The model ``name`` of the tree at ``tree``, or None when the tree does not hold it.
-    The same manifest gives the same object (so its compiled library is loaded once)."""
-    manifest = tree / "manifest.json"
+    """The model ``name`` of the tree at ``tree`` with its files verified, or None when the tree
+    does not hold it; :class:`ModelFilesError` when it does but is damaged. The same manifest
+    gives the same object (so its compiled library is loaded once)."""
     try:
-        text = manifest.read_bytes()
+        text = (tree / "manifest.json").read_bytes()
     except FileNotFoundError:
         return None
+    except OSError as exc:
+        raise ModelFilesError(tree, f"manifest.json cannot be read ({exc.strerror})") from None
+    try:
+        manifest = json.loads(text)
+        entry = manifest["models"].get(name)
+    except (ValueError, KeyError, TypeError, AttributeError):
+        raise ModelFilesError(tree, "manifest.json is not a readable solardeploy manifest") from None
+    if entry is None:
+        return None
+    _verified_files(tree, name, manifest)  # every lookup: a few ms, and nothing stale is trusted
     key = (tree, name, text)
     if key not in _FOUND:
-        models = json.loads(text)["models"]
-        if name not in models:
-            return None
-        _FOUND[key] = GeneratedModel(name, tree / name, models[name])
+        _FOUND[key] = GeneratedModel(name, tree / name, entry)
     return _FOUND[key]
 
 

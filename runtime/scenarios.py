@@ -8,7 +8,7 @@ import numpy as np
 
 from solardeploy.modeling.config import Config
 from solardeploy.modeling.friction_laws import friction_law
-from solardeploy.runtime.integrate import IntegratorOptions, Trajectory, simulate
+from solardeploy.runtime.integrate import IntegratorOptions, RunMonitor, Trajectory, simulate
 from solardeploy.runtime.model_store import GeneratedModel, find_model, parameter_vector
 
 
@@ -57,9 +57,11 @@ def initial_state(config: Config, model: GeneratedModel) -> np.ndarray:
     return x0
 
 
-def run_scenario(config: Config, sc: Scenario, options: IntegratorOptions | None = None) -> Trajectory:
-    """Simulate one scenario of the configuration over scenario.duration."""
+def run_scenario(config: Config, sc: Scenario, options: IntegratorOptions | None = None,
+                 monitor: RunMonitor | None = None) -> Trajectory:
+    """Simulate one scenario of the configuration over scenario.duration (``monitor``: progress
+    and cancellation, see :class:`RunMonitor`)."""
     model = find_model(config)
     p = scenario_parameters(config, model, sc)
     return simulate(model, p, initial_state(config, model), config.scenario.duration, sc.control,
-                    config.control.sample_time, options)
+                    config.control.sample_time, options, monitor)

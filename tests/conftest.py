@@ -58,4 +58,4 @@ def config_for(panels: int, law: str = "stribeck") -> Config:
 
 
 def model_for(panels: int, law: str = "stribeck") -> SymbolicModel:
-    return derive_cached(panels + 1, law, use_disk=False)
+    return derive_cached(panels + 1, law)

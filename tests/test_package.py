@@ -4,6 +4,7 @@ import arrows, and a simulation that never imports SymPy."""
 from __future__ import annotations
 
 import ast
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -116,8 +117,10 @@ def test_wheel_holds_one_top_level_package_with_every_subpackage(tmp_path):
     checkout = source_checkout()
     if checkout is None:
         pytest.skip("needs the source checkout (set SOLARDEPLOY_SOURCE or install from a local folder)")
+    source = tmp_path / "source"  # a copy: no build/ folder of an earlier build can leak into the wheel
+    shutil.copytree(checkout, source, ignore=shutil.ignore_patterns(".git", "build", "*.egg-info", "__pycache__"))
     proc = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(tmp_path),
-                           str(checkout)], capture_output=True, text=True)
+                           str(source)], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr[-3000:]
     (wheel,) = tmp_path.glob("solardeploy-*.whl")
     names = zipfile.ZipFile(wheel).namelist()

@@ -34,7 +34,7 @@ class KanesMethodResult:
     chain: MechanicsChain
 
 
-def hinge_loads(chain: MechanicsChain, topo: Topology, params: ParameterSet, s: StateSymbols
+def applied_loads(chain: MechanicsChain, topo: Topology, params: ParameterSet, s: StateSymbols
                 ) -> list[tuple]:
     """(frame, torque) pairs: every hinge torque on the child and its reaction on the parent,
     and the control torque on the bus, in dynamicsymbols."""
@@ -60,7 +60,7 @@ def kanes_method(topo: Topology, params: ParameterSet, s: StateSymbols) -> Kanes
     kd = [chain.theta[k].diff(t) - chain.u[6 + k] for k in range(topo.n_hinges)]
     km = me.KanesMethod(chain.inertial, q_ind=chain.theta, u_ind=chain.u, kd_eqs=kd,
                         u_auxiliary=chain.auxiliary)
-    _fr, frstar = km.kanes_equations(chain.bodies, hinge_loads(chain, topo, params, s))
+    _fr, frstar = km.kanes_equations(chain.bodies, applied_loads(chain, topo, params, s))
     n_u = len(chain.u)
     zero_aux = {a: 0 for a in chain.auxiliary} | {a.diff(t): 0 for a in chain.auxiliary}
     wrench = (-frstar[n_u:, 0]).xreplace(zero_aux).xreplace(chain.to_plain)

@@ -57,8 +57,8 @@ int main(int argc, char **argv) {
         return 2;
     }
     n_steps = (long)floor(t_end / h + 0.5);
-    x[3] = 1.0; /* unit quaternion (w, x, y, z): bus axes = inertial axes */
-    for (i = 0; i < NH; ++i) x[7 + i] = array3_stribeck_initial_angles[i];
+    x[ARRAY3_STRIBECK_X_QUAT] = 1.0; /* unit quaternion (w, x, y, z): bus axes = inertial axes */
+    for (i = 0; i < NH; ++i) x[ARRAY3_STRIBECK_X_THETA + i] = array3_stribeck_initial_angles[i];
 
     for (step = 0; step < n_steps; ++step) {
         if (derivative(&ws, x, tau_c, k1)) return 1;

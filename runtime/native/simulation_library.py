@@ -18,6 +18,7 @@ from pathlib import Path
 
 import casadi as ca
 
+from solardeploy.modeling.config import MAX_PANELS
 from solardeploy.runtime.model_store import GeneratedModel
 from solardeploy.runtime.native.c_source import host_c_sources
 from solardeploy.runtime.native.library_cache import host_library
@@ -26,14 +27,15 @@ from solardeploy.runtime.quadratures import N_QUADRATURES, QUADRATURES
 SIMULATE_C = Path(str(resources.files("solardeploy.runtime.native").joinpath("csrc", "simulate.c")))
 #: functions every simulation library holds besides the control laws of the control modes
 CORE_FUNCTIONS = ("forward_dynamics", "attitude_error", "energy", "momentum")
-MAX_HINGES = 32  # SD_MAXH in simulate.c
+MAX_HINGES = MAX_PANELS + 1  #: SD_MAXH of simulate.c (sd_model_tables.h defines it from this)
 
 
 class SdOptions(ctypes.Structure):
     _fields_ = [("t_end", ctypes.c_double), ("rtol", ctypes.c_double), ("atol", ctypes.c_double),
                 ("h_init", ctypes.c_double), ("h_max", ctypes.c_double), ("h_min", ctypes.c_double),
                 ("sample_time", ctypes.c_double), ("max_steps", ctypes.c_long),
-                ("control_mode", ctypes.c_int), ("n_x", ctypes.c_int), ("n_h", ctypes.c_int)]
+                ("control_mode", ctypes.c_int), ("n_x", ctypes.c_int), ("n_h", ctypes.c_int),
+                ("cancel", ctypes.POINTER(ctypes.c_int)), ("progress_t", ctypes.POINTER(ctypes.c_double))]
 
 
 class SdSummary(ctypes.Structure):
@@ -52,12 +54,16 @@ def runtime_functions(model: GeneratedModel) -> tuple[str, ...]:
 
 
 def model_tables_header(model: GeneratedModel) -> str:
-    """``sd_model_tables.h``: the manifest's state offsets and control modes and the quadrature
-    table, as the C constants simulate.c uses."""
+    """``sd_model_tables.h``: the manifest's state offsets and control modes, the quadrature
+    table and the work-array sizes of the library's functions, as the C constants simulate.c uses."""
     lines = [f"/* {model.name}: tables for simulate.c, written by solardeploy from the manifest */",
              "#ifndef SD_MODEL_TABLES_H", "#define SD_MODEL_TABLES_H"]
+    functions = [model.function(fn) for fn in runtime_functions(model)]
+    for size in ("arg", "res", "iw", "w"):  # +1: no zero-length arrays
+        lines.append(f"#define SD_SZ_{size.upper()} {max(getattr(f, f'sz_{size}')() for f in functions) + 1}")
     for block, b in model.entry["state_blocks"].items():
         lines.append(f"#define SD_X_{block.upper()} {b['start']}")
+    lines.append(f"#define SD_MAXH {MAX_HINGES}")
     lines.append(f"#define SD_NQUAD {N_QUADRATURES}")
     lines += [f"#define SD_Q_{q.name.upper()} {i}  /* {q.unit}: {q.doc} */" for i, q in enumerate(QUADRATURES)]
     for mode, m in model.control_modes.items():

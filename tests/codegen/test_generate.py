@@ -99,19 +99,30 @@ def test_check_command_names_stale_files_and_the_fix(tmp_path):
 
 
 def test_generate_never_removes_files_it_did_not_write(tmp_path):
+    """The reported data loss: user files in --out survive; a foreign folder is refused outright."""
     out = tmp_path / "d"
     (out / "sub").mkdir(parents=True)
     (out / "a.txt").write_text("x")
     (out / "sub" / "b.csv").write_text("y")
     (out / ".hidden").mkdir()
     (out / ".hidden" / "c").write_text("z")
+    proc = subprocess.run([sys.executable, "-m", "solardeploy", "generate", "--no-compile", "--friction",
+                           "stribeck", "--out", str(out)], cwd=tmp_path, capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert "holds no solardeploy tree" in proc.stderr and "Traceback" not in proc.stderr
+    assert sorted(p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file()) == [
+        ".hidden/c", "a.txt", "sub/b.csv"]
+    # in a folder that holds a tree, the user's own files stay through regeneration
+    tree = tmp_path / "tree"
     files, _ = render_tree(reference_configs()[:1])
-    write_tree(files, out)
-    write_tree(files, out)
-    assert (out / "a.txt").read_text() == "x"
-    assert (out / "sub" / "b.csv").read_text() == "y"
-    assert (out / ".hidden" / "c").read_text() == "z"
-    assert tree_differences(files, out) == []
+    write_tree(files, tree)
+    (tree / "notes.txt").write_text("mine")
+    (tree / "array3_stribeck" / "build").mkdir()
+    (tree / "array3_stribeck" / "build" / "lib.a").write_bytes(b"!<arch>")
+    write_tree(files, tree)
+    assert (tree / "notes.txt").read_text() == "mine"
+    assert (tree / "array3_stribeck" / "build" / "lib.a").exists()
+    assert tree_differences(files, tree) == []
 
 
 def test_generate_outside_a_checkout_needs_out(tmp_path):
@@ -172,7 +183,7 @@ def test_c_example_matches_python_rk4(tmp_path):
     model = ensure_model(cfg)
     p = parameter_vector(cfg, model)
     x0 = np.zeros(model.n_x)
-    x0[3] = 1.0
+    x0[model.state_slice("quat").start] = 1.0
     x_py = _casadi_rk4(model.function("forward_dynamics"), p, x0, h, round(t_end / h))
     assert np.max(np.abs(x_c - x_py)) < 1e-9
     # and it did deploy: every hinge inside its latch (above the release angle) at 15 s

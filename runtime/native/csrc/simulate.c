@@ -23,10 +23,9 @@
 
 #include SD_MODEL_HEADER
 
-/* SD_NQUAD, SD_Q_* (quadrature columns), SD_X_* (state offsets) and SD_MODE_* (control modes) come
+/* SD_MAXH (hinges), SD_NQUAD, SD_Q_* (quadrature columns), SD_X_* (state offsets) and SD_MODE_* (control modes) come
  * from sd_model_tables.h, written by the runtime from the model's manifest and its quadrature table */
 #define SD_MAXX 256
-#define SD_MAXH 32
 #define SD_MAXY (SD_MAXX + SD_NQUAD)
 
 typedef struct {
@@ -35,6 +34,10 @@ typedef struct {
     long max_steps;
     int control_mode;    /* one of SD_MODE_* */
     int n_x, n_h;
+    /* the caller's live view of a run (either may be NULL): the integrator stops with status 3 at the
+     * next step once *cancel is nonzero, and stores the time of each accepted step in *progress_t */
+    volatile const int *cancel;
+    volatile double *progress_t;
 } SdOptions;
 
 typedef struct {
@@ -57,10 +60,10 @@ typedef struct {
     int holding;
     long evaluations;
     /* work arrays of the generated functions */
-    const casadi_real *arg[16];
-    casadi_real *res[16];
-    casadi_int iw[1024];
-    casadi_real w[1024];
+    const casadi_real *arg[SD_SZ_ARG];  /* sized in sd_model_tables.h: the largest of the functions */
+    casadi_real *res[SD_SZ_RES];
+    casadi_int iw[SD_SZ_IW];
+    casadi_real w[SD_SZ_W];
 } SdContext;
 
 static int attitude(SdContext *c, const double *x, double *e) {
@@ -96,6 +99,7 @@ static int rhs(SdContext *c, const double *y, double *dy, double *wrench, double
     c->res[0] = dy; c->res[1] = wrench; c->res[2] = tau_f; c->res[3] = &residual; c->res[4] = tau_l;
     if (forward_dynamics(c->arg, c->res, c->iw, c->w, 0)) return 1;
     c->evaluations++;
+    if (!isfinite(residual)) return 2;  /* an unconverged friction loop is never taken as converged */
     for (i = 0; i < nh; ++i) { pf += tau_f[i] * theta_dot[i]; pl += tau_l[i] * theta_dot[i]; }
     pc = tau[0] * omega[0] + tau[1] * omega[1] + tau[2] * omega[2];
     a1 = fabs(tau[0]) + fabs(tau[1]) + fabs(tau[2]);
@@ -156,7 +160,8 @@ static double dense(const double *r, int n, int i, double th) {
 }
 
 /*
- * Returns 0 on success, 1 on failure (message, fail_t and fail_x filled).
+ * Returns 0 on success, 1 on failure, 3 when cancelled through opt->cancel (message, fail_t and
+ * fail_x filled for 1 and 3; the summary holds what was tracked up to then).
  * Outputs at t_out[j] (increasing, within [0, t_end]): x_out (n_out x n_x), quad_out
  * (n_out x SD_NQUAD), tau_c_out (n_out x 3), tau_f_out, tau_l_out (n_out x n_h), wrench_out
  * (n_out x 6 n_h).
@@ -181,7 +186,7 @@ int sd_simulate(const SdOptions *opt, const double *x0, const double *p, const d
     {
         casadi_int sz_arg, sz_res, sz_iw, sz_w;
         forward_dynamics_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
-        if (sz_arg > 16 || sz_res > 16 || sz_iw > 1024 || sz_w > 1024) {
+        if (sz_arg > SD_SZ_ARG || sz_res > SD_SZ_RES || sz_iw > SD_SZ_IW || sz_w > SD_SZ_W) {
             snprintf(msg, (size_t)msg_len, "work arrays of forward_dynamics exceed the runtime's");
             return 1;
         }
@@ -210,6 +215,7 @@ int sd_simulate(const SdOptions *opt, const double *x0, const double *p, const d
     }
     while (t < opt->t_end) {
         double err = 0.0, fac, h_eff;
+        if (opt->cancel && *opt->cancel) { fail(s, t, y, nx, fail_x, msg, msg_len, "cancelled"); s->evaluations = c.evaluations; return 3; }
         if (s->steps >= opt->max_steps) { fail(s, t, y, nx, fail_x, msg, msg_len, "maximum number of steps reached"); return 1; }
         h_eff = fmin(h, opt->h_max);
         last = 0;
@@ -298,6 +304,7 @@ int sd_simulate(const SdOptions *opt, const double *x0, const double *p, const d
             for (i = SD_X_QUAT; i < SD_X_QUAT + 4; ++i) y[i] /= qn;
         }
         s->steps++;
+        if (opt->progress_t) *opt->progress_t = t;
         track_loads(opt, axes, wrench, s);
         if (residual > s->peak_friction_residual) s->peak_friction_residual = residual;
         {
