@@ -118,7 +118,8 @@ def test_wheel_holds_one_top_level_package_with_every_subpackage(tmp_path):
     if checkout is None:
         pytest.skip("needs the source checkout (set SOLARDEPLOY_SOURCE or install from a local folder)")
     source = tmp_path / "source"  # a copy: no build/ folder of an earlier build can leak into the wheel
-    shutil.copytree(checkout, source, ignore=shutil.ignore_patterns(".git", "build", "*.egg-info", "__pycache__"))
+    shutil.copytree(checkout, source,
+                    ignore=shutil.ignore_patterns(".git", "build", "*.egg-info", "__pycache__"))
     proc = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(tmp_path),
                            str(source)], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr[-3000:]
