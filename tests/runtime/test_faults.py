@@ -84,7 +84,7 @@ def test_flipped_byte_in_a_cached_casadi_file_is_caught_and_repaired(cache):
     data = bytearray(target.read_bytes())
     data[len(data) // 3] ^= 0x10
     target.write_bytes(bytes(data))
-    with pytest.raises(ModelFilesError, match="forward_dynamics.casadi does not match"):
+    with pytest.raises(ModelFilesError, match=r"forward_dynamics\.casadi does not match"):
         find_model(cfg)
     repaired = ensure_model(cfg)
     again = run_scenario(cfg, SCENARIOS["free"])
@@ -108,7 +108,7 @@ def test_damaged_copy_of_the_committed_tree_names_the_file(tmp_path):
     assert read_tree(tree, "array3_stribeck") is not None
     target = tree / "array3_stribeck" / "energy.casadi"
     target.write_bytes(target.read_bytes()[:-7])
-    with pytest.raises(ModelFilesError, match="energy.casadi does not match"):
+    with pytest.raises(ModelFilesError, match=r"energy\.casadi does not match"):
         read_tree(tree, "array3_stribeck")
 
 
