@@ -28,8 +28,16 @@ import numpy as np
 
 from solardeploy.codegen.c_emission import emit_c
 from solardeploy.codegen.functions import build_functions
-from solardeploy.codegen.library_files import c_readme, cmakelists, makefile, parameters_header
-from solardeploy.codegen.manifest import model_entry
+from solardeploy.codegen.layout import StateLayout
+from solardeploy.codegen.library_files import (
+    c_readme,
+    cmakelists,
+    identity_declarations,
+    identity_source,
+    makefile,
+    parameters_header,
+)
+from solardeploy.codegen.manifest import model_entry, solardeploy_version
 from solardeploy.modeling.config import FRICTION_LAWS, Config, load_config_for
 from solardeploy.modeling.model import SymbolicModel, derive_cached
 
@@ -63,19 +71,34 @@ def _timed(progress: Progress | None, stage: str, fn: Callable[[], object]) -> o
     return out
 
 
+def with_name(function: ca.Function, name: str) -> ca.Function:
+    """The same SX function under another name (its C symbol); the graph is traced anew, which
+    gives the same instructions in the same order."""
+    inputs = function.sx_in()
+    return ca.Function(name, inputs, function.call(inputs), function.name_in(), function.name_out())
+
+
 def render_model(config: Config, progress: Progress | None = None) -> RenderedModel:
     """Derive (cached), translate and render every file of one model, in memory."""
     name = config.model_name
     model = _timed(progress, f"{name}: derive (cached)",
                    lambda: derive_cached(config.hinge_count, config.friction.law))
     functions = _timed(progress, f"{name}: translate to CasADi", lambda: build_functions(model))
-    c_text, h_text = _timed(progress, f"{name}: emit C", lambda: emit_c(functions, name))
+    # C symbols carry the model's name, so that several models link into one program
+    c_functions = {fname: with_name(f, f"{name}_{fname}") for fname, f in functions.items()}
+    c_text, h_text = _timed(progress, f"{name}: emit C", lambda: emit_c(c_functions, name))
     entry = model_entry(name, model, config, functions)
+    c_text += identity_source(name, entry["identity"])
+    h_text += identity_declarations(name)
+    layout = StateLayout(model.n_hinges, model.n_z)
+    stowed = np.zeros(layout.n_x)
+    stowed[layout.block("quat").start] = 1.0
+    stowed[layout.slice("theta")] = config.hinges.stowed_angle
     files = {f"{name}/{name}.c": c_text.encode(), f"{name}/{name}.h": h_text.encode(),
              f"{name}/{name}_parameters.h": parameters_header(
-                 name, entry, list(config.scenario.initial_angles)).encode(),
+                 name, entry, list(config.scenario.initial_angles), list(stowed)).encode(),
              f"{name}/Makefile": makefile(name).encode(),
-             f"{name}/CMakeLists.txt": cmakelists(name).encode(),
+             f"{name}/CMakeLists.txt": cmakelists(name, solardeploy_version()).encode(),
              f"{name}/README.md": c_readme(name, entry).encode()}
 
     def serialise() -> None:
@@ -178,7 +201,7 @@ def compiled_mismatch(rendered: RenderedModel, tree: Path, library: Path,
     p = np.asarray(rendered.model.params.values(rendered.config), dtype=float)
     worst: dict[str, float] = {}
     for fname, function in rendered.functions.items():
-        external = ca.external(fname, str(library))
+        external = ca.external(f"{rendered.name}_{fname}", str(library))
         loaded = ca.Function.load(str(tree / rendered.name / f"{fname}.casadi"))
         err = 0.0
         for _ in range(samples):

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import hashlib
+import json
 from collections.abc import Mapping
 from typing import Any
 
 import casadi as ca
 
+from solardeploy import __version__ as _package_version
 from solardeploy.codegen.layout import CONTROL_MODES, StateLayout
 from solardeploy.modeling.config import Config
 from solardeploy.modeling.model import SymbolicModel
@@ -75,6 +78,11 @@ FUNCTION_DOCS: dict[str, tuple[str, dict[str, tuple[str, str]]]] = {
 _P_DOC = ("SI, see parameters", "parameter vector p (manifest order)")
 
 
+def solardeploy_version() -> str:
+    """The generator's version, as recorded in every generated tree."""
+    return _package_version
+
+
 def _state_entries(layout: StateLayout) -> list[dict[str, str]]:
     return [{"name": n, "unit": u} for n, u in zip(layout.names(), layout.units(), strict=True)]
 
@@ -99,13 +107,24 @@ def model_entry(name: str, model: SymbolicModel, config: Config,
     for fname, function in functions.items():
         doc, io_docs = FUNCTION_DOCS[fname]
         entries.append({
-            "name": fname, "doc": doc, "file": f"{name}/{fname}.casadi", "c_symbol": fname,
+            "name": fname, "doc": doc, "file": f"{name}/{fname}.casadi", "c_symbol": f"{name}_{fname}",
             "inputs": [_io(function, i, True, io_docs) for i in range(function.n_in())],
             "outputs": [_io(function, i, False, io_docs) for i in range(function.n_out())],
         })
     values = model.params.values(config)
     layout = StateLayout(model.n_hinges, model.n_z)
+    parameter_names = list(model.params.names)
+    structure = {"name": name, "state": layout.names(), "parameters": parameter_names,
+                 "functions": [(e["name"], [i["shape"] for i in e["inputs"]],
+                                [o["shape"] for o in e["outputs"]]) for e in entries]}
+    identity = {
+        "generator": f"solardeploy {solardeploy_version()}",
+        "casadi_version": ca.__version__,
+        "structure_hash": hashlib.sha256(json.dumps(structure, sort_keys=True).encode()).hexdigest()[:16],
+        "parameter_order_hash": hashlib.sha256("\n".join(parameter_names).encode()).hexdigest()[:16],
+    }
     return {
+        "identity": identity,
         "panels": model.n_hinges - 1, "hinges": model.n_hinges, "friction_law": model.friction_law,
         "c_source": f"{name}/{name}.c", "c_header": f"{name}/{name}.h",
         "state": _state_entries(layout),

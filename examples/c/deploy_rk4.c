@@ -6,12 +6,16 @@
  *   gcc -std=c99 -O2 -Wall -Wextra -Werror -I../../generated/array3_stribeck \
  *       deploy_rk4.c ../../generated/array3_stribeck/array3_stribeck.c -o deploy_rk4 -lm
  * Run:   ./deploy_rk4 [t_end_s [step_s]]      (defaults: 15 s, 5e-4 s)
- * Prints the final time and state x, one "index value" pair per line (%.17g), then the
- * largest friction-loop residual seen. No control torque (tau_c = 0).
+ * Starts from the stowed state (array3_stribeck_x_stowed) with no control torque (tau_c = 0).
+ * Prints the final time, the final state x as "name value" lines (%.17g), the largest
+ * friction-loop residual seen and, per hinge, whether it ended latched. Expected at 15 s with
+ * the default p: every hinge latched ("latched 1 1 1 1"), residual below 1e-12.
+ * Exits 3 when the linked library is not the model the header describes.
  */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <string.h>
 
 #include "array3_stribeck.h"
 #include "array3_stribeck_parameters.h"
@@ -21,10 +25,10 @@
 
 /* work arrays sized by the generated header; the caller owns them (no global state) */
 typedef struct {
-    const casadi_real *arg[forward_dynamics_SZ_ARG];
-    casadi_real *res[forward_dynamics_SZ_RES];
-    casadi_int iw[forward_dynamics_SZ_IW + 1];
-    casadi_real w[forward_dynamics_SZ_W + 1];
+    const casadi_real *arg[array3_stribeck_forward_dynamics_SZ_ARG];
+    casadi_real *res[array3_stribeck_forward_dynamics_SZ_RES];
+    casadi_int iw[array3_stribeck_forward_dynamics_SZ_IW + 1];
+    casadi_real w[array3_stribeck_forward_dynamics_SZ_W + 1];
     double max_residual;
 } Workspace;
 
@@ -38,7 +42,7 @@ static int derivative(Workspace *ws, const double *x, const double *tau_c, doubl
     ws->res[2] = NULL;  /* friction torques not needed */
     ws->res[3] = &residual;
     ws->res[4] = NULL;
-    if (forward_dynamics(ws->arg, ws->res, ws->iw, ws->w, 0) != 0) return 1;
+    if (array3_stribeck_forward_dynamics(ws->arg, ws->res, ws->iw, ws->w, 0) != 0) return 1;
     if (residual > ws->max_residual) ws->max_residual = residual;
     return 0;
 }
@@ -57,8 +61,11 @@ int main(int argc, char **argv) {
         return 2;
     }
     n_steps = (long)floor(t_end / h + 0.5);
-    x[ARRAY3_STRIBECK_X_QUAT] = 1.0; /* unit quaternion (w, x, y, z): bus axes = inertial axes */
-    for (i = 0; i < NH; ++i) x[ARRAY3_STRIBECK_X_THETA + i] = array3_stribeck_initial_angles[i];
+    if (strcmp(array3_stribeck_structure_hash(), ARRAY3_STRIBECK_STRUCTURE_HASH) != 0) {
+        fprintf(stderr, "the linked library is not the model of array3_stribeck_parameters.h\n");
+        return 3;
+    }
+    for (i = 0; i < NX; ++i) x[i] = array3_stribeck_x_stowed[i];
 
     for (step = 0; step < n_steps; ++step) {
         if (derivative(&ws, x, tau_c, k1)) return 1;
@@ -77,7 +84,14 @@ int main(int argc, char **argv) {
         }
     }
     printf("t %.17g\n", n_steps * h);
-    for (i = 0; i < NX; ++i) printf("%d %.17g\n", i, x[i]);
+    for (i = 0; i < NX; ++i) printf("%s %.17g\n", array3_stribeck_state_names[i], x[i]);
     printf("max_friction_residual %.3g\n", ws.max_residual);
+    printf("latched");  /* above the angle where the latch releases (deployed + x1_offset) */
+    for (i = 0; i < NH; ++i) {
+        const double release = array3_stribeck_p_default[ARRAY3_STRIBECK_P_HINGES_DEPLOYED_ANGLE_0 + i]
+            + array3_stribeck_p_default[ARRAY3_STRIBECK_P_LATCH_X1_OFFSET];
+        printf(" %d", x[ARRAY3_STRIBECK_X_THETA + i] > release);
+    }
+    printf("\n");
     return 0;
 }

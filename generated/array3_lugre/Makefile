@@ -1,19 +1,25 @@
-# Builds the array3_lugre model as a static and a shared library. Needs only a C99 compiler.
+# Builds the array3_lugre model as a static and a shared library into $(BUILD). Needs only a C99
+# compiler. CFLAGS may be set freely (default -O2); -std=c99 and -fPIC are always added.
+# `make WERROR=1` adds -Wall -Wextra -Werror.
 CC ?= cc
-CFLAGS ?= -std=c99 -O2 -Wall -Wextra -Werror
+CFLAGS ?= -O2
+BUILD ?= build
+SRC := $(dir $(lastword $(MAKEFILE_LIST)))
+override CFLAGS += -std=c99 -fPIC $(if $(WERROR),-Wall -Wextra -Werror)
 
-all: libarray3_lugre.a libarray3_lugre.so
+all: $(BUILD)/libarray3_lugre.a $(BUILD)/libarray3_lugre.so
 
-array3_lugre.o: array3_lugre.c array3_lugre.h
-	$(CC) $(CFLAGS) -fPIC -c array3_lugre.c -o array3_lugre.o
+$(BUILD)/array3_lugre.o: $(SRC)array3_lugre.c $(SRC)array3_lugre.h
+	@mkdir -p $(BUILD)
+	$(CC) $(CFLAGS) -c $(SRC)array3_lugre.c -o $@
 
-libarray3_lugre.a: array3_lugre.o
+$(BUILD)/libarray3_lugre.a: $(BUILD)/array3_lugre.o
 	$(AR) rcs $@ $^
 
-libarray3_lugre.so: array3_lugre.o
+$(BUILD)/libarray3_lugre.so: $(BUILD)/array3_lugre.o
 	$(CC) -shared -o $@ $^ -lm
 
 clean:
-	rm -f array3_lugre.o libarray3_lugre.a libarray3_lugre.so
+	rm -f $(BUILD)/array3_lugre.o $(BUILD)/libarray3_lugre.a $(BUILD)/libarray3_lugre.so
 
 .PHONY: all clean

@@ -127,7 +127,7 @@ static const casadi_int casadi_s5[3] = {6, 4, 1};
 static const casadi_int casadi_s6[3] = {1, 1, 1};
 static const casadi_int casadi_s7[3] = {25, 25, 1};
 
-/* mass_matrix:(theta[4],p[84])->(M[10x10]) */
+/* array3_lugre_mass_matrix:(theta[4],p[84])->(M[10x10]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -2970,35 +2970,35 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int array3_lugre_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f0(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int mass_matrix_checkout(void) {
+CASADI_SYMBOL_EXPORT int array3_lugre_mass_matrix_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void mass_matrix_release(int mem) {
+CASADI_SYMBOL_EXPORT void array3_lugre_mass_matrix_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void mass_matrix_incref(void) {
+CASADI_SYMBOL_EXPORT void array3_lugre_mass_matrix_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void mass_matrix_decref(void) {
+CASADI_SYMBOL_EXPORT void array3_lugre_mass_matrix_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int mass_matrix_n_in(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int array3_lugre_mass_matrix_n_in(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_int mass_matrix_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int array3_lugre_mass_matrix_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real mass_matrix_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real array3_lugre_mass_matrix_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* mass_matrix_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* array3_lugre_mass_matrix_name_in(casadi_int i) {
   switch (i) {
     case 0: return "theta";
     case 1: return "p";
@@ -3006,14 +3006,14 @@ CASADI_SYMBOL_EXPORT const char* mass_matrix_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* mass_matrix_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* array3_lugre_mass_matrix_name_out(casadi_int i) {
   switch (i) {
     case 0: return "M";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* mass_matrix_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* array3_lugre_mass_matrix_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s1;
@@ -3021,14 +3021,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* mass_matrix_sparsity_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* mass_matrix_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* array3_lugre_mass_matrix_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s2;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT int mass_matrix_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int array3_lugre_mass_matrix_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
@@ -3036,7 +3036,7 @@ CASADI_SYMBOL_EXPORT int mass_matrix_work(casadi_int *sz_arg, casadi_int* sz_res
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int mass_matrix_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int array3_lugre_mass_matrix_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -3044,7 +3044,7 @@ CASADI_SYMBOL_EXPORT int mass_matrix_work_bytes(casadi_int *sz_arg, casadi_int* 
   return 0;
 }
 
-/* forward_dynamics:(x[25],tau_c[3],p[84])->(x_dot[25],wrench[6x4],tau_friction[4],friction_residual,tau_latch[4]) */
+/* array3_lugre_forward_dynamics:(x[25],tau_c[3],p[84])->(x_dot[25],wrench[6x4],tau_friction[4],friction_residual,tau_latch[4]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -15340,35 +15340,35 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int forward_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int array3_lugre_forward_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f1(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int forward_dynamics_checkout(void) {
+CASADI_SYMBOL_EXPORT int array3_lugre_forward_dynamics_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void forward_dynamics_release(int mem) {
+CASADI_SYMBOL_EXPORT void array3_lugre_forward_dynamics_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void forward_dynamics_incref(void) {
+CASADI_SYMBOL_EXPORT void array3_lugre_forward_dynamics_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void forward_dynamics_decref(void) {
+CASADI_SYMBOL_EXPORT void array3_lugre_forward_dynamics_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int forward_dynamics_n_in(void) { return 3;}
+CASADI_SYMBOL_EXPORT casadi_int array3_lugre_forward_dynamics_n_in(void) { return 3;}
 
-CASADI_SYMBOL_EXPORT casadi_int forward_dynamics_n_out(void) { return 5;}
+CASADI_SYMBOL_EXPORT casadi_int array3_lugre_forward_dynamics_n_out(void) { return 5;}
 
-CASADI_SYMBOL_EXPORT casadi_real forward_dynamics_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real array3_lugre_forward_dynamics_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* forward_dynamics_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* array3_lugre_forward_dynamics_name_in(casadi_int i) {
   switch (i) {
     case 0: return "x";
     case 1: return "tau_c";
@@ -15377,7 +15377,7 @@ CASADI_SYMBOL_EXPORT const char* forward_dynamics_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* forward_dynamics_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* array3_lugre_forward_dynamics_name_out(casadi_int i) {
   switch (i) {
     case 0: return "x_dot";
     case 1: return "wrench";
@@ -15388,7 +15388,7 @@ CASADI_SYMBOL_EXPORT const char* forward_dynamics_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* forward_dynamics_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* array3_lugre_forward_dynamics_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s3;
     case 1: return casadi_s4;
@@ -15397,7 +15397,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* forward_dynamics_sparsity_in(casadi_int i
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* forward_dynamics_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* array3_lugre_forward_dynamics_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s3;
     case 1: return casadi_s5;
@@ -15408,7 +15408,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* forward_dynamics_sparsity_out(casadi_int 
   }
 }
 
-CASADI_SYMBOL_EXPORT int forward_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int array3_lugre_forward_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 3;
   if (sz_res) *sz_res = 5;
   if (sz_iw) *sz_iw = 0;
@@ -15416,7 +15416,7 @@ CASADI_SYMBOL_EXPORT int forward_dynamics_work(casadi_int *sz_arg, casadi_int* s
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int forward_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int array3_lugre_forward_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 5*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -15424,7 +15424,7 @@ CASADI_SYMBOL_EXPORT int forward_dynamics_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* implicit_dynamics:(x[25],x_dot[25],tau_c[3],p[84])->(residual[25]) */
+/* array3_lugre_implicit_dynamics:(x[25],x_dot[25],tau_c[3],p[84])->(residual[25]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -22426,35 +22426,35 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int implicit_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int array3_lugre_implicit_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f2(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int implicit_dynamics_checkout(void) {
+CASADI_SYMBOL_EXPORT int array3_lugre_implicit_dynamics_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void implicit_dynamics_release(int mem) {
+CASADI_SYMBOL_EXPORT void array3_lugre_implicit_dynamics_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void implicit_dynamics_incref(void) {
+CASADI_SYMBOL_EXPORT void array3_lugre_implicit_dynamics_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void implicit_dynamics_decref(void) {
+CASADI_SYMBOL_EXPORT void array3_lugre_implicit_dynamics_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int implicit_dynamics_n_in(void) { return 4;}
+CASADI_SYMBOL_EXPORT casadi_int array3_lugre_implicit_dynamics_n_in(void) { return 4;}
 
-CASADI_SYMBOL_EXPORT casadi_int implicit_dynamics_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int array3_lugre_implicit_dynamics_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real implicit_dynamics_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real array3_lugre_implicit_dynamics_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* implicit_dynamics_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* array3_lugre_implicit_dynamics_name_in(casadi_int i) {
   switch (i) {
     case 0: return "x";
     case 1: return "x_dot";
@@ -22464,14 +22464,14 @@ CASADI_SYMBOL_EXPORT const char* implicit_dynamics_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* implicit_dynamics_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* array3_lugre_implicit_dynamics_name_out(casadi_int i) {
   switch (i) {
     case 0: return "residual";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* implicit_dynamics_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* array3_lugre_implicit_dynamics_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s3;
     case 1: return casadi_s3;
@@ -22481,14 +22481,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* implicit_dynamics_sparsity_in(casadi_int 
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* implicit_dynamics_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* array3_lugre_implicit_dynamics_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s3;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT int implicit_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int array3_lugre_implicit_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 4;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
@@ -22496,7 +22496,7 @@ CASADI_SYMBOL_EXPORT int implicit_dynamics_work(casadi_int *sz_arg, casadi_int* 
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int implicit_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int array3_lugre_implicit_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -22504,7 +22504,7 @@ CASADI_SYMBOL_EXPORT int implicit_dynamics_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* implicit_dynamics_jacobian:(x[25],x_dot[25],tau_c[3],p[84])->(d_residual_d_x[25x25],d_residual_d_x_dot[25x25]) */
+/* array3_lugre_implicit_dynamics_jacobian:(x[25],x_dot[25],tau_c[3],p[84])->(d_residual_d_x[25x25],d_residual_d_x_dot[25x25]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0000, a0001, a0002, a0003, a0004, a0005, a0006, a0007, a0008, a0009, a0010, a0011;
@@ -61177,35 +61177,35 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int implicit_dynamics_jacobian(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int array3_lugre_implicit_dynamics_jacobian(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f3(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int implicit_dynamics_jacobian_checkout(void) {
+CASADI_SYMBOL_EXPORT int array3_lugre_implicit_dynamics_jacobian_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void implicit_dynamics_jacobian_release(int mem) {
+CASADI_SYMBOL_EXPORT void array3_lugre_implicit_dynamics_jacobian_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void implicit_dynamics_jacobian_incref(void) {
+CASADI_SYMBOL_EXPORT void array3_lugre_implicit_dynamics_jacobian_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void implicit_dynamics_jacobian_decref(void) {
+CASADI_SYMBOL_EXPORT void array3_lugre_implicit_dynamics_jacobian_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int implicit_dynamics_jacobian_n_in(void) { return 4;}
+CASADI_SYMBOL_EXPORT casadi_int array3_lugre_implicit_dynamics_jacobian_n_in(void) { return 4;}
 
-CASADI_SYMBOL_EXPORT casadi_int implicit_dynamics_jacobian_n_out(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int array3_lugre_implicit_dynamics_jacobian_n_out(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_real implicit_dynamics_jacobian_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real array3_lugre_implicit_dynamics_jacobian_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* implicit_dynamics_jacobian_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* array3_lugre_implicit_dynamics_jacobian_name_in(casadi_int i) {
   switch (i) {
     case 0: return "x";
     case 1: return "x_dot";
@@ -61215,7 +61215,7 @@ CASADI_SYMBOL_EXPORT const char* implicit_dynamics_jacobian_name_in(casadi_int i
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* implicit_dynamics_jacobian_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* array3_lugre_implicit_dynamics_jacobian_name_out(casadi_int i) {
   switch (i) {
     case 0: return "d_residual_d_x";
     case 1: return "d_residual_d_x_dot";
@@ -61223,7 +61223,7 @@ CASADI_SYMBOL_EXPORT const char* implicit_dynamics_jacobian_name_out(casadi_int 
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* implicit_dynamics_jacobian_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* array3_lugre_implicit_dynamics_jacobian_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s3;
     case 1: return casadi_s3;
@@ -61233,7 +61233,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* implicit_dynamics_jacobian_sparsity_in(ca
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* implicit_dynamics_jacobian_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* array3_lugre_implicit_dynamics_jacobian_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s7;
     case 1: return casadi_s7;
@@ -61241,7 +61241,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* implicit_dynamics_jacobian_sparsity_out(c
   }
 }
 
-CASADI_SYMBOL_EXPORT int implicit_dynamics_jacobian_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int array3_lugre_implicit_dynamics_jacobian_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 4;
   if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
@@ -61249,7 +61249,7 @@ CASADI_SYMBOL_EXPORT int implicit_dynamics_jacobian_work(casadi_int *sz_arg, cas
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int implicit_dynamics_jacobian_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int array3_lugre_implicit_dynamics_jacobian_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -61257,7 +61257,7 @@ CASADI_SYMBOL_EXPORT int implicit_dynamics_jacobian_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* energy:(x[25],p[84])->(kinetic,potential) */
+/* array3_lugre_energy:(x[25],p[84])->(kinetic,potential) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -61872,35 +61872,35 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int array3_lugre_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f4(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int energy_checkout(void) {
+CASADI_SYMBOL_EXPORT int array3_lugre_energy_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void energy_release(int mem) {
+CASADI_SYMBOL_EXPORT void array3_lugre_energy_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void energy_incref(void) {
+CASADI_SYMBOL_EXPORT void array3_lugre_energy_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void energy_decref(void) {
+CASADI_SYMBOL_EXPORT void array3_lugre_energy_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int energy_n_in(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int array3_lugre_energy_n_in(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_int energy_n_out(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int array3_lugre_energy_n_out(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_real energy_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real array3_lugre_energy_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* energy_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* array3_lugre_energy_name_in(casadi_int i) {
   switch (i) {
     case 0: return "x";
     case 1: return "p";
@@ -61908,7 +61908,7 @@ CASADI_SYMBOL_EXPORT const char* energy_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* energy_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* array3_lugre_energy_name_out(casadi_int i) {
   switch (i) {
     case 0: return "kinetic";
     case 1: return "potential";
@@ -61916,7 +61916,7 @@ CASADI_SYMBOL_EXPORT const char* energy_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* energy_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* array3_lugre_energy_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s3;
     case 1: return casadi_s1;
@@ -61924,7 +61924,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* energy_sparsity_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* energy_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* array3_lugre_energy_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s6;
     case 1: return casadi_s6;
@@ -61932,7 +61932,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* energy_sparsity_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT int energy_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int array3_lugre_energy_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2;
   if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
@@ -61940,7 +61940,7 @@ CASADI_SYMBOL_EXPORT int energy_work(casadi_int *sz_arg, casadi_int* sz_res, cas
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int array3_lugre_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -61948,7 +61948,7 @@ CASADI_SYMBOL_EXPORT int energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_re
   return 0;
 }
 
-/* momentum:(x[25],p[84])->(linear[3],angular[3]) */
+/* array3_lugre_momentum:(x[25],p[84])->(linear[3],angular[3]) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -62963,35 +62963,35 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int momentum(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int array3_lugre_momentum(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f5(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int momentum_checkout(void) {
+CASADI_SYMBOL_EXPORT int array3_lugre_momentum_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void momentum_release(int mem) {
+CASADI_SYMBOL_EXPORT void array3_lugre_momentum_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void momentum_incref(void) {
+CASADI_SYMBOL_EXPORT void array3_lugre_momentum_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void momentum_decref(void) {
+CASADI_SYMBOL_EXPORT void array3_lugre_momentum_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int momentum_n_in(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int array3_lugre_momentum_n_in(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_int momentum_n_out(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int array3_lugre_momentum_n_out(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_real momentum_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real array3_lugre_momentum_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* momentum_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* array3_lugre_momentum_name_in(casadi_int i) {
   switch (i) {
     case 0: return "x";
     case 1: return "p";
@@ -62999,7 +62999,7 @@ CASADI_SYMBOL_EXPORT const char* momentum_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* momentum_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* array3_lugre_momentum_name_out(casadi_int i) {
   switch (i) {
     case 0: return "linear";
     case 1: return "angular";
@@ -63007,7 +63007,7 @@ CASADI_SYMBOL_EXPORT const char* momentum_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* momentum_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* array3_lugre_momentum_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s3;
     case 1: return casadi_s1;
@@ -63015,7 +63015,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* momentum_sparsity_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* momentum_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* array3_lugre_momentum_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s4;
     case 1: return casadi_s4;
@@ -63023,7 +63023,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* momentum_sparsity_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT int momentum_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int array3_lugre_momentum_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2;
   if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
@@ -63031,7 +63031,7 @@ CASADI_SYMBOL_EXPORT int momentum_work(casadi_int *sz_arg, casadi_int* sz_res, c
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int momentum_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int array3_lugre_momentum_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -63039,7 +63039,7 @@ CASADI_SYMBOL_EXPORT int momentum_work_bytes(casadi_int *sz_arg, casadi_int* sz_
   return 0;
 }
 
-/* controller:(e[3],e_dot[3],p[84])->(tau_c[3]) */
+/* array3_lugre_controller:(e[3],e_dot[3],p[84])->(tau_c[3]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -66232,35 +66232,35 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int controller(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int array3_lugre_controller(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f6(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int controller_checkout(void) {
+CASADI_SYMBOL_EXPORT int array3_lugre_controller_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void controller_release(int mem) {
+CASADI_SYMBOL_EXPORT void array3_lugre_controller_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void controller_incref(void) {
+CASADI_SYMBOL_EXPORT void array3_lugre_controller_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void controller_decref(void) {
+CASADI_SYMBOL_EXPORT void array3_lugre_controller_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int controller_n_in(void) { return 3;}
+CASADI_SYMBOL_EXPORT casadi_int array3_lugre_controller_n_in(void) { return 3;}
 
-CASADI_SYMBOL_EXPORT casadi_int controller_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int array3_lugre_controller_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real controller_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real array3_lugre_controller_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* controller_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* array3_lugre_controller_name_in(casadi_int i) {
   switch (i) {
     case 0: return "e";
     case 1: return "e_dot";
@@ -66269,14 +66269,14 @@ CASADI_SYMBOL_EXPORT const char* controller_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* controller_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* array3_lugre_controller_name_out(casadi_int i) {
   switch (i) {
     case 0: return "tau_c";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* controller_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* array3_lugre_controller_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s4;
     case 1: return casadi_s4;
@@ -66285,14 +66285,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* controller_sparsity_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* controller_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* array3_lugre_controller_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s4;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT int controller_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int array3_lugre_controller_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 3;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
@@ -66300,7 +66300,7 @@ CASADI_SYMBOL_EXPORT int controller_work(casadi_int *sz_arg, casadi_int* sz_res,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int controller_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int array3_lugre_controller_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -66308,7 +66308,7 @@ CASADI_SYMBOL_EXPORT int controller_work_bytes(casadi_int *sz_arg, casadi_int* s
   return 0;
 }
 
-/* pd_controller:(e[3],e_dot[3],p[84])->(tau_c[3]) */
+/* array3_lugre_pd_controller:(e[3],e_dot[3],p[84])->(tau_c[3]) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3, a4;
@@ -66350,35 +66350,35 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int pd_controller(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int array3_lugre_pd_controller(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f7(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int pd_controller_checkout(void) {
+CASADI_SYMBOL_EXPORT int array3_lugre_pd_controller_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void pd_controller_release(int mem) {
+CASADI_SYMBOL_EXPORT void array3_lugre_pd_controller_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void pd_controller_incref(void) {
+CASADI_SYMBOL_EXPORT void array3_lugre_pd_controller_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void pd_controller_decref(void) {
+CASADI_SYMBOL_EXPORT void array3_lugre_pd_controller_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int pd_controller_n_in(void) { return 3;}
+CASADI_SYMBOL_EXPORT casadi_int array3_lugre_pd_controller_n_in(void) { return 3;}
 
-CASADI_SYMBOL_EXPORT casadi_int pd_controller_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int array3_lugre_pd_controller_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real pd_controller_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real array3_lugre_pd_controller_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* pd_controller_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* array3_lugre_pd_controller_name_in(casadi_int i) {
   switch (i) {
     case 0: return "e";
     case 1: return "e_dot";
@@ -66387,14 +66387,14 @@ CASADI_SYMBOL_EXPORT const char* pd_controller_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* pd_controller_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* array3_lugre_pd_controller_name_out(casadi_int i) {
   switch (i) {
     case 0: return "tau_c";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* pd_controller_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* array3_lugre_pd_controller_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s4;
     case 1: return casadi_s4;
@@ -66403,14 +66403,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* pd_controller_sparsity_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* pd_controller_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* array3_lugre_pd_controller_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s4;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT int pd_controller_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int array3_lugre_pd_controller_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 3;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
@@ -66418,7 +66418,7 @@ CASADI_SYMBOL_EXPORT int pd_controller_work(casadi_int *sz_arg, casadi_int* sz_r
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int pd_controller_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int array3_lugre_pd_controller_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -66426,7 +66426,7 @@ CASADI_SYMBOL_EXPORT int pd_controller_work_bytes(casadi_int *sz_arg, casadi_int
   return 0;
 }
 
-/* controller_smooth:(e[3],e_dot[3],p[84])->(tau_c[3]) */
+/* array3_lugre_controller_smooth:(e[3],e_dot[3],p[84])->(tau_c[3]) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -67511,35 +67511,35 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int controller_smooth(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int array3_lugre_controller_smooth(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f8(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int controller_smooth_checkout(void) {
+CASADI_SYMBOL_EXPORT int array3_lugre_controller_smooth_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void controller_smooth_release(int mem) {
+CASADI_SYMBOL_EXPORT void array3_lugre_controller_smooth_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void controller_smooth_incref(void) {
+CASADI_SYMBOL_EXPORT void array3_lugre_controller_smooth_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void controller_smooth_decref(void) {
+CASADI_SYMBOL_EXPORT void array3_lugre_controller_smooth_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int controller_smooth_n_in(void) { return 3;}
+CASADI_SYMBOL_EXPORT casadi_int array3_lugre_controller_smooth_n_in(void) { return 3;}
 
-CASADI_SYMBOL_EXPORT casadi_int controller_smooth_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int array3_lugre_controller_smooth_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real controller_smooth_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real array3_lugre_controller_smooth_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* controller_smooth_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* array3_lugre_controller_smooth_name_in(casadi_int i) {
   switch (i) {
     case 0: return "e";
     case 1: return "e_dot";
@@ -67548,14 +67548,14 @@ CASADI_SYMBOL_EXPORT const char* controller_smooth_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* controller_smooth_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* array3_lugre_controller_smooth_name_out(casadi_int i) {
   switch (i) {
     case 0: return "tau_c";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* controller_smooth_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* array3_lugre_controller_smooth_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s4;
     case 1: return casadi_s4;
@@ -67564,14 +67564,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* controller_smooth_sparsity_in(casadi_int 
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* controller_smooth_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* array3_lugre_controller_smooth_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s4;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT int controller_smooth_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int array3_lugre_controller_smooth_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 3;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
@@ -67579,7 +67579,7 @@ CASADI_SYMBOL_EXPORT int controller_smooth_work(casadi_int *sz_arg, casadi_int* 
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int controller_smooth_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int array3_lugre_controller_smooth_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -67587,7 +67587,7 @@ CASADI_SYMBOL_EXPORT int controller_smooth_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* attitude_error:(quat[4],quat_ref[4])->(e[3]) */
+/* array3_lugre_attitude_error:(quat[4],quat_ref[4])->(e[3]) */
 static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -67668,35 +67668,35 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int attitude_error(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int array3_lugre_attitude_error(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f9(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int attitude_error_checkout(void) {
+CASADI_SYMBOL_EXPORT int array3_lugre_attitude_error_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void attitude_error_release(int mem) {
+CASADI_SYMBOL_EXPORT void array3_lugre_attitude_error_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void attitude_error_incref(void) {
+CASADI_SYMBOL_EXPORT void array3_lugre_attitude_error_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void attitude_error_decref(void) {
+CASADI_SYMBOL_EXPORT void array3_lugre_attitude_error_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int attitude_error_n_in(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int array3_lugre_attitude_error_n_in(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_int attitude_error_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int array3_lugre_attitude_error_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real attitude_error_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real array3_lugre_attitude_error_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* attitude_error_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* array3_lugre_attitude_error_name_in(casadi_int i) {
   switch (i) {
     case 0: return "quat";
     case 1: return "quat_ref";
@@ -67704,14 +67704,14 @@ CASADI_SYMBOL_EXPORT const char* attitude_error_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* attitude_error_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* array3_lugre_attitude_error_name_out(casadi_int i) {
   switch (i) {
     case 0: return "e";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* attitude_error_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* array3_lugre_attitude_error_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s0;
@@ -67719,14 +67719,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* attitude_error_sparsity_in(casadi_int i) 
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* attitude_error_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* array3_lugre_attitude_error_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s4;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT int attitude_error_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int array3_lugre_attitude_error_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
@@ -67734,7 +67734,7 @@ CASADI_SYMBOL_EXPORT int attitude_error_work(casadi_int *sz_arg, casadi_int* sz_
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int attitude_error_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int array3_lugre_attitude_error_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -67746,3 +67746,7 @@ CASADI_SYMBOL_EXPORT int attitude_error_work_bytes(casadi_int *sz_arg, casadi_in
 #ifdef __cplusplus
 } /* extern "C" */
 #endif
+
+/* model identity (solardeploy) */
+const char *array3_lugre_structure_hash(void) { return "c97659ba8d87498c"; }
+const char *array3_lugre_parameter_order_hash(void) { return "5bd08d7cbebb3eeb"; }

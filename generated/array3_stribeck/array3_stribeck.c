@@ -124,7 +124,7 @@ static const casadi_int casadi_s5[3] = {6, 4, 1};
 static const casadi_int casadi_s6[3] = {1, 1, 1};
 static const casadi_int casadi_s7[3] = {21, 21, 1};
 
-/* mass_matrix:(theta[4],p[83])->(M[10x10]) */
+/* array3_stribeck_mass_matrix:(theta[4],p[83])->(M[10x10]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -2967,35 +2967,35 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int array3_stribeck_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f0(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int mass_matrix_checkout(void) {
+CASADI_SYMBOL_EXPORT int array3_stribeck_mass_matrix_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void mass_matrix_release(int mem) {
+CASADI_SYMBOL_EXPORT void array3_stribeck_mass_matrix_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void mass_matrix_incref(void) {
+CASADI_SYMBOL_EXPORT void array3_stribeck_mass_matrix_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void mass_matrix_decref(void) {
+CASADI_SYMBOL_EXPORT void array3_stribeck_mass_matrix_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int mass_matrix_n_in(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int array3_stribeck_mass_matrix_n_in(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_int mass_matrix_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int array3_stribeck_mass_matrix_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real mass_matrix_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real array3_stribeck_mass_matrix_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* mass_matrix_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* array3_stribeck_mass_matrix_name_in(casadi_int i) {
   switch (i) {
     case 0: return "theta";
     case 1: return "p";
@@ -3003,14 +3003,14 @@ CASADI_SYMBOL_EXPORT const char* mass_matrix_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* mass_matrix_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* array3_stribeck_mass_matrix_name_out(casadi_int i) {
   switch (i) {
     case 0: return "M";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* mass_matrix_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* array3_stribeck_mass_matrix_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s1;
@@ -3018,14 +3018,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* mass_matrix_sparsity_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* mass_matrix_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* array3_stribeck_mass_matrix_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s2;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT int mass_matrix_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int array3_stribeck_mass_matrix_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
@@ -3033,7 +3033,7 @@ CASADI_SYMBOL_EXPORT int mass_matrix_work(casadi_int *sz_arg, casadi_int* sz_res
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int mass_matrix_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int array3_stribeck_mass_matrix_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -3041,7 +3041,7 @@ CASADI_SYMBOL_EXPORT int mass_matrix_work_bytes(casadi_int *sz_arg, casadi_int* 
   return 0;
 }
 
-/* forward_dynamics:(x[21],tau_c[3],p[83])->(x_dot[21],wrench[6x4],tau_friction[4],friction_residual,tau_latch[4]) */
+/* array3_stribeck_forward_dynamics:(x[21],tau_c[3],p[83])->(x_dot[21],wrench[6x4],tau_friction[4],friction_residual,tau_latch[4]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -15324,35 +15324,35 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int forward_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int array3_stribeck_forward_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f1(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int forward_dynamics_checkout(void) {
+CASADI_SYMBOL_EXPORT int array3_stribeck_forward_dynamics_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void forward_dynamics_release(int mem) {
+CASADI_SYMBOL_EXPORT void array3_stribeck_forward_dynamics_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void forward_dynamics_incref(void) {
+CASADI_SYMBOL_EXPORT void array3_stribeck_forward_dynamics_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void forward_dynamics_decref(void) {
+CASADI_SYMBOL_EXPORT void array3_stribeck_forward_dynamics_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int forward_dynamics_n_in(void) { return 3;}
+CASADI_SYMBOL_EXPORT casadi_int array3_stribeck_forward_dynamics_n_in(void) { return 3;}
 
-CASADI_SYMBOL_EXPORT casadi_int forward_dynamics_n_out(void) { return 5;}
+CASADI_SYMBOL_EXPORT casadi_int array3_stribeck_forward_dynamics_n_out(void) { return 5;}
 
-CASADI_SYMBOL_EXPORT casadi_real forward_dynamics_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real array3_stribeck_forward_dynamics_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* forward_dynamics_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* array3_stribeck_forward_dynamics_name_in(casadi_int i) {
   switch (i) {
     case 0: return "x";
     case 1: return "tau_c";
@@ -15361,7 +15361,7 @@ CASADI_SYMBOL_EXPORT const char* forward_dynamics_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* forward_dynamics_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* array3_stribeck_forward_dynamics_name_out(casadi_int i) {
   switch (i) {
     case 0: return "x_dot";
     case 1: return "wrench";
@@ -15372,7 +15372,7 @@ CASADI_SYMBOL_EXPORT const char* forward_dynamics_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* forward_dynamics_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* array3_stribeck_forward_dynamics_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s3;
     case 1: return casadi_s4;
@@ -15381,7 +15381,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* forward_dynamics_sparsity_in(casadi_int i
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* forward_dynamics_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* array3_stribeck_forward_dynamics_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s3;
     case 1: return casadi_s5;
@@ -15392,7 +15392,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* forward_dynamics_sparsity_out(casadi_int 
   }
 }
 
-CASADI_SYMBOL_EXPORT int forward_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int array3_stribeck_forward_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 3;
   if (sz_res) *sz_res = 5;
   if (sz_iw) *sz_iw = 0;
@@ -15400,7 +15400,7 @@ CASADI_SYMBOL_EXPORT int forward_dynamics_work(casadi_int *sz_arg, casadi_int* s
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int forward_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int array3_stribeck_forward_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 5*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -15408,7 +15408,7 @@ CASADI_SYMBOL_EXPORT int forward_dynamics_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* implicit_dynamics:(x[21],x_dot[21],tau_c[3],p[83])->(residual[21]) */
+/* array3_stribeck_implicit_dynamics:(x[21],x_dot[21],tau_c[3],p[83])->(residual[21]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -22373,35 +22373,35 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int implicit_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int array3_stribeck_implicit_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f2(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int implicit_dynamics_checkout(void) {
+CASADI_SYMBOL_EXPORT int array3_stribeck_implicit_dynamics_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void implicit_dynamics_release(int mem) {
+CASADI_SYMBOL_EXPORT void array3_stribeck_implicit_dynamics_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void implicit_dynamics_incref(void) {
+CASADI_SYMBOL_EXPORT void array3_stribeck_implicit_dynamics_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void implicit_dynamics_decref(void) {
+CASADI_SYMBOL_EXPORT void array3_stribeck_implicit_dynamics_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int implicit_dynamics_n_in(void) { return 4;}
+CASADI_SYMBOL_EXPORT casadi_int array3_stribeck_implicit_dynamics_n_in(void) { return 4;}
 
-CASADI_SYMBOL_EXPORT casadi_int implicit_dynamics_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int array3_stribeck_implicit_dynamics_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real implicit_dynamics_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real array3_stribeck_implicit_dynamics_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* implicit_dynamics_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* array3_stribeck_implicit_dynamics_name_in(casadi_int i) {
   switch (i) {
     case 0: return "x";
     case 1: return "x_dot";
@@ -22411,14 +22411,14 @@ CASADI_SYMBOL_EXPORT const char* implicit_dynamics_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* implicit_dynamics_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* array3_stribeck_implicit_dynamics_name_out(casadi_int i) {
   switch (i) {
     case 0: return "residual";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* implicit_dynamics_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* array3_stribeck_implicit_dynamics_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s3;
     case 1: return casadi_s3;
@@ -22428,14 +22428,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* implicit_dynamics_sparsity_in(casadi_int 
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* implicit_dynamics_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* array3_stribeck_implicit_dynamics_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s3;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT int implicit_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int array3_stribeck_implicit_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 4;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
@@ -22443,7 +22443,7 @@ CASADI_SYMBOL_EXPORT int implicit_dynamics_work(casadi_int *sz_arg, casadi_int* 
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int implicit_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int array3_stribeck_implicit_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -22451,7 +22451,7 @@ CASADI_SYMBOL_EXPORT int implicit_dynamics_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* implicit_dynamics_jacobian:(x[21],x_dot[21],tau_c[3],p[83])->(d_residual_d_x[21x21],d_residual_d_x_dot[21x21]) */
+/* array3_stribeck_implicit_dynamics_jacobian:(x[21],x_dot[21],tau_c[3],p[83])->(d_residual_d_x[21x21],d_residual_d_x_dot[21x21]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0000, a0001, a0002, a0003, a0004, a0005, a0006, a0007, a0008, a0009, a0010, a0011;
@@ -60786,35 +60786,35 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int implicit_dynamics_jacobian(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int array3_stribeck_implicit_dynamics_jacobian(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f3(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int implicit_dynamics_jacobian_checkout(void) {
+CASADI_SYMBOL_EXPORT int array3_stribeck_implicit_dynamics_jacobian_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void implicit_dynamics_jacobian_release(int mem) {
+CASADI_SYMBOL_EXPORT void array3_stribeck_implicit_dynamics_jacobian_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void implicit_dynamics_jacobian_incref(void) {
+CASADI_SYMBOL_EXPORT void array3_stribeck_implicit_dynamics_jacobian_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void implicit_dynamics_jacobian_decref(void) {
+CASADI_SYMBOL_EXPORT void array3_stribeck_implicit_dynamics_jacobian_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int implicit_dynamics_jacobian_n_in(void) { return 4;}
+CASADI_SYMBOL_EXPORT casadi_int array3_stribeck_implicit_dynamics_jacobian_n_in(void) { return 4;}
 
-CASADI_SYMBOL_EXPORT casadi_int implicit_dynamics_jacobian_n_out(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int array3_stribeck_implicit_dynamics_jacobian_n_out(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_real implicit_dynamics_jacobian_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real array3_stribeck_implicit_dynamics_jacobian_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* implicit_dynamics_jacobian_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* array3_stribeck_implicit_dynamics_jacobian_name_in(casadi_int i) {
   switch (i) {
     case 0: return "x";
     case 1: return "x_dot";
@@ -60824,7 +60824,7 @@ CASADI_SYMBOL_EXPORT const char* implicit_dynamics_jacobian_name_in(casadi_int i
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* implicit_dynamics_jacobian_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* array3_stribeck_implicit_dynamics_jacobian_name_out(casadi_int i) {
   switch (i) {
     case 0: return "d_residual_d_x";
     case 1: return "d_residual_d_x_dot";
@@ -60832,7 +60832,7 @@ CASADI_SYMBOL_EXPORT const char* implicit_dynamics_jacobian_name_out(casadi_int 
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* implicit_dynamics_jacobian_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* array3_stribeck_implicit_dynamics_jacobian_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s3;
     case 1: return casadi_s3;
@@ -60842,7 +60842,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* implicit_dynamics_jacobian_sparsity_in(ca
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* implicit_dynamics_jacobian_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* array3_stribeck_implicit_dynamics_jacobian_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s7;
     case 1: return casadi_s7;
@@ -60850,7 +60850,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* implicit_dynamics_jacobian_sparsity_out(c
   }
 }
 
-CASADI_SYMBOL_EXPORT int implicit_dynamics_jacobian_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int array3_stribeck_implicit_dynamics_jacobian_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 4;
   if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
@@ -60858,7 +60858,7 @@ CASADI_SYMBOL_EXPORT int implicit_dynamics_jacobian_work(casadi_int *sz_arg, cas
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int implicit_dynamics_jacobian_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int array3_stribeck_implicit_dynamics_jacobian_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -60866,7 +60866,7 @@ CASADI_SYMBOL_EXPORT int implicit_dynamics_jacobian_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* energy:(x[21],p[83])->(kinetic,potential) */
+/* array3_stribeck_energy:(x[21],p[83])->(kinetic,potential) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -61481,35 +61481,35 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int array3_stribeck_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f4(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int energy_checkout(void) {
+CASADI_SYMBOL_EXPORT int array3_stribeck_energy_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void energy_release(int mem) {
+CASADI_SYMBOL_EXPORT void array3_stribeck_energy_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void energy_incref(void) {
+CASADI_SYMBOL_EXPORT void array3_stribeck_energy_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void energy_decref(void) {
+CASADI_SYMBOL_EXPORT void array3_stribeck_energy_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int energy_n_in(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int array3_stribeck_energy_n_in(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_int energy_n_out(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int array3_stribeck_energy_n_out(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_real energy_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real array3_stribeck_energy_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* energy_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* array3_stribeck_energy_name_in(casadi_int i) {
   switch (i) {
     case 0: return "x";
     case 1: return "p";
@@ -61517,7 +61517,7 @@ CASADI_SYMBOL_EXPORT const char* energy_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* energy_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* array3_stribeck_energy_name_out(casadi_int i) {
   switch (i) {
     case 0: return "kinetic";
     case 1: return "potential";
@@ -61525,7 +61525,7 @@ CASADI_SYMBOL_EXPORT const char* energy_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* energy_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* array3_stribeck_energy_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s3;
     case 1: return casadi_s1;
@@ -61533,7 +61533,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* energy_sparsity_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* energy_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* array3_stribeck_energy_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s6;
     case 1: return casadi_s6;
@@ -61541,7 +61541,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* energy_sparsity_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT int energy_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int array3_stribeck_energy_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2;
   if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
@@ -61549,7 +61549,7 @@ CASADI_SYMBOL_EXPORT int energy_work(casadi_int *sz_arg, casadi_int* sz_res, cas
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int array3_stribeck_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -61557,7 +61557,7 @@ CASADI_SYMBOL_EXPORT int energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_re
   return 0;
 }
 
-/* momentum:(x[21],p[83])->(linear[3],angular[3]) */
+/* array3_stribeck_momentum:(x[21],p[83])->(linear[3],angular[3]) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -62572,35 +62572,35 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int momentum(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int array3_stribeck_momentum(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f5(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int momentum_checkout(void) {
+CASADI_SYMBOL_EXPORT int array3_stribeck_momentum_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void momentum_release(int mem) {
+CASADI_SYMBOL_EXPORT void array3_stribeck_momentum_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void momentum_incref(void) {
+CASADI_SYMBOL_EXPORT void array3_stribeck_momentum_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void momentum_decref(void) {
+CASADI_SYMBOL_EXPORT void array3_stribeck_momentum_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int momentum_n_in(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int array3_stribeck_momentum_n_in(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_int momentum_n_out(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int array3_stribeck_momentum_n_out(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_real momentum_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real array3_stribeck_momentum_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* momentum_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* array3_stribeck_momentum_name_in(casadi_int i) {
   switch (i) {
     case 0: return "x";
     case 1: return "p";
@@ -62608,7 +62608,7 @@ CASADI_SYMBOL_EXPORT const char* momentum_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* momentum_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* array3_stribeck_momentum_name_out(casadi_int i) {
   switch (i) {
     case 0: return "linear";
     case 1: return "angular";
@@ -62616,7 +62616,7 @@ CASADI_SYMBOL_EXPORT const char* momentum_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* momentum_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* array3_stribeck_momentum_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s3;
     case 1: return casadi_s1;
@@ -62624,7 +62624,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* momentum_sparsity_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* momentum_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* array3_stribeck_momentum_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s4;
     case 1: return casadi_s4;
@@ -62632,7 +62632,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* momentum_sparsity_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT int momentum_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int array3_stribeck_momentum_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2;
   if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
@@ -62640,7 +62640,7 @@ CASADI_SYMBOL_EXPORT int momentum_work(casadi_int *sz_arg, casadi_int* sz_res, c
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int momentum_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int array3_stribeck_momentum_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -62648,7 +62648,7 @@ CASADI_SYMBOL_EXPORT int momentum_work_bytes(casadi_int *sz_arg, casadi_int* sz_
   return 0;
 }
 
-/* controller:(e[3],e_dot[3],p[83])->(tau_c[3]) */
+/* array3_stribeck_controller:(e[3],e_dot[3],p[83])->(tau_c[3]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -65841,35 +65841,35 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int controller(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int array3_stribeck_controller(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f6(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int controller_checkout(void) {
+CASADI_SYMBOL_EXPORT int array3_stribeck_controller_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void controller_release(int mem) {
+CASADI_SYMBOL_EXPORT void array3_stribeck_controller_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void controller_incref(void) {
+CASADI_SYMBOL_EXPORT void array3_stribeck_controller_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void controller_decref(void) {
+CASADI_SYMBOL_EXPORT void array3_stribeck_controller_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int controller_n_in(void) { return 3;}
+CASADI_SYMBOL_EXPORT casadi_int array3_stribeck_controller_n_in(void) { return 3;}
 
-CASADI_SYMBOL_EXPORT casadi_int controller_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int array3_stribeck_controller_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real controller_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real array3_stribeck_controller_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* controller_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* array3_stribeck_controller_name_in(casadi_int i) {
   switch (i) {
     case 0: return "e";
     case 1: return "e_dot";
@@ -65878,14 +65878,14 @@ CASADI_SYMBOL_EXPORT const char* controller_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* controller_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* array3_stribeck_controller_name_out(casadi_int i) {
   switch (i) {
     case 0: return "tau_c";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* controller_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* array3_stribeck_controller_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s4;
     case 1: return casadi_s4;
@@ -65894,14 +65894,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* controller_sparsity_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* controller_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* array3_stribeck_controller_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s4;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT int controller_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int array3_stribeck_controller_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 3;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
@@ -65909,7 +65909,7 @@ CASADI_SYMBOL_EXPORT int controller_work(casadi_int *sz_arg, casadi_int* sz_res,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int controller_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int array3_stribeck_controller_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -65917,7 +65917,7 @@ CASADI_SYMBOL_EXPORT int controller_work_bytes(casadi_int *sz_arg, casadi_int* s
   return 0;
 }
 
-/* pd_controller:(e[3],e_dot[3],p[83])->(tau_c[3]) */
+/* array3_stribeck_pd_controller:(e[3],e_dot[3],p[83])->(tau_c[3]) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3, a4;
@@ -65959,35 +65959,35 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int pd_controller(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int array3_stribeck_pd_controller(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f7(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int pd_controller_checkout(void) {
+CASADI_SYMBOL_EXPORT int array3_stribeck_pd_controller_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void pd_controller_release(int mem) {
+CASADI_SYMBOL_EXPORT void array3_stribeck_pd_controller_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void pd_controller_incref(void) {
+CASADI_SYMBOL_EXPORT void array3_stribeck_pd_controller_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void pd_controller_decref(void) {
+CASADI_SYMBOL_EXPORT void array3_stribeck_pd_controller_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int pd_controller_n_in(void) { return 3;}
+CASADI_SYMBOL_EXPORT casadi_int array3_stribeck_pd_controller_n_in(void) { return 3;}
 
-CASADI_SYMBOL_EXPORT casadi_int pd_controller_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int array3_stribeck_pd_controller_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real pd_controller_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real array3_stribeck_pd_controller_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* pd_controller_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* array3_stribeck_pd_controller_name_in(casadi_int i) {
   switch (i) {
     case 0: return "e";
     case 1: return "e_dot";
@@ -65996,14 +65996,14 @@ CASADI_SYMBOL_EXPORT const char* pd_controller_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* pd_controller_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* array3_stribeck_pd_controller_name_out(casadi_int i) {
   switch (i) {
     case 0: return "tau_c";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* pd_controller_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* array3_stribeck_pd_controller_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s4;
     case 1: return casadi_s4;
@@ -66012,14 +66012,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* pd_controller_sparsity_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* pd_controller_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* array3_stribeck_pd_controller_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s4;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT int pd_controller_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int array3_stribeck_pd_controller_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 3;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
@@ -66027,7 +66027,7 @@ CASADI_SYMBOL_EXPORT int pd_controller_work(casadi_int *sz_arg, casadi_int* sz_r
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int pd_controller_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int array3_stribeck_pd_controller_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -66035,7 +66035,7 @@ CASADI_SYMBOL_EXPORT int pd_controller_work_bytes(casadi_int *sz_arg, casadi_int
   return 0;
 }
 
-/* controller_smooth:(e[3],e_dot[3],p[83])->(tau_c[3]) */
+/* array3_stribeck_controller_smooth:(e[3],e_dot[3],p[83])->(tau_c[3]) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -67120,35 +67120,35 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int controller_smooth(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int array3_stribeck_controller_smooth(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f8(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int controller_smooth_checkout(void) {
+CASADI_SYMBOL_EXPORT int array3_stribeck_controller_smooth_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void controller_smooth_release(int mem) {
+CASADI_SYMBOL_EXPORT void array3_stribeck_controller_smooth_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void controller_smooth_incref(void) {
+CASADI_SYMBOL_EXPORT void array3_stribeck_controller_smooth_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void controller_smooth_decref(void) {
+CASADI_SYMBOL_EXPORT void array3_stribeck_controller_smooth_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int controller_smooth_n_in(void) { return 3;}
+CASADI_SYMBOL_EXPORT casadi_int array3_stribeck_controller_smooth_n_in(void) { return 3;}
 
-CASADI_SYMBOL_EXPORT casadi_int controller_smooth_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int array3_stribeck_controller_smooth_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real controller_smooth_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real array3_stribeck_controller_smooth_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* controller_smooth_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* array3_stribeck_controller_smooth_name_in(casadi_int i) {
   switch (i) {
     case 0: return "e";
     case 1: return "e_dot";
@@ -67157,14 +67157,14 @@ CASADI_SYMBOL_EXPORT const char* controller_smooth_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* controller_smooth_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* array3_stribeck_controller_smooth_name_out(casadi_int i) {
   switch (i) {
     case 0: return "tau_c";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* controller_smooth_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* array3_stribeck_controller_smooth_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s4;
     case 1: return casadi_s4;
@@ -67173,14 +67173,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* controller_smooth_sparsity_in(casadi_int 
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* controller_smooth_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* array3_stribeck_controller_smooth_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s4;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT int controller_smooth_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int array3_stribeck_controller_smooth_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 3;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
@@ -67188,7 +67188,7 @@ CASADI_SYMBOL_EXPORT int controller_smooth_work(casadi_int *sz_arg, casadi_int* 
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int controller_smooth_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int array3_stribeck_controller_smooth_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -67196,7 +67196,7 @@ CASADI_SYMBOL_EXPORT int controller_smooth_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* attitude_error:(quat[4],quat_ref[4])->(e[3]) */
+/* array3_stribeck_attitude_error:(quat[4],quat_ref[4])->(e[3]) */
 static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -67277,35 +67277,35 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int attitude_error(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int array3_stribeck_attitude_error(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f9(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int attitude_error_checkout(void) {
+CASADI_SYMBOL_EXPORT int array3_stribeck_attitude_error_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void attitude_error_release(int mem) {
+CASADI_SYMBOL_EXPORT void array3_stribeck_attitude_error_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void attitude_error_incref(void) {
+CASADI_SYMBOL_EXPORT void array3_stribeck_attitude_error_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void attitude_error_decref(void) {
+CASADI_SYMBOL_EXPORT void array3_stribeck_attitude_error_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int attitude_error_n_in(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int array3_stribeck_attitude_error_n_in(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_int attitude_error_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int array3_stribeck_attitude_error_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real attitude_error_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real array3_stribeck_attitude_error_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* attitude_error_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* array3_stribeck_attitude_error_name_in(casadi_int i) {
   switch (i) {
     case 0: return "quat";
     case 1: return "quat_ref";
@@ -67313,14 +67313,14 @@ CASADI_SYMBOL_EXPORT const char* attitude_error_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* attitude_error_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* array3_stribeck_attitude_error_name_out(casadi_int i) {
   switch (i) {
     case 0: return "e";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* attitude_error_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* array3_stribeck_attitude_error_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s0;
@@ -67328,14 +67328,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* attitude_error_sparsity_in(casadi_int i) 
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* attitude_error_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* array3_stribeck_attitude_error_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s4;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT int attitude_error_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int array3_stribeck_attitude_error_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
@@ -67343,7 +67343,7 @@ CASADI_SYMBOL_EXPORT int attitude_error_work(casadi_int *sz_arg, casadi_int* sz_
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int attitude_error_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int array3_stribeck_attitude_error_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -67355,3 +67355,7 @@ CASADI_SYMBOL_EXPORT int attitude_error_work_bytes(casadi_int *sz_arg, casadi_in
 #ifdef __cplusplus
 } /* extern "C" */
 #endif
+
+/* model identity (solardeploy) */
+const char *array3_stribeck_structure_hash(void) { return "566cfaea5656d815"; }
+const char *array3_stribeck_parameter_order_hash(void) { return "49a1189f00754912"; }

@@ -17,189 +17,200 @@ extern "C" {
 #define casadi_int long long int
 #endif
 
-int mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int mass_matrix_checkout(void);
-void mass_matrix_release(int mem);
-void mass_matrix_incref(void);
-void mass_matrix_decref(void);
-casadi_int mass_matrix_n_in(void);
-casadi_int mass_matrix_n_out(void);
-casadi_real mass_matrix_default_in(casadi_int i);
-const char* mass_matrix_name_in(casadi_int i);
-const char* mass_matrix_name_out(casadi_int i);
-const casadi_int* mass_matrix_sparsity_in(casadi_int i);
-const casadi_int* mass_matrix_sparsity_out(casadi_int i);
-int mass_matrix_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int mass_matrix_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define mass_matrix_SZ_ARG 2
-#define mass_matrix_SZ_RES 1
-#define mass_matrix_SZ_IW 0
-#define mass_matrix_SZ_W 0
-int forward_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int forward_dynamics_checkout(void);
-void forward_dynamics_release(int mem);
-void forward_dynamics_incref(void);
-void forward_dynamics_decref(void);
-casadi_int forward_dynamics_n_in(void);
-casadi_int forward_dynamics_n_out(void);
-casadi_real forward_dynamics_default_in(casadi_int i);
-const char* forward_dynamics_name_in(casadi_int i);
-const char* forward_dynamics_name_out(casadi_int i);
-const casadi_int* forward_dynamics_sparsity_in(casadi_int i);
-const casadi_int* forward_dynamics_sparsity_out(casadi_int i);
-int forward_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int forward_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define forward_dynamics_SZ_ARG 3
-#define forward_dynamics_SZ_RES 5
-#define forward_dynamics_SZ_IW 0
-#define forward_dynamics_SZ_W 0
-int implicit_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int implicit_dynamics_checkout(void);
-void implicit_dynamics_release(int mem);
-void implicit_dynamics_incref(void);
-void implicit_dynamics_decref(void);
-casadi_int implicit_dynamics_n_in(void);
-casadi_int implicit_dynamics_n_out(void);
-casadi_real implicit_dynamics_default_in(casadi_int i);
-const char* implicit_dynamics_name_in(casadi_int i);
-const char* implicit_dynamics_name_out(casadi_int i);
-const casadi_int* implicit_dynamics_sparsity_in(casadi_int i);
-const casadi_int* implicit_dynamics_sparsity_out(casadi_int i);
-int implicit_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int implicit_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define implicit_dynamics_SZ_ARG 4
-#define implicit_dynamics_SZ_RES 1
-#define implicit_dynamics_SZ_IW 0
-#define implicit_dynamics_SZ_W 0
-int implicit_dynamics_jacobian(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int implicit_dynamics_jacobian_checkout(void);
-void implicit_dynamics_jacobian_release(int mem);
-void implicit_dynamics_jacobian_incref(void);
-void implicit_dynamics_jacobian_decref(void);
-casadi_int implicit_dynamics_jacobian_n_in(void);
-casadi_int implicit_dynamics_jacobian_n_out(void);
-casadi_real implicit_dynamics_jacobian_default_in(casadi_int i);
-const char* implicit_dynamics_jacobian_name_in(casadi_int i);
-const char* implicit_dynamics_jacobian_name_out(casadi_int i);
-const casadi_int* implicit_dynamics_jacobian_sparsity_in(casadi_int i);
-const casadi_int* implicit_dynamics_jacobian_sparsity_out(casadi_int i);
-int implicit_dynamics_jacobian_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int implicit_dynamics_jacobian_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define implicit_dynamics_jacobian_SZ_ARG 4
-#define implicit_dynamics_jacobian_SZ_RES 2
-#define implicit_dynamics_jacobian_SZ_IW 0
-#define implicit_dynamics_jacobian_SZ_W 0
-int energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int energy_checkout(void);
-void energy_release(int mem);
-void energy_incref(void);
-void energy_decref(void);
-casadi_int energy_n_in(void);
-casadi_int energy_n_out(void);
-casadi_real energy_default_in(casadi_int i);
-const char* energy_name_in(casadi_int i);
-const char* energy_name_out(casadi_int i);
-const casadi_int* energy_sparsity_in(casadi_int i);
-const casadi_int* energy_sparsity_out(casadi_int i);
-int energy_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define energy_SZ_ARG 2
-#define energy_SZ_RES 2
-#define energy_SZ_IW 0
-#define energy_SZ_W 0
-int momentum(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int momentum_checkout(void);
-void momentum_release(int mem);
-void momentum_incref(void);
-void momentum_decref(void);
-casadi_int momentum_n_in(void);
-casadi_int momentum_n_out(void);
-casadi_real momentum_default_in(casadi_int i);
-const char* momentum_name_in(casadi_int i);
-const char* momentum_name_out(casadi_int i);
-const casadi_int* momentum_sparsity_in(casadi_int i);
-const casadi_int* momentum_sparsity_out(casadi_int i);
-int momentum_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int momentum_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define momentum_SZ_ARG 2
-#define momentum_SZ_RES 2
-#define momentum_SZ_IW 0
-#define momentum_SZ_W 0
-int controller(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int controller_checkout(void);
-void controller_release(int mem);
-void controller_incref(void);
-void controller_decref(void);
-casadi_int controller_n_in(void);
-casadi_int controller_n_out(void);
-casadi_real controller_default_in(casadi_int i);
-const char* controller_name_in(casadi_int i);
-const char* controller_name_out(casadi_int i);
-const casadi_int* controller_sparsity_in(casadi_int i);
-const casadi_int* controller_sparsity_out(casadi_int i);
-int controller_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int controller_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define controller_SZ_ARG 3
-#define controller_SZ_RES 1
-#define controller_SZ_IW 0
-#define controller_SZ_W 0
-int pd_controller(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int pd_controller_checkout(void);
-void pd_controller_release(int mem);
-void pd_controller_incref(void);
-void pd_controller_decref(void);
-casadi_int pd_controller_n_in(void);
-casadi_int pd_controller_n_out(void);
-casadi_real pd_controller_default_in(casadi_int i);
-const char* pd_controller_name_in(casadi_int i);
-const char* pd_controller_name_out(casadi_int i);
-const casadi_int* pd_controller_sparsity_in(casadi_int i);
-const casadi_int* pd_controller_sparsity_out(casadi_int i);
-int pd_controller_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int pd_controller_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define pd_controller_SZ_ARG 3
-#define pd_controller_SZ_RES 1
-#define pd_controller_SZ_IW 0
-#define pd_controller_SZ_W 0
-int controller_smooth(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int controller_smooth_checkout(void);
-void controller_smooth_release(int mem);
-void controller_smooth_incref(void);
-void controller_smooth_decref(void);
-casadi_int controller_smooth_n_in(void);
-casadi_int controller_smooth_n_out(void);
-casadi_real controller_smooth_default_in(casadi_int i);
-const char* controller_smooth_name_in(casadi_int i);
-const char* controller_smooth_name_out(casadi_int i);
-const casadi_int* controller_smooth_sparsity_in(casadi_int i);
-const casadi_int* controller_smooth_sparsity_out(casadi_int i);
-int controller_smooth_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int controller_smooth_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define controller_smooth_SZ_ARG 3
-#define controller_smooth_SZ_RES 1
-#define controller_smooth_SZ_IW 0
-#define controller_smooth_SZ_W 0
-int attitude_error(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int attitude_error_checkout(void);
-void attitude_error_release(int mem);
-void attitude_error_incref(void);
-void attitude_error_decref(void);
-casadi_int attitude_error_n_in(void);
-casadi_int attitude_error_n_out(void);
-casadi_real attitude_error_default_in(casadi_int i);
-const char* attitude_error_name_in(casadi_int i);
-const char* attitude_error_name_out(casadi_int i);
-const casadi_int* attitude_error_sparsity_in(casadi_int i);
-const casadi_int* attitude_error_sparsity_out(casadi_int i);
-int attitude_error_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int attitude_error_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define attitude_error_SZ_ARG 2
-#define attitude_error_SZ_RES 1
-#define attitude_error_SZ_IW 0
-#define attitude_error_SZ_W 0
+int array3_stribeck_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int array3_stribeck_mass_matrix_checkout(void);
+void array3_stribeck_mass_matrix_release(int mem);
+void array3_stribeck_mass_matrix_incref(void);
+void array3_stribeck_mass_matrix_decref(void);
+casadi_int array3_stribeck_mass_matrix_n_in(void);
+casadi_int array3_stribeck_mass_matrix_n_out(void);
+casadi_real array3_stribeck_mass_matrix_default_in(casadi_int i);
+const char* array3_stribeck_mass_matrix_name_in(casadi_int i);
+const char* array3_stribeck_mass_matrix_name_out(casadi_int i);
+const casadi_int* array3_stribeck_mass_matrix_sparsity_in(casadi_int i);
+const casadi_int* array3_stribeck_mass_matrix_sparsity_out(casadi_int i);
+int array3_stribeck_mass_matrix_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int array3_stribeck_mass_matrix_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define array3_stribeck_mass_matrix_SZ_ARG 2
+#define array3_stribeck_mass_matrix_SZ_RES 1
+#define array3_stribeck_mass_matrix_SZ_IW 0
+#define array3_stribeck_mass_matrix_SZ_W 0
+int array3_stribeck_forward_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int array3_stribeck_forward_dynamics_checkout(void);
+void array3_stribeck_forward_dynamics_release(int mem);
+void array3_stribeck_forward_dynamics_incref(void);
+void array3_stribeck_forward_dynamics_decref(void);
+casadi_int array3_stribeck_forward_dynamics_n_in(void);
+casadi_int array3_stribeck_forward_dynamics_n_out(void);
+casadi_real array3_stribeck_forward_dynamics_default_in(casadi_int i);
+const char* array3_stribeck_forward_dynamics_name_in(casadi_int i);
+const char* array3_stribeck_forward_dynamics_name_out(casadi_int i);
+const casadi_int* array3_stribeck_forward_dynamics_sparsity_in(casadi_int i);
+const casadi_int* array3_stribeck_forward_dynamics_sparsity_out(casadi_int i);
+int array3_stribeck_forward_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int array3_stribeck_forward_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define array3_stribeck_forward_dynamics_SZ_ARG 3
+#define array3_stribeck_forward_dynamics_SZ_RES 5
+#define array3_stribeck_forward_dynamics_SZ_IW 0
+#define array3_stribeck_forward_dynamics_SZ_W 0
+int array3_stribeck_implicit_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int array3_stribeck_implicit_dynamics_checkout(void);
+void array3_stribeck_implicit_dynamics_release(int mem);
+void array3_stribeck_implicit_dynamics_incref(void);
+void array3_stribeck_implicit_dynamics_decref(void);
+casadi_int array3_stribeck_implicit_dynamics_n_in(void);
+casadi_int array3_stribeck_implicit_dynamics_n_out(void);
+casadi_real array3_stribeck_implicit_dynamics_default_in(casadi_int i);
+const char* array3_stribeck_implicit_dynamics_name_in(casadi_int i);
+const char* array3_stribeck_implicit_dynamics_name_out(casadi_int i);
+const casadi_int* array3_stribeck_implicit_dynamics_sparsity_in(casadi_int i);
+const casadi_int* array3_stribeck_implicit_dynamics_sparsity_out(casadi_int i);
+int array3_stribeck_implicit_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int array3_stribeck_implicit_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define array3_stribeck_implicit_dynamics_SZ_ARG 4
+#define array3_stribeck_implicit_dynamics_SZ_RES 1
+#define array3_stribeck_implicit_dynamics_SZ_IW 0
+#define array3_stribeck_implicit_dynamics_SZ_W 0
+int array3_stribeck_implicit_dynamics_jacobian(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int array3_stribeck_implicit_dynamics_jacobian_checkout(void);
+void array3_stribeck_implicit_dynamics_jacobian_release(int mem);
+void array3_stribeck_implicit_dynamics_jacobian_incref(void);
+void array3_stribeck_implicit_dynamics_jacobian_decref(void);
+casadi_int array3_stribeck_implicit_dynamics_jacobian_n_in(void);
+casadi_int array3_stribeck_implicit_dynamics_jacobian_n_out(void);
+casadi_real array3_stribeck_implicit_dynamics_jacobian_default_in(casadi_int i);
+const char* array3_stribeck_implicit_dynamics_jacobian_name_in(casadi_int i);
+const char* array3_stribeck_implicit_dynamics_jacobian_name_out(casadi_int i);
+const casadi_int* array3_stribeck_implicit_dynamics_jacobian_sparsity_in(casadi_int i);
+const casadi_int* array3_stribeck_implicit_dynamics_jacobian_sparsity_out(casadi_int i);
+int array3_stribeck_implicit_dynamics_jacobian_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int array3_stribeck_implicit_dynamics_jacobian_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define array3_stribeck_implicit_dynamics_jacobian_SZ_ARG 4
+#define array3_stribeck_implicit_dynamics_jacobian_SZ_RES 2
+#define array3_stribeck_implicit_dynamics_jacobian_SZ_IW 0
+#define array3_stribeck_implicit_dynamics_jacobian_SZ_W 0
+int array3_stribeck_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int array3_stribeck_energy_checkout(void);
+void array3_stribeck_energy_release(int mem);
+void array3_stribeck_energy_incref(void);
+void array3_stribeck_energy_decref(void);
+casadi_int array3_stribeck_energy_n_in(void);
+casadi_int array3_stribeck_energy_n_out(void);
+casadi_real array3_stribeck_energy_default_in(casadi_int i);
+const char* array3_stribeck_energy_name_in(casadi_int i);
+const char* array3_stribeck_energy_name_out(casadi_int i);
+const casadi_int* array3_stribeck_energy_sparsity_in(casadi_int i);
+const casadi_int* array3_stribeck_energy_sparsity_out(casadi_int i);
+int array3_stribeck_energy_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int array3_stribeck_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define array3_stribeck_energy_SZ_ARG 2
+#define array3_stribeck_energy_SZ_RES 2
+#define array3_stribeck_energy_SZ_IW 0
+#define array3_stribeck_energy_SZ_W 0
+int array3_stribeck_momentum(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int array3_stribeck_momentum_checkout(void);
+void array3_stribeck_momentum_release(int mem);
+void array3_stribeck_momentum_incref(void);
+void array3_stribeck_momentum_decref(void);
+casadi_int array3_stribeck_momentum_n_in(void);
+casadi_int array3_stribeck_momentum_n_out(void);
+casadi_real array3_stribeck_momentum_default_in(casadi_int i);
+const char* array3_stribeck_momentum_name_in(casadi_int i);
+const char* array3_stribeck_momentum_name_out(casadi_int i);
+const casadi_int* array3_stribeck_momentum_sparsity_in(casadi_int i);
+const casadi_int* array3_stribeck_momentum_sparsity_out(casadi_int i);
+int array3_stribeck_momentum_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int array3_stribeck_momentum_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define array3_stribeck_momentum_SZ_ARG 2
+#define array3_stribeck_momentum_SZ_RES 2
+#define array3_stribeck_momentum_SZ_IW 0
+#define array3_stribeck_momentum_SZ_W 0
+int array3_stribeck_controller(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int array3_stribeck_controller_checkout(void);
+void array3_stribeck_controller_release(int mem);
+void array3_stribeck_controller_incref(void);
+void array3_stribeck_controller_decref(void);
+casadi_int array3_stribeck_controller_n_in(void);
+casadi_int array3_stribeck_controller_n_out(void);
+casadi_real array3_stribeck_controller_default_in(casadi_int i);
+const char* array3_stribeck_controller_name_in(casadi_int i);
+const char* array3_stribeck_controller_name_out(casadi_int i);
+const casadi_int* array3_stribeck_controller_sparsity_in(casadi_int i);
+const casadi_int* array3_stribeck_controller_sparsity_out(casadi_int i);
+int array3_stribeck_controller_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int array3_stribeck_controller_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define array3_stribeck_controller_SZ_ARG 3
+#define array3_stribeck_controller_SZ_RES 1
+#define array3_stribeck_controller_SZ_IW 0
+#define array3_stribeck_controller_SZ_W 0
+int array3_stribeck_pd_controller(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int array3_stribeck_pd_controller_checkout(void);
+void array3_stribeck_pd_controller_release(int mem);
+void array3_stribeck_pd_controller_incref(void);
+void array3_stribeck_pd_controller_decref(void);
+casadi_int array3_stribeck_pd_controller_n_in(void);
+casadi_int array3_stribeck_pd_controller_n_out(void);
+casadi_real array3_stribeck_pd_controller_default_in(casadi_int i);
+const char* array3_stribeck_pd_controller_name_in(casadi_int i);
+const char* array3_stribeck_pd_controller_name_out(casadi_int i);
+const casadi_int* array3_stribeck_pd_controller_sparsity_in(casadi_int i);
+const casadi_int* array3_stribeck_pd_controller_sparsity_out(casadi_int i);
+int array3_stribeck_pd_controller_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int array3_stribeck_pd_controller_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define array3_stribeck_pd_controller_SZ_ARG 3
+#define array3_stribeck_pd_controller_SZ_RES 1
+#define array3_stribeck_pd_controller_SZ_IW 0
+#define array3_stribeck_pd_controller_SZ_W 0
+int array3_stribeck_controller_smooth(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int array3_stribeck_controller_smooth_checkout(void);
+void array3_stribeck_controller_smooth_release(int mem);
+void array3_stribeck_controller_smooth_incref(void);
+void array3_stribeck_controller_smooth_decref(void);
+casadi_int array3_stribeck_controller_smooth_n_in(void);
+casadi_int array3_stribeck_controller_smooth_n_out(void);
+casadi_real array3_stribeck_controller_smooth_default_in(casadi_int i);
+const char* array3_stribeck_controller_smooth_name_in(casadi_int i);
+const char* array3_stribeck_controller_smooth_name_out(casadi_int i);
+const casadi_int* array3_stribeck_controller_smooth_sparsity_in(casadi_int i);
+const casadi_int* array3_stribeck_controller_smooth_sparsity_out(casadi_int i);
+int array3_stribeck_controller_smooth_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int array3_stribeck_controller_smooth_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define array3_stribeck_controller_smooth_SZ_ARG 3
+#define array3_stribeck_controller_smooth_SZ_RES 1
+#define array3_stribeck_controller_smooth_SZ_IW 0
+#define array3_stribeck_controller_smooth_SZ_W 0
+int array3_stribeck_attitude_error(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int array3_stribeck_attitude_error_checkout(void);
+void array3_stribeck_attitude_error_release(int mem);
+void array3_stribeck_attitude_error_incref(void);
+void array3_stribeck_attitude_error_decref(void);
+casadi_int array3_stribeck_attitude_error_n_in(void);
+casadi_int array3_stribeck_attitude_error_n_out(void);
+casadi_real array3_stribeck_attitude_error_default_in(casadi_int i);
+const char* array3_stribeck_attitude_error_name_in(casadi_int i);
+const char* array3_stribeck_attitude_error_name_out(casadi_int i);
+const casadi_int* array3_stribeck_attitude_error_sparsity_in(casadi_int i);
+const casadi_int* array3_stribeck_attitude_error_sparsity_out(casadi_int i);
+int array3_stribeck_attitude_error_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int array3_stribeck_attitude_error_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define array3_stribeck_attitude_error_SZ_ARG 2
+#define array3_stribeck_attitude_error_SZ_RES 1
+#define array3_stribeck_attitude_error_SZ_IW 0
+#define array3_stribeck_attitude_error_SZ_W 0
 void array3_stribeck__casadi_version(int* major, int* minor, int* patch);
 int array3_stribeck__casadi_int_size(void);
 int array3_stribeck__casadi_real_size(void);
 #ifdef __cplusplus
 } /* extern "C" */
+#endif
+
+/* model identity (solardeploy): equal to ARRAY3_STRIBECK_STRUCTURE_HASH of the header the
+   caller was built with when library and header belong together */
+#ifdef __cplusplus
+extern "C" {
+#endif
+const char *array3_stribeck_structure_hash(void);
+const char *array3_stribeck_parameter_order_hash(void);
+#ifdef __cplusplus
+}
 #endif

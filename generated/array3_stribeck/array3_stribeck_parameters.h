@@ -2,9 +2,145 @@
 #ifndef ARRAY3_STRIBECK_PARAMETERS_H
 #define ARRAY3_STRIBECK_PARAMETERS_H
 
+/* identity: compare with the linked library's <name>_structure_hash() at start-up */
+#define ARRAY3_STRIBECK_GENERATOR "solardeploy 0.1.0"
+#define ARRAY3_STRIBECK_CASADI_VERSION "3.8.2"
+#define ARRAY3_STRIBECK_STRUCTURE_HASH "566cfaea5656d815"  /* name, state, functions, p order */
+#define ARRAY3_STRIBECK_PARAMETER_ORDER_HASH "49a1189f00754912"
+
 #define ARRAY3_STRIBECK_N_P 83
 #define ARRAY3_STRIBECK_N_X 21
 #define ARRAY3_STRIBECK_N_HINGES 4
+
+/* state blocks: x[NAME_X_<BLOCK> .. NAME_X_<BLOCK> + NAME_N_<BLOCK> - 1] */
+#define ARRAY3_STRIBECK_X_R 0  /* bus CoM position, N axes [m] */
+#define ARRAY3_STRIBECK_N_R 3
+#define ARRAY3_STRIBECK_X_QUAT 3  /* bus attitude quaternion (w, x, y, z), bus to N [1] */
+#define ARRAY3_STRIBECK_N_QUAT 4
+#define ARRAY3_STRIBECK_X_THETA 7  /* hinge angles [rad] */
+#define ARRAY3_STRIBECK_N_THETA 4
+#define ARRAY3_STRIBECK_X_V 11  /* bus CoM velocity, bus axes [m/s] */
+#define ARRAY3_STRIBECK_N_V 3
+#define ARRAY3_STRIBECK_X_OMEGA 14  /* bus angular velocity, bus axes [rad/s] */
+#define ARRAY3_STRIBECK_N_OMEGA 3
+#define ARRAY3_STRIBECK_X_THETA_DOT 17  /* hinge rates [rad/s] */
+#define ARRAY3_STRIBECK_N_THETA_DOT 4
+#define ARRAY3_STRIBECK_X_Z 21  /* LuGre bristle deflections at the pin surface [m] */
+#define ARRAY3_STRIBECK_N_Z 0
+
+/* every state entry: x[NAME_X_<ENTRY>] */
+#define ARRAY3_STRIBECK_XI_R_0 0  /* r[0] [m] */
+#define ARRAY3_STRIBECK_XI_R_1 1  /* r[1] [m] */
+#define ARRAY3_STRIBECK_XI_R_2 2  /* r[2] [m] */
+#define ARRAY3_STRIBECK_XI_QUAT_W 3  /* quat_w [1] */
+#define ARRAY3_STRIBECK_XI_QUAT_X 4  /* quat_x [1] */
+#define ARRAY3_STRIBECK_XI_QUAT_Y 5  /* quat_y [1] */
+#define ARRAY3_STRIBECK_XI_QUAT_Z 6  /* quat_z [1] */
+#define ARRAY3_STRIBECK_XI_THETA_0 7  /* theta[0] [rad] */
+#define ARRAY3_STRIBECK_XI_THETA_1 8  /* theta[1] [rad] */
+#define ARRAY3_STRIBECK_XI_THETA_2 9  /* theta[2] [rad] */
+#define ARRAY3_STRIBECK_XI_THETA_3 10  /* theta[3] [rad] */
+#define ARRAY3_STRIBECK_XI_V_0 11  /* v[0] [m/s] */
+#define ARRAY3_STRIBECK_XI_V_1 12  /* v[1] [m/s] */
+#define ARRAY3_STRIBECK_XI_V_2 13  /* v[2] [m/s] */
+#define ARRAY3_STRIBECK_XI_OMEGA_0 14  /* omega[0] [rad/s] */
+#define ARRAY3_STRIBECK_XI_OMEGA_1 15  /* omega[1] [rad/s] */
+#define ARRAY3_STRIBECK_XI_OMEGA_2 16  /* omega[2] [rad/s] */
+#define ARRAY3_STRIBECK_XI_THETA_DOT_0 17  /* theta_dot[0] [rad/s] */
+#define ARRAY3_STRIBECK_XI_THETA_DOT_1 18  /* theta_dot[1] [rad/s] */
+#define ARRAY3_STRIBECK_XI_THETA_DOT_2 19  /* theta_dot[2] [rad/s] */
+#define ARRAY3_STRIBECK_XI_THETA_DOT_3 20  /* theta_dot[3] [rad/s] */
+
+/* every parameter: p[NAME_P_<DOTTED NAME>] */
+#define ARRAY3_STRIBECK_P_BUS_MASS 0  /* bus.mass [kg] */
+#define ARRAY3_STRIBECK_P_BUS_INERTIA_0_0 1  /* bus.inertia[0,0] [kg*m^2] */
+#define ARRAY3_STRIBECK_P_BUS_INERTIA_0_1 2  /* bus.inertia[0,1] [kg*m^2] */
+#define ARRAY3_STRIBECK_P_BUS_INERTIA_0_2 3  /* bus.inertia[0,2] [kg*m^2] */
+#define ARRAY3_STRIBECK_P_BUS_INERTIA_1_0 4  /* bus.inertia[1,0] [kg*m^2] */
+#define ARRAY3_STRIBECK_P_BUS_INERTIA_1_1 5  /* bus.inertia[1,1] [kg*m^2] */
+#define ARRAY3_STRIBECK_P_BUS_INERTIA_1_2 6  /* bus.inertia[1,2] [kg*m^2] */
+#define ARRAY3_STRIBECK_P_BUS_INERTIA_2_0 7  /* bus.inertia[2,0] [kg*m^2] */
+#define ARRAY3_STRIBECK_P_BUS_INERTIA_2_1 8  /* bus.inertia[2,1] [kg*m^2] */
+#define ARRAY3_STRIBECK_P_BUS_INERTIA_2_2 9  /* bus.inertia[2,2] [kg*m^2] */
+#define ARRAY3_STRIBECK_P_YOKE_MASS 10  /* yoke.mass [kg] */
+#define ARRAY3_STRIBECK_P_YOKE_LENGTH 11  /* yoke.length [m] */
+#define ARRAY3_STRIBECK_P_YOKE_INERTIA_0_0 12  /* yoke.inertia[0,0] [kg*m^2] */
+#define ARRAY3_STRIBECK_P_YOKE_INERTIA_0_1 13  /* yoke.inertia[0,1] [kg*m^2] */
+#define ARRAY3_STRIBECK_P_YOKE_INERTIA_0_2 14  /* yoke.inertia[0,2] [kg*m^2] */
+#define ARRAY3_STRIBECK_P_YOKE_INERTIA_1_0 15  /* yoke.inertia[1,0] [kg*m^2] */
+#define ARRAY3_STRIBECK_P_YOKE_INERTIA_1_1 16  /* yoke.inertia[1,1] [kg*m^2] */
+#define ARRAY3_STRIBECK_P_YOKE_INERTIA_1_2 17  /* yoke.inertia[1,2] [kg*m^2] */
+#define ARRAY3_STRIBECK_P_YOKE_INERTIA_2_0 18  /* yoke.inertia[2,0] [kg*m^2] */
+#define ARRAY3_STRIBECK_P_YOKE_INERTIA_2_1 19  /* yoke.inertia[2,1] [kg*m^2] */
+#define ARRAY3_STRIBECK_P_YOKE_INERTIA_2_2 20  /* yoke.inertia[2,2] [kg*m^2] */
+#define ARRAY3_STRIBECK_P_PANEL_MASS 21  /* panel.mass [kg] */
+#define ARRAY3_STRIBECK_P_PANEL_LENGTH 22  /* panel.length [m] */
+#define ARRAY3_STRIBECK_P_PANEL_INERTIA_0_0 23  /* panel.inertia[0,0] [kg*m^2] */
+#define ARRAY3_STRIBECK_P_PANEL_INERTIA_0_1 24  /* panel.inertia[0,1] [kg*m^2] */
+#define ARRAY3_STRIBECK_P_PANEL_INERTIA_0_2 25  /* panel.inertia[0,2] [kg*m^2] */
+#define ARRAY3_STRIBECK_P_PANEL_INERTIA_1_0 26  /* panel.inertia[1,0] [kg*m^2] */
+#define ARRAY3_STRIBECK_P_PANEL_INERTIA_1_1 27  /* panel.inertia[1,1] [kg*m^2] */
+#define ARRAY3_STRIBECK_P_PANEL_INERTIA_1_2 28  /* panel.inertia[1,2] [kg*m^2] */
+#define ARRAY3_STRIBECK_P_PANEL_INERTIA_2_0 29  /* panel.inertia[2,0] [kg*m^2] */
+#define ARRAY3_STRIBECK_P_PANEL_INERTIA_2_1 30  /* panel.inertia[2,1] [kg*m^2] */
+#define ARRAY3_STRIBECK_P_PANEL_INERTIA_2_2 31  /* panel.inertia[2,2] [kg*m^2] */
+#define ARRAY3_STRIBECK_P_HINGES_ROOT_POINT_0 32  /* hinges.root_point[0] [m] */
+#define ARRAY3_STRIBECK_P_HINGES_ROOT_POINT_1 33  /* hinges.root_point[1] [m] */
+#define ARRAY3_STRIBECK_P_HINGES_ROOT_POINT_2 34  /* hinges.root_point[2] [m] */
+#define ARRAY3_STRIBECK_P_HINGES_AXES_0_0 35  /* hinges.axes[0,0] [1] */
+#define ARRAY3_STRIBECK_P_HINGES_AXES_0_1 36  /* hinges.axes[0,1] [1] */
+#define ARRAY3_STRIBECK_P_HINGES_AXES_0_2 37  /* hinges.axes[0,2] [1] */
+#define ARRAY3_STRIBECK_P_HINGES_AXES_1_0 38  /* hinges.axes[1,0] [1] */
+#define ARRAY3_STRIBECK_P_HINGES_AXES_1_1 39  /* hinges.axes[1,1] [1] */
+#define ARRAY3_STRIBECK_P_HINGES_AXES_1_2 40  /* hinges.axes[1,2] [1] */
+#define ARRAY3_STRIBECK_P_HINGES_AXES_2_0 41  /* hinges.axes[2,0] [1] */
+#define ARRAY3_STRIBECK_P_HINGES_AXES_2_1 42  /* hinges.axes[2,1] [1] */
+#define ARRAY3_STRIBECK_P_HINGES_AXES_2_2 43  /* hinges.axes[2,2] [1] */
+#define ARRAY3_STRIBECK_P_HINGES_AXES_3_0 44  /* hinges.axes[3,0] [1] */
+#define ARRAY3_STRIBECK_P_HINGES_AXES_3_1 45  /* hinges.axes[3,1] [1] */
+#define ARRAY3_STRIBECK_P_HINGES_AXES_3_2 46  /* hinges.axes[3,2] [1] */
+#define ARRAY3_STRIBECK_P_HINGES_DEPLOYED_ANGLE_0 47  /* hinges.deployed_angle[0] [rad] */
+#define ARRAY3_STRIBECK_P_HINGES_DEPLOYED_ANGLE_1 48  /* hinges.deployed_angle[1] [rad] */
+#define ARRAY3_STRIBECK_P_HINGES_DEPLOYED_ANGLE_2 49  /* hinges.deployed_angle[2] [rad] */
+#define ARRAY3_STRIBECK_P_HINGES_DEPLOYED_ANGLE_3 50  /* hinges.deployed_angle[3] [rad] */
+#define ARRAY3_STRIBECK_P_SPRINGS_K_DRIVE 51  /* springs.k_drive [N*m/rad] */
+#define ARRAY3_STRIBECK_P_CCL_CABLE_STIFFNESS 52  /* ccl.cable_stiffness [N/m] */
+#define ARRAY3_STRIBECK_P_CCL_R1 53  /* ccl.r1 [m] */
+#define ARRAY3_STRIBECK_P_LATCH_X1_OFFSET 54  /* latch.x1_offset [rad] */
+#define ARRAY3_STRIBECK_P_LATCH_X2_OFFSET 55  /* latch.x2_offset [rad] */
+#define ARRAY3_STRIBECK_P_LATCH_X3_OFFSET 56  /* latch.x3_offset [rad] */
+#define ARRAY3_STRIBECK_P_LATCH_X4_OFFSET 57  /* latch.x4_offset [rad] */
+#define ARRAY3_STRIBECK_P_LATCH_K 58  /* latch.k [N*m/rad^e] */
+#define ARRAY3_STRIBECK_P_LATCH_E 59  /* latch.e [1] */
+#define ARRAY3_STRIBECK_P_LATCH_CMAX 60  /* latch.cmax [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_LATCH_D 61  /* latch.d [rad] */
+#define ARRAY3_STRIBECK_P_FRICTION_MU_STATIC 62  /* friction.mu_static [1] */
+#define ARRAY3_STRIBECK_P_FRICTION_MU_DYNAMIC 63  /* friction.mu_dynamic [1] */
+#define ARRAY3_STRIBECK_P_FRICTION_STRIBECK_VELOCITY 64  /* friction.stribeck_velocity [m/s] */
+#define ARRAY3_STRIBECK_P_FRICTION_TANH_VELOCITY 65  /* friction.tanh_velocity [m/s] */
+#define ARRAY3_STRIBECK_P_FRICTION_PIN_RADIUS 66  /* friction.pin_radius [m] */
+#define ARRAY3_STRIBECK_P_FRICTION_THRUST_RADIUS 67  /* friction.thrust_radius [m] */
+#define ARRAY3_STRIBECK_P_FRICTION_BEARING_SPAN 68  /* friction.bearing_span [m] */
+#define ARRAY3_STRIBECK_P_FRICTION_PRELOAD 69  /* friction.preload [N] */
+#define ARRAY3_STRIBECK_P_FRICTION_NORM_EPSILON 70  /* friction.norm_epsilon [N] */
+#define ARRAY3_STRIBECK_P_FRICTION_VISCOUS 71  /* friction.viscous [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_KP_0 72  /* control.kp[0] [N*m/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_KP_1 73  /* control.kp[1] [N*m/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_KP_2 74  /* control.kp[2] [N*m/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_KD_0 75  /* control.kd[0] [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_KD_1 76  /* control.kd[1] [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_KD_2 77  /* control.kd[2] [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_TORQUE_LIMIT 78  /* control.torque_limit [N*m] */
+#define ARRAY3_STRIBECK_P_CONTROL_ERROR_SCALE 79  /* control.error_scale [rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_RATE_SCALE 80  /* control.rate_scale [rad/s] */
+#define ARRAY3_STRIBECK_P_CONTROL_DKP_SCALE 81  /* control.dkp_scale [N*m/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_DKD_SCALE 82  /* control.dkd_scale [N*m*s/rad] */
+
+/* control modes of the attitude controller */
+#define ARRAY3_STRIBECK_CONTROL_NONE 0  /* no control torque */
+#define ARRAY3_STRIBECK_CONTROL_PD 1  /* plain PD with the base gains */
+#define ARRAY3_STRIBECK_CONTROL_FUZZY 2  /* fuzzy adaptive PD (exact Mamdani law) */
+#define ARRAY3_STRIBECK_CONTROL_FUZZY_SMOOTH 3  /* smooth fuzzy adaptive PD (for tuning) */
 
 /* default p, in manifest order (SI units) */
 static const double array3_stribeck_p_default[83] = {
@@ -93,50 +229,12 @@ static const double array3_stribeck_p_default[83] = {
     200.0,  /* 82 control.dkd_scale [N*m*s/rad] */
 };
 
-/* state blocks: x[NAME_X_<BLOCK> .. NAME_X_<BLOCK> + NAME_N_<BLOCK> - 1] */
-#define ARRAY3_STRIBECK_X_R 0  /* bus CoM position, N axes [m] */
-#define ARRAY3_STRIBECK_N_R 3
-#define ARRAY3_STRIBECK_X_QUAT 3  /* bus attitude quaternion (w, x, y, z), bus to N [1] */
-#define ARRAY3_STRIBECK_N_QUAT 4
-#define ARRAY3_STRIBECK_X_THETA 7  /* hinge angles [rad] */
-#define ARRAY3_STRIBECK_N_THETA 4
-#define ARRAY3_STRIBECK_X_V 11  /* bus CoM velocity, bus axes [m/s] */
-#define ARRAY3_STRIBECK_N_V 3
-#define ARRAY3_STRIBECK_X_OMEGA 14  /* bus angular velocity, bus axes [rad/s] */
-#define ARRAY3_STRIBECK_N_OMEGA 3
-#define ARRAY3_STRIBECK_X_THETA_DOT 17  /* hinge rates [rad/s] */
-#define ARRAY3_STRIBECK_N_THETA_DOT 4
-#define ARRAY3_STRIBECK_X_Z 21  /* LuGre bristle deflections at the pin surface [m] */
-#define ARRAY3_STRIBECK_N_Z 0
+/* the stowed state: bus at rest at the origin, identity attitude, hinges at their stowed
+   angles, no bristle deflection */
+static const double array3_stribeck_x_stowed[21] = {0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
 
-/* control modes of the attitude controller */
-#define ARRAY3_STRIBECK_CONTROL_NONE 0  /* no control torque */
-#define ARRAY3_STRIBECK_CONTROL_PD 1  /* plain PD with the base gains */
-#define ARRAY3_STRIBECK_CONTROL_FUZZY 2  /* fuzzy adaptive PD (exact Mamdani law) */
-#define ARRAY3_STRIBECK_CONTROL_FUZZY_SMOOTH 3  /* smooth fuzzy adaptive PD (for tuning) */
-
-/* state x: index, name [unit] */
-/*  0 r[0] [m] */
-/*  1 r[1] [m] */
-/*  2 r[2] [m] */
-/*  3 quat_w [1] */
-/*  4 quat_x [1] */
-/*  5 quat_y [1] */
-/*  6 quat_z [1] */
-/*  7 theta[0] [rad] */
-/*  8 theta[1] [rad] */
-/*  9 theta[2] [rad] */
-/* 10 theta[3] [rad] */
-/* 11 v[0] [m/s] */
-/* 12 v[1] [m/s] */
-/* 13 v[2] [m/s] */
-/* 14 omega[0] [rad/s] */
-/* 15 omega[1] [rad/s] */
-/* 16 omega[2] [rad/s] */
-/* 17 theta_dot[0] [rad/s] */
-/* 18 theta_dot[1] [rad/s] */
-/* 19 theta_dot[2] [rad/s] */
-/* 20 theta_dot[3] [rad/s] */
+/* names of the state entries, as in the manifest and the trajectory CSV */
+static const char *const array3_stribeck_state_names[21] = {"r[0]", "r[1]", "r[2]", "quat_w", "quat_x", "quat_y", "quat_z", "theta[0]", "theta[1]", "theta[2]", "theta[3]", "v[0]", "v[1]", "v[2]", "omega[0]", "omega[1]", "omega[2]", "theta_dot[0]", "theta_dot[1]", "theta_dot[2]", "theta_dot[3]"};
 
 /* initial hinge angles of the configuration's scenario (rad) */
 static const double array3_stribeck_initial_angles[4] = {0.0, 0.0, 0.0, 0.0};

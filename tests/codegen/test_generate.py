@@ -175,17 +175,19 @@ def test_c_example_matches_python_rk4(tmp_path):
     t_end, h = 15.0, 1e-3
     out = subprocess.run([str(exe), str(t_end), str(h)], capture_output=True, text=True, check=True).stdout
     lines = dict(line.split(" ", 1) for line in out.strip().splitlines())
-    x_c = np.array([float(lines[str(i)]) for i in range(21)])
-    assert float(lines["t"]) == pytest.approx(t_end)
-    assert float(lines["max_friction_residual"]) < 1e-12
-
     cfg = load_config_for()
     model = ensure_model(cfg)
+    x_c = np.array([float(lines[name]) for name in model.state_names])  # named as in the manifest
+    assert float(lines["t"]) == pytest.approx(t_end)
+    assert float(lines["max_friction_residual"]) < 1e-12
+    assert lines["latched"] == "1 1 1 1"  # what the example's header comment says to expect
+
     p = parameter_vector(cfg, model)
-    x0 = np.zeros(model.n_x)
+    x0 = np.zeros(model.n_x)  # the stowed state the example starts from
     x0[model.state_slice("quat").start] = 1.0
+    x0[model.state_slice("theta")] = cfg.hinges.stowed_angle
     x_py = _casadi_rk4(model.function("forward_dynamics"), p, x0, h, round(t_end / h))
     assert np.max(np.abs(x_c - x_py)) < 1e-9
     # and it did deploy: every hinge inside its latch (above the release angle) at 15 s
     deployed = np.array(cfg.hinges.deployed_angle)
-    assert np.all(x_c[7:11] > deployed + cfg.latch.x1_offset)
+    assert np.all(x_c[model.state_slice("theta")] > deployed + cfg.latch.x1_offset)

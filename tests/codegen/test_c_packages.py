@@ -1,0 +1,155 @@
+"""The generated C as a product for other build systems: two models in one program, an installed
+CMake package found by find_package, the pkg-config file, the Makefile out of the source folder.
+Each consumer's numbers must equal the CasADi evaluation of the model's saved functions."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from solardeploy.runtime.model_store import COMMITTED_TREE, read_tree
+from solardeploy.runtime.native.compiler import compile_executable
+
+MODELS = ("array3_stribeck", "array3_lugre")
+
+
+def _state(model, rng: np.random.Generator) -> np.ndarray:
+    x = np.zeros(model.n_x)
+    quat = rng.normal(size=4)
+    x[model.state_slice("quat")] = quat / np.linalg.norm(quat)
+    x[model.state_slice("theta")] = rng.uniform(0.2, 1.2, model.n_hinges)
+    x[model.state_slice("v").start:] = rng.normal(scale=0.05, size=model.n_x - model.state_slice("v").start)
+    return x
+
+
+def _consumer_source(names: tuple[str, ...], states: dict[str, np.ndarray]) -> str:
+    """A C program printing x_dot of forward_dynamics of each model at a given state (default p)."""
+    lines = ["#include <stdio.h>", "#include <string.h>"]
+    lines += [f'#include "{n}.h"\n#include "{n}_parameters.h"' for n in names]
+    lines += ["int main(void) {", "    int i;"]
+    for n in names:
+        fd, upper = f"{n}_forward_dynamics", n.upper()
+        x = ", ".join(repr(float(v)) for v in states[n])
+        lines += [
+            "    {",
+            f"        static const double x[{upper}_N_X] = {{{x}}};",
+            "        const double tau[3] = {0.1, -0.2, 0.05};",
+            f"        double x_dot[{upper}_N_X], residual;",
+            f"        const casadi_real *arg[{fd}_SZ_ARG];",
+            f"        casadi_real *res[{fd}_SZ_RES];",
+            f"        casadi_int iw[{fd}_SZ_IW + 1];",
+            f"        casadi_real w[{fd}_SZ_W + 1];",
+            f"        if (strcmp({n}_structure_hash(), {upper}_STRUCTURE_HASH) != 0) return 3;",
+            f"        arg[0] = x; arg[1] = tau; arg[2] = {n}_p_default;",
+            "        res[0] = x_dot; res[1] = NULL; res[2] = NULL; res[3] = &residual; res[4] = NULL;",
+            f"        if ({fd}(arg, res, iw, w, 0)) return 1;",
+            f'        for (i = 0; i < {upper}_N_X; ++i) printf("{n} %d %.17g\\n", i, x_dot[i]);',
+            "    }",
+        ]
+    lines += ["    return 0;", "}", ""]
+    return "\n".join(lines)
+
+
+def _check_output(stdout: str, names: tuple[str, ...], states: dict[str, np.ndarray]) -> None:
+    values: dict[str, dict[int, float]] = {n: {} for n in names}
+    for line in stdout.split("\n"):
+        if line:
+            n, i, v = line.split()
+            values[n][int(i)] = float(v)
+    for n in names:
+        model = read_tree(COMMITTED_TREE, n)
+        p = np.array([q["default"] for q in model.entry["parameters"]])
+        ref = np.asarray(model.function("forward_dynamics")(states[n], [0.1, -0.2, 0.05], p)[0]).ravel()
+        got = np.array([values[n][i] for i in range(model.n_x)])
+        assert np.max(np.abs(got - ref)) <= 1e-12 * max(1.0, float(np.max(np.abs(ref)))), n
+
+
+def _states(names: tuple[str, ...]) -> dict[str, np.ndarray]:
+    rng = np.random.default_rng(7)
+    return {n: _state(read_tree(COMMITTED_TREE, n), rng) for n in names}
+
+
+def test_two_models_link_into_one_program(tmp_path):
+    states = _states(MODELS)
+    (tmp_path / "both.c").write_text(_consumer_source(MODELS, states))
+    exe = compile_executable([tmp_path / "both.c", *(COMMITTED_TREE / n / f"{n}.c" for n in MODELS)],
+                             tmp_path / "both", include_dirs=[COMMITTED_TREE / n for n in MODELS])
+    out = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout
+    _check_output(out, MODELS, states)
+
+
+def _need(tool: str) -> str:
+    path = shutil.which(tool)
+    if path is None:
+        pytest.skip(f"{tool} is not installed")
+    return path
+
+
+@pytest.fixture(scope="module")
+def installed_prefix(tmp_path_factory) -> Path:
+    """array3_stribeck configured, built (warnings as errors) and installed into a fresh prefix."""
+    _need("cmake")
+    root = tmp_path_factory.mktemp("cmake")
+    name = MODELS[0]
+    prefix, build = root / "prefix", root / "build"
+    subprocess.run(["cmake", "-S", str(COMMITTED_TREE / name), "-B", str(build), "-DCMAKE_BUILD_TYPE=Release",
+                    f"-D{name.upper()}_WERROR=ON", f"-DCMAKE_INSTALL_PREFIX={prefix}"],
+                   check=True, capture_output=True)
+    subprocess.run(["cmake", "--build", str(build), "-j2"], check=True, capture_output=True)
+    subprocess.run(["cmake", "--install", str(build)], check=True, capture_output=True)
+    return prefix
+
+
+def test_find_package_consumer_matches_casadi(installed_prefix, tmp_path):
+    name = MODELS[0]
+    states = _states((name,))
+    app = tmp_path / "app"
+    app.mkdir()
+    (app / "main.c").write_text(_consumer_source((name,), states))
+    (app / "CMakeLists.txt").write_text(
+        "cmake_minimum_required(VERSION 3.14)\nproject(consumer C)\n"
+        f"find_package({name} 0.1 CONFIG REQUIRED)\n"
+        f"add_executable(app main.c)\ntarget_link_libraries(app PRIVATE solardeploy::{name})\n")
+    build = tmp_path / "build"
+    subprocess.run(["cmake", "-S", str(app), "-B", str(build), f"-DCMAKE_PREFIX_PATH={installed_prefix}"],
+                   check=True, capture_output=True)
+    subprocess.run(["cmake", "--build", str(build)], check=True, capture_output=True)
+    out = subprocess.run([str(build / "app")], capture_output=True, text=True, check=True).stdout
+    _check_output(out, (name,), states)
+
+
+def test_pkg_config_consumer_matches_casadi(installed_prefix, tmp_path):
+    _need("pkg-config")
+    name = MODELS[0]
+    states = _states((name,))
+    (tmp_path / "main.c").write_text(_consumer_source((name,), states))
+    pc_dirs = [str(d) for d in installed_prefix.glob("lib*/pkgconfig")]
+    env = {**os.environ, "PKG_CONFIG_PATH": os.pathsep.join(pc_dirs)}
+    flags = subprocess.run(["pkg-config", "--cflags", "--libs", "--static", name], env=env,
+                           capture_output=True, text=True, check=True).stdout.split()
+    cc = shutil.which(os.environ.get("CC", "gcc")) or "cc"
+    subprocess.run([cc, "-std=c99", "-Wall", "-Wextra", "-Werror", str(tmp_path / "main.c"), *flags,
+                    "-o", str(tmp_path / "app")], check=True, capture_output=True)
+    out = subprocess.run([str(tmp_path / "app")], capture_output=True, text=True, check=True).stdout
+    _check_output(out, (name,), states)
+
+
+def test_makefile_builds_out_of_the_source_folder_with_c99_kept(tmp_path):
+    _need("make")
+    name = MODELS[0]
+    source = tmp_path / "src"
+    shutil.copytree(COMMITTED_TREE / name, source)
+    before = sorted(p.name for p in source.iterdir())
+    # CFLAGS given on the command line must not drop -std=c99 (it comes after, so it wins)
+    proc = subprocess.run(["make", "-f", str(source / "Makefile"), f"BUILD={tmp_path / 'out'}", "WERROR=1",
+                           "CFLAGS=-O1 -std=gnu89"], capture_output=True, text=True, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    compile_line = next(line for line in proc.stdout.splitlines() if " -c " in line)
+    assert compile_line.index("-std=c99") > compile_line.index("-std=gnu89")
+    assert (tmp_path / "out" / f"lib{name}.a").is_file() and (tmp_path / "out" / f"lib{name}.so").is_file()
+    assert sorted(p.name for p in source.iterdir()) == before  # nothing written into the model folder
