@@ -159,7 +159,7 @@ def c_readme(name: str, model_entry: Mapping[str, Any]) -> str:
         f"- `{name}_parameters.h`: index constants for every state entry (`{upper}_XI_THETA_0`, ...),",
         f"  state block (`{upper}_X_THETA`, `{upper}_N_THETA`, ...) and parameter (`{upper}_P_LATCH_CMAX`,",
         f"  ...); the default p (`{name}_p_default`), the stowed state (`{name}_x_stowed`) and the",
-        f"  scenario's initial angles; and the model's identity: check at start-up that",
+        "  scenario's initial angles; and the model's identity: check at start-up that",
         f"  `strcmp({name}_structure_hash(), {upper}_STRUCTURE_HASH) == 0` (the linked library and the",
         "  header you compiled against are the same model). `../manifest.json` lists the same",
         "  layout with units; p needs no regeneration when a value changes.",
