@@ -173,6 +173,19 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_fmu(args: argparse.Namespace) -> int:
+    from solardeploy.modeling.config import load_config_for
+    from solardeploy.pipeline import build_fmu
+
+    cfg = load_config_for(args.config, args.panels, args.friction)
+    out = Path(args.out or f"{cfg.model_name}.fmu")
+    t0 = time.perf_counter()
+    build_fmu(cfg, out, _stage_printer())
+    print(f"wrote {out} (FMI 2.0 Model Exchange and Co-Simulation, linux64 binary and sources) in "
+          f"{time.perf_counter() - t0:.1f} s")
+    return 0
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
     from solardeploy.validation.bench import BENCH_SECTIONS, run_bench
 
@@ -301,6 +314,13 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--check", action="store_true",
                    help="exit 1, naming the files, when the output directory is stale")
     g.set_defaults(func=_cmd_generate)
+
+    f = sub.add_parser("fmu", help="write an FMI 2.0 FMU (Model Exchange + Co-Simulation) of the model")
+    f.add_argument("--config", help="TOML configuration read over the default (start values, parameters)")
+    f.add_argument("--panels", type=int, help="number of panels N (overrides the configuration)")
+    f.add_argument("--friction", help=f"friction law: {' | '.join(FRICTION_LAWS)}")
+    f.add_argument("--out", help="FMU file (default: <model>.fmu in the current folder)")
+    f.set_defaults(func=_cmd_fmu)
 
     s = sub.add_parser("simulate", help="simulate the deployment scenarios, print a summary, plot")
     s.add_argument("--config", help="TOML configuration read over the default")

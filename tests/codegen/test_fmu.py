@@ -1,0 +1,155 @@
+"""The FMI 2.0 FMU against solardeploy's own simulation: FMPy's validator, both interfaces over 15 s
+of the friction scenario, a parameter set through FMI, FMU state round trips, calls in the wrong
+state, and a rebuild of the binary from the archive's sources with CMake."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from solardeploy.modeling.config import load_config
+from solardeploy.pipeline import build_fmu
+from solardeploy.runtime.integrate import IntegratorOptions
+from solardeploy.runtime.scenarios import SCENARIOS, run_scenario
+
+fmpy = pytest.importorskip("fmpy", reason="fmpy (test extra) is not installed")
+from fmpy.fmi1 import FMICallException  # noqa: E402
+from fmpy.fmi2 import FMU2Slave  # noqa: E402
+from fmpy.validation import validate_fmu  # noqa: E402
+
+T_END = 15.0
+ANGLES = [f"theta[{k}]" for k in range(4)]
+
+
+@pytest.fixture(scope="module")
+def fmu_path(tmp_path_factory) -> Path:
+    return build_fmu(load_config(), tmp_path_factory.mktemp("fmu") / "array3_stribeck.fmu")
+
+
+@pytest.fixture(scope="module")
+def reference():
+    """solardeploy simulate --scenario friction, sampled every 1 ms."""
+    cfg = load_config()
+    tr = run_scenario(cfg, SCENARIOS["friction"], IntegratorOptions(output_step=1e-3))
+    return cfg, tr
+
+
+def _latch_times(t: np.ndarray, theta: np.ndarray, latch_on: np.ndarray) -> np.ndarray:
+    """First crossing of each hinge's latch angle, linearly interpolated between samples."""
+    times = []
+    for k in range(theta.shape[1]):
+        i = int(np.argmax(theta[:, k] >= latch_on[k]))
+        assert theta[i, k] >= latch_on[k], f"hinge {k + 1} never latched"
+        f = (latch_on[k] - theta[i - 1, k]) / (theta[i, k] - theta[i - 1, k])
+        times.append(t[i - 1] + f * (t[i] - t[i - 1]))
+    return np.array(times)
+
+
+def test_validator_reports_no_problem(fmu_path):
+    assert validate_fmu(str(fmu_path)) == []
+    names = set(zipfile.ZipFile(fmu_path).namelist())
+    assert {"modelDescription.xml", "binaries/linux64/array3_stribeck.so", "sources/fmu_runtime.c",
+            "sources/array3_stribeck.c", "sources/CMakeLists.txt"} <= names
+
+
+@pytest.mark.parametrize("fmi_type", ["CoSimulation", "ModelExchange"])
+def test_both_interfaces_match_solardeploy_over_15_s(fmu_path, reference, fmi_type):
+    cfg, tr = reference
+    result = fmpy.simulate_fmu(str(fmu_path), fmi_type=fmi_type, stop_time=T_END, output_interval=1e-3,
+                               relative_tolerance=1e-9, output=ANGLES)
+    theta_fmu = np.column_stack([result[a] for a in ANGLES])
+    end = int(np.searchsorted(tr.t, T_END))
+    assert abs(tr.t[end] - T_END) < 1e-12 and abs(result["time"][-1] - T_END) < 1e-9
+    assert np.max(np.abs(theta_fmu[-1] - tr.x[end, 7:11])) < 1e-4
+    latch_on = np.array(cfg.hinges.deployed_angle) + cfg.latch.x2_offset
+    fmu_latch = _latch_times(result["time"], theta_fmu, latch_on)
+    assert np.max(np.abs(fmu_latch - tr.latch_time)) < 2e-3
+
+
+def test_a_parameter_set_through_fmi_acts_like_the_same_toml_change(fmu_path, reference, tmp_path):
+    cfg, tr = reference
+    k_drive = 1.3 * cfg.springs.k_drive
+    result = fmpy.simulate_fmu(str(fmu_path), fmi_type="CoSimulation", stop_time=T_END, output_interval=1e-2,
+                               start_values={"springs.k_drive": k_drive}, output=ANGLES)
+    (tmp_path / "stiffer.toml").write_text(f"[springs]\nk_drive = {k_drive!r}\n")
+    stiffer = run_scenario(load_config(tmp_path / "stiffer.toml"), SCENARIOS["friction"])
+    at = int(np.searchsorted(stiffer.t, 5.0))
+    row = int(np.searchsorted(result["time"], 5.0))
+    theta_fmu = np.array([result[a][row] for a in ANGLES])
+    assert np.max(np.abs(theta_fmu - stiffer.x[at, 7:11])) < 1e-4
+    nominal = tr.x[int(np.searchsorted(tr.t, 5.0)), 7:11]
+    assert np.max(np.abs(theta_fmu - nominal)) > 1e-2  # and the change did change the motion
+
+
+def _slave(fmu_path: Path, tmp_path: Path):
+    md = fmpy.read_model_description(str(fmu_path))
+    unzipped = fmpy.extract(str(fmu_path), str(tmp_path / "unzipped"))
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier,
+                      instanceName="test")
+    return slave, {v.name: v.valueReference for v in md.modelVariables}
+
+
+def test_fmu_state_round_trips(fmu_path, tmp_path):
+    slave, vr = _slave(fmu_path, tmp_path)
+    refs = [vr[a] for a in ANGLES] + [vr["radial_load[0]"]]
+    slave.instantiate()
+    slave.setupExperiment(startTime=0.0)
+    slave.enterInitializationMode()
+    slave.exitInitializationMode()
+    slave.doStep(0.0, 9.0)
+    saved = slave.getFMUState()
+    slave.doStep(9.0, 3.0)  # through the first latch impacts
+    first = slave.getReal(refs)
+    slave.setFMUState(saved)
+    slave.doStep(9.0, 3.0)
+    second = slave.getReal(refs)
+    slave.freeFMUState(saved)
+    slave.terminate()
+    slave.freeInstance()
+    assert first == second
+    assert first[0] != 0.0
+
+
+def test_a_call_in_the_wrong_state_is_an_error_not_a_crash(fmu_path, tmp_path):
+    slave, vr = _slave(fmu_path, tmp_path)
+    slave.instantiate()
+    with pytest.raises(FMICallException):
+        slave.doStep(0.0, 0.1)  # before initialization
+    with pytest.raises(FMICallException):
+        slave.exitInitializationMode()  # never entered
+    slave.setupExperiment(startTime=0.0)
+    slave.enterInitializationMode()
+    slave.exitInitializationMode()
+    slave.doStep(0.0, 0.1)  # and the instance still works
+    assert slave.getReal([vr["theta[0]"]])[0] > 0.0
+    slave.terminate()
+    with pytest.raises(FMICallException):
+        slave.doStep(0.1, 0.1)  # after terminate
+    slave.freeInstance()
+
+
+def test_the_source_fmu_rebuilds_with_cmake(fmu_path, tmp_path):
+    if shutil.which("cmake") is None:
+        pytest.skip("cmake is not installed")
+    with zipfile.ZipFile(fmu_path) as archive:
+        archive.extractall(tmp_path / "fmu")
+    build = tmp_path / "build"
+    subprocess.run(["cmake", "-S", str(tmp_path / "fmu" / "sources"), "-B", str(build),
+                    "-DCMAKE_BUILD_TYPE=Release"], check=True, capture_output=True)
+    subprocess.run(["cmake", "--build", str(build)], check=True, capture_output=True)
+    rebuilt = tmp_path / "rebuilt.fmu"
+    with zipfile.ZipFile(fmu_path) as src, zipfile.ZipFile(rebuilt, "w") as dst:
+        for item in src.namelist():
+            data = src.read(item)
+            if item == "binaries/linux64/array3_stribeck.so":
+                data = (build / "array3_stribeck.so").read_bytes()
+            dst.writestr(item, data)
+    a = fmpy.simulate_fmu(str(fmu_path), stop_time=2.0, output_interval=0.5, output=ANGLES)
+    b = fmpy.simulate_fmu(str(rebuilt), stop_time=2.0, output_interval=0.5, output=ANGLES)
+    for name in ANGLES:
+        np.testing.assert_allclose(b[name], a[name], rtol=1e-10, atol=1e-12)
