@@ -10,7 +10,9 @@ Sections (a section whose tool is missing fails the run, naming what is missing)
 - simulation: scenario (4) wall time in-process, the default four-scenario CLI run (plots
   included) as a fresh process, and MuJoCo stepping the frictionless tree for 40 s at 1e-4 s;
 - tuning: the ratio of one cost+gradient evaluation to one cost evaluation (2, 6, 10 parameters),
-  and a whole default ``solardeploy tune`` run as a fresh process.
+  and a whole default ``solardeploy tune`` run as a fresh process;
+- fmu: the FMU's build time and its Co-Simulation of the 40 s friction scenario under FMPy against
+  solardeploy's own run of the same scenario, side by side.
 """
 
 from __future__ import annotations
@@ -184,6 +186,33 @@ def bench_tuning(results: dict) -> None:
             [sys.executable, "-m", "solardeploy", "tune", "--out", str(Path(tmp) / "tuned.toml")])
 
 
+def bench_fmu(results: dict) -> None:
+    """FMU build time, and Co-Simulation of the 40 s friction scenario (FMPy, 0.01 s communication
+    steps) against solardeploy's own run of the same scenario, side by side."""
+    import fmpy
+
+    from solardeploy.pipeline import build_fmu
+    from solardeploy.runtime.scenarios import SCENARIOS, run_scenario
+
+    cfg = load_config()
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        fmu = build_fmu(cfg, Path(tmp) / "model.fmu")
+        results["fmu_build_s"] = time.perf_counter() - t0
+        walls_fmu, walls_sd = [], []
+        for _ in range(3):  # interleaved, best of three each
+            t0 = time.perf_counter()
+            fmpy.simulate_fmu(str(fmu), fmi_type="CoSimulation", stop_time=cfg.scenario.duration,
+                              output_interval=0.01, output=["theta[0]"])
+            walls_fmu.append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            run_scenario(cfg, SCENARIOS["friction"])
+            walls_sd.append(time.perf_counter() - t0)
+    results["fmu_cosimulation_friction_40s_s"] = min(walls_fmu)
+    results["simulate_friction_40s_s"] = min(walls_sd)
+    results["ratio_fmu_cosimulation_over_simulate"] = min(walls_fmu) / min(walls_sd)
+
+
 def run_bench(out: Path, calls: int, full_o2: bool, sections: list[str]) -> dict:
     """Run the chosen sections, print a table, write JSON; returns the results."""
     if shutil.which(os.environ.get("CC", "gcc")) is None:
@@ -191,7 +220,7 @@ def run_bench(out: Path, calls: int, full_o2: bool, sections: list[str]) -> dict
     results: dict = {"machine_cpus": os.cpu_count()}
     table = {"derivation": bench_derivation, "generation": lambda r: bench_generation(r, full_o2),
              "c_speed": lambda r: bench_c_speed(r, calls), "simulation": bench_simulation,
-             "tuning": bench_tuning}
+             "tuning": bench_tuning, "fmu": bench_fmu}
     for name in sections:
         t0 = time.perf_counter()
         print(f"bench: {name} ...", file=sys.stderr, flush=True)
@@ -211,4 +240,4 @@ def run_bench(out: Path, calls: int, full_o2: bool, sections: list[str]) -> dict
     return results
 
 
-BENCH_SECTIONS = ("derivation", "generation", "c_speed", "simulation", "tuning")
+BENCH_SECTIONS = ("derivation", "generation", "c_speed", "simulation", "tuning", "fmu")
