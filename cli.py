@@ -147,7 +147,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             continue
         p = scenario_parameters(cfg, model, sc)
         series = derived_series(model, p, tr)
-        summaries[sc.name] = summary(model, p, tr, series)
+        summaries[sc.name] = summary(model, p, tr, series, cfg.margins)
         runs[sc.title] = (tr, series)
         outputs.append(partial(write_trajectory, out / f"trajectory_{sc.name}", model, tr, series))
     print(f"{model.name}: {cfg.panel.count} panels, friction law {cfg.friction.law!r}, "
@@ -156,7 +156,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         print(summary_table(summaries, {sc.name: sc.title for sc in scenarios}))
     for name, f in failures.items():
         print(f"== [{name}] FAILED at t = {f['t_s']:.3f} s: {f['reason']}; {f['diagnosis']}")
-    plots = [] if (args.no_plots or not runs) else figure_jobs(runs, out)
+    plots = [] if (args.no_plots or not runs) else figure_jobs(runs, out, cfg.margins)
     written = [p for job in run_forked(plots + outputs) for p in (job if isinstance(job, list) else [job])]
     written.append(write_summary(out / "summary.json", summaries, {
         "model": model.name, "rtol": args.rtol, "simulation_wall_time_s": integration_wall,
@@ -183,6 +183,55 @@ def _cmd_fmu(args: argparse.Namespace) -> int:
     build_fmu(cfg, out, _stage_printer())
     print(f"wrote {out} (FMI 2.0 Model Exchange and Co-Simulation, linux64 binary and sources) in "
           f"{time.perf_counter() - t0:.1f} s")
+    return 0
+
+
+def _cmd_montecarlo(args: argparse.Namespace) -> int:
+    from solardeploy.modeling.config import load_config
+    from solardeploy.pipeline import ensure_model
+    from solardeploy.runtime.integrate import IntegratorOptions
+    from solardeploy.runtime.montecarlo.dispersions import check_support, load_dispersions
+    from solardeploy.runtime.montecarlo.runs import SweepSpec, nominal_values
+    from solardeploy.runtime.montecarlo.statistics import figures, statistics, write_runs_csv, write_statistics
+    from solardeploy.runtime.montecarlo.sweep import DEFINITION, RECORDS, run_sweep
+    from solardeploy.runtime.run_folder import finish_run
+    from solardeploy.runtime.scenarios import scenario
+
+    t0 = time.perf_counter()
+    cfg = load_config(args.config)
+    scenario(args.scenario)
+    model = ensure_model(cfg)  # generated here if needed, before any worker starts
+    dispersions = load_dispersions(args.dispersions, model.parameter_names)
+    if args.max_wall is not None and not args.max_wall > 0:
+        raise ValueError(f"--max-wall = {args.max_wall!r}: must be a positive number of seconds")
+    spec = SweepSpec(cfg.to_dict(), tuple(dispersions), args.scenario, IntegratorOptions(rtol=args.rtol,
+                     atol=args.rtol * 1e-2), args.seed, args.max_wall, ensure_model)
+    check_support(cfg, dispersions, nominal_values(spec))
+    out = Path(args.out)
+    print(f"montecarlo: {args.runs} runs of {args.scenario} ({model.name}), {len(dispersions)} dispersed "
+          f"entries, seed {args.seed}, scheduler {args.scheduler}", file=sys.stderr)
+    records = run_sweep(spec, args.runs, out, args.scheduler, args.workers, args.batch_size, args.resume)
+    ordered = [records[i] for i in sorted(records)]
+    stats = statistics(ordered, dispersions, model.n_hinges, cfg.margins.required_ratio)
+    written = [write_runs_csv(out / "runs.csv", ordered, dispersions, model.n_hinges),
+               write_statistics(out / "statistics.json", stats), out / RECORDS, out / DEFINITION]
+    if not args.no_plots:
+        written += figures(out, ordered, dispersions, model.n_hinges, cfg.margins.required_ratio, stats)
+    failed = {str(r["run"]): f"{r['status']}: {r['reason']}" for r in ordered if r["status"] != "ok"}
+    finish_run(out, written, failed, {"command": "montecarlo", "model": model.name, "runs": args.runs})
+    p_all = stats["all_latched"]
+    lo, hi = p_all["clopper_pearson"]
+    dep = stats["outcomes"]["deployment_time"]
+    print(f"{args.runs} runs in {time.perf_counter() - t0:.1f} s: all hinges latched in {p_all['count']} "
+          f"(P = {p_all['probability']:.4f}, {100 * p_all['confidence']:.0f}% CI [{lo:.4f}, {hi:.4f}])")
+    if dep["count"]:
+        print(f"deployment time [s]: P5 {dep['p5']:.3f}, P50 {dep['p50']:.3f}, P95 {dep['p95']:.3f}, "
+              f"P99 {dep['p99']:.3f}")
+    mot = stats["motorization"]
+    print(f"motorization: {mot['runs_below_required']} runs below the required ratio {mot['required_ratio']:g}")
+    for reason, count in stats["failures_by_reason"].items():
+        print(f"  {count} x {reason}")
+    print(f"wrote runs.csv, statistics.json and figures to {out}/")
     return 0
 
 
@@ -334,6 +383,24 @@ def build_parser() -> argparse.ArgumentParser:
                    help="wall-clock budget of each scenario in seconds; a run past it stops and is "
                         "reported as failed (default: %(default)s)")
     s.set_defaults(func=_cmd_simulate)
+
+    m = sub.add_parser("montecarlo", help="Monte Carlo deployment analysis with dispersed parameters (Dask)")
+    m.add_argument("--config", help="TOML configuration read over the default (the nominal)")
+    m.add_argument("--dispersions", help="TOML file of [dispersions.\"name\"] tables (default: the shipped "
+                                         "default_dispersions.toml)")
+    m.add_argument("--scenario", default="friction", help="scenario of every run (default: %(default)s)")
+    m.add_argument("--runs", type=int, default=200, help="number of runs (default: %(default)s)")
+    m.add_argument("--seed", type=int, default=0, help="seed: run i draws from (seed, i) alone (default: 0)")
+    m.add_argument("--scheduler", default="local",
+                   help="local (a Dask LocalCluster here) | serial | tcp://HOST:PORT (a Dask scheduler)")
+    m.add_argument("--workers", type=int, help="worker processes of the local cluster (default: one per core)")
+    m.add_argument("--batch-size", type=int, help="runs per task (default: about four tasks per worker)")
+    m.add_argument("--rtol", type=float, default=1e-8, help="integrator relative tolerance")
+    m.add_argument("--max-wall", type=float, default=120.0, help="wall-clock budget of one run, s")
+    m.add_argument("--out", default="solardeploy-montecarlo", help="output folder (default: %(default)s)")
+    m.add_argument("--resume", action="store_true", help="continue the interrupted sweep in --out")
+    m.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    m.set_defaults(func=_cmd_montecarlo)
 
     b = sub.add_parser("bench", help="measure derivation, generation, C speed, simulation, tuning")
     b.add_argument("--out", default="solardeploy-bench",

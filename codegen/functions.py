@@ -6,6 +6,7 @@
   ``implicit_dynamics_jacobian(x, x_dot, tau_c, p) -> (d_residual_d_x, d_residual_d_x_dot)``
 - ``energy(x, p) -> (kinetic, potential)``
 - ``momentum(x, p) -> (linear, angular)`` (about the system CoM, N components)
+- ``hinge_torques(x, p) -> (drive, cable_loop, latch)`` (the applied hinge torques apart)
 - ``controller(e, e_dot, p) -> tau_c`` (fuzzy adaptive PD), ``pd_controller`` (plain PD),
   ``attitude_error(quat, quat_ref) -> e`` (codegen/control_laws.py)
 
@@ -182,10 +183,18 @@ def build_functions(model: SymbolicModel) -> dict[str, ca.Function]:
     momentum = ca.Function("momentum", [x, p],
                            [tr.matrix(model.linear_momentum), tr.matrix(model.angular_momentum)],
                            ["x", "p"], ["linear", "angular"])
+    # the applied hinge torques apart (motorization margins): V holds the drive springs and cable
+    # loops, so -dV/dtheta = drive + cable loop and hinge_torque + dV/dtheta = latch
+    potential_gradient = ca.jacobian(potential, b.theta()).T
+    deployed = ca.vertcat(*[p[at[f"hinges.deployed_angle[{k}]"]] for k in range(n_h)])
+    drive = p[at["springs.k_drive"]] * (deployed - b.theta())
+    hinge_torques = ca.Function(
+        "hinge_torques", [x, p], [drive, -potential_gradient - drive, tau_latch],
+        ["x", "p"], ["drive", "cable_loop", "latch"])
     names = model.params.names
     return {"mass_matrix": mass_matrix, "forward_dynamics": forward_dynamics,
             "implicit_dynamics": implicit_dynamics, "implicit_dynamics_jacobian": implicit_jacobian,
-            "energy": energy, "momentum": momentum,
+            "energy": energy, "momentum": momentum, "hinge_torques": hinge_torques,
             "controller": build_controller(p, names), "pd_controller": build_pd_controller(p, names),
             "controller_smooth": build_controller(p, names, smooth=True, name="controller_smooth"),
             "attitude_error": build_attitude_error()}

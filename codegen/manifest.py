@@ -54,6 +54,12 @@ FUNCTION_DOCS: dict[str, tuple[str, dict[str, tuple[str, str]]]] = {
         "linear": ("kg*m/s", "linear momentum"),
         "angular": ("kg*m^2/s", "angular momentum about the system CoM"),
     }),
+    "hinge_torques": ("the applied hinge torques apart, each on the child about its hinge axis", {
+        "x": ("SI, see state layout", "state"),
+        "drive": ("N*m", "drive spring torque k_drive (deployed - theta)"),
+        "cable_loop": ("N*m", "closed-cable-loop torque -dV_ccl/dtheta"),
+        "latch": ("N*m", "latch (STEP*BISTOP) torque"),
+    }),
     "controller": ("fuzzy adaptive PD attitude law (docs/model.md), saturated", {
         "e": ("rad", "attitude error rotation vector, bus axes"),
         "e_dot": ("rad/s", "attitude error rate (omega), bus axes"),

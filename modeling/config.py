@@ -151,6 +151,18 @@ class ScenarioConfig:
 
 
 @dataclass(frozen=True)
+class MarginsConfig:
+    """Motorization margin of the hinge drives (ECSS-E-ST-33-01C, docs/model.md "Margins"): the
+    drive torque against the resistive torques, each times its uncertainty factor."""
+
+    friction_factor: float  #: on the hinge friction torque
+    spring_factor: float  #: on resistive spring torques (a cable loop that resists, the latch before lock)
+    harness_factor: float  #: on the harness torque
+    harness_torque: float  #: N m, constant resistive harness torque at every hinge
+    required_ratio: float  #: the motorization ratio the drive must reach everywhere on the travel
+
+
+@dataclass(frozen=True)
 class Config:
     """The whole validated configuration."""
 
@@ -164,6 +176,7 @@ class Config:
     friction: FrictionConfig
     control: ControlConfig
     scenario: ScenarioConfig
+    margins: MarginsConfig
 
     @property
     def model_name(self) -> str:
@@ -259,6 +272,13 @@ def _count(key: str, value: Any) -> int:
         raise _fail(key, value, "must be an integer >= 1")
     if value < 1:
         raise _fail(key, value, "must be an integer >= 1")
+    return value
+
+
+def _factor(key: str, value: Any) -> float:
+    value = _real(key, value)
+    if not value >= 1.0:
+        raise _fail(key, value, "must be >= 1 (an uncertainty factor or required ratio)")
     return value
 
 
@@ -400,10 +420,18 @@ def config_from_dict(data: Mapping[str, Any]) -> Config:
         duration=sc.get("duration", _positive),
         initial_angles=sc.get("initial_angles", _per_hinge, n_hinges, _real),
     )
+    ma = s["margins"]
+    margins = MarginsConfig(
+        friction_factor=ma.get("friction_factor", _factor),
+        spring_factor=ma.get("spring_factor", _factor),
+        harness_factor=ma.get("harness_factor", _factor),
+        harness_torque=ma.get("harness_torque", _nonnegative),
+        required_ratio=ma.get("required_ratio", _factor),
+    )
     for sec in s.values():
         sec.finish()
     _check_travel(hinges, latch, scenario)
-    return Config(bus, yoke, panel, hinges, springs, ccl, latch, friction, control, scenario)
+    return Config(bus, yoke, panel, hinges, springs, ccl, latch, friction, control, scenario, margins)
 
 
 def _check_travel(hinges: HingesConfig, latch: LatchConfig, scenario: ScenarioConfig) -> None:

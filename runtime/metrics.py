@@ -6,9 +6,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from solardeploy.modeling.config import MarginsConfig
 from solardeploy.runtime.integrate import Trajectory
+from solardeploy.runtime.margins import HingeMargin, hinge_margins, margin_summary
 from solardeploy.runtime.model_store import GeneratedModel
 from solardeploy.runtime.native.simulation_library import compiled_function
+from solardeploy.runtime.quadratures import QUADRATURE_NAMES
 
 
 @dataclass
@@ -24,6 +27,9 @@ class Series:
     radial_load: np.ndarray  #: (n, n_hinges) |F_r|, N
     axial_load: np.ndarray  #: (n, n_hinges) |F_a|, N
     bending_moment: np.ndarray  #: (n, n_hinges) |M_b|, N m
+    drive_torque: np.ndarray  #: (n, n_hinges) N m, drive spring on the child about its axis
+    cable_loop_torque: np.ndarray  #: (n, n_hinges) N m, closed cable loops
+    travel_end: np.ndarray  #: (n_hinges,) rad, where the latch starts to act (deployed + x1_offset)
 
 
 def hinge_load_components(wrench: np.ndarray, axes: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -60,9 +66,12 @@ def derived_series(model: GeneratedModel, p: np.ndarray, tr: Trajectory) -> Seri
     (err,) = _mapped(model, "attitude_error", xs[quat], tr.x[0, quat][:, None])
     kin, pot = _mapped(model, "energy", xs, p_cols)
     lin, ang = _mapped(model, "momentum", xs, p_cols)
+    drive, cable_loop, _ = _mapped(model, "hinge_torques", xs, p_cols)
     radial, axial, bending = hinge_load_components(tr.wrench, hinge_axes(model, p))
     return Series(tr.x[:, model.state_slice("theta")], err.T, kin.ravel(), pot.ravel(), lin.T, ang.T,
-                  radial, axial, bending)
+                  radial, axial, bending, drive.T, cable_loop.T,
+                  np.array([parameter(model, p, f"hinges.deployed_angle[{k}]") for k in range(model.n_hinges)])
+                  + parameter(model, p, "latch.x1_offset"))
 
 
 #: attitude band of the settling time [deg] (the controllers' target in the reference scenarios)
@@ -80,12 +89,20 @@ def settling_time(t: np.ndarray, attitude_error: np.ndarray,
     return None if last == len(t) - 1 else float(t[last + 1])
 
 
-def summary(model: GeneratedModel, p: np.ndarray, tr: Trajectory, series: Series) -> dict:
-    """The printed/JSON summary of one run (units in the keys)."""
+def hinge_margins_of(tr: Trajectory, series: Series, margins: MarginsConfig) -> list[HingeMargin]:
+    """The motorization margin of every hinge over its travel in this run."""
+    return hinge_margins(tr.t, series.hinge_angle, series.drive_torque, tr.tau_friction,
+                         series.cable_loop_torque, tr.tau_latch, series.travel_end, margins)
+
+
+def summary(model: GeneratedModel, p: np.ndarray, tr: Trajectory, series: Series,
+            margins: MarginsConfig | None = None) -> dict:
+    """The printed/JSON summary of one run (units in the keys); with ``margins``, the
+    motorization margin too."""
     n_h = model.n_hinges
     latched = np.isfinite(tr.latch_time)
     stays = bool(np.all(latched) and np.all(tr.latch_min_margin >= 0.0))
-    q = tr.quadratures[-1]
+    q = dict(zip(QUADRATURE_NAMES, tr.quadratures[-1].tolist(), strict=True))
     r = model.state_slice("r")
     drift = np.linalg.norm(tr.x[:, r] - tr.x[0, r], axis=1)
     return {
@@ -102,16 +119,17 @@ def summary(model: GeneratedModel, p: np.ndarray, tr: Trajectory, series: Series
         "peak_radial_load_N": np.maximum(tr.peak_radial, series.radial_load.max(axis=0)).tolist(),
         "peak_axial_load_N": np.maximum(tr.peak_axial, series.axial_load.max(axis=0)).tolist(),
         "peak_bending_moment_Nm": np.maximum(tr.peak_bending, series.bending_moment.max(axis=0)).tolist(),
-        "friction_work_J": float(q[0]),
-        "latch_work_J": float(q[1]),
-        "control_work_J": float(q[2]),
-        "control_abs_integral_Nms": float(q[3]),
-        "control_square_integral_N2m2s": float(q[4]),
-        "control_abs_power_integral_J": float(q[5]),
+        "friction_work_J": q["friction_work"],
+        "latch_work_J": q["latch_work"],
+        "control_work_J": q["control_work"],
+        "control_abs_integral_Nms": q["control_abs_integral"],
+        "control_square_integral_N2m2s": q["control_square_integral"],
+        "control_abs_power_integral_J": q["control_abs_power_integral"],
         "peak_friction_residual": tr.peak_friction_residual,
         "hinges": n_h,
         "integrator_steps": tr.steps,
         "rejected_steps": tr.rejected,
         "function_evaluations": tr.evaluations,
         "wall_time_s": tr.wall_time,
+        **(margin_summary(hinge_margins_of(tr, series, margins), margins) if margins else {}),
     }

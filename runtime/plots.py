@@ -11,8 +11,9 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from solardeploy.modeling.config import MarginsConfig
 from solardeploy.runtime.integrate import Trajectory
-from solardeploy.runtime.metrics import Series
+from solardeploy.runtime.metrics import Series, hinge_margins_of
 
 Runs = Mapping[str, tuple[Trajectory, Series]]
 
@@ -113,7 +114,30 @@ FIGURES: tuple[tuple[str, Callable[[Runs, Path], Path]], ...] = (
 )
 
 
-def figure_jobs(runs: Runs, out_dir: Path) -> list[Callable[[], Path]]:
-    """One zero-argument job per figure, each writing its PNG into ``out_dir``."""
+def _motorization(runs: Runs, path: Path, margins: MarginsConfig) -> Path:
+    """The motorization ratio along each hinge's travel (start to first latch), log scale, with
+    the required ratio."""
+    n_h = next(iter(runs.values()))[0].tau_friction.shape[1]
+    fig, axes = _grid(n_h, "Motorization ratio along the travel (drive / factored resistance)")
+    for label, (tr, s) in runs.items():
+        for k, m in enumerate(hinge_margins_of(tr, s, margins)):
+            finite = np.isfinite(m.ratio)
+            if finite.any():
+                axes[k].semilogy(np.degrees(m.theta[finite]), m.ratio[finite], label=label, lw=1)
+    for k, ax in enumerate(axes[:n_h]):
+        ax.axhline(margins.required_ratio, color="k", ls="--", lw=1, label="required")
+        _title(ax, f"hinge {k + 1}")
+        ax.set_ylabel("ratio")
+        ax.set_xlabel("theta [deg]")
+    axes[0].legend(fontsize=7)
+    return _save(fig, path)
+
+
+def figure_jobs(runs: Runs, out_dir: Path, margins: MarginsConfig | None = None) -> list[Callable[[], Path]]:
+    """One zero-argument job per figure, each writing its PNG into ``out_dir`` (with ``margins``,
+    the motorization margin figure too)."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    return [partial(draw, runs, out_dir / name) for name, draw in FIGURES]
+    jobs = [partial(draw, runs, out_dir / name) for name, draw in FIGURES]
+    if margins is not None:
+        jobs.append(partial(_motorization, runs, out_dir / "motorization_margin.png", margins))
+    return jobs

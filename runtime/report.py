@@ -64,6 +64,10 @@ def summary_table(summaries: Mapping[str, dict], titles: Mapping[str, str]) -> s
         ("peak radial load per hinge [N]", lambda d: _fmt(d["peak_radial_load_N"], ".1f")),
         ("peak axial load per hinge [N]", lambda d: _fmt(d["peak_axial_load_N"], ".1f")),
         ("peak bending moment per hinge [N m]", lambda d: _fmt(d["peak_bending_moment_Nm"], ".1f")),
+        ("min motorization ratio per hinge", lambda d: _fmt(d.get("min_motorization_ratio", []), ".2f")
+         + ("" if "motorization_ok" not in d else "  (ok)" if d["motorization_ok"]
+            else f"  BELOW the required {d['required_motorization_ratio']:g}")),
+        ("  at hinge angle [deg]", lambda d: _fmt(d.get("min_motorization_at_deg", []), ".1f")),
         ("friction work [J]", lambda d: _fmt([d["friction_work_J"]], ".4f")),
         ("latch work [J]", lambda d: _fmt([d["latch_work_J"]], ".4f")),
         ("int |tau| dt [N m s]", lambda d: _fmt([d["control_abs_integral_Nms"]], ".4f")),

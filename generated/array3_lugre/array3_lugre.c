@@ -31,6 +31,7 @@ extern "C" {
 /* Add prefix to internal symbols */
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
+#define casadi_f10 CASADI_PREFIX(f10)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -63039,8 +63040,596 @@ CASADI_SYMBOL_EXPORT int array3_lugre_momentum_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* array3_lugre_controller:(e[3],e_dot[3],p[84])->(tau_c[3]) */
+/* array3_lugre_hinge_torques:(x[25],p[84])->(drive[4],cable_loop[4],latch[4]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50;
+  a00=arg[1]? arg[1][51] : 0;
+  a01=arg[1]? arg[1][47] : 0;
+  a02=arg[0]? arg[0][7] : 0;
+  a03=(a01-a02);
+  a03=(a00*a03);
+  if (res[0]!=0) res[0][0]=a03;
+  a04=arg[1]? arg[1][48] : 0;
+  a05=arg[0]? arg[0][8] : 0;
+  a06=(a04-a05);
+  a06=(a00*a06);
+  if (res[0]!=0) res[0][1]=a06;
+  a07=arg[1]? arg[1][49] : 0;
+  a08=arg[0]? arg[0][9] : 0;
+  a09=(a07-a08);
+  a09=(a00*a09);
+  if (res[0]!=0) res[0][2]=a09;
+  a10=arg[1]? arg[1][50] : 0;
+  a11=arg[0]? arg[0][10] : 0;
+  a12=(a10-a11);
+  a12=(a00*a12);
+  if (res[0]!=0) res[0][3]=a12;
+  a13=(2.*a02);
+  a13=(a13-a05);
+  a14=(2.*a13);
+  a15=5.0000000000000000e-01;
+  a16=arg[1]? arg[1][52] : 0;
+  a17=(a15*a16);
+  a18=arg[1]? arg[1][53] : 0;
+  a18=casadi_sq(a18);
+  a17=(a17*a18);
+  a14=(a14*a17);
+  a19=(2.*a14);
+  a20=(a01-a02);
+  a21=(2.*a20);
+  a22=(a15*a00);
+  a21=(a21*a22);
+  a19=(a19-a21);
+  a19=(a19+a03);
+  a19=(-a19);
+  if (res[1]!=0) res[1][0]=a19;
+  a19=(a05-a08);
+  a03=(2.*a19);
+  a21=1.2500000000000000e-01;
+  a23=(a21*a16);
+  a23=(a23*a18);
+  a03=(a03*a23);
+  a14=(a03-a14);
+  a24=(a04-a05);
+  a25=(2.*a24);
+  a26=(a15*a00);
+  a25=(a25*a26);
+  a14=(a14-a25);
+  a14=(a14+a06);
+  a14=(-a14);
+  if (res[1]!=0) res[1][1]=a14;
+  a14=(a08-a11);
+  a06=(2.*a14);
+  a21=(a21*a16);
+  a21=(a21*a18);
+  a06=(a06*a21);
+  a03=(a06-a03);
+  a25=(a07-a08);
+  a27=(2.*a25);
+  a28=(a15*a00);
+  a27=(a27*a28);
+  a03=(a03-a27);
+  a03=(a03+a09);
+  a03=(-a03);
+  if (res[1]!=0) res[1][2]=a03;
+  a03=(a10-a11);
+  a09=(2.*a03);
+  a15=(a15*a00);
+  a09=(a09*a15);
+  a06=(a06+a09);
+  a06=(a06-a12);
+  if (res[1]!=0) res[1][3]=a06;
+  a06=(a00*a20);
+  a12=arg[1]? arg[1][54] : 0;
+  a09=(a01+a12);
+  a09=(a02<=a09);
+  a09=(!a09);
+  a27=arg[1]? arg[1][55] : 0;
+  a29=(a01+a27);
+  a29=(a02<a29);
+  a30=(a02-a01);
+  a30=(a30-a12);
+  a31=casadi_sq(a30);
+  a32=(a27-a12);
+  a33=casadi_sq(a32);
+  a31=(a31/a33);
+  a34=3.;
+  a35=-2.;
+  a36=(a35/a32);
+  a36=(a36*a30);
+  a36=(a34+a36);
+  a31=(a31*a36);
+  a31=(a29?a31:0);
+  a29=(!a29);
+  a36=1.;
+  a29=(a29?a36:0);
+  a31=(a31+a29);
+  a29=arg[1]? arg[1][56] : 0;
+  a30=(a01+a29);
+  a30=(a02<a30);
+  a37=0.;
+  a38=arg[1]? arg[1][58] : 0;
+  a39=(a01+a29);
+  a39=(a39-a02);
+  a39=casadi_fmax(a37,a39);
+  a40=arg[1]? arg[1][59] : 0;
+  a39=pow(a39,a40);
+  a39=(a38*a39);
+  a41=arg[0]? arg[0][17] : 0;
+  a42=(a01+a29);
+  a43=arg[1]? arg[1][61] : 0;
+  a42=(a42-a43);
+  a42=(a02<=a42);
+  a44=arg[1]? arg[1][60] : 0;
+  a45=(a42?a44:0);
+  a42=(!a42);
+  a46=casadi_sq(a43);
+  a47=(a44/a46);
+  a48=(a43+a02);
+  a48=(a48-a01);
+  a48=(a48-a29);
+  a49=casadi_sq(a48);
+  a47=(a47*a49);
+  a49=(a35/a43);
+  a49=(a49*a48);
+  a49=(a34+a49);
+  a47=(a47*a49);
+  a47=(a44-a47);
+  a47=(a30?a47:0);
+  a42=(a42?a47:0);
+  a45=(a45+a42);
+  a45=(a41*a45);
+  a39=(a39-a45);
+  a39=casadi_fmax(a37,a39);
+  a39=(a30?a39:0);
+  a30=(!a30);
+  a45=arg[1]? arg[1][57] : 0;
+  a42=(a01+a45);
+  a47=(a42<a02);
+  a42=(a02<=a42);
+  a42=(!a42);
+  a49=(a01+a43);
+  a49=(a49+a45);
+  a49=(a02<a49);
+  a48=(a44/a46);
+  a01=(a02-a01);
+  a01=(a01-a45);
+  a50=casadi_sq(a01);
+  a48=(a48*a50);
+  a50=(a35/a43);
+  a50=(a50*a01);
+  a50=(a34+a50);
+  a48=(a48*a50);
+  a48=(a49?a48:0);
+  a49=(!a49);
+  a49=(a49?a44:0);
+  a48=(a48+a49);
+  a41=(a41*a48);
+  a41=(-a41);
+  a42=(a42?a41:0);
+  a01=casadi_fmax(a37,a01);
+  a01=pow(a01,a40);
+  a01=(a38*a01);
+  a42=(a42-a01);
+  a42=casadi_fmin(a37,a42);
+  a47=(a47?a42:0);
+  a30=(a30?a47:0);
+  a39=(a39+a30);
+  a31=(a31*a39);
+  a09=(a09?a31:0);
+  a06=(a06+a09);
+  a09=-5.0000000000000000e-01;
+  a31=(a09*a16);
+  a31=(a31*a18);
+  a39=-4.;
+  a30=(a39*a05);
+  a47=8.;
+  a47=(a47*a02);
+  a30=(a30+a47);
+  a31=(a31*a30);
+  a06=(a06+a31);
+  a13=(2.*a13);
+  a13=(a13*a17);
+  a17=(2.*a13);
+  a20=(2.*a20);
+  a20=(a20*a22);
+  a17=(a17-a20);
+  a06=(a06+a17);
+  if (res[2]!=0) res[2][0]=a06;
+  a06=(a00*a24);
+  a17=(a04+a12);
+  a17=(a05<=a17);
+  a17=(!a17);
+  a20=(a04+a27);
+  a20=(a05<a20);
+  a22=(a05-a04);
+  a22=(a22-a12);
+  a31=casadi_sq(a22);
+  a31=(a31/a33);
+  a30=(a35/a32);
+  a30=(a30*a22);
+  a30=(a34+a30);
+  a31=(a31*a30);
+  a31=(a20?a31:0);
+  a20=(!a20);
+  a20=(a20?a36:0);
+  a31=(a31+a20);
+  a20=(a04+a29);
+  a20=(a05<a20);
+  a30=(a04+a29);
+  a30=(a30-a05);
+  a30=casadi_fmax(a37,a30);
+  a30=pow(a30,a40);
+  a30=(a38*a30);
+  a22=arg[0]? arg[0][18] : 0;
+  a47=(a04+a29);
+  a47=(a47-a43);
+  a47=(a05<=a47);
+  a42=(a47?a44:0);
+  a47=(!a47);
+  a01=(a44/a46);
+  a41=(a43+a05);
+  a41=(a41-a04);
+  a41=(a41-a29);
+  a48=casadi_sq(a41);
+  a01=(a01*a48);
+  a48=(a35/a43);
+  a48=(a48*a41);
+  a48=(a34+a48);
+  a01=(a01*a48);
+  a01=(a44-a01);
+  a01=(a20?a01:0);
+  a47=(a47?a01:0);
+  a42=(a42+a47);
+  a42=(a22*a42);
+  a30=(a30-a42);
+  a30=casadi_fmax(a37,a30);
+  a30=(a20?a30:0);
+  a20=(!a20);
+  a42=(a04+a45);
+  a47=(a42<a05);
+  a42=(a05<=a42);
+  a42=(!a42);
+  a01=(a04+a43);
+  a01=(a01+a45);
+  a01=(a05<a01);
+  a48=(a44/a46);
+  a04=(a05-a04);
+  a04=(a04-a45);
+  a41=casadi_sq(a04);
+  a48=(a48*a41);
+  a41=(a35/a43);
+  a41=(a41*a04);
+  a41=(a34+a41);
+  a48=(a48*a41);
+  a48=(a01?a48:0);
+  a01=(!a01);
+  a01=(a01?a44:0);
+  a48=(a48+a01);
+  a22=(a22*a48);
+  a22=(-a22);
+  a42=(a42?a22:0);
+  a04=casadi_fmax(a37,a04);
+  a04=pow(a04,a40);
+  a04=(a38*a04);
+  a42=(a42-a04);
+  a42=casadi_fmin(a37,a42);
+  a47=(a47?a42:0);
+  a20=(a20?a47:0);
+  a30=(a30+a20);
+  a31=(a31*a30);
+  a17=(a17?a31:0);
+  a06=(a06+a17);
+  a09=(a09*a16);
+  a09=(a09*a18);
+  a39=(a39*a02);
+  a02=(2.*a05);
+  a39=(a39+a02);
+  a09=(a09*a39);
+  a06=(a06+a09);
+  a09=-1.2500000000000000e-01;
+  a39=(a09*a16);
+  a39=(a39*a18);
+  a17=(a35*a08);
+  a02=(a17+a02);
+  a39=(a39*a02);
+  a06=(a06+a39);
+  a19=(2.*a19);
+  a19=(a19*a23);
+  a13=(a19-a13);
+  a24=(2.*a24);
+  a24=(a24*a26);
+  a13=(a13-a24);
+  a06=(a06+a13);
+  if (res[2]!=0) res[2][1]=a06;
+  a06=(a00*a25);
+  a13=(a07+a12);
+  a13=(a08<=a13);
+  a13=(!a13);
+  a24=(a07+a27);
+  a24=(a08<a24);
+  a26=(a08-a07);
+  a26=(a26-a12);
+  a23=casadi_sq(a26);
+  a23=(a23/a33);
+  a39=(a35/a32);
+  a39=(a39*a26);
+  a39=(a34+a39);
+  a23=(a23*a39);
+  a23=(a24?a23:0);
+  a24=(!a24);
+  a24=(a24?a36:0);
+  a23=(a23+a24);
+  a24=(a07+a29);
+  a24=(a08<a24);
+  a39=(a07+a29);
+  a39=(a39-a08);
+  a39=casadi_fmax(a37,a39);
+  a39=pow(a39,a40);
+  a39=(a38*a39);
+  a26=arg[0]? arg[0][19] : 0;
+  a02=(a07+a29);
+  a02=(a02-a43);
+  a02=(a08<=a02);
+  a31=(a02?a44:0);
+  a02=(!a02);
+  a30=(a44/a46);
+  a20=(a43+a08);
+  a20=(a20-a07);
+  a20=(a20-a29);
+  a47=casadi_sq(a20);
+  a30=(a30*a47);
+  a47=(a35/a43);
+  a47=(a47*a20);
+  a47=(a34+a47);
+  a30=(a30*a47);
+  a30=(a44-a30);
+  a30=(a24?a30:0);
+  a02=(a02?a30:0);
+  a31=(a31+a02);
+  a31=(a26*a31);
+  a39=(a39-a31);
+  a39=casadi_fmax(a37,a39);
+  a39=(a24?a39:0);
+  a24=(!a24);
+  a31=(a07+a45);
+  a02=(a31<a08);
+  a31=(a08<=a31);
+  a31=(!a31);
+  a30=(a07+a43);
+  a30=(a30+a45);
+  a30=(a08<a30);
+  a47=(a44/a46);
+  a07=(a08-a07);
+  a07=(a07-a45);
+  a20=casadi_sq(a07);
+  a47=(a47*a20);
+  a20=(a35/a43);
+  a20=(a20*a07);
+  a20=(a34+a20);
+  a47=(a47*a20);
+  a47=(a30?a47:0);
+  a30=(!a30);
+  a30=(a30?a44:0);
+  a47=(a47+a30);
+  a26=(a26*a47);
+  a26=(-a26);
+  a31=(a31?a26:0);
+  a07=casadi_fmax(a37,a07);
+  a07=pow(a07,a40);
+  a07=(a38*a07);
+  a31=(a31-a07);
+  a31=casadi_fmin(a37,a31);
+  a02=(a02?a31:0);
+  a24=(a24?a02:0);
+  a39=(a39+a24);
+  a23=(a23*a39);
+  a13=(a13?a23:0);
+  a06=(a06+a13);
+  a13=(a09*a16);
+  a13=(a13*a18);
+  a05=(a35*a05);
+  a08=(2.*a08);
+  a05=(a05+a08);
+  a13=(a13*a05);
+  a06=(a06+a13);
+  a13=(a09*a16);
+  a13=(a13*a18);
+  a05=(a35*a11);
+  a05=(a05+a08);
+  a13=(a13*a05);
+  a06=(a06+a13);
+  a14=(2.*a14);
+  a14=(a14*a21);
+  a19=(a14-a19);
+  a25=(2.*a25);
+  a25=(a25*a28);
+  a19=(a19-a25);
+  a06=(a06+a19);
+  if (res[2]!=0) res[2][2]=a06;
+  a00=(a00*a03);
+  a06=(a10+a12);
+  a06=(a11<=a06);
+  a06=(!a06);
+  a27=(a10+a27);
+  a27=(a11<a27);
+  a19=(a11-a10);
+  a19=(a19-a12);
+  a12=casadi_sq(a19);
+  a12=(a12/a33);
+  a32=(a35/a32);
+  a32=(a32*a19);
+  a32=(a34+a32);
+  a12=(a12*a32);
+  a12=(a27?a12:0);
+  a27=(!a27);
+  a27=(a27?a36:0);
+  a12=(a12+a27);
+  a27=(a10+a29);
+  a27=(a11<a27);
+  a36=(a10+a29);
+  a36=(a36-a11);
+  a36=casadi_fmax(a37,a36);
+  a36=pow(a36,a40);
+  a36=(a38*a36);
+  a32=arg[0]? arg[0][20] : 0;
+  a19=(a10+a29);
+  a19=(a19-a43);
+  a19=(a11<=a19);
+  a33=(a19?a44:0);
+  a19=(!a19);
+  a25=(a44/a46);
+  a28=(a43+a11);
+  a28=(a28-a10);
+  a28=(a28-a29);
+  a29=casadi_sq(a28);
+  a25=(a25*a29);
+  a29=(a35/a43);
+  a29=(a29*a28);
+  a29=(a34+a29);
+  a25=(a25*a29);
+  a25=(a44-a25);
+  a25=(a27?a25:0);
+  a19=(a19?a25:0);
+  a33=(a33+a19);
+  a33=(a32*a33);
+  a36=(a36-a33);
+  a36=casadi_fmax(a37,a36);
+  a36=(a27?a36:0);
+  a27=(!a27);
+  a33=(a10+a45);
+  a19=(a33<a11);
+  a33=(a11<=a33);
+  a33=(!a33);
+  a25=(a10+a43);
+  a25=(a25+a45);
+  a25=(a11<a25);
+  a46=(a44/a46);
+  a10=(a11-a10);
+  a10=(a10-a45);
+  a45=casadi_sq(a10);
+  a46=(a46*a45);
+  a35=(a35/a43);
+  a35=(a35*a10);
+  a34=(a34+a35);
+  a46=(a46*a34);
+  a46=(a25?a46:0);
+  a25=(!a25);
+  a25=(a25?a44:0);
+  a46=(a46+a25);
+  a32=(a32*a46);
+  a32=(-a32);
+  a33=(a33?a32:0);
+  a10=casadi_fmax(a37,a10);
+  a10=pow(a10,a40);
+  a38=(a38*a10);
+  a33=(a33-a38);
+  a37=casadi_fmin(a37,a33);
+  a19=(a19?a37:0);
+  a27=(a27?a19:0);
+  a36=(a36+a27);
+  a12=(a12*a36);
+  a06=(a06?a12:0);
+  a00=(a00+a06);
+  a09=(a09*a16);
+  a09=(a09*a18);
+  a11=(2.*a11);
+  a17=(a17+a11);
+  a09=(a09*a17);
+  a00=(a00+a09);
+  a03=(2.*a03);
+  a03=(a03*a15);
+  a14=(a14+a03);
+  a00=(a00-a14);
+  if (res[2]!=0) res[2][3]=a00;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int array3_lugre_hinge_torques(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f6(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int array3_lugre_hinge_torques_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void array3_lugre_hinge_torques_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void array3_lugre_hinge_torques_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void array3_lugre_hinge_torques_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int array3_lugre_hinge_torques_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int array3_lugre_hinge_torques_n_out(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_real array3_lugre_hinge_torques_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* array3_lugre_hinge_torques_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* array3_lugre_hinge_torques_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "drive";
+    case 1: return "cable_loop";
+    case 2: return "latch";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* array3_lugre_hinge_torques_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    case 1: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* array3_lugre_hinge_torques_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int array3_lugre_hinge_torques_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 3;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int array3_lugre_hinge_torques_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 3*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* array3_lugre_controller:(e[3],e_dot[3],p[84])->(tau_c[3]) */
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -66233,7 +66822,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int array3_lugre_controller(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+  return casadi_f7(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int array3_lugre_controller_checkout(void) {
@@ -66309,7 +66898,7 @@ CASADI_SYMBOL_EXPORT int array3_lugre_controller_work_bytes(casadi_int *sz_arg, 
 }
 
 /* array3_lugre_pd_controller:(e[3],e_dot[3],p[84])->(tau_c[3]) */
-static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3, a4;
   a0=arg[2]? arg[2][73] : 0;
@@ -66351,7 +66940,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int array3_lugre_pd_controller(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f8(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int array3_lugre_pd_controller_checkout(void) {
@@ -66427,7 +67016,7 @@ CASADI_SYMBOL_EXPORT int array3_lugre_pd_controller_work_bytes(casadi_int *sz_ar
 }
 
 /* array3_lugre_controller_smooth:(e[3],e_dot[3],p[84])->(tau_c[3]) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -67512,7 +68101,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int array3_lugre_controller_smooth(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int array3_lugre_controller_smooth_checkout(void) {
@@ -67588,7 +68177,7 @@ CASADI_SYMBOL_EXPORT int array3_lugre_controller_smooth_work_bytes(casadi_int *s
 }
 
 /* array3_lugre_attitude_error:(quat[4],quat_ref[4])->(e[3]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14;
@@ -67669,7 +68258,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int array3_lugre_attitude_error(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int array3_lugre_attitude_error_checkout(void) {
@@ -67748,5 +68337,5 @@ CASADI_SYMBOL_EXPORT int array3_lugre_attitude_error_work_bytes(casadi_int *sz_a
 #endif
 
 /* model identity (solardeploy) */
-const char *array3_lugre_structure_hash(void) { return "c97659ba8d87498c"; }
+const char *array3_lugre_structure_hash(void) { return "ba2149a23b62480a"; }
 const char *array3_lugre_parameter_order_hash(void) { return "5bd08d7cbebb3eeb"; }

@@ -125,6 +125,24 @@ int array3_lugre_momentum_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, cas
 #define array3_lugre_momentum_SZ_RES 2
 #define array3_lugre_momentum_SZ_IW 0
 #define array3_lugre_momentum_SZ_W 0
+int array3_lugre_hinge_torques(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int array3_lugre_hinge_torques_checkout(void);
+void array3_lugre_hinge_torques_release(int mem);
+void array3_lugre_hinge_torques_incref(void);
+void array3_lugre_hinge_torques_decref(void);
+casadi_int array3_lugre_hinge_torques_n_in(void);
+casadi_int array3_lugre_hinge_torques_n_out(void);
+casadi_real array3_lugre_hinge_torques_default_in(casadi_int i);
+const char* array3_lugre_hinge_torques_name_in(casadi_int i);
+const char* array3_lugre_hinge_torques_name_out(casadi_int i);
+const casadi_int* array3_lugre_hinge_torques_sparsity_in(casadi_int i);
+const casadi_int* array3_lugre_hinge_torques_sparsity_out(casadi_int i);
+int array3_lugre_hinge_torques_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int array3_lugre_hinge_torques_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define array3_lugre_hinge_torques_SZ_ARG 2
+#define array3_lugre_hinge_torques_SZ_RES 3
+#define array3_lugre_hinge_torques_SZ_IW 0
+#define array3_lugre_hinge_torques_SZ_W 0
 int array3_lugre_controller(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int array3_lugre_controller_checkout(void);
 void array3_lugre_controller_release(int mem);

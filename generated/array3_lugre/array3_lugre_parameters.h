@@ -5,7 +5,7 @@
 /* identity: compare with the linked library's <name>_structure_hash() at start-up */
 #define ARRAY3_LUGRE_GENERATOR "solardeploy 0.1.0"
 #define ARRAY3_LUGRE_CASADI_VERSION "3.8.2"
-#define ARRAY3_LUGRE_STRUCTURE_HASH "c97659ba8d87498c"  /* name, state, functions, p order */
+#define ARRAY3_LUGRE_STRUCTURE_HASH "ba2149a23b62480a"  /* name, state, functions, p order */
 #define ARRAY3_LUGRE_PARAMETER_ORDER_HASH "5bd08d7cbebb3eeb"
 
 #define ARRAY3_LUGRE_N_P 84

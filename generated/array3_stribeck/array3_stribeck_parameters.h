@@ -5,7 +5,7 @@
 /* identity: compare with the linked library's <name>_structure_hash() at start-up */
 #define ARRAY3_STRIBECK_GENERATOR "solardeploy 0.1.0"
 #define ARRAY3_STRIBECK_CASADI_VERSION "3.8.2"
-#define ARRAY3_STRIBECK_STRUCTURE_HASH "566cfaea5656d815"  /* name, state, functions, p order */
+#define ARRAY3_STRIBECK_STRUCTURE_HASH "811a5b32ef922306"  /* name, state, functions, p order */
 #define ARRAY3_STRIBECK_PARAMETER_ORDER_HASH "49a1189f00754912"
 
 #define ARRAY3_STRIBECK_N_P 83

@@ -26,7 +26,7 @@ from solardeploy.runtime.quadratures import N_QUADRATURES, QUADRATURES
 
 SIMULATE_C = Path(str(resources.files("solardeploy.runtime.native").joinpath("csrc", "simulate.c")))
 #: functions every simulation library holds besides the control laws of the control modes
-CORE_FUNCTIONS = ("forward_dynamics", "attitude_error", "energy", "momentum")
+CORE_FUNCTIONS = ("forward_dynamics", "attitude_error", "energy", "momentum", "hinge_torques")
 MAX_HINGES = MAX_PANELS + 1  #: SD_MAXH of simulate.c (sd_model_tables.h defines it from this)
 
 

@@ -18,14 +18,17 @@ def test_default_equals_reference():
     reference = tomllib.loads(REFERENCE.read_text())
     for section in NOT_YET_MODELLED:
         reference.pop(section)
-    assert load_config().to_dict() == reference
-    assert tomllib.loads(default_config_text()) == reference
+    # every section the reference holds, equal; the default may hold more (e.g. [margins])
+    default = load_config().to_dict()
+    assert {name: default[name] for name in reference} == reference
+    text = tomllib.loads(default_config_text())
+    assert {name: text[name] for name in reference} == reference
 
 
 @pytest.mark.xfail(strict=True, reason="issue 15: the stowed-side stop is not in the model yet")
 def test_default_has_every_reference_section():
     reference = tomllib.loads(REFERENCE.read_text())
-    assert set(tomllib.loads(default_config_text())) == set(reference)
+    assert set(reference) <= set(tomllib.loads(default_config_text()))
 
 
 def test_reference_copy_is_current(shared_dir):

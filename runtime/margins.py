@@ -1,0 +1,84 @@
+"""Motorization margin of spring-driven hinges along their travel (ECSS-E-ST-33-01C).
+
+At every sample of the travel (from the start until the hinge first reaches the angle where its
+latch begins to act, deployed + latch.x1_offset) the ratio
+
+    ratio = T_drive / (f_friction |T_friction| + f_spring max(0, -T_cable_loop)
+                       + f_spring max(0, -T_latch) + f_harness T_harness)
+
+compares the drive spring torque with the resistive torques, each multiplied by its uncertainty
+factor (``[margins]`` of the configuration). Torques are on the child about its hinge axis,
+positive in the deploying direction (theta increasing), so a cable-loop or latch torque resists
+when negative; the friction torque always resists. The requirement is ratio >= required_ratio
+everywhere on the travel. The defaults (friction, harness x3, springs x1.2, required 2) are the
+factors commonly cited from ECSS-E-ST-33-01C (mechanisms) section 4.7.4 and its motorization
+table; verify them against the edition you work to before relying on them. Inertia terms are not
+included: the deployment's inertial torques are what the simulation resolves.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from solardeploy.modeling.config import MarginsConfig
+
+#: points of the per-hinge curve on the travel fraction 0 (start) .. 1 (where the latch acts)
+CURVE_POINTS = 21
+
+
+def motorization_ratio(drive: np.ndarray, friction: np.ndarray, cable_loop: np.ndarray,
+                       latch: np.ndarray, margins: MarginsConfig) -> np.ndarray:
+    """The ratio at each sample (arrays of equal shape, N m); inf where nothing resists."""
+    resist = (margins.friction_factor * np.abs(friction)
+              + margins.spring_factor * np.maximum(0.0, -cable_loop)
+              + margins.spring_factor * np.maximum(0.0, -latch)
+              + margins.harness_factor * margins.harness_torque)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(resist > 0.0, drive / np.where(resist > 0.0, resist, 1.0), np.inf)
+
+
+@dataclass(frozen=True)
+class HingeMargin:
+    """One hinge's margin over its travel: the curve and where it is least."""
+
+    theta: np.ndarray  #: rad, samples of the travel
+    ratio: np.ndarray  #: the motorization ratio at those samples
+    minimum: float
+    at_theta: float  #: rad, where the minimum is
+    at_fraction: float  #: 0..1, where on the travel (start to the latch)
+    curve: np.ndarray  #: minimum ratio in each of CURVE_POINTS bins of the travel fraction
+
+
+def hinge_margins(t: np.ndarray, theta: np.ndarray, drive: np.ndarray, friction: np.ndarray,
+                  cable_loop: np.ndarray, latch: np.ndarray, travel_end: np.ndarray,
+                  margins: MarginsConfig) -> list[HingeMargin]:
+    """Per hinge (columns of the (n_samples, n_hinges) arrays): the margin from t = 0 until the
+    hinge first reaches ``travel_end`` [rad] (the whole run if it never does)."""
+    out = []
+    for k in range(theta.shape[1]):
+        reached = np.nonzero(theta[:, k] >= travel_end[k])[0]
+        end = len(t) if reached.size == 0 else max(2, int(reached[0]))
+        th = theta[:end, k]
+        ratio = motorization_ratio(drive[:end, k], friction[:end, k], cable_loop[:end, k], latch[:end, k],
+                                   margins)
+        i = int(np.argmin(ratio))
+        span = th[-1] - th[0]
+        fraction = np.clip((th - th[0]) / span, 0.0, 1.0) if span > 0 else np.zeros_like(th)
+        bins = np.minimum((fraction * (CURVE_POINTS - 1)).round().astype(int), CURVE_POINTS - 1)
+        curve = np.full(CURVE_POINTS, np.inf)
+        np.minimum.at(curve, bins, ratio)
+        out.append(HingeMargin(th, ratio, float(ratio[i]), float(th[i]), float(fraction[i]), curve))
+    return out
+
+
+def margin_summary(found: list[HingeMargin], margins: MarginsConfig) -> dict:
+    """The summary entries: minimum per hinge, where, and whether the requirement holds."""
+    return {
+        "min_motorization_ratio": [m.minimum for m in found],
+        "min_motorization_at_deg": [float(np.degrees(m.at_theta)) for m in found],
+        "min_motorization_at_travel_fraction": [m.at_fraction for m in found],
+        "required_motorization_ratio": margins.required_ratio,
+        "motorization_ok": bool(all(m.minimum >= margins.required_ratio for m in found)),
+    }

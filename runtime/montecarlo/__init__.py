@@ -1,0 +1,1 @@
+"""Monte Carlo deployment analysis: dispersions, runs on Dask (or serially), statistics, margins."""

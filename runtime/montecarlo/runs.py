@@ -1,0 +1,159 @@
+"""One Monte Carlo run, and a batch of them as one task for a worker (serial or Dask).
+
+Everything a task needs travels in a :class:`SweepSpec` (plain data: the configuration as a
+TOML-layout dict, the dispersions, the scenario name, integrator options, the seed, the wall
+budget and a function that finds the model): nothing unpicklable crosses to a worker. A worker
+process finds (or, through ``model_provider``, generates) the model and builds its compiled
+library once, then keeps both for every later task. A run that fails is a record with its reason.
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from functools import cache
+from typing import Any
+
+import numpy as np
+
+from solardeploy.modeling.config import Config, ConfigError, config_from_dict
+from solardeploy.runtime.integrate import IntegrationError, IntegratorOptions, RunMonitor, simulate
+from solardeploy.runtime.margins import CURVE_POINTS
+from solardeploy.runtime.metrics import derived_series, hinge_margins_of, summary
+from solardeploy.runtime.model_store import GeneratedModel, find_model, parameter_vector
+from solardeploy.runtime.montecarlo.dispersions import Dispersion, run_sample, sampled_config
+from solardeploy.runtime.scenarios import initial_state, scenario, scenario_parameters
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """What every run of a sweep shares (picklable)."""
+
+    config: dict  #: TOML layout (Config.to_dict())
+    dispersions: tuple[Dispersion, ...]
+    scenario: str
+    options: IntegratorOptions
+    seed: int
+    max_wall: float  #: s, wall-clock budget of one run
+    model_provider: Callable[[Config], GeneratedModel] | None = None  #: default: find_model
+
+
+#: outcome columns of runs.csv besides the per-hinge ones: (key, unit)
+SCALAR_OUTCOMES = (("all_latched", "1"), ("deployment_time", "s"), ("peak_attitude", "deg"),
+                   ("final_attitude", "deg"), ("friction_work", "J"), ("latch_work", "J"))
+#: per-hinge outcome columns: (key, unit)
+HINGE_OUTCOMES = (("first_latch_time", "s"), ("peak_radial_load", "N"), ("peak_axial_load", "N"),
+                  ("peak_bending_moment", "N*m"), ("min_motorization_ratio", "1"),
+                  ("min_motorization_at", "deg"))
+
+
+def _config(spec: SweepSpec) -> Config:
+    return _config_from(json.dumps(spec.config, sort_keys=True))
+
+
+@cache
+def _config_from(text: str) -> Config:
+    return config_from_dict(json.loads(text))
+
+
+def _model(spec: SweepSpec, cfg: Config) -> GeneratedModel:
+    return (spec.model_provider or find_model)(cfg)
+
+
+def nominal_values(spec: SweepSpec) -> dict[str, float]:
+    """The nominal value of every dispersed entry (from the configuration's p)."""
+    cfg = _config(spec)
+    model = _model(spec, cfg)
+    p = parameter_vector(cfg, model)
+    return {d.name: float(p[model.parameter_position(d.name)]) for d in spec.dispersions}
+
+
+def _simulate_within_budget(spec: SweepSpec, model: GeneratedModel, cfg: Config):
+    sc = scenario(spec.scenario)
+    p = scenario_parameters(cfg, model, sc)
+    monitor = RunMonitor()
+    reason = f"wall-clock budget of {spec.max_wall:g} s exceeded"
+    timer = threading.Timer(spec.max_wall, monitor.cancel, (reason,))
+    timer.daemon = True
+    timer.start()
+    try:
+        tr = simulate(model, p, initial_state(cfg, model), cfg.scenario.duration, sc.control,
+                      cfg.control.sample_time, spec.options, monitor)
+    finally:
+        timer.cancel()
+    return p, tr
+
+
+def run_one(spec: SweepSpec, index: int, nominal: dict[str, float]) -> dict[str, Any]:
+    """The record of run ``index``: its sampled values, outcomes, margin curves and status."""
+    t0 = time.perf_counter()
+    values = run_sample(spec.seed, index, spec.dispersions, nominal)
+    record: dict[str, Any] = {"run": index, "status": "ok", "reason": "", "samples": values}
+    try:
+        cfg = sampled_config(_config(spec), values)
+    except ConfigError as exc:
+        record.update(status="invalid sample", reason=str(exc))
+        return record
+    model = _model(spec, cfg)
+    try:
+        p, tr = _simulate_within_budget(spec, model, cfg)
+    except IntegrationError as exc:
+        record.update(status="failed", reason=f"{exc.reason} at t = {exc.t:.3f} s; {exc.diagnosis}")
+        return record
+    series = derived_series(model, p, tr)
+    s = summary(model, p, tr, series, cfg.margins)
+    margins = hinge_margins_of(tr, series, cfg.margins)
+    outcomes = {
+        "all_latched": 1.0 if s["all_latched_and_stay_latched"] else 0.0,
+        "deployment_time": s["deployment_time_s"] if s["deployment_time_s"] is not None else float("nan"),
+        "peak_attitude": float(max(s["peak_attitude_deg"])),
+        "final_attitude": float(np.linalg.norm(s["final_attitude_deg"])),
+        "friction_work": s["friction_work_J"],
+        "latch_work": s["latch_work_J"],
+        "first_latch_time": [float("nan") if v is None else v for v in s["first_latch_time_s"]],
+        "peak_radial_load": s["peak_radial_load_N"],
+        "peak_axial_load": s["peak_axial_load_N"],
+        "peak_bending_moment": s["peak_bending_moment_Nm"],
+        "min_motorization_ratio": s["min_motorization_ratio"],
+        "min_motorization_at": s["min_motorization_at_deg"],
+    }
+    record["outcomes"] = outcomes
+    record["margin_curves"] = [[float(v) for v in m.curve] for m in margins]
+    if not s["all_latched_and_stay_latched"]:
+        open_hinges = [k + 1 for k, v in enumerate(s["first_latch_time_s"]) if v is None]
+        record.update(status="not latched",
+                      reason=(f"hinges {', '.join(map(str, open_hinges))} never latched" if open_hinges
+                              else "a hinge fell back below its latch release angle"))
+    record["wall_time_s"] = time.perf_counter() - t0
+    return record
+
+
+def run_batch(spec: SweepSpec, indices: Sequence[int]) -> list[dict[str, Any]]:
+    """Records of the runs ``indices`` (one task of a sweep)."""
+    nominal = nominal_values(spec)
+    return [run_one(spec, i, nominal) for i in indices]
+
+
+def csv_columns(n_hinges: int, dispersions: Sequence[Dispersion]) -> list[str]:
+    """Header of runs.csv: ``name [unit]``."""
+    heads = ["run [1]", "status [-]"] + [f"sample:{d.name} [-]" for d in dispersions]
+    heads += [f"{key} [{unit}]" for key, unit in SCALAR_OUTCOMES]
+    heads += [f"{key}[{k}] [{unit}]" for key, unit in HINGE_OUTCOMES for k in range(n_hinges)]
+    return [*heads, "reason [-]"]
+
+
+def csv_row(record: dict[str, Any], n_hinges: int, dispersions: Sequence[Dispersion]) -> list[str]:
+    out = record.get("outcomes")
+    row = [str(record["run"]), record["status"]] + [repr(record["samples"][d.name]) for d in dispersions]
+    if out is None:
+        row += [""] * (len(SCALAR_OUTCOMES) + n_hinges * len(HINGE_OUTCOMES))
+    else:
+        row += [repr(float(out[key])) for key, _ in SCALAR_OUTCOMES]
+        row += [repr(float(out[key][k])) for key, _ in HINGE_OUTCOMES for k in range(n_hinges)]
+    return [*row, record["reason"]]
+
+
+CURVE_FRACTIONS = np.linspace(0.0, 1.0, CURVE_POINTS)

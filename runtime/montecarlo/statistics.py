@@ -1,0 +1,196 @@
+"""Statistics and figures of a Monte Carlo sweep: runs.csv, statistics.json, PNG figures.
+
+Percentiles by numpy (linear interpolation), the probability that every hinge latches with its
+Clopper-Pearson interval (scipy's beta distribution), failures counted by reason, and the
+sensitivity of each outcome to each dispersed parameter as Spearman rank correlations (scipy).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from collections import Counter
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from scipy import stats as scipy_stats
+
+from solardeploy.runtime.montecarlo.dispersions import Dispersion
+from solardeploy.runtime.montecarlo.runs import (
+    CURVE_FRACTIONS,
+    HINGE_OUTCOMES,
+    SCALAR_OUTCOMES,
+    csv_columns,
+    csv_row,
+)
+
+PERCENTILES = (1, 5, 50, 95, 99)
+CONFIDENCE = 0.95
+
+
+def clopper_pearson(successes: int, trials: int, confidence: float = CONFIDENCE) -> tuple[float, float]:
+    """The exact (Clopper-Pearson) two-sided interval of a binomial proportion."""
+    alpha = 1.0 - confidence
+    low = 0.0 if successes == 0 else float(scipy_stats.beta.ppf(alpha / 2, successes, trials - successes + 1))
+    high = 1.0 if successes == trials else float(scipy_stats.beta.ppf(1 - alpha / 2, successes + 1,
+                                                                     trials - successes))
+    return low, high
+
+
+def outcome_columns(records: Sequence[Mapping[str, Any]], n_hinges: int) -> dict[str, np.ndarray]:
+    """Every outcome as a column over the runs that produced outcomes (NaN where undefined)."""
+    with_outcomes = [r for r in records if "outcomes" in r]
+    cols: dict[str, np.ndarray] = {}
+    for key, _ in SCALAR_OUTCOMES:
+        cols[key] = np.array([float(r["outcomes"][key]) for r in with_outcomes])
+    for key, _ in HINGE_OUTCOMES:
+        for k in range(n_hinges):
+            cols[f"{key}[{k}]"] = np.array([float(r["outcomes"][key][k]) for r in with_outcomes])
+    return cols
+
+
+def describe(values: np.ndarray) -> dict[str, float | int | None]:
+    finite = values[np.isfinite(values)]
+    if finite.size == 0:
+        return {"count": 0, "mean": None, "std": None, **{f"p{q}": None for q in PERCENTILES}}
+    pct = np.percentile(finite, PERCENTILES)
+    return {"count": int(finite.size), "mean": float(finite.mean()),
+            "std": float(finite.std(ddof=1)) if finite.size > 1 else 0.0,
+            **{f"p{q}": float(v) for q, v in zip(PERCENTILES, pct, strict=True)}}
+
+
+def sensitivity(records: Sequence[Mapping[str, Any]], dispersions: Sequence[Dispersion],
+                columns: Mapping[str, np.ndarray]) -> dict[str, dict[str, float | None]]:
+    """Spearman rank correlation of each dispersed parameter (rows) with each outcome (columns)."""
+    with_outcomes = [r for r in records if "outcomes" in r]
+    out: dict[str, dict[str, float | None]] = {}
+    for d in dispersions:
+        x = np.array([r["samples"][d.name] for r in with_outcomes])
+        row: dict[str, float | None] = {}
+        for name, y in columns.items():
+            ok = np.isfinite(y)
+            if ok.sum() < 3 or np.ptp(x[ok]) == 0 or np.ptp(y[ok]) == 0:
+                row[name] = None
+                continue
+            row[name] = float(scipy_stats.spearmanr(x[ok], y[ok]).statistic)
+        out[d.name] = row
+    return out
+
+
+def statistics(records: Sequence[Mapping[str, Any]], dispersions: Sequence[Dispersion], n_hinges: int,
+               required_ratio: float) -> dict[str, Any]:
+    """statistics.json of the sweep."""
+    cols = outcome_columns(records, n_hinges)
+    latched = sum(1 for r in records if r.get("outcomes", {}).get("all_latched") == 1.0)
+    low, high = clopper_pearson(latched, len(records))
+    margins = np.array([min(r["outcomes"]["min_motorization_ratio"]) for r in records if "outcomes" in r])
+    return {
+        "runs": len(records),
+        "status": dict(sorted(Counter(r["status"] for r in records).items())),
+        "failures_by_reason": dict(sorted(Counter(r["reason"] for r in records
+                                                  if r["status"] != "ok").items())),
+        "all_latched": {"count": latched, "probability": latched / len(records),
+                        "confidence": CONFIDENCE, "clopper_pearson": [low, high]},
+        "motorization": {"required_ratio": required_ratio,
+                         "runs_below_required": int(np.sum(margins < required_ratio)),
+                         "min_ratio_over_runs": float(margins.min()) if margins.size else None},
+        "outcomes": {name: describe(v) for name, v in cols.items()},
+        "sensitivity_spearman": sensitivity(records, dispersions, cols),
+    }
+
+
+def write_runs_csv(path: Path, records: Sequence[Mapping[str, Any]], dispersions: Sequence[Dispersion],
+                   n_hinges: int) -> Path:
+    with path.open("w", newline="", encoding="utf-8") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(csv_columns(n_hinges, dispersions))
+        for r in sorted(records, key=lambda r: r["run"]):
+            writer.writerow(csv_row(r, n_hinges, dispersions))
+    return path
+
+
+def _finite_or_none(value: Any) -> Any:
+    if isinstance(value, float):
+        return value if np.isfinite(value) else None
+    if isinstance(value, Mapping):
+        return {k: _finite_or_none(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite_or_none(v) for v in value]
+    return value
+
+
+def write_statistics(path: Path, stats: Mapping[str, Any]) -> Path:
+    """statistics.json (non-finite values, e.g. an infinite margin where nothing resists, as null)."""
+    path.write_text(json.dumps(_finite_or_none(stats), indent=1, sort_keys=True, allow_nan=False) + "\n")
+    return path
+
+
+def _figure(rows: int, cols: int, size: tuple[float, float]) -> tuple[Figure, np.ndarray]:
+    fig = Figure(figsize=size)
+    FigureCanvasAgg(fig)
+    return fig, fig.subplots(rows, cols, squeeze=False)
+
+
+def figures(folder: Path, records: Sequence[Mapping[str, Any]], dispersions: Sequence[Dispersion],
+            n_hinges: int, required_ratio: float, stats: Mapping[str, Any]) -> list[Path]:
+    """Histograms and CDFs, the margin envelope along the travel, the sensitivity chart."""
+    cols = outcome_columns(records, n_hinges)
+    written = []
+    shown = [("deployment_time", "deployment time [s]"), ("peak_attitude", "peak bus attitude [deg]")]
+    shown += [(f"peak_radial_load[{k}]", f"hinge {k + 1} peak radial load [N]") for k in range(n_hinges)]
+    fig, axes = _figure(len(shown), 2, (10, 2.6 * len(shown)))
+    for (name, label), (hist, cdf) in zip(shown, axes, strict=True):
+        v = np.sort(cols[name][np.isfinite(cols[name])])
+        if v.size:
+            hist.hist(v, bins=min(40, max(5, v.size // 5)))
+            cdf.plot(v, np.arange(1, v.size + 1) / v.size, lw=1)
+        hist.set_xlabel(label)
+        hist.set_ylabel("runs")
+        cdf.set_xlabel(label)
+        cdf.set_ylabel("CDF")
+        for ax in (hist, cdf):
+            ax.grid(True, alpha=0.3)
+    fig.tight_layout()
+    written.append(folder / "distributions.png")
+    fig.savefig(written[-1], dpi=90)
+
+    fig, axes = _figure(1, n_hinges, (3.2 * n_hinges, 3.2))
+    curves = np.array([r["margin_curves"] for r in records if "margin_curves" in r])  # (runs, hinges, points)
+    for k, ax in enumerate(axes[0]):
+        if curves.size:
+            c = np.where(np.isfinite(curves[:, k, :]), curves[:, k, :], np.nan)
+            ax.fill_between(CURVE_FRACTIONS, np.nanmin(c, axis=0), np.nanmax(c, axis=0), alpha=0.3,
+                            label="min-max")
+            ax.plot(CURVE_FRACTIONS, np.nanmedian(c, axis=0), lw=1, label="median")
+        ax.axhline(required_ratio, color="k", ls="--", lw=1, label="required")
+        ax.set_yscale("log")
+        ax.set_title(f"hinge {k + 1}", fontsize=9)
+        ax.set_xlabel("travel fraction (start -> latch)")
+        ax.grid(True, alpha=0.3)
+    axes[0][0].set_ylabel("motorization ratio")
+    axes[0][0].legend(fontsize=7)
+    fig.tight_layout()
+    written.append(folder / "margin_envelope.png")
+    fig.savefig(written[-1], dpi=90)
+
+    sens = stats["sensitivity_spearman"]
+    outcomes = ["deployment_time", "peak_attitude"] + [f"peak_radial_load[{k}]" for k in range(n_hinges)]
+    outcomes += ["min_motorization_ratio[0]"]
+    names = [d.name for d in dispersions]
+    matrix = np.array([[np.nan if sens[n].get(o) is None else sens[n][o] for o in outcomes] for n in names])
+    fig, axes = _figure(1, 1, (1.2 * len(outcomes) + 3, 0.45 * len(names) + 2))
+    ax = axes[0][0]
+    image = ax.imshow(matrix if matrix.size else np.zeros((1, 1)), cmap="coolwarm", vmin=-1, vmax=1,
+                      aspect="auto")
+    ax.set_xticks(range(len(outcomes)), outcomes, rotation=45, ha="right", fontsize=7)
+    ax.set_yticks(range(len(names)), names, fontsize=7)
+    fig.colorbar(image, ax=ax, label="Spearman rank correlation")
+    ax.set_title("Sensitivity of the outcomes to the dispersed parameters", fontsize=9)
+    fig.tight_layout()
+    written.append(folder / "sensitivity.png")
+    fig.savefig(written[-1], dpi=90)
+    return written
