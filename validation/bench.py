@@ -11,6 +11,8 @@ Sections (a section whose tool is missing fails the run, naming what is missing)
   included) as a fresh process, and MuJoCo stepping the frictionless tree for 40 s at 1e-4 s;
 - tuning: the ratio of one cost+gradient evaluation to one cost evaluation (2, 6, 10 parameters),
   and a whole default ``solardeploy tune`` run as a fresh process;
+- montecarlo: 200 runs of the friction scenario, serial and on a LocalCluster, against the sum
+  of the single-run times; the first run on a fresh worker;
 - fmu: the FMU's build time and its Co-Simulation of the 40 s friction scenario under FMPy against
   solardeploy's own run of the same scenario, side by side.
 """
@@ -213,6 +215,58 @@ def bench_fmu(results: dict) -> None:
     results["ratio_fmu_cosimulation_over_simulate"] = min(walls_fmu) / min(walls_sd)
 
 
+def bench_montecarlo(results: dict, runs: int = 200) -> None:
+    """Monte Carlo throughput: serial and on a LocalCluster (one worker per core), each against
+    the serial sum of the single-run times measured in the same sweep; the first run on a fresh
+    worker."""
+    from distributed import Client, LocalCluster
+
+    from solardeploy.pipeline import ensure_model
+    from solardeploy.runtime.integrate import IntegratorOptions
+    from solardeploy.runtime.montecarlo.dispersions import load_dispersions
+    from solardeploy.runtime.montecarlo.runs import SweepSpec, run_batch
+    from solardeploy.runtime.montecarlo.sweep import run_sweep
+
+    cfg = load_config()
+    model = ensure_model(cfg)
+    spec = SweepSpec(cfg.to_dict(), tuple(load_dispersions(None, model.parameter_names)), "friction",
+                     IntegratorOptions(), 0, 120.0, ensure_model)
+    cores = os.cpu_count() or 1
+    run_batch(spec, [0])  # this process's library loaded outside the timing
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        serial = run_sweep(spec, runs, Path(tmp) / "serial", "serial")
+        wall_serial = time.perf_counter() - t0
+        single = sum(r["wall_time_s"] for r in serial.values())
+        t0 = time.perf_counter()
+        cluster = LocalCluster(n_workers=cores, threads_per_worker=1, processes=True, dashboard_address=None)
+        results["montecarlo_cluster_start_s"] = time.perf_counter() - t0
+        try:
+            with Client(cluster) as client:
+                t0 = time.perf_counter()
+                client.submit(run_batch, spec, [0], pure=False).result()
+                results["montecarlo_first_run_fresh_worker_s"] = time.perf_counter() - t0
+                client.run(lambda: None)
+            t0 = time.perf_counter()
+            local = run_sweep(spec, runs, Path(tmp) / "local", cluster.scheduler_address, workers=cores)
+            wall_local = time.perf_counter() - t0
+        finally:
+            cluster.close()
+    results["montecarlo_runs"] = runs
+    results["montecarlo_single_run_sum_s"] = single
+    results["montecarlo_serial_s"] = wall_serial
+    results["montecarlo_serial_runs_per_s"] = runs / wall_serial
+    results["montecarlo_serial_overhead"] = wall_serial / single - 1.0
+    results["montecarlo_local_s"] = wall_local
+    results["montecarlo_local_runs_per_s"] = runs / wall_local
+    results["montecarlo_local_runs_per_s_per_core"] = runs / wall_local / cores
+    results["montecarlo_local_overhead_vs_ideal"] = wall_local / (single / cores) - 1.0
+    results["montecarlo_local_single_run_sum_s"] = sum(r["wall_time_s"] for r in local.values())
+    # what Dask itself adds: the sweep's wall against its own runs' times spread over the workers
+    results["montecarlo_local_overhead_vs_own_runs"] = (
+        wall_local / (results["montecarlo_local_single_run_sum_s"] / cores) - 1.0)
+
+
 def run_bench(out: Path, calls: int, full_o2: bool, sections: list[str]) -> dict:
     """Run the chosen sections, print a table, write JSON; returns the results."""
     if shutil.which(os.environ.get("CC", "gcc")) is None:
@@ -220,7 +274,7 @@ def run_bench(out: Path, calls: int, full_o2: bool, sections: list[str]) -> dict
     results: dict = {"machine_cpus": os.cpu_count()}
     table = {"derivation": bench_derivation, "generation": lambda r: bench_generation(r, full_o2),
              "c_speed": lambda r: bench_c_speed(r, calls), "simulation": bench_simulation,
-             "tuning": bench_tuning, "fmu": bench_fmu}
+             "tuning": bench_tuning, "fmu": bench_fmu, "montecarlo": bench_montecarlo}
     for name in sections:
         t0 = time.perf_counter()
         print(f"bench: {name} ...", file=sys.stderr, flush=True)
@@ -240,4 +294,4 @@ def run_bench(out: Path, calls: int, full_o2: bool, sections: list[str]) -> dict
     return results
 
 
-BENCH_SECTIONS = ("derivation", "generation", "c_speed", "simulation", "tuning", "fmu")
+BENCH_SECTIONS = ("derivation", "generation", "c_speed", "simulation", "tuning", "fmu", "montecarlo")
