@@ -110,6 +110,17 @@ class LatchConfig:
 
 
 @dataclass(frozen=True)
+class StowedStopConfig:
+    """One-sided contact at each hinge's stowed angle (the stack is solid): BISTOP's lower half."""
+
+    offset: float  #: rad, from the stowed angle
+    k: float  #: N m / rad^e
+    e: float
+    cmax: float  #: N m s / rad
+    d: float  #: rad, penetration at which cmax is reached
+
+
+@dataclass(frozen=True)
 class FrictionConfig:
     """3-D revolute-joint friction, identical at every hinge (docs/model.md)."""
 
@@ -173,6 +184,7 @@ class Config:
     springs: SpringsConfig
     ccl: CclConfig
     latch: LatchConfig
+    stowed_stop: StowedStopConfig
     friction: FrictionConfig
     control: ControlConfig
     scenario: ScenarioConfig
@@ -385,6 +397,14 @@ def config_from_dict(data: Mapping[str, Any]) -> Config:
     if not latch.x3_offset < latch.x4_offset:
         raise _fail("latch.x3_offset", latch.x3_offset,
                     f"must be < latch.x4_offset = {latch.x4_offset!r} (x3 < x4)")
+    ss = s["stowed_stop"]
+    stowed_stop = StowedStopConfig(
+        offset=ss.get("offset", _real),
+        k=ss.get("k", _nonnegative),
+        e=ss.get("e", _positive),
+        cmax=ss.get("cmax", _nonnegative),
+        d=ss.get("d", _positive),
+    )
     fr = s["friction"]
     friction = FrictionConfig(
         law=fr.get("law", _choice, FRICTION_LAWS),
@@ -431,7 +451,8 @@ def config_from_dict(data: Mapping[str, Any]) -> Config:
     for sec in s.values():
         sec.finish()
     _check_travel(hinges, latch, scenario)
-    return Config(bus, yoke, panel, hinges, springs, ccl, latch, friction, control, scenario, margins)
+    return Config(bus, yoke, panel, hinges, springs, ccl, latch, stowed_stop, friction, control, scenario,
+                  margins)
 
 
 def _check_travel(hinges: HingesConfig, latch: LatchConfig, scenario: ScenarioConfig) -> None:

@@ -84,6 +84,18 @@ def latch_torque(theta: sp.Expr, theta_dot: sp.Expr, deployed: sp.Expr,
                             params["latch.cmax"], params["latch.d"])
 
 
+def stowed_stop_torque(theta: sp.Expr, theta_dot: sp.Expr, stowed: sp.Expr,
+                       params: ParameterSet) -> sp.Expr:
+    """The stowed-side stop (the stack is solid), N m: the lower half of BISTOP at
+    x0 = stowed + ``stowed_stop.offset``: max(0, k (x0 - theta)^e - STEP(theta, x0 - d, cmax, x0, 0)
+    theta_dot) for theta < x0, else 0."""
+    x0 = stowed + params["stowed_stop.offset"]
+    k, e = params["stowed_stop.k"], params["stowed_stop.e"]
+    cmax, d = params["stowed_stop.cmax"], params["stowed_stop.d"]
+    push = sp.Max(0, k * sp.Max(x0 - theta, 0) ** e - step(theta, x0 - d, cmax, x0, 0) * theta_dot)
+    return sp.Piecewise((push, theta < x0), (0, True))
+
+
 # ----------------------------------------------------------------------------- friction
 def smooth_norm(v: sp.Matrix, eps: sp.Expr) -> sp.Expr:
     """sqrt(|v|^2 + eps^2) - eps: a smooth |v| that is 0 at v = 0."""

@@ -47,7 +47,7 @@ class SymbolicModel:
     definitions: tuple[tuple[sp.Symbol, sp.Expr], ...]
     mass_matrix: sp.Matrix
     forcing: sp.Matrix
-    hinge_torque: sp.Matrix  #: applied hinge torques without friction (drive + cable + latch)
+    hinge_torque: sp.Matrix  #: applied hinge torques without friction (drive + cable + latch + stowed stop)
     wrench_a: sp.Matrix
     wrench_b: sp.Matrix
     wrench_symbols: sp.Matrix
@@ -127,7 +127,8 @@ def derive(n_hinges: int, friction_law: str, progress: Progress | None = None,
     for k, hinge in enumerate(topo.hinges):
         hinge_torque.append(
             loads.drive_spring_torque(s.theta[k], hinge.deployed, params["springs.k_drive"])
-            + ccl[k] + loads.latch_torque(s.theta[k], s.theta_dot[k], hinge.deployed, params))
+            + ccl[k] + loads.latch_torque(s.theta[k], s.theta_dot[k], hinge.deployed, params)
+            + loads.stowed_stop_torque(s.theta[k], s.theta_dot[k], hinge.stowed, params))
     generalized = sp.zeros(s.n_u, 1)
     for i in range(3):
         generalized[3 + i] = s.tau_c[i]

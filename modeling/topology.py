@@ -40,6 +40,7 @@ class Hinge:
     com_in_child: sp.Matrix
     axis: sp.Matrix
     deployed: sp.Expr  #: rad
+    stowed: sp.Expr  #: rad
 
     def rotation(self, theta: sp.Expr) -> sp.Matrix:
         """R_parent_child = Rot(axis, theta - deployed) (child components -> parent components).
@@ -89,6 +90,7 @@ def build_topology(params: ParameterSet) -> Topology:
             com_in_child=sp.Matrix([0, child.length / 2, 0]),
             axis=sp.Matrix([params[f"hinges.axes[{k},{i}]"] for i in range(3)]),
             deployed=params[f"hinges.deployed_angle[{k}]"],
+            stowed=params[f"hinges.stowed_angle[{k}]"],
         ))
     return Topology(tuple(bodies), tuple(hinges))
 
@@ -96,13 +98,13 @@ def build_topology(params: ParameterSet) -> Topology:
 def substitute(topo: Topology, values: dict) -> Topology:
     """The same chain with parameter symbols replaced by ``values`` (e.g. numbers).
 
-    The fully expanded reference derivations (:mod:`modeling.kanes_method`,
-    :mod:`modeling.lagrange`) stay small with numeric parameters.
+    The fully expanded reference derivations (:mod:`solardeploy.validation.kanes_method`,
+    :mod:`solardeploy.validation.lagrange`) stay small with numeric parameters.
     """
     def sub(x):
         return sp.sympify(x).xreplace(values)
 
     bodies = tuple(Body(b.name, sub(b.mass), sub(b.inertia), sub(b.length)) for b in topo.bodies)
     hinges = tuple(Hinge(h.index, h.parent, h.child, sub(h.point_in_parent), sub(h.com_in_child),
-                         sub(h.axis), sub(h.deployed)) for h in topo.hinges)
+                         sub(h.axis), sub(h.deployed), sub(h.stowed)) for h in topo.hinges)
     return Topology(bodies, hinges)

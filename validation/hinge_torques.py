@@ -1,5 +1,5 @@
 """Hinge torques of docs/model.md in plain numpy, written from the paper's formulas (drive springs,
-closed cable loops, latches), for the independent references: no symbolic code is shared.
+closed cable loops, latches, the stowed stop), for the independent references: no symbolic code is shared.
 
 All torques act about a_k on the child of hinge k, N m; angles in rad, rates in rad/s.
 """
@@ -51,8 +51,22 @@ def latch_torques(cfg: Config, theta: np.ndarray, theta_dot: np.ndarray) -> np.n
     return adams_step(theta, x1, 0.0, x2, 1.0) * bistop
 
 
+def stowed_stop_torques(cfg: Config, theta: np.ndarray, theta_dot: np.ndarray) -> np.ndarray:
+    """The stowed-side stop: the lower half of BISTOP at x0 = stowed angle + offset."""
+    st = cfg.stowed_stop
+    x0 = np.array(cfg.hinges.stowed_angle) + st.offset
+    push = np.maximum(0.0, st.k * np.maximum(x0 - theta, 0.0) ** st.e
+                      - adams_step(theta, x0 - st.d, st.cmax, x0, 0.0) * theta_dot)
+    return np.where(theta < x0, push, 0.0)
+
+
+def contact_torques(cfg: Config, theta: np.ndarray, theta_dot: np.ndarray) -> np.ndarray:
+    """Latch + stowed stop (the contact torques), N m."""
+    return latch_torques(cfg, theta, theta_dot) + stowed_stop_torques(cfg, theta, theta_dot)
+
+
 def hinge_torques(cfg: Config, theta: np.ndarray, theta_dot: np.ndarray) -> np.ndarray:
-    """Drive + cable-loop + latch torque per hinge (friction excluded), N m."""
+    """Drive + cable-loop + latch + stowed-stop torque per hinge (friction excluded), N m."""
     theta = np.asarray(theta, float)
-    return drive_torques(cfg, theta) + cable_loop_torques(cfg, theta) + latch_torques(
+    return drive_torques(cfg, theta) + cable_loop_torques(cfg, theta) + contact_torques(
         cfg, theta, np.asarray(theta_dot, float))

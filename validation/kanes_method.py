@@ -45,7 +45,8 @@ def applied_loads(chain: MechanicsChain, topo: Topology, params: ParameterSet, s
     for hinge in topo.hinges:
         k = hinge.index
         torque = (loads.drive_spring_torque(th[k], hinge.deployed, params["springs.k_drive"])
-                  + ccl[k] + loads.latch_torque(th[k], thd[k], hinge.deployed, params) + s.tau_f[k])
+                  + ccl[k] + loads.latch_torque(th[k], thd[k], hinge.deployed, params)
+                  + loads.stowed_stop_torque(th[k], thd[k], hinge.stowed, params) + s.tau_f[k])
         axis = chain.axis_vector(hinge.parent, hinge.axis)
         out.append((chain.frames[hinge.child], torque * axis))
         out.append((chain.frames[hinge.parent], -torque * axis))

@@ -18,7 +18,7 @@ import mujoco
 import numpy as np
 
 from solardeploy.modeling.config import Config
-from solardeploy.validation.hinge_torques import latch_torques
+from solardeploy.validation.hinge_torques import contact_torques
 
 
 def _vec(v) -> str:
@@ -92,7 +92,7 @@ def mujoco_deployment(cfg: Config, duration: float, timestep: float = 1e-4,
         if i == steps:
             break
         theta = data.qpos[7:7 + n] + dep
-        data.qfrc_applied[6:6 + n] = latch_torques(cfg, theta, data.qvel[6:6 + n])
+        data.qfrc_applied[6:6 + n] = contact_torques(cfg, theta, data.qvel[6:6 + n])
         mujoco.mj_step(model, data)
     return MujocoRun(np.array(out_t), np.array(out_th), np.array(out_q), np.array(out_r),
                      time.perf_counter() - t0)

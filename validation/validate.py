@@ -33,7 +33,9 @@ PINOCCHIO_TOLERANCE = 1e-9
 #: MuJoCo applies the latch torque held over each 1e-4 s step (first order at contact), so the
 #: difference is set by the impacts: measured 5.6e-4 rad; before the first contact 1e-11 rad.
 MUJOCO_ANGLE_TOLERANCE = 1e-3
-MUJOCO_PRE_CONTACT_TOLERANCE = 1e-8
+#: before the latches the hinges touch only their stowed stops, whose torque MuJoCo also holds over
+#: each step: measured 2.1e-6 rad (1e-11 rad without the stop)
+MUJOCO_PRE_CONTACT_TOLERANCE = 1e-5
 #: both integrators at rtol 1e-11 (measured difference in the note / validate.json)
 BRUTE_FORCE_ANGLE_TOLERANCE = 1e-6
 BRUTE_FORCE_DURATION = 15.0
@@ -110,7 +112,7 @@ def mujoco_comparison(cfg: Config, out_dir: Path | None, duration: float = 40.0,
     rows = [
         {"comparison": f"MuJoCo: hinge angles, 0-{duration:g} s [rad]", "max_difference": float(d_theta.max()),
          "tolerance": MUJOCO_ANGLE_TOLERANCE, "pass": float(d_theta.max()) <= MUJOCO_ANGLE_TOLERANCE},
-        {"comparison": f"MuJoCo: hinge angles before first latch contact ({tr.t[first]:.2f} s) [rad]",
+        {"comparison": f"MuJoCo: hinge angles before the first latch contact ({tr.t[first]:.2f} s) [rad]",
          "max_difference": float(d_theta[:first].max()), "tolerance": MUJOCO_PRE_CONTACT_TOLERANCE,
          "pass": float(d_theta[:first].max()) <= MUJOCO_PRE_CONTACT_TOLERANCE},
         {"comparison": "MuJoCo: bus attitude (rotation vector) [rad]",

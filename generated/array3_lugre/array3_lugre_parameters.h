@@ -5,10 +5,10 @@
 /* identity: compare with the linked library's <name>_structure_hash() at start-up */
 #define ARRAY3_LUGRE_GENERATOR "solardeploy 0.1.0"
 #define ARRAY3_LUGRE_CASADI_VERSION "3.8.2"
-#define ARRAY3_LUGRE_STRUCTURE_HASH "ba2149a23b62480a"  /* name, state, functions, p order */
-#define ARRAY3_LUGRE_PARAMETER_ORDER_HASH "5bd08d7cbebb3eeb"
+#define ARRAY3_LUGRE_STRUCTURE_HASH "eed04c253c97dcbc"  /* name, state, functions, p order */
+#define ARRAY3_LUGRE_PARAMETER_ORDER_HASH "8f44c8b79a63e429"
 
-#define ARRAY3_LUGRE_N_P 84
+#define ARRAY3_LUGRE_N_P 93
 #define ARRAY3_LUGRE_N_X 25
 #define ARRAY3_LUGRE_N_HINGES 4
 
@@ -107,39 +107,48 @@
 #define ARRAY3_LUGRE_P_HINGES_DEPLOYED_ANGLE_1 48  /* hinges.deployed_angle[1] [rad] */
 #define ARRAY3_LUGRE_P_HINGES_DEPLOYED_ANGLE_2 49  /* hinges.deployed_angle[2] [rad] */
 #define ARRAY3_LUGRE_P_HINGES_DEPLOYED_ANGLE_3 50  /* hinges.deployed_angle[3] [rad] */
-#define ARRAY3_LUGRE_P_SPRINGS_K_DRIVE 51  /* springs.k_drive [N*m/rad] */
-#define ARRAY3_LUGRE_P_CCL_CABLE_STIFFNESS 52  /* ccl.cable_stiffness [N/m] */
-#define ARRAY3_LUGRE_P_CCL_R1 53  /* ccl.r1 [m] */
-#define ARRAY3_LUGRE_P_LATCH_X1_OFFSET 54  /* latch.x1_offset [rad] */
-#define ARRAY3_LUGRE_P_LATCH_X2_OFFSET 55  /* latch.x2_offset [rad] */
-#define ARRAY3_LUGRE_P_LATCH_X3_OFFSET 56  /* latch.x3_offset [rad] */
-#define ARRAY3_LUGRE_P_LATCH_X4_OFFSET 57  /* latch.x4_offset [rad] */
-#define ARRAY3_LUGRE_P_LATCH_K 58  /* latch.k [N*m/rad^e] */
-#define ARRAY3_LUGRE_P_LATCH_E 59  /* latch.e [1] */
-#define ARRAY3_LUGRE_P_LATCH_CMAX 60  /* latch.cmax [N*m*s/rad] */
-#define ARRAY3_LUGRE_P_LATCH_D 61  /* latch.d [rad] */
-#define ARRAY3_LUGRE_P_FRICTION_MU_STATIC 62  /* friction.mu_static [1] */
-#define ARRAY3_LUGRE_P_FRICTION_MU_DYNAMIC 63  /* friction.mu_dynamic [1] */
-#define ARRAY3_LUGRE_P_FRICTION_STRIBECK_VELOCITY 64  /* friction.stribeck_velocity [m/s] */
-#define ARRAY3_LUGRE_P_FRICTION_PIN_RADIUS 65  /* friction.pin_radius [m] */
-#define ARRAY3_LUGRE_P_FRICTION_THRUST_RADIUS 66  /* friction.thrust_radius [m] */
-#define ARRAY3_LUGRE_P_FRICTION_BEARING_SPAN 67  /* friction.bearing_span [m] */
-#define ARRAY3_LUGRE_P_FRICTION_PRELOAD 68  /* friction.preload [N] */
-#define ARRAY3_LUGRE_P_FRICTION_NORM_EPSILON 69  /* friction.norm_epsilon [N] */
-#define ARRAY3_LUGRE_P_FRICTION_SIGMA0 70  /* friction.sigma0 [1/m] */
-#define ARRAY3_LUGRE_P_FRICTION_SIGMA1 71  /* friction.sigma1 [s/m] */
-#define ARRAY3_LUGRE_P_FRICTION_VISCOUS 72  /* friction.viscous [N*m*s/rad] */
-#define ARRAY3_LUGRE_P_CONTROL_KP_0 73  /* control.kp[0] [N*m/rad] */
-#define ARRAY3_LUGRE_P_CONTROL_KP_1 74  /* control.kp[1] [N*m/rad] */
-#define ARRAY3_LUGRE_P_CONTROL_KP_2 75  /* control.kp[2] [N*m/rad] */
-#define ARRAY3_LUGRE_P_CONTROL_KD_0 76  /* control.kd[0] [N*m*s/rad] */
-#define ARRAY3_LUGRE_P_CONTROL_KD_1 77  /* control.kd[1] [N*m*s/rad] */
-#define ARRAY3_LUGRE_P_CONTROL_KD_2 78  /* control.kd[2] [N*m*s/rad] */
-#define ARRAY3_LUGRE_P_CONTROL_TORQUE_LIMIT 79  /* control.torque_limit [N*m] */
-#define ARRAY3_LUGRE_P_CONTROL_ERROR_SCALE 80  /* control.error_scale [rad] */
-#define ARRAY3_LUGRE_P_CONTROL_RATE_SCALE 81  /* control.rate_scale [rad/s] */
-#define ARRAY3_LUGRE_P_CONTROL_DKP_SCALE 82  /* control.dkp_scale [N*m/rad] */
-#define ARRAY3_LUGRE_P_CONTROL_DKD_SCALE 83  /* control.dkd_scale [N*m*s/rad] */
+#define ARRAY3_LUGRE_P_HINGES_STOWED_ANGLE_0 51  /* hinges.stowed_angle[0] [rad] */
+#define ARRAY3_LUGRE_P_HINGES_STOWED_ANGLE_1 52  /* hinges.stowed_angle[1] [rad] */
+#define ARRAY3_LUGRE_P_HINGES_STOWED_ANGLE_2 53  /* hinges.stowed_angle[2] [rad] */
+#define ARRAY3_LUGRE_P_HINGES_STOWED_ANGLE_3 54  /* hinges.stowed_angle[3] [rad] */
+#define ARRAY3_LUGRE_P_SPRINGS_K_DRIVE 55  /* springs.k_drive [N*m/rad] */
+#define ARRAY3_LUGRE_P_CCL_CABLE_STIFFNESS 56  /* ccl.cable_stiffness [N/m] */
+#define ARRAY3_LUGRE_P_CCL_R1 57  /* ccl.r1 [m] */
+#define ARRAY3_LUGRE_P_LATCH_X1_OFFSET 58  /* latch.x1_offset [rad] */
+#define ARRAY3_LUGRE_P_LATCH_X2_OFFSET 59  /* latch.x2_offset [rad] */
+#define ARRAY3_LUGRE_P_LATCH_X3_OFFSET 60  /* latch.x3_offset [rad] */
+#define ARRAY3_LUGRE_P_LATCH_X4_OFFSET 61  /* latch.x4_offset [rad] */
+#define ARRAY3_LUGRE_P_LATCH_K 62  /* latch.k [N*m/rad^e] */
+#define ARRAY3_LUGRE_P_LATCH_E 63  /* latch.e [1] */
+#define ARRAY3_LUGRE_P_LATCH_CMAX 64  /* latch.cmax [N*m*s/rad] */
+#define ARRAY3_LUGRE_P_LATCH_D 65  /* latch.d [rad] */
+#define ARRAY3_LUGRE_P_STOWED_STOP_OFFSET 66  /* stowed_stop.offset [rad] */
+#define ARRAY3_LUGRE_P_STOWED_STOP_K 67  /* stowed_stop.k [N*m/rad^e] */
+#define ARRAY3_LUGRE_P_STOWED_STOP_E 68  /* stowed_stop.e [1] */
+#define ARRAY3_LUGRE_P_STOWED_STOP_CMAX 69  /* stowed_stop.cmax [N*m*s/rad] */
+#define ARRAY3_LUGRE_P_STOWED_STOP_D 70  /* stowed_stop.d [rad] */
+#define ARRAY3_LUGRE_P_FRICTION_MU_STATIC 71  /* friction.mu_static [1] */
+#define ARRAY3_LUGRE_P_FRICTION_MU_DYNAMIC 72  /* friction.mu_dynamic [1] */
+#define ARRAY3_LUGRE_P_FRICTION_STRIBECK_VELOCITY 73  /* friction.stribeck_velocity [m/s] */
+#define ARRAY3_LUGRE_P_FRICTION_PIN_RADIUS 74  /* friction.pin_radius [m] */
+#define ARRAY3_LUGRE_P_FRICTION_THRUST_RADIUS 75  /* friction.thrust_radius [m] */
+#define ARRAY3_LUGRE_P_FRICTION_BEARING_SPAN 76  /* friction.bearing_span [m] */
+#define ARRAY3_LUGRE_P_FRICTION_PRELOAD 77  /* friction.preload [N] */
+#define ARRAY3_LUGRE_P_FRICTION_NORM_EPSILON 78  /* friction.norm_epsilon [N] */
+#define ARRAY3_LUGRE_P_FRICTION_SIGMA0 79  /* friction.sigma0 [1/m] */
+#define ARRAY3_LUGRE_P_FRICTION_SIGMA1 80  /* friction.sigma1 [s/m] */
+#define ARRAY3_LUGRE_P_FRICTION_VISCOUS 81  /* friction.viscous [N*m*s/rad] */
+#define ARRAY3_LUGRE_P_CONTROL_KP_0 82  /* control.kp[0] [N*m/rad] */
+#define ARRAY3_LUGRE_P_CONTROL_KP_1 83  /* control.kp[1] [N*m/rad] */
+#define ARRAY3_LUGRE_P_CONTROL_KP_2 84  /* control.kp[2] [N*m/rad] */
+#define ARRAY3_LUGRE_P_CONTROL_KD_0 85  /* control.kd[0] [N*m*s/rad] */
+#define ARRAY3_LUGRE_P_CONTROL_KD_1 86  /* control.kd[1] [N*m*s/rad] */
+#define ARRAY3_LUGRE_P_CONTROL_KD_2 87  /* control.kd[2] [N*m*s/rad] */
+#define ARRAY3_LUGRE_P_CONTROL_TORQUE_LIMIT 88  /* control.torque_limit [N*m] */
+#define ARRAY3_LUGRE_P_CONTROL_ERROR_SCALE 89  /* control.error_scale [rad] */
+#define ARRAY3_LUGRE_P_CONTROL_RATE_SCALE 90  /* control.rate_scale [rad/s] */
+#define ARRAY3_LUGRE_P_CONTROL_DKP_SCALE 91  /* control.dkp_scale [N*m/rad] */
+#define ARRAY3_LUGRE_P_CONTROL_DKD_SCALE 92  /* control.dkd_scale [N*m*s/rad] */
 
 /* control modes of the attitude controller */
 #define ARRAY3_LUGRE_CONTROL_NONE 0  /* no control torque */
@@ -148,7 +157,7 @@
 #define ARRAY3_LUGRE_CONTROL_FUZZY_SMOOTH 3  /* smooth fuzzy adaptive PD (for tuning) */
 
 /* default p, in manifest order (SI units) */
-static const double array3_lugre_p_default[84] = {
+static const double array3_lugre_p_default[93] = {
     1000.0,  /*  0 bus.mass [kg] */
     700.0,  /*  1 bus.inertia[0,0] [kg*m^2] */
     12.0,  /*  2 bus.inertia[0,1] [kg*m^2] */
@@ -200,39 +209,48 @@ static const double array3_lugre_p_default[84] = {
     3.141592653589793,  /* 48 hinges.deployed_angle[1] [rad] */
     3.141592653589793,  /* 49 hinges.deployed_angle[2] [rad] */
     3.141592653589793,  /* 50 hinges.deployed_angle[3] [rad] */
-    0.3,  /* 51 springs.k_drive [N*m/rad] */
-    4500.0,  /* 52 ccl.cable_stiffness [N/m] */
-    0.06,  /* 53 ccl.r1 [m] */
-    -0.01,  /* 54 latch.x1_offset [rad] */
-    -0.005,  /* 55 latch.x2_offset [rad] */
-    -0.005,  /* 56 latch.x3_offset [rad] */
-    0.005,  /* 57 latch.x4_offset [rad] */
-    20000.0,  /* 58 latch.k [N*m/rad^e] */
-    1.5,  /* 59 latch.e [1] */
-    2000.0,  /* 60 latch.cmax [N*m*s/rad] */
-    0.001,  /* 61 latch.d [rad] */
-    0.15,  /* 62 friction.mu_static [1] */
-    0.1,  /* 63 friction.mu_dynamic [1] */
-    0.0001,  /* 64 friction.stribeck_velocity [m/s] */
-    0.01,  /* 65 friction.pin_radius [m] */
-    0.012,  /* 66 friction.thrust_radius [m] */
-    0.8,  /* 67 friction.bearing_span [m] */
-    100.0,  /* 68 friction.preload [N] */
-    0.001,  /* 69 friction.norm_epsilon [N] */
-    100000.0,  /* 70 friction.sigma0 [1/m] */
-    300.0,  /* 71 friction.sigma1 [s/m] */
-    0.0,  /* 72 friction.viscous [N*m*s/rad] */
-    40.0,  /* 73 control.kp[0] [N*m/rad] */
-    40.0,  /* 74 control.kp[1] [N*m/rad] */
-    40.0,  /* 75 control.kp[2] [N*m/rad] */
-    400.0,  /* 76 control.kd[0] [N*m*s/rad] */
-    400.0,  /* 77 control.kd[1] [N*m*s/rad] */
-    400.0,  /* 78 control.kd[2] [N*m*s/rad] */
-    2.0,  /* 79 control.torque_limit [N*m] */
-    0.05,  /* 80 control.error_scale [rad] */
-    0.005,  /* 81 control.rate_scale [rad/s] */
-    20.0,  /* 82 control.dkp_scale [N*m/rad] */
-    200.0,  /* 83 control.dkd_scale [N*m*s/rad] */
+    0.0,  /* 51 hinges.stowed_angle[0] [rad] */
+    0.0,  /* 52 hinges.stowed_angle[1] [rad] */
+    0.0,  /* 53 hinges.stowed_angle[2] [rad] */
+    0.0,  /* 54 hinges.stowed_angle[3] [rad] */
+    0.3,  /* 55 springs.k_drive [N*m/rad] */
+    4500.0,  /* 56 ccl.cable_stiffness [N/m] */
+    0.06,  /* 57 ccl.r1 [m] */
+    -0.01,  /* 58 latch.x1_offset [rad] */
+    -0.005,  /* 59 latch.x2_offset [rad] */
+    -0.005,  /* 60 latch.x3_offset [rad] */
+    0.005,  /* 61 latch.x4_offset [rad] */
+    20000.0,  /* 62 latch.k [N*m/rad^e] */
+    1.5,  /* 63 latch.e [1] */
+    2000.0,  /* 64 latch.cmax [N*m*s/rad] */
+    0.001,  /* 65 latch.d [rad] */
+    0.0,  /* 66 stowed_stop.offset [rad] */
+    20000.0,  /* 67 stowed_stop.k [N*m/rad^e] */
+    1.5,  /* 68 stowed_stop.e [1] */
+    2000.0,  /* 69 stowed_stop.cmax [N*m*s/rad] */
+    0.001,  /* 70 stowed_stop.d [rad] */
+    0.15,  /* 71 friction.mu_static [1] */
+    0.1,  /* 72 friction.mu_dynamic [1] */
+    0.0001,  /* 73 friction.stribeck_velocity [m/s] */
+    0.01,  /* 74 friction.pin_radius [m] */
+    0.012,  /* 75 friction.thrust_radius [m] */
+    0.8,  /* 76 friction.bearing_span [m] */
+    100.0,  /* 77 friction.preload [N] */
+    0.001,  /* 78 friction.norm_epsilon [N] */
+    100000.0,  /* 79 friction.sigma0 [1/m] */
+    300.0,  /* 80 friction.sigma1 [s/m] */
+    0.0,  /* 81 friction.viscous [N*m*s/rad] */
+    40.0,  /* 82 control.kp[0] [N*m/rad] */
+    40.0,  /* 83 control.kp[1] [N*m/rad] */
+    40.0,  /* 84 control.kp[2] [N*m/rad] */
+    400.0,  /* 85 control.kd[0] [N*m*s/rad] */
+    400.0,  /* 86 control.kd[1] [N*m*s/rad] */
+    400.0,  /* 87 control.kd[2] [N*m*s/rad] */
+    2.0,  /* 88 control.torque_limit [N*m] */
+    0.05,  /* 89 control.error_scale [rad] */
+    0.005,  /* 90 control.rate_scale [rad/s] */
+    20.0,  /* 91 control.dkp_scale [N*m/rad] */
+    200.0,  /* 92 control.dkd_scale [N*m*s/rad] */
 };
 
 /* the stowed state: bus at rest at the origin, identity attitude, hinges at their stowed

@@ -5,10 +5,10 @@
 /* identity: compare with the linked library's <name>_structure_hash() at start-up */
 #define ARRAY3_STRIBECK_GENERATOR "solardeploy 0.1.0"
 #define ARRAY3_STRIBECK_CASADI_VERSION "3.8.2"
-#define ARRAY3_STRIBECK_STRUCTURE_HASH "811a5b32ef922306"  /* name, state, functions, p order */
-#define ARRAY3_STRIBECK_PARAMETER_ORDER_HASH "49a1189f00754912"
+#define ARRAY3_STRIBECK_STRUCTURE_HASH "b4f2e4267a6cc1ed"  /* name, state, functions, p order */
+#define ARRAY3_STRIBECK_PARAMETER_ORDER_HASH "165bcd77ac58f7d9"
 
-#define ARRAY3_STRIBECK_N_P 83
+#define ARRAY3_STRIBECK_N_P 92
 #define ARRAY3_STRIBECK_N_X 21
 #define ARRAY3_STRIBECK_N_HINGES 4
 
@@ -103,38 +103,47 @@
 #define ARRAY3_STRIBECK_P_HINGES_DEPLOYED_ANGLE_1 48  /* hinges.deployed_angle[1] [rad] */
 #define ARRAY3_STRIBECK_P_HINGES_DEPLOYED_ANGLE_2 49  /* hinges.deployed_angle[2] [rad] */
 #define ARRAY3_STRIBECK_P_HINGES_DEPLOYED_ANGLE_3 50  /* hinges.deployed_angle[3] [rad] */
-#define ARRAY3_STRIBECK_P_SPRINGS_K_DRIVE 51  /* springs.k_drive [N*m/rad] */
-#define ARRAY3_STRIBECK_P_CCL_CABLE_STIFFNESS 52  /* ccl.cable_stiffness [N/m] */
-#define ARRAY3_STRIBECK_P_CCL_R1 53  /* ccl.r1 [m] */
-#define ARRAY3_STRIBECK_P_LATCH_X1_OFFSET 54  /* latch.x1_offset [rad] */
-#define ARRAY3_STRIBECK_P_LATCH_X2_OFFSET 55  /* latch.x2_offset [rad] */
-#define ARRAY3_STRIBECK_P_LATCH_X3_OFFSET 56  /* latch.x3_offset [rad] */
-#define ARRAY3_STRIBECK_P_LATCH_X4_OFFSET 57  /* latch.x4_offset [rad] */
-#define ARRAY3_STRIBECK_P_LATCH_K 58  /* latch.k [N*m/rad^e] */
-#define ARRAY3_STRIBECK_P_LATCH_E 59  /* latch.e [1] */
-#define ARRAY3_STRIBECK_P_LATCH_CMAX 60  /* latch.cmax [N*m*s/rad] */
-#define ARRAY3_STRIBECK_P_LATCH_D 61  /* latch.d [rad] */
-#define ARRAY3_STRIBECK_P_FRICTION_MU_STATIC 62  /* friction.mu_static [1] */
-#define ARRAY3_STRIBECK_P_FRICTION_MU_DYNAMIC 63  /* friction.mu_dynamic [1] */
-#define ARRAY3_STRIBECK_P_FRICTION_STRIBECK_VELOCITY 64  /* friction.stribeck_velocity [m/s] */
-#define ARRAY3_STRIBECK_P_FRICTION_TANH_VELOCITY 65  /* friction.tanh_velocity [m/s] */
-#define ARRAY3_STRIBECK_P_FRICTION_PIN_RADIUS 66  /* friction.pin_radius [m] */
-#define ARRAY3_STRIBECK_P_FRICTION_THRUST_RADIUS 67  /* friction.thrust_radius [m] */
-#define ARRAY3_STRIBECK_P_FRICTION_BEARING_SPAN 68  /* friction.bearing_span [m] */
-#define ARRAY3_STRIBECK_P_FRICTION_PRELOAD 69  /* friction.preload [N] */
-#define ARRAY3_STRIBECK_P_FRICTION_NORM_EPSILON 70  /* friction.norm_epsilon [N] */
-#define ARRAY3_STRIBECK_P_FRICTION_VISCOUS 71  /* friction.viscous [N*m*s/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_KP_0 72  /* control.kp[0] [N*m/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_KP_1 73  /* control.kp[1] [N*m/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_KP_2 74  /* control.kp[2] [N*m/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_KD_0 75  /* control.kd[0] [N*m*s/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_KD_1 76  /* control.kd[1] [N*m*s/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_KD_2 77  /* control.kd[2] [N*m*s/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_TORQUE_LIMIT 78  /* control.torque_limit [N*m] */
-#define ARRAY3_STRIBECK_P_CONTROL_ERROR_SCALE 79  /* control.error_scale [rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_RATE_SCALE 80  /* control.rate_scale [rad/s] */
-#define ARRAY3_STRIBECK_P_CONTROL_DKP_SCALE 81  /* control.dkp_scale [N*m/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_DKD_SCALE 82  /* control.dkd_scale [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_HINGES_STOWED_ANGLE_0 51  /* hinges.stowed_angle[0] [rad] */
+#define ARRAY3_STRIBECK_P_HINGES_STOWED_ANGLE_1 52  /* hinges.stowed_angle[1] [rad] */
+#define ARRAY3_STRIBECK_P_HINGES_STOWED_ANGLE_2 53  /* hinges.stowed_angle[2] [rad] */
+#define ARRAY3_STRIBECK_P_HINGES_STOWED_ANGLE_3 54  /* hinges.stowed_angle[3] [rad] */
+#define ARRAY3_STRIBECK_P_SPRINGS_K_DRIVE 55  /* springs.k_drive [N*m/rad] */
+#define ARRAY3_STRIBECK_P_CCL_CABLE_STIFFNESS 56  /* ccl.cable_stiffness [N/m] */
+#define ARRAY3_STRIBECK_P_CCL_R1 57  /* ccl.r1 [m] */
+#define ARRAY3_STRIBECK_P_LATCH_X1_OFFSET 58  /* latch.x1_offset [rad] */
+#define ARRAY3_STRIBECK_P_LATCH_X2_OFFSET 59  /* latch.x2_offset [rad] */
+#define ARRAY3_STRIBECK_P_LATCH_X3_OFFSET 60  /* latch.x3_offset [rad] */
+#define ARRAY3_STRIBECK_P_LATCH_X4_OFFSET 61  /* latch.x4_offset [rad] */
+#define ARRAY3_STRIBECK_P_LATCH_K 62  /* latch.k [N*m/rad^e] */
+#define ARRAY3_STRIBECK_P_LATCH_E 63  /* latch.e [1] */
+#define ARRAY3_STRIBECK_P_LATCH_CMAX 64  /* latch.cmax [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_LATCH_D 65  /* latch.d [rad] */
+#define ARRAY3_STRIBECK_P_STOWED_STOP_OFFSET 66  /* stowed_stop.offset [rad] */
+#define ARRAY3_STRIBECK_P_STOWED_STOP_K 67  /* stowed_stop.k [N*m/rad^e] */
+#define ARRAY3_STRIBECK_P_STOWED_STOP_E 68  /* stowed_stop.e [1] */
+#define ARRAY3_STRIBECK_P_STOWED_STOP_CMAX 69  /* stowed_stop.cmax [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_STOWED_STOP_D 70  /* stowed_stop.d [rad] */
+#define ARRAY3_STRIBECK_P_FRICTION_MU_STATIC 71  /* friction.mu_static [1] */
+#define ARRAY3_STRIBECK_P_FRICTION_MU_DYNAMIC 72  /* friction.mu_dynamic [1] */
+#define ARRAY3_STRIBECK_P_FRICTION_STRIBECK_VELOCITY 73  /* friction.stribeck_velocity [m/s] */
+#define ARRAY3_STRIBECK_P_FRICTION_TANH_VELOCITY 74  /* friction.tanh_velocity [m/s] */
+#define ARRAY3_STRIBECK_P_FRICTION_PIN_RADIUS 75  /* friction.pin_radius [m] */
+#define ARRAY3_STRIBECK_P_FRICTION_THRUST_RADIUS 76  /* friction.thrust_radius [m] */
+#define ARRAY3_STRIBECK_P_FRICTION_BEARING_SPAN 77  /* friction.bearing_span [m] */
+#define ARRAY3_STRIBECK_P_FRICTION_PRELOAD 78  /* friction.preload [N] */
+#define ARRAY3_STRIBECK_P_FRICTION_NORM_EPSILON 79  /* friction.norm_epsilon [N] */
+#define ARRAY3_STRIBECK_P_FRICTION_VISCOUS 80  /* friction.viscous [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_KP_0 81  /* control.kp[0] [N*m/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_KP_1 82  /* control.kp[1] [N*m/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_KP_2 83  /* control.kp[2] [N*m/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_KD_0 84  /* control.kd[0] [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_KD_1 85  /* control.kd[1] [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_KD_2 86  /* control.kd[2] [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_TORQUE_LIMIT 87  /* control.torque_limit [N*m] */
+#define ARRAY3_STRIBECK_P_CONTROL_ERROR_SCALE 88  /* control.error_scale [rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_RATE_SCALE 89  /* control.rate_scale [rad/s] */
+#define ARRAY3_STRIBECK_P_CONTROL_DKP_SCALE 90  /* control.dkp_scale [N*m/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_DKD_SCALE 91  /* control.dkd_scale [N*m*s/rad] */
 
 /* control modes of the attitude controller */
 #define ARRAY3_STRIBECK_CONTROL_NONE 0  /* no control torque */
@@ -143,7 +152,7 @@
 #define ARRAY3_STRIBECK_CONTROL_FUZZY_SMOOTH 3  /* smooth fuzzy adaptive PD (for tuning) */
 
 /* default p, in manifest order (SI units) */
-static const double array3_stribeck_p_default[83] = {
+static const double array3_stribeck_p_default[92] = {
     1000.0,  /*  0 bus.mass [kg] */
     700.0,  /*  1 bus.inertia[0,0] [kg*m^2] */
     12.0,  /*  2 bus.inertia[0,1] [kg*m^2] */
@@ -195,38 +204,47 @@ static const double array3_stribeck_p_default[83] = {
     3.141592653589793,  /* 48 hinges.deployed_angle[1] [rad] */
     3.141592653589793,  /* 49 hinges.deployed_angle[2] [rad] */
     3.141592653589793,  /* 50 hinges.deployed_angle[3] [rad] */
-    0.3,  /* 51 springs.k_drive [N*m/rad] */
-    4500.0,  /* 52 ccl.cable_stiffness [N/m] */
-    0.06,  /* 53 ccl.r1 [m] */
-    -0.01,  /* 54 latch.x1_offset [rad] */
-    -0.005,  /* 55 latch.x2_offset [rad] */
-    -0.005,  /* 56 latch.x3_offset [rad] */
-    0.005,  /* 57 latch.x4_offset [rad] */
-    20000.0,  /* 58 latch.k [N*m/rad^e] */
-    1.5,  /* 59 latch.e [1] */
-    2000.0,  /* 60 latch.cmax [N*m*s/rad] */
-    0.001,  /* 61 latch.d [rad] */
-    0.15,  /* 62 friction.mu_static [1] */
-    0.1,  /* 63 friction.mu_dynamic [1] */
-    0.0001,  /* 64 friction.stribeck_velocity [m/s] */
-    1e-05,  /* 65 friction.tanh_velocity [m/s] */
-    0.01,  /* 66 friction.pin_radius [m] */
-    0.012,  /* 67 friction.thrust_radius [m] */
-    0.8,  /* 68 friction.bearing_span [m] */
-    100.0,  /* 69 friction.preload [N] */
-    0.001,  /* 70 friction.norm_epsilon [N] */
-    0.0,  /* 71 friction.viscous [N*m*s/rad] */
-    40.0,  /* 72 control.kp[0] [N*m/rad] */
-    40.0,  /* 73 control.kp[1] [N*m/rad] */
-    40.0,  /* 74 control.kp[2] [N*m/rad] */
-    400.0,  /* 75 control.kd[0] [N*m*s/rad] */
-    400.0,  /* 76 control.kd[1] [N*m*s/rad] */
-    400.0,  /* 77 control.kd[2] [N*m*s/rad] */
-    2.0,  /* 78 control.torque_limit [N*m] */
-    0.05,  /* 79 control.error_scale [rad] */
-    0.005,  /* 80 control.rate_scale [rad/s] */
-    20.0,  /* 81 control.dkp_scale [N*m/rad] */
-    200.0,  /* 82 control.dkd_scale [N*m*s/rad] */
+    0.0,  /* 51 hinges.stowed_angle[0] [rad] */
+    0.0,  /* 52 hinges.stowed_angle[1] [rad] */
+    0.0,  /* 53 hinges.stowed_angle[2] [rad] */
+    0.0,  /* 54 hinges.stowed_angle[3] [rad] */
+    0.3,  /* 55 springs.k_drive [N*m/rad] */
+    4500.0,  /* 56 ccl.cable_stiffness [N/m] */
+    0.06,  /* 57 ccl.r1 [m] */
+    -0.01,  /* 58 latch.x1_offset [rad] */
+    -0.005,  /* 59 latch.x2_offset [rad] */
+    -0.005,  /* 60 latch.x3_offset [rad] */
+    0.005,  /* 61 latch.x4_offset [rad] */
+    20000.0,  /* 62 latch.k [N*m/rad^e] */
+    1.5,  /* 63 latch.e [1] */
+    2000.0,  /* 64 latch.cmax [N*m*s/rad] */
+    0.001,  /* 65 latch.d [rad] */
+    0.0,  /* 66 stowed_stop.offset [rad] */
+    20000.0,  /* 67 stowed_stop.k [N*m/rad^e] */
+    1.5,  /* 68 stowed_stop.e [1] */
+    2000.0,  /* 69 stowed_stop.cmax [N*m*s/rad] */
+    0.001,  /* 70 stowed_stop.d [rad] */
+    0.15,  /* 71 friction.mu_static [1] */
+    0.1,  /* 72 friction.mu_dynamic [1] */
+    0.0001,  /* 73 friction.stribeck_velocity [m/s] */
+    1e-05,  /* 74 friction.tanh_velocity [m/s] */
+    0.01,  /* 75 friction.pin_radius [m] */
+    0.012,  /* 76 friction.thrust_radius [m] */
+    0.8,  /* 77 friction.bearing_span [m] */
+    100.0,  /* 78 friction.preload [N] */
+    0.001,  /* 79 friction.norm_epsilon [N] */
+    0.0,  /* 80 friction.viscous [N*m*s/rad] */
+    40.0,  /* 81 control.kp[0] [N*m/rad] */
+    40.0,  /* 82 control.kp[1] [N*m/rad] */
+    40.0,  /* 83 control.kp[2] [N*m/rad] */
+    400.0,  /* 84 control.kd[0] [N*m*s/rad] */
+    400.0,  /* 85 control.kd[1] [N*m*s/rad] */
+    400.0,  /* 86 control.kd[2] [N*m*s/rad] */
+    2.0,  /* 87 control.torque_limit [N*m] */
+    0.05,  /* 88 control.error_scale [rad] */
+    0.005,  /* 89 control.rate_scale [rad/s] */
+    20.0,  /* 90 control.dkp_scale [N*m/rad] */
+    200.0,  /* 91 control.dkd_scale [N*m*s/rad] */
 };
 
 /* the stowed state: bus at rest at the origin, identity attitude, hinges at their stowed

@@ -10,8 +10,8 @@ import pytest
 from solardeploy.modeling.config import ConfigError, default_config_text, load_config, parse_toml
 
 REFERENCE = Path(__file__).resolve().parents[1] / "data" / "reference.toml"
-#: sections of the reference the model does not have yet (issue 15: the stowed-side stop)
-NOT_YET_MODELLED = ("stowed_stop",)
+#: sections of the reference the model does not have yet
+NOT_YET_MODELLED: tuple[str, ...] = ()
 
 
 def test_default_equals_reference():
@@ -25,7 +25,6 @@ def test_default_equals_reference():
     assert {name: text[name] for name in reference} == reference
 
 
-@pytest.mark.xfail(strict=True, reason="issue 15: the stowed-side stop is not in the model yet")
 def test_default_has_every_reference_section():
     reference = tomllib.loads(REFERENCE.read_text())
     assert set(reference) <= set(tomllib.loads(default_config_text()))

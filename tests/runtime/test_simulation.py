@@ -58,11 +58,18 @@ def _first_contact_index(model, p, tr) -> int:
 
 
 def test_frictionless_energy_conserved_until_latch_contact():
+    """Before the latches only the stowed stops act (a hinge pressed back onto the stack): T + V
+    changes by exactly their work, booked with the latch's; between contacts it is conserved."""
     model, p, tr, s, _ = _run("free")
     energy = s.kinetic + s.potential
     contact = _first_contact_index(model, p, tr)
     assert tr.t[contact] > 5.0
-    assert np.max(np.abs(energy[:contact] - energy[0])) / energy[0] < 1e-7
+    stop_work = tr.quadratures[:contact, 1]
+    assert stop_work[-1] < 0.0  # the stowed stop did act (and dissipated)
+    assert np.max(np.abs(energy[:contact] - energy[0] - stop_work)) / energy[0] < 1e-7
+    theta = tr.x[:contact, model.state_slice("theta")]
+    stowed = np.array([parameter(model, p, f"hinges.stowed_angle[{k}]") for k in range(model.n_hinges)])
+    assert np.min(theta - stowed) > -1e-3  # and held the panels at the stack (penetration < d)
     assert np.all(tr.quadratures[:, 0] == 0.0)  # no friction work at all
     # after contact the latch dissipates: T + V drops by exactly the latch work
     assert energy[-1] < 0.9 * energy[0]
