@@ -112,6 +112,11 @@ class Trajectory:
     tau_friction: np.ndarray  #: N m per hinge
     tau_latch: np.ndarray  #: N m per hinge
     wrench: np.ndarray  #: (n, 6, n_hinges), child axes
+    #: (n, n_hinges) each: |F_r| N, |F_a| N, |M_b| N m, the largest over every integrator step since
+    #: the previous sample (the latch impacts are shorter than the sample spacing)
+    radial_load_held: np.ndarray
+    axial_load_held: np.ndarray
+    bending_moment_held: np.ndarray
     latch_time: np.ndarray  #: s, first latch per hinge (nan if never)
     latch_min_margin: np.ndarray  #: rad, min of theta - release angle after latching
     peak_error: np.ndarray  #: rad, per axis, over every accepted step
@@ -157,7 +162,7 @@ def simulate(model: GeneratedModel, p: np.ndarray, x0: np.ndarray, duration: flo
     axes = np.ascontiguousarray([[value(f"hinges.axes[{k},{i}]") for i in range(3)] for k in range(n_h)])
     quat_ref = np.ascontiguousarray(x0[model.state_slice("quat")])
     n_samples = duration / options.output_step + 2
-    sample_bytes = 8 * (1 + n_x + N_QUADRATURES + 3 + 8 * n_h)
+    sample_bytes = 8 * (1 + n_x + N_QUADRATURES + 3 + 11 * n_h)
     if n_samples * sample_bytes > MAX_OUTPUT_BYTES:
         raise ValueError(
             f"scenario.duration = {duration!r} s at an output step of {options.output_step!r} s needs "
@@ -174,6 +179,7 @@ def simulate(model: GeneratedModel, p: np.ndarray, x0: np.ndarray, duration: flo
     tau_f = np.zeros((n_out, n_h))
     tau_l = np.zeros((n_out, n_h))
     wrench = np.zeros((n_out, n_h, 6))
+    held = np.zeros((n_out, 3, n_h))
     summary = SdSummary()
     fail_x = np.zeros(n_x + N_QUADRATURES)
     msg = ctypes.create_string_buffer(512)
@@ -189,7 +195,7 @@ def simulate(model: GeneratedModel, p: np.ndarray, x0: np.ndarray, duration: flo
     t0 = time.perf_counter()
     status = lib.sd_simulate(ctypes.byref(opts), ptr(x0), ptr(p), ptr(quat_ref), ptr(axes), ptr(latch_on),
                              ptr(latch_off), n_out, ptr(t_out), ptr(x_out), ptr(quad), ptr(tau_c),
-                             ptr(tau_f), ptr(tau_l), ptr(wrench), ctypes.byref(summary), ptr(fail_x),
+                             ptr(tau_f), ptr(tau_l), ptr(wrench), ptr(held), ctypes.byref(summary), ptr(fail_x),
                              msg, len(msg))
     wall = time.perf_counter() - t0
     if status != 0:
@@ -207,7 +213,8 @@ def simulate(model: GeneratedModel, p: np.ndarray, x0: np.ndarray, duration: flo
     latch_time[latch_time < 0] = np.nan
     return Trajectory(
         t=t_out, x=x_out, quadratures=quad, tau_c=tau_c, tau_friction=tau_f, tau_latch=tau_l,
-        wrench=wrench.transpose(0, 2, 1), latch_time=latch_time,
+        wrench=wrench.transpose(0, 2, 1), radial_load_held=held[:, 0], axial_load_held=held[:, 1],
+        bending_moment_held=held[:, 2], latch_time=latch_time,
         latch_min_margin=np.array(summary.min_margin[:n_h]), peak_error=np.array(summary.peak_error[:]),
         peak_radial=np.array(summary.peak_radial[:n_h]), peak_axial=np.array(summary.peak_axial[:n_h]),
         peak_bending=np.array(summary.peak_bending[:n_h]),

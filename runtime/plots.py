@@ -106,10 +106,15 @@ FIGURES: tuple[tuple[str, Callable[[Runs, Path], Path]], ...] = (
                                    values=lambda tr, s: tr.tau_c)),
     ("friction_torque.png", partial(_per_hinge, title="Hinge friction torque", ylabel="T_f [N m]",
                                     values=lambda tr, s: tr.tau_friction)),
-    ("hinge_radial_load.png", partial(_per_hinge, title="Hinge radial load |F_r|", ylabel="[N]",
-                                      values=lambda tr, s: s.radial_load)),
-    ("hinge_bending_moment.png", partial(_per_hinge, title="Hinge bending moment |M_b|", ylabel="[N m]",
-                                         values=lambda tr, s: s.bending_moment)),
+    # the loads as peaks held over each sample interval: the latch impacts last milliseconds and
+    # would fall between the samples of the plain series
+    ("hinge_radial_load.png", partial(_per_hinge, title="Hinge radial load |F_r| (peak per 0.01 s interval)",
+                                      ylabel="[N]", values=lambda tr, s: tr.radial_load_held)),
+    ("hinge_axial_load.png", partial(_per_hinge, title="Hinge axial load |F_a| (peak per 0.01 s interval)",
+                                     ylabel="[N]", values=lambda tr, s: tr.axial_load_held)),
+    ("hinge_bending_moment.png", partial(_per_hinge,
+                                         title="Hinge bending moment |M_b| (peak per 0.01 s interval)",
+                                         ylabel="[N m]", values=lambda tr, s: tr.bending_moment_held)),
     ("energy_momentum.png", _energy_momentum),
 )
 

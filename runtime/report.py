@@ -26,6 +26,11 @@ def trajectory_columns(model: GeneratedModel, tr: Trajectory, s: Series) -> tupl
     heads += [f"radial_load[{k}] [N]" for k in range(n_h)] + [f"axial_load[{k}] [N]" for k in range(n_h)]
     heads += [f"bending_moment[{k}] [N*m]" for k in range(n_h)]
     cols += [s.radial_load, s.axial_load, s.bending_moment]
+    # the peaks between samples: the latch impacts last milliseconds, far less than the spacing
+    heads += [f"radial_load_peak[{k}] [N]" for k in range(n_h)]
+    heads += [f"axial_load_peak[{k}] [N]" for k in range(n_h)]
+    heads += [f"bending_moment_peak[{k}] [N*m]" for k in range(n_h)]
+    cols += [tr.radial_load_held, tr.axial_load_held, tr.bending_moment_held]
     heads += ["kinetic_energy [J]", "potential_energy [J]"]
     cols += [s.kinetic[:, None], s.potential[:, None]]
     heads += [f"linear_momentum[{i}] [kg*m/s]" for i in range(3)]

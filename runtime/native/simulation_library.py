@@ -102,6 +102,6 @@ def _library(model: GeneratedModel) -> ctypes.CDLL:
     dbl = ctypes.POINTER(ctypes.c_double)
     lib.sd_simulate.restype = ctypes.c_int
     lib.sd_simulate.argtypes = [ctypes.POINTER(SdOptions), dbl, dbl, dbl, dbl, dbl, dbl, ctypes.c_int,
-                                dbl, dbl, dbl, dbl, dbl, dbl, dbl, ctypes.POINTER(SdSummary), dbl,
+                                dbl, dbl, dbl, dbl, dbl, dbl, dbl, dbl, ctypes.POINTER(SdSummary), dbl,
                                 ctypes.c_char_p, ctypes.c_int]
     return lib

@@ -206,3 +206,17 @@ def test_bad_inputs_are_named():
         simulate(model, p, initial_state(cfg, model), 1.0, options=IntegratorOptions(rtol=-1.0))
     with pytest.raises(ValueError, match="control = 'lqr'"):
         simulate(model, p, initial_state(cfg, model), 1.0, control="lqr")
+
+
+@pytest.mark.parametrize("name", ["free", "friction"])
+def test_trajectory_loads_hold_the_latch_peaks(name):
+    """The latch impacts last milliseconds: the sampled loads miss them, the held peaks do not, and
+    their maximum is the summary's peak exactly."""
+    model, p, tr, s, d = _run(name)
+    for k in range(model.n_hinges):
+        assert np.max(tr.radial_load_held[:, k]) == d["peak_radial_load_N"][k]
+        assert np.max(tr.axial_load_held[:, k]) == d["peak_axial_load_N"][k]
+        assert np.max(tr.bending_moment_held[:, k]) == d["peak_bending_moment_Nm"][k]
+        assert np.all(tr.radial_load_held[:, k] >= s.radial_load[:, k])  # a held peak never below the sample
+    missed = {"free": 10.0, "friction": 1.1}[name]  # measured 46x and 1.2x: what the samples missed
+    assert np.max(tr.radial_load_held[:, 0]) > missed * np.max(s.radial_load[:, 0])

@@ -118,9 +118,10 @@ static int rhs(SdContext *c, const double *y, double *dy, double *wrench, double
     return 0;
 }
 
-static void track_loads(const SdOptions *o, const double *axes, const double *wrench, SdSummary *s) {
+/* |F_r|, |F_a|, |M_b| of every hinge from the wrenches: loads[k], loads[n_h + k], loads[2 n_h + k] */
+static void hinge_loads(int nh, const double *axes, const double *wrench, double *loads) {
     int k, i;
-    for (k = 0; k < o->n_h; ++k) {
+    for (k = 0; k < nh; ++k) {
         const double *a = axes + 3 * k, *F = wrench + 6 * k, *M = wrench + 6 * k + 3;
         double fa = F[0] * a[0] + F[1] * a[1] + F[2] * a[2];
         double ma = M[0] * a[0] + M[1] * a[1] + M[2] * a[2];
@@ -129,10 +130,30 @@ static void track_loads(const SdOptions *o, const double *axes, const double *wr
             double fr = F[i] - fa * a[i], mb = M[i] - ma * a[i];
             fr2 += fr * fr; mb2 += mb * mb;
         }
-        if (sqrt(fr2) > s->peak_radial[k]) s->peak_radial[k] = sqrt(fr2);
-        if (fabs(fa) > s->peak_axial[k]) s->peak_axial[k] = fabs(fa);
-        if (sqrt(mb2) > s->peak_bending[k]) s->peak_bending[k] = sqrt(mb2);
+        loads[k] = sqrt(fr2); loads[nh + k] = fabs(fa); loads[2 * nh + k] = sqrt(mb2);
     }
+}
+
+/* an accepted step's loads into the run's peaks and the peaks held since the last output sample */
+static void track_loads(const SdOptions *o, const double *axes, const double *wrench, SdSummary *s,
+                        double *hold) {
+    int k, nh = o->n_h;
+    double loads[3 * SD_MAXH];
+    hinge_loads(nh, axes, wrench, loads);
+    for (k = 0; k < nh; ++k) {
+        if (loads[k] > s->peak_radial[k]) s->peak_radial[k] = loads[k];
+        if (loads[nh + k] > s->peak_axial[k]) s->peak_axial[k] = loads[nh + k];
+        if (loads[2 * nh + k] > s->peak_bending[k]) s->peak_bending[k] = loads[2 * nh + k];
+    }
+    for (k = 0; k < 3 * nh; ++k) if (loads[k] > hold[k]) hold[k] = loads[k];
+}
+
+/* output sample j: the peaks held since the previous sample (and the sample's own loads), then reset */
+static void emit_held_loads(int nh, const double *axes, const double *wrench_j, double *hold, double *row) {
+    int k;
+    double loads[3 * SD_MAXH];
+    hinge_loads(nh, axes, wrench_j, loads);
+    for (k = 0; k < 3 * nh; ++k) { row[k] = loads[k] > hold[k] ? loads[k] : hold[k]; hold[k] = 0.0; }
 }
 
 static const double A21 = 0.2, A31 = 3.0 / 40.0, A32 = 9.0 / 40.0, A41 = 44.0 / 45.0,
@@ -164,17 +185,19 @@ static double dense(const double *r, int n, int i, double th) {
  * fail_x filled for 1 and 3; the summary holds what was tracked up to then).
  * Outputs at t_out[j] (increasing, within [0, t_end]): x_out (n_out x n_x), quad_out
  * (n_out x SD_NQUAD), tau_c_out (n_out x 3), tau_f_out, tau_l_out (n_out x n_h), wrench_out
- * (n_out x 6 n_h).
+ * (n_out x 6 n_h), held_out (n_out x 3 n_h: per hinge |F_r|, then |F_a|, then |M_b|, each the
+ * largest over the accepted steps since the previous output sample and the sample itself, so
+ * that impacts shorter than the output spacing are not lost between samples).
  */
 int sd_simulate(const SdOptions *opt, const double *x0, const double *p, const double *quat_ref,
                 const double *axes, const double *latch_on, const double *latch_off, int n_out,
                 const double *t_out, double *x_out, double *quad_out, double *tau_c_out,
-                double *tau_f_out, double *tau_l_out, double *wrench_out, SdSummary *s,
+                double *tau_f_out, double *tau_l_out, double *wrench_out, double *held_out, SdSummary *s,
                 double *fail_x, char *msg, int msg_len) {
     const int nx = opt->n_x, nh = opt->n_h, ny = nx + SD_NQUAD;
     double y[SD_MAXY], y1[SD_MAXY], yt[SD_MAXY], k1[SD_MAXY], k2[SD_MAXY], k3[SD_MAXY],
         k4[SD_MAXY], k5[SD_MAXY], k6[SD_MAXY], k7[SD_MAXY], rc[5 * SD_MAXY];
-    double wrench[6 * SD_MAXH], t = 0.0, h, err_old = 1e-4, residual = 0.0;
+    double wrench[6 * SD_MAXH], hold[3 * SD_MAXH], t = 0.0, h, err_old = 1e-4, residual = 0.0;
     double next_sample = opt->sample_time > 0.0 ? 0.0 : INFINITY;
     long sample_index = 1;  /* next_sample = sample_index * sample_time, without summed round-off */
     int i, j = 0, k, status, last;
@@ -202,7 +225,8 @@ int sd_simulate(const SdOptions *opt, const double *x0, const double *p, const d
     }
     status = rhs(&c, y, k1, wrench, NULL, NULL, NULL, &residual);
     if (status) { fail(s, t, y, nx, fail_x, msg, msg_len, "non-finite derivative at the initial state"); return 1; }
-    track_loads(opt, axes, wrench, s);
+    for (k = 0; k < 3 * nh; ++k) hold[k] = 0.0;
+    track_loads(opt, axes, wrench, s, hold);
     h = opt->h_init;
     while (j < n_out && t_out[j] <= t) {  /* outputs at t = 0 */
         double tc[3];
@@ -211,6 +235,7 @@ int sd_simulate(const SdOptions *opt, const double *x0, const double *p, const d
         memcpy(x_out + (size_t)j * nx, y, nx * sizeof(double));
         memcpy(quad_out + (size_t)j * SD_NQUAD, y + nx, SD_NQUAD * sizeof(double));
         memcpy(tau_c_out + (size_t)j * 3, tc, sizeof tc);
+        emit_held_loads(nh, axes, wrench_out + (size_t)j * 6 * nh, hold, held_out + (size_t)j * 3 * nh);
         ++j;
     }
     while (t < opt->t_end) {
@@ -294,6 +319,7 @@ int sd_simulate(const SdOptions *opt, const double *x0, const double *p, const d
             memcpy(x_out + (size_t)j * nx, yt, nx * sizeof(double));
             memcpy(quad_out + (size_t)j * SD_NQUAD, yt + nx, SD_NQUAD * sizeof(double));
             memcpy(tau_c_out + (size_t)j * 3, tc, sizeof tc);
+            emit_held_loads(nh, axes, wrench_out + (size_t)j * 6 * nh, hold, held_out + (size_t)j * 3 * nh);
             ++j;
         }
         t = last == 1 ? opt->t_end : (last == 2 ? next_sample : t + h_eff);
@@ -305,7 +331,7 @@ int sd_simulate(const SdOptions *opt, const double *x0, const double *p, const d
         }
         s->steps++;
         if (opt->progress_t) *opt->progress_t = t;
-        track_loads(opt, axes, wrench, s);
+        track_loads(opt, axes, wrench, s, hold);
         if (residual > s->peak_friction_residual) s->peak_friction_residual = residual;
         {
             double e[3];
