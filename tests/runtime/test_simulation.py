@@ -212,7 +212,7 @@ def test_bad_inputs_are_named():
 def test_trajectory_loads_hold_the_latch_peaks(name):
     """The latch impacts last milliseconds: the sampled loads miss them, the held peaks do not, and
     their maximum is the summary's peak exactly."""
-    model, p, tr, s, d = _run(name)
+    model, _, tr, s, d = _run(name)
     for k in range(model.n_hinges):
         assert np.max(tr.radial_load_held[:, k]) == d["peak_radial_load_N"][k]
         assert np.max(tr.axial_load_held[:, k]) == d["peak_axial_load_N"][k]
