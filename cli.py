@@ -114,7 +114,7 @@ def _cmd_generate(args: argparse.Namespace) -> int:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from solardeploy.modeling.config import load_config
+    from solardeploy.modeling.config import load_config_for
     from solardeploy.pipeline import ensure_model
     from solardeploy.runtime.forked import run_forked
     from solardeploy.runtime.integrate import IntegrationError, IntegratorOptions
@@ -127,7 +127,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from solardeploy.runtime.side_by_side import run_side_by_side
 
     t_start = time.perf_counter()
-    cfg = load_config(args.config)
+    cfg = load_config_for(args.config, args.panels, args.friction)
     names = args.scenario or list(DEFAULT_SCENARIOS)
     scenarios = [scenario(n) for n in names]
     options = IntegratorOptions(rtol=args.rtol, atol=args.rtol * 1e-2)
@@ -187,7 +187,7 @@ def _cmd_fmu(args: argparse.Namespace) -> int:
 
 
 def _cmd_montecarlo(args: argparse.Namespace) -> int:
-    from solardeploy.modeling.config import load_config
+    from solardeploy.modeling.config import load_config_for
     from solardeploy.pipeline import ensure_model
     from solardeploy.runtime.integrate import IntegratorOptions
     from solardeploy.runtime.montecarlo.dispersions import check_support, load_dispersions
@@ -198,7 +198,7 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
     from solardeploy.runtime.scenarios import scenario
 
     t0 = time.perf_counter()
-    cfg = load_config(args.config)
+    cfg = load_config_for(args.config, args.panels, args.friction)
     scenario(args.scenario)
     model = ensure_model(cfg)  # generated here if needed, before any worker starts
     dispersions = load_dispersions(args.dispersions, model.parameter_names)
@@ -253,14 +253,14 @@ DEFAULT_FTOL = 1e-4  # runtime.tuning.DEFAULT_FTOL (not imported here: it would 
 def _cmd_tune(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from solardeploy.modeling.config import load_config
+    from solardeploy.modeling.config import config_from_dict, load_config_for
     from solardeploy.pipeline import ensure_model
     from solardeploy.runtime.integrate import IntegratorOptions
     from solardeploy.runtime.metrics import derived_series, summary
     from solardeploy.runtime.scenarios import run_scenario, scenario, scenario_parameters
     from solardeploy.runtime.tuning import controller_toml, load_tuning_spec, tune
 
-    cfg = load_config(args.config)
+    cfg = load_config_for(args.config, args.panels, args.friction)
     ensure_model(cfg)
     params = [p.strip() for p in args.params.split(",")] if args.params else None
     spec = load_tuning_spec(args.tuning, params)
@@ -277,7 +277,9 @@ def _cmd_tune(args: argparse.Namespace) -> int:
           f"{result['wall_s']:.1f} s; re-simulated (DOPRI5, simulate's path): {sim_cost:.6e}")
     for name, v0, v in zip(spec.params, result["gains0"], theta, strict=True):
         print(f"  {name:<22s} {v0:12.6g} -> {v:12.6g}")
-    tuned = load_config(args.config, _toml_dict(text))
+    data = cfg.to_dict()
+    data["control"].update(_toml_dict(text)["control"])
+    tuned = config_from_dict(data)
     print("metrics from full simulations (before -> after):")
     for sc_name in ("friction_fuzzy_smooth", "friction_fuzzy"):
         rows = []
@@ -305,11 +307,11 @@ def _toml_dict(text: str) -> dict:
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
-    from solardeploy.modeling.config import load_config
+    from solardeploy.modeling.config import load_config_for
     from solardeploy.pipeline import ensure_model
     from solardeploy.validation.validate import validate
 
-    cfg = load_config(args.config)
+    cfg = load_config_for(args.config, args.panels, args.friction)
     ensure_model(cfg)
     rows = validate(cfg, Path(args.out))
     failed = 0
@@ -373,6 +375,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("simulate", help="simulate the deployment scenarios, print a summary, plot")
     s.add_argument("--config", help="TOML configuration read over the default")
+    s.add_argument("--panels", type=int, help="number of panels N (resizes the per-hinge defaults)")
+    s.add_argument("--friction", help=f"friction law: {' | '.join(FRICTION_LAWS)}")
     s.add_argument("--scenario", action="extend", nargs="+", metavar="NAME",
                    help="scenarios to run (one or more names): free, friction, friction_pd, "
                         "friction_fuzzy, friction_fuzzy_smooth (default: the first four)")
@@ -386,6 +390,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     m = sub.add_parser("montecarlo", help="Monte Carlo deployment analysis with dispersed parameters (Dask)")
     m.add_argument("--config", help="TOML configuration read over the default (the nominal)")
+    m.add_argument("--panels", type=int, help="number of panels N (resizes the per-hinge defaults)")
+    m.add_argument("--friction", help=f"friction law: {' | '.join(FRICTION_LAWS)}")
     m.add_argument("--dispersions", help="TOML file of [dispersions.\"name\"] tables (default: the shipped "
                                          "default_dispersions.toml)")
     m.add_argument("--scenario", default="friction", help="scenario of every run (default: %(default)s)")
@@ -412,6 +418,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     t = sub.add_parser("tune", help="tune the fuzzy controller by gradients through the deployment")
     t.add_argument("--config", help="TOML configuration read over the default")
+    t.add_argument("--panels", type=int, help="number of panels N (resizes the per-hinge defaults)")
+    t.add_argument("--friction", help=f"friction law: {' | '.join(FRICTION_LAWS)}")
     t.add_argument("--tuning", help="TOML file with a [tuning] section: params, bounds, weights, step")
     t.add_argument("--params", help="comma-separated parameters to tune, e.g. control.kp[0],control.kd[0]")
     t.add_argument("--method", default="lbfgs", help="lbfgs (scipy L-BFGS-B) | ipopt (casadi.nlpsol)")
@@ -425,6 +433,8 @@ def build_parser() -> argparse.ArgumentParser:
     v = sub.add_parser("validate", help="compare the dynamics with independent codes: Pinocchio, MuJoCo "
                                          "and a brute-force Newton-Euler reference with friction")
     v.add_argument("--config", help="TOML configuration read over the default")
+    v.add_argument("--panels", type=int, help="number of panels N (resizes the per-hinge defaults)")
+    v.add_argument("--friction", help=f"friction law: {' | '.join(FRICTION_LAWS)}")
     v.add_argument("--out", default="solardeploy-validate", help="output directory (default: %(default)s)")
     v.set_defaults(func=_cmd_validate)
 

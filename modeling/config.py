@@ -347,6 +347,7 @@ def config_from_dict(data: Mapping[str, Any]) -> Config:
     for name in sections:
         if name not in data:
             raise ConfigError(f"[{name}] is missing: it is required")
+    _check_per_hinge_lengths(data)
     s = {name: _Section(name, data[name]) for name in sections}
 
     bus = BusConfig(
@@ -509,10 +510,46 @@ def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | N
             text = p.read_text(encoding="utf-8")
         except OSError as exc:
             raise ConfigError(f"--config {str(p)!r}: cannot read the file: {exc.strerror}") from None
-        data = _merge(data, parse_toml(text, str(p)))
+        user = parse_toml(text, str(p))
+        data = _resized_defaults(data, user)
+        data = _merge(data, user)
     if overrides:
         data = _merge(data, overrides)
     return config_from_dict(data)
+
+
+#: the per-hinge arrays: (section, key)
+PER_HINGE_KEYS = (("hinges", "axes"), ("hinges", "deployed_angle"), ("hinges", "stowed_angle"),
+                  ("scenario", "initial_angles"))
+
+
+def _resized_defaults(defaults: dict[str, Any], user: Mapping[str, Any]) -> dict[str, Any]:
+    """When a user file changes panel.count, the per-hinge arrays it does not give are the
+    defaults resized (accordion fold, see :func:`with_panel_count`); those it gives must fit."""
+    count = user.get("panel", {}).get("count") if isinstance(user.get("panel"), Mapping) else None
+    if not isinstance(count, int) or isinstance(count, bool) or count < 1:
+        return defaults
+    resized = with_panel_count(defaults, count)
+    out = _merge(defaults, {})
+    for section, key in PER_HINGE_KEYS:
+        given = isinstance(user.get(section), Mapping) and key in user[section]
+        if not given:
+            out[section] = {**out[section], key: resized[section][key]}
+    return out
+
+
+def _check_per_hinge_lengths(data: Mapping[str, Any]) -> None:
+    """Every per-hinge array of a wrong length at once (not one per run)."""
+    count = data.get("panel", {}).get("count")
+    if not isinstance(count, int) or isinstance(count, bool) or count < 1:
+        return
+    wrong = [f"{section}.{key} ({len(data[section][key])} entries)" for section, key in PER_HINGE_KEYS
+             if isinstance(data.get(section), Mapping) and isinstance(data[section].get(key), list)
+             and len(data[section][key]) != count + 1]
+    if len(wrong) > 1:
+        raise ConfigError(f"panel.count = {count} needs {count + 1} entries (one per hinge) in every per-hinge "
+                          f"array; wrong: {', '.join(wrong)}. Give them all, leave them out of the file "
+                          "to have the defaults resized, or use --panels")
 
 
 def with_panel_count(data: Mapping[str, Any], count: int) -> dict[str, Any]:

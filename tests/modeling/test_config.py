@@ -90,3 +90,36 @@ def test_override_keeps_other_defaults(tmp_path):
     assert cfg.friction.law == "lugre"
     assert cfg.bus.mass == 900.0
     assert cfg.yoke.length == 0.80
+
+
+def test_a_file_that_changes_the_panel_count_resizes_the_defaults(tmp_path):
+    path = tmp_path / "five.toml"
+    path.write_text("[panel]\ncount = 5\n")
+    cfg = load_config(path)
+    assert cfg.hinge_count == 6
+    assert len(cfg.hinges.deployed_angle) == len(cfg.scenario.initial_angles) == 6
+    axes = [a[2] for a in cfg.hinges.axes]
+    assert axes[1:] == [-1.0, 1.0, -1.0, 1.0, -1.0]  # the accordion fold continues
+
+
+def test_every_wrong_per_hinge_array_is_named_at_once(tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_text("[panel]\ncount = 5\n[hinges]\naxes = [[0.0, 0.0, 1.0]]\ndeployed_angle = [1.0, 2.0]\n")
+    with pytest.raises(ConfigError) as err:
+        load_config(path)
+    assert "hinges.axes (1 entries)" in str(err.value) and "hinges.deployed_angle (2 entries)" in str(err.value)
+    assert "--panels" in str(err.value)
+
+
+def test_simulate_takes_the_panel_count(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    (tmp_path / "short.toml").write_text("[scenario]\nduration = 1.0\n")
+    proc = subprocess.run([sys.executable, "-m", "solardeploy", "simulate", "--config", "short.toml",
+                           "--panels", "2", "--scenario", "free", "--no-plots", "--out", "out"],
+                          cwd=tmp_path, capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["model"] == "array2_stribeck" and summary["scenarios"]["free"]["hinges"] == 3
