@@ -341,6 +341,15 @@ def _cmd_config(args: argparse.Namespace) -> int:
     return 0
 
 
+def _structure_options(parser: argparse.ArgumentParser, config_help: str,
+                       friction_help: str = "friction law") -> None:
+    """--config, --panels and --friction: the configuration and its structure."""
+    parser.add_argument("--config", help=config_help)
+    parser.add_argument("--panels", type=int, help="number of panels N (the per-hinge defaults are "
+                                                   "resized; a file's own arrays must fit)")
+    parser.add_argument("--friction", help=f"{friction_help}: {' | '.join(FRICTION_LAWS)}")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="solardeploy",
@@ -348,17 +357,13 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     d = sub.add_parser("derive", help="derive the symbolic equations of motion (timed by stage)")
-    d.add_argument("--config", help="TOML configuration read over the default")
-    d.add_argument("--panels", type=int, help="number of panels N (overrides the configuration)")
-    d.add_argument("--friction", help=f"friction law: {' | '.join(FRICTION_LAWS)}")
+    _structure_options(d, "TOML configuration read over the default")
     d.add_argument("--no-cache", action="store_true",
                    help="accepted for old scripts: derivations are never cached on disk")
     d.set_defaults(func=_cmd_derive)
 
     g = sub.add_parser("generate", help="write CasADi functions and C for the models (generated/)")
-    g.add_argument("--config", help="TOML configuration read over the default")
-    g.add_argument("--panels", type=int, help="number of panels N (overrides the configuration)")
-    g.add_argument("--friction", help=f"one friction law ({' | '.join(FRICTION_LAWS)}); default: all")
+    _structure_options(g, "TOML configuration read over the default", "one friction law (default: all)")
     g.add_argument("--out", help="output directory (default inside a source checkout: its generated/; "
                                  "required elsewhere)")
     g.add_argument("--no-compile", action="store_true", help="skip compiling and checking the C")
@@ -367,16 +372,12 @@ def build_parser() -> argparse.ArgumentParser:
     g.set_defaults(func=_cmd_generate)
 
     f = sub.add_parser("fmu", help="write an FMI 2.0 FMU (Model Exchange + Co-Simulation) of the model")
-    f.add_argument("--config", help="TOML configuration read over the default (start values, parameters)")
-    f.add_argument("--panels", type=int, help="number of panels N (overrides the configuration)")
-    f.add_argument("--friction", help=f"friction law: {' | '.join(FRICTION_LAWS)}")
+    _structure_options(f, "TOML configuration read over the default (start values, parameters)")
     f.add_argument("--out", help="FMU file (default: <model>.fmu in the current folder)")
     f.set_defaults(func=_cmd_fmu)
 
     s = sub.add_parser("simulate", help="simulate the deployment scenarios, print a summary, plot")
-    s.add_argument("--config", help="TOML configuration read over the default")
-    s.add_argument("--panels", type=int, help="number of panels N (resizes the per-hinge defaults)")
-    s.add_argument("--friction", help=f"friction law: {' | '.join(FRICTION_LAWS)}")
+    _structure_options(s, "TOML configuration read over the default")
     s.add_argument("--scenario", action="extend", nargs="+", metavar="NAME",
                    help="scenarios to run (one or more names): free, friction, friction_pd, "
                         "friction_fuzzy, friction_fuzzy_smooth (default: the first four)")
@@ -389,9 +390,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=_cmd_simulate)
 
     m = sub.add_parser("montecarlo", help="Monte Carlo deployment analysis with dispersed parameters (Dask)")
-    m.add_argument("--config", help="TOML configuration read over the default (the nominal)")
-    m.add_argument("--panels", type=int, help="number of panels N (resizes the per-hinge defaults)")
-    m.add_argument("--friction", help=f"friction law: {' | '.join(FRICTION_LAWS)}")
+    _structure_options(m, "TOML configuration read over the default (the nominal)")
     m.add_argument("--dispersions", help="TOML file of [dispersions.\"name\"] tables (default: the shipped "
                                          "default_dispersions.toml)")
     m.add_argument("--scenario", default="friction", help="scenario of every run (default: %(default)s)")
@@ -417,9 +416,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.set_defaults(func=_cmd_bench)
 
     t = sub.add_parser("tune", help="tune the fuzzy controller by gradients through the deployment")
-    t.add_argument("--config", help="TOML configuration read over the default")
-    t.add_argument("--panels", type=int, help="number of panels N (resizes the per-hinge defaults)")
-    t.add_argument("--friction", help=f"friction law: {' | '.join(FRICTION_LAWS)}")
+    _structure_options(t, "TOML configuration read over the default")
     t.add_argument("--tuning", help="TOML file with a [tuning] section: params, bounds, weights, step")
     t.add_argument("--params", help="comma-separated parameters to tune, e.g. control.kp[0],control.kd[0]")
     t.add_argument("--method", default="lbfgs", help="lbfgs (scipy L-BFGS-B) | ipopt (casadi.nlpsol)")
@@ -432,9 +429,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     v = sub.add_parser("validate", help="compare the dynamics with independent codes: Pinocchio, MuJoCo "
                                          "and a brute-force Newton-Euler reference with friction")
-    v.add_argument("--config", help="TOML configuration read over the default")
-    v.add_argument("--panels", type=int, help="number of panels N (resizes the per-hinge defaults)")
-    v.add_argument("--friction", help=f"friction law: {' | '.join(FRICTION_LAWS)}")
+    _structure_options(v, "TOML configuration read over the default")
     v.add_argument("--out", default="solardeploy-validate", help="output directory (default: %(default)s)")
     v.set_defaults(func=_cmd_validate)
 
