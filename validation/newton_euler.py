@@ -251,6 +251,7 @@ class BruteForceDynamics:
         self.n_u = 6 + self.n
         self._probe = np.vstack([np.zeros(self.n_u), np.eye(self.n_u)])
         self.iterations = 0
+        self.rejected_stages = 0  #: trial stages whose friction loop did not converge
 
     def accelerations(self, theta, u, tau_c, z=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(u_dot, W as (n, 6) child axes, T_f) at (theta, u) with control torque tau_c."""
@@ -285,14 +286,22 @@ class BruteForceDynamics:
     def rate(self, y: np.ndarray) -> np.ndarray:
         """d/dt of y = [theta; u; z (lugre)] with no control torque. A trial stage far outside
         the physical range (a too-long step into a latch stop) gets inf, which the integrator's
-        error control rejects; an accepted step never carries it."""
+        error control rejects; an accepted step never carries it (nor a stage whose friction loop
+        does not converge)."""
         if not np.all(np.abs(y) < 1e6):
             return np.full_like(y, np.inf)
         n = self.n
         theta, u = y[:n], y[n:n + self.n_u]
         lugre = self.law.has_bristles
         z = y[n + self.n_u:] if lugre else None
-        u_dot, _, _ = self.accelerations(theta, u, np.zeros(3), z)
+        try:
+            u_dot, _, _ = self.accelerations(theta, u, np.zeros(3), z)
+        except FrictionLoopError:
+            # the plain substitution diverges only where the loop gain exceeds 1: LuGre at the
+            # hinge rates of a too-long trial step into a latch (sigma1 |s| large); the integrator
+            # rejects the stage as for an out-of-range one, so no accepted step carries it
+            self.rejected_stages += 1
+            return np.full_like(y, np.inf)
         parts = [u[6:], u_dot]
         if lugre:
             parts.append(self.law.bristle_rate(u[6:], z) if self.friction else np.zeros(n))

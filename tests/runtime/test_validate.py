@@ -58,3 +58,14 @@ def test_friction_deployment_matches_brute_force_reference(tmp_path):
     assert row["max_difference"] < 1e-6, row
     assert row["friction_iterations_max"] >= 2  # the loop was iterated, not lagged
     assert (tmp_path / "validate_friction.png").exists()
+
+
+@pytest.mark.slow
+def test_lugre_friction_deployment_matches_brute_force_reference(tmp_path):
+    """The same for LuGre (about 80 s): the reference rejects the trial stages where its plain
+    fixed point diverges (measured 1.3e-10 rad over 15 s at rtol 1e-11)."""
+    from solardeploy.validation.validate import brute_force_comparison
+
+    (row,) = brute_force_comparison(load_config_for(friction_law="lugre"), tmp_path, duration=15.0,
+                                    rtol=1e-10)
+    assert row["max_difference"] < 1e-6, row
