@@ -472,5 +472,7 @@ def _reported_failure(exc: BaseException) -> bool:
     from solardeploy.runtime.integrate import IntegrationError
     from solardeploy.runtime.model_store import ModelFilesError, ModelNotGeneratedError
     from solardeploy.runtime.native.compiler import CompileError
+    from solardeploy.runtime.tuning import TuningError
 
-    return isinstance(exc, (ModelFilesError, ModelNotGeneratedError, CompileError, IntegrationError))
+    return isinstance(exc, (ModelFilesError, ModelNotGeneratedError, CompileError, IntegrationError,
+                            TuningError))

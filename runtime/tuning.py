@@ -53,6 +53,10 @@ DEFAULT_BOUNDS = {"control.kp": (0.0, 1000.0), "control.kd": (0.0, 10000.0),
                   "control.dkp_scale": (0.0, 500.0), "control.dkd_scale": (0.0, 5000.0)}
 
 
+class TuningError(RuntimeError):
+    """Tuning cannot go on (a non-finite cost or gradient): the message names the evaluation and point."""
+
+
 @dataclass(frozen=True)
 class TuningSpec:
     """What to tune and the cost (SI units)."""
@@ -295,6 +299,11 @@ def tune(config: Config, spec: TuningSpec, method: str = "lbfgs", max_iter: int 
         if history and np.array_equal(gains, last["gains"]):  # the optimiser's first call repeats ours
             return last["cost"], last["gradient"] * scale
         c, g = loop.evaluate(gains)
+        if not (np.isfinite(c) and np.all(np.isfinite(g))):
+            shown = ", ".join(f"{n} = {v:.6g}" for n, v in zip(spec.params, gains, strict=True))
+            raise TuningError(f"evaluation {len(history) + 1}: the cost ({c!r}) or its gradient is not "
+                              f"finite at {shown}; the optimiser would go on with it, so tuning stops "
+                              "here (narrow the bounds of these parameters or tune fewer of them)")
         last["cost"], last["gradient"] = c, g
         step = float(np.linalg.norm(gains - last["gains"]))
         last["gains"] = gains

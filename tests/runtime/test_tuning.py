@@ -108,3 +108,20 @@ def test_cli_default_ftol_is_the_tuning_default():
     from solardeploy.runtime import tuning
 
     assert cli.DEFAULT_FTOL == tuning.DEFAULT_FTOL
+
+
+def test_a_non_finite_gradient_stops_tuning_and_names_the_point(monkeypatch):
+    """The reported case: |grad| nan at one evaluation and the optimiser went on."""
+    from solardeploy.runtime import tuning
+
+    real = ClosedLoop.evaluate
+    calls = {"n": 0}
+
+    def sometimes_nan(self, gains):
+        calls["n"] += 1
+        cost, grad = real(self, gains)
+        return (cost, grad * np.nan) if calls["n"] == 2 else (cost, grad)
+
+    monkeypatch.setattr(ClosedLoop, "evaluate", sometimes_nan)
+    with pytest.raises(tuning.TuningError, match=r"evaluation 2: .* not finite at control\.kp\[0\] = "):
+        tune(_short_config(), SPEC, "lbfgs", max_iter=3, progress=lambda m: None)
