@@ -74,7 +74,7 @@ def _generate_command(args: argparse.Namespace, out: Path) -> str:
 def _cmd_generate(args: argparse.Namespace) -> int:
     from solardeploy.codegen.generate import reference_configs, render_tree, tree_differences, write_tree
     from solardeploy.modeling.config import load_config_for
-    from solardeploy.pipeline import compile_and_check
+    from solardeploy.pipeline import compile_and_check, generation_estimate
 
     if args.out:
         out = Path(args.out)
@@ -89,6 +89,9 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     else:
         configs = reference_configs(args.config, args.panels)
     report = _stage_printer()
+    estimate = generation_estimate(configs[0].panel.count)
+    if estimate:
+        print(f"solardeploy: generating {len(configs)} model(s){estimate} each", file=sys.stderr, flush=True)
     t0 = time.perf_counter()
     files, rendered = render_tree(configs, report)
     if args.check:
