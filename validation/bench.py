@@ -13,6 +13,7 @@ Sections (a section whose tool is missing fails the run, naming what is missing)
   and a whole default ``solardeploy tune`` run as a fresh process;
 - montecarlo: 200 runs of the friction scenario, serial and on a LocalCluster, against the sum
   of the single-run times; the first run on a fresh worker;
+- scale: generate time, C lines, SX instructions and -O2 compile time for 1, 3, 7 (and 15) panels;
 - fmu: the FMU's build time and its Co-Simulation of the 40 s friction scenario under FMPy against
   solardeploy's own run of the same scenario, side by side.
 """
@@ -104,6 +105,41 @@ def bench_generation(results: dict, full_o2: bool) -> None:
         t0 = time.perf_counter()
         compile_shared([c_file], Path(tmp) / "full0.so", optimisation="-O0")
         results["compile_full_c_O0_s"] = time.perf_counter() - t0
+
+
+#: panel counts of the scale section (``--quick`` stops at 7; 30 panels take minutes: pass it by hand)
+SCALE_PANELS = (1, 3, 7, 15)
+
+
+def bench_scale(results: dict, panels: tuple[int, ...]) -> None:
+    """How generation grows with the panel count: generate time (fresh process), C lines, SX
+    instructions of forward_dynamics, -O2 compile time of the model C."""
+    import casadi as ca
+
+    rows = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        env = {**os.environ, "SOLARDEPLOY_CACHE": str(Path(tmp) / "cache")}
+        for n in panels:
+            out = Path(tmp) / f"n{n}"
+            seconds = _timed_process([sys.executable, "-m", "solardeploy", "generate", "--panels", str(n),
+                                      "--friction", "stribeck", "--no-compile", "--out", str(out)], env)
+            name = f"array{n}_stribeck"
+            c_file = out / name / f"{name}.c"
+            fd = ca.Function.load(str(out / name / "forward_dynamics.casadi"))
+            t0 = time.perf_counter()
+            compile_shared([c_file], Path(tmp) / f"{name}.so", optimisation="-O2")
+            rows[n] = {"generate_s": seconds, "c_lines": c_file.read_text().count("\n"),
+                       "forward_dynamics_sx_instructions": fd.n_instructions(),
+                       "compile_O2_s": time.perf_counter() - t0}
+            print(f"bench: scale {n} panels: {rows[n]}", file=sys.stderr, flush=True)
+    for n, row in rows.items():
+        for key, value in row.items():
+            results[f"scale_{n}p_{key}"] = value
+    first, last = panels[0], panels[-1]
+    for key in ("c_lines", "forward_dynamics_sx_instructions", "compile_O2_s", "generate_s"):
+        growth = rows[last][key] / rows[first][key]
+        results[f"scale_{key}_growth_{first}p_to_{last}p"] = growth
+    results["scale_hinge_ratio"] = (last + 1) / (first + 1)  # linear growth would equal this
 
 
 def bench_c_speed(results: dict, calls: int) -> None:
@@ -274,7 +310,8 @@ def run_bench(out: Path, calls: int, full_o2: bool, sections: list[str]) -> dict
     results: dict = {"machine_cpus": os.cpu_count()}
     table = {"derivation": bench_derivation, "generation": lambda r: bench_generation(r, full_o2),
              "c_speed": lambda r: bench_c_speed(r, calls), "simulation": bench_simulation,
-             "tuning": bench_tuning, "fmu": bench_fmu, "montecarlo": bench_montecarlo}
+             "tuning": bench_tuning, "fmu": bench_fmu, "montecarlo": bench_montecarlo,
+             "scale": lambda r: bench_scale(r, SCALE_PANELS if full_o2 else SCALE_PANELS[:3])}
     for name in sections:
         t0 = time.perf_counter()
         print(f"bench: {name} ...", file=sys.stderr, flush=True)
@@ -294,4 +331,4 @@ def run_bench(out: Path, calls: int, full_o2: bool, sections: list[str]) -> dict
     return results
 
 
-BENCH_SECTIONS = ("derivation", "generation", "c_speed", "simulation", "tuning", "fmu", "montecarlo")
+BENCH_SECTIONS = ("derivation", "generation", "c_speed", "simulation", "tuning", "fmu", "montecarlo", "scale")
