@@ -169,11 +169,14 @@ def cache_tree(config: Config) -> Path:
 def find_model(config: Config) -> GeneratedModel:
     """The generated model of the configuration's structure (committed tree, then cache)."""
     name = config.model_name
-    for tree in (COMMITTED_TREE, cache_tree(config)):
-        found = read_tree(tree, name)
-        if found is not None:
-            return found
-    raise ModelNotGeneratedError(name, cache_tree(config), config.panel.count, config.friction.law)
+    found = read_tree(COMMITTED_TREE, name)
+    if found is not None:  # the cache key (a digest of the generator's source) only when needed
+        return found
+    tree = cache_tree(config)
+    found = read_tree(tree, name)
+    if found is not None:
+        return found
+    raise ModelNotGeneratedError(name, tree, config.panel.count, config.friction.law)
 
 
 def parameter_vector(config: Config, model: GeneratedModel) -> np.ndarray:

@@ -5,7 +5,6 @@ independent scipy/numpy; failing runs recorded; bad dispersion files refused by 
 from __future__ import annotations
 
 import csv
-import json
 import os
 import signal
 import subprocess
@@ -138,7 +137,9 @@ def test_margin_equals_the_hand_formula_on_one_hinge():
     assert np.max(np.abs(ratio - expected) / expected) < 1e-12
     (found,) = hinge_margins(t, theta, drive, friction, zero, zero, np.array([1.9]), harnessed)
     assert found.minimum == pytest.approx(float(expected[-2, 0]), rel=1e-12)  # the last sample before 1.9
-    assert margin_summary([found], harnessed)["motorization_ok"] == (found.minimum >= m.required_ratio)
+    # with these numbers the drive falls below twice the factored friction near the end of travel
+    assert found.minimum < m.required_ratio < float(expected[0, 0])
+    assert margin_summary([found], harnessed)["motorization_ok"] is False
 
 
 def test_tripled_friction_lowers_the_margin_and_is_flagged(tmp_path):
@@ -221,4 +222,3 @@ def test_the_shipped_default_dispersions_are_valid():
     spec, _ = _spec(cfg)
     check_support(cfg, spec.dispersions, nominal_values(spec))
     assert {d.name for d in spec.dispersions} >= {"friction.mu_static", "springs.k_drive", "panel.mass"}
-    assert json.dumps([d.name for d in spec.dispersions])
