@@ -35,14 +35,40 @@ caller can see convergence. The friction is never lagged by a step.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import casadi as ca
 
 from solardeploy.codegen.control_laws import build_attitude_error, build_controller, build_pd_controller
 from solardeploy.codegen.layout import StateLayout
+from solardeploy.codegen.recursive_dynamics import NEWTON_STEPS as LOOP_NEWTON_STEPS
+from solardeploy.codegen.recursive_dynamics import ArticulatedChain, bus_rates, closed_friction_loop
 from solardeploy.codegen.sympy_to_casadi import SxTranslator
+from solardeploy.modeling.friction_laws import friction_law as friction_law_entry
 from solardeploy.modeling.model import SymbolicModel
+from solardeploy.modeling.topology import build_topology
 
 NEWTON_STEPS = 2
+
+
+def recursive_forward_dynamics(b: _Builder, law: Callable[[ca.SX], ca.SX],
+                               law_gradient: Callable[[ca.SX], list[ca.SX]], scale: ca.SX
+                               ) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
+    """(u_dot, wrench, tau_friction, friction_residual) by the O(n) articulated-body recursion
+    with the friction loop closed inside (:mod:`codegen.recursive_dynamics`)."""
+    model, x, lay = b.model, b.x, b.layout
+    n_h = model.n_hinges
+    u = x[lay.n_q: lay.n_q + lay.n_u]
+    v, omega, theta_dot = u[:3], u[3:6], u[6:]
+    chain = ArticulatedChain(build_topology(model.params), b.tr, b.theta(), theta_dot, v, omega)
+    applied = b.tr.matrix(model.hinge_torque)
+    rigid = chain.solve(applied, (ca.SX.zeros(3, 1), b.tau_c), with_velocity_terms=True)
+    steps = LOOP_NEWTON_STEPS[friction_law_entry(model.friction_law).has_bristles]
+    loop = closed_friction_loop(chain, rigid, law, law_gradient, scale, steps)
+    if loop.tau_friction.shape[0] != n_h:
+        raise AssertionError("friction law returned the wrong number of torques")
+    u_dot = ca.vertcat(bus_rates(loop.u_dot, v, omega), loop.u_dot[6:])
+    return u_dot, loop.wrench, loop.tau_friction, loop.residual
 
 
 def cholesky_solve(a: ca.SX, b: ca.SX) -> ca.SX:
@@ -125,29 +151,18 @@ def build_functions(model: SymbolicModel) -> dict[str, ca.Function]:
         raise AssertionError("mass matrix depends on more than theta")
 
     forcing = tr.matrix(model.forcing)
-    forcing0 = ca.substitute(forcing, b.tau_f, ca.DM.zeros(n_h))
-    select = ca.jacobian(forcing, b.tau_f)
-    sol = cholesky_solve(mass, ca.horzcat(forcing0, select))
-    u_dot0, gain = sol[:, 0], sol[:, 1:]
     wa, wb = tr.matrix(model.wrench_a), tr.matrix(model.wrench_b)
-    w0 = ca.mtimes(wa, u_dot0) + wb
-    w_gain = ca.mtimes(wa, gain)
-
     law_expr = tr.matrix(list(model.friction_torque))
     law = ca.Function("friction_law", [b.wrench_in, x, p], [law_expr])
-    law_jac = ca.Function("friction_law_jac", [b.wrench_in, x, p],
-                          [ca.jacobian(law_expr, b.wrench_in)])
-    tf = law(w0, x, p)
-    for _ in range(NEWTON_STEPS):
-        w = w0 + ca.mtimes(w_gain, tf)
-        r = tf - law(w, x, p)
-        jac = ca.DM.eye(n_h) - ca.mtimes(law_jac(w, x, p), w_gain)
-        tf = tf - ca.solve(jac, r)
-    w = w0 + ca.mtimes(w_gain, tf)
     at = model.params.index
     scale = p[at["friction.pin_radius"]] * p[at["friction.preload"]] * p[at["friction.mu_static"]]
-    residual = ca.norm_inf(tf - law(w, x, p)) / (ca.norm_inf(tf) + scale + 1e-300)
-    u_dot = u_dot0 + ca.mtimes(gain, tf)
+    law_jac = ca.Function("friction_law_jac", [b.wrench_in, x, p], [ca.jacobian(law_expr, b.wrench_in)])
+
+    def law_gradient(wrench: ca.SX) -> list[ca.SX]:
+        jac = law_jac(wrench, x, p)
+        return [jac[j, 6 * j: 6 * j + 6].T for j in range(n_h)]
+
+    u_dot, w, tf, residual = recursive_forward_dynamics(b, lambda wr: law(wr, x, p), law_gradient, scale)
 
     kinematics = ca.vertcat(tr.matrix(model.position_rate), tr.matrix(model.quaternion_rate),
                             x[lay.n_q + 6: lay.n_q + 6 + n_h])
@@ -208,3 +223,36 @@ def build_frictionless_dynamics(model: SymbolicModel) -> ca.Function:
     forcing0 = ca.substitute(b.tr.matrix(model.forcing), b.tau_f, ca.DM.zeros(model.n_hinges))
     return ca.Function("forward_dynamics_frictionless", [b.x, b.tau_c, b.p],
                        [cholesky_solve(mass, forcing0)], ["x", "tau_c", "p"], ["u_dot"])
+
+
+def build_kane_forward_dynamics(model: SymbolicModel) -> ca.Function:
+    """``forward_dynamics_kane(x, tau_c, p) -> (u_dot, wrench, tau_friction, friction_residual)``:
+    the dense Kane form (M u_dot = f, W = A u_dot + b, the friction loop by Newton steps on the
+    n_h x n_h system), the reference the O(n) recursion is tested against."""
+    b = _Builder(model)
+    tr, x, p, n_h = b.tr, b.x, b.p, model.n_hinges
+    mass, forcing = tr.matrix(model.mass_matrix), tr.matrix(model.forcing)
+    forcing0 = ca.substitute(forcing, b.tau_f, ca.DM.zeros(n_h))
+    select = ca.jacobian(forcing, b.tau_f)
+    sol = cholesky_solve(mass, ca.horzcat(forcing0, select))
+    u_dot0, gain = sol[:, 0], sol[:, 1:]
+    wa, wb = tr.matrix(model.wrench_a), tr.matrix(model.wrench_b)
+    w0 = ca.mtimes(wa, u_dot0) + wb
+    w_gain = ca.mtimes(wa, gain)
+    law_expr = tr.matrix(list(model.friction_torque))
+    law = ca.Function("friction_law", [b.wrench_in, x, p], [law_expr])
+    law_jac = ca.Function("friction_law_jac", [b.wrench_in, x, p],
+                          [ca.jacobian(law_expr, b.wrench_in)])
+    tf = law(w0, x, p)
+    for _ in range(NEWTON_STEPS):
+        w = w0 + ca.mtimes(w_gain, tf)
+        r = tf - law(w, x, p)
+        jac = ca.DM.eye(n_h) - ca.mtimes(law_jac(w, x, p), w_gain)
+        tf = tf - ca.solve(jac, r)
+    w = w0 + ca.mtimes(w_gain, tf)
+    at = model.params.index
+    scale = p[at["friction.pin_radius"]] * p[at["friction.preload"]] * p[at["friction.mu_static"]]
+    residual = ca.norm_inf(tf - law(w, x, p)) / (ca.norm_inf(tf) + scale + 1e-300)
+    return ca.Function("forward_dynamics_kane", [x, b.tau_c, p],
+                       [u_dot0 + ca.mtimes(gain, tf), ca.reshape(w, 6, n_h), tf, residual],
+                       ["x", "tau_c", "p"], ["u_dot", "wrench", "tau_friction", "friction_residual"])

@@ -1,0 +1,467 @@
+"""O(n) forward dynamics of the chain: the articulated-body algorithm in the SX graph, with the
+hinge-friction loop closed inside it.
+
+Why
+---
+The Kane model (:mod:`modeling.kane`) writes M(theta) u_dot = f with dense partial-velocity
+Jacobians, and the hinge wrenches as W = A u_dot + b with a dense 6 n_h x n_u matrix: the
+expressions, the mass-matrix factorisation and the generated C grow with the square (and cube) of
+the hinge count. The same equations solved by the articulated-body recursion (Featherstone's ABA)
+cost O(n): two sweeps along the chain. The Kane model stays the reference the tests compare to.
+
+Frames and conventions (docs/model.md)
+--------------------------------------
+Spatial vectors are pairs (linear, angular) of 3-vectors. Body 0 (the bus) has its frame at its
+CoM in bus axes; body k >= 1 (child of hinge k-1) has its frame at the hinge point H in its own
+axes, so that the force its parent transmits through the hinge, W = [F; M] at H in child axes, is
+the docs' hinge wrench. Motion of a frame is (velocity of its origin, angular velocity) and its
+classical acceleration (inertial acceleration of the origin, angular acceleration), in its axes.
+Hinge j: child axes = R_j^T parent axes with R_j = Rot(a_j, theta_j - deployed_j) (R_parent_child),
+H_j at h_j from the parent's origin (parent axes). The motion subspace of the hinge is S = (0, a_j).
+
+Spatial inertia of a body about its origin, blocks [A B; B^T C] (force = A a_lin + B a_ang,
+moment = B^T a_lin + C a_ang): A = m 1, B = -m [c]x, C = I_c + m (|c|^2 1 - c c^T), c the CoM from
+the origin. The articulated inertias keep this symmetric block form.
+
+The friction loop
+-----------------
+All of the recursion is linear in the hinge torques: with the rigid-body solution (friction
+torques T_f = 0) u_dot0, W0, the motion for friction torques T is u_dot0 + du(T), W0 + dW(T),
+where (du, dW) = L(T) is the same recursion with the velocity terms, the applied torques and the
+control torque set to zero; the articulated inertias are computed once. The loop
+F(T) = T - law(W0 + L(T)) = 0 starts from T_0 = law(W0) and takes chord-Newton steps. The Newton
+matrix I - G L (G = d law / d W, block diagonal) is never formed: a Newton step is itself an
+articulated-body recursion in which hinge j's joint equation S^T W_j = T_j becomes
+(S - G_j^T)^T dW_j = -r_j (:class:`NewtonSweep`), so every step costs O(n) and no n_h x n_h
+matrix or dense mass-matrix factorisation appears. Measured contraction of plain fixed-point
+substitution: 4e-3 (Stribeck) and up to 0.1 (LuGre transients, where sigma1 z_dot makes mu ~ 1);
+the chord steps (``NEWTON_STEPS``) reach a relative residual below 1e-12 at random, near-stick
+and latch-impact states for both laws (tests), and ``friction_residual`` reports it per call.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import casadi as ca
+
+from solardeploy.codegen.sympy_to_casadi import SxTranslator
+from solardeploy.modeling.topology import Topology
+
+#: chord-Newton steps of the friction loop after T_0 = law(W0), by whether the law has bristle
+#: states (LuGre's sigma1 z_dot makes mu ~ 1 in transients, and the loop couples ~30x more strongly)
+NEWTON_STEPS = {False: 2, True: 3}
+
+Vec = ca.SX  # 3 x 1
+Mat = ca.SX  # 3 x 3
+
+
+def _skew(v: Vec) -> Mat:
+    return ca.vertcat(ca.horzcat(0, -v[2], v[1]), ca.horzcat(v[2], 0, -v[0]),
+                      ca.horzcat(-v[1], v[0], 0))
+
+
+def _symmetric(entries: dict[tuple[int, int], ca.SX]) -> Mat:
+    """A symmetric 3 x 3 from its upper triangle, each entry one node."""
+    out = ca.SX(3, 3)
+    for (i, j), v in entries.items():
+        out[i, j] = v
+        out[j, i] = v
+    return out
+
+
+def _rotate_symmetric(r: Mat, s: Mat) -> Mat:
+    """R S R^T for symmetric S, computing the upper triangle only."""
+    rs = ca.mtimes(r, s)
+    return _symmetric({(i, j): ca.dot(rs[i, :].T, r[j, :].T) for i in range(3) for j in range(i, 3)})
+
+
+@dataclass
+class SpatialInertia:
+    """Symmetric 6 x 6 spatial inertia [A B; B^T C] about a frame origin (kg, kg m, kg m^2)."""
+
+    a: Mat
+    b: Mat
+    c: Mat
+
+    def apply(self, lin: Vec, ang: Vec) -> tuple[Vec, Vec]:
+        """The spatial force of the motion (lin, ang): (A lin + B ang, B^T lin + C ang)."""
+        return (ca.mtimes(self.a, lin) + ca.mtimes(self.b, ang),
+                ca.mtimes(self.b.T, lin) + ca.mtimes(self.c, ang))
+
+    def __add__(self, other: SpatialInertia) -> SpatialInertia:
+        return SpatialInertia(self.a + other.a, self.b + other.b, self.c + other.c)
+
+    def minus_outer(self, u_lin: Vec, u_ang: Vec, inv_d: ca.SX) -> SpatialInertia:
+        """I - U U^T / D, U = (u_lin, u_ang)."""
+        sl, sa = u_lin * inv_d, u_ang * inv_d
+        a = _symmetric({(i, j): self.a[i, j] - u_lin[i] * sl[j] for i in range(3) for j in range(i, 3)})
+        c = _symmetric({(i, j): self.c[i, j] - u_ang[i] * sa[j] for i in range(3) for j in range(i, 3)})
+        return SpatialInertia(a, self.b - ca.mtimes(u_lin, sa.T), c)
+
+    def to_parent(self, r: Mat, h: Vec) -> SpatialInertia:
+        """X^T I X: the inertia about the child origin H in child axes, seen at the parent
+        origin in parent axes (R = R_parent_child, h = H from the parent origin, parent axes)."""
+        a = _rotate_symmetric(r, self.a)
+        b = ca.mtimes(ca.mtimes(r, self.b), r.T)
+        c = _rotate_symmetric(r, self.c)
+        sk = _skew(h)
+        sb = ca.mtimes(sk, b)  # S B'
+        sa = ca.mtimes(sk, a)  # S A'
+        sas = ca.mtimes(sa, sk)  # S A' S
+        c_o = _symmetric({(i, j): c[i, j] + sb[i, j] + sb[j, i] - sas[i, j]
+                          for i in range(3) for j in range(i, 3)})
+        return SpatialInertia(a, b + sa.T, c_o)  # B' - A' S = B' + (S A')^T
+
+    def matrix(self) -> ca.SX:
+        return ca.vertcat(ca.horzcat(self.a, self.b), ca.horzcat(self.b.T, self.c))
+
+
+@dataclass
+class GeneralInertia:
+    """A general 6 x 6 map from motion to force, blocks [A B; C D] (the articulated inertias of
+    the Newton step of the friction loop lose their symmetry)."""
+
+    a: Mat
+    b: Mat
+    c: Mat
+    d: Mat
+
+    @staticmethod
+    def of(sym: SpatialInertia) -> GeneralInertia:
+        return GeneralInertia(sym.a, sym.b, sym.b.T, sym.c)
+
+    def apply(self, lin: Vec, ang: Vec) -> tuple[Vec, Vec]:
+        return (ca.mtimes(self.a, lin) + ca.mtimes(self.b, ang),
+                ca.mtimes(self.c, lin) + ca.mtimes(self.d, ang))
+
+    def apply_transposed(self, lin: Vec, ang: Vec) -> tuple[Vec, Vec]:
+        return (ca.mtimes(self.a.T, lin) + ca.mtimes(self.c.T, ang),
+                ca.mtimes(self.b.T, lin) + ca.mtimes(self.d.T, ang))
+
+    def __add__(self, other: GeneralInertia) -> GeneralInertia:
+        return GeneralInertia(self.a + other.a, self.b + other.b, self.c + other.c, self.d + other.d)
+
+    def minus_outer(self, u: tuple[Vec, Vec], w: tuple[Vec, Vec], inv_d: ca.SX) -> GeneralInertia:
+        """I - U W^T / D."""
+        wl, wa = w[0].T * inv_d, w[1].T * inv_d
+        return GeneralInertia(self.a - ca.mtimes(u[0], wl), self.b - ca.mtimes(u[0], wa),
+                              self.c - ca.mtimes(u[1], wl), self.d - ca.mtimes(u[1], wa))
+
+    def to_parent(self, r: Mat, h: Vec) -> GeneralInertia:
+        """X^T I X (as :meth:`SpatialInertia.to_parent`, without symmetry)."""
+        a, b = ca.mtimes(ca.mtimes(r, self.a), r.T), ca.mtimes(ca.mtimes(r, self.b), r.T)
+        c, d = ca.mtimes(ca.mtimes(r, self.c), r.T), ca.mtimes(ca.mtimes(r, self.d), r.T)
+        sk = _skew(h)
+        b_o = b - ca.mtimes(a, sk)
+        return GeneralInertia(a, b_o, ca.mtimes(sk, a) + c, ca.mtimes(sk, b_o) + d - ca.mtimes(c, sk))
+
+    def matrix(self) -> ca.SX:
+        return ca.vertcat(ca.horzcat(self.a, self.b), ca.horzcat(self.c, self.d))
+
+
+def force_to_parent(r: Mat, h: Vec, f_lin: Vec, f_ang: Vec) -> tuple[Vec, Vec]:
+    """X^T f: a force (at H, child axes) at the parent origin in parent axes."""
+    fl = ca.mtimes(r, f_lin)
+    return fl, ca.mtimes(r, f_ang) + ca.cross(h, fl)
+
+
+def motion_to_child(r: Mat, h: Vec, lin: Vec, ang: Vec) -> tuple[Vec, Vec]:
+    """X m: an acceleration of the parent frame as the (rigidly attached) motion at H, child axes."""
+    rt = r.T
+    return ca.mtimes(rt, lin - ca.cross(h, ang)), ca.mtimes(rt, ang)
+
+
+def _factor_spd(a: ca.SX) -> tuple[list[list[ca.SX]], list[ca.SX]]:
+    """Unrolled Cholesky a = L L^T of a small SPD matrix: (L, 1 / diag(L))."""
+    n = a.shape[0]
+    low: list[list[ca.SX]] = [[ca.SX(0.0)] * n for _ in range(n)]
+    inv_diag: list[ca.SX] = []
+    for j in range(n):
+        s = a[j, j]
+        for k in range(j):
+            s = s - low[j][k] * low[j][k]
+        low[j][j] = ca.sqrt(s)
+        inv = 1 / low[j][j]
+        inv_diag.append(inv)
+        for i in range(j + 1, n):
+            s = a[i, j]
+            for k in range(j):
+                s = s - low[i][k] * low[j][k]
+            low[i][j] = s * inv
+    return low, inv_diag
+
+
+def _solve_factored(low: list[list[ca.SX]], inv_diag: list[ca.SX], b: ca.SX) -> ca.SX:
+    n = len(inv_diag)
+    y: list[ca.SX] = []
+    for i in range(n):
+        s = b[i]
+        for k in range(i):
+            s = s - low[i][k] * y[k]
+        y.append(s * inv_diag[i])
+    sol: list[ca.SX] = [ca.SX(0.0)] * n
+    for i in reversed(range(n)):
+        s = y[i]
+        for k in range(i + 1, n):
+            s = s - low[k][i] * sol[k]
+        sol[i] = s * inv_diag[i]
+    return ca.vertcat(*sol)
+
+
+def _factor_lu(a: ca.SX) -> tuple[list[list[ca.SX]], list[list[ca.SX]], list[ca.SX]]:
+    """Unrolled LU (no pivoting) of a small matrix close to an SPD one: (L, U, 1 / diag(U))."""
+    n = a.shape[0]
+    m = [[a[i, j] for j in range(n)] for i in range(n)]
+    low = [[ca.SX(0.0)] * n for _ in range(n)]
+    inv_diag: list[ca.SX] = []
+    for k in range(n):
+        inv = 1 / m[k][k]
+        inv_diag.append(inv)
+        for i in range(k + 1, n):
+            low[i][k] = m[i][k] * inv
+            for j in range(k + 1, n):
+                m[i][j] = m[i][j] - low[i][k] * m[k][j]
+    return low, m, inv_diag
+
+
+def _solve_lu(low: list[list[ca.SX]], up: list[list[ca.SX]], inv_diag: list[ca.SX], b: ca.SX) -> ca.SX:
+    n = len(inv_diag)
+    y: list[ca.SX] = []
+    for i in range(n):
+        s = b[i]
+        for k in range(i):
+            s = s - low[i][k] * y[k]
+        y.append(s)
+    sol: list[ca.SX] = [ca.SX(0.0)] * n
+    for i in reversed(range(n)):
+        s = y[i]
+        for k in range(i + 1, n):
+            s = s - up[i][k] * sol[k]
+        sol[i] = s * inv_diag[i]
+    return ca.vertcat(*sol)
+
+
+@dataclass
+class RecursionResult:
+    """Accelerations and hinge wrenches of one articulated-body solve."""
+
+    u_dot: ca.SX  #: n_u: classical acceleration of the bus CoM and omega_dot (bus axes), theta_ddot
+    wrench: ca.SX  #: 6 n_h: W_j = [F; M] at H_j, child axes, stacked
+
+
+class ArticulatedChain:
+    """The articulated-body recursion of the chain at one state (all SX).
+
+    ``theta``, ``theta_dot`` (n_h), ``v``, ``omega`` (3): the state; the topology's parameter
+    expressions are translated with ``tr``. Building it computes the kinematics, the velocity
+    terms and the articulated inertias once; :meth:`solve` then runs the torque-dependent sweeps.
+    """
+
+    def __init__(self, topo: Topology, tr: SxTranslator, theta: ca.SX, theta_dot: ca.SX,
+                 v: ca.SX, omega: ca.SX) -> None:
+        n_h = topo.n_hinges
+        self.n_h = n_h
+        bodies, hinges = topo.bodies, topo.hinges
+        self.axis = [tr.matrix(h.axis) for h in hinges]
+        rot, arm = [], []
+        for j, hinge in enumerate(hinges):
+            a = self.axis[j]
+            phi = theta[j] - tr(hinge.deployed)
+            cp, sp_ = ca.cos(phi), ca.sin(phi)
+            rot.append(cp * ca.SX.eye(3) + sp_ * _skew(a) + (1 - cp) * ca.mtimes(a, a.T))
+            point = tr.matrix(hinge.point_in_parent)
+            arm.append(point if j == 0 else tr.matrix(hinges[j - 1].com_in_child) + point)
+        self.rot, self.arm = rot, arm
+        # velocities, velocity-product accelerations and forces, body by body outward
+        omegas, velocities = [omega], [v]
+        bias_acc: list[tuple[Vec, Vec]] = []  # c_j of hinge j's child
+        for j in range(n_h):
+            r, h, a = rot[j], arm[j], self.axis[j]
+            w_p = omegas[j]
+            w_p_child = ca.mtimes(r.T, w_p)
+            spin = a * theta_dot[j]
+            omegas.append(w_p_child + spin)
+            velocities.append(ca.mtimes(r.T, velocities[j] + ca.cross(w_p, h)))
+            bias_acc.append((ca.mtimes(r.T, ca.cross(w_p, ca.cross(w_p, h))), ca.cross(w_p_child, spin)))
+        self.bias_acc = bias_acc
+        inertia: list[SpatialInertia] = []
+        bias_force: list[tuple[Vec, Vec]] = []
+        for k, body in enumerate(bodies):
+            m = tr(body.mass)
+            i_c = tr.matrix(body.inertia)
+            c = ca.SX.zeros(3, 1) if k == 0 else tr.matrix(hinges[k - 1].com_in_child)
+            cc = ca.dot(c, c)
+            i_o = _symmetric({(i, jj): i_c[i, jj] + m * ((cc if i == jj else 0) - c[i] * c[jj])
+                              for i in range(3) for jj in range(i, 3)})
+            inertia.append(SpatialInertia(m * ca.SX.eye(3), -m * _skew(c), i_o))
+            w = omegas[k]
+            bias_force.append((m * ca.cross(w, ca.cross(w, c)), ca.cross(w, ca.mtimes(i_o, w))))
+        self.bias_force = bias_force
+        self.body_inertia = inertia
+        # articulated inertias, tip to root
+        art: list[SpatialInertia] = list(inertia)
+        self.u_vec: list[tuple[Vec, Vec]] = [(ca.SX(), ca.SX())] * n_h
+        self.inv_d: list[ca.SX] = [ca.SX()] * n_h
+        self.projected: list[SpatialInertia] = [inertia[0]] * n_h
+        for j in reversed(range(n_h)):
+            k = j + 1
+            a = self.axis[j]
+            u_lin, u_ang = ca.mtimes(art[k].b, a), ca.mtimes(art[k].c, a)
+            inv_d = 1 / ca.dot(a, u_ang)
+            self.u_vec[j], self.inv_d[j] = (u_lin, u_ang), inv_d
+            self.projected[j] = art[k].minus_outer(u_lin, u_ang, inv_d)
+            art[j] = art[j] + self.projected[j].to_parent(rot[j], arm[j])
+        self.articulated = art
+        self.root_factor = _factor_spd(art[0].matrix())
+
+    def solve(self, hinge_torque: ca.SX, root_force: tuple[Vec, Vec] | None,
+              with_velocity_terms: bool) -> RecursionResult:
+        """u_dot and the hinge wrenches for applied hinge torques ``hinge_torque`` (n_h, N m, on
+        the child about a_j) and an external force on the bus (at its CoM, bus axes).
+
+        ``with_velocity_terms=False`` drops every velocity-product term: the response L(T) of
+        the friction loop (then ``root_force`` is None)."""
+        n_h = self.n_h
+        zero = ca.SX.zeros(3, 1)
+        if with_velocity_terms:
+            p_lin = [f[0] for f in self.bias_force]
+            p_ang = [f[1] for f in self.bias_force]
+        else:
+            p_lin, p_ang = [zero] * (n_h + 1), [zero] * (n_h + 1)
+        u_scalar: list[ca.SX] = [ca.SX()] * n_h
+        for j in reversed(range(n_h)):
+            k = j + 1
+            a = self.axis[j]
+            u_lin, u_ang = self.u_vec[j]
+            u_j = hinge_torque[j] - ca.dot(a, p_ang[k])
+            u_scalar[j] = u_j
+            gain = u_j * self.inv_d[j]
+            pa_lin, pa_ang = p_lin[k] + u_lin * gain, p_ang[k] + u_ang * gain
+            if with_velocity_terms:
+                c_lin, c_ang = self.bias_acc[j]
+                f_lin, f_ang = self.projected[j].apply(c_lin, c_ang)
+                pa_lin, pa_ang = pa_lin + f_lin, pa_ang + f_ang
+            t_lin, t_ang = force_to_parent(self.rot[j], self.arm[j], pa_lin, pa_ang)
+            p_lin[j], p_ang[j] = p_lin[j] + t_lin, p_ang[j] + t_ang
+        rhs = ca.vertcat(-p_lin[0], -p_ang[0])
+        if root_force is not None:
+            rhs = rhs + ca.vertcat(*root_force)
+        acc0 = _solve_factored(*self.root_factor, rhs)
+        acc_lin, acc_ang = acc0[:3], acc0[3:]
+        theta_ddot, wrench = [], []
+        for j in range(n_h):
+            k = j + 1
+            a = self.axis[j]
+            acc_lin, acc_ang = motion_to_child(self.rot[j], self.arm[j], acc_lin, acc_ang)
+            if with_velocity_terms:
+                acc_lin, acc_ang = acc_lin + self.bias_acc[j][0], acc_ang + self.bias_acc[j][1]
+            u_lin, u_ang = self.u_vec[j]
+            qdd = (u_scalar[j] - ca.dot(u_lin, acc_lin) - ca.dot(u_ang, acc_ang)) * self.inv_d[j]
+            acc_ang = acc_ang + a * qdd
+            theta_ddot.append(qdd)
+            f_lin, f_ang = self.articulated[k].apply(acc_lin, acc_ang)
+            wrench += [f_lin + p_lin[k], f_ang + p_ang[k]]
+        return RecursionResult(ca.vertcat(acc0, *theta_ddot), ca.vertcat(*wrench))
+
+
+class NewtonSweep:
+    """The articulated-body recursion of the linearised friction loop (one Newton matrix).
+
+    Linearising the law at wrenches W^a, T_j ~ law_j(W^a) + G_j (W_j - W^a_j) with the 6-vector
+    G_j = d law_j / d W_j, the Newton step delta of F(T) = T - law(W(T)) = 0 solves
+    delta - G L(delta) = -r. The hinge-j row reads (S - G_j^T)^T dW_j = -r_j: the joint equation
+    of the articulated-body recursion with the force projection S~ = S - G_j^T in place of S (the
+    motion subspace stays S). The articulated inertias then lose their symmetry, and the sweep
+    below is the recursion for that joint equation: O(n), with no n_h x n_h matrix anywhere.
+    """
+
+    def __init__(self, chain: ArticulatedChain, gain: list[ca.SX]) -> None:
+        self.chain = chain
+        n_h = chain.n_h
+        art: list[GeneralInertia] = [GeneralInertia.of(chain.body_inertia[k]) for k in range(n_h + 1)]
+        self.u_vec: list[tuple[Vec, Vec]] = [(ca.SX(), ca.SX())] * n_h
+        self.w_vec: list[tuple[Vec, Vec]] = [(ca.SX(), ca.SX())] * n_h
+        self.inv_d: list[ca.SX] = [ca.SX()] * n_h
+        self.proj = [(-gain[j][:3], chain.axis[j] - gain[j][3:]) for j in range(n_h)]
+        for j in reversed(range(n_h)):
+            k = j + 1
+            a = chain.axis[j]
+            u = (ca.mtimes(art[k].b, a), ca.mtimes(art[k].d, a))
+            w = art[k].apply_transposed(*self.proj[j])
+            inv_d = 1 / (ca.dot(self.proj[j][0], u[0]) + ca.dot(self.proj[j][1], u[1]))
+            self.u_vec[j], self.w_vec[j], self.inv_d[j] = u, w, inv_d
+            art[j] = art[j] + art[k].minus_outer(u, w, inv_d).to_parent(chain.rot[j], chain.arm[j])
+        self.articulated = art
+        self.root_factor = _factor_lu(art[0].matrix())
+
+    def step(self, residual: ca.SX) -> tuple[ca.SX, RecursionResult]:
+        """The Newton step: (delta (n_h), its motion du_dot and wrench change dW)."""
+        chain, n_h = self.chain, self.chain.n_h
+        zero = ca.SX.zeros(3, 1)
+        p_lin, p_ang = [zero] * (n_h + 1), [zero] * (n_h + 1)
+        u_scalar: list[ca.SX] = [ca.SX()] * n_h
+        for j in reversed(range(n_h)):
+            k = j + 1
+            sl, sa = self.proj[j]
+            u_j = -residual[j] - ca.dot(sl, p_lin[k]) - ca.dot(sa, p_ang[k])
+            u_scalar[j] = u_j
+            gain = u_j * self.inv_d[j]
+            pa_lin, pa_ang = p_lin[k] + self.u_vec[j][0] * gain, p_ang[k] + self.u_vec[j][1] * gain
+            t_lin, t_ang = force_to_parent(chain.rot[j], chain.arm[j], pa_lin, pa_ang)
+            p_lin[j], p_ang[j] = p_lin[j] + t_lin, p_ang[j] + t_ang
+        acc0 = _solve_lu(*self.root_factor, ca.vertcat(-p_lin[0], -p_ang[0]))
+        acc_lin, acc_ang = acc0[:3], acc0[3:]
+        theta_ddot, wrench, delta = [], [], []
+        for j in range(n_h):
+            k = j + 1
+            a = chain.axis[j]
+            acc_lin, acc_ang = motion_to_child(chain.rot[j], chain.arm[j], acc_lin, acc_ang)
+            wl, wa = self.w_vec[j]
+            qdd = (u_scalar[j] - ca.dot(wl, acc_lin) - ca.dot(wa, acc_ang)) * self.inv_d[j]
+            acc_ang = acc_ang + a * qdd
+            theta_ddot.append(qdd)
+            f_lin, f_ang = self.articulated[k].apply(acc_lin, acc_ang)
+            f_lin, f_ang = f_lin + p_lin[k], f_ang + p_ang[k]
+            wrench += [f_lin, f_ang]
+            delta.append(ca.dot(a, f_ang))
+        return ca.vertcat(*delta), RecursionResult(ca.vertcat(acc0, *theta_ddot), ca.vertcat(*wrench))
+
+
+@dataclass
+class FrictionLoopSolution:
+    """The motion with the friction loop closed (all SX)."""
+
+    u_dot: ca.SX  #: n_u (bus part as the classical acceleration, see :func:`bus_rates`)
+    wrench: ca.SX  #: 6 n_h, W_j stacked ([F; M] at H_j, child axes)
+    tau_friction: ca.SX  #: n_h, N m
+    residual: ca.SX  #: max|T - law(W(T))| / (max|T| + scale), 1
+
+
+def bus_rates(acc0: ca.SX, v: ca.SX, omega: ca.SX) -> ca.SX:
+    """(v_dot, omega_dot) from the classical acceleration of the bus CoM (bus axes):
+    a = v_dot + omega x v, since v is the CoM velocity in the rotating bus axes."""
+    return ca.vertcat(acc0[:3] - ca.cross(omega, v), acc0[3:6])
+
+
+def closed_friction_loop(chain: ArticulatedChain, rigid: RecursionResult,
+                         law: Callable[[ca.SX], ca.SX], law_gradient: Callable[[ca.SX], list[ca.SX]],
+                         scale: ca.SX, newton_steps: int) -> FrictionLoopSolution:
+    """Solve T = law(W0 + L(T)) (``law(wrench) -> T``, ``law_gradient(wrench)`` the per-hinge
+    6-vectors d law_j / d W_j).
+
+    T_0 = law(W0), its motion by one pass of L; then ``newton_steps`` chord-Newton steps, the
+    Newton matrix (:class:`NewtonSweep`) taken once at W(T_0). Every returned quantity is the
+    exact rigid-body motion for the returned T (superposition), so only T - law(W) is left, and
+    it is returned as the relative ``residual``.
+    """
+    tf = law(rigid.wrench)
+    response = chain.solve(tf, None, with_velocity_terms=False)
+    u_dot, wrench = rigid.u_dot + response.u_dot, rigid.wrench + response.wrench
+    sweep = NewtonSweep(chain, law_gradient(wrench))
+    for _ in range(newton_steps):
+        delta, change = sweep.step(tf - law(wrench))
+        tf, u_dot, wrench = tf + delta, u_dot + change.u_dot, wrench + change.wrench
+    residual = ca.norm_inf(tf - law(wrench)) / (ca.norm_inf(tf) + scale + 1e-300)
+    return FrictionLoopSolution(u_dot, wrench, tf, residual)
