@@ -2,35 +2,33 @@
 
 - ``mass_matrix(theta, p) -> M``
 - ``forward_dynamics(x, tau_c, p) -> (x_dot, wrench, tau_friction, friction_residual, tau_latch)``
-- ``implicit_dynamics(x, x_dot, tau_c, p) -> residual`` and its Jacobians
-  ``implicit_dynamics_jacobian(x, x_dot, tau_c, p) -> (d_residual_d_x, d_residual_d_x_dot)``
+- ``implicit_dynamics(x, x_dot, tau_c, p) -> residual`` and its directional derivative
+  ``implicit_dynamics_jvp(x, x_dot, tau_c, p, dx, dx_dot) -> d_residual``
 - ``energy(x, p) -> (kinetic, potential)``
 - ``momentum(x, p) -> (linear, angular)`` (about the system CoM, N components)
 - ``hinge_torques(x, p) -> (drive, cable_loop, latch)`` (the applied hinge torques apart)
 - ``controller(e, e_dot, p) -> tau_c`` (fuzzy adaptive PD), ``pd_controller`` (plain PD),
   ``attitude_error(quat, quat_ref) -> e`` (codegen/control_laws.py)
 
+How they are computed
+---------------------
+``forward_dynamics`` and ``implicit_dynamics`` are the O(n) recursions of
+:mod:`codegen.recursive_dynamics` (articulated-body forward dynamics with the friction loop closed
+by chord-Newton articulated sweeps; recursive Newton-Euler for the residual), so their generated
+code grows linearly with the panel count. ``mass_matrix``, ``energy`` and ``momentum`` are the
+SymPy (Kane) expressions. The dense Kane forward dynamics (``build_kane_forward_dynamics``) is not
+exported: it is the reference the tests hold the recursion to.
+
 The implicit form
 -----------------
 ``implicit_dynamics`` is zero exactly when x_dot is the motion: its rows are
-r_dot - R(quat) v, quat_dot - 0.5 quat (x) (0, omega), theta_dot - u_theta,
-M u_dot - f(T_f) with T_f = law(A u_dot + b, theta_dot, z), and z_dot - z_rate(A u_dot + b).
-The friction loop is then part of the system an implicit integrator solves; no inner iteration
-is needed. By the implicit function theorem d x_dot / d x = -(d res / d x_dot)^-1 d res / d x,
-which is how an implicit integrator gets the forward Jacobian from the two exported blocks.
-
-The friction loop of ``forward_dynamics``
------------------------------------------
-The wrench depends on the accelerations, the friction on the wrench and the accelerations on
-the friction. The rigid-body equations are linear in the friction torques T_f:
-u_dot = u_dot0 + G T_f with u_dot0 = M^-1 f(T_f = 0), G = M^-1 E; the wrench then is
-W = W0 + (A G) T_f. The loop is the n_hinges equation T_f = law(W0 + A G T_f, theta_dot, z),
-solved by a fixed number of Newton steps written into the SX graph (so CasADi differentiates
-and code-generates it) from the start T_f = law(W0). The friction coefficient times the pin
-radius makes the loop strongly contractive (|d law/d T_f| ~ r_p mu ~ 1e-3), so Newton reaches
-machine precision in two steps; ``friction_residual`` returns the relative residual
-max|T_f - law(W)| / (max|T_f| + r_p preload mu_static) of the returned solution so that a
-caller can see convergence. The friction is never lagged by a step.
+r_dot - R(quat) v, quat_dot - 0.5 quat (x) (0, omega), theta_dot - u_theta, the Kane rows
+M u_dot - f(T_f) with T_f = law(W(u_dot)) (by recursive Newton-Euler: the bus wrench balance and
+the hinge torque balances), and z_dot - z_rate(W(u_dot)). The friction loop is then part of the
+system an implicit integrator solves; no inner iteration is needed. ``implicit_dynamics_jvp`` is
+the forward directional derivative (d res/d x) dx + (d res/d x_dot) dx_dot, O(n) per call: a
+Newton-Krylov solver uses it as is, and n_x calls give the dense Jacobian blocks. (A dense
+Jacobian function would have n_x^2 outputs and code that grows with the square of the panel count.)
 """
 
 from __future__ import annotations
@@ -42,7 +40,12 @@ import casadi as ca
 from solardeploy.codegen.control_laws import build_attitude_error, build_controller, build_pd_controller
 from solardeploy.codegen.layout import StateLayout
 from solardeploy.codegen.recursive_dynamics import NEWTON_STEPS as LOOP_NEWTON_STEPS
-from solardeploy.codegen.recursive_dynamics import ArticulatedChain, bus_rates, closed_friction_loop
+from solardeploy.codegen.recursive_dynamics import (
+    ArticulatedChain,
+    bus_rates,
+    closed_friction_loop,
+    inverse_dynamics,
+)
 from solardeploy.codegen.sympy_to_casadi import SxTranslator
 from solardeploy.modeling.friction_laws import friction_law as friction_law_entry
 from solardeploy.modeling.model import SymbolicModel
@@ -150,8 +153,6 @@ def build_functions(model: SymbolicModel) -> dict[str, ca.Function]:
     if ca.depends_on(mass_matrix.call([theta_in, p])[0], x):
         raise AssertionError("mass matrix depends on more than theta")
 
-    forcing = tr.matrix(model.forcing)
-    wa, wb = tr.matrix(model.wrench_a), tr.matrix(model.wrench_b)
     law_expr = tr.matrix(list(model.friction_torque))
     law = ca.Function("friction_law", [b.wrench_in, x, p], [law_expr])
     at = model.params.index
@@ -176,21 +177,16 @@ def build_functions(model: SymbolicModel) -> dict[str, ca.Function]:
         ["x", "tau_c", "p"], ["x_dot", "wrench", "tau_friction", "friction_residual", "tau_latch"])
 
     x_dot_in = ca.SX.sym("x_dot", lay.n_x)
-    u_dot_in = x_dot_in[lay.n_q: lay.n_q + lay.n_u]
-    w_implicit = ca.mtimes(wa, u_dot_in) + wb
-    tf_implicit = law(w_implicit, x, p)
-    residual_implicit = ca.vertcat(
-        x_dot_in[:lay.n_q] - kinematics,
-        ca.mtimes(mass, u_dot_in) - ca.substitute(forcing, b.tau_f, tf_implicit),
-        x_dot_in[lay.n_q + lay.n_u:] - ca.substitute(bristle_rate, b.wrench_in, w_implicit))
     implicit_dynamics = ca.Function(
-        "implicit_dynamics", [x, x_dot_in, b.tau_c, p], [residual_implicit],
+        "implicit_dynamics", [x, x_dot_in, b.tau_c, p],
+        [implicit_residual(b, x_dot_in, kinematics, bristle_rate, lambda wr: law(wr, x, p))],
         ["x", "x_dot", "tau_c", "p"], ["residual"])
-    implicit_jacobian = ca.Function(
-        "implicit_dynamics_jacobian", [x, x_dot_in, b.tau_c, p],
-        [ca.densify(ca.jacobian(residual_implicit, x)),
-         ca.densify(ca.jacobian(residual_implicit, x_dot_in))],
-        ["x", "x_dot", "tau_c", "p"], ["d_residual_d_x", "d_residual_d_x_dot"])
+    dx, dx_dot = ca.SX.sym("dx", lay.n_x), ca.SX.sym("dx_dot", lay.n_x)
+    residual_sym = implicit_dynamics(x, x_dot_in, b.tau_c, p)
+    implicit_jvp = ca.Function(
+        "implicit_dynamics_jvp", [x, x_dot_in, b.tau_c, p, dx, dx_dot],
+        [ca.jtimes(residual_sym, ca.vertcat(x, x_dot_in), ca.vertcat(dx, dx_dot))],
+        ["x", "x_dot", "tau_c", "p", "dx", "dx_dot"], ["d_residual"])
 
     energy = ca.Function("energy", [x, p],
                          [tr(model.kinetic_energy), tr(model.potential_energy)],
@@ -208,21 +204,55 @@ def build_functions(model: SymbolicModel) -> dict[str, ca.Function]:
         ["x", "p"], ["drive", "cable_loop", "latch"])
     names = model.params.names
     return {"mass_matrix": mass_matrix, "forward_dynamics": forward_dynamics,
-            "implicit_dynamics": implicit_dynamics, "implicit_dynamics_jacobian": implicit_jacobian,
+            "implicit_dynamics": implicit_dynamics, "implicit_dynamics_jvp": implicit_jvp,
             "energy": energy, "momentum": momentum, "hinge_torques": hinge_torques,
             "controller": build_controller(p, names), "pd_controller": build_pd_controller(p, names),
             "controller_smooth": build_controller(p, names, smooth=True, name="controller_smooth"),
             "attitude_error": build_attitude_error()}
 
 
-def build_frictionless_dynamics(model: SymbolicModel) -> ca.Function:
-    """``forward_dynamics_frictionless(x, tau_c, p) -> u_dot``: the rigid-body accelerations with
-    T_f = 0 and no wrench or friction loop (the baseline of the speed benchmark)."""
+def build_rigid_dynamics(model: SymbolicModel) -> ca.Function:
+    """``rigid_dynamics(x, tau_hinge, tau_c, p) -> u_dot``: the articulated-body recursion alone,
+    for given hinge torques (no loads, no friction loop): what Pinocchio's ``aba`` computes, the
+    frictionless baseline of the speed benchmark."""
+    b = _Builder(model)
+    lay = b.layout
+    u = b.x[lay.n_q: lay.n_q + lay.n_u]
+    tau_hinge = ca.SX.sym("tau_hinge", model.n_hinges)
+    chain = ArticulatedChain(build_topology(model.params), b.tr, b.theta(), u[6:], u[:3], u[3:6])
+    rigid = chain.solve(tau_hinge, (ca.SX.zeros(3, 1), b.tau_c), with_velocity_terms=True)
+    u_dot = ca.vertcat(bus_rates(rigid.u_dot, u[:3], u[3:6]), rigid.u_dot[6:])
+    return ca.Function("rigid_dynamics", [b.x, tau_hinge, b.tau_c, b.p], [u_dot],
+                       ["x", "tau_hinge", "tau_c", "p"], ["u_dot"])
+
+
+def build_kane_frictionless_dynamics(model: SymbolicModel) -> ca.Function:
+    """``forward_dynamics_kane_frictionless(x, tau_c, p) -> u_dot``: M^-1 f with T_f = 0 by the
+    dense Kane form (the speed benchmark's before)."""
     b = _Builder(model)
     mass = b.tr.matrix(model.mass_matrix)
     forcing0 = ca.substitute(b.tr.matrix(model.forcing), b.tau_f, ca.DM.zeros(model.n_hinges))
-    return ca.Function("forward_dynamics_frictionless", [b.x, b.tau_c, b.p],
+    return ca.Function("forward_dynamics_kane_frictionless", [b.x, b.tau_c, b.p],
                        [cholesky_solve(mass, forcing0)], ["x", "tau_c", "p"], ["u_dot"])
+
+
+def implicit_residual(b: _Builder, x_dot: ca.SX, kinematics: ca.SX, bristle_rate: ca.SX,
+                      law: Callable[[ca.SX], ca.SX]) -> ca.SX:
+    """The implicit form's residual (module docstring) by recursive Newton-Euler, O(n): the
+    u rows are the Kane rows M u_dot - f, with T_f = law(W(u_dot))."""
+    model, x, lay = b.model, b.x, b.layout
+    u = x[lay.n_q: lay.n_q + lay.n_u]
+    v, omega = u[:3], u[3:6]
+    u_dot = x_dot[lay.n_q: lay.n_q + lay.n_u]
+    chain = ArticulatedChain(build_topology(model.params), b.tr, b.theta(), u[6:], v, omega)
+    acc0 = ca.vertcat(u_dot[:3] + ca.cross(omega, v), u_dot[3:6])
+    bus_wrench, wrench = inverse_dynamics(chain, acc0, u_dot[6:])
+    transmitted = ca.vertcat(*[ca.dot(chain.axis[j], wrench[6 * j + 3: 6 * j + 6])
+                               for j in range(model.n_hinges)])
+    applied = b.tr.matrix(model.hinge_torque) + law(wrench)
+    return ca.vertcat(x_dot[:lay.n_q] - kinematics, bus_wrench - ca.vertcat(ca.SX.zeros(3, 1), b.tau_c),
+                      transmitted - applied,
+                      x_dot[lay.n_q + lay.n_u:] - ca.substitute(bristle_rate, b.wrench_in, wrench))
 
 
 def build_kane_forward_dynamics(model: SymbolicModel) -> ca.Function:

@@ -21,7 +21,8 @@ FUNCTION_DOCS: dict[str, tuple[str, dict[str, tuple[str, str]]]] = {
         "M": ("SI (kg, kg*m, kg*m^2)", "symmetric positive definite mass matrix, u order"),
     }),
     "forward_dynamics": (
-        "state derivative with the hinge friction loop closed by Newton steps in the code", {
+        "state derivative by the O(n) articulated-body recursion, the hinge friction loop closed "
+        "by chord-Newton articulated sweeps in the code", {
             "x": ("SI, see state layout", "state [q; u; z]"),
             "tau_c": ("N*m", "control torque on the bus, bus axes"),
             "x_dot": ("SI per second", "time derivative of x"),
@@ -37,12 +38,13 @@ FUNCTION_DOCS: dict[str, tuple[str, dict[str, tuple[str, str]]]] = {
         "tau_c": ("N*m", "control torque on the bus, bus axes"),
         "residual": ("mixed", "kinematic rows, M u_dot - f(T_f(W(u_dot))), bristle rows"),
     }),
-    "implicit_dynamics_jacobian": ("Jacobian blocks of implicit_dynamics", {
+    "implicit_dynamics_jvp": ("directional derivative of implicit_dynamics (O(n) per call)", {
         "x": ("SI, see state layout", "state"),
         "x_dot": ("SI per second", "candidate time derivative of x"),
         "tau_c": ("N*m", "control torque on the bus, bus axes"),
-        "d_residual_d_x": ("mixed", "d residual / d x"),
-        "d_residual_d_x_dot": ("mixed", "d residual / d x_dot"),
+        "dx": ("SI, see state layout", "direction in x"),
+        "dx_dot": ("SI per second", "direction in x_dot"),
+        "d_residual": ("mixed", "(d residual/d x) dx + (d residual/d x_dot) dx_dot"),
     }),
     "energy": ("kinetic and potential energy (drive springs + cable loops)", {
         "x": ("SI, see state layout", "state"),

@@ -366,6 +366,37 @@ class ArticulatedChain:
         return RecursionResult(ca.vertcat(acc0, *theta_ddot), ca.vertcat(*wrench))
 
 
+def inverse_dynamics(chain: ArticulatedChain, acc0: ca.SX, theta_ddot: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """Recursive Newton-Euler: for the bus's classical acceleration ``acc0`` (6, CoM, bus axes)
+    and the hinge accelerations, (the wrench the bus needs from outside, at its CoM in bus axes
+    (6); the hinge wrenches W (6 n_h) at H_j, child axes). The hinge torques the motion needs are
+    the W_j moments about a_j. O(n); the rows of M u_dot - f of the Kane form, recursively."""
+    n_h = chain.n_h
+    acc = [(acc0[:3], acc0[3:6])]
+    for j in range(n_h):
+        lin, ang = motion_to_child(chain.rot[j], chain.arm[j], *acc[j])
+        c_lin, c_ang = chain.bias_acc[j]
+        acc.append((lin + c_lin, ang + c_ang + chain.axis[j] * theta_ddot[j]))
+    force = []
+    for k in range(n_h + 1):
+        f_lin, f_ang = chain.body_inertia[k].apply(*acc[k])
+        force.append((f_lin + chain.bias_force[k][0], f_ang + chain.bias_force[k][1]))
+    wrench: list[ca.SX] = [ca.SX()] * n_h
+    outboard: tuple[Vec, Vec] | None = None
+    for j in reversed(range(n_h)):
+        f_lin, f_ang = force[j + 1]
+        if outboard is not None:
+            t_lin, t_ang = force_to_parent(chain.rot[j + 1], chain.arm[j + 1], *outboard)
+            f_lin, f_ang = f_lin + t_lin, f_ang + t_ang
+        wrench[j] = ca.vertcat(f_lin, f_ang)
+        outboard = (f_lin, f_ang)
+    b_lin, b_ang = force[0]
+    if outboard is not None:
+        t_lin, t_ang = force_to_parent(chain.rot[0], chain.arm[0], *outboard)
+        b_lin, b_ang = b_lin + t_lin, b_ang + t_ang
+    return ca.vertcat(b_lin, b_ang), ca.vertcat(*wrench)
+
+
 class NewtonSweep:
     """The articulated-body recursion of the linearised friction loop (one Newton matrix).
 

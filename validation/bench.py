@@ -4,9 +4,9 @@ Sections (a section whose tool is missing fails the run, naming what is missing)
 - derivation: a fresh ``solardeploy derive --no-cache`` process (SymPy import included);
 - generation: a fresh ``solardeploy generate --friction stribeck`` (derive + translate + write +
   compile -O0 + check), the C size, and the -O2 compile time of the full model C;
-- C speed: ns per call of forward_dynamics with the friction loop, and of the frictionless
-  accelerations, from a C harness (-O2, 1e6 calls by default), against Pinocchio's aba on the same
-  tree (frictionless; from Python);
+- C speed: ns per call of forward_dynamics with the friction loop, of the articulated-body
+  recursion alone (rigid_dynamics) and of the dense Kane forms they replaced, from one C harness,
+  against Pinocchio's aba on the same tree timed by a C++ harness, all at -O3 -march=native;
 - simulation: scenario (4) wall time in-process, the default four-scenario CLI run (plots
   included) as a fresh process, and MuJoCo stepping the frictionless tree for 40 s at 1e-4 s;
 - tuning: the ratio of one cost+gradient evaluation to one cost evaluation (2, 6, 10 parameters),
@@ -31,49 +31,11 @@ from pathlib import Path
 
 import numpy as np
 
-from solardeploy.codegen.c_emission import emit_c
-from solardeploy.codegen.functions import build_frictionless_dynamics, build_functions
+from solardeploy.codegen.functions import build_functions
 from solardeploy.codegen.layout import StateLayout
 from solardeploy.modeling.config import load_config
 from solardeploy.modeling.model import derive_cached
-from solardeploy.runtime.native.compiler import compile_executable, compile_shared
-
-_HARNESS = """#define _POSIX_C_SOURCE 199309L
-#include <stdio.h>
-#include <stdlib.h>
-#include <time.h>
-#include "bench_model.h"
-static double now(void) {{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return ts.tv_sec + 1e-9 * ts.tv_nsec;
-}}
-static const double X0[{nx}] = {{{x}}};
-static const double P[{np}] = {{{p}}};
-int main(int argc, char **argv) {{
-    long n = argc > 1 ? atol(argv[1]) : 1000000L, i;
-    double x[{nx}], tau[3] = {{0.1, -0.2, 0.05}}, out[{nout}], w6[{nw}], tf[{nh}], res, tl[{nh}],
-        acc = 0.0, t0, t1, t2;
-    const casadi_real *arg[16];
-    casadi_real *r[16];
-    casadi_int iw[64];
-    casadi_real w[64];
-    int k;
-    for (k = 0; k < {nx}; ++k) x[k] = X0[k];
-    arg[0] = x; arg[1] = tau; arg[2] = P;
-    r[0] = out; r[1] = w6; r[2] = tf; r[3] = &res; r[4] = tl;
-    t0 = now();
-    for (i = 0; i < n; ++i) {{ x[{ix}] += 1e-12; forward_dynamics(arg, r, iw, w, 0); acc += out[{iout}]; }}
-    t1 = now();
-    r[0] = out;
-    for (i = 0; i < n; ++i) {{
-        x[{ix}] += 1e-12; forward_dynamics_frictionless(arg, r, iw, w, 0); acc += out[0];
-    }}
-    t2 = now();
-    printf("%.3f %.3f %g\\n", 1e9 * (t1 - t0) / n, 1e9 * (t2 - t1) / n, acc);
-    return 0;
-}}
-"""
+from solardeploy.runtime.native.compiler import compile_shared
 
 
 def _timed_process(cmd: list[str], env: dict | None = None) -> float:
@@ -142,14 +104,25 @@ def bench_scale(results: dict, panels: tuple[int, ...]) -> None:
     results["scale_hinge_ratio"] = (last + 1) / (first + 1)  # linear growth would equal this
 
 
+#: flags of every program the C-speed section compares (ours and Pinocchio's)
+SPEED_FLAGS = ("-O3", "-march=native")
+
+
 def bench_c_speed(results: dict, calls: int) -> None:
+    """ns per call, side by side in one run: the O(n) forward_dynamics (friction loop) and the
+    articulated-body recursion alone (rigid_dynamics, given hinge torques), the dense Kane forms
+    they replaced, all in one C harness, and Pinocchio's aba in a C++ harness with the same flags."""
+    from solardeploy.codegen.functions import (
+        build_kane_forward_dynamics,
+        build_kane_frictionless_dynamics,
+        build_rigid_dynamics,
+    )
+    from solardeploy.validation.c_timing import TimedCall, time_functions
+    from solardeploy.validation.pinocchio_harness import time_pinocchio_aba
+
     cfg = load_config()
     model = derive_cached(cfg.hinge_count, cfg.friction.law)
     fns = build_functions(model)
-    pair = {"forward_dynamics": fns["forward_dynamics"],
-            "forward_dynamics_frictionless": build_frictionless_dynamics(model)}
-    results["forward_dynamics_sx_instructions"] = fns["forward_dynamics"].n_instructions()
-    results["frictionless_sx_instructions"] = pair["forward_dynamics_frictionless"].n_instructions()
     p = model.params.values(cfg)
     n = model.n_hinges
     layout = StateLayout(n, model.n_z)
@@ -159,36 +132,30 @@ def bench_c_speed(results: dict, calls: int) -> None:
     x[layout.block("quat").start] = 1.0
     x[theta] = rng.uniform(0.3, 1.2, n)
     x[speeds] = rng.normal(scale=0.05, size=layout.n_x - layout.n_q)
-    c_text, h_text = emit_c(pair, "bench_model")
-    with tempfile.TemporaryDirectory() as tmp:
-        d = Path(tmp)
-        (d / "bench_model.c").write_text(c_text)
-        (d / "bench_model.h").write_text(h_text)
-        (d / "harness.c").write_text(_HARNESS.format(
-            nx=x.size, np=p.size, x=", ".join(repr(float(v)) for v in x),
-            p=", ".join(repr(float(v)) for v in p), nout=x.size, nw=6 * n, nh=n, ix=layout.n_q,
-            iout=layout.n_q))
-        exe = compile_executable([d / "harness.c", d / "bench_model.c"], d / "harness", [d])
-        out = subprocess.run([str(exe), str(calls)], check=True, capture_output=True, text=True).stdout
-    ns_friction, ns_free, _ = out.split()
-    results["c_forward_dynamics_friction_ns"] = float(ns_friction)
-    results["c_forward_dynamics_frictionless_ns"] = float(ns_free)
-    import pinocchio as pin
-
-    from solardeploy.validation.pinocchio_tree import pinocchio_tree
-
-    pm = pinocchio_tree(cfg)
-    data = pm.createData()
+    tau_c = np.array([0.1, -0.2, 0.05])
+    tau_hinge = rng.normal(size=n)
+    ix = layout.block("theta").start
+    calls_by_name = {
+        "forward_dynamics": TimedCall(fns["forward_dynamics"], [x, tau_c, p], ix),
+        "rigid_dynamics": TimedCall(build_rigid_dynamics(model), [x, tau_hinge, tau_c, p], ix),
+        "kane_forward_dynamics": TimedCall(build_kane_forward_dynamics(model), [x, tau_c, p], ix),
+        "kane_frictionless": TimedCall(build_kane_frictionless_dynamics(model), [x, tau_c, p], ix)}
+    for name, call in calls_by_name.items():
+        results[f"{name}_sx_instructions"] = call.function.n_instructions()
+    timed = time_functions(calls_by_name, calls, SPEED_FLAGS)
+    timed_o2 = time_functions({"forward_dynamics": calls_by_name["forward_dynamics"]}, calls, ("-O2",))
+    for name, ns in timed.items():
+        results[f"c_{name}_ns"] = ns
+    results["c_forward_dynamics_O2_ns"] = timed_o2["forward_dynamics"]
     q = np.concatenate([np.zeros(3), [0, 0, 0, 1], x[theta] - np.array(cfg.hinges.deployed_angle)])
     v = x[layout.n_q:layout.n_q + layout.n_u]
-    tau = rng.normal(size=6 + n)
-    reps = 100_000
-    t0 = time.perf_counter()
-    for _ in range(reps):
-        pin.aba(pm, data, q, v, tau)
-    results["pinocchio_aba_python_ns"] = 1e9 * (time.perf_counter() - t0) / reps
-    results["ratio_c_friction_over_pinocchio_aba"] = (results["c_forward_dynamics_friction_ns"]
-                                                      / results["pinocchio_aba_python_ns"])
+    tau = np.concatenate([np.zeros(3), tau_c, tau_hinge])
+    aba_ns = time_pinocchio_aba(cfg, q, v, tau, calls, SPEED_FLAGS)
+    results["pinocchio_aba_cpp_ns"] = aba_ns
+    results["speed_flags"] = " ".join(SPEED_FLAGS)
+    results["ratio_forward_dynamics_over_pinocchio_aba"] = timed["forward_dynamics"] / aba_ns
+    results["ratio_rigid_dynamics_over_pinocchio_aba"] = timed["rigid_dynamics"] / aba_ns
+    results["ratio_kane_forward_dynamics_over_pinocchio_aba"] = timed["kane_forward_dynamics"] / aba_ns
 
 
 def bench_simulation(results: dict) -> None:

@@ -1,0 +1,108 @@
+"""Pinocchio's ``aba`` on the array's tree, timed by a C++ program (the bench's reference speed).
+
+The tree is the one of :mod:`solardeploy.validation.pinocchio_tree` (free flyer at the bus CoM,
+one ``JointModelRevoluteUnaligned`` per hinge at H_k), written out as C++ with the configuration's
+numbers. Pinocchio is used header-only, so ``aba`` is compiled with exactly the flags given (the
+bench passes the ones its own C harness uses). Headers: the ``pin`` wheel's cmeel prefix, and
+Eigen from ``cmeel-eigen`` (both in the test extra).
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from solardeploy.modeling.config import Config
+
+#: Pinocchio's own compile definitions (its CMake config): its joint variant needs the larger MPL limits
+_DEFINES = ("-DNDEBUG", "-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
+            "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "-DBOOST_FUSION_INVOKE_MAX_ARITY=12")
+
+
+def _vec(v) -> str:
+    return ", ".join(repr(float(x)) for x in np.ravel(v))
+
+
+def harness_source(cfg: Config, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> str:
+    """C++ timing ``aba(model, data, q, v, tau)`` ``argv[1]`` times; prints ns per call."""
+    masses = [cfg.yoke.mass] + [cfg.panel.mass] * cfg.panel.count
+    inertias = [cfg.yoke.inertia] + [cfg.panel.inertia] * cfg.panel.count
+    lengths = [cfg.yoke.length] + [cfg.panel.length] * cfg.panel.count
+    body = []
+    offset = np.array(cfg.hinges.root_point, float)
+    for k in range(cfg.hinge_count):
+        body.append(f"""  {{
+    Eigen::Matrix3d I; I << {_vec(inertias[k])};
+    Eigen::Vector3d axis({_vec(cfg.hinges.axes[k])}), point({_vec(offset)});
+    JointIndex j = model.addJoint(parent, JointModelRevoluteUnaligned(axis),
+                                  SE3(Eigen::Matrix3d::Identity(), point), "h{k}");
+    Eigen::Vector3d com(0, {lengths[k] / 2!r}, 0);
+    model.appendBodyToJoint(j, Inertia({masses[k]!r}, com, I), SE3::Identity());
+    parent = j;
+  }}""")
+        offset = np.array([0.0, lengths[k], 0.0])
+    return f"""#include <pinocchio/multibody.hpp>
+#include <pinocchio/spatial.hpp>
+#include <pinocchio/algorithm/aba.hpp>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+using namespace pinocchio;
+int main(int argc, char **argv) {{
+  long n = argc > 1 ? atol(argv[1]) : 100000L;
+  Model model;
+  model.gravity.setZero();
+  Eigen::Matrix3d Ib; Ib << {_vec(cfg.bus.inertia)};
+  JointIndex parent = model.addJoint(0, JointModelFreeFlyer(), SE3::Identity(), "bus");
+  model.appendBodyToJoint(parent, Inertia({cfg.bus.mass!r}, Eigen::Vector3d::Zero(), Ib), SE3::Identity());
+{chr(10).join(body)}
+  Data data(model);
+  Eigen::VectorXd q(model.nq), v(model.nv), tau(model.nv);
+  q << {_vec(q)};
+  v << {_vec(v)};
+  tau << {_vec(tau)};
+  double acc = 0.0;
+  for (long i = 0; i < 1000; ++i) aba(model, data, q, v, tau);
+  auto t0 = std::chrono::steady_clock::now();
+  for (long i = 0; i < n; ++i) {{ q[7] += 1e-12; aba(model, data, q, v, tau); acc += data.ddq[0]; }}
+  auto t1 = std::chrono::steady_clock::now();
+  std::printf("%.4f %g\\n", std::chrono::duration<double, std::nano>(t1 - t0).count() / n, acc);
+  return 0;
+}}
+"""
+
+
+def cmeel_include_dirs() -> list[Path]:
+    """Pinocchio's and Eigen's headers in the installed wheels (cmeel prefix)."""
+    import cmeel  # the pin wheel's packaging helper, with the prefix its headers live in
+
+    prefix = Path(cmeel.__file__).resolve().parent.parent / "cmeel.prefix"
+    candidates = [prefix / "include", prefix / "include" / "eigen3"]
+    missing = [str(d) for d, probe in ((candidates[0], "pinocchio/algorithm/aba.hpp"),
+                                       (candidates[1], "Eigen/Core")) if not (d / probe).is_file()]
+    if missing:
+        raise RuntimeError(f"Pinocchio or Eigen headers not found under {missing}: install the test "
+                           "extra (pip install 'solardeploy[test]', which brings pin and cmeel-eigen)")
+    return candidates
+
+
+def time_pinocchio_aba(cfg: Config, q: np.ndarray, v: np.ndarray, tau: np.ndarray, calls: int,
+                       flags: Sequence[str], repeats: int = 3) -> float:
+    """ns per ``aba`` call (best of ``repeats`` runs), compiled with ``flags``."""
+    with tempfile.TemporaryDirectory() as tmp:
+        d = Path(tmp)
+        (d / "aba.cpp").write_text(harness_source(cfg, q, v, tau))
+        cmd = ["g++", "-std=c++17", *flags, *_DEFINES, *(f"-I{p}" for p in cmeel_include_dirs()),
+               str(d / "aba.cpp"), "-o", str(d / "aba")]
+        print("bench: compiling the Pinocchio aba harness (about a minute) ...", file=sys.stderr, flush=True)
+        proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+        if proc.returncode != 0:
+            raise RuntimeError(f"{' '.join(cmd)} failed:\n{proc.stderr[-3000:]}")
+        runs = [float(subprocess.run([str(d / "aba"), str(calls)], check=True, capture_output=True,
+                                     text=True).stdout.split()[0]) for _ in range(repeats)]
+    return min(runs)
