@@ -15,8 +15,9 @@ How they are computed
 ``forward_dynamics`` and ``implicit_dynamics`` are the O(n) recursions of
 :mod:`codegen.recursive_dynamics` (articulated-body forward dynamics with the friction loop closed
 by chord-Newton articulated sweeps; recursive Newton-Euler for the residual), so their generated
-code grows linearly with the panel count. ``mass_matrix``, ``energy`` and ``momentum`` are the
-SymPy (Kane) expressions. The dense Kane forward dynamics (``build_kane_forward_dynamics``) is not
+code grows linearly with the panel count; ``mass_matrix`` is the composite-rigid-body algorithm
+(O(n) composite inertias, then the n_u^2 entries). ``energy`` and ``momentum`` are the SymPy
+expressions of the model. The dense Kane forward dynamics (``build_kane_forward_dynamics``) is not
 exported: it is the reference the tests hold the recursion to.
 
 The implicit form
@@ -44,6 +45,7 @@ from solardeploy.codegen.recursive_dynamics import (
     ArticulatedChain,
     bus_rates,
     closed_friction_loop,
+    composite_mass_matrix,
     inverse_dynamics,
 )
 from solardeploy.codegen.sympy_to_casadi import SxTranslator
@@ -145,13 +147,10 @@ def build_functions(model: SymbolicModel) -> dict[str, ca.Function]:
     tr, x, p, lay = b.tr, b.x, b.p, b.layout
     n_h = model.n_hinges
 
-    mass = tr.matrix(model.mass_matrix)
     theta_in = ca.SX.sym("theta", n_h)
     mass_matrix = ca.Function(
         "mass_matrix", [theta_in, p],
-        [ca.substitute(mass, b.theta(), theta_in)], ["theta", "p"], ["M"])
-    if ca.depends_on(mass_matrix.call([theta_in, p])[0], x):
-        raise AssertionError("mass matrix depends on more than theta")
+        [composite_mass_matrix(build_topology(model.params), tr, theta_in)], ["theta", "p"], ["M"])
 
     law_expr = tr.matrix(list(model.friction_torque))
     law = ca.Function("friction_law", [b.wrench_in, x, p], [law_expr])

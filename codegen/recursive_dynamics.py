@@ -243,6 +243,60 @@ def _solve_lu(low: list[list[ca.SX]], up: list[list[ca.SX]], inv_diag: list[ca.S
     return ca.vertcat(*sol)
 
 
+def joint_frames(topo: Topology, tr: SxTranslator, theta: ca.SX) -> tuple[list[Vec], list[Mat], list[Vec]]:
+    """Per hinge j: the axis a_j, R_j = Rot(a_j, theta_j - deployed_j) (R_parent_child) and the
+    arm h_j (H_j from the parent's frame origin, parent axes)."""
+    hinges = topo.hinges
+    axis = [tr.matrix(h.axis) for h in hinges]
+    rot, arm = [], []
+    for j, hinge in enumerate(hinges):
+        a = axis[j]
+        phi = theta[j] - tr(hinge.deployed)
+        cp, sp_ = ca.cos(phi), ca.sin(phi)
+        rot.append(cp * ca.SX.eye(3) + sp_ * _skew(a) + (1 - cp) * ca.mtimes(a, a.T))
+        point = tr.matrix(hinge.point_in_parent)
+        arm.append(point if j == 0 else tr.matrix(hinges[j - 1].com_in_child) + point)
+    return axis, rot, arm
+
+
+def body_inertias(topo: Topology, tr: SxTranslator) -> list[SpatialInertia]:
+    """Each body's spatial inertia about its frame origin (bus: CoM; others: their hinge point)."""
+    out = []
+    for k, body in enumerate(topo.bodies):
+        m = tr(body.mass)
+        i_c = tr.matrix(body.inertia)
+        c = ca.SX.zeros(3, 1) if k == 0 else tr.matrix(topo.hinges[k - 1].com_in_child)
+        cc = ca.dot(c, c)
+        i_o = _symmetric({(i, jj): i_c[i, jj] + m * ((cc if i == jj else 0) - c[i] * c[jj])
+                          for i in range(3) for jj in range(i, 3)})
+        out.append(SpatialInertia(m * ca.SX.eye(3), -m * _skew(c), i_o))
+    return out
+
+
+def composite_mass_matrix(topo: Topology, tr: SxTranslator, theta: ca.SX) -> ca.SX:
+    """M(theta) of T = 0.5 u^T M u by the composite-rigid-body algorithm: O(n) composite
+    inertias, then one inward force sweep per hinge (the n_u^2 entries themselves)."""
+    n_h = topo.n_hinges
+    axis, rot, arm = joint_frames(topo, tr, theta)
+    composite = body_inertias(topo, tr)
+    for j in reversed(range(n_h)):
+        composite[j] = composite[j] + composite[j + 1].to_parent(rot[j], arm[j])
+    n_u = 6 + n_h
+    mass = ca.SX(n_u, n_u)
+    mass[:6, :6] = composite[0].matrix()
+    for j in range(n_h):
+        f_lin, f_ang = composite[j + 1].apply(ca.SX.zeros(3, 1), axis[j])
+        mass[6 + j, 6 + j] = ca.dot(axis[j], f_ang)
+        for i in reversed(range(j)):
+            f_lin, f_ang = force_to_parent(rot[i + 1], arm[i + 1], f_lin, f_ang)
+            mass[6 + i, 6 + j] = mass[6 + j, 6 + i] = ca.dot(axis[i], f_ang)
+        f_lin, f_ang = force_to_parent(rot[0], arm[0], f_lin, f_ang)
+        column = ca.vertcat(f_lin, f_ang)
+        mass[:6, 6 + j] = column
+        mass[6 + j, :6] = column.T
+    return mass
+
+
 @dataclass
 class RecursionResult:
     """Accelerations and hinge wrenches of one articulated-body solve."""
@@ -263,16 +317,7 @@ class ArticulatedChain:
                  v: ca.SX, omega: ca.SX) -> None:
         n_h = topo.n_hinges
         self.n_h = n_h
-        bodies, hinges = topo.bodies, topo.hinges
-        self.axis = [tr.matrix(h.axis) for h in hinges]
-        rot, arm = [], []
-        for j, hinge in enumerate(hinges):
-            a = self.axis[j]
-            phi = theta[j] - tr(hinge.deployed)
-            cp, sp_ = ca.cos(phi), ca.sin(phi)
-            rot.append(cp * ca.SX.eye(3) + sp_ * _skew(a) + (1 - cp) * ca.mtimes(a, a.T))
-            point = tr.matrix(hinge.point_in_parent)
-            arm.append(point if j == 0 else tr.matrix(hinges[j - 1].com_in_child) + point)
+        self.axis, rot, arm = joint_frames(topo, tr, theta)
         self.rot, self.arm = rot, arm
         # velocities, velocity-product accelerations and forces, body by body outward
         omegas, velocities = [omega], [v]
@@ -286,18 +331,15 @@ class ArticulatedChain:
             velocities.append(ca.mtimes(r.T, velocities[j] + ca.cross(w_p, h)))
             bias_acc.append((ca.mtimes(r.T, ca.cross(w_p, ca.cross(w_p, h))), ca.cross(w_p_child, spin)))
         self.bias_acc = bias_acc
-        inertia: list[SpatialInertia] = []
+        inertia = body_inertias(topo, tr)
+        masses = [tr(body.mass) for body in topo.bodies]
+        com_offsets = [ca.SX.zeros(3, 1)] + [tr.matrix(h.com_in_child) for h in topo.hinges]
         bias_force: list[tuple[Vec, Vec]] = []
-        for k, body in enumerate(bodies):
-            m = tr(body.mass)
-            i_c = tr.matrix(body.inertia)
-            c = ca.SX.zeros(3, 1) if k == 0 else tr.matrix(hinges[k - 1].com_in_child)
-            cc = ca.dot(c, c)
-            i_o = _symmetric({(i, jj): i_c[i, jj] + m * ((cc if i == jj else 0) - c[i] * c[jj])
-                              for i in range(3) for jj in range(i, 3)})
-            inertia.append(SpatialInertia(m * ca.SX.eye(3), -m * _skew(c), i_o))
+        for k, body in enumerate(inertia):
             w = omegas[k]
-            bias_force.append((m * ca.cross(w, ca.cross(w, c)), ca.cross(w, ca.mtimes(i_o, w))))
+            # body.b = -m [c]x, so -B^T... : m w x (w x c) = -(w x (body.b w)) with body.b w = m w x c
+            bias_force.append((masses[k] * ca.cross(w, ca.cross(w, com_offsets[k])),
+                               ca.cross(w, ca.mtimes(body.c, w))))
         self.bias_force = bias_force
         self.body_inertia = inertia
         # articulated inertias, tip to root

@@ -71,24 +71,24 @@ int array3_lugre_implicit_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz
 #define array3_lugre_implicit_dynamics_SZ_RES 1
 #define array3_lugre_implicit_dynamics_SZ_IW 0
 #define array3_lugre_implicit_dynamics_SZ_W 0
-int array3_lugre_implicit_dynamics_jacobian(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int array3_lugre_implicit_dynamics_jacobian_checkout(void);
-void array3_lugre_implicit_dynamics_jacobian_release(int mem);
-void array3_lugre_implicit_dynamics_jacobian_incref(void);
-void array3_lugre_implicit_dynamics_jacobian_decref(void);
-casadi_int array3_lugre_implicit_dynamics_jacobian_n_in(void);
-casadi_int array3_lugre_implicit_dynamics_jacobian_n_out(void);
-casadi_real array3_lugre_implicit_dynamics_jacobian_default_in(casadi_int i);
-const char* array3_lugre_implicit_dynamics_jacobian_name_in(casadi_int i);
-const char* array3_lugre_implicit_dynamics_jacobian_name_out(casadi_int i);
-const casadi_int* array3_lugre_implicit_dynamics_jacobian_sparsity_in(casadi_int i);
-const casadi_int* array3_lugre_implicit_dynamics_jacobian_sparsity_out(casadi_int i);
-int array3_lugre_implicit_dynamics_jacobian_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int array3_lugre_implicit_dynamics_jacobian_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define array3_lugre_implicit_dynamics_jacobian_SZ_ARG 4
-#define array3_lugre_implicit_dynamics_jacobian_SZ_RES 2
-#define array3_lugre_implicit_dynamics_jacobian_SZ_IW 0
-#define array3_lugre_implicit_dynamics_jacobian_SZ_W 0
+int array3_lugre_implicit_dynamics_jvp(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int array3_lugre_implicit_dynamics_jvp_checkout(void);
+void array3_lugre_implicit_dynamics_jvp_release(int mem);
+void array3_lugre_implicit_dynamics_jvp_incref(void);
+void array3_lugre_implicit_dynamics_jvp_decref(void);
+casadi_int array3_lugre_implicit_dynamics_jvp_n_in(void);
+casadi_int array3_lugre_implicit_dynamics_jvp_n_out(void);
+casadi_real array3_lugre_implicit_dynamics_jvp_default_in(casadi_int i);
+const char* array3_lugre_implicit_dynamics_jvp_name_in(casadi_int i);
+const char* array3_lugre_implicit_dynamics_jvp_name_out(casadi_int i);
+const casadi_int* array3_lugre_implicit_dynamics_jvp_sparsity_in(casadi_int i);
+const casadi_int* array3_lugre_implicit_dynamics_jvp_sparsity_out(casadi_int i);
+int array3_lugre_implicit_dynamics_jvp_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int array3_lugre_implicit_dynamics_jvp_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define array3_lugre_implicit_dynamics_jvp_SZ_ARG 6
+#define array3_lugre_implicit_dynamics_jvp_SZ_RES 1
+#define array3_lugre_implicit_dynamics_jvp_SZ_IW 0
+#define array3_lugre_implicit_dynamics_jvp_SZ_W 0
 int array3_lugre_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int array3_lugre_energy_checkout(void);
 void array3_lugre_energy_release(int mem);

@@ -5,7 +5,7 @@
 /* identity: compare with the linked library's <name>_structure_hash() at start-up */
 #define ARRAY3_LUGRE_GENERATOR "solardeploy 0.1.0"
 #define ARRAY3_LUGRE_CASADI_VERSION "3.8.2"
-#define ARRAY3_LUGRE_STRUCTURE_HASH "eed04c253c97dcbc"  /* name, state, functions, p order */
+#define ARRAY3_LUGRE_STRUCTURE_HASH "ba7d6fa8c9195e2b"  /* name, state, functions, p order */
 #define ARRAY3_LUGRE_PARAMETER_ORDER_HASH "8f44c8b79a63e429"
 
 #define ARRAY3_LUGRE_N_P 93

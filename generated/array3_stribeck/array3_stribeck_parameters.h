@@ -5,7 +5,7 @@
 /* identity: compare with the linked library's <name>_structure_hash() at start-up */
 #define ARRAY3_STRIBECK_GENERATOR "solardeploy 0.1.0"
 #define ARRAY3_STRIBECK_CASADI_VERSION "3.8.2"
-#define ARRAY3_STRIBECK_STRUCTURE_HASH "b4f2e4267a6cc1ed"  /* name, state, functions, p order */
+#define ARRAY3_STRIBECK_STRUCTURE_HASH "59371e1e4c4cf458"  /* name, state, functions, p order */
 #define ARRAY3_STRIBECK_PARAMETER_ORDER_HASH "165bcd77ac58f7d9"
 
 #define ARRAY3_STRIBECK_N_P 92
