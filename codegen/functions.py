@@ -49,7 +49,6 @@ from solardeploy.codegen.recursive_dynamics import (
     inverse_dynamics,
 )
 from solardeploy.codegen.sympy_to_casadi import SxTranslator
-from solardeploy.modeling.friction_laws import friction_law as friction_law_entry
 from solardeploy.modeling.model import SymbolicModel
 from solardeploy.modeling.topology import build_topology
 
@@ -68,8 +67,7 @@ def recursive_forward_dynamics(b: _Builder, law: Callable[[ca.SX], ca.SX],
     chain = ArticulatedChain(build_topology(model.params), b.tr, b.theta(), theta_dot, v, omega)
     applied = b.tr.matrix(model.hinge_torque)
     rigid = chain.solve(applied, (ca.SX.zeros(3, 1), b.tau_c), with_velocity_terms=True)
-    steps = LOOP_NEWTON_STEPS[friction_law_entry(model.friction_law).has_bristles]
-    loop = closed_friction_loop(chain, rigid, law, law_gradient, scale, steps)
+    loop = closed_friction_loop(chain, rigid, law, law_gradient, scale, LOOP_NEWTON_STEPS)
     if loop.tau_friction.shape[0] != n_h:
         raise AssertionError("friction law returned the wrong number of torques")
     u_dot = ca.vertcat(bus_rates(loop.u_dot, v, omega), loop.u_dot[6:])

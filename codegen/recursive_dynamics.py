@@ -49,9 +49,9 @@ import casadi as ca
 from solardeploy.codegen.sympy_to_casadi import SxTranslator
 from solardeploy.modeling.topology import Topology
 
-#: chord-Newton steps of the friction loop after T_0 = law(W0), by whether the law has bristle
-#: states (LuGre's sigma1 z_dot makes mu ~ 1 in transients, and the loop couples ~30x more strongly)
-NEWTON_STEPS = {False: 2, True: 3}
+#: chord-Newton steps of the friction loop after T_0 = law(W0): with 2, Stribeck runs reach 1.7e-11
+#: (the C example's RK4 deployment) and LuGre random states 3e-10; with 3 both stay below 1e-12
+NEWTON_STEPS = 3
 
 Vec = ca.SX  # 3 x 1
 Mat = ca.SX  # 3 x 3

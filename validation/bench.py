@@ -69,8 +69,8 @@ def bench_generation(results: dict, full_o2: bool) -> None:
         results["compile_full_c_O0_s"] = time.perf_counter() - t0
 
 
-#: panel counts of the scale section (``--quick`` stops at 7; 30 panels take minutes: pass it by hand)
-SCALE_PANELS = (1, 3, 7, 15)
+#: panel counts of the scale section (``--quick`` stops at 7)
+SCALE_PANELS = (1, 3, 7, 15, 30)
 
 
 def bench_scale(results: dict, panels: tuple[int, ...]) -> None:
