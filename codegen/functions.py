@@ -46,7 +46,9 @@ from solardeploy.codegen.recursive_dynamics import (
     bus_rates,
     closed_friction_loop,
     composite_mass_matrix,
+    factor_spd,
     inverse_dynamics,
+    solve_factored,
 )
 from solardeploy.codegen.sympy_to_casadi import SxTranslator
 from solardeploy.modeling.model import SymbolicModel
@@ -61,55 +63,21 @@ def recursive_forward_dynamics(b: _Builder, law: Callable[[ca.SX], ca.SX],
     """(u_dot, wrench, tau_friction, friction_residual) by the O(n) articulated-body recursion
     with the friction loop closed inside (:mod:`codegen.recursive_dynamics`)."""
     model, x, lay = b.model, b.x, b.layout
-    n_h = model.n_hinges
     u = x[lay.n_q: lay.n_q + lay.n_u]
     v, omega, theta_dot = u[:3], u[3:6], u[6:]
     chain = ArticulatedChain(build_topology(model.params), b.tr, b.theta(), theta_dot, v, omega)
     applied = b.tr.matrix(model.hinge_torque)
     rigid = chain.solve(applied, (ca.SX.zeros(3, 1), b.tau_c), with_velocity_terms=True)
     loop = closed_friction_loop(chain, rigid, law, law_gradient, scale, LOOP_NEWTON_STEPS)
-    if loop.tau_friction.shape[0] != n_h:
-        raise AssertionError("friction law returned the wrong number of torques")
     u_dot = ca.vertcat(bus_rates(loop.u_dot, v, omega), loop.u_dot[6:])
     return u_dot, loop.wrench, loop.tau_friction, loop.residual
 
 
 def cholesky_solve(a: ca.SX, b: ca.SX) -> ca.SX:
-    """Solve a x = b for symmetric positive definite a by an unrolled Cholesky factorisation.
-
-    For the mass matrix this is 2.5 times fewer SX instructions than ``ca.solve`` (a symbolic QR).
-    """
-    n = a.shape[0]
-    low: list[list[ca.SX]] = [[ca.SX(0.0)] * n for _ in range(n)]
-    inv_diag: list[ca.SX] = []  # 1 / L_jj once, so each substitution multiplies instead of divides
-    for j in range(n):
-        s = a[j, j]
-        for k in range(j):
-            s = s - low[j][k] * low[j][k]
-        low[j][j] = ca.sqrt(s)
-        inv = 1 / low[j][j]
-        inv_diag.append(inv)
-        for i in range(j + 1, n):
-            s = a[i, j]
-            for k in range(j):
-                s = s - low[i][k] * low[j][k]
-            low[i][j] = s * inv
-    columns = []
-    for c in range(b.shape[1]):
-        y: list[ca.SX] = []
-        for i in range(n):
-            s = b[i, c]
-            for k in range(i):
-                s = s - low[i][k] * y[k]
-            y.append(s * inv_diag[i])
-        sol: list[ca.SX] = [ca.SX(0.0)] * n
-        for i in reversed(range(n)):
-            s = y[i]
-            for k in range(i + 1, n):
-                s = s - low[k][i] * sol[k]
-            sol[i] = s * inv_diag[i]
-        columns.append(ca.vertcat(*sol))
-    return ca.horzcat(*columns)
+    """Solve a x = b for symmetric positive definite a by an unrolled Cholesky factorisation
+    (2.5 times fewer SX instructions than ``ca.solve``, a symbolic QR), column by column."""
+    factor = factor_spd(a)
+    return ca.horzcat(*[solve_factored(*factor, b[:, c]) for c in range(b.shape[1])])
 
 
 class _Builder:

@@ -173,7 +173,7 @@ def motion_to_child(r: Mat, h: Vec, lin: Vec, ang: Vec) -> tuple[Vec, Vec]:
     return ca.mtimes(rt, lin - ca.cross(h, ang)), ca.mtimes(rt, ang)
 
 
-def _factor_spd(a: ca.SX) -> tuple[list[list[ca.SX]], list[ca.SX]]:
+def factor_spd(a: ca.SX) -> tuple[list[list[ca.SX]], list[ca.SX]]:
     """Unrolled Cholesky a = L L^T of a small SPD matrix: (L, 1 / diag(L))."""
     n = a.shape[0]
     low: list[list[ca.SX]] = [[ca.SX(0.0)] * n for _ in range(n)]
@@ -193,7 +193,7 @@ def _factor_spd(a: ca.SX) -> tuple[list[list[ca.SX]], list[ca.SX]]:
     return low, inv_diag
 
 
-def _solve_factored(low: list[list[ca.SX]], inv_diag: list[ca.SX], b: ca.SX) -> ca.SX:
+def solve_factored(low: list[list[ca.SX]], inv_diag: list[ca.SX], b: ca.SX) -> ca.SX:
     n = len(inv_diag)
     y: list[ca.SX] = []
     for i in range(n):
@@ -319,8 +319,9 @@ class ArticulatedChain:
         self.n_h = n_h
         self.axis, rot, arm = joint_frames(topo, tr, theta)
         self.rot, self.arm = rot, arm
-        # velocities, velocity-product accelerations and forces, body by body outward
-        omegas, velocities = [omega], [v]
+        # angular velocities and the velocity-product accelerations and forces, body by body
+        # outward (classical accelerations need no linear velocities beyond the bus's, see bus_rates)
+        omegas = [omega]
         bias_acc: list[tuple[Vec, Vec]] = []  # c_j of hinge j's child
         for j in range(n_h):
             r, h, a = rot[j], arm[j], self.axis[j]
@@ -328,18 +329,12 @@ class ArticulatedChain:
             w_p_child = ca.mtimes(r.T, w_p)
             spin = a * theta_dot[j]
             omegas.append(w_p_child + spin)
-            velocities.append(ca.mtimes(r.T, velocities[j] + ca.cross(w_p, h)))
             bias_acc.append((ca.mtimes(r.T, ca.cross(w_p, ca.cross(w_p, h))), ca.cross(w_p_child, spin)))
         self.bias_acc = bias_acc
         inertia = body_inertias(topo, tr)
-        masses = [tr(body.mass) for body in topo.bodies]
-        com_offsets = [ca.SX.zeros(3, 1)] + [tr.matrix(h.com_in_child) for h in topo.hinges]
-        bias_force: list[tuple[Vec, Vec]] = []
-        for k, body in enumerate(inertia):
-            w = omegas[k]
-            # body.b = -m [c]x, so -B^T... : m w x (w x c) = -(w x (body.b w)) with body.b w = m w x c
-            bias_force.append((masses[k] * ca.cross(w, ca.cross(w, com_offsets[k])),
-                               ca.cross(w, ca.mtimes(body.c, w))))
+        # (m w x (w x c), w x I_o w): B w = -m [c]x w = m w x c, so the force is w x (B w)
+        bias_force = [(ca.cross(w, ca.mtimes(body.b, w)), ca.cross(w, ca.mtimes(body.c, w)))
+                      for w, body in zip(omegas, inertia, strict=True)]
         self.bias_force = bias_force
         self.body_inertia = inertia
         # articulated inertias, tip to root
@@ -356,7 +351,7 @@ class ArticulatedChain:
             self.projected[j] = art[k].minus_outer(u_lin, u_ang, inv_d)
             art[j] = art[j] + self.projected[j].to_parent(rot[j], arm[j])
         self.articulated = art
-        self.root_factor = _factor_spd(art[0].matrix())
+        self.root_factor = factor_spd(art[0].matrix())
 
     def solve(self, hinge_torque: ca.SX, root_force: tuple[Vec, Vec] | None,
               with_velocity_terms: bool) -> RecursionResult:
@@ -390,7 +385,7 @@ class ArticulatedChain:
         rhs = ca.vertcat(-p_lin[0], -p_ang[0])
         if root_force is not None:
             rhs = rhs + ca.vertcat(*root_force)
-        acc0 = _solve_factored(*self.root_factor, rhs)
+        acc0 = solve_factored(*self.root_factor, rhs)
         acc_lin, acc_ang = acc0[:3], acc0[3:]
         theta_ddot, wrench = [], []
         for j in range(n_h):
