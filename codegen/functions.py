@@ -80,6 +80,12 @@ def cholesky_solve(a: ca.SX, b: ca.SX) -> ca.SX:
     return ca.horzcat(*[solve_factored(*factor, b[:, c]) for c in range(b.shape[1])])
 
 
+def _require_kane(model: SymbolicModel) -> None:
+    if not model.has_kane:
+        raise ValueError("this model was derived without Kane's equations (derive(..., with_kane=True) "
+                         "for the dense reference forms)")
+
+
 class _Builder:
     def __init__(self, model: SymbolicModel) -> None:
         self.model = model
@@ -194,6 +200,7 @@ def build_rigid_dynamics(model: SymbolicModel) -> ca.Function:
 def build_kane_frictionless_dynamics(model: SymbolicModel) -> ca.Function:
     """``forward_dynamics_kane_frictionless(x, tau_c, p) -> u_dot``: M^-1 f with T_f = 0 by the
     dense Kane form (the speed benchmark's before)."""
+    _require_kane(model)
     b = _Builder(model)
     mass = b.tr.matrix(model.mass_matrix)
     forcing0 = ca.substitute(b.tr.matrix(model.forcing), b.tau_f, ca.DM.zeros(model.n_hinges))
@@ -224,6 +231,7 @@ def build_kane_forward_dynamics(model: SymbolicModel) -> ca.Function:
     """``forward_dynamics_kane(x, tau_c, p) -> (u_dot, wrench, tau_friction, friction_residual)``:
     the dense Kane form (M u_dot = f, W = A u_dot + b, the friction loop by Newton steps on the
     n_h x n_h system), the reference the O(n) recursion is tested against."""
+    _require_kane(model)
     b = _Builder(model)
     tr, x, p, n_h = b.tr, b.x, b.p, model.n_hinges
     mass, forcing = tr.matrix(model.mass_matrix), tr.matrix(model.forcing)

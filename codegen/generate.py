@@ -81,8 +81,8 @@ def with_name(function: ca.Function, name: str) -> ca.Function:
 def render_model(config: Config, progress: Progress | None = None) -> RenderedModel:
     """Derive (cached), translate and render every file of one model, in memory."""
     name = config.model_name
-    model = _timed(progress, f"{name}: derive (cached)",
-                   lambda: derive_cached(config.hinge_count, config.friction.law))
+    model = _timed(progress, f"{name}: derive (cached)",  # the generated code needs no Kane equations
+                   lambda: derive_cached(config.hinge_count, config.friction.law, with_kane=False))
     functions = _timed(progress, f"{name}: translate to CasADi", lambda: build_functions(model))
     # C symbols carry the model's name, so that several models link into one program
     c_functions = {fname: with_name(f, f"{name}_{fname}") for fname, f in functions.items()}

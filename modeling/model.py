@@ -18,7 +18,7 @@ from solardeploy.modeling import loads
 from solardeploy.modeling.friction_laws import FrictionLaw
 from solardeploy.modeling.friction_laws import friction_law as friction_law_entry
 from solardeploy.modeling.intermediates import Definitions
-from solardeploy.modeling.kane import chain_kinematics, kane_equations
+from solardeploy.modeling.kane import KaneEquations, chain_kinematics, kane_equations
 from solardeploy.modeling.parameters import ParameterSet
 from solardeploy.modeling.quantities import quantities
 from solardeploy.modeling.states import StateSymbols, quaternion_matrix, quaternion_rate, state_symbols
@@ -32,10 +32,13 @@ class SymbolicModel:
     """Exact equations of one structure (n_hinges, friction_law), in terms of:
     states (:class:`StateSymbols`), parameters ``params`` and the named ``definitions``.
 
-    Rigid-body part: ``mass_matrix`` u_dot = ``forcing`` (forcing contains the control torque
-    symbols ``states.tau_c`` and the friction torque symbols ``states.tau_f``).
-    Wrench map: W = ``wrench_a`` u_dot + ``wrench_b``; W_k = rows 6k..6k+5 = [F; M] at H_k,
-    child axes (N, N m). Friction law, separate so that codegen closes the loop:
+    Rigid-body part (Kane's equations, present when ``has_kane``): ``mass_matrix`` u_dot =
+    ``forcing`` (forcing contains the control torque symbols ``states.tau_c`` and the friction
+    torque symbols ``states.tau_f``). Wrench map: W = ``wrench_a`` u_dot + ``wrench_b``;
+    W_k = rows 6k..6k+5 = [F; M] at H_k, child axes (N, N m). The generated functions do not need
+    them (codegen's recursions work from the topology), so ``generate`` derives without them; they
+    are the reference the tests and ``validate`` hold the recursions to. Friction law, separate
+    so that codegen closes the loop:
     ``friction_torque`` (T_f, N m) and ``bristle_rate`` (z_dot, m/s; LuGre only) as functions
     of ``wrench_symbols`` (6 x n_hinges), theta_dot, z and params (p).
     """
@@ -62,6 +65,7 @@ class SymbolicModel:
     com_positions: sp.Matrix  #: 3 x (n_hinges + 1), N axes
     hinge_positions: sp.Matrix  #: 3 x n_hinges, N axes
     rotations: tuple[sp.Matrix, ...]  #: R_N_body per body
+    has_kane: bool = True  #: whether mass_matrix, forcing, wrench_a, wrench_b were derived
 
     @property
     def n_u(self) -> int:
@@ -102,11 +106,13 @@ def _friction_law(law: FrictionLaw, params: ParameterSet, s: StateSymbols, topo_
 
 
 def derive(n_hinges: int, friction_law: str, progress: Progress | None = None,
-           with_wrenches: bool = True) -> SymbolicModel:
+           with_wrenches: bool = True, with_kane: bool = True) -> SymbolicModel:
     """Derive the model for ``n_hinges`` hinges (N = n_hinges - 1 panels) from scratch.
 
     ``with_wrenches=False`` skips the hinge-wrench pass (benchmarks only: such a model cannot
-    close the friction loop).
+    close the friction loop). ``with_kane=False`` skips Kane's equations altogether (mass matrix,
+    forcing, wrench map: empty matrices, ``has_kane`` False), the O(n^2) part of the derivation
+    that the generated functions do not use.
     """
     if n_hinges < 2:
         raise ValueError(f"n_hinges = {n_hinges}: must be >= 2 (panel.count >= 1)")
@@ -121,7 +127,8 @@ def derive(n_hinges: int, friction_law: str, progress: Progress | None = None,
     report("kinematics", time.perf_counter() - t0)
 
     t0 = time.perf_counter()
-    eqs = kane_equations(topo, kin, defs, with_wrenches)
+    eqs = (kane_equations(topo, kin, defs, with_wrenches) if with_kane else
+           KaneEquations(sp.zeros(0, s.n_u), sp.zeros(0, 1), sp.zeros(0, s.n_u), sp.zeros(0, 1)))
     hinge_torque = []
     ccl = loads.ccl_torques(list(s.theta), params["ccl.cable_stiffness"], params["ccl.r1"])
     for k, hinge in enumerate(topo.hinges):
@@ -134,7 +141,7 @@ def derive(n_hinges: int, friction_law: str, progress: Progress | None = None,
         generalized[3 + i] = s.tau_c[i]
     for k in range(n_hinges):
         generalized[6 + k] = hinge_torque[k] + s.tau_f[k]
-    forcing = eqs.inertial_forcing + generalized
+    forcing = eqs.inertial_forcing + generalized if with_kane else sp.zeros(0, 1)
     report("kane equations and wrenches", time.perf_counter() - t0)
 
     t0 = time.perf_counter()
@@ -153,15 +160,16 @@ def derive(n_hinges: int, friction_law: str, progress: Progress | None = None,
         kinetic_energy=q.kinetic, potential_energy=q.potential,
         linear_momentum=q.linear_momentum, angular_momentum=q.angular_momentum,
         com_positions=q.com_positions, hinge_positions=q.hinge_positions,
-        rotations=tuple(q.rotations),
+        rotations=tuple(q.rotations), has_kane=with_kane,
     )
 
 
 # ----------------------------------------------------------------------------- caching
-_MEMORY: dict[tuple[int, str], SymbolicModel] = {}
+_MEMORY: dict[tuple[int, str, bool], SymbolicModel] = {}
 
 
-def derive_cached(n_hinges: int, friction_law: str, progress: Progress | None = None) -> SymbolicModel:
+def derive_cached(n_hinges: int, friction_law: str, progress: Progress | None = None,
+                  with_kane: bool = True) -> SymbolicModel:
     """:func:`derive`, once per process and structure.
 
     Derivations are not cached on disk: a SymbolicModel holds SymPy objects, whose only complete
@@ -169,7 +177,7 @@ def derive_cached(n_hinges: int, friction_law: str, progress: Progress | None = 
     must not be able to run code as the user. The runtime never needs a derivation (it reads the
     generated tree, which is verified by hash), so only ``generate`` pays for one.
     """
-    key = (n_hinges, friction_law)
+    key = (n_hinges, friction_law, with_kane)
     if key not in _MEMORY:
-        _MEMORY[key] = derive(n_hinges, friction_law, progress)
+        _MEMORY[key] = derive(n_hinges, friction_law, progress, with_kane=with_kane)
     return _MEMORY[key]

@@ -137,3 +137,22 @@ def test_generated_code_grows_linearly():
     assert lines_15 < 1.1 * linear, (lines_3, lines_15)
     # and it does grow: the size is not dominated by a constant part
     assert lines_15 > 0.6 * linear
+
+
+def test_generation_needs_no_kane_equations():
+    """A model derived without Kane's equations gives the same exported functions, bit for bit
+    on the same inputs, and refuses to build the dense reference forms."""
+    full, lean = derive(4, "lugre"), derive(4, "lugre", with_kane=False)
+    assert lean.mass_matrix.shape[0] == 0 and full.mass_matrix.shape == (10, 10)
+    fns_full, fns_lean = build_functions(full), build_functions(lean)
+    p = full.params.values(config_for(3, "lugre"))
+    x, tau_c = _state(np.random.default_rng(4), 4, "lugre")
+    for name in ("forward_dynamics", "mass_matrix", "implicit_dynamics", "energy", "momentum"):
+        f_full, f_lean = fns_full[name], fns_lean[name]
+        args = {"forward_dynamics": [x, tau_c, p], "mass_matrix": [x[7:11], p],
+                "implicit_dynamics": [x, x, tau_c, p]}.get(name, [x, p])
+        for a, b in zip(f_full(*args) if f_full.n_out() > 1 else [f_full(*args)],
+                        f_lean(*args) if f_lean.n_out() > 1 else [f_lean(*args)], strict=True):
+            assert np.array_equal(np.array(a), np.array(b)), name
+    with pytest.raises(ValueError, match="without Kane"):
+        build_kane_forward_dynamics(lean)
