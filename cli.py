@@ -133,7 +133,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     cfg = load_config_for(args.config, args.panels, args.friction)
     names = args.scenario or list(DEFAULT_SCENARIOS)
     scenarios = [scenario(n) for n in names]
-    options = IntegratorOptions(rtol=args.rtol, atol=args.rtol * 1e-2)
+    options = IntegratorOptions(rtol=args.rtol, atol=args.rtol * 1e-2, method=args.method)
     options.check()
     model = ensure_model(cfg)
     out = Path(args.out)
@@ -154,7 +154,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         runs[sc.title] = (tr, series)
         outputs.append(partial(write_trajectory, out / f"trajectory_{sc.name}", model, tr, series))
     print(f"{model.name}: {cfg.panel.count} panels, friction law {cfg.friction.law!r}, "
-          f"{cfg.scenario.duration:g} s, rtol {args.rtol:g}")
+          f"{cfg.scenario.duration:g} s, {args.method} at rtol {args.rtol:g}")
     if summaries:
         print(summary_table(summaries, {sc.name: sc.title for sc in scenarios}))
     for name, f in failures.items():
@@ -162,7 +162,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     plots = [] if (args.no_plots or not runs) else figure_jobs(runs, out, cfg.margins)
     written = [p for job in run_forked(plots + outputs) for p in (job if isinstance(job, list) else [job])]
     written.append(write_summary(out / "summary.json", summaries, {
-        "model": model.name, "rtol": args.rtol, "simulation_wall_time_s": integration_wall,
+        "model": model.name, "rtol": args.rtol, "method": args.method,
+        "simulation_wall_time_s": integration_wall,
         "failed": failures, "status": "partial" if failures else "complete"}))
     finish_run(out, written, {n: f"{f['reason']}; {f['diagnosis']}" for n, f in failures.items()},
                {"command": "simulate", "model": model.name, "scenarios": names})
@@ -208,7 +209,7 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
     if args.max_wall is not None and not args.max_wall > 0:
         raise ValueError(f"--max-wall = {args.max_wall!r}: must be a positive number of seconds")
     spec = SweepSpec(cfg.to_dict(), tuple(dispersions), args.scenario, IntegratorOptions(rtol=args.rtol,
-                     atol=args.rtol * 1e-2), args.seed, args.max_wall, ensure_model)
+                     atol=args.rtol * 1e-2, method=args.method), args.seed, args.max_wall, ensure_model)
     check_support(cfg, dispersions, nominal_values(spec))
     out = Path(args.out)
     print(f"montecarlo: {args.runs} runs of {args.scenario} ({model.name}), {len(dispersions)} dispersed "
@@ -344,6 +345,18 @@ def _cmd_config(args: argparse.Namespace) -> int:
     return 0
 
 
+def _integrator_options(parser: argparse.ArgumentParser) -> None:
+    """--rtol and --method, defaults from IntegratorOptions (atol is rtol * 1e-2)."""
+    from solardeploy.runtime.integrator_options import METHODS, IntegratorOptions
+
+    default = IntegratorOptions()
+    parser.add_argument("--rtol", type=float, default=default.rtol,
+                        help="integrator relative tolerance; atol is 1e-2 times it (default: %(default)g)")
+    parser.add_argument("--method", choices=tuple(METHODS), default=default.method,
+                        help="integration method: dopri5 (explicit), ros34pw2 (Rosenbrock-W, linearly "
+                             "implicit) or auto (DOPRI5, ROS34PW2 while stiff) (default: %(default)s)")
+
+
 def _structure_options(parser: argparse.ArgumentParser, config_help: str,
                        friction_help: str = "friction law") -> None:
     """--config, --panels and --friction: the configuration and its structure."""
@@ -385,7 +398,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="scenarios to run (one or more names): free, friction, friction_pd, "
                         "friction_fuzzy, friction_fuzzy_smooth (default: the first four)")
     s.add_argument("--out", default="solardeploy-out", help="output directory (default: %(default)s)")
-    s.add_argument("--rtol", type=float, default=1e-8, help="integrator relative tolerance")
+    _integrator_options(s)
     s.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     s.add_argument("--max-wall", type=float, default=120.0,
                    help="wall-clock budget of each scenario in seconds; a run past it stops and is "
@@ -403,7 +416,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="local (a Dask LocalCluster here) | serial | tcp://HOST:PORT (a Dask scheduler)")
     m.add_argument("--workers", type=int, help="worker processes of the local cluster (default: one per core)")
     m.add_argument("--batch-size", type=int, help="runs per task (default: about four tasks per worker)")
-    m.add_argument("--rtol", type=float, default=1e-8, help="integrator relative tolerance")
+    _integrator_options(m)
     m.add_argument("--max-wall", type=float, default=120.0, help="wall-clock budget of one run, s")
     m.add_argument("--out", default="solardeploy-montecarlo", help="output folder (default: %(default)s)")
     m.add_argument("--resume", action="store_true", help="continue the interrupted sweep in --out")

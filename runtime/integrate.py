@@ -1,10 +1,16 @@
 """Integrating a deployment: x0, p and options in, a :class:`Trajectory` out (the C loop does the work).
 
-The method, chosen by measurement (``solardeploy bench``): Dormand-Prince 5(4) with error control
-in C. The latch impacts (k = 2e4 N m/rad^1.5, c up to 2000 N m s/rad) and the tanh-regularised
-stick make the system stiff only for milliseconds at a time; there the step size drops to the
-explicit stability limit for those few steps and recovers after, which costs less than an
-implicit method's Jacobians and factorisations over the whole run.
+The methods (``IntegratorOptions.method``, chosen by measurement, ``solardeploy bench``), all with
+error control in C (``native/csrc/simulate.c``):
+
+- ``dopri5``: Dormand-Prince 5(4). Outside the latch impacts and the latched, stick-dominated
+  phase it is the cheapest; in them its step is held at the explicit stability limit (real
+  eigenvalues of -2000 to -4000 1/s at the impacts, -340 to -480 1/s latched), whatever the tolerance.
+- ``ros34pw2``: the L-stable Rosenbrock-W method of Rang and Angermann (order 3), linearly
+  implicit with a forward-difference Jacobian W reused over many steps: its step follows the
+  accuracy, not the stiffness.
+- ``auto`` (the default): DOPRI5 until Hairer's stiffness test fires, ROS34PW2 while the stiffness
+  lasts, DOPRI5 again when its step would be stable.
 """
 
 from __future__ import annotations
@@ -15,6 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from solardeploy.runtime.integrator_options import METHODS, IntegratorOptions
 from solardeploy.runtime.model_store import GeneratedModel
 from solardeploy.runtime.native.simulation_library import SdOptions, SdSummary, simulation_library
 from solardeploy.runtime.quadratures import N_QUADRATURES
@@ -80,27 +87,6 @@ def _latch_diagnosis(model: GeneratedModel, state: np.ndarray, latch_time: np.nd
             f"latch engages at {engage} deg)")
 
 
-@dataclass(frozen=True)
-class IntegratorOptions:
-    """Error control and limits of the DOPRI5 integrator (SI units)."""
-
-    rtol: float = 1e-8
-    atol: float = 1e-10
-    h_init: float = 1e-4
-    h_max: float = 0.05
-    h_min: float = 1e-12
-    max_steps: int = 5_000_000
-    output_step: float = 0.01  #: s, spacing of the returned samples (dense output)
-
-    def check(self) -> None:
-        for name in ("rtol", "atol", "h_init", "h_max", "h_min", "output_step"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value > 0):
-                raise ValueError(f"integrator.{name} = {value!r}: must be a positive finite number")
-        if self.max_steps < 1:
-            raise ValueError(f"integrator.max_steps = {self.max_steps!r}: must be >= 1")
-
-
 @dataclass
 class Trajectory:
     """Samples of one run; arrays are (n_samples, ...), units as in the manifest."""
@@ -126,8 +112,11 @@ class Trajectory:
     peak_friction_residual: float
     steps: int
     rejected: int
-    evaluations: int
+    evaluations: int  #: right-hand sides, the W matrices' differences included
     wall_time: float
+    steps_stiff: int = 0  #: accepted steps taken by ROS34PW2
+    jacobians: int = 0  #: W matrices formed
+    switches: int = 0  #: method changes of the auto mode
     extra: dict = field(default_factory=dict)
 
 
@@ -185,6 +174,7 @@ def simulate(model: GeneratedModel, p: np.ndarray, x0: np.ndarray, duration: flo
     msg = ctypes.create_string_buffer(512)
     opts = SdOptions(duration, options.rtol, options.atol, options.h_init, options.h_max, options.h_min,
                      sample_time, options.max_steps, model.control_modes[control]["number"], n_x, n_h)
+    opts.method = METHODS[options.method]
     if monitor is not None:
         opts.cancel = ctypes.pointer(monitor._flag)
         opts.progress_t = ctypes.pointer(monitor._t)
@@ -219,4 +209,5 @@ def simulate(model: GeneratedModel, p: np.ndarray, x0: np.ndarray, duration: flo
         peak_radial=np.array(summary.peak_radial[:n_h]), peak_axial=np.array(summary.peak_axial[:n_h]),
         peak_bending=np.array(summary.peak_bending[:n_h]),
         peak_friction_residual=float(summary.peak_friction_residual), steps=int(summary.steps),
-        rejected=int(summary.rejected), evaluations=int(summary.evaluations), wall_time=wall)
+        rejected=int(summary.rejected), evaluations=int(summary.evaluations), wall_time=wall,
+        steps_stiff=int(summary.steps_stiff), jacobians=int(summary.jacobians), switches=int(summary.switches))

@@ -35,7 +35,8 @@ class SdOptions(ctypes.Structure):
                 ("h_init", ctypes.c_double), ("h_max", ctypes.c_double), ("h_min", ctypes.c_double),
                 ("sample_time", ctypes.c_double), ("max_steps", ctypes.c_long),
                 ("control_mode", ctypes.c_int), ("n_x", ctypes.c_int), ("n_h", ctypes.c_int),
-                ("cancel", ctypes.POINTER(ctypes.c_int)), ("progress_t", ctypes.POINTER(ctypes.c_double))]
+                ("cancel", ctypes.POINTER(ctypes.c_int)), ("progress_t", ctypes.POINTER(ctypes.c_double)),
+                ("method", ctypes.c_int)]
 
 
 class SdSummary(ctypes.Structure):
@@ -44,7 +45,8 @@ class SdSummary(ctypes.Structure):
                 ("peak_error", ctypes.c_double * 3), ("peak_radial", ctypes.c_double * MAX_HINGES),
                 ("peak_axial", ctypes.c_double * MAX_HINGES),
                 ("peak_bending", ctypes.c_double * MAX_HINGES),
-                ("peak_friction_residual", ctypes.c_double), ("fail_t", ctypes.c_double)]
+                ("peak_friction_residual", ctypes.c_double), ("fail_t", ctypes.c_double),
+                ("steps_stiff", ctypes.c_long), ("jacobians", ctypes.c_long), ("switches", ctypes.c_long)]
 
 
 def runtime_functions(model: GeneratedModel) -> tuple[str, ...]:

@@ -101,9 +101,10 @@ def test_friction_slows_the_deployment():
 
 def test_results_independent_of_tolerance():
     """Halving the tolerance moves latch times by < 1 ms and the peak attitude by < 1e-4 deg."""
+    default = IntegratorOptions().rtol
     for name in ("friction", "friction_fuzzy"):
-        a = _run(name, 1e-8)[-1]  # the default tolerance
-        b = _run(name, 5e-9)[-1]
+        a = _run(name, default)[-1]
+        b = _run(name, default / 2)[-1]
         assert np.max(np.abs(np.subtract(a["first_latch_time_s"], b["first_latch_time_s"]))) < 1e-3
         assert np.max(np.abs(np.subtract(a["peak_attitude_deg"], b["peak_attitude_deg"]))) < 1e-4
 

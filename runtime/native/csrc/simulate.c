@@ -1,20 +1,35 @@
 /*
  * Closed-loop deployment integrator over the generated model functions (solardeploy runtime).
  *
- * Dormand-Prince 5(4) with error control (Hairer, Norsett, Wanner, "Solving ODEs I", dopri5),
- * its 4th-order dense output for the requested output times, FSAL, the quaternion projected back
- * to unit length after every accepted step, and the attitude controller evaluated inside the
- * right-hand side (continuous) or held between sample instants (zero-order hold; steps then end
- * exactly on the instants). Quadratures integrated alongside the state, with the same error
- * control (the table of runtime/quadratures.py: friction work, latch work, control work, integrals
- * of |tau|_1, |tau|^2, |tau . omega|, |e|^2 and |e|^8). Per accepted step it tracks the first latch crossing of each hinge (located on
- * the dense output), whether the hinge later falls back below its release angle, the peak
- * attitude error per axis, the peak radial load, axial load and bending moment per hinge, and the
- * largest friction-loop residual.
+ * Two methods with error control, and a switch between them (SdOptions.method):
+ * - Dormand-Prince 5(4) (Hairer, Norsett, Wanner, "Solving ODEs I", dopri5) with its 4th-order
+ *   dense output and FSAL: the method of the non-stiff phases;
+ * - ROS34PW2, the 4-stage, 3rd-order, L-stable, stiffly accurate Rosenbrock-W method of Rang and
+ *   Angermann (BIT 45, 2005) with its embedded 2nd-order solution: linearly implicit, so its step
+ *   is not bound by the explicit stability limit of the latch-impact and latched/stick phases
+ *   (real eigenvalues down to -4000 1/s). Being a W-method, its order holds for any matrix W in
+ *   place of the Jacobian, so W (a forward-difference Jacobian of the state derivative, the
+ *   quadratures left explicit) is reused over many steps and recomputed only after a rejected
+ *   step or every SD_W_MAX_AGE accepted ones; the LU factors of I - h gamma W are formed per step.
+ *   Cubic Hermite dense output (3rd order, as the method);
+ * - auto (the default): DOPRI5 while it is not stiff; on Hairer's stiffness test (h |lambda|
+ *   estimated from the last two stages above SD_STIFF_RATIO on SD_STIFF_COUNT accepted steps,
+ *   reset by six non-stiff ones) it switches to ROS34PW2, and back when the W-method's step times
+ *   the spectral radius of W (power iteration) stays below SD_BACK_RATIO, inside DOPRI5's
+ *   stability interval (3.3 on the negative real axis), for SD_NONSTIFF_COUNT steps. Thresholds
+ *   chosen by measurement on the default deployment (solardeploy bench, section simulation).
+ * The quaternion is projected back to unit length after every accepted step, and the attitude
+ * controller is evaluated inside the right-hand side (continuous) or held between sample instants
+ * (zero-order hold; steps then end exactly on the instants). Quadratures integrated alongside the
+ * state, with the same error control (the table of runtime/quadratures.py: friction work, latch
+ * work, control work, integrals of |tau|_1, |tau|^2, |tau . omega|, |e|^2 and |e|^8). Per accepted
+ * step it tracks the first latch crossing of each hinge (located on the dense output), whether
+ * the hinge later falls back below its release angle, the peak attitude error per axis, the peak
+ * radial load, axial load and bending moment per hinge, and the largest friction-loop residual.
  *
  * Compile together with a model's generated C; the model header is chosen with
- * -DSD_MODEL_HEADER='"<model>.h"'. No global state: everything lives in the caller's buffers
- * and on the stack, so concurrent calls are safe.
+ * -DSD_MODEL_HEADER='"<model>.h"'. No global state: everything lives in the caller's buffers,
+ * on the stack and in one work block allocated and freed by each call, so concurrent calls are safe.
  */
 #include <math.h>
 #include <stdio.h>
@@ -38,7 +53,10 @@ typedef struct {
      * next step once *cancel is nonzero, and stores the time of each accepted step in *progress_t */
     volatile const int *cancel;
     volatile double *progress_t;
+    int method;          /* one of SD_METHOD_* */
 } SdOptions;
+
+enum { SD_METHOD_DOPRI5 = 0, SD_METHOD_ROSW = 1, SD_METHOD_AUTO = 2 };
 
 typedef struct {
     long steps, rejected, evaluations;
@@ -50,6 +68,9 @@ typedef struct {
     double peak_bending[SD_MAXH];    /* N m, max |M_b| */
     double peak_friction_residual;
     double fail_t;
+    long steps_stiff;                /* accepted steps taken by ROS34PW2 */
+    long jacobians;                  /* W matrices formed (n_x evaluations each) */
+    long switches;                   /* method changes of the auto mode */
 } SdSummary;
 
 typedef struct {
@@ -58,7 +79,7 @@ typedef struct {
     int mode;
     double tau_hold[3];
     int holding;
-    long evaluations;
+    long *evaluations;  /* the summary's count of right-hand sides */
     /* work arrays of the generated functions */
     const casadi_real *arg[SD_SZ_ARG];  /* sized in sd_model_tables.h: the largest of the functions */
     casadi_real *res[SD_SZ_RES];
@@ -98,7 +119,7 @@ static int rhs(SdContext *c, const double *y, double *dy, double *wrench, double
     c->arg[0] = y; c->arg[1] = tau; c->arg[2] = c->p;
     c->res[0] = dy; c->res[1] = wrench; c->res[2] = tau_f; c->res[3] = &residual; c->res[4] = tau_l;
     if (forward_dynamics(c->arg, c->res, c->iw, c->w, 0)) return 1;
-    c->evaluations++;
+    (*c->evaluations)++;
     if (!isfinite(residual)) return 2;  /* an unconverged friction loop is never taken as converged */
     for (i = 0; i < nh; ++i) { pf += tau_f[i] * theta_dot[i]; pl += tau_l[i] * theta_dot[i]; }
     pc = tau[0] * omega[0] + tau[1] * omega[1] + tau[2] * omega[2];
@@ -180,40 +201,212 @@ static double dense(const double *r, int n, int i, double th) {
     return r[i] + th * (r[n + i] + th1 * (r[2 * n + i] + th * (r[3 * n + i] + th1 * r[4 * n + i])));
 }
 
-/*
- * Returns 0 on success, 1 on failure, 3 when cancelled through opt->cancel (message, fail_t and
- * fail_x filled for 1 and 3; the summary holds what was tracked up to then).
- * Outputs at t_out[j] (increasing, within [0, t_end]): x_out (n_out x n_x), quad_out
- * (n_out x SD_NQUAD), tau_c_out (n_out x 3), tau_f_out, tau_l_out (n_out x n_h), wrench_out
- * (n_out x 6 n_h), held_out (n_out x 3 n_h: per hinge |F_r|, then |F_a|, then |M_b|, each the
- * largest over the accepted steps since the previous output sample and the sample itself, so
- * that impacts shorter than the output spacing are not lost between samples).
- */
-int sd_simulate(const SdOptions *opt, const double *x0, const double *p, const double *quat_ref,
-                const double *axes, const double *latch_on, const double *latch_off, int n_out,
-                const double *t_out, double *x_out, double *quad_out, double *tau_c_out,
-                double *tau_f_out, double *tau_l_out, double *wrench_out, double *held_out, SdSummary *s,
-                double *fail_x, char *msg, int msg_len) {
+/* ROS34PW2 (Rang, Angermann 2005): stage states y + sum_j RA_ij k_j, stage matrices
+ * (I - h RG W) k_i = h f(stage i) + h W sum_j RGAM_ij k_j, solution sum b_i k_i, embedded sum bh_i k_i.
+ * Checked to be of order 3 (embedded 2) for W = J, W = 0 and a perturbed W (tests). */
+static const double RG = 0.435866521508459;
+static const double RA[4][3] = {{0.0, 0.0, 0.0}, {0.87173304301691801, 0.0, 0.0},
+                                {0.84457060015369423, -0.11299064236484185, 0.0}, {0.0, 0.0, 1.0}};
+static const double RGAM[4][3] = {{0.0, 0.0, 0.0}, {-0.87173304301691801, 0.0, 0.0},
+                                  {-0.90338057013044082, 0.054180672388095326, 0.0},
+                                  {0.24212380706095346, -1.2232505839045147, 0.54526025533510214}};
+static const double RB[4] = {0.24212380706095346, -1.2232505839045147, 1.5452602553351020, 0.435866521508459};
+static const double RBH[4] = {0.37810903145819369, -0.096042292212423178, 0.5, 0.2179332607542295};
+
+#define SD_W_MAX_AGE 40       /* accepted steps a W matrix is kept at most */
+#define SD_STIFF_RATIO 3.0     /* DOPRI5 step counted stiff when h |lambda| exceeds this ... */
+#define SD_STIFF_COUNT 5       /* ... on this many accepted steps (six non-stiff ones reset it) */
+#define SD_BACK_RATIO 2.0      /* W-method step inside DOPRI5's stability (h rho(W) below this) ... */
+#define SD_NONSTIFF_COUNT 10   /* ... on this many consecutive accepted steps: back to DOPRI5 */
+
+/* the work block of one run: W, the LU factors of I - h gamma W, pivots, a stage vector */
+typedef struct {
+    double *w, *lu, *v, *fx;
+    int *piv;
+    int age;        /* accepted steps since W was formed; -1: no W */
+    double radius;  /* spectral radius estimate of W, 1/s */
+} SdImplicit;
+
+/* LU with partial pivoting of the n x n row-major a in place; 1 if singular */
+static int lu_factor(int n, double *a, int *piv) {
+    int i, j, k;
+    for (k = 0; k < n; ++k) {
+        int p = k;
+        double best = fabs(a[k * n + k]), inv;
+        for (i = k + 1; i < n; ++i) if (fabs(a[i * n + k]) > best) { best = fabs(a[i * n + k]); p = i; }
+        if (!(best > 0.0)) return 1;
+        piv[k] = p;
+        if (p != k) for (j = 0; j < n; ++j) { double tmp = a[k * n + j]; a[k * n + j] = a[p * n + j]; a[p * n + j] = tmp; }
+        inv = 1.0 / a[k * n + k];
+        for (i = k + 1; i < n; ++i) {
+            double l = a[i * n + k] * inv;
+            a[i * n + k] = l;
+            if (l != 0.0) for (j = k + 1; j < n; ++j) a[i * n + j] -= l * a[k * n + j];
+        }
+    }
+    return 0;
+}
+
+static void lu_solve(int n, const double *a, const int *piv, double *b) {
+    int i, j;
+    for (i = 0; i < n; ++i) { if (piv[i] != i) { double tmp = b[i]; b[i] = b[piv[i]]; b[piv[i]] = tmp; } }
+    for (i = 0; i < n; ++i) { double s = b[i]; for (j = 0; j < i; ++j) s -= a[i * n + j] * b[j]; b[i] = s; }
+    for (i = n - 1; i >= 0; --i) { double s = b[i]; for (j = i + 1; j < n; ++j) s -= a[i * n + j] * b[j]; b[i] = s / a[i * n + i]; }
+}
+
+/* W = d x_dot / d x at y by forward differences (f0 = f(y)), and the power-iteration estimate of
+ * its spectral radius; 1 if a perturbed state gives a non-finite derivative both ways */
+static int form_w(SdContext *c, SdImplicit *im, const double *y, const double *f0, int nx, int ny,
+                  double *ywork, double *fwork) {
+    int i, j, it;
+    double norm;
+    memcpy(ywork, y, ny * sizeof(double));
+    for (j = 0; j < nx; ++j) {
+        double d = 1.4901161193847656e-08 * fmax(fabs(y[j]), 1e-3);
+        ywork[j] = y[j] + d;
+        if (rhs(c, ywork, fwork, NULL, NULL, NULL, NULL, NULL)) {
+            d = -d;
+            ywork[j] = y[j] + d;
+            if (rhs(c, ywork, fwork, NULL, NULL, NULL, NULL, NULL)) return 1;
+        }
+        d = ywork[j] - y[j];  /* the step actually represented */
+        for (i = 0; i < nx; ++i) im->w[i * nx + j] = (fwork[i] - f0[i]) / d;
+        ywork[j] = y[j];
+    }
+    /* power iteration from a fixed start vector (deterministic): |W^k v| growth */
+    for (i = 0; i < nx; ++i) im->v[i] = 1.0 + 0.1 * (double)(i % 7);
+    norm = 0.0;
+    for (it = 0; it < 12; ++it) {
+        double s = 0.0;
+        for (i = 0; i < nx; ++i) {
+            double acc = 0.0;
+            for (j = 0; j < nx; ++j) acc += im->w[i * nx + j] * im->v[j];
+            im->fx[i] = acc;
+            s += acc * acc;
+        }
+        s = sqrt(s);
+        if (!(s > 0.0) || !isfinite(s)) { norm = isfinite(s) ? 0.0 : INFINITY; break; }
+        {
+            double vn = 0.0;
+            for (i = 0; i < nx; ++i) vn += im->v[i] * im->v[i];
+            norm = s / sqrt(vn);
+        }
+        for (i = 0; i < nx; ++i) im->v[i] = im->fx[i] / s;
+    }
+    im->radius = norm;
+    im->age = 0;
+    return 0;
+}
+
+/* one DOPRI5 attempt from (y, k1 = f(y)) over h: y1, k2..k7 (k7 = f(y1), with wrench and residual),
+ * the scaled error norm and Hairer's stiffness ratio h |lambda|; nonzero: a non-finite stage */
+static int dopri_attempt(SdContext *c, const double *y, double *k[7], double h, int nx, int ny,
+                         double *y1, double *yt, double *wrench, double *residual, double *err,
+                         double *stiff_ratio) {
+    const SdOptions *o = c->opt;
+    double *k1 = k[0], *k2 = k[1], *k3 = k[2], *k4 = k[3], *k5 = k[4], *k6 = k[5], *k7 = k[6];
+    double e2 = 0.0, num = 0.0, den = 0.0;
+    int i;
+    for (i = 0; i < ny; ++i) yt[i] = y[i] + h * A21 * k1[i];
+    if (rhs(c, yt, k2, NULL, NULL, NULL, NULL, NULL)) return 1;
+    for (i = 0; i < ny; ++i) yt[i] = y[i] + h * (A31 * k1[i] + A32 * k2[i]);
+    if (rhs(c, yt, k3, NULL, NULL, NULL, NULL, NULL)) return 1;
+    for (i = 0; i < ny; ++i) yt[i] = y[i] + h * (A41 * k1[i] + A42 * k2[i] + A43 * k3[i]);
+    if (rhs(c, yt, k4, NULL, NULL, NULL, NULL, NULL)) return 1;
+    for (i = 0; i < ny; ++i) yt[i] = y[i] + h * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i]);
+    if (rhs(c, yt, k5, NULL, NULL, NULL, NULL, NULL)) return 1;
+    for (i = 0; i < ny; ++i)
+        yt[i] = y[i] + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i]);
+    if (rhs(c, yt, k6, NULL, NULL, NULL, NULL, NULL)) return 1;
+    for (i = 0; i < ny; ++i)
+        y1[i] = y[i] + h * (A71 * k1[i] + A73 * k3[i] + A74 * k4[i] + A75 * k5[i] + A76 * k6[i]);
+    if (rhs(c, y1, k7, wrench, NULL, NULL, NULL, residual)) return 1;
+    for (i = 0; i < ny; ++i) {
+        double sc = o->atol + o->rtol * fmax(fabs(y[i]), fabs(y1[i]));
+        double e = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]) / sc;
+        e2 += e * e;
+    }
+    for (i = 0; i < nx; ++i) {  /* stages 6 and 7 share c = 1: |f(y1) - f(yt)| / |y1 - yt| ~ |lambda| */
+        num += (k7[i] - k6[i]) * (k7[i] - k6[i]);
+        den += (y1[i] - yt[i]) * (y1[i] - yt[i]);
+    }
+    *stiff_ratio = den > 0.0 ? h * sqrt(num / den) : 0.0;
+    *err = sqrt(e2 / ny);
+    if (!isfinite(*err)) *err = 1e10;
+    return 0;
+}
+
+/* one ROS34PW2 attempt from (y, f0 = f(y)) over h with the current W: y1 and the scaled error
+ * norm (stage increments in k[0..3], stage derivatives through fs); 1: a non-finite stage,
+ * 2: I - h gamma W singular */
+static int rosw_attempt(SdContext *c, SdImplicit *im, const double *y, const double *f0, double *k[4],
+                        double h, int nx, int ny, double *y1, double *yt, double *fs, double *err) {
+    const SdOptions *o = c->opt;
+    double e2 = 0.0;
+    int i, j, s;
+    for (i = 0; i < nx * nx; ++i) im->lu[i] = -h * RG * im->w[i];
+    for (i = 0; i < nx; ++i) im->lu[i * nx + i] += 1.0;
+    if (lu_factor(nx, im->lu, im->piv)) return 2;
+    for (s = 0; s < 4; ++s) {
+        const double *fstage = f0;
+        if (s > 0) {
+            for (i = 0; i < ny; ++i) {
+                double acc = y[i];
+                for (j = 0; j < s; ++j) acc += RA[s][j] * k[j][i];
+                yt[i] = acc;
+            }
+            if (rhs(c, yt, fs, NULL, NULL, NULL, NULL, NULL)) return 1;
+            fstage = fs;
+        }
+        /* gs = sum_j gamma_sj k_j (x part), then k_s = (I - h gamma W)^-1 h (f + W gs) */
+        for (i = 0; i < nx; ++i) {
+            double acc = 0.0;
+            for (j = 0; j < s; ++j) acc += RGAM[s][j] * k[j][i];
+            im->v[i] = acc;
+        }
+        for (i = 0; i < nx; ++i) {
+            double acc = fstage[i];
+            if (s > 0) for (j = 0; j < nx; ++j) acc += im->w[i * nx + j] * im->v[j];
+            k[s][i] = h * acc;
+        }
+        lu_solve(nx, im->lu, im->piv, k[s]);
+        for (i = nx; i < ny; ++i) k[s][i] = h * fstage[i];  /* quadratures: explicit (W block 0) */
+    }
+    for (i = 0; i < ny; ++i) {
+        double sc, e;
+        y1[i] = y[i] + RB[0] * k[0][i] + RB[1] * k[1][i] + RB[2] * k[2][i] + RB[3] * k[3][i];
+        sc = o->atol + o->rtol * fmax(fabs(y[i]), fabs(y1[i]));
+        e = ((RB[0] - RBH[0]) * k[0][i] + (RB[1] - RBH[1]) * k[1][i] + (RB[2] - RBH[2]) * k[2][i] +
+             (RB[3] - RBH[3]) * k[3][i]) / sc;
+        e2 += e * e;
+    }
+    *err = sqrt(e2 / ny);
+    if (!isfinite(*err)) *err = 1e10;
+    return 0;
+}
+
+static int run(const SdOptions *opt, SdImplicit *im, const double *x0, const double *p,
+               const double *quat_ref, const double *axes, const double *latch_on,
+               const double *latch_off, int n_out, const double *t_out, double *x_out,
+               double *quad_out, double *tau_c_out, double *tau_f_out, double *tau_l_out,
+               double *wrench_out, double *held_out, SdSummary *s, double *fail_x, char *msg,
+               int msg_len) {
     const int nx = opt->n_x, nh = opt->n_h, ny = nx + SD_NQUAD;
     double y[SD_MAXY], y1[SD_MAXY], yt[SD_MAXY], k1[SD_MAXY], k2[SD_MAXY], k3[SD_MAXY],
         k4[SD_MAXY], k5[SD_MAXY], k6[SD_MAXY], k7[SD_MAXY], rc[5 * SD_MAXY];
+    double *kd[7], *kr[4];
     double wrench[6 * SD_MAXH], hold[3 * SD_MAXH], t = 0.0, h, err_old = 1e-4, residual = 0.0;
     double next_sample = opt->sample_time > 0.0 ? 0.0 : INFINITY;
     long sample_index = 1;  /* next_sample = sample_index * sample_time, without summed round-off */
     int i, j = 0, k, status, last;
+    int stiff = opt->method == SD_METHOD_ROSW;  /* the method of the next step: 0 DOPRI5, 1 ROS34PW2 */
+    int stiff_count = 0, nonstiff_count = 0;
     SdContext c;
+    kd[0] = k1; kd[1] = k2; kd[2] = k3; kd[3] = k4; kd[4] = k5; kd[5] = k6; kd[6] = k7;
+    kr[0] = k2; kr[1] = k3; kr[2] = k4; kr[3] = k5;
     memset(&c, 0, sizeof c);
-    memset(s, 0, sizeof *s);
     c.opt = opt; c.p = p; c.quat_ref = quat_ref; c.axes = axes; c.mode = opt->control_mode;
-    if (nx > SD_MAXX || nh > SD_MAXH) { snprintf(msg, (size_t)msg_len, "model too large"); return 1; }
-    {
-        casadi_int sz_arg, sz_res, sz_iw, sz_w;
-        forward_dynamics_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
-        if (sz_arg > SD_SZ_ARG || sz_res > SD_SZ_RES || sz_iw > SD_SZ_IW || sz_w > SD_SZ_W) {
-            snprintf(msg, (size_t)msg_len, "work arrays of forward_dynamics exceed the runtime's");
-            return 1;
-        }
-    }
+    c.evaluations = &s->evaluations;
     for (k = 0; k < nh; ++k) { s->latch_time[k] = -1.0; s->min_margin[k] = INFINITY; }
     memcpy(y, x0, nx * sizeof(double));
     for (i = nx; i < ny; ++i) y[i] = 0.0;
@@ -239,8 +432,8 @@ int sd_simulate(const SdOptions *opt, const double *x0, const double *p, const d
         ++j;
     }
     while (t < opt->t_end) {
-        double err = 0.0, fac, h_eff;
-        if (opt->cancel && *opt->cancel) { fail(s, t, y, nx, fail_x, msg, msg_len, "cancelled"); s->evaluations = c.evaluations; return 3; }
+        double err = 0.0, fac, h_eff, stiff_ratio = 0.0;
+        if (opt->cancel && *opt->cancel) { fail(s, t, y, nx, fail_x, msg, msg_len, "cancelled"); return 3; }
         if (s->steps >= opt->max_steps) { fail(s, t, y, nx, fail_x, msg, msg_len, "maximum number of steps reached"); return 1; }
         h_eff = fmin(h, opt->h_max);
         last = 0;
@@ -250,45 +443,41 @@ int sd_simulate(const SdOptions *opt, const double *x0, const double *p, const d
             fail(s, t, y, nx, fail_x, msg, msg_len, "step size fell below h_min (stiffness or a discontinuity)");
             return 1;
         }
-        for (i = 0; i < ny; ++i) yt[i] = y[i] + h_eff * A21 * k1[i];
-        status = rhs(&c, yt, k2, NULL, NULL, NULL, NULL, NULL);
-        for (i = 0; !status && i < ny; ++i) yt[i] = y[i] + h_eff * (A31 * k1[i] + A32 * k2[i]);
-        if (!status) status = rhs(&c, yt, k3, NULL, NULL, NULL, NULL, NULL);
-        for (i = 0; !status && i < ny; ++i) yt[i] = y[i] + h_eff * (A41 * k1[i] + A42 * k2[i] + A43 * k3[i]);
-        if (!status) status = rhs(&c, yt, k4, NULL, NULL, NULL, NULL, NULL);
-        for (i = 0; !status && i < ny; ++i)
-            yt[i] = y[i] + h_eff * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i]);
-        if (!status) status = rhs(&c, yt, k5, NULL, NULL, NULL, NULL, NULL);
-        for (i = 0; !status && i < ny; ++i)
-            yt[i] = y[i] + h_eff * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i]);
-        if (!status) status = rhs(&c, yt, k6, NULL, NULL, NULL, NULL, NULL);
-        for (i = 0; !status && i < ny; ++i)
-            y1[i] = y[i] + h_eff * (A71 * k1[i] + A73 * k3[i] + A74 * k4[i] + A75 * k5[i] + A76 * k6[i]);
-        if (!status) status = rhs(&c, y1, k7, wrench, NULL, NULL, NULL, &residual);
+        if (stiff && im->age < 0) {
+            if (form_w(&c, im, y, k1, nx, ny, yt, k7)) {
+                fail(s, t, y, nx, fail_x, msg, msg_len, "non-finite derivative while forming the W matrix");
+                return 1;
+            }
+            s->jacobians++;
+        }
+        if (stiff) {
+            status = rosw_attempt(&c, im, y, k1, kr, h_eff, nx, ny, y1, yt, k6, &err);
+            if (status == 2) { fail(s, t, y, nx, fail_x, msg, msg_len, "I - h gamma W is singular"); return 1; }
+            if (!status && err <= 1.0) status = rhs(&c, y1, k7, wrench, NULL, NULL, NULL, &residual);  /* f(y1): the next k1 */
+        } else {
+            status = dopri_attempt(&c, y, kd, h_eff, nx, ny, y1, yt, wrench, &residual, &err, &stiff_ratio);
+        }
         if (status) {  /* a non-finite stage: retry with a much smaller step */
             s->rejected++;
             h = 0.1 * h_eff;
+            if (stiff && im->age > 0) im->age = -1;
             if (h < opt->h_min) { fail(s, t, y, nx, fail_x, msg, msg_len, "non-finite derivative; step size fell below h_min"); return 1; }
             continue;
         }
-        for (i = 0; i < ny; ++i) {
-            double sc = opt->atol + opt->rtol * fmax(fabs(y[i]), fabs(y1[i]));
-            double e = h_eff * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]) / sc;
-            err += e * e;
-        }
-        err = sqrt(err / ny);
-        if (!isfinite(err)) err = 1e10;
-        if (err > 1.0) {  /* reject */
+        if (err > 1.0) {  /* reject; a W-method step with an aged W retries with a fresh one first */
             s->rejected++;
-            h = h_eff * fmax(0.2, 0.9 * pow(err, -0.2));
+            if (stiff && im->age > 0) { im->age = -1; h = h_eff; continue; }
+            h = h_eff * fmax(0.2, 0.9 * pow(err, stiff ? -1.0 / 3.0 : -0.2));
             continue;
         }
-        /* accept: dense output coefficients, then outputs inside (t, t + h_eff] */
+        /* accept: dense output coefficients (DOPRI5's 4th-order form; Hermite cubic for ROS34PW2),
+         * then outputs inside (t, t + h_eff] */
         for (i = 0; i < ny; ++i) {
             double ydiff = y1[i] - y[i], bspl = h_eff * k1[i] - ydiff;
             rc[i] = y[i]; rc[ny + i] = ydiff; rc[2 * ny + i] = bspl;
             rc[3 * ny + i] = ydiff - h_eff * k7[i] - bspl;
-            rc[4 * ny + i] = h_eff * (D1 * k1[i] + D3 * k3[i] + D4 * k4[i] + D5 * k5[i] + D6 * k6[i] + D7 * k7[i]);
+            rc[4 * ny + i] = stiff ? 0.0
+                : h_eff * (D1 * k1[i] + D3 * k3[i] + D4 * k4[i] + D5 * k5[i] + D6 * k6[i] + D7 * k7[i]);
         }
         /* latch crossings on the dense output (bisection on the interpolant) */
         for (k = 0; k < nh; ++k) {
@@ -330,6 +519,7 @@ int sd_simulate(const SdOptions *opt, const double *x0, const double *p, const d
             for (i = SD_X_QUAT; i < SD_X_QUAT + 4; ++i) y[i] /= qn;
         }
         s->steps++;
+        if (stiff) s->steps_stiff++;
         if (opt->progress_t) *opt->progress_t = t;
         track_loads(opt, axes, wrench, s, hold);
         if (residual > s->peak_friction_residual) s->peak_friction_residual = residual;
@@ -345,11 +535,72 @@ int sd_simulate(const SdOptions *opt, const double *x0, const double *p, const d
             if (rhs(&c, y, k7, NULL, NULL, NULL, NULL, NULL)) { fail(s, t, y, nx, fail_x, msg, msg_len, "non-finite derivative"); return 1; }
         }
         memcpy(k1, k7, ny * sizeof(double));
-        fac = 0.9 * pow(err, -0.7 / 5.0) * pow(err_old, 0.4 / 5.0);  /* PI step control */
+        if (stiff) {
+            fac = 0.9 * pow(err, -0.7 / 3.0) * pow(err_old, 0.4 / 3.0);
+            if (++im->age >= SD_W_MAX_AGE) im->age = -1;
+        } else {
+            fac = 0.9 * pow(err, -0.7 / 5.0) * pow(err_old, 0.4 / 5.0);  /* PI step control */
+        }
         fac = fmin(5.0, fmax(0.2, fac));
         err_old = fmax(err, 1e-4);
         if (last != 2 || h_eff >= h) h = h_eff * fac;
+        if (opt->method == SD_METHOD_AUTO) {  /* the switch (see the file's head) */
+            if (!stiff) {
+                if (stiff_ratio > SD_STIFF_RATIO) { nonstiff_count = 0; ++stiff_count; }
+                else if (++nonstiff_count >= 6) stiff_count = 0;
+                if (stiff_count >= SD_STIFF_COUNT) {
+                    stiff = 1; stiff_count = nonstiff_count = 0; im->age = -1; s->switches++;
+                }
+            } else {
+                if (h * im->radius < SD_BACK_RATIO) ++nonstiff_count; else nonstiff_count = 0;
+                if (nonstiff_count >= SD_NONSTIFF_COUNT) {
+                    stiff = 0; stiff_count = nonstiff_count = 0; s->switches++;
+                }
+            }
+        }
     }
-    s->evaluations = c.evaluations;
     return 0;
+}
+
+/*
+ * Returns 0 on success, 1 on failure, 3 when cancelled through opt->cancel (message, fail_t and
+ * fail_x filled for 1 and 3; the summary holds what was tracked up to then).
+ * Outputs at t_out[j] (increasing, within [0, t_end]): x_out (n_out x n_x), quad_out
+ * (n_out x SD_NQUAD), tau_c_out (n_out x 3), tau_f_out, tau_l_out (n_out x n_h), wrench_out
+ * (n_out x 6 n_h), held_out (n_out x 3 n_h: per hinge |F_r|, then |F_a|, then |M_b|, each the
+ * largest over the accepted steps since the previous output sample and the sample itself, so
+ * that impacts shorter than the output spacing are not lost between samples).
+ */
+int sd_simulate(const SdOptions *opt, const double *x0, const double *p, const double *quat_ref,
+                const double *axes, const double *latch_on, const double *latch_off, int n_out,
+                const double *t_out, double *x_out, double *quad_out, double *tau_c_out,
+                double *tau_f_out, double *tau_l_out, double *wrench_out, double *held_out, SdSummary *s,
+                double *fail_x, char *msg, int msg_len) {
+    const int nx = opt->n_x, nh = opt->n_h;
+    SdImplicit im;
+    void *block;
+    int status;
+    memset(s, 0, sizeof *s);
+    if (nx > SD_MAXX || nh > SD_MAXH) { snprintf(msg, (size_t)msg_len, "model too large"); return 1; }
+    if (opt->method != SD_METHOD_DOPRI5 && opt->method != SD_METHOD_ROSW && opt->method != SD_METHOD_AUTO) {
+        snprintf(msg, (size_t)msg_len, "unknown integration method %d", opt->method);
+        return 1;
+    }
+    {
+        casadi_int sz_arg, sz_res, sz_iw, sz_w;
+        forward_dynamics_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
+        if (sz_arg > SD_SZ_ARG || sz_res > SD_SZ_RES || sz_iw > SD_SZ_IW || sz_w > SD_SZ_W) {
+            snprintf(msg, (size_t)msg_len, "work arrays of forward_dynamics exceed the runtime's");
+            return 1;
+        }
+    }
+    block = malloc(sizeof(double) * (size_t)(2 * nx * nx + 2 * nx) + sizeof(int) * (size_t)nx);
+    if (!block) { snprintf(msg, (size_t)msg_len, "out of memory for the W matrix (%d states)", nx); return 1; }
+    im.w = (double *)block; im.lu = im.w + nx * nx; im.v = im.lu + nx * nx; im.fx = im.v + nx;
+    im.piv = (int *)(im.fx + nx);
+    im.age = -1; im.radius = 0.0;
+    status = run(opt, &im, x0, p, quat_ref, axes, latch_on, latch_off, n_out, t_out, x_out, quad_out,
+                 tau_c_out, tau_f_out, tau_l_out, wrench_out, held_out, s, fail_x, msg, msg_len);
+    free(block);
+    return status;
 }
