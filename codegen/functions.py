@@ -14,7 +14,8 @@ How they are computed
 ---------------------
 ``forward_dynamics`` and ``implicit_dynamics`` are the O(n) recursions of
 :mod:`codegen.recursive_dynamics` (articulated-body forward dynamics with the friction loop closed
-by chord-Newton articulated sweeps; recursive Newton-Euler for the residual), so their generated
+by chord-Newton articulated sweeps, or by substitution for laws whose registry entry says so;
+recursive Newton-Euler for the residual), so their generated
 code grows linearly with the panel count; ``mass_matrix`` is the composite-rigid-body algorithm
 (O(n) composite inertias, then the n_u^2 entries). ``energy`` and ``momentum`` are the SymPy
 expressions of the model. The dense Kane forward dynamics (``build_kane_forward_dynamics``) is not
@@ -40,17 +41,20 @@ import casadi as ca
 
 from solardeploy.codegen.control_laws import build_attitude_error, build_controller, build_pd_controller
 from solardeploy.codegen.layout import StateLayout
-from solardeploy.codegen.recursive_dynamics import NEWTON_STEPS as LOOP_NEWTON_STEPS
 from solardeploy.codegen.recursive_dynamics import (
+    FIXED_POINT_PASSES,
     ArticulatedChain,
     bus_rates,
     closed_friction_loop,
     composite_mass_matrix,
     factor_spd,
+    fixed_point_friction_loop,
     inverse_dynamics,
     solve_factored,
 )
+from solardeploy.codegen.recursive_dynamics import NEWTON_STEPS as LOOP_NEWTON_STEPS
 from solardeploy.codegen.sympy_to_casadi import SxTranslator
+from solardeploy.modeling.friction_laws import friction_law
 from solardeploy.modeling.model import SymbolicModel
 from solardeploy.modeling.topology import build_topology
 
@@ -68,7 +72,10 @@ def recursive_forward_dynamics(b: _Builder, law: Callable[[ca.SX], ca.SX],
     chain = ArticulatedChain(build_topology(model.params), b.tr, b.theta(), theta_dot, v, omega)
     applied = b.tr.matrix(model.hinge_torque)
     rigid = chain.solve(applied, (ca.SX.zeros(3, 1), b.tau_c), with_velocity_terms=True)
-    loop = closed_friction_loop(chain, rigid, law, law_gradient, scale, LOOP_NEWTON_STEPS)
+    if friction_law(model.friction_law).friction_loop == "fixed_point":
+        loop = fixed_point_friction_loop(chain, rigid, law, scale, FIXED_POINT_PASSES)
+    else:
+        loop = closed_friction_loop(chain, rigid, law, law_gradient, scale, LOOP_NEWTON_STEPS)
     u_dot = ca.vertcat(bus_rates(loop.u_dot, v, omega), loop.u_dot[6:])
     return u_dot, loop.wrench, loop.tau_friction, loop.residual
 

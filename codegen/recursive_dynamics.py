@@ -37,6 +37,10 @@ matrix or dense mass-matrix factorisation appears. Measured contraction of plain
 substitution: 4e-3 (Stribeck) and up to 0.1 (LuGre transients, where sigma1 z_dot makes mu ~ 1);
 the chord steps (``NEWTON_STEPS``) reach a relative residual below 1e-12 at random, near-stick
 and latch-impact states for both laws (tests), and ``friction_residual`` reports it per call.
+For a law whose coefficient cannot exceed mu_static (Stribeck) the contraction is small enough
+that plain substitution (:func:`fixed_point_friction_loop`, ``FIXED_POINT_PASSES`` passes of L,
+no Newton matrix) reaches the same accuracy with 10 % fewer instructions; the law registry says
+which loop a law takes (``FrictionLaw.friction_loop``).
 """
 
 from __future__ import annotations
@@ -52,6 +56,12 @@ from solardeploy.modeling.topology import Topology
 #: chord-Newton steps of the friction loop after T_0 = law(W0): with 2, Stribeck runs reach 1.7e-11
 #: (the C example's RK4 deployment) and LuGre random states 3e-10; with 3 both stay below 1e-12
 NEWTON_STEPS = 3
+#: passes of L after T_0 = law(W0) in the fixed-point loop (laws with friction_loop = "fixed_point"):
+#: the error falls by the contraction c per pass, about c^(passes + 1) relative; measured against
+#: the Kane form at 1, 3 and 5 panels: 4 passes reach 3e-11 (1.6e-10 with mu five times the
+#: reference's), 5 passes 2e-13 (2e-12 with mu x 5); each pass costs about a tenth of the whole
+#: forward_dynamics, a Newton matrix (NewtonSweep) about a fifth
+FIXED_POINT_PASSES = 5
 
 Vec = ca.SX  # 3 x 1
 Mat = ca.SX  # 3 x 3
@@ -531,5 +541,19 @@ def closed_friction_loop(chain: ArticulatedChain, rigid: RecursionResult,
     for _ in range(newton_steps):
         delta, change = sweep.step(tf - law(wrench))
         tf, u_dot, wrench = tf + delta, u_dot + change.u_dot, wrench + change.wrench
+    residual = ca.norm_inf(tf - law(wrench)) / (ca.norm_inf(tf) + scale + 1e-300)
+    return FrictionLoopSolution(u_dot, wrench, tf, residual)
+
+
+def fixed_point_friction_loop(chain: ArticulatedChain, rigid: RecursionResult,
+                              law: Callable[[ca.SX], ca.SX], scale: ca.SX, passes: int) -> FrictionLoopSolution:
+    """Solve T = law(W0 + L(T)) by substitution: T_0 = law(W0), then ``passes`` times
+    T_k+1 = law(W0 + L(T_k)); the returned motion and wrenches are the exact rigid-body motion for
+    the returned T (one more pass of L), and T - law(W) the relative ``residual``."""
+    tf = law(rigid.wrench)
+    for _ in range(passes):
+        tf = law(rigid.wrench + chain.solve(tf, None, with_velocity_terms=False).wrench)
+    response = chain.solve(tf, None, with_velocity_terms=False)
+    u_dot, wrench = rigid.u_dot + response.u_dot, rigid.wrench + response.wrench
     residual = ca.norm_inf(tf - law(wrench)) / (ca.norm_inf(tf) + scale + 1e-300)
     return FrictionLoopSolution(u_dot, wrench, tf, residual)

@@ -30,6 +30,10 @@ class FrictionLaw:
     parameters: tuple[str, ...]  #: [friction] keys only this law uses
     zero_friction: tuple[str, ...]  #: parameters that, all set to 0, make the torque vanish
     coefficient: Callable[[Any, Any, Any], tuple[Any, Any]]
+    #: how forward_dynamics closes the loop T = law(W(T)) (codegen/recursive_dynamics.py):
+    #: "fixed_point" where mu does not exceed mu_static (the loop contracts by r_p mu dN/dW, 4e-3
+    #: measured), "newton" where it can approach 1 (LuGre's sigma1 z_dot: contraction up to 0.1)
+    friction_loop: str = "newton"
 
     def bristle_states(self, n_hinges: int) -> int:
         return n_hinges if self.has_bristles else 0
@@ -50,7 +54,7 @@ def _lugre(s: Any, z: Any, params: Any) -> tuple[Any, Any]:
 FRICTION_LAWS: dict[str, FrictionLaw] = {law.name: law for law in (
     FrictionLaw("stribeck", "memoryless Stribeck curve times tanh(s / tanh_velocity)", False,
                 ("tanh_velocity",), ("friction.mu_static", "friction.mu_dynamic", "friction.viscous"),
-                _stribeck),
+                _stribeck, friction_loop="fixed_point"),
     FrictionLaw("lugre", "LuGre bristle model (one bristle deflection per hinge)", True,
                 ("sigma0", "sigma1"), ("friction.sigma0", "friction.sigma1", "friction.viscous"),
                 _lugre),

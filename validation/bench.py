@@ -7,7 +7,8 @@ Sections (a section whose tool is missing fails the run, naming what is missing)
 - C speed: ns per call of forward_dynamics with the friction loop, of the articulated-body
   recursion alone (rigid_dynamics) and of the dense Kane forms they replaced, from one C harness,
   against Pinocchio's aba on the same tree timed by a C++ harness, all at -O3 -march=native;
-- simulation: scenario (4) wall time in-process, the default four-scenario CLI run (plots
+- simulation: scenario (4) wall time in-process (the default method and tolerance against DOPRI5
+  at the former default, with steps and the results' change), the default four-scenario CLI run (plots
   included) as a fresh process, and MuJoCo stepping the frictionless tree for 40 s at 1e-4 s;
 - tuning: the ratio of one cost+gradient evaluation to one cost evaluation (2, 6, 10 parameters),
   and a whole default ``solardeploy tune`` run as a fresh process;
@@ -159,14 +160,43 @@ def bench_c_speed(results: dict, calls: int) -> None:
 
 
 def bench_simulation(results: dict) -> None:
-    from solardeploy.runtime.scenarios import SCENARIOS, run_scenario
+    """Scenario (4), 40 s, in-process: the default (auto at its tolerance) against DOPRI5 at the
+    former default rtol 1e-8 and at the same tolerance, interleaved, best of five each; steps,
+    right-hand sides and the change of latch times and peak attitude against DOPRI5 at 1e-10."""
+    from solardeploy.pipeline import ensure_model
+    from solardeploy.runtime.integrate import IntegratorOptions
+    from solardeploy.runtime.metrics import derived_series, summary
+    from solardeploy.runtime.scenarios import SCENARIOS, run_scenario, scenario_parameters
 
     cfg = load_config()
+    model = ensure_model(cfg)
+    sc = SCENARIOS["friction_fuzzy"]
+    p = scenario_parameters(cfg, model, sc)
+    default = IntegratorOptions()
+    runs = {"default": default, "dopri5_rtol1e-8": IntegratorOptions(rtol=1e-8, atol=1e-10, method="dopri5"),
+            "dopri5_default_rtol": IntegratorOptions(rtol=default.rtol, atol=default.atol, method="dopri5")}
     run_scenario(cfg, SCENARIOS["free"])  # builds/loads the library outside the timing
-    walls = []
-    for _ in range(3):
-        walls.append(run_scenario(cfg, SCENARIOS["friction_fuzzy"]).wall_time)
-    results["scenario4_wall_s"] = min(walls)
+    walls: dict[str, list[float]] = {name: [] for name in runs}
+    last = {}
+    for _ in range(5):
+        for name, options in runs.items():
+            last[name] = run_scenario(cfg, sc, options)
+            walls[name].append(last[name].wall_time)
+    ref_tr = run_scenario(cfg, sc, IntegratorOptions(rtol=1e-10, atol=1e-12, method="dopri5"))
+    ref = summary(model, p, ref_tr, derived_series(model, p, ref_tr))
+    for name, tr in last.items():
+        d = summary(model, p, tr, derived_series(model, p, tr))
+        results[f"scenario4_{name}"] = {
+            "method": runs[name].method, "rtol": runs[name].rtol, "wall_s": min(walls[name]),
+            "steps": tr.steps, "steps_ros34pw2": tr.steps_stiff, "rejected": tr.rejected,
+            "rhs_evaluations": tr.evaluations, "w_matrices": tr.jacobians, "switches": tr.switches,
+            "latch_time_change_s": float(np.max(np.abs(np.subtract(d["first_latch_time_s"],
+                                                                   ref["first_latch_time_s"])))),
+            "peak_attitude_change_deg": float(np.max(np.abs(np.subtract(d["peak_attitude_deg"],
+                                                                        ref["peak_attitude_deg"]))))}
+    best = {name: min(w) for name, w in walls.items()}
+    results["scenario4_wall_s"] = best["default"]
+    results["ratio_scenario4_default_over_dopri5_rtol1e-8"] = best["default"] / best["dopri5_rtol1e-8"]
     with tempfile.TemporaryDirectory() as tmp:
         results["simulate_cli_default_s"] = _timed_process(
             [sys.executable, "-m", "solardeploy", "simulate", "--out", tmp])

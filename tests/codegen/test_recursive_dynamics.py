@@ -156,3 +156,29 @@ def test_generation_needs_no_kane_equations():
             assert np.array_equal(np.array(a), np.array(b)), name
     with pytest.raises(ValueError, match="without Kane"):
         build_kane_forward_dynamics(lean)
+
+
+def test_fixed_point_loop_keeps_its_accuracy_with_five_times_the_friction():
+    """The Stribeck law's substitution loop (FrictionLaw.friction_loop) contracts by r_p mu dN/dW:
+    with mu_static and mu_dynamic five times the reference's it still equals the Kane form to
+    1e-10 at every regime (measured 2e-12), the margin its pass count was chosen for."""
+    from solardeploy.modeling.friction_laws import friction_law
+
+    assert friction_law("stribeck").friction_loop == "fixed_point"
+    assert friction_law("lugre").friction_loop == "newton"
+    model, fns, kane = _pair(3, "stribeck")
+    cfg = config_for(3, "stribeck")
+    p = model.params.values(cfg)
+    for name in ("friction.mu_static", "friction.mu_dynamic"):
+        p[model.params.index[name]] *= 5.0
+    n = model.n_hinges
+    rng = np.random.default_rng(11)
+    for regime in REGIMES:
+        for _ in range(4):
+            x, tau_c = _regime_state(rng, cfg, n, "stribeck", regime)
+            x_dot, wrench, tf, residual, _ = (np.array(v) for v in fns["forward_dynamics"](x, tau_c, p))
+            u_dot_ref, wrench_ref, tf_ref, _ = (np.array(v) for v in kane(x, tau_c, p))
+            assert _rel(x_dot[7 + n:13 + 2 * n].ravel(), u_dot_ref.ravel()) < 1e-10, regime
+            assert _rel(wrench, wrench_ref) < 1e-10, regime
+            assert _rel(tf, tf_ref) < 1e-10, regime
+            assert float(residual.item()) < 1e-10, regime

@@ -27,6 +27,9 @@ from solardeploy.runtime.scenarios import SCENARIOS, run_scenario
 
 PACKAGE = Path(solardeploy.__file__).resolve().parent
 STUCK = "[friction]\nmu_static = 1000.0\nmu_dynamic = 1000.0\n"  # the hinges never break away
+#: DOPRI5 through a stick that never breaks: at its stability limit, about 1e5 steps per second of
+#: deployment, so these runs take minutes (the default integrator finishes them in milliseconds)
+SLOW = ("--method", "dopri5")
 PROBE_C = "double probe_twice(double x) { return 2.0 * x; }\n"
 
 
@@ -139,7 +142,7 @@ def test_stuck_friction_reports_unlatched_hinges_within_budget_and_keeps_finishe
     (tmp_path / "stuck.toml").write_text(STUCK)
     t0 = time.perf_counter()
     proc = _solardeploy("simulate", "--config", "stuck.toml", "--scenario", "free", "friction",
-                        "--no-plots", "--max-wall", "3", "--out", "out", cwd=tmp_path)
+                        "--no-plots", "--max-wall", "3", "--out", "out", *SLOW, cwd=tmp_path)
     out, err = proc.communicate(timeout=120)
     elapsed = time.perf_counter() - t0
     assert proc.returncode == 1
@@ -157,7 +160,7 @@ def test_stuck_friction_reports_unlatched_hinges_within_budget_and_keeps_finishe
 
 def test_ctrl_c_stops_within_two_seconds_with_130_and_leaves_no_process(tmp_path):
     (tmp_path / "stuck.toml").write_text(STUCK)
-    proc = _solardeploy("simulate", "--config", "stuck.toml", "--out", "out", cwd=tmp_path,
+    proc = _solardeploy("simulate", "--config", "stuck.toml", "--out", "out", *SLOW, cwd=tmp_path,
                         start_new_session=True)
     time.sleep(4.0)  # inside the C integration of the stuck scenarios
     assert proc.poll() is None
@@ -197,7 +200,7 @@ def test_an_interrupted_run_into_an_old_folder_is_detectable(tmp_path):
     assert read_run(tmp_path / "out")["status"] == "complete"
     (tmp_path / "stuck.toml").write_text(STUCK)
     second = _solardeploy("simulate", "--config", "stuck.toml", "--scenario", "friction", "--no-plots",
-                          "--out", "out", cwd=tmp_path, start_new_session=True)
+                          "--out", "out", *SLOW, cwd=tmp_path, start_new_session=True)
     time.sleep(4.0)
     os.killpg(second.pid, signal.SIGKILL)  # not even a chance to clean up
     second.wait(timeout=30)

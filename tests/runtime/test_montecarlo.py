@@ -43,7 +43,8 @@ relative = true
 """
 
 
-def _spec(cfg, text: str | None = None, tmp_path: Path | None = None, seed: int = 3, max_wall: float = 60.0):
+def _spec(cfg, text: str | None = None, tmp_path: Path | None = None, seed: int = 3, max_wall: float = 60.0,
+          options: IntegratorOptions | None = None):
     model = ensure_model(cfg)
     if text is None:
         dispersions = load_dispersions(None, model.parameter_names)
@@ -51,8 +52,8 @@ def _spec(cfg, text: str | None = None, tmp_path: Path | None = None, seed: int 
         path = tmp_path / "d.toml"
         path.write_text(text)
         dispersions = load_dispersions(path, model.parameter_names)
-    spec = SweepSpec(cfg.to_dict(), tuple(dispersions), "friction", IntegratorOptions(), seed, max_wall,
-                     ensure_model)
+    spec = SweepSpec(cfg.to_dict(), tuple(dispersions), "friction", options or IntegratorOptions(), seed,
+                     max_wall, ensure_model)
     return spec, model
 
 
@@ -183,10 +184,14 @@ def test_statistics_equal_independent_computations(tmp_path):
 
 
 def test_runs_that_cannot_latch_are_recorded_and_the_sweep_goes_on(tmp_path):
+    """Hinges that never break away: DOPRI5 crawls at its stability limit through the stick
+    (1e5 steps a second of deployment), so every run meets its wall-clock budget and is recorded
+    as failed, with where the hinges stood; the sweep goes on. (The default integrator takes the
+    stick implicitly and finishes such a run in milliseconds: test_stuck_runs_complete_unlatched.)"""
     (tmp_path / "stuck.toml").write_text("[friction]\nmu_static = 1000.0\nmu_dynamic = 1000.0\n")
     cfg = load_config(tmp_path / "stuck.toml")
     spec, model = _spec(cfg, '[dispersions."panel.mass"]\ndistribution = "uniform"\nlow = -0.01\nhigh = 0.01\n'
-                        'relative = true\n', tmp_path, max_wall=1.0)
+                        'relative = true\n', tmp_path, max_wall=1.0, options=IntegratorOptions(method="dopri5"))
     records = run_sweep(spec, 3, tmp_path / "mc", "serial")
     assert sorted(records) == [0, 1, 2]
     for r in records.values():
@@ -194,6 +199,22 @@ def test_runs_that_cannot_latch_are_recorded_and_the_sweep_goes_on(tmp_path):
         assert "wall-clock budget of 1 s exceeded" in r["reason"] and "had not latched" in r["reason"]
     stats = statistics(list(records.values()), spec.dispersions, model.n_hinges, 2.0)
     assert stats["status"] == {"failed": 3} and stats["all_latched"]["count"] == 0
+
+
+def test_stuck_runs_complete_unlatched(tmp_path):
+    """The same stuck hinges under the default integrator: the runs complete (ROS34PW2 through the
+    stick), recorded as "not latched", and the statistics say that no hinge latched."""
+    (tmp_path / "stuck.toml").write_text("[friction]\nmu_static = 1000.0\nmu_dynamic = 1000.0\n")
+    cfg = load_config(tmp_path / "stuck.toml")
+    spec, model = _spec(cfg, '[dispersions."panel.mass"]\ndistribution = "uniform"\nlow = -0.01\nhigh = 0.01\n'
+                        'relative = true\n', tmp_path, max_wall=10.0)
+    records = run_sweep(spec, 3, tmp_path / "mc", "serial")
+    assert sorted(records) == [0, 1, 2]
+    stats = statistics(list(records.values()), spec.dispersions, model.n_hinges, 2.0)
+    assert stats["status"] == {"not latched": 3}  # complete runs, recorded as such
+    assert stats["all_latched"]["count"] == 0 and stats["all_latched"]["probability"] == 0.0
+    for r in records.values():
+        assert all(np.isnan(t) for t in r["outcomes"]["first_latch_time"])
 
 
 @pytest.mark.parametrize(("text", "message"), [

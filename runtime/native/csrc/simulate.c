@@ -92,18 +92,37 @@ static int attitude(SdContext *c, const double *x, double *e) {
     return attitude_error(c->arg, c->res, c->iw, c->w, 0);
 }
 
-static int control_torque(SdContext *c, const double *x, double *tau) {
+/* the control torque for the attitude error e and the rates of x */
+static int control_law(SdContext *c, const double *x, const double *e, double *tau) {
     int i;
-    double e[3];
     const double *omega = x + SD_X_OMEGA;
     if (c->mode == SD_MODE_NONE) { tau[0] = tau[1] = tau[2] = 0.0; return 0; }
-    if (attitude(c, x, e)) return 1;
     c->arg[0] = e; c->arg[1] = omega; c->arg[2] = c->p; c->res[0] = tau;
     if (c->mode == SD_MODE_PD) { if (pd_controller(c->arg, c->res, c->iw, c->w, 0)) return 1; }
     else if (c->mode == SD_MODE_FUZZY_SMOOTH) { if (controller_smooth(c->arg, c->res, c->iw, c->w, 0)) return 1; }
     else if (c->mode == SD_MODE_FUZZY) { if (controller(c->arg, c->res, c->iw, c->w, 0)) return 1; }
     else return 1;
     for (i = 0; i < 3; ++i) if (!isfinite(tau[i])) return 1;
+    return 0;
+}
+
+static int control_torque(SdContext *c, const double *x, double *tau) {
+    double e[3];
+    if (c->mode == SD_MODE_NONE) { tau[0] = tau[1] = tau[2] = 0.0; return 0; }
+    if (attitude(c, x, e)) return 1;
+    return control_law(c, x, e, tau);
+}
+
+/* x_dot alone (no quadratures) for the control torque tau: the W matrix's differences */
+static int dynamics(SdContext *c, const double *x, const double *tau, double *x_dot) {
+    double residual = 0.0;
+    int i;
+    c->arg[0] = x; c->arg[1] = tau; c->arg[2] = c->p;
+    c->res[0] = x_dot; c->res[1] = NULL; c->res[2] = NULL; c->res[3] = &residual; c->res[4] = NULL;
+    if (forward_dynamics(c->arg, c->res, c->iw, c->w, 0)) return 1;
+    (*c->evaluations)++;
+    if (!isfinite(residual)) return 2;
+    for (i = 0; i < c->opt->n_x; ++i) if (!isfinite(x_dot[i])) return 2;
     return 0;
 }
 
@@ -114,8 +133,9 @@ static int rhs(SdContext *c, const double *y, double *dy, double *wrench, double
     double tau[3], tau_f[SD_MAXH], tau_l[SD_MAXH], residual = 0.0, pf = 0.0, pl = 0.0, pc, a1, a2,
         e[3], e2;
     const double *omega = y + SD_X_OMEGA, *theta_dot = y + SD_X_THETA_DOT;
+    if (attitude(c, y, e)) return 1;
     if (c->holding) memcpy(tau, c->tau_hold, sizeof tau);
-    else if (control_torque(c, y, tau)) return 1;
+    else if (control_law(c, y, e, tau)) return 1;
     c->arg[0] = y; c->arg[1] = tau; c->arg[2] = c->p;
     c->res[0] = dy; c->res[1] = wrench; c->res[2] = tau_f; c->res[3] = &residual; c->res[4] = tau_l;
     if (forward_dynamics(c->arg, c->res, c->iw, c->w, 0)) return 1;
@@ -128,7 +148,6 @@ static int rhs(SdContext *c, const double *y, double *dy, double *wrench, double
     dy[nx + SD_Q_FRICTION_WORK] = pf; dy[nx + SD_Q_LATCH_WORK] = pl; dy[nx + SD_Q_CONTROL_WORK] = pc;
     dy[nx + SD_Q_CONTROL_ABS_INTEGRAL] = a1; dy[nx + SD_Q_CONTROL_SQUARE_INTEGRAL] = a2;
     dy[nx + SD_Q_CONTROL_ABS_POWER_INTEGRAL] = fabs(pc);
-    if (attitude(c, y, e)) return 1;
     e2 = e[0] * e[0] + e[1] * e[1] + e[2] * e[2];
     dy[nx + SD_Q_ERROR_SQUARE_INTEGRAL] = e2; dy[nx + SD_Q_ERROR_EIGHTH_POWER_INTEGRAL] = e2 * e2 * e2 * e2;
     for (i = 0; i < nx + SD_NQUAD; ++i) if (!isfinite(dy[i])) return 2;
@@ -254,20 +273,25 @@ static void lu_solve(int n, const double *a, const int *piv, double *b) {
     for (i = n - 1; i >= 0; --i) { double s = b[i]; for (j = i + 1; j < n; ++j) s -= a[i * n + j] * b[j]; b[i] = s / a[i * n + i]; }
 }
 
-/* W = d x_dot / d x at y by forward differences (f0 = f(y)), and the power-iteration estimate of
- * its spectral radius; 1 if a perturbed state gives a non-finite derivative both ways */
-static int form_w(SdContext *c, SdImplicit *im, const double *y, const double *f0, int nx, int ny,
-                  double *ywork, double *fwork) {
+/* W = d x_dot / d x at y by forward differences of the dynamics with the control torque held at
+ * its value at y (the controller's own derivative is left out: it is not stiff, and a W-method
+ * keeps its order for any W), and the power-iteration estimate of its spectral radius; 1 if a
+ * state gives a non-finite derivative (both ways for a perturbed one) */
+static int form_w(SdContext *c, SdImplicit *im, const double *y, int nx, double *ywork, double *fwork,
+                  double *f0) {
     int i, j, it;
-    double norm;
-    memcpy(ywork, y, ny * sizeof(double));
+    double norm, tau[3];
+    if (c->holding) memcpy(tau, c->tau_hold, sizeof tau);
+    else if (control_torque(c, y, tau)) return 1;
+    if (dynamics(c, y, tau, f0)) return 1;  /* at the projected y (the step's f(y) is not) */
+    memcpy(ywork, y, nx * sizeof(double));
     for (j = 0; j < nx; ++j) {
         double d = 1.4901161193847656e-08 * fmax(fabs(y[j]), 1e-3);
         ywork[j] = y[j] + d;
-        if (rhs(c, ywork, fwork, NULL, NULL, NULL, NULL, NULL)) {
+        if (dynamics(c, ywork, tau, fwork)) {
             d = -d;
             ywork[j] = y[j] + d;
-            if (rhs(c, ywork, fwork, NULL, NULL, NULL, NULL, NULL)) return 1;
+            if (dynamics(c, ywork, tau, fwork)) return 1;
         }
         d = ywork[j] - y[j];  /* the step actually represented */
         for (i = 0; i < nx; ++i) im->w[i * nx + j] = (fwork[i] - f0[i]) / d;
@@ -444,7 +468,7 @@ static int run(const SdOptions *opt, SdImplicit *im, const double *x0, const dou
             return 1;
         }
         if (stiff && im->age < 0) {
-            if (form_w(&c, im, y, k1, nx, ny, yt, k7)) {
+            if (form_w(&c, im, y, nx, yt, k7, k6)) {
                 fail(s, t, y, nx, fail_x, msg, msg_len, "non-finite derivative while forming the W matrix");
                 return 1;
             }
