@@ -128,3 +128,19 @@ def test_unknown_method_is_named():
     with pytest.raises(ValueError, match=r"integrator\.method = 'rk4': allowed dopri5, ros34pw2, auto"):
         IntegratorOptions(method="rk4").check()
     assert set(METHODS) == {"dopri5", "ros34pw2", "auto"}
+
+
+def test_unconverged_friction_loop_fails_the_run_by_name(tmp_path):
+    """mu_static = 3 (twenty times the reference's) with a drive spring strong enough to slide
+    against it: the loop's contraction exceeds what its passes solve, and the run fails naming the
+    friction loop and its parameters instead of integrating an unconverged friction torque."""
+    from solardeploy.runtime.integrate import IntegrationError
+
+    (tmp_path / "strong.toml").write_text("[friction]\nmu_static = 3.0\nmu_dynamic = 2.4\n"
+                                          "[springs]\nk_drive = 100.0\n")
+    cfg = load_config(tmp_path / "strong.toml")
+    with pytest.raises(IntegrationError, match=r"friction loop did not converge.*friction\.mu_static"):
+        run_scenario(cfg, SCENARIOS["friction"], IntegratorOptions(max_steps=100_000))
+    # the reference parameters stay far inside the bound
+    *_, tr, _, _ = _scenario("friction", "auto", IntegratorOptions().rtol)
+    assert tr.peak_friction_residual < 1e-12

@@ -42,6 +42,9 @@
  * from sd_model_tables.h, written by the runtime from the model's manifest and its quadrature table */
 #define SD_MAXX 256
 #define SD_MAXY (SD_MAXX + SD_NQUAD)
+/* the largest relative friction-loop residual a right-hand side is taken with (the generated loop
+ * reaches 1e-13 at the reference parameters and 4e-10 with mu_static three times theirs) */
+#define SD_MAX_FRICTION_RESIDUAL 1e-6
 
 typedef struct {
     double t_end, rtol, atol, h_init, h_max, h_min;
@@ -80,6 +83,7 @@ typedef struct {
     double tau_hold[3];
     int holding;
     long *evaluations;  /* the summary's count of right-hand sides */
+    int loop_unconverged;  /* a friction-loop residual above SD_MAX_FRICTION_RESIDUAL was met */
     /* work arrays of the generated functions */
     const casadi_real *arg[SD_SZ_ARG];  /* sized in sd_model_tables.h: the largest of the functions */
     casadi_real *res[SD_SZ_RES];
@@ -121,7 +125,7 @@ static int dynamics(SdContext *c, const double *x, const double *tau, double *x_
     c->res[0] = x_dot; c->res[1] = NULL; c->res[2] = NULL; c->res[3] = &residual; c->res[4] = NULL;
     if (forward_dynamics(c->arg, c->res, c->iw, c->w, 0)) return 1;
     (*c->evaluations)++;
-    if (!isfinite(residual)) return 2;
+    if (!(residual <= SD_MAX_FRICTION_RESIDUAL)) { c->loop_unconverged = 1; return 2; }
     for (i = 0; i < c->opt->n_x; ++i) if (!isfinite(x_dot[i])) return 2;
     return 0;
 }
@@ -140,7 +144,8 @@ static int rhs(SdContext *c, const double *y, double *dy, double *wrench, double
     c->res[0] = dy; c->res[1] = wrench; c->res[2] = tau_f; c->res[3] = &residual; c->res[4] = tau_l;
     if (forward_dynamics(c->arg, c->res, c->iw, c->w, 0)) return 1;
     (*c->evaluations)++;
-    if (!isfinite(residual)) return 2;  /* an unconverged friction loop is never taken as converged */
+    /* an unconverged friction loop is never taken as converged: the stage is rejected */
+    if (!(residual <= SD_MAX_FRICTION_RESIDUAL)) { c->loop_unconverged = 1; return 2; }
     for (i = 0; i < nh; ++i) { pf += tau_f[i] * theta_dot[i]; pl += tau_l[i] * theta_dot[i]; }
     pc = tau[0] * omega[0] + tau[1] * omega[1] + tau[2] * omega[2];
     a1 = fabs(tau[0]) + fabs(tau[1]) + fabs(tau[2]);
@@ -485,7 +490,14 @@ static int run(const SdOptions *opt, SdImplicit *im, const double *x0, const dou
             s->rejected++;
             h = 0.1 * h_eff;
             if (stiff && im->age > 0) im->age = -1;
-            if (h < opt->h_min) { fail(s, t, y, nx, fail_x, msg, msg_len, "non-finite derivative; step size fell below h_min"); return 1; }
+            if (h < opt->h_min) {
+                fail(s, t, y, nx, fail_x, msg, msg_len, c.loop_unconverged
+                     ? "the friction loop did not converge (relative residual above 1e-6) even for tiny steps: "
+                       "friction.mu_static, friction.mu_dynamic and friction.pin_radius set its contraction, "
+                       "and these are outside what the generated loop solves"
+                     : "non-finite derivative; step size fell below h_min");
+                return 1;
+            }
             continue;
         }
         if (err > 1.0) {  /* reject; a W-method step with an aged W retries with a fresh one first */
@@ -543,6 +555,7 @@ static int run(const SdOptions *opt, SdImplicit *im, const double *x0, const dou
             for (i = SD_X_QUAT; i < SD_X_QUAT + 4; ++i) y[i] /= qn;
         }
         s->steps++;
+        c.loop_unconverged = 0;  /* the message of a later failure is about that failure */
         if (stiff) s->steps_stiff++;
         if (opt->progress_t) *opt->progress_t = t;
         track_loads(opt, axes, wrench, s, hold);
