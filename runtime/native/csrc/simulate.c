@@ -249,6 +249,7 @@ typedef struct {
     int *piv;
     int age;        /* accepted steps since W was formed; -1: no W */
     double radius;  /* spectral radius estimate of W, 1/s */
+    double lu_h;    /* the step the LU factors are of; 0: none (W changed since) */
 } SdImplicit;
 
 /* LU with partial pivoting of the n x n row-major a in place; 1 if singular */
@@ -324,6 +325,7 @@ static int form_w(SdContext *c, SdImplicit *im, const double *y, int nx, double 
     }
     im->radius = norm;
     im->age = 0;
+    im->lu_h = 0.0;
     return 0;
 }
 
@@ -373,9 +375,13 @@ static int rosw_attempt(SdContext *c, SdImplicit *im, const double *y, const dou
     const SdOptions *o = c->opt;
     double e2 = 0.0;
     int i, j, s;
-    for (i = 0; i < nx * nx; ++i) im->lu[i] = -h * RG * im->w[i];
-    for (i = 0; i < nx; ++i) im->lu[i * nx + i] += 1.0;
-    if (lu_factor(nx, im->lu, im->piv)) return 2;
+    if (h != im->lu_h) {  /* the factors are kept while W and h are (h_max-bound steps) */
+        for (i = 0; i < nx * nx; ++i) im->lu[i] = -h * RG * im->w[i];
+        for (i = 0; i < nx; ++i) im->lu[i * nx + i] += 1.0;
+        im->lu_h = 0.0;
+        if (lu_factor(nx, im->lu, im->piv)) return 2;
+        im->lu_h = h;
+    }
     for (s = 0; s < 4; ++s) {
         const double *fstage = f0;
         if (s > 0) {
@@ -429,7 +435,7 @@ static int run(const SdOptions *opt, SdImplicit *im, const double *x0, const dou
     long sample_index = 1;  /* next_sample = sample_index * sample_time, without summed round-off */
     int i, j = 0, k, status, last;
     int stiff = opt->method == SD_METHOD_ROSW;  /* the method of the next step: 0 DOPRI5, 1 ROS34PW2 */
-    int stiff_count = 0, nonstiff_count = 0;
+    int stiff_count = 0, nonstiff_count = 0, rejected_in_row = 0;
     SdContext c;
     kd[0] = k1; kd[1] = k2; kd[2] = k3; kd[3] = k4; kd[4] = k5; kd[5] = k6; kd[6] = k7;
     kr[0] = k2; kr[1] = k3; kr[2] = k4; kr[3] = k5;
@@ -500,12 +506,13 @@ static int run(const SdOptions *opt, SdImplicit *im, const double *x0, const dou
             }
             continue;
         }
-        if (err > 1.0) {  /* reject; a W-method step with an aged W retries with a fresh one first */
+        if (err > 1.0) {  /* reject; a second rejection in a row with an aged W retries with a fresh one */
             s->rejected++;
-            if (stiff && im->age > 0) { im->age = -1; h = h_eff; continue; }
+            if (stiff && im->age > 0 && ++rejected_in_row >= 2) { im->age = -1; h = h_eff; continue; }
             h = h_eff * fmax(0.2, 0.9 * pow(err, stiff ? -1.0 / 3.0 : -0.2));
             continue;
         }
+        rejected_in_row = 0;
         /* accept: dense output coefficients (DOPRI5's 4th-order form; Hermite cubic for ROS34PW2),
          * then outputs inside (t, t + h_eff] */
         for (i = 0; i < ny; ++i) {
