@@ -144,3 +144,19 @@ def test_unconverged_friction_loop_fails_the_run_by_name(tmp_path):
     # the reference parameters stay far inside the bound
     *_, tr, _, _ = _scenario("friction", "auto", IntegratorOptions().rtol)
     assert tr.peak_friction_residual < 1e-12
+
+
+@pytest.mark.parametrize("name", ["free", "friction"])
+def test_latch_load_peaks_do_not_depend_on_the_step_spacing(name):
+    """The latch impacts peak between step ends; the runtime refines every local maximum of the
+    step-end loads on the dense output, so the peak radial load, axial load and bending moment per
+    hinge at the default tolerance equal DOPRI5's at rtol 1e-10 to 0.05 % (measured 2e-5; the
+    step-end values alone were 0.6 % low at rtol 1e-6 and 0.1 % low at 1e-8)."""
+    default = IntegratorOptions()
+    *_, tr, _, _ = _scenario(name, default.method, default.rtol)
+    *_, ref, _, _ = _scenario(name, "dopri5", 1e-10)
+    for peak in ("peak_radial", "peak_axial", "peak_bending"):
+        a, b = getattr(tr, peak), getattr(ref, peak)
+        assert np.max(np.abs(a - b) / b) < 5e-4, (peak, a, b)
+    # the held peaks of the samples carry the refined values: their maximum is the run's peak
+    assert np.array_equal(tr.radial_load_held.max(axis=0), tr.peak_radial)

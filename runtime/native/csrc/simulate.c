@@ -193,6 +193,67 @@ static void track_loads(const SdOptions *o, const double *axes, const double *wr
     for (k = 0; k < 3 * nh; ++k) if (loads[k] > hold[k]) hold[k] = loads[k];
 }
 
+/* dense output: y(theta) from the 5 continuous-extension vectors */
+static double dense(const double *r, int n, int i, double th) {
+    double th1 = 1.0 - th;
+    return r[i] + th * (r[n + i] + th1 * (r[2 * n + i] + th * (r[3 * n + i] + th1 * r[4 * n + i])));
+}
+
+/* the run's peak so far of load series k (hinge_loads' order) */
+static double run_peak(const SdSummary *s, int nh, int k) {
+    if (k < nh) return s->peak_radial[k];
+    if (k < 2 * nh) return s->peak_axial[k - nh];
+    return s->peak_bending[k - 2 * nh];
+}
+
+#define SD_PEAK_FRACTION 0.5   /* local maxima of the step-end loads above this part of the peak ... */
+#define SD_PEAK_ITERATIONS 10  /* ... are refined by this many golden-section steps (12 evaluations) */
+
+/* The loads on the dense output at time tau of the last two accepted steps (the earlier one over
+ * [ta, ta + ha] with coefficients rca, the later over [tb, tb + hb] with rcb), taken into the
+ * run's peaks and the held peaks like a step end's; load series k is returned in *value */
+static int loads_on_dense(SdContext *c, const double *axes, int ny, double tau, double ta, double ha,
+                          const double *rca, double tb, double hb, const double *rcb, double *yt,
+                          double *work, SdSummary *s, double *hold, int k, double *value) {
+    const int nh = c->opt->n_h;
+    const double *rc = tau < tb ? rca : rcb;
+    double th = tau < tb ? (tau - ta) / ha : (tau - tb) / hb, qn = 0.0, wrench[6 * SD_MAXH], loads[3 * SD_MAXH];
+    int i;
+    for (i = 0; i < ny; ++i) yt[i] = dense(rc, ny, i, th);
+    for (i = SD_X_QUAT; i < SD_X_QUAT + 4; ++i) qn += yt[i] * yt[i];
+    for (i = SD_X_QUAT; i < SD_X_QUAT + 4; ++i) yt[i] /= sqrt(qn);
+    if (rhs(c, yt, work, wrench, NULL, NULL, NULL, NULL)) return 1;
+    track_loads(c->opt, axes, wrench, s, hold);
+    hinge_loads(nh, axes, wrench, loads);
+    *value = loads[k];
+    return 0;
+}
+
+/* The latch impacts last milliseconds and peak between step ends: where load series k of the
+ * step ends has a local maximum at tb (the end of the earlier of the last two steps), a
+ * golden-section search over [ta, tb + hb] on the dense output finds the peak between them (the
+ * dense output is accurate to the tolerance: the refined peak is the trajectory's, not the step
+ * spacing's). Every evaluated point enters the peaks, so a peak can only rise towards the true one. */
+static int refine_peak(SdContext *c, const double *axes, int ny, int k, double ta, double ha,
+                       const double *rca, double tb, double hb, const double *rcb, double *yt,
+                       double *work, SdSummary *s, double *hold) {
+    const double gr = 0.6180339887498949;
+    double lo = ta, hi = tb + hb, x1 = hi - gr * (hi - lo), x2 = lo + gr * (hi - lo), f1, f2;
+    int it;
+    if (loads_on_dense(c, axes, ny, x1, ta, ha, rca, tb, hb, rcb, yt, work, s, hold, k, &f1) ||
+        loads_on_dense(c, axes, ny, x2, ta, ha, rca, tb, hb, rcb, yt, work, s, hold, k, &f2)) return 1;
+    for (it = 0; it < SD_PEAK_ITERATIONS; ++it) {
+        if (f1 > f2) {
+            hi = x2; x2 = x1; f2 = f1; x1 = hi - gr * (hi - lo);
+            if (loads_on_dense(c, axes, ny, x1, ta, ha, rca, tb, hb, rcb, yt, work, s, hold, k, &f1)) return 1;
+        } else {
+            lo = x1; x1 = x2; f1 = f2; x2 = lo + gr * (hi - lo);
+            if (loads_on_dense(c, axes, ny, x2, ta, ha, rca, tb, hb, rcb, yt, work, s, hold, k, &f2)) return 1;
+        }
+    }
+    return 0;
+}
+
 /* output sample j: the peaks held since the previous sample (and the sample's own loads), then reset */
 static void emit_held_loads(int nh, const double *axes, const double *wrench_j, double *hold, double *row) {
     int k;
@@ -217,12 +278,6 @@ static void fail(SdSummary *s, double t, const double *y, int n, double *fail_x,
     s->fail_t = t;
     memcpy(fail_x, y, n * sizeof(double));
     snprintf(msg, (size_t)msg_len, "%s", reason);
-}
-
-/* dense output: y(theta) from the 5 continuous-extension vectors */
-static double dense(const double *r, int n, int i, double th) {
-    double th1 = 1.0 - th;
-    return r[i] + th * (r[n + i] + th1 * (r[2 * n + i] + th * (r[3 * n + i] + th1 * r[4 * n + i])));
 }
 
 /* ROS34PW2 (Rang, Angermann 2005): stage states y + sum_j RA_ij k_j, stage matrices
@@ -428,7 +483,9 @@ static int run(const SdOptions *opt, SdImplicit *im, const double *x0, const dou
                int msg_len) {
     const int nx = opt->n_x, nh = opt->n_h, ny = nx + SD_NQUAD;
     double y[SD_MAXY], y1[SD_MAXY], yt[SD_MAXY], k1[SD_MAXY], k2[SD_MAXY], k3[SD_MAXY],
-        k4[SD_MAXY], k5[SD_MAXY], k6[SD_MAXY], k7[SD_MAXY], rc[5 * SD_MAXY];
+        k4[SD_MAXY], k5[SD_MAXY], k6[SD_MAXY], k7[SD_MAXY], rc[5 * SD_MAXY], rc_prev[5 * SD_MAXY];
+    double loads_prev2[3 * SD_MAXH], loads_prev[3 * SD_MAXH], loads_now[3 * SD_MAXH], t_prev = 0.0, h_prev = 0.0;
+    int have_prev = 0;  /* the previous accepted step's dense output and both loads are kept */
     double *kd[7], *kr[4];
     double wrench[6 * SD_MAXH], hold[3 * SD_MAXH], t = 0.0, h, err_old = 1e-4, residual = 0.0;
     double next_sample = opt->sample_time > 0.0 ? 0.0 : INFINITY;
@@ -467,7 +524,7 @@ static int run(const SdOptions *opt, SdImplicit *im, const double *x0, const dou
         ++j;
     }
     while (t < opt->t_end) {
-        double err = 0.0, fac, h_eff, stiff_ratio = 0.0;
+        double err = 0.0, fac, h_eff, stiff_ratio = 0.0, t_step;
         if (opt->cancel && *opt->cancel) { fail(s, t, y, nx, fail_x, msg, msg_len, "cancelled"); return 3; }
         if (s->steps >= opt->max_steps) { fail(s, t, y, nx, fail_x, msg, msg_len, "maximum number of steps reached"); return 1; }
         h_eff = fmin(h, opt->h_max);
@@ -554,6 +611,7 @@ static int run(const SdOptions *opt, SdImplicit *im, const double *x0, const dou
             emit_held_loads(nh, axes, wrench_out + (size_t)j * 6 * nh, hold, held_out + (size_t)j * 3 * nh);
             ++j;
         }
+        t_step = t;
         t = last == 1 ? opt->t_end : (last == 2 ? next_sample : t + h_eff);
         memcpy(y, y1, ny * sizeof(double));
         {   /* project the quaternion back to unit length */
@@ -565,7 +623,24 @@ static int run(const SdOptions *opt, SdImplicit *im, const double *x0, const dou
         c.loop_unconverged = 0;  /* the message of a later failure is about that failure */
         if (stiff) s->steps_stiff++;
         if (opt->progress_t) *opt->progress_t = t;
+        hinge_loads(nh, axes, wrench, loads_now);
+        if (have_prev == 2) {  /* a local maximum of a load at the previous step end: the peak between */
+            for (k = 0; k < 3 * nh; ++k) {
+                if (loads_prev[k] > loads_prev2[k] && loads_prev[k] >= loads_now[k] &&
+                    loads_prev[k] >= SD_PEAK_FRACTION * run_peak(s, nh, k) &&
+                    refine_peak(&c, axes, ny, k, t_prev, h_prev, rc_prev, t_prev + h_prev, h_eff, rc,
+                                yt, k2, s, hold)) {
+                    fail(s, t, y, nx, fail_x, msg, msg_len, "non-finite derivative while refining a load peak");
+                    return 1;
+                }
+            }
+        }
         track_loads(opt, axes, wrench, s, hold);
+        memcpy(loads_prev2, loads_prev, sizeof loads_prev);
+        memcpy(loads_prev, loads_now, sizeof loads_now);
+        memcpy(rc_prev, rc, 5 * (size_t)ny * sizeof(double));
+        t_prev = t_step; h_prev = h_eff;
+        if (have_prev < 2) ++have_prev;
         if (residual > s->peak_friction_residual) s->peak_friction_residual = residual;
         {
             double e[3];
