@@ -207,7 +207,7 @@ static double run_peak(const SdSummary *s, int nh, int k) {
 }
 
 #define SD_PEAK_FRACTION 0.5   /* local maxima of the step-end loads above this part of the peak ... */
-#define SD_PEAK_ITERATIONS 10  /* ... are refined by this many golden-section steps (12 evaluations) */
+#define SD_PEAK_ITERATIONS 6   /* ... are refined by this many golden-section steps (8 evaluations) */
 
 /* The loads on the dense output at time tau of the last two accepted steps (the earlier one over
  * [ta, ta + ha] with coefficients rca, the later over [tb, tb + hb] with rcb), taken into the
