@@ -14,8 +14,9 @@ How they are computed
 ---------------------
 ``forward_dynamics`` and ``implicit_dynamics`` are the O(n) recursions of
 :mod:`codegen.recursive_dynamics` (articulated-body forward dynamics with the friction loop closed
-by chord-Newton articulated sweeps, or by substitution for laws whose registry entry says so;
-recursive Newton-Euler for the residual), so their generated
+by chord-Newton articulated sweeps, or by substitution for laws whose registry entry says so,
+and for small arrays by Newton on the explicit n_h x n_h system; recursive Newton-Euler for the
+residual), so their generated
 code grows linearly with the panel count; ``mass_matrix`` is the composite-rigid-body algorithm
 (O(n) composite inertias, then the n_u^2 entries). ``energy`` and ``momentum`` are the SymPy
 expressions of the model. The dense Kane forward dynamics (``build_kane_forward_dynamics``) is not
@@ -43,13 +44,17 @@ from solardeploy.codegen.control_laws import build_attitude_error, build_control
 from solardeploy.codegen.layout import StateLayout
 from solardeploy.codegen.recursive_dynamics import (
     FIXED_POINT_PASSES,
+    RESPONSE_MATRIX_MAX_HINGES,
+    RESPONSE_NEWTON_STEPS,
     ArticulatedChain,
+    FrictionLoopSolution,
     bus_rates,
     closed_friction_loop,
     composite_mass_matrix,
     factor_spd,
     fixed_point_friction_loop,
     inverse_dynamics,
+    response_matrix_friction_loop,
     solve_factored,
 )
 from solardeploy.codegen.recursive_dynamics import NEWTON_STEPS as LOOP_NEWTON_STEPS
@@ -72,12 +77,24 @@ def recursive_forward_dynamics(b: _Builder, law: Callable[[ca.SX], ca.SX],
     chain = ArticulatedChain(build_topology(model.params), b.tr, b.theta(), theta_dot, v, omega)
     applied = b.tr.matrix(model.hinge_torque)
     rigid = chain.solve(applied, (ca.SX.zeros(3, 1), b.tau_c), with_velocity_terms=True)
-    if friction_law(model.friction_law).friction_loop == "fixed_point":
-        loop = fixed_point_friction_loop(chain, rigid, law, scale, FIXED_POINT_PASSES)
-    else:
-        loop = closed_friction_loop(chain, rigid, law, law_gradient, scale, LOOP_NEWTON_STEPS)
+    loop = friction_loop_of(model)(chain, rigid, law, law_gradient, scale)
     u_dot = ca.vertcat(bus_rates(loop.u_dot, v, omega), loop.u_dot[6:])
     return u_dot, loop.wrench, loop.tau_friction, loop.residual
+
+
+def friction_loop_of(model: SymbolicModel) -> Callable[..., FrictionLoopSolution]:
+    """How forward_dynamics closes the friction loop for this structure (chosen by measurement,
+    :mod:`codegen.recursive_dynamics`): Newton on the explicit n_h x n_h system up to
+    RESPONSE_MATRIX_MAX_HINGES hinges, else the O(n) loop the law's registry entry names
+    (substitution, or chord-Newton articulated sweeps)."""
+    if model.n_hinges <= RESPONSE_MATRIX_MAX_HINGES:
+        return lambda chain, rigid, law, gradient, scale: response_matrix_friction_loop(
+            chain, rigid, law, gradient, scale, RESPONSE_NEWTON_STEPS)
+    if friction_law(model.friction_law).friction_loop == "fixed_point":
+        return lambda chain, rigid, law, gradient, scale: fixed_point_friction_loop(
+            chain, rigid, law, scale, FIXED_POINT_PASSES)
+    return lambda chain, rigid, law, gradient, scale: closed_friction_loop(
+        chain, rigid, law, gradient, scale, LOOP_NEWTON_STEPS)
 
 
 def cholesky_solve(a: ca.SX, b: ca.SX) -> ca.SX:

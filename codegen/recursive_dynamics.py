@@ -40,7 +40,10 @@ and latch-impact states for both laws (tests), and ``friction_residual`` reports
 For a law whose coefficient cannot exceed mu_static (Stribeck) the contraction is small enough
 that plain substitution (:func:`fixed_point_friction_loop`, ``FIXED_POINT_PASSES`` passes of L,
 no Newton matrix) reaches the same accuracy with 10 % fewer instructions; the law registry says
-which loop a law takes (``FrictionLaw.friction_loop``).
+which loop a law takes (``FrictionLaw.friction_loop``). Small arrays (up to
+``RESPONSE_MATRIX_MAX_HINGES`` hinges) take neither: their loop is exact Newton on the explicit
+n_h x n_h system (:func:`response_matrix_friction_loop`), which is O(n^2) but, with its n_h
+independent passes, faster there than the chain of dependent passes of the O(n) loops.
 """
 
 from __future__ import annotations
@@ -62,6 +65,16 @@ NEWTON_STEPS = 3
 #: reference's), 5 passes 2e-13 (2e-12 with mu x 5); each pass costs about a tenth of the whole
 #: forward_dynamics, a Newton matrix (NewtonSweep) about a fifth
 FIXED_POINT_PASSES = 5
+#: up to this many hinges the friction loop is closed on the explicit n_h x n_h system instead
+#: (:func:`response_matrix_friction_loop`): n_h independent torque-only passes give the response
+#: of every wrench to every hinge torque, and the Newton steps are then small dense algebra with a
+#: short dependency chain. Measured at -O3 (one harness, both laws): 0.77 vs 1.31 us at 2 hinges,
+#: 1.77 vs 2.34 us at 4, 3.36 vs 3.14 us at 6, where the O(n) loops win and the O(n^2) matrix
+#: grows past them
+RESPONSE_MATRIX_MAX_HINGES = 5
+#: Newton steps on the explicit system after T_0 = law(W0): 2 reach 1e-12 relative at random,
+#: near-stick and latch-impact states for both laws (1, 3 and 5 panels)
+RESPONSE_NEWTON_STEPS = 2
 
 Vec = ca.SX  # 3 x 1
 Mat = ca.SX  # 3 x 3
@@ -557,3 +570,29 @@ def fixed_point_friction_loop(chain: ArticulatedChain, rigid: RecursionResult,
     u_dot, wrench = rigid.u_dot + response.u_dot, rigid.wrench + response.wrench
     residual = ca.norm_inf(tf - law(wrench)) / (ca.norm_inf(tf) + scale + 1e-300)
     return FrictionLoopSolution(u_dot, wrench, tf, residual)
+
+
+def response_matrix_friction_loop(chain: ArticulatedChain, rigid: RecursionResult,
+                                  law: Callable[[ca.SX], ca.SX],
+                                  law_gradient: Callable[[ca.SX], list[ca.SX]], scale: ca.SX,
+                                  newton_steps: int) -> FrictionLoopSolution:
+    """Solve T = law(W0 + L T) with L explicit: the n_h torque-only passes of unit hinge torques
+    give the wrench response Lw (6 n_h x n_h) and the motion response Lu (n_u x n_h); from
+    T_0 = law(W0), ``newton_steps`` Newton steps on F(T) = T - law(W0 + Lw T) with the exact
+    matrix I - G Lw (G_j = d law_j / d W_j), factorised unrolled (it is close to the identity).
+    O(n^2): for small arrays only (``RESPONSE_MATRIX_MAX_HINGES``)."""
+    n_h = chain.n_h
+    unit = ca.DM.eye(n_h)
+    columns = [chain.solve(ca.SX(unit[:, j]), None, with_velocity_terms=False) for j in range(n_h)]
+    wrench_response = ca.horzcat(*[c.wrench for c in columns])
+    motion_response = ca.horzcat(*[c.u_dot for c in columns])
+    tf = law(rigid.wrench)
+    for _ in range(newton_steps):
+        wrench = rigid.wrench + ca.mtimes(wrench_response, tf)
+        gain = law_gradient(wrench)
+        newton_matrix = ca.SX.eye(n_h) - ca.vertcat(
+            *[ca.mtimes(gain[j].T, wrench_response[6 * j:6 * j + 6, :]) for j in range(n_h)])
+        tf = tf - _solve_lu(*_factor_lu(newton_matrix), tf - law(wrench))
+    wrench = rigid.wrench + ca.mtimes(wrench_response, tf)
+    residual = ca.norm_inf(tf - law(wrench)) / (ca.norm_inf(tf) + scale + 1e-300)
+    return FrictionLoopSolution(rigid.u_dot + ca.mtimes(motion_response, tf), wrench, tf, residual)

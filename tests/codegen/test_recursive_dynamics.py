@@ -158,16 +158,15 @@ def test_generation_needs_no_kane_equations():
         build_kane_forward_dynamics(lean)
 
 
-def test_fixed_point_loop_keeps_its_accuracy_with_five_times_the_friction():
-    """The Stribeck law's substitution loop (FrictionLaw.friction_loop) contracts by r_p mu dN/dW:
-    with mu_static and mu_dynamic five times the reference's it still equals the Kane form to
-    1e-10 at every regime (measured 2e-12), the margin its pass count was chosen for."""
-    from solardeploy.modeling.friction_laws import friction_law
-
-    assert friction_law("stribeck").friction_loop == "fixed_point"
-    assert friction_law("lugre").friction_loop == "newton"
-    model, fns, kane = _pair(3, "stribeck")
-    cfg = config_for(3, "stribeck")
+@pytest.mark.parametrize(("panels", "law"), [(3, "stribeck"), (5, "stribeck"), (5, "lugre")])
+def test_friction_loops_keep_their_accuracy_with_five_times_the_friction(panels, law):
+    """mu_static and mu_dynamic five times the reference's (a five times stronger loop): every
+    loop forward_dynamics takes (the explicit-system Newton of small arrays at 3 panels; the
+    substitution of the Stribeck law and the articulated Newton sweeps of LuGre at 5 panels, past
+    RESPONSE_MATRIX_MAX_HINGES) still equals the Kane form to 1e-10 at every regime (measured
+    2e-12 for the substitution, the margin its pass count was chosen for)."""
+    model, fns, kane = _pair(panels, law)
+    cfg = config_for(panels, law)
     p = model.params.values(cfg)
     for name in ("friction.mu_static", "friction.mu_dynamic"):
         p[model.params.index[name]] *= 5.0
@@ -175,10 +174,27 @@ def test_fixed_point_loop_keeps_its_accuracy_with_five_times_the_friction():
     rng = np.random.default_rng(11)
     for regime in REGIMES:
         for _ in range(4):
-            x, tau_c = _regime_state(rng, cfg, n, "stribeck", regime)
+            x, tau_c = _regime_state(rng, cfg, n, law, regime)
             x_dot, wrench, tf, residual, _ = (np.array(v) for v in fns["forward_dynamics"](x, tau_c, p))
             u_dot_ref, wrench_ref, tf_ref, _ = (np.array(v) for v in kane(x, tau_c, p))
             assert _rel(x_dot[7 + n:13 + 2 * n].ravel(), u_dot_ref.ravel()) < 1e-10, regime
             assert _rel(wrench, wrench_ref) < 1e-10, regime
             assert _rel(tf, tf_ref) < 1e-10, regime
             assert float(residual.item()) < 1e-10, regime
+
+
+def test_each_structure_takes_the_loop_chosen_for_it():
+    """Small arrays close the loop on the explicit system (its n_h^2 response entries appear as
+    n_h torque-only passes: more passes, fewer dependent ones); past RESPONSE_MATRIX_MAX_HINGES the
+    law's registry entry decides; the Stribeck substitution has no Newton matrix and so fewer
+    instructions than LuGre's sweeps at the same size."""
+    from solardeploy.codegen.recursive_dynamics import RESPONSE_MATRIX_MAX_HINGES
+    from solardeploy.modeling.friction_laws import friction_law
+
+    assert friction_law("stribeck").friction_loop == "fixed_point"
+    assert friction_law("lugre").friction_loop == "newton"
+    assert model_for(4).n_hinges == RESPONSE_MATRIX_MAX_HINGES  # 4 panels: the largest small array
+    small = {law: _pair(3, law)[1]["forward_dynamics"].n_instructions() for law in ("stribeck", "lugre")}
+    large = {law: _pair(5, law)[1]["forward_dynamics"].n_instructions() for law in ("stribeck", "lugre")}
+    assert abs(small["stribeck"] - small["lugre"]) < 0.01 * small["lugre"]  # the same loop
+    assert large["stribeck"] < 0.95 * large["lugre"]  # substitution vs Newton sweeps
