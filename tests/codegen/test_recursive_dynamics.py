@@ -39,12 +39,17 @@ def _regime_state(rng, cfg, n, law, regime):
 @pytest.mark.parametrize("panels", [1, 2, 3, 5])
 def test_recursion_equals_kane_form(panels, law):
     """Accelerations, hinge wrenches and friction torques of the articulated-body recursion with
-    its chord-Newton friction loop equal the dense Kane form's (Newton on the n_h x n_h system)."""
+    the friction loop the structure takes equal the dense Kane form's (Newton on the n_h x n_h system)."""
+    model = model_for(panels, law)
+    _assert_equals_kane(panels, law, model.params.values(config_for(panels, law)), panels, 1e-12)
+
+
+def _assert_equals_kane(panels: int, law: str, p: np.ndarray, seed: int, residual_bound: float) -> None:
+    """forward_dynamics against the Kane form at four states of every regime, to 1e-10 relative."""
     model, fns, kane = _pair(panels, law)
     cfg = config_for(panels, law)
-    p = model.params.values(cfg)
     n = model.n_hinges
-    rng = np.random.default_rng(panels)
+    rng = np.random.default_rng(seed)
     for regime in REGIMES:
         for _ in range(4):
             x, tau_c = _regime_state(rng, cfg, n, law, regime)
@@ -53,7 +58,7 @@ def test_recursion_equals_kane_form(panels, law):
             assert _rel(x_dot[7 + n:13 + 2 * n].ravel(), u_dot_ref.ravel()) < 1e-10, regime
             assert _rel(wrench, wrench_ref) < 1e-10, regime
             assert _rel(tf, tf_ref) < 1e-10, regime
-            assert float(residual.item()) < 1e-12, regime
+            assert float(residual.item()) < residual_bound, regime
 
 
 @pytest.mark.parametrize("law", ["stribeck", "lugre"])
@@ -165,22 +170,11 @@ def test_friction_loops_keep_their_accuracy_with_five_times_the_friction(panels,
     substitution of the Stribeck law and the articulated Newton sweeps of LuGre at 5 panels, past
     RESPONSE_MATRIX_MAX_HINGES) still equals the Kane form to 1e-10 at every regime (measured
     2e-12 for the substitution, the margin its pass count was chosen for)."""
-    model, fns, kane = _pair(panels, law)
-    cfg = config_for(panels, law)
-    p = model.params.values(cfg)
+    model = model_for(panels, law)
+    p = model.params.values(config_for(panels, law))
     for name in ("friction.mu_static", "friction.mu_dynamic"):
         p[model.params.index[name]] *= 5.0
-    n = model.n_hinges
-    rng = np.random.default_rng(11)
-    for regime in REGIMES:
-        for _ in range(4):
-            x, tau_c = _regime_state(rng, cfg, n, law, regime)
-            x_dot, wrench, tf, residual, _ = (np.array(v) for v in fns["forward_dynamics"](x, tau_c, p))
-            u_dot_ref, wrench_ref, tf_ref, _ = (np.array(v) for v in kane(x, tau_c, p))
-            assert _rel(x_dot[7 + n:13 + 2 * n].ravel(), u_dot_ref.ravel()) < 1e-10, regime
-            assert _rel(wrench, wrench_ref) < 1e-10, regime
-            assert _rel(tf, tf_ref) < 1e-10, regime
-            assert float(residual.item()) < 1e-10, regime
+    _assert_equals_kane(panels, law, p, 11, 1e-10)
 
 
 def test_each_structure_takes_the_loop_chosen_for_it():
