@@ -5,8 +5,8 @@ The default tolerance, rtol 1e-6 with atol 1e-8, with the ``auto`` method: measu
 DOPRI5 at rtol 1e-10 on every scenario of the default configuration, the LuGre law and 1 and 7
 panels, it moves first-latch times by at most 5e-5 s and peak attitudes by at most 3e-6 deg, 20
 and 30 times inside the bounds the tests hold the tolerance-independence of the results to
-(1 ms, 1e-4 deg), at a third of the wall time of DOPRI5 at rtol 1e-8 (tests/runtime/test_integrators.py,
-solardeploy bench).
+(1 ms, 1e-4 deg), at 0.36 of the wall time of DOPRI5 at rtol 1e-8 on the default deployment
+(tests/runtime/test_integrators.py; solardeploy bench --section simulation).
 """
 
 from __future__ import annotations
