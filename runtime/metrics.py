@@ -130,6 +130,8 @@ def summary(model: GeneratedModel, p: np.ndarray, tr: Trajectory, series: Series
         "integrator_steps": tr.steps,
         "rejected_steps": tr.rejected,
         "function_evaluations": tr.evaluations,
+        "ros34pw2_steps": tr.steps_stiff,
+        "w_matrices": tr.jacobians,
         "wall_time_s": tr.wall_time,
         **(margin_summary(hinge_margins_of(tr, series, margins), margins) if margins else {}),
     }

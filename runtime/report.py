@@ -79,6 +79,7 @@ def summary_table(summaries: Mapping[str, dict], titles: Mapping[str, str]) -> s
         ("int tau^2 dt [N^2 m^2 s]", lambda d: _fmt([d["control_square_integral_N2m2s"]], ".4f")),
         ("int |tau . omega| dt [J]", lambda d: _fmt([d["control_abs_power_integral_J"]], ".3e")),
         ("integrator steps (rejected)", lambda d: f"{d['integrator_steps']} ({d['rejected_steps']})"),
+        ("of them ROS34PW2 (W matrices)", lambda d: f"{d['ros34pw2_steps']} ({d['w_matrices']})"),
         ("wall time [s]", lambda d: _fmt([d["wall_time_s"]], ".3f")),
     ]
     width = max(len(r[0]) for r in rows) + 2

@@ -33,6 +33,7 @@ def test_summary_and_trajectories_equal_a_serial_run(out_dir):
         # the threaded run is the same computation: bit-identical latch times and states
         assert summary[name]["first_latch_time_s"] == tr.latch_time.tolist()
         assert summary[name]["integrator_steps"] == tr.steps
+        assert summary[name]["ros34pw2_steps"] == tr.steps_stiff and summary[name]["w_matrices"] == tr.jacobians
         npz = np.load(out_dir / f"trajectory_{name}.npz")
         columns = [str(c) for c in npz["columns"]]
         data = npz["data"]
