@@ -216,21 +216,32 @@ def factor_spd(a: ca.SX) -> tuple[list[list[ca.SX]], list[ca.SX]]:
     return low, inv_diag
 
 
-def solve_factored(low: list[list[ca.SX]], inv_diag: list[ca.SX], b: ca.SX) -> ca.SX:
-    n = len(inv_diag)
+def _forward_substitution(low: list[list[ca.SX]], b: ca.SX, inv_diag: list[ca.SX] | None) -> list[ca.SX]:
+    """y of L y = b, unrolled (``inv_diag`` None: unit diagonal)."""
     y: list[ca.SX] = []
-    for i in range(n):
+    for i in range(b.shape[0]):
         s = b[i]
         for k in range(i):
             s = s - low[i][k] * y[k]
-        y.append(s * inv_diag[i])
+        y.append(s if inv_diag is None else s * inv_diag[i])
+    return y
+
+
+def _back_substitution(upper: Callable[[int, int], ca.SX], y: list[ca.SX], inv_diag: list[ca.SX]) -> ca.SX:
+    """x of U x = y, unrolled, with U's entry (i, k) from ``upper`` and 1 / diag(U)."""
+    n = len(inv_diag)
     sol: list[ca.SX] = [ca.SX(0.0)] * n
     for i in reversed(range(n)):
         s = y[i]
         for k in range(i + 1, n):
-            s = s - low[k][i] * sol[k]
+            s = s - upper(i, k) * sol[k]
         sol[i] = s * inv_diag[i]
     return ca.vertcat(*sol)
+
+
+def solve_factored(low: list[list[ca.SX]], inv_diag: list[ca.SX], b: ca.SX) -> ca.SX:
+    """x of L L^T x = b for the factors of :func:`factor_spd`."""
+    return _back_substitution(lambda i, k: low[k][i], _forward_substitution(low, b, inv_diag), inv_diag)
 
 
 def _factor_lu(a: ca.SX) -> tuple[list[list[ca.SX]], list[list[ca.SX]], list[ca.SX]]:
@@ -250,20 +261,8 @@ def _factor_lu(a: ca.SX) -> tuple[list[list[ca.SX]], list[list[ca.SX]], list[ca.
 
 
 def _solve_lu(low: list[list[ca.SX]], up: list[list[ca.SX]], inv_diag: list[ca.SX], b: ca.SX) -> ca.SX:
-    n = len(inv_diag)
-    y: list[ca.SX] = []
-    for i in range(n):
-        s = b[i]
-        for k in range(i):
-            s = s - low[i][k] * y[k]
-        y.append(s)
-    sol: list[ca.SX] = [ca.SX(0.0)] * n
-    for i in reversed(range(n)):
-        s = y[i]
-        for k in range(i + 1, n):
-            s = s - up[i][k] * sol[k]
-        sol[i] = s * inv_diag[i]
-    return ca.vertcat(*sol)
+    """x of L U x = b for the factors of :func:`_factor_lu` (L with unit diagonal)."""
+    return _back_substitution(lambda i, k: up[i][k], _forward_substitution(low, b, None), inv_diag)
 
 
 def joint_frames(topo: Topology, tr: SxTranslator, theta: ca.SX) -> tuple[list[Vec], list[Mat], list[Vec]]:
@@ -536,6 +535,14 @@ def bus_rates(acc0: ca.SX, v: ca.SX, omega: ca.SX) -> ca.SX:
     return ca.vertcat(acc0[:3] - ca.cross(omega, v), acc0[3:6])
 
 
+def _loop_solution(u_dot: ca.SX, wrench: ca.SX, tf: ca.SX, law: Callable[[ca.SX], ca.SX],
+                   scale: ca.SX) -> FrictionLoopSolution:
+    """The loop's result for torques ``tf`` whose exact motion is (u_dot, wrench), with the relative
+    residual max|T - law(W)| / (max|T| + scale)."""
+    residual = ca.norm_inf(tf - law(wrench)) / (ca.norm_inf(tf) + scale + 1e-300)
+    return FrictionLoopSolution(u_dot, wrench, tf, residual)
+
+
 def closed_friction_loop(chain: ArticulatedChain, rigid: RecursionResult,
                          law: Callable[[ca.SX], ca.SX], law_gradient: Callable[[ca.SX], list[ca.SX]],
                          scale: ca.SX, newton_steps: int) -> FrictionLoopSolution:
@@ -554,8 +561,7 @@ def closed_friction_loop(chain: ArticulatedChain, rigid: RecursionResult,
     for _ in range(newton_steps):
         delta, change = sweep.step(tf - law(wrench))
         tf, u_dot, wrench = tf + delta, u_dot + change.u_dot, wrench + change.wrench
-    residual = ca.norm_inf(tf - law(wrench)) / (ca.norm_inf(tf) + scale + 1e-300)
-    return FrictionLoopSolution(u_dot, wrench, tf, residual)
+    return _loop_solution(u_dot, wrench, tf, law, scale)
 
 
 def fixed_point_friction_loop(chain: ArticulatedChain, rigid: RecursionResult,
@@ -567,9 +573,7 @@ def fixed_point_friction_loop(chain: ArticulatedChain, rigid: RecursionResult,
     for _ in range(passes):
         tf = law(rigid.wrench + chain.solve(tf, None, with_velocity_terms=False).wrench)
     response = chain.solve(tf, None, with_velocity_terms=False)
-    u_dot, wrench = rigid.u_dot + response.u_dot, rigid.wrench + response.wrench
-    residual = ca.norm_inf(tf - law(wrench)) / (ca.norm_inf(tf) + scale + 1e-300)
-    return FrictionLoopSolution(u_dot, wrench, tf, residual)
+    return _loop_solution(rigid.u_dot + response.u_dot, rigid.wrench + response.wrench, tf, law, scale)
 
 
 def response_matrix_friction_loop(chain: ArticulatedChain, rigid: RecursionResult,
@@ -593,6 +597,5 @@ def response_matrix_friction_loop(chain: ArticulatedChain, rigid: RecursionResul
         newton_matrix = ca.SX.eye(n_h) - ca.vertcat(
             *[ca.mtimes(gain[j].T, wrench_response[6 * j:6 * j + 6, :]) for j in range(n_h)])
         tf = tf - _solve_lu(*_factor_lu(newton_matrix), tf - law(wrench))
-    wrench = rigid.wrench + ca.mtimes(wrench_response, tf)
-    residual = ca.norm_inf(tf - law(wrench)) / (ca.norm_inf(tf) + scale + 1e-300)
-    return FrictionLoopSolution(rigid.u_dot + ca.mtimes(motion_response, tf), wrench, tf, residual)
+    return _loop_solution(rigid.u_dot + ca.mtimes(motion_response, tf),
+                          rigid.wrench + ca.mtimes(wrench_response, tf), tf, law, scale)

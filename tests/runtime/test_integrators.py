@@ -132,8 +132,9 @@ def test_unknown_method_is_named():
 
 def test_unconverged_friction_loop_fails_the_run_by_name(tmp_path):
     """mu_static = 3 (twenty times the reference's) with a drive spring strong enough to slide
-    against it: the loop's contraction exceeds what its passes solve, and the run fails naming the
-    friction loop and its parameters instead of integrating an unconverged friction torque."""
+    against it: the generated loop's steps no longer bring the residual below 1e-6 (at 20 s, when
+    the latched hinges stick), and the run fails naming the friction loop and its parameters
+    instead of integrating an unconverged friction torque."""
     from solardeploy.runtime.integrate import IntegrationError
 
     (tmp_path / "strong.toml").write_text("[friction]\nmu_static = 3.0\nmu_dynamic = 2.4\n"
