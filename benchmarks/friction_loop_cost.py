@@ -28,14 +28,14 @@ from solardeploy.validation.c_timing import TimedCall, time_functions
 from solardeploy.validation.pinocchio_harness import time_pinocchio_aba
 
 
-def _one_evaluation(chain, rigid, law, gradient, scale):
+def _one_evaluation(chain, rigid, law, scale):
     """T = law(W0) and its motion: one friction evaluation, no loop."""
-    tf = law(rigid.wrench)
+    tf = law.torque(rigid.wrench)
     response = chain.solve(tf, None, with_velocity_terms=False)
     return rd.FrictionLoopSolution(rigid.u_dot + response.u_dot, rigid.wrench + response.wrench, tf, ca.SX(0))
 
 
-def _no_friction(chain, rigid, law, gradient, scale):
+def _no_friction(chain, rigid, law, scale):
     return rd.FrictionLoopSolution(rigid.u_dot, rigid.wrench, ca.SX.zeros(chain.n_h), ca.SX(0))
 
 

@@ -48,6 +48,7 @@ from solardeploy.codegen.recursive_dynamics import (
     RESPONSE_NEWTON_STEPS,
     ArticulatedChain,
     FrictionLoopSolution,
+    HingeFrictionLaw,
     bus_rates,
     closed_friction_loop,
     composite_mass_matrix,
@@ -66,8 +67,7 @@ from solardeploy.modeling.topology import build_topology
 NEWTON_STEPS = 2
 
 
-def recursive_forward_dynamics(b: _Builder, law: Callable[[ca.SX], ca.SX],
-                               law_gradient: Callable[[ca.SX], list[ca.SX]], scale: ca.SX
+def recursive_forward_dynamics(b: _Builder, law: HingeFrictionLaw, scale: ca.SX
                                ) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
     """(u_dot, wrench, tau_friction, friction_residual) by the O(n) articulated-body recursion
     with the friction loop closed inside (:mod:`codegen.recursive_dynamics`)."""
@@ -77,7 +77,7 @@ def recursive_forward_dynamics(b: _Builder, law: Callable[[ca.SX], ca.SX],
     chain = ArticulatedChain(build_topology(model.params), b.tr, b.theta(), theta_dot, v, omega)
     applied = b.tr.matrix(model.hinge_torque)
     rigid = chain.solve(applied, (ca.SX.zeros(3, 1), b.tau_c), with_velocity_terms=True)
-    loop = friction_loop_of(model)(chain, rigid, law, law_gradient, scale)
+    loop = friction_loop_of(model)(chain, rigid, law, scale)
     u_dot = ca.vertcat(bus_rates(loop.u_dot, v, omega), loop.u_dot[6:])
     return u_dot, loop.wrench, loop.tau_friction, loop.residual
 
@@ -88,13 +88,13 @@ def friction_loop_of(model: SymbolicModel) -> Callable[..., FrictionLoopSolution
     RESPONSE_MATRIX_MAX_HINGES hinges, else the O(n) loop the law's registry entry names
     (substitution, or chord-Newton articulated sweeps)."""
     if model.n_hinges <= RESPONSE_MATRIX_MAX_HINGES:
-        return lambda chain, rigid, law, gradient, scale: response_matrix_friction_loop(
-            chain, rigid, law, gradient, scale, RESPONSE_NEWTON_STEPS)
+        return lambda chain, rigid, law, scale: response_matrix_friction_loop(
+            chain, rigid, law, scale, RESPONSE_NEWTON_STEPS)
     if friction_law(model.friction_law).friction_loop == "fixed_point":
-        return lambda chain, rigid, law, gradient, scale: fixed_point_friction_loop(
+        return lambda chain, rigid, law, scale: fixed_point_friction_loop(
             chain, rigid, law, scale, FIXED_POINT_PASSES)
-    return lambda chain, rigid, law, gradient, scale: closed_friction_loop(
-        chain, rigid, law, gradient, scale, LOOP_NEWTON_STEPS)
+    return lambda chain, rigid, law, scale: closed_friction_loop(
+        chain, rigid, law, scale, LOOP_NEWTON_STEPS)
 
 
 def cholesky_solve(a: ca.SX, b: ca.SX) -> ca.SX:
@@ -152,13 +152,8 @@ def build_functions(model: SymbolicModel) -> dict[str, ca.Function]:
     law = ca.Function("friction_law", [b.wrench_in, x, p], [law_expr])
     at = model.params.index
     scale = p[at["friction.pin_radius"]] * p[at["friction.preload"]] * p[at["friction.mu_static"]]
-    law_jac = ca.Function("friction_law_jac", [b.wrench_in, x, p], [ca.jacobian(law_expr, b.wrench_in)])
-
-    def law_gradient(wrench: ca.SX) -> list[ca.SX]:
-        jac = law_jac(wrench, x, p)
-        return [jac[j, 6 * j: 6 * j + 6].T for j in range(n_h)]
-
-    u_dot, w, tf, residual = recursive_forward_dynamics(b, lambda wr: law(wr, x, p), law_gradient, scale)
+    hinge_law = HingeFrictionLaw(law_expr, b.wrench_in, ca.vertcat(x, p))
+    u_dot, w, tf, residual = recursive_forward_dynamics(b, hinge_law, scale)
 
     kinematics = ca.vertcat(tr.matrix(model.position_rate), tr.matrix(model.quaternion_rate),
                             x[lay.n_q + 6: lay.n_q + 6 + n_h])

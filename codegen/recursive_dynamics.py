@@ -519,6 +519,35 @@ class NewtonSweep:
         return ca.vertcat(*delta), RecursionResult(ca.vertcat(acc0, *theta_ddot), ca.vertcat(*wrench))
 
 
+class HingeFrictionLaw:
+    """The hinge friction torques T = law(W) (n_h, N m) of the stacked hinge wrenches W (6 n_h,
+    [F; M] at H_j, child axes) at one state, with d law_j / d W_j, for the friction loops.
+
+    :meth:`torque_and_gradient` evaluates T and its gradient as one function, so that the norms
+    of W and their derivatives are computed once (300 of forward_dynamics' 9300 SX instructions
+    at the reference array). The W-independent parts (the coefficient of the sliding speed, the
+    tanh of the speed) need no such care: CasADi shares identical SX nodes between calls.
+    """
+
+    def __init__(self, law: ca.SX, wrench: ca.SX, state: ca.SX) -> None:
+        """``law``: the n_h torques in the symbols ``wrench`` (6 n_h) and ``state`` (the state and
+        parameter symbols)."""
+        self.n_h = law.shape[0]
+        self._state = state
+        self._torque = ca.Function("friction_law", [wrench, state], [law])
+        self._torque_and_jacobian = ca.Function("friction_law_jac", [wrench, state],
+                                                [law, ca.jacobian(law, wrench)])
+
+    def torque(self, wrench: ca.SX) -> ca.SX:
+        """T = law(W)."""
+        return self._torque(wrench, self._state)
+
+    def torque_and_gradient(self, wrench: ca.SX) -> tuple[ca.SX, list[ca.SX]]:
+        """(law(W), the per-hinge 6-vectors G_j = d law_j / d W_j) from one evaluation."""
+        torque, jac = self._torque_and_jacobian(wrench, self._state)
+        return torque, [jac[j, 6 * j: 6 * j + 6].T for j in range(self.n_h)]
+
+
 @dataclass
 class FrictionLoopSolution:
     """The motion with the friction loop closed (all SX)."""
@@ -535,51 +564,48 @@ def bus_rates(acc0: ca.SX, v: ca.SX, omega: ca.SX) -> ca.SX:
     return ca.vertcat(acc0[:3] - ca.cross(omega, v), acc0[3:6])
 
 
-def _loop_solution(u_dot: ca.SX, wrench: ca.SX, tf: ca.SX, law: Callable[[ca.SX], ca.SX],
+def _loop_solution(u_dot: ca.SX, wrench: ca.SX, tf: ca.SX, law: HingeFrictionLaw,
                    scale: ca.SX) -> FrictionLoopSolution:
     """The loop's result for torques ``tf`` whose exact motion is (u_dot, wrench), with the relative
     residual max|T - law(W)| / (max|T| + scale)."""
-    residual = ca.norm_inf(tf - law(wrench)) / (ca.norm_inf(tf) + scale + 1e-300)
+    residual = ca.norm_inf(tf - law.torque(wrench)) / (ca.norm_inf(tf) + scale + 1e-300)
     return FrictionLoopSolution(u_dot, wrench, tf, residual)
 
 
-def closed_friction_loop(chain: ArticulatedChain, rigid: RecursionResult,
-                         law: Callable[[ca.SX], ca.SX], law_gradient: Callable[[ca.SX], list[ca.SX]],
+def closed_friction_loop(chain: ArticulatedChain, rigid: RecursionResult, law: HingeFrictionLaw,
                          scale: ca.SX, newton_steps: int) -> FrictionLoopSolution:
-    """Solve T = law(W0 + L(T)) (``law(wrench) -> T``, ``law_gradient(wrench)`` the per-hinge
-    6-vectors d law_j / d W_j).
+    """Solve T = law(W0 + L(T)).
 
     T_0 = law(W0), its motion by one pass of L; then ``newton_steps`` chord-Newton steps, the
     Newton matrix (:class:`NewtonSweep`) taken once at W(T_0). Every returned quantity is the
     exact rigid-body motion for the returned T (superposition), so only T - law(W) is left, and
     it is returned as the relative ``residual``.
     """
-    tf = law(rigid.wrench)
+    tf = law.torque(rigid.wrench)
     response = chain.solve(tf, None, with_velocity_terms=False)
     u_dot, wrench = rigid.u_dot + response.u_dot, rigid.wrench + response.wrench
-    sweep = NewtonSweep(chain, law_gradient(wrench))
-    for _ in range(newton_steps):
-        delta, change = sweep.step(tf - law(wrench))
+    at_wrench, gain = law.torque_and_gradient(wrench)
+    sweep = NewtonSweep(chain, gain)
+    for step in range(newton_steps):
+        delta, change = sweep.step(tf - (at_wrench if step == 0 else law.torque(wrench)))
         tf, u_dot, wrench = tf + delta, u_dot + change.u_dot, wrench + change.wrench
     return _loop_solution(u_dot, wrench, tf, law, scale)
 
 
-def fixed_point_friction_loop(chain: ArticulatedChain, rigid: RecursionResult,
-                              law: Callable[[ca.SX], ca.SX], scale: ca.SX, passes: int) -> FrictionLoopSolution:
+def fixed_point_friction_loop(chain: ArticulatedChain, rigid: RecursionResult, law: HingeFrictionLaw,
+                              scale: ca.SX, passes: int) -> FrictionLoopSolution:
     """Solve T = law(W0 + L(T)) by substitution: T_0 = law(W0), then ``passes`` times
     T_k+1 = law(W0 + L(T_k)); the returned motion and wrenches are the exact rigid-body motion for
     the returned T (one more pass of L), and T - law(W) the relative ``residual``."""
-    tf = law(rigid.wrench)
+    tf = law.torque(rigid.wrench)
     for _ in range(passes):
-        tf = law(rigid.wrench + chain.solve(tf, None, with_velocity_terms=False).wrench)
+        tf = law.torque(rigid.wrench + chain.solve(tf, None, with_velocity_terms=False).wrench)
     response = chain.solve(tf, None, with_velocity_terms=False)
     return _loop_solution(rigid.u_dot + response.u_dot, rigid.wrench + response.wrench, tf, law, scale)
 
 
-def response_matrix_friction_loop(chain: ArticulatedChain, rigid: RecursionResult,
-                                  law: Callable[[ca.SX], ca.SX],
-                                  law_gradient: Callable[[ca.SX], list[ca.SX]], scale: ca.SX,
-                                  newton_steps: int) -> FrictionLoopSolution:
+def response_matrix_friction_loop(chain: ArticulatedChain, rigid: RecursionResult, law: HingeFrictionLaw,
+                                  scale: ca.SX, newton_steps: int) -> FrictionLoopSolution:
     """Solve T = law(W0 + L T) with L explicit: the n_h torque-only passes of unit hinge torques
     give the wrench response Lw (6 n_h x n_h) and the motion response Lu (n_u x n_h); from
     T_0 = law(W0), ``newton_steps`` Newton steps on F(T) = T - law(W0 + Lw T) with the exact
@@ -590,12 +616,12 @@ def response_matrix_friction_loop(chain: ArticulatedChain, rigid: RecursionResul
     columns = [chain.solve(ca.SX(unit[:, j]), None, with_velocity_terms=False) for j in range(n_h)]
     wrench_response = ca.horzcat(*[c.wrench for c in columns])
     motion_response = ca.horzcat(*[c.u_dot for c in columns])
-    tf = law(rigid.wrench)
+    tf = law.torque(rigid.wrench)
     for _ in range(newton_steps):
         wrench = rigid.wrench + ca.mtimes(wrench_response, tf)
-        gain = law_gradient(wrench)
+        at_wrench, gain = law.torque_and_gradient(wrench)
         newton_matrix = ca.SX.eye(n_h) - ca.vertcat(
             *[ca.mtimes(gain[j].T, wrench_response[6 * j:6 * j + 6, :]) for j in range(n_h)])
-        tf = tf - _solve_lu(*_factor_lu(newton_matrix), tf - law(wrench))
+        tf = tf - _solve_lu(*_factor_lu(newton_matrix), tf - at_wrench)
     return _loop_solution(rigid.u_dot + ca.mtimes(motion_response, tf),
                           rigid.wrench + ca.mtimes(wrench_response, tf), tf, law, scale)

@@ -105,8 +105,11 @@ def bench_scale(results: dict, panels: tuple[int, ...]) -> None:
     results["scale_hinge_ratio"] = (last + 1) / (first + 1)  # linear growth would equal this
 
 
-#: flags of every program the C-speed section compares (ours and Pinocchio's)
-SPEED_FLAGS = ("-O3", "-march=native")
+#: flags of every program the C-speed section compares (ours and Pinocchio's). Contraction is
+#: named because the language modes differ: g++ -std=c++17 fuses a * b + c by default, while gcc
+#: -std=c99 (ISO C) does not, so without it only the C++ side had fused multiply-adds (measured:
+#: forward_dynamics 1.79 -> 1.46 us with it, Pinocchio's aba 1.34 us either way)
+SPEED_FLAGS = ("-O3", "-march=native", "-ffp-contract=fast")
 
 
 def bench_c_speed(results: dict, calls: int) -> None:

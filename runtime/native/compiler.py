@@ -31,9 +31,11 @@ def c_compiler() -> str:
 
 
 #: flags of the runtime's own libraries (cached per machine, never shipped): calls between the
-#: functions of one library bind locally (so CasADi's small helpers inline), and the host's
-#: instruction set is used
-HOST_FLAGS = ("-fno-semantic-interposition", "-march=native")
+#: functions of one library bind locally (so CasADi's small helpers inline), the host's
+#: instruction set is used, and a * b + c may become one fused multiply-add (-std=c99 alone turns
+#: contraction off, GNU C and C++ have it on): scenario (4) measured 12 % faster, its latch times
+#: changed by 1e-8 s (rounding, far inside the tolerance-independence bounds)
+HOST_FLAGS = ("-fno-semantic-interposition", "-march=native", "-ffp-contract=fast")
 
 
 def host_signature() -> str:

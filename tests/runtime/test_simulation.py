@@ -218,6 +218,8 @@ def test_trajectory_loads_hold_the_latch_peaks(name):
         assert np.max(tr.radial_load_held[:, k]) == d["peak_radial_load_N"][k]
         assert np.max(tr.axial_load_held[:, k]) == d["peak_axial_load_N"][k]
         assert np.max(tr.bending_moment_held[:, k]) == d["peak_bending_moment_Nm"][k]
-        assert np.all(tr.radial_load_held[:, k] >= s.radial_load[:, k])  # a held peak never below the sample
+        # a held peak never below the sample (to rounding: the runtime C fuses multiply-adds in its
+        # norm of the same wrench, NumPy does not)
+        assert np.all(tr.radial_load_held[:, k] >= s.radial_load[:, k] * (1 - 4 * np.finfo(float).eps))
     missed = {"free": 10.0, "friction": 1.1}[name]  # measured 46x and 1.2x: what the samples missed
     assert np.max(tr.radial_load_held[:, 0]) > missed * np.max(s.radial_load[:, 0])
