@@ -58,12 +58,14 @@ def ensure_model(config: Config) -> GeneratedModel:
 
 
 def generation_estimate(panels: int) -> str:
-    """', expect about ... s and ... MB' for a large array, from measured generation runs (3 panels
-    6 s; 12 panels 16 s of compiling; 30 panels 437 s and 756 MB of cache), else ''."""
+    """', expect about ... s and ... MB' for a large array: first use (generation into the cache,
+    then the simulation library's -O2 build), linear in the panel count as measured on a 2-core
+    machine (benchmarks/results_first_use.json: 7 panels 7.3 s and 6 MB, 15 panels 16.5 s and
+    11 MB, 30 panels 25.1 s and 22 MB), else ''."""
     if panels <= 7:
         return ""
-    seconds = 16.0 * (panels / 12.0) ** 3.6
-    megabytes = 756.0 * (panels / 30.0) ** 2.5
+    seconds = 2.0 + 0.8 * panels
+    megabytes = 0.75 * panels
     return f"; a {panels}-panel model: expect roughly {seconds:.0f} s and {megabytes:.0f} MB of cache"
 
 

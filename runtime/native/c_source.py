@@ -35,12 +35,18 @@ def comparison_min_max(source: str) -> str:
 
 
 def host_c_sources(functions: Iterable[ca.Function], stem: str) -> dict[str, str]:
-    """{``<stem>.c``, ``<stem>.h``} for the functions (C symbols = the functions' names)."""
-    generator = ca.CodeGenerator(f"{stem}.c", {"with_header": True})
-    for function in functions:
-        generator.add(function)
+    """C files of the functions (C symbols = the functions' names): ``<stem>_<function>.c`` and
+    ``.h`` for each, so that they compile in parallel (compile time follows the size of the
+    largest, forward_dynamics, not the sum), and ``<stem>.h`` including every header."""
+    texts: dict[str, str] = {}
     with tempfile.TemporaryDirectory() as build:
-        generator.generate(build + "/")
-        texts = {name: Path(build, name).read_text() for name in (f"{stem}.c", f"{stem}.h")}
-    texts[f"{stem}.c"] = comparison_min_max(texts[f"{stem}.c"])
+        for function in functions:
+            unit = f"{stem}_{function.name()}"
+            generator = ca.CodeGenerator(f"{unit}.c", {"with_header": True})
+            generator.add(function)
+            generator.generate(build + "/")
+            texts[f"{unit}.c"] = comparison_min_max(Path(build, f"{unit}.c").read_text())
+            texts[f"{unit}.h"] = Path(build, f"{unit}.h").read_text()
+    units = sorted(name for name in texts if name.endswith(".h"))
+    texts[f"{stem}.h"] = "".join(f'#include "{name}"\n' for name in units)
     return texts

@@ -9,6 +9,7 @@ import platform
 import shutil
 import subprocess
 import sys
+import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -63,17 +64,63 @@ def compile_host_library(sources: Sequence[Path], output: Path, include_dirs: Se
                               warning_flags=RUNTIME_WARNING_FLAGS)
 
 
+def compile_jobs() -> int:
+    """How many compilers run at once: the CPUs this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def _run_compilers(commands: Sequence[list[str]], jobs: int) -> None:
+    """Run the compiler commands, ``jobs`` at a time; the first failure raises CompileError with
+    its command and output. Interrupted (Ctrl-C) or failed, the compilers still running are
+    killed before the exception leaves."""
+    pending = list(commands)
+    running: list[tuple[list[str], subprocess.Popen, tempfile.SpooledTemporaryFile]] = []
+    try:
+        while pending or running:
+            while pending and len(running) < jobs:
+                cmd = pending.pop(0)
+                log = tempfile.SpooledTemporaryFile(mode="w+")
+                running.append((cmd, subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, text=True),
+                                log))
+            cmd, proc, log = running.pop(0)
+            proc.wait()
+            log.seek(0)
+            text = log.read()
+            log.close()
+            if proc.returncode != 0:
+                raise CompileError(f"{' '.join(cmd)} failed:\n{text[-4000:]}")
+    finally:
+        for _, proc, log in running:
+            proc.kill()
+            proc.wait()
+            log.close()
+
+
 def compile_shared(sources: Sequence[Path], output: Path, include_dirs: Sequence[Path] = (),
                    optimisation: str = "-O2", extra_flags: Sequence[str] = (),
                    warning_flags: Sequence[str] = WARNING_FLAGS) -> Path:
-    """Compile ``sources`` into the shared library ``output`` with -Wall -Wextra -Werror."""
+    """Compile ``sources`` into the shared library ``output`` with -Wall -Wextra -Werror.
+
+    Several sources compile to objects in parallel (:func:`compile_jobs` at a time) and are then
+    linked: a model's runtime library holds forward_dynamics in a file of its own, so the other
+    functions compile beside it rather than after it."""
     output.parent.mkdir(parents=True, exist_ok=True)
     tmp = output.with_name(output.name + f".{os.getpid()}.tmp")
-    cmd = [c_compiler(), *warning_flags, optimisation, *extra_flags, "-fPIC", "-shared",
-           *(f"-I{d}" for d in include_dirs), *map(str, sources), "-o", str(tmp), "-lm"]
-    proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
-    if proc.returncode != 0:
-        raise CompileError(f"{' '.join(cmd)} failed:\n{proc.stderr[-4000:]}")
+    cc, includes = c_compiler(), [f"-I{d}" for d in include_dirs]
+    if len(sources) == 1:
+        _run_compilers([[cc, *warning_flags, optimisation, *extra_flags, "-fPIC", "-shared", *includes,
+                         str(sources[0]), "-o", str(tmp), "-lm"]], 1)
+    else:
+        with tempfile.TemporaryDirectory(prefix=f"{output.name}.", dir=output.parent) as build:
+            objects = [Path(build, f"{i}_{Path(src).stem}.o") for i, src in enumerate(sources)]
+            _run_compilers([[cc, *warning_flags, optimisation, *extra_flags, "-fPIC", "-c", *includes,
+                             str(src), "-o", str(obj)] for src, obj in zip(sources, objects, strict=True)],
+                           compile_jobs())
+            _run_compilers([[cc, optimisation, *extra_flags, "-shared", *map(str, objects), "-o", str(tmp),
+                             "-lm"]], 1)
     tmp.replace(output)  # atomic, so concurrent users never load a half-written library
     return output
 

@@ -21,6 +21,7 @@ import solardeploy
 from solardeploy.modeling.config import ConfigError, load_config, load_config_for
 from solardeploy.pipeline import ensure_model
 from solardeploy.runtime.model_store import COMMITTED_TREE, ModelFilesError, cache_tree, find_model, read_tree
+from solardeploy.runtime.native.compiler import CompileError, compile_shared
 from solardeploy.runtime.native.library_cache import host_library
 from solardeploy.runtime.run_folder import RunFolderError, read_run
 from solardeploy.runtime.scenarios import SCENARIOS, run_scenario
@@ -76,6 +77,27 @@ def test_damaged_cached_library_is_rebuilt_not_loaded(cache, damage, capfd):
     probe = ctypes.CDLL(str(again)).probe_twice
     probe.restype, probe.argtypes = ctypes.c_double, [ctypes.c_double]
     assert probe(21.0) == 42.0
+
+
+def test_several_sources_build_one_library_and_a_failing_one_names_itself(tmp_path):
+    """Sources compiled in parallel and linked: the functions of every file are in the library;
+    one file that does not compile fails the build with its own name, leaving no library behind
+    (nor objects beside where it would be)."""
+    good = tmp_path / "twice.c"
+    good.write_text("double probe_twice(double x);\n" + PROBE_C)
+    other = tmp_path / "thrice.c"
+    other.write_text("double probe_thrice(double x);\ndouble probe_thrice(double x) { return 3.0 * x; }\n")
+    lib = compile_shared([good, other], tmp_path / "out" / "libboth.so")
+    both = ctypes.CDLL(str(lib))
+    for name, factor in (("probe_twice", 2.0), ("probe_thrice", 3.0)):
+        fn = getattr(both, name)
+        fn.restype, fn.argtypes = ctypes.c_double, [ctypes.c_double]
+        assert fn(7.0) == factor * 7.0
+    broken = tmp_path / "broken.c"
+    broken.write_text("double probe_broken(double x) { return x +; }\n")
+    with pytest.raises(CompileError, match=r"broken\.c"):
+        compile_shared([good, broken, other], tmp_path / "fail" / "libfail.so")
+    assert not any((tmp_path / "fail").iterdir())
 
 
 # ----------------------------------------------------------------------------- generated trees

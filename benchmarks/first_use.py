@@ -1,0 +1,50 @@
+"""First use of an array structure, as a user meets it: the model generated into the cache, then
+its simulation library built (what ``solardeploy simulate --panels N`` does before it simulates),
+timed separately, with the cache folder's growth:
+
+    SOLARDEPLOY_CACHE=$(mktemp -d) python benchmarks/first_use.py 7 15 30
+
+Run it with an empty cache folder, or the models already there are loaded, not generated.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from pathlib import Path
+
+from solardeploy.modeling.cache import cache_dir
+from solardeploy.modeling.config import load_config_for
+from solardeploy.pipeline import ensure_model
+from solardeploy.runtime.native.simulation_library import simulation_library
+
+
+def _megabytes(folder: Path) -> float:
+    return sum(f.stat().st_size for f in folder.rglob("*") if f.is_file()) / 1e6
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("panels", type=int, nargs="+")
+    args = parser.parse_args()
+    if "SOLARDEPLOY_CACHE" not in os.environ:
+        parser.error("set SOLARDEPLOY_CACHE to an empty folder (a first use needs an empty cache)")
+    out = {}
+    for n in args.panels:
+        before = _megabytes(cache_dir())
+        cfg = load_config_for(None, n, "stribeck")
+        t0 = time.perf_counter()
+        model = ensure_model(cfg)
+        t1 = time.perf_counter()
+        simulation_library(model)
+        t2 = time.perf_counter()
+        out[n] = {"generate_s": t1 - t0, "simulation_library_s": t2 - t1, "total_s": t2 - t0,
+                  "cache_mb": _megabytes(cache_dir()) - before}
+        print(f"{n} panels: {out[n]}", flush=True)
+    print(json.dumps(out, indent=2))
+
+
+if __name__ == "__main__":
+    main()
