@@ -76,7 +76,9 @@ SCALE_PANELS = (1, 3, 7, 15, 30)
 
 def bench_scale(results: dict, panels: tuple[int, ...]) -> None:
     """How generation grows with the panel count: generate time (fresh process), C lines, SX
-    instructions of forward_dynamics, -O2 compile time of the model C."""
+    instructions of forward_dynamics, -O2 compile time of the model C (every exported function,
+    one file), and the first use as ``simulate --panels N`` meets it: generation into an empty
+    cache and the simulation library's build (:mod:`solardeploy.validation.first_use`)."""
     import casadi as ca
 
     rows = {}
@@ -94,12 +96,16 @@ def bench_scale(results: dict, panels: tuple[int, ...]) -> None:
             rows[n] = {"generate_s": seconds, "c_lines": c_file.read_text().count("\n"),
                        "forward_dynamics_sx_instructions": fd.n_instructions(),
                        "compile_O2_s": time.perf_counter() - t0}
+            fresh = {**os.environ, "SOLARDEPLOY_CACHE": str(Path(tmp) / f"first_use_{n}")}
+            report = subprocess.run([sys.executable, "-m", "solardeploy.validation.first_use", str(n)],
+                                    check=True, capture_output=True, text=True, env=fresh).stdout
+            rows[n]["first_use_s"] = json.loads(report)[str(n)]["total_s"]
             print(f"bench: scale {n} panels: {rows[n]}", file=sys.stderr, flush=True)
     for n, row in rows.items():
         for key, value in row.items():
             results[f"scale_{n}p_{key}"] = value
     first, last = panels[0], panels[-1]
-    for key in ("c_lines", "forward_dynamics_sx_instructions", "compile_O2_s", "generate_s"):
+    for key in ("c_lines", "forward_dynamics_sx_instructions", "compile_O2_s", "generate_s", "first_use_s"):
         growth = rows[last][key] / rows[first][key]
         results[f"scale_{key}_growth_{first}p_to_{last}p"] = growth
     results["scale_hinge_ratio"] = (last + 1) / (first + 1)  # linear growth would equal this

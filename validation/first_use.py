@@ -2,9 +2,10 @@
 its simulation library built (what ``solardeploy simulate --panels N`` does before it simulates),
 timed separately, with the cache folder's growth:
 
-    SOLARDEPLOY_CACHE=$(mktemp -d) python benchmarks/first_use.py 7 15 30
+    SOLARDEPLOY_CACHE=$(mktemp -d) python -m solardeploy.validation.first_use 7 15 30
 
-Run it with an empty cache folder, or the models already there are loaded, not generated.
+Run it with an empty cache folder, or the models already there are loaded, not generated (the
+bench's scale section runs it once per panel count, each in a fresh cache folder).
 """
 
 from __future__ import annotations
@@ -31,19 +32,22 @@ def main() -> None:
     args = parser.parse_args()
     if "SOLARDEPLOY_CACHE" not in os.environ:
         parser.error("set SOLARDEPLOY_CACHE to an empty folder (a first use needs an empty cache)")
-    out = {}
-    for n in args.panels:
-        before = _megabytes(cache_dir())
-        cfg = load_config_for(None, n, "stribeck")
-        t0 = time.perf_counter()
-        model = ensure_model(cfg)
-        t1 = time.perf_counter()
-        simulation_library(model)
-        t2 = time.perf_counter()
-        out[n] = {"generate_s": t1 - t0, "simulation_library_s": t2 - t1, "total_s": t2 - t0,
-                  "cache_mb": _megabytes(cache_dir()) - before}
-        print(f"{n} panels: {out[n]}", flush=True)
+    out = {n: first_use(n) for n in args.panels}
     print(json.dumps(out, indent=2))
+
+
+def first_use(panels: int) -> dict[str, float]:
+    """Generate the ``panels``-panel Stribeck model into the cache and build its simulation
+    library: seconds of each, and the cache's growth in MB."""
+    before = _megabytes(cache_dir())
+    cfg = load_config_for(None, panels, "stribeck")
+    t0 = time.perf_counter()
+    model = ensure_model(cfg)
+    t1 = time.perf_counter()
+    simulation_library(model)
+    t2 = time.perf_counter()
+    return {"generate_s": t1 - t0, "simulation_library_s": t2 - t1, "total_s": t2 - t0,
+            "cache_mb": _megabytes(cache_dir()) - before}
 
 
 if __name__ == "__main__":
