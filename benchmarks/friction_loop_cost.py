@@ -1,6 +1,7 @@
 """What the friction loop costs in forward_dynamics: the default model's forward dynamics timed in
-one C harness (-O3 -march=native) with the loop as generated, with one friction evaluation and no
-loop, and with the friction switched off (everything else the same), next to the bare
+one C harness (the bench's SPEED_FLAGS: -O3 -march=native -ffp-contract=fast) with the loop as
+generated, with one friction evaluation and no loop, and with the friction switched off
+(everything else the same), next to the bare
 articulated-body recursion (rigid_dynamics) and Pinocchio's aba:
 
     python benchmarks/friction_loop_cost.py [--calls 1000000]
