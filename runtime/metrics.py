@@ -10,7 +10,7 @@ from solardeploy.modeling.config import MarginsConfig
 from solardeploy.runtime.integrate import Trajectory
 from solardeploy.runtime.margins import HingeMargin, hinge_margins, margin_summary
 from solardeploy.runtime.model_store import GeneratedModel
-from solardeploy.runtime.native.simulation_library import compiled_function
+from solardeploy.runtime.native.simulation_library import sample_series
 from solardeploy.runtime.quadratures import QUADRATURE_NAMES
 
 
@@ -42,13 +42,6 @@ def hinge_load_components(wrench: np.ndarray, axes: np.ndarray) -> tuple[np.ndar
     return (np.linalg.norm(f_radial, axis=1), np.abs(f_axial), np.linalg.norm(m_bending, axis=1))
 
 
-def _mapped(model: GeneratedModel, name: str, *args: np.ndarray) -> list[np.ndarray]:
-    """``name`` evaluated at every column of the args (single columns are broadcast), compiled C."""
-    f = compiled_function(model, name)
-    n = max(a.shape[1] for a in args)
-    return [np.asarray(out) for out in f.map(n).call(list(args))]
-
-
 def parameter(model: GeneratedModel, p: np.ndarray, name: str) -> float:
     return float(p[model.parameter_position(name)])
 
@@ -59,17 +52,12 @@ def hinge_axes(model: GeneratedModel, p: np.ndarray) -> np.ndarray:
 
 
 def derived_series(model: GeneratedModel, p: np.ndarray, tr: Trajectory) -> Series:
-    """Energy, momentum, attitude error and hinge loads at every sample (one mapped call each)."""
-    xs = tr.x.T
-    p_cols = p[:, None]
-    quat = model.state_slice("quat")
-    (err,) = _mapped(model, "attitude_error", xs[quat], tr.x[0, quat][:, None])
-    kin, pot = _mapped(model, "energy", xs, p_cols)
-    lin, ang = _mapped(model, "momentum", xs, p_cols)
-    drive, cable_loop, _ = _mapped(model, "hinge_torques", xs, p_cols)
+    """Energy, momentum, attitude error and hinge loads at every sample (compiled C, one loop)."""
+    c = sample_series(model, p, tr.x, tr.x[0, model.state_slice("quat")])
     radial, axial, bending = hinge_load_components(tr.wrench, hinge_axes(model, p))
-    return Series(tr.x[:, model.state_slice("theta")], err.T, kin.ravel(), pot.ravel(), lin.T, ang.T,
-                  radial, axial, bending, drive.T, cable_loop.T,
+    return Series(tr.x[:, model.state_slice("theta")], c.attitude_error, c.kinetic, c.potential,
+                  c.linear_momentum, c.angular_momentum, radial, axial, bending, c.drive_torque,
+                  c.cable_loop_torque,
                   np.array([parameter(model, p, f"hinges.deployed_angle[{k}]") for k in range(model.n_hinges)])
                   + parameter(model, p, "latch.x1_offset"))
 

@@ -12,11 +12,12 @@ model's manifest and :mod:`solardeploy.runtime.quadratures`, never from numbers 
 from __future__ import annotations
 
 import ctypes
+from dataclasses import dataclass
 from functools import cache
 from importlib import resources
 from pathlib import Path
 
-import casadi as ca
+import numpy as np
 
 from solardeploy.modeling.config import MAX_PANELS
 from solardeploy.runtime.model_store import GeneratedModel
@@ -79,18 +80,48 @@ def simulation_library(model: GeneratedModel) -> ctypes.CDLL:
     return _library(model)
 
 
-def compiled_function(model: GeneratedModel, name: str) -> ca.Function:
-    """One of :func:`runtime_functions` from the compiled library, as a CasADi Function
-    (casadi.external): same inputs and outputs as the saved one, evaluated in C."""
-    allowed = runtime_functions(model)
-    if name not in allowed:
-        raise ValueError(f"function = {name!r}: the simulation library has {', '.join(allowed)}")
-    return _external(simulation_library(model)._name, name)
+@dataclass(frozen=True)
+class SampleSeries:
+    """What the model's attitude_error, energy, momentum and hinge_torques give at each of n
+    samples (compiled C, one loop over the samples)."""
+
+    attitude_error: np.ndarray  #: (n, 3) rotation vector from quat_ref, bus axes
+    kinetic: np.ndarray  #: (n,) J
+    potential: np.ndarray  #: (n,) J
+    linear_momentum: np.ndarray  #: (n, 3) N s, N axes
+    angular_momentum: np.ndarray  #: (n, 3) N m s, about the system CoM, N axes
+    drive_torque: np.ndarray  #: (n, n_h) N m, drive springs
+    cable_loop_torque: np.ndarray  #: (n, n_h) N m, closed cable loops
 
 
-@cache
-def _external(path: str, name: str) -> ca.Function:
-    return ca.external(name, path)
+def sample_series(model: GeneratedModel, p: np.ndarray, x: np.ndarray, quat_ref: np.ndarray) -> SampleSeries:
+    """:class:`SampleSeries` at the states ``x`` (n x n_x) for parameters ``p``.
+
+    One call into the simulation library (``sd_series`` of simulate.c): 4001 samples of the
+    reference model take about 2 ms, where one CasADi map call per function took 130 ms."""
+    x = np.ascontiguousarray(x, dtype=float)
+    p = np.ascontiguousarray(p, dtype=float)
+    quat_ref = np.ascontiguousarray(quat_ref, dtype=float)
+    n, n_h = x.shape[0], model.n_hinges
+    if x.ndim != 2 or x.shape[1] != model.n_x:
+        raise ValueError(f"x: shape {x.shape}, expected (samples, {model.n_x})")
+    if p.shape != (len(model.parameter_names),) or quat_ref.shape != (4,):
+        raise ValueError(f"p: shape {p.shape}, expected ({len(model.parameter_names)},); "
+                         f"quat_ref: shape {quat_ref.shape}, expected (4,)")
+    out = SampleSeries(np.empty((n, 3)), np.empty(n), np.empty(n), np.empty((n, 3)), np.empty((n, 3)),
+                       np.empty((n, n_h)), np.empty((n, n_h)))
+    msg = ctypes.create_string_buffer(256)
+
+    def ptr(a: np.ndarray) -> ctypes._Pointer:
+        return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+
+    status = simulation_library(model).sd_series(
+        n, model.n_x, n_h, ptr(x), ptr(p), ptr(quat_ref), ptr(out.attitude_error), ptr(out.kinetic),
+        ptr(out.potential), ptr(out.linear_momentum), ptr(out.angular_momentum), ptr(out.drive_torque),
+        ptr(out.cable_loop_torque), msg, len(msg))
+    if status != 0:
+        raise RuntimeError(f"{model.name}: derived series: {msg.value.decode()}")
+    return out
 
 
 @cache
@@ -106,4 +137,7 @@ def _library(model: GeneratedModel) -> ctypes.CDLL:
     lib.sd_simulate.argtypes = [ctypes.POINTER(SdOptions), dbl, dbl, dbl, dbl, dbl, dbl, ctypes.c_int,
                                 dbl, dbl, dbl, dbl, dbl, dbl, dbl, dbl, ctypes.POINTER(SdSummary), dbl,
                                 ctypes.c_char_p, ctypes.c_int]
+    lib.sd_series.restype = ctypes.c_int
+    lib.sd_series.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_int, dbl, dbl, dbl, dbl, dbl, dbl, dbl,
+                              dbl, dbl, dbl, ctypes.c_char_p, ctypes.c_int]
     return lib

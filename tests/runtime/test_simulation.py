@@ -209,6 +209,31 @@ def test_bad_inputs_are_named():
         simulate(model, p, initial_state(cfg, model), 1.0, control="lqr")
 
 
+def test_derived_series_in_c_equal_the_casadi_functions():
+    """The series computed by the simulation library's loop over the samples (sd_series) equal
+    the model's saved CasADi functions evaluated at the same samples, every output, to rounding."""
+    model, p, tr, s, _ = _run("friction")
+    rows = np.linspace(0, tr.x.shape[0] - 1, 40).astype(int)  # through deployment and the latch impacts
+    xs = tr.x[rows].T
+    quat = model.state_slice("quat")
+    err = model.function("attitude_error").map(len(rows))(xs[quat], tr.x[0, quat][:, None])
+    kin, pot = model.function("energy").map(len(rows))(xs, p[:, None])
+    lin, ang = model.function("momentum").map(len(rows))(xs, p[:, None])
+    drive, cable_loop, _ = model.function("hinge_torques").map(len(rows))(xs, p[:, None])
+    linear_scale, angular_scale = _bus_scales(model, p, tr)  # the system momentum itself is ~0
+    checks = [(s.attitude_error[rows], err.full().T, None), (s.kinetic[rows], kin.full().ravel(), None),
+              (s.potential[rows], pot.full().ravel(), None),
+              (s.linear_momentum[rows], lin.full().T, linear_scale),
+              (s.angular_momentum[rows], ang.full().T, angular_scale),
+              (s.drive_torque[rows], drive.full().T, None),
+              (s.cable_loop_torque[rows], cable_loop.full().T, None)]
+    for got, expected, scale in checks:
+        assert got.shape == expected.shape
+        scale = np.max(np.abs(expected)) if scale is None else scale
+        assert np.max(np.abs(got - expected)) <= 1e-12 * scale
+    assert np.max(np.abs(s.kinetic)) > 0 and np.max(np.abs(s.drive_torque)) > 0  # not trivially zero
+
+
 @pytest.mark.parametrize("name", ["free", "friction"])
 def test_trajectory_loads_hold_the_latch_peaks(name):
     """The latch impacts last milliseconds: the sampled loads miss them, the held peaks do not, and
