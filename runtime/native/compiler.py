@@ -12,6 +12,7 @@ import sys
 import tempfile
 from collections.abc import Sequence
 from pathlib import Path
+from typing import IO
 
 WARNING_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror")
 #: the runtime's libraries compile CasADi's C as CasADi writes it: its kernels take parameters
@@ -77,16 +78,17 @@ def _run_compilers(commands: Sequence[list[str]], jobs: int) -> None:
     its command and output. Interrupted (Ctrl-C) or failed, the compilers still running are
     killed before the exception leaves."""
     pending = list(commands)
-    running: list[tuple[list[str], subprocess.Popen, tempfile.SpooledTemporaryFile]] = []
+    running: list[tuple[list[str], subprocess.Popen, IO[str]]] = []
     try:
         while pending or running:
             while pending and len(running) < jobs:
                 cmd = pending.pop(0)
-                log = tempfile.SpooledTemporaryFile(mode="w+")
+                log = tempfile.TemporaryFile(mode="w+")  # a file, not a pipe: no output can block
                 running.append((cmd, subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, text=True),
                                 log))
-            cmd, proc, log = running.pop(0)
-            proc.wait()
+            cmd, proc, log = running[0]
+            proc.wait()  # still in running: an interrupt here kills it too
+            running.pop(0)
             log.seek(0)
             text = log.read()
             log.close()

@@ -11,6 +11,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -98,6 +99,33 @@ def test_several_sources_build_one_library_and_a_failing_one_names_itself(tmp_pa
     with pytest.raises(CompileError, match=r"broken\.c"):
         compile_shared([good, broken, other], tmp_path / "fail" / "libfail.so")
     assert not any((tmp_path / "fail").iterdir())
+
+
+def test_interrupted_parallel_compile_leaves_no_compiler_running():
+    """Ctrl-C while compilers run in parallel: the interrupt comes through at once and every
+    process the build started is gone."""
+    from solardeploy.runtime.native import compiler
+
+    started: list[subprocess.Popen] = []
+    real_popen = subprocess.Popen
+
+    def recording_popen(*args, **kwargs):
+        proc = real_popen(*args, **kwargs)
+        started.append(proc)
+        return proc
+
+    timer = threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGINT))  # as Ctrl-C, to this process only
+    t0 = time.monotonic()
+    timer.start()
+    try:
+        with pytest.MonkeyPatch.context() as mp:
+            mp.setattr(compiler.subprocess, "Popen", recording_popen)
+            with pytest.raises(KeyboardInterrupt):
+                compiler._run_compilers([["sleep", "30"], ["sleep", "30"], ["sleep", "30"]], 2)
+    finally:
+        timer.cancel()
+    assert time.monotonic() - t0 < 5.0
+    assert len(started) == 2 and all(proc.poll() is not None for proc in started)
 
 
 # ----------------------------------------------------------------------------- generated trees
