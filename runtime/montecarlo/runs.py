@@ -87,8 +87,12 @@ def _simulate_within_budget(spec: SweepSpec, model: GeneratedModel, cfg: Config)
     return p, tr
 
 
-def run_one(spec: SweepSpec, index: int, nominal: dict[str, float]) -> dict[str, Any]:
-    """The record of run ``index``: its sampled values, outcomes, margin curves and status."""
+def run_one(spec: SweepSpec, index: int, nominal: dict[str, float],
+            model: GeneratedModel | None = None) -> dict[str, Any]:
+    """The record of run ``index``: its sampled values, outcomes, margin curves and status.
+
+    ``model``: the generated model of the batch's structure, looked up (and its files verified)
+    once per batch; the run looks it up itself when none is given or its structure differs."""
     t0 = time.perf_counter()
     values = run_sample(spec.seed, index, spec.dispersions, nominal)
     record: dict[str, Any] = {"run": index, "status": "ok", "reason": "", "samples": values}
@@ -97,7 +101,8 @@ def run_one(spec: SweepSpec, index: int, nominal: dict[str, float]) -> dict[str,
     except ConfigError as exc:
         record.update(status="invalid sample", reason=str(exc))
         return record
-    model = _model(spec, cfg)
+    if model is None or model.name != cfg.model_name:
+        model = _model(spec, cfg)
     try:
         p, tr = _simulate_within_budget(spec, model, cfg)
     except IntegrationError as exc:
@@ -134,7 +139,8 @@ def run_one(spec: SweepSpec, index: int, nominal: dict[str, float]) -> dict[str,
 def run_batch(spec: SweepSpec, indices: Sequence[int]) -> list[dict[str, Any]]:
     """Records of the runs ``indices`` (one task of a sweep)."""
     nominal = nominal_values(spec)
-    return [run_one(spec, i, nominal) for i in indices]
+    model = _model(spec, _config(spec))  # dispersions change parameters, never the structure
+    return [run_one(spec, i, nominal, model) for i in indices]
 
 
 def csv_columns(n_hinges: int, dispersions: Sequence[Dispersion]) -> list[str]:
