@@ -149,7 +149,6 @@ def build_functions(model: SymbolicModel) -> dict[str, ca.Function]:
         [composite_mass_matrix(build_topology(model.params), tr, theta_in)], ["theta", "p"], ["M"])
 
     law_expr = tr.matrix(list(model.friction_torque))
-    law = ca.Function("friction_law", [b.wrench_in, x, p], [law_expr])
     at = model.params.index
     scale = p[at["friction.pin_radius"]] * p[at["friction.preload"]] * p[at["friction.mu_static"]]
     hinge_law = HingeFrictionLaw(law_expr, b.wrench_in, ca.vertcat(x, p))
@@ -169,7 +168,7 @@ def build_functions(model: SymbolicModel) -> dict[str, ca.Function]:
     x_dot_in = ca.SX.sym("x_dot", lay.n_x)
     implicit_dynamics = ca.Function(
         "implicit_dynamics", [x, x_dot_in, b.tau_c, p],
-        [implicit_residual(b, x_dot_in, kinematics, bristle_rate, lambda wr: law(wr, x, p))],
+        [implicit_residual(b, x_dot_in, kinematics, bristle_rate, hinge_law.torque)],
         ["x", "x_dot", "tau_c", "p"], ["residual"])
     dx, dx_dot = ca.SX.sym("dx", lay.n_x), ca.SX.sym("dx_dot", lay.n_x)
     residual_sym = implicit_dynamics(x, x_dot_in, b.tau_c, p)

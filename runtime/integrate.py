@@ -23,7 +23,12 @@ import numpy as np
 
 from solardeploy.runtime.integrator_options import METHODS, IntegratorOptions
 from solardeploy.runtime.model_store import GeneratedModel
-from solardeploy.runtime.native.simulation_library import SdOptions, SdSummary, simulation_library
+from solardeploy.runtime.native.simulation_library import (
+    SdOptions,
+    SdSummary,
+    double_pointer,
+    simulation_library,
+)
 from solardeploy.runtime.quadratures import N_QUADRATURES
 
 #: the largest sample arrays one run may allocate [bytes]
@@ -179,9 +184,7 @@ def simulate(model: GeneratedModel, p: np.ndarray, x0: np.ndarray, duration: flo
         opts.cancel = ctypes.pointer(monitor._flag)
         opts.progress_t = ctypes.pointer(monitor._t)
 
-    def ptr(a: np.ndarray):
-        return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
-
+    ptr = double_pointer
     t0 = time.perf_counter()
     status = lib.sd_simulate(ctypes.byref(opts), ptr(x0), ptr(p), ptr(quat_ref), ptr(axes), ptr(latch_on),
                              ptr(latch_off), n_out, ptr(t_out), ptr(x_out), ptr(quad), ptr(tau_c),

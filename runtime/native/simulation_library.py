@@ -80,6 +80,11 @@ def simulation_library(model: GeneratedModel) -> ctypes.CDLL:
     return _library(model)
 
 
+def double_pointer(a: np.ndarray) -> ctypes._Pointer:
+    """``double *`` to the data of a C-contiguous float64 array (for the library's calls)."""
+    return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+
+
 @dataclass(frozen=True)
 class SampleSeries:
     """What the model's attitude_error, energy, momentum and hinge_torques give at each of n
@@ -97,8 +102,8 @@ class SampleSeries:
 def sample_series(model: GeneratedModel, p: np.ndarray, x: np.ndarray, quat_ref: np.ndarray) -> SampleSeries:
     """:class:`SampleSeries` at the states ``x`` (n x n_x) for parameters ``p``.
 
-    One call into the simulation library (``sd_series`` of simulate.c): 4001 samples of the
-    reference model take about 2 ms, where one CasADi map call per function took 130 ms."""
+    One call into the simulation library (``sd_series`` of simulate.c): the 4001 samples of a
+    reference run take 1.4 ms, where one CasADi map call per function took 130 ms."""
     x = np.ascontiguousarray(x, dtype=float)
     p = np.ascontiguousarray(p, dtype=float)
     quat_ref = np.ascontiguousarray(quat_ref, dtype=float)
@@ -111,10 +116,7 @@ def sample_series(model: GeneratedModel, p: np.ndarray, x: np.ndarray, quat_ref:
     out = SampleSeries(np.empty((n, 3)), np.empty(n), np.empty(n), np.empty((n, 3)), np.empty((n, 3)),
                        np.empty((n, n_h)), np.empty((n, n_h)))
     msg = ctypes.create_string_buffer(256)
-
-    def ptr(a: np.ndarray) -> ctypes._Pointer:
-        return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
-
+    ptr = double_pointer
     status = simulation_library(model).sd_series(
         n, model.n_x, n_h, ptr(x), ptr(p), ptr(quat_ref), ptr(out.attitude_error), ptr(out.kinetic),
         ptr(out.potential), ptr(out.linear_momentum), ptr(out.angular_momentum), ptr(out.drive_torque),

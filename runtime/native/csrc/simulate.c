@@ -736,21 +736,21 @@ int sd_series(int n, int n_x, int n_h, const double *x, const double *p, const d
               double *err, double *kinetic, double *potential, double *linear, double *angular,
               double *drive, double *cable_loop, char *msg, int msg_len) {
     SdContext c;
-    int j, failed = 0;
+    int j;
     const char *name = "";
     if (n_x > SD_MAXX || n_h > SD_MAXH) { snprintf(msg, (size_t)msg_len, "model too large"); return 1; }
     for (j = 0; j < n; ++j) {
         const double *xj = x + (size_t)j * (size_t)n_x;
         c.quat_ref = quat_ref;
-        if (attitude(&c, xj, err + 3 * (size_t)j)) { name = "attitude_error"; failed = 1; break; }
+        if (attitude(&c, xj, err + 3 * (size_t)j)) { name = "attitude_error"; break; }
         c.arg[0] = xj; c.arg[1] = p;
         c.res[0] = kinetic + j; c.res[1] = potential + j;
-        if (energy(c.arg, c.res, c.iw, c.w, 0)) { name = "energy"; failed = 1; break; }
+        if (energy(c.arg, c.res, c.iw, c.w, 0)) { name = "energy"; break; }
         c.res[0] = linear + 3 * (size_t)j; c.res[1] = angular + 3 * (size_t)j;
-        if (momentum(c.arg, c.res, c.iw, c.w, 0)) { name = "momentum"; failed = 1; break; }
+        if (momentum(c.arg, c.res, c.iw, c.w, 0)) { name = "momentum"; break; }
         c.res[0] = drive + (size_t)j * (size_t)n_h; c.res[1] = cable_loop + (size_t)j * (size_t)n_h; c.res[2] = 0;
-        if (hinge_torques(c.arg, c.res, c.iw, c.w, 0)) { name = "hinge_torques"; failed = 1; break; }
+        if (hinge_torques(c.arg, c.res, c.iw, c.w, 0)) { name = "hinge_torques"; break; }
     }
-    if (failed) { snprintf(msg, (size_t)msg_len, "%s failed at sample %d", name, j); return 1; }
+    if (j < n) { snprintf(msg, (size_t)msg_len, "%s failed at sample %d", name, j); return 1; }
     return 0;
 }
