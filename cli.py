@@ -72,9 +72,16 @@ def _generate_command(args: argparse.Namespace, out: Path) -> str:
 
 
 def _cmd_generate(args: argparse.Namespace) -> int:
-    from solardeploy.codegen.generate import reference_configs, render_tree, tree_differences, write_tree
+    from solardeploy.codegen.generate import (
+        merged_with_tree,
+        reference_configs,
+        render_tree,
+        tree_differences,
+        write_tree,
+    )
     from solardeploy.modeling.config import load_config_for
     from solardeploy.pipeline import compile_and_check, generation_estimate
+    from solardeploy.runtime.run_folder import check_output_folder
 
     if args.out:
         out = Path(args.out)
@@ -84,6 +91,8 @@ def _cmd_generate(args: argparse.Namespace) -> int:
             raise ValueError("--out is required outside a solardeploy source checkout (inside one, "
                              "the default is its generated/ folder)")
         out = checkout / "generated"
+    if not args.check:
+        check_output_folder(out)
     if args.friction:
         configs = [load_config_for(args.config, args.panels, args.friction)]
     else:
@@ -94,6 +103,7 @@ def _cmd_generate(args: argparse.Namespace) -> int:
         print(f"solardeploy: generating {len(configs)} model(s){estimate} each", file=sys.stderr, flush=True)
     t0 = time.perf_counter()
     files, rendered = render_tree(configs, report)
+    files = merged_with_tree(files, out)  # the models of the tree that are not regenerated stay
     if args.check:
         diffs = tree_differences(files, out)
         if diffs:
@@ -105,8 +115,12 @@ def _cmd_generate(args: argparse.Namespace) -> int:
         print(f"{out}: up to date ({len(files)} files)")
         return 0
     t_write = time.perf_counter()
-    write_tree(files, out)
+    kept = write_tree(files, out)
     report(f"write {len(files)} files to {out}", time.perf_counter() - t_write)
+    if kept:
+        print(f"solardeploy: kept {len(kept)} file(s) an earlier generation wrote that are no longer produced, "
+              f"because they were edited since ({', '.join(kept[:5])}); remove them yourself if unwanted",
+              file=sys.stderr)
     if not args.no_compile:
         worst = compile_and_check(rendered, out, report)
         for name, errs in worst.items():
@@ -119,15 +133,10 @@ def _cmd_generate(args: argparse.Namespace) -> int:
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from solardeploy.modeling.config import load_config_for
     from solardeploy.pipeline import ensure_model
-    from solardeploy.runtime.forked import run_forked
-    from solardeploy.runtime.integrate import IntegrationError, IntegratorOptions
-    from solardeploy.runtime.metrics import derived_series, summary
+    from solardeploy.runtime.integrate import IntegratorOptions
     from solardeploy.runtime.native.simulation_library import simulation_library
-    from solardeploy.runtime.plots import figure_jobs
-    from solardeploy.runtime.report import summary_table, write_summary, write_trajectory
-    from solardeploy.runtime.run_folder import begin_run, finish_run
-    from solardeploy.runtime.scenarios import DEFAULT_SCENARIOS, scenario, scenario_parameters
-    from solardeploy.runtime.side_by_side import run_side_by_side
+    from solardeploy.runtime.run_folder import check_output_folder, claim
+    from solardeploy.runtime.scenarios import DEFAULT_SCENARIOS, scenario
 
     t_start = time.perf_counter()
     cfg = load_config_for(args.config, args.panels, args.friction)
@@ -135,10 +144,32 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     scenarios = [scenario(n) for n in names]
     options = IntegratorOptions(rtol=args.rtol, atol=args.rtol * 1e-2, method=args.method)
     options.check()
-    model = ensure_model(cfg)
+    if not (args.max_wall > 0 and args.max_wall < float("inf")):
+        raise ValueError(f"--max-wall = {args.max_wall!r}: must be a positive number of seconds")
     out = Path(args.out)
-    simulation_library(model)  # build (first use) or load once, before the worker threads
-    begin_run(out)  # the previous run's files go first: nothing old can pass for this run's
+    check_output_folder(out)
+    run = claim(out, "simulate")  # refused at once when another command owns the folder
+    try:
+        model = ensure_model(cfg)
+        simulation_library(model)  # build (first use) or load once, before the worker threads
+        return _simulate_into(run, args, cfg, model, scenarios, names, options, t_start)
+    finally:
+        run.release()
+
+
+def _simulate_into(run, args: argparse.Namespace, cfg, model, scenarios, names, options, t_start: float) -> int:
+    """The scenarios of ``simulate`` into the claimed folder ``run``."""
+    from solardeploy.runtime.forked import run_forked
+    from solardeploy.runtime.integrate import IntegrationError
+    from solardeploy.runtime.metrics import derived_series, summary
+    from solardeploy.runtime.plots import figure_jobs
+    from solardeploy.runtime.report import summary_table, write_summary, write_trajectory
+    from solardeploy.runtime.run_folder import finish_run
+    from solardeploy.runtime.scenarios import scenario_parameters
+    from solardeploy.runtime.side_by_side import run_side_by_side
+
+    out = run.folder
+    run.start()  # the previous run's files go first: nothing old can pass for this run's
     t_integration = time.perf_counter()
     results = run_side_by_side(cfg, scenarios, options, args.max_wall)
     integration_wall = time.perf_counter() - t_integration
@@ -165,8 +196,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         "model": model.name, "rtol": args.rtol, "method": args.method,
         "simulation_wall_time_s": integration_wall,
         "failed": failures, "status": "partial" if failures else "complete"}))
-    finish_run(out, written, {n: f"{f['reason']}; {f['diagnosis']}" for n, f in failures.items()},
-               {"command": "simulate", "model": model.name, "scenarios": names})
+    finish_run(run, written, {n: f"{f['reason']}; {f['diagnosis']}" for n, f in failures.items()},
+               {"model": model.name, "scenarios": names})
     print(f"wrote {out / 'summary.json'}, {len(outputs)} trajectories (CSV + npz), {len(plots)} plots and "
           f"run.json to {out}/ in {time.perf_counter() - t_start:.2f} s "
           f"(integration of all scenarios, side by side: {integration_wall:.2f} s)")
@@ -196,38 +227,70 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
     from solardeploy.runtime.integrate import IntegratorOptions
     from solardeploy.runtime.montecarlo.dispersions import check_support, load_dispersions
     from solardeploy.runtime.montecarlo.runs import SweepSpec, nominal_values
-    from solardeploy.runtime.montecarlo.statistics import figures, statistics, write_runs_csv, write_statistics
-    from solardeploy.runtime.montecarlo.sweep import DEFINITION, RECORDS, run_sweep
-    from solardeploy.runtime.run_folder import finish_run
+    from solardeploy.runtime.montecarlo.statistics import (
+        SweepColumns,
+        figures,
+        statistics,
+        write_runs_csv,
+        write_statistics,
+    )
+    from solardeploy.runtime.montecarlo.sweep import (
+        DEFINITION,
+        RECORDS,
+        REJECTED,
+        check_feasible,
+        check_folder,
+        check_options,
+        run_sweep,
+    )
+    from solardeploy.runtime.run_folder import check_output_folder, claim, finish_run
     from solardeploy.runtime.scenarios import scenario
 
     t0 = time.perf_counter()
+    # every option first: nothing is written, generated or started for a request that is refused
+    check_options(args.runs, args.scheduler, args.workers, args.batch_size, args.seed)
+    if args.max_wall is not None and not (args.max_wall > 0 and args.max_wall < float("inf")):
+        raise ValueError(f"--max-wall = {args.max_wall!r}: must be a positive number of seconds")
+    options = IntegratorOptions(rtol=args.rtol, atol=args.rtol * 1e-2, method=args.method)
+    options.check()
+    out = Path(args.out)
+    check_output_folder(out)
     cfg = load_config_for(args.config, args.panels, args.friction)
     scenario(args.scenario)
     model = ensure_model(cfg)  # generated here if needed, before any worker starts
     dispersions = load_dispersions(args.dispersions, model.parameter_names)
-    if args.max_wall is not None and not args.max_wall > 0:
-        raise ValueError(f"--max-wall = {args.max_wall!r}: must be a positive number of seconds")
-    spec = SweepSpec(cfg.to_dict(), tuple(dispersions), args.scenario, IntegratorOptions(rtol=args.rtol,
-                     atol=args.rtol * 1e-2, method=args.method), args.seed, args.max_wall, ensure_model)
+    check_feasible(args.runs, out, model.n_hinges, len(dispersions))
+    spec = SweepSpec(cfg.to_dict(), tuple(dispersions), args.scenario, options, args.seed, args.max_wall,
+                     ensure_model)
     check_support(cfg, dispersions, nominal_values(spec))
-    out = Path(args.out)
-    print(f"montecarlo: {args.runs} runs of {args.scenario} ({model.name}), {len(dispersions)} dispersed "
-          f"entries, seed {args.seed}, scheduler {args.scheduler}", file=sys.stderr)
-    records = run_sweep(spec, args.runs, out, args.scheduler, args.workers, args.batch_size, args.resume)
-    ordered = [records[i] for i in sorted(records)]
-    stats = statistics(ordered, dispersions, model.n_hinges, cfg.margins.required_ratio)
-    written = [write_runs_csv(out / "runs.csv", ordered, dispersions, model.n_hinges),
-               write_statistics(out / "statistics.json", stats), out / RECORDS, out / DEFINITION]
-    if not args.no_plots:
-        written += figures(out, ordered, dispersions, model.n_hinges, cfg.margins.required_ratio, stats)
-    failed = {str(r["run"]): f"{r['status']}: {r['reason']}" for r in ordered if r["status"] != "ok"}
-    finish_run(out, written, failed, {"command": "montecarlo", "model": model.name, "runs": args.runs})
+    run = claim(out, "montecarlo")
+    try:
+        check_folder(out, spec, args.runs, args.resume)
+        print(f"montecarlo: {args.runs} runs of {args.scenario} ({model.name}), {len(dispersions)} dispersed "
+              f"entries, seed {args.seed}, scheduler {args.scheduler}", file=sys.stderr)
+        records = run_sweep(spec, args.runs, out, args.scheduler, args.workers, args.batch_size, args.resume,
+                            run=run)
+        columns = SweepColumns(records.in_order(), dispersions, model.n_hinges, args.runs)
+        stats = statistics(columns, dispersions, model.n_hinges, cfg.margins.required_ratio)
+        written = [write_runs_csv(out / "runs.csv", records.in_order(), dispersions, model.n_hinges),
+                   write_statistics(out / "statistics.json", stats), out / RECORDS, out / DEFINITION]
+        if (out / REJECTED).exists():
+            written.append(out / REJECTED)
+        if not args.no_plots:
+            written += figures(out, columns, dispersions, model.n_hinges, cfg.margins.required_ratio, stats)
+        failed = {reason: f"{count} run(s)" for reason, count in stats["failures_by_reason"].items()}
+        finish_run(run, written, failed, {"model": model.name, "runs": args.runs,
+                                          "incomplete_runs": stats["incomplete_runs"]})
+    finally:
+        run.release()
     p_all = stats["all_latched"]
     lo, hi = p_all["clopper_pearson"]
+    completed, incomplete = stats["completed_runs"], stats["incomplete_runs"]
+    latched = (f"all hinges latched in {p_all['count']} of {completed} completed runs (P = "
+               f"{p_all['probability']:.4f}, {100 * p_all['confidence']:.0f}% CI [{lo:.4f}, {hi:.4f}])"
+               if completed else "no run completed")
+    print(f"{args.runs} runs in {time.perf_counter() - t0:.1f} s: {latched}")
     dep = stats["outcomes"]["deployment_time"]
-    print(f"{args.runs} runs in {time.perf_counter() - t0:.1f} s: all hinges latched in {p_all['count']} "
-          f"(P = {p_all['probability']:.4f}, {100 * p_all['confidence']:.0f}% CI [{lo:.4f}, {hi:.4f}])")
     if dep["count"]:
         print(f"deployment time [s]: P5 {dep['p5']:.3f}, P50 {dep['p50']:.3f}, P95 {dep['p95']:.3f}, "
               f"P99 {dep['p99']:.3f}")
@@ -236,6 +299,12 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
     for reason, count in stats["failures_by_reason"].items():
         print(f"  {count} x {reason}")
     print(f"wrote runs.csv, statistics.json and figures to {out}/")
+    if incomplete:
+        print(f"solardeploy: {incomplete} of {args.runs} runs met their wall-clock budget "
+              f"of {args.max_wall:g} s "
+              "and are incomplete: they are left out of the probabilities (statistics.json: incomplete_runs); "
+              f"rerun with a larger --max-wall and --resume to complete them", file=sys.stderr)
+        return EXIT_FAILED
     return 0
 
 
@@ -261,9 +330,12 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     from solardeploy.pipeline import ensure_model
     from solardeploy.runtime.integrate import IntegratorOptions
     from solardeploy.runtime.metrics import derived_series, summary
+    from solardeploy.runtime.run_folder import check_output_file
     from solardeploy.runtime.scenarios import run_scenario, scenario, scenario_parameters
     from solardeploy.runtime.tuning import controller_toml, load_tuning_spec, tune
 
+    out = Path(args.out)
+    check_output_file(out)  # before the work: a tuning is never lost to an unwritable --out
     cfg = load_config_for(args.config, args.panels, args.friction)
     ensure_model(cfg)
     params = [p.strip() for p in args.params.split(",")] if args.params else None
@@ -275,12 +347,19 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     loop = result.pop("loop")
     theta = np.array(result["gains"])
     text = controller_toml(cfg, spec.params, theta)
-    Path(args.out).write_text(text)
     sim_cost = loop.simulated_cost(theta)
     print(f"cost {result['cost0']:.6e} -> {result['cost']:.6e} in {result['evaluations']} evaluations, "
           f"{result['wall_s']:.1f} s; re-simulated (DOPRI5, simulate's path): {sim_cost:.6e}")
     for name, v0, v in zip(spec.params, result["gains0"], theta, strict=True):
         print(f"  {name:<22s} {v0:12.6g} -> {v:12.6g}")
+    try:
+        tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
+        tmp.write_text(text)
+        tmp.replace(out)
+    except OSError as exc:
+        print(text, end="")
+        raise ValueError(f"--out = {str(out)!r}: cannot be written ({exc.strerror}); the tuned values are "
+                         "printed above") from None
     data = cfg.to_dict()
     data["control"].update(_toml_dict(text)["control"])
     tuned = config_from_dict(data)
@@ -487,8 +566,9 @@ def _reported_failure(exc: BaseException) -> bool:
     """A failure whose message says what happened and what to do (no traceback needed)."""
     from solardeploy.runtime.integrate import IntegrationError
     from solardeploy.runtime.model_store import ModelFilesError, ModelNotGeneratedError
+    from solardeploy.runtime.montecarlo.sweep import SweepInterruptedError
     from solardeploy.runtime.native.compiler import CompileError
     from solardeploy.runtime.tuning import TuningError
 
     return isinstance(exc, (ModelFilesError, ModelNotGeneratedError, CompileError, IntegrationError,
-                            TuningError))
+                            TuningError, SweepInterruptedError))

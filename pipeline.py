@@ -18,6 +18,7 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from solardeploy.modeling.cache import writable_cache_dir
 from solardeploy.modeling.config import Config
 from solardeploy.runtime.model_store import (
     COMMITTED_TREE,
@@ -49,6 +50,7 @@ def ensure_model(config: Config) -> GeneratedModel:
         tree = damaged.tree
     from solardeploy.codegen.generate import render_tree, write_tree
 
+    writable_cache_dir(f"model {config.model_name} must be generated into it ({reason})")
     estimate = generation_estimate(config.panel.count)
     print(f"solardeploy: generating model {config.model_name} into {tree} ({reason}){estimate}",
           file=sys.stderr, flush=True)

@@ -6,8 +6,9 @@ format), ``<model>.c``/``<model>.h``, a Makefile, a CMakeLists.txt and a README 
 Everything is rendered in memory first, so that ``--check`` compares byte for byte without
 writing. The manifest lists every file the generator wrote with its SHA-256 (``files``; the
 runtime verifies a model's files against it before loading them). A later write removes only
-those files of the previous manifest it no longer produces, never a file it did not write, and
-it refuses a non-empty folder that holds no solardeploy tree. The output depends
+those files of the previous manifest it no longer produces and whose bytes are unchanged, never
+a file it did not write, never a model it is not regenerating; it refuses a non-empty folder
+that holds no solardeploy tree, and completes one whose generation was killed. The output depends
 only on the configurations' structure and parameter values: no timestamps, no absolute paths, no
 hash-seed dependence (sorted keys, fixed function order).
 """
@@ -130,38 +131,96 @@ def render_tree(configs: Sequence[Config], progress: Progress | None = None
     return dict(sorted(files.items())), rendered
 
 
-def written_files(out_dir: Path) -> set[str]:
-    """The files a previous ``solardeploy generate`` wrote into ``out_dir`` (from its manifest:
-    ``files`` and manifest.json itself); empty when the folder holds no generated tree."""
+#: written first into the folder and removed last: a folder holding it is a generation that was
+#: interrupted (killed), which a rerun completes rather than refusing as foreign
+IN_PROGRESS = ".solardeploy-generate-in-progress"
+
+
+def _old_manifest(out_dir: Path) -> dict | None:
     try:
         manifest = json.loads((out_dir / "manifest.json").read_text())
-    except (OSError, ValueError):
-        return set()
+    except (OSError, ValueError, UnicodeDecodeError):
+        return None
     if not isinstance(manifest, dict) or manifest.get("generator") != "solardeploy generate":
-        return set()
+        return None
+    return manifest
+
+
+def written_files(out_dir: Path) -> dict[str, str | None]:
+    """The files a previous ``solardeploy generate`` wrote into ``out_dir`` (from its manifest:
+    ``files`` and manifest.json itself), each with its recorded SHA-256 (None where an older
+    manifest kept no hash); empty when the folder holds no generated tree."""
+    manifest = _old_manifest(out_dir)
+    if manifest is None:
+        return {}
     listed = manifest.get("files", [])
-    return {"manifest.json", *(f for f in listed if isinstance(f, str))}
+    digests = listed if isinstance(listed, dict) else dict.fromkeys(listed)
+    out: dict[str, str | None] = {"manifest.json": None}
+    for rel, digest in digests.items():
+        parts = Path(rel).parts if isinstance(rel, str) else ("..",)
+        if rel and not Path(rel).is_absolute() and ".." not in parts:  # only paths inside the tree
+            out[rel] = digest if isinstance(digest, str) else None
+    return out
+
+
+def merged_with_tree(files: dict[str, bytes], out_dir: Path) -> dict[str, bytes]:
+    """``files`` with the models of the tree in ``out_dir`` that are not regenerated kept in its
+    manifest (entries and recorded hashes unchanged, their files untouched): ``generate
+    --friction lugre`` into a tree that also holds the stribeck model leaves that model there."""
+    old = _old_manifest(out_dir)
+    new = json.loads(files["manifest.json"])
+    if old is None or not isinstance(old.get("models"), dict) or not isinstance(old.get("files"), dict):
+        return files
+    kept = sorted(set(old["models"]) - set(new["models"]))
+    if not kept:
+        return files
+    for name in kept:
+        new["models"][name] = old["models"][name]
+        new["files"].update({rel: d for rel, d in old["files"].items() if rel.startswith(f"{name}/")})
+    new["files"] = dict(sorted(new["files"].items()))
+    if old.get("default") in new["models"]:
+        new["default"] = old["default"]
+    return {**files, "manifest.json": (json.dumps(new, indent=1, sort_keys=True) + "\n").encode()}
+
+
+def _listed(files: dict[str, bytes]) -> set[str]:
+    """Every file the tree's new manifest accounts for (its own and the kept models')."""
+    return {"manifest.json", *files, *json.loads(files["manifest.json"]).get("files", {})}
 
 
 class ForeignFolderError(ValueError):
     """The output folder holds files but no solardeploy tree: writing there is refused."""
 
 
-def write_tree(files: dict[str, bytes], out_dir: Path, repair: bool = False) -> None:
+def _sha256_of(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def write_tree(files: dict[str, bytes], out_dir: Path, repair: bool = False) -> list[str]:
     """Write the tree; of the files the previous generation wrote (its manifest's list), remove
-    those no longer produced. Nothing else in ``out_dir`` is touched, and a non-empty folder that
-    holds no solardeploy tree is refused (:class:`ForeignFolderError`), unless ``repair`` (a tree
-    of the runtime's cache whose manifest is damaged: its files are rewritten in place). Each file
-    is written under a temporary name and renamed, the manifest last."""
-    if not repair and out_dir.is_dir() and any(out_dir.iterdir()) and not written_files(out_dir):
+    those no longer produced whose bytes still equal the recorded hash (an edited one is kept and
+    returned). Nothing else in ``out_dir`` is touched, and a non-empty folder that holds no
+    solardeploy tree is refused (:class:`ForeignFolderError`), unless it is a generation that was
+    interrupted, or ``repair`` (a tree of the runtime's cache whose manifest is damaged: its files
+    are rewritten in place). Each file is written under a temporary name and renamed, the
+    manifest last."""
+    marker = out_dir / IN_PROGRESS
+    if (not repair and out_dir.is_dir() and any(out_dir.iterdir()) and not written_files(out_dir)
+            and not marker.exists()):
         raise ForeignFolderError(
             f"--out = {str(out_dir)!r}: the folder is not empty and holds no solardeploy tree (no "
             "manifest.json written by `solardeploy generate`); choose an empty or new folder")
     out_dir.mkdir(parents=True, exist_ok=True)
-    for rel in sorted(written_files(out_dir) - set(files)):
+    marker.write_text(f"solardeploy generate, pid {os.getpid()}\n")
+    kept = []
+    for rel, digest in sorted(written_files(out_dir).items()):
         path = out_dir / rel
-        if path.is_file():
+        if rel in _listed(files) or not path.is_file():
+            continue
+        if digest is not None and _sha256_of(path) == digest:
             path.unlink()
+        else:
+            kept.append(rel)
     for rel in sorted(files, key=lambda r: r == "manifest.json"):  # the manifest last
         content, path = files[rel], out_dir / rel
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -169,16 +228,18 @@ def write_tree(files: dict[str, bytes], out_dir: Path, repair: bool = False) -> 
             tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
             tmp.write_bytes(content)
             tmp.replace(path)
+    marker.unlink()
+    return kept
 
 
 def tree_differences(files: dict[str, bytes], out_dir: Path) -> list[str]:
     """'missing: f', 'differs: f' and 'extra: f' lines; empty when out_dir holds exactly the files
     of ``files`` among those the generator writes (other files, such as build products, are not
-    the generator's and are not compared)."""
+    the generator's and are not compared; the files of kept models are the manifest's)."""
     diffs = [f"missing: {rel}" for rel in files if not (out_dir / rel).is_file()]
     diffs += [f"differs: {rel}" for rel, content in files.items()
               if (out_dir / rel).is_file() and (out_dir / rel).read_bytes() != content]
-    diffs += [f"extra: {rel}" for rel in sorted(written_files(out_dir) - set(files))
+    diffs += [f"extra: {rel}" for rel in sorted(set(written_files(out_dir)) - _listed(files))
               if (out_dir / rel).is_file()]
     return sorted(diffs)
 

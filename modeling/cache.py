@@ -5,7 +5,10 @@ from __future__ import annotations
 
 import hashlib
 import os
+import re
+import shutil
 from collections.abc import Sequence
+from functools import cache
 from pathlib import Path
 
 #: the installed package ``solardeploy`` (this file is solardeploy/modeling/cache.py)
@@ -16,6 +19,64 @@ def cache_dir() -> Path:
     """$SOLARDEPLOY_CACHE or ~/.cache/solardeploy."""
     env = os.environ.get("SOLARDEPLOY_CACHE")
     return Path(env) if env else Path.home() / ".cache" / "solardeploy"
+
+
+class CacheFolderError(ValueError):
+    """The cache folder cannot be used: it is a file, or it must be written and is not writable."""
+
+
+def writable_cache_dir(purpose: str) -> Path:
+    """:func:`cache_dir`, made if needed, after checking that it can be written; CacheFolderError
+    naming the folder, the purpose and the fix otherwise. Stale temporaries of dead processes in
+    it are removed first (once per process)."""
+    folder = cache_dir()
+    fix = "point SOLARDEPLOY_CACHE at a writable folder"
+    probe = folder
+    while not probe.exists() and probe != probe.parent:
+        probe = probe.parent
+    if probe.exists() and not probe.is_dir():
+        raise CacheFolderError(f"the cache folder {folder} cannot be used: {probe} is a file, not a folder "
+                               f"({purpose}); {fix}")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise CacheFolderError(f"the cache folder {folder} is not writable, and {purpose}; {fix}")
+    folder.mkdir(parents=True, exist_ok=True)
+    remove_stale_temporaries(folder)
+    return folder
+
+
+_TEMPORARY = re.compile(r"\.(?P<pid>[0-9]+)(\.tmp|\.[A-Za-z0-9_]{8})$")
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+@cache
+def remove_stale_temporaries(folder: Path) -> tuple[str, ...]:
+    """Remove the temporaries solardeploy writes in the cache (``<name>.<pid>.tmp`` files and
+    ``<name>.<pid>.<random>`` build folders) whose process is gone: a build killed or stopped by a
+    full disk leaves them. Returns what was removed."""
+    removed = []
+    for path in sorted(folder.rglob("*")):
+        m = _TEMPORARY.search(path.name)
+        if m is None or _alive(int(m["pid"])):
+            continue
+        if path.is_dir() and not path.is_symlink():
+            if m.group(2) == ".tmp":
+                continue
+            shutil.rmtree(path, ignore_errors=True)
+        elif path.is_file() and m.group(2) == ".tmp":
+            path.unlink(missing_ok=True)
+        else:
+            continue
+        removed.append(str(path))
+    return tuple(removed)
 
 
 def source_files_digest(subpackages: Sequence[str], extra: str = "") -> str:

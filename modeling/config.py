@@ -217,8 +217,45 @@ def _to_plain(value: Any) -> Any:
 
 
 # ----------------------------------------------------------------------------- checks
+#: a value echoed in a message is cut to this many characters
+ECHO_CHARS = 80
+#: the largest configuration, dispersion or tuning file read, bytes (the default is 4 KiB)
+MAX_FILE_BYTES = 1 << 20
+
+
+def shown(value: Any) -> str:
+    """``repr(value)``, cut to ECHO_CHARS characters (a message never echoes a whole long string)."""
+    text = repr(value)
+    return text if len(text) <= ECHO_CHARS else f"{text[:ECHO_CHARS - 20]}... ({len(text)} characters)"
+
+
 def _fail(key: str, value: Any, allowed: str) -> ConfigError:
-    return ConfigError(f"{key} = {value!r}: {allowed}")
+    return ConfigError(f"{key} = {shown(value)}: {allowed}")
+
+
+def read_toml_file(path: str | Path, option: str) -> dict[str, Any]:
+    """The TOML file given by ``option`` (``--config``, ``--dispersions``, ``--tuning``), parsed;
+    ConfigError naming the option and the file when it is missing, a folder, larger than
+    MAX_FILE_BYTES, not UTF-8 text or not TOML."""
+    p = Path(path)
+    where = f"{option} = {shown(str(p))}"
+    try:
+        size = p.stat().st_size
+    except OSError as exc:
+        raise ConfigError(f"{where}: cannot read the file: {exc.strerror}") from None
+    if p.is_dir():
+        raise ConfigError(f"{where}: is a folder, not a TOML file")
+    if size > MAX_FILE_BYTES:
+        raise ConfigError(f"{where}: {size} bytes; a configuration file may hold at most "
+                          f"{MAX_FILE_BYTES} bytes")
+    try:
+        text = p.read_bytes().decode("utf-8")
+    except OSError as exc:
+        raise ConfigError(f"{where}: cannot read the file: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{where}: not a text file (byte {exc.start} is not UTF-8); give a TOML "
+                          "file") from None
+    return parse_toml(text, str(p))
 
 
 def _real(key: str, value: Any) -> float:
@@ -234,6 +271,18 @@ def _positive(key: str, value: Any) -> float:
     x = _real(key, value)
     if x <= 0.0:
         raise _fail(key, value, "must be > 0")
+    return x
+
+
+#: the shortest scenario.duration, s: a deployment lasts seconds; below a millisecond the integrator's
+#: first steps would fall under its h_min
+MIN_DURATION = 1e-3
+
+
+def _duration(key: str, value: Any) -> float:
+    x = _real(key, value)
+    if not x >= MIN_DURATION:
+        raise _fail(key, value, f"must be >= {MIN_DURATION:g} s (a deployment lasts seconds)")
     return x
 
 
@@ -438,7 +487,7 @@ def config_from_dict(data: Mapping[str, Any]) -> Config:
     )
     sc = s["scenario"]
     scenario = ScenarioConfig(
-        duration=sc.get("duration", _positive),
+        duration=sc.get("duration", _duration),
         initial_angles=sc.get("initial_angles", _per_hinge, n_hinges, _real),
     )
     ma = s["margins"]
@@ -495,7 +544,7 @@ def parse_toml(text: str, source: str = "<string>") -> dict[str, Any]:
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{source}: not valid TOML: {exc}") from None
+        raise ConfigError(f"{source}: not valid TOML: {str(exc)[:200]}") from None
 
 
 def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | None = None) -> Config:
@@ -505,12 +554,7 @@ def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | N
     """
     data = parse_toml(default_config_text(), "default_config.toml")
     if path is not None:
-        p = Path(path)
-        try:
-            text = p.read_text(encoding="utf-8")
-        except OSError as exc:
-            raise ConfigError(f"--config {str(p)!r}: cannot read the file: {exc.strerror}") from None
-        user = parse_toml(text, str(p))
+        user = read_toml_file(path, "--config")
         data = _resized_defaults(data, user)
         data = _merge(data, user)
     if overrides:

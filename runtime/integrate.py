@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from solardeploy.modeling.config import MIN_DURATION
 from solardeploy.runtime.integrator_options import METHODS, IntegratorOptions
 from solardeploy.runtime.model_store import GeneratedModel
 from solardeploy.runtime.native.simulation_library import (
@@ -134,8 +135,9 @@ def simulate(model: GeneratedModel, p: np.ndarray, x0: np.ndarray, duration: flo
     options.check()
     if control not in model.control_modes:
         raise ValueError(f"control = {control!r}: allowed {', '.join(model.control_modes)}")
-    if not (np.isfinite(duration) and duration > 0):
-        raise ValueError(f"scenario.duration = {duration!r}: must be a positive finite number")
+    if not (np.isfinite(duration) and duration >= MIN_DURATION):
+        raise ValueError(f"scenario.duration = {duration!r}: must be a finite number of seconds "
+                         f">= {MIN_DURATION:g}")
     if not (np.isfinite(sample_time) and sample_time >= 0):
         raise ValueError(f"control.sample_time = {sample_time!r}: must be >= 0")
     lib = simulation_library(model)
@@ -146,6 +148,14 @@ def simulate(model: GeneratedModel, p: np.ndarray, x0: np.ndarray, duration: flo
     if p.shape != (n_p,) or x0.shape != (n_x,):
         raise ValueError(f"p has shape {p.shape} and x0 {x0.shape}; the model needs ({n_p},) "
                          f"and ({n_x},)")
+    bad_p = [name for name, v in zip(model.parameter_names, p, strict=True) if not np.isfinite(v)]
+    if bad_p:
+        raise ValueError(f"parameter {bad_p[0]} = {p[model.parameter_position(bad_p[0])]!r}: every parameter "
+                         f"must be finite ({len(bad_p)} are not: {', '.join(bad_p[:5])})")
+    bad_x = [name for name, v in zip(model.state_names, x0, strict=True) if not np.isfinite(v)]
+    if bad_x:
+        raise ValueError(f"initial state {bad_x[0]} = {x0[model.state_names.index(bad_x[0])]!r}: every state "
+                         f"must be finite ({len(bad_x)} are not)")
 
     def value(name: str) -> float:
         return float(p[model.parameter_position(name)])

@@ -14,6 +14,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+#: the relative tolerances the integrator can meet: double precision ends near 1e-16, and the
+#: error estimate of a step needs a few digits above that; past 0.1 there is no accuracy at all
+RTOL_RANGE = (1e-13, 0.1)
+ATOL_MIN = 1e-300  #: atol must be positive (1e-2 rtol by default)
+
 #: the integration methods of simulate.c, by name: their SD_METHOD_* numbers
 METHODS = {"dopri5": 0, "ros34pw2": 1, "auto": 2}
 
@@ -38,5 +43,12 @@ class IntegratorOptions:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"integrator.{name} = {value!r}: must be a positive finite number")
+        if not RTOL_RANGE[0] <= self.rtol <= RTOL_RANGE[1]:
+            raise ValueError(f"integrator.rtol (--rtol) = {self.rtol!r}: allowed {RTOL_RANGE[0]:g} to "
+                             f"{RTOL_RANGE[1]:g} (below, rounding error exceeds the tolerance: no step passes)")
+        if not self.atol >= ATOL_MIN:
+            raise ValueError(f"integrator.atol = {self.atol!r}: must be >= {ATOL_MIN:g}")
+        if not self.h_min < self.h_max:
+            raise ValueError(f"integrator.h_min = {self.h_min!r}: must be < h_max = {self.h_max!r}")
         if self.max_steps < 1:
             raise ValueError(f"integrator.max_steps = {self.max_steps!r}: must be >= 1")

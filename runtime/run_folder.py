@@ -1,78 +1,296 @@
-"""An output folder whose state a reader can trust: complete, partial or interrupted.
+"""An output folder whose state a reader can trust: owned by one command, complete, partial or
+interrupted, and never a place where a user's file is lost.
 
-A run first removes the files an earlier run recorded in the folder's ``run.json`` (and that
-record), so no older result can sit beside the new ones; files it did not write are never
-touched (they are named in a warning). It writes its files, then, last, ``run.json``: the status
-("complete" or "partial" when some scenario failed), the failures with their reasons, and every
-file of the run with its SHA-256. A folder without ``run.json`` holds an interrupted run (or
-none); :func:`read_run` checks a folder's files against its record.
+A folder belongs to the command that made it: :func:`begin_run` writes ``run.json`` first with
+``"status": "running"`` and the command's name, so a second command (``simulate`` into a
+``montecarlo`` folder, or the reverse) is refused with :class:`RunFolderBusyError` (the CLI's
+exit 2) even while the first run is still going or after it was killed. A rerun of the same
+command removes the previous run's files only where their bytes still equal the SHA-256 its
+record holds; a recorded file that was edited since, and an unrecorded file with the name of an
+output of this command, are moved to ``superseded/<n>/`` (said on stderr), never deleted. Other
+files are left where they are (named in a warning). A record naming a path outside the folder is
+refused. While a run works, it holds an exclusive ``flock`` on ``.solardeploy.lock``: a second run
+on the same folder is refused while the first process lives; the kernel drops the lock of a
+dead one, so a stale lock is taken over without a word.
+
+The run writes its files, then, last, ``run.json`` again (:func:`finish_run`): the status
+("complete", or "partial" when some scenario or run failed or did not finish), the failures with
+their reasons, and every file of the run with its SHA-256. :func:`read_run` checks a folder's
+files against its record.
 """
 
 from __future__ import annotations
 
+import errno
+import fcntl
+import fnmatch
 import hashlib
 import json
 import os
 import sys
-from collections.abc import Iterable, Mapping
-from pathlib import Path
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path, PurePosixPath
+from typing import IO
 
 RECORD = "run.json"
+LOCK = ".solardeploy.lock"
+SUPERSEDED = "superseded"
+RUNNING = "running"
+
+#: the files each command writes into its --out folder (glob patterns), besides run.json
+OUTPUTS: dict[str, tuple[str, ...]] = {
+    "simulate": ("summary.json", "trajectory_*.csv", "trajectory_*.npz", "*.png"),
+    "montecarlo": ("runs.jsonl", "runs.rejected.jsonl", "sweep.json", "runs.csv", "statistics.json",
+                   "*.png"),
+}
 
 
 class RunFolderError(RuntimeError):
     """The folder's record is missing, names files that are gone, or their bytes changed."""
 
 
+class RunFolderBusyError(ValueError):
+    """The folder cannot take this run: another command owns it, another run holds it, its record
+    is damaged or unsafe, or it is not a writable folder (bad input: exit 2)."""
+
+
 def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
+    h = hashlib.sha256()
+    with path.open("rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
 
 
-def _recorded_files(folder: Path) -> list[str]:
+def safe_name(folder: Path, name: object) -> str:
+    """``name`` if it is a plain file name inside ``folder`` (no separator, no ``..``, not absolute),
+    else RunFolderBusyError naming the record."""
+    if (not isinstance(name, str) or not name or name in (".", "..") or "/" in name or "\\" in name
+            or "\0" in name or PurePosixPath(name).is_absolute()):
+        raise RunFolderBusyError(f"{folder / RECORD}: lists the path {name!r}, which is not a file of the "
+                                 "folder; the record is refused (move it away to reuse the folder)")
+    return name
+
+
+def _read_record(folder: Path) -> dict | None:
+    path = folder / RECORD
     try:
-        record = json.loads((folder / RECORD).read_text())
-        files = record.get("files", {})
-    except (OSError, ValueError, AttributeError):
-        return []
-    return [name for name in files if isinstance(name, str) and "/" not in name and name != RECORD]
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        return None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise RunFolderBusyError(f"{path}: cannot be read ({exc}); move it away to reuse the folder") from None
+    try:
+        record = json.loads(text)
+    except ValueError:
+        record = None
+    if not isinstance(record, dict) or not isinstance(record.get("files", {}), dict):
+        raise RunFolderBusyError(f"{path}: not a solardeploy run record; move it away (or choose another "
+                                 "--out) so that nothing it may describe is lost")
+    return record
 
 
-def begin_run(folder: Path) -> None:
-    """Make ``folder`` ready for a new run: remove the previous run's recorded files and record."""
-    folder.mkdir(parents=True, exist_ok=True)
-    for name in _recorded_files(folder):
-        (folder / name).unlink(missing_ok=True)
-    (folder / RECORD).unlink(missing_ok=True)
-    foreign = sorted(p.name for p in folder.iterdir() if p.is_file())
-    if foreign:
-        shown = ", ".join(foreign[:5]) + (", ..." if len(foreign) > 5 else "")
-        print(f"solardeploy: {folder} holds {len(foreign)} file(s) no solardeploy run recorded ({shown}); "
-              f"they are left alone and are not part of this run (see {RECORD})", file=sys.stderr)
+def owner_of(folder: Path) -> str | None:
+    """The command that owns ``folder`` (from its record; a Monte Carlo folder from before records
+    were kept first is known by its sweep.json), or None for a folder no run has claimed."""
+    record = _read_record(folder)
+    if record is not None:
+        command = record.get("command")
+        return command if isinstance(command, str) else "an unknown command"
+    if (folder / "sweep.json").exists() or (folder / "runs.jsonl").exists():
+        return "montecarlo"
+    return None
 
 
-def finish_run(folder: Path, files: Iterable[Path], failures: Mapping[str, str],
-               details: Mapping[str, object]) -> Path:
-    """Write the record last (atomically): status, failures, and the hash of every file of the run."""
-    entries = {p.name: _sha256(p) for p in sorted(set(files))}
-    record = {"status": "partial" if failures else "complete", "failures": dict(failures),
-              "files": entries, **details}
+def check_output_folder(folder: Path, option: str = "--out") -> None:
+    """Refuse (RunFolderBusyError) an output path that is a file or a folder this process cannot
+    create or write: before any work is done."""
+    if folder.exists() and not folder.is_dir():
+        raise RunFolderBusyError(f"{option} = {str(folder)!r}: is an existing file, not a folder; "
+                                 "choose a folder")
+    parent = folder
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise RunFolderBusyError(f"{option} = {str(folder)!r}: {parent} is a file, so the folder cannot "
+                                 "be made")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise RunFolderBusyError(f"{option} = {str(folder)!r}: {parent} is not writable; choose a "
+                                 "writable folder")
+
+
+def check_output_file(path: Path, option: str = "--out") -> None:
+    """Refuse (RunFolderBusyError) an output file path that is a folder or cannot be written."""
+    if path.is_dir():
+        raise RunFolderBusyError(f"{option} = {str(path)!r}: is a folder; give a file name (e.g. "
+                                 f"{str(path / 'tuned.toml')!r})")
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise RunFolderBusyError(f"{option} = {str(path)!r}: the folder {str(parent)!r} does not exist")
+    if not os.access(parent, os.W_OK | os.X_OK) or (path.exists() and not os.access(path, os.W_OK)):
+        raise RunFolderBusyError(f"{option} = {str(path)!r}: cannot be written here; choose a writable place")
+
+
+class RunFolder:
+    """A claimed output folder: the lock is held until :meth:`release` (or process exit)."""
+
+    def __init__(self, folder: Path, command: str, lock: IO[str]) -> None:
+        self.folder, self.command, self._lock = folder, command, lock
+        self.superseded: list[str] = []
+
+    def release(self) -> None:
+        if not self._lock.closed:
+            self._lock.close()  # closing the descriptor drops the flock
+
+    def start(self, keep: Sequence[str] = ()) -> None:
+        """Clear the way for the run and write the "running" record: the previous run's files go
+        where their bytes are unchanged, to ``superseded/`` where edited, as do unrecorded files
+        named like this command's outputs; ``keep``: recorded files the run continues (a resumed
+        sweep's records), which stay whatever their state."""
+        folder = self.folder
+        record = _read_record(folder) or {}
+        recorded = {safe_name(folder, name): digest for name, digest in record.get("files", {}).items()}
+        unchanged, edited = [], []
+        for name, digest in sorted(recorded.items()):
+            path = folder / name
+            if name in keep or name == RECORD or not path.is_file():
+                continue
+            (unchanged if _sha256(path) == digest else edited).append(name)
+        for name in unchanged:
+            (folder / name).unlink()
+        present = sorted(p.name for p in folder.iterdir() if p.is_file() and not p.name.startswith("."))
+        patterns = OUTPUTS.get(self.command, ())
+        colliding = [n for n in present if n not in recorded and n not in keep and n != RECORD
+                     and _matches(n, patterns)]
+        moved = edited + colliding
+        if moved:
+            target = _supersede(folder, moved)
+            self.superseded = moved
+            print(f"solardeploy: {folder}: {len(moved)} file(s) were edited since the earlier run recorded "
+                  f"them, or were not written by it ({', '.join(moved[:5])}"
+                  f"{', ...' if len(moved) > 5 else ''}); "
+                  f"moved to {target}/ rather than replaced", file=sys.stderr)
+        others = [n for n in present if n not in moved and n not in unchanged and n not in keep
+                  and n != RECORD and n not in recorded]
+        if others:
+            shown = ", ".join(others[:5]) + (", ..." if len(others) > 5 else "")
+            print(f"solardeploy: {folder} holds {len(others)} file(s) no solardeploy run recorded ({shown}); "
+                  f"they are left alone and are not part of this run (see {RECORD})", file=sys.stderr)
+        write_record(folder, {"command": self.command, "status": RUNNING, "pid": os.getpid(),
+                              "files": {n: recorded[n] for n in keep if n in recorded}})
+
+
+def _take_lock(folder: Path) -> IO[str]:
+    handle = (folder / LOCK).open("a+", encoding="utf-8")
+    try:
+        fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError as exc:
+        handle.seek(0)
+        holder = handle.read().strip() or "another process"
+        handle.close()
+        if exc.errno in (errno.EAGAIN, errno.EACCES, errno.EWOULDBLOCK):
+            raise RunFolderBusyError(f"--out = {str(folder)!r}: another solardeploy run ({holder}) is working "
+                                     "in this folder; wait for it to finish or choose another folder") from None
+        raise
+    handle.seek(0)
+    handle.truncate()
+    handle.write(f"pid {os.getpid()}\n")
+    handle.flush()
+    return handle
+
+
+def _matches(name: str, patterns: Sequence[str]) -> bool:
+    return name == RECORD or any(fnmatch.fnmatchcase(name, p) for p in patterns)
+
+
+def _supersede(folder: Path, names: Sequence[str]) -> Path:
+    """Move ``names`` into a new ``superseded/<n>/`` folder; return it."""
+    base = folder / SUPERSEDED
+    base.mkdir(exist_ok=True)
+    n = 1
+    while (base / str(n)).exists():
+        n += 1
+    target = base / str(n)
+    target.mkdir()
+    for name in names:
+        (folder / name).rename(target / name)
+    return target
+
+
+def write_record(folder: Path, record: Mapping[str, object]) -> Path:
+    """``run.json`` written atomically (temporary name, then rename)."""
     tmp = folder / f".{RECORD}.{os.getpid()}.tmp"
-    tmp.write_text(json.dumps(record, indent=1, sort_keys=True) + "\n")
+    tmp.write_text(json.dumps(record, indent=1, sort_keys=True, allow_nan=False) + "\n", encoding="utf-8")
     tmp.replace(folder / RECORD)
     return folder / RECORD
+
+
+def claim(folder: Path, command: str) -> RunFolder:
+    """Take ``folder`` for a run of ``command``: refuse a folder that is not one, that another
+    command owns or another run holds (RunFolderBusyError); nothing is written but the lock."""
+    check_output_folder(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    owner = owner_of(folder)
+    if owner is not None and owner != command:
+        raise RunFolderBusyError(f"--out = {str(folder)!r}: holds the output of `solardeploy {owner}` "
+                                 f"(see {RECORD}); `solardeploy {command}` does not write there, so "
+                                 "nothing of it is lost: choose another folder")
+    run = RunFolder(folder, command, _take_lock(folder))
+    try:
+        owner = owner_of(folder)  # again under the lock: a run that started meanwhile
+        if owner is not None and owner != command:
+            raise RunFolderBusyError(f"--out = {str(folder)!r}: holds the output of `solardeploy {owner}`; "
+                                     "choose another folder")
+    except BaseException:
+        run.release()
+        raise
+    return run
+
+
+def begin_run(folder: Path, command: str, keep: Sequence[str] = ()) -> RunFolder:
+    """:func:`claim` the folder and :meth:`RunFolder.start` the run."""
+    run = claim(folder, command)
+    try:
+        run.start(keep)
+    except BaseException:
+        run.release()
+        raise
+    return run
+
+
+def finish_run(run: RunFolder, files: Iterable[Path], failures: Mapping[str, str],
+               details: Mapping[str, object], status: str | None = None) -> Path:
+    """Write the record last (atomically): status, failures, and the hash of every file of the
+    run; then release the folder. ``status`` defaults to "partial" with failures, else "complete"."""
+    try:
+        entries = {safe_name(run.folder, p.name): _sha256(p) for p in sorted(set(files))}
+        record = {**details, "command": run.command,
+                  "status": status or ("partial" if failures else "complete"),
+                  "failures": dict(failures), "files": entries}
+        if run.superseded:
+            record["superseded"] = list(run.superseded)
+        return write_record(run.folder, record)
+    finally:
+        run.release()
 
 
 def read_run(folder: Path) -> dict:
     """The record of a finished run, after checking every file it lists; RunFolderError if the
     folder holds no finished run or its files do not match."""
     try:
-        record = json.loads((folder / RECORD).read_text())
-    except FileNotFoundError:
-        raise RunFolderError(f"{folder}: no {RECORD}: the run there was interrupted or never ran") from None
-    except ValueError as exc:
-        raise RunFolderError(f"{folder / RECORD}: unreadable ({exc})") from None
+        record = _read_record(folder)
+    except RunFolderBusyError as exc:
+        raise RunFolderError(str(exc)) from None
+    if record is None:
+        raise RunFolderError(f"{folder}: no {RECORD}: no run finished there")
+    if record.get("status") == RUNNING:
+        raise RunFolderError(f"{folder}: the run there was interrupted or is still running ({RECORD} says "
+                             f"{RUNNING!r})")
     for name, digest in record.get("files", {}).items():
-        path = folder / name
+        try:
+            path = folder / safe_name(folder, name)
+        except RunFolderBusyError as exc:
+            raise RunFolderError(str(exc)) from None
         if not path.is_file():
             raise RunFolderError(f"{folder}: {name} of the recorded run is missing")
         if _sha256(path) != digest:

@@ -29,13 +29,12 @@ The latch keeps its exact form (its Max guard is C1 at contact for e = 1.5).
 from __future__ import annotations
 
 import time
-import tomllib
 from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
 
-from solardeploy.modeling.config import Config, ConfigError
+from solardeploy.modeling.config import Config, ConfigError, read_toml_file, shown
 from solardeploy.runtime.integrate import IntegratorOptions, simulate
 from solardeploy.runtime.model_store import GeneratedModel, find_model
 from solardeploy.runtime.native.c_source import comparison_min_max
@@ -99,19 +98,39 @@ def load_tuning_spec(path: str | None, params: list[str] | None = None) -> Tunin
     """[tuning] of a TOML file (keys as the TuningSpec fields; bounds a table name -> [lo, hi])."""
     data: dict = {}
     if path:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh).get("tuning", {})
+        whole = read_toml_file(path, "--tuning")
+        unknown = sorted(set(whole) - {"tuning"})
+        if unknown:
+            raise ConfigError(f"{path}: [{unknown[0]}]: unknown section of a tuning file (allowed: tuning)")
+        data = whole.get("tuning", {})
+        if not isinstance(data, dict):
+            raise ConfigError(f"{path}: tuning = {shown(data)}: must be a [tuning] table")
     allowed = {"params", "bounds", "w_error", "w_torque", "w_peak", "w_final", "step", "duration"}
     for key in data:
         if key not in allowed:
             raise ConfigError(f"tuning.{key}: unknown key; allowed {', '.join(sorted(allowed))}")
     kwargs = dict(data)
     if "params" in kwargs:
-        kwargs["params"] = tuple(kwargs["params"])
+        given = kwargs["params"]
+        if not isinstance(given, list) or not all(isinstance(n, str) for n in given):
+            raise ConfigError(f"tuning.params = {shown(given)}: must be a list of parameter names, e.g. "
+                              '["control.kp[0]", "control.kd[0]"]')
+        kwargs["params"] = tuple(given)
     if params:
         kwargs["params"] = tuple(params)
     if "bounds" in kwargs:
-        kwargs["bounds"] = {k: (float(v[0]), float(v[1])) for k, v in kwargs["bounds"].items()}
+        table = kwargs["bounds"]
+        if not isinstance(table, dict):
+            raise ConfigError(f"tuning.bounds = {shown(table)}: must be a table of name = [lower, upper]")
+        for k, v in table.items():
+            if (not isinstance(v, list) or len(v) != 2
+                    or not all(isinstance(b, int | float) and not isinstance(b, bool) for b in v)):
+                raise ConfigError(f"tuning.bounds.{k} = {shown(v)}: must be [lower, upper], two numbers")
+        kwargs["bounds"] = {k: (float(v[0]), float(v[1])) for k, v in table.items()}
+    for key in ("w_error", "w_torque", "w_peak", "w_final", "step", "duration"):
+        v = kwargs.get(key)
+        if v is not None and (isinstance(v, bool) or not isinstance(v, int | float)):
+            raise ConfigError(f"tuning.{key} = {shown(v)}: must be a number")
     spec = TuningSpec(**kwargs)
     spec.check()
     return spec

@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import math
 import re
-import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from importlib import resources
@@ -39,10 +38,13 @@ from typing import Any
 
 import numpy as np
 
-from solardeploy.modeling.config import Config, ConfigError, config_from_dict
+from solardeploy.modeling.config import Config, ConfigError, config_from_dict, parse_toml, read_toml_file
 
 #: the extremes an untruncated normal is checked at, in standard deviations
 UNTRUNCATED_CHECK_SIGMAS = 8.0
+#: the narrowest truncation, in standard deviations: its support holds 4 % of the normal, so a draw
+#: takes 25 tries on average (rejection sampling keeps every seed's samples as they were)
+MIN_TRUNCATE = 0.05
 DISTRIBUTIONS = ("normal", "uniform")
 _INDEX = re.compile(r"^(?P<path>[a-z_]+\.[a-z_0-9]+)(\[(?P<index>[0-9]+(,[0-9]+)?)\])?$")
 
@@ -131,8 +133,12 @@ def parse_dispersions(data: Mapping[str, Any], parameter_names: Sequence[str]) -
             truncate = spec.get("truncate")
             if truncate is not None:
                 truncate = _number(f"{key}.truncate", truncate)
-                if not truncate > 0:
-                    raise ConfigError(f"{key}.truncate = {truncate!r}: must be > 0 (in standard deviations)")
+                if not truncate >= MIN_TRUNCATE:
+                    support = math.erf(truncate / math.sqrt(2.0)) if truncate > 0 else 0.0
+                    raise ConfigError(f"{key}.truncate = {truncate!r}: must be >= {MIN_TRUNCATE:g} standard "
+                                      f"deviations (this support holds {support:.3g} of the distribution, too "
+                                      "little "
+                                      "to sample by rejection; for a near-constant value give a smaller sigma)")
             template = Dispersion(name, dist, relative, sigma=sigma, truncate=truncate)
         else:
             for bound in ("low", "high"):
@@ -156,17 +162,8 @@ def load_dispersions(path: str | Path | None, parameter_names: Sequence[str]) ->
         package = resources.files("solardeploy.runtime.montecarlo")
         text = package.joinpath("default_dispersions.toml").read_text()
         source = "default_dispersions.toml"
-    else:
-        try:
-            text = Path(path).read_text()
-        except OSError as exc:
-            raise ConfigError(f"--dispersions = {str(path)!r}: cannot read ({exc.strerror})") from None
-        source = str(path)
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{source}: not valid TOML: {exc}") from None
-    return parse_dispersions(data, parameter_names)
+        return parse_dispersions(parse_toml(text, source), parameter_names)
+    return parse_dispersions(read_toml_file(path, "--dispersions"), parameter_names)
 
 
 def _set(data: dict, name: str, value: float) -> None:

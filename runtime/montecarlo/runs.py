@@ -9,6 +9,8 @@ library once, then keeps both for every later task. A run that fails is a record
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
 import json
 import threading
 import time
@@ -20,11 +22,18 @@ from typing import Any
 import numpy as np
 
 from solardeploy.modeling.config import Config, ConfigError, config_from_dict
-from solardeploy.runtime.integrate import IntegrationError, IntegratorOptions, RunMonitor, simulate
+from solardeploy.runtime.integrate import (
+    IntegrationCancelledError,
+    IntegrationError,
+    IntegratorOptions,
+    RunMonitor,
+    simulate,
+)
 from solardeploy.runtime.margins import CURVE_POINTS
 from solardeploy.runtime.metrics import derived_series, hinge_margins_of, summary
 from solardeploy.runtime.model_store import GeneratedModel, find_model, parameter_vector
 from solardeploy.runtime.montecarlo.dispersions import Dispersion, run_sample, sampled_config
+from solardeploy.runtime.native.simulation_library import simulation_library
 from solardeploy.runtime.scenarios import initial_state, scenario, scenario_parameters
 
 
@@ -39,6 +48,26 @@ class SweepSpec:
     seed: int
     max_wall: float  #: s, wall-clock budget of one run
     model_provider: Callable[[Config], GeneratedModel] | None = None  #: default: find_model
+
+
+#: status of a run stopped by its wall-clock budget: no outcome, excluded from the probabilities
+INCOMPLETE = "incomplete"
+
+
+def definition_body(spec: SweepSpec) -> dict[str, Any]:
+    """What makes two sweeps the same sweep (the run count aside)."""
+    return {"config": spec.config, "dispersions": [dataclasses.asdict(d) for d in spec.dispersions],
+            "scenario": spec.scenario, "options": dataclasses.asdict(spec.options), "seed": spec.seed}
+
+
+def definition_digest(spec: SweepSpec) -> str:
+    """SHA-256 of :func:`definition_body`: sweep.json holds it and so does every run record."""
+    return _digest_of(json.dumps(definition_body(spec), sort_keys=True))
+
+
+@cache
+def _digest_of(text: str) -> str:
+    return hashlib.sha256(text.encode()).hexdigest()
 
 
 #: outcome columns of runs.csv besides the per-hinge ones: (key, unit)
@@ -74,6 +103,7 @@ def nominal_values(spec: SweepSpec) -> dict[str, float]:
 def _simulate_within_budget(spec: SweepSpec, model: GeneratedModel, cfg: Config):
     sc = scenario(spec.scenario)
     p = scenario_parameters(cfg, model, sc)
+    simulation_library(model)  # built or loaded before the clock starts: not charged to the run
     monitor = RunMonitor()
     reason = f"wall-clock budget of {spec.max_wall:g} s exceeded"
     timer = threading.Timer(spec.max_wall, monitor.cancel, (reason,))
@@ -95,7 +125,8 @@ def run_one(spec: SweepSpec, index: int, nominal: dict[str, float],
     once per batch; the run looks it up itself when none is given or its structure differs."""
     t0 = time.perf_counter()
     values = run_sample(spec.seed, index, spec.dispersions, nominal)
-    record: dict[str, Any] = {"run": index, "status": "ok", "reason": "", "samples": values}
+    record: dict[str, Any] = {"run": index, "sweep": definition_digest(spec), "status": "ok", "reason": "",
+                              "samples": values}
     try:
         cfg = sampled_config(_config(spec), values)
     except ConfigError as exc:
@@ -105,6 +136,9 @@ def run_one(spec: SweepSpec, index: int, nominal: dict[str, float],
         model = _model(spec, cfg)
     try:
         p, tr = _simulate_within_budget(spec, model, cfg)
+    except IntegrationCancelledError as exc:
+        record.update(status=INCOMPLETE, reason=f"{exc.reason} at t = {exc.t:.3f} s; {exc.diagnosis}")
+        return record
     except IntegrationError as exc:
         record.update(status="failed", reason=f"{exc.reason} at t = {exc.t:.3f} s; {exc.diagnosis}")
         return record
@@ -140,6 +174,7 @@ def run_batch(spec: SweepSpec, indices: Sequence[int]) -> list[dict[str, Any]]:
     """Records of the runs ``indices`` (one task of a sweep)."""
     nominal = nominal_values(spec)
     model = _model(spec, _config(spec))  # dispersions change parameters, never the structure
+    simulation_library(model)  # the first task of a process loads it here, outside any run's budget
     return [run_one(spec, i, nominal, model) for i in indices]
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import csv
 import json
 from collections import Counter
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +23,7 @@ from solardeploy.runtime.montecarlo.dispersions import Dispersion
 from solardeploy.runtime.montecarlo.runs import (
     CURVE_FRACTIONS,
     HINGE_OUTCOMES,
+    INCOMPLETE,
     SCALAR_OUTCOMES,
     csv_columns,
     csv_row,
@@ -41,16 +42,62 @@ def clopper_pearson(successes: int, trials: int, confidence: float = CONFIDENCE)
     return low, high
 
 
-def outcome_columns(records: Sequence[Mapping[str, Any]], n_hinges: int) -> dict[str, np.ndarray]:
+#: margin curves kept for the median curve of the envelope figure (every run up to this many;
+#: beyond, every k-th run so that about this many are kept): bounded memory for any run count
+MEDIAN_CURVES = 20_000
+
+
+class SweepColumns:
+    """One pass over the records of a sweep: every outcome and sample as a column, the statuses and
+    reasons counted, the margin envelope (min, max, and the curves of up to MEDIAN_CURVES runs for
+    the median). Memory: about :func:`..sweep.memory_per_run` bytes a run."""
+
+    def __init__(self, records: Iterable[Mapping[str, Any]], dispersions: Sequence[Dispersion],
+                 n_hinges: int, expected_runs: int | None = None) -> None:
+        names = [key for key, _ in SCALAR_OUTCOMES]
+        names += [f"{key}[{k}]" for key, _ in HINGE_OUTCOMES for k in range(n_hinges)]
+        columns: dict[str, list[float]] = {n: [] for n in names}
+        samples: dict[str, list[float]] = {d.name: [] for d in dispersions}
+        self.status: Counter[str] = Counter()
+        self.reasons: Counter[str] = Counter()
+        self.runs = self.latched = 0
+        self.min_ratio: list[float] = []
+        stride = max(1, -(-(expected_runs or 0) // MEDIAN_CURVES))
+        kept_curves: list[list[list[float]]] = []
+        self.curve_min = self.curve_max = None
+        for r in records:
+            self.runs += 1
+            self.status[r["status"]] += 1
+            if r["status"] != "ok":
+                self.reasons[r["reason"]] += 1
+            out = r.get("outcomes")
+            if out is None:
+                continue
+            self.latched += out.get("all_latched") == 1.0
+            for key, _ in SCALAR_OUTCOMES:
+                columns[key].append(float(out[key]))
+            for key, _ in HINGE_OUTCOMES:
+                for k in range(n_hinges):
+                    columns[f"{key}[{k}]"].append(float(out[key][k]))
+            for d in dispersions:
+                samples[d.name].append(float(r["samples"][d.name]))
+            self.min_ratio.append(min(out["min_motorization_ratio"]))
+            if "margin_curves" in r:
+                c = np.asarray(r["margin_curves"], dtype=float)
+                c = np.where(np.isfinite(c), c, np.nan)
+                self.curve_min = c if self.curve_min is None else np.fmin(self.curve_min, c)
+                self.curve_max = c if self.curve_max is None else np.fmax(self.curve_max, c)
+                if (self.runs - 1) % stride == 0 and len(kept_curves) < MEDIAN_CURVES:
+                    kept_curves.append(r["margin_curves"])
+        self.columns = {n: np.array(v, dtype=float) for n, v in columns.items()}
+        self.samples = {n: np.array(v, dtype=float) for n, v in samples.items()}
+        self.curves = np.array(kept_curves, dtype=float)  # (kept runs, hinges, points)
+        self.incomplete = self.status.get(INCOMPLETE, 0)
+
+
+def outcome_columns(records: Iterable[Mapping[str, Any]], n_hinges: int) -> dict[str, np.ndarray]:
     """Every outcome as a column over the runs that produced outcomes (NaN where undefined)."""
-    with_outcomes = [r for r in records if "outcomes" in r]
-    cols: dict[str, np.ndarray] = {}
-    for key, _ in SCALAR_OUTCOMES:
-        cols[key] = np.array([float(r["outcomes"][key]) for r in with_outcomes])
-    for key, _ in HINGE_OUTCOMES:
-        for k in range(n_hinges):
-            cols[f"{key}[{k}]"] = np.array([float(r["outcomes"][key][k]) for r in with_outcomes])
-    return cols
+    return SweepColumns(records, (), n_hinges).columns
 
 
 def describe(values: np.ndarray) -> dict[str, float | int | None]:
@@ -63,52 +110,54 @@ def describe(values: np.ndarray) -> dict[str, float | int | None]:
             **{f"p{q}": float(v) for q, v in zip(PERCENTILES, pct, strict=True)}}
 
 
-def sensitivity(records: Sequence[Mapping[str, Any]], dispersions: Sequence[Dispersion],
-                columns: Mapping[str, np.ndarray]) -> dict[str, dict[str, float | None]]:
+def sensitivity(samples: Mapping[str, np.ndarray], columns: Mapping[str, np.ndarray]
+                ) -> dict[str, dict[str, float | None]]:
     """Spearman rank correlation of each dispersed parameter (rows) with each outcome (columns)."""
-    with_outcomes = [r for r in records if "outcomes" in r]
     out: dict[str, dict[str, float | None]] = {}
-    for d in dispersions:
-        x = np.array([r["samples"][d.name] for r in with_outcomes])
+    for name, x in samples.items():
         row: dict[str, float | None] = {}
-        for name, y in columns.items():
+        for outcome, y in columns.items():
             ok = np.isfinite(y)
             if ok.sum() < 3 or np.ptp(x[ok]) == 0 or np.ptp(y[ok]) == 0:
-                row[name] = None
+                row[outcome] = None
                 continue
-            row[name] = float(scipy_stats.spearmanr(x[ok], y[ok]).statistic)
-        out[d.name] = row
+            row[outcome] = float(scipy_stats.spearmanr(x[ok], y[ok]).statistic)
+        out[name] = row
     return out
 
 
-def statistics(records: Sequence[Mapping[str, Any]], dispersions: Sequence[Dispersion], n_hinges: int,
-               required_ratio: float) -> dict[str, Any]:
-    """statistics.json of the sweep."""
-    cols = outcome_columns(records, n_hinges)
-    latched = sum(1 for r in records if r.get("outcomes", {}).get("all_latched") == 1.0)
-    low, high = clopper_pearson(latched, len(records))
-    margins = np.array([min(r["outcomes"]["min_motorization_ratio"]) for r in records if "outcomes" in r])
+def statistics(records: Iterable[Mapping[str, Any]] | SweepColumns, dispersions: Sequence[Dispersion],
+               n_hinges: int, required_ratio: float) -> dict[str, Any]:
+    """statistics.json of the sweep. Runs stopped by their wall-clock budget (``incomplete``) have
+    no outcome: they are counted apart and left out of the probability that every hinge latches."""
+    cols = records if isinstance(records, SweepColumns) else SweepColumns(records, dispersions, n_hinges)
+    completed = cols.runs - cols.incomplete
+    low, high = clopper_pearson(cols.latched, completed) if completed else (0.0, 1.0)
+    margins = np.array(cols.min_ratio)
     return {
-        "runs": len(records),
-        "status": dict(sorted(Counter(r["status"] for r in records).items())),
-        "failures_by_reason": dict(sorted(Counter(r["reason"] for r in records
-                                                  if r["status"] != "ok").items())),
-        "all_latched": {"count": latched, "probability": latched / len(records),
+        "runs": cols.runs,
+        "completed_runs": completed,
+        "incomplete_runs": cols.incomplete,
+        "status": dict(sorted(cols.status.items())),
+        "failures_by_reason": dict(sorted(cols.reasons.items())),
+        "all_latched": {"count": cols.latched, "of_completed_runs": completed,
+                        "probability": cols.latched / completed if completed else None,
                         "confidence": CONFIDENCE, "clopper_pearson": [low, high]},
         "motorization": {"required_ratio": required_ratio,
                          "runs_below_required": int(np.sum(margins < required_ratio)),
                          "min_ratio_over_runs": float(margins.min()) if margins.size else None},
-        "outcomes": {name: describe(v) for name, v in cols.items()},
-        "sensitivity_spearman": sensitivity(records, dispersions, cols),
+        "outcomes": {name: describe(v) for name, v in cols.columns.items()},
+        "sensitivity_spearman": sensitivity(cols.samples, cols.columns),
     }
 
 
-def write_runs_csv(path: Path, records: Sequence[Mapping[str, Any]], dispersions: Sequence[Dispersion],
+def write_runs_csv(path: Path, records: Iterable[Mapping[str, Any]], dispersions: Sequence[Dispersion],
                    n_hinges: int) -> Path:
+    """runs.csv, one row a run, streamed (give the records in run order: SweepRecords.in_order())."""
     with path.open("w", newline="", encoding="utf-8") as fh:
         writer = csv.writer(fh)
         writer.writerow(csv_columns(n_hinges, dispersions))
-        for r in sorted(records, key=lambda r: r["run"]):
+        for r in records:
             writer.writerow(csv_row(r, n_hinges, dispersions))
     return path
 
@@ -135,10 +184,10 @@ def _figure(rows: int, cols: int, size: tuple[float, float]) -> tuple[Figure, np
     return fig, fig.subplots(rows, cols, squeeze=False)
 
 
-def figures(folder: Path, records: Sequence[Mapping[str, Any]], dispersions: Sequence[Dispersion],
+def figures(folder: Path, columns: SweepColumns, dispersions: Sequence[Dispersion],
             n_hinges: int, required_ratio: float, stats: Mapping[str, Any]) -> list[Path]:
     """Histograms and CDFs, the margin envelope along the travel, the sensitivity chart."""
-    cols = outcome_columns(records, n_hinges)
+    cols = columns.columns
     written = []
     shown = [("deployment_time", "deployment time [s]"), ("peak_attitude", "peak bus attitude [deg]")]
     shown += [(f"peak_radial_load[{k}]", f"hinge {k + 1} peak radial load [N]") for k in range(n_hinges)]
@@ -159,11 +208,11 @@ def figures(folder: Path, records: Sequence[Mapping[str, Any]], dispersions: Seq
     fig.savefig(written[-1], dpi=90)
 
     fig, axes = _figure(1, n_hinges, (3.2 * n_hinges, 3.2))
-    curves = np.array([r["margin_curves"] for r in records if "margin_curves" in r])  # (runs, hinges, points)
+    curves = columns.curves  # (kept runs, hinges, points)
     for k, ax in enumerate(axes[0]):
         if curves.size:
             c = np.where(np.isfinite(curves[:, k, :]), curves[:, k, :], np.nan)
-            ax.fill_between(CURVE_FRACTIONS, np.nanmin(c, axis=0), np.nanmax(c, axis=0), alpha=0.3,
+            ax.fill_between(CURVE_FRACTIONS, columns.curve_min[k], columns.curve_max[k], alpha=0.3,
                             label="min-max")
             ax.plot(CURVE_FRACTIONS, np.nanmedian(c, axis=0), lw=1, label="median")
         ax.axhline(required_ratio, color="k", ls="--", lw=1, label="required")

@@ -11,6 +11,7 @@ import subprocess
 import sys
 import tempfile
 from collections.abc import Sequence
+from functools import cache
 from pathlib import Path
 from typing import IO
 
@@ -51,18 +52,38 @@ def host_signature() -> str:
     return "\n".join(parts)
 
 
+_PROBE_C = "double sd_flag_probe(double a, double b, double c);\n" \
+           "double sd_flag_probe(double a, double b, double c) { return a * b + c; }\n"
+
+
+@cache
+def host_flags() -> tuple[str, ...]:
+    """HOST_FLAGS where the compiler takes them, else () (said on stderr): decided by compiling a
+    one-line probe with and without them, never by the failure of a real build (a build that
+    fails for another reason, a full disk or a killed compiler, is reported as that). The
+    choice is part of every runtime library's cache key."""
+    with tempfile.TemporaryDirectory(prefix=f"flag-probe.{os.getpid()}.") as tmp:
+        src = Path(tmp, "probe.c")
+        src.write_text(_PROBE_C)
+        try:
+            compile_shared([src], Path(tmp, "with.so"), (), "-O2", HOST_FLAGS, RUNTIME_WARNING_FLAGS)
+            return HOST_FLAGS
+        except CompileError as with_flags:
+            try:
+                compile_shared([src], Path(tmp, "without.so"), (), "-O2", (), RUNTIME_WARNING_FLAGS)
+            except CompileError as plain:
+                raise CompileError(f"the C compiler {c_compiler()} cannot build even a one-line library, so "
+                                   f"no runtime library can be built: {plain}") from None
+            print(f"solardeploy: {c_compiler()} rejects {' '.join(HOST_FLAGS)} ({str(with_flags)[-300:]}); "
+                  "the runtime's libraries are built without them (slower)", file=sys.stderr, flush=True)
+            return ()
+
+
 def compile_host_library(sources: Sequence[Path], output: Path, include_dirs: Sequence[Path] = (),
                          optimisation: str = "-O2") -> Path:
-    """:func:`compile_shared` with HOST_FLAGS, or without them (said on stderr) where the
-    compiler rejects them."""
-    try:
-        return compile_shared(sources, output, include_dirs, optimisation, HOST_FLAGS,
-                              warning_flags=RUNTIME_WARNING_FLAGS)
-    except CompileError:
-        print(f"solardeploy: {c_compiler()} rejected {' '.join(HOST_FLAGS)}; building {output.name} "
-              "without them (slower)", file=sys.stderr, flush=True)
-        return compile_shared(sources, output, include_dirs, optimisation,
-                              warning_flags=RUNTIME_WARNING_FLAGS)
+    """:func:`compile_shared` with the :func:`host_flags` the compiler takes."""
+    return compile_shared(sources, output, include_dirs, optimisation, host_flags(),
+                          warning_flags=RUNTIME_WARNING_FLAGS)
 
 
 def compile_jobs() -> int:
@@ -92,6 +113,9 @@ def _run_compilers(commands: Sequence[list[str]], jobs: int) -> None:
             log.seek(0)
             text = log.read()
             log.close()
+            if proc.returncode < 0:
+                raise CompileError(f"{' '.join(cmd)} was killed by signal {-proc.returncode} (out of memory, "
+                                   f"or stopped from outside):\n{text[-4000:]}")
             if proc.returncode != 0:
                 raise CompileError(f"{' '.join(cmd)} failed:\n{text[-4000:]}")
     finally:
@@ -112,18 +136,22 @@ def compile_shared(sources: Sequence[Path], output: Path, include_dirs: Sequence
     output.parent.mkdir(parents=True, exist_ok=True)
     tmp = output.with_name(output.name + f".{os.getpid()}.tmp")
     cc, includes = c_compiler(), [f"-I{d}" for d in include_dirs]
-    if len(sources) == 1:
-        _run_compilers([[cc, *warning_flags, optimisation, *extra_flags, "-fPIC", "-shared", *includes,
-                         str(sources[0]), "-o", str(tmp), "-lm"]], 1)
-    else:
-        with tempfile.TemporaryDirectory(prefix=f"{output.name}.", dir=output.parent) as build:
-            objects = [Path(build, f"{i}_{Path(src).stem}.o") for i, src in enumerate(sources)]
-            _run_compilers([[cc, *warning_flags, optimisation, *extra_flags, "-fPIC", "-c", *includes,
-                             str(src), "-o", str(obj)] for src, obj in zip(sources, objects, strict=True)],
-                           compile_jobs())
-            _run_compilers([[cc, optimisation, *extra_flags, "-shared", *map(str, objects), "-o", str(tmp),
-                             "-lm"]], 1)
-    tmp.replace(output)  # atomic, so concurrent users never load a half-written library
+    try:
+        if len(sources) == 1:
+            _run_compilers([[cc, *warning_flags, optimisation, *extra_flags, "-fPIC", "-shared", *includes,
+                             str(sources[0]), "-o", str(tmp), "-lm"]], 1)
+        else:
+            prefix = f"{output.name}.{os.getpid()}."
+            with tempfile.TemporaryDirectory(prefix=prefix, dir=output.parent) as build:
+                objects = [Path(build, f"{i}_{Path(src).stem}.o") for i, src in enumerate(sources)]
+                _run_compilers([[cc, *warning_flags, optimisation, *extra_flags, "-fPIC", "-c", *includes,
+                                 str(src), "-o", str(obj)] for src, obj in zip(sources, objects, strict=True)],
+                               compile_jobs())
+                _run_compilers([[cc, optimisation, *extra_flags, "-shared", *map(str, objects), "-o",
+                                 str(tmp), "-lm"]], 1)
+        tmp.replace(output)  # atomic, so concurrent users never load a half-written library
+    finally:
+        tmp.unlink(missing_ok=True)  # a failed or interrupted build leaves nothing behind
     return output
 
 

@@ -17,11 +17,11 @@ import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-from solardeploy.modeling.cache import cache_dir
+from solardeploy.modeling.cache import CacheFolderError, cache_dir, writable_cache_dir
 from solardeploy.runtime.native.compiler import (
-    HOST_FLAGS,
     RUNTIME_WARNING_FLAGS,
     compile_host_library,
+    host_flags,
     host_signature,
 )
 
@@ -54,17 +54,22 @@ def host_library(kind: str, sources: Mapping[str, str], optimisation: str = "-O2
     key = hashlib.sha256()
     for name, text in sorted(sources.items()):
         key.update(name.encode() + b"\0" + text.encode() + b"\0")
-    key.update(" ".join((*RUNTIME_WARNING_FLAGS, *HOST_FLAGS, optimisation)).encode())
+    key.update(" ".join((*RUNTIME_WARNING_FLAGS, *host_flags(), optimisation)).encode())
     key.update(host_signature().encode())
     folder = cache_dir() / "lib" / f"{kind}-{key.hexdigest()[:20]}"
     lib, record = folder / f"lib{kind}.so", folder / f"lib{kind}.so.sha256"
     if _verified(lib, record):
         return lib
+    reason = "first use" if not lib.exists() else "the cached library failed its digest check"
+    purpose = f"the {kind} library must be built there ({reason}: {lib})"
+    writable_cache_dir(purpose)
     folder.mkdir(parents=True, exist_ok=True)
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise CacheFolderError(f"the cache folder {folder} is not writable, and {purpose}; point "
+                               "SOLARDEPLOY_CACHE at a writable folder")
     for name, text in sources.items():
         _write_atomic(folder / name, text.encode())
     files = [folder / name for name in (compiled or [n for n in sorted(sources) if n.endswith(".c")])]
-    reason = "first use" if not lib.exists() else "the cached library failed its digest check"
     print(f"solardeploy: compiling {kind} ({reason}, {optimisation}) ...", file=sys.stderr, flush=True)
     t0 = time.perf_counter()
     compile_host_library(files, lib, include_dirs=[folder], optimisation=optimisation)

@@ -3,6 +3,7 @@ and the stand-alone C example against the same RK4 integration done through CasA
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import subprocess
@@ -77,7 +78,8 @@ def test_check_command_names_stale_files_and_the_fix(tmp_path):
     files, _ = render_tree(reference_configs())
     out = tmp_path / "tree"
     manifest = json.loads(files["manifest.json"])
-    older = dict(manifest, files=sorted([*manifest["files"], "array3_stribeck/obsolete.casadi"]))
+    older = dict(manifest, files={**manifest["files"],
+                                  "array3_stribeck/obsolete.casadi": hashlib.sha256(b"old").hexdigest()})
     older_files = {**files, "array3_stribeck/obsolete.casadi": b"old",  # an older generator wrote it
                    "manifest.json": json.dumps(older).encode()}
     write_tree(older_files, out)

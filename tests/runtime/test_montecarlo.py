@@ -186,7 +186,8 @@ def test_statistics_equal_independent_computations(tmp_path):
 def test_runs_that_cannot_latch_are_recorded_and_the_sweep_goes_on(tmp_path):
     """Hinges that never break away: DOPRI5 crawls at its stability limit through the stick
     (1e5 steps a second of deployment), so every run meets its wall-clock budget and is recorded
-    as failed, with where the hinges stood; the sweep goes on. (The default integrator takes the
+    as incomplete, with where the hinges stood; the sweep goes on, and the statistics count the
+    runs apart instead of calling them deployments that failed to latch. (The default integrator takes the
     stick implicitly and finishes such a run in milliseconds: test_stuck_runs_complete_unlatched.)"""
     (tmp_path / "stuck.toml").write_text("[friction]\nmu_static = 1000.0\nmu_dynamic = 1000.0\n")
     cfg = load_config(tmp_path / "stuck.toml")
@@ -195,10 +196,11 @@ def test_runs_that_cannot_latch_are_recorded_and_the_sweep_goes_on(tmp_path):
     records = run_sweep(spec, 3, tmp_path / "mc", "serial")
     assert sorted(records) == [0, 1, 2]
     for r in records.values():
-        assert r["status"] == "failed"
+        assert r["status"] == "incomplete"
         assert "wall-clock budget of 1 s exceeded" in r["reason"] and "had not latched" in r["reason"]
     stats = statistics(list(records.values()), spec.dispersions, model.n_hinges, 2.0)
-    assert stats["status"] == {"failed": 3} and stats["all_latched"]["count"] == 0
+    assert stats["status"] == {"incomplete": 3} and stats["incomplete_runs"] == 3
+    assert stats["completed_runs"] == 0 and stats["all_latched"]["probability"] is None
 
 
 def test_stuck_runs_complete_unlatched(tmp_path):
