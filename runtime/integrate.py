@@ -148,14 +148,14 @@ def simulate(model: GeneratedModel, p: np.ndarray, x0: np.ndarray, duration: flo
     if p.shape != (n_p,) or x0.shape != (n_x,):
         raise ValueError(f"p has shape {p.shape} and x0 {x0.shape}; the model needs ({n_p},) "
                          f"and ({n_x},)")
-    bad_p = [name for name, v in zip(model.parameter_names, p, strict=True) if not np.isfinite(v)]
+    bad_p = [(name, float(v)) for name, v in zip(model.parameter_names, p, strict=True) if not np.isfinite(v)]
     if bad_p:
-        raise ValueError(f"parameter {bad_p[0]} = {p[model.parameter_position(bad_p[0])]!r}: every parameter "
-                         f"must be finite ({len(bad_p)} are not: {', '.join(bad_p[:5])})")
-    bad_x = [name for name, v in zip(model.state_names, x0, strict=True) if not np.isfinite(v)]
+        raise ValueError(f"parameter {bad_p[0][0]} = {bad_p[0][1]!r}: every parameter must be finite "
+                         f"({len(bad_p)} are not: {', '.join(n for n, _ in bad_p[:5])})")
+    bad_x = [(name, float(v)) for name, v in zip(model.state_names, x0, strict=True) if not np.isfinite(v)]
     if bad_x:
-        raise ValueError(f"initial state {bad_x[0]} = {x0[model.state_names.index(bad_x[0])]!r}: every state "
-                         f"must be finite ({len(bad_x)} are not)")
+        raise ValueError(f"initial state {bad_x[0][0]} = {bad_x[0][1]!r}: every state must be finite "
+                         f"({len(bad_x)} are not)")
 
     def value(name: str) -> float:
         return float(p[model.parameter_position(name)])

@@ -9,9 +9,9 @@ command removes the previous run's files only where their bytes still equal the 
 record holds; a recorded file that was edited since, and an unrecorded file with the name of an
 output of this command, are moved to ``superseded/<n>/`` (said on stderr), never deleted. Other
 files are left where they are (named in a warning). A record naming a path outside the folder is
-refused. While a run works, it holds an exclusive ``flock`` on ``.solardeploy.lock``: a second run
-on the same folder is refused while the first process lives; the kernel drops the lock of a
-dead one, so a stale lock is taken over without a word.
+refused. While a run works, it holds an exclusive ``flock`` on the folder itself (no lock file is
+written): a second run on the same folder is refused while the first process lives; the kernel
+drops the lock of a dead one, so a stale lock is taken over without a word.
 
 The run writes its files, then, last, ``run.json`` again (:func:`finish_run`): the status
 ("complete", or "partial" when some scenario or run failed or did not finish), the failures with
@@ -30,10 +30,8 @@ import os
 import sys
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path, PurePosixPath
-from typing import IO
 
 RECORD = "run.json"
-LOCK = ".solardeploy.lock"
 SUPERSEDED = "superseded"
 RUNNING = "running"
 
@@ -134,13 +132,14 @@ def check_output_file(path: Path, option: str = "--out") -> None:
 class RunFolder:
     """A claimed output folder: the lock is held until :meth:`release` (or process exit)."""
 
-    def __init__(self, folder: Path, command: str, lock: IO[str]) -> None:
+    def __init__(self, folder: Path, command: str, lock: int) -> None:
         self.folder, self.command, self._lock = folder, command, lock
         self.superseded: list[str] = []
 
     def release(self) -> None:
-        if not self._lock.closed:
-            self._lock.close()  # closing the descriptor drops the flock
+        if self._lock >= 0:
+            os.close(self._lock)  # closing the descriptor drops the flock
+            self._lock = -1
 
     def start(self, keep: Sequence[str] = ()) -> None:
         """Clear the way for the run and write the "running" record: the previous run's files go
@@ -180,23 +179,24 @@ class RunFolder:
                               "files": {n: recorded[n] for n in keep if n in recorded}})
 
 
-def _take_lock(folder: Path) -> IO[str]:
-    handle = (folder / LOCK).open("a+", encoding="utf-8")
+def _take_lock(folder: Path) -> int:
+    """An exclusive flock on the folder's own descriptor; RunFolderBusyError while another process
+    holds it (the pid it recorded in run.json is named)."""
+    fd = os.open(folder, os.O_RDONLY | os.O_DIRECTORY)
     try:
-        fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except OSError as exc:
-        handle.seek(0)
-        holder = handle.read().strip() or "another process"
-        handle.close()
-        if exc.errno in (errno.EAGAIN, errno.EACCES, errno.EWOULDBLOCK):
-            raise RunFolderBusyError(f"--out = {str(folder)!r}: another solardeploy run ({holder}) is working "
-                                     "in this folder; wait for it to finish or choose another folder") from None
-        raise
-    handle.seek(0)
-    handle.truncate()
-    handle.write(f"pid {os.getpid()}\n")
-    handle.flush()
-    return handle
+        os.close(fd)
+        if exc.errno not in (errno.EAGAIN, errno.EACCES, errno.EWOULDBLOCK):
+            raise
+        try:
+            pid = json.loads((folder / RECORD).read_text()).get("pid")
+        except (OSError, ValueError, AttributeError):
+            pid = None
+        holder = f"pid {pid}" if isinstance(pid, int) else "another process"
+        raise RunFolderBusyError(f"--out = {str(folder)!r}: another solardeploy run ({holder}) is working in "
+                                 "this folder; wait for it to finish or choose another folder") from None
+    return fd
 
 
 def _matches(name: str, patterns: Sequence[str]) -> bool:

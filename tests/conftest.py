@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import json
 import os
+import subprocess
+import sys
 from importlib import metadata
 from pathlib import Path
 from urllib.parse import unquote, urlparse
@@ -59,3 +61,25 @@ def config_for(panels: int, law: str = "stribeck") -> Config:
 
 def model_for(panels: int, law: str = "stribeck") -> SymbolicModel:
     return derive_cached(panels + 1, law)
+
+
+def solardeploy_cli(*args: str, cwd: Path, env: dict | None = None, timeout: float = 600
+                    ) -> subprocess.CompletedProcess:
+    """``python -m solardeploy ARGS`` in ``cwd``: its exit code, stdout and stderr (text)."""
+    return subprocess.run([sys.executable, "-m", "solardeploy", *args], cwd=cwd, env=env, capture_output=True,
+                          text=True, timeout=timeout)
+
+
+def folder_bytes(folder: Path) -> dict[str, bytes]:
+    """Every file under ``folder`` (relative path -> bytes): what a user had, to compare after."""
+    return {p.relative_to(folder).as_posix(): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def unprivileged() -> list[str]:
+    """A command prefix under which file permissions hold: for root, ``setpriv`` without the
+    capabilities that override them (root passes every permission check otherwise); nothing for
+    other users."""
+    if os.geteuid() != 0:
+        return []
+    caps = "-dac_override,-dac_read_search,-fowner"
+    return ["setpriv", f"--inh-caps={caps}", f"--bounding-set={caps}", "--"]

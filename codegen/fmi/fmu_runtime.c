@@ -286,6 +286,12 @@ fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
     size_t i;
     if (!allowed(c, "fmi2GetReal", READABLE)) return fmi2Error;
     if (nvr > 0 && (!vr || !value)) return fmi2Error;
+    for (i = 0; i < nvr; ++i) /* all or nothing: a non-finite value is refused before any is set */
+        if (!isfinite(value[i])) {
+            log_message(c, fmi2Error, "fmi2SetReal: value reference %u: %g is not finite (every state, "
+                        "input and parameter must be)", (unsigned)vr[i], value[i]);
+            return fmi2Error;
+        }
     for (i = 0; i < nvr; ++i) {
         unsigned r = vr[i];
         if (r >= VR_END) { log_message(c, fmi2Error, "fmi2GetReal: unknown value reference %u", r); return fmi2Error; }
@@ -304,6 +310,12 @@ fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
     size_t i;
     if (!allowed(c, "fmi2SetReal", S_INSTANTIATED | S_INIT | S_EVENT | S_CONT | S_STEP)) return fmi2Error;
     if (nvr > 0 && (!vr || !value)) return fmi2Error;
+    for (i = 0; i < nvr; ++i) /* all or nothing: a non-finite value is refused before any is set */
+        if (!isfinite(value[i])) {
+            log_message(c, fmi2Error, "fmi2SetReal: value reference %u: %g is not finite (every state, "
+                        "input and parameter must be)", (unsigned)vr[i], value[i]);
+            return fmi2Error;
+        }
     for (i = 0; i < nvr; ++i) {
         unsigned r = vr[i];
         int start_only = c->mode & (S_INSTANTIATED | S_INIT);
@@ -436,6 +448,10 @@ fmi2Status fmi2CompletedIntegratorStep(fmi2Component comp, fmi2Boolean noSetPrio
 fmi2Status fmi2SetTime(fmi2Component comp, fmi2Real time) {
     Instance *c = (Instance *)comp;
     if (!allowed(c, "fmi2SetTime", S_EVENT | S_CONT)) return fmi2Error;
+    if (!isfinite(time)) {
+        log_message(c, fmi2Error, "fmi2SetTime: %g is not a finite time", time);
+        return fmi2Error;
+    }
     c->t = time;
     c->fresh = 0;
     return fmi2OK;
@@ -443,7 +459,13 @@ fmi2Status fmi2SetTime(fmi2Component comp, fmi2Real time) {
 
 fmi2Status fmi2SetContinuousStates(fmi2Component comp, const fmi2Real x[], size_t nx) {
     Instance *c = (Instance *)comp;
+    size_t i;
     if (!allowed(c, "fmi2SetContinuousStates", S_CONT) || nx != FMU_N_X || !x) return fmi2Error;
+    for (i = 0; i < nx; ++i)
+        if (!isfinite(x[i])) {
+            log_message(c, fmi2Error, "fmi2SetContinuousStates: x[%u] = %g is not finite", (unsigned)i, x[i]);
+            return fmi2Error;
+        }
     memcpy(c->x, x, sizeof c->x);
     c->fresh = 0;
     return fmi2OK;
@@ -503,8 +525,10 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint, fm
     Instance *c = (Instance *)comp;
     (void)noSetFMUStatePriorToCurrentPoint;
     if (!allowed(c, "fmi2DoStep", S_STEP)) return fmi2Error;
-    if (!(communicationStepSize > 0.0) || fabs(currentCommunicationPoint - c->t) > 1e-9 * fmax(1.0, fabs(c->t))) {
-        log_message(c, fmi2Error, "fmi2DoStep from %.9g s by %.9g s: the FMU is at %.9g s and steps must be > 0",
+    if (!isfinite(currentCommunicationPoint) || !isfinite(communicationStepSize) || !(communicationStepSize > 0.0)
+        || fabs(currentCommunicationPoint - c->t) > 1e-9 * fmax(1.0, fabs(c->t))) {
+        log_message(c, fmi2Error, "fmi2DoStep from %.9g s by %.9g s: the FMU is at %.9g s and steps must be "
+                    "finite and > 0",
                     currentCommunicationPoint, communicationStepSize, c->t);
         return fmi2Error;
     }

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import json
+from array import array
 from collections import Counter
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
@@ -44,7 +45,7 @@ def clopper_pearson(successes: int, trials: int, confidence: float = CONFIDENCE)
 
 #: margin curves kept for the median curve of the envelope figure (every run up to this many;
 #: beyond, every k-th run so that about this many are kept): bounded memory for any run count
-MEDIAN_CURVES = 20_000
+MEDIAN_CURVES = 5_000
 
 
 class SweepColumns:
@@ -56,14 +57,14 @@ class SweepColumns:
                  n_hinges: int, expected_runs: int | None = None) -> None:
         names = [key for key, _ in SCALAR_OUTCOMES]
         names += [f"{key}[{k}]" for key, _ in HINGE_OUTCOMES for k in range(n_hinges)]
-        columns: dict[str, list[float]] = {n: [] for n in names}
-        samples: dict[str, list[float]] = {d.name: [] for d in dispersions}
+        columns = {n: array("d") for n in names}  # 8 bytes a value (a list of floats takes 32)
+        samples = {d.name: array("d") for d in dispersions}
         self.status: Counter[str] = Counter()
         self.reasons: Counter[str] = Counter()
         self.runs = self.latched = 0
-        self.min_ratio: list[float] = []
+        self.min_ratio = array("d")
         stride = max(1, -(-(expected_runs or 0) // MEDIAN_CURVES))
-        kept_curves: list[list[list[float]]] = []
+        kept_curves: list[np.ndarray] = []
         self.curve_min = self.curve_max = None
         for r in records:
             self.runs += 1
@@ -88,9 +89,9 @@ class SweepColumns:
                 self.curve_min = c if self.curve_min is None else np.fmin(self.curve_min, c)
                 self.curve_max = c if self.curve_max is None else np.fmax(self.curve_max, c)
                 if (self.runs - 1) % stride == 0 and len(kept_curves) < MEDIAN_CURVES:
-                    kept_curves.append(r["margin_curves"])
-        self.columns = {n: np.array(v, dtype=float) for n, v in columns.items()}
-        self.samples = {n: np.array(v, dtype=float) for n, v in samples.items()}
+                    kept_curves.append(c.astype(np.float32))
+        self.columns = {n: np.frombuffer(v, dtype=float) for n, v in columns.items()}
+        self.samples = {n: np.frombuffer(v, dtype=float) for n, v in samples.items()}
         self.curves = np.array(kept_curves, dtype=float)  # (kept runs, hinges, points)
         self.incomplete = self.status.get(INCOMPLETE, 0)
 

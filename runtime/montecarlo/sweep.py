@@ -172,9 +172,10 @@ def scan_records(folder: Path, digest: str, runs: int, limit: int) -> SweepRecor
     complete: dict[int, bool] = {}
     keep_lines: dict[int, int] = {}  # line number -> run of the kept line
     rejected: list[tuple[int, str]] = []
-    dropped = 0
+    dropped, offset = 0, 0
     with path.open("rb") as fh:
         for number, line in enumerate(fh, start=1):
+            here, offset = offset, offset + len(line)
             problem, record = _record_problem(line, digest, limit)
             if problem:
                 rejected.append((number, problem))
@@ -185,6 +186,7 @@ def scan_records(folder: Path, digest: str, runs: int, limit: int) -> SweepRecor
                 first_line[run], complete[run], keep_lines[number] = number, done, run
             elif not done:
                 dropped += 1  # a budget stop after a record of the run: nothing to add
+                continue
             elif not complete[run]:  # a finished record replaces a budget stop
                 del keep_lines[first_line[run]]
                 first_line[run], complete[run], keep_lines[number] = number, True, run
@@ -196,22 +198,26 @@ def scan_records(folder: Path, digest: str, runs: int, limit: int) -> SweepRecor
                     raise ConfigError(f"{path}: run {run} is recorded twice with different outcomes (lines "
                                       f"{first} and {number}); the records cannot be trusted: move the file "
                                       "away or start the sweep in another folder")
+                continue
+            if run < runs:
+                offsets[run] = here
     if rejected or dropped:
         _rewrite(path, folder / REJECTED, keep_lines, {n for n, _ in rejected})
         if rejected:
             shown = "; ".join(f"line {n}: {why}" for n, why in rejected[:5])
             print(f"solardeploy: {path}: {len(rejected)} line(s) that are not records of this sweep were moved "
-                  f"to {folder / REJECTED} and their runs are computed again ({shown}"
+                  f"to {folder / REJECTED}; runs without a valid record are computed again ({shown}"
                   f"{'; ...' if len(rejected) > 5 else ''})", file=sys.stderr)
         if dropped:
             print(f"solardeploy: {path}: {dropped} repeated record(s) of a run kept once", file=sys.stderr)
-    offset = 0
-    with path.open("rb") as fh:
-        for line in fh:
-            run = json.loads(line)["run"]
-            if run < runs:
-                offsets[run] = offset
-            offset += len(line)
+        offsets[:] = -1
+        offset = 0
+        with path.open("rb") as fh:
+            for line in fh:
+                run = json.loads(line)["run"]
+                if run < runs:
+                    offsets[run] = offset
+                offset += len(line)
     return SweepRecords(path, offsets)
 
 
@@ -269,7 +275,11 @@ def check_folder(folder: Path, spec: SweepSpec, runs: int, resume: bool) -> int:
                               "scenario, options or seed; start a new one with another --out")
         old_runs = existing.get("runs")
         return max(runs, old_runs if isinstance(old_runs, int) and not isinstance(old_runs, bool) else 0)
-    if has_records or existing is not None:
+    if has_records and existing is None:
+        raise ConfigError(f"--out = {str(folder)!r} holds {RECORDS} without a {DEFINITION}, so its records "
+                          "cannot be matched to a sweep; start the sweep in another folder (the files are left "
+                          "as they are)")
+    if existing is not None:
         raise ConfigError(f"--out = {str(folder)!r} holds a sweep already: continue it with --resume "
                           "or choose another folder")
     return runs
@@ -320,8 +330,8 @@ def run_sweep(spec: SweepSpec, runs: int, folder: Path, scheduler: str = "local"
         limit = check_folder(folder, spec, runs, resume)
         with contextlib.ExitStack() as stack:
             client = None if scheduler == "serial" else stack.enter_context(_dask_client(scheduler, workers))
+            records = scan_records(folder, definition_digest(spec), runs, limit)  # may refuse: nothing written
             run.start(keep=(RECORDS, DEFINITION, REJECTED) if resume else ())
-            records = scan_records(folder, definition_digest(spec), runs, limit)
             tmp = folder / f".{DEFINITION}.{os.getpid()}.tmp"
             tmp.write_text(json.dumps(sweep_definition(spec, limit), indent=1, sort_keys=True) + "\n")
             tmp.replace(folder / DEFINITION)
@@ -363,6 +373,11 @@ def _dask_client(scheduler: str, workers: int) -> Iterator[Any]:
     failure to answer is a ConfigError naming the address (before anything is written)."""
     from distributed import Client, LocalCluster
 
+    # the sweep reports a lost or unreachable scheduler itself, in one line; Dask's own log
+    # records (tracebacks of its reconnection attempts) would bury that line
+    for name in ["distributed", *logging.root.manager.loggerDict]:
+        if name.split(".")[0] == "distributed":
+            logging.getLogger(name).setLevel(logging.CRITICAL)
     if scheduler == "local":
         with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
                           dashboard_address=None, silence_logs=logging.ERROR) as cluster, \

@@ -133,6 +133,26 @@ def test_a_call_in_the_wrong_state_is_an_error_not_a_crash(fmu_path, tmp_path):
     slave.freeInstance()
 
 
+def test_non_finite_values_and_times_are_refused(fmu_path, tmp_path):
+    """A NaN parameter, start value or communication point is an fmi2Error, and sets nothing."""
+    slave, vr = _slave(fmu_path, tmp_path)
+    slave.instantiate()
+    slave.setupExperiment(startTime=0.0)
+    slave.enterInitializationMode()
+    x2 = vr["latch.x2_offset"]
+    before = slave.getReal([x2])[0]
+    for refs, values in (([x2], [float("nan")]), ([vr["theta[0]"]], [float("inf")]),
+                         ([vr["latch.x1_offset"], x2], [-0.02, float("nan")])):
+        with pytest.raises(FMICallException):
+            slave.setReal(refs, values)
+    assert slave.getReal([x2])[0] == before and slave.getReal([vr["latch.x1_offset"]])[0] != -0.02
+    slave.exitInitializationMode()
+    for t, h in ((float("nan"), 0.1), (0.0, float("nan")), (0.0, float("inf"))):
+        with pytest.raises(FMICallException):
+            slave.doStep(t, h)
+    slave.freeInstance()
+
+
 def test_the_source_fmu_rebuilds_with_cmake(fmu_path, tmp_path):
     if shutil.which("cmake") is None:
         pytest.skip("cmake is not installed")

@@ -1,0 +1,277 @@
+"""Faults of inputs, caches and the compiler: every error names the file, option or folder, says what
+is wrong, and exits with the documented code (2 for bad input) without a traceback; a compiler that
+fails once never changes a result for good; killed builds leave nothing behind for ever."""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import shutil
+import stat
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from solardeploy.modeling.config import MAX_FILE_BYTES, ConfigError, load_config
+from solardeploy.pipeline import ensure_model
+from solardeploy.runtime.integrate import simulate
+from solardeploy.runtime.native import compiler
+from solardeploy.runtime.native.library_cache import host_library
+from solardeploy.runtime.native.simulation_library import simulation_library
+from solardeploy.runtime.scenarios import SCENARIOS, initial_state, scenario_parameters
+from solardeploy.runtime.tuning import load_tuning_spec
+from solardeploy.tests.conftest import solardeploy_cli, unprivileged
+
+PROBE_C = "double probe_twice(double x);\ndouble probe_twice(double x) { return 2.0 * x; }\n"
+FREE = ("simulate", "--scenario", "free", "--no-plots")
+
+
+def _cli_unprivileged(*args: str, cwd: Path, env: dict) -> subprocess.CompletedProcess:
+    return subprocess.run([*unprivileged(), sys.executable, "-m", "solardeploy", *args], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=300)
+
+
+def _read_only(folder: Path) -> None:
+    for path in [folder, *folder.rglob("*")]:
+        mode = path.stat().st_mode
+        path.chmod(mode & ~(stat.S_IWUSR | stat.S_IWGRP | stat.S_IWOTH))
+
+
+def _writable(folder: Path) -> None:
+    for path in [folder, *folder.rglob("*")]:
+        path.chmod(path.stat().st_mode | stat.S_IWUSR)
+
+
+def _one_line_error(proc: subprocess.CompletedProcess, code: int = 2) -> str:
+    assert proc.returncode == code, (proc.returncode, proc.stderr)
+    assert "Traceback" not in proc.stderr, proc.stderr
+    return proc.stderr
+
+
+def test_an_empty_read_only_cache_is_named(tmp_path):
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    _read_only(cache)
+    try:
+        proc = _cli_unprivileged(*FREE, "--out", "out", cwd=tmp_path,
+                                 env={**os.environ, "SOLARDEPLOY_CACHE": str(cache)})
+    finally:
+        _writable(cache)
+    err = _one_line_error(proc)
+    assert f"the cache folder {cache}" in err and "not writable" in err and "SOLARDEPLOY_CACHE" in err
+
+
+def test_a_read_only_cache_holding_a_damaged_library_is_named(tmp_path):
+    model = ensure_model(load_config())
+    built = Path(simulation_library(model)._name)
+    cache = tmp_path / "cache"
+    target = cache / "lib" / built.parent.name
+    shutil.copytree(built.parent, target)
+    lib = target / built.name
+    lib.write_bytes(lib.read_bytes()[: lib.stat().st_size // 2])
+    _read_only(cache)
+    try:
+        proc = _cli_unprivileged(*FREE, "--out", "out", cwd=tmp_path,
+                                 env={**os.environ, "SOLARDEPLOY_CACHE": str(cache)})
+    finally:
+        _writable(cache)
+    err = _one_line_error(proc)
+    assert "failed its digest check" in err and "not writable" in err
+
+
+def test_a_cache_path_that_is_a_file_is_named(tmp_path):
+    cache = tmp_path / "cache"
+    cache.write_text("not a folder")
+    proc = solardeploy_cli(*FREE, "--out", "out", cwd=tmp_path,
+                           env={**os.environ, "SOLARDEPLOY_CACHE": str(cache)})
+    err = _one_line_error(proc)
+    assert str(cache) in err and "is a file" in err
+    assert cache.read_text() == "not a folder"
+
+
+def test_an_unwritable_out_is_named(tmp_path):
+    parent = tmp_path / "ro"
+    parent.mkdir()
+    _read_only(parent)
+    try:
+        proc = _cli_unprivileged(*FREE, "--out", "ro/out", cwd=tmp_path, env=dict(os.environ))
+    finally:
+        _writable(parent)
+    err = _one_line_error(proc)
+    assert "--out = 'ro/out'" in err and "not writable" in err
+
+
+def test_an_out_that_is_a_file_is_named(tmp_path):
+    (tmp_path / "out").write_text("a user's file\n")
+    err = _one_line_error(solardeploy_cli(*FREE, "--out", "out", cwd=tmp_path))
+    assert "--out = 'out'" in err and "existing file" in err
+    assert (tmp_path / "out").read_text() == "a user's file\n"
+
+
+@pytest.mark.parametrize("case", ["missing", "folder", "binary", "params = 5", "bounds = 3",
+                                  "bounds of one number"])
+def test_a_bad_tuning_file_is_named(tmp_path, case):
+    path = tmp_path / "t.toml"
+    if case == "folder":
+        path.mkdir()
+    elif case == "binary":
+        path.write_bytes(bytes([0xD0, 0x00, 0xFF, 0x13]) * 100)
+    elif case != "missing":
+        text = {"params = 5": "params = 5", "bounds = 3": "bounds = 3",
+                "bounds of one number": 'bounds = { "control.kp[0]" = [1.0] }'}[case]
+        path.write_text(f"[tuning]\n{text}\n")
+    expected = {"missing": "cannot read", "folder": "is a folder", "binary": "not a text file",
+                "params = 5": "tuning.params = 5", "bounds = 3": "tuning.bounds = 3",
+                "bounds of one number": "tuning.bounds.control.kp[0]"}[case]
+    with pytest.raises(ConfigError) as info:
+        load_tuning_spec(str(path))
+    assert expected in str(info.value)
+    if case in ("missing", "folder", "binary"):
+        assert f"--tuning = {str(path)!r}" in str(info.value)
+
+
+def test_a_bad_tuning_file_is_refused_by_the_command(tmp_path):
+    (tmp_path / "t.toml").write_bytes(bytes([0xD0, 0xFF]) * 50)
+    err = _one_line_error(solardeploy_cli("tune", "--tuning", "t.toml", cwd=tmp_path))
+    assert "--tuning = 't.toml'" in err and "utf-8' codec" not in err
+
+
+def test_tune_refuses_an_out_folder_before_the_work(tmp_path):
+    (tmp_path / "adir").mkdir()
+    t0 = time.perf_counter()
+    err = _one_line_error(solardeploy_cli("tune", "--max-iter", "1", "--out", "adir", cwd=tmp_path))
+    assert time.perf_counter() - t0 < 30  # refused at once, not after a tuning
+    assert "--out = 'adir'" in err and "is a folder" in err
+
+
+def test_an_oversized_configuration_is_refused_at_once_and_not_echoed(tmp_path):
+    path = tmp_path / "big.toml"
+    path.write_text('[panel]\nmass = "' + "x" * (MAX_FILE_BYTES + 10) + '"\n')
+    t0 = time.perf_counter()
+    err = _one_line_error(solardeploy_cli("config", str(path), cwd=tmp_path))
+    assert time.perf_counter() - t0 < 20
+    assert "at most" in err and len(err) < 400
+
+
+def test_a_long_value_is_cut_when_echoed(tmp_path):
+    (tmp_path / "long.toml").write_text('[panel]\nmass = "' + "x" * 100_000 + '"\n')
+    err = _one_line_error(solardeploy_cli("config", "long.toml", cwd=tmp_path))
+    assert "panel.mass" in err and "100002 characters" in err and len(err) < 400
+
+
+@pytest.mark.parametrize(("args", "toml", "named"), [
+    (("--rtol", "1e-300"), None, "--rtol"),
+    ((), "[scenario]\nduration = 1e-300\n", "scenario.duration"),
+])
+def test_tolerances_and_durations_the_integrator_cannot_meet_are_bad_input(tmp_path, args, toml, named):
+    extra = ()
+    if toml:
+        (tmp_path / "c.toml").write_text(toml)
+        extra = ("--config", "c.toml")
+    err = _one_line_error(solardeploy_cli(*FREE, *args, *extra, "--out", "out", cwd=tmp_path))
+    assert named in err and "h_min" not in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_non_finite_parameter_is_refused_before_integration():
+    cfg = load_config()
+    model = ensure_model(cfg)
+    sc = SCENARIOS["friction"]
+    p = scenario_parameters(cfg, model, sc)
+    p[model.parameter_position("latch.x2_offset")] = np.nan
+    with pytest.raises(ValueError, match=r"parameter latch\.x2_offset = nan"):
+        simulate(model, p, initial_state(cfg, model), 5.0, sc.control)
+    x0 = initial_state(cfg, model)
+    x0[0] = np.inf
+    with pytest.raises(ValueError, match="initial state"):
+        simulate(model, scenario_parameters(cfg, model, sc), x0, 5.0, sc.control)
+
+
+def test_a_non_finite_configuration_value_is_refused(tmp_path):
+    (tmp_path / "nan.toml").write_text("[latch]\nx2_offset = nan\n")
+    with pytest.raises(ConfigError, match=r"latch\.x2_offset = nan: must be finite"):
+        load_config(tmp_path / "nan.toml")
+
+
+def _flaky_compiler(tmp_path: Path, fail_when: str, times: int) -> Path:
+    """A gcc wrapper that fails (as a full disk would) on its first ``times`` calls whose arguments
+    contain ``fail_when``."""
+    counter = tmp_path / "failures"
+    counter.write_text("0")
+    script = tmp_path / "cc"
+    script.write_text(f"""#!/bin/sh
+case "$*" in
+  *{fail_when}*)
+    n=$(cat {counter})
+    if [ "$n" -lt {times} ]; then
+      echo $((n + 1)) > {counter}
+      echo "cc1: fatal error: error writing to /tmp/ccX.s: No space left on device" >&2
+      exit 1
+    fi;;
+esac
+exec gcc "$@"
+""")
+    script.chmod(0o755)
+    return script
+
+
+def test_a_compiler_failing_once_is_reported_as_that_and_caches_nothing(tmp_path, monkeypatch):
+    monkeypatch.setenv("SOLARDEPLOY_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setenv("CC", str(_flaky_compiler(tmp_path, "/lib/probe-", 1)))
+    compiler.host_flags.cache_clear()
+    try:
+        with pytest.raises(compiler.CompileError, match="No space left on device") as info:
+            host_library("probe", {"probe.c": PROBE_C})
+        assert "rejects" not in str(info.value)
+        libs = list((tmp_path / "cache" / "lib").rglob("*.so*"))
+        assert [p.name for p in libs if p.suffix != ".c"] == []  # no library, no digest record, no temporary
+        lib = host_library("probe", {"probe.c": PROBE_C})  # the next build is the normal one
+        assert compiler.host_flags() == compiler.HOST_FLAGS
+        again = host_library("probe", {"probe.c": PROBE_C})
+        assert again == lib
+        fn = ctypes.CDLL(str(lib)).probe_twice
+        fn.restype, fn.argtypes = ctypes.c_double, [ctypes.c_double]
+        assert fn(21.0) == 42.0
+    finally:
+        compiler.host_flags.cache_clear()
+
+
+def test_flags_the_compiler_rejects_are_found_by_a_probe_and_keyed_apart(tmp_path, monkeypatch, capfd):
+    monkeypatch.setenv("SOLARDEPLOY_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setenv("CC", str(_flaky_compiler(tmp_path, "-march=native", 1000)))
+    compiler.host_flags.cache_clear()
+    try:
+        lib = host_library("probe", {"probe.c": PROBE_C})
+        assert compiler.host_flags() == ()
+        assert "rejects -fno-semantic-interposition -march=native" in capfd.readouterr().err
+    finally:
+        compiler.host_flags.cache_clear()
+    assert lib.is_file()
+
+
+def test_temporaries_of_killed_builds_are_removed_on_the_next_build(tmp_path, monkeypatch):
+    cache = tmp_path / "cache"
+    monkeypatch.setenv("SOLARDEPLOY_CACHE", str(cache))
+    dead = subprocess.Popen(["true"])
+    dead.wait()
+    folder = cache / "lib" / "probe-0123456789abcdef0123"
+    folder.mkdir(parents=True)
+    stale = [folder / f"libprobe.so.{dead.pid}.tmp", cache / "models" / f".manifest.json.{dead.pid}.tmp"]
+    build_dir = folder / f"libprobe.so.{dead.pid}.a1b2c3d4"
+    live = folder / f"libprobe.so.{os.getpid()}.tmp"
+    mine = folder / "notes.txt"
+    for path in [*stale, live, mine]:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_bytes(b"x")
+    build_dir.mkdir()
+    (build_dir / "0_probe.o").write_bytes(b"x")
+    from solardeploy.modeling import cache as cache_module
+
+    cache_module.remove_stale_temporaries.cache_clear()
+    host_library("probe", {"probe.c": PROBE_C})
+    assert not any(p.exists() for p in stale) and not build_dir.exists()
+    assert live.exists() and mine.exists()  # a live process's temporary, and a file not of ours
