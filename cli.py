@@ -225,6 +225,7 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
     from solardeploy.modeling.config import load_config_for
     from solardeploy.pipeline import ensure_model
     from solardeploy.runtime.integrate import IntegratorOptions
+    from solardeploy.runtime.montecarlo.cluster_security import TlsFiles, client_security
     from solardeploy.runtime.montecarlo.dispersions import check_support, load_dispersions
     from solardeploy.runtime.montecarlo.runs import SweepSpec, nominal_values
     from solardeploy.runtime.montecarlo.statistics import (
@@ -253,6 +254,7 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
         raise ValueError(f"--max-wall = {args.max_wall!r}: must be a positive number of seconds")
     options = IntegratorOptions(rtol=args.rtol, atol=args.rtol * 1e-2, method=args.method)
     options.check()
+    security = client_security(args.scheduler, TlsFiles(args.tls_ca_file, args.tls_cert, args.tls_key))
     out = Path(args.out)
     check_output_folder(out)
     cfg = load_config_for(args.config, args.panels, args.friction)
@@ -269,7 +271,7 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
         print(f"montecarlo: {args.runs} runs of {args.scenario} ({model.name}), {len(dispersions)} dispersed "
               f"entries, seed {args.seed}, scheduler {args.scheduler}", file=sys.stderr)
         records = run_sweep(spec, args.runs, out, args.scheduler, args.workers, args.batch_size, args.resume,
-                            run=run)
+                            run=run, security=security)
         columns = SweepColumns(records.in_order(), dispersions, model.n_hinges, args.runs)
         stats = statistics(columns, dispersions, model.n_hinges, cfg.margins.required_ratio)
         written = [write_runs_csv(out / "runs.csv", records.in_order(), dispersions, model.n_hinges),
@@ -492,7 +494,16 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--runs", type=int, default=200, help="number of runs (default: %(default)s)")
     m.add_argument("--seed", type=int, default=0, help="seed: run i draws from (seed, i) alone (default: 0)")
     m.add_argument("--scheduler", default="local",
-                   help="local (a Dask LocalCluster here) | serial | tcp://HOST:PORT (a Dask scheduler)")
+                   help="local (a Dask LocalCluster on this machine's loopback interface) | serial | "
+                        "tls://HOST:PORT (a Dask scheduler with TLS: give --tls-*) | tcp://HOST:PORT (plain "
+                        "TCP: "
+                        "only where no untrusted user can reach the port)")
+    m.add_argument("--tls-ca-file", help="PEM file of the CA that signed the scheduler's and workers' "
+                                         "certificates (default: Dask's distributed.comm.tls.ca-file)")
+    m.add_argument("--tls-cert", help="PEM certificate of this client, signed by that CA (may hold the key "
+                                      "too; default: Dask's distributed.comm.tls.client.cert)")
+    m.add_argument("--tls-key", help="PEM private key of --tls-cert (default: Dask's "
+                                     "distributed.comm.tls.client.key)")
     m.add_argument("--workers", type=int, help="worker processes of the local cluster (default: one per core)")
     m.add_argument("--batch-size", type=int, help="runs per task (default: about four tasks per worker)")
     _integrator_options(m)

@@ -35,6 +35,7 @@ import numpy as np
 from tqdm import tqdm
 
 from solardeploy.modeling.config import ConfigError
+from solardeploy.runtime.montecarlo.cluster_security import scheduler_scheme
 from solardeploy.runtime.montecarlo.runs import (
     HINGE_OUTCOMES,
     INCOMPLETE,
@@ -309,18 +310,21 @@ def check_options(runs: int, scheduler: str, workers: int | None, batch_size: in
             raise ConfigError(f"{option} = {value!r}: must be an integer >= 1")
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63):
         raise ConfigError(f"--seed = {seed!r}: must be an integer in 0 .. 2**63 - 1")
-    if scheduler not in ("serial", "local") and not scheduler.startswith("tcp://"):
-        raise ConfigError(f"--scheduler = {scheduler!r}: allowed serial, local, tcp://HOST:PORT")
+    scheduler_scheme(scheduler)
 
 
 def run_sweep(spec: SweepSpec, runs: int, folder: Path, scheduler: str = "local", workers: int | None = None,
               batch_size: int | None = None, resume: bool = False,
               on_records: Callable[[list[dict]], None] | None = None,
-              run: RunFolder | None = None) -> SweepRecords:
+              run: RunFolder | None = None, security: Any | None = None) -> SweepRecords:
     """Every run's record, by index (finished earlier ones included when resuming).
 
     ``run``: the claimed output folder (the CLI's); by default the folder is claimed here and
-    released on return."""
+    released on return. ``security``: the Dask client's ``distributed.security.Security`` for a
+    ``tls://`` scheduler (:func:`..cluster_security.client_security` makes it from the files)."""
+    if scheduler_scheme(scheduler) == "tls" and security is None:
+        raise ConfigError(f"--scheduler = {scheduler!r}: a TLS scheduler needs the client's certificates "
+                          "(--tls-ca-file, --tls-cert, --tls-key)")
     check_options(runs, scheduler, workers, batch_size, spec.seed)
     workers = workers or os.cpu_count() or 1
     own = run is None
@@ -329,7 +333,8 @@ def run_sweep(spec: SweepSpec, runs: int, folder: Path, scheduler: str = "local"
     try:
         limit = check_folder(folder, spec, runs, resume)
         with contextlib.ExitStack() as stack:
-            client = None if scheduler == "serial" else stack.enter_context(_dask_client(scheduler, workers))
+            client = (None if scheduler == "serial" else
+                      stack.enter_context(_dask_client(scheduler, workers, security)))
             records = scan_records(folder, definition_digest(spec), runs, limit)  # may refuse: nothing written
             run.start(keep=(RECORDS, DEFINITION, REJECTED) if resume else ())
             tmp = folder / f".{DEFINITION}.{os.getpid()}.tmp"
@@ -368,9 +373,10 @@ def run_sweep(spec: SweepSpec, runs: int, folder: Path, scheduler: str = "local"
 
 
 @contextlib.contextmanager
-def _dask_client(scheduler: str, workers: int) -> Iterator[Any]:
+def _dask_client(scheduler: str, workers: int, security: Any | None = None) -> Iterator[Any]:
     """A Dask client: of a new loopback LocalCluster (``local``) or of a running scheduler, whose
-    failure to answer is a ConfigError naming the address (before anything is written)."""
+    failure to answer (or to accept the client's TLS certificate) is a ConfigError naming the
+    address (before anything is written)."""
     from distributed import Client, LocalCluster
 
     # the sweep reports a lost or unreachable scheduler itself, in one line; Dask's own log
@@ -385,8 +391,14 @@ def _dask_client(scheduler: str, workers: int) -> Iterator[Any]:
             yield client
         return
     try:
-        client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
+        client = Client(scheduler, timeout=CONNECT_TIMEOUT_S, security=security)
     except (OSError, TimeoutError, ValueError) as exc:
+        if scheduler.startswith("tls://"):
+            raise ConfigError(f"--scheduler = {scheduler!r}: no Dask scheduler accepted a TLS connection "
+                              f"within {CONNECT_TIMEOUT_S:g} s ({type(exc).__name__}: {str(exc)[:300]}); "
+                              "check the address, that --tls-ca-file is the CA that signed the scheduler's "
+                              "certificate and that --tls-cert is signed by the CA the scheduler trusts "
+                              "(nothing was written)") from None
         raise ConfigError(f"--scheduler = {scheduler!r}: no Dask scheduler answered within "
                           f"{CONNECT_TIMEOUT_S:g} s ({type(exc).__name__}: {str(exc)[:200]}); start one with "
                           "`dask scheduler` or check the address (nothing was written)") from None

@@ -17,7 +17,12 @@ import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-from solardeploy.modeling.cache import CacheFolderError, cache_dir, writable_cache_dir
+from solardeploy.modeling.cache import (
+    CacheFolderError,
+    cache_dir,
+    remove_stale_temporaries,
+    writable_cache_dir,
+)
 from solardeploy.runtime.native.compiler import (
     RUNTIME_WARNING_FLAGS,
     compile_host_library,
@@ -58,6 +63,8 @@ def host_library(kind: str, sources: Mapping[str, str], optimisation: str = "-O2
     key.update(host_signature().encode())
     folder = cache_dir() / "lib" / f"{kind}-{key.hexdigest()[:20]}"
     lib, record = folder / f"lib{kind}.so", folder / f"lib{kind}.so.sha256"
+    if cache_dir().is_dir() and os.access(cache_dir(), os.W_OK):
+        remove_stale_temporaries(cache_dir())  # once per process: what killed builds left
     if _verified(lib, record):
         return lib
     reason = "first use" if not lib.exists() else "the cached library failed its digest check"

@@ -10,14 +10,35 @@ import pytest
 from solardeploy.modeling.config import ConfigError, default_config_text, load_config, parse_toml
 
 REFERENCE = Path(__file__).resolve().parents[1] / "data" / "reference.toml"
-#: sections of the reference the model does not have yet
-NOT_YET_MODELLED: tuple[str, ...] = ()
+#: keys of the reference that are not built yet, with the tracker issue that builds them (the list
+#: is empty once two wings land); each must still be absent from the default (so that it is
+#: removed from here when it is built)
+PENDING: dict[str, int] = {
+    "bus.fixed": 26, "ccl.yoke_ratio": 26, "ccl.loop_stiffness": 26, "springs.residual_torque": 26,
+    "friction.static_torque": 26, "friction.dynamic_torque": 26, "friction.stribeck_rate": 26,
+    "friction.tanh_rate": 26, "control.pd_kp": 25, "control.pd_kd": 25, "wings.count": 27,
+}
+
+
+def _without_pending(data: dict) -> dict:
+    out = {name: dict(table) for name, table in data.items()}
+    for dotted in PENDING:
+        section, key = dotted.split(".")
+        out.get(section, {}).pop(key, None)
+    return {name: table for name, table in out.items() if table}
+
+
+def test_pending_reference_keys_are_not_built_yet():
+    reference = tomllib.loads(REFERENCE.read_text())
+    default = tomllib.loads(default_config_text())
+    for dotted in PENDING:
+        section, key = dotted.split(".")
+        assert key in reference[section], f"{dotted} is not in the reference: remove it from PENDING"
+        assert key not in default.get(section, {}), f"{dotted} is built: remove it from PENDING"
 
 
 def test_default_equals_reference():
-    reference = tomllib.loads(REFERENCE.read_text())
-    for section in NOT_YET_MODELLED:
-        reference.pop(section)
+    reference = _without_pending(tomllib.loads(REFERENCE.read_text()))
     # every section the reference holds, equal; the default may hold more (e.g. [margins])
     default = load_config().to_dict()
     assert {name: default[name] for name in reference} == reference
@@ -26,7 +47,7 @@ def test_default_equals_reference():
 
 
 def test_default_has_every_reference_section():
-    reference = tomllib.loads(REFERENCE.read_text())
+    reference = _without_pending(tomllib.loads(REFERENCE.read_text()))
     assert set(reference) <= set(tomllib.loads(default_config_text()))
 
 
