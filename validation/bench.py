@@ -281,7 +281,8 @@ def bench_montecarlo(results: dict, runs: int = 200) -> None:
         wall_serial = time.perf_counter() - t0
         single = sum(r["wall_time_s"] for r in serial.values())
         t0 = time.perf_counter()
-        cluster = LocalCluster(n_workers=cores, threads_per_worker=1, processes=True, dashboard_address=None)
+        cluster = LocalCluster(n_workers=cores, threads_per_worker=1, processes=True, host="127.0.0.1",
+                               dashboard_address="127.0.0.1:0")
         results["montecarlo_cluster_start_s"] = time.perf_counter() - t0
         try:
             with Client(cluster) as client:

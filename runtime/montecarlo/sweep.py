@@ -385,8 +385,10 @@ def _dask_client(scheduler: str, workers: int, security: Any | None = None) -> I
         if name.split(".")[0] == "distributed":
             logging.getLogger(name).setLevel(logging.CRITICAL)
     if scheduler == "local":
+        # loopback only, the scheduler's HTTP routes on a free port (dashboard_address=None would still
+        # try port 8787, and warn when it is taken)
         with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                          dashboard_address=None, silence_logs=logging.ERROR) as cluster, \
+                          dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR) as cluster, \
                 Client(cluster) as client:
             yield client
         return

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import json
 import os
-import resource
 import signal
 import socket
 import subprocess
@@ -291,7 +290,7 @@ def test_statistics_of_a_hundred_thousand_records_stay_in_bounded_memory(tmp_pat
             template["outcomes"]["deployment_time"] = float(10.0 + rng.normal())
             fh.write(json.dumps(template, sort_keys=True) + "\n")
     script = f"""
-import json, resource, sys
+import json
 from pathlib import Path
 import numpy as np
 from solardeploy.runtime.montecarlo.dispersions import Dispersion
@@ -305,8 +304,10 @@ n_h = len(template["outcomes"]["first_latch_time"])
 cols = SweepColumns(records.in_order(), disp, n_h, {runs})
 stats = statistics(cols, disp, n_h, 2.0)
 write_runs_csv(out / "runs.csv", records.in_order(), disp, n_h)
+# VmHWM, the peak of this process image (ru_maxrss would carry over the peak of the forking parent)
+hwm = [line for line in open("/proc/self/status") if line.startswith("VmHWM:")][0]
 print(json.dumps({{"runs": stats["runs"], "p50": stats["outcomes"]["deployment_time"]["p50"],
-                  "rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}}))
+                  "rss_mib": int(hwm.split()[1]) / 1024}}))
 """
     proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
@@ -315,7 +316,6 @@ print(json.dumps({{"runs": stats["runs"], "p50": stats["outcomes"]["deployment_t
     print(f"peak RSS summarising {runs} records: {result['rss_mib']:.0f} MiB")
     assert result["rss_mib"] < 300, result
     assert (out / "runs.csv").read_text().count("\n") == runs + 1
-    assert resource.getrusage(resource.RUSAGE_SELF).ru_maxrss > 0
 
 
 def test_run_sweep_refuses_bad_options_by_name(tmp_path):
