@@ -32,7 +32,7 @@ def _cmd_derive(args: argparse.Namespace) -> int:
     from solardeploy.modeling.config import load_config_for
     from solardeploy.modeling.model import derive
 
-    cfg = load_config_for(args.config, args.panels, args.friction)
+    cfg = load_config_for(args.config, args.panels, args.friction, args.set)
     n = cfg.hinge_count
     print(f"deriving {cfg.panel.count}-panel model ({n} hinges, friction law "
           f"{cfg.friction.law!r})", file=sys.stderr)
@@ -94,9 +94,9 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     if not args.check:
         check_output_folder(out)
     if args.friction:
-        configs = [load_config_for(args.config, args.panels, args.friction)]
+        configs = [load_config_for(args.config, args.panels, args.friction, args.set)]
     else:
-        configs = reference_configs(args.config, args.panels)
+        configs = reference_configs(args.config, args.panels, args.set)
     report = _stage_printer()
     estimate = generation_estimate(configs[0].panel.count)
     if estimate:
@@ -139,7 +139,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from solardeploy.runtime.scenarios import DEFAULT_SCENARIOS, scenario
 
     t_start = time.perf_counter()
-    cfg = load_config_for(args.config, args.panels, args.friction)
+    cfg = load_config_for(args.config, args.panels, args.friction, args.set)
     names = args.scenario or list(DEFAULT_SCENARIOS)
     scenarios = [scenario(n) for n in names]
     options = IntegratorOptions(rtol=args.rtol, atol=args.rtol * 1e-2, method=args.method)
@@ -163,13 +163,16 @@ def _simulate_into(run, args: argparse.Namespace, cfg, model, scenarios, names, 
     from solardeploy.runtime.integrate import IntegrationError
     from solardeploy.runtime.metrics import derived_series, summary
     from solardeploy.runtime.plots import figure_jobs
+    from solardeploy.runtime.provenance import provenance, write_config
     from solardeploy.runtime.report import summary_table, write_summary, write_trajectory
-    from solardeploy.runtime.run_folder import finish_run
+    from solardeploy.runtime.report_html import build_report
+    from solardeploy.runtime.run_folder import add_to_record, finish_run
     from solardeploy.runtime.scenarios import scenario_parameters
     from solardeploy.runtime.side_by_side import run_side_by_side
 
     out = run.folder
     run.start()  # the previous run's files go first: nothing old can pass for this run's
+    origin = provenance(model, args.command_line)
     t_integration = time.perf_counter()
     results = run_side_by_side(cfg, scenarios, options, args.max_wall)
     integration_wall = time.perf_counter() - t_integration
@@ -192,15 +195,20 @@ def _simulate_into(run, args: argparse.Namespace, cfg, model, scenarios, names, 
         print(f"== [{name}] FAILED at t = {f['t_s']:.3f} s: {f['reason']}; {f['diagnosis']}")
     plots = [] if (args.no_plots or not runs) else figure_jobs(runs, out, cfg.margins)
     written = [p for job in run_forked(plots + outputs) for p in (job if isinstance(job, list) else [job])]
+    written.append(write_config(out, cfg, origin))
     written.append(write_summary(out / "summary.json", summaries, {
         "model": model.name, "rtol": args.rtol, "method": args.method,
-        "simulation_wall_time_s": integration_wall,
+        "simulation_wall_time_s": integration_wall, "provenance": origin,
         "failed": failures, "status": "partial" if failures else "complete"}))
     finish_run(run, written, {n: f"{f['reason']}; {f['diagnosis']}" for n, f in failures.items()},
-               {"model": model.name, "scenarios": names})
-    print(f"wrote {out / 'summary.json'}, {len(outputs)} trajectories (CSV + npz), {len(plots)} plots and "
-          f"run.json to {out}/ in {time.perf_counter() - t_start:.2f} s "
-          f"(integration of all scenarios, side by side: {integration_wall:.2f} s)")
+               {"model": model.name, "scenarios": names, "provenance": origin})
+    add_to_record(out, [build_report(out)])
+    trajectories = f"{len(outputs)} trajector{'y' if len(outputs) == 1 else 'ies'}"
+    together = "of the scenarios, side by side" if len(scenarios) > 1 else ""
+    print(f"wrote {out / 'report.html'}, summary.json, {trajectories} (CSV + npz), {len(plots)} plot"
+          f"{'' if len(plots) == 1 else 's'}, config.toml and run.json to {out}/ in "
+          f"{time.perf_counter() - t_start:.2f} s (integration{' ' + together if together else ''}: "
+          f"{integration_wall:.2f} s)")
     if failures:
         print(f"solardeploy: {len(failures)} of {len(scenarios)} scenarios failed: {', '.join(failures)} "
               f"(the others are written; {out / 'run.json'} says \"partial\")", file=sys.stderr)
@@ -212,7 +220,7 @@ def _cmd_fmu(args: argparse.Namespace) -> int:
     from solardeploy.modeling.config import load_config_for
     from solardeploy.pipeline import build_fmu
 
-    cfg = load_config_for(args.config, args.panels, args.friction)
+    cfg = load_config_for(args.config, args.panels, args.friction, args.set)
     out = Path(args.out or f"{cfg.model_name}.fmu")
     t0 = time.perf_counter()
     build_fmu(cfg, out, _stage_printer())
@@ -244,7 +252,9 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
         check_options,
         run_sweep,
     )
-    from solardeploy.runtime.run_folder import check_output_folder, claim, finish_run
+    from solardeploy.runtime.provenance import provenance, write_config
+    from solardeploy.runtime.report_html import build_report
+    from solardeploy.runtime.run_folder import add_to_record, check_output_folder, claim, finish_run
     from solardeploy.runtime.scenarios import scenario
 
     t0 = time.perf_counter()
@@ -257,7 +267,7 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
     security = client_security(args.scheduler, TlsFiles(args.tls_ca_file, args.tls_cert, args.tls_key))
     out = Path(args.out)
     check_output_folder(out)
-    cfg = load_config_for(args.config, args.panels, args.friction)
+    cfg = load_config_for(args.config, args.panels, args.friction, args.set)
     scenario(args.scenario)
     model = ensure_model(cfg)  # generated here if needed, before any worker starts
     dispersions = load_dispersions(args.dispersions, model.parameter_names)
@@ -272,17 +282,20 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
               f"entries, seed {args.seed}, scheduler {args.scheduler}", file=sys.stderr)
         records = run_sweep(spec, args.runs, out, args.scheduler, args.workers, args.batch_size, args.resume,
                             run=run, security=security)
+        origin = provenance(model, args.command_line)
         columns = SweepColumns(records.in_order(), dispersions, model.n_hinges, args.runs)
         stats = statistics(columns, dispersions, model.n_hinges, cfg.margins.required_ratio)
         written = [write_runs_csv(out / "runs.csv", records.in_order(), dispersions, model.n_hinges),
-                   write_statistics(out / "statistics.json", stats), out / RECORDS, out / DEFINITION]
+                   write_statistics(out / "statistics.json", stats), out / RECORDS, out / DEFINITION,
+                   write_config(out, cfg, origin)]
         if (out / REJECTED).exists():
             written.append(out / REJECTED)
         if not args.no_plots:
             written += figures(out, columns, dispersions, model.n_hinges, cfg.margins.required_ratio, stats)
         failed = {reason: f"{count} run(s)" for reason, count in stats["failures_by_reason"].items()}
-        finish_run(run, written, failed, {"model": model.name, "runs": args.runs,
+        finish_run(run, written, failed, {"model": model.name, "runs": args.runs, "provenance": origin,
                                           "incomplete_runs": stats["incomplete_runs"]})
+        add_to_record(out, [build_report(out)])
     finally:
         run.release()
     p_all = stats["all_latched"]
@@ -338,7 +351,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
 
     out = Path(args.out)
     check_output_file(out)  # before the work: a tuning is never lost to an unwritable --out
-    cfg = load_config_for(args.config, args.panels, args.friction)
+    cfg = load_config_for(args.config, args.panels, args.friction, args.set)
     ensure_model(cfg)
     params = [p.strip() for p in args.params.split(",")] if args.params else None
     spec = load_tuning_spec(args.tuning, params)
@@ -396,7 +409,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     from solardeploy.pipeline import ensure_model
     from solardeploy.validation.validate import validate
 
-    cfg = load_config_for(args.config, args.panels, args.friction)
+    cfg = load_config_for(args.config, args.panels, args.friction, args.set)
     ensure_model(cfg)
     rows = validate(cfg, Path(args.out))
     failed = 0
@@ -412,6 +425,26 @@ def _cmd_validate(args: argparse.Namespace) -> int:
         print(f"{status}  {r['comparison']:<70s} {kind} {value:.3e}  (tolerance {r['tolerance']:.0e})")
     print(f"wrote {Path(args.out) / 'validate.json'}")
     return 1 if failed else 0
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from solardeploy.runtime.report_html import build_report
+    from solardeploy.runtime.run_folder import RunFolderError, add_to_record, read_run
+
+    folder = Path(args.folder)
+    try:
+        record = read_run(folder)
+    except RunFolderError as exc:
+        raise ValueError(f"solardeploy report {folder}: {exc}") from None
+    origin = record.get("provenance", {})
+    for key in ("command_line", "solardeploy_version", "model", "structure_hash",
+                "generated_tree_manifest_sha256", "date_utc"):
+        print(f"  {key:<32s} {origin.get(key, '(not recorded)')}")
+    print(f"  {'status':<32s} {record.get('status')}")
+    path = build_report(folder)
+    add_to_record(folder, [path])
+    print(f"wrote {path}")
+    return 0
 
 
 def _cmd_config(args: argparse.Namespace) -> int:
@@ -444,13 +477,19 @@ def _structure_options(parser: argparse.ArgumentParser, config_help: str,
     parser.add_argument("--config", help=config_help)
     parser.add_argument("--panels", type=int, help="number of panels N (the per-hinge defaults are "
                                                    "resized; a file's own arrays must fit)")
-    parser.add_argument("--friction", help=f"{friction_help}: {' | '.join(FRICTION_LAWS)}")
+    parser.add_argument("--friction", choices=tuple(FRICTION_LAWS), help=friction_help)
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="change one configuration value over the file, e.g. --set springs.k_drive=0.36 "
+                             "or --set control.kp[0]=50 (repeatable; validated as the file is)")
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from solardeploy import __version__
+
     parser = argparse.ArgumentParser(
         prog="solardeploy",
         description="Deployment dynamics of spacecraft solar arrays with stick-slip hinge friction.")
+    parser.add_argument("--version", action="version", version=f"solardeploy {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
 
     d = sub.add_parser("derive", help="derive the symbolic equations of motion (timed by stage)")
@@ -539,6 +578,11 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--out", default="solardeploy-validate", help="output directory (default: %(default)s)")
     v.set_defaults(func=_cmd_validate)
 
+    r = sub.add_parser("report", help="rebuild report.html of a finished simulate or montecarlo folder")
+    r.add_argument("folder", help="the output folder (its run.json, summary or statistics, config.toml, "
+                                  "figures)")
+    r.set_defaults(func=_cmd_report)
+
     c = sub.add_parser("config", help="validate a configuration file or print the default")
     c.add_argument("file", nargs="?", help="TOML file (default: the shipped default)")
     c.add_argument("--print-default", action="store_true", help="print the default configuration")
@@ -558,6 +602,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     from solardeploy.modeling.config import ConfigError
 
     args = build_parser().parse_args(argv)
+    args.command_line = ["solardeploy", *(sys.argv[1:] if argv is None else argv)]
     try:
         return args.func(args)
     except (ConfigError, ValueError) as exc:

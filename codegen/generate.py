@@ -46,12 +46,13 @@ Progress = Callable[[str, float], None]
 _INIT = '"""Generated models (written by `solardeploy generate`; see manifest.json)."""\n'
 
 
-def reference_configs(config_path: str | None = None, panels: int | None = None) -> list[Config]:
+def reference_configs(config_path: str | None = None, panels: int | None = None,
+                      sets: Sequence[str] = ()) -> list[Config]:
     """The committed set: the configuration for every registered friction law, its own law first
     (the manifest's default)."""
-    base = load_config_for(config_path, panels)
+    base = load_config_for(config_path, panels, sets=sets)
     others = [law for law in FRICTION_LAWS if law != base.friction.law]
-    return [base] + [load_config_for(config_path, panels, friction_law=law) for law in others]
+    return [base] + [load_config_for(config_path, panels, law, sets) for law in others]
 
 
 @dataclass

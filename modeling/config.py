@@ -13,9 +13,11 @@ is a :class:`ConfigError` whose message names the dotted key, the value and what
 
 from __future__ import annotations
 
+import json
 import math
+import re
 import tomllib
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, fields
 from importlib import resources
 from pathlib import Path
@@ -174,6 +176,21 @@ class MarginsConfig:
 
 
 @dataclass(frozen=True)
+class RequirementsConfig:
+    """The limits a deployment is judged against in the report's requirements table (docs/model.md
+    "Requirements"). The defaults are placeholders of this project, not from a standard: set the
+    allowables of your hinges and the limits of your mission. The motorization requirement is
+    ``margins.required_ratio``."""
+
+    peak_radial_load: float  #: N, allowable radial load of every hinge
+    peak_axial_load: float  #: N, allowable axial load of every hinge
+    peak_bending_moment: float  #: N m, allowable bending moment of every hinge
+    deployment_time: float  #: s, every hinge latched by then
+    peak_attitude: float  #: deg, largest bus attitude error (controlled scenarios)
+    final_attitude: float  #: deg, bus attitude error at the end (controlled scenarios)
+
+
+@dataclass(frozen=True)
 class Config:
     """The whole validated configuration."""
 
@@ -189,6 +206,7 @@ class Config:
     control: ControlConfig
     scenario: ScenarioConfig
     margins: MarginsConfig
+    requirements: RequirementsConfig
 
     @property
     def model_name(self) -> str:
@@ -498,11 +516,13 @@ def config_from_dict(data: Mapping[str, Any]) -> Config:
         harness_torque=ma.get("harness_torque", _nonnegative),
         required_ratio=ma.get("required_ratio", _factor),
     )
+    rq = s["requirements"]
+    requirements = RequirementsConfig(**{f.name: rq.get(f.name, _positive) for f in fields(RequirementsConfig)})
     for sec in s.values():
         sec.finish()
     _check_travel(hinges, latch, scenario)
     return Config(bus, yoke, panel, hinges, springs, ccl, latch, stowed_stop, friction, control, scenario,
-                  margins)
+                  margins, requirements)
 
 
 def _check_travel(hinges: HingesConfig, latch: LatchConfig, scenario: ScenarioConfig) -> None:
@@ -623,12 +643,21 @@ def with_panel_count(data: Mapping[str, Any], count: int) -> dict[str, Any]:
 
 
 def load_config_for(path: str | Path | None = None, panels: int | None = None,
-                    friction_law: str | None = None) -> Config:
-    """Load a configuration and optionally change its structure (panel count, friction law)."""
+                    friction_law: str | None = None, sets: Sequence[str] = ()) -> Config:
+    """Load a configuration, apply ``--set KEY=VALUE`` items (:func:`apply_sets`), and optionally
+    change its structure (panel count, friction law)."""
     data = parse_toml(default_config_text(), "default_config.toml")
     if path is not None:
         cfg = load_config(path)
         data = cfg.to_dict()
+    if sets:
+        count = data["panel"]["count"]
+        data = apply_sets(data, sets)
+        new_count = data["panel"]["count"]
+        if new_count != count and panels is None:
+            _count("--set panel.count", new_count)
+            _panel_count("--set panel.count", new_count)
+            data = with_panel_count(data, new_count)
     if panels is not None:
         _count("--panels", panels)
         data = with_panel_count(data, panels)
@@ -648,3 +677,78 @@ def parameter_value(data: Mapping[str, Any], name: str) -> float:
         for i in index.rstrip("]").split(","):
             value = value[int(i)]
     return float(value)
+
+
+# ----------------------------------------------------------------------------- writing, --set
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        return repr(value) if math.isfinite(value) else ("nan" if math.isnan(value) else
+                                                         ("inf" if value > 0 else "-inf"))
+    if isinstance(value, str):
+        return json.dumps(value)  # a TOML basic string for what a configuration holds
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    raise TypeError(f"cannot write {type(value).__name__} as TOML")
+
+
+def config_toml(config: Config, header: str = "") -> str:
+    """The whole configuration as TOML that :func:`load_config` reads back to the same Config
+    (floats by their shortest round-trip repr)."""
+    lines = [f"# {line}" for line in header.splitlines()]
+    for section, table in config.to_dict().items():
+        lines += ["", f"[{section}]"]
+        lines += [f"{key} = {_toml_value(value)}" for key, value in table.items()]
+    return "\n".join(lines).lstrip("\n") + "\n"
+
+
+_SET_KEY = re.compile(r"^(?P<section>[a-z_]+)\.(?P<key>[a-z_0-9]+)(\[(?P<index>[0-9]+(,[0-9]+)*)\])?$")
+
+
+def parse_set(item: str) -> tuple[str, str, tuple[int, ...], Any]:
+    """``--set section.key=VALUE`` (or ``section.key[i]=VALUE``): the parts, VALUE read as a TOML
+    value (a number, true/false, a [list]; a bare word is a string)."""
+    name, sep, text = item.partition("=")
+    name = name.strip()
+    m = _SET_KEY.match(name)
+    if not sep or m is None:
+        raise ConfigError(f"--set {shown(item)}: must be KEY=VALUE with a dotted configuration key, e.g. "
+                          "springs.k_drive=0.36 or control.kp[0]=50")
+    try:
+        value = tomllib.loads(f"v = {text.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = text.strip()
+    index = tuple(int(i) for i in m["index"].split(",")) if m["index"] else ()
+    return m["section"], m["key"], index, value
+
+
+def apply_sets(data: Mapping[str, Any], items: Sequence[str]) -> dict[str, Any]:
+    """``data`` (TOML layout) with every ``--set`` applied; ConfigError naming an unknown section,
+    key or index (the values are validated by :func:`config_from_dict` afterwards)."""
+    out = {name: dict(table) if isinstance(table, Mapping) else table for name, table in data.items()}
+    for item in items:
+        section, key, index, value = parse_set(item)
+        if section not in out:
+            raise ConfigError(f"--set {section}.{key}: unknown section {section!r} (allowed: "
+                              f"{', '.join(sorted(out))})")
+        table = out[section]
+        if key not in table:
+            raise ConfigError(f"--set {section}.{key}: unknown key of [{section}] (allowed: "
+                              f"{', '.join(sorted(table))})")
+        if not index:
+            table[key] = value
+            continue
+        target = table[key] = json.loads(json.dumps(table[key]))  # a copy to change in place
+        try:
+            for i in index[:-1]:
+                target = target[i]
+            if not isinstance(target, list) or not 0 <= index[-1] < len(target):
+                raise IndexError
+            target[index[-1]] = value
+        except (IndexError, TypeError):
+            raise ConfigError(f"--set {section}.{key}[{','.join(map(str, index))}]: no such entry (the value "
+                              f"is {shown(table[key])})") from None
+    return out

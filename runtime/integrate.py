@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from solardeploy.modeling.config import MIN_DURATION
+from solardeploy.runtime.hinge_names import hinge_list
 from solardeploy.runtime.integrator_options import METHODS, IntegratorOptions
 from solardeploy.runtime.model_store import GeneratedModel
 from solardeploy.runtime.native.simulation_library import (
@@ -80,16 +81,15 @@ class RunMonitor:
 
 def _latch_diagnosis(model: GeneratedModel, state: np.ndarray, latch_time: np.ndarray,
                      latch_on: np.ndarray, t: float) -> str:
-    """'hinges 2, 3 had not latched by t = ... s (theta = ... deg; latch engages at ... deg)'."""
+    """'hinges 1 (yoke-panel 1), 2 (panel 1-panel 2) had not latched by t = ... s (theta = ... deg;
+    latch engages at ... deg)'."""
     open_hinges = [k for k in range(model.n_hinges) if not latch_time[k] >= 0.0]
     if not open_hinges:
         return f"all {model.n_hinges} hinges had latched"
     theta = state[model.state_slice("theta")]
-    names = ", ".join(str(k + 1) for k in open_hinges)
     angles = ", ".join(f"{np.degrees(theta[k]):.1f}" for k in open_hinges)
     engage = ", ".join(f"{np.degrees(latch_on[k]):.1f}" for k in open_hinges)
-    noun = "hinge" if len(open_hinges) == 1 else "hinges"
-    return (f"{noun} {names} had not latched by t = {t:.3f} s (theta = {angles} deg; "
+    return (f"{hinge_list(open_hinges)} had not latched by t = {t:.3f} s (theta = {angles} deg; "
             f"latch engages at {engage} deg)")
 
 

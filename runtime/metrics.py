@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from solardeploy.modeling.config import MarginsConfig
+from solardeploy.runtime.hinge_names import hinge_label, joined_bodies
 from solardeploy.runtime.integrate import Trajectory
 from solardeploy.runtime.margins import HingeMargin, hinge_margins, margin_summary
 from solardeploy.runtime.model_store import GeneratedModel
@@ -83,6 +84,47 @@ def hinge_margins_of(tr: Trajectory, series: Series, margins: MarginsConfig) -> 
                          series.cable_loop_torque, tr.tau_latch, series.travel_end, margins)
 
 
+def latch_failures(model: GeneratedModel, p: np.ndarray, tr: Trajectory) -> list[dict]:
+    """Each hinge that never latched or fell back below its latch release angle after latching:
+    hinge index and the bodies it joins, what happened, when [s] and at what angle [deg] (for a
+    hinge that never latched: its angle at the end and the angle where its latch engages)."""
+    def value(name: str) -> float:
+        return float(p[model.parameter_position(name)])
+
+    theta = tr.x[:, model.state_slice("theta")]
+    out = []
+    for k in range(model.n_hinges):
+        deployed = value(f"hinges.deployed_angle[{k}]")
+        engage, release = deployed + value("latch.x2_offset"), deployed + value("latch.x1_offset")
+        base = {"hinge": k, "bodies": joined_bodies(k)}
+        if not np.isfinite(tr.latch_time[k]):
+            out.append({**base, "what": "never latched", "t_s": float(tr.t[-1]),
+                        "theta_deg": float(np.degrees(theta[-1, k])), "limit_deg": float(np.degrees(engage))})
+        elif tr.latch_min_margin[k] < 0.0:
+            later = tr.t >= tr.latch_time[k]
+            below = np.flatnonzero(later & (theta[:, k] < release))
+            # between two samples when no sample shows it: the lowest sample after the latch
+            i = int(below[0]) if below.size else int(np.flatnonzero(later)[np.argmin(theta[later, k])])
+            out.append({**base, "what": "fell back below its latch release angle", "t_s": float(tr.t[i]),
+                        "theta_deg": float(np.degrees(theta[i, k])), "limit_deg": float(np.degrees(release))})
+    return out
+
+
+def describe_latch_failures(failures: list[dict]) -> str | None:
+    """One line a person reads: which hinge, what, when, at what angle (None when all is well)."""
+    if not failures:
+        return None
+    parts = []
+    for f in failures:
+        if f["what"] == "never latched":
+            parts.append(f"{hinge_label(f['hinge'])} never latched (theta = {f['theta_deg']:.1f} deg at "
+                         f"t = {f['t_s']:.3f} s; its latch engages at {f['limit_deg']:.1f} deg)")
+        else:
+            parts.append(f"{hinge_label(f['hinge'])} fell back below its latch release angle "
+                         f"{f['limit_deg']:.2f} deg at t = {f['t_s']:.3f} s (theta = {f['theta_deg']:.2f} deg)")
+    return "; ".join(parts)
+
+
 def summary(model: GeneratedModel, p: np.ndarray, tr: Trajectory, series: Series,
             margins: MarginsConfig | None = None) -> dict:
     """The printed/JSON summary of one run (units in the keys); with ``margins``, the
@@ -90,6 +132,7 @@ def summary(model: GeneratedModel, p: np.ndarray, tr: Trajectory, series: Series
     n_h = model.n_hinges
     latched = np.isfinite(tr.latch_time)
     stays = bool(np.all(latched) and np.all(tr.latch_min_margin >= 0.0))
+    failures = latch_failures(model, p, tr)
     q = dict(zip(QUADRATURE_NAMES, tr.quadratures[-1].tolist(), strict=True))
     r = model.state_slice("r")
     drift = np.linalg.norm(tr.x[:, r] - tr.x[0, r], axis=1)
@@ -97,6 +140,8 @@ def summary(model: GeneratedModel, p: np.ndarray, tr: Trajectory, series: Series
         "first_latch_time_s": [float(t) if ok else None
                                for ok, t in zip(latched, tr.latch_time, strict=True)],
         "all_latched_and_stay_latched": stays,
+        "latch_failures": failures,
+        "latch_failure": describe_latch_failures(failures),
         "deployment_time_s": float(np.max(tr.latch_time)) if np.all(latched) else None,
         "peak_attitude_deg": np.degrees(np.maximum(
             tr.peak_error, np.max(np.abs(series.attitude_error), axis=0))).tolist(),

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import json
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 
 import numpy as np
@@ -54,11 +54,12 @@ def _fmt(values, fmt: str) -> str:
     return " ".join("-" if v is None else format(v, fmt) for v in values)
 
 
-def summary_table(summaries: Mapping[str, dict], titles: Mapping[str, str]) -> str:
-    """A plain-text table, one column block per scenario."""
-    rows = [
+def summary_rows() -> list[tuple[str, Callable[[dict], str]]]:
+    """The rows of the summary: label and how to show a scenario's value (console and report)."""
+    return [
         ("first latch per hinge [s]", lambda d: _fmt(d["first_latch_time_s"], ".3f")),
-        ("all latched, stay latched", lambda d: "yes" if d["all_latched_and_stay_latched"] else "NO"),
+        ("all latched, stay latched", lambda d: "yes" if d["all_latched_and_stay_latched"]
+         else f"NO: {d.get('latch_failure') or 'see the trajectory'}"),
         ("deployment time [s]", lambda d: _fmt([d["deployment_time_s"]], ".3f")),
         ("peak attitude x y z [deg]", lambda d: _fmt(d["peak_attitude_deg"], ".4f")),
         ("final attitude x y z [deg]", lambda d: _fmt(d["final_attitude_deg"], ".4f")),
@@ -82,6 +83,11 @@ def summary_table(summaries: Mapping[str, dict], titles: Mapping[str, str]) -> s
         ("of them ROS34PW2 (W matrices)", lambda d: f"{d['ros34pw2_steps']} ({d['w_matrices']})"),
         ("wall time [s]", lambda d: _fmt([d["wall_time_s"]], ".3f")),
     ]
+
+
+def summary_table(summaries: Mapping[str, dict], titles: Mapping[str, str]) -> str:
+    """A plain-text table, one column block per scenario."""
+    rows = summary_rows()
     width = max(len(r[0]) for r in rows) + 2
     lines = []
     for name, d in summaries.items():

@@ -37,9 +37,9 @@ RUNNING = "running"
 
 #: the files each command writes into its --out folder (glob patterns), besides run.json
 OUTPUTS: dict[str, tuple[str, ...]] = {
-    "simulate": ("summary.json", "trajectory_*.csv", "trajectory_*.npz", "*.png"),
+    "simulate": ("summary.json", "trajectory_*.csv", "trajectory_*.npz", "*.png", "config.toml", "report.html"),
     "montecarlo": ("runs.jsonl", "runs.rejected.jsonl", "sweep.json", "runs.csv", "statistics.json",
-                   "*.png"),
+                   "*.png", "config.toml", "report.html"),
 }
 
 
@@ -272,6 +272,15 @@ def finish_run(run: RunFolder, files: Iterable[Path], failures: Mapping[str, str
         return write_record(run.folder, record)
     finally:
         run.release()
+
+
+def add_to_record(folder: Path, files: Iterable[Path]) -> Path:
+    """Add files made from a finished run (its report) to its record, with their SHA-256."""
+    record = _read_record(folder)
+    if record is None or record.get("status") == RUNNING:
+        raise RunFolderError(f"{folder}: holds no finished run to add files to")
+    record["files"] = {**record["files"], **{safe_name(folder, p.name): _sha256(p) for p in files}}
+    return write_record(folder, record)
 
 
 def read_run(folder: Path) -> dict:

@@ -162,10 +162,7 @@ def run_one(spec: SweepSpec, index: int, nominal: dict[str, float],
     record["outcomes"] = outcomes
     record["margin_curves"] = [[float(v) for v in m.curve] for m in margins]
     if not s["all_latched_and_stay_latched"]:
-        open_hinges = [k + 1 for k, v in enumerate(s["first_latch_time_s"]) if v is None]
-        record.update(status="not latched",
-                      reason=(f"hinges {', '.join(map(str, open_hinges))} never latched" if open_hinges
-                              else "a hinge fell back below its latch release angle"))
+        record.update(status="not latched", reason=s["latch_failure"])
     record["wall_time_s"] = time.perf_counter() - t0
     return record
 

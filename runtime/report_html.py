@@ -1,0 +1,193 @@
+"""``report.html``: one self-contained file (figures embedded, no network) a reviewer can open.
+
+Built from a finished output folder alone (run.json, summary.json or statistics.json,
+config.toml and the PNG figures), so ``solardeploy report DIR`` rebuilds the same bytes: what
+was run (command, the configuration in full, version, model and structure hash, generated
+tree, date, machine), the requirements table (per scenario and hinge, each limit with its
+source), the summary tables, the failures, and the figures; for a Monte Carlo sweep, the
+statistics with their confidence intervals and the failures by reason.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+
+from solardeploy.modeling.config import load_config
+from solardeploy.runtime.hinge_names import NUMBERING
+from solardeploy.runtime.provenance import CONFIG_FILE
+from solardeploy.runtime.requirements import RequirementRow, requirement_rows
+
+REPORT = "report.html"
+
+#: captions of the figures, by file name (others are shown under their file name)
+CAPTIONS = {
+    "hinge_angles.png": "Hinge angles; right: the latch window of each hinge",
+    "bus_attitude.png": "Bus attitude error (rotation vector)",
+    "control_torque.png": "Control torque on the bus",
+    "friction_torque.png": "Hinge friction torque",
+    "hinge_radial_load.png": "Hinge radial load, peak held per output interval, peaks marked",
+    "hinge_axial_load.png": "Hinge axial load, peak held per output interval, peaks marked",
+    "hinge_bending_moment.png": "Hinge bending moment, peak held per output interval, peaks marked",
+    "energy_momentum.png": "Energy and momentum",
+    "motorization_margin.png": "Motorization ratio along the travel against the required ratio",
+    "distributions.png": "Distributions of the outcomes over the runs",
+    "margin_envelope.png": "Motorization ratio envelope over the runs",
+    "sensitivity.png": "Spearman rank sensitivity of the outcomes to the dispersed parameters",
+}
+
+_STYLE = """
+body { font-family: sans-serif; max-width: 1100px; margin: 0 auto; padding: 1em; color: #222; }
+h1 { font-size: 1.5em; } h2 { font-size: 1.2em; border-bottom: 1px solid #ccc; margin-top: 1.6em; }
+table { border-collapse: collapse; margin: 0.4em 0; max-width: 100%; }
+td, th { border: 1px solid #ccc; padding: 2px 6px; text-align: left; vertical-align: top;
+         overflow-wrap: anywhere; font-size: 0.9em; }
+td.num { text-align: right; font-variant-numeric: tabular-nums; white-space: nowrap; }
+td.tag { white-space: nowrap; }
+.pass { color: #06600a; } .fail { color: #b00000; font-weight: bold; }
+pre { white-space: pre-wrap; overflow-wrap: anywhere; background: #f6f6f6; padding: 0.5em;
+      font-size: 0.8em; }
+figure { margin: 1em 0; } img { max-width: 100%; height: auto; border: 1px solid #eee; }
+figcaption { font-size: 0.9em; color: #444; }
+"""
+
+
+def _e(value: object) -> str:
+    return html.escape(str(value), quote=True)
+
+
+def _num(value: object, digits: int = 5) -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, float):
+        return f"{value:.{digits}g}"
+    if isinstance(value, list):
+        return " ".join(_num(v, digits) for v in value)
+    return _e(value)
+
+
+def _table(head: Sequence[str], rows: Iterable[Sequence[str]], cls: str = "") -> str:
+    out = [f'<table class="{cls}"><tr>' + "".join(f"<th>{_e(h)}</th>" for h in head) + "</tr>"]
+    out += ["<tr>" + "".join(rows_cell for rows_cell in row) + "</tr>" for row in rows]
+    return "\n".join(out) + "</table>"
+
+
+def _td(text: str, cls: str = "", raw: bool = False, data: str = "") -> str:
+    return f'<td class="{cls}"{data}>{text if raw else _e(text)}</td>'
+
+
+def _provenance(record: Mapping, folder: Path) -> str:
+    origin = record.get("provenance", {})
+    machine = origin.get("machine", {})
+    rows = [("command", origin.get("command_line", "")), ("solardeploy", origin.get("solardeploy_version", "")),
+            ("model", origin.get("model", record.get("model", ""))),
+            ("structure hash", origin.get("structure_hash", "")),
+            ("generated tree", origin.get("generated_tree", "")),
+            ("its manifest SHA-256", origin.get("generated_tree_manifest_sha256", "")),
+            ("date (UTC)", origin.get("date_utc", "")),
+            ("machine", ", ".join(f"{k} {v}" for k, v in sorted(machine.items()))),
+            ("status", record.get("status", ""))]
+    body = _table(("", ""), ((_td(k), _td(v)) for k, v in rows))
+    config = (folder / CONFIG_FILE).read_text() if (folder / CONFIG_FILE).is_file() else "(no config.toml)"
+    return (f"<h2>What was run</h2>{body}<p>The configuration in full ({_e(CONFIG_FILE)} in this folder; "
+            f"<code>solardeploy simulate --config {_e(CONFIG_FILE)}</code> runs it again):</p>"
+            f"<pre>{_e(config)}</pre>")
+
+
+def _requirements(rows: Sequence[RequirementRow]) -> str:
+    if not rows:
+        return ""
+    passed = sum(r.passed for r in rows)
+    cells = []
+    for r in rows:
+        data = (f' data-scenario="{_e(r.scenario)}" data-item="{_e(r.item)}" '
+                f'data-value="{_e(repr(r.value))}" data-limit="{_e(repr(r.limit))}"')
+        verdict = '<span class="pass">pass</span>' if r.passed else '<span class="fail">FAIL</span>'
+        relation = "<=" if r.kind == "max" else ">="
+        cells.append((_td(r.scenario), _td(r.item), _td(_num(r.value), "num", data=data),
+                      _td(f"{relation} {_num(r.limit)}", "num"), _td(r.unit, "tag"), _td(verdict, "tag", raw=True),
+                      _td(r.source)))
+    table = _table(("scenario", "requirement", "value", "limit", "unit", "result", "limit from"), cells,
+                   "requirements")
+    return (f"<h2>Requirements</h2><p>{passed} of {len(rows)} pass. {_e(NUMBERING)}.</p>{table}")
+
+
+def _summary(summaries: Mapping[str, Mapping], titles: Mapping[str, str]) -> str:
+    from solardeploy.runtime.report import summary_rows
+
+    parts = ["<h2>Summary</h2>"]
+    names = list(summaries)
+    head = ["", *[f"{titles.get(n, n)} [{n}]" for n in names]]
+    rows = [(_td(label), *[_td(fn(summaries[n]), "") for n in names]) for label, fn in summary_rows()]
+    parts.append(_table(head, rows, "summary"))
+    return "\n".join(parts)
+
+
+def _failures(failures: Mapping[str, str]) -> str:
+    if not failures:
+        return ""
+    return "<h2>Failures</h2>" + _table(("what", "reason"), ((_td(k), _td(v)) for k, v in failures.items()))
+
+
+def _figures(folder: Path, names: Sequence[str]) -> str:
+    parts = ["<h2>Figures</h2>"]
+    for name in names:
+        data = base64.b64encode((folder / name).read_bytes()).decode()
+        parts.append(f'<figure><img alt="{_e(name)}" src="data:image/png;base64,{data}">'
+                     f"<figcaption>{_e(CAPTIONS.get(name, name))} ({_e(name)})</figcaption></figure>")
+    return "\n".join(parts) if names else ""
+
+
+def _statistics(stats: Mapping) -> str:
+    p = stats["all_latched"]
+    lo, hi = p["clopper_pearson"]
+    rows = [("runs", stats["runs"]), ("completed runs", stats.get("completed_runs", stats["runs"])),
+            ("incomplete runs (wall-clock budget)", stats.get("incomplete_runs", 0)),
+            ("all hinges latched", f"{p['count']} (P = {_num(p['probability'], 4)}, "
+                                   f"{100 * p['confidence']:.0f}% Clopper-Pearson CI [{lo:.4f}, {hi:.4f}])"),
+            ("runs below the required motorization ratio",
+             f"{stats['motorization']['runs_below_required']} "
+             f"(required {stats['motorization']['required_ratio']:g})")]
+    parts = ["<h2>Statistics</h2>", _table(("", ""), ((_td(k), _td(v)) for k, v in rows))]
+    outcome_rows = [(_td(name), *[_td(_num(d.get(key)), "num") for key in ("count", "mean", "std", "p1", "p5",
+                                                                            "p50", "p95", "p99")])
+                    for name, d in stats["outcomes"].items()]
+    parts.append(_table(("outcome", "count", "mean", "std", "P1", "P5", "P50", "P95", "P99"), outcome_rows))
+    if stats["failures_by_reason"]:
+        parts.append("<h2>Failures by reason</h2>")
+        parts.append(_table(("runs", "reason"), ((_td(str(c), "num"), _td(r))
+                                                 for r, c in stats["failures_by_reason"].items())))
+    return "\n".join(parts)
+
+
+def build_report(folder: Path) -> Path:
+    """Write ``report.html`` of the finished output folder ``folder`` and return it."""
+    from solardeploy.runtime.scenarios import SCENARIOS
+
+    record = json.loads((folder / "run.json").read_text())
+    command = record.get("command")
+    figures = sorted(n for n in record.get("files", {}) if n.endswith(".png"))
+    head = [f"<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\"><title>solardeploy {_e(command)} "
+            f"report: {_e(record.get('model', ''))}</title><style>{_STYLE}</style></head><body>",
+            f"<h1>solardeploy {_e(command)}: {_e(record.get('model', ''))}</h1>", _provenance(record, folder)]
+    if command == "simulate":
+        summary = json.loads((folder / "summary.json").read_text())
+        summaries = summary["scenarios"]
+        config = load_config(folder / CONFIG_FILE)
+        controlled = {n: SCENARIOS[n].control != "none" for n in summaries if n in SCENARIOS}
+        titles = {n: SCENARIOS[n].title for n in summaries if n in SCENARIOS}
+        body = [_requirements(requirement_rows(summaries, controlled, config)), _summary(summaries, titles),
+                _failures(record.get("failures", {}))]
+    elif command == "montecarlo":
+        stats = json.loads((folder / "statistics.json").read_text())
+        body = [_statistics(stats)]
+    else:
+        raise ValueError(f"{folder}: a report is made of a simulate or montecarlo folder; run.json says "
+                         f"{command!r}")
+    text = "\n".join([*head, *body, _figures(folder, figures), "</body></html>\n"])
+    path = folder / REPORT
+    path.write_text(text, encoding="utf-8")
+    return path
