@@ -108,7 +108,8 @@ def _requirements(rows: Sequence[RequirementRow]) -> str:
         verdict = '<span class="pass">pass</span>' if r.passed else '<span class="fail">FAIL</span>'
         relation = "<=" if r.kind == "max" else ">="
         cells.append((_td(r.scenario), _td(r.item), _td(_num(r.value), "num", data=data),
-                      _td(f"{relation} {_num(r.limit)}", "num"), _td(r.unit, "tag"), _td(verdict, "tag", raw=True),
+                      _td(f"{relation} {_num(r.limit)}", "num"), _td(r.unit, "tag"),
+                      _td(verdict, "tag", raw=True),
                       _td(r.source)))
     table = _table(("scenario", "requirement", "value", "limit", "unit", "result", "limit from"), cells,
                    "requirements")
