@@ -1,4 +1,13 @@
-"""Paper-style figures comparing scenarios on shared axes (PNG, matplotlib's Agg backend)."""
+"""Paper-style figures comparing scenarios (PNG, matplotlib's Agg backend).
+
+Every time-history figure has, beside the whole run, a latch-window panel: the time around the
+scenarios' latch impacts (from 0.1 s before the first to 0.4 s after the last), where the loads,
+the friction and the attitude kick happen. Scenarios are told apart by colour and line style
+(where they overlap, the dashed line shows through the solid one); the summary's peaks are
+marked on the load figures; hinges are named by the bodies they join (hinge 0 is bus-yoke, as in
+``theta[0]``); the motorization ratio is drawn between 0.1 and 100, with values beyond marked at
+the edge. Layouts are constrained, so no label is cut (:func:`text_outside_canvas` checks).
+"""
 
 from __future__ import annotations
 
@@ -12,84 +21,172 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from solardeploy.modeling.config import MarginsConfig
+from solardeploy.runtime.hinge_names import hinge_label
 from solardeploy.runtime.integrate import Trajectory
 from solardeploy.runtime.metrics import Series, hinge_margins_of
 
 Runs = Mapping[str, tuple[Trajectory, Series]]
+#: one line style per scenario, in order (with matplotlib's colour cycle)
+LINE_STYLES = ("-", "--", "-.", ":", (0, (5, 1, 1, 1, 1, 1)))
+#: the latch window: this long before the first latch event and after the last [s]
+WINDOW_BEFORE, WINDOW_AFTER = 0.1, 0.4
+#: the range of the motorization-ratio axis
+RATIO_RANGE = (0.1, 100.0)
 
 
-def _figure(rows: int, cols: int, size: tuple[float, float]) -> tuple[Figure, np.ndarray]:
-    """A figure of shared-x axes on the Agg canvas (no pyplot: nothing global, cheaper to import)."""
-    fig = Figure(figsize=size)
+def new_figure(rows: int, cols: int, size: tuple[float, float], sharex: bool | str = False
+               ) -> tuple[Figure, np.ndarray]:
+    """A figure of axes on the Agg canvas (no pyplot: nothing global), with a constrained layout."""
+    fig = Figure(figsize=size, layout="constrained")
     FigureCanvasAgg(fig)
-    return fig, fig.subplots(rows, cols, sharex=True, squeeze=False)
+    return fig, fig.subplots(rows, cols, sharex=sharex, squeeze=False)
+
+
+def text_outside_canvas(fig: Figure) -> list[str]:
+    """Every visible text of ``fig`` (titles, labels, tick labels, legends) that reaches outside
+    its canvas, as 'text: extent'; empty when none is cut."""
+    canvas = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
+    canvas.draw()
+    renderer = canvas.get_renderer()
+    width, height = canvas.get_width_height()
+    outside = []
+    for text in fig.findobj(lambda a: hasattr(a, "get_text") and hasattr(a, "get_window_extent")):
+        if not text.get_visible() or not text.get_text().strip():
+            continue
+        box = text.get_window_extent(renderer)
+        if box.x0 < -0.5 or box.y0 < -0.5 or box.x1 > width + 0.5 or box.y1 > height + 0.5:
+            outside.append(f"{text.get_text()!r}: {box}")
+    return outside
+
+
+def _style(i: int) -> dict:
+    return {"ls": LINE_STYLES[i % len(LINE_STYLES)], "lw": 1.2 if i == 0 else 1.0}
 
 
 def _title(ax: Axes, text: str) -> None:
-    # a fixed y skips matplotlib's automatic title placement, which costs ~30 ms per axes
-    ax.set_title(text, y=1.0, pad=3, fontsize=9)
-
-
-def _grid(n: int, title: str) -> tuple[Figure, np.ndarray]:
-    cols = min(n, 2)
-    rows = (n + cols - 1) // cols
-    fig, axes = _figure(rows, cols, (6.2 * cols, 3.0 * rows))
-    fig.suptitle(title)
-    for ax in axes.flat[n:]:
-        ax.set_visible(False)
-    return fig, axes.flat
+    ax.set_title(text, fontsize=9)
 
 
 def _save(fig: Figure, path: Path) -> Path:
     for ax in fig.axes:
         if ax.get_visible():
             ax.grid(True, alpha=0.3)
-    fig.subplots_adjust(left=0.09, right=0.98, bottom=0.08, top=0.9, wspace=0.28, hspace=0.35)
     fig.savefig(path, dpi=100, pil_kwargs={"compress_level": 3})
     return path
 
 
-def _per_hinge(runs: Runs, path: Path, *, title: str, ylabel: str, values) -> Path:
+def latch_window(runs: Runs, hinge: int | None = None) -> tuple[float, float] | None:
+    """The time window around the latch events of ``hinge`` (every hinge: None) over the runs."""
+    times = []
+    for tr, _ in runs.values():
+        lt = tr.latch_time if hinge is None else tr.latch_time[hinge:hinge + 1]
+        times += [float(t) for t in lt if np.isfinite(t)]
+    if not times:
+        return None
+    return max(0.0, min(times) - WINDOW_BEFORE), max(times) + WINDOW_AFTER
+
+
+def _zoom(ax: Axes, window: tuple[float, float] | None, tr_end: float) -> None:
+    if window is None:
+        ax.text(0.5, 0.5, "no latch event", transform=ax.transAxes, ha="center", va="center", fontsize=8)
+        return
+    lo, hi = window[0], min(window[1], tr_end)
+    ax.set_xlim(lo, hi)
+    ys = [line.get_ydata()[(line.get_xdata() >= lo) & (line.get_xdata() <= hi)] for line in ax.get_lines()]
+    ys = [y for y in ys if y.size]
+    if ys:
+        low, high = float(min(y.min() for y in ys)), float(max(y.max() for y in ys))
+        pad = 0.05 * (high - low) or 0.05 * max(abs(high), 1e-12)
+        ax.set_ylim(low - pad, high + pad)
+    _title(ax, f"latch window {lo:.2f}-{hi:.2f} s")
+
+
+def _per_hinge(runs: Runs, path: Path, *, title: str, ylabel: str, values, peaks: bool = False) -> Path:
+    return _save(per_hinge_figure(runs, title=title, ylabel=ylabel, values=values, peaks=peaks), path)
+
+
+def per_hinge_figure(runs: Runs, *, title: str, ylabel: str, values, peaks: bool = False) -> Figure:
+    """One row per hinge: the whole run (left) and its latch window (right)."""
     n_h = next(iter(runs.values()))[0].tau_friction.shape[1]
-    fig, axes = _grid(n_h, title)
-    for k, ax in enumerate(axes[:n_h]):
-        for label, (tr, s) in runs.items():
-            ax.plot(tr.t, values(tr, s)[:, k], label=label, lw=1)
-        _title(ax, f"hinge {k + 1}")
-        ax.set_ylabel(ylabel)
-    axes[0].legend(fontsize=7)
-    for ax in axes[max(0, n_h - 2):n_h]:
+    fig, axes = new_figure(n_h, 2, (11.0, 2.3 * n_h + 0.6))
+    fig.suptitle(title)
+    end = min(float(tr.t[-1]) for tr, _ in runs.values())
+    for k in range(n_h):
+        whole, zoom = axes[k]
+        for i, (label, (tr, s)) in enumerate(runs.items()):
+            y = values(tr, s)[:, k]
+            for ax in (whole, zoom):
+                line = ax.plot(tr.t, y, label=label, **_style(i))[0]
+                if peaks:
+                    j = int(np.argmax(y))
+                    ax.plot(tr.t[j], y[j], marker="v", ms=5, color=line.get_color(), ls="none")
+            if peaks:
+                j = int(np.argmax(y))
+                whole.annotate(f"{y[j]:.4g}", (tr.t[j], y[j]), xytext=(3, 2), textcoords="offset points",
+                               fontsize=7, color=whole.get_lines()[-1].get_color())
+        _title(whole, hinge_label(k))
+        whole.set_ylabel(ylabel)
+        _zoom(zoom, latch_window(runs, k), end)
+    for ax in axes[-1]:
         ax.set_xlabel("t [s]")
-    return _save(fig, path)
+    axes[0][0].legend(fontsize=7, loc="best")
+    return fig
 
 
 def _per_axis(runs: Runs, path: Path, *, title: str, ylabel: str, values) -> Path:
-    fig, axes = _figure(3, 1, (7.5, 7.0))
-    axes = axes[:, 0]
+    return _save(per_axis_figure(runs, title=title, ylabel=ylabel, values=values), path)
+
+
+def per_axis_figure(runs: Runs, *, title: str, ylabel: str, values) -> Figure:
+    """One row per bus axis x, y, z: the whole run (left) and the latch window of every hinge (right)."""
+    fig, axes = new_figure(3, 2, (11.0, 7.2))
     fig.suptitle(title)
-    for i, ax in enumerate(axes):
-        for label, (tr, s) in runs.items():
-            ax.plot(tr.t, values(tr, s)[:, i], label=label, lw=1)
-        ax.set_ylabel(f"{ylabel} {'xyz'[i]}")
-    axes[0].legend(fontsize=7)
-    axes[-1].set_xlabel("t [s]")
-    return _save(fig, path)
+    end = min(float(tr.t[-1]) for tr, _ in runs.values())
+    window = latch_window(runs)
+    for a in range(3):
+        whole, zoom = axes[a]
+        for i, (label, (tr, s)) in enumerate(runs.items()):
+            for ax in (whole, zoom):
+                ax.plot(tr.t, values(tr, s)[:, a], label=label, **_style(i))
+        whole.set_ylabel(f"{ylabel} {'xyz'[a]}")
+        _zoom(zoom, window, end)
+    for ax in axes[-1]:
+        ax.set_xlabel("t [s]")
+    axes[0][0].legend(fontsize=7)
+    return fig
 
 
 def _energy_momentum(runs: Runs, path: Path) -> Path:
-    fig, axes = _figure(3, 1, (7.5, 7.5))
+    return _save(energy_momentum_figure(runs), path)
+
+
+def energy_momentum_figure(runs: Runs) -> Figure:
+    """T + V, |p| and |H_cm| over time. The bus floats free, so p and H_cm are conserved: what
+    they show is the integrator's error, largest at the latch impacts, given in the titles."""
+    fig, axes = new_figure(3, 1, (9.0, 8.0), sharex=True)
     axes = axes[:, 0]
     fig.suptitle("Energy and momentum")
-    for label, (tr, s) in runs.items():
-        axes[0].plot(tr.t, s.kinetic + s.potential, label=f"{label}: T + V", lw=1)
-        axes[1].plot(tr.t, np.linalg.norm(s.linear_momentum, axis=1), label=label, lw=1)
-        axes[2].plot(tr.t, np.linalg.norm(s.angular_momentum, axis=1), label=label, lw=1)
+    drift_p, drift_h = 0.0, 0.0
+    for i, (label, (tr, s)) in enumerate(runs.items()):
+        p = np.linalg.norm(s.linear_momentum, axis=1)
+        h = np.linalg.norm(s.angular_momentum, axis=1)
+        drift_p = max(drift_p, float(p.max()))
+        if not np.any(tr.tau_c):  # without control H_cm is conserved too
+            drift_h = max(drift_h, float(h.max()))
+        axes[0].plot(tr.t, s.kinetic + s.potential, label=label, **_style(i))
+        axes[1].plot(tr.t, p, label=label, **_style(i))
+        axes[2].plot(tr.t, h, label=label, **_style(i))
     axes[0].set_ylabel("T + V [J]")
     axes[1].set_ylabel("|p| [kg m/s]")
     axes[2].set_ylabel("|H_cm| [kg m^2/s]")
+    _title(axes[0], "total energy (falls by the friction, latch and control work)")
+    _title(axes[1], f"linear momentum: conserved (free-floating), the largest |p| ({drift_p:.2g} kg m/s) is "
+                    "integration error at the latch impacts")
+    _title(axes[2], f"angular momentum about the system CoM: conserved without control (largest there "
+                    f"{drift_h:.2g} kg m^2/s), changed by the control torque otherwise")
     axes[2].set_xlabel("t [s]")
     axes[0].legend(fontsize=7)
-    return _save(fig, path)
+    return fig
 
 
 def _hinge_angles(tr: Trajectory, s: Series) -> np.ndarray:
@@ -109,33 +206,52 @@ FIGURES: tuple[tuple[str, Callable[[Runs, Path], Path]], ...] = (
     # the loads as peaks held over each sample interval: the latch impacts last milliseconds and
     # would fall between the samples of the plain series
     ("hinge_radial_load.png", partial(_per_hinge, title="Hinge radial load |F_r| (peak per 0.01 s interval)",
-                                      ylabel="[N]", values=lambda tr, s: tr.radial_load_held)),
+                                      ylabel="[N]", values=lambda tr, s: tr.radial_load_held, peaks=True)),
     ("hinge_axial_load.png", partial(_per_hinge, title="Hinge axial load |F_a| (peak per 0.01 s interval)",
-                                     ylabel="[N]", values=lambda tr, s: tr.axial_load_held)),
+                                     ylabel="[N]", values=lambda tr, s: tr.axial_load_held, peaks=True)),
     ("hinge_bending_moment.png", partial(_per_hinge,
                                          title="Hinge bending moment |M_b| (peak per 0.01 s interval)",
-                                         ylabel="[N m]", values=lambda tr, s: tr.bending_moment_held)),
+                                         ylabel="[N m]", values=lambda tr, s: tr.bending_moment_held,
+                                         peaks=True)),
     ("energy_momentum.png", _energy_momentum),
 )
 
 
 def _motorization(runs: Runs, path: Path, margins: MarginsConfig) -> Path:
-    """The motorization ratio along each hinge's travel (start to first latch), log scale, with
-    the required ratio."""
+    return _save(motorization_figure(runs, margins), path)
+
+
+def motorization_figure(runs: Runs, margins: MarginsConfig) -> Figure:
+    """The motorization ratio along each hinge's travel (start to first latch), log scale from 0.1
+    to 100 with the required ratio; values beyond the range are drawn at its edge and marked."""
     n_h = next(iter(runs.values()))[0].tau_friction.shape[1]
-    fig, axes = _grid(n_h, "Motorization ratio along the travel (drive / factored resistance)")
-    for label, (tr, s) in runs.items():
+    cols = min(n_h, 2)
+    rows = (n_h + cols - 1) // cols
+    fig, axes = new_figure(rows, cols, (5.6 * cols, 2.9 * rows + 0.6))
+    axes = axes.flat
+    for ax in axes[n_h:]:
+        ax.set_visible(False)
+    fig.suptitle("Motorization ratio along the travel (drive / factored resistance)")
+    lo, hi = RATIO_RANGE
+    for i, (label, (tr, s)) in enumerate(runs.items()):
         for k, m in enumerate(hinge_margins_of(tr, s, margins)):
-            finite = np.isfinite(m.ratio)
-            if finite.any():
-                axes[k].semilogy(np.degrees(m.theta[finite]), m.ratio[finite], label=label, lw=1)
+            finite = ~np.isnan(m.ratio)
+            if not finite.any():
+                continue
+            x, r = np.degrees(m.theta[finite]), m.ratio[finite]
+            line = axes[k].semilogy(x, np.clip(r, lo, hi), label=label, **_style(i))[0]
+            for beyond, edge, marker in ((r > hi, hi, "^"), (r < lo, lo, "v")):
+                if beyond.any():
+                    axes[k].plot(x[beyond], np.full(int(beyond.sum()), edge), marker=marker, ms=3, ls="none",
+                                 color=line.get_color())
     for k, ax in enumerate(axes[:n_h]):
         ax.axhline(margins.required_ratio, color="k", ls="--", lw=1, label="required")
-        _title(ax, f"hinge {k + 1}")
-        ax.set_ylabel("ratio")
+        ax.set_ylim(lo, hi)
+        _title(ax, hinge_label(k))
+        ax.set_ylabel("ratio (off-scale: ^ v)")
         ax.set_xlabel("theta [deg]")
     axes[0].legend(fontsize=7)
-    return _save(fig, path)
+    return fig
 
 
 def figure_jobs(runs: Runs, out_dir: Path, margins: MarginsConfig | None = None) -> list[Callable[[], Path]]:

@@ -129,36 +129,46 @@ def mujoco_comparison(cfg: Config, out_dir: Path | None, duration: float = 40.0,
 
 
 def _plot_mujoco(out_dir: Path, t, th_sd, th_mj, e_sd, e_mj, r_sd, r_mj) -> None:
-    import matplotlib
+    out_dir.mkdir(parents=True, exist_ok=True)
+    mujoco_figure(t, th_sd, th_mj, e_sd, e_mj, r_sd, r_mj).savefig(out_dir / "validate_mujoco.png", dpi=110)
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(3, 2, figsize=(12, 8), sharex=True)
-    axes[0, 0].plot(t, np.degrees(th_sd), lw=1)
-    axes[0, 0].plot(t, np.degrees(th_mj), "--", lw=1)
-    axes[0, 0].set_ylabel("theta [deg] (solid: solardeploy, dashed: MuJoCo)")
-    axes[0, 1].semilogy(t, np.abs(th_sd - th_mj) + 1e-16, lw=1)
+def _compared(ax, t, ours, theirs, what: str, other: str, names: str) -> None:
+    """Each component in its colour: solardeploy solid, the other code dashed, one legend."""
+    ours, theirs = np.atleast_2d(ours.T).T, np.atleast_2d(theirs.T).T
+    for j in range(ours.shape[1]):
+        line = ax.plot(t, ours[:, j], lw=1, label=f"{names[j] if j < len(names) else j} solardeploy")[0]
+        ax.plot(t, theirs[:, j], "--", lw=1, color=line.get_color(), label=f"{other}")
+    handles, labels = ax.get_legend_handles_labels()
+    keep = {lab: h for h, lab in zip(handles, labels, strict=True)}
+    ax.legend(keep.values(), keep.keys(), fontsize=6, ncol=2)
+    ax.set_ylabel(what)
+
+
+def mujoco_figure(t, th_sd, th_mj, e_sd, e_mj, r_sd, r_mj):
+    """The frictionless deployment of solardeploy against MuJoCo: values and differences."""
+    from solardeploy.runtime.plots import new_figure
+
+    fig, axes = new_figure(3, 2, (12, 8.5), sharex=True)
+    hinges = [f"theta[{k}]" for k in range(th_sd.shape[1])]
+    _compared(axes[0, 0], t, np.degrees(th_sd), np.degrees(th_mj), "theta [deg]", "MuJoCo (dashed)", hinges)
+    axes[0, 1].semilogy(t, np.abs(th_sd - th_mj) + 1e-16, lw=1, label=hinges)
+    axes[0, 1].legend(fontsize=6)
     axes[0, 1].set_ylabel("|difference| [rad]")
-    axes[1, 0].plot(t, np.degrees(e_sd), lw=1)
-    axes[1, 0].plot(t, np.degrees(e_mj), "--", lw=1)
-    axes[1, 0].set_ylabel("bus attitude [deg]")
-    axes[1, 1].semilogy(t, np.abs(e_sd - e_mj) + 1e-16, lw=1)
+    _compared(axes[1, 0], t, np.degrees(e_sd), np.degrees(e_mj), "bus attitude [deg]", "MuJoCo (dashed)", "xyz")
+    axes[1, 1].semilogy(t, np.abs(e_sd - e_mj) + 1e-16, lw=1, label=list("xyz"))
+    axes[1, 1].legend(fontsize=6)
     axes[1, 1].set_ylabel("|difference| [rad]")
-    axes[2, 0].plot(t, r_sd, lw=1)
-    axes[2, 0].plot(t, r_mj, "--", lw=1)
-    axes[2, 0].set_ylabel("bus position [m]")
-    axes[2, 1].semilogy(t, np.abs(r_sd - r_mj) + 1e-16, lw=1)
+    _compared(axes[2, 0], t, r_sd, r_mj, "bus position [m]", "MuJoCo (dashed)", "xyz")
+    axes[2, 1].semilogy(t, np.abs(r_sd - r_mj) + 1e-16, lw=1, label=list("xyz"))
+    axes[2, 1].legend(fontsize=6)
     axes[2, 1].set_ylabel("|difference| [m]")
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
     for ax in axes.flat:
         ax.grid(True, alpha=0.3)
-    fig.suptitle("Frictionless deployment: solardeploy vs MuJoCo")
-    fig.tight_layout()
-    out_dir.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out_dir / "validate_mujoco.png", dpi=110)
-    plt.close(fig)
+    fig.suptitle("Frictionless deployment: solardeploy (solid) vs MuJoCo (dashed)")
+    return fig
 
 
 def brute_force_state_comparison(cfg: Config, samples: int = 20, seed: int = 0) -> list[dict]:
@@ -222,25 +232,27 @@ def brute_force_comparison(cfg: Config, out_dir: Path | None, duration: float = 
 
 
 def _plot_brute_force(out_dir: Path, t, th_sd, th_ref) -> None:
-    import matplotlib
+    out_dir.mkdir(parents=True, exist_ok=True)
+    brute_force_figure(t, th_sd, th_ref).savefig(out_dir / "validate_friction.png", dpi=110)
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
-    axes[0].plot(t, np.degrees(th_sd), lw=1)
-    axes[0].plot(t, np.degrees(th_ref), "--", lw=1)
-    axes[0].set_ylabel("theta [deg] (solid: solardeploy,\ndashed: Newton-Euler brute force)")
-    axes[1].semilogy(t, np.abs(th_sd - th_ref) + 1e-16, lw=1)
+def brute_force_figure(t, th_sd, th_ref):
+    """The friction deployment of solardeploy against the Newton-Euler brute force."""
+    from solardeploy.runtime.plots import new_figure
+
+    fig, axes = new_figure(2, 1, (9, 6.5), sharex=True)
+    axes = axes[:, 0]
+    hinges = [f"theta[{k}]" for k in range(th_sd.shape[1])]
+    _compared(axes[0], t, np.degrees(th_sd), np.degrees(th_ref), "theta [deg]", "Newton-Euler (dashed)",
+              hinges)
+    axes[1].semilogy(t, np.abs(th_sd - th_ref) + 1e-16, lw=1, label=hinges)
+    axes[1].legend(fontsize=6)
     axes[1].set_ylabel("|difference| [rad]")
     axes[1].set_xlabel("t [s]")
     for ax in axes:
         ax.grid(True, alpha=0.3)
-    fig.suptitle("Deployment with stick-slip hinge friction: solardeploy vs brute-force reference")
-    fig.tight_layout()
-    out_dir.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out_dir / "validate_friction.png", dpi=110)
-    plt.close(fig)
+    fig.suptitle("Stick-slip friction deployment: solardeploy (solid) vs Newton-Euler brute force (dashed)")
+    return fig
 
 
 def validate(cfg: Config, out_dir: Path) -> list[dict]:

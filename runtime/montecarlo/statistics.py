@@ -16,10 +16,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from scipy import stats as scipy_stats
 
+from solardeploy.runtime.hinge_names import hinge_label
 from solardeploy.runtime.montecarlo.dispersions import Dispersion
 from solardeploy.runtime.montecarlo.runs import (
     CURVE_FRACTIONS,
@@ -29,6 +29,7 @@ from solardeploy.runtime.montecarlo.runs import (
     csv_columns,
     csv_row,
 )
+from solardeploy.runtime.plots import new_figure
 
 PERCENTILES = (1, 5, 50, 95, 99)
 CONFIDENCE = 0.95
@@ -180,9 +181,7 @@ def write_statistics(path: Path, stats: Mapping[str, Any]) -> Path:
 
 
 def _figure(rows: int, cols: int, size: tuple[float, float]) -> tuple[Figure, np.ndarray]:
-    fig = Figure(figsize=size)
-    FigureCanvasAgg(fig)
-    return fig, fig.subplots(rows, cols, squeeze=False)
+    return new_figure(rows, cols, size)
 
 
 def figures(folder: Path, columns: SweepColumns, dispersions: Sequence[Dispersion],
@@ -191,20 +190,22 @@ def figures(folder: Path, columns: SweepColumns, dispersions: Sequence[Dispersio
     cols = columns.columns
     written = []
     shown = [("deployment_time", "deployment time [s]"), ("peak_attitude", "peak bus attitude [deg]")]
-    shown += [(f"peak_radial_load[{k}]", f"hinge {k + 1} peak radial load [N]") for k in range(n_hinges)]
-    fig, axes = _figure(len(shown), 2, (10, 2.6 * len(shown)))
+    shown += [(f"peak_radial_load[{k}]", f"{hinge_label(k)} peak radial load [N]") for k in range(n_hinges)]
+    fig, axes = _figure(len(shown), 2, (10, 2.6 * len(shown) + 0.5))
+    fig.suptitle(f"Distributions over {columns.runs} runs ({columns.runs - columns.incomplete} completed)")
     for (name, label), (hist, cdf) in zip(shown, axes, strict=True):
         v = np.sort(cols[name][np.isfinite(cols[name])])
         if v.size:
-            hist.hist(v, bins=min(40, max(5, v.size // 5)))
-            cdf.plot(v, np.arange(1, v.size + 1) / v.size, lw=1)
+            hist.hist(v, bins=min(40, max(5, v.size // 5)), label=f"{v.size} runs")
+            cdf.plot(v, np.arange(1, v.size + 1) / v.size, lw=1, label="empirical CDF")
+            hist.legend(fontsize=7)
+            cdf.legend(fontsize=7)
         hist.set_xlabel(label)
         hist.set_ylabel("runs")
         cdf.set_xlabel(label)
         cdf.set_ylabel("CDF")
         for ax in (hist, cdf):
             ax.grid(True, alpha=0.3)
-    fig.tight_layout()
     written.append(folder / "distributions.png")
     fig.savefig(written[-1], dpi=90)
 
@@ -218,12 +219,12 @@ def figures(folder: Path, columns: SweepColumns, dispersions: Sequence[Dispersio
             ax.plot(CURVE_FRACTIONS, np.nanmedian(c, axis=0), lw=1, label="median")
         ax.axhline(required_ratio, color="k", ls="--", lw=1, label="required")
         ax.set_yscale("log")
-        ax.set_title(f"hinge {k + 1}", fontsize=9)
+        ax.set_title(hinge_label(k), fontsize=9)
         ax.set_xlabel("travel fraction (start -> latch)")
         ax.grid(True, alpha=0.3)
     axes[0][0].set_ylabel("motorization ratio")
     axes[0][0].legend(fontsize=7)
-    fig.tight_layout()
+    fig.suptitle(f"Motorization ratio along the travel over {columns.runs} runs")
     written.append(folder / "margin_envelope.png")
     fig.savefig(written[-1], dpi=90)
 
@@ -239,8 +240,7 @@ def figures(folder: Path, columns: SweepColumns, dispersions: Sequence[Dispersio
     ax.set_xticks(range(len(outcomes)), outcomes, rotation=45, ha="right", fontsize=7)
     ax.set_yticks(range(len(names)), names, fontsize=7)
     fig.colorbar(image, ax=ax, label="Spearman rank correlation")
-    ax.set_title("Sensitivity of the outcomes to the dispersed parameters", fontsize=9)
-    fig.tight_layout()
+    ax.set_title(f"Sensitivity of the outcomes to the dispersed parameters ({columns.runs} runs)", fontsize=9)
     written.append(folder / "sensitivity.png")
     fig.savefig(written[-1], dpi=90)
     return written
