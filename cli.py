@@ -13,6 +13,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from solardeploy.modeling.friction_laws import FRICTION_LAWS
+from solardeploy.validation.sections import BENCH_SECTIONS
 
 # no tqdm monitor thread: `simulate` forks its output writers, and forking leaves other threads behind
 tqdm.monitor_interval = 0
@@ -285,7 +286,8 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
         origin = provenance(model, args.command_line)
         columns = SweepColumns(records.in_order(), dispersions, model.n_hinges, args.runs)
         stats = statistics(columns, dispersions, model.n_hinges, cfg.margins.required_ratio)
-        written = [write_runs_csv(out / "runs.csv", records.in_order(), dispersions, model.n_hinges),
+        units = {entry["name"]: entry["unit"] for entry in model.entry["parameters"]}
+        written = [write_runs_csv(out / "runs.csv", records.in_order(), dispersions, model.n_hinges, units),
                    write_statistics(out / "statistics.json", stats), out / RECORDS, out / DEFINITION,
                    write_config(out, cfg, origin)]
         if (out / REJECTED).exists():
@@ -324,12 +326,9 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
-    from solardeploy.validation.bench import BENCH_SECTIONS, run_bench
+    from solardeploy.validation.bench import run_bench
 
     sections = args.section or list(BENCH_SECTIONS)
-    bad = [s for s in sections if s not in BENCH_SECTIONS]
-    if bad:
-        raise ValueError(f"--section = {bad[0]!r}: allowed {', '.join(BENCH_SECTIONS)}")
     out = Path(args.out)
     run_bench(out / "results.json", args.calls, not args.quick, sections)
     return 0
@@ -405,8 +404,20 @@ def _toml_dict(text: str) -> dict:
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
+    import importlib.util
+
     from solardeploy.modeling.config import load_config_for
     from solardeploy.pipeline import ensure_model
+
+    needed = {"pinocchio": "pin", "mujoco": "mujoco"}
+    missing = [module for module in needed if importlib.util.find_spec(module) is None]
+    print("validate: compares the model with Pinocchio, MuJoCo and a Newton-Euler brute force; the first two "
+          "come with the test extra: pip install 'solardeploy[test]'", file=sys.stderr)
+    if missing:
+        print(f"solardeploy validate: {', '.join(missing)} not installed (PyPI: "
+              f"{', '.join(needed[m] for m in missing)}); install them with pip install 'solardeploy[test]' "
+              "and run again (nothing was compared)", file=sys.stderr)
+        return EXIT_FAILED
     from solardeploy.validation.validate import validate
 
     cfg = load_config_for(args.config, args.panels, args.friction, args.set)
@@ -483,6 +494,21 @@ def _structure_options(parser: argparse.ArgumentParser, config_help: str,
                              "or --set control.kp[0]=50 (repeatable; validated as the file is)")
 
 
+#: one example per subcommand, shown at the end of its --help
+EXAMPLES = {
+    "derive": 'solardeploy derive --panels 5',
+    "generate": 'solardeploy generate --friction lugre --out tree      # one model into tree/',
+    "fmu": 'solardeploy fmu --config my.toml --out array.fmu',
+    "simulate": 'solardeploy simulate --set springs.k_drive=0.36 --scenario friction friction_fuzzy --out run',
+    "montecarlo": 'solardeploy montecarlo --runs 1000 --seed 1 --out mc',
+    "bench": 'solardeploy bench --quick --section simulation',
+    "tune": 'solardeploy tune --params control.kp[0],control.kd[0] --max-iter 5 --out tuned.toml',
+    "validate": "solardeploy validate --out check     # needs: pip install 'solardeploy[test]'",
+    "report": 'solardeploy report run',
+    "config": 'solardeploy config my.toml',
+}
+
+
 def build_parser() -> argparse.ArgumentParser:
     from solardeploy import __version__
 
@@ -557,14 +583,16 @@ def build_parser() -> argparse.ArgumentParser:
                    help="output folder for results.json (default: %(default)s)")
     b.add_argument("--calls", type=int, default=1_000_000, help="C harness calls per function")
     b.add_argument("--quick", action="store_true", help="skip the -O2 compile of the full model C")
-    b.add_argument("--section", action="append", help="run only these sections (repeatable)")
+    b.add_argument("--section", action="append", choices=BENCH_SECTIONS,
+                   help="run only these sections (repeatable)")
     b.set_defaults(func=_cmd_bench)
 
     t = sub.add_parser("tune", help="tune the fuzzy controller by gradients through the deployment")
     _structure_options(t, "TOML configuration read over the default")
     t.add_argument("--tuning", help="TOML file with a [tuning] section: params, bounds, weights, step")
     t.add_argument("--params", help="comma-separated parameters to tune, e.g. control.kp[0],control.kd[0]")
-    t.add_argument("--method", default="lbfgs", help="lbfgs (scipy L-BFGS-B) | ipopt (casadi.nlpsol)")
+    t.add_argument("--method", default="lbfgs", choices=("lbfgs", "ipopt"),
+                   help="optimiser: lbfgs (scipy L-BFGS-B) or ipopt (casadi.nlpsol) (default: %(default)s)")
     t.add_argument("--max-iter", type=int, default=15, help="optimiser iterations (default: %(default)s)")
     t.add_argument("--ftol", type=float, default=DEFAULT_FTOL,
                    help="stop when an iteration lowers the cost by less than this, relative "
@@ -587,6 +615,10 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("file", nargs="?", help="TOML file (default: the shipped default)")
     c.add_argument("--print-default", action="store_true", help="print the default configuration")
     c.set_defaults(func=_cmd_config)
+    for action in sub._choices_actions:  # each subcommand's page: its one-line help, options, an example
+        page = sub.choices[action.dest]
+        page.description, page.epilog = action.help, f"example:\n  {EXAMPLES[action.dest]}"
+        page.formatter_class = argparse.RawDescriptionHelpFormatter
     return parser
 
 

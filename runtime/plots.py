@@ -42,15 +42,37 @@ def new_figure(rows: int, cols: int, size: tuple[float, float], sharex: bool | s
     return fig, fig.subplots(rows, cols, sharex=sharex, squeeze=False)
 
 
+def _drawn_texts(fig: Figure) -> list:
+    """The texts a saved figure shows: figure texts, titles, axis labels, annotations, legends,
+    and the tick labels of the ticks inside each axis' view (the others are not drawn)."""
+    texts = list(fig.texts)
+    if fig._suptitle is not None:
+        texts.append(fig._suptitle)
+    for ax in fig.axes:
+        if not ax.get_visible():
+            continue
+        texts += [ax.title, ax._left_title, ax._right_title, ax.xaxis.label, ax.yaxis.label, *ax.texts]
+        if ax.get_legend() is not None:
+            texts += ax.get_legend().get_texts()
+        for axis in (ax.xaxis, ax.yaxis):
+            lo, hi = sorted(axis.get_view_interval())
+            for tick in [*axis.get_major_ticks(), *axis.get_minor_ticks()]:
+                if lo - 1e-9 * abs(hi - lo) <= tick.get_loc() <= hi + 1e-9 * abs(hi - lo):
+                    texts += [t for t in (tick.label1, tick.label2) if t.get_visible()]
+    for legend in fig.legends:
+        texts += legend.get_texts()
+    return texts
+
+
 def text_outside_canvas(fig: Figure) -> list[str]:
-    """Every visible text of ``fig`` (titles, labels, tick labels, legends) that reaches outside
-    its canvas, as 'text: extent'; empty when none is cut."""
+    """Every text the figure draws (:func:`_drawn_texts`) that reaches outside its canvas, as
+    'text: extent'; empty when no label is cut."""
     canvas = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
     canvas.draw()
     renderer = canvas.get_renderer()
     width, height = canvas.get_width_height()
     outside = []
-    for text in fig.findobj(lambda a: hasattr(a, "get_text") and hasattr(a, "get_window_extent")):
+    for text in _drawn_texts(fig):
         if not text.get_visible() or not text.get_text().strip():
             continue
         box = text.get_window_extent(renderer)
@@ -101,10 +123,6 @@ def _zoom(ax: Axes, window: tuple[float, float] | None, tr_end: float) -> None:
     _title(ax, f"latch window {lo:.2f}-{hi:.2f} s")
 
 
-def _per_hinge(runs: Runs, path: Path, *, title: str, ylabel: str, values, peaks: bool = False) -> Path:
-    return _save(per_hinge_figure(runs, title=title, ylabel=ylabel, values=values, peaks=peaks), path)
-
-
 def per_hinge_figure(runs: Runs, *, title: str, ylabel: str, values, peaks: bool = False) -> Figure:
     """One row per hinge: the whole run (left) and its latch window (right)."""
     n_h = next(iter(runs.values()))[0].tau_friction.shape[1]
@@ -133,10 +151,6 @@ def per_hinge_figure(runs: Runs, *, title: str, ylabel: str, values, peaks: bool
     return fig
 
 
-def _per_axis(runs: Runs, path: Path, *, title: str, ylabel: str, values) -> Path:
-    return _save(per_axis_figure(runs, title=title, ylabel=ylabel, values=values), path)
-
-
 def per_axis_figure(runs: Runs, *, title: str, ylabel: str, values) -> Figure:
     """One row per bus axis x, y, z: the whole run (left) and the latch window of every hinge (right)."""
     fig, axes = new_figure(3, 2, (11.0, 7.2))
@@ -154,10 +168,6 @@ def per_axis_figure(runs: Runs, *, title: str, ylabel: str, values) -> Figure:
         ax.set_xlabel("t [s]")
     axes[0][0].legend(fontsize=7)
     return fig
-
-
-def _energy_momentum(runs: Runs, path: Path) -> Path:
-    return _save(energy_momentum_figure(runs), path)
 
 
 def energy_momentum_figure(runs: Runs) -> Figure:
@@ -180,10 +190,10 @@ def energy_momentum_figure(runs: Runs) -> Figure:
     axes[1].set_ylabel("|p| [kg m/s]")
     axes[2].set_ylabel("|H_cm| [kg m^2/s]")
     _title(axes[0], "total energy (falls by the friction, latch and control work)")
-    _title(axes[1], f"linear momentum: conserved (free-floating), the largest |p| ({drift_p:.2g} kg m/s) is "
-                    "integration error at the latch impacts")
-    _title(axes[2], f"angular momentum about the system CoM: conserved without control (largest there "
-                    f"{drift_h:.2g} kg m^2/s), changed by the control torque otherwise")
+    _title(axes[1], f"linear momentum, conserved (free-floating): its largest value, {drift_p:.2g} kg m/s,\n"
+                    "is the integrator's error at the latch impacts")
+    _title(axes[2], f"angular momentum about the system CoM: conserved without control (at most "
+                    f"{drift_h:.2g} kg m^2/s),\nchanged by the control torque with it")
     axes[2].set_xlabel("t [s]")
     axes[0].legend(fontsize=7)
     return fig
@@ -193,32 +203,36 @@ def _hinge_angles(tr: Trajectory, s: Series) -> np.ndarray:
     return np.degrees(s.hinge_angle)
 
 
-#: every figure: file name and how to draw it
-FIGURES: tuple[tuple[str, Callable[[Runs, Path], Path]], ...] = (
-    ("hinge_angles.png", partial(_per_hinge, title="Hinge angles", ylabel="theta [deg]",
-                                 values=_hinge_angles)),
-    ("bus_attitude.png", partial(_per_axis, title="Bus attitude error (rotation vector)", ylabel="e [deg]",
-                                 values=lambda tr, s: np.degrees(s.attitude_error))),
-    ("control_torque.png", partial(_per_axis, title="Control torque on the bus", ylabel="tau_c [N m]",
-                                   values=lambda tr, s: tr.tau_c)),
-    ("friction_torque.png", partial(_per_hinge, title="Hinge friction torque", ylabel="T_f [N m]",
-                                    values=lambda tr, s: tr.tau_friction)),
+#: every figure: file name and how to make it from the runs and the margins configuration
+FIGURES: dict[str, Callable[[Runs, MarginsConfig], Figure]] = {
+    "hinge_angles.png": lambda runs, m: per_hinge_figure(runs, title="Hinge angles", ylabel="theta [deg]",
+                                                         values=_hinge_angles),
+    "bus_attitude.png": lambda runs, m: per_axis_figure(runs, title="Bus attitude error (rotation vector)",
+                                                        ylabel="e [deg]",
+                                                        values=lambda tr, s: np.degrees(s.attitude_error)),
+    "control_torque.png": lambda runs, m: per_axis_figure(runs, title="Control torque on the bus",
+                                                          ylabel="tau_c [N m]", values=lambda tr, s: tr.tau_c),
+    "friction_torque.png": lambda runs, m: per_hinge_figure(runs, title="Hinge friction torque",
+                                                            ylabel="T_f [N m]",
+                                                            values=lambda tr, s: tr.tau_friction),
     # the loads as peaks held over each sample interval: the latch impacts last milliseconds and
     # would fall between the samples of the plain series
-    ("hinge_radial_load.png", partial(_per_hinge, title="Hinge radial load |F_r| (peak per 0.01 s interval)",
-                                      ylabel="[N]", values=lambda tr, s: tr.radial_load_held, peaks=True)),
-    ("hinge_axial_load.png", partial(_per_hinge, title="Hinge axial load |F_a| (peak per 0.01 s interval)",
-                                     ylabel="[N]", values=lambda tr, s: tr.axial_load_held, peaks=True)),
-    ("hinge_bending_moment.png", partial(_per_hinge,
-                                         title="Hinge bending moment |M_b| (peak per 0.01 s interval)",
-                                         ylabel="[N m]", values=lambda tr, s: tr.bending_moment_held,
-                                         peaks=True)),
-    ("energy_momentum.png", _energy_momentum),
-)
+    "hinge_radial_load.png": lambda runs, m: per_hinge_figure(
+        runs, title="Hinge radial load |F_r| (peak per 0.01 s interval)", ylabel="[N]",
+        values=lambda tr, s: tr.radial_load_held, peaks=True),
+    "hinge_axial_load.png": lambda runs, m: per_hinge_figure(
+        runs, title="Hinge axial load |F_a| (peak per 0.01 s interval)", ylabel="[N]",
+        values=lambda tr, s: tr.axial_load_held, peaks=True),
+    "hinge_bending_moment.png": lambda runs, m: per_hinge_figure(
+        runs, title="Hinge bending moment |M_b| (peak per 0.01 s interval)", ylabel="[N m]",
+        values=lambda tr, s: tr.bending_moment_held, peaks=True),
+    "energy_momentum.png": lambda runs, m: energy_momentum_figure(runs),
+    "motorization_margin.png": lambda runs, m: motorization_figure(runs, m),
+}
 
 
-def _motorization(runs: Runs, path: Path, margins: MarginsConfig) -> Path:
-    return _save(motorization_figure(runs, margins), path)
+def _draw(name: str, runs: Runs, margins: MarginsConfig, path: Path) -> Path:
+    return _save(FIGURES[name](runs, margins), path)
 
 
 def motorization_figure(runs: Runs, margins: MarginsConfig) -> Figure:
@@ -254,11 +268,7 @@ def motorization_figure(runs: Runs, margins: MarginsConfig) -> Figure:
     return fig
 
 
-def figure_jobs(runs: Runs, out_dir: Path, margins: MarginsConfig | None = None) -> list[Callable[[], Path]]:
-    """One zero-argument job per figure, each writing its PNG into ``out_dir`` (with ``margins``,
-    the motorization margin figure too)."""
+def figure_jobs(runs: Runs, out_dir: Path, margins: MarginsConfig) -> list[Callable[[], Path]]:
+    """One zero-argument job per figure of :data:`FIGURES`, each writing its PNG into ``out_dir``."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    jobs = [partial(draw, runs, out_dir / name) for name, draw in FIGURES]
-    if margins is not None:
-        jobs.append(partial(_motorization, runs, out_dir / "motorization_margin.png", margins))
-    return jobs
+    return [partial(_draw, name, runs, margins, out_dir / name) for name in FIGURES]

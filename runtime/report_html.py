@@ -70,13 +70,15 @@ def _num(value: object, digits: int = 5) -> str:
 
 
 def _table(head: Sequence[str], rows: Iterable[Sequence[str]], cls: str = "") -> str:
-    out = [f'<table class="{cls}"><tr>' + "".join(f"<th>{_e(h)}</th>" for h in head) + "</tr>"]
+    opening = f'<table class="{cls}"><tr>' if cls else "<table><tr>"
+    out = [opening + "".join(f"<th>{_e(h)}</th>" for h in head) + "</tr>"]
     out += ["<tr>" + "".join(rows_cell for rows_cell in row) + "</tr>" for row in rows]
     return "\n".join(out) + "</table>"
 
 
 def _td(text: str, cls: str = "", raw: bool = False, data: str = "") -> str:
-    return f'<td class="{cls}"{data}>{text if raw else _e(text)}</td>'
+    attributes = (f' class="{cls}"' if cls else "") + data
+    return f"<td{attributes}>{text if raw else _e(text)}</td>"
 
 
 def _provenance(record: Mapping, folder: Path) -> str:

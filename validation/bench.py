@@ -338,4 +338,4 @@ def run_bench(out: Path, calls: int, full_o2: bool, sections: list[str]) -> dict
     return results
 
 
-BENCH_SECTIONS = ("derivation", "generation", "c_speed", "simulation", "tuning", "fmu", "montecarlo", "scale")
+# the sections of run_bench, in order, are named in solardeploy.validation.sections.BENCH_SECTIONS

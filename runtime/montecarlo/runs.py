@@ -14,7 +14,7 @@ import hashlib
 import json
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import cache
 from typing import Any
@@ -175,9 +175,12 @@ def run_batch(spec: SweepSpec, indices: Sequence[int]) -> list[dict[str, Any]]:
     return [run_one(spec, i, nominal, model) for i in indices]
 
 
-def csv_columns(n_hinges: int, dispersions: Sequence[Dispersion]) -> list[str]:
-    """Header of runs.csv: ``name [unit]``."""
-    heads = ["run [1]", "status [-]"] + [f"sample:{d.name} [-]" for d in dispersions]
+def csv_columns(n_hinges: int, dispersions: Sequence[Dispersion],
+                units: Mapping[str, str] | None = None) -> list[str]:
+    """Header of runs.csv: ``name [unit]``; ``units``: each parameter's unit by its dotted name (the
+    model's manifest), for the sampled columns."""
+    units = units or {}
+    heads = ["run [1]", "status [-]"] + [f"sample:{d.name} [{units.get(d.name, '-')}]" for d in dispersions]
     heads += [f"{key} [{unit}]" for key, unit in SCALAR_OUTCOMES]
     heads += [f"{key}[{k}] [{unit}]" for key, unit in HINGE_OUTCOMES for k in range(n_hinges)]
     return [*heads, "reason [-]"]

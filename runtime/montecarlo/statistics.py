@@ -154,11 +154,12 @@ def statistics(records: Iterable[Mapping[str, Any]] | SweepColumns, dispersions:
 
 
 def write_runs_csv(path: Path, records: Iterable[Mapping[str, Any]], dispersions: Sequence[Dispersion],
-                   n_hinges: int) -> Path:
-    """runs.csv, one row a run, streamed (give the records in run order: SweepRecords.in_order())."""
+                   n_hinges: int, units: Mapping[str, str] | None = None) -> Path:
+    """runs.csv, one row a run, streamed (give the records in run order: SweepRecords.in_order());
+    ``units``: the parameters' units by dotted name, for the sampled columns' headers."""
     with path.open("w", newline="", encoding="utf-8") as fh:
         writer = csv.writer(fh)
-        writer.writerow(csv_columns(n_hinges, dispersions))
+        writer.writerow(csv_columns(n_hinges, dispersions, units))
         for r in records:
             writer.writerow(csv_row(r, n_hinges, dispersions))
     return path

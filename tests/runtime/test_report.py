@@ -1,0 +1,224 @@
+"""The design-review report: provenance, requirements equal to summary.json, a rebuild that gives the
+same bytes, rendering in a real browser; --set equal to a TOML file; figures whose labels are
+inside the canvas and that have legends; failures named by hinge, time and angle."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+import subprocess
+import tomllib
+from html.parser import HTMLParser
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from solardeploy import __version__
+from solardeploy.modeling.config import load_config
+from solardeploy.runtime.integrate import IntegratorOptions
+from solardeploy.runtime.margins import CURVE_POINTS
+from solardeploy.runtime.metrics import derived_series
+from solardeploy.runtime.model_store import find_model
+from solardeploy.runtime.montecarlo.dispersions import Dispersion
+from solardeploy.runtime.montecarlo.statistics import SweepColumns, figures, statistics
+from solardeploy.runtime.plots import FIGURES, text_outside_canvas
+from solardeploy.runtime.scenarios import DEFAULT_SCENARIOS, SCENARIOS, run_scenario, scenario_parameters
+from solardeploy.tests.conftest import solardeploy_cli
+from solardeploy.validation.validate import brute_force_figure, mujoco_figure
+
+
+class _Rows(HTMLParser):
+    """The data-* attributes of the requirements table's value cells."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.rows: list[dict[str, str]] = []
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        if tag == "td" and "data-item" in a:
+            self.rows.append(a)
+
+
+@pytest.fixture(scope="module")
+def default_run(tmp_path_factory) -> Path:
+    folder = tmp_path_factory.mktemp("report")
+    proc = solardeploy_cli("simulate", "--out", "run", cwd=folder)
+    assert proc.returncode == 0, proc.stderr
+    return folder / "run"
+
+
+def test_the_report_holds_what_was_run_and_requirements_equal_to_the_summary(default_run):
+    text = (default_run / "report.html").read_text()
+    record = json.loads((default_run / "run.json").read_text())
+    origin = record["provenance"]
+    assert origin["solardeploy_version"] == __version__ and f"<td>{__version__}</td>" in text
+    assert origin["structure_hash"] in text and len(origin["structure_hash"]) == 16
+    assert "solardeploy simulate --out run" in text
+    config_text = (default_run / "config.toml").read_text()
+    assert load_config(default_run / "config.toml") == load_config()  # the configuration as run
+    assert "[requirements]" in config_text and "peak_radial_load = 5000.0" in text
+    summary = json.loads((default_run / "summary.json").read_text())["scenarios"]
+    parser = _Rows()
+    parser.feed(text)
+    assert len(parser.rows) > 4 * len(DEFAULT_SCENARIOS)
+    keys = {"peak radial load": "peak_radial_load_N", "peak axial load": "peak_axial_load_N",
+            "peak bending moment": "peak_bending_moment_Nm",
+            "min motorization ratio along the travel": "min_motorization_ratio"}
+    checked = 0
+    for row in parser.rows:
+        d = summary[row["data-scenario"]]
+        item = row["data-item"]
+        value = None if row["data-value"] == "None" else float(row["data-value"])
+        for label, key in keys.items():
+            if item.endswith(label):
+                k = int(item.split()[1])
+                assert value == d[key][k], (item, value)
+                checked += 1
+        if item.startswith("deployment time"):
+            assert value == d["deployment_time_s"]
+            checked += 1
+        if item.startswith("peak bus attitude"):
+            assert value == max(d["peak_attitude_deg"])
+            assert SCENARIOS[row["data-scenario"]].control != "none"
+            checked += 1
+        if item.startswith("final bus attitude"):
+            assert value == math.sqrt(sum(v * v for v in d["final_attitude_deg"]))
+            checked += 1
+    assert checked == len(parser.rows)
+
+
+def test_rebuilding_the_report_gives_the_same_file(default_run, tmp_path):
+    copy = tmp_path / "run"
+    shutil.copytree(default_run, copy)
+    before = (copy / "report.html").read_bytes()
+    proc = solardeploy_cli("report", str(copy), cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert "structure_hash" in proc.stdout and "solardeploy simulate --out run" in proc.stdout
+    assert (copy / "report.html").read_bytes() == before
+
+
+_CHECK = """<script>
+window.addEventListener("load", () => {
+  const images = [...document.images];
+  const broken = images.filter(i => !(i.complete && i.naturalWidth > 0)).map(i => i.alt);
+  const wide = [...document.querySelectorAll("body *")].filter(e => {
+    const r = e.getBoundingClientRect();
+    return r.right > document.documentElement.clientWidth + 1 || e.scrollWidth > e.clientWidth + 1 &&
+           getComputedStyle(e).overflowX !== "visible" && e.tagName !== "PRE";
+  }).map(e => e.tagName + "." + e.className);
+  const out = document.createElement("pre");
+  out.id = "check";
+  out.textContent = JSON.stringify({images: images.length, broken: broken, wide: wide,
+                                    page: document.documentElement.scrollWidth,
+                                    view: document.documentElement.clientWidth});
+  document.body.appendChild(out);
+});
+</script>"""
+
+
+def _chromium() -> str | None:
+    for name in ("chromium", "chromium-browser", "google-chrome"):
+        if shutil.which(name):
+            return shutil.which(name)
+    return None
+
+
+@pytest.mark.skipif(_chromium() is None,
+                    reason="no headless Chromium here (.ci/run installs Debian's chromium)")
+def test_the_report_renders_in_a_browser_with_every_figure_and_nothing_overflowing(default_run, tmp_path):
+    page = tmp_path / "page.html"
+    page.write_text((default_run / "report.html").read_text().replace("</body>", _CHECK + "</body>"))
+    browser = [_chromium(), "--headless=new", "--no-sandbox", "--disable-gpu", "--window-size=1280,900",
+               f"--user-data-dir={tmp_path / 'profile'}"]
+    dom = subprocess.run([*browser, "--virtual-time-budget=10000", "--dump-dom", page.as_uri()],
+                         capture_output=True, text=True, timeout=120)
+    assert dom.returncode == 0, dom.stderr[-2000:]
+    start = dom.stdout.index('<pre id="check">') + len('<pre id="check">')
+    result = json.loads(dom.stdout[start:dom.stdout.index("</pre>", start)].replace("&quot;", '"'))
+    figures_written = sorted(p.name for p in default_run.glob("*.png"))
+    assert result["images"] == len(figures_written) == 9
+    assert result["broken"] == [] and result["wide"] == [], result
+    assert result["page"] <= result["view"]
+    shot = tmp_path / "report.png"
+    subprocess.run([*browser, f"--screenshot={shot}", (default_run / "report.html").as_uri()],
+                   capture_output=True, timeout=120, check=True)
+    assert shot.stat().st_size > 10_000
+
+
+def test_set_equals_the_same_values_in_a_file(tmp_path):
+    (tmp_path / "c.toml").write_text("[springs]\nk_drive = 0.36\n[scenario]\nduration = 20.0\n")
+    common = ("simulate", "--scenario", "friction", "--no-plots")
+    by_set = solardeploy_cli(*common, "--set", "springs.k_drive=0.36", "--set", "scenario.duration=20",
+                             "--out", "a", cwd=tmp_path)
+    by_file = solardeploy_cli(*common, "--config", "c.toml", "--out", "b", cwd=tmp_path)
+    assert by_set.returncode == 0 and by_file.returncode == 0, by_set.stderr + by_file.stderr
+    a = json.loads((tmp_path / "a" / "summary.json").read_text())["scenarios"]["friction"]
+    b = json.loads((tmp_path / "b" / "summary.json").read_text())["scenarios"]["friction"]
+    for d in (a, b):
+        d.pop("wall_time_s")
+    assert a == b
+    assert tomllib.loads((tmp_path / "a" / "config.toml").read_text())["springs"]["k_drive"] == 0.36
+    bad = solardeploy_cli(*common, "--set", "springs.preload=0.5", "--out", "c", cwd=tmp_path)
+    assert bad.returncode == 2 and "springs.preload" in bad.stderr and "allowed: k_drive" in bad.stderr
+
+
+@pytest.fixture(scope="module")
+def runs():
+    cfg = load_config()
+    model = find_model(cfg)
+    out = {}
+    for name in DEFAULT_SCENARIOS:
+        sc = SCENARIOS[name]
+        tr = run_scenario(cfg, sc, IntegratorOptions())
+        out[sc.title] = (tr, derived_series(model, scenario_parameters(cfg, model, sc), tr))
+    return cfg, out
+
+
+def _without_legend(fig) -> bool:
+    """A figure that draws more than one labelled line (scenarios, codes, components) and has no
+    legend to tell them apart (one legend serves the panels of a figure that share their lines)."""
+    labels = {line.get_label() for ax in fig.axes for line in ax.get_lines()
+              if not line.get_label().startswith("_")}
+    legends = [ax.get_legend() for ax in fig.axes if ax.get_legend() is not None] + list(fig.legends)
+    return len(labels) > 1 and not legends
+
+
+def test_every_figure_has_its_labels_inside_and_a_legend(runs, tmp_path):
+    cfg, data = runs
+    made = [(name, make(data, cfg.margins)) for name, make in FIGURES.items()]
+    assert len(made) == 9
+    t = np.linspace(0.0, 10.0, 50)
+    th = np.outer(t, np.ones(4)) * 0.1
+    vec = np.outer(t, np.ones(3)) * 1e-3
+    made.append(("validate_mujoco.png", mujoco_figure(t, th, th + 1e-9, vec, vec, vec, vec)))
+    made.append(("validate_friction.png", brute_force_figure(t, th, th + 1e-9)))
+    for name, fig in made:
+        assert text_outside_canvas(fig) == [], name
+        assert not _without_legend(fig), name
+    # the Monte Carlo figures, from a small synthetic sweep
+    records = [{"run": i, "status": "ok", "reason": "", "samples": {"panel.mass": 10.0 + i},
+                "outcomes": {"all_latched": 1.0, "deployment_time": 10.0 + 0.1 * i, "peak_attitude": 1.0,
+                             "final_attitude": 0.1, "friction_work": 1.0, "latch_work": 1.0,
+                             "first_latch_time": [9.0] * 4, "peak_radial_load": [100.0 + i] * 4,
+                             "peak_axial_load": [1.0] * 4, "peak_bending_moment": [1.0] * 4,
+                             "min_motorization_ratio": [2.0 + i] * 4, "min_motorization_at": [1.0] * 4},
+                "margin_curves": [[2.0 + i] * CURVE_POINTS] * 4} for i in range(8)]
+    disp = [Dispersion("panel.mass", "normal", False, sigma=1.0)]
+    cols = SweepColumns(records, disp, 4, 8)
+    written = figures(tmp_path, cols, disp, 4, 2.0, statistics(cols, disp, 4, 2.0))
+    assert len(written) == 3
+
+
+def test_the_hinge_that_did_not_stay_latched_is_named_with_its_time(tmp_path):
+    proc = solardeploy_cli("simulate", "--panels", "5", "--scenario", "free", "--no-plots", "--out", "p5",
+                           cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    line = next(x for x in proc.stdout.splitlines() if "all latched, stay latched" in x)
+    assert "NO: hinge 1 (yoke-panel 1) fell back below its latch release angle" in line and "at t = " in line
+    summary = json.loads((tmp_path / "p5" / "summary.json").read_text())["scenarios"]["free"]
+    (failure,) = summary["latch_failures"]
+    assert failure["hinge"] == 1 and failure["theta_deg"] < failure["limit_deg"]
+    assert 0.0 < failure["t_s"] <= 40.0
