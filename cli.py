@@ -13,10 +13,12 @@ from pathlib import Path
 from tqdm import tqdm
 
 from solardeploy.modeling.friction_laws import FRICTION_LAWS
-from solardeploy.validation.sections import BENCH_SECTIONS
 
 # no tqdm monitor thread: `simulate` forks its output writers, and forking leaves other threads behind
 tqdm.monitor_interval = 0
+
+#: the sections of ``solardeploy bench``, in order (validation.bench.section_table holds their code)
+BENCH_SECTIONS = ("derivation", "generation", "c_speed", "simulation", "tuning", "fmu", "montecarlo", "scale")
 
 # OpenBLAS's idle worker threads spin and take cores from the C integrator's scenario threads;
 # numpy's matrices here are tiny, so one BLAS thread loses nothing (set before numpy loads)
@@ -330,7 +332,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
     sections = args.section or list(BENCH_SECTIONS)
     out = Path(args.out)
-    run_bench(out / "results.json", args.calls, not args.quick, sections)
+    calls = args.calls or (100_000 if args.quick else 1_000_000)
+    run_bench(out / "results.json", calls, not args.quick, sections)
     return 0
 
 
@@ -581,8 +584,11 @@ def build_parser() -> argparse.ArgumentParser:
     b = sub.add_parser("bench", help="measure derivation, generation, C speed, simulation, tuning")
     b.add_argument("--out", default="solardeploy-bench",
                    help="output folder for results.json (default: %(default)s)")
-    b.add_argument("--calls", type=int, default=1_000_000, help="C harness calls per function")
-    b.add_argument("--quick", action="store_true", help="skip the -O2 compile of the full model C")
+    b.add_argument("--calls", type=int, help="C harness calls per function (default: 1000000, with --quick "
+                                              "100000)")
+    b.add_argument("--quick", action="store_true",
+                   help="each section cut to a few seconds (fewer repeats and runs, no whole tuning run, scale "
+                        "at 1 and 3 panels, no -O2 compile of the full model C): under a minute")
     b.add_argument("--section", action="append", choices=BENCH_SECTIONS,
                    help="run only these sections (repeatable)")
     b.set_defaults(func=_cmd_bench)

@@ -82,6 +82,13 @@ def test_no_production_module_imports_validation_or_tests():
         "solardeploy.validation.validate", "solardeploy.validation.bench"}
 
 
+def test_the_command_line_lists_the_bench_sections_in_their_order():
+    from solardeploy.cli import BENCH_SECTIONS
+    from solardeploy.validation.bench import section_table
+
+    assert tuple(section_table(1, False)) == BENCH_SECTIONS
+
+
 def test_simulate_imports_no_sympy(tmp_path):
     """The default simulation in a fresh process: SymPy is never loaded (nor the generator)."""
     code = ("import sys\n"

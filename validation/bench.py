@@ -28,6 +28,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -168,7 +169,7 @@ def bench_c_speed(results: dict, calls: int) -> None:
     results["ratio_kane_forward_dynamics_over_pinocchio_aba"] = timed["kane_forward_dynamics"] / aba_ns
 
 
-def bench_simulation(results: dict) -> None:
+def bench_simulation(results: dict, quick: bool = False) -> None:
     """Scenario (4), 40 s, in-process: the default (auto at its tolerance) against DOPRI5 at the
     former default rtol 1e-8 and at the same tolerance, interleaved, best of five each; steps,
     right-hand sides and the change of latch times and peak attitude against DOPRI5 at 1e-10."""
@@ -187,7 +188,7 @@ def bench_simulation(results: dict) -> None:
     run_scenario(cfg, SCENARIOS["free"])  # builds/loads the library outside the timing
     walls: dict[str, list[float]] = {name: [] for name in runs}
     last = {}
-    for _ in range(5):
+    for _ in range(2 if quick else 5):
         for name, options in runs.items():
             last[name] = run_scenario(cfg, sc, options)
             walls[name].append(last[name].wall_time)
@@ -216,15 +217,19 @@ def bench_simulation(results: dict) -> None:
     mj = mujoco.MjModel.from_xml_string(mjcf(cfg, 1e-4))
     data = mujoco.MjData(mj)
     t0 = time.perf_counter()
-    for _ in range(400_000):  # bare mj_step (springs and cable loops native, no latch callback)
+    steps = 100_000 if quick else 400_000  # 10 s or 40 s of deployment
+    for _ in range(steps):  # bare mj_step (springs and cable loops native, no latch callback)
         mujoco.mj_step(mj, data)
-    results["mujoco_mj_step_40s_at_1e-4_s"] = time.perf_counter() - t0
+    results["mujoco_mj_step_40s_at_1e-4_s"] = (time.perf_counter() - t0) * 400_000 / steps
 
 
-def bench_tuning(results: dict) -> None:
+def bench_tuning(results: dict, quick: bool = False) -> None:
     from solardeploy.runtime.tuning import gradient_cost_ratio
 
-    results.update(gradient_cost_ratio(load_config()))
+    results.update(gradient_cost_ratio(load_config(), repeats=1 if quick else 3))
+    if quick:
+        results["tune_cli_default_s"] = "not run with --quick (a whole default tune run)"
+        return
     with tempfile.TemporaryDirectory() as tmp:  # a whole default run, as users start it
         results["tune_cli_default_s"] = _timed_process(
             [sys.executable, "-m", "solardeploy", "tune", "--out", str(Path(tmp) / "tuned.toml")])
@@ -310,15 +315,33 @@ def bench_montecarlo(results: dict, runs: int = 200) -> None:
         wall_local / (results["montecarlo_local_single_run_sum_s"] / cores) - 1.0)
 
 
+def _flat(results: dict, prefix: str = ""):
+    """(dotted key, value) of every number of the nested results: one table row each."""
+    for key, value in results.items():
+        if isinstance(value, dict):
+            yield from _flat(value, f"{prefix}{key}.")
+        else:
+            yield f"{prefix}{key}", value
+
+
+def section_table(calls: int, full_o2: bool) -> dict[str, Callable[[dict], None]]:
+    """Each section of the bench by name, in order (the command line's BENCH_SECTIONS); without
+    ``full_o2`` (``--quick``) each is cut to what shows its figure in a few seconds: fewer
+    repeats and runs, no whole tuning run, the scale section at 1 and 3 panels."""
+    quick = not full_o2
+    return {"derivation": bench_derivation, "generation": lambda r: bench_generation(r, full_o2),
+            "c_speed": lambda r: bench_c_speed(r, calls), "simulation": lambda r: bench_simulation(r, quick),
+            "tuning": lambda r: bench_tuning(r, quick), "fmu": bench_fmu,
+            "montecarlo": lambda r: bench_montecarlo(r, 40 if quick else 200),
+            "scale": lambda r: bench_scale(r, SCALE_PANELS[:2] if quick else SCALE_PANELS)}
+
+
 def run_bench(out: Path, calls: int, full_o2: bool, sections: list[str]) -> dict:
     """Run the chosen sections, print a table, write JSON; returns the results."""
     if shutil.which(os.environ.get("CC", "gcc")) is None:
         raise RuntimeError("no C compiler: the benchmark needs gcc (or $CC)")
     results: dict = {"machine_cpus": os.cpu_count()}
-    table = {"derivation": bench_derivation, "generation": lambda r: bench_generation(r, full_o2),
-             "c_speed": lambda r: bench_c_speed(r, calls), "simulation": bench_simulation,
-             "tuning": bench_tuning, "fmu": bench_fmu, "montecarlo": bench_montecarlo,
-             "scale": lambda r: bench_scale(r, SCALE_PANELS if full_o2 else SCALE_PANELS[:3])}
+    table = section_table(calls, full_o2)
     for name in sections:
         t0 = time.perf_counter()
         print(f"bench: {name} ...", file=sys.stderr, flush=True)
@@ -328,8 +351,9 @@ def run_bench(out: Path, calls: int, full_o2: bool, sections: list[str]) -> dict
             raise RuntimeError(f"bench section {name!r} needs {exc.name}: install the test extra "
                                "(pip install 'solardeploy[test]')") from exc
         print(f"bench: {name} done in {time.perf_counter() - t0:.1f} s", file=sys.stderr, flush=True)
-    width = max(len(k) for k in results) + 2
-    for key, value in results.items():
+    rows = list(_flat(results))
+    width = max(len(k) for k, _ in rows) + 2
+    for key, value in rows:
         shown = f"{value:.4g}" if isinstance(value, float) else str(value)
         print(f"{key:<{width}}{shown}")
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -338,4 +362,4 @@ def run_bench(out: Path, calls: int, full_o2: bool, sections: list[str]) -> dict
     return results
 
 
-# the sections of run_bench, in order, are named in solardeploy.validation.sections.BENCH_SECTIONS
+
