@@ -26,6 +26,8 @@ from pathlib import Path
 from typing import Any
 from xml.sax.saxutils import quoteattr
 
+from solardeploy.modeling.hinge_names import hinge_label
+
 #: the generic FMI layer and the FMI 2.0 headers, shipped in every source FMU
 FMI_SOURCES = ("fmu_runtime.c", "fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 #: the Co-Simulation integrator's settings (as solardeploy simulate's defaults)
@@ -67,7 +69,7 @@ class FmuLayout:
                                 ("radial_load", "N", "|F_r|, hinge radial load"),
                                 ("axial_load", "N", "|F_a|, hinge axial load"),
                                 ("bending_moment", "N*m", "|M_b|, hinge bending moment")):
-            out += [Output(f"{base}[{k}]", unit, doc) for k in range(n)]
+            out += [Output(f"{base}[{k}]", unit, f"{doc}, {hinge_label(k)}") for k in range(n)]
         out += [Output("kinetic_energy", "J", "kinetic energy"),
                 Output("potential_energy", "J", "potential energy (drive springs, cable loops)")]
         out += [Output(f"linear_momentum[{i}]", "kg*m/s", "linear momentum, N axes") for i in range(3)]
@@ -100,6 +102,14 @@ class FmuLayout:
 
     def state_is_output(self, name: str) -> bool:
         return name.startswith(("theta[", "theta_dot["))
+
+
+def state_description(name: str) -> str:
+    """'state: angle of hinge 0 (bus-yoke)' for a hinge's state, 'state' otherwise."""
+    for base, what in (("theta[", "angle"), ("theta_dot[", "rate")):
+        if name.startswith(base) and name.endswith("]") and name[len(base):-1].isdigit():
+            return f"state: {what} of {hinge_label(int(name[len(base):-1]))} (hinges numbered from 0)"
+    return "state"
 
 
 def fmu_guid(entry: Mapping[str, Any], start: list[float], p_start: list[float]) -> str:
@@ -170,8 +180,8 @@ def model_description(name: str, entry: Mapping[str, Any], start: list[float], p
 
     for i, s in enumerate(entry["state"]):
         causality = "output" if lay.state_is_output(s["name"]) else "local"
-        add(lay.vr_x + i, _real(s["name"], lay.vr_x + i, causality, "continuous", s["unit"], "state",
-                                initial="exact", start=float(start[i])))
+        add(lay.vr_x + i, _real(s["name"], lay.vr_x + i, causality, "continuous", s["unit"],
+                                state_description(s["name"]), initial="exact", start=float(start[i])))
     for i, s in enumerate(entry["state"]):
         unit = f"{s['unit']}/s" if s["unit"] != "1" else "1/s"
         add(lay.vr_dx + i, _real(f"der({s['name']})", lay.vr_dx + i, "local", "continuous", unit,

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from solardeploy.modeling.config import MIN_DURATION
-from solardeploy.runtime.hinge_names import hinge_list
+from solardeploy.modeling.hinge_names import hinge_list
 from solardeploy.runtime.integrator_options import METHODS, IntegratorOptions
 from solardeploy.runtime.model_store import GeneratedModel
 from solardeploy.runtime.native.simulation_library import (

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from solardeploy.modeling.config import MarginsConfig
-from solardeploy.runtime.hinge_names import hinge_label, joined_bodies
+from solardeploy.modeling.hinge_names import hinge_label, joined_bodies
 from solardeploy.runtime.integrate import Trajectory
 from solardeploy.runtime.margins import HingeMargin, hinge_margins, margin_summary
 from solardeploy.runtime.model_store import GeneratedModel

@@ -21,7 +21,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from solardeploy.modeling.config import MarginsConfig
-from solardeploy.runtime.hinge_names import hinge_label
+from solardeploy.modeling.hinge_names import hinge_label
 from solardeploy.runtime.integrate import Trajectory
 from solardeploy.runtime.metrics import Series, hinge_margins_of
 

@@ -17,7 +17,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 
 from solardeploy.modeling.config import load_config
-from solardeploy.runtime.hinge_names import NUMBERING
+from solardeploy.modeling.hinge_names import NUMBERING
 from solardeploy.runtime.provenance import CONFIG_FILE
 from solardeploy.runtime.requirements import RequirementRow, requirement_rows
 

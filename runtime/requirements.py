@@ -13,7 +13,7 @@ from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 
 from solardeploy.modeling.config import Config, default_config_text, parse_toml
-from solardeploy.runtime.hinge_names import hinge_label
+from solardeploy.modeling.hinge_names import hinge_label
 
 
 @dataclass(frozen=True)

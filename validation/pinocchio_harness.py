@@ -9,6 +9,8 @@ Eigen from ``cmeel-eigen`` (both in the test extra).
 
 from __future__ import annotations
 
+import hashlib
+import os
 import subprocess
 import sys
 import tempfile
@@ -17,7 +19,10 @@ from pathlib import Path
 
 import numpy as np
 
+from solardeploy.modeling.cache import writable_cache_dir
 from solardeploy.modeling.config import Config
+from solardeploy.runtime.native.compiler import host_signature
+from solardeploy.runtime.native.library_cache import verified, write_atomic
 
 #: Pinocchio's own compile definitions (its CMake config): its joint variant needs the larger MPL limits
 _DEFINES = ("-DNDEBUG", "-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
@@ -94,15 +99,33 @@ def cmeel_include_dirs() -> list[Path]:
 def time_pinocchio_aba(cfg: Config, q: np.ndarray, v: np.ndarray, tau: np.ndarray, calls: int,
                        flags: Sequence[str], repeats: int = 3) -> float:
     """ns per ``aba`` call (best of ``repeats`` runs), compiled with ``flags``."""
-    with tempfile.TemporaryDirectory() as tmp:
-        d = Path(tmp)
-        (d / "aba.cpp").write_text(harness_source(cfg, q, v, tau))
-        cmd = ["g++", "-std=c++17", *flags, *_DEFINES, *(f"-I{p}" for p in cmeel_include_dirs()),
-               str(d / "aba.cpp"), "-o", str(d / "aba")]
-        print("bench: compiling the Pinocchio aba harness (about a minute) ...", file=sys.stderr, flush=True)
+    exe = _harness(harness_source(cfg, q, v, tau), flags)
+    runs = [float(subprocess.run([str(exe), str(calls)], check=True, capture_output=True,
+                                 text=True).stdout.split()[0]) for _ in range(repeats)]
+    return min(runs)
+
+
+def _harness(source: str, flags: Sequence[str]) -> Path:
+    """The compiled harness of ``source``, cached (about a minute of g++ and 2.6 GB the first
+    time) in ``$SOLARDEPLOY_CACHE/bench`` under the digest of its source, flags, include folders
+    and host, and checked against its recorded SHA-256 before it is run."""
+    includes = [f"-I{p}" for p in cmeel_include_dirs()]
+    key = hashlib.sha256("\0".join([source, *flags, *_DEFINES, *includes, host_signature()]).encode())
+    folder = writable_cache_dir("the Pinocchio harness of the bench is built there") / "bench" / \
+        f"pinocchio-aba-{key.hexdigest()[:20]}"
+    exe, record = folder / "aba", folder / "aba.sha256"
+    if verified(exe, record):
+        return exe
+    folder.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix=f"aba.{os.getpid()}.", dir=folder) as tmp:
+        src, built = Path(tmp) / "aba.cpp", Path(tmp) / "aba"
+        src.write_text(source)
+        cmd = ["g++", "-std=c++17", *flags, *_DEFINES, *includes, str(src), "-o", str(built)]
+        print("bench: compiling the Pinocchio aba harness (about a minute, cached after) ...", file=sys.stderr,
+              flush=True)
         proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
         if proc.returncode != 0:
             raise RuntimeError(f"{' '.join(cmd)} failed:\n{proc.stderr[-3000:]}")
-        runs = [float(subprocess.run([str(d / "aba"), str(calls)], check=True, capture_output=True,
-                                     text=True).stdout.split()[0]) for _ in range(repeats)]
-    return min(runs)
+        built.replace(exe)
+    write_atomic(record, (hashlib.sha256(exe.read_bytes()).hexdigest() + "\n").encode())
+    return exe

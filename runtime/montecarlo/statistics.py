@@ -19,7 +19,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from scipy import stats as scipy_stats
 
-from solardeploy.runtime.hinge_names import hinge_label
+from solardeploy.modeling.hinge_names import hinge_label
 from solardeploy.runtime.montecarlo.dispersions import Dispersion
 from solardeploy.runtime.montecarlo.runs import (
     CURVE_FRACTIONS,

@@ -35,13 +35,15 @@ def _digest(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
-def _write_atomic(path: Path, data: bytes) -> None:
+def write_atomic(path: Path, data: bytes) -> None:
+    """``path`` written under a temporary name and renamed into place."""
     tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
     tmp.write_bytes(data)
     tmp.replace(path)
 
 
-def _verified(lib: Path, record: Path) -> bool:
+def verified(lib: Path, record: Path) -> bool:
+    """Whether ``lib``'s SHA-256 equals the one ``record`` holds."""
     try:
         return record.read_text().strip() == _digest(lib.read_bytes())
     except OSError:
@@ -65,7 +67,7 @@ def host_library(kind: str, sources: Mapping[str, str], optimisation: str = "-O2
     lib, record = folder / f"lib{kind}.so", folder / f"lib{kind}.so.sha256"
     if cache_dir().is_dir() and os.access(cache_dir(), os.W_OK):
         remove_stale_temporaries(cache_dir())  # once per process: what killed builds left
-    if _verified(lib, record):
+    if verified(lib, record):
         return lib
     reason = "first use" if not lib.exists() else "the cached library failed its digest check"
     purpose = f"the {kind} library must be built there ({reason}: {lib})"
@@ -75,11 +77,11 @@ def host_library(kind: str, sources: Mapping[str, str], optimisation: str = "-O2
         raise CacheFolderError(f"the cache folder {folder} is not writable, and {purpose}; point "
                                "SOLARDEPLOY_CACHE at a writable folder")
     for name, text in sources.items():
-        _write_atomic(folder / name, text.encode())
+        write_atomic(folder / name, text.encode())
     files = [folder / name for name in (compiled or [n for n in sorted(sources) if n.endswith(".c")])]
     print(f"solardeploy: compiling {kind} ({reason}, {optimisation}) ...", file=sys.stderr, flush=True)
     t0 = time.perf_counter()
     compile_host_library(files, lib, include_dirs=[folder], optimisation=optimisation)
-    _write_atomic(record, (_digest(lib.read_bytes()) + "\n").encode())
+    write_atomic(record, (_digest(lib.read_bytes()) + "\n").encode())
     print(f"solardeploy: compiled in {time.perf_counter() - t0:.1f} s -> {lib}", file=sys.stderr, flush=True)
     return lib

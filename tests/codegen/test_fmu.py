@@ -133,6 +133,13 @@ def test_a_call_in_the_wrong_state_is_an_error_not_a_crash(fmu_path, tmp_path):
     slave.freeInstance()
 
 
+def test_hinge_variables_name_the_bodies_their_hinge_joins(fmu_path):
+    md = fmpy.read_model_description(str(fmu_path))
+    docs = {v.name: v.description for v in md.modelVariables}
+    assert "hinge 0 (bus-yoke)" in docs["theta[0]"] and "hinge 1 (yoke-panel 1)" in docs["radial_load[1]"]
+    assert "hinge 3 (panel 2-panel 3)" in docs["tau_friction[3]"]
+
+
 def test_non_finite_values_and_times_are_refused(fmu_path, tmp_path):
     """A NaN parameter, start value or communication point is an fmi2Error, and sets nothing."""
     slave, vr = _slave(fmu_path, tmp_path)

@@ -52,16 +52,20 @@ def _one_line_error(proc: subprocess.CompletedProcess, code: int = 2) -> str:
     return proc.stderr
 
 
-def test_an_empty_read_only_cache_is_named(tmp_path):
-    cache = tmp_path / "cache"
-    cache.mkdir()
+def _simulate_with_read_only_cache(cache: Path, cwd: Path) -> subprocess.CompletedProcess:
+    """``simulate`` of the free scenario with ``cache`` made read-only for the run."""
     _read_only(cache)
     try:
-        proc = _cli_unprivileged(*FREE, "--out", "out", cwd=tmp_path,
+        return _cli_unprivileged(*FREE, "--out", "out", cwd=cwd,
                                  env={**os.environ, "SOLARDEPLOY_CACHE": str(cache)})
     finally:
         _writable(cache)
-    err = _one_line_error(proc)
+
+
+def test_an_empty_read_only_cache_is_named(tmp_path):
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    err = _one_line_error(_simulate_with_read_only_cache(cache, tmp_path))
     assert f"the cache folder {cache}" in err and "not writable" in err and "SOLARDEPLOY_CACHE" in err
 
 
@@ -73,13 +77,7 @@ def test_a_read_only_cache_holding_a_damaged_library_is_named(tmp_path):
     shutil.copytree(built.parent, target)
     lib = target / built.name
     lib.write_bytes(lib.read_bytes()[: lib.stat().st_size // 2])
-    _read_only(cache)
-    try:
-        proc = _cli_unprivileged(*FREE, "--out", "out", cwd=tmp_path,
-                                 env={**os.environ, "SOLARDEPLOY_CACHE": str(cache)})
-    finally:
-        _writable(cache)
-    err = _one_line_error(proc)
+    err = _one_line_error(_simulate_with_read_only_cache(cache, tmp_path))
     assert "failed its digest check" in err and "not writable" in err
 
 
