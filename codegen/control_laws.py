@@ -65,7 +65,9 @@ PB PM PM PM PS PS PB
 #: Names of the controller's entries of p, in the order the builder reads them.
 CONTROL_PARAMETERS = ("control.kp[0]", "control.kp[1]", "control.kp[2]", "control.kd[0]",
                       "control.kd[1]", "control.kd[2]", "control.torque_limit", "control.error_scale",
-                      "control.rate_scale", "control.dkp_scale", "control.dkd_scale")
+                      "control.rate_scale", "control.dkp_scale", "control.dkd_scale",
+                      "control.pd_kp[0]", "control.pd_kp[1]", "control.pd_kp[2]",
+                      "control.pd_kd[0]", "control.pd_kd[1]", "control.pd_kd[2]")
 
 
 def membership(x: ca.SX, peak: float) -> ca.SX:
@@ -184,12 +186,13 @@ def _softplus(x: ca.SX, scale: ca.SX) -> ca.SX:
 
 
 def build_pd_controller(p: ca.SX, names: Sequence[str], name: str = "pd_controller") -> ca.Function:
-    """``pd_controller(e, e_dot, p) -> tau_c``: tau = sat(-(kp e + kd e_dot)) with the base gains."""
+    """``pd_controller(e, e_dot, p) -> tau_c``: tau = sat(-(pd_kp e + pd_kd e_dot)) with the plain PD
+    law's own gains (``control.pd_kp``, ``control.pd_kd``; the fuzzy law's base gains are others)."""
     c = _control_values(p, names)
     e = ca.SX.sym("e", 3)
     e_dot = ca.SX.sym("e_dot", 3)
-    kp = ca.vertcat(*(c[f"control.kp[{i}]"] for i in range(3)))
-    kd = ca.vertcat(*(c[f"control.kd[{i}]"] for i in range(3)))
+    kp = ca.vertcat(*(c[f"control.pd_kp[{i}]"] for i in range(3)))
+    kd = ca.vertcat(*(c[f"control.pd_kd[{i}]"] for i in range(3)))
     raw = -(kp * e + kd * e_dot)
     return ca.Function(name, [e, e_dot, p], [_limit(raw, c["control.torque_limit"], False)],
                        ["e", "e_dot", "p"], ["tau_c"])

@@ -153,6 +153,8 @@ class ControlConfig:
     dkp_scale: float  #: N m/rad per fuzzy output unit
     dkd_scale: float  #: N m s/rad per fuzzy output unit
     sample_time: float  #: s, 0 = continuous, > 0 = zero-order hold
+    pd_kp: Vector3  #: N m/rad, gains of the plain PD law (its own: tuning one law never moves the other)
+    pd_kd: Vector3  #: N m s/rad, likewise
 
 
 @dataclass(frozen=True)
@@ -502,6 +504,8 @@ def config_from_dict(data: Mapping[str, Any]) -> Config:
         dkp_scale=co.get("dkp_scale", _nonnegative),
         dkd_scale=co.get("dkd_scale", _nonnegative),
         sample_time=co.get("sample_time", _nonnegative),
+        pd_kp=co.get("pd_kp", _vector, 3, _nonnegative),
+        pd_kd=co.get("pd_kd", _vector, 3, _nonnegative),
     )
     sc = s["scenario"]
     scenario = ScenarioConfig(

@@ -84,6 +84,8 @@ _SCALARS: tuple[tuple[str, tuple[int, ...] | str, str], ...] = (
     ("control.rate_scale", (), "rad/s"),
     ("control.dkp_scale", (), "N*m/rad"),
     ("control.dkd_scale", (), "N*m*s/rad"),
+    ("control.pd_kp", (3,), "N*m/rad"),
+    ("control.pd_kd", (3,), "N*m*s/rad"),
 )
 
 

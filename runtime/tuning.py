@@ -361,7 +361,8 @@ def controller_toml(config: Config, params: list[str], gains: np.ndarray) -> str
     c = config.control
     values = {"kp": list(c.kp), "kd": list(c.kd), "torque_limit": c.torque_limit,
               "error_scale": c.error_scale, "rate_scale": c.rate_scale, "dkp_scale": c.dkp_scale,
-              "dkd_scale": c.dkd_scale, "sample_time": c.sample_time}
+              "dkd_scale": c.dkd_scale, "sample_time": c.sample_time, "pd_kp": list(c.pd_kp),
+              "pd_kd": list(c.pd_kd)}
     for name, v in zip(params, gains, strict=True):
         key = name.removeprefix("control.")
         if "[" in key:

@@ -119,14 +119,14 @@ CASADI_SYMBOL_EXPORT int array3_lugre__casadi_int_size(void) { return (int) size
 CASADI_SYMBOL_EXPORT int array3_lugre__casadi_real_size(void) { return (int) sizeof(casadi_real); }
 
 static const casadi_int casadi_s0[3] = {4, 1, 1};
-static const casadi_int casadi_s1[3] = {93, 1, 1};
+static const casadi_int casadi_s1[3] = {99, 1, 1};
 static const casadi_int casadi_s2[3] = {10, 10, 1};
 static const casadi_int casadi_s3[3] = {25, 1, 1};
 static const casadi_int casadi_s4[3] = {3, 1, 1};
 static const casadi_int casadi_s5[3] = {6, 4, 1};
 static const casadi_int casadi_s6[3] = {1, 1, 1};
 
-/* array3_lugre_mass_matrix:(theta[4],p[93])->(M[10x10]) */
+/* array3_lugre_mass_matrix:(theta[4],p[99])->(M[10x10]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -2220,7 +2220,7 @@ CASADI_SYMBOL_EXPORT int array3_lugre_mass_matrix_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* array3_lugre_forward_dynamics:(x[25],tau_c[3],p[93])->(x_dot[25],wrench[6x4],tau_friction[4],friction_residual,tau_latch[4]) */
+/* array3_lugre_forward_dynamics:(x[25],tau_c[3],p[99])->(x_dot[25],wrench[6x4],tau_friction[4],friction_residual,tau_latch[4]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -11347,7 +11347,7 @@ CASADI_SYMBOL_EXPORT int array3_lugre_forward_dynamics_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* array3_lugre_implicit_dynamics:(x[25],x_dot[25],tau_c[3],p[93])->(residual[25]) */
+/* array3_lugre_implicit_dynamics:(x[25],x_dot[25],tau_c[3],p[99])->(residual[25]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -13619,7 +13619,7 @@ CASADI_SYMBOL_EXPORT int array3_lugre_implicit_dynamics_work_bytes(casadi_int *s
   return 0;
 }
 
-/* array3_lugre_implicit_dynamics_jvp:(x[25],x_dot[25],tau_c[3],p[93],dx[25],dx_dot[25])->(d_residual[25]) */
+/* array3_lugre_implicit_dynamics_jvp:(x[25],x_dot[25],tau_c[3],p[99],dx[25],dx_dot[25])->(d_residual[25]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -18276,7 +18276,7 @@ CASADI_SYMBOL_EXPORT int array3_lugre_implicit_dynamics_jvp_work_bytes(casadi_in
   return 0;
 }
 
-/* array3_lugre_energy:(x[25],p[93])->(kinetic,potential) */
+/* array3_lugre_energy:(x[25],p[99])->(kinetic,potential) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -18967,7 +18967,7 @@ CASADI_SYMBOL_EXPORT int array3_lugre_energy_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* array3_lugre_momentum:(x[25],p[93])->(linear[3],angular[3]) */
+/* array3_lugre_momentum:(x[25],p[99])->(linear[3],angular[3]) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -20058,7 +20058,7 @@ CASADI_SYMBOL_EXPORT int array3_lugre_momentum_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* array3_lugre_hinge_torques:(x[25],p[93])->(drive[4],cable_loop[4],latch[4]) */
+/* array3_lugre_hinge_torques:(x[25],p[99])->(drive[4],cable_loop[4],latch[4]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -20780,7 +20780,7 @@ CASADI_SYMBOL_EXPORT int array3_lugre_hinge_torques_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* array3_lugre_controller:(e[3],e_dot[3],p[93])->(tau_c[3]) */
+/* array3_lugre_controller:(e[3],e_dot[3],p[99])->(tau_c[3]) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -24049,14 +24049,14 @@ CASADI_SYMBOL_EXPORT int array3_lugre_controller_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* array3_lugre_pd_controller:(e[3],e_dot[3],p[93])->(tau_c[3]) */
+/* array3_lugre_pd_controller:(e[3],e_dot[3],p[99])->(tau_c[3]) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3, a4;
-  a0=arg[2]? arg[2][82] : 0;
+  a0=arg[2]? arg[2][93] : 0;
   a1=arg[0]? arg[0][0] : 0;
   a0=(a0*a1);
-  a1=arg[2]? arg[2][85] : 0;
+  a1=arg[2]? arg[2][96] : 0;
   a2=arg[1]? arg[1][0] : 0;
   a1=(a1*a2);
   a0=(a0+a1);
@@ -24066,10 +24066,10 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0=casadi_fmax(a0,a2);
   a0=casadi_fmin(a0,a1);
   if (res[0]!=0) res[0][0]=a0;
-  a0=arg[2]? arg[2][83] : 0;
+  a0=arg[2]? arg[2][94] : 0;
   a3=arg[0]? arg[0][1] : 0;
   a0=(a0*a3);
-  a3=arg[2]? arg[2][86] : 0;
+  a3=arg[2]? arg[2][97] : 0;
   a4=arg[1]? arg[1][1] : 0;
   a3=(a3*a4);
   a0=(a0+a3);
@@ -24077,10 +24077,10 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0=casadi_fmax(a0,a2);
   a0=casadi_fmin(a0,a1);
   if (res[0]!=0) res[0][1]=a0;
-  a0=arg[2]? arg[2][84] : 0;
+  a0=arg[2]? arg[2][95] : 0;
   a3=arg[0]? arg[0][2] : 0;
   a0=(a0*a3);
-  a3=arg[2]? arg[2][87] : 0;
+  a3=arg[2]? arg[2][98] : 0;
   a4=arg[1]? arg[1][2] : 0;
   a3=(a3*a4);
   a0=(a0+a3);
@@ -24167,7 +24167,7 @@ CASADI_SYMBOL_EXPORT int array3_lugre_pd_controller_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* array3_lugre_controller_smooth:(e[3],e_dot[3],p[93])->(tau_c[3]) */
+/* array3_lugre_controller_smooth:(e[3],e_dot[3],p[99])->(tau_c[3]) */
 static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -25489,5 +25489,5 @@ CASADI_SYMBOL_EXPORT int array3_lugre_attitude_error_work_bytes(casadi_int *sz_a
 #endif
 
 /* model identity (solardeploy) */
-const char *array3_lugre_structure_hash(void) { return "ba7d6fa8c9195e2b"; }
-const char *array3_lugre_parameter_order_hash(void) { return "8f44c8b79a63e429"; }
+const char *array3_lugre_structure_hash(void) { return "f63a2e1c696b8130"; }
+const char *array3_lugre_parameter_order_hash(void) { return "b42b885f0eecace9"; }

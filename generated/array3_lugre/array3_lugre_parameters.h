@@ -5,10 +5,10 @@
 /* identity: compare with the linked library's <name>_structure_hash() at start-up */
 #define ARRAY3_LUGRE_GENERATOR "solardeploy 0.1.0"
 #define ARRAY3_LUGRE_CASADI_VERSION "3.8.2"
-#define ARRAY3_LUGRE_STRUCTURE_HASH "ba7d6fa8c9195e2b"  /* name, state, functions, p order */
-#define ARRAY3_LUGRE_PARAMETER_ORDER_HASH "8f44c8b79a63e429"
+#define ARRAY3_LUGRE_STRUCTURE_HASH "f63a2e1c696b8130"  /* name, state, functions, p order */
+#define ARRAY3_LUGRE_PARAMETER_ORDER_HASH "b42b885f0eecace9"
 
-#define ARRAY3_LUGRE_N_P 93
+#define ARRAY3_LUGRE_N_P 99
 #define ARRAY3_LUGRE_N_X 25
 #define ARRAY3_LUGRE_N_HINGES 4
 
@@ -149,6 +149,12 @@
 #define ARRAY3_LUGRE_P_CONTROL_RATE_SCALE 90  /* control.rate_scale [rad/s] */
 #define ARRAY3_LUGRE_P_CONTROL_DKP_SCALE 91  /* control.dkp_scale [N*m/rad] */
 #define ARRAY3_LUGRE_P_CONTROL_DKD_SCALE 92  /* control.dkd_scale [N*m*s/rad] */
+#define ARRAY3_LUGRE_P_CONTROL_PD_KP_0 93  /* control.pd_kp[0] [N*m/rad] */
+#define ARRAY3_LUGRE_P_CONTROL_PD_KP_1 94  /* control.pd_kp[1] [N*m/rad] */
+#define ARRAY3_LUGRE_P_CONTROL_PD_KP_2 95  /* control.pd_kp[2] [N*m/rad] */
+#define ARRAY3_LUGRE_P_CONTROL_PD_KD_0 96  /* control.pd_kd[0] [N*m*s/rad] */
+#define ARRAY3_LUGRE_P_CONTROL_PD_KD_1 97  /* control.pd_kd[1] [N*m*s/rad] */
+#define ARRAY3_LUGRE_P_CONTROL_PD_KD_2 98  /* control.pd_kd[2] [N*m*s/rad] */
 
 /* control modes of the attitude controller */
 #define ARRAY3_LUGRE_CONTROL_NONE 0  /* no control torque */
@@ -157,7 +163,7 @@
 #define ARRAY3_LUGRE_CONTROL_FUZZY_SMOOTH 3  /* smooth fuzzy adaptive PD (for tuning) */
 
 /* default p, in manifest order (SI units) */
-static const double array3_lugre_p_default[93] = {
+static const double array3_lugre_p_default[99] = {
     1000.0,  /*  0 bus.mass [kg] */
     700.0,  /*  1 bus.inertia[0,0] [kg*m^2] */
     12.0,  /*  2 bus.inertia[0,1] [kg*m^2] */
@@ -251,6 +257,12 @@ static const double array3_lugre_p_default[93] = {
     0.005,  /* 90 control.rate_scale [rad/s] */
     20.0,  /* 91 control.dkp_scale [N*m/rad] */
     200.0,  /* 92 control.dkd_scale [N*m*s/rad] */
+    40.0,  /* 93 control.pd_kp[0] [N*m/rad] */
+    40.0,  /* 94 control.pd_kp[1] [N*m/rad] */
+    40.0,  /* 95 control.pd_kp[2] [N*m/rad] */
+    400.0,  /* 96 control.pd_kd[0] [N*m*s/rad] */
+    400.0,  /* 97 control.pd_kd[1] [N*m*s/rad] */
+    400.0,  /* 98 control.pd_kd[2] [N*m*s/rad] */
 };
 
 /* the stowed state: bus at rest at the origin, identity attitude, hinges at their stowed

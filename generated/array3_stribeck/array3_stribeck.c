@@ -116,14 +116,14 @@ CASADI_SYMBOL_EXPORT int array3_stribeck__casadi_int_size(void) { return (int) s
 CASADI_SYMBOL_EXPORT int array3_stribeck__casadi_real_size(void) { return (int) sizeof(casadi_real); }
 
 static const casadi_int casadi_s0[3] = {4, 1, 1};
-static const casadi_int casadi_s1[3] = {92, 1, 1};
+static const casadi_int casadi_s1[3] = {98, 1, 1};
 static const casadi_int casadi_s2[3] = {10, 10, 1};
 static const casadi_int casadi_s3[3] = {21, 1, 1};
 static const casadi_int casadi_s4[3] = {3, 1, 1};
 static const casadi_int casadi_s5[3] = {6, 4, 1};
 static const casadi_int casadi_s6[3] = {1, 1, 1};
 
-/* array3_stribeck_mass_matrix:(theta[4],p[92])->(M[10x10]) */
+/* array3_stribeck_mass_matrix:(theta[4],p[98])->(M[10x10]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -2217,7 +2217,7 @@ CASADI_SYMBOL_EXPORT int array3_stribeck_mass_matrix_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* array3_stribeck_forward_dynamics:(x[21],tau_c[3],p[92])->(x_dot[21],wrench[6x4],tau_friction[4],friction_residual,tau_latch[4]) */
+/* array3_stribeck_forward_dynamics:(x[21],tau_c[3],p[98])->(x_dot[21],wrench[6x4],tau_friction[4],friction_residual,tau_latch[4]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -11331,7 +11331,7 @@ CASADI_SYMBOL_EXPORT int array3_stribeck_forward_dynamics_work_bytes(casadi_int 
   return 0;
 }
 
-/* array3_stribeck_implicit_dynamics:(x[21],x_dot[21],tau_c[3],p[92])->(residual[21]) */
+/* array3_stribeck_implicit_dynamics:(x[21],x_dot[21],tau_c[3],p[98])->(residual[21]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -13566,7 +13566,7 @@ CASADI_SYMBOL_EXPORT int array3_stribeck_implicit_dynamics_work_bytes(casadi_int
   return 0;
 }
 
-/* array3_stribeck_implicit_dynamics_jvp:(x[21],x_dot[21],tau_c[3],p[92],dx[21],dx_dot[21])->(d_residual[21]) */
+/* array3_stribeck_implicit_dynamics_jvp:(x[21],x_dot[21],tau_c[3],p[98],dx[21],dx_dot[21])->(d_residual[21]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -18154,7 +18154,7 @@ CASADI_SYMBOL_EXPORT int array3_stribeck_implicit_dynamics_jvp_work_bytes(casadi
   return 0;
 }
 
-/* array3_stribeck_energy:(x[21],p[92])->(kinetic,potential) */
+/* array3_stribeck_energy:(x[21],p[98])->(kinetic,potential) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -18845,7 +18845,7 @@ CASADI_SYMBOL_EXPORT int array3_stribeck_energy_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* array3_stribeck_momentum:(x[21],p[92])->(linear[3],angular[3]) */
+/* array3_stribeck_momentum:(x[21],p[98])->(linear[3],angular[3]) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -19936,7 +19936,7 @@ CASADI_SYMBOL_EXPORT int array3_stribeck_momentum_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* array3_stribeck_hinge_torques:(x[21],p[92])->(drive[4],cable_loop[4],latch[4]) */
+/* array3_stribeck_hinge_torques:(x[21],p[98])->(drive[4],cable_loop[4],latch[4]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -20658,7 +20658,7 @@ CASADI_SYMBOL_EXPORT int array3_stribeck_hinge_torques_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* array3_stribeck_controller:(e[3],e_dot[3],p[92])->(tau_c[3]) */
+/* array3_stribeck_controller:(e[3],e_dot[3],p[98])->(tau_c[3]) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -23927,14 +23927,14 @@ CASADI_SYMBOL_EXPORT int array3_stribeck_controller_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* array3_stribeck_pd_controller:(e[3],e_dot[3],p[92])->(tau_c[3]) */
+/* array3_stribeck_pd_controller:(e[3],e_dot[3],p[98])->(tau_c[3]) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3, a4;
-  a0=arg[2]? arg[2][81] : 0;
+  a0=arg[2]? arg[2][92] : 0;
   a1=arg[0]? arg[0][0] : 0;
   a0=(a0*a1);
-  a1=arg[2]? arg[2][84] : 0;
+  a1=arg[2]? arg[2][95] : 0;
   a2=arg[1]? arg[1][0] : 0;
   a1=(a1*a2);
   a0=(a0+a1);
@@ -23944,10 +23944,10 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0=casadi_fmax(a0,a2);
   a0=casadi_fmin(a0,a1);
   if (res[0]!=0) res[0][0]=a0;
-  a0=arg[2]? arg[2][82] : 0;
+  a0=arg[2]? arg[2][93] : 0;
   a3=arg[0]? arg[0][1] : 0;
   a0=(a0*a3);
-  a3=arg[2]? arg[2][85] : 0;
+  a3=arg[2]? arg[2][96] : 0;
   a4=arg[1]? arg[1][1] : 0;
   a3=(a3*a4);
   a0=(a0+a3);
@@ -23955,10 +23955,10 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0=casadi_fmax(a0,a2);
   a0=casadi_fmin(a0,a1);
   if (res[0]!=0) res[0][1]=a0;
-  a0=arg[2]? arg[2][83] : 0;
+  a0=arg[2]? arg[2][94] : 0;
   a3=arg[0]? arg[0][2] : 0;
   a0=(a0*a3);
-  a3=arg[2]? arg[2][86] : 0;
+  a3=arg[2]? arg[2][97] : 0;
   a4=arg[1]? arg[1][2] : 0;
   a3=(a3*a4);
   a0=(a0+a3);
@@ -24045,7 +24045,7 @@ CASADI_SYMBOL_EXPORT int array3_stribeck_pd_controller_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* array3_stribeck_controller_smooth:(e[3],e_dot[3],p[92])->(tau_c[3]) */
+/* array3_stribeck_controller_smooth:(e[3],e_dot[3],p[98])->(tau_c[3]) */
 static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -25367,5 +25367,5 @@ CASADI_SYMBOL_EXPORT int array3_stribeck_attitude_error_work_bytes(casadi_int *s
 #endif
 
 /* model identity (solardeploy) */
-const char *array3_stribeck_structure_hash(void) { return "59371e1e4c4cf458"; }
-const char *array3_stribeck_parameter_order_hash(void) { return "165bcd77ac58f7d9"; }
+const char *array3_stribeck_structure_hash(void) { return "79a21b8e3bb0a995"; }
+const char *array3_stribeck_parameter_order_hash(void) { return "141f59bdf89f6f80"; }

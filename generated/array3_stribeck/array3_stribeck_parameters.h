@@ -5,10 +5,10 @@
 /* identity: compare with the linked library's <name>_structure_hash() at start-up */
 #define ARRAY3_STRIBECK_GENERATOR "solardeploy 0.1.0"
 #define ARRAY3_STRIBECK_CASADI_VERSION "3.8.2"
-#define ARRAY3_STRIBECK_STRUCTURE_HASH "59371e1e4c4cf458"  /* name, state, functions, p order */
-#define ARRAY3_STRIBECK_PARAMETER_ORDER_HASH "165bcd77ac58f7d9"
+#define ARRAY3_STRIBECK_STRUCTURE_HASH "79a21b8e3bb0a995"  /* name, state, functions, p order */
+#define ARRAY3_STRIBECK_PARAMETER_ORDER_HASH "141f59bdf89f6f80"
 
-#define ARRAY3_STRIBECK_N_P 92
+#define ARRAY3_STRIBECK_N_P 98
 #define ARRAY3_STRIBECK_N_X 21
 #define ARRAY3_STRIBECK_N_HINGES 4
 
@@ -144,6 +144,12 @@
 #define ARRAY3_STRIBECK_P_CONTROL_RATE_SCALE 89  /* control.rate_scale [rad/s] */
 #define ARRAY3_STRIBECK_P_CONTROL_DKP_SCALE 90  /* control.dkp_scale [N*m/rad] */
 #define ARRAY3_STRIBECK_P_CONTROL_DKD_SCALE 91  /* control.dkd_scale [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_PD_KP_0 92  /* control.pd_kp[0] [N*m/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_PD_KP_1 93  /* control.pd_kp[1] [N*m/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_PD_KP_2 94  /* control.pd_kp[2] [N*m/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_PD_KD_0 95  /* control.pd_kd[0] [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_PD_KD_1 96  /* control.pd_kd[1] [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_PD_KD_2 97  /* control.pd_kd[2] [N*m*s/rad] */
 
 /* control modes of the attitude controller */
 #define ARRAY3_STRIBECK_CONTROL_NONE 0  /* no control torque */
@@ -152,7 +158,7 @@
 #define ARRAY3_STRIBECK_CONTROL_FUZZY_SMOOTH 3  /* smooth fuzzy adaptive PD (for tuning) */
 
 /* default p, in manifest order (SI units) */
-static const double array3_stribeck_p_default[92] = {
+static const double array3_stribeck_p_default[98] = {
     1000.0,  /*  0 bus.mass [kg] */
     700.0,  /*  1 bus.inertia[0,0] [kg*m^2] */
     12.0,  /*  2 bus.inertia[0,1] [kg*m^2] */
@@ -245,6 +251,12 @@ static const double array3_stribeck_p_default[92] = {
     0.005,  /* 89 control.rate_scale [rad/s] */
     20.0,  /* 90 control.dkp_scale [N*m/rad] */
     200.0,  /* 91 control.dkd_scale [N*m*s/rad] */
+    40.0,  /* 92 control.pd_kp[0] [N*m/rad] */
+    40.0,  /* 93 control.pd_kp[1] [N*m/rad] */
+    40.0,  /* 94 control.pd_kp[2] [N*m/rad] */
+    400.0,  /* 95 control.pd_kd[0] [N*m*s/rad] */
+    400.0,  /* 96 control.pd_kd[1] [N*m*s/rad] */
+    400.0,  /* 97 control.pd_kd[2] [N*m*s/rad] */
 };
 
 /* the stowed state: bus at rest at the origin, identity attitude, hinges at their stowed

@@ -16,7 +16,7 @@ REFERENCE = Path(__file__).resolve().parents[1] / "data" / "reference.toml"
 PENDING: dict[str, int] = {
     "bus.fixed": 26, "ccl.yoke_ratio": 26, "ccl.loop_stiffness": 26, "springs.residual_torque": 26,
     "friction.static_torque": 26, "friction.dynamic_torque": 26, "friction.stribeck_rate": 26,
-    "friction.tanh_rate": 26, "control.pd_kp": 25, "control.pd_kd": 25, "wings.count": 27,
+    "friction.tanh_rate": 26, "wings.count": 27,
 }
 
 

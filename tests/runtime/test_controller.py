@@ -119,3 +119,21 @@ def test_saturation_and_gain_floor():
     q[names.index("control.dkp_scale")] = 0.0
     tau = np.array(fuzzy(np.zeros(3), np.array([1e-6, -1e-6, 0.0]), q)).ravel()
     assert tau == pytest.approx([0.0, 0.0, 0.0], abs=1e-15)
+
+
+def test_the_pd_and_fuzzy_laws_have_their_own_gains():
+    """Changing the fuzzy law's base gains leaves the PD scenario (3) bit-identical, and changing the
+    PD gains leaves the fuzzy scenario (4) bit-identical; each change does move its own scenario."""
+    from solardeploy.modeling.config import load_config_for
+    from solardeploy.runtime.scenarios import SCENARIOS, run_scenario
+
+    base = load_config_for()
+    fuzzy_changed = load_config_for(sets=["control.kp[0]=80", "control.kd[1]=900"])
+    pd_changed = load_config_for(sets=["control.pd_kp[0]=80", "control.pd_kd[1]=900"])
+    runs = {name: {label: run_scenario(cfg, SCENARIOS[name]).x for label, cfg in
+                   (("base", base), ("fuzzy", fuzzy_changed), ("pd", pd_changed))}
+            for name in ("friction_pd", "friction_fuzzy")}
+    np.testing.assert_array_equal(runs["friction_pd"]["fuzzy"], runs["friction_pd"]["base"])
+    np.testing.assert_array_equal(runs["friction_fuzzy"]["pd"], runs["friction_fuzzy"]["base"])
+    assert np.max(np.abs(runs["friction_pd"]["pd"] - runs["friction_pd"]["base"])) > 1e-6
+    assert np.max(np.abs(runs["friction_fuzzy"]["fuzzy"] - runs["friction_fuzzy"]["base"])) > 1e-6
