@@ -298,6 +298,7 @@ def bench_montecarlo(results: dict, runs: int = 200) -> None:
             t0 = time.perf_counter()
             local = run_sweep(spec, runs, Path(tmp) / "local", cluster.scheduler_address, workers=cores)
             wall_local = time.perf_counter() - t0
+            local_sum = sum(r["wall_time_s"] for r in local.values())  # read while the records exist
         finally:
             cluster.close()
     results["montecarlo_runs"] = runs
@@ -309,7 +310,7 @@ def bench_montecarlo(results: dict, runs: int = 200) -> None:
     results["montecarlo_local_runs_per_s"] = runs / wall_local
     results["montecarlo_local_runs_per_s_per_core"] = runs / wall_local / cores
     results["montecarlo_local_overhead_vs_ideal"] = wall_local / (single / cores) - 1.0
-    results["montecarlo_local_single_run_sum_s"] = sum(r["wall_time_s"] for r in local.values())
+    results["montecarlo_local_single_run_sum_s"] = local_sum
     # what Dask itself adds: the sweep's wall against its own runs' times spread over the workers
     results["montecarlo_local_overhead_vs_own_runs"] = (
         wall_local / (results["montecarlo_local_single_run_sum_s"] / cores) - 1.0)

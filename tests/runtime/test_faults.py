@@ -198,7 +198,8 @@ def test_stuck_friction_reports_unlatched_hinges_within_budget_and_keeps_finishe
     assert proc.returncode == 1
     assert elapsed < 3 + 30  # budget plus start-up and writing, not minutes
     assert "wall-clock budget of 3 s exceeded" in out
-    assert "hinges 0 (bus-yoke), 1 (yoke-panel 1), 2 (panel 1-panel 2), 3 (panel 2-panel 3) had not latched by t =" in out
+    assert ("hinges 0 (bus-yoke), 1 (yoke-panel 1), 2 (panel 1-panel 2), 3 (panel 2-panel 3) had not latched "
+            "by t =") in out
     assert "Traceback" not in err
     assert (tmp_path / "out" / "trajectory_free.csv").is_file()  # the finished scenario is written
     record = read_run(tmp_path / "out")
