@@ -377,10 +377,10 @@ def controller_toml(config: Config, params: list[str], gains: np.ndarray) -> str
     return "\n".join(lines) + "\n"
 
 
-def gradient_cost_ratio(config: Config, repeats: int = 3) -> dict:
-    """Wall time of cost+gradient over cost alone, for 2, 6 and 10 tuned parameters (bench)."""
+def gradient_cost_ratio(config: Config, repeats: int = 3, counts: tuple[int, ...] = (2, 6, 10)) -> dict:
+    """Wall time of cost+gradient over cost alone, for ``counts`` tuned parameters (bench)."""
     out = {}
-    for params in (TUNABLE[:2], TUNABLE[:6], TUNABLE):
+    for params in (TUNABLE[:n] for n in counts):
         loop = ClosedLoop(config, TuningSpec(params=params))
         gains = loop.gains0()
         t_cost = min(_timed(loop.cost, gains) for _ in range(repeats))

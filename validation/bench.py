@@ -226,7 +226,9 @@ def bench_simulation(results: dict, quick: bool = False) -> None:
 def bench_tuning(results: dict, quick: bool = False) -> None:
     from solardeploy.runtime.tuning import gradient_cost_ratio
 
-    results.update(gradient_cost_ratio(load_config(), repeats=1 if quick else 3))
+    # --quick: the largest set alone (each set compiles its own tuning graph, about 15 s)
+    results.update(gradient_cost_ratio(load_config(), repeats=1, counts=(10,)) if quick
+                   else gradient_cost_ratio(load_config()))
     if quick:
         results["tune_cli_default_s"] = "not run with --quick (a whole default tune run)"
         return
