@@ -349,7 +349,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     from solardeploy.runtime.metrics import derived_series, summary
     from solardeploy.runtime.run_folder import check_output_file
     from solardeploy.runtime.scenarios import run_scenario, scenario, scenario_parameters
-    from solardeploy.runtime.tuning import controller_toml, load_tuning_spec, tune
+    from solardeploy.runtime.tuning import bound_flags, controller_toml, load_tuning_spec, tune
 
     out = Path(args.out)
     check_output_file(out)  # before the work: a tuning is never lost to an unwritable --out
@@ -367,8 +367,9 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     sim_cost = loop.simulated_cost(theta)
     print(f"cost {result['cost0']:.6e} -> {result['cost']:.6e} in {result['evaluations']} evaluations, "
           f"{result['wall_s']:.1f} s; re-simulated (DOPRI5, simulate's path): {sim_cost:.6e}")
+    flags = bound_flags(spec, theta)
     for name, v0, v in zip(spec.params, result["gains0"], theta, strict=True):
-        print(f"  {name:<22s} {v0:12.6g} -> {v:12.6g}")
+        print(f"  {name:<22s} {v0:12.6g} -> {v:12.6g}" + (f"   {flags[name]}" if name in flags else ""))
     try:
         tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
         tmp.write_text(text)

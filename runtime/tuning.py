@@ -29,6 +29,7 @@ The latch keeps its exact form (its Max guard is C1 at contact for e = 1.5).
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -354,6 +355,25 @@ def tune(config: Config, spec: TuningSpec, method: str = "lbfgs", max_iter: int 
     return {"params": list(spec.params), "gains0": gains0.tolist(), "gains": gains.tolist(),
             "cost0": cost0, "cost": cost_final, "evaluations": len(history), "history": history,
             "build_s": t_build, "wall_s": time.perf_counter() - t0, "loop": loop}
+
+
+#: a tuned value this close to a bound (as a fraction of the bound range) is flagged
+BOUND_FLAG_FRACTION = 0.01
+
+
+def bound_flags(spec: TuningSpec, values: Sequence[float]) -> dict[str, str]:
+    """Each tuned parameter that ended within 1 % of the range of a bound, with the advice: the
+    optimum may lie beyond it."""
+    flags = {}
+    for name, v in zip(spec.params, values, strict=True):
+        lo, hi = spec.bound(name)
+        margin = BOUND_FLAG_FRACTION * (hi - lo)
+        for side, bound in (("lower", lo), ("upper", hi)):
+            if abs(v - bound) <= margin:
+                flags[name] = (f"AT ITS {side.upper()} BOUND {bound:g} (within 1 % of the range "
+                               f"[{lo:g}, {hi:g}]): the optimum may lie beyond it; widen tuning.bounds.{name} "
+                               "if that is allowed")
+    return flags
 
 
 def controller_toml(config: Config, params: list[str], gains: np.ndarray) -> str:

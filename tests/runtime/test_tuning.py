@@ -125,3 +125,16 @@ def test_a_non_finite_gradient_stops_tuning_and_names_the_point(monkeypatch):
     monkeypatch.setattr(ClosedLoop, "evaluate", sometimes_nan)
     with pytest.raises(tuning.TuningError, match=r"evaluation 2: .* not finite at control\.kp\[0\] = "):
         tune(_short_config(), SPEC, "lbfgs", max_iter=3, progress=lambda m: None)
+
+
+def test_a_parameter_that_ends_at_a_bound_is_flagged():
+    """kd[2] boxed tightly around its start: the optimiser ends on a bound, and the flag says which
+    and what to do; values far inside their bounds are not flagged."""
+    from solardeploy.runtime.tuning import bound_flags
+
+    spec = TuningSpec(params=PARAMS, step=2.5e-4, bounds={"control.kd[2]": (399.0, 401.0)})
+    result = tune(_short_config(), spec, "lbfgs", max_iter=3, progress=lambda m: None)
+    flags = bound_flags(spec, result["gains"])
+    assert "control.kd[2]" in flags, (result["gains"], flags)
+    assert "BOUND" in flags["control.kd[2]"] and "widen tuning.bounds.control.kd[2]" in flags["control.kd[2]"]
+    assert bound_flags(spec, [40.0, 400.0, 20.0, 0.05, 0.005]) == {}
