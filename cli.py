@@ -364,9 +364,12 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     loop = result.pop("loop")
     theta = np.array(result["gains"])
     text = controller_toml(cfg, spec.params, theta)
-    sim_cost = loop.simulated_cost(theta)
+    terms0, terms = loop.simulated_cost_terms(np.array(result["gains0"])), loop.simulated_cost_terms(theta)
+    sim_cost = sum(terms.values())
     print(f"cost {result['cost0']:.6e} -> {result['cost']:.6e} in {result['evaluations']} evaluations, "
           f"{result['wall_s']:.1f} s; re-simulated (DOPRI5, simulate's path): {sim_cost:.6e}")
+    print("cost terms, re-simulated (before -> after): " + ", ".join(
+        f"{name} {terms0[name]:.4g} -> {terms[name]:.4g}" for name in terms))
     flags = bound_flags(spec, theta)
     for name, v0, v in zip(spec.params, result["gains0"], theta, strict=True):
         print(f"  {name:<22s} {v0:12.6g} -> {v:12.6g}" + (f"   {flags[name]}" if name in flags else ""))

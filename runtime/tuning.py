@@ -236,8 +236,10 @@ class ClosedLoop:
         cost, gradient = self._cost_and_gradient(gains)
         return float(cost), np.asarray(gradient).ravel()
 
-    def simulated_cost(self, gains: np.ndarray, rtol: float = 1e-10) -> float:
-        """The same cost from ``solardeploy simulate``'s path (adaptive DOPRI5 in C)."""
+    def simulated_cost_terms(self, gains: np.ndarray, rtol: float = 1e-10) -> dict[str, float]:
+        """Each weighted term of the cost from ``solardeploy simulate``'s path (adaptive DOPRI5 in
+        C): ``w_error int |e|^2``, ``w_torque int |tau|^2``, ``w_peak`` times the 8-norm peak of |e|,
+        ``w_final |e(T)|^2``."""
         p = self.p0.copy()
         p[self.index] = gains
         tr = simulate(self.model, p, self.x0, self.duration, "fuzzy_smooth", 0.0,
@@ -246,9 +248,15 @@ class ClosedLoop:
         quat = self.model.state_slice("quat")
         e_final = np.asarray(self.model.function("attitude_error")(tr.x[-1, quat], self.x0[quat])).ravel()
         s = self.spec
-        return float(s.w_error * q["error_square_integral"] + s.w_torque * q["control_square_integral"]
-                     + s.w_peak * (q["error_eighth_power_integral"] / self.duration) ** 0.125
-                     + s.w_final * float(e_final @ e_final))
+        return {"error": float(s.w_error * q["error_square_integral"]),
+                "torque": float(s.w_torque * q["control_square_integral"]),
+                "peak": float(s.w_peak * (q["error_eighth_power_integral"] / self.duration) ** 0.125),
+                "final": float(s.w_final * float(e_final @ e_final))}
+
+    def simulated_cost(self, gains: np.ndarray, rtol: float = 1e-10) -> float:
+        """The same cost from ``solardeploy simulate``'s path (adaptive DOPRI5 in C)."""
+        terms = self.simulated_cost_terms(gains, rtol)
+        return terms["error"] + terms["torque"] + terms["peak"] + terms["final"]
 
 
 #: relative cost change per iteration below which the optimiser stops: the fixed-step cost has kinks
