@@ -179,10 +179,17 @@ def build_controller(p: ca.SX, names: Sequence[str], smooth: bool = False,
     return ca.Function(name, [e, e_dot, p], [ca.vertcat(*taus)], ["e", "e_dot", "p"], ["tau_c"])
 
 
+#: the smallest transition width of the smooth gain floor, N m/rad or N m s/rad: a base gain of 0
+#: (a bound of the tuning) would otherwise give a width of 0 and 0/0 in the controller
+SOFTPLUS_MIN_WIDTH = 1e-6
+
+
 def _softplus(x: ca.SX, scale: ca.SX) -> ca.SX:
-    """A smooth max(x, 0) with transition width 1e-2 * scale (scale: the base gain)."""
-    width = 1e-2 * scale
-    return width * ca.log1p(ca.exp(x / width))
+    """A smooth max(x, 0) with transition width 1e-2 * scale (scale: the base gain), at least
+    SOFTPLUS_MIN_WIDTH; written as max(x, 0) + w log1p(exp(-|x|/w)), which neither overflows for
+    large x nor divides by zero, so its value and gradient are finite for every gain."""
+    width = ca.fmax(1e-2 * scale, SOFTPLUS_MIN_WIDTH)
+    return ca.fmax(x, 0.0) + width * ca.log1p(ca.exp(-ca.fabs(x) / width))
 
 
 def build_pd_controller(p: ca.SX, names: Sequence[str], name: str = "pd_controller") -> ca.Function:

@@ -138,3 +138,16 @@ def test_a_parameter_that_ends_at_a_bound_is_flagged():
     assert "control.kd[2]" in flags, (result["gains"], flags)
     assert "BOUND" in flags["control.kd[2]"] and "widen tuning.bounds.control.kd[2]" in flags["control.kd[2]"]
     assert bound_flags(spec, [40.0, 400.0, 20.0, 0.05, 0.005]) == {}
+
+
+def test_cost_and_gradient_are_finite_at_every_corner_of_the_bounds():
+    """The reported non-finite cost inside the bounds came from the smooth gain floor: a base gain
+    of 0 (a lower bound) gave it a transition width of 0 and 0/0, and large gains overflowed its
+    exp. At every corner of the default bounds of the tuned parameters both are finite now."""
+    import itertools
+
+    loop = _loop()
+    bounds = [loop.spec.bound(n) for n in PARAMS]
+    for corner in itertools.product(*bounds):
+        cost, grad = loop.evaluate(np.array(corner))
+        assert np.isfinite(cost) and np.all(np.isfinite(grad)), dict(zip(PARAMS, corner, strict=True))
