@@ -357,6 +357,8 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     ensure_model(cfg)
     params = [p.strip() for p in args.params.split(",")] if args.params else None
     spec = load_tuning_spec(args.tuning, params)
+    if args.compare:
+        return _tune_compare(args, cfg, spec, params, out)
     print(f"tuning {', '.join(spec.params)} by {args.method} on {cfg.scenario.duration:g} s "
           f"(RK4 step {spec.step:g} s, smooth fuzzy law)", file=sys.stderr)
     result = tune(cfg, spec, args.method, args.max_iter, progress=lambda m: print(m, file=sys.stderr),
@@ -402,6 +404,34 @@ def _cmd_tune(args: argparse.Namespace) -> int:
               f"settling(0.05 deg) {a[2]} -> {b[2]} s, int tau^2 {a[3]:.3f} -> {b[3]:.3f}, "
               f"int |tau.omega| {a[4]:.3e} -> {b[4]:.3e} J")
     print(f"wrote {args.out} (use: solardeploy simulate --config {args.out})")
+    return 0
+
+
+def _tune_compare(args: argparse.Namespace, cfg, spec, params: list[str] | None, out: Path) -> int:
+    import numpy as np
+
+    from solardeploy.runtime.tuning import controller_toml
+    from solardeploy.runtime.tuning_compare import compare, comparison_table
+
+    named = params or (spec.params if spec.params != type(spec)().params else None)
+    print(f"tune --compare: the plain PD law and the fuzzy adaptive PD under one cost, by {args.method}, "
+          f"at most {args.max_iter} iterations each", file=sys.stderr)
+    results = compare(cfg, spec, args.method, args.max_iter, named,
+                      progress=lambda m: print(m, file=sys.stderr), ftol=args.ftol)
+    print("PD and fuzzy adaptive PD, each tuned under the same cost, re-simulated with the exact laws:")
+    print(comparison_table(results))
+    names = [n for r in results.values() for n in r["params"]]
+    values = np.concatenate([np.array(r["gains"]) for r in results.values()])
+    text = controller_toml(cfg, names, values)
+    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
+    try:
+        tmp.write_text(text)
+        tmp.replace(out)
+    except OSError as exc:
+        print(text, end="")
+        raise ValueError(f"--out = {str(out)!r}: cannot be written ({exc.strerror}); the tuned values are "
+                         "printed above") from None
+    print(f"wrote {out} (both laws' tuned gains; use: solardeploy simulate --config {out})")
     return 0
 
 
@@ -607,6 +637,10 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--ftol", type=float, default=DEFAULT_FTOL,
                    help="stop when an iteration lowers the cost by less than this, relative "
                         "(default: %(default)s)")
+    t.add_argument("--compare", action="store_true",
+                   help="tune the plain PD law (its 6 gains) and the fuzzy adaptive PD (its base gains and "
+                        "scales, or --params) under the same cost, bounds and budget, and compare them "
+                        "re-simulated")
     t.add_argument("--out", default="tuned.toml", help="output TOML (default: %(default)s)")
     t.set_defaults(func=_cmd_tune)
 

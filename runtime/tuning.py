@@ -45,12 +45,21 @@ from solardeploy.runtime.scenarios import SCENARIOS, initial_state, scenario_par
 
 #: optimisation of the compiled tuning step and adjoint
 TUNING_OPTIMISATION = "-O2"
-TUNABLE = ("control.kp[0]", "control.kp[1]", "control.kp[2]", "control.kd[0]", "control.kd[1]",
-           "control.kd[2]", "control.error_scale", "control.rate_scale", "control.dkp_scale",
-           "control.dkd_scale")
+#: the parameters each tunable law reads (the smooth fuzzy law: base gains and scales; the plain PD
+#: law: its own gains), and the control mode and scenario of each
+LAW_PARAMETERS = {
+    "fuzzy_smooth": ("control.kp[0]", "control.kp[1]", "control.kp[2]", "control.kd[0]", "control.kd[1]",
+                     "control.kd[2]", "control.error_scale", "control.rate_scale", "control.dkp_scale",
+                     "control.dkd_scale"),
+    "pd": ("control.pd_kp[0]", "control.pd_kp[1]", "control.pd_kp[2]", "control.pd_kd[0]",
+           "control.pd_kd[1]", "control.pd_kd[2]"),
+}
+LAW_SCENARIO = {"fuzzy_smooth": "friction_fuzzy", "pd": "friction_pd"}
+TUNABLE = LAW_PARAMETERS["fuzzy_smooth"]  #: the default law's parameters
 DEFAULT_BOUNDS = {"control.kp": (0.0, 1000.0), "control.kd": (0.0, 10000.0),
                   "control.error_scale": (1e-4, 1.0), "control.rate_scale": (1e-5, 0.1),
-                  "control.dkp_scale": (0.0, 500.0), "control.dkd_scale": (0.0, 5000.0)}
+                  "control.dkp_scale": (0.0, 500.0), "control.dkd_scale": (0.0, 5000.0),
+                  "control.pd_kp": (0.0, 1000.0), "control.pd_kd": (0.0, 10000.0)}
 
 
 class TuningError(RuntimeError):
@@ -70,11 +79,18 @@ class TuningSpec:
     w_final: float = 1e5  #: per rad^2
     step: float = 1e-3  #: s, RK4 step of the tuning horizon
     duration: float | None = None  #: s, default: scenario.duration
+    law: str = "fuzzy_smooth"  #: the control law tuned: fuzzy_smooth or pd (LAW_PARAMETERS)
 
     def check(self) -> None:
-        unknown = [p for p in self.params if p not in TUNABLE]
+        if self.law not in LAW_PARAMETERS:
+            raise ConfigError(f"tuning.law = {self.law!r}: allowed {', '.join(LAW_PARAMETERS)}")
+        allowed = LAW_PARAMETERS[self.law]
+        unknown = [p for p in self.params if p not in allowed]
         if unknown:
-            raise ConfigError(f"tuning.params = {unknown[0]!r}: allowed {', '.join(TUNABLE)}")
+            other = [law for law, names in LAW_PARAMETERS.items() if unknown[0] in names]
+            hint = f" (a parameter of the {other[0]} law)" if other else ""
+            raise ConfigError(f"tuning.params = {unknown[0]!r}{hint}: the {self.law} law reads "
+                              f"{', '.join(allowed)}")
         if not self.params:
             raise ConfigError("tuning.params = []: name at least one parameter")
         for name in ("w_error", "w_torque", "w_peak", "w_final"):
@@ -83,9 +99,10 @@ class TuningSpec:
                 raise ConfigError(f"tuning.{name} = {v!r}: must be a finite number > 0")
         if not (np.isfinite(self.step) and 0 < self.step <= 0.01):
             raise ConfigError(f"tuning.step = {self.step!r}: must be in (0, 0.01] s")
+        every = [n for names in LAW_PARAMETERS.values() for n in names]
         for name, (lo, hi) in self.bounds.items():
-            if name not in TUNABLE:
-                raise ConfigError(f"tuning.bounds.{name}: unknown parameter; allowed {', '.join(TUNABLE)}")
+            if name not in every:
+                raise ConfigError(f"tuning.bounds.{name}: unknown parameter; allowed {', '.join(every)}")
             if not (np.isfinite(lo) and np.isfinite(hi) and lo <= hi):
                 raise ConfigError(f"tuning.bounds.{name} = [{lo!r}, {hi!r}]: need finite lower <= upper")
 
@@ -106,7 +123,7 @@ def load_tuning_spec(path: str | None, params: list[str] | None = None) -> Tunin
         data = whole.get("tuning", {})
         if not isinstance(data, dict):
             raise ConfigError(f"{path}: tuning = {shown(data)}: must be a [tuning] table")
-    allowed = {"params", "bounds", "w_error", "w_torque", "w_peak", "w_final", "step", "duration"}
+    allowed = {"params", "bounds", "w_error", "w_torque", "w_peak", "w_final", "step", "duration", "law"}
     for key in data:
         if key not in allowed:
             raise ConfigError(f"tuning.{key}: unknown key; allowed {', '.join(sorted(allowed))}")
@@ -138,13 +155,14 @@ def load_tuning_spec(path: str | None, params: list[str] | None = None) -> Tunin
 
 
 class ClosedLoop:
-    """Cost and gradient of the fuzzy-controlled deployment as compiled CasADi functions."""
+    """Cost and gradient of the deployment under the tuned law (``spec.law``: the smooth fuzzy law
+    or the plain PD law) as compiled CasADi functions."""
 
     def __init__(self, config: Config, spec: TuningSpec, compiled: bool = True) -> None:
         spec.check()
         self.config, self.spec = config, spec
         self.model: GeneratedModel = find_model(config)
-        sc = SCENARIOS["friction_fuzzy"]
+        sc = SCENARIOS[LAW_SCENARIO[spec.law]]
         self.p0 = scenario_parameters(config, self.model, sc)
         self.x0 = initial_state(config, self.model)
         self.index = [self.model.parameter_position(n) for n in spec.params]
@@ -187,7 +205,8 @@ class ClosedLoop:
     def _step_function(self) -> ca.Function:
         m = self.model
         quat, omega = m.state_slice("quat"), m.state_slice("omega")
-        fd, ctrl, att = (m.function(k) for k in ("forward_dynamics", "controller_smooth", "attitude_error"))
+        law = m.control_modes[self.spec.law]["function"]
+        fd, ctrl, att = (m.function(k) for k in ("forward_dynamics", law, "attitude_error"))
         y = ca.SX.sym("y", m.n_x + 3)
         gains = ca.SX.sym("gains", len(self.index))
         p = ca.SX(ca.DM(self.p0))
@@ -242,7 +261,7 @@ class ClosedLoop:
         ``w_final |e(T)|^2``."""
         p = self.p0.copy()
         p[self.index] = gains
-        tr = simulate(self.model, p, self.x0, self.duration, "fuzzy_smooth", 0.0,
+        tr = simulate(self.model, p, self.x0, self.duration, self.spec.law, 0.0,
                       IntegratorOptions(rtol=rtol, atol=rtol * 1e-2))
         q = dict(zip(QUADRATURE_NAMES, tr.quadratures[-1], strict=True))
         quat = self.model.state_slice("quat")

@@ -151,3 +151,26 @@ def test_cost_and_gradient_are_finite_at_every_corner_of_the_bounds():
     for corner in itertools.product(*bounds):
         cost, grad = loop.evaluate(np.array(corner))
         assert np.isfinite(cost) and np.all(np.isfinite(grad)), dict(zip(PARAMS, corner, strict=True))
+
+
+def test_compare_tunes_both_laws_under_one_cost_and_reports_what_simulation_gives():
+    """tune --compare on the shortened scenario: each law's reported cost equals the re-simulation
+    of its tuned gains (simulate's path, that law) to 1e-6; the PD law tuned its own gains only;
+    a bound made tight on purpose is flagged; the exact-law metrics are those of a fresh run."""
+    from solardeploy.runtime.tuning_compare import compare, comparison_table, exact_metrics, with_tuned
+
+    cfg = _short_config()
+    spec = TuningSpec(params=PARAMS, step=2.5e-4, bounds={"control.pd_kd[2]": (399.0, 401.0)})
+    results = compare(cfg, spec, "lbfgs", 2, PARAMS, progress=lambda m: None)
+    assert set(results) == {"pd", "fuzzy_smooth"}
+    for law, r in results.items():
+        assert r["simulated_cost"] == pytest.approx(r["cost"], rel=1e-6), law
+        assert r["cost"] < r["cost0"], law
+    pd = results["pd"]
+    assert pd["params"] == [f"control.pd_{g}[{i}]" for g in ("kp", "kd") for i in range(3)]
+    assert "control.pd_kd[2]" in pd["at_bound"]
+    tuned = with_tuned(cfg, pd["params"], pd["gains"])
+    assert tuned.control.kp == cfg.control.kp and tuned.control.kd == cfg.control.kd  # the fuzzy gains stay
+    assert exact_metrics(tuned, "pd") == pd["after"]
+    table = comparison_table(results)
+    assert "pd after" in table and "fuzzy_smooth after" in table and "cost term final" in table

@@ -1,0 +1,112 @@
+"""``solardeploy tune --compare``: the plain PD law and the fuzzy adaptive PD tuned under one cost.
+
+Both laws are tuned from the configuration's gains with the same cost weights, bounds, scenario,
+RK4 step, optimiser and iteration budget (the PD law its six gains, the fuzzy law its base gains
+and scales or the set the user names), then re-simulated with the exact laws (the fuzzy law
+without its smoothing) on ``simulate``'s path: so a user sees whether the fuzzy adaptation pays
+for itself on their array.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from solardeploy.modeling.config import Config, config_from_dict
+from solardeploy.runtime.integrate import IntegratorOptions
+from solardeploy.runtime.metrics import derived_series, summary
+from solardeploy.runtime.model_store import find_model
+from solardeploy.runtime.scenarios import SCENARIOS, run_scenario, scenario_parameters
+from solardeploy.runtime.tuning import (
+    LAW_PARAMETERS,
+    LAW_SCENARIO,
+    TuningSpec,
+    bound_flags,
+    controller_toml,
+    tune,
+)
+
+#: the metrics of the comparison table: key, label (with unit)
+METRICS = (("peak_attitude_deg", "peak attitude error [deg]"), ("final_attitude_deg", "final error [deg]"),
+           ("settling_time_s", "settling time (0.05 deg) [s]"),
+           ("control_abs_integral_Nms", "int |tau| dt [N m s]"),
+           ("control_square_integral_N2m2s", "int tau^2 dt [N^2 m^2 s]"))
+
+
+def with_tuned(config: Config, params: Sequence[str], values: Sequence[float]) -> Config:
+    """The configuration with the tuned values in its [control] section."""
+    data = config.to_dict()
+    data["control"].update(tomllib.loads(controller_toml(config, list(params), np.asarray(values)))["control"])
+    return config_from_dict(data)
+
+
+def exact_metrics(config: Config, law: str) -> dict[str, float | None]:
+    """The table's metrics of the law's scenario with its exact law (simulate's default path)."""
+    name = LAW_SCENARIO[law]
+    sc = SCENARIOS[name]
+    model = find_model(config)
+    tr = run_scenario(config, sc, IntegratorOptions())
+    p = scenario_parameters(config, model, sc)
+    d = summary(model, p, tr, derived_series(model, p, tr))
+    return {"peak_attitude_deg": max(d["peak_attitude_deg"]),
+            "final_attitude_deg": float(np.linalg.norm(d["final_attitude_deg"])),
+            "settling_time_s": d["settling_time_s"], "control_abs_integral_Nms": d["control_abs_integral_Nms"],
+            "control_square_integral_N2m2s": d["control_square_integral_N2m2s"]}
+
+
+def compare(config: Config, spec: TuningSpec, method: str, max_iter: int, fuzzy_params: Sequence[str] | None,
+            progress: Callable[[str], None] = print, **options) -> dict[str, dict]:
+    """Tune both laws under ``spec``'s cost; per law: the tuned values, cost before/after, each
+    cost term re-simulated, evaluations used, parameters at a bound, and the exact-law metrics
+    before and after."""
+    specs = {"pd": dataclasses.replace(spec, law="pd", params=LAW_PARAMETERS["pd"]),
+             "fuzzy_smooth": dataclasses.replace(spec, law="fuzzy_smooth",
+                                                 params=tuple(fuzzy_params or LAW_PARAMETERS["fuzzy_smooth"]))}
+    duration = spec.duration or config.scenario.duration
+    base = config_from_dict({**config.to_dict(), "scenario": {**config.to_dict()["scenario"],
+                                                              "duration": duration}})
+    out: dict[str, dict] = {}
+    for law, law_spec in specs.items():
+        progress(f"tune --compare: the {law} law, {len(law_spec.params)} parameters")
+        result = tune(config, law_spec, method, max_iter, progress=progress, **options)
+        loop = result.pop("loop")
+        gains = np.array(result["gains"])
+        terms0 = loop.simulated_cost_terms(np.array(result["gains0"]))
+        terms = loop.simulated_cost_terms(gains)
+        out[law] = {"params": list(law_spec.params), "gains0": result["gains0"], "gains": gains.tolist(),
+                    "cost0": result["cost0"], "cost": result["cost"], "simulated_cost": sum(terms.values()),
+                    "terms0": terms0, "terms": terms, "evaluations": result["evaluations"],
+                    "at_bound": bound_flags(law_spec, gains),
+                    "before": exact_metrics(base, law),
+                    "after": exact_metrics(with_tuned(base, law_spec.params, gains), law)}
+    return out
+
+
+def comparison_table(results: dict[str, dict]) -> str:
+    """The side-by-side text table of :func:`compare`'s results."""
+    laws = list(results)
+    head = f"  {'':<34s}" + "".join(f"{law + ' before':>16s}{law + ' after':>16s}" for law in laws)
+    lines = [head]
+
+    def cell(v) -> str:
+        return f"{'never':>16s}" if v is None else f"{v:16.5g}"
+
+    for key, label in METRICS:
+        lines.append(f"  {label:<34s}" + "".join(
+            cell(results[law]["before"][key]) + cell(results[law]["after"][key]) for law in laws))
+    lines.append(f"  {'cost (tuned law, re-simulated)':<34s}" + "".join(
+        cell(sum(results[law]["terms0"].values())) + cell(results[law]["simulated_cost"]) for law in laws))
+    for term in results[laws[0]]["terms"]:
+        lines.append(f"  {'  cost term ' + term:<34s}" + "".join(
+            cell(results[law]["terms0"][term]) + cell(results[law]["terms"][term]) for law in laws))
+    lines.append(f"  {'evaluations used':<34s}" + "".join(f"{'':>16s}{results[law]['evaluations']:>16d}"
+                                                          for law in laws))
+    for law in laws:
+        for name, flag in results[law]["at_bound"].items():
+            lines.append(f"  {law}: {name} {flag}")
+        if not results[law]["at_bound"]:
+            lines.append(f"  {law}: no parameter ended at a bound")
+    return "\n".join(lines)
