@@ -30,9 +30,12 @@
 typedef enum { S_INSTANTIATED = 1, S_INIT = 2, S_EVENT = 4, S_CONT = 8, S_STEP = 16, S_TERMINATED = 32,
                S_ERROR = 64 } Mode;
 
+struct SavedState;
+
 typedef struct {
     fmi2CallbackFunctions cb;
     char name[128];
+    struct SavedState *states;  /* the FMU states this instance handed out (fmi2GetFMUstate) */
     fmi2Type type;
     int logging;
     Mode mode;
@@ -46,6 +49,24 @@ typedef struct {
     casadi_int iw[FMU_SZ_IW];
     casadi_real w[FMU_SZ_W];
 } Instance;
+
+/* an FMU state: a copy of the instance, tagged, and on its instance's list so that fmi2SetFMUstate
+   accepts only states it handed out (a foreign or short buffer is never read) */
+#define FMU_STATE_MAGIC 0x53445354u /* "SDST" */
+typedef struct SavedState {
+    unsigned magic;
+    size_t size;
+    char structure[32];
+    struct SavedState *next;
+    Instance copy;
+} SavedState;
+
+static SavedState *own_state(const Instance *c, const void *state) {
+    SavedState *s;
+    for (s = c->states; s; s = s->next)
+        if ((const void *)s == state) return s;
+    return NULL;
+}
 
 static void log_message(Instance *c, fmi2Status status, const char *fmt, ...) {
     char text[512];
@@ -136,9 +157,18 @@ static int integrate(Instance *c, double t_end) {
         double h_eff = fmin(h, FMU_H_MAX), err = 0.0, fac, qn;
         int last = 0, bad;
         if (t + h_eff >= t_end) { h_eff = t_end - t; last = 1; }
-        if (h_eff < FMU_H_MIN || ++steps > FMU_MAX_STEPS) {
+        if (h_eff < FMU_H_MIN || steps >= FMU_MAX_STEPS) {
             log_message(c, fmi2Error, "step size collapsed (%.3g s) at t = %.9g s", h_eff, t);
             return 1;
+        }
+        if (++steps > FMU_DOSTEP_MAX_STEPS) {  /* the work of one call is bounded: stop where we are */
+            c->t = t;
+            c->h = h;
+            c->fresh = 0;
+            log_message(c, fmi2Discard, "fmi2DoStep: %d steps reached t = %.9g s of the requested %.9g s; "
+                        "the step was cut there (call fmi2DoStep with shorter communication steps)",
+                        FMU_DOSTEP_MAX_STEPS, t, t_end);
+            return 2;
         }
         for (i = 0; i < FMU_N_X; ++i) yt[i] = c->x[i] + h_eff * A21 * k1[i];
         bad = evaluate(c, yt, k2, NULL);
@@ -227,7 +257,13 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
 
 void fmi2FreeInstance(fmi2Component comp) {
     Instance *c = (Instance *)comp;
-    if (c) c->cb.freeMemory(c);
+    if (!c) return;
+    while (c->states) {  /* the FMU states it handed out and the environment did not free */
+        SavedState *next = c->states->next;
+        c->cb.freeMemory(c->states);
+        c->states = next;
+    }
+    c->cb.freeMemory(c);
 }
 
 fmi2Status fmi2SetupExperiment(fmi2Component comp, fmi2Boolean toleranceDefined, fmi2Real tolerance,
@@ -235,6 +271,10 @@ fmi2Status fmi2SetupExperiment(fmi2Component comp, fmi2Boolean toleranceDefined,
     Instance *c = (Instance *)comp;
     (void)toleranceDefined; (void)tolerance; (void)stopTimeDefined; (void)stopTime;
     if (!allowed(c, "fmi2SetupExperiment", S_INSTANTIATED)) return fmi2Error;
+    if (!isfinite(startTime)) {
+        log_message(c, fmi2Error, "fmi2SetupExperiment: start time %g is not finite", startTime);
+        return fmi2Error;
+    }
     c->t = startTime;
     return fmi2OK;
 }
@@ -359,34 +399,70 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 
 /* ---------------------------------------------------------------- FMU state: copies of the instance */
 fmi2Status fmi2GetFMUstate(fmi2Component comp, fmi2FMUstate *state) {
-    Instance *c = (Instance *)comp, *copy;
+    Instance *c = (Instance *)comp;
+    SavedState *saved;
     if (!allowed(c, "fmi2GetFMUstate", READABLE | S_INSTANTIATED) || !state) return fmi2Error;
-    copy = *state ? (Instance *)*state : (Instance *)c->cb.allocateMemory(1, sizeof(Instance));
-    if (!copy) return fmi2Error;
-    memcpy(copy, c, sizeof *copy);
-    *state = copy;
+    if (*state) {  /* overwrite a state of ours; anything else is refused unread */
+        saved = own_state(c, *state);
+        if (!saved) {
+            log_message(c, fmi2Error, "fmi2GetFMUstate: the state to overwrite was not made by this instance");
+            return fmi2Error;
+        }
+    } else {
+        saved = (SavedState *)c->cb.allocateMemory(1, sizeof(SavedState));
+        if (!saved) return fmi2Error;
+        saved->next = c->states;
+        c->states = saved;
+    }
+    saved->magic = FMU_STATE_MAGIC;
+    saved->size = sizeof *saved;
+    strncpy(saved->structure, FMU_STRUCTURE_HASH, sizeof saved->structure - 1);
+    saved->structure[sizeof saved->structure - 1] = '\0';
+    memcpy(&saved->copy, c, sizeof saved->copy);
+    saved->copy.states = NULL;
+    *state = saved;
     return fmi2OK;
 }
 
 fmi2Status fmi2SetFMUstate(fmi2Component comp, fmi2FMUstate state) {
-    Instance *c = (Instance *)comp, *saved = (Instance *)state;
+    Instance *c = (Instance *)comp;
+    SavedState *saved;
     fmi2CallbackFunctions cb;
+    SavedState *states;
     char name[sizeof c->name];
-    if (!allowed(c, "fmi2SetFMUstate", READABLE | S_INSTANTIATED) || !saved) return fmi2Error;
+    if (!allowed(c, "fmi2SetFMUstate", READABLE | S_INSTANTIATED) || !state) return fmi2Error;
+    saved = own_state(c, state);
+    if (!saved || saved->magic != FMU_STATE_MAGIC || saved->size != sizeof *saved
+        || strcmp(saved->structure, FMU_STRUCTURE_HASH) != 0) {
+        log_message(c, fmi2Error, "fmi2SetFMUstate: not a state of this instance (made by fmi2GetFMUstate of "
+                    "model %s); nothing was read from it", FMU_STRUCTURE_HASH);
+        return fmi2Error;
+    }
     cb = c->cb;
+    states = c->states;
     memcpy(name, c->name, sizeof name);
-    memcpy(c, saved, sizeof *c);
-    c->cb = cb;  /* the instance keeps its own environment */
+    memcpy(c, &saved->copy, sizeof *c);
+    c->cb = cb;  /* the instance keeps its own environment and its list of states */
+    c->states = states;
     memcpy(c->name, name, sizeof name);
     return fmi2OK;
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component comp, fmi2FMUstate *state) {
     Instance *c = (Instance *)comp;
+    SavedState **link;
     if (!c || !state) return fmi2Error;
-    if (*state) c->cb.freeMemory(*state);
-    *state = NULL;
-    return fmi2OK;
+    if (!*state) return fmi2OK;
+    for (link = &c->states; *link; link = &(*link)->next)
+        if ((void *)*link == *state) {
+            SavedState *gone = *link;
+            *link = gone->next;
+            c->cb.freeMemory(gone);
+            *state = NULL;
+            return fmi2OK;
+        }
+    log_message(c, fmi2Error, "fmi2FreeFMUstate: not a state of this instance");
+    return fmi2Error;
 }
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate s, size_t *size) {
@@ -532,11 +608,11 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint, fm
                     currentCommunicationPoint, communicationStepSize, c->t);
         return fmi2Error;
     }
-    if (integrate(c, currentCommunicationPoint + communicationStepSize)) {
-        c->mode = S_ERROR;
-        return fmi2Error;
+    switch (integrate(c, currentCommunicationPoint + communicationStepSize)) {
+    case 0: return fmi2OK;
+    case 2: return fmi2Discard;  /* cut at the step budget; fmi2GetRealStatus gives the time reached */
+    default: c->mode = S_ERROR; return fmi2Error;
     }
-    return fmi2OK;
 }
 
 fmi2Status fmi2CancelStep(fmi2Component c) {

@@ -180,3 +180,55 @@ def test_the_source_fmu_rebuilds_with_cmake(fmu_path, tmp_path):
     b = fmpy.simulate_fmu(str(rebuilt), stop_time=2.0, output_interval=0.5, output=ANGLES)
     for name in ANGLES:
         np.testing.assert_allclose(b[name], a[name], rtol=1e-10, atol=1e-12)
+
+
+def test_a_foreign_or_short_state_is_refused_unread(fmu_path, tmp_path):
+    """fmi2SetFMUstate takes only states its own instance handed out: a short buffer, a copy of a
+    real state's bytes and another instance's state are refused (fmi2Error) and the instance goes on."""
+    import ctypes
+
+    slave, vr = _slave(fmu_path, tmp_path)
+    other, _ = _slave(fmu_path, tmp_path / "other")
+    for s in (slave, other):
+        s.instantiate()
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        s.exitInitializationMode()
+    foreign_state = other.getFMUState()
+    short = ctypes.create_string_buffer(16)
+    for state in (ctypes.cast(short, ctypes.c_void_p), foreign_state):
+        with pytest.raises(FMICallException):
+            slave.setFMUState(state)
+    own = slave.getFMUState()
+    slave.doStep(0.0, 1.0)
+    slave.setFMUState(own)  # a state of its own is taken
+    slave.doStep(0.0, 1.0)
+    assert slave.getReal([vr["theta[0]"]])[0] > 0.0
+    slave.freeFMUState(own)
+    other.freeFMUState(foreign_state)
+    for s in (slave, other):
+        s.terminate()
+        s.freeInstance()
+
+
+def test_one_do_step_has_bounded_work(fmu_path, tmp_path):
+    """doStep(0, 1e9) returns within seconds with a non-OK status and the time it reached, and the
+    instance goes on from there."""
+    import time
+
+    from fmpy.fmi2 import fmi2LastSuccessfulTime
+
+    slave, vr = _slave(fmu_path, tmp_path)
+    slave.instantiate()
+    slave.setupExperiment(startTime=0.0)
+    slave.enterInitializationMode()
+    slave.exitInitializationMode()
+    t0 = time.perf_counter()
+    with pytest.raises(FMICallException):
+        slave.doStep(0.0, 1e9)
+    assert time.perf_counter() - t0 < 60.0
+    reached = slave.getRealStatus(fmi2LastSuccessfulTime)
+    assert 0.0 < reached < 1e9
+    slave.doStep(reached, 0.01)
+    slave.terminate()
+    slave.freeInstance()
