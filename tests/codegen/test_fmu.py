@@ -218,7 +218,7 @@ def test_one_do_step_has_bounded_work(fmu_path, tmp_path):
 
     from fmpy.fmi2 import fmi2LastSuccessfulTime
 
-    slave, vr = _slave(fmu_path, tmp_path)
+    slave, _ = _slave(fmu_path, tmp_path)
     slave.instantiate()
     slave.setupExperiment(startTime=0.0)
     slave.enterInitializationMode()
