@@ -29,6 +29,8 @@ from solardeploy.runtime.tuning import (
     tune,
 )
 
+#: the column heads of the laws
+LABELS = {"pd": "PD", "fuzzy_smooth": "fuzzy"}
 #: the metrics of the comparison table: key, label (with unit)
 METRICS = (("peak_attitude_deg", "peak attitude error [deg]"), ("final_attitude_deg", "final error [deg]"),
            ("settling_time_s", "settling time (0.05 deg) [s]"),
@@ -88,11 +90,12 @@ def compare(config: Config, spec: TuningSpec, method: str, max_iter: int, fuzzy_
 def comparison_table(results: dict[str, dict]) -> str:
     """The side-by-side text table of :func:`compare`'s results."""
     laws = list(results)
-    head = f"  {'':<34s}" + "".join(f"{law + ' before':>16s}{law + ' after':>16s}" for law in laws)
+    head = f"  {'':<34s}" + "".join(f"{LABELS.get(law, law) + ' before':>18s}"
+                                    f"{LABELS.get(law, law) + ' after':>18s}" for law in laws)
     lines = [head]
 
     def cell(v) -> str:
-        return f"{'never':>16s}" if v is None else f"{v:16.5g}"
+        return f"{'never':>18s}" if v is None else f"{v:18.5g}"
 
     for key, label in METRICS:
         lines.append(f"  {label:<34s}" + "".join(
@@ -102,7 +105,7 @@ def comparison_table(results: dict[str, dict]) -> str:
     for term in results[laws[0]]["terms"]:
         lines.append(f"  {'  cost term ' + term:<34s}" + "".join(
             cell(results[law]["terms0"][term]) + cell(results[law]["terms"][term]) for law in laws))
-    lines.append(f"  {'evaluations used':<34s}" + "".join(f"{'':>16s}{results[law]['evaluations']:>16d}"
+    lines.append(f"  {'evaluations used':<34s}" + "".join(f"{'':>18s}{results[law]['evaluations']:>18d}"
                                                           for law in laws))
     for law in laws:
         for name, flag in results[law]["at_bound"].items():

@@ -173,4 +173,4 @@ def test_compare_tunes_both_laws_under_one_cost_and_reports_what_simulation_give
     assert tuned.control.kp == cfg.control.kp and tuned.control.kd == cfg.control.kd  # the fuzzy gains stay
     assert exact_metrics(tuned, "pd") == pd["after"]
     table = comparison_table(results)
-    assert "pd after" in table and "fuzzy_smooth after" in table and "cost term final" in table
+    assert "PD after" in table and "fuzzy after" in table and "cost term final" in table
