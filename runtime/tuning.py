@@ -73,10 +73,15 @@ class TuningSpec:
     params: tuple[str, ...] = ("control.kp[0]", "control.kp[1]", "control.kp[2]", "control.kd[0]",
                                "control.kd[1]", "control.kd[2]")
     bounds: dict[str, tuple[float, float]] = field(default_factory=dict)
+    # the default weights, chosen by measurement (README "Tuning"): of four sets tried with a default
+    # tune run on the reference array, these improve four of its five printed figures of the exact
+    # fuzzy law (peak 0.485 -> 0.456 deg, final 0.055 -> 0.029 deg, settling never -> 32 s,
+    # int |tau.omega| -3 %) at the price of int tau^2 (9.9 -> 15.2); the former (1e4, 1e-2, 10, 1e5)
+    # raised the peak (0.485 -> 0.524 deg) and tripled int tau^2
     w_error: float = 1e4  #: per rad^2 s
-    w_torque: float = 1e-2  #: per N^2 m^2 s
-    w_peak: float = 10.0  #: per rad
-    w_final: float = 1e5  #: per rad^2
+    w_torque: float = 1.0  #: per N^2 m^2 s
+    w_peak: float = 100.0  #: per rad
+    w_final: float = 1e6  #: per rad^2
     step: float = 1e-3  #: s, RK4 step of the tuning horizon
     duration: float | None = None  #: s, default: scenario.duration
     law: str = "fuzzy_smooth"  #: the control law tuned: fuzzy_smooth or pd (LAW_PARAMETERS)

@@ -23,7 +23,9 @@ def _short_config(duration: float = 2.0):
     return config_from_dict(d)
 
 
-SPEC = TuningSpec(params=PARAMS, step=2.5e-4)
+#: the cost of these tests: its weights are those the finite-difference checks were set for (central
+#: differences meet the fuzzy memberships' kinks; the adjoint itself is exact for any weights)
+SPEC = TuningSpec(params=PARAMS, step=2.5e-4, w_torque=1e-2, w_peak=10.0, w_final=1e5)
 
 
 @cache
