@@ -356,9 +356,11 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     cfg = load_config_for(args.config, args.panels, args.friction, args.set)
     ensure_model(cfg)
     params = [p.strip() for p in args.params.split(",")] if args.params else None
-    spec = load_tuning_spec(args.tuning, params)
+    spec = load_tuning_spec(args.tuning, params, args.objective)
     if args.compare:
         return _tune_compare(args, cfg, spec, params, out)
+    if spec.objective == "mechanism":
+        return _tune_mechanism(args, cfg, spec, out)
     print(f"tuning {', '.join(spec.params)} by {args.method} on {cfg.scenario.duration:g} s "
           f"(RK4 step {spec.step:g} s, smooth fuzzy law)", file=sys.stderr)
     result = tune(cfg, spec, args.method, args.max_iter, progress=lambda m: print(m, file=sys.stderr),
@@ -433,6 +435,54 @@ def _tune_compare(args: argparse.Namespace, cfg, spec, params: list[str] | None,
                          "printed above") from None
     print(f"wrote {out} (both laws' tuned gains; use: solardeploy simulate --config {out})")
     return 0
+
+
+def _tune_mechanism(args: argparse.Namespace, cfg, spec, out: Path) -> int:
+    """--objective mechanism: size the mechanism parameters; the full configuration is written."""
+    import numpy as np
+
+    from solardeploy.modeling.config import apply_sets, config_from_dict, config_toml
+    from solardeploy.runtime.tuning import bound_flags, tune
+    from solardeploy.runtime.tuning_compare import mechanism_metrics
+
+    print(f"tuning the mechanism: {', '.join(spec.params)} by {args.method} on "
+          f"{spec.duration or cfg.scenario.duration:g} s (RK4 step {spec.step:g} s, smooth fuzzy law)",
+          file=sys.stderr)
+    result = tune(cfg, spec, args.method, args.max_iter, progress=lambda m: print(m, file=sys.stderr),
+                  ftol=args.ftol)
+    loop = result.pop("loop")
+    theta = np.array(result["gains"])
+    before, after = loop.graph_terms(np.array(result["gains0"])), loop.graph_terms(theta)
+    print(f"cost {result['cost0']:.6e} -> {result['cost']:.6e} in {result['evaluations']} evaluations, "
+          f"{result['wall_s']:.1f} s")
+    print("cost terms on the tuning graph (before -> after): " + ", ".join(
+        f"{name} {before[name]:.4g} -> {after[name]:.4g}" for name in after))
+    flags = bound_flags(spec, theta)
+    for name, v0, v in zip(spec.params, result["gains0"], theta, strict=True):
+        print(f"  {name:<26s} {v0:12.6g} -> {v:12.6g}" + (f"   {flags[name]}" if name in flags else ""))
+    tuned = config_from_dict(apply_sets(cfg.to_dict(), [f"{n}={float(v)!r}" for n, v in zip(spec.params, theta,
+                                                                                       strict=True)]))
+    text = config_toml(tuned, f"sized by solardeploy tune --objective mechanism ({', '.join(spec.params)})")
+    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
+    try:
+        tmp.write_text(text)
+        tmp.replace(out)
+    except OSError as exc:
+        print(text, end="")
+        raise ValueError(f"--out = {str(out)!r}: cannot be written ({exc.strerror}); the configuration is "
+                         "printed above") from None
+    print("full simulations of the friction scenario with the fuzzy law (before -> after):")
+    m0, m1 = mechanism_metrics(cfg), mechanism_metrics(tuned)
+    for key in m0:
+        print(f"  {key:<34s} {_shown(m0[key])} -> {_shown(m1[key])}")
+    print(f"wrote {out} (the whole configuration; use: solardeploy simulate --config {out})")
+    return 0
+
+
+def _shown(value) -> str:
+    if isinstance(value, list):
+        return " ".join(_shown(v) for v in value)
+    return "-" if value is None else f"{value:.4g}"
 
 
 def _toml_dict(text: str) -> dict:
@@ -637,6 +687,10 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--ftol", type=float, default=DEFAULT_FTOL,
                    help="stop when an iteration lowers the cost by less than this, relative "
                         "(default: %(default)s)")
+    t.add_argument("--objective", choices=("control", "mechanism"),
+                   help="control (the law's gains; default) or mechanism: size any differentiable entries of "
+                        "p (--params with bounds in --tuning) for small latch loads, a quick deployment and "
+                        "the motorization margin")
     t.add_argument("--compare", action="store_true",
                    help="tune the plain PD law (its 6 gains) and the fuzzy adaptive PD (its base gains and "
                         "scales, or --params) under the same cost, bounds and budget, and compare them "

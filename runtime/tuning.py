@@ -29,7 +29,7 @@ The latch keeps its exact form (its Max guard is C1 at contact for e = 1.5).
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -43,6 +43,12 @@ from solardeploy.runtime.native.library_cache import host_library
 from solardeploy.runtime.quadratures import QUADRATURE_NAMES
 from solardeploy.runtime.scenarios import SCENARIOS, initial_state, scenario_parameters
 
+#: the radial load the mechanism terms are scaled by, N (their powers stay in range)
+LOAD_SCALE = 1000.0
+#: the p of the smooth load peak (int |F_r / LOAD_SCALE|^p dt / T)^(1/p): the latch impacts last
+#: milliseconds, so p must be large for the norm to follow the largest peak (with p = 8, as for
+#: the attitude, the norm fell while the peaks that simulate reports rose: measured)
+LOAD_NORM = 32
 #: optimisation of the compiled tuning step and adjoint
 TUNING_OPTIMISATION = "-O2"
 #: the parameters each tunable law reads (the smooth fuzzy law: base gains and scales; the plain PD
@@ -60,6 +66,41 @@ DEFAULT_BOUNDS = {"control.kp": (0.0, 1000.0), "control.kd": (0.0, 10000.0),
                   "control.error_scale": (1e-4, 1.0), "control.rate_scale": (1e-5, 0.1),
                   "control.dkp_scale": (0.0, 500.0), "control.dkd_scale": (0.0, 5000.0),
                   "control.pd_kp": (0.0, 1000.0), "control.pd_kd": (0.0, 10000.0)}
+
+
+OBJECTIVES = ("control", "mechanism")
+#: the weights of --objective mechanism (each term about 1 at the reference array): the latch loads,
+#: the deployment time and the motorization shortfall, with the attitude kick (w_peak); no control
+#: effort or final-error terms, so what is sized is the mechanism under the configured controller
+#: (measured on the reference array, 40 s from stowed, RK4 at 1e-3 s: smooth load peak 1671 N,
+#: travel integral 217 rad^2 s, shortfall 1945 N^2 m^2 s, attitude 8-norm peak 0.0085 rad)
+MECHANISM_WEIGHTS = {"w_error": 0.0, "w_torque": 0.0, "w_peak": 100.0, "w_final": 0.0, "w_load": 6e-4,
+                     "w_deploy": 5e-3, "w_margin": 5e-4}
+#: entries of p that are not tunable, by prefix, and why
+REFUSED_PARAMETERS = {
+    "hinges.axes": "structural: the hinge lines are unit vectors, not tunable entry by entry",
+    "bus.inertia": "structural: an inertia matrix must stay symmetric positive definite",
+    "yoke.inertia": "structural: an inertia matrix must stay symmetric positive definite",
+    "panel.inertia": "structural: an inertia matrix must stay symmetric positive definite",
+    "hinges.deployed_angle": "not differentiable: a switching angle (where a latch contact starts)",
+    "hinges.stowed_angle": "not differentiable: a switching angle (where the stowed stop acts)",
+    "latch.x1_offset": "not differentiable: a switching angle of the latch",
+    "latch.x2_offset": "not differentiable: a switching angle of the latch",
+    "latch.x3_offset": "not differentiable: a switching angle of the latch",
+    "latch.x4_offset": "not differentiable: a switching angle of the latch",
+    "stowed_stop.offset": "not differentiable: the switching angle of the stowed stop",
+    "friction.norm_epsilon": "a numerical regularisation of the friction law, not a design value",
+}
+
+
+def refused_parameter(name: str) -> str | None:
+    """Why the p entry ``name`` cannot be tuned (None when it can)."""
+    return REFUSED_PARAMETERS.get(name.split("[")[0])
+
+
+def mechanism_spec(**fields) -> TuningSpec:
+    """A TuningSpec of --objective mechanism: MECHANISM_WEIGHTS unless ``fields`` give others."""
+    return TuningSpec(**{"objective": "mechanism", **MECHANISM_WEIGHTS, **fields})
 
 
 class TuningError(RuntimeError):
@@ -85,39 +126,64 @@ class TuningSpec:
     step: float = 1e-3  #: s, RK4 step of the tuning horizon
     duration: float | None = None  #: s, default: scenario.duration
     law: str = "fuzzy_smooth"  #: the control law tuned: fuzzy_smooth or pd (LAW_PARAMETERS)
+    #: "control" (the law's parameters) or "mechanism" (any differentiable entry of p, and the
+    #: mechanism terms below; MECHANISM_WEIGHTS are its defaults)
+    objective: str = "control"
+    w_load: float = 0.0  #: per N, of the 8-norm peak of the hinge radial loads
+    w_deploy: float = 0.0  #: per rad^2 s, of int sum_k (deployed_k - theta_k)^2 dt (deployment time)
+    w_margin: float = 0.0  #: per N^2 m^2 s, of the motorization shortfall along the travel
 
     def check(self) -> None:
         if self.law not in LAW_PARAMETERS:
             raise ConfigError(f"tuning.law = {self.law!r}: allowed {', '.join(LAW_PARAMETERS)}")
+        if self.objective not in OBJECTIVES:
+            raise ConfigError(f"tuning.objective = {self.objective!r}: allowed {', '.join(OBJECTIVES)}")
         allowed = LAW_PARAMETERS[self.law]
-        unknown = [p for p in self.params if p not in allowed]
+        for name in self.params:
+            refused = refused_parameter(name)
+            if refused:
+                raise ConfigError(f"tuning.params = {name!r}: {refused}")
+        unknown = [p for p in self.params if p not in allowed and (self.objective == "control"
+                                                                    or p.startswith("control."))]
         if unknown:
             other = [law for law, names in LAW_PARAMETERS.items() if unknown[0] in names]
             hint = f" (a parameter of the {other[0]} law)" if other else ""
+            extra = "" if self.objective == "mechanism" else " (--objective mechanism tunes other entries of p)"
             raise ConfigError(f"tuning.params = {unknown[0]!r}{hint}: the {self.law} law reads "
-                              f"{', '.join(allowed)}")
+                              f"{', '.join(allowed)}{extra}")
         if not self.params:
             raise ConfigError("tuning.params = []: name at least one parameter")
-        for name in ("w_error", "w_torque", "w_peak", "w_final"):
+        weights = ("w_error", "w_torque", "w_peak", "w_final", "w_load", "w_deploy", "w_margin")
+        for name in weights:
             v = getattr(self, name)
-            if not (np.isfinite(v) and v > 0):
-                raise ConfigError(f"tuning.{name} = {v!r}: must be a finite number > 0")
+            if not (np.isfinite(v) and v >= 0):
+                raise ConfigError(f"tuning.{name} = {v!r}: must be a finite number >= 0")
+        if not any(getattr(self, name) > 0 for name in weights):
+            raise ConfigError("tuning: every cost weight is 0; give at least one a positive weight")
+        if self.objective == "control" and any(getattr(self, n) for n in ("w_load", "w_deploy", "w_margin")):
+            raise ConfigError("tuning.w_load, w_deploy and w_margin weigh the mechanism terms: use "
+                              "objective = \"mechanism\" (--objective mechanism)")
         if not (np.isfinite(self.step) and 0 < self.step <= 0.01):
             raise ConfigError(f"tuning.step = {self.step!r}: must be in (0, 0.01] s")
         every = [n for names in LAW_PARAMETERS.values() for n in names]
         for name, (lo, hi) in self.bounds.items():
-            if name not in every:
-                raise ConfigError(f"tuning.bounds.{name}: unknown parameter; allowed {', '.join(every)}")
+            if name not in every and name not in self.params:
+                raise ConfigError(f"tuning.bounds.{name}: not a tuned parameter (allowed: the parameters "
+                                  f"tuned, {', '.join(self.params)}, and {', '.join(every)})")
             if not (np.isfinite(lo) and np.isfinite(hi) and lo <= hi):
                 raise ConfigError(f"tuning.bounds.{name} = [{lo!r}, {hi!r}]: need finite lower <= upper")
 
     def bound(self, name: str) -> tuple[float, float]:
         if name in self.bounds:
             return self.bounds[name]
+        if name.split("[")[0] not in DEFAULT_BOUNDS:
+            raise ConfigError(f"tuning.bounds.{name} is missing: a mechanism parameter has no default "
+                              f"bounds; give them in the tuning file (bounds = {{ \"{name}\" = [lo, hi] }})")
         return DEFAULT_BOUNDS[name.split("[")[0]]
 
 
-def load_tuning_spec(path: str | None, params: list[str] | None = None) -> TuningSpec:
+def load_tuning_spec(path: str | None, params: list[str] | None = None,
+                     objective: str | None = None) -> TuningSpec:
     """[tuning] of a TOML file (keys as the TuningSpec fields; bounds a table name -> [lo, hi])."""
     data: dict = {}
     if path:
@@ -128,7 +194,8 @@ def load_tuning_spec(path: str | None, params: list[str] | None = None) -> Tunin
         data = whole.get("tuning", {})
         if not isinstance(data, dict):
             raise ConfigError(f"{path}: tuning = {shown(data)}: must be a [tuning] table")
-    allowed = {"params", "bounds", "w_error", "w_torque", "w_peak", "w_final", "step", "duration", "law"}
+    allowed = {"params", "bounds", "w_error", "w_torque", "w_peak", "w_final", "step", "duration", "law",
+               "objective", "w_load", "w_deploy", "w_margin"}
     for key in data:
         if key not in allowed:
             raise ConfigError(f"tuning.{key}: unknown key; allowed {', '.join(sorted(allowed))}")
@@ -150,10 +217,18 @@ def load_tuning_spec(path: str | None, params: list[str] | None = None) -> Tunin
                     or not all(isinstance(b, int | float) and not isinstance(b, bool) for b in v)):
                 raise ConfigError(f"tuning.bounds.{k} = {shown(v)}: must be [lower, upper], two numbers")
         kwargs["bounds"] = {k: (float(v[0]), float(v[1])) for k, v in table.items()}
-    for key in ("w_error", "w_torque", "w_peak", "w_final", "step", "duration"):
+    for key in ("w_error", "w_torque", "w_peak", "w_final", "step", "duration", "w_load", "w_deploy",
+                "w_margin"):
         v = kwargs.get(key)
         if v is not None and (isinstance(v, bool) or not isinstance(v, int | float)):
             raise ConfigError(f"tuning.{key} = {shown(v)}: must be a number")
+    if objective is not None:
+        kwargs["objective"] = objective
+    if kwargs.get("objective") == "mechanism":
+        kwargs = {**MECHANISM_WEIGHTS, **kwargs}
+        if "params" not in kwargs:
+            raise ConfigError("--objective mechanism: name the mechanism parameters to size (--params or "
+                              "tuning.params), e.g. springs.k_drive,ccl.cable_stiffness, with their bounds")
     spec = TuningSpec(**kwargs)
     spec.check()
     return spec
@@ -170,7 +245,14 @@ class ClosedLoop:
         sc = SCENARIOS[LAW_SCENARIO[spec.law]]
         self.p0 = scenario_parameters(config, self.model, sc)
         self.x0 = initial_state(config, self.model)
-        self.index = [self.model.parameter_position(n) for n in spec.params]
+        try:
+            self.index = [self.model.parameter_position(n) for n in spec.params]
+        except KeyError as exc:
+            raise ConfigError(f"tuning.params: {exc.args[0]}") from None
+        for n in spec.params:
+            spec.bound(n)  # a mechanism parameter without bounds is named before any work
+        self.mechanism = spec.objective == "mechanism"
+        self.n_quad = 6 if self.mechanism else 3
         self.duration = spec.duration or config.scenario.duration
         self.n_steps = round(self.duration / spec.step)
         if abs(self.n_steps * spec.step - self.duration) > 1e-9 * self.duration:
@@ -180,7 +262,7 @@ class ClosedLoop:
             step = self._compiled(step)
         n_gains = len(spec.params)
         gains = ca.MX.sym("gains", n_gains)
-        self.y0 = np.concatenate([self.x0, np.zeros(3)])
+        self.y0 = np.concatenate([self.x0, np.zeros(self.n_quad)])
         self._horizon = step.mapaccum("horizon", self.n_steps)
         final = self._horizon(self.y0, gains)[:, -1]
         cost = self._cost(final)
@@ -212,19 +294,24 @@ class ClosedLoop:
         quat, omega = m.state_slice("quat"), m.state_slice("omega")
         law = m.control_modes[self.spec.law]["function"]
         fd, ctrl, att = (m.function(k) for k in ("forward_dynamics", law, "attitude_error"))
-        y = ca.SX.sym("y", m.n_x + 3)
+        y = ca.SX.sym("y", m.n_x + self.n_quad)
         gains = ca.SX.sym("gains", len(self.index))
         p = ca.SX(ca.DM(self.p0))
         for k, i in enumerate(self.index):
             p[i] = gains[k]
         quat_ref = ca.DM(self.x0[quat])
+        mechanism = self._mechanism_rates(p) if self.mechanism else None
 
         def rate(z: ca.SX) -> ca.SX:
             x = z[:m.n_x]
             e = att(x[quat], quat_ref)
             tau = ctrl(e, x[omega], p)
             e2 = ca.sumsqr(e)
-            return ca.vertcat(fd(x, tau, p)[0], e2, ca.sumsqr(tau), (e2 * e2) * (e2 * e2))
+            x_dot, wrench, tau_friction = fd(x, tau, p)[:3]
+            rates = [x_dot, e2, ca.sumsqr(tau), (e2 * e2) * (e2 * e2)]
+            if mechanism is not None:
+                rates.append(mechanism(x, wrench, tau_friction))
+            return ca.vertcat(*rates)
         h = self.spec.step
         k1 = rate(y)
         k2 = rate(y + h / 2 * k1)
@@ -236,6 +323,43 @@ class ClosedLoop:
         y_next = ca.vertcat(y_next[:quat.start], q / ca.norm_2(q), y_next[quat.stop:])
         return ca.Function("step", [y, gains], [y_next], ["y", "gains"], ["y_next"])
 
+    def _mechanism_rates(self, p: ca.SX) -> Callable[[ca.SX, ca.SX, ca.SX], ca.SX]:
+        """The integrands of the mechanism terms (docs/model.md "Tuning the mechanism"): the 8th
+        power of each hinge's radial load over LOAD_SCALE (its smooth peak), the squared travel
+        still to go (a smooth stand-in for the deployment time), and the squared motorization
+        shortfall softplus(required * resistance - drive) while the hinge travels (a smooth gate
+        closes it at the latch release angle); summed over the hinges."""
+        m, margins = self.model, self.config.margins
+        theta = m.state_slice("theta")
+        torques = m.function("hinge_torques")
+        value = {n: p[m.parameter_position(n)] for n in m.parameter_names}
+        n_h = m.n_hinges
+        axes = [ca.vertcat(*(value[f"hinges.axes[{k},{i}]"] for i in range(3))) for k in range(n_h)]
+        deployed = [value[f"hinges.deployed_angle[{k}]"] for k in range(n_h)]
+        release = [d + value["latch.x1_offset"] for d in deployed]
+
+        def soft_positive(x: ca.SX, width: float) -> ca.SX:
+            return ca.fmax(x, 0.0) + width * ca.log1p(ca.exp(-ca.fabs(x) / width))
+
+        def rates(x: ca.SX, wrench: ca.SX, tau_friction: ca.SX) -> ca.SX:
+            drive, cable_loop, latch = torques(x, p)
+            load = travel = shortfall = 0.0
+            for k in range(n_h):
+                force = wrench[0:3, k]
+                radial = force - ca.dot(force, axes[k]) * axes[k]
+                f_r = ca.sqrt(ca.sumsqr(radial) + 1.0) / LOAD_SCALE  # N, smooth at 0
+                load += f_r ** LOAD_NORM
+                travel += (deployed[k] - x[theta][k]) ** 2
+                resist = (margins.friction_factor * ca.sqrt(tau_friction[k] ** 2 + 1e-8)
+                          + margins.spring_factor * soft_positive(-cable_loop[k], 1e-3)
+                          + margins.spring_factor * soft_positive(-latch[k], 1e-3)
+                          + margins.harness_factor * margins.harness_torque)
+                gate = 0.5 * (1.0 - ca.tanh((x[theta][k] - release[k]) / 0.01))
+                short = soft_positive(margins.required_ratio * resist - drive[k], 1e-3)
+                shortfall += gate * short * short
+            return ca.vertcat(load, travel, shortfall)
+        return rates
+
     def _compiled(self, step: ca.Function) -> ca.Function:
         gen = ca.CodeGenerator("tuning_step.c")
         gen.add(step)
@@ -244,13 +368,40 @@ class ClosedLoop:
                            optimisation=TUNING_OPTIMISATION)
         return ca.external("step", str(lib))
 
-    def _cost(self, final: ca.MX) -> ca.MX:
+    def _terms(self, final: ca.MX) -> dict[str, ca.MX]:
+        """Each weighted term of the cost from the final augmented state."""
         s, n_x = self.spec, self.model.n_x
         int_e2, int_tau2, int_e8 = final[n_x], final[n_x + 1], final[n_x + 2]
         quat = self.model.state_slice("quat")
         e_final = self.model.function("attitude_error")(final[quat], ca.DM(self.x0[quat]))
         peak = (int_e8 / self.duration + 1e-300) ** (1.0 / 8.0)
-        return s.w_error * int_e2 + s.w_torque * int_tau2 + s.w_peak * peak + s.w_final * ca.sumsqr(e_final)
+        terms = {"error": s.w_error * int_e2, "torque": s.w_torque * int_tau2, "peak": s.w_peak * peak,
+                 "final": s.w_final * ca.sumsqr(e_final)}
+        if self.mechanism:
+            load_peak = LOAD_SCALE * (final[n_x + 3] / self.duration + 1e-300) ** (1.0 / LOAD_NORM)  # N
+            terms |= {"load": s.w_load * load_peak, "deploy": s.w_deploy * final[n_x + 4],
+                      "margin": s.w_margin * final[n_x + 5]}
+        return terms
+
+    def _cost(self, final: ca.MX) -> ca.MX:
+        return sum(self._terms(final).values())
+
+    def graph_terms(self, gains: np.ndarray) -> dict[str, float]:
+        """Each weighted cost term on the tuning graph (the fixed-step path the optimiser sees);
+        with the mechanism objective, also the unweighted smooth load peak [N]."""
+        if not hasattr(self, "_terms_function"):
+            g = ca.MX.sym("g", len(self.index))
+            final = self._horizon(self.y0, g)[:, -1]
+            terms = self._terms(final)
+            outputs = list(terms.values())
+            names = list(terms)
+            if self.mechanism:
+                outputs.append(LOAD_SCALE * (final[self.model.n_x + 3] / self.duration + 1e-300)
+                               ** (1.0 / LOAD_NORM))
+                names.append("smooth_load_peak_N")
+            self._terms_function = (names, ca.Function("terms", [g], outputs))
+        names, fn = self._terms_function
+        return {n: float(v) for n, v in zip(names, fn(gains), strict=True)}
 
     def gains0(self) -> np.ndarray:
         return self.p0[self.index].copy()

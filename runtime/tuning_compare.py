@@ -59,6 +59,21 @@ def exact_metrics(config: Config, law: str) -> dict[str, float | None]:
             "control_square_integral_N2m2s": d["control_square_integral_N2m2s"]}
 
 
+def mechanism_metrics(config: Config) -> dict[str, object]:
+    """What a mechanism sizing is judged by, from a full simulation of the friction scenario with the
+    fuzzy law (simulate's default path): peak radial load per hinge, deployment time, minimum
+    motorization ratio per hinge, peak attitude error."""
+    sc = SCENARIOS["friction_fuzzy"]
+    model = find_model(config)
+    tr = run_scenario(config, sc, IntegratorOptions())
+    p = scenario_parameters(config, model, sc)
+    d = summary(model, p, tr, derived_series(model, p, tr), config.margins)
+    return {"peak radial load per hinge [N]": d["peak_radial_load_N"],
+            "deployment time [s]": d["deployment_time_s"],
+            "min motorization ratio per hinge": d["min_motorization_ratio"],
+            "peak attitude error [deg]": max(d["peak_attitude_deg"])}
+
+
 def compare(config: Config, spec: TuningSpec, method: str, max_iter: int, fuzzy_params: Sequence[str] | None,
             progress: Callable[[str], None] = print, **options) -> dict[str, dict]:
     """Tune both laws under ``spec``'s cost; per law: the tuned values, cost before/after, each

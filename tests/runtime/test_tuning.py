@@ -73,8 +73,10 @@ def test_bad_tuning_input_is_named(tmp_path):
         TuningSpec(bounds={"control.kp[0]": (5.0, 1.0)}).check()
     with pytest.raises(ConfigError, match=r"tuning\.w_torque = -1"):
         TuningSpec(w_torque=-1.0).check()
-    with pytest.raises(ConfigError, match=r"tuning\.w_peak = 0\.0: must be a finite number > 0"):
-        TuningSpec(w_peak=0.0).check()
+    with pytest.raises(ConfigError, match=r"tuning\.w_peak = nan: must be a finite number >= 0"):
+        TuningSpec(w_peak=float("nan")).check()
+    with pytest.raises(ConfigError, match="every cost weight is 0"):
+        TuningSpec(w_error=0.0, w_torque=0.0, w_peak=0.0, w_final=0.0).check()
     f = tmp_path / "t.toml"
     f.write_text("[tuning]\nweights = 3\n")
     with pytest.raises(ConfigError, match=r"tuning\.weights: unknown key"):
@@ -176,3 +178,87 @@ def test_compare_tunes_both_laws_under_one_cost_and_reports_what_simulation_give
     assert exact_metrics(tuned, "pd") == pd["after"]
     table = comparison_table(results)
     assert "PD after" in table and "fuzzy after" in table and "cost term final" in table
+
+
+MECHANISM = ("springs.k_drive", "ccl.cable_stiffness")
+MECHANISM_BOUNDS = {"springs.k_drive": (0.1, 1.0), "ccl.cable_stiffness": (1000.0, 20000.0)}
+
+
+@cache
+def _mechanism_loop() -> ClosedLoop:
+    from solardeploy.runtime.tuning import mechanism_spec
+
+    return ClosedLoop(_short_config(), mechanism_spec(params=MECHANISM, step=2.5e-4, bounds=MECHANISM_BOUNDS))
+
+
+@pytest.mark.parametrize("point", [(0.3, 4500.0), (0.45, 3000.0), (0.2, 8000.0)])
+def test_the_mechanism_gradient_matches_central_differences(point):
+    """The adjoint through the whole closed loop for mechanism parameters (drive spring and cable
+    loop stiffness) against central differences of the same discrete cost, at three points; and
+    one cost+gradient costs at most 4 cost evaluations."""
+    loop = _mechanism_loop()
+    theta = np.array(point)
+    cost, grad = loop.evaluate(theta)
+    terms = loop.graph_terms(theta)
+    assert cost == pytest.approx(sum(v for k, v in terms.items() if k != "smooth_load_peak_N"), rel=1e-12)
+    assert terms["load"] > 0 and terms["margin"] > 0 and terms["deploy"] > 0
+    scale = np.max(np.abs(grad))
+    for i in range(len(theta)):
+        d = 1e-6 * abs(theta[i])
+
+        def at(step: float, i: int = i) -> float:
+            shifted = theta.copy()
+            shifted[i] += step
+            return float(loop.cost(shifted))
+        # fourth-order central differences: the plain ones' truncation error (1.5e-5 here at d =
+        # 1e-6) and round-off (4e-5 at d = 1e-7, over 8000 steps) both exceed the tolerance
+        fd = (8 * (at(d) - at(-d)) - (at(2 * d) - at(-2 * d))) / (12 * d)
+        # relative to the component, or to the largest one when this one is tiny
+        assert abs(grad[i] - fd) <= 1e-5 * max(abs(fd), 1e-3 * scale), (MECHANISM[i], point, grad[i], fd)
+    import time
+
+    t0 = time.perf_counter()
+    loop.cost(theta)
+    t_cost = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    loop.evaluate(theta)
+    assert (time.perf_counter() - t0) / t_cost <= 4.0
+
+
+def test_structural_and_switching_entries_are_refused_by_name():
+    from solardeploy.runtime.tuning import mechanism_spec
+
+    for name, words in (("hinges.axes[1,2]", "structural"), ("latch.x1_offset", "not differentiable"),
+                        ("panel.inertia[0,0]", "symmetric positive definite")):
+        with pytest.raises(ConfigError, match=words):
+            mechanism_spec(params=(name,), bounds={name: (0.0, 1.0)}).check()
+    with pytest.raises(ConfigError, match=r"tuning\.bounds\.springs\.k_drive is missing"):
+        ClosedLoop(_short_config(), mechanism_spec(params=("springs.k_drive",)))
+    with pytest.raises(ConfigError, match="--objective mechanism tunes other entries"):
+        TuningSpec(params=("springs.k_drive",)).check()
+
+
+def test_a_mechanism_tune_lowers_the_load_peak_confirmed_by_simulate():
+    """Sizing the drive spring and the cable loops on the shortened scenario lowers the smooth load
+    peak of the tuning graph, and a full simulation of the result lowers the largest peak radial
+    load without lowering any hinge's minimum motorization ratio below the lesser of the required
+    ratio and what it was."""
+    from solardeploy.modeling.config import apply_sets
+    from solardeploy.runtime.tuning import mechanism_spec
+    from solardeploy.runtime.tuning_compare import mechanism_metrics
+
+    cfg = _short_config()
+    spec = mechanism_spec(params=MECHANISM, step=2.5e-4, bounds=MECHANISM_BOUNDS, w_margin=5e-2)
+    result = tune(cfg, spec, "lbfgs", max_iter=4, progress=lambda m: None)
+    loop = result["loop"]
+    before, after = loop.graph_terms(np.array(result["gains0"])), loop.graph_terms(np.array(result["gains"]))
+    assert after["smooth_load_peak_N"] < before["smooth_load_peak_N"]
+    sized = config_from_dict(apply_sets(cfg.to_dict(), [f"{n}={float(v)!r}" for n, v in
+                                                        zip(MECHANISM, result["gains"], strict=True)]))
+    m0, m1 = mechanism_metrics(cfg), mechanism_metrics(sized)
+    key = "peak radial load per hinge [N]"
+    assert max(m1[key]) < max(m0[key])
+    required = cfg.margins.required_ratio
+    ratios = "min motorization ratio per hinge"
+    for r0, r1 in zip(m0[ratios], m1[ratios], strict=True):
+        assert r1 >= min(required, r0) * (1 - 1e-9)
