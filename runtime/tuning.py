@@ -590,6 +590,15 @@ def gradient_cost_ratio(config: Config, repeats: int = 3, counts: tuple[int, ...
         t_grad = min(_timed(loop.evaluate, gains) for _ in range(repeats))
         out[f"tuning_cost_s_{len(params)}p"] = t_cost
         out[f"tuning_gradient_over_cost_{len(params)}p"] = t_grad / t_cost
+    # the mechanism objective: drive spring and cable loop stiffness, its extra quadratures included
+    loop = ClosedLoop(config, mechanism_spec(params=("springs.k_drive", "ccl.cable_stiffness"),
+                                             bounds={"springs.k_drive": (0.1, 1.0),
+                                                     "ccl.cable_stiffness": (1000.0, 20000.0)}))
+    gains = loop.gains0()
+    t_cost = min(_timed(loop.cost, gains) for _ in range(repeats))
+    t_grad = min(_timed(loop.evaluate, gains) for _ in range(repeats))
+    out["tuning_cost_s_mechanism_2p"] = t_cost
+    out["tuning_gradient_over_cost_mechanism_2p"] = t_grad / t_cost
     return out
 
 

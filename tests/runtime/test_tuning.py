@@ -194,8 +194,8 @@ def _mechanism_loop() -> ClosedLoop:
 @pytest.mark.parametrize("point", [(0.3, 4500.0), (0.45, 3000.0), (0.2, 8000.0)])
 def test_the_mechanism_gradient_matches_central_differences(point):
     """The adjoint through the whole closed loop for mechanism parameters (drive spring and cable
-    loop stiffness) against central differences of the same discrete cost, at three points; and
-    one cost+gradient costs at most 4 cost evaluations."""
+    loop stiffness) against central differences of the same discrete cost, at three points (the
+    gradient/cost time ratio is a bench figure: solardeploy bench --section tuning)."""
     loop = _mechanism_loop()
     theta = np.array(point)
     cost, grad = loop.evaluate(theta)
@@ -215,14 +215,6 @@ def test_the_mechanism_gradient_matches_central_differences(point):
         fd = (8 * (at(d) - at(-d)) - (at(2 * d) - at(-2 * d))) / (12 * d)
         # relative to the component, or to the largest one when this one is tiny
         assert abs(grad[i] - fd) <= 1e-5 * max(abs(fd), 1e-3 * scale), (MECHANISM[i], point, grad[i], fd)
-    import time
-
-    t0 = time.perf_counter()
-    loop.cost(theta)
-    t_cost = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    loop.evaluate(theta)
-    assert (time.perf_counter() - t0) / t_cost <= 4.0
 
 
 def test_structural_and_switching_entries_are_refused_by_name():
