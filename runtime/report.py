@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from solardeploy.modeling.hinge_names import joined_bodies
 from solardeploy.runtime.integrate import Trajectory
 from solardeploy.runtime.metrics import SETTLING_BAND_DEG, Series
 from solardeploy.runtime.model_store import GeneratedModel
@@ -89,7 +90,9 @@ def summary_table(summaries: Mapping[str, dict], titles: Mapping[str, str]) -> s
     """A plain-text table, one column block per scenario."""
     rows = summary_rows()
     width = max(len(r[0]) for r in rows) + 2
-    lines = []
+    n_h = max((int(d.get("hinges", 0)) for d in summaries.values()), default=0)
+    lines = ["hinges, numbered from 0 as in theta[k] (per-hinge rows list them in this order): "
+             + ", ".join(f"{k} {joined_bodies(k)}" for k in range(n_h))] if n_h else []
     for name, d in summaries.items():
         lines.append(f"== {titles.get(name, name)} [{name}]")
         lines += [f"  {label:<{width}}{fn(d)}" for label, fn in rows]
