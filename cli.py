@@ -349,7 +349,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     from solardeploy.runtime.metrics import derived_series, summary
     from solardeploy.runtime.run_folder import check_output_file
     from solardeploy.runtime.scenarios import run_scenario, scenario, scenario_parameters
-    from solardeploy.runtime.tuning import bound_flags, controller_toml, load_tuning_spec, tune
+    from solardeploy.runtime.tuning import controller_toml, load_tuning_spec, tune
 
     out = Path(args.out)
     check_output_file(out)  # before the work: a tuning is never lost to an unwritable --out
@@ -372,19 +372,8 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     sim_cost = sum(terms.values())
     print(f"cost {result['cost0']:.6e} -> {result['cost']:.6e} in {result['evaluations']} evaluations, "
           f"{result['wall_s']:.1f} s; re-simulated (DOPRI5, simulate's path): {sim_cost:.6e}")
-    print("cost terms, re-simulated (before -> after): " + ", ".join(
-        f"{name} {terms0[name]:.4g} -> {terms[name]:.4g}" for name in terms))
-    flags = bound_flags(spec, theta)
-    for name, v0, v in zip(spec.params, result["gains0"], theta, strict=True):
-        print(f"  {name:<22s} {v0:12.6g} -> {v:12.6g}" + (f"   {flags[name]}" if name in flags else ""))
-    try:
-        tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
-        tmp.write_text(text)
-        tmp.replace(out)
-    except OSError as exc:
-        print(text, end="")
-        raise ValueError(f"--out = {str(out)!r}: cannot be written ({exc.strerror}); the tuned values are "
-                         "printed above") from None
+    _print_tuned(spec, result["gains0"], theta, terms0, terms, "re-simulated")
+    _write_tuned(out, text)
     data = cfg.to_dict()
     data["control"].update(_toml_dict(text)["control"])
     tuned = config_from_dict(data)
@@ -425,14 +414,7 @@ def _tune_compare(args: argparse.Namespace, cfg, spec, params: list[str] | None,
     names = [n for r in results.values() for n in r["params"]]
     values = np.concatenate([np.array(r["gains"]) for r in results.values()])
     text = controller_toml(cfg, names, values)
-    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
-    try:
-        tmp.write_text(text)
-        tmp.replace(out)
-    except OSError as exc:
-        print(text, end="")
-        raise ValueError(f"--out = {str(out)!r}: cannot be written ({exc.strerror}); the tuned values are "
-                         "printed above") from None
+    _write_tuned(out, text)
     print(f"wrote {out} (both laws' tuned gains; use: solardeploy simulate --config {out})")
     return 0
 
@@ -442,7 +424,7 @@ def _tune_mechanism(args: argparse.Namespace, cfg, spec, out: Path) -> int:
     import numpy as np
 
     from solardeploy.modeling.config import apply_sets, config_from_dict, config_toml
-    from solardeploy.runtime.tuning import bound_flags, tune
+    from solardeploy.runtime.tuning import tune
     from solardeploy.runtime.tuning_compare import mechanism_metrics
 
     print(f"tuning the mechanism: {', '.join(spec.params)} by {args.method} on "
@@ -455,22 +437,11 @@ def _tune_mechanism(args: argparse.Namespace, cfg, spec, out: Path) -> int:
     before, after = loop.graph_terms(np.array(result["gains0"])), loop.graph_terms(theta)
     print(f"cost {result['cost0']:.6e} -> {result['cost']:.6e} in {result['evaluations']} evaluations, "
           f"{result['wall_s']:.1f} s")
-    print("cost terms on the tuning graph (before -> after): " + ", ".join(
-        f"{name} {before[name]:.4g} -> {after[name]:.4g}" for name in after))
-    flags = bound_flags(spec, theta)
-    for name, v0, v in zip(spec.params, result["gains0"], theta, strict=True):
-        print(f"  {name:<26s} {v0:12.6g} -> {v:12.6g}" + (f"   {flags[name]}" if name in flags else ""))
+    _print_tuned(spec, result["gains0"], theta, before, after, "on the tuning graph")
     tuned = config_from_dict(apply_sets(cfg.to_dict(), [f"{n}={float(v)!r}" for n, v in zip(spec.params, theta,
                                                                                        strict=True)]))
     text = config_toml(tuned, f"sized by solardeploy tune --objective mechanism ({', '.join(spec.params)})")
-    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
-    try:
-        tmp.write_text(text)
-        tmp.replace(out)
-    except OSError as exc:
-        print(text, end="")
-        raise ValueError(f"--out = {str(out)!r}: cannot be written ({exc.strerror}); the configuration is "
-                         "printed above") from None
+    _write_tuned(out, text)
     print("full simulations of the friction scenario with the fuzzy law (before -> after):")
     m0, m1 = mechanism_metrics(cfg), mechanism_metrics(tuned)
     for key in m0:
@@ -483,6 +454,29 @@ def _shown(value) -> str:
     if isinstance(value, list):
         return " ".join(_shown(v) for v in value)
     return "-" if value is None else f"{value:.4g}"
+
+
+def _print_tuned(spec, gains0, gains, terms0: dict, terms: dict, where: str) -> None:
+    """The cost terms before and after, and each tuned value with its bound flag."""
+    from solardeploy.runtime.tuning import bound_flags
+
+    print(f"cost terms, {where} (before -> after): " + ", ".join(
+        f"{name} {terms0[name]:.4g} -> {terms[name]:.4g}" for name in terms))
+    flags = bound_flags(spec, gains)
+    for name, v0, v in zip(spec.params, gains0, gains, strict=True):
+        print(f"  {name:<26s} {v0:12.6g} -> {v:12.6g}" + (f"   {flags[name]}" if name in flags else ""))
+
+
+def _write_tuned(out: Path, text: str) -> None:
+    """The tuned TOML written atomically; when it cannot be, printed, then the error (exit 2)."""
+    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
+    try:
+        tmp.write_text(text)
+        tmp.replace(out)
+    except OSError as exc:
+        print(text, end="")
+        raise ValueError(f"--out = {str(out)!r}: cannot be written ({exc.strerror}); the tuned values are "
+                         "printed above") from None
 
 
 def _toml_dict(text: str) -> dict:
