@@ -70,8 +70,10 @@ def _num(value: object, digits: int = 5) -> str:
 
 
 def _table(head: Sequence[str], rows: Iterable[Sequence[str]], cls: str = "") -> str:
-    opening = f'<table class="{cls}"><tr>' if cls else "<table><tr>"
-    out = [opening + "".join(f"<th>{_e(h)}</th>" for h in head) + "</tr>"]
+    opening = f'<table class="{cls}">' if cls else "<table>"
+    if any(head):  # a key-value table has no head row
+        opening += "<tr>" + "".join(f"<th>{_e(h)}</th>" for h in head) + "</tr>"
+    out = [opening]
     out += ["<tr>" + "".join(rows_cell for rows_cell in row) + "</tr>" for row in rows]
     return "\n".join(out) + "</table>"
 
