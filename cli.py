@@ -251,7 +251,6 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
         RECORDS,
         REJECTED,
         check_feasible,
-        check_folder,
         check_options,
         run_sweep,
     )
@@ -280,7 +279,6 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
     check_support(cfg, dispersions, nominal_values(spec))
     run = claim(out, "montecarlo")
     try:
-        check_folder(out, spec, args.runs, args.resume)
         print(f"montecarlo: {args.runs} runs of {args.scenario} ({model.name}), {len(dispersions)} dispersed "
               f"entries, seed {args.seed}, scheduler {args.scheduler}", file=sys.stderr)
         records = run_sweep(spec, args.runs, out, args.scheduler, args.workers, args.batch_size, args.resume,

@@ -213,10 +213,10 @@ def write_tree(files: dict[str, bytes], out_dir: Path, repair: bool = False) -> 
             "manifest.json written by `solardeploy generate`); choose an empty or new folder")
     out_dir.mkdir(parents=True, exist_ok=True)
     marker.write_text(f"solardeploy generate, pid {os.getpid()}\n")
-    kept = []
+    kept, listed = [], _listed(files)
     for rel, digest in sorted(written_files(out_dir).items()):
         path = out_dir / rel
-        if rel in _listed(files) or not path.is_file():
+        if rel in listed or not path.is_file():
             continue
         if digest is not None and _sha256_of(path) == digest:
             path.unlink()

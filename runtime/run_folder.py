@@ -1,7 +1,8 @@
 """An output folder whose state a reader can trust: owned by one command, complete, partial or
 interrupted, and never a place where a user's file is lost.
 
-A folder belongs to the command that made it: :func:`begin_run` writes ``run.json`` first with
+A folder belongs to the command that made it: :func:`claim` takes it and :meth:`RunFolder.start`
+writes ``run.json`` first with
 ``"status": "running"`` and the command's name, so a second command (``simulate`` into a
 ``montecarlo`` folder, or the reverse) is refused with :class:`RunFolderBusyError` (the CLI's
 exit 2) even while the first run is still going or after it was killed. A rerun of the same
@@ -241,17 +242,6 @@ def claim(folder: Path, command: str) -> RunFolder:
         if owner is not None and owner != command:
             raise RunFolderBusyError(f"--out = {str(folder)!r}: holds the output of `solardeploy {owner}`; "
                                      "choose another folder")
-    except BaseException:
-        run.release()
-        raise
-    return run
-
-
-def begin_run(folder: Path, command: str, keep: Sequence[str] = ()) -> RunFolder:
-    """:func:`claim` the folder and :meth:`RunFolder.start` the run."""
-    run = claim(folder, command)
-    try:
-        run.start(keep)
     except BaseException:
         run.release()
         raise

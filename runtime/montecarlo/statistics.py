@@ -97,11 +97,6 @@ class SweepColumns:
         self.incomplete = self.status.get(INCOMPLETE, 0)
 
 
-def outcome_columns(records: Iterable[Mapping[str, Any]], n_hinges: int) -> dict[str, np.ndarray]:
-    """Every outcome as a column over the runs that produced outcomes (NaN where undefined)."""
-    return SweepColumns(records, (), n_hinges).columns
-
-
 def describe(values: np.ndarray) -> dict[str, float | int | None]:
     finite = values[np.isfinite(values)]
     if finite.size == 0:

@@ -170,6 +170,7 @@ def scan_records(folder: Path, digest: str, runs: int, limit: int) -> SweepRecor
     if not path.exists():
         return SweepRecords(path, offsets)
     first_line: dict[int, int] = {}
+    first_offset: dict[int, int] = {}  # byte offset of each run's first record line
     complete: dict[int, bool] = {}
     keep_lines: dict[int, int] = {}  # line number -> run of the kept line
     rejected: list[tuple[int, str]] = []
@@ -185,17 +186,19 @@ def scan_records(folder: Path, digest: str, runs: int, limit: int) -> SweepRecor
             run, done = record["run"], record["status"] != INCOMPLETE
             if run not in first_line:
                 first_line[run], complete[run], keep_lines[number] = number, done, run
+                first_offset[run] = here
             elif not done:
                 dropped += 1  # a budget stop after a record of the run: nothing to add
                 continue
             elif not complete[run]:  # a finished record replaces a budget stop
                 del keep_lines[first_line[run]]
                 first_line[run], complete[run], keep_lines[number] = number, True, run
+                first_offset[run] = here
                 dropped += 1
             else:
                 dropped += 1
                 first = first_line[run]
-                if _content_key(_line_at(path, first)) != _content_key(line):
+                if _content_key(_line_from(path, first_offset[run])) != _content_key(line):
                     raise ConfigError(f"{path}: run {run} is recorded twice with different outcomes (lines "
                                       f"{first} and {number}); the records cannot be trusted: move the file "
                                       "away or start the sweep in another folder")
@@ -222,12 +225,10 @@ def scan_records(folder: Path, digest: str, runs: int, limit: int) -> SweepRecor
     return SweepRecords(path, offsets)
 
 
-def _line_at(path: Path, number: int) -> bytes:
+def _line_from(path: Path, offset: int) -> bytes:
     with path.open("rb") as fh:
-        for n, line in enumerate(fh, start=1):
-            if n == number:
-                return line
-    raise LookupError(number)
+        fh.seek(offset)
+        return fh.readline()
 
 
 def _rewrite(path: Path, rejected_path: Path, keep: Mapping[int, int], rejected: set[int]) -> None:

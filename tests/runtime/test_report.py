@@ -222,3 +222,18 @@ def test_the_hinge_that_did_not_stay_latched_is_named_with_its_time(tmp_path):
     (failure,) = summary["latch_failures"]
     assert failure["hinge"] == 1 and failure["theta_deg"] < failure["limit_deg"]
     assert 0.0 < failure["t_s"] <= 40.0
+
+
+def test_a_sweep_report_holds_its_statistics_and_rebuilds_the_same(tmp_path):
+    proc = solardeploy_cli("montecarlo", "--scheduler", "serial", "--runs", "6", "--seed", "4", "--out", "mc",
+                           cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    stats = json.loads((tmp_path / "mc" / "statistics.json").read_text())
+    text = (tmp_path / "mc" / "report.html").read_text()
+    lo, hi = stats["all_latched"]["clopper_pearson"]
+    assert f"Clopper-Pearson CI [{lo:.4f}, {hi:.4f}]" in text
+    assert f"<td>runs</td><td>{stats['runs']}</td>" in text
+    assert text.count("data:image/png;base64,") == 3  # the sweep's figures, embedded
+    before = (tmp_path / "mc" / "report.html").read_bytes()
+    assert solardeploy_cli("report", "mc", cwd=tmp_path).returncode == 0
+    assert (tmp_path / "mc" / "report.html").read_bytes() == before
