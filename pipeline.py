@@ -73,8 +73,9 @@ def generation_estimate(panels: int) -> str:
 
 def compile_and_check(rendered: Sequence[RenderedModel], tree: Path, progress: Progress | None = None,
                       tolerance: float = 1e-12) -> dict[str, dict[str, float]]:
-    """Compile each model's C of ``tree`` (-Wall -Wextra -Werror), load it back and compare every
-    function with the CasADi evaluation; RuntimeError beyond ``tolerance`` (relative)."""
+    """Compile each model's library C of ``tree`` (its functions and the simulation core, C99,
+    -Wall -Wextra -Werror), load it back and compare every function with the CasADi evaluation;
+    RuntimeError beyond ``tolerance`` (relative)."""
     from solardeploy.codegen.generate import compiled_mismatch
 
     results = {}
@@ -82,12 +83,13 @@ def compile_and_check(rendered: Sequence[RenderedModel], tree: Path, progress: P
         libs = {r.name: Path(tmp) / f"lib{r.name}.so" for r in rendered}
         t0 = time.perf_counter()
         with ThreadPoolExecutor(max_workers=max(1, min(len(rendered), os.cpu_count() or 1))) as pool:
-            jobs = [pool.submit(compile_shared, [tree / r.name / f"{r.name}.c"], libs[r.name],
-                                optimisation="-O0") for r in rendered]
+            jobs = [pool.submit(compile_shared, [tree / rel for rel in r.entry["c_sources"]], libs[r.name],
+                                optimisation="-O0", extra_flags=["-std=c99"]) for r in rendered]
             for job in jobs:
                 job.result()
         if progress:
-            progress(f"compile C of {len(rendered)} model(s) (-O0, -Wall -Wextra -Werror)",
+            progress(f"compile the C of {len(rendered)} model(s) with the simulation core (-O0, C99, "
+                     "-Wall -Wextra -Werror)",
                      time.perf_counter() - t0)
         for r in rendered:
             t0 = time.perf_counter()

@@ -22,6 +22,7 @@ import tempfile
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from importlib import resources
 from pathlib import Path
 
 import casadi as ca
@@ -31,12 +32,22 @@ from solardeploy.codegen.c_emission import emit_c
 from solardeploy.codegen.functions import build_functions
 from solardeploy.codegen.layout import StateLayout
 from solardeploy.codegen.library_files import (
+    CORE_TEMPLATES,
+    EXAMPLES,
     c_readme,
     cmakelists,
     identity_declarations,
     identity_source,
+    library_sources,
     makefile,
     parameters_header,
+)
+from solardeploy.codegen.sim_tables import (
+    core_functions,
+    manifest_entry,
+    public_header,
+    tables_header,
+    tables_source,
 )
 from solardeploy.codegen.manifest import model_entry, solardeploy_version
 from solardeploy.modeling.config import FRICTION_LAWS, Config, load_config_for
@@ -80,6 +91,17 @@ def with_name(function: ca.Function, name: str) -> ca.Function:
     return ca.Function(name, inputs, function.call(inputs), function.name_in(), function.name_out())
 
 
+def core_template(file: str) -> bytes:
+    """One of the simulation core's files (the same in every tree)."""
+    return resources.files("solardeploy.codegen").joinpath("sim_core", file).read_bytes()
+
+
+def example_source(file: str, name: str) -> bytes:
+    """A generated example: the template with the model's name."""
+    text = resources.files("solardeploy.codegen").joinpath("sim_core", "examples", file).read_text()
+    return text.replace("@MODEL@", name).replace("@UPPER@", name.upper()).encode()
+
+
 def render_model(config: Config, progress: Progress | None = None) -> RenderedModel:
     """Derive (cached), translate and render every file of one model, in memory."""
     name = config.model_name
@@ -90,6 +112,10 @@ def render_model(config: Config, progress: Progress | None = None) -> RenderedMo
     c_functions = {fname: with_name(f, f"{name}_{fname}") for fname, f in functions.items()}
     c_text, h_text = _timed(progress, f"{name}: emit C", lambda: emit_c(c_functions, name))
     entry = model_entry(name, model, config, functions)
+    entry["c_sources"] = [f"{name}/{f}" for f in library_sources(name)]
+    entry["simulation"] = manifest_entry(entry)
+    sizes = {fn: {f"sz_{s}": int(getattr(functions[fn], f"sz_{s}")()) for s in ("arg", "res", "iw", "w")}
+             for fn in core_functions(entry)}
     c_text += identity_source(name, entry["identity"])
     h_text += identity_declarations(name)
     layout = StateLayout(model.n_hinges, model.n_z)
@@ -101,7 +127,12 @@ def render_model(config: Config, progress: Progress | None = None) -> RenderedMo
                  name, entry, list(config.scenario.initial_angles), list(stowed)).encode(),
              f"{name}/Makefile": makefile(name).encode(),
              f"{name}/CMakeLists.txt": cmakelists(name, solardeploy_version()).encode(),
-             f"{name}/README.md": c_readme(name, entry).encode()}
+             f"{name}/README.md": c_readme(name, entry).encode(),
+             f"{name}/{name}_sim.h": public_header(name, entry).encode(),
+             f"{name}/sim_tables.h": tables_header(name, entry, sizes).encode(),
+             f"{name}/sim_tables.c": tables_source(name, entry).encode()}
+    files.update({f"{name}/{f}": core_template(f) for f in CORE_TEMPLATES})
+    files.update({f"{name}/examples/{f}": example_source(f, name) for f in EXAMPLES})
 
     def serialise() -> None:
         with tempfile.TemporaryDirectory() as tmp:
@@ -118,7 +149,7 @@ def render_tree(configs: Sequence[Config], progress: Progress | None = None
     """All files of a generated tree; the first configuration's model is the manifest's default."""
     rendered = [render_model(c, progress) for c in configs]
     manifest = {
-        "format": 1,
+        "format": 2,
         "generator": "solardeploy generate",
         "casadi_version": ca.__version__,
         "default": rendered[0].name,

@@ -1,7 +1,7 @@
 """Integrating a deployment: x0, p and options in, a :class:`Trajectory` out (the C loop does the work).
 
 The methods (``IntegratorOptions.method``, chosen by measurement, ``solardeploy bench``), all with
-error control in C (``native/csrc/simulate.c``):
+error control in C (the simulation core of every generated tree, ``sim_api.c``):
 
 - ``dopri5``: Dormand-Prince 5(4). Outside the latch impacts and the latched, stick-dominated
   phase it is the cheapest; in them its step is held at the explicit stability limit (real
@@ -16,6 +16,7 @@ error control in C (``native/csrc/simulate.c``):
 from __future__ import annotations
 
 import ctypes
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -26,12 +27,10 @@ from solardeploy.modeling.hinge_names import hinge_list
 from solardeploy.runtime.integrator_options import METHODS, IntegratorOptions
 from solardeploy.runtime.model_store import GeneratedModel
 from solardeploy.runtime.native.simulation_library import (
-    SdOptions,
-    SdSummary,
+    SimulationLibrary,
     double_pointer,
     simulation_library,
 )
-from solardeploy.runtime.quadratures import N_QUADRATURES
 
 #: the largest sample arrays one run may allocate [bytes]
 MAX_OUTPUT_BYTES = 4 * 2**30
@@ -57,26 +56,49 @@ class IntegrationCancelledError(IntegrationError):
 class RunMonitor:
     """A live view of one C integration, shared with the integrator while it runs (thread-safe to
     read): ``t`` is the time of the last accepted step [s]; :meth:`cancel` stops the run at its
-    next step (within microseconds), which then raises :class:`IntegrationCancelledError` with
-    the given reason."""
+    next step (within microseconds, through ``<model>_sim_cancel``), which then raises
+    :class:`IntegrationCancelledError` with the given reason."""
 
     def __init__(self) -> None:
-        self._flag = ctypes.c_int(0)
-        self._t = ctypes.c_double(0.0)
+        self._lock = threading.Lock()
+        self._handle: tuple[SimulationLibrary, ctypes.c_void_p] | None = None
+        self._cancelled = False
+        self._t = 0.0
         self.reason = ""
 
     @property
     def t(self) -> float:
-        return self._t.value
+        with self._lock:
+            if self._handle is not None:
+                library, handle = self._handle
+                self._t = max(self._t, float(library.symbol("progress")(handle)))
+            return self._t
 
     @property
     def cancelled(self) -> bool:
-        return bool(self._flag.value)
+        return self._cancelled
 
     def cancel(self, reason: str) -> None:
-        if not self._flag.value:
-            self.reason = reason
-            self._flag.value = 1
+        with self._lock:
+            if self._cancelled:
+                return
+            self.reason, self._cancelled = reason, True
+            if self._handle is not None:
+                library, handle = self._handle
+                library.symbol("cancel")(handle)
+
+    def _attach(self, library: SimulationLibrary, handle: ctypes.c_void_p) -> None:
+        with self._lock:
+            self._handle = (library, handle)
+            if self._cancelled:
+                library.symbol("cancel")(handle)
+
+    def _detach(self) -> None:
+        with self._lock:
+            if self._handle is not None:
+                library, handle = self._handle
+                self._t = max(self._t, float(library.symbol("progress")(handle)))
+            self._handle = None
 
 
 def _latch_diagnosis(model: GeneratedModel, state: np.ndarray, latch_time: np.ndarray,
@@ -99,7 +121,7 @@ class Trajectory:
 
     t: np.ndarray
     x: np.ndarray
-    quadratures: np.ndarray  #: columns as runtime.quadratures.QUADRATURES (names and units there)
+    quadratures: np.ndarray  #: columns as the model's quadrature_names (manifest: simulation.quadratures)
     tau_c: np.ndarray  #: N m, bus axes
     tau_friction: np.ndarray  #: N m per hinge
     tau_latch: np.ndarray  #: N m per hinge
@@ -140,7 +162,6 @@ def simulate(model: GeneratedModel, p: np.ndarray, x0: np.ndarray, duration: flo
                          f">= {MIN_DURATION:g}")
     if not (np.isfinite(sample_time) and sample_time >= 0):
         raise ValueError(f"control.sample_time = {sample_time!r}: must be >= 0")
-    lib = simulation_library(model)
     n_x, n_h = model.n_x, model.n_hinges
     n_p = len(model.parameter_names)
     p = np.ascontiguousarray(p, dtype=float)
@@ -157,16 +178,13 @@ def simulate(model: GeneratedModel, p: np.ndarray, x0: np.ndarray, duration: flo
         raise ValueError(f"initial state {bad_x[0][0]} = {bad_x[0][1]!r}: every state must be finite "
                          f"({len(bad_x)} are not)")
 
-    def value(name: str) -> float:
-        return float(p[model.parameter_position(name)])
-
-    deployed = np.array([value(f"hinges.deployed_angle[{k}]") for k in range(n_h)])
-    latch_on = np.ascontiguousarray(deployed + value("latch.x2_offset"))
-    latch_off = np.ascontiguousarray(deployed + value("latch.x1_offset"))
-    axes = np.ascontiguousarray([[value(f"hinges.axes[{k},{i}]") for i in range(3)] for k in range(n_h)])
-    quat_ref = np.ascontiguousarray(x0[model.state_slice("quat")])
+    library = simulation_library(model)
+    tables = model.simulation
+    n_out_core = tables["n_outputs"]
+    latch_on = np.array([p[model.parameter_position(f"hinges.deployed_angle[{k}]")] for k in range(n_h)]) + \
+        p[model.parameter_position("latch.x2_offset")]
     n_samples = duration / options.output_step + 2
-    sample_bytes = 8 * (1 + n_x + N_QUADRATURES + 3 + 11 * n_h)
+    sample_bytes = 8 * (1 + n_x + n_out_core)
     if n_samples * sample_bytes > MAX_OUTPUT_BYTES:
         raise ValueError(
             f"scenario.duration = {duration!r} s at an output step of {options.output_step!r} s needs "
@@ -178,46 +196,60 @@ def simulate(model: GeneratedModel, p: np.ndarray, x0: np.ndarray, duration: flo
         t_out = np.append(t_out, duration)
         n_out += 1
     x_out = np.zeros((n_out, n_x))
-    quad = np.zeros((n_out, N_QUADRATURES))
-    tau_c = np.zeros((n_out, 3))
-    tau_f = np.zeros((n_out, n_h))
-    tau_l = np.zeros((n_out, n_h))
-    wrench = np.zeros((n_out, n_h, 6))
-    held = np.zeros((n_out, 3, n_h))
-    summary = SdSummary()
-    fail_x = np.zeros(n_x + N_QUADRATURES)
+    out = np.zeros((n_out, n_out_core))
+    opts = library.options_type()
+    library.symbol("options_default")(ctypes.byref(opts))
+    opts.rtol, opts.atol, opts.h_init, opts.h_max, opts.h_min = (options.rtol, options.atol, options.h_init,
+                                                                  options.h_max, options.h_min)
+    opts.t_stop, opts.sample_time, opts.max_steps = duration, sample_time, options.max_steps
+    opts.control_mode = model.control_modes[control]["number"]
+    opts.method = tables["methods"][options.method]
+    handle = ctypes.c_void_p()
     msg = ctypes.create_string_buffer(512)
-    opts = SdOptions(duration, options.rtol, options.atol, options.h_init, options.h_max, options.h_min,
-                     sample_time, options.max_steps, model.control_modes[control]["number"], n_x, n_h)
-    opts.method = METHODS[options.method]
-    if monitor is not None:
-        opts.cancel = ctypes.pointer(monitor._flag)
-        opts.progress_t = ctypes.pointer(monitor._t)
-
     ptr = double_pointer
     t0 = time.perf_counter()
-    status = lib.sd_simulate(ctypes.byref(opts), ptr(x0), ptr(p), ptr(quat_ref), ptr(axes), ptr(latch_on),
-                             ptr(latch_off), n_out, ptr(t_out), ptr(x_out), ptr(quad), ptr(tau_c),
-                             ptr(tau_f), ptr(tau_l), ptr(wrench), ptr(held), ctypes.byref(summary), ptr(fail_x),
-                             msg, len(msg))
+    status = library.symbol("create")(ptr(p), ptr(x0), ctypes.byref(opts), ctypes.byref(handle), msg, len(msg))
+    if status != 0:
+        raise IntegrationError(f"{library.status_name(status)}: {msg.value.decode()}", 0.0, x0, model.state_names)
+    summary = library.summary_type()
+    state = np.zeros(n_x)
+    t_fail = ctypes.c_double()
+    try:
+        if monitor is not None:
+            monitor._attach(library, handle)
+        status = library.symbol("run")(handle, n_out, ptr(t_out), ptr(x_out), ptr(out))
+        if monitor is not None:
+            monitor._detach()
+        library.symbol("get_summary")(handle, ctypes.byref(summary))
+        reason = library.symbol("message")(handle).decode()
+        library.symbol("state")(handle, ctypes.byref(t_fail), ptr(state))
+    finally:
+        if monitor is not None:
+            monitor._detach()
+        library.symbol("free")(handle)
     wall = time.perf_counter() - t0
     if status != 0:
         latch_time = np.array(summary.latch_time[:n_h])
-        diagnosis = _latch_diagnosis(model, fail_x[:n_x], latch_time, latch_on, summary.fail_t)
-        if status == 3:
-            raise IntegrationCancelledError(monitor.reason if monitor else "cancelled", summary.fail_t,
-                                            fail_x[:n_x], model.state_names, diagnosis)
-        raise IntegrationError(msg.value.decode(), summary.fail_t, fail_x[:n_x], model.state_names,
-                               diagnosis)
+        diagnosis = _latch_diagnosis(model, state, latch_time, latch_on, t_fail.value)
+        if status == tables["status"]["cancelled"]:
+            raise IntegrationCancelledError(monitor.reason if monitor else "cancelled", t_fail.value,
+                                            state, model.state_names, diagnosis)
+        raise IntegrationError(reason, t_fail.value, state, model.state_names, diagnosis)
     if not np.all(np.isfinite(x_out)):
         raise IntegrationError("non-finite sample in the output", float("nan"), x_out[-1],
                                model.state_names)
     latch_time = np.array(summary.latch_time[:n_h])
     latch_time[latch_time < 0] = np.nan
+
+    def block(slot: str) -> np.ndarray:
+        return out[:, model.output_slice(slot)]
+
     return Trajectory(
-        t=t_out, x=x_out, quadratures=quad, tau_c=tau_c, tau_friction=tau_f, tau_latch=tau_l,
-        wrench=wrench.transpose(0, 2, 1), radial_load_held=held[:, 0], axial_load_held=held[:, 1],
-        bending_moment_held=held[:, 2], latch_time=latch_time,
+        t=t_out, x=x_out, quadratures=block("quadratures"), tau_c=block("tau_c"),
+        tau_friction=block("tau_friction"), tau_latch=block("tau_latch"),
+        wrench=block("wrench").reshape(n_out, n_h, 6).transpose(0, 2, 1),
+        radial_load_held=block("radial_load_peak"), axial_load_held=block("axial_load_peak"),
+        bending_moment_held=block("bending_moment_peak"), latch_time=latch_time,
         latch_min_margin=np.array(summary.min_margin[:n_h]), peak_error=np.array(summary.peak_error[:]),
         peak_radial=np.array(summary.peak_radial[:n_h]), peak_axial=np.array(summary.peak_axial[:n_h]),
         peak_bending=np.array(summary.peak_bending[:n_h]),

@@ -12,7 +12,6 @@ from solardeploy.runtime.integrate import Trajectory
 from solardeploy.runtime.margins import HingeMargin, hinge_margins, margin_summary
 from solardeploy.runtime.model_store import GeneratedModel
 from solardeploy.runtime.native.simulation_library import sample_series
-from solardeploy.runtime.quadratures import QUADRATURE_NAMES
 
 
 @dataclass
@@ -133,7 +132,7 @@ def summary(model: GeneratedModel, p: np.ndarray, tr: Trajectory, series: Series
     latched = np.isfinite(tr.latch_time)
     stays = bool(np.all(latched) and np.all(tr.latch_min_margin >= 0.0))
     failures = latch_failures(model, p, tr)
-    q = dict(zip(QUADRATURE_NAMES, tr.quadratures[-1].tolist(), strict=True))
+    q = dict(zip(model.quadrature_names, tr.quadratures[-1].tolist(), strict=True))
     r = model.state_slice("r")
     drift = np.linalg.norm(tr.x[:, r] - tr.x[0, r], axis=1)
     return {

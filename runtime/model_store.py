@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cache, cached_property
 from importlib import resources
 from pathlib import Path
@@ -34,6 +34,8 @@ from solardeploy.modeling.config import Config, parameter_value
 
 #: the committed tree installed with the package
 COMMITTED_TREE = Path(str(resources.files("solardeploy.generated")))
+#: the manifest format this runtime reads (2: with the simulation core's tables and C files)
+MANIFEST_FORMAT = 2
 
 
 class ModelNotGeneratedError(LookupError):
@@ -64,6 +66,7 @@ class GeneratedModel:
     name: str
     folder: Path
     entry: dict
+    tree_files: dict = field(default_factory=dict)  #: the tree manifest's files: path -> SHA-256
 
     @property
     def n_hinges(self) -> int:
@@ -111,6 +114,23 @@ class GeneratedModel:
     def c_source(self) -> Path:
         return self.folder / f"{self.name}.c"
 
+    @property
+    def simulation(self) -> dict:
+        """The simulation core's tables (codegen/sim_tables.py, via the manifest)."""
+        return self.entry["simulation"]
+
+    @property
+    def quadrature_names(self) -> list[str]:
+        """The quadratures the simulation core accumulates, in column order."""
+        return [q["name"] for q in self.simulation["quadratures"]]
+
+    def output_slice(self, slot: str) -> slice:
+        """The block ``slot`` of the core's outputs (e, tau_c, tau_friction, ..., wrench)."""
+        for o in self.simulation["outputs"]:
+            if o["name"] == slot:
+                return slice(o["offset"], o["offset"] + o["size"])
+        raise KeyError(f"output {slot!r}: allowed {', '.join(o['name'] for o in self.simulation['outputs'])}")
+
 
 @cache
 def _load_function(path: Path) -> ca.Function:
@@ -124,9 +144,12 @@ def _verified_files(tree: Path, name: str, manifest: dict) -> None:
     files = manifest.get("files")
     if not isinstance(files, dict):
         raise ModelFilesError(tree, "manifest.json records no file hashes (an older solardeploy wrote it)")
+    if manifest.get("format") != MANIFEST_FORMAT or "simulation" not in manifest["models"][name]:
+        raise ModelFilesError(tree, f"manifest.json has format {manifest.get('format')!r}, this solardeploy "
+                                    f"reads format {MANIFEST_FORMAT} (with the simulation core)")
     listed = {rel: digest for rel, digest in files.items() if rel.startswith(f"{name}/") and
-              rel.endswith(".casadi")}
-    if not listed:
+              rel.endswith((".casadi", ".c", ".h"))}
+    if not any(rel.endswith(".casadi") for rel in listed):
         raise ModelFilesError(tree, f"manifest.json lists no CasADi files of {name}")
     for rel, digest in sorted(listed.items()):
         try:
@@ -157,7 +180,7 @@ def read_tree(tree: Path, name: str) -> GeneratedModel | None:
     _verified_files(tree, name, manifest)  # every lookup: a few ms, and nothing stale is trusted
     key = (tree, name, text)
     if key not in _FOUND:
-        _FOUND[key] = GeneratedModel(name, tree / name, entry)
+        _FOUND[key] = GeneratedModel(name, tree / name, entry, dict(manifest["files"]))
     return _FOUND[key]
 
 

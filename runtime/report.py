@@ -12,7 +12,6 @@ from solardeploy.modeling.hinge_names import joined_bodies
 from solardeploy.runtime.integrate import Trajectory
 from solardeploy.runtime.metrics import SETTLING_BAND_DEG, Series
 from solardeploy.runtime.model_store import GeneratedModel
-from solardeploy.runtime.quadratures import QUADRATURES
 
 
 def trajectory_columns(model: GeneratedModel, tr: Trajectory, s: Series) -> tuple[list[str], np.ndarray]:
@@ -37,7 +36,7 @@ def trajectory_columns(model: GeneratedModel, tr: Trajectory, s: Series) -> tupl
     heads += [f"linear_momentum[{i}] [kg*m/s]" for i in range(3)]
     heads += [f"angular_momentum[{i}] [kg*m^2/s]" for i in range(3)]
     cols += [s.linear_momentum, s.angular_momentum]
-    heads += [f"{q.name} [{q.unit}]" for q in QUADRATURES]
+    heads += [f"{q['name']} [{q['unit']}]" for q in model.simulation["quadratures"]]
     cols += [tr.quadratures]
     return heads, np.hstack(cols)
 

@@ -40,7 +40,6 @@ from solardeploy.runtime.integrate import IntegratorOptions, simulate
 from solardeploy.runtime.model_store import GeneratedModel, find_model
 from solardeploy.runtime.native.c_source import comparison_min_max
 from solardeploy.runtime.native.library_cache import host_library
-from solardeploy.runtime.quadratures import QUADRATURE_NAMES
 from solardeploy.runtime.scenarios import SCENARIOS, initial_state, scenario_parameters
 
 #: the radial load the mechanism terms are scaled by, N (their powers stay in range)
@@ -419,7 +418,7 @@ class ClosedLoop:
         p[self.index] = gains
         tr = simulate(self.model, p, self.x0, self.duration, self.spec.law, 0.0,
                       IntegratorOptions(rtol=rtol, atol=rtol * 1e-2))
-        q = dict(zip(QUADRATURE_NAMES, tr.quadratures[-1], strict=True))
+        q = dict(zip(self.model.quadrature_names, tr.quadratures[-1], strict=True))
         quat = self.model.state_slice("quat")
         e_final = np.asarray(self.model.function("attitude_error")(tr.x[-1, quat], self.x0[quat])).ravel()
         s = self.spec

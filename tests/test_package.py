@@ -137,7 +137,8 @@ def test_wheel_holds_one_top_level_package_with_every_subpackage(tmp_path):
     in_wheel = {".".join(Path(n).parent.parts) for n in names if n.endswith("/__init__.py")}
     assert _source_packages(checkout) <= in_wheel
     # and the files the runtime reads at run time
-    for data in ("solardeploy/runtime/native/csrc/simulate.c", "solardeploy/modeling/default_config.toml",
+    for data in ("solardeploy/codegen/sim_core/sim_api.c", "solardeploy/codegen/sim_core/examples/deploy.c",
+                 "solardeploy/generated/array3_stribeck/sim_api.c", "solardeploy/modeling/default_config.toml",
                  "solardeploy/generated/manifest.json", "solardeploy/tests/data/reference.toml"):
         assert data in names
     assert "solardeploy/setup.py" not in names

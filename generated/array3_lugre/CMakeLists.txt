@@ -5,11 +5,11 @@ include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
 option(ARRAY3_LUGRE_WERROR "compile with -Wall -Wextra -Werror (GCC, Clang)" OFF)
 
-add_library(array3_lugre array3_lugre.c)
+add_library(array3_lugre array3_lugre.c sim_tables.c sim_steppers.c sim_observers.c sim_api.c)
 add_library(solardeploy::array3_lugre ALIAS array3_lugre)
 set_target_properties(array3_lugre PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF
                       POSITION_INDEPENDENT_CODE ON VERSION ${PROJECT_VERSION}
-                      PUBLIC_HEADER "array3_lugre.h;array3_lugre_parameters.h")
+                      PUBLIC_HEADER "array3_lugre.h;array3_lugre_parameters.h;array3_lugre_sim.h")
 target_include_directories(array3_lugre PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>
                            $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES AND CMAKE_C_COMPILER_ID MATCHES "GNU|Clang")
@@ -20,6 +20,14 @@ if(ARRAY3_LUGRE_WERROR AND CMAKE_C_COMPILER_ID MATCHES "GNU|Clang")
 endif()
 if(UNIX)
   target_link_libraries(array3_lugre PUBLIC m)  # libm, by name: the installed package stays relocatable
+endif()
+option(ARRAY3_LUGRE_EXAMPLES "build the examples (examples/deploy.c, examples/realtime.c)" OFF)
+if(ARRAY3_LUGRE_EXAMPLES)
+  foreach(example deploy realtime)
+    add_executable(array3_lugre_${example} examples/${example}.c)
+    target_link_libraries(array3_lugre_${example} PRIVATE array3_lugre)
+    set_target_properties(array3_lugre_${example} PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON)
+  endforeach()
 endif()
 
 install(TARGETS array3_lugre EXPORT array3_lugreTargets

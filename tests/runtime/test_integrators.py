@@ -24,12 +24,12 @@ PEAK_ATTITUDE_BOUND = 1e-4  # deg
 
 
 def _c_tableau() -> dict[str, np.ndarray]:
-    """RG, RA, RGAM, RB, RBH as written in the installed simulate.c."""
-    text = resources.files("solardeploy.runtime.native").joinpath("csrc", "simulate.c").read_text()
+    """RG, RA, RGAM, RB, RBH as written in the installed simulation core (sim_steppers.c)."""
+    text = resources.files("solardeploy.codegen").joinpath("sim_core", "sim_steppers.c").read_text()
     out = {}
     for name in ("RG", "RA", "RGAM", "RB", "RBH"):
         match = re.search(rf"static const double {name}(?:\[\d+\])*\s*=\s*([^;]*);", text)
-        assert match, f"{name} not found in simulate.c"
+        assert match, f"{name} not found in sim_steppers.c"
         out[name] = np.array([float(v) for v in re.findall(r"[-+]?\d+\.\d*(?:[eE][-+]?\d+)?", match.group(1))])
     out["RA"] = out["RA"].reshape(4, 3)
     out["RGAM"] = out["RGAM"].reshape(4, 3)
@@ -37,7 +37,7 @@ def _c_tableau() -> dict[str, np.ndarray]:
 
 
 def _rosw_step(tab, f, y, h, w):
-    """One step of the tableau (as simulate.c forms it) with the matrix w: (solution, embedded)."""
+    """One step of the tableau (as sim_steppers.c forms it) with the matrix w: (solution, embedded)."""
     e = np.eye(y.size) - h * tab["RG"][0] * w
     k = []
     for s in range(4):

@@ -162,8 +162,8 @@ def test_controllers_respect_torque_limit():
 @pytest.mark.parametrize("control, function", [("pd", "pd_controller"), ("fuzzy", "controller")])
 def test_zero_order_hold_holds_the_torque_computed_at_each_sample(control, function):
     """sample_time = output_step = 0.02 s: the output at t_k = k T shows the torque held over
-    [t_k-1, t_k), which must be the controller evaluated (independently, in CasADi) at the state
-    sampled at t_k-1; and it must change only at sample instants."""
+    [t_k, t_k+1) (a right-continuous zero-order hold), which must be the controller evaluated
+    (independently, in CasADi) at the state sampled at t_k; and it must change only at sample instants."""
     cfg = load_config()
     model = ensure_model(cfg)
     p = scenario_parameters(cfg, model, SCENARIOS["friction_fuzzy"])
@@ -175,12 +175,11 @@ def test_zero_order_hold_holds_the_torque_computed_at_each_sample(control, funct
     e = np.asarray(model.function("attitude_error").map(len(tr.t))(tr.x[:, 3:7].T, x0[3:7][:, None])).T
     tau = np.asarray(model.function(function).map(len(tr.t))(e.T, tr.x[:, 10 + n:13 + n].T, p[:, None])).T
     assert np.max(np.abs(tau)) > 0.1  # the deployment disturbs the bus: the check is not vacuous
-    assert np.max(np.abs(tr.tau_c[1:] - tau[:-1])) < 1e-12
-    assert np.max(np.abs(tr.tau_c[0] - tau[0])) < 1e-12
+    assert np.max(np.abs(tr.tau_c - tau)) < 1e-12
     # between samples: the same held value at finer outputs
     fine = simulate(model, p, x0, 2.0, control, sample, IntegratorOptions(rtol=1e-9, atol=1e-11,
                                                                            output_step=0.005))
-    held = fine.tau_c[1:].reshape(-1, 4, 3)  # outputs (k T, k T + 5 ms, ..., (k+1) T]
+    held = fine.tau_c[:-1].reshape(-1, 4, 3)  # outputs [k T, k T + 5 ms, ..., (k+1) T)
     assert np.max(np.abs(held - held[:, :1])) == 0.0
 
 

@@ -1,0 +1,72 @@
+/*
+ * @MODEL@: the fixed-step (real-time) mode of the simulation core (generated example).
+ *
+ *   @MODEL@_realtime [duration_s=40] [step_s=0.001] [control=none|pd|fuzzy|fuzzy_smooth]
+ *
+ * From the stowed state with the default parameters, one @MODEL@_sim_step_fixed per step (RK4:
+ * bounded work, no allocation after create); reports the mean and worst-case wall time per step
+ * against the step (the real-time budget), the first latch times and the peak radial loads.
+ * Build: cmake -D@UPPER@_EXAMPLES=ON, or `make examples`.
+ */
+#define _POSIX_C_SOURCE 199309L
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "@MODEL@_parameters.h"
+#include "@MODEL@_sim.h"
+
+static double now(void) {
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+int main(int argc, char **argv) {
+    const char *modes[] = {"none", "pd", "fuzzy", "fuzzy_smooth"};
+    const int numbers[] = {@UPPER@_SIM_CONTROL_NONE, @UPPER@_SIM_CONTROL_PD, @UPPER@_SIM_CONTROL_FUZZY,
+                           @UPPER@_SIM_CONTROL_FUZZY_SMOOTH};
+    double duration = argc > 1 ? atof(argv[1]) : 40.0, dt = argc > 2 ? atof(argv[2]) : 1e-3;
+    const char *control = argc > 3 ? argv[3] : "none";
+    double worst = 0.0, total = 0.0, t_worst = 0.0;
+    long n, i;
+    int k;
+    @MODEL@_sim_options options;
+    @MODEL@_sim_summary s;
+    @MODEL@_sim *sim;
+    char msg[256];
+    if (!(dt > 0.0) || !(duration > 0.0)) { fprintf(stderr, "duration and step must be > 0\n"); return 2; }
+    @MODEL@_sim_options_default(&options);
+    options.control_mode = -1;
+    for (k = 0; k < 4; ++k) if (strcmp(control, modes[k]) == 0) options.control_mode = numbers[k];
+    if (@MODEL@_sim_create(@MODEL@_p_default, @MODEL@_x_stowed, &options, &sim, msg, sizeof msg)
+        != @UPPER@_SIM_OK) {
+        fprintf(stderr, "create: %s\n", msg);
+        return 2;
+    }
+    n = (long)(duration / dt + 0.5);
+    for (i = 0; i < n; ++i) {
+        double t0 = now(), wall;
+        int status = @MODEL@_sim_step_fixed(sim, dt);
+        wall = now() - t0;
+        if (status != @UPPER@_SIM_OK) {
+            fprintf(stderr, "step %ld: %s\n", i, @MODEL@_sim_message(sim));
+            @MODEL@_sim_free(sim);
+            return 1;
+        }
+        total += wall;
+        if (wall > worst) { worst = wall; t_worst = (double)(i + 1) * dt; }
+    }
+    @MODEL@_sim_get_summary(sim, &s);
+    printf("steps %ld of %.6g s: mean %.3f us, worst %.3f us (at t = %.3f s) = %.4f of the step "
+           "(%.0fx faster than real time at the worst step)\n", n, dt, 1e6 * total / (double)n, 1e6 * worst,
+           t_worst, worst / dt, dt / worst);
+    printf("latch_time");
+    for (k = 0; k < @UPPER@_SIM_N_HINGES; ++k) printf(" %.9g", s.latch_time[k]);
+    printf("\npeak_radial");
+    for (k = 0; k < @UPPER@_SIM_N_HINGES; ++k) printf(" %.6g", s.peak_radial[k]);
+    printf("\n");
+    @MODEL@_sim_free(sim);
+    return 0;
+}

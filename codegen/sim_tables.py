@@ -1,0 +1,431 @@
+"""The tables of the simulation core: defined here once, emitted to C (``<model>_sim.h``,
+``<model>_sim_tables.h``, ``<model>_sim_tables.c``) and to the manifest (``models.<name>.simulation``),
+from which the runtime builds its ctypes structures and reads its output columns.
+
+Nothing here imports SymPy: these are plain tables and their renderers.
+
+- :data:`QUADRATURES`: the integrals the core accumulates beside the state (its extra states).
+- :data:`METHODS`: the integration methods by number.
+- :data:`STATUS`: the return codes of every core call.
+- :data:`FIXED_STEP_TABLEAU`: the explicit Runge-Kutta method of the fixed-step (real-time) mode;
+  the tuning graph (runtime/tuning.py) is built from the same table, so what is tuned is what the
+  fixed-step mode simulates.
+- :func:`output_slots`: the named outputs at the current time (``<model>_sim_outputs``).
+- :data:`OPTION_FIELDS`, :func:`summary_fields`: the C structs ``<model>_sim_options`` and
+  ``<model>_sim_summary``, field by field.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Mapping
+from dataclasses import dataclass
+from fractions import Fraction
+from typing import Any
+
+#: bumped whenever the core's C API or the layout of its structs changes
+CORE_VERSION = 1
+
+
+@dataclass(frozen=True)
+class Quadrature:
+    name: str
+    unit: str
+    doc: str
+
+
+#: column order of the core's quadratures (Trajectory.quadratures)
+QUADRATURES: tuple[Quadrature, ...] = (
+    Quadrature("friction_work", "J", "integral of sum_k tau_friction_k theta_dot_k"),
+    Quadrature("latch_work", "J", "integral of sum_k tau_latch_k theta_dot_k"),
+    Quadrature("control_work", "J", "integral of tau_c . omega"),
+    Quadrature("control_abs_integral", "N*m*s", "integral of |tau_c|_1"),
+    Quadrature("control_square_integral", "N^2*m^2*s", "integral of |tau_c|^2"),
+    Quadrature("control_abs_power_integral", "J", "integral of |tau_c . omega|"),
+    Quadrature("error_square_integral", "rad^2*s", "integral of |e|^2 (attitude error)"),
+    Quadrature("error_eighth_power_integral", "rad^8*s", "integral of |e|^8"),
+)
+
+#: integration methods of the adaptive mode: name -> (number, doc)
+METHODS: dict[str, tuple[int, str]] = {
+    "dopri5": (0, "Dormand-Prince 5(4), explicit, dense output of order 4"),
+    "ros34pw2": (1, "Rosenbrock-W ROS34PW2 (Rang, Angermann 2005), L-stable, order 3"),
+    "auto": (2, "DOPRI5 while not stiff, ROS34PW2 while stiff (Hairer's stiffness test)"),
+}
+
+#: return codes of the core's calls: name -> (number, doc)
+STATUS: dict[str, tuple[int, str]] = {
+    "ok": (0, "done"),
+    "failed": (1, "the integration failed (message, time and state kept; the handle only reports now)"),
+    "bad_argument": (2, "an argument was refused (message says which); nothing changed"),
+    "cancelled": (3, "stopped by <model>_sim_cancel (time and state kept; the handle only reports now)"),
+    "budget": (4, "the call's step budget (options.max_steps_per_call) was reached: the time is where "
+                  "it stopped, and a further call goes on from there"),
+    "bad_handle": (5, "not a handle of this model and core version (or already freed)"),
+    "no_memory": (6, "out of memory (create only)"),
+}
+
+
+@dataclass(frozen=True)
+class ButcherTableau:
+    """An explicit Runge-Kutta method: stage times c, stage weights a (lower triangular), weights b."""
+
+    name: str
+    c: tuple[Fraction, ...]
+    a: tuple[tuple[Fraction, ...], ...]
+    b: tuple[Fraction, ...]
+    doc: str
+
+    @property
+    def stages(self) -> int:
+        return len(self.b)
+
+    def as_floats(self) -> dict[str, Any]:
+        return {"name": self.name, "c": [float(v) for v in self.c],
+                "a": [[float(v) for v in row] for row in self.a], "b": [float(v) for v in self.b]}
+
+
+_F = Fraction
+#: the fixed-step mode's method: classical RK4 (four right-hand sides a step, the last shared with
+#: the step's outputs; explicit, so its step must stay inside the stability limit h |lambda| < 2.78
+#: of the stiffest phase: 1 ms holds the reference array's latched phase, -340 to -480 1/s, but not
+#: the few milliseconds of a latch impact, -2000 to -4000 1/s, where it is inaccurate)
+FIXED_STEP_TABLEAU = ButcherTableau(
+    "rk4",
+    c=(_F(0), _F(1, 2), _F(1, 2), _F(1)),
+    a=((), (_F(1, 2),), (_F(0), _F(1, 2)), (_F(0), _F(0), _F(1))),
+    b=(_F(1, 6), _F(1, 3), _F(1, 3), _F(1, 6)),
+    doc="classical Runge-Kutta of order 4",
+)
+
+
+@dataclass(frozen=True)
+class Field:
+    """One field of a C struct: C type, name, count (an int or 'hinges'), unit, doc."""
+
+    ctype: str
+    name: str
+    count: int | str
+    unit: str
+    doc: str
+
+    def size(self, n_hinges: int) -> int:
+        return n_hinges if self.count == "hinges" else int(self.count)
+
+
+#: <model>_sim_options: what <model>_sim_options_default sets is in the doc
+OPTION_FIELDS: tuple[Field, ...] = (
+    Field("double", "rtol", 1, "1", "relative tolerance of the adaptive mode (default 1e-6)"),
+    Field("double", "atol", 1, "SI", "absolute tolerance (default 1e-8)"),
+    Field("double", "h_init", 1, "s", "first step (default 1e-4)"),
+    Field("double", "h_max", 1, "s", "largest step (default 0.05)"),
+    Field("double", "h_min", 1, "s", "smallest step: below it the run fails (default 1e-12)"),
+    Field("double", "t_stop", 1, "s", "no step passes this time (default: none, HUGE_VAL)"),
+    Field("double", "sample_time", 1, "s", "0: continuous control; > 0: the law is sampled and held"),
+    Field("long", "max_steps", 1, "1", "accepted steps of the whole run at most (default 5e6)"),
+    Field("long", "max_steps_per_call", 1, "1",
+          "accepted steps of one advance call at most, then status budget (default 0: no limit)"),
+    Field("int", "control_mode", 1, "1", "a <MODEL>_SIM_CONTROL_* number (default none)"),
+    Field("int", "method", 1, "1", "a <MODEL>_SIM_METHOD_* number (default auto)"),
+)
+
+
+def summary_fields() -> tuple[Field, ...]:
+    """<model>_sim_summary: what the run tracked over every accepted step."""
+    return (
+        Field("long", "steps", 1, "1", "accepted steps"),
+        Field("long", "rejected", 1, "1", "rejected step attempts"),
+        Field("long", "evaluations", 1, "1", "right-hand sides (W differences included)"),
+        Field("long", "steps_stiff", 1, "1", "accepted steps taken by ROS34PW2"),
+        Field("long", "jacobians", 1, "1", "W matrices formed"),
+        Field("long", "switches", 1, "1", "method changes of the auto mode"),
+        Field("double", "latch_time", "hinges", "s", "first crossing of the latch engagement angle, -1: never"),
+        Field("double", "min_margin", "hinges", "rad", "min of theta - release angle after latching"),
+        Field("double", "peak_error", 3, "rad", "max |e_i| of the attitude error, per axis"),
+        Field("double", "peak_radial", "hinges", "N", "max |F_r|, refined between steps on the dense output"),
+        Field("double", "peak_axial", "hinges", "N", "max |F_a|"),
+        Field("double", "peak_bending", "hinges", "N*m", "max |M_b|"),
+        Field("double", "peak_friction_residual", 1, "1", "largest friction-loop residual of a step end"),
+        Field("double", "fail_t", 1, "s", "time of the failure (status failed or cancelled)"),
+    )
+
+
+@dataclass(frozen=True)
+class OutputSlot:
+    """A block of <model>_sim_outputs: ``count`` entries (3, 1, 6 n_h, n_h or n_quadratures)."""
+
+    name: str
+    count: int | str
+    unit: str
+    doc: str
+
+    def size(self, n_hinges: int) -> int:
+        if self.count == "hinges":
+            return n_hinges
+        if self.count == "wrench":
+            return 6 * n_hinges
+        if self.count == "quadratures":
+            return len(QUADRATURES)
+        return int(self.count)
+
+
+#: the outputs at the current time, in order (the FMU's output variables are these)
+OUTPUT_SLOTS: tuple[OutputSlot, ...] = (
+    OutputSlot("e", 3, "rad", "attitude error rotation vector from the start attitude, bus axes"),
+    OutputSlot("tau_c", 3, "N*m", "control torque on the bus (law + external input), bus axes"),
+    OutputSlot("tau_friction", "hinges", "N*m", "hinge friction torque on the child"),
+    OutputSlot("tau_latch", "hinges", "N*m", "latch torque on the child"),
+    OutputSlot("radial_load", "hinges", "N", "|F_r|, hinge radial load"),
+    OutputSlot("axial_load", "hinges", "N", "|F_a|, hinge axial load"),
+    OutputSlot("bending_moment", "hinges", "N*m", "|M_b|, hinge bending moment"),
+    OutputSlot("radial_load_peak", "hinges", "N",
+               "largest |F_r| since the previous output time (every step and refined peak between)"),
+    OutputSlot("axial_load_peak", "hinges", "N", "largest |F_a| since the previous output time"),
+    OutputSlot("bending_moment_peak", "hinges", "N*m", "largest |M_b| since the previous output time"),
+    OutputSlot("kinetic_energy", 1, "J", "kinetic energy"),
+    OutputSlot("potential_energy", 1, "J", "potential energy (drive springs, cable loops)"),
+    OutputSlot("linear_momentum", 3, "kg*m/s", "linear momentum, N axes"),
+    OutputSlot("angular_momentum", 3, "kg*m^2/s", "angular momentum about the system CoM, N axes"),
+    OutputSlot("friction_residual", 1, "1", "relative residual of the friction loop"),
+    OutputSlot("quadratures", "quadratures", "see quadratures", "the quadratures, in QUADRATURES order"),
+    OutputSlot("wrench", "wrench", "N, N*m", "[F; M] parent on child at hinge k, child axes (6 per hinge)"),
+)
+
+
+def output_offsets(n_hinges: int) -> dict[str, tuple[int, int]]:
+    """slot name -> (offset, size) in the output vector."""
+    out, at = {}, 0
+    for slot in OUTPUT_SLOTS:
+        out[slot.name] = (at, slot.size(n_hinges))
+        at += slot.size(n_hinges)
+    return out
+
+
+def n_outputs(n_hinges: int) -> int:
+    return sum(s.size(n_hinges) for s in OUTPUT_SLOTS)
+
+
+def c_upper(name: str) -> str:
+    return "".join(ch.upper() if ch.isalnum() else "_" for ch in name)
+
+
+def core_structure_hash(model_structure_hash: str, n_hinges: int) -> str:
+    """The hash every handle carries: the model's structure and the core's tables."""
+    record = {"model": model_structure_hash, "core": CORE_VERSION, "options": [f.name for f in OPTION_FIELDS],
+              "summary": [(f.name, f.size(n_hinges)) for f in summary_fields()],
+              "outputs": list(output_offsets(n_hinges).items()), "quadratures": [q.name for q in QUADRATURES],
+              "fixed": FIXED_STEP_TABLEAU.as_floats()}
+    return hashlib.sha256(json.dumps(record, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def manifest_entry(entry: Mapping[str, Any]) -> dict[str, Any]:
+    """``models.<name>.simulation`` of the manifest: every table above, for the runtime."""
+    n_h = int(entry["hinges"])
+    return {
+        "core_version": CORE_VERSION,
+        "structure_hash": core_structure_hash(entry["identity"]["structure_hash"], n_h),
+        "quadratures": [{"name": q.name, "unit": q.unit, "doc": q.doc} for q in QUADRATURES],
+        "methods": {k: v[0] for k, v in METHODS.items()},
+        "status": {k: v[0] for k, v in STATUS.items()},
+        "fixed_step": FIXED_STEP_TABLEAU.as_floats(),
+        "options": [[f.ctype, f.name, f.size(n_h)] for f in OPTION_FIELDS],
+        "summary": [[f.ctype, f.name, f.size(n_h)] for f in summary_fields()],
+        "outputs": [{"name": s.name, "offset": output_offsets(n_h)[s.name][0], "size": s.size(n_h),
+                     "unit": s.unit, "doc": s.doc} for s in OUTPUT_SLOTS],
+        "n_outputs": n_outputs(n_h),
+    }
+
+
+def _struct(type_name: str, fields: tuple[Field, ...], n_h: int) -> list[str]:
+    lines = ["typedef struct {"]
+    for f in fields:
+        size = f.size(n_h)
+        decl = f"{f.name}[{size}]" if (f.count != 1) else f.name
+        lines.append(f"    {f.ctype} {decl};  /* {f.unit}: {f.doc} */")
+    lines.append(f"}} {type_name};")
+    return lines
+
+
+def public_header(name: str, entry: Mapping[str, Any]) -> str:
+    """``<model>_sim.h``: the simulation core's API, its constants and structs."""
+    up = c_upper(name)
+    n_h = int(entry["hinges"])
+    n_x = len(entry["state"])
+    n_p = len(entry["parameters"])
+    sim = f"{name}_sim"
+    lines = [
+        f"/* {name}: the simulation core (integrators, latch and load observers, control laws).",
+        " * Generated by solardeploy; do not edit. C99, no global state, no CasADi headers needed.",
+        " *",
+        " * Ownership: <model>_sim_create allocates one block (the whole handle) and nothing else is",
+        " * allocated until <model>_sim_free; every other call works in that block. p and x0 are",
+        " * copied. Several handles may run in parallel threads; one handle is not thread-safe except",
+        f" * {sim}_cancel, which any thread may call while another runs {sim}_advance.",
+        " * Every call checks the handle (a magic number, the core version and the structure hash",
+        f" * {up}_SIM_STRUCTURE_HASH) and returns {up}_SIM_BAD_HANDLE for anything else.",
+        " * After a failure or a cancellation the handle keeps the message, the time and the state",
+        f" * ({sim}_message, {sim}_state) and refuses to go on.",
+        " */",
+        f"#ifndef {up}_SIM_H", f"#define {up}_SIM_H", "",
+        "#ifdef __cplusplus", 'extern "C" {', "#endif", "",
+        f"#define {up}_SIM_CORE_VERSION {CORE_VERSION}",
+        f'#define {up}_SIM_STRUCTURE_HASH "{core_structure_hash(entry["identity"]["structure_hash"], n_h)}"',
+        f"#define {up}_SIM_N_X {n_x}  /* states (the model's layout, {name}_parameters.h) */",
+        f"#define {up}_SIM_N_P {n_p}  /* parameters */",
+        f"#define {up}_SIM_N_HINGES {n_h}",
+        f"#define {up}_SIM_N_QUADRATURES {len(QUADRATURES)}",
+        f"#define {up}_SIM_N_OUTPUTS {n_outputs(n_h)}", "",
+        "/* return codes */"]
+    lines += [f"#define {up}_SIM_{c_upper(k)} {v}  /* {doc} */" for k, (v, doc) in STATUS.items()]
+    lines += ["", "/* integration methods of the adaptive mode (options.method) */"]
+    lines += [f"#define {up}_SIM_METHOD_{c_upper(k)} {v}  /* {doc} */" for k, (v, doc) in METHODS.items()]
+    lines += ["", "/* control modes (options.control_mode) */"]
+    lines += [f"#define {up}_SIM_CONTROL_{c_upper(k)} {m['number']}  /* {m['doc']} */"
+              for k, m in entry["control_modes"].items()]
+    lines += ["", "/* quadratures: offset in the output block quadratures */"]
+    lines += [f"#define {up}_SIM_Q_{c_upper(q.name)} {i}  /* {q.unit}: {q.doc} */" for i, q in enumerate(QUADRATURES)]
+    lines += ["", f"/* outputs ({sim}_outputs): offset and size of each block */"]
+    for s in OUTPUT_SLOTS:
+        off, size = output_offsets(n_h)[s.name]
+        lines += [f"#define {up}_SIM_OUT_{c_upper(s.name)} {off}  /* {size} x {s.unit}: {s.doc} */",
+                  f"#define {up}_SIM_OUT_{c_upper(s.name)}_SIZE {size}"]
+    lines += [""]
+    lines += _struct(f"{sim}_options", OPTION_FIELDS, n_h)
+    lines += [""]
+    lines += _struct(f"{sim}_summary", summary_fields(), n_h)
+    lines += ["", f"typedef struct {sim} {sim};  /* opaque handle */", "",
+              f"/* the defaults (see the fields) into *options */",
+              f"void {sim}_options_default({sim}_options *options);",
+              f"/* a new handle at t = 0 with parameters p ({up}_SIM_N_P, as {name}_parameters.h) and state",
+              f" * x0 ({up}_SIM_N_X): *out is set on {up}_SIM_OK; msg (may be NULL) says why not otherwise */",
+              f"int {sim}_create(const double *p, const double *x0, const {sim}_options *options, {sim} **out,",
+              "                 char *msg, int msg_len);",
+              f"/* adaptive integration to t_end >= the current time (steps end on t_stop and sample instants",
+              " * only; the state at t_end comes from the last step's dense output, so the step sequence and",
+              " * the results do not depend on how the run is cut into calls) */",
+              f"int {sim}_advance({sim} *sim, double t_end);",
+              f"/* n_out calls of advance, to t_out[j] (non-decreasing), writing row j of x_out (n_out x N_X)",
+              " * and of out (n_out x N_OUTPUTS; either may be NULL); stops at the first status other than OK */",
+              f"int {sim}_run({sim} *sim, int n_out, const double *t_out, double *x_out, double *out);",
+              f"/* one fixed step of dt with the fixed-step method (RK4): bounded work (four right-hand sides,",
+              " * the outputs, no allocation), for real-time use; the step must suit the stiffness */",
+              f"int {sim}_step_fixed({sim} *sim, double dt);",
+              f"/* an external torque on the bus (N m, bus axes; added to the control law's) from now on */",
+              f"int {sim}_set_torque({sim} *sim, const double *tau);",
+              f"/* new parameters from now on (the integration restarts at the current time) */",
+              f"int {sim}_set_parameters({sim} *sim, const double *p);",
+              f"/* current time [s] and state x ({up}_SIM_N_X) */",
+              f"int {sim}_state(const {sim} *sim, double *t, double *x);",
+              f"/* the outputs at the current time ({up}_SIM_N_OUTPUTS, blocks {up}_SIM_OUT_*) */",
+              f"int {sim}_outputs(const {sim} *sim, double *out);",
+              f"/* the quantities tracked over the run so far */",
+              f"int {sim}_get_summary(const {sim} *sim, {sim}_summary *summary);",
+              f"/* stop a running advance at its next step (any thread); the handle then reports {up}_SIM_CANCELLED */",
+              f"void {sim}_cancel({sim} *sim);",
+              f"/* the message of the last failure or refusal ('' if none) */",
+              f"const char *{sim}_message(const {sim} *sim);",
+              f"/* the time of the last accepted step: a live progress value for another thread */",
+              f"double {sim}_progress(const {sim} *sim);",
+              f"/* bytes of a handle: {sim}_copy copies one handle's whole state into another of the same",
+              " * model (the FMU's get/set state); both must be valid handles */",
+              f"unsigned long {sim}_size(void);",
+              f"int {sim}_copy({sim} *to, const {sim} *from);",
+              f"void {sim}_free({sim} *sim);",
+              "",
+              "/* the derived series of n states x (n x N_X): attitude error from quat_ref (n x 3), energies (n",
+              " * each), momenta (n x 3 each) and drive / cable-loop torques (n x N_HINGES each) */",
+              f"int {sim}_series(int n, const double *x, const double *p, const double *quat_ref, double *err,",
+              "                 double *kinetic, double *potential, double *linear, double *angular,",
+              "                 double *drive, double *cable_loop, char *msg, int msg_len);",
+              "", "#ifdef __cplusplus", "}", "#endif", "#endif", ""]
+    return "\n".join(lines)
+
+
+#: the exported functions the core calls (besides the control laws)
+CORE_FUNCTIONS = ("forward_dynamics", "attitude_error", "energy", "momentum", "hinge_torques")
+
+
+def core_functions(entry: Mapping[str, Any]) -> list[str]:
+    """The exported functions the simulation core calls: CORE_FUNCTIONS and the control laws."""
+    laws = [m["function"] for m in entry["control_modes"].values() if m["function"]]
+    return [*CORE_FUNCTIONS, *laws]
+
+
+def tables_header(name: str, entry: Mapping[str, Any], sizes: Mapping[str, Mapping[str, int]]) -> str:
+    """``<model>_sim_tables.h``: the model's constants for the core's C (internal)."""
+    up = c_upper(name)
+    n_h = int(entry["hinges"])
+    names = [q["name"] for q in entry["parameters"]]
+
+    def contiguous(base: str, count: int, width: int = 1) -> int:
+        first = names.index(f"{base}[0,0]" if width > 1 else f"{base}[0]")
+        want = [f"{base}[{k},{i}]" if width > 1 else f"{base}[{k}]" for k in range(count) for i in range(width)]
+        if names[first:first + len(want)] != want:
+            raise AssertionError(f"{base} must be contiguous in p")
+        return first
+
+    lines = [f"/* {name}: tables of the simulation core. Generated by solardeploy; do not edit. */",
+             "#ifndef SD_SIM_TABLES_H", "#define SD_SIM_TABLES_H",
+             f'#include "{name}.h"', f'#include "{name}_sim.h"',
+             f"#define SD_NX {up}_SIM_N_X", f"#define SD_NH {up}_SIM_N_HINGES",
+             f"#define SD_NP {up}_SIM_N_P", f"#define SD_NQ {up}_SIM_N_QUADRATURES",
+             "#define SD_NY (SD_NX + SD_NQ)", f"#define SD_NOUT {up}_SIM_N_OUTPUTS",
+             f"#define SD_STRUCTURE {up}_SIM_STRUCTURE_HASH", f"#define SD_CORE_VERSION {up}_SIM_CORE_VERSION"]
+    for block, b in entry["state_blocks"].items():
+        lines.append(f"#define SD_X_{block.upper()} {b['start']}")
+    lines += [f"#define SD_Q_{c_upper(q.name)} {up}_SIM_Q_{c_upper(q.name)}" for q in QUADRATURES]
+    lines += [f"#define SD_OUT_{c_upper(s.name)} {up}_SIM_OUT_{c_upper(s.name)}" for s in OUTPUT_SLOTS]
+    lines += [f"#define SD_ST_{c_upper(k)} {up}_SIM_{c_upper(k)}" for k in STATUS]
+    lines += [f"#define SD_METHOD_{c_upper(k)} {up}_SIM_METHOD_{c_upper(k)}" for k in METHODS]
+    lines += [f"#define SD_P_AXES {contiguous('hinges.axes', n_h, 3)}  /* hinges.axes[k,i] at + 3 k + i */",
+              f"#define SD_P_DEPLOYED {contiguous('hinges.deployed_angle', n_h)}",
+              f"#define SD_P_LATCH_ON {names.index('latch.x2_offset')}  /* engagement: deployed + x2_offset */",
+              f"#define SD_P_LATCH_OFF {names.index('latch.x1_offset')}  /* release: deployed + x1_offset */"]
+    used = core_functions(entry)
+    for size in ("arg", "res", "iw", "w"):  # +1: no zero-length arrays
+        lines.append(f"#define SD_SZ_{size.upper()} {max(sizes[f][f'sz_{size}'] for f in used) + 1}")
+    for fn in CORE_FUNCTIONS:
+        lines.append(f"#define SD_{fn.upper()} {name}_{fn}")
+    modes = sorted(m["number"] for m in entry["control_modes"].values())
+    if modes != list(range(len(modes))):
+        raise AssertionError("control modes must be numbered 0..n-1")
+    lines += [f"#define SD_N_MODES {len(modes)}", f"#define SD_FIXED_STAGES {FIXED_STEP_TABLEAU.stages}",
+              f"#define SD_PREFIX(x) {name}_sd_##x  /* internal functions shared by the core's files */",
+              f"#define SD_API(x) {name}_sim_##x  /* the public API ({name}_sim.h) */",
+              f"#define SD_SIM {name}_sim", f"#define SD_OPTIONS {name}_sim_options",
+              f"#define SD_SUMMARY {name}_sim_summary",
+              "typedef int (*sd_casadi_function)(const casadi_real **arg, casadi_real **res, casadi_int *iw,",
+              "                                  casadi_real *w, int mem);",
+              "/* the control law of each mode, by number (NULL: no control torque) */",
+              "extern const sd_casadi_function SD_PREFIX(control_laws)[SD_N_MODES];",
+              "/* the fixed-step method (FIXED_STEP_TABLEAU of codegen/sim_tables.py) */",
+              "extern const double SD_PREFIX(fixed_a)[SD_FIXED_STAGES][SD_FIXED_STAGES];",
+              "extern const double SD_PREFIX(fixed_b)[SD_FIXED_STAGES];",
+              "#endif", ""]
+    return "\n".join(lines)
+
+
+def _c_double(v: Fraction) -> str:
+    return repr(float(v)) if v.denominator == 1 else f"{v.numerator}.0 / {v.denominator}.0"
+
+
+def tables_source(name: str, entry: Mapping[str, Any]) -> str:
+    """``<model>_sim_tables.c``: the control-law table (from the control-mode registry) and the
+    fixed-step tableau."""
+    by_number = sorted(entry["control_modes"].items(), key=lambda kv: kv[1]["number"])
+    laws = [f"    {name}_{m['function']},  /* {mode} */" if m["function"] else f"    0,  /* {mode} */"
+            for mode, m in by_number]
+    tab = FIXED_STEP_TABLEAU
+    rows = []
+    for i in range(tab.stages):
+        row = [_c_double(tab.a[i][j]) if j < len(tab.a[i]) else "0.0" for j in range(tab.stages)]
+        rows.append("    {" + ", ".join(row) + "},")
+    return "\n".join([
+        f"/* {name}: tables of the simulation core. Generated by solardeploy; do not edit. */",
+        '#include "sim_tables.h"', "",
+        "const sd_casadi_function SD_PREFIX(control_laws)[SD_N_MODES] = {", *laws, "};", "",
+        f"/* {tab.name}: {tab.doc} */",
+        "const double SD_PREFIX(fixed_a)[SD_FIXED_STAGES][SD_FIXED_STAGES] = {", *rows, "};",
+        "const double SD_PREFIX(fixed_b)[SD_FIXED_STAGES] = {" + ", ".join(_c_double(v) for v in tab.b) + "};",
+        ""])
