@@ -103,51 +103,39 @@ def compile_and_check(rendered: Sequence[RenderedModel], tree: Path, progress: P
     return results
 
 
-def build_fmu(config: Config, out: Path, progress: Progress | None = None) -> Path:
+def build_fmu(config: Config, out: Path, progress: Progress | None = None,
+              extra_flags: Sequence[str] = ()) -> Path:
     """An FMI 2.0 FMU (Model Exchange and Co-Simulation) of the configuration's model at ``out``:
-    modelDescription.xml, the binary for this platform and the sources that rebuild it. Start
-    values: the stowed state and the configuration's parameters. Written under a temporary name
-    and renamed into place."""
+    modelDescription.xml, the binary for this platform and the sources that rebuild it (codegen's
+    :func:`~solardeploy.codegen.fmu.fmu_sources` and :func:`~solardeploy.codegen.fmu.write_fmu_archive`;
+    the binary compiled here with the runtime's compiler, ``extra_flags`` added, e.g. sanitizers).
+    Start values: the stowed state and the configuration's parameters."""
     import platform
-    import zipfile
 
     from solardeploy import __version__
-    from solardeploy.codegen.fmu import fmu_sources
+    from solardeploy.codegen.fmu import fmu_c_sources, fmu_sources, write_fmu_archive
     from solardeploy.runtime.model_store import parameter_vector
 
     model = ensure_model(config)
-    sizes = {fn: {f"sz_{s}": int(getattr(model.function(fn), f"sz_{s}")()) for s in ("arg", "res", "iw", "w")}
-             for fn in ("forward_dynamics", "attitude_error", "energy", "momentum")}
     start = [0.0] * model.n_x
     start[model.state_slice("quat").start] = 1.0
     theta = model.state_slice("theta")
     start[theta] = [float(a) for a in config.hinges.stowed_angle]
     p_start = [float(v) for v in parameter_vector(config, model)]
-    files, _ = fmu_sources(model.name, model.folder.parent, model.entry, sizes, start, p_start,
-                           f"solardeploy {__version__}")
+    files, _ = fmu_sources(model.name, model.folder.parent, model.entry, start, p_start, f"solardeploy {__version__}")
     if platform.system() != "Linux" or platform.machine() not in ("x86_64", "AMD64"):
         raise RuntimeError(f"solardeploy fmu builds linux64 binaries; this is {platform.system()} "
                            f"{platform.machine()} (the archive's sources/CMakeLists.txt builds elsewhere)")
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
-        src = Path(tmp) / "sources"
         for rel, data in files.items():
             if rel.startswith("sources/"):
                 (Path(tmp) / rel).parent.mkdir(parents=True, exist_ok=True)
                 (Path(tmp) / rel).write_bytes(data)
         binary = Path(tmp) / f"{model.name}.so"
-        compile_shared([src / "fmu_runtime.c", src / f"{model.name}.c"], binary, include_dirs=[src],
-                       optimisation="-O2")
+        compile_shared([Path(tmp) / rel for rel in fmu_c_sources(files)], binary, include_dirs=[Path(tmp) / "sources"],
+                       optimisation="-O2", extra_flags=["-std=c99", *extra_flags])
         files[f"binaries/linux64/{model.name}.so"] = binary.read_bytes()
     if progress:
         progress(f"compile the FMU binary of {model.name} (-O2)", time.perf_counter() - t0)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    partial = out.with_name(f".{out.name}.{os.getpid()}.tmp")
-    with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as archive:
-        for rel in sorted(files):
-            info = zipfile.ZipInfo(rel, date_time=(2020, 1, 1, 0, 0, 0))
-            info.compress_type = zipfile.ZIP_DEFLATED
-            info.external_attr = 0o644 << 16
-            archive.writestr(info, files[rel])
-    partial.replace(out)
-    return out
+    return write_fmu_archive(files, out)

@@ -1,24 +1,29 @@
-"""FMI 2.0 FMU sources of a generated model: modelDescription.xml, ``fmu_model.h`` and a CMake project.
+"""FMI 2.0 FMUs of a generated model: modelDescription.xml, ``fmu_model.h``, a CMake project, the archive.
 
-The FMU wraps the model's generated C (``<model>.c``, its headers) with the generic FMI layer of
-``codegen/fmi/fmu_runtime.c``. Everything model-specific (sizes, value references, function
-names and work-array sizes, start state, default p) is written here from one table,
-:class:`FmuLayout`, into both the XML and the C header, so the two cannot disagree. One archive
-holds Model Exchange and Co-Simulation; building the binary is the caller's (the CLI's) job.
+The FMU wraps the model's simulation core (the generated tree's ``<model>_sim.h`` and its C, the
+same files solardeploy simulate compiles) with the generic FMI layer of ``codegen/fmi/fmu_runtime.c``:
+Co-Simulation steps are the core's adaptive advance, Model Exchange evaluates the core's
+right-hand side. Everything model-specific (sizes, value references, start state, default p) is
+written here from one table, :class:`FmuLayout`, into both the XML and the C header, so the two
+cannot disagree. One archive holds Model Exchange and Co-Simulation (:func:`write_fmu_archive`);
+the binary is compiled by the caller (the CLI), from these sources.
 
 Variables (structured naming): the states by their manifest names (``theta[0]``, ``quat_w``, ...),
-``theta[k]`` and ``theta_dot[k]`` also outputs; their derivatives ``der(...)``; inputs
-``tau_c[0..2]`` (N m, bus axes); outputs named as the trajectory CSV columns (``e[i]``,
-``tau_friction[k]``, ``tau_latch[k]``, ``radial_load[k]``, ``axial_load[k]``,
-``bending_moment[k]``, ``kinetic_energy``, ``potential_energy``, ``linear_momentum[i]``,
-``angular_momentum[i]``, ``friction_residual``); every entry of p as a tunable parameter under its
-manifest name, with its unit and default.
+``theta[k]`` and ``theta_dot[k]`` also outputs; their derivatives ``der(...)`` (Model Exchange);
+inputs ``tau_c[0..2]`` (N m, bus axes, added to the torque of the core's control mode, none);
+outputs: the core's output slots (codegen/sim_tables.py OUTPUT_SLOTS, the hinge wrenches left
+out) under the trajectory CSV's names (``e[i]``, ``tau_friction[k]``, ``radial_load[k]``,
+``radial_load_peak[k]`` (the largest since the previous communication point), energies, momenta,
+``friction_residual``, the quadratures by name); every entry of p as a tunable parameter under
+its manifest name, with its unit and default; the Integer parameter ``dostep_max_steps``.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import os
+import zipfile
 from collections.abc import Mapping
 from dataclasses import dataclass
 from importlib import resources
@@ -26,16 +31,21 @@ from pathlib import Path
 from typing import Any
 from xml.sax.saxutils import quoteattr
 
+from solardeploy.codegen.library_files import CORE_TEMPLATES, library_sources
+from solardeploy.codegen.sim_tables import OUTPUT_SLOTS, QUADRATURES, output_offsets
 from solardeploy.modeling.hinge_names import hinge_label
 
 #: the generic FMI layer and the FMI 2.0 headers, shipped in every source FMU
 FMI_SOURCES = ("fmu_runtime.c", "fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
-#: the Co-Simulation integrator's settings (as solardeploy simulate's defaults)
-#: FMU_DOSTEP_MAX_STEPS bounds the work of one fmi2DoStep (a few seconds at 10-20 us a step): past it the
-#: call returns fmi2Discard at the time it reached instead of running for hours
-CS_SETTINGS = {"FMU_RTOL": 1e-8, "FMU_ATOL": 1e-10, "FMU_H_INIT": 1e-4, "FMU_H_MAX": 0.05,
-               "FMU_H_MIN": 1e-12, "FMU_MAX_STEPS": 50_000_000, "FMU_DOSTEP_MAX_STEPS": 200_000}
-_RUNTIME_FUNCTIONS = ("forward_dynamics", "attitude_error", "energy", "momentum")
+#: the accepted steps one fmi2DoStep takes at most by default (a few seconds at 10-20 us a step; the
+#: Integer parameter dostep_max_steps changes it): past it the call returns fmi2Discard at the time
+#: it reached instead of running for hours
+DOSTEP_MAX_STEPS = 200_000
+#: the core's output slots an FMU leaves out: the hinge wrenches (6 n_h components; the loads carry
+#: them) and the bus torque (the FMU's control mode is none: it is the input tau_c)
+LEFT_OUT = ("wrench", "tau_c")
+#: the relative tolerance of the DefaultExperiment (solardeploy simulate's default)
+DEFAULT_TOLERANCE = 1e-6
 
 
 @dataclass(frozen=True)
@@ -64,22 +74,32 @@ class FmuLayout:
         return len(self.entry["parameters"])
 
     def outputs(self) -> list[Output]:
+        """The FMU's outputs: the core's output slots in its order, LEFT_OUT left out."""
+        return [o for o, _ in self._outputs()]
+
+    def output_index(self) -> list[int]:
+        """For each FMU output, its index in the core's output vector."""
+        return [i for _, i in self._outputs()]
+
+    def _outputs(self) -> list[tuple[Output, int]]:
         n = self.n_h
-        out = [Output(f"e[{i}]", "rad", "attitude error rotation vector, bus axes") for i in range(3)]
-        for base, unit, doc in (("tau_friction", "N*m", "hinge friction torque on the child"),
-                                ("tau_latch", "N*m", "latch torque on the child"),
-                                ("radial_load", "N", "|F_r|, hinge radial load"),
-                                ("axial_load", "N", "|F_a|, hinge axial load"),
-                                ("bending_moment", "N*m", "|M_b|, hinge bending moment")):
-            out += [Output(f"{base}[{k}]", unit, f"{doc}, {hinge_label(k)}") for k in range(n)]
-        out += [Output("kinetic_energy", "J", "kinetic energy"),
-                Output("potential_energy", "J", "potential energy (drive springs, cable loops)")]
-        out += [Output(f"linear_momentum[{i}]", "kg*m/s", "linear momentum, N axes") for i in range(3)]
-        out += [Output(f"angular_momentum[{i}]", "kg*m^2/s", "angular momentum about the system CoM, N axes")
-                for i in range(3)]
-        out.append(Output("friction_residual", "1", "relative residual of the friction loop"))
-        if len(out) != 12 + 5 * n:
-            raise AssertionError("fmu_runtime.c stores 12 + 5 n_hinges outputs")
+        offsets = output_offsets(n)
+        out: list[tuple[Output, int]] = []
+        for slot in OUTPUT_SLOTS:
+            if slot.name in LEFT_OUT:
+                continue
+            at = offsets[slot.name][0]
+            size = slot.size(n)
+            if slot.name == "quadratures":
+                out += [(Output(q.name, q.unit, f"{q.doc} (Co-Simulation; 0 in Model Exchange)"), at + i)
+                        for i, q in enumerate(QUADRATURES)]
+            elif slot.count == "hinges":
+                out += [(Output(f"{slot.name}[{k}]", slot.unit, f"{slot.doc}, {hinge_label(k)}"), at + k)
+                        for k in range(n)]
+            elif size == 1:
+                out.append((Output(slot.name, slot.unit, slot.doc), at))
+            else:
+                out += [(Output(f"{slot.name}[{i}]", slot.unit, slot.doc), at + i) for i in range(size)]
         return out
 
     @property
@@ -125,34 +145,32 @@ def _c_list(values: list[float]) -> str:
     return "{" + ", ".join(repr(float(v)) for v in values) + "}"
 
 
-def model_header(name: str, entry: Mapping[str, Any], functions: Mapping[str, Mapping[str, int]],
-                 start: list[float], p_start: list[float], guid: str) -> str:
-    """``fmu_model.h``: what fmu_runtime.c needs of the model. ``functions`` holds each runtime
-    function's work sizes (``sz_arg``, ``sz_res``, ``sz_iw``, ``sz_w``)."""
+def model_header(name: str, entry: Mapping[str, Any], start: list[float], p_start: list[float],
+                 guid: str) -> str:
+    """``fmu_model.h``: what fmu_runtime.c needs of the model (its simulation core's names)."""
     lay = FmuLayout(entry)
-    names = [q["name"] for q in entry["parameters"]]
+    sim = f"{name}_sim"
+    up = name.upper()
     lines = [f"/* {name}: the model part of its FMU. Generated by solardeploy; do not edit. */",
              "#ifndef FMU_MODEL_H", "#define FMU_MODEL_H",
-             f'#include "{name}.h"', f'#include "{name}_parameters.h"',
+             f'#include "{name}.h"', f'#include "{name}_parameters.h"', f'#include "{sim}.h"',
              f'#define FMU_GUID "{guid}"',
              f'#define FMU_STRUCTURE_HASH "{entry["identity"]["structure_hash"]}"',
              f"#define FMU_N_X {lay.n_x}", f"#define FMU_N_H {lay.n_h}",
-             f"#define FMU_N_P {lay.n_p}",
-             f"#define FMU_X_QUAT {entry['state_blocks']['quat']['start']}",
-             f"#define FMU_P_AXES {names.index('hinges.axes[0,0]')}  /* hinges.axes[k,i] at + 3 k + i */",
+             f"#define FMU_N_P {lay.n_p}", f"#define FMU_N_OUT {len(lay.outputs())}",
+             f"#define FMU_SIM_N_OUT {up}_SIM_N_OUTPUTS",
              f"#define FMU_VR_X {lay.vr_x}", f"#define FMU_VR_DX {lay.vr_dx}",
              f"#define FMU_VR_TAU {lay.vr_tau}",
              f"#define FMU_VR_OUT {lay.vr_out}", f"#define FMU_VR_P {lay.vr_p}",
-             f"#define FMU_X_START {_c_list(start)}", f"#define FMU_P_START {_c_list(p_start)}"]
-    if [names.index(f"hinges.axes[{k},{i}]") for k in range(lay.n_h) for i in range(3)] != list(
-            range(names.index("hinges.axes[0,0]"), names.index("hinges.axes[0,0]") + 3 * lay.n_h)):
-        raise AssertionError("hinges.axes must be contiguous in p, hinge by hinge")
-    for fn in _RUNTIME_FUNCTIONS:
-        lines.append(f"#define FMU_{fn.upper()} {name}_{fn}")
-    for size in ("arg", "res", "iw", "w"):
-        largest = max(functions[fn][f"sz_{size}"] for fn in _RUNTIME_FUNCTIONS)
-        lines.append(f"#define FMU_SZ_{size.upper()} {largest + 1}")
-    lines += [f"#define {key} {value!r}" for key, value in CS_SETTINGS.items()]
+             f"#define FMU_X_START {_c_list(start)}", f"#define FMU_P_START {_c_list(p_start)}",
+             f"#define FMU_DOSTEP_MAX_STEPS {DOSTEP_MAX_STEPS}L",
+             "/* for each FMU output, its index in the core's outputs */",
+             f"#define FMU_OUT_INDEX {{{', '.join(str(i) for i in lay.output_index())}}}",
+             f"#define FMU_SIM {sim}", f"#define FMU_SIM_OPTIONS {sim}_options",
+             f"#define FMU_SIM_ST_OK {up}_SIM_OK", f"#define FMU_SIM_ST_BUDGET {up}_SIM_BUDGET"]
+    for call in ("options_default", "create", "free", "set_torque", "set_parameters", "evaluate", "outputs",
+                 "message", "advance", "state", "copy", "size"):
+        lines.append(f"#define FMU_SIM_{call.upper()} {sim}_{call}")
     lines += ["#endif", ""]
     return "\n".join(lines)
 
@@ -200,6 +218,11 @@ def model_description(name: str, entry: Mapping[str, Any], start: list[float], p
     for j, q in enumerate(entry["parameters"]):
         add(lay.vr_p + j, _real(q["name"], lay.vr_p + j, "parameter", "tunable", q["unit"], "model parameter",
                                 initial="exact", start=float(p_start[j])))
+    variables.append(
+        '    <ScalarVariable name="dostep_max_steps" valueReference="0" causality="parameter" '
+        'variability="fixed" initial="exact"\n      description="accepted integrator steps one fmi2DoStep takes at '
+        'most (then fmi2Discard at the time reached)">\n'
+        f'      <Integer start="{DOSTEP_MAX_STEPS}"/>\n    </ScalarVariable>')
     units = sorted({u for u in ([s["unit"] for s in entry["state"]] + [q["unit"] for q in entry["parameters"]]
                                + [o.unit for o in lay.outputs()] + ["N*m", "1/s"]
                                + [f"{s['unit']}/s" for s in entry["state"] if s["unit"] != "1"])})
@@ -226,7 +249,7 @@ def model_description(name: str, entry: Mapping[str, Any], start: list[float], p
         "  <UnitDefinitions>",
         *(f"    <Unit name={quoteattr(u)}/>" for u in units),
         "  </UnitDefinitions>",
-        '  <DefaultExperiment startTime="0.0" stopTime="40.0" tolerance="1e-08"/>',
+        f'  <DefaultExperiment startTime="0.0" stopTime="40.0" tolerance="{DEFAULT_TOLERANCE!r}"/>',
         "  <ModelVariables>",
         *variables,
         "  </ModelVariables>",
@@ -240,10 +263,11 @@ def model_description(name: str, entry: Mapping[str, Any], start: list[float], p
 
 def cmake_project(name: str) -> str:
     """sources/CMakeLists.txt: rebuilds the FMU's binary from its sources elsewhere."""
+    sources = " ".join(library_sources(name))
     return f"""cmake_minimum_required(VERSION 3.14)
 project({name}_fmu C)
 # Builds binaries/<platform>/{name}.<so|dll|dylib> of the FMU from sources/ (FMI 2.0).
-add_library({name} SHARED fmu_runtime.c {name}.c)
+add_library({name} SHARED fmu_runtime.c {sources})
 set_target_properties({name} PROPERTIES PREFIX "" C_STANDARD 99 C_STANDARD_REQUIRED ON
                       C_VISIBILITY_PRESET default)
 target_include_directories({name} PRIVATE ${{CMAKE_CURRENT_SOURCE_DIR}})
@@ -258,17 +282,43 @@ def fmi_source(file: str) -> bytes:
     return resources.files("solardeploy.codegen").joinpath("fmi", file).read_bytes()
 
 
-def fmu_sources(name: str, tree: Path, entry: Mapping[str, Any], functions: Mapping[str, Mapping[str, int]],
-                start: list[float], p_start: list[float], generator: str) -> tuple[dict[str, bytes], str]:
+def fmu_sources(name: str, tree: Path, entry: Mapping[str, Any], start: list[float], p_start: list[float],
+                generator: str) -> tuple[dict[str, bytes], str]:
     """(``sources/...`` and ``modelDescription.xml`` of the archive, the GUID). ``start`` is the
-    start state, ``p_start`` the parameter values (the configuration's)."""
+    start state, ``p_start`` the parameter values (the configuration's). The model's files are
+    the tree's (its library C and headers, the simulation core)."""
     guid = fmu_guid(entry, start, p_start)
     files = {f"sources/{f}": fmi_source(f) for f in FMI_SOURCES}
-    for f in (f"{name}.c", f"{name}.h", f"{name}_parameters.h"):
+    model_files = [*library_sources(name), f"{name}.h", f"{name}_parameters.h", f"{name}_sim.h", "sim_tables.h",
+                   *(f for f in CORE_TEMPLATES if f.endswith(".h"))]
+    for f in model_files:
         files[f"sources/{f}"] = (tree / name / f).read_bytes()
-    files["sources/fmu_model.h"] = model_header(name, entry, functions, start, p_start, guid).encode()
+    files["sources/fmu_model.h"] = model_header(name, entry, start, p_start, guid).encode()
     files["sources/CMakeLists.txt"] = cmake_project(name).encode()
-    sources = ["fmu_runtime.c", f"{name}.c"]
+    sources = ["fmu_runtime.c", *library_sources(name)]
     files["modelDescription.xml"] = model_description(name, entry, start, p_start, guid, generator,
                                                       sources).encode()
     return files, guid
+
+
+def fmu_c_sources(files: Mapping[str, bytes]) -> list[str]:
+    """The C files of the archive's sources that make its binary (sources/... paths)."""
+    return sorted(rel for rel in files if rel.startswith("sources/") and rel.endswith(".c"))
+
+
+def write_fmu_archive(files: Mapping[str, bytes], out: Path) -> Path:
+    """The FMU archive at ``out`` (deterministic: sorted entries, fixed dates), written under a
+    temporary name and renamed into place."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    partial = out.with_name(f".{out.name}.{os.getpid()}.tmp")
+    try:
+        with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as archive:
+            for rel in sorted(files):
+                info = zipfile.ZipInfo(rel, date_time=(2020, 1, 1, 0, 0, 0))
+                info.compress_type = zipfile.ZIP_DEFLATED
+                info.external_attr = 0o644 << 16
+                archive.writestr(info, files[rel])
+        partial.replace(out)
+    finally:
+        partial.unlink(missing_ok=True)
+    return out

@@ -1,8 +1,10 @@
 """Gradient-based tuning of the attitude controller through the closed-loop deployment.
 
-The closed loop is a CasADi graph: one fixed RK4 step of [x; cost quadratures] with the fuzzy
+The closed loop is a CasADi graph: one step of the simulation core's fixed-step method (RK4, from
+the tableau the manifest carries, :func:`fixed_step`) of [x; cost quadratures] with the fuzzy
 controller evaluated at each stage (continuous control), built from the model's saved
-forward_dynamics, controller and attitude_error, then ``mapaccum``-ed over the horizon. The step
+forward_dynamics, controller and attitude_error, then ``mapaccum``-ed over the horizon: the
+states are those ``<model>_sim_step_fixed`` gives (tests/runtime/test_tuning.py). The step
 and its reverse-mode derivative ``adj1_step`` are compiled to C (cached) and loaded with
 ``casadi.external``. The gradient is the discrete adjoint swept by hand, in one CasADi graph: a
 forward mapaccum that stores every state, the states gathered latest first, and a backward fold
@@ -38,7 +40,6 @@ import numpy as np
 from solardeploy.modeling.config import Config, ConfigError, read_toml_file, shown
 from solardeploy.runtime.integrate import IntegratorOptions, simulate
 from solardeploy.runtime.model_store import GeneratedModel, find_model
-from solardeploy.runtime.native.c_source import comparison_min_max
 from solardeploy.runtime.native.library_cache import host_library
 from solardeploy.runtime.scenarios import SCENARIOS, initial_state, scenario_parameters
 
@@ -233,6 +234,26 @@ def load_tuning_spec(path: str | None, params: list[str] | None = None,
     return spec
 
 
+def fixed_step(tableau: dict, rate: Callable[[ca.SX], ca.SX], y: ca.SX, h: float, quat: slice) -> ca.SX:
+    """One step of the simulation core's fixed-step method (``tableau``: the manifest's
+    ``simulation.fixed_step``, FIXED_STEP_TABLEAU of codegen/sim_tables.py) as a CasADi graph,
+    formed as sim_steppers.c forms it (stage sums in the same order, the quaternion projected back
+    to unit length after the step): what the optimiser sees is what ``<model>_sim_step_fixed`` runs."""
+    a, b = tableau["a"], tableau["b"]
+    stages: list[ca.SX] = []
+    for s, row in enumerate(a):
+        acc = 0.0
+        for j in range(s):
+            acc = acc + row[j] * stages[j]
+        stages.append(rate(y + h * acc) if s else rate(y))
+    acc = 0.0
+    for s in range(len(b)):
+        acc = acc + b[s] * stages[s]
+    y_next = y + h * acc
+    q = y_next[quat]
+    return ca.vertcat(y_next[:quat.start], q / ca.norm_2(q), y_next[quat.stop:])
+
+
 class ClosedLoop:
     """Cost and gradient of the deployment under the tuned law (``spec.law``: the smooth fuzzy law
     or the plain PD law) as compiled CasADi functions."""
@@ -311,15 +332,7 @@ class ClosedLoop:
             if mechanism is not None:
                 rates.append(mechanism(x, wrench, tau_friction))
             return ca.vertcat(*rates)
-        h = self.spec.step
-        k1 = rate(y)
-        k2 = rate(y + h / 2 * k1)
-        k3 = rate(y + h / 2 * k2)
-        k4 = rate(y + h * k3)
-        y_next = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        # renormalise the quaternion each step, as the simulation path does
-        q = y_next[quat]
-        y_next = ca.vertcat(y_next[:quat.start], q / ca.norm_2(q), y_next[quat.stop:])
+        y_next = fixed_step(m.simulation["fixed_step"], rate, y, self.spec.step, quat)
         return ca.Function("step", [y, gains], [y_next], ["y", "gains"], ["y_next"])
 
     def _mechanism_rates(self, p: ca.SX) -> Callable[[ca.SX, ca.SX, ca.SX], ca.SX]:
@@ -363,7 +376,7 @@ class ClosedLoop:
         gen = ca.CodeGenerator("tuning_step.c")
         gen.add(step)
         gen.add(step.reverse(1))
-        lib = host_library("tuning_step", {"tuning_step.c": comparison_min_max(gen.dump())},
+        lib = host_library("tuning_step", {"tuning_step.c": gen.dump()},
                            optimisation=TUNING_OPTIMISATION)
         return ca.external("step", str(lib))
 

@@ -1,19 +1,21 @@
 /*
  * FMI 2.0 Model Exchange and Co-Simulation around one solardeploy model (generic part).
  *
- * The model-specific part is fmu_model.h, written by solardeploy from the model's manifest: sizes,
- * value-reference layout, the generated function names and their work-array sizes, the start
- * state and the default parameters. This file holds the FMI state machine (every call is checked
- * against the instance's state and refused with fmi2Error, never crashes), the variables'
- * get/set, the derivatives and outputs, get/set FMU state as copies of the instance, and
- * Co-Simulation steps with an adaptive Dormand-Prince 5(4) integrator (the method of
- * solardeploy's own integrator: same tableau, error norm and step control, the quaternion
- * projected back to unit length after each accepted step, the control torque held over the
- * communication step).
+ * The FMU wraps the model's simulation core (<model>_sim.h, the same C that solardeploy simulate
+ * and C programs step): Co-Simulation fmi2DoStep is <model>_sim_advance to the next communication
+ * point (the core's adaptive method, auto by default, rtol from fmi2SetupExperiment's tolerance;
+ * the state at a communication point comes from the dense output, so the FMU gives simulate's
+ * numbers at the same settings), the outputs are the core's (peak-held loads since the previous
+ * communication point included), and Model Exchange evaluates the core's right-hand side and
+ * outputs at the environment's state. fmu_model.h (written by solardeploy) holds the sizes, the
+ * value-reference layout, the start state and the default parameters.
  *
- * Value references: states x (FMU_VR_X ..), their derivatives, the inputs tau_c[0..2], the outputs
- * (attitude error, hinge torques and loads, energies, momenta, friction-loop residual), then
- * every entry of p as a tunable parameter. No global state: everything lives in the instance.
+ * Every call is checked against the instance's state and refused with fmi2Error, never crashes.
+ * A communication point must be finite and equal to the FMU's time; one fmi2DoStep does at most
+ * dostep_max_steps accepted steps (an Integer parameter) and returns fmi2Discard where it stopped,
+ * with fmi2LastSuccessfulTime. fmi2SetFMUstate accepts only states this instance handed out, and
+ * checks their size, magic number and structure hash before reading them.
+ * No global state: everything lives in the instance.
  */
 #include <math.h>
 #include <stdarg.h>
@@ -24,8 +26,9 @@
 #include "fmi2Functions.h"
 #include "fmu_model.h"
 
-#define N_OUT (12 + 5 * FMU_N_H)
+#define N_OUT FMU_N_OUT
 #define VR_END (FMU_VR_P + FMU_N_P)
+#define VR_INT_DOSTEP_MAX_STEPS 0 /* the Integer parameter dostep_max_steps */
 
 typedef enum { S_INSTANTIATED = 1, S_INIT = 2, S_EVENT = 4, S_CONT = 8, S_STEP = 16, S_TERMINATED = 32,
                S_ERROR = 64 } Mode;
@@ -36,22 +39,20 @@ typedef struct {
     fmi2CallbackFunctions cb;
     char name[128];
     struct SavedState *states;  /* the FMU states this instance handed out (fmi2GetFMUstate) */
+    FMU_SIM *sim;               /* the simulation core's handle (after initialization) */
     fmi2Type type;
     int logging;
     Mode mode;
-    double t, x[FMU_N_X], p[FMU_N_P], tau[3], quat_ref[4];
-    double dx[FMU_N_X], out[N_OUT];
-    int fresh;       /* dx and out are those of (t, x, p, tau) */
-    double h;        /* Co-Simulation: the integrator's next step size [s] */
-    /* work arrays, sized for the largest of the generated functions */
-    const casadi_real *arg[FMU_SZ_ARG];
-    casadi_real *res[FMU_SZ_RES];
-    casadi_int iw[FMU_SZ_IW];
-    casadi_real w[FMU_SZ_W];
+    double t, x[FMU_N_X], p[FMU_N_P], tau[3];
+    double dx[FMU_N_X], out[FMU_SIM_N_OUT];
+    int fresh;                  /* dx and out are those of (t, x, p, tau) */
+    double rtol, t_stop;        /* from fmi2SetupExperiment (0, HUGE_VAL: not given) */
+    long dostep_max_steps;
 } Instance;
 
-/* an FMU state: a copy of the instance, tagged, and on its instance's list so that fmi2SetFMUstate
-   accepts only states it handed out (a foreign or short buffer is never read) */
+/* an FMU state: the instance's values and a copy of its core handle, tagged, and on its instance's
+   list so that fmi2SetFMUstate accepts only states it handed out (a foreign or short buffer is
+   never read) */
 #define FMU_STATE_MAGIC 0x53445354u /* "SDST" */
 typedef struct SavedState {
     unsigned magic;
@@ -59,7 +60,11 @@ typedef struct SavedState {
     char structure[32];
     struct SavedState *next;
     Instance copy;
+    int has_sim;
+    double sim[1];  /* FMU_SIM_SIZE() bytes follow (a double for alignment) */
 } SavedState;
+
+static size_t saved_size(void) { return sizeof(SavedState) + (size_t)FMU_SIM_SIZE(); }
 
 static SavedState *own_state(const Instance *c, const void *state) {
     SavedState *s;
@@ -91,123 +96,45 @@ static int allowed(Instance *c, const char *call, int modes) {
 }
 
 /* ---------------------------------------------------------------- the model */
-static int evaluate(Instance *c, const double *x, double *dx, double *out) {
-    double wrench[6 * FMU_N_H], tau_f[FMU_N_H], tau_l[FMU_N_H], residual, kin, pot;
-    int k, i;
-    c->arg[0] = x; c->arg[1] = c->tau; c->arg[2] = c->p;
-    c->res[0] = dx; c->res[1] = wrench; c->res[2] = tau_f; c->res[3] = &residual; c->res[4] = tau_l;
-    if (FMU_FORWARD_DYNAMICS(c->arg, c->res, c->iw, c->w, 0)) return 1;
-    for (i = 0; i < FMU_N_X; ++i) if (!isfinite(dx[i])) return 1;
-    if (!isfinite(residual)) return 1;
-    if (!out) return 0;
-    c->arg[0] = x + FMU_X_QUAT; c->arg[1] = c->quat_ref; c->res[0] = out;
-    if (FMU_ATTITUDE_ERROR(c->arg, c->res, c->iw, c->w, 0)) return 1;
-    for (k = 0; k < FMU_N_H; ++k) {
-        const double *F = wrench + 6 * k, *M = wrench + 6 * k + 3, *a = c->p + FMU_P_AXES + 3 * k;
-        double fa = F[0] * a[0] + F[1] * a[1] + F[2] * a[2], ma = M[0] * a[0] + M[1] * a[1] + M[2] * a[2];
-        double fr2 = 0.0, mb2 = 0.0;
-        for (i = 0; i < 3; ++i) {
-            double fr = F[i] - fa * a[i], mb = M[i] - ma * a[i];
-            fr2 += fr * fr; mb2 += mb * mb;
-        }
-        out[3 + k] = tau_f[k];
-        out[3 + FMU_N_H + k] = tau_l[k];
-        out[3 + 2 * FMU_N_H + k] = sqrt(fr2);
-        out[3 + 3 * FMU_N_H + k] = fabs(fa);
-        out[3 + 4 * FMU_N_H + k] = sqrt(mb2);
-    }
-    c->arg[0] = x; c->arg[1] = c->p; c->res[0] = &kin; c->res[1] = &pot;
-    if (FMU_ENERGY(c->arg, c->res, c->iw, c->w, 0)) return 1;
-    out[3 + 5 * FMU_N_H] = kin;
-    out[4 + 5 * FMU_N_H] = pot;
-    c->res[0] = out + 5 + 5 * FMU_N_H; c->res[1] = out + 8 + 5 * FMU_N_H;
-    if (FMU_MOMENTUM(c->arg, c->res, c->iw, c->w, 0)) return 1;
-    out[11 + 5 * FMU_N_H] = residual;
+static int core_options(Instance *c, FMU_SIM_OPTIONS *o) {
+    FMU_SIM_OPTIONS_DEFAULT(o);
+    if (c->rtol > 0.0) { o->rtol = c->rtol; o->atol = 1e-2 * c->rtol; }
+    o->t_stop = c->t_stop;
+    o->max_steps_per_call = c->type == fmi2CoSimulation ? c->dostep_max_steps : 0;
     return 0;
 }
 
-static int refresh(Instance *c) {
-    if (c->fresh) return 0;
-    if (evaluate(c, c->x, c->dx, c->out)) {
-        log_message(c, fmi2Error, "non-finite derivatives or outputs at t = %.9g s", c->t);
+/* the core's handle at the instance's (x, p, tau): created at the end of initialization */
+static int make_sim(Instance *c) {
+    FMU_SIM_OPTIONS o;
+    char msg[256];
+    int status;
+    core_options(c, &o);
+    if (c->sim) { FMU_SIM_FREE(c->sim); c->sim = NULL; }
+    status = FMU_SIM_CREATE(c->p, c->x, &o, &c->sim, msg, sizeof msg);
+    if (status == 0) status = FMU_SIM_SET_TORQUE(c->sim, c->tau);
+    if (status != 0) {
+        log_message(c, fmi2Error, "the simulation core refused the start: %s", c->sim ? FMU_SIM_MESSAGE(c->sim) : msg);
         return 1;
     }
-    c->fresh = 1;
     return 0;
 }
 
-/* ---------------------------------------------------------------- Dormand-Prince 5(4) */
-static const double A21 = 0.2, A31 = 3.0 / 40.0, A32 = 9.0 / 40.0, A41 = 44.0 / 45.0,
-    A42 = -56.0 / 15.0, A43 = 32.0 / 9.0, A51 = 19372.0 / 6561.0, A52 = -25360.0 / 2187.0,
-    A53 = 64448.0 / 6561.0, A54 = -212.0 / 729.0, A61 = 9017.0 / 3168.0, A62 = -355.0 / 33.0,
-    A63 = 46732.0 / 5247.0, A64 = 49.0 / 176.0, A65 = -5103.0 / 18656.0, A71 = 35.0 / 384.0,
-    A73 = 500.0 / 1113.0, A74 = 125.0 / 192.0, A75 = -2187.0 / 6784.0, A76 = 11.0 / 84.0;
-static const double E1 = 71.0 / 57600.0, E3 = -71.0 / 16695.0, E4 = 71.0 / 1920.0,
-    E5 = -17253.0 / 339200.0, E6 = 22.0 / 525.0, E7 = -1.0 / 40.0;
-
-/* integrate x over [t, t_end] with the torque held; 0 on success */
-static int integrate(Instance *c, double t_end) {
-    double k1[FMU_N_X], k2[FMU_N_X], k3[FMU_N_X], k4[FMU_N_X], k5[FMU_N_X], k6[FMU_N_X], k7[FMU_N_X];
-    double yt[FMU_N_X], y1[FMU_N_X];
-    double t = c->t, h = c->h > 0.0 ? c->h : FMU_H_INIT, err_old = 1e-4;
-    long steps = 0;
-    int i;
-    if (evaluate(c, c->x, k1, NULL)) return 1;
-    while (t < t_end) {
-        double h_eff = fmin(h, FMU_H_MAX), err = 0.0, fac, qn;
-        int last = 0, bad;
-        if (t + h_eff >= t_end) { h_eff = t_end - t; last = 1; }
-        if (h_eff < FMU_H_MIN || steps >= FMU_MAX_STEPS) {
-            log_message(c, fmi2Error, "step size collapsed (%.3g s) at t = %.9g s", h_eff, t);
+/* Model Exchange: derivatives and outputs at (x, p, tau) by the core's right-hand side;
+ * Co-Simulation: the outputs of the last communication point */
+static int refresh(Instance *c) {
+    if (c->fresh) return 0;
+    if (!c->sim) return 0;
+    if (c->type == fmi2ModelExchange) {
+        if (FMU_SIM_SET_TORQUE(c->sim, c->tau) != 0 || FMU_SIM_EVALUATE(c->sim, c->x, c->dx, c->out) != 0) {
+            log_message(c, fmi2Error, "non-finite derivatives or outputs at t = %.9g s: %s", c->t,
+                        FMU_SIM_MESSAGE(c->sim));
             return 1;
         }
-        if (++steps > FMU_DOSTEP_MAX_STEPS) {  /* the work of one call is bounded: stop where we are */
-            c->t = t;
-            c->h = h;
-            c->fresh = 0;
-            log_message(c, fmi2Discard, "fmi2DoStep: %d steps reached t = %.9g s of the requested %.9g s; "
-                        "the step was cut there (call fmi2DoStep with shorter communication steps)",
-                        FMU_DOSTEP_MAX_STEPS, t, t_end);
-            return 2;
-        }
-        for (i = 0; i < FMU_N_X; ++i) yt[i] = c->x[i] + h_eff * A21 * k1[i];
-        bad = evaluate(c, yt, k2, NULL);
-        for (i = 0; !bad && i < FMU_N_X; ++i) yt[i] = c->x[i] + h_eff * (A31 * k1[i] + A32 * k2[i]);
-        bad = bad || evaluate(c, yt, k3, NULL);
-        for (i = 0; !bad && i < FMU_N_X; ++i) yt[i] = c->x[i] + h_eff * (A41 * k1[i] + A42 * k2[i] + A43 * k3[i]);
-        bad = bad || evaluate(c, yt, k4, NULL);
-        for (i = 0; !bad && i < FMU_N_X; ++i)
-            yt[i] = c->x[i] + h_eff * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i]);
-        bad = bad || evaluate(c, yt, k5, NULL);
-        for (i = 0; !bad && i < FMU_N_X; ++i)
-            yt[i] = c->x[i] + h_eff * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i]);
-        bad = bad || evaluate(c, yt, k6, NULL);
-        for (i = 0; !bad && i < FMU_N_X; ++i)
-            y1[i] = c->x[i] + h_eff * (A71 * k1[i] + A73 * k3[i] + A74 * k4[i] + A75 * k5[i] + A76 * k6[i]);
-        bad = bad || evaluate(c, y1, k7, NULL);
-        if (bad) { h = 0.1 * h_eff; continue; }  /* a non-finite stage: a much smaller step */
-        for (i = 0; i < FMU_N_X; ++i) {
-            double sc = FMU_ATOL + FMU_RTOL * fmax(fabs(c->x[i]), fabs(y1[i]));
-            double e = h_eff * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]) / sc;
-            err += e * e;
-        }
-        err = sqrt(err / FMU_N_X);
-        if (!isfinite(err)) err = 1e10;
-        if (err > 1.0) { h = h_eff * fmax(0.2, 0.9 * pow(err, -0.2)); continue; }
-        t = last ? t_end : t + h_eff;
-        qn = sqrt(y1[FMU_X_QUAT] * y1[FMU_X_QUAT] + y1[FMU_X_QUAT + 1] * y1[FMU_X_QUAT + 1]
-                  + y1[FMU_X_QUAT + 2] * y1[FMU_X_QUAT + 2] + y1[FMU_X_QUAT + 3] * y1[FMU_X_QUAT + 3]);
-        for (i = 0; i < 4; ++i) y1[FMU_X_QUAT + i] /= qn;
-        memcpy(c->x, y1, sizeof c->x);
-        memcpy(k1, k7, sizeof k1);  /* FSAL, as solardeploy's integrator does */
-        fac = 0.9 * pow(err, -0.7 / 5.0) * pow(err_old, 0.4 / 5.0);  /* PI step control */
-        fac = fmin(5.0, fmax(0.2, fac));
-        err_old = fmax(err, 1e-4);
-        if (!last || h_eff >= h) h = h_eff * fac;
+    } else {
+        FMU_SIM_OUTPUTS(c->sim, c->out);
     }
-    c->t = t_end;
-    c->h = h;
-    c->fresh = 0;
+    c->fresh = 1;
     return 0;
 }
 
@@ -228,7 +155,10 @@ static void reset(Instance *c) {
     memcpy(c->x, x0, sizeof c->x);
     memcpy(c->p, p0, sizeof c->p);
     memset(c->tau, 0, sizeof c->tau);
-    c->t = 0.0; c->h = 0.0; c->fresh = 0;
+    if (c->sim) { FMU_SIM_FREE(c->sim); c->sim = NULL; }
+    c->t = 0.0; c->fresh = 0;
+    c->rtol = 0.0; c->t_stop = HUGE_VAL;
+    c->dostep_max_steps = FMU_DOSTEP_MAX_STEPS;
     c->mode = S_INSTANTIATED;
 }
 
@@ -263,19 +193,29 @@ void fmi2FreeInstance(fmi2Component comp) {
         c->cb.freeMemory(c->states);
         c->states = next;
     }
+    if (c->sim) FMU_SIM_FREE(c->sim);
     c->cb.freeMemory(c);
 }
 
 fmi2Status fmi2SetupExperiment(fmi2Component comp, fmi2Boolean toleranceDefined, fmi2Real tolerance,
                                fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
     Instance *c = (Instance *)comp;
-    (void)toleranceDefined; (void)tolerance; (void)stopTimeDefined; (void)stopTime;
     if (!allowed(c, "fmi2SetupExperiment", S_INSTANTIATED)) return fmi2Error;
-    if (!isfinite(startTime)) {
-        log_message(c, fmi2Error, "fmi2SetupExperiment: start time %g is not finite", startTime);
+    if (startTime != 0.0) {  /* the core's time starts at 0 (its sample instants are multiples of T) */
+        log_message(c, fmi2Error, "fmi2SetupExperiment: start time %g: this FMU starts at 0 s", startTime);
+        return fmi2Error;
+    }
+    if (toleranceDefined && !(tolerance >= 1e-13 && tolerance <= 0.1)) {
+        log_message(c, fmi2Error, "fmi2SetupExperiment: tolerance %g: allowed 1e-13 to 0.1", tolerance);
+        return fmi2Error;
+    }
+    if (stopTimeDefined && !(stopTime > startTime && isfinite(stopTime))) {
+        log_message(c, fmi2Error, "fmi2SetupExperiment: stop time %g must be finite and after the start", stopTime);
         return fmi2Error;
     }
     c->t = startTime;
+    c->rtol = toleranceDefined ? tolerance : 0.0;
+    c->t_stop = stopTimeDefined ? stopTime : HUGE_VAL;
     return fmi2OK;
 }
 
@@ -288,16 +228,8 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component comp) {
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component comp) {
     Instance *c = (Instance *)comp;
-    double qn;
-    int i;
     if (!allowed(c, "fmi2ExitInitializationMode", S_INIT)) return fmi2Error;
-    qn = sqrt(c->x[FMU_X_QUAT] * c->x[FMU_X_QUAT] + c->x[FMU_X_QUAT + 1] * c->x[FMU_X_QUAT + 1]
-              + c->x[FMU_X_QUAT + 2] * c->x[FMU_X_QUAT + 2] + c->x[FMU_X_QUAT + 3] * c->x[FMU_X_QUAT + 3]);
-    if (!(qn > 0.0) || !isfinite(qn)) {
-        log_message(c, fmi2Error, "the start attitude quaternion has norm %.3g", qn);
-        return fmi2Error;
-    }
-    for (i = 0; i < 4; ++i) c->quat_ref[i] = c->x[FMU_X_QUAT + i] / qn;  /* attitude error reference */
+    if (make_sim(c)) return fmi2Error;
     c->fresh = 0;
     if (refresh(c)) return fmi2Error;
     c->mode = c->type == fmi2ModelExchange ? S_EVENT : S_STEP;
@@ -322,24 +254,23 @@ fmi2Status fmi2Reset(fmi2Component comp) {
 #define READABLE (S_INIT | S_EVENT | S_CONT | S_STEP | S_TERMINATED | S_ERROR)
 
 fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
+    static const int out_index[FMU_N_OUT] = FMU_OUT_INDEX;
     Instance *c = (Instance *)comp;
     size_t i;
     if (!allowed(c, "fmi2GetReal", READABLE)) return fmi2Error;
     if (nvr > 0 && (!vr || !value)) return fmi2Error;
-    for (i = 0; i < nvr; ++i) /* all or nothing: a non-finite value is refused before any is set */
-        if (!isfinite(value[i])) {
-            log_message(c, fmi2Error, "fmi2SetReal: value reference %u: %g is not finite (every state, "
-                        "input and parameter must be)", (unsigned)vr[i], value[i]);
-            return fmi2Error;
-        }
     for (i = 0; i < nvr; ++i) {
         unsigned r = vr[i];
         if (r >= VR_END) { log_message(c, fmi2Error, "fmi2GetReal: unknown value reference %u", r); return fmi2Error; }
         if (r >= FMU_VR_DX && r < FMU_VR_P && refresh(c)) return fmi2Error;
+        if (r >= FMU_VR_DX && r < FMU_VR_TAU && c->type == fmi2CoSimulation) {
+            log_message(c, fmi2Error, "fmi2GetReal: derivatives (value reference %u) are Model Exchange only", r);
+            return fmi2Error;
+        }
         if (r < FMU_VR_DX) value[i] = c->x[r - FMU_VR_X];
         else if (r < FMU_VR_TAU) value[i] = c->dx[r - FMU_VR_DX];
         else if (r < FMU_VR_OUT) value[i] = c->tau[r - FMU_VR_TAU];
-        else if (r < FMU_VR_P) value[i] = c->out[r - FMU_VR_OUT];
+        else if (r < FMU_VR_P) value[i] = c->out[out_index[r - FMU_VR_OUT]];
         else value[i] = c->p[r - FMU_VR_P];
     }
     return fmi2OK;
@@ -368,6 +299,15 @@ fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
             return fmi2Error;
         }
     }
+    if (c->sim && (c->mode & S_STEP)) {  /* Co-Simulation: the core goes on from here with the new values */
+        if (FMU_SIM_SET_PARAMETERS(c->sim, c->p) != 0 || FMU_SIM_SET_TORQUE(c->sim, c->tau) != 0) {
+            log_message(c, fmi2Error, "fmi2SetReal: %s", FMU_SIM_MESSAGE(c->sim));
+            return fmi2Error;
+        }
+    } else if (c->sim && FMU_SIM_SET_PARAMETERS(c->sim, c->p) != 0) {
+        log_message(c, fmi2Error, "fmi2SetReal: %s", FMU_SIM_MESSAGE(c->sim));
+        return fmi2Error;
+    }
     c->fresh = 0;
     return fmi2OK;
 }
@@ -378,8 +318,19 @@ static fmi2Status no_variables(Instance *c, const char *call, size_t nvr) {
     return fmi2OK;
 }
 
-fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[]) {
-    (void)vr; (void)value; return no_variables((Instance *)c, "fmi2GetInteger", nvr);
+fmi2Status fmi2GetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[]) {
+    Instance *c = (Instance *)comp;
+    size_t i;
+    if (!allowed(c, "fmi2GetInteger", READABLE | S_INSTANTIATED)) return fmi2Error;
+    if (nvr > 0 && (!vr || !value)) return fmi2Error;
+    for (i = 0; i < nvr; ++i) {
+        if (vr[i] != VR_INT_DOSTEP_MAX_STEPS) {
+            log_message(c, fmi2Error, "fmi2GetInteger: unknown value reference %u", (unsigned)vr[i]);
+            return fmi2Error;
+        }
+        value[i] = (fmi2Integer)c->dostep_max_steps;
+    }
+    return fmi2OK;
 }
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[]) {
     (void)vr; (void)value; return no_variables((Instance *)c, "fmi2GetBoolean", nvr);
@@ -387,8 +338,20 @@ fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[]) {
     (void)vr; (void)value; return no_variables((Instance *)c, "fmi2GetString", nvr);
 }
-fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[]) {
-    (void)vr; (void)value; return no_variables((Instance *)c, "fmi2SetInteger", nvr);
+fmi2Status fmi2SetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[]) {
+    Instance *c = (Instance *)comp;
+    size_t i;
+    if (!allowed(c, "fmi2SetInteger", S_INSTANTIATED | S_INIT)) return fmi2Error;
+    if (nvr > 0 && (!vr || !value)) return fmi2Error;
+    for (i = 0; i < nvr; ++i) {
+        if (vr[i] != VR_INT_DOSTEP_MAX_STEPS || value[i] < 1) {
+            log_message(c, fmi2Error, "fmi2SetInteger: value reference %u = %d: dostep_max_steps (0) takes >= 1",
+                        (unsigned)vr[i], (int)value[i]);
+            return fmi2Error;
+        }
+    }
+    for (i = 0; i < nvr; ++i) c->dostep_max_steps = value[i];
+    return fmi2OK;
 }
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[]) {
     (void)vr; (void)value; return no_variables((Instance *)c, "fmi2SetBoolean", nvr);
@@ -409,17 +372,20 @@ fmi2Status fmi2GetFMUstate(fmi2Component comp, fmi2FMUstate *state) {
             return fmi2Error;
         }
     } else {
-        saved = (SavedState *)c->cb.allocateMemory(1, sizeof(SavedState));
+        saved = (SavedState *)c->cb.allocateMemory(1, saved_size());
         if (!saved) return fmi2Error;
         saved->next = c->states;
         c->states = saved;
     }
     saved->magic = FMU_STATE_MAGIC;
-    saved->size = sizeof *saved;
+    saved->size = saved_size();
     strncpy(saved->structure, FMU_STRUCTURE_HASH, sizeof saved->structure - 1);
     saved->structure[sizeof saved->structure - 1] = '\0';
     memcpy(&saved->copy, c, sizeof saved->copy);
     saved->copy.states = NULL;
+    saved->copy.sim = NULL;
+    saved->has_sim = c->sim != NULL;
+    if (c->sim) memcpy(saved->sim, c->sim, (size_t)FMU_SIM_SIZE());
     *state = saved;
     return fmi2OK;
 }
@@ -429,22 +395,31 @@ fmi2Status fmi2SetFMUstate(fmi2Component comp, fmi2FMUstate state) {
     SavedState *saved;
     fmi2CallbackFunctions cb;
     SavedState *states;
+    FMU_SIM *sim;
     char name[sizeof c->name];
     if (!allowed(c, "fmi2SetFMUstate", READABLE | S_INSTANTIATED) || !state) return fmi2Error;
-    saved = own_state(c, state);
-    if (!saved || saved->magic != FMU_STATE_MAGIC || saved->size != sizeof *saved
+    saved = own_state(c, state);  /* only then is it read: a foreign or short buffer never is */
+    if (!saved || saved->magic != FMU_STATE_MAGIC || saved->size != saved_size()
         || strcmp(saved->structure, FMU_STRUCTURE_HASH) != 0) {
         log_message(c, fmi2Error, "fmi2SetFMUstate: not a state of this instance (made by fmi2GetFMUstate of "
                     "model %s); nothing was read from it", FMU_STRUCTURE_HASH);
         return fmi2Error;
     }
+    if (saved->has_sim && !c->sim && make_sim(c)) return fmi2Error;
+    if (saved->has_sim && FMU_SIM_COPY(c->sim, (const FMU_SIM *)(const void *)saved->sim) != 0) {
+        log_message(c, fmi2Error, "fmi2SetFMUstate: the saved simulation state is not this model's");
+        return fmi2Error;
+    }
     cb = c->cb;
     states = c->states;
+    sim = c->sim;
     memcpy(name, c->name, sizeof name);
     memcpy(c, &saved->copy, sizeof *c);
-    c->cb = cb;  /* the instance keeps its own environment and its list of states */
+    c->cb = cb;  /* the instance keeps its own environment, its list of states and its handle */
     c->states = states;
     memcpy(c->name, name, sizeof name);
+    if (!saved->has_sim && sim) { FMU_SIM_FREE(sim); sim = NULL; }
+    c->sim = sim;
     return fmi2OK;
 }
 
@@ -599,20 +574,38 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
 fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
                       fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
     Instance *c = (Instance *)comp;
+    double t_end;
+    int status;
     (void)noSetFMUStatePriorToCurrentPoint;
     if (!allowed(c, "fmi2DoStep", S_STEP)) return fmi2Error;
+    t_end = currentCommunicationPoint + communicationStepSize;
     if (!isfinite(currentCommunicationPoint) || !isfinite(communicationStepSize) || !(communicationStepSize > 0.0)
-        || fabs(currentCommunicationPoint - c->t) > 1e-9 * fmax(1.0, fabs(c->t))) {
-        log_message(c, fmi2Error, "fmi2DoStep from %.9g s by %.9g s: the FMU is at %.9g s and steps must be "
-                    "finite and > 0",
-                    currentCommunicationPoint, communicationStepSize, c->t);
+        || !isfinite(t_end) || fabs(currentCommunicationPoint - c->t) > 1e-9 * fmax(1.0, fabs(c->t))) {
+        log_message(c, fmi2Error, "fmi2DoStep from %.9g s by %.9g s: the FMU is at %.9g s, and the communication "
+                    "point must be that time and the step finite and > 0", currentCommunicationPoint,
+                    communicationStepSize, c->t);
         return fmi2Error;
     }
-    switch (integrate(c, currentCommunicationPoint + communicationStepSize)) {
-    case 0: return fmi2OK;
-    case 2: return fmi2Discard;  /* cut at the step budget; fmi2GetRealStatus gives the time reached */
-    default: c->mode = S_ERROR; return fmi2Error;
+    if (t_end > c->t_stop) {
+        if (t_end > c->t_stop + 1e-9 * fmax(1.0, c->t_stop)) {
+            log_message(c, fmi2Error, "fmi2DoStep to %.9g s: past the stop time %.9g s of fmi2SetupExperiment",
+                        t_end, c->t_stop);
+            return fmi2Error;
+        }
+        t_end = c->t_stop;  /* the last step's end, up to round-off */
     }
+    c->fresh = 0;
+    status = FMU_SIM_ADVANCE(c->sim, t_end);
+    FMU_SIM_STATE(c->sim, &c->t, c->x);
+    if (status == FMU_SIM_ST_OK) return fmi2OK;
+    if (status == FMU_SIM_ST_BUDGET) {  /* cut at the step budget; fmi2GetRealStatus gives the time reached */
+        log_message(c, fmi2Discard, "fmi2DoStep: %s; the step was cut there (raise the Integer parameter "
+                    "dostep_max_steps or call fmi2DoStep with shorter communication steps)", FMU_SIM_MESSAGE(c->sim));
+        return fmi2Discard;
+    }
+    log_message(c, fmi2Error, "fmi2DoStep: %s (at t = %.9g s)", FMU_SIM_MESSAGE(c->sim), c->t);
+    c->mode = S_ERROR;
+    return fmi2Error;
 }
 
 fmi2Status fmi2CancelStep(fmi2Component c) {

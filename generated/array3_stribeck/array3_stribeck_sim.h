@@ -144,6 +144,9 @@ int array3_stribeck_sim_step_fixed(array3_stribeck_sim *sim, double dt);
 int array3_stribeck_sim_set_torque(array3_stribeck_sim *sim, const double *tau);
 /* new parameters from now on (the integration restarts at the current time) */
 int array3_stribeck_sim_set_parameters(array3_stribeck_sim *sim, const double *p);
+/* the state derivative (N_X) and the outputs (N_OUTPUTS; quadratures 0, held peaks = the
+ * loads) at the state x, the handle's run unchanged (Model Exchange); either may be NULL */
+int array3_stribeck_sim_evaluate(array3_stribeck_sim *sim, const double *x, double *x_dot, double *out);
 /* current time [s] and state x (ARRAY3_STRIBECK_SIM_N_X) */
 int array3_stribeck_sim_state(const array3_stribeck_sim *sim, double *t, double *x);
 /* the outputs at the current time (ARRAY3_STRIBECK_SIM_N_OUTPUTS, blocks ARRAY3_STRIBECK_SIM_OUT_*) */
