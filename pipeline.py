@@ -122,7 +122,8 @@ def build_fmu(config: Config, out: Path, progress: Progress | None = None,
     theta = model.state_slice("theta")
     start[theta] = [float(a) for a in config.hinges.stowed_angle]
     p_start = [float(v) for v in parameter_vector(config, model)]
-    files, _ = fmu_sources(model.name, model.folder.parent, model.entry, start, p_start, f"solardeploy {__version__}")
+    files, _ = fmu_sources(model.name, model.folder.parent, model.entry, start, p_start,
+                           f"solardeploy {__version__}")
     if platform.system() != "Linux" or platform.machine() not in ("x86_64", "AMD64"):
         raise RuntimeError(f"solardeploy fmu builds linux64 binaries; this is {platform.system()} "
                            f"{platform.machine()} (the archive's sources/CMakeLists.txt builds elsewhere)")
@@ -133,8 +134,9 @@ def build_fmu(config: Config, out: Path, progress: Progress | None = None,
                 (Path(tmp) / rel).parent.mkdir(parents=True, exist_ok=True)
                 (Path(tmp) / rel).write_bytes(data)
         binary = Path(tmp) / f"{model.name}.so"
-        compile_shared([Path(tmp) / rel for rel in fmu_c_sources(files)], binary, include_dirs=[Path(tmp) / "sources"],
-                       optimisation="-O2", extra_flags=["-std=c99", *extra_flags])
+        compile_shared([Path(tmp) / rel for rel in fmu_c_sources(files)], binary,
+                       include_dirs=[Path(tmp) / "sources"], optimisation="-O2",
+                       extra_flags=["-std=c99", *extra_flags])
         files[f"binaries/linux64/{model.name}.so"] = binary.read_bytes()
     if progress:
         progress(f"compile the FMU binary of {model.name} (-O2)", time.perf_counter() - t0)

@@ -220,7 +220,8 @@ def model_description(name: str, entry: Mapping[str, Any], start: list[float], p
                                 initial="exact", start=float(p_start[j])))
     variables.append(
         '    <ScalarVariable name="dostep_max_steps" valueReference="0" causality="parameter" '
-        'variability="fixed" initial="exact"\n      description="accepted integrator steps one fmi2DoStep takes at '
+        'variability="fixed" initial="exact"\n      description="accepted integrator steps one fmi2DoStep '
+        'takes at '
         'most (then fmi2Discard at the time reached)">\n'
         f'      <Integer start="{DOSTEP_MAX_STEPS}"/>\n    </ScalarVariable>')
     units = sorted({u for u in ([s["unit"] for s in entry["state"]] + [q["unit"] for q in entry["parameters"]]

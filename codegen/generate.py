@@ -42,6 +42,7 @@ from solardeploy.codegen.library_files import (
     makefile,
     parameters_header,
 )
+from solardeploy.codegen.manifest import model_entry, solardeploy_version
 from solardeploy.codegen.sim_tables import (
     core_functions,
     manifest_entry,
@@ -49,7 +50,6 @@ from solardeploy.codegen.sim_tables import (
     tables_header,
     tables_source,
 )
-from solardeploy.codegen.manifest import model_entry, solardeploy_version
 from solardeploy.modeling.config import FRICTION_LAWS, Config, load_config_for
 from solardeploy.modeling.model import SymbolicModel, derive_cached
 

@@ -24,7 +24,7 @@ import numpy as np
 
 from solardeploy.modeling.config import MIN_DURATION
 from solardeploy.modeling.hinge_names import hinge_list
-from solardeploy.runtime.integrator_options import METHODS, IntegratorOptions
+from solardeploy.runtime.integrator_options import IntegratorOptions
 from solardeploy.runtime.model_store import GeneratedModel
 from solardeploy.runtime.native.simulation_library import (
     SimulationLibrary,
@@ -210,7 +210,8 @@ def simulate(model: GeneratedModel, p: np.ndarray, x0: np.ndarray, duration: flo
     t0 = time.perf_counter()
     status = library.symbol("create")(ptr(p), ptr(x0), ctypes.byref(opts), ctypes.byref(handle), msg, len(msg))
     if status != 0:
-        raise IntegrationError(f"{library.status_name(status)}: {msg.value.decode()}", 0.0, x0, model.state_names)
+        raise IntegrationError(f"{library.status_name(status)}: {msg.value.decode()}", 0.0, x0,
+                               model.state_names)
     summary = library.summary_type()
     state = np.zeros(n_x)
     t_fail = ctypes.c_double()

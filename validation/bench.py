@@ -15,8 +15,9 @@ Sections (a section whose tool is missing fails the run, naming what is missing)
 - montecarlo: 200 runs of the friction scenario, serial and on a LocalCluster, against the sum
   of the single-run times; the first run on a fresh worker;
 - scale: generate time, C lines, SX instructions and -O2 compile time for 1, 3, 7 (and 15) panels;
-- fmu: the FMU's build time and its Co-Simulation of the 40 s friction scenario under FMPy against
-  solardeploy's own run of the same scenario, side by side.
+- fmu: the FMU's build time and its Co-Simulation of the 40 s friction scenario through a C master
+  and under FMPy against solardeploy's own run of the same scenario, side by side;
+- fixed_step: the fixed-step (real-time) mode at 1 ms: mean and worst step time against the budget.
 """
 
 from __future__ import annotations
@@ -237,31 +238,89 @@ def bench_tuning(results: dict, quick: bool = False) -> None:
             [sys.executable, "-m", "solardeploy", "tune", "--out", str(Path(tmp) / "tuned.toml")])
 
 
+def _cosim_master(tmp: Path) -> Path:
+    """validation/csrc/cosim_master.c compiled (C99, -O2) against the FMI headers."""
+    from importlib import resources
+
+    from solardeploy.runtime.native.compiler import compile_executable
+
+    src = Path(str(resources.files("solardeploy.validation").joinpath("csrc", "cosim_master.c")))
+    fmi = Path(str(resources.files("solardeploy.codegen").joinpath("fmi")))
+    exe = tmp / "cosim_master"
+    compile_executable([src], exe, include_dirs=[fmi], extra_flags=["-ldl"])
+    return exe
+
+
 def bench_fmu(results: dict) -> None:
-    """FMU build time, and Co-Simulation of the 40 s friction scenario (FMPy, 0.01 s communication
-    steps) against solardeploy's own run of the same scenario, side by side."""
+    """FMU build time, and Co-Simulation of the 40 s friction scenario at 0.01 s communication
+    steps (4000 fmi2DoStep calls, the hinge angles read at each point) against solardeploy's own
+    run of the same scenario, side by side, interleaved, best of five: through a C master
+    (validation/csrc/cosim_master.c: what the FMU costs) and through FMPy's simulate_fmu (what a
+    Python master adds). The FMU as shipped (portable: no -march=native, no contraction)."""
     import fmpy
+    from fmpy import extract, read_model_description
 
     from solardeploy.pipeline import build_fmu
     from solardeploy.runtime.scenarios import SCENARIOS, run_scenario
 
     cfg = load_config()
+    duration = cfg.scenario.duration
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
         fmu = build_fmu(cfg, Path(tmp) / "model.fmu")
         results["fmu_build_s"] = time.perf_counter() - t0
-        walls_fmu, walls_sd = [], []
-        for _ in range(3):  # interleaved, best of three each
+        md = read_model_description(str(fmu))
+        unzipped = Path(extract(str(fmu), unzipdir=str(Path(tmp) / "unzipped")))
+        binary = unzipped / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"
+        refs = {v.name: v.valueReference for v in md.modelVariables}
+        angles = [str(refs[f"theta[{k}]"]) for k in range(cfg.hinge_count)]
+        master = _cosim_master(Path(tmp))
+        walls_c, walls_py, walls_sd = [], [], []
+        for _ in range(5):
+            out = subprocess.run([str(master), str(binary), md.guid, repr(duration), "0.01", "1e-06", *angles],
+                                 capture_output=True, text=True, check=True).stdout.split()
+            walls_c.append(float(out[1]))
             t0 = time.perf_counter()
-            fmpy.simulate_fmu(str(fmu), fmi_type="CoSimulation", stop_time=cfg.scenario.duration,
-                              output_interval=0.01, output=["theta[0]"])
-            walls_fmu.append(time.perf_counter() - t0)
+            fmpy.simulate_fmu(str(fmu), fmi_type="CoSimulation", stop_time=duration, output_interval=0.01,
+                              output=[f"theta[{k}]" for k in range(cfg.hinge_count)])
+            walls_py.append(time.perf_counter() - t0)
             t0 = time.perf_counter()
             run_scenario(cfg, SCENARIOS["friction"])
             walls_sd.append(time.perf_counter() - t0)
-    results["fmu_cosimulation_friction_40s_s"] = min(walls_fmu)
+    results["fmu_cosimulation_c_master_friction_40s_s"] = min(walls_c)
+    results["fmu_cosimulation_fmpy_friction_40s_s"] = min(walls_py)
     results["simulate_friction_40s_s"] = min(walls_sd)
-    results["ratio_fmu_cosimulation_over_simulate"] = min(walls_fmu) / min(walls_sd)
+    results["ratio_fmu_c_master_over_simulate"] = min(walls_c) / min(walls_sd)
+    results["ratio_fmu_fmpy_over_simulate"] = min(walls_py) / min(walls_sd)
+
+
+def bench_fixed_step(results: dict) -> None:
+    """The fixed-step (real-time) mode at 1 ms on the reference array: the generated example
+    ``examples/realtime.c`` built with the model's library (-O2, as CMake's Release builds it),
+    40 s of the friction deployment under the fuzzy controller, best of three runs: the mean and
+    worst-case wall time of one step and the worst step against the 1 ms budget."""
+    from solardeploy.pipeline import ensure_model
+    from solardeploy.runtime.native.compiler import compile_executable
+
+    model = ensure_model(load_config())
+    with tempfile.TemporaryDirectory() as tmp:
+        exe = Path(tmp) / "realtime"
+        compile_executable([model.folder / "examples" / "realtime.c",
+                            *(model.folder.parent / rel for rel in model.entry["c_sources"])], exe,
+                           include_dirs=[model.folder])
+        runs = []
+        for _ in range(3):
+            text = subprocess.run([str(exe), "40", "0.001", "fuzzy"], capture_output=True, text=True,
+                                  check=True).stdout
+            words = text.split()
+            mean, worst = float(words[words.index("mean") + 1]), float(words[words.index("worst") + 1])
+            runs.append((worst, mean, text.strip().splitlines()))
+    worst, mean, lines = min(runs)
+    results["fixed_step_1ms_mean_step_us"] = mean
+    results["fixed_step_1ms_worst_step_us"] = worst
+    results["fixed_step_1ms_worst_over_budget"] = worst * 1e-6 / 1e-3
+    results["fixed_step_1ms_times_faster_than_real_time_at_worst"] = 1e-3 / (worst * 1e-6)
+    results["fixed_step_1ms_latch_times_s"] = lines[1].split()[1:]
 
 
 def bench_montecarlo(results: dict, runs: int = 200) -> None:
@@ -334,7 +393,7 @@ def section_table(calls: int, full_o2: bool) -> dict[str, Callable[[dict], None]
     quick = not full_o2
     return {"derivation": bench_derivation, "generation": lambda r: bench_generation(r, full_o2),
             "c_speed": lambda r: bench_c_speed(r, calls), "simulation": lambda r: bench_simulation(r, quick),
-            "tuning": lambda r: bench_tuning(r, quick), "fmu": bench_fmu,
+            "tuning": lambda r: bench_tuning(r, quick), "fmu": bench_fmu, "fixed_step": bench_fixed_step,
             "montecarlo": lambda r: bench_montecarlo(r, 40 if quick else 200),
             "scale": lambda r: bench_scale(r, SCALE_PANELS[:2] if quick else SCALE_PANELS)}
 

@@ -18,12 +18,12 @@ extern "C" {
 #endif
 
 #define ARRAY3_LUGRE_SIM_CORE_VERSION 1
-#define ARRAY3_LUGRE_SIM_STRUCTURE_HASH "58882df1515e6512"
+#define ARRAY3_LUGRE_SIM_STRUCTURE_HASH "250566fe9ccef668"
 #define ARRAY3_LUGRE_SIM_N_X 25  /* states (the model's layout, array3_lugre_parameters.h) */
 #define ARRAY3_LUGRE_SIM_N_P 99  /* parameters */
 #define ARRAY3_LUGRE_SIM_N_HINGES 4
 #define ARRAY3_LUGRE_SIM_N_QUADRATURES 8
-#define ARRAY3_LUGRE_SIM_N_OUTPUTS 79
+#define ARRAY3_LUGRE_SIM_N_OUTPUTS 83
 
 /* return codes */
 #define ARRAY3_LUGRE_SIM_OK 0  /* done */
@@ -86,9 +86,11 @@ extern "C" {
 #define ARRAY3_LUGRE_SIM_OUT_ANGULAR_MOMENTUM_SIZE 3
 #define ARRAY3_LUGRE_SIM_OUT_FRICTION_RESIDUAL 46  /* 1 x 1: relative residual of the friction loop */
 #define ARRAY3_LUGRE_SIM_OUT_FRICTION_RESIDUAL_SIZE 1
-#define ARRAY3_LUGRE_SIM_OUT_QUADRATURES 47  /* 8 x see quadratures: the quadratures, in QUADRATURES order */
+#define ARRAY3_LUGRE_SIM_OUT_LATCH_TIME 47  /* 4 x s: first latch engagement of the hinge, -1 until it latched */
+#define ARRAY3_LUGRE_SIM_OUT_LATCH_TIME_SIZE 4
+#define ARRAY3_LUGRE_SIM_OUT_QUADRATURES 51  /* 8 x see quadratures: the quadratures, in QUADRATURES order */
 #define ARRAY3_LUGRE_SIM_OUT_QUADRATURES_SIZE 8
-#define ARRAY3_LUGRE_SIM_OUT_WRENCH 55  /* 24 x N, N*m: [F; M] parent on child at hinge k, child axes (6 per hinge) */
+#define ARRAY3_LUGRE_SIM_OUT_WRENCH 59  /* 24 x N, N*m: [F; M] parent on child at hinge k, child axes (6 per hinge) */
 #define ARRAY3_LUGRE_SIM_OUT_WRENCH_SIZE 24
 
 typedef struct {
@@ -135,7 +137,8 @@ int array3_lugre_sim_create(const double *p, const double *x0, const array3_lugr
  * the results do not depend on how the run is cut into calls) */
 int array3_lugre_sim_advance(array3_lugre_sim *sim, double t_end);
 /* n_out calls of advance, to t_out[j] (non-decreasing), writing row j of x_out (n_out x N_X)
- * and of out (n_out x N_OUTPUTS; either may be NULL); stops at the first status other than OK */
+ * and of out (n_out x N_OUTPUTS; either may be NULL); stops at the first status other
+ * than OK */
 int array3_lugre_sim_run(array3_lugre_sim *sim, int n_out, const double *t_out, double *x_out, double *out);
 /* one fixed step of dt with the fixed-step method (RK4): bounded work (four right-hand sides,
  * the outputs, no allocation), for real-time use; the step must suit the stiffness */
@@ -153,7 +156,8 @@ int array3_lugre_sim_state(const array3_lugre_sim *sim, double *t, double *x);
 int array3_lugre_sim_outputs(const array3_lugre_sim *sim, double *out);
 /* the quantities tracked over the run so far */
 int array3_lugre_sim_get_summary(const array3_lugre_sim *sim, array3_lugre_sim_summary *summary);
-/* stop a running advance at its next step (any thread); the handle then reports ARRAY3_LUGRE_SIM_CANCELLED */
+/* stop a running advance at its next step (any thread); the handle then reports
+ * ARRAY3_LUGRE_SIM_CANCELLED */
 void array3_lugre_sim_cancel(array3_lugre_sim *sim);
 /* the message of the last failure or refusal ('' if none) */
 const char *array3_lugre_sim_message(const array3_lugre_sim *sim);
@@ -165,8 +169,9 @@ unsigned long array3_lugre_sim_size(void);
 int array3_lugre_sim_copy(array3_lugre_sim *to, const array3_lugre_sim *from);
 void array3_lugre_sim_free(array3_lugre_sim *sim);
 
-/* the derived series of n states x (n x N_X): attitude error from quat_ref (n x 3), energies (n
- * each), momenta (n x 3 each) and drive / cable-loop torques (n x N_HINGES each) */
+/* the derived series of n states x (n x N_X): attitude error from quat_ref (n x 3),
+ * energies (n each), momenta (n x 3 each) and drive / cable-loop torques (n x N_HINGES
+ * each) */
 int array3_lugre_sim_series(int n, const double *x, const double *p, const double *quat_ref, double *err,
                  double *kinetic, double *potential, double *linear, double *angular,
                  double *drive, double *cable_loop, char *msg, int msg_len);

@@ -250,6 +250,7 @@ int SD_PREFIX(finish_sample)(SD_SIM *c, const double *y) {
     c->res[0] = out + SD_OUT_LINEAR_MOMENTUM; c->res[1] = out + SD_OUT_ANGULAR_MOMENTUM;
     if (SD_MOMENTUM(c->arg, c->res, c->iw, c->w, 0)) return 1;
     memcpy(out + SD_OUT_QUADRATURES, y + SD_NX, SD_NQ * sizeof(double));
+    memcpy(out + SD_OUT_LATCH_TIME, c->s.latch_time, SD_NH * sizeof(double));
     return 0;
 }
 

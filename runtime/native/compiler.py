@@ -156,11 +156,12 @@ def compile_shared(sources: Sequence[Path], output: Path, include_dirs: Sequence
 
 
 def compile_executable(sources: Sequence[Path], output: Path, include_dirs: Sequence[Path] = (),
-                       optimisation: str = "-O2") -> Path:
-    """Compile and link a C program with -Wall -Wextra -Werror."""
+                       optimisation: str = "-O2", extra_flags: Sequence[str] = ()) -> Path:
+    """Compile and link a C99 program with -Wall -Wextra -Werror (``extra_flags`` after the
+    sources: libraries such as -ldl)."""
     output.parent.mkdir(parents=True, exist_ok=True)
     cmd = [c_compiler(), *WARNING_FLAGS, optimisation, *(f"-I{d}" for d in include_dirs),
-           *map(str, sources), "-o", str(output), "-lm"]
+           *map(str, sources), "-o", str(output), *extra_flags, "-lm"]
     proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
     if proc.returncode != 0:
         raise CompileError(f"{' '.join(cmd)} failed:\n{proc.stderr[-4000:]}")

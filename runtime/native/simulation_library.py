@@ -130,8 +130,8 @@ def _library(model: GeneratedModel) -> SimulationLibrary:
     prefix = f"{model.name}_sim_"
     signatures = {
         "options_default": (None, [ctypes.POINTER(options_type)]),
-        "create": (ctypes.c_int, [dbl, dbl, ctypes.POINTER(options_type), ctypes.POINTER(handle), ctypes.c_char_p,
-                                  ctypes.c_int]),
+        "create": (ctypes.c_int, [dbl, dbl, ctypes.POINTER(options_type), ctypes.POINTER(handle),
+                                  ctypes.c_char_p, ctypes.c_int]),
         "advance": (ctypes.c_int, [handle, ctypes.c_double]),
         "run": (ctypes.c_int, [handle, ctypes.c_int, dbl, dbl, dbl]),
         "step_fixed": (ctypes.c_int, [handle, ctypes.c_double]),
@@ -146,8 +146,7 @@ def _library(model: GeneratedModel) -> SimulationLibrary:
         "size": (ctypes.c_ulong, []),
         "copy": (ctypes.c_int, [handle, handle]),
         "free": (None, [handle]),
-        "series": (ctypes.c_int, [ctypes.c_int, dbl, dbl, dbl, dbl, dbl, dbl, dbl, dbl, dbl, dbl, ctypes.c_char_p,
-                                  ctypes.c_int]),
+        "series": (ctypes.c_int, [ctypes.c_int, *[dbl] * 10, ctypes.c_char_p, ctypes.c_int]),
     }
     for call, (restype, argtypes) in signatures.items():
         fn = getattr(lib, prefix + call)

@@ -167,29 +167,47 @@ def _casadi_rk4(fd: ca.Function, p: np.ndarray, x0: np.ndarray, h: float, steps:
     return np.array(step.mapaccum("rk4", steps)(x0))[:, -1]
 
 
-def test_c_example_matches_python_rk4(tmp_path):
-    checkout = source_checkout()
-    if checkout is None:
-        pytest.skip("examples/c is in the source checkout only (set SOLARDEPLOY_SOURCE)")
-    folder = GENERATED_DIR / "array3_stribeck"
-    exe = compile_executable([checkout / "examples" / "c" / "deploy_rk4.c", folder / "array3_stribeck.c"],
-                             tmp_path / "deploy_rk4", include_dirs=[folder], optimisation="-O1")
-    t_end, h = 15.0, 1e-3
-    out = subprocess.run([str(exe), str(t_end), str(h)], capture_output=True, text=True, check=True).stdout
-    lines = dict(line.split(" ", 1) for line in out.strip().splitlines())
+def test_fixed_step_mode_matches_an_independent_rk4_and_its_example_runs(tmp_path):
+    """<model>_sim_step_fixed (the core's RK4) over 15 s at 1 ms from the stowed state against
+    RK4 written here in CasADi over the saved forward_dynamics: the same state to 1e-9; and the
+    generated real-time example builds from the tree (C99, -Werror) and reports every hinge latched."""
+    import ctypes
+
+    from solardeploy.runtime.native.simulation_library import double_pointer, simulation_library
+
     cfg = load_config_for()
     model = ensure_model(cfg)
-    x_c = np.array([float(lines[name]) for name in model.state_names])  # named as in the manifest
-    assert float(lines["t"]) == pytest.approx(t_end)
-    assert float(lines["max_friction_residual"]) < 1e-12
-    assert lines["latched"] == "1 1 1 1"  # what the example's header comment says to expect
-
+    folder = GENERATED_DIR / model.name
     p = parameter_vector(cfg, model)
-    x0 = np.zeros(model.n_x)  # the stowed state the example starts from
+    x0 = np.zeros(model.n_x)  # the stowed state the examples start from
     x0[model.state_slice("quat").start] = 1.0
     x0[model.state_slice("theta")] = cfg.hinges.stowed_angle
+    t_end, h = 15.0, 1e-3
+    library = simulation_library(model)
+    opts = library.options_type()
+    library.symbol("options_default")(ctypes.byref(opts))
+    handle = ctypes.c_void_p()
+    assert library.symbol("create")(double_pointer(p), double_pointer(x0), ctypes.byref(opts),
+                                    ctypes.byref(handle), None, 0) == 0
+    for _ in range(round(t_end / h)):
+        assert library.symbol("step_fixed")(handle, h) == 0
+    x_c, t = np.zeros(model.n_x), ctypes.c_double()
+    library.symbol("state")(handle, ctypes.byref(t), double_pointer(x_c))
+    library.symbol("free")(handle)
+    assert t.value == pytest.approx(t_end)
     x_py = _casadi_rk4(model.function("forward_dynamics"), p, x0, h, round(t_end / h))
     assert np.max(np.abs(x_c - x_py)) < 1e-9
     # and it did deploy: every hinge inside its latch (above the release angle) at 15 s
     deployed = np.array(cfg.hinges.deployed_angle)
     assert np.all(x_c[model.state_slice("theta")] > deployed + cfg.latch.x1_offset)
+    sources = [folder / "examples" / "realtime.c", *(folder.parent / r for r in model.entry["c_sources"])]
+    exe = compile_executable(sources, tmp_path / "realtime", include_dirs=[folder], optimisation="-O1")
+    out = subprocess.run([str(exe), str(t_end), str(h)], capture_output=True, text=True, check=True).stdout
+    latch = [float(v) for v in out.splitlines()[1].split()[1:]]
+    assert len(latch) == model.n_hinges and all(0.0 < v < t_end for v in latch)
+    assert "worst" in out and "faster than real time" in out
+    sources[0] = folder / "examples" / "deploy.c"  # the adaptive example builds -Werror too and deploys
+    exe = compile_executable(sources, tmp_path / "deploy", include_dirs=[folder], optimisation="-O1")
+    out = subprocess.run([str(exe), "15"], capture_output=True, text=True, check=True).stdout
+    latch = [float(v) for v in out.splitlines()[1].split()[1:]]
+    assert len(latch) == model.n_hinges and all(0.0 < v < t_end for v in latch)

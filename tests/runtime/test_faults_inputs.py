@@ -71,7 +71,7 @@ def test_an_empty_read_only_cache_is_named(tmp_path):
 
 def test_a_read_only_cache_holding_a_damaged_library_is_named(tmp_path):
     model = ensure_model(load_config())
-    built = Path(simulation_library(model)._name)
+    built = Path(simulation_library(model).lib._name)
     cache = tmp_path / "cache"
     target = cache / "lib" / built.parent.name
     shutil.copytree(built.parent, target)

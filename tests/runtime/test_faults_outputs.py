@@ -12,7 +12,7 @@ import pytest
 
 from solardeploy.codegen.generate import IN_PROGRESS, render_tree, tree_differences, write_tree
 from solardeploy.modeling.config import load_config_for
-from solardeploy.runtime.model_store import COMMITTED_TREE, read_tree
+from solardeploy.runtime.model_store import COMMITTED_TREE, ModelFilesError, read_tree
 from solardeploy.runtime.run_folder import RunFolderError, read_run
 from solardeploy.tests.conftest import folder_bytes, solardeploy_cli
 
@@ -100,7 +100,9 @@ def test_generate_of_one_law_keeps_the_other_models_of_the_tree(tmp_path):
     assert {rel: after[rel] for rel in stribeck} == stribeck  # every file, the patched one too
     manifest = json.loads((tree / "manifest.json").read_text())
     assert {"array3_stribeck", "array3_lugre"} <= set(manifest["models"])
-    assert read_tree(tree, "array3_lugre") is not None and read_tree(tree, "array3_stribeck") is not None
+    assert read_tree(tree, "array3_lugre") is not None
+    with pytest.raises(ModelFilesError, match="array3_stribeck.c does not match"):
+        read_tree(tree, "array3_stribeck")  # the runtime compiles the tree's C: a patched file is named
     committed = json.loads((COMMITTED_TREE / "manifest.json").read_text())
     rel = "array3_stribeck/array3_stribeck.c"
     assert manifest["files"][rel] == committed["files"][rel]  # the hand patch stays detectable

@@ -1,7 +1,7 @@
 /*
  * @MODEL@: a deployment through the simulation core (generated example).
  *
- *   @MODEL@_deploy [duration_s=40] [control=none|pd|fuzzy|fuzzy_smooth] [rtol=1e-6]
+ *   @MODEL@_deploy [duration_s=40] [control=none|pd|fuzzy|fuzzy_smooth] [rtol=1e-6 (atol rtol/100)]
  *                  [method=auto|dopri5|ros34pw2]
  *
  * From the stowed state with the default parameters (@MODEL@_parameters.h), adaptive
@@ -14,6 +14,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "@MODEL@.h"
 #include "@MODEL@_parameters.h"
 #include "@MODEL@_sim.h"
 
@@ -45,7 +46,7 @@ int main(int argc, char **argv) {
     options.t_stop = duration;
     options.control_mode = -1;
     for (k = 0; k < 4; ++k) if (strcmp(control, modes[k]) == 0) options.control_mode = numbers[k];
-    if (argc > 3) options.rtol = atof(argv[3]);
+    if (argc > 3) { options.rtol = atof(argv[3]); options.atol = 1e-2 * options.rtol; }
     options.method = strcmp(method, "dopri5") == 0 ? @UPPER@_SIM_METHOD_DOPRI5
                    : strcmp(method, "ros34pw2") == 0 ? @UPPER@_SIM_METHOD_ROS34PW2 : @UPPER@_SIM_METHOD_AUTO;
     status = @MODEL@_sim_create(@MODEL@_p_default, @MODEL@_x_stowed, &options, &sim, msg, sizeof msg);

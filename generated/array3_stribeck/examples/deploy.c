@@ -1,7 +1,7 @@
 /*
  * array3_stribeck: a deployment through the simulation core (generated example).
  *
- *   array3_stribeck_deploy [duration_s=40] [control=none|pd|fuzzy|fuzzy_smooth] [rtol=1e-6]
+ *   array3_stribeck_deploy [duration_s=40] [control=none|pd|fuzzy|fuzzy_smooth] [rtol=1e-6 (atol rtol/100)]
  *                  [method=auto|dopri5|ros34pw2]
  *
  * From the stowed state with the default parameters (array3_stribeck_parameters.h), adaptive
@@ -14,6 +14,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "array3_stribeck.h"
 #include "array3_stribeck_parameters.h"
 #include "array3_stribeck_sim.h"
 
@@ -45,7 +46,7 @@ int main(int argc, char **argv) {
     options.t_stop = duration;
     options.control_mode = -1;
     for (k = 0; k < 4; ++k) if (strcmp(control, modes[k]) == 0) options.control_mode = numbers[k];
-    if (argc > 3) options.rtol = atof(argv[3]);
+    if (argc > 3) { options.rtol = atof(argv[3]); options.atol = 1e-2 * options.rtol; }
     options.method = strcmp(method, "dopri5") == 0 ? ARRAY3_STRIBECK_SIM_METHOD_DOPRI5
                    : strcmp(method, "ros34pw2") == 0 ? ARRAY3_STRIBECK_SIM_METHOD_ROS34PW2 : ARRAY3_STRIBECK_SIM_METHOD_AUTO;
     status = array3_stribeck_sim_create(array3_stribeck_p_default, array3_stribeck_x_stowed, &options, &sim, msg, sizeof msg);
