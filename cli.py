@@ -228,8 +228,13 @@ def _cmd_fmu(args: argparse.Namespace) -> int:
     cfg = load_config_for(args.config, args.panels, args.friction, args.set)
     out = Path(args.out or f"{cfg.model_name}.fmu")
     t0 = time.perf_counter()
-    build_fmu(cfg, out, _stage_printer())
-    print(f"wrote {out} (FMI 2.0 Model Exchange and Co-Simulation, linux64 binary and sources) in "
+    flags: tuple[str, ...] = ()
+    if args.native:
+        from solardeploy.runtime.native.compiler import host_flags
+        flags = host_flags()
+    build_fmu(cfg, out, _stage_printer(), extra_flags=flags)
+    kind = f"binary for this CPU ({' '.join(flags)})" if args.native else "portable linux64 binary"
+    print(f"wrote {out} (FMI 2.0 Model Exchange and Co-Simulation, {kind} and sources) in "
           f"{time.perf_counter() - t0:.1f} s")
     return 0
 
@@ -617,6 +622,10 @@ def build_parser() -> argparse.ArgumentParser:
     f = sub.add_parser("fmu", help="write an FMI 2.0 FMU (Model Exchange + Co-Simulation) of the model")
     _structure_options(f, "TOML configuration read over the default (start values, parameters)")
     f.add_argument("--out", help="FMU file (default: <model>.fmu in the current folder)")
+    f.add_argument("--native", action="store_true",
+                   help="build the binary for this CPU with the runtime's flags (-march=native, fused "
+                        "multiply-adds): faster and the same numbers as solardeploy simulate, but it may not "
+                        "run on another machine (the archive's sources rebuild it anywhere)")
     f.set_defaults(func=_cmd_fmu)
 
     s = sub.add_parser("simulate", help="simulate the deployment scenarios, print a summary, plot")

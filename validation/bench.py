@@ -256,11 +256,13 @@ def bench_fmu(results: dict) -> None:
     steps (4000 fmi2DoStep calls, the hinge angles read at each point) against solardeploy's own
     run of the same scenario, side by side, interleaved, best of five: through a C master
     (validation/csrc/cosim_master.c: what the FMU costs) and through FMPy's simulate_fmu (what a
-    Python master adds). The FMU as shipped (portable: no -march=native, no contraction)."""
+    Python master adds); the FMU as shipped (portable: no -march=native, no contraction) and built
+    with the runtime's flags (``solardeploy fmu --native``)."""
     import fmpy
     from fmpy import extract, read_model_description
 
     from solardeploy.pipeline import build_fmu
+    from solardeploy.runtime.native.compiler import host_flags
     from solardeploy.runtime.scenarios import SCENARIOS, run_scenario
 
     cfg = load_config()
@@ -269,17 +271,23 @@ def bench_fmu(results: dict) -> None:
         t0 = time.perf_counter()
         fmu = build_fmu(cfg, Path(tmp) / "model.fmu")
         results["fmu_build_s"] = time.perf_counter() - t0
-        md = read_model_description(str(fmu))
-        unzipped = Path(extract(str(fmu), unzipdir=str(Path(tmp) / "unzipped")))
-        binary = unzipped / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"
-        refs = {v.name: v.valueReference for v in md.modelVariables}
-        angles = [str(refs[f"theta[{k}]"]) for k in range(cfg.hinge_count)]
+        native = build_fmu(cfg, Path(tmp) / "native.fmu", extra_flags=host_flags())  # solardeploy fmu --native
         master = _cosim_master(Path(tmp))
-        walls_c, walls_py, walls_sd = [], [], []
+
+        def binary_of(path: Path) -> tuple[Path, str, list[str]]:
+            md = read_model_description(str(path))
+            unzipped = Path(extract(str(path), unzipdir=str(Path(tmp) / path.stem)))
+            refs = {v.name: v.valueReference for v in md.modelVariables}
+            return (unzipped / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so", md.guid,
+                    [str(refs[f"theta[{k}]"]) for k in range(cfg.hinge_count)])
+
+        portable, fast = binary_of(fmu), binary_of(native)
+        walls_c, walls_native, walls_py, walls_sd = [], [], [], []
         for _ in range(5):
-            out = subprocess.run([str(master), str(binary), md.guid, repr(duration), "0.01", "1e-06", *angles],
-                                 capture_output=True, text=True, check=True).stdout.split()
-            walls_c.append(float(out[1]))
+            for (binary, guid, angles), walls in ((portable, walls_c), (fast, walls_native)):
+                out = subprocess.run([str(master), str(binary), guid, repr(duration), "0.01", "1e-06", *angles],
+                                     capture_output=True, text=True, check=True).stdout.split()
+                walls.append(float(out[1]))
             t0 = time.perf_counter()
             fmpy.simulate_fmu(str(fmu), fmi_type="CoSimulation", stop_time=duration, output_interval=0.01,
                               output=[f"theta[{k}]" for k in range(cfg.hinge_count)])
@@ -288,6 +296,8 @@ def bench_fmu(results: dict) -> None:
             run_scenario(cfg, SCENARIOS["friction"])
             walls_sd.append(time.perf_counter() - t0)
     results["fmu_cosimulation_c_master_friction_40s_s"] = min(walls_c)
+    results["fmu_native_cosimulation_c_master_friction_40s_s"] = min(walls_native)
+    results["ratio_fmu_native_c_master_over_simulate"] = min(walls_native) / min(walls_sd)
     results["fmu_cosimulation_fmpy_friction_40s_s"] = min(walls_py)
     results["simulate_friction_40s_s"] = min(walls_sd)
     results["ratio_fmu_c_master_over_simulate"] = min(walls_c) / min(walls_sd)
@@ -314,9 +324,12 @@ def bench_fixed_step(results: dict) -> None:
                                   check=True).stdout
             words = text.split()
             mean, worst = float(words[words.index("mean") + 1]), float(words[words.index("worst") + 1])
-            runs.append((worst, mean, text.strip().splitlines()))
-    worst, mean, lines = min(runs)
+            p99, p999 = float(words[words.index("p99") + 1]), float(words[words.index("p99.9") + 1])
+            runs.append((worst, mean, p99, p999, text.strip().splitlines()))
+    worst, mean, p99, p999, lines = min(runs)
     results["fixed_step_1ms_mean_step_us"] = mean
+    results["fixed_step_1ms_p99_step_us"] = p99
+    results["fixed_step_1ms_p99.9_step_us"] = p999
     results["fixed_step_1ms_worst_step_us"] = worst
     results["fixed_step_1ms_worst_over_budget"] = worst * 1e-6 / 1e-3
     results["fixed_step_1ms_times_faster_than_real_time_at_worst"] = 1e-3 / (worst * 1e-6)

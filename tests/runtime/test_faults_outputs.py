@@ -101,7 +101,7 @@ def test_generate_of_one_law_keeps_the_other_models_of_the_tree(tmp_path):
     manifest = json.loads((tree / "manifest.json").read_text())
     assert {"array3_stribeck", "array3_lugre"} <= set(manifest["models"])
     assert read_tree(tree, "array3_lugre") is not None
-    with pytest.raises(ModelFilesError, match="array3_stribeck.c does not match"):
+    with pytest.raises(ModelFilesError, match=r"array3_stribeck\.c does not match"):
         read_tree(tree, "array3_stribeck")  # the runtime compiles the tree's C: a patched file is named
     committed = json.loads((COMMITTED_TREE / "manifest.json").read_text())
     rel = "array3_stribeck/array3_stribeck.c"
