@@ -128,6 +128,8 @@ OPTION_FIELDS: tuple[Field, ...] = (
           "accepted steps of one advance call at most, then status budget (default 0: no limit)"),
     Field("int", "control_mode", 1, "1", "a <MODEL>_SIM_CONTROL_* number (default none)"),
     Field("int", "method", 1, "1", "a <MODEL>_SIM_METHOD_* number (default auto)"),
+    Field("int", "energy_outputs", 1, "1",
+          "1: energies and momenta in the outputs (default); 0: left 0 (one evaluation less per output)"),
 )
 
 

@@ -204,6 +204,7 @@ def simulate(model: GeneratedModel, p: np.ndarray, x0: np.ndarray, duration: flo
     opts.t_stop, opts.sample_time, opts.max_steps = duration, sample_time, options.max_steps
     opts.control_mode = model.control_modes[control]["number"]
     opts.method = tables["methods"][options.method]
+    opts.energy_outputs = 0  # the trajectory's energies and momenta come from sample_series
     handle = ctypes.c_void_p()
     msg = ctypes.create_string_buffer(512)
     ptr = double_pointer

@@ -19,8 +19,9 @@ from dataclasses import dataclass
 RTOL_RANGE = (1e-13, 0.1)
 ATOL_MIN = 1e-300  #: atol must be positive (1e-2 rtol by default)
 
-#: the integration methods of simulate.c, by name: their SD_METHOD_* numbers
-METHODS = {"dopri5": 0, "ros34pw2": 1, "auto": 2}
+#: the integration methods of the simulation core by name (their numbers: the manifest's
+#: simulation.methods, from codegen/sim_tables.py; tests/runtime/test_integrators.py holds them equal)
+METHODS = ("dopri5", "ros34pw2", "auto")
 
 
 @dataclass(frozen=True)

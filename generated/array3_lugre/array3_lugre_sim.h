@@ -18,7 +18,7 @@ extern "C" {
 #endif
 
 #define ARRAY3_LUGRE_SIM_CORE_VERSION 1
-#define ARRAY3_LUGRE_SIM_STRUCTURE_HASH "250566fe9ccef668"
+#define ARRAY3_LUGRE_SIM_STRUCTURE_HASH "1de44f6107764d4a"
 #define ARRAY3_LUGRE_SIM_N_X 25  /* states (the model's layout, array3_lugre_parameters.h) */
 #define ARRAY3_LUGRE_SIM_N_P 99  /* parameters */
 #define ARRAY3_LUGRE_SIM_N_HINGES 4
@@ -105,6 +105,7 @@ typedef struct {
     long max_steps_per_call;  /* 1: accepted steps of one advance call at most, then status budget (default 0: no limit) */
     int control_mode;  /* 1: a <MODEL>_SIM_CONTROL_* number (default none) */
     int method;  /* 1: a <MODEL>_SIM_METHOD_* number (default auto) */
+    int energy_outputs;  /* 1: 1: energies and momenta in the outputs (default); 0: left 0 (one evaluation less per output) */
 } array3_lugre_sim_options;
 
 typedef struct {

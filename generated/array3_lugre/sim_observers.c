@@ -243,12 +243,14 @@ int SD_PREFIX(finish_sample)(SD_SIM *c, const double *y) {
         out[SD_OUT_BENDING_MOMENT_PEAK + k] = c->hold[2 * SD_NH + k];
     }
     for (k = 0; k < 3 * SD_NH; ++k) c->hold[k] = 0.0;
-    c->arg[0] = y; c->arg[1] = c->p; c->res[0] = &kin; c->res[1] = &pot;
-    if (SD_ENERGY(c->arg, c->res, c->iw, c->w, 0)) return 1;
-    out[SD_OUT_KINETIC_ENERGY] = kin;
-    out[SD_OUT_POTENTIAL_ENERGY] = pot;
-    c->res[0] = out + SD_OUT_LINEAR_MOMENTUM; c->res[1] = out + SD_OUT_ANGULAR_MOMENTUM;
-    if (SD_MOMENTUM(c->arg, c->res, c->iw, c->w, 0)) return 1;
+    if (c->opt.energy_outputs) {
+        c->arg[0] = y; c->arg[1] = c->p; c->res[0] = &kin; c->res[1] = &pot;
+        if (SD_ENERGY(c->arg, c->res, c->iw, c->w, 0)) return 1;
+        out[SD_OUT_KINETIC_ENERGY] = kin;
+        out[SD_OUT_POTENTIAL_ENERGY] = pot;
+        c->res[0] = out + SD_OUT_LINEAR_MOMENTUM; c->res[1] = out + SD_OUT_ANGULAR_MOMENTUM;
+        if (SD_MOMENTUM(c->arg, c->res, c->iw, c->w, 0)) return 1;
+    }
     memcpy(out + SD_OUT_QUADRATURES, y + SD_NX, SD_NQ * sizeof(double));
     memcpy(out + SD_OUT_LATCH_TIME, c->s.latch_time, SD_NH * sizeof(double));
     return 0;

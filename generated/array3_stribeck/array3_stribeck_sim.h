@@ -18,7 +18,7 @@ extern "C" {
 #endif
 
 #define ARRAY3_STRIBECK_SIM_CORE_VERSION 1
-#define ARRAY3_STRIBECK_SIM_STRUCTURE_HASH "0dc50d065d50dd2b"
+#define ARRAY3_STRIBECK_SIM_STRUCTURE_HASH "5b4da844fcf9dc9f"
 #define ARRAY3_STRIBECK_SIM_N_X 21  /* states (the model's layout, array3_stribeck_parameters.h) */
 #define ARRAY3_STRIBECK_SIM_N_P 98  /* parameters */
 #define ARRAY3_STRIBECK_SIM_N_HINGES 4
@@ -105,6 +105,7 @@ typedef struct {
     long max_steps_per_call;  /* 1: accepted steps of one advance call at most, then status budget (default 0: no limit) */
     int control_mode;  /* 1: a <MODEL>_SIM_CONTROL_* number (default none) */
     int method;  /* 1: a <MODEL>_SIM_METHOD_* number (default auto) */
+    int energy_outputs;  /* 1: 1: energies and momenta in the outputs (default); 0: left 0 (one evaluation less per output) */
 } array3_stribeck_sim_options;
 
 typedef struct {

@@ -54,7 +54,7 @@ void SD_API(options_default)(SD_OPTIONS *o) {
     memset(o, 0, sizeof *o);
     o->rtol = 1e-6; o->atol = 1e-8; o->h_init = 1e-4; o->h_max = 0.05; o->h_min = 1e-12;
     o->t_stop = HUGE_VAL; o->sample_time = 0.0; o->max_steps = 5000000L; o->max_steps_per_call = 0;
-    o->control_mode = 0; o->method = SD_METHOD_AUTO;
+    o->control_mode = 0; o->method = SD_METHOD_AUTO; o->energy_outputs = 1;
 }
 
 static const char *check_options(const SD_OPTIONS *o, char *why, size_t n) {

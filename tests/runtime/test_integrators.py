@@ -128,6 +128,7 @@ def test_unknown_method_is_named():
     with pytest.raises(ValueError, match=r"integrator\.method = 'rk4': allowed dopri5, ros34pw2, auto"):
         IntegratorOptions(method="rk4").check()
     assert set(METHODS) == {"dopri5", "ros34pw2", "auto"}
+    assert set(METHODS) == set(ensure_model(load_config()).simulation["methods"])  # the core's table
 
 
 def test_unconverged_friction_loop_fails_the_run_by_name(tmp_path):
