@@ -397,6 +397,7 @@ def tables_header(name: str, entry: Mapping[str, Any], sizes: Mapping[str, Mappi
         lines.append(f"#define SD_SZ_{size.upper()} {max(sizes[f][f'sz_{size}'] for f in used) + 1}")
     for fn in CORE_FUNCTIONS:
         lines.append(f"#define SD_{fn.upper()} {name}_{fn}")
+    lines += io_positions(entry)
     modes = sorted(m["number"] for m in entry["control_modes"].values())
     if modes != list(range(len(modes))):
         raise AssertionError("control modes must be numbered 0..n-1")
@@ -414,6 +415,25 @@ def tables_header(name: str, entry: Mapping[str, Any], sizes: Mapping[str, Mappi
               "extern const double SD_PREFIX(fixed_b)[SD_FIXED_STAGES];",
               "#endif", ""]
     return "\n".join(lines)
+
+
+def io_positions(entry: Mapping[str, Any]) -> list[str]:
+    """``SD_ARG_<FUNCTION>_<INPUT>`` and ``SD_RES_<FUNCTION>_<OUTPUT>`` (positions in arg/res) and
+    ``SD_N_RES_<FUNCTION>`` of the functions the core calls, from the manifest's function entries;
+    the control laws share one signature (``SD_ARG_LAW_*``, ``SD_RES_LAW_*``)."""
+    functions = {f["name"]: f for f in entry["functions"]}
+    laws = [m["function"] for m in entry["control_modes"].values() if m["function"]]
+    signatures = {(tuple(i["name"] for i in functions[f]["inputs"]),
+                   tuple(o["name"] for o in functions[f]["outputs"])) for f in laws}
+    if len(signatures) != 1:
+        raise AssertionError(f"the control laws must share one signature: {sorted(signatures)}")
+    lines = []
+    for tag, fn in [*((f.upper(), f) for f in CORE_FUNCTIONS), ("LAW", laws[0])]:
+        f = functions[fn]
+        lines += [f"#define SD_ARG_{tag}_{c_upper(i['name'])} {k}" for k, i in enumerate(f["inputs"])]
+        lines += [f"#define SD_RES_{tag}_{c_upper(o['name'])} {k}" for k, o in enumerate(f["outputs"])]
+        lines.append(f"#define SD_N_RES_{tag} {len(f['outputs'])}")
+    return lines
 
 
 def _c_double(v: Fraction) -> str:

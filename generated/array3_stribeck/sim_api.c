@@ -457,18 +457,23 @@ int SD_API(series)(int n, const double *x, const double *p, const double *quat_r
     casadi_real *res[SD_SZ_RES];
     casadi_int iw[SD_SZ_IW];
     casadi_real w[SD_SZ_W];
-    int j;
+    int i, j;
     const char *name = "";
     for (j = 0; j < n; ++j) {
         const double *xj = x + (size_t)j * SD_NX;
-        arg[0] = xj + SD_X_QUAT; arg[1] = quat_ref; res[0] = err + 3 * (size_t)j;
+        arg[SD_ARG_ATTITUDE_ERROR_QUAT] = xj + SD_X_QUAT; arg[SD_ARG_ATTITUDE_ERROR_QUAT_REF] = quat_ref;
+        res[SD_RES_ATTITUDE_ERROR_E] = err + 3 * (size_t)j;
         if (SD_ATTITUDE_ERROR(arg, res, iw, w, 0)) { name = "attitude_error"; break; }
-        arg[0] = xj; arg[1] = p;
-        res[0] = kinetic + j; res[1] = potential + j;
+        arg[SD_ARG_ENERGY_X] = xj; arg[SD_ARG_ENERGY_P] = p;
+        res[SD_RES_ENERGY_KINETIC] = kinetic + j; res[SD_RES_ENERGY_POTENTIAL] = potential + j;
         if (SD_ENERGY(arg, res, iw, w, 0)) { name = "energy"; break; }
-        res[0] = linear + 3 * (size_t)j; res[1] = angular + 3 * (size_t)j;
+        arg[SD_ARG_MOMENTUM_X] = xj; arg[SD_ARG_MOMENTUM_P] = p;
+        res[SD_RES_MOMENTUM_LINEAR] = linear + 3 * (size_t)j; res[SD_RES_MOMENTUM_ANGULAR] = angular + 3 * (size_t)j;
         if (SD_MOMENTUM(arg, res, iw, w, 0)) { name = "momentum"; break; }
-        res[0] = drive + (size_t)j * SD_NH; res[1] = cable_loop + (size_t)j * SD_NH; res[2] = 0;
+        arg[SD_ARG_HINGE_TORQUES_X] = xj; arg[SD_ARG_HINGE_TORQUES_P] = p;
+        for (i = 0; i < SD_N_RES_HINGE_TORQUES; ++i) res[i] = NULL;
+        res[SD_RES_HINGE_TORQUES_DRIVE] = drive + (size_t)j * SD_NH;
+        res[SD_RES_HINGE_TORQUES_CABLE_LOOP] = cable_loop + (size_t)j * SD_NH;
         if (SD_HINGE_TORQUES(arg, res, iw, w, 0)) { name = "hinge_torques"; break; }
     }
     if (j < n) {

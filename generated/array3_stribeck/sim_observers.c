@@ -26,7 +26,8 @@ void SD_PREFIX(normalise_quaternion)(double *y) {
 }
 
 int SD_PREFIX(attitude)(SD_SIM *c, const double *x, double *e) {
-    c->arg[0] = x + SD_X_QUAT; c->arg[1] = c->quat_ref; c->res[0] = e;
+    c->arg[SD_ARG_ATTITUDE_ERROR_QUAT] = x + SD_X_QUAT; c->arg[SD_ARG_ATTITUDE_ERROR_QUAT_REF] = c->quat_ref;
+    c->res[SD_RES_ATTITUDE_ERROR_E] = e;
     return SD_ATTITUDE_ERROR(c->arg, c->res, c->iw, c->w, 0);
 }
 
@@ -36,7 +37,8 @@ int SD_PREFIX(law_torque)(SD_SIM *c, const double *x, const double *e, double *t
     int i;
     sd_casadi_function law = SD_PREFIX(control_laws)[c->opt.control_mode];
     if (!law) { tau[0] = tau[1] = tau[2] = 0.0; return 0; }
-    c->arg[0] = e; c->arg[1] = x + SD_X_OMEGA; c->arg[2] = c->p; c->res[0] = tau;
+    c->arg[SD_ARG_LAW_E] = e; c->arg[SD_ARG_LAW_E_DOT] = x + SD_X_OMEGA; c->arg[SD_ARG_LAW_P] = c->p;
+    c->res[SD_RES_LAW_TAU_C] = tau;
     if (law(c->arg, c->res, c->iw, c->w, 0)) return 1;
     for (i = 0; i < 3; ++i) if (!isfinite(tau[i])) return 1;
     return 0;
@@ -55,8 +57,10 @@ int SD_PREFIX(control_torque)(SD_SIM *c, const double *x, const double *e, doubl
 int SD_PREFIX(dynamics)(SD_SIM *c, const double *x, const double *tau, double *x_dot) {
     double residual = 0.0;
     int i;
-    c->arg[0] = x; c->arg[1] = tau; c->arg[2] = c->p;
-    c->res[0] = x_dot; c->res[1] = NULL; c->res[2] = NULL; c->res[3] = &residual; c->res[4] = NULL;
+    c->arg[SD_ARG_FORWARD_DYNAMICS_X] = x; c->arg[SD_ARG_FORWARD_DYNAMICS_TAU_C] = tau;
+    c->arg[SD_ARG_FORWARD_DYNAMICS_P] = c->p;
+    for (i = 0; i < SD_N_RES_FORWARD_DYNAMICS; ++i) c->res[i] = NULL;
+    c->res[SD_RES_FORWARD_DYNAMICS_X_DOT] = x_dot; c->res[SD_RES_FORWARD_DYNAMICS_FRICTION_RESIDUAL] = &residual;
     if (SD_FORWARD_DYNAMICS(c->arg, c->res, c->iw, c->w, 0)) return 1;
     c->s.evaluations++;
     if (!(residual <= SD_MAX_FRICTION_RESIDUAL)) { c->loop_unconverged = 1; return 2; }
@@ -71,8 +75,12 @@ int SD_PREFIX(rhs)(SD_SIM *c, const double *y, double *dy, double *wrench, doubl
     double tau[3], tau_f[SD_NH], tau_l[SD_NH], residual = 0.0, pf = 0.0, pl = 0.0, pc, e[3], e2;
     const double *omega = y + SD_X_OMEGA, *theta_dot = y + SD_X_THETA_DOT;
     if (SD_PREFIX(attitude)(c, y, e) || SD_PREFIX(control_torque)(c, y, e, tau)) return 1;
-    c->arg[0] = y; c->arg[1] = tau; c->arg[2] = c->p;
-    c->res[0] = dy; c->res[1] = wrench; c->res[2] = tau_f; c->res[3] = &residual; c->res[4] = tau_l;
+    c->arg[SD_ARG_FORWARD_DYNAMICS_X] = y; c->arg[SD_ARG_FORWARD_DYNAMICS_TAU_C] = tau;
+    c->arg[SD_ARG_FORWARD_DYNAMICS_P] = c->p;
+    for (i = 0; i < SD_N_RES_FORWARD_DYNAMICS; ++i) c->res[i] = NULL;
+    c->res[SD_RES_FORWARD_DYNAMICS_X_DOT] = dy; c->res[SD_RES_FORWARD_DYNAMICS_WRENCH] = wrench;
+    c->res[SD_RES_FORWARD_DYNAMICS_TAU_FRICTION] = tau_f; c->res[SD_RES_FORWARD_DYNAMICS_FRICTION_RESIDUAL] = &residual;
+    c->res[SD_RES_FORWARD_DYNAMICS_TAU_LATCH] = tau_l;
     if (SD_FORWARD_DYNAMICS(c->arg, c->res, c->iw, c->w, 0)) return 1;
     c->s.evaluations++;
     if (!(residual <= SD_MAX_FRICTION_RESIDUAL)) { c->loop_unconverged = 1; return 2; }
@@ -244,11 +252,14 @@ int SD_PREFIX(finish_sample)(SD_SIM *c, const double *y) {
     }
     for (k = 0; k < 3 * SD_NH; ++k) c->hold[k] = 0.0;
     if (c->opt.energy_outputs) {
-        c->arg[0] = y; c->arg[1] = c->p; c->res[0] = &kin; c->res[1] = &pot;
+        c->arg[SD_ARG_ENERGY_X] = y; c->arg[SD_ARG_ENERGY_P] = c->p;
+        c->res[SD_RES_ENERGY_KINETIC] = &kin; c->res[SD_RES_ENERGY_POTENTIAL] = &pot;
         if (SD_ENERGY(c->arg, c->res, c->iw, c->w, 0)) return 1;
         out[SD_OUT_KINETIC_ENERGY] = kin;
         out[SD_OUT_POTENTIAL_ENERGY] = pot;
-        c->res[0] = out + SD_OUT_LINEAR_MOMENTUM; c->res[1] = out + SD_OUT_ANGULAR_MOMENTUM;
+        c->arg[SD_ARG_MOMENTUM_X] = y; c->arg[SD_ARG_MOMENTUM_P] = c->p;
+        c->res[SD_RES_MOMENTUM_LINEAR] = out + SD_OUT_LINEAR_MOMENTUM;
+        c->res[SD_RES_MOMENTUM_ANGULAR] = out + SD_OUT_ANGULAR_MOMENTUM;
         if (SD_MOMENTUM(c->arg, c->res, c->iw, c->w, 0)) return 1;
     }
     memcpy(out + SD_OUT_QUADRATURES, y + SD_NX, SD_NQ * sizeof(double));
