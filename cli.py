@@ -13,6 +13,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from solardeploy.modeling.friction_laws import FRICTION_LAWS
+from solardeploy.runtime.scenario_table import DEFAULT_SCENARIOS, SCENARIO_NAMES
 
 # no tqdm monitor thread: `simulate` forks its output writers, and forking leaves other threads behind
 tqdm.monitor_interval = 0
@@ -141,7 +142,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from solardeploy.runtime.integrate import IntegratorOptions
     from solardeploy.runtime.native.simulation_library import simulation_library
     from solardeploy.runtime.run_folder import check_output_folder, claim
-    from solardeploy.runtime.scenarios import DEFAULT_SCENARIOS, scenario
+    from solardeploy.runtime.scenarios import scenario
 
     t_start = time.perf_counter()
     cfg = load_config_for(args.config, args.panels, args.friction, args.set)
@@ -172,7 +173,6 @@ def _simulate_into(run, args: argparse.Namespace, cfg, model, scenarios, names, 
     from solardeploy.runtime.report import summary_table, write_summary, write_trajectory
     from solardeploy.runtime.report_html import build_report
     from solardeploy.runtime.run_folder import add_to_record, finish_run
-    from solardeploy.runtime.scenarios import scenario_parameters
     from solardeploy.runtime.side_by_side import run_side_by_side
 
     out = run.folder
@@ -187,7 +187,7 @@ def _simulate_into(run, args: argparse.Namespace, cfg, model, scenarios, names, 
         if isinstance(tr, IntegrationError):
             failures[sc.name] = {"reason": tr.reason, "t_s": tr.t, "diagnosis": tr.diagnosis}
             continue
-        p = scenario_parameters(cfg, model, sc)
+        p = sc.setup(cfg, model).p
         series = derived_series(model, p, tr)
         summaries[sc.name] = summary(model, p, tr, series, cfg.margins)
         runs[sc.title] = (tr, series)
@@ -351,9 +351,8 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     from solardeploy.modeling.config import config_from_dict, load_config_for
     from solardeploy.pipeline import ensure_model
     from solardeploy.runtime.integrate import IntegratorOptions
-    from solardeploy.runtime.metrics import derived_series, summary
     from solardeploy.runtime.run_folder import check_output_file
-    from solardeploy.runtime.scenarios import run_scenario, scenario, scenario_parameters
+    from solardeploy.runtime.scenarios import evaluate_scenario, scenario
     from solardeploy.runtime.tuning import controller_toml, load_tuning_spec, tune
 
     out = Path(args.out)
@@ -386,12 +385,8 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     for sc_name in ("friction_fuzzy_smooth", "friction_fuzzy"):
         rows = []
         for c in (cfg, tuned):
-            sc = scenario(sc_name)
-            tr = run_scenario(c, sc, IntegratorOptions())
-            m = ensure_model(c)
-            p = scenario_parameters(c, m, sc)
-            series = derived_series(m, p, tr)
-            d = summary(m, p, tr, series)
+            ensure_model(c)
+            d = evaluate_scenario(c, scenario(sc_name), IntegratorOptions(), with_margins=False).summary
             settle = "never" if d["settling_time_s"] is None else f"{d['settling_time_s']:.2f}"
             rows.append((max(d["peak_attitude_deg"]), max(abs(v) for v in d["final_attitude_deg"]), settle,
                          d["control_square_integral_N2m2s"], d["control_abs_power_integral_J"]))
@@ -550,6 +545,11 @@ def _cmd_config(args: argparse.Namespace) -> int:
     if args.print_default:
         sys.stdout.write(default_config_text())
         return 0
+    if args.describe:
+        from solardeploy.modeling.schema import describe
+
+        sys.stdout.write(describe())
+        return 0
     cfg = load_config(args.file)
     print(f"{args.file or 'default configuration'}: valid ({cfg.panel.count} panels, "
           f"friction law {cfg.friction.law!r})")
@@ -631,8 +631,8 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("simulate", help="simulate the deployment scenarios, print a summary, plot")
     _structure_options(s, "TOML configuration read over the default")
     s.add_argument("--scenario", action="extend", nargs="+", metavar="NAME",
-                   help="scenarios to run (one or more names): free, friction, friction_pd, "
-                        "friction_fuzzy, friction_fuzzy_smooth (default: the first four)")
+                   help=f"scenarios to run (one or more names): {', '.join(SCENARIO_NAMES)} (default: "
+                        f"{', '.join(DEFAULT_SCENARIOS)})")
     s.add_argument("--out", default="solardeploy-out", help="output directory (default: %(default)s)")
     _integrator_options(s)
     s.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
@@ -645,7 +645,8 @@ def build_parser() -> argparse.ArgumentParser:
     _structure_options(m, "TOML configuration read over the default (the nominal)")
     m.add_argument("--dispersions", help="TOML file of [dispersions.\"name\"] tables (default: the shipped "
                                          "default_dispersions.toml)")
-    m.add_argument("--scenario", default="friction", help="scenario of every run (default: %(default)s)")
+    m.add_argument("--scenario", default="friction", choices=SCENARIO_NAMES,
+                   help="scenario of every run (default: %(default)s)")
     m.add_argument("--runs", type=int, default=200, help="number of runs (default: %(default)s)")
     m.add_argument("--seed", type=int, default=0, help="seed: run i draws from (seed, i) alone (default: 0)")
     m.add_argument("--scheduler", default="local",
@@ -712,9 +713,12 @@ def build_parser() -> argparse.ArgumentParser:
                                   "figures)")
     r.set_defaults(func=_cmd_report)
 
-    c = sub.add_parser("config", help="validate a configuration file or print the default")
+    c = sub.add_parser("config", help="validate a configuration file, print the default or describe every key")
     c.add_argument("file", nargs="?", help="TOML file (default: the shipped default)")
     c.add_argument("--print-default", action="store_true", help="print the default configuration")
+    c.add_argument("--describe", action="store_true",
+                   help="print every key with its shape, unit, default and meaning, and whether a change "
+                        "needs a new model")
     c.set_defaults(func=_cmd_config)
     for action in sub._choices_actions:  # each subcommand's page: its one-line help, options, an example
         page = sub.choices[action.dest]

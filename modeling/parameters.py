@@ -1,7 +1,9 @@
 """The parameter vector p: every numeric value the equations use, as ordered SymPy symbols.
 
-One entry per scalar, named by its dotted TOML path with an index suffix for arrays
-(``latch.cmax``, ``bus.inertia[0,1]``, ``hinges.root_point[2]``). The order depends only
+One entry per scalar of every schema key marked ``in_p`` (modeling/schema.py), named by its
+dotted TOML path with an index suffix for arrays (``latch.cmax``, ``bus.inertia[0,1]``,
+``hinges.root_point[2]``), with the key's unit; a ``[friction]`` key that a registered law claims
+is in p only for that law. The order depends only
 on the structure (hinge count, friction law), never on numeric values, so that the
 generated code takes p as an input and a parameter change needs no regeneration.
 """
@@ -16,6 +18,7 @@ import sympy as sp
 from solardeploy.modeling.config import Config, parameter_value
 from solardeploy.modeling.friction_laws import FRICTION_LAWS
 from solardeploy.modeling.friction_laws import friction_law as friction_law_entry
+from solardeploy.modeling.schema import FIELDS, indexed_names
 
 
 @dataclass(frozen=True)
@@ -33,70 +36,6 @@ def _symbol_name(name: str) -> str:
     return "p_" + name.strip("_").replace("__", "_")
 
 
-_INERTIA = "kg*m^2"
-
-# (section.key, shape, unit); a [friction] key that a registered law claims is in p only for that law
-_SCALARS: tuple[tuple[str, tuple[int, ...] | str, str], ...] = (
-    ("bus.mass", (), "kg"),
-    ("bus.inertia", (3, 3), _INERTIA),
-    ("yoke.mass", (), "kg"),
-    ("yoke.length", (), "m"),
-    ("yoke.inertia", (3, 3), _INERTIA),
-    ("panel.mass", (), "kg"),
-    ("panel.length", (), "m"),
-    ("panel.inertia", (3, 3), _INERTIA),
-    ("hinges.root_point", (3,), "m"),
-    ("hinges.axes", "hinge3", "1"),
-    ("hinges.deployed_angle", "hinge", "rad"),
-    ("hinges.stowed_angle", "hinge", "rad"),
-    ("springs.k_drive", (), "N*m/rad"),
-    ("ccl.cable_stiffness", (), "N/m"),
-    ("ccl.r1", (), "m"),
-    ("latch.x1_offset", (), "rad"),
-    ("latch.x2_offset", (), "rad"),
-    ("latch.x3_offset", (), "rad"),
-    ("latch.x4_offset", (), "rad"),
-    ("latch.k", (), "N*m/rad^e"),
-    ("latch.e", (), "1"),
-    ("latch.cmax", (), "N*m*s/rad"),
-    ("latch.d", (), "rad"),
-    ("stowed_stop.offset", (), "rad"),
-    ("stowed_stop.k", (), "N*m/rad^e"),
-    ("stowed_stop.e", (), "1"),
-    ("stowed_stop.cmax", (), "N*m*s/rad"),
-    ("stowed_stop.d", (), "rad"),
-    ("friction.mu_static", (), "1"),
-    ("friction.mu_dynamic", (), "1"),
-    ("friction.stribeck_velocity", (), "m/s"),
-    ("friction.tanh_velocity", (), "m/s"),
-    ("friction.pin_radius", (), "m"),
-    ("friction.thrust_radius", (), "m"),
-    ("friction.bearing_span", (), "m"),
-    ("friction.preload", (), "N"),
-    ("friction.norm_epsilon", (), "N"),
-    ("friction.sigma0", (), "1/m"),
-    ("friction.sigma1", (), "s/m"),
-    ("friction.viscous", (), "N*m*s/rad"),
-    ("control.kp", (3,), "N*m/rad"),
-    ("control.kd", (3,), "N*m*s/rad"),
-    ("control.torque_limit", (), "N*m"),
-    ("control.error_scale", (), "rad"),
-    ("control.rate_scale", (), "rad/s"),
-    ("control.dkp_scale", (), "N*m/rad"),
-    ("control.dkd_scale", (), "N*m*s/rad"),
-    ("control.pd_kp", (3,), "N*m/rad"),
-    ("control.pd_kd", (3,), "N*m*s/rad"),
-)
-
-
-def _indexed_names(path: str, shape: tuple[int, ...]) -> list[str]:
-    if shape == ():
-        return [path]
-    if len(shape) == 1:
-        return [f"{path}[{i}]" for i in range(shape[0])]
-    return [f"{path}[{i},{j}]" for i in range(shape[0]) for j in range(shape[1])]
-
-
 class ParameterSet:
     """The ordered parameters of one model structure, with lookup by dotted name."""
 
@@ -107,17 +46,11 @@ class ParameterSet:
         law = friction_law_entry(friction_law, "friction_law")
         claimed = {f"friction.{key}" for entry in FRICTION_LAWS.values() for key in entry.parameters}
         own = {f"friction.{key}" for key in law.parameters}
-        for path, shape, unit in _SCALARS:
-            if path in claimed and path not in own:
+        for f in FIELDS:  # the schema's keys that enter p, in its order
+            if not f.in_p or (f.name in claimed and f.name not in own):
                 continue
-            if shape == "hinge":
-                dims: tuple[int, ...] = (n_hinges,)
-            elif shape == "hinge3":
-                dims = (n_hinges, 3)
-            else:
-                dims = shape  # type: ignore[assignment]
-            for name in _indexed_names(path, dims):
-                entries.append(Parameter(name, sp.Symbol(_symbol_name(name), real=True), unit))
+            for name in indexed_names(f.section, f.key, f.p_shape(n_hinges)):
+                entries.append(Parameter(name, sp.Symbol(_symbol_name(name), real=True), f.unit))
         self.entries: tuple[Parameter, ...] = tuple(entries)
         self._by_name = {e.name: e.symbol for e in entries}
 

@@ -1,4 +1,4 @@
-"""The deployment scenarios of ``solardeploy simulate`` and how each one sets p and the controller."""
+"""The deployment scenarios (the registry: runtime/scenario_table.py) and what a run of each needs."""
 
 from __future__ import annotations
 
@@ -9,28 +9,43 @@ import numpy as np
 from solardeploy.modeling.config import Config
 from solardeploy.modeling.friction_laws import friction_law
 from solardeploy.runtime.integrate import IntegratorOptions, RunMonitor, Trajectory, simulate
+from solardeploy.runtime.metrics import Series, derived_series, summary
 from solardeploy.runtime.model_store import GeneratedModel, find_model, parameter_vector
+from solardeploy.runtime.scenario_table import DEFAULT_SCENARIOS, SCENARIO_TABLE  # noqa: F401 (re-exported)
+
+
+@dataclass(frozen=True)
+class RunSetup:
+    """What one run of a scenario needs: p, the initial state, the duration [s], the control mode
+    (a name of the model's control_modes) and the control law's sample time [s] (0: continuous)."""
+
+    p: np.ndarray
+    x0: np.ndarray
+    duration: float
+    control: str
+    sample_time: float
 
 
 @dataclass(frozen=True)
 class Scenario:
-    """A named combination of hinge friction on/off and a controller."""
+    """A named combination of hinge friction on/off and a controller: one registry entry, whose
+    :meth:`setup` is all a run needs (simulate, Monte Carlo, tuning and the CLI call it alike)."""
 
     name: str
     title: str
     friction: bool
-    control: str  #: 'none', 'pd' or 'fuzzy'
+    control: str  #: a control mode of the model: 'none', 'pd', 'fuzzy' or 'fuzzy_smooth'
+
+    def setup(self, config: Config, model: GeneratedModel) -> RunSetup:
+        """p with the friction switched off when the scenario says so, the configuration's initial
+        state, duration and sample time, and this scenario's control mode."""
+        return RunSetup(scenario_parameters(config, model, self), initial_state(config, model),
+                        config.scenario.duration, self.control, config.control.sample_time)
 
 
-SCENARIOS: dict[str, Scenario] = {s.name: s for s in (
-    Scenario("free", "(1) no friction, no control", friction=False, control="none"),
-    Scenario("friction", "(2) friction, no control", friction=True, control="none"),
-    Scenario("friction_pd", "(3) friction + PD", friction=True, control="pd"),
-    Scenario("friction_fuzzy", "(4) friction + fuzzy adaptive PD", friction=True, control="fuzzy"),
-    Scenario("friction_fuzzy_smooth", "(4s) friction + smooth fuzzy PD (the tuning variant)",
-             friction=True, control="fuzzy_smooth"),
-)}
-DEFAULT_SCENARIOS = ("free", "friction", "friction_pd", "friction_fuzzy")
+#: every scenario by name (the rows of runtime/scenario_table.py)
+SCENARIOS: dict[str, Scenario] = {row[0]: Scenario(*row) for row in SCENARIO_TABLE}
+
 
 def scenario(name: str) -> Scenario:
     """The scenario called ``name``; a clear error naming the allowed ones otherwise."""
@@ -57,11 +72,39 @@ def initial_state(config: Config, model: GeneratedModel) -> np.ndarray:
     return x0
 
 
+def simulate_setup(model: GeneratedModel, setup: RunSetup, options: IntegratorOptions | None = None,
+                   monitor: RunMonitor | None = None) -> Trajectory:
+    """Simulate one :class:`RunSetup` (``monitor``: progress and cancellation, see :class:`RunMonitor`)."""
+    return simulate(model, setup.p, setup.x0, setup.duration, setup.control, setup.sample_time, options,
+                    monitor)
+
+
 def run_scenario(config: Config, sc: Scenario, options: IntegratorOptions | None = None,
                  monitor: RunMonitor | None = None) -> Trajectory:
-    """Simulate one scenario of the configuration over scenario.duration (``monitor``: progress
-    and cancellation, see :class:`RunMonitor`)."""
+    """Simulate one scenario of the configuration over scenario.duration."""
     model = find_model(config)
-    p = scenario_parameters(config, model, sc)
-    return simulate(model, p, initial_state(config, model), config.scenario.duration, sc.control,
-                    config.control.sample_time, options, monitor)
+    return simulate_setup(model, sc.setup(config, model), options, monitor)
+
+
+@dataclass(frozen=True)
+class ScenarioResult:
+    """One scenario run with what the summaries need: its model, setup, trajectory, the derived
+    series at every sample and the printed/JSON summary."""
+
+    model: GeneratedModel
+    setup: RunSetup
+    trajectory: Trajectory
+    series: Series
+    summary: dict
+
+
+def evaluate_scenario(config: Config, sc: Scenario, options: IntegratorOptions | None = None,
+                      with_margins: bool = True) -> ScenarioResult:
+    """Run ``sc`` and summarise it (the motorization margin of the configuration's [margins] when
+    ``with_margins``): the one body behind the CLI's, tuning's and the comparisons' runs."""
+    model = find_model(config)
+    setup = sc.setup(config, model)
+    tr = simulate_setup(model, setup, options or IntegratorOptions())
+    series = derived_series(model, setup.p, tr)
+    margins = config.margins if with_margins else None
+    return ScenarioResult(model, setup, tr, series, summary(model, setup.p, tr, series, margins))

@@ -41,7 +41,7 @@ from solardeploy.modeling.config import Config, ConfigError, read_toml_file, sho
 from solardeploy.runtime.integrate import IntegratorOptions, simulate
 from solardeploy.runtime.model_store import GeneratedModel, find_model
 from solardeploy.runtime.native.library_cache import host_library
-from solardeploy.runtime.scenarios import SCENARIOS, initial_state, scenario_parameters
+from solardeploy.runtime.scenarios import SCENARIOS
 
 #: the radial load the mechanism terms are scaled by, N (their powers stay in range)
 LOAD_SCALE = 1000.0
@@ -262,9 +262,8 @@ class ClosedLoop:
         spec.check()
         self.config, self.spec = config, spec
         self.model: GeneratedModel = find_model(config)
-        sc = SCENARIOS[LAW_SCENARIO[spec.law]]
-        self.p0 = scenario_parameters(config, self.model, sc)
-        self.x0 = initial_state(config, self.model)
+        setup = SCENARIOS[LAW_SCENARIO[spec.law]].setup(config, self.model)
+        self.p0, self.x0 = setup.p, setup.x0
         try:
             self.index = [self.model.parameter_position(n) for n in spec.params]
         except KeyError as exc:

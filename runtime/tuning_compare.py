@@ -16,10 +16,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from solardeploy.modeling.config import Config, config_from_dict
-from solardeploy.runtime.integrate import IntegratorOptions
-from solardeploy.runtime.metrics import derived_series, summary
-from solardeploy.runtime.model_store import find_model
-from solardeploy.runtime.scenarios import SCENARIOS, run_scenario, scenario_parameters
+from solardeploy.runtime.scenarios import SCENARIOS, evaluate_scenario
 from solardeploy.runtime.tuning import (
     LAW_PARAMETERS,
     LAW_SCENARIO,
@@ -48,11 +45,7 @@ def with_tuned(config: Config, params: Sequence[str], values: Sequence[float]) -
 def exact_metrics(config: Config, law: str) -> dict[str, float | None]:
     """The table's metrics of the law's scenario with its exact law (simulate's default path)."""
     name = LAW_SCENARIO[law]
-    sc = SCENARIOS[name]
-    model = find_model(config)
-    tr = run_scenario(config, sc, IntegratorOptions())
-    p = scenario_parameters(config, model, sc)
-    d = summary(model, p, tr, derived_series(model, p, tr))
+    d = evaluate_scenario(config, SCENARIOS[name], with_margins=False).summary
     return {"peak_attitude_deg": max(d["peak_attitude_deg"]),
             "final_attitude_deg": float(np.linalg.norm(d["final_attitude_deg"])),
             "settling_time_s": d["settling_time_s"], "control_abs_integral_Nms": d["control_abs_integral_Nms"],
@@ -63,11 +56,7 @@ def mechanism_metrics(config: Config) -> dict[str, object]:
     """What a mechanism sizing is judged by, from a full simulation of the friction scenario with the
     fuzzy law (simulate's default path): peak radial load per hinge, deployment time, minimum
     motorization ratio per hinge, peak attitude error."""
-    sc = SCENARIOS["friction_fuzzy"]
-    model = find_model(config)
-    tr = run_scenario(config, sc, IntegratorOptions())
-    p = scenario_parameters(config, model, sc)
-    d = summary(model, p, tr, derived_series(model, p, tr), config.margins)
+    d = evaluate_scenario(config, SCENARIOS["friction_fuzzy"]).summary
     return {"peak radial load per hinge [N]": d["peak_radial_load_N"],
             "deployment time [s]": d["deployment_time_s"],
             "min motorization ratio per hinge": d["min_motorization_ratio"],

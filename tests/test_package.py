@@ -138,7 +138,7 @@ def test_wheel_holds_one_top_level_package_with_every_subpackage(tmp_path):
     assert _source_packages(checkout) <= in_wheel
     # and the files the runtime reads at run time
     for data in ("solardeploy/codegen/sim_core/sim_api.c", "solardeploy/codegen/sim_core/examples/deploy.c",
-                 "solardeploy/generated/array3_stribeck/sim_api.c", "solardeploy/modeling/default_config.toml",
+                 "solardeploy/generated/array3_stribeck/sim_api.c", "solardeploy/modeling/schema.py",
                  "solardeploy/generated/manifest.json", "solardeploy/tests/data/reference.toml"):
         assert data in names
     assert "solardeploy/setup.py" not in names

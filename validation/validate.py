@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from solardeploy.modeling.config import Config
+from solardeploy.modeling.friction_laws import friction_law
 from solardeploy.runtime.integrate import IntegratorOptions, simulate
 from solardeploy.runtime.model_store import find_model
 from solardeploy.runtime.scenarios import SCENARIOS, initial_state, run_scenario, scenario_parameters
@@ -180,7 +181,7 @@ def brute_force_state_comparison(cfg: Config, samples: int = 20, seed: int = 0) 
     ref = BruteForceDynamics(cfg)
     n = model.n_hinges
     speeds = slice(model.state_slice("v").start, model.state_slice("theta_dot").stop)
-    lugre = cfg.friction.law == "lugre"
+    lugre = friction_law(cfg.friction.law).has_bristles  # the law's bristle states z
     rng = np.random.default_rng(seed)
     dep = np.array(cfg.hinges.deployed_angle)
     worst = {"accelerations": 0.0, "hinge wrenches": 0.0, "friction torques": 0.0}

@@ -29,7 +29,6 @@ sample does not depend on the scheduler, the worker count or the batch size.
 from __future__ import annotations
 
 import math
-import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from importlib import resources
@@ -39,6 +38,7 @@ from typing import Any
 import numpy as np
 
 from solardeploy.modeling.config import Config, ConfigError, config_from_dict, parse_toml, read_toml_file
+from solardeploy.modeling.schema import parse_name
 
 #: the extremes an untruncated normal is checked at, in standard deviations
 UNTRUNCATED_CHECK_SIGMAS = 8.0
@@ -46,7 +46,6 @@ UNTRUNCATED_CHECK_SIGMAS = 8.0
 #: takes 25 tries on average (rejection sampling keeps every seed's samples as they were)
 MIN_TRUNCATE = 0.05
 DISTRIBUTIONS = ("normal", "uniform")
-_INDEX = re.compile(r"^(?P<path>[a-z_]+\.[a-z_0-9]+)(\[(?P<index>[0-9]+(,[0-9]+)?)\])?$")
 
 
 @dataclass(frozen=True)
@@ -93,7 +92,7 @@ def _entries_of(name: str, parameter_names: Sequence[str]) -> list[str]:
     if name in parameter_names:
         return [name]
     found = [n for n in parameter_names if n.startswith(f"{name}[")]
-    if not found or not _INDEX.match(name):
+    if not found or parse_name(name) is None:
         raise ConfigError(f"dispersions.{name!r}: not a parameter of the model (known: "
                           f"{', '.join(sorted({n.split('[')[0] for n in parameter_names}))})")
     return found
@@ -167,18 +166,17 @@ def load_dispersions(path: str | Path | None, parameter_names: Sequence[str]) ->
 
 
 def _set(data: dict, name: str, value: float) -> None:
-    m = _INDEX.match(name)
-    if m is None:
+    parsed = parse_name(name)
+    if parsed is None:
         raise ConfigError(f"parameter {name!r}: not a dotted parameter name")
-    section, key = m["path"].split(".")
-    if m["index"] is None:
+    section, key, index = parsed
+    if not index:
         data[section][key] = value
         return
-    idx = [int(i) for i in m["index"].split(",")]
     target = data[section][key]
-    for i in idx[:-1]:
+    for i in index[:-1]:
         target = target[i]
-    target[idx[-1]] = value
+    target[index[-1]] = value
 
 
 def sampled_config(config: Config, values: Mapping[str, float]) -> Config:

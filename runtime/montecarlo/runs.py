@@ -27,14 +27,13 @@ from solardeploy.runtime.integrate import (
     IntegrationError,
     IntegratorOptions,
     RunMonitor,
-    simulate,
 )
 from solardeploy.runtime.margins import CURVE_POINTS
 from solardeploy.runtime.metrics import derived_series, hinge_margins_of, summary
 from solardeploy.runtime.model_store import GeneratedModel, find_model, parameter_vector
 from solardeploy.runtime.montecarlo.dispersions import Dispersion, run_sample, sampled_config
 from solardeploy.runtime.native.simulation_library import simulation_library
-from solardeploy.runtime.scenarios import initial_state, scenario, scenario_parameters
+from solardeploy.runtime.scenarios import scenario, simulate_setup
 
 
 @dataclass(frozen=True)
@@ -101,8 +100,7 @@ def nominal_values(spec: SweepSpec) -> dict[str, float]:
 
 
 def _simulate_within_budget(spec: SweepSpec, model: GeneratedModel, cfg: Config):
-    sc = scenario(spec.scenario)
-    p = scenario_parameters(cfg, model, sc)
+    setup = scenario(spec.scenario).setup(cfg, model)
     simulation_library(model)  # built or loaded before the clock starts: not charged to the run
     monitor = RunMonitor()
     reason = f"wall-clock budget of {spec.max_wall:g} s exceeded"
@@ -110,11 +108,10 @@ def _simulate_within_budget(spec: SweepSpec, model: GeneratedModel, cfg: Config)
     timer.daemon = True
     timer.start()
     try:
-        tr = simulate(model, p, initial_state(cfg, model), cfg.scenario.duration, sc.control,
-                      cfg.control.sample_time, spec.options, monitor)
+        tr = simulate_setup(model, setup, spec.options, monitor)
     finally:
         timer.cancel()
-    return p, tr
+    return setup.p, tr
 
 
 def run_one(spec: SweepSpec, index: int, nominal: dict[str, float],

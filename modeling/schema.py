@@ -1,0 +1,358 @@
+"""The configuration schema: every key once, with its shape, unit, check, default, whether it
+enters the parameter vector p, and a one-line description.
+
+Everything else derives from :data:`FIELDS`: the section dataclasses and the validation of
+:mod:`.config`, the default configuration's TOML (:func:`default_toml`), the parameter vector's
+entries and units (:mod:`.parameters`), the dotted names of p entries and dispersions
+(:func:`parse_name`, :func:`format_name`), the per-hinge rules (length check, resizing with
+``--panels``) and ``solardeploy config --describe`` (:func:`describe`). Adding a key is one
+:class:`Field` here plus its physics.
+
+Shapes: ``scalar``; ``vector3``; ``matrix3`` (an inertia: symmetric positive definite);
+``per_hinge`` (one entry per hinge, panel.count + 1; resized by repeating the last entry);
+``per_hinge_axis`` (one unit vector per hinge; resized by flipping the last one: the accordion
+fold); ``choice`` (one of ``choices``); ``count`` (an integer).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from solardeploy.modeling.checks import (
+    ConfigError,
+    _choice,
+    _duration,
+    _factor,
+    _fail,
+    _inertia,
+    _nonnegative,
+    _panel_count,
+    _positive,
+    _real,
+    _unit_axis,
+    _vector,
+)
+from solardeploy.modeling.friction_laws import FRICTION_LAWS
+
+SHAPES = ("scalar", "vector3", "matrix3", "per_hinge", "per_hinge_axis", "choice", "count")
+
+
+@dataclass(frozen=True)
+class Field:
+    """One configuration key."""
+
+    section: str
+    key: str
+    shape: str  #: one of SHAPES
+    unit: str
+    default: Any
+    doc: str
+    check: Callable[[str, Any], Any] = _real  #: the check of one number (of each entry of a list)
+    in_p: bool = True  #: a numeric entry of the parameter vector p (False: structural or runtime only)
+    choices: tuple[str, ...] = ()
+
+    @property
+    def name(self) -> str:
+        return f"{self.section}.{self.key}"
+
+    @property
+    def per_hinge(self) -> bool:
+        return self.shape in ("per_hinge", "per_hinge_axis")
+
+    def validate(self, value: Any, n_hinges: int) -> Any:
+        """The checked value (tuples for lists) or ConfigError naming the key."""
+        key = self.name
+        if self.shape == "scalar":
+            return self.check(key, value)
+        if self.shape == "count":
+            return self.check(key, value)
+        if self.shape == "choice":
+            return _choice(key, value, self.choices)
+        if self.shape == "vector3":
+            return _vector(key, value, 3, self.check)
+        if self.shape == "matrix3":
+            return _inertia(key, value)
+        if not isinstance(value, list) or len(value) != n_hinges:
+            raise _fail(key, value, f"must be a list of {n_hinges} entries (one per hinge: panel.count + 1)")
+        element = _unit_axis if self.shape == "per_hinge_axis" else self.check
+        return tuple(element(f"{key}[{i}]", v) for i, v in enumerate(value))
+
+    def p_shape(self, n_hinges: int) -> tuple[int, ...]:
+        """The shape of this key's entries in p."""
+        return {"scalar": (), "vector3": (3,), "matrix3": (3, 3), "per_hinge": (n_hinges,),
+                "per_hinge_axis": (n_hinges, 3)}[self.shape]
+
+    def resized(self, value: list, n_hinges: int) -> list:
+        """A per-hinge list made ``n_hinges`` long: truncated, or extended by the last entry
+        (an axis: the last one flipped, the accordion fold)."""
+        out = list(value)
+        while len(out) < n_hinges:
+            last = out[-1]
+            out.append([-c for c in last] if self.shape == "per_hinge_axis" else last)
+        return out[:n_hinges]
+
+
+@dataclass(frozen=True)
+class Section:
+    name: str
+    type_name: str  #: the dataclass of the section (config.BusConfig, ...)
+    doc: str
+
+
+SECTIONS: tuple[Section, ...] = (
+    Section("bus", "BusConfig", "spacecraft main body, frame origin at its centre of mass"),
+    Section("yoke", "YokeConfig", "the yoke between the bus and the first panel (hinge 1 -> hinge 2)"),
+    Section("panel", "PanelConfig", "the solar panels (identical)"),
+    Section("hinges", "HingesConfig", "hinge geometry: hinge k joins body k-1 (parent) to body k (child)"),
+    Section("springs", "SpringsConfig", "drive torsion springs, eq. (1): T = k_drive (deployed_angle - theta)"),
+    Section("ccl", "CclConfig", "closed cable loops, eqs. (2)-(3): k_1 = cable_stiffness r1^2, k_j = k_1/4"),
+    Section("latch", "LatchConfig", "latch, eqs. (4)-(5): STEP x BISTOP, offsets from each deployed angle"),
+    Section("stowed_stop", "StowedStopConfig", "one-sided contact at each hinge's stowed angle (the stack "
+                                               "is solid): BISTOP's lower half"),
+    Section("friction", "FrictionConfig", "3-D revolute-joint friction, identical at every hinge"),
+    Section("control", "ControlConfig", "fuzzy adaptive PD attitude controller and the plain PD law"),
+    Section("scenario", "ScenarioConfig", "the simulated deployment"),
+    Section("margins", "MarginsConfig", "motorization margin of the hinge drives (ECSS-E-ST-33-01C): the "
+                                        "drive torque against the resistive torques, each times its "
+                                        "uncertainty factor"),
+    Section("requirements", "RequirementsConfig", "the report's pass/fail limits; placeholders of this "
+                                                  "project, not from a standard: set your own"),
+)
+
+_I = "kg*m^2"
+_LAWS = tuple(FRICTION_LAWS)
+_PLATE = [[2.641666666666667, 0.0, 0.0], [0.0, 1.009083333333333, 0.0], [0.0, 0.0, 1.634083333333333]]
+_HALF_PI, _PI = 1.5707963267948966, 3.141592653589793
+
+
+def _f(section: str, key: str, shape: str, unit: str, default: Any, doc: str, check=_real, **kw: Any) -> Field:
+    return Field(section, key, shape, unit, default, doc, check, **kw)
+
+
+#: every key of the configuration, section by section, in the order of the default TOML
+FIELDS: tuple[Field, ...] = (
+    _f("bus", "mass", "scalar", "kg", 1000.0, "mass", _positive),
+    _f("bus", "inertia", "matrix3", _I, [[700.0, 12.0, -8.0], [12.0, 650.0, 15.0], [-8.0, 15.0, 720.0]],
+       "inertia about the CoM, bus axes"),
+    _f("bus", "size", "vector3", "m", [2.0, 2.0, 2.0], "box edge lengths (drawing only)", _positive,
+       in_p=False),
+    _f("yoke", "mass", "scalar", "kg", 5.0, "mass", _positive),
+    _f("yoke", "length", "scalar", "m", 0.80, "hinge 1 -> hinge 2, along +y when deployed", _positive),
+    _f("yoke", "inertia", "matrix3", _I, [[0.30, 0.0, 0.0], [0.0, 0.05, 0.0], [0.0, 0.0, 0.30]],
+       "inertia about its CoM (mid-length), yoke axes"),
+    _f("panel", "count", "count", "1", 3, "number of panels N (1 to 31)", _panel_count, in_p=False),
+    _f("panel", "mass", "scalar", "kg", 10.0, "mass of each panel", _positive),
+    _f("panel", "length", "scalar", "m", 1.40, "hinge to hinge, along +y when deployed", _positive),
+    _f("panel", "width", "scalar", "m", 1.10, "along the hinge line, z (drawing only)", _positive, in_p=False),
+    _f("panel", "thickness", "scalar", "m", 0.03, "along x (drawing only)", _positive, in_p=False),
+    _f("panel", "inertia", "matrix3", _I, _PLATE, "inertia about the CoM (panel centre), panel axes"),
+    _f("hinges", "root_point", "vector3", "m", [-0.40, 1.00, 0.30],
+       "hinge 1 (bus -> yoke) point, bus axes relative to the bus CoM, deployed"),
+    _f("hinges", "axes", "per_hinge_axis", "1", [[0, 0, 1], [0, 0, -1], [0, 0, 1], [0, 0, -1]],
+       "unit hinge axes, constant in parent and child (the accordion fold alternates them)"),
+    _f("hinges", "deployed_angle", "per_hinge", "rad", [_HALF_PI, _PI, _PI, _PI],
+       "joint angle of the straight, deployed array"),
+    _f("hinges", "stowed_angle", "per_hinge", "rad", [0.0, 0.0, 0.0, 0.0], "joint angle of the stowed stack"),
+    _f("springs", "k_drive", "scalar", "N*m/rad", 0.30, "drive spring rate", _nonnegative),
+    _f("ccl", "cable_stiffness", "scalar", "N/m", 4500.0, "cable stiffness, so that k = 4500 r^2 in N*m/rad",
+       _nonnegative),
+    _f("ccl", "r1", "scalar", "m", 0.06, "pulley radius at hinge 1 (r1 = 2 r2 = 2 r3)", _positive),
+    _f("latch", "x1_offset", "scalar", "rad", -0.010, "step starts (the release angle)"),
+    _f("latch", "x2_offset", "scalar", "rad", -0.005, "step complete (the latch engaged)"),
+    _f("latch", "x3_offset", "scalar", "rad", -0.005, "lower stop of bistop"),
+    _f("latch", "x4_offset", "scalar", "rad", 0.005, "upper stop of bistop"),
+    _f("latch", "k", "scalar", "N*m/rad^e", 2.0e4, "stop stiffness", _nonnegative),
+    _f("latch", "e", "scalar", "1", 1.5, "stiffness exponent", _positive),
+    _f("latch", "cmax", "scalar", "N*m*s/rad", 2000.0,
+       "maximum stop damping (published latch models: 1e3-2.5e3)",
+       _nonnegative),
+    _f("latch", "d", "scalar", "rad", 1.0e-3, "penetration at which cmax is reached", _positive),
+    _f("stowed_stop", "offset", "scalar", "rad", 0.0, "from the stowed angle"),
+    _f("stowed_stop", "k", "scalar", "N*m/rad^e", 2.0e4, "stop stiffness", _nonnegative),
+    _f("stowed_stop", "e", "scalar", "1", 1.5, "stiffness exponent", _positive),
+    _f("stowed_stop", "cmax", "scalar", "N*m*s/rad", 2000.0, "maximum stop damping", _nonnegative),
+    _f("stowed_stop", "d", "scalar", "rad", 1.0e-3, "penetration at which cmax is reached", _positive),
+    _f("friction", "law", "choice", "-", "stribeck", "the friction law: " + ", ".join(
+        f"{name} ({law.doc})" for name, law in FRICTION_LAWS.items()), in_p=False, choices=_LAWS),
+    _f("friction", "mu_static", "scalar", "1", 0.15, "static friction coefficient", _nonnegative),
+    _f("friction", "mu_dynamic", "scalar", "1", 0.10, "dynamic (Coulomb) friction coefficient", _nonnegative),
+    _f("friction", "stribeck_velocity", "scalar", "m/s", 1.0e-4, "Stribeck sliding speed at the pin surface",
+       _positive),
+    _f("friction", "tanh_velocity", "scalar", "m/s", 1.0e-5, "regularisation of sign(v) (stribeck law)",
+       _positive),
+    _f("friction", "pin_radius", "scalar", "m", 0.010, "pin radius r_p", _positive),
+    _f("friction", "thrust_radius", "scalar", "m", 0.012, "radius r_a at which the axial load acts",
+       _nonnegative),
+    _f("friction", "bearing_span", "scalar", "m", 0.80, "distance l_p between the two hinge brackets",
+       _positive),
+    _f("friction", "preload", "scalar", "N", 100.0, "radial preload of the hinge bearings", _nonnegative),
+    _f("friction", "norm_epsilon", "scalar", "N", 1.0e-3, "smoothing of |.| in the load norms", _positive),
+    _f("friction", "sigma0", "scalar", "1/m", 1.0e5, "LuGre bristle stiffness (friction coefficient per metre "
+       "of bristle deflection at the pin surface)", _positive),
+    _f("friction", "sigma1", "scalar", "s/m", 300.0, "LuGre bristle damping", _nonnegative),
+    _f("friction", "viscous", "scalar", "N*m*s/rad", 0.0, "plain viscous hinge damping", _nonnegative),
+    _f("control", "kp", "vector3", "N*m/rad", [40.0, 40.0, 40.0], "base proportional gains per bus axis",
+       _nonnegative),
+    _f("control", "kd", "vector3", "N*m*s/rad", [400.0, 400.0, 400.0], "base derivative gains per bus axis",
+       _nonnegative),
+    _f("control", "torque_limit", "scalar", "N*m", 2.0, "torque limit per axis", _positive),
+    _f("control", "error_scale", "scalar", "rad", 0.05, "|e| mapped to the fuzzy universe edge 3", _positive),
+    _f("control", "rate_scale", "scalar", "rad/s", 0.005, "|e_dot| mapped to the fuzzy universe edge 3",
+       _positive),
+    _f("control", "dkp_scale", "scalar", "N*m/rad", 20.0, "kp added per fuzzy output unit (outputs on [-3, 3])",
+       _nonnegative),
+    _f("control", "dkd_scale", "scalar", "N*m*s/rad", 200.0, "kd added per fuzzy output unit", _nonnegative),
+    _f("control", "sample_time", "scalar", "s", 0.0, "0: continuous control, > 0: zero-order hold",
+       _nonnegative, in_p=False),
+    _f("control", "pd_kp", "vector3", "N*m/rad", [40.0, 40.0, 40.0],
+       "gains of the plain PD law (its own: tuning one law never moves the other)", _nonnegative),
+    _f("control", "pd_kd", "vector3", "N*m*s/rad", [400.0, 400.0, 400.0],
+       "derivative gains of the plain PD law",
+       _nonnegative),
+    _f("scenario", "duration", "scalar", "s", 40.0, "simulated time", _duration, in_p=False),
+    _f("scenario", "initial_angles", "per_hinge", "rad", [0.0, 0.0, 0.0, 0.0], "joint angles at t = 0",
+       in_p=False),
+    _f("margins", "friction_factor", "scalar", "1", 3.0, "uncertainty factor on the hinge friction torque",
+       _factor, in_p=False),
+    _f("margins", "spring_factor", "scalar", "1", 1.2, "on resistive springs (a cable loop that resists, the "
+       "latch before lock)", _factor, in_p=False),
+    _f("margins", "harness_factor", "scalar", "1", 3.0, "on the harness torque", _factor, in_p=False),
+    _f("margins", "harness_torque", "scalar", "N*m", 0.0, "constant resistive harness torque at every hinge",
+       _nonnegative, in_p=False),
+    _f("margins", "required_ratio", "scalar", "1", 2.0,
+       "the motorization ratio the drive must reach everywhere "
+       "on the travel", _factor, in_p=False),
+    _f("requirements", "peak_radial_load", "scalar", "N", 5000.0, "allowable radial load of every hinge",
+       _positive, in_p=False),
+    _f("requirements", "peak_axial_load", "scalar", "N", 2000.0, "allowable axial load of every hinge",
+       _positive, in_p=False),
+    _f("requirements", "peak_bending_moment", "scalar", "N*m", 500.0, "allowable bending moment of every hinge",
+       _positive, in_p=False),
+    _f("requirements", "deployment_time", "scalar", "s", 30.0, "every hinge latched by then", _positive,
+       in_p=False),
+    _f("requirements", "peak_attitude", "scalar", "deg", 5.0, "largest bus attitude error (controlled "
+       "scenarios)", _positive, in_p=False),
+    _f("requirements", "final_attitude", "scalar", "deg", 0.1, "bus attitude error at the end (controlled "
+       "scenarios)", _positive, in_p=False),
+)
+
+
+def section_fields(section: str) -> tuple[Field, ...]:
+    return tuple(f for f in FIELDS if f.section == section)
+
+
+def field(name: str) -> Field:
+    """The field of the dotted key ``section.key``; ConfigError naming what is allowed."""
+    for f in FIELDS:
+        if f.name == name:
+            return f
+    raise ConfigError(f"{name}: unknown configuration key (see solardeploy config --describe)")
+
+
+PER_HINGE_FIELDS: tuple[Field, ...] = tuple(f for f in FIELDS if f.per_hinge)
+
+
+# ----------------------------------------------------------------------------- dotted names
+_NAME = re.compile(r"^(?P<section>[a-z_]+)\.(?P<key>[a-z_0-9]+)(\[(?P<index>[0-9]+(,[0-9]+)*)\])?$")
+
+
+def parse_name(name: str) -> tuple[str, str, tuple[int, ...]] | None:
+    """``section.key[i,j]`` -> (section, key, (i, j)); None when it is not such a name. The one
+    parser of dotted names (p entries, dispersions, --set)."""
+    m = _NAME.match(name)
+    if m is None:
+        return None
+    index = tuple(int(i) for i in m["index"].split(",")) if m["index"] else ()
+    return m["section"], m["key"], index
+
+
+def format_name(section: str, key: str, index: Sequence[int] = ()) -> str:
+    """The dotted name of an entry: ``control.kp[0]``, ``bus.inertia[0,1]``, ``latch.k``."""
+    return f"{section}.{key}" + (f"[{','.join(str(i) for i in index)}]" if index else "")
+
+
+def indexed_names(section: str, key: str, shape: tuple[int, ...]) -> list[str]:
+    """Every entry name of an array of ``shape`` in row-major order (p's order)."""
+    if shape == ():
+        return [format_name(section, key)]
+    if len(shape) == 1:
+        return [format_name(section, key, (i,)) for i in range(shape[0])]
+    return [format_name(section, key, (i, j)) for i in range(shape[0]) for j in range(shape[1])]
+
+
+def value_at(data: Mapping[str, Any], name: str) -> float:
+    """The number the entry ``name`` holds in TOML-layout ``data``."""
+    parsed = parse_name(name)
+    if parsed is None:
+        raise KeyError(name)
+    section, key, index = parsed
+    value: Any = data[section][key]
+    for i in index:
+        value = value[i]
+    return float(value)
+
+
+# ----------------------------------------------------------------------------- defaults, describe
+def default_data() -> dict[str, dict[str, Any]]:
+    """The default configuration in TOML layout (copies: safe to change)."""
+    import copy
+
+    return {s.name: {f.key: copy.deepcopy(f.default) for f in section_fields(s.name)} for s in SECTIONS}
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        return repr(value) if math.isfinite(value) else ("nan" if math.isnan(value) else
+                                                         ("inf" if value > 0 else "-inf"))
+    if isinstance(value, str):
+        import json
+
+        return json.dumps(value)  # a TOML basic string for what a configuration holds
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    raise TypeError(f"cannot write {type(value).__name__} as TOML")
+
+
+DEFAULT_HEADER = """\
+# Default configuration of solardeploy: spacecraft bus + yoke + 3-panel solar array.
+# SI units throughout (m, kg, s, rad, N, N*m). Frames and sign conventions: docs/model.md.
+# A configuration file you pass with --config is read over this one: give only what you change.
+# Printed by `solardeploy config --print-default`; every key with its unit: `solardeploy config --describe`.
+"""
+
+
+def default_toml() -> str:
+    """The default configuration as commented TOML, written from :data:`FIELDS`."""
+    lines = [DEFAULT_HEADER.rstrip("\n")]
+    for s in SECTIONS:
+        lines += ["", f"[{s.name}]  # {s.doc}"]
+        for f in section_fields(s.name):
+            lines.append(f"{f.key} = {_toml_value(f.default)}  # [{f.unit}] {f.doc}")
+    return "\n".join(lines) + "\n"
+
+
+def describe() -> str:
+    """``solardeploy config --describe``: every key with its shape, unit, default, whether it is in
+    p (a change needs no regeneration) and what it means."""
+    out = []
+    for s in SECTIONS:
+        out += ["", f"[{s.name}]  {s.doc}"]
+        for f in section_fields(s.name):
+            where = "p" if f.in_p else ("structure" if f.name in STRUCTURAL else "runtime")
+            out.append(f"  {f.key:<22s} {f.shape:<15s} [{f.unit}]  default {_toml_value(f.default)}  ({where})")
+            out.append(f"      {f.doc}")
+    legend = ("(p): an entry of the parameter vector, changed without regeneration; (structure): a new model "
+              "is generated; (runtime): read by the runtime only")
+    return legend + "\n" + "\n".join(out).lstrip("\n") + "\n"
+
+
+#: the keys that select a model's structure (a change generates a new model)
+STRUCTURAL = ("panel.count", "friction.law")
