@@ -187,7 +187,9 @@ def build_functions(model: SymbolicModel) -> dict[str, ca.Function]:
     # loops, so -dV/dtheta = drive + cable loop and hinge_torque + dV/dtheta = latch
     potential_gradient = ca.jacobian(potential, b.theta()).T
     deployed = ca.vertcat(*[p[at[f"hinges.deployed_angle[{k}]"]] for k in range(n_h)])
-    drive = p[at["springs.k_drive"]] * (deployed - b.theta())
+    k_drive = ca.vertcat(*[p[at[f"springs.k_drive[{k}]"]] for k in range(n_h)])
+    residual = ca.vertcat(*[p[at[f"springs.residual_torque[{k}]"]] for k in range(n_h)])
+    drive = k_drive * (deployed - b.theta()) + residual
     hinge_torques = ca.Function(
         "hinge_torques", [x, p], [drive, -potential_gradient - drive, tau_latch],
         ["x", "p"], ["drive", "cable_loop", "latch"])

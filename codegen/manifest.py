@@ -58,7 +58,7 @@ FUNCTION_DOCS: dict[str, tuple[str, dict[str, tuple[str, str]]]] = {
     }),
     "hinge_torques": ("the applied hinge torques apart, each on the child about its hinge axis", {
         "x": ("SI, see state layout", "state"),
-        "drive": ("N*m", "drive spring torque k_drive (deployed - theta)"),
+        "drive": ("N*m", "drive spring torque k_drive (deployed - theta) + residual_torque"),
         "cable_loop": ("N*m", "closed-cable-loop torque -dV_ccl/dtheta"),
         "latch": ("N*m", "latch (STEP*BISTOP) torque"),
     }),

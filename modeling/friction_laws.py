@@ -28,7 +28,7 @@ class FrictionLaw:
     doc: str
     has_bristles: bool  #: one bristle state z per hinge (in x after theta_dot)
     parameters: tuple[str, ...]  #: [friction] keys only this law uses
-    zero_friction: tuple[str, ...]  #: parameters that, all set to 0, make the torque vanish
+    zero_friction: tuple[str, ...]  #: parameters (or arrays: every entry) that, all 0, make the torque vanish
     coefficient: Callable[[Any, Any, Any], tuple[Any, Any]]
     #: how forward_dynamics closes the loop T = law(W(T)) (codegen/recursive_dynamics.py):
     #: "fixed_point" where mu does not exceed mu_static (the loop contracts by r_p mu dN/dW, 4e-3

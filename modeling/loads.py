@@ -12,10 +12,14 @@ import sympy as sp
 
 from solardeploy.modeling.parameters import ParameterSet
 
+_TWO = sp.Integer(2)  #: the seed paper's pulley ratio r1/r2 at the yoke
 
-def drive_spring_torque(theta: sp.Expr, deployed: sp.Expr, k_drive: sp.Expr) -> sp.Expr:
-    """Eq. (1): T_drive = k_drive (deployed - theta), N m."""
-    return k_drive * (deployed - theta)
+
+def drive_spring_torque(theta: sp.Expr, deployed: sp.Expr, k_drive: sp.Expr,
+                        residual_torque: sp.Expr = sp.S.Zero) -> sp.Expr:
+    """Eq. (1) with the residual torque of a real mechanism: T_drive = k_drive (deployed - theta)
+    + residual_torque, N m (the torque left at the deployed angle; 0 in the seed paper)."""
+    return k_drive * (deployed - theta) + residual_torque
 
 
 def ccl_stiffnesses(n_hinges: int, cable_stiffness: sp.Expr, r1: sp.Expr) -> list[sp.Expr]:
@@ -27,24 +31,27 @@ def ccl_stiffnesses(n_hinges: int, cable_stiffness: sp.Expr, r1: sp.Expr) -> lis
     return [k1] + [k1 / 4] * (n_hinges - 2)
 
 
-def ccl_potential(theta: list[sp.Expr], cable_stiffness: sp.Expr, r1: sp.Expr) -> sp.Expr:
+def ccl_potential(theta: list[sp.Expr], cable_stiffness: sp.Expr, r1: sp.Expr,
+                  yoke_ratio: sp.Expr = _TWO) -> sp.Expr:
     """Closed-cable-loop potential, J (docs/model.md, conservative form).
 
-    V = 1/2 k_1 (2 theta_1 - theta_2)^2 + sum_{j>=2} 1/2 k_j (theta_j - theta_{j+1})^2.
+    V = 1/2 k_1 (rho theta_1 - theta_2)^2 + sum_{j>=2} 1/2 k_j (theta_j - theta_{j+1})^2, with rho
+    the pulley ratio r1/r2 at the yoke (``ccl.yoke_ratio``, 2 in the seed paper).
     """
     n = len(theta)
     ks = ccl_stiffnesses(n, cable_stiffness, r1)
     if n < 2:
         return sp.Integer(0)
-    v = ks[0] * (2 * theta[0] - theta[1]) ** 2 / 2
+    v = ks[0] * (yoke_ratio * theta[0] - theta[1]) ** 2 / 2
     for j in range(1, n - 1):
         v += ks[j] * (theta[j] - theta[j + 1]) ** 2 / 2
     return v
 
 
-def ccl_torques(theta: list[sp.Expr], cable_stiffness: sp.Expr, r1: sp.Expr) -> list[sp.Expr]:
+def ccl_torques(theta: list[sp.Expr], cable_stiffness: sp.Expr, r1: sp.Expr,
+                yoke_ratio: sp.Expr = _TWO) -> list[sp.Expr]:
     """Generalized cable-loop torques Q_k = -dV_ccl/dtheta_k, N m."""
-    v = ccl_potential(theta, cable_stiffness, r1)
+    v = ccl_potential(theta, cable_stiffness, r1, yoke_ratio)
     return [-sp.diff(v, th) for th in theta]
 
 
@@ -142,6 +149,7 @@ def lugre_coefficient(s: sp.Expr, z: sp.Expr, params: ParameterSet) -> sp.Expr:
 
 
 def friction_torque(theta_dot: sp.Expr, radial_load: sp.Expr, mu: sp.Expr,
-                    params: ParameterSet) -> sp.Expr:
-    """T_f = -r_p N mu - viscous theta_dot, N m, about the hinge axis on the child."""
-    return -params["friction.pin_radius"] * radial_load * mu - params["friction.viscous"] * theta_dot
+                    params: ParameterSet, hinge: int) -> sp.Expr:
+    """T_f = -r_p N mu - viscous_k theta_dot, N m, about the hinge axis on the child of hinge k."""
+    return (-params["friction.pin_radius"] * radial_load * mu
+            - params[f"friction.viscous[{hinge}]"] * theta_dot)

@@ -101,7 +101,7 @@ def _friction_law(law: FrictionLaw, params: ParameterSet, s: StateSymbols, topo_
         mu, z_rate = law.coefficient(sliding, s.z[k] if law.has_bristles else None, params)
         if law.has_bristles:
             rates.append(z_rate)
-        torques.append(loads.friction_torque(s.theta_dot[k], radial, mu, params))
+        torques.append(loads.friction_torque(s.theta_dot[k], radial, mu, params, k))
     return sp.Matrix(torques), sp.Matrix(rates) if rates else sp.zeros(0, 1)
 
 
@@ -130,10 +130,12 @@ def derive(n_hinges: int, friction_law: str, progress: Progress | None = None,
     eqs = (kane_equations(topo, kin, defs, with_wrenches) if with_kane else
            KaneEquations(sp.zeros(0, s.n_u), sp.zeros(0, 1), sp.zeros(0, s.n_u), sp.zeros(0, 1)))
     hinge_torque = []
-    ccl = loads.ccl_torques(list(s.theta), params["ccl.cable_stiffness"], params["ccl.r1"])
+    ccl = loads.ccl_torques(list(s.theta), params["ccl.cable_stiffness"], params["ccl.r1"],
+                            params["ccl.yoke_ratio"])
     for k, hinge in enumerate(topo.hinges):
         hinge_torque.append(
-            loads.drive_spring_torque(s.theta[k], hinge.deployed, params["springs.k_drive"])
+            loads.drive_spring_torque(s.theta[k], hinge.deployed, params[f"springs.k_drive[{k}]"],
+                                      params[f"springs.residual_torque[{k}]"])
             + ccl[k] + loads.latch_torque(s.theta[k], s.theta_dot[k], hinge.deployed, params)
             + loads.stowed_stop_torque(s.theta[k], s.theta_dot[k], hinge.stowed, params))
     generalized = sp.zeros(s.n_u, 1)

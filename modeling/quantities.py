@@ -29,16 +29,20 @@ class Quantities:
 
 
 def spring_potential(params: ParameterSet, s: StateSymbols) -> sp.Expr:
-    """Drive-spring potential sum 1/2 k_drive (deployed_k - theta_k)^2, J."""
-    k = params["springs.k_drive"]
-    return sum((k * (params[f"hinges.deployed_angle[{i}]"] - th) ** 2 / 2
-                for i, th in enumerate(s.theta)), sp.Integer(0))
+    """Drive-spring potential sum_k 1/2 k_k (deployed_k - theta_k)^2 + r_k (deployed_k - theta_k), J
+    (r_k the residual torque: -dV/dtheta_k = k_k (deployed_k - theta_k) + r_k, zero at deployed)."""
+    out = sp.Integer(0)
+    for i, th in enumerate(s.theta):
+        travel = params[f"hinges.deployed_angle[{i}]"] - th
+        out += (params[f"springs.k_drive[{i}]"] * travel**2 / 2
+                + params[f"springs.residual_torque[{i}]"] * travel)
+    return out
 
 
 def potential_energy(params: ParameterSet, s: StateSymbols) -> sp.Expr:
     """Drive springs + closed cable loops, J (the latch is not conservative)."""
     return spring_potential(params, s) + ccl_potential(list(s.theta), params["ccl.cable_stiffness"],
-                                                  params["ccl.r1"])
+                                                  params["ccl.r1"], params["ccl.yoke_ratio"])
 
 
 def quantities(topo: Topology, kin: ChainKinematics, params: ParameterSet,

@@ -10,6 +10,8 @@ entries and units (:mod:`.parameters`), the dotted names of p entries and disper
 
 Shapes: ``scalar``; ``vector3``; ``matrix3`` (an inertia: symmetric positive definite);
 ``per_hinge`` (one entry per hinge, panel.count + 1; resized by repeating the last entry);
+``per_hinge_or_scalar`` (one number for every hinge, or a per-hinge list; in p always one entry
+per hinge, a scalar broadcast);
 ``per_hinge_axis`` (one unit vector per hinge; resized by flipping the last one: the accordion
 fold); ``choice`` (one of ``choices``); ``count`` (an integer).
 """
@@ -38,7 +40,8 @@ from solardeploy.modeling.checks import (
 )
 from solardeploy.modeling.friction_laws import FRICTION_LAWS
 
-SHAPES = ("scalar", "vector3", "matrix3", "per_hinge", "per_hinge_axis", "choice", "count")
+SHAPES = ("scalar", "vector3", "matrix3", "per_hinge", "per_hinge_or_scalar", "per_hinge_axis", "choice",
+          "count")
 
 
 @dataclass(frozen=True)
@@ -61,7 +64,8 @@ class Field:
 
     @property
     def per_hinge(self) -> bool:
-        return self.shape in ("per_hinge", "per_hinge_axis")
+        """A list of one entry per hinge (a per_hinge_or_scalar key given as a list is one too)."""
+        return self.shape in ("per_hinge", "per_hinge_axis", "per_hinge_or_scalar")
 
     def validate(self, value: Any, n_hinges: int) -> Any:
         """The checked value (tuples for lists) or ConfigError naming the key."""
@@ -76,19 +80,25 @@ class Field:
             return _vector(key, value, 3, self.check)
         if self.shape == "matrix3":
             return _inertia(key, value)
+        if self.shape == "per_hinge_or_scalar" and not isinstance(value, list):
+            return self.check(key, value)
         if not isinstance(value, list) or len(value) != n_hinges:
-            raise _fail(key, value, f"must be a list of {n_hinges} entries (one per hinge: panel.count + 1)")
+            one = "a number (every hinge) or " if self.shape == "per_hinge_or_scalar" else ""
+            raise _fail(key, value, f"must be {one}a list of {n_hinges} entries (one per hinge: "
+                                    "panel.count + 1)")
         element = _unit_axis if self.shape == "per_hinge_axis" else self.check
         return tuple(element(f"{key}[{i}]", v) for i, v in enumerate(value))
 
     def p_shape(self, n_hinges: int) -> tuple[int, ...]:
         """The shape of this key's entries in p."""
         return {"scalar": (), "vector3": (3,), "matrix3": (3, 3), "per_hinge": (n_hinges,),
-                "per_hinge_axis": (n_hinges, 3)}[self.shape]
+                "per_hinge_or_scalar": (n_hinges,), "per_hinge_axis": (n_hinges, 3)}[self.shape]
 
-    def resized(self, value: list, n_hinges: int) -> list:
+    def resized(self, value: Any, n_hinges: int) -> Any:
         """A per-hinge list made ``n_hinges`` long: truncated, or extended by the last entry
-        (an axis: the last one flipped, the accordion fold)."""
+        (an axis: the last one flipped, the accordion fold); a scalar stays (it is every hinge's)."""
+        if not isinstance(value, list | tuple):
+            return value
         out = list(value)
         while len(out) < n_hinges:
             last = out[-1]
@@ -157,10 +167,16 @@ FIELDS: tuple[Field, ...] = (
     _f("hinges", "deployed_angle", "per_hinge", "rad", [_HALF_PI, _PI, _PI, _PI],
        "joint angle of the straight, deployed array"),
     _f("hinges", "stowed_angle", "per_hinge", "rad", [0.0, 0.0, 0.0, 0.0], "joint angle of the stowed stack"),
-    _f("springs", "k_drive", "scalar", "N*m/rad", 0.30, "drive spring rate", _nonnegative),
+    _f("springs", "k_drive", "per_hinge_or_scalar", "N*m/rad", 0.30, "drive spring rate, one for every hinge "
+       "or one per hinge", _nonnegative),
+    _f("springs", "residual_torque", "per_hinge_or_scalar", "N*m", 0.0,
+       "drive torque left at the deployed angle (T = k_drive (deployed - theta) + residual_torque), one for "
+       "every hinge or one per hinge"),
     _f("ccl", "cable_stiffness", "scalar", "N/m", 4500.0, "cable stiffness, so that k = 4500 r^2 in N*m/rad",
        _nonnegative),
     _f("ccl", "r1", "scalar", "m", 0.06, "pulley radius at hinge 1 (r1 = 2 r2 = 2 r3)", _positive),
+    _f("ccl", "yoke_ratio", "scalar", "1", 2.0,
+       "pulley ratio r1/r2 at the yoke: the 2 in (2 theta_1 - theta_2)", _positive),
     _f("latch", "x1_offset", "scalar", "rad", -0.010, "step starts (the release angle)"),
     _f("latch", "x2_offset", "scalar", "rad", -0.005, "step complete (the latch engaged)"),
     _f("latch", "x3_offset", "scalar", "rad", -0.005, "lower stop of bistop"),
@@ -194,7 +210,8 @@ FIELDS: tuple[Field, ...] = (
     _f("friction", "sigma0", "scalar", "1/m", 1.0e5, "LuGre bristle stiffness (friction coefficient per metre "
        "of bristle deflection at the pin surface)", _positive),
     _f("friction", "sigma1", "scalar", "s/m", 300.0, "LuGre bristle damping", _nonnegative),
-    _f("friction", "viscous", "scalar", "N*m*s/rad", 0.0, "plain viscous hinge damping", _nonnegative),
+    _f("friction", "viscous", "per_hinge_or_scalar", "N*m*s/rad", 0.0,
+       "viscous hinge damping (a rotary damper), one for every hinge or one per hinge", _nonnegative),
     _f("control", "kp", "vector3", "N*m/rad", [40.0, 40.0, 40.0], "base proportional gains per bus axis",
        _nonnegative),
     _f("control", "kd", "vector3", "N*m*s/rad", [400.0, 400.0, 400.0], "base derivative gains per bus axis",
@@ -285,15 +302,23 @@ def indexed_names(section: str, key: str, shape: tuple[int, ...]) -> list[str]:
 
 
 def value_at(data: Mapping[str, Any], name: str) -> float:
-    """The number the entry ``name`` holds in TOML-layout ``data``."""
+    """The number the entry ``name`` holds in TOML-layout ``data`` (a scalar of a
+    per_hinge_or_scalar key is every hinge's entry)."""
     parsed = parse_name(name)
     if parsed is None:
         raise KeyError(name)
     section, key, index = parsed
     value: Any = data[section][key]
     for i in index:
+        if not isinstance(value, list | tuple):
+            break  # a scalar given for every hinge
         value = value[i]
     return float(value)
+
+
+def per_hinge(value: Any, n_hinges: int) -> tuple[float, ...]:
+    """A per_hinge_or_scalar value as one number per hinge."""
+    return tuple(float(v) for v in value) if isinstance(value, list | tuple) else (float(value),) * n_hinges
 
 
 # ----------------------------------------------------------------------------- defaults, describe

@@ -60,7 +60,9 @@ def scenario_parameters(config: Config, model: GeneratedModel, sc: Scenario) -> 
     if not sc.friction:
         # the law's own list of entries that, all zero, make its friction torque vanish
         for name in friction_law(config.friction.law).zero_friction:
-            p[model.parameter_position(name)] = 0.0
+            for entry in model.parameter_names:  # a name, or an array's name: each of its entries
+                if entry == name or entry.startswith(f"{name}["):
+                    p[model.parameter_position(entry)] = 0.0
     return p
 
 

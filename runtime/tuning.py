@@ -264,10 +264,10 @@ class ClosedLoop:
         self.model: GeneratedModel = find_model(config)
         setup = SCENARIOS[LAW_SCENARIO[spec.law]].setup(config, self.model)
         self.p0, self.x0 = setup.p, setup.x0
-        try:
-            self.index = [self.model.parameter_position(n) for n in spec.params]
-        except KeyError as exc:
-            raise ConfigError(f"tuning.params: {exc.args[0]}") from None
+        #: the p positions each tuned parameter sets: its entry, or every entry of an array named
+        #: without index (springs.k_drive: one value for every hinge, tied)
+        self.groups = [self._positions(n) for n in spec.params]
+        self.index = [g[0] for g in self.groups]
         for n in spec.params:
             spec.bound(n)  # a mechanism parameter without bounds is named before any work
         self.mechanism = spec.objective == "mechanism"
@@ -308,6 +308,30 @@ class ClosedLoop:
         self._cost_and_gradient = ca.Function("tuning_cost_gradient", [gains],
                                               [j_end, acc_end[self.y0.size:]])
 
+    def _positions(self, name: str) -> list[int]:
+        m = self.model
+        if name in m.parameter_index:
+            return [m.parameter_position(name)]
+        entries = [i for i, n in enumerate(m.parameter_names) if n.startswith(f"{name}[")]
+        if not entries:
+            try:
+                m.parameter_position(name)
+            except KeyError as exc:
+                raise ConfigError(f"tuning.params: {exc.args[0]}") from None
+        values = {float(self.p0[i]) for i in entries}
+        if len(values) > 1:
+            raise ConfigError(f"tuning.params = {name!r}: its entries differ ({sorted(values)}); a name "
+                              "without index tunes one value for every entry: name the entries ([0], [1], "
+                              "...) instead")
+        return entries
+
+    def p_with(self, gains: np.ndarray) -> np.ndarray:
+        """p0 with the tuned values (each group of positions set to its value)."""
+        p = self.p0.copy()
+        for k, group in enumerate(self.groups):
+            p[group] = gains[k]
+        return p
+
     def _step_function(self) -> ca.Function:
         m = self.model
         quat, omega = m.state_slice("quat"), m.state_slice("omega")
@@ -316,8 +340,9 @@ class ClosedLoop:
         y = ca.SX.sym("y", m.n_x + self.n_quad)
         gains = ca.SX.sym("gains", len(self.index))
         p = ca.SX(ca.DM(self.p0))
-        for k, i in enumerate(self.index):
-            p[i] = gains[k]
+        for k, group in enumerate(self.groups):
+            for i in group:
+                p[i] = gains[k]
         quat_ref = ca.DM(self.x0[quat])
         mechanism = self._mechanism_rates(p) if self.mechanism else None
 
@@ -426,8 +451,7 @@ class ClosedLoop:
         """Each weighted term of the cost from ``solardeploy simulate``'s path (adaptive DOPRI5 in
         C): ``w_error int |e|^2``, ``w_torque int |tau|^2``, ``w_peak`` times the 8-norm peak of |e|,
         ``w_final |e(T)|^2``."""
-        p = self.p0.copy()
-        p[self.index] = gains
+        p = self.p_with(gains)
         tr = simulate(self.model, p, self.x0, self.duration, self.spec.law, 0.0,
                       IntegratorOptions(rtol=rtol, atol=rtol * 1e-2))
         q = dict(zip(self.model.quadrature_names, tr.quadratures[-1], strict=True))

@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from solardeploy.modeling.config import Config
+from solardeploy.modeling.schema import per_hinge
 
 
 def adams_step(x: np.ndarray, x0: float | np.ndarray, h0: float, x1: float | np.ndarray,
@@ -19,17 +20,22 @@ def adams_step(x: np.ndarray, x0: float | np.ndarray, h0: float, x1: float | np.
 
 
 def drive_torques(cfg: Config, theta: np.ndarray) -> np.ndarray:
-    """Eq. (1): k_drive (deployed - theta)."""
-    return cfg.springs.k_drive * (np.array(cfg.hinges.deployed_angle) - theta)
+    """Eq. (1) with the residual torque: k_drive_k (deployed_k - theta_k) + residual_torque_k."""
+    n = cfg.hinge_count
+    k = np.array(per_hinge(cfg.springs.k_drive, n))
+    residual = np.array(per_hinge(cfg.springs.residual_torque, n))
+    return k * (np.array(cfg.hinges.deployed_angle) - theta) + residual
 
 
 def cable_loop_torques(cfg: Config, theta: np.ndarray) -> np.ndarray:
-    """-dV_ccl/dtheta with V_ccl = k1/2 (2 t1 - t2)^2 + sum_j k1/8 (t_j - t_j+1)^2."""
+    """-dV_ccl/dtheta with V_ccl = k1/2 (rho t1 - t2)^2 + sum_j k1/8 (t_j - t_j+1)^2 (rho: the yoke's
+    pulley ratio ccl.yoke_ratio)."""
     k1 = cfg.ccl.cable_stiffness * cfg.ccl.r1**2
+    rho = cfg.ccl.yoke_ratio
     q = np.zeros_like(theta)
     if theta.size >= 2:
-        s = 2 * theta[0] - theta[1]
-        q[0] -= 2 * k1 * s
+        s = rho * theta[0] - theta[1]
+        q[0] -= rho * k1 * s
         q[1] += k1 * s
     for j in range(1, theta.size - 1):
         s = theta[j] - theta[j + 1]

@@ -40,11 +40,12 @@ def applied_loads(chain: MechanicsChain, topo: Topology, params: ParameterSet, s
     and the control torque on the bus, in dynamicsymbols."""
     th = chain.theta
     thd = chain.u[6:]
-    ccl = loads.ccl_torques(list(th), params["ccl.cable_stiffness"], params["ccl.r1"])
+    ccl = loads.ccl_torques(list(th), params["ccl.cable_stiffness"], params["ccl.r1"], params["ccl.yoke_ratio"])
     out = []
     for hinge in topo.hinges:
         k = hinge.index
-        torque = (loads.drive_spring_torque(th[k], hinge.deployed, params["springs.k_drive"])
+        torque = (loads.drive_spring_torque(th[k], hinge.deployed, params[f"springs.k_drive[{k}]"],
+                                            params[f"springs.residual_torque[{k}]"])
                   + ccl[k] + loads.latch_torque(th[k], thd[k], hinge.deployed, params)
                   + loads.stowed_stop_torque(th[k], thd[k], hinge.stowed, params) + s.tau_f[k])
         axis = chain.axis_vector(hinge.parent, hinge.axis)

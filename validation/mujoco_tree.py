@@ -3,9 +3,9 @@
 MJCF written here: a free joint for the bus (body frame at its CoM), one hinge joint per hinge at
 H_k about a_k with the bodies' frames parallel to the bus's in the deployed configuration, so
 that MuJoCo's joint angle is phi_k = theta_k - deployed_k. The drive springs are the joints'
-stiffness (springref 0), the closed cable loops fixed tendons with stiffness k_j over
-(2 phi_1 - phi_2) and (phi_j - phi_j+1) (equal to docs/model.md's theta combinations because
-2 deployed_1 = deployed_2 and deployed_j = deployed_j+1), and the latch torques
+stiffness (springref 0; their residual torques applied with the latch torques), the closed cable
+loops fixed tendons with stiffness k_j over (rho phi_1 - phi_2) (its spring length shifted by
+rho deployed_1 - deployed_2) and (phi_j - phi_j+1) (deployed_j = deployed_j+1), and the latch torques
 (STEP * BISTOP, re-implemented here in numpy from docs/model.md) are applied through qfrc_applied at
 the start of every step. No gravity, no contacts, RK4 at the given time step.
 """
@@ -18,6 +18,7 @@ import mujoco
 import numpy as np
 
 from solardeploy.modeling.config import Config
+from solardeploy.modeling.schema import per_hinge
 from solardeploy.validation.hinge_torques import contact_torques
 
 
@@ -31,6 +32,8 @@ def mjcf(cfg: Config, timestep: float) -> str:
     masses = [cfg.yoke.mass] + [cfg.panel.mass] * cfg.panel.count
     inertias = [np.array(cfg.yoke.inertia)] + [np.array(cfg.panel.inertia)] * cfg.panel.count
     lengths = [cfg.yoke.length] + [cfg.panel.length] * cfg.panel.count
+    k_drive = per_hinge(cfg.springs.k_drive, n)
+    dep = cfg.hinges.deployed_angle
 
     def full(i: np.ndarray) -> str:
         return _vec([i[0, 0], i[1, 1], i[2, 2], i[0, 1], i[0, 2], i[1, 2]])
@@ -42,14 +45,15 @@ def mjcf(cfg: Config, timestep: float) -> str:
     for k in range(n):
         body += (f'<body name="b{k + 1}" pos="{_vec(offset)}">'
                  f'<joint name="h{k + 1}" type="hinge" axis="{_vec(cfg.hinges.axes[k])}" pos="0 0 0" '
-                 f'stiffness="{cfg.springs.k_drive!r}" springref="0" damping="0" armature="0"/>'
+                 f'stiffness="{k_drive[k]!r}" springref="0" damping="0" armature="0"/>'
                  f'<inertial pos="0 {lengths[k] / 2!r} 0" mass="{masses[k]!r}" '
                  f'fullinertia="{full(inertias[k])}"/>')
         closing += "</body>"
         offset = np.array([0.0, lengths[k], 0.0])
     k1 = cfg.ccl.cable_stiffness * cfg.ccl.r1**2
-    tendons = [f'<fixed name="ccl1" stiffness="{k1!r}" springlength="0">'
-               '<joint joint="h1" coef="2"/><joint joint="h2" coef="-1"/></fixed>'] if n >= 2 else []
+    rho = cfg.ccl.yoke_ratio  # tendon length rho phi_1 - phi_2 = rho theta_1 - theta_2 - (rho d_1 - d_2)
+    tendons = [f'<fixed name="ccl1" stiffness="{k1!r}" springlength="{-(rho * dep[0] - dep[1])!r}">'
+               f'<joint joint="h1" coef="{rho!r}"/><joint joint="h2" coef="-1"/></fixed>'] if n >= 2 else []
     for j in range(2, n):
         tendons.append(f'<fixed name="ccl{j}" stiffness="{k1 / 4!r}" springlength="0">'
                        f'<joint joint="h{j}" coef="1"/><joint joint="h{j + 1}" coef="-1"/></fixed>')
@@ -77,6 +81,7 @@ def mujoco_deployment(cfg: Config, duration: float, timestep: float = 1e-4,
     data = mujoco.MjData(model)
     n = cfg.hinge_count
     dep = np.array(cfg.hinges.deployed_angle)
+    residual = np.array(per_hinge(cfg.springs.residual_torque, n))  # the drive's constant part
     data.qpos[7:7 + n] = np.array(cfg.scenario.initial_angles) - dep
     mujoco.mj_forward(model, data)
     every = round(output_step / timestep)
@@ -92,7 +97,7 @@ def mujoco_deployment(cfg: Config, duration: float, timestep: float = 1e-4,
         if i == steps:
             break
         theta = data.qpos[7:7 + n] + dep
-        data.qfrc_applied[6:6 + n] = contact_torques(cfg, theta, data.qvel[6:6 + n])
+        data.qfrc_applied[6:6 + n] = contact_torques(cfg, theta, data.qvel[6:6 + n]) + residual
         mujoco.mj_step(model, data)
     return MujocoRun(np.array(out_t), np.array(out_th), np.array(out_q), np.array(out_r),
                      time.perf_counter() - t0)

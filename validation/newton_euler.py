@@ -23,6 +23,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from solardeploy.modeling.config import Config
+from solardeploy.modeling.schema import per_hinge
 from solardeploy.validation.hinge_torques import hinge_torques
 
 #: the friction fixed point stops when no hinge torque changes by more than this, relative to
@@ -197,6 +198,7 @@ class FrictionLaw:
                              f"{', '.join(laws)}")
         self.coefficient = laws[self.f.law]
         self.has_bristles = self.f.law == "lugre"
+        self.viscous = np.array(per_hinge(self.f.viscous, config.hinge_count))  #: N m s/rad per hinge
 
     def radial_load(self, wrench: np.ndarray) -> np.ndarray:
         """Equivalent radial load N_k [N] from W_k (rows, child axes)."""
@@ -230,7 +232,7 @@ class FrictionLaw:
         """T_f_k on the child about a_k [N m]."""
         f = self.f
         mu = self.coefficient(theta_dot, z)
-        return -f.pin_radius * self.radial_load(wrench) * mu - f.viscous * theta_dot
+        return -f.pin_radius * self.radial_load(wrench) * mu - self.viscous * theta_dot
 
 
 class FrictionLoopError(RuntimeError):

@@ -5,10 +5,10 @@
 /* identity: compare with the linked library's <name>_structure_hash() at start-up */
 #define ARRAY3_STRIBECK_GENERATOR "solardeploy 0.1.0"
 #define ARRAY3_STRIBECK_CASADI_VERSION "3.8.2"
-#define ARRAY3_STRIBECK_STRUCTURE_HASH "79a21b8e3bb0a995"  /* name, state, functions, p order */
-#define ARRAY3_STRIBECK_PARAMETER_ORDER_HASH "141f59bdf89f6f80"
+#define ARRAY3_STRIBECK_STRUCTURE_HASH "50e4893835513d07"  /* name, state, functions, p order */
+#define ARRAY3_STRIBECK_PARAMETER_ORDER_HASH "2f5b645f6a73bd99"
 
-#define ARRAY3_STRIBECK_N_P 98
+#define ARRAY3_STRIBECK_N_P 109
 #define ARRAY3_STRIBECK_N_X 21
 #define ARRAY3_STRIBECK_N_HINGES 4
 
@@ -107,49 +107,60 @@
 #define ARRAY3_STRIBECK_P_HINGES_STOWED_ANGLE_1 52  /* hinges.stowed_angle[1] [rad] */
 #define ARRAY3_STRIBECK_P_HINGES_STOWED_ANGLE_2 53  /* hinges.stowed_angle[2] [rad] */
 #define ARRAY3_STRIBECK_P_HINGES_STOWED_ANGLE_3 54  /* hinges.stowed_angle[3] [rad] */
-#define ARRAY3_STRIBECK_P_SPRINGS_K_DRIVE 55  /* springs.k_drive [N*m/rad] */
-#define ARRAY3_STRIBECK_P_CCL_CABLE_STIFFNESS 56  /* ccl.cable_stiffness [N/m] */
-#define ARRAY3_STRIBECK_P_CCL_R1 57  /* ccl.r1 [m] */
-#define ARRAY3_STRIBECK_P_LATCH_X1_OFFSET 58  /* latch.x1_offset [rad] */
-#define ARRAY3_STRIBECK_P_LATCH_X2_OFFSET 59  /* latch.x2_offset [rad] */
-#define ARRAY3_STRIBECK_P_LATCH_X3_OFFSET 60  /* latch.x3_offset [rad] */
-#define ARRAY3_STRIBECK_P_LATCH_X4_OFFSET 61  /* latch.x4_offset [rad] */
-#define ARRAY3_STRIBECK_P_LATCH_K 62  /* latch.k [N*m/rad^e] */
-#define ARRAY3_STRIBECK_P_LATCH_E 63  /* latch.e [1] */
-#define ARRAY3_STRIBECK_P_LATCH_CMAX 64  /* latch.cmax [N*m*s/rad] */
-#define ARRAY3_STRIBECK_P_LATCH_D 65  /* latch.d [rad] */
-#define ARRAY3_STRIBECK_P_STOWED_STOP_OFFSET 66  /* stowed_stop.offset [rad] */
-#define ARRAY3_STRIBECK_P_STOWED_STOP_K 67  /* stowed_stop.k [N*m/rad^e] */
-#define ARRAY3_STRIBECK_P_STOWED_STOP_E 68  /* stowed_stop.e [1] */
-#define ARRAY3_STRIBECK_P_STOWED_STOP_CMAX 69  /* stowed_stop.cmax [N*m*s/rad] */
-#define ARRAY3_STRIBECK_P_STOWED_STOP_D 70  /* stowed_stop.d [rad] */
-#define ARRAY3_STRIBECK_P_FRICTION_MU_STATIC 71  /* friction.mu_static [1] */
-#define ARRAY3_STRIBECK_P_FRICTION_MU_DYNAMIC 72  /* friction.mu_dynamic [1] */
-#define ARRAY3_STRIBECK_P_FRICTION_STRIBECK_VELOCITY 73  /* friction.stribeck_velocity [m/s] */
-#define ARRAY3_STRIBECK_P_FRICTION_TANH_VELOCITY 74  /* friction.tanh_velocity [m/s] */
-#define ARRAY3_STRIBECK_P_FRICTION_PIN_RADIUS 75  /* friction.pin_radius [m] */
-#define ARRAY3_STRIBECK_P_FRICTION_THRUST_RADIUS 76  /* friction.thrust_radius [m] */
-#define ARRAY3_STRIBECK_P_FRICTION_BEARING_SPAN 77  /* friction.bearing_span [m] */
-#define ARRAY3_STRIBECK_P_FRICTION_PRELOAD 78  /* friction.preload [N] */
-#define ARRAY3_STRIBECK_P_FRICTION_NORM_EPSILON 79  /* friction.norm_epsilon [N] */
-#define ARRAY3_STRIBECK_P_FRICTION_VISCOUS 80  /* friction.viscous [N*m*s/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_KP_0 81  /* control.kp[0] [N*m/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_KP_1 82  /* control.kp[1] [N*m/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_KP_2 83  /* control.kp[2] [N*m/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_KD_0 84  /* control.kd[0] [N*m*s/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_KD_1 85  /* control.kd[1] [N*m*s/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_KD_2 86  /* control.kd[2] [N*m*s/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_TORQUE_LIMIT 87  /* control.torque_limit [N*m] */
-#define ARRAY3_STRIBECK_P_CONTROL_ERROR_SCALE 88  /* control.error_scale [rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_RATE_SCALE 89  /* control.rate_scale [rad/s] */
-#define ARRAY3_STRIBECK_P_CONTROL_DKP_SCALE 90  /* control.dkp_scale [N*m/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_DKD_SCALE 91  /* control.dkd_scale [N*m*s/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_PD_KP_0 92  /* control.pd_kp[0] [N*m/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_PD_KP_1 93  /* control.pd_kp[1] [N*m/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_PD_KP_2 94  /* control.pd_kp[2] [N*m/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_PD_KD_0 95  /* control.pd_kd[0] [N*m*s/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_PD_KD_1 96  /* control.pd_kd[1] [N*m*s/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_PD_KD_2 97  /* control.pd_kd[2] [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_SPRINGS_K_DRIVE_0 55  /* springs.k_drive[0] [N*m/rad] */
+#define ARRAY3_STRIBECK_P_SPRINGS_K_DRIVE_1 56  /* springs.k_drive[1] [N*m/rad] */
+#define ARRAY3_STRIBECK_P_SPRINGS_K_DRIVE_2 57  /* springs.k_drive[2] [N*m/rad] */
+#define ARRAY3_STRIBECK_P_SPRINGS_K_DRIVE_3 58  /* springs.k_drive[3] [N*m/rad] */
+#define ARRAY3_STRIBECK_P_SPRINGS_RESIDUAL_TORQUE_0 59  /* springs.residual_torque[0] [N*m] */
+#define ARRAY3_STRIBECK_P_SPRINGS_RESIDUAL_TORQUE_1 60  /* springs.residual_torque[1] [N*m] */
+#define ARRAY3_STRIBECK_P_SPRINGS_RESIDUAL_TORQUE_2 61  /* springs.residual_torque[2] [N*m] */
+#define ARRAY3_STRIBECK_P_SPRINGS_RESIDUAL_TORQUE_3 62  /* springs.residual_torque[3] [N*m] */
+#define ARRAY3_STRIBECK_P_CCL_CABLE_STIFFNESS 63  /* ccl.cable_stiffness [N/m] */
+#define ARRAY3_STRIBECK_P_CCL_R1 64  /* ccl.r1 [m] */
+#define ARRAY3_STRIBECK_P_CCL_YOKE_RATIO 65  /* ccl.yoke_ratio [1] */
+#define ARRAY3_STRIBECK_P_LATCH_X1_OFFSET 66  /* latch.x1_offset [rad] */
+#define ARRAY3_STRIBECK_P_LATCH_X2_OFFSET 67  /* latch.x2_offset [rad] */
+#define ARRAY3_STRIBECK_P_LATCH_X3_OFFSET 68  /* latch.x3_offset [rad] */
+#define ARRAY3_STRIBECK_P_LATCH_X4_OFFSET 69  /* latch.x4_offset [rad] */
+#define ARRAY3_STRIBECK_P_LATCH_K 70  /* latch.k [N*m/rad^e] */
+#define ARRAY3_STRIBECK_P_LATCH_E 71  /* latch.e [1] */
+#define ARRAY3_STRIBECK_P_LATCH_CMAX 72  /* latch.cmax [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_LATCH_D 73  /* latch.d [rad] */
+#define ARRAY3_STRIBECK_P_STOWED_STOP_OFFSET 74  /* stowed_stop.offset [rad] */
+#define ARRAY3_STRIBECK_P_STOWED_STOP_K 75  /* stowed_stop.k [N*m/rad^e] */
+#define ARRAY3_STRIBECK_P_STOWED_STOP_E 76  /* stowed_stop.e [1] */
+#define ARRAY3_STRIBECK_P_STOWED_STOP_CMAX 77  /* stowed_stop.cmax [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_STOWED_STOP_D 78  /* stowed_stop.d [rad] */
+#define ARRAY3_STRIBECK_P_FRICTION_MU_STATIC 79  /* friction.mu_static [1] */
+#define ARRAY3_STRIBECK_P_FRICTION_MU_DYNAMIC 80  /* friction.mu_dynamic [1] */
+#define ARRAY3_STRIBECK_P_FRICTION_STRIBECK_VELOCITY 81  /* friction.stribeck_velocity [m/s] */
+#define ARRAY3_STRIBECK_P_FRICTION_TANH_VELOCITY 82  /* friction.tanh_velocity [m/s] */
+#define ARRAY3_STRIBECK_P_FRICTION_PIN_RADIUS 83  /* friction.pin_radius [m] */
+#define ARRAY3_STRIBECK_P_FRICTION_THRUST_RADIUS 84  /* friction.thrust_radius [m] */
+#define ARRAY3_STRIBECK_P_FRICTION_BEARING_SPAN 85  /* friction.bearing_span [m] */
+#define ARRAY3_STRIBECK_P_FRICTION_PRELOAD 86  /* friction.preload [N] */
+#define ARRAY3_STRIBECK_P_FRICTION_NORM_EPSILON 87  /* friction.norm_epsilon [N] */
+#define ARRAY3_STRIBECK_P_FRICTION_VISCOUS_0 88  /* friction.viscous[0] [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_FRICTION_VISCOUS_1 89  /* friction.viscous[1] [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_FRICTION_VISCOUS_2 90  /* friction.viscous[2] [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_FRICTION_VISCOUS_3 91  /* friction.viscous[3] [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_KP_0 92  /* control.kp[0] [N*m/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_KP_1 93  /* control.kp[1] [N*m/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_KP_2 94  /* control.kp[2] [N*m/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_KD_0 95  /* control.kd[0] [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_KD_1 96  /* control.kd[1] [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_KD_2 97  /* control.kd[2] [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_TORQUE_LIMIT 98  /* control.torque_limit [N*m] */
+#define ARRAY3_STRIBECK_P_CONTROL_ERROR_SCALE 99  /* control.error_scale [rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_RATE_SCALE 100  /* control.rate_scale [rad/s] */
+#define ARRAY3_STRIBECK_P_CONTROL_DKP_SCALE 101  /* control.dkp_scale [N*m/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_DKD_SCALE 102  /* control.dkd_scale [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_PD_KP_0 103  /* control.pd_kp[0] [N*m/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_PD_KP_1 104  /* control.pd_kp[1] [N*m/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_PD_KP_2 105  /* control.pd_kp[2] [N*m/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_PD_KD_0 106  /* control.pd_kd[0] [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_PD_KD_1 107  /* control.pd_kd[1] [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_PD_KD_2 108  /* control.pd_kd[2] [N*m*s/rad] */
 
 /* control modes of the attitude controller */
 #define ARRAY3_STRIBECK_CONTROL_NONE 0  /* no control torque */
@@ -158,7 +169,7 @@
 #define ARRAY3_STRIBECK_CONTROL_FUZZY_SMOOTH 3  /* smooth fuzzy adaptive PD (for tuning) */
 
 /* default p, in manifest order (SI units) */
-static const double array3_stribeck_p_default[98] = {
+static const double array3_stribeck_p_default[109] = {
     1000.0,  /*  0 bus.mass [kg] */
     700.0,  /*  1 bus.inertia[0,0] [kg*m^2] */
     12.0,  /*  2 bus.inertia[0,1] [kg*m^2] */
@@ -214,49 +225,60 @@ static const double array3_stribeck_p_default[98] = {
     0.0,  /* 52 hinges.stowed_angle[1] [rad] */
     0.0,  /* 53 hinges.stowed_angle[2] [rad] */
     0.0,  /* 54 hinges.stowed_angle[3] [rad] */
-    0.3,  /* 55 springs.k_drive [N*m/rad] */
-    4500.0,  /* 56 ccl.cable_stiffness [N/m] */
-    0.06,  /* 57 ccl.r1 [m] */
-    -0.01,  /* 58 latch.x1_offset [rad] */
-    -0.005,  /* 59 latch.x2_offset [rad] */
-    -0.005,  /* 60 latch.x3_offset [rad] */
-    0.005,  /* 61 latch.x4_offset [rad] */
-    20000.0,  /* 62 latch.k [N*m/rad^e] */
-    1.5,  /* 63 latch.e [1] */
-    2000.0,  /* 64 latch.cmax [N*m*s/rad] */
-    0.001,  /* 65 latch.d [rad] */
-    0.0,  /* 66 stowed_stop.offset [rad] */
-    20000.0,  /* 67 stowed_stop.k [N*m/rad^e] */
-    1.5,  /* 68 stowed_stop.e [1] */
-    2000.0,  /* 69 stowed_stop.cmax [N*m*s/rad] */
-    0.001,  /* 70 stowed_stop.d [rad] */
-    0.15,  /* 71 friction.mu_static [1] */
-    0.1,  /* 72 friction.mu_dynamic [1] */
-    0.0001,  /* 73 friction.stribeck_velocity [m/s] */
-    1e-05,  /* 74 friction.tanh_velocity [m/s] */
-    0.01,  /* 75 friction.pin_radius [m] */
-    0.012,  /* 76 friction.thrust_radius [m] */
-    0.8,  /* 77 friction.bearing_span [m] */
-    100.0,  /* 78 friction.preload [N] */
-    0.001,  /* 79 friction.norm_epsilon [N] */
-    0.0,  /* 80 friction.viscous [N*m*s/rad] */
-    40.0,  /* 81 control.kp[0] [N*m/rad] */
-    40.0,  /* 82 control.kp[1] [N*m/rad] */
-    40.0,  /* 83 control.kp[2] [N*m/rad] */
-    400.0,  /* 84 control.kd[0] [N*m*s/rad] */
-    400.0,  /* 85 control.kd[1] [N*m*s/rad] */
-    400.0,  /* 86 control.kd[2] [N*m*s/rad] */
-    2.0,  /* 87 control.torque_limit [N*m] */
-    0.05,  /* 88 control.error_scale [rad] */
-    0.005,  /* 89 control.rate_scale [rad/s] */
-    20.0,  /* 90 control.dkp_scale [N*m/rad] */
-    200.0,  /* 91 control.dkd_scale [N*m*s/rad] */
-    40.0,  /* 92 control.pd_kp[0] [N*m/rad] */
-    40.0,  /* 93 control.pd_kp[1] [N*m/rad] */
-    40.0,  /* 94 control.pd_kp[2] [N*m/rad] */
-    400.0,  /* 95 control.pd_kd[0] [N*m*s/rad] */
-    400.0,  /* 96 control.pd_kd[1] [N*m*s/rad] */
-    400.0,  /* 97 control.pd_kd[2] [N*m*s/rad] */
+    0.3,  /* 55 springs.k_drive[0] [N*m/rad] */
+    0.3,  /* 56 springs.k_drive[1] [N*m/rad] */
+    0.3,  /* 57 springs.k_drive[2] [N*m/rad] */
+    0.3,  /* 58 springs.k_drive[3] [N*m/rad] */
+    0.0,  /* 59 springs.residual_torque[0] [N*m] */
+    0.0,  /* 60 springs.residual_torque[1] [N*m] */
+    0.0,  /* 61 springs.residual_torque[2] [N*m] */
+    0.0,  /* 62 springs.residual_torque[3] [N*m] */
+    4500.0,  /* 63 ccl.cable_stiffness [N/m] */
+    0.06,  /* 64 ccl.r1 [m] */
+    2.0,  /* 65 ccl.yoke_ratio [1] */
+    -0.01,  /* 66 latch.x1_offset [rad] */
+    -0.005,  /* 67 latch.x2_offset [rad] */
+    -0.005,  /* 68 latch.x3_offset [rad] */
+    0.005,  /* 69 latch.x4_offset [rad] */
+    20000.0,  /* 70 latch.k [N*m/rad^e] */
+    1.5,  /* 71 latch.e [1] */
+    2000.0,  /* 72 latch.cmax [N*m*s/rad] */
+    0.001,  /* 73 latch.d [rad] */
+    0.0,  /* 74 stowed_stop.offset [rad] */
+    20000.0,  /* 75 stowed_stop.k [N*m/rad^e] */
+    1.5,  /* 76 stowed_stop.e [1] */
+    2000.0,  /* 77 stowed_stop.cmax [N*m*s/rad] */
+    0.001,  /* 78 stowed_stop.d [rad] */
+    0.15,  /* 79 friction.mu_static [1] */
+    0.1,  /* 80 friction.mu_dynamic [1] */
+    0.0001,  /* 81 friction.stribeck_velocity [m/s] */
+    1e-05,  /* 82 friction.tanh_velocity [m/s] */
+    0.01,  /* 83 friction.pin_radius [m] */
+    0.012,  /* 84 friction.thrust_radius [m] */
+    0.8,  /* 85 friction.bearing_span [m] */
+    100.0,  /* 86 friction.preload [N] */
+    0.001,  /* 87 friction.norm_epsilon [N] */
+    0.0,  /* 88 friction.viscous[0] [N*m*s/rad] */
+    0.0,  /* 89 friction.viscous[1] [N*m*s/rad] */
+    0.0,  /* 90 friction.viscous[2] [N*m*s/rad] */
+    0.0,  /* 91 friction.viscous[3] [N*m*s/rad] */
+    40.0,  /* 92 control.kp[0] [N*m/rad] */
+    40.0,  /* 93 control.kp[1] [N*m/rad] */
+    40.0,  /* 94 control.kp[2] [N*m/rad] */
+    400.0,  /* 95 control.kd[0] [N*m*s/rad] */
+    400.0,  /* 96 control.kd[1] [N*m*s/rad] */
+    400.0,  /* 97 control.kd[2] [N*m*s/rad] */
+    2.0,  /* 98 control.torque_limit [N*m] */
+    0.05,  /* 99 control.error_scale [rad] */
+    0.005,  /* 100 control.rate_scale [rad/s] */
+    20.0,  /* 101 control.dkp_scale [N*m/rad] */
+    200.0,  /* 102 control.dkd_scale [N*m*s/rad] */
+    40.0,  /* 103 control.pd_kp[0] [N*m/rad] */
+    40.0,  /* 104 control.pd_kp[1] [N*m/rad] */
+    40.0,  /* 105 control.pd_kp[2] [N*m/rad] */
+    400.0,  /* 106 control.pd_kd[0] [N*m*s/rad] */
+    400.0,  /* 107 control.pd_kd[1] [N*m*s/rad] */
+    400.0,  /* 108 control.pd_kd[2] [N*m*s/rad] */
 };
 
 /* the stowed state: bus at rest at the origin, identity attitude, hinges at their stowed

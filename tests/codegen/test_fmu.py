@@ -73,9 +73,10 @@ def test_both_interfaces_match_solardeploy_over_15_s(fmu_path, reference, fmi_ty
 
 def test_a_parameter_set_through_fmi_acts_like_the_same_toml_change(fmu_path, reference, tmp_path):
     cfg, tr = reference
-    k_drive = 1.3 * cfg.springs.k_drive
+    k_drive = [cfg.springs.k_drive, 1.3 * cfg.springs.k_drive, 1.3 * cfg.springs.k_drive, cfg.springs.k_drive]
     result = fmpy.simulate_fmu(str(fmu_path), fmi_type="CoSimulation", stop_time=T_END, output_interval=1e-2,
-                               start_values={"springs.k_drive": k_drive}, output=ANGLES)
+                               start_values={f"springs.k_drive[{k}]": v for k, v in enumerate(k_drive)},
+                               output=ANGLES)  # per hinge: two of the four springs stiffer
     (tmp_path / "stiffer.toml").write_text(f"[springs]\nk_drive = {k_drive!r}\n")
     stiffer = run_scenario(load_config(tmp_path / "stiffer.toml"), SCENARIOS["friction"])
     at = int(np.searchsorted(stiffer.t, 5.0))

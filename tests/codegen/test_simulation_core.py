@@ -246,8 +246,7 @@ def test_the_tuning_graph_computes_what_the_fixed_step_mode_simulates():
     states = np.asarray(loop._horizon(loop.y0, gains))[:loop.model.n_x]
     model = loop.model
     library = simulation_library(model)
-    p = loop.p0.copy()
-    p[loop.index] = gains
+    p = loop.p_with(gains)
     handle = ctypes.c_void_p()
     opts = _c_options(library, control_mode=model.control_modes[spec.law]["number"])
     assert library.symbol("create")(double_pointer(p), double_pointer(loop.x0), ctypes.byref(opts),

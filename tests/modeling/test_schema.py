@@ -70,7 +70,8 @@ def test_unknown_key_names_the_allowed_ones():
         field("springs.preload")
     data = default_data()
     data["springs"]["preload"] = 0.5
-    with pytest.raises(ConfigError, match=r"springs\.preload = 0\.5: unknown key \(allowed: k_drive\)"):
+    allowed = r"springs\.preload = 0\.5: unknown key \(allowed: k_drive, residual_torque\)"
+    with pytest.raises(ConfigError, match=allowed):
         config_from_dict(data)
 
 

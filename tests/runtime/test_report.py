@@ -162,7 +162,8 @@ def test_set_equals_the_same_values_in_a_file(tmp_path):
     assert a == b
     assert tomllib.loads((tmp_path / "a" / "config.toml").read_text())["springs"]["k_drive"] == 0.36
     bad = solardeploy_cli(*common, "--set", "springs.preload=0.5", "--out", "c", cwd=tmp_path)
-    assert bad.returncode == 2 and "springs.preload" in bad.stderr and "allowed: k_drive" in bad.stderr
+    assert bad.returncode == 2 and "springs.preload" in bad.stderr
+    assert "allowed: k_drive, residual_torque" in bad.stderr
 
 
 @pytest.fixture(scope="module")

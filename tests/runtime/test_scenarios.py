@@ -25,7 +25,9 @@ def test_setup_switches_off_exactly_the_laws_friction_entries():
     nominal = parameter_vector(cfg, model)
     free, friction = SCENARIOS["free"].setup(cfg, model), SCENARIOS["friction"].setup(cfg, model)
     assert np.array_equal(friction.p, nominal)
-    zeroed = {model.parameter_position(n) for n in friction_law(cfg.friction.law).zero_friction}
+    names = friction_law(cfg.friction.law).zero_friction
+    zeroed = {model.parameter_position(e) for e in model.parameter_names
+              if any(e == n or e.startswith(f"{n}[") for n in names)}
     changed = set(np.nonzero(free.p != nominal)[0])
     assert changed <= zeroed and all(free.p[i] == 0.0 for i in zeroed)
     assert np.any(nominal[sorted(zeroed)] != 0.0)  # the check is not vacuous

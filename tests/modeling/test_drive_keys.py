@@ -1,0 +1,86 @@
+"""The per-hinge drive springs with residual torque, per-hinge dampers and the yoke's pulley ratio
+(issue: your own array): each changes forward_dynamics as its formula says, and the energy
+balance books it."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from solardeploy.modeling.config import config_from_dict, load_config_for
+from solardeploy.modeling.schema import default_data
+from solardeploy.pipeline import ensure_model
+from solardeploy.runtime.integrate import IntegratorOptions
+from solardeploy.runtime.metrics import derived_series
+from solardeploy.runtime.model_store import parameter_vector
+from solardeploy.runtime.scenarios import SCENARIOS, evaluate_scenario
+from solardeploy.validation.hinge_torques import cable_loop_torques, drive_torques
+from solardeploy.validation.validate import brute_force_state_comparison
+
+
+def _own_array(law: str = "stribeck", yoke_ratio: float = 1.8) -> dict:
+    data = default_data()
+    data["friction"]["law"] = law
+    data["springs"]["k_drive"] = [0.45, 0.30, 0.25, 0.20]
+    data["springs"]["residual_torque"] = [0.08, 0.05, 0.04, 0.03]
+    data["friction"]["viscous"] = [0.4, 0.0, 0.0, 0.05]  # a rotary damper on the root hinge
+    data["ccl"]["yoke_ratio"] = yoke_ratio
+    return data
+
+
+@pytest.mark.parametrize("law, tolerance", [("stribeck", 1e-10), ("lugre", 1e-9)])
+def test_forward_dynamics_with_the_new_keys_matches_newton_euler(law, tolerance):
+    """Accelerations, wrenches and friction torques against the numpy Newton-Euler reference (its
+    own drive, cable-loop and damper formulas) at random stick and slip states (LuGre: the
+    generated loop's accuracy for that law, as for the reference array)."""
+    cfg = config_from_dict(_own_array(law))
+    rows = brute_force_state_comparison(cfg, samples=20, seed=3)
+    for row in rows:
+        assert row["max_relative_difference"] < tolerance, row
+
+
+def test_hinge_torques_follow_their_formulas():
+    """drive = k_k (deployed_k - theta_k) + residual_k and the cable loops with the yoke ratio, at
+    random angles, against the numpy formulas; and the new keys really enter p."""
+    cfg = config_from_dict(_own_array())
+    model = ensure_model(cfg)
+    p = parameter_vector(cfg, model)
+    torques = model.function("hinge_torques")
+    rng = np.random.default_rng(0)
+    for _ in range(10):
+        x = np.zeros(model.n_x)
+        x[3] = 1.0
+        theta = rng.uniform(0.0, 3.1, model.n_hinges)
+        x[model.state_slice("theta")] = theta
+        drive, cable, _ = (np.asarray(v).ravel() for v in torques(x, p))
+        assert np.max(np.abs(drive - drive_torques(cfg, theta))) < 1e-13
+        assert np.max(np.abs(cable - cable_loop_torques(cfg, theta))) < 1e-9
+    default = parameter_vector(load_config_for(), model)
+    changed = {n.split("[")[0] for n, a, b in zip(model.parameter_names, p, default, strict=True) if a != b}
+    assert changed == {"springs.k_drive", "springs.residual_torque", "friction.viscous", "ccl.yoke_ratio"}
+
+
+def test_a_scalar_is_every_hinges_value():
+    data = default_data()
+    data["springs"]["k_drive"] = [0.30] * 4
+    model = ensure_model(load_config_for())
+    assert np.array_equal(parameter_vector(config_from_dict(data), model),
+                          parameter_vector(load_config_for(), model))
+    data["springs"]["k_drive"] = [0.30] * 3
+    with pytest.raises(ValueError, match=r"springs\.k_drive = \[0\.3, 0\.3, 0\.3\]: must be a number \(every "
+                                         r"hinge\) or a list of 4 entries"):
+        config_from_dict(data)
+
+
+def test_energy_balance_books_residual_torques_and_dampers():
+    """T + V changes by the friction work (the dampers' included) and the latch work, to 1e-6 of
+    the initial energy, over a deployment with residual torques and a damper."""
+    cfg = config_from_dict(_own_array(yoke_ratio=2.0))  # 2: the loops synchronise the deployed array
+    result = evaluate_scenario(cfg, SCENARIOS["friction"], IntegratorOptions(rtol=1e-9, atol=1e-11))
+    tr, s = result.trajectory, derived_series(result.model, result.setup.p, result.trajectory)
+    names = result.model.quadrature_names
+    work = tr.quadratures[:, names.index("friction_work")] + tr.quadratures[:, names.index("latch_work")]
+    energy = s.kinetic + s.potential
+    assert np.all(np.isfinite(tr.latch_time))  # it deployed
+    assert np.max(np.abs(energy - energy[0] - work)) / abs(energy[0]) < 1e-6
+    assert abs(tr.quadratures[-1, names.index("friction_work")]) > 1e-3  # the damper and friction did work
