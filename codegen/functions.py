@@ -76,6 +76,11 @@ def recursive_forward_dynamics(b: _Builder, law: HingeFrictionLaw, scale: ca.SX
     v, omega, theta_dot = u[:3], u[3:6], u[6:]
     chain = ArticulatedChain(build_topology(model.params), b.tr, b.theta(), theta_dot, v, omega)
     applied = b.tr.matrix(model.hinge_torque)
+    if friction_law(model.friction_law).friction_loop == "none":  # the torque does not depend on W
+        tf = law.torque(ca.SX.zeros(6 * model.n_hinges, 1))
+        motion = chain.solve(applied + tf, (ca.SX.zeros(3, 1), b.tau_c), with_velocity_terms=True)
+        u_dot = ca.vertcat(bus_rates(motion.u_dot, v, omega), motion.u_dot[6:])
+        return u_dot, motion.wrench, tf, ca.SX(0.0)  # no loop: the residual is exactly 0
     rigid = chain.solve(applied, (ca.SX.zeros(3, 1), b.tau_c), with_velocity_terms=True)
     loop = friction_loop_of(model)(chain, rigid, law, scale)
     u_dot = ca.vertcat(bus_rates(loop.u_dot, v, omega), loop.u_dot[6:])

@@ -1,11 +1,14 @@
 """The friction-law registry: one entry per law of the hinge friction coefficient.
 
-A law gives the friction coefficient mu at the pin surface from the sliding speed
-s = r_p theta_dot (m/s) and, for laws with bristle states, the deflection z (m) and its rate.
-The hinge friction torque is then -r_p mu N (docs/model.md), the same for every law.
+A law gives each hinge's friction torque: the coefficient laws (stribeck, lugre) a friction
+coefficient mu at the pin surface from the sliding speed s = r_p theta_dot (m/s) and, with
+bristle states, the deflection z (m) and its rate, times the equivalent radial load of the hinge
+wrench (-r_p mu N, docs/model.md); the torque law friction torque levels that do not depend on
+the wrenches (so forward_dynamics needs no friction loop for it).
 
-Adding a law is one new :class:`FrictionLaw` in :data:`FRICTION_LAWS` (and its parameters in
-``[friction]`` of the configuration); an unknown name is an error everywhere, never a fallback.
+Adding a law is one new :class:`FrictionLaw` in :data:`FRICTION_LAWS` (its keys are fields of
+``[friction]`` in modeling/schema.py) and its line in the Newton-Euler reference's table
+(validation/newton_euler.py); an unknown name is an error everywhere, never a fallback.
 This module is light (no SymPy at import): the configuration reads the names from it.
 """
 
@@ -20,23 +23,39 @@ from typing import Any
 class FrictionLaw:
     """One friction law.
 
-    ``coefficient(s, z, params)`` returns (mu, z_rate) as SymPy expressions (z and z_rate None
-    for laws without bristles); ``params`` is the model's ParameterSet.
+    ``torque(k, theta_dot, wrench, axis, z, params)`` returns (T_f, z_rate) of hinge k as SymPy
+    expressions: the friction torque on the child about its axis [N m] (the damper's
+    -viscous_k theta_dot included) from the hinge rate theta_dot [rad/s], the hinge wrench W_k (6,
+    child axes), the unit axis, the bristle deflection z (None without bristles) and the model's
+    ParameterSet; z_rate is None for laws without bristles.
     """
 
     name: str
     doc: str
     has_bristles: bool  #: one bristle state z per hinge (in x after theta_dot)
-    parameters: tuple[str, ...]  #: [friction] keys only this law uses
+    parameters: tuple[str, ...]  #: [friction] keys only this law uses (in p only for it)
     zero_friction: tuple[str, ...]  #: parameters (or arrays: every entry) that, all 0, make the torque vanish
-    coefficient: Callable[[Any, Any, Any], tuple[Any, Any]]
+    torque: Callable[..., tuple[Any, Any]]
     #: how forward_dynamics closes the loop T = law(W(T)) (codegen/recursive_dynamics.py):
     #: "fixed_point" where mu does not exceed mu_static (the loop contracts by r_p mu dN/dW, 4e-3
-    #: measured), "newton" where it can approach 1 (LuGre's sigma1 z_dot: contraction up to 0.1)
+    #: measured), "newton" where it can approach 1 (LuGre's sigma1 z_dot: contraction up to 0.1),
+    #: "none" for a torque that does not depend on the wrenches (no loop is emitted)
     friction_loop: str = "newton"
 
     def bristle_states(self, n_hinges: int) -> int:
         return n_hinges if self.has_bristles else 0
+
+
+def _coulomb(coefficient: Callable[[Any, Any, Any], tuple[Any, Any]]) -> Callable[..., tuple[Any, Any]]:
+    """The load-dependent torque of a coefficient law: T = -r_p N(W) mu(s, z) - viscous_k theta_dot,
+    s = r_p theta_dot (docs/model.md)."""
+    def torque(k: int, theta_dot: Any, wrench: Any, axis: Any, z: Any, params: Any) -> tuple[Any, Any]:
+        from solardeploy.modeling import loads
+
+        radial = loads.equivalent_radial_load(wrench, axis, params)
+        mu, z_rate = coefficient(params["friction.pin_radius"] * theta_dot, z, params)
+        return loads.friction_torque(theta_dot, radial, mu, params, k), z_rate
+    return torque
 
 
 def _stribeck(s: Any, z: Any, params: Any) -> tuple[Any, Any]:
@@ -51,13 +70,23 @@ def _lugre(s: Any, z: Any, params: Any) -> tuple[Any, Any]:
     return loads.lugre_coefficient(s, z, params), loads.lugre_bristle_rate(s, z, params)
 
 
+def _torque_levels(k: int, theta_dot: Any, wrench: Any, axis: Any, z: Any, params: Any) -> tuple[Any, Any]:
+    from solardeploy.modeling import loads
+
+    return loads.torque_law_friction(k, theta_dot, params), None
+
+
 FRICTION_LAWS: dict[str, FrictionLaw] = {law.name: law for law in (
     FrictionLaw("stribeck", "memoryless Stribeck curve times tanh(s / tanh_velocity)", False,
                 ("tanh_velocity",), ("friction.mu_static", "friction.mu_dynamic", "friction.viscous"),
-                _stribeck, friction_loop="fixed_point"),
+                _coulomb(_stribeck), friction_loop="fixed_point"),
     FrictionLaw("lugre", "LuGre bristle model (one bristle deflection per hinge)", True,
                 ("sigma0", "sigma1"), ("friction.sigma0", "friction.sigma1", "friction.viscous"),
-                _lugre),
+                _coulomb(_lugre)),
+    FrictionLaw("torque", "load-independent friction torque levels per hinge, as hinge tests specify them",
+                False, ("static_torque", "dynamic_torque", "stribeck_rate", "tanh_rate"),
+                ("friction.static_torque", "friction.dynamic_torque", "friction.viscous"), _torque_levels,
+                friction_loop="none"),
 )}
 
 

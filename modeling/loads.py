@@ -153,3 +153,14 @@ def friction_torque(theta_dot: sp.Expr, radial_load: sp.Expr, mu: sp.Expr,
     """T_f = -r_p N mu - viscous_k theta_dot, N m, about the hinge axis on the child of hinge k."""
     return (-params["friction.pin_radius"] * radial_load * mu
             - params[f"friction.viscous[{hinge}]"] * theta_dot)
+
+
+def torque_law_friction(hinge: int, theta_dot: sp.Expr, params: ParameterSet) -> sp.Expr:
+    """The torque law (load-independent, as hinge tests specify friction), N m:
+    T_f = -(Td + (Ts - Td) exp(-(theta_dot/w_s)^2)) tanh(theta_dot/w_t) - viscous_k theta_dot,
+    with Ts, Td the hinge's static and dynamic friction torques, w_s the Stribeck rate and w_t the
+    tanh rate (rad/s)."""
+    ts, td = params[f"friction.static_torque[{hinge}]"], params[f"friction.dynamic_torque[{hinge}]"]
+    level = td + (ts - td) * sp.exp(-((theta_dot / params["friction.stribeck_rate"]) ** 2))
+    return (-level * sp.tanh(theta_dot / params["friction.tanh_rate"])
+            - params[f"friction.viscous[{hinge}]"] * theta_dot)

@@ -96,12 +96,11 @@ def _friction_law(law: FrictionLaw, params: ParameterSet, s: StateSymbols, topo_
                   wrench: sp.Matrix) -> tuple[sp.Matrix, sp.Matrix]:
     torques, rates = [], []
     for k in range(s.n_hinges):
-        radial = loads.equivalent_radial_load(wrench[:, k], topo_axes[k], params)
-        sliding = params["friction.pin_radius"] * s.theta_dot[k]
-        mu, z_rate = law.coefficient(sliding, s.z[k] if law.has_bristles else None, params)
+        torque, z_rate = law.torque(k, s.theta_dot[k], wrench[:, k], topo_axes[k],
+                                    s.z[k] if law.has_bristles else None, params)
         if law.has_bristles:
             rates.append(z_rate)
-        torques.append(loads.friction_torque(s.theta_dot[k], radial, mu, params, k))
+        torques.append(torque)
     return sp.Matrix(torques), sp.Matrix(rates) if rates else sp.zeros(0, 1)
 
 

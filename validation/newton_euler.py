@@ -192,11 +192,15 @@ class FrictionLaw:
     def __init__(self, config: Config) -> None:
         self.f = config.friction
         self.axes = np.array(config.hinges.axes, float)
-        laws = {"stribeck": self._stribeck, "lugre": self._lugre}
+        # the reference's own line per law: its coefficient (times -r_p N), or its torque directly
+        laws = {"stribeck": self._stribeck, "lugre": self._lugre, "torque": None}
         if self.f.law not in laws:
             raise ValueError(f"friction.law = {self.f.law!r}: the Newton-Euler reference implements "
                              f"{', '.join(laws)}")
         self.coefficient = laws[self.f.law]
+        n = config.hinge_count
+        self.static_torque = np.array(per_hinge(self.f.static_torque, n))
+        self.dynamic_torque = np.array(per_hinge(self.f.dynamic_torque, n))
         self.has_bristles = self.f.law == "lugre"
         self.viscous = np.array(per_hinge(self.f.viscous, config.hinge_count))  #: N m s/rad per hinge
 
@@ -231,6 +235,10 @@ class FrictionLaw:
     def torque(self, wrench: np.ndarray, theta_dot: np.ndarray, z: np.ndarray | None) -> np.ndarray:
         """T_f_k on the child about a_k [N m]."""
         f = self.f
+        if self.coefficient is None:  # the torque law: levels that do not depend on the wrench
+            level = self.dynamic_torque + (self.static_torque - self.dynamic_torque) * np.exp(
+                -(theta_dot / f.stribeck_rate) ** 2)
+            return -level * np.tanh(theta_dot / f.tanh_rate) - self.viscous * theta_dot
         mu = self.coefficient(theta_dot, z)
         return -f.pin_radius * self.radial_load(wrench) * mu - self.viscous * theta_dot
 
