@@ -173,6 +173,8 @@ def _set(data: dict, name: str, value: float) -> None:
     if not index:
         data[section][key] = value
         return
+    if not isinstance(data[section][key], list):  # a scalar given for every hinge: one entry each
+        data[section][key] = [data[section][key]] * (int(data["panel"]["count"]) + 1)
     target = data[section][key]
     for i in index[:-1]:
         target = target[i]

@@ -34,7 +34,7 @@ def test_committed_tree_is_up_to_date():
 def test_manifest_names_functions_and_parameters():
     manifest = json.loads((GENERATED_DIR / "manifest.json").read_text())
     assert manifest["default"] == "array3_stribeck"
-    assert set(manifest["models"]) == {"array3_stribeck", "array3_lugre"}
+    assert set(manifest["models"]) == {"array3_stribeck", "array3_lugre", "array3_torque"}  # every law
     entry = manifest["models"]["array3_stribeck"]
     names = [p["name"] for p in entry["parameters"]]
     assert "latch.cmax" in names and "bus.inertia[0,1]" in names and "hinges.root_point[2]" in names

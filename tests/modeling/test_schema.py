@@ -40,7 +40,9 @@ def test_the_parameter_vector_is_the_fields_marked_in_p():
     params = ParameterSet(4, "stribeck")
     names = {n.split("[")[0] for n in params.names}
     in_p = {f.name for f in FIELDS if f.in_p}
-    assert names == in_p - {"friction.sigma0", "friction.sigma1"}  # the LuGre law's keys
+    others = {"friction.sigma0", "friction.sigma1", "friction.static_torque", "friction.dynamic_torque",
+              "friction.stribeck_rate", "friction.tanh_rate"}  # the LuGre and torque laws' keys
+    assert names == in_p - others
     assert "friction.tanh_velocity" not in {n for n in ParameterSet(4, "lugre").names}
     units = {e.name.split("[")[0]: e.unit for e in params.entries}
     assert all(units[f.name] == f.unit for f in FIELDS if f.name in units)

@@ -244,4 +244,6 @@ def test_the_shipped_default_dispersions_are_valid():
     cfg = load_config()
     spec, _ = _spec(cfg)
     check_support(cfg, spec.dispersions, nominal_values(spec))
-    assert {d.name for d in spec.dispersions} >= {"friction.mu_static", "springs.k_drive", "panel.mass"}
+    names = {d.name for d in spec.dispersions}
+    assert names >= {"friction.mu_static", "panel.mass"}
+    assert {f"springs.k_drive[{k}]" for k in range(cfg.hinge_count)} <= names  # each hinge's spring
