@@ -47,6 +47,7 @@ from solardeploy.modeling.checks import (  # noqa: F401  (re-exported: the confi
 from solardeploy.modeling.friction_laws import FRICTION_LAWS as FRICTION_LAW_REGISTRY
 from solardeploy.modeling.schema import (
     PER_HINGE_FIELDS,
+    RESIZED_FIELDS,
     SECTIONS,
     Section,
     _toml_value,
@@ -310,7 +311,7 @@ def with_panel_count(data: Mapping[str, Any], count: int) -> dict[str, Any]:
     fold), or truncated."""
     out = _merge(data, {})
     out["panel"]["count"] = count
-    for f in PER_HINGE_FIELDS:
+    for f in RESIZED_FIELDS:
         out[f.section] = {**out[f.section], f.key: f.resized(out[f.section][f.key], count + 1)}
     return out
 

@@ -22,24 +22,30 @@ def drive_spring_torque(theta: sp.Expr, deployed: sp.Expr, k_drive: sp.Expr,
     return k_drive * (deployed - theta) + residual_torque
 
 
-def ccl_stiffnesses(n_hinges: int, cable_stiffness: sp.Expr, r1: sp.Expr) -> list[sp.Expr]:
-    """Eqs. (2)-(3): k_1 = cable_stiffness r1^2 and k_j = k_1 / 4 (r_j = r1 / 2), N m/rad.
+def ccl_stiffnesses(n_hinges: int, cable_stiffness: sp.Expr, r1: sp.Expr,
+                    loop_stiffness: list[sp.Expr] | None = None) -> list[sp.Expr]:
+    """Eqs. (2)-(3): k_1 = cable_stiffness r1^2 and k_j = k_1 / 4 (r_j = r1 / 2), N m/rad; where
+    ``loop_stiffness`` gives loop j a value >= 0 it replaces the rule's (a negative value: the
+    rule, which is what p holds for a configuration that gives no loop stiffness).
 
     There is one cable loop per panel (n_hinges - 1 loops).
     """
     k1 = cable_stiffness * r1**2
-    return [k1] + [k1 / 4] * (n_hinges - 2)
+    rule = [k1] + [k1 / 4] * (n_hinges - 2)
+    if loop_stiffness is None:
+        return rule
+    return [sp.Piecewise((r, given < 0), (given, True)) for r, given in zip(rule, loop_stiffness, strict=True)]
 
 
 def ccl_potential(theta: list[sp.Expr], cable_stiffness: sp.Expr, r1: sp.Expr,
-                  yoke_ratio: sp.Expr = _TWO) -> sp.Expr:
+                  yoke_ratio: sp.Expr = _TWO, loop_stiffness: list[sp.Expr] | None = None) -> sp.Expr:
     """Closed-cable-loop potential, J (docs/model.md, conservative form).
 
     V = 1/2 k_1 (rho theta_1 - theta_2)^2 + sum_{j>=2} 1/2 k_j (theta_j - theta_{j+1})^2, with rho
     the pulley ratio r1/r2 at the yoke (``ccl.yoke_ratio``, 2 in the seed paper).
     """
     n = len(theta)
-    ks = ccl_stiffnesses(n, cable_stiffness, r1)
+    ks = ccl_stiffnesses(n, cable_stiffness, r1, loop_stiffness)
     if n < 2:
         return sp.Integer(0)
     v = ks[0] * (yoke_ratio * theta[0] - theta[1]) ** 2 / 2
@@ -49,9 +55,9 @@ def ccl_potential(theta: list[sp.Expr], cable_stiffness: sp.Expr, r1: sp.Expr,
 
 
 def ccl_torques(theta: list[sp.Expr], cable_stiffness: sp.Expr, r1: sp.Expr,
-                yoke_ratio: sp.Expr = _TWO) -> list[sp.Expr]:
+                yoke_ratio: sp.Expr = _TWO, loop_stiffness: list[sp.Expr] | None = None) -> list[sp.Expr]:
     """Generalized cable-loop torques Q_k = -dV_ccl/dtheta_k, N m."""
-    v = ccl_potential(theta, cable_stiffness, r1, yoke_ratio)
+    v = ccl_potential(theta, cable_stiffness, r1, yoke_ratio, loop_stiffness)
     return [-sp.diff(v, th) for th in theta]
 
 
@@ -153,6 +159,11 @@ def friction_torque(theta_dot: sp.Expr, radial_load: sp.Expr, mu: sp.Expr,
     """T_f = -r_p N mu - viscous_k theta_dot, N m, about the hinge axis on the child of hinge k."""
     return (-params["friction.pin_radius"] * radial_load * mu
             - params[f"friction.viscous[{hinge}]"] * theta_dot)
+
+
+def loop_stiffness_symbols(params: ParameterSet, n_hinges: int) -> list[sp.Expr]:
+    """``ccl.loop_stiffness[j]`` of the n_hinges - 1 cable loops (negative: the rule)."""
+    return [params[f"ccl.loop_stiffness[{j}]"] for j in range(n_hinges - 1)]
 
 
 def torque_law_friction(hinge: int, theta_dot: sp.Expr, params: ParameterSet) -> sp.Expr:

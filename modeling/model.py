@@ -130,7 +130,7 @@ def derive(n_hinges: int, friction_law: str, progress: Progress | None = None,
            KaneEquations(sp.zeros(0, s.n_u), sp.zeros(0, 1), sp.zeros(0, s.n_u), sp.zeros(0, 1)))
     hinge_torque = []
     ccl = loads.ccl_torques(list(s.theta), params["ccl.cable_stiffness"], params["ccl.r1"],
-                            params["ccl.yoke_ratio"])
+                            params["ccl.yoke_ratio"], loads.loop_stiffness_symbols(params, s.n_hinges))
     for k, hinge in enumerate(topo.hinges):
         hinge_torque.append(
             loads.drive_spring_torque(s.theta[k], hinge.deployed, params[f"springs.k_drive[{k}]"],

@@ -13,7 +13,8 @@ Shapes: ``scalar``; ``vector3``; ``matrix3`` (an inertia: symmetric positive def
 ``per_hinge_or_scalar`` (one number for every hinge, or a per-hinge list; in p always one entry
 per hinge, a scalar broadcast);
 ``per_hinge_axis`` (one unit vector per hinge; resized by flipping the last one: the accordion
-fold); ``choice`` (one of ``choices``); ``count`` (an integer).
+fold); ``per_loop`` (empty, or one entry per cable loop, panel.count; in p one entry per loop,
+:data:`RULE` where the list is empty); ``choice`` (one of ``choices``); ``count`` (an integer).
 """
 
 from __future__ import annotations
@@ -40,8 +41,10 @@ from solardeploy.modeling.checks import (
 )
 from solardeploy.modeling.friction_laws import FRICTION_LAWS
 
-SHAPES = ("scalar", "vector3", "matrix3", "per_hinge", "per_hinge_or_scalar", "per_hinge_axis", "choice",
-          "count")
+SHAPES = ("scalar", "vector3", "matrix3", "per_hinge", "per_hinge_or_scalar", "per_hinge_axis", "per_loop",
+          "choice", "count")
+#: what p holds for a per_loop key the configuration leaves empty: "use the rule" (docs/model.md)
+RULE = -1.0
 
 
 @dataclass(frozen=True)
@@ -82,6 +85,11 @@ class Field:
             return _inertia(key, value)
         if self.shape == "per_hinge_or_scalar" and not isinstance(value, list):
             return self.check(key, value)
+        if self.shape == "per_loop":
+            if not isinstance(value, list) or len(value) not in (0, n_hinges - 1):
+                raise _fail(key, value, f"must be [] (the rule) or a list of {n_hinges - 1} entries (one per "
+                                        "cable loop: panel.count)")
+            return tuple(self.check(f"{key}[{i}]", v) for i, v in enumerate(value))
         if not isinstance(value, list) or len(value) != n_hinges:
             one = "a number (every hinge) or " if self.shape == "per_hinge_or_scalar" else ""
             raise _fail(key, value, f"must be {one}a list of {n_hinges} entries (one per hinge: "
@@ -92,18 +100,20 @@ class Field:
     def p_shape(self, n_hinges: int) -> tuple[int, ...]:
         """The shape of this key's entries in p."""
         return {"scalar": (), "vector3": (3,), "matrix3": (3, 3), "per_hinge": (n_hinges,),
-                "per_hinge_or_scalar": (n_hinges,), "per_hinge_axis": (n_hinges, 3)}[self.shape]
+                "per_hinge_or_scalar": (n_hinges,), "per_hinge_axis": (n_hinges, 3),
+                "per_loop": (n_hinges - 1,)}[self.shape]
 
     def resized(self, value: Any, n_hinges: int) -> Any:
         """A per-hinge list made ``n_hinges`` long: truncated, or extended by the last entry
         (an axis: the last one flipped, the accordion fold); a scalar stays (it is every hinge's)."""
-        if not isinstance(value, list | tuple):
-            return value
+        if not isinstance(value, list | tuple) or not value:
+            return value if not isinstance(value, tuple) else list(value)
+        length = n_hinges - 1 if self.shape == "per_loop" else n_hinges
         out = list(value)
-        while len(out) < n_hinges:
+        while len(out) < length:
             last = out[-1]
             out.append([-c for c in last] if self.shape == "per_hinge_axis" else last)
-        return out[:n_hinges]
+        return out[:length]
 
 
 @dataclass(frozen=True)
@@ -177,6 +187,8 @@ FIELDS: tuple[Field, ...] = (
     _f("ccl", "r1", "scalar", "m", 0.06, "pulley radius at hinge 1 (r1 = 2 r2 = 2 r3)", _positive),
     _f("ccl", "yoke_ratio", "scalar", "1", 2.0,
        "pulley ratio r1/r2 at the yoke: the 2 in (2 theta_1 - theta_2)", _positive),
+    _f("ccl", "loop_stiffness", "per_loop", "N*m/rad", [],
+       "stiffness of each cable loop (loop 1 couples hinges 0 and 1); [] = the 4500 r^2 rule", _nonnegative),
     _f("latch", "x1_offset", "scalar", "rad", -0.010, "step starts (the release angle)"),
     _f("latch", "x2_offset", "scalar", "rad", -0.005, "step complete (the latch engaged)"),
     _f("latch", "x3_offset", "scalar", "rad", -0.005, "lower stop of bistop"),
@@ -278,6 +290,8 @@ def field(name: str) -> Field:
 
 
 PER_HINGE_FIELDS: tuple[Field, ...] = tuple(f for f in FIELDS if f.per_hinge)
+#: the lists resized with the panel count (per hinge, and per cable loop)
+RESIZED_FIELDS: tuple[Field, ...] = tuple(f for f in FIELDS if f.per_hinge or f.shape == "per_loop")
 
 
 # ----------------------------------------------------------------------------- dotted names
@@ -316,6 +330,8 @@ def value_at(data: Mapping[str, Any], name: str) -> float:
         raise KeyError(name)
     section, key, index = parsed
     value: Any = data[section][key]
+    if isinstance(value, list | tuple) and not value and index:
+        return RULE  # an empty per-loop list: every loop takes the rule
     for i in index:
         if not isinstance(value, list | tuple):
             break  # a scalar given for every hinge

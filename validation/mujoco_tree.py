@@ -19,7 +19,7 @@ import numpy as np
 
 from solardeploy.modeling.config import Config
 from solardeploy.modeling.schema import per_hinge
-from solardeploy.validation.hinge_torques import contact_torques
+from solardeploy.validation.hinge_torques import contact_torques, loop_stiffnesses
 
 
 def _vec(v) -> str:
@@ -50,12 +50,12 @@ def mjcf(cfg: Config, timestep: float) -> str:
                  f'fullinertia="{full(inertias[k])}"/>')
         closing += "</body>"
         offset = np.array([0.0, lengths[k], 0.0])
-    k1 = cfg.ccl.cable_stiffness * cfg.ccl.r1**2
+    loops = loop_stiffnesses(cfg)
     rho = cfg.ccl.yoke_ratio  # tendon length rho phi_1 - phi_2 = rho theta_1 - theta_2 - (rho d_1 - d_2)
-    tendons = [f'<fixed name="ccl1" stiffness="{k1!r}" springlength="{-(rho * dep[0] - dep[1])!r}">'
+    tendons = [f'<fixed name="ccl1" stiffness="{loops[0]!r}" springlength="{-(rho * dep[0] - dep[1])!r}">'
                f'<joint joint="h1" coef="{rho!r}"/><joint joint="h2" coef="-1"/></fixed>'] if n >= 2 else []
     for j in range(2, n):
-        tendons.append(f'<fixed name="ccl{j}" stiffness="{k1 / 4!r}" springlength="0">'
+        tendons.append(f'<fixed name="ccl{j}" stiffness="{loops[j - 1]!r}" springlength="0">'
                        f'<joint joint="h{j}" coef="1"/><joint joint="h{j + 1}" coef="-1"/></fixed>')
     return (f'<mujoco model="solardeploy"><option timestep="{timestep!r}" integrator="RK4" gravity="0 0 0">'
             '<flag contact="disable" constraint="disable"/></option>'

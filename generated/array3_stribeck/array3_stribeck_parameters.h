@@ -5,10 +5,10 @@
 /* identity: compare with the linked library's <name>_structure_hash() at start-up */
 #define ARRAY3_STRIBECK_GENERATOR "solardeploy 0.1.0"
 #define ARRAY3_STRIBECK_CASADI_VERSION "3.8.2"
-#define ARRAY3_STRIBECK_STRUCTURE_HASH "50e4893835513d07"  /* name, state, functions, p order */
-#define ARRAY3_STRIBECK_PARAMETER_ORDER_HASH "2f5b645f6a73bd99"
+#define ARRAY3_STRIBECK_STRUCTURE_HASH "0a0a67393b72ad64"  /* name, state, functions, p order */
+#define ARRAY3_STRIBECK_PARAMETER_ORDER_HASH "5bac3a07daa7418c"
 
-#define ARRAY3_STRIBECK_N_P 109
+#define ARRAY3_STRIBECK_N_P 112
 #define ARRAY3_STRIBECK_N_X 21
 #define ARRAY3_STRIBECK_N_HINGES 4
 
@@ -118,49 +118,52 @@
 #define ARRAY3_STRIBECK_P_CCL_CABLE_STIFFNESS 63  /* ccl.cable_stiffness [N/m] */
 #define ARRAY3_STRIBECK_P_CCL_R1 64  /* ccl.r1 [m] */
 #define ARRAY3_STRIBECK_P_CCL_YOKE_RATIO 65  /* ccl.yoke_ratio [1] */
-#define ARRAY3_STRIBECK_P_LATCH_X1_OFFSET 66  /* latch.x1_offset [rad] */
-#define ARRAY3_STRIBECK_P_LATCH_X2_OFFSET 67  /* latch.x2_offset [rad] */
-#define ARRAY3_STRIBECK_P_LATCH_X3_OFFSET 68  /* latch.x3_offset [rad] */
-#define ARRAY3_STRIBECK_P_LATCH_X4_OFFSET 69  /* latch.x4_offset [rad] */
-#define ARRAY3_STRIBECK_P_LATCH_K 70  /* latch.k [N*m/rad^e] */
-#define ARRAY3_STRIBECK_P_LATCH_E 71  /* latch.e [1] */
-#define ARRAY3_STRIBECK_P_LATCH_CMAX 72  /* latch.cmax [N*m*s/rad] */
-#define ARRAY3_STRIBECK_P_LATCH_D 73  /* latch.d [rad] */
-#define ARRAY3_STRIBECK_P_STOWED_STOP_OFFSET 74  /* stowed_stop.offset [rad] */
-#define ARRAY3_STRIBECK_P_STOWED_STOP_K 75  /* stowed_stop.k [N*m/rad^e] */
-#define ARRAY3_STRIBECK_P_STOWED_STOP_E 76  /* stowed_stop.e [1] */
-#define ARRAY3_STRIBECK_P_STOWED_STOP_CMAX 77  /* stowed_stop.cmax [N*m*s/rad] */
-#define ARRAY3_STRIBECK_P_STOWED_STOP_D 78  /* stowed_stop.d [rad] */
-#define ARRAY3_STRIBECK_P_FRICTION_MU_STATIC 79  /* friction.mu_static [1] */
-#define ARRAY3_STRIBECK_P_FRICTION_MU_DYNAMIC 80  /* friction.mu_dynamic [1] */
-#define ARRAY3_STRIBECK_P_FRICTION_STRIBECK_VELOCITY 81  /* friction.stribeck_velocity [m/s] */
-#define ARRAY3_STRIBECK_P_FRICTION_TANH_VELOCITY 82  /* friction.tanh_velocity [m/s] */
-#define ARRAY3_STRIBECK_P_FRICTION_PIN_RADIUS 83  /* friction.pin_radius [m] */
-#define ARRAY3_STRIBECK_P_FRICTION_THRUST_RADIUS 84  /* friction.thrust_radius [m] */
-#define ARRAY3_STRIBECK_P_FRICTION_BEARING_SPAN 85  /* friction.bearing_span [m] */
-#define ARRAY3_STRIBECK_P_FRICTION_PRELOAD 86  /* friction.preload [N] */
-#define ARRAY3_STRIBECK_P_FRICTION_NORM_EPSILON 87  /* friction.norm_epsilon [N] */
-#define ARRAY3_STRIBECK_P_FRICTION_VISCOUS_0 88  /* friction.viscous[0] [N*m*s/rad] */
-#define ARRAY3_STRIBECK_P_FRICTION_VISCOUS_1 89  /* friction.viscous[1] [N*m*s/rad] */
-#define ARRAY3_STRIBECK_P_FRICTION_VISCOUS_2 90  /* friction.viscous[2] [N*m*s/rad] */
-#define ARRAY3_STRIBECK_P_FRICTION_VISCOUS_3 91  /* friction.viscous[3] [N*m*s/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_KP_0 92  /* control.kp[0] [N*m/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_KP_1 93  /* control.kp[1] [N*m/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_KP_2 94  /* control.kp[2] [N*m/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_KD_0 95  /* control.kd[0] [N*m*s/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_KD_1 96  /* control.kd[1] [N*m*s/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_KD_2 97  /* control.kd[2] [N*m*s/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_TORQUE_LIMIT 98  /* control.torque_limit [N*m] */
-#define ARRAY3_STRIBECK_P_CONTROL_ERROR_SCALE 99  /* control.error_scale [rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_RATE_SCALE 100  /* control.rate_scale [rad/s] */
-#define ARRAY3_STRIBECK_P_CONTROL_DKP_SCALE 101  /* control.dkp_scale [N*m/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_DKD_SCALE 102  /* control.dkd_scale [N*m*s/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_PD_KP_0 103  /* control.pd_kp[0] [N*m/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_PD_KP_1 104  /* control.pd_kp[1] [N*m/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_PD_KP_2 105  /* control.pd_kp[2] [N*m/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_PD_KD_0 106  /* control.pd_kd[0] [N*m*s/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_PD_KD_1 107  /* control.pd_kd[1] [N*m*s/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_PD_KD_2 108  /* control.pd_kd[2] [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_CCL_LOOP_STIFFNESS_0 66  /* ccl.loop_stiffness[0] [N*m/rad] */
+#define ARRAY3_STRIBECK_P_CCL_LOOP_STIFFNESS_1 67  /* ccl.loop_stiffness[1] [N*m/rad] */
+#define ARRAY3_STRIBECK_P_CCL_LOOP_STIFFNESS_2 68  /* ccl.loop_stiffness[2] [N*m/rad] */
+#define ARRAY3_STRIBECK_P_LATCH_X1_OFFSET 69  /* latch.x1_offset [rad] */
+#define ARRAY3_STRIBECK_P_LATCH_X2_OFFSET 70  /* latch.x2_offset [rad] */
+#define ARRAY3_STRIBECK_P_LATCH_X3_OFFSET 71  /* latch.x3_offset [rad] */
+#define ARRAY3_STRIBECK_P_LATCH_X4_OFFSET 72  /* latch.x4_offset [rad] */
+#define ARRAY3_STRIBECK_P_LATCH_K 73  /* latch.k [N*m/rad^e] */
+#define ARRAY3_STRIBECK_P_LATCH_E 74  /* latch.e [1] */
+#define ARRAY3_STRIBECK_P_LATCH_CMAX 75  /* latch.cmax [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_LATCH_D 76  /* latch.d [rad] */
+#define ARRAY3_STRIBECK_P_STOWED_STOP_OFFSET 77  /* stowed_stop.offset [rad] */
+#define ARRAY3_STRIBECK_P_STOWED_STOP_K 78  /* stowed_stop.k [N*m/rad^e] */
+#define ARRAY3_STRIBECK_P_STOWED_STOP_E 79  /* stowed_stop.e [1] */
+#define ARRAY3_STRIBECK_P_STOWED_STOP_CMAX 80  /* stowed_stop.cmax [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_STOWED_STOP_D 81  /* stowed_stop.d [rad] */
+#define ARRAY3_STRIBECK_P_FRICTION_MU_STATIC 82  /* friction.mu_static [1] */
+#define ARRAY3_STRIBECK_P_FRICTION_MU_DYNAMIC 83  /* friction.mu_dynamic [1] */
+#define ARRAY3_STRIBECK_P_FRICTION_STRIBECK_VELOCITY 84  /* friction.stribeck_velocity [m/s] */
+#define ARRAY3_STRIBECK_P_FRICTION_TANH_VELOCITY 85  /* friction.tanh_velocity [m/s] */
+#define ARRAY3_STRIBECK_P_FRICTION_PIN_RADIUS 86  /* friction.pin_radius [m] */
+#define ARRAY3_STRIBECK_P_FRICTION_THRUST_RADIUS 87  /* friction.thrust_radius [m] */
+#define ARRAY3_STRIBECK_P_FRICTION_BEARING_SPAN 88  /* friction.bearing_span [m] */
+#define ARRAY3_STRIBECK_P_FRICTION_PRELOAD 89  /* friction.preload [N] */
+#define ARRAY3_STRIBECK_P_FRICTION_NORM_EPSILON 90  /* friction.norm_epsilon [N] */
+#define ARRAY3_STRIBECK_P_FRICTION_VISCOUS_0 91  /* friction.viscous[0] [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_FRICTION_VISCOUS_1 92  /* friction.viscous[1] [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_FRICTION_VISCOUS_2 93  /* friction.viscous[2] [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_FRICTION_VISCOUS_3 94  /* friction.viscous[3] [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_KP_0 95  /* control.kp[0] [N*m/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_KP_1 96  /* control.kp[1] [N*m/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_KP_2 97  /* control.kp[2] [N*m/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_KD_0 98  /* control.kd[0] [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_KD_1 99  /* control.kd[1] [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_KD_2 100  /* control.kd[2] [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_TORQUE_LIMIT 101  /* control.torque_limit [N*m] */
+#define ARRAY3_STRIBECK_P_CONTROL_ERROR_SCALE 102  /* control.error_scale [rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_RATE_SCALE 103  /* control.rate_scale [rad/s] */
+#define ARRAY3_STRIBECK_P_CONTROL_DKP_SCALE 104  /* control.dkp_scale [N*m/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_DKD_SCALE 105  /* control.dkd_scale [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_PD_KP_0 106  /* control.pd_kp[0] [N*m/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_PD_KP_1 107  /* control.pd_kp[1] [N*m/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_PD_KP_2 108  /* control.pd_kp[2] [N*m/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_PD_KD_0 109  /* control.pd_kd[0] [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_PD_KD_1 110  /* control.pd_kd[1] [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_PD_KD_2 111  /* control.pd_kd[2] [N*m*s/rad] */
 
 /* control modes of the attitude controller */
 #define ARRAY3_STRIBECK_CONTROL_NONE 0  /* no control torque */
@@ -169,7 +172,7 @@
 #define ARRAY3_STRIBECK_CONTROL_FUZZY_SMOOTH 3  /* smooth fuzzy adaptive PD (for tuning) */
 
 /* default p, in manifest order (SI units) */
-static const double array3_stribeck_p_default[109] = {
+static const double array3_stribeck_p_default[112] = {
     1000.0,  /*  0 bus.mass [kg] */
     700.0,  /*  1 bus.inertia[0,0] [kg*m^2] */
     12.0,  /*  2 bus.inertia[0,1] [kg*m^2] */
@@ -236,49 +239,52 @@ static const double array3_stribeck_p_default[109] = {
     4500.0,  /* 63 ccl.cable_stiffness [N/m] */
     0.06,  /* 64 ccl.r1 [m] */
     2.0,  /* 65 ccl.yoke_ratio [1] */
-    -0.01,  /* 66 latch.x1_offset [rad] */
-    -0.005,  /* 67 latch.x2_offset [rad] */
-    -0.005,  /* 68 latch.x3_offset [rad] */
-    0.005,  /* 69 latch.x4_offset [rad] */
-    20000.0,  /* 70 latch.k [N*m/rad^e] */
-    1.5,  /* 71 latch.e [1] */
-    2000.0,  /* 72 latch.cmax [N*m*s/rad] */
-    0.001,  /* 73 latch.d [rad] */
-    0.0,  /* 74 stowed_stop.offset [rad] */
-    20000.0,  /* 75 stowed_stop.k [N*m/rad^e] */
-    1.5,  /* 76 stowed_stop.e [1] */
-    2000.0,  /* 77 stowed_stop.cmax [N*m*s/rad] */
-    0.001,  /* 78 stowed_stop.d [rad] */
-    0.15,  /* 79 friction.mu_static [1] */
-    0.1,  /* 80 friction.mu_dynamic [1] */
-    0.0001,  /* 81 friction.stribeck_velocity [m/s] */
-    1e-05,  /* 82 friction.tanh_velocity [m/s] */
-    0.01,  /* 83 friction.pin_radius [m] */
-    0.012,  /* 84 friction.thrust_radius [m] */
-    0.8,  /* 85 friction.bearing_span [m] */
-    100.0,  /* 86 friction.preload [N] */
-    0.001,  /* 87 friction.norm_epsilon [N] */
-    0.0,  /* 88 friction.viscous[0] [N*m*s/rad] */
-    0.0,  /* 89 friction.viscous[1] [N*m*s/rad] */
-    0.0,  /* 90 friction.viscous[2] [N*m*s/rad] */
-    0.0,  /* 91 friction.viscous[3] [N*m*s/rad] */
-    40.0,  /* 92 control.kp[0] [N*m/rad] */
-    40.0,  /* 93 control.kp[1] [N*m/rad] */
-    40.0,  /* 94 control.kp[2] [N*m/rad] */
-    400.0,  /* 95 control.kd[0] [N*m*s/rad] */
-    400.0,  /* 96 control.kd[1] [N*m*s/rad] */
-    400.0,  /* 97 control.kd[2] [N*m*s/rad] */
-    2.0,  /* 98 control.torque_limit [N*m] */
-    0.05,  /* 99 control.error_scale [rad] */
-    0.005,  /* 100 control.rate_scale [rad/s] */
-    20.0,  /* 101 control.dkp_scale [N*m/rad] */
-    200.0,  /* 102 control.dkd_scale [N*m*s/rad] */
-    40.0,  /* 103 control.pd_kp[0] [N*m/rad] */
-    40.0,  /* 104 control.pd_kp[1] [N*m/rad] */
-    40.0,  /* 105 control.pd_kp[2] [N*m/rad] */
-    400.0,  /* 106 control.pd_kd[0] [N*m*s/rad] */
-    400.0,  /* 107 control.pd_kd[1] [N*m*s/rad] */
-    400.0,  /* 108 control.pd_kd[2] [N*m*s/rad] */
+    -1.0,  /* 66 ccl.loop_stiffness[0] [N*m/rad] */
+    -1.0,  /* 67 ccl.loop_stiffness[1] [N*m/rad] */
+    -1.0,  /* 68 ccl.loop_stiffness[2] [N*m/rad] */
+    -0.01,  /* 69 latch.x1_offset [rad] */
+    -0.005,  /* 70 latch.x2_offset [rad] */
+    -0.005,  /* 71 latch.x3_offset [rad] */
+    0.005,  /* 72 latch.x4_offset [rad] */
+    20000.0,  /* 73 latch.k [N*m/rad^e] */
+    1.5,  /* 74 latch.e [1] */
+    2000.0,  /* 75 latch.cmax [N*m*s/rad] */
+    0.001,  /* 76 latch.d [rad] */
+    0.0,  /* 77 stowed_stop.offset [rad] */
+    20000.0,  /* 78 stowed_stop.k [N*m/rad^e] */
+    1.5,  /* 79 stowed_stop.e [1] */
+    2000.0,  /* 80 stowed_stop.cmax [N*m*s/rad] */
+    0.001,  /* 81 stowed_stop.d [rad] */
+    0.15,  /* 82 friction.mu_static [1] */
+    0.1,  /* 83 friction.mu_dynamic [1] */
+    0.0001,  /* 84 friction.stribeck_velocity [m/s] */
+    1e-05,  /* 85 friction.tanh_velocity [m/s] */
+    0.01,  /* 86 friction.pin_radius [m] */
+    0.012,  /* 87 friction.thrust_radius [m] */
+    0.8,  /* 88 friction.bearing_span [m] */
+    100.0,  /* 89 friction.preload [N] */
+    0.001,  /* 90 friction.norm_epsilon [N] */
+    0.0,  /* 91 friction.viscous[0] [N*m*s/rad] */
+    0.0,  /* 92 friction.viscous[1] [N*m*s/rad] */
+    0.0,  /* 93 friction.viscous[2] [N*m*s/rad] */
+    0.0,  /* 94 friction.viscous[3] [N*m*s/rad] */
+    40.0,  /* 95 control.kp[0] [N*m/rad] */
+    40.0,  /* 96 control.kp[1] [N*m/rad] */
+    40.0,  /* 97 control.kp[2] [N*m/rad] */
+    400.0,  /* 98 control.kd[0] [N*m*s/rad] */
+    400.0,  /* 99 control.kd[1] [N*m*s/rad] */
+    400.0,  /* 100 control.kd[2] [N*m*s/rad] */
+    2.0,  /* 101 control.torque_limit [N*m] */
+    0.05,  /* 102 control.error_scale [rad] */
+    0.005,  /* 103 control.rate_scale [rad/s] */
+    20.0,  /* 104 control.dkp_scale [N*m/rad] */
+    200.0,  /* 105 control.dkd_scale [N*m*s/rad] */
+    40.0,  /* 106 control.pd_kp[0] [N*m/rad] */
+    40.0,  /* 107 control.pd_kp[1] [N*m/rad] */
+    40.0,  /* 108 control.pd_kp[2] [N*m/rad] */
+    400.0,  /* 109 control.pd_kd[0] [N*m*s/rad] */
+    400.0,  /* 110 control.pd_kd[1] [N*m*s/rad] */
+    400.0,  /* 111 control.pd_kd[2] [N*m*s/rad] */
 };
 
 /* the stowed state: bus at rest at the origin, identity attitude, hinges at their stowed

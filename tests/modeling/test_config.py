@@ -14,7 +14,7 @@ REFERENCE = Path(__file__).resolve().parents[1] / "data" / "reference.toml"
 #: is empty once two wings land); each must still be absent from the default (so that it is
 #: removed from here when it is built)
 PENDING: dict[str, int] = {
-    "bus.fixed": 26, "ccl.loop_stiffness": 26, "wings.count": 27,
+    "bus.fixed": 26, "wings.count": 27,
 }
 
 

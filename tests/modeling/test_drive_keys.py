@@ -25,6 +25,7 @@ def _own_array(law: str = "stribeck", yoke_ratio: float = 1.8) -> dict:
     data["springs"]["residual_torque"] = [0.08, 0.05, 0.04, 0.03]
     data["friction"]["viscous"] = [0.4, 0.0, 0.0, 0.05]  # a rotary damper on the root hinge
     data["ccl"]["yoke_ratio"] = yoke_ratio
+    data["ccl"]["loop_stiffness"] = [18.0, 3.0, 5.0]  # N m/rad, per loop (the rule: 16.2, 4.05, 4.05)
     return data
 
 
@@ -57,7 +58,29 @@ def test_hinge_torques_follow_their_formulas():
         assert np.max(np.abs(cable - cable_loop_torques(cfg, theta))) < 1e-9
     default = parameter_vector(load_config_for(), model)
     changed = {n.split("[")[0] for n, a, b in zip(model.parameter_names, p, default, strict=True) if a != b}
-    assert changed == {"springs.k_drive", "springs.residual_torque", "friction.viscous", "ccl.yoke_ratio"}
+    assert changed == {"springs.k_drive", "springs.residual_torque", "friction.viscous", "ccl.yoke_ratio",
+                       "ccl.loop_stiffness"}
+
+
+def test_an_empty_loop_stiffness_is_the_rule():
+    """ccl.loop_stiffness = [] (p: -1, the rule) and the rule's values given explicitly give the
+    same dynamics; a wrong length is refused naming the expected one."""
+    model = ensure_model(load_config_for())
+    rule = default_data()
+    explicit = default_data()
+    k1 = 4500.0 * 0.06**2
+    explicit["ccl"]["loop_stiffness"] = [k1, k1 / 4, k1 / 4]
+    p_rule, p_explicit = (parameter_vector(config_from_dict(d), model) for d in (rule, explicit))
+    assert p_rule[model.parameter_position("ccl.loop_stiffness[0]")] == -1.0
+    fd = model.function("forward_dynamics")
+    x = np.zeros(model.n_x)
+    x[3] = 1.0
+    x[model.state_slice("theta")] = [0.4, 1.1, 0.9, 1.3]
+    a, b = (np.asarray(fd(x, np.zeros(3), p)[0]).ravel() for p in (p_rule, p_explicit))
+    assert np.max(np.abs(a - b)) <= 1e-14 * np.max(np.abs(a)) and np.max(np.abs(a)) > 0
+    explicit["ccl"]["loop_stiffness"] = [1.0, 2.0]
+    with pytest.raises(ValueError, match=r"must be \[\] \(the rule\) or a list of 3 entries"):
+        config_from_dict(explicit)
 
 
 def test_a_scalar_is_every_hinges_value():
