@@ -84,13 +84,17 @@ class ParameterSet:
         """Matrix of symbols ``path[i,j]``."""
         return sp.Matrix(rows, cols, lambda i, j: self[f"{path}[{i},{j}]"])
 
-    def inertia(self, path: str) -> sp.Matrix:
-        """Symmetric inertia matrix from ``path[i,j]``: off-diagonals as (I_ij + I_ji)/2.
+    def inertia(self, path: str, body: int | None = None) -> sp.Matrix:
+        """Symmetric inertia matrix from ``path[i,j]`` (or ``path[body,i,j]`` for one of a list of
+        inertias): off-diagonals as (I_ij + I_ji)/2.
 
         Both off-diagonal entries of p therefore act (none is silently ignored); a valid
         configuration has them equal.
         """
-        raw = self.matrix(path, 3, 3)
+        if body is None:
+            raw = self.matrix(path, 3, 3)
+        else:
+            raw = sp.Matrix(3, 3, lambda i, j: self[f"{path}[{body},{i},{j}]"])
         return sp.Matrix(3, 3, lambda i, j: raw[i, j] if i == j else (raw[i, j] + raw[j, i]) / 2)
 
     def values(self, config: Config) -> np.ndarray:

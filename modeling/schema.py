@@ -14,7 +14,9 @@ Shapes: ``scalar``; ``vector3``; ``matrix3`` (an inertia: symmetric positive def
 per hinge, a scalar broadcast);
 ``per_hinge_axis`` (one unit vector per hinge; resized by flipping the last one: the accordion
 fold); ``per_loop`` (empty, or one entry per cable loop, panel.count; in p one entry per loop,
-:data:`RULE` where the list is empty); ``choice`` (one of ``choices``); ``count`` (an integer).
+:data:`RULE` where the list is empty); ``per_panel_or_scalar`` and ``per_panel_or_matrix3`` (one
+value for every panel, or a list of one per panel; in p always one per panel); ``choice`` (one
+of ``choices``); ``count`` (an integer).
 """
 
 from __future__ import annotations
@@ -41,8 +43,8 @@ from solardeploy.modeling.checks import (
 )
 from solardeploy.modeling.friction_laws import FRICTION_LAWS
 
-SHAPES = ("scalar", "vector3", "matrix3", "per_hinge", "per_hinge_or_scalar", "per_hinge_axis", "per_loop",
-          "choice", "count")
+SHAPES = ("scalar", "vector3", "matrix3", "per_hinge", "per_hinge_or_scalar", "per_hinge_axis",
+          "per_loop", "per_panel_or_scalar", "per_panel_or_matrix3", "choice", "count")
 #: what p holds for a per_loop key the configuration leaves empty: "use the rule" (docs/model.md)
 RULE = -1.0
 
@@ -66,6 +68,10 @@ class Field:
         return f"{self.section}.{self.key}"
 
     @property
+    def per_panel(self) -> bool:
+        return self.shape in ("per_panel_or_scalar", "per_panel_or_matrix3")
+
+    @property
     def per_hinge(self) -> bool:
         """A list of one entry per hinge (a per_hinge_or_scalar key given as a list is one too)."""
         return self.shape in ("per_hinge", "per_hinge_axis", "per_hinge_or_scalar")
@@ -83,6 +89,18 @@ class Field:
             return _vector(key, value, 3, self.check)
         if self.shape == "matrix3":
             return _inertia(key, value)
+        if self.shape == "per_panel_or_scalar" and not isinstance(value, list):
+            return self.check(key, value)
+        if self.shape == "per_panel_or_matrix3" and _is_matrix(value):
+            return _inertia(key, value)
+        if self.per_panel:
+            n_panels = n_hinges - 1
+            if not isinstance(value, list) or len(value) != n_panels:
+                one = "a 3x3 matrix" if self.shape == "per_panel_or_matrix3" else "a number"
+                raise _fail(key, value, f"must be {one} (every panel) or a list of {n_panels} (one per panel: "
+                                        "panel.count)")
+            element = _inertia if self.shape == "per_panel_or_matrix3" else self.check
+            return tuple(element(f"{key}[{i}]", v) for i, v in enumerate(value))
         if self.shape == "per_hinge_or_scalar" and not isinstance(value, list):
             return self.check(key, value)
         if self.shape == "per_loop":
@@ -97,18 +115,24 @@ class Field:
         element = _unit_axis if self.shape == "per_hinge_axis" else self.check
         return tuple(element(f"{key}[{i}]", v) for i, v in enumerate(value))
 
+    def entries(self, n_hinges: int) -> int:
+        """How many entries a list of this key has (hinges, cable loops or panels)."""
+        return n_hinges if self.per_hinge else n_hinges - 1
+
     def p_shape(self, n_hinges: int) -> tuple[int, ...]:
         """The shape of this key's entries in p."""
         return {"scalar": (), "vector3": (3,), "matrix3": (3, 3), "per_hinge": (n_hinges,),
                 "per_hinge_or_scalar": (n_hinges,), "per_hinge_axis": (n_hinges, 3),
-                "per_loop": (n_hinges - 1,)}[self.shape]
+                "per_loop": (n_hinges - 1,), "per_panel_or_scalar": (n_hinges - 1,),
+                "per_panel_or_matrix3": (n_hinges - 1, 3, 3)}[self.shape]
 
     def resized(self, value: Any, n_hinges: int) -> Any:
         """A per-hinge list made ``n_hinges`` long: truncated, or extended by the last entry
         (an axis: the last one flipped, the accordion fold); a scalar stays (it is every hinge's)."""
-        if not isinstance(value, list | tuple) or not value:
+        if not isinstance(value, list | tuple) or not value or (self.shape == "per_panel_or_matrix3"
+                                                                and _is_matrix(value)):
             return value if not isinstance(value, tuple) else list(value)
-        length = n_hinges - 1 if self.shape == "per_loop" else n_hinges
+        length = n_hinges - 1 if self.shape == "per_loop" or self.per_panel else n_hinges
         out = list(value)
         while len(out) < length:
             last = out[-1]
@@ -165,11 +189,15 @@ FIELDS: tuple[Field, ...] = (
     _f("yoke", "inertia", "matrix3", _I, [[0.30, 0.0, 0.0], [0.0, 0.05, 0.0], [0.0, 0.0, 0.30]],
        "inertia about its CoM (mid-length), yoke axes"),
     _f("panel", "count", "count", "1", 3, "number of panels N (1 to 31)", _panel_count, in_p=False),
-    _f("panel", "mass", "scalar", "kg", 10.0, "mass of each panel", _positive),
-    _f("panel", "length", "scalar", "m", 1.40, "hinge to hinge, along +y when deployed", _positive),
-    _f("panel", "width", "scalar", "m", 1.10, "along the hinge line, z (drawing only)", _positive, in_p=False),
-    _f("panel", "thickness", "scalar", "m", 0.03, "along x (drawing only)", _positive, in_p=False),
-    _f("panel", "inertia", "matrix3", _I, _PLATE, "inertia about the CoM (panel centre), panel axes"),
+    _f("panel", "mass", "per_panel_or_scalar", "kg", 10.0,
+       "mass, one for every panel or one per panel (panel 1 next to the yoke first)", _positive),
+    _f("panel", "length", "per_panel_or_scalar", "m", 1.40,
+       "hinge to hinge, along +y when deployed; one for every panel or one per panel", _positive),
+    _f("panel", "width", "per_panel_or_scalar", "m", 1.10, "along the hinge line, z (drawing only)",
+       _positive, in_p=False),
+    _f("panel", "thickness", "per_panel_or_scalar", "m", 0.03, "along x (drawing only)", _positive, in_p=False),
+    _f("panel", "inertia", "per_panel_or_matrix3", _I, _PLATE, "inertia about the CoM (panel centre), panel "
+       "axes; one 3x3 matrix for every panel or a list of one per panel"),
     _f("hinges", "root_point", "vector3", "m", [-0.40, 1.00, 0.30],
        "hinge 1 (bus -> yoke) point, bus axes relative to the bus CoM, deployed"),
     _f("hinges", "axes", "per_hinge_axis", "1", [[0, 0, 1], [0, 0, -1], [0, 0, 1], [0, 0, -1]],
@@ -290,8 +318,9 @@ def field(name: str) -> Field:
 
 
 PER_HINGE_FIELDS: tuple[Field, ...] = tuple(f for f in FIELDS if f.per_hinge)
-#: the lists resized with the panel count (per hinge, and per cable loop)
-RESIZED_FIELDS: tuple[Field, ...] = tuple(f for f in FIELDS if f.per_hinge or f.shape == "per_loop")
+#: the lists resized with the panel count (per hinge, per cable loop, per panel)
+RESIZED_FIELDS: tuple[Field, ...] = tuple(f for f in FIELDS
+                                         if f.per_hinge or f.per_panel or f.shape == "per_loop")
 
 
 # ----------------------------------------------------------------------------- dotted names
@@ -315,11 +344,9 @@ def format_name(section: str, key: str, index: Sequence[int] = ()) -> str:
 
 def indexed_names(section: str, key: str, shape: tuple[int, ...]) -> list[str]:
     """Every entry name of an array of ``shape`` in row-major order (p's order)."""
-    if shape == ():
-        return [format_name(section, key)]
-    if len(shape) == 1:
-        return [format_name(section, key, (i,)) for i in range(shape[0])]
-    return [format_name(section, key, (i, j)) for i in range(shape[0]) for j in range(shape[1])]
+    import itertools
+
+    return [format_name(section, key, index) for index in itertools.product(*(range(n) for n in shape))]
 
 
 def value_at(data: Mapping[str, Any], name: str) -> float:
@@ -332,11 +359,26 @@ def value_at(data: Mapping[str, Any], name: str) -> float:
     value: Any = data[section][key]
     if isinstance(value, list | tuple) and not value and index:
         return RULE  # an empty per-loop list: every loop takes the rule
+    if len(index) == 3 and _is_matrix(value):  # one inertia for every panel
+        index = index[1:]
     for i in index:
         if not isinstance(value, list | tuple):
             break  # a scalar given for every hinge
         value = value[i]
     return float(value)
+
+
+def _is_matrix(value: Any) -> bool:
+    """A 3x3 matrix (a list of 3 lists of numbers), not a list of matrices."""
+    return (isinstance(value, list | tuple) and len(value) == 3
+            and all(isinstance(r, list | tuple) and r and not isinstance(r[0], list | tuple) for r in value))
+
+
+def per_panel(value: Any, n_panels: int) -> list:
+    """A per_panel_or_* value as one entry per panel (a number or a 3x3 matrix each)."""
+    if isinstance(value, list | tuple) and not _is_matrix(value):
+        return list(value)
+    return [value] * n_panels
 
 
 def per_hinge(value: Any, n_hinges: int) -> tuple[float, ...]:

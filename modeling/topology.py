@@ -75,9 +75,9 @@ def build_topology(params: ParameterSet) -> Topology:
     n = params.n_hinges
     bodies = [Body("bus", params["bus.mass"], params.inertia("bus.inertia"), sp.Integer(0)),
               Body("yoke", params["yoke.mass"], params.inertia("yoke.inertia"), params["yoke.length"])]
-    for j in range(1, n):
-        bodies.append(Body(f"panel{j}", params["panel.mass"], params.inertia("panel.inertia"),
-                           params["panel.length"]))
+    for j in range(1, n):  # panel j: its own entries of the per-panel keys (panel 1 next to the yoke)
+        bodies.append(Body(f"panel{j}", params[f"panel.mass[{j - 1}]"],
+                           params.inertia("panel.inertia", j - 1), params[f"panel.length[{j - 1}]"]))
     hinges = []
     for k in range(n):
         parent, child = bodies[k], bodies[k + 1]

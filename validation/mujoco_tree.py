@@ -18,7 +18,7 @@ import mujoco
 import numpy as np
 
 from solardeploy.modeling.config import Config
-from solardeploy.modeling.schema import per_hinge
+from solardeploy.modeling.schema import per_hinge, per_panel
 from solardeploy.validation.hinge_torques import contact_torques, loop_stiffnesses
 
 
@@ -29,9 +29,10 @@ def _vec(v) -> str:
 def mjcf(cfg: Config, timestep: float) -> str:
     """MJCF text of the array (deployed reference configuration)."""
     n = cfg.hinge_count
-    masses = [cfg.yoke.mass] + [cfg.panel.mass] * cfg.panel.count
-    inertias = [np.array(cfg.yoke.inertia)] + [np.array(cfg.panel.inertia)] * cfg.panel.count
-    lengths = [cfg.yoke.length] + [cfg.panel.length] * cfg.panel.count
+    masses = [cfg.yoke.mass, *per_panel(cfg.panel.mass, cfg.panel.count)]
+    inertias = [np.array(cfg.yoke.inertia)] + [np.array(i)
+                                                for i in per_panel(cfg.panel.inertia, cfg.panel.count)]
+    lengths = [cfg.yoke.length, *per_panel(cfg.panel.length, cfg.panel.count)]
     k_drive = per_hinge(cfg.springs.k_drive, n)
     dep = cfg.hinges.deployed_angle
 

@@ -23,7 +23,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from solardeploy.modeling.config import Config
-from solardeploy.modeling.schema import per_hinge
+from solardeploy.modeling.schema import per_hinge, per_panel
 from solardeploy.validation.hinge_torques import hinge_torques
 
 #: the friction fixed point stops when no hinge torque changes by more than this, relative to
@@ -67,10 +67,10 @@ class NewtonEuler:
     def __init__(self, config: Config) -> None:
         c = config
         self.n = c.hinge_count
-        self.masses = [c.bus.mass, c.yoke.mass] + [c.panel.mass] * c.panel.count
+        self.masses = [c.bus.mass, c.yoke.mass, *per_panel(c.panel.mass, c.panel.count)]
         self.inertias = [np.array(c.bus.inertia), np.array(c.yoke.inertia)] + [
-            np.array(c.panel.inertia)] * c.panel.count
-        self.lengths = [0.0, c.yoke.length] + [c.panel.length] * c.panel.count
+            np.array(i) for i in per_panel(c.panel.inertia, c.panel.count)]
+        self.lengths = [0.0, c.yoke.length, *per_panel(c.panel.length, c.panel.count)]
         self.axes = [np.array(a, float) for a in c.hinges.axes]
         self.deployed = np.array(c.hinges.deployed_angle)
         self.root = np.array(c.hinges.root_point, float)

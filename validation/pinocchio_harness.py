@@ -21,6 +21,7 @@ import numpy as np
 
 from solardeploy.modeling.cache import writable_cache_dir
 from solardeploy.modeling.config import Config
+from solardeploy.modeling.schema import per_panel
 from solardeploy.runtime.native.compiler import host_signature
 from solardeploy.runtime.native.library_cache import verified, write_atomic
 
@@ -35,9 +36,9 @@ def _vec(v) -> str:
 
 def harness_source(cfg: Config, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> str:
     """C++ timing ``aba(model, data, q, v, tau)`` ``argv[1]`` times; prints ns per call."""
-    masses = [cfg.yoke.mass] + [cfg.panel.mass] * cfg.panel.count
-    inertias = [cfg.yoke.inertia] + [cfg.panel.inertia] * cfg.panel.count
-    lengths = [cfg.yoke.length] + [cfg.panel.length] * cfg.panel.count
+    masses = [cfg.yoke.mass, *per_panel(cfg.panel.mass, cfg.panel.count)]
+    inertias = [cfg.yoke.inertia, *per_panel(cfg.panel.inertia, cfg.panel.count)]
+    lengths = [cfg.yoke.length, *per_panel(cfg.panel.length, cfg.panel.count)]
     body = []
     offset = np.array(cfg.hinges.root_point, float)
     for k in range(cfg.hinge_count):

@@ -13,6 +13,7 @@ import numpy as np
 import pinocchio as pin
 
 from solardeploy.modeling.config import Config
+from solardeploy.modeling.schema import per_panel
 
 
 def pinocchio_tree(cfg: Config) -> pin.Model:
@@ -20,9 +21,10 @@ def pinocchio_tree(cfg: Config) -> pin.Model:
     model = pin.Model()
     model.gravity = pin.Motion.Zero()
     n = cfg.hinge_count
-    masses = [cfg.yoke.mass] + [cfg.panel.mass] * cfg.panel.count
-    inertias = [np.array(cfg.yoke.inertia)] + [np.array(cfg.panel.inertia)] * cfg.panel.count
-    lengths = [cfg.yoke.length] + [cfg.panel.length] * cfg.panel.count
+    masses = [cfg.yoke.mass, *per_panel(cfg.panel.mass, cfg.panel.count)]
+    inertias = [np.array(cfg.yoke.inertia)] + [np.array(i)
+                                                for i in per_panel(cfg.panel.inertia, cfg.panel.count)]
+    lengths = [cfg.yoke.length, *per_panel(cfg.panel.length, cfg.panel.count)]
     bus = model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "bus")
     model.appendBodyToJoint(bus, pin.Inertia(cfg.bus.mass, np.zeros(3), np.array(cfg.bus.inertia)),
                             pin.SE3.Identity())

@@ -54,14 +54,14 @@
 #define SD_METHOD_DOPRI5 ARRAY3_LUGRE_SIM_METHOD_DOPRI5
 #define SD_METHOD_ROS34PW2 ARRAY3_LUGRE_SIM_METHOD_ROS34PW2
 #define SD_METHOD_AUTO ARRAY3_LUGRE_SIM_METHOD_AUTO
-#define SD_P_AXES 35  /* hinges.axes[k,i] at + 3 k + i */
-#define SD_P_DEPLOYED 47
-#define SD_P_LATCH_ON 70  /* engagement: deployed + x2_offset */
-#define SD_P_LATCH_OFF 69  /* release: deployed + x1_offset */
+#define SD_P_AXES 57  /* hinges.axes[k,i] at + 3 k + i */
+#define SD_P_DEPLOYED 69
+#define SD_P_LATCH_ON 92  /* engagement: deployed + x2_offset */
+#define SD_P_LATCH_OFF 91  /* release: deployed + x1_offset */
 #define SD_SZ_ARG 4
 #define SD_SZ_RES 6
 #define SD_SZ_IW 1
-#define SD_SZ_W 410
+#define SD_SZ_W 419
 #define SD_FORWARD_DYNAMICS array3_lugre_forward_dynamics
 #define SD_ATTITUDE_ERROR array3_lugre_attitude_error
 #define SD_ENERGY array3_lugre_energy

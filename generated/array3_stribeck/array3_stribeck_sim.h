@@ -18,9 +18,9 @@ extern "C" {
 #endif
 
 #define ARRAY3_STRIBECK_SIM_CORE_VERSION 1
-#define ARRAY3_STRIBECK_SIM_STRUCTURE_HASH "936f0b2b0ed1b1ed"
+#define ARRAY3_STRIBECK_SIM_STRUCTURE_HASH "fedf3141fc54f5d0"
 #define ARRAY3_STRIBECK_SIM_N_X 21  /* states (the model's layout, array3_stribeck_parameters.h) */
-#define ARRAY3_STRIBECK_SIM_N_P 112  /* parameters */
+#define ARRAY3_STRIBECK_SIM_N_P 134  /* parameters */
 #define ARRAY3_STRIBECK_SIM_N_HINGES 4
 #define ARRAY3_STRIBECK_SIM_N_QUADRATURES 8
 #define ARRAY3_STRIBECK_SIM_N_OUTPUTS 83

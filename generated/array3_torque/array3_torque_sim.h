@@ -18,9 +18,9 @@ extern "C" {
 #endif
 
 #define ARRAY3_TORQUE_SIM_CORE_VERSION 1
-#define ARRAY3_TORQUE_SIM_STRUCTURE_HASH "709871057a90e4f5"
+#define ARRAY3_TORQUE_SIM_STRUCTURE_HASH "fb7f2e21b63bcac0"
 #define ARRAY3_TORQUE_SIM_N_X 21  /* states (the model's layout, array3_torque_parameters.h) */
-#define ARRAY3_TORQUE_SIM_N_P 121  /* parameters */
+#define ARRAY3_TORQUE_SIM_N_P 143  /* parameters */
 #define ARRAY3_TORQUE_SIM_N_HINGES 4
 #define ARRAY3_TORQUE_SIM_N_QUADRATURES 8
 #define ARRAY3_TORQUE_SIM_N_OUTPUTS 83

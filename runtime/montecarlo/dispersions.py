@@ -28,6 +28,7 @@ sample does not depend on the scheduler, the worker count or the batch size.
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -38,7 +39,7 @@ from typing import Any
 import numpy as np
 
 from solardeploy.modeling.config import Config, ConfigError, config_from_dict, parse_toml, read_toml_file
-from solardeploy.modeling.schema import parse_name
+from solardeploy.modeling.schema import _is_matrix, field, parse_name
 
 #: the extremes an untruncated normal is checked at, in standard deviations
 UNTRUNCATED_CHECK_SIGMAS = 8.0
@@ -173,8 +174,11 @@ def _set(data: dict, name: str, value: float) -> None:
     if not index:
         data[section][key] = value
         return
-    if not isinstance(data[section][key], list):  # a scalar given for every hinge: one entry each
-        data[section][key] = [data[section][key]] * (int(data["panel"]["count"]) + 1)
+    given = data[section][key]
+    if not isinstance(given, list) or (len(index) == 3 and _is_matrix(given)):
+        # one value given for every hinge or panel: one entry each, so that this entry can differ
+        count = field(f"{section}.{key}").entries(int(data["panel"]["count"]) + 1)
+        data[section][key] = json.loads(json.dumps([given] * count))  # independent copies (a matrix)
     target = data[section][key]
     for i in index[:-1]:
         target = target[i]

@@ -107,3 +107,28 @@ def test_energy_balance_books_residual_torques_and_dampers():
     assert np.all(np.isfinite(tr.latch_time))  # it deployed
     assert np.max(np.abs(energy - energy[0] - work)) / abs(energy[0]) < 1e-6
     assert abs(tr.quadratures[-1, names.index("friction_work")]) > 1e-3  # the damper and friction did work
+
+
+def test_panels_of_their_own_mass_length_and_inertia_match_the_references():
+    """A root panel with the harness and a shorter outer panel: forward_dynamics against the
+    Newton-Euler reference to 1e-10 and mass matrix, accelerations and wrenches against Pinocchio
+    to 1e-12, at random states."""
+    from solardeploy.validation.validate import pinocchio_comparison
+
+    data = default_data()
+    data["panel"]["mass"] = [14.0, 10.0, 8.0]
+    data["panel"]["length"] = [1.4, 1.4, 1.1]
+    data["panel"]["inertia"] = [[[3.5, 0.0, 0.0], [0.0, 1.3, 0.0], [0.0, 0.0, 2.2]],
+                                [[2.6, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.6]],
+                                [[1.6, 0.0, 0.0], [0.0, 0.8, 0.0], [0.0, 0.0, 0.8]]]
+    cfg = config_from_dict(data)
+    model = ensure_model(cfg)
+    assert parameter_vector(cfg, model)[model.parameter_position("panel.inertia[2,1,1]")] == 0.8
+    for row in brute_force_state_comparison(cfg, samples=10, seed=4):
+        assert row["max_relative_difference"] < 1e-10, row
+    for row in pinocchio_comparison(cfg, samples=10):
+        assert row["max_relative_difference"] < 1e-12, row
+    data["panel"]["mass"] = [14.0, 10.0]
+    wrong = r"panel\.mass = \[14\.0, 10\.0\]: must be a number \(every panel\) or a list of 3"
+    with pytest.raises(ValueError, match=wrong):
+        config_from_dict(data)

@@ -179,8 +179,8 @@ def test_statistics_equal_independent_computations(tmp_path):
     assert clopper_pearson(0, 10)[0] == 0.0 and clopper_pearson(10, 10)[1] == 1.0
     sens = stats["sensitivity_spearman"]
     mu = abs(sens["friction.mu_dynamic"]["deployment_time"])
-    mass = abs(sens["panel.mass"]["deployment_time"] or 0.0)
-    assert mu > 0.5 and mu > mass  # friction ranks first for the deployment time
+    mass = max(abs(sens[f"panel.mass[{j}]"]["deployment_time"] or 0.0) for j in range(cfg.panel.count))
+    assert mu > 0.5 and mu > mass  # friction ranks first for the deployment time (each panel's mass apart)
 
 
 def test_runs_that_cannot_latch_are_recorded_and_the_sweep_goes_on(tmp_path):
@@ -245,5 +245,5 @@ def test_the_shipped_default_dispersions_are_valid():
     spec, _ = _spec(cfg)
     check_support(cfg, spec.dispersions, nominal_values(spec))
     names = {d.name for d in spec.dispersions}
-    assert names >= {"friction.mu_static", "panel.mass"}
+    assert "friction.mu_static" in names and {"panel.mass[0]", "panel.mass[2]"} <= names
     assert {f"springs.k_drive[{k}]" for k in range(cfg.hinge_count)} <= names  # each hinge's spring
