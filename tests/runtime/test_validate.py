@@ -22,6 +22,9 @@ def test_generated_functions_match_pinocchio(panels, law):
         assert row["max_relative_difference"] < 1e-9, row
 
 
+# the two whole-deployment comparisons take 40 s and 57 s: slow here; .ci/run's `solardeploy validate`
+# runs both on every CI run (and fails on a comparison that fails or is skipped)
+@pytest.mark.slow
 def test_frictionless_deployment_matches_mujoco(tmp_path):
     """Both integrate the same 40 s deployment; MuJoCo's RK4 at 1e-4 s holds the latch torque over
     each step, so after contact the difference is O(1e-4 s) impact timing: under 1e-3 rad."""
@@ -48,6 +51,7 @@ def test_forward_dynamics_with_friction_matches_brute_force_newton_euler(law):
         assert row["max_relative_difference"] < 1e-9, row
 
 
+@pytest.mark.slow
 def test_friction_deployment_matches_brute_force_reference(tmp_path):
     """15 s of deployment with stick-slip friction, through the first latch impacts: solardeploy's
     DOPRI5 over the generated C against scipy DOP853 over the brute-force Newton-Euler, both at
