@@ -48,8 +48,8 @@ def random_geometry_config(rng):
     return config_from_dict(data)
 
 
-CASES = [(1, "reference"), (2, "reference"), (3, "reference"),
-         pytest.param(1, "random", marks=pytest.mark.slow)]
+CASES = [(1, "reference"), (2, "reference"), pytest.param(3, "reference", marks=pytest.mark.slow),
+         pytest.param(1, "random", marks=pytest.mark.slow)]  # slow: run by .ci/run's slow step
 
 
 @pytest.mark.parametrize(("panels", "kind"), CASES)

@@ -275,6 +275,7 @@ def test_a_scheduler_that_dies_mid_sweep_keeps_the_finished_records(tmp_path, cl
             assert r == {k: v for k, v in clean_by_run[r["run"]].items() if k != "wall_time_s"}
 
 
+@pytest.mark.slow  # 30 s; .ci/run's slow step runs it
 def test_statistics_of_a_hundred_thousand_records_stay_in_bounded_memory(tmp_path, clean):
     """The records are streamed from runs.jsonl, never held together: 10^5 records (about 700 MB of
     JSON) are summarised by a process whose peak resident memory stays under 300 MiB (the records
