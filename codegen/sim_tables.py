@@ -24,6 +24,8 @@ from dataclasses import dataclass
 from fractions import Fraction
 from typing import Any
 
+from solardeploy.codegen.library_files import c_identifier
+
 #: bumped whenever the core's C API or the layout of its structs changes
 CORE_VERSION = 1
 
@@ -209,10 +211,6 @@ def n_outputs(n_hinges: int) -> int:
     return sum(s.size(n_hinges) for s in OUTPUT_SLOTS)
 
 
-def c_upper(name: str) -> str:
-    return "".join(ch.upper() if ch.isalnum() else "_" for ch in name)
-
-
 def core_structure_hash(model_structure_hash: str, n_hinges: int) -> str:
     """The hash every handle carries: the model's structure and the core's tables."""
     record = {"model": model_structure_hash, "core": CORE_VERSION, "options": [f.name for f in OPTION_FIELDS],
@@ -252,7 +250,7 @@ def _struct(type_name: str, fields: tuple[Field, ...], n_h: int) -> list[str]:
 
 def public_header(name: str, entry: Mapping[str, Any]) -> str:
     """``<model>_sim.h``: the simulation core's API, its constants and structs."""
-    up = c_upper(name)
+    up = c_identifier(name)
     n_h = int(entry["hinges"])
     n_x = len(entry["state"])
     n_p = len(entry["parameters"])
@@ -280,20 +278,20 @@ def public_header(name: str, entry: Mapping[str, Any]) -> str:
         f"#define {up}_SIM_N_QUADRATURES {len(QUADRATURES)}",
         f"#define {up}_SIM_N_OUTPUTS {n_outputs(n_h)}", "",
         "/* return codes */"]
-    lines += [f"#define {up}_SIM_{c_upper(k)} {v}  /* {doc} */" for k, (v, doc) in STATUS.items()]
+    lines += [f"#define {up}_SIM_{c_identifier(k)} {v}  /* {doc} */" for k, (v, doc) in STATUS.items()]
     lines += ["", "/* integration methods of the adaptive mode (options.method) */"]
-    lines += [f"#define {up}_SIM_METHOD_{c_upper(k)} {v}  /* {doc} */" for k, (v, doc) in METHODS.items()]
+    lines += [f"#define {up}_SIM_METHOD_{c_identifier(k)} {v}  /* {doc} */" for k, (v, doc) in METHODS.items()]
     lines += ["", "/* control modes (options.control_mode) */"]
-    lines += [f"#define {up}_SIM_CONTROL_{c_upper(k)} {m['number']}  /* {m['doc']} */"
+    lines += [f"#define {up}_SIM_CONTROL_{c_identifier(k)} {m['number']}  /* {m['doc']} */"
               for k, m in entry["control_modes"].items()]
     lines += ["", "/* quadratures: offset in the output block quadratures */"]
-    lines += [f"#define {up}_SIM_Q_{c_upper(q.name)} {i}  /* {q.unit}: {q.doc} */"
+    lines += [f"#define {up}_SIM_Q_{c_identifier(q.name)} {i}  /* {q.unit}: {q.doc} */"
               for i, q in enumerate(QUADRATURES)]
     lines += ["", f"/* outputs ({sim}_outputs): offset and size of each block */"]
     for s in OUTPUT_SLOTS:
         off, size = output_offsets(n_h)[s.name]
-        lines += [f"#define {up}_SIM_OUT_{c_upper(s.name)} {off}  /* {size} x {s.unit}: {s.doc} */",
-                  f"#define {up}_SIM_OUT_{c_upper(s.name)}_SIZE {size}"]
+        lines += [f"#define {up}_SIM_OUT_{c_identifier(s.name)} {off}  /* {size} x {s.unit}: {s.doc} */",
+                  f"#define {up}_SIM_OUT_{c_identifier(s.name)}_SIZE {size}"]
     lines += [""]
     lines += _struct(f"{sim}_options", OPTION_FIELDS, n_h)
     lines += [""]
@@ -364,7 +362,7 @@ def core_functions(entry: Mapping[str, Any]) -> list[str]:
 
 def tables_header(name: str, entry: Mapping[str, Any], sizes: Mapping[str, Mapping[str, int]]) -> str:
     """``<model>_sim_tables.h``: the model's constants for the core's C (internal)."""
-    up = c_upper(name)
+    up = c_identifier(name)
     n_h = int(entry["hinges"])
     names = [q["name"] for q in entry["parameters"]]
 
@@ -384,10 +382,11 @@ def tables_header(name: str, entry: Mapping[str, Any], sizes: Mapping[str, Mappi
              f"#define SD_STRUCTURE {up}_SIM_STRUCTURE_HASH", f"#define SD_CORE_VERSION {up}_SIM_CORE_VERSION"]
     for block, b in entry["state_blocks"].items():
         lines.append(f"#define SD_X_{block.upper()} {b['start']}")
-    lines += [f"#define SD_Q_{c_upper(q.name)} {up}_SIM_Q_{c_upper(q.name)}" for q in QUADRATURES]
-    lines += [f"#define SD_OUT_{c_upper(s.name)} {up}_SIM_OUT_{c_upper(s.name)}" for s in OUTPUT_SLOTS]
-    lines += [f"#define SD_ST_{c_upper(k)} {up}_SIM_{c_upper(k)}" for k in STATUS]
-    lines += [f"#define SD_METHOD_{c_upper(k)} {up}_SIM_METHOD_{c_upper(k)}" for k in METHODS]
+    lines += [f"#define SD_Q_{c_identifier(q.name)} {up}_SIM_Q_{c_identifier(q.name)}" for q in QUADRATURES]
+    lines += [f"#define SD_OUT_{c_identifier(s.name)} {up}_SIM_OUT_{c_identifier(s.name)}"
+              for s in OUTPUT_SLOTS]
+    lines += [f"#define SD_ST_{c_identifier(k)} {up}_SIM_{c_identifier(k)}" for k in STATUS]
+    lines += [f"#define SD_METHOD_{c_identifier(k)} {up}_SIM_METHOD_{c_identifier(k)}" for k in METHODS]
     lines += [f"#define SD_P_AXES {contiguous('hinges.axes', n_h, 3)}  /* hinges.axes[k,i] at + 3 k + i */",
               f"#define SD_P_DEPLOYED {contiguous('hinges.deployed_angle', n_h)}",
               f"#define SD_P_LATCH_ON {names.index('latch.x2_offset')}  /* engagement: deployed + x2_offset */",
@@ -430,8 +429,8 @@ def io_positions(entry: Mapping[str, Any]) -> list[str]:
     lines = []
     for tag, fn in [*((f.upper(), f) for f in CORE_FUNCTIONS), ("LAW", laws[0])]:
         f = functions[fn]
-        lines += [f"#define SD_ARG_{tag}_{c_upper(i['name'])} {k}" for k, i in enumerate(f["inputs"])]
-        lines += [f"#define SD_RES_{tag}_{c_upper(o['name'])} {k}" for k, o in enumerate(f["outputs"])]
+        lines += [f"#define SD_ARG_{tag}_{c_identifier(i['name'])} {k}" for k, i in enumerate(f["inputs"])]
+        lines += [f"#define SD_RES_{tag}_{c_identifier(o['name'])} {k}" for k, o in enumerate(f["outputs"])]
         lines.append(f"#define SD_N_RES_{tag} {len(f['outputs'])}")
     return lines
 

@@ -177,11 +177,9 @@ def config_from_dict(data: Mapping[str, Any]) -> Config:
         if name not in data:
             raise ConfigError(f"[{name}] is missing: it is required")
     _check_per_hinge_lengths(data)
-    count = field("panel.count").validate(data["panel"].get("count"), 0) if "count" in data["panel"] \
-        else None
-    if count is None:
+    if "count" not in data["panel"]:
         raise ConfigError("panel.count is missing: it is required")
-    n_hinges = count + 1
+    n_hinges = field("panel.count").validate(data["panel"]["count"], 0) + 1  # the per-hinge lists' length
     built = {}
     for sec in SECTIONS:
         table = data[sec.name]
