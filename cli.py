@@ -142,12 +142,16 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from solardeploy.runtime.integrate import IntegratorOptions
     from solardeploy.runtime.native.simulation_library import simulation_library
     from solardeploy.runtime.run_folder import check_output_folder, claim
-    from solardeploy.runtime.scenarios import scenario
+    from solardeploy.runtime.scenarios import default_scenarios, scenario, uncontrolled_scenarios
 
     t_start = time.perf_counter()
     cfg = load_config_for(args.config, args.panels, args.friction, args.set)
-    names = args.scenario or list(DEFAULT_SCENARIOS)
-    scenarios = [scenario(n) for n in names]
+    names = args.scenario or default_scenarios(cfg)
+    scenarios = [scenario(n, cfg) for n in names]
+    refused = [sc.name for sc in scenarios if cfg.bus.fixed and sc.control != "none"]
+    if refused:
+        raise ValueError(f"--scenario {' '.join(refused)}: attitude control on a clamped bus (bus.fixed = "
+                         f"true, a ground test); allowed: {', '.join(uncontrolled_scenarios(cfg))}")
     options = IntegratorOptions(rtol=args.rtol, atol=args.rtol * 1e-2, method=args.method)
     options.check()
     if not (args.max_wall > 0 and args.max_wall < float("inf")):
@@ -198,7 +202,7 @@ def _simulate_into(run, args: argparse.Namespace, cfg, model, scenarios, names, 
         print(summary_table(summaries, {sc.name: sc.title for sc in scenarios}))
     for name, f in failures.items():
         print(f"== [{name}] FAILED at t = {f['t_s']:.3f} s: {f['reason']}; {f['diagnosis']}")
-    plots = [] if (args.no_plots or not runs) else figure_jobs(runs, out, cfg.margins)
+    plots = [] if (args.no_plots or not runs) else figure_jobs(runs, out, cfg.margins, cfg.bus.fixed)
     written = [p for job in run_forked(plots + outputs) for p in (job if isinstance(job, list) else [job])]
     written.append(write_config(out, cfg, origin))
     written.append(write_summary(out / "summary.json", summaries, {
@@ -277,8 +281,9 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
     out = Path(args.out)
     check_output_folder(out)
     cfg = load_config_for(args.config, args.panels, args.friction, args.set)
-    scenario(args.scenario)
+    scenario(args.scenario, cfg)  # a name the configuration knows (built in or its own)
     model = ensure_model(cfg)  # generated here if needed, before any worker starts
+    scenario(args.scenario, cfg).setup(cfg, model)  # refused here (e.g. control on a clamped bus)
     dispersions = load_dispersions(args.dispersions, model.parameter_names)
     check_feasible(args.runs, out, model.n_hinges, len(dispersions))
     spec = SweepSpec(cfg.to_dict(), tuple(dispersions), args.scenario, options, args.seed, args.max_wall,
@@ -631,8 +636,10 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("simulate", help="simulate the deployment scenarios, print a summary, plot")
     _structure_options(s, "TOML configuration read over the default")
     s.add_argument("--scenario", action="extend", nargs="+", metavar="NAME",
-                   help=f"scenarios to run (one or more names): {', '.join(SCENARIO_NAMES)} (default: "
-                        f"{', '.join(DEFAULT_SCENARIOS)})")
+                   help=f"scenarios to run (one or more names): {', '.join(SCENARIO_NAMES)} or one the "
+                        f"configuration declares ([[scenario.extra]]) (default: "
+                        f"{', '.join(DEFAULT_SCENARIOS)} and the configuration's own; with bus.fixed only "
+                        "those without control)")
     s.add_argument("--out", default="solardeploy-out", help="output directory (default: %(default)s)")
     _integrator_options(s)
     s.add_argument("--no-plots", action="store_true", help="skip the PNG figures")

@@ -48,7 +48,7 @@ def main() -> None:
     model = derive_cached(cfg.hinge_count, cfg.friction.law, with_kane=False)
     p = model.params.values(cfg)
     n = model.n_hinges
-    layout = StateLayout(n, model.n_z)
+    layout = StateLayout(n, model.n_z, model.fixed_base)
     rng = np.random.default_rng(0)
     x = np.zeros(layout.n_x)
     x[layout.block("quat").start] = 1.0

@@ -10,7 +10,8 @@ the binary is compiled by the caller (the CLI), from these sources.
 
 Variables (structured naming): the states by their manifest names (``theta[0]``, ``quat_w``, ...),
 ``theta[k]`` and ``theta_dot[k]`` also outputs; their derivatives ``der(...)`` (Model Exchange);
-inputs ``tau_c[0..2]`` (N m, bus axes, added to the torque of the core's control mode, none);
+inputs ``tau_c[0..2]`` (N m, bus axes, added to the torque of the core's control mode, none; a model
+of a clamped bus, ``bus.fixed``, has no bus states and no such inputs);
 outputs: the core's output slots (codegen/sim_tables.py OUTPUT_SLOTS, the hinge wrenches left
 out) under the trajectory CSV's names (``e[i]``, ``tau_friction[k]``, ``radial_load[k]``,
 ``radial_load_peak[k]`` (the largest since the previous communication point), energies, momenta,
@@ -209,7 +210,7 @@ def model_description(name: str, entry: Mapping[str, Any], start: list[float], p
         add(lay.vr_dx + i, _real(f"der({s['name']})", lay.vr_dx + i, "local", "continuous", unit,
                                  f"time derivative of {s['name']}", initial="calculated",
                                  derivative=index_of[lay.vr_x + i]))
-    for i in range(3):
+    for i in range(0 if entry.get("fixed_base") else 3):  # a clamped bus takes no torque: no inputs
         add(lay.vr_tau + i, _real(f"tau_c[{i}]", lay.vr_tau + i, "input", "continuous", "N*m",
                                   "control torque on the bus, bus axes", start=0.0))
     for j, o in enumerate(lay.outputs()):

@@ -71,20 +71,16 @@ def recursive_forward_dynamics(b: _Builder, law: HingeFrictionLaw, scale: ca.SX
                                ) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
     """(u_dot, wrench, tau_friction, friction_residual) by the O(n) articulated-body recursion
     with the friction loop closed inside (:mod:`codegen.recursive_dynamics`)."""
-    model, x, lay = b.model, b.x, b.layout
-    u = x[lay.n_q: lay.n_q + lay.n_u]
-    v, omega, theta_dot = u[:3], u[3:6], u[6:]
-    chain = ArticulatedChain(build_topology(model.params), b.tr, b.theta(), theta_dot, v, omega)
+    model = b.model
+    chain = b.chain()
     applied = b.tr.matrix(model.hinge_torque)
     if friction_law(model.friction_law).friction_loop == "none":  # the torque does not depend on W
         tf = law.torque(ca.SX.zeros(6 * model.n_hinges, 1))
         motion = chain.solve(applied + tf, (ca.SX.zeros(3, 1), b.tau_c), with_velocity_terms=True)
-        u_dot = ca.vertcat(bus_rates(motion.u_dot, v, omega), motion.u_dot[6:])
-        return u_dot, motion.wrench, tf, ca.SX(0.0)  # no loop: the residual is exactly 0
+        return b.u_rates(motion.u_dot), motion.wrench, tf, ca.SX(0.0)  # no loop: the residual is exactly 0
     rigid = chain.solve(applied, (ca.SX.zeros(3, 1), b.tau_c), with_velocity_terms=True)
     loop = friction_loop_of(model)(chain, rigid, law, scale)
-    u_dot = ca.vertcat(bus_rates(loop.u_dot, v, omega), loop.u_dot[6:])
-    return u_dot, loop.wrench, loop.tau_friction, loop.residual
+    return b.u_rates(loop.u_dot), loop.wrench, loop.tau_friction, loop.residual
 
 
 def friction_loop_of(model: SymbolicModel) -> Callable[..., FrictionLoopSolution]:
@@ -119,7 +115,7 @@ class _Builder:
     def __init__(self, model: SymbolicModel) -> None:
         self.model = model
         s = model.states
-        self.layout = StateLayout(model.n_hinges, model.n_z)
+        self.layout = StateLayout(model.n_hinges, model.n_z, model.fixed_base)
         self.x = ca.SX.sym("x", self.layout.n_x)
         self.tau_c = ca.SX.sym("tau_c", 3)
         self.p = ca.SX.sym("p", len(model.params))
@@ -138,8 +134,28 @@ class _Builder:
         self.tr.define(model.definitions)
 
     def theta(self) -> ca.SX:
-        n_h = self.model.n_hinges
-        return self.x[7:7 + n_h]
+        return self.x[self.layout.slice("theta")]
+
+    def bus_velocity(self) -> tuple[ca.SX, ca.SX]:
+        """(v, omega) of the bus, bus axes (zero for a fixed bus)."""
+        if self.model.fixed_base:
+            return ca.SX.zeros(3, 1), ca.SX.zeros(3, 1)
+        lay = self.layout
+        return self.x[lay.slice("v")], self.x[lay.slice("omega")]
+
+    def chain(self, theta_dot: ca.SX | None = None) -> ArticulatedChain:
+        """The articulated-body recursion at the state x (hinge rates ``theta_dot`` if given)."""
+        v, omega = self.bus_velocity()
+        rates = self.x[self.layout.slice("theta_dot")] if theta_dot is None else theta_dot
+        return ArticulatedChain(build_topology(self.model.params), self.tr, self.theta(), rates, v, omega,
+                                fixed_base=self.model.fixed_base)
+
+    def u_rates(self, u_dot: ca.SX) -> ca.SX:
+        """du/dt from a recursion's u_dot (bus part the classical acceleration; none for a fixed bus)."""
+        if self.model.fixed_base:
+            return u_dot[6:]
+        v, omega = self.bus_velocity()
+        return ca.vertcat(bus_rates(u_dot, v, omega), u_dot[6:])
 
 
 def build_functions(model: SymbolicModel) -> dict[str, ca.Function]:
@@ -149,9 +165,9 @@ def build_functions(model: SymbolicModel) -> dict[str, ca.Function]:
     n_h = model.n_hinges
 
     theta_in = ca.SX.sym("theta", n_h)
-    mass_matrix = ca.Function(
-        "mass_matrix", [theta_in, p],
-        [composite_mass_matrix(build_topology(model.params), tr, theta_in)], ["theta", "p"], ["M"])
+    mass = composite_mass_matrix(build_topology(model.params), tr, theta_in)
+    mass_matrix = ca.Function(  # a fixed bus: the hinge block only (u = theta_dot)
+        "mass_matrix", [theta_in, p], [mass[6:, 6:] if model.fixed_base else mass], ["theta", "p"], ["M"])
 
     law_expr = tr.matrix(list(model.friction_torque))
     at = model.params.index
@@ -160,7 +176,7 @@ def build_functions(model: SymbolicModel) -> dict[str, ca.Function]:
     u_dot, w, tf, residual = recursive_forward_dynamics(b, hinge_law, scale)
 
     kinematics = ca.vertcat(tr.matrix(model.position_rate), tr.matrix(model.quaternion_rate),
-                            x[lay.n_q + 6: lay.n_q + 6 + n_h])
+                            x[lay.slice("theta_dot")])
     bristle_rate = tr.matrix(model.bristle_rate)
     potential = tr(model.potential_energy)
     tau_latch = tr.matrix(model.hinge_torque) + ca.jacobian(potential, b.theta()).T
@@ -212,12 +228,9 @@ def build_rigid_dynamics(model: SymbolicModel) -> ca.Function:
     for given hinge torques (no loads, no friction loop): what Pinocchio's ``aba`` computes, the
     frictionless baseline of the speed benchmark."""
     b = _Builder(model)
-    lay = b.layout
-    u = b.x[lay.n_q: lay.n_q + lay.n_u]
     tau_hinge = ca.SX.sym("tau_hinge", model.n_hinges)
-    chain = ArticulatedChain(build_topology(model.params), b.tr, b.theta(), u[6:], u[:3], u[3:6])
-    rigid = chain.solve(tau_hinge, (ca.SX.zeros(3, 1), b.tau_c), with_velocity_terms=True)
-    u_dot = ca.vertcat(bus_rates(rigid.u_dot, u[:3], u[3:6]), rigid.u_dot[6:])
+    rigid = b.chain().solve(tau_hinge, (ca.SX.zeros(3, 1), b.tau_c), with_velocity_terms=True)
+    u_dot = b.u_rates(rigid.u_dot)
     return ca.Function("rigid_dynamics", [b.x, tau_hinge, b.tau_c, b.p], [u_dot],
                        ["x", "tau_hinge", "tau_c", "p"], ["u_dot"])
 
@@ -237,17 +250,19 @@ def implicit_residual(b: _Builder, x_dot: ca.SX, kinematics: ca.SX, bristle_rate
                       law: Callable[[ca.SX], ca.SX]) -> ca.SX:
     """The implicit form's residual (module docstring) by recursive Newton-Euler, O(n): the
     u rows are the Kane rows M u_dot - f, with T_f = law(W(u_dot))."""
-    model, x, lay = b.model, b.x, b.layout
-    u = x[lay.n_q: lay.n_q + lay.n_u]
-    v, omega = u[:3], u[3:6]
+    model, lay = b.model, b.layout
+    v, omega = b.bus_velocity()
     u_dot = x_dot[lay.n_q: lay.n_q + lay.n_u]
-    chain = ArticulatedChain(build_topology(model.params), b.tr, b.theta(), u[6:], v, omega)
-    acc0 = ca.vertcat(u_dot[:3] + ca.cross(omega, v), u_dot[3:6])
-    bus_wrench, wrench = inverse_dynamics(chain, acc0, u_dot[6:])
+    n_bus = lay.n_u - model.n_hinges
+    chain = b.chain()
+    acc0 = ca.SX.zeros(6, 1) if model.fixed_base else ca.vertcat(u_dot[:3] + ca.cross(omega, v), u_dot[3:6])
+    bus_wrench, wrench = inverse_dynamics(chain, acc0, u_dot[n_bus:])
     transmitted = ca.vertcat(*[ca.dot(chain.axis[j], wrench[6 * j + 3: 6 * j + 6])
                                for j in range(model.n_hinges)])
     applied = b.tr.matrix(model.hinge_torque) + law(wrench)
-    return ca.vertcat(x_dot[:lay.n_q] - kinematics, bus_wrench - ca.vertcat(ca.SX.zeros(3, 1), b.tau_c),
+    # a fixed bus has no bus rows: the rig takes the bus wrench
+    bus_rows = ca.SX(0, 1) if model.fixed_base else bus_wrench - ca.vertcat(ca.SX.zeros(3, 1), b.tau_c)
+    return ca.vertcat(x_dot[:lay.n_q] - kinematics, bus_rows,
                       transmitted - applied,
                       x_dot[lay.n_q + lay.n_u:] - ca.substitute(bristle_rate, b.wrench_in, wrench))
 

@@ -106,7 +106,8 @@ def render_model(config: Config, progress: Progress | None = None) -> RenderedMo
     """Derive (cached), translate and render every file of one model, in memory."""
     name = config.model_name
     model = _timed(progress, f"{name}: derive (cached)",  # the generated code needs no Kane equations
-                   lambda: derive_cached(config.hinge_count, config.friction.law, with_kane=False))
+                   lambda: derive_cached(config.hinge_count, config.friction.law, with_kane=False,
+                                         fixed_base=config.bus.fixed))
     functions = _timed(progress, f"{name}: translate to CasADi", lambda: build_functions(model))
     # C symbols carry the model's name, so that several models link into one program
     c_functions = {fname: with_name(f, f"{name}_{fname}") for fname, f in functions.items()}
@@ -118,9 +119,10 @@ def render_model(config: Config, progress: Progress | None = None) -> RenderedMo
              for fn in core_functions(entry)}
     c_text += identity_source(name, entry["identity"])
     h_text += identity_declarations(name)
-    layout = StateLayout(model.n_hinges, model.n_z)
+    layout = StateLayout(model.n_hinges, model.n_z, model.fixed_base)
     stowed = np.zeros(layout.n_x)
-    stowed[layout.block("quat").start] = 1.0
+    if not model.fixed_base:
+        stowed[layout.block("quat").start] = 1.0
     stowed[layout.slice("theta")] = config.hinges.stowed_angle
     files = {f"{name}/{name}.c": c_text.encode(), f"{name}/{name}.h": h_text.encode(),
              f"{name}/{name}_parameters.h": parameters_header(

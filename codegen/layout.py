@@ -4,7 +4,8 @@ manifest (Python and JSON readers) and to ``<model>_parameters.h`` (C readers).
 State x = [r(3); quat(4); theta(n); v(3); omega(3); theta_dot(n); z(n_z)], SI units:
 r (m, bus CoM in N), quat (w, x, y, z; bus to N), theta (rad, hinge angles), v (m/s, bus CoM
 velocity in bus axes), omega (rad/s, bus angular velocity in bus axes), theta_dot (rad/s) and z
-(m, LuGre bristle deflections at the pin surface; none for memoryless laws).
+(m, LuGre bristle deflections at the pin surface; none for memoryless laws). With a fixed bus
+(ground test) the r, quat, v and omega blocks are empty: x = [theta; theta_dot; z].
 """
 
 from __future__ import annotations
@@ -29,19 +30,22 @@ class StateBlock:
 
 @dataclass(frozen=True)
 class StateLayout:
-    """Index ranges of x for ``n_hinges`` hinges and ``n_z`` bristle states."""
+    """Index ranges of x for ``n_hinges`` hinges and ``n_z`` bristle states (``fixed_base``: the
+    bus blocks are empty)."""
 
     n_hinges: int
     n_z: int
+    fixed_base: bool = False
 
     def blocks(self) -> tuple[StateBlock, ...]:
         n, out, start = self.n_hinges, [], 0
+        bus = 0 if self.fixed_base else 1
         for name, size, unit, doc in (
-                ("r", 3, "m", "bus CoM position, N axes"),
-                ("quat", 4, "1", "bus attitude quaternion (w, x, y, z), bus to N"),
+                ("r", 3 * bus, "m", "bus CoM position, N axes"),
+                ("quat", 4 * bus, "1", "bus attitude quaternion (w, x, y, z), bus to N"),
                 ("theta", n, "rad", "hinge angles"),
-                ("v", 3, "m/s", "bus CoM velocity, bus axes"),
-                ("omega", 3, "rad/s", "bus angular velocity, bus axes"),
+                ("v", 3 * bus, "m/s", "bus CoM velocity, bus axes"),
+                ("omega", 3 * bus, "rad/s", "bus angular velocity, bus axes"),
                 ("theta_dot", n, "rad/s", "hinge rates"),
                 ("z", self.n_z, "m", "LuGre bristle deflections at the pin surface")):
             out.append(StateBlock(name, start, start + size, unit, doc))
@@ -74,7 +78,7 @@ class StateLayout:
         out = []
         for b in self.blocks():
             if b.name == "quat":
-                out += [f"quat_{c}" for c in "wxyz"]
+                out += [f"quat_{c}" for c in "wxyz"[:b.size]]
             else:
                 out += [f"{b.name}[{i}]" for i in range(b.size)]
         return out

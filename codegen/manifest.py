@@ -120,7 +120,7 @@ def model_entry(name: str, model: SymbolicModel, config: Config,
             "outputs": [_io(function, i, False, io_docs) for i in range(function.n_out())],
         })
     values = model.params.values(config)
-    layout = StateLayout(model.n_hinges, model.n_z)
+    layout = StateLayout(model.n_hinges, model.n_z, model.fixed_base)
     parameter_names = list(model.params.names)
     structure = {"name": name, "state": layout.names(), "parameters": parameter_names,
                  "functions": [(e["name"], [i["shape"] for i in e["inputs"]],
@@ -134,11 +134,12 @@ def model_entry(name: str, model: SymbolicModel, config: Config,
     return {
         "identity": identity,
         "panels": model.n_hinges - 1, "hinges": model.n_hinges, "friction_law": model.friction_law,
+        "fixed_base": model.fixed_base,
         "c_source": f"{name}/{name}.c", "c_header": f"{name}/{name}.h",
         "state": _state_entries(layout),
         "state_blocks": _state_blocks(layout),
         "control_modes": {m.name: {"number": m.number, "function": m.function, "doc": m.doc}
-                          for m in CONTROL_MODES},
+                          for m in CONTROL_MODES if m.function is None or not model.fixed_base},
         "parameters": [{"name": e.name, "default": float(v), "unit": e.unit}
                        for e, v in zip(model.params.entries, values, strict=True)],
         "functions": entries,

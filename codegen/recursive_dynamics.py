@@ -333,12 +333,15 @@ class ArticulatedChain:
     ``theta``, ``theta_dot`` (n_h), ``v``, ``omega`` (3): the state; the topology's parameter
     expressions are translated with ``tr``. Building it computes the kinematics, the velocity
     terms and the articulated inertias once; :meth:`solve` then runs the torque-dependent sweeps.
+    ``fixed_base``: the bus is clamped to the inertial frame (give v = omega = 0); its acceleration
+    is then zero instead of the root solve, and the bus rows of u_dot are zeros.
     """
 
     def __init__(self, topo: Topology, tr: SxTranslator, theta: ca.SX, theta_dot: ca.SX,
-                 v: ca.SX, omega: ca.SX) -> None:
+                 v: ca.SX, omega: ca.SX, fixed_base: bool = False) -> None:
         n_h = topo.n_hinges
         self.n_h = n_h
+        self.fixed_base = fixed_base
         self.axis, rot, arm = joint_frames(topo, tr, theta)
         self.rot, self.arm = rot, arm
         # angular velocities and the velocity-product accelerations and forces, body by body
@@ -373,7 +376,7 @@ class ArticulatedChain:
             self.projected[j] = art[k].minus_outer(u_lin, u_ang, inv_d)
             art[j] = art[j] + self.projected[j].to_parent(rot[j], arm[j])
         self.articulated = art
-        self.root_factor = factor_spd(art[0].matrix())
+        self.root_factor = None if fixed_base else factor_spd(art[0].matrix())
 
     def solve(self, hinge_torque: ca.SX, root_force: tuple[Vec, Vec] | None,
               with_velocity_terms: bool) -> RecursionResult:
@@ -407,7 +410,7 @@ class ArticulatedChain:
         rhs = ca.vertcat(-p_lin[0], -p_ang[0])
         if root_force is not None:
             rhs = rhs + ca.vertcat(*root_force)
-        acc0 = solve_factored(*self.root_factor, rhs)
+        acc0 = ca.SX.zeros(6, 1) if self.root_factor is None else solve_factored(*self.root_factor, rhs)
         acc_lin, acc_ang = acc0[:3], acc0[3:]
         theta_ddot, wrench = [], []
         for j in range(n_h):
@@ -484,7 +487,7 @@ class NewtonSweep:
             self.u_vec[j], self.w_vec[j], self.inv_d[j] = u, w, inv_d
             art[j] = art[j] + art[k].minus_outer(u, w, inv_d).to_parent(chain.rot[j], chain.arm[j])
         self.articulated = art
-        self.root_factor = _factor_lu(art[0].matrix())
+        self.root_factor = None if chain.fixed_base else _factor_lu(art[0].matrix())
 
     def step(self, residual: ca.SX) -> tuple[ca.SX, RecursionResult]:
         """The Newton step: (delta (n_h), its motion du_dot and wrench change dW)."""
@@ -501,7 +504,8 @@ class NewtonSweep:
             pa_lin, pa_ang = p_lin[k] + self.u_vec[j][0] * gain, p_ang[k] + self.u_vec[j][1] * gain
             t_lin, t_ang = force_to_parent(chain.rot[j], chain.arm[j], pa_lin, pa_ang)
             p_lin[j], p_ang[j] = p_lin[j] + t_lin, p_ang[j] + t_ang
-        acc0 = _solve_lu(*self.root_factor, ca.vertcat(-p_lin[0], -p_ang[0]))
+        acc0 = (ca.SX.zeros(6, 1) if self.root_factor is None
+                else _solve_lu(*self.root_factor, ca.vertcat(-p_lin[0], -p_ang[0])))
         acc_lin, acc_ang = acc0[:3], acc0[3:]
         theta_ddot, wrench, delta = [], [], []
         for j in range(n_h):

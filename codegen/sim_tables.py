@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from fractions import Fraction
 from typing import Any
 
+from solardeploy.codegen.layout import CONTROL_MODES
 from solardeploy.codegen.library_files import c_identifier
 
 #: bumped whenever the core's C API or the layout of its structs changes
@@ -275,15 +276,17 @@ def public_header(name: str, entry: Mapping[str, Any]) -> str:
         f"#define {up}_SIM_N_X {n_x}  /* states (the model's layout, {name}_parameters.h) */",
         f"#define {up}_SIM_N_P {n_p}  /* parameters */",
         f"#define {up}_SIM_N_HINGES {n_h}",
+        f"#define {up}_SIM_FIXED_BASE {int(bool(entry.get('fixed_base')))}  /* 1: the bus is clamped (ground "
+        "test): no bus states, no control */",
         f"#define {up}_SIM_N_QUADRATURES {len(QUADRATURES)}",
         f"#define {up}_SIM_N_OUTPUTS {n_outputs(n_h)}", "",
         "/* return codes */"]
     lines += [f"#define {up}_SIM_{c_identifier(k)} {v}  /* {doc} */" for k, (v, doc) in STATUS.items()]
     lines += ["", "/* integration methods of the adaptive mode (options.method) */"]
     lines += [f"#define {up}_SIM_METHOD_{c_identifier(k)} {v}  /* {doc} */" for k, (v, doc) in METHODS.items()]
-    lines += ["", "/* control modes (options.control_mode) */"]
-    lines += [f"#define {up}_SIM_CONTROL_{c_identifier(k)} {m['number']}  /* {m['doc']} */"
-              for k, m in entry["control_modes"].items()]
+    lines += ["", "/* control modes (options.control_mode; a model of a clamped bus refuses all but none) */"]
+    lines += [f"#define {up}_SIM_CONTROL_{c_identifier(m.name)} {m.number}  /* {m.doc} */"
+              for m in CONTROL_MODES]
     lines += ["", "/* quadratures: offset in the output block quadratures */"]
     lines += [f"#define {up}_SIM_Q_{c_identifier(q.name)} {i}  /* {q.unit}: {q.doc} */"
               for i, q in enumerate(QUADRATURES)]
@@ -377,6 +380,7 @@ def tables_header(name: str, entry: Mapping[str, Any], sizes: Mapping[str, Mappi
              "#ifndef SD_SIM_TABLES_H", "#define SD_SIM_TABLES_H",
              f'#include "{name}.h"', f'#include "{name}_sim.h"',
              f"#define SD_NX {up}_SIM_N_X", f"#define SD_NH {up}_SIM_N_HINGES",
+             f"#define SD_FIXED_BASE {up}_SIM_FIXED_BASE",
              f"#define SD_NP {up}_SIM_N_P", f"#define SD_NQ {up}_SIM_N_QUADRATURES",
              "#define SD_NY (SD_NX + SD_NQ)", f"#define SD_NOUT {up}_SIM_N_OUTPUTS",
              f"#define SD_STRUCTURE {up}_SIM_STRUCTURE_HASH", f"#define SD_CORE_VERSION {up}_SIM_CORE_VERSION"]
@@ -421,7 +425,8 @@ def io_positions(entry: Mapping[str, Any]) -> list[str]:
     ``SD_N_RES_<FUNCTION>`` of the functions the core calls, from the manifest's function entries;
     the control laws share one signature (``SD_ARG_LAW_*``, ``SD_RES_LAW_*``)."""
     functions = {f["name"]: f for f in entry["functions"]}
-    laws = [m["function"] for m in entry["control_modes"].values() if m["function"]]
+    # every exported law (a fixed-bus model exports them but offers no control mode)
+    laws = [m.function for m in CONTROL_MODES if m.function and m.function in functions]
     signatures = {(tuple(i["name"] for i in functions[f]["inputs"]),
                    tuple(o["name"] for o in functions[f]["outputs"])) for f in laws}
     if len(signatures) != 1:

@@ -131,6 +131,12 @@ def _panel_count(key: str, value: Any) -> int:
     return count
 
 
+def _flag(key: str, value: Any) -> bool:
+    if not isinstance(value, bool):
+        raise _fail(key, value, "must be true or false")
+    return value
+
+
 def _choice(key: str, value: Any, allowed: tuple[str, ...]) -> str:
     if not isinstance(value, str) or value not in allowed:
         raise _fail(key, value, f"must be one of {', '.join(allowed)}")

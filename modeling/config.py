@@ -57,6 +57,7 @@ from solardeploy.modeling.schema import (
     section_fields,
     value_at,
 )
+from solardeploy.modeling.user_scenarios import UserScenario
 
 #: the registered friction-law names (modeling/friction_laws.py is the registry)
 FRICTION_LAWS = tuple(FRICTION_LAW_REGISTRY)
@@ -109,8 +110,8 @@ class Config:
     @property
     def model_name(self) -> str:
         """Name of the generated model of this structure (folder and C prefix):
-        ``array<panels>_<friction law>``."""
-        return f"array{self.panel.count}_{self.friction.law}"
+        ``array<panels>_<friction law>``, with ``_fixed`` for a clamped bus (``bus.fixed``)."""
+        return f"array{self.panel.count}_{self.friction.law}" + ("_fixed" if self.bus.fixed else "")
 
     @property
     def hinge_count(self) -> int:
@@ -133,6 +134,8 @@ if tuple(f.name for f in fields(Config)) != tuple(s.name for s in SECTIONS):
 def _to_plain(value: Any) -> Any:
     if isinstance(value, tuple):
         return [_to_plain(v) for v in value]
+    if isinstance(value, UserScenario):
+        return value.as_dict()
     return value
 
 
@@ -210,14 +213,18 @@ def _check_across_keys(config: Config) -> None:
     if friction.mu_static < friction.mu_dynamic:
         raise _fail("friction.mu_static", friction.mu_static,
                     f"must be >= friction.mu_dynamic = {friction.mu_dynamic!r}")
-    _check_travel(config.hinges, latch, config.scenario)
+    _check_travel(config.hinges, latch, config.scenario.initial_angles, "scenario.initial_angles")
+    for i, extra in enumerate(config.scenario.extra):
+        if extra.initial_angles is not None:
+            _check_travel(config.hinges, latch, extra.initial_angles, f"scenario.extra[{i}].initial_angles")
 
 
-def _check_travel(hinges: HingesConfig, latch: LatchConfig, scenario: ScenarioConfig) -> None:
+def _check_travel(hinges: HingesConfig, latch: LatchConfig, initial_angles: Sequence[float], key: str) -> None:
     """Per hinge: stowed angle < latch release angle (deployed + x1_offset) < deployed angle, and
-    the initial angle within [stowed, release): the travel the drive springs deploy through."""
+    the initial angle (of the list ``key``) within [stowed, release): the travel the drive springs
+    deploy through."""
     for k, (stowed, deployed, start) in enumerate(zip(hinges.stowed_angle, hinges.deployed_angle,
-                                                      scenario.initial_angles, strict=True)):
+                                                      initial_angles, strict=True)):
         release = deployed + latch.x1_offset
         if not release < deployed:
             raise _fail("latch.x1_offset", latch.x1_offset, "must be < 0 (the latch engages before the "
@@ -227,7 +234,7 @@ def _check_travel(hinges: HingesConfig, latch: LatchConfig, scenario: ScenarioCo
                         f"must exceed hinges.stowed_angle[{k}] = {stowed!r} by more than -latch.x1_offset "
                         f"= {-latch.x1_offset!r} (stowed < latch release < deployed)")
         if not stowed <= start < release:
-            raise _fail(f"scenario.initial_angles[{k}]", start,
+            raise _fail(f"{key}[{k}]", start,
                         f"must be within the travel [{stowed!r}, {release!r}) rad: from the stowed angle "
                         "up to where the latch engages")
 

@@ -75,14 +75,14 @@ class ChainKinematics:
 
 
 def chain_kinematics(topo: Topology, s: StateSymbols, defs: Definitions) -> ChainKinematics:
-    """Forward recursion from the bus to the tip panel."""
-    n_u = s.n_u
+    """Forward recursion from the bus to the tip panel (a fixed bus: at rest, no partials)."""
+    n_u, n_bus = s.n_u, s.n_bus
     zero3 = sp.zeros(3, 1)
-    omega0 = sp.Matrix(s.omega)
-    v0 = sp.Matrix(s.v)
+    omega0 = zero3 if s.fixed_base else sp.Matrix(s.omega)
+    v0 = zero3 if s.fixed_base else sp.Matrix(s.v)
     jv0 = sp.zeros(3, n_u)
     jw0 = sp.zeros(3, n_u)
-    for i in range(3):
+    for i in range(n_bus // 2):
         jv0[i, i] = 1
         jw0[i, 3 + i] = 1
     kin = ChainKinematics(
@@ -105,7 +105,7 @@ def chain_kinematics(topo: Topology, s: StateSymbols, defs: Definitions) -> Chai
         w_p_in_child = defs.name_matrix(rt * w_p, f"wp{k}")
         w_k = defs.name_matrix(w_p_in_child + a * theta_dot, f"w{k}")
         e_k = sp.zeros(1, n_u)
-        e_k[0, 6 + hinge.index] = 1
+        e_k[0, n_bus + hinge.index] = 1
         jw_k = defs.name_matrix(rt * jw_p + a * e_k, f"Jw{k}")
         # hinge point and CoM velocity and partials
         v_hinge = kin.velocity[p] + w_p.cross(h)

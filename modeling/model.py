@@ -66,10 +66,11 @@ class SymbolicModel:
     hinge_positions: sp.Matrix  #: 3 x n_hinges, N axes
     rotations: tuple[sp.Matrix, ...]  #: R_N_body per body
     has_kane: bool = True  #: whether mass_matrix, forcing, wrench_a, wrench_b were derived
+    fixed_base: bool = False  #: the bus clamped to N (ground test): q = theta, u = theta_dot
 
     @property
     def n_u(self) -> int:
-        return 6 + self.n_hinges
+        return self.states.n_u
 
     @property
     def n_z(self) -> int:
@@ -105,8 +106,9 @@ def _friction_law(law: FrictionLaw, params: ParameterSet, s: StateSymbols, topo_
 
 
 def derive(n_hinges: int, friction_law: str, progress: Progress | None = None,
-           with_wrenches: bool = True, with_kane: bool = True) -> SymbolicModel:
-    """Derive the model for ``n_hinges`` hinges (N = n_hinges - 1 panels) from scratch.
+           with_wrenches: bool = True, with_kane: bool = True, fixed_base: bool = False) -> SymbolicModel:
+    """Derive the model for ``n_hinges`` hinges (N = n_hinges - 1 panels) from scratch;
+    ``fixed_base``: the bus clamped to the inertial frame (docs/model.md, ground-test configuration).
 
     ``with_wrenches=False`` skips the hinge-wrench pass (benchmarks only: such a model cannot
     close the friction loop). ``with_kane=False`` skips Kane's equations altogether (mass matrix,
@@ -119,7 +121,7 @@ def derive(n_hinges: int, friction_law: str, progress: Progress | None = None,
     report = progress or (lambda stage, seconds: None)
     t0 = time.perf_counter()
     params = ParameterSet(n_hinges, friction_law)
-    s = state_symbols(n_hinges)
+    s = state_symbols(n_hinges, fixed_base)
     topo = build_topology(params)
     defs = Definitions()
     kin = chain_kinematics(topo, s, defs)
@@ -138,10 +140,10 @@ def derive(n_hinges: int, friction_law: str, progress: Progress | None = None,
             + ccl[k] + loads.latch_torque(s.theta[k], s.theta_dot[k], hinge.deployed, params)
             + loads.stowed_stop_torque(s.theta[k], s.theta_dot[k], hinge.stowed, params))
     generalized = sp.zeros(s.n_u, 1)
-    for i in range(3):
+    for i in range(s.n_bus // 2):  # the control torque acts on a free bus only
         generalized[3 + i] = s.tau_c[i]
     for k in range(n_hinges):
-        generalized[6 + k] = hinge_torque[k] + s.tau_f[k]
+        generalized[s.n_bus + k] = hinge_torque[k] + s.tau_f[k]
     forcing = eqs.inertial_forcing + generalized if with_kane else sp.zeros(0, 1)
     report("kane equations and wrenches", time.perf_counter() - t0)
 
@@ -156,21 +158,21 @@ def derive(n_hinges: int, friction_law: str, progress: Progress | None = None,
         definitions=tuple(defs.items), mass_matrix=eqs.mass_matrix, forcing=forcing,
         hinge_torque=sp.Matrix(hinge_torque), wrench_a=eqs.wrench_a, wrench_b=eqs.wrench_b,
         wrench_symbols=wrench_symbols, friction_torque=friction, bristle_rate=rates,
-        position_rate=quaternion_matrix(s.quat) * sp.Matrix(s.v),
-        quaternion_rate=quaternion_rate(s.quat, s.omega),
+        position_rate=sp.zeros(0, 1) if fixed_base else quaternion_matrix(s.quat) * sp.Matrix(s.v),
+        quaternion_rate=sp.zeros(0, 1) if fixed_base else quaternion_rate(s.quat, s.omega),
         kinetic_energy=q.kinetic, potential_energy=q.potential,
         linear_momentum=q.linear_momentum, angular_momentum=q.angular_momentum,
         com_positions=q.com_positions, hinge_positions=q.hinge_positions,
-        rotations=tuple(q.rotations), has_kane=with_kane,
+        rotations=tuple(q.rotations), has_kane=with_kane, fixed_base=fixed_base,
     )
 
 
 # ----------------------------------------------------------------------------- caching
-_MEMORY: dict[tuple[int, str, bool], SymbolicModel] = {}
+_MEMORY: dict[tuple[int, str, bool, bool], SymbolicModel] = {}
 
 
 def derive_cached(n_hinges: int, friction_law: str, progress: Progress | None = None,
-                  with_kane: bool = True) -> SymbolicModel:
+                  with_kane: bool = True, fixed_base: bool = False) -> SymbolicModel:
     """:func:`derive`, once per process and structure.
 
     Derivations are not cached on disk: a SymbolicModel holds SymPy objects, whose only complete
@@ -178,7 +180,7 @@ def derive_cached(n_hinges: int, friction_law: str, progress: Progress | None = 
     must not be able to run code as the user. The runtime never needs a derivation (it reads the
     generated tree, which is verified by hash), so only ``generate`` pays for one.
     """
-    key = (n_hinges, friction_law, with_kane)
+    key = (n_hinges, friction_law, with_kane, fixed_base)
     if key not in _MEMORY:
-        _MEMORY[key] = derive(n_hinges, friction_law, progress, with_kane=with_kane)
+        _MEMORY[key] = derive(n_hinges, friction_law, progress, with_kane=with_kane, fixed_base=fixed_base)
     return _MEMORY[key]

@@ -64,8 +64,8 @@ def quantities(topo: Topology, kin: ChainKinematics, params: ParameterSet,
         first_moment += body.mass * pos
     # about the system CoM: H_c = H_O - r_c x L
     ang_bus -= (first_moment / mass_total).cross(lin_bus)
-    rq = quaternion_matrix(s.quat)
-    r = sp.Matrix(s.r)
+    rq = sp.eye(3) if s.fixed_base else quaternion_matrix(s.quat)  # a fixed bus: its axes are N
+    r = sp.zeros(3, 1) if s.fixed_base else sp.Matrix(s.r)
     com_positions = sp.Matrix.hstack(*[r + rq * pos for pos in kin.com_in_bus])
     hinge_positions = sp.Matrix.hstack(*[r + rq * pos for pos in kin.hinge_in_bus])
     return Quantities(

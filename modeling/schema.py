@@ -16,7 +16,8 @@ per hinge, a scalar broadcast);
 fold); ``per_loop`` (empty, or one entry per cable loop, panel.count; in p one entry per loop,
 :data:`RULE` where the list is empty); ``per_panel_or_scalar`` and ``per_panel_or_matrix3`` (one
 value for every panel, or a list of one per panel; in p always one per panel); ``choice`` (one
-of ``choices``); ``count`` (an integer).
+of ``choices``); ``count`` (an integer); ``flag`` (true or false); ``scenarios`` (a list of
+``[[scenario.extra]]`` tables, :mod:`.user_scenarios`).
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ from solardeploy.modeling.checks import (
     _duration,
     _factor,
     _fail,
+    _flag,
     _inertia,
     _nonnegative,
     _panel_count,
@@ -42,9 +44,11 @@ from solardeploy.modeling.checks import (
     _vector,
 )
 from solardeploy.modeling.friction_laws import FRICTION_LAWS
+from solardeploy.modeling.user_scenarios import check_user_scenarios
 
 SHAPES = ("scalar", "vector3", "matrix3", "per_hinge", "per_hinge_or_scalar", "per_hinge_axis",
-          "per_loop", "per_panel_or_scalar", "per_panel_or_matrix3", "choice", "count")
+          "per_loop", "per_panel_or_scalar", "per_panel_or_matrix3", "choice", "count", "flag",
+          "scenarios")
 #: what p holds for a per_loop key the configuration leaves empty: "use the rule" (docs/model.md)
 RULE = -1.0
 
@@ -81,8 +85,10 @@ class Field:
         key = self.name
         if self.shape == "scalar":
             return self.check(key, value)
-        if self.shape == "count":
+        if self.shape in ("count", "flag"):
             return self.check(key, value)
+        if self.shape == "scenarios":
+            return check_user_scenarios(key, value, n_hinges)
         if self.shape == "choice":
             return _choice(key, value, self.choices)
         if self.shape == "vector3":
@@ -184,6 +190,9 @@ FIELDS: tuple[Field, ...] = (
        "inertia about the CoM, bus axes"),
     _f("bus", "size", "vector3", "m", [2.0, 2.0, 2.0], "box edge lengths (drawing only)", _positive,
        in_p=False),
+    _f("bus", "fixed", "flag", "-", False, "true: the bus is clamped to the inertial frame, as on a ground "
+       "deployment rig (q = theta only; the hinge 1 wrench is the load the rig takes; no attitude control)",
+       _flag, in_p=False),
     _f("yoke", "mass", "scalar", "kg", 5.0, "mass", _positive),
     _f("yoke", "length", "scalar", "m", 0.80, "hinge 1 -> hinge 2, along +y when deployed", _positive),
     _f("yoke", "inertia", "matrix3", _I, [[0.30, 0.0, 0.0], [0.0, 0.05, 0.0], [0.0, 0.0, 0.30]],
@@ -280,6 +289,9 @@ FIELDS: tuple[Field, ...] = (
     _f("scenario", "duration", "scalar", "s", 40.0, "simulated time", _duration, in_p=False),
     _f("scenario", "initial_angles", "per_hinge", "rad", [0.0, 0.0, 0.0, 0.0], "joint angles at t = 0",
        in_p=False),
+    _f("scenario", "extra", "scenarios", "-", [], "your own scenarios, each a [[scenario.extra]] table: name, "
+       "friction (true/false), control (none, pd, fuzzy, fuzzy_smooth), optional initial_angles [rad] and "
+       "duration [s] (default: the two keys above)", in_p=False),
     _f("margins", "friction_factor", "scalar", "1", 3.0, "uncertainty factor on the hinge friction torque",
        _factor, in_p=False),
     _f("margins", "spring_factor", "scalar", "1", 1.2, "on resistive springs (a cable loop that resists, the "
@@ -408,6 +420,8 @@ def _toml_value(value: Any) -> str:
         return json.dumps(value)  # a TOML basic string for what a configuration holds
     if isinstance(value, list | tuple):
         return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    if isinstance(value, Mapping):  # an inline table (a [[scenario.extra]] entry)
+        return "{" + ", ".join(f"{k} = {_toml_value(v)}" for k, v in value.items()) + "}"
     raise TypeError(f"cannot write {type(value).__name__} as TOML")
 
 
@@ -445,4 +459,4 @@ def describe() -> str:
 
 
 #: the keys that select a model's structure (a change generates a new model)
-STRUCTURAL = ("panel.count", "friction.law")
+STRUCTURAL = ("panel.count", "friction.law", "bus.fixed")

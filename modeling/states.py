@@ -3,6 +3,9 @@
 q = [r (3, m, N frame); quat (4, w x y z, bus -> N); theta (n_hinges, rad)]
 u = [v (3, m/s, bus axes); omega (3, rad/s, bus axes); theta_dot (n_hinges, rad/s)]
 z = bristle deflections (n_hinges, m), LuGre law only.
+
+With a fixed bus (``bus.fixed``, the ground-test rig) the bus blocks are empty: q = theta,
+u = theta_dot, and the bus frame is the inertial frame N.
 """
 
 from __future__ import annotations
@@ -18,9 +21,11 @@ def _symbols(prefix: str, n: int) -> tuple[sp.Symbol, ...]:
 
 @dataclass(frozen=True)
 class StateSymbols:
-    """All state and input symbols of a model with ``n_hinges`` hinges."""
+    """All state and input symbols of a model with ``n_hinges`` hinges (``fixed_base``: no bus
+    coordinates, r, quat, v, omega empty)."""
 
     n_hinges: int
+    fixed_base: bool
     r: tuple[sp.Symbol, ...]
     quat: tuple[sp.Symbol, ...]
     theta: tuple[sp.Symbol, ...]
@@ -41,22 +46,29 @@ class StateSymbols:
         return self.v + self.omega + self.theta_dot
 
     @property
+    def n_bus(self) -> int:
+        """Generalized speeds of the bus: 6 (free-floating) or 0 (fixed)."""
+        return 0 if self.fixed_base else 6
+
+    @property
     def n_u(self) -> int:
-        return 6 + self.n_hinges
+        return self.n_bus + self.n_hinges
 
 
-def state_symbols(n_hinges: int) -> StateSymbols:
+def state_symbols(n_hinges: int, fixed_base: bool = False) -> StateSymbols:
     """Create the symbols (names are stable: they appear in generated code)."""
+    n_bus = 0 if fixed_base else 6
     return StateSymbols(
         n_hinges=n_hinges,
-        r=_symbols("r", 3),
-        quat=tuple(sp.Symbol(f"quat_{c}", real=True) for c in "wxyz"),
+        fixed_base=fixed_base,
+        r=_symbols("r", 3 * (n_bus // 6)),
+        quat=() if fixed_base else tuple(sp.Symbol(f"quat_{c}", real=True) for c in "wxyz"),
         theta=_symbols("theta", n_hinges),
-        v=_symbols("v", 3),
-        omega=_symbols("omega", 3),
+        v=_symbols("v", n_bus // 2),
+        omega=() if fixed_base else _symbols("omega", 3),
         theta_dot=_symbols("theta_dot", n_hinges),
         z=_symbols("z", n_hinges),
-        u_dot=_symbols("u_dot", 6 + n_hinges),
+        u_dot=_symbols("u_dot", n_bus + n_hinges),
         tau_c=_symbols("tau_c", 3),
         tau_f=_symbols("tau_f", n_hinges),
     )

@@ -53,7 +53,8 @@ def hinge_axes(model: GeneratedModel, p: np.ndarray) -> np.ndarray:
 
 def derived_series(model: GeneratedModel, p: np.ndarray, tr: Trajectory) -> Series:
     """Energy, momentum, attitude error and hinge loads at every sample (compiled C, one loop)."""
-    c = sample_series(model, p, tr.x, tr.x[0, model.state_slice("quat")])
+    quat = model.state_slice("quat")  # empty for a clamped bus (its attitude error is zero)
+    c = sample_series(model, p, tr.x, tr.x[0, quat] if quat.stop > quat.start else np.array([1.0, 0, 0, 0]))
     radial, axial, bending = hinge_load_components(tr.wrench, hinge_axes(model, p))
     return Series(tr.x[:, model.state_slice("theta")], c.attitude_error, c.kinetic, c.potential,
                   c.linear_momentum, c.angular_momentum, radial, axial, bending, c.drive_torque,
@@ -124,6 +125,16 @@ def describe_latch_failures(failures: list[dict]) -> str | None:
     return "; ".join(parts)
 
 
+def rig_reaction(tr: Trajectory) -> dict:
+    """A clamped bus's peak load on the rig: |F| and |M| of hinge 1's wrench (at H_1, N and N m),
+    the larger of the samples and the core's peak hold of |F_r| (the axial and bending parts
+    are sampled)."""
+    force = np.linalg.norm(tr.wrench[:, :3, 0], axis=1)
+    moment = np.linalg.norm(tr.wrench[:, 3:, 0], axis=1)
+    return {"rig_peak_force_N": float(max(force.max(), tr.peak_radial[0])),
+            "rig_peak_moment_Nm": float(moment.max())}
+
+
 def summary(model: GeneratedModel, p: np.ndarray, tr: Trajectory, series: Series,
             margins: MarginsConfig | None = None) -> dict:
     """The printed/JSON summary of one run (units in the keys); with ``margins``, the
@@ -159,6 +170,8 @@ def summary(model: GeneratedModel, p: np.ndarray, tr: Trajectory, series: Series
         "control_abs_power_integral_J": q["control_abs_power_integral"],
         "peak_friction_residual": tr.peak_friction_residual,
         "hinges": n_h,
+        "bus_fixed": model.fixed_base,
+        **(rig_reaction(tr) if model.fixed_base else {}),
         "integrator_steps": tr.steps,
         "rejected_steps": tr.rejected,
         "function_evaluations": tr.evaluations,

@@ -41,10 +41,12 @@ MANIFEST_FORMAT = 2
 class ModelNotGeneratedError(LookupError):
     """No generated tree holds the model; ``cache_tree`` is where the CLI generates it."""
 
-    def __init__(self, name: str, cache_tree: Path, panels: int, law: str) -> None:
+    def __init__(self, name: str, cache_tree: Path, panels: int, law: str, fixed: bool = False) -> None:
+        fixed_option = " --set bus.fixed=true" if fixed else ""
         super().__init__(
             f"model {name} is not generated: it is neither in {COMMITTED_TREE} nor in {cache_tree}; "
-            f"generate it with `solardeploy generate --panels {panels} --friction {law} --out {cache_tree}` "
+            f"generate it with `solardeploy generate --panels {panels} --friction {law}{fixed_option} --out "
+            f"{cache_tree}` "
             "(any solardeploy command generates it there on first use)")
         self.name, self.cache_tree = name, cache_tree
 
@@ -75,6 +77,11 @@ class GeneratedModel:
     @property
     def n_x(self) -> int:
         return len(self.entry["state"])
+
+    @property
+    def fixed_base(self) -> bool:
+        """Whether the bus is clamped (``bus.fixed``, a ground test): no bus states, no control."""
+        return bool(self.entry.get("fixed_base", False))
 
     @property
     def state_names(self) -> list[str]:
@@ -199,7 +206,7 @@ def find_model(config: Config) -> GeneratedModel:
     found = read_tree(tree, name)
     if found is not None:
         return found
-    raise ModelNotGeneratedError(name, tree, config.panel.count, config.friction.law)
+    raise ModelNotGeneratedError(name, tree, config.panel.count, config.friction.law, config.bus.fixed)
 
 
 def parameter_vector(config: Config, model: GeneratedModel) -> np.ndarray:

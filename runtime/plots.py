@@ -268,7 +268,14 @@ def motorization_figure(runs: Runs, margins: MarginsConfig) -> Figure:
     return fig
 
 
-def figure_jobs(runs: Runs, out_dir: Path, margins: MarginsConfig) -> list[Callable[[], Path]]:
-    """One zero-argument job per figure of :data:`FIGURES`, each writing its PNG into ``out_dir``."""
+#: the figures of the bus's motion and control, which a clamped bus (bus.fixed, a ground test) has none of
+BUS_FIGURES = ("bus_attitude.png", "control_torque.png")
+
+
+def figure_jobs(runs: Runs, out_dir: Path, margins: MarginsConfig, fixed_base: bool = False
+                ) -> list[Callable[[], Path]]:
+    """One zero-argument job per figure of :data:`FIGURES` (without :data:`BUS_FIGURES` for a
+    clamped bus), each writing its PNG into ``out_dir``."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    return [partial(_draw, name, runs, margins, out_dir / name) for name in FIGURES]
+    return [partial(_draw, name, runs, margins, out_dir / name) for name in FIGURES
+            if not (fixed_base and name in BUS_FIGURES)]

@@ -54,6 +54,19 @@ def _fmt(values, fmt: str) -> str:
     return " ".join("-" if v is None else format(v, fmt) for v in values)
 
 
+#: the rows about the bus's motion and control: not shown for a clamped bus (bus.fixed, a ground test)
+BUS_ROWS = ("peak attitude", "final attitude", "settled within", "bus position drift", "int |tau|", "int tau^2",
+            "int |tau . omega|")
+#: the rows of a ground test only: what the rig takes (hinge 1's wrench)
+RIG_ROWS = ("rig reaction",)
+
+
+def rows_for(d: dict) -> list[tuple[str, Callable[[dict], str]]]:
+    """The summary rows that apply to the run ``d`` (a clamped bus: no bus motion, the rig's load)."""
+    skip = BUS_ROWS if d.get("bus_fixed") else RIG_ROWS
+    return [r for r in summary_rows() if not r[0].startswith(skip)]
+
+
 def summary_rows() -> list[tuple[str, Callable[[dict], str]]]:
     """The rows of the summary: label and how to show a scenario's value (console and report)."""
     return [
@@ -67,6 +80,8 @@ def summary_rows() -> list[tuple[str, Callable[[dict], str]]]:
          lambda d: "not by the end" if d["settling_time_s"] is None else f"{d['settling_time_s']:.2f}"),
         ("bus position drift final/max [m]",
          lambda d: _fmt([d["final_bus_position_drift_m"], d["max_bus_position_drift_m"]], ".4f")),
+        ("rig reaction peak force / moment [N, N m]",
+         lambda d: _fmt([d.get("rig_peak_force_N", 0.0), d.get("rig_peak_moment_Nm", 0.0)], ".1f")),
         ("peak radial load per hinge [N]", lambda d: _fmt(d["peak_radial_load_N"], ".1f")),
         ("peak axial load per hinge [N]", lambda d: _fmt(d["peak_axial_load_N"], ".1f")),
         ("peak bending moment per hinge [N m]", lambda d: _fmt(d["peak_bending_moment_Nm"], ".1f")),
@@ -87,14 +102,13 @@ def summary_rows() -> list[tuple[str, Callable[[dict], str]]]:
 
 def summary_table(summaries: Mapping[str, dict], titles: Mapping[str, str]) -> str:
     """A plain-text table, one column block per scenario."""
-    rows = summary_rows()
-    width = max(len(r[0]) for r in rows) + 2
+    width = max(len(r[0]) for r in summary_rows()) + 2
     n_h = max((int(d.get("hinges", 0)) for d in summaries.values()), default=0)
     lines = ["hinges, numbered from 0 as in theta[k] (per-hinge rows list them in this order): "
              + ", ".join(f"{k} {joined_bodies(k)}" for k in range(n_h))] if n_h else []
     for name, d in summaries.items():
         lines.append(f"== {titles.get(name, name)} [{name}]")
-        lines += [f"  {label:<{width}}{fn(d)}" for label, fn in rows]
+        lines += [f"  {label:<{width}}{fn(d)}" for label, fn in rows_for(d)]
     return "\n".join(lines)
 
 

@@ -121,12 +121,13 @@ def _requirements(rows: Sequence[RequirementRow]) -> str:
 
 
 def _summary(summaries: Mapping[str, Mapping], titles: Mapping[str, str]) -> str:
-    from solardeploy.runtime.report import summary_rows
+    from solardeploy.runtime.report import rows_for
 
     parts = ["<h2>Summary</h2>"]
     names = list(summaries)
     head = ["", *[f"{titles.get(n, n)} [{n}]" for n in names]]
-    rows = [(_td(label), *[_td(fn(summaries[n]), "") for n in names]) for label, fn in summary_rows()]
+    shown = rows_for(summaries[names[0]]) if names else []  # one configuration: one bus, fixed or not
+    rows = [(_td(label), *[_td(fn(summaries[n]), "") for n in names]) for label, fn in shown]
     parts.append(_table(head, rows, "summary"))
     return "\n".join(parts)
 
@@ -170,7 +171,7 @@ def _statistics(stats: Mapping) -> str:
 
 def build_report(folder: Path) -> Path:
     """Write ``report.html`` of the finished output folder ``folder`` and return it."""
-    from solardeploy.runtime.scenarios import SCENARIOS
+    from solardeploy.runtime.scenarios import scenarios_of
 
     record = json.loads((folder / "run.json").read_text())
     command = record.get("command")
@@ -182,8 +183,9 @@ def build_report(folder: Path) -> Path:
         summary = json.loads((folder / "summary.json").read_text())
         summaries = summary["scenarios"]
         config = load_config(folder / CONFIG_FILE)
-        controlled = {n: SCENARIOS[n].control != "none" for n in summaries if n in SCENARIOS}
-        titles = {n: SCENARIOS[n].title for n in summaries if n in SCENARIOS}
+        known = scenarios_of(config)  # the built-in scenarios and the configuration's own
+        controlled = {n: known[n].control != "none" for n in summaries if n in known}
+        titles = {n: known[n].title for n in summaries if n in known}
         body = [_requirements(requirement_rows(summaries, controlled, config)), _summary(summaries, titles),
                 _failures(record.get("failures", {}))]
     elif command == "montecarlo":

@@ -11,7 +11,7 @@ from solardeploy.modeling.friction_laws import friction_law
 from solardeploy.runtime.integrate import IntegratorOptions, RunMonitor, Trajectory, simulate
 from solardeploy.runtime.metrics import Series, derived_series, summary
 from solardeploy.runtime.model_store import GeneratedModel, find_model, parameter_vector
-from solardeploy.runtime.scenario_table import DEFAULT_SCENARIOS, SCENARIO_TABLE  # noqa: F401 (re-exported)
+from solardeploy.runtime.scenario_table import DEFAULT_SCENARIOS, SCENARIO_TABLE
 
 
 @dataclass(frozen=True)
@@ -35,23 +35,56 @@ class Scenario:
     title: str
     friction: bool
     control: str  #: a control mode of the model: 'none', 'pd', 'fuzzy' or 'fuzzy_smooth'
+    initial_angles: tuple[float, ...] | None = None  #: rad; None: the configuration's scenario.initial_angles
+    duration: float | None = None  #: s; None: the configuration's scenario.duration
 
     def setup(self, config: Config, model: GeneratedModel) -> RunSetup:
-        """p with the friction switched off when the scenario says so, the configuration's initial
-        state, duration and sample time, and this scenario's control mode."""
-        return RunSetup(scenario_parameters(config, model, self), initial_state(config, model),
-                        config.scenario.duration, self.control, config.control.sample_time)
+        """p with the friction switched off when the scenario says so, the initial state (the
+        scenario's angles or the configuration's), the duration and sample time, and this scenario's
+        control mode; ValueError for attitude control on a clamped bus (``bus.fixed``)."""
+        if config.bus.fixed and self.control != "none":
+            raise ValueError(f"scenario {self.name!r} uses attitude control ({self.control}), but bus.fixed = "
+                             f"true (a ground test: the bus is clamped); allowed: "
+                             f"{', '.join(uncontrolled_scenarios(config))}")
+        x0 = initial_state(config, model, self.initial_angles)
+        duration = config.scenario.duration if self.duration is None else self.duration
+        return RunSetup(scenario_parameters(config, model, self), x0, duration, self.control,
+                        config.control.sample_time)
 
 
-#: every scenario by name (the rows of runtime/scenario_table.py)
+#: every built-in scenario by name (the rows of runtime/scenario_table.py)
 SCENARIOS: dict[str, Scenario] = {row[0]: Scenario(*row) for row in SCENARIO_TABLE}
 
 
-def scenario(name: str) -> Scenario:
-    """The scenario called ``name``; a clear error naming the allowed ones otherwise."""
-    if name not in SCENARIOS:
-        raise ValueError(f"scenario = {name!r}: allowed {', '.join(SCENARIOS)}")
-    return SCENARIOS[name]
+def scenarios_of(config: Config | None) -> dict[str, Scenario]:
+    """The built-in scenarios and the configuration's own (``[[scenario.extra]]``), by name."""
+    out = dict(SCENARIOS)
+    for extra in config.scenario.extra if config is not None else ():
+        title = (f"(user) {extra.name}: friction {'on' if extra.friction else 'off'}, control {extra.control}")
+        out[extra.name] = Scenario(extra.name, title, extra.friction, extra.control, extra.initial_angles,
+                                   extra.duration)
+    return out
+
+
+def uncontrolled_scenarios(config: Config) -> list[str]:
+    """The scenarios without attitude control (all that a clamped bus can run)."""
+    return [name for name, sc in scenarios_of(config).items() if sc.control == "none"]
+
+
+def default_scenarios(config: Config) -> list[str]:
+    """What ``simulate`` runs without --scenario: the built-in defaults (those without control for a
+    clamped bus), then the configuration's own scenarios."""
+    built_in = [n for n in DEFAULT_SCENARIOS if not config.bus.fixed or SCENARIOS[n].control == "none"]
+    return built_in + [extra.name for extra in config.scenario.extra]
+
+
+def scenario(name: str, config: Config | None = None) -> Scenario:
+    """The scenario called ``name`` (built in, or declared in ``config``); a clear error naming the
+    allowed ones otherwise."""
+    known = scenarios_of(config)
+    if name not in known:
+        raise ValueError(f"scenario = {name!r}: allowed {', '.join(known)}")
+    return known[name]
 
 
 def scenario_parameters(config: Config, model: GeneratedModel, sc: Scenario) -> np.ndarray:
@@ -66,11 +99,15 @@ def scenario_parameters(config: Config, model: GeneratedModel, sc: Scenario) -> 
     return p
 
 
-def initial_state(config: Config, model: GeneratedModel) -> np.ndarray:
-    """Bus at rest at the origin with identity attitude, hinges at the scenario's initial angles."""
+def initial_state(config: Config, model: GeneratedModel,
+                  initial_angles: tuple[float, ...] | None = None) -> np.ndarray:
+    """Bus at rest at the origin with identity attitude (a clamped bus has no such states), hinges
+    at ``initial_angles`` (rad; default the configuration's scenario.initial_angles)."""
     x0 = np.zeros(model.n_x)
-    x0[model.state_slice("quat").start] = 1.0  # w: identity attitude
-    x0[model.state_slice("theta")] = config.scenario.initial_angles
+    if not model.fixed_base:
+        x0[model.state_slice("quat").start] = 1.0  # w: identity attitude
+    angles = config.scenario.initial_angles if initial_angles is None else initial_angles
+    x0[model.state_slice("theta")] = angles
     return x0
 
 

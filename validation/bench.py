@@ -137,7 +137,7 @@ def bench_c_speed(results: dict, calls: int) -> None:
     fns = build_functions(model)
     p = model.params.values(cfg)
     n = model.n_hinges
-    layout = StateLayout(n, model.n_z)
+    layout = StateLayout(n, model.n_z, model.fixed_base)
     theta, speeds = layout.slice("theta"), slice(layout.n_q, layout.n_x)
     rng = np.random.default_rng(0)
     x = np.zeros(layout.n_x)

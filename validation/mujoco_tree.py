@@ -7,7 +7,8 @@ stiffness (springref 0; their residual torques applied with the latch torques), 
 loops fixed tendons with stiffness k_j over (rho phi_1 - phi_2) (its spring length shifted by
 rho deployed_1 - deployed_2) and (phi_j - phi_j+1) (deployed_j = deployed_j+1), and the latch torques
 (STEP * BISTOP, re-implemented here in numpy from docs/model.md) are applied through qfrc_applied at
-the start of every step. No gravity, no contacts, RK4 at the given time step.
+the start of every step. No gravity, no contacts, RK4 at the given time step. With ``bus.fixed``
+the bus is a body of the world without a joint (the ground-test rig): qpos is the hinge angles.
 """
 
 from __future__ import annotations
@@ -39,7 +40,8 @@ def mjcf(cfg: Config, timestep: float) -> str:
     def full(i: np.ndarray) -> str:
         return _vec([i[0, 0], i[1, 1], i[2, 2], i[0, 1], i[0, 2], i[1, 2]])
 
-    body = (f'<body name="bus" pos="0 0 0"><freejoint name="bus"/>'
+    joint = "" if cfg.bus.fixed else '<freejoint name="bus"/>'
+    body = (f'<body name="bus" pos="0 0 0">{joint}'
             f'<inertial pos="0 0 0" mass="{cfg.bus.mass!r}" fullinertia="{full(np.array(cfg.bus.inertia))}"/>')
     closing = "</body>"
     offset = np.array(cfg.hinges.root_point, float)
@@ -83,7 +85,9 @@ def mujoco_deployment(cfg: Config, duration: float, timestep: float = 1e-4,
     n = cfg.hinge_count
     dep = np.array(cfg.hinges.deployed_angle)
     residual = np.array(per_hinge(cfg.springs.residual_torque, n))  # the drive's constant part
-    data.qpos[7:7 + n] = np.array(cfg.scenario.initial_angles) - dep
+    bus_q, bus_v = (0, 0) if cfg.bus.fixed else (7, 6)  # the free joint's coordinates, if any
+    hinges_q, hinges_v = slice(bus_q, bus_q + n), slice(bus_v, bus_v + n)
+    data.qpos[hinges_q] = np.array(cfg.scenario.initial_angles) - dep
     mujoco.mj_forward(model, data)
     every = round(output_step / timestep)
     steps = round(duration / timestep)
@@ -92,13 +96,13 @@ def mujoco_deployment(cfg: Config, duration: float, timestep: float = 1e-4,
     for i in range(steps + 1):
         if i % every == 0:
             out_t.append(data.time)
-            out_th.append(data.qpos[7:7 + n] + dep)
-            out_q.append(data.qpos[3:7].copy())
-            out_r.append(data.qpos[0:3].copy())
+            out_th.append(data.qpos[hinges_q] + dep)
+            out_q.append(np.array([1.0, 0, 0, 0]) if cfg.bus.fixed else data.qpos[3:7].copy())
+            out_r.append(np.zeros(3) if cfg.bus.fixed else data.qpos[0:3].copy())
         if i == steps:
             break
-        theta = data.qpos[7:7 + n] + dep
-        data.qfrc_applied[6:6 + n] = contact_torques(cfg, theta, data.qvel[6:6 + n]) + residual
+        theta = data.qpos[hinges_q] + dep
+        data.qfrc_applied[hinges_v] = contact_torques(cfg, theta, data.qvel[hinges_v]) + residual
         mujoco.mj_step(model, data)
     return MujocoRun(np.array(out_t), np.array(out_th), np.array(out_q), np.array(out_r),
                      time.perf_counter() - t0)

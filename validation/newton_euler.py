@@ -249,7 +249,9 @@ class FrictionLoopError(RuntimeError):
 
 @dataclass
 class BruteForceDynamics:
-    """Accelerations of the free-floating chain with the friction loop iterated to convergence."""
+    """Accelerations of the free-floating chain with the friction loop iterated to convergence; with
+    ``bus.fixed`` the bus is held (its acceleration zero, its six equations the rig's reaction) and
+    only the hinge rows are solved."""
 
     config: Config
     friction: bool = True
@@ -258,23 +260,28 @@ class BruteForceDynamics:
         self.chain = NewtonEuler(self.config)
         self.law = FrictionLaw(self.config)
         self.n = self.config.hinge_count
-        self.n_u = 6 + self.n
-        self._probe = np.vstack([np.zeros(self.n_u), np.eye(self.n_u)])
+        self.fixed = self.config.bus.fixed
+        self.n_u = (0 if self.fixed else 6) + self.n  #: speeds of the state (theta_dot only when fixed)
+        self._probe = np.vstack([np.zeros(6 + self.n), np.eye(6 + self.n)])
         self.iterations = 0
         self.rejected_stages = 0  #: trial stages whose friction loop did not converge
 
     def accelerations(self, theta, u, tau_c, z=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(u_dot, W as (n, 6) child axes, T_f) at (theta, u) with control torque tau_c."""
+        """(u_dot, W as (n, 6) child axes, T_f) at (theta, u) with control torque tau_c; u and
+        u_dot are the 6 + n speeds of the free chain (a fixed bus: its six are zero)."""
         probe = self._probe
         g, w = self.chain.equations_and_wrenches(theta, u, probe)
         bias, mass = g[0], (g[1:] - g[0]).T
         w0, w_a = w[0], w[1:] - w[0]
-        inverse = np.linalg.inv(mass)
+        free = slice(6, None) if self.fixed else slice(None)  # the unknowns of u_dot
+        inverse = np.linalg.inv(mass[free, free])
         applied = np.concatenate([np.zeros(3), tau_c, hinge_torques(self.config, theta, u[6:])])
+
         def motion_with(t_f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             rhs = applied.copy()
             rhs[6:] += t_f
-            u_dot = inverse @ (rhs - bias)
+            u_dot = np.zeros(6 + self.n)
+            u_dot[free] = inverse @ (rhs - bias)[free]
             return u_dot, w0 + np.einsum("i,ikl->kl", u_dot, w_a)
 
         t_f = np.zeros(self.n)
@@ -302,6 +309,8 @@ class BruteForceDynamics:
             return np.full_like(y, np.inf)
         n = self.n
         theta, u = y[:n], y[n:n + self.n_u]
+        if self.fixed:
+            u = np.concatenate([np.zeros(6), u])
         lugre = self.law.has_bristles
         z = y[n + self.n_u:] if lugre else None
         try:
@@ -312,7 +321,7 @@ class BruteForceDynamics:
             # rejects the stage as for an out-of-range one, so no accepted step carries it
             self.rejected_stages += 1
             return np.full_like(y, np.inf)
-        parts = [u[6:], u_dot]
+        parts = [u[6:], u_dot[6:] if self.fixed else u_dot]
         if lugre:
             parts.append(self.law.bristle_rate(u[6:], z) if self.friction else np.zeros(n))
         return np.concatenate(parts)

@@ -5,6 +5,8 @@ origin, placed at the bus CoM, and its acceleration their time derivative: exact
 Each revolute joint sits at H_k with identity placement rotation and joint angle
 theta_k - deployed_k. rnea's data.f[k] is the spatial force that the parent transmits to the
 subtree of joint k, at the joint origin, in joint axes: docs/model.md's W_k. Gravity is zero.
+With ``bus.fixed`` (the ground-test rig) there is no free flyer: hinge 1 hangs from the universe
+at the root point, so q = theta - deployed and v = theta_dot.
 """
 
 from __future__ import annotations
@@ -25,10 +27,11 @@ def pinocchio_tree(cfg: Config) -> pin.Model:
     inertias = [np.array(cfg.yoke.inertia)] + [np.array(i)
                                                 for i in per_panel(cfg.panel.inertia, cfg.panel.count)]
     lengths = [cfg.yoke.length, *per_panel(cfg.panel.length, cfg.panel.count)]
-    bus = model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "bus")
-    model.appendBodyToJoint(bus, pin.Inertia(cfg.bus.mass, np.zeros(3), np.array(cfg.bus.inertia)),
-                            pin.SE3.Identity())
-    parent = bus
+    parent = 0  # the universe: a fixed bus is the inertial frame
+    if not cfg.bus.fixed:
+        parent = model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "bus")
+        model.appendBodyToJoint(parent, pin.Inertia(cfg.bus.mass, np.zeros(3), np.array(cfg.bus.inertia)),
+                                pin.SE3.Identity())
     offset = np.array(cfg.hinges.root_point, float)
     for k in range(n):
         axis = np.array(cfg.hinges.axes[k], float)
@@ -39,3 +42,15 @@ def pinocchio_tree(cfg: Config) -> pin.Model:
         parent = j
         offset = np.array([0, lengths[k], 0])
     return model
+
+
+def hinge_joint_offset(cfg: Config) -> int:
+    """Index of hinge 1's joint in the Pinocchio model (data.f[offset + k] is W_k): 2 with the
+    free flyer, 1 for a fixed bus."""
+    return 1 if cfg.bus.fixed else 2
+
+
+def pinocchio_configuration(cfg: Config, theta: np.ndarray) -> np.ndarray:
+    """Pinocchio's q for hinge angles ``theta`` (the bus at the origin, identity attitude)."""
+    joints = np.asarray(theta) - np.array(cfg.hinges.deployed_angle)
+    return joints if cfg.bus.fixed else np.concatenate([np.zeros(3), [0, 0, 0, 1], joints])

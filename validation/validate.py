@@ -50,13 +50,19 @@ def _rel(a: np.ndarray, b: np.ndarray) -> float:
 def pinocchio_comparison(cfg: Config, samples: int = 20, seed: int = 0) -> list[dict]:
     import pinocchio as pin
 
-    from solardeploy.validation.pinocchio_tree import pinocchio_tree
+    from solardeploy.validation.pinocchio_tree import (
+        hinge_joint_offset,
+        pinocchio_configuration,
+        pinocchio_tree,
+    )
 
     model = find_model(cfg)
     p = scenario_parameters(cfg, model, SCENARIOS["free"])
     n = model.n_hinges
     mass_fn, fd = model.function("mass_matrix"), model.function("forward_dynamics")
     speeds = slice(model.state_slice("v").start, model.state_slice("theta_dot").stop)
+    n_bus = speeds.stop - speeds.start - n  # 6, or 0 for a fixed bus
+    joint0 = hinge_joint_offset(cfg)
     pm = pinocchio_tree(cfg)
     data = pm.createData()
     dep = np.array(cfg.hinges.deployed_angle)
@@ -65,14 +71,15 @@ def pinocchio_comparison(cfg: Config, samples: int = 20, seed: int = 0) -> list[
              "hinge wrenches (rnea data.f)": 0.0}
     for _ in range(samples):
         theta = dep + rng.uniform(-2.5, 0.02, n)
-        u = rng.normal(scale=0.3, size=6 + n)
-        tau_c = rng.normal(size=3)
+        u = rng.normal(scale=0.3, size=n_bus + n)
+        tau_c = rng.normal(size=3) if n_bus else np.zeros(3)
         quat = rng.normal(size=4)
         quat /= np.linalg.norm(quat)
         x = np.zeros(model.n_x)  # bristle states (LuGre) stay zero: frictionless scenario
-        x[model.state_slice("r")], x[model.state_slice("quat")] = rng.normal(size=3), quat
+        if n_bus:
+            x[model.state_slice("r")], x[model.state_slice("quat")] = rng.normal(size=3), quat
         x[model.state_slice("theta")], x[speeds] = theta, u
-        q_pin = np.concatenate([np.zeros(3), [0, 0, 0, 1], theta - dep])
+        q_pin = pinocchio_configuration(cfg, theta)
         m = np.asarray(mass_fn(theta, p))
         m_pin = pin.crba(pm, data, q_pin)
         m_pin = np.triu(m_pin) + np.triu(m_pin, 1).T
@@ -81,12 +88,12 @@ def pinocchio_comparison(cfg: Config, samples: int = 20, seed: int = 0) -> list[
         u_dot = x_dot[speeds].ravel()
         # generalized forces: control on the bus, hinge torques = drive + CCL + latch (friction zero)
         hinge = drive_torques(cfg, theta) + cable_loop_torques(cfg, theta) + tau_latch.ravel()
-        tau_pin = np.concatenate([np.zeros(3), tau_c, hinge])
+        tau_pin = np.concatenate([np.zeros(3), tau_c, hinge]) if n_bus else hinge
         u_dot_pin = pin.aba(pm, data, q_pin, u, tau_pin)
         worst["accelerations vs aba (springs, CCL, latch, control)"] = max(
             worst["accelerations vs aba (springs, CCL, latch, control)"], _rel(u_dot, u_dot_pin))
         pin.rnea(pm, data, q_pin, u, u_dot)
-        w_pin = np.column_stack([data.f[2 + k].vector for k in range(n)])
+        w_pin = np.column_stack([data.f[joint0 + k].vector for k in range(n)])
         worst["hinge wrenches (rnea data.f)"] = max(worst["hinge wrenches (rnea data.f)"], _rel(wrench, w_pin))
     return [{"comparison": f"Pinocchio: {k}", "max_relative_difference": v, "tolerance": PINOCCHIO_TOLERANCE,
              "pass": v <= PINOCCHIO_TOLERANCE, "samples": samples} for k, v in worst.items()]
@@ -102,30 +109,37 @@ def mujoco_comparison(cfg: Config, out_dir: Path | None, duration: float = 40.0,
     if np.max(np.abs(mj.t[:n] - tr.t[:n])) > 1e-6:
         raise RuntimeError("MuJoCo and solardeploy sample times differ")
     model = find_model(cfg)
-    theta, quat, r = (model.state_slice(b) for b in ("theta", "quat", "r"))
+    theta, quat, r = (model.state_slice(b) for b in ("theta", "quat", "r"))  # quat, r: empty when fixed
     d_theta = np.abs(mj.theta[:n] - tr.x[:n, theta])
     dep = np.array(cfg.hinges.deployed_angle)
     contact = np.any(tr.x[:n, theta] >= dep + cfg.latch.x1_offset, axis=1)
     first = int(np.argmax(contact)) if contact.any() else n
-    att = model.function("attitude_error")
-    e_sd = np.asarray(att.map(n)(tr.x[:n, quat].T, np.repeat(tr.x[0, quat][:, None], n, 1))).T
-    e_mj = np.asarray(att.map(n)(mj.quat[:n].T, np.repeat(mj.quat[0][:, None], n, 1))).T
+    if cfg.bus.fixed:  # a clamped bus: the hinge angles are the whole motion
+        e_sd = e_mj = np.zeros((n, 3))
+        r_sd = r_mj = np.zeros((n, 3))
+    else:
+        att = model.function("attitude_error")
+        e_sd = np.asarray(att.map(n)(tr.x[:n, quat].T, np.repeat(tr.x[0, quat][:, None], n, 1))).T
+        e_mj = np.asarray(att.map(n)(mj.quat[:n].T, np.repeat(mj.quat[0][:, None], n, 1))).T
+        r_sd, r_mj = tr.x[:n, r], mj.position[:n]
     rows = [
         {"comparison": f"MuJoCo: hinge angles, 0-{duration:g} s [rad]", "max_difference": float(d_theta.max()),
          "tolerance": MUJOCO_ANGLE_TOLERANCE, "pass": float(d_theta.max()) <= MUJOCO_ANGLE_TOLERANCE},
         {"comparison": f"MuJoCo: hinge angles before the first latch contact ({tr.t[first]:.2f} s) [rad]",
          "max_difference": float(d_theta[:first].max()), "tolerance": MUJOCO_PRE_CONTACT_TOLERANCE,
          "pass": float(d_theta[:first].max()) <= MUJOCO_PRE_CONTACT_TOLERANCE},
-        {"comparison": "MuJoCo: bus attitude (rotation vector) [rad]",
-         "max_difference": float(np.abs(e_sd - e_mj).max()), "tolerance": MUJOCO_ANGLE_TOLERANCE,
-         "pass": float(np.abs(e_sd - e_mj).max()) <= MUJOCO_ANGLE_TOLERANCE},
-        {"comparison": "MuJoCo: bus position [m]",
-         "max_difference": float(np.abs(mj.position[:n] - tr.x[:n, r]).max()), "tolerance": 1e-3,
-         "pass": float(np.abs(mj.position[:n] - tr.x[:n, r]).max()) <= 1e-3},
     ]
+    if not cfg.bus.fixed:
+        rows += [
+            {"comparison": "MuJoCo: bus attitude (rotation vector) [rad]",
+             "max_difference": float(np.abs(e_sd - e_mj).max()), "tolerance": MUJOCO_ANGLE_TOLERANCE,
+             "pass": float(np.abs(e_sd - e_mj).max()) <= MUJOCO_ANGLE_TOLERANCE},
+            {"comparison": "MuJoCo: bus position [m]",
+             "max_difference": float(np.abs(r_mj - r_sd).max()), "tolerance": 1e-3,
+             "pass": float(np.abs(r_mj - r_sd).max()) <= 1e-3},
+        ]
     if out_dir is not None:
-        _plot_mujoco(out_dir, tr.t[:n], tr.x[:n, theta], mj.theta[:n], e_sd, e_mj,
-                     tr.x[:n, r], mj.position[:n])
+        _plot_mujoco(out_dir, tr.t[:n], tr.x[:n, theta], mj.theta[:n], e_sd, e_mj, r_sd, r_mj)
     return rows
 
 
@@ -181,6 +195,7 @@ def brute_force_state_comparison(cfg: Config, samples: int = 20, seed: int = 0) 
     ref = BruteForceDynamics(cfg)
     n = model.n_hinges
     speeds = slice(model.state_slice("v").start, model.state_slice("theta_dot").stop)
+    n_bus = speeds.stop - speeds.start - n  # 6, or 0 for a fixed bus
     lugre = friction_law(cfg.friction.law).has_bristles  # the law's bristle states z
     rng = np.random.default_rng(seed)
     dep = np.array(cfg.hinges.deployed_angle)
@@ -188,15 +203,17 @@ def brute_force_state_comparison(cfg: Config, samples: int = 20, seed: int = 0) 
     for _ in range(samples):
         theta = dep + rng.uniform(-2.5, 0.008, n)
         # hinge rates from stick (|s| << v_t) to slip, so both branches of the law are exercised
-        u = np.concatenate([rng.normal(scale=0.05, size=6), rng.normal(size=n) * 10.0 ** rng.uniform(-4, 0, n)])
-        tau_c = rng.normal(size=3)
+        u = np.concatenate([rng.normal(scale=0.05, size=6) * (n_bus > 0),
+                            rng.normal(size=n) * 10.0 ** rng.uniform(-4, 0, n)])
+        tau_c = rng.normal(size=3) * (n_bus > 0)
         z = rng.normal(scale=1e-6, size=n) if lugre else None
         quat = rng.normal(size=4)
-        x = np.concatenate([rng.normal(size=3), quat / np.linalg.norm(quat), theta, u]
+        bus = [rng.normal(size=3), quat / np.linalg.norm(quat)] if n_bus else []
+        x = np.concatenate([*bus, theta, u[6 - n_bus:]]
                            + ([z] if lugre else []))  # the layout's block order: r, quat, theta, u, z
         x_dot, wrench, t_f, _, _ = (np.asarray(v) for v in fd(x, tau_c, p))
         u_dot_ref, w_ref, t_f_ref = ref.accelerations(theta, u, tau_c, z)
-        worst["accelerations"] = max(worst["accelerations"], _rel(x_dot[speeds].ravel(), u_dot_ref))
+        worst["accelerations"] = max(worst["accelerations"], _rel(x_dot[speeds].ravel(), u_dot_ref[6 - n_bus:]))
         worst["hinge wrenches"] = max(worst["hinge wrenches"], _rel(wrench, w_ref.T))
         worst["friction torques"] = max(worst["friction torques"], _rel(t_f.ravel(), t_f_ref))
     return [{"comparison": f"Newton-Euler brute force ({cfg.friction.law}): {k} at random states",

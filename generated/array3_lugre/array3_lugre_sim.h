@@ -22,6 +22,7 @@ extern "C" {
 #define ARRAY3_LUGRE_SIM_N_X 25  /* states (the model's layout, array3_lugre_parameters.h) */
 #define ARRAY3_LUGRE_SIM_N_P 135  /* parameters */
 #define ARRAY3_LUGRE_SIM_N_HINGES 4
+#define ARRAY3_LUGRE_SIM_FIXED_BASE 0  /* 1: the bus is clamped (ground test): no bus states, no control */
 #define ARRAY3_LUGRE_SIM_N_QUADRATURES 8
 #define ARRAY3_LUGRE_SIM_N_OUTPUTS 83
 
@@ -39,7 +40,7 @@ extern "C" {
 #define ARRAY3_LUGRE_SIM_METHOD_ROS34PW2 1  /* Rosenbrock-W ROS34PW2 (Rang, Angermann 2005), L-stable, order 3 */
 #define ARRAY3_LUGRE_SIM_METHOD_AUTO 2  /* DOPRI5 while not stiff, ROS34PW2 while stiff (Hairer's stiffness test) */
 
-/* control modes (options.control_mode) */
+/* control modes (options.control_mode; a model of a clamped bus refuses all but none) */
 #define ARRAY3_LUGRE_SIM_CONTROL_NONE 0  /* no control torque */
 #define ARRAY3_LUGRE_SIM_CONTROL_PD 1  /* plain PD with the base gains */
 #define ARRAY3_LUGRE_SIM_CONTROL_FUZZY 2  /* fuzzy adaptive PD (exact Mamdani law) */

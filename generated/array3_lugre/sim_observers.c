@@ -18,17 +18,27 @@
 #include "sim_core.h"
 
 void SD_PREFIX(normalise_quaternion)(double *y) {
+#if SD_FIXED_BASE
+    (void)y;  /* a clamped bus has no quaternion */
+#else
     double qn = 0.0;
     int i;
     for (i = SD_X_QUAT; i < SD_X_QUAT + 4; ++i) qn += y[i] * y[i];
     qn = sqrt(qn);
     for (i = SD_X_QUAT; i < SD_X_QUAT + 4; ++i) y[i] /= qn;
+#endif
 }
 
 int SD_PREFIX(attitude)(SD_SIM *c, const double *x, double *e) {
+#if SD_FIXED_BASE
+    (void)c; (void)x;
+    e[0] = e[1] = e[2] = 0.0;  /* a clamped bus keeps its attitude */
+    return 0;
+#else
     c->arg[SD_ARG_ATTITUDE_ERROR_QUAT] = x + SD_X_QUAT; c->arg[SD_ARG_ATTITUDE_ERROR_QUAT_REF] = c->quat_ref;
     c->res[SD_RES_ATTITUDE_ERROR_E] = e;
     return SD_ATTITUDE_ERROR(c->arg, c->res, c->iw, c->w, 0);
+#endif
 }
 
 /* the control law's torque (of the control mode, from the table of sim_tables.c) at the attitude
@@ -72,8 +82,11 @@ int SD_PREFIX(dynamics)(SD_SIM *c, const double *x, const double *tau, double *x
 int SD_PREFIX(rhs)(SD_SIM *c, const double *y, double *dy, double *wrench, double *tau_f_out,
                    double *tau_l_out, double *tau_c_out, double *residual_out, double *e_out) {
     int i;
-    double tau[3], tau_f[SD_NH], tau_l[SD_NH], residual = 0.0, pf = 0.0, pl = 0.0, pc, e[3], e2;
-    const double *omega = y + SD_X_OMEGA, *theta_dot = y + SD_X_THETA_DOT;
+    double tau[3], tau_f[SD_NH], tau_l[SD_NH], residual = 0.0, pf = 0.0, pl = 0.0, pc = 0.0, e[3], e2;
+    const double *theta_dot = y + SD_X_THETA_DOT;
+#if !SD_FIXED_BASE
+    const double *omega = y + SD_X_OMEGA;
+#endif
     if (SD_PREFIX(attitude)(c, y, e) || SD_PREFIX(control_torque)(c, y, e, tau)) return 1;
     c->arg[SD_ARG_FORWARD_DYNAMICS_X] = y; c->arg[SD_ARG_FORWARD_DYNAMICS_TAU_C] = tau;
     c->arg[SD_ARG_FORWARD_DYNAMICS_P] = c->p;
@@ -85,7 +98,9 @@ int SD_PREFIX(rhs)(SD_SIM *c, const double *y, double *dy, double *wrench, doubl
     c->s.evaluations++;
     if (!(residual <= SD_MAX_FRICTION_RESIDUAL)) { c->loop_unconverged = 1; return 2; }
     for (i = 0; i < SD_NH; ++i) { pf += tau_f[i] * theta_dot[i]; pl += tau_l[i] * theta_dot[i]; }
+#if !SD_FIXED_BASE
     pc = tau[0] * omega[0] + tau[1] * omega[1] + tau[2] * omega[2];
+#endif
     e2 = e[0] * e[0] + e[1] * e[1] + e[2] * e[2];
     dy[SD_NX + SD_Q_FRICTION_WORK] = pf;
     dy[SD_NX + SD_Q_LATCH_WORK] = pl;

@@ -69,6 +69,9 @@ static const char *check_options(const SD_OPTIONS *o, char *why, size_t n) {
     else if (o->max_steps < 1) snprintf(why, n, "options.max_steps = %ld: must be >= 1", o->max_steps);
     else if (o->max_steps_per_call < 0)
         snprintf(why, n, "options.max_steps_per_call = %ld: must be >= 0 (0: no limit)", o->max_steps_per_call);
+    else if (SD_FIXED_BASE && o->control_mode != 0)
+        snprintf(why, n, "options.control_mode = %d: this model's bus is clamped (bus.fixed, a ground test): "
+                 "allowed only 0 (no attitude control)", o->control_mode);
     else if (o->control_mode < 0 || o->control_mode >= SD_N_MODES)
         snprintf(why, n, "options.control_mode = %d: allowed 0 to %d", o->control_mode, SD_N_MODES - 1);
     else if (o->method != SD_METHOD_DOPRI5 && o->method != SD_METHOD_ROS34PW2 && o->method != SD_METHOD_AUTO)
@@ -114,7 +117,11 @@ int SD_API(create)(const double *p, const double *x0, const SD_OPTIONS *options,
         if (!isfinite(p[i])) { snprintf(why, sizeof why, "p[%d] = %g: every parameter must be finite", i, p[i]); problem = why; }
     for (i = 0; !problem && i < SD_NX; ++i)
         if (!isfinite(x0[i])) { snprintf(why, sizeof why, "x0[%d] = %g: every state must be finite", i, x0[i]); problem = why; }
+#if SD_FIXED_BASE
+    qn = 1.0;  /* no quaternion: the bus is clamped */
+#else
     for (i = 0; !problem && i < 4; ++i) qn += x0[SD_X_QUAT + i] * x0[SD_X_QUAT + i];
+#endif
     if (!problem && !(qn > 0.0)) problem = "x0: the attitude quaternion is zero";
     if (problem) {
         if (msg && msg_len > 0) snprintf(msg, (size_t)msg_len, "%s", problem);
@@ -130,7 +137,11 @@ int SD_API(create)(const double *p, const double *x0, const SD_OPTIONS *options,
     strncpy(c->structure, SD_STRUCTURE, sizeof c->structure - 1);
     c->opt = *options;
     set_parameters(c, p);
+#if SD_FIXED_BASE
+    c->quat_ref[0] = 1.0;  /* unused: no attitude */
+#else
     memcpy(c->quat_ref, x0 + SD_X_QUAT, sizeof c->quat_ref);
+#endif
     memcpy(c->y, x0, SD_NX * sizeof(double));
     for (k = 0; k < SD_NH; ++k) { c->s.latch_time[k] = -1.0; c->s.min_margin[k] = INFINITY; }
     c->h = c->opt.h_init;
@@ -363,6 +374,8 @@ int SD_API(set_torque)(SD_SIM *c, const double *tau) {
     if (status) return status;
     if (!tau) return refuse(c, "set_torque: tau is NULL%.0g", 0.0);
     for (i = 0; i < 3; ++i) if (!isfinite(tau[i])) return refuse(c, "set_torque: %g is not a finite torque", tau[i]);
+    if (SD_FIXED_BASE && (tau[0] != 0.0 || tau[1] != 0.0 || tau[2] != 0.0))
+        return refuse(c, "set_torque: the bus is clamped (bus.fixed): no torque acts on it (got %g ...)", tau[0]);
     if (tau[0] == c->tau_ext[0] && tau[1] == c->tau_ext[1] && tau[2] == c->tau_ext[2]) return SD_ST_OK;
     memcpy(c->tau_ext, tau, sizeof c->tau_ext);
     if ((status = restart(c)) != SD_ST_OK) return status;
@@ -461,9 +474,14 @@ int SD_API(series)(int n, const double *x, const double *p, const double *quat_r
     const char *name = "";
     for (j = 0; j < n; ++j) {
         const double *xj = x + (size_t)j * SD_NX;
+#if SD_FIXED_BASE
+        (void)quat_ref;
+        err[3 * (size_t)j] = err[3 * (size_t)j + 1] = err[3 * (size_t)j + 2] = 0.0;  /* a clamped bus */
+#else
         arg[SD_ARG_ATTITUDE_ERROR_QUAT] = xj + SD_X_QUAT; arg[SD_ARG_ATTITUDE_ERROR_QUAT_REF] = quat_ref;
         res[SD_RES_ATTITUDE_ERROR_E] = err + 3 * (size_t)j;
         if (SD_ATTITUDE_ERROR(arg, res, iw, w, 0)) { name = "attitude_error"; break; }
+#endif
         arg[SD_ARG_ENERGY_X] = xj; arg[SD_ARG_ENERGY_P] = p;
         res[SD_RES_ENERGY_KINETIC] = kinetic + j; res[SD_RES_ENERGY_POTENTIAL] = potential + j;
         if (SD_ENERGY(arg, res, iw, w, 0)) { name = "energy"; break; }

@@ -100,7 +100,7 @@ def nominal_values(spec: SweepSpec) -> dict[str, float]:
 
 
 def _simulate_within_budget(spec: SweepSpec, model: GeneratedModel, cfg: Config):
-    setup = scenario(spec.scenario).setup(cfg, model)
+    setup = scenario(spec.scenario, cfg).setup(cfg, model)
     simulation_library(model)  # built or loaded before the clock starts: not charged to the run
     monitor = RunMonitor()
     reason = f"wall-clock budget of {spec.max_wall:g} s exceeded"

@@ -14,7 +14,7 @@ REFERENCE = Path(__file__).resolve().parents[1] / "data" / "reference.toml"
 #: is empty once two wings land); each must still be absent from the default (so that it is
 #: removed from here when it is built)
 PENDING: dict[str, int] = {
-    "bus.fixed": 26, "wings.count": 27,
+    "wings.count": 27,
 }
 
 
@@ -37,11 +37,11 @@ def test_pending_reference_keys_are_not_built_yet():
 
 def test_default_equals_reference():
     reference = _without_pending(tomllib.loads(REFERENCE.read_text()))
-    # every section the reference holds, equal; the default may hold more (e.g. [margins])
+    # every key the reference holds, equal; the default may hold more (e.g. [margins], scenario.extra)
     default = load_config().to_dict()
-    assert {name: default[name] for name in reference} == reference
+    assert {name: {k: default[name].get(k) for k in table} for name, table in reference.items()} == reference
     text = tomllib.loads(default_config_text())
-    assert {name: text[name] for name in reference} == reference
+    assert {name: {k: text[name].get(k) for k in table} for name, table in reference.items()} == reference
 
 
 def test_default_has_every_reference_section():

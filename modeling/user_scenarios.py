@@ -1,0 +1,86 @@
+"""Scenarios a user declares in the configuration (``[[scenario.extra]]``), checked as the rest of
+the configuration is: every entry names its key, its value and what is allowed.
+
+Each entry: ``name`` (a new scenario name: lower case letters, digits, ``_``), ``friction``
+(true/false: hinge friction on or off), ``control`` (an attitude control mode: none, pd, fuzzy,
+fuzzy_smooth), and optionally ``initial_angles`` (rad, one per hinge; default
+``scenario.initial_angles``) and ``duration`` (s; default ``scenario.duration``).
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from solardeploy.modeling.checks import _duration, _fail, _flag, _real
+
+#: the attitude control modes a scenario may name (codegen/layout.py CONTROL_MODES; a test holds them equal)
+CONTROL_MODE_NAMES = ("none", "pd", "fuzzy", "fuzzy_smooth")
+#: the scenarios the runtime defines (runtime/scenario_table.py; a test holds them equal): a user's may not
+#: take their names
+BUILT_IN_NAMES = ("free", "friction", "friction_pd", "friction_fuzzy", "friction_fuzzy_smooth")
+_NAME = re.compile(r"^[a-z][a-z0-9_]{0,39}$")
+_KEYS = ("name", "friction", "control", "initial_angles", "duration")
+
+
+@dataclass(frozen=True)
+class UserScenario:
+    """One declared scenario (angles in rad, duration in s; None: the configuration's own)."""
+
+    name: str
+    friction: bool
+    control: str
+    initial_angles: tuple[float, ...] | None = None
+    duration: float | None = None
+
+    def as_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"name": self.name, "friction": self.friction, "control": self.control}
+        if self.initial_angles is not None:
+            out["initial_angles"] = list(self.initial_angles)
+        if self.duration is not None:
+            out["duration"] = self.duration
+        return out
+
+
+def check_user_scenarios(key: str, value: Any, n_hinges: int) -> tuple[UserScenario, ...]:
+    """The checked list of ``[[scenario.extra]]`` tables; ConfigError naming the entry's key."""
+    if not isinstance(value, list | tuple):
+        raise _fail(key, value, "must be a list of tables ([[scenario.extra]] entries)")
+    out: list[UserScenario] = []
+    for i, entry in enumerate(value):
+        where = f"{key}[{i}]"
+        if isinstance(entry, UserScenario):
+            entry = entry.as_dict()
+        if not isinstance(entry, Mapping):
+            raise _fail(where, entry, "must be a table with name, friction, control (and optionally "
+                                      "initial_angles, duration)")
+        unknown = sorted(set(entry) - set(_KEYS))
+        if unknown:
+            raise _fail(f"{where}.{unknown[0]}", entry[unknown[0]],
+                        f"unknown key (allowed: {', '.join(_KEYS)})")
+        for required in ("name", "friction", "control"):
+            if required not in entry:
+                raise _fail(f"{where}.{required}", "(missing)", "is required")
+        name = entry["name"]
+        if not isinstance(name, str) or not _NAME.match(name):
+            raise _fail(f"{where}.name", name, "must be 1 to 40 of a-z, 0-9, _ (starting with a letter)")
+        if name in BUILT_IN_NAMES or name in [s.name for s in out]:
+            taken = "a built-in scenario" if name in BUILT_IN_NAMES else "an earlier entry"
+            raise _fail(f"{where}.name", name, f"is {taken}'s name: choose another (built-in: "
+                                               f"{', '.join(BUILT_IN_NAMES)})")
+        control = entry["control"]
+        if not isinstance(control, str) or control not in CONTROL_MODE_NAMES:
+            raise _fail(f"{where}.control", control, f"must be one of {', '.join(CONTROL_MODE_NAMES)}")
+        angles = entry.get("initial_angles")
+        if angles is not None:
+            if not isinstance(angles, list | tuple) or len(angles) != n_hinges:
+                raise _fail(f"{where}.initial_angles", angles,
+                            f"must be a list of {n_hinges} entries (one per hinge: panel.count + 1)")
+            angles = tuple(_real(f"{where}.initial_angles[{k}]", a) for k, a in enumerate(angles))
+        duration = entry.get("duration")
+        if duration is not None:
+            duration = _duration(f"{where}.duration", duration)
+        out.append(UserScenario(name, _flag(f"{where}.friction", entry["friction"]), control, angles, duration))
+    return tuple(out)
