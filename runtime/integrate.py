@@ -156,7 +156,8 @@ def simulate(model: GeneratedModel, p: np.ndarray, x0: np.ndarray, duration: flo
     options = options or IntegratorOptions()
     options.check()
     if control not in model.control_modes:
-        raise ValueError(f"control = {control!r}: allowed {', '.join(model.control_modes)}")
+        why = " (the bus of this model is clamped: bus.fixed, a ground test)" if model.fixed_base else ""
+        raise ValueError(f"control = {control!r}: allowed {', '.join(model.control_modes)}{why}")
     if not (np.isfinite(duration) and duration >= MIN_DURATION):
         raise ValueError(f"scenario.duration = {duration!r}: must be a finite number of seconds "
                          f">= {MIN_DURATION:g}")

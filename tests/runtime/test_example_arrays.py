@@ -31,4 +31,16 @@ def test_an_example_array_simulates_and_deploys(path, tmp_path):
 def test_the_examples_are_found():
     if source_checkout() is None:
         pytest.skip("examples/ is in the source checkout only")
-    assert {p.stem for p in _examples()} >= {"reference", "hinge_specification"}
+    assert {p.stem for p in _examples()} >= {"reference", "hinge_specification", "ground_test"}
+
+
+def test_the_ground_test_is_the_hinge_specification_array_on_its_rig():
+    """ground_test.toml is hinge_specification.toml with the bus clamped, and nothing else changed."""
+    checkout = source_checkout()
+    if checkout is None:
+        pytest.skip("examples/ is in the source checkout only")
+    folder = checkout / "examples" / "arrays"
+    ground = load_config(folder / "ground_test.toml").to_dict()
+    flight = load_config(folder / "hinge_specification.toml").to_dict()
+    assert ground["bus"].pop("fixed") is True and flight["bus"].pop("fixed") is False
+    assert ground == flight
