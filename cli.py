@@ -652,8 +652,9 @@ def build_parser() -> argparse.ArgumentParser:
     _structure_options(m, "TOML configuration read over the default (the nominal)")
     m.add_argument("--dispersions", help="TOML file of [dispersions.\"name\"] tables (default: the shipped "
                                          "default_dispersions.toml)")
-    m.add_argument("--scenario", default="friction", choices=SCENARIO_NAMES,
-                   help="scenario of every run (default: %(default)s)")
+    m.add_argument("--scenario", default="friction", metavar="NAME",
+                   help=f"scenario of every run: {', '.join(SCENARIO_NAMES)} or one the configuration declares "
+                        "([[scenario.extra]]) (default: %(default)s)")
     m.add_argument("--runs", type=int, default=200, help="number of runs (default: %(default)s)")
     m.add_argument("--seed", type=int, default=0, help="seed: run i draws from (seed, i) alone (default: 0)")
     m.add_argument("--scheduler", default="local",

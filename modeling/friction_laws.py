@@ -36,6 +36,10 @@ class FrictionLaw:
     parameters: tuple[str, ...]  #: [friction] keys only this law uses (in p only for it)
     zero_friction: tuple[str, ...]  #: parameters (or arrays: every entry) that, all 0, make the torque vanish
     torque: Callable[..., tuple[Any, Any]]
+    #: ``breakaway(k, value)``: hinge k's friction torque at rest under no load but the bearing
+    #: preload [N m], the resistive friction of the quasi-static (ECSS) motorization ratio;
+    #: ``value(name)`` gives a p entry by its dotted name
+    breakaway: Callable[[int, Callable[[str], float]], float]
     #: how forward_dynamics closes the loop T = law(W(T)) (codegen/recursive_dynamics.py):
     #: "fixed_point" where mu does not exceed mu_static (the loop contracts by r_p mu dN/dW, 4e-3
     #: measured), "newton" where it can approach 1 (LuGre's sigma1 z_dot: contraction up to 0.1),
@@ -70,6 +74,16 @@ def _lugre(s: Any, z: Any, params: Any) -> tuple[Any, Any]:
     return loads.lugre_coefficient(s, z, params), loads.lugre_bristle_rate(s, z, params)
 
 
+def _pin_breakaway(k: int, value: Callable[[str], float]) -> float:
+    """A coefficient law at rest: mu_static at the pin under the radial preload alone (no gravity)."""
+    return value("friction.mu_static") * value("friction.pin_radius") * value("friction.preload")
+
+
+def _level_breakaway(k: int, value: Callable[[str], float]) -> float:
+    """The torque law at rest: the hinge's static (breakaway) torque level."""
+    return value(f"friction.static_torque[{k}]")
+
+
 def _torque_levels(k: int, theta_dot: Any, wrench: Any, axis: Any, z: Any, params: Any) -> tuple[Any, Any]:
     from solardeploy.modeling import loads
 
@@ -79,14 +93,14 @@ def _torque_levels(k: int, theta_dot: Any, wrench: Any, axis: Any, z: Any, param
 FRICTION_LAWS: dict[str, FrictionLaw] = {law.name: law for law in (
     FrictionLaw("stribeck", "memoryless Stribeck curve times tanh(s / tanh_velocity)", False,
                 ("tanh_velocity",), ("friction.mu_static", "friction.mu_dynamic", "friction.viscous"),
-                _coulomb(_stribeck), friction_loop="fixed_point"),
+                _coulomb(_stribeck), _pin_breakaway, friction_loop="fixed_point"),
     FrictionLaw("lugre", "LuGre bristle model (one bristle deflection per hinge)", True,
                 ("sigma0", "sigma1"), ("friction.sigma0", "friction.sigma1", "friction.viscous"),
-                _coulomb(_lugre)),
+                _coulomb(_lugre), _pin_breakaway),
     FrictionLaw("torque", "load-independent friction torque levels per hinge, as hinge tests specify them",
                 False, ("static_torque", "dynamic_torque", "stribeck_rate", "tanh_rate"),
                 ("friction.static_torque", "friction.dynamic_torque", "friction.viscous"), _torque_levels,
-                friction_loop="none"),
+                _level_breakaway, friction_loop="none"),
 )}
 
 

@@ -14,15 +14,28 @@ everywhere on the travel. The defaults (friction, harness x3, springs x1.2, requ
 factors commonly cited from ECSS-E-ST-33-01C (mechanisms) section 4.7.4 and its motorization
 table; verify them against the edition you work to before relying on them. Inertia terms are not
 included: the deployment's inertial torques are what the simulation resolves.
+
+That ratio is the simulated one: it sees every load of the run, the latch shocks of the other
+hinges and the cable loops' torques while the hinges are out of step included. The quasi-static
+ratio of the standard (:func:`static_margins`) is reported beside it: the drive spring against the
+friction at rest under the bearing preload alone (or the torque law's static level), the harness
+torque and nothing else (a synchronised, quasi-static travel loads no cable loop; the latch acts
+after the travel), each times its factor. The drive decreases along the travel, so its minimum is
+at the travel's end, deployed + latch.x1_offset:
+
+    static ratio_k = (k_drive_k (-x1_offset) + residual_torque_k)
+                     / (f_friction T_breakaway_k + f_harness T_harness)
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from solardeploy.modeling.config import MarginsConfig
+from solardeploy.modeling.friction_laws import friction_law
 
 #: points of the per-hinge curve on the travel fraction 0 (start) .. 1 (where the latch acts)
 CURVE_POINTS = 21
@@ -81,4 +94,36 @@ def margin_summary(found: list[HingeMargin], margins: MarginsConfig) -> dict:
         "min_motorization_at_travel_fraction": [m.at_fraction for m in found],
         "required_motorization_ratio": margins.required_ratio,
         "motorization_ok": bool(all(m.minimum >= margins.required_ratio for m in found)),
+    }
+
+
+@dataclass(frozen=True)
+class StaticMargin:
+    """One hinge's quasi-static (ECSS) motorization ratio at the end of its travel."""
+
+    drive: float  #: N m, drive spring torque at deployed + x1_offset
+    breakaway: float  #: N m, friction at rest under the preload (or the static torque level)
+    ratio: float
+
+
+def static_margins(law: str, value: Callable[[str], float], n_hinges: int,
+                   margins: MarginsConfig) -> list[StaticMargin]:
+    """The quasi-static motorization ratio of every hinge (module docstring); ``value(name)`` gives
+    a p entry by its dotted name, ``law`` is the model's friction law."""
+    entry = friction_law(law)
+    out = []
+    for k in range(n_hinges):
+        travel_end_drive = value(f"springs.k_drive[{k}]") * -value("latch.x1_offset")
+        drive = travel_end_drive + value(f"springs.residual_torque[{k}]")
+        breakaway = entry.breakaway(k, value)
+        resist = margins.friction_factor * breakaway + margins.harness_factor * margins.harness_torque
+        out.append(StaticMargin(drive, breakaway, drive / resist if resist > 0.0 else float("inf")))
+    return out
+
+
+def static_margin_summary(found: list[StaticMargin], margins: MarginsConfig) -> dict:
+    """The summary entries of the quasi-static ratio."""
+    return {
+        "static_motorization_ratio": [m.ratio for m in found],
+        "static_motorization_ok": bool(all(m.ratio >= margins.required_ratio for m in found)),
     }

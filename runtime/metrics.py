@@ -9,7 +9,13 @@ import numpy as np
 from solardeploy.modeling.config import MarginsConfig
 from solardeploy.modeling.hinge_names import hinge_label, joined_bodies
 from solardeploy.runtime.integrate import Trajectory
-from solardeploy.runtime.margins import HingeMargin, hinge_margins, margin_summary
+from solardeploy.runtime.margins import (
+    HingeMargin,
+    hinge_margins,
+    margin_summary,
+    static_margin_summary,
+    static_margins,
+)
 from solardeploy.runtime.model_store import GeneratedModel
 from solardeploy.runtime.native.simulation_library import sample_series
 
@@ -179,4 +185,6 @@ def summary(model: GeneratedModel, p: np.ndarray, tr: Trajectory, series: Series
         "w_matrices": tr.jacobians,
         "wall_time_s": tr.wall_time,
         **(margin_summary(hinge_margins_of(tr, series, margins), margins) if margins else {}),
+        **(static_margin_summary(static_margins(model.entry["friction_law"], lambda name: parameter(
+            model, p, name), n_h, margins), margins) if margins else {}),
     }

@@ -89,6 +89,9 @@ def summary_rows() -> list[tuple[str, Callable[[dict], str]]]:
          + ("" if "motorization_ok" not in d else "  (ok)" if d["motorization_ok"]
             else f"  BELOW the required {d['required_motorization_ratio']:g}")),
         ("  at hinge angle [deg]", lambda d: _fmt(d.get("min_motorization_at_deg", []), ".1f")),
+        ("static (ECSS) motorization ratio", lambda d: _fmt(d.get("static_motorization_ratio", []), ".2f")
+         + ("" if "static_motorization_ok" not in d else "  (ok)" if d["static_motorization_ok"]
+            else f"  BELOW the required {d['required_motorization_ratio']:g}")),
         ("friction work [J]", lambda d: _fmt([d["friction_work_J"]], ".4f")),
         ("latch work [J]", lambda d: _fmt([d["latch_work_J"]], ".4f")),
         ("int |tau| dt [N m s]", lambda d: _fmt([d["control_abs_integral_Nms"]], ".4f")),

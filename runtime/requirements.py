@@ -66,6 +66,10 @@ def requirement_rows(summaries: Mapping[str, Mapping], controlled: Mapping[str, 
                 rows.append(RequirementRow(name, f"{hinge}: min motorization ratio along the travel",
                                            d["min_motorization_ratio"][k], config.margins.required_ratio, "1",
                                            "min", ratio_source))
+            if d.get("static_motorization_ratio") and math.isfinite(d["static_motorization_ratio"][k]):
+                rows.append(RequirementRow(name, f"{hinge}: static (ECSS) motorization ratio",
+                                           d["static_motorization_ratio"][k], config.margins.required_ratio,
+                                           "1", "min", ratio_source))
             for key, label, unit, field in LOAD_ROWS:
                 rows.append(RequirementRow(name, f"{hinge}: {label}", d[key][k], getattr(rq, field), unit,
                                            "max", _source(config, field)))

@@ -61,6 +61,10 @@ def test_torque_law_deploys_and_books_its_work():
     assert np.all(np.isfinite(tr.latch_time)) and result.summary["all_latched_and_stay_latched"]
     work = tr.quadratures[-1, result.model.quadrature_names.index("friction_work")]
     assert work < -1e-3  # friction takes energy out
+    # the quasi-static (ECSS) ratio: the drive at the travel's end against 3 x the static level
+    static = np.array([0.05, 0.03, 0.03, 0.02])
+    expected = 0.30 * 0.010 / (3.0 * static)
+    assert np.allclose(result.summary["static_motorization_ratio"], expected, rtol=1e-12, atol=0)
 
 
 def test_a_law_added_through_the_registry_alone_runs_forward_dynamics(monkeypatch):
@@ -70,7 +74,8 @@ def test_a_law_added_through_the_registry_alone_runs_forward_dynamics(monkeypatc
         return -params[f"friction.viscous[{k}]"] * theta_dot, None
 
     monkeypatch.setitem(FRICTION_LAWS, "damper_only", FrictionLaw(
-        "damper_only", "viscous damping alone", False, (), ("friction.viscous",), damper, friction_loop="none"))
+        "damper_only", "viscous damping alone", False, (), ("friction.viscous",), damper,
+        lambda k, value: 0.0, friction_loop="none"))
     model = derive(4, "damper_only", with_kane=False)
     fd = build_functions(model)["forward_dynamics"]
     data = default_data()

@@ -31,16 +31,37 @@ def test_an_example_array_simulates_and_deploys(path, tmp_path):
 def test_the_examples_are_found():
     if source_checkout() is None:
         pytest.skip("examples/ is in the source checkout only")
-    assert {p.stem for p in _examples()} >= {"reference", "hinge_specification", "ground_test"}
+    assert {p.stem for p in _examples()} >= {"reference", "hinge_specification", "margin_compliant",
+                                                 "ground_test"}
 
 
-def test_the_ground_test_is_the_hinge_specification_array_on_its_rig():
-    """ground_test.toml is hinge_specification.toml with the bus clamped, and nothing else changed."""
+def test_the_ground_test_is_the_margin_compliant_array_on_its_rig():
+    """ground_test.toml is margin_compliant.toml with the bus clamped, and nothing else changed."""
     checkout = source_checkout()
     if checkout is None:
         pytest.skip("examples/ is in the source checkout only")
     folder = checkout / "examples" / "arrays"
     ground = load_config(folder / "ground_test.toml").to_dict()
-    flight = load_config(folder / "hinge_specification.toml").to_dict()
+    flight = load_config(folder / "margin_compliant.toml").to_dict()
     assert ground["bus"].pop("fixed") is True and flight["bus"].pop("fixed") is False
     assert ground == flight
+
+
+def test_the_margin_compliant_array_meets_the_ratio_and_the_reference_reports_as_before():
+    """Every hinge of margin_compliant.toml at or above the required ratio (the quasi-static ECSS
+    ratio it was sized by: (0.003 + 0.90) / 0.45), its latches holding; the reference array still
+    below on both ratios, its simulated minima what they were before the static ratio existed."""
+    checkout = source_checkout()
+    if checkout is None:
+        pytest.skip("examples/ is in the source checkout only")
+    from solardeploy.runtime.scenarios import SCENARIOS, evaluate_scenario
+
+    folder = checkout / "examples" / "arrays"
+    compliant = evaluate_scenario(load_config(folder / "margin_compliant.toml"), SCENARIOS["friction"]).summary
+    assert compliant["static_motorization_ok"] and compliant["all_latched_and_stay_latched"]
+    assert compliant["static_motorization_ratio"] == pytest.approx([0.903 / 0.45] * 4, rel=1e-12)
+    assert min(compliant["static_motorization_ratio"]) >= compliant["required_motorization_ratio"]
+    reference = evaluate_scenario(load_config(folder / "reference.toml"), SCENARIOS["friction"]).summary
+    assert not reference["static_motorization_ok"] and not reference["motorization_ok"]
+    assert reference["static_motorization_ratio"] == pytest.approx([0.003 / 0.45] * 4, rel=1e-12)
+    assert max(reference["min_motorization_ratio"]) < 0.02  # 0.01 / 0.00 / 0.00 / 0.01, as before

@@ -66,7 +66,8 @@ def test_the_report_holds_what_was_run_and_requirements_equal_to_the_summary(def
     assert len(parser.rows) > 4 * len(DEFAULT_SCENARIOS)
     keys = {"peak radial load": "peak_radial_load_N", "peak axial load": "peak_axial_load_N",
             "peak bending moment": "peak_bending_moment_Nm",
-            "min motorization ratio along the travel": "min_motorization_ratio"}
+            "min motorization ratio along the travel": "min_motorization_ratio",
+            "static (ECSS) motorization ratio": "static_motorization_ratio"}
     checked = 0
     for row in parser.rows:
         d = summary[row["data-scenario"]]
