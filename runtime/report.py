@@ -85,11 +85,11 @@ def summary_rows() -> list[tuple[str, Callable[[dict], str]]]:
         ("peak radial load per hinge [N]", lambda d: _fmt(d["peak_radial_load_N"], ".1f")),
         ("peak axial load per hinge [N]", lambda d: _fmt(d["peak_axial_load_N"], ".1f")),
         ("peak bending moment per hinge [N m]", lambda d: _fmt(d["peak_bending_moment_Nm"], ".1f")),
-        ("min motorization ratio per hinge", lambda d: _fmt(d.get("min_motorization_ratio", []), ".2f")
+        ("motorization ratio, simulated (min)", lambda d: _fmt(d.get("min_motorization_ratio", []), ".2f")
          + ("" if "motorization_ok" not in d else "  (ok)" if d["motorization_ok"]
             else f"  BELOW the required {d['required_motorization_ratio']:g}")),
         ("  at hinge angle [deg]", lambda d: _fmt(d.get("min_motorization_at_deg", []), ".1f")),
-        ("static (ECSS) motorization ratio", lambda d: _fmt(d.get("static_motorization_ratio", []), ".2f")
+        ("motorization ratio, ECSS static", lambda d: _fmt(d.get("static_motorization_ratio", []), ".2f")
          + ("" if "static_motorization_ok" not in d else "  (ok)" if d["static_motorization_ok"]
             else f"  BELOW the required {d['required_motorization_ratio']:g}")),
         ("friction work [J]", lambda d: _fmt([d["friction_work_J"]], ".4f")),
