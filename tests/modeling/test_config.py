@@ -142,3 +142,31 @@ def test_simulate_takes_the_panel_count(tmp_path):
     assert proc.returncode == 0, proc.stderr
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert summary["model"] == "array2_stribeck" and summary["scenarios"]["free"]["hinges"] == 3
+
+
+def test_the_new_keys_at_their_defaults_leave_the_reference_as_it_was():
+    """Against numbers recorded with the code before the configuration schema and the new keys
+    (tests/data/pre_schema_reference.json, commit e9e6c76): forward_dynamics of the default
+    configuration at seeded random states to rounding (the expressions are regrouped, 1e-14), and
+    the friction deployment at rtol 1e-10: latch times to 1e-11 relative, the held peak radial
+    loads to 2e-6 (a peak is refined between the steps the rounding moves; measured 3e-7)."""
+    import json
+
+    import numpy as np
+
+    from solardeploy.pipeline import ensure_model
+    from solardeploy.runtime.integrate import IntegratorOptions
+    from solardeploy.runtime.model_store import parameter_vector
+    from solardeploy.runtime.scenarios import SCENARIOS, run_scenario
+
+    before = json.loads((REFERENCE.parent / "pre_schema_reference.json").read_text())
+    cfg = load_config()
+    model = ensure_model(cfg)
+    p = parameter_vector(cfg, model)
+    fd = model.function("forward_dynamics")
+    for x, tau, rate in zip(before["states"], before["tau_c"], before["x_dot"], strict=True):
+        now = np.asarray(fd(np.array(x), np.array(tau), p)[0]).ravel()
+        assert np.max(np.abs(now - rate)) <= 1e-14 * max(1.0, np.max(np.abs(rate)))
+    tr = run_scenario(cfg, SCENARIOS["friction"], IntegratorOptions(rtol=1e-10, atol=1e-12))
+    assert np.allclose(tr.latch_time, before["friction_latch_time_s"], rtol=1e-11, atol=0)
+    assert np.allclose(tr.peak_radial, before["friction_peak_radial_load_N"], rtol=2e-6, atol=0)
