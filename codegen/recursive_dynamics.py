@@ -277,8 +277,19 @@ def joint_frames(topo: Topology, tr: SxTranslator, theta: ca.SX) -> tuple[list[V
         cp, sp_ = ca.cos(phi), ca.sin(phi)
         rot.append(cp * ca.SX.eye(3) + sp_ * _skew(a) + (1 - cp) * ca.mtimes(a, a.T))
         point = tr.matrix(hinge.point_in_parent)
-        arm.append(point if j == 0 else tr.matrix(hinges[j - 1].com_in_child) + point)
+        # the parent's frame origin: the bus CoM, or the parent's own hinge point (parent body p is
+        # the child of hinge p - 1)
+        arm.append(point if hinge.parent == 0 else tr.matrix(hinges[hinge.parent - 1].com_in_child) + point)
     return axis, rot, arm
+
+
+def parent_bodies(topo: Topology) -> list[int]:
+    """The parent body of each hinge (hinge j's child is body j + 1): j in a chain, the bus (0) at
+    every wing root of a tree. Hinges are ordered parents first."""
+    parents = [h.parent for h in topo.hinges]
+    if any(h.child != j + 1 or not 0 <= h.parent <= j for j, h in enumerate(topo.hinges)):
+        raise AssertionError("hinge j must join an earlier body (its parent) to body j + 1")
+    return parents
 
 
 def body_inertias(topo: Topology, tr: SxTranslator) -> list[SpatialInertia]:
@@ -299,20 +310,24 @@ def composite_mass_matrix(topo: Topology, tr: SxTranslator, theta: ca.SX) -> ca.
     """M(theta) of T = 0.5 u^T M u by the composite-rigid-body algorithm: O(n) composite
     inertias, then one inward force sweep per hinge (the n_u^2 entries themselves)."""
     n_h = topo.n_hinges
+    parents = parent_bodies(topo)
     axis, rot, arm = joint_frames(topo, tr, theta)
     composite = body_inertias(topo, tr)
     for j in reversed(range(n_h)):
-        composite[j] = composite[j] + composite[j + 1].to_parent(rot[j], arm[j])
+        composite[parents[j]] = composite[parents[j]] + composite[j + 1].to_parent(rot[j], arm[j])
     n_u = 6 + n_h
     mass = ca.SX(n_u, n_u)
     mass[:6, :6] = composite[0].matrix()
     for j in range(n_h):
         f_lin, f_ang = composite[j + 1].apply(ca.SX.zeros(3, 1), axis[j])
         mass[6 + j, 6 + j] = ca.dot(axis[j], f_ang)
-        for i in reversed(range(j)):
-            f_lin, f_ang = force_to_parent(rot[i + 1], arm[i + 1], f_lin, f_ang)
+        below = j  # the force moves inward hinge by hinge; off its path the entries are zero
+        while parents[below] != 0:
+            i = parents[below] - 1
+            f_lin, f_ang = force_to_parent(rot[below], arm[below], f_lin, f_ang)
             mass[6 + i, 6 + j] = mass[6 + j, 6 + i] = ca.dot(axis[i], f_ang)
-        f_lin, f_ang = force_to_parent(rot[0], arm[0], f_lin, f_ang)
+            below = i
+        f_lin, f_ang = force_to_parent(rot[below], arm[below], f_lin, f_ang)
         column = ca.vertcat(f_lin, f_ang)
         mass[:6, 6 + j] = column
         mass[6 + j, :6] = column.T
@@ -342,6 +357,7 @@ class ArticulatedChain:
         n_h = topo.n_hinges
         self.n_h = n_h
         self.fixed_base = fixed_base
+        self.parents = parents = parent_bodies(topo)
         self.axis, rot, arm = joint_frames(topo, tr, theta)
         self.rot, self.arm = rot, arm
         # angular velocities and the velocity-product accelerations and forces, body by body
@@ -350,7 +366,7 @@ class ArticulatedChain:
         bias_acc: list[tuple[Vec, Vec]] = []  # c_j of hinge j's child
         for j in range(n_h):
             r, h, a = rot[j], arm[j], self.axis[j]
-            w_p = omegas[j]
+            w_p = omegas[parents[j]]
             w_p_child = ca.mtimes(r.T, w_p)
             spin = a * theta_dot[j]
             omegas.append(w_p_child + spin)
@@ -374,7 +390,7 @@ class ArticulatedChain:
             inv_d = 1 / ca.dot(a, u_ang)
             self.u_vec[j], self.inv_d[j] = (u_lin, u_ang), inv_d
             self.projected[j] = art[k].minus_outer(u_lin, u_ang, inv_d)
-            art[j] = art[j] + self.projected[j].to_parent(rot[j], arm[j])
+            art[parents[j]] = art[parents[j]] + self.projected[j].to_parent(rot[j], arm[j])
         self.articulated = art
         self.root_factor = None if fixed_base else factor_spd(art[0].matrix())
 
@@ -406,22 +422,24 @@ class ArticulatedChain:
                 f_lin, f_ang = self.projected[j].apply(c_lin, c_ang)
                 pa_lin, pa_ang = pa_lin + f_lin, pa_ang + f_ang
             t_lin, t_ang = force_to_parent(self.rot[j], self.arm[j], pa_lin, pa_ang)
-            p_lin[j], p_ang[j] = p_lin[j] + t_lin, p_ang[j] + t_ang
+            parent = self.parents[j]
+            p_lin[parent], p_ang[parent] = p_lin[parent] + t_lin, p_ang[parent] + t_ang
         rhs = ca.vertcat(-p_lin[0], -p_ang[0])
         if root_force is not None:
             rhs = rhs + ca.vertcat(*root_force)
         acc0 = ca.SX.zeros(6, 1) if self.root_factor is None else solve_factored(*self.root_factor, rhs)
-        acc_lin, acc_ang = acc0[:3], acc0[3:]
+        acc = [(acc0[:3], acc0[3:])]  # each body's frame acceleration, its own axes
         theta_ddot, wrench = [], []
         for j in range(n_h):
             k = j + 1
             a = self.axis[j]
-            acc_lin, acc_ang = motion_to_child(self.rot[j], self.arm[j], acc_lin, acc_ang)
+            acc_lin, acc_ang = motion_to_child(self.rot[j], self.arm[j], *acc[self.parents[j]])
             if with_velocity_terms:
                 acc_lin, acc_ang = acc_lin + self.bias_acc[j][0], acc_ang + self.bias_acc[j][1]
             u_lin, u_ang = self.u_vec[j]
             qdd = (u_scalar[j] - ca.dot(u_lin, acc_lin) - ca.dot(u_ang, acc_ang)) * self.inv_d[j]
             acc_ang = acc_ang + a * qdd
+            acc.append((acc_lin, acc_ang))
             theta_ddot.append(qdd)
             f_lin, f_ang = self.articulated[k].apply(acc_lin, acc_ang)
             wrench += [f_lin + p_lin[k], f_ang + p_ang[k]]
@@ -433,29 +451,25 @@ def inverse_dynamics(chain: ArticulatedChain, acc0: ca.SX, theta_ddot: ca.SX) ->
     and the hinge accelerations, (the wrench the bus needs from outside, at its CoM in bus axes
     (6); the hinge wrenches W (6 n_h) at H_j, child axes). The hinge torques the motion needs are
     the W_j moments about a_j. O(n); the rows of M u_dot - f of the Kane form, recursively."""
-    n_h = chain.n_h
+    n_h, parents = chain.n_h, chain.parents
     acc = [(acc0[:3], acc0[3:6])]
     for j in range(n_h):
-        lin, ang = motion_to_child(chain.rot[j], chain.arm[j], *acc[j])
+        lin, ang = motion_to_child(chain.rot[j], chain.arm[j], *acc[parents[j]])
         c_lin, c_ang = chain.bias_acc[j]
         acc.append((lin + c_lin, ang + c_ang + chain.axis[j] * theta_ddot[j]))
     force = []
     for k in range(n_h + 1):
         f_lin, f_ang = chain.body_inertia[k].apply(*acc[k])
         force.append((f_lin + chain.bias_force[k][0], f_ang + chain.bias_force[k][1]))
+    # each body's own force plus what its outboard hinges transmit, tip to root
+    total = list(force)
     wrench: list[ca.SX] = [ca.SX()] * n_h
-    outboard: tuple[Vec, Vec] | None = None
     for j in reversed(range(n_h)):
-        f_lin, f_ang = force[j + 1]
-        if outboard is not None:
-            t_lin, t_ang = force_to_parent(chain.rot[j + 1], chain.arm[j + 1], *outboard)
-            f_lin, f_ang = f_lin + t_lin, f_ang + t_ang
+        f_lin, f_ang = total[j + 1]
         wrench[j] = ca.vertcat(f_lin, f_ang)
-        outboard = (f_lin, f_ang)
-    b_lin, b_ang = force[0]
-    if outboard is not None:
-        t_lin, t_ang = force_to_parent(chain.rot[0], chain.arm[0], *outboard)
-        b_lin, b_ang = b_lin + t_lin, b_ang + t_ang
+        t_lin, t_ang = force_to_parent(chain.rot[j], chain.arm[j], f_lin, f_ang)
+        total[parents[j]] = (total[parents[j]][0] + t_lin, total[parents[j]][1] + t_ang)
+    b_lin, b_ang = total[0]
     return ca.vertcat(b_lin, b_ang), ca.vertcat(*wrench)
 
 
@@ -485,7 +499,8 @@ class NewtonSweep:
             w = art[k].apply_transposed(*self.proj[j])
             inv_d = 1 / (ca.dot(self.proj[j][0], u[0]) + ca.dot(self.proj[j][1], u[1]))
             self.u_vec[j], self.w_vec[j], self.inv_d[j] = u, w, inv_d
-            art[j] = art[j] + art[k].minus_outer(u, w, inv_d).to_parent(chain.rot[j], chain.arm[j])
+            parent = chain.parents[j]
+            art[parent] = art[parent] + art[k].minus_outer(u, w, inv_d).to_parent(chain.rot[j], chain.arm[j])
         self.articulated = art
         self.root_factor = None if chain.fixed_base else _factor_lu(art[0].matrix())
 
@@ -503,18 +518,20 @@ class NewtonSweep:
             gain = u_j * self.inv_d[j]
             pa_lin, pa_ang = p_lin[k] + self.u_vec[j][0] * gain, p_ang[k] + self.u_vec[j][1] * gain
             t_lin, t_ang = force_to_parent(chain.rot[j], chain.arm[j], pa_lin, pa_ang)
-            p_lin[j], p_ang[j] = p_lin[j] + t_lin, p_ang[j] + t_ang
+            parent = chain.parents[j]
+            p_lin[parent], p_ang[parent] = p_lin[parent] + t_lin, p_ang[parent] + t_ang
         acc0 = (ca.SX.zeros(6, 1) if self.root_factor is None
                 else _solve_lu(*self.root_factor, ca.vertcat(-p_lin[0], -p_ang[0])))
-        acc_lin, acc_ang = acc0[:3], acc0[3:]
+        acc = [(acc0[:3], acc0[3:])]
         theta_ddot, wrench, delta = [], [], []
         for j in range(n_h):
             k = j + 1
             a = chain.axis[j]
-            acc_lin, acc_ang = motion_to_child(chain.rot[j], chain.arm[j], acc_lin, acc_ang)
+            acc_lin, acc_ang = motion_to_child(chain.rot[j], chain.arm[j], *acc[chain.parents[j]])
             wl, wa = self.w_vec[j]
             qdd = (u_scalar[j] - ca.dot(wl, acc_lin) - ca.dot(wa, acc_ang)) * self.inv_d[j]
             acc_ang = acc_ang + a * qdd
+            acc.append((acc_lin, acc_ang))
             theta_ddot.append(qdd)
             f_lin, f_ang = self.articulated[k].apply(acc_lin, acc_ang)
             f_lin, f_ang = f_lin + p_lin[k], f_ang + p_ang[k]

@@ -131,6 +131,17 @@ def _panel_count(key: str, value: Any) -> int:
     return count
 
 
+#: the wings a bus carries at most (MODEL.md "Wings": one, or a mirror pair)
+MAX_WINGS = 2
+
+
+def _wing_count(key: str, value: Any) -> int:
+    count = _count(key, value)
+    if count > MAX_WINGS:
+        raise _fail(key, value, f"must be 1 or {MAX_WINGS} (one wing, or a pair on the bus)")
+    return count
+
+
 def _flag(key: str, value: Any) -> bool:
     if not isinstance(value, bool):
         raise _fail(key, value, "must be true or false")

@@ -26,6 +26,7 @@ from solardeploy.modeling.checks import (  # noqa: F401  (re-exported: the confi
     ECHO_CHARS,
     MAX_FILE_BYTES,
     MAX_PANELS,
+    MAX_WINGS,
     MIN_DURATION,
     ConfigError,
     Matrix3,
@@ -42,6 +43,7 @@ from solardeploy.modeling.checks import (  # noqa: F401  (re-exported: the confi
     _real,
     _unit_axis,
     _vector,
+    _wing_count,
     shown,
 )
 from solardeploy.modeling.friction_laws import FRICTION_LAWS as FRICTION_LAW_REGISTRY
@@ -53,6 +55,7 @@ from solardeploy.modeling.schema import (
     _toml_value,
     default_toml,
     field,
+    is_matrix,
     parse_name,
     section_fields,
     value_at,
@@ -76,6 +79,7 @@ def _section_class(section: Section) -> type:
 SECTION_CLASSES: dict[str, type] = {s.name: _section_class(s) for s in SECTIONS}
 BusConfig = SECTION_CLASSES["bus"]
 YokeConfig = SECTION_CLASSES["yoke"]
+WingsConfig = SECTION_CLASSES["wings"]
 PanelConfig = SECTION_CLASSES["panel"]
 HingesConfig = SECTION_CLASSES["hinges"]
 SpringsConfig = SECTION_CLASSES["springs"]
@@ -95,6 +99,7 @@ class Config:
 
     bus: BusConfig
     yoke: YokeConfig
+    wings: WingsConfig
     panel: PanelConfig
     hinges: HingesConfig
     springs: SpringsConfig
@@ -110,13 +115,20 @@ class Config:
     @property
     def model_name(self) -> str:
         """Name of the generated model of this structure (folder and C prefix):
-        ``array<panels>_<friction law>``, with ``_fixed`` for a clamped bus (``bus.fixed``)."""
-        return f"array{self.panel.count}_{self.friction.law}" + ("_fixed" if self.bus.fixed else "")
+        ``array<panels>_<friction law>``, ``array<panels>x2_...`` for two wings, with ``_fixed`` for a
+        clamped bus (``bus.fixed``)."""
+        wings = f"x{self.wings.count}" if self.wings.count > 1 else ""
+        return f"array{self.panel.count}{wings}_{self.friction.law}" + ("_fixed" if self.bus.fixed else "")
+
+    @property
+    def hinges_per_wing(self) -> int:
+        """N + 1: the bus-yoke hinge plus one per panel."""
+        return self.panel.count + 1
 
     @property
     def hinge_count(self) -> int:
-        """Number of hinges N + 1 (bus-yoke plus one per panel)."""
-        return self.panel.count + 1
+        """Number of hinges of every wing, wings.count x (N + 1), numbered wing by wing."""
+        return self.wings.count * (self.panel.count + 1)
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
         """Plain nested dict (TOML layout) of every value."""
@@ -182,7 +194,11 @@ def config_from_dict(data: Mapping[str, Any]) -> Config:
     _check_per_hinge_lengths(data)
     if "count" not in data["panel"]:
         raise ConfigError("panel.count is missing: it is required")
-    n_hinges = field("panel.count").validate(data["panel"]["count"], 0) + 1  # the per-hinge lists' length
+    if "count" not in data["wings"]:
+        raise ConfigError("wings.count is missing: it is required")
+    wings = field("wings.count").validate(data["wings"]["count"], 0)
+    # the per-hinge lists' length: every wing's hinges
+    n_hinges = wings * (field("panel.count").validate(data["panel"]["count"], 0) + 1)
     built = {}
     for sec in SECTIONS:
         table = data[sec.name]
@@ -190,7 +206,7 @@ def config_from_dict(data: Mapping[str, Any]) -> Config:
         for f in section_fields(sec.name):
             if f.key not in table:
                 raise ConfigError(f"{f.name} is missing: it is required")
-            values[f.key] = f.validate(table[f.key], n_hinges)
+            values[f.key] = f.validate(table[f.key], n_hinges, wings)
         unknown = sorted(set(table) - set(values))
         if unknown:
             raise _fail(f"{sec.name}.{unknown[0]}", table[unknown[0]],
@@ -282,12 +298,18 @@ PER_HINGE_KEYS = tuple((f.section, f.key) for f in PER_HINGE_FIELDS)
 
 
 def _resized_defaults(defaults: dict[str, Any], user: Mapping[str, Any]) -> dict[str, Any]:
-    """When a user file changes panel.count, the per-hinge arrays it does not give are the
-    defaults resized (accordion fold, see :func:`with_panel_count`); those it gives must fit."""
+    """When a user file changes panel.count or wings.count, the per-hinge arrays it does not give
+    are the defaults resized (accordion fold, see :func:`with_panel_count`; wing 2 the mirror image
+    of wing 1, :func:`with_wing_count`); those it gives must fit."""
     count = user.get("panel", {}).get("count") if isinstance(user.get("panel"), Mapping) else None
-    if not isinstance(count, int) or isinstance(count, bool) or count < 1:
+    wings = user.get("wings", {}).get("count") if isinstance(user.get("wings"), Mapping) else None
+    resized = defaults
+    if isinstance(count, int) and not isinstance(count, bool) and count >= 1:
+        resized = with_panel_count(resized, count)
+    if isinstance(wings, int) and not isinstance(wings, bool) and 1 <= wings <= MAX_WINGS:
+        resized = with_wing_count(resized, wings)
+    if resized is defaults:
         return defaults
-    resized = with_panel_count(defaults, count)
     out = _merge(defaults, {})
     for section, key in PER_HINGE_KEYS:
         given = isinstance(user.get(section), Mapping) and key in user[section]
@@ -299,15 +321,21 @@ def _resized_defaults(defaults: dict[str, Any], user: Mapping[str, Any]) -> dict
 def _check_per_hinge_lengths(data: Mapping[str, Any]) -> None:
     """Every per-hinge array of a wrong length at once (not one per run)."""
     count = data.get("panel", {}).get("count")
+    wings = data.get("wings", {}).get("count", 1) if isinstance(data.get("wings"), Mapping) else 1
     if not isinstance(count, int) or isinstance(count, bool) or count < 1:
         return
+    if not isinstance(wings, int) or isinstance(wings, bool) or not 1 <= wings <= MAX_WINGS:
+        return
+    n = wings * (count + 1)
     wrong = [f"{section}.{key} ({len(data[section][key])} entries)" for section, key in PER_HINGE_KEYS
              if isinstance(data.get(section), Mapping) and isinstance(data[section].get(key), list)
-             and len(data[section][key]) != count + 1]
+             and len(data[section][key]) != n]
     if len(wrong) > 1:
-        raise ConfigError(f"panel.count = {count} needs {count + 1} entries (one per hinge) in every per-hinge "
+        where = f"panel.count = {count}" + (f" and wings.count = {wings}" if wings > 1 else "")
+        raise ConfigError(f"{where} needs {n} entries (one per hinge) in every per-hinge "
                           f"array; wrong: {', '.join(wrong)}. Give them all, leave them out of the file "
-                          "to have the defaults resized, or use --panels")
+                          "to have the defaults resized, or use --panels"
+                          + (" and --wings" if wings > 1 else ""))
 
 
 def with_panel_count(data: Mapping[str, Any], count: int) -> dict[str, Any]:
@@ -316,15 +344,36 @@ def with_panel_count(data: Mapping[str, Any], count: int) -> dict[str, Any]:
     fold), or truncated."""
     out = _merge(data, {})
     out["panel"]["count"] = count
+    wings = int(out.get("wings", {}).get("count", 1))
     for f in RESIZED_FIELDS:
-        out[f.section] = {**out[f.section], f.key: f.resized(out[f.section][f.key], count + 1)}
+        out[f.section] = {**out[f.section], f.key: f.resized(out[f.section][f.key], wings * (count + 1), wings)}
+    return out
+
+
+def with_wing_count(data: Mapping[str, Any], wings: int) -> dict[str, Any]:
+    """Return a copy of a TOML-layout dict with ``wings`` wings: from one wing to two, every
+    per-hinge, per-panel and per-loop list extended by wing 1's mirror image (modeling/schema.py
+    ``Field.mirrored``); from two to one, wing 1's entries. The same count: unchanged."""
+    out = _merge(data, {})
+    now = int(out.get("wings", {}).get("count", 1))
+    if now == wings:
+        return out
+    out["wings"] = {**out.get("wings", {}), "count": wings}
+    for f in RESIZED_FIELDS:
+        value = out[f.section][f.key]
+        if now == 1 and wings == 2:
+            value = f.mirrored(value)
+        elif isinstance(value, list | tuple) and value and not is_matrix(value):
+            value = list(value[:len(value) // now])  # wing 1's entries
+        out[f.section] = {**out[f.section], f.key: value}
     return out
 
 
 def load_config_for(path: str | Path | None = None, panels: int | None = None,
-                    friction_law: str | None = None, sets: Sequence[str] = ()) -> Config:
+                    friction_law: str | None = None, sets: Sequence[str] = (),
+                    wings: int | None = None) -> Config:
     """Load a configuration, apply ``--set KEY=VALUE`` items (:func:`apply_sets`), and optionally
-    change its structure (panel count, friction law)."""
+    change its structure (panel count, wing count, friction law)."""
     data = parse_toml(default_config_text(), "default_config.toml")
     if path is not None:
         cfg = load_config(path)
@@ -340,6 +389,9 @@ def load_config_for(path: str | Path | None = None, panels: int | None = None,
     if panels is not None:
         _count("--panels", panels)
         data = with_panel_count(data, panels)
+    if wings is not None:
+        _wing_count("--wings", wings)
+        data = with_wing_count(data, wings)
     if friction_law is not None:
         _choice("--friction", friction_law, FRICTION_LAWS)
         data = _merge(data, {"friction": {"law": friction_law}})

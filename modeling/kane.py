@@ -166,19 +166,17 @@ def kane_equations(topo: Topology, kin: ChainKinematics, defs: Definitions,
         return KaneEquations(mass, forcing, sp.zeros(0, n_u), sp.zeros(0, 1))
     rows_a: list[sp.Matrix] = [sp.zeros(0, n_u)] * topo.n_hinges
     rows_b: list[sp.Matrix] = [sp.zeros(0, 1)] * topo.n_hinges
-    outboard_a: sp.Matrix | None = None
-    outboard_b: sp.Matrix | None = None
-    for hinge in reversed(topo.hinges):
+    for hinge in reversed(topo.hinges):  # tip to root: every outboard wrench is named before it is moved
         k = hinge.child
         c = hinge.com_in_child
         f_a, f_b, m_a, m_b = inertial_force[k]
         force_a, force_b = f_a, f_b
         moment_a = m_a + skew(c) * f_a
         moment_b = m_b + skew(c) * f_b
-        if outboard_a is not None and outboard_b is not None:
-            nxt = topo.hinges[hinge.index + 1]
+        for nxt in (h for h in topo.hinges if h.parent == k):  # the hinges outboard of body k
             rot = kin.rotation_to_parent[nxt.child]
-            arm = c + nxt.point_in_parent  # H_{k+1} relative to H_k, body-k axes
+            arm = c + nxt.point_in_parent  # H_next relative to H_k, body-k axes
+            outboard_a, outboard_b = rows_a[nxt.index], rows_b[nxt.index]
             fa_out, fb_out = rot * outboard_a[:3, :], rot * outboard_b[:3, 0]
             force_a += fa_out
             force_b += fb_out
@@ -187,7 +185,6 @@ def kane_equations(topo: Topology, kin: ChainKinematics, defs: Definitions,
         a_k = defs.name_matrix(force_a.col_join(moment_a), f"A{hinge.index}")
         b_k = defs.name_matrix(force_b.col_join(moment_b), f"b{hinge.index}")
         rows_a[hinge.index], rows_b[hinge.index] = a_k, b_k
-        outboard_a, outboard_b = a_k, b_k
     wrench_a = sp.Matrix.vstack(*rows_a)
     wrench_b = sp.Matrix.vstack(*rows_b)
     return KaneEquations(mass, forcing, wrench_a, wrench_b)

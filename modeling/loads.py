@@ -161,9 +161,33 @@ def friction_torque(theta_dot: sp.Expr, radial_load: sp.Expr, mu: sp.Expr,
             - params[f"friction.viscous[{hinge}]"] * theta_dot)
 
 
-def loop_stiffness_symbols(params: ParameterSet, n_hinges: int) -> list[sp.Expr]:
-    """``ccl.loop_stiffness[j]`` of the n_hinges - 1 cable loops (negative: the rule)."""
-    return [params[f"ccl.loop_stiffness[{j}]"] for j in range(n_hinges - 1)]
+def loop_stiffness_symbols(params: ParameterSet, n_hinges: int, wing: int = 0) -> list[sp.Expr]:
+    """``ccl.loop_stiffness[j]`` of the n_hinges - 1 cable loops of wing ``wing`` (``n_hinges`` its
+    hinges; negative: the rule). Loops are numbered wing by wing."""
+    first = wing * (n_hinges - 1)
+    return [params[f"ccl.loop_stiffness[{first + j}]"] for j in range(n_hinges - 1)]
+
+
+def wing_slices(params: ParameterSet) -> list[slice]:
+    """The hinges of each wing (hinges are numbered wing by wing)."""
+    h = params.hinges_per_wing
+    return [slice(w * h, (w + 1) * h) for w in range(params.wings)]
+
+
+def all_ccl_potential(theta: list[sp.Expr], params: ParameterSet) -> sp.Expr:
+    """Every wing's cable-loop potential (the loops couple the hinges of one wing only), J."""
+    k, r1, rho = params["ccl.cable_stiffness"], params["ccl.r1"], params["ccl.yoke_ratio"]
+    return sum((ccl_potential(theta[w], k, r1, rho, loop_stiffness_symbols(params, params.hinges_per_wing, i))
+                for i, w in enumerate(wing_slices(params))), sp.Integer(0))
+
+
+def all_ccl_torques(theta: list[sp.Expr], params: ParameterSet) -> list[sp.Expr]:
+    """Every hinge's cable-loop torque -dV_ccl/dtheta_k, wing by wing, N m."""
+    out: list[sp.Expr] = []
+    for i, w in enumerate(wing_slices(params)):
+        out += ccl_torques(theta[w], params["ccl.cable_stiffness"], params["ccl.r1"], params["ccl.yoke_ratio"],
+                           loop_stiffness_symbols(params, params.hinges_per_wing, i))
+    return out
 
 
 def torque_law_friction(hinge: int, theta_dot: sp.Expr, params: ParameterSet) -> sp.Expr:

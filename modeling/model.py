@@ -67,6 +67,7 @@ class SymbolicModel:
     rotations: tuple[sp.Matrix, ...]  #: R_N_body per body
     has_kane: bool = True  #: whether mass_matrix, forcing, wrench_a, wrench_b were derived
     fixed_base: bool = False  #: the bus clamped to N (ground test): q = theta, u = theta_dot
+    wings: int = 1  #: chains on the bus; hinges numbered wing by wing
 
     @property
     def n_u(self) -> int:
@@ -106,7 +107,8 @@ def _friction_law(law: FrictionLaw, params: ParameterSet, s: StateSymbols, topo_
 
 
 def derive(n_hinges: int, friction_law: str, progress: Progress | None = None,
-           with_wrenches: bool = True, with_kane: bool = True, fixed_base: bool = False) -> SymbolicModel:
+           with_wrenches: bool = True, with_kane: bool = True, fixed_base: bool = False,
+           wings: int = 1) -> SymbolicModel:
     """Derive the model for ``n_hinges`` hinges (N = n_hinges - 1 panels) from scratch;
     ``fixed_base``: the bus clamped to the inertial frame (docs/model.md, ground-test configuration).
 
@@ -115,12 +117,13 @@ def derive(n_hinges: int, friction_law: str, progress: Progress | None = None,
     forcing, wrench map: empty matrices, ``has_kane`` False), the O(n^2) part of the derivation
     that the generated functions do not use.
     """
-    if n_hinges < 2:
-        raise ValueError(f"n_hinges = {n_hinges}: must be >= 2 (panel.count >= 1)")
+    if n_hinges < 2 * wings or n_hinges % wings:
+        raise ValueError(f"n_hinges = {n_hinges}: must be wings ({wings}) x (panel.count + 1), "
+                         "panel.count >= 1")
     law = friction_law_entry(friction_law, "friction_law")
     report = progress or (lambda stage, seconds: None)
     t0 = time.perf_counter()
-    params = ParameterSet(n_hinges, friction_law)
+    params = ParameterSet(n_hinges, friction_law, wings)
     s = state_symbols(n_hinges, fixed_base)
     topo = build_topology(params)
     defs = Definitions()
@@ -131,8 +134,7 @@ def derive(n_hinges: int, friction_law: str, progress: Progress | None = None,
     eqs = (kane_equations(topo, kin, defs, with_wrenches) if with_kane else
            KaneEquations(sp.zeros(0, s.n_u), sp.zeros(0, 1), sp.zeros(0, s.n_u), sp.zeros(0, 1)))
     hinge_torque = []
-    ccl = loads.ccl_torques(list(s.theta), params["ccl.cable_stiffness"], params["ccl.r1"],
-                            params["ccl.yoke_ratio"], loads.loop_stiffness_symbols(params, s.n_hinges))
+    ccl = loads.all_ccl_torques(list(s.theta), params)
     for k, hinge in enumerate(topo.hinges):
         hinge_torque.append(
             loads.drive_spring_torque(s.theta[k], hinge.deployed, params[f"springs.k_drive[{k}]"],
@@ -163,16 +165,16 @@ def derive(n_hinges: int, friction_law: str, progress: Progress | None = None,
         kinetic_energy=q.kinetic, potential_energy=q.potential,
         linear_momentum=q.linear_momentum, angular_momentum=q.angular_momentum,
         com_positions=q.com_positions, hinge_positions=q.hinge_positions,
-        rotations=tuple(q.rotations), has_kane=with_kane, fixed_base=fixed_base,
+        rotations=tuple(q.rotations), has_kane=with_kane, fixed_base=fixed_base, wings=wings,
     )
 
 
 # ----------------------------------------------------------------------------- caching
-_MEMORY: dict[tuple[int, str, bool, bool], SymbolicModel] = {}
+_MEMORY: dict[tuple[int, str, bool, bool, int], SymbolicModel] = {}
 
 
 def derive_cached(n_hinges: int, friction_law: str, progress: Progress | None = None,
-                  with_kane: bool = True, fixed_base: bool = False) -> SymbolicModel:
+                  with_kane: bool = True, fixed_base: bool = False, wings: int = 1) -> SymbolicModel:
     """:func:`derive`, once per process and structure.
 
     Derivations are not cached on disk: a SymbolicModel holds SymPy objects, whose only complete
@@ -180,7 +182,8 @@ def derive_cached(n_hinges: int, friction_law: str, progress: Progress | None = 
     must not be able to run code as the user. The runtime never needs a derivation (it reads the
     generated tree, which is verified by hash), so only ``generate`` pays for one.
     """
-    key = (n_hinges, friction_law, with_kane, fixed_base)
+    key = (n_hinges, friction_law, with_kane, fixed_base, wings)
     if key not in _MEMORY:
-        _MEMORY[key] = derive(n_hinges, friction_law, progress, with_kane=with_kane, fixed_base=fixed_base)
+        _MEMORY[key] = derive(n_hinges, friction_law, progress, with_kane=with_kane, fixed_base=fixed_base,
+                              wings=wings)
     return _MEMORY[key]

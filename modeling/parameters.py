@@ -39,8 +39,11 @@ def _symbol_name(name: str) -> str:
 class ParameterSet:
     """The ordered parameters of one model structure, with lookup by dotted name."""
 
-    def __init__(self, n_hinges: int, friction_law: str) -> None:
-        self.n_hinges = n_hinges
+    def __init__(self, n_hinges: int, friction_law: str, wings: int = 1) -> None:
+        if n_hinges % wings:
+            raise ValueError(f"n_hinges = {n_hinges}: must be a multiple of wings = {wings}")
+        self.n_hinges = n_hinges  #: of every wing
+        self.wings = wings
         self.friction_law = friction_law
         entries: list[Parameter] = []
         law = friction_law_entry(friction_law, "friction_law")
@@ -49,7 +52,7 @@ class ParameterSet:
         for f in FIELDS:  # the schema's keys that enter p, in its order
             if not f.in_p or (f.name in claimed and f.name not in own):
                 continue
-            for name in indexed_names(f.section, f.key, f.p_shape(n_hinges)):
+            for name in indexed_names(f.section, f.key, f.p_shape(n_hinges, wings)):
                 entries.append(Parameter(name, sp.Symbol(_symbol_name(name), real=True), f.unit))
         self.entries: tuple[Parameter, ...] = tuple(entries)
         self._by_name = {e.name: e.symbol for e in entries}
@@ -62,6 +65,10 @@ class ParameterSet:
 
     def __len__(self) -> int:
         return len(self.entries)
+
+    @property
+    def hinges_per_wing(self) -> int:
+        return self.n_hinges // self.wings
 
     @property
     def symbols(self) -> tuple[sp.Symbol, ...]:
@@ -99,7 +106,8 @@ class ParameterSet:
 
     def values(self, config: Config) -> np.ndarray:
         """Numeric p for ``config`` (which must have this structure)."""
-        if config.hinge_count != self.n_hinges or config.friction.law != self.friction_law:
+        if (config.hinge_count != self.n_hinges or config.friction.law != self.friction_law
+                or config.wings.count != self.wings):
             raise ValueError(
                 f"configuration has {config.hinge_count} hinges and friction law "
                 f"{config.friction.law!r}; this parameter set is for {self.n_hinges} hinges and "

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import sympy as sp
 
 from solardeploy.modeling.kane import ChainKinematics
-from solardeploy.modeling.loads import ccl_potential, loop_stiffness_symbols
+from solardeploy.modeling.loads import all_ccl_potential
 from solardeploy.modeling.parameters import ParameterSet
 from solardeploy.modeling.states import StateSymbols, quaternion_matrix
 from solardeploy.modeling.topology import Topology
@@ -41,9 +41,7 @@ def spring_potential(params: ParameterSet, s: StateSymbols) -> sp.Expr:
 
 def potential_energy(params: ParameterSet, s: StateSymbols) -> sp.Expr:
     """Drive springs + closed cable loops, J (the latch is not conservative)."""
-    return spring_potential(params, s) + ccl_potential(
-        list(s.theta), params["ccl.cable_stiffness"], params["ccl.r1"], params["ccl.yoke_ratio"],
-        loop_stiffness_symbols(params, s.n_hinges))
+    return spring_potential(params, s) + all_ccl_potential(list(s.theta), params)
 
 
 def quantities(topo: Topology, kin: ChainKinematics, params: ParameterSet,

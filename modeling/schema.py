@@ -42,6 +42,7 @@ from solardeploy.modeling.checks import (
     _real,
     _unit_axis,
     _vector,
+    _wing_count,
 )
 from solardeploy.modeling.friction_laws import FRICTION_LAWS
 from solardeploy.modeling.user_scenarios import check_user_scenarios
@@ -80,9 +81,11 @@ class Field:
         """A list of one entry per hinge (a per_hinge_or_scalar key given as a list is one too)."""
         return self.shape in ("per_hinge", "per_hinge_axis", "per_hinge_or_scalar")
 
-    def validate(self, value: Any, n_hinges: int) -> Any:
-        """The checked value (tuples for lists) or ConfigError naming the key."""
+    def validate(self, value: Any, n_hinges: int, wings: int = 1) -> Any:
+        """The checked value (tuples for lists) or ConfigError naming the key; ``n_hinges`` counts
+        the hinges of every wing (wings x (panel.count + 1))."""
         key = self.name
+        each = f", for each of the {wings} wings" if wings > 1 else ""
         if self.shape == "scalar":
             return self.check(key, value)
         if self.shape in ("count", "flag"):
@@ -97,53 +100,73 @@ class Field:
             return _inertia(key, value)
         if self.shape == "per_panel_or_scalar" and not isinstance(value, list):
             return self.check(key, value)
-        if self.shape == "per_panel_or_matrix3" and _is_matrix(value):
+        if self.shape == "per_panel_or_matrix3" and is_matrix(value):
             return _inertia(key, value)
         if self.per_panel:
-            n_panels = n_hinges - 1
+            n_panels = n_hinges - wings
             if not isinstance(value, list) or len(value) != n_panels:
                 one = "a 3x3 matrix" if self.shape == "per_panel_or_matrix3" else "a number"
                 raise _fail(key, value, f"must be {one} (every panel) or a list of {n_panels} (one per panel: "
-                                        "panel.count)")
+                                        f"panel.count{each})")
             element = _inertia if self.shape == "per_panel_or_matrix3" else self.check
             return tuple(element(f"{key}[{i}]", v) for i, v in enumerate(value))
         if self.shape == "per_hinge_or_scalar" and not isinstance(value, list):
             return self.check(key, value)
         if self.shape == "per_loop":
-            if not isinstance(value, list) or len(value) not in (0, n_hinges - 1):
-                raise _fail(key, value, f"must be [] (the rule) or a list of {n_hinges - 1} entries (one per "
-                                        "cable loop: panel.count)")
+            if not isinstance(value, list) or len(value) not in (0, n_hinges - wings):
+                raise _fail(key, value, f"must be [] (the rule) or a list of {n_hinges - wings} entries (one "
+                                        f"per cable loop: panel.count{each})")
             return tuple(self.check(f"{key}[{i}]", v) for i, v in enumerate(value))
         if not isinstance(value, list) or len(value) != n_hinges:
             one = "a number (every hinge) or " if self.shape == "per_hinge_or_scalar" else ""
             raise _fail(key, value, f"must be {one}a list of {n_hinges} entries (one per hinge: "
-                                    "panel.count + 1)")
+                                    f"panel.count + 1{each})")
         element = _unit_axis if self.shape == "per_hinge_axis" else self.check
         return tuple(element(f"{key}[{i}]", v) for i, v in enumerate(value))
 
-    def entries(self, n_hinges: int) -> int:
-        """How many entries a list of this key has (hinges, cable loops or panels)."""
-        return n_hinges if self.per_hinge else n_hinges - 1
+    def entries(self, n_hinges: int, wings: int = 1) -> int:
+        """How many entries a list of this key has (hinges, cable loops or panels, of every wing)."""
+        return n_hinges if self.per_hinge else n_hinges - wings
 
-    def p_shape(self, n_hinges: int) -> tuple[int, ...]:
-        """The shape of this key's entries in p."""
+    def p_shape(self, n_hinges: int, wings: int = 1) -> tuple[int, ...]:
+        """The shape of this key's entries in p (``n_hinges`` of every wing)."""
+        panels = n_hinges - wings
         return {"scalar": (), "vector3": (3,), "matrix3": (3, 3), "per_hinge": (n_hinges,),
                 "per_hinge_or_scalar": (n_hinges,), "per_hinge_axis": (n_hinges, 3),
-                "per_loop": (n_hinges - 1,), "per_panel_or_scalar": (n_hinges - 1,),
-                "per_panel_or_matrix3": (n_hinges - 1, 3, 3)}[self.shape]
+                "per_loop": (panels,), "per_panel_or_scalar": (panels,),
+                "per_panel_or_matrix3": (panels, 3, 3)}[self.shape]
 
-    def resized(self, value: Any, n_hinges: int) -> Any:
-        """A per-hinge list made ``n_hinges`` long: truncated, or extended by the last entry
-        (an axis: the last one flipped, the accordion fold); a scalar stays (it is every hinge's)."""
+    def resized(self, value: Any, n_hinges: int, wings: int = 1) -> Any:
+        """A per-hinge list made ``n_hinges`` long (``wings`` blocks, each resized alike):
+        truncated, or extended by the last entry (an axis: the last one flipped, the accordion
+        fold); a scalar stays (it is every hinge's)."""
         if not isinstance(value, list | tuple) or not value or (self.shape == "per_panel_or_matrix3"
-                                                                and _is_matrix(value)):
+                                                                and is_matrix(value)):
             return value if not isinstance(value, tuple) else list(value)
-        length = n_hinges - 1 if self.shape == "per_loop" or self.per_panel else n_hinges
-        out = list(value)
-        while len(out) < length:
-            last = out[-1]
-            out.append([-c for c in last] if self.shape == "per_hinge_axis" else last)
-        return out[:length]
+        length = (n_hinges - wings if self.shape == "per_loop" or self.per_panel else n_hinges) // wings
+        blocks = [list(value)] if len(value) % wings else [
+            list(value[w * len(value) // wings:(w + 1) * len(value) // wings]) for w in range(wings)]
+        out = []
+        for block in blocks:
+            while len(block) < length:
+                last = block[-1]
+                block.append([-c for c in last] if self.shape == "per_hinge_axis" else last)
+            out += block[:length]
+        return out
+
+    def mirrored(self, value: Any) -> Any:
+        """The value of one wing made the value of two: wing 2 the mirror image of wing 1 through the
+        bus x-z plane (an axis, an axial vector, (a_x, a_y, a_z) -> (-a_x, a_y, -a_z); an inertia
+        M I M with M = diag(1, -1, 1); every other entry the same). A scalar, a single matrix (wing 2
+        takes its mirror image, see :func:`value_at`) and an empty list stay."""
+        if not isinstance(value, list | tuple) or not value or (self.shape == "per_panel_or_matrix3"
+                                                                and is_matrix(value)):
+            return value if not isinstance(value, tuple) else list(value)
+        if self.shape == "per_hinge_axis":
+            return [list(a) for a in value] + [[-a[0], a[1], -a[2]] for a in value]
+        if self.shape == "per_panel_or_matrix3":
+            return [_rows(m) for m in value] + [mirrored_inertia(m) for m in value]
+        return list(value) + list(value)
 
 
 @dataclass(frozen=True)
@@ -156,6 +179,8 @@ class Section:
 SECTIONS: tuple[Section, ...] = (
     Section("bus", "BusConfig", "spacecraft main body, frame origin at its centre of mass"),
     Section("yoke", "YokeConfig", "the yoke between the bus and the first panel (hinge 1 -> hinge 2)"),
+    Section("wings", "WingsConfig", "wings on the bus: wing 2 is the mirror image of wing 1 through the bus "
+                                    "x-z plane unless per-hinge lists make them differ"),
     Section("panel", "PanelConfig", "the solar panels (identical)"),
     Section("hinges", "HingesConfig", "hinge geometry: hinge k joins body k-1 (parent) to body k (child)"),
     Section("springs", "SpringsConfig", "drive torsion springs, eq. (1): T = k_drive (deployed_angle - theta)"),
@@ -197,6 +222,8 @@ FIELDS: tuple[Field, ...] = (
     _f("yoke", "length", "scalar", "m", 0.80, "hinge 1 -> hinge 2, along +y when deployed", _positive),
     _f("yoke", "inertia", "matrix3", _I, [[0.30, 0.0, 0.0], [0.0, 0.05, 0.0], [0.0, 0.0, 0.30]],
        "inertia about its CoM (mid-length), yoke axes"),
+    _f("wings", "count", "count", "1", 1, "number of wings (1 or 2); hinges are numbered wing by wing, every "
+       "per-hinge list has wings x (panel.count + 1) entries", _wing_count, in_p=False),
     _f("panel", "count", "count", "1", 3, "number of panels N (1 to 31)", _panel_count, in_p=False),
     _f("panel", "mass", "per_panel_or_scalar", "kg", 10.0,
        "mass, one for every panel or one per panel (panel 1 next to the yoke first)", _positive),
@@ -371,16 +398,33 @@ def value_at(data: Mapping[str, Any], name: str) -> float:
     value: Any = data[section][key]
     if isinstance(value, list | tuple) and not value and index:
         return RULE  # an empty per-loop list: every loop takes the rule
-    if len(index) == 3 and _is_matrix(value):  # one inertia for every panel
+    sign = 1.0
+    if len(index) == 3 and is_matrix(value):  # one inertia for every panel (wing 2: its mirror image)
+        panels = int(data["panel"]["count"])
+        if index[0] >= panels:
+            sign = MIRROR[index[1]] * MIRROR[index[2]]
         index = index[1:]
     for i in index:
         if not isinstance(value, list | tuple):
             break  # a scalar given for every hinge
         value = value[i]
-    return float(value)
+    return sign * float(value)
 
 
-def _is_matrix(value: Any) -> bool:
+#: the mirror through the bus x-z plane, M = diag(1, -1, 1)
+MIRROR = (1.0, -1.0, 1.0)
+
+
+def _rows(m: Any) -> list[list[float]]:
+    return [list(r) for r in m]
+
+
+def mirrored_inertia(m: Any) -> list[list[float]]:
+    """M I M for M = diag(1, -1, 1): the xy and yz products change sign."""
+    return [[MIRROR[i] * MIRROR[j] * float(m[i][j]) for j in range(3)] for i in range(3)]
+
+
+def is_matrix(value: Any) -> bool:
     """A 3x3 matrix (a list of 3 lists of numbers), not a list of matrices."""
     return (isinstance(value, list | tuple) and len(value) == 3
             and all(isinstance(r, list | tuple) and r and not isinstance(r[0], list | tuple) for r in value))
@@ -388,7 +432,7 @@ def _is_matrix(value: Any) -> bool:
 
 def per_panel(value: Any, n_panels: int) -> list:
     """A per_panel_or_* value as one entry per panel (a number or a 3x3 matrix each)."""
-    if isinstance(value, list | tuple) and not _is_matrix(value):
+    if isinstance(value, list | tuple) and not is_matrix(value):
         return list(value)
     return [value] * n_panels
 
@@ -459,4 +503,4 @@ def describe() -> str:
 
 
 #: the keys that select a model's structure (a change generates a new model)
-STRUCTURAL = ("panel.count", "friction.law", "bus.fixed")
+STRUCTURAL = ("panel.count", "friction.law", "bus.fixed", "wings.count")

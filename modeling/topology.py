@@ -70,28 +70,46 @@ def skew(a: sp.Matrix) -> sp.Matrix:
     return sp.Matrix([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
 
 
+#: the mirror through the bus x-z plane, M = diag(1, -1, 1) (wing 2 of a pair, docs/model.md "Wings")
+MIRROR = sp.diag(1, -1, 1)
+
+
 def build_topology(params: ParameterSet) -> Topology:
-    """Bodies and hinges for ``params.n_hinges`` hinges (N = n_hinges - 1 panels)."""
-    n = params.n_hinges
-    bodies = [Body("bus", params["bus.mass"], params.inertia("bus.inertia"), sp.Integer(0)),
-              Body("yoke", params["yoke.mass"], params.inertia("yoke.inertia"), params["yoke.length"])]
-    for j in range(1, n):  # panel j: its own entries of the per-panel keys (panel 1 next to the yoke)
-        bodies.append(Body(f"panel{j}", params[f"panel.mass[{j - 1}]"],
-                           params.inertia("panel.inertia", j - 1), params[f"panel.length[{j - 1}]"]))
-    hinges = []
-    for k in range(n):
-        parent, child = bodies[k], bodies[k + 1]
-        if k == 0:
-            point = params.vector("hinges.root_point", 3)
-        else:
-            point = sp.Matrix([0, parent.length / 2, 0])
-        hinges.append(Hinge(
-            index=k, parent=k, child=k + 1, point_in_parent=point,
-            com_in_child=sp.Matrix([0, child.length / 2, 0]),
-            axis=sp.Matrix([params[f"hinges.axes[{k},{i}]"] for i in range(3)]),
-            deployed=params[f"hinges.deployed_angle[{k}]"],
-            stowed=params[f"hinges.stowed_angle[{k}]"],
-        ))
+    """Bodies and hinges for ``params.n_hinges`` hinges: ``params.wings`` chains of N + 1 hinges on
+    the bus (N = hinges per wing - 1 panels), numbered wing by wing. Wing 2 extends along -y: its
+    root point is wing 1's mirrored (x, -y, z) and its yoke's inertia M I M; its panels, axes and
+    angles are its own entries of p (a configuration mirrors them, modeling/schema.py)."""
+    h = params.hinges_per_wing
+    bodies = [Body("bus", params["bus.mass"], params.inertia("bus.inertia"), sp.Integer(0))]
+    hinges: list[Hinge] = []
+    for w in range(params.wings):
+        mirror = MIRROR if w else sp.eye(3)
+        side = -1 if w else 1  # the array extends along +y (wing 1) or -y (wing 2)
+        prefix = f"wing{w + 1}_" if params.wings > 1 else ""
+        first = len(bodies)
+        yoke_inertia = params.inertia("yoke.inertia")
+        if w:
+            yoke_inertia = mirror * yoke_inertia * mirror
+        bodies.append(Body(f"{prefix}yoke", params["yoke.mass"], yoke_inertia, params["yoke.length"]))
+        for j in range(1, h):  # panel j: its own entries of the per-panel keys (panel 1 next to the yoke)
+            e = w * (h - 1) + j - 1
+            bodies.append(Body(f"{prefix}panel{j}", params[f"panel.mass[{e}]"],
+                               params.inertia("panel.inertia", e), params[f"panel.length[{e}]"]))
+        for j in range(h):
+            k = w * h + j
+            child = first + j
+            parent = 0 if j == 0 else child - 1
+            if j == 0:
+                point = mirror * params.vector("hinges.root_point", 3)
+            else:
+                point = sp.Matrix([0, side * bodies[parent].length / 2, 0])
+            hinges.append(Hinge(
+                index=k, parent=parent, child=child, point_in_parent=point,
+                com_in_child=sp.Matrix([0, side * bodies[child].length / 2, 0]),
+                axis=sp.Matrix([params[f"hinges.axes[{k},{i}]"] for i in range(3)]),
+                deployed=params[f"hinges.deployed_angle[{k}]"],
+                stowed=params[f"hinges.stowed_angle[{k}]"],
+            ))
     return Topology(tuple(bodies), tuple(hinges))
 
 

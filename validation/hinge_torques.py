@@ -28,27 +28,32 @@ def drive_torques(cfg: Config, theta: np.ndarray) -> np.ndarray:
 
 
 def cable_loop_torques(cfg: Config, theta: np.ndarray) -> np.ndarray:
-    """-dV_ccl/dtheta with V_ccl = k_1/2 (rho t1 - t2)^2 + sum_j k_j/2 (t_j - t_j+1)^2 (rho: the yoke's
-    pulley ratio ccl.yoke_ratio; k_j: :func:`loop_stiffnesses`)."""
-    k = loop_stiffnesses(cfg)
+    """-dV_ccl/dtheta with, per wing, V_ccl = k_1/2 (rho t1 - t2)^2 + sum_j k_j/2 (t_j - t_j+1)^2
+    (rho: the yoke's pulley ratio ccl.yoke_ratio; k_j: :func:`loop_stiffnesses`); the loops couple
+    the hinges of one wing only."""
+    k_all = loop_stiffnesses(cfg)
     rho = cfg.ccl.yoke_ratio
+    h = cfg.hinges_per_wing
     q = np.zeros_like(theta)
-    if theta.size >= 2:
-        s = rho * theta[0] - theta[1]
-        q[0] -= rho * k[0] * s
-        q[1] += k[0] * s
-    for j in range(1, theta.size - 1):
-        s = theta[j] - theta[j + 1]
-        q[j] -= k[j] * s
-        q[j + 1] += k[j] * s
+    for w in range(cfg.wings.count):
+        t, k = theta[w * h:(w + 1) * h], k_all[w * (h - 1):(w + 1) * (h - 1)]
+        qw = q[w * h:(w + 1) * h]  # a view: written in place
+        if t.size >= 2:
+            s = rho * t[0] - t[1]
+            qw[0] -= rho * k[0] * s
+            qw[1] += k[0] * s
+        for j in range(1, t.size - 1):
+            s = t[j] - t[j + 1]
+            qw[j] -= k[j] * s
+            qw[j + 1] += k[j] * s
     return q
 
 
 def loop_stiffnesses(cfg: Config) -> list[float]:
-    """Each cable loop's stiffness [N m/rad]: ccl.loop_stiffness where given, else the rule
-    k_1 = cable_stiffness r1^2, k_j = k_1 / 4."""
+    """Each cable loop's stiffness [N m/rad], wing by wing: ccl.loop_stiffness where given, else
+    the rule k_1 = cable_stiffness r1^2, k_j = k_1 / 4."""
     k1 = cfg.ccl.cable_stiffness * cfg.ccl.r1**2
-    rule = [k1] + [k1 / 4] * (cfg.hinge_count - 2)
+    rule = ([k1] + [k1 / 4] * (cfg.hinges_per_wing - 2)) * cfg.wings.count
     return list(cfg.ccl.loop_stiffness) if cfg.ccl.loop_stiffness else rule
 
 

@@ -40,8 +40,7 @@ def applied_loads(chain: MechanicsChain, topo: Topology, params: ParameterSet, s
     and the control torque on the bus, in dynamicsymbols."""
     th = chain.theta
     thd = chain.u[6:]
-    ccl = loads.ccl_torques(list(th), params["ccl.cable_stiffness"], params["ccl.r1"], params["ccl.yoke_ratio"],
-                            loads.loop_stiffness_symbols(params, len(th)))
+    ccl = loads.all_ccl_torques(list(th), params)
     out = []
     for hinge in topo.hinges:
         k = hinge.index

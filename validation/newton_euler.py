@@ -23,7 +23,8 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from solardeploy.modeling.config import Config
-from solardeploy.modeling.schema import per_hinge, per_panel
+from solardeploy.modeling.schema import per_hinge
+from solardeploy.validation.array_tree import array_tree
 from solardeploy.validation.hinge_torques import hinge_torques
 
 #: the friction fixed point stops when no hinge torque changes by more than this, relative to
@@ -62,29 +63,32 @@ def _col(x: np.ndarray) -> np.ndarray:
 
 
 class NewtonEuler:
-    """The bus + yoke + panels chain in numpy. ``u_dot`` may carry leading batch axes."""
+    """The bus + wings (yoke + panels each) tree in numpy. ``u_dot`` may carry leading batch axes.
+    Its bodies and joints are read from the configuration (:mod:`.array_tree`); body 0 is the bus,
+    body k + 1 the child of hinge k."""
 
     def __init__(self, config: Config) -> None:
         c = config
-        self.n = c.hinge_count
-        self.masses = [c.bus.mass, c.yoke.mass, *per_panel(c.panel.mass, c.panel.count)]
-        self.inertias = [np.array(c.bus.inertia), np.array(c.yoke.inertia)] + [
-            np.array(i) for i in per_panel(c.panel.inertia, c.panel.count)]
-        self.lengths = [0.0, c.yoke.length, *per_panel(c.panel.length, c.panel.count)]
-        self.axes = [np.array(a, float) for a in c.hinges.axes]
+        joints = array_tree(c)
+        self.n = len(joints)
+        self.joints = joints
+        self.parent = [j.parent + 1 for j in joints]  #: the parent body of hinge k (0: the bus)
+        self.masses = [c.bus.mass] + [j.mass for j in joints]
+        self.inertias = [np.array(c.bus.inertia)] + [j.inertia for j in joints]
+        self.axes = [j.axis for j in joints]
         self.deployed = np.array(c.hinges.deployed_angle)
-        self.root = np.array(c.hinges.root_point, float)
 
     def poses(self, theta):
         """Body rotations R_bus_body, CoM positions and hinge points (bus axes, m)."""
         rots, coms, hinges = [np.eye(3)], [np.zeros(3)], []
-        for k in range(self.n):
-            rp = rots[k]
-            h = self.root if k == 0 else coms[k] + rp @ np.array([0, self.lengths[k] / 2, 0])
-            r = rp @ rodrigues(self.axes[k], theta[k] - self.deployed[k])
+        for k, joint in enumerate(self.joints):
+            p = self.parent[k]
+            origin = np.zeros(3) if p == 0 else hinges[p - 1]  # the parent's frame origin
+            h = origin + rots[p] @ joint.offset
+            r = rots[p] @ rodrigues(joint.axis, theta[k] - self.deployed[k])
             hinges.append(h)
             rots.append(r)
-            coms.append(h + r @ np.array([0, self.lengths[k + 1] / 2, 0]))
+            coms.append(h + r @ joint.com)
         return rots, coms, hinges
 
     def motion(self, theta, u, u_dot):
@@ -94,13 +98,14 @@ class NewtonEuler:
         w_b, a_w = [w], [u_dot[..., 3:6]]
         v_b, a_v = [v], [u_dot[..., 0:3] + _cross(w, v)]
         for k in range(self.n):
-            z = rots[k] @ self.axes[k]
+            p = self.parent[k]
+            z = rots[k + 1] @ self.axes[k]  # the axis is the same in parent and child axes
             td, tdd = u[6 + k], u_dot[..., 6 + k]
-            wk = w_b[k] + z * td
-            ak = a_w[k] + _col(tdd) * z + _cross(w_b[k], z * td)
-            rh = hinges[k] - coms[k]
-            vh = v_b[k] + _cross(w_b[k], rh)
-            ah = a_v[k] + _cross(a_w[k], rh) + _cross(w_b[k], _cross(w_b[k], rh))
+            wk = w_b[p] + z * td
+            ak = a_w[p] + _col(tdd) * z + _cross(w_b[p], z * td)
+            rh = hinges[k] - coms[p]
+            vh = v_b[p] + _cross(w_b[p], rh)
+            ah = a_v[p] + _cross(a_w[p], rh) + _cross(w_b[p], _cross(w_b[p], rh))
             rc = coms[k + 1] - hinges[k]
             w_b.append(wk)
             a_w.append(ak)
@@ -127,18 +132,18 @@ class NewtonEuler:
 
     def _subtree_wrenches(self, coms, hinges, rates) -> list[tuple[np.ndarray, np.ndarray]]:
         """W_k in inertial axes: the outboard subtree's momentum rate about H_k, summed inward
-        from the tip (W_k = body k+1's rate about H_k + W_k+1 moved from H_k+1 to H_k)."""
-        out: list[tuple[np.ndarray, np.ndarray]] = []
-        force = moment = None
+        from the tips (W_k = body k+1's rate about H_k + each outboard W_c moved from H_c to H_k)."""
+        out: list[tuple[np.ndarray, np.ndarray] | None] = [None] * self.n
         for k in reversed(range(self.n)):
             f, m = rates[k + 1]
             m = m + _cross(coms[k + 1] - hinges[k], f)
-            if force is not None:
-                m = m + moment + _cross(hinges[k + 1] - hinges[k], force)
-                f = f + force
-            force, moment = f, m
-            out.append((force, moment))
-        return out[::-1]
+            for c in range(k + 1, self.n):
+                if self.parent[c] == k + 1:
+                    fc, mc = out[c]
+                    m = m + mc + _cross(hinges[c] - hinges[k], fc)
+                    f = f + fc
+            out[k] = (f, m)
+        return out
 
     def hinge_wrench_stack(self, theta, u, u_dot) -> np.ndarray:
         """W_k = [F; M] in child axes, shape (..., n_hinges, 6)."""
@@ -156,20 +161,24 @@ class NewtonEuler:
         force = sum(f for f, _ in rates)
         moment = sum(m + _cross(c, f) for (f, m), c in zip(rates, coms, strict=True))
         subtree = self._subtree_wrenches(coms, hinges, rates)
-        axial = [m @ (rots[k] @ self.axes[k]) for k, (_, m) in enumerate(subtree)]
+        axial = [m @ (rots[k + 1] @ self.axes[k]) for k, (_, m) in enumerate(subtree)]
         equations = np.concatenate([force, moment, np.stack(axial, axis=-1)], axis=-1)
         wrenches = np.stack([np.concatenate([f @ rots[k + 1], m @ rots[k + 1]], axis=-1)
                              for k, (f, m) in enumerate(subtree)], axis=-2)
         return equations, wrenches
 
     def bus_residual(self, theta, u, u_dot, tau_c) -> np.ndarray:
-        """Bus Newton-Euler: rate of momentum minus (control torque - hinge-1 wrench), inertial axes."""
+        """Bus Newton-Euler: rate of momentum minus (control torque - every wing root's wrench),
+        inertial axes."""
         rots, _coms, hinges, rates = self.body_wrenches(theta, u, u_dot)
-        w1 = self.hinge_wrenches(theta, u, u_dot)[:, 0]
-        f1 = rots[1] @ w1[:3]
-        m1 = rots[1] @ w1[3:]
+        wrenches = self.hinge_wrenches(theta, u, u_dot)
+        force, moment = np.zeros(3), np.zeros(3)
+        for k in (k for k in range(self.n) if self.parent[k] == 0):
+            f = rots[k + 1] @ wrenches[:3, k]
+            force = force + f
+            moment = moment + rots[k + 1] @ wrenches[3:, k] + _cross(hinges[k], f)
         f0, m0 = rates[0]
-        return np.concatenate([f0 + f1, m0 - (tau_c - m1 - _cross(hinges[0], f1))])
+        return np.concatenate([f0 + force, m0 - (tau_c - moment)])
 
     def momentum_rates(self, theta, u, u_dot) -> tuple[np.ndarray, np.ndarray]:
         """d/dt of linear momentum and of angular momentum about the system CoM."""

@@ -15,32 +15,27 @@ import numpy as np
 import pinocchio as pin
 
 from solardeploy.modeling.config import Config
-from solardeploy.modeling.schema import per_panel
+from solardeploy.validation.array_tree import array_tree
 
 
 def pinocchio_tree(cfg: Config) -> pin.Model:
-    """Pinocchio model of the configuration (frictionless, no springs: those are applied torques)."""
+    """Pinocchio model of the configuration (frictionless, no springs: those are applied torques):
+    the bus and one revolute joint per hinge, every wing a branch of the tree
+    (:func:`~solardeploy.validation.array_tree.array_tree`)."""
     model = pin.Model()
     model.gravity = pin.Motion.Zero()
-    n = cfg.hinge_count
-    masses = [cfg.yoke.mass, *per_panel(cfg.panel.mass, cfg.panel.count)]
-    inertias = [np.array(cfg.yoke.inertia)] + [np.array(i)
-                                                for i in per_panel(cfg.panel.inertia, cfg.panel.count)]
-    lengths = [cfg.yoke.length, *per_panel(cfg.panel.length, cfg.panel.count)]
-    parent = 0  # the universe: a fixed bus is the inertial frame
+    bus = 0  # the universe: a fixed bus is the inertial frame
     if not cfg.bus.fixed:
-        parent = model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "bus")
-        model.appendBodyToJoint(parent, pin.Inertia(cfg.bus.mass, np.zeros(3), np.array(cfg.bus.inertia)),
+        bus = model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "bus")
+        model.appendBodyToJoint(bus, pin.Inertia(cfg.bus.mass, np.zeros(3), np.array(cfg.bus.inertia)),
                                 pin.SE3.Identity())
-    offset = np.array(cfg.hinges.root_point, float)
-    for k in range(n):
-        axis = np.array(cfg.hinges.axes[k], float)
-        j = model.addJoint(parent, pin.JointModelRevoluteUnaligned(axis),
-                           pin.SE3(np.eye(3), offset), f"hinge{k + 1}")
-        model.appendBodyToJoint(j, pin.Inertia(masses[k], np.array([0, lengths[k] / 2, 0]), inertias[k]),
-                                pin.SE3.Identity())
-        parent = j
-        offset = np.array([0, lengths[k], 0])
+    ids: list[int] = []
+    for joint in array_tree(cfg):
+        parent = bus if joint.parent < 0 else ids[joint.parent]
+        j = model.addJoint(parent, pin.JointModelRevoluteUnaligned(joint.axis),
+                           pin.SE3(np.eye(3), joint.offset), f"hinge{joint.index + 1}")
+        model.appendBodyToJoint(j, pin.Inertia(joint.mass, joint.com, joint.inertia), pin.SE3.Identity())
+        ids.append(j)
     return model
 
 

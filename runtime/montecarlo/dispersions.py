@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 
 from solardeploy.modeling.config import Config, ConfigError, config_from_dict, parse_toml, read_toml_file
-from solardeploy.modeling.schema import _is_matrix, field, parse_name
+from solardeploy.modeling.schema import field, is_matrix, parse_name
 
 #: the extremes an untruncated normal is checked at, in standard deviations
 UNTRUNCATED_CHECK_SIGMAS = 8.0
@@ -175,9 +175,10 @@ def _set(data: dict, name: str, value: float) -> None:
         data[section][key] = value
         return
     given = data[section][key]
-    if not isinstance(given, list) or (len(index) == 3 and _is_matrix(given)):
+    if not isinstance(given, list) or (len(index) == 3 and is_matrix(given)):
         # one value given for every hinge or panel: one entry each, so that this entry can differ
-        count = field(f"{section}.{key}").entries(int(data["panel"]["count"]) + 1)
+        wings = int(data["wings"]["count"])
+        count = field(f"{section}.{key}").entries(wings * (int(data["panel"]["count"]) + 1), wings)
         data[section][key] = json.loads(json.dumps([given] * count))  # independent copies (a matrix)
     target = data[section][key]
     for i in index[:-1]:

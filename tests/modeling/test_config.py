@@ -13,9 +13,7 @@ REFERENCE = Path(__file__).resolve().parents[1] / "data" / "reference.toml"
 #: keys of the reference that are not built yet, with the tracker issue that builds them (the list
 #: is empty once two wings land); each must still be absent from the default (so that it is
 #: removed from here when it is built)
-PENDING: dict[str, int] = {
-    "wings.count": 27,
-}
+PENDING: dict[str, int] = {}
 
 
 def _without_pending(data: dict) -> dict:
