@@ -38,12 +38,12 @@ def _cmd_derive(args: argparse.Namespace) -> int:
     from solardeploy.modeling.config import load_config_for
     from solardeploy.modeling.model import derive
 
-    cfg = load_config_for(args.config, args.panels, args.friction, args.set)
+    cfg = load_config_for(args.config, args.panels, args.friction, args.set, args.wings)
     n = cfg.hinge_count
-    print(f"deriving {cfg.panel.count}-panel model ({n} hinges, friction law "
-          f"{cfg.friction.law!r})", file=sys.stderr)
+    print(f"deriving {cfg.model_name}: {cfg.wings.count} x {cfg.panel.count}-panel wing(s) ({n} hinges, "
+          f"friction law {cfg.friction.law!r})", file=sys.stderr)
     t0 = time.perf_counter()
-    model = derive(n, cfg.friction.law, _stage_printer())
+    model = derive(n, cfg.friction.law, _stage_printer(), fixed_base=cfg.bus.fixed, wings=cfg.wings.count)
     elapsed = time.perf_counter() - t0
     print(f"derived in {elapsed:.3f} s: {model.n_u} generalized speeds, "
           f"{len(model.definitions)} named intermediates, {len(model.params)} parameters")
@@ -70,7 +70,8 @@ def source_checkout(start: Path | None = None) -> Path | None:
 
 def _generate_command(args: argparse.Namespace, out: Path) -> str:
     words = ["solardeploy generate"]
-    for flag, value in (("--config", args.config), ("--panels", args.panels), ("--friction", args.friction)):
+    for flag, value in (("--config", args.config), ("--panels", args.panels), ("--wings", args.wings),
+                        ("--friction", args.friction)):
         if value is not None:
             words.append(f"{flag} {value}")
     words.append(f"--out {out}")
@@ -100,9 +101,9 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     if not args.check:
         check_output_folder(out)
     if args.friction:
-        configs = [load_config_for(args.config, args.panels, args.friction, args.set)]
+        configs = [load_config_for(args.config, args.panels, args.friction, args.set, args.wings)]
     else:
-        configs = reference_configs(args.config, args.panels, args.set)
+        configs = reference_configs(args.config, args.panels, args.set, args.wings)
     report = _stage_printer()
     estimate = generation_estimate(configs[0].panel.count)
     if estimate:
@@ -145,7 +146,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from solardeploy.runtime.scenarios import default_scenarios, scenario, uncontrolled_scenarios
 
     t_start = time.perf_counter()
-    cfg = load_config_for(args.config, args.panels, args.friction, args.set)
+    cfg = load_config_for(args.config, args.panels, args.friction, args.set, args.wings)
     names = args.scenario or default_scenarios(cfg)
     scenarios = [scenario(n, cfg) for n in names]
     refused = [sc.name for sc in scenarios if cfg.bus.fixed and sc.control != "none"]
@@ -229,7 +230,7 @@ def _cmd_fmu(args: argparse.Namespace) -> int:
     from solardeploy.modeling.config import load_config_for
     from solardeploy.pipeline import build_fmu
 
-    cfg = load_config_for(args.config, args.panels, args.friction, args.set)
+    cfg = load_config_for(args.config, args.panels, args.friction, args.set, args.wings)
     out = Path(args.out or f"{cfg.model_name}.fmu")
     t0 = time.perf_counter()
     flags: tuple[str, ...] = ()
@@ -280,7 +281,7 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
     security = client_security(args.scheduler, TlsFiles(args.tls_ca_file, args.tls_cert, args.tls_key))
     out = Path(args.out)
     check_output_folder(out)
-    cfg = load_config_for(args.config, args.panels, args.friction, args.set)
+    cfg = load_config_for(args.config, args.panels, args.friction, args.set, args.wings)
     scenario(args.scenario, cfg)  # a name the configuration knows (built in or its own)
     model = ensure_model(cfg)  # generated here if needed, before any worker starts
     scenario(args.scenario, cfg).setup(cfg, model)  # refused here (e.g. control on a clamped bus)
@@ -362,7 +363,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
 
     out = Path(args.out)
     check_output_file(out)  # before the work: a tuning is never lost to an unwritable --out
-    cfg = load_config_for(args.config, args.panels, args.friction, args.set)
+    cfg = load_config_for(args.config, args.panels, args.friction, args.set, args.wings)
     ensure_model(cfg)
     params = [p.strip() for p in args.params.split(",")] if args.params else None
     spec = load_tuning_spec(args.tuning, params, args.objective)
@@ -506,7 +507,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
         return EXIT_FAILED
     from solardeploy.validation.validate import validate
 
-    cfg = load_config_for(args.config, args.panels, args.friction, args.set)
+    cfg = load_config_for(args.config, args.panels, args.friction, args.set, args.wings)
     ensure_model(cfg)
     rows = validate(cfg, Path(args.out))
     failed = 0
@@ -579,6 +580,8 @@ def _structure_options(parser: argparse.ArgumentParser, config_help: str,
     parser.add_argument("--config", help=config_help)
     parser.add_argument("--panels", type=int, help="number of panels N (the per-hinge defaults are "
                                                    "resized; a file's own arrays must fit)")
+    parser.add_argument("--wings", type=int, help="number of wings (1 or 2; wing 2 the mirror image of wing 1 "
+                                                  "where the file does not give its per-hinge lists)")
     parser.add_argument("--friction", choices=tuple(FRICTION_LAWS), help=friction_help)
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="change one configuration value over the file, e.g. --set springs.k_drive=0.36 "

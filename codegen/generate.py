@@ -58,12 +58,12 @@ _INIT = '"""Generated models (written by `solardeploy generate`; see manifest.js
 
 
 def reference_configs(config_path: str | None = None, panels: int | None = None,
-                      sets: Sequence[str] = ()) -> list[Config]:
+                      sets: Sequence[str] = (), wings: int | None = None) -> list[Config]:
     """The committed set: the configuration for every registered friction law, its own law first
     (the manifest's default)."""
-    base = load_config_for(config_path, panels, sets=sets)
+    base = load_config_for(config_path, panels, sets=sets, wings=wings)
     others = [law for law in FRICTION_LAWS if law != base.friction.law]
-    return [base] + [load_config_for(config_path, panels, law, sets) for law in others]
+    return [base] + [load_config_for(config_path, panels, law, sets, wings) for law in others]
 
 
 @dataclass

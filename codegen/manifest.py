@@ -134,7 +134,7 @@ def model_entry(name: str, model: SymbolicModel, config: Config,
     return {
         "identity": identity,
         "panels": model.n_hinges - 1, "hinges": model.n_hinges, "friction_law": model.friction_law,
-        "fixed_base": model.fixed_base,
+        "fixed_base": model.fixed_base, "wings": model.wings,
         "c_source": f"{name}/{name}.c", "c_header": f"{name}/{name}.h",
         "state": _state_entries(layout),
         "state_blocks": _state_blocks(layout),

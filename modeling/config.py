@@ -372,16 +372,23 @@ def with_wing_count(data: Mapping[str, Any], wings: int) -> dict[str, Any]:
 def load_config_for(path: str | Path | None = None, panels: int | None = None,
                     friction_law: str | None = None, sets: Sequence[str] = (),
                     wings: int | None = None) -> Config:
-    """Load a configuration, apply ``--set KEY=VALUE`` items (:func:`apply_sets`), and optionally
-    change its structure (panel count, wing count, friction law)."""
+    """Load a configuration, optionally change its wing count (wing 2 the mirror image of wing 1),
+    apply ``--set KEY=VALUE`` items (:func:`apply_sets`, which then address every wing's entries),
+    and optionally change its structure (panel count, friction law)."""
     data = parse_toml(default_config_text(), "default_config.toml")
     if path is not None:
         cfg = load_config(path)
         data = cfg.to_dict()
+    if wings is not None:
+        _wing_count("--wings", wings)
+        data = with_wing_count(data, wings)
     if sets:
-        count = data["panel"]["count"]
+        count, wing_count = data["panel"]["count"], data["wings"]["count"]
         data = apply_sets(data, sets)
-        new_count = data["panel"]["count"]
+        new_count, new_wings = data["panel"]["count"], data["wings"]["count"]
+        if new_wings != wing_count and wings is None:
+            _wing_count("--set wings.count", new_wings)
+            data = with_wing_count({**data, "wings": {**data["wings"], "count": wing_count}}, new_wings)
         if new_count != count and panels is None:
             _count("--set panel.count", new_count)
             _panel_count("--set panel.count", new_count)
@@ -389,9 +396,6 @@ def load_config_for(path: str | Path | None = None, panels: int | None = None,
     if panels is not None:
         _count("--panels", panels)
         data = with_panel_count(data, panels)
-    if wings is not None:
-        _wing_count("--wings", wings)
-        data = with_wing_count(data, wings)
     if friction_law is not None:
         _choice("--friction", friction_law, FRICTION_LAWS)
         data = _merge(data, {"friction": {"law": friction_law}})

@@ -11,20 +11,25 @@ NUMBERING = ("hinges are numbered from 0 as in theta[k]: hinge 0 joins the bus a
              "hinge 1 the yoke and panel 1, hinge k the panels k-1 and k")
 
 
-def joined_bodies(k: int) -> str:
-    """'bus-yoke', 'yoke-panel 1', 'panel 1-panel 2', ... for hinge k (0-based)."""
+def joined_bodies(k: int, wings: int = 1, n_hinges: int | None = None) -> str:
+    """'bus-yoke', 'yoke-panel 1', 'panel 1-panel 2', ... for hinge k (0-based); with two wings
+    (``n_hinges`` of both, numbered wing by wing) 'wing 2 bus-yoke', ..."""
     if k < 0:
         raise ValueError(f"hinge index {k}: must be >= 0")
+    prefix = ""
+    if wings > 1 and n_hinges:
+        per_wing = n_hinges // wings
+        prefix, k = f"wing {k // per_wing + 1} ", k % per_wing
     if k == 0:
-        return "bus-yoke"
+        return prefix + "bus-yoke"
     if k == 1:
-        return "yoke-panel 1"
-    return f"panel {k - 1}-panel {k}"
+        return prefix + "yoke-panel 1"
+    return prefix + f"panel {k - 1}-panel {k}"
 
 
-def hinge_label(k: int) -> str:
+def hinge_label(k: int, wings: int = 1, n_hinges: int | None = None) -> str:
     """'hinge 0 (bus-yoke)': the index of its columns and the bodies it joins."""
-    return f"hinge {k} ({joined_bodies(k)})"
+    return f"hinge {k} ({joined_bodies(k, wings, n_hinges)})"
 
 
 def hinge_list(indices: list[int]) -> str:

@@ -36,6 +36,7 @@ class Series:
     drive_torque: np.ndarray  #: (n, n_hinges) N m, drive spring on the child about its axis
     cable_loop_torque: np.ndarray  #: (n, n_hinges) N m, closed cable loops
     travel_end: np.ndarray  #: (n_hinges,) rad, where the latch starts to act (deployed + x1_offset)
+    wings: int = 1  #: chains on the bus, hinges numbered wing by wing
 
 
 def hinge_load_components(wrench: np.ndarray, axes: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -66,7 +67,7 @@ def derived_series(model: GeneratedModel, p: np.ndarray, tr: Trajectory) -> Seri
                   c.linear_momentum, c.angular_momentum, radial, axial, bending, c.drive_torque,
                   c.cable_loop_torque,
                   np.array([parameter(model, p, f"hinges.deployed_angle[{k}]") for k in range(model.n_hinges)])
-                  + parameter(model, p, "latch.x1_offset"))
+                  + parameter(model, p, "latch.x1_offset"), model.wings)
 
 
 #: attitude band of the settling time [deg] (the controllers' target in the reference scenarios)
@@ -177,6 +178,7 @@ def summary(model: GeneratedModel, p: np.ndarray, tr: Trajectory, series: Series
         "peak_friction_residual": tr.peak_friction_residual,
         "hinges": n_h,
         "bus_fixed": model.fixed_base,
+        "wings": model.wings,
         **(rig_reaction(tr) if model.fixed_base else {}),
         "integrator_steps": tr.steps,
         "rejected_steps": tr.rejected,

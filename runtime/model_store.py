@@ -41,8 +41,9 @@ MANIFEST_FORMAT = 2
 class ModelNotGeneratedError(LookupError):
     """No generated tree holds the model; ``cache_tree`` is where the CLI generates it."""
 
-    def __init__(self, name: str, cache_tree: Path, panels: int, law: str, fixed: bool = False) -> None:
-        fixed_option = " --set bus.fixed=true" if fixed else ""
+    def __init__(self, name: str, cache_tree: Path, panels: int, law: str, fixed: bool = False,
+                 wings: int = 1) -> None:
+        fixed_option = (" --set bus.fixed=true" if fixed else "") + (f" --wings {wings}" if wings > 1 else "")
         super().__init__(
             f"model {name} is not generated: it is neither in {COMMITTED_TREE} nor in {cache_tree}; "
             f"generate it with `solardeploy generate --panels {panels} --friction {law}{fixed_option} --out "
@@ -77,6 +78,11 @@ class GeneratedModel:
     @property
     def n_x(self) -> int:
         return len(self.entry["state"])
+
+    @property
+    def wings(self) -> int:
+        """Chains on the bus (hinges numbered wing by wing)."""
+        return int(self.entry.get("wings", 1))
 
     @property
     def fixed_base(self) -> bool:
@@ -206,7 +212,8 @@ def find_model(config: Config) -> GeneratedModel:
     found = read_tree(tree, name)
     if found is not None:
         return found
-    raise ModelNotGeneratedError(name, tree, config.panel.count, config.friction.law, config.bus.fixed)
+    raise ModelNotGeneratedError(name, tree, config.panel.count, config.friction.law, config.bus.fixed,
+                                 config.wings.count)
 
 
 def parameter_vector(config: Config, model: GeneratedModel) -> np.ndarray:

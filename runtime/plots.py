@@ -142,7 +142,7 @@ def per_hinge_figure(runs: Runs, *, title: str, ylabel: str, values, peaks: bool
                 j = int(np.argmax(y))
                 whole.annotate(f"{y[j]:.4g}", (tr.t[j], y[j]), xytext=(3, 2), textcoords="offset points",
                                fontsize=7, color=whole.get_lines()[-1].get_color())
-        _title(whole, hinge_label(k))
+        _title(whole, hinge_label(k, _wings(runs), n_h))
         whole.set_ylabel(ylabel)
         _zoom(zoom, latch_window(runs, k), end)
     for ax in axes[-1]:
@@ -261,11 +261,16 @@ def motorization_figure(runs: Runs, margins: MarginsConfig) -> Figure:
     for k, ax in enumerate(axes[:n_h]):
         ax.axhline(margins.required_ratio, color="k", ls="--", lw=1, label="required")
         ax.set_ylim(lo, hi)
-        _title(ax, hinge_label(k))
+        _title(ax, hinge_label(k, _wings(runs), n_h))
         ax.set_ylabel("ratio (off-scale: ^ v)")
         ax.set_xlabel("theta [deg]")
     axes[0].legend(fontsize=7)
     return fig
+
+
+def _wings(runs: Runs) -> int:
+    """The runs' wing count (one configuration: every run's the same)."""
+    return next(iter(runs.values()))[1].wings
 
 
 #: the figures of the bus's motion and control, which a clamped bus (bus.fixed, a ground test) has none of

@@ -107,8 +107,9 @@ def summary_table(summaries: Mapping[str, dict], titles: Mapping[str, str]) -> s
     """A plain-text table, one column block per scenario."""
     width = max(len(r[0]) for r in summary_rows()) + 2
     n_h = max((int(d.get("hinges", 0)) for d in summaries.values()), default=0)
+    wings = max((int(d.get("wings", 1)) for d in summaries.values()), default=1)
     lines = ["hinges, numbered from 0 as in theta[k] (per-hinge rows list them in this order): "
-             + ", ".join(f"{k} {joined_bodies(k)}" for k in range(n_h))] if n_h else []
+             + ", ".join(f"{k} {joined_bodies(k, wings, n_h)}" for k in range(n_h))] if n_h else []
     for name, d in summaries.items():
         lines.append(f"== {titles.get(name, name)} [{name}]")
         lines += [f"  {label:<{width}}{fn(d)}" for label, fn in rows_for(d)]

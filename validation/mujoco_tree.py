@@ -19,7 +19,8 @@ import mujoco
 import numpy as np
 
 from solardeploy.modeling.config import Config
-from solardeploy.modeling.schema import per_hinge, per_panel
+from solardeploy.modeling.schema import per_hinge
+from solardeploy.validation.array_tree import array_tree
 from solardeploy.validation.hinge_torques import contact_torques, loop_stiffnesses
 
 
@@ -28,12 +29,9 @@ def _vec(v) -> str:
 
 
 def mjcf(cfg: Config, timestep: float) -> str:
-    """MJCF text of the array (deployed reference configuration)."""
+    """MJCF text of the array (deployed reference configuration): the bus, and each wing a chain of
+    nested bodies under it (:func:`~solardeploy.validation.array_tree.array_tree`)."""
     n = cfg.hinge_count
-    masses = [cfg.yoke.mass, *per_panel(cfg.panel.mass, cfg.panel.count)]
-    inertias = [np.array(cfg.yoke.inertia)] + [np.array(i)
-                                                for i in per_panel(cfg.panel.inertia, cfg.panel.count)]
-    lengths = [cfg.yoke.length, *per_panel(cfg.panel.length, cfg.panel.count)]
     k_drive = per_hinge(cfg.springs.k_drive, n)
     dep = cfg.hinges.deployed_angle
 
@@ -43,26 +41,32 @@ def mjcf(cfg: Config, timestep: float) -> str:
     joint = "" if cfg.bus.fixed else '<freejoint name="bus"/>'
     body = (f'<body name="bus" pos="0 0 0">{joint}'
             f'<inertial pos="0 0 0" mass="{cfg.bus.mass!r}" fullinertia="{full(np.array(cfg.bus.inertia))}"/>')
-    closing = "</body>"
-    offset = np.array(cfg.hinges.root_point, float)
-    for k in range(n):
-        body += (f'<body name="b{k + 1}" pos="{_vec(offset)}">'
-                 f'<joint name="h{k + 1}" type="hinge" axis="{_vec(cfg.hinges.axes[k])}" pos="0 0 0" '
-                 f'stiffness="{k_drive[k]!r}" springref="0" damping="0" armature="0"/>'
-                 f'<inertial pos="0 {lengths[k] / 2!r} 0" mass="{masses[k]!r}" '
-                 f'fullinertia="{full(inertias[k])}"/>')
-        closing += "</body>"
-        offset = np.array([0.0, lengths[k], 0.0])
+    joints = array_tree(cfg)
+    for w in range(cfg.wings.count):
+        chain = [j for j in joints if j.wing == w]
+        for j in chain:
+            k = j.index
+            body += (f'<body name="b{k + 1}" pos="{_vec(j.offset)}">'
+                     f'<joint name="h{k + 1}" type="hinge" axis="{_vec(j.axis)}" pos="0 0 0" '
+                     f'stiffness="{k_drive[k]!r}" springref="0" damping="0" armature="0"/>'
+                     f'<inertial pos="{_vec(j.com)}" mass="{j.mass!r}" fullinertia="{full(j.inertia)}"/>')
+        body += "</body>" * len(chain)
     loops = loop_stiffnesses(cfg)
     rho = cfg.ccl.yoke_ratio  # tendon length rho phi_1 - phi_2 = rho theta_1 - theta_2 - (rho d_1 - d_2)
-    tendons = [f'<fixed name="ccl1" stiffness="{loops[0]!r}" springlength="{-(rho * dep[0] - dep[1])!r}">'
-               f'<joint joint="h1" coef="{rho!r}"/><joint joint="h2" coef="-1"/></fixed>'] if n >= 2 else []
-    for j in range(2, n):
-        tendons.append(f'<fixed name="ccl{j}" stiffness="{loops[j - 1]!r}" springlength="0">'
-                       f'<joint joint="h{j}" coef="1"/><joint joint="h{j + 1}" coef="-1"/></fixed>')
+    h = cfg.hinges_per_wing
+    tendons = []
+    for w in range(cfg.wings.count):
+        a, loop = w * h, w * (h - 1)  # the wing's first hinge and first loop (hinge numbers from 1 below)
+        tendons.append(f'<fixed name="ccl{loop + 1}" stiffness="{loops[loop]!r}" '
+                       f'springlength="{-(rho * dep[a] - dep[a + 1])!r}">'
+                       f'<joint joint="h{a + 1}" coef="{rho!r}"/><joint joint="h{a + 2}" coef="-1"/></fixed>')
+        for j in range(1, h - 1):
+            tendons.append(f'<fixed name="ccl{loop + j + 1}" stiffness="{loops[loop + j]!r}" springlength="0">'
+                           f'<joint joint="h{a + j + 1}" coef="1"/>'
+                           f'<joint joint="h{a + j + 2}" coef="-1"/></fixed>')
     return (f'<mujoco model="solardeploy"><option timestep="{timestep!r}" integrator="RK4" gravity="0 0 0">'
             '<flag contact="disable" constraint="disable"/></option>'
-            f'<worldbody>{body}{closing[len("</body>"):]}</body></worldbody>'
+            f'<worldbody>{body}</body></worldbody>'
             f'<tendon>{"".join(tendons)}</tendon></mujoco>')
 
 

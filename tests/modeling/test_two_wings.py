@@ -1,0 +1,96 @@
+"""Two wings on one bus (docs/model.md "Wings"): a tree of two chains, wing 2 the mirror image of
+wing 1 through the bus x-z plane unless per-hinge lists make them differ."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from solardeploy.modeling.config import ConfigError, load_config, load_config_for
+from solardeploy.pipeline import ensure_model
+from solardeploy.runtime.integrate import IntegratorOptions
+from solardeploy.runtime.metrics import derived_series
+from solardeploy.runtime.scenarios import SCENARIOS, evaluate_scenario
+from solardeploy.validation.validate import brute_force_state_comparison
+
+#: a bus inertia without xy and yz products: mirror-symmetric through its x-z plane
+SYMMETRIC_BUS = "bus.inertia=[[700.0, 0.0, -8.0], [0.0, 650.0, 0.0], [-8.0, 0.0, 720.0]]"
+TORQUE_LEVELS = ["friction.law=\"torque\"", "friction.static_torque=0.05", "friction.dynamic_torque=0.03"]
+
+
+def test_wing_2_is_wing_1_mirrored_unless_the_lists_say_otherwise():
+    one, two = load_config_for(), load_config_for(wings=2)
+    assert two.model_name == "array3x2_stribeck" and two.hinge_count == 8 and two.hinges_per_wing == 4
+    for a, b in zip(one.hinges.axes, two.hinges.axes[4:], strict=True):
+        assert b == (-a[0], a[1], -a[2])  # an axial vector through the x-z plane
+    assert two.hinges.axes[:4] == one.hinges.axes
+    assert two.hinges.deployed_angle == one.hinges.deployed_angle * 2
+    assert load_config_for(path=None, wings=1).to_dict() == one.to_dict()
+
+
+def test_a_per_hinge_list_of_the_wrong_length_for_two_wings_is_refused(tmp_path):
+    path = tmp_path / "pair.toml"
+    path.write_text("[wings]\ncount = 2\n[springs]\nk_drive = [0.3, 0.3, 0.3, 0.3]\n")
+    with pytest.raises(ConfigError, match=r"springs\.k_drive = .*list of 8 entries .*for each of the 2 wings"):
+        load_config(path)
+    path.write_text("[wings]\ncount = 3\n")
+    with pytest.raises(ConfigError, match=r"wings\.count = 3: must be 1 or 2"):
+        load_config(path)
+
+
+@pytest.mark.parametrize("law", ["stribeck", "torque"])
+def test_two_wings_match_pinocchio_and_newton_euler_trees(law):
+    """forward_dynamics, the mass matrix and the hinge wrenches of the two-wing tree against
+    Pinocchio's (crba, aba, rnea) to 1e-12 and against the Newton-Euler tree with friction to
+    1e-10 at random stick and slip states."""
+    pytest.importorskip("pinocchio", reason="pinocchio (pip package 'pin') is not installed")
+    from solardeploy.validation.validate import pinocchio_comparison
+
+    sets = TORQUE_LEVELS if law == "torque" else []
+    cfg = load_config_for(wings=2, sets=sets)
+    ensure_model(cfg)
+    for row in pinocchio_comparison(cfg, samples=10, seed=8):
+        assert row["max_relative_difference"] < 1e-12, row
+    for row in brute_force_state_comparison(cfg, samples=10, seed=9):
+        assert row["max_relative_difference"] < 1e-10, row
+
+
+def _pair(asymmetric: bool):
+    sets = [SYMMETRIC_BUS, *TORQUE_LEVELS]
+    if asymmetric:  # wing 2's friction levels three times wing 1's (the ECSS friction factor)
+        sets += ["friction.static_torque=[0.05, 0.05, 0.05, 0.05, 0.15, 0.15, 0.15, 0.15]",
+                 "friction.dynamic_torque=[0.03, 0.03, 0.03, 0.03, 0.09, 0.09, 0.09, 0.09]"]
+    cfg = load_config_for(wings=2, sets=sets)
+    result = evaluate_scenario(cfg, SCENARIOS["friction"], IntegratorOptions(rtol=1e-9, atol=1e-11))
+    return cfg, result
+
+
+def test_a_mirror_pair_deploys_mirror_symmetric_and_a_lagging_wing_does_not():
+    """Mirror-image wings on a mirror-symmetric bus, from stowed with friction and no control:
+    through the latch impacts both wings' angles agree to 1e-9 rad, the bus turns about y only
+    (|omega_x|, |omega_z| < 1e-9 rad/s) and its CoM does not move along y (< 1e-9 m/s); momentum
+    stays zero and the energy balance closes. With wing 2's friction tripled, none of that holds."""
+    _, result = _pair(asymmetric=False)
+    model, tr = result.model, result.trajectory
+    theta = tr.x[:, model.state_slice("theta")]
+    omega, v = tr.x[:, model.state_slice("omega")], tr.x[:, model.state_slice("v")]
+    assert result.summary["all_latched_and_stay_latched"]
+    assert np.max(np.abs(theta[:, :4] - theta[:, 4:])) < 1e-9
+    assert np.max(np.abs(omega[:, [0, 2]])) < 1e-9 and np.max(np.abs(v[:, 1])) < 1e-9
+    assert np.max(np.abs(omega[:, 1])) > 1e-4  # it does turn about y
+    s = derived_series(model, result.setup.p, tr)
+    # from rest, no control: zero, to the integration tolerance (rtol 1e-9) of momenta that the
+    # wings' own reach tens of kg m/s (measured drift 4e-9 kg m/s, 1e-8 kg m^2/s)
+    assert np.max(np.abs(s.linear_momentum)) < 1e-7 and np.max(np.abs(s.angular_momentum)) < 1e-6
+    names = model.quadrature_names
+    work = tr.quadratures[:, names.index("friction_work")] + tr.quadratures[:, names.index("latch_work")]
+    energy = s.kinetic + s.potential
+    assert np.max(np.abs(energy - energy[0] - work)) / abs(energy[0]) < 1e-6
+
+    _, lagging = _pair(asymmetric=True)
+    tr2 = lagging.trajectory
+    theta2 = tr2.x[:, model.state_slice("theta")]
+    assert np.max(np.abs(theta2[:, :4] - theta2[:, 4:])) > 1e-2
+    assert np.max(np.abs(tr2.x[:, model.state_slice("omega")][:, [0, 2]])) > 1e-5
+    latch = np.array(lagging.summary["first_latch_time_s"])
+    assert np.all(latch[4:] > latch[:4])  # the wing with more friction latches later
