@@ -143,16 +143,14 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from solardeploy.runtime.integrate import IntegratorOptions
     from solardeploy.runtime.native.simulation_library import simulation_library
     from solardeploy.runtime.run_folder import check_output_folder, claim
-    from solardeploy.runtime.scenarios import default_scenarios, scenario, uncontrolled_scenarios
+    from solardeploy.runtime.scenarios import default_scenarios, scenario
 
     t_start = time.perf_counter()
     cfg = load_config_for(args.config, args.panels, args.friction, args.set, args.wings)
     names = args.scenario or default_scenarios(cfg)
     scenarios = [scenario(n, cfg) for n in names]
-    refused = [sc.name for sc in scenarios if cfg.bus.fixed and sc.control != "none"]
-    if refused:
-        raise ValueError(f"--scenario {' '.join(refused)}: attitude control on a clamped bus (bus.fixed = "
-                         f"true, a ground test); allowed: {', '.join(uncontrolled_scenarios(cfg))}")
+    for sc in scenarios:
+        sc.check(cfg)  # refused before anything is written: a clear reason naming the scenario
     options = IntegratorOptions(rtol=args.rtol, atol=args.rtol * 1e-2, method=args.method)
     options.check()
     if not (args.max_wall > 0 and args.max_wall < float("inf")):
@@ -282,7 +280,7 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
     out = Path(args.out)
     check_output_folder(out)
     cfg = load_config_for(args.config, args.panels, args.friction, args.set, args.wings)
-    scenario(args.scenario, cfg)  # a name the configuration knows (built in or its own)
+    scenario(args.scenario, cfg).check(cfg)  # a name the configuration knows (built in or its own)
     model = ensure_model(cfg)  # generated here if needed, before any worker starts
     scenario(args.scenario, cfg).setup(cfg, model)  # refused here (e.g. control on a clamped bus)
     dispersions = load_dispersions(args.dispersions, model.parameter_names)

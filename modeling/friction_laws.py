@@ -76,12 +76,13 @@ def _lugre(s: Any, z: Any, params: Any) -> tuple[Any, Any]:
 
 def _pin_breakaway(k: int, value: Callable[[str], float]) -> float:
     """A coefficient law at rest: mu_static at the pin under the radial preload alone (no gravity)."""
-    return value("friction.mu_static") * value("friction.pin_radius") * value("friction.preload")
+    return (value(f"friction.factor[{k}]") * value("friction.mu_static") * value("friction.pin_radius")
+            * value("friction.preload"))
 
 
 def _level_breakaway(k: int, value: Callable[[str], float]) -> float:
     """The torque law at rest: the hinge's static (breakaway) torque level."""
-    return value(f"friction.static_torque[{k}]")
+    return value(f"friction.factor[{k}]") * value(f"friction.static_torque[{k}]")
 
 
 def _torque_levels(k: int, theta_dot: Any, wrench: Any, axis: Any, z: Any, params: Any) -> tuple[Any, Any]:

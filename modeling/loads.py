@@ -156,8 +156,9 @@ def lugre_coefficient(s: sp.Expr, z: sp.Expr, params: ParameterSet) -> sp.Expr:
 
 def friction_torque(theta_dot: sp.Expr, radial_load: sp.Expr, mu: sp.Expr,
                     params: ParameterSet, hinge: int) -> sp.Expr:
-    """T_f = -r_p N mu - viscous_k theta_dot, N m, about the hinge axis on the child of hinge k."""
-    return (-params["friction.pin_radius"] * radial_load * mu
+    """T_f = -f_k r_p N mu - viscous_k theta_dot, N m, about the hinge axis on the child of hinge k
+    (f_k = ``friction.factor[k]``, 1 by default)."""
+    return (params[f"friction.factor[{hinge}]"] * (-params["friction.pin_radius"] * radial_load * mu)
             - params[f"friction.viscous[{hinge}]"] * theta_dot)
 
 
@@ -192,10 +193,10 @@ def all_ccl_torques(theta: list[sp.Expr], params: ParameterSet) -> list[sp.Expr]
 
 def torque_law_friction(hinge: int, theta_dot: sp.Expr, params: ParameterSet) -> sp.Expr:
     """The torque law (load-independent, as hinge tests specify friction), N m:
-    T_f = -(Td + (Ts - Td) exp(-(theta_dot/w_s)^2)) tanh(theta_dot/w_t) - viscous_k theta_dot,
-    with Ts, Td the hinge's static and dynamic friction torques, w_s the Stribeck rate and w_t the
-    tanh rate (rad/s)."""
+    T_f = -f_k (Td + (Ts - Td) exp(-(theta_dot/w_s)^2)) tanh(theta_dot/w_t) - viscous_k theta_dot,
+    with Ts, Td the hinge's static and dynamic friction torques, w_s the Stribeck rate, w_t the
+    tanh rate (rad/s) and f_k = ``friction.factor[k]`` (1 by default)."""
     ts, td = params[f"friction.static_torque[{hinge}]"], params[f"friction.dynamic_torque[{hinge}]"]
     level = td + (ts - td) * sp.exp(-((theta_dot / params["friction.stribeck_rate"]) ** 2))
-    return (-level * sp.tanh(theta_dot / params["friction.tanh_rate"])
+    return (params[f"friction.factor[{hinge}]"] * (-level * sp.tanh(theta_dot / params["friction.tanh_rate"]))
             - params[f"friction.viscous[{hinge}]"] * theta_dot)

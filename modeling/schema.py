@@ -288,6 +288,9 @@ FIELDS: tuple[Field, ...] = (
     _f("friction", "sigma1", "scalar", "s/m", 300.0, "LuGre bristle damping", _nonnegative),
     _f("friction", "viscous", "per_hinge_or_scalar", "N*m*s/rad", 0.0,
        "viscous hinge damping (a rotary damper), one for every hinge or one per hinge", _nonnegative),
+    _f("friction", "factor", "per_hinge_or_scalar", "1", 1.0,
+       "multiplies the hinge's friction torque (not its damper): a sensitivity case, e.g. one wing's friction "
+       "x 3; one for every hinge or one per hinge", _nonnegative),
     _f("friction", "static_torque", "per_hinge_or_scalar", "N*m", 0.0,
        "torque law: static friction torque Ts, one for every hinge or one per hinge", _nonnegative),
     _f("friction", "dynamic_torque", "per_hinge_or_scalar", "N*m", 0.0,
@@ -316,6 +319,8 @@ FIELDS: tuple[Field, ...] = (
     _f("scenario", "duration", "scalar", "s", 40.0, "simulated time", _duration, in_p=False),
     _f("scenario", "initial_angles", "per_hinge", "rad", [0.0, 0.0, 0.0, 0.0], "joint angles at t = 0",
        in_p=False),
+    _f("scenario", "lagging_friction_factor", "scalar", "1", 3.0, "two wings, the lagging_wing scenarios: the "
+       "last wing's friction times this (3: the ECSS friction uncertainty factor)", _factor, in_p=False),
     _f("scenario", "extra", "scenarios", "-", [], "your own scenarios, each a [[scenario.extra]] table: name, "
        "friction (true/false), control (none, pd, fuzzy, fuzzy_smooth), optional initial_angles [rad] and "
        "duration [s] (default: the two keys above)", in_p=False),

@@ -20,7 +20,8 @@ from solardeploy.modeling.checks import _duration, _fail, _flag, _real
 CONTROL_MODE_NAMES = ("none", "pd", "fuzzy", "fuzzy_smooth")
 #: the scenarios the runtime defines (runtime/scenario_table.py; a test holds them equal): a user's may not
 #: take their names
-BUILT_IN_NAMES = ("free", "friction", "friction_pd", "friction_fuzzy", "friction_fuzzy_smooth")
+BUILT_IN_NAMES = ("free", "friction", "friction_pd", "friction_fuzzy", "friction_fuzzy_smooth", "lagging_wing",
+                  "lagging_wing_fuzzy")
 _NAME = re.compile(r"^[a-z][a-z0-9_]{0,39}$")
 _KEYS = ("name", "friction", "control", "initial_angles", "duration")
 

@@ -132,6 +132,17 @@ def describe_latch_failures(failures: list[dict]) -> str | None:
     return "; ".join(parts)
 
 
+def wing_summary(latch_time: np.ndarray, wings: int) -> dict:
+    """Per wing: its deployment time (its last hinge latched, s; None if one never latched) and the
+    spread between the wings' deployment times and between corresponding hinges' latch times."""
+    per_wing = np.asarray(latch_time).reshape(wings, -1)
+    done = [float(t.max()) if np.all(np.isfinite(t)) else None for t in per_wing]
+    both = all(d is not None for d in done)
+    return {"wing_deployment_time_s": done,
+            "wing_deployment_spread_s": float(max(done) - min(done)) if both else None,
+            "wing_latch_spread_s": float(np.max(np.ptp(per_wing, axis=0))) if both else None}
+
+
 def rig_reaction(tr: Trajectory) -> dict:
     """A clamped bus's peak load on the rig: |F| and |M| of hinge 1's wrench (at H_1, N and N m),
     the larger of the samples and the core's peak hold of |F_r| (the axial and bending parts
@@ -179,6 +190,7 @@ def summary(model: GeneratedModel, p: np.ndarray, tr: Trajectory, series: Series
         "hinges": n_h,
         "bus_fixed": model.fixed_base,
         "wings": model.wings,
+        **(wing_summary(tr.latch_time, model.wings) if model.wings > 1 else {}),
         **(rig_reaction(tr) if model.fixed_base else {}),
         "integrator_steps": tr.steps,
         "rejected_steps": tr.rejected,

@@ -59,11 +59,14 @@ BUS_ROWS = ("peak attitude", "final attitude", "settled within", "bus position d
             "int |tau . omega|")
 #: the rows of a ground test only: what the rig takes (hinge 1's wrench)
 RIG_ROWS = ("rig reaction",)
+#: the rows of two wings only
+WING_ROWS = ("wing deployment", "wing-to-wing")
 
 
 def rows_for(d: dict) -> list[tuple[str, Callable[[dict], str]]]:
-    """The summary rows that apply to the run ``d`` (a clamped bus: no bus motion, the rig's load)."""
-    skip = BUS_ROWS if d.get("bus_fixed") else RIG_ROWS
+    """The summary rows that apply to the run ``d`` (a clamped bus: no bus motion, the rig's load;
+    one wing: no wing-to-wing rows)."""
+    skip = (BUS_ROWS if d.get("bus_fixed") else RIG_ROWS) + (() if int(d.get("wings", 1)) > 1 else WING_ROWS)
     return [r for r in summary_rows() if not r[0].startswith(skip)]
 
 
@@ -80,6 +83,9 @@ def summary_rows() -> list[tuple[str, Callable[[dict], str]]]:
          lambda d: "not by the end" if d["settling_time_s"] is None else f"{d['settling_time_s']:.2f}"),
         ("bus position drift final/max [m]",
          lambda d: _fmt([d["final_bus_position_drift_m"], d["max_bus_position_drift_m"]], ".4f")),
+        ("wing deployment time per wing [s]", lambda d: _fmt(d.get("wing_deployment_time_s", []), ".3f")),
+        ("wing-to-wing spread: deployment / hinge latch [s]",
+         lambda d: _fmt([d.get("wing_deployment_spread_s"), d.get("wing_latch_spread_s")], ".4f")),
         ("rig reaction peak force / moment [N, N m]",
          lambda d: _fmt([d.get("rig_peak_force_N", 0.0), d.get("rig_peak_moment_Nm", 0.0)], ".1f")),
         ("peak radial load per hinge [N]", lambda d: _fmt(d["peak_radial_load_N"], ".1f")),

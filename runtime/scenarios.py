@@ -11,7 +11,7 @@ from solardeploy.modeling.friction_laws import friction_law
 from solardeploy.runtime.integrate import IntegratorOptions, RunMonitor, Trajectory, simulate
 from solardeploy.runtime.metrics import Series, derived_series, summary
 from solardeploy.runtime.model_store import GeneratedModel, find_model, parameter_vector
-from solardeploy.runtime.scenario_table import DEFAULT_SCENARIOS, SCENARIO_TABLE
+from solardeploy.runtime.scenario_table import DEFAULT_SCENARIOS, SCENARIO_TABLE, TWO_WING_SCENARIOS
 
 
 @dataclass(frozen=True)
@@ -35,17 +35,26 @@ class Scenario:
     title: str
     friction: bool
     control: str  #: a control mode of the model: 'none', 'pd', 'fuzzy' or 'fuzzy_smooth'
+    lagging_wing: bool = False  #: two wings: the last one's friction times scenario.lagging_friction_factor
     initial_angles: tuple[float, ...] | None = None  #: rad; None: the configuration's scenario.initial_angles
     duration: float | None = None  #: s; None: the configuration's scenario.duration
 
-    def setup(self, config: Config, model: GeneratedModel) -> RunSetup:
-        """p with the friction switched off when the scenario says so, the initial state (the
-        scenario's angles or the configuration's), the duration and sample time, and this scenario's
-        control mode; ValueError for attitude control on a clamped bus (``bus.fixed``)."""
+    def check(self, config: Config) -> None:
+        """ValueError naming the scenario when the configuration cannot run it: attitude control on a
+        clamped bus (``bus.fixed``), a lagging wing with one wing."""
         if config.bus.fixed and self.control != "none":
             raise ValueError(f"scenario {self.name!r} uses attitude control ({self.control}), but bus.fixed = "
                              f"true (a ground test: the bus is clamped); allowed: "
                              f"{', '.join(uncontrolled_scenarios(config))}")
+        if self.lagging_wing and config.wings.count < 2:
+            raise ValueError(f"scenario {self.name!r} scales one wing's friction: it needs two wings "
+                             f"(wings.count = {config.wings.count}; use --wings 2)")
+
+    def setup(self, config: Config, model: GeneratedModel) -> RunSetup:
+        """p with the friction switched off when the scenario says so, the initial state (the
+        scenario's angles or the configuration's), the duration and sample time, and this scenario's
+        control mode; ValueError where the configuration cannot run it (:meth:`check`)."""
+        self.check(config)
         x0 = initial_state(config, model, self.initial_angles)
         duration = config.scenario.duration if self.duration is None else self.duration
         return RunSetup(scenario_parameters(config, model, self), x0, duration, self.control,
@@ -61,20 +70,22 @@ def scenarios_of(config: Config | None) -> dict[str, Scenario]:
     out = dict(SCENARIOS)
     for extra in config.scenario.extra if config is not None else ():
         title = (f"(user) {extra.name}: friction {'on' if extra.friction else 'off'}, control {extra.control}")
-        out[extra.name] = Scenario(extra.name, title, extra.friction, extra.control, extra.initial_angles,
-                                   extra.duration)
+        out[extra.name] = Scenario(extra.name, title, extra.friction, extra.control, False,
+                                   extra.initial_angles, extra.duration)
     return out
 
 
 def uncontrolled_scenarios(config: Config) -> list[str]:
     """The scenarios without attitude control (all that a clamped bus can run)."""
-    return [name for name, sc in scenarios_of(config).items() if sc.control == "none"]
+    return [name for name, sc in scenarios_of(config).items()
+            if sc.control == "none" and (config.wings.count > 1 or not sc.lagging_wing)]
 
 
 def default_scenarios(config: Config) -> list[str]:
     """What ``simulate`` runs without --scenario: the built-in defaults (those without control for a
     clamped bus), then the configuration's own scenarios."""
-    built_in = [n for n in DEFAULT_SCENARIOS if not config.bus.fixed or SCENARIOS[n].control == "none"]
+    defaults = DEFAULT_SCENARIOS + (TWO_WING_SCENARIOS if config.wings.count > 1 else ())
+    built_in = [n for n in defaults if not config.bus.fixed or SCENARIOS[n].control == "none"]
     return built_in + [extra.name for extra in config.scenario.extra]
 
 
@@ -88,8 +99,13 @@ def scenario(name: str, config: Config | None = None) -> Scenario:
 
 
 def scenario_parameters(config: Config, model: GeneratedModel, sc: Scenario) -> np.ndarray:
-    """p of the configuration, with the friction switched off when the scenario says so."""
+    """p of the configuration, with the friction switched off when the scenario says so, and for a
+    lagging wing the last wing's ``friction.factor`` entries times scenario.lagging_friction_factor."""
     p = parameter_vector(config, model).copy()
+    if sc.lagging_wing:
+        per_wing = model.n_hinges // model.wings
+        for k in range(model.n_hinges - per_wing, model.n_hinges):
+            p[model.parameter_position(f"friction.factor[{k}]")] *= config.scenario.lagging_friction_factor
     if not sc.friction:
         # the law's own list of entries that, all zero, make its friction torque vanish
         for name in friction_law(config.friction.law).zero_friction:

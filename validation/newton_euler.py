@@ -212,6 +212,7 @@ class FrictionLaw:
         self.dynamic_torque = np.array(per_hinge(self.f.dynamic_torque, n))
         self.has_bristles = self.f.law == "lugre"
         self.viscous = np.array(per_hinge(self.f.viscous, config.hinge_count))  #: N m s/rad per hinge
+        self.factor = np.array(per_hinge(self.f.factor, config.hinge_count))  #: on the friction, not the damper
 
     def radial_load(self, wrench: np.ndarray) -> np.ndarray:
         """Equivalent radial load N_k [N] from W_k (rows, child axes)."""
@@ -247,9 +248,9 @@ class FrictionLaw:
         if self.coefficient is None:  # the torque law: levels that do not depend on the wrench
             level = self.dynamic_torque + (self.static_torque - self.dynamic_torque) * np.exp(
                 -(theta_dot / f.stribeck_rate) ** 2)
-            return -level * np.tanh(theta_dot / f.tanh_rate) - self.viscous * theta_dot
+            return -self.factor * level * np.tanh(theta_dot / f.tanh_rate) - self.viscous * theta_dot
         mu = self.coefficient(theta_dot, z)
-        return -f.pin_radius * self.radial_load(wrench) * mu - self.viscous * theta_dot
+        return -self.factor * f.pin_radius * self.radial_load(wrench) * mu - self.viscous * theta_dot
 
 
 class FrictionLoopError(RuntimeError):

@@ -5,10 +5,10 @@
 /* identity: compare with the linked library's <name>_structure_hash() at start-up */
 #define ARRAY3_LUGRE_GENERATOR "solardeploy 0.1.0"
 #define ARRAY3_LUGRE_CASADI_VERSION "3.8.2"
-#define ARRAY3_LUGRE_STRUCTURE_HASH "432ce432f8f17032"  /* name, state, functions, p order */
-#define ARRAY3_LUGRE_PARAMETER_ORDER_HASH "00cb763c10861234"
+#define ARRAY3_LUGRE_STRUCTURE_HASH "a45e7cd45fc5b80b"  /* name, state, functions, p order */
+#define ARRAY3_LUGRE_PARAMETER_ORDER_HASH "0f9b05dea91e8236"
 
-#define ARRAY3_LUGRE_N_P 135
+#define ARRAY3_LUGRE_N_P 139
 #define ARRAY3_LUGRE_N_X 25
 #define ARRAY3_LUGRE_N_HINGES 4
 
@@ -174,23 +174,27 @@
 #define ARRAY3_LUGRE_P_FRICTION_VISCOUS_1 115  /* friction.viscous[1] [N*m*s/rad] */
 #define ARRAY3_LUGRE_P_FRICTION_VISCOUS_2 116  /* friction.viscous[2] [N*m*s/rad] */
 #define ARRAY3_LUGRE_P_FRICTION_VISCOUS_3 117  /* friction.viscous[3] [N*m*s/rad] */
-#define ARRAY3_LUGRE_P_CONTROL_KP_0 118  /* control.kp[0] [N*m/rad] */
-#define ARRAY3_LUGRE_P_CONTROL_KP_1 119  /* control.kp[1] [N*m/rad] */
-#define ARRAY3_LUGRE_P_CONTROL_KP_2 120  /* control.kp[2] [N*m/rad] */
-#define ARRAY3_LUGRE_P_CONTROL_KD_0 121  /* control.kd[0] [N*m*s/rad] */
-#define ARRAY3_LUGRE_P_CONTROL_KD_1 122  /* control.kd[1] [N*m*s/rad] */
-#define ARRAY3_LUGRE_P_CONTROL_KD_2 123  /* control.kd[2] [N*m*s/rad] */
-#define ARRAY3_LUGRE_P_CONTROL_TORQUE_LIMIT 124  /* control.torque_limit [N*m] */
-#define ARRAY3_LUGRE_P_CONTROL_ERROR_SCALE 125  /* control.error_scale [rad] */
-#define ARRAY3_LUGRE_P_CONTROL_RATE_SCALE 126  /* control.rate_scale [rad/s] */
-#define ARRAY3_LUGRE_P_CONTROL_DKP_SCALE 127  /* control.dkp_scale [N*m/rad] */
-#define ARRAY3_LUGRE_P_CONTROL_DKD_SCALE 128  /* control.dkd_scale [N*m*s/rad] */
-#define ARRAY3_LUGRE_P_CONTROL_PD_KP_0 129  /* control.pd_kp[0] [N*m/rad] */
-#define ARRAY3_LUGRE_P_CONTROL_PD_KP_1 130  /* control.pd_kp[1] [N*m/rad] */
-#define ARRAY3_LUGRE_P_CONTROL_PD_KP_2 131  /* control.pd_kp[2] [N*m/rad] */
-#define ARRAY3_LUGRE_P_CONTROL_PD_KD_0 132  /* control.pd_kd[0] [N*m*s/rad] */
-#define ARRAY3_LUGRE_P_CONTROL_PD_KD_1 133  /* control.pd_kd[1] [N*m*s/rad] */
-#define ARRAY3_LUGRE_P_CONTROL_PD_KD_2 134  /* control.pd_kd[2] [N*m*s/rad] */
+#define ARRAY3_LUGRE_P_FRICTION_FACTOR_0 118  /* friction.factor[0] [1] */
+#define ARRAY3_LUGRE_P_FRICTION_FACTOR_1 119  /* friction.factor[1] [1] */
+#define ARRAY3_LUGRE_P_FRICTION_FACTOR_2 120  /* friction.factor[2] [1] */
+#define ARRAY3_LUGRE_P_FRICTION_FACTOR_3 121  /* friction.factor[3] [1] */
+#define ARRAY3_LUGRE_P_CONTROL_KP_0 122  /* control.kp[0] [N*m/rad] */
+#define ARRAY3_LUGRE_P_CONTROL_KP_1 123  /* control.kp[1] [N*m/rad] */
+#define ARRAY3_LUGRE_P_CONTROL_KP_2 124  /* control.kp[2] [N*m/rad] */
+#define ARRAY3_LUGRE_P_CONTROL_KD_0 125  /* control.kd[0] [N*m*s/rad] */
+#define ARRAY3_LUGRE_P_CONTROL_KD_1 126  /* control.kd[1] [N*m*s/rad] */
+#define ARRAY3_LUGRE_P_CONTROL_KD_2 127  /* control.kd[2] [N*m*s/rad] */
+#define ARRAY3_LUGRE_P_CONTROL_TORQUE_LIMIT 128  /* control.torque_limit [N*m] */
+#define ARRAY3_LUGRE_P_CONTROL_ERROR_SCALE 129  /* control.error_scale [rad] */
+#define ARRAY3_LUGRE_P_CONTROL_RATE_SCALE 130  /* control.rate_scale [rad/s] */
+#define ARRAY3_LUGRE_P_CONTROL_DKP_SCALE 131  /* control.dkp_scale [N*m/rad] */
+#define ARRAY3_LUGRE_P_CONTROL_DKD_SCALE 132  /* control.dkd_scale [N*m*s/rad] */
+#define ARRAY3_LUGRE_P_CONTROL_PD_KP_0 133  /* control.pd_kp[0] [N*m/rad] */
+#define ARRAY3_LUGRE_P_CONTROL_PD_KP_1 134  /* control.pd_kp[1] [N*m/rad] */
+#define ARRAY3_LUGRE_P_CONTROL_PD_KP_2 135  /* control.pd_kp[2] [N*m/rad] */
+#define ARRAY3_LUGRE_P_CONTROL_PD_KD_0 136  /* control.pd_kd[0] [N*m*s/rad] */
+#define ARRAY3_LUGRE_P_CONTROL_PD_KD_1 137  /* control.pd_kd[1] [N*m*s/rad] */
+#define ARRAY3_LUGRE_P_CONTROL_PD_KD_2 138  /* control.pd_kd[2] [N*m*s/rad] */
 
 /* control modes of the attitude controller */
 #define ARRAY3_LUGRE_CONTROL_NONE 0  /* no control torque */
@@ -199,7 +203,7 @@
 #define ARRAY3_LUGRE_CONTROL_FUZZY_SMOOTH 3  /* smooth fuzzy adaptive PD (for tuning) */
 
 /* default p, in manifest order (SI units) */
-static const double array3_lugre_p_default[135] = {
+static const double array3_lugre_p_default[139] = {
     1000.0,  /*  0 bus.mass [kg] */
     700.0,  /*  1 bus.inertia[0,0] [kg*m^2] */
     12.0,  /*  2 bus.inertia[0,1] [kg*m^2] */
@@ -318,23 +322,27 @@ static const double array3_lugre_p_default[135] = {
     0.0,  /* 115 friction.viscous[1] [N*m*s/rad] */
     0.0,  /* 116 friction.viscous[2] [N*m*s/rad] */
     0.0,  /* 117 friction.viscous[3] [N*m*s/rad] */
-    40.0,  /* 118 control.kp[0] [N*m/rad] */
-    40.0,  /* 119 control.kp[1] [N*m/rad] */
-    40.0,  /* 120 control.kp[2] [N*m/rad] */
-    400.0,  /* 121 control.kd[0] [N*m*s/rad] */
-    400.0,  /* 122 control.kd[1] [N*m*s/rad] */
-    400.0,  /* 123 control.kd[2] [N*m*s/rad] */
-    2.0,  /* 124 control.torque_limit [N*m] */
-    0.05,  /* 125 control.error_scale [rad] */
-    0.005,  /* 126 control.rate_scale [rad/s] */
-    20.0,  /* 127 control.dkp_scale [N*m/rad] */
-    200.0,  /* 128 control.dkd_scale [N*m*s/rad] */
-    40.0,  /* 129 control.pd_kp[0] [N*m/rad] */
-    40.0,  /* 130 control.pd_kp[1] [N*m/rad] */
-    40.0,  /* 131 control.pd_kp[2] [N*m/rad] */
-    400.0,  /* 132 control.pd_kd[0] [N*m*s/rad] */
-    400.0,  /* 133 control.pd_kd[1] [N*m*s/rad] */
-    400.0,  /* 134 control.pd_kd[2] [N*m*s/rad] */
+    1.0,  /* 118 friction.factor[0] [1] */
+    1.0,  /* 119 friction.factor[1] [1] */
+    1.0,  /* 120 friction.factor[2] [1] */
+    1.0,  /* 121 friction.factor[3] [1] */
+    40.0,  /* 122 control.kp[0] [N*m/rad] */
+    40.0,  /* 123 control.kp[1] [N*m/rad] */
+    40.0,  /* 124 control.kp[2] [N*m/rad] */
+    400.0,  /* 125 control.kd[0] [N*m*s/rad] */
+    400.0,  /* 126 control.kd[1] [N*m*s/rad] */
+    400.0,  /* 127 control.kd[2] [N*m*s/rad] */
+    2.0,  /* 128 control.torque_limit [N*m] */
+    0.05,  /* 129 control.error_scale [rad] */
+    0.005,  /* 130 control.rate_scale [rad/s] */
+    20.0,  /* 131 control.dkp_scale [N*m/rad] */
+    200.0,  /* 132 control.dkd_scale [N*m*s/rad] */
+    40.0,  /* 133 control.pd_kp[0] [N*m/rad] */
+    40.0,  /* 134 control.pd_kp[1] [N*m/rad] */
+    40.0,  /* 135 control.pd_kp[2] [N*m/rad] */
+    400.0,  /* 136 control.pd_kd[0] [N*m*s/rad] */
+    400.0,  /* 137 control.pd_kd[1] [N*m*s/rad] */
+    400.0,  /* 138 control.pd_kd[2] [N*m*s/rad] */
 };
 
 /* the stowed state: bus at rest at the origin, identity attitude, hinges at their stowed

@@ -18,9 +18,9 @@ extern "C" {
 #endif
 
 #define ARRAY3_LUGRE_SIM_CORE_VERSION 1
-#define ARRAY3_LUGRE_SIM_STRUCTURE_HASH "8296d5ce3b9d72e5"
+#define ARRAY3_LUGRE_SIM_STRUCTURE_HASH "1873ff5321a8d6db"
 #define ARRAY3_LUGRE_SIM_N_X 25  /* states (the model's layout, array3_lugre_parameters.h) */
-#define ARRAY3_LUGRE_SIM_N_P 135  /* parameters */
+#define ARRAY3_LUGRE_SIM_N_P 139  /* parameters */
 #define ARRAY3_LUGRE_SIM_N_HINGES 4
 #define ARRAY3_LUGRE_SIM_FIXED_BASE 0  /* 1: the bus is clamped (ground test): no bus states, no control */
 #define ARRAY3_LUGRE_SIM_N_QUADRATURES 8

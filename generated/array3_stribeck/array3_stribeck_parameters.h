@@ -5,10 +5,10 @@
 /* identity: compare with the linked library's <name>_structure_hash() at start-up */
 #define ARRAY3_STRIBECK_GENERATOR "solardeploy 0.1.0"
 #define ARRAY3_STRIBECK_CASADI_VERSION "3.8.2"
-#define ARRAY3_STRIBECK_STRUCTURE_HASH "536d2fbd2b4f8bd7"  /* name, state, functions, p order */
-#define ARRAY3_STRIBECK_PARAMETER_ORDER_HASH "f2302dc170393ec1"
+#define ARRAY3_STRIBECK_STRUCTURE_HASH "18282e33e423947b"  /* name, state, functions, p order */
+#define ARRAY3_STRIBECK_PARAMETER_ORDER_HASH "29ca2f814c39d900"
 
-#define ARRAY3_STRIBECK_N_P 134
+#define ARRAY3_STRIBECK_N_P 138
 #define ARRAY3_STRIBECK_N_X 21
 #define ARRAY3_STRIBECK_N_HINGES 4
 
@@ -169,23 +169,27 @@
 #define ARRAY3_STRIBECK_P_FRICTION_VISCOUS_1 114  /* friction.viscous[1] [N*m*s/rad] */
 #define ARRAY3_STRIBECK_P_FRICTION_VISCOUS_2 115  /* friction.viscous[2] [N*m*s/rad] */
 #define ARRAY3_STRIBECK_P_FRICTION_VISCOUS_3 116  /* friction.viscous[3] [N*m*s/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_KP_0 117  /* control.kp[0] [N*m/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_KP_1 118  /* control.kp[1] [N*m/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_KP_2 119  /* control.kp[2] [N*m/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_KD_0 120  /* control.kd[0] [N*m*s/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_KD_1 121  /* control.kd[1] [N*m*s/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_KD_2 122  /* control.kd[2] [N*m*s/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_TORQUE_LIMIT 123  /* control.torque_limit [N*m] */
-#define ARRAY3_STRIBECK_P_CONTROL_ERROR_SCALE 124  /* control.error_scale [rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_RATE_SCALE 125  /* control.rate_scale [rad/s] */
-#define ARRAY3_STRIBECK_P_CONTROL_DKP_SCALE 126  /* control.dkp_scale [N*m/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_DKD_SCALE 127  /* control.dkd_scale [N*m*s/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_PD_KP_0 128  /* control.pd_kp[0] [N*m/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_PD_KP_1 129  /* control.pd_kp[1] [N*m/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_PD_KP_2 130  /* control.pd_kp[2] [N*m/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_PD_KD_0 131  /* control.pd_kd[0] [N*m*s/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_PD_KD_1 132  /* control.pd_kd[1] [N*m*s/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_PD_KD_2 133  /* control.pd_kd[2] [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_FRICTION_FACTOR_0 117  /* friction.factor[0] [1] */
+#define ARRAY3_STRIBECK_P_FRICTION_FACTOR_1 118  /* friction.factor[1] [1] */
+#define ARRAY3_STRIBECK_P_FRICTION_FACTOR_2 119  /* friction.factor[2] [1] */
+#define ARRAY3_STRIBECK_P_FRICTION_FACTOR_3 120  /* friction.factor[3] [1] */
+#define ARRAY3_STRIBECK_P_CONTROL_KP_0 121  /* control.kp[0] [N*m/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_KP_1 122  /* control.kp[1] [N*m/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_KP_2 123  /* control.kp[2] [N*m/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_KD_0 124  /* control.kd[0] [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_KD_1 125  /* control.kd[1] [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_KD_2 126  /* control.kd[2] [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_TORQUE_LIMIT 127  /* control.torque_limit [N*m] */
+#define ARRAY3_STRIBECK_P_CONTROL_ERROR_SCALE 128  /* control.error_scale [rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_RATE_SCALE 129  /* control.rate_scale [rad/s] */
+#define ARRAY3_STRIBECK_P_CONTROL_DKP_SCALE 130  /* control.dkp_scale [N*m/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_DKD_SCALE 131  /* control.dkd_scale [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_PD_KP_0 132  /* control.pd_kp[0] [N*m/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_PD_KP_1 133  /* control.pd_kp[1] [N*m/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_PD_KP_2 134  /* control.pd_kp[2] [N*m/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_PD_KD_0 135  /* control.pd_kd[0] [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_PD_KD_1 136  /* control.pd_kd[1] [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_PD_KD_2 137  /* control.pd_kd[2] [N*m*s/rad] */
 
 /* control modes of the attitude controller */
 #define ARRAY3_STRIBECK_CONTROL_NONE 0  /* no control torque */
@@ -194,7 +198,7 @@
 #define ARRAY3_STRIBECK_CONTROL_FUZZY_SMOOTH 3  /* smooth fuzzy adaptive PD (for tuning) */
 
 /* default p, in manifest order (SI units) */
-static const double array3_stribeck_p_default[134] = {
+static const double array3_stribeck_p_default[138] = {
     1000.0,  /*  0 bus.mass [kg] */
     700.0,  /*  1 bus.inertia[0,0] [kg*m^2] */
     12.0,  /*  2 bus.inertia[0,1] [kg*m^2] */
@@ -312,23 +316,27 @@ static const double array3_stribeck_p_default[134] = {
     0.0,  /* 114 friction.viscous[1] [N*m*s/rad] */
     0.0,  /* 115 friction.viscous[2] [N*m*s/rad] */
     0.0,  /* 116 friction.viscous[3] [N*m*s/rad] */
-    40.0,  /* 117 control.kp[0] [N*m/rad] */
-    40.0,  /* 118 control.kp[1] [N*m/rad] */
-    40.0,  /* 119 control.kp[2] [N*m/rad] */
-    400.0,  /* 120 control.kd[0] [N*m*s/rad] */
-    400.0,  /* 121 control.kd[1] [N*m*s/rad] */
-    400.0,  /* 122 control.kd[2] [N*m*s/rad] */
-    2.0,  /* 123 control.torque_limit [N*m] */
-    0.05,  /* 124 control.error_scale [rad] */
-    0.005,  /* 125 control.rate_scale [rad/s] */
-    20.0,  /* 126 control.dkp_scale [N*m/rad] */
-    200.0,  /* 127 control.dkd_scale [N*m*s/rad] */
-    40.0,  /* 128 control.pd_kp[0] [N*m/rad] */
-    40.0,  /* 129 control.pd_kp[1] [N*m/rad] */
-    40.0,  /* 130 control.pd_kp[2] [N*m/rad] */
-    400.0,  /* 131 control.pd_kd[0] [N*m*s/rad] */
-    400.0,  /* 132 control.pd_kd[1] [N*m*s/rad] */
-    400.0,  /* 133 control.pd_kd[2] [N*m*s/rad] */
+    1.0,  /* 117 friction.factor[0] [1] */
+    1.0,  /* 118 friction.factor[1] [1] */
+    1.0,  /* 119 friction.factor[2] [1] */
+    1.0,  /* 120 friction.factor[3] [1] */
+    40.0,  /* 121 control.kp[0] [N*m/rad] */
+    40.0,  /* 122 control.kp[1] [N*m/rad] */
+    40.0,  /* 123 control.kp[2] [N*m/rad] */
+    400.0,  /* 124 control.kd[0] [N*m*s/rad] */
+    400.0,  /* 125 control.kd[1] [N*m*s/rad] */
+    400.0,  /* 126 control.kd[2] [N*m*s/rad] */
+    2.0,  /* 127 control.torque_limit [N*m] */
+    0.05,  /* 128 control.error_scale [rad] */
+    0.005,  /* 129 control.rate_scale [rad/s] */
+    20.0,  /* 130 control.dkp_scale [N*m/rad] */
+    200.0,  /* 131 control.dkd_scale [N*m*s/rad] */
+    40.0,  /* 132 control.pd_kp[0] [N*m/rad] */
+    40.0,  /* 133 control.pd_kp[1] [N*m/rad] */
+    40.0,  /* 134 control.pd_kp[2] [N*m/rad] */
+    400.0,  /* 135 control.pd_kd[0] [N*m*s/rad] */
+    400.0,  /* 136 control.pd_kd[1] [N*m*s/rad] */
+    400.0,  /* 137 control.pd_kd[2] [N*m*s/rad] */
 };
 
 /* the stowed state: bus at rest at the origin, identity attitude, hinges at their stowed

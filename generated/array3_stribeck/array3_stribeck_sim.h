@@ -18,9 +18,9 @@ extern "C" {
 #endif
 
 #define ARRAY3_STRIBECK_SIM_CORE_VERSION 1
-#define ARRAY3_STRIBECK_SIM_STRUCTURE_HASH "fedf3141fc54f5d0"
+#define ARRAY3_STRIBECK_SIM_STRUCTURE_HASH "7ef0ac877ae7ca76"
 #define ARRAY3_STRIBECK_SIM_N_X 21  /* states (the model's layout, array3_stribeck_parameters.h) */
-#define ARRAY3_STRIBECK_SIM_N_P 134  /* parameters */
+#define ARRAY3_STRIBECK_SIM_N_P 138  /* parameters */
 #define ARRAY3_STRIBECK_SIM_N_HINGES 4
 #define ARRAY3_STRIBECK_SIM_FIXED_BASE 0  /* 1: the bus is clamped (ground test): no bus states, no control */
 #define ARRAY3_STRIBECK_SIM_N_QUADRATURES 8

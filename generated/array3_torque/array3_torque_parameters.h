@@ -5,10 +5,10 @@
 /* identity: compare with the linked library's <name>_structure_hash() at start-up */
 #define ARRAY3_TORQUE_GENERATOR "solardeploy 0.1.0"
 #define ARRAY3_TORQUE_CASADI_VERSION "3.8.2"
-#define ARRAY3_TORQUE_STRUCTURE_HASH "fb490af5cbb0ea0b"  /* name, state, functions, p order */
-#define ARRAY3_TORQUE_PARAMETER_ORDER_HASH "bdcbfc8861b0bd28"
+#define ARRAY3_TORQUE_STRUCTURE_HASH "07bf3afd31d2dcd7"  /* name, state, functions, p order */
+#define ARRAY3_TORQUE_PARAMETER_ORDER_HASH "8796d38c991c5ea4"
 
-#define ARRAY3_TORQUE_N_P 143
+#define ARRAY3_TORQUE_N_P 147
 #define ARRAY3_TORQUE_N_X 21
 #define ARRAY3_TORQUE_N_HINGES 4
 
@@ -168,33 +168,37 @@
 #define ARRAY3_TORQUE_P_FRICTION_VISCOUS_1 113  /* friction.viscous[1] [N*m*s/rad] */
 #define ARRAY3_TORQUE_P_FRICTION_VISCOUS_2 114  /* friction.viscous[2] [N*m*s/rad] */
 #define ARRAY3_TORQUE_P_FRICTION_VISCOUS_3 115  /* friction.viscous[3] [N*m*s/rad] */
-#define ARRAY3_TORQUE_P_FRICTION_STATIC_TORQUE_0 116  /* friction.static_torque[0] [N*m] */
-#define ARRAY3_TORQUE_P_FRICTION_STATIC_TORQUE_1 117  /* friction.static_torque[1] [N*m] */
-#define ARRAY3_TORQUE_P_FRICTION_STATIC_TORQUE_2 118  /* friction.static_torque[2] [N*m] */
-#define ARRAY3_TORQUE_P_FRICTION_STATIC_TORQUE_3 119  /* friction.static_torque[3] [N*m] */
-#define ARRAY3_TORQUE_P_FRICTION_DYNAMIC_TORQUE_0 120  /* friction.dynamic_torque[0] [N*m] */
-#define ARRAY3_TORQUE_P_FRICTION_DYNAMIC_TORQUE_1 121  /* friction.dynamic_torque[1] [N*m] */
-#define ARRAY3_TORQUE_P_FRICTION_DYNAMIC_TORQUE_2 122  /* friction.dynamic_torque[2] [N*m] */
-#define ARRAY3_TORQUE_P_FRICTION_DYNAMIC_TORQUE_3 123  /* friction.dynamic_torque[3] [N*m] */
-#define ARRAY3_TORQUE_P_FRICTION_STRIBECK_RATE 124  /* friction.stribeck_rate [rad/s] */
-#define ARRAY3_TORQUE_P_FRICTION_TANH_RATE 125  /* friction.tanh_rate [rad/s] */
-#define ARRAY3_TORQUE_P_CONTROL_KP_0 126  /* control.kp[0] [N*m/rad] */
-#define ARRAY3_TORQUE_P_CONTROL_KP_1 127  /* control.kp[1] [N*m/rad] */
-#define ARRAY3_TORQUE_P_CONTROL_KP_2 128  /* control.kp[2] [N*m/rad] */
-#define ARRAY3_TORQUE_P_CONTROL_KD_0 129  /* control.kd[0] [N*m*s/rad] */
-#define ARRAY3_TORQUE_P_CONTROL_KD_1 130  /* control.kd[1] [N*m*s/rad] */
-#define ARRAY3_TORQUE_P_CONTROL_KD_2 131  /* control.kd[2] [N*m*s/rad] */
-#define ARRAY3_TORQUE_P_CONTROL_TORQUE_LIMIT 132  /* control.torque_limit [N*m] */
-#define ARRAY3_TORQUE_P_CONTROL_ERROR_SCALE 133  /* control.error_scale [rad] */
-#define ARRAY3_TORQUE_P_CONTROL_RATE_SCALE 134  /* control.rate_scale [rad/s] */
-#define ARRAY3_TORQUE_P_CONTROL_DKP_SCALE 135  /* control.dkp_scale [N*m/rad] */
-#define ARRAY3_TORQUE_P_CONTROL_DKD_SCALE 136  /* control.dkd_scale [N*m*s/rad] */
-#define ARRAY3_TORQUE_P_CONTROL_PD_KP_0 137  /* control.pd_kp[0] [N*m/rad] */
-#define ARRAY3_TORQUE_P_CONTROL_PD_KP_1 138  /* control.pd_kp[1] [N*m/rad] */
-#define ARRAY3_TORQUE_P_CONTROL_PD_KP_2 139  /* control.pd_kp[2] [N*m/rad] */
-#define ARRAY3_TORQUE_P_CONTROL_PD_KD_0 140  /* control.pd_kd[0] [N*m*s/rad] */
-#define ARRAY3_TORQUE_P_CONTROL_PD_KD_1 141  /* control.pd_kd[1] [N*m*s/rad] */
-#define ARRAY3_TORQUE_P_CONTROL_PD_KD_2 142  /* control.pd_kd[2] [N*m*s/rad] */
+#define ARRAY3_TORQUE_P_FRICTION_FACTOR_0 116  /* friction.factor[0] [1] */
+#define ARRAY3_TORQUE_P_FRICTION_FACTOR_1 117  /* friction.factor[1] [1] */
+#define ARRAY3_TORQUE_P_FRICTION_FACTOR_2 118  /* friction.factor[2] [1] */
+#define ARRAY3_TORQUE_P_FRICTION_FACTOR_3 119  /* friction.factor[3] [1] */
+#define ARRAY3_TORQUE_P_FRICTION_STATIC_TORQUE_0 120  /* friction.static_torque[0] [N*m] */
+#define ARRAY3_TORQUE_P_FRICTION_STATIC_TORQUE_1 121  /* friction.static_torque[1] [N*m] */
+#define ARRAY3_TORQUE_P_FRICTION_STATIC_TORQUE_2 122  /* friction.static_torque[2] [N*m] */
+#define ARRAY3_TORQUE_P_FRICTION_STATIC_TORQUE_3 123  /* friction.static_torque[3] [N*m] */
+#define ARRAY3_TORQUE_P_FRICTION_DYNAMIC_TORQUE_0 124  /* friction.dynamic_torque[0] [N*m] */
+#define ARRAY3_TORQUE_P_FRICTION_DYNAMIC_TORQUE_1 125  /* friction.dynamic_torque[1] [N*m] */
+#define ARRAY3_TORQUE_P_FRICTION_DYNAMIC_TORQUE_2 126  /* friction.dynamic_torque[2] [N*m] */
+#define ARRAY3_TORQUE_P_FRICTION_DYNAMIC_TORQUE_3 127  /* friction.dynamic_torque[3] [N*m] */
+#define ARRAY3_TORQUE_P_FRICTION_STRIBECK_RATE 128  /* friction.stribeck_rate [rad/s] */
+#define ARRAY3_TORQUE_P_FRICTION_TANH_RATE 129  /* friction.tanh_rate [rad/s] */
+#define ARRAY3_TORQUE_P_CONTROL_KP_0 130  /* control.kp[0] [N*m/rad] */
+#define ARRAY3_TORQUE_P_CONTROL_KP_1 131  /* control.kp[1] [N*m/rad] */
+#define ARRAY3_TORQUE_P_CONTROL_KP_2 132  /* control.kp[2] [N*m/rad] */
+#define ARRAY3_TORQUE_P_CONTROL_KD_0 133  /* control.kd[0] [N*m*s/rad] */
+#define ARRAY3_TORQUE_P_CONTROL_KD_1 134  /* control.kd[1] [N*m*s/rad] */
+#define ARRAY3_TORQUE_P_CONTROL_KD_2 135  /* control.kd[2] [N*m*s/rad] */
+#define ARRAY3_TORQUE_P_CONTROL_TORQUE_LIMIT 136  /* control.torque_limit [N*m] */
+#define ARRAY3_TORQUE_P_CONTROL_ERROR_SCALE 137  /* control.error_scale [rad] */
+#define ARRAY3_TORQUE_P_CONTROL_RATE_SCALE 138  /* control.rate_scale [rad/s] */
+#define ARRAY3_TORQUE_P_CONTROL_DKP_SCALE 139  /* control.dkp_scale [N*m/rad] */
+#define ARRAY3_TORQUE_P_CONTROL_DKD_SCALE 140  /* control.dkd_scale [N*m*s/rad] */
+#define ARRAY3_TORQUE_P_CONTROL_PD_KP_0 141  /* control.pd_kp[0] [N*m/rad] */
+#define ARRAY3_TORQUE_P_CONTROL_PD_KP_1 142  /* control.pd_kp[1] [N*m/rad] */
+#define ARRAY3_TORQUE_P_CONTROL_PD_KP_2 143  /* control.pd_kp[2] [N*m/rad] */
+#define ARRAY3_TORQUE_P_CONTROL_PD_KD_0 144  /* control.pd_kd[0] [N*m*s/rad] */
+#define ARRAY3_TORQUE_P_CONTROL_PD_KD_1 145  /* control.pd_kd[1] [N*m*s/rad] */
+#define ARRAY3_TORQUE_P_CONTROL_PD_KD_2 146  /* control.pd_kd[2] [N*m*s/rad] */
 
 /* control modes of the attitude controller */
 #define ARRAY3_TORQUE_CONTROL_NONE 0  /* no control torque */
@@ -203,7 +207,7 @@
 #define ARRAY3_TORQUE_CONTROL_FUZZY_SMOOTH 3  /* smooth fuzzy adaptive PD (for tuning) */
 
 /* default p, in manifest order (SI units) */
-static const double array3_torque_p_default[143] = {
+static const double array3_torque_p_default[147] = {
     1000.0,  /*  0 bus.mass [kg] */
     700.0,  /*  1 bus.inertia[0,0] [kg*m^2] */
     12.0,  /*  2 bus.inertia[0,1] [kg*m^2] */
@@ -320,33 +324,37 @@ static const double array3_torque_p_default[143] = {
     0.0,  /* 113 friction.viscous[1] [N*m*s/rad] */
     0.0,  /* 114 friction.viscous[2] [N*m*s/rad] */
     0.0,  /* 115 friction.viscous[3] [N*m*s/rad] */
-    0.0,  /* 116 friction.static_torque[0] [N*m] */
-    0.0,  /* 117 friction.static_torque[1] [N*m] */
-    0.0,  /* 118 friction.static_torque[2] [N*m] */
-    0.0,  /* 119 friction.static_torque[3] [N*m] */
-    0.0,  /* 120 friction.dynamic_torque[0] [N*m] */
-    0.0,  /* 121 friction.dynamic_torque[1] [N*m] */
-    0.0,  /* 122 friction.dynamic_torque[2] [N*m] */
-    0.0,  /* 123 friction.dynamic_torque[3] [N*m] */
-    0.01,  /* 124 friction.stribeck_rate [rad/s] */
-    0.001,  /* 125 friction.tanh_rate [rad/s] */
-    40.0,  /* 126 control.kp[0] [N*m/rad] */
-    40.0,  /* 127 control.kp[1] [N*m/rad] */
-    40.0,  /* 128 control.kp[2] [N*m/rad] */
-    400.0,  /* 129 control.kd[0] [N*m*s/rad] */
-    400.0,  /* 130 control.kd[1] [N*m*s/rad] */
-    400.0,  /* 131 control.kd[2] [N*m*s/rad] */
-    2.0,  /* 132 control.torque_limit [N*m] */
-    0.05,  /* 133 control.error_scale [rad] */
-    0.005,  /* 134 control.rate_scale [rad/s] */
-    20.0,  /* 135 control.dkp_scale [N*m/rad] */
-    200.0,  /* 136 control.dkd_scale [N*m*s/rad] */
-    40.0,  /* 137 control.pd_kp[0] [N*m/rad] */
-    40.0,  /* 138 control.pd_kp[1] [N*m/rad] */
-    40.0,  /* 139 control.pd_kp[2] [N*m/rad] */
-    400.0,  /* 140 control.pd_kd[0] [N*m*s/rad] */
-    400.0,  /* 141 control.pd_kd[1] [N*m*s/rad] */
-    400.0,  /* 142 control.pd_kd[2] [N*m*s/rad] */
+    1.0,  /* 116 friction.factor[0] [1] */
+    1.0,  /* 117 friction.factor[1] [1] */
+    1.0,  /* 118 friction.factor[2] [1] */
+    1.0,  /* 119 friction.factor[3] [1] */
+    0.0,  /* 120 friction.static_torque[0] [N*m] */
+    0.0,  /* 121 friction.static_torque[1] [N*m] */
+    0.0,  /* 122 friction.static_torque[2] [N*m] */
+    0.0,  /* 123 friction.static_torque[3] [N*m] */
+    0.0,  /* 124 friction.dynamic_torque[0] [N*m] */
+    0.0,  /* 125 friction.dynamic_torque[1] [N*m] */
+    0.0,  /* 126 friction.dynamic_torque[2] [N*m] */
+    0.0,  /* 127 friction.dynamic_torque[3] [N*m] */
+    0.01,  /* 128 friction.stribeck_rate [rad/s] */
+    0.001,  /* 129 friction.tanh_rate [rad/s] */
+    40.0,  /* 130 control.kp[0] [N*m/rad] */
+    40.0,  /* 131 control.kp[1] [N*m/rad] */
+    40.0,  /* 132 control.kp[2] [N*m/rad] */
+    400.0,  /* 133 control.kd[0] [N*m*s/rad] */
+    400.0,  /* 134 control.kd[1] [N*m*s/rad] */
+    400.0,  /* 135 control.kd[2] [N*m*s/rad] */
+    2.0,  /* 136 control.torque_limit [N*m] */
+    0.05,  /* 137 control.error_scale [rad] */
+    0.005,  /* 138 control.rate_scale [rad/s] */
+    20.0,  /* 139 control.dkp_scale [N*m/rad] */
+    200.0,  /* 140 control.dkd_scale [N*m*s/rad] */
+    40.0,  /* 141 control.pd_kp[0] [N*m/rad] */
+    40.0,  /* 142 control.pd_kp[1] [N*m/rad] */
+    40.0,  /* 143 control.pd_kp[2] [N*m/rad] */
+    400.0,  /* 144 control.pd_kd[0] [N*m*s/rad] */
+    400.0,  /* 145 control.pd_kd[1] [N*m*s/rad] */
+    400.0,  /* 146 control.pd_kd[2] [N*m*s/rad] */
 };
 
 /* the stowed state: bus at rest at the origin, identity attitude, hinges at their stowed

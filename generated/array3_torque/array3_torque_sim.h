@@ -18,9 +18,9 @@ extern "C" {
 #endif
 
 #define ARRAY3_TORQUE_SIM_CORE_VERSION 1
-#define ARRAY3_TORQUE_SIM_STRUCTURE_HASH "fb7f2e21b63bcac0"
+#define ARRAY3_TORQUE_SIM_STRUCTURE_HASH "e5510f2ace6769b9"
 #define ARRAY3_TORQUE_SIM_N_X 21  /* states (the model's layout, array3_torque_parameters.h) */
-#define ARRAY3_TORQUE_SIM_N_P 143  /* parameters */
+#define ARRAY3_TORQUE_SIM_N_P 147  /* parameters */
 #define ARRAY3_TORQUE_SIM_N_HINGES 4
 #define ARRAY3_TORQUE_SIM_FIXED_BASE 0  /* 1: the bus is clamped (ground test): no bus states, no control */
 #define ARRAY3_TORQUE_SIM_N_QUADRATURES 8

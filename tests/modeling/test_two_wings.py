@@ -56,12 +56,11 @@ def test_two_wings_match_pinocchio_and_newton_euler_trees(law):
 
 
 def _pair(asymmetric: bool):
-    sets = [SYMMETRIC_BUS, *TORQUE_LEVELS]
-    if asymmetric:  # wing 2's friction levels three times wing 1's (the ECSS friction factor)
-        sets += ["friction.static_torque=[0.05, 0.05, 0.05, 0.05, 0.15, 0.15, 0.15, 0.15]",
-                 "friction.dynamic_torque=[0.03, 0.03, 0.03, 0.03, 0.09, 0.09, 0.09, 0.09]"]
-    cfg = load_config_for(wings=2, sets=sets)
-    result = evaluate_scenario(cfg, SCENARIOS["friction"], IntegratorOptions(rtol=1e-9, atol=1e-11))
+    """The mirror pair on a mirror-symmetric bus; ``asymmetric``: the lagging_wing scenario (wing 2's
+    friction times scenario.lagging_friction_factor, 3)."""
+    cfg = load_config_for(wings=2, sets=[SYMMETRIC_BUS, *TORQUE_LEVELS])
+    scenario = SCENARIOS["lagging_wing" if asymmetric else "friction"]
+    result = evaluate_scenario(cfg, scenario, IntegratorOptions(rtol=1e-9, atol=1e-11))
     return cfg, result
 
 
@@ -87,10 +86,19 @@ def test_a_mirror_pair_deploys_mirror_symmetric_and_a_lagging_wing_does_not():
     energy = s.kinetic + s.potential
     assert np.max(np.abs(energy - energy[0] - work)) / abs(energy[0]) < 1e-6
 
-    _, lagging = _pair(asymmetric=True)
+    cfg, lagging = _pair(asymmetric=True)
+    factors = [lagging.setup.p[model.parameter_position(f"friction.factor[{k}]")] for k in range(8)]
+    assert factors == [1.0] * 4 + [cfg.scenario.lagging_friction_factor] * 4 == [1.0] * 4 + [3.0] * 4
     tr2 = lagging.trajectory
     theta2 = tr2.x[:, model.state_slice("theta")]
     assert np.max(np.abs(theta2[:, :4] - theta2[:, 4:])) > 1e-2
     assert np.max(np.abs(tr2.x[:, model.state_slice("omega")][:, [0, 2]])) > 1e-5
     latch = np.array(lagging.summary["first_latch_time_s"])
     assert np.all(latch[4:] > latch[:4])  # the wing with more friction latches later
+    assert lagging.summary["wing_deployment_spread_s"] == pytest.approx(latch[4:].max() - latch[:4].max())
+    assert result.summary["wing_deployment_spread_s"] < 1e-9
+
+
+def test_the_lagging_wing_scenarios_need_two_wings():
+    with pytest.raises(ValueError, match=r"lagging_wing.*needs two wings"):
+        SCENARIOS["lagging_wing"].check(load_config())
