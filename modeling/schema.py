@@ -17,7 +17,8 @@ fold); ``per_loop`` (empty, or one entry per cable loop, panel.count; in p one e
 :data:`RULE` where the list is empty); ``per_panel_or_scalar`` and ``per_panel_or_matrix3`` (one
 value for every panel, or a list of one per panel; in p always one per panel); ``choice`` (one
 of ``choices``); ``count`` (an integer); ``flag`` (true or false); ``scenarios`` (a list of
-``[[scenario.extra]]`` tables, :mod:`.user_scenarios`).
+``[[scenario.extra]]`` tables, :mod:`.user_scenarios`); ``per_wing_or_scalar`` (one number for
+every wing, or a list of one per wing).
 """
 
 from __future__ import annotations
@@ -49,7 +50,7 @@ from solardeploy.modeling.user_scenarios import check_user_scenarios
 
 SHAPES = ("scalar", "vector3", "matrix3", "per_hinge", "per_hinge_or_scalar", "per_hinge_axis",
           "per_loop", "per_panel_or_scalar", "per_panel_or_matrix3", "choice", "count", "flag",
-          "scenarios")
+          "scenarios", "per_wing_or_scalar")
 #: what p holds for a per_loop key the configuration leaves empty: "use the rule" (docs/model.md)
 RULE = -1.0
 
@@ -92,6 +93,13 @@ class Field:
             return self.check(key, value)
         if self.shape == "scenarios":
             return check_user_scenarios(key, value, n_hinges)
+        if self.shape == "per_wing_or_scalar":
+            if not isinstance(value, list):
+                return self.check(key, value)
+            if len(value) != wings:
+                raise _fail(key, value, f"must be a number (every wing) or a list of {wings} (one per wing: "
+                                        "wings.count)")
+            return tuple(self.check(f"{key}[{i}]", v) for i, v in enumerate(value))
         if self.shape == "choice":
             return _choice(key, value, self.choices)
         if self.shape == "vector3":
@@ -224,6 +232,9 @@ FIELDS: tuple[Field, ...] = (
        "inertia about its CoM (mid-length), yoke axes"),
     _f("wings", "count", "count", "1", 1, "number of wings (1 or 2); hinges are numbered wing by wing, every "
        "per-hinge list has wings x (panel.count + 1) entries", _wing_count, in_p=False),
+    _f("wings", "release_delay", "per_wing_or_scalar", "s", 0.0, "each wing's root hinge stuck (held by its "
+       "friction, times 1e4) until then, in the scenarios with friction; one for every wing or one per wing",
+       _nonnegative, in_p=False),
     _f("panel", "count", "count", "1", 3, "number of panels N (1 to 31)", _panel_count, in_p=False),
     _f("panel", "mass", "per_panel_or_scalar", "kg", 10.0,
        "mass, one for every panel or one per panel (panel 1 next to the yoke first)", _positive),

@@ -18,6 +18,7 @@ from __future__ import annotations
 import ctypes
 import threading
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -150,9 +151,12 @@ class Trajectory:
 
 def simulate(model: GeneratedModel, p: np.ndarray, x0: np.ndarray, duration: float,
              control: str = "none", sample_time: float = 0.0,
-             options: IntegratorOptions | None = None, monitor: RunMonitor | None = None) -> Trajectory:
+             options: IntegratorOptions | None = None, monitor: RunMonitor | None = None,
+             schedule: Sequence[tuple[float, np.ndarray]] = ()) -> Trajectory:
     """Integrate from x0 over [0, duration] with the given control mode (one of the model's
-    ``control_modes``: none, pd, fuzzy, fuzzy_smooth)."""
+    ``control_modes``: none, pd, fuzzy, fuzzy_smooth). ``schedule``: (t_k, p_k) in time order, p_k
+    acting before t_k and ``p`` after the last (the core restarts at each change; samples at t_k are
+    taken before it)."""
     options = options or IntegratorOptions()
     options.check()
     if control not in model.control_modes:
@@ -165,6 +169,12 @@ def simulate(model: GeneratedModel, p: np.ndarray, x0: np.ndarray, duration: flo
         raise ValueError(f"control.sample_time = {sample_time!r}: must be >= 0")
     n_x, n_h = model.n_x, model.n_hinges
     n_p = len(model.parameter_names)
+    times = [float(t) for t, _ in schedule]
+    if any(not (0.0 < t < duration) for t in times) or times != sorted(times):
+        raise ValueError(f"schedule times {times}: must increase within (0, duration = {duration!r}) s")
+    stages = [np.ascontiguousarray(q, dtype=float) for _, q in schedule]
+    if any(q.shape != (n_p,) or not np.all(np.isfinite(q)) for q in stages):
+        raise ValueError(f"every p of the schedule must have shape ({n_p},) and be finite")
     p = np.ascontiguousarray(p, dtype=float)
     x0 = np.ascontiguousarray(x0, dtype=float)
     if p.shape != (n_p,) or x0.shape != (n_x,):
@@ -210,7 +220,9 @@ def simulate(model: GeneratedModel, p: np.ndarray, x0: np.ndarray, duration: flo
     msg = ctypes.create_string_buffer(512)
     ptr = double_pointer
     t0 = time.perf_counter()
-    status = library.symbol("create")(ptr(p), ptr(x0), ctypes.byref(opts), ctypes.byref(handle), msg, len(msg))
+    p_start = stages[0] if stages else p
+    status = library.symbol("create")(ptr(p_start), ptr(x0), ctypes.byref(opts), ctypes.byref(handle), msg,
+                                      len(msg))
     if status != 0:
         raise IntegrationError(f"{library.status_name(status)}: {msg.value.decode()}", 0.0, x0,
                                model.state_names)
@@ -220,7 +232,22 @@ def simulate(model: GeneratedModel, p: np.ndarray, x0: np.ndarray, duration: flo
     try:
         if monitor is not None:
             monitor._attach(library, handle)
-        status = library.symbol("run")(handle, n_out, ptr(t_out), ptr(x_out), ptr(out))
+        status, done = 0, 0
+        for k, t_change in enumerate(times):  # each p until its time, then the next
+            upto = int(np.searchsorted(t_out, t_change, side="right"))
+            status = library.symbol("run")(handle, upto - done, ptr(t_out[done:]), ptr(x_out[done:]),
+                                           ptr(out[done:]))
+            done = upto
+            if status == 0:
+                status = library.symbol("advance")(handle, ctypes.c_double(t_change))
+            if status == 0:
+                after = stages[k + 1] if k + 1 < len(stages) else p
+                status = library.symbol("set_parameters")(handle, ptr(after))
+            if status != 0:
+                break
+        if status == 0:
+            status = library.symbol("run")(handle, n_out - done, ptr(t_out[done:]), ptr(x_out[done:]),
+                                           ptr(out[done:]))
         if monitor is not None:
             monitor._detach()
         library.symbol("get_summary")(handle, ctypes.byref(summary))

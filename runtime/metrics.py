@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from solardeploy.modeling.config import MarginsConfig
-from solardeploy.modeling.hinge_names import hinge_label, joined_bodies
+from solardeploy.modeling.hinge_names import joined_bodies
 from solardeploy.runtime.integrate import Trajectory
 from solardeploy.runtime.margins import (
     HingeMargin,
@@ -103,7 +103,7 @@ def latch_failures(model: GeneratedModel, p: np.ndarray, tr: Trajectory) -> list
     for k in range(model.n_hinges):
         deployed = value(f"hinges.deployed_angle[{k}]")
         engage, release = deployed + value("latch.x2_offset"), deployed + value("latch.x1_offset")
-        base = {"hinge": k, "bodies": joined_bodies(k)}
+        base = {"hinge": k, "bodies": joined_bodies(k, model.wings, model.n_hinges)}
         if not np.isfinite(tr.latch_time[k]):
             out.append({**base, "what": "never latched", "t_s": float(tr.t[-1]),
                         "theta_deg": float(np.degrees(theta[-1, k])), "limit_deg": float(np.degrees(engage))})
@@ -124,10 +124,10 @@ def describe_latch_failures(failures: list[dict]) -> str | None:
     parts = []
     for f in failures:
         if f["what"] == "never latched":
-            parts.append(f"{hinge_label(f['hinge'])} never latched (theta = {f['theta_deg']:.1f} deg at "
-                         f"t = {f['t_s']:.3f} s; its latch engages at {f['limit_deg']:.1f} deg)")
+            parts.append(f"hinge {f['hinge']} ({f['bodies']}) never latched (theta = {f['theta_deg']:.1f} deg "
+                         f"at t = {f['t_s']:.3f} s; its latch engages at {f['limit_deg']:.1f} deg)")
         else:
-            parts.append(f"{hinge_label(f['hinge'])} fell back below its latch release angle "
+            parts.append(f"hinge {f['hinge']} ({f['bodies']}) fell back below its latch release angle "
                          f"{f['limit_deg']:.2f} deg at t = {f['t_s']:.3f} s (theta = {f['theta_deg']:.2f} deg)")
     return "; ".join(parts)
 

@@ -24,6 +24,9 @@ class RunSetup:
     duration: float
     control: str
     sample_time: float
+    #: (until t [s], p before t), in time order: the run starts with the first p and takes each next one
+    #: at the earlier's time, ``p`` after the last (a stuck root hinge released, wings.release_delay)
+    schedule: tuple[tuple[float, np.ndarray], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -46,6 +49,9 @@ class Scenario:
             raise ValueError(f"scenario {self.name!r} uses attitude control ({self.control}), but bus.fixed = "
                              f"true (a ground test: the bus is clamped); allowed: "
                              f"{', '.join(uncontrolled_scenarios(config))}")
+        if any(release_delays(config)) and not self.friction:
+            raise ValueError(f"scenario {self.name!r} has no friction, and wings.release_delay holds a root "
+                             f"hinge by its friction: choose a scenario with friction or set the delays to 0")
         if self.lagging_wing and config.wings.count < 2:
             raise ValueError(f"scenario {self.name!r} scales one wing's friction: it needs two wings "
                              f"(wings.count = {config.wings.count}; use --wings 2)")
@@ -57,8 +63,9 @@ class Scenario:
         self.check(config)
         x0 = initial_state(config, model, self.initial_angles)
         duration = config.scenario.duration if self.duration is None else self.duration
-        return RunSetup(scenario_parameters(config, model, self), x0, duration, self.control,
-                        config.control.sample_time)
+        p = scenario_parameters(config, model, self)
+        return RunSetup(p, x0, duration, self.control, config.control.sample_time,
+                        release_schedule(config, model, p, duration))
 
 
 #: every built-in scenario by name (the rows of runtime/scenario_table.py)
@@ -75,6 +82,14 @@ def scenarios_of(config: Config | None) -> dict[str, Scenario]:
     return out
 
 
+def _runnable(sc: Scenario, config: Config) -> bool:
+    try:
+        sc.check(config)
+    except ValueError:
+        return False
+    return True
+
+
 def uncontrolled_scenarios(config: Config) -> list[str]:
     """The scenarios without attitude control (all that a clamped bus can run)."""
     return [name for name, sc in scenarios_of(config).items()
@@ -85,7 +100,7 @@ def default_scenarios(config: Config) -> list[str]:
     """What ``simulate`` runs without --scenario: the built-in defaults (those without control for a
     clamped bus), then the configuration's own scenarios."""
     defaults = DEFAULT_SCENARIOS + (TWO_WING_SCENARIOS if config.wings.count > 1 else ())
-    built_in = [n for n in defaults if not config.bus.fixed or SCENARIOS[n].control == "none"]
+    built_in = [n for n in defaults if _runnable(SCENARIOS[n], config)]
     return built_in + [extra.name for extra in config.scenario.extra]
 
 
@@ -96,6 +111,33 @@ def scenario(name: str, config: Config | None = None) -> Scenario:
     if name not in known:
         raise ValueError(f"scenario = {name!r}: allowed {', '.join(known)}")
     return known[name]
+
+
+#: a stuck root hinge's friction, times its own (wings.release_delay): a seized hinge creeps at about
+#: 1e-4 of its stick creep (tanh regularisation), 1e-7 rad/s at the reference values
+STUCK_FRICTION_FACTOR = 1e4
+
+
+def release_delays(config: Config) -> list[float]:
+    """wings.release_delay as one value per wing, s."""
+    value = config.wings.release_delay
+    return list(value) if isinstance(value, tuple | list) else [float(value)] * config.wings.count
+
+
+def release_schedule(config: Config, model: GeneratedModel, p: np.ndarray, duration: float
+                     ) -> tuple[tuple[float, np.ndarray], ...]:
+    """The p schedule of the stuck root hinges (:class:`RunSetup`): until each wing's release
+    delay its root hinge's friction.factor times STUCK_FRICTION_FACTOR."""
+    delays = release_delays(config)
+    per_wing = model.n_hinges // model.wings
+    out = []
+    for t in sorted({d for d in delays if 0.0 < d < duration}):
+        held = p.copy()
+        for w, d in enumerate(delays):
+            if d >= t:  # still stuck in the interval that ends at t
+                held[model.parameter_position(f"friction.factor[{w * per_wing}]")] *= STUCK_FRICTION_FACTOR
+        out.append((t, held))
+    return tuple(out)
 
 
 def scenario_parameters(config: Config, model: GeneratedModel, sc: Scenario) -> np.ndarray:
@@ -131,7 +173,7 @@ def simulate_setup(model: GeneratedModel, setup: RunSetup, options: IntegratorOp
                    monitor: RunMonitor | None = None) -> Trajectory:
     """Simulate one :class:`RunSetup` (``monitor``: progress and cancellation, see :class:`RunMonitor`)."""
     return simulate(model, setup.p, setup.x0, setup.duration, setup.control, setup.sample_time, options,
-                    monitor)
+                    monitor, setup.schedule)
 
 
 def run_scenario(config: Config, sc: Scenario, options: IntegratorOptions | None = None,

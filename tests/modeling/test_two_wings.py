@@ -102,3 +102,21 @@ def test_a_mirror_pair_deploys_mirror_symmetric_and_a_lagging_wing_does_not():
 def test_the_lagging_wing_scenarios_need_two_wings():
     with pytest.raises(ValueError, match=r"lagging_wing.*needs two wings"):
         SCENARIOS["lagging_wing"].check(load_config())
+
+
+def test_a_release_delay_holds_the_root_hinge_until_its_time():
+    """wings.release_delay = [0, 4] s: wing 2's root hinge does not turn before 4 s (it is held by
+    its friction times 1e4: creep below 1e-5 rad) and deploys after it; wing 1 deploys as usual,
+    so the wings deploy out of step; a scenario without friction cannot hold it and is refused."""
+    cfg = load_config_for(wings=2, sets=["wings.release_delay=[0.0, 4.0]"])
+    result = evaluate_scenario(cfg, SCENARIOS["friction"])
+    tr, model = result.trajectory, result.model
+    theta = tr.x[:, model.state_slice("theta")]
+    held = tr.t <= 4.0
+    assert np.max(np.abs(theta[held, 4] - theta[0, 4])) < 1e-5
+    assert theta[tr.t >= 6.0, 4][0] - theta[0, 4] > 0.05
+    assert np.max(np.abs(theta[held, 0] - theta[0, 0])) > 0.05  # wing 1 is not held
+    assert result.summary["wing_deployment_spread_s"] > 1.0
+    assert len(result.setup.schedule) == 1 and result.setup.schedule[0][0] == 4.0
+    with pytest.raises(ValueError, match=r"'free' has no friction.*release_delay"):
+        SCENARIOS["free"].check(cfg)
