@@ -74,6 +74,10 @@ class FmuLayout:
     def n_p(self) -> int:
         return len(self.entry["parameters"])
 
+    def hinge(self, k: int) -> str:
+        """'hinge 4 (wing 2 bus-yoke)': hinge k named by the bodies it joins (its wing with two)."""
+        return hinge_label(k, int(self.entry.get("wings", 1)), self.n_h)
+
     def outputs(self) -> list[Output]:
         """The FMU's outputs: the core's output slots in its order, LEFT_OUT left out."""
         return [o for o, _ in self._outputs()]
@@ -95,7 +99,7 @@ class FmuLayout:
                 out += [(Output(q.name, q.unit, f"{q.doc} (Co-Simulation; 0 in Model Exchange)"), at + i)
                         for i, q in enumerate(QUADRATURES)]
             elif slot.count == "hinges":
-                out += [(Output(f"{slot.name}[{k}]", slot.unit, f"{slot.doc}, {hinge_label(k)}"), at + k)
+                out += [(Output(f"{slot.name}[{k}]", slot.unit, f"{slot.doc}, {self.hinge(k)}"), at + k)
                         for k in range(n)]
             elif size == 1:
                 out.append((Output(slot.name, slot.unit, slot.doc), at))
@@ -127,11 +131,12 @@ class FmuLayout:
         return name.startswith(("theta[", "theta_dot["))
 
 
-def state_description(name: str) -> str:
+def state_description(name: str, lay: FmuLayout | None = None) -> str:
     """'state: angle of hinge 0 (bus-yoke)' for a hinge's state, 'state' otherwise."""
     for base, what in (("theta[", "angle"), ("theta_dot[", "rate")):
         if name.startswith(base) and name.endswith("]") and name[len(base):-1].isdigit():
-            return f"state: {what} of {hinge_label(int(name[len(base):-1]))} (hinges numbered from 0)"
+            k = int(name[len(base):-1])
+            return f"state: {what} of {lay.hinge(k) if lay else hinge_label(k)} (hinges numbered from 0)"
     return "state"
 
 
@@ -204,7 +209,7 @@ def model_description(name: str, entry: Mapping[str, Any], start: list[float], p
     for i, s in enumerate(entry["state"]):
         causality = "output" if lay.state_is_output(s["name"]) else "local"
         add(lay.vr_x + i, _real(s["name"], lay.vr_x + i, causality, "continuous", s["unit"],
-                                state_description(s["name"]), initial="exact", start=float(start[i])))
+                                state_description(s["name"], lay), initial="exact", start=float(start[i])))
     for i, s in enumerate(entry["state"]):
         unit = f"{s['unit']}/s" if s["unit"] != "1" else "1/s"
         add(lay.vr_dx + i, _real(f"der({s['name']})", lay.vr_dx + i, "local", "continuous", unit,
