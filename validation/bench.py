@@ -36,7 +36,7 @@ import numpy as np
 
 from solardeploy.codegen.functions import build_functions
 from solardeploy.codegen.layout import StateLayout
-from solardeploy.modeling.config import load_config
+from solardeploy.modeling.config import load_config, load_config_for
 from solardeploy.modeling.model import derive_cached
 from solardeploy.runtime.native.compiler import compile_shared
 
@@ -399,6 +399,64 @@ def _flat(results: dict, prefix: str = ""):
             yield f"{prefix}{key}", value
 
 
+def _state_at(layout: StateLayout, n: int, seed: int = 0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    x = np.zeros(layout.n_x)
+    x[layout.block("quat").start] = 1.0
+    x[layout.slice("theta")] = rng.uniform(0.3, 1.2, n)
+    x[layout.n_q:] = rng.normal(scale=0.05, size=layout.n_x - layout.n_q)
+    return x
+
+
+def bench_wings(results: dict, calls: int, full: bool) -> None:
+    """Two wings against one, side by side: forward_dynamics (friction loop) of both in one C
+    harness, scenario (4) interleaved (best of 3 or 5), SX instructions per hinge; with ``full``,
+    first use (generation + compile) of 2 wings x 7 panels and 1 wing x 15 panels."""
+    from solardeploy.pipeline import ensure_model
+    from solardeploy.runtime.scenarios import SCENARIOS, run_scenario
+    from solardeploy.validation.c_timing import TimedCall, time_functions
+
+    calls_by_name, configs = {}, {}
+    for wings in (1, 2):
+        cfg = load_config_for(wings=wings)
+        model = derive_cached(cfg.hinge_count, cfg.friction.law, with_kane=False, wings=wings)
+        fd = build_functions(model)["forward_dynamics"]
+        layout = StateLayout(model.n_hinges, model.n_z, model.fixed_base)
+        x = _state_at(layout, model.n_hinges)
+        inputs = [x, np.array([0.1, -0.2, 0.05]), model.params.values(cfg)]
+        calls_by_name[f"wings{wings}"] = TimedCall(fd, inputs, layout.block("theta").start)
+        per_hinge = fd.n_instructions() / model.n_hinges
+        results[f"wings{wings}_forward_dynamics_sx_instructions_per_hinge"] = per_hinge
+        configs[wings] = cfg
+    timed = {}
+    for _ in range(2):  # one harness per model (both functions are named forward_dynamics), alternated
+        for k, c in calls_by_name.items():
+            ns = time_functions({"forward_dynamics": c}, calls, SPEED_FLAGS)["forward_dynamics"]
+            timed[k] = min(timed.get(k, float("inf")), ns)
+    results["c_forward_dynamics_wings1_ns"] = timed["wings1"]
+    results["c_forward_dynamics_wings2_ns"] = timed["wings2"]
+    results["ratio_forward_dynamics_two_wings_over_one"] = timed["wings2"] / timed["wings1"]
+    for cfg in configs.values():
+        ensure_model(cfg)
+        run_scenario(cfg, SCENARIOS["free"])  # libraries built or loaded outside the timing
+    walls: dict[int, list[float]] = {1: [], 2: []}
+    for _ in range(5 if full else 3):
+        for wings, cfg in configs.items():
+            walls[wings].append(run_scenario(cfg, SCENARIOS["friction_fuzzy"]).wall_time)
+    results["scenario4_wings1_wall_s"], results["scenario4_wings2_wall_s"] = min(walls[1]), min(walls[2])
+    results["ratio_scenario4_two_wings_over_one"] = min(walls[2]) / min(walls[1])
+    if not full:
+        results["wings_first_use"] = "not run with --quick (two first uses of large models, about a minute)"
+        return
+    for label, panels, wings in (("2x7", 7, 2), ("1x15", 15, 1)):
+        with tempfile.TemporaryDirectory() as tmp:
+            env = {**os.environ, "SOLARDEPLOY_CACHE": tmp}
+            results[f"first_use_generate_and_compile_{label}_s"] = _timed_process(
+                [sys.executable, "-m", "solardeploy", "simulate", "--panels", str(panels), "--wings",
+                 str(wings), "--scenario", "free", "--set", "scenario.duration=1", "--no-plots", "--out",
+                 str(Path(tmp) / "run")], env)
+
+
 def section_table(calls: int, full_o2: bool) -> dict[str, Callable[[dict], None]]:
     """Each section of the bench by name, in order (the command line's BENCH_SECTIONS); without
     ``full_o2`` (``--quick``) each is cut to what shows its figure in a few seconds: fewer
@@ -408,7 +466,8 @@ def section_table(calls: int, full_o2: bool) -> dict[str, Callable[[dict], None]
             "c_speed": lambda r: bench_c_speed(r, calls), "simulation": lambda r: bench_simulation(r, quick),
             "tuning": lambda r: bench_tuning(r, quick), "fmu": bench_fmu, "fixed_step": bench_fixed_step,
             "montecarlo": lambda r: bench_montecarlo(r, 40 if quick else 200),
-            "scale": lambda r: bench_scale(r, SCALE_PANELS[:2] if quick else SCALE_PANELS)}
+            "scale": lambda r: bench_scale(r, SCALE_PANELS[:2] if quick else SCALE_PANELS),
+            "wings": lambda r: bench_wings(r, calls, full_o2)}
 
 
 def run_bench(out: Path, calls: int, full_o2: bool, sections: list[str]) -> dict:
