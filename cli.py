@@ -321,6 +321,13 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
     if dep["count"]:
         print(f"deployment time [s]: P5 {dep['p5']:.3f}, P50 {dep['p50']:.3f}, P95 {dep['p95']:.3f}, "
               f"P99 {dep['p99']:.3f}")
+    if cfg.wings.count > 1:  # the residual disturbance of a pair and how far the wings deploy apart
+        for key, label in (("peak_attitude_xz", "peak attitude about x and z [deg]"),
+                           ("final_attitude_xz", "final attitude about x and z [deg]"),
+                           ("wing_deployment_spread", "wing-to-wing deployment spread [s]")):
+            o = stats["outcomes"][key]
+            if o["count"]:
+                print(f"{label}: P5 {o['p5']:.4g}, P50 {o['p50']:.4g}, P95 {o['p95']:.4g}, P99 {o['p99']:.4g}")
     mot = stats["motorization"]
     print(f"motorization: {mot['runs_below_required']} runs below the required ratio {mot['required_ratio']:g}")
     for reason, count in stats["failures_by_reason"].items():

@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 
 from solardeploy.modeling.config import Config, ConfigError, config_from_dict, parse_toml, read_toml_file
-from solardeploy.modeling.schema import field, is_matrix, parse_name
+from solardeploy.modeling.schema import field, is_matrix, mirrored_inertia, parse_name
 
 #: the extremes an untruncated normal is checked at, in standard deviations
 UNTRUNCATED_CHECK_SIGMAS = 8.0
@@ -156,12 +156,14 @@ def parse_dispersions(data: Mapping[str, Any], parameter_names: Sequence[str]) -
     return [out[n] for n in sorted(out)]
 
 
-def load_dispersions(path: str | Path | None, parameter_names: Sequence[str]) -> list[Dispersion]:
-    """The dispersions of a file, or of the shipped default (``default_dispersions.toml``)."""
+def load_dispersions(path: str | Path | None, parameter_names: Sequence[str],
+                     wings: int = 1) -> list[Dispersion]:
+    """The dispersions of a file, or of the shipped default (``default_dispersions.toml``; for two
+    wings ``default_dispersions_two_wings.toml``, every dispersion independent per hinge)."""
     if path is None:
         package = resources.files("solardeploy.runtime.montecarlo")
-        text = package.joinpath("default_dispersions.toml").read_text()
-        source = "default_dispersions.toml"
+        source = "default_dispersions_two_wings.toml" if wings > 1 else "default_dispersions.toml"
+        text = package.joinpath(source).read_text()
         return parse_dispersions(parse_toml(text, source), parameter_names)
     return parse_dispersions(read_toml_file(path, "--dispersions"), parameter_names)
 
@@ -177,9 +179,12 @@ def _set(data: dict, name: str, value: float) -> None:
     given = data[section][key]
     if not isinstance(given, list) or (len(index) == 3 and is_matrix(given)):
         # one value given for every hinge or panel: one entry each, so that this entry can differ
-        wings = int(data["wings"]["count"])
-        count = field(f"{section}.{key}").entries(wings * (int(data["panel"]["count"]) + 1), wings)
-        data[section][key] = json.loads(json.dumps([given] * count))  # independent copies (a matrix)
+        wings, panels = int(data["wings"]["count"]), int(data["panel"]["count"])
+        count = field(f"{section}.{key}").entries(wings * (panels + 1), wings)
+        copies = [given] * count
+        if is_matrix(given) and wings > 1:  # an inertia given once: wing 2's panels take its mirror image
+            copies = [given] * panels + [mirrored_inertia(given)] * panels
+        data[section][key] = json.loads(json.dumps(copies))  # independent copies (a matrix)
     target = data[section][key]
     for i in index[:-1]:
         target = target[i]

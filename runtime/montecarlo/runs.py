@@ -71,7 +71,8 @@ def _digest_of(text: str) -> str:
 
 #: outcome columns of runs.csv besides the per-hinge ones: (key, unit)
 SCALAR_OUTCOMES = (("all_latched", "1"), ("deployment_time", "s"), ("peak_attitude", "deg"),
-                   ("final_attitude", "deg"), ("friction_work", "J"), ("latch_work", "J"))
+                   ("final_attitude", "deg"), ("friction_work", "J"), ("latch_work", "J"),
+                   ("peak_attitude_xz", "deg"), ("final_attitude_xz", "deg"), ("wing_deployment_spread", "s"))
 #: per-hinge outcome columns: (key, unit)
 HINGE_OUTCOMES = (("first_latch_time", "s"), ("peak_radial_load", "N"), ("peak_axial_load", "N"),
                   ("peak_bending_moment", "N*m"), ("min_motorization_ratio", "1"),
@@ -149,6 +150,11 @@ def run_one(spec: SweepSpec, index: int, nominal: dict[str, float],
         "final_attitude": float(np.linalg.norm(s["final_attitude_deg"])),
         "friction_work": s["friction_work_J"],
         "latch_work": s["latch_work_J"],
+        # the residual disturbance a mirror pair of wings leaves: about the bus x and z axes
+        "peak_attitude_xz": float(max(s["peak_attitude_deg"][0], s["peak_attitude_deg"][2])),
+        "final_attitude_xz": float(np.hypot(s["final_attitude_deg"][0], s["final_attitude_deg"][2])),
+        "wing_deployment_spread": float("nan") if s.get("wing_deployment_spread_s") is None
+        else s["wing_deployment_spread_s"],
         "first_latch_time": [float("nan") if v is None else v for v in s["first_latch_time_s"]],
         "peak_radial_load": s["peak_radial_load_N"],
         "peak_axial_load": s["peak_axial_load_N"],

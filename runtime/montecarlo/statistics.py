@@ -76,8 +76,8 @@ class SweepColumns:
             if out is None:
                 continue
             self.latched += out.get("all_latched") == 1.0
-            for key, _ in SCALAR_OUTCOMES:
-                columns[key].append(float(out[key]))
+            for key, _ in SCALAR_OUTCOMES:  # a record written before an outcome existed: nan
+                columns[key].append(float(out.get(key, float("nan"))))
             for key, _ in HINGE_OUTCOMES:
                 for k in range(n_hinges):
                     columns[f"{key}[{k}]"].append(float(out[key][k]))

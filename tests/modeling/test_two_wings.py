@@ -120,3 +120,38 @@ def test_a_release_delay_holds_the_root_hinge_until_its_time():
     assert len(result.setup.schedule) == 1 and result.setup.schedule[0][0] == 4.0
     with pytest.raises(ValueError, match=r"'free' has no friction.*release_delay"):
         SCENARIOS["free"].check(cfg)
+
+
+@pytest.mark.slow
+def test_the_two_wing_friction_deployment_matches_the_newton_euler_tree():
+    """15 s of the friction deployment of two wings (wing 2's friction x 3, so the wings differ)
+    against the Newton-Euler tree integrated by scipy's DOP853: hinge angles to 1e-8 rad."""
+    from solardeploy.validation.validate import brute_force_comparison
+
+    cfg = load_config_for(wings=2, sets=["friction.factor=[1.0, 1.0, 1.0, 1.0, 3.0, 3.0, 3.0, 3.0]"])
+    ensure_model(cfg)
+    (row,) = brute_force_comparison(cfg, None, duration=15.0)
+    assert row["max_difference"] < 1e-8, row
+
+
+def test_the_two_wing_monte_carlo_disperses_each_wing_on_its_own(tmp_path):
+    """The two-wing default dispersions name only per-hinge and per-panel entries (each wing's
+    drawn on its own), and a sweep reports the residual disturbance about x and z and the
+    wing-to-wing spread per run."""
+    import json
+
+    from solardeploy.runtime.montecarlo.dispersions import load_dispersions
+    from solardeploy.tests.conftest import solardeploy_cli
+
+    cfg = load_config_for(wings=2)
+    model = ensure_model(cfg)
+    names = {d.name for d in load_dispersions(None, model.parameter_names, wings=2)}
+    assert {f"friction.factor[{k}]" for k in range(8)} <= names
+    assert {f"panel.mass[{j}]" for j in range(6)} <= names
+    assert not any(n.startswith(("friction.mu_", "friction.preload", "ccl.cable")) for n in names)
+    proc = solardeploy_cli("montecarlo", "--wings", "2", "--runs", "4", "--scheduler", "serial", "--out", "mc",
+                           cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "wing-to-wing deployment spread [s]" in proc.stdout
+    outcomes = json.loads((tmp_path / "mc" / "statistics.json").read_text())["outcomes"]
+    assert outcomes["wing_deployment_spread"]["count"] >= 1 and outcomes["peak_attitude_xz"]["p50"] > 0.0
