@@ -125,12 +125,13 @@ def test_a_release_delay_holds_the_root_hinge_until_its_time():
 @pytest.mark.slow
 def test_the_two_wing_friction_deployment_matches_the_newton_euler_tree():
     """15 s of the friction deployment of two wings (wing 2's friction x 3, so the wings differ)
-    against the Newton-Euler tree integrated by scipy's DOP853: hinge angles to 1e-8 rad."""
+    against the Newton-Euler tree integrated by scipy's DOP853, both at rtol 1e-12 (at 1e-11 the
+    stick-slip of the slow wing leaves 3e-8): hinge angles to 1e-8 rad (measured 1.1e-9)."""
     from solardeploy.validation.validate import brute_force_comparison
 
     cfg = load_config_for(wings=2, sets=["friction.factor=[1.0, 1.0, 1.0, 1.0, 3.0, 3.0, 3.0, 3.0]"])
     ensure_model(cfg)
-    (row,) = brute_force_comparison(cfg, None, duration=15.0)
+    (row,) = brute_force_comparison(cfg, None, duration=15.0, rtol=1e-12)
     assert row["max_difference"] < 1e-8, row
 
 
