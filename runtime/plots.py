@@ -124,13 +124,17 @@ def _zoom(ax: Axes, window: tuple[float, float] | None, tr_end: float) -> None:
 
 
 def per_hinge_figure(runs: Runs, *, title: str, ylabel: str, values, peaks: bool = False) -> Figure:
-    """One row per hinge: the whole run (left) and its latch window (right)."""
+    """One row per hinge: the whole run (left) and its latch window (right); with two wings the
+    wings side by side, a row per hinge position (wing 1's two columns, then wing 2's)."""
     n_h = next(iter(runs.values()))[0].tau_friction.shape[1]
-    fig, axes = new_figure(n_h, 2, (11.0, 2.3 * n_h + 0.6))
+    wings = _wings(runs)
+    rows = n_h // wings
+    fig, axes = new_figure(rows, 2 * wings, (11.0 * wings, 2.3 * rows + 0.6))
     fig.suptitle(title)
     end = min(float(tr.t[-1]) for tr, _ in runs.values())
     for k in range(n_h):
-        whole, zoom = axes[k]
+        w, row = divmod(k, rows)
+        whole, zoom = axes[row][2 * w], axes[row][2 * w + 1]
         for i, (label, (tr, s)) in enumerate(runs.items()):
             y = values(tr, s)[:, k]
             for ax in (whole, zoom):
