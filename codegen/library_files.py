@@ -252,7 +252,10 @@ def parameters_header(name: str, model_entry: Mapping[str, Any], initial_angles:
         "",
         f"#define {upper}_N_P {len(params)}",
         f"#define {upper}_N_X {len(state)}",
-        f"#define {upper}_N_HINGES {model_entry['hinges']}", "",
+        f"#define {upper}_N_HINGES {model_entry['hinges']}",
+        *([f"#define {upper}_N_WINGS {model_entry['wings']}  /* hinges numbered wing by wing */",
+           f"#define {upper}_HINGES_PER_WING {model_entry['hinges'] // model_entry['wings']}"]
+          if model_entry.get("wings", 1) > 1 else []), "",
         "/* state blocks: x[NAME_X_<BLOCK> .. NAME_X_<BLOCK> + NAME_N_<BLOCK> - 1] */",
     ]
     for block, b in model_entry["state_blocks"].items():

@@ -12,6 +12,7 @@ import casadi as ca
 from solardeploy import __version__ as _package_version
 from solardeploy.codegen.layout import CONTROL_MODES, StateLayout
 from solardeploy.modeling.config import Config
+from solardeploy.modeling.hinge_names import hinge_label
 from solardeploy.modeling.model import SymbolicModel
 
 #: (doc, {io name: (unit, doc)}) per exported function
@@ -135,6 +136,7 @@ def model_entry(name: str, model: SymbolicModel, config: Config,
         "identity": identity,
         "panels": model.n_hinges - 1, "hinges": model.n_hinges, "friction_law": model.friction_law,
         "fixed_base": model.fixed_base, "wings": model.wings,
+        "hinge_names": [hinge_label(k, model.wings, model.n_hinges) for k in range(model.n_hinges)],
         "c_source": f"{name}/{name}.c", "c_header": f"{name}/{name}.h",
         "state": _state_entries(layout),
         "state_blocks": _state_blocks(layout),
