@@ -394,6 +394,66 @@ class ArticulatedChain:
         self.articulated = art
         self.root_factor = None if fixed_base else factor_spd(art[0].matrix())
 
+    #: emit the torque-only pass L(T) of the friction loop once, as a sub-function called per pass
+    #: (``respond``), instead of repeating it inline: set per size by :func:`call_passes_for`
+    call_passes: bool = False
+
+    def respond(self, hinge_torque: ca.SX) -> RecursionResult:
+        """L(T): the torque-only pass (:meth:`solve` without velocity terms or root force); with
+        ``call_passes`` one call of the sub-function ``friction_pass`` (the same operations, emitted
+        once in the C)."""
+        if not self.call_passes:
+            return self.solve(hinge_torque, None, with_velocity_terms=False)
+        function, data = self._pass_function()
+        u_dot, wrench = function(hinge_torque, data)
+        return RecursionResult(u_dot, wrench)
+
+    def _pass_data(self) -> list[ca.SX]:
+        """What the torque-only pass reads, as matrices in a fixed order."""
+        out: list[ca.SX] = []
+        for j in range(self.n_h):
+            out += [self.axis[j], self.u_vec[j][0], self.u_vec[j][1], self.inv_d[j], self.rot[j], self.arm[j]]
+            art = self.articulated[j + 1]
+            out += [art.a, art.b, art.c]
+        if self.root_factor is not None:
+            low, inv_diag = self.root_factor
+            out += [low[i][k] for i in range(6) for k in range(i + 1)] + list(inv_diag)
+        return out
+
+    def _pass_function(self) -> tuple[ca.Function, ca.SX]:
+        cached = getattr(self, "_pass_cache", None)
+        if cached is not None:
+            return cached
+        real = self._pass_data()
+        symbols = [ca.SX.sym(f"d{i}", *ca.SX(m).shape) for i, m in enumerate(real)]
+        proxy = object.__new__(ArticulatedChain)
+        proxy.n_h, proxy.parents, proxy.fixed_base = self.n_h, self.parents, self.fixed_base
+        it = iter(symbols)
+        proxy.axis, proxy.u_vec, proxy.inv_d, proxy.rot, proxy.arm = [], [], [], [], []
+        proxy.articulated = [self.articulated[0]]  # the bus's is not read by the pass
+        for _ in range(self.n_h):
+            proxy.axis.append(next(it))
+            proxy.u_vec.append((next(it), next(it)))
+            proxy.inv_d.append(next(it))
+            proxy.rot.append(next(it))
+            proxy.arm.append(next(it))
+            proxy.articulated.append(SpatialInertia(next(it), next(it), next(it)))
+        if self.root_factor is None:
+            proxy.root_factor = None
+        else:
+            low: list[list[ca.SX]] = [[ca.SX(0.0)] * 6 for _ in range(6)]
+            for i in range(6):
+                for k in range(i + 1):
+                    low[i][k] = next(it)
+            proxy.root_factor = (low, [next(it) for _ in range(6)])
+        torque = ca.SX.sym("T", self.n_h)
+        data = ca.vertcat(*[ca.vec(s) for s in symbols])
+        result = ArticulatedChain.solve(proxy, torque, None, with_velocity_terms=False)
+        function = ca.Function("friction_pass", [torque, data], [result.u_dot, result.wrench],
+                               ["T", "data"], ["u_dot", "wrench"], {"never_inline": True})
+        self._pass_cache = (function, ca.vertcat(*[ca.vec(ca.SX(m)) for m in real]))
+        return self._pass_cache
+
     def solve(self, hinge_torque: ca.SX, root_force: tuple[Vec, Vec] | None,
               with_velocity_terms: bool) -> RecursionResult:
         """u_dot and the hinge wrenches for applied hinge torques ``hinge_torque`` (n_h, N m, on
@@ -603,7 +663,7 @@ def closed_friction_loop(chain: ArticulatedChain, rigid: RecursionResult, law: H
     it is returned as the relative ``residual``.
     """
     tf = law.torque(rigid.wrench)
-    response = chain.solve(tf, None, with_velocity_terms=False)
+    response = chain.respond(tf)
     u_dot, wrench = rigid.u_dot + response.u_dot, rigid.wrench + response.wrench
     at_wrench, gain = law.torque_and_gradient(wrench)
     sweep = NewtonSweep(chain, gain)
@@ -620,8 +680,8 @@ def fixed_point_friction_loop(chain: ArticulatedChain, rigid: RecursionResult, l
     the returned T (one more pass of L), and T - law(W) the relative ``residual``."""
     tf = law.torque(rigid.wrench)
     for _ in range(passes):
-        tf = law.torque(rigid.wrench + chain.solve(tf, None, with_velocity_terms=False).wrench)
-    response = chain.solve(tf, None, with_velocity_terms=False)
+        tf = law.torque(rigid.wrench + chain.respond(tf).wrench)
+    response = chain.respond(tf)
     return _loop_solution(rigid.u_dot + response.u_dot, rigid.wrench + response.wrench, tf, law, scale)
 
 
@@ -634,7 +694,7 @@ def response_matrix_friction_loop(chain: ArticulatedChain, rigid: RecursionResul
     O(n^2): for small arrays only (``RESPONSE_MATRIX_MAX_HINGES``)."""
     n_h = chain.n_h
     unit = ca.DM.eye(n_h)
-    columns = [chain.solve(ca.SX(unit[:, j]), None, with_velocity_terms=False) for j in range(n_h)]
+    columns = [chain.respond(ca.SX(unit[:, j])) for j in range(n_h)]
     wrench_response = ca.horzcat(*[c.wrench for c in columns])
     motion_response = ca.horzcat(*[c.u_dot for c in columns])
     tf = law.torque(rigid.wrench)

@@ -43,7 +43,9 @@ from solardeploy.runtime.native.compiler import compile_shared
 
 def _timed_process(cmd: list[str], env: dict | None = None) -> float:
     t0 = time.perf_counter()
-    subprocess.run(cmd, check=True, capture_output=True, env=env)
+    proc = subprocess.run(cmd, capture_output=True, env=env, text=True, check=False)
+    if proc.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} failed (exit {proc.returncode}):\n{proc.stderr[-2000:]}")
     return time.perf_counter() - t0
 
 
