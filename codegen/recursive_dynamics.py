@@ -395,7 +395,11 @@ class ArticulatedChain:
         self.root_factor = None if fixed_base else factor_spd(art[0].matrix())
 
     #: emit the torque-only pass L(T) of the friction loop once, as a sub-function called per pass
-    #: (``respond``), instead of repeating it inline: set per size by :func:`call_passes_for`
+    #: (``respond``), instead of repeating it inline. Off at every size, by measurement (Stribeck,
+    #: forward_dynamics alone, gcc -O2, one process): the SX instructions fall 43-44 % (1x15 panels
+    #: 39152 -> 22047, 2x7 38813 -> 21988, 1x7 19800 -> 11191), but its compile time rises (1x15
+    #: 10.0 -> 17.0 s, 2x7 8.5 -> 14.7 s, 1x7 5.6 -> 5.9 s) and a call is no faster (1x15 14206 ->
+    #: 13880 ns, 2x7 13465 -> 16884 ns, 1x7 6323 -> 7092 ns); the results are the same to 1e-17
     call_passes: bool = False
 
     def respond(self, hinge_torque: ca.SX) -> RecursionResult:
