@@ -143,14 +143,14 @@ def wing_summary(latch_time: np.ndarray, wings: int) -> dict:
             "wing_latch_spread_s": float(np.max(np.ptp(per_wing, axis=0))) if both else None}
 
 
-def rig_reaction(tr: Trajectory) -> dict:
-    """A clamped bus's peak load on the rig: |F| and |M| of hinge 1's wrench (at H_1, N and N m),
-    the larger of the samples and the core's peak hold of |F_r| (the axial and bending parts
-    are sampled)."""
-    force = np.linalg.norm(tr.wrench[:, :3, 0], axis=1)
-    moment = np.linalg.norm(tr.wrench[:, 3:, 0], axis=1)
-    return {"rig_peak_force_N": float(max(force.max(), tr.peak_radial[0])),
-            "rig_peak_moment_Nm": float(moment.max())}
+def rig_reaction(tr: Trajectory, wings: int = 1) -> dict:
+    """A clamped bus's peak load on the rig: |F| and |M| of a wing root's wrench (hinge 1 of each
+    wing, at its point, N and N m; the largest over the wings), the larger of the samples and the
+    core's peak hold of |F_r| (the axial and bending parts are sampled)."""
+    roots = range(0, tr.wrench.shape[2], tr.wrench.shape[2] // wings)
+    force = max(max(np.linalg.norm(tr.wrench[:, :3, k], axis=1).max(), tr.peak_radial[k]) for k in roots)
+    moment = max(np.linalg.norm(tr.wrench[:, 3:, k], axis=1).max() for k in roots)
+    return {"rig_peak_force_N": float(force), "rig_peak_moment_Nm": float(moment)}
 
 
 def summary(model: GeneratedModel, p: np.ndarray, tr: Trajectory, series: Series,
@@ -191,7 +191,7 @@ def summary(model: GeneratedModel, p: np.ndarray, tr: Trajectory, series: Series
         "bus_fixed": model.fixed_base,
         "wings": model.wings,
         **(wing_summary(tr.latch_time, model.wings) if model.wings > 1 else {}),
-        **(rig_reaction(tr) if model.fixed_base else {}),
+        **(rig_reaction(tr, model.wings) if model.fixed_base else {}),
         "integrator_steps": tr.steps,
         "rejected_steps": tr.rejected,
         "function_evaluations": tr.evaluations,
