@@ -263,6 +263,9 @@ class ClosedLoop:
         self.config, self.spec = config, spec
         self.model: GeneratedModel = find_model(config)
         setup = SCENARIOS[LAW_SCENARIO[spec.law]].setup(config, self.model)
+        if setup.schedule:  # the tuning graph has one p over the whole horizon
+            raise ValueError("wings.release_delay: tuning simulates one parameter set over its horizon and "
+                             "cannot hold a root hinge until a time; set the delays to 0 to tune")
         self.p0, self.x0 = setup.p, setup.x0
         #: the p positions each tuned parameter sets: its entry, or every entry of an array named
         #: without index (springs.k_drive: one value for every hinge, tied)
