@@ -134,6 +134,7 @@ def _c_lines(panels: int) -> int:
     return emit_c(build_functions(derive(panels + 1, "stribeck")), "m")[0].count("\n")
 
 
+@pytest.mark.slow
 def test_generated_code_grows_linearly():
     """The whole model's C at 15 panels stays under the linear extrapolation from 3 panels (by
     hinge count) times 1.1; the dense Kane forms gave 16x the lines for 4x the hinges."""

@@ -127,6 +127,7 @@ def test_attitude_control_on_a_clamped_bus_is_refused_by_name():
         simulate(model, parameter_vector(cfg, model), initial_state(cfg, model), 1.0, "pd", 0.0)
 
 
+@pytest.mark.slow
 def test_the_ground_test_fmu_has_no_bus_and_matches_simulate(tmp_path):
     """The FMU of the clamped-bus model: hinge states only, no torque inputs, valid, and its
     co-simulation ends where solardeploy's does (the same core)."""

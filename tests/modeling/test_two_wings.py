@@ -38,7 +38,7 @@ def test_a_per_hinge_list_of_the_wrong_length_for_two_wings_is_refused(tmp_path)
         load_config(path)
 
 
-@pytest.mark.parametrize("law", ["stribeck", "torque"])
+@pytest.mark.parametrize("law", [pytest.param("stribeck", marks=pytest.mark.slow), "torque"])
 def test_two_wings_match_pinocchio_and_newton_euler_trees(law):
     """forward_dynamics, the mass matrix and the hinge wrenches of the two-wing tree against
     Pinocchio's (crba, aba, rnea) to 1e-12 and against the Newton-Euler tree with friction to
@@ -104,6 +104,7 @@ def test_the_lagging_wing_scenarios_need_two_wings():
         SCENARIOS["lagging_wing"].check(load_config())
 
 
+@pytest.mark.slow
 def test_a_release_delay_holds_the_root_hinge_until_its_time():
     """wings.release_delay = [0, 4] s: wing 2's root hinge does not turn before 4 s (it is held by
     its friction times 1e4: creep below 1e-5 rad) and deploys after it; wing 1 deploys as usual,
@@ -135,6 +136,7 @@ def test_the_two_wing_friction_deployment_matches_the_newton_euler_tree():
     assert row["max_difference"] < 1e-8, row
 
 
+@pytest.mark.slow
 def test_the_two_wing_monte_carlo_disperses_each_wing_on_its_own(tmp_path):
     """The two-wing default dispersions name only per-hinge and per-panel entries (each wing's
     drawn on its own), and a sweep reports the residual disturbance about x and z and the

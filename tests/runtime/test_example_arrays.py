@@ -18,7 +18,12 @@ def _examples():
     return sorted((checkout / "examples" / "arrays").glob("*.toml"))
 
 
-@pytest.mark.parametrize("path", _examples(), ids=lambda p: p.stem)
+#: examples whose CLI run is in the slow set (each about 8 s; their numbers are tested in-process below)
+SLOW_EXAMPLES = ("hinge_specification", "margin_compliant")
+
+
+@pytest.mark.parametrize("path", [pytest.param(p, marks=pytest.mark.slow) if p.stem in SLOW_EXAMPLES else p
+                                  for p in _examples()], ids=lambda p: p.stem)
 def test_an_example_array_simulates_and_deploys(path, tmp_path):
     cfg = load_config(path)  # valid as written
     proc = solardeploy_cli("simulate", "--config", str(path), "--scenario", "friction", "--no-plots",

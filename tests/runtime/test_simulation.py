@@ -86,7 +86,7 @@ def test_friction_energy_balance():
     assert np.max(np.abs(balance)) / energy[0] < 1e-6
 
 
-@pytest.mark.parametrize("name", list(SCENARIOS))
+@pytest.mark.parametrize("name", [n for n, sc in SCENARIOS.items() if not sc.lagging_wing])  # one wing
 def test_all_hinges_latch_and_stay_latched(name):
     *_, d = _run(name)
     assert all(t is not None for t in d["first_latch_time_s"])
