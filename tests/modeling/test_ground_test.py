@@ -41,7 +41,7 @@ def test_the_clamped_bus_is_a_model_of_its_own_with_hinge_states_only():
     assert list(model.control_modes) == ["none"]
 
 
-@pytest.mark.parametrize("law", ["stribeck", "torque", "lugre"])
+@pytest.mark.parametrize("law", ["stribeck", "torque", pytest.param("lugre", marks=pytest.mark.slow)])
 def test_fixed_base_matches_pinocchio_and_newton_euler(law):
     """Mass matrix, accelerations and hinge wrenches against Pinocchio's fixed-base tree (crba,
     aba, rnea) to 1e-12, and forward dynamics with friction, residual torques and dampers against

@@ -38,7 +38,8 @@ def test_a_per_hinge_list_of_the_wrong_length_for_two_wings_is_refused(tmp_path)
         load_config(path)
 
 
-@pytest.mark.parametrize("law", [pytest.param("stribeck", marks=pytest.mark.slow), "torque"])
+@pytest.mark.slow  # each law's two-wing model is generated and compiled here (about 15 s each)
+@pytest.mark.parametrize("law", ["stribeck", "torque"])
 def test_two_wings_match_pinocchio_and_newton_euler_trees(law):
     """forward_dynamics, the mass matrix and the hinge wrenches of the two-wing tree against
     Pinocchio's (crba, aba, rnea) to 1e-12 and against the Newton-Euler tree with friction to
@@ -64,6 +65,7 @@ def _pair(asymmetric: bool):
     return cfg, result
 
 
+@pytest.mark.slow
 def test_a_mirror_pair_deploys_mirror_symmetric_and_a_lagging_wing_does_not():
     """Mirror-image wings on a mirror-symmetric bus, from stowed with friction and no control:
     through the latch impacts both wings' angles agree to 1e-9 rad, the bus turns about y only
