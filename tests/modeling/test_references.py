@@ -71,7 +71,7 @@ def test_kane_matches_lagrange(panels, kind):
         assert _rel(f, np.asarray(f_lag)) < 1e-10
 
 
-@pytest.mark.parametrize("panels", [1, 2])
+@pytest.mark.parametrize("panels", [1, pytest.param(2, marks=pytest.mark.slow)])  # 2 panels: about 23 s
 def test_kane_matches_kanesmethod_with_auxiliary_speeds(panels):
     cfg = config_for(panels)
     model = model_for(panels)
