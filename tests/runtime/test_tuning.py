@@ -191,8 +191,8 @@ def _mechanism_loop() -> ClosedLoop:
     return ClosedLoop(_short_config(), mechanism_spec(params=MECHANISM, step=2.5e-4, bounds=MECHANISM_BOUNDS))
 
 
-@pytest.mark.parametrize("point", [pytest.param((0.3, 4500.0), marks=pytest.mark.slow), (0.45, 3000.0),
-                                   (0.2, 8000.0)])  # the first builds the tuning graph (about 25 s): slow set
+@pytest.mark.slow  # builds the mechanism's tuning graph (about 25 s), shared by the three points
+@pytest.mark.parametrize("point", [(0.3, 4500.0), (0.45, 3000.0), (0.2, 8000.0)])
 def test_the_mechanism_gradient_matches_central_differences(point):
     """The adjoint through the whole closed loop for mechanism parameters (drive spring and cable
     loop stiffness) against central differences of the same discrete cost, at three points (the
