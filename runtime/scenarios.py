@@ -101,7 +101,8 @@ def default_scenarios(config: Config) -> list[str]:
     clamped bus), then the configuration's own scenarios."""
     defaults = DEFAULT_SCENARIOS + (TWO_WING_SCENARIOS if config.wings.count > 1 else ())
     built_in = [n for n in defaults if _runnable(SCENARIOS[n], config)]
-    return built_in + [extra.name for extra in config.scenario.extra]
+    own = scenarios_of(config)
+    return built_in + [e.name for e in config.scenario.extra if _runnable(own[e.name], config)]
 
 
 def scenario(name: str, config: Config | None = None) -> Scenario:
