@@ -12,10 +12,12 @@ from __future__ import annotations
 
 import re
 import tempfile
-from collections.abc import Mapping
+from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 
 import casadi as ca
+
+from solardeploy.codegen.library_files import function_source
 
 _KERNEL = re.compile(
     r"^(static int casadi_f\d+\(const casadi_real\*\* arg, casadi_real\*\* res, casadi_int\* iw, "
@@ -49,13 +51,38 @@ def comparison_min_max(source: str) -> str:
     return out
 
 
-def emit_c(functions: Mapping[str, ca.Function], name: str) -> tuple[str, str]:
-    """(``<name>.c``, ``<name>.h``) text for the functions, in the mapping's order."""
-    gen = ca.CodeGenerator(f"{name}.c", {"with_header": True, "prefix": f"{name}_"})
-    for function in functions.values():
+def _generated(functions: Iterable[ca.Function], file_name: str, prefix: str) -> tuple[str, str]:
+    """CasADi's (C, header) for ``functions`` in one file, made warning-free."""
+    gen = ca.CodeGenerator(file_name, {"with_header": True, "prefix": prefix})
+    for function in functions:
         gen.add(function)
+    stem = file_name[:-2]
     with tempfile.TemporaryDirectory() as tmp:
         gen.generate(tmp + "/")
-        c_text = Path(tmp, f"{name}.c").read_text()
-        h_text = Path(tmp, f"{name}.h").read_text()
+        c_text = Path(tmp, f"{stem}.c").read_text()
+        h_text = Path(tmp, f"{stem}.h").read_text()
     return comparison_min_max(silence_unused_parameters(c_text)), h_text
+
+
+def emit_c(functions: Mapping[str, ca.Function], name: str) -> tuple[str, str]:
+    """(``<name>.c``, ``<name>.h``) text for the functions, in the mapping's order."""
+    return _generated(functions.values(), f"{name}.c", f"{name}_")
+
+
+def emit_c_files(functions: Mapping[str, ca.Function], name: str,
+                 file_of: Callable[[str], str] | None = None) -> tuple[dict[str, str], str]:
+    """The functions as several C files and one header: ({file name: C text}, ``<name>.h``).
+
+    ``file_of`` maps a key of ``functions`` to the name of its file (default: the model's layout,
+    :func:`~solardeploy.codegen.library_files.function_source`). Each file is generated on its
+    own (so it compiles on its own); ``<name>.c`` keeps the prefix ``<name>_`` of its internal
+    symbols and the CasADi version functions the header declares, any other file ``<stem>_``
+    (its static helpers are its own; it also defines ``<stem>__casadi_version`` and the size
+    functions, which no header declares). The header is the one of all functions in one file,
+    in the mapping's order."""
+    groups: dict[str, list[ca.Function]] = {}
+    for key, function in functions.items():
+        groups.setdefault(file_of(key) if file_of else function_source(name, key), []).append(function)
+    files = {file_name: _generated(group, file_name, f"{file_name[:-2]}_")[0]
+             for file_name, group in groups.items()}
+    return files, emit_c(functions, name)[1]

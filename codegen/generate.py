@@ -28,7 +28,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from solardeploy.codegen.c_emission import emit_c
+from solardeploy.codegen.c_emission import emit_c_files
 from solardeploy.codegen.functions import build_functions
 from solardeploy.codegen.layout import StateLayout
 from solardeploy.codegen.library_files import (
@@ -41,6 +41,7 @@ from solardeploy.codegen.library_files import (
     library_sources,
     makefile,
     parameters_header,
+    simulation_sources,
 )
 from solardeploy.codegen.manifest import model_entry, solardeploy_version
 from solardeploy.codegen.sim_tables import (
@@ -111,20 +112,22 @@ def render_model(config: Config, progress: Progress | None = None) -> RenderedMo
     functions = _timed(progress, f"{name}: translate to CasADi", lambda: build_functions(model))
     # C symbols carry the model's name, so that several models link into one program
     c_functions = {fname: with_name(f, f"{name}_{fname}") for fname, f in functions.items()}
-    c_text, h_text = _timed(progress, f"{name}: emit C", lambda: emit_c(c_functions, name))
+    c_files, h_text = _timed(progress, f"{name}: emit C", lambda: emit_c_files(c_functions, name))
     entry = model_entry(name, model, config, functions)
     entry["c_sources"] = [f"{name}/{f}" for f in library_sources(name)]
+    entry["simulation_c_sources"] = [f"{name}/{f}" for f in simulation_sources(name)]
     entry["simulation"] = manifest_entry(entry)
     sizes = {fn: {f"sz_{s}": int(getattr(functions[fn], f"sz_{s}")()) for s in ("arg", "res", "iw", "w")}
              for fn in core_functions(entry)}
-    c_text += identity_source(name, entry["identity"])
+    c_files[f"{name}.c"] += identity_source(name, entry["identity"])
     h_text += identity_declarations(name)
     layout = StateLayout(model.n_hinges, model.n_z, model.fixed_base)
     stowed = np.zeros(layout.n_x)
     if not model.fixed_base:
         stowed[layout.block("quat").start] = 1.0
     stowed[layout.slice("theta")] = config.hinges.stowed_angle
-    files = {f"{name}/{name}.c": c_text.encode(), f"{name}/{name}.h": h_text.encode(),
+    files = {**{f"{name}/{f}": text.encode() for f, text in c_files.items()},
+             f"{name}/{name}.h": h_text.encode(),
              f"{name}/{name}_parameters.h": parameters_header(
                  name, entry, list(config.scenario.initial_angles), list(stowed)).encode(),
              f"{name}/Makefile": makefile(name).encode(),

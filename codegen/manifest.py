@@ -11,6 +11,7 @@ import casadi as ca
 
 from solardeploy import __version__ as _package_version
 from solardeploy.codegen.layout import CONTROL_MODES, StateLayout
+from solardeploy.codegen.library_files import function_source
 from solardeploy.modeling.config import Config
 from solardeploy.modeling.hinge_names import hinge_label
 from solardeploy.modeling.model import SymbolicModel
@@ -117,6 +118,7 @@ def model_entry(name: str, model: SymbolicModel, config: Config,
         doc, io_docs = FUNCTION_DOCS[fname]
         entries.append({
             "name": fname, "doc": doc, "file": f"{name}/{fname}.casadi", "c_symbol": f"{name}_{fname}",
+            "c_source": f"{name}/{function_source(name, fname)}",
             "inputs": [_io(function, i, True, io_docs) for i in range(function.n_in())],
             "outputs": [_io(function, i, False, io_docs) for i in range(function.n_out())],
         })
@@ -137,7 +139,7 @@ def model_entry(name: str, model: SymbolicModel, config: Config,
         "panels": model.n_hinges - 1, "hinges": model.n_hinges, "friction_law": model.friction_law,
         "fixed_base": model.fixed_base, "wings": model.wings,
         "hinge_names": [hinge_label(k, model.wings, model.n_hinges) for k in range(model.n_hinges)],
-        "c_source": f"{name}/{name}.c", "c_header": f"{name}/{name}.h",
+        "c_header": f"{name}/{name}.h",
         "state": _state_entries(layout),
         "state_blocks": _state_blocks(layout),
         "control_modes": {m.name: {"number": m.number, "function": m.function, "doc": m.doc}

@@ -71,6 +71,12 @@ def step(x: sp.Expr, x0: sp.Expr, h0: sp.Expr, x1: sp.Expr, h1: sp.Expr) -> sp.E
     )
 
 
+def _max(a: sp.Expr, b: sp.Expr) -> sp.Expr:
+    """max(a, b) as written: SymPy's evaluation of Max compares its arguments under assumptions,
+    which can decide nothing for these unconstrained symbols and took 45 % of a 15-panel derivation."""
+    return sp.Max(a, b, evaluate=False)
+
+
 def bistop(x: sp.Expr, x_dot: sp.Expr, x3: sp.Expr, x4: sp.Expr, k: sp.Expr, e: sp.Expr,
            cmax: sp.Expr, d: sp.Expr) -> sp.Expr:
     """MSC ADAMS BISTOP torque, N m: zero on [x3, x4], stiff damped stops outside.
@@ -80,8 +86,8 @@ def bistop(x: sp.Expr, x_dot: sp.Expr, x3: sp.Expr, x4: sp.Expr, k: sp.Expr, e: 
     """
     # the penetrations are positive on the branch that uses them; Max(., 0) keeps the real
     # power defined when generated code evaluates both branches of the Piecewise
-    lower = sp.Max(0, k * sp.Max(x3 - x, 0) ** e - step(x, x3 - d, cmax, x3, 0) * x_dot)
-    upper = sp.Min(0, -k * sp.Max(x - x4, 0) ** e - step(x, x4, 0, x4 + d, cmax) * x_dot)
+    lower = _max(0, k * _max(x3 - x, 0) ** e - step(x, x3 - d, cmax, x3, 0) * x_dot)
+    upper = sp.Min(0, -k * _max(x - x4, 0) ** e - step(x, x4, 0, x4 + d, cmax) * x_dot, evaluate=False)
     return sp.Piecewise((lower, x < x3), (upper, x > x4), (0, True))
 
 
@@ -105,7 +111,7 @@ def stowed_stop_torque(theta: sp.Expr, theta_dot: sp.Expr, stowed: sp.Expr,
     x0 = stowed + params["stowed_stop.offset"]
     k, e = params["stowed_stop.k"], params["stowed_stop.e"]
     cmax, d = params["stowed_stop.cmax"], params["stowed_stop.d"]
-    push = sp.Max(0, k * sp.Max(x0 - theta, 0) ** e - step(theta, x0 - d, cmax, x0, 0) * theta_dot)
+    push = _max(0, k * _max(x0 - theta, 0) ** e - step(theta, x0 - d, cmax, x0, 0) * theta_dot)
     return sp.Piecewise((push, theta < x0), (0, True))
 
 

@@ -124,10 +124,6 @@ class GeneratedModel:
         return _load_function(self.folder / f"{name}.casadi")
 
     @property
-    def c_source(self) -> Path:
-        return self.folder / f"{self.name}.c"
-
-    @property
     def simulation(self) -> dict:
         """The simulation core's tables (codegen/sim_tables.py, via the manifest)."""
         return self.entry["simulation"]

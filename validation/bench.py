@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -34,19 +35,26 @@ from pathlib import Path
 
 import numpy as np
 
+from solardeploy.codegen.c_emission import emit_c_files
 from solardeploy.codegen.functions import build_functions
 from solardeploy.codegen.layout import StateLayout
+from solardeploy.codegen.library_files import function_sources
 from solardeploy.modeling.config import load_config, load_config_for
 from solardeploy.modeling.model import derive_cached
 from solardeploy.runtime.native.compiler import compile_shared
 
 
-def _timed_process(cmd: list[str], env: dict | None = None) -> float:
+def _timed_run(cmd: list[str], env: dict | None = None) -> tuple[float, str]:
+    """Wall seconds of the command and its stderr; RuntimeError with the stderr if it fails."""
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, capture_output=True, env=env, text=True, check=False)
     if proc.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd)} failed (exit {proc.returncode}):\n{proc.stderr[-2000:]}")
-    return time.perf_counter() - t0
+    return time.perf_counter() - t0, proc.stderr
+
+
+def _timed_process(cmd: list[str], env: dict | None = None) -> float:
+    return _timed_run(cmd, env)[0]
 
 
 def bench_derivation(results: dict) -> None:
@@ -56,21 +64,26 @@ def bench_derivation(results: dict) -> None:
             [sys.executable, "-m", "solardeploy", "derive", "--no-cache"], env)
 
 
+def _function_files(tree: Path, name: str) -> list[Path]:
+    """The C files of the model's exported functions in ``tree`` (without the simulation core)."""
+    return [tree / name / f for f in function_sources(name)]
+
+
 def bench_generation(results: dict, full_o2: bool) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         env = {**os.environ, "SOLARDEPLOY_CACHE": str(Path(tmp) / "cache")}
         results["generate_reference_fresh_s"] = _timed_process(
             [sys.executable, "-m", "solardeploy", "generate", "--friction", "stribeck", "--out",
              str(Path(tmp) / "out")], env)
-        c_file = Path(tmp) / "out" / "array3_stribeck" / "array3_stribeck.c"
-        results["c_source_bytes"] = c_file.stat().st_size
-        results["c_source_lines"] = c_file.read_text().count("\n")
+        c_files = _function_files(Path(tmp) / "out", "array3_stribeck")
+        results["c_source_bytes"] = sum(f.stat().st_size for f in c_files)
+        results["c_source_lines"] = sum(f.read_text().count("\n") for f in c_files)
         if full_o2:
             t0 = time.perf_counter()
-            compile_shared([c_file], Path(tmp) / "full.so", optimisation="-O2")
+            compile_shared(c_files, Path(tmp) / "full.so", optimisation="-O2")
             results["compile_full_c_O2_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
-        compile_shared([c_file], Path(tmp) / "full0.so", optimisation="-O0")
+        compile_shared(c_files, Path(tmp) / "full0.so", optimisation="-O0")
         results["compile_full_c_O0_s"] = time.perf_counter() - t0
 
 
@@ -81,8 +94,9 @@ SCALE_PANELS = (1, 3, 7, 15, 30)
 def bench_scale(results: dict, panels: tuple[int, ...]) -> None:
     """How generation grows with the panel count: generate time (fresh process), C lines, SX
     instructions of forward_dynamics, -O2 compile time of the model C (every exported function,
-    one file), and the first use as ``simulate --panels N`` meets it: generation into an empty
-    cache and the simulation library's build (:mod:`solardeploy.validation.first_use`)."""
+    its files compiled in parallel), and the first use as ``simulate --panels N`` meets it:
+    generation into an empty cache and the simulation library's build
+    (:mod:`solardeploy.validation.first_use`)."""
     import casadi as ca
 
     rows = {}
@@ -93,11 +107,11 @@ def bench_scale(results: dict, panels: tuple[int, ...]) -> None:
             seconds = _timed_process([sys.executable, "-m", "solardeploy", "generate", "--panels", str(n),
                                       "--friction", "stribeck", "--no-compile", "--out", str(out)], env)
             name = f"array{n}_stribeck"
-            c_file = out / name / f"{name}.c"
+            c_files = _function_files(out, name)
             fd = ca.Function.load(str(out / name / "forward_dynamics.casadi"))
             t0 = time.perf_counter()
-            compile_shared([c_file], Path(tmp) / f"{name}.so", optimisation="-O2")
-            rows[n] = {"generate_s": seconds, "c_lines": c_file.read_text().count("\n"),
+            compile_shared(c_files, Path(tmp) / f"{name}.so", optimisation="-O2")
+            rows[n] = {"generate_s": seconds, "c_lines": sum(f.read_text().count("\n") for f in c_files),
                        "forward_dynamics_sx_instructions": fd.n_instructions(),
                        "compile_O2_s": time.perf_counter() - t0}
             fresh = {**os.environ, "SOLARDEPLOY_CACHE": str(Path(tmp) / f"first_use_{n}")}
@@ -422,13 +436,16 @@ def bench_wings(results: dict, calls: int, full: bool) -> None:
     for wings in (1, 2):
         cfg = load_config_for(wings=wings)
         model = derive_cached(cfg.hinge_count, cfg.friction.law, with_kane=False, wings=wings)
-        fd = build_functions(model)["forward_dynamics"]
+        functions = build_functions(model)
+        fd = functions["forward_dynamics"]
         layout = StateLayout(model.n_hinges, model.n_z, model.fixed_base)
         x = _state_at(layout, model.n_hinges)
         inputs = [x, np.array([0.1, -0.2, 0.05]), model.params.values(cfg)]
         calls_by_name[f"wings{wings}"] = TimedCall(fd, inputs, layout.block("theta").start)
         per_hinge = fd.n_instructions() / model.n_hinges
         results[f"wings{wings}_forward_dynamics_sx_instructions_per_hinge"] = per_hinge
+        c_lines = sum(t.count("\n") for t in emit_c_files(functions, cfg.model_name)[0].values())
+        results[f"wings{wings}_c_lines_per_hinge"] = c_lines / model.n_hinges
         configs[wings] = cfg
     timed = {}
     for _ in range(2):  # one harness per model (both functions are named forward_dynamics), alternated
@@ -453,10 +470,19 @@ def bench_wings(results: dict, calls: int, full: bool) -> None:
     for label, panels, wings in (("2x7", 7, 2), ("1x15", 15, 1)):
         with tempfile.TemporaryDirectory() as tmp:
             env = {**os.environ, "SOLARDEPLOY_CACHE": tmp}
-            results[f"first_use_generate_and_compile_{label}_s"] = _timed_process(
+            seconds, stderr = _timed_run(
                 [sys.executable, "-m", "solardeploy", "simulate", "--panels", str(panels), "--wings",
                  str(wings), "--scenario", "free", "--set", "scenario.duration=1", "--no-plots", "--out",
                  str(Path(tmp) / "run")], env)
+            # the whole command (start-up, generation, compile, a 1 s run, its report), and the
+            # compile as the command reports it
+            results[f"first_use_generate_and_compile_{label}_s"] = seconds
+            compiled = re.search(r"compiled in ([0-9.]+) s", stderr)
+            results[f"first_use_compile_{label}_s"] = float(compiled.group(1)) if compiled else None
+            name = load_config_for(None, panels, "stribeck", wings=wings).model_name
+            c_files = [f for tree in Path(tmp, "models").glob(f"{name}-*") for f in _function_files(tree, name)]
+            results[f"c_lines_per_hinge_{label}"] = sum(f.read_text().count("\n") for f in c_files) / (
+                wings * (panels + 1))
 
 
 def section_table(calls: int, full_o2: bool) -> dict[str, Callable[[dict], None]]:

@@ -3,8 +3,9 @@
 One CasADi call from Python costs 60-100 us whatever the function, so the time loop runs in C:
 the simulation core that ``solardeploy generate`` writes into every tree (``<model>_sim.h``,
 ``sim_api.c``, ``sim_steppers.c``, ``sim_observers.c``, ``sim_tables.c``) with the model's
-functions (``<model>.c``). The runtime compiles the files of ``models.<name>.c_sources`` byte for
-byte as the tree holds them (verified against the manifest's hashes), at -O2 for the host CPU,
+functions it calls (``<model>_forward_dynamics.c``, ``<model>.c``). The runtime compiles the files
+of ``models.<name>.simulation_c_sources`` byte for byte as the tree holds them (verified against
+the manifest's hashes), in parallel, at -O2 for the host CPU,
 cached (:mod:`.library_cache`): nothing is regenerated or patched here. The ctypes structures and
 the output columns are built from the manifest's ``simulation`` tables, never written by hand.
 """
@@ -31,18 +32,19 @@ def _structure(name: str, fields: list) -> type[ctypes.Structure]:
 
 
 def library_files(model: GeneratedModel) -> dict[str, bytes]:
-    """The C files and headers of the model's library as its tree holds them (each checked
-    against the manifest's SHA-256): file name -> bytes."""
+    """The C files of the simulation library and the model's headers as its tree holds them (each
+    checked against the manifest's SHA-256): file name -> bytes."""
     digests = model.tree_files
+    sources = set(model.entry["simulation_c_sources"])
     wanted = [rel for rel in sorted(digests) if rel.startswith(f"{model.name}/") and "/" not in
-              rel[len(model.name) + 1:] and rel.endswith((".c", ".h"))]
+              rel[len(model.name) + 1:] and (rel.endswith(".h") or rel in sources)]
     out = {}
     for rel in wanted:
         data = (model.folder.parent / rel).read_bytes()
         if hashlib.sha256(data).hexdigest() != digests[rel]:
             raise ModelFilesError(model.folder.parent, f"{rel} does not match the hash its manifest records")
         out[Path(rel).name] = data
-    missing = [rel for rel in model.entry["c_sources"] if Path(rel).name not in out]
+    missing = [rel for rel in model.entry["simulation_c_sources"] if Path(rel).name not in out]
     if missing:
         raise ModelFilesError(model.folder.parent, f"the manifest lists {', '.join(missing)} but not its hash")
     return out
@@ -120,7 +122,7 @@ def sample_series(model: GeneratedModel, p: np.ndarray, x: np.ndarray, quat_ref:
 @cache
 def _library(model: GeneratedModel) -> SimulationLibrary:
     files = library_files(model)
-    compiled = [Path(rel).name for rel in model.entry["c_sources"]]
+    compiled = [Path(rel).name for rel in model.entry["simulation_c_sources"]]
     lib = ctypes.CDLL(str(host_library(f"{model.name}_sim", {k: v.decode() for k, v in files.items()},
                                        compiled=compiled)))
     tables = model.entry["simulation"]

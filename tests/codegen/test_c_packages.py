@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from solardeploy.codegen.library_files import function_sources
 from solardeploy.runtime.model_store import COMMITTED_TREE, read_tree
 from solardeploy.runtime.native.compiler import compile_executable
 
@@ -77,7 +78,9 @@ def _states(names: tuple[str, ...]) -> dict[str, np.ndarray]:
 def test_two_models_link_into_one_program(tmp_path):
     states = _states(MODELS)
     (tmp_path / "both.c").write_text(_consumer_source(MODELS, states))
-    exe = compile_executable([tmp_path / "both.c", *(COMMITTED_TREE / n / f"{n}.c" for n in MODELS)],
+    # every function file of both models in one program: no symbol of one model clashes with the other's
+    functions = [COMMITTED_TREE / n / f for n in MODELS for f in function_sources(n)]
+    exe = compile_executable([tmp_path / "both.c", *functions],
                              tmp_path / "both", include_dirs=[COMMITTED_TREE / n for n in MODELS])
     out = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout
     _check_output(out, MODELS, states)

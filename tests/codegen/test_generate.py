@@ -47,6 +47,11 @@ def test_manifest_names_functions_and_parameters():
     assert fd["outputs"][1]["shape"] == [6, 4]
     for f in entry["functions"]:
         assert (GENERATED_DIR / f["file"]).exists()
+        # each function is defined in the C file the manifest names, and in no other
+        defining = [rel for rel in entry["c_sources"] if f"int {f['c_symbol']}(const casadi_real** arg"
+                    in (GENERATED_DIR / rel).read_text()]
+        assert defining == [f["c_source"]]
+    assert set(entry["simulation_c_sources"]) < set(entry["c_sources"])
     text = "".join(p.read_text(errors="replace") for p in GENERATED_DIR.rglob("*") if p.is_file()
                    and p.suffix in {".c", ".h", ".json", ".md", ".txt", ""})
     assert str(PACKAGE) not in text  # no absolute paths
@@ -200,7 +205,9 @@ def test_fixed_step_mode_matches_an_independent_rk4_and_its_example_runs(tmp_pat
     # and it did deploy: every hinge inside its latch (above the release angle) at 15 s
     deployed = np.array(cfg.hinges.deployed_angle)
     assert np.all(x_c[model.state_slice("theta")] > deployed + cfg.latch.x1_offset)
-    sources = [folder / "examples" / "realtime.c", *(folder.parent / r for r in model.entry["c_sources"])]
+    # linked from the simulation core's files alone: an executable has no unresolved symbol
+    sources = [folder / "examples" / "realtime.c",
+               *(folder.parent / r for r in model.entry["simulation_c_sources"])]
     exe = compile_executable(sources, tmp_path / "realtime", include_dirs=[folder], optimisation="-O1")
     out = subprocess.run([str(exe), str(t_end), str(h)], capture_output=True, text=True, check=True).stdout
     latch = [float(v) for v in out.splitlines()[1].split()[1:]]

@@ -32,18 +32,19 @@ def _data(name: str) -> str:
 
 def test_the_runtime_compiles_exactly_the_c_files_the_manifest_lists():
     """The library's cache folder holds the tree's files byte for byte (no patched or regenerated
-    C), and the manifest's c_sources are the C files compiled."""
+    C), and the manifest's simulation_c_sources are the C files compiled."""
     model = ensure_model(load_config())
     library = simulation_library(model)
     built = Path(library.lib._name).parent
     files = library_files(model)
-    assert set(files) >= {Path(rel).name for rel in model.entry["c_sources"]}
+    assert set(files) >= {Path(rel).name for rel in model.entry["simulation_c_sources"]}
     for name, data in files.items():
         on_disk = (model.folder / name).read_bytes()
         assert data == on_disk
         assert (built / name).read_bytes() == on_disk, f"{name} was changed before compiling"
         assert hashlib.sha256(on_disk).hexdigest() == model.tree_files[f"{model.name}/{name}"]
-    assert sorted(p.name for p in built.glob("*.c")) == sorted(Path(r).name for r in model.entry["c_sources"])
+    compiled = sorted(Path(r).name for r in model.entry["simulation_c_sources"])
+    assert sorted(p.name for p in built.glob("*.c")) == compiled
 
 
 def _c_options(library, **fields):
