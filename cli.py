@@ -324,7 +324,9 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
     if cfg.wings.count > 1:  # the residual disturbance of a pair and how far the wings deploy apart
         for key, label in (("peak_attitude_xz", "peak attitude about x and z [deg]"),
                            ("final_attitude_xz", "final attitude about x and z [deg]"),
-                           ("wing_deployment_spread", "wing-to-wing deployment spread [s]")):
+                           ("wing_deployment_spread", "wing-to-wing deployment spread [s]"),
+                           *((f"deployment_time_wing{w + 1}", f"wing {w + 1} deployment time [s]")
+                             for w in range(cfg.wings.count))):
             o = stats["outcomes"][key]
             if o["count"]:
                 print(f"{label}: P5 {o['p5']:.4g}, P50 {o['p50']:.4g}, P95 {o['p95']:.4g}, P99 {o['p99']:.4g}")

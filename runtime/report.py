@@ -91,11 +91,12 @@ def summary_rows() -> list[tuple[str, Callable[[dict], str]]]:
         ("peak radial load per hinge [N]", lambda d: _fmt(d["peak_radial_load_N"], ".1f")),
         ("peak axial load per hinge [N]", lambda d: _fmt(d["peak_axial_load_N"], ".1f")),
         ("peak bending moment per hinge [N m]", lambda d: _fmt(d["peak_bending_moment_Nm"], ".1f")),
-        ("motorization ratio, simulated (min)", lambda d: _fmt(d.get("min_motorization_ratio", []), ".2f")
+        # 3 significant digits: a frictionless run's ratio is the drive over rounding noise (1e15)
+        ("motorization ratio, simulated (min)", lambda d: _fmt(d.get("min_motorization_ratio", []), ".3g")
          + ("" if "motorization_ok" not in d else "  (ok)" if d["motorization_ok"]
             else f"  BELOW the required {d['required_motorization_ratio']:g}")),
         ("  at hinge angle [deg]", lambda d: _fmt(d.get("min_motorization_at_deg", []), ".1f")),
-        ("motorization ratio, ECSS static", lambda d: _fmt(d.get("static_motorization_ratio", []), ".2f")
+        ("motorization ratio, ECSS static", lambda d: _fmt(d.get("static_motorization_ratio", []), ".3g")
          + ("" if "static_motorization_ok" not in d else "  (ok)" if d["static_motorization_ok"]
             else f"  BELOW the required {d['required_motorization_ratio']:g}")),
         ("friction work [J]", lambda d: _fmt([d["friction_work_J"]], ".4f")),

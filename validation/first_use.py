@@ -3,6 +3,7 @@ its simulation library built (what ``solardeploy simulate --panels N`` does befo
 timed separately, with the cache folder's growth:
 
     SOLARDEPLOY_CACHE=$(mktemp -d) python -m solardeploy.validation.first_use 7 15 30
+    SOLARDEPLOY_CACHE=$(mktemp -d) python -m solardeploy.validation.first_use --wings 2 7
 
 Run it with an empty cache folder, or the models already there are loaded, not generated (the
 bench's scale section runs it once per panel count, each in a fresh cache folder).
@@ -29,18 +30,19 @@ def _megabytes(folder: Path) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("panels", type=int, nargs="+")
+    parser.add_argument("--wings", type=int, default=1, help="wings of every model (1 or 2)")
     args = parser.parse_args()
     if "SOLARDEPLOY_CACHE" not in os.environ:
         parser.error("set SOLARDEPLOY_CACHE to an empty folder (a first use needs an empty cache)")
-    out = {n: first_use(n) for n in args.panels}
+    out = {n: first_use(n, args.wings) for n in args.panels}
     print(json.dumps(out, indent=2))
 
 
-def first_use(panels: int) -> dict[str, float]:
-    """Generate the ``panels``-panel Stribeck model into the cache and build its simulation
-    library: seconds of each, and the cache's growth in MB."""
+def first_use(panels: int, wings: int = 1) -> dict[str, float]:
+    """Generate the Stribeck model of ``wings`` wings of ``panels`` panels into the cache and
+    build its simulation library: seconds of each, and the cache's growth in MB."""
     before = _megabytes(cache_dir())
-    cfg = load_config_for(None, panels, "stribeck")
+    cfg = load_config_for(None, panels, "stribeck", wings=wings)
     t0 = time.perf_counter()
     model = ensure_model(cfg)
     t1 = time.perf_counter()

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from solardeploy.modeling.checks import MAX_WINGS
 from solardeploy.modeling.config import Config, ConfigError, config_from_dict
 from solardeploy.runtime.integrate import (
     IntegrationCancelledError,
@@ -72,7 +73,8 @@ def _digest_of(text: str) -> str:
 #: outcome columns of runs.csv besides the per-hinge ones: (key, unit)
 SCALAR_OUTCOMES = (("all_latched", "1"), ("deployment_time", "s"), ("peak_attitude", "deg"),
                    ("final_attitude", "deg"), ("friction_work", "J"), ("latch_work", "J"),
-                   ("peak_attitude_xz", "deg"), ("final_attitude_xz", "deg"), ("wing_deployment_spread", "s"))
+                   ("peak_attitude_xz", "deg"), ("final_attitude_xz", "deg"), ("wing_deployment_spread", "s"),
+                   *((f"deployment_time_wing{w + 1}", "s") for w in range(MAX_WINGS)))
 #: per-hinge outcome columns: (key, unit)
 HINGE_OUTCOMES = (("first_latch_time", "s"), ("peak_radial_load", "N"), ("peak_axial_load", "N"),
                   ("peak_bending_moment", "N*m"), ("min_motorization_ratio", "1"),
@@ -115,6 +117,13 @@ def _simulate_within_budget(spec: SweepSpec, model: GeneratedModel, cfg: Config)
     return setup.p, tr
 
 
+def _wing_time(s: Mapping[str, Any], wing: int) -> float:
+    """Wing ``wing``'s (0-based) deployment time of a summary, s (one wing: the deployment time);
+    nan if it has no such wing or the wing did not deploy."""
+    times = s.get("wing_deployment_time_s") or [s["deployment_time_s"]]
+    return float(times[wing]) if wing < len(times) and times[wing] is not None else float("nan")
+
+
 def run_one(spec: SweepSpec, index: int, nominal: dict[str, float],
             model: GeneratedModel | None = None) -> dict[str, Any]:
     """The record of run ``index``: its sampled values, outcomes, margin curves and status.
@@ -155,6 +164,7 @@ def run_one(spec: SweepSpec, index: int, nominal: dict[str, float],
         "final_attitude_xz": float(np.hypot(s["final_attitude_deg"][0], s["final_attitude_deg"][2])),
         "wing_deployment_spread": float("nan") if s.get("wing_deployment_spread_s") is None
         else s["wing_deployment_spread_s"],
+        **{f"deployment_time_wing{w + 1}": _wing_time(s, w) for w in range(MAX_WINGS)},
         "first_latch_time": [float("nan") if v is None else v for v in s["first_latch_time_s"]],
         "peak_radial_load": s["peak_radial_load_N"],
         "peak_axial_load": s["peak_axial_load_N"],

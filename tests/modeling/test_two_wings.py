@@ -3,6 +3,8 @@ wing 1 through the bus x-z plane unless per-hinge lists make them differ."""
 
 from __future__ import annotations
 
+import csv
+
 import numpy as np
 import pytest
 
@@ -160,3 +162,11 @@ def test_the_two_wing_monte_carlo_disperses_each_wing_on_its_own(tmp_path):
     assert "wing-to-wing deployment spread [s]" in proc.stdout
     outcomes = json.loads((tmp_path / "mc" / "statistics.json").read_text())["outcomes"]
     assert outcomes["wing_deployment_spread"]["count"] >= 1 and outcomes["peak_attitude_xz"]["p50"] > 0.0
+    # per wing: each wing's deployment time, and the spread is their difference, run by run
+    rows = list(csv.DictReader((tmp_path / "mc" / "runs.csv").open()))
+    deployed = [r for r in rows if r["wing_deployment_spread [s]"] not in ("", "nan")]
+    assert deployed and "wing 2 deployment time [s]" in proc.stdout
+    for r in deployed:
+        t1, t2 = float(r["deployment_time_wing1 [s]"]), float(r["deployment_time_wing2 [s]"])
+        assert abs(abs(t1 - t2) - float(r["wing_deployment_spread [s]"])) < 1e-12
+        assert max(t1, t2) == pytest.approx(float(r["deployment_time [s]"]), abs=1e-12)
