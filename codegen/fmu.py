@@ -32,7 +32,7 @@ from pathlib import Path
 from typing import Any
 from xml.sax.saxutils import quoteattr
 
-from solardeploy.codegen.library_files import CORE_TEMPLATES, simulation_sources
+from solardeploy.codegen.library_files import CORE_TEMPLATES
 from solardeploy.codegen.sim_tables import OUTPUT_SLOTS, QUADRATURES, output_offsets
 from solardeploy.modeling.hinge_names import hinge_label
 
@@ -268,9 +268,10 @@ def model_description(name: str, entry: Mapping[str, Any], start: list[float], p
         "</fmiModelDescription>", ""])
 
 
-def cmake_project(name: str) -> str:
-    """sources/CMakeLists.txt: rebuilds the FMU's binary from its sources elsewhere."""
-    sources = " ".join(simulation_sources(name))
+def cmake_project(name: str, c_files: list[str]) -> str:
+    """sources/CMakeLists.txt: rebuilds the FMU's binary from its sources (the model's C files
+    ``c_files`` and fmu_runtime.c) elsewhere."""
+    sources = " ".join(c_files)
     return f"""cmake_minimum_required(VERSION 3.14)
 project({name}_fmu C)
 # Builds binaries/<platform>/{name}.<so|dll|dylib> of the FMU from sources/ (FMI 2.0).
@@ -296,13 +297,14 @@ def fmu_sources(name: str, tree: Path, entry: Mapping[str, Any], start: list[flo
     the tree's (its library C and headers, the simulation core)."""
     guid = fmu_guid(entry, start, p_start)
     files = {f"sources/{f}": fmi_source(f) for f in FMI_SOURCES}
-    model_files = [*simulation_sources(name), f"{name}.h", f"{name}_parameters.h", f"{name}_sim.h",
+    library = [Path(rel).name for rel in entry["simulation_c_sources"]]
+    model_files = [*library, f"{name}.h", f"{name}_parameters.h", f"{name}_sim.h",
                    "sim_tables.h", *(f for f in CORE_TEMPLATES if f.endswith(".h"))]
     for f in model_files:
         files[f"sources/{f}"] = (tree / name / f).read_bytes()
     files["sources/fmu_model.h"] = model_header(name, entry, start, p_start, guid).encode()
-    files["sources/CMakeLists.txt"] = cmake_project(name).encode()
-    sources = ["fmu_runtime.c", *simulation_sources(name)]
+    files["sources/CMakeLists.txt"] = cmake_project(name, library).encode()
+    sources = ["fmu_runtime.c", *library]
     files["modelDescription.xml"] = model_description(name, entry, start, p_start, guid, generator,
                                                       sources).encode()
     return files, guid

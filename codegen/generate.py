@@ -28,20 +28,21 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from solardeploy.codegen.c_emission import emit_c_files
+from solardeploy.codegen.c_emission import emit_c_files, with_name
 from solardeploy.codegen.functions import build_functions
 from solardeploy.codegen.layout import StateLayout
 from solardeploy.codegen.library_files import (
+    CORE_SOURCES,
     CORE_TEMPLATES,
     EXAMPLES,
     c_readme,
     cmakelists,
     identity_declarations,
     identity_source,
-    library_sources,
+    largest_first,
     makefile,
     parameters_header,
-    simulation_sources,
+    simulation_function_files,
 )
 from solardeploy.codegen.manifest import model_entry, solardeploy_version
 from solardeploy.codegen.sim_tables import (
@@ -85,13 +86,6 @@ def _timed(progress: Progress | None, stage: str, fn: Callable[[], object]) -> o
     return out
 
 
-def with_name(function: ca.Function, name: str) -> ca.Function:
-    """The same SX function under another name (its C symbol); the graph is traced anew, which
-    gives the same instructions in the same order."""
-    inputs = function.sx_in()
-    return ca.Function(name, inputs, function.call(inputs), function.name_in(), function.name_out())
-
-
 def core_template(file: str) -> bytes:
     """One of the simulation core's files (the same in every tree)."""
     return resources.files("solardeploy.codegen").joinpath("sim_core", file).read_bytes()
@@ -114,13 +108,17 @@ def render_model(config: Config, progress: Progress | None = None) -> RenderedMo
     c_functions = {fname: with_name(f, f"{name}_{fname}") for fname, f in functions.items()}
     c_files, h_text = _timed(progress, f"{name}: emit C", lambda: emit_c_files(c_functions, name))
     entry = model_entry(name, model, config, functions)
-    entry["c_sources"] = [f"{name}/{f}" for f in library_sources(name)]
-    entry["simulation_c_sources"] = [f"{name}/{f}" for f in simulation_sources(name)]
+    c_files[f"{name}.c"] += identity_source(name, entry["identity"])
+    function_files = largest_first(c_files)
+    needed = simulation_function_files(name, functions, core_functions(entry))
+    entry["c_sources"] = [f"{name}/{f}" for f in [*function_files, *CORE_SOURCES]]
+    entry["simulation_c_sources"] = [f"{name}/{f}" for f in [*(f for f in function_files if f in needed),
+                                                              *CORE_SOURCES]]
     entry["simulation"] = manifest_entry(entry)
     sizes = {fn: {f"sz_{s}": int(getattr(functions[fn], f"sz_{s}")()) for s in ("arg", "res", "iw", "w")}
              for fn in core_functions(entry)}
-    c_files[f"{name}.c"] += identity_source(name, entry["identity"])
     h_text += identity_declarations(name)
+    library = [Path(rel).name for rel in entry["c_sources"]]
     layout = StateLayout(model.n_hinges, model.n_z, model.fixed_base)
     stowed = np.zeros(layout.n_x)
     if not model.fixed_base:
@@ -130,8 +128,8 @@ def render_model(config: Config, progress: Progress | None = None) -> RenderedMo
              f"{name}/{name}.h": h_text.encode(),
              f"{name}/{name}_parameters.h": parameters_header(
                  name, entry, list(config.scenario.initial_angles), list(stowed)).encode(),
-             f"{name}/Makefile": makefile(name).encode(),
-             f"{name}/CMakeLists.txt": cmakelists(name, solardeploy_version()).encode(),
+             f"{name}/Makefile": makefile(name, library).encode(),
+             f"{name}/CMakeLists.txt": cmakelists(name, solardeploy_version(), library).encode(),
              f"{name}/README.md": c_readme(name, entry).encode(),
              f"{name}/{name}_sim.h": public_header(name, entry).encode(),
              f"{name}/sim_tables.h": tables_header(name, entry, sizes).encode(),

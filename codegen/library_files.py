@@ -3,7 +3,8 @@ files of :func:`library_sources`), and which file holds which function."""
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
 C_FLAGS = "-O2"
@@ -25,10 +26,10 @@ EXAMPLES = ("deploy.c", "realtime.c")
 
 
 #: the recursions, each emitted as a C file of its own (``<model>_<function>.c``); the other
-#: functions share ``<model>.c``. The recursions are most of the C (forward_dynamics alone about
-#: 45 %), so the files compile in parallel, and the simulation core, which calls only
-#: forward_dynamics of them, is built without the others: the first use of 1 wing x 15 panels
-#: measured 42 s with one file, 17 s with this layout (``solardeploy bench --section wings``)
+#: functions share ``<model>.c``, and the stages of a staged forward_dynamics
+#: (codegen/functions.py, STAGED_MIN_HINGES) are a file each too. The recursions are most of the
+#: C (forward_dynamics alone about 45 %), so the files compile in parallel, and the simulation
+#: core, which calls only forward_dynamics of them, is built without the others
 OWN_FILE_FUNCTIONS = ("forward_dynamics", "mass_matrix", "implicit_dynamics", "implicit_dynamics_jvp")
 #: the simulation core's C files beside the model's functions (sim_tables.c is model-specific)
 CORE_SOURCES = ("sim_tables.c", "sim_steppers.c", "sim_observers.c", "sim_api.c")
@@ -39,33 +40,30 @@ def function_source(name: str, function: str) -> str:
     return f"{name}_{function}.c" if function in OWN_FILE_FUNCTIONS else f"{name}.c"
 
 
-def function_sources(name: str) -> list[str]:
-    """The C files of the model's functions, the largest first (so a parallel build starts it first)."""
-    return [function_source(name, "forward_dynamics"), f"{name}.c",
-            *(function_source(name, f) for f in OWN_FILE_FUNCTIONS[1:])]
+def largest_first(files: Mapping[str, str]) -> list[str]:
+    """The file names of ``files`` (name -> C text), the largest first, so that a parallel build
+    starts the longest compile first (ties by name: deterministic)."""
+    return sorted(files, key=lambda f: (-len(files[f]), f))
 
 
-def library_sources(name: str) -> list[str]:
-    """The C files of a model's library, relative to its folder: every exported function and the
-    simulation core (what the Makefile and CMake project build; the manifest's ``c_sources``)."""
-    return [*function_sources(name), *CORE_SOURCES]
-
-
-def simulation_sources(name: str) -> list[str]:
-    """The C files the simulation core needs: the files of the functions it calls and the core
-    (the manifest's ``simulation_c_sources``: what the runtime compiles and the FMU carries)."""
-    return [function_source(name, "forward_dynamics"), f"{name}.c", *CORE_SOURCES]
+def simulation_function_files(name: str, functions: Mapping[str, Any], core: Sequence[str]) -> set[str]:
+    """The C files that hold the functions ``core`` of ``functions`` (name -> casadi.Function) and
+    the functions they call (a staged forward_dynamics' stages)."""
+    out = {function_source(name, f) for f in core}
+    for f in core:
+        if functions[f].is_a("MXFunction"):
+            out |= {f"{name}_{callee.name()}.c" for callee in functions[f].find_functions()}
+    return out
 
 
 def public_headers(name: str) -> list[str]:
     return [f"{name}.h", f"{name}_parameters.h", f"{name}_sim.h"]
 
 
-def makefile(name: str) -> str:
+def makefile(name: str, sources: Sequence[str]) -> str:
     """A Makefile building ``lib<name>.a`` and ``lib<name>.so`` into ``$(BUILD)`` (default
-    ``build/``) from the model's C and the simulation core, C99 whatever CFLAGS holds, and the
-    examples (``make examples``)."""
-    sources = library_sources(name)
+    ``build/``) from the C files ``sources`` (the model's and the simulation core's), C99 whatever
+    CFLAGS holds, and the examples (``make examples``)."""
     objects = " ".join(f"$(BUILD)/{s[:-2]}.o" for s in sources)
     headers = " ".join(f"$(SRC){h}" for h in [*public_headers(name), "sim_core.h", "sim_tables.h"])
     rules = "".join(f"$(BUILD)/{s[:-2]}.o: $(SRC){s} $(HEADERS)\n\t@mkdir -p $(BUILD)\n"
@@ -103,12 +101,12 @@ examples: {examples}
 """
 
 
-def cmakelists(name: str, version: str) -> str:
-    """A CMake project: one library target (static, or shared with BUILD_SHARED_LIBS), alias
-    ``solardeploy::<name>``, install rules, an exported package with a version file, and a
-    pkg-config file."""
+def cmakelists(name: str, version: str, c_files: Sequence[str]) -> str:
+    """A CMake project: one library target (static, or shared with BUILD_SHARED_LIBS) of the C
+    files ``c_files``, alias ``solardeploy::<name>``, install rules, an exported package with a
+    version file, and a pkg-config file."""
     upper = name.upper()
-    sources = " ".join(library_sources(name))
+    sources = " ".join(c_files)
     headers = ";".join(public_headers(name))
     examples = " ".join(e[:-2] for e in EXAMPLES)
     return f"""cmake_minimum_required(VERSION 3.14)
@@ -181,6 +179,10 @@ def c_readme(name: str, model_entry: Mapping[str, Any]) -> str:
     """How to build and call each function from C: argument order, units, work arrays, threads."""
     upper = name.upper()
     fd = f"{name}_forward_dynamics"
+    stages = [Path(f).name for f in model_entry["c_sources"] if Path(f).name.startswith(f"{fd}_")]
+    staged_note = [] if not stages else [
+        f"- `{fd}` is two functions in sequence, compiled in files of their own "
+        f"({', '.join(f'`{s}`' for s in stages)}; its own file calls them): link them with it."]
     lines = [
         f"# {name}: generated C for {model_entry['panels']} panels ({model_entry['hinges']} hinges), "
         f"friction law `{model_entry['friction_law']}`",
@@ -196,7 +198,8 @@ def c_readme(name: str, model_entry: Mapping[str, Any]) -> str:
         f"({', '.join(f'`{function_source(name, f)}`' for f in OWN_FILE_FUNCTIONS)}),",
         f"  the other functions share `{name}.c`: compile the ones you call (the `c_source` of each function",
         "  in `manifest.json`), or all of them in parallel (`make -j`). The simulation core needs",
-        f"  {', '.join(f'`{f}`' for f in simulation_sources(name))}.",
+        f"  {', '.join(f'`{Path(f).name}`' for f in model_entry['simulation_c_sources'])}.",
+        *staged_note,
         "",
         "## Building",
         "- CMake (a library target `solardeploy::" + name + "`, static unless `-DBUILD_SHARED_LIBS=ON`;",

@@ -412,7 +412,7 @@ class ArticulatedChain:
         u_dot, wrench = function(hinge_torque, data)
         return RecursionResult(u_dot, wrench)
 
-    def _pass_data(self) -> list[ca.SX]:
+    def pass_data(self) -> list[ca.SX]:
         """What the torque-only pass reads, as matrices in a fixed order."""
         out: list[ca.SX] = []
         for j in range(self.n_h):
@@ -424,15 +424,22 @@ class ArticulatedChain:
             out += [low[i][k] for i in range(6) for k in range(i + 1)] + list(inv_diag)
         return out
 
-    def _pass_function(self) -> tuple[ca.Function, ca.SX]:
-        cached = getattr(self, "_pass_cache", None)
-        if cached is not None:
-            return cached
-        real = self._pass_data()
-        symbols = [ca.SX.sym(f"d{i}", *ca.SX(m).shape) for i, m in enumerate(real)]
+    def pass_data_vector(self) -> ca.SX:
+        """:meth:`pass_data` stacked into one column."""
+        return ca.vertcat(*[ca.vec(ca.SX(m)) for m in self.pass_data()])
+
+    def reading(self, data: ca.SX) -> ArticulatedChain:
+        """A chain whose torque-only pass (:meth:`respond`) reads the column ``data`` (laid out as
+        :meth:`pass_data_vector`) instead of this chain's expressions: the same operations on
+        symbols, for a function that takes the pass data as an input."""
+        shapes = [ca.SX(m).shape for m in self.pass_data()]
+        parts, at = [], 0
+        for rows, cols in shapes:
+            parts.append(ca.reshape(data[at:at + rows * cols], rows, cols))
+            at += rows * cols
+        it = iter(parts)
         proxy = object.__new__(ArticulatedChain)
         proxy.n_h, proxy.parents, proxy.fixed_base = self.n_h, self.parents, self.fixed_base
-        it = iter(symbols)
         proxy.axis, proxy.u_vec, proxy.inv_d, proxy.rot, proxy.arm = [], [], [], [], []
         proxy.articulated = [self.articulated[0]]  # the bus's is not read by the pass
         for _ in range(self.n_h):
@@ -450,12 +457,19 @@ class ArticulatedChain:
                 for k in range(i + 1):
                     low[i][k] = next(it)
             proxy.root_factor = (low, [next(it) for _ in range(6)])
+        return proxy
+
+    def _pass_function(self) -> tuple[ca.Function, ca.SX]:
+        cached = getattr(self, "_pass_cache", None)
+        if cached is not None:
+            return cached
+        real = self.pass_data_vector()
+        data = ca.SX.sym("data", real.shape[0])
         torque = ca.SX.sym("T", self.n_h)
-        data = ca.vertcat(*[ca.vec(s) for s in symbols])
-        result = ArticulatedChain.solve(proxy, torque, None, with_velocity_terms=False)
+        result = ArticulatedChain.solve(self.reading(data), torque, None, with_velocity_terms=False)
         function = ca.Function("friction_pass", [torque, data], [result.u_dot, result.wrench],
                                ["T", "data"], ["u_dot", "wrench"], {"never_inline": True})
-        self._pass_cache = (function, ca.vertcat(*[ca.vec(ca.SX(m)) for m in real]))
+        self._pass_cache = (function, real)
         return self._pass_cache
 
     def solve(self, hinge_torque: ca.SX, root_force: tuple[Vec, Vec] | None,

@@ -38,7 +38,7 @@ import numpy as np
 from solardeploy.codegen.c_emission import emit_c_files
 from solardeploy.codegen.functions import build_functions
 from solardeploy.codegen.layout import StateLayout
-from solardeploy.codegen.library_files import function_sources
+from solardeploy.codegen.library_files import CORE_SOURCES
 from solardeploy.modeling.config import load_config, load_config_for
 from solardeploy.modeling.model import derive_cached
 from solardeploy.runtime.native.compiler import compile_shared
@@ -64,9 +64,16 @@ def bench_derivation(results: dict) -> None:
             [sys.executable, "-m", "solardeploy", "derive", "--no-cache"], env)
 
 
+def _sx_instructions(function) -> int:
+    """SX instructions of a function; of a staged one (an MX composition of SX stages) those of
+    its stages inlined into one SX function."""
+    return int((function.expand() if function.is_a("MXFunction") else function).n_instructions())
+
+
 def _function_files(tree: Path, name: str) -> list[Path]:
-    """The C files of the model's exported functions in ``tree`` (without the simulation core)."""
-    return [tree / name / f for f in function_sources(name)]
+    """The C files of the model's functions in ``tree`` (its manifest's, without the simulation core)."""
+    entry = json.loads((tree / "manifest.json").read_text())["models"][name]
+    return [tree / rel for rel in entry["c_sources"] if Path(rel).name not in CORE_SOURCES]
 
 
 def bench_generation(results: dict, full_o2: bool) -> None:
@@ -112,7 +119,7 @@ def bench_scale(results: dict, panels: tuple[int, ...]) -> None:
             t0 = time.perf_counter()
             compile_shared(c_files, Path(tmp) / f"{name}.so", optimisation="-O2")
             rows[n] = {"generate_s": seconds, "c_lines": sum(f.read_text().count("\n") for f in c_files),
-                       "forward_dynamics_sx_instructions": fd.n_instructions(),
+                       "forward_dynamics_sx_instructions": _sx_instructions(fd),
                        "compile_O2_s": time.perf_counter() - t0}
             fresh = {**os.environ, "SOLARDEPLOY_CACHE": str(Path(tmp) / f"first_use_{n}")}
             report = subprocess.run([sys.executable, "-m", "solardeploy.validation.first_use", str(n)],

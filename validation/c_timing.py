@@ -17,7 +17,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from solardeploy.codegen.c_emission import emit_c
+from solardeploy.codegen.c_emission import emit_c_files
 from solardeploy.runtime.native.compiler import c_compiler
 
 
@@ -75,14 +75,16 @@ def time_functions(calls: Mapping[str, TimedCall], n_calls: int, flags: Sequence
     """Nanoseconds per call of each function (the best of ``repeats`` runs of the harness)."""
     functions = {c.function.name(): c.function for c in calls.values()}
     prefix = "timed"
-    c_text, h_text = emit_c(functions, prefix)
+    # the functions in one file, the stages of a staged function in files of their own (as generated)
+    c_files, h_text = emit_c_files(functions, prefix, file_of=lambda _: f"{prefix}.c")
     with tempfile.TemporaryDirectory() as tmp:
         d = Path(tmp)
-        (d / f"{prefix}.c").write_text(c_text)
+        for file_name, text in c_files.items():
+            (d / file_name).write_text(text)
         (d / f"{prefix}.h").write_text(h_text)
         (d / "harness.c").write_text(_harness(calls, prefix))
         exe = d / "harness"
-        cmd = [c_compiler(), "-std=c99", *flags, f"-I{d}", str(d / "harness.c"), str(d / f"{prefix}.c"),
+        cmd = [c_compiler(), "-std=c99", *flags, f"-I{d}", str(d / "harness.c"), *(str(d / f) for f in c_files),
                "-o", str(exe), "-lm"]
         proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
         if proc.returncode != 0:

@@ -8,7 +8,7 @@ BUILD ?= build
 SRC := $(dir $(lastword $(MAKEFILE_LIST)))
 override CFLAGS += -std=c99 -fPIC $(if $(WERROR),-Wall -Wextra -Werror)
 HEADERS := $(SRC)array3_stribeck.h $(SRC)array3_stribeck_parameters.h $(SRC)array3_stribeck_sim.h $(SRC)sim_core.h $(SRC)sim_tables.h
-OBJECTS := $(BUILD)/array3_stribeck_forward_dynamics.o $(BUILD)/array3_stribeck.o $(BUILD)/array3_stribeck_mass_matrix.o $(BUILD)/array3_stribeck_implicit_dynamics.o $(BUILD)/array3_stribeck_implicit_dynamics_jvp.o $(BUILD)/sim_tables.o $(BUILD)/sim_steppers.o $(BUILD)/sim_observers.o $(BUILD)/sim_api.o
+OBJECTS := $(BUILD)/array3_stribeck_forward_dynamics.o $(BUILD)/array3_stribeck.o $(BUILD)/array3_stribeck_implicit_dynamics_jvp.o $(BUILD)/array3_stribeck_implicit_dynamics.o $(BUILD)/array3_stribeck_mass_matrix.o $(BUILD)/sim_tables.o $(BUILD)/sim_steppers.o $(BUILD)/sim_observers.o $(BUILD)/sim_api.o
 
 all: $(BUILD)/libarray3_stribeck.a $(BUILD)/libarray3_stribeck.so
 
@@ -20,17 +20,17 @@ $(BUILD)/array3_stribeck.o: $(SRC)array3_stribeck.c $(HEADERS)
 	@mkdir -p $(BUILD)
 	$(CC) $(CFLAGS) -c $(SRC)array3_stribeck.c -o $@
 
-$(BUILD)/array3_stribeck_mass_matrix.o: $(SRC)array3_stribeck_mass_matrix.c $(HEADERS)
+$(BUILD)/array3_stribeck_implicit_dynamics_jvp.o: $(SRC)array3_stribeck_implicit_dynamics_jvp.c $(HEADERS)
 	@mkdir -p $(BUILD)
-	$(CC) $(CFLAGS) -c $(SRC)array3_stribeck_mass_matrix.c -o $@
+	$(CC) $(CFLAGS) -c $(SRC)array3_stribeck_implicit_dynamics_jvp.c -o $@
 
 $(BUILD)/array3_stribeck_implicit_dynamics.o: $(SRC)array3_stribeck_implicit_dynamics.c $(HEADERS)
 	@mkdir -p $(BUILD)
 	$(CC) $(CFLAGS) -c $(SRC)array3_stribeck_implicit_dynamics.c -o $@
 
-$(BUILD)/array3_stribeck_implicit_dynamics_jvp.o: $(SRC)array3_stribeck_implicit_dynamics_jvp.c $(HEADERS)
+$(BUILD)/array3_stribeck_mass_matrix.o: $(SRC)array3_stribeck_mass_matrix.c $(HEADERS)
 	@mkdir -p $(BUILD)
-	$(CC) $(CFLAGS) -c $(SRC)array3_stribeck_implicit_dynamics_jvp.c -o $@
+	$(CC) $(CFLAGS) -c $(SRC)array3_stribeck_mass_matrix.c -o $@
 
 $(BUILD)/sim_tables.o: $(SRC)sim_tables.c $(HEADERS)
 	@mkdir -p $(BUILD)

@@ -8,29 +8,29 @@ BUILD ?= build
 SRC := $(dir $(lastword $(MAKEFILE_LIST)))
 override CFLAGS += -std=c99 -fPIC $(if $(WERROR),-Wall -Wextra -Werror)
 HEADERS := $(SRC)array3_torque.h $(SRC)array3_torque_parameters.h $(SRC)array3_torque_sim.h $(SRC)sim_core.h $(SRC)sim_tables.h
-OBJECTS := $(BUILD)/array3_torque_forward_dynamics.o $(BUILD)/array3_torque.o $(BUILD)/array3_torque_mass_matrix.o $(BUILD)/array3_torque_implicit_dynamics.o $(BUILD)/array3_torque_implicit_dynamics_jvp.o $(BUILD)/sim_tables.o $(BUILD)/sim_steppers.o $(BUILD)/sim_observers.o $(BUILD)/sim_api.o
+OBJECTS := $(BUILD)/array3_torque.o $(BUILD)/array3_torque_forward_dynamics.o $(BUILD)/array3_torque_implicit_dynamics_jvp.o $(BUILD)/array3_torque_implicit_dynamics.o $(BUILD)/array3_torque_mass_matrix.o $(BUILD)/sim_tables.o $(BUILD)/sim_steppers.o $(BUILD)/sim_observers.o $(BUILD)/sim_api.o
 
 all: $(BUILD)/libarray3_torque.a $(BUILD)/libarray3_torque.so
-
-$(BUILD)/array3_torque_forward_dynamics.o: $(SRC)array3_torque_forward_dynamics.c $(HEADERS)
-	@mkdir -p $(BUILD)
-	$(CC) $(CFLAGS) -c $(SRC)array3_torque_forward_dynamics.c -o $@
 
 $(BUILD)/array3_torque.o: $(SRC)array3_torque.c $(HEADERS)
 	@mkdir -p $(BUILD)
 	$(CC) $(CFLAGS) -c $(SRC)array3_torque.c -o $@
 
-$(BUILD)/array3_torque_mass_matrix.o: $(SRC)array3_torque_mass_matrix.c $(HEADERS)
+$(BUILD)/array3_torque_forward_dynamics.o: $(SRC)array3_torque_forward_dynamics.c $(HEADERS)
 	@mkdir -p $(BUILD)
-	$(CC) $(CFLAGS) -c $(SRC)array3_torque_mass_matrix.c -o $@
+	$(CC) $(CFLAGS) -c $(SRC)array3_torque_forward_dynamics.c -o $@
+
+$(BUILD)/array3_torque_implicit_dynamics_jvp.o: $(SRC)array3_torque_implicit_dynamics_jvp.c $(HEADERS)
+	@mkdir -p $(BUILD)
+	$(CC) $(CFLAGS) -c $(SRC)array3_torque_implicit_dynamics_jvp.c -o $@
 
 $(BUILD)/array3_torque_implicit_dynamics.o: $(SRC)array3_torque_implicit_dynamics.c $(HEADERS)
 	@mkdir -p $(BUILD)
 	$(CC) $(CFLAGS) -c $(SRC)array3_torque_implicit_dynamics.c -o $@
 
-$(BUILD)/array3_torque_implicit_dynamics_jvp.o: $(SRC)array3_torque_implicit_dynamics_jvp.c $(HEADERS)
+$(BUILD)/array3_torque_mass_matrix.o: $(SRC)array3_torque_mass_matrix.c $(HEADERS)
 	@mkdir -p $(BUILD)
-	$(CC) $(CFLAGS) -c $(SRC)array3_torque_implicit_dynamics_jvp.c -o $@
+	$(CC) $(CFLAGS) -c $(SRC)array3_torque_mass_matrix.c -o $@
 
 $(BUILD)/sim_tables.o: $(SRC)sim_tables.c $(HEADERS)
 	@mkdir -p $(BUILD)

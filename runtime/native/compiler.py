@@ -10,6 +10,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import time
 from collections.abc import Sequence
 from functools import cache
 from pathlib import Path
@@ -95,8 +96,9 @@ def compile_jobs() -> int:
 
 
 def _run_compilers(commands: Sequence[list[str]], jobs: int) -> None:
-    """Run the compiler commands, ``jobs`` at a time; the first failure raises CompileError with
-    its command and output. Interrupted (Ctrl-C) or failed, the compilers still running are
+    """Run the compiler commands, ``jobs`` at a time, each started as soon as a slot is free (in
+    the order given: the longest first keeps the slots busy); the first failure raises
+    CompileError with its command and output. Interrupted (Ctrl-C) or failed, the compilers still running are
     killed before the exception leaves."""
     pending = list(commands)
     running: list[tuple[list[str], subprocess.Popen, IO[str]]] = []
@@ -107,9 +109,12 @@ def _run_compilers(commands: Sequence[list[str]], jobs: int) -> None:
                 log = tempfile.TemporaryFile(mode="w+")  # a file, not a pipe: no output can block
                 running.append((cmd, subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, text=True),
                                 log))
-            cmd, proc, log = running[0]
-            proc.wait()  # still in running: an interrupt here kills it too
-            running.pop(0)
+            finished = next((r for r in running if r[1].poll() is not None), None)
+            if finished is None:  # the next free slot goes to whichever compiler ends first
+                time.sleep(0.02)  # still in running while waiting: an interrupt here kills them too
+                continue
+            running.remove(finished)
+            cmd, proc, log = finished
             log.seek(0)
             text = log.read()
             log.close()

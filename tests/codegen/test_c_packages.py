@@ -4,6 +4,7 @@ Each consumer's numbers must equal the CasADi evaluation of the model's saved fu
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import subprocess
@@ -12,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from solardeploy.codegen.library_files import function_sources
+from solardeploy.codegen.library_files import CORE_SOURCES
 from solardeploy.runtime.model_store import COMMITTED_TREE, read_tree
 from solardeploy.runtime.native.compiler import compile_executable
 
@@ -79,7 +80,9 @@ def test_two_models_link_into_one_program(tmp_path):
     states = _states(MODELS)
     (tmp_path / "both.c").write_text(_consumer_source(MODELS, states))
     # every function file of both models in one program: no symbol of one model clashes with the other's
-    functions = [COMMITTED_TREE / n / f for n in MODELS for f in function_sources(n)]
+    manifest = json.loads((COMMITTED_TREE / "manifest.json").read_text())["models"]
+    functions = [COMMITTED_TREE / rel for n in MODELS for rel in manifest[n]["c_sources"]
+                 if Path(rel).name not in CORE_SOURCES]
     exe = compile_executable([tmp_path / "both.c", *functions],
                              tmp_path / "both", include_dirs=[COMMITTED_TREE / n for n in MODELS])
     out = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout
