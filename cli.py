@@ -104,7 +104,7 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     else:
         configs = reference_configs(args.config, args.panels, args.set, args.wings)
     report = _stage_printer()
-    estimate = generation_estimate(configs[0].panel.count)
+    estimate = generation_estimate(configs[0].hinge_count)
     if estimate:
         print(f"solardeploy: generating {len(configs)} model(s){estimate} each", file=sys.stderr, flush=True)
     t0 = time.perf_counter()

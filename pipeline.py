@@ -15,6 +15,7 @@ import tempfile
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
+from itertools import pairwise
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -55,7 +56,7 @@ def ensure_model(config: Config) -> GeneratedModel:
     from solardeploy.codegen.generate import render_tree, write_tree
 
     writable_cache_dir(f"model {config.model_name} must be generated into it ({reason})")
-    estimate = generation_estimate(config.panel.count)
+    estimate = generation_estimate(config.hinge_count)
     print(f"solardeploy: generating model {config.model_name} into {tree} ({reason}){estimate}",
           file=sys.stderr, flush=True)
     files, _ = render_tree([config])
@@ -63,16 +64,23 @@ def ensure_model(config: Config) -> GeneratedModel:
     return find_model(config)
 
 
-def generation_estimate(panels: int) -> str:
-    """', expect about ... s and ... MB' for a large array: first use (generation into the cache,
-    then the simulation library's -O2 build), linear in the panel count as measured on a 2-core
-    machine (benchmarks/results_first_use.json: 7 panels 7.3 s and 6 MB, 15 panels 16.5 s and
-    11 MB, 30 panels 25.1 s and 22 MB), else ''."""
-    if panels <= 7:
+#: first use as measured on a 2-core machine (benchmarks/results_first_use.json): hinges ->
+#: (seconds, MB of cache); one wing of 7, 15 and 30 panels (two wings of 7: 16.3 s, 11.8 MB)
+FIRST_USE_MEASURED = ((8, 7.6, 6.4), (16, 17.9, 12.2), (31, 24.0, 23.7))
+
+
+def generation_estimate(hinges: int) -> str:
+    """', a ...-hinge model: expect about ... s and ... MB' for a large structure: its first use
+    (generation into the cache, then the simulation library's -O2 build), interpolated in the
+    hinge count between FIRST_USE_MEASURED (beyond it, along its last segment), else ''."""
+    if hinges <= 8:
         return ""
-    seconds = 2.0 + 0.8 * panels
-    megabytes = 0.75 * panels
-    return f"; a {panels}-panel model: expect roughly {seconds:.0f} s and {megabytes:.0f} MB of cache"
+    (h0, s0, m0), (h1, s1, m1) = next(
+        ((a, b) for a, b in pairwise(FIRST_USE_MEASURED) if hinges <= b[0]),
+        FIRST_USE_MEASURED[-2:])
+    f = (hinges - h0) / (h1 - h0)
+    seconds, megabytes = s0 + f * (s1 - s0), m0 + f * (m1 - m0)
+    return f"; a {hinges}-hinge model: expect roughly {seconds:.0f} s and {megabytes:.0f} MB of cache"
 
 
 def compile_and_check(rendered: Sequence[RenderedModel], tree: Path, progress: Progress | None = None,
