@@ -17,7 +17,7 @@ from pathlib import Path
 
 import casadi as ca
 
-from solardeploy.codegen.library_files import function_source
+from solardeploy.codegen.library_files import callee_source, function_source
 
 _KERNEL = re.compile(
     r"^(static int casadi_f\d+\(const casadi_real\*\* arg, casadi_real\*\* res, casadi_int\* iw, "
@@ -129,8 +129,8 @@ def emit_c_files(functions: Mapping[str, ca.Function], name: str,
     for file_name, group in groups.items():
         text = _generated(group, file_name, f"{file_name[:-2]}_")[0]
         for callee in callees.get(file_name, []):
-            symbol = f"{name}_{callee.name()}"
+            symbol, callee_file = f"{name}_{callee.name()}", callee_source(name, callee.name())
             text = call_in_other_file(text, callee.name(), symbol)
-            files[f"{symbol}.c"] = _generated([with_name(callee, symbol)], f"{symbol}.c", f"{symbol}_")[0]
+            files[callee_file] = _generated([with_name(callee, symbol)], callee_file, f"{symbol}_")[0]
         files[file_name] = text
     return files, emit_c(functions, name)[1]

@@ -89,9 +89,8 @@ def recursive_forward_dynamics(b: _Builder, law: HingeFrictionLaw, scale: ca.SX
 #: ``forward_dynamics_chain`` (kinematics, velocity terms, articulated inertias, the rigid-body
 #: solve: 40 % of the instructions at 16 hinges) and ``forward_dynamics_loop`` (the friction
 #: loop's passes from the articulated inertias the chain hands on, 811 values at 16 hinges, and
-#: the outputs). One
-#: function's C compiles on one core, and forward_dynamics is the longest of a model's; in two
-#: halves it compiles on two. The results are the single function's to rounding (tested).
+#: the outputs). One function's C compiles on one core, and forward_dynamics is the longest of
+#: a model's; in two halves it compiles on two. The results are the single function's to rounding (tested).
 #: Off at every size, by measurement at 16 hinges on 2 cores (one process each, the simulation
 #: library's files compiled two at a time): the first use (generation and the library's build,
 #: ``simulate --scenario free`` with an empty cache) takes 15.1 s (1 wing x 15 panels) and 16.2 s

@@ -1,5 +1,5 @@
 """The build files and the C user's README written beside each model's C (``<model>.h`` and the
-files of :func:`library_sources`), and which file holds which function."""
+manifest's ``c_sources``), and which file holds which function (:func:`function_source`)."""
 
 from __future__ import annotations
 
@@ -32,12 +32,18 @@ EXAMPLES = ("deploy.c", "realtime.c")
 #: core, which calls only forward_dynamics of them, is built without the others
 OWN_FILE_FUNCTIONS = ("forward_dynamics", "mass_matrix", "implicit_dynamics", "implicit_dynamics_jvp")
 #: the simulation core's C files beside the model's functions (sim_tables.c is model-specific)
-CORE_SOURCES = ("sim_tables.c", "sim_steppers.c", "sim_observers.c", "sim_api.c")
+CORE_SOURCES = ("sim_tables.c", *(f for f in CORE_TEMPLATES if f.endswith(".c")))
 
 
 def function_source(name: str, function: str) -> str:
     """The C file (relative to the model's folder) that defines the exported ``function``."""
     return f"{name}_{function}.c" if function in OWN_FILE_FUNCTIONS else f"{name}.c"
+
+
+def callee_source(name: str, callee: str) -> str:
+    """The C file of a function that an exported one calls (a stage of a staged forward_dynamics),
+    exported from it as ``<name>_<callee>``."""
+    return f"{name}_{callee}.c"
 
 
 def largest_first(files: Mapping[str, str]) -> list[str]:
@@ -52,7 +58,7 @@ def simulation_function_files(name: str, functions: Mapping[str, Any], core: Seq
     out = {function_source(name, f) for f in core}
     for f in core:
         if functions[f].is_a("MXFunction"):
-            out |= {f"{name}_{callee.name()}.c" for callee in functions[f].find_functions()}
+            out |= {callee_source(name, callee.name()) for callee in functions[f].find_functions()}
     return out
 
 
