@@ -170,3 +170,75 @@ def test_the_two_wing_monte_carlo_disperses_each_wing_on_its_own(tmp_path):
         t1, t2 = float(r["deployment_time_wing1 [s]"]), float(r["deployment_time_wing2 [s]"])
         assert abs(abs(t1 - t2) - float(r["wing_deployment_spread [s]"])) < 1e-12
         assert max(t1, t2) == pytest.approx(float(r["deployment_time [s]"]), abs=1e-12)
+
+
+@pytest.mark.slow  # MuJoCo steps the two-wing tree at 1e-4 s
+def test_the_two_wing_tree_deploys_as_mujoco_does(tmp_path):
+    """Frictionless deployment of the two-wing tree against MuJoCo's nested chains (the validate
+    rows: hinge angles, bus attitude and position within their tolerances) over 15 s."""
+    pytest.importorskip("mujoco", reason="mujoco (test extra) is not installed")
+    from solardeploy.validation.validate import mujoco_comparison
+
+    cfg = load_config_for(wings=2)
+    ensure_model(cfg)
+    rows = mujoco_comparison(cfg, None, duration=15.0)
+    assert len(rows) == 4
+    for row in rows:
+        assert row["pass"], row
+
+
+@pytest.mark.slow  # the two-wing FMU's binary is compiled here
+def test_the_two_wing_fmu_validates_and_deploys_as_solardeploy_does(tmp_path):
+    """The FMU of two wings passes FMPy's validator, and its co-simulation of the friction
+    scenario ends where solardeploy's does (every hinge of both wings) and latches at the same
+    times."""
+    fmpy = pytest.importorskip("fmpy", reason="fmpy (test extra) is not installed")
+    from fmpy.validation import validate_fmu
+
+    from solardeploy.pipeline import build_fmu
+    from solardeploy.runtime.scenarios import run_scenario
+
+    cfg = load_config_for(wings=2)
+    fmu = build_fmu(cfg, tmp_path / "two_wings.fmu")
+    assert validate_fmu(str(fmu)) == []
+    model = ensure_model(cfg)
+    angles = [f"theta[{k}]" for k in range(model.n_hinges)]
+    assert len(angles) == 8
+    tr = run_scenario(cfg, SCENARIOS["friction"], IntegratorOptions(output_step=1e-3))
+    result = fmpy.simulate_fmu(str(fmu), fmi_type="CoSimulation", stop_time=15.0, output_interval=1e-3,
+                               relative_tolerance=1e-9, output=angles)
+    theta_fmu = np.column_stack([result[a] for a in angles])
+    end = int(np.searchsorted(tr.t, 15.0))
+    assert np.max(np.abs(theta_fmu[-1] - tr.x[end, model.state_slice("theta")])) < 1e-4
+    latch_on = np.array(cfg.hinges.deployed_angle) + cfg.latch.x2_offset
+    crossed = np.argmax(theta_fmu >= latch_on, axis=0)
+    assert np.all(theta_fmu[crossed, range(len(angles))] >= latch_on)  # every hinge latched
+    assert np.max(np.abs(result["time"][crossed] - tr.latch_time)) < 2e-3
+
+
+@pytest.mark.slow  # the two-wing model is generated and compiled here
+def test_the_per_hinge_figures_put_the_wings_side_by_side():
+    """With two wings the per-hinge figures have a row per hinge position and each wing's two
+    columns beside the other's: every axis shows its own hinge (wing 2 lags, so a swapped or
+    repeated wing fails), titled with its wing."""
+    from solardeploy.modeling.hinge_names import hinge_label
+    from solardeploy.runtime.model_store import parameter_vector
+    from solardeploy.runtime.plots import FIGURES
+    from solardeploy.runtime.scenarios import run_scenario
+
+    cfg = load_config_for(wings=2)
+    model = ensure_model(cfg)
+    tr = run_scenario(cfg, SCENARIOS["lagging_wing"], IntegratorOptions(output_step=1e-2))
+    series = derived_series(model, parameter_vector(cfg, model), tr)
+    fig = FIGURES["hinge_angles.png"]({"lagging_wing": (tr, series)}, cfg.margins)
+    n_h, per_wing = model.n_hinges, model.n_hinges // 2
+    assert len(fig.axes) == per_wing * 4
+    theta = np.degrees(tr.x[:, model.state_slice("theta")])
+    assert np.max(np.abs(theta[:, :per_wing] - theta[:, per_wing:])) > 1.0  # the wings differ
+    for k in range(n_h):
+        wing, row = divmod(k, per_wing)
+        for col in (2 * wing, 2 * wing + 1):  # the whole run and its latch window
+            ax = fig.axes[row * 4 + col]
+            np.testing.assert_array_equal(ax.get_lines()[0].get_ydata(), theta[:, k])
+        assert fig.axes[row * 4 + 2 * wing].get_title() == hinge_label(k, 2, n_h)
+        assert f"wing {wing + 1}" in hinge_label(k, 2, n_h)
