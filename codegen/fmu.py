@@ -34,7 +34,7 @@ from xml.sax.saxutils import quoteattr
 
 from solardeploy.codegen.library_files import CORE_TEMPLATES
 from solardeploy.codegen.sim_tables import OUTPUT_SLOTS, QUADRATURES, output_offsets
-from solardeploy.modeling.hinge_names import hinge_label
+from solardeploy.modeling.hinge_names import array_description, hinge_label
 
 #: the generic FMI layer and the FMI 2.0 headers, shipped in every source FMU
 FMI_SOURCES = ("fmu_runtime.c", "fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
@@ -239,8 +239,8 @@ def model_description(name: str, entry: Mapping[str, Any], start: list[float], p
     unknowns = sorted(set([index_of[lay.vr_out + j] for j in range(len(lay.outputs()))] + derivatives))
     files = "".join(f'      <File name="{f}"/>\n' for f in sources if f.endswith(".c"))
     common = f'modelIdentifier="{name}" canGetAndSetFMUstate="true"'
-    description = (f"solardeploy {name}: spacecraft bus + yoke + {entry['panels']}-panel solar array, "
-                   f"{entry['friction_law']} hinge friction")
+    array = array_description(entry["panels"], entry["wings"])
+    description = f"solardeploy {name}: spacecraft bus with {array}, {entry['friction_law']} hinge friction"
     return "\n".join([
         '<?xml version="1.0" encoding="UTF-8"?>',
         f'<fmiModelDescription fmiVersion="2.0" modelName="{name}" guid="{guid}"',

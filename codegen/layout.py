@@ -52,6 +52,21 @@ class StateLayout:
             start += size
         return tuple(out)
 
+    def wing_blocks(self, wings: int) -> dict[str, dict[str, StateBlock]]:
+        """Each wing's part of the per-hinge blocks (theta, theta_dot and, where there is one
+        bristle state per hinge, z), keyed ``wing1``, ``wing2``, ...: hinges are numbered wing by
+        wing, so wing w's part of a block is its w-th run of n_hinges / wings entries."""
+        if wings < 1 or self.n_hinges % wings:
+            raise ValueError(f"wings = {wings}: must divide the hinge count {self.n_hinges}")
+        per_wing = self.n_hinges // wings
+        per_hinge = [b for b in self.blocks()
+                     if b.size == self.n_hinges and b.name in ("theta", "theta_dot", "z")]
+        def part(b: StateBlock, w: int) -> StateBlock:
+            start = b.start + w * per_wing
+            return StateBlock(b.name, start, start + per_wing, b.unit, f"{b.doc} of wing {w + 1}")
+
+        return {f"wing{w + 1}": {b.name: part(b, w) for b in per_hinge} for w in range(wings)}
+
     def block(self, name: str) -> StateBlock:
         for b in self.blocks():
             if b.name == name:

@@ -10,7 +10,7 @@ from typing import Any
 import casadi as ca
 
 from solardeploy import __version__ as _package_version
-from solardeploy.codegen.layout import CONTROL_MODES, StateLayout
+from solardeploy.codegen.layout import CONTROL_MODES, StateBlock, StateLayout
 from solardeploy.codegen.library_files import function_source
 from solardeploy.modeling.config import Config
 from solardeploy.modeling.hinge_names import hinge_label
@@ -97,9 +97,18 @@ def _state_entries(layout: StateLayout) -> list[dict[str, str]]:
     return [{"name": n, "unit": u} for n, u in zip(layout.names(), layout.units(), strict=True)]
 
 
+def _block_entry(b: StateBlock) -> dict[str, Any]:
+    return {"start": b.start, "stop": b.stop, "unit": b.unit, "doc": b.doc}
+
+
 def _state_blocks(layout: StateLayout) -> dict[str, dict[str, Any]]:
-    return {b.name: {"start": b.start, "stop": b.stop, "unit": b.unit, "doc": b.doc}
-            for b in layout.blocks()}
+    return {b.name: _block_entry(b) for b in layout.blocks()}
+
+
+def _wing_blocks(layout: StateLayout, wings: int) -> dict[str, dict[str, dict[str, Any]]]:
+    """Each wing's part of the per-hinge state blocks (two or more wings only)."""
+    return {wing: {name: _block_entry(b) for name, b in blocks.items()}
+            for wing, blocks in layout.wing_blocks(wings).items()}
 
 
 def _io(function: ca.Function, index: int, is_input: bool, docs: Mapping[str, tuple[str, str]]
@@ -136,12 +145,14 @@ def model_entry(name: str, model: SymbolicModel, config: Config,
     }
     return {
         "identity": identity,
-        "panels": model.n_hinges - 1, "hinges": model.n_hinges, "friction_law": model.friction_law,
+        "panels": model.n_hinges // model.wings - 1,  # per wing
+        "hinges": model.n_hinges, "friction_law": model.friction_law,
         "fixed_base": model.fixed_base, "wings": model.wings,
         "hinge_names": [hinge_label(k, model.wings, model.n_hinges) for k in range(model.n_hinges)],
         "c_header": f"{name}/{name}.h",
         "state": _state_entries(layout),
         "state_blocks": _state_blocks(layout),
+        **({"wing_blocks": _wing_blocks(layout, model.wings)} if model.wings > 1 else {}),
         "control_modes": {m.name: {"number": m.number, "function": m.function, "doc": m.doc}
                           for m in CONTROL_MODES if m.function is None or not model.fixed_base},
         "parameters": [{"name": e.name, "default": float(v), "unit": e.unit}

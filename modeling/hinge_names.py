@@ -37,3 +37,11 @@ def hinge_list(indices: list[int]) -> str:
     if len(indices) == 1:
         return hinge_label(indices[0])
     return "hinges " + ", ".join(f"{k} ({joined_bodies(k)})" for k in indices)
+
+
+def array_description(panels: int, wings: int = 1) -> str:
+    """'a 3-panel solar array' or 'two 3-panel solar array wings' (``panels`` per wing)."""
+    if wings == 1:
+        return f"a {panels}-panel solar array"
+    count = {2: "two"}.get(wings, str(wings))
+    return f"{count} {panels}-panel solar array wings"

@@ -55,12 +55,14 @@ def shared_dir() -> Path:
     return (checkout.parent / "shared") if checkout else Path("/nonexistent/shared")
 
 
-def config_for(panels: int, law: str = "stribeck") -> Config:
-    return load_config_for(panels=panels, friction_law=law)
+def config_for(panels: int, law: str = "stribeck", wings: int = 1) -> Config:
+    """The default configuration with ``panels`` panels per wing and ``wings`` wings."""
+    return load_config_for(panels=panels, friction_law=law, wings=wings)
 
 
-def model_for(panels: int, law: str = "stribeck") -> SymbolicModel:
-    return derive_cached(panels + 1, law)
+def model_for(panels: int, law: str = "stribeck", wings: int = 1) -> SymbolicModel:
+    """The symbolic model of :func:`config_for`'s structure (derived once per process)."""
+    return derive_cached(wings * (panels + 1), law, wings=wings)
 
 
 def solardeploy_cli(*args: str, cwd: Path, env: dict | None = None, timeout: float = 600

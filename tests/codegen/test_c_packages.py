@@ -16,6 +16,7 @@ import pytest
 from solardeploy.codegen.library_files import CORE_SOURCES
 from solardeploy.runtime.model_store import COMMITTED_TREE, read_tree
 from solardeploy.runtime.native.compiler import compile_executable
+from solardeploy.tests.conftest import solardeploy_cli
 
 MODELS = ("array3_stribeck", "array3_lugre")
 
@@ -57,23 +58,24 @@ def _consumer_source(names: tuple[str, ...], states: dict[str, np.ndarray]) -> s
     return "\n".join(lines)
 
 
-def _check_output(stdout: str, names: tuple[str, ...], states: dict[str, np.ndarray]) -> None:
+def _check_output(stdout: str, names: tuple[str, ...], states: dict[str, np.ndarray],
+                  tree: Path = COMMITTED_TREE) -> None:
     values: dict[str, dict[int, float]] = {n: {} for n in names}
     for line in stdout.split("\n"):
         if line:
             n, i, v = line.split()
             values[n][int(i)] = float(v)
     for n in names:
-        model = read_tree(COMMITTED_TREE, n)
+        model = read_tree(tree, n)
         p = np.array([q["default"] for q in model.entry["parameters"]])
         ref = np.asarray(model.function("forward_dynamics")(states[n], [0.1, -0.2, 0.05], p)[0]).ravel()
         got = np.array([values[n][i] for i in range(model.n_x)])
         assert np.max(np.abs(got - ref)) <= 1e-12 * max(1.0, float(np.max(np.abs(ref)))), n
 
 
-def _states(names: tuple[str, ...]) -> dict[str, np.ndarray]:
+def _states(names: tuple[str, ...], tree: Path = COMMITTED_TREE) -> dict[str, np.ndarray]:
     rng = np.random.default_rng(7)
-    return {n: _state(read_tree(COMMITTED_TREE, n), rng) for n in names}
+    return {n: _state(read_tree(tree, n), rng) for n in names}
 
 
 def test_two_models_link_into_one_program(tmp_path):
@@ -96,14 +98,11 @@ def _need(tool: str) -> str:
     return path
 
 
-@pytest.fixture(scope="module")
-def installed_prefix(tmp_path_factory) -> Path:
-    """array3_stribeck configured, built (warnings as errors) and installed into a fresh prefix."""
-    _need("cmake")
-    root = tmp_path_factory.mktemp("cmake")
-    name = MODELS[0]
+def _install(source: Path, name: str, root: Path) -> Path:
+    """The model folder ``source`` configured, built (warnings as errors) and installed into a
+    fresh prefix under ``root``."""
     prefix, build = root / "prefix", root / "build"
-    subprocess.run(["cmake", "-S", str(COMMITTED_TREE / name), "-B", str(build), "-DCMAKE_BUILD_TYPE=Release",
+    subprocess.run(["cmake", "-S", str(source), "-B", str(build), "-DCMAKE_BUILD_TYPE=Release",
                     f"-D{name.upper()}_WERROR=ON", f"-DCMAKE_INSTALL_PREFIX={prefix}"],
                    check=True, capture_output=True)
     subprocess.run(["cmake", "--build", str(build), "-j2"], check=True, capture_output=True)
@@ -111,22 +110,80 @@ def installed_prefix(tmp_path_factory) -> Path:
     return prefix
 
 
-def test_find_package_consumer_matches_casadi(installed_prefix, tmp_path):
-    name = MODELS[0]
-    states = _states((name,))
-    app = tmp_path / "app"
-    app.mkdir()
-    (app / "main.c").write_text(_consumer_source((name,), states))
+@pytest.fixture(scope="module")
+def installed_prefix(tmp_path_factory) -> Path:
+    """array3_stribeck configured, built (warnings as errors) and installed into a fresh prefix."""
+    _need("cmake")
+    return _install(COMMITTED_TREE / MODELS[0], MODELS[0], tmp_path_factory.mktemp("cmake"))
+
+
+def _find_package_consumer(name: str, source: str, prefix: Path, root: Path) -> str:
+    """The standard output of a CMake project that finds the installed package and runs ``source``."""
+    app = root / "app"
+    app.mkdir(parents=True)
+    (app / "main.c").write_text(source)
     (app / "CMakeLists.txt").write_text(
         "cmake_minimum_required(VERSION 3.14)\nproject(consumer C)\n"
         f"find_package({name} 0.1 CONFIG REQUIRED)\n"
         f"add_executable(app main.c)\ntarget_link_libraries(app PRIVATE solardeploy::{name})\n")
-    build = tmp_path / "build"
-    subprocess.run(["cmake", "-S", str(app), "-B", str(build), f"-DCMAKE_PREFIX_PATH={installed_prefix}"],
+    build = root / "build"
+    subprocess.run(["cmake", "-S", str(app), "-B", str(build), f"-DCMAKE_PREFIX_PATH={prefix}"],
                    check=True, capture_output=True)
     subprocess.run(["cmake", "--build", str(build)], check=True, capture_output=True)
-    out = subprocess.run([str(build / "app")], capture_output=True, text=True, check=True).stdout
+    return subprocess.run([str(build / "app")], capture_output=True, text=True, check=True).stdout
+
+
+def test_find_package_consumer_matches_casadi(installed_prefix, tmp_path):
+    name = MODELS[0]
+    states = _states((name,))
+    out = _find_package_consumer(name, _consumer_source((name,), states), installed_prefix, tmp_path)
     _check_output(out, (name,), states)
+
+
+def _wing_layout_source(name: str) -> str:
+    """A C program printing, for each wing, where its hinge angles, rates (and bristle states)
+    start in x, from the installed header's macros."""
+    upper = name.upper()
+    lines = ["#include <stdio.h>", f'#include "{name}_parameters.h"', "int main(void) {",
+             f'    printf("wings %d %d\\n", {upper}_N_WINGS, {upper}_HINGES_PER_WING);']
+    for w in (1, 2):
+        for block in ("THETA", "THETA_DOT"):
+            lines.append(f'    printf("wing{w} {block.lower()} %d\\n", {upper}_X_{block}_WING{w});')
+    lines += ["    return 0;", "}", ""]
+    return "\n".join(lines)
+
+
+@pytest.mark.slow  # a two-wing model is generated, then its package built and installed
+def test_the_two_wing_package_installs_with_its_wing_layout_and_matches_casadi(tmp_path):
+    """Two wings of 3 panels as a C user gets them: generated into a tree of its own, built with
+    warnings as errors and installed by CMake, found by find_package. forward_dynamics equals the
+    CasADi evaluation at random states, and the header's per-wing offsets are each wing's hinges
+    (wing 2's angles right after wing 1's, its hinge names wing 2's)."""
+    _need("cmake")
+    tree = tmp_path / "tree"
+    proc = solardeploy_cli("generate", "--wings", "2", "--friction", "stribeck", "--no-compile",
+                           "--out", str(tree), cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    name = "array3x2_stribeck"
+    model = read_tree(tree, name)
+    assert model.wings == 2 and model.n_hinges == 8 and model.entry["panels"] == 3
+    prefix = _install(tree / name, name, tmp_path / "cmake")
+    states = _states((name,), tree)
+    out = _find_package_consumer(name, _consumer_source((name,), states), prefix, tmp_path / "fd")
+    _check_output(out, (name,), states, tree)
+
+    out = _find_package_consumer(name, _wing_layout_source(name), prefix, tmp_path / "layout")
+    printed = dict(line.rsplit(" ", 1) for line in out.splitlines())
+    assert printed["wings 2"] == "4"
+    theta, theta_dot = model.state_slice("theta"), model.state_slice("theta_dot")
+    for w, label in ((0, "wing 1"), (1, "wing 2")):
+        start = int(printed[f"wing{w + 1} theta"])
+        assert start == theta.start + 4 * w
+        assert int(printed[f"wing{w + 1} theta_dot"]) == theta_dot.start + 4 * w
+        names = model.entry["hinge_names"][start - theta.start:start - theta.start + 4]
+        assert all(label in n for n in names), names
+        assert model.entry["wing_blocks"][f"wing{w + 1}"]["theta"] == {
+            "start": start, "stop": start + 4, "unit": "rad", "doc": f"hinge angles of wing {w + 1}"}
 
 
 def test_pkg_config_consumer_matches_casadi(installed_prefix, tmp_path):

@@ -48,15 +48,34 @@ def random_geometry_config(rng):
     return config_from_dict(data)
 
 
+def two_wing_config():
+    """Two wings of one panel, wing 2 not wing 1's mirror image: its panel heavier and longer, its
+    hinge axes tilted, on a bus with products of inertia (so no symmetry hides a wrong sign)."""
+    data = load_config_for(panels=1, wings=2).to_dict()
+    data["panel"]["mass"] = [5.0, 6.5]
+    data["panel"]["length"] = [1.0, 1.3]
+    tilted = np.array([[0.1, 0.0, -1.0], [0.0, 0.2, 1.0]])
+    data["hinges"]["axes"][2:] = (tilted / np.linalg.norm(tilted, axis=1, keepdims=True)).tolist()
+    return config_from_dict(data)
+
+
 CASES = [(1, "reference"), (2, "reference"), pytest.param(3, "reference", marks=pytest.mark.slow),
-         pytest.param(1, "random", marks=pytest.mark.slow)]  # slow: run by .ci/run's slow step
+         pytest.param(1, "random", marks=pytest.mark.slow),
+         pytest.param(1, "two_wings", marks=pytest.mark.slow)]  # slow: run by .ci/run's slow step
+
+
+def _case(panels: int, kind: str, rng: np.random.Generator):
+    """The configuration and symbolic model of one cross-check case."""
+    if kind == "two_wings":
+        return two_wing_config(), model_for(panels, wings=2)
+    cfg = config_for(panels) if kind == "reference" else random_geometry_config(rng)
+    return cfg, model_for(panels)
 
 
 @pytest.mark.parametrize(("panels", "kind"), CASES)
 def test_kane_matches_lagrange(panels, kind):
     rng = np.random.default_rng(100 + panels)
-    cfg = config_for(panels) if kind == "reference" else random_geometry_config(rng)
-    model = model_for(panels)
+    cfg, model = _case(panels, kind, rng)
     num = NumericModel(model, model.params.values(cfg))
     s = model.states
     lag = lagrange(_numeric_topology(model, num.p), model.params, s)
@@ -71,10 +90,12 @@ def test_kane_matches_lagrange(panels, kind):
         assert _rel(f, np.asarray(f_lag)) < 1e-10
 
 
-@pytest.mark.parametrize("panels", [1, pytest.param(2, marks=pytest.mark.slow)])  # 2 panels: about 23 s
-def test_kane_matches_kanesmethod_with_auxiliary_speeds(panels):
-    cfg = config_for(panels)
-    model = model_for(panels)
+@pytest.mark.parametrize(("panels", "kind"), [(1, "reference"),
+                                              pytest.param(2, "reference", marks=pytest.mark.slow),
+                                              pytest.param(1, "two_wings", marks=pytest.mark.slow)])
+def test_kane_matches_kanesmethod_with_auxiliary_speeds(panels, kind):
+    """2 panels: about 23 s; two wings of one panel (a tree of four hinges): about 10 s."""
+    cfg, model = _case(panels, kind, np.random.default_rng(0))
     num = NumericModel(model, model.params.values(cfg))
     s = model.states
     ref = kanes_method(_numeric_topology(model, num.p), model.params, s)
