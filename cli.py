@@ -13,6 +13,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from solardeploy.modeling.friction_laws import FRICTION_LAWS
+from solardeploy.modeling.hinge_names import array_description
 from solardeploy.runtime.scenario_table import DEFAULT_SCENARIOS, SCENARIO_NAMES
 
 # no tqdm monitor thread: `simulate` forks its output writers, and forking leaves other threads behind
@@ -194,8 +195,9 @@ def _simulate_into(run, args: argparse.Namespace, cfg, model, scenarios, names, 
         summaries[sc.name] = summary(model, p, tr, series, cfg.margins)
         runs[sc.title] = (tr, series)
         outputs.append(partial(write_trajectory, out / f"trajectory_{sc.name}", model, tr, series))
-    print(f"{model.name}: {cfg.panel.count} panels, friction law {cfg.friction.law!r}, "
-          f"{cfg.scenario.duration:g} s, {args.method} at rtol {args.rtol:g}")
+    array = array_description(cfg.panel.count, cfg.wings.count)
+    print(f"{model.name}: {array}, friction law {cfg.friction.law!r}, {cfg.scenario.duration:g} s, "
+          f"{args.method} at rtol {args.rtol:g}")
     if summaries:
         print(summary_table(summaries, {sc.name: sc.title for sc in scenarios}))
     for name, f in failures.items():
