@@ -565,8 +565,8 @@ def _cmd_config(args: argparse.Namespace) -> int:
         sys.stdout.write(describe())
         return 0
     cfg = load_config(args.file)
-    print(f"{args.file or 'default configuration'}: valid ({cfg.panel.count} panels, "
-          f"friction law {cfg.friction.law!r})")
+    array = array_description(cfg.panel.count, cfg.wings.count)
+    print(f"{args.file or 'default configuration'}: valid ({array}, friction law {cfg.friction.law!r})")
     return 0
 
 

@@ -108,7 +108,7 @@ def test_python_dash_m_runs_the_command(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "solardeploy", "config"], capture_output=True, text=True,
                           cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
-    assert "valid (3 panels" in proc.stdout
+    assert "valid (a 3-panel solar array" in proc.stdout
 
 
 def _source_packages(root: Path) -> set[str]:
