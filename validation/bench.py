@@ -39,7 +39,7 @@ from solardeploy.codegen.c_emission import emit_c_files
 from solardeploy.codegen.functions import build_functions
 from solardeploy.codegen.layout import StateLayout
 from solardeploy.codegen.library_files import CORE_SOURCES
-from solardeploy.modeling.config import load_config, load_config_for
+from solardeploy.modeling.config import Config, load_config, load_config_for
 from solardeploy.modeling.model import derive_cached
 from solardeploy.runtime.native.compiler import compile_shared
 
@@ -182,10 +182,7 @@ def bench_c_speed(results: dict, calls: int) -> None:
     for name, ns in timed.items():
         results[f"c_{name}_ns"] = ns
     results["c_forward_dynamics_O2_ns"] = timed_o2["forward_dynamics"]
-    q = np.concatenate([np.zeros(3), [0, 0, 0, 1], x[theta] - np.array(cfg.hinges.deployed_angle)])
-    v = x[layout.n_q:layout.n_q + layout.n_u]
-    tau = np.concatenate([np.zeros(3), tau_c, tau_hinge])
-    aba_ns = time_pinocchio_aba(cfg, q, v, tau, calls, SPEED_FLAGS)
+    aba_ns = time_pinocchio_aba(cfg, *_aba_inputs(cfg, layout, x, tau_c, tau_hinge), calls, SPEED_FLAGS)
     results["pinocchio_aba_cpp_ns"] = aba_ns
     results["speed_flags"] = " ".join(SPEED_FLAGS)
     results["ratio_forward_dynamics_over_pinocchio_aba"] = timed["forward_dynamics"] / aba_ns
@@ -422,6 +419,16 @@ def _flat(results: dict, prefix: str = ""):
             yield f"{prefix}{key}", value
 
 
+def _aba_inputs(cfg: Config, layout: StateLayout, x: np.ndarray, tau_c: np.ndarray, tau_hinge: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pinocchio's q, v and tau of state x (bus at the origin, identity attitude; joint angles
+    from the deployed one), the control torque tau_c (N m, bus axes) and hinge torques tau_hinge."""
+    joints = x[layout.slice("theta")] - np.array(cfg.hinges.deployed_angle)
+    q = np.concatenate([np.zeros(3), [0, 0, 0, 1], joints])
+    v = x[layout.n_q:layout.n_q + layout.n_u]
+    return q, v, np.concatenate([np.zeros(3), tau_c, tau_hinge])
+
+
 def _state_at(layout: StateLayout, n: int, seed: int = 0) -> np.ndarray:
     rng = np.random.default_rng(seed)
     x = np.zeros(layout.n_x)
@@ -462,6 +469,17 @@ def bench_wings(results: dict, calls: int, full: bool) -> None:
     results["c_forward_dynamics_wings1_ns"] = timed["wings1"]
     results["c_forward_dynamics_wings2_ns"] = timed["wings2"]
     results["ratio_forward_dynamics_two_wings_over_one"] = timed["wings2"] / timed["wings1"]
+    if full:  # Pinocchio's aba on each tree (a minute of g++ for each harness the first time)
+        from solardeploy.validation.pinocchio_harness import time_pinocchio_aba
+
+        for wings, cfg in configs.items():
+            call = calls_by_name[f"wings{wings}"]
+            layout = StateLayout(cfg.hinge_count, 0, False)
+            tau_hinge = np.random.default_rng(1).normal(size=cfg.hinge_count)
+            aba = time_pinocchio_aba(cfg, *_aba_inputs(cfg, layout, call.inputs[0], call.inputs[1], tau_hinge),
+                                     calls, SPEED_FLAGS)
+            results[f"pinocchio_aba_wings{wings}_ns"] = aba
+            results[f"ratio_forward_dynamics_over_pinocchio_aba_wings{wings}"] = timed[f"wings{wings}"] / aba
     for cfg in configs.values():
         ensure_model(cfg)
         run_scenario(cfg, SCENARIOS["free"])  # libraries built or loaded outside the timing

@@ -1,10 +1,10 @@
 """Pinocchio's ``aba`` on the array's tree, timed by a C++ program (the bench's reference speed).
 
 The tree is the one of :mod:`solardeploy.validation.pinocchio_tree` (free flyer at the bus CoM,
-one ``JointModelRevoluteUnaligned`` per hinge at H_k), written out as C++ with the configuration's
-numbers. Pinocchio is used header-only, so ``aba`` is compiled with exactly the flags given (the
-bench passes the ones its own C harness uses). Headers: the ``pin`` wheel's cmeel prefix, and
-Eigen from ``cmeel-eigen`` (both in the test extra).
+one ``JointModelRevoluteUnaligned`` per hinge at H_k, every wing a branch), written out as C++ with
+the configuration's numbers. Pinocchio is used header-only, so ``aba`` is compiled with exactly
+the flags given (the bench passes the ones its own C harness uses). Headers: the ``pin`` wheel's
+cmeel prefix, and Eigen from ``cmeel-eigen`` (both in the test extra).
 """
 
 from __future__ import annotations
@@ -21,9 +21,9 @@ import numpy as np
 
 from solardeploy.modeling.cache import writable_cache_dir
 from solardeploy.modeling.config import Config
-from solardeploy.modeling.schema import per_panel
 from solardeploy.runtime.native.compiler import host_signature
 from solardeploy.runtime.native.library_cache import verified, write_atomic
+from solardeploy.validation.array_tree import array_tree
 
 #: Pinocchio's own compile definitions (its CMake config): its joint variant needs the larger MPL limits
 _DEFINES = ("-DNDEBUG", "-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
@@ -35,23 +35,18 @@ def _vec(v) -> str:
 
 
 def harness_source(cfg: Config, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> str:
-    """C++ timing ``aba(model, data, q, v, tau)`` ``argv[1]`` times; prints ns per call."""
-    masses = [cfg.yoke.mass, *per_panel(cfg.panel.mass, cfg.panel.count)]
-    inertias = [cfg.yoke.inertia, *per_panel(cfg.panel.inertia, cfg.panel.count)]
-    lengths = [cfg.yoke.length, *per_panel(cfg.panel.length, cfg.panel.count)]
+    """C++ timing ``aba(model, data, q, v, tau)`` ``argv[1]`` times; prints ns per call. The tree
+    is :func:`~solardeploy.validation.array_tree.array_tree`'s (every wing a branch on the bus)."""
     body = []
-    offset = np.array(cfg.hinges.root_point, float)
-    for k in range(cfg.hinge_count):
+    for joint in array_tree(cfg):
+        parent = "bus" if joint.parent < 0 else f"joint[{joint.parent}]"
         body.append(f"""  {{
-    Eigen::Matrix3d I; I << {_vec(inertias[k])};
-    Eigen::Vector3d axis({_vec(cfg.hinges.axes[k])}), point({_vec(offset)});
-    JointIndex j = model.addJoint(parent, JointModelRevoluteUnaligned(axis),
-                                  SE3(Eigen::Matrix3d::Identity(), point), "h{k}");
-    Eigen::Vector3d com(0, {lengths[k] / 2!r}, 0);
-    model.appendBodyToJoint(j, Inertia({masses[k]!r}, com, I), SE3::Identity());
-    parent = j;
+    Eigen::Matrix3d I; I << {_vec(joint.inertia)};
+    Eigen::Vector3d axis({_vec(joint.axis)}), point({_vec(joint.offset)}), com({_vec(joint.com)});
+    joint[{joint.index}] = model.addJoint({parent}, JointModelRevoluteUnaligned(axis),
+                                  SE3(Eigen::Matrix3d::Identity(), point), "h{joint.index}");
+    model.appendBodyToJoint(joint[{joint.index}], Inertia({joint.mass!r}, com, I), SE3::Identity());
   }}""")
-        offset = np.array([0.0, lengths[k], 0.0])
     return f"""#include <pinocchio/multibody.hpp>
 #include <pinocchio/spatial.hpp>
 #include <pinocchio/algorithm/aba.hpp>
@@ -64,8 +59,9 @@ int main(int argc, char **argv) {{
   Model model;
   model.gravity.setZero();
   Eigen::Matrix3d Ib; Ib << {_vec(cfg.bus.inertia)};
-  JointIndex parent = model.addJoint(0, JointModelFreeFlyer(), SE3::Identity(), "bus");
-  model.appendBodyToJoint(parent, Inertia({cfg.bus.mass!r}, Eigen::Vector3d::Zero(), Ib), SE3::Identity());
+  JointIndex bus = model.addJoint(0, JointModelFreeFlyer(), SE3::Identity(), "bus");
+  model.appendBodyToJoint(bus, Inertia({cfg.bus.mass!r}, Eigen::Vector3d::Zero(), Ib), SE3::Identity());
+  JointIndex joint[{cfg.hinge_count}];
 {chr(10).join(body)}
   Data data(model);
   Eigen::VectorXd q(model.nq), v(model.nv), tau(model.nv);
