@@ -357,11 +357,16 @@ def reference_deployment(cfg: Config, duration: float, output_step: float = 0.01
     y0[:n] = cfg.scenario.initial_angles
     t_out = np.arange(0.0, duration + 0.5 * output_step, output_step)
     start = time.perf_counter()
-    with np.errstate(invalid="ignore"):  # a rejected trial stage's inf makes scipy's error norm nan
+    # a trial stage of a too-long step can overflow (the stiff LuGre bristles): its inf makes scipy's
+    # error norm nan and the step is rejected; an accepted state is checked finite below
+    with np.errstate(invalid="ignore", over="ignore"):
         sol = solve_ivp(lambda _t, y: dyn.rate(y), (0.0, float(t_out[-1])), y0, method="DOP853",
                         t_eval=t_out, rtol=rtol, atol=atol)
     if sol.status != 0:
         raise RuntimeError(f"reference integration failed at t = {sol.t[-1]:.6f} s: {sol.message}")
+    if not np.all(np.isfinite(sol.y)):
+        bad = int(np.argmax(~np.all(np.isfinite(sol.y), axis=0)))
+        raise RuntimeError(f"reference integration gave a non-finite state at t = {sol.t[bad]:.6f} s")
     y = sol.y.T
     return ReferenceRun(sol.t, y[:, :n], y[:, n:n + dyn.n_u], sol.nfev, dyn.iterations,
                         time.perf_counter() - start)
