@@ -40,6 +40,26 @@ def test_a_per_hinge_list_of_the_wrong_length_for_two_wings_is_refused(tmp_path)
         load_config(path)
 
 
+def test_each_wing_owns_its_run_of_every_per_hinge_state_block():
+    """Wing w's part of theta, theta_dot and LuGre's z is the w-th run of n / wings entries: the
+    parts tile each block without overlap, and a memoryless law (no z) has no z part."""
+    from solardeploy.codegen.layout import StateLayout
+
+    layout = StateLayout(8, 8)
+    lugre = layout.wing_blocks(2)
+    for block in ("theta", "theta_dot", "z"):
+        per_hinge = layout.block(block)
+        one, two = lugre["wing1"][block], lugre["wing2"][block]
+        assert (one.start, one.stop, two.start, two.stop) == (
+            per_hinge.start, per_hinge.start + 4, per_hinge.start + 4, per_hinge.stop)
+        assert one.unit == per_hinge.unit and two.doc.endswith("of wing 2")
+    assert set(StateLayout(8, 0).wing_blocks(2)["wing1"]) == {"theta", "theta_dot"}
+    fixed = StateLayout(8, 0, fixed_base=True).wing_blocks(2)
+    assert (fixed["wing2"]["theta"].start, fixed["wing2"]["theta_dot"].start) == (4, 12)
+    with pytest.raises(ValueError, match=r"wings = 3: must divide the hinge count 8"):
+        StateLayout(8, 0).wing_blocks(3)
+
+
 @pytest.mark.slow  # each law's two-wing model is generated and compiled here (about 15 s each)
 @pytest.mark.parametrize("law", ["stribeck", "torque"])
 def test_two_wings_match_pinocchio_and_newton_euler_trees(law):
