@@ -61,6 +61,7 @@ class StateLayout:
         per_wing = self.n_hinges // wings
         per_hinge = [b for b in self.blocks()
                      if b.size == self.n_hinges and b.name in ("theta", "theta_dot", "z")]
+
         def part(b: StateBlock, w: int) -> StateBlock:
             start = b.start + w * per_wing
             return StateBlock(b.name, start, start + per_wing, b.unit, f"{b.doc} of wing {w + 1}")

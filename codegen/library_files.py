@@ -315,7 +315,7 @@ def parameters_header(name: str, model_entry: Mapping[str, Any], initial_angles:
     for block, b in model_entry["state_blocks"].items():
         lines += [f"#define {upper}_X_{block.upper()} {b['start']}  /* {b['doc']} [{b['unit']}] */",
                   f"#define {upper}_N_{block.upper()} {b['stop'] - b['start']}"]
-    for wing, blocks in model_entry.get("wing_blocks", {}).items():  # N_<BLOCK>_<WING>: HINGES_PER_WING
+    for wing, blocks in model_entry.get("wing_blocks", {}).items():  # each part: HINGES_PER_WING entries
         lines += [f"#define {upper}_X_{block.upper()}_{wing.upper()} {b['start']}  /* {b['doc']} */"
                   for block, b in blocks.items()]
     lines += ["", "/* every state entry: x[NAME_X_<ENTRY>] */"]
