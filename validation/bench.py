@@ -421,10 +421,11 @@ def _flat(results: dict, prefix: str = ""):
 
 def _aba_inputs(cfg: Config, layout: StateLayout, x: np.ndarray, tau_c: np.ndarray, tau_hinge: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Pinocchio's q, v and tau of state x (bus at the origin, identity attitude; joint angles
-    from the deployed one), the control torque tau_c (N m, bus axes) and hinge torques tau_hinge."""
-    joints = x[layout.slice("theta")] - np.array(cfg.hinges.deployed_angle)
-    q = np.concatenate([np.zeros(3), [0, 0, 0, 1], joints])
+    """Pinocchio's q, v and tau of state x (:func:`pinocchio_configuration`: the bus at the origin,
+    identity attitude), the control torque tau_c (N m, bus axes) and hinge torques tau_hinge."""
+    from solardeploy.validation.pinocchio_tree import pinocchio_configuration
+
+    q = pinocchio_configuration(cfg, x[layout.slice("theta")])
     v = x[layout.n_q:layout.n_q + layout.n_u]
     return q, v, np.concatenate([np.zeros(3), tau_c, tau_hinge])
 
@@ -446,7 +447,7 @@ def bench_wings(results: dict, calls: int, full: bool) -> None:
     from solardeploy.runtime.scenarios import SCENARIOS, run_scenario
     from solardeploy.validation.c_timing import TimedCall, time_functions
 
-    calls_by_name, configs = {}, {}
+    calls_by_name, configs, layouts = {}, {}, {}
     for wings in (1, 2):
         cfg = load_config_for(wings=wings)
         model = derive_cached(cfg.hinge_count, cfg.friction.law, with_kane=False, wings=wings)
@@ -460,7 +461,7 @@ def bench_wings(results: dict, calls: int, full: bool) -> None:
         results[f"wings{wings}_forward_dynamics_sx_instructions_per_hinge"] = per_hinge
         c_lines = sum(t.count("\n") for t in emit_c_files(functions, cfg.model_name)[0].values())
         results[f"wings{wings}_c_lines_per_hinge"] = c_lines / model.n_hinges
-        configs[wings] = cfg
+        configs[wings], layouts[wings] = cfg, layout
     timed = {}
     for _ in range(2):  # one harness per model (both functions are named forward_dynamics), alternated
         for k, c in calls_by_name.items():
@@ -473,11 +474,10 @@ def bench_wings(results: dict, calls: int, full: bool) -> None:
         from solardeploy.validation.pinocchio_harness import time_pinocchio_aba
 
         for wings, cfg in configs.items():
-            call = calls_by_name[f"wings{wings}"]
-            layout = StateLayout(cfg.hinge_count, 0, False)
+            x, tau_c = calls_by_name[f"wings{wings}"].inputs[:2]
             tau_hinge = np.random.default_rng(1).normal(size=cfg.hinge_count)
-            aba = time_pinocchio_aba(cfg, *_aba_inputs(cfg, layout, call.inputs[0], call.inputs[1], tau_hinge),
-                                     calls, SPEED_FLAGS)
+            inputs = _aba_inputs(cfg, layouts[wings], x, tau_c, tau_hinge)
+            aba = time_pinocchio_aba(cfg, *inputs, calls, SPEED_FLAGS)
             results[f"pinocchio_aba_wings{wings}_ns"] = aba
             results[f"ratio_forward_dynamics_over_pinocchio_aba_wings{wings}"] = timed[f"wings{wings}"] / aba
     for cfg in configs.values():

@@ -40,6 +40,27 @@ def test_a_per_hinge_list_of_the_wrong_length_for_two_wings_is_refused(tmp_path)
         load_config(path)
 
 
+def test_every_command_that_takes_a_configuration_takes_wings(tmp_path):
+    """--wings sits beside --panels on every subcommand (derive, generate, fmu, simulate,
+    montecarlo, tune, validate), and a count other than 1 or 2 is refused by the command line
+    before anything is written."""
+    import argparse
+
+    from solardeploy.cli import build_parser
+    from solardeploy.tests.conftest import solardeploy_cli
+
+    parser = build_parser()
+    (commands,) = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    with_panels = [name for name, sub in commands.choices.items()
+                   if "--panels" in {o for a in sub._actions for o in a.option_strings}]
+    assert {"derive", "generate", "fmu", "simulate", "montecarlo", "tune", "validate"} <= set(with_panels)
+    for name in with_panels:
+        assert parser.parse_args([name, "--wings", "2"]).wings == 2, name
+    proc = solardeploy_cli("simulate", "--wings", "3", "--scenario", "free", "--out", "w3", cwd=tmp_path)
+    assert proc.returncode == 2 and "--wings = 3: must be 1 or 2" in proc.stderr
+    assert not (tmp_path / "w3").exists()
+
+
 def test_each_wing_owns_its_run_of_every_per_hinge_state_block():
     """Wing w's part of theta, theta_dot and LuGre's z is the w-th run of n / wings entries: the
     parts tile each block without overlap, and a memoryless law (no z) has no z part."""
