@@ -194,7 +194,7 @@ def _simulate_into(run, args: argparse.Namespace, cfg, model, scenarios, names, 
         series = derived_series(model, p, tr)
         summaries[sc.name] = summary(model, p, tr, series, cfg.margins)
         runs[sc.title] = (tr, series)
-        outputs.append(partial(write_trajectory, out / f"trajectory_{sc.name}", model, tr, series))
+        outputs.append(partial(write_trajectory, run.files, f"trajectory_{sc.name}", model, tr, series))
     array = array_description(cfg.panel.count, cfg.wings.count)
     print(f"{model.name}: {array}, friction law {cfg.friction.law!r}, {cfg.scenario.duration:g} s, "
           f"{args.method} at rtol {args.rtol:g}")
@@ -202,10 +202,10 @@ def _simulate_into(run, args: argparse.Namespace, cfg, model, scenarios, names, 
         print(summary_table(summaries, {sc.name: sc.title for sc in scenarios}))
     for name, f in failures.items():
         print(f"== [{name}] FAILED at t = {f['t_s']:.3f} s: {f['reason']}; {f['diagnosis']}")
-    plots = [] if (args.no_plots or not runs) else figure_jobs(runs, out, cfg.margins, cfg.bus.fixed)
+    plots = [] if (args.no_plots or not runs) else figure_jobs(runs, run.files, cfg.margins, cfg.bus.fixed)
     written = [p for job in run_forked(plots + outputs) for p in (job if isinstance(job, list) else [job])]
-    written.append(write_config(out, cfg, origin))
-    written.append(write_summary(out / "summary.json", summaries, {
+    written.append(write_config(run.files, cfg, origin))
+    written.append(write_summary(run.files, summaries, {
         "model": model.name, "rtol": args.rtol, "method": args.method,
         "simulation_wall_time_s": integration_wall, "provenance": origin,
         "failed": failures, "status": "partial" if failures else "complete"}))
@@ -299,13 +299,14 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
         columns = SweepColumns(records.in_order(), dispersions, model.n_hinges, args.runs)
         stats = statistics(columns, dispersions, model.n_hinges, cfg.margins.required_ratio)
         units = {entry["name"]: entry["unit"] for entry in model.entry["parameters"]}
-        written = [write_runs_csv(out / "runs.csv", records.in_order(), dispersions, model.n_hinges, units),
-                   write_statistics(out / "statistics.json", stats), out / RECORDS, out / DEFINITION,
-                   write_config(out, cfg, origin)]
-        if (out / REJECTED).exists():
+        written = [write_runs_csv(run.files, records.in_order(), dispersions, model.n_hinges, units),
+                   write_statistics(run.files, stats), out / RECORDS, out / DEFINITION,
+                   write_config(run.files, cfg, origin)]
+        if run.files.is_file(REJECTED):
             written.append(out / REJECTED)
         if not args.no_plots:
-            written += figures(out, columns, dispersions, model.n_hinges, cfg.margins.required_ratio, stats)
+            written += figures(run.files, columns, dispersions, model.n_hinges, cfg.margins.required_ratio,
+                               stats)
         failed = {reason: f"{count} run(s)" for reason, count in stats["failures_by_reason"].items()}
         finish_run(run, written, failed, {"model": model.name, "runs": args.runs, "provenance": origin,
                                           "incomplete_runs": stats["incomplete_runs"]})
@@ -540,15 +541,15 @@ def _cmd_report(args: argparse.Namespace) -> int:
     folder = Path(args.folder)
     try:
         record = read_run(folder)
+        origin = record.get("provenance", {})
+        for key in ("command_line", "solardeploy_version", "model", "structure_hash",
+                    "generated_tree_manifest_sha256", "date_utc"):
+            print(f"  {key:<32s} {origin.get(key, '(not recorded)')}")
+        print(f"  {'status':<32s} {record.get('status')}")
+        path = build_report(folder)
+        add_to_record(folder, [path])
     except RunFolderError as exc:
         raise ValueError(f"solardeploy report {folder}: {exc}") from None
-    origin = record.get("provenance", {})
-    for key in ("command_line", "solardeploy_version", "model", "structure_hash",
-                "generated_tree_manifest_sha256", "date_utc"):
-        print(f"  {key:<32s} {origin.get(key, '(not recorded)')}")
-    print(f"  {'status':<32s} {record.get('status')}")
-    path = build_report(folder)
-    add_to_record(folder, [path])
     print(f"wrote {path}")
     return 0
 
@@ -776,6 +777,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _reported_failure(exc: BaseException) -> bool:
     """A failure whose message says what happened and what to do (no traceback needed)."""
+    from solardeploy.runtime.folder_files import FileWriteError
     from solardeploy.runtime.integrate import IntegrationError
     from solardeploy.runtime.model_store import ModelFilesError, ModelNotGeneratedError
     from solardeploy.runtime.montecarlo.sweep import SweepInterruptedError
@@ -783,4 +785,4 @@ def _reported_failure(exc: BaseException) -> bool:
     from solardeploy.runtime.tuning import TuningError
 
     return isinstance(exc, (ModelFilesError, ModelNotGeneratedError, CompileError, IntegrationError,
-                            TuningError, SweepInterruptedError))
+                            TuningError, SweepInterruptedError, FileWriteError))

@@ -283,9 +283,19 @@ def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | N
 
     ``overrides`` maps TOML sections to tables of keys, e.g. ``{"panel": {"count": 2}}``.
     """
+    user = read_toml_file(path, "--config") if path is not None else None
+    return _config_over_default(user, overrides)
+
+
+def config_from_text(text: str, source: str) -> Config:
+    """The configuration of the TOML text ``text`` read over the default (as :func:`load_config`
+    reads a file); ``source`` names it in messages."""
+    return _config_over_default(parse_toml(text, source))
+
+
+def _config_over_default(user: Mapping[str, Any] | None, overrides: Mapping[str, Any] | None = None) -> Config:
     data = parse_toml(default_config_text(), "default_config.toml")
-    if path is not None:
-        user = read_toml_file(path, "--config")
+    if user is not None:
         data = _resized_defaults(data, user)
         data = _merge(data, user)
     if overrides:

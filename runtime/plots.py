@@ -22,6 +22,7 @@ from matplotlib.figure import Figure
 
 from solardeploy.modeling.config import MarginsConfig
 from solardeploy.modeling.hinge_names import hinge_label
+from solardeploy.runtime.folder_files import Folder
 from solardeploy.runtime.integrate import Trajectory
 from solardeploy.runtime.metrics import Series, hinge_margins_of
 
@@ -89,12 +90,12 @@ def _title(ax: Axes, text: str) -> None:
     ax.set_title(text, fontsize=9)
 
 
-def _save(fig: Figure, path: Path) -> Path:
+def _save(fig: Figure, folder: Folder, name: str) -> Path:
     for ax in fig.axes:
         if ax.get_visible():
             ax.grid(True, alpha=0.3)
-    fig.savefig(path, dpi=100, pil_kwargs={"compress_level": 3})
-    return path
+    return folder.write(name, lambda fh: fig.savefig(fh, format="png", dpi=100,
+                                                     pil_kwargs={"compress_level": 3}))
 
 
 def latch_window(runs: Runs, hinge: int | None = None) -> tuple[float, float] | None:
@@ -235,8 +236,8 @@ FIGURES: dict[str, Callable[[Runs, MarginsConfig], Figure]] = {
 }
 
 
-def _draw(name: str, runs: Runs, margins: MarginsConfig, path: Path) -> Path:
-    return _save(FIGURES[name](runs, margins), path)
+def _draw(name: str, runs: Runs, margins: MarginsConfig, folder: Folder) -> Path:
+    return _save(FIGURES[name](runs, margins), folder, name)
 
 
 def motorization_figure(runs: Runs, margins: MarginsConfig) -> Figure:
@@ -281,10 +282,9 @@ def _wings(runs: Runs) -> int:
 BUS_FIGURES = ("bus_attitude.png", "control_torque.png")
 
 
-def figure_jobs(runs: Runs, out_dir: Path, margins: MarginsConfig, fixed_base: bool = False
+def figure_jobs(runs: Runs, folder: Folder, margins: MarginsConfig, fixed_base: bool = False
                 ) -> list[Callable[[], Path]]:
     """One zero-argument job per figure of :data:`FIGURES` (without :data:`BUS_FIGURES` for a
-    clamped bus), each writing its PNG into ``out_dir``."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    return [partial(_draw, name, runs, margins, out_dir / name) for name in FIGURES
+    clamped bus), each writing its PNG into ``folder``."""
+    return [partial(_draw, name, runs, margins, folder) for name in FIGURES
             if not (fixed_base and name in BUS_FIGURES)]

@@ -13,6 +13,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from solardeploy.modeling.config import Config, config_toml
+from solardeploy.runtime.folder_files import Folder
 from solardeploy.runtime.model_store import GeneratedModel
 
 CONFIG_FILE = "config.toml"
@@ -38,9 +39,8 @@ def provenance(model: GeneratedModel, command_line: Sequence[str] | None = None)
     }
 
 
-def write_config(folder: Path, config: Config, origin: dict[str, object]) -> Path:
+def write_config(folder: Folder, config: Config, origin: dict[str, object]) -> Path:
     """``config.toml`` in ``folder``: the whole configuration as run (``--config`` reads it back)."""
-    path = folder / CONFIG_FILE
-    path.write_text(config_toml(config, f"the configuration of this run, as run by solardeploy "
-                                        f"{origin['solardeploy_version']}:\n{origin['command_line']}"))
-    return path
+    return folder.write_text(CONFIG_FILE, config_toml(config, f"the configuration of this run, as run by "
+                                                              f"solardeploy {origin['solardeploy_version']}:\n"
+                                                              f"{origin['command_line']}"))

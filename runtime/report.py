@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
-import json
+import io
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
 import numpy as np
 
 from solardeploy.modeling.hinge_names import joined_bodies
+from solardeploy.runtime import strict_json
+from solardeploy.runtime.folder_files import Folder
 from solardeploy.runtime.integrate import Trajectory
 from solardeploy.runtime.metrics import SETTLING_BAND_DEG, Series
 from solardeploy.runtime.model_store import GeneratedModel
@@ -41,13 +43,18 @@ def trajectory_columns(model: GeneratedModel, tr: Trajectory, s: Series) -> tupl
     return heads, np.hstack(cols)
 
 
-def write_trajectory(path_stem: Path, model: GeneratedModel, tr: Trajectory, s: Series) -> list[Path]:
+def write_trajectory(folder: Folder, stem: str, model: GeneratedModel, tr: Trajectory, s: Series) -> list[Path]:
+    """``<stem>.csv`` (headers with units) and ``<stem>.npz`` of one trajectory in ``folder``."""
     heads, data = trajectory_columns(model, tr, s)
-    csv = path_stem.with_suffix(".csv")
-    np.savetxt(csv, data, delimiter=",", header=",".join(heads), comments="", fmt="%.10g")
-    npz = path_stem.with_suffix(".npz")
-    np.savez(npz, data=data, columns=np.array(heads))
-    return [csv, npz]
+
+    def csv(fh) -> None:
+        text = io.TextIOWrapper(fh, encoding="utf-8", newline="")
+        np.savetxt(text, data, delimiter=",", header=",".join(heads), comments="", fmt="%.10g")
+        text.flush()
+        text.detach()
+
+    return [folder.write(f"{stem}.csv", csv),
+            folder.write(f"{stem}.npz", lambda fh: np.savez(fh, data=data, columns=np.array(heads)))]
 
 
 def _fmt(values, fmt: str) -> str:
@@ -123,6 +130,10 @@ def summary_table(summaries: Mapping[str, dict], titles: Mapping[str, str]) -> s
     return "\n".join(lines)
 
 
-def write_summary(path: Path, summaries: Mapping[str, dict], extra: Mapping[str, object]) -> Path:
-    path.write_text(json.dumps({"scenarios": summaries, **extra}, indent=1, sort_keys=True) + "\n")
-    return path
+SUMMARY_FILE = "summary.json"
+
+
+def write_summary(folder: Folder, summaries: Mapping[str, dict], extra: Mapping[str, object]) -> Path:
+    """``summary.json``: strict JSON (a non-finite value is null, listed under ``non_finite``)."""
+    document = {"scenarios": summaries, **extra}
+    return folder.write_text(SUMMARY_FILE, strict_json.dumps(document, indent=1, sort_keys=True) + "\n")

@@ -12,14 +12,15 @@ from __future__ import annotations
 
 import base64
 import html
-import json
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 
-from solardeploy.modeling.config import load_config
+from solardeploy.modeling.config import config_from_text
 from solardeploy.modeling.hinge_names import NUMBERING
 from solardeploy.runtime.provenance import CONFIG_FILE
+from solardeploy.runtime.record_schemas import STATISTICS, SUMMARY, parse_json
 from solardeploy.runtime.requirements import RequirementRow, requirement_rows
+from solardeploy.runtime.run_folder import RecordedRun, open_run
 
 REPORT = "report.html"
 
@@ -83,7 +84,13 @@ def _td(text: str, cls: str = "", raw: bool = False, data: str = "") -> str:
     return f"<td{attributes}>{text if raw else _e(text)}</td>"
 
 
-def _provenance(record: Mapping, folder: Path) -> str:
+def _config_text(run: RecordedRun) -> str | None:
+    if CONFIG_FILE not in run.record.get("files", {}):
+        return None
+    return run.read(CONFIG_FILE).decode("utf-8", errors="replace")
+
+
+def _provenance(record: Mapping, config: str | None) -> str:
     origin = record.get("provenance", {})
     machine = origin.get("machine", {})
     rows = [("command", origin.get("command_line", "")), ("solardeploy", origin.get("solardeploy_version", "")),
@@ -95,7 +102,7 @@ def _provenance(record: Mapping, folder: Path) -> str:
             ("machine", ", ".join(f"{k} {v}" for k, v in sorted(machine.items()))),
             ("status", record.get("status", ""))]
     body = _table(("", ""), ((_td(k), _td(v)) for k, v in rows))
-    config = (folder / CONFIG_FILE).read_text() if (folder / CONFIG_FILE).is_file() else "(no config.toml)"
+    config = "(no config.toml)" if config is None else config
     return (f"<h2>What was run</h2>{body}<p>The configuration in full ({_e(CONFIG_FILE)} in this folder; "
             f"<code>solardeploy simulate --config {_e(CONFIG_FILE)}</code> runs it again):</p>"
             f"<pre>{_e(config)}</pre>")
@@ -138,10 +145,10 @@ def _failures(failures: Mapping[str, str]) -> str:
     return "<h2>Failures</h2>" + _table(("what", "reason"), ((_td(k), _td(v)) for k, v in failures.items()))
 
 
-def _figures(folder: Path, names: Sequence[str]) -> str:
+def _figures(run: RecordedRun, names: Sequence[str]) -> str:
     parts = ["<h2>Figures</h2>"]
     for name in names:
-        data = base64.b64encode((folder / name).read_bytes()).decode()
+        data = base64.b64encode(run.read(name)).decode()
         parts.append(f'<figure><img alt="{_e(name)}" src="data:image/png;base64,{data}">'
                      f"<figcaption>{_e(CAPTIONS.get(name, name))} ({_e(name)})</figcaption></figure>")
     return "\n".join(parts) if names else ""
@@ -170,31 +177,42 @@ def _statistics(stats: Mapping) -> str:
 
 
 def build_report(folder: Path) -> Path:
-    """Write ``report.html`` of the finished output folder ``folder`` and return it."""
+    """Write ``report.html`` of the finished output folder ``folder`` and return it: built from
+    the files its run.json records alone, each checked against its hash (RunFolderError when one
+    is missing, unrecorded, changed or not a regular file of the folder; RecordShapeError when
+    one is not of its shape)."""
+    with open_run(folder) as run:
+        text = report_text(run)
+        return run.files.write_text(REPORT, text)
+
+
+def report_text(run: RecordedRun) -> str:
+    """The HTML of the report of the finished run ``run``."""
     from solardeploy.runtime.scenarios import scenarios_of
 
-    record = json.loads((folder / "run.json").read_text())
+    record, folder = run.record, run.folder
     command = record.get("command")
     figures = sorted(n for n in record.get("files", {}) if n.endswith(".png"))
+    config_text = _config_text(run)
     head = [f"<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\"><title>solardeploy {_e(command)} "
             f"report: {_e(record.get('model', ''))}</title><style>{_STYLE}</style></head><body>",
-            f"<h1>solardeploy {_e(command)}: {_e(record.get('model', ''))}</h1>", _provenance(record, folder)]
+            f"<h1>solardeploy {_e(command)}: {_e(record.get('model', ''))}</h1>",
+            _provenance(record, config_text)]
     if command == "simulate":
-        summary = json.loads((folder / "summary.json").read_text())
+        summary = parse_json(folder / "summary.json", run.read("summary.json"), SUMMARY)
         summaries = summary["scenarios"]
-        config = load_config(folder / CONFIG_FILE)
+        if config_text is None:
+            raise ValueError(f"{folder}: run.json lists no {CONFIG_FILE}; the report needs the configuration")
+        config = config_from_text(config_text, str(folder / CONFIG_FILE))
         known = scenarios_of(config)  # the built-in scenarios and the configuration's own
         controlled = {n: known[n].control != "none" for n in summaries if n in known}
         titles = {n: known[n].title for n in summaries if n in known}
         body = [_requirements(requirement_rows(summaries, controlled, config)), _summary(summaries, titles),
                 _failures(record.get("failures", {}))]
     elif command == "montecarlo":
-        stats = json.loads((folder / "statistics.json").read_text())
+        stats = parse_json(folder / "statistics.json", run.read("statistics.json"), STATISTICS)
         body = [_statistics(stats)]
     else:
         raise ValueError(f"{folder}: a report is made of a simulate or montecarlo folder; run.json says "
                          f"{command!r}")
-    text = "\n".join([*head, *body, _figures(folder, figures), "</body></html>\n"])
-    path = folder / REPORT
-    path.write_text(text, encoding="utf-8")
-    return path
+    return "\n".join([*head, *body, _figures(run, figures), "</body></html>\n"])

@@ -25,12 +25,15 @@ from __future__ import annotations
 import errno
 import fcntl
 import fnmatch
-import hashlib
 import json
 import os
+import stat
 import sys
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path, PurePosixPath
+
+from solardeploy.runtime.folder_files import Folder, UnsafeFileError
+from solardeploy.runtime.record_schemas import RUN_RECORD, RecordShapeError, parse_json
 
 RECORD = "run.json"
 SUPERSEDED = "superseded"
@@ -53,14 +56,6 @@ class RunFolderBusyError(ValueError):
     is damaged or unsafe, or it is not a writable folder (bad input: exit 2)."""
 
 
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with path.open("rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
 def safe_name(folder: Path, name: object) -> str:
     """``name`` if it is a plain file name inside ``folder`` (no separator, no ``..``, not absolute),
     else RunFolderBusyError naming the record."""
@@ -71,32 +66,32 @@ def safe_name(folder: Path, name: object) -> str:
     return name
 
 
-def _read_record(folder: Path) -> dict | None:
-    path = folder / RECORD
+def _read_record(folder: Folder) -> dict | None:
+    """The folder's run.json, validated (:data:`RUN_RECORD`), or None when there is none."""
+    path = folder.path / RECORD
     try:
-        text = path.read_text(encoding="utf-8")
+        data = folder.read_bytes(RECORD, "the run record")
     except FileNotFoundError:
         return None
-    except (OSError, UnicodeDecodeError) as exc:
+    except UnsafeFileError:
+        raise
+    except OSError as exc:
         raise RunFolderBusyError(f"{path}: cannot be read ({exc}); move it away to reuse the folder") from None
     try:
-        record = json.loads(text)
-    except ValueError:
-        record = None
-    if not isinstance(record, dict) or not isinstance(record.get("files", {}), dict):
-        raise RunFolderBusyError(f"{path}: not a solardeploy run record; move it away (or choose another "
-                                 "--out) so that nothing it may describe is lost")
-    return record
+        return parse_json(path, data, RUN_RECORD)
+    except RecordShapeError as exc:
+        raise RunFolderBusyError(f"{exc}: not a solardeploy run record; move it away (or choose another "
+                                 "--out) so that nothing it may describe is lost") from None
 
 
-def owner_of(folder: Path) -> str | None:
+def owner_of(folder: Folder) -> str | None:
     """The command that owns ``folder`` (from its record; a Monte Carlo folder from before records
     were kept first is known by its sweep.json), or None for a folder no run has claimed."""
     record = _read_record(folder)
     if record is not None:
         command = record.get("command")
         return command if isinstance(command, str) else "an unknown command"
-    if (folder / "sweep.json").exists() or (folder / "runs.jsonl").exists():
+    if folder.mode("sweep.json") is not None or folder.mode("runs.jsonl") is not None:
         return "montecarlo"
     return None
 
@@ -131,40 +126,54 @@ def check_output_file(path: Path, option: str = "--out") -> None:
 
 
 class RunFolder:
-    """A claimed output folder: the lock is held until :meth:`release` (or process exit)."""
+    """A claimed output folder: the lock is held until :meth:`release` (or process exit); every
+    file of the run is written and read through :attr:`files` (the folder's open handle)."""
 
-    def __init__(self, folder: Path, command: str, lock: int) -> None:
-        self.folder, self.command, self._lock = folder, command, lock
+    def __init__(self, folder: Path, command: str, files: Folder) -> None:
+        self.folder, self.command, self.files = folder, command, files
         self.superseded: list[str] = []
 
     def release(self) -> None:
-        if self._lock >= 0:
-            os.close(self._lock)  # closing the descriptor drops the flock
-            self._lock = -1
+        self.files.close()  # closing the descriptor drops the flock
+
+    def check_names(self, keep: Sequence[str] = ()) -> None:
+        """UnsafeFileError naming the first entry named like an output of this command (or like
+        ``keep``, the record, ``superseded``) that is not a regular file (a real folder for
+        ``superseded``): nothing is followed, replaced or moved through it."""
+        patterns = OUTPUTS.get(self.command, ())
+        for name in self.files.names():
+            mode = self.files.mode(name)
+            if mode is None:
+                continue
+            if name == SUPERSEDED:
+                if not stat.S_ISDIR(mode):
+                    self.files.subfolder(SUPERSEDED, create=False)  # names what it is
+            elif (name in keep or _matches(name, patterns)) and not stat.S_ISREG(mode):
+                self.files.require_regular_or_absent(name)
 
     def start(self, keep: Sequence[str] = ()) -> None:
         """Clear the way for the run and write the "running" record: the previous run's files go
         where their bytes are unchanged, to ``superseded/`` where edited, as do unrecorded files
         named like this command's outputs; ``keep``: recorded files the run continues (a resumed
         sweep's records), which stay whatever their state."""
-        folder = self.folder
-        record = _read_record(folder) or {}
+        files, folder = self.files, self.folder
+        self.check_names(keep)
+        record = _read_record(files) or {}
         recorded = {safe_name(folder, name): digest for name, digest in record.get("files", {}).items()}
         unchanged, edited = [], []
         for name, digest in sorted(recorded.items()):
-            path = folder / name
-            if name in keep or name == RECORD or not path.is_file():
+            if name in keep or name == RECORD or not files.is_file(name):
                 continue
-            (unchanged if _sha256(path) == digest else edited).append(name)
+            (unchanged if files.sha256(name) == digest else edited).append(name)
         for name in unchanged:
-            (folder / name).unlink()
-        present = sorted(p.name for p in folder.iterdir() if p.is_file() and not p.name.startswith("."))
+            files.unlink(name)
+        present = [n for n in files.names() if files.is_file(n) and not n.startswith(".")]
         patterns = OUTPUTS.get(self.command, ())
         colliding = [n for n in present if n not in recorded and n not in keep and n != RECORD
                      and _matches(n, patterns)]
         moved = edited + colliding
         if moved:
-            target = _supersede(folder, moved)
+            target = _supersede(files, moved)
             self.superseded = moved
             print(f"solardeploy: {folder}: {len(moved)} file(s) were edited since the earlier run recorded "
                   f"them, or were not written by it ({', '.join(moved[:5])}"
@@ -176,74 +185,70 @@ class RunFolder:
             shown = ", ".join(others[:5]) + (", ..." if len(others) > 5 else "")
             print(f"solardeploy: {folder} holds {len(others)} file(s) no solardeploy run recorded ({shown}); "
                   f"they are left alone and are not part of this run (see {RECORD})", file=sys.stderr)
-        write_record(folder, {"command": self.command, "status": RUNNING, "pid": os.getpid(),
-                              "files": {n: recorded[n] for n in keep if n in recorded}})
+        write_record(files, {"command": self.command, "status": RUNNING, "pid": os.getpid(),
+                             "files": {n: recorded[n] for n in keep if n in recorded}})
 
 
-def _take_lock(folder: Path) -> int:
+def _take_lock(folder: Folder) -> None:
     """An exclusive flock on the folder's own descriptor; RunFolderBusyError while another process
     holds it (the pid it recorded in run.json is named)."""
-    fd = os.open(folder, os.O_RDONLY | os.O_DIRECTORY)
     try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        fcntl.flock(folder.fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except OSError as exc:
-        os.close(fd)
         if exc.errno not in (errno.EAGAIN, errno.EACCES, errno.EWOULDBLOCK):
             raise
         try:
-            pid = json.loads((folder / RECORD).read_text()).get("pid")
+            pid = json.loads(folder.read_bytes(RECORD)).get("pid")
         except (OSError, ValueError, AttributeError):
             pid = None
         holder = f"pid {pid}" if isinstance(pid, int) else "another process"
-        raise RunFolderBusyError(f"--out = {str(folder)!r}: another solardeploy run ({holder}) is working in "
-                                 "this folder; wait for it to finish or choose another folder") from None
-    return fd
+        raise RunFolderBusyError(f"--out = {str(folder.path)!r}: another solardeploy run ({holder}) is working "
+                                 "in this folder; wait for it to finish or choose another folder") from None
 
 
 def _matches(name: str, patterns: Sequence[str]) -> bool:
     return name == RECORD or any(fnmatch.fnmatchcase(name, p) for p in patterns)
 
 
-def _supersede(folder: Path, names: Sequence[str]) -> Path:
-    """Move ``names`` into a new ``superseded/<n>/`` folder; return it."""
-    base = folder / SUPERSEDED
-    base.mkdir(exist_ok=True)
-    n = 1
-    while (base / str(n)).exists():
-        n += 1
-    target = base / str(n)
-    target.mkdir()
-    for name in names:
-        (folder / name).rename(target / name)
-    return target
+def _supersede(folder: Folder, names: Sequence[str]) -> Path:
+    """Move ``names`` into a new ``superseded/<n>/`` folder (real folders of this one, never a
+    link); return it."""
+    with folder.subfolder(SUPERSEDED) as base:
+        n = 1
+        while base.mode(str(n)) is not None:
+            n += 1
+        with base.subfolder(str(n)) as target:
+            for name in names:
+                folder.move_into(name, target)
+            return target.path
 
 
-def write_record(folder: Path, record: Mapping[str, object]) -> Path:
-    """``run.json`` written atomically (temporary name, then rename)."""
-    tmp = folder / f".{RECORD}.{os.getpid()}.tmp"
-    tmp.write_text(json.dumps(record, indent=1, sort_keys=True, allow_nan=False) + "\n", encoding="utf-8")
-    tmp.replace(folder / RECORD)
-    return folder / RECORD
+def write_record(folder: Folder, record: Mapping[str, object]) -> Path:
+    """``run.json`` written atomically (a new temporary, then rename), strict JSON."""
+    return folder.write_text(RECORD, json.dumps(record, indent=1, sort_keys=True, allow_nan=False) + "\n")
 
 
 def claim(folder: Path, command: str) -> RunFolder:
     """Take ``folder`` for a run of ``command``: refuse a folder that is not one, that another
-    command owns or another run holds (RunFolderBusyError); nothing is written but the lock."""
+    command owns or another run holds (RunFolderBusyError), or that holds a link, FIFO or folder
+    where an output of the command belongs (UnsafeFileError); nothing is written but the lock."""
     check_output_folder(folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    owner = owner_of(folder)
-    if owner is not None and owner != command:
-        raise RunFolderBusyError(f"--out = {str(folder)!r}: holds the output of `solardeploy {owner}` "
-                                 f"(see {RECORD}); `solardeploy {command}` does not write there, so "
-                                 "nothing of it is lost: choose another folder")
-    run = RunFolder(folder, command, _take_lock(folder))
+    files = Folder.open(folder, create=True)
     try:
-        owner = owner_of(folder)  # again under the lock: a run that started meanwhile
+        owner = owner_of(files)
+        if owner is not None and owner != command:
+            raise RunFolderBusyError(f"--out = {str(folder)!r}: holds the output of `solardeploy {owner}` "
+                                     f"(see {RECORD}); `solardeploy {command}` does not write there, so "
+                                     "nothing of it is lost: choose another folder")
+        _take_lock(files)
+        run = RunFolder(folder, command, files)
+        owner = owner_of(files)  # again under the lock: a run that started meanwhile
         if owner is not None and owner != command:
             raise RunFolderBusyError(f"--out = {str(folder)!r}: holds the output of `solardeploy {owner}`; "
                                      "choose another folder")
+        run.check_names()
     except BaseException:
-        run.release()
+        files.close()
         raise
     return run
 
@@ -253,45 +258,111 @@ def finish_run(run: RunFolder, files: Iterable[Path], failures: Mapping[str, str
     """Write the record last (atomically): status, failures, and the hash of every file of the
     run; then release the folder. ``status`` defaults to "partial" with failures, else "complete"."""
     try:
-        entries = {safe_name(run.folder, p.name): _sha256(p) for p in sorted(set(files))}
+        entries = {safe_name(run.folder, p.name): run.files.sha256(p.name) for p in sorted(set(files))}
         record = {**details, "command": run.command,
                   "status": status or ("partial" if failures else "complete"),
                   "failures": dict(failures), "files": entries}
         if run.superseded:
             record["superseded"] = list(run.superseded)
-        return write_record(run.folder, record)
+        return write_record(run.files, record)
     finally:
         run.release()
 
 
 def add_to_record(folder: Path, files: Iterable[Path]) -> Path:
     """Add files made from a finished run (its report) to its record, with their SHA-256."""
-    record = _read_record(folder)
-    if record is None or record.get("status") == RUNNING:
-        raise RunFolderError(f"{folder}: holds no finished run to add files to")
-    record["files"] = {**record["files"], **{safe_name(folder, p.name): _sha256(p) for p in files}}
-    return write_record(folder, record)
+    with Folder.open(folder) as handle:
+        record = _read_record(handle)
+        if record is None or record.get("status") == RUNNING:
+            raise RunFolderError(f"{folder}: holds no finished run to add files to")
+        record["files"] = {**record["files"],
+                           **{safe_name(folder, p.name): handle.sha256(p.name) for p in files}}
+        return write_record(handle, record)
+
+
+class RecordedRun:
+    """A finished run's folder, open: its record, and its files read only as recorded (listed in
+    run.json, a regular file of the folder, bytes matching the recorded SHA-256)."""
+
+    def __init__(self, folder: Folder, record: dict) -> None:
+        self.files, self.record = folder, record
+
+    @property
+    def folder(self) -> Path:
+        return self.files.path
+
+    def read(self, name: str) -> bytes:
+        """The bytes of the recorded file ``name``; RunFolderError when it is not recorded, not a
+        regular file of the folder or differs from the record."""
+        import hashlib
+
+        digest = self.record["files"].get(name)
+        if digest is None:
+            raise RunFolderError(f"{self.folder}: {name} is not a file of the recorded run (run.json does not "
+                                 "list it); it is not read")
+        try:
+            data = self.files.read_bytes(name)
+        except FileNotFoundError:
+            raise RunFolderError(f"{self.folder}: {name} of the recorded run is missing") from None
+        except UnsafeFileError as exc:
+            raise RunFolderError(str(exc)) from None
+        if hashlib.sha256(data).hexdigest() != digest:
+            raise RunFolderError(f"{self.folder}: {name} differs from the recorded run")
+        return data
+
+    def verify(self, name: str) -> None:
+        """RunFolderError unless the recorded file ``name`` is a regular file matching its hash."""
+        try:
+            digest = self.files.sha256(name)
+        except FileNotFoundError:
+            raise RunFolderError(f"{self.folder}: {name} of the recorded run is missing") from None
+        except UnsafeFileError as exc:
+            raise RunFolderError(str(exc)) from None
+        if digest != self.record["files"][name]:
+            raise RunFolderError(f"{self.folder}: {name} differs from the recorded run")
+
+    def close(self) -> None:
+        self.files.close()
+
+    def __enter__(self) -> RecordedRun:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def open_run(folder: Path) -> RecordedRun:
+    """The finished run in ``folder``, every recorded file checked against its hash;
+    RunFolderError if the folder holds no finished run or its files do not match."""
+    try:
+        handle = Folder.open(folder)
+    except (FileNotFoundError, UnsafeFileError) as exc:
+        raise RunFolderError(f"{folder}: not a folder ({exc})") from None
+    try:
+        try:
+            record = _read_record(handle)
+        except (RunFolderBusyError, UnsafeFileError) as exc:
+            raise RunFolderError(str(exc)) from None
+        if record is None:
+            raise RunFolderError(f"{folder}: no {RECORD}: no run finished there")
+        if record.get("status") == RUNNING:
+            raise RunFolderError(f"{folder}: the run there was interrupted or is still running ({RECORD} says "
+                                 f"{RUNNING!r})")
+        run = RecordedRun(handle, record)
+        for name in record.get("files", {}):
+            try:
+                safe_name(folder, name)
+            except RunFolderBusyError as exc:
+                raise RunFolderError(str(exc)) from None
+            run.verify(name)
+    except BaseException:
+        handle.close()
+        raise
+    return run
 
 
 def read_run(folder: Path) -> dict:
     """The record of a finished run, after checking every file it lists; RunFolderError if the
     folder holds no finished run or its files do not match."""
-    try:
-        record = _read_record(folder)
-    except RunFolderBusyError as exc:
-        raise RunFolderError(str(exc)) from None
-    if record is None:
-        raise RunFolderError(f"{folder}: no {RECORD}: no run finished there")
-    if record.get("status") == RUNNING:
-        raise RunFolderError(f"{folder}: the run there was interrupted or is still running ({RECORD} says "
-                             f"{RUNNING!r})")
-    for name, digest in record.get("files", {}).items():
-        try:
-            path = folder / safe_name(folder, name)
-        except RunFolderBusyError as exc:
-            raise RunFolderError(str(exc)) from None
-        if not path.is_file():
-            raise RunFolderError(f"{folder}: {name} of the recorded run is missing")
-        if _sha256(path) != digest:
-            raise RunFolderError(f"{folder}: {name} differs from the recorded run")
-    return record
+    with open_run(folder) as run:
+        return run.record

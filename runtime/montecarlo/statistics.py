@@ -8,7 +8,7 @@ sensitivity of each outcome to each dispersed parameter as Spearman rank correla
 from __future__ import annotations
 
 import csv
-import json
+import io
 from array import array
 from collections import Counter
 from collections.abc import Iterable, Mapping, Sequence
@@ -20,6 +20,8 @@ from matplotlib.figure import Figure
 from scipy import stats as scipy_stats
 
 from solardeploy.modeling.hinge_names import hinge_label
+from solardeploy.runtime import strict_json
+from solardeploy.runtime.folder_files import Folder
 from solardeploy.runtime.montecarlo.dispersions import Dispersion
 from solardeploy.runtime.montecarlo.runs import (
     CURVE_FRACTIONS,
@@ -148,39 +150,42 @@ def statistics(records: Iterable[Mapping[str, Any]] | SweepColumns, dispersions:
     }
 
 
-def write_runs_csv(path: Path, records: Iterable[Mapping[str, Any]], dispersions: Sequence[Dispersion],
+RUNS_CSV = "runs.csv"
+STATISTICS_FILE = "statistics.json"
+
+
+def write_runs_csv(folder: Folder, records: Iterable[Mapping[str, Any]], dispersions: Sequence[Dispersion],
                    n_hinges: int, units: Mapping[str, str] | None = None) -> Path:
-    """runs.csv, one row a run, streamed (give the records in run order: SweepRecords.in_order());
-    ``units``: the parameters' units by dotted name, for the sampled columns' headers."""
-    with path.open("w", newline="", encoding="utf-8") as fh:
-        writer = csv.writer(fh)
+    """runs.csv in ``folder``, one row a run, streamed (give the records in run order:
+    SweepRecords.in_order()); ``units``: the parameters' units by dotted name, for the sampled
+    columns' headers."""
+    def fill(fh) -> None:
+        text = io.TextIOWrapper(fh, encoding="utf-8", newline="")
+        writer = csv.writer(text)
         writer.writerow(csv_columns(n_hinges, dispersions, units))
         for r in records:
             writer.writerow(csv_row(r, n_hinges, dispersions))
-    return path
+        text.flush()
+        text.detach()
+
+    return folder.write(RUNS_CSV, fill)
 
 
-def _finite_or_none(value: Any) -> Any:
-    if isinstance(value, float):
-        return value if np.isfinite(value) else None
-    if isinstance(value, Mapping):
-        return {k: _finite_or_none(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_finite_or_none(v) for v in value]
-    return value
-
-
-def write_statistics(path: Path, stats: Mapping[str, Any]) -> Path:
-    """statistics.json (non-finite values, e.g. an infinite margin where nothing resists, as null)."""
-    path.write_text(json.dumps(_finite_or_none(stats), indent=1, sort_keys=True, allow_nan=False) + "\n")
-    return path
+def write_statistics(folder: Folder, stats: Mapping[str, Any]) -> Path:
+    """statistics.json in ``folder``, strict JSON (non-finite values, e.g. an infinite margin where
+    nothing resists, as null, listed under ``non_finite``)."""
+    return folder.write_text(STATISTICS_FILE, strict_json.dumps(dict(stats), indent=1, sort_keys=True) + "\n")
 
 
 def _figure(rows: int, cols: int, size: tuple[float, float]) -> tuple[Figure, np.ndarray]:
     return new_figure(rows, cols, size)
 
 
-def figures(folder: Path, columns: SweepColumns, dispersions: Sequence[Dispersion],
+def _save(fig: Figure, folder: Folder, name: str) -> Path:
+    return folder.write(name, lambda fh: fig.savefig(fh, format="png", dpi=90))
+
+
+def figures(folder: Folder, columns: SweepColumns, dispersions: Sequence[Dispersion],
             n_hinges: int, required_ratio: float, stats: Mapping[str, Any]) -> list[Path]:
     """Histograms and CDFs, the margin envelope along the travel, the sensitivity chart."""
     cols = columns.columns
@@ -202,8 +207,7 @@ def figures(folder: Path, columns: SweepColumns, dispersions: Sequence[Dispersio
         cdf.set_ylabel("CDF")
         for ax in (hist, cdf):
             ax.grid(True, alpha=0.3)
-    written.append(folder / "distributions.png")
-    fig.savefig(written[-1], dpi=90)
+    written.append(_save(fig, folder, "distributions.png"))
 
     fig, axes = _figure(1, n_hinges, (3.2 * n_hinges, 3.2))
     curves = columns.curves  # (kept runs, hinges, points)
@@ -221,8 +225,7 @@ def figures(folder: Path, columns: SweepColumns, dispersions: Sequence[Dispersio
     axes[0][0].set_ylabel("motorization ratio")
     axes[0][0].legend(fontsize=7)
     fig.suptitle(f"Motorization ratio along the travel over {columns.runs} runs")
-    written.append(folder / "margin_envelope.png")
-    fig.savefig(written[-1], dpi=90)
+    written.append(_save(fig, folder, "margin_envelope.png"))
 
     sens = stats["sensitivity_spearman"]
     outcomes = ["deployment_time", "peak_attitude"] + [f"peak_radial_load[{k}]" for k in range(n_hinges)]
@@ -237,6 +240,5 @@ def figures(folder: Path, columns: SweepColumns, dispersions: Sequence[Dispersio
     ax.set_yticks(range(len(names)), names, fontsize=7)
     fig.colorbar(image, ax=ax, label="Spearman rank correlation")
     ax.set_title(f"Sensitivity of the outcomes to the dispersed parameters ({columns.runs} runs)", fontsize=9)
-    written.append(folder / "sensitivity.png")
-    fig.savefig(written[-1], dpi=90)
+    written.append(_save(fig, folder, "sensitivity.png"))
     return written

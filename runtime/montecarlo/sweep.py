@@ -35,6 +35,8 @@ import numpy as np
 from tqdm import tqdm
 
 from solardeploy.modeling.config import ConfigError
+from solardeploy.runtime import strict_json
+from solardeploy.runtime.folder_files import Folder
 from solardeploy.runtime.montecarlo.cluster_security import scheduler_scheme
 from solardeploy.runtime.montecarlo.runs import (
     HINGE_OUTCOMES,
@@ -45,6 +47,7 @@ from solardeploy.runtime.montecarlo.runs import (
     definition_digest,
     run_batch,
 )
+from solardeploy.runtime.record_schemas import SWEEP_DEFINITION, RecordShapeError, parse_json
 from solardeploy.runtime.run_folder import RunFolder, claim
 
 RECORDS = "runs.jsonl"
@@ -108,17 +111,23 @@ def check_feasible(runs: int, folder: Path, n_hinges: int, n_dispersed: int) -> 
 
 class SweepRecords(Mapping[int, dict]):
     """The records of a sweep folder by run index, read from ``runs.jsonl`` on demand (in memory:
-    one byte offset a run)."""
+    one byte offset a run), through a handle of the folder of its own (a link is never followed)."""
 
-    def __init__(self, path: Path, offsets: np.ndarray) -> None:
-        self.path, self._offsets = path, offsets
+    def __init__(self, folder: Folder, offsets: np.ndarray) -> None:
+        self._folder = Folder(folder.path, os.dup(folder.fd))
+        self.path, self._offsets = folder.path / RECORDS, offsets
+
+    def __del__(self) -> None:
+        folder = getattr(self, "_folder", None)
+        if folder is not None:
+            folder.close()
 
     def __getitem__(self, index: int) -> dict:
         if not 0 <= index < self._offsets.size or self._offsets[index] < 0:
             raise KeyError(index)
-        with self.path.open("rb") as fh:
+        with self._folder.reading(RECORDS) as fh:
             fh.seek(int(self._offsets[index]))
-            return json.loads(fh.readline())
+            return strict_json.restore(json.loads(fh.readline()))
 
     def __iter__(self) -> Iterator[int]:
         return (int(i) for i in np.flatnonzero(self._offsets >= 0))
@@ -128,10 +137,12 @@ class SweepRecords(Mapping[int, dict]):
 
     def in_order(self) -> Iterator[dict]:
         """Every record, by run index, with one open file."""
-        with self.path.open("rb") as fh:
+        if not np.any(self._offsets >= 0):
+            return
+        with self._folder.reading(RECORDS) as fh:
             for offset in self._offsets[self._offsets >= 0]:
                 fh.seek(int(offset))
-                yield json.loads(fh.readline())
+                yield strict_json.restore(json.loads(fh.readline()))
 
 
 def _record_problem(line: bytes, digest: str, limit: int) -> tuple[str | None, dict | None]:
@@ -162,20 +173,20 @@ def _content_key(line: bytes) -> str:
     return json.dumps(record, sort_keys=True)
 
 
-def scan_records(folder: Path, digest: str, runs: int, limit: int) -> SweepRecords:
+def scan_records(folder: Folder, digest: str, runs: int, limit: int) -> SweepRecords:
     """Index ``runs.jsonl`` (see the module docstring): bad lines are moved to runs.rejected.jsonl
     and reported, identical duplicates kept once, conflicting ones refused (ConfigError)."""
-    path = folder / RECORDS
+    path = folder.path / RECORDS
     offsets = np.full(runs, -1, dtype=np.int64)
-    if not path.exists():
-        return SweepRecords(path, offsets)
+    if folder.mode(RECORDS) is None:
+        return SweepRecords(folder, offsets)
     first_line: dict[int, int] = {}
     first_offset: dict[int, int] = {}  # byte offset of each run's first record line
     complete: dict[int, bool] = {}
     keep_lines: dict[int, int] = {}  # line number -> run of the kept line
     rejected: list[tuple[int, str]] = []
     dropped, offset = 0, 0
-    with path.open("rb") as fh:
+    with folder.reading(RECORDS) as fh:
         for number, line in enumerate(fh, start=1):
             here, offset = offset, offset + len(line)
             problem, record = _record_problem(line, digest, limit)
@@ -198,7 +209,7 @@ def scan_records(folder: Path, digest: str, runs: int, limit: int) -> SweepRecor
             else:
                 dropped += 1
                 first = first_line[run]
-                if _content_key(_line_from(path, first_offset[run])) != _content_key(line):
+                if _content_key(_line_from(folder, first_offset[run])) != _content_key(line):
                     raise ConfigError(f"{path}: run {run} is recorded twice with different outcomes (lines "
                                       f"{first} and {number}); the records cannot be trusted: move the file "
                                       "away or start the sweep in another folder")
@@ -206,83 +217,90 @@ def scan_records(folder: Path, digest: str, runs: int, limit: int) -> SweepRecor
             if run < runs:
                 offsets[run] = here
     if rejected or dropped:
-        _rewrite(path, folder / REJECTED, keep_lines, {n for n, _ in rejected})
+        _rewrite(folder, keep_lines, {n for n, _ in rejected})
         if rejected:
             shown = "; ".join(f"line {n}: {why}" for n, why in rejected[:5])
             print(f"solardeploy: {path}: {len(rejected)} line(s) that are not records of this sweep were moved "
-                  f"to {folder / REJECTED}; runs without a valid record are computed again ({shown}"
+                  f"to {folder.path / REJECTED}; runs without a valid record are computed again ({shown}"
                   f"{'; ...' if len(rejected) > 5 else ''})", file=sys.stderr)
         if dropped:
             print(f"solardeploy: {path}: {dropped} repeated record(s) of a run kept once", file=sys.stderr)
         offsets[:] = -1
         offset = 0
-        with path.open("rb") as fh:
+        with folder.reading(RECORDS) as fh:
             for line in fh:
                 run = json.loads(line)["run"]
                 if run < runs:
                     offsets[run] = offset
                 offset += len(line)
-    return SweepRecords(path, offsets)
+    return SweepRecords(folder, offsets)
 
 
-def _line_from(path: Path, offset: int) -> bytes:
-    with path.open("rb") as fh:
+def _line_from(folder: Folder, offset: int) -> bytes:
+    with folder.reading(RECORDS) as fh:
         fh.seek(offset)
         return fh.readline()
 
 
-def _rewrite(path: Path, rejected_path: Path, keep: Mapping[int, int], rejected: set[int]) -> None:
+def _rewrite(folder: Folder, keep: Mapping[int, int], rejected: set[int]) -> None:
     """runs.jsonl with only the kept lines (atomically); the rejected ones appended to their file."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with path.open("rb") as src, tmp.open("wb") as good, rejected_path.open("ab") as bad:
-        for number, line in enumerate(src, start=1):
-            if number in keep:
-                good.write(line)
-            elif number in rejected:
-                bad.write(line if line.endswith(b"\n") else line + b"\n")
+    def fill(good) -> None:
+        with folder.reading(RECORDS) as src, folder.appending(REJECTED) as bad:
+            for number, line in enumerate(src, start=1):
+                if number in keep:
+                    good.write(line)
+                elif number in rejected:
+                    bad.write(line if line.endswith(b"\n") else line + b"\n")
+            bad.flush()
+            os.fsync(bad.fileno())
         good.flush()
         os.fsync(good.fileno())
-        bad.flush()
-        os.fsync(bad.fileno())
-    tmp.replace(path)
+
+    folder.write(RECORDS, fill)
 
 
-def _read_definition(folder: Path) -> dict | None:
-    path = folder / DEFINITION
+def _read_definition(folder: Folder) -> dict | None:
+    path = folder.path / DEFINITION
     try:
-        definition = json.loads(path.read_text(encoding="utf-8"))
+        data = folder.read_bytes(DEFINITION, "the sweep definition")
     except FileNotFoundError:
         return None
-    except (OSError, ValueError, UnicodeDecodeError):
-        definition = None
-    if not isinstance(definition, dict) or not isinstance(definition.get("definition_sha256"), str):
-        raise ConfigError(f"{path}: not a readable sweep definition, so the records beside it cannot be "
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot be read ({exc}); start the sweep in another folder") from None
+    try:
+        return parse_json(path, data, SWEEP_DEFINITION)
+    except RecordShapeError as exc:
+        raise ConfigError(f"{exc}: not a readable sweep definition, so the records beside it cannot be "
                           "matched to a sweep; start the sweep in another folder (the files are left as "
-                          "they are)")
-    return definition
+                          "they are)") from None
 
 
-def check_folder(folder: Path, spec: SweepSpec, runs: int, resume: bool) -> int:
+def check_folder(folder: Folder, spec: SweepSpec, runs: int, resume: bool) -> int:
     """Check, without writing, that the folder can take the sweep; returns the largest run count
     of the sweep's definitions (the range of valid run indices)."""
-    existing = _read_definition(folder) if folder.is_dir() else None
-    has_records = (folder / RECORDS).exists()
+    existing = _read_definition(folder)
+    has_records = folder.mode(RECORDS) is not None
     if resume:
         if existing is None:
             what = f"{RECORDS} without a {DEFINITION}" if has_records else f"no sweep ({DEFINITION} missing)"
-            raise ConfigError(f"--resume: {folder} holds {what}; nothing can be resumed there: start the sweep "
-                              "in another folder")
+            raise ConfigError(f"--resume: {folder.path} holds {what}; nothing can be resumed there: start the "
+                              "sweep in another folder")
         if existing["definition_sha256"] != definition_digest(spec):
-            raise ConfigError(f"--resume: the sweep in {folder} has another configuration, dispersions, "
-                              "scenario, options or seed; start a new one with another --out")
-        old_runs = existing.get("runs")
-        return max(runs, old_runs if isinstance(old_runs, int) and not isinstance(old_runs, bool) else 0)
+            raise ConfigError(f"--resume: the sweep in {folder.path} has another configuration, "
+                              "dispersions, scenario, options or seed; start a new one with another --out")
+        old_runs = existing["runs"]
+        if existing != json.loads(json.dumps(sweep_definition(spec, old_runs))):
+            raise ConfigError(f"--resume: {folder.path / DEFINITION} differs from the definition its records "
+                              f"carry (sha256 {existing['definition_sha256'][:12]}...): it was edited since "
+                              "the sweep wrote it; it is left as it is: restore it, or start the sweep in "
+                              "another folder")
+        return max(runs, old_runs)
     if has_records and existing is None:
-        raise ConfigError(f"--out = {str(folder)!r} holds {RECORDS} without a {DEFINITION}, so its records "
-                          "cannot be matched to a sweep; start the sweep in another folder (the files are left "
-                          "as they are)")
+        raise ConfigError(f"--out = {str(folder.path)!r} holds {RECORDS} without a {DEFINITION}, so its "
+                          "records cannot be matched to a sweep; start the sweep in another folder (the files "
+                          "are left as they are)")
     if existing is not None:
-        raise ConfigError(f"--out = {str(folder)!r} holds a sweep already: continue it with --resume "
+        raise ConfigError(f"--out = {str(folder.path)!r} holds a sweep already: continue it with --resume "
                           "or choose another folder")
     return runs
 
@@ -332,15 +350,16 @@ def run_sweep(spec: SweepSpec, runs: int, folder: Path, scheduler: str = "local"
     if run is None:
         run = claim(folder, "montecarlo")
     try:
-        limit = check_folder(folder, spec, runs, resume)
+        files = run.files
+        run.check_names(keep=(RECORDS, DEFINITION, REJECTED))
+        limit = check_folder(files, spec, runs, resume)
         with contextlib.ExitStack() as stack:
             client = (None if scheduler == "serial" else
                       stack.enter_context(_dask_client(scheduler, workers, security)))
-            records = scan_records(folder, definition_digest(spec), runs, limit)  # may refuse: nothing written
+            records = scan_records(files, definition_digest(spec), runs, limit)  # may refuse: nothing written
             run.start(keep=(RECORDS, DEFINITION, REJECTED) if resume else ())
-            tmp = folder / f".{DEFINITION}.{os.getpid()}.tmp"
-            tmp.write_text(json.dumps(sweep_definition(spec, limit), indent=1, sort_keys=True) + "\n")
-            tmp.replace(folder / DEFINITION)
+            files.write_text(DEFINITION, json.dumps(sweep_definition(spec, limit), indent=1, sort_keys=True,
+                                                    allow_nan=False) + "\n")
             done = set(records)
             pending_count = runs - len(done)
             pending = (i for i in range(runs) if i not in done)
@@ -348,13 +367,13 @@ def run_sweep(spec: SweepSpec, runs: int, folder: Path, scheduler: str = "local"
             finished = len(done)
             bar = tqdm(total=runs, initial=finished, desc="runs", unit="run", disable=None, file=sys.stderr)
             stack.callback(bar.close)
-            out = stack.enter_context((folder / RECORDS).open("a", encoding="utf-8"))
+            out = stack.enter_context(files.appending(RECORDS))
 
             def take(batch_records: Iterable[dict]) -> None:
                 nonlocal finished
                 batch_records = list(batch_records)
                 for r in batch_records:
-                    out.write(json.dumps(r, sort_keys=True) + "\n")
+                    out.write((strict_json.dumps(r, sort_keys=True) + "\n").encode("utf-8"))
                 out.flush()
                 os.fsync(out.fileno())
                 finished += len(batch_records)
@@ -367,7 +386,7 @@ def run_sweep(spec: SweepSpec, runs: int, folder: Path, scheduler: str = "local"
                     take(run_batch(spec, batch))
             else:
                 _run_on_dask(client, spec, batches, workers, take, scheduler, lambda: (finished, runs))
-        return scan_records(folder, definition_digest(spec), runs, limit)
+        return scan_records(files, definition_digest(spec), runs, limit)
     finally:
         if own:
             run.release()

@@ -10,10 +10,10 @@ import pytest
 from solardeploy.modeling.config import ConfigError, default_config_text, load_config, parse_toml
 
 REFERENCE = Path(__file__).resolve().parents[1] / "data" / "reference.toml"
-#: keys of the reference that are not built yet, with the tracker issue that builds them (the list
-#: is empty once two wings land); each must still be absent from the default (so that it is
+#: keys of the reference that are not built yet, with the tracker issue that builds them (the pawl
+#: latch, 36; flexible panels, 37); each must still be absent from the default (so that it is
 #: removed from here when it is built)
-PENDING: dict[str, int] = {}
+PENDING: dict[str, int] = {"latch.model": 36, "latch.hold_torque": 36, "panel.flex": 37}
 
 
 def _without_pending(data: dict) -> dict:

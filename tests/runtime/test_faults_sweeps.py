@@ -297,14 +297,16 @@ import numpy as np
 from solardeploy.runtime.montecarlo.dispersions import Dispersion
 from solardeploy.runtime.montecarlo.statistics import SweepColumns, statistics, write_runs_csv
 from solardeploy.runtime.montecarlo.sweep import scan_records
+from solardeploy.runtime.folder_files import Folder
 out = Path({str(out)!r})
+folder = Folder.open(out)
 template = json.loads(out.joinpath("runs.jsonl").open().readline())
 disp = [Dispersion(n, "normal", True, sigma=0.1) for n in sorted(template["samples"])]
-records = scan_records(out, template["sweep"], {runs}, {runs})
+records = scan_records(folder, template["sweep"], {runs}, {runs})
 n_h = len(template["outcomes"]["first_latch_time"])
 cols = SweepColumns(records.in_order(), disp, n_h, {runs})
 stats = statistics(cols, disp, n_h, 2.0)
-write_runs_csv(out / "runs.csv", records.in_order(), disp, n_h)
+write_runs_csv(folder, records.in_order(), disp, n_h)
 # VmHWM, the peak of this process image (ru_maxrss would carry over the peak of the forking parent)
 hwm = [line for line in open("/proc/self/status") if line.startswith("VmHWM:")][0]
 print(json.dumps({{"runs": stats["runs"], "p50": stats["outcomes"]["deployment_time"]["p50"],

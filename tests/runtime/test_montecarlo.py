@@ -19,6 +19,7 @@ from scipy import stats as scipy_stats
 
 from solardeploy.modeling.config import ConfigError, load_config
 from solardeploy.pipeline import ensure_model
+from solardeploy.runtime.folder_files import Folder
 from solardeploy.runtime.integrate import IntegratorOptions
 from solardeploy.runtime.margins import hinge_margins, margin_summary, motorization_ratio
 from solardeploy.runtime.metrics import derived_series, summary
@@ -58,8 +59,11 @@ def _spec(cfg, text: str | None = None, tmp_path: Path | None = None, seed: int 
 
 
 def _csv(path: Path, spec, model, records) -> list[list[str]]:
-    write_runs_csv(path, [records[i] for i in sorted(records)], spec.dispersions, model.n_hinges)
-    return list(csv.reader(path.open()))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with Folder.open(path.parent) as folder:
+        written = write_runs_csv(folder, [records[i] for i in sorted(records)], spec.dispersions,
+                                 model.n_hinges)
+    return list(csv.reader(written.open()))
 
 
 def test_serial_dask_and_batch_sizes_give_identical_rows(tmp_path):

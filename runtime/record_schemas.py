@@ -1,0 +1,179 @@
+"""The shapes of the files solardeploy reads back (``run.json``, ``summary.json``,
+``statistics.json``, ``sweep.json``), as JSON Schemas, and :func:`parse_json`, their one reader.
+
+A file that is not JSON, or whose shape differs from its schema, is :class:`RecordShapeError`
+(bad input: exit 2) naming the file and the key, never a traceback further on. The schemas
+hold what the readers use (other keys are allowed: a newer writer may add some).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+from solardeploy.runtime import strict_json
+
+
+class RecordShapeError(ValueError):
+    """A file read back is not JSON or not of its schema's shape (names the file and the key)."""
+
+
+_NUMBER = {"type": "number"}
+_INTEGER = {"type": "integer", "minimum": 0}
+_NUMBER_OR_NULL = {"type": ["number", "null"]}
+_NUMBERS = {"type": "array", "items": _NUMBER_OR_NULL}
+_STRINGS = {"type": "array", "items": {"type": "string"}}
+_SHA256 = {"type": "string", "pattern": "^[0-9a-f]{64}$"}
+
+#: run.json: who owns the folder, the status, the files with their SHA-256, the failures
+RUN_RECORD: dict[str, Any] = {
+    "type": "object",
+    "required": ["command", "status"],
+    "properties": {
+        "command": {"type": "string"},
+        "status": {"type": "string"},
+        "pid": {"type": "integer"},
+        "files": {"type": "object", "additionalProperties": _SHA256},
+        "failures": {"type": "object", "additionalProperties": {"type": "string"}},
+        "provenance": {"type": "object"},
+        "model": {"type": "string"},
+        "scenarios": _STRINGS,
+        "superseded": _STRINGS,
+        "runs": _INTEGER,
+        "incomplete_runs": _INTEGER,
+    },
+}
+
+#: the per-hinge lists of a scenario's summary (as long as its ``hinges``)
+SUMMARY_HINGE_LISTS = ("first_latch_time_s", "peak_radial_load_N", "peak_axial_load_N",
+                       "peak_bending_moment_Nm", "min_motorization_ratio", "min_motorization_at_deg",
+                       "static_motorization_ratio")
+
+_SCENARIO_SUMMARY: dict[str, Any] = {
+    "type": "object",
+    "required": ["first_latch_time_s", "all_latched_and_stay_latched", "deployment_time_s", "peak_attitude_deg",
+                 "final_attitude_deg", "settling_time_s", "final_bus_position_drift_m",
+                 "max_bus_position_drift_m", "peak_radial_load_N", "peak_axial_load_N",
+                 "peak_bending_moment_Nm", "friction_work_J", "latch_work_J", "control_abs_integral_Nms",
+                 "control_square_integral_N2m2s", "control_abs_power_integral_J", "hinges", "integrator_steps",
+                 "rejected_steps", "ros34pw2_steps", "w_matrices", "wall_time_s"],
+    "properties": {
+        **{key: _NUMBERS for key in SUMMARY_HINGE_LISTS},
+        "peak_attitude_deg": {**_NUMBERS, "minItems": 3, "maxItems": 3},
+        "final_attitude_deg": {**_NUMBERS, "minItems": 3, "maxItems": 3},
+        "wing_deployment_time_s": _NUMBERS,
+        **{key: {"type": "boolean"} for key in ("all_latched_and_stay_latched", "bus_fixed", "motorization_ok",
+                                                "static_motorization_ok")},
+        **{key: _NUMBER_OR_NULL for key in (
+            "deployment_time_s", "settling_time_s", "final_bus_position_drift_m", "max_bus_position_drift_m",
+            "friction_work_J", "latch_work_J", "control_work_J", "control_abs_integral_Nms",
+            "control_square_integral_N2m2s", "control_abs_power_integral_J", "peak_friction_residual",
+            "required_motorization_ratio", "wall_time_s", "wing_deployment_spread_s", "wing_latch_spread_s",
+            "rig_peak_force_N", "rig_peak_moment_Nm")},
+        "hinges": {"type": "integer", "minimum": 1},
+        "wings": {"type": "integer", "minimum": 1},
+        **{key: _INTEGER for key in ("integrator_steps", "rejected_steps", "function_evaluations",
+                                     "ros34pw2_steps", "w_matrices")},
+        "latch_failure": {"type": ["string", "null"]},
+        "latch_failures": {"type": "array", "items": {"type": "object"}},
+    },
+}
+
+#: summary.json: one summary per scenario, the run's settings and provenance
+SUMMARY: dict[str, Any] = {
+    "type": "object",
+    "required": ["scenarios"],
+    "properties": {
+        "scenarios": {"type": "object", "additionalProperties": _SCENARIO_SUMMARY},
+        "model": {"type": "string"},
+        "rtol": _NUMBER,
+        "method": {"type": "string"},
+        "provenance": {"type": "object"},
+        "failed": {"type": "object", "additionalProperties": {"type": "object"}},
+        "status": {"type": "string"},
+        "non_finite": {"type": "object", "additionalProperties": {"type": "string"}},
+    },
+}
+
+_OUTCOME = {"type": "object", "required": ["count"],
+            "properties": {"count": _INTEGER,
+                           **{k: _NUMBER_OR_NULL for k in ("mean", "std", "p1", "p5", "p50", "p95", "p99")}}}
+
+#: statistics.json of a Monte Carlo sweep (what the report shows)
+STATISTICS: dict[str, Any] = {
+    "type": "object",
+    "required": ["runs", "all_latched", "motorization", "outcomes", "failures_by_reason"],
+    "properties": {
+        "runs": _INTEGER,
+        "completed_runs": _INTEGER,
+        "incomplete_runs": _INTEGER,
+        "all_latched": {"type": "object", "required": ["count", "probability", "confidence", "clopper_pearson"],
+                        "properties": {"count": _INTEGER, "probability": _NUMBER_OR_NULL, "confidence": _NUMBER,
+                                       "clopper_pearson": {**_NUMBERS, "minItems": 2, "maxItems": 2}}},
+        "motorization": {"type": "object", "required": ["runs_below_required", "required_ratio"],
+                         "properties": {"runs_below_required": _INTEGER, "required_ratio": _NUMBER}},
+        "outcomes": {"type": "object", "additionalProperties": _OUTCOME},
+        "failures_by_reason": {"type": "object", "additionalProperties": _INTEGER},
+    },
+}
+
+#: sweep.json: what defines a sweep (the records carry its digest)
+SWEEP_DEFINITION: dict[str, Any] = {
+    "type": "object",
+    "required": ["definition_sha256", "runs", "config", "dispersions", "scenario", "options", "seed"],
+    "properties": {
+        "definition_sha256": _SHA256,
+        "runs": {"type": "integer", "minimum": 1},
+        "config": {"type": "object"},
+        "dispersions": {"type": "array", "items": {"type": "object"}},
+        "scenario": {"type": "string"},
+        "options": {"type": "object"},
+        "seed": _INTEGER,
+    },
+}
+
+
+@cache
+def _validator(schema_id: int) -> Any:
+    from jsonschema import Draft202012Validator
+
+    schema = _SCHEMAS[schema_id]
+    Draft202012Validator.check_schema(schema)
+    return Draft202012Validator(schema)
+
+
+_SCHEMAS = {id(s): s for s in (RUN_RECORD, SUMMARY, STATISTICS, SWEEP_DEFINITION)}
+
+
+def check_shape(path: Path, document: Any, schema: Mapping[str, Any]) -> None:
+    """RecordShapeError naming ``path`` and the key where ``document`` departs from ``schema``."""
+    from jsonschema.exceptions import best_match
+
+    error = best_match(_validator(id(schema)).iter_errors(document))
+    if error is not None:
+        where = "/".join(str(p) for p in error.absolute_path)
+        message = error.message if len(error.message) <= 200 else error.message[:200] + "..."
+        raise RecordShapeError(f"{path}: {'key ' + repr(where) if where else 'the top level'}: {message}")
+
+
+def parse_json(path: Path, data: bytes, schema: Mapping[str, Any]) -> dict[str, Any]:
+    """The document of the file ``path`` (its bytes ``data``), checked against ``schema``, its
+    non-finite values restored (:mod:`.strict_json`)."""
+    try:
+        document = json.loads(data.decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise RecordShapeError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+    except json.JSONDecodeError as exc:
+        raise RecordShapeError(f"{path}: not valid JSON (at line {exc.lineno}, column {exc.colno})") from None
+    check_shape(path, document, schema)
+    if schema is SUMMARY:
+        for name, scenario in document["scenarios"].items():
+            n = scenario["hinges"]
+            for key in SUMMARY_HINGE_LISTS:
+                if key in scenario and len(scenario[key]) not in (0, n):
+                    raise RecordShapeError(f"{path}: key 'scenarios/{name}/{key}': holds {len(scenario[key])} "
+                                           f"values for {n} hinges")
+    return strict_json.restore(document)
