@@ -143,11 +143,15 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from solardeploy.runtime.integrate import IntegratorOptions
     from solardeploy.runtime.native.simulation_library import simulation_library
     from solardeploy.runtime.run_folder import check_output_folder, claim
-    from solardeploy.runtime.scenarios import default_scenarios, scenario
+    from solardeploy.runtime.scenarios import default_scenarios, left_out_scenarios, scenario
 
     t_start = time.perf_counter()
     cfg = load_config_for(args.config, args.panels, args.friction, args.set, args.wings)
     names = args.scenario or default_scenarios(cfg)
+    if not args.scenario:
+        for name, why in left_out_scenarios(cfg).items():  # never a silent omission
+            print(f"solardeploy: the configuration's scenario {name!r} is left out of the default run: {why}",
+                  file=sys.stderr)
     scenarios = [scenario(n, cfg) for n in names]
     for sc in scenarios:
         sc.check(cfg)  # refused before anything is written: a clear reason naming the scenario
@@ -555,7 +559,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
 
 def _cmd_config(args: argparse.Namespace) -> int:
-    from solardeploy.modeling.config import default_config_text, load_config
+    from solardeploy.modeling.config import default_config_text, load_config_for
 
     if args.print_default:
         sys.stdout.write(default_config_text())
@@ -565,9 +569,13 @@ def _cmd_config(args: argparse.Namespace) -> int:
 
         sys.stdout.write(describe())
         return 0
-    cfg = load_config(args.file)
+    cfg = load_config_for(args.file, args.panels, args.friction, args.set, args.wings)
     array = array_description(cfg.panel.count, cfg.wings.count)
-    print(f"{args.file or 'default configuration'}: valid ({array}, friction law {cfg.friction.law!r})")
+    changed = [f"--{name} {value}" for name, value in (("panels", args.panels), ("wings", args.wings),
+                                                       ("friction", args.friction)) if value is not None]
+    changed += [f"--set {item}" for item in args.set]
+    over = f" with {' '.join(changed)}" if changed else ""
+    print(f"{args.file or 'default configuration'}{over}: valid ({array}, friction law {cfg.friction.law!r})")
     return 0
 
 
@@ -735,6 +743,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     c = sub.add_parser("config", help="validate a configuration file, print the default or describe every key")
     c.add_argument("file", nargs="?", help="TOML file (default: the shipped default)")
+    c.add_argument("--panels", type=int, help="number of panels N (as on every command)")
+    c.add_argument("--wings", type=int, help="number of wings (1 or 2)")
+    c.add_argument("--friction", choices=tuple(FRICTION_LAWS), help="friction law")
+    c.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="change one configuration value over the file (repeatable), validated with it")
     c.add_argument("--print-default", action="store_true", help="print the default configuration")
     c.add_argument("--describe", action="store_true",
                    help="print every key with its shape, unit, default and meaning, and whether a change "

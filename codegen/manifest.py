@@ -15,6 +15,7 @@ from solardeploy.codegen.library_files import function_source
 from solardeploy.modeling.config import Config
 from solardeploy.modeling.hinge_names import hinge_label
 from solardeploy.modeling.model import SymbolicModel
+from solardeploy.modeling.physical_checks import physical_checks
 
 #: (doc, {io name: (unit, doc)}) per exported function
 FUNCTION_DOCS: dict[str, tuple[str, dict[str, tuple[str, str]]]] = {
@@ -157,5 +158,6 @@ def model_entry(name: str, model: SymbolicModel, config: Config,
                           for m in CONTROL_MODES if m.function is None or not model.fixed_base},
         "parameters": [{"name": e.name, "default": float(v), "unit": e.unit}
                        for e, v in zip(model.params.entries, values, strict=True)],
+        "physical_checks": physical_checks(parameter_names),
         "functions": entries,
     }

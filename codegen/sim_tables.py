@@ -416,8 +416,68 @@ def tables_header(name: str, entry: Mapping[str, Any], sizes: Mapping[str, Mappi
               "/* the fixed-step method (FIXED_STEP_TABLEAU of codegen/sim_tables.py) */",
               "extern const double SD_PREFIX(fixed_a)[SD_FIXED_STAGES][SD_FIXED_STAGES];",
               "extern const double SD_PREFIX(fixed_b)[SD_FIXED_STAGES];",
+              *physical_check_declarations(entry),
               "#endif", ""]
     return "\n".join(lines)
+
+
+def _checks_of(entry: Mapping[str, Any]) -> dict[str, Any]:
+    return entry["physical_checks"]
+
+
+def physical_check_declarations(entry: Mapping[str, Any]) -> list[str]:
+    """The sizes and declarations of the physical-check tables (the manifest's ``physical_checks``,
+    modeling/physical_checks.py) that ``set_parameters`` and ``create`` apply."""
+    checks = _checks_of(entry)
+    return [
+        "/* the physical checks of p (modeling/physical_checks.py, the manifest's physical_checks): per entry",
+        "   its lower bound (kind 0: none, 1: >= min, 2: > min, 3: >= min or the rule's -1), each inertia",
+        "   (the index of its 9 row-major entries), ordered pairs p[a] < p[b] (strict) or <=, unit axes */",
+        f"#define SD_N_INERTIAS {len(checks['inertias'])}",
+        f"#define SD_N_ORDERED {len(checks['ordered'])}",
+        f"#define SD_N_AXES {len(checks['unit_vectors'])}",
+        "extern const double SD_PREFIX(p_min)[SD_NP];",
+        "extern const signed char SD_PREFIX(p_min_kind)[SD_NP];",
+        "extern const char *const SD_PREFIX(p_names)[SD_NP];",
+        "extern const int SD_PREFIX(p_inertias)[SD_N_INERTIAS + 1];",
+        "extern const char *const SD_PREFIX(p_inertia_names)[SD_N_INERTIAS + 1];",
+        "extern const int SD_PREFIX(p_ordered)[SD_N_ORDERED + 1][3];",
+        "extern const int SD_PREFIX(p_axes)[SD_N_AXES + 1];",
+    ]
+
+
+def _c_string(text: str) -> str:
+    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def physical_check_tables(entry: Mapping[str, Any]) -> list[str]:
+    """The physical-check tables (see :func:`physical_check_declarations`); each list ends in a
+    sentinel entry (C99 has no empty arrays)."""
+    checks = _checks_of(entry)
+    names = [q["name"] for q in entry["parameters"]]
+    kinds, minima = [], []
+    for bound in checks["bounds"]:
+        if bound is None:
+            kinds.append("0")
+            minima.append("0.0")
+            continue
+        kinds.append("3" if "or" in bound else "2" if bound["exclusive"] else "1")
+        minima.append(repr(float(bound["min"])))
+    return [
+        "/* the physical checks of p (modeling/physical_checks.py) */",
+        "const double SD_PREFIX(p_min)[SD_NP] = {" + ", ".join(minima) + "};",
+        "const signed char SD_PREFIX(p_min_kind)[SD_NP] = {" + ", ".join(kinds) + "};",
+        "const char *const SD_PREFIX(p_names)[SD_NP] = {", *(f"    {_c_string(n)}," for n in names), "};",
+        "const int SD_PREFIX(p_inertias)[SD_N_INERTIAS + 1] = {"
+        + ", ".join([*(str(i["start"]) for i in checks["inertias"]), "-1"]) + "};",
+        "const char *const SD_PREFIX(p_inertia_names)[SD_N_INERTIAS + 1] = {"
+        + ", ".join([*(_c_string(i["name"]) for i in checks["inertias"]), "0"]) + "};",
+        "const int SD_PREFIX(p_ordered)[SD_N_ORDERED + 1][3] = {"
+        + ", ".join([*(f"{{{o['a']}, {o['b']}, {int(o['strict'])}}}" for o in checks["ordered"]),
+                     "{-1, -1, 0}"]) + "};",
+        "const int SD_PREFIX(p_axes)[SD_N_AXES + 1] = {"
+        + ", ".join([*(str(a["start"]) for a in checks["unit_vectors"]), "-1"]) + "};",
+        ""]
 
 
 def io_positions(entry: Mapping[str, Any]) -> list[str]:
@@ -462,4 +522,4 @@ def tables_source(name: str, entry: Mapping[str, Any]) -> str:
         f"/* {tab.name}: {tab.doc} */",
         "const double SD_PREFIX(fixed_a)[SD_FIXED_STAGES][SD_FIXED_STAGES] = {", *rows, "};",
         "const double SD_PREFIX(fixed_b)[SD_FIXED_STAGES] = {" + ", ".join(_c_double(v) for v in tab.b) + "};",
-        ""])
+        "", *physical_check_tables(entry)])

@@ -89,10 +89,11 @@ def _inertia(key: str, value: Any) -> Matrix3:
     for i in range(3):
         for j in range(i + 1, 3):
             if abs(a[i, j] - a[j, i]) > 1e-12 * scale:
-                raise _fail(f"{key}[{i},{j}]", a[i, j], f"must equal {key}[{j},{i}] = {a[j, i]!r} (symmetric)")
+                raise _fail(f"{key}[{i},{j}]", float(a[i, j]),
+                            f"must equal {key}[{j},{i}] = {float(a[j, i])!r} (symmetric)")
     eig = np.linalg.eigvalsh(a)
     if eig[0] <= 0.0:
-        raise _fail(key, value, f"must be positive definite (eigenvalues {eig.tolist()})")
+        raise _fail(key, value, f"must be positive definite (eigenvalues {[float(f'{e:.6g}') for e in eig]})")
     # principal moments of a physical body satisfy the triangle inequality
     for i in range(3):
         others = eig.sum() - eig[i]

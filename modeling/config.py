@@ -51,6 +51,7 @@ from solardeploy.modeling.schema import (
     PER_HINGE_FIELDS,
     RESIZED_FIELDS,
     SECTIONS,
+    Field,
     Section,
     _toml_value,
     default_toml,
@@ -382,34 +383,70 @@ def with_wing_count(data: Mapping[str, Any], wings: int) -> dict[str, Any]:
 def load_config_for(path: str | Path | None = None, panels: int | None = None,
                     friction_law: str | None = None, sets: Sequence[str] = (),
                     wings: int | None = None) -> Config:
-    """Load a configuration, optionally change its wing count (wing 2 the mirror image of wing 1),
-    apply ``--set KEY=VALUE`` items (:func:`apply_sets`, which then address every wing's entries),
-    and optionally change its structure (panel count, friction law)."""
+    """Load a configuration, set its structure (``--wings``, ``--panels`` or ``--set
+    panel.count`` / ``wings.count``: the defaults resized, wing 2 the mirror image of wing 1), then
+    apply the ``--set KEY=VALUE`` items to that structure (:func:`apply_sets`), and optionally
+    change the friction law. The options' order does not matter: the structure comes first. A
+    list of the file longer than the structure is refused (:func:`check_not_cut`), never cut."""
     data = parse_toml(default_config_text(), "default_config.toml")
+    given: dict[str, str] = {}
     if path is not None:
-        cfg = load_config(path)
-        data = cfg.to_dict()
+        user = read_toml_file(path, "--config")
+        data = _config_over_default(user).to_dict()
+        given = {f"{s}.{k}": str(path) for s, k in RESIZED_KEYS
+                 if isinstance(user.get(s), Mapping) and k in user[s]}
+    parsed = [(item, parse_set(item)) for item in sets]
+    structural = {(s, k): value for _, (s, k, index, value) in parsed if not index and (s, k) in STRUCTURE_KEYS}
+    if wings is None and ("wings", "count") in structural:
+        wings = _wing_count("--set wings.count", structural["wings", "count"])
+    if panels is None and ("panel", "count") in structural:
+        _count("--set panel.count", structural["panel", "count"])
+        panels = _panel_count("--set panel.count", structural["panel", "count"])
     if wings is not None:
         _wing_count("--wings", wings)
+        check_not_cut(data, given, data["panel"]["count"], wings, "--wings")
         data = with_wing_count(data, wings)
-    if sets:
-        count, wing_count = data["panel"]["count"], data["wings"]["count"]
-        data = apply_sets(data, sets)
-        new_count, new_wings = data["panel"]["count"], data["wings"]["count"]
-        if new_wings != wing_count and wings is None:
-            _wing_count("--set wings.count", new_wings)
-            data = with_wing_count({**data, "wings": {**data["wings"], "count": wing_count}}, new_wings)
-        if new_count != count and panels is None:
-            _count("--set panel.count", new_count)
-            _panel_count("--set panel.count", new_count)
-            data = with_panel_count(data, new_count)
     if panels is not None:
         _count("--panels", panels)
+        check_not_cut(data, given, panels, data["wings"]["count"], "--panels")
         data = with_panel_count(data, panels)
+    others = [item for item, (s, k, index, _) in parsed if index or (s, k) not in STRUCTURE_KEYS]
+    if others:
+        data = apply_sets(data, others)
     if friction_law is not None:
         _choice("--friction", friction_law, FRICTION_LAWS)
         data = _merge(data, {"friction": {"law": friction_law}})
     return config_from_dict(data)
+
+
+#: the keys that set the structure (applied before every other --set)
+STRUCTURE_KEYS = (("panel", "count"), ("wings", "count"))
+#: the lists resized with the structure: (section, key)
+RESIZED_KEYS = tuple((f.section, f.key) for f in RESIZED_FIELDS)
+
+
+def structure_length(field: Field, panels: int, wings: int) -> int:
+    """How many entries a list of ``field`` holds for ``wings`` wings of ``panels`` panels."""
+    per_wing = panels if field.shape == "per_loop" or field.per_panel else panels + 1
+    return wings * per_wing
+
+
+def check_not_cut(data: Mapping[str, Any], given: Mapping[str, str], panels: int, wings: int,
+                  option: str) -> None:
+    """The one structure-resizing rule: a list the user gave (``given``: dotted key -> where) is
+    never cut to a smaller structure; ConfigError naming both lengths. (Shorter lists are extended
+    by the schema's rule; the defaults are resized either way.)"""
+    for f in RESIZED_FIELDS:
+        dotted = f"{f.section}.{f.key}"
+        value = data.get(f.section, {}).get(f.key)
+        if dotted not in given or not isinstance(value, list | tuple) or not value or is_matrix(value):
+            continue
+        wanted = structure_length(f, panels, wings)
+        if len(value) > wanted:
+            raise ConfigError(f"{dotted} (given in {given[dotted]}) has {len(value)} entries, more than the "
+                              f"{wanted} of the structure {option} asks for ({wings} wing(s) x {panels} "
+                              f"panel(s)); a list is never cut: give {wanted} entries, or leave the key out to "
+                              "have the default resized")
 
 
 def parameter_value(data: Mapping[str, Any], name: str) -> float:
@@ -446,6 +483,21 @@ def parse_set(item: str) -> tuple[str, str, tuple[int, ...], Any]:
     return section, key, index, value
 
 
+def _expanded_scalar(data: Mapping[str, Any], section: str, key: str, value: Any) -> Any:
+    """A scalar of a key that takes one value per hinge, panel or wing as that list (every entry
+    the scalar), so that ``--set springs.k_drive[0]=0.5`` addresses hinge 0; other values as
+    they are."""
+    if isinstance(value, list | tuple) or isinstance(value, bool) or not isinstance(value, int | float):
+        return value
+    f = field(f"{section}.{key}")
+    panels, wings = int(data["panel"]["count"]), int(data["wings"]["count"])
+    if f.shape == "per_wing_or_scalar":
+        return [value] * wings
+    if f.shape in ("per_hinge_or_scalar", "per_panel_or_scalar"):
+        return [value] * structure_length(f, panels, wings)
+    return value
+
+
 def apply_sets(data: Mapping[str, Any], items: Sequence[str]) -> dict[str, Any]:
     """``data`` (TOML layout) with every ``--set`` applied; ConfigError naming an unknown section,
     key or index (the values are validated by :func:`config_from_dict` afterwards)."""
@@ -462,7 +514,8 @@ def apply_sets(data: Mapping[str, Any], items: Sequence[str]) -> dict[str, Any]:
         if not index:
             table[key] = value
             continue
-        target = table[key] = json.loads(json.dumps(table[key]))  # a copy to change in place
+        current = _expanded_scalar(out, section, key, table[key])
+        target = table[key] = json.loads(json.dumps(current))  # a copy to change in place
         try:
             for i in index[:-1]:
                 target = target[i]

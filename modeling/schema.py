@@ -98,7 +98,7 @@ class Field:
                 return self.check(key, value)
             if len(value) != wings:
                 raise _fail(key, value, f"must be a number (every wing) or a list of {wings} (one per wing: "
-                                        "wings.count)")
+                                        f"wings.count){_given(value)}")
             return tuple(self.check(f"{key}[{i}]", v) for i, v in enumerate(value))
         if self.shape == "choice":
             return _choice(key, value, self.choices)
@@ -115,7 +115,7 @@ class Field:
             if not isinstance(value, list) or len(value) != n_panels:
                 one = "a 3x3 matrix" if self.shape == "per_panel_or_matrix3" else "a number"
                 raise _fail(key, value, f"must be {one} (every panel) or a list of {n_panels} (one per panel: "
-                                        f"panel.count{each})")
+                                        f"panel.count{each}){_given(value)}")
             element = _inertia if self.shape == "per_panel_or_matrix3" else self.check
             return tuple(element(f"{key}[{i}]", v) for i, v in enumerate(value))
         if self.shape == "per_hinge_or_scalar" and not isinstance(value, list):
@@ -123,12 +123,12 @@ class Field:
         if self.shape == "per_loop":
             if not isinstance(value, list) or len(value) not in (0, n_hinges - wings):
                 raise _fail(key, value, f"must be [] (the rule) or a list of {n_hinges - wings} entries (one "
-                                        f"per cable loop: panel.count{each})")
+                                        f"per cable loop: panel.count{each}){_given(value)}")
             return tuple(self.check(f"{key}[{i}]", v) for i, v in enumerate(value))
         if not isinstance(value, list) or len(value) != n_hinges:
             one = "a number (every hinge) or " if self.shape == "per_hinge_or_scalar" else ""
             raise _fail(key, value, f"must be {one}a list of {n_hinges} entries (one per hinge: "
-                                    f"panel.count + 1{each})")
+                                    f"panel.count + 1{each}){_given(value)}")
         element = _unit_axis if self.shape == "per_hinge_axis" else self.check
         return tuple(element(f"{key}[{i}]", v) for i, v in enumerate(value))
 
@@ -433,6 +433,11 @@ MIRROR = (1.0, -1.0, 1.0)
 
 def _rows(m: Any) -> list[list[float]]:
     return [list(r) for r in m]
+
+
+def _given(value: Any) -> str:
+    """How many entries a list of the wrong length holds, for the message."""
+    return f"; {len(value)} given" if isinstance(value, list | tuple) else ""
 
 
 def mirrored_inertia(m: Any) -> list[list[float]]:

@@ -184,6 +184,10 @@ def simulate(model: GeneratedModel, p: np.ndarray, x0: np.ndarray, duration: flo
     if bad_p:
         raise ValueError(f"parameter {bad_p[0][0]} = {bad_p[0][1]!r}: every parameter must be finite "
                          f"({len(bad_p)} are not: {', '.join(n for n, _ in bad_p[:5])})")
+    for q in (p, *stages):  # the physical checks of the configuration, on p itself (the C core's too)
+        problem = model.parameter_problem(q.tolist())
+        if problem:
+            raise ValueError(problem)
     bad_x = [(name, float(v)) for name, v in zip(model.state_names, x0, strict=True) if not np.isfinite(v)]
     if bad_x:
         raise ValueError(f"initial state {bad_x[0][0]} = {bad_x[0][1]!r}: every state must be finite "

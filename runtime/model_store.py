@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cache, cached_property
 from importlib import resources
@@ -108,6 +109,14 @@ class GeneratedModel:
     def parameter_index(self) -> dict[str, int]:
         """Position in p of each parameter, by dotted name."""
         return {name: i for i, name in enumerate(self.parameter_names)}
+
+    def parameter_problem(self, p: Sequence[float]) -> str | None:
+        """Why ``p`` is not physical for this model (the manifest's ``physical_checks``, the table
+        the C core checks too: modeling/physical_checks.py), or None."""
+        from solardeploy.modeling.physical_checks import parameter_problem, physical_checks
+
+        table = self.entry.get("physical_checks") or physical_checks(self.parameter_names)
+        return parameter_problem(table, self.parameter_names, p)
 
     def parameter_position(self, name: str) -> int:
         try:

@@ -129,11 +129,20 @@ class RunFolder:
     """A claimed output folder: the lock is held until :meth:`release` (or process exit); every
     file of the run is written and read through :attr:`files` (the folder's open handle)."""
 
-    def __init__(self, folder: Path, command: str, files: Folder) -> None:
+    def __init__(self, folder: Path, command: str, files: Folder, created: bool = False) -> None:
         self.folder, self.command, self.files = folder, command, files
+        self.created = created  #: the claim made the folder
+        self.started = False  #: :meth:`start` has run (the folder holds this run's record)
         self.superseded: list[str] = []
 
     def release(self) -> None:
+        """Drop the lock; a folder the claim made and no run started in (a refused scheduler,
+        say) is removed again while it is empty, so that a refused run leaves nothing behind."""
+        if self.files.fd >= 0 and self.created and not self.started and not self.files.names():
+            try:
+                self.folder.rmdir()
+            except OSError:
+                pass
         self.files.close()  # closing the descriptor drops the flock
 
     def check_names(self, keep: Sequence[str] = ()) -> None:
@@ -158,6 +167,7 @@ class RunFolder:
         sweep's records), which stay whatever their state."""
         files, folder = self.files, self.folder
         self.check_names(keep)
+        self.started = True
         record = _read_record(files) or {}
         recorded = {safe_name(folder, name): digest for name, digest in record.get("files", {}).items()}
         unchanged, edited = [], []
@@ -233,6 +243,7 @@ def claim(folder: Path, command: str) -> RunFolder:
     command owns or another run holds (RunFolderBusyError), or that holds a link, FIFO or folder
     where an output of the command belongs (UnsafeFileError); nothing is written but the lock."""
     check_output_folder(folder)
+    created = not os.path.lexists(folder)
     files = Folder.open(folder, create=True)
     try:
         owner = owner_of(files)
@@ -241,7 +252,7 @@ def claim(folder: Path, command: str) -> RunFolder:
                                      f"(see {RECORD}); `solardeploy {command}` does not write there, so "
                                      "nothing of it is lost: choose another folder")
         _take_lock(files)
-        run = RunFolder(folder, command, files)
+        run = RunFolder(folder, command, files, created)
         owner = owner_of(files)  # again under the lock: a run that started meanwhile
         if owner is not None and owner != command:
             raise RunFolderBusyError(f"--out = {str(folder)!r}: holds the output of `solardeploy {owner}`; "

@@ -96,6 +96,19 @@ def uncontrolled_scenarios(config: Config) -> list[str]:
             if sc.control == "none" and (config.wings.count > 1 or not sc.lagging_wing)]
 
 
+def left_out_scenarios(config: Config) -> dict[str, str]:
+    """The configuration's own scenarios (``[[scenario.extra]]``) that the default run leaves out,
+    each with the reason (e.g. attitude control on a clamped bus)."""
+    own = scenarios_of(config)
+    out = {}
+    for extra in config.scenario.extra:
+        try:
+            own[extra.name].check(config)
+        except ValueError as exc:
+            out[extra.name] = str(exc)
+    return out
+
+
 def default_scenarios(config: Config) -> list[str]:
     """What ``simulate`` runs without --scenario: the built-in defaults (those without control for a
     clamped bus), then the configuration's own scenarios."""

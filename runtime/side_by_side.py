@@ -27,6 +27,16 @@ DEFAULT_MAX_WALL = 120.0
 _POLL = 0.2  # s
 
 
+def _next_poll(started: dict[str, float], futures: dict[str, Future], max_wall: float) -> float:
+    """How long to wait before the next look [s]: the refresh interval, or less where a run's
+    budget ends sooner (a budget of 0.01 s stops its run after 0.01 s, not at the next refresh)."""
+    now = time.perf_counter()
+    left = [started[n] + max_wall - now for n in list(started) if not futures[n].done()]
+    if len(left) < len(futures):  # a run about to start: its budget is all before it
+        left.append(max_wall)
+    return max(1e-3, min(_POLL, *left)) if left else _POLL
+
+
 def run_side_by_side(config: Config, scenarios: list[Scenario], options: IntegratorOptions,
                      max_wall: float = DEFAULT_MAX_WALL, stream: TextIO | None = None
                      ) -> dict[str, Trajectory | IntegrationError]:
@@ -52,7 +62,8 @@ def run_side_by_side(config: Config, scenarios: list[Scenario], options: Integra
     try:
         pending = set(futures.values())
         while pending:
-            _, pending = wait(pending, timeout=_POLL, return_when=FIRST_COMPLETED)
+            timeout = _next_poll(started, futures, max_wall)
+            _, pending = wait(pending, timeout=timeout, return_when=FIRST_COMPLETED)
             now = time.perf_counter()
             for name, monitor in monitors.items():
                 finished = futures[name].done() and futures[name].exception() is None

@@ -271,8 +271,17 @@ class ClosedLoop:
         #: without index (springs.k_drive: one value for every hinge, tied)
         self.groups = [self._positions(n) for n in spec.params]
         self.index = [g[0] for g in self.groups]
-        for n in spec.params:
-            spec.bound(n)  # a mechanism parameter without bounds is named before any work
+        for n, group in zip(spec.params, self.groups, strict=True):
+            # a mechanism parameter without bounds is named before any work, and so is a bound the
+            # physical checks of p refuse (modeling/physical_checks.py): every p the optimiser may
+            # try lies between the two corners
+            for which, value in zip(("lower", "upper"), spec.bound(n), strict=True):
+                corner = self.p0.copy()
+                corner[group] = value
+                problem = self.model.parameter_problem(corner.tolist())
+                if problem:
+                    raise ConfigError(f"tuning.bounds.{n} = {list(spec.bound(n))}: the {which} bound is not "
+                                      f"physical ({problem})")
         self.mechanism = spec.objective == "mechanism"
         self.n_quad = 6 if self.mechanism else 3
         self.duration = spec.duration or config.scenario.duration

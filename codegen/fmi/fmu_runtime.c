@@ -15,13 +15,23 @@
  * dostep_max_steps accepted steps (an Integer parameter) and returns fmi2Discard where it stopped,
  * with fmi2LastSuccessfulTime. fmi2SetFMUstate accepts only states this instance handed out, and
  * checks their size, magic number and structure hash before reading them.
- * No global state: everything lives in the instance.
+ * One global, guarded by a lock: the list of live instances, so that a call on a freed or foreign
+ * pointer (fmi2FreeInstance twice, fmi2DoStep after it) is refused, never read; everything else
+ * lives in the instance. Parameters set in Event, Continuous-Time or Step Mode reach the core
+ * before the next step or evaluation, where the physical checks of p apply (entries set one at a
+ * time may pass through invalid combinations): a refused p is fmi2Error naming the parameter.
  */
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+
+#if defined(_WIN32)
+#include <windows.h>
+#else
+#include <pthread.h>
+#endif
 
 #include "fmi2Functions.h"
 #include "fmu_model.h"
@@ -35,7 +45,7 @@ typedef enum { S_INSTANTIATED = 1, S_INIT = 2, S_EVENT = 4, S_CONT = 8, S_STEP =
 
 struct SavedState;
 
-typedef struct {
+typedef struct Instance {
     fmi2CallbackFunctions cb;
     char name[128];
     struct SavedState *states;  /* the FMU states this instance handed out (fmi2GetFMUstate) */
@@ -48,7 +58,54 @@ typedef struct {
     int fresh;                  /* dx and out are those of (t, x, p, tau) */
     double rtol, t_stop;        /* from fmi2SetupExperiment (0, HUGE_VAL: not given) */
     long dostep_max_steps;
+    int p_pending;              /* p was set since the core last took it */
+    struct Instance *next_live; /* the list of live instances */
 } Instance;
+
+/* ---------------------------------------------------------------- live instances */
+static Instance *live_instances;
+#if defined(_WIN32)
+static SRWLOCK live_lock = SRWLOCK_INIT;
+#define LIVE_LOCK() AcquireSRWLockExclusive(&live_lock)
+#define LIVE_UNLOCK() ReleaseSRWLockExclusive(&live_lock)
+#else
+static pthread_mutex_t live_lock = PTHREAD_MUTEX_INITIALIZER;
+#define LIVE_LOCK() pthread_mutex_lock(&live_lock)
+#define LIVE_UNLOCK() pthread_mutex_unlock(&live_lock)
+#endif
+
+/* the instance ``comp`` if fmi2Instantiate made it and fmi2FreeInstance has not freed it, else NULL
+   (the pointer is compared, never read) */
+static Instance *live(const void *comp) {
+    Instance *c;
+    if (!comp) return NULL;
+    LIVE_LOCK();
+    for (c = live_instances; c && (const void *)c != comp; c = c->next_live) {}
+    LIVE_UNLOCK();
+    return c;
+}
+
+static void add_live(Instance *c) {
+    LIVE_LOCK();
+    c->next_live = live_instances;
+    live_instances = c;
+    LIVE_UNLOCK();
+}
+
+/* take ``c`` off the list; 0 when it was not on it (freed already, or never ours) */
+static int remove_live(const void *comp) {
+    Instance **link;
+    int found = 0;
+    LIVE_LOCK();
+    for (link = &live_instances; *link; link = &(*link)->next_live)
+        if ((const void *)*link == comp) {
+            *link = (*link)->next_live;
+            found = 1;
+            break;
+        }
+    LIVE_UNLOCK();
+    return found;
+}
 
 /* an FMU state: the instance's values and a copy of its core handle, tagged, and on its instance's
    list so that fmi2SetFMUstate accepts only states it handed out (a foreign or short buffer is
@@ -117,6 +174,19 @@ static int make_sim(Instance *c) {
         log_message(c, fmi2Error, "the simulation core refused the start: %s", c->sim ? FMU_SIM_MESSAGE(c->sim) : msg);
         return 1;
     }
+    c->p_pending = 0;
+    return 0;
+}
+
+/* the parameters set since the core last took them, checked (the physical checks of p): 1 and a
+   message naming the parameter when the core refuses them (it keeps the ones it had) */
+static int push_parameters(Instance *c, const char *call) {
+    if (!c->sim || !c->p_pending) return 0;
+    if (FMU_SIM_SET_PARAMETERS(c->sim, c->p) != 0) {
+        log_message(c, fmi2Error, "%s: %s", call, FMU_SIM_MESSAGE(c->sim));
+        return 1;
+    }
+    c->p_pending = 0;
     return 0;
 }
 
@@ -125,6 +195,7 @@ static int make_sim(Instance *c) {
 static int refresh(Instance *c) {
     if (c->fresh) return 0;
     if (!c->sim) return 0;
+    if (push_parameters(c, "the parameters")) return 1;
     if (c->type == fmi2ModelExchange) {
         if (FMU_SIM_SET_TORQUE(c->sim, c->tau) != 0 || FMU_SIM_EVALUATE(c->sim, c->x, c->dx, c->out) != 0) {
             log_message(c, fmi2Error, "non-finite derivatives or outputs at t = %.9g s: %s", c->t,
@@ -143,7 +214,7 @@ const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
 const char *fmi2GetVersion(void) { return fmi2Version; }
 
 fmi2Status fmi2SetDebugLogging(fmi2Component comp, fmi2Boolean on, size_t n, const fmi2String categories[]) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     (void)n; (void)categories;
     if (!c) return fmi2Error;
     c->logging = on ? 1 : 0;
@@ -182,12 +253,13 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     c->type = fmuType;
     c->logging = loggingOn ? 1 : 0;
     reset(c);
+    add_live(c);
     return c;
 }
 
 void fmi2FreeInstance(fmi2Component comp) {
     Instance *c = (Instance *)comp;
-    if (!c) return;
+    if (!remove_live(comp)) return;  /* freed already, or not an instance of this FMU: not touched */
     while (c->states) {  /* the FMU states it handed out and the environment did not free */
         SavedState *next = c->states->next;
         c->cb.freeMemory(c->states);
@@ -199,7 +271,7 @@ void fmi2FreeInstance(fmi2Component comp) {
 
 fmi2Status fmi2SetupExperiment(fmi2Component comp, fmi2Boolean toleranceDefined, fmi2Real tolerance,
                                fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     if (!allowed(c, "fmi2SetupExperiment", S_INSTANTIATED)) return fmi2Error;
     if (startTime != 0.0) {  /* the core's time starts at 0 (its sample instants are multiples of T) */
         log_message(c, fmi2Error, "fmi2SetupExperiment: start time %g: this FMU starts at 0 s", startTime);
@@ -220,14 +292,14 @@ fmi2Status fmi2SetupExperiment(fmi2Component comp, fmi2Boolean toleranceDefined,
 }
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component comp) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     if (!allowed(c, "fmi2EnterInitializationMode", S_INSTANTIATED)) return fmi2Error;
     c->mode = S_INIT;
     return fmi2OK;
 }
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component comp) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     if (!allowed(c, "fmi2ExitInitializationMode", S_INIT)) return fmi2Error;
     if (make_sim(c)) return fmi2Error;
     c->fresh = 0;
@@ -237,14 +309,14 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component comp) {
 }
 
 fmi2Status fmi2Terminate(fmi2Component comp) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     if (!allowed(c, "fmi2Terminate", S_EVENT | S_CONT | S_STEP | S_ERROR)) return fmi2Error;
     c->mode = S_TERMINATED;
     return fmi2OK;
 }
 
 fmi2Status fmi2Reset(fmi2Component comp) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     if (!c) return fmi2Error;
     reset(c);
     return fmi2OK;
@@ -255,7 +327,7 @@ fmi2Status fmi2Reset(fmi2Component comp) {
 
 fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
     static const int out_index[FMU_N_OUT] = FMU_OUT_INDEX;
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     size_t i;
     if (!allowed(c, "fmi2GetReal", READABLE)) return fmi2Error;
     if (nvr > 0 && (!vr || !value)) return fmi2Error;
@@ -277,7 +349,7 @@ fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
 }
 
 fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     size_t i;
     if (!allowed(c, "fmi2SetReal", S_INSTANTIATED | S_INIT | S_EVENT | S_CONT | S_STEP)) return fmi2Error;
     if (nvr > 0 && (!vr || !value)) return fmi2Error;
@@ -299,12 +371,9 @@ fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
             return fmi2Error;
         }
     }
-    if (c->sim && (c->mode & S_STEP)) {  /* Co-Simulation: the core goes on from here with the new values */
-        if (FMU_SIM_SET_PARAMETERS(c->sim, c->p) != 0 || FMU_SIM_SET_TORQUE(c->sim, c->tau) != 0) {
-            log_message(c, fmi2Error, "fmi2SetReal: %s", FMU_SIM_MESSAGE(c->sim));
-            return fmi2Error;
-        }
-    } else if (c->sim && FMU_SIM_SET_PARAMETERS(c->sim, c->p) != 0) {
+    for (i = 0; i < nvr; ++i)
+        if (vr[i] >= FMU_VR_P && vr[i] < VR_END) c->p_pending = 1;  /* the core takes them before it goes on */
+    if (c->sim && (c->mode & S_STEP) && FMU_SIM_SET_TORQUE(c->sim, c->tau) != 0) {
         log_message(c, fmi2Error, "fmi2SetReal: %s", FMU_SIM_MESSAGE(c->sim));
         return fmi2Error;
     }
@@ -319,7 +388,7 @@ static fmi2Status no_variables(Instance *c, const char *call, size_t nvr) {
 }
 
 fmi2Status fmi2GetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[]) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     size_t i;
     if (!allowed(c, "fmi2GetInteger", READABLE | S_INSTANTIATED)) return fmi2Error;
     if (nvr > 0 && (!vr || !value)) return fmi2Error;
@@ -333,13 +402,13 @@ fmi2Status fmi2GetInteger(fmi2Component comp, const fmi2ValueReference vr[], siz
     return fmi2OK;
 }
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[]) {
-    (void)vr; (void)value; return no_variables((Instance *)c, "fmi2GetBoolean", nvr);
+    (void)vr; (void)value; return no_variables(live(c), "fmi2GetBoolean", nvr);
 }
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[]) {
-    (void)vr; (void)value; return no_variables((Instance *)c, "fmi2GetString", nvr);
+    (void)vr; (void)value; return no_variables(live(c), "fmi2GetString", nvr);
 }
 fmi2Status fmi2SetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[]) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     size_t i;
     if (!allowed(c, "fmi2SetInteger", S_INSTANTIATED | S_INIT)) return fmi2Error;
     if (nvr > 0 && (!vr || !value)) return fmi2Error;
@@ -354,15 +423,15 @@ fmi2Status fmi2SetInteger(fmi2Component comp, const fmi2ValueReference vr[], siz
     return fmi2OK;
 }
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[]) {
-    (void)vr; (void)value; return no_variables((Instance *)c, "fmi2SetBoolean", nvr);
+    (void)vr; (void)value; return no_variables(live(c), "fmi2SetBoolean", nvr);
 }
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[]) {
-    (void)vr; (void)value; return no_variables((Instance *)c, "fmi2SetString", nvr);
+    (void)vr; (void)value; return no_variables(live(c), "fmi2SetString", nvr);
 }
 
 /* ---------------------------------------------------------------- FMU state: copies of the instance */
 fmi2Status fmi2GetFMUstate(fmi2Component comp, fmi2FMUstate *state) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     SavedState *saved;
     if (!allowed(c, "fmi2GetFMUstate", READABLE | S_INSTANTIATED) || !state) return fmi2Error;
     if (*state) {  /* overwrite a state of ours; anything else is refused unread */
@@ -391,11 +460,12 @@ fmi2Status fmi2GetFMUstate(fmi2Component comp, fmi2FMUstate *state) {
 }
 
 fmi2Status fmi2SetFMUstate(fmi2Component comp, fmi2FMUstate state) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     SavedState *saved;
     fmi2CallbackFunctions cb;
     SavedState *states;
     FMU_SIM *sim;
+    Instance *next_live;
     char name[sizeof c->name];
     if (!allowed(c, "fmi2SetFMUstate", READABLE | S_INSTANTIATED) || !state) return fmi2Error;
     saved = own_state(c, state);  /* only then is it read: a foreign or short buffer never is */
@@ -413,10 +483,12 @@ fmi2Status fmi2SetFMUstate(fmi2Component comp, fmi2FMUstate state) {
     cb = c->cb;
     states = c->states;
     sim = c->sim;
+    next_live = c->next_live;
     memcpy(name, c->name, sizeof name);
     memcpy(c, &saved->copy, sizeof *c);
     c->cb = cb;  /* the instance keeps its own environment, its list of states and its handle */
     c->states = states;
+    c->next_live = next_live;
     memcpy(c->name, name, sizeof name);
     if (!saved->has_sim && sim) { FMU_SIM_FREE(sim); sim = NULL; }
     c->sim = sim;
@@ -424,7 +496,7 @@ fmi2Status fmi2SetFMUstate(fmi2Component comp, fmi2FMUstate state) {
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component comp, fmi2FMUstate *state) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     SavedState **link;
     if (!c || !state) return fmi2Error;
     if (!*state) return fmi2OK;
@@ -442,17 +514,17 @@ fmi2Status fmi2FreeFMUstate(fmi2Component comp, fmi2FMUstate *state) {
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate s, size_t *size) {
     (void)s; (void)size;
-    log_message((Instance *)c, fmi2Error, "serializing FMU states is not supported");
+    log_message(live(c), fmi2Error, "serializing FMU states is not supported");
     return fmi2Error;
 }
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t size) {
     (void)s; (void)b; (void)size;
-    log_message((Instance *)c, fmi2Error, "serializing FMU states is not supported");
+    log_message(live(c), fmi2Error, "serializing FMU states is not supported");
     return fmi2Error;
 }
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t size, fmi2FMUstate *s) {
     (void)s; (void)b; (void)size;
-    log_message((Instance *)c, fmi2Error, "serializing FMU states is not supported");
+    log_message(live(c), fmi2Error, "serializing FMU states is not supported");
     return fmi2Error;
 }
 
@@ -460,27 +532,27 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
                                         const fmi2ValueReference k[], size_t nk, const fmi2Real dk[],
                                         fmi2Real du[]) {
     (void)u; (void)nu; (void)k; (void)nk; (void)dk; (void)du;
-    log_message((Instance *)c, fmi2Error, "directional derivatives are not provided");
+    log_message(live(c), fmi2Error, "directional derivatives are not provided");
     return fmi2Error;
 }
 
 /* ---------------------------------------------------------------- Model Exchange */
 fmi2Status fmi2EnterEventMode(fmi2Component comp) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     if (!allowed(c, "fmi2EnterEventMode", S_EVENT | S_CONT)) return fmi2Error;
     c->mode = S_EVENT;
     return fmi2OK;
 }
 
 fmi2Status fmi2NewDiscreteStates(fmi2Component comp, fmi2EventInfo *info) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     if (!allowed(c, "fmi2NewDiscreteStates", S_EVENT) || !info) return fmi2Error;
     memset(info, 0, sizeof *info);  /* no discrete states, no time events */
     return fmi2OK;
 }
 
 fmi2Status fmi2EnterContinuousTimeMode(fmi2Component comp) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     if (!allowed(c, "fmi2EnterContinuousTimeMode", S_EVENT)) return fmi2Error;
     c->mode = S_CONT;
     return fmi2OK;
@@ -488,7 +560,7 @@ fmi2Status fmi2EnterContinuousTimeMode(fmi2Component comp) {
 
 fmi2Status fmi2CompletedIntegratorStep(fmi2Component comp, fmi2Boolean noSetPrior, fmi2Boolean *enterEventMode,
                                        fmi2Boolean *terminateSimulation) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     (void)noSetPrior;
     if (!allowed(c, "fmi2CompletedIntegratorStep", S_CONT)) return fmi2Error;
     if (enterEventMode) *enterEventMode = fmi2False;
@@ -497,7 +569,7 @@ fmi2Status fmi2CompletedIntegratorStep(fmi2Component comp, fmi2Boolean noSetPrio
 }
 
 fmi2Status fmi2SetTime(fmi2Component comp, fmi2Real time) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     if (!allowed(c, "fmi2SetTime", S_EVENT | S_CONT)) return fmi2Error;
     if (!isfinite(time)) {
         log_message(c, fmi2Error, "fmi2SetTime: %g is not a finite time", time);
@@ -509,7 +581,7 @@ fmi2Status fmi2SetTime(fmi2Component comp, fmi2Real time) {
 }
 
 fmi2Status fmi2SetContinuousStates(fmi2Component comp, const fmi2Real x[], size_t nx) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     size_t i;
     if (!allowed(c, "fmi2SetContinuousStates", S_CONT) || nx != FMU_N_X || !x) return fmi2Error;
     for (i = 0; i < nx; ++i)
@@ -523,7 +595,7 @@ fmi2Status fmi2SetContinuousStates(fmi2Component comp, const fmi2Real x[], size_
 }
 
 fmi2Status fmi2GetDerivatives(fmi2Component comp, fmi2Real derivatives[], size_t nx) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     if (!allowed(c, "fmi2GetDerivatives", S_INIT | S_EVENT | S_CONT | S_TERMINATED) || nx != FMU_N_X
         || !derivatives) return fmi2Error;
     if (refresh(c)) return fmi2Error;
@@ -532,7 +604,7 @@ fmi2Status fmi2GetDerivatives(fmi2Component comp, fmi2Real derivatives[], size_t
 }
 
 fmi2Status fmi2GetEventIndicators(fmi2Component comp, fmi2Real indicators[], size_t ni) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     (void)indicators;
     if (!allowed(c, "fmi2GetEventIndicators", S_INIT | S_EVENT | S_CONT | S_TERMINATED) || ni != 0)
         return fmi2Error;
@@ -540,7 +612,7 @@ fmi2Status fmi2GetEventIndicators(fmi2Component comp, fmi2Real indicators[], siz
 }
 
 fmi2Status fmi2GetContinuousStates(fmi2Component comp, fmi2Real x[], size_t nx) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     if (!allowed(c, "fmi2GetContinuousStates", S_INIT | S_EVENT | S_CONT | S_TERMINATED) || nx != FMU_N_X
         || !x) return fmi2Error;
     memcpy(x, c->x, sizeof c->x);
@@ -548,7 +620,7 @@ fmi2Status fmi2GetContinuousStates(fmi2Component comp, fmi2Real x[], size_t nx) 
 }
 
 fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component comp, fmi2Real nominals[], size_t nx) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     size_t i;
     if (!allowed(c, "fmi2GetNominalsOfContinuousStates", READABLE | S_INSTANTIATED) || nx != FMU_N_X
         || !nominals) return fmi2Error;
@@ -560,20 +632,20 @@ fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component comp, fmi2Real nomina
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                        const fmi2Integer order[], const fmi2Real value[]) {
     (void)vr; (void)nvr; (void)order; (void)value;
-    log_message((Instance *)c, fmi2Error, "input derivatives are not supported (canInterpolateInputs=false)");
+    log_message(live(c), fmi2Error, "input derivatives are not supported (canInterpolateInputs=false)");
     return fmi2Error;
 }
 
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                         const fmi2Integer order[], fmi2Real value[]) {
     (void)vr; (void)nvr; (void)order; (void)value;
-    log_message((Instance *)c, fmi2Error, "output derivatives are not provided (maxOutputDerivativeOrder=0)");
+    log_message(live(c), fmi2Error, "output derivatives are not provided (maxOutputDerivativeOrder=0)");
     return fmi2Error;
 }
 
 fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
                       fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     double t_end;
     int status;
     (void)noSetFMUStatePriorToCurrentPoint;
@@ -594,6 +666,7 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint, fm
         }
         t_end = c->t_stop;  /* the last step's end, up to round-off */
     }
+    if (push_parameters(c, "fmi2DoStep")) return fmi2Error;
     c->fresh = 0;
     status = FMU_SIM_ADVANCE(c->sim, t_end);
     FMU_SIM_STATE(c->sim, &c->t, c->x);
@@ -609,18 +682,18 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint, fm
 }
 
 fmi2Status fmi2CancelStep(fmi2Component c) {
-    log_message((Instance *)c, fmi2Error, "fmi2DoStep never runs asynchronously: nothing to cancel");
+    log_message(live(c), fmi2Error, "fmi2DoStep never runs asynchronously: nothing to cancel");
     return fmi2Error;
 }
 
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
     (void)s; (void)value;
-    log_message((Instance *)c, fmi2Discard, "fmi2GetStatus: fmi2DoStep is always synchronous");
+    log_message(live(c), fmi2Discard, "fmi2GetStatus: fmi2DoStep is always synchronous");
     return fmi2Discard;
 }
 
 fmi2Status fmi2GetRealStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Real *value) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     if (!c || !value) return fmi2Error;
     if (s == fmi2LastSuccessfulTime) { *value = c->t; return fmi2OK; }
     return fmi2Discard;
@@ -631,7 +704,7 @@ fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Int
 }
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Boolean *value) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     if (!c || !value) return fmi2Error;
     if (s == fmi2Terminated) { *value = c->mode == S_TERMINATED; return fmi2OK; }
     return fmi2Discard;

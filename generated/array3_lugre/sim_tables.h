@@ -116,4 +116,17 @@ extern const sd_casadi_function SD_PREFIX(control_laws)[SD_N_MODES];
 /* the fixed-step method (FIXED_STEP_TABLEAU of codegen/sim_tables.py) */
 extern const double SD_PREFIX(fixed_a)[SD_FIXED_STAGES][SD_FIXED_STAGES];
 extern const double SD_PREFIX(fixed_b)[SD_FIXED_STAGES];
+/* the physical checks of p (modeling/physical_checks.py, the manifest's physical_checks): per entry
+   its lower bound (kind 0: none, 1: >= min, 2: > min, 3: >= min or the rule's -1), each inertia
+   (the index of its 9 row-major entries), ordered pairs p[a] < p[b] (strict) or <=, unit axes */
+#define SD_N_INERTIAS 5
+#define SD_N_ORDERED 3
+#define SD_N_AXES 4
+extern const double SD_PREFIX(p_min)[SD_NP];
+extern const signed char SD_PREFIX(p_min_kind)[SD_NP];
+extern const char *const SD_PREFIX(p_names)[SD_NP];
+extern const int SD_PREFIX(p_inertias)[SD_N_INERTIAS + 1];
+extern const char *const SD_PREFIX(p_inertia_names)[SD_N_INERTIAS + 1];
+extern const int SD_PREFIX(p_ordered)[SD_N_ORDERED + 1][3];
+extern const int SD_PREFIX(p_axes)[SD_N_AXES + 1];
 #endif

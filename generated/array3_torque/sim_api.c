@@ -81,6 +81,66 @@ static const char *check_options(const SD_OPTIONS *o, char *why, size_t n) {
     return why;
 }
 
+/* the physical checks of p (the tables of sim_tables.c, from modeling/physical_checks.py): NULL, or
+   why not, naming the entry, its value and what is allowed */
+static const char *physical_problem(const double *p, char *why, size_t n) {
+    int i, j, r, s;
+    for (i = 0; i < SD_NP; ++i) {
+        const int kind = SD_PREFIX(p_min_kind)[i];
+        const double lo = SD_PREFIX(p_min)[i];
+        if (!isfinite(p[i])) {
+            snprintf(why, n, "parameter %s = %g: every parameter must be finite", SD_PREFIX(p_names)[i], p[i]);
+            return why;
+        }
+        if (kind == 3 && p[i] == -1.0) continue;  /* a cable loop's stiffness: the rule's */
+        if ((kind == 2 && !(p[i] > lo)) || ((kind == 1 || kind == 3) && !(p[i] >= lo))) {
+            snprintf(why, n, "parameter %s = %.17g: must be %s %g%s", SD_PREFIX(p_names)[i], p[i],
+                     kind == 2 ? ">" : ">=", lo, kind == 3 ? " (or -1: the rule)" : "");
+            return why;
+        }
+    }
+    for (j = 0; j < SD_N_INERTIAS; ++j) {
+        const int at = SD_PREFIX(p_inertias)[j];
+        const double *m = p + at;
+        double scale = 1e-300, d2, d3;
+        for (i = 0; i < 9; ++i) scale = fmax(scale, fabs(m[i]));
+        for (r = 0; r < 3; ++r)
+            for (s = r + 1; s < 3; ++s)
+                if (fabs(m[3 * r + s] - m[3 * s + r]) > 1e-12 * scale) {
+                    snprintf(why, n, "parameter %s = %.17g: must equal %s = %.17g (%s is symmetric)",
+                             SD_PREFIX(p_names)[at + 3 * r + s], m[3 * r + s], SD_PREFIX(p_names)[at + 3 * s + r],
+                             m[3 * s + r], SD_PREFIX(p_inertia_names)[j]);
+                    return why;
+                }
+        d2 = m[0] * m[4] - m[1] * m[3];
+        d3 = m[0] * (m[4] * m[8] - m[5] * m[7]) - m[1] * (m[3] * m[8] - m[5] * m[6])
+             + m[2] * (m[3] * m[7] - m[4] * m[6]);
+        if (!(m[0] > 0.0 && d2 > 0.0 && d3 > 0.0)) {  /* Sylvester's criterion */
+            snprintf(why, n, "parameter %s (from p[%d]): must be positive definite (an inertia)",
+                     SD_PREFIX(p_inertia_names)[j], at);
+            return why;
+        }
+    }
+    for (j = 0; j < SD_N_ORDERED; ++j) {
+        const int a = SD_PREFIX(p_ordered)[j][0], b = SD_PREFIX(p_ordered)[j][1], strict = SD_PREFIX(p_ordered)[j][2];
+        if (strict ? !(p[a] < p[b]) : !(p[a] <= p[b])) {
+            snprintf(why, n, "parameter %s = %.17g: must be %s %s = %.17g", SD_PREFIX(p_names)[a], p[a],
+                     strict ? "<" : "<=", SD_PREFIX(p_names)[b], p[b]);
+            return why;
+        }
+    }
+    for (j = 0; j < SD_N_AXES; ++j) {
+        const double *a = p + SD_PREFIX(p_axes)[j];
+        const double norm = sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]);
+        if (!(fabs(norm - 1.0) <= 1e-9)) {
+            snprintf(why, n, "parameter %s (a hinge axis) has length %.17g: must be a unit vector",
+                     SD_PREFIX(p_names)[SD_PREFIX(p_axes)[j]], norm);
+            return why;
+        }
+    }
+    return NULL;
+}
+
 static void set_parameters(SD_SIM *c, const double *p) {
     int k;
     memcpy(c->p, p, sizeof c->p);
@@ -106,15 +166,14 @@ static int start_at(SD_SIM *c) {
 int SD_API(create)(const double *p, const double *x0, const SD_OPTIONS *options, SD_SIM **out, char *msg,
                    int msg_len) {
     SD_SIM *c;
-    char why[200];
+    char why[220];
     int i, k;
     double qn = 0.0;
     const char *problem = NULL;
     if (out) *out = NULL;
     if (!p || !x0 || !options || !out) problem = "p, x0, options and out must not be NULL";
     else problem = check_options(options, why, sizeof why);
-    for (i = 0; !problem && i < SD_NP; ++i)
-        if (!isfinite(p[i])) { snprintf(why, sizeof why, "p[%d] = %g: every parameter must be finite", i, p[i]); problem = why; }
+    if (!problem) problem = physical_problem(p, why, sizeof why);
     for (i = 0; !problem && i < SD_NX; ++i)
         if (!isfinite(x0[i])) { snprintf(why, sizeof why, "x0[%d] = %g: every state must be finite", i, x0[i]); problem = why; }
 #if SD_FIXED_BASE
@@ -384,10 +443,14 @@ int SD_API(set_torque)(SD_SIM *c, const double *tau) {
 }
 
 int SD_API(set_parameters)(SD_SIM *c, const double *p) {
-    int status = usable(c), i;
+    char why[220];
+    int status = usable(c);
     if (status) return status;
     if (!p) return refuse(c, "set_parameters: p is NULL%.0g", 0.0);
-    for (i = 0; i < SD_NP; ++i) if (!isfinite(p[i])) return refuse(c, "set_parameters: %g is not finite", p[i]);
+    if (physical_problem(p, why, sizeof why)) {
+        snprintf(c->msg, sizeof c->msg, "set_parameters: %s", why);
+        return SD_ST_BAD_ARGUMENT;
+    }
     set_parameters(c, p);
     if ((status = restart(c)) != SD_ST_OK) return status;
     if (SD_PREFIX(sample)(c, c->y)) return fail(c, SD_ST_FAILED, "non-finite output after a parameter change");

@@ -17,6 +17,7 @@ from __future__ import annotations
 import ipaddress
 import ssl
 import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -45,7 +46,12 @@ def scheduler_scheme(scheduler: str) -> str | None:
     if scheduler in ("serial", "local"):
         return None
     parts = urlsplit(scheduler)
-    if parts.scheme not in SCHEMES or not parts.hostname or parts.port is None:
+    try:
+        port = parts.port
+    except ValueError as exc:  # urllib: "Port out of range 0-65535", "Port could not be cast ..."
+        raise ConfigError(f"--scheduler = {scheduler!r}: the port is not a port number 0-65535 "
+                          f"({exc})") from None
+    if parts.scheme not in SCHEMES or not parts.hostname or port is None:
         raise ConfigError(f"--scheduler = {scheduler!r}: allowed serial, local, tls://HOST:PORT (a Dask "
                           "scheduler with TLS) or tcp://HOST:PORT (only where no untrusted user can reach it)")
     return parts.scheme
@@ -108,7 +114,63 @@ def checked_tls_files(files: TlsFiles) -> TlsFiles:
         given = f"{cert!r}, {key!r}" if key else repr(cert)
         raise ConfigError(f"{what} = {given}: OpenSSL cannot load the certificate and its private key "
                           f"({exc.reason or exc}); give a PEM certificate and its key") from None
+    for option, path in (("--tls-cert", cert), ("--tls-ca-file", ca)):
+        _check_validity(option, path)
     return TlsFiles(ca, cert, key)
+
+
+def _decoded(path: str) -> dict[str, Any] | None:
+    """The first certificate of a PEM file as the ssl module decodes it (subject, issuer, validity),
+    or None where this Python cannot tell (the decoder is CPython's test hook)."""
+    decode = getattr(getattr(ssl, "_ssl", None), "_test_decode_cert", None)
+    if decode is None:
+        return None
+    try:
+        return decode(path)
+    except (ssl.SSLError, OSError, ValueError):
+        return None
+
+
+def _name(decoded: dict[str, Any], key: str) -> str:
+    return ", ".join(f"{k}={v}" for rdn in decoded.get(key, ()) for k, v in rdn) or "(none)"
+
+
+def _check_validity(option: str, path: str) -> None:
+    """ConfigError when the certificate of ``path`` is expired or not valid yet: the other side
+    refuses it, whatever else is right."""
+    decoded = _decoded(path)
+    if decoded is None:
+        return
+    now = time.time()
+    try:
+        not_before = ssl.cert_time_to_seconds(decoded["notBefore"])
+        not_after = ssl.cert_time_to_seconds(decoded["notAfter"])
+    except (KeyError, ValueError):
+        return
+    if now > not_after:
+        raise ConfigError(f"{option} = {path!r}: the certificate expired on {decoded['notAfter']}; a TLS peer "
+                          "refuses it: give a current certificate signed by the cluster's CA")
+    if now < not_before:
+        raise ConfigError(f"{option} = {path!r}: the certificate is not valid before {decoded['notBefore']} "
+                          "(check this machine's clock or the certificate)")
+
+
+def refusal_causes(files: TlsFiles) -> str:
+    """The likely causes when a TLS scheduler does not take this client, on each side, naming what
+    the files show (e.g. a client certificate issued by another CA than --tls-ca-file)."""
+    checked = _configured(files)
+    cert = _decoded(checked.cert) if checked.cert else None
+    ca = _decoded(checked.ca_file) if checked.ca_file else None
+    causes = []
+    if cert is not None and ca is not None and cert.get("issuer") != ca.get("subject"):
+        causes.append(f"most likely: --tls-cert is issued by {_name(cert, 'issuer')}, not by the CA of "
+                      f"--tls-ca-file ({_name(ca, 'subject')}), so a scheduler trusting that CA refuses it")
+    causes.append("on the scheduler's side: it refuses this client's certificate when the CA it was started "
+                  "with (its --tls-ca-file) did not sign --tls-cert")
+    causes.append("on this side: the client refuses the scheduler when its certificate is not signed by "
+                  "--tls-ca-file or does not name the host of --scheduler")
+    causes.append("or nothing listens there with TLS (check the address)")
+    return "; ".join(causes)
 
 
 def client_security(scheduler: str, files: TlsFiles) -> Any | None:

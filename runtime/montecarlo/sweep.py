@@ -37,7 +37,7 @@ from tqdm import tqdm
 from solardeploy.modeling.config import ConfigError
 from solardeploy.runtime import strict_json
 from solardeploy.runtime.folder_files import Folder
-from solardeploy.runtime.montecarlo.cluster_security import scheduler_scheme
+from solardeploy.runtime.montecarlo.cluster_security import TlsFiles, refusal_causes, scheduler_scheme
 from solardeploy.runtime.montecarlo.runs import (
     HINGE_OUTCOMES,
     INCOMPLETE,
@@ -392,6 +392,11 @@ def run_sweep(spec: SweepSpec, runs: int, folder: Path, scheduler: str = "local"
             run.release()
 
 
+def _files_of(security: Any | None) -> TlsFiles:
+    """The TLS files a distributed Security was made of."""
+    return TlsFiles(*(getattr(security, k, None) for k in ("tls_ca_file", "tls_client_cert", "tls_client_key")))
+
+
 @contextlib.contextmanager
 def _dask_client(scheduler: str, workers: int, security: Any | None = None) -> Iterator[Any]:
     """A Dask client: of a new loopback LocalCluster (``local``) or of a running scheduler, whose
@@ -418,9 +423,7 @@ def _dask_client(scheduler: str, workers: int, security: Any | None = None) -> I
         if scheduler.startswith("tls://"):
             raise ConfigError(f"--scheduler = {scheduler!r}: no Dask scheduler accepted a TLS connection "
                               f"within {CONNECT_TIMEOUT_S:g} s ({type(exc).__name__}: {str(exc)[:300]}); "
-                              "check the address, that --tls-ca-file is the CA that signed the scheduler's "
-                              "certificate and that --tls-cert is signed by the CA the scheduler trusts "
-                              "(nothing was written)") from None
+                              f"{refusal_causes(_files_of(security))} (nothing was written)") from None
         raise ConfigError(f"--scheduler = {scheduler!r}: no Dask scheduler answered within "
                           f"{CONNECT_TIMEOUT_S:g} s ({type(exc).__name__}: {str(exc)[:200]}); start one with "
                           "`dask scheduler` or check the address (nothing was written)") from None

@@ -211,7 +211,9 @@ def _asan_available(tmp_path: Path) -> bool:
 def test_the_fmu_hostile_call_suite_runs_clean_under_sanitizers(tmp_path):
     """The FMU's sources (its archive) with a C harness of hostile calls (NaN, infinite,
     backwards and out-of-order communication points, a DoStep of 1e9 s past a step budget,
-    short, copied and foreign FMU states, unknown value references, calls after terminate),
+    short, copied and foreign FMU states, unknown value references, calls after terminate, a
+    non-physical parameter at initialization and before a step, an instance freed twice or
+    used after its free, a pointer that is no instance),
     built with -fsanitize=address,undefined: every status as stated, no sanitizer report."""
     if not _asan_available(tmp_path):
         pytest.skip("the compiler cannot build and run -fsanitize=address,undefined programs here")
@@ -225,8 +227,12 @@ def test_the_fmu_hostile_call_suite_runs_clean_under_sanitizers(tmp_path):
     sources = sorted((src / "sources").glob("*.c"))
     (tmp_path / "hostile.c").write_text(_data("fmu_hostile.c"))
     exe = tmp_path / "hostile"
+    names = ensure_model(cfg).parameter_names
+    positions = [f"-DP_PANEL_MASS0={names.index('panel.mass[0]')}",
+                 f"-DP_LATCH_X1={names.index('latch.x1_offset')}"]
     _compile([tmp_path / "hostile.c", *sources], exe, [src / "sources"],
-             ["-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-fno-omit-frame-pointer"])
+             ["-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-fno-omit-frame-pointer",
+              *positions])
     proc = subprocess.run([str(exe)], capture_output=True, text=True, timeout=600,
                           env={"ASAN_OPTIONS": "detect_leaks=1", "UBSAN_OPTIONS": "print_stacktrace=1"})
     assert proc.returncode == 0, (proc.stdout + proc.stderr)[-4000:]

@@ -1,5 +1,6 @@
 /* Hostile calls into the FMU (built from its sources, e.g. with -fsanitize=address,undefined):
- * every call must return the stated status and touch no memory it does not own. */
+ * every call must return the stated status and touch no memory it does not own.
+ * P_PANEL_MASS0 and P_LATCH_X1 (given with -D): positions in p of panel.mass[0] and latch.x1_offset. */
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -74,9 +75,43 @@ int main(void) {
     EXPECT(fmi2DoStep(b, value, 0.01, fmi2True), fmi2OK);              /* it goes on from there */
     for (i = 0; i < 3; ++i) EXPECT(fmi2DoStep(b, value + 0.01 * (double)(i + 1), 0.01, fmi2True), fmi2OK);
     fmi2FreeInstance(b);
+    /* the physical checks of p: at the end of initialization, and before each step */
+    b = fmi2Instantiate("d", fmi2CoSimulation, FMU_GUID, "", &cb, fmi2False, fmi2False);
+    vr = FMU_VR_P + P_PANEL_MASS0;
+    value = -1.0;                                                      /* a negative panel mass */
+    EXPECT(fmi2SetReal(b, &vr, 1, &value), fmi2OK);
+    EXPECT(fmi2SetupExperiment(b, fmi2False, 0.0, 0.0, fmi2False, 0.0), fmi2OK);
+    EXPECT(fmi2EnterInitializationMode(b), fmi2OK);
+    EXPECT(fmi2ExitInitializationMode(b), fmi2Error);
+    fmi2FreeInstance(b);
+    b = started(&cb, "e");
+    EXPECT(fmi2DoStep(b, 0.0, 0.1, fmi2True), fmi2OK);
+    vr = FMU_VR_P + P_LATCH_X1;
+    value = 0.0;                                                       /* x1 >= x2 for a moment */
+    EXPECT(fmi2SetReal(b, &vr, 1, &value), fmi2OK);
+    value = -0.02;                                                     /* ordered again */
+    EXPECT(fmi2SetReal(b, &vr, 1, &value), fmi2OK);
+    EXPECT(fmi2DoStep(b, 0.1, 0.1, fmi2True), fmi2OK);
+    vr = FMU_VR_P + P_PANEL_MASS0;
+    value = -3.0;
+    EXPECT(fmi2SetReal(b, &vr, 1, &value), fmi2OK);
+    EXPECT(fmi2DoStep(b, 0.2, 0.1, fmi2True), fmi2Error);              /* refused, naming it in the log */
+    value = 12.0;
+    EXPECT(fmi2SetReal(b, &vr, 1, &value), fmi2OK);
+    EXPECT(fmi2DoStep(b, 0.2, 0.1, fmi2True), fmi2OK);                 /* a physical p: it goes on */
+    fmi2FreeInstance(b);
     EXPECT(fmi2Terminate(a), fmi2OK);
     EXPECT(fmi2DoStep(a, 1.0, 0.1, fmi2True), fmi2Error);              /* after terminate */
     fmi2FreeInstance(a);
+    /* stale and foreign pointers: refused or ignored, never read */
+    fmi2FreeInstance(a);                                               /* freed twice */
+    EXPECT(fmi2DoStep(a, 1.0, 0.1, fmi2True), fmi2Error);              /* after free */
+    EXPECT(fmi2GetReal(a, &vr, 1, &value), fmi2Error);
+    EXPECT(fmi2SetReal(a, &vr, 1, &value), fmi2Error);
+    EXPECT(fmi2Terminate(a), fmi2Error);
+    EXPECT(fmi2Reset(a), fmi2Error);
+    EXPECT(fmi2DoStep(shortbuf, 0.0, 0.1, fmi2True), fmi2Error);       /* not an instance at all */
+    fmi2FreeInstance(shortbuf);
     free(shortbuf);
     free(copied);
     printf("%d failures\n", failures);

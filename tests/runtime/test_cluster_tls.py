@@ -31,8 +31,9 @@ def _openssl(*args: str, cwd: Path) -> None:
     subprocess.run(["openssl", *args], cwd=cwd, check=True, capture_output=True)
 
 
-def make_ca(folder: Path, name: str) -> dict[str, Path]:
-    """A private CA ``name`` and one certificate it signs for 127.0.0.1 (all PEM, in ``folder``)."""
+def make_ca(folder: Path, name: str, days: int = 2) -> dict[str, Path]:
+    """A private CA ``name`` and one certificate it signs for 127.0.0.1, valid for ``days`` (-1: it
+    expired yesterday) (all PEM, in ``folder``)."""
     folder.mkdir(parents=True, exist_ok=True)
     _openssl("req", "-x509", "-newkey", "rsa:2048", "-nodes", "-keyout", f"{name}-ca.key", "-out",
              f"{name}-ca.pem", "-days", "2", "-subj", f"/CN={name} test CA", cwd=folder)
@@ -40,7 +41,7 @@ def make_ca(folder: Path, name: str) -> dict[str, Path]:
              "/CN=127.0.0.1", cwd=folder)
     (folder / "san.ext").write_text("subjectAltName=IP:127.0.0.1,DNS:localhost\n")
     _openssl("x509", "-req", "-in", f"{name}.csr", "-CA", f"{name}-ca.pem", "-CAkey", f"{name}-ca.key",
-             "-CAcreateserial", "-out", f"{name}.pem", "-days", "2", "-extfile", "san.ext", cwd=folder)
+             "-CAcreateserial", "-out", f"{name}.pem", "-days", str(days), "-extfile", "san.ext", cwd=folder)
     return {"ca": folder / f"{name}-ca.pem", "cert": folder / f"{name}.pem", "key": folder / f"{name}.key"}
 
 
@@ -113,7 +114,28 @@ def test_a_certificate_of_another_ca_is_refused_by_the_scheduler(tls_cluster, tm
     assert time.perf_counter() - t0 < 60
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert "no Dask scheduler accepted a TLS connection" in proc.stderr and address in proc.stderr
-    assert not (tmp_path / "mc" / "sweep.json").exists()
+    # the likely cause, from the files: the client's certificate is another CA's
+    assert "most likely: --tls-cert is issued by commonName=other test CA" in proc.stderr
+    assert "not by the CA of --tls-ca-file (commonName=lab test CA)" in proc.stderr
+    assert not (tmp_path / "mc").exists()  # "nothing was written": not even the folder
+
+
+def test_an_expired_client_certificate_is_named_before_connecting(tls_cluster, tmp_path):
+    address, _, _ = tls_cluster
+    expired = make_ca(tmp_path / "expired", "expired", days=-1)
+    proc = solardeploy_cli(*SWEEP, "--scheduler", address, "--tls-ca-file", str(expired["ca"]), "--tls-cert",
+                           str(expired["cert"]), "--tls-key", str(expired["key"]), "--out", "mc", cwd=tmp_path)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert f"--tls-cert = {str(expired['cert'])!r}: the certificate expired on" in proc.stderr
+    assert not (tmp_path / "mc").exists()
+
+
+@pytest.mark.parametrize("address", ["tcp://127.0.0.1:99999", "tls://127.0.0.1:port"])
+def test_a_scheduler_address_without_a_port_number_names_the_option(tmp_path, address):
+    proc = solardeploy_cli(*SWEEP, "--scheduler", address, "--out", "mc", cwd=tmp_path)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert f"--scheduler = {address!r}" in proc.stderr
+    assert not (tmp_path / "mc").exists()
 
 
 @pytest.mark.parametrize("damage", ["missing", "not PEM", "key of another certificate"])
