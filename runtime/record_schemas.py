@@ -1,5 +1,6 @@
 """The shapes of the files solardeploy reads back (``run.json``, ``summary.json``,
-``statistics.json``, ``sweep.json``), as JSON Schemas, and :func:`parse_json`, their one reader.
+``statistics.json``, ``sweep.json``, each line of ``runs.jsonl``), as JSON Schemas (checked by
+fastjsonschema's compiled validators), and :func:`parse_json`, their one reader.
 
 A file that is not JSON, or whose shape differs from its schema, is :class:`RecordShapeError`
 (bad input: exit 2) naming the file and the key, never a traceback further on. The schemas
@@ -136,27 +137,58 @@ SWEEP_DEFINITION: dict[str, Any] = {
 }
 
 
+_OUTCOME_VALUE = {"type": ["number", "null", "array"], "items": _NUMBER_OR_NULL}
+
+#: one line of runs.jsonl: a run's record (its samples, outcomes, margin curves)
+SWEEP_RECORD: dict[str, Any] = {
+    "type": "object",
+    "required": ["run", "sweep", "status", "samples"],
+    "properties": {
+        "run": _INTEGER,
+        "sweep": {"type": "string"},
+        "status": {"type": "string"},
+        "reason": {"type": "string"},
+        "samples": {"type": "object", "additionalProperties": _NUMBER_OR_NULL},
+        "outcomes": {"type": "object", "additionalProperties": _OUTCOME_VALUE},
+        "margin_curves": {"type": "array", "items": _NUMBERS},
+        "wall_time_s": _NUMBER_OR_NULL,
+        "non_finite": {"type": "object", "additionalProperties": {"type": "string"}},
+    },
+}
+
+
 @cache
 def _validator(schema_id: int) -> Any:
-    from jsonschema import Draft202012Validator
+    import fastjsonschema
 
-    schema = _SCHEMAS[schema_id]
-    Draft202012Validator.check_schema(schema)
-    return Draft202012Validator(schema)
+    return fastjsonschema.compile(_SCHEMAS[schema_id])
 
 
-_SCHEMAS = {id(s): s for s in (RUN_RECORD, SUMMARY, STATISTICS, SWEEP_DEFINITION)}
+_SCHEMAS = {id(s): s for s in (RUN_RECORD, SUMMARY, STATISTICS, SWEEP_DEFINITION, SWEEP_RECORD)}
+
+
+def shape_problem(document: Any, schema: Mapping[str, Any]) -> str | None:
+    """Where and how ``document`` departs from ``schema`` ("key 'a/b': must be ..."), or None
+    (fastjsonschema's compiled validator: some 30 us a Monte Carlo record)."""
+    import fastjsonschema
+
+    try:
+        _validator(id(schema))(document)
+    except fastjsonschema.JsonSchemaValueException as exc:
+        where = "/".join(str(p) for p in (exc.path or [])[1:])
+        message = exc.message
+        if exc.name and message.startswith(exc.name):
+            message = message[len(exc.name):].strip()
+        message = message if len(message) <= 200 else message[:200] + "..."
+        return f"{'key ' + repr(where) if where else 'the top level'}: {message}"
+    return None
 
 
 def check_shape(path: Path, document: Any, schema: Mapping[str, Any]) -> None:
     """RecordShapeError naming ``path`` and the key where ``document`` departs from ``schema``."""
-    from jsonschema.exceptions import best_match
-
-    error = best_match(_validator(id(schema)).iter_errors(document))
-    if error is not None:
-        where = "/".join(str(p) for p in error.absolute_path)
-        message = error.message if len(error.message) <= 200 else error.message[:200] + "..."
-        raise RecordShapeError(f"{path}: {'key ' + repr(where) if where else 'the top level'}: {message}")
+    problem = shape_problem(document, schema)
+    if problem is not None:
+        raise RecordShapeError(f"{path}: {problem}")
 
 
 def parse_json(path: Path, data: bytes, schema: Mapping[str, Any]) -> dict[str, Any]:

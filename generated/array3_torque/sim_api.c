@@ -94,7 +94,7 @@ static const char *physical_problem(const double *p, char *why, size_t n) {
         }
         if (kind == 3 && p[i] == -1.0) continue;  /* a cable loop's stiffness: the rule's */
         if ((kind == 2 && !(p[i] > lo)) || ((kind == 1 || kind == 3) && !(p[i] >= lo))) {
-            snprintf(why, n, "parameter %s = %.17g: must be %s %g%s", SD_PREFIX(p_names)[i], p[i],
+            snprintf(why, n, "parameter %s = %.15g: must be %s %g%s", SD_PREFIX(p_names)[i], p[i],
                      kind == 2 ? ">" : ">=", lo, kind == 3 ? " (or -1: the rule)" : "");
             return why;
         }
@@ -107,7 +107,7 @@ static const char *physical_problem(const double *p, char *why, size_t n) {
         for (r = 0; r < 3; ++r)
             for (s = r + 1; s < 3; ++s)
                 if (fabs(m[3 * r + s] - m[3 * s + r]) > 1e-12 * scale) {
-                    snprintf(why, n, "parameter %s = %.17g: must equal %s = %.17g (%s is symmetric)",
+                    snprintf(why, n, "parameter %s = %.15g: must equal %s = %.15g (%s is symmetric)",
                              SD_PREFIX(p_names)[at + 3 * r + s], m[3 * r + s], SD_PREFIX(p_names)[at + 3 * s + r],
                              m[3 * s + r], SD_PREFIX(p_inertia_names)[j]);
                     return why;
@@ -124,7 +124,7 @@ static const char *physical_problem(const double *p, char *why, size_t n) {
     for (j = 0; j < SD_N_ORDERED; ++j) {
         const int a = SD_PREFIX(p_ordered)[j][0], b = SD_PREFIX(p_ordered)[j][1], strict = SD_PREFIX(p_ordered)[j][2];
         if (strict ? !(p[a] < p[b]) : !(p[a] <= p[b])) {
-            snprintf(why, n, "parameter %s = %.17g: must be %s %s = %.17g", SD_PREFIX(p_names)[a], p[a],
+            snprintf(why, n, "parameter %s = %.15g: must be %s %s = %.15g", SD_PREFIX(p_names)[a], p[a],
                      strict ? "<" : "<=", SD_PREFIX(p_names)[b], p[b]);
             return why;
         }
@@ -133,7 +133,7 @@ static const char *physical_problem(const double *p, char *why, size_t n) {
         const double *a = p + SD_PREFIX(p_axes)[j];
         const double norm = sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]);
         if (!(fabs(norm - 1.0) <= 1e-9)) {
-            snprintf(why, n, "parameter %s (a hinge axis) has length %.17g: must be a unit vector",
+            snprintf(why, n, "parameter %s (a hinge axis) has length %.15g: must be a unit vector",
                      SD_PREFIX(p_names)[SD_PREFIX(p_axes)[j]], norm);
             return why;
         }

@@ -47,7 +47,13 @@ from solardeploy.runtime.montecarlo.runs import (
     definition_digest,
     run_batch,
 )
-from solardeploy.runtime.record_schemas import SWEEP_DEFINITION, RecordShapeError, parse_json
+from solardeploy.runtime.record_schemas import (
+    SWEEP_DEFINITION,
+    SWEEP_RECORD,
+    RecordShapeError,
+    parse_json,
+    shape_problem,
+)
 from solardeploy.runtime.run_folder import RunFolder, claim
 
 RECORDS = "runs.jsonl"
@@ -164,6 +170,9 @@ def _record_problem(line: bytes, digest: str, limit: int) -> tuple[str | None, d
         return "it belongs to another sweep definition (or none)", None
     if not isinstance(record.get("status"), str) or not isinstance(record.get("samples"), dict):
         return "it lacks a status or samples", None
+    problem = shape_problem(record, SWEEP_RECORD)
+    if problem:
+        return f"not of a record's shape ({problem})", None
     return None, record
 
 

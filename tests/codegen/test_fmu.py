@@ -161,6 +161,55 @@ def test_non_finite_values_and_times_are_refused(fmu_path, tmp_path):
     slave.freeInstance()
 
 
+@pytest.mark.parametrize(("name", "value", "named"), [
+    ("panel.mass[0]", -1.0, "panel.mass[0] = -1: must be > 0"),
+    ("yoke.mass", 0.0, "yoke.mass = 0: must be > 0"),
+    ("latch.k", -2e4, "latch.k = -20000: must be >= 0"),
+    ("friction.mu_dynamic", -0.1, "friction.mu_dynamic = -0.1: must be >= 0"),
+    ("friction.preload", -5.0, "friction.preload = -5: must be >= 0"),
+    ("bus.inertia[0,0]", -700.0, "bus.inertia (from p[1]): must be positive definite"),
+    ("latch.x2_offset", -0.02, "latch.x1_offset = -0.01"),
+])
+def test_a_non_physical_parameter_is_refused_by_name_at_initialization(fmu_path, tmp_path, capfd, name, value,
+                                                                       named):
+    """The physical checks of the configuration, on the FMU's parameters: fmi2Error when it leaves
+    initialization, the parameter named in the log (FMPy's logger prints it)."""
+    slave, vr = _slave(fmu_path, tmp_path)
+    slave.instantiate(loggingOn=True)
+    slave.setupExperiment(startTime=0.0)
+    slave.enterInitializationMode()
+    slave.setReal([vr[name]], [value])
+    with pytest.raises(FMICallException):
+        slave.exitInitializationMode()
+    log = capfd.readouterr().out
+    assert named in log, log
+    slave.freeInstance()
+
+
+def test_parameters_set_one_at_a_time_are_checked_before_the_next_step(fmu_path, tmp_path, capfd):
+    """In Step Mode a parameter may pass through an invalid combination (x1 >= x2 for a moment);
+    the core takes p before the next fmi2DoStep, where a non-physical one is refused by name and a
+    corrected one goes on."""
+    slave, vr = _slave(fmu_path, tmp_path)
+    slave.instantiate(loggingOn=True)
+    slave.setupExperiment(startTime=0.0)
+    slave.enterInitializationMode()
+    slave.exitInitializationMode()
+    slave.doStep(0.0, 0.5)
+    slave.setReal([vr["latch.x1_offset"]], [0.0])  # above x2 = -0.005 for a moment
+    slave.setReal([vr["latch.x1_offset"]], [-0.02])
+    slave.doStep(0.5, 0.5)
+    slave.setReal([vr["panel.mass[1]"]], [-3.0])
+    with pytest.raises(FMICallException):
+        slave.doStep(1.0, 0.5)
+    assert "fmi2DoStep: set_parameters: parameter panel.mass[1] = -3: must be > 0" in capfd.readouterr().out
+    slave.setReal([vr["panel.mass[1]"]], [12.0])
+    slave.doStep(1.0, 0.5)
+    assert slave.getReal([vr["theta[0]"]])[0] > 0.0
+    slave.terminate()
+    slave.freeInstance()
+
+
 def test_the_source_fmu_rebuilds_with_cmake(fmu_path, tmp_path):
     if shutil.which("cmake") is None:
         pytest.skip("cmake is not installed")

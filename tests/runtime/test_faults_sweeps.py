@@ -70,14 +70,18 @@ def test_a_bad_line_is_set_aside_and_every_valid_record_is_kept(tmp_path, clean)
 
 
 @pytest.mark.parametrize("mutation", ["run -1", "no run", "a list", "string index", "another sweep",
-                                      "torn last line", "identical duplicate"])
+                                      "torn last line", "identical duplicate", "a string outcome",
+                                      "a sample that is no number"])
 def test_records_that_are_not_of_this_sweep_are_set_aside_and_recomputed(tmp_path, clean, mutation):
     out = _sweep_copy(tmp_path, clean)
     lines = _lines(clean)
     record = json.loads(lines[3])
     bad = {"run -1": {**record, "run": -1}, "no run": {k: v for k, v in record.items() if k != "run"},
            "a list": [record], "string index": {**record, "run": "3"},
-           "another sweep": {**record, "sweep": "0" * 64}}.get(mutation)
+           "another sweep": {**record, "sweep": "0" * 64},
+           "a string outcome": {**record, "outcomes": {**record["outcomes"], "deployment_time": "late"}},
+           "a sample that is no number": {**record, "samples": {k: [v] for k, v in record["samples"].items()}},
+           }.get(mutation)
     if mutation == "torn last line":
         text = b"".join(lines[:-1]) + lines[-1][:-40]
     elif mutation == "identical duplicate":
