@@ -203,11 +203,13 @@ def test_failure_reports_time_and_state():
     cfg = load_config()
     model = ensure_model(cfg)
     p = scenario_parameters(cfg, model, scenario("friction"))
-    p[model.parameter_names.index("latch.e")] = -1.5  # x**-1.5 at the stop: blows up at contact
+    # the run stops at its step budget, after the first latch impacts (a negative latch exponent,
+    # which blew up at contact, is refused before the run now: modeling/physical_checks.py)
     with pytest.raises(IntegrationError) as info:
         simulate(model, p, initial_state(cfg, model), 40.0, "none",
-                 options=IntegratorOptions(rtol=1e-9, atol=1e-11, max_steps=200_000))
+                 options=IntegratorOptions(rtol=1e-9, atol=1e-11, max_steps=3000))
     err = info.value
+    assert "maximum number of steps" in str(err)
     assert 5.0 < err.t < 40.0
     assert np.all(np.isfinite(err.state)) and err.state.shape == (model.n_x,)
     assert "t = " in str(err) and "theta[0]=" in str(err)
