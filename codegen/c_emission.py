@@ -17,7 +17,7 @@ from pathlib import Path
 
 import casadi as ca
 
-from solardeploy.codegen.library_files import callee_source, function_source
+from solardeploy.codegen.library_files import function_source
 
 _KERNEL = re.compile(
     r"^(static int casadi_f\d+\(const casadi_real\*\* arg, casadi_real\*\* res, casadi_int\* iw, "
@@ -64,31 +64,6 @@ def with_name(function: ca.Function, name: str) -> ca.Function:
     return ca.Function(name, inputs, outputs, function.name_in(), function.name_out())
 
 
-#: CasADi's static copy of a called function: its signature comment, its definition up to the
-#: first closing brace at column 0 (the kernels' inner blocks are indented)
-_STATIC_KERNEL = (r"^/\* {callee}:\([^\n]*\*/\n"
-                  r"static int (casadi_f\d+)\(const casadi_real\*\* arg, casadi_real\*\* res, "
-                  r"casadi_int\* iw, casadi_real\* w, int mem\) \{{\n.*?^\}}\n")
-
-
-def call_in_other_file(source: str, callee: str, symbol: str) -> str:
-    """``source`` with CasADi's static copy of the function ``callee`` replaced by a call of
-    ``symbol``, the same function exported from another C file (same arguments, same work
-    arrays): the callee's C is compiled there, on its own."""
-    pattern = re.compile(_STATIC_KERNEL.format(callee=re.escape(callee)), re.MULTILINE | re.DOTALL)
-    signature = "(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem)"
-
-    def forward(match: re.Match) -> str:
-        return (f"/* {callee}: compiled in its own file, exported as {symbol} */\n"
-                f"int {symbol}{signature};\n"
-                f"static int {match.group(1)}{signature} {{\n"
-                f"  return {symbol}(arg, res, iw, w, mem);\n}}\n")
-    out, count = pattern.subn(forward, source)
-    if count != 1:
-        raise ValueError(f"the static copy of {callee} was found {count} times in the generated C, not once")
-    return out
-
-
 def _generated(functions: Iterable[ca.Function], file_name: str, prefix: str) -> tuple[str, str]:
     """CasADi's (C, header) for ``functions`` in one file, made warning-free."""
     gen = ca.CodeGenerator(file_name, {"with_header": True, "prefix": prefix})
@@ -119,18 +94,9 @@ def emit_c_files(functions: Mapping[str, ca.Function], name: str,
     functions, which no header declares). The header is the one of all functions in one file,
     in the mapping's order."""
     groups: dict[str, list[ca.Function]] = {}
-    callees: dict[str, list[ca.Function]] = {}  # file -> the functions its MX functions call
     for key, function in functions.items():
         file_name = file_of(key) if file_of else function_source(name, key)
         groups.setdefault(file_name, []).append(function)
-        if function.is_a("MXFunction"):
-            callees.setdefault(file_name, []).extend(function.find_functions())
-    files = {}
-    for file_name, group in groups.items():
-        text = _generated(group, file_name, f"{file_name[:-2]}_")[0]
-        for callee in callees.get(file_name, []):
-            symbol, callee_file = f"{name}_{callee.name()}", callee_source(name, callee.name())
-            text = call_in_other_file(text, callee.name(), symbol)
-            files[callee_file] = _generated([with_name(callee, symbol)], callee_file, f"{symbol}_")[0]
-        files[file_name] = text
+    files = {file_name: _generated(group, file_name, f"{file_name[:-2]}_")[0]
+             for file_name, group in groups.items()}
     return files, emit_c(functions, name)[1]

@@ -49,7 +49,6 @@ from solardeploy.codegen.recursive_dynamics import (
     ArticulatedChain,
     FrictionLoopSolution,
     HingeFrictionLaw,
-    RecursionResult,
     bus_rates,
     closed_friction_loop,
     composite_mass_matrix,
@@ -82,53 +81,6 @@ def recursive_forward_dynamics(b: _Builder, law: HingeFrictionLaw, scale: ca.SX
     rigid = chain.solve(applied, (ca.SX.zeros(3, 1), b.tau_c), with_velocity_terms=True)
     loop = friction_loop_of(model)(chain, rigid, law, scale)
     return b.u_rates(loop.u_dot), loop.wrench, loop.tau_friction, loop.residual
-
-
-#: from this many hinges (and for a law whose friction loop is the fixed-point one; None: never)
-#: forward_dynamics is two functions in sequence, each emitted as a C file of its own:
-#: ``forward_dynamics_chain`` (kinematics, velocity terms, articulated inertias, the rigid-body
-#: solve: 40 % of the instructions at 16 hinges) and ``forward_dynamics_loop`` (the friction
-#: loop's passes from the articulated inertias the chain hands on, 811 values at 16 hinges, and
-#: the outputs). One function's C compiles on one core, and forward_dynamics is the longest of
-#: a model's; in two halves it compiles on two. The results are the single function's to rounding (tested).
-#: Off at every size, by measurement at 16 hinges on 2 cores (one process each, the simulation
-#: library's files compiled two at a time): the first use (generation and the library's build,
-#: ``simulate --scenario free`` with an empty cache) takes 15.1 s (1 wing x 15 panels) and 16.2 s
-#: (2 x 7) staged against 17.8 s and 17.5 s in one function, both within their goals (20 s, 30 s);
-#: but a call costs 1.33x (1 x 15) and 1.18x (2 x 7) at -O2 -march=native (1.20x at 12 hinges),
-#: the stage boundary's stores and reloads, and scenario (4) at 1 x 15 ran in 0.300 s instead of
-#: 0.245 s. A few seconds once per structure do not pay for a fifth more on every run.
-STAGED_MIN_HINGES: int | None = None
-
-
-def staged_forward_dynamics(model: SymbolicModel) -> bool:
-    """Whether forward_dynamics of this structure is emitted in two stages (STAGED_MIN_HINGES)."""
-    return (STAGED_MIN_HINGES is not None and model.n_hinges >= STAGED_MIN_HINGES
-            and model.n_hinges > RESPONSE_MATRIX_MAX_HINGES
-            and friction_law(model.friction_law).friction_loop == "fixed_point")
-
-
-def _staged_forward_dynamics(b: _Builder, law: HingeFrictionLaw, scale: ca.SX,
-                             outputs: Callable[[ca.SX, ca.SX, ca.SX, ca.SX], list[ca.SX]],
-                             names: tuple[list[str], list[str]]) -> ca.Function:
-    """forward_dynamics as the MX composition forward_dynamics_loop(x, tau_c, p,
-    forward_dynamics_chain(x, tau_c, p)) of two SX functions (STAGED_MIN_HINGES)."""
-    model, x, p = b.model, b.x, b.p
-    chain = b.chain()
-    applied = b.tr.matrix(model.hinge_torque)
-    rigid = chain.solve(applied, (ca.SX.zeros(3, 1), b.tau_c), with_velocity_terms=True)
-    data = chain.pass_data_vector()
-    chain_fn = ca.Function("forward_dynamics_chain", [x, b.tau_c, p], [data, rigid.u_dot, rigid.wrench],
-                           ["x", "tau_c", "p"], ["pass_data", "u_dot0", "wrench0"])
-    data_in = ca.SX.sym("pass_data", data.shape[0])
-    u0, w0 = ca.SX.sym("u_dot0", rigid.u_dot.shape[0]), ca.SX.sym("wrench0", rigid.wrench.shape[0])
-    loop = fixed_point_friction_loop(chain.reading(data_in), RecursionResult(u0, w0), law, scale,
-                                     FIXED_POINT_PASSES)
-    loop_fn = ca.Function("forward_dynamics_loop", [x, b.tau_c, p, data_in, u0, w0],
-                          outputs(b.u_rates(loop.u_dot), loop.wrench, loop.tau_friction, loop.residual),
-                          [*names[0], "pass_data", "u_dot0", "wrench0"], names[1])
-    inputs = [ca.MX.sym(n, *s.shape) for n, s in zip(names[0], (x, b.tau_c, p), strict=True)]
-    return ca.Function("forward_dynamics", inputs, loop_fn(*inputs, *chain_fn(*inputs)), *names)
 
 
 def friction_loop_of(model: SymbolicModel) -> Callable[..., FrictionLoopSolution]:
@@ -233,11 +185,8 @@ def build_functions(model: SymbolicModel) -> dict[str, ca.Function]:
         return [x_dot, ca.reshape(w, 6, n_h), tf, residual, tau_latch]
 
     fd_names = (["x", "tau_c", "p"], ["x_dot", "wrench", "tau_friction", "friction_residual", "tau_latch"])
-    if staged_forward_dynamics(model):
-        forward_dynamics = _staged_forward_dynamics(b, hinge_law, scale, fd_outputs, fd_names)
-    else:
-        forward_dynamics = ca.Function("forward_dynamics", [x, b.tau_c, p],
-                                       fd_outputs(*recursive_forward_dynamics(b, hinge_law, scale)), *fd_names)
+    forward_dynamics = ca.Function("forward_dynamics", [x, b.tau_c, p],
+                                   fd_outputs(*recursive_forward_dynamics(b, hinge_law, scale)), *fd_names)
 
     x_dot_in = ca.SX.sym("x_dot", lay.n_x)
     implicit_dynamics = ca.Function(

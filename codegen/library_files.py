@@ -28,8 +28,7 @@ EXAMPLES = ("deploy.c", "realtime.c")
 
 
 #: the recursions, each emitted as a C file of its own (``<model>_<function>.c``); the other
-#: functions share ``<model>.c``, and the stages of a staged forward_dynamics
-#: (codegen/functions.py, STAGED_MIN_HINGES) are a file each too. The recursions are most of the
+#: functions share ``<model>.c``. The recursions are most of the
 #: C (forward_dynamics alone about 45 %), so the files compile in parallel, and the simulation
 #: core, which calls only forward_dynamics of them, is built without the others
 OWN_FILE_FUNCTIONS = ("forward_dynamics", "mass_matrix", "implicit_dynamics", "implicit_dynamics_jvp")
@@ -42,12 +41,6 @@ def function_source(name: str, function: str) -> str:
     return f"{name}_{function}.c" if function in OWN_FILE_FUNCTIONS else f"{name}.c"
 
 
-def callee_source(name: str, callee: str) -> str:
-    """The C file of a function that an exported one calls (a stage of a staged forward_dynamics),
-    exported from it as ``<name>_<callee>``."""
-    return f"{name}_{callee}.c"
-
-
 def largest_first(files: Mapping[str, str]) -> list[str]:
     """The file names of ``files`` (name -> C text), the largest first, so that a parallel build
     starts the longest compile first (ties by name: deterministic)."""
@@ -55,13 +48,8 @@ def largest_first(files: Mapping[str, str]) -> list[str]:
 
 
 def simulation_function_files(name: str, functions: Mapping[str, Any], core: Sequence[str]) -> set[str]:
-    """The C files that hold the functions ``core`` of ``functions`` (name -> casadi.Function) and
-    the functions they call (a staged forward_dynamics' stages)."""
-    out = {function_source(name, f) for f in core}
-    for f in core:
-        if functions[f].is_a("MXFunction"):
-            out |= {callee_source(name, callee.name()) for callee in functions[f].find_functions()}
-    return out
+    """The C files that hold the functions ``core`` of ``functions`` (name -> casadi.Function)."""
+    return {function_source(name, f) for f in core if f in functions}
 
 
 def public_headers(name: str) -> list[str]:

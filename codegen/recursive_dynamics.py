@@ -394,83 +394,9 @@ class ArticulatedChain:
         self.articulated = art
         self.root_factor = None if fixed_base else factor_spd(art[0].matrix())
 
-    #: emit the torque-only pass L(T) of the friction loop once, as a sub-function called per pass
-    #: (``respond``), instead of repeating it inline. Off at every size, by measurement (Stribeck,
-    #: forward_dynamics alone, gcc -O2, one process): the SX instructions fall 43-44 % (1x15 panels
-    #: 39152 -> 22047, 2x7 38813 -> 21988, 1x7 19800 -> 11191), but its compile time rises (1x15
-    #: 10.0 -> 17.0 s, 2x7 8.5 -> 14.7 s, 1x7 5.6 -> 5.9 s) and a call is no faster (1x15 14206 ->
-    #: 13880 ns, 2x7 13465 -> 16884 ns, 1x7 6323 -> 7092 ns); the results are the same to 1e-17
-    call_passes: bool = False
-
     def respond(self, hinge_torque: ca.SX) -> RecursionResult:
-        """L(T): the torque-only pass (:meth:`solve` without velocity terms or root force); with
-        ``call_passes`` one call of the sub-function ``friction_pass`` (the same operations, emitted
-        once in the C)."""
-        if not self.call_passes:
-            return self.solve(hinge_torque, None, with_velocity_terms=False)
-        function, data = self._pass_function()
-        u_dot, wrench = function(hinge_torque, data)
-        return RecursionResult(u_dot, wrench)
-
-    def pass_data(self) -> list[ca.SX]:
-        """What the torque-only pass reads, as matrices in a fixed order."""
-        out: list[ca.SX] = []
-        for j in range(self.n_h):
-            out += [self.axis[j], self.u_vec[j][0], self.u_vec[j][1], self.inv_d[j], self.rot[j], self.arm[j]]
-            art = self.articulated[j + 1]
-            out += [art.a, art.b, art.c]
-        if self.root_factor is not None:
-            low, inv_diag = self.root_factor
-            out += [low[i][k] for i in range(6) for k in range(i + 1)] + list(inv_diag)
-        return out
-
-    def pass_data_vector(self) -> ca.SX:
-        """:meth:`pass_data` stacked into one column."""
-        return ca.vertcat(*[ca.vec(ca.SX(m)) for m in self.pass_data()])
-
-    def reading(self, data: ca.SX) -> ArticulatedChain:
-        """A chain whose torque-only pass (:meth:`respond`) reads the column ``data`` (laid out as
-        :meth:`pass_data_vector`) instead of this chain's expressions: the same operations on
-        symbols, for a function that takes the pass data as an input."""
-        shapes = [ca.SX(m).shape for m in self.pass_data()]
-        parts, at = [], 0
-        for rows, cols in shapes:
-            parts.append(ca.reshape(data[at:at + rows * cols], rows, cols))
-            at += rows * cols
-        it = iter(parts)
-        proxy = object.__new__(ArticulatedChain)
-        proxy.n_h, proxy.parents, proxy.fixed_base = self.n_h, self.parents, self.fixed_base
-        proxy.axis, proxy.u_vec, proxy.inv_d, proxy.rot, proxy.arm = [], [], [], [], []
-        proxy.articulated = [self.articulated[0]]  # the bus's is not read by the pass
-        for _ in range(self.n_h):
-            proxy.axis.append(next(it))
-            proxy.u_vec.append((next(it), next(it)))
-            proxy.inv_d.append(next(it))
-            proxy.rot.append(next(it))
-            proxy.arm.append(next(it))
-            proxy.articulated.append(SpatialInertia(next(it), next(it), next(it)))
-        if self.root_factor is None:
-            proxy.root_factor = None
-        else:
-            low: list[list[ca.SX]] = [[ca.SX(0.0)] * 6 for _ in range(6)]
-            for i in range(6):
-                for k in range(i + 1):
-                    low[i][k] = next(it)
-            proxy.root_factor = (low, [next(it) for _ in range(6)])
-        return proxy
-
-    def _pass_function(self) -> tuple[ca.Function, ca.SX]:
-        cached = getattr(self, "_pass_cache", None)
-        if cached is not None:
-            return cached
-        real = self.pass_data_vector()
-        data = ca.SX.sym("data", real.shape[0])
-        torque = ca.SX.sym("T", self.n_h)
-        result = ArticulatedChain.solve(self.reading(data), torque, None, with_velocity_terms=False)
-        function = ca.Function("friction_pass", [torque, data], [result.u_dot, result.wrench],
-                               ["T", "data"], ["u_dot", "wrench"], {"never_inline": True})
-        self._pass_cache = (function, real)
-        return self._pass_cache
+        """L(T): the torque-only pass (:meth:`solve` without velocity terms or root force)."""
+        return self.solve(hinge_torque, None, with_velocity_terms=False)
 
     def solve(self, hinge_torque: ca.SX, root_force: tuple[Vec, Vec] | None,
               with_velocity_terms: bool) -> RecursionResult:

@@ -186,7 +186,7 @@ class Section:
 
 SECTIONS: tuple[Section, ...] = (
     Section("bus", "BusConfig", "spacecraft main body, frame origin at its centre of mass"),
-    Section("yoke", "YokeConfig", "the yoke between the bus and the first panel (hinge 1 -> hinge 2)"),
+    Section("yoke", "YokeConfig", "the yoke between the bus and the first panel (hinge 0 -> hinge 1)"),
     Section("wings", "WingsConfig", "wings on the bus: wing 2 is the mirror image of wing 1 through the bus "
                                     "x-z plane unless per-hinge lists make them differ"),
     Section("panel", "PanelConfig", "the solar panels (identical)"),
@@ -224,10 +224,10 @@ FIELDS: tuple[Field, ...] = (
     _f("bus", "size", "vector3", "m", [2.0, 2.0, 2.0], "box edge lengths (drawing only)", _positive,
        in_p=False),
     _f("bus", "fixed", "flag", "-", False, "true: the bus is clamped to the inertial frame, as on a ground "
-       "deployment rig (q = theta only; the hinge 1 wrench is the load the rig takes; no attitude control)",
+       "deployment rig (q = theta only; the hinge 0 wrench is the load the rig takes; no attitude control)",
        _flag, in_p=False),
     _f("yoke", "mass", "scalar", "kg", 5.0, "mass", _positive),
-    _f("yoke", "length", "scalar", "m", 0.80, "hinge 1 -> hinge 2, along +y when deployed", _positive),
+    _f("yoke", "length", "scalar", "m", 0.80, "hinge 0 -> hinge 1, along +y when deployed", _positive),
     _f("yoke", "inertia", "matrix3", _I, [[0.30, 0.0, 0.0], [0.0, 0.05, 0.0], [0.0, 0.0, 0.30]],
        "inertia about its CoM (mid-length), yoke axes"),
     _f("wings", "count", "count", "1", 1, "number of wings (1 or 2); hinges are numbered wing by wing, every "
@@ -246,7 +246,7 @@ FIELDS: tuple[Field, ...] = (
     _f("panel", "inertia", "per_panel_or_matrix3", _I, _PLATE, "inertia about the CoM (panel centre), panel "
        "axes; one 3x3 matrix for every panel or a list of one per panel"),
     _f("hinges", "root_point", "vector3", "m", [-0.40, 1.00, 0.30],
-       "hinge 1 (bus -> yoke) point, bus axes relative to the bus CoM, deployed"),
+       "hinge 0 (bus -> yoke) point, bus axes relative to the bus CoM, deployed"),
     _f("hinges", "axes", "per_hinge_axis", "1", [[0, 0, 1], [0, 0, -1], [0, 0, 1], [0, 0, -1]],
        "unit hinge axes, constant in parent and child (the accordion fold alternates them)"),
     _f("hinges", "deployed_angle", "per_hinge", "rad", [_HALF_PI, _PI, _PI, _PI],
@@ -259,11 +259,12 @@ FIELDS: tuple[Field, ...] = (
        "every hinge or one per hinge"),
     _f("ccl", "cable_stiffness", "scalar", "N/m", 4500.0, "cable stiffness, so that k = 4500 r^2 in N*m/rad",
        _nonnegative),
-    _f("ccl", "r1", "scalar", "m", 0.06, "pulley radius at hinge 1 (r1 = 2 r2 = 2 r3)", _positive),
+    _f("ccl", "r1", "scalar", "m", 0.06, "pulley radius at hinge 0 (the paper's r1 = 2 r2 = 2 r3, its hinges "
+       "counted from 1)", _positive),
     _f("ccl", "yoke_ratio", "scalar", "1", 2.0,
        "pulley ratio r1/r2 at the yoke: the 2 in (2 theta_1 - theta_2)", _positive),
     _f("ccl", "loop_stiffness", "per_loop", "N*m/rad", [],
-       "stiffness of each cable loop (loop 1 couples hinges 0 and 1); [] = the 4500 r^2 rule", _nonnegative),
+       "stiffness of each cable loop (loop 0 couples hinges 0 and 1); [] = the 4500 r^2 rule", _nonnegative),
     _f("latch", "x1_offset", "scalar", "rad", -0.010, "step starts (the release angle)"),
     _f("latch", "x2_offset", "scalar", "rad", -0.005, "step complete (the latch engaged)"),
     _f("latch", "x3_offset", "scalar", "rad", -0.005, "lower stop of bistop"),

@@ -65,8 +65,7 @@ def bench_derivation(results: dict) -> None:
 
 
 def _sx_instructions(function) -> int:
-    """SX instructions of a function; of a staged one (an MX composition of SX stages) those of
-    its stages inlined into one SX function."""
+    """SX instructions of a function (an MX composition: its parts inlined into one SX function)."""
     return int((function.expand() if function.is_a("MXFunction") else function).n_instructions())
 
 

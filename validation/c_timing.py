@@ -75,7 +75,7 @@ def time_functions(calls: Mapping[str, TimedCall], n_calls: int, flags: Sequence
     """Nanoseconds per call of each function (the best of ``repeats`` runs of the harness)."""
     functions = {c.function.name(): c.function for c in calls.values()}
     prefix = "timed"
-    # the functions in one file, the stages of a staged function in files of their own (as generated)
+    # the functions in one file
     c_files, h_text = emit_c_files(functions, prefix, file_of=lambda _: f"{prefix}.c")
     with tempfile.TemporaryDirectory() as tmp:
         d = Path(tmp)

@@ -19,7 +19,7 @@ from solardeploy.codegen.generate import reference_configs, render_tree, tree_di
 from solardeploy.modeling.config import load_config_for
 from solardeploy.pipeline import compile_and_check, ensure_model
 from solardeploy.runtime.model_store import COMMITTED_TREE as GENERATED_DIR
-from solardeploy.runtime.model_store import parameter_vector, read_tree
+from solardeploy.runtime.model_store import parameter_vector
 from solardeploy.runtime.native.compiler import compile_executable
 from solardeploy.tests.conftest import source_checkout
 
@@ -149,42 +149,6 @@ def test_other_panel_counts_generate_compile_and_match(tmp_path, panels):
     worst = compile_and_check(rendered, tmp_path)
     assert max(worst[rendered[0].name].values()) < 1e-12
     assert rendered[0].model.n_hinges == panels + 1
-
-
-def test_a_staged_forward_dynamics_is_the_single_function_in_two_files(tmp_path, monkeypatch):
-    """Staged (STAGED_MIN_HINGES, off by default by measurement), forward_dynamics is two SX
-    functions in sequence, each in a C file of its own: the single function's results to rounding
-    (CasADi), its compiled C equal to CasADi, and a program links from the core's files alone."""
-    from solardeploy.codegen import functions as functions_module
-
-    monkeypatch.setattr(functions_module, "STAGED_MIN_HINGES", 8)  # off by default (measured); 7 panels staged
-    cfg = load_config_for(panels=7)
-    files, rendered = render_tree([cfg])
-    write_tree(files, tmp_path)
-    model = rendered[0]
-    staged = model.functions["forward_dynamics"]
-    assert staged.is_a("MXFunction")
-    assert [f.name() for f in staged.find_functions()] == ["forward_dynamics_chain", "forward_dynamics_loop"]
-    stages = {f"{model.name}/{model.name}_forward_dynamics_{s}.c" for s in ("chain", "loop")}
-    assert stages <= set(model.entry["simulation_c_sources"]) <= set(model.entry["c_sources"])
-    assert max(compile_and_check(rendered, tmp_path)[model.name].values()) < 1e-12
-    folder = tmp_path / model.name
-    compile_executable([folder / "examples" / "realtime.c",
-                        *(tmp_path / rel for rel in model.entry["simulation_c_sources"])],
-                       tmp_path / "realtime", include_dirs=[folder], optimisation="-O0")
-    monkeypatch.setattr(functions_module, "STAGED_MIN_HINGES", None)
-    single = functions_module.build_functions(model.model)["forward_dynamics"]
-    assert not single.is_a("MXFunction")
-    rng = np.random.default_rng(3)
-    p = parameter_vector(cfg, read_tree(tmp_path, model.name))
-    n_x = staged.size1_in(0)
-    for _ in range(5):
-        x = rng.normal(scale=0.3, size=n_x)
-        x[3:7] /= np.linalg.norm(x[3:7])
-        tau_c = rng.normal(size=3)
-        for a, b in zip(staged(x, tau_c, p), single(x, tau_c, p), strict=True):
-            a, b = np.array(a), np.array(b)
-            assert np.max(np.abs(a - b)) <= 1e-14 * (1.0 + np.max(np.abs(b)))
 
 
 def test_committed_c_matches_casadi():

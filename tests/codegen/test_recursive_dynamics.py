@@ -193,26 +193,3 @@ def test_each_structure_takes_the_loop_chosen_for_it():
     large = {law: _pair(5, law)[1]["forward_dynamics"].n_instructions() for law in ("stribeck", "lugre")}
     assert abs(small["stribeck"] - small["lugre"]) < 0.01 * small["lugre"]  # the same loop
     assert large["stribeck"] < 0.95 * large["lugre"]  # substitution vs Newton sweeps
-
-
-def test_the_friction_pass_as_a_sub_function_gives_the_same_motion():
-    """The friction loop's torque-only passes emitted once as a sub-function (the measured
-    alternative layout, codegen/recursive_dynamics.py ArticulatedChain.call_passes) give the inline
-    layout's forward dynamics to 1e-14, with fewer SX instructions."""
-    from solardeploy.codegen.recursive_dynamics import ArticulatedChain
-
-    cfg = config_for(6)  # 7 hinges: the chord-Newton loop, several passes of L
-    model = derive(7, "stribeck", with_kane=False)
-    p = model.params.values(cfg)
-    inline = build_functions(model)["forward_dynamics"]
-    try:
-        ArticulatedChain.call_passes = True
-        called = build_functions(model)["forward_dynamics"]
-    finally:
-        ArticulatedChain.call_passes = False
-    assert called.n_instructions() < 0.7 * inline.n_instructions()
-    rng = np.random.default_rng(4)
-    for _ in range(3):
-        x, tau_c = _state(rng, model.n_hinges, "stribeck")
-        a, b = (np.asarray(f(x, tau_c, p)[0]).ravel() for f in (inline, called))
-        assert np.max(np.abs(a - b)) <= 1e-14 * np.max(np.abs(a))
