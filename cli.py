@@ -13,7 +13,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from solardeploy.modeling.friction_laws import FRICTION_LAWS
-from solardeploy.modeling.hinge_names import array_description
+from solardeploy.modeling.structure import Structure
 from solardeploy.runtime.scenario_table import DEFAULT_SCENARIOS, SCENARIO_NAMES
 
 # no tqdm monitor thread: `simulate` forks its output writers, and forking leaves other threads behind
@@ -199,7 +199,7 @@ def _simulate_into(run, args: argparse.Namespace, cfg, model, scenarios, names, 
         summaries[sc.name] = summary(model, p, tr, series, cfg.margins)
         runs[sc.title] = (tr, series)
         outputs.append(partial(write_trajectory, run.files, f"trajectory_{sc.name}", model, tr, series))
-    array = array_description(cfg.panel.count, cfg.wings.count)
+    array = Structure.of(cfg).description
     print(f"{model.name}: {array}, friction law {cfg.friction.law!r}, {cfg.scenario.duration:g} s, "
           f"{args.method} at rtol {args.rtol:g}")
     if summaries:
@@ -309,7 +309,7 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
         if run.files.is_file(REJECTED):
             written.append(out / REJECTED)
         if not args.no_plots:
-            written += figures(run.files, columns, dispersions, model.n_hinges, cfg.margins.required_ratio,
+            written += figures(run.files, columns, dispersions, Structure.of(cfg), cfg.margins.required_ratio,
                                stats)
         failed = {reason: f"{count} run(s)" for reason, count in stats["failures_by_reason"].items()}
         finish_run(run, written, failed, {"model": model.name, "runs": args.runs, "provenance": origin,
@@ -570,7 +570,7 @@ def _cmd_config(args: argparse.Namespace) -> int:
         sys.stdout.write(describe())
         return 0
     cfg = load_config_for(args.file, args.panels, args.friction, args.set, args.wings)
-    array = array_description(cfg.panel.count, cfg.wings.count)
+    array = Structure.of(cfg).description
     changed = [f"--{name} {value}" for name, value in (("panels", args.panels), ("wings", args.wings),
                                                        ("friction", args.friction)) if value is not None]
     changed += [f"--set {item}" for item in args.set]

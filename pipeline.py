@@ -129,10 +129,7 @@ def build_fmu(config: Config, out: Path, progress: Progress | None = None,
     from solardeploy.runtime.model_store import parameter_vector
 
     model = ensure_model(config)
-    start = [0.0] * model.n_x
-    start[model.state_slice("quat").start] = 1.0
-    theta = model.state_slice("theta")
-    start[theta] = [float(a) for a in config.hinges.stowed_angle]
+    start = model.structure.start_state(model.block_ranges, config.hinges.stowed_angle)
     p_start = [float(v) for v in parameter_vector(config, model)]
     files, _ = fmu_sources(model.name, model.folder.parent, model.entry, start, p_start,
                            f"solardeploy {__version__}")

@@ -34,7 +34,7 @@ from xml.sax.saxutils import quoteattr
 
 from solardeploy.codegen.library_files import CORE_TEMPLATES
 from solardeploy.codegen.sim_tables import OUTPUT_SLOTS, QUADRATURES, output_offsets
-from solardeploy.modeling.hinge_names import array_description, hinge_label
+from solardeploy.modeling.structure import Structure
 
 #: the generic FMI layer and the FMI 2.0 headers, shipped in every source FMU
 FMI_SOURCES = ("fmu_runtime.c", "fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
@@ -76,7 +76,7 @@ class FmuLayout:
 
     def hinge(self, k: int) -> str:
         """'hinge 4 (wing 2 bus-yoke)': hinge k named by the bodies it joins (its wing with two)."""
-        return hinge_label(k, int(self.entry.get("wings", 1)), self.n_h)
+        return Structure.from_entry(self.entry).label(k)
 
     def outputs(self) -> list[Output]:
         """The FMU's outputs: the core's output slots in its order, LEFT_OUT left out."""
@@ -131,12 +131,12 @@ class FmuLayout:
         return name.startswith(("theta[", "theta_dot["))
 
 
-def state_description(name: str, lay: FmuLayout | None = None) -> str:
+def state_description(name: str, lay: FmuLayout) -> str:
     """'state: angle of hinge 0 (bus-yoke)' for a hinge's state, 'state' otherwise."""
     for base, what in (("theta[", "angle"), ("theta_dot[", "rate")):
         if name.startswith(base) and name.endswith("]") and name[len(base):-1].isdigit():
             k = int(name[len(base):-1])
-            return f"state: {what} of {lay.hinge(k) if lay else hinge_label(k)} (hinges numbered from 0)"
+            return f"state: {what} of {lay.hinge(k)} (hinges numbered from 0)"
     return "state"
 
 
@@ -239,7 +239,7 @@ def model_description(name: str, entry: Mapping[str, Any], start: list[float], p
     unknowns = sorted(set([index_of[lay.vr_out + j] for j in range(len(lay.outputs()))] + derivatives))
     files = "".join(f'      <File name="{f}"/>\n' for f in sources if f.endswith(".c"))
     common = f'modelIdentifier="{name}" canGetAndSetFMUstate="true"'
-    array = array_description(entry["panels"], entry["wings"])
+    array = Structure.from_entry(entry).description
     description = f"solardeploy {name}: spacecraft bus with {array}, {entry['friction_law']} hinge friction"
     return "\n".join([
         '<?xml version="1.0" encoding="UTF-8"?>',

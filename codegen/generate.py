@@ -54,6 +54,7 @@ from solardeploy.codegen.sim_tables import (
 )
 from solardeploy.modeling.config import FRICTION_LAWS, Config, load_config_for
 from solardeploy.modeling.model import SymbolicModel, derive_cached
+from solardeploy.modeling.structure import Structure
 
 Progress = Callable[[str, float], None]
 _INIT = '"""Generated models (written by `solardeploy generate`; see manifest.json)."""\n'
@@ -120,10 +121,8 @@ def render_model(config: Config, progress: Progress | None = None) -> RenderedMo
     h_text += identity_declarations(name)
     library = [Path(rel).name for rel in entry["c_sources"]]
     layout = StateLayout(model.n_hinges, model.n_z, model.fixed_base)
-    stowed = np.zeros(layout.n_x)
-    if not model.fixed_base:
-        stowed[layout.block("quat").start] = 1.0
-    stowed[layout.slice("theta")] = config.hinges.stowed_angle
+    stowed = Structure.of(config).start_state({b.name: (b.start, b.stop) for b in layout.blocks()},
+                                              config.hinges.stowed_angle)
     files = {**{f"{name}/{f}": text.encode() for f, text in c_files.items()},
              f"{name}/{name}.h": h_text.encode(),
              f"{name}/{name}_parameters.h": parameters_header(

@@ -7,7 +7,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from solardeploy.modeling.hinge_names import array_description
+from solardeploy.modeling.structure import Structure
 
 C_FLAGS = "-O2"
 WARNING_FLAGS = "-Wall -Wextra -Werror"
@@ -180,7 +180,7 @@ def c_readme(name: str, model_entry: Mapping[str, Any]) -> str:
         f"- `{fd}` is two functions in sequence, compiled in files of their own "
         f"({', '.join(f'`{s}`' for s in stages)}; its own file calls them): link them with it."]
     lines = [
-        f"# {name}: generated C for {array_description(model_entry['panels'], model_entry['wings'])} "
+        f"# {name}: generated C for {Structure.from_entry(model_entry).description} "
         f"({model_entry['hinges']} hinges), "
         f"friction law `{model_entry['friction_law']}`",
         "",

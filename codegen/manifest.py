@@ -13,9 +13,9 @@ from solardeploy import __version__ as _package_version
 from solardeploy.codegen.layout import CONTROL_MODES, StateBlock, StateLayout
 from solardeploy.codegen.library_files import function_source
 from solardeploy.modeling.config import Config
-from solardeploy.modeling.hinge_names import hinge_label
 from solardeploy.modeling.model import SymbolicModel
 from solardeploy.modeling.physical_checks import physical_checks
+from solardeploy.modeling.structure import Structure
 
 #: (doc, {io name: (unit, doc)}) per exported function
 FUNCTION_DOCS: dict[str, tuple[str, dict[str, tuple[str, str]]]] = {
@@ -144,12 +144,14 @@ def model_entry(name: str, model: SymbolicModel, config: Config,
         "structure_hash": hashlib.sha256(json.dumps(structure, sort_keys=True).encode()).hexdigest()[:16],
         "parameter_order_hash": hashlib.sha256("\n".join(parameter_names).encode()).hexdigest()[:16],
     }
+    built = Structure.from_hinges(model.n_hinges, model.wings, model.fixed_base)
     return {
         "identity": identity,
-        "panels": model.n_hinges // model.wings - 1,  # per wing
+        "structure": built.to_entry(),
+        "panels": built.panels,  # per wing
         "hinges": model.n_hinges, "friction_law": model.friction_law,
         "fixed_base": model.fixed_base, "wings": model.wings,
-        "hinge_names": [hinge_label(k, model.wings, model.n_hinges) for k in range(model.n_hinges)],
+        "hinge_names": list(built.hinge_names),
         "c_header": f"{name}/{name}.h",
         "state": _state_entries(layout),
         "state_blocks": _state_blocks(layout),

@@ -24,7 +24,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from solardeploy.modeling.config import MIN_DURATION
-from solardeploy.modeling.hinge_names import hinge_list
 from solardeploy.runtime.integrator_options import IntegratorOptions
 from solardeploy.runtime.model_store import GeneratedModel
 from solardeploy.runtime.native.simulation_library import (
@@ -112,8 +111,8 @@ def _latch_diagnosis(model: GeneratedModel, state: np.ndarray, latch_time: np.nd
     theta = state[model.state_slice("theta")]
     angles = ", ".join(f"{np.degrees(theta[k]):.1f}" for k in open_hinges)
     engage = ", ".join(f"{np.degrees(latch_on[k]):.1f}" for k in open_hinges)
-    return (f"{hinge_list(open_hinges)} had not latched by t = {t:.3f} s (theta = {angles} deg; "
-            f"latch engages at {engage} deg)")
+    return (f"{model.structure.hinge_list(open_hinges)} had not latched by t = {t:.3f} s (theta = {angles} "
+            f"deg; latch engages at {engage} deg)")
 
 
 @dataclass

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from solardeploy.modeling.config import MarginsConfig
-from solardeploy.modeling.hinge_names import joined_bodies
+from solardeploy.modeling.structure import Structure
 from solardeploy.runtime.integrate import Trajectory
 from solardeploy.runtime.margins import (
     HingeMargin,
@@ -103,7 +103,7 @@ def latch_failures(model: GeneratedModel, p: np.ndarray, tr: Trajectory) -> list
     for k in range(model.n_hinges):
         deployed = value(f"hinges.deployed_angle[{k}]")
         engage, release = deployed + value("latch.x2_offset"), deployed + value("latch.x1_offset")
-        base = {"hinge": k, "bodies": joined_bodies(k, model.wings, model.n_hinges)}
+        base = {"hinge": k, "bodies": model.structure.joined_bodies(k)}
         if not np.isfinite(tr.latch_time[k]):
             out.append({**base, "what": "never latched", "t_s": float(tr.t[-1]),
                         "theta_deg": float(np.degrees(theta[-1, k])), "limit_deg": float(np.degrees(engage))})
@@ -143,11 +143,11 @@ def wing_summary(latch_time: np.ndarray, wings: int) -> dict:
             "wing_latch_spread_s": float(np.max(np.ptp(per_wing, axis=0))) if both else None}
 
 
-def rig_reaction(tr: Trajectory, wings: int = 1) -> dict:
-    """A clamped bus's peak load on the rig: |F| and |M| of a wing root's wrench (hinge 1 of each
+def rig_reaction(tr: Trajectory, structure: Structure) -> dict:
+    """A clamped bus's peak load on the rig: |F| and |M| of a wing root's wrench (hinge 0 of each
     wing, at its point, N and N m; the largest over the wings), the larger of the samples and the
     core's peak hold of |F_r| (the axial and bending parts are sampled)."""
-    roots = range(0, tr.wrench.shape[2], tr.wrench.shape[2] // wings)
+    roots = structure.root_hinges
     force = max(max(np.linalg.norm(tr.wrench[:, :3, k], axis=1).max(), tr.peak_radial[k]) for k in roots)
     moment = max(np.linalg.norm(tr.wrench[:, 3:, k], axis=1).max() for k in roots)
     return {"rig_peak_force_N": float(force), "rig_peak_moment_Nm": float(moment)}
@@ -191,7 +191,7 @@ def summary(model: GeneratedModel, p: np.ndarray, tr: Trajectory, series: Series
         "bus_fixed": model.fixed_base,
         "wings": model.wings,
         **(wing_summary(tr.latch_time, model.wings) if model.wings > 1 else {}),
-        **(rig_reaction(tr, model.wings) if model.fixed_base else {}),
+        **(rig_reaction(tr, model.structure) if model.fixed_base else {}),
         "integrator_steps": tr.steps,
         "rejected_steps": tr.rejected,
         "function_evaluations": tr.evaluations,

@@ -32,6 +32,7 @@ import numpy as np
 
 from solardeploy.modeling.cache import cache_dir, source_files_digest
 from solardeploy.modeling.config import Config, parameter_value
+from solardeploy.modeling.structure import Structure
 
 #: the committed tree installed with the package
 COMMITTED_TREE = Path(str(resources.files("solardeploy.generated")))
@@ -85,6 +86,11 @@ class GeneratedModel:
         """Chains on the bus (hinges numbered wing by wing)."""
         return int(self.entry.get("wings", 1))
 
+    @cached_property
+    def structure(self) -> Structure:
+        """Wings, panels per wing, hinge names (the manifest's ``structure``)."""
+        return Structure.from_entry(self.entry)
+
     @property
     def fixed_base(self) -> bool:
         """Whether the bus is clamped (``bus.fixed``, a ground test): no bus states, no control."""
@@ -93,6 +99,11 @@ class GeneratedModel:
     @property
     def state_names(self) -> list[str]:
         return [s["name"] for s in self.entry["state"]]
+
+    @property
+    def block_ranges(self) -> dict[str, tuple[int, int]]:
+        """Each state block's (start, stop) in x."""
+        return {name: (int(b["start"]), int(b["stop"])) for name, b in self.entry["state_blocks"].items()}
 
     def state_slice(self, block: str) -> slice:
         """x[...] of one state block (r, quat, theta, v, omega, theta_dot, z)."""

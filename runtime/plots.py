@@ -21,7 +21,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from solardeploy.modeling.config import MarginsConfig
-from solardeploy.modeling.hinge_names import hinge_label
+from solardeploy.modeling.structure import Structure
 from solardeploy.runtime.folder_files import Folder
 from solardeploy.runtime.integrate import Trajectory
 from solardeploy.runtime.metrics import Series, hinge_margins_of
@@ -127,9 +127,9 @@ def _zoom(ax: Axes, window: tuple[float, float] | None, tr_end: float) -> None:
 def per_hinge_figure(runs: Runs, *, title: str, ylabel: str, values, peaks: bool = False) -> Figure:
     """One row per hinge: the whole run (left) and its latch window (right); with two wings the
     wings side by side, a row per hinge position (wing 1's two columns, then wing 2's)."""
-    n_h = next(iter(runs.values()))[0].tau_friction.shape[1]
-    wings = _wings(runs)
-    rows = n_h // wings
+    structure = _structure(runs)
+    n_h, wings = structure.n_hinges, structure.wings
+    rows = structure.hinges_per_wing
     fig, axes = new_figure(rows, 2 * wings, (11.0 * wings, 2.3 * rows + 0.6))
     fig.suptitle(title)
     end = min(float(tr.t[-1]) for tr, _ in runs.values())
@@ -147,7 +147,7 @@ def per_hinge_figure(runs: Runs, *, title: str, ylabel: str, values, peaks: bool
                 j = int(np.argmax(y))
                 whole.annotate(f"{y[j]:.4g}", (tr.t[j], y[j]), xytext=(3, 2), textcoords="offset points",
                                fontsize=7, color=whole.get_lines()[-1].get_color())
-        _title(whole, hinge_label(k, _wings(runs), n_h))
+        _title(whole, structure.label(k))
         whole.set_ylabel(ylabel)
         _zoom(zoom, latch_window(runs, k), end)
     for ax in axes[-1]:
@@ -266,16 +266,17 @@ def motorization_figure(runs: Runs, margins: MarginsConfig) -> Figure:
     for k, ax in enumerate(axes[:n_h]):
         ax.axhline(margins.required_ratio, color="k", ls="--", lw=1, label="required")
         ax.set_ylim(lo, hi)
-        _title(ax, hinge_label(k, _wings(runs), n_h))
+        _title(ax, _structure(runs).label(k))
         ax.set_ylabel("ratio (off-scale: ^ v)")
         ax.set_xlabel("theta [deg]")
     axes[0].legend(fontsize=7)
     return fig
 
 
-def _wings(runs: Runs) -> int:
-    """The runs' wing count (one configuration: every run's the same)."""
-    return next(iter(runs.values()))[1].wings
+def _structure(runs: Runs) -> Structure:
+    """The runs' structure (one configuration: every run's the same)."""
+    tr, series = next(iter(runs.values()))
+    return Structure.from_hinges(tr.tau_friction.shape[1], series.wings)
 
 
 #: the figures of the bus's motion and control, which a clamped bus (bus.fixed, a ground test) has none of

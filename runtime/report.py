@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from solardeploy.modeling.hinge_names import joined_bodies
+from solardeploy.modeling.structure import Structure
 from solardeploy.runtime import strict_json
 from solardeploy.runtime.folder_files import Folder
 from solardeploy.runtime.integrate import Trajectory
@@ -120,10 +120,11 @@ def summary_rows() -> list[tuple[str, Callable[[dict], str]]]:
 def summary_table(summaries: Mapping[str, dict], titles: Mapping[str, str]) -> str:
     """A plain-text table, one column block per scenario."""
     width = max(len(r[0]) for r in summary_rows()) + 2
-    n_h = max((int(d.get("hinges", 0)) for d in summaries.values()), default=0)
-    wings = max((int(d.get("wings", 1)) for d in summaries.values()), default=1)
+    first = next(iter(summaries.values()), None)
+    structure = Structure.from_summary(first) if first else None
     lines = ["hinges, numbered from 0 as in theta[k] (per-hinge rows list them in this order): "
-             + ", ".join(f"{k} {joined_bodies(k, wings, n_h)}" for k in range(n_h))] if n_h else []
+             + ", ".join(f"{k} {structure.joined_bodies(k)}" for k in range(structure.n_hinges))
+             ] if structure else []
     for name, d in summaries.items():
         lines.append(f"== {titles.get(name, name)} [{name}]")
         lines += [f"  {label:<{width}}{fn(d)}" for label, fn in rows_for(d)]

@@ -16,7 +16,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 
 from solardeploy.modeling.config import config_from_text
-from solardeploy.modeling.hinge_names import NUMBERING
+from solardeploy.modeling.structure import NUMBERING
 from solardeploy.runtime.provenance import CONFIG_FILE
 from solardeploy.runtime.record_schemas import STATISTICS, SUMMARY, parse_json
 from solardeploy.runtime.requirements import RequirementRow, requirement_rows

@@ -13,7 +13,7 @@ from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 
 from solardeploy.modeling.config import Config, default_config_text, parse_toml
-from solardeploy.modeling.hinge_names import hinge_label
+from solardeploy.modeling.structure import Structure
 
 
 @dataclass(frozen=True)
@@ -61,7 +61,7 @@ def requirement_rows(summaries: Mapping[str, Mapping], controlled: Mapping[str, 
     for name, d in summaries.items():
         n_h = int(d["hinges"])
         for k in range(n_h):
-            hinge = hinge_label(k, int(d.get("wings", 1)), n_h)
+            hinge = Structure.from_summary(d).label(k)
             if d.get("min_motorization_ratio"):
                 rows.append(RequirementRow(name, f"{hinge}: min motorization ratio along the travel",
                                            d["min_motorization_ratio"][k], config.margins.required_ratio, "1",

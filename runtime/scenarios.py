@@ -143,13 +143,13 @@ def release_schedule(config: Config, model: GeneratedModel, p: np.ndarray, durat
     """The p schedule of the stuck root hinges (:class:`RunSetup`): until each wing's release
     delay its root hinge's friction.factor times STUCK_FRICTION_FACTOR."""
     delays = release_delays(config)
-    per_wing = model.n_hinges // model.wings
+    roots = model.structure.root_hinges
     out = []
     for t in sorted({d for d in delays if 0.0 < d < duration}):
         held = p.copy()
         for w, d in enumerate(delays):
             if d >= t:  # still stuck in the interval that ends at t
-                held[model.parameter_position(f"friction.factor[{w * per_wing}]")] *= STUCK_FRICTION_FACTOR
+                held[model.parameter_position(f"friction.factor[{roots[w]}]")] *= STUCK_FRICTION_FACTOR
         out.append((t, held))
     return tuple(out)
 
@@ -159,8 +159,8 @@ def scenario_parameters(config: Config, model: GeneratedModel, sc: Scenario) -> 
     lagging wing the last wing's ``friction.factor`` entries times scenario.lagging_friction_factor."""
     p = parameter_vector(config, model).copy()
     if sc.lagging_wing:
-        per_wing = model.n_hinges // model.wings
-        for k in range(model.n_hinges - per_wing, model.n_hinges):
+        structure = model.structure
+        for k in structure.hinges(structure.wings - 1):
             p[model.parameter_position(f"friction.factor[{k}]")] *= config.scenario.lagging_friction_factor
     if not sc.friction:
         # the law's own list of entries that, all zero, make its friction torque vanish
@@ -175,12 +175,8 @@ def initial_state(config: Config, model: GeneratedModel,
                   initial_angles: tuple[float, ...] | None = None) -> np.ndarray:
     """Bus at rest at the origin with identity attitude (a clamped bus has no such states), hinges
     at ``initial_angles`` (rad; default the configuration's scenario.initial_angles)."""
-    x0 = np.zeros(model.n_x)
-    if not model.fixed_base:
-        x0[model.state_slice("quat").start] = 1.0  # w: identity attitude
     angles = config.scenario.initial_angles if initial_angles is None else initial_angles
-    x0[model.state_slice("theta")] = angles
-    return x0
+    return np.array(model.structure.start_state(model.block_ranges, angles))
 
 
 def simulate_setup(model: GeneratedModel, setup: RunSetup, options: IntegratorOptions | None = None,

@@ -19,7 +19,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from scipy import stats as scipy_stats
 
-from solardeploy.modeling.hinge_names import hinge_label
+from solardeploy.modeling.structure import Structure
 from solardeploy.runtime import strict_json
 from solardeploy.runtime.folder_files import Folder
 from solardeploy.runtime.montecarlo.dispersions import Dispersion
@@ -186,12 +186,13 @@ def _save(fig: Figure, folder: Folder, name: str) -> Path:
 
 
 def figures(folder: Folder, columns: SweepColumns, dispersions: Sequence[Dispersion],
-            n_hinges: int, required_ratio: float, stats: Mapping[str, Any]) -> list[Path]:
+            structure: Structure, required_ratio: float, stats: Mapping[str, Any]) -> list[Path]:
     """Histograms and CDFs, the margin envelope along the travel, the sensitivity chart."""
+    n_hinges = structure.n_hinges
     cols = columns.columns
     written = []
     shown = [("deployment_time", "deployment time [s]"), ("peak_attitude", "peak bus attitude [deg]")]
-    shown += [(f"peak_radial_load[{k}]", f"{hinge_label(k)} peak radial load [N]") for k in range(n_hinges)]
+    shown += [(f"peak_radial_load[{k}]", f"{structure.label(k)} peak radial load [N]") for k in range(n_hinges)]
     fig, axes = _figure(len(shown), 2, (10, 2.6 * len(shown) + 0.5))
     fig.suptitle(f"Distributions over {columns.runs} runs ({columns.runs - columns.incomplete} completed)")
     for (name, label), (hist, cdf) in zip(shown, axes, strict=True):
@@ -219,7 +220,7 @@ def figures(folder: Folder, columns: SweepColumns, dispersions: Sequence[Dispers
             ax.plot(CURVE_FRACTIONS, np.nanmedian(c, axis=0), lw=1, label="median")
         ax.axhline(required_ratio, color="k", ls="--", lw=1, label="required")
         ax.set_yscale("log")
-        ax.set_title(hinge_label(k), fontsize=9)
+        ax.set_title(structure.label(k), fontsize=9)
         ax.set_xlabel("travel fraction (start -> latch)")
         ax.grid(True, alpha=0.3)
     axes[0][0].set_ylabel("motorization ratio")

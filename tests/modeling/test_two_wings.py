@@ -262,7 +262,7 @@ def test_the_per_hinge_figures_put_the_wings_side_by_side():
     """With two wings the per-hinge figures have a row per hinge position and each wing's two
     columns beside the other's: every axis shows its own hinge (wing 2 lags, so a swapped or
     repeated wing fails), titled with its wing."""
-    from solardeploy.modeling.hinge_names import hinge_label
+    from solardeploy.modeling.structure import Structure
     from solardeploy.runtime.model_store import parameter_vector
     from solardeploy.runtime.plots import FIGURES
     from solardeploy.runtime.scenarios import run_scenario
@@ -281,5 +281,5 @@ def test_the_per_hinge_figures_put_the_wings_side_by_side():
         for col in (2 * wing, 2 * wing + 1):  # the whole run and its latch window
             ax = fig.axes[row * 4 + col]
             np.testing.assert_array_equal(ax.get_lines()[0].get_ydata(), theta[:, k])
-        assert fig.axes[row * 4 + 2 * wing].get_title() == hinge_label(k, 2, n_h)
-        assert f"wing {wing + 1}" in hinge_label(k, 2, n_h)
+        assert fig.axes[row * 4 + 2 * wing].get_title() == Structure.from_hinges(n_h, 2).label(k)
+        assert f"wing {wing + 1}" in Structure.from_hinges(n_h, 2).label(k)

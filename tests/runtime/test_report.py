@@ -17,6 +17,7 @@ import pytest
 
 from solardeploy import __version__
 from solardeploy.modeling.config import load_config
+from solardeploy.modeling.structure import Structure
 from solardeploy.runtime.folder_files import Folder
 from solardeploy.runtime.integrate import IntegratorOptions
 from solardeploy.runtime.margins import CURVE_POINTS
@@ -212,7 +213,7 @@ def test_every_figure_has_its_labels_inside_and_a_legend(runs, tmp_path):
     disp = [Dispersion("panel.mass", "normal", False, sigma=1.0)]
     cols = SweepColumns(records, disp, 4, 8)
     with Folder.open(tmp_path) as folder:
-        written = figures(folder, cols, disp, 4, 2.0, statistics(cols, disp, 4, 2.0))
+        written = figures(folder, cols, disp, Structure(), 2.0, statistics(cols, disp, 4, 2.0))
     assert len(written) == 3
 
 
