@@ -553,7 +553,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
         path = build_report(folder)
         add_to_record(folder, [path])
     except RunFolderError as exc:
-        raise ValueError(f"solardeploy report {folder}: {exc}") from None
+        raise ValueError(f"solardeploy report: {exc}") from None
     print(f"wrote {path}")
     return 0
 
