@@ -7,7 +7,6 @@ import os
 import sys
 import time
 from collections.abc import Sequence
-from functools import partial
 from pathlib import Path
 
 from tqdm import tqdm
@@ -141,91 +140,32 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from solardeploy.modeling.config import load_config_for
     from solardeploy.pipeline import ensure_model
     from solardeploy.runtime.integrate import IntegratorOptions
-    from solardeploy.runtime.native.simulation_library import simulation_library
-    from solardeploy.runtime.run_folder import check_output_folder, claim
-    from solardeploy.runtime.scenarios import default_scenarios, left_out_scenarios, scenario
+    from solardeploy.runtime.report import summary_table
+    from solardeploy.runtime.studies.simulate import SimulateRequest, simulate_into_folder
 
-    t_start = time.perf_counter()
     cfg = load_config_for(args.config, args.panels, args.friction, args.set, args.wings)
-    names = args.scenario or default_scenarios(cfg)
-    if not args.scenario:
-        for name, why in left_out_scenarios(cfg).items():  # never a silent omission
-            print(f"solardeploy: the configuration's scenario {name!r} is left out of the default run: {why}",
-                  file=sys.stderr)
-    scenarios = [scenario(n, cfg) for n in names]
-    for sc in scenarios:
-        sc.check(cfg)  # refused before anything is written: a clear reason naming the scenario
-    options = IntegratorOptions(rtol=args.rtol, atol=args.rtol * 1e-2, method=args.method)
-    options.check()
-    if not (args.max_wall > 0 and args.max_wall < float("inf")):
-        raise ValueError(f"--max-wall = {args.max_wall!r}: must be a positive number of seconds")
-    out = Path(args.out)
-    check_output_folder(out)
-    run = claim(out, "simulate")  # refused at once when another command owns the folder
-    try:
-        model = ensure_model(cfg)
-        simulation_library(model)  # build (first use) or load once, before the worker threads
-        return _simulate_into(run, args, cfg, model, scenarios, names, options, t_start)
-    finally:
-        run.release()
-
-
-def _simulate_into(run, args: argparse.Namespace, cfg, model, scenarios, names, options, t_start: float) -> int:
-    """The scenarios of ``simulate`` into the claimed folder ``run``."""
-    from solardeploy.runtime.forked import run_forked
-    from solardeploy.runtime.integrate import IntegrationError
-    from solardeploy.runtime.metrics import derived_series, summary
-    from solardeploy.runtime.plots import figure_jobs
-    from solardeploy.runtime.provenance import provenance, write_config
-    from solardeploy.runtime.report import summary_table, write_summary, write_trajectory
-    from solardeploy.runtime.report_html import build_report
-    from solardeploy.runtime.run_folder import add_to_record, finish_run
-    from solardeploy.runtime.side_by_side import run_side_by_side
-
-    out = run.folder
-    run.start()  # the previous run's files go first: nothing old can pass for this run's
-    origin = provenance(model, args.command_line)
-    t_integration = time.perf_counter()
-    results = run_side_by_side(cfg, scenarios, options, args.max_wall)
-    integration_wall = time.perf_counter() - t_integration
-    runs, summaries, failures, outputs = {}, {}, {}, []
-    for sc in scenarios:
-        tr = results[sc.name]
-        if isinstance(tr, IntegrationError):
-            failures[sc.name] = {"reason": tr.reason, "t_s": tr.t, "diagnosis": tr.diagnosis}
-            continue
-        p = sc.setup(cfg, model).p
-        series = derived_series(model, p, tr)
-        summaries[sc.name] = summary(model, p, tr, series, cfg.margins)
-        runs[sc.title] = (tr, series)
-        outputs.append(partial(write_trajectory, run.files, f"trajectory_{sc.name}", model, tr, series))
-    array = Structure.of(cfg).description
-    print(f"{model.name}: {array}, friction law {cfg.friction.law!r}, {cfg.scenario.duration:g} s, "
-          f"{args.method} at rtol {args.rtol:g}")
-    if summaries:
-        print(summary_table(summaries, {sc.name: sc.title for sc in scenarios}))
-    for name, f in failures.items():
-        print(f"== [{name}] FAILED at t = {f['t_s']:.3f} s: {f['reason']}; {f['diagnosis']}")
-    plots = [] if (args.no_plots or not runs) else figure_jobs(runs, run.files, cfg.margins, cfg.bus.fixed)
-    written = [p for job in run_forked(plots + outputs) for p in (job if isinstance(job, list) else [job])]
-    written.append(write_config(run.files, cfg, origin))
-    written.append(write_summary(run.files, summaries, {
-        "model": model.name, "rtol": args.rtol, "method": args.method,
-        "simulation_wall_time_s": integration_wall, "provenance": origin,
-        "failed": failures, "status": "partial" if failures else "complete"}))
-    finish_run(run, written, {n: f"{f['reason']}; {f['diagnosis']}" for n, f in failures.items()},
-               {"model": model.name, "scenarios": names, "provenance": origin})
-    add_to_record(out, [build_report(out)])
-    trajectories = f"{len(outputs)} trajector{'y' if len(outputs) == 1 else 'ies'}"
-    together = "of the scenarios, side by side" if len(scenarios) > 1 else ""
-    print(f"wrote {out / 'report.html'}, summary.json, {trajectories} (CSV + npz), {len(plots)} plot"
-          f"{'' if len(plots) == 1 else 's'}, config.toml and run.json to {out}/ in "
-          f"{time.perf_counter() - t_start:.2f} s (integration{' ' + together if together else ''}: "
-          f"{integration_wall:.2f} s)")
-    if failures:
-        print(f"solardeploy: {len(failures)} of {len(scenarios)} scenarios failed: {', '.join(failures)} "
-              f"(the others are written; {out / 'run.json'} says \"partial\")", file=sys.stderr)
-        return 1
+    request = SimulateRequest(cfg, Path(args.out), tuple(args.scenario or ()),
+                              IntegratorOptions(rtol=args.rtol, atol=args.rtol * 1e-2, method=args.method),
+                              args.max_wall, not args.no_plots, args.command_line, ensure_model)
+    result = simulate_into_folder(request)
+    out = result.folder
+    print(f"{result.model}: {result.structure.description}, friction law {cfg.friction.law!r}, "
+          f"{cfg.scenario.duration:g} s, {args.method} at rtol {args.rtol:g}")
+    if result.summaries:
+        print(summary_table(result.summaries, result.titles))
+    for name, f in result.failures.items():
+        print(f"== [{name}] FAILED at t = {f.t:.3f} s: {f.reason}; {f.diagnosis}")
+    trajectories = f"{result.trajectories} trajector{'y' if result.trajectories == 1 else 'ies'}"
+    together = "of the scenarios, side by side" if len(result.titles) > 1 else ""
+    print(f"wrote {out / 'report.html'}, summary.json, {trajectories} (CSV + npz), {result.figures} plot"
+          f"{'' if result.figures == 1 else 's'}, config.toml and run.json to {out}/ in "
+          f"{result.wall_s:.2f} s (integration{' ' + together if together else ''}: "
+          f"{result.integration_wall_s:.2f} s)")
+    if result.failures:
+        print(f"solardeploy: {len(result.failures)} of {len(result.titles)} scenarios failed: "
+              f"{', '.join(result.failures)} (the others are written; {out / 'run.json'} says \"partial\")",
+              file=sys.stderr)
+        return EXIT_FAILED
     return 0
 
 
@@ -251,79 +191,26 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
     from solardeploy.modeling.config import load_config_for
     from solardeploy.pipeline import ensure_model
     from solardeploy.runtime.integrate import IntegratorOptions
-    from solardeploy.runtime.montecarlo.cluster_security import TlsFiles, client_security
-    from solardeploy.runtime.montecarlo.dispersions import check_support, load_dispersions
-    from solardeploy.runtime.montecarlo.runs import SweepSpec, nominal_values
-    from solardeploy.runtime.montecarlo.statistics import (
-        SweepColumns,
-        figures,
-        statistics,
-        write_runs_csv,
-        write_statistics,
-    )
-    from solardeploy.runtime.montecarlo.sweep import (
-        DEFINITION,
-        RECORDS,
-        REJECTED,
-        check_feasible,
-        check_options,
-        run_sweep,
-    )
-    from solardeploy.runtime.provenance import provenance, write_config
-    from solardeploy.runtime.report_html import build_report
-    from solardeploy.runtime.run_folder import add_to_record, check_output_folder, claim, finish_run
-    from solardeploy.runtime.scenarios import scenario
+    from solardeploy.runtime.montecarlo.cluster_security import TlsFiles
+    from solardeploy.runtime.studies.montecarlo import MonteCarloRequest, run_study
 
-    t0 = time.perf_counter()
-    # every option first: nothing is written, generated or started for a request that is refused
-    check_options(args.runs, args.scheduler, args.workers, args.batch_size, args.seed)
-    if args.max_wall is not None and not (args.max_wall > 0 and args.max_wall < float("inf")):
-        raise ValueError(f"--max-wall = {args.max_wall!r}: must be a positive number of seconds")
-    options = IntegratorOptions(rtol=args.rtol, atol=args.rtol * 1e-2, method=args.method)
-    options.check()
-    security = client_security(args.scheduler, TlsFiles(args.tls_ca_file, args.tls_cert, args.tls_key))
-    out = Path(args.out)
-    check_output_folder(out)
     cfg = load_config_for(args.config, args.panels, args.friction, args.set, args.wings)
-    scenario(args.scenario, cfg).check(cfg)  # a name the configuration knows (built in or its own)
-    model = ensure_model(cfg)  # generated here if needed, before any worker starts
-    scenario(args.scenario, cfg).setup(cfg, model)  # refused here (e.g. control on a clamped bus)
-    dispersions = load_dispersions(args.dispersions, model.parameter_names)
-    check_feasible(args.runs, out, model.n_hinges, len(dispersions))
-    spec = SweepSpec(cfg.to_dict(), tuple(dispersions), args.scenario, options, args.seed, args.max_wall,
-                     ensure_model)
-    check_support(cfg, dispersions, nominal_values(spec))
-    run = claim(out, "montecarlo")
-    try:
-        print(f"montecarlo: {args.runs} runs of {args.scenario} ({model.name}), {len(dispersions)} dispersed "
-              f"entries, seed {args.seed}, scheduler {args.scheduler}", file=sys.stderr)
-        records = run_sweep(spec, args.runs, out, args.scheduler, args.workers, args.batch_size, args.resume,
-                            run=run, security=security)
-        origin = provenance(model, args.command_line)
-        columns = SweepColumns(records.in_order(), dispersions, model.n_hinges, args.runs)
-        stats = statistics(columns, dispersions, model.n_hinges, cfg.margins.required_ratio)
-        units = {entry["name"]: entry["unit"] for entry in model.entry["parameters"]}
-        written = [write_runs_csv(run.files, records.in_order(), dispersions, model.n_hinges, units),
-                   write_statistics(run.files, stats), out / RECORDS, out / DEFINITION,
-                   write_config(run.files, cfg, origin)]
-        if run.files.is_file(REJECTED):
-            written.append(out / REJECTED)
-        if not args.no_plots:
-            written += figures(run.files, columns, dispersions, Structure.of(cfg), cfg.margins.required_ratio,
-                               stats)
-        failed = {reason: f"{count} run(s)" for reason, count in stats["failures_by_reason"].items()}
-        finish_run(run, written, failed, {"model": model.name, "runs": args.runs, "provenance": origin,
-                                          "incomplete_runs": stats["incomplete_runs"]})
-        add_to_record(out, [build_report(out)])
-    finally:
-        run.release()
+    result = run_study(MonteCarloRequest(
+        cfg, Path(args.out), runs=args.runs, seed=args.seed, scenario=args.scenario,
+        dispersions=Path(args.dispersions) if args.dispersions else None, scheduler=args.scheduler,
+        tls=TlsFiles(args.tls_ca_file, args.tls_cert, args.tls_key), workers=args.workers,
+        batch_size=args.batch_size, options=IntegratorOptions(rtol=args.rtol, atol=args.rtol * 1e-2,
+                                                              method=args.method),
+        max_wall=args.max_wall, resume=args.resume, plots=not args.no_plots, command_line=args.command_line,
+        model_provider=ensure_model))
+    stats, out = result.statistics, result.folder
     p_all = stats["all_latched"]
     lo, hi = p_all["clopper_pearson"]
     completed, incomplete = stats["completed_runs"], stats["incomplete_runs"]
     latched = (f"all hinges latched in {p_all['count']} of {completed} completed runs (P = "
                f"{p_all['probability']:.4f}, {100 * p_all['confidence']:.0f}% CI [{lo:.4f}, {hi:.4f}])"
                if completed else "no run completed")
-    print(f"{args.runs} runs in {time.perf_counter() - t0:.1f} s: {latched}")
+    print(f"{args.runs} runs in {result.wall_s:.1f} s: {latched}")
     dep = stats["outcomes"]["deployment_time"]
     if dep["count"]:
         print(f"deployment time [s]: P5 {dep['p5']:.3f}, P50 {dep['p50']:.3f}, P95 {dep['p95']:.3f}, "
@@ -539,22 +426,14 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
-    from solardeploy.runtime.report_html import build_report
-    from solardeploy.runtime.run_folder import RunFolderError, add_to_record, read_run
+    from solardeploy.runtime.studies.report import rebuild_report
 
-    folder = Path(args.folder)
-    try:
-        record = read_run(folder)
-        origin = record.get("provenance", {})
-        for key in ("command_line", "solardeploy_version", "model", "structure_hash",
-                    "generated_tree_manifest_sha256", "date_utc"):
-            print(f"  {key:<32s} {origin.get(key, '(not recorded)')}")
-        print(f"  {'status':<32s} {record.get('status')}")
-        path = build_report(folder)
-        add_to_record(folder, [path])
-    except RunFolderError as exc:
-        raise ValueError(f"solardeploy report: {exc}") from None
-    print(f"wrote {path}")
+    result = rebuild_report(Path(args.folder))
+    for key in ("command_line", "solardeploy_version", "model", "structure_hash",
+                "generated_tree_manifest_sha256", "date_utc"):
+        print(f"  {key:<32s} {result.provenance.get(key, '(not recorded)')}")
+    print(f"  {'status':<32s} {result.record.get('status')}")
+    print(f"wrote {result.path}")
     return 0
 
 

@@ -8,9 +8,12 @@ Angles in rad, torques in N m, speeds in rad/s (joint) or m/s (pin surface).
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import sympy as sp
 
-from solardeploy.modeling.parameters import ParameterSet
+if TYPE_CHECKING:  # annotations only: the friction registry imports this module's laws lazily
+    from solardeploy.modeling.parameters import ParameterSet
 
 _TWO = sp.Integer(2)  #: the seed paper's pulley ratio r1/r2 at the yoke
 

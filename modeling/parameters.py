@@ -11,14 +11,17 @@ generated code takes p as an input and a parameter change needs no regeneration.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import sympy as sp
 
-from solardeploy.modeling.config import Config, parameter_value
 from solardeploy.modeling.friction_laws import FRICTION_LAWS
 from solardeploy.modeling.friction_laws import friction_law as friction_law_entry
-from solardeploy.modeling.schema import FIELDS, indexed_names
+from solardeploy.modeling.schema import FIELDS, indexed_names, value_at
+
+if TYPE_CHECKING:  # annotations only (config imports the friction registry, which reaches here lazily)
+    from solardeploy.modeling.config import Config
 
 
 @dataclass(frozen=True)
@@ -113,4 +116,4 @@ class ParameterSet:
                 f"{config.friction.law!r}; this parameter set is for {self.n_hinges} hinges and "
                 f"{self.friction_law!r}")
         data = config.to_dict()
-        return np.array([parameter_value(data, e.name) for e in self.entries], dtype=float)
+        return np.array([value_at(data, e.name) for e in self.entries], dtype=float)

@@ -1,0 +1,155 @@
+"""Simulate into a folder: the scenarios of a configuration side by side, their summaries,
+trajectories, figures, configuration and report written into an output folder it owns.
+
+The use-case behind ``solardeploy simulate`` and the Python API alike: a typed
+:class:`SimulateRequest` in, a typed :class:`SimulateResult` out; nothing is printed but the
+progress bars (stderr) and the notices a user must see (a scenario left out, files moved aside).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from functools import partial
+from pathlib import Path
+
+from solardeploy.modeling.config import Config
+from solardeploy.modeling.structure import Structure
+from solardeploy.runtime.integrate import IntegrationError, IntegratorOptions
+from solardeploy.runtime.model_store import GeneratedModel, find_model
+from solardeploy.runtime.side_by_side import DEFAULT_MAX_WALL
+
+SUMMARY_FILE = "summary.json"
+REPORT_FILE = "report.html"
+
+
+@dataclass(frozen=True)
+class SimulateRequest:
+    """What to simulate and where to write it."""
+
+    config: Config
+    out: Path
+    scenarios: tuple[str, ...] = ()  #: names; () the default ones (those the configuration can run)
+    options: IntegratorOptions = field(default_factory=IntegratorOptions)
+    max_wall: float = DEFAULT_MAX_WALL  #: s, wall-clock budget of each scenario
+    plots: bool = True
+    command_line: Sequence[str] = ()  #: recorded in the provenance
+    #: finds (or generates) the configuration's model; the command line passes the generator's
+    model_provider: Callable[[Config], GeneratedModel] = find_model
+
+
+@dataclass(frozen=True)
+class ScenarioFailure:
+    """A scenario that failed or met its budget: when, why, and what the hinges were doing."""
+
+    reason: str
+    t: float  #: s
+    diagnosis: str
+
+
+@dataclass(frozen=True)
+class SimulateResult:
+    """What a simulation into a folder made."""
+
+    folder: Path
+    model: str
+    structure: Structure
+    titles: dict[str, str]  #: scenario name -> its title, in the order run
+    summaries: dict[str, dict]  #: scenario name -> its summary (as summary.json holds it)
+    failures: dict[str, ScenarioFailure]
+    written: tuple[Path, ...]  #: every file of the run (run.json and report.html aside)
+    figures: int
+    trajectories: int
+    integration_wall_s: float
+    wall_s: float
+    left_out: dict[str, str]  #: the configuration's scenarios the default run leaves out, and why
+
+    @property
+    def complete(self) -> bool:
+        return not self.failures
+
+
+def check_request(request: SimulateRequest) -> list:
+    """The request's scenarios, refused (ValueError naming what is wrong) before anything is
+    written: unknown or unrunnable scenarios, integrator options, the wall budget, the folder."""
+    from solardeploy.runtime.run_folder import check_output_folder
+    from solardeploy.runtime.scenarios import default_scenarios, scenario
+
+    cfg = request.config
+    names = list(request.scenarios) or default_scenarios(cfg)
+    scenarios = [scenario(n, cfg) for n in names]
+    for sc in scenarios:
+        sc.check(cfg)
+    request.options.check()
+    if not (request.max_wall > 0 and request.max_wall < float("inf")):
+        raise ValueError(f"--max-wall = {request.max_wall!r}: must be a positive number of seconds")
+    check_output_folder(request.out)
+    return scenarios
+
+
+def simulate_into_folder(request: SimulateRequest) -> SimulateResult:
+    """Run the request's scenarios and write everything into ``request.out`` (the folder is claimed
+    first and its record written last; see runtime/run_folder.py)."""
+    from solardeploy.runtime.native.simulation_library import simulation_library
+    from solardeploy.runtime.run_folder import claim
+    from solardeploy.runtime.scenarios import left_out_scenarios
+
+    t_start = time.perf_counter()
+    scenarios = check_request(request)
+    left_out = {} if request.scenarios else left_out_scenarios(request.config)
+    for name, why in left_out.items():  # never a silent omission
+        print(f"solardeploy: the configuration's scenario {name!r} is left out of the default run: {why}",
+              file=sys.stderr)
+    run = claim(request.out, "simulate")  # refused at once when another command owns the folder
+    try:
+        model = request.model_provider(request.config)
+        simulation_library(model)  # build (first use) or load once, before the worker threads
+        return _simulate(run, request, model, scenarios, left_out, t_start)
+    finally:
+        run.release()
+
+
+def _simulate(run, request: SimulateRequest, model: GeneratedModel, scenarios: list, left_out: dict[str, str],
+              t_start: float) -> SimulateResult:
+    from solardeploy.runtime.forked import run_forked
+    from solardeploy.runtime.metrics import derived_series, summary
+    from solardeploy.runtime.plots import figure_jobs
+    from solardeploy.runtime.provenance import provenance, write_config
+    from solardeploy.runtime.report import write_summary, write_trajectory
+    from solardeploy.runtime.report_html import build_report
+    from solardeploy.runtime.run_folder import add_to_record, finish_run
+    from solardeploy.runtime.side_by_side import run_side_by_side
+
+    cfg, out = request.config, run.folder
+    run.start()  # the previous run's files go first: nothing old can pass for this run's
+    origin = provenance(model, list(request.command_line))
+    t_integration = time.perf_counter()
+    results = run_side_by_side(cfg, scenarios, request.options, request.max_wall)
+    integration_wall = time.perf_counter() - t_integration
+    runs, summaries, failures, outputs = {}, {}, {}, []
+    for sc in scenarios:
+        tr = results[sc.name]
+        if isinstance(tr, IntegrationError):
+            failures[sc.name] = ScenarioFailure(tr.reason, tr.t, tr.diagnosis)
+            continue
+        p = sc.setup(cfg, model).p
+        series = derived_series(model, p, tr)
+        summaries[sc.name] = summary(model, p, tr, series, cfg.margins)
+        runs[sc.title] = (tr, series)
+        outputs.append(partial(write_trajectory, run.files, f"trajectory_{sc.name}", model, tr, series))
+    plots = figure_jobs(runs, run.files, cfg.margins, cfg.bus.fixed) if request.plots and runs else []
+    written = [p for job in run_forked(plots + outputs) for p in (job if isinstance(job, list) else [job])]
+    written.append(write_config(run.files, cfg, origin))
+    written.append(write_summary(run.files, summaries, {
+        "model": model.name, "rtol": request.options.rtol, "method": request.options.method,
+        "simulation_wall_time_s": integration_wall, "provenance": origin,
+        "failed": {n: {"reason": f.reason, "t_s": f.t, "diagnosis": f.diagnosis} for n, f in failures.items()},
+        "status": "partial" if failures else "complete"}))
+    finish_run(run, written, {n: f"{f.reason}; {f.diagnosis}" for n, f in failures.items()},
+               {"model": model.name, "scenarios": [sc.name for sc in scenarios], "provenance": origin})
+    add_to_record(out, [build_report(out)])
+    return SimulateResult(out, model.name, model.structure, {sc.name: sc.title for sc in scenarios}, summaries,
+                          failures, tuple(written), len(plots), len(outputs), integration_wall,
+                          time.perf_counter() - t_start, left_out)

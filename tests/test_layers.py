@@ -1,0 +1,93 @@
+"""The import graph of the installed package: no circle in modeling (lazy imports counted,
+annotation-only ones not), no layer importing one above it, and the command line's study
+commands going through the use-cases (runtime/studies) alone."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import solardeploy
+
+ROOT = Path(solardeploy.__file__).parent
+#: each layer and the layers (and top modules) it must not import
+FORBIDDEN = {
+    "modeling": ("codegen", "runtime", "validation", "cli", "pipeline", "generated"),
+    "codegen": ("runtime", "validation", "cli", "pipeline"),
+    "runtime": ("codegen", "validation", "cli", "pipeline"),
+}
+
+
+def _modules() -> dict[str, Path]:
+    out = {}
+    for path in ROOT.rglob("*.py"):
+        rel = path.relative_to(ROOT).with_suffix("")
+        if rel.parts[0] in ("generated", "tests") or path.name == "setup.py":
+            continue
+        parts = ["solardeploy", *rel.parts]
+        out[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = path
+    return out
+
+
+def _imports(path: Path, modules: dict[str, Path], within: ast.AST | None = None) -> set[str]:
+    """The solardeploy modules ``path`` (or the node ``within`` of it) imports, at the top or lazily
+    in a function; imports under ``if TYPE_CHECKING:`` (annotations only) are not counted."""
+    tree = within or ast.parse(path.read_text(encoding="utf-8"))
+    skip = {id(n) for node in ast.walk(tree) if isinstance(node, ast.If)
+            and getattr(node.test, "id", None) == "TYPE_CHECKING" for b in node.body for n in ast.walk(b)}
+    out = set()
+    for node in ast.walk(tree):
+        if id(node) in skip:
+            continue
+        if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("solardeploy"):
+            for alias in node.names:
+                name = f"{node.module}.{alias.name}"
+                out.add(name if name in modules else node.module)
+        elif isinstance(node, ast.Import):
+            out |= {a.name for a in node.names if a.name.startswith("solardeploy")}
+    return out
+
+
+def test_modeling_has_no_circle():
+    modules = _modules()
+    graph = {m: {i for i in _imports(p, modules) if i.startswith("solardeploy.modeling.")}
+             for m, p in modules.items() if m.startswith("solardeploy.modeling.")}
+    done: set[str] = set()
+
+    def visit(node: str, path: list[str]) -> None:
+        assert node not in path, " -> ".join([*path[path.index(node):], node])
+        if node in done:
+            return
+        for nxt in sorted(graph.get(node, ())):
+            visit(nxt, [*path, node])
+        done.add(node)
+
+    for node in sorted(graph):
+        visit(node, [])
+
+
+def test_no_layer_imports_one_above_it():
+    modules = _modules()
+    bad = []
+    for name, path in modules.items():
+        layer = name.split(".")[1] if "." in name else ""
+        for imported in _imports(path, modules):
+            target = imported.split(".")[1] if imported.count(".") else ""
+            if target in FORBIDDEN.get(layer, ()):
+                bad.append(f"{name} imports {imported}")
+    assert bad == []
+
+
+def test_the_study_commands_go_through_the_use_cases():
+    """simulate, montecarlo and report parse into a request of runtime/studies and print its result:
+    their handlers import nothing else of the package but the argument types and the model provider."""
+    modules = _modules()
+    cli = ast.parse((ROOT / "cli.py").read_text(encoding="utf-8"))
+    allowed = {"solardeploy.modeling.config", "solardeploy.pipeline", "solardeploy.runtime.integrate",
+               "solardeploy.runtime.montecarlo.cluster_security", "solardeploy.runtime.report"}
+    handlers = {node.name: node for node in cli.body if isinstance(node, ast.FunctionDef)}
+    for name in ("_cmd_simulate", "_cmd_montecarlo", "_cmd_report"):
+        used = _imports(ROOT / "cli.py", modules, handlers[name])
+        studies = {m for m in used if m.startswith("solardeploy.runtime.studies")}
+        assert studies, f"{name} does not call a use-case"
+        assert used - studies <= allowed, f"{name} imports {sorted(used - studies - allowed)}"
