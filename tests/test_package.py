@@ -120,6 +120,7 @@ def _source_packages(root: Path) -> set[str]:
     return found
 
 
+@pytest.mark.slow  # default-run time (issue 35): CI's slow set runs it
 def test_wheel_holds_one_top_level_package_with_every_subpackage(tmp_path):
     checkout = source_checkout()
     if checkout is None:

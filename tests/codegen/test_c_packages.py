@@ -78,6 +78,7 @@ def _states(names: tuple[str, ...], tree: Path = COMMITTED_TREE) -> dict[str, np
     return {n: _state(read_tree(tree, n), rng) for n in names}
 
 
+@pytest.mark.slow  # default-run time (issue 35): CI's slow set runs it
 def test_two_models_link_into_one_program(tmp_path):
     states = _states(MODELS)
     (tmp_path / "both.c").write_text(_consumer_source(MODELS, states))

@@ -59,7 +59,8 @@ def two_wing_config():
     return config_from_dict(data)
 
 
-CASES = [(1, "reference"), (2, "reference"), pytest.param(3, "reference", marks=pytest.mark.slow),
+CASES = [(1, "reference"), pytest.param(2, "reference", marks=pytest.mark.slow),
+         pytest.param(3, "reference", marks=pytest.mark.slow),
          pytest.param(1, "random", marks=pytest.mark.slow),
          pytest.param(1, "two_wings", marks=pytest.mark.slow)]  # slow: run by .ci/run's slow step
 

@@ -129,6 +129,7 @@ def test_a_damaged_or_missing_sweep_definition_is_named_with_one_piece_of_advice
     assert folder_bytes(out) == before
 
 
+@pytest.mark.slow  # default-run time (issue 35): CI's slow set runs it
 def test_a_second_resume_is_refused_while_the_first_runs_and_takes_over_once_it_is_dead(tmp_path, clean):
     args = [a if a != "12" else "200" for a in ARGS]
     out = _sweep_copy(tmp_path, clean)
@@ -228,6 +229,7 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+@pytest.mark.slow  # default-run time (issue 35): CI's slow set runs it
 def test_an_unreachable_scheduler_is_named_and_nothing_is_written(tmp_path):
     address = f"tcp://127.0.0.1:{_free_port()}"
     t0 = time.perf_counter()

@@ -81,6 +81,7 @@ def test_serial_dask_and_batch_sizes_give_identical_rows(tmp_path):
     assert len(rows) == 11 and len({r[3] for r in rows[1:]}) == 10  # and the samples do differ
 
 
+@pytest.mark.slow  # default-run time (issue 35): CI's slow set runs it
 def test_resume_after_a_kill_gives_the_uninterrupted_file(tmp_path):
     args = ["--runs", "12", "--scheduler", "serial", "--batch-size", "2", "--no-plots", "--seed", "5"]
     full = subprocess.run([sys.executable, "-m", "solardeploy", "montecarlo", *args, "--out", "full"],

@@ -190,6 +190,7 @@ def _without_legend(fig) -> bool:
     return len(labels) > 1 and not legends
 
 
+@pytest.mark.slow  # default-run time (issue 35): CI's slow set runs it
 def test_every_figure_has_its_labels_inside_and_a_legend(runs, tmp_path):
     cfg, data = runs
     made = [(name, make(data, cfg.margins)) for name, make in FIGURES.items()]

@@ -144,6 +144,7 @@ def test_a_parameter_that_ends_at_a_bound_is_flagged():
     assert bound_flags(spec, [40.0, 400.0, 20.0, 0.05, 0.005]) == {}
 
 
+@pytest.mark.slow  # default-run time (issue 35): CI's slow set runs it
 def test_cost_and_gradient_are_finite_at_every_corner_of_the_bounds():
     """The reported non-finite cost inside the bounds came from the smooth gain floor: a base gain
     of 0 (a lower bound) gave it a transition width of 0 and 0/0, and large gains overflowed its
