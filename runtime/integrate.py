@@ -126,6 +126,11 @@ class Trajectory:
     tau_friction: np.ndarray  #: N m per hinge
     tau_latch: np.ndarray  #: N m per hinge
     wrench: np.ndarray  #: (n, 6, n_hinges), child axes
+    #: (n, n_hinges) each: |F_r| N, |F_a| N, |M_b| N m at the sample (the core's load split,
+    #: sim_observers.c hinge_loads)
+    radial_load: np.ndarray
+    axial_load: np.ndarray
+    bending_moment: np.ndarray
     #: (n, n_hinges) each: |F_r| N, |F_a| N, |M_b| N m, the largest over every integrator step since
     #: the previous sample (the latch impacts are shorter than the sample spacing)
     radial_load_held: np.ndarray
@@ -281,6 +286,8 @@ def simulate(model: GeneratedModel, p: np.ndarray, x0: np.ndarray, duration: flo
         t=t_out, x=x_out, quadratures=block("quadratures"), tau_c=block("tau_c"),
         tau_friction=block("tau_friction"), tau_latch=block("tau_latch"),
         wrench=block("wrench").reshape(n_out, n_h, 6).transpose(0, 2, 1),
+        radial_load=block("radial_load"), axial_load=block("axial_load"),
+        bending_moment=block("bending_moment"),
         radial_load_held=block("radial_load_peak"), axial_load_held=block("axial_load_peak"),
         bending_moment_held=block("bending_moment_peak"), latch_time=latch_time,
         latch_min_margin=np.array(summary.min_margin[:n_h]), peak_error=np.array(summary.peak_error[:]),

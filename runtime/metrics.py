@@ -39,32 +39,18 @@ class Series:
     wings: int = 1  #: chains on the bus, hinges numbered wing by wing
 
 
-def hinge_load_components(wrench: np.ndarray, axes: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(|F_r|, |F_a|, |M_b|) per sample and hinge from wrenches (n, 6, n_h) and unit axes (n_h, 3)."""
-    force, moment = wrench[:, :3, :], wrench[:, 3:, :]
-    f_axial = np.einsum("nik,ki->nk", force, axes)
-    m_axial = np.einsum("nik,ki->nk", moment, axes)
-    f_radial = force - f_axial[:, None, :] * axes.T[None]
-    m_bending = moment - m_axial[:, None, :] * axes.T[None]
-    return (np.linalg.norm(f_radial, axis=1), np.abs(f_axial), np.linalg.norm(m_bending, axis=1))
-
-
 def parameter(model: GeneratedModel, p: np.ndarray, name: str) -> float:
     return float(p[model.parameter_position(name)])
 
 
-def hinge_axes(model: GeneratedModel, p: np.ndarray) -> np.ndarray:
-    return np.array([[parameter(model, p, f"hinges.axes[{k},{i}]") for i in range(3)]
-                     for k in range(model.n_hinges)])
-
-
 def derived_series(model: GeneratedModel, p: np.ndarray, tr: Trajectory) -> Series:
-    """Energy, momentum, attitude error and hinge loads at every sample (compiled C, one loop)."""
+    """Energy, momentum and attitude error at every sample (compiled C, one loop); the hinge loads
+    are the core's output slots (its one load split, sim_observers.c hinge_loads)."""
     quat = model.state_slice("quat")  # empty for a clamped bus (its attitude error is zero)
     c = sample_series(model, p, tr.x, tr.x[0, quat] if quat.stop > quat.start else np.array([1.0, 0, 0, 0]))
-    radial, axial, bending = hinge_load_components(tr.wrench, hinge_axes(model, p))
     return Series(tr.x[:, model.state_slice("theta")], c.attitude_error, c.kinetic, c.potential,
-                  c.linear_momentum, c.angular_momentum, radial, axial, bending, c.drive_torque,
+                  c.linear_momentum, c.angular_momentum, tr.radial_load, tr.axial_load, tr.bending_moment,
+                  c.drive_torque,
                   c.cable_loop_torque,
                   np.array([parameter(model, p, f"hinges.deployed_angle[{k}]") for k in range(model.n_hinges)])
                   + parameter(model, p, "latch.x1_offset"), model.wings)
