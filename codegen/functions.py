@@ -209,10 +209,7 @@ def build_functions(model: SymbolicModel) -> dict[str, ca.Function]:
     # the applied hinge torques apart (motorization margins): V holds the drive springs and cable
     # loops, so -dV/dtheta = drive + cable loop and hinge_torque + dV/dtheta = latch
     potential_gradient = ca.jacobian(potential, b.theta()).T
-    deployed = ca.vertcat(*[p[at[f"hinges.deployed_angle[{k}]"]] for k in range(n_h)])
-    k_drive = ca.vertcat(*[p[at[f"springs.k_drive[{k}]"]] for k in range(n_h)])
-    residual = ca.vertcat(*[p[at[f"springs.residual_torque[{k}]"]] for k in range(n_h)])
-    drive = k_drive * (deployed - b.theta()) + residual
+    drive = tr.matrix(model.drive_torque)  # the drive law of modeling/loads.py, translated
     hinge_torques = ca.Function(
         "hinge_torques", [x, p], [drive, -potential_gradient - drive, tau_latch],
         ["x", "p"], ["drive", "cable_loop", "latch"])

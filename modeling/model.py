@@ -51,6 +51,7 @@ class SymbolicModel:
     mass_matrix: sp.Matrix
     forcing: sp.Matrix
     hinge_torque: sp.Matrix  #: applied hinge torques without friction (drive + cable + latch + stowed stop)
+    drive_torque: sp.Matrix  #: the drive springs' part of it, eq. (1) with the residual torque (N m)
     wrench_a: sp.Matrix
     wrench_b: sp.Matrix
     wrench_symbols: sp.Matrix
@@ -135,11 +136,12 @@ def derive(n_hinges: int, friction_law: str, progress: Progress | None = None,
            KaneEquations(sp.zeros(0, s.n_u), sp.zeros(0, 1), sp.zeros(0, s.n_u), sp.zeros(0, 1)))
     hinge_torque = []
     ccl = loads.all_ccl_torques(list(s.theta), params)
+    drive = [loads.drive_spring_torque(s.theta[k], hinge.deployed, params[f"springs.k_drive[{k}]"],
+                                       params[f"springs.residual_torque[{k}]"])
+             for k, hinge in enumerate(topo.hinges)]
     for k, hinge in enumerate(topo.hinges):
         hinge_torque.append(
-            loads.drive_spring_torque(s.theta[k], hinge.deployed, params[f"springs.k_drive[{k}]"],
-                                      params[f"springs.residual_torque[{k}]"])
-            + ccl[k] + loads.latch_torque(s.theta[k], s.theta_dot[k], hinge.deployed, params)
+            drive[k] + ccl[k] + loads.latch_torque(s.theta[k], s.theta_dot[k], hinge.deployed, params)
             + loads.stowed_stop_torque(s.theta[k], s.theta_dot[k], hinge.stowed, params))
     generalized = sp.zeros(s.n_u, 1)
     for i in range(s.n_bus // 2):  # the control torque acts on a free bus only
@@ -158,7 +160,8 @@ def derive(n_hinges: int, friction_law: str, progress: Progress | None = None,
     return SymbolicModel(
         n_hinges=n_hinges, friction_law=friction_law, params=params, states=s,
         definitions=tuple(defs.items), mass_matrix=eqs.mass_matrix, forcing=forcing,
-        hinge_torque=sp.Matrix(hinge_torque), wrench_a=eqs.wrench_a, wrench_b=eqs.wrench_b,
+        hinge_torque=sp.Matrix(hinge_torque), drive_torque=sp.Matrix(drive),
+        wrench_a=eqs.wrench_a, wrench_b=eqs.wrench_b,
         wrench_symbols=wrench_symbols, friction_torque=friction, bristle_rate=rates,
         position_rate=sp.zeros(0, 1) if fixed_base else quaternion_matrix(s.quat) * sp.Matrix(s.v),
         quaternion_rate=sp.zeros(0, 1) if fixed_base else quaternion_rate(s.quat, s.omega),
