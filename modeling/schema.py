@@ -393,6 +393,13 @@ def parse_name(name: str) -> tuple[str, str, tuple[int, ...]] | None:
     return m["section"], m["key"], index
 
 
+def base_name(name: str) -> str:
+    """``section.key`` of an entry name ``section.key[i,j]`` (the name itself when it has no index
+    or is not a dotted name): the array an entry belongs to."""
+    parsed = parse_name(name)
+    return f"{parsed[0]}.{parsed[1]}" if parsed else name
+
+
 def format_name(section: str, key: str, index: Sequence[int] = ()) -> str:
     """The dotted name of an entry: ``control.kp[0]``, ``bus.inertia[0,1]``, ``latch.k``."""
     return f"{section}.{key}" + (f"[{','.join(str(i) for i in index)}]" if index else "")

@@ -38,6 +38,7 @@ import casadi as ca
 import numpy as np
 
 from solardeploy.modeling.config import Config, ConfigError, read_toml_file, shown
+from solardeploy.modeling.schema import base_name, parse_name
 from solardeploy.runtime.integrate import IntegratorOptions, simulate
 from solardeploy.runtime.model_store import GeneratedModel, find_model
 from solardeploy.runtime.native.library_cache import host_library
@@ -95,7 +96,7 @@ REFUSED_PARAMETERS = {
 
 def refused_parameter(name: str) -> str | None:
     """Why the p entry ``name`` cannot be tuned (None when it can)."""
-    return REFUSED_PARAMETERS.get(name.split("[")[0])
+    return REFUSED_PARAMETERS.get(base_name(name))
 
 
 def mechanism_spec(**fields) -> TuningSpec:
@@ -176,10 +177,10 @@ class TuningSpec:
     def bound(self, name: str) -> tuple[float, float]:
         if name in self.bounds:
             return self.bounds[name]
-        if name.split("[")[0] not in DEFAULT_BOUNDS:
+        if base_name(name) not in DEFAULT_BOUNDS:
             raise ConfigError(f"tuning.bounds.{name} is missing: a mechanism parameter has no default "
                               f"bounds; give them in the tuning file (bounds = {{ \"{name}\" = [lo, hi] }})")
-        return DEFAULT_BOUNDS[name.split("[")[0]]
+        return DEFAULT_BOUNDS[base_name(name)]
 
 
 def load_tuning_spec(path: str | None, params: list[str] | None = None,
@@ -608,16 +609,16 @@ def bound_flags(spec: TuningSpec, values: Sequence[float]) -> dict[str, str]:
 
 def controller_toml(config: Config, params: list[str], gains: np.ndarray) -> str:
     """The [control] section with the tuned values, as ``solardeploy simulate --config`` reads it."""
-    c = config.control
-    values = {"kp": list(c.kp), "kd": list(c.kd), "torque_limit": c.torque_limit,
-              "error_scale": c.error_scale, "rate_scale": c.rate_scale, "dkp_scale": c.dkp_scale,
-              "dkd_scale": c.dkd_scale, "sample_time": c.sample_time, "pd_kp": list(c.pd_kp),
-              "pd_kd": list(c.pd_kd)}
+    # every key of [control] (the schema's, in its order), the tuned entries replaced
+    values = {key: list(v) if isinstance(v, list | tuple) else v
+              for key, v in config.to_dict()["control"].items()}
     for name, v in zip(params, gains, strict=True):
-        key = name.removeprefix("control.")
-        if "[" in key:
-            base, idx = key[:-1].split("[")
-            values[base][int(idx)] = float(v)
+        parsed = parse_name(name)
+        if parsed is None or parsed[0] != "control" or parsed[1] not in values:
+            raise ValueError(f"{name!r}: not an entry of [control]")
+        _, key, index = parsed
+        if index:
+            values[key][index[0]] = float(v)
         else:
             values[key] = float(v)
     lines = ["# tuned by `solardeploy tune`", "[control]"]

@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 
 from solardeploy.modeling.config import Config, ConfigError, config_from_dict, parse_toml, read_toml_file
-from solardeploy.modeling.schema import field, is_matrix, mirrored_inertia, parse_name
+from solardeploy.modeling.schema import base_name, field, is_matrix, mirrored_inertia, parse_name
 
 #: the extremes an untruncated normal is checked at, in standard deviations
 UNTRUNCATED_CHECK_SIGMAS = 8.0
@@ -95,7 +95,7 @@ def _entries_of(name: str, parameter_names: Sequence[str]) -> list[str]:
     found = [n for n in parameter_names if n.startswith(f"{name}[")]
     if not found or parse_name(name) is None:
         raise ConfigError(f"dispersions.{name!r}: not a parameter of the model (known: "
-                          f"{', '.join(sorted({n.split('[')[0] for n in parameter_names}))})")
+                          f"{', '.join(sorted({base_name(n) for n in parameter_names}))})")
     return found
 
 
