@@ -252,107 +252,41 @@ DEFAULT_FTOL = 1e-4  # runtime.tuning.DEFAULT_FTOL (not imported here: it would 
 
 
 def _cmd_tune(args: argparse.Namespace) -> int:
-    import numpy as np
-
-    from solardeploy.modeling.config import config_from_dict, load_config_for
+    from solardeploy.modeling.config import load_config_for
     from solardeploy.pipeline import ensure_model
-    from solardeploy.runtime.integrate import IntegratorOptions
-    from solardeploy.runtime.run_folder import check_output_file
-    from solardeploy.runtime.scenarios import evaluate_scenario, scenario
-    from solardeploy.runtime.tuning import controller_toml, load_tuning_spec, tune
+    from solardeploy.runtime.studies.tuning import TuningRequest, tune_study
 
-    out = Path(args.out)
-    check_output_file(out)  # before the work: a tuning is never lost to an unwritable --out
     cfg = load_config_for(args.config, args.panels, args.friction, args.set, args.wings)
-    ensure_model(cfg)
-    params = [p.strip() for p in args.params.split(",")] if args.params else None
-    spec = load_tuning_spec(args.tuning, params, args.objective)
-    if args.compare:
-        return _tune_compare(args, cfg, spec, params, out)
-    if spec.objective == "mechanism":
-        return _tune_mechanism(args, cfg, spec, out)
-    print(f"tuning {', '.join(spec.params)} by {args.method} on {cfg.scenario.duration:g} s "
-          f"(RK4 step {spec.step:g} s, smooth fuzzy law)", file=sys.stderr)
-    result = tune(cfg, spec, args.method, args.max_iter, progress=lambda m: print(m, file=sys.stderr),
-                  ftol=args.ftol)
-    loop = result.pop("loop")
-    theta = np.array(result["gains"])
-    text = controller_toml(cfg, spec.params, theta)
-    terms0, terms = loop.simulated_cost_terms(np.array(result["gains0"])), loop.simulated_cost_terms(theta)
-    sim_cost = sum(terms.values())
-    print(f"cost {result['cost0']:.6e} -> {result['cost']:.6e} in {result['evaluations']} evaluations, "
-          f"{result['wall_s']:.1f} s; re-simulated (DOPRI5, simulate's path): {sim_cost:.6e}")
-    _print_tuned(spec, result["gains0"], theta, terms0, terms, "re-simulated")
-    _write_tuned(out, text)
-    data = cfg.to_dict()
-    data["control"].update(_toml_dict(text)["control"])
-    tuned = config_from_dict(data)
+    params = tuple(p.strip() for p in args.params.split(",")) if args.params else None
+    r = tune_study(TuningRequest(cfg, Path(args.out), Path(args.tuning) if args.tuning else None, params,
+                                 args.objective, args.method, args.max_iter, args.ftol, args.compare,
+                                 model_provider=ensure_model))
+    if r.kind == "compare":
+        print("PD and fuzzy adaptive PD, each tuned under the same cost, re-simulated with the exact laws:")
+        print(r.comparison)
+        print(f"wrote {r.out} (both laws' tuned gains; use: solardeploy simulate --config {r.out})")
+        return 0
+    resimulated = "" if r.simulated_cost is None else \
+        f"; re-simulated (DOPRI5, simulate's path): {r.simulated_cost:.6e}"
+    print(f"cost {r.cost0:.6e} -> {r.cost:.6e} in {r.evaluations} evaluations, {r.wall_s:.1f} s{resimulated}")
+    print(f"cost terms, {r.terms_where} (before -> after): " + ", ".join(
+        f"{name} {r.terms0[name]:.4g} -> {r.terms[name]:.4g}" for name in r.terms))
+    for name, v0, v in zip(r.params, r.gains0, r.gains, strict=True):
+        print(f"  {name:<26s} {v0:12.6g} -> {v:12.6g}" + (f"   {r.flags[name]}" if name in r.flags else ""))
+    if r.kind == "mechanism":
+        m0, m1 = r.mechanism_metrics
+        print("full simulations of the friction scenario with the fuzzy law (before -> after):")
+        for key in m0:
+            print(f"  {key:<34s} {_shown(m0[key])} -> {_shown(m1[key])}")
+        print(f"wrote {r.out} (the whole configuration; use: solardeploy simulate --config {r.out})")
+        return 0
     print("metrics from full simulations (before -> after):")
-    for sc_name in ("friction_fuzzy_smooth", "friction_fuzzy"):
-        rows = []
-        for c in (cfg, tuned):
-            ensure_model(c)
-            d = evaluate_scenario(c, scenario(sc_name), IntegratorOptions(), with_margins=False).summary
-            settle = "never" if d["settling_time_s"] is None else f"{d['settling_time_s']:.2f}"
-            rows.append((max(d["peak_attitude_deg"]), max(abs(v) for v in d["final_attitude_deg"]), settle,
-                         d["control_square_integral_N2m2s"], d["control_abs_power_integral_J"]))
-        (a, b) = rows
-        print(f"  {sc_name}: peak {a[0]:.4f} -> {b[0]:.4f} deg, final {a[1]:.4f} -> {b[1]:.4f} deg, "
+    for change in r.scenarios:
+        a, b = change.before, change.after
+        print(f"  {change.scenario}: peak {a[0]:.4f} -> {b[0]:.4f} deg, final {a[1]:.4f} -> {b[1]:.4f} deg, "
               f"settling(0.05 deg) {a[2]} -> {b[2]} s, int tau^2 {a[3]:.3f} -> {b[3]:.3f}, "
               f"int |tau.omega| {a[4]:.3e} -> {b[4]:.3e} J")
     print(f"wrote {args.out} (use: solardeploy simulate --config {args.out})")
-    return 0
-
-
-def _tune_compare(args: argparse.Namespace, cfg, spec, params: list[str] | None, out: Path) -> int:
-    import numpy as np
-
-    from solardeploy.runtime.tuning import controller_toml
-    from solardeploy.runtime.tuning_compare import compare, comparison_table
-
-    named = params or (spec.params if spec.params != type(spec)().params else None)
-    print(f"tune --compare: the plain PD law and the fuzzy adaptive PD under one cost, by {args.method}, "
-          f"at most {args.max_iter} iterations each", file=sys.stderr)
-    results = compare(cfg, spec, args.method, args.max_iter, named,
-                      progress=lambda m: print(m, file=sys.stderr), ftol=args.ftol)
-    print("PD and fuzzy adaptive PD, each tuned under the same cost, re-simulated with the exact laws:")
-    print(comparison_table(results))
-    names = [n for r in results.values() for n in r["params"]]
-    values = np.concatenate([np.array(r["gains"]) for r in results.values()])
-    text = controller_toml(cfg, names, values)
-    _write_tuned(out, text)
-    print(f"wrote {out} (both laws' tuned gains; use: solardeploy simulate --config {out})")
-    return 0
-
-
-def _tune_mechanism(args: argparse.Namespace, cfg, spec, out: Path) -> int:
-    """--objective mechanism: size the mechanism parameters; the full configuration is written."""
-    import numpy as np
-
-    from solardeploy.modeling.config import apply_sets, config_from_dict, config_toml
-    from solardeploy.runtime.tuning import tune
-    from solardeploy.runtime.tuning_compare import mechanism_metrics
-
-    print(f"tuning the mechanism: {', '.join(spec.params)} by {args.method} on "
-          f"{spec.duration or cfg.scenario.duration:g} s (RK4 step {spec.step:g} s, smooth fuzzy law)",
-          file=sys.stderr)
-    result = tune(cfg, spec, args.method, args.max_iter, progress=lambda m: print(m, file=sys.stderr),
-                  ftol=args.ftol)
-    loop = result.pop("loop")
-    theta = np.array(result["gains"])
-    before, after = loop.graph_terms(np.array(result["gains0"])), loop.graph_terms(theta)
-    print(f"cost {result['cost0']:.6e} -> {result['cost']:.6e} in {result['evaluations']} evaluations, "
-          f"{result['wall_s']:.1f} s")
-    _print_tuned(spec, result["gains0"], theta, before, after, "on the tuning graph")
-    tuned = config_from_dict(apply_sets(cfg.to_dict(), [f"{n}={float(v)!r}" for n, v in zip(spec.params, theta,
-                                                                                       strict=True)]))
-    text = config_toml(tuned, f"sized by solardeploy tune --objective mechanism ({', '.join(spec.params)})")
-    _write_tuned(out, text)
-    print("full simulations of the friction scenario with the fuzzy law (before -> after):")
-    m0, m1 = mechanism_metrics(cfg), mechanism_metrics(tuned)
-    for key in m0:
-        print(f"  {key:<34s} {_shown(m0[key])} -> {_shown(m1[key])}")
-    print(f"wrote {out} (the whole configuration; use: solardeploy simulate --config {out})")
     return 0
 
 
@@ -360,34 +294,6 @@ def _shown(value) -> str:
     if isinstance(value, list):
         return " ".join(_shown(v) for v in value)
     return "-" if value is None else f"{value:.4g}"
-
-
-def _print_tuned(spec, gains0, gains, terms0: dict, terms: dict, where: str) -> None:
-    """The cost terms before and after, and each tuned value with its bound flag."""
-    from solardeploy.runtime.tuning import bound_flags
-
-    print(f"cost terms, {where} (before -> after): " + ", ".join(
-        f"{name} {terms0[name]:.4g} -> {terms[name]:.4g}" for name in terms))
-    flags = bound_flags(spec, gains)
-    for name, v0, v in zip(spec.params, gains0, gains, strict=True):
-        print(f"  {name:<26s} {v0:12.6g} -> {v:12.6g}" + (f"   {flags[name]}" if name in flags else ""))
-
-
-def _write_tuned(out: Path, text: str) -> None:
-    """The tuned TOML written atomically; when it cannot be, printed, then the error (exit 2)."""
-    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
-    try:
-        tmp.write_text(text)
-        tmp.replace(out)
-    except OSError as exc:
-        print(text, end="")
-        raise ValueError(f"--out = {str(out)!r}: cannot be written ({exc.strerror}); the tuned values are "
-                         "printed above") from None
-
-
-def _toml_dict(text: str) -> dict:
-    import tomllib
-    return tomllib.loads(text)
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:

@@ -79,14 +79,14 @@ def test_no_layer_imports_one_above_it():
 
 
 def test_the_study_commands_go_through_the_use_cases():
-    """simulate, montecarlo and report parse into a request of runtime/studies and print its result:
+    """simulate, montecarlo, report and tune parse into a request of runtime/studies and print its result:
     their handlers import nothing else of the package but the argument types and the model provider."""
     modules = _modules()
     cli = ast.parse((ROOT / "cli.py").read_text(encoding="utf-8"))
     allowed = {"solardeploy.modeling.config", "solardeploy.pipeline", "solardeploy.runtime.integrate",
                "solardeploy.runtime.montecarlo.cluster_security", "solardeploy.runtime.report"}
     handlers = {node.name: node for node in cli.body if isinstance(node, ast.FunctionDef)}
-    for name in ("_cmd_simulate", "_cmd_montecarlo", "_cmd_report"):
+    for name in ("_cmd_simulate", "_cmd_montecarlo", "_cmd_report", "_cmd_tune"):
         used = _imports(ROOT / "cli.py", modules, handlers[name])
         studies = {m for m in used if m.startswith("solardeploy.runtime.studies")}
         assert studies, f"{name} does not call a use-case"
