@@ -33,11 +33,24 @@ def _stage_printer(prefix: str = "  "):
     return report
 
 
-def _cmd_derive(args: argparse.Namespace) -> int:
+def _configuration(args: argparse.Namespace):
+    """The configuration of a command's --config, --panels, --friction, --set and --wings."""
     from solardeploy.modeling.config import load_config_for
+
+    return load_config_for(args.config, args.panels, args.friction, args.set, args.wings)
+
+
+def _integrator_settings(args: argparse.Namespace):
+    """The integrator options of a command's --rtol and --method (atol is rtol * 1e-2)."""
+    from solardeploy.runtime.integrator_options import IntegratorOptions
+
+    return IntegratorOptions(rtol=args.rtol, atol=args.rtol * 1e-2, method=args.method)
+
+
+def _cmd_derive(args: argparse.Namespace) -> int:
     from solardeploy.modeling.model import derive
 
-    cfg = load_config_for(args.config, args.panels, args.friction, args.set, args.wings)
+    cfg = _configuration(args)
     n = cfg.hinge_count
     print(f"deriving {cfg.model_name}: {cfg.wings.count} x {cfg.panel.count}-panel wing(s) ({n} hinges, "
           f"friction law {cfg.friction.law!r})", file=sys.stderr)
@@ -85,7 +98,6 @@ def _cmd_generate(args: argparse.Namespace) -> int:
         tree_differences,
         write_tree,
     )
-    from solardeploy.modeling.config import load_config_for
     from solardeploy.pipeline import compile_and_check, generation_estimate
     from solardeploy.runtime.run_folder import check_output_folder
 
@@ -100,7 +112,7 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     if not args.check:
         check_output_folder(out)
     if args.friction:
-        configs = [load_config_for(args.config, args.panels, args.friction, args.set, args.wings)]
+        configs = [_configuration(args)]
     else:
         configs = reference_configs(args.config, args.panels, args.set, args.wings)
     report = _stage_printer()
@@ -137,15 +149,13 @@ def _cmd_generate(args: argparse.Namespace) -> int:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from solardeploy.modeling.config import load_config_for
     from solardeploy.pipeline import ensure_model
-    from solardeploy.runtime.integrate import IntegratorOptions
     from solardeploy.runtime.report import summary_table
     from solardeploy.runtime.studies.simulate import SimulateRequest, simulate_into_folder
 
-    cfg = load_config_for(args.config, args.panels, args.friction, args.set, args.wings)
+    cfg = _configuration(args)
     request = SimulateRequest(cfg, Path(args.out), tuple(args.scenario or ()),
-                              IntegratorOptions(rtol=args.rtol, atol=args.rtol * 1e-2, method=args.method),
+                              _integrator_settings(args),
                               args.max_wall, not args.no_plots, args.command_line, ensure_model)
     result = simulate_into_folder(request)
     out = result.folder
@@ -170,10 +180,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def _cmd_fmu(args: argparse.Namespace) -> int:
-    from solardeploy.modeling.config import load_config_for
     from solardeploy.pipeline import build_fmu
 
-    cfg = load_config_for(args.config, args.panels, args.friction, args.set, args.wings)
+    cfg = _configuration(args)
     out = Path(args.out or f"{cfg.model_name}.fmu")
     t0 = time.perf_counter()
     flags: tuple[str, ...] = ()
@@ -188,19 +197,16 @@ def _cmd_fmu(args: argparse.Namespace) -> int:
 
 
 def _cmd_montecarlo(args: argparse.Namespace) -> int:
-    from solardeploy.modeling.config import load_config_for
     from solardeploy.pipeline import ensure_model
-    from solardeploy.runtime.integrate import IntegratorOptions
     from solardeploy.runtime.montecarlo.cluster_security import TlsFiles
     from solardeploy.runtime.studies.montecarlo import MonteCarloRequest, run_study
 
-    cfg = load_config_for(args.config, args.panels, args.friction, args.set, args.wings)
+    cfg = _configuration(args)
     result = run_study(MonteCarloRequest(
         cfg, Path(args.out), runs=args.runs, seed=args.seed, scenario=args.scenario,
         dispersions=Path(args.dispersions) if args.dispersions else None, scheduler=args.scheduler,
         tls=TlsFiles(args.tls_ca_file, args.tls_cert, args.tls_key), workers=args.workers,
-        batch_size=args.batch_size, options=IntegratorOptions(rtol=args.rtol, atol=args.rtol * 1e-2,
-                                                              method=args.method),
+        batch_size=args.batch_size, options=_integrator_settings(args),
         max_wall=args.max_wall, resume=args.resume, plots=not args.no_plots, command_line=args.command_line,
         model_provider=ensure_model))
     stats, out = result.statistics, result.folder
@@ -252,11 +258,10 @@ DEFAULT_FTOL = 1e-4  # runtime.tuning.DEFAULT_FTOL (not imported here: it would 
 
 
 def _cmd_tune(args: argparse.Namespace) -> int:
-    from solardeploy.modeling.config import load_config_for
     from solardeploy.pipeline import ensure_model
     from solardeploy.runtime.studies.tuning import TuningRequest, tune_study
 
-    cfg = load_config_for(args.config, args.panels, args.friction, args.set, args.wings)
+    cfg = _configuration(args)
     params = tuple(p.strip() for p in args.params.split(",")) if args.params else None
     r = tune_study(TuningRequest(cfg, Path(args.out), Path(args.tuning) if args.tuning else None, params,
                                  args.objective, args.method, args.max_iter, args.ftol, args.compare,
@@ -299,7 +304,6 @@ def _shown(value) -> str:
 def _cmd_validate(args: argparse.Namespace) -> int:
     import importlib.util
 
-    from solardeploy.modeling.config import load_config_for
     from solardeploy.pipeline import ensure_model
 
     needed = {"pinocchio": "pin", "mujoco": "mujoco"}
@@ -313,7 +317,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
         return EXIT_FAILED
     from solardeploy.validation.validate import validate
 
-    cfg = load_config_for(args.config, args.panels, args.friction, args.set, args.wings)
+    cfg = _configuration(args)
     ensure_model(cfg)
     rows = validate(cfg, Path(args.out))
     failed = 0
