@@ -79,10 +79,13 @@ class TuningResult:
 def tune_study(request: TuningRequest) -> TuningResult:
     """Tune as the request says and write ``request.out`` (refused before the work when it cannot
     be written)."""
+    from solardeploy.runtime.folder_files import Folder
     from solardeploy.runtime.run_folder import check_output_file
     from solardeploy.runtime.tuning import load_tuning_spec
 
     check_output_file(request.out)  # before the work: a tuning is never lost to an unwritable --out
+    with Folder.open(request.out.parent if str(request.out.parent) else Path(".")) as folder:
+        folder.require_regular_or_absent(request.out.name, "the tuned TOML")  # a link is not written through
     request.model_provider(request.config)
     spec = load_tuning_spec(str(request.tuning) if request.tuning else None,
                             list(request.params) if request.params else None, request.objective)

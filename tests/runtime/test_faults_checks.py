@@ -225,3 +225,13 @@ def test_a_file_size_limit_is_one_line_naming_the_file(tmp_path):
     assert "Traceback" not in proc.stderr
     assert "out/trajectory_free.csv: cannot be written (EFBIG: File too large)" in proc.stderr
     _incomplete(tmp_path / "out")
+
+
+def test_tune_refuses_an_out_that_is_a_link_before_the_work(tmp_path, capsys):
+    victim = tmp_path / "victim.toml"
+    victim.write_text("keep\n")
+    (tmp_path / "tuned.toml").symlink_to(victim)
+    assert main(["tune", "--max-iter", "1", "--out", str(tmp_path / "tuned.toml")]) == 2
+    err = capsys.readouterr().err
+    assert "tuned.toml: is a symbolic link, where the tuned TOML of solardeploy belongs" in err
+    assert victim.read_text() == "keep\n"
