@@ -172,6 +172,7 @@ def _casadi_rk4(fd: ca.Function, p: np.ndarray, x0: np.ndarray, h: float, steps:
     return np.array(step.mapaccum("rk4", steps)(x0))[:, -1]
 
 
+@pytest.mark.slow  # default-run time (issue 35): CI's slow set runs it
 def test_fixed_step_mode_matches_an_independent_rk4_and_its_example_runs(tmp_path):
     """<model>_sim_step_fixed (the core's RK4) over 15 s at 1 ms from the stowed state against
     RK4 written here in CasADi over the saved forward_dynamics: the same state to 1e-9; and the

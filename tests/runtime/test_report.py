@@ -218,6 +218,7 @@ def test_every_figure_has_its_labels_inside_and_a_legend(runs, tmp_path):
     assert len(written) == 3
 
 
+@pytest.mark.slow  # default-run time (issue 35): CI's slow set runs it
 def test_the_hinge_that_did_not_stay_latched_is_named_with_its_time(tmp_path):
     proc = solardeploy_cli("simulate", "--panels", "5", "--scenario", "free", "--no-plots", "--out", "p5",
                            cwd=tmp_path)

@@ -232,6 +232,7 @@ def test_structural_and_switching_entries_are_refused_by_name():
         TuningSpec(params=("springs.k_drive",)).check()
 
 
+@pytest.mark.slow  # default-run time (issue 35): CI's slow set runs it
 def test_a_mechanism_tune_lowers_the_load_peak_confirmed_by_simulate():
     """Sizing the drive spring and the cable loops on the shortened scenario lowers the smooth load
     peak of the tuning graph, and a full simulation of the result lowers the largest peak radial
