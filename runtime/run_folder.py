@@ -25,6 +25,7 @@ from __future__ import annotations
 import errno
 import fcntl
 import fnmatch
+import hashlib
 import json
 import os
 import stat
@@ -305,32 +306,28 @@ class RecordedRun:
     def read(self, name: str) -> bytes:
         """The bytes of the recorded file ``name``; RunFolderError when it is not recorded, not a
         regular file of the folder or differs from the record."""
-        import hashlib
-
-        digest = self.record["files"].get(name)
-        if digest is None:
+        if name not in self.record["files"]:
             raise RunFolderError(f"{self.folder}: {name} is not a file of the recorded run (run.json does not "
                                  "list it); it is not read")
-        try:
-            data = self.files.read_bytes(name)
-        except FileNotFoundError:
-            raise RunFolderError(f"{self.folder}: {name} of the recorded run is missing") from None
-        except UnsafeFileError as exc:
-            raise RunFolderError(str(exc)) from None
-        if hashlib.sha256(data).hexdigest() != digest:
-            raise RunFolderError(f"{self.folder}: {name} differs from the recorded run")
+        data = self._checked(name, lambda: self.files.read_bytes(name), lambda d: hashlib.sha256(d).hexdigest())
         return data
 
     def verify(self, name: str) -> None:
         """RunFolderError unless the recorded file ``name`` is a regular file matching its hash."""
+        self._checked(name, lambda: self.files.sha256(name), lambda digest: digest)
+
+    def _checked(self, name: str, read, digest_of):
+        """``read()``, its value's digest compared with the record's; a missing, unsafe or changed
+        file is RunFolderError."""
         try:
-            digest = self.files.sha256(name)
+            value = read()
         except FileNotFoundError:
             raise RunFolderError(f"{self.folder}: {name} of the recorded run is missing") from None
         except UnsafeFileError as exc:
             raise RunFolderError(str(exc)) from None
-        if digest != self.record["files"][name]:
+        if digest_of(value) != self.record["files"][name]:
             raise RunFolderError(f"{self.folder}: {name} differs from the recorded run")
+        return value
 
     def close(self) -> None:
         self.files.close()

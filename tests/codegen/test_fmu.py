@@ -4,6 +4,8 @@ state, and a rebuild of the binary from the archive's sources with CMake."""
 
 from __future__ import annotations
 
+import ctypes
+import math
 import shutil
 import subprocess
 import zipfile
@@ -184,6 +186,38 @@ def test_a_non_physical_parameter_is_refused_by_name_at_initialization(fmu_path,
     log = capfd.readouterr().out
     assert named in log, log
     slave.freeInstance()
+
+
+def test_model_exchange_checks_the_parameters_before_the_next_evaluation(fmu_path, tmp_path, capfd):
+    """Model Exchange: a non-physical parameter set after initialization reaches the core at the
+    next evaluation of the derivatives, which is fmi2Error naming it; corrected, they evaluate."""
+    from fmpy.fmi2 import FMU2Model
+
+    md = fmpy.read_model_description(str(fmu_path))
+    unzipped = fmpy.extract(str(fmu_path), str(tmp_path / "me"))
+    model = FMU2Model(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.modelExchange.modelIdentifier,
+                      instanceName="me")
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    n_x = md.numberOfContinuousStates
+    dx = (ctypes.c_double * n_x)()
+
+    def derivatives() -> list[float]:
+        model.getDerivatives(dx, n_x)
+        return list(dx)
+
+    model.instantiate(loggingOn=True)
+    model.setupExperiment(startTime=0.0)
+    model.enterInitializationMode()
+    model.exitInitializationMode()  # Event Mode: where a tunable parameter may be set
+    assert all(map(math.isfinite, derivatives()))
+    model.setReal([vr["friction.preload"]], [-5.0])
+    with pytest.raises(FMICallException):
+        derivatives()
+    assert "set_parameters: parameter friction.preload = -5: must be >= 0" in capfd.readouterr().out
+    model.setReal([vr["friction.preload"]], [100.0])
+    assert all(map(math.isfinite, derivatives()))
+    model.terminate()
+    model.freeInstance()
 
 
 def test_parameters_set_one_at_a_time_are_checked_before_the_next_step(fmu_path, tmp_path, capfd):

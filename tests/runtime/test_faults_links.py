@@ -137,8 +137,7 @@ def test_a_write_is_not_followed_even_when_the_link_appears_after_the_check(tmp_
 @pytest.fixture(scope="module")
 def finished_run(tmp_path_factory) -> Path:
     folder = tmp_path_factory.mktemp("links") / "run"
-    proc = solardeploy_cli("simulate", "--scenario", "free", "friction", "--out", str(folder),
-                           cwd=folder.parent)
+    proc = solardeploy_cli("simulate", "--out", str(folder), cwd=folder.parent)  # the default run
     assert proc.returncode == 0, proc.stderr
     return folder
 
