@@ -12,7 +12,7 @@ Variables (structured naming): the states by their manifest names (``theta[0]``,
 ``theta[k]`` and ``theta_dot[k]`` also outputs; their derivatives ``der(...)`` (Model Exchange);
 inputs ``tau_c[0..2]`` (N m, bus axes, added to the torque of the core's control mode, none; a model
 of a clamped bus, ``bus.fixed``, has no bus states and no such inputs);
-outputs: the core's output slots (codegen/sim_tables.py OUTPUT_SLOTS, the hinge wrenches left
+outputs: the core's output slots (the results table, modeling/results.py TIME_SERIES; the hinge wrenches left
 out) under the trajectory CSV's names (``e[i]``, ``tau_friction[k]``, ``radial_load[k]``,
 ``radial_load_peak[k]`` (the largest since the previous communication point), energies, momenta,
 ``friction_residual``, the quadratures by name); every entry of p as a tunable parameter under
@@ -33,7 +33,8 @@ from typing import Any
 from xml.sax.saxutils import quoteattr
 
 from solardeploy.codegen.library_files import CORE_TEMPLATES
-from solardeploy.codegen.sim_tables import OUTPUT_SLOTS, QUADRATURES, output_offsets
+from solardeploy.codegen.sim_tables import output_offsets
+from solardeploy.modeling.results import QUADRATURES, core_outputs
 from solardeploy.modeling.structure import Structure
 
 #: the generic FMI layer and the FMI 2.0 headers, shipped in every source FMU
@@ -90,7 +91,7 @@ class FmuLayout:
         n = self.n_h
         offsets = output_offsets(n)
         out: list[tuple[Output, int]] = []
-        for slot in OUTPUT_SLOTS:
+        for slot in core_outputs():
             if slot.name in LEFT_OUT:
                 continue
             at = offsets[slot.name][0]

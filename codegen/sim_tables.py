@@ -4,13 +4,13 @@ from which the runtime builds its ctypes structures and reads its output columns
 
 Nothing here imports SymPy: these are plain tables and their renderers.
 
-- :data:`QUADRATURES`: the integrals the core accumulates beside the state (its extra states).
+- the quadratures (the integrals the core accumulates beside the state) and the output slots are
+  the results table's (modeling/results.py QUADRATURES, TIME_SERIES of source "core").
 - :data:`METHODS`: the integration methods by number.
 - :data:`STATUS`: the return codes of every core call.
 - :data:`FIXED_STEP_TABLEAU`: the explicit Runge-Kutta method of the fixed-step (real-time) mode;
   the tuning graph (runtime/tuning.py) is built from the same table, so what is tuned is what the
   fixed-step mode simulates.
-- :func:`output_slots`: the named outputs at the current time (``<model>_sim_outputs``).
 - :data:`OPTION_FIELDS`, :func:`summary_fields`: the C structs ``<model>_sim_options`` and
   ``<model>_sim_summary``, field by field.
 """
@@ -26,29 +26,11 @@ from typing import Any
 
 from solardeploy.codegen.layout import CONTROL_MODES
 from solardeploy.codegen.library_files import c_identifier
+from solardeploy.modeling.results import QUADRATURES, core_outputs
 
 #: bumped whenever the core's C API or the layout of its structs changes
 CORE_VERSION = 1
 
-
-@dataclass(frozen=True)
-class Quadrature:
-    name: str
-    unit: str
-    doc: str
-
-
-#: column order of the core's quadratures (Trajectory.quadratures)
-QUADRATURES: tuple[Quadrature, ...] = (
-    Quadrature("friction_work", "J", "integral of sum_k tau_friction_k theta_dot_k"),
-    Quadrature("latch_work", "J", "integral of sum_k tau_latch_k theta_dot_k"),
-    Quadrature("control_work", "J", "integral of tau_c . omega"),
-    Quadrature("control_abs_integral", "N*m*s", "integral of |tau_c|_1"),
-    Quadrature("control_square_integral", "N^2*m^2*s", "integral of |tau_c|^2"),
-    Quadrature("control_abs_power_integral", "J", "integral of |tau_c . omega|"),
-    Quadrature("error_square_integral", "rad^2*s", "integral of |e|^2 (attitude error)"),
-    Quadrature("error_eighth_power_integral", "rad^8*s", "integral of |e|^8"),
-)
 
 #: integration methods of the adaptive mode: name -> (number, doc)
 METHODS: dict[str, tuple[int, str]] = {
@@ -156,60 +138,17 @@ def summary_fields() -> tuple[Field, ...]:
     )
 
 
-@dataclass(frozen=True)
-class OutputSlot:
-    """A block of <model>_sim_outputs: ``count`` entries (3, 1, 6 n_h, n_h or n_quadratures)."""
-
-    name: str
-    count: int | str
-    unit: str
-    doc: str
-
-    def size(self, n_hinges: int) -> int:
-        if self.count == "hinges":
-            return n_hinges
-        if self.count == "wrench":
-            return 6 * n_hinges
-        if self.count == "quadratures":
-            return len(QUADRATURES)
-        return int(self.count)
-
-
-#: the outputs at the current time, in order (the FMU's output variables are these)
-OUTPUT_SLOTS: tuple[OutputSlot, ...] = (
-    OutputSlot("e", 3, "rad", "attitude error rotation vector from the start attitude, bus axes"),
-    OutputSlot("tau_c", 3, "N*m", "control torque on the bus (law + external input), bus axes"),
-    OutputSlot("tau_friction", "hinges", "N*m", "hinge friction torque on the child"),
-    OutputSlot("tau_latch", "hinges", "N*m", "latch torque on the child"),
-    OutputSlot("radial_load", "hinges", "N", "|F_r|, hinge radial load"),
-    OutputSlot("axial_load", "hinges", "N", "|F_a|, hinge axial load"),
-    OutputSlot("bending_moment", "hinges", "N*m", "|M_b|, hinge bending moment"),
-    OutputSlot("radial_load_peak", "hinges", "N",
-               "largest |F_r| since the previous output time (every step and refined peak between)"),
-    OutputSlot("axial_load_peak", "hinges", "N", "largest |F_a| since the previous output time"),
-    OutputSlot("bending_moment_peak", "hinges", "N*m", "largest |M_b| since the previous output time"),
-    OutputSlot("kinetic_energy", 1, "J", "kinetic energy"),
-    OutputSlot("potential_energy", 1, "J", "potential energy (drive springs, cable loops)"),
-    OutputSlot("linear_momentum", 3, "kg*m/s", "linear momentum, N axes"),
-    OutputSlot("angular_momentum", 3, "kg*m^2/s", "angular momentum about the system CoM, N axes"),
-    OutputSlot("friction_residual", 1, "1", "relative residual of the friction loop"),
-    OutputSlot("latch_time", "hinges", "s", "first latch engagement of the hinge, -1 until it latched"),
-    OutputSlot("quadratures", "quadratures", "see quadratures", "the quadratures, in QUADRATURES order"),
-    OutputSlot("wrench", "wrench", "N, N*m", "[F; M] parent on child at hinge k, child axes (6 per hinge)"),
-)
-
-
 def output_offsets(n_hinges: int) -> dict[str, tuple[int, int]]:
     """slot name -> (offset, size) in the output vector."""
     out, at = {}, 0
-    for slot in OUTPUT_SLOTS:
+    for slot in core_outputs():
         out[slot.name] = (at, slot.size(n_hinges))
         at += slot.size(n_hinges)
     return out
 
 
 def n_outputs(n_hinges: int) -> int:
-    return sum(s.size(n_hinges) for s in OUTPUT_SLOTS)
+    return sum(s.size(n_hinges) for s in core_outputs())
 
 
 def core_structure_hash(model_structure_hash: str, n_hinges: int) -> str:
@@ -234,7 +173,7 @@ def manifest_entry(entry: Mapping[str, Any]) -> dict[str, Any]:
         "options": [[f.ctype, f.name, f.size(n_h)] for f in OPTION_FIELDS],
         "summary": [[f.ctype, f.name, f.size(n_h)] for f in summary_fields()],
         "outputs": [{"name": s.name, "offset": output_offsets(n_h)[s.name][0], "size": s.size(n_h),
-                     "unit": s.unit, "doc": s.doc} for s in OUTPUT_SLOTS],
+                     "unit": s.unit, "doc": s.doc} for s in core_outputs()],
         "n_outputs": n_outputs(n_h),
     }
 
@@ -291,7 +230,7 @@ def public_header(name: str, entry: Mapping[str, Any]) -> str:
     lines += [f"#define {up}_SIM_Q_{c_identifier(q.name)} {i}  /* {q.unit}: {q.doc} */"
               for i, q in enumerate(QUADRATURES)]
     lines += ["", f"/* outputs ({sim}_outputs): offset and size of each block */"]
-    for s in OUTPUT_SLOTS:
+    for s in core_outputs():
         off, size = output_offsets(n_h)[s.name]
         lines += [f"#define {up}_SIM_OUT_{c_identifier(s.name)} {off}  /* {size} x {s.unit}: {s.doc} */",
                   f"#define {up}_SIM_OUT_{c_identifier(s.name)}_SIZE {size}"]
@@ -388,7 +327,7 @@ def tables_header(name: str, entry: Mapping[str, Any], sizes: Mapping[str, Mappi
         lines.append(f"#define SD_X_{block.upper()} {b['start']}")
     lines += [f"#define SD_Q_{c_identifier(q.name)} {up}_SIM_Q_{c_identifier(q.name)}" for q in QUADRATURES]
     lines += [f"#define SD_OUT_{c_identifier(s.name)} {up}_SIM_OUT_{c_identifier(s.name)}"
-              for s in OUTPUT_SLOTS]
+              for s in core_outputs()]
     lines += [f"#define SD_ST_{c_identifier(k)} {up}_SIM_{c_identifier(k)}" for k in STATUS]
     lines += [f"#define SD_METHOD_{c_identifier(k)} {up}_SIM_METHOD_{c_identifier(k)}" for k in METHODS]
     lines += [f"#define SD_P_AXES {contiguous('hinges.axes', n_h, 3)}  /* hinges.axes[k,i] at + 3 k + i */",

@@ -58,10 +58,13 @@ class Structure:
         return cls.from_hinges(int(entry["hinges"]), int(entry.get("wings", 1)), bool(entry.get("fixed_base")))
 
     @classmethod
-    def from_summary(cls, summary: Mapping[str, Any]) -> Structure:
-        """The structure of a run's summary (its ``hinges``, ``wings`` and ``bus_fixed``)."""
-        return cls.from_hinges(int(summary["hinges"]), int(summary.get("wings", 1)),
-                               bool(summary.get("bus_fixed", False)))
+    def from_summary(cls, summary: Any) -> Structure:
+        """The structure of a run's summary (modeling/results.py RunSummary, or its summary.json
+        object): its ``hinges``, ``wings`` and ``bus_fixed``."""
+        if isinstance(summary, Mapping):
+            return cls.from_hinges(int(summary["hinges"]), int(summary.get("wings", 1)),
+                                   bool(summary.get("bus_fixed", False)))
+        return cls.from_hinges(int(summary.hinges), int(summary.wings or 1), bool(summary.bus_fixed))
 
     # -- counts and ranges -----------------------------------------------------------------------
     @property

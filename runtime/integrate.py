@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from solardeploy.modeling.config import MIN_DURATION
+from solardeploy.modeling.results import time_series
 from solardeploy.runtime.integrator_options import IntegratorOptions
 from solardeploy.runtime.model_store import GeneratedModel
 from solardeploy.runtime.native.simulation_library import (
@@ -117,29 +118,20 @@ def _latch_diagnosis(model: GeneratedModel, state: np.ndarray, latch_time: np.nd
 
 @dataclass
 class Trajectory:
-    """Samples of one run; arrays are (n_samples, ...), units as in the manifest."""
+    """Samples of one run, a solution object with named variables: ``tr["radial_load"]`` is the
+    time series of that name of the results table (modeling/results.py TIME_SERIES: the core's
+    output slots, (n_samples, size), ``wrench`` as (n, 6, n_hinges)), ``tr["theta"]`` a block of
+    the state (the manifest's layout); ``tr.unit(name)`` its unit. The run's statistics (latch
+    times, peaks over every step, counts) are attributes."""
 
-    t: np.ndarray
-    x: np.ndarray
-    quadratures: np.ndarray  #: columns as the model's quadrature_names (manifest: simulation.quadratures)
-    tau_c: np.ndarray  #: N m, bus axes
-    tau_friction: np.ndarray  #: N m per hinge
-    tau_latch: np.ndarray  #: N m per hinge
-    wrench: np.ndarray  #: (n, 6, n_hinges), child axes
-    #: (n, n_hinges) each: |F_r| N, |F_a| N, |M_b| N m at the sample (the core's load split,
-    #: sim_observers.c hinge_loads)
-    radial_load: np.ndarray
-    axial_load: np.ndarray
-    bending_moment: np.ndarray
-    #: (n, n_hinges) each: |F_r| N, |F_a| N, |M_b| N m, the largest over every integrator step since
-    #: the previous sample (the latch impacts are shorter than the sample spacing)
-    radial_load_held: np.ndarray
-    axial_load_held: np.ndarray
-    bending_moment_held: np.ndarray
+    t: np.ndarray  #: s, (n,)
+    x: np.ndarray  #: (n, n_x), the manifest's state layout
+    outputs: dict[str, np.ndarray]  #: the core's time series by name
+    state_blocks: dict[str, slice]  #: state block name -> columns of x
     latch_time: np.ndarray  #: s, first latch per hinge (nan if never)
     latch_min_margin: np.ndarray  #: rad, min of theta - release angle after latching
     peak_error: np.ndarray  #: rad, per axis, over every accepted step
-    peak_radial: np.ndarray  #: N, per hinge
+    peak_radial: np.ndarray  #: N, per hinge, over every step (refined on the dense output)
     peak_axial: np.ndarray  #: N, per hinge
     peak_bending: np.ndarray  #: N m, per hinge
     peak_friction_residual: float
@@ -151,6 +143,27 @@ class Trajectory:
     jacobians: int = 0  #: W matrices formed
     switches: int = 0  #: method changes of the auto mode
     extra: dict = field(default_factory=dict)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if name in self.outputs:
+            return self.outputs[name]
+        if name in self.state_blocks:
+            return self.x[:, self.state_blocks[name]]
+        raise KeyError(f"no variable {name!r} in the trajectory: known {', '.join(self.variables())}")
+
+    def variables(self) -> list[str]:
+        """Every variable's name: the state blocks, then the time series."""
+        return [*self.state_blocks, *self.outputs]
+
+    def unit(self, name: str) -> str:
+        """The unit of a time series (the results table's) or 'state' for a state block (see the
+        manifest's state entries)."""
+        return time_series(name).unit if name in self.outputs else "state"
+
+    @property
+    def quadratures(self) -> np.ndarray:
+        """(n, n_quadratures): the core's integrals, columns as modeling/results.py QUADRATURES."""
+        return self.outputs["quadratures"]
 
 
 def simulate(model: GeneratedModel, p: np.ndarray, x0: np.ndarray, duration: float,
@@ -223,7 +236,6 @@ def simulate(model: GeneratedModel, p: np.ndarray, x0: np.ndarray, duration: flo
     opts.t_stop, opts.sample_time, opts.max_steps = duration, sample_time, options.max_steps
     opts.control_mode = model.control_modes[control]["number"]
     opts.method = tables["methods"][options.method]
-    opts.energy_outputs = 0  # the trajectory's energies and momenta come from sample_series
     handle = ctypes.c_void_p()
     msg = ctypes.create_string_buffer(512)
     ptr = double_pointer
@@ -279,17 +291,11 @@ def simulate(model: GeneratedModel, p: np.ndarray, x0: np.ndarray, duration: flo
     latch_time = np.array(summary.latch_time[:n_h])
     latch_time[latch_time < 0] = np.nan
 
-    def block(slot: str) -> np.ndarray:
-        return out[:, model.output_slice(slot)]
-
+    outputs = {name: out[:, model.output_slice(name)] for name in model.output_names}
+    if "wrench" in outputs:  # (n, 6 n_h) hinge by hinge -> (n, 6, n_h)
+        outputs["wrench"] = outputs["wrench"].reshape(n_out, n_h, 6).transpose(0, 2, 1)
     return Trajectory(
-        t=t_out, x=x_out, quadratures=block("quadratures"), tau_c=block("tau_c"),
-        tau_friction=block("tau_friction"), tau_latch=block("tau_latch"),
-        wrench=block("wrench").reshape(n_out, n_h, 6).transpose(0, 2, 1),
-        radial_load=block("radial_load"), axial_load=block("axial_load"),
-        bending_moment=block("bending_moment"),
-        radial_load_held=block("radial_load_peak"), axial_load_held=block("axial_load_peak"),
-        bending_moment_held=block("bending_moment_peak"), latch_time=latch_time,
+        t=t_out, x=x_out, outputs=outputs, state_blocks=model.state_blocks, latch_time=latch_time,
         latch_min_margin=np.array(summary.min_margin[:n_h]), peak_error=np.array(summary.peak_error[:]),
         peak_radial=np.array(summary.peak_radial[:n_h]), peak_axial=np.array(summary.peak_axial[:n_h]),
         peak_bending=np.array(summary.peak_bending[:n_h]),

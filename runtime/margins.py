@@ -87,10 +87,10 @@ def hinge_margins(t: np.ndarray, theta: np.ndarray, drive: np.ndarray, friction:
 
 
 def margin_summary(found: list[HingeMargin], margins: MarginsConfig) -> dict:
-    """The summary entries: minimum per hinge, where, and whether the requirement holds."""
+    """RunSummary's margin fields: minimum per hinge, where, and whether the requirement holds."""
     return {
         "min_motorization_ratio": [m.minimum for m in found],
-        "min_motorization_at_deg": [float(np.degrees(m.at_theta)) for m in found],
+        "min_motorization_at": [float(np.degrees(m.at_theta)) for m in found],
         "min_motorization_at_travel_fraction": [m.at_fraction for m in found],
         "required_motorization_ratio": margins.required_ratio,
         "motorization_ok": bool(all(m.minimum >= margins.required_ratio for m in found)),
@@ -122,7 +122,7 @@ def static_margins(law: str, value: Callable[[str], float], n_hinges: int,
 
 
 def static_margin_summary(found: list[StaticMargin], margins: MarginsConfig) -> dict:
-    """The summary entries of the quasi-static ratio."""
+    """RunSummary's fields of the quasi-static ratio."""
     return {
         "static_motorization_ratio": [m.ratio for m in found],
         "static_motorization_ok": bool(all(m.ratio >= margins.required_ratio for m in found)),

@@ -1,4 +1,5 @@
-"""Derived series (energy, momentum, attitude error, hinge loads) and the per-scenario summary."""
+"""The series a run's summary and figures use, and the per-scenario summary (modeling/results.py
+:class:`RunSummary`, each value computed here once)."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from solardeploy.modeling.config import MarginsConfig
+from solardeploy.modeling.results import RunSummary
 from solardeploy.modeling.structure import Structure
 from solardeploy.runtime.integrate import Trajectory
 from solardeploy.runtime.margins import (
@@ -44,14 +46,15 @@ def parameter(model: GeneratedModel, p: np.ndarray, name: str) -> float:
 
 
 def derived_series(model: GeneratedModel, p: np.ndarray, tr: Trajectory) -> Series:
-    """Energy, momentum and attitude error at every sample (compiled C, one loop); the hinge loads
-    are the core's output slots (its one load split, sim_observers.c hinge_loads)."""
+    """The series a run's summary and figures use: the attitude error, energies, momenta and hinge
+    loads are the core's output slots (its one evaluation of each: sim_observers.c); the drive and
+    cable-loop torques come from the model's generated functions over the samples (compiled C, one
+    loop, sample_series)."""
     quat = model.state_slice("quat")  # empty for a clamped bus (its attitude error is zero)
     c = sample_series(model, p, tr.x, tr.x[0, quat] if quat.stop > quat.start else np.array([1.0, 0, 0, 0]))
-    return Series(tr.x[:, model.state_slice("theta")], c.attitude_error, c.kinetic, c.potential,
-                  c.linear_momentum, c.angular_momentum, tr.radial_load, tr.axial_load, tr.bending_moment,
-                  c.drive_torque,
-                  c.cable_loop_torque,
+    return Series(tr["theta"], tr["e"], tr["kinetic_energy"][:, 0], tr["potential_energy"][:, 0],
+                  tr["linear_momentum"], tr["angular_momentum"], tr["radial_load"], tr["axial_load"],
+                  tr["bending_moment"], c.drive_torque, c.cable_loop_torque,
                   np.array([parameter(model, p, f"hinges.deployed_angle[{k}]") for k in range(model.n_hinges)])
                   + parameter(model, p, "latch.x1_offset"), model.wings)
 
@@ -73,8 +76,8 @@ def settling_time(t: np.ndarray, attitude_error: np.ndarray,
 
 def hinge_margins_of(tr: Trajectory, series: Series, margins: MarginsConfig) -> list[HingeMargin]:
     """The motorization margin of every hinge over its travel in this run."""
-    return hinge_margins(tr.t, series.hinge_angle, series.drive_torque, tr.tau_friction,
-                         series.cable_loop_torque, tr.tau_latch, series.travel_end, margins)
+    return hinge_margins(tr.t, series.hinge_angle, series.drive_torque, tr["tau_friction"],
+                         series.cable_loop_torque, tr["tau_latch"], series.travel_end, margins)
 
 
 def latch_failures(model: GeneratedModel, p: np.ndarray, tr: Trajectory) -> list[dict]:
@@ -120,13 +123,14 @@ def describe_latch_failures(failures: list[dict]) -> str | None:
 
 def wing_summary(latch_time: np.ndarray, wings: int) -> dict:
     """Per wing: its deployment time (its last hinge latched, s; None if one never latched) and the
-    spread between the wings' deployment times and between corresponding hinges' latch times."""
+    spread between the wings' deployment times and between corresponding hinges' latch times
+    (RunSummary's fields of the section "wings")."""
     per_wing = np.asarray(latch_time).reshape(wings, -1)
     done = [float(t.max()) if np.all(np.isfinite(t)) else None for t in per_wing]
     both = all(d is not None for d in done)
-    return {"wing_deployment_time_s": done,
-            "wing_deployment_spread_s": float(max(done) - min(done)) if both else None,
-            "wing_latch_spread_s": float(np.max(np.ptp(per_wing, axis=0))) if both else None}
+    return {"wing_deployment_time": done,
+            "wing_deployment_spread": float(max(done) - min(done)) if both else None,
+            "wing_latch_spread": float(np.max(np.ptp(per_wing, axis=0))) if both else None}
 
 
 def rig_reaction(tr: Trajectory, structure: Structure) -> dict:
@@ -134,57 +138,63 @@ def rig_reaction(tr: Trajectory, structure: Structure) -> dict:
     wing, at its point, N and N m; the largest over the wings), the larger of the samples and the
     core's peak hold of |F_r| (the axial and bending parts are sampled)."""
     roots = structure.root_hinges
-    force = max(max(np.linalg.norm(tr.wrench[:, :3, k], axis=1).max(), tr.peak_radial[k]) for k in roots)
-    moment = max(np.linalg.norm(tr.wrench[:, 3:, k], axis=1).max() for k in roots)
-    return {"rig_peak_force_N": float(force), "rig_peak_moment_Nm": float(moment)}
+    wrench = tr["wrench"]
+    force = max(max(np.linalg.norm(wrench[:, :3, k], axis=1).max(), tr.peak_radial[k]) for k in roots)
+    moment = max(np.linalg.norm(wrench[:, 3:, k], axis=1).max() for k in roots)
+    return {"rig_peak_force": float(force), "rig_peak_moment": float(moment)}
+
+
+def _margin_values(model: GeneratedModel, p: np.ndarray, tr: Trajectory, series: Series,
+                   margins: MarginsConfig) -> dict:
+    """RunSummary's fields of the section "margins": the simulated and the static ratios."""
+    found = hinge_margins_of(tr, series, margins)
+    static = static_margins(model.entry["friction_law"], lambda name: parameter(model, p, name), model.n_hinges,
+                            margins)
+    return {**margin_summary(found, margins), **static_margin_summary(static, margins)}
 
 
 def summary(model: GeneratedModel, p: np.ndarray, tr: Trajectory, series: Series,
-            margins: MarginsConfig | None = None) -> dict:
-    """The printed/JSON summary of one run (units in the keys); with ``margins``, the
-    motorization margin too."""
-    n_h = model.n_hinges
+            margins: MarginsConfig | None = None) -> RunSummary:
+    """The summary of one run (the results table's :class:`RunSummary`); with ``margins``, the
+    motorization margins too."""
     latched = np.isfinite(tr.latch_time)
     stays = bool(np.all(latched) and np.all(tr.latch_min_margin >= 0.0))
     failures = latch_failures(model, p, tr)
     q = dict(zip(model.quadrature_names, tr.quadratures[-1].tolist(), strict=True))
     r = model.state_slice("r")
     drift = np.linalg.norm(tr.x[:, r] - tr.x[0, r], axis=1)
-    return {
-        "first_latch_time_s": [float(t) if ok else None
-                               for ok, t in zip(latched, tr.latch_time, strict=True)],
-        "all_latched_and_stay_latched": stays,
-        "latch_failures": failures,
-        "latch_failure": describe_latch_failures(failures),
-        "deployment_time_s": float(np.max(tr.latch_time)) if np.all(latched) else None,
-        "peak_attitude_deg": np.degrees(np.maximum(
-            tr.peak_error, np.max(np.abs(series.attitude_error), axis=0))).tolist(),
-        "final_attitude_deg": np.degrees(series.attitude_error[-1]).tolist(),
-        "settling_time_s": settling_time(tr.t, series.attitude_error),
-        "final_bus_position_drift_m": float(drift[-1]),
-        "max_bus_position_drift_m": float(np.max(drift)),
-        "peak_radial_load_N": np.maximum(tr.peak_radial, series.radial_load.max(axis=0)).tolist(),
-        "peak_axial_load_N": np.maximum(tr.peak_axial, series.axial_load.max(axis=0)).tolist(),
-        "peak_bending_moment_Nm": np.maximum(tr.peak_bending, series.bending_moment.max(axis=0)).tolist(),
-        "friction_work_J": q["friction_work"],
-        "latch_work_J": q["latch_work"],
-        "control_work_J": q["control_work"],
-        "control_abs_integral_Nms": q["control_abs_integral"],
-        "control_square_integral_N2m2s": q["control_square_integral"],
-        "control_abs_power_integral_J": q["control_abs_power_integral"],
-        "peak_friction_residual": tr.peak_friction_residual,
-        "hinges": n_h,
-        "bus_fixed": model.fixed_base,
-        "wings": model.wings,
+    return RunSummary(
+        first_latch_time=[float(t) if ok else None for ok, t in zip(latched, tr.latch_time, strict=True)],
+        all_latched_and_stay_latched=stays,
+        latch_failures=failures,
+        latch_failure=describe_latch_failures(failures),
+        deployment_time=float(np.max(tr.latch_time)) if np.all(latched) else None,
+        peak_attitude=np.degrees(np.maximum(tr.peak_error,
+                                            np.max(np.abs(series.attitude_error), axis=0))).tolist(),
+        final_attitude=np.degrees(series.attitude_error[-1]).tolist(),
+        settling_time=settling_time(tr.t, series.attitude_error),
+        final_bus_position_drift=float(drift[-1]),
+        max_bus_position_drift=float(np.max(drift)),
+        peak_radial_load=np.maximum(tr.peak_radial, series.radial_load.max(axis=0)).tolist(),
+        peak_axial_load=np.maximum(tr.peak_axial, series.axial_load.max(axis=0)).tolist(),
+        peak_bending_moment=np.maximum(tr.peak_bending, series.bending_moment.max(axis=0)).tolist(),
+        friction_work=q["friction_work"],
+        latch_work=q["latch_work"],
+        control_work=q["control_work"],
+        control_abs_integral=q["control_abs_integral"],
+        control_square_integral=q["control_square_integral"],
+        control_abs_power_integral=q["control_abs_power_integral"],
+        peak_friction_residual=tr.peak_friction_residual,
+        hinges=model.n_hinges,
+        bus_fixed=model.fixed_base,
+        wings=model.wings,
         **(wing_summary(tr.latch_time, model.wings) if model.wings > 1 else {}),
         **(rig_reaction(tr, model.structure) if model.fixed_base else {}),
-        "integrator_steps": tr.steps,
-        "rejected_steps": tr.rejected,
-        "function_evaluations": tr.evaluations,
-        "ros34pw2_steps": tr.steps_stiff,
-        "w_matrices": tr.jacobians,
-        "wall_time_s": tr.wall_time,
-        **(margin_summary(hinge_margins_of(tr, series, margins), margins) if margins else {}),
-        **(static_margin_summary(static_margins(model.entry["friction_law"], lambda name: parameter(
-            model, p, name), n_h, margins), margins) if margins else {}),
-    }
+        integrator_steps=tr.steps,
+        rejected_steps=tr.rejected,
+        function_evaluations=tr.evaluations,
+        ros34pw2_steps=tr.steps_stiff,
+        w_matrices=tr.jacobians,
+        wall_time=tr.wall_time,
+        **(_margin_values(model, p, tr, series, margins) if margins else {}),
+    )

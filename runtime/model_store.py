@@ -153,6 +153,17 @@ class GeneratedModel:
         """The quadratures the simulation core accumulates, in column order."""
         return [q["name"] for q in self.simulation["quadratures"]]
 
+    @property
+    def output_names(self) -> list[str]:
+        """The core's output slots of this model, in order (its manifest's: the results table's
+        time series of source "core" when it was generated)."""
+        return [o["name"] for o in self.simulation["outputs"]]
+
+    @property
+    def state_blocks(self) -> dict[str, slice]:
+        """Each state block's columns of x, by name."""
+        return {name: slice(a, b) for name, (a, b) in self.block_ranges.items()}
+
     def output_slice(self, slot: str) -> slice:
         """The block ``slot`` of the core's outputs (e, tau_c, tau_friction, ..., wrench)."""
         for o in self.simulation["outputs"]:

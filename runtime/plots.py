@@ -186,7 +186,7 @@ def energy_momentum_figure(runs: Runs) -> Figure:
         p = np.linalg.norm(s.linear_momentum, axis=1)
         h = np.linalg.norm(s.angular_momentum, axis=1)
         drift_p = max(drift_p, float(p.max()))
-        if not np.any(tr.tau_c):  # without control H_cm is conserved too
+        if not np.any(tr["tau_c"]):  # without control H_cm is conserved too
             drift_h = max(drift_h, float(h.max()))
         axes[0].plot(tr.t, s.kinetic + s.potential, label=label, **_style(i))
         axes[1].plot(tr.t, p, label=label, **_style(i))
@@ -216,21 +216,22 @@ FIGURES: dict[str, Callable[[Runs, MarginsConfig], Figure]] = {
                                                         ylabel="e [deg]",
                                                         values=lambda tr, s: np.degrees(s.attitude_error)),
     "control_torque.png": lambda runs, m: per_axis_figure(runs, title="Control torque on the bus",
-                                                          ylabel="tau_c [N m]", values=lambda tr, s: tr.tau_c),
+                                                          ylabel="tau_c [N m]",
+                                                          values=lambda tr, s: tr["tau_c"]),
     "friction_torque.png": lambda runs, m: per_hinge_figure(runs, title="Hinge friction torque",
                                                             ylabel="T_f [N m]",
-                                                            values=lambda tr, s: tr.tau_friction),
+                                                            values=lambda tr, s: tr["tau_friction"]),
     # the loads as peaks held over each sample interval: the latch impacts last milliseconds and
     # would fall between the samples of the plain series
     "hinge_radial_load.png": lambda runs, m: per_hinge_figure(
         runs, title="Hinge radial load |F_r| (peak per 0.01 s interval)", ylabel="[N]",
-        values=lambda tr, s: tr.radial_load_held, peaks=True),
+        values=lambda tr, s: tr["radial_load_peak"], peaks=True),
     "hinge_axial_load.png": lambda runs, m: per_hinge_figure(
         runs, title="Hinge axial load |F_a| (peak per 0.01 s interval)", ylabel="[N]",
-        values=lambda tr, s: tr.axial_load_held, peaks=True),
+        values=lambda tr, s: tr["axial_load_peak"], peaks=True),
     "hinge_bending_moment.png": lambda runs, m: per_hinge_figure(
         runs, title="Hinge bending moment |M_b| (peak per 0.01 s interval)", ylabel="[N m]",
-        values=lambda tr, s: tr.bending_moment_held, peaks=True),
+        values=lambda tr, s: tr["bending_moment_peak"], peaks=True),
     "energy_momentum.png": lambda runs, m: energy_momentum_figure(runs),
     "motorization_margin.png": lambda runs, m: motorization_figure(runs, m),
 }
@@ -243,7 +244,7 @@ def _draw(name: str, runs: Runs, margins: MarginsConfig, folder: Folder) -> Path
 def motorization_figure(runs: Runs, margins: MarginsConfig) -> Figure:
     """The motorization ratio along each hinge's travel (start to first latch), log scale from 0.1
     to 100 with the required ratio; values beyond the range are drawn at its edge and marked."""
-    n_h = next(iter(runs.values()))[0].tau_friction.shape[1]
+    n_h = next(iter(runs.values()))[0]["tau_friction"].shape[1]
     cols = min(n_h, 2)
     rows = (n_h + cols - 1) // cols
     fig, axes = new_figure(rows, cols, (5.6 * cols, 2.9 * rows + 0.6))
@@ -276,7 +277,7 @@ def motorization_figure(runs: Runs, margins: MarginsConfig) -> Figure:
 def _structure(runs: Runs) -> Structure:
     """The runs' structure (one configuration: every run's the same)."""
     tr, series = next(iter(runs.values()))
-    return Structure.from_hinges(tr.tau_friction.shape[1], series.wings)
+    return Structure.from_hinges(tr["tau_friction"].shape[1], series.wings)
 
 
 #: the figures of the bus's motion and control, which a clamped bus (bus.fixed, a ground test) has none of

@@ -15,6 +15,7 @@ from functools import cache
 from pathlib import Path
 from typing import Any
 
+from solardeploy.modeling.results import SUMMARY_VALUES, SummaryValue
 from solardeploy.runtime import strict_json
 
 
@@ -48,39 +49,22 @@ RUN_RECORD: dict[str, Any] = {
     },
 }
 
-#: the per-hinge lists of a scenario's summary (as long as its ``hinges``)
-SUMMARY_HINGE_LISTS = ("first_latch_time_s", "peak_radial_load_N", "peak_axial_load_N",
-                       "peak_bending_moment_Nm", "min_motorization_ratio", "min_motorization_at_deg",
-                       "static_motorization_ratio")
+def _summary_value_schema(v: SummaryValue) -> dict[str, Any]:
+    kind = {"number_or_null": _NUMBER_OR_NULL, "numbers": _NUMBERS, "integer": _INTEGER,
+            "count": {"type": "integer", "minimum": 1}, "boolean": {"type": "boolean"},
+            "string_or_null": {"type": ["string", "null"]},
+            "objects": {"type": "array", "items": {"type": "object"}}}[v.kind]
+    return {**kind, "minItems": 3, "maxItems": 3} if v.per == "axes" else kind
 
+
+#: the per-hinge lists of a scenario's summary (as long as its ``hinges``)
+SUMMARY_HINGE_LISTS = tuple(v.key for v in SUMMARY_VALUES if v.per == "hinges")
+
+#: a scenario's summary: the results table's RunSummary (modeling/results.py), value by value
 _SCENARIO_SUMMARY: dict[str, Any] = {
     "type": "object",
-    "required": ["first_latch_time_s", "all_latched_and_stay_latched", "deployment_time_s", "peak_attitude_deg",
-                 "final_attitude_deg", "settling_time_s", "final_bus_position_drift_m",
-                 "max_bus_position_drift_m", "peak_radial_load_N", "peak_axial_load_N",
-                 "peak_bending_moment_Nm", "friction_work_J", "latch_work_J", "control_abs_integral_Nms",
-                 "control_square_integral_N2m2s", "control_abs_power_integral_J", "hinges", "integrator_steps",
-                 "rejected_steps", "ros34pw2_steps", "w_matrices", "wall_time_s"],
-    "properties": {
-        **{key: _NUMBERS for key in SUMMARY_HINGE_LISTS},
-        "peak_attitude_deg": {**_NUMBERS, "minItems": 3, "maxItems": 3},
-        "final_attitude_deg": {**_NUMBERS, "minItems": 3, "maxItems": 3},
-        "wing_deployment_time_s": _NUMBERS,
-        **{key: {"type": "boolean"} for key in ("all_latched_and_stay_latched", "bus_fixed", "motorization_ok",
-                                                "static_motorization_ok")},
-        **{key: _NUMBER_OR_NULL for key in (
-            "deployment_time_s", "settling_time_s", "final_bus_position_drift_m", "max_bus_position_drift_m",
-            "friction_work_J", "latch_work_J", "control_work_J", "control_abs_integral_Nms",
-            "control_square_integral_N2m2s", "control_abs_power_integral_J", "peak_friction_residual",
-            "required_motorization_ratio", "wall_time_s", "wing_deployment_spread_s", "wing_latch_spread_s",
-            "rig_peak_force_N", "rig_peak_moment_Nm")},
-        "hinges": {"type": "integer", "minimum": 1},
-        "wings": {"type": "integer", "minimum": 1},
-        **{key: _INTEGER for key in ("integrator_steps", "rejected_steps", "function_evaluations",
-                                     "ros34pw2_steps", "w_matrices")},
-        "latch_failure": {"type": ["string", "null"]},
-        "latch_failures": {"type": "array", "items": {"type": "object"}},
-    },
+    "required": [v.key for v in SUMMARY_VALUES if v.required],
+    "properties": {v.key: _summary_value_schema(v) for v in SUMMARY_VALUES},
 }
 
 #: summary.json: one summary per scenario, the run's settings and provenance

@@ -16,6 +16,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 
 from solardeploy.modeling.config import config_from_text
+from solardeploy.modeling.results import RunSummary
 from solardeploy.modeling.structure import NUMBERING
 from solardeploy.runtime.provenance import CONFIG_FILE
 from solardeploy.runtime.record_schemas import STATISTICS, SUMMARY, parse_json
@@ -127,7 +128,7 @@ def _requirements(rows: Sequence[RequirementRow]) -> str:
     return (f"<h2>Requirements</h2><p>{passed} of {len(rows)} pass. {_e(NUMBERING)}.</p>{table}")
 
 
-def _summary(summaries: Mapping[str, Mapping], titles: Mapping[str, str]) -> str:
+def _summary(summaries: Mapping[str, RunSummary], titles: Mapping[str, str]) -> str:
     from solardeploy.runtime.report import rows_for
 
     parts = ["<h2>Summary</h2>"]
@@ -200,7 +201,7 @@ def report_text(run: RecordedRun) -> str:
             _provenance(record, config_text)]
     if command == "simulate":
         summary = parse_json(folder / "summary.json", run.read("summary.json"), SUMMARY)
-        summaries = summary["scenarios"]
+        summaries = {name: RunSummary.from_json(d) for name, d in summary["scenarios"].items()}
         if config_text is None:
             raise ValueError(f"{folder}: run.json lists no {CONFIG_FILE}; the report needs the configuration")
         config = config_from_text(config_text, str(folder / CONFIG_FILE))

@@ -13,6 +13,7 @@ from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 
 from solardeploy.modeling.config import Config, default_config_text, parse_toml
+from solardeploy.modeling.results import RunSummary, summary_value
 from solardeploy.modeling.structure import Structure
 
 
@@ -36,10 +37,14 @@ class RequirementRow:
         return {**asdict(self), "passed": self.passed}
 
 
-#: the per-hinge load rows: summary key, label, unit, [requirements] key
-LOAD_ROWS = (("peak_radial_load_N", "peak radial load", "N", "peak_radial_load"),
-             ("peak_axial_load_N", "peak axial load", "N", "peak_axial_load"),
-             ("peak_bending_moment_Nm", "peak bending moment", "N m", "peak_bending_moment"))
+#: the per-hinge load rows: the RunSummary field (and [requirements] key of the same name), label
+LOAD_ROWS = (("peak_radial_load", "peak radial load"), ("peak_axial_load", "peak axial load"),
+             ("peak_bending_moment", "peak bending moment"))
+
+
+def _unit(field: str) -> str:
+    """A summary field's unit as the report writes it ('N m')."""
+    return summary_value(field).unit.replace("*", " ")
 
 
 def _source(config: Config, key: str) -> str:
@@ -50,7 +55,7 @@ def _source(config: Config, key: str) -> str:
     return f"requirements.{key} (this configuration)"
 
 
-def requirement_rows(summaries: Mapping[str, Mapping], controlled: Mapping[str, bool],
+def requirement_rows(summaries: Mapping[str, RunSummary], controlled: Mapping[str, bool],
                      config: Config) -> list[RequirementRow]:
     """Every row, scenario by scenario: motorization ratio and the three peak loads per hinge,
     the deployment time, and (for the scenarios with control) the peak and final attitude."""
@@ -59,25 +64,25 @@ def requirement_rows(summaries: Mapping[str, Mapping], controlled: Mapping[str, 
     ratio_source = ("margins.required_ratio (ECSS-E-ST-33-01C 4.7.4 factors in [margins]; this "
                     "configuration's value)")
     for name, d in summaries.items():
-        n_h = int(d["hinges"])
-        for k in range(n_h):
+        for k in range(int(d.hinges)):
             hinge = Structure.from_summary(d).label(k)
-            if d.get("min_motorization_ratio"):
+            if d.min_motorization_ratio:
                 rows.append(RequirementRow(name, f"{hinge}: min motorization ratio along the travel",
-                                           d["min_motorization_ratio"][k], config.margins.required_ratio, "1",
+                                           d.min_motorization_ratio[k], config.margins.required_ratio, "1",
                                            "min", ratio_source))
-            if d.get("static_motorization_ratio") and math.isfinite(d["static_motorization_ratio"][k]):
+            if d.static_motorization_ratio and math.isfinite(d.static_motorization_ratio[k]):
                 rows.append(RequirementRow(name, f"{hinge}: static (ECSS) motorization ratio",
-                                           d["static_motorization_ratio"][k], config.margins.required_ratio,
+                                           d.static_motorization_ratio[k], config.margins.required_ratio,
                                            "1", "min", ratio_source))
-            for key, label, unit, field in LOAD_ROWS:
-                rows.append(RequirementRow(name, f"{hinge}: {label}", d[key][k], getattr(rq, field), unit,
-                                           "max", _source(config, field)))
-        rows.append(RequirementRow(name, "deployment time (every hinge latched)", d["deployment_time_s"],
-                                   rq.deployment_time, "s", "max", _source(config, "deployment_time")))
+            for field, label in LOAD_ROWS:  # the requirement of the same name as the summary field
+                rows.append(RequirementRow(name, f"{hinge}: {label}", getattr(d, field)[k], getattr(rq, field),
+                                           _unit(field), "max", _source(config, field)))
+        rows.append(RequirementRow(name, "deployment time (every hinge latched)", d.deployment_time,
+                                   rq.deployment_time, _unit("deployment_time"), "max",
+                                   _source(config, "deployment_time")))
         if controlled.get(name):
-            peak = max(d["peak_attitude_deg"])
-            final = math.sqrt(sum(v * v for v in d["final_attitude_deg"]))
+            peak = max(d.peak_attitude)
+            final = math.sqrt(sum(v * v for v in d.final_attitude))
             rows.append(RequirementRow(name, "peak bus attitude error (largest axis)", peak, rq.peak_attitude,
                                        "deg", "max", _source(config, "peak_attitude")))
             rows.append(RequirementRow(name, "final bus attitude error (norm)", final, rq.final_attitude, "deg",

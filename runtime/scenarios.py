@@ -8,6 +8,7 @@ import numpy as np
 
 from solardeploy.modeling.config import Config
 from solardeploy.modeling.friction_laws import friction_law
+from solardeploy.modeling.results import RunSummary
 from solardeploy.runtime.integrate import IntegratorOptions, RunMonitor, Trajectory, simulate
 from solardeploy.runtime.metrics import Series, derived_series, summary
 from solardeploy.runtime.model_store import GeneratedModel, find_model, parameter_vector
@@ -202,7 +203,7 @@ class ScenarioResult:
     setup: RunSetup
     trajectory: Trajectory
     series: Series
-    summary: dict
+    summary: RunSummary
 
 
 def evaluate_scenario(config: Config, sc: Scenario, options: IntegratorOptions | None = None,

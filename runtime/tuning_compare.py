@@ -46,10 +46,10 @@ def exact_metrics(config: Config, law: str) -> dict[str, float | None]:
     """The table's metrics of the law's scenario with its exact law (simulate's default path)."""
     name = LAW_SCENARIO[law]
     d = evaluate_scenario(config, SCENARIOS[name], with_margins=False).summary
-    return {"peak_attitude_deg": max(d["peak_attitude_deg"]),
-            "final_attitude_deg": float(np.linalg.norm(d["final_attitude_deg"])),
-            "settling_time_s": d["settling_time_s"], "control_abs_integral_Nms": d["control_abs_integral_Nms"],
-            "control_square_integral_N2m2s": d["control_square_integral_N2m2s"]}
+    return {"peak_attitude_deg": max(d.peak_attitude),
+            "final_attitude_deg": float(np.linalg.norm(d.final_attitude)),
+            "settling_time_s": d.settling_time, "control_abs_integral_Nms": d.control_abs_integral,
+            "control_square_integral_N2m2s": d.control_square_integral}
 
 
 def mechanism_metrics(config: Config) -> dict[str, object]:
@@ -57,10 +57,10 @@ def mechanism_metrics(config: Config) -> dict[str, object]:
     fuzzy law (simulate's default path): peak radial load per hinge, deployment time, minimum
     motorization ratio per hinge, peak attitude error."""
     d = evaluate_scenario(config, SCENARIOS["friction_fuzzy"]).summary
-    return {"peak radial load per hinge [N]": d["peak_radial_load_N"],
-            "deployment time [s]": d["deployment_time_s"],
-            "min motorization ratio per hinge": d["min_motorization_ratio"],
-            "peak attitude error [deg]": max(d["peak_attitude_deg"])}
+    return {"peak radial load per hinge [N]": d.peak_radial_load,
+            "deployment time [s]": d.deployment_time,
+            "min motorization ratio per hinge": d.min_motorization_ratio,
+            "peak attitude error [deg]": max(d.peak_attitude)}
 
 
 def compare(config: Config, spec: TuningSpec, method: str, max_iter: int, fuzzy_params: Sequence[str] | None,

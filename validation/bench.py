@@ -220,10 +220,10 @@ def bench_simulation(results: dict, quick: bool = False) -> None:
             "method": runs[name].method, "rtol": runs[name].rtol, "wall_s": min(walls[name]),
             "steps": tr.steps, "steps_ros34pw2": tr.steps_stiff, "rejected": tr.rejected,
             "rhs_evaluations": tr.evaluations, "w_matrices": tr.jacobians, "switches": tr.switches,
-            "latch_time_change_s": float(np.max(np.abs(np.subtract(d["first_latch_time_s"],
-                                                                   ref["first_latch_time_s"])))),
-            "peak_attitude_change_deg": float(np.max(np.abs(np.subtract(d["peak_attitude_deg"],
-                                                                        ref["peak_attitude_deg"]))))}
+            "latch_time_change_s": float(np.max(np.abs(np.subtract(d.first_latch_time,
+                                                                   ref.first_latch_time)))),
+            "peak_attitude_change_deg": float(np.max(np.abs(np.subtract(d.peak_attitude,
+                                                                        ref.peak_attitude))))}
     best = {name: min(w) for name, w in walls.items()}
     results["scenario4_wall_s"] = best["default"]
     results["ratio_scenario4_default_over_dopri5_rtol1e-8"] = best["default"] / best["dopri5_rtol1e-8"]

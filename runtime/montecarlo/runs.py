@@ -21,8 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from solardeploy.modeling.checks import MAX_WINGS
 from solardeploy.modeling.config import Config, ConfigError, config_from_dict
+from solardeploy.modeling.results import OUTCOMES, outcomes_of
 from solardeploy.runtime.integrate import (
     IntegrationCancelledError,
     IntegrationError,
@@ -70,15 +70,10 @@ def _digest_of(text: str) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-#: outcome columns of runs.csv besides the per-hinge ones: (key, unit)
-SCALAR_OUTCOMES = (("all_latched", "1"), ("deployment_time", "s"), ("peak_attitude", "deg"),
-                   ("final_attitude", "deg"), ("friction_work", "J"), ("latch_work", "J"),
-                   ("peak_attitude_xz", "deg"), ("final_attitude_xz", "deg"), ("wing_deployment_spread", "s"),
-                   *((f"deployment_time_wing{w + 1}", "s") for w in range(MAX_WINGS)))
-#: per-hinge outcome columns: (key, unit)
-HINGE_OUTCOMES = (("first_latch_time", "s"), ("peak_radial_load", "N"), ("peak_axial_load", "N"),
-                  ("peak_bending_moment", "N*m"), ("min_motorization_ratio", "1"),
-                  ("min_motorization_at", "deg"))
+#: outcome columns of runs.csv besides the per-hinge ones: (name, unit), the results table's
+SCALAR_OUTCOMES = tuple((o.name, o.unit) for o in OUTCOMES if not o.per_hinge)
+#: per-hinge outcome columns: (name, unit)
+HINGE_OUTCOMES = tuple((o.name, o.unit) for o in OUTCOMES if o.per_hinge)
 
 
 def _config(spec: SweepSpec) -> Config:
@@ -117,13 +112,6 @@ def _simulate_within_budget(spec: SweepSpec, model: GeneratedModel, cfg: Config)
     return setup.p, tr
 
 
-def _wing_time(s: Mapping[str, Any], wing: int) -> float:
-    """Wing ``wing``'s (0-based) deployment time of a summary, s (one wing: the deployment time);
-    nan if it has no such wing or the wing did not deploy."""
-    times = s.get("wing_deployment_time_s") or [s["deployment_time_s"]]
-    return float(times[wing]) if wing < len(times) and times[wing] is not None else float("nan")
-
-
 def run_one(spec: SweepSpec, index: int, nominal: dict[str, float],
             model: GeneratedModel | None = None) -> dict[str, Any]:
     """The record of run ``index``: its sampled values, outcomes, margin curves and status.
@@ -152,30 +140,11 @@ def run_one(spec: SweepSpec, index: int, nominal: dict[str, float],
     series = derived_series(model, p, tr)
     s = summary(model, p, tr, series, cfg.margins)
     margins = hinge_margins_of(tr, series, cfg.margins)
-    outcomes = {
-        "all_latched": 1.0 if s["all_latched_and_stay_latched"] else 0.0,
-        "deployment_time": s["deployment_time_s"] if s["deployment_time_s"] is not None else float("nan"),
-        "peak_attitude": float(max(s["peak_attitude_deg"])),
-        "final_attitude": float(np.linalg.norm(s["final_attitude_deg"])),
-        "friction_work": s["friction_work_J"],
-        "latch_work": s["latch_work_J"],
-        # the residual disturbance a mirror pair of wings leaves: about the bus x and z axes
-        "peak_attitude_xz": float(max(s["peak_attitude_deg"][0], s["peak_attitude_deg"][2])),
-        "final_attitude_xz": float(np.hypot(s["final_attitude_deg"][0], s["final_attitude_deg"][2])),
-        "wing_deployment_spread": float("nan") if s.get("wing_deployment_spread_s") is None
-        else s["wing_deployment_spread_s"],
-        **{f"deployment_time_wing{w + 1}": _wing_time(s, w) for w in range(MAX_WINGS)},
-        "first_latch_time": [float("nan") if v is None else v for v in s["first_latch_time_s"]],
-        "peak_radial_load": s["peak_radial_load_N"],
-        "peak_axial_load": s["peak_axial_load_N"],
-        "peak_bending_moment": s["peak_bending_moment_Nm"],
-        "min_motorization_ratio": s["min_motorization_ratio"],
-        "min_motorization_at": s["min_motorization_at_deg"],
-    }
+    outcomes = outcomes_of(s)
     record["outcomes"] = outcomes
     record["margin_curves"] = [[float(v) for v in m.curve] for m in margins]
-    if not s["all_latched_and_stay_latched"]:
-        record.update(status="not latched", reason=s["latch_failure"])
+    if not s.all_latched_and_stay_latched:
+        record.update(status="not latched", reason=s.latch_failure)
     record["wall_time_s"] = time.perf_counter() - t0
     return record
 

@@ -16,6 +16,7 @@ from functools import partial
 from pathlib import Path
 
 from solardeploy.modeling.config import Config
+from solardeploy.modeling.results import RunSummary
 from solardeploy.modeling.structure import Structure
 from solardeploy.runtime.integrate import IntegrationError, IntegratorOptions
 from solardeploy.runtime.model_store import GeneratedModel, find_model
@@ -57,7 +58,7 @@ class SimulateResult:
     model: str
     structure: Structure
     titles: dict[str, str]  #: scenario name -> its title, in the order run
-    summaries: dict[str, dict]  #: scenario name -> its summary (as summary.json holds it)
+    summaries: dict[str, RunSummary]  #: scenario name -> its summary (summary.json holds their to_json)
     failures: dict[str, ScenarioFailure]
     written: tuple[Path, ...]  #: every file of the run (run.json and report.html aside)
     figures: int
@@ -138,7 +139,7 @@ def _simulate(run, request: SimulateRequest, model: GeneratedModel, scenarios: l
         series = derived_series(model, p, tr)
         summaries[sc.name] = summary(model, p, tr, series, cfg.margins)
         runs[sc.title] = (tr, series)
-        outputs.append(partial(write_trajectory, run.files, f"trajectory_{sc.name}", model, tr, series))
+        outputs.append(partial(write_trajectory, run.files, f"trajectory_{sc.name}", model, tr))
     plots = figure_jobs(runs, run.files, cfg.margins, cfg.bus.fixed) if request.plots and runs else []
     written = [p for job in run_forked(plots + outputs) for p in (job if isinstance(job, list) else [job])]
     written.append(write_config(run.files, cfg, origin))

@@ -141,9 +141,9 @@ def _control(request: TuningRequest, spec) -> TuningResult:
         for c in (cfg, tuned):
             request.model_provider(c)
             d = evaluate_scenario(c, scenario(sc_name), IntegratorOptions(), with_margins=False).summary
-            settle = "never" if d["settling_time_s"] is None else f"{d['settling_time_s']:.2f}"
-            rows.append((max(d["peak_attitude_deg"]), max(abs(v) for v in d["final_attitude_deg"]), settle,
-                         d["control_square_integral_N2m2s"], d["control_abs_power_integral_J"]))
+            settle = "never" if d.settling_time is None else f"{d.settling_time:.2f}"
+            rows.append((max(d.peak_attitude), max(abs(v) for v in d.final_attitude), settle,
+                         d.control_square_integral, d.control_abs_power_integral))
         changes.append(ScenarioChange(sc_name, rows[0], rows[1]))
     return TuningResult("control", request.out, tuple(spec.params), tuple(result["gains0"]), tuple(theta),
                         bound_flags(spec, theta), result["cost0"], result["cost"], result["evaluations"],

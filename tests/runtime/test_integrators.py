@@ -161,4 +161,4 @@ def test_latch_load_peaks_do_not_depend_on_the_step_spacing(name):
         a, b = getattr(tr, peak), getattr(ref, peak)
         assert np.max(np.abs(a - b) / b) < 5e-4, (peak, a, b)
     # the held peaks of the samples carry the refined values: their maximum is the run's peak
-    assert np.array_equal(tr.radial_load_held.max(axis=0), tr.peak_radial)
+    assert np.array_equal(tr["radial_load_peak"].max(axis=0), tr.peak_radial)

@@ -155,8 +155,8 @@ def test_controllers_respect_torque_limit():
     for name in ("friction_pd", "friction_fuzzy"):
         model, p, tr, *_ = _run(name)
         limit = parameter(model, p, "control.torque_limit")
-        assert np.max(np.abs(tr.tau_c)) <= limit + 1e-12
-        assert np.max(np.abs(tr.tau_c)) == pytest.approx(limit)  # the deployment saturates it
+        assert np.max(np.abs(tr["tau_c"])) <= limit + 1e-12
+        assert np.max(np.abs(tr["tau_c"])) == pytest.approx(limit)  # the deployment saturates it
 
 
 @pytest.mark.parametrize("control, function", [("pd", "pd_controller"), ("fuzzy", "controller")])
@@ -175,7 +175,7 @@ def test_zero_order_hold_holds_the_torque_computed_at_each_sample(control, funct
     e = np.asarray(model.function("attitude_error").map(len(tr.t))(tr.x[:, 3:7].T, x0[3:7][:, None])).T
     tau = np.asarray(model.function(function).map(len(tr.t))(e.T, tr.x[:, 10 + n:13 + n].T, p[:, None])).T
     assert np.max(np.abs(tau)) > 0.1  # the deployment disturbs the bus: the check is not vacuous
-    assert np.max(np.abs(tr.tau_c - tau)) < 1e-12
+    assert np.max(np.abs(tr["tau_c"] - tau)) < 1e-12
     # between samples: the same held value at finer outputs
     fine = simulate(model, p, x0, 2.0, control, sample, IntegratorOptions(rtol=1e-9, atol=1e-11,
                                                                            output_step=0.005))
@@ -258,11 +258,11 @@ def test_trajectory_loads_hold_the_latch_peaks(name):
     their maximum is the summary's peak exactly."""
     model, _, tr, s, d = _run(name)
     for k in range(model.n_hinges):
-        assert np.max(tr.radial_load_held[:, k]) == d["peak_radial_load_N"][k]
-        assert np.max(tr.axial_load_held[:, k]) == d["peak_axial_load_N"][k]
-        assert np.max(tr.bending_moment_held[:, k]) == d["peak_bending_moment_Nm"][k]
+        assert np.max(tr["radial_load_peak"][:, k]) == d["peak_radial_load_N"][k]
+        assert np.max(tr["axial_load_peak"][:, k]) == d["peak_axial_load_N"][k]
+        assert np.max(tr["bending_moment_peak"][:, k]) == d["peak_bending_moment_Nm"][k]
         # a held peak never below the sample (to rounding: the runtime C fuses multiply-adds in its
         # norm of the same wrench, NumPy does not)
-        assert np.all(tr.radial_load_held[:, k] >= s.radial_load[:, k] * (1 - 4 * np.finfo(float).eps))
+        assert np.all(tr["radial_load_peak"][:, k] >= s.radial_load[:, k] * (1 - 4 * np.finfo(float).eps))
     missed = {"free": 10.0, "friction": 1.1}[name]  # measured 46x and 1.2x: what the samples missed
-    assert np.max(tr.radial_load_held[:, 0]) > missed * np.max(s.radial_load[:, 0])
+    assert np.max(tr["radial_load_peak"][:, 0]) > missed * np.max(s.radial_load[:, 0])
