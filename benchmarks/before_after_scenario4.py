@@ -35,7 +35,7 @@ for _ in range({runs}):
     walls.append(tr.wall_time)
 print(json.dumps({{"wall_s": min(walls), "steps": tr.steps, "rhs_evaluations": tr.evaluations,
                   "latch_time_s": [float(t) for t in tr.latch_time],
-                  "peak_error_rad": [float(e) for e in tr.peak_error]}}))
+                  "peak_error_rad": [float(e) for e in tr.step_peaks["e"]]}}))
 """
 
 

@@ -62,6 +62,9 @@ class TimeSeries:
     doc: str
     source: str = "core"  #: "core": an output slot of the simulation core
     csv: bool = True  #: a column block of the trajectory CSV/npz
+    #: the field of the core's run summary (<model>_sim_summary) that holds its largest |value| over
+    #: every accepted step (refined between steps where the core does), if it tracks one
+    step_peak: str | None = None
 
     def size(self, n_hinges: int) -> int:
         if self.count == "hinges":
@@ -85,13 +88,14 @@ class TimeSeries:
 #: the outputs at the current time, in the core's order (adding one here adds it to the C core's
 #: output vector, the header, the FMU, the trajectory and, with csv, the CSV)
 TIME_SERIES: tuple[TimeSeries, ...] = (
-    TimeSeries("e", 3, "rad", "attitude error rotation vector from the start attitude, bus axes"),
+    TimeSeries("e", 3, "rad", "attitude error rotation vector from the start attitude, bus axes",
+               step_peak="peak_error"),
     TimeSeries("tau_c", 3, "N*m", "control torque on the bus (law + external input), bus axes"),
     TimeSeries("tau_friction", "hinges", "N*m", "hinge friction torque on the child"),
     TimeSeries("tau_latch", "hinges", "N*m", "latch torque on the child"),
-    TimeSeries("radial_load", "hinges", "N", "|F_r|, hinge radial load"),
-    TimeSeries("axial_load", "hinges", "N", "|F_a|, hinge axial load"),
-    TimeSeries("bending_moment", "hinges", "N*m", "|M_b|, hinge bending moment"),
+    TimeSeries("radial_load", "hinges", "N", "|F_r|, hinge radial load", step_peak="peak_radial"),
+    TimeSeries("axial_load", "hinges", "N", "|F_a|, hinge axial load", step_peak="peak_axial"),
+    TimeSeries("bending_moment", "hinges", "N*m", "|M_b|, hinge bending moment", step_peak="peak_bending"),
     TimeSeries("radial_load_peak", "hinges", "N",
                "largest |F_r| since the previous output time (every step and refined peak between)"),
     TimeSeries("axial_load_peak", "hinges", "N", "largest |F_a| since the previous output time"),
@@ -110,8 +114,8 @@ TIME_SERIES: tuple[TimeSeries, ...] = (
 
 
 def core_outputs() -> tuple[TimeSeries, ...]:
-    """The core's output slots, in order (read at call time, so that a table changed by a test
-    reaches the generator)."""
+    """The core's output slots, in order (the table is read at call time, here and below, so that
+    a table extended by a test reaches the generator and the runtime)."""
     return tuple(s for s in TIME_SERIES if s.source == "core")
 
 
@@ -134,12 +138,13 @@ KINDS = ("number_or_null", "numbers", "integer", "count", "boolean", "string_or_
 
 
 def _value(unit: str, doc: str, kind: str, *, key: str | None = None, per: str | None = None,
-           section: str = "run", required: bool = True) -> Any:
+           section: str = "run", required: bool = True, peak_of: str | None = None) -> Any:
     """A field of :class:`RunSummary` with its table entry in the metadata: unit, doc, JSON kind,
     serialised key (default: the field's name), per ("hinges", "axes", "wings" for a list),
-    section, whether summary.json must hold it."""
+    section, whether summary.json must hold it, and for a peak the time series it is the largest
+    |value| of (over the samples and the core's step peak; rad shown in deg)."""
     meta = {"unit": unit, "doc": doc, "kind": kind, "key": key, "per": per, "section": section,
-            "required": required and section in ("run", "bus")}
+            "peak_of": peak_of, "required": required and section in ("run", "bus")}
     always = section in ("run", "bus") and required
     return field(metadata=meta) if always else field(default=None, metadata=meta)
 
@@ -156,6 +161,7 @@ class SummaryValue:
     per: str | None
     section: str
     required: bool
+    peak_of: str | None  #: the time series it is the peak of (computed from the table alone)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -175,7 +181,8 @@ class RunSummary:
     deployment_time: float | None = _value("s", "the last hinge's first latch (null: one never latched)",
                                            "number_or_null", key="deployment_time_s")
     peak_attitude: list = _value("deg", "largest |e_i| per bus axis over every accepted step", "numbers",
-                                 key="peak_attitude_deg", per="axes", section="bus")
+                                 key="peak_attitude_deg", per="axes", section="bus",
+                                 peak_of="e")
     final_attitude: list = _value("deg", "attitude error at the end, per bus axis", "numbers",
                                   key="final_attitude_deg", per="axes", section="bus")
     settling_time: float | None = _value("s", "from when |e| stays within the settling band (null: not by "
@@ -186,11 +193,11 @@ class RunSummary:
     max_bus_position_drift: float = _value("m", "largest distance of the bus position from its start",
                                            "number_or_null", key="max_bus_position_drift_m", section="bus")
     peak_radial_load: list = _value("N", "largest |F_r| per hinge (samples and the core's peak hold)",
-                                    "numbers", key="peak_radial_load_N", per="hinges")
+                                    "numbers", key="peak_radial_load_N", per="hinges", peak_of="radial_load")
     peak_axial_load: list = _value("N", "largest |F_a| per hinge", "numbers", key="peak_axial_load_N",
-                                   per="hinges")
+                                   per="hinges", peak_of="axial_load")
     peak_bending_moment: list = _value("N*m", "largest |M_b| per hinge", "numbers",
-                                       key="peak_bending_moment_Nm", per="hinges")
+                                       key="peak_bending_moment_Nm", per="hinges", peak_of="bending_moment")
     friction_work: float = _value("J", "integral of sum_k tau_friction_k theta_dot_k", "number_or_null",
                                   key="friction_work_J")
     latch_work: float = _value("J", "integral of sum_k tau_latch_k theta_dot_k", "number_or_null",
@@ -253,7 +260,7 @@ class RunSummary:
     def to_json(self) -> dict[str, Any]:
         """Its summary.json object: every value of its sections, under its serialised key."""
         have = self.sections() | {"bus"}
-        return {v.key: getattr(self, v.name) for v in SUMMARY_VALUES if v.section in have}
+        return {v.key: getattr(self, v.name) for v in summary_values(type(self)) if v.section in have}
 
     def __getitem__(self, key: str) -> Any:
         """A value by its summary.json key (``s["peak_radial_load_N"]``, as scripts that read the
@@ -267,7 +274,7 @@ class RunSummary:
     def from_json(cls, data: Mapping[str, Any]) -> RunSummary:
         """The summary a summary.json object holds (KeyError naming a required key it lacks)."""
         values = {}
-        for v in SUMMARY_VALUES:
+        for v in summary_values(cls):
             if v.key in data:
                 values[v.name] = data[v.key]
             elif v.required:
@@ -278,17 +285,19 @@ class RunSummary:
         return dataclasses.replace(self, **changes)
 
 
-def _summary_values() -> tuple[SummaryValue, ...]:
+def summary_values(cls: type | None = None) -> tuple[SummaryValue, ...]:
+    """The table of a summary class (default :class:`RunSummary`, as this module holds it at call
+    time), field by field."""
     out = []
-    for f in dataclasses.fields(RunSummary):
+    for f in dataclasses.fields(cls or RunSummary):
         m = f.metadata
         out.append(SummaryValue(f.name, m["key"] or f.name, m["unit"], m["doc"], m["kind"], m["per"],
-                                m["section"], m["required"]))
+                                m["section"], m["required"], m["peak_of"]))
     return tuple(out)
 
 
 #: the table of :class:`RunSummary`, field by field
-SUMMARY_VALUES: tuple[SummaryValue, ...] = _summary_values()
+SUMMARY_VALUES: tuple[SummaryValue, ...] = summary_values()
 
 
 def summary_value(name: str) -> SummaryValue:

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from solardeploy.modeling.config import MIN_DURATION
-from solardeploy.modeling.results import time_series
+from solardeploy.modeling.results import core_outputs, time_series
 from solardeploy.runtime.integrator_options import IntegratorOptions
 from solardeploy.runtime.model_store import GeneratedModel
 from solardeploy.runtime.native.simulation_library import (
@@ -130,10 +130,10 @@ class Trajectory:
     state_blocks: dict[str, slice]  #: state block name -> columns of x
     latch_time: np.ndarray  #: s, first latch per hinge (nan if never)
     latch_min_margin: np.ndarray  #: rad, min of theta - release angle after latching
-    peak_error: np.ndarray  #: rad, per axis, over every accepted step
-    peak_radial: np.ndarray  #: N, per hinge, over every step (refined on the dense output)
-    peak_axial: np.ndarray  #: N, per hinge
-    peak_bending: np.ndarray  #: N m, per hinge
+    #: time series name -> its largest |value| per entry over every accepted step, as the core
+    #: tracks it (the results table's step_peak: e, radial_load (refined on the dense output),
+    #: axial_load, bending_moment)
+    step_peaks: dict[str, np.ndarray]
     peak_friction_residual: float
     steps: int
     rejected: int
@@ -296,9 +296,9 @@ def simulate(model: GeneratedModel, p: np.ndarray, x0: np.ndarray, duration: flo
         outputs["wrench"] = outputs["wrench"].reshape(n_out, n_h, 6).transpose(0, 2, 1)
     return Trajectory(
         t=t_out, x=x_out, outputs=outputs, state_blocks=model.state_blocks, latch_time=latch_time,
-        latch_min_margin=np.array(summary.min_margin[:n_h]), peak_error=np.array(summary.peak_error[:]),
-        peak_radial=np.array(summary.peak_radial[:n_h]), peak_axial=np.array(summary.peak_axial[:n_h]),
-        peak_bending=np.array(summary.peak_bending[:n_h]),
+        latch_min_margin=np.array(summary.min_margin[:n_h]),
+        step_peaks={s.name: np.array(getattr(summary, s.step_peak)[:s.size(n_h)]) for s in core_outputs()
+                    if s.step_peak and s.name in outputs},
         peak_friction_residual=float(summary.peak_friction_residual), steps=int(summary.steps),
         rejected=int(summary.rejected), evaluations=int(summary.evaluations), wall_time=wall,
         steps_stiff=int(summary.steps_stiff), jacobians=int(summary.jacobians), switches=int(summary.switches))

@@ -7,8 +7,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from solardeploy.modeling import results
 from solardeploy.modeling.config import MarginsConfig
-from solardeploy.modeling.results import RunSummary
+from solardeploy.modeling.results import RunSummary, SummaryValue, time_series
 from solardeploy.modeling.structure import Structure
 from solardeploy.runtime.integrate import Trajectory
 from solardeploy.runtime.margins import (
@@ -139,9 +140,21 @@ def rig_reaction(tr: Trajectory, structure: Structure) -> dict:
     core's peak hold of |F_r| (the axial and bending parts are sampled)."""
     roots = structure.root_hinges
     wrench = tr["wrench"]
-    force = max(max(np.linalg.norm(wrench[:, :3, k], axis=1).max(), tr.peak_radial[k]) for k in roots)
+    force = max(max(np.linalg.norm(wrench[:, :3, k], axis=1).max(), tr.step_peaks["radial_load"][k])
+                for k in roots)
     moment = max(np.linalg.norm(wrench[:, 3:, k], axis=1).max() for k in roots)
     return {"rig_peak_force": float(force), "rig_peak_moment": float(moment)}
+
+
+def series_peak(tr: Trajectory, value: SummaryValue) -> list[float]:
+    """A peak of the summary: the largest |value| of its time series per entry, over the samples
+    and (where the core tracks one) every accepted step; in deg where the series is in rad."""
+    peak = np.max(np.abs(tr[value.peak_of]), axis=0)
+    if value.peak_of in tr.step_peaks:
+        peak = np.maximum(tr.step_peaks[value.peak_of], peak)
+    if time_series(value.peak_of).unit == "rad" and value.unit == "deg":
+        peak = np.degrees(peak)
+    return np.atleast_1d(peak).tolist()
 
 
 def _margin_values(model: GeneratedModel, p: np.ndarray, tr: Trajectory, series: Series,
@@ -163,21 +176,19 @@ def summary(model: GeneratedModel, p: np.ndarray, tr: Trajectory, series: Series
     q = dict(zip(model.quadrature_names, tr.quadratures[-1].tolist(), strict=True))
     r = model.state_slice("r")
     drift = np.linalg.norm(tr.x[:, r] - tr.x[0, r], axis=1)
-    return RunSummary(
+    cls = results.RunSummary  # the table as it stands (a test may extend it)
+    peaks = {v.name: series_peak(tr, v) for v in results.summary_values(cls) if v.peak_of}
+    return cls(
+        **peaks,
         first_latch_time=[float(t) if ok else None for ok, t in zip(latched, tr.latch_time, strict=True)],
         all_latched_and_stay_latched=stays,
         latch_failures=failures,
         latch_failure=describe_latch_failures(failures),
         deployment_time=float(np.max(tr.latch_time)) if np.all(latched) else None,
-        peak_attitude=np.degrees(np.maximum(tr.peak_error,
-                                            np.max(np.abs(series.attitude_error), axis=0))).tolist(),
         final_attitude=np.degrees(series.attitude_error[-1]).tolist(),
         settling_time=settling_time(tr.t, series.attitude_error),
         final_bus_position_drift=float(drift[-1]),
         max_bus_position_drift=float(np.max(drift)),
-        peak_radial_load=np.maximum(tr.peak_radial, series.radial_load.max(axis=0)).tolist(),
-        peak_axial_load=np.maximum(tr.peak_axial, series.axial_load.max(axis=0)).tolist(),
-        peak_bending_moment=np.maximum(tr.peak_bending, series.bending_moment.max(axis=0)).tolist(),
         friction_work=q["friction_work"],
         latch_work=q["latch_work"],
         control_work=q["control_work"],

@@ -9,7 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
-from solardeploy.modeling.results import TIME_SERIES, RunSummary, summary_value
+from solardeploy.modeling import results
+from solardeploy.modeling.results import RunSummary, summary_value
 from solardeploy.modeling.structure import Structure
 from solardeploy.runtime import strict_json
 from solardeploy.runtime.folder_files import Folder
@@ -25,7 +26,7 @@ def trajectory_columns(model: GeneratedModel, tr: Trajectory) -> tuple[list[str]
     n_h = model.n_hinges
     heads = ["t [s]"] + [f"{st['name']} [{st['unit']}]" for st in model.entry["state"]]
     cols = [tr.t[:, None], tr.x]
-    for series in TIME_SERIES:
+    for series in results.TIME_SERIES:  # the table as it stands (a test may extend it)
         if series.csv and series.name in tr.outputs:
             heads += [f"{name} [{unit}]" for name, unit in series.columns(n_h)]
             cols.append(tr[series.name])

@@ -142,7 +142,7 @@ def test_simulate_the_fmu_and_a_c_program_agree(c_program, tmp_path):
     for t in (15.0, 40.0):
         assert np.max(np.abs(np.array(rows[f"theta@{t:g}"]) - at[t])) < 1e-10
     assert np.max(np.abs(np.array(rows["latch_time"]) - tr.latch_time)) < 1e-9
-    assert np.max(np.abs(np.array(rows["peak_radial"]) / tr.peak_radial - 1)) < 1e-9
+    assert np.max(np.abs(np.array(rows["peak_radial"]) / tr.step_peaks["radial_load"] - 1)) < 1e-9
     # the FMU
     fmu = build_fmu(cfg, tmp_path / "model.fmu", extra_flags=host_flags())
     names = [f"theta[{k}]" for k in range(n_h)] + [f"radial_load_peak[{k}]" for k in range(n_h)] + \
@@ -157,7 +157,7 @@ def test_simulate_the_fmu_and_a_c_program_agree(c_program, tmp_path):
     fmu_latch = np.array([result[f"latch_time[{k}]"][-1] for k in range(n_h)])
     assert np.max(np.abs(fmu_latch - tr.latch_time)) < 1e-9
     fmu_peak = np.array([np.max(result[f"radial_load_peak[{k}]"]) for k in range(n_h)])
-    assert np.max(np.abs(fmu_peak / tr.peak_radial - 1)) < 1e-9
+    assert np.max(np.abs(fmu_peak / tr.step_peaks["radial_load"] - 1)) < 1e-9
 
 
 def test_the_portable_fmu_differs_only_by_rounding():

@@ -167,4 +167,4 @@ def test_the_new_keys_at_their_defaults_leave_the_reference_as_it_was():
         assert np.max(np.abs(now - rate)) <= 1e-14 * max(1.0, np.max(np.abs(rate)))
     tr = run_scenario(cfg, SCENARIOS["friction"], IntegratorOptions(rtol=1e-10, atol=1e-12))
     assert np.allclose(tr.latch_time, before["friction_latch_time_s"], rtol=1e-11, atol=0)
-    assert np.allclose(tr.peak_radial, before["friction_peak_radial_load_N"], rtol=2e-6, atol=0)
+    assert np.allclose(tr.step_peaks["radial_load"], before["friction_peak_radial_load_N"], rtol=2e-6, atol=0)

@@ -157,8 +157,8 @@ def test_latch_load_peaks_do_not_depend_on_the_step_spacing(name):
     default = IntegratorOptions()
     *_, tr, _, _ = _scenario(name, default.method, default.rtol)
     *_, ref, _, _ = _scenario(name, "dopri5", 1e-10)
-    for peak in ("peak_radial", "peak_axial", "peak_bending"):
-        a, b = getattr(tr, peak), getattr(ref, peak)
+    for peak in ("radial_load", "axial_load", "bending_moment"):
+        a, b = tr.step_peaks[peak], ref.step_peaks[peak]
         assert np.max(np.abs(a - b) / b) < 5e-4, (peak, a, b)
     # the held peaks of the samples carry the refined values: their maximum is the run's peak
-    assert np.array_equal(tr["radial_load_peak"].max(axis=0), tr.peak_radial)
+    assert np.array_equal(tr["radial_load_peak"].max(axis=0), tr.step_peaks["radial_load"])

@@ -179,7 +179,7 @@ def test_zero_order_hold_holds_the_torque_computed_at_each_sample(control, funct
     # between samples: the same held value at finer outputs
     fine = simulate(model, p, x0, 2.0, control, sample, IntegratorOptions(rtol=1e-9, atol=1e-11,
                                                                            output_step=0.005))
-    held = fine.tau_c[:-1].reshape(-1, 4, 3)  # outputs [k T, k T + 5 ms, ..., (k+1) T)
+    held = fine["tau_c"][:-1].reshape(-1, 4, 3)  # outputs [k T, k T + 5 ms, ..., (k+1) T)
     assert np.max(np.abs(held - held[:, :1])) == 0.0
 
 
@@ -192,7 +192,8 @@ def test_zero_order_hold_converges_to_continuous_control():
     x0 = initial_state(cfg, model)
     continuous = simulate(model, p, x0, 40.0, "pd", 0.0)
     held = simulate(model, p, x0, 40.0, "pd", 1e-3)
-    assert np.max(np.abs(held.peak_error - continuous.peak_error)) < 1e-3 * np.max(continuous.peak_error)
+    peak_held, peak_continuous = held.step_peaks["e"], continuous.step_peaks["e"]
+    assert np.max(np.abs(peak_held - peak_continuous)) < 1e-3 * np.max(peak_continuous)
     e_c = np.asarray(model.function("attitude_error")(continuous.x[-1, 3:7], x0[3:7])).ravel()
     e_h = np.asarray(model.function("attitude_error")(held.x[-1, 3:7], x0[3:7])).ravel()
     assert np.degrees(np.max(np.abs(e_c - e_h))) < 1e-3
