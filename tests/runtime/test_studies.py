@@ -21,7 +21,7 @@ def test_a_simulation_study_returns_what_its_folder_holds(tmp_path):
                                                   model_provider=ensure_model))
     assert result.complete and list(result.titles) == ["free", "friction"]
     on_disk = json.loads((tmp_path / "run" / "summary.json").read_text())["scenarios"]
-    assert on_disk["friction"] == json.loads(json.dumps(result.summaries["friction"]))
+    assert on_disk["friction"] == json.loads(json.dumps(result.summaries["friction"].to_json()))
     record = read_run(tmp_path / "run")
     assert {p.name for p in result.written} <= set(record["files"]) and record["status"] == "complete"
     assert result.structure.hinge_names[0] == "hinge 0 (bus-yoke)"
