@@ -7,6 +7,8 @@
 - ``energy(x, p) -> (kinetic, potential)``
 - ``momentum(x, p) -> (linear, angular)`` (about the system CoM, N components)
 - ``hinge_torques(x, p) -> (drive, cable_loop, latch)`` (the applied hinge torques apart)
+- ``hinge_loads(wrench, p) -> (radial, axial, bending)`` (|F_r|, |F_a|, |M_b| of each hinge: the
+  split of modeling/loads.py, which the C core calls and the tuning graph uses)
 - ``controller(e, e_dot, p) -> tau_c`` (fuzzy adaptive PD), ``pd_controller`` (plain PD),
   ``attitude_error(quat, quat_ref) -> e`` (codegen/control_laws.py)
 
@@ -61,6 +63,7 @@ from solardeploy.codegen.recursive_dynamics import (
 from solardeploy.codegen.recursive_dynamics import NEWTON_STEPS as LOOP_NEWTON_STEPS
 from solardeploy.codegen.sympy_to_casadi import SxTranslator
 from solardeploy.modeling.friction_laws import friction_law
+from solardeploy.modeling.loads import hinge_load_magnitudes
 from solardeploy.modeling.model import SymbolicModel
 from solardeploy.modeling.topology import build_topology
 
@@ -213,8 +216,14 @@ def build_functions(model: SymbolicModel) -> dict[str, ca.Function]:
     hinge_torques = ca.Function(
         "hinge_torques", [x, p], [drive, -potential_gradient - drive, tau_latch],
         ["x", "p"], ["drive", "cable_loop", "latch"])
+    wrench_in = ca.SX.sym("wrench", 6, n_h)
+    loads = [hinge_load_magnitudes(wrench_in[:, k], [p[at[f"hinges.axes[{k},{i}]"]] for i in range(3)],
+                                   ca.sqrt, ca.fabs) for k in range(n_h)]
+    hinge_loads = ca.Function("hinge_loads", [wrench_in, p],
+                              [ca.vertcat(*(lk[j] for lk in loads)) for j in range(3)],
+                              ["wrench", "p"], ["radial", "axial", "bending"])
     names = model.params.names
-    return {"mass_matrix": mass_matrix, "forward_dynamics": forward_dynamics,
+    return {"mass_matrix": mass_matrix, "hinge_loads": hinge_loads, "forward_dynamics": forward_dynamics,
             "implicit_dynamics": implicit_dynamics, "implicit_dynamics_jvp": implicit_jvp,
             "energy": energy, "momentum": momentum, "hinge_torques": hinge_torques,
             "controller": build_controller(p, names), "pd_controller": build_pd_controller(p, names),

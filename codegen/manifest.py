@@ -65,6 +65,12 @@ FUNCTION_DOCS: dict[str, tuple[str, dict[str, tuple[str, str]]]] = {
         "cable_loop": ("N*m", "closed-cable-loop torque -dV_ccl/dtheta"),
         "latch": ("N*m", "latch (STEP*BISTOP) torque"),
     }),
+    "hinge_loads": ("|F_r|, |F_a|, |M_b| of each hinge wrench (the load split of modeling/loads.py)", {
+        "wrench": ("N (rows 0-2), N*m (rows 3-5)", "column k: [F; M] parent on child at hinge k, child axes"),
+        "radial": ("N", "|F_r|, the force normal to the hinge axis"),
+        "axial": ("N", "|F_a|, the force along the hinge axis"),
+        "bending": ("N*m", "|M_b|, the moment normal to the hinge axis"),
+    }),
     "controller": ("fuzzy adaptive PD attitude law (docs/model.md), saturated", {
         "e": ("rad", "attitude error rotation vector, bus axes"),
         "e_dot": ("rad/s", "attitude error rate (omega), bus axes"),

@@ -293,7 +293,7 @@ def public_header(name: str, entry: Mapping[str, Any]) -> str:
 
 
 #: the exported functions the core calls (besides the control laws)
-CORE_FUNCTIONS = ("forward_dynamics", "attitude_error", "energy", "momentum", "hinge_torques")
+CORE_FUNCTIONS = ("forward_dynamics", "attitude_error", "energy", "momentum", "hinge_torques", "hinge_loads")
 
 
 def core_functions(entry: Mapping[str, Any]) -> list[str]:

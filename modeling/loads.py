@@ -8,7 +8,8 @@ Angles in rad, torques in N m, speeds in rad/s (joint) or m/s (pin surface).
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, Any
 
 import sympy as sp
 
@@ -124,18 +125,42 @@ def smooth_norm(v: sp.Matrix, eps: sp.Expr) -> sp.Expr:
     return sp.sqrt((v.T * v)[0, 0] + eps**2) - eps
 
 
-def equivalent_radial_load(wrench: sp.Matrix, axis: sp.Matrix, params: ParameterSet) -> sp.Expr:
-    """N_k = preload + |F_r| + (r_a/r_p) |F_a| + (2/l_p) |M_b|, N (docs/model.md).
+def split_wrench(wrench: Any, axis: Any) -> tuple[list, Any, list]:
+    """The hinge wrench apart: (F_r, F_a, M_b), the force normal to the axis (3 components), the
+    force along it, the moment normal to it (3), in the wrench's components (docs/model.md).
 
-    ``wrench`` = [F; M] (6) is the interaction wrench of the parent on the child at the
-    hinge point, child components; ``axis`` the unit hinge axis in the same components.
+    ``wrench`` = [F; M] (6 entries) is the interaction wrench of the parent on the child at the
+    hinge point, child components; ``axis`` the unit hinge axis (3) in the same components. Plain
+    arithmetic on indexable entries, so that the one formula serves SymPy (the friction law),
+    CasADi (the exported ``hinge_loads`` the C core calls, the tuning graph) and floats alike.
     """
-    f = wrench[:3, 0]
-    m = wrench[3:, 0]
+    f = [wrench[i] for i in range(3)]
+    m = [wrench[3 + i] for i in range(3)]
+    a = [axis[i] for i in range(3)]
+    f_axial = f[0] * a[0] + f[1] * a[1] + f[2] * a[2]
+    m_axial = m[0] * a[0] + m[1] * a[1] + m[2] * a[2]
+    return ([f[i] - f_axial * a[i] for i in range(3)], f_axial, [m[i] - m_axial * a[i] for i in range(3)])
+
+
+def squared_norm(v: Sequence[Any]) -> Any:
+    """|v|^2 of a few entries, summed in order."""
+    return v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
+
+
+def hinge_load_magnitudes(wrench: Any, axis: Any, sqrt: Callable[[Any], Any],
+                          absolute: Callable[[Any], Any]) -> tuple[Any, Any, Any]:
+    """(|F_r|, |F_a|, |M_b|) of a hinge wrench, N, N, N m: :func:`split_wrench`'s parts measured
+    with the backend's ``sqrt`` and ``absolute``."""
+    f_radial, f_axial, m_bending = split_wrench(wrench, axis)
+    return sqrt(squared_norm(f_radial)), absolute(f_axial), sqrt(squared_norm(m_bending))
+
+
+def equivalent_radial_load(wrench: sp.Matrix, axis: sp.Matrix, params: ParameterSet) -> sp.Expr:
+    """N_k = preload + |F_r| + (r_a/r_p) |F_a| + (2/l_p) |M_b|, N (docs/model.md), each |.| the
+    smooth norm; the wrench split is :func:`split_wrench`."""
     eps = params["friction.norm_epsilon"]
-    f_axial = (axis.T * f)[0, 0]
-    f_radial = f - axis * f_axial
-    m_bending = m - axis * (axis.T * m)[0, 0]
+    radial, f_axial, bending = split_wrench(wrench, axis)
+    f_radial, m_bending = sp.Matrix(radial), sp.Matrix(bending)
     return (params["friction.preload"] + smooth_norm(f_radial, eps)
             + params["friction.thrust_radius"] / params["friction.pin_radius"]
             * smooth_norm(sp.Matrix([f_axial]), eps)

@@ -36,6 +36,7 @@ import numpy as np
 
 from solardeploy.modeling.config import MarginsConfig
 from solardeploy.modeling.friction_laws import friction_law
+from solardeploy.modeling.motorization import motorization_resistance
 
 #: points of the per-hinge curve on the travel fraction 0 (start) .. 1 (where the latch acts)
 CURVE_POINTS = 21
@@ -44,10 +45,8 @@ CURVE_POINTS = 21
 def motorization_ratio(drive: np.ndarray, friction: np.ndarray, cable_loop: np.ndarray,
                        latch: np.ndarray, margins: MarginsConfig) -> np.ndarray:
     """The ratio at each sample (arrays of equal shape, N m); inf where nothing resists."""
-    resist = (margins.friction_factor * np.abs(friction)
-              + margins.spring_factor * np.maximum(0.0, -cable_loop)
-              + margins.spring_factor * np.maximum(0.0, -latch)
-              + margins.harness_factor * margins.harness_torque)
+    resist = motorization_resistance(friction, cable_loop, latch, margins, magnitude=np.abs,
+                                     positive=lambda v: np.maximum(0.0, v))
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.where(resist > 0.0, drive / np.where(resist > 0.0, resist, 1.0), np.inf)
 

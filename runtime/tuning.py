@@ -38,6 +38,8 @@ import casadi as ca
 import numpy as np
 
 from solardeploy.modeling.config import Config, ConfigError, read_toml_file, shown
+from solardeploy.modeling.loads import split_wrench, squared_norm
+from solardeploy.modeling.motorization import motorization_resistance
 from solardeploy.modeling.schema import base_name, parse_name
 from solardeploy.runtime.integrate import IntegratorOptions, simulate
 from solardeploy.runtime.model_store import GeneratedModel, find_model
@@ -394,15 +396,13 @@ class ClosedLoop:
             drive, cable_loop, latch = torques(x, p)
             load = travel = shortfall = 0.0
             for k in range(n_h):
-                force = wrench[0:3, k]
-                radial = force - ca.dot(force, axes[k]) * axes[k]
-                f_r = ca.sqrt(ca.sumsqr(radial) + 1.0) / LOAD_SCALE  # N, smooth at 0
+                radial, _, _ = split_wrench(wrench[:, k], axes[k])  # the one split (modeling/loads.py)
+                f_r = ca.sqrt(squared_norm(radial) + 1.0) / LOAD_SCALE  # N, smooth at 0
                 load += f_r ** LOAD_NORM
                 travel += (deployed[k] - x[theta][k]) ** 2
-                resist = (margins.friction_factor * ca.sqrt(tau_friction[k] ** 2 + 1e-8)
-                          + margins.spring_factor * soft_positive(-cable_loop[k], 1e-3)
-                          + margins.spring_factor * soft_positive(-latch[k], 1e-3)
-                          + margins.harness_factor * margins.harness_torque)
+                resist = motorization_resistance(  # the one law (modeling/motorization.py), smoothed
+                    tau_friction[k], cable_loop[k], latch[k], margins,
+                    magnitude=lambda v: ca.sqrt(v ** 2 + 1e-8), positive=lambda v: soft_positive(v, 1e-3))
                 gate = 0.5 * (1.0 - ca.tanh((x[theta][k] - release[k]) / 0.01))
                 short = soft_positive(margins.required_ratio * resist - drive[k], 1e-3)
                 shortfall += gate * short * short

@@ -5,7 +5,7 @@
 /* identity: compare with the linked library's <name>_structure_hash() at start-up */
 #define ARRAY3_LUGRE_GENERATOR "solardeploy 0.1.0"
 #define ARRAY3_LUGRE_CASADI_VERSION "3.8.2"
-#define ARRAY3_LUGRE_STRUCTURE_HASH "a45e7cd45fc5b80b"  /* name, state, functions, p order */
+#define ARRAY3_LUGRE_STRUCTURE_HASH "468ee8bedc0a4e95"  /* name, state, functions, p order */
 #define ARRAY3_LUGRE_PARAMETER_ORDER_HASH "0f9b05dea91e8236"
 
 #define ARRAY3_LUGRE_N_P 139

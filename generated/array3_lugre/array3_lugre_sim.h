@@ -18,7 +18,7 @@ extern "C" {
 #endif
 
 #define ARRAY3_LUGRE_SIM_CORE_VERSION 1
-#define ARRAY3_LUGRE_SIM_STRUCTURE_HASH "1873ff5321a8d6db"
+#define ARRAY3_LUGRE_SIM_STRUCTURE_HASH "191474d226923b36"
 #define ARRAY3_LUGRE_SIM_N_X 25  /* states (the model's layout, array3_lugre_parameters.h) */
 #define ARRAY3_LUGRE_SIM_N_P 139  /* parameters */
 #define ARRAY3_LUGRE_SIM_N_HINGES 4

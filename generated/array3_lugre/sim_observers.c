@@ -120,26 +120,19 @@ int SD_PREFIX(rhs)(SD_SIM *c, const double *y, double *dy, double *wrench, doubl
 }
 
 /* |F_r|, |F_a|, |M_b| of every hinge from the wrenches: loads[k], loads[n_h + k], loads[2 n_h + k] */
-void SD_PREFIX(hinge_loads)(const double *axes, const double *wrench, double *loads) {
-    int k, i;
-    for (k = 0; k < SD_NH; ++k) {
-        const double *a = axes + 3 * k, *F = wrench + 6 * k, *M = wrench + 6 * k + 3;
-        double fa = F[0] * a[0] + F[1] * a[1] + F[2] * a[2];
-        double ma = M[0] * a[0] + M[1] * a[1] + M[2] * a[2];
-        double fr2 = 0.0, mb2 = 0.0;
-        for (i = 0; i < 3; ++i) {
-            double fr = F[i] - fa * a[i], mb = M[i] - ma * a[i];
-            fr2 += fr * fr; mb2 += mb * mb;
-        }
-        loads[k] = sqrt(fr2); loads[SD_NH + k] = fabs(fa); loads[2 * SD_NH + k] = sqrt(mb2);
-    }
+void SD_PREFIX(hinge_loads)(SD_SIM *c, const double *wrench, double *loads) {
+    /* the exported hinge_loads: the one load split (modeling/loads.py split_wrench) */
+    c->arg[SD_ARG_HINGE_LOADS_WRENCH] = wrench; c->arg[SD_ARG_HINGE_LOADS_P] = c->p;
+    c->res[SD_RES_HINGE_LOADS_RADIAL] = loads; c->res[SD_RES_HINGE_LOADS_AXIAL] = loads + SD_NH;
+    c->res[SD_RES_HINGE_LOADS_BENDING] = loads + 2 * SD_NH;
+    (void)SD_HINGE_LOADS(c->arg, c->res, c->iw, c->w, 0);  /* plain arithmetic: it cannot fail */
 }
 
 /* loads at a point of the trajectory into the run's peaks and the peaks held since the last output */
 void SD_PREFIX(track_loads)(SD_SIM *c, const double *wrench) {
     int k;
     double loads[3 * SD_NH];
-    SD_PREFIX(hinge_loads)(c->axes, wrench, loads);
+    SD_PREFIX(hinge_loads)(c, wrench, loads);
     for (k = 0; k < SD_NH; ++k) {
         if (loads[k] > c->s.peak_radial[k]) c->s.peak_radial[k] = loads[k];
         if (loads[SD_NH + k] > c->s.peak_axial[k]) c->s.peak_axial[k] = loads[SD_NH + k];
@@ -168,7 +161,7 @@ static int loads_on_dense(SD_SIM *c, double tau, int k, double *value) {
     SD_PREFIX(normalise_quaternion)(c->yt);
     if (SD_PREFIX(rhs)(c, c->yt, c->k[5], wrench, NULL, NULL, NULL, NULL, NULL)) return 1;
     SD_PREFIX(track_loads)(c, wrench);
-    SD_PREFIX(hinge_loads)(c->axes, wrench, loads);
+    SD_PREFIX(hinge_loads)(c, wrench, loads);
     *value = loads[k];
     return 0;
 }
@@ -200,7 +193,7 @@ static int refine_peak(SD_SIM *c, int k) {
 int SD_PREFIX(refine_peaks)(SD_SIM *c) {
     double loads_now[3 * SD_NH];
     int k;
-    SD_PREFIX(hinge_loads)(c->axes, c->wrench, loads_now);
+    SD_PREFIX(hinge_loads)(c, c->wrench, loads_now);
     if (c->have_prev == 2) {
         for (k = 0; k < 3 * SD_NH; ++k) {
             if (c->loads_prev[k] > c->loads_prev2[k] && c->loads_prev[k] >= loads_now[k] &&
@@ -253,7 +246,7 @@ int SD_PREFIX(finish_sample)(SD_SIM *c, const double *y) {
     double *out = c->out, loads[3 * SD_NH], kin, pot;
     int k;
     memcpy(c->y_at_t, y, sizeof c->y_at_t);
-    SD_PREFIX(hinge_loads)(c->axes, out + SD_OUT_WRENCH, loads);
+    SD_PREFIX(hinge_loads)(c, out + SD_OUT_WRENCH, loads);
     for (k = 0; k < SD_NH; ++k) {
         out[SD_OUT_RADIAL_LOAD + k] = loads[k];
         out[SD_OUT_AXIAL_LOAD + k] = loads[SD_NH + k];

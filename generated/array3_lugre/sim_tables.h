@@ -68,6 +68,7 @@
 #define SD_ENERGY array3_lugre_energy
 #define SD_MOMENTUM array3_lugre_momentum
 #define SD_HINGE_TORQUES array3_lugre_hinge_torques
+#define SD_HINGE_LOADS array3_lugre_hinge_loads
 #define SD_ARG_FORWARD_DYNAMICS_X 0
 #define SD_ARG_FORWARD_DYNAMICS_TAU_C 1
 #define SD_ARG_FORWARD_DYNAMICS_P 2
@@ -97,6 +98,12 @@
 #define SD_RES_HINGE_TORQUES_CABLE_LOOP 1
 #define SD_RES_HINGE_TORQUES_LATCH 2
 #define SD_N_RES_HINGE_TORQUES 3
+#define SD_ARG_HINGE_LOADS_WRENCH 0
+#define SD_ARG_HINGE_LOADS_P 1
+#define SD_RES_HINGE_LOADS_RADIAL 0
+#define SD_RES_HINGE_LOADS_AXIAL 1
+#define SD_RES_HINGE_LOADS_BENDING 2
+#define SD_N_RES_HINGE_LOADS 3
 #define SD_ARG_LAW_E 0
 #define SD_ARG_LAW_E_DOT 1
 #define SD_ARG_LAW_P 2

@@ -35,6 +35,24 @@ int array3_stribeck_mass_matrix_work_bytes(casadi_int *sz_arg, casadi_int* sz_re
 #define array3_stribeck_mass_matrix_SZ_RES 1
 #define array3_stribeck_mass_matrix_SZ_IW 0
 #define array3_stribeck_mass_matrix_SZ_W 0
+int array3_stribeck_hinge_loads(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int array3_stribeck_hinge_loads_checkout(void);
+void array3_stribeck_hinge_loads_release(int mem);
+void array3_stribeck_hinge_loads_incref(void);
+void array3_stribeck_hinge_loads_decref(void);
+casadi_int array3_stribeck_hinge_loads_n_in(void);
+casadi_int array3_stribeck_hinge_loads_n_out(void);
+casadi_real array3_stribeck_hinge_loads_default_in(casadi_int i);
+const char* array3_stribeck_hinge_loads_name_in(casadi_int i);
+const char* array3_stribeck_hinge_loads_name_out(casadi_int i);
+const casadi_int* array3_stribeck_hinge_loads_sparsity_in(casadi_int i);
+const casadi_int* array3_stribeck_hinge_loads_sparsity_out(casadi_int i);
+int array3_stribeck_hinge_loads_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int array3_stribeck_hinge_loads_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define array3_stribeck_hinge_loads_SZ_ARG 2
+#define array3_stribeck_hinge_loads_SZ_RES 3
+#define array3_stribeck_hinge_loads_SZ_IW 0
+#define array3_stribeck_hinge_loads_SZ_W 0
 int array3_stribeck_forward_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int array3_stribeck_forward_dynamics_checkout(void);
 void array3_stribeck_forward_dynamics_release(int mem);

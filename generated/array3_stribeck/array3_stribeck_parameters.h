@@ -5,7 +5,7 @@
 /* identity: compare with the linked library's <name>_structure_hash() at start-up */
 #define ARRAY3_STRIBECK_GENERATOR "solardeploy 0.1.0"
 #define ARRAY3_STRIBECK_CASADI_VERSION "3.8.2"
-#define ARRAY3_STRIBECK_STRUCTURE_HASH "18282e33e423947b"  /* name, state, functions, p order */
+#define ARRAY3_STRIBECK_STRUCTURE_HASH "41a0ba7210040bf2"  /* name, state, functions, p order */
 #define ARRAY3_STRIBECK_PARAMETER_ORDER_HASH "29ca2f814c39d900"
 
 #define ARRAY3_STRIBECK_N_P 138

@@ -18,7 +18,7 @@ extern "C" {
 #endif
 
 #define ARRAY3_STRIBECK_SIM_CORE_VERSION 1
-#define ARRAY3_STRIBECK_SIM_STRUCTURE_HASH "7ef0ac877ae7ca76"
+#define ARRAY3_STRIBECK_SIM_STRUCTURE_HASH "be6ecee0c34cd52c"
 #define ARRAY3_STRIBECK_SIM_N_X 21  /* states (the model's layout, array3_stribeck_parameters.h) */
 #define ARRAY3_STRIBECK_SIM_N_P 138  /* parameters */
 #define ARRAY3_STRIBECK_SIM_N_HINGES 4

@@ -145,9 +145,6 @@ static void set_parameters(SD_SIM *c, const double *p) {
     int k;
     memcpy(c->p, p, sizeof c->p);
     for (k = 0; k < SD_NH; ++k) {
-        c->axes[3 * k] = p[SD_P_AXES + 3 * k];
-        c->axes[3 * k + 1] = p[SD_P_AXES + 3 * k + 1];
-        c->axes[3 * k + 2] = p[SD_P_AXES + 3 * k + 2];
         c->latch_on[k] = p[SD_P_DEPLOYED + k] + p[SD_P_LATCH_ON];
         c->latch_off[k] = p[SD_P_DEPLOYED + k] + p[SD_P_LATCH_OFF];
     }

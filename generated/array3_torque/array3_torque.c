@@ -36,6 +36,7 @@ extern "C" {
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f5 CASADI_PREFIX(f5)
 #define casadi_f6 CASADI_PREFIX(f6)
+#define casadi_f7 CASADI_PREFIX(f7)
 #define casadi_fabs CASADI_PREFIX(fabs)
 #define casadi_fmax CASADI_PREFIX(fmax)
 #define casadi_fmin CASADI_PREFIX(fmin)
@@ -45,6 +46,7 @@ extern "C" {
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
+#define casadi_s5 CASADI_PREFIX(s5)
 #define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
@@ -64,14 +66,6 @@ extern "C" {
 
 casadi_real casadi_sq(casadi_real x) { return x*x;}
 
-casadi_real casadi_fmax(casadi_real x, casadi_real y) {
-  return x > y ? x : y;
-}
-
-casadi_real casadi_fmin(casadi_real x, casadi_real y) {
-  return x < y ? x : y;
-}
-
 casadi_real casadi_fabs(casadi_real x) {
 /* Pre-c99 compatibility */
 #if __STDC_VERSION__ < 199901L
@@ -79,6 +73,14 @@ casadi_real casadi_fabs(casadi_real x) {
 #else
   return fabs(x);
 #endif
+}
+
+casadi_real casadi_fmax(casadi_real x, casadi_real y) {
+  return x > y ? x : y;
+}
+
+casadi_real casadi_fmin(casadi_real x, casadi_real y) {
+  return x < y ? x : y;
 }
 
 casadi_real casadi_log1p(casadi_real x) {
@@ -99,14 +101,289 @@ CASADI_SYMBOL_EXPORT void array3_torque__casadi_version(int* major, int* minor, 
 CASADI_SYMBOL_EXPORT int array3_torque__casadi_int_size(void) { return (int) sizeof(casadi_int); }
 CASADI_SYMBOL_EXPORT int array3_torque__casadi_real_size(void) { return (int) sizeof(casadi_real); }
 
-static const casadi_int casadi_s0[3] = {21, 1, 1};
+static const casadi_int casadi_s0[3] = {6, 4, 1};
 static const casadi_int casadi_s1[3] = {147, 1, 1};
-static const casadi_int casadi_s2[3] = {1, 1, 1};
-static const casadi_int casadi_s3[3] = {3, 1, 1};
-static const casadi_int casadi_s4[3] = {4, 1, 1};
+static const casadi_int casadi_s2[3] = {4, 1, 1};
+static const casadi_int casadi_s3[3] = {21, 1, 1};
+static const casadi_int casadi_s4[3] = {1, 1, 1};
+static const casadi_int casadi_s5[3] = {3, 1, 1};
+
+/* array3_torque_hinge_loads:(wrench[6x4],p[147])->(radial[4],axial[4],bending[4]) */
+static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19;
+  a00=arg[0]? arg[0][0] : 0;
+  a01=arg[1]? arg[1][57] : 0;
+  a02=(a00*a01);
+  a03=arg[0]? arg[0][1] : 0;
+  a04=arg[1]? arg[1][58] : 0;
+  a05=(a03*a04);
+  a02=(a02+a05);
+  a05=arg[0]? arg[0][2] : 0;
+  a06=arg[1]? arg[1][59] : 0;
+  a07=(a05*a06);
+  a02=(a02+a07);
+  a07=(a02*a01);
+  a00=(a00-a07);
+  a00=casadi_sq(a00);
+  a07=(a02*a04);
+  a03=(a03-a07);
+  a03=casadi_sq(a03);
+  a00=(a00+a03);
+  a03=(a02*a06);
+  a05=(a05-a03);
+  a05=casadi_sq(a05);
+  a00=(a00+a05);
+  a00=sqrt(a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][6] : 0;
+  a05=arg[1]? arg[1][60] : 0;
+  a03=(a00*a05);
+  a07=arg[0]? arg[0][7] : 0;
+  a08=arg[1]? arg[1][61] : 0;
+  a09=(a07*a08);
+  a03=(a03+a09);
+  a09=arg[0]? arg[0][8] : 0;
+  a10=arg[1]? arg[1][62] : 0;
+  a11=(a09*a10);
+  a03=(a03+a11);
+  a11=(a03*a05);
+  a00=(a00-a11);
+  a00=casadi_sq(a00);
+  a11=(a03*a08);
+  a07=(a07-a11);
+  a07=casadi_sq(a07);
+  a00=(a00+a07);
+  a07=(a03*a10);
+  a09=(a09-a07);
+  a09=casadi_sq(a09);
+  a00=(a00+a09);
+  a00=sqrt(a00);
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0]? arg[0][12] : 0;
+  a09=arg[1]? arg[1][63] : 0;
+  a07=(a00*a09);
+  a11=arg[0]? arg[0][13] : 0;
+  a12=arg[1]? arg[1][64] : 0;
+  a13=(a11*a12);
+  a07=(a07+a13);
+  a13=arg[0]? arg[0][14] : 0;
+  a14=arg[1]? arg[1][65] : 0;
+  a15=(a13*a14);
+  a07=(a07+a15);
+  a15=(a07*a09);
+  a00=(a00-a15);
+  a00=casadi_sq(a00);
+  a15=(a07*a12);
+  a11=(a11-a15);
+  a11=casadi_sq(a11);
+  a00=(a00+a11);
+  a11=(a07*a14);
+  a13=(a13-a11);
+  a13=casadi_sq(a13);
+  a00=(a00+a13);
+  a00=sqrt(a00);
+  if (res[0]!=0) res[0][2]=a00;
+  a00=arg[0]? arg[0][18] : 0;
+  a13=arg[1]? arg[1][66] : 0;
+  a11=(a00*a13);
+  a15=arg[0]? arg[0][19] : 0;
+  a16=arg[1]? arg[1][67] : 0;
+  a17=(a15*a16);
+  a11=(a11+a17);
+  a17=arg[0]? arg[0][20] : 0;
+  a18=arg[1]? arg[1][68] : 0;
+  a19=(a17*a18);
+  a11=(a11+a19);
+  a19=(a11*a13);
+  a00=(a00-a19);
+  a00=casadi_sq(a00);
+  a19=(a11*a16);
+  a15=(a15-a19);
+  a15=casadi_sq(a15);
+  a00=(a00+a15);
+  a15=(a11*a18);
+  a17=(a17-a15);
+  a17=casadi_sq(a17);
+  a00=(a00+a17);
+  a00=sqrt(a00);
+  if (res[0]!=0) res[0][3]=a00;
+  a02=casadi_fabs(a02);
+  if (res[1]!=0) res[1][0]=a02;
+  a03=casadi_fabs(a03);
+  if (res[1]!=0) res[1][1]=a03;
+  a07=casadi_fabs(a07);
+  if (res[1]!=0) res[1][2]=a07;
+  a11=casadi_fabs(a11);
+  if (res[1]!=0) res[1][3]=a11;
+  a11=arg[0]? arg[0][3] : 0;
+  a07=(a11*a01);
+  a03=arg[0]? arg[0][4] : 0;
+  a02=(a03*a04);
+  a07=(a07+a02);
+  a02=arg[0]? arg[0][5] : 0;
+  a00=(a02*a06);
+  a07=(a07+a00);
+  a01=(a07*a01);
+  a11=(a11-a01);
+  a11=casadi_sq(a11);
+  a04=(a07*a04);
+  a03=(a03-a04);
+  a03=casadi_sq(a03);
+  a11=(a11+a03);
+  a07=(a07*a06);
+  a02=(a02-a07);
+  a02=casadi_sq(a02);
+  a11=(a11+a02);
+  a11=sqrt(a11);
+  if (res[2]!=0) res[2][0]=a11;
+  a11=arg[0]? arg[0][9] : 0;
+  a02=(a11*a05);
+  a07=arg[0]? arg[0][10] : 0;
+  a06=(a07*a08);
+  a02=(a02+a06);
+  a06=arg[0]? arg[0][11] : 0;
+  a03=(a06*a10);
+  a02=(a02+a03);
+  a05=(a02*a05);
+  a11=(a11-a05);
+  a11=casadi_sq(a11);
+  a08=(a02*a08);
+  a07=(a07-a08);
+  a07=casadi_sq(a07);
+  a11=(a11+a07);
+  a02=(a02*a10);
+  a06=(a06-a02);
+  a06=casadi_sq(a06);
+  a11=(a11+a06);
+  a11=sqrt(a11);
+  if (res[2]!=0) res[2][1]=a11;
+  a11=arg[0]? arg[0][15] : 0;
+  a06=(a11*a09);
+  a02=arg[0]? arg[0][16] : 0;
+  a10=(a02*a12);
+  a06=(a06+a10);
+  a10=arg[0]? arg[0][17] : 0;
+  a07=(a10*a14);
+  a06=(a06+a07);
+  a09=(a06*a09);
+  a11=(a11-a09);
+  a11=casadi_sq(a11);
+  a12=(a06*a12);
+  a02=(a02-a12);
+  a02=casadi_sq(a02);
+  a11=(a11+a02);
+  a06=(a06*a14);
+  a10=(a10-a06);
+  a10=casadi_sq(a10);
+  a11=(a11+a10);
+  a11=sqrt(a11);
+  if (res[2]!=0) res[2][2]=a11;
+  a11=arg[0]? arg[0][21] : 0;
+  a10=(a11*a13);
+  a06=arg[0]? arg[0][22] : 0;
+  a14=(a06*a16);
+  a10=(a10+a14);
+  a14=arg[0]? arg[0][23] : 0;
+  a02=(a14*a18);
+  a10=(a10+a02);
+  a13=(a10*a13);
+  a11=(a11-a13);
+  a11=casadi_sq(a11);
+  a16=(a10*a16);
+  a06=(a06-a16);
+  a06=casadi_sq(a06);
+  a11=(a11+a06);
+  a10=(a10*a18);
+  a14=(a14-a10);
+  a14=casadi_sq(a14);
+  a11=(a11+a14);
+  a11=sqrt(a11);
+  if (res[2]!=0) res[2][3]=a11;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int array3_torque_hinge_loads(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f0(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int array3_torque_hinge_loads_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void array3_torque_hinge_loads_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void array3_torque_hinge_loads_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void array3_torque_hinge_loads_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int array3_torque_hinge_loads_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int array3_torque_hinge_loads_n_out(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_real array3_torque_hinge_loads_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* array3_torque_hinge_loads_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "wrench";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* array3_torque_hinge_loads_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "radial";
+    case 1: return "axial";
+    case 2: return "bending";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* array3_torque_hinge_loads_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* array3_torque_hinge_loads_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    case 1: return casadi_s2;
+    case 2: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int array3_torque_hinge_loads_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 3;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int array3_torque_hinge_loads_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 3*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
 
 /* array3_torque_energy:(x[21],p[147])->(kinetic,potential) */
-static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -796,7 +1073,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int array3_torque_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f0(arg, res, iw, w, mem);
+  return casadi_f1(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int array3_torque_energy_checkout(void) {
@@ -841,7 +1118,7 @@ CASADI_SYMBOL_EXPORT const char* array3_torque_energy_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* array3_torque_energy_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s3;
     case 1: return casadi_s1;
     default: return 0;
   }
@@ -849,8 +1126,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* array3_torque_energy_sparsity_in(casadi_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* array3_torque_energy_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s2;
+    case 0: return casadi_s4;
+    case 1: return casadi_s4;
     default: return 0;
   }
 }
@@ -872,7 +1149,7 @@ CASADI_SYMBOL_EXPORT int array3_torque_energy_work_bytes(casadi_int *sz_arg, cas
 }
 
 /* array3_torque_momentum:(x[21],p[147])->(linear[3],angular[3]) */
-static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -1927,7 +2204,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int array3_torque_momentum(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f1(arg, res, iw, w, mem);
+  return casadi_f2(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int array3_torque_momentum_checkout(void) {
@@ -1972,7 +2249,7 @@ CASADI_SYMBOL_EXPORT const char* array3_torque_momentum_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* array3_torque_momentum_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s3;
     case 1: return casadi_s1;
     default: return 0;
   }
@@ -1980,8 +2257,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* array3_torque_momentum_sparsity_in(casadi
 
 CASADI_SYMBOL_EXPORT const casadi_int* array3_torque_momentum_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
-    case 1: return casadi_s3;
+    case 0: return casadi_s5;
+    case 1: return casadi_s5;
     default: return 0;
   }
 }
@@ -2003,7 +2280,7 @@ CASADI_SYMBOL_EXPORT int array3_torque_momentum_work_bytes(casadi_int *sz_arg, c
 }
 
 /* array3_torque_hinge_torques:(x[21],p[147])->(drive[4],cable_loop[4],latch[4]) */
-static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -2673,7 +2950,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int array3_torque_hinge_torques(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f2(arg, res, iw, w, mem);
+  return casadi_f3(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int array3_torque_hinge_torques_checkout(void) {
@@ -2719,7 +2996,7 @@ CASADI_SYMBOL_EXPORT const char* array3_torque_hinge_torques_name_out(casadi_int
 
 CASADI_SYMBOL_EXPORT const casadi_int* array3_torque_hinge_torques_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s3;
     case 1: return casadi_s1;
     default: return 0;
   }
@@ -2727,9 +3004,9 @@ CASADI_SYMBOL_EXPORT const casadi_int* array3_torque_hinge_torques_sparsity_in(c
 
 CASADI_SYMBOL_EXPORT const casadi_int* array3_torque_hinge_torques_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
-    case 1: return casadi_s4;
-    case 2: return casadi_s4;
+    case 0: return casadi_s2;
+    case 1: return casadi_s2;
+    case 2: return casadi_s2;
     default: return 0;
   }
 }
@@ -2751,7 +3028,7 @@ CASADI_SYMBOL_EXPORT int array3_torque_hinge_torques_work_bytes(casadi_int *sz_a
 }
 
 /* array3_torque_controller:(e[3],e_dot[3],p[147])->(tau_c[3]) */
-static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -5944,7 +6221,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int array3_torque_controller(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f3(arg, res, iw, w, mem);
+  return casadi_f4(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int array3_torque_controller_checkout(void) {
@@ -5989,8 +6266,8 @@ CASADI_SYMBOL_EXPORT const char* array3_torque_controller_name_out(casadi_int i)
 
 CASADI_SYMBOL_EXPORT const casadi_int* array3_torque_controller_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
-    case 1: return casadi_s3;
+    case 0: return casadi_s5;
+    case 1: return casadi_s5;
     case 2: return casadi_s1;
     default: return 0;
   }
@@ -5998,7 +6275,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* array3_torque_controller_sparsity_in(casa
 
 CASADI_SYMBOL_EXPORT const casadi_int* array3_torque_controller_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -6020,7 +6297,7 @@ CASADI_SYMBOL_EXPORT int array3_torque_controller_work_bytes(casadi_int *sz_arg,
 }
 
 /* array3_torque_pd_controller:(e[3],e_dot[3],p[147])->(tau_c[3]) */
-static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3, a4;
   a0=arg[2]? arg[2][141] : 0;
@@ -6062,7 +6339,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int array3_torque_pd_controller(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f4(arg, res, iw, w, mem);
+  return casadi_f5(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int array3_torque_pd_controller_checkout(void) {
@@ -6107,8 +6384,8 @@ CASADI_SYMBOL_EXPORT const char* array3_torque_pd_controller_name_out(casadi_int
 
 CASADI_SYMBOL_EXPORT const casadi_int* array3_torque_pd_controller_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
-    case 1: return casadi_s3;
+    case 0: return casadi_s5;
+    case 1: return casadi_s5;
     case 2: return casadi_s1;
     default: return 0;
   }
@@ -6116,7 +6393,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* array3_torque_pd_controller_sparsity_in(c
 
 CASADI_SYMBOL_EXPORT const casadi_int* array3_torque_pd_controller_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -6138,7 +6415,7 @@ CASADI_SYMBOL_EXPORT int array3_torque_pd_controller_work_bytes(casadi_int *sz_a
 }
 
 /* array3_torque_controller_smooth:(e[3],e_dot[3],p[147])->(tau_c[3]) */
-static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -7254,7 +7531,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int array3_torque_controller_smooth(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f5(arg, res, iw, w, mem);
+  return casadi_f6(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int array3_torque_controller_smooth_checkout(void) {
@@ -7299,8 +7576,8 @@ CASADI_SYMBOL_EXPORT const char* array3_torque_controller_smooth_name_out(casadi
 
 CASADI_SYMBOL_EXPORT const casadi_int* array3_torque_controller_smooth_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
-    case 1: return casadi_s3;
+    case 0: return casadi_s5;
+    case 1: return casadi_s5;
     case 2: return casadi_s1;
     default: return 0;
   }
@@ -7308,7 +7585,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* array3_torque_controller_smooth_sparsity_
 
 CASADI_SYMBOL_EXPORT const casadi_int* array3_torque_controller_smooth_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -7330,7 +7607,7 @@ CASADI_SYMBOL_EXPORT int array3_torque_controller_smooth_work_bytes(casadi_int *
 }
 
 /* array3_torque_attitude_error:(quat[4],quat_ref[4])->(e[3]) */
-static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14;
@@ -7411,7 +7688,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int array3_torque_attitude_error(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+  return casadi_f7(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int array3_torque_attitude_error_checkout(void) {
@@ -7455,15 +7732,15 @@ CASADI_SYMBOL_EXPORT const char* array3_torque_attitude_error_name_out(casadi_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* array3_torque_attitude_error_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
-    case 1: return casadi_s4;
+    case 0: return casadi_s2;
+    case 1: return casadi_s2;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* array3_torque_attitude_error_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -7490,5 +7767,5 @@ CASADI_SYMBOL_EXPORT int array3_torque_attitude_error_work_bytes(casadi_int *sz_
 #endif
 
 /* model identity (solardeploy) */
-const char *array3_torque_structure_hash(void) { return "07bf3afd31d2dcd7"; }
+const char *array3_torque_structure_hash(void) { return "464727df80de2366"; }
 const char *array3_torque_parameter_order_hash(void) { return "8796d38c991c5ea4"; }

@@ -5,7 +5,7 @@
 /* identity: compare with the linked library's <name>_structure_hash() at start-up */
 #define ARRAY3_TORQUE_GENERATOR "solardeploy 0.1.0"
 #define ARRAY3_TORQUE_CASADI_VERSION "3.8.2"
-#define ARRAY3_TORQUE_STRUCTURE_HASH "07bf3afd31d2dcd7"  /* name, state, functions, p order */
+#define ARRAY3_TORQUE_STRUCTURE_HASH "464727df80de2366"  /* name, state, functions, p order */
 #define ARRAY3_TORQUE_PARAMETER_ORDER_HASH "8796d38c991c5ea4"
 
 #define ARRAY3_TORQUE_N_P 147

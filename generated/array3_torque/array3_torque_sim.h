@@ -18,7 +18,7 @@ extern "C" {
 #endif
 
 #define ARRAY3_TORQUE_SIM_CORE_VERSION 1
-#define ARRAY3_TORQUE_SIM_STRUCTURE_HASH "e5510f2ace6769b9"
+#define ARRAY3_TORQUE_SIM_STRUCTURE_HASH "2408c51561142822"
 #define ARRAY3_TORQUE_SIM_N_X 21  /* states (the model's layout, array3_torque_parameters.h) */
 #define ARRAY3_TORQUE_SIM_N_P 147  /* parameters */
 #define ARRAY3_TORQUE_SIM_N_HINGES 4

@@ -31,7 +31,7 @@ struct SD_SIM {
     int version;
     char structure[20];
     SD_OPTIONS opt;
-    double p[SD_NP], quat_ref[4], axes[3 * SD_NH], latch_on[SD_NH], latch_off[SD_NH];
+    double p[SD_NP], quat_ref[4], latch_on[SD_NH], latch_off[SD_NH];
     double tau_ext[3];            /* external torque on the bus, N m, bus axes */
     double tau_hold[3];           /* the sampled law's torque (sample_time > 0) */
     double tau_hold_step[3];      /* the one held over the last accepted step (its dense output's) */
@@ -74,7 +74,7 @@ int SD_PREFIX(control_torque)(SD_SIM *c, const double *x, const double *e, doubl
 int SD_PREFIX(dynamics)(SD_SIM *c, const double *x, const double *tau, double *x_dot);
 int SD_PREFIX(rhs)(SD_SIM *c, const double *y, double *dy, double *wrench, double *tau_f, double *tau_l,
                    double *tau_c, double *residual, double *e_out);
-void SD_PREFIX(hinge_loads)(const double *axes, const double *wrench, double *loads);
+void SD_PREFIX(hinge_loads)(SD_SIM *c, const double *wrench, double *loads);
 void SD_PREFIX(track_loads)(SD_SIM *c, const double *wrench);
 int SD_PREFIX(refine_peaks)(SD_SIM *c);
 void SD_PREFIX(latch_crossings)(SD_SIM *c, const double *y0, const double *y1, double t0, double h, int dense);

@@ -137,3 +137,24 @@ def _minimal() -> dict:
         out[v.key] = {"numbers": [0.0] * n, "number_or_null": 0.0, "integer": 0, "count": 2, "boolean": True,
                       "string_or_null": None, "objects": []}[v.kind]
     return out
+
+
+def test_the_exported_hinge_loads_are_the_wrench_split_an_independent_formula_gives(default_result):
+    """hinge_loads (modeling/loads.py's one split, which the C core calls): |F_r| = |a x F|,
+    |F_a| = |a . F|, |M_b| = |a x M| for the unit axis a, at every sample of the friction run."""
+    _, result = default_result
+    model = result.model
+    p = result.setup.p
+    wrench = result.trajectory["wrench"]  # (n, 6, n_h)
+    loads = model.function("hinge_loads")
+    for i in range(0, len(result.trajectory.t), 97):
+        radial, axial, bending = (np.asarray(v).ravel() for v in loads(wrench[i], p))
+        for k in range(model.n_hinges):
+            a = np.array([p[model.parameter_position(f"hinges.axes[{k},{j}]")] for j in range(3)])
+            f, m = wrench[i, :3, k], wrench[i, 3:, k]
+            scale = 1.0 + np.linalg.norm(f) + np.linalg.norm(m)
+            assert abs(radial[k] - np.linalg.norm(np.cross(a, f))) < 1e-12 * scale
+            assert abs(axial[k] - abs(a @ f)) < 1e-12 * scale
+            assert abs(bending[k] - np.linalg.norm(np.cross(a, m))) < 1e-12 * scale
+        # and the core's sampled loads are these
+        assert np.allclose(result.trajectory["radial_load"][i], radial, rtol=1e-14, atol=1e-9)
