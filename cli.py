@@ -91,15 +91,8 @@ def _generate_command(args: argparse.Namespace, out: Path) -> str:
 
 
 def _cmd_generate(args: argparse.Namespace) -> int:
-    from solardeploy.codegen.generate import (
-        merged_with_tree,
-        reference_configs,
-        render_tree,
-        tree_differences,
-        write_tree,
-    )
-    from solardeploy.pipeline import compile_and_check, generation_estimate
-    from solardeploy.runtime.run_folder import check_output_folder
+    from solardeploy.codegen.generate import reference_configs
+    from solardeploy.pipeline import GenerateRequest, generate_tree
 
     if args.out:
         out = Path(args.out)
@@ -109,42 +102,26 @@ def _cmd_generate(args: argparse.Namespace) -> int:
             raise ValueError("--out is required outside a solardeploy source checkout (inside one, "
                              "the default is its generated/ folder)")
         out = checkout / "generated"
-    if not args.check:
-        check_output_folder(out)
-    if args.friction:
-        configs = [_configuration(args)]
-    else:
-        configs = reference_configs(args.config, args.panels, args.set, args.wings)
-    report = _stage_printer()
-    estimate = generation_estimate(configs[0].hinge_count)
-    if estimate:
-        print(f"solardeploy: generating {len(configs)} model(s){estimate} each", file=sys.stderr, flush=True)
-    t0 = time.perf_counter()
-    files, rendered = render_tree(configs, report)
-    files = merged_with_tree(files, out)  # the models of the tree that are not regenerated stay
+    configs = [_configuration(args)] if args.friction else reference_configs(args.config, args.panels, args.set,
+                                                                              args.wings)
+    result = generate_tree(GenerateRequest(tuple(configs), out, check=args.check, compile=not args.no_compile),
+                           _stage_printer())
     if args.check:
-        diffs = tree_differences(files, out)
-        if diffs:
+        if result.stale:
             print(f"solardeploy generate --check: {out} is stale; regenerate it with "
                   f"`{_generate_command(args, out)}`:", file=sys.stderr)
-            for line in diffs:
+            for line in result.stale:
                 print(f"  {line}", file=sys.stderr)
             return 1
-        print(f"{out}: up to date ({len(files)} files)")
+        print(f"{out}: up to date ({result.files} files)")
         return 0
-    t_write = time.perf_counter()
-    kept = write_tree(files, out)
-    report(f"write {len(files)} files to {out}", time.perf_counter() - t_write)
-    if kept:
-        print(f"solardeploy: kept {len(kept)} file(s) an earlier generation wrote that are no longer produced, "
-              f"because they were edited since ({', '.join(kept[:5])}); remove them yourself if unwanted",
-              file=sys.stderr)
-    if not args.no_compile:
-        worst = compile_and_check(rendered, out, report)
-        for name, errs in worst.items():
-            print(f"{name}: compiled C matches CasADi, max relative difference "
-                  f"{max(errs.values()):.1e}")
-    print(f"generated {', '.join(r.name for r in rendered)} in {time.perf_counter() - t0:.2f} s")
+    if result.kept:
+        print(f"solardeploy: kept {len(result.kept)} file(s) an earlier generation wrote that are no longer "
+              f"produced, because they were edited since ({', '.join(result.kept[:5])}); remove them yourself "
+              "if unwanted", file=sys.stderr)
+    for name, worst in result.compiled.items():
+        print(f"{name}: compiled C matches CasADi, max relative difference {worst:.1e}")
+    print(f"generated {', '.join(result.models)} in {result.wall_s:.2f} s")
     return 0
 
 
@@ -180,19 +157,14 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def _cmd_fmu(args: argparse.Namespace) -> int:
-    from solardeploy.pipeline import build_fmu
+    from solardeploy.pipeline import FmuRequest, build_fmu
 
     cfg = _configuration(args)
-    out = Path(args.out or f"{cfg.model_name}.fmu")
-    t0 = time.perf_counter()
-    flags: tuple[str, ...] = ()
-    if args.native:
-        from solardeploy.runtime.native.compiler import host_flags
-        flags = host_flags()
-    build_fmu(cfg, out, _stage_printer(), extra_flags=flags)
-    kind = f"binary for this CPU ({' '.join(flags)})" if args.native else "portable linux64 binary"
-    print(f"wrote {out} (FMI 2.0 Model Exchange and Co-Simulation, {kind} and sources) in "
-          f"{time.perf_counter() - t0:.1f} s")
+    result = build_fmu(FmuRequest(cfg, Path(args.out or f"{cfg.model_name}.fmu"), native=args.native),
+                       _stage_printer())
+    kind = f"binary for this CPU ({' '.join(result.flags)})" if args.native else "portable linux64 binary"
+    print(f"wrote {result.path} (FMI 2.0 Model Exchange and Co-Simulation, {kind} and sources) in "
+          f"{result.wall_s:.1f} s")
     return 0
 
 

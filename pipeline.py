@@ -1,10 +1,14 @@
-"""What only the top of the package may wire across layers: generation on demand and the check of a
-generated tree's C.
+"""What only the top of the package may wire across layers: generation (on demand and as the
+``generate`` use-case), the check of a generated tree's C, and the FMU build.
 
 The runtime finds models; it never derives or generates them (it raises ModelNotGeneratedError).
 :func:`ensure_model` is the one place that answers that by running the generator into the
-runtime's cache tree. :func:`compile_and_check` compiles a rendered tree's C with the runtime's
-compiler and compares it with the CasADi evaluation (codegen).
+runtime's cache tree. :func:`generate_tree` (a :class:`GenerateRequest` in, a
+:class:`GenerateResult` out) renders, checks or writes a tree and compiles it;
+:func:`compile_and_check` compiles a rendered tree's C with the runtime's compiler and compares it
+with the CasADi evaluation (codegen). :func:`build_fmu` (:class:`FmuRequest` ->
+:class:`FmuResult`) builds an FMU. These are use-cases like those of runtime/studies, here because
+they need codegen.
 """
 
 from __future__ import annotations
@@ -15,6 +19,7 @@ import tempfile
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
 from itertools import pairwise
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -115,13 +120,93 @@ def compile_and_check(rendered: Sequence[RenderedModel], tree: Path, progress: P
     return results
 
 
-def build_fmu(config: Config, out: Path, progress: Progress | None = None,
-              extra_flags: Sequence[str] = ()) -> Path:
-    """An FMI 2.0 FMU (Model Exchange and Co-Simulation) of the configuration's model at ``out``:
+@dataclass(frozen=True)
+class GenerateRequest:
+    """Generate (or, with ``check``, compare) the models of ``configs`` in the tree ``out``; with
+    ``compile``, compile the written C and compare it with CasADi."""
+
+    configs: tuple[Config, ...]
+    out: Path
+    check: bool = False
+    compile: bool = True
+
+
+@dataclass(frozen=True)
+class GenerateResult:
+    models: tuple[str, ...]
+    files: int  #: files of the tree (rendered, and the models kept from it)
+    stale: tuple[str, ...] = ()  #: with check: how the tree differs (empty: up to date)
+    kept: tuple[str, ...] = ()  #: files an earlier generation wrote, no longer produced, kept because edited
+    compiled: dict[str, float] = field(default_factory=dict)  #: model -> largest relative C/CasADi difference
+    wall_s: float = 0.0
+
+
+def generate_tree(request: GenerateRequest, progress: Progress | None = None) -> GenerateResult:
+    """Render every model of the request, merge with the tree's other models, then compare (check)
+    or write and compile (a generation that writes refuses an output folder it must not touch)."""
+    from solardeploy.codegen.generate import merged_with_tree, render_tree, tree_differences, write_tree
+    from solardeploy.runtime.run_folder import check_output_folder
+
+    out = request.out
+    if not request.check:
+        check_output_folder(out)
+    estimate = generation_estimate(request.configs[0].hinge_count)
+    if estimate:
+        print(f"solardeploy: generating {len(request.configs)} model(s){estimate} each", file=sys.stderr,
+              flush=True)
+    t0 = time.perf_counter()
+    files, rendered = render_tree(request.configs, progress)
+    files = merged_with_tree(files, out)  # the models of the tree that are not regenerated stay
+    names = tuple(r.name for r in rendered)
+    if request.check:
+        return GenerateResult(names, len(files), stale=tuple(tree_differences(files, out)),
+                              wall_s=time.perf_counter() - t0)
+    t_write = time.perf_counter()
+    kept = write_tree(files, out)
+    if progress:
+        progress(f"write {len(files)} files to {out}", time.perf_counter() - t_write)
+    compiled = {}
+    if request.compile:
+        worst = compile_and_check(rendered, out, progress)
+        compiled = {name: max(errs.values()) for name, errs in worst.items()}
+    return GenerateResult(names, len(files), kept=tuple(kept), compiled=compiled,
+                          wall_s=time.perf_counter() - t0)
+
+
+@dataclass(frozen=True)
+class FmuRequest:
+    """An FMU of ``config``'s model at ``out``; ``native``: the binary for this CPU (the runtime's
+    flags); ``extra_flags``: more compiler flags (e.g. sanitizers)."""
+
+    config: Config
+    out: Path
+    native: bool = False
+    extra_flags: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class FmuResult:
+    path: Path
+    model: str
+    flags: tuple[str, ...]  #: the compiler flags beyond the portable ones
+    wall_s: float
+
+
+def build_fmu(request: FmuRequest, progress: Progress | None = None) -> FmuResult:
+    """An FMI 2.0 FMU (Model Exchange and Co-Simulation) of the configuration's model:
     modelDescription.xml, the binary for this platform and the sources that rebuild it (codegen's
     :func:`~solardeploy.codegen.fmu.fmu_sources` and :func:`~solardeploy.codegen.fmu.write_fmu_archive`;
-    the binary compiled here with the runtime's compiler, ``extra_flags`` added, e.g. sanitizers).
-    Start values: the stowed state and the configuration's parameters."""
+    the binary compiled here with the runtime's compiler). Start values: the stowed state and the
+    configuration's parameters."""
+    from solardeploy.runtime.native.compiler import host_flags
+
+    t_start = time.perf_counter()
+    flags = (*(host_flags() if request.native else ()), *request.extra_flags)
+    path = _build_fmu(request.config, request.out, progress, flags)
+    return FmuResult(path, request.config.model_name, flags, time.perf_counter() - t_start)
+
+
+def _build_fmu(config: Config, out: Path, progress: Progress | None, extra_flags: Sequence[str]) -> Path:
     import platform
 
     from solardeploy import __version__

@@ -91,3 +91,11 @@ def test_the_study_commands_go_through_the_use_cases():
         studies = {m for m in used if m.startswith("solardeploy.runtime.studies")}
         assert studies, f"{name} does not call a use-case"
         assert used - studies <= allowed, f"{name} imports {sorted(used - studies - allowed)}"
+    # generate and fmu: the use-cases of pipeline.py (they need codegen), generate also the list of
+    # the reference configurations
+    for name, extra in (("_cmd_generate", {"solardeploy.codegen.generate"}), ("_cmd_fmu", set())):
+        used = _imports(ROOT / "cli.py", modules, handlers[name])
+        assert "solardeploy.pipeline" in used and used <= {"solardeploy.pipeline", *extra}, (name, used)
+    source = ast.get_source_segment((ROOT / "cli.py").read_text(encoding="utf-8"), handlers["_cmd_generate"])
+    assert "GenerateRequest" in source and "FmuRequest" in ast.get_source_segment(
+        (ROOT / "cli.py").read_text(encoding="utf-8"), handlers["_cmd_fmu"])

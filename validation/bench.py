@@ -280,17 +280,17 @@ def bench_fmu(results: dict) -> None:
     import fmpy
     from fmpy import extract, read_model_description
 
-    from solardeploy.pipeline import build_fmu
-    from solardeploy.runtime.native.compiler import host_flags
+    from solardeploy.pipeline import FmuRequest, build_fmu
     from solardeploy.runtime.scenarios import SCENARIOS, run_scenario
 
     cfg = load_config()
     duration = cfg.scenario.duration
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        fmu = build_fmu(cfg, Path(tmp) / "model.fmu")
+        fmu = build_fmu(FmuRequest(cfg, Path(tmp) / "model.fmu")).path
         results["fmu_build_s"] = time.perf_counter() - t0
-        native = build_fmu(cfg, Path(tmp) / "native.fmu", extra_flags=host_flags())  # solardeploy fmu --native
+        # solardeploy fmu --native
+        native = build_fmu(FmuRequest(cfg, Path(tmp) / "native.fmu", native=True)).path
         master = _cosim_master(Path(tmp))
 
         def binary_of(path: Path) -> tuple[Path, str, list[str]]:

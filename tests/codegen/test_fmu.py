@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from solardeploy.modeling.config import load_config
-from solardeploy.pipeline import build_fmu
+from solardeploy.pipeline import FmuRequest, build_fmu
 from solardeploy.runtime.integrate import IntegratorOptions
 from solardeploy.runtime.scenarios import SCENARIOS, run_scenario
 
@@ -30,7 +30,7 @@ ANGLES = [f"theta[{k}]" for k in range(4)]
 
 @pytest.fixture(scope="module")
 def fmu_path(tmp_path_factory) -> Path:
-    return build_fmu(load_config(), tmp_path_factory.mktemp("fmu") / "array3_stribeck.fmu")
+    return build_fmu(FmuRequest(load_config(), tmp_path_factory.mktemp("fmu") / "array3_stribeck.fmu")).path
 
 
 @pytest.fixture(scope="module")

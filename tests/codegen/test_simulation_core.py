@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from solardeploy.modeling.config import load_config
-from solardeploy.pipeline import build_fmu, ensure_model
+from solardeploy.pipeline import FmuRequest, build_fmu, ensure_model
 from solardeploy.runtime.integrate import IntegratorOptions
 from solardeploy.runtime.native.compiler import c_compiler, host_flags
 from solardeploy.runtime.native.simulation_library import double_pointer, library_files, simulation_library
@@ -144,7 +144,7 @@ def test_simulate_the_fmu_and_a_c_program_agree(c_program, tmp_path):
     assert np.max(np.abs(np.array(rows["latch_time"]) - tr.latch_time)) < 1e-9
     assert np.max(np.abs(np.array(rows["peak_radial"]) / tr.step_peaks["radial_load"] - 1)) < 1e-9
     # the FMU
-    fmu = build_fmu(cfg, tmp_path / "model.fmu", extra_flags=host_flags())
+    fmu = build_fmu(FmuRequest(cfg, tmp_path / "model.fmu", native=True)).path
     names = [f"theta[{k}]" for k in range(n_h)] + [f"radial_load_peak[{k}]" for k in range(n_h)] + \
         [f"latch_time[{k}]" for k in range(n_h)]
     result = fmpy.simulate_fmu(str(fmu), fmi_type="CoSimulation", stop_time=40.0, output_interval=0.01,
@@ -169,7 +169,7 @@ def test_the_portable_fmu_differs_only_by_rounding():
     model = ensure_model(cfg)
     tr = run_scenario(cfg, SCENARIOS["friction"], IntegratorOptions(rtol=RTOL, atol=1e-2 * RTOL))
     with tempfile.TemporaryDirectory() as tmp:
-        fmu = build_fmu(cfg, Path(tmp) / "model.fmu")
+        fmu = build_fmu(FmuRequest(cfg, Path(tmp) / "model.fmu")).path
         result = fmpy.simulate_fmu(str(fmu), fmi_type="CoSimulation", stop_time=15.0, output_interval=0.01,
                                    relative_tolerance=RTOL,
                                    output=[f"theta[{k}]" for k in range(model.n_hinges)])
@@ -218,7 +218,7 @@ def test_the_fmu_hostile_call_suite_runs_clean_under_sanitizers(tmp_path):
     if not _asan_available(tmp_path):
         pytest.skip("the compiler cannot build and run -fsanitize=address,undefined programs here")
     cfg = load_config()
-    fmu = build_fmu(cfg, tmp_path / "model.fmu")
+    fmu = build_fmu(FmuRequest(cfg, tmp_path / "model.fmu")).path
     src = tmp_path / "src"
     with zipfile.ZipFile(fmu) as archive:
         for name in archive.namelist():

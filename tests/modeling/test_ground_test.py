@@ -134,11 +134,11 @@ def test_the_ground_test_fmu_has_no_bus_and_matches_simulate(tmp_path):
     fmpy = pytest.importorskip("fmpy")
     from fmpy.validation import validate_fmu
 
-    from solardeploy.pipeline import build_fmu
+    from solardeploy.pipeline import FmuRequest, build_fmu
     from solardeploy.runtime.scenarios import run_scenario
 
     cfg = config_from_dict(_ground_test())
-    fmu = build_fmu(cfg, tmp_path / "ground.fmu")
+    fmu = build_fmu(FmuRequest(cfg, tmp_path / "ground.fmu")).path
     assert validate_fmu(str(fmu)) == []
     names = [v.name for v in fmpy.read_model_description(str(fmu)).modelVariables]
     assert "theta[0]" in names and not any(n.startswith(("quat", "tau_c", "omega", "r[")) for n in names)

@@ -236,11 +236,11 @@ def test_the_two_wing_fmu_validates_and_deploys_as_solardeploy_does(tmp_path):
     fmpy = pytest.importorskip("fmpy", reason="fmpy (test extra) is not installed")
     from fmpy.validation import validate_fmu
 
-    from solardeploy.pipeline import build_fmu
+    from solardeploy.pipeline import FmuRequest, build_fmu
     from solardeploy.runtime.scenarios import run_scenario
 
     cfg = load_config_for(wings=2)
-    fmu = build_fmu(cfg, tmp_path / "two_wings.fmu")
+    fmu = build_fmu(FmuRequest(cfg, tmp_path / "two_wings.fmu")).path
     assert validate_fmu(str(fmu)) == []
     model = ensure_model(cfg)
     angles = [f"theta[{k}]" for k in range(model.n_hinges)]
