@@ -18,7 +18,7 @@ from solardeploy.runtime.scenario_table import DEFAULT_SCENARIOS, SCENARIO_NAMES
 # no tqdm monitor thread: `simulate` forks its output writers, and forking leaves other threads behind
 tqdm.monitor_interval = 0
 
-#: the sections of ``solardeploy bench``, in order (validation.bench.section_table holds their code)
+#: the sections of ``solardeploy bench``, in order (benchmarks.bench.section_table holds their code)
 BENCH_SECTIONS = ("derivation", "generation", "c_speed", "simulation", "tuning", "fmu", "fixed_step",
                   "montecarlo", "scale", "wings")
 
@@ -217,7 +217,7 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
-    from solardeploy.validation.bench import run_bench
+    from solardeploy.benchmarks.bench import run_bench
 
     sections = args.section or list(BENCH_SECTIONS)
     out = Path(args.out)

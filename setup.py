@@ -9,7 +9,7 @@ Everything else (metadata, dependencies, package data) is in pyproject.toml.
 from setuptools import find_packages, setup
 from setuptools.command.build_py import build_py
 
-LAYERS = ("modeling", "codegen", "generated", "runtime", "validation", "tests")
+LAYERS = ("modeling", "codegen", "generated", "runtime", "validation", "benchmarks", "tests")
 
 
 class BuildPyWithoutSetupScript(build_py):

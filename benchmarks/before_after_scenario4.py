@@ -6,7 +6,7 @@ own defaults (integrator, tolerance, generated model), alternating fresh process
 the best wall time of each and their ratio:
 
     git worktree add /tmp/before <commit>
-    python benchmarks/before_after_scenario4.py /tmp/before [--rounds 3] [--runs 5]
+    python -m solardeploy.benchmarks.before_after_scenario4 /tmp/before [--rounds 3] [--runs 5]
 
 The other checkout is imported through a folder holding a ``solardeploy`` link to it, put first
 on PYTHONPATH; this checkout is the installed package. Each process builds or loads its own

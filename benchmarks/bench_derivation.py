@@ -2,7 +2,7 @@
 
 Each measurement runs in a fresh subprocess (so peak RSS is its own and no cache is warm):
 
-    python benchmarks/bench_derivation.py [--max-panels 7] [--baseline] [--json out.json]
+    python -m solardeploy.benchmarks.bench_derivation [--max-panels 7] [--baseline] [--json out.json]
 
 ``--baseline`` also times sympy's plain KanesMethod with auxiliary speeds (the expanded
 reference derivation of modeling.kanes_method, symbolic parameters) for N = 1, 2, side by side.

@@ -4,7 +4,7 @@ generated, with one friction evaluation and no loop, and with the friction switc
 (everything else the same), next to the bare
 articulated-body recursion (rigid_dynamics) and Pinocchio's aba:
 
-    python benchmarks/friction_loop_cost.py [--calls 1000000]
+    python -m solardeploy.benchmarks.friction_loop_cost [--calls 1000000]
 
 The two reduced variants are not models anyone should integrate (the first lags the friction,
 the second has none): they bound what any friction loop can save.
@@ -18,15 +18,15 @@ import json
 import casadi as ca
 import numpy as np
 
+from solardeploy.benchmarks.bench import SPEED_FLAGS
+from solardeploy.benchmarks.c_timing import TimedCall, time_functions
+from solardeploy.benchmarks.pinocchio_harness import time_pinocchio_aba
 from solardeploy.codegen import functions
 from solardeploy.codegen import recursive_dynamics as rd
 from solardeploy.codegen.functions import build_functions, build_rigid_dynamics
 from solardeploy.codegen.layout import StateLayout
 from solardeploy.modeling.config import load_config
 from solardeploy.modeling.model import derive_cached
-from solardeploy.validation.bench import SPEED_FLAGS
-from solardeploy.validation.c_timing import TimedCall, time_functions
-from solardeploy.validation.pinocchio_harness import time_pinocchio_aba
 
 
 def _one_evaluation(chain, rigid, law, scale):

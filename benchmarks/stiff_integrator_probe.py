@@ -7,7 +7,7 @@ one exact Jacobian per step, the Jacobian by CasADi AD of the generated forward_
 phase started from the DOPRI5 run's state, at the runtime's default tolerances, and prints its
 step and evaluation counts next to DOPRI5's:
 
-    python benchmarks/stiff_integrator_probe.py [--rtol 1e-8] [--atol 1e-10]
+    python -m solardeploy.benchmarks.stiff_integrator_probe [--rtol 1e-8] [--atol 1e-10]
 
 A probe, not a runtime integrator: Python loop, dense LU, no quadratures.
 """

@@ -12,9 +12,9 @@ import solardeploy
 ROOT = Path(solardeploy.__file__).parent
 #: each layer and the layers (and top modules) it must not import
 FORBIDDEN = {
-    "modeling": ("codegen", "runtime", "validation", "cli", "pipeline", "generated"),
-    "codegen": ("runtime", "validation", "cli", "pipeline"),
-    "runtime": ("codegen", "validation", "cli", "pipeline"),
+    "modeling": ("codegen", "runtime", "validation", "benchmarks", "cli", "pipeline", "generated"),
+    "codegen": ("runtime", "validation", "benchmarks", "cli", "pipeline"),
+    "runtime": ("codegen", "validation", "benchmarks", "cli", "pipeline"),
 }
 
 

@@ -16,9 +16,9 @@ import solardeploy
 from solardeploy.tests.conftest import source_checkout
 
 PACKAGE = Path(solardeploy.__file__).resolve().parent
-LAYERS = ("modeling", "codegen", "generated", "runtime", "validation", "tests")
-#: what each production layer may import of the package (besides itself); validation and tests
-#: may import everything, the top-level modules (cli, pipeline) every layer
+LAYERS = ("modeling", "codegen", "generated", "runtime", "validation", "benchmarks", "tests")
+#: what each production layer may import of the package (besides itself); validation, benchmarks
+#: and tests may import everything, the top-level modules (cli, pipeline) every layer
 ALLOWED = {
     "modeling": set(),
     "codegen": {"modeling"},
@@ -68,23 +68,25 @@ def _module_level_imports(path: Path) -> set[str]:
         node.module for node in tree.body if isinstance(node, ast.ImportFrom) and node.module}
 
 
-def test_no_production_module_imports_validation_or_tests():
-    """Only the command line reaches validation, and only inside the validate and bench commands."""
+def test_no_production_module_imports_validation_benchmarks_or_tests():
+    """Only the command line reaches validation and the benchmarks, and only inside the validate and
+    bench commands."""
     production = [*(PACKAGE / n for n in ("__init__.py", "__main__.py", "pipeline.py")),
                   *(p for layer in ALLOWED for p in _layer_files(layer))]
+    apart = ("solardeploy.validation", "solardeploy.benchmarks", "solardeploy.tests")
     bad = [f"{p.relative_to(PACKAGE)} imports {n}" for p in production for n in _imports(p)
-           if n.startswith(("solardeploy.validation", "solardeploy.tests"))]
+           if n.startswith(apart)]
     assert bad == []
     cli = PACKAGE / "cli.py"
     top_level = _module_level_imports(cli)
-    assert not any(n.startswith(("solardeploy.validation", "solardeploy.tests")) for n in top_level)
-    assert {n for n in _imports(cli) if n.startswith("solardeploy.validation")} == {
-        "solardeploy.validation.validate", "solardeploy.validation.bench"}
+    assert not any(n.startswith(apart) for n in top_level)
+    assert {n for n in _imports(cli) if n.startswith(apart)} == {
+        "solardeploy.validation.validate", "solardeploy.benchmarks.bench"}
 
 
 def test_the_command_line_lists_the_bench_sections_in_their_order():
+    from solardeploy.benchmarks.bench import section_table
     from solardeploy.cli import BENCH_SECTIONS
-    from solardeploy.validation.bench import section_table
 
     assert tuple(section_table(1, False)) == BENCH_SECTIONS
 

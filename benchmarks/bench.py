@@ -102,7 +102,7 @@ def bench_scale(results: dict, panels: tuple[int, ...]) -> None:
     instructions of forward_dynamics, -O2 compile time of the model C (every exported function,
     its files compiled in parallel), and the first use as ``simulate --panels N`` meets it:
     generation into an empty cache and the simulation library's build
-    (:mod:`solardeploy.validation.first_use`)."""
+    (:mod:`solardeploy.benchmarks.first_use`)."""
     import casadi as ca
 
     rows = {}
@@ -121,7 +121,7 @@ def bench_scale(results: dict, panels: tuple[int, ...]) -> None:
                        "forward_dynamics_sx_instructions": _sx_instructions(fd),
                        "compile_O2_s": time.perf_counter() - t0}
             fresh = {**os.environ, "SOLARDEPLOY_CACHE": str(Path(tmp) / f"first_use_{n}")}
-            report = subprocess.run([sys.executable, "-m", "solardeploy.validation.first_use", str(n)],
+            report = subprocess.run([sys.executable, "-m", "solardeploy.benchmarks.first_use", str(n)],
                                     check=True, capture_output=True, text=True, env=fresh).stdout
             rows[n]["first_use_s"] = json.loads(report)[str(n)]["total_s"]
             print(f"bench: scale {n} panels: {rows[n]}", file=sys.stderr, flush=True)
@@ -146,13 +146,13 @@ def bench_c_speed(results: dict, calls: int) -> None:
     """ns per call, side by side in one run: the O(n) forward_dynamics (friction loop) and the
     articulated-body recursion alone (rigid_dynamics, given hinge torques), the dense Kane forms
     they replaced, all in one C harness, and Pinocchio's aba in a C++ harness with the same flags."""
+    from solardeploy.benchmarks.c_timing import TimedCall, time_functions
+    from solardeploy.benchmarks.pinocchio_harness import time_pinocchio_aba
     from solardeploy.codegen.functions import (
         build_kane_forward_dynamics,
         build_kane_frictionless_dynamics,
         build_rigid_dynamics,
     )
-    from solardeploy.validation.c_timing import TimedCall, time_functions
-    from solardeploy.validation.pinocchio_harness import time_pinocchio_aba
 
     cfg = load_config()
     model = derive_cached(cfg.hinge_count, cfg.friction.law)
@@ -258,12 +258,12 @@ def bench_tuning(results: dict, quick: bool = False) -> None:
 
 
 def _cosim_master(tmp: Path) -> Path:
-    """validation/csrc/cosim_master.c compiled (C99, -O2) against the FMI headers."""
+    """benchmarks/csrc/cosim_master.c compiled (C99, -O2) against the FMI headers."""
     from importlib import resources
 
     from solardeploy.runtime.native.compiler import compile_executable
 
-    src = Path(str(resources.files("solardeploy.validation").joinpath("csrc", "cosim_master.c")))
+    src = Path(str(resources.files("solardeploy.benchmarks").joinpath("csrc", "cosim_master.c")))
     fmi = Path(str(resources.files("solardeploy.codegen").joinpath("fmi")))
     exe = tmp / "cosim_master"
     compile_executable([src], exe, include_dirs=[fmi], extra_flags=["-ldl"])
@@ -274,7 +274,7 @@ def bench_fmu(results: dict) -> None:
     """FMU build time, and Co-Simulation of the 40 s friction scenario at 0.01 s communication
     steps (4000 fmi2DoStep calls, the hinge angles read at each point) against solardeploy's own
     run of the same scenario, side by side, interleaved, best of five: through a C master
-    (validation/csrc/cosim_master.c: what the FMU costs) and through FMPy's simulate_fmu (what a
+    (benchmarks/csrc/cosim_master.c: what the FMU costs) and through FMPy's simulate_fmu (what a
     Python master adds); the FMU as shipped (portable: no -march=native, no contraction) and built
     with the runtime's flags (``solardeploy fmu --native``)."""
     import fmpy
@@ -442,9 +442,9 @@ def bench_wings(results: dict, calls: int, full: bool) -> None:
     """Two wings against one, side by side: forward_dynamics (friction loop) of both in one C
     harness, scenario (4) interleaved (best of 3 or 5), SX instructions per hinge; with ``full``,
     first use (generation + compile) of 2 wings x 7 panels and 1 wing x 15 panels."""
+    from solardeploy.benchmarks.c_timing import TimedCall, time_functions
     from solardeploy.pipeline import ensure_model
     from solardeploy.runtime.scenarios import SCENARIOS, run_scenario
-    from solardeploy.validation.c_timing import TimedCall, time_functions
 
     calls_by_name, configs, layouts = {}, {}, {}
     for wings in (1, 2):
@@ -470,7 +470,7 @@ def bench_wings(results: dict, calls: int, full: bool) -> None:
     results["c_forward_dynamics_wings2_ns"] = timed["wings2"]
     results["ratio_forward_dynamics_two_wings_over_one"] = timed["wings2"] / timed["wings1"]
     if full:  # Pinocchio's aba on each tree (a minute of g++ for each harness the first time)
-        from solardeploy.validation.pinocchio_harness import time_pinocchio_aba
+        from solardeploy.benchmarks.pinocchio_harness import time_pinocchio_aba
 
         for wings, cfg in configs.items():
             x, tau_c = calls_by_name[f"wings{wings}"].inputs[:2]

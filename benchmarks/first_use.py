@@ -2,8 +2,8 @@
 its simulation library built (what ``solardeploy simulate --panels N`` does before it simulates),
 timed separately, with the cache folder's growth:
 
-    SOLARDEPLOY_CACHE=$(mktemp -d) python -m solardeploy.validation.first_use 7 15 30
-    SOLARDEPLOY_CACHE=$(mktemp -d) python -m solardeploy.validation.first_use --wings 2 7
+    SOLARDEPLOY_CACHE=$(mktemp -d) python -m solardeploy.benchmarks.first_use 7 15 30
+    SOLARDEPLOY_CACHE=$(mktemp -d) python -m solardeploy.benchmarks.first_use --wings 2 7
 
 Run it with an empty cache folder, or the models already there are loaded, not generated (the
 bench's scale section runs it once per panel count, each in a fresh cache folder).
