@@ -68,6 +68,9 @@ class Field:
     check: Callable[[str, Any], Any] = _real  #: the check of one number (of each entry of a list)
     in_p: bool = True  #: a numeric entry of the parameter vector p (False: structural or runtime only)
     choices: tuple[str, ...] = ()
+    #: a gain of a control law the tuner adjusts: (the law, lower bound, upper bound of its default
+    #: box, in the key's unit); runtime/tuning.py takes its laws' parameters and bounds from here
+    tuning: tuple[str, float, float] | None = None
 
     @property
     def name(self) -> str:
@@ -311,23 +314,25 @@ FIELDS: tuple[Field, ...] = (
     _f("friction", "tanh_rate", "scalar", "rad/s", 1.0e-3,
        "torque law: regularisation w_t of sign(theta_dot)", _positive),
     _f("control", "kp", "vector3", "N*m/rad", [40.0, 40.0, 40.0], "base proportional gains per bus axis",
-       _nonnegative),
+       _nonnegative, tuning=("fuzzy_smooth", 0.0, 1000.0)),
     _f("control", "kd", "vector3", "N*m*s/rad", [400.0, 400.0, 400.0], "base derivative gains per bus axis",
-       _nonnegative),
+       _nonnegative, tuning=("fuzzy_smooth", 0.0, 10000.0)),
     _f("control", "torque_limit", "scalar", "N*m", 2.0, "torque limit per axis", _positive),
-    _f("control", "error_scale", "scalar", "rad", 0.05, "|e| mapped to the fuzzy universe edge 3", _positive),
+    _f("control", "error_scale", "scalar", "rad", 0.05, "|e| mapped to the fuzzy universe edge 3", _positive,
+       tuning=("fuzzy_smooth", 1e-4, 1.0)),
     _f("control", "rate_scale", "scalar", "rad/s", 0.005, "|e_dot| mapped to the fuzzy universe edge 3",
-       _positive),
+       _positive, tuning=("fuzzy_smooth", 1e-5, 0.1)),
     _f("control", "dkp_scale", "scalar", "N*m/rad", 20.0, "kp added per fuzzy output unit (outputs on [-3, 3])",
-       _nonnegative),
-    _f("control", "dkd_scale", "scalar", "N*m*s/rad", 200.0, "kd added per fuzzy output unit", _nonnegative),
+       _nonnegative, tuning=("fuzzy_smooth", 0.0, 500.0)),
+    _f("control", "dkd_scale", "scalar", "N*m*s/rad", 200.0, "kd added per fuzzy output unit", _nonnegative,
+       tuning=("fuzzy_smooth", 0.0, 5000.0)),
     _f("control", "sample_time", "scalar", "s", 0.0, "0: continuous control, > 0: zero-order hold",
        _nonnegative, in_p=False),
     _f("control", "pd_kp", "vector3", "N*m/rad", [40.0, 40.0, 40.0],
-       "gains of the plain PD law (its own: tuning one law never moves the other)", _nonnegative),
+       "gains of the plain PD law (its own: tuning one law never moves the other)", _nonnegative,
+       tuning=("pd", 0.0, 1000.0)),
     _f("control", "pd_kd", "vector3", "N*m*s/rad", [400.0, 400.0, 400.0],
-       "derivative gains of the plain PD law",
-       _nonnegative),
+       "derivative gains of the plain PD law", _nonnegative, tuning=("pd", 0.0, 10000.0)),
     _f("scenario", "duration", "scalar", "s", 40.0, "simulated time", _duration, in_p=False),
     _f("scenario", "initial_angles", "per_hinge", "rad", [0.0, 0.0, 0.0, 0.0], "joint angles at t = 0",
        in_p=False),

@@ -40,7 +40,7 @@ import numpy as np
 from solardeploy.modeling.config import Config, ConfigError, read_toml_file, shown
 from solardeploy.modeling.loads import split_wrench, squared_norm
 from solardeploy.modeling.motorization import motorization_resistance
-from solardeploy.modeling.schema import base_name, parse_name
+from solardeploy.modeling.schema import FIELDS, base_name, parse_name
 from solardeploy.runtime.integrate import IntegratorOptions, simulate
 from solardeploy.runtime.model_store import GeneratedModel, find_model
 from solardeploy.runtime.native.library_cache import host_library
@@ -56,19 +56,22 @@ LOAD_NORM = 32
 TUNING_OPTIMISATION = "-O2"
 #: the parameters each tunable law reads (the smooth fuzzy law: base gains and scales; the plain PD
 #: law: its own gains), and the control mode and scenario of each
-LAW_PARAMETERS = {
-    "fuzzy_smooth": ("control.kp[0]", "control.kp[1]", "control.kp[2]", "control.kd[0]", "control.kd[1]",
-                     "control.kd[2]", "control.error_scale", "control.rate_scale", "control.dkp_scale",
-                     "control.dkd_scale"),
-    "pd": ("control.pd_kp[0]", "control.pd_kp[1]", "control.pd_kp[2]", "control.pd_kd[0]",
-           "control.pd_kd[1]", "control.pd_kd[2]"),
-}
+def _law_parameters() -> dict[str, tuple[str, ...]]:
+    """Each tunable law's parameters, entry by entry, in the schema's order (its fields' ``tuning``)."""
+    out: dict[str, list[str]] = {}
+    for f in FIELDS:
+        if f.tuning:
+            entries = [f"{f.name}[{i}]" for i in range(3)] if f.shape == "vector3" else [f.name]
+            out.setdefault(f.tuning[0], []).extend(entries)
+    return {law: tuple(names) for law, names in out.items()}
+
+
+#: each law's tunable parameters and their default bounds: the schema's (modeling/schema.py, a
+#: field's ``tuning``)
+LAW_PARAMETERS = _law_parameters()
 LAW_SCENARIO = {"fuzzy_smooth": "friction_fuzzy", "pd": "friction_pd"}
 TUNABLE = LAW_PARAMETERS["fuzzy_smooth"]  #: the default law's parameters
-DEFAULT_BOUNDS = {"control.kp": (0.0, 1000.0), "control.kd": (0.0, 10000.0),
-                  "control.error_scale": (1e-4, 1.0), "control.rate_scale": (1e-5, 0.1),
-                  "control.dkp_scale": (0.0, 500.0), "control.dkd_scale": (0.0, 5000.0),
-                  "control.pd_kp": (0.0, 1000.0), "control.pd_kd": (0.0, 10000.0)}
+DEFAULT_BOUNDS = {f.name: (f.tuning[1], f.tuning[2]) for f in FIELDS if f.tuning}
 
 
 OBJECTIVES = ("control", "mechanism")

@@ -257,3 +257,30 @@ def test_a_mechanism_tune_lowers_the_load_peak_confirmed_by_simulate():
     ratios = "min motorization ratio per hinge"
     for r0, r1 in zip(m0[ratios], m1[ratios], strict=True):
         assert r1 >= min(required, r0) * (1 - 1e-9)
+
+
+@pytest.mark.parametrize("law, function", [("pd", "pd_controller"), ("fuzzy_smooth", "controller_smooth")])
+def test_each_law_tunes_exactly_the_gains_its_generated_controller_reads(law, function):
+    """The tunable parameters come from the schema (a field's ``tuning``): they must be the entries
+    of p the law's generated function depends on (its torque limit aside, which is not tuned)."""
+    import casadi as ca
+
+    from solardeploy.pipeline import ensure_model
+    from solardeploy.runtime.model_store import parameter_vector
+    from solardeploy.runtime.tuning import DEFAULT_BOUNDS, LAW_PARAMETERS
+
+    cfg = load_config()
+    model = ensure_model(cfg)
+    f = model.function(function)
+    e, e_dot, p = ca.SX.sym("e", 3), ca.SX.sym("e_dot", 3), ca.SX.sym("p", len(model.parameter_names))
+    jac = ca.Function("j", [e, e_dot, p], [ca.jacobian(f(e, e_dot, p), p)])
+    p0 = parameter_vector(cfg, model)
+    reads = set()
+    rng = np.random.default_rng(3)
+    for _ in range(5):  # small errors (inside the saturation) at a few points
+        j = np.asarray(jac(rng.normal(0, 1e-3, 3), rng.normal(0, 1e-4, 3), p0))
+        reads |= {model.parameter_names[i] for i in np.flatnonzero(np.any(j != 0.0, axis=0))}
+    assert reads - {"control.torque_limit"} == set(LAW_PARAMETERS[law])
+    for name in LAW_PARAMETERS[law]:
+        lo, hi = DEFAULT_BOUNDS[name.split("[")[0]]
+        assert lo <= p0[model.parameter_position(name)] <= hi
