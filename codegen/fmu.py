@@ -30,10 +30,10 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from typing import Any
-from xml.sax.saxutils import quoteattr
 
 from solardeploy.codegen.library_files import CORE_TEMPLATES
 from solardeploy.codegen.sim_tables import output_offsets
+from solardeploy.codegen.templates import render
 from solardeploy.modeling.results import QUADRATURES, core_outputs
 from solardeploy.modeling.structure import Structure
 
@@ -182,55 +182,49 @@ def model_header(name: str, entry: Mapping[str, Any], start: list[float], p_star
     return "\n".join(lines)
 
 
-def _real(name: str, vr: int, causality: str, variability: str, unit: str, doc: str, *,
-          initial: str | None = None, start: float | None = None, derivative: int | None = None) -> str:
-    attrs = [f"name={quoteattr(name)}", f'valueReference="{vr}"', f"description={quoteattr(doc)}",
-             f'causality="{causality}"', f'variability="{variability}"']
-    if initial:
-        attrs.append(f'initial="{initial}"')
-    real = [f"unit={quoteattr(unit)}"]
-    if start is not None:
-        real.append(f'start="{start!r}"')
-    if derivative is not None:
-        real.append(f'derivative="{derivative}"')
-    return f"    <ScalarVariable {' '.join(attrs)}>\n      <Real {' '.join(real)}/>\n    </ScalarVariable>"
+@dataclass(frozen=True)
+class Variable:
+    """A Real ScalarVariable of modelDescription.xml."""
+
+    name: str
+    vr: int
+    causality: str
+    variability: str
+    unit: str
+    doc: str
+    initial: str | None = None
+    start: str | None = None  #: repr of the start value
+    derivative: int | None = None  #: 1-based index of the state it is the derivative of
 
 
 def model_description(name: str, entry: Mapping[str, Any], start: list[float], p_start: list[float],
                       guid: str, generator: str, sources: list[str]) -> str:
-    """modelDescription.xml (FMI 2.0, Model Exchange and Co-Simulation)."""
+    """modelDescription.xml (FMI 2.0, Model Exchange and Co-Simulation): the variables and the model
+    structure from :class:`FmuLayout`, rendered by ``templates/modelDescription.xml.j2``."""
     lay = FmuLayout(entry)
-    variables: list[str] = []
+    variables: list[Variable] = []
     index_of: dict[int, int] = {}  # value reference -> 1-based index in ModelVariables
 
-    def add(vr: int, text: str) -> None:
-        variables.append(text)
-        index_of[vr] = len(variables)
+    def add(v: Variable) -> None:
+        variables.append(v)
+        index_of[v.vr] = len(variables)
 
     for i, s in enumerate(entry["state"]):
         causality = "output" if lay.state_is_output(s["name"]) else "local"
-        add(lay.vr_x + i, _real(s["name"], lay.vr_x + i, causality, "continuous", s["unit"],
-                                state_description(s["name"], lay), initial="exact", start=float(start[i])))
+        add(Variable(s["name"], lay.vr_x + i, causality, "continuous", s["unit"],
+                     state_description(s["name"], lay), "exact", repr(float(start[i]))))
     for i, s in enumerate(entry["state"]):
         unit = f"{s['unit']}/s" if s["unit"] != "1" else "1/s"
-        add(lay.vr_dx + i, _real(f"der({s['name']})", lay.vr_dx + i, "local", "continuous", unit,
-                                 f"time derivative of {s['name']}", initial="calculated",
-                                 derivative=index_of[lay.vr_x + i]))
+        add(Variable(f"der({s['name']})", lay.vr_dx + i, "local", "continuous", unit,
+                     f"time derivative of {s['name']}", "calculated", derivative=index_of[lay.vr_x + i]))
     for i in range(0 if entry.get("fixed_base") else 3):  # a clamped bus takes no torque: no inputs
-        add(lay.vr_tau + i, _real(f"tau_c[{i}]", lay.vr_tau + i, "input", "continuous", "N*m",
-                                  "control torque on the bus, bus axes", start=0.0))
+        add(Variable(f"tau_c[{i}]", lay.vr_tau + i, "input", "continuous", "N*m",
+                     "control torque on the bus, bus axes", start=repr(0.0)))
     for j, o in enumerate(lay.outputs()):
-        add(lay.vr_out + j, _real(o.name, lay.vr_out + j, "output", "continuous", o.unit, o.doc,
-                                  initial="calculated"))
+        add(Variable(o.name, lay.vr_out + j, "output", "continuous", o.unit, o.doc, "calculated"))
     for j, q in enumerate(entry["parameters"]):
-        add(lay.vr_p + j, _real(q["name"], lay.vr_p + j, "parameter", "tunable", q["unit"], "model parameter",
-                                initial="exact", start=float(p_start[j])))
-    variables.append(
-        '    <ScalarVariable name="dostep_max_steps" valueReference="0" causality="parameter" '
-        'variability="fixed" initial="exact"\n      description="accepted integrator steps one fmi2DoStep '
-        'takes at '
-        'most (then fmi2Discard at the time reached)">\n'
-        f'      <Integer start="{DOSTEP_MAX_STEPS}"/>\n    </ScalarVariable>')
+        add(Variable(q["name"], lay.vr_p + j, "parameter", "tunable", q["unit"], "model parameter", "exact",
+                     repr(float(p_start[j]))))
     units = sorted({u for u in ([s["unit"] for s in entry["state"]] + [q["unit"] for q in entry["parameters"]]
                                + [o.unit for o in lay.outputs()] + ["N*m", "1/s"]
                                + [f"{s['unit']}/s" for s in entry["state"] if s["unit"] != "1"])})
@@ -238,35 +232,12 @@ def model_description(name: str, entry: Mapping[str, Any], start: list[float], p
     outputs += [index_of[lay.vr_out + j] for j in range(len(lay.outputs()))]
     derivatives = [index_of[lay.vr_dx + i] for i in range(lay.n_x)]
     unknowns = sorted(set([index_of[lay.vr_out + j] for j in range(len(lay.outputs()))] + derivatives))
-    files = "".join(f'      <File name="{f}"/>\n' for f in sources if f.endswith(".c"))
-    common = f'modelIdentifier="{name}" canGetAndSetFMUstate="true"'
     array = Structure.from_entry(entry).description
     description = f"solardeploy {name}: spacecraft bus with {array}, {entry['friction_law']} hinge friction"
-    return "\n".join([
-        '<?xml version="1.0" encoding="UTF-8"?>',
-        f'<fmiModelDescription fmiVersion="2.0" modelName="{name}" guid="{guid}"',
-        f"  description={quoteattr(description)}",
-        f"  generationTool={quoteattr(generator)} variableNamingConvention=\"structured\"",
-        '  numberOfEventIndicators="0">',
-        f"  <ModelExchange {common}>",
-        f"    <SourceFiles>\n{files}    </SourceFiles>",
-        "  </ModelExchange>",
-        f'  <CoSimulation {common} canHandleVariableCommunicationStepSize="true">',
-        f"    <SourceFiles>\n{files}    </SourceFiles>",
-        "  </CoSimulation>",
-        "  <UnitDefinitions>",
-        *(f"    <Unit name={quoteattr(u)}/>" for u in units),
-        "  </UnitDefinitions>",
-        f'  <DefaultExperiment startTime="0.0" stopTime="40.0" tolerance="{DEFAULT_TOLERANCE!r}"/>',
-        "  <ModelVariables>",
-        *variables,
-        "  </ModelVariables>",
-        "  <ModelStructure>",
-        "    <Outputs>", *(f'      <Unknown index="{i}"/>' for i in outputs), "    </Outputs>",
-        "    <Derivatives>", *(f'      <Unknown index="{i}"/>' for i in derivatives), "    </Derivatives>",
-        "    <InitialUnknowns>", *(f'      <Unknown index="{i}"/>' for i in unknowns), "    </InitialUnknowns>",
-        "  </ModelStructure>",
-        "</fmiModelDescription>", ""])
+    return render("modelDescription.xml", name=name, guid=guid, generator=generator, description=description,
+                  sources=[f for f in sources if f.endswith(".c")], units=units,
+                  tolerance=repr(DEFAULT_TOLERANCE), variables=variables, dostep_max_steps=DOSTEP_MAX_STEPS,
+                  outputs=outputs, derivatives=derivatives, unknowns=unknowns)
 
 
 def cmake_project(name: str, c_files: list[str]) -> str:

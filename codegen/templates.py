@@ -1,12 +1,14 @@
-"""The emitted text files whose shape is prose or a build script (the C package's Makefile,
-CMakeLists.txt and README.md) are Jinja templates (``codegen/templates/*.j2``), rendered from the
-model's manifest entry: the text is read as it will be written, and this module only supplies the
-values. Rendering is deterministic (no dates, no unordered iteration)."""
+"""The emitted text files whose shape is prose, markup or a build script (the C package's Makefile,
+CMakeLists.txt and README.md, the FMU's modelDescription.xml) are Jinja templates
+(``codegen/templates/*.j2``), rendered from the model's manifest entry: the text is read as it will
+be written, and the Python only supplies the values. Rendering is deterministic (no dates, no
+unordered iteration)."""
 
 from __future__ import annotations
 
 from functools import cache
 from typing import Any
+from xml.sax.saxutils import quoteattr
 
 import jinja2
 
@@ -30,6 +32,7 @@ def _environment() -> jinja2.Environment:
                              lstrip_blocks=True, autoescape=False)
     env.filters["code"] = _code
     env.filters["signature"] = _signature
+    env.filters["quoteattr"] = quoteattr
     return env
 
 
