@@ -191,21 +191,40 @@ static int push_parameters(Instance *c, const char *call) {
 }
 
 /* Model Exchange: derivatives and outputs at (x, p, tau) by the core's right-hand side;
- * Co-Simulation: the outputs of the last communication point */
+ * Co-Simulation: the outputs of the last communication point. In Initialization Mode (no core
+ * yet) both at the start values as they stand, from a core made for that evaluation and freed
+ * again, so that every variable is readable whenever FMI 2.0 allows fmi2GetReal. */
 static int refresh(Instance *c) {
+    int temporary = 0;
     if (c->fresh) return 0;
-    if (!c->sim) return 0;
+    if (!c->sim) {
+        if (make_sim(c)) return 1;
+        temporary = 1;
+    }
     if (push_parameters(c, "the parameters")) return 1;
-    if (c->type == fmi2ModelExchange) {
+    if (c->type == fmi2ModelExchange || temporary) {
         if (FMU_SIM_SET_TORQUE(c->sim, c->tau) != 0 || FMU_SIM_EVALUATE(c->sim, c->x, c->dx, c->out) != 0) {
             log_message(c, fmi2Error, "non-finite derivatives or outputs at t = %.9g s: %s", c->t,
                         FMU_SIM_MESSAGE(c->sim));
+            if (temporary) { FMU_SIM_FREE(c->sim); c->sim = NULL; }
             return 1;
         }
     } else {
         FMU_SIM_OUTPUTS(c->sim, c->out);
     }
+    if (temporary) { FMU_SIM_FREE(c->sim); c->sim = NULL; return 0; }  /* not fresh: the start values may change */
     c->fresh = 1;
+    return 0;
+}
+
+/* Co-Simulation: the state derivative at the current communication point (the right-hand side at
+ * the core's state; its run unchanged), for a master that reads der(...) */
+static int cosimulation_derivatives(Instance *c) {
+    if (!c->sim) return refresh(c);  /* Initialization Mode: refresh evaluated them */
+    if (FMU_SIM_EVALUATE(c->sim, c->x, c->dx, NULL) != 0) {
+        log_message(c, fmi2Error, "non-finite derivatives at t = %.9g s: %s", c->t, FMU_SIM_MESSAGE(c->sim));
+        return 1;
+    }
     return 0;
 }
 
@@ -329,15 +348,16 @@ fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
     static const int out_index[FMU_N_OUT] = FMU_OUT_INDEX;
     Instance *c = live(comp);
     size_t i;
+    int dx_done = 0;
     if (!allowed(c, "fmi2GetReal", READABLE)) return fmi2Error;
     if (nvr > 0 && (!vr || !value)) return fmi2Error;
     for (i = 0; i < nvr; ++i) {
         unsigned r = vr[i];
         if (r >= VR_END) { log_message(c, fmi2Error, "fmi2GetReal: unknown value reference %u", r); return fmi2Error; }
         if (r >= FMU_VR_DX && r < FMU_VR_P && refresh(c)) return fmi2Error;
-        if (r >= FMU_VR_DX && r < FMU_VR_TAU && c->type == fmi2CoSimulation) {
-            log_message(c, fmi2Error, "fmi2GetReal: derivatives (value reference %u) are Model Exchange only", r);
-            return fmi2Error;
+        if (r >= FMU_VR_DX && r < FMU_VR_TAU && c->type == fmi2CoSimulation && !dx_done) {
+            if (cosimulation_derivatives(c)) return fmi2Error;  /* once per call */
+            dx_done = 1;
         }
         if (r < FMU_VR_DX) value[i] = c->x[r - FMU_VR_X];
         else if (r < FMU_VR_TAU) value[i] = c->dx[r - FMU_VR_DX];

@@ -41,10 +41,22 @@ write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/array3_torqueConfig
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/array3_torqueConfig.cmake
               ${CMAKE_CURRENT_BINARY_DIR}/array3_torqueConfigVersion.cmake
         DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/array3_torque)
+# the .pc file finds its prefix from where it is installed (${pcfiledir}), so that the package
+# stays relocatable: cmake --install --prefix P, a staged or moved tree (absolute install dirs as given)
+if(IS_ABSOLUTE "${CMAKE_INSTALL_LIBDIR}" OR IS_ABSOLUTE "${CMAKE_INSTALL_INCLUDEDIR}")
+  set(ARRAY3_TORQUE_PC_PREFIX "${CMAKE_INSTALL_PREFIX}")
+  set(ARRAY3_TORQUE_PC_LIBDIR "${CMAKE_INSTALL_FULL_LIBDIR}")
+  set(ARRAY3_TORQUE_PC_INCLUDEDIR "${CMAKE_INSTALL_FULL_INCLUDEDIR}")
+else()
+  file(RELATIVE_PATH ARRAY3_TORQUE_PC_UP "/${CMAKE_INSTALL_LIBDIR}/pkgconfig" "/")
+  set(ARRAY3_TORQUE_PC_PREFIX "\${pcfiledir}/${ARRAY3_TORQUE_PC_UP}")
+  set(ARRAY3_TORQUE_PC_LIBDIR "\${prefix}/${CMAKE_INSTALL_LIBDIR}")
+  set(ARRAY3_TORQUE_PC_INCLUDEDIR "\${prefix}/${CMAKE_INSTALL_INCLUDEDIR}")
+endif()
 file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/array3_torque.pc.in
-"prefix=@CMAKE_INSTALL_PREFIX@
-libdir=@CMAKE_INSTALL_FULL_LIBDIR@
-includedir=@CMAKE_INSTALL_FULL_INCLUDEDIR@
+"prefix=@ARRAY3_TORQUE_PC_PREFIX@
+libdir=@ARRAY3_TORQUE_PC_LIBDIR@
+includedir=@ARRAY3_TORQUE_PC_INCLUDEDIR@
 
 Name: array3_torque
 Description: solardeploy generated model array3_torque (C99)

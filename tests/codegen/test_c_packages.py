@@ -100,14 +100,14 @@ def _need(tool: str) -> str:
 
 
 def _install(source: Path, name: str, root: Path) -> Path:
-    """The model folder ``source`` configured, built (warnings as errors) and installed into a
-    fresh prefix under ``root``."""
+    """The model folder ``source`` configured without a prefix, built (warnings as errors) and
+    installed with ``cmake --install --prefix`` (the README's route: the prefix is chosen at install
+    time, not at configure time) into a fresh prefix under ``root``."""
     prefix, build = root / "prefix", root / "build"
     subprocess.run(["cmake", "-S", str(source), "-B", str(build), "-DCMAKE_BUILD_TYPE=Release",
-                    f"-D{name.upper()}_WERROR=ON", f"-DCMAKE_INSTALL_PREFIX={prefix}"],
-                   check=True, capture_output=True)
+                    f"-D{name.upper()}_WERROR=ON"], check=True, capture_output=True)
     subprocess.run(["cmake", "--build", str(build), "-j2"], check=True, capture_output=True)
-    subprocess.run(["cmake", "--install", str(build)], check=True, capture_output=True)
+    subprocess.run(["cmake", "--install", str(build), "--prefix", str(prefix)], check=True, capture_output=True)
     return prefix
 
 
@@ -188,11 +188,30 @@ def test_the_two_wing_package_installs_with_its_wing_layout_and_matches_casadi(t
 
 
 def test_pkg_config_consumer_matches_casadi(installed_prefix, tmp_path):
+    _pkg_config_consumer(installed_prefix, tmp_path)
+
+
+def test_the_installed_package_is_relocatable(installed_prefix, tmp_path):
+    """The installed tree copied elsewhere (a package manager's staging, a moved prefix) still
+    serves both consumers: the .pc file and the CMake config find their prefix from where they are."""
+    moved = tmp_path / "elsewhere" / "prefix"
+    shutil.copytree(installed_prefix, moved, symlinks=True)
+    pc = next(moved.glob("lib*/pkgconfig")) / f"{MODELS[0]}.pc"
+    assert str(installed_prefix) not in pc.read_text()  # no absolute path of the first prefix
+    _pkg_config_consumer(moved, tmp_path / "pc")
+    states = _states((MODELS[0],))
+    out = _find_package_consumer(MODELS[0], _consumer_source((MODELS[0],), states), moved, tmp_path / "fp")
+    _check_output(out, (MODELS[0],), states)
+
+
+def _pkg_config_consumer(prefix: Path, tmp_path: Path) -> None:
+    """A C program built with ``pkg-config --cflags --libs`` against ``prefix`` matches CasADi."""
     _need("pkg-config")
+    tmp_path.mkdir(parents=True, exist_ok=True)
     name = MODELS[0]
     states = _states((name,))
     (tmp_path / "main.c").write_text(_consumer_source((name,), states))
-    pc_dirs = [str(d) for d in installed_prefix.glob("lib*/pkgconfig")]
+    pc_dirs = [str(d) for d in prefix.glob("lib*/pkgconfig")]
     env = {**os.environ, "PKG_CONFIG_PATH": os.pathsep.join(pc_dirs)}
     flags = subprocess.run(["pkg-config", "--cflags", "--libs", "--static", name], env=env,
                            capture_output=True, text=True, check=True).stdout.split()

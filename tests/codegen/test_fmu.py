@@ -316,3 +316,91 @@ def test_one_do_step_has_bounded_work(fmu_path, tmp_path):
     slave.doStep(reached, 0.01)
     slave.terminate()
     slave.freeInstance()
+
+
+def _every_real(md) -> list[int]:
+    return [v.valueReference for v in md.modelVariables if v.type == "Real"]
+
+
+def test_every_real_variable_is_readable_wherever_fmi_allows_it_in_co_simulation(fmu_path, tmp_path):
+    """A master that reads every declared Real after fmi2EnterInitializationMode, after
+    fmi2ExitInitializationMode and after each fmi2DoStep: every call succeeds, with finite values; a
+    derivative read in Co-Simulation is the right-hand side at the communication point (so it
+    equals Model Exchange's at the same state)."""
+    md = fmpy.read_model_description(str(fmu_path))
+    slave, vr = _slave(fmu_path, tmp_path)
+    refs = _every_real(md)
+    der = [vr[f"der({a})"] for a in ANGLES]
+    slave.instantiate()
+    slave.setupExperiment(startTime=0.0)
+    slave.enterInitializationMode()
+    at_init = slave.getReal(refs)
+    slave.exitInitializationMode()
+    after_init = slave.getReal(refs)
+    assert all(map(math.isfinite, at_init)) and all(map(math.isfinite, after_init))
+    assert at_init == after_init  # the start values did not change in between
+    t = 0.0
+    for _ in range(6):
+        slave.doStep(t, 2.0)
+        t += 2.0
+        values = slave.getReal(refs)
+        assert all(map(math.isfinite, values))
+    # the hinge rates' derivatives at t are the model's: checked against Model Exchange at that state
+    state = slave.getReal([vr[s] for s in _state_names(md)])
+    co_sim = slave.getReal(der)
+    slave.terminate()
+    slave.freeInstance()
+    assert co_sim == _model_exchange_derivatives(fmu_path, tmp_path, md, state, t, der)
+
+
+def _state_names(md) -> list[str]:
+    """The continuous states in their order: the variables the derivatives are of ('der(x)' -> x)."""
+    return [d.variable.name[4:-1] for d in md.derivatives]
+
+
+def _model_exchange_derivatives(fmu_path, tmp_path, md, state, t, der) -> list[float]:
+    from fmpy.fmi2 import FMU2Model
+
+    unzipped = fmpy.extract(str(fmu_path), str(tmp_path / "me_check"))
+    model = FMU2Model(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.modelExchange.modelIdentifier,
+                      instanceName="me")
+    n_x = md.numberOfContinuousStates
+    model.instantiate()
+    model.setupExperiment(startTime=0.0)
+    model.enterInitializationMode()
+    model.exitInitializationMode()
+    model.enterContinuousTimeMode()
+    model.setTime(t)
+    model.setContinuousStates((ctypes.c_double * n_x)(*state), n_x)
+    out = model.getReal(der)
+    model.terminate()
+    model.freeInstance()
+    return out
+
+
+def test_every_real_variable_is_readable_wherever_fmi_allows_it_in_model_exchange(fmu_path, tmp_path):
+    """Model Exchange: every declared Real read after fmi2EnterInitializationMode, in Event Mode
+    and in Continuous-Time Mode after new states, all finite."""
+    from fmpy.fmi2 import FMU2Model
+
+    md = fmpy.read_model_description(str(fmu_path))
+    unzipped = fmpy.extract(str(fmu_path), str(tmp_path / "me"))
+    model = FMU2Model(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.modelExchange.modelIdentifier,
+                      instanceName="me")
+    refs = _every_real(md)
+    n_x = md.numberOfContinuousStates
+    model.instantiate()
+    model.setupExperiment(startTime=0.0)
+    model.enterInitializationMode()
+    assert all(map(math.isfinite, model.getReal(refs)))
+    model.exitInitializationMode()
+    assert all(map(math.isfinite, model.getReal(refs)))
+    model.enterContinuousTimeMode()
+    x = (ctypes.c_double * n_x)()
+    model.getContinuousStates(x, n_x)
+    x[len(x) - 1] += 1e-3  # any new state: the variables follow it
+    model.setTime(0.5)
+    model.setContinuousStates(x, n_x)
+    assert all(map(math.isfinite, model.getReal(refs)))
+    model.terminate()
+    model.freeInstance()

@@ -6,6 +6,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import re
 import subprocess
 import sys
 from concurrent.futures import ThreadPoolExecutor
@@ -213,7 +214,12 @@ def test_fixed_step_mode_matches_an_independent_rk4_and_its_example_runs(tmp_pat
     out = subprocess.run([str(exe), str(t_end), str(h)], capture_output=True, text=True, check=True).stdout
     latch = [float(v) for v in out.splitlines()[1].split()[1:]]
     assert len(latch) == model.n_hinges and all(0.0 < v < t_end for v in latch)
-    assert "worst" in out and "faster than real time" in out
+    # the timing line states the ratio to real time the right way round
+    timing = re.search(r"worst ([0-9.]+) us .*?\(([0-9.e+]+)x (faster|slower) than real time", out)
+    assert timing, out
+    worst_s, ratio = float(timing[1]) * 1e-6, float(timing[2])
+    assert (timing[3] == "faster") == (worst_s <= h)
+    assert ratio == pytest.approx(max(h / worst_s, worst_s / h), rel=1e-2)
     sources[0] = folder / "examples" / "deploy.c"  # the adaptive example builds -Werror too and deploys
     exe = compile_executable(sources, tmp_path / "deploy", include_dirs=[folder], optimisation="-O1")
     out = subprocess.run([str(exe), "15"], capture_output=True, text=True, check=True).stdout

@@ -71,10 +71,11 @@ int main(int argc, char **argv) {
     }
     array3_stribeck_sim_get_summary(sim, &s);
     qsort(walls, (size_t)n, sizeof *walls, by_value);
+    /* the ratio to real time, said the right way round on either side of 1 */
     printf("steps %ld of %.6g s: mean %.3f us, worst %.3f us (at t = %.3f s) = %.4f of the step "
-           "(%.0fx faster than real time at the worst step); p99 %.3f us, p99.9 %.3f us\n", n, dt,
-           1e6 * total / (double)n, 1e6 * worst, t_worst, worst / dt, dt / worst, 1e6 * walls[(n * 99) / 100],
-           1e6 * walls[(n * 999) / 1000]);
+           "(%.3gx %s than real time at the worst step); p99 %.3f us, p99.9 %.3f us\n", n, dt,
+           1e6 * total / (double)n, 1e6 * worst, t_worst, worst / dt, worst <= dt ? dt / worst : worst / dt,
+           worst <= dt ? "faster" : "slower", 1e6 * walls[(n * 99) / 100], 1e6 * walls[(n * 999) / 1000]);
     free(walls);
     printf("latch_time");
     for (k = 0; k < ARRAY3_STRIBECK_SIM_N_HINGES; ++k) printf(" %.9g", s.latch_time[k]);
