@@ -217,7 +217,7 @@ def _build_fmu(config: Config, out: Path, progress: Progress | None, extra_flags
     start = model.structure.start_state(model.block_ranges, config.hinges.stowed_angle)
     p_start = [float(v) for v in parameter_vector(config, model)]
     files, _ = fmu_sources(model.name, model.folder.parent, model.entry, start, p_start,
-                           f"solardeploy {__version__}")
+                           f"solardeploy {__version__}", sample_time=float(config.control.sample_time))
     if platform.system() != "Linux" or platform.machine() not in ("x86_64", "AMD64"):
         raise RuntimeError(f"solardeploy fmu builds linux64 binaries; this is {platform.system()} "
                            f"{platform.machine()} (the archive's sources/CMakeLists.txt builds elsewhere)")

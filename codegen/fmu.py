@@ -16,7 +16,9 @@ outputs: the core's output slots (the results table, modeling/results.py TIME_SE
 out) under the trajectory CSV's names (``e[i]``, ``tau_friction[k]``, ``radial_load[k]``,
 ``radial_load_peak[k]`` (the largest since the previous communication point), energies, momenta,
 ``friction_residual``, the quadratures by name); every entry of p as a tunable parameter under
-its manifest name, with its unit and default; the Integer parameter ``dostep_max_steps``.
+its manifest name, with its unit and default; the Integer parameters ``dostep_max_steps`` and
+``control_mode`` (the law the FMU closes the loop with: 0 none, the ``tau_c`` inputs alone, or a
+law of the control-law table, sampled as the Real parameter ``control.sample_time`` says).
 """
 
 from __future__ import annotations
@@ -128,6 +130,20 @@ class FmuLayout:
     def vr_p(self) -> int:
         return self.vr_out + len(self.outputs())
 
+    @property
+    def vr_sample_time(self) -> int:
+        """The Real parameter control.sample_time, after p."""
+        return self.vr_p + self.n_p
+
+    def control_modes(self) -> list[dict[str, Any]]:
+        """The modes the Integer parameter control_mode takes: the model's (name, number, doc)."""
+        return [{"name": n, **m} for n, m in sorted(self.entry["control_modes"].items(),
+                                                     key=lambda kv: kv[1]["number"])]
+
+    def control_mode_names(self) -> str:
+        """'0 (none), 1 (pd), ...'."""
+        return ", ".join(f"{m['number']} ({m['name']})" for m in self.control_modes())
+
     def state_is_output(self, name: str) -> bool:
         return name.startswith(("theta[", "theta_dot["))
 
@@ -141,9 +157,12 @@ def state_description(name: str, lay: FmuLayout) -> str:
     return "state"
 
 
-def fmu_guid(entry: Mapping[str, Any], start: list[float], p_start: list[float]) -> str:
-    """A GUID (8-4-4-4-12 hex) from the model's structure, parameter values and start state."""
-    record = json.dumps([entry["identity"], p_start, start], sort_keys=True)
+def fmu_guid(entry: Mapping[str, Any], start: list[float], p_start: list[float],
+             sample_time: float = 0.0) -> str:
+    """A GUID (8-4-4-4-12 hex) from the model's structure, parameter values, start state and (when
+    not 0) the control law's default sample time."""
+    record = json.dumps([entry["identity"], p_start, start, *([sample_time] if sample_time else [])],
+                        sort_keys=True)
     digest = hashlib.sha256(record.encode()).hexdigest()
     return "{" + "-".join((digest[:8], digest[8:12], digest[12:16], digest[16:20], digest[20:32])) + "}"
 
@@ -153,7 +172,7 @@ def _c_list(values: list[float]) -> str:
 
 
 def model_header(name: str, entry: Mapping[str, Any], start: list[float], p_start: list[float],
-                 guid: str) -> str:
+                 guid: str, sample_time: float = 0.0) -> str:
     """``fmu_model.h``: what fmu_runtime.c needs of the model (its simulation core's names)."""
     lay = FmuLayout(entry)
     sim = f"{name}_sim"
@@ -171,6 +190,10 @@ def model_header(name: str, entry: Mapping[str, Any], start: list[float], p_star
              f"#define FMU_VR_OUT {lay.vr_out}", f"#define FMU_VR_P {lay.vr_p}",
              f"#define FMU_X_START {_c_list(start)}", f"#define FMU_P_START {_c_list(p_start)}",
              f"#define FMU_DOSTEP_MAX_STEPS {DOSTEP_MAX_STEPS}L",
+             f"#define FMU_SAMPLE_TIME_START {sample_time!r}",
+             "/* the control modes control_mode takes (a clamped bus: none alone), and their names */",
+             f"#define FMU_CONTROL_MODES {{{', '.join(str(m['number']) for m in lay.control_modes())}}}",
+             f'#define FMU_CONTROL_MODE_NAMES "{lay.control_mode_names()}"',
              "/* for each FMU output, its index in the core's outputs */",
              f"#define FMU_OUT_INDEX {{{', '.join(str(i) for i in lay.output_index())}}}",
              f"#define FMU_SIM {sim}", f"#define FMU_SIM_OPTIONS {sim}_options",
@@ -198,7 +221,7 @@ class Variable:
 
 
 def model_description(name: str, entry: Mapping[str, Any], start: list[float], p_start: list[float],
-                      guid: str, generator: str, sources: list[str]) -> str:
+                      guid: str, generator: str, sources: list[str], sample_time: float = 0.0) -> str:
     """modelDescription.xml (FMI 2.0, Model Exchange and Co-Simulation): the variables and the model
     structure from :class:`FmuLayout`, rendered by ``templates/modelDescription.xml.j2``."""
     lay = FmuLayout(entry)
@@ -237,7 +260,9 @@ def model_description(name: str, entry: Mapping[str, Any], start: list[float], p
     return render("modelDescription.xml", name=name, guid=guid, generator=generator, description=description,
                   sources=[f for f in sources if f.endswith(".c")], units=units,
                   tolerance=repr(DEFAULT_TOLERANCE), variables=variables, dostep_max_steps=DOSTEP_MAX_STEPS,
-                  outputs=outputs, derivatives=derivatives, unknowns=unknowns)
+                  outputs=outputs, derivatives=derivatives, unknowns=unknowns,
+                  control_modes=lay.control_mode_names(), vr_sample_time=lay.vr_sample_time,
+                  sample_time=repr(float(sample_time)))
 
 
 def cmake_project(name: str, c_files: list[str]) -> str:
@@ -263,22 +288,23 @@ def fmi_source(file: str) -> bytes:
 
 
 def fmu_sources(name: str, tree: Path, entry: Mapping[str, Any], start: list[float], p_start: list[float],
-                generator: str) -> tuple[dict[str, bytes], str]:
+                generator: str, sample_time: float = 0.0) -> tuple[dict[str, bytes], str]:
     """(``sources/...`` and ``modelDescription.xml`` of the archive, the GUID). ``start`` is the
-    start state, ``p_start`` the parameter values (the configuration's). The model's files are
-    the tree's (its library C and headers, the simulation core)."""
-    guid = fmu_guid(entry, start, p_start)
+    start state, ``p_start`` the parameter values (the configuration's), ``sample_time`` the
+    start of control.sample_time (the configuration's). The model's files are the tree's (its
+    library C and headers, the simulation core)."""
+    guid = fmu_guid(entry, start, p_start, sample_time)
     files = {f"sources/{f}": fmi_source(f) for f in FMI_SOURCES}
     library = [Path(rel).name for rel in entry["simulation_c_sources"]]
     model_files = [*library, f"{name}.h", f"{name}_parameters.h", f"{name}_sim.h",
                    "sim_tables.h", *(f for f in CORE_TEMPLATES if f.endswith(".h"))]
     for f in model_files:
         files[f"sources/{f}"] = (tree / name / f).read_bytes()
-    files["sources/fmu_model.h"] = model_header(name, entry, start, p_start, guid).encode()
+    files["sources/fmu_model.h"] = model_header(name, entry, start, p_start, guid, sample_time).encode()
     files["sources/CMakeLists.txt"] = cmake_project(name, library).encode()
     sources = ["fmu_runtime.c", *library]
     files["modelDescription.xml"] = model_description(name, entry, start, p_start, guid, generator,
-                                                      sources).encode()
+                                                      sources, sample_time).encode()
     return files, guid
 
 

@@ -38,7 +38,9 @@
 
 #define N_OUT FMU_N_OUT
 #define VR_END (FMU_VR_P + FMU_N_P)
+#define VR_SAMPLE_TIME VR_END      /* the Real parameter control.sample_time, after p */
 #define VR_INT_DOSTEP_MAX_STEPS 0 /* the Integer parameter dostep_max_steps */
+#define VR_INT_CONTROL_MODE 1     /* the Integer parameter control_mode */
 
 typedef enum { S_INSTANTIATED = 1, S_INIT = 2, S_EVENT = 4, S_CONT = 8, S_STEP = 16, S_TERMINATED = 32,
                S_ERROR = 64 } Mode;
@@ -58,6 +60,8 @@ typedef struct Instance {
     int fresh;                  /* dx and out are those of (t, x, p, tau) */
     double rtol, t_stop;        /* from fmi2SetupExperiment (0, HUGE_VAL: not given) */
     long dostep_max_steps;
+    int control_mode;           /* the law the FMU closes the loop with (0: none, the tau_c inputs alone) */
+    double sample_time;         /* s, its zero-order hold (0: continuous) */
     int p_pending;              /* p was set since the core last took it */
     struct Instance *next_live; /* the list of live instances */
 } Instance;
@@ -158,6 +162,8 @@ static int core_options(Instance *c, FMU_SIM_OPTIONS *o) {
     if (c->rtol > 0.0) { o->rtol = c->rtol; o->atol = 1e-2 * c->rtol; }
     o->t_stop = c->t_stop;
     o->max_steps_per_call = c->type == fmi2CoSimulation ? c->dostep_max_steps : 0;
+    o->control_mode = c->control_mode;  /* the tau_c inputs add to the law's torque */
+    o->sample_time = c->control_mode ? c->sample_time : 0.0;
     return 0;
 }
 
@@ -249,6 +255,8 @@ static void reset(Instance *c) {
     c->t = 0.0; c->fresh = 0;
     c->rtol = 0.0; c->t_stop = HUGE_VAL;
     c->dostep_max_steps = FMU_DOSTEP_MAX_STEPS;
+    c->control_mode = 0;
+    c->sample_time = FMU_SAMPLE_TIME_START;
     c->mode = S_INSTANTIATED;
 }
 
@@ -320,6 +328,12 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component comp) {
 fmi2Status fmi2ExitInitializationMode(fmi2Component comp) {
     Instance *c = live(comp);
     if (!allowed(c, "fmi2ExitInitializationMode", S_INIT)) return fmi2Error;
+    if (c->type == fmi2ModelExchange && c->control_mode && c->sample_time > 0.0) {
+        log_message(c, fmi2Error, "control_mode = %d with control.sample_time = %g s: a sampled law needs time "
+                    "events, which this Model Exchange FMU does not signal; use Co-Simulation, or "
+                    "control.sample_time = 0 (continuous)", c->control_mode, c->sample_time);
+        return fmi2Error;
+    }
     if (make_sim(c)) return fmi2Error;
     c->fresh = 0;
     if (refresh(c)) return fmi2Error;
@@ -353,6 +367,7 @@ fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
     if (nvr > 0 && (!vr || !value)) return fmi2Error;
     for (i = 0; i < nvr; ++i) {
         unsigned r = vr[i];
+        if (r == VR_SAMPLE_TIME) { value[i] = c->sample_time; continue; }
         if (r >= VR_END) { log_message(c, fmi2Error, "fmi2GetReal: unknown value reference %u", r); return fmi2Error; }
         if (r >= FMU_VR_DX && r < FMU_VR_P && refresh(c)) return fmi2Error;
         if (r >= FMU_VR_DX && r < FMU_VR_TAU && c->type == fmi2CoSimulation && !dx_done) {
@@ -382,7 +397,13 @@ fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
     for (i = 0; i < nvr; ++i) {
         unsigned r = vr[i];
         int start_only = c->mode & (S_INSTANTIATED | S_INIT);
-        if (r < FMU_VR_DX && start_only) c->x[r - FMU_VR_X] = value[i];
+        if (r == VR_SAMPLE_TIME && start_only && value[i] >= 0.0) c->sample_time = value[i];
+        else if (r == VR_SAMPLE_TIME) {
+            log_message(c, fmi2Error, "fmi2SetReal: control.sample_time = %g: must be >= 0 s, set before "
+                        "fmi2ExitInitializationMode", value[i]);
+            return fmi2Error;
+        }
+        else if (r < FMU_VR_DX && start_only) c->x[r - FMU_VR_X] = value[i];
         else if (r >= FMU_VR_TAU && r < FMU_VR_OUT) c->tau[r - FMU_VR_TAU] = value[i];
         else if (r >= FMU_VR_P && r < VR_END && (start_only || (c->mode & (S_EVENT | S_STEP))))
             c->p[r - FMU_VR_P] = value[i];
@@ -413,11 +434,12 @@ fmi2Status fmi2GetInteger(fmi2Component comp, const fmi2ValueReference vr[], siz
     if (!allowed(c, "fmi2GetInteger", READABLE | S_INSTANTIATED)) return fmi2Error;
     if (nvr > 0 && (!vr || !value)) return fmi2Error;
     for (i = 0; i < nvr; ++i) {
-        if (vr[i] != VR_INT_DOSTEP_MAX_STEPS) {
+        if (vr[i] == VR_INT_DOSTEP_MAX_STEPS) value[i] = (fmi2Integer)c->dostep_max_steps;
+        else if (vr[i] == VR_INT_CONTROL_MODE) value[i] = (fmi2Integer)c->control_mode;
+        else {
             log_message(c, fmi2Error, "fmi2GetInteger: unknown value reference %u", (unsigned)vr[i]);
             return fmi2Error;
         }
-        value[i] = (fmi2Integer)c->dostep_max_steps;
     }
     return fmi2OK;
 }
@@ -432,14 +454,27 @@ fmi2Status fmi2SetInteger(fmi2Component comp, const fmi2ValueReference vr[], siz
     size_t i;
     if (!allowed(c, "fmi2SetInteger", S_INSTANTIATED | S_INIT)) return fmi2Error;
     if (nvr > 0 && (!vr || !value)) return fmi2Error;
+    static const int modes[] = FMU_CONTROL_MODES;
     for (i = 0; i < nvr; ++i) {
-        if (vr[i] != VR_INT_DOSTEP_MAX_STEPS || value[i] < 1) {
-            log_message(c, fmi2Error, "fmi2SetInteger: value reference %u = %d: dostep_max_steps (0) takes >= 1",
-                        (unsigned)vr[i], (int)value[i]);
+        size_t j;
+        int known = 0;
+        for (j = 0; j < sizeof modes / sizeof modes[0]; ++j) known |= value[i] == modes[j];
+        if (vr[i] == VR_INT_CONTROL_MODE && !known) {
+            log_message(c, fmi2Error, "fmi2SetInteger: control_mode = %d: allowed %s", (int)value[i],
+                        FMU_CONTROL_MODE_NAMES);
+            return fmi2Error;
+        }
+        if ((vr[i] != VR_INT_DOSTEP_MAX_STEPS && vr[i] != VR_INT_CONTROL_MODE)
+            || (vr[i] == VR_INT_DOSTEP_MAX_STEPS && value[i] < 1)) {
+            log_message(c, fmi2Error, "fmi2SetInteger: value reference %u = %d: dostep_max_steps (0) takes >= 1, "
+                        "control_mode (1) one of %s", (unsigned)vr[i], (int)value[i], FMU_CONTROL_MODE_NAMES);
             return fmi2Error;
         }
     }
-    for (i = 0; i < nvr; ++i) c->dostep_max_steps = value[i];
+    for (i = 0; i < nvr; ++i) {
+        if (vr[i] == VR_INT_DOSTEP_MAX_STEPS) c->dostep_max_steps = value[i];
+        else c->control_mode = (int)value[i];
+    }
     return fmi2OK;
 }
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[]) {

@@ -404,3 +404,34 @@ def test_every_real_variable_is_readable_wherever_fmi_allows_it_in_model_exchang
     assert all(map(math.isfinite, model.getReal(refs)))
     model.terminate()
     model.freeInstance()
+
+
+@pytest.mark.parametrize("mode, law, scenario", [(2, "fuzzy", "friction_fuzzy"), (1, "pd", "friction_pd")])
+def test_the_fmu_closes_the_loop_with_the_law_control_mode_selects(fmu_path, mode, law, scenario):
+    """control_mode selects a law of the control-law table: the FMU in Co-Simulation then equals
+    solardeploy's closed-loop scenario (latch times within 1e-6 s, final attitude within 1e-6 deg);
+    with none (the default) the attitude is the uncontrolled run's."""
+    md = fmpy.read_model_description(str(fmu_path))
+    assert next(v for v in md.modelVariables if v.name == "control_mode").start == "0"
+    cfg = load_config()
+    tr = run_scenario(cfg, SCENARIOS[scenario])
+    outputs = [f"latch_time[{k}]" for k in range(4)] + [f"e[{i}]" for i in range(3)]
+    res = fmpy.simulate_fmu(str(fmu_path), fmi_type="CoSimulation", stop_time=40.0, output_interval=0.5,
+                            start_values={"control_mode": mode}, output=outputs)
+    latch = np.array([res[f"latch_time[{k}]"][-1] for k in range(4)])
+    assert np.max(np.abs(latch - tr.latch_time)) < 1e-6
+    final = np.degrees([res[f"e[{i}]"][-1] for i in range(3)])
+    assert np.max(np.abs(final - np.degrees(tr["e"][-1]))) < 1e-6
+    assert np.max(np.abs(np.degrees(tr["e"][-1]))) > 1e-4  # the law left a visible error to compare
+    free = fmpy.simulate_fmu(str(fmu_path), fmi_type="CoSimulation", stop_time=40.0, output_interval=0.5,
+                             output=["e[0]"])
+    assert abs(free["e[0]"][-1] - tr["e"][-1, 0]) > 1e-6  # none: not the closed loop
+
+
+def test_a_control_mode_outside_the_table_is_refused_by_name(fmu_path, tmp_path, capfd):
+    slave, _ = _slave(fmu_path, tmp_path)
+    slave.instantiate(loggingOn=True)
+    with pytest.raises(FMICallException):
+        slave.setInteger([1], [7])
+    assert "control_mode = 7: allowed 0 (none), 1 (pd), 2 (fuzzy), 3 (fuzzy_smooth)" in capfd.readouterr().out
+    slave.freeInstance()
