@@ -307,6 +307,24 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     return 1 if failed else 0
 
 
+def _cmd_linearize(args: argparse.Namespace) -> int:
+    from solardeploy.pipeline import ensure_model
+    from solardeploy.runtime.linear_model import modes_table
+    from solardeploy.runtime.studies.linearize import LinearizeRequest, linearize_into_folder
+
+    result = linearize_into_folder(LinearizeRequest(_configuration(args), Path(args.out), args.at,
+                                                    ["solardeploy", *sys.argv[1:]], ensure_model))
+    lin = result.linear
+    print(f"{result.model} locked at {args.at} (hinges numbered from 0): system mass {lin.mass:.3f} kg; "
+          "inertia about the system CoM [kg m^2, bus axes]:")
+    for row in lin.inertia:
+        print("  " + "  ".join(f"{v:12.4f}" for v in row))
+    print(modes_table(lin))
+    print(f"wrote {', '.join(p.name for p in result.written)} to {result.folder}/ "
+          f"(states {', '.join(lin.states)}; inputs {', '.join(lin.inputs)})")
+    return 0
+
+
 def _cmd_report(args: argparse.Namespace) -> int:
     from solardeploy.runtime.studies.report import rebuild_report
 
@@ -377,6 +395,7 @@ EXAMPLES = {
     "tune": 'solardeploy tune --params control.kp[0],control.kd[0] --max-iter 5 --out tuned.toml',
     "validate": "solardeploy validate --out check     # needs: pip install 'solardeploy[test]'",
     "report": 'solardeploy report run',
+    "linearize": 'solardeploy linearize --at "angles=[1.5, 1.5, 3.0, 3.0]" --out lin',
     "config": 'solardeploy config my.toml',
 }
 
@@ -496,6 +515,15 @@ def build_parser() -> argparse.ArgumentParser:
     _structure_options(v, "TOML configuration read over the default")
     v.add_argument("--out", default="solardeploy-validate", help="output directory (default: %(default)s)")
     v.set_defaults(func=_cmd_validate)
+
+    lz = sub.add_parser("linearize", help="a linear model (A, B, C, D) of the array with every hinge locked, "
+                                          "for attitude-control design")
+    _structure_options(lz, "TOML configuration read over the default")
+    lz.add_argument("--at", default="deployed",
+                    help="the hinge angles it is locked at: deployed (the default: a latched array) or "
+                         "'angles=[a0, a1, ...]' in rad, one per hinge (an array held part-way)")
+    lz.add_argument("--out", default="solardeploy-linear", help="output directory (default: %(default)s)")
+    lz.set_defaults(func=_cmd_linearize)
 
     r = sub.add_parser("report", help="rebuild report.html of a finished simulate or montecarlo folder")
     r.add_argument("folder", help="the output folder (its run.json, summary or statistics, config.toml, "

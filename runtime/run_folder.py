@@ -45,6 +45,7 @@ OUTPUTS: dict[str, tuple[str, ...]] = {
     "simulate": ("summary.json", "trajectory_*.csv", "trajectory_*.npz", "*.png", "config.toml", "report.html"),
     "montecarlo": ("runs.jsonl", "runs.rejected.jsonl", "sweep.json", "runs.csv", "statistics.json",
                    "*.png", "config.toml", "report.html"),
+    "linearize": ("linear.npz", "linear.mat", "modes.json", "config.toml"),
 }
 
 

@@ -1,0 +1,119 @@
+"""Linearize into a folder: the locked array's linear model about rest (runtime/linear_model.py) as
+``linear.npz``, ``linear.mat`` (MATLAB's ``ss(A, B, C, D)`` reads its A, B, C, D), ``modes.json``
+and the configuration, recorded as every output folder is (runtime/run_folder.py)."""
+
+from __future__ import annotations
+
+import io
+import json
+import tomllib
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from solardeploy.modeling.config import Config
+from solardeploy.runtime.linear_model import LinearModel, linearize_locked
+from solardeploy.runtime.model_store import GeneratedModel, find_model, parameter_vector
+
+OUTPUT_FILES = ("linear.npz", "linear.mat", "modes.json", "config.toml")
+
+
+@dataclass(frozen=True)
+class LinearizeRequest:
+    """Linearize the configuration's array locked at ``at``: "deployed" (every hinge at its
+    deployed angle) or "angles=[a0, a1, ...]" (rad, one per hinge)."""
+
+    config: Config
+    out: Path
+    at: str = "deployed"
+    command_line: Sequence[str] = ()
+    model_provider: Callable[[Config], GeneratedModel] = find_model
+
+
+@dataclass(frozen=True)
+class LinearizeResult:
+    folder: Path
+    model: str
+    linear: LinearModel
+    written: tuple[Path, ...]
+
+    def state_space(self):
+        """The model as a python-control StateSpace (ImportError naming the package if absent)."""
+        try:
+            import control
+        except ImportError as exc:
+            raise ImportError("python-control is not installed (pip install control); linear.npz and "
+                              "linear.mat hold A, B, C, D") from exc
+        lin = self.linear
+        return control.ss(lin.A, lin.B, lin.C, lin.D, states=list(lin.states), inputs=list(lin.inputs),
+                          outputs=list(lin.outputs))
+
+
+def locked_angles(at: str, config: Config) -> np.ndarray:
+    """The hinge angles of ``--at`` (rad); ValueError naming the option and what it takes."""
+    n_h = config.hinge_count
+    if at == "deployed":
+        return np.asarray(config.hinges.deployed_angle, dtype=float)
+    if at.startswith("angles="):
+        try:
+            angles = tomllib.loads(f"a = {at[len('angles='):]}")["a"]
+        except tomllib.TOMLDecodeError:
+            angles = None
+        numbers = isinstance(angles, list) and all(
+            isinstance(a, int | float) and not isinstance(a, bool) and np.isfinite(a) for a in angles)
+        if numbers and len(angles) == n_h:
+            return np.asarray(angles, dtype=float)
+    raise ValueError(f"--at = {at!r}: allowed 'deployed' or 'angles=[...]' with {n_h} finite hinge angles in "
+                     "rad (hinges numbered from 0)")
+
+
+def linearize_into_folder(request: LinearizeRequest) -> LinearizeResult:
+    """Compute the linear model and write it into ``request.out`` (claimed first, recorded last)."""
+    from solardeploy.runtime.provenance import provenance, write_config
+    from solardeploy.runtime.run_folder import check_output_folder, claim, finish_run
+
+    theta = locked_angles(request.at, request.config)
+    if request.config.bus.fixed:
+        raise ValueError("bus.fixed = true: the bus is clamped, so there is no attitude to linearise")
+    check_output_folder(request.out)
+    run = claim(request.out, "linearize")
+    try:
+        model = request.model_provider(request.config)
+        lin = linearize_locked(model, parameter_vector(request.config, model), theta)
+        run.start()
+        origin = provenance(model, list(request.command_line))
+        written = [_write_npz(run.files, lin), _write_mat(run.files, lin), run.files.write_text(
+            "modes.json", json.dumps(_modes_document(lin, model.name), indent=1, sort_keys=True) + "\n"),
+            write_config(run.files, request.config, origin)]
+        finish_run(run, written, {}, {"model": model.name, "provenance": origin, "at": request.at})
+    finally:
+        run.release()
+    return LinearizeResult(request.out, model.name, lin, tuple(written))
+
+
+def _arrays(lin: LinearModel) -> dict[str, np.ndarray]:
+    return {"A": lin.A, "B": lin.B, "C": lin.C, "D": lin.D, "theta": lin.theta, "inertia": lin.inertia,
+            "mass": np.array(lin.mass)}
+
+
+def _write_npz(files, lin: LinearModel) -> Path:
+    names = {"states": np.array(lin.states), "inputs": np.array(lin.inputs), "outputs": np.array(lin.outputs)}
+    return files.write("linear.npz", lambda fh: np.savez(fh, **_arrays(lin), **names))
+
+
+def _write_mat(files, lin: LinearModel) -> Path:
+    import scipy.io
+
+    buffer = io.BytesIO()
+    cells = {name: np.array(list(values), dtype=object) for name, values in
+             (("states", lin.states), ("inputs", lin.inputs), ("outputs", lin.outputs))}
+    scipy.io.savemat(buffer, {**_arrays(lin), **cells}, do_compression=False, oned_as="column")
+    return files.write_bytes("linear.mat", buffer.getvalue())
+
+
+def _modes_document(lin: LinearModel, model: str) -> dict:
+    return {"model": model, "locked_hinge_angles_rad": lin.theta.tolist(), "system_mass_kg": lin.mass,
+            "inertia_about_system_com_kgm2": lin.inertia.tolist(), "states": list(lin.states),
+            "modes": [m.as_dict() for m in lin.modes]}

@@ -1,0 +1,78 @@
+"""`solardeploy linearize`: the locked array's linear model against an independent code (Pinocchio's
+centroidal composite inertia of the same tree), its files and its refusals."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from solardeploy.modeling.config import load_config, load_config_for
+from solardeploy.runtime.linear_model import linearize_locked
+from solardeploy.runtime.model_store import find_model, parameter_vector
+from solardeploy.runtime.studies.linearize import LinearizeRequest, linearize_into_folder
+from solardeploy.tests.conftest import solardeploy_cli
+
+pin = pytest.importorskip("pinocchio", reason="pinocchio (test extra) is not installed")
+
+
+def _pinocchio_inertia(cfg, theta):
+    from solardeploy.validation.pinocchio_tree import pinocchio_configuration, pinocchio_tree
+
+    model = pinocchio_tree(cfg)
+    data = model.createData()
+    q = pinocchio_configuration(cfg, np.asarray(theta))
+    pin.ccrba(model, data, q, np.zeros(model.nv))
+    return data.Ig.mass, np.array(data.Ig.inertia)
+
+
+@pytest.mark.parametrize("angles", ["deployed", "half"])
+def test_the_torque_input_block_is_the_inverse_system_inertia_pinocchio_gives(angles):
+    """B's rotational block is J^-1, J the system's inertia about its CoM with the hinges locked,
+    here from Pinocchio's centroidal composite rigid-body inertia of the same tree (bus attitude
+    identity: world axes are bus axes); A is the double integrator of a rigid body."""
+    cfg = load_config()
+    model = find_model(cfg)
+    deployed = np.asarray(cfg.hinges.deployed_angle)
+    theta = deployed if angles == "deployed" else 0.5 * deployed
+    lin = linearize_locked(model, parameter_vector(cfg, model), theta)
+    mass, inertia = _pinocchio_inertia(cfg, theta)
+    assert lin.mass == pytest.approx(mass, rel=1e-12)
+    assert np.allclose(lin.inertia, inertia, rtol=1e-11, atol=1e-9)
+    assert np.allclose(lin.B[3:], np.linalg.inv(inertia), rtol=1e-10, atol=1e-15)
+    assert np.array_equal(lin.A[:3, 3:], np.eye(3)) and not np.any(lin.A[3:]) and not np.any(lin.B[:3])
+    moments = sorted(m.principal_moment for m in lin.modes)
+    assert np.allclose(moments, np.linalg.eigvalsh(inertia), rtol=1e-10)
+    assert all(m.frequency_hz == 0.0 and m.damping_ratio is None for m in lin.modes)
+
+
+def test_linearize_writes_its_files_and_matlab_reads_the_names(tmp_path):
+    import scipy.io
+
+    cfg = load_config()
+    result = linearize_into_folder(LinearizeRequest(cfg, tmp_path / "lin"))
+    mat = scipy.io.loadmat(tmp_path / "lin" / "linear.mat")
+    for name in ("A", "B", "C", "D"):
+        assert np.array_equal(mat[name], getattr(result.linear, name))
+    assert [str(s[0]) for s in mat["states"].ravel()] == list(result.linear.states)
+    modes = json.loads((tmp_path / "lin" / "modes.json").read_text())
+    assert len(modes["modes"]) == 3 and modes["modes"][0]["damping_ratio"] is None
+    record = json.loads((tmp_path / "lin" / "run.json").read_text())
+    assert record["status"] == "complete" and set(record["files"]) == {"linear.npz", "linear.mat", "modes.json",
+                                                                        "config.toml"}
+    with np.load(tmp_path / "lin" / "linear.npz") as npz:
+        assert np.array_equal(npz["B"], result.linear.B)
+
+
+def test_a_clamped_bus_or_wrong_angles_are_refused_before_anything_is_written(tmp_path):
+    out = solardeploy_cli("linearize", "--set", "bus.fixed=true", "--out", str(tmp_path / "a"), cwd=tmp_path)
+    assert out.returncode == 2 and "bus.fixed = true" in out.stderr and not (tmp_path / "a").exists()
+    out = solardeploy_cli("linearize", "--at", "angles=[1, 2]", "--out", str(tmp_path / "b"), cwd=tmp_path)
+    assert out.returncode == 2 and "4 finite hinge angles" in out.stderr and not (tmp_path / "b").exists()
+    from solardeploy.pipeline import ensure_model
+
+    two = load_config_for(wings=2)  # two wings: one locked body, its inertia symmetric positive definite
+    request = LinearizeRequest(two, tmp_path / "c", model_provider=ensure_model)
+    inertia = linearize_into_folder(request).linear.inertia
+    assert np.allclose(inertia, inertia.T) and np.all(np.linalg.eigvalsh(inertia) > 0)
