@@ -46,7 +46,10 @@ body { font-family: sans-serif; max-width: 1100px; margin: 0 auto; padding: 1em;
 h1 { font-size: 1.5em; } h2 { font-size: 1.2em; border-bottom: 1px solid #ccc; margin-top: 1.6em; }
 table { border-collapse: collapse; margin: 0.4em 0; max-width: 100%; }
 td, th { border: 1px solid #ccc; padding: 2px 6px; text-align: left; vertical-align: top;
-         overflow-wrap: anywhere; font-size: 0.9em; }
+         overflow-wrap: break-word; font-size: 0.9em; }
+th { hyphens: none; overflow-wrap: normal; }
+.verdict { font-size: 1.1em; padding: 0.5em; border: 2px solid; }
+.verdict.pass { border-color: #06600a; } .verdict.fail { border-color: #b00000; }
 td.num { text-align: right; font-variant-numeric: tabular-nums; white-space: nowrap; }
 td.tag { white-space: nowrap; }
 .pass { color: #06600a; } .fail { color: #b00000; font-weight: bold; }
@@ -91,7 +94,7 @@ def _config_text(run: RecordedRun) -> str | None:
     return run.read(CONFIG_FILE).decode("utf-8", errors="replace")
 
 
-def _provenance(record: Mapping, config: str | None) -> str:
+def _provenance(record: Mapping) -> str:
     origin = record.get("provenance", {})
     machine = origin.get("machine", {})
     rows = [("command", origin.get("command_line", "")), ("solardeploy", origin.get("solardeploy_version", "")),
@@ -102,11 +105,48 @@ def _provenance(record: Mapping, config: str | None) -> str:
             ("date (UTC)", origin.get("date_utc", "")),
             ("machine", ", ".join(f"{k} {v}" for k, v in sorted(machine.items()))),
             ("status", record.get("status", ""))]
-    body = _table(("", ""), ((_td(k), _td(v)) for k, v in rows))
+    return f"<h2>What was run</h2>{_table(('', ''), ((_td(k), _td(v)) for k, v in rows))}"
+
+
+def _configuration(config: str | None) -> str:
+    """The configuration in full, folded (it is long; the verdict and the results come first)."""
     config = "(no config.toml)" if config is None else config
-    return (f"<h2>What was run</h2>{body}<p>The configuration in full ({_e(CONFIG_FILE)} in this folder; "
-            f"<code>solardeploy simulate --config {_e(CONFIG_FILE)}</code> runs it again):</p>"
-            f"<pre>{_e(config)}</pre>")
+    return (f"<h2>Configuration</h2><details><summary>The configuration in full ({_e(CONFIG_FILE)} in this "
+            f"folder; <code>solardeploy simulate --config {_e(CONFIG_FILE)}</code> runs it again)</summary>"
+            f"<pre>{_e(config)}</pre></details>")
+
+
+def _excess(r: RequirementRow) -> float:
+    """How far a row is from its limit, relative to it: > 0 fails by that fraction, < 0 passes with
+    that margin; a row without a value fails worst."""
+    if r.value is None or r.value != r.value:
+        return float("inf")
+    scale = abs(r.limit) or 1.0
+    return (r.value - r.limit) / scale if r.kind == "max" else (r.limit - r.value) / scale
+
+
+def _verdict(rows: Sequence[RequirementRow], failures: Mapping[str, str]) -> str:
+    """One line a reviewer reads first: does the design pass, and where is it worst."""
+    if not rows and not failures:
+        return ""
+    failed = [r for r in rows if not r.passed]
+    worst = max(rows, key=_excess) if rows else None
+    if failures:
+        head = f"INCOMPLETE: {len(failures)} scenario(s) failed to run ({', '.join(failures)})"
+    elif failed:
+        head = f"FAIL: {len(failed)} of {len(rows)} requirements fail"
+    else:
+        head = f"PASS: all {len(rows)} requirements pass"
+    detail = ""
+    if worst is not None:
+        relation = "<=" if worst.kind == "max" else ">="
+        how = ("no value" if _excess(worst) == float("inf") else
+               f"{100 * abs(_excess(worst)):.1f} % {'beyond' if _excess(worst) > 0 else 'inside'} the limit")
+        unit = "" if worst.unit in ("1", "-") else f" {worst.unit}"
+        detail = (f"; {'worst' if failed else 'closest'}: {worst.item} in {worst.scenario}, "
+                  f"{_num(worst.value)}{unit} against {relation} {_num(worst.limit)}{unit} ({how})")
+    cls = "pass" if not failed and not failures else "fail"
+    return f'<p class="verdict {cls}" id="verdict">{_e(head + detail)}</p>'
 
 
 def _requirements(rows: Sequence[RequirementRow]) -> str:
@@ -197,18 +237,21 @@ def report_text(run: RecordedRun) -> str:
     config_text = _config_text(run)
     head = [f"<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\"><title>solardeploy {_e(command)} "
             f"report: {_e(record.get('model', ''))}</title><style>{_STYLE}</style></head><body>",
-            f"<h1>solardeploy {_e(command)}: {_e(record.get('model', ''))}</h1>",
-            _provenance(record, config_text)]
+            f"<h1>solardeploy {_e(command)}: {_e(record.get('model', ''))}</h1>"]
     if command == "simulate":
         summary = parse_json(folder / "summary.json", run.read("summary.json"), SUMMARY)
-        summaries = {name: RunSummary.from_json(d) for name, d in summary["scenarios"].items()}
+        # in the order they were run (run.json's), not summary.json's sorted keys
+        order = [n for n in record.get("scenarios", []) if n in summary["scenarios"]]
+        order += [n for n in summary["scenarios"] if n not in order]
+        summaries = {name: RunSummary.from_json(summary["scenarios"][name]) for name in order}
         if config_text is None:
             raise ValueError(f"{folder}: run.json lists no {CONFIG_FILE}; the report needs the configuration")
         config = config_from_text(config_text, str(folder / CONFIG_FILE))
         known = scenarios_of(config)  # the built-in scenarios and the configuration's own
         controlled = {n: known[n].control != "none" for n in summaries if n in known}
         titles = {n: known[n].title for n in summaries if n in known}
-        body = [_requirements(requirement_rows(summaries, controlled, config)), _summary(summaries, titles),
+        rows = requirement_rows(summaries, controlled, config)
+        body = [_verdict(rows, record.get("failures", {})), _requirements(rows), _summary(summaries, titles),
                 _failures(record.get("failures", {}))]
     elif command == "montecarlo":
         stats = parse_json(folder / "statistics.json", run.read("statistics.json"), STATISTICS)
@@ -216,4 +259,5 @@ def report_text(run: RecordedRun) -> str:
     else:
         raise ValueError(f"{folder}: a report is made of a simulate or montecarlo folder; run.json says "
                          f"{command!r}")
-    return "\n".join([*head, *body, _figures(run, figures), "</body></html>\n"])
+    return "\n".join([*head, *body, _figures(run, figures), _provenance(record), _configuration(config_text),
+                      "</body></html>\n"])

@@ -4,8 +4,10 @@ inside the canvas and that have legends; failures named by hinge, time and angle
 
 from __future__ import annotations
 
+import html
 import json
 import math
+import re
 import shutil
 import subprocess
 import tomllib
@@ -91,6 +93,37 @@ def test_the_report_holds_what_was_run_and_requirements_equal_to_the_summary(def
             assert value == math.sqrt(sum(v * v for v in d["final_attitude_deg"]))
             checked += 1
     assert checked == len(parser.rows)
+
+
+def test_the_report_opens_with_its_verdict_and_the_worst_requirement(default_run):
+    """The verdict is the first thing after the title: pass or fail, how many, and the worst row
+    (the one furthest beyond, or closest to, its limit) with its value and limit; the scenarios
+    come in the order they were run; the configuration in full is at the end, folded."""
+    text = (default_run / "report.html").read_text()
+    record = json.loads((default_run / "run.json").read_text())
+    verdict = re.search(r'<p class="verdict (pass|fail)" id="verdict">([^<]*)</p>', text)
+    assert verdict and text.index('id="verdict"') < text.index("<h2>Requirements")
+    assert text.index("<h2>") > text.index('id="verdict"')  # nothing precedes it but the title
+    parser = _Rows()
+    parser.feed(text)
+    words = html.unescape(verdict[2])
+    n_rows = len(parser.rows)
+    if verdict[1] == "fail":
+        assert re.match(rf"FAIL: \d+ of {n_rows} requirements fail; worst: ", words), words
+    else:
+        assert words.startswith(f"PASS: all {n_rows} requirements pass; closest: ")
+
+    def excess(row: dict) -> float:  # relative to the limit; the ratio rows are minima, the others maxima
+        value, limit = float(row["data-value"]), float(row["data-limit"])
+        return (limit - value if "motorization" in row["data-item"] else value - limit) / abs(limit)
+
+    worst = max(parser.rows, key=excess)  # the row named is the one furthest beyond its limit
+    assert f"{worst['data-item']} in {worst['data-scenario']}" in words
+    heads = re.findall(r"<th>([^<]*)</th>", text[text.index("<h2>Summary"):])
+    order = [h.rsplit("[", 1)[1].rstrip("]") for h in heads if h.endswith("]")]
+    assert order == record["scenarios"]
+    assert text.index("<h2>Configuration") > text.index("<h2>Summary")
+    assert "<details><summary>The configuration in full" in text
 
 
 def test_rebuilding_the_report_gives_the_same_file(default_run, tmp_path):
