@@ -23,7 +23,7 @@ def c_identifier(name: str) -> str:
 
 
 #: the simulation core's files, the same in every tree (codegen/sim_core/)
-CORE_TEMPLATES = ("sim_core.h", "sim_steppers.c", "sim_observers.c", "sim_api.c")
+CORE_TEMPLATES = ("sim_core.h", "sim_steppers.c", "sim_observers.c", "sim_events.c", "sim_api.c")
 #: the examples generated into every tree (examples/<file>)
 EXAMPLES = ("deploy.c", "realtime.c")
 

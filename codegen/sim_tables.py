@@ -30,7 +30,7 @@ from solardeploy.codegen.templates import render
 from solardeploy.modeling.results import QUADRATURES, core_outputs
 
 #: bumped whenever the core's C API or the layout of its structs changes
-CORE_VERSION = 1
+CORE_VERSION = 2
 
 
 #: integration methods of the adaptive mode: name -> (number, doc)
@@ -39,6 +39,24 @@ METHODS: dict[str, tuple[int, str]] = {
     "ros34pw2": (1, "Rosenbrock-W ROS34PW2 (Rang, Angermann 2005), L-stable, order 3"),
     "auto": (2, "DOPRI5 while not stiff, ROS34PW2 while stiff (Hairer's stiffness test)"),
 }
+
+#: the events the core locates and logs (<model>_sim_events): name -> (number, doc). Engagement,
+#: fall-back, re-latch and overload change the dynamics or the outcome (a step ends on them);
+#: the contacts are logged where the dense output crosses the stop angle
+EVENTS: dict[str, tuple[int, str]] = {
+    "engaged": (0, "theta reached x2 (the pawl dropped in; under latch.model paper: the first time)"),
+    "fell_back": (1, "latch.model paper: theta went back below x2 after an engagement (the latch lets go)"),
+    "relatched": (2, "latch.model paper: theta reached x2 again after falling back"),
+    "overloaded": (3, "the restoring torque below x3 reached latch.hold_torque: the pawl failed"),
+    "latch_stop_begins": (4, "theta went below x3 (the latch's restoring stop acts)"),
+    "latch_stop_ends": (5, "theta came back above x3"),
+    "overtravel_stop_begins": (6, "theta went above x4 (the over-travel stop acts)"),
+    "overtravel_stop_ends": (7, "theta came back below x4"),
+    "stowed_stop_begins": (8, "theta went below the stowed stop angle"),
+    "stowed_stop_ends": (9, "theta came back above the stowed stop angle"),
+}
+#: the events a handle keeps (later ones are counted: summary.events_dropped)
+MAX_EVENTS = 512
 
 #: return codes of the core's calls: name -> (number, doc)
 STATUS: dict[str, tuple[int, str]] = {
@@ -130,6 +148,9 @@ def summary_fields() -> tuple[Field, ...]:
         Field("long", "switches", 1, "1", "method changes of the auto mode"),
         Field("double", "latch_time", "hinges", "s", "first crossing of the latch engagement angle, -1: never"),
         Field("double", "min_margin", "hinges", "rad", "min of theta - release angle after latching"),
+        Field("double", "overload_time", "hinges", "s",
+              "when the hinge's pawl failed (latch.hold_torque), -1: never"),
+        Field("long", "events", 1, "1", "events located so far (the handle keeps the first SD_MAX_EVENTS)"),
         Field("double", "peak_error", 3, "rad", "max |e_i| of the attitude error, per axis"),
         Field("double", "peak_radial", "hinges", "N", "max |F_r|, refined between steps on the dense output"),
         Field("double", "peak_axial", "hinges", "N", "max |F_a|"),
@@ -168,6 +189,7 @@ def manifest_entry(entry: Mapping[str, Any]) -> dict[str, Any]:
         "core_version": CORE_VERSION,
         "structure_hash": core_structure_hash(entry["identity"]["structure_hash"], n_h),
         "quadratures": [{"name": q.name, "unit": q.unit, "doc": q.doc} for q in QUADRATURES],
+        "events": {k: v[0] for k, v in EVENTS.items()},
         "methods": {k: v[0] for k, v in METHODS.items()},
         "status": {k: v[0] for k, v in STATUS.items()},
         "fixed_step": FIXED_STEP_TABLEAU.as_floats(),
@@ -200,6 +222,7 @@ def public_header(name: str, entry: Mapping[str, Any]) -> str:
         structure_hash=core_structure_hash(entry["identity"]["structure_hash"], n_h), n_x=len(entry["state"]),
         n_p=len(entry["parameters"]), n_h=n_h, fixed_base=int(bool(entry.get("fixed_base"))),
         n_outputs=n_outputs(n_h), status=constants(STATUS), methods=constants(METHODS),
+        events=constants(EVENTS), max_events=MAX_EVENTS,
         control_modes=[{"id": c_identifier(m.name), "number": m.number, "doc": m.doc} for m in CONTROL_MODES],
         quadratures=[{"id": c_identifier(q.name), "unit": q.unit, "doc": q.doc} for q in QUADRATURES],
         outputs=[{"id": c_identifier(s.name), "offset": offsets[s.name][0], "size": offsets[s.name][1],
@@ -249,7 +272,17 @@ def tables_header(name: str, entry: Mapping[str, Any], sizes: Mapping[str, Mappi
     lines += [f"#define SD_P_AXES {contiguous('hinges.axes', n_h, 3)}  /* hinges.axes[k,i] at + 3 k + i */",
               f"#define SD_P_DEPLOYED {contiguous('hinges.deployed_angle', n_h)}",
               f"#define SD_P_LATCH_ON {names.index('latch.x2_offset')}  /* engagement: deployed + x2_offset */",
-              f"#define SD_P_LATCH_OFF {names.index('latch.x1_offset')}  /* release: deployed + x1_offset */"]
+              f"#define SD_P_LATCH_OFF {names.index('latch.x1_offset')}  /* release: deployed + x1_offset */",
+              f"#define SD_P_X3 {names.index('latch.x3_offset')}  /* latch stop: deployed + x3_offset */",
+              f"#define SD_P_X4 {names.index('latch.x4_offset')}  /* over-travel stop: deployed + x4_offset */",
+              f"#define SD_P_LATCH_MODEL {names.index('latch.model')}  /* 0 pawl, 1 paper */",
+              f"#define SD_P_HOLD {contiguous('latch.hold_torque', n_h)}  /* N m, per hinge */",
+              f"#define SD_P_ENGAGED {contiguous('latch.engaged', n_h)}  /* the pawls' discrete states */",
+              f"#define SD_P_OVERLOADED {contiguous('latch.overloaded', n_h)}",
+              f"#define SD_P_STOWED {contiguous('hinges.stowed_angle', n_h)}",
+              f"#define SD_P_STOWED_OFFSET {names.index('stowed_stop.offset')}",
+              f"#define SD_MAX_EVENTS {MAX_EVENTS}"]
+    lines += [f"#define SD_EV_{c_identifier(k)} {up}_SIM_EVENT_{c_identifier(k)}" for k in EVENTS]
     used = core_functions(entry)
     for size in ("arg", "res", "iw", "w"):  # +1: no zero-length arrays
         lines.append(f"#define SD_SZ_{size.upper()} {max(sizes[f][f'sz_{size}'] for f in used) + 1}")
@@ -286,8 +319,9 @@ def physical_check_declarations(entry: Mapping[str, Any]) -> list[str]:
     checks = _checks_of(entry)
     return [
         "/* the physical checks of p (modeling/physical_checks.py, the manifest's physical_checks): per entry",
-        "   its lower bound (kind 0: none, 1: >= min, 2: > min, 3: >= min or the rule's -1), each inertia",
-        "   (the index of its 9 row-major entries), ordered pairs p[a] < p[b] (strict) or <=, unit axes */",
+        "   its lower bound (kind 0: none, 1: >= min, 2: > min, 3: >= min or the rule's -1, 4: 0 or 1),",
+        "   each inertia (the index of its 9 row-major entries), ordered pairs p[a] < p[b] (strict) or <=,",
+        "   unit axes */",
         f"#define SD_N_INERTIAS {len(checks['inertias'])}",
         f"#define SD_N_ORDERED {len(checks['ordered'])}",
         f"#define SD_N_AXES {len(checks['unit_vectors'])}",
@@ -316,7 +350,8 @@ def physical_check_tables(entry: Mapping[str, Any]) -> list[str]:
             kinds.append("0")
             minima.append("0.0")
             continue
-        kinds.append("3" if "or" in bound else "2" if bound["exclusive"] else "1")
+        kind = "4" if bound.get("binary") else "3" if "or" in bound else "2" if bound["exclusive"] else "1"
+        kinds.append(kind)
         minima.append(repr(float(bound["min"])))
     return [
         "/* the physical checks of p (modeling/physical_checks.py) */",

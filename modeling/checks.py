@@ -67,6 +67,13 @@ def _duration(key: str, value: Any) -> float:
     return x
 
 
+def _zero_or_one(key: str, value: Any) -> float:
+    x = _real(key, value)
+    if x not in (0.0, 1.0):
+        raise _fail(key, value, "must be 0 or 1")
+    return x
+
+
 def _nonnegative(key: str, value: Any) -> float:
     x = _real(key, value)
     if x < 0.0:

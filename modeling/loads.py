@@ -82,29 +82,38 @@ def _max(a: sp.Expr, b: sp.Expr) -> sp.Expr:
 
 
 def bistop(x: sp.Expr, x_dot: sp.Expr, x3: sp.Expr, x4: sp.Expr, k: sp.Expr, e: sp.Expr,
-           cmax: sp.Expr, d: sp.Expr) -> sp.Expr:
+           cmax: sp.Expr, d: sp.Expr, intact: sp.Basic = sp.true) -> sp.Expr:
     """MSC ADAMS BISTOP torque, N m: zero on [x3, x4], stiff damped stops outside.
 
-    Below x3: max(0, k (x3-x)^e - STEP(x, x3-d, cmax, x3, 0) x_dot).
+    Below x3: max(0, k (x3-x)^e - STEP(x, x3-d, cmax, x3, 0) x_dot) where ``intact`` holds (a
+    failed pawl restores nothing: 0).
     Above x4: min(0, -k (x-x4)^e - STEP(x, x4, 0, x4+d, cmax) x_dot).
     """
     # the penetrations are positive on the branch that uses them; Max(., 0) keeps the real
     # power defined when generated code evaluates both branches of the Piecewise
     lower = _max(0, k * _max(x3 - x, 0) ** e - step(x, x3 - d, cmax, x3, 0) * x_dot)
     upper = sp.Min(0, -k * _max(x - x4, 0) ** e - step(x, x4, 0, x4 + d, cmax) * x_dot, evaluate=False)
-    return sp.Piecewise((lower, x < x3), (upper, x > x4), (0, True))
+    return sp.Piecewise((lower, sp.And(x < x3, intact)), (upper, x > x4), (0, True))
 
 
 def latch_torque(theta: sp.Expr, theta_dot: sp.Expr, deployed: sp.Expr,
-                 params: ParameterSet) -> sp.Expr:
-    """Eqs. (4)-(5): T_lock = STEP(theta, x1, 0, x2, 1) BISTOP(theta, theta_dot, x3, x4, k, e, cmax, d).
+                 params: ParameterSet, k: int) -> sp.Expr:
+    """Eqs. (4)-(5) with the pawl's discrete state (docs/model.md "Latch model", "Latch strength"):
 
-    x1..x4 are the hinge's deployed angle plus the offsets of ``[latch]``.
+        T_lock = (E + (1 - E) STEP(theta, x1, 0, x2, 1)) BISTOP_O(theta, theta_dot, x3, x4, k, e, cmax, d)
+
+    with E = ``latch.engaged[k]`` (1 once the pawl has dropped in: the STEP factor held at 1) and
+    BISTOP_O the BISTOP whose lower stop (the restoring torque below x3) is multiplied by
+    1 - ``latch.overloaded[k]`` (a failed pawl restores nothing; the stop above x4 stays). Both
+    flags are 0 or 1, set by the simulation core at located events; with both 0 this is the
+    paper's law exactly. x1..x4 are the hinge's deployed angle plus the offsets of ``[latch]``.
     """
     x1, x2, x3, x4 = (deployed + params[f"latch.x{i}_offset"] for i in range(1, 5))
-    engaged = step(theta, x1, 0, x2, 1)
-    return engaged * bistop(theta, theta_dot, x3, x4, params["latch.k"], params["latch.e"],
-                            params["latch.cmax"], params["latch.d"])
+    engaged, overloaded = params[f"latch.engaged[{k}]"], params[f"latch.overloaded[{k}]"]
+    # max(E, STEP) = E + (1 - E) STEP for E in {0, 1}, and exactly STEP for E = 0 (no rounding)
+    factor = _max(engaged, step(theta, x1, 0, x2, 1))
+    return factor * bistop(theta, theta_dot, x3, x4, params["latch.k"], params["latch.e"],
+                           params["latch.cmax"], params["latch.d"], intact=overloaded < sp.Rational(1, 2))
 
 
 def stowed_stop_torque(theta: sp.Expr, theta_dot: sp.Expr, stowed: sp.Expr,

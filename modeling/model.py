@@ -141,7 +141,7 @@ def derive(n_hinges: int, friction_law: str, progress: Progress | None = None,
              for k, hinge in enumerate(topo.hinges)]
     for k, hinge in enumerate(topo.hinges):
         hinge_torque.append(
-            drive[k] + ccl[k] + loads.latch_torque(s.theta[k], s.theta_dot[k], hinge.deployed, params)
+            drive[k] + ccl[k] + loads.latch_torque(s.theta[k], s.theta_dot[k], hinge.deployed, params, k)
             + loads.stowed_stop_torque(s.theta[k], s.theta_dot[k], hinge.stowed, params))
     generalized = sp.zeros(s.n_u, 1)
     for i in range(s.n_bus // 2):  # the control torque acts on a free bus only

@@ -8,7 +8,9 @@ C core's tables) holds:
 - ``bounds``: per entry of p, its lower bound where the schema's check has one: ``{"min": 0,
   "exclusive": true}`` for a mass, a length or a pin radius (> 0), ``{"min": 0, "exclusive":
   false}`` for a stiffness, a damping, a friction coefficient, a preload (>= 0); a cable loop's
-  stiffness may also be ``"or"`` -1, the rule's; null for none;
+  stiffness may also be ``"or"`` -1, the rule's; ``{"min": 0, "exclusive": false, "binary": true}``
+  for an entry that is 0 or 1 (the latch's discrete states, a two-way choice such as
+  ``latch.model``); null for none;
 - ``inertias``: each inertia matrix (the bus's, the yoke's, every panel's): its name and the index
   of its 9 row-major entries; symmetric (to 1e-12 relative) and positive definite;
 - ``ordered``: pairs (a, b, strict) with p[a] < p[b] (strict) or p[a] <= p[b]: the latch offsets
@@ -26,7 +28,7 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from solardeploy.modeling.checks import _factor, _nonnegative, _positive
+from solardeploy.modeling.checks import _factor, _nonnegative, _positive, _zero_or_one
 from solardeploy.modeling.friction_laws import FRICTION_LAWS
 from solardeploy.modeling.schema import FIELDS, RULE, parse_name
 
@@ -59,6 +61,8 @@ def physical_checks(names: Sequence[str]) -> dict[str, Any]:
         if bound is not None and f.name in _ZERO_FRICTION:  # 0: the frictionless scenarios' p
             bound = (0.0, False)
         entry = None if bound is None else {"min": bound[0], "exclusive": bound[1]}
+        if f is not None and (f.check is _zero_or_one or (f.shape == "choice" and len(f.choices) == 2)):
+            entry = {"min": 0.0, "exclusive": False, "binary": True}
         if entry is not None and f.shape == "per_loop":
             entry["or"] = RULE  # an empty list in the configuration: the rule's stiffness
         bounds.append(entry)
@@ -99,6 +103,10 @@ def parameter_problem(table: Mapping[str, Any], names: Sequence[str], p: Sequenc
             continue
         low, exclusive = bound["min"], bound["exclusive"]
         if "or" in bound and value == bound["or"]:
+            continue
+        if bound.get("binary"):
+            if value not in (0.0, 1.0):
+                return f"parameter {name} = {float(value)!r}: must be 0 or 1"
             continue
         if (value <= low) if exclusive else (value < low):
             also = f" (or {bound['or']:g}: the rule)" if "or" in bound else ""

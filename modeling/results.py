@@ -107,6 +107,9 @@ TIME_SERIES: tuple[TimeSeries, ...] = (
     TimeSeries("friction_residual", 1, "1", "relative residual of the friction loop", csv=False),
     TimeSeries("latch_time", "hinges", "s", "first latch engagement of the hinge, -1 until it latched",
                csv=False),
+    TimeSeries("latch_engaged", "hinges", "1",
+               "1 while the hinge's latch holds: latch.model pawl, from its engagement until an overload; "
+               "paper, while theta is at or above x2 after an engagement"),
     TimeSeries("quadratures", "quadratures", "see quadratures", "the quadratures, in QUADRATURES order"),
     TimeSeries("wrench", "wrench", "N, N*m", "[F; M] parent on child at hinge k, child axes (6 per hinge)",
                csv=False),
@@ -178,6 +181,13 @@ class RunSummary:
                                   "objects", required=False)
     latch_failure: str | None = _value("1", "the latch failures in a sentence (null: none)", "string_or_null",
                                        required=False)
+    latch_model: str | None = _value("1", "the latch law of the run (latch.model: pawl or paper)",
+                                     "string_or_null", required=False)
+    latch_outcomes: list | None = _value("1", "per hinge: engaged at, held / overloaded at / never engaged "
+                                         "(stalled at, stopped moving at) / fell back and re-latched at",
+                                         "objects", required=False)
+    events: list | None = _value("1", "the located latch events: time, hinge, event (events.csv)", "objects",
+                                 required=False)
     deployment_time: float | None = _value("s", "the last hinge's first latch (null: one never latched)",
                                            "number_or_null", key="deployment_time_s")
     peak_attitude: list = _value("deg", "largest |e_i| per bus axis over every accepted step", "numbers",
@@ -334,6 +344,13 @@ def _wing_time(s: RunSummary, wing: int) -> float:
     return _nan(times[wing]) if wing < len(times) else float("nan")
 
 
+def _count(s: RunSummary, outcome: str) -> float:
+    """Hinges of the run with this latch outcome (a summary without outcomes: nan)."""
+    if s.latch_outcomes is None:
+        return float("nan")
+    return sum(1 for o in s.latch_outcomes if o.get("outcome") == outcome)
+
+
 def _unit(name: str) -> str:
     return summary_value(name).unit
 
@@ -354,6 +371,13 @@ OUTCOMES: tuple[Outcome, ...] = (
             lambda s: float(max(s.peak_attitude[0], s.peak_attitude[2]))),
     Outcome("final_attitude_xz", _unit("final_attitude"), lambda s: float(np.hypot(s.final_attitude[0],
                                                                                    s.final_attitude[2]))),
+    Outcome("latches_never_engaged", "1", lambda s: float(_count(s, "never engaged")),
+            doc="hinges whose latch never engaged"),
+    Outcome("latches_overloaded", "1", lambda s: float(_count(s, "overloaded")), doc="pawls that failed"),
+    Outcome("latches_fell_back", "1", lambda s: float(_count(s, "fell back")),
+            doc="latch.model paper: hinges that fell back below x2 and did not re-latch"),
+    Outcome("latches_relatched", "1", lambda s: float(_count(s, "re-latched")),
+            doc="latch.model paper: hinges that fell back below x2 and re-latched"),
     Outcome("wing_deployment_spread", _unit("wing_deployment_spread"),
             lambda s: _nan(s.wing_deployment_spread)),
     *(Outcome(f"deployment_time_wing{w + 1}", _unit("deployment_time"), lambda s, w=w: _wing_time(s, w))

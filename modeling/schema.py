@@ -44,6 +44,7 @@ from solardeploy.modeling.checks import (
     _unit_axis,
     _vector,
     _wing_count,
+    _zero_or_one,
 )
 from solardeploy.modeling.friction_laws import FRICTION_LAWS
 from solardeploy.modeling.user_scenarios import check_user_scenarios
@@ -142,7 +143,7 @@ class Field:
     def p_shape(self, n_hinges: int, wings: int = 1) -> tuple[int, ...]:
         """The shape of this key's entries in p (``n_hinges`` of every wing)."""
         panels = n_hinges - wings
-        return {"scalar": (), "vector3": (3,), "matrix3": (3, 3), "per_hinge": (n_hinges,),
+        return {"scalar": (), "choice": (), "vector3": (3,), "matrix3": (3, 3), "per_hinge": (n_hinges,),
                 "per_hinge_or_scalar": (n_hinges,), "per_hinge_axis": (n_hinges, 3),
                 "per_loop": (panels,), "per_panel_or_scalar": (panels,),
                 "per_panel_or_matrix3": (panels, 3, 3)}[self.shape]
@@ -278,6 +279,21 @@ FIELDS: tuple[Field, ...] = (
        "maximum stop damping (published latch models: 1e3-2.5e3)",
        _nonnegative),
     _f("latch", "d", "scalar", "rad", 1.0e-3, "penetration at which cmax is reached", _positive),
+    _f("latch", "model", "choice", "-", "pawl",
+       "pawl: the latch engages the first time theta reaches x2 and stays engaged (the STEP factor held "
+       "at 1); paper: eqs. (4)-(5) memoryless (a hinge back below x2 loses its latch torque). In p: its "
+       "index in the choices (pawl 0, paper 1)", choices=("pawl", "paper")),
+    _f("latch", "hold_torque", "per_hinge_or_scalar", "N*m", 1.0e6,
+       "the largest restoring torque an engaged pawl carries (either model): past it the pawl fails (the "
+       "latch overloaded: no restoring torque below x3 from then on; the stop above x4 stays); 1e6 is "
+       "unbreakable for the reference; one for every hinge or one per hinge", _positive),
+    _f("latch", "engaged", "per_hinge_or_scalar", "1", 0.0,
+       "1: the hinge's pawl is engaged at t = 0 (a run that starts deployed); 0: not yet. The core sets "
+       "it at the located engagement (theta reaching x2) from then on; one for every hinge or one per hinge",
+       _zero_or_one),
+    _f("latch", "overloaded", "per_hinge_or_scalar", "1", 0.0,
+       "1: the hinge's pawl has failed at t = 0; 0: intact. The core sets it at the located overload "
+       "(the restoring torque reaching hold_torque); one for every hinge or one per hinge", _zero_or_one),
     _f("stowed_stop", "offset", "scalar", "rad", 0.0, "from the stowed angle"),
     _f("stowed_stop", "k", "scalar", "N*m/rad^e", 2.0e4, "stop stiffness", _nonnegative),
     _f("stowed_stop", "e", "scalar", "1", 1.5, "stiffness exponent", _positive),
@@ -425,6 +441,8 @@ def value_at(data: Mapping[str, Any], name: str) -> float:
         raise KeyError(name)
     section, key, index = parsed
     value: Any = data[section][key]
+    if isinstance(value, str):  # a choice in p: its index in the field's choices
+        return float(field(f"{section}.{key}").choices.index(value))
     if isinstance(value, list | tuple) and not value and index:
         return RULE  # an empty per-loop list: every loop takes the rule
     sign = 1.0

@@ -134,6 +134,10 @@ class Trajectory:
     #: tracks it (the results table's step_peak: e, radial_load (refined on the dense output),
     #: axial_load, bending_moment)
     step_peaks: dict[str, np.ndarray]
+    #: the located latch events in time order: (t [s], hinge, kind), kind a name of the manifest's
+    #: simulation.events (engaged, fell_back, relatched, overloaded, *_stop_begins/ends)
+    events: list[tuple[float, int, str]]
+    overload_time: np.ndarray  #: s, per hinge: when its pawl failed (nan: never)
     peak_friction_residual: float
     steps: int
     rejected: int
@@ -164,6 +168,18 @@ class Trajectory:
     def quadratures(self) -> np.ndarray:
         """(n, n_quadratures): the core's integrals, columns as modeling/results.py QUADRATURES."""
         return self.outputs["quadratures"]
+
+
+def _events(library: SimulationLibrary, handle: ctypes.c_void_p,
+            kinds: dict[str, int]) -> list[tuple[float, int, str]]:
+    """The handle's event log: (t, hinge, kind name) in time order."""
+    n = library.symbol("events")(handle, 0, 0, None, None, None)
+    if n <= 0:
+        return []
+    t, hinge, kind = (ctypes.c_double * n)(), (ctypes.c_int * n)(), (ctypes.c_int * n)()
+    library.symbol("events")(handle, 0, n, t, hinge, kind)
+    name = {v: k for k, v in kinds.items()}
+    return [(float(t[j]), int(hinge[j]), name[int(kind[j])]) for j in range(n)]
 
 
 def simulate(model: GeneratedModel, p: np.ndarray, x0: np.ndarray, duration: float,
@@ -271,6 +287,7 @@ def simulate(model: GeneratedModel, p: np.ndarray, x0: np.ndarray, duration: flo
         if monitor is not None:
             monitor._detach()
         library.symbol("get_summary")(handle, ctypes.byref(summary))
+        events = _events(library, handle, tables["events"])
         reason = library.symbol("message")(handle).decode()
         library.symbol("state")(handle, ctypes.byref(t_fail), ptr(state))
     finally:
@@ -296,7 +313,8 @@ def simulate(model: GeneratedModel, p: np.ndarray, x0: np.ndarray, duration: flo
         outputs["wrench"] = outputs["wrench"].reshape(n_out, n_h, 6).transpose(0, 2, 1)
     return Trajectory(
         t=t_out, x=x_out, outputs=outputs, state_blocks=model.state_blocks, latch_time=latch_time,
-        latch_min_margin=np.array(summary.min_margin[:n_h]),
+        latch_min_margin=np.array(summary.min_margin[:n_h]), events=events,
+        overload_time=np.where(np.array(summary.overload_time[:n_h]) < 0, np.nan, summary.overload_time[:n_h]),
         step_peaks={s.name: np.array(getattr(summary, s.step_peak)[:s.size(n_h)]) for s in core_outputs()
                     if s.step_peak and s.name in outputs},
         peak_friction_residual=float(summary.peak_friction_residual), steps=int(summary.steps),

@@ -60,6 +60,11 @@ def derived_series(model: GeneratedModel, p: np.ndarray, tr: Trajectory) -> Seri
                   + parameter(model, p, "latch.x1_offset"), model.wings)
 
 
+#: the latch laws, in the schema's order (p holds the index)
+LATCH_MODELS = ("pawl", "paper")
+#: |theta_dot| below which a hinge that never engaged counts as stopped [rad/s]
+STALL_RATE = 1e-4
+
 #: attitude band of the settling time [deg] (the controllers' target in the reference scenarios)
 SETTLING_BAND_DEG = 0.05
 
@@ -81,14 +86,59 @@ def hinge_margins_of(tr: Trajectory, series: Series, margins: MarginsConfig) -> 
                          series.cable_loop_torque, tr["tau_latch"], series.travel_end, margins)
 
 
+def latch_model(model: GeneratedModel, p: np.ndarray) -> str:
+    """The run's latch law (``latch.model``: p holds its index in the schema's choices)."""
+    return LATCH_MODELS[int(p[model.parameter_position("latch.model")])]
+
+
+def _stopped_moving(t: np.ndarray, theta_dot: np.ndarray) -> float:
+    """When a hinge stopped moving for good [s]: from the last sample with |theta_dot| above
+    STALL_RATE (the run's end if it still moves)."""
+    moving = np.flatnonzero(np.abs(theta_dot) > STALL_RATE)
+    return float(t[0]) if not moving.size else float(t[min(int(moving[-1]) + 1, len(t) - 1)])
+
+
+def latch_outcomes(model: GeneratedModel, p: np.ndarray, tr: Trajectory) -> list[dict]:
+    """Per hinge, what its latch did (docs/model.md "Latch model"): engaged at t and held to the end,
+    overloaded at t, or never engaged (stalled at an angle, with the time it stopped moving); under
+    latch.model paper also each fall back below x2 and re-latch. Times in s, angles in deg."""
+    theta = tr.x[:, model.state_slice("theta")]
+    theta_dot = tr.x[:, model.state_slice("theta_dot")]
+    out = []
+    for k in range(model.n_hinges):
+        mine = [(t, kind) for t, hinge, kind in tr.events if hinge == k]
+        engaged = next((t for t, kind in mine if kind == "engaged"), None)
+        overloaded = next((t for t, kind in mine if kind == "overloaded"), None)
+        fell = [t for t, kind in mine if kind == "fell_back"]
+        relatched = [t for t, kind in mine if kind == "relatched"]
+        entry: dict = {"hinge": k, "bodies": model.structure.joined_bodies(k), "engaged_s": engaged,
+                       "overloaded_s": overloaded, "fell_back_s": fell, "relatched_s": relatched}
+        if engaged is None:
+            entry.update(outcome="never engaged", stalled_at_deg=float(np.degrees(theta[-1, k])),
+                         stopped_moving_s=_stopped_moving(tr.t, theta_dot[:, k]))
+        elif overloaded is not None:
+            entry["outcome"] = "overloaded"
+        elif fell and (not relatched or relatched[-1] < fell[-1]):
+            entry["outcome"] = "fell back"
+        else:
+            entry["outcome"] = "held" if not fell else "re-latched"
+        out.append(entry)
+    return out
+
+
 def latch_failures(model: GeneratedModel, p: np.ndarray, tr: Trajectory) -> list[dict]:
-    """Each hinge that never latched or fell back below its latch release angle after latching:
-    hinge index and the bodies it joins, what happened, when [s] and at what angle [deg] (for a
-    hinge that never latched: its angle at the end and the angle where its latch engages)."""
+    """Each hinge whose latch failed, by the run's latch law: hinge index and the bodies it joins,
+    what happened, when [s] and at what angle [deg].
+
+    - pawl (the default): a hinge that never engaged (its angle at the end against the engagement
+      angle), and a pawl that was overloaded (the time of the overload);
+    - paper: a hinge that never latched, or fell back below its latch release angle after
+      latching (the paper law's failure), and an overloaded one."""
     def value(name: str) -> float:
         return float(p[model.parameter_position(name)])
 
     theta = tr.x[:, model.state_slice("theta")]
+    paper = latch_model(model, p) == "paper"
     out = []
     for k in range(model.n_hinges):
         deployed = value(f"hinges.deployed_angle[{k}]")
@@ -97,7 +147,12 @@ def latch_failures(model: GeneratedModel, p: np.ndarray, tr: Trajectory) -> list
         if not np.isfinite(tr.latch_time[k]):
             out.append({**base, "what": "never latched", "t_s": float(tr.t[-1]),
                         "theta_deg": float(np.degrees(theta[-1, k])), "limit_deg": float(np.degrees(engage))})
-        elif tr.latch_min_margin[k] < 0.0:
+        elif np.isfinite(tr.overload_time[k]):
+            i = int(np.searchsorted(tr.t, tr.overload_time[k]))
+            out.append({**base, "what": "latch overloaded", "t_s": float(tr.overload_time[k]),
+                        "theta_deg": float(np.degrees(theta[min(i, len(tr.t) - 1), k])),
+                        "limit_deg": float(np.degrees(deployed + value("latch.x3_offset")))})
+        elif paper and tr.latch_min_margin[k] < 0.0:
             later = tr.t >= tr.latch_time[k]
             below = np.flatnonzero(later & (theta[:, k] < release))
             # between two samples when no sample shows it: the lowest sample after the latch
@@ -116,10 +171,19 @@ def describe_latch_failures(failures: list[dict]) -> str | None:
         if f["what"] == "never latched":
             parts.append(f"hinge {f['hinge']} ({f['bodies']}) never latched (theta = {f['theta_deg']:.1f} deg "
                          f"at t = {f['t_s']:.3f} s; its latch engages at {f['limit_deg']:.1f} deg)")
+        elif f["what"] == "latch overloaded":
+            parts.append(f"hinge {f['hinge']} ({f['bodies']}): latch overloaded at t = {f['t_s']:.4f} s "
+                         f"(latch.hold_torque reached; theta = {f['theta_deg']:.2f} deg)")
         else:
             parts.append(f"hinge {f['hinge']} ({f['bodies']}) fell back below its latch release angle "
                          f"{f['limit_deg']:.2f} deg at t = {f['t_s']:.3f} s (theta = {f['theta_deg']:.2f} deg)")
     return "; ".join(parts)
+
+
+def event_records(model: GeneratedModel, tr: Trajectory) -> list[dict]:
+    """The run's events as summary.json and events.csv hold them: time [s], hinge, its bodies, event."""
+    return [{"t_s": t, "hinge": k, "bodies": model.structure.joined_bodies(k), "event": kind}
+            for t, k, kind in tr.events]
 
 
 def wing_summary(latch_time: np.ndarray, wings: int) -> dict:
@@ -171,8 +235,9 @@ def summary(model: GeneratedModel, p: np.ndarray, tr: Trajectory, series: Series
     """The summary of one run (the results table's :class:`RunSummary`); with ``margins``, the
     motorization margins too."""
     latched = np.isfinite(tr.latch_time)
-    stays = bool(np.all(latched) and np.all(tr.latch_min_margin >= 0.0))
     failures = latch_failures(model, p, tr)
+    # pawl: every hinge engaged and none overloaded; paper: all latched and stay latched (as before)
+    stays = bool(np.all(latched) and not failures)
     q = dict(zip(model.quadrature_names, tr.quadratures[-1].tolist(), strict=True))
     r = model.state_slice("r")
     drift = np.linalg.norm(tr.x[:, r] - tr.x[0, r], axis=1)
@@ -184,6 +249,9 @@ def summary(model: GeneratedModel, p: np.ndarray, tr: Trajectory, series: Series
         all_latched_and_stay_latched=stays,
         latch_failures=failures,
         latch_failure=describe_latch_failures(failures),
+        latch_model=latch_model(model, p),
+        latch_outcomes=latch_outcomes(model, p, tr),
+        events=event_records(model, tr),
         deployment_time=float(np.max(tr.latch_time)) if np.all(latched) else None,
         final_attitude=np.degrees(series.attitude_error[-1]).tolist(),
         settling_time=settling_time(tr.t, series.attitude_error),

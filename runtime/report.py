@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import io
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -97,6 +98,9 @@ def summary_rows() -> list[Row]:
     """The rows of the summary, in order (console and report)."""
     return [
         Row("first latch per hinge", ("first_latch_time",), _values("first_latch_time", ".3f")),
+        Row("latch outcome per hinge", ("latch_outcomes",),
+            lambda s: " ".join(o["outcome"].replace(" ", "-") for o in s.latch_outcomes or []) or "-",
+            unit=False),
         Row("all latched, stay latched", ("all_latched_and_stay_latched",),
             lambda s: "yes" if s.all_latched_and_stay_latched
             else f"NO: {s.latch_failure or 'see the trajectory'}"),
@@ -155,6 +159,23 @@ def summary_table(summaries: Mapping[str, RunSummary], titles: Mapping[str, str]
 
 
 SUMMARY_FILE = "summary.json"
+
+
+EVENTS_FILE = "events.csv"
+
+
+def write_events(folder: Folder, summaries: Mapping[str, RunSummary]) -> Path:
+    """``events.csv``: every located latch event of every scenario, in time order per scenario."""
+    def fill(fh) -> None:
+        text = io.TextIOWrapper(fh, encoding="utf-8", newline="")
+        writer = csv.writer(text)
+        writer.writerow(["scenario", "t [s]", "hinge", "bodies", "event"])
+        for name, s in summaries.items():
+            for e in s.events or []:
+                writer.writerow([name, repr(e["t_s"]), e["hinge"], e["bodies"], e["event"]])
+        text.flush()
+        text.detach()
+    return folder.write(EVENTS_FILE, fill)
 
 
 def write_summary(folder: Folder, summaries: Mapping[str, RunSummary], extra: Mapping[str, object]) -> Path:

@@ -42,7 +42,8 @@ RUNNING = "running"
 
 #: the files each command writes into its --out folder (glob patterns), besides run.json
 OUTPUTS: dict[str, tuple[str, ...]] = {
-    "simulate": ("summary.json", "trajectory_*.csv", "trajectory_*.npz", "*.png", "config.toml", "report.html"),
+    "simulate": ("summary.json", "events.csv", "trajectory_*.csv", "trajectory_*.npz", "*.png", "config.toml",
+                 "report.html"),
     "montecarlo": ("runs.jsonl", "runs.rejected.jsonl", "sweep.json", "runs.csv", "statistics.json",
                    "*.png", "config.toml", "report.html"),
     "linearize": ("linear.npz", "linear.mat", "modes.json", "config.toml"),

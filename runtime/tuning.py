@@ -294,12 +294,16 @@ class ClosedLoop:
         self.n_steps = round(self.duration / spec.step)
         if abs(self.n_steps * spec.step - self.duration) > 1e-9 * self.duration:
             raise ConfigError(f"tuning.step = {spec.step!r}: must divide the duration {self.duration!r}")
+        # the pawls' states after the quadratures (docs/model.md "Tuning": the engagement sampled at
+        # the fixed step's ends)
+        self.engaged_at = [self.model.parameter_position(f"latch.engaged[{k}]")
+                           for k in range(self.model.n_hinges)]
         step = self._step_function()
         if compiled:
             step = self._compiled(step)
         n_gains = len(spec.params)
         gains = ca.MX.sym("gains", n_gains)
-        self.y0 = np.concatenate([self.x0, np.zeros(self.n_quad)])
+        self.y0 = np.concatenate([self.x0, np.zeros(self.n_quad), self.p0[self.engaged_at]])
         self._horizon = step.mapaccum("horizon", self.n_steps)
         final = self._horizon(self.y0, gains)[:, -1]
         cost = self._cost(final)
@@ -355,13 +359,26 @@ class ClosedLoop:
         quat, omega = m.state_slice("quat"), m.state_slice("omega")
         law = m.control_modes[self.spec.law]["function"]
         fd, ctrl, att = (m.function(k) for k in ("forward_dynamics", law, "attitude_error"))
-        y = ca.SX.sym("y", m.n_x + self.n_quad)
+        n_h, n_y = m.n_hinges, m.n_x + self.n_quad
+        y = ca.SX.sym("y", n_y + n_h)
         gains = ca.SX.sym("gains", len(self.index))
-        p = ca.SX(ca.DM(self.p0))
+        p_fixed = ca.SX(ca.DM(self.p0))
         for k, group in enumerate(self.groups):
             for i in group:
-                p[i] = gains[k]
+                p_fixed[i] = gains[k]
+        # the pawl (latch.model pawl, p's index 0): each hinge's latch.engaged is the graph's state
+        # y[n_y + k], set at the first step end at or past x2 and kept; the law is continuous there
+        # (STEP = 1 at x2), so this equals the core's located engagement unless a hinge crosses x2
+        # and falls back inside one step. The paper law keeps them 0. No overload: hold_torque is not
+        # in the graph (a tuned result is re-simulated with the exact law, which has it).
+        pawl = float(self.p0[m.parameter_position("latch.model")]) == 0.0
+        x2 = [p_fixed[m.parameter_position(f"hinges.deployed_angle[{k}]")] + p_fixed[m.parameter_position(
+            "latch.x2_offset")] for k in range(n_h)]
+        theta = m.state_slice("theta")
         quat_ref = ca.DM(self.x0[quat])
+        p = ca.SX(p_fixed)
+        for k, i in enumerate(self.engaged_at):
+            p[i] = y[n_y + k]
         mechanism = self._mechanism_rates(p) if self.mechanism else None
 
         def rate(z: ca.SX) -> ca.SX:
@@ -373,8 +390,11 @@ class ClosedLoop:
             rates = [x_dot, e2, ca.sumsqr(tau), (e2 * e2) * (e2 * e2)]
             if mechanism is not None:
                 rates.append(mechanism(x, wrench, tau_friction))
-            return ca.vertcat(*rates)
+            return ca.vertcat(*rates, ca.SX.zeros(n_h))  # the pawls' states change at step ends only
         y_next = fixed_step(m.simulation["fixed_step"], rate, y, self.spec.step, quat)
+        if pawl:
+            reached = [ca.if_else(y_next[theta][k] >= x2[k], 1.0, 0.0) for k in range(n_h)]
+            y_next = ca.vertcat(y_next[:n_y], *(ca.fmax(y[n_y + k], reached[k]) for k in range(n_h)))
         return ca.Function("step", [y, gains], [y_next], ["y", "gains"], ["y_next"])
 
     def _mechanism_rates(self, p: ca.SX) -> Callable[[ca.SX, ca.SX, ca.SX], ca.SX]:

@@ -46,7 +46,7 @@ def applied_loads(chain: MechanicsChain, topo: Topology, params: ParameterSet, s
         k = hinge.index
         torque = (loads.drive_spring_torque(th[k], hinge.deployed, params[f"springs.k_drive[{k}]"],
                                             params[f"springs.residual_torque[{k}]"])
-                  + ccl[k] + loads.latch_torque(th[k], thd[k], hinge.deployed, params)
+                  + ccl[k] + loads.latch_torque(th[k], thd[k], hinge.deployed, params, k)
                   + loads.stowed_stop_torque(th[k], thd[k], hinge.stowed, params) + s.tau_f[k])
         axis = chain.axis_vector(hinge.parent, hinge.axis)
         out.append((chain.frames[hinge.child], torque * axis))

@@ -56,7 +56,7 @@ def lagrange(topo: Topology, params: ParameterSet, s: StateSymbols) -> LagrangeR
             + v.cross(grad_v) - sp.Matrix(s.tau_c))
     eq_t = []
     for k, hinge in enumerate(topo.hinges):
-        latch = (loads.latch_torque(th[k], thd[k], hinge.deployed, params)
+        latch = (loads.latch_torque(th[k], thd[k], hinge.deployed, params, k)
                  + loads.stowed_stop_torque(th[k], thd[k], hinge.stowed, params))
         eq_t.append(time_derivative(grad[6 + k]) - kinetic.diff(th[k])
                     + potential.diff(th[k]) - latch)

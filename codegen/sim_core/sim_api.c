@@ -93,6 +93,13 @@ static const char *physical_problem(const double *p, char *why, size_t n) {
             return why;
         }
         if (kind == 3 && p[i] == -1.0) continue;  /* a cable loop's stiffness: the rule's */
+        if (kind == 4) {  /* a discrete state or a two-way choice */
+            if (!(p[i] == 0.0 || p[i] == 1.0)) {
+                snprintf(why, n, "parameter %s = %.15g: must be 0 or 1", SD_PREFIX(p_names)[i], p[i]);
+                return why;
+            }
+            continue;
+        }
         if ((kind == 2 && !(p[i] > lo)) || ((kind == 1 || kind == 3) && !(p[i] >= lo))) {
             snprintf(why, n, "parameter %s = %.15g: must be %s %g%s", SD_PREFIX(p_names)[i], p[i],
                      kind == 2 ? ">" : ">=", lo, kind == 3 ? " (or -1: the rule)" : "");
@@ -141,10 +148,22 @@ static const char *physical_problem(const double *p, char *why, size_t n) {
     return NULL;
 }
 
-static void set_parameters(SD_SIM *c, const double *p) {
+/* p, with the latch's discrete states kept when ``keep_states`` (after create they are the
+ * handle's, changed only at events: a parameter change does not reset a pawl) */
+static void set_parameters(SD_SIM *c, const double *p, int keep_states) {
     int k;
+    double engaged[SD_NH], overloaded[SD_NH];
+    memcpy(engaged, c->p + SD_P_ENGAGED, sizeof engaged);
+    memcpy(overloaded, c->p + SD_P_OVERLOADED, sizeof overloaded);
     memcpy(c->p, p, sizeof c->p);
+    if (keep_states) {
+        memcpy(c->p + SD_P_ENGAGED, engaged, sizeof engaged);
+        memcpy(c->p + SD_P_OVERLOADED, overloaded, sizeof overloaded);
+    }
     for (k = 0; k < SD_NH; ++k) {
+        c->latch_x3[k] = p[SD_P_DEPLOYED + k] + p[SD_P_X3];
+        c->latch_x4[k] = p[SD_P_DEPLOYED + k] + p[SD_P_X4];
+        c->stowed_x0[k] = p[SD_P_STOWED + k] + p[SD_P_STOWED_OFFSET];
         c->latch_on[k] = p[SD_P_DEPLOYED + k] + p[SD_P_LATCH_ON];
         c->latch_off[k] = p[SD_P_DEPLOYED + k] + p[SD_P_LATCH_OFF];
     }
@@ -192,7 +211,7 @@ int SD_API(create)(const double *p, const double *x0, const SD_OPTIONS *options,
     c->version = SD_CORE_VERSION;
     strncpy(c->structure, SD_STRUCTURE, sizeof c->structure - 1);
     c->opt = *options;
-    set_parameters(c, p);
+    set_parameters(c, p, 0);
 #if SD_FIXED_BASE
     c->quat_ref[0] = 1.0;  /* unused: no attitude */
 #else
@@ -200,6 +219,7 @@ int SD_API(create)(const double *p, const double *x0, const SD_OPTIONS *options,
 #endif
     memcpy(c->y, x0, SD_NX * sizeof(double));
     for (k = 0; k < SD_NH; ++k) { c->s.latch_time[k] = -1.0; c->s.min_margin[k] = INFINITY; }
+    SD_PREFIX(init_latch_states)(c, c->y);
     c->h = c->opt.h_init;
     c->err_old = 1e-4;
     c->stiff = c->opt.method == SD_METHOD_ROS34PW2;
@@ -231,6 +251,14 @@ static int step_adaptive(SD_SIM *c) {
     const double *kp[7];
     int i;
     for (i = 0; i < 7; ++i) kp[i] = c->k[i];
+    if (c->event_pending) {  /* the event the last step ended on: the latch's state changes now */
+        SD_PREFIX(apply_event)(c, c->next_event, c->event_hinge, c->event_kind);
+        c->event_pending = 0;
+        c->next_event = HUGE_VAL;
+        c->im.age = -1;
+        if (SD_PREFIX(rhs)(c, c->y, c->k1, c->wrench, NULL, NULL, NULL, &c->residual, NULL))
+            return fail(c, SD_ST_FAILED, "non-finite derivative after a latch event");
+    }
     for (;;) {
         double err = 0.0, fac, h_eff, stiff_ratio = 0.0, t = c->t_int, e[3];
         int last = 0, status;
@@ -239,6 +267,7 @@ static int step_adaptive(SD_SIM *c) {
         h_eff = fmin(c->h, c->opt.h_max);
         if (t + h_eff >= c->opt.t_stop) { h_eff = c->opt.t_stop - t; last = 1; }
         if (t + h_eff >= c->next_sample) { h_eff = c->next_sample - t; last = 2; }
+        if (t + h_eff >= c->next_event) { h_eff = c->next_event - t; last = 3; }  /* a located event */
         if (h_eff < c->opt.h_min)
             return fail(c, SD_ST_FAILED, "step size fell below h_min (stiffness or a discontinuity)");
         if (c->stiff && c->im.age < 0 && SD_PREFIX(form_w)(c))
@@ -270,13 +299,33 @@ static int step_adaptive(SD_SIM *c) {
             continue;
         }
         c->rejected_in_row = 0;
+        SD_PREFIX(dense_coefficients)(c->y, c->y1, c->k1, kp, h_eff, c->stiff, c->rc_try);
+        if (last != 3) {  /* an event inside the step: the next attempt ends on it instead */
+            double s;
+            int hinge, kind;
+            if (SD_PREFIX(find_event)(c, c->rc_try, c->y, c->y1, 1, &s, &hinge, &kind)) {
+                c->event_hinge = hinge; c->event_kind = kind;
+                if (s * h_eff > 4.0 * c->opt.h_min) {
+                    c->next_event = t + s * h_eff;
+                    c->h = h_eff;  /* not a rejection: the same step, cut at the event */
+                    continue;
+                }
+                /* at the step's start (within rounding): it happens here, and the step is redone */
+                SD_PREFIX(apply_event)(c, t, hinge, kind);
+                c->im.age = -1;
+                if (SD_PREFIX(rhs)(c, c->y, c->k1, c->wrench, NULL, NULL, NULL, &c->residual, NULL))
+                    return fail(c, SD_ST_FAILED, "non-finite derivative after a latch event");
+                continue;
+            }
+        }
         /* accept: the previous step's dense output kept for the peak refinement, this step's formed */
         memcpy(c->rc_prev, c->rc, sizeof c->rc);
+        memcpy(c->rc, c->rc_try, sizeof c->rc);
         c->t_prev = c->t_last; c->h_prev = c->h_last;
-        SD_PREFIX(dense_coefficients)(c->y, c->y1, c->k1, kp, h_eff, c->stiff, c->rc);
         c->t_last = t; c->h_last = h_eff;
         SD_PREFIX(latch_crossings)(c, c->y, c->y1, t, h_eff, 1);
-        c->t_int = last == 1 ? c->opt.t_stop : (last == 2 ? c->next_sample : t + h_eff);
+        SD_PREFIX(log_contacts)(c, c->rc, c->y, c->y1, t, h_eff);
+        c->t_int = last == 1 ? c->opt.t_stop : (last == 2 ? c->next_sample : last == 3 ? c->next_event : t + h_eff);
         memcpy(c->y, c->y1, sizeof c->y);
         SD_PREFIX(normalise_quaternion)(c->y);
         c->s.steps++;
@@ -288,6 +337,7 @@ static int step_adaptive(SD_SIM *c) {
         if (SD_PREFIX(attitude)(c, c->y, e) == 0)
             for (i = 0; i < 3; ++i) if (fabs(e[i]) > c->s.peak_error[i]) c->s.peak_error[i] = fabs(e[i]);
         memcpy(c->tau_hold_step, c->tau_hold, sizeof c->tau_hold);
+        if (last == 3) c->event_pending = 1;  /* the state changes when the next step starts */
         if (last == 2) {  /* sample instant: new held torque, restart the FSAL derivative */
             if (SD_PREFIX(attitude)(c, c->y, e) || SD_PREFIX(law_torque)(c, c->y, e, c->tau_hold))
                 return fail(c, SD_ST_FAILED, "the controller returned a non-finite torque");
@@ -409,12 +459,41 @@ int SD_API(step_fixed)(SD_SIM *c, double dt) {
         while (c->next_sample <= c->t * (1.0 + 1e-12)) c->next_sample = (double)(++c->sample_index) * c->opt.sample_time;
         if (SD_PREFIX(rhs)(c, c->y, c->k1, NULL, NULL, NULL, NULL, NULL, NULL)) return fail(c, SD_ST_FAILED, "non-finite derivative");
     }
-    if (SD_PREFIX(fixed_attempt)(c, dt)) return fail(c, SD_ST_FAILED, "non-finite derivative in a fixed step "
-                                                     "(the step may be too long for the stiffness)");
-    SD_PREFIX(latch_crossings)(c, c->y, c->y1, c->t, dt, 0);
-    memcpy(c->y, c->y1, sizeof c->y);
-    memcpy(c->k1, c->k[6], sizeof c->k1);
-    c->t_int = c->t = c->t + dt;
+    {
+        /* the step, split where an overload lies inside it (the latch torque is cut there): the call
+         * still advances exactly dt, in at most N_HINGES + 1 pieces; the crossings of x2 are located
+         * inside it and applied at its end (sim_events.c step_end_crossings) */
+        const double t0 = c->t;
+        double done = 0.0;
+        int pieces = 0;
+        for (;;) {
+            const double h = dt - done;
+            const double *kp[7];
+            double s;
+            int hinge, kind, split;
+            if (SD_PREFIX(fixed_attempt)(c, h)) return fail(c, SD_ST_FAILED, "non-finite derivative in a fixed "
+                                                            "step (the step may be too long for the stiffness)");
+            for (i = 0; i < 7; ++i) kp[i] = c->k[i];
+            SD_PREFIX(dense_coefficients)(c->y, c->y1, c->k1, kp, h, 1, c->rc_try);
+            split = pieces < SD_NH + 1
+                    && SD_PREFIX(find_event)(c, c->rc_try, c->y, c->y1, 0, &s, &hinge, &kind) && s < 1.0;
+            if (split && SD_PREFIX(fixed_attempt)(c, s * h))
+                return fail(c, SD_ST_FAILED, "non-finite derivative in a fixed step up to a latch event");
+            SD_PREFIX(latch_crossings)(c, c->y, c->y1, t0 + done, split ? s * h : h, 0);
+            SD_PREFIX(log_contacts)(c, NULL, c->y, c->y1, t0 + done, split ? s * h : h);
+            SD_PREFIX(step_end_crossings)(c, split ? NULL : c->rc_try, c->y, c->y1, t0 + done, split ? s * h : h);
+            memcpy(c->y, c->y1, sizeof c->y);
+            memcpy(c->k1, c->k[6], sizeof c->k1);
+            if (!split) break;
+            done += s * h;
+            ++pieces;
+            SD_PREFIX(apply_event)(c, t0 + done, hinge, kind);
+            if (SD_PREFIX(rhs)(c, c->y, c->k1, NULL, NULL, NULL, NULL, NULL, NULL))
+                return fail(c, SD_ST_FAILED, "non-finite derivative after a latch event");
+            SD_PREFIX(track_loads)(c, c->wrench);
+        }
+        c->t_int = c->t = t0 + dt;
+    }
     c->have_prev = 0;  /* no peak refinement: the work of a step is bounded */
     c->s.steps++;
     c->progress_t = c->t;
@@ -448,7 +527,7 @@ int SD_API(set_parameters)(SD_SIM *c, const double *p) {
         snprintf(c->msg, sizeof c->msg, "set_parameters: %s", why);
         return SD_ST_BAD_ARGUMENT;
     }
-    set_parameters(c, p);
+    set_parameters(c, p, 1);
     if ((status = restart(c)) != SD_ST_OK) return status;
     if (SD_PREFIX(sample)(c, c->y)) return fail(c, SD_ST_FAILED, "non-finite output after a parameter change");
     return SD_ST_OK;

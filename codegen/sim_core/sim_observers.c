@@ -272,6 +272,7 @@ int SD_PREFIX(finish_sample)(SD_SIM *c, const double *y) {
     }
     memcpy(out + SD_OUT_QUADRATURES, y + SD_NX, SD_NQ * sizeof(double));
     memcpy(out + SD_OUT_LATCH_TIME, c->s.latch_time, SD_NH * sizeof(double));
+    for (k = 0; k < SD_NH; ++k) out[SD_OUT_LATCH_ENGAGED + k] = SD_PREFIX(latch_engaged)(c, y, k);
     return 0;
 }
 

@@ -5,10 +5,10 @@
 /* identity: compare with the linked library's <name>_structure_hash() at start-up */
 #define ARRAY3_LUGRE_GENERATOR "solardeploy 0.1.0"
 #define ARRAY3_LUGRE_CASADI_VERSION "3.8.2"
-#define ARRAY3_LUGRE_STRUCTURE_HASH "468ee8bedc0a4e95"  /* name, state, functions, p order */
-#define ARRAY3_LUGRE_PARAMETER_ORDER_HASH "0f9b05dea91e8236"
+#define ARRAY3_LUGRE_STRUCTURE_HASH "7dcdc4c7af47af24"  /* name, state, functions, p order */
+#define ARRAY3_LUGRE_PARAMETER_ORDER_HASH "d862b1fae5ba1564"
 
-#define ARRAY3_LUGRE_N_P 139
+#define ARRAY3_LUGRE_N_P 152
 #define ARRAY3_LUGRE_N_X 25
 #define ARRAY3_LUGRE_N_HINGES 4
 
@@ -155,46 +155,59 @@
 #define ARRAY3_LUGRE_P_LATCH_E 96  /* latch.e [1] */
 #define ARRAY3_LUGRE_P_LATCH_CMAX 97  /* latch.cmax [N*m*s/rad] */
 #define ARRAY3_LUGRE_P_LATCH_D 98  /* latch.d [rad] */
-#define ARRAY3_LUGRE_P_STOWED_STOP_OFFSET 99  /* stowed_stop.offset [rad] */
-#define ARRAY3_LUGRE_P_STOWED_STOP_K 100  /* stowed_stop.k [N*m/rad^e] */
-#define ARRAY3_LUGRE_P_STOWED_STOP_E 101  /* stowed_stop.e [1] */
-#define ARRAY3_LUGRE_P_STOWED_STOP_CMAX 102  /* stowed_stop.cmax [N*m*s/rad] */
-#define ARRAY3_LUGRE_P_STOWED_STOP_D 103  /* stowed_stop.d [rad] */
-#define ARRAY3_LUGRE_P_FRICTION_MU_STATIC 104  /* friction.mu_static [1] */
-#define ARRAY3_LUGRE_P_FRICTION_MU_DYNAMIC 105  /* friction.mu_dynamic [1] */
-#define ARRAY3_LUGRE_P_FRICTION_STRIBECK_VELOCITY 106  /* friction.stribeck_velocity [m/s] */
-#define ARRAY3_LUGRE_P_FRICTION_PIN_RADIUS 107  /* friction.pin_radius [m] */
-#define ARRAY3_LUGRE_P_FRICTION_THRUST_RADIUS 108  /* friction.thrust_radius [m] */
-#define ARRAY3_LUGRE_P_FRICTION_BEARING_SPAN 109  /* friction.bearing_span [m] */
-#define ARRAY3_LUGRE_P_FRICTION_PRELOAD 110  /* friction.preload [N] */
-#define ARRAY3_LUGRE_P_FRICTION_NORM_EPSILON 111  /* friction.norm_epsilon [N] */
-#define ARRAY3_LUGRE_P_FRICTION_SIGMA0 112  /* friction.sigma0 [1/m] */
-#define ARRAY3_LUGRE_P_FRICTION_SIGMA1 113  /* friction.sigma1 [s/m] */
-#define ARRAY3_LUGRE_P_FRICTION_VISCOUS_0 114  /* friction.viscous[0] [N*m*s/rad] */
-#define ARRAY3_LUGRE_P_FRICTION_VISCOUS_1 115  /* friction.viscous[1] [N*m*s/rad] */
-#define ARRAY3_LUGRE_P_FRICTION_VISCOUS_2 116  /* friction.viscous[2] [N*m*s/rad] */
-#define ARRAY3_LUGRE_P_FRICTION_VISCOUS_3 117  /* friction.viscous[3] [N*m*s/rad] */
-#define ARRAY3_LUGRE_P_FRICTION_FACTOR_0 118  /* friction.factor[0] [1] */
-#define ARRAY3_LUGRE_P_FRICTION_FACTOR_1 119  /* friction.factor[1] [1] */
-#define ARRAY3_LUGRE_P_FRICTION_FACTOR_2 120  /* friction.factor[2] [1] */
-#define ARRAY3_LUGRE_P_FRICTION_FACTOR_3 121  /* friction.factor[3] [1] */
-#define ARRAY3_LUGRE_P_CONTROL_KP_0 122  /* control.kp[0] [N*m/rad] */
-#define ARRAY3_LUGRE_P_CONTROL_KP_1 123  /* control.kp[1] [N*m/rad] */
-#define ARRAY3_LUGRE_P_CONTROL_KP_2 124  /* control.kp[2] [N*m/rad] */
-#define ARRAY3_LUGRE_P_CONTROL_KD_0 125  /* control.kd[0] [N*m*s/rad] */
-#define ARRAY3_LUGRE_P_CONTROL_KD_1 126  /* control.kd[1] [N*m*s/rad] */
-#define ARRAY3_LUGRE_P_CONTROL_KD_2 127  /* control.kd[2] [N*m*s/rad] */
-#define ARRAY3_LUGRE_P_CONTROL_TORQUE_LIMIT 128  /* control.torque_limit [N*m] */
-#define ARRAY3_LUGRE_P_CONTROL_ERROR_SCALE 129  /* control.error_scale [rad] */
-#define ARRAY3_LUGRE_P_CONTROL_RATE_SCALE 130  /* control.rate_scale [rad/s] */
-#define ARRAY3_LUGRE_P_CONTROL_DKP_SCALE 131  /* control.dkp_scale [N*m/rad] */
-#define ARRAY3_LUGRE_P_CONTROL_DKD_SCALE 132  /* control.dkd_scale [N*m*s/rad] */
-#define ARRAY3_LUGRE_P_CONTROL_PD_KP_0 133  /* control.pd_kp[0] [N*m/rad] */
-#define ARRAY3_LUGRE_P_CONTROL_PD_KP_1 134  /* control.pd_kp[1] [N*m/rad] */
-#define ARRAY3_LUGRE_P_CONTROL_PD_KP_2 135  /* control.pd_kp[2] [N*m/rad] */
-#define ARRAY3_LUGRE_P_CONTROL_PD_KD_0 136  /* control.pd_kd[0] [N*m*s/rad] */
-#define ARRAY3_LUGRE_P_CONTROL_PD_KD_1 137  /* control.pd_kd[1] [N*m*s/rad] */
-#define ARRAY3_LUGRE_P_CONTROL_PD_KD_2 138  /* control.pd_kd[2] [N*m*s/rad] */
+#define ARRAY3_LUGRE_P_LATCH_MODEL 99  /* latch.model [-] */
+#define ARRAY3_LUGRE_P_LATCH_HOLD_TORQUE_0 100  /* latch.hold_torque[0] [N*m] */
+#define ARRAY3_LUGRE_P_LATCH_HOLD_TORQUE_1 101  /* latch.hold_torque[1] [N*m] */
+#define ARRAY3_LUGRE_P_LATCH_HOLD_TORQUE_2 102  /* latch.hold_torque[2] [N*m] */
+#define ARRAY3_LUGRE_P_LATCH_HOLD_TORQUE_3 103  /* latch.hold_torque[3] [N*m] */
+#define ARRAY3_LUGRE_P_LATCH_ENGAGED_0 104  /* latch.engaged[0] [1] */
+#define ARRAY3_LUGRE_P_LATCH_ENGAGED_1 105  /* latch.engaged[1] [1] */
+#define ARRAY3_LUGRE_P_LATCH_ENGAGED_2 106  /* latch.engaged[2] [1] */
+#define ARRAY3_LUGRE_P_LATCH_ENGAGED_3 107  /* latch.engaged[3] [1] */
+#define ARRAY3_LUGRE_P_LATCH_OVERLOADED_0 108  /* latch.overloaded[0] [1] */
+#define ARRAY3_LUGRE_P_LATCH_OVERLOADED_1 109  /* latch.overloaded[1] [1] */
+#define ARRAY3_LUGRE_P_LATCH_OVERLOADED_2 110  /* latch.overloaded[2] [1] */
+#define ARRAY3_LUGRE_P_LATCH_OVERLOADED_3 111  /* latch.overloaded[3] [1] */
+#define ARRAY3_LUGRE_P_STOWED_STOP_OFFSET 112  /* stowed_stop.offset [rad] */
+#define ARRAY3_LUGRE_P_STOWED_STOP_K 113  /* stowed_stop.k [N*m/rad^e] */
+#define ARRAY3_LUGRE_P_STOWED_STOP_E 114  /* stowed_stop.e [1] */
+#define ARRAY3_LUGRE_P_STOWED_STOP_CMAX 115  /* stowed_stop.cmax [N*m*s/rad] */
+#define ARRAY3_LUGRE_P_STOWED_STOP_D 116  /* stowed_stop.d [rad] */
+#define ARRAY3_LUGRE_P_FRICTION_MU_STATIC 117  /* friction.mu_static [1] */
+#define ARRAY3_LUGRE_P_FRICTION_MU_DYNAMIC 118  /* friction.mu_dynamic [1] */
+#define ARRAY3_LUGRE_P_FRICTION_STRIBECK_VELOCITY 119  /* friction.stribeck_velocity [m/s] */
+#define ARRAY3_LUGRE_P_FRICTION_PIN_RADIUS 120  /* friction.pin_radius [m] */
+#define ARRAY3_LUGRE_P_FRICTION_THRUST_RADIUS 121  /* friction.thrust_radius [m] */
+#define ARRAY3_LUGRE_P_FRICTION_BEARING_SPAN 122  /* friction.bearing_span [m] */
+#define ARRAY3_LUGRE_P_FRICTION_PRELOAD 123  /* friction.preload [N] */
+#define ARRAY3_LUGRE_P_FRICTION_NORM_EPSILON 124  /* friction.norm_epsilon [N] */
+#define ARRAY3_LUGRE_P_FRICTION_SIGMA0 125  /* friction.sigma0 [1/m] */
+#define ARRAY3_LUGRE_P_FRICTION_SIGMA1 126  /* friction.sigma1 [s/m] */
+#define ARRAY3_LUGRE_P_FRICTION_VISCOUS_0 127  /* friction.viscous[0] [N*m*s/rad] */
+#define ARRAY3_LUGRE_P_FRICTION_VISCOUS_1 128  /* friction.viscous[1] [N*m*s/rad] */
+#define ARRAY3_LUGRE_P_FRICTION_VISCOUS_2 129  /* friction.viscous[2] [N*m*s/rad] */
+#define ARRAY3_LUGRE_P_FRICTION_VISCOUS_3 130  /* friction.viscous[3] [N*m*s/rad] */
+#define ARRAY3_LUGRE_P_FRICTION_FACTOR_0 131  /* friction.factor[0] [1] */
+#define ARRAY3_LUGRE_P_FRICTION_FACTOR_1 132  /* friction.factor[1] [1] */
+#define ARRAY3_LUGRE_P_FRICTION_FACTOR_2 133  /* friction.factor[2] [1] */
+#define ARRAY3_LUGRE_P_FRICTION_FACTOR_3 134  /* friction.factor[3] [1] */
+#define ARRAY3_LUGRE_P_CONTROL_KP_0 135  /* control.kp[0] [N*m/rad] */
+#define ARRAY3_LUGRE_P_CONTROL_KP_1 136  /* control.kp[1] [N*m/rad] */
+#define ARRAY3_LUGRE_P_CONTROL_KP_2 137  /* control.kp[2] [N*m/rad] */
+#define ARRAY3_LUGRE_P_CONTROL_KD_0 138  /* control.kd[0] [N*m*s/rad] */
+#define ARRAY3_LUGRE_P_CONTROL_KD_1 139  /* control.kd[1] [N*m*s/rad] */
+#define ARRAY3_LUGRE_P_CONTROL_KD_2 140  /* control.kd[2] [N*m*s/rad] */
+#define ARRAY3_LUGRE_P_CONTROL_TORQUE_LIMIT 141  /* control.torque_limit [N*m] */
+#define ARRAY3_LUGRE_P_CONTROL_ERROR_SCALE 142  /* control.error_scale [rad] */
+#define ARRAY3_LUGRE_P_CONTROL_RATE_SCALE 143  /* control.rate_scale [rad/s] */
+#define ARRAY3_LUGRE_P_CONTROL_DKP_SCALE 144  /* control.dkp_scale [N*m/rad] */
+#define ARRAY3_LUGRE_P_CONTROL_DKD_SCALE 145  /* control.dkd_scale [N*m*s/rad] */
+#define ARRAY3_LUGRE_P_CONTROL_PD_KP_0 146  /* control.pd_kp[0] [N*m/rad] */
+#define ARRAY3_LUGRE_P_CONTROL_PD_KP_1 147  /* control.pd_kp[1] [N*m/rad] */
+#define ARRAY3_LUGRE_P_CONTROL_PD_KP_2 148  /* control.pd_kp[2] [N*m/rad] */
+#define ARRAY3_LUGRE_P_CONTROL_PD_KD_0 149  /* control.pd_kd[0] [N*m*s/rad] */
+#define ARRAY3_LUGRE_P_CONTROL_PD_KD_1 150  /* control.pd_kd[1] [N*m*s/rad] */
+#define ARRAY3_LUGRE_P_CONTROL_PD_KD_2 151  /* control.pd_kd[2] [N*m*s/rad] */
 
 /* control modes of the attitude controller */
 #define ARRAY3_LUGRE_CONTROL_NONE 0  /* no control torque */
@@ -203,7 +216,7 @@
 #define ARRAY3_LUGRE_CONTROL_FUZZY_SMOOTH 3  /* smooth fuzzy adaptive PD (for tuning) */
 
 /* default p, in manifest order (SI units) */
-static const double array3_lugre_p_default[139] = {
+static const double array3_lugre_p_default[152] = {
     1000.0,  /*  0 bus.mass [kg] */
     700.0,  /*  1 bus.inertia[0,0] [kg*m^2] */
     12.0,  /*  2 bus.inertia[0,1] [kg*m^2] */
@@ -303,46 +316,59 @@ static const double array3_lugre_p_default[139] = {
     1.5,  /* 96 latch.e [1] */
     2000.0,  /* 97 latch.cmax [N*m*s/rad] */
     0.001,  /* 98 latch.d [rad] */
-    0.0,  /* 99 stowed_stop.offset [rad] */
-    20000.0,  /* 100 stowed_stop.k [N*m/rad^e] */
-    1.5,  /* 101 stowed_stop.e [1] */
-    2000.0,  /* 102 stowed_stop.cmax [N*m*s/rad] */
-    0.001,  /* 103 stowed_stop.d [rad] */
-    0.15,  /* 104 friction.mu_static [1] */
-    0.1,  /* 105 friction.mu_dynamic [1] */
-    0.0001,  /* 106 friction.stribeck_velocity [m/s] */
-    0.01,  /* 107 friction.pin_radius [m] */
-    0.012,  /* 108 friction.thrust_radius [m] */
-    0.8,  /* 109 friction.bearing_span [m] */
-    100.0,  /* 110 friction.preload [N] */
-    0.001,  /* 111 friction.norm_epsilon [N] */
-    100000.0,  /* 112 friction.sigma0 [1/m] */
-    300.0,  /* 113 friction.sigma1 [s/m] */
-    0.0,  /* 114 friction.viscous[0] [N*m*s/rad] */
-    0.0,  /* 115 friction.viscous[1] [N*m*s/rad] */
-    0.0,  /* 116 friction.viscous[2] [N*m*s/rad] */
-    0.0,  /* 117 friction.viscous[3] [N*m*s/rad] */
-    1.0,  /* 118 friction.factor[0] [1] */
-    1.0,  /* 119 friction.factor[1] [1] */
-    1.0,  /* 120 friction.factor[2] [1] */
-    1.0,  /* 121 friction.factor[3] [1] */
-    40.0,  /* 122 control.kp[0] [N*m/rad] */
-    40.0,  /* 123 control.kp[1] [N*m/rad] */
-    40.0,  /* 124 control.kp[2] [N*m/rad] */
-    400.0,  /* 125 control.kd[0] [N*m*s/rad] */
-    400.0,  /* 126 control.kd[1] [N*m*s/rad] */
-    400.0,  /* 127 control.kd[2] [N*m*s/rad] */
-    2.0,  /* 128 control.torque_limit [N*m] */
-    0.05,  /* 129 control.error_scale [rad] */
-    0.005,  /* 130 control.rate_scale [rad/s] */
-    20.0,  /* 131 control.dkp_scale [N*m/rad] */
-    200.0,  /* 132 control.dkd_scale [N*m*s/rad] */
-    40.0,  /* 133 control.pd_kp[0] [N*m/rad] */
-    40.0,  /* 134 control.pd_kp[1] [N*m/rad] */
-    40.0,  /* 135 control.pd_kp[2] [N*m/rad] */
-    400.0,  /* 136 control.pd_kd[0] [N*m*s/rad] */
-    400.0,  /* 137 control.pd_kd[1] [N*m*s/rad] */
-    400.0,  /* 138 control.pd_kd[2] [N*m*s/rad] */
+    0.0,  /* 99 latch.model [-] */
+    1000000.0,  /* 100 latch.hold_torque[0] [N*m] */
+    1000000.0,  /* 101 latch.hold_torque[1] [N*m] */
+    1000000.0,  /* 102 latch.hold_torque[2] [N*m] */
+    1000000.0,  /* 103 latch.hold_torque[3] [N*m] */
+    0.0,  /* 104 latch.engaged[0] [1] */
+    0.0,  /* 105 latch.engaged[1] [1] */
+    0.0,  /* 106 latch.engaged[2] [1] */
+    0.0,  /* 107 latch.engaged[3] [1] */
+    0.0,  /* 108 latch.overloaded[0] [1] */
+    0.0,  /* 109 latch.overloaded[1] [1] */
+    0.0,  /* 110 latch.overloaded[2] [1] */
+    0.0,  /* 111 latch.overloaded[3] [1] */
+    0.0,  /* 112 stowed_stop.offset [rad] */
+    20000.0,  /* 113 stowed_stop.k [N*m/rad^e] */
+    1.5,  /* 114 stowed_stop.e [1] */
+    2000.0,  /* 115 stowed_stop.cmax [N*m*s/rad] */
+    0.001,  /* 116 stowed_stop.d [rad] */
+    0.15,  /* 117 friction.mu_static [1] */
+    0.1,  /* 118 friction.mu_dynamic [1] */
+    0.0001,  /* 119 friction.stribeck_velocity [m/s] */
+    0.01,  /* 120 friction.pin_radius [m] */
+    0.012,  /* 121 friction.thrust_radius [m] */
+    0.8,  /* 122 friction.bearing_span [m] */
+    100.0,  /* 123 friction.preload [N] */
+    0.001,  /* 124 friction.norm_epsilon [N] */
+    100000.0,  /* 125 friction.sigma0 [1/m] */
+    300.0,  /* 126 friction.sigma1 [s/m] */
+    0.0,  /* 127 friction.viscous[0] [N*m*s/rad] */
+    0.0,  /* 128 friction.viscous[1] [N*m*s/rad] */
+    0.0,  /* 129 friction.viscous[2] [N*m*s/rad] */
+    0.0,  /* 130 friction.viscous[3] [N*m*s/rad] */
+    1.0,  /* 131 friction.factor[0] [1] */
+    1.0,  /* 132 friction.factor[1] [1] */
+    1.0,  /* 133 friction.factor[2] [1] */
+    1.0,  /* 134 friction.factor[3] [1] */
+    40.0,  /* 135 control.kp[0] [N*m/rad] */
+    40.0,  /* 136 control.kp[1] [N*m/rad] */
+    40.0,  /* 137 control.kp[2] [N*m/rad] */
+    400.0,  /* 138 control.kd[0] [N*m*s/rad] */
+    400.0,  /* 139 control.kd[1] [N*m*s/rad] */
+    400.0,  /* 140 control.kd[2] [N*m*s/rad] */
+    2.0,  /* 141 control.torque_limit [N*m] */
+    0.05,  /* 142 control.error_scale [rad] */
+    0.005,  /* 143 control.rate_scale [rad/s] */
+    20.0,  /* 144 control.dkp_scale [N*m/rad] */
+    200.0,  /* 145 control.dkd_scale [N*m*s/rad] */
+    40.0,  /* 146 control.pd_kp[0] [N*m/rad] */
+    40.0,  /* 147 control.pd_kp[1] [N*m/rad] */
+    40.0,  /* 148 control.pd_kp[2] [N*m/rad] */
+    400.0,  /* 149 control.pd_kd[0] [N*m*s/rad] */
+    400.0,  /* 150 control.pd_kd[1] [N*m*s/rad] */
+    400.0,  /* 151 control.pd_kd[2] [N*m*s/rad] */
 };
 
 /* the stowed state: bus at rest at the origin, identity attitude, hinges at their stowed

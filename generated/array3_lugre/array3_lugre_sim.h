@@ -17,14 +17,14 @@
 extern "C" {
 #endif
 
-#define ARRAY3_LUGRE_SIM_CORE_VERSION 1
-#define ARRAY3_LUGRE_SIM_STRUCTURE_HASH "191474d226923b36"
+#define ARRAY3_LUGRE_SIM_CORE_VERSION 2
+#define ARRAY3_LUGRE_SIM_STRUCTURE_HASH "85784fd954e7b86a"
 #define ARRAY3_LUGRE_SIM_N_X 25  /* states (the model's layout, array3_lugre_parameters.h) */
-#define ARRAY3_LUGRE_SIM_N_P 139  /* parameters */
+#define ARRAY3_LUGRE_SIM_N_P 152  /* parameters */
 #define ARRAY3_LUGRE_SIM_N_HINGES 4
 #define ARRAY3_LUGRE_SIM_FIXED_BASE 0  /* 1: the bus is clamped (ground test): no bus states, no control */
 #define ARRAY3_LUGRE_SIM_N_QUADRATURES 8
-#define ARRAY3_LUGRE_SIM_N_OUTPUTS 83
+#define ARRAY3_LUGRE_SIM_N_OUTPUTS 87
 
 /* return codes */
 #define ARRAY3_LUGRE_SIM_OK 0  /* done */
@@ -45,6 +45,18 @@ extern "C" {
 #define ARRAY3_LUGRE_SIM_CONTROL_PD 1  /* plain PD with the base gains */
 #define ARRAY3_LUGRE_SIM_CONTROL_FUZZY 2  /* fuzzy adaptive PD (exact Mamdani law) */
 #define ARRAY3_LUGRE_SIM_CONTROL_FUZZY_SMOOTH 3  /* smooth fuzzy adaptive PD (for tuning) */
+
+/* events (array3_lugre_sim_events): kinds; a handle keeps the first 512 */
+#define ARRAY3_LUGRE_SIM_EVENT_ENGAGED 0  /* theta reached x2 (the pawl dropped in; under latch.model paper: the first time) */
+#define ARRAY3_LUGRE_SIM_EVENT_FELL_BACK 1  /* latch.model paper: theta went back below x2 after an engagement (the latch lets go) */
+#define ARRAY3_LUGRE_SIM_EVENT_RELATCHED 2  /* latch.model paper: theta reached x2 again after falling back */
+#define ARRAY3_LUGRE_SIM_EVENT_OVERLOADED 3  /* the restoring torque below x3 reached latch.hold_torque: the pawl failed */
+#define ARRAY3_LUGRE_SIM_EVENT_LATCH_STOP_BEGINS 4  /* theta went below x3 (the latch's restoring stop acts) */
+#define ARRAY3_LUGRE_SIM_EVENT_LATCH_STOP_ENDS 5  /* theta came back above x3 */
+#define ARRAY3_LUGRE_SIM_EVENT_OVERTRAVEL_STOP_BEGINS 6  /* theta went above x4 (the over-travel stop acts) */
+#define ARRAY3_LUGRE_SIM_EVENT_OVERTRAVEL_STOP_ENDS 7  /* theta came back below x4 */
+#define ARRAY3_LUGRE_SIM_EVENT_STOWED_STOP_BEGINS 8  /* theta went below the stowed stop angle */
+#define ARRAY3_LUGRE_SIM_EVENT_STOWED_STOP_ENDS 9  /* theta came back above the stowed stop angle */
 
 /* quadratures: offset in the output block quadratures */
 #define ARRAY3_LUGRE_SIM_Q_FRICTION_WORK 0  /* J: integral of sum_k tau_friction_k theta_dot_k */
@@ -89,9 +101,11 @@ extern "C" {
 #define ARRAY3_LUGRE_SIM_OUT_FRICTION_RESIDUAL_SIZE 1
 #define ARRAY3_LUGRE_SIM_OUT_LATCH_TIME 47  /* 4 x s: first latch engagement of the hinge, -1 until it latched */
 #define ARRAY3_LUGRE_SIM_OUT_LATCH_TIME_SIZE 4
-#define ARRAY3_LUGRE_SIM_OUT_QUADRATURES 51  /* 8 x see quadratures: the quadratures, in QUADRATURES order */
+#define ARRAY3_LUGRE_SIM_OUT_LATCH_ENGAGED 51  /* 4 x 1: 1 while the hinge's latch holds: latch.model pawl, from its engagement until an overload; paper, while theta is at or above x2 after an engagement */
+#define ARRAY3_LUGRE_SIM_OUT_LATCH_ENGAGED_SIZE 4
+#define ARRAY3_LUGRE_SIM_OUT_QUADRATURES 55  /* 8 x see quadratures: the quadratures, in QUADRATURES order */
 #define ARRAY3_LUGRE_SIM_OUT_QUADRATURES_SIZE 8
-#define ARRAY3_LUGRE_SIM_OUT_WRENCH 59  /* 24 x N, N*m: [F; M] parent on child at hinge k, child axes (6 per hinge) */
+#define ARRAY3_LUGRE_SIM_OUT_WRENCH 63  /* 24 x N, N*m: [F; M] parent on child at hinge k, child axes (6 per hinge) */
 #define ARRAY3_LUGRE_SIM_OUT_WRENCH_SIZE 24
 
 typedef struct {
@@ -118,6 +132,8 @@ typedef struct {
     long switches;  /* 1: method changes of the auto mode */
     double latch_time[4];  /* s: first crossing of the latch engagement angle, -1: never */
     double min_margin[4];  /* rad: min of theta - release angle after latching */
+    double overload_time[4];  /* s: when the hinge's pawl failed (latch.hold_torque), -1: never */
+    long events;  /* 1: events located so far (the handle keeps the first SD_MAX_EVENTS) */
     double peak_error[3];  /* rad: max |e_i| of the attitude error, per axis */
     double peak_radial[4];  /* N: max |F_r|, refined between steps on the dense output */
     double peak_axial[4];  /* N: max |F_a| */
@@ -161,6 +177,10 @@ int array3_lugre_sim_get_summary(const array3_lugre_sim *sim, array3_lugre_sim_s
 /* stop a running advance at its next step (any thread); the handle then reports
  * ARRAY3_LUGRE_SIM_CANCELLED */
 void array3_lugre_sim_cancel(array3_lugre_sim *sim);
+/* the events so far in time order: up to n of them from index first into t (s), hinge and kind
+ * (ARRAY3_LUGRE_SIM_EVENT_*; any may be NULL); returns how many the handle holds (negative: a bad
+ * handle or argument) */
+int array3_lugre_sim_events(const array3_lugre_sim *sim, int first, int n, double *t, int *hinge, int *kind);
 /* the message of the last failure or refusal ('' if none) */
 const char *array3_lugre_sim_message(const array3_lugre_sim *sim);
 /* the time of the last accepted step: a live progress value for another thread */

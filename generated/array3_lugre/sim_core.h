@@ -26,12 +26,31 @@ typedef struct {
     double lu_h;    /* the step the LU factors are of; 0: none (W changed since) */
 } SdImplicit;
 
+/* one located event (the log of <model>_sim_events) */
+typedef struct {
+    double t;
+    int hinge, kind;
+} SdEvent;
+
 struct SD_SIM {
     unsigned magic;
     int version;
     char structure[20];
     SD_OPTIONS opt;
     double p[SD_NP], quat_ref[4], latch_on[SD_NH], latch_off[SD_NH];
+    /* the latch: its stop angles (x3, x4, the stowed stop) and its discrete states, which live in
+     * p (latch.engaged[k], latch.overloaded[k]: the generated functions read them there) and change
+     * only at located events (sim_events.c) */
+    double latch_x3[SD_NH], latch_x4[SD_NH], stowed_x0[SD_NH];
+    unsigned char engaged_once[SD_NH];  /* the hinge has reached x2 at least once */
+    unsigned char above_x2[SD_NH];      /* the side of x2 it is on (changed at its crossings) */
+    unsigned char contact[SD_NH];       /* bits: 1 below x3, 2 above x4, 4 below the stowed stop */
+    double next_event;                  /* the located event the next step ends on (HUGE_VAL: none) */
+    int event_hinge, event_kind;
+    int event_pending;                  /* a step ended on it: applied when the next step starts, so that
+                                         * outputs inside the step before it see the state before it */
+    SdEvent events[SD_MAX_EVENTS];
+    int n_events;
     double tau_ext[3];            /* external torque on the bus, N m, bus axes */
     double tau_hold[3];           /* the sampled law's torque (sample_time > 0) */
     double tau_hold_step[3];      /* the one held over the last accepted step (its dense output's) */
@@ -44,7 +63,7 @@ struct SD_SIM {
     int stiff, stiff_count, nonstiff_count, rejected_in_row;
     /* the last two accepted steps' dense output: [t_prev, t_prev + h_prev] (rc_prev) and
      * [t_last, t_last + h_last] (rc) */
-    double rc[5 * SD_NY], rc_prev[5 * SD_NY], t_last, h_last, t_prev, h_prev;
+    double rc[5 * SD_NY], rc_prev[5 * SD_NY], rc_try[5 * SD_NY], t_last, h_last, t_prev, h_prev;
     int have_prev;                /* 0, 1 or 2 steps of loads kept */
     double loads_prev2[3 * SD_NH], loads_prev[3 * SD_NH];
     double hold[3 * SD_NH];       /* peaks since the last output time */
@@ -82,6 +101,16 @@ int SD_PREFIX(rhs_outputs)(SD_SIM *c, const double *y, double *dy);
 int SD_PREFIX(finish_sample)(SD_SIM *c, const double *y);
 int SD_PREFIX(sample)(SD_SIM *c, const double *y);
 void SD_PREFIX(normalise_quaternion)(double *y);
+
+/* sim_events.c */
+int SD_PREFIX(find_event)(SD_SIM *c, const double *rc, const double *y0, const double *y1, int x2_events,
+                          double *s, int *hinge, int *kind);
+void SD_PREFIX(step_end_crossings)(SD_SIM *c, const double *rc, const double *y0, const double *y1, double t0,
+                                   double h);
+void SD_PREFIX(apply_event)(SD_SIM *c, double t, int hinge, int kind);
+void SD_PREFIX(log_contacts)(SD_SIM *c, const double *rc, const double *y0, const double *y1, double t0, double h);
+void SD_PREFIX(init_latch_states)(SD_SIM *c, const double *y);
+double SD_PREFIX(latch_engaged)(const SD_SIM *c, const double *y, int k);
 
 /* sim_steppers.c */
 double SD_PREFIX(dense)(const double *rc, int i, double theta);

@@ -43,6 +43,7 @@
 #define SD_OUT_ANGULAR_MOMENTUM ARRAY3_LUGRE_SIM_OUT_ANGULAR_MOMENTUM
 #define SD_OUT_FRICTION_RESIDUAL ARRAY3_LUGRE_SIM_OUT_FRICTION_RESIDUAL
 #define SD_OUT_LATCH_TIME ARRAY3_LUGRE_SIM_OUT_LATCH_TIME
+#define SD_OUT_LATCH_ENGAGED ARRAY3_LUGRE_SIM_OUT_LATCH_ENGAGED
 #define SD_OUT_QUADRATURES ARRAY3_LUGRE_SIM_OUT_QUADRATURES
 #define SD_OUT_WRENCH ARRAY3_LUGRE_SIM_OUT_WRENCH
 #define SD_ST_OK ARRAY3_LUGRE_SIM_OK
@@ -59,6 +60,25 @@
 #define SD_P_DEPLOYED 69
 #define SD_P_LATCH_ON 92  /* engagement: deployed + x2_offset */
 #define SD_P_LATCH_OFF 91  /* release: deployed + x1_offset */
+#define SD_P_X3 93  /* latch stop: deployed + x3_offset */
+#define SD_P_X4 94  /* over-travel stop: deployed + x4_offset */
+#define SD_P_LATCH_MODEL 99  /* 0 pawl, 1 paper */
+#define SD_P_HOLD 100  /* N m, per hinge */
+#define SD_P_ENGAGED 104  /* the pawls' discrete states */
+#define SD_P_OVERLOADED 108
+#define SD_P_STOWED 73
+#define SD_P_STOWED_OFFSET 112
+#define SD_MAX_EVENTS 512
+#define SD_EV_ENGAGED ARRAY3_LUGRE_SIM_EVENT_ENGAGED
+#define SD_EV_FELL_BACK ARRAY3_LUGRE_SIM_EVENT_FELL_BACK
+#define SD_EV_RELATCHED ARRAY3_LUGRE_SIM_EVENT_RELATCHED
+#define SD_EV_OVERLOADED ARRAY3_LUGRE_SIM_EVENT_OVERLOADED
+#define SD_EV_LATCH_STOP_BEGINS ARRAY3_LUGRE_SIM_EVENT_LATCH_STOP_BEGINS
+#define SD_EV_LATCH_STOP_ENDS ARRAY3_LUGRE_SIM_EVENT_LATCH_STOP_ENDS
+#define SD_EV_OVERTRAVEL_STOP_BEGINS ARRAY3_LUGRE_SIM_EVENT_OVERTRAVEL_STOP_BEGINS
+#define SD_EV_OVERTRAVEL_STOP_ENDS ARRAY3_LUGRE_SIM_EVENT_OVERTRAVEL_STOP_ENDS
+#define SD_EV_STOWED_STOP_BEGINS ARRAY3_LUGRE_SIM_EVENT_STOWED_STOP_BEGINS
+#define SD_EV_STOWED_STOP_ENDS ARRAY3_LUGRE_SIM_EVENT_STOWED_STOP_ENDS
 #define SD_SZ_ARG 4
 #define SD_SZ_RES 6
 #define SD_SZ_IW 1
@@ -124,8 +144,9 @@ extern const sd_casadi_function SD_PREFIX(control_laws)[SD_N_MODES];
 extern const double SD_PREFIX(fixed_a)[SD_FIXED_STAGES][SD_FIXED_STAGES];
 extern const double SD_PREFIX(fixed_b)[SD_FIXED_STAGES];
 /* the physical checks of p (modeling/physical_checks.py, the manifest's physical_checks): per entry
-   its lower bound (kind 0: none, 1: >= min, 2: > min, 3: >= min or the rule's -1), each inertia
-   (the index of its 9 row-major entries), ordered pairs p[a] < p[b] (strict) or <=, unit axes */
+   its lower bound (kind 0: none, 1: >= min, 2: > min, 3: >= min or the rule's -1, 4: 0 or 1),
+   each inertia (the index of its 9 row-major entries), ordered pairs p[a] < p[b] (strict) or <=,
+   unit axes */
 #define SD_N_INERTIAS 5
 #define SD_N_ORDERED 3
 #define SD_N_AXES 4

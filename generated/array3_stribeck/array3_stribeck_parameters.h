@@ -5,10 +5,10 @@
 /* identity: compare with the linked library's <name>_structure_hash() at start-up */
 #define ARRAY3_STRIBECK_GENERATOR "solardeploy 0.1.0"
 #define ARRAY3_STRIBECK_CASADI_VERSION "3.8.2"
-#define ARRAY3_STRIBECK_STRUCTURE_HASH "41a0ba7210040bf2"  /* name, state, functions, p order */
-#define ARRAY3_STRIBECK_PARAMETER_ORDER_HASH "29ca2f814c39d900"
+#define ARRAY3_STRIBECK_STRUCTURE_HASH "6bae87d14fbabe44"  /* name, state, functions, p order */
+#define ARRAY3_STRIBECK_PARAMETER_ORDER_HASH "c603e2b03671e63f"
 
-#define ARRAY3_STRIBECK_N_P 138
+#define ARRAY3_STRIBECK_N_P 151
 #define ARRAY3_STRIBECK_N_X 21
 #define ARRAY3_STRIBECK_N_HINGES 4
 
@@ -151,45 +151,58 @@
 #define ARRAY3_STRIBECK_P_LATCH_E 96  /* latch.e [1] */
 #define ARRAY3_STRIBECK_P_LATCH_CMAX 97  /* latch.cmax [N*m*s/rad] */
 #define ARRAY3_STRIBECK_P_LATCH_D 98  /* latch.d [rad] */
-#define ARRAY3_STRIBECK_P_STOWED_STOP_OFFSET 99  /* stowed_stop.offset [rad] */
-#define ARRAY3_STRIBECK_P_STOWED_STOP_K 100  /* stowed_stop.k [N*m/rad^e] */
-#define ARRAY3_STRIBECK_P_STOWED_STOP_E 101  /* stowed_stop.e [1] */
-#define ARRAY3_STRIBECK_P_STOWED_STOP_CMAX 102  /* stowed_stop.cmax [N*m*s/rad] */
-#define ARRAY3_STRIBECK_P_STOWED_STOP_D 103  /* stowed_stop.d [rad] */
-#define ARRAY3_STRIBECK_P_FRICTION_MU_STATIC 104  /* friction.mu_static [1] */
-#define ARRAY3_STRIBECK_P_FRICTION_MU_DYNAMIC 105  /* friction.mu_dynamic [1] */
-#define ARRAY3_STRIBECK_P_FRICTION_STRIBECK_VELOCITY 106  /* friction.stribeck_velocity [m/s] */
-#define ARRAY3_STRIBECK_P_FRICTION_TANH_VELOCITY 107  /* friction.tanh_velocity [m/s] */
-#define ARRAY3_STRIBECK_P_FRICTION_PIN_RADIUS 108  /* friction.pin_radius [m] */
-#define ARRAY3_STRIBECK_P_FRICTION_THRUST_RADIUS 109  /* friction.thrust_radius [m] */
-#define ARRAY3_STRIBECK_P_FRICTION_BEARING_SPAN 110  /* friction.bearing_span [m] */
-#define ARRAY3_STRIBECK_P_FRICTION_PRELOAD 111  /* friction.preload [N] */
-#define ARRAY3_STRIBECK_P_FRICTION_NORM_EPSILON 112  /* friction.norm_epsilon [N] */
-#define ARRAY3_STRIBECK_P_FRICTION_VISCOUS_0 113  /* friction.viscous[0] [N*m*s/rad] */
-#define ARRAY3_STRIBECK_P_FRICTION_VISCOUS_1 114  /* friction.viscous[1] [N*m*s/rad] */
-#define ARRAY3_STRIBECK_P_FRICTION_VISCOUS_2 115  /* friction.viscous[2] [N*m*s/rad] */
-#define ARRAY3_STRIBECK_P_FRICTION_VISCOUS_3 116  /* friction.viscous[3] [N*m*s/rad] */
-#define ARRAY3_STRIBECK_P_FRICTION_FACTOR_0 117  /* friction.factor[0] [1] */
-#define ARRAY3_STRIBECK_P_FRICTION_FACTOR_1 118  /* friction.factor[1] [1] */
-#define ARRAY3_STRIBECK_P_FRICTION_FACTOR_2 119  /* friction.factor[2] [1] */
-#define ARRAY3_STRIBECK_P_FRICTION_FACTOR_3 120  /* friction.factor[3] [1] */
-#define ARRAY3_STRIBECK_P_CONTROL_KP_0 121  /* control.kp[0] [N*m/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_KP_1 122  /* control.kp[1] [N*m/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_KP_2 123  /* control.kp[2] [N*m/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_KD_0 124  /* control.kd[0] [N*m*s/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_KD_1 125  /* control.kd[1] [N*m*s/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_KD_2 126  /* control.kd[2] [N*m*s/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_TORQUE_LIMIT 127  /* control.torque_limit [N*m] */
-#define ARRAY3_STRIBECK_P_CONTROL_ERROR_SCALE 128  /* control.error_scale [rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_RATE_SCALE 129  /* control.rate_scale [rad/s] */
-#define ARRAY3_STRIBECK_P_CONTROL_DKP_SCALE 130  /* control.dkp_scale [N*m/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_DKD_SCALE 131  /* control.dkd_scale [N*m*s/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_PD_KP_0 132  /* control.pd_kp[0] [N*m/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_PD_KP_1 133  /* control.pd_kp[1] [N*m/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_PD_KP_2 134  /* control.pd_kp[2] [N*m/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_PD_KD_0 135  /* control.pd_kd[0] [N*m*s/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_PD_KD_1 136  /* control.pd_kd[1] [N*m*s/rad] */
-#define ARRAY3_STRIBECK_P_CONTROL_PD_KD_2 137  /* control.pd_kd[2] [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_LATCH_MODEL 99  /* latch.model [-] */
+#define ARRAY3_STRIBECK_P_LATCH_HOLD_TORQUE_0 100  /* latch.hold_torque[0] [N*m] */
+#define ARRAY3_STRIBECK_P_LATCH_HOLD_TORQUE_1 101  /* latch.hold_torque[1] [N*m] */
+#define ARRAY3_STRIBECK_P_LATCH_HOLD_TORQUE_2 102  /* latch.hold_torque[2] [N*m] */
+#define ARRAY3_STRIBECK_P_LATCH_HOLD_TORQUE_3 103  /* latch.hold_torque[3] [N*m] */
+#define ARRAY3_STRIBECK_P_LATCH_ENGAGED_0 104  /* latch.engaged[0] [1] */
+#define ARRAY3_STRIBECK_P_LATCH_ENGAGED_1 105  /* latch.engaged[1] [1] */
+#define ARRAY3_STRIBECK_P_LATCH_ENGAGED_2 106  /* latch.engaged[2] [1] */
+#define ARRAY3_STRIBECK_P_LATCH_ENGAGED_3 107  /* latch.engaged[3] [1] */
+#define ARRAY3_STRIBECK_P_LATCH_OVERLOADED_0 108  /* latch.overloaded[0] [1] */
+#define ARRAY3_STRIBECK_P_LATCH_OVERLOADED_1 109  /* latch.overloaded[1] [1] */
+#define ARRAY3_STRIBECK_P_LATCH_OVERLOADED_2 110  /* latch.overloaded[2] [1] */
+#define ARRAY3_STRIBECK_P_LATCH_OVERLOADED_3 111  /* latch.overloaded[3] [1] */
+#define ARRAY3_STRIBECK_P_STOWED_STOP_OFFSET 112  /* stowed_stop.offset [rad] */
+#define ARRAY3_STRIBECK_P_STOWED_STOP_K 113  /* stowed_stop.k [N*m/rad^e] */
+#define ARRAY3_STRIBECK_P_STOWED_STOP_E 114  /* stowed_stop.e [1] */
+#define ARRAY3_STRIBECK_P_STOWED_STOP_CMAX 115  /* stowed_stop.cmax [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_STOWED_STOP_D 116  /* stowed_stop.d [rad] */
+#define ARRAY3_STRIBECK_P_FRICTION_MU_STATIC 117  /* friction.mu_static [1] */
+#define ARRAY3_STRIBECK_P_FRICTION_MU_DYNAMIC 118  /* friction.mu_dynamic [1] */
+#define ARRAY3_STRIBECK_P_FRICTION_STRIBECK_VELOCITY 119  /* friction.stribeck_velocity [m/s] */
+#define ARRAY3_STRIBECK_P_FRICTION_TANH_VELOCITY 120  /* friction.tanh_velocity [m/s] */
+#define ARRAY3_STRIBECK_P_FRICTION_PIN_RADIUS 121  /* friction.pin_radius [m] */
+#define ARRAY3_STRIBECK_P_FRICTION_THRUST_RADIUS 122  /* friction.thrust_radius [m] */
+#define ARRAY3_STRIBECK_P_FRICTION_BEARING_SPAN 123  /* friction.bearing_span [m] */
+#define ARRAY3_STRIBECK_P_FRICTION_PRELOAD 124  /* friction.preload [N] */
+#define ARRAY3_STRIBECK_P_FRICTION_NORM_EPSILON 125  /* friction.norm_epsilon [N] */
+#define ARRAY3_STRIBECK_P_FRICTION_VISCOUS_0 126  /* friction.viscous[0] [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_FRICTION_VISCOUS_1 127  /* friction.viscous[1] [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_FRICTION_VISCOUS_2 128  /* friction.viscous[2] [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_FRICTION_VISCOUS_3 129  /* friction.viscous[3] [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_FRICTION_FACTOR_0 130  /* friction.factor[0] [1] */
+#define ARRAY3_STRIBECK_P_FRICTION_FACTOR_1 131  /* friction.factor[1] [1] */
+#define ARRAY3_STRIBECK_P_FRICTION_FACTOR_2 132  /* friction.factor[2] [1] */
+#define ARRAY3_STRIBECK_P_FRICTION_FACTOR_3 133  /* friction.factor[3] [1] */
+#define ARRAY3_STRIBECK_P_CONTROL_KP_0 134  /* control.kp[0] [N*m/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_KP_1 135  /* control.kp[1] [N*m/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_KP_2 136  /* control.kp[2] [N*m/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_KD_0 137  /* control.kd[0] [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_KD_1 138  /* control.kd[1] [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_KD_2 139  /* control.kd[2] [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_TORQUE_LIMIT 140  /* control.torque_limit [N*m] */
+#define ARRAY3_STRIBECK_P_CONTROL_ERROR_SCALE 141  /* control.error_scale [rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_RATE_SCALE 142  /* control.rate_scale [rad/s] */
+#define ARRAY3_STRIBECK_P_CONTROL_DKP_SCALE 143  /* control.dkp_scale [N*m/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_DKD_SCALE 144  /* control.dkd_scale [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_PD_KP_0 145  /* control.pd_kp[0] [N*m/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_PD_KP_1 146  /* control.pd_kp[1] [N*m/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_PD_KP_2 147  /* control.pd_kp[2] [N*m/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_PD_KD_0 148  /* control.pd_kd[0] [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_PD_KD_1 149  /* control.pd_kd[1] [N*m*s/rad] */
+#define ARRAY3_STRIBECK_P_CONTROL_PD_KD_2 150  /* control.pd_kd[2] [N*m*s/rad] */
 
 /* control modes of the attitude controller */
 #define ARRAY3_STRIBECK_CONTROL_NONE 0  /* no control torque */
@@ -198,7 +211,7 @@
 #define ARRAY3_STRIBECK_CONTROL_FUZZY_SMOOTH 3  /* smooth fuzzy adaptive PD (for tuning) */
 
 /* default p, in manifest order (SI units) */
-static const double array3_stribeck_p_default[138] = {
+static const double array3_stribeck_p_default[151] = {
     1000.0,  /*  0 bus.mass [kg] */
     700.0,  /*  1 bus.inertia[0,0] [kg*m^2] */
     12.0,  /*  2 bus.inertia[0,1] [kg*m^2] */
@@ -298,45 +311,58 @@ static const double array3_stribeck_p_default[138] = {
     1.5,  /* 96 latch.e [1] */
     2000.0,  /* 97 latch.cmax [N*m*s/rad] */
     0.001,  /* 98 latch.d [rad] */
-    0.0,  /* 99 stowed_stop.offset [rad] */
-    20000.0,  /* 100 stowed_stop.k [N*m/rad^e] */
-    1.5,  /* 101 stowed_stop.e [1] */
-    2000.0,  /* 102 stowed_stop.cmax [N*m*s/rad] */
-    0.001,  /* 103 stowed_stop.d [rad] */
-    0.15,  /* 104 friction.mu_static [1] */
-    0.1,  /* 105 friction.mu_dynamic [1] */
-    0.0001,  /* 106 friction.stribeck_velocity [m/s] */
-    1e-05,  /* 107 friction.tanh_velocity [m/s] */
-    0.01,  /* 108 friction.pin_radius [m] */
-    0.012,  /* 109 friction.thrust_radius [m] */
-    0.8,  /* 110 friction.bearing_span [m] */
-    100.0,  /* 111 friction.preload [N] */
-    0.001,  /* 112 friction.norm_epsilon [N] */
-    0.0,  /* 113 friction.viscous[0] [N*m*s/rad] */
-    0.0,  /* 114 friction.viscous[1] [N*m*s/rad] */
-    0.0,  /* 115 friction.viscous[2] [N*m*s/rad] */
-    0.0,  /* 116 friction.viscous[3] [N*m*s/rad] */
-    1.0,  /* 117 friction.factor[0] [1] */
-    1.0,  /* 118 friction.factor[1] [1] */
-    1.0,  /* 119 friction.factor[2] [1] */
-    1.0,  /* 120 friction.factor[3] [1] */
-    40.0,  /* 121 control.kp[0] [N*m/rad] */
-    40.0,  /* 122 control.kp[1] [N*m/rad] */
-    40.0,  /* 123 control.kp[2] [N*m/rad] */
-    400.0,  /* 124 control.kd[0] [N*m*s/rad] */
-    400.0,  /* 125 control.kd[1] [N*m*s/rad] */
-    400.0,  /* 126 control.kd[2] [N*m*s/rad] */
-    2.0,  /* 127 control.torque_limit [N*m] */
-    0.05,  /* 128 control.error_scale [rad] */
-    0.005,  /* 129 control.rate_scale [rad/s] */
-    20.0,  /* 130 control.dkp_scale [N*m/rad] */
-    200.0,  /* 131 control.dkd_scale [N*m*s/rad] */
-    40.0,  /* 132 control.pd_kp[0] [N*m/rad] */
-    40.0,  /* 133 control.pd_kp[1] [N*m/rad] */
-    40.0,  /* 134 control.pd_kp[2] [N*m/rad] */
-    400.0,  /* 135 control.pd_kd[0] [N*m*s/rad] */
-    400.0,  /* 136 control.pd_kd[1] [N*m*s/rad] */
-    400.0,  /* 137 control.pd_kd[2] [N*m*s/rad] */
+    0.0,  /* 99 latch.model [-] */
+    1000000.0,  /* 100 latch.hold_torque[0] [N*m] */
+    1000000.0,  /* 101 latch.hold_torque[1] [N*m] */
+    1000000.0,  /* 102 latch.hold_torque[2] [N*m] */
+    1000000.0,  /* 103 latch.hold_torque[3] [N*m] */
+    0.0,  /* 104 latch.engaged[0] [1] */
+    0.0,  /* 105 latch.engaged[1] [1] */
+    0.0,  /* 106 latch.engaged[2] [1] */
+    0.0,  /* 107 latch.engaged[3] [1] */
+    0.0,  /* 108 latch.overloaded[0] [1] */
+    0.0,  /* 109 latch.overloaded[1] [1] */
+    0.0,  /* 110 latch.overloaded[2] [1] */
+    0.0,  /* 111 latch.overloaded[3] [1] */
+    0.0,  /* 112 stowed_stop.offset [rad] */
+    20000.0,  /* 113 stowed_stop.k [N*m/rad^e] */
+    1.5,  /* 114 stowed_stop.e [1] */
+    2000.0,  /* 115 stowed_stop.cmax [N*m*s/rad] */
+    0.001,  /* 116 stowed_stop.d [rad] */
+    0.15,  /* 117 friction.mu_static [1] */
+    0.1,  /* 118 friction.mu_dynamic [1] */
+    0.0001,  /* 119 friction.stribeck_velocity [m/s] */
+    1e-05,  /* 120 friction.tanh_velocity [m/s] */
+    0.01,  /* 121 friction.pin_radius [m] */
+    0.012,  /* 122 friction.thrust_radius [m] */
+    0.8,  /* 123 friction.bearing_span [m] */
+    100.0,  /* 124 friction.preload [N] */
+    0.001,  /* 125 friction.norm_epsilon [N] */
+    0.0,  /* 126 friction.viscous[0] [N*m*s/rad] */
+    0.0,  /* 127 friction.viscous[1] [N*m*s/rad] */
+    0.0,  /* 128 friction.viscous[2] [N*m*s/rad] */
+    0.0,  /* 129 friction.viscous[3] [N*m*s/rad] */
+    1.0,  /* 130 friction.factor[0] [1] */
+    1.0,  /* 131 friction.factor[1] [1] */
+    1.0,  /* 132 friction.factor[2] [1] */
+    1.0,  /* 133 friction.factor[3] [1] */
+    40.0,  /* 134 control.kp[0] [N*m/rad] */
+    40.0,  /* 135 control.kp[1] [N*m/rad] */
+    40.0,  /* 136 control.kp[2] [N*m/rad] */
+    400.0,  /* 137 control.kd[0] [N*m*s/rad] */
+    400.0,  /* 138 control.kd[1] [N*m*s/rad] */
+    400.0,  /* 139 control.kd[2] [N*m*s/rad] */
+    2.0,  /* 140 control.torque_limit [N*m] */
+    0.05,  /* 141 control.error_scale [rad] */
+    0.005,  /* 142 control.rate_scale [rad/s] */
+    20.0,  /* 143 control.dkp_scale [N*m/rad] */
+    200.0,  /* 144 control.dkd_scale [N*m*s/rad] */
+    40.0,  /* 145 control.pd_kp[0] [N*m/rad] */
+    40.0,  /* 146 control.pd_kp[1] [N*m/rad] */
+    40.0,  /* 147 control.pd_kp[2] [N*m/rad] */
+    400.0,  /* 148 control.pd_kd[0] [N*m*s/rad] */
+    400.0,  /* 149 control.pd_kd[1] [N*m*s/rad] */
+    400.0,  /* 150 control.pd_kd[2] [N*m*s/rad] */
 };
 
 /* the stowed state: bus at rest at the origin, identity attitude, hinges at their stowed

@@ -5,7 +5,7 @@ include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
 option(ARRAY3_TORQUE_WERROR "compile with -Wall -Wextra -Werror (GCC, Clang)" OFF)
 
-add_library(array3_torque array3_torque.c array3_torque_forward_dynamics.c array3_torque_implicit_dynamics_jvp.c array3_torque_implicit_dynamics.c array3_torque_mass_matrix.c sim_tables.c sim_steppers.c sim_observers.c sim_api.c)
+add_library(array3_torque array3_torque.c array3_torque_forward_dynamics.c array3_torque_implicit_dynamics_jvp.c array3_torque_implicit_dynamics.c array3_torque_mass_matrix.c sim_tables.c sim_steppers.c sim_observers.c sim_events.c sim_api.c)
 add_library(solardeploy::array3_torque ALIAS array3_torque)
 set_target_properties(array3_torque PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF
                       POSITION_INDEPENDENT_CODE ON VERSION ${PROJECT_VERSION}

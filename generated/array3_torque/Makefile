@@ -8,7 +8,7 @@ BUILD ?= build
 SRC := $(dir $(lastword $(MAKEFILE_LIST)))
 override CFLAGS += -std=c99 -fPIC $(if $(WERROR),-Wall -Wextra -Werror)
 HEADERS := $(SRC)array3_torque.h $(SRC)array3_torque_parameters.h $(SRC)array3_torque_sim.h $(SRC)sim_core.h $(SRC)sim_tables.h
-OBJECTS := $(BUILD)/array3_torque.o $(BUILD)/array3_torque_forward_dynamics.o $(BUILD)/array3_torque_implicit_dynamics_jvp.o $(BUILD)/array3_torque_implicit_dynamics.o $(BUILD)/array3_torque_mass_matrix.o $(BUILD)/sim_tables.o $(BUILD)/sim_steppers.o $(BUILD)/sim_observers.o $(BUILD)/sim_api.o
+OBJECTS := $(BUILD)/array3_torque.o $(BUILD)/array3_torque_forward_dynamics.o $(BUILD)/array3_torque_implicit_dynamics_jvp.o $(BUILD)/array3_torque_implicit_dynamics.o $(BUILD)/array3_torque_mass_matrix.o $(BUILD)/sim_tables.o $(BUILD)/sim_steppers.o $(BUILD)/sim_observers.o $(BUILD)/sim_events.o $(BUILD)/sim_api.o
 
 all: $(BUILD)/libarray3_torque.a $(BUILD)/libarray3_torque.so
 
@@ -43,6 +43,10 @@ $(BUILD)/sim_steppers.o: $(SRC)sim_steppers.c $(HEADERS)
 $(BUILD)/sim_observers.o: $(SRC)sim_observers.c $(HEADERS)
 	@mkdir -p $(BUILD)
 	$(CC) $(CFLAGS) -c $(SRC)sim_observers.c -o $@
+
+$(BUILD)/sim_events.o: $(SRC)sim_events.c $(HEADERS)
+	@mkdir -p $(BUILD)
+	$(CC) $(CFLAGS) -c $(SRC)sim_events.c -o $@
 
 $(BUILD)/sim_api.o: $(SRC)sim_api.c $(HEADERS)
 	@mkdir -p $(BUILD)

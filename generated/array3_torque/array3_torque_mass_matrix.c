@@ -62,10 +62,10 @@ CASADI_SYMBOL_EXPORT int array3_torque_mass_matrix__casadi_int_size(void) { retu
 CASADI_SYMBOL_EXPORT int array3_torque_mass_matrix__casadi_real_size(void) { return (int) sizeof(casadi_real); }
 
 static const casadi_int casadi_s0[3] = {4, 1, 1};
-static const casadi_int casadi_s1[3] = {147, 1, 1};
+static const casadi_int casadi_s1[3] = {160, 1, 1};
 static const casadi_int casadi_s2[3] = {10, 10, 1};
 
-/* array3_torque_mass_matrix:(theta[4],p[147])->(M[10x10]) */
+/* array3_torque_mass_matrix:(theta[4],p[160])->(M[10x10]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;

@@ -5,10 +5,10 @@
 /* identity: compare with the linked library's <name>_structure_hash() at start-up */
 #define ARRAY3_TORQUE_GENERATOR "solardeploy 0.1.0"
 #define ARRAY3_TORQUE_CASADI_VERSION "3.8.2"
-#define ARRAY3_TORQUE_STRUCTURE_HASH "464727df80de2366"  /* name, state, functions, p order */
-#define ARRAY3_TORQUE_PARAMETER_ORDER_HASH "8796d38c991c5ea4"
+#define ARRAY3_TORQUE_STRUCTURE_HASH "bd07886165db905f"  /* name, state, functions, p order */
+#define ARRAY3_TORQUE_PARAMETER_ORDER_HASH "366e891229d17b88"
 
-#define ARRAY3_TORQUE_N_P 147
+#define ARRAY3_TORQUE_N_P 160
 #define ARRAY3_TORQUE_N_X 21
 #define ARRAY3_TORQUE_N_HINGES 4
 
@@ -151,54 +151,67 @@
 #define ARRAY3_TORQUE_P_LATCH_E 96  /* latch.e [1] */
 #define ARRAY3_TORQUE_P_LATCH_CMAX 97  /* latch.cmax [N*m*s/rad] */
 #define ARRAY3_TORQUE_P_LATCH_D 98  /* latch.d [rad] */
-#define ARRAY3_TORQUE_P_STOWED_STOP_OFFSET 99  /* stowed_stop.offset [rad] */
-#define ARRAY3_TORQUE_P_STOWED_STOP_K 100  /* stowed_stop.k [N*m/rad^e] */
-#define ARRAY3_TORQUE_P_STOWED_STOP_E 101  /* stowed_stop.e [1] */
-#define ARRAY3_TORQUE_P_STOWED_STOP_CMAX 102  /* stowed_stop.cmax [N*m*s/rad] */
-#define ARRAY3_TORQUE_P_STOWED_STOP_D 103  /* stowed_stop.d [rad] */
-#define ARRAY3_TORQUE_P_FRICTION_MU_STATIC 104  /* friction.mu_static [1] */
-#define ARRAY3_TORQUE_P_FRICTION_MU_DYNAMIC 105  /* friction.mu_dynamic [1] */
-#define ARRAY3_TORQUE_P_FRICTION_STRIBECK_VELOCITY 106  /* friction.stribeck_velocity [m/s] */
-#define ARRAY3_TORQUE_P_FRICTION_PIN_RADIUS 107  /* friction.pin_radius [m] */
-#define ARRAY3_TORQUE_P_FRICTION_THRUST_RADIUS 108  /* friction.thrust_radius [m] */
-#define ARRAY3_TORQUE_P_FRICTION_BEARING_SPAN 109  /* friction.bearing_span [m] */
-#define ARRAY3_TORQUE_P_FRICTION_PRELOAD 110  /* friction.preload [N] */
-#define ARRAY3_TORQUE_P_FRICTION_NORM_EPSILON 111  /* friction.norm_epsilon [N] */
-#define ARRAY3_TORQUE_P_FRICTION_VISCOUS_0 112  /* friction.viscous[0] [N*m*s/rad] */
-#define ARRAY3_TORQUE_P_FRICTION_VISCOUS_1 113  /* friction.viscous[1] [N*m*s/rad] */
-#define ARRAY3_TORQUE_P_FRICTION_VISCOUS_2 114  /* friction.viscous[2] [N*m*s/rad] */
-#define ARRAY3_TORQUE_P_FRICTION_VISCOUS_3 115  /* friction.viscous[3] [N*m*s/rad] */
-#define ARRAY3_TORQUE_P_FRICTION_FACTOR_0 116  /* friction.factor[0] [1] */
-#define ARRAY3_TORQUE_P_FRICTION_FACTOR_1 117  /* friction.factor[1] [1] */
-#define ARRAY3_TORQUE_P_FRICTION_FACTOR_2 118  /* friction.factor[2] [1] */
-#define ARRAY3_TORQUE_P_FRICTION_FACTOR_3 119  /* friction.factor[3] [1] */
-#define ARRAY3_TORQUE_P_FRICTION_STATIC_TORQUE_0 120  /* friction.static_torque[0] [N*m] */
-#define ARRAY3_TORQUE_P_FRICTION_STATIC_TORQUE_1 121  /* friction.static_torque[1] [N*m] */
-#define ARRAY3_TORQUE_P_FRICTION_STATIC_TORQUE_2 122  /* friction.static_torque[2] [N*m] */
-#define ARRAY3_TORQUE_P_FRICTION_STATIC_TORQUE_3 123  /* friction.static_torque[3] [N*m] */
-#define ARRAY3_TORQUE_P_FRICTION_DYNAMIC_TORQUE_0 124  /* friction.dynamic_torque[0] [N*m] */
-#define ARRAY3_TORQUE_P_FRICTION_DYNAMIC_TORQUE_1 125  /* friction.dynamic_torque[1] [N*m] */
-#define ARRAY3_TORQUE_P_FRICTION_DYNAMIC_TORQUE_2 126  /* friction.dynamic_torque[2] [N*m] */
-#define ARRAY3_TORQUE_P_FRICTION_DYNAMIC_TORQUE_3 127  /* friction.dynamic_torque[3] [N*m] */
-#define ARRAY3_TORQUE_P_FRICTION_STRIBECK_RATE 128  /* friction.stribeck_rate [rad/s] */
-#define ARRAY3_TORQUE_P_FRICTION_TANH_RATE 129  /* friction.tanh_rate [rad/s] */
-#define ARRAY3_TORQUE_P_CONTROL_KP_0 130  /* control.kp[0] [N*m/rad] */
-#define ARRAY3_TORQUE_P_CONTROL_KP_1 131  /* control.kp[1] [N*m/rad] */
-#define ARRAY3_TORQUE_P_CONTROL_KP_2 132  /* control.kp[2] [N*m/rad] */
-#define ARRAY3_TORQUE_P_CONTROL_KD_0 133  /* control.kd[0] [N*m*s/rad] */
-#define ARRAY3_TORQUE_P_CONTROL_KD_1 134  /* control.kd[1] [N*m*s/rad] */
-#define ARRAY3_TORQUE_P_CONTROL_KD_2 135  /* control.kd[2] [N*m*s/rad] */
-#define ARRAY3_TORQUE_P_CONTROL_TORQUE_LIMIT 136  /* control.torque_limit [N*m] */
-#define ARRAY3_TORQUE_P_CONTROL_ERROR_SCALE 137  /* control.error_scale [rad] */
-#define ARRAY3_TORQUE_P_CONTROL_RATE_SCALE 138  /* control.rate_scale [rad/s] */
-#define ARRAY3_TORQUE_P_CONTROL_DKP_SCALE 139  /* control.dkp_scale [N*m/rad] */
-#define ARRAY3_TORQUE_P_CONTROL_DKD_SCALE 140  /* control.dkd_scale [N*m*s/rad] */
-#define ARRAY3_TORQUE_P_CONTROL_PD_KP_0 141  /* control.pd_kp[0] [N*m/rad] */
-#define ARRAY3_TORQUE_P_CONTROL_PD_KP_1 142  /* control.pd_kp[1] [N*m/rad] */
-#define ARRAY3_TORQUE_P_CONTROL_PD_KP_2 143  /* control.pd_kp[2] [N*m/rad] */
-#define ARRAY3_TORQUE_P_CONTROL_PD_KD_0 144  /* control.pd_kd[0] [N*m*s/rad] */
-#define ARRAY3_TORQUE_P_CONTROL_PD_KD_1 145  /* control.pd_kd[1] [N*m*s/rad] */
-#define ARRAY3_TORQUE_P_CONTROL_PD_KD_2 146  /* control.pd_kd[2] [N*m*s/rad] */
+#define ARRAY3_TORQUE_P_LATCH_MODEL 99  /* latch.model [-] */
+#define ARRAY3_TORQUE_P_LATCH_HOLD_TORQUE_0 100  /* latch.hold_torque[0] [N*m] */
+#define ARRAY3_TORQUE_P_LATCH_HOLD_TORQUE_1 101  /* latch.hold_torque[1] [N*m] */
+#define ARRAY3_TORQUE_P_LATCH_HOLD_TORQUE_2 102  /* latch.hold_torque[2] [N*m] */
+#define ARRAY3_TORQUE_P_LATCH_HOLD_TORQUE_3 103  /* latch.hold_torque[3] [N*m] */
+#define ARRAY3_TORQUE_P_LATCH_ENGAGED_0 104  /* latch.engaged[0] [1] */
+#define ARRAY3_TORQUE_P_LATCH_ENGAGED_1 105  /* latch.engaged[1] [1] */
+#define ARRAY3_TORQUE_P_LATCH_ENGAGED_2 106  /* latch.engaged[2] [1] */
+#define ARRAY3_TORQUE_P_LATCH_ENGAGED_3 107  /* latch.engaged[3] [1] */
+#define ARRAY3_TORQUE_P_LATCH_OVERLOADED_0 108  /* latch.overloaded[0] [1] */
+#define ARRAY3_TORQUE_P_LATCH_OVERLOADED_1 109  /* latch.overloaded[1] [1] */
+#define ARRAY3_TORQUE_P_LATCH_OVERLOADED_2 110  /* latch.overloaded[2] [1] */
+#define ARRAY3_TORQUE_P_LATCH_OVERLOADED_3 111  /* latch.overloaded[3] [1] */
+#define ARRAY3_TORQUE_P_STOWED_STOP_OFFSET 112  /* stowed_stop.offset [rad] */
+#define ARRAY3_TORQUE_P_STOWED_STOP_K 113  /* stowed_stop.k [N*m/rad^e] */
+#define ARRAY3_TORQUE_P_STOWED_STOP_E 114  /* stowed_stop.e [1] */
+#define ARRAY3_TORQUE_P_STOWED_STOP_CMAX 115  /* stowed_stop.cmax [N*m*s/rad] */
+#define ARRAY3_TORQUE_P_STOWED_STOP_D 116  /* stowed_stop.d [rad] */
+#define ARRAY3_TORQUE_P_FRICTION_MU_STATIC 117  /* friction.mu_static [1] */
+#define ARRAY3_TORQUE_P_FRICTION_MU_DYNAMIC 118  /* friction.mu_dynamic [1] */
+#define ARRAY3_TORQUE_P_FRICTION_STRIBECK_VELOCITY 119  /* friction.stribeck_velocity [m/s] */
+#define ARRAY3_TORQUE_P_FRICTION_PIN_RADIUS 120  /* friction.pin_radius [m] */
+#define ARRAY3_TORQUE_P_FRICTION_THRUST_RADIUS 121  /* friction.thrust_radius [m] */
+#define ARRAY3_TORQUE_P_FRICTION_BEARING_SPAN 122  /* friction.bearing_span [m] */
+#define ARRAY3_TORQUE_P_FRICTION_PRELOAD 123  /* friction.preload [N] */
+#define ARRAY3_TORQUE_P_FRICTION_NORM_EPSILON 124  /* friction.norm_epsilon [N] */
+#define ARRAY3_TORQUE_P_FRICTION_VISCOUS_0 125  /* friction.viscous[0] [N*m*s/rad] */
+#define ARRAY3_TORQUE_P_FRICTION_VISCOUS_1 126  /* friction.viscous[1] [N*m*s/rad] */
+#define ARRAY3_TORQUE_P_FRICTION_VISCOUS_2 127  /* friction.viscous[2] [N*m*s/rad] */
+#define ARRAY3_TORQUE_P_FRICTION_VISCOUS_3 128  /* friction.viscous[3] [N*m*s/rad] */
+#define ARRAY3_TORQUE_P_FRICTION_FACTOR_0 129  /* friction.factor[0] [1] */
+#define ARRAY3_TORQUE_P_FRICTION_FACTOR_1 130  /* friction.factor[1] [1] */
+#define ARRAY3_TORQUE_P_FRICTION_FACTOR_2 131  /* friction.factor[2] [1] */
+#define ARRAY3_TORQUE_P_FRICTION_FACTOR_3 132  /* friction.factor[3] [1] */
+#define ARRAY3_TORQUE_P_FRICTION_STATIC_TORQUE_0 133  /* friction.static_torque[0] [N*m] */
+#define ARRAY3_TORQUE_P_FRICTION_STATIC_TORQUE_1 134  /* friction.static_torque[1] [N*m] */
+#define ARRAY3_TORQUE_P_FRICTION_STATIC_TORQUE_2 135  /* friction.static_torque[2] [N*m] */
+#define ARRAY3_TORQUE_P_FRICTION_STATIC_TORQUE_3 136  /* friction.static_torque[3] [N*m] */
+#define ARRAY3_TORQUE_P_FRICTION_DYNAMIC_TORQUE_0 137  /* friction.dynamic_torque[0] [N*m] */
+#define ARRAY3_TORQUE_P_FRICTION_DYNAMIC_TORQUE_1 138  /* friction.dynamic_torque[1] [N*m] */
+#define ARRAY3_TORQUE_P_FRICTION_DYNAMIC_TORQUE_2 139  /* friction.dynamic_torque[2] [N*m] */
+#define ARRAY3_TORQUE_P_FRICTION_DYNAMIC_TORQUE_3 140  /* friction.dynamic_torque[3] [N*m] */
+#define ARRAY3_TORQUE_P_FRICTION_STRIBECK_RATE 141  /* friction.stribeck_rate [rad/s] */
+#define ARRAY3_TORQUE_P_FRICTION_TANH_RATE 142  /* friction.tanh_rate [rad/s] */
+#define ARRAY3_TORQUE_P_CONTROL_KP_0 143  /* control.kp[0] [N*m/rad] */
+#define ARRAY3_TORQUE_P_CONTROL_KP_1 144  /* control.kp[1] [N*m/rad] */
+#define ARRAY3_TORQUE_P_CONTROL_KP_2 145  /* control.kp[2] [N*m/rad] */
+#define ARRAY3_TORQUE_P_CONTROL_KD_0 146  /* control.kd[0] [N*m*s/rad] */
+#define ARRAY3_TORQUE_P_CONTROL_KD_1 147  /* control.kd[1] [N*m*s/rad] */
+#define ARRAY3_TORQUE_P_CONTROL_KD_2 148  /* control.kd[2] [N*m*s/rad] */
+#define ARRAY3_TORQUE_P_CONTROL_TORQUE_LIMIT 149  /* control.torque_limit [N*m] */
+#define ARRAY3_TORQUE_P_CONTROL_ERROR_SCALE 150  /* control.error_scale [rad] */
+#define ARRAY3_TORQUE_P_CONTROL_RATE_SCALE 151  /* control.rate_scale [rad/s] */
+#define ARRAY3_TORQUE_P_CONTROL_DKP_SCALE 152  /* control.dkp_scale [N*m/rad] */
+#define ARRAY3_TORQUE_P_CONTROL_DKD_SCALE 153  /* control.dkd_scale [N*m*s/rad] */
+#define ARRAY3_TORQUE_P_CONTROL_PD_KP_0 154  /* control.pd_kp[0] [N*m/rad] */
+#define ARRAY3_TORQUE_P_CONTROL_PD_KP_1 155  /* control.pd_kp[1] [N*m/rad] */
+#define ARRAY3_TORQUE_P_CONTROL_PD_KP_2 156  /* control.pd_kp[2] [N*m/rad] */
+#define ARRAY3_TORQUE_P_CONTROL_PD_KD_0 157  /* control.pd_kd[0] [N*m*s/rad] */
+#define ARRAY3_TORQUE_P_CONTROL_PD_KD_1 158  /* control.pd_kd[1] [N*m*s/rad] */
+#define ARRAY3_TORQUE_P_CONTROL_PD_KD_2 159  /* control.pd_kd[2] [N*m*s/rad] */
 
 /* control modes of the attitude controller */
 #define ARRAY3_TORQUE_CONTROL_NONE 0  /* no control torque */
@@ -207,7 +220,7 @@
 #define ARRAY3_TORQUE_CONTROL_FUZZY_SMOOTH 3  /* smooth fuzzy adaptive PD (for tuning) */
 
 /* default p, in manifest order (SI units) */
-static const double array3_torque_p_default[147] = {
+static const double array3_torque_p_default[160] = {
     1000.0,  /*  0 bus.mass [kg] */
     700.0,  /*  1 bus.inertia[0,0] [kg*m^2] */
     12.0,  /*  2 bus.inertia[0,1] [kg*m^2] */
@@ -307,54 +320,67 @@ static const double array3_torque_p_default[147] = {
     1.5,  /* 96 latch.e [1] */
     2000.0,  /* 97 latch.cmax [N*m*s/rad] */
     0.001,  /* 98 latch.d [rad] */
-    0.0,  /* 99 stowed_stop.offset [rad] */
-    20000.0,  /* 100 stowed_stop.k [N*m/rad^e] */
-    1.5,  /* 101 stowed_stop.e [1] */
-    2000.0,  /* 102 stowed_stop.cmax [N*m*s/rad] */
-    0.001,  /* 103 stowed_stop.d [rad] */
-    0.15,  /* 104 friction.mu_static [1] */
-    0.1,  /* 105 friction.mu_dynamic [1] */
-    0.0001,  /* 106 friction.stribeck_velocity [m/s] */
-    0.01,  /* 107 friction.pin_radius [m] */
-    0.012,  /* 108 friction.thrust_radius [m] */
-    0.8,  /* 109 friction.bearing_span [m] */
-    100.0,  /* 110 friction.preload [N] */
-    0.001,  /* 111 friction.norm_epsilon [N] */
-    0.0,  /* 112 friction.viscous[0] [N*m*s/rad] */
-    0.0,  /* 113 friction.viscous[1] [N*m*s/rad] */
-    0.0,  /* 114 friction.viscous[2] [N*m*s/rad] */
-    0.0,  /* 115 friction.viscous[3] [N*m*s/rad] */
-    1.0,  /* 116 friction.factor[0] [1] */
-    1.0,  /* 117 friction.factor[1] [1] */
-    1.0,  /* 118 friction.factor[2] [1] */
-    1.0,  /* 119 friction.factor[3] [1] */
-    0.0,  /* 120 friction.static_torque[0] [N*m] */
-    0.0,  /* 121 friction.static_torque[1] [N*m] */
-    0.0,  /* 122 friction.static_torque[2] [N*m] */
-    0.0,  /* 123 friction.static_torque[3] [N*m] */
-    0.0,  /* 124 friction.dynamic_torque[0] [N*m] */
-    0.0,  /* 125 friction.dynamic_torque[1] [N*m] */
-    0.0,  /* 126 friction.dynamic_torque[2] [N*m] */
-    0.0,  /* 127 friction.dynamic_torque[3] [N*m] */
-    0.01,  /* 128 friction.stribeck_rate [rad/s] */
-    0.001,  /* 129 friction.tanh_rate [rad/s] */
-    40.0,  /* 130 control.kp[0] [N*m/rad] */
-    40.0,  /* 131 control.kp[1] [N*m/rad] */
-    40.0,  /* 132 control.kp[2] [N*m/rad] */
-    400.0,  /* 133 control.kd[0] [N*m*s/rad] */
-    400.0,  /* 134 control.kd[1] [N*m*s/rad] */
-    400.0,  /* 135 control.kd[2] [N*m*s/rad] */
-    2.0,  /* 136 control.torque_limit [N*m] */
-    0.05,  /* 137 control.error_scale [rad] */
-    0.005,  /* 138 control.rate_scale [rad/s] */
-    20.0,  /* 139 control.dkp_scale [N*m/rad] */
-    200.0,  /* 140 control.dkd_scale [N*m*s/rad] */
-    40.0,  /* 141 control.pd_kp[0] [N*m/rad] */
-    40.0,  /* 142 control.pd_kp[1] [N*m/rad] */
-    40.0,  /* 143 control.pd_kp[2] [N*m/rad] */
-    400.0,  /* 144 control.pd_kd[0] [N*m*s/rad] */
-    400.0,  /* 145 control.pd_kd[1] [N*m*s/rad] */
-    400.0,  /* 146 control.pd_kd[2] [N*m*s/rad] */
+    0.0,  /* 99 latch.model [-] */
+    1000000.0,  /* 100 latch.hold_torque[0] [N*m] */
+    1000000.0,  /* 101 latch.hold_torque[1] [N*m] */
+    1000000.0,  /* 102 latch.hold_torque[2] [N*m] */
+    1000000.0,  /* 103 latch.hold_torque[3] [N*m] */
+    0.0,  /* 104 latch.engaged[0] [1] */
+    0.0,  /* 105 latch.engaged[1] [1] */
+    0.0,  /* 106 latch.engaged[2] [1] */
+    0.0,  /* 107 latch.engaged[3] [1] */
+    0.0,  /* 108 latch.overloaded[0] [1] */
+    0.0,  /* 109 latch.overloaded[1] [1] */
+    0.0,  /* 110 latch.overloaded[2] [1] */
+    0.0,  /* 111 latch.overloaded[3] [1] */
+    0.0,  /* 112 stowed_stop.offset [rad] */
+    20000.0,  /* 113 stowed_stop.k [N*m/rad^e] */
+    1.5,  /* 114 stowed_stop.e [1] */
+    2000.0,  /* 115 stowed_stop.cmax [N*m*s/rad] */
+    0.001,  /* 116 stowed_stop.d [rad] */
+    0.15,  /* 117 friction.mu_static [1] */
+    0.1,  /* 118 friction.mu_dynamic [1] */
+    0.0001,  /* 119 friction.stribeck_velocity [m/s] */
+    0.01,  /* 120 friction.pin_radius [m] */
+    0.012,  /* 121 friction.thrust_radius [m] */
+    0.8,  /* 122 friction.bearing_span [m] */
+    100.0,  /* 123 friction.preload [N] */
+    0.001,  /* 124 friction.norm_epsilon [N] */
+    0.0,  /* 125 friction.viscous[0] [N*m*s/rad] */
+    0.0,  /* 126 friction.viscous[1] [N*m*s/rad] */
+    0.0,  /* 127 friction.viscous[2] [N*m*s/rad] */
+    0.0,  /* 128 friction.viscous[3] [N*m*s/rad] */
+    1.0,  /* 129 friction.factor[0] [1] */
+    1.0,  /* 130 friction.factor[1] [1] */
+    1.0,  /* 131 friction.factor[2] [1] */
+    1.0,  /* 132 friction.factor[3] [1] */
+    0.0,  /* 133 friction.static_torque[0] [N*m] */
+    0.0,  /* 134 friction.static_torque[1] [N*m] */
+    0.0,  /* 135 friction.static_torque[2] [N*m] */
+    0.0,  /* 136 friction.static_torque[3] [N*m] */
+    0.0,  /* 137 friction.dynamic_torque[0] [N*m] */
+    0.0,  /* 138 friction.dynamic_torque[1] [N*m] */
+    0.0,  /* 139 friction.dynamic_torque[2] [N*m] */
+    0.0,  /* 140 friction.dynamic_torque[3] [N*m] */
+    0.01,  /* 141 friction.stribeck_rate [rad/s] */
+    0.001,  /* 142 friction.tanh_rate [rad/s] */
+    40.0,  /* 143 control.kp[0] [N*m/rad] */
+    40.0,  /* 144 control.kp[1] [N*m/rad] */
+    40.0,  /* 145 control.kp[2] [N*m/rad] */
+    400.0,  /* 146 control.kd[0] [N*m*s/rad] */
+    400.0,  /* 147 control.kd[1] [N*m*s/rad] */
+    400.0,  /* 148 control.kd[2] [N*m*s/rad] */
+    2.0,  /* 149 control.torque_limit [N*m] */
+    0.05,  /* 150 control.error_scale [rad] */
+    0.005,  /* 151 control.rate_scale [rad/s] */
+    20.0,  /* 152 control.dkp_scale [N*m/rad] */
+    200.0,  /* 153 control.dkd_scale [N*m*s/rad] */
+    40.0,  /* 154 control.pd_kp[0] [N*m/rad] */
+    40.0,  /* 155 control.pd_kp[1] [N*m/rad] */
+    40.0,  /* 156 control.pd_kp[2] [N*m/rad] */
+    400.0,  /* 157 control.pd_kd[0] [N*m*s/rad] */
+    400.0,  /* 158 control.pd_kd[1] [N*m*s/rad] */
+    400.0,  /* 159 control.pd_kd[2] [N*m*s/rad] */
 };
 
 /* the stowed state: bus at rest at the origin, identity attitude, hinges at their stowed

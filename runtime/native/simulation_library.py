@@ -149,6 +149,8 @@ def _library(model: GeneratedModel) -> SimulationLibrary:
         "copy": (ctypes.c_int, [handle, handle]),
         "free": (None, [handle]),
         "series": (ctypes.c_int, [ctypes.c_int, *[dbl] * 10, ctypes.c_char_p, ctypes.c_int]),
+        "events": (ctypes.c_int, [handle, ctypes.c_int, ctypes.c_int, dbl, ctypes.POINTER(ctypes.c_int),
+                                  ctypes.POINTER(ctypes.c_int)]),
     }
     for call, (restype, argtypes) in signatures.items():
         fn = getattr(lib, prefix + call)

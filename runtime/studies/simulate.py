@@ -118,7 +118,7 @@ def _simulate(run, request: SimulateRequest, model: GeneratedModel, scenarios: l
     from solardeploy.runtime.metrics import derived_series, summary
     from solardeploy.runtime.plots import figure_jobs
     from solardeploy.runtime.provenance import provenance, write_config
-    from solardeploy.runtime.report import write_summary, write_trajectory
+    from solardeploy.runtime.report import write_events, write_summary, write_trajectory
     from solardeploy.runtime.report_html import build_report
     from solardeploy.runtime.run_folder import add_to_record, finish_run
     from solardeploy.runtime.side_by_side import run_side_by_side
@@ -143,6 +143,7 @@ def _simulate(run, request: SimulateRequest, model: GeneratedModel, scenarios: l
     plots = figure_jobs(runs, run.files, cfg.margins, cfg.bus.fixed) if request.plots and runs else []
     written = [p for job in run_forked(plots + outputs) for p in (job if isinstance(job, list) else [job])]
     written.append(write_config(run.files, cfg, origin))
+    written.append(write_events(run.files, summaries))
     written.append(write_summary(run.files, summaries, {
         "model": model.name, "rtol": request.options.rtol, "method": request.options.method,
         "simulation_wall_time_s": integration_wall, "provenance": origin,

@@ -7,13 +7,19 @@ from pathlib import Path
 
 import pytest
 
-from solardeploy.modeling.config import ConfigError, default_config_text, load_config, parse_toml
+from solardeploy.modeling.config import (
+    ConfigError,
+    default_config_text,
+    load_config,
+    load_config_for,
+    parse_toml,
+)
 
 REFERENCE = Path(__file__).resolve().parents[1] / "data" / "reference.toml"
 #: keys of the reference that are not built yet, with the tracker issue that builds them (the pawl
 #: latch, 36; flexible panels, 37); each must still be absent from the default (so that it is
 #: removed from here when it is built)
-PENDING: dict[str, int] = {"latch.model": 36, "latch.hold_torque": 36, "panel.flex": 37}
+PENDING: dict[str, int] = {"panel.flex": 37}
 
 
 def _without_pending(data: dict) -> dict:
@@ -165,6 +171,16 @@ def test_the_new_keys_at_their_defaults_leave_the_reference_as_it_was():
     for x, tau, rate in zip(before["states"], before["tau_c"], before["x_dot"], strict=True):
         now = np.asarray(fd(np.array(x), np.array(tau), p)[0]).ravel()
         assert np.max(np.abs(now - rate)) <= 1e-14 * max(1.0, np.max(np.abs(rate)))
-    tr = run_scenario(cfg, SCENARIOS["friction"], IntegratorOptions(rtol=1e-10, atol=1e-12))
+    # the recorded run is the paper's latch law (latch.model = "paper" keeps it exactly)
+    paper = load_config_for(sets=['latch.model="paper"'])
+    tr = run_scenario(paper, SCENARIOS["friction"], IntegratorOptions(rtol=1e-10, atol=1e-12))
     assert np.allclose(tr.latch_time, before["friction_latch_time_s"], rtol=1e-11, atol=0)
     assert np.allclose(tr.step_peaks["radial_load"], before["friction_peak_radial_load_N"], rtol=2e-6, atol=0)
+    # the pawl, the default since issue 36: hinges 1 and 2 engage before any hinge falls back below
+    # x2, so their latch times are the paper law's; hinge 1's dip at 11.186 s (it holds now) moves
+    # hinge 0's engagement from 11.40423 s to 11.40402 s and hinge 3's from 11.30155 s to 11.30169 s;
+    # the peak radial loads are set by the first impacts, before any dip, and stay
+    pawl = run_scenario(cfg, SCENARIOS["friction"], IntegratorOptions(rtol=1e-10, atol=1e-12))
+    assert np.allclose(pawl.latch_time[1:3], before["friction_latch_time_s"][1:3], rtol=1e-11, atol=0)
+    assert np.allclose(pawl.latch_time[[0, 3]], [11.40402, 11.30169], atol=1e-5)
+    assert np.allclose(pawl.step_peaks["radial_load"], before["friction_peak_radial_load_N"], rtol=2e-6, atol=0)

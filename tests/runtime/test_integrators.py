@@ -138,8 +138,10 @@ def test_unconverged_friction_loop_fails_the_run_by_name(tmp_path):
     instead of integrating an unconverged friction torque."""
     from solardeploy.runtime.integrate import IntegrationError
 
+    # the paper's latch law: its hinges fall back and stick at 20 s, where the loop fails (the pawl
+    # holds them in the latch's dead band, where the loop converges)
     (tmp_path / "strong.toml").write_text("[friction]\nmu_static = 3.0\nmu_dynamic = 2.4\n"
-                                          "[springs]\nk_drive = 100.0\n")
+                                          "[springs]\nk_drive = 100.0\n[latch]\nmodel = \"paper\"\n")
     cfg = load_config(tmp_path / "strong.toml")
     with pytest.raises(IntegrationError, match=r"friction loop did not converge.*friction\.mu_static"):
         run_scenario(cfg, SCENARIOS["friction"], IntegratorOptions(max_steps=100_000))
