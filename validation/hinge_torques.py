@@ -57,8 +57,11 @@ def loop_stiffnesses(cfg: Config) -> list[float]:
     return list(cfg.ccl.loop_stiffness) if cfg.ccl.loop_stiffness else rule
 
 
-def latch_torques(cfg: Config, theta: np.ndarray, theta_dot: np.ndarray) -> np.ndarray:
-    """Eqs. (4)-(5): STEP(theta, x1, 0, x2, 1) * BISTOP(theta, theta_dot, x3, x4, k, e, cmax, d)."""
+def latch_torques(cfg: Config, theta: np.ndarray, theta_dot: np.ndarray, engaged: np.ndarray | None = None,
+                  overloaded: np.ndarray | None = None) -> np.ndarray:
+    """Eqs. (4)-(5): STEP(theta, x1, 0, x2, 1) * BISTOP(theta, theta_dot, x3, x4, k, e, cmax, d), with
+    the pawl (docs/model.md "Latch model"): where ``engaged`` the STEP factor is 1; where
+    ``overloaded`` BISTOP's lower half is 0 (both default: none, the paper's law)."""
     lt = cfg.latch
     dep = np.array(cfg.hinges.deployed_angle)
     x1, x2, x3, x4 = dep + lt.x1_offset, dep + lt.x2_offset, dep + lt.x3_offset, dep + lt.x4_offset
@@ -66,8 +69,13 @@ def latch_torques(cfg: Config, theta: np.ndarray, theta_dot: np.ndarray) -> np.n
                        - adams_step(theta, x3 - lt.d, lt.cmax, x3, 0.0) * theta_dot)
     above = np.minimum(0.0, -lt.k * np.maximum(theta - x4, 0.0) ** lt.e
                        - adams_step(theta, x4, 0.0, x4 + lt.d, lt.cmax) * theta_dot)
+    if overloaded is not None:
+        below = np.where(overloaded, 0.0, below)
     bistop = np.where(theta < x3, below, np.where(theta > x4, above, 0.0))
-    return adams_step(theta, x1, 0.0, x2, 1.0) * bistop
+    factor = adams_step(theta, x1, 0.0, x2, 1.0)
+    if engaged is not None:
+        factor = np.where(engaged, 1.0, factor)
+    return factor * bistop
 
 
 def stowed_stop_torques(cfg: Config, theta: np.ndarray, theta_dot: np.ndarray) -> np.ndarray:
@@ -79,13 +87,16 @@ def stowed_stop_torques(cfg: Config, theta: np.ndarray, theta_dot: np.ndarray) -
     return np.where(theta < x0, push, 0.0)
 
 
-def contact_torques(cfg: Config, theta: np.ndarray, theta_dot: np.ndarray) -> np.ndarray:
-    """Latch + stowed stop (the contact torques), N m."""
-    return latch_torques(cfg, theta, theta_dot) + stowed_stop_torques(cfg, theta, theta_dot)
+def contact_torques(cfg: Config, theta: np.ndarray, theta_dot: np.ndarray, engaged: np.ndarray | None = None,
+                    overloaded: np.ndarray | None = None) -> np.ndarray:
+    """Latch + stowed stop (the contact torques), N m; ``engaged``, ``overloaded``: the pawls' states."""
+    return (latch_torques(cfg, theta, theta_dot, engaged, overloaded)
+            + stowed_stop_torques(cfg, theta, theta_dot))
 
 
-def hinge_torques(cfg: Config, theta: np.ndarray, theta_dot: np.ndarray) -> np.ndarray:
+def hinge_torques(cfg: Config, theta: np.ndarray, theta_dot: np.ndarray, engaged: np.ndarray | None = None,
+                  overloaded: np.ndarray | None = None) -> np.ndarray:
     """Drive + cable-loop + latch + stowed-stop torque per hinge (friction excluded), N m."""
     theta = np.asarray(theta, float)
     return drive_torques(cfg, theta) + cable_loop_torques(cfg, theta) + contact_torques(
-        cfg, theta, np.asarray(theta_dot, float))
+        cfg, theta, np.asarray(theta_dot, float), engaged, overloaded)

@@ -96,6 +96,10 @@ def mujoco_deployment(cfg: Config, duration: float, timestep: float = 1e-4,
     every = round(output_step / timestep)
     steps = round(duration / timestep)
     out_t, out_th, out_q, out_r = [], [], [], []
+    # the pawl (latch.model pawl): engaged from the first step end at or past x2, held by this loop
+    pawl = cfg.latch.model == "pawl"
+    x2 = dep + cfg.latch.x2_offset
+    engaged = np.zeros(n, dtype=bool)
     t0 = time.perf_counter()
     for i in range(steps + 1):
         if i % every == 0:
@@ -106,7 +110,10 @@ def mujoco_deployment(cfg: Config, duration: float, timestep: float = 1e-4,
         if i == steps:
             break
         theta = data.qpos[hinges_q] + dep
-        data.qfrc_applied[hinges_v] = contact_torques(cfg, theta, data.qvel[hinges_v]) + residual
+        if pawl:
+            engaged |= theta >= x2
+        data.qfrc_applied[hinges_v] = contact_torques(cfg, theta, data.qvel[hinges_v],
+                                                      engaged if pawl else None) + residual
         mujoco.mj_step(model, data)
     return MujocoRun(np.array(out_t), np.array(out_th), np.array(out_q), np.array(out_r),
                      time.perf_counter() - t0)

@@ -25,7 +25,7 @@ from scipy.integrate import solve_ivp
 from solardeploy.modeling.config import Config
 from solardeploy.modeling.schema import per_hinge
 from solardeploy.validation.array_tree import array_tree
-from solardeploy.validation.hinge_torques import hinge_torques
+from solardeploy.validation.hinge_torques import hinge_torques, latch_torques
 
 #: the friction fixed point stops when no hinge torque changes by more than this, relative to
 #: the largest hinge torque acting (at least 1 N m): a few units of round-off
@@ -265,6 +265,9 @@ class BruteForceDynamics:
 
     config: Config
     friction: bool = True
+    #: the pawls' states (docs/model.md "Latch model"): set by the integration at located events
+    engaged: np.ndarray | None = None
+    overloaded: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         self.chain = NewtonEuler(self.config)
@@ -285,7 +288,8 @@ class BruteForceDynamics:
         w0, w_a = w[0], w[1:] - w[0]
         free = slice(6, None) if self.fixed else slice(None)  # the unknowns of u_dot
         inverse = np.linalg.inv(mass[free, free])
-        applied = np.concatenate([np.zeros(3), tau_c, hinge_torques(self.config, theta, u[6:])])
+        applied = np.concatenate([np.zeros(3), tau_c, hinge_torques(self.config, theta, u[6:], self.engaged,
+                                                                    self.overloaded)])
 
         def motion_with(t_f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             rhs = applied.copy()
@@ -350,23 +354,67 @@ class ReferenceRun:
 def reference_deployment(cfg: Config, duration: float, output_step: float = 0.01,
                          friction: bool = True, rtol: float = 1e-11, atol: float = 1e-13) -> ReferenceRun:
     """Integrate the brute-force dynamics from rest at the scenario's initial angles, no control,
-    with scipy's DOP853 (an integrator independent of the project's DOPRI5)."""
-    dyn = BruteForceDynamics(cfg, friction=friction)
+    with scipy's DOP853 (an integrator independent of the project's DOPRI5). The pawl
+    (latch.model pawl) is scipy's terminal events: each hinge's first crossing of x2 engages it, the
+    restoring torque reaching latch.hold_torque overloads it, and the integration restarts there."""
     n = cfg.hinge_count
+    pawl = cfg.latch.model == "pawl"
+    dyn = BruteForceDynamics(cfg, friction=friction, engaged=np.zeros(n, dtype=bool),
+                             overloaded=np.zeros(n, dtype=bool))
     y0 = np.zeros(n + dyn.n_u + (n if dyn.law.has_bristles else 0))
     y0[:n] = cfg.scenario.initial_angles
     t_out = np.arange(0.0, duration + 0.5 * output_step, output_step)
+    dep = np.array(cfg.hinges.deployed_angle)
+    x2 = dep + cfg.latch.x2_offset
+    hold = np.array(per_hinge(cfg.latch.hold_torque, n), dtype=float)
+    events = []
+    for k in range(n):
+        def engage(_t, y, k=k):
+            return y[k] - x2[k] if not dyn.engaged[k] else 1.0
+        engage.terminal, engage.direction = True, 1.0
+
+        def overload(_t, y, k=k):
+            if dyn.overloaded[k] or not (dyn.engaged[k] or not pawl):
+                return -1.0
+            torque = latch_torques(cfg, y[:n], _speeds(y, n, dyn)[6:], dyn.engaged, dyn.overloaded)
+            return torque[k] - hold[k]
+        overload.terminal, overload.direction = True, 1.0
+        events += [engage] if pawl else []
+        events.append(overload)
     start = time.perf_counter()
-    # a trial stage of a too-long step can overflow (the stiff LuGre bristles): its inf makes scipy's
-    # error norm nan and the step is rejected; an accepted state is checked finite below
-    with np.errstate(invalid="ignore", over="ignore"):
-        sol = solve_ivp(lambda _t, y: dyn.rate(y), (0.0, float(t_out[-1])), y0, method="DOP853",
-                        t_eval=t_out, rtol=rtol, atol=atol)
-    if sol.status != 0:
-        raise RuntimeError(f"reference integration failed at t = {sol.t[-1]:.6f} s: {sol.message}")
-    if not np.all(np.isfinite(sol.y)):
-        bad = int(np.argmax(~np.all(np.isfinite(sol.y), axis=0)))
-        raise RuntimeError(f"reference integration gave a non-finite state at t = {sol.t[bad]:.6f} s")
-    y = sol.y.T
-    return ReferenceRun(sol.t, y[:, :n], y[:, n:n + dyn.n_u], sol.nfev, dyn.iterations,
-                        time.perf_counter() - start)
+    ts, ys, nfev, t0 = [], [], 0, 0.0
+    while True:
+        # a trial stage of a too-long step can overflow (the stiff LuGre bristles): its inf makes
+        # scipy's error norm nan and the step is rejected; an accepted state is checked finite below
+        wanted = t_out[(t_out >= t0) & ((t_out > t0) | (t0 == 0.0))]
+        with np.errstate(invalid="ignore", over="ignore"):
+            sol = solve_ivp(lambda _t, y: dyn.rate(y), (t0, float(t_out[-1])), y0, method="DOP853",
+                            t_eval=wanted, rtol=rtol, atol=atol, events=events)
+        nfev += sol.nfev
+        if sol.status == -1:
+            raise RuntimeError(f"reference integration failed at t = {sol.t[-1]:.6f} s: {sol.message}")
+        ts.append(sol.t)
+        ys.append(sol.y)
+        if sol.status == 0:
+            break
+        fired = [(te[0], j) for j, te in enumerate(sol.t_events) if te.size]
+        t0, j = min(fired)
+        y0 = sol.y_events[j][0]
+        k, kind = (j // 2, j % 2) if pawl else (j, 1)
+        if kind == 0:
+            dyn.engaged[k] = True
+        else:
+            dyn.overloaded[k] = True
+    t = np.concatenate(ts)
+    y = np.concatenate(ys, axis=1)
+    if not np.all(np.isfinite(y)):
+        bad = int(np.argmax(~np.all(np.isfinite(y), axis=0)))
+        raise RuntimeError(f"reference integration gave a non-finite state at t = {t[bad]:.6f} s")
+    y = y.T
+    return ReferenceRun(t, y[:, :n], y[:, n:n + dyn.n_u], nfev, dyn.iterations, time.perf_counter() - start)
+
+
+def _speeds(y: np.ndarray, n: int, dyn: BruteForceDynamics) -> np.ndarray:
+    """The 6 + n speeds of the state y (a fixed bus: zeros for its six)."""
+    u = y[n:n + dyn.n_u]
+    return np.concatenate([np.zeros(6), u]) if dyn.fixed else u
