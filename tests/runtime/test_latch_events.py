@@ -136,3 +136,81 @@ def test_the_fixed_step_mode_locates_the_engagement_inside_its_step():
     assert np.max(np.abs(latch - adaptive.latch_time)) < 2e-3
     # and no engagement time is a multiple of the step (each lies inside a step, where it was located)
     assert np.all(np.abs(latch / dt - np.round(latch / dt)) > 1e-6)
+
+
+def test_a_ground_test_array_with_residual_torques_latches_and_holds_with_the_pawl():
+    """The clamped-bus rig with residual spring torques (the case that needed a root damper): the
+    pawl holds every hinge; under the paper law the root hinge rebounds out of its latch, as before."""
+    sets = ["bus.fixed=true", "springs.residual_torque=[1.5, 0.45, 0.45, 0.45]"]
+    _, pawl = _run(sets)
+    _, paper = _run([*sets, 'latch.model="paper"'])
+    assert pawl.summary.all_latched_and_stay_latched and pawl.summary.latch_failure is None
+    assert [o["outcome"] for o in pawl.summary.latch_outcomes] == ["held"] * 4
+    assert not paper.summary.all_latched_and_stay_latched
+    assert "hinge 0 (bus-yoke) fell back below its latch release angle" in paper.summary.latch_failure
+
+
+def test_the_tuning_graphs_pawl_engages_within_a_millisecond_of_the_exact_laws():
+    """The tuning graph samples the pawl's engagement at its fixed step's ends (docs/model.md
+    "Tuning"): on the tuning scenario its engagement times are the exact law's to 1e-3 s, and the
+    graph's cost equals the exact-law re-simulation (the test_tuning suite holds that to 1e-6)."""
+    from solardeploy.modeling.config import config_from_dict, load_config
+    from solardeploy.runtime.tuning import ClosedLoop, TuningSpec
+
+    d = load_config().to_dict()
+    d["scenario"]["initial_angles"] = [a - 0.25 for a in d["hinges"]["deployed_angle"]]
+    d["scenario"]["duration"] = 2.0
+    cfg = config_from_dict(d)
+    loop = ClosedLoop(cfg, TuningSpec(params=("control.kp[0]",), step=2.5e-4), compiled=False)
+    states = np.asarray(loop._horizon(loop.y0, loop.gains0()))  # (n_y + n_hinges) x n_steps
+    n_y = loop.model.n_x + loop.n_quad
+    engaged = states[n_y:n_y + 4] >= 1.0
+    graph = np.array([(int(np.argmax(e)) + 1) * loop.spec.step if e.any() else np.nan for e in engaged])
+    exact = run_scenario(cfg, SCENARIOS["friction_fuzzy_smooth"]).latch_time  # the tuned law, exact pawl
+    latched = np.isfinite(exact)
+    assert latched.sum() >= 2 and np.array_equal(latched, np.isfinite(graph))  # the same hinges in 2 s
+    assert np.max(np.abs(graph[latched] - exact[latched])) <= 1e-3
+
+
+def _sweep(tmp_path, law: str, runs: int):
+    import json
+
+    from solardeploy.runtime.studies.montecarlo import MonteCarloRequest, run_study
+
+    cfg = load_config_for(sets=[f'latch.model="{law}"'])
+    result = run_study(MonteCarloRequest(cfg, tmp_path / law, runs=runs, scheduler="serial",
+                                         model_provider=ensure_model))
+    records = [json.loads(line) for line in (tmp_path / law / "runs.jsonl").read_text().splitlines()]
+    return result.statistics, records
+
+
+def _check_sweeps(tmp_path, runs: int) -> dict:
+    """Both laws over the same dispersed runs: under the pawl every run latches and holds (no
+    "failure" that ends latched: the paper law's dips below x2 are held); the paper law's failures
+    are its fall-backs, each a run the pawl holds; both probabilities with their intervals."""
+    out = {}
+    for law in ("pawl", "paper"):
+        stats, records = _sweep(tmp_path, law, runs)
+        out[law] = stats["all_latched"]
+        failed = [r for r in records if r["status"] == "not latched"]
+        if law == "pawl":
+            assert not failed and stats["all_latched"]["count"] == runs
+            assert all(r["outcomes"]["latches_overloaded"] == 0 and r["outcomes"]["latches_never_engaged"] == 0
+                       for r in records)
+        else:
+            assert all("fell back below its latch release angle" in r["reason"] for r in failed)
+    lo, hi = out["pawl"]["clopper_pearson"]
+    assert out["pawl"]["probability"] == 1.0 and hi == 1.0 and lo > 0.8
+    return out
+
+
+def test_a_twenty_run_study_under_both_laws(tmp_path):
+    _check_sweeps(tmp_path, 20)
+
+
+@pytest.mark.slow
+def test_a_two_hundred_run_study_under_both_laws(tmp_path):
+    """(measured: pawl 200 of 200, P = 1, 95 % CI [0.9817, 1]; paper 184 of 200, P = 0.92,
+    [0.8733, 0.9536])"""
+    out = _check_sweeps(tmp_path, 200)
+    assert out["paper"]["probability"] < 1.0  # the paper law's fall-backs, which the pawl holds
