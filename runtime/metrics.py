@@ -39,6 +39,7 @@ class Series:
     drive_torque: np.ndarray  #: (n, n_hinges) N m, drive spring on the child about its axis
     cable_loop_torque: np.ndarray  #: (n, n_hinges) N m, closed cable loops
     travel_end: np.ndarray  #: (n_hinges,) rad, where the latch starts to act (deployed + x1_offset)
+    engage_angle: np.ndarray  #: (n_hinges,) rad, where the latch engages (deployed + x2_offset)
     wings: int = 1  #: chains on the bus, hinges numbered wing by wing
 
 
@@ -57,7 +58,9 @@ def derived_series(model: GeneratedModel, p: np.ndarray, tr: Trajectory) -> Seri
                   tr["linear_momentum"], tr["angular_momentum"], tr["radial_load"], tr["axial_load"],
                   tr["bending_moment"], c.drive_torque, c.cable_loop_torque,
                   np.array([parameter(model, p, f"hinges.deployed_angle[{k}]") for k in range(model.n_hinges)])
-                  + parameter(model, p, "latch.x1_offset"), model.wings)
+                  + parameter(model, p, "latch.x1_offset"),
+                  np.array([parameter(model, p, f"hinges.deployed_angle[{k}]") for k in range(model.n_hinges)])
+                  + parameter(model, p, "latch.x2_offset"), model.wings)
 
 
 #: the latch laws, in the schema's order (p holds the index)

@@ -124,8 +124,27 @@ def _zoom(ax: Axes, window: tuple[float, float] | None, tr_end: float) -> None:
     _title(ax, f"latch window {lo:.2f}-{hi:.2f} s")
 
 
-def per_hinge_figure(runs: Runs, *, title: str, ylabel: str, values, peaks: bool = False) -> Figure:
-    """One row per hinge: the whole run (left) and its latch window (right); with two wings the
+def _mark_engagements(ax: Axes, runs: Runs, hinge: int | None, level: float | None = None) -> None:
+    """The latch window's marks: each run's engagement time of ``hinge`` (every hinge: None), a
+    dotted line in the run's colour, and with ``level`` the engagement angle x2 [deg] (dashed);
+    the window's limits are kept."""
+    x_lim, y_lim = ax.get_xlim(), ax.get_ylim()
+    for i, (tr, _) in enumerate(runs.values()):
+        times = tr.latch_time if hinge is None else tr.latch_time[hinge:hinge + 1]
+        for t in times[np.isfinite(times)]:
+            ax.axvline(float(t), color=f"C{i}", ls=":", lw=0.8)
+    if level is not None:
+        ax.axhline(level, color="0.3", ls="--", lw=0.7)
+        ax.annotate("x2 (engages)", (x_lim[0], level), xytext=(2, 2), textcoords="offset points", fontsize=6,
+                    color="0.3")
+    ax.set_xlim(x_lim)
+    ax.set_ylim(y_lim)
+
+
+def per_hinge_figure(runs: Runs, *, title: str, ylabel: str, values, peaks: bool = False,
+                     levels: Callable[[Series], np.ndarray] | None = None) -> Figure:
+    """One row per hinge: the whole run (left) and its latch window (right, the engagement times
+    marked; with ``levels``, a per-hinge level such as the engagement angle too); with two wings the
     wings side by side, a row per hinge position (wing 1's two columns, then wing 2's)."""
     structure = _structure(runs)
     n_h, wings = structure.n_hinges, structure.wings
@@ -150,6 +169,8 @@ def per_hinge_figure(runs: Runs, *, title: str, ylabel: str, values, peaks: bool
         _title(whole, structure.label(k))
         whole.set_ylabel(ylabel)
         _zoom(zoom, latch_window(runs, k), end)
+        first = next(iter(runs.values()))[1]
+        _mark_engagements(zoom, runs, k, float(levels(first)[k]) if levels else None)
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
     axes[0][0].legend(fontsize=7, loc="best")
@@ -169,6 +190,7 @@ def per_axis_figure(runs: Runs, *, title: str, ylabel: str, values) -> Figure:
                 ax.plot(tr.t, values(tr, s)[:, a], label=label, **_style(i))
         whole.set_ylabel(f"{ylabel} {'xyz'[a]}")
         _zoom(zoom, window, end)
+        _mark_engagements(zoom, runs, None)
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
     axes[0][0].legend(fontsize=7)
@@ -211,7 +233,8 @@ def _hinge_angles(tr: Trajectory, s: Series) -> np.ndarray:
 #: every figure: file name and how to make it from the runs and the margins configuration
 FIGURES: dict[str, Callable[[Runs, MarginsConfig], Figure]] = {
     "hinge_angles.png": lambda runs, m: per_hinge_figure(runs, title="Hinge angles", ylabel="theta [deg]",
-                                                         values=_hinge_angles),
+                                                         values=_hinge_angles,
+                                                         levels=lambda s: np.degrees(s.engage_angle)),
     "bus_attitude.png": lambda runs, m: per_axis_figure(runs, title="Bus attitude error (rotation vector)",
                                                         ylabel="e [deg]",
                                                         values=lambda tr, s: np.degrees(s.attitude_error)),
