@@ -198,8 +198,9 @@ def model_header(name: str, entry: Mapping[str, Any], start: list[float], p_star
              f"#define FMU_OUT_INDEX {{{', '.join(str(i) for i in lay.output_index())}}}",
              f"#define FMU_SIM {sim}", f"#define FMU_SIM_OPTIONS {sim}_options",
              f"#define FMU_SIM_ST_OK {up}_SIM_OK", f"#define FMU_SIM_ST_BUDGET {up}_SIM_BUDGET"]
+    lines.append(f"#define FMU_N_Z {2 * lay.n_h}  /* event indicators: the latch's (sim_events.c) */")
     for call in ("options_default", "create", "free", "set_torque", "set_parameters", "evaluate", "outputs",
-                 "message", "advance", "state", "copy", "size"):
+                 "message", "advance", "state", "copy", "size", "latch_indicators", "latch_update"):
         lines.append(f"#define FMU_SIM_{call.upper()} {sim}_{call}")
     lines += ["#endif", ""]
     return "\n".join(lines)
@@ -262,7 +263,7 @@ def model_description(name: str, entry: Mapping[str, Any], start: list[float], p
                   tolerance=repr(DEFAULT_TOLERANCE), variables=variables, dostep_max_steps=DOSTEP_MAX_STEPS,
                   outputs=outputs, derivatives=derivatives, unknowns=unknowns,
                   control_modes=lay.control_mode_names(), vr_sample_time=lay.vr_sample_time,
-                  sample_time=repr(float(sample_time)))
+                  sample_time=repr(float(sample_time)), event_indicators=2 * lay.n_h)
 
 
 def cmake_project(name: str, c_files: list[str]) -> str:

@@ -601,8 +601,15 @@ fmi2Status fmi2EnterEventMode(fmi2Component comp) {
 
 fmi2Status fmi2NewDiscreteStates(fmi2Component comp, fmi2EventInfo *info) {
     Instance *c = live(comp);
+    int changed;
     if (!allowed(c, "fmi2NewDiscreteStates", S_EVENT) || !info) return fmi2Error;
-    memset(info, 0, sizeof *info);  /* no discrete states, no time events */
+    memset(info, 0, sizeof *info);  /* no time events; the continuous states keep their values */
+    if (!c->sim) return fmi2OK;
+    if (refresh(c)) return fmi2Error;
+    /* the latch's discrete states at this event (engagement, overload): the right-hand side changes */
+    changed = FMU_SIM_LATCH_UPDATE(c->sim, c->t, c->x, c->out);
+    if (changed < 0) return fmi2Error;
+    if (changed) c->fresh = 0;
     return fmi2OK;
 }
 
@@ -660,10 +667,17 @@ fmi2Status fmi2GetDerivatives(fmi2Component comp, fmi2Real derivatives[], size_t
 
 fmi2Status fmi2GetEventIndicators(fmi2Component comp, fmi2Real indicators[], size_t ni) {
     Instance *c = live(comp);
-    (void)indicators;
-    if (!allowed(c, "fmi2GetEventIndicators", S_INIT | S_EVENT | S_CONT | S_TERMINATED) || ni != 0)
-        return fmi2Error;
-    return fmi2OK;
+    int temporary = 0, status;
+    if (!allowed(c, "fmi2GetEventIndicators", S_INIT | S_EVENT | S_CONT | S_TERMINATED) || ni != FMU_N_Z
+        || !indicators) return fmi2Error;
+    if (!c->sim) {  /* Initialization Mode: the start values', from a core made for it and freed */
+        if (make_sim(c)) return fmi2Error;
+        temporary = 1;
+        c->fresh = 0;
+    }
+    status = refresh(c) || FMU_SIM_LATCH_INDICATORS(c->sim, c->x, c->out, indicators) != 0;
+    if (temporary) { FMU_SIM_FREE(c->sim); c->sim = NULL; c->fresh = 0; }
+    return status ? fmi2Error : fmi2OK;
 }
 
 fmi2Status fmi2GetContinuousStates(fmi2Component comp, fmi2Real x[], size_t nx) {

@@ -229,3 +229,44 @@ int SD_API(events)(const SD_SIM *c, int first, int n, double *t, int *hinge, int
     }
     return c->n_events;
 }
+
+/* Model Exchange (the importer integrates): the event indicators at the state x, whose outputs out
+ * the core's evaluate gave (tau_latch among them): per hinge g[2 k] = theta_k - x2_k while its x2
+ * crossing can still change something (the pawl: until it engages; the paper law: always), else 1;
+ * g[2 k + 1] = restoring torque - hold_torque while the pawl can fail, else -1 */
+int SD_API(latch_indicators)(const SD_SIM *c, const double *x, const double *out, double *g) {
+    int k;
+    if (!c || c->magic != SD_MAGIC || c->version != SD_CORE_VERSION || !x || !out || !g) return SD_ST_BAD_ARGUMENT;
+    for (k = 0; k < SD_NH; ++k) {
+        const int can_fail = !overloaded(c, k) && (pawl(c) ? engaged(c, k) : 1);
+        g[2 * k] = pawl(c) && engaged(c, k) ? 1.0 : x[SD_X_THETA + k] - c->latch_on[k];
+        g[2 * k + 1] = can_fail ? out[SD_OUT_TAU_LATCH + k] - c->p[SD_P_HOLD + k] : -1.0;
+    }
+    return SD_ST_OK;
+}
+
+/* Model Exchange: at an event of the importer's at time t and state x (outputs out), the latch
+ * states that changed: engagement (or, paper law, fall-back and re-latch) where theta_k is past
+ * x2 on the other side of the handle's, overload where the restoring torque reached the hold
+ * torque. Returns how many changed (the right-hand side changed with them) */
+int SD_API(latch_update)(SD_SIM *c, double t, const double *x, const double *out) {
+    int k, changed = 0;
+    if (!c || c->magic != SD_MAGIC || c->version != SD_CORE_VERSION || !x || !out) return -1;
+    for (k = 0; k < SD_NH; ++k) {
+        const double th = x[SD_X_THETA + k];
+        if (!(pawl(c) && engaged(c, k))) {
+            if (!c->above_x2[k] && th >= c->latch_on[k]) {
+                SD_PREFIX(apply_event)(c, t, k, c->engaged_once[k] ? SD_EV_RELATCHED : SD_EV_ENGAGED);
+                ++changed;
+            } else if (c->above_x2[k] && th < c->latch_on[k] && !pawl(c)) {
+                SD_PREFIX(apply_event)(c, t, k, SD_EV_FELL_BACK);
+                ++changed;
+            }
+        }
+        if (!overloaded(c, k) && (pawl(c) ? engaged(c, k) : 1) && out[SD_OUT_TAU_LATCH + k] >= c->p[SD_P_HOLD + k]) {
+            SD_PREFIX(apply_event)(c, t, k, SD_EV_OVERLOADED);
+            ++changed;
+        }
+    }
+    return changed;
+}

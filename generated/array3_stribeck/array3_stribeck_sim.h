@@ -181,6 +181,14 @@ void array3_stribeck_sim_cancel(array3_stribeck_sim *sim);
  * (ARRAY3_STRIBECK_SIM_EVENT_*; any may be NULL); returns how many the handle holds (negative: a bad
  * handle or argument) */
 int array3_stribeck_sim_events(const array3_stribeck_sim *sim, int first, int n, double *t, int *hinge, int *kind);
+/* Model Exchange: the latch's 2 N_HINGES event indicators at the state x with its outputs out
+ * (array3_stribeck_sim_evaluate's): per hinge theta - x2 (1 once a pawl engaged) and restoring torque -
+ * hold torque (-1 while the pawl cannot fail) */
+int array3_stribeck_sim_latch_indicators(const array3_stribeck_sim *sim, const double *x, const double *out, double *g);
+/* Model Exchange: at the importer's event at time t and state x (outputs out), the latch states
+ * that changed (engagement, fall-back and re-latch under the paper law, overload; logged as
+ * events); returns how many (negative: a bad handle or argument) */
+int array3_stribeck_sim_latch_update(array3_stribeck_sim *sim, double t, const double *x, const double *out);
 /* the message of the last failure or refusal ('' if none) */
 const char *array3_stribeck_sim_message(const array3_stribeck_sim *sim);
 /* the time of the last accepted step: a live progress value for another thread */

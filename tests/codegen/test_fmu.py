@@ -435,3 +435,21 @@ def test_a_control_mode_outside_the_table_is_refused_by_name(fmu_path, tmp_path,
         slave.setInteger([1], [7])
     assert "control_mode = 7: allowed 0 (none), 1 (pd), 2 (fuzzy), 3 (fuzzy_smooth)" in capfd.readouterr().out
     slave.freeInstance()
+
+
+def test_model_exchange_locates_the_latch_events_as_co_simulation_does(fmu_path):
+    """Model Exchange under FMPy's CVode with its event handling (rtol 1e-8): the latch's event
+    indicators and fmi2NewDiscreteStates engage each pawl where theta crosses x2, so the latch
+    times equal Co-Simulation's (rtol 1e-8) to 2e-5 s and every hinge's latch holds to the end.
+    (Measured 3.4-7.6 us apart, the first crossing, before any event, 4.3 us: CVode's accuracy at
+    rtol 1e-8, the tightest that completes (at 1e-10 it stops on mxstep at the first impact), not
+    the location, which is CVode's root finding on the indicators.)"""
+    outputs = [f"latch_time[{k}]" for k in range(4)] + [f"latch_engaged[{k}]" for k in range(4)]
+    me = fmpy.simulate_fmu(str(fmu_path), fmi_type="ModelExchange", solver="CVode", relative_tolerance=1e-8,
+                           stop_time=20.0, output_interval=0.05, output=outputs)
+    cs = fmpy.simulate_fmu(str(fmu_path), fmi_type="CoSimulation", relative_tolerance=1e-8, stop_time=20.0,
+                           output_interval=0.05, output=outputs)
+    me_latch = np.array([me[f"latch_time[{k}]"][-1] for k in range(4)])
+    cs_latch = np.array([cs[f"latch_time[{k}]"][-1] for k in range(4)])
+    assert np.all(cs_latch > 0) and np.max(np.abs(me_latch - cs_latch)) < 2e-5, (me_latch, cs_latch)
+    assert all(me[f"latch_engaged[{k}]"][-1] == 1.0 for k in range(4))
