@@ -51,6 +51,9 @@ struct SD_SIM {
                                          * outputs inside the step before it see the state before it */
     SdEvent events[SD_MAX_EVENTS];
     int n_events;
+    /* the latch torques at the last attempt's end (from its last right-hand side) and at the last
+     * accepted step's end: the overload watch needs no evaluation of its own far from the hold torque */
+    double tau_latch_end[SD_NH], tau_latch_start[SD_NH];
     double tau_ext[3];            /* external torque on the bus, N m, bus axes */
     double tau_hold[3];           /* the sampled law's torque (sample_time > 0) */
     double tau_hold_step[3];      /* the one held over the last accepted step (its dense output's) */

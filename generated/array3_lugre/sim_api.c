@@ -276,7 +276,8 @@ static int step_adaptive(SD_SIM *c) {
             status = SD_PREFIX(rosw_attempt)(c, h_eff, &err);
             if (status == 2) return fail(c, SD_ST_FAILED, "I - h gamma W is singular");
             if (!status && err <= 1.0)  /* f(y1): the next k1 */
-                status = SD_PREFIX(rhs)(c, c->y1, c->k[6], c->wrench, NULL, NULL, NULL, &c->residual, NULL);
+                status = SD_PREFIX(rhs)(c, c->y1, c->k[6], c->wrench, NULL, c->tau_latch_end, NULL, &c->residual,
+                                        NULL);
         } else {
             status = SD_PREFIX(dopri_attempt)(c, h_eff, &err, &stiff_ratio);
         }
@@ -325,6 +326,7 @@ static int step_adaptive(SD_SIM *c) {
         c->t_last = t; c->h_last = h_eff;
         SD_PREFIX(latch_crossings)(c, c->y, c->y1, t, h_eff, 1);
         SD_PREFIX(log_contacts)(c, c->rc, c->y, c->y1, t, h_eff);
+        memcpy(c->tau_latch_start, c->tau_latch_end, sizeof c->tau_latch_start);
         c->t_int = last == 1 ? c->opt.t_stop : (last == 2 ? c->next_sample : last == 3 ? c->next_event : t + h_eff);
         memcpy(c->y, c->y1, sizeof c->y);
         SD_PREFIX(normalise_quaternion)(c->y);
@@ -482,6 +484,7 @@ int SD_API(step_fixed)(SD_SIM *c, double dt) {
             SD_PREFIX(latch_crossings)(c, c->y, c->y1, t0 + done, split ? s * h : h, 0);
             SD_PREFIX(log_contacts)(c, NULL, c->y, c->y1, t0 + done, split ? s * h : h);
             SD_PREFIX(step_end_crossings)(c, split ? NULL : c->rc_try, c->y, c->y1, t0 + done, split ? s * h : h);
+            memcpy(c->tau_latch_start, c->tau_latch_end, sizeof c->tau_latch_start);
             memcpy(c->y, c->y1, sizeof c->y);
             memcpy(c->k1, c->k[6], sizeof c->k1);
             if (!split) break;

@@ -15,8 +15,10 @@
  *
  * Location: theta on the dense output at 9 points of the step (a crossing and back inside one
  * step is caught unless it lies between two of them), then bisection to 2^-50 of the step; the
- * restoring torque (the latch torque of the right-hand side) at the step's middle and end while
- * a hinge is below x3, then bisection on the right-hand side along the dense output.
+ * restoring torque (the latch torque of the right-hand side) at the step's ends as the steppers
+ * computed it, at its middle too while within half the hold torque, then bisection on the
+ * right-hand side along the dense output.
+ * right-hand side along the dense output.
  */
 #include <math.h>
 #include <string.h>
@@ -25,6 +27,7 @@
 
 #define N_PROBES 8      /* sub-intervals of a step searched for a sign change */
 #define BISECTIONS 50
+#define OVERLOAD_WATCH 0.5  /* a hinge this close to its hold torque is watched inside the step */
 
 static int pawl(const SD_SIM *c) { return c->p[SD_P_LATCH_MODEL] == 0.0; }
 static int engaged(const SD_SIM *c, int k) { return c->p[SD_P_ENGAGED + k] != 0.0; }
@@ -65,22 +68,23 @@ static int latch_torques(SD_SIM *c, const double *rc, const double *y1, double s
     return SD_PREFIX(rhs)(c, c->yt, c->k[5], NULL, NULL, tau_l, NULL, NULL, NULL);
 }
 
-/* the first overload in the step (restoring torque reaching the hold torque) of a hinge below x3
- * at the step's middle or end, as a fraction of the step, or -1 */
-static double first_overload(SD_SIM *c, const double *rc, const double *y0, const double *y1, int *hinge) {
-    double tau_mid[SD_NH], tau_end[SD_NH], lo, hi, best = -1.0;
-    int k, it, any = 0;
-    for (k = 0; k < SD_NH; ++k)
-        if (!overloaded(c, k) && (pawl(c) ? engaged(c, k) : 1)
-            && (y1[SD_X_THETA + k] < c->latch_x3[k] || theta_at(rc, y0, y1, k, 0.5) < c->latch_x3[k])) any = 1;
-    if (!any) return -1.0;
-    if (latch_torques(c, rc, y1, 0.5, tau_mid) || latch_torques(c, rc, y1, 1.0, tau_end)) return -1.0;
+/* the first overload in the step (restoring torque reaching the hold torque), as a fraction of the
+ * step, or -1. The torques at the step's start and end are the steppers' (no evaluation); only a
+ * hinge within OVERLOAD_WATCH of its hold torque at either end costs an evaluation at the middle,
+ * and one that reaches it a bisection on the right-hand side along the dense output */
+static double first_overload(SD_SIM *c, const double *rc, const double *y1, int *hinge) {
+    double tau_mid[SD_NH], lo, hi, best = -1.0;
+    int k, it, mid_done = 0;
     for (k = 0; k < SD_NH; ++k) {
         const double hold = c->p[SD_P_HOLD + k];
         if (overloaded(c, k) || (pawl(c) && !engaged(c, k))) continue;
-        if (tau_mid[k] >= hold) { lo = 0.0; hi = 0.5; }
-        else if (tau_end[k] >= hold) { lo = 0.5; hi = 1.0; }
-        else continue;
+        if (c->tau_latch_end[k] >= hold) { lo = 0.0; hi = 1.0; }
+        else if (fmax(c->tau_latch_start[k], c->tau_latch_end[k]) >= OVERLOAD_WATCH * hold) {
+            if (!mid_done && latch_torques(c, rc, y1, 0.5, tau_mid)) return -1.0;
+            mid_done = 1;
+            if (tau_mid[k] < hold) continue;
+            lo = 0.0; hi = 0.5;
+        } else continue;
         for (it = 0; it < BISECTIONS; ++it) {
             double tau[SD_NH];
             const double mid = 0.5 * (lo + hi);
@@ -108,7 +112,7 @@ int SD_PREFIX(find_event)(SD_SIM *c, const double *rc, const double *y0, const d
     }
     {
         int k_over = -1;
-        const double over = first_overload(c, rc, y0, y1, &k_over);
+        const double over = first_overload(c, rc, y1, &k_over);
         if (over >= 0.0 && (best < 0.0 || over < best)) { best = over; which = k_over; what = SD_EV_OVERLOADED; }
     }
     if (best < 0.0) return 0;

@@ -98,7 +98,7 @@ int SD_PREFIX(dopri_attempt)(SD_SIM *c, double h, double *err, double *stiff_rat
     if (SD_PREFIX(rhs)(c, yt, k6, NULL, NULL, NULL, NULL, NULL, NULL)) return 1;
     for (i = 0; i < SD_NY; ++i)
         y1[i] = y[i] + h * (A71 * k1[i] + A73 * k3[i] + A74 * k4[i] + A75 * k5[i] + A76 * k6[i]);
-    if (SD_PREFIX(rhs)(c, y1, k7, c->wrench, NULL, NULL, NULL, &c->residual, NULL)) return 1;
+    if (SD_PREFIX(rhs)(c, y1, k7, c->wrench, NULL, c->tau_latch_end, NULL, &c->residual, NULL)) return 1;
     {
         double e_raw[SD_NY];
         for (i = 0; i < SD_NY; ++i)
@@ -261,6 +261,7 @@ int SD_PREFIX(fixed_attempt)(SD_SIM *c, double h) {
     SD_PREFIX(normalise_quaternion)(c->y1);  /* as the tuning graph does, before f(y1) */
     if (SD_PREFIX(rhs_outputs)(c, c->y1, c->k[6])) return 1;  /* f(y1) with the step end's outputs */
     memcpy(c->wrench, c->out + SD_OUT_WRENCH, sizeof c->wrench);
+    memcpy(c->tau_latch_end, c->out + SD_OUT_TAU_LATCH, sizeof c->tau_latch_end);
     c->residual = c->out[SD_OUT_FRICTION_RESIDUAL];
     return 0;
 }
