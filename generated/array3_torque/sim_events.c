@@ -18,7 +18,6 @@
  * restoring torque (the latch torque of the right-hand side) at the step's ends as the steppers
  * computed it, at its middle too while within half the hold torque, then bisection on the
  * right-hand side along the dense output.
- * right-hand side along the dense output.
  */
 #include <math.h>
 #include <string.h>
