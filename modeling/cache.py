@@ -79,13 +79,19 @@ def remove_stale_temporaries(folder: Path) -> tuple[str, ...]:
     return tuple(removed)
 
 
+#: the files whose bytes key a cache entry
+DIGESTED_SUFFIXES = (".py", ".c", ".h", ".j2")
+
+
 def source_files_digest(subpackages: Sequence[str], extra: str = "") -> str:
-    """16 hex digits of SHA-256 over the ``.py`` files of ``solardeploy.<subpackage>`` (each with
-    its path, in sorted order) and ``extra``: what a cache entry derived by that code depends on."""
+    """16 hex digits of SHA-256 over the source files of ``solardeploy.<subpackage>`` (each with its
+    path, in sorted order: the ``.py`` files and the C, headers and templates they emit, such as
+    codegen/sim_core/*.c, which a generated tree copies) and ``extra``: what a cache entry derived
+    by that code depends on."""
     h = hashlib.sha256(extra.encode())
     for sub in subpackages:
         folder = PACKAGE_ROOT / sub
-        for path in sorted(folder.rglob("*.py")):
+        for path in sorted(p for suffix in DIGESTED_SUFFIXES for p in folder.rglob(f"*{suffix}")):
             if "__pycache__" in path.parts:
                 continue
             h.update(path.relative_to(PACKAGE_ROOT).as_posix().encode())

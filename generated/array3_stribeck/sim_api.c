@@ -252,7 +252,7 @@ static int step_adaptive(SD_SIM *c) {
     int i;
     for (i = 0; i < 7; ++i) kp[i] = c->k[i];
     if (c->event_pending) {  /* the event the last step ended on: the latch's state changes now */
-        SD_PREFIX(apply_event)(c, c->next_event, c->event_hinge, c->event_kind);
+        SD_PREFIX(apply_events)(c, c->next_event);
         c->event_pending = 0;
         c->next_event = HUGE_VAL;
         c->im.age = -1;
@@ -312,7 +312,7 @@ static int step_adaptive(SD_SIM *c) {
                     continue;
                 }
                 /* at the step's start (within rounding): it happens here, and the step is redone */
-                SD_PREFIX(apply_event)(c, t, hinge, kind);
+                SD_PREFIX(apply_events)(c, t);
                 c->im.age = -1;
                 if (SD_PREFIX(rhs)(c, c->y, c->k1, c->wrench, NULL, NULL, NULL, &c->residual, NULL))
                     return fail(c, SD_ST_FAILED, "non-finite derivative after a latch event");
@@ -490,7 +490,7 @@ int SD_API(step_fixed)(SD_SIM *c, double dt) {
             if (!split) break;
             done += s * h;
             ++pieces;
-            SD_PREFIX(apply_event)(c, t0 + done, hinge, kind);
+            SD_PREFIX(apply_events)(c, t0 + done);
             if (SD_PREFIX(rhs)(c, c->y, c->k1, NULL, NULL, NULL, NULL, NULL, NULL))
                 return fail(c, SD_ST_FAILED, "non-finite derivative after a latch event");
             SD_PREFIX(track_loads)(c, c->wrench);

@@ -47,6 +47,9 @@ struct SD_SIM {
     unsigned char contact[SD_NH];       /* bits: 1 below x3, 2 above x4, 4 below the stowed stop */
     double next_event;                  /* the located event the next step ends on (HUGE_VAL: none) */
     int event_hinge, event_kind;
+    signed char event_set[SD_NH];       /* per hinge the kind of the located event(s) at next_event, or -1:
+                                         * hinges that cross at the same instant (a mirror pair of wings)
+                                         * change together */
     int event_pending;                  /* a step ended on it: applied when the next step starts, so that
                                          * outputs inside the step before it see the state before it */
     SdEvent events[SD_MAX_EVENTS];
@@ -111,6 +114,7 @@ int SD_PREFIX(find_event)(SD_SIM *c, const double *rc, const double *y0, const d
 void SD_PREFIX(step_end_crossings)(SD_SIM *c, const double *rc, const double *y0, const double *y1, double t0,
                                    double h);
 void SD_PREFIX(apply_event)(SD_SIM *c, double t, int hinge, int kind);
+void SD_PREFIX(apply_events)(SD_SIM *c, double t);
 void SD_PREFIX(log_contacts)(SD_SIM *c, const double *rc, const double *y0, const double *y1, double t0, double h);
 void SD_PREFIX(init_latch_states)(SD_SIM *c, const double *y);
 double SD_PREFIX(latch_engaged)(const SD_SIM *c, const double *y, int k);

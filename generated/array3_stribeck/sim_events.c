@@ -26,6 +26,8 @@
 
 #define N_PROBES 8      /* sub-intervals of a step searched for a sign change */
 #define BISECTIONS 50
+#define SIDE_BAND 1e-9      /* rad: beyond x2 by this at a step's start, a hinge has crossed it */
+#define SAME_INSTANT 1e-12  /* of the step: crossings this close are one instant */
 #define OVERLOAD_WATCH 0.5  /* a hinge this close to its hold torque is watched inside the step */
 
 static int pawl(const SD_SIM *c) { return c->p[SD_P_LATCH_MODEL] == 0.0; }
@@ -97,26 +99,47 @@ static double first_overload(SD_SIM *c, const double *rc, const double *y1, int 
 
 int SD_PREFIX(find_event)(SD_SIM *c, const double *rc, const double *y0, const double *y1, int x2_events,
                           double *s, int *hinge, int *kind) {
-    double best = -1.0, at;
-    int k, which = -1, what = -1;
-    for (k = 0; k < SD_NH && x2_events; ++k) {
+    double best = -1.0, at[SD_NH];
+    int k, which = -1, what = -1, kinds[SD_NH];
+    for (k = 0; k < SD_NH; ++k) {
         /* the side of x2 the hinge is on is the handle's (set at the events), not the sign of
          * theta at the step's start, which at a landing may lie a rounding error across x2 */
-        if (pawl(c) && engaged(c, k)) continue;
-        at = crossing(rc, y0, y1, k, c->latch_on[k], !c->above_x2[k], 0.0);
-        if (at >= 0.0 && (best < 0.0 || at < best)) {
-            best = at; which = k;
-            what = c->above_x2[k] ? SD_EV_FELL_BACK : c->engaged_once[k] ? SD_EV_RELATCHED : SD_EV_ENGAGED;
+        at[k] = -1.0;
+        kinds[k] = -1;
+        if (!x2_events || (pawl(c) && engaged(c, k))) continue;
+        {
+            /* a hinge already across x2 at the step's start (the landing of another hinge's event a
+             * rounding error after its own crossing: a mirror pair of wings) crosses at the start;
+             * the paper law's side changes need SIDE_BAND beyond x2, so that a landing a rounding
+             * error short of x2 does not flip its side back */
+            const double g0 = y0[SD_X_THETA + k] - c->latch_on[k], band = pawl(c) ? 0.0 : SIDE_BAND;
+            if (!c->above_x2[k] ? g0 >= band : g0 < -band) at[k] = 0.0;
+            else at[k] = crossing(rc, y0, y1, k, c->latch_on[k], !c->above_x2[k], 0.0);
         }
+        kinds[k] = c->above_x2[k] ? SD_EV_FELL_BACK : c->engaged_once[k] ? SD_EV_RELATCHED : SD_EV_ENGAGED;
+        if (at[k] >= 0.0 && (best < 0.0 || at[k] < best)) { best = at[k]; which = k; what = kinds[k]; }
     }
     {
         int k_over = -1;
         const double over = first_overload(c, rc, y1, &k_over);
-        if (over >= 0.0 && (best < 0.0 || over < best)) { best = over; which = k_over; what = SD_EV_OVERLOADED; }
+        if (over >= 0.0 && (best < 0.0 || over < best)) {
+            best = over; which = k_over; what = SD_EV_OVERLOADED;
+            for (k = 0; k < SD_NH; ++k) at[k] = -1.0;
+            at[k_over] = over; kinds[k_over] = SD_EV_OVERLOADED;
+        }
     }
     if (best < 0.0) return 0;
+    for (k = 0; k < SD_NH; ++k)  /* every hinge crossing at that same instant changes with it */
+        c->event_set[k] = (signed char)(at[k] >= 0.0 && at[k] - best <= SAME_INSTANT ? kinds[k] : -1);
     *s = best; *hinge = which; *kind = what;
     return 1;
+}
+
+/* the located events of c->event_set, at time t, hinge by hinge */
+void SD_PREFIX(apply_events)(SD_SIM *c, double t) {
+    int k;
+    for (k = 0; k < SD_NH; ++k)
+        if (c->event_set[k] >= 0) SD_PREFIX(apply_event)(c, t, k, c->event_set[k]);
 }
 
 static void log_event(SD_SIM *c, double t, int hinge, int kind) {
@@ -158,7 +181,15 @@ void SD_PREFIX(step_end_crossings)(SD_SIM *c, const double *rc, const double *y0
         at[k] = -1.0;
         if (pawl(c) && engaged(c, k)) continue;
         if (pawl(c) && y1[SD_X_THETA + k] < c->latch_on[k]) continue;  /* the pawl: where the step ends */
-        at[k] = crossing(rc, y0, y1, k, c->latch_on[k], !c->above_x2[k], 0.0);
+        {
+            /* a hinge already across x2 at the step's start (the landing of another hinge's event a
+             * rounding error after its own crossing: a mirror pair of wings) crosses at the start;
+             * the paper law's side changes need SIDE_BAND beyond x2, so that a landing a rounding
+             * error short of x2 does not flip its side back */
+            const double g0 = y0[SD_X_THETA + k] - c->latch_on[k], band = pawl(c) ? 0.0 : SIDE_BAND;
+            if (!c->above_x2[k] ? g0 >= band : g0 < -band) at[k] = 0.0;
+            else at[k] = crossing(rc, y0, y1, k, c->latch_on[k], !c->above_x2[k], 0.0);
+        }
         if (pawl(c) && at[k] < 0.0) at[k] = 1.0;  /* past x2 at the end, no sign change seen: at the end */
         kinds[k] = c->above_x2[k] ? SD_EV_FELL_BACK : c->engaged_once[k] ? SD_EV_RELATCHED : SD_EV_ENGAGED;
     }
