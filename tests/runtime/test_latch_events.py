@@ -138,6 +138,7 @@ def test_the_fixed_step_mode_locates_the_engagement_inside_its_step():
     assert np.all(np.abs(latch / dt - np.round(latch / dt)) > 1e-6)
 
 
+@pytest.mark.slow  # the clamped-bus model is generated and compiled here (cold cache: about 20 s)
 def test_a_ground_test_array_with_residual_torques_latches_and_holds_with_the_pawl():
     """The clamped-bus rig with residual spring torques (the case that needed a root damper): the
     pawl holds every hinge; under the paper law the root hinge rebounds out of its latch, as before."""
@@ -204,6 +205,7 @@ def _check_sweeps(tmp_path, runs: int) -> dict:
     return out
 
 
+@pytest.mark.slow  # two sweeps (about 25 s); the default run's Monte Carlo tests cover the sweep itself
 def test_a_twenty_run_study_under_both_laws(tmp_path):
     _check_sweeps(tmp_path, 20)
 

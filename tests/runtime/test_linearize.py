@@ -70,6 +70,10 @@ def test_a_clamped_bus_or_wrong_angles_are_refused_before_anything_is_written(tm
     assert out.returncode == 2 and "bus.fixed = true" in out.stderr and not (tmp_path / "a").exists()
     out = solardeploy_cli("linearize", "--at", "angles=[1, 2]", "--out", str(tmp_path / "b"), cwd=tmp_path)
     assert out.returncode == 2 and "4 finite hinge angles" in out.stderr and not (tmp_path / "b").exists()
+
+
+@pytest.mark.slow  # the two-wing model is generated and compiled here (cold cache: about 25 s)
+def test_two_wings_linearize_to_one_locked_body(tmp_path):
     from solardeploy.pipeline import ensure_model
 
     two = load_config_for(wings=2)  # two wings: one locked body, its inertia symmetric positive definite
