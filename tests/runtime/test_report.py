@@ -253,8 +253,10 @@ def test_every_figure_has_its_labels_inside_and_a_legend(runs, tmp_path):
 
 @pytest.mark.slow  # default-run time (issue 35): CI's slow set runs it
 def test_the_hinge_that_did_not_stay_latched_is_named_with_its_time(tmp_path):
+    """Under the paper's latch law (the 5-panel array's hinge 1 falls back; the pawl, the default,
+    holds it: the pawl run reports every latch held)."""
     proc = solardeploy_cli("simulate", "--panels", "5", "--scenario", "free", "--no-plots", "--out", "p5",
-                           cwd=tmp_path)
+                           "--set", 'latch.model="paper"', cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     line = next(x for x in proc.stdout.splitlines() if "all latched, stay latched" in x)
     assert "NO: hinge 1 (yoke-panel 1) fell back below its latch release angle" in line and "at t = " in line
