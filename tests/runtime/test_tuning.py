@@ -209,10 +209,7 @@ def test_the_mechanism_gradient_matches_central_differences(point):
     assert terms["load"] > 0 and terms["margin"] > 0 and terms["deploy"] > 0
     scale = np.max(np.abs(grad))
     for i in range(len(theta)):
-        # 1e-5 relative: at 1e-6 the differences of the pawl's step-end engagement (a kink at each
-        # engagement step) and rounding reach 1e-5 of some components (measured: error_scale's
-        # central difference 1.4e-7, 1.0e-6, 1.0e-5, 2.5e-5 off the adjoint at 1e-4 .. 1e-7)
-        d = 1e-5 * abs(theta[i])
+        d = 1e-6 * abs(theta[i])
 
         def at(step: float, i: int = i) -> float:
             shifted = theta.copy()
