@@ -393,8 +393,9 @@ def reference_deployment(cfg: Config, duration: float, output_step: float = 0.01
         nfev += sol.nfev
         if sol.status == -1:
             raise RuntimeError(f"reference integration failed at t = {sol.t[-1]:.6f} s: {sol.message}")
-        ts.append(sol.t)
-        ys.append(sol.y)
+        if sol.t.size:  # a segment between two events may hold no output time
+            ts.append(sol.t)
+            ys.append(np.reshape(sol.y, (len(y0), -1)))
         if sol.status == 0:
             break
         fired = [(te[0], j) for j, te in enumerate(sol.t_events) if te.size]

@@ -159,18 +159,30 @@ def test_committed_c_matches_casadi():
         assert max(errs.values()) < 1e-12, (name, errs)
 
 
-def _casadi_rk4(fd: ca.Function, p: np.ndarray, x0: np.ndarray, h: float, steps: int) -> np.ndarray:
-    x = ca.SX.sym("x", x0.size)
+def _casadi_rk4(fd: ca.Function, p: np.ndarray, x0: np.ndarray, h: float, steps: int,
+                pawl: tuple[slice, list[int], np.ndarray] | None = None) -> np.ndarray:
+    """RK4 over forward_dynamics; with ``pawl`` = (theta's columns, the positions of latch.engaged[k]
+    in p, x2 per hinge) each pawl engages at the first step end at or past x2 (the fixed-step mode's
+    rule, docs/model.md)."""
+    x, q = ca.SX.sym("x", x0.size), ca.SX.sym("p", p.size)
     tau = ca.DM.zeros(3)
 
     def f(z):
-        return fd(z, tau, p)[0]
+        return fd(z, tau, q)[0]
     k1 = f(x)
     k2 = f(x + h / 2 * k1)
     k3 = f(x + h / 2 * k2)
     k4 = f(x + h * k3)
-    step = ca.Function("rk4_step", [x], [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
-    return np.array(step.mapaccum("rk4", steps)(x0))[:, -1]
+    step = ca.Function("rk4_step", [x, q], [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
+    p, state = p.copy(), np.asarray(x0, dtype=float)
+    for _ in range(steps):
+        state = np.asarray(step(state, p)).ravel()
+        if pawl is not None:
+            theta, engaged_at, x2 = pawl
+            for k, i in enumerate(engaged_at):
+                if state[theta][k] >= x2[k]:
+                    p[i] = 1.0
+    return state
 
 
 @pytest.mark.slow  # default-run time (issue 35): CI's slow set runs it
@@ -202,7 +214,10 @@ def test_fixed_step_mode_matches_an_independent_rk4_and_its_example_runs(tmp_pat
     library.symbol("state")(handle, ctypes.byref(t), double_pointer(x_c))
     library.symbol("free")(handle)
     assert t.value == pytest.approx(t_end)
-    x_py = _casadi_rk4(model.function("forward_dynamics"), p, x0, h, round(t_end / h))
+    x2 = np.asarray(cfg.hinges.deployed_angle) + cfg.latch.x2_offset
+    engaged_at = [model.parameter_position(f"latch.engaged[{k}]") for k in range(model.n_hinges)]
+    x_py = _casadi_rk4(model.function("forward_dynamics"), p, x0, h, round(t_end / h),
+                       (model.state_slice("theta"), engaged_at, x2))
     assert np.max(np.abs(x_c - x_py)) < 1e-9
     # and it did deploy: every hinge inside its latch (above the release angle) at 15 s
     deployed = np.array(cfg.hinges.deployed_angle)
