@@ -392,10 +392,11 @@ def reference_deployment(cfg: Config, duration: float, output_step: float = 0.01
                             t_eval=wanted, rtol=rtol, atol=atol, events=events)
         nfev += sol.nfev
         if sol.status == -1:
-            raise RuntimeError(f"reference integration failed at t = {sol.t[-1]:.6f} s: {sol.message}")
-        if sol.t.size:  # a segment between two events may hold no output time
-            ts.append(sol.t)
-            ys.append(np.reshape(sol.y, (len(y0), -1)))
+            raise RuntimeError(f"reference integration failed after t = {t0:.6f} s: {sol.message}")
+        seg_t = np.asarray(sol.t, dtype=float)  # scipy gives a list when no output time fell in it
+        if seg_t.size:  # a segment between two events may hold no output time
+            ts.append(seg_t)
+            ys.append(np.reshape(np.asarray(sol.y, dtype=float), (len(y0), -1)))
         if sol.status == 0:
             break
         fired = [(te[0], j) for j, te in enumerate(sol.t_events) if te.size]
