@@ -14,8 +14,10 @@ inputs ``tau_c[0..2]`` (N m, bus axes, added to the torque of the core's control
 of a clamped bus, ``bus.fixed``, has no bus states and no such inputs);
 outputs: the core's output slots (the results table, modeling/results.py TIME_SERIES; the hinge wrenches left
 out) under the trajectory CSV's names (``e[i]``, ``tau_friction[k]``, ``radial_load[k]``,
-``radial_load_peak[k]`` (the largest since the previous communication point), energies, momenta,
-``friction_residual``, the quadratures by name); every entry of p as a tunable parameter under
+``radial_load_peak[k]`` (the largest since the previous communication point; in Model Exchange since
+the start, at the importer's completed steps and events), energies, momenta, ``friction_residual``);
+the quadratures (the works, the control integrals) by name, continuous states and outputs, so that
+a Model Exchange importer integrates them; every entry of p as a tunable parameter under
 its manifest name, with its unit and default; the Integer parameters ``dostep_max_steps`` and
 ``control_mode`` (the law the FMU closes the loop with: 0 none, the ``tau_c`` inputs alone, or a
 law of the control-law table, sampled as the Real parameter ``control.sample_time`` says).
@@ -34,7 +36,7 @@ from pathlib import Path
 from typing import Any
 
 from solardeploy.codegen.library_files import CORE_TEMPLATES
-from solardeploy.codegen.sim_tables import output_offsets
+from solardeploy.codegen.sim_tables import EVENT_INDICATORS_PER_HINGE, output_offsets
 from solardeploy.codegen.templates import render
 from solardeploy.modeling.results import QUADRATURES, core_outputs
 from solardeploy.modeling.structure import Structure
@@ -48,6 +50,10 @@ DOSTEP_MAX_STEPS = 200_000
 #: the core's output slots an FMU leaves out: the hinge wrenches (6 n_h components; the loads carry
 #: them) and the bus torque (the FMU's control mode is none: it is the input tau_c)
 LEFT_OUT = ("wrench", "tau_c")
+#: what a held peak is under each interface (its variables' descriptions)
+HELD_PEAK_DOC = ("; Co-Simulation: since the previous communication point, every step of the core and the "
+                 "refined peak between; Model Exchange: since the start, at the importer's completed "
+                 "integrator steps and events (sampled there, not refined between)")
 #: the relative tolerance of the DefaultExperiment (solardeploy simulate's default)
 DEFAULT_TOLERANCE = 1e-6
 
@@ -60,13 +66,37 @@ class Output:
 
 
 @dataclass(frozen=True)
+class FmuState:
+    """A continuous state of the FMU: the model's state, then the quadratures (integrated by the
+    importer in Model Exchange, so that the works are its integrals)."""
+
+    name: str
+    unit: str
+    doc: str
+    nominal: float
+    quadrature: bool
+
+
+@dataclass(frozen=True)
 class FmuLayout:
     """Value references of one model's FMU, in the order the C layer stores them."""
 
     entry: Mapping[str, Any]
 
+    def states(self) -> list[FmuState]:
+        """The model's states (manifest order), then the quadratures (QUADRATURES order)."""
+        model = [FmuState(s["name"], s["unit"], state_description(s["name"], self),
+                          float(s.get("nominal", 1.0)), False) for s in self.entry["state"]]
+        return model + [FmuState(q.name, q.unit, f"{q.doc} (a state: Model Exchange's importer integrates it)",
+                                 1.0, True) for q in QUADRATURES]
+
     @property
     def n_x(self) -> int:
+        """The FMU's continuous states: the model's and the quadratures."""
+        return len(self.entry["state"]) + len(QUADRATURES)
+
+    @property
+    def n_model_x(self) -> int:
         return len(self.entry["state"])
 
     @property
@@ -99,10 +129,10 @@ class FmuLayout:
             at = offsets[slot.name][0]
             size = slot.size(n)
             if slot.name == "quadratures":
-                out += [(Output(q.name, q.unit, f"{q.doc} (Co-Simulation; 0 in Model Exchange)"), at + i)
-                        for i, q in enumerate(QUADRATURES)]
-            elif slot.count == "hinges":
-                out += [(Output(f"{slot.name}[{k}]", slot.unit, f"{slot.doc}, {self.hinge(k)}"), at + k)
+                continue  # continuous states of the FMU (and outputs)
+            if slot.count == "hinges":
+                doc = HELD_PEAK_DOC if slot.name.endswith("_peak") else ""
+                out += [(Output(f"{slot.name}[{k}]", slot.unit, f"{slot.doc}, {self.hinge(k)}{doc}"), at + k)
                         for k in range(n)]
             elif size == 1:
                 out.append((Output(slot.name, slot.unit, slot.doc), at))
@@ -144,8 +174,8 @@ class FmuLayout:
         """'0 (none), 1 (pd), ...'."""
         return ", ".join(f"{m['number']} ({m['name']})" for m in self.control_modes())
 
-    def state_is_output(self, name: str) -> bool:
-        return name.startswith(("theta[", "theta_dot["))
+    def state_is_output(self, state: FmuState) -> bool:
+        return state.quadrature or state.name.startswith(("theta[", "theta_dot["))
 
 
 def state_description(name: str, lay: FmuLayout) -> str:
@@ -182,13 +212,17 @@ def model_header(name: str, entry: Mapping[str, Any], start: list[float], p_star
              f'#include "{name}.h"', f'#include "{name}_parameters.h"', f'#include "{sim}.h"',
              f'#define FMU_GUID "{guid}"',
              f'#define FMU_STRUCTURE_HASH "{entry["identity"]["structure_hash"]}"',
-             f"#define FMU_N_X {lay.n_x}", f"#define FMU_N_H {lay.n_h}",
+             f"#define FMU_N_X {lay.n_x}  /* the model's states, then the quadratures */",
+             f"#define FMU_N_XM {lay.n_model_x}  /* the model's states */",
+             f"#define FMU_SIM_N_Q {up}_SIM_N_QUADRATURES", f"#define FMU_N_H {lay.n_h}",
              f"#define FMU_N_P {lay.n_p}", f"#define FMU_N_OUT {len(lay.outputs())}",
              f"#define FMU_SIM_N_OUT {up}_SIM_N_OUTPUTS",
              f"#define FMU_VR_X {lay.vr_x}", f"#define FMU_VR_DX {lay.vr_dx}",
              f"#define FMU_VR_TAU {lay.vr_tau}",
              f"#define FMU_VR_OUT {lay.vr_out}", f"#define FMU_VR_P {lay.vr_p}",
-             f"#define FMU_X_START {_c_list(start)}", f"#define FMU_P_START {_c_list(p_start)}",
+             f"#define FMU_X_START {_c_list(list(start) + [0.0] * len(QUADRATURES))}",
+             f"#define FMU_NOMINALS {_c_list([st.nominal for st in lay.states()])}",
+             f"#define FMU_P_START {_c_list(p_start)}",
              f"#define FMU_DOSTEP_MAX_STEPS {DOSTEP_MAX_STEPS}L",
              f"#define FMU_SAMPLE_TIME_START {sample_time!r}",
              "/* the control modes control_mode takes (a clamped bus: none alone), and their names */",
@@ -196,10 +230,16 @@ def model_header(name: str, entry: Mapping[str, Any], start: list[float], p_star
              f'#define FMU_CONTROL_MODE_NAMES "{lay.control_mode_names()}"',
              "/* for each FMU output, its index in the core's outputs */",
              f"#define FMU_OUT_INDEX {{{', '.join(str(i) for i in lay.output_index())}}}",
+             "/* the core's output blocks the FMU layer reads: quadratures, loads and their held peaks */",
+             f"#define FMU_SIM_OUT_QUADRATURES {up}_SIM_OUT_QUADRATURES",
+             *(f"#define FMU_SIM_OUT_{b} {up}_SIM_OUT_{b}" for b in (
+                 "RADIAL_LOAD", "AXIAL_LOAD", "BENDING_MOMENT",
+                 "RADIAL_LOAD_PEAK", "AXIAL_LOAD_PEAK", "BENDING_MOMENT_PEAK")),
              f"#define FMU_SIM {sim}", f"#define FMU_SIM_OPTIONS {sim}_options",
              f"#define FMU_SIM_ST_OK {up}_SIM_OK", f"#define FMU_SIM_ST_BUDGET {up}_SIM_BUDGET"]
-    lines.append(f"#define FMU_N_Z {2 * lay.n_h}  /* event indicators: the latch's (sim_events.c) */")
-    for call in ("options_default", "create", "free", "set_torque", "set_parameters", "evaluate", "outputs",
+    lines.append(f"#define FMU_N_Z {up}_SIM_N_EVENT_INDICATORS  /* the latch's and the stops' */")
+    for call in ("options_default", "create", "free", "set_torque", "set_parameters", "evaluate",
+                 "evaluate_with_quadratures", "outputs",
                  "message", "advance", "state", "copy", "size", "latch_indicators", "latch_update"):
         lines.append(f"#define FMU_SIM_{call.upper()} {sim}_{call}")
     lines += ["#endif", ""]
@@ -219,6 +259,7 @@ class Variable:
     initial: str | None = None
     start: str | None = None  #: repr of the start value
     derivative: int | None = None  #: 1-based index of the state it is the derivative of
+    nominal: str | None = None  #: repr of the nominal value (a continuous state's)
 
 
 def model_description(name: str, entry: Mapping[str, Any], start: list[float], p_start: list[float],
@@ -233,14 +274,16 @@ def model_description(name: str, entry: Mapping[str, Any], start: list[float], p
         variables.append(v)
         index_of[v.vr] = len(variables)
 
-    for i, s in enumerate(entry["state"]):
-        causality = "output" if lay.state_is_output(s["name"]) else "local"
-        add(Variable(s["name"], lay.vr_x + i, causality, "continuous", s["unit"],
-                     state_description(s["name"], lay), "exact", repr(float(start[i]))))
-    for i, s in enumerate(entry["state"]):
-        unit = f"{s['unit']}/s" if s["unit"] != "1" else "1/s"
-        add(Variable(f"der({s['name']})", lay.vr_dx + i, "local", "continuous", unit,
-                     f"time derivative of {s['name']}", "calculated", derivative=index_of[lay.vr_x + i]))
+    states = lay.states()
+    for i, st in enumerate(states):
+        causality = "output" if lay.state_is_output(st) else "local"
+        add(Variable(st.name, lay.vr_x + i, causality, "continuous", st.unit, st.doc,
+                     "calculated" if st.quadrature else "exact",
+                     None if st.quadrature else repr(float(start[i])), nominal=repr(st.nominal)))
+    for i, st in enumerate(states):
+        unit = f"{st.unit}/s" if st.unit != "1" else "1/s"
+        add(Variable(f"der({st.name})", lay.vr_dx + i, "local", "continuous", unit,
+                     f"time derivative of {st.name}", "calculated", derivative=index_of[lay.vr_x + i]))
     for i in range(0 if entry.get("fixed_base") else 3):  # a clamped bus takes no torque: no inputs
         add(Variable(f"tau_c[{i}]", lay.vr_tau + i, "input", "continuous", "N*m",
                      "control torque on the bus, bus axes", start=repr(0.0)))
@@ -249,13 +292,15 @@ def model_description(name: str, entry: Mapping[str, Any], start: list[float], p
     for j, q in enumerate(entry["parameters"]):
         add(Variable(q["name"], lay.vr_p + j, "parameter", "tunable", q["unit"], "model parameter", "exact",
                      repr(float(p_start[j]))))
-    units = sorted({u for u in ([s["unit"] for s in entry["state"]] + [q["unit"] for q in entry["parameters"]]
+    units = sorted({u for u in ([st.unit for st in states] + [q["unit"] for q in entry["parameters"]]
                                + [o.unit for o in lay.outputs()] + ["N*m", "1/s"]
-                               + [f"{s['unit']}/s" for s in entry["state"] if s["unit"] != "1"])})
-    outputs = [index_of[lay.vr_x + i] for i, s in enumerate(entry["state"]) if lay.state_is_output(s["name"])]
+                               + [f"{st.unit}/s" for st in states if st.unit != "1"])})
+    outputs = [index_of[lay.vr_x + i] for i, st in enumerate(states) if lay.state_is_output(st)]
     outputs += [index_of[lay.vr_out + j] for j in range(len(lay.outputs()))]
     derivatives = [index_of[lay.vr_dx + i] for i in range(lay.n_x)]
-    unknowns = sorted(set([index_of[lay.vr_out + j] for j in range(len(lay.outputs()))] + derivatives))
+    calculated_states = [index_of[lay.vr_x + i] for i, st in enumerate(states) if st.quadrature]
+    unknowns = sorted(set([index_of[lay.vr_out + j] for j in range(len(lay.outputs()))] + derivatives
+                          + calculated_states))
     array = Structure.from_entry(entry).description
     description = f"solardeploy {name}: spacecraft bus with {array}, {entry['friction_law']} hinge friction"
     return render("modelDescription.xml", name=name, guid=guid, generator=generator, description=description,
@@ -263,7 +308,8 @@ def model_description(name: str, entry: Mapping[str, Any], start: list[float], p
                   tolerance=repr(DEFAULT_TOLERANCE), variables=variables, dostep_max_steps=DOSTEP_MAX_STEPS,
                   outputs=outputs, derivatives=derivatives, unknowns=unknowns,
                   control_modes=lay.control_mode_names(), vr_sample_time=lay.vr_sample_time,
-                  sample_time=repr(float(sample_time)), event_indicators=2 * lay.n_h)
+                  sample_time=repr(float(sample_time)),
+                  event_indicators=EVENT_INDICATORS_PER_HINGE * lay.n_h)
 
 
 def cmake_project(name: str, c_files: list[str]) -> str:

@@ -22,6 +22,9 @@ class StateBlock:
     stop: int
     unit: str
     doc: str
+    #: the magnitude the block's entries take in a deployment (the FMU's nominal values, which an
+    #: importer scales its absolute tolerances by)
+    nominal: float = 1.0
 
     @property
     def size(self) -> int:
@@ -40,15 +43,18 @@ class StateLayout:
     def blocks(self) -> tuple[StateBlock, ...]:
         n, out, start = self.n_hinges, [], 0
         bus = 0 if self.fixed_base else 1
-        for name, size, unit, doc in (
-                ("r", 3 * bus, "m", "bus CoM position, N axes"),
-                ("quat", 4 * bus, "1", "bus attitude quaternion (w, x, y, z), bus to N"),
-                ("theta", n, "rad", "hinge angles"),
-                ("v", 3 * bus, "m/s", "bus CoM velocity, bus axes"),
-                ("omega", 3 * bus, "rad/s", "bus angular velocity, bus axes"),
-                ("theta_dot", n, "rad/s", "hinge rates"),
-                ("z", self.n_z, "m", "LuGre bristle deflections at the pin surface")):
-            out.append(StateBlock(name, start, start + size, unit, doc))
+        # nominals: the reference deployment's magnitudes, rounded to a power of ten (the bus drifts by
+        # centimetres at centimetres per second and turns at milliradians per second, hinges turn
+        # by radians at radians per second; a bristle deflects by a tenth of a millimetre)
+        for name, size, unit, doc, nominal in (
+                ("r", 3 * bus, "m", "bus CoM position, N axes", 0.1),
+                ("quat", 4 * bus, "1", "bus attitude quaternion (w, x, y, z), bus to N", 1.0),
+                ("theta", n, "rad", "hinge angles", 1.0),
+                ("v", 3 * bus, "m/s", "bus CoM velocity, bus axes", 0.01),
+                ("omega", 3 * bus, "rad/s", "bus angular velocity, bus axes", 0.01),
+                ("theta_dot", n, "rad/s", "hinge rates", 1.0),
+                ("z", self.n_z, "m", "LuGre bristle deflections at the pin surface", 1e-4)):
+            out.append(StateBlock(name, start, start + size, unit, doc, nominal))
             start += size
         return tuple(out)
 
@@ -64,7 +70,7 @@ class StateLayout:
 
         def part(b: StateBlock, w: int) -> StateBlock:
             start = b.start + w * per_wing
-            return StateBlock(b.name, start, start + per_wing, b.unit, f"{b.doc} of wing {w + 1}")
+            return StateBlock(b.name, start, start + per_wing, b.unit, f"{b.doc} of wing {w + 1}", b.nominal)
 
         return {f"wing{w + 1}": {b.name: part(b, w) for b in per_hinge} for w in range(wings)}
 
@@ -101,6 +107,9 @@ class StateLayout:
 
     def units(self) -> list[str]:
         return [b.unit for b in self.blocks() for _ in range(b.size)]
+
+    def nominals(self) -> list[float]:
+        return [b.nominal for b in self.blocks() for _ in range(b.size)]
 
 
 @dataclass(frozen=True)

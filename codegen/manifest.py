@@ -100,12 +100,13 @@ def solardeploy_version() -> str:
     return _package_version
 
 
-def _state_entries(layout: StateLayout) -> list[dict[str, str]]:
-    return [{"name": n, "unit": u} for n, u in zip(layout.names(), layout.units(), strict=True)]
+def _state_entries(layout: StateLayout) -> list[dict[str, Any]]:
+    return [{"name": n, "unit": u, "nominal": v}
+            for n, u, v in zip(layout.names(), layout.units(), layout.nominals(), strict=True)]
 
 
 def _block_entry(b: StateBlock) -> dict[str, Any]:
-    return {"start": b.start, "stop": b.stop, "unit": b.unit, "doc": b.doc}
+    return {"start": b.start, "stop": b.stop, "unit": b.unit, "doc": b.doc, "nominal": b.nominal}
 
 
 def _state_blocks(layout: StateLayout) -> dict[str, dict[str, Any]]:

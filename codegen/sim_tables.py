@@ -30,7 +30,7 @@ from solardeploy.codegen.templates import render
 from solardeploy.modeling.results import QUADRATURES, core_outputs
 
 #: bumped whenever the core's C API or the layout of its structs changes
-CORE_VERSION = 2
+CORE_VERSION = 3
 
 
 #: integration methods of the adaptive mode: name -> (number, doc)
@@ -57,6 +57,9 @@ EVENTS: dict[str, tuple[int, str]] = {
 }
 #: the events a handle keeps (later ones are counted: summary.events_dropped)
 MAX_EVENTS = 512
+#: Model Exchange's event indicators per hinge (<model>_sim_latch_indicators): the x2 crossing, the
+#: hold torque, and the three stop contacts (x3, x4, the stowed stop: kinks of the right-hand side)
+EVENT_INDICATORS_PER_HINGE = 5
 
 #: return codes of the core's calls: name -> (number, doc)
 STATUS: dict[str, tuple[int, str]] = {
@@ -222,7 +225,7 @@ def public_header(name: str, entry: Mapping[str, Any]) -> str:
         structure_hash=core_structure_hash(entry["identity"]["structure_hash"], n_h), n_x=len(entry["state"]),
         n_p=len(entry["parameters"]), n_h=n_h, fixed_base=int(bool(entry.get("fixed_base"))),
         n_outputs=n_outputs(n_h), status=constants(STATUS), methods=constants(METHODS),
-        events=constants(EVENTS), max_events=MAX_EVENTS,
+        events=constants(EVENTS), max_events=MAX_EVENTS, n_indicators=EVENT_INDICATORS_PER_HINGE * n_h,
         control_modes=[{"id": c_identifier(m.name), "number": m.number, "doc": m.doc} for m in CONTROL_MODES],
         quadratures=[{"id": c_identifier(q.name), "unit": q.unit, "doc": q.doc} for q in QUADRATURES],
         outputs=[{"id": c_identifier(s.name), "offset": offsets[s.name][0], "size": offsets[s.name][1],
@@ -281,7 +284,8 @@ def tables_header(name: str, entry: Mapping[str, Any], sizes: Mapping[str, Mappi
               f"#define SD_P_OVERLOADED {contiguous('latch.overloaded', n_h)}",
               f"#define SD_P_STOWED {contiguous('hinges.stowed_angle', n_h)}",
               f"#define SD_P_STOWED_OFFSET {names.index('stowed_stop.offset')}",
-              f"#define SD_MAX_EVENTS {MAX_EVENTS}"]
+              f"#define SD_MAX_EVENTS {MAX_EVENTS}",
+              f"#define SD_INDICATORS_PER_HINGE {EVENT_INDICATORS_PER_HINGE}"]
     lines += [f"#define SD_EV_{c_identifier(k)} {up}_SIM_EVENT_{c_identifier(k)}" for k in EVENTS]
     used = core_functions(entry)
     for size in ("arg", "res", "iw", "w"):  # +1: no zero-length arrays

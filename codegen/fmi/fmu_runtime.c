@@ -7,8 +7,13 @@
  * the state at a communication point comes from the dense output, so the FMU gives simulate's
  * numbers at the same settings), the outputs are the core's (peak-held loads since the previous
  * communication point included), and Model Exchange evaluates the core's right-hand side and
- * outputs at the environment's state. fmu_model.h (written by solardeploy) holds the sizes, the
- * value-reference layout, the start state and the default parameters.
+ * outputs at the environment's state. The continuous states are the model's and the quadratures
+ * (the works and the control integrals), so that a Model Exchange importer integrates those too.
+ * Model Exchange's event indicators are the core's latch and stop-contact indicators; at an event
+ * fmi2NewDiscreteStates changes the latch states (engagement, overload) and logs the contacts; its
+ * held peaks are the largest loads at the importer's completed integrator steps and events since
+ * the start (sampled there, not refined between). fmu_model.h (written by solardeploy) holds the
+ * sizes, the value-reference layout, the start state, the nominals and the default parameters.
  *
  * Every call is checked against the instance's state and refused with fmi2Error, never crashes.
  * A communication point must be finite and equal to the FMU's time; one fmi2DoStep does at most
@@ -58,6 +63,8 @@ typedef struct Instance {
     double t, x[FMU_N_X], p[FMU_N_P], tau[3];
     double dx[FMU_N_X], out[FMU_SIM_N_OUT];
     int fresh;                  /* dx and out are those of (t, x, p, tau) */
+    double held[3 * FMU_N_H];   /* Model Exchange: largest radial, axial, bending load at the importer's
+                                   completed steps and events since the start (-1: none yet) */
     double rtol, t_stop;        /* from fmi2SetupExperiment (0, HUGE_VAL: not given) */
     long dostep_max_steps;
     int control_mode;           /* the law the FMU closes the loop with (0: none, the tau_c inputs alone) */
@@ -196,6 +203,43 @@ static int push_parameters(Instance *c, const char *call) {
     return 0;
 }
 
+static int refresh(Instance *c);
+
+/* Model Exchange: the held peaks in the outputs' peak slots (the loads themselves until the first
+ * completed step or event) */
+static void show_held_peaks(Instance *c) {
+    static const int load[3] = {FMU_SIM_OUT_RADIAL_LOAD, FMU_SIM_OUT_AXIAL_LOAD, FMU_SIM_OUT_BENDING_MOMENT};
+    static const int peak[3] = {FMU_SIM_OUT_RADIAL_LOAD_PEAK, FMU_SIM_OUT_AXIAL_LOAD_PEAK,
+                                FMU_SIM_OUT_BENDING_MOMENT_PEAK};
+    int b, k;
+    for (b = 0; b < 3; ++b)
+        for (k = 0; k < FMU_N_H; ++k) {
+            const double held = c->held[b * FMU_N_H + k];
+            c->out[peak[b] + k] = held >= 0.0 ? held : c->out[load[b] + k];
+        }
+}
+
+/* Model Exchange: the loads at the instance's (t, x) into the held peaks (a completed step, an event) */
+static int hold_peaks(Instance *c) {
+    static const int load[3] = {FMU_SIM_OUT_RADIAL_LOAD, FMU_SIM_OUT_AXIAL_LOAD, FMU_SIM_OUT_BENDING_MOMENT};
+    int b, k;
+    if (refresh(c)) return 1;
+    for (b = 0; b < 3; ++b)
+        for (k = 0; k < FMU_N_H; ++k) {
+            double *held = &c->held[b * FMU_N_H + k];
+            if (c->out[load[b] + k] > *held) *held = c->out[load[b] + k];
+        }
+    show_held_peaks(c);
+    return 0;
+}
+
+/* Co-Simulation: the instance's time and states (the quadratures among them) from the core */
+static void take_core_state(Instance *c) {
+    FMU_SIM_STATE(c->sim, &c->t, c->x);
+    FMU_SIM_OUTPUTS(c->sim, c->out);
+    memcpy(c->x + FMU_N_XM, c->out + FMU_SIM_OUT_QUADRATURES, FMU_SIM_N_Q * sizeof(double));
+}
+
 /* Model Exchange: derivatives and outputs at (x, p, tau) by the core's right-hand side;
  * Co-Simulation: the outputs of the last communication point. In Initialization Mode (no core
  * yet) both at the start values as they stand, from a core made for that evaluation and freed
@@ -209,12 +253,14 @@ static int refresh(Instance *c) {
     }
     if (push_parameters(c, "the parameters")) return 1;
     if (c->type == fmi2ModelExchange || temporary) {
-        if (FMU_SIM_SET_TORQUE(c->sim, c->tau) != 0 || FMU_SIM_EVALUATE(c->sim, c->x, c->dx, c->out) != 0) {
+        if (FMU_SIM_SET_TORQUE(c->sim, c->tau) != 0
+            || FMU_SIM_EVALUATE_WITH_QUADRATURES(c->sim, c->x, c->dx, c->out) != 0) {
             log_message(c, fmi2Error, "non-finite derivatives or outputs at t = %.9g s: %s", c->t,
                         FMU_SIM_MESSAGE(c->sim));
             if (temporary) { FMU_SIM_FREE(c->sim); c->sim = NULL; }
             return 1;
         }
+        if (c->type == fmi2ModelExchange) show_held_peaks(c);
     } else {
         FMU_SIM_OUTPUTS(c->sim, c->out);
     }
@@ -227,7 +273,7 @@ static int refresh(Instance *c) {
  * the core's state; its run unchanged), for a master that reads der(...) */
 static int cosimulation_derivatives(Instance *c) {
     if (!c->sim) return refresh(c);  /* Initialization Mode: refresh evaluated them */
-    if (FMU_SIM_EVALUATE(c->sim, c->x, c->dx, NULL) != 0) {
+    if (FMU_SIM_EVALUATE_WITH_QUADRATURES(c->sim, c->x, c->dx, NULL) != 0) {
         log_message(c, fmi2Error, "non-finite derivatives at t = %.9g s: %s", c->t, FMU_SIM_MESSAGE(c->sim));
         return 1;
     }
@@ -248,11 +294,13 @@ fmi2Status fmi2SetDebugLogging(fmi2Component comp, fmi2Boolean on, size_t n, con
 
 static void reset(Instance *c) {
     static const double x0[FMU_N_X] = FMU_X_START, p0[FMU_N_P] = FMU_P_START;
+    int i;
     memcpy(c->x, x0, sizeof c->x);
     memcpy(c->p, p0, sizeof c->p);
     memset(c->tau, 0, sizeof c->tau);
     if (c->sim) { FMU_SIM_FREE(c->sim); c->sim = NULL; }
     c->t = 0.0; c->fresh = 0;
+    for (i = 0; i < 3 * FMU_N_H; ++i) c->held[i] = -1.0;
     c->rtol = 0.0; c->t_stop = HUGE_VAL;
     c->dostep_max_steps = FMU_DOSTEP_MAX_STEPS;
     c->control_mode = 0;
@@ -336,7 +384,8 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component comp) {
     }
     if (make_sim(c)) return fmi2Error;
     c->fresh = 0;
-    if (refresh(c)) return fmi2Error;
+    if (c->type == fmi2ModelExchange ? hold_peaks(c) : refresh(c)) return fmi2Error;
+    if (c->type == fmi2CoSimulation) take_core_state(c);
     c->mode = c->type == fmi2ModelExchange ? S_EVENT : S_STEP;
     return fmi2OK;
 }
@@ -403,7 +452,7 @@ fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
                         "fmi2ExitInitializationMode", value[i]);
             return fmi2Error;
         }
-        else if (r < FMU_VR_DX && start_only) c->x[r - FMU_VR_X] = value[i];
+        else if (r < FMU_VR_X + FMU_N_XM && start_only) c->x[r - FMU_VR_X] = value[i];
         else if (r >= FMU_VR_TAU && r < FMU_VR_OUT) c->tau[r - FMU_VR_TAU] = value[i];
         else if (r >= FMU_VR_P && r < VR_END && (start_only || (c->mode & (S_EVENT | S_STEP))))
             c->p[r - FMU_VR_P] = value[i];
@@ -610,7 +659,7 @@ fmi2Status fmi2NewDiscreteStates(fmi2Component comp, fmi2EventInfo *info) {
     changed = FMU_SIM_LATCH_UPDATE(c->sim, c->t, c->x, c->out);
     if (changed < 0) return fmi2Error;
     if (changed) c->fresh = 0;
-    return fmi2OK;
+    return hold_peaks(c) ? fmi2Error : fmi2OK;  /* the loads after the change too */
 }
 
 fmi2Status fmi2EnterContinuousTimeMode(fmi2Component comp) {
@@ -627,7 +676,7 @@ fmi2Status fmi2CompletedIntegratorStep(fmi2Component comp, fmi2Boolean noSetPrio
     if (!allowed(c, "fmi2CompletedIntegratorStep", S_CONT)) return fmi2Error;
     if (enterEventMode) *enterEventMode = fmi2False;
     if (terminateSimulation) *terminateSimulation = fmi2False;
-    return fmi2OK;
+    return hold_peaks(c) ? fmi2Error : fmi2OK;  /* the step's end into the held peaks */
 }
 
 fmi2Status fmi2SetTime(fmi2Component comp, fmi2Real time) {
@@ -689,11 +738,12 @@ fmi2Status fmi2GetContinuousStates(fmi2Component comp, fmi2Real x[], size_t nx) 
 }
 
 fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component comp, fmi2Real nominals[], size_t nx) {
+    static const double nominal[FMU_N_X] = FMU_NOMINALS;  /* the layout's magnitudes (modelDescription's) */
     Instance *c = live(comp);
     size_t i;
     if (!allowed(c, "fmi2GetNominalsOfContinuousStates", READABLE | S_INSTANTIATED) || nx != FMU_N_X
         || !nominals) return fmi2Error;
-    for (i = 0; i < nx; ++i) nominals[i] = 1.0;
+    for (i = 0; i < nx; ++i) nominals[i] = nominal[i];
     return fmi2OK;
 }
 
@@ -738,7 +788,7 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint, fm
     if (push_parameters(c, "fmi2DoStep")) return fmi2Error;
     c->fresh = 0;
     status = FMU_SIM_ADVANCE(c->sim, t_end);
-    FMU_SIM_STATE(c->sim, &c->t, c->x);
+    take_core_state(c);
     if (status == FMU_SIM_ST_OK) return fmi2OK;
     if (status == FMU_SIM_ST_BUDGET) {  /* cut at the step budget; fmi2GetRealStatus gives the time reached */
         log_message(c, fmi2Discard, "fmi2DoStep: %s; the step was cut there (raise the Integer parameter "

@@ -264,17 +264,31 @@ int SD_API(events)(const SD_SIM *c, int first, int n, double *t, int *hinge, int
     return c->n_events;
 }
 
-/* Model Exchange (the importer integrates): the event indicators at the state x, whose outputs out
- * the core's evaluate gave (tau_latch among them): per hinge g[2 k] = theta_k - x2_k while its x2
- * crossing can still change something (the pawl: until it engages; the paper law: always), else 1;
- * g[2 k + 1] = restoring torque - hold_torque while the pawl can fail, else -1 */
+/* the contact bit b (0: below x3, 1: above x4, 2: below the stowed stop) of hinge k at theta: the
+ * latch stop only once the hinge has engaged (before, STEP holds its torque at 0) */
+static int in_contact(const SD_SIM *c, int k, int b, double theta) {
+    if (b == 0) return c->engaged_once[k] && theta < c->latch_x3[k];
+    return b == 1 ? theta > c->latch_x4[k] : theta < c->stowed_x0[k];
+}
+
+/* Model Exchange (the importer integrates): the SD_N_INDICATORS (5 per hinge) event indicators at
+ * the state x, whose outputs out the core's evaluate gave (tau_latch among them). Per hinge k, at
+ * g[5 k ...]: theta_k - x2_k while its x2 crossing can still change something (the pawl: until it
+ * engages; the paper law: always), else 1; restoring torque - hold_torque while the pawl can fail,
+ * else -1; then the stop contacts, where the right-hand side has a kink: theta_k - x3_k (once
+ * engaged, else 1), x4_k - theta_k and theta_k - x0_k (the stowed stop) */
 int SD_API(latch_indicators)(const SD_SIM *c, const double *x, const double *out, double *g) {
     int k;
     if (!c || c->magic != SD_MAGIC || c->version != SD_CORE_VERSION || !x || !out || !g) return SD_ST_BAD_ARGUMENT;
     for (k = 0; k < SD_NH; ++k) {
+        const double th = x[SD_X_THETA + k];
         const int can_fail = !overloaded(c, k) && (pawl(c) ? engaged(c, k) : 1);
-        g[2 * k] = pawl(c) && engaged(c, k) ? 1.0 : x[SD_X_THETA + k] - c->latch_on[k];
-        g[2 * k + 1] = can_fail ? out[SD_OUT_TAU_LATCH + k] - c->p[SD_P_HOLD + k] : -1.0;
+        double *gk = g + SD_INDICATORS_PER_HINGE * k;
+        gk[0] = pawl(c) && engaged(c, k) ? 1.0 : th - c->latch_on[k];
+        gk[1] = can_fail ? out[SD_OUT_TAU_LATCH + k] - c->p[SD_P_HOLD + k] : -1.0;
+        gk[2] = c->engaged_once[k] ? th - c->latch_x3[k] : 1.0;
+        gk[3] = c->latch_x4[k] - th;
+        gk[4] = th - c->stowed_x0[k];
     }
     return SD_ST_OK;
 }
@@ -282,9 +296,11 @@ int SD_API(latch_indicators)(const SD_SIM *c, const double *x, const double *out
 /* Model Exchange: at an event of the importer's at time t and state x (outputs out), the latch
  * states that changed: engagement (or, paper law, fall-back and re-latch) where theta_k is past
  * x2 on the other side of the handle's, overload where the restoring torque reached the hold
- * torque. Returns how many changed (the right-hand side changed with them) */
+ * torque; and the stop contacts that began or ended (logged; the right-hand side is continuous
+ * there). Returns how many latch states changed (the right-hand side changed with them) */
 int SD_API(latch_update)(SD_SIM *c, double t, const double *x, const double *out) {
-    int k, changed = 0;
+    static const int begins[3] = {SD_EV_LATCH_STOP_BEGINS, SD_EV_OVERTRAVEL_STOP_BEGINS, SD_EV_STOWED_STOP_BEGINS};
+    int k, b, changed = 0;
     if (!c || c->magic != SD_MAGIC || c->version != SD_CORE_VERSION || !x || !out) return -1;
     for (k = 0; k < SD_NH; ++k) {
         const double th = x[SD_X_THETA + k];
@@ -300,6 +316,13 @@ int SD_API(latch_update)(SD_SIM *c, double t, const double *x, const double *out
         if (!overloaded(c, k) && (pawl(c) ? engaged(c, k) : 1) && out[SD_OUT_TAU_LATCH + k] >= c->p[SD_P_HOLD + k]) {
             SD_PREFIX(apply_event)(c, t, k, SD_EV_OVERLOADED);
             ++changed;
+        }
+        for (b = 0; b < 3; ++b) {
+            const int bit = 1 << b, inside = (c->contact[k] & bit) != 0;
+            if (in_contact(c, k, b, th) != inside) {
+                log_event(c, t, k, begins[b] + (inside ? 1 : 0));
+                c->contact[k] ^= (unsigned char)bit;
+            }
         }
     }
     return changed;

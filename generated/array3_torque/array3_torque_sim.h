@@ -17,14 +17,15 @@
 extern "C" {
 #endif
 
-#define ARRAY3_TORQUE_SIM_CORE_VERSION 2
-#define ARRAY3_TORQUE_SIM_STRUCTURE_HASH "0f6794b5b530c36a"
+#define ARRAY3_TORQUE_SIM_CORE_VERSION 3
+#define ARRAY3_TORQUE_SIM_STRUCTURE_HASH "168b488d1fe97e09"
 #define ARRAY3_TORQUE_SIM_N_X 21  /* states (the model's layout, array3_torque_parameters.h) */
 #define ARRAY3_TORQUE_SIM_N_P 160  /* parameters */
 #define ARRAY3_TORQUE_SIM_N_HINGES 4
 #define ARRAY3_TORQUE_SIM_FIXED_BASE 0  /* 1: the bus is clamped (ground test): no bus states, no control */
 #define ARRAY3_TORQUE_SIM_N_QUADRATURES 8
 #define ARRAY3_TORQUE_SIM_N_OUTPUTS 87
+#define ARRAY3_TORQUE_SIM_N_EVENT_INDICATORS 20  /* Model Exchange (array3_torque_sim_latch_indicators) */
 
 /* return codes */
 #define ARRAY3_TORQUE_SIM_OK 0  /* done */
@@ -168,6 +169,9 @@ int array3_torque_sim_set_parameters(array3_torque_sim *sim, const double *p);
 /* the state derivative (N_X) and the outputs (N_OUTPUTS; quadratures 0, held peaks = the
  * loads) at the state x, the handle's run unchanged (Model Exchange); either may be NULL */
 int array3_torque_sim_evaluate(array3_torque_sim *sim, const double *x, double *x_dot, double *out);
+/* the same for y = [x; quadratures] (N_X + N_QUADRATURES): y_dot holds the quadratures' rates
+ * too and out their values (Model Exchange, whose importer integrates the quadratures) */
+int array3_torque_sim_evaluate_with_quadratures(array3_torque_sim *sim, const double *y, double *y_dot, double *out);
 /* current time [s] and state x (ARRAY3_TORQUE_SIM_N_X) */
 int array3_torque_sim_state(const array3_torque_sim *sim, double *t, double *x);
 /* the outputs at the current time (ARRAY3_TORQUE_SIM_N_OUTPUTS, blocks ARRAY3_TORQUE_SIM_OUT_*) */
@@ -181,13 +185,15 @@ void array3_torque_sim_cancel(array3_torque_sim *sim);
  * (ARRAY3_TORQUE_SIM_EVENT_*; any may be NULL); returns how many the handle holds (negative: a bad
  * handle or argument) */
 int array3_torque_sim_events(const array3_torque_sim *sim, int first, int n, double *t, int *hinge, int *kind);
-/* Model Exchange: the latch's 2 N_HINGES event indicators at the state x with its outputs out
- * (array3_torque_sim_evaluate's): per hinge theta - x2 (1 once a pawl engaged) and restoring torque -
- * hold torque (-1 while the pawl cannot fail) */
+/* Model Exchange: the N_EVENT_INDICATORS event indicators at the state x with its outputs out
+ * (array3_torque_sim_evaluate's), 5 per hinge: theta - x2 (1 once a pawl engaged), restoring torque -
+ * hold torque (-1 while the pawl cannot fail), and the stop contacts, kinks of the right-hand
+ * side: theta - x3 (1 until the hinge engaged), x4 - theta, theta - stowed stop angle */
 int array3_torque_sim_latch_indicators(const array3_torque_sim *sim, const double *x, const double *out, double *g);
 /* Model Exchange: at the importer's event at time t and state x (outputs out), the latch states
  * that changed (engagement, fall-back and re-latch under the paper law, overload; logged as
- * events); returns how many (negative: a bad handle or argument) */
+ * events, with the stop contacts that began or ended); returns how many latch states changed
+ * (negative: a bad handle or argument) */
 int array3_torque_sim_latch_update(array3_torque_sim *sim, double t, const double *x, const double *out);
 /* the message of the last failure or refusal ('' if none) */
 const char *array3_torque_sim_message(const array3_torque_sim *sim);

@@ -536,20 +536,16 @@ int SD_API(set_parameters)(SD_SIM *c, const double *p) {
     return SD_ST_OK;
 }
 
-int SD_API(evaluate)(SD_SIM *c, const double *x, double *x_dot, double *out) {
-    double y[SD_NY], dy[SD_NY], saved_out[SD_NOUT], saved_hold[3 * SD_NH], saved_y[SD_NY];
-    int status = usable(c), i;
-    if (status) return status;
-    if (!x) return refuse(c, "evaluate: x is NULL%.0g", 0.0);
-    for (i = 0; i < SD_NX; ++i) if (!isfinite(x[i])) return refuse(c, "evaluate: x has the non-finite entry %g", x[i]);
-    memcpy(y, x, SD_NX * sizeof(double));
-    memset(y + SD_NX, 0, SD_NQ * sizeof(double));
+/* the right-hand side and the outputs at y = [x; quadratures], the handle's run unchanged */
+static int evaluate_y(SD_SIM *c, const double *y, double *y_dot, int n_dot, double *out) {
+    double dy[SD_NY], saved_out[SD_NOUT], saved_hold[3 * SD_NH], saved_y[SD_NY];
+    int status;
     memcpy(saved_out, c->out, sizeof saved_out);
     memcpy(saved_hold, c->hold, sizeof saved_hold);
     memcpy(saved_y, c->y_at_t, sizeof saved_y);
     status = SD_PREFIX(rhs_outputs)(c, y, dy) || SD_PREFIX(finish_sample)(c, y);
     if (!status) {
-        if (x_dot) memcpy(x_dot, dy, SD_NX * sizeof(double));
+        if (y_dot) memcpy(y_dot, dy, (size_t)n_dot * sizeof(double));
         if (out) memcpy(out, c->out, sizeof c->out);
     }
     memcpy(c->out, saved_out, sizeof saved_out);
@@ -557,6 +553,26 @@ int SD_API(evaluate)(SD_SIM *c, const double *x, double *x_dot, double *out) {
     memcpy(c->y_at_t, saved_y, sizeof saved_y);
     if (status) { snprintf(c->msg, sizeof c->msg, "non-finite derivative or output at the given state"); return SD_ST_FAILED; }
     return SD_ST_OK;
+}
+
+int SD_API(evaluate)(SD_SIM *c, const double *x, double *x_dot, double *out) {
+    double y[SD_NY];
+    int status = usable(c), i;
+    if (status) return status;
+    if (!x) return refuse(c, "evaluate: x is NULL%.0g", 0.0);
+    for (i = 0; i < SD_NX; ++i) if (!isfinite(x[i])) return refuse(c, "evaluate: x has the non-finite entry %g", x[i]);
+    memcpy(y, x, SD_NX * sizeof(double));
+    memset(y + SD_NX, 0, SD_NQ * sizeof(double));
+    return evaluate_y(c, y, x_dot, SD_NX, out);
+}
+
+int SD_API(evaluate_with_quadratures)(SD_SIM *c, const double *y, double *y_dot, double *out) {
+    int status = usable(c), i;
+    if (status) return status;
+    if (!y) return refuse(c, "evaluate_with_quadratures: y is NULL%.0g", 0.0);
+    for (i = 0; i < SD_NY; ++i)
+        if (!isfinite(y[i])) return refuse(c, "evaluate_with_quadratures: y has the non-finite entry %g", y[i]);
+    return evaluate_y(c, y, y_dot, SD_NY, out);
 }
 
 int SD_API(state)(const SD_SIM *c, double *t, double *x) {

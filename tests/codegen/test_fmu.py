@@ -437,19 +437,128 @@ def test_a_control_mode_outside_the_table_is_refused_by_name(fmu_path, tmp_path,
     slave.freeInstance()
 
 
-def test_model_exchange_locates_the_latch_events_as_co_simulation_does(fmu_path):
-    """Model Exchange under FMPy's CVode with its event handling (rtol 1e-8): the latch's event
-    indicators and fmi2NewDiscreteStates engage each pawl where theta crosses x2, so the latch
-    times equal Co-Simulation's (rtol 1e-8) to 2e-5 s and every hinge's latch holds to the end.
-    (Measured 3.4-7.6 us apart, the first crossing, before any event, 4.3 us: CVode's accuracy at
-    rtol 1e-8, the tightest that completes (at 1e-10 it stops on mxstep at the first impact), not
-    the location, which is CVode's root finding on the indicators.)"""
-    outputs = [f"latch_time[{k}]" for k in range(4)] + [f"latch_engaged[{k}]" for k in range(4)]
+@pytest.fixture(scope="module")
+def exchange_and_co_simulation(fmu_path):
+    """FMPy's Model Exchange (its CVode with event handling) and Co-Simulation, both at rtol 1e-8,
+    20 s with a 1 ms output grid (Model Exchange: its step ends), with their event rows."""
+    outputs = ([f"latch_time[{k}]" for k in range(4)] + [f"latch_engaged[{k}]" for k in range(4)] + ANGLES
+               + [f"radial_load[{k}]" for k in range(4)] + [f"radial_load_peak[{k}]" for k in range(4)]
+               + ["friction_work", "latch_work"])
     me = fmpy.simulate_fmu(str(fmu_path), fmi_type="ModelExchange", solver="CVode", relative_tolerance=1e-8,
-                           stop_time=20.0, output_interval=0.05, output=outputs)
+                           stop_time=20.0, output_interval=1e-3, output=outputs)
     cs = fmpy.simulate_fmu(str(fmu_path), fmi_type="CoSimulation", relative_tolerance=1e-8, stop_time=20.0,
-                           output_interval=0.05, output=outputs)
+                           output_interval=1e-3, output=outputs)
+    return me, cs
+
+
+def test_model_exchange_gives_the_latch_times_works_and_held_peaks_of_co_simulation(exchange_and_co_simulation):
+    """Model Exchange under FMPy's CVode (rtol 1e-8; FMPy's absolute tolerance is rtol times the
+    FMU's nominals) against Co-Simulation (the core's DOPRI5 at rtol 1e-8, itself 1e-8 s from
+    rtol 1e-12): every pawl engages and holds; the latch times agree to 1e-5 s (measured 2.6-5.3 us:
+    CVode's global error over the 11 s of deployment, a few microradians of theta, not the event
+    location, which the next test checks); the friction and latch works, integrated by CVode as
+    continuous states, to 1e-5 relative (measured 4e-7); the held peaks, sampled at CVode's step
+    ends (the 1 ms grid and the events), within 1 % of Co-Simulation's loads on the same grid
+    (measured 0.65 %) and never above Co-Simulation's refined peaks."""
+    me, cs = exchange_and_co_simulation
     me_latch = np.array([me[f"latch_time[{k}]"][-1] for k in range(4)])
     cs_latch = np.array([cs[f"latch_time[{k}]"][-1] for k in range(4)])
-    assert np.all(cs_latch > 0) and np.max(np.abs(me_latch - cs_latch)) < 2e-5, (me_latch, cs_latch)
+    assert np.all(cs_latch > 10.0) and np.max(np.abs(me_latch - cs_latch)) < 1e-5, (me_latch, cs_latch)
     assert all(me[f"latch_engaged[{k}]"][-1] == 1.0 for k in range(4))
+    for work in ("friction_work", "latch_work"):
+        assert abs(cs[work][-1]) > 1e-2
+        assert abs(me[work][-1] / cs[work][-1] - 1.0) < 1e-5, (work, me[work][-1], cs[work][-1])
+    held = np.array([me[f"radial_load_peak[{k}]"][-1] for k in range(4)])
+    sampled = np.array([cs[f"radial_load[{k}]"].max() for k in range(4)])
+    refined = np.array([cs[f"radial_load_peak[{k}]"].max() for k in range(4)])
+    assert np.all(np.abs(held / sampled - 1.0) < 1e-2), (held, sampled)
+    assert np.all(held <= refined * (1.0 + 1e-3)), (held, refined)
+    assert np.all(np.diff(me["radial_load_peak[0]"]) >= 0.0)  # held since the start: it never falls
+
+
+def test_model_exchange_engages_each_pawl_where_its_hinge_crosses_x2(exchange_and_co_simulation, fmu_path):
+    """The event indicators locate each engagement on CVode's own trajectory: at the event row
+    where latch_engaged[k] turns 1, theta_k is x2 to 1e-9 rad (CVode's root finding), and
+    latch_time[k] is that row's time."""
+    me, _ = exchange_and_co_simulation
+    md = fmpy.read_model_description(str(fmu_path))
+    start = {v.name: float(v.start) for v in md.modelVariables if v.causality == "parameter" and v.start}
+    for k in range(4):
+        x2 = start[f"hinges.deployed_angle[{k}]"] + start["latch.x2_offset"]
+        row = int(np.argmax(me[f"latch_engaged[{k}]"] == 1.0))
+        assert row > 0 and me[f"latch_engaged[{k}]"][row - 1] == 0.0
+        assert abs(me[f"theta[{k}]"][row] - x2) < 1e-9, (k, me[f"theta[{k}]"][row] - x2)
+        assert me[f"latch_time[{k}]"][row] == me["time"][row]
+
+
+def test_a_model_exchange_state_restored_gives_the_same_continuation_bit_for_bit(fmu_path, tmp_path):
+    """A small Model Exchange importer (RK4, 20 us steps, an event at each indicator sign change)
+    from Co-Simulation's state at 11.0 s through hinge 1's engagement at 11.075 s and its impact:
+    fmi2GetFMUstate before, the run, fmi2SetFMUstate and the same run again give bit-identical
+    states, outputs and latch states; the restored instance starts unlatched again."""
+    from fmpy.fmi2 import FMU2Model
+
+    md = fmpy.read_model_description(str(fmu_path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    n_x, n_z = md.numberOfContinuousStates, md.numberOfEventIndicators
+    states = _state_names(md)
+    cs = fmpy.simulate_fmu(str(fmu_path), fmi_type="CoSimulation", relative_tolerance=1e-10, stop_time=11.0,
+                           output_interval=0.5, output=states)
+    x_start = [float(cs[name][-1]) for name in states]
+    unzipped = fmpy.extract(str(fmu_path), str(tmp_path / "me_state"))
+    model = FMU2Model(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.modelExchange.modelIdentifier,
+                      instanceName="me")
+    model.instantiate()
+    model.setupExperiment(startTime=0.0)
+    model.enterInitializationMode()
+    model.exitInitializationMode()
+    model.newDiscreteStates()
+    model.enterContinuousTimeMode()
+    x = (ctypes.c_double * n_x)(*x_start)
+    model.setTime(11.0)
+    model.setContinuousStates(x, n_x)
+    watched = [vr[f"latch_engaged[{k}]"] for k in range(4)] + [vr["radial_load_peak[0]"], vr["friction_work"]]
+
+    def rates(t, y):
+        model.setTime(t)
+        model.setContinuousStates((ctypes.c_double * n_x)(*y), n_x)
+        dx = (ctypes.c_double * n_x)()
+        model.getDerivatives(dx, n_x)
+        return np.array(dx[:])
+
+    def indicators():
+        z = (ctypes.c_double * n_z)()
+        model.getEventIndicators(z, n_z)
+        return np.array(z[:])
+
+    def run() -> tuple[list[float], int]:
+        t, y, h, events = 11.0, np.array(x_start), 2e-5, 0
+        z = indicators()
+        for _ in range(5000):  # to 11.1 s
+            k1 = rates(t, y)
+            k2 = rates(t + h / 2, y + h / 2 * k1)
+            k3 = rates(t + h / 2, y + h / 2 * k2)
+            k4 = rates(t + h, y + h * k3)
+            t, y = t + h, y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            model.setTime(t)
+            model.setContinuousStates((ctypes.c_double * n_x)(*y), n_x)
+            model.completedIntegratorStep()
+            z_new = indicators()
+            if np.any(np.sign(z_new) != np.sign(z)):
+                model.enterEventMode()
+                model.newDiscreteStates()
+                model.enterContinuousTimeMode()
+                z_new, events = indicators(), events + 1
+            z = z_new
+        return list(y) + model.getReal(watched), events
+
+    saved = model.getFMUState()
+    first, events = run()
+    model.setFMUState(saved)
+    assert model.getReal(watched[:4]) == [0.0, 0.0, 0.0, 0.0]
+    second, _ = run()
+    model.freeFMUState(saved)
+    model.terminate()
+    model.freeInstance()
+    assert first == second
+    assert first[n_x + 1] == 1.0 and events >= 2  # hinge 1 engaged and hit its over-travel stop
