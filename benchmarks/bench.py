@@ -31,6 +31,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -355,6 +356,39 @@ def bench_fixed_step(results: dict) -> None:
     results["fixed_step_1ms_latch_times_s"] = lines[1].split()[1:]
 
 
+def bench_basilisk(results: dict, quick: bool = False) -> None:
+    """The Basilisk coupling (solardeploy.basilisk): the friction deployment with no commanded torque,
+    the module alone in a dynamics task at 10 Hz, 100 Hz and 1 kHz, against simulate of the same
+    scenario and duration (40 s; --quick 10 s), side by side in one run: wall time, its ratio to
+    simulate's and the cost of one task update (the module's Python: messages, the core's calls)."""
+    from Basilisk.utilities import SimulationBaseClass, macros
+
+    from solardeploy.basilisk import DeployingArray
+    from solardeploy.runtime.scenarios import SCENARIOS, run_scenario
+
+    duration = 10.0 if quick else 40.0
+    cfg = load_config()
+    walls_sd = []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        run_scenario(cfg, replace(SCENARIOS["friction"], duration=duration))
+        walls_sd.append(time.perf_counter() - t0)
+    results[f"basilisk_simulate_friction_{duration:g}s_s"] = min(walls_sd)
+    for rate, label in ((0.1, "10Hz"), (0.01, "100Hz"), (0.001, "1kHz")):
+        array = DeployingArray(cfg, duration=duration)
+        sim = SimulationBaseClass.SimBaseClass()
+        sim.CreateNewProcess("process").addTask(sim.CreateNewTask("dynamics", macros.sec2nano(rate)))
+        sim.AddModelToTask("dynamics", array)
+        sim.InitializeSimulation()
+        sim.ConfigureStopTime(macros.sec2nano(duration))
+        t0 = time.perf_counter()
+        sim.ExecuteSimulation()
+        wall = time.perf_counter() - t0
+        results[f"basilisk_{label}_{duration:g}s_s"] = wall
+        results[f"basilisk_{label}_over_simulate"] = wall / min(walls_sd)
+        results[f"basilisk_{label}_per_update_us"] = wall / round(duration / rate) * 1e6
+
+
 def bench_montecarlo(results: dict, runs: int = 200) -> None:
     """Monte Carlo throughput: serial and on a LocalCluster (one worker per core), each against
     the serial sum of the single-run times measured in the same sweep; the first run on a fresh
@@ -517,6 +551,7 @@ def section_table(calls: int, full_o2: bool) -> dict[str, Callable[[dict], None]
     return {"derivation": bench_derivation, "generation": lambda r: bench_generation(r, full_o2),
             "c_speed": lambda r: bench_c_speed(r, calls), "simulation": lambda r: bench_simulation(r, quick),
             "tuning": lambda r: bench_tuning(r, quick), "fmu": bench_fmu, "fixed_step": bench_fixed_step,
+            "basilisk": lambda r: bench_basilisk(r, quick),
             "montecarlo": lambda r: bench_montecarlo(r, 40 if quick else 200),
             "scale": lambda r: bench_scale(r, SCALE_PANELS[:2] if quick else SCALE_PANELS),
             "wings": lambda r: bench_wings(r, calls, full_o2)}

@@ -170,7 +170,7 @@ class Trajectory:
         return self.outputs["quadratures"]
 
 
-def _events(library: SimulationLibrary, handle: ctypes.c_void_p,
+def handle_events(library: SimulationLibrary, handle: ctypes.c_void_p,
             kinds: dict[str, int]) -> list[tuple[float, int, str]]:
     """The handle's event log: (t, hinge, kind name) in time order."""
     n = library.symbol("events")(handle, 0, 0, None, None, None)
@@ -182,6 +182,47 @@ def _events(library: SimulationLibrary, handle: ctypes.c_void_p,
     return [(float(t[j]), int(hinge[j]), name[int(kind[j])]) for j in range(n)]
 
 
+def check_run_inputs(model: GeneratedModel, p: np.ndarray, x0: np.ndarray, control: str, sample_time: float,
+                     options: IntegratorOptions) -> None:
+    """ValueError naming the input, its value and what is allowed, for a run of ``model`` from x0
+    with parameters p under the control mode ``control`` (none, pd, fuzzy, fuzzy_smooth)."""
+    options.check()
+    if control not in model.control_modes:
+        why = " (the bus of this model is clamped: bus.fixed, a ground test)" if model.fixed_base else ""
+        raise ValueError(f"control = {control!r}: allowed {', '.join(model.control_modes)}{why}")
+    if not (np.isfinite(sample_time) and sample_time >= 0):
+        raise ValueError(f"control.sample_time = {sample_time!r}: must be >= 0")
+    n_p, n_x = len(model.parameter_names), model.n_x
+    p, x0 = np.asarray(p, dtype=float), np.asarray(x0, dtype=float)
+    if p.shape != (n_p,) or x0.shape != (n_x,):
+        raise ValueError(f"p has shape {p.shape} and x0 {x0.shape}; the model needs ({n_p},) "
+                         f"and ({n_x},)")
+    bad_p = [(name, float(v)) for name, v in zip(model.parameter_names, p, strict=True) if not np.isfinite(v)]
+    if bad_p:
+        raise ValueError(f"parameter {bad_p[0][0]} = {bad_p[0][1]!r}: every parameter must be finite "
+                         f"({len(bad_p)} are not: {', '.join(n for n, _ in bad_p[:5])})")
+    problem = model.parameter_problem(p.tolist())  # the physical checks of the configuration (the core's too)
+    if problem:
+        raise ValueError(problem)
+    bad_x = [(name, float(v)) for name, v in zip(model.state_names, x0, strict=True) if not np.isfinite(v)]
+    if bad_x:
+        raise ValueError(f"initial state {bad_x[0][0]} = {bad_x[0][1]!r}: every state must be finite "
+                         f"({len(bad_x)} are not)")
+
+
+def core_options(model: GeneratedModel, library: SimulationLibrary, options: IntegratorOptions, t_stop: float,
+                 control: str, sample_time: float) -> ctypes.Structure:
+    """The core's options struct for a run to ``t_stop`` [s] (steps never pass it)."""
+    opts = library.options_type()
+    library.symbol("options_default")(ctypes.byref(opts))
+    opts.rtol, opts.atol, opts.h_init, opts.h_max, opts.h_min = (options.rtol, options.atol, options.h_init,
+                                                                  options.h_max, options.h_min)
+    opts.t_stop, opts.sample_time, opts.max_steps = t_stop, sample_time, options.max_steps
+    opts.control_mode = model.control_modes[control]["number"]
+    opts.method = model.simulation["methods"][options.method]
+    return opts
+
+
 def simulate(model: GeneratedModel, p: np.ndarray, x0: np.ndarray, duration: float,
              control: str = "none", sample_time: float = 0.0,
              options: IntegratorOptions | None = None, monitor: RunMonitor | None = None,
@@ -191,15 +232,10 @@ def simulate(model: GeneratedModel, p: np.ndarray, x0: np.ndarray, duration: flo
     acting before t_k and ``p`` after the last (the core restarts at each change; samples at t_k are
     taken before it)."""
     options = options or IntegratorOptions()
-    options.check()
-    if control not in model.control_modes:
-        why = " (the bus of this model is clamped: bus.fixed, a ground test)" if model.fixed_base else ""
-        raise ValueError(f"control = {control!r}: allowed {', '.join(model.control_modes)}{why}")
+    check_run_inputs(model, p, x0, control, sample_time, options)
     if not (np.isfinite(duration) and duration >= MIN_DURATION):
         raise ValueError(f"scenario.duration = {duration!r}: must be a finite number of seconds "
                          f">= {MIN_DURATION:g}")
-    if not (np.isfinite(sample_time) and sample_time >= 0):
-        raise ValueError(f"control.sample_time = {sample_time!r}: must be >= 0")
     n_x, n_h = model.n_x, model.n_hinges
     n_p = len(model.parameter_names)
     times = [float(t) for t, _ in schedule]
@@ -208,23 +244,12 @@ def simulate(model: GeneratedModel, p: np.ndarray, x0: np.ndarray, duration: flo
     stages = [np.ascontiguousarray(q, dtype=float) for _, q in schedule]
     if any(q.shape != (n_p,) or not np.all(np.isfinite(q)) for q in stages):
         raise ValueError(f"every p of the schedule must have shape ({n_p},) and be finite")
-    p = np.ascontiguousarray(p, dtype=float)
-    x0 = np.ascontiguousarray(x0, dtype=float)
-    if p.shape != (n_p,) or x0.shape != (n_x,):
-        raise ValueError(f"p has shape {p.shape} and x0 {x0.shape}; the model needs ({n_p},) "
-                         f"and ({n_x},)")
-    bad_p = [(name, float(v)) for name, v in zip(model.parameter_names, p, strict=True) if not np.isfinite(v)]
-    if bad_p:
-        raise ValueError(f"parameter {bad_p[0][0]} = {bad_p[0][1]!r}: every parameter must be finite "
-                         f"({len(bad_p)} are not: {', '.join(n for n, _ in bad_p[:5])})")
-    for q in (p, *stages):  # the physical checks of the configuration, on p itself (the C core's too)
+    for q in stages:  # the physical checks of the configuration, on p itself (the C core's too)
         problem = model.parameter_problem(q.tolist())
         if problem:
             raise ValueError(problem)
-    bad_x = [(name, float(v)) for name, v in zip(model.state_names, x0, strict=True) if not np.isfinite(v)]
-    if bad_x:
-        raise ValueError(f"initial state {bad_x[0][0]} = {bad_x[0][1]!r}: every state must be finite "
-                         f"({len(bad_x)} are not)")
+    p = np.ascontiguousarray(p, dtype=float)
+    x0 = np.ascontiguousarray(x0, dtype=float)
 
     library = simulation_library(model)
     tables = model.simulation
@@ -245,13 +270,7 @@ def simulate(model: GeneratedModel, p: np.ndarray, x0: np.ndarray, duration: flo
         n_out += 1
     x_out = np.zeros((n_out, n_x))
     out = np.zeros((n_out, n_out_core))
-    opts = library.options_type()
-    library.symbol("options_default")(ctypes.byref(opts))
-    opts.rtol, opts.atol, opts.h_init, opts.h_max, opts.h_min = (options.rtol, options.atol, options.h_init,
-                                                                  options.h_max, options.h_min)
-    opts.t_stop, opts.sample_time, opts.max_steps = duration, sample_time, options.max_steps
-    opts.control_mode = model.control_modes[control]["number"]
-    opts.method = tables["methods"][options.method]
+    opts = core_options(model, library, options, duration, control, sample_time)
     handle = ctypes.c_void_p()
     msg = ctypes.create_string_buffer(512)
     ptr = double_pointer
@@ -287,7 +306,7 @@ def simulate(model: GeneratedModel, p: np.ndarray, x0: np.ndarray, duration: flo
         if monitor is not None:
             monitor._detach()
         library.symbol("get_summary")(handle, ctypes.byref(summary))
-        events = _events(library, handle, tables["events"])
+        events = handle_events(library, handle, tables["events"])
         reason = library.symbol("message")(handle).decode()
         library.symbol("state")(handle, ctypes.byref(t_fail), ptr(state))
     finally:
