@@ -186,3 +186,22 @@ def test_the_mrp_feedback_example_holds_the_bus_as_the_projects_pd_does(tmp_path
     peak = np.max(np.linalg.norm(run["error"], axis=1))
     assert abs(peak / np.max(np.linalg.norm(tr["e"], axis=1)) - 1.0) < 1e-2
     assert np.all(np.isfinite(array.latch_times()))
+
+
+@pytest.mark.parametrize("friction, sets", [("lugre", ()), pytest.param(None, ("wings.count=2",),
+                                                                         marks=pytest.mark.slow)],
+                         ids=["lugre", "two_wings"])
+def test_another_friction_law_or_two_wings_fly_as_simulate(friction, sets):
+    """The LuGre law (bristle states) and two wings (eight hinges, one message each): 3 s at 20 Hz
+    give simulate's hinge angles and attitude to 1e-9."""
+    array = DeployingArray(friction=friction, sets=list(sets), duration=3.0)
+    recorder, _ = _run(array, 0.05, 3.0)
+    tr = simulate(array.model, array.setup.p, array.setup.x0, 3.0, options=IntegratorOptions(output_step=0.05))
+    theta = tr["theta"]
+    assert array.history()["theta"].shape == theta.shape == (61, array.model.n_hinges)
+    assert np.max(np.abs(array.history()["theta"] - theta)) < 1e-9
+    quat = tr.x[:, slice(*array.model.block_ranges["quat"])]
+    sigma = np.array([RigidBodyKinematics.EP2MRP(q) for q in quat])
+    assert np.max(np.abs(np.array(recorder.sigma_BN) - sigma)) < 1e-9
+    assert len(array.hingeOutMsgs) == array.model.n_hinges
+    assert array.hingeOutMsgs[-1].read().theta == theta[-1, -1]
