@@ -19,11 +19,11 @@ from pathlib import Path
 
 import numpy as np
 
+from solardeploy.modeling.array_tree import array_tree
 from solardeploy.modeling.cache import writable_cache_dir
 from solardeploy.modeling.config import Config
 from solardeploy.runtime.native.compiler import host_signature
 from solardeploy.runtime.native.library_cache import verified, write_atomic
-from solardeploy.validation.array_tree import array_tree
 
 #: Pinocchio's own compile definitions (its CMake config): its joint variant needs the larger MPL limits
 _DEFINES = ("-DNDEBUG", "-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
@@ -36,7 +36,7 @@ def _vec(v) -> str:
 
 def harness_source(cfg: Config, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> str:
     """C++ timing ``aba(model, data, q, v, tau)`` ``argv[1]`` times; prints ns per call. The tree
-    is :func:`~solardeploy.validation.array_tree.array_tree`'s (every wing a branch on the bus)."""
+    is :func:`~solardeploy.modeling.array_tree.array_tree`'s (every wing a branch on the bus)."""
     body = []
     for joint in array_tree(cfg):
         parent = "bus" if joint.parent < 0 else f"joint[{joint.parent}]"

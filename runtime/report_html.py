@@ -15,7 +15,7 @@ import html
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 
-from solardeploy.modeling.config import config_from_text
+from solardeploy.modeling.config import Config, config_from_text
 from solardeploy.modeling.results import RunSummary
 from solardeploy.modeling.structure import NUMBERING
 from solardeploy.runtime.provenance import CONFIG_FILE
@@ -53,8 +53,12 @@ th { hyphens: none; overflow-wrap: normal; }
 td.num { text-align: right; font-variant-numeric: tabular-nums; white-space: nowrap; }
 td.tag { white-space: nowrap; }
 .pass { color: #06600a; } .fail { color: #b00000; font-weight: bold; }
+td.fail { background: #fde4e4; } td.na { color: #999; }
 pre { white-space: pre-wrap; overflow-wrap: anywhere; background: #f6f6f6; padding: 0.5em;
       font-size: 0.8em; }
+#deployment-view { width: 100%; max-width: 960px; height: auto; border: 1px solid #ccc; cursor: grab; }
+#deployment-timeline { width: 100%; max-width: 960px; height: 18px; display: block; }
+#dv-time { width: 100%; max-width: 960px; display: block; margin: 0; } .note { font-size: 0.85em; color: #555; }
 figure { margin: 1em 0; } img { max-width: 100%; height: auto; border: 1px solid #eee; }
 figcaption { font-size: 0.9em; color: #444; }
 """
@@ -149,23 +153,39 @@ def _verdict(rows: Sequence[RequirementRow], failures: Mapping[str, str]) -> str
     return f'<p class="verdict {cls}" id="verdict">{_e(head + detail)}</p>'
 
 
-def _requirements(rows: Sequence[RequirementRow]) -> str:
+def _requirements(rows: Sequence[RequirementRow], titles: Mapping[str, str]) -> str:
+    """The requirements matrix: one row per requirement (with its hinge), its limit, and one column
+    per scenario whose cell is the value (red, FAIL, where it does not meet the limit; '-' where the
+    scenario has no such requirement); the limits' sources folded below it."""
     if not rows:
         return ""
     passed = sum(r.passed for r in rows)
-    cells = []
+    scenarios = list(dict.fromkeys(r.scenario for r in rows))
+    items: dict[str, dict[str, RequirementRow]] = {}
     for r in rows:
-        data = (f' data-scenario="{_e(r.scenario)}" data-item="{_e(r.item)}" '
-                f'data-value="{_e(repr(r.value))}" data-limit="{_e(repr(r.limit))}"')
-        verdict = '<span class="pass">pass</span>' if r.passed else '<span class="fail">FAIL</span>'
-        relation = "<=" if r.kind == "max" else ">="
-        cells.append((_td(r.scenario), _td(r.item), _td(_num(r.value), "num", data=data),
-                      _td(f"{relation} {_num(r.limit)}", "num"), _td(r.unit, "tag"),
-                      _td(verdict, "tag", raw=True),
-                      _td(r.source)))
-    table = _table(("scenario", "requirement", "value", "limit", "unit", "result", "limit from"), cells,
-                   "requirements")
-    return (f"<h2>Requirements</h2><p>{passed} of {len(rows)} pass. {_e(NUMBERING)}.</p>{table}")
+        items.setdefault(r.item, {})[r.scenario] = r
+    body = []
+    for item, by_scenario in items.items():
+        first = next(iter(by_scenario.values()))
+        relation = "<=" if first.kind == "max" else ">="
+        cells = [_td(item), _td(f"{relation} {_num(first.limit)}", "num"), _td(first.unit, "tag")]
+        for name in scenarios:
+            r = by_scenario.get(name)
+            if r is None:
+                cells.append(_td("-", "num na"))
+                continue
+            data = (f' data-scenario="{_e(r.scenario)}" data-item="{_e(r.item)}" '
+                    f'data-value="{_e(repr(r.value))}" data-limit="{_e(repr(r.limit))}"')
+            text = _num(r.value) if r.passed else f"FAIL {_num(r.value)}"
+            cells.append(_td(text, "num pass" if r.passed else "num fail", data=data))
+        body.append(cells)
+    head = ("requirement", "limit", "unit", *[titles.get(n, n) for n in scenarios])
+    table = _table(head, body, "requirements")
+    sources = sorted({(r.item.split(": ")[-1], r.source) for r in rows})
+    folded = _table(("requirement", "limit from"), ((_td(a), _td(b)) for a, b in sources))
+    return (f"<h2>Requirements</h2><p>{passed} of {len(rows)} pass ({len(items)} requirements x "
+            f"{len(scenarios)} scenarios; a red cell does not meet its limit). {_e(NUMBERING)}.</p>{table}"
+            f"<details><summary>Where each limit comes from</summary>{folded}</details>")
 
 
 def _summary(summaries: Mapping[str, RunSummary], titles: Mapping[str, str]) -> str:
@@ -193,6 +213,26 @@ def _figures(run: RecordedRun, names: Sequence[str]) -> str:
         parts.append(f'<figure><img alt="{_e(name)}" src="data:image/png;base64,{data}">'
                      f"<figcaption>{_e(CAPTIONS.get(name, name))} ({_e(name)})</figcaption></figure>")
     return "\n".join(parts) if names else ""
+
+
+def _deployment_view(run: RecordedRun, config: Config, summaries: Mapping[str, RunSummary],
+                     titles: Mapping[str, str]) -> str:
+    """The interactive 3-D view of every scenario whose trajectory the folder holds (npz)."""
+    import io
+
+    import numpy as np
+
+    from solardeploy.runtime.deployment_view import columns_of, scene, view_html
+
+    runs, events = {}, {}
+    for name, summary in summaries.items():
+        file = f"trajectory_{name}.npz"
+        if file not in run.record.get("files", {}):
+            continue
+        with np.load(io.BytesIO(run.read(file)), allow_pickle=False) as table:
+            runs[name] = columns_of(list(table["columns"]), table["data"], int(summary.hinges))
+        events[name] = [(e["t_s"], e["hinge"], e["event"]) for e in (summary.events or [])]
+    return view_html(scene(config, runs, events, titles)) if runs else ""
 
 
 def _statistics(stats: Mapping) -> str:
@@ -251,8 +291,9 @@ def report_text(run: RecordedRun) -> str:
         controlled = {n: known[n].control != "none" for n in summaries if n in known}
         titles = {n: known[n].title for n in summaries if n in known}
         rows = requirement_rows(summaries, controlled, config)
-        body = [_verdict(rows, record.get("failures", {})), _requirements(rows), _summary(summaries, titles),
-                _failures(record.get("failures", {}))]
+        body = [_verdict(rows, record.get("failures", {})), _requirements(rows, titles),
+                _summary(summaries, titles), _failures(record.get("failures", {})),
+                _deployment_view(run, config, summaries, titles)]
     elif command == "montecarlo":
         stats = parse_json(folder / "statistics.json", run.read("statistics.json"), STATISTICS)
         body = [_statistics(stats)]

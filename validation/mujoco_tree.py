@@ -18,9 +18,9 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from solardeploy.modeling.array_tree import array_tree
 from solardeploy.modeling.config import Config
 from solardeploy.modeling.schema import per_hinge
-from solardeploy.validation.array_tree import array_tree
 from solardeploy.validation.hinge_torques import contact_torques, loop_stiffnesses
 
 
@@ -30,7 +30,7 @@ def _vec(v) -> str:
 
 def mjcf(cfg: Config, timestep: float) -> str:
     """MJCF text of the array (deployed reference configuration): the bus, and each wing a chain of
-    nested bodies under it (:func:`~solardeploy.validation.array_tree.array_tree`)."""
+    nested bodies under it (:func:`~solardeploy.modeling.array_tree.array_tree`)."""
     n = cfg.hinge_count
     k_drive = per_hinge(cfg.springs.k_drive, n)
     dep = cfg.hinges.deployed_angle

@@ -22,9 +22,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from solardeploy.modeling.array_tree import array_tree
 from solardeploy.modeling.config import Config
 from solardeploy.modeling.schema import per_hinge
-from solardeploy.validation.array_tree import array_tree
 from solardeploy.validation.hinge_torques import hinge_torques, latch_torques
 
 #: the friction fixed point stops when no hinge torque changes by more than this, relative to

@@ -14,14 +14,14 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from solardeploy.modeling.array_tree import array_tree
 from solardeploy.modeling.config import Config
-from solardeploy.validation.array_tree import array_tree
 
 
 def pinocchio_tree(cfg: Config) -> pin.Model:
     """Pinocchio model of the configuration (frictionless, no springs: those are applied torques):
     the bus and one revolute joint per hinge, every wing a branch of the tree
-    (:func:`~solardeploy.validation.array_tree.array_tree`)."""
+    (:func:`~solardeploy.modeling.array_tree.array_tree`)."""
     model = pin.Model()
     model.gravity = pin.Motion.Zero()
     bus = 0  # the universe: a fixed bus is the inertial frame

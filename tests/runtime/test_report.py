@@ -20,6 +20,7 @@ import pytest
 from solardeploy import __version__
 from solardeploy.modeling.config import load_config
 from solardeploy.modeling.structure import Structure
+from solardeploy.runtime.deployment_view import body_poses, box_corners, columns_of, drawn_bodies
 from solardeploy.runtime.folder_files import Folder
 from solardeploy.runtime.integrate import IntegratorOptions
 from solardeploy.runtime.margins import CURVE_POINTS
@@ -145,11 +146,31 @@ window.addEventListener("load", () => {
     return r.right > document.documentElement.clientWidth + 1 || e.scrollWidth > e.clientWidth + 1 &&
            getComputedStyle(e).overflowX !== "visible" && e.tagName !== "PRE";
   }).map(e => e.tagName + "." + e.className);
+  const verdict = document.getElementById("verdict").getBoundingClientRect();
+  const matrix = document.querySelectorAll("table.requirements tr").length - 1;
+  const view = window.deploymentView, canvas = document.getElementById("deployment-view");
+  const scenario = Object.keys(view.data.scenarios)[0], frames = view.data.scenarios[scenario].t.length;
+  const pixels = () => Array.from(canvas.getContext("2d").getImageData(0, 0, canvas.width, canvas.height).data);
+  const first = pixels();
+  const background = first.slice(0, 4).join(",");
+  let drawn = 0;
+  for (let i = 0; i < first.length; i += 4) if (first.slice(i, i + 4).join(",") !== background) drawn++;
+  view.setFrame(frames - 1);
+  const last = pixels();
+  view.setFrame(Math.floor(frames / 3));
+  const middle = pixels();
+  const differs = (a, b) => a.some((v, i) => v !== b[i]);
+  const probe = Math.floor(frames / 2), body = view.data.bodies.length - 1;
   const out = document.createElement("pre");
   out.id = "check";
   out.textContent = JSON.stringify({images: images.length, broken: broken, wide: wide,
                                     page: document.documentElement.scrollWidth,
-                                    view: document.documentElement.clientWidth});
+                                    view: document.documentElement.clientWidth,
+                                    verdict_bottom: verdict.bottom, viewport: window.innerHeight,
+                                    matrix_rows: matrix, drawn: drawn, end_differs: differs(first, last),
+                                    slider_differs: differs(last, middle), scenario: scenario,
+                                    probe_t: view.data.scenarios[scenario].t[probe], probe_body: body,
+                                    corner: view.corner(scenario, probe, body, 7)});
   document.body.appendChild(out);
 });
 </script>"""
@@ -178,6 +199,20 @@ def test_the_report_renders_in_a_browser_with_every_figure_and_nothing_overflowi
     assert result["images"] == len(figures_written) == 9
     assert result["broken"] == [] and result["wide"] == [], result
     assert result["page"] <= result["view"]
+    assert result["verdict_bottom"] <= result["viewport"]  # the verdict is read without scrolling
+    rows = _Rows()
+    rows.feed((default_run / "report.html").read_text())
+    assert result["matrix_rows"] == len({r["data-item"] for r in rows.rows})  # one row per requirement
+    # the 3-D view: drawn, moved by the time line, and its boxes where the trajectory puts them
+    assert result["drawn"] > 10_000 and result["end_differs"] and result["slider_differs"], result
+    cfg = load_config()
+    table = np.load(default_run / f"trajectory_{result['scenario']}.npz")
+    run = columns_of(list(table["columns"]), table["data"], cfg.hinge_count)
+    row = int(np.flatnonzero(run["t"] == result["probe_t"])[0])
+    bodies = drawn_bodies(cfg)
+    poses = body_poses(bodies, run["r"][row], run["quat"][row], run["theta"][row])
+    expected = box_corners(bodies[result["probe_body"]], poses[result["probe_body"]])[7]
+    assert np.max(np.abs(np.array(result["corner"]) - expected)) < 1e-9
     shot = tmp_path / "report.png"
     subprocess.run([*browser, f"--screenshot={shot}", (default_run / "report.html").as_uri()],
                    capture_output=True, timeout=120, check=True)
