@@ -337,6 +337,19 @@ def _cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_animate(args: argparse.Namespace) -> int:
+    from solardeploy.runtime.studies.animate import animate_run
+
+    def progress(done: int, total: int) -> None:
+        if done == total or done % 50 == 0:
+            print(f"  frame {done}/{total}", file=sys.stderr, flush=True)
+
+    result = animate_run(Path(args.folder), Path(args.out), args.scenario, args.fps, args.speed, progress)
+    print(f"wrote {result.path}: {result.scenario}, {result.frames} frames, "
+          f"{result.duration_s:g} s of deployment")
+    return 0
+
+
 def _cmd_config(args: argparse.Namespace) -> int:
     from solardeploy.modeling.config import default_config_text, load_config_for
 
@@ -395,6 +408,7 @@ EXAMPLES = {
     "tune": 'solardeploy tune --params control.kp[0],control.kd[0] --max-iter 5 --out tuned.toml',
     "validate": "solardeploy validate --out check     # needs: pip install 'solardeploy[test]'",
     "report": 'solardeploy report run',
+    "animate": 'solardeploy animate run --scenario friction --out deploy.gif',
     "linearize": 'solardeploy linearize --at "angles=[1.5, 1.5, 3.0, 3.0]" --out lin',
     "config": 'solardeploy config my.toml',
 }
@@ -529,6 +543,15 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("folder", help="the output folder (its run.json, summary or statistics, config.toml, "
                                   "figures)")
     r.set_defaults(func=_cmd_report)
+
+    a = sub.add_parser("animate", help="the deployment of a simulate folder as a GIF or MP4 (for slides)")
+    a.add_argument("folder", help="a finished simulate output folder")
+    a.add_argument("--out", required=True, help="FILE.gif (Pillow) or FILE.mp4 (needs ffmpeg)")
+    a.add_argument("--scenario", help="the scenario to show (default: the first the folder holds)")
+    a.add_argument("--fps", type=int, default=20, help="frames per second of the file (default 20)")
+    a.add_argument("--speed", type=float, default=4.0,
+                   help="seconds of deployment shown per second of the file (default 4)")
+    a.set_defaults(func=_cmd_animate)
 
     c = sub.add_parser("config", help="validate a configuration file, print the default or describe every key")
     c.add_argument("file", nargs="?", help="TOML file (default: the shipped default)")

@@ -155,9 +155,29 @@ def scene(cfg: Config, runs: Mapping[str, Mapping[str, np.ndarray]],
     return out
 
 
+def scene_of_run(run, config: Config, summaries: Mapping, titles: Mapping[str, str],
+                 limit: int = VIEW_FRAMES) -> dict:
+    """The scene of a recorded simulate run (a :class:`~solardeploy.runtime.run_folder.RecordedRun`):
+    every scenario of ``summaries`` (RunSummary by name) whose trajectory (npz) the folder holds,
+    each file read through the run's record (its hash checked)."""
+    import io
+
+    runs, events = {}, {}
+    for name, summary in summaries.items():
+        file = f"trajectory_{name}.npz"
+        if file not in run.record.get("files", {}):
+            continue
+        with np.load(io.BytesIO(run.read(file)), allow_pickle=False) as table:
+            runs[name] = columns_of(list(table["columns"]), table["data"], int(summary.hinges))
+        events[name] = [(e["t_s"], e["hinge"], e["event"]) for e in (summary.events or [])]
+    return scene(config, runs, events, titles, limit)
+
+
 def view_html(data: dict) -> str:
     """The report's section: the canvas, its controls, the scene as JSON and the renderer (the
-    page's own script, runtime/deployment_view.js; no network)."""
+    page's own script, runtime/deployment_view.js; no network); '' for a scene without scenarios."""
+    if not data["scenarios"]:
+        return ""
     script = resources.files("solardeploy.runtime").joinpath("deployment_view.js").read_text(encoding="utf-8")
     payload = json.dumps(data, separators=(",", ":")).replace("</", "<\\/")
     options = "".join(f'<option value="{html.escape(name)}">{html.escape(s["title"])}</option>'

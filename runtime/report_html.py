@@ -218,21 +218,9 @@ def _figures(run: RecordedRun, names: Sequence[str]) -> str:
 def _deployment_view(run: RecordedRun, config: Config, summaries: Mapping[str, RunSummary],
                      titles: Mapping[str, str]) -> str:
     """The interactive 3-D view of every scenario whose trajectory the folder holds (npz)."""
-    import io
+    from solardeploy.runtime.deployment_view import scene_of_run, view_html
 
-    import numpy as np
-
-    from solardeploy.runtime.deployment_view import columns_of, scene, view_html
-
-    runs, events = {}, {}
-    for name, summary in summaries.items():
-        file = f"trajectory_{name}.npz"
-        if file not in run.record.get("files", {}):
-            continue
-        with np.load(io.BytesIO(run.read(file)), allow_pickle=False) as table:
-            runs[name] = columns_of(list(table["columns"]), table["data"], int(summary.hinges))
-        events[name] = [(e["t_s"], e["hinge"], e["event"]) for e in (summary.events or [])]
-    return view_html(scene(config, runs, events, titles)) if runs else ""
+    return view_html(scene_of_run(run, config, summaries, titles))
 
 
 def _statistics(stats: Mapping) -> str:
