@@ -184,7 +184,8 @@ def test_the_two_wing_package_installs_with_its_wing_layout_and_matches_casadi(t
         names = model.entry["hinge_names"][start - theta.start:start - theta.start + 4]
         assert all(label in n for n in names), names
         assert model.entry["wing_blocks"][f"wing{w + 1}"]["theta"] == {
-            "start": start, "stop": start + 4, "unit": "rad", "doc": f"hinge angles of wing {w + 1}"}
+            "start": start, "stop": start + 4, "unit": "rad", "doc": f"hinge angles of wing {w + 1}",
+            "nominal": 1.0}
 
 
 def test_pkg_config_consumer_matches_casadi(installed_prefix, tmp_path):
