@@ -197,10 +197,10 @@ class RunSummary:
                                   key="final_attitude_deg", per="axes", section="bus")
     settling_time: float | None = _value("s", "from when |e| stays within the settling band (null: not by "
                                          "the end)", "number_or_null", key="settling_time_s", section="bus")
-    final_bus_position_drift: float = _value("m", "bus position's distance from its start at the end (the "
-                                             "recoil as the array's mass moves)", "number_or_null",
+    final_bus_position_drift: float = _value("m", "bus CoM's distance from its start at the end: its recoil as "
+                                             "the array's mass moves", "number_or_null",
                                              key="final_bus_position_drift_m", section="bus")
-    max_bus_position_drift: float = _value("m", "largest distance of the bus position from its start",
+    max_bus_position_drift: float = _value("m", "largest distance of the bus CoM from its start (recoil)",
                                            "number_or_null", key="max_bus_position_drift_m", section="bus")
     peak_radial_load: list = _value("N", "largest |F_r| per hinge (samples and the core's peak hold)",
                                     "numbers", key="peak_radial_load_N", per="hinges", peak_of="radial_load")
@@ -237,6 +237,16 @@ class RunSummary:
                                           key="rig_peak_force_N", section="rig")
     rig_peak_moment: float | None = _value("N*m", "largest |M| a wing root puts on the rig", "number_or_null",
                                            key="rig_peak_moment_Nm", section="rig")
+    rig_root_peak_force: list | None = _value("N", "per wing root: the largest |F| it puts on the rig",
+                                              "numbers", key="rig_root_peak_force_N", per="wings",
+                                              section="rig", required=False)
+    rig_total_peak_force: float | None = _value("N", "largest |F| of the whole load on the rig (every wing "
+                                                "root's force, in bus axes, summed; sampled)", "number_or_null",
+                                                key="rig_total_peak_force_N", section="rig", required=False)
+    rig_total_peak_moment: float | None = _value("N*m", "largest |M| of the whole load on the rig about "
+                                                 "the bus origin (the roots' moments and their forces' "
+                                                 "moments; sampled)", "number_or_null",
+                                                 key="rig_total_peak_moment_Nm", section="rig", required=False)
     integrator_steps: int = _value("1", "accepted steps", "integer")
     rejected_steps: int = _value("1", "rejected step attempts", "integer")
     function_evaluations: int | None = _value("1", "right-hand sides", "integer", required=False)

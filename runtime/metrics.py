@@ -201,16 +201,48 @@ def wing_summary(latch_time: np.ndarray, wings: int) -> dict:
             "wing_latch_spread": float(np.max(np.ptp(per_wing, axis=0))) if both else None}
 
 
-def rig_reaction(tr: Trajectory, structure: Structure) -> dict:
-    """A clamped bus's peak load on the rig: |F| and |M| of a wing root's wrench (hinge 0 of each
-    wing, at its point, N and N m; the largest over the wings), the larger of the samples and the
-    core's peak hold of |F_r| (the axial and bending parts are sampled)."""
+def _axis_rotations(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """(n, 3, 3): Rot(axis, angle_i), child components to parent components (Rodrigues)."""
+    a = axis / np.linalg.norm(axis)
+    k = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+    c, s = np.cos(angle)[:, None, None], np.sin(angle)[:, None, None]
+    return c * np.eye(3) + s * k + (1.0 - c) * np.outer(a, a)
+
+
+def rig_load(tr: Trajectory, structure: Structure, model: GeneratedModel, p: np.ndarray
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """(F, M), each (n, 3), bus axes: the whole force the clamped bus puts on the array through
+    every wing root at each sample, and its moment about the bus origin (each root's moment and its
+    force's at H_k); the rig carries minus these. Each root's wrench (at H_k, child axes) is turned
+    into bus axes by Rot(a_k, theta_k - deployed_k)."""
+    wrench, theta = tr["wrench"], tr["theta"]
+    root_point = np.array([parameter(model, p, f"hinges.root_point[{i}]") for i in range(3)])
+    total_f, total_m = np.zeros((len(tr.t), 3)), np.zeros((len(tr.t), 3))
+    for w, k in enumerate(structure.root_hinges):
+        axis = np.array([parameter(model, p, f"hinges.axes[{k},{i}]") for i in range(3)])
+        rot = _axis_rotations(axis, theta[:, k] - parameter(model, p, f"hinges.deployed_angle[{k}]"))
+        force = np.einsum("nij,nj->ni", rot, wrench[:, :3, k])
+        point = root_point * (np.array([1.0, -1.0, 1.0]) if w % 2 else 1.0)  # wing 2: the mirror image
+        total_f += force
+        total_m += np.einsum("nij,nj->ni", rot, wrench[:, 3:, k]) + np.cross(point, force)
+    return total_f, total_m
+
+
+def rig_reaction(tr: Trajectory, structure: Structure, model: GeneratedModel, p: np.ndarray) -> dict:
+    """A clamped bus's load on the rig. Per wing root (hinge 0 of each wing, its wrench at its point
+    H, N and N m): the peak |F|, the larger of the samples and the core's peak hold of |F_r|; the
+    largest over the roots (rig_peak_force, rig_peak_moment); and the whole load: every root's
+    force turned into bus axes by Rot(a_k, theta_k - deployed_k) and summed, and the moments about
+    the bus origin (each root's own and its force's at H), their sampled peaks."""
     roots = structure.root_hinges
     wrench = tr["wrench"]
-    force = max(max(np.linalg.norm(wrench[:, :3, k], axis=1).max(), tr.step_peaks["radial_load"][k])
-                for k in roots)
+    per_root = [float(max(np.linalg.norm(wrench[:, :3, k], axis=1).max(), tr.step_peaks["radial_load"][k]))
+                for k in roots]
     moment = max(np.linalg.norm(wrench[:, 3:, k], axis=1).max() for k in roots)
-    return {"rig_peak_force": float(force), "rig_peak_moment": float(moment)}
+    total_f, total_m = rig_load(tr, structure, model, p)
+    return {"rig_peak_force": max(per_root), "rig_peak_moment": float(moment), "rig_root_peak_force": per_root,
+            "rig_total_peak_force": float(np.linalg.norm(total_f, axis=1).max()),
+            "rig_total_peak_moment": float(np.linalg.norm(total_m, axis=1).max())}
 
 
 def series_peak(tr: Trajectory, value: SummaryValue) -> list[float]:
@@ -271,7 +303,7 @@ def summary(model: GeneratedModel, p: np.ndarray, tr: Trajectory, series: Series
         bus_fixed=model.fixed_base,
         wings=model.wings,
         **(wing_summary(tr.latch_time, model.wings) if model.wings > 1 else {}),
-        **(rig_reaction(tr, model.structure) if model.fixed_base else {}),
+        **(rig_reaction(tr, model.structure, model, p) if model.fixed_base else {}),
         integrator_steps=tr.steps,
         rejected_steps=tr.rejected,
         function_evaluations=tr.evaluations,

@@ -8,7 +8,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from solardeploy.modeling.config import config_from_dict
+from solardeploy.modeling.config import config_from_dict, with_wing_count
 from solardeploy.modeling.schema import default_data
 from solardeploy.pipeline import ensure_model
 from solardeploy.runtime.integrate import IntegratorOptions, simulate
@@ -149,3 +149,32 @@ def test_the_ground_test_fmu_has_no_bus_and_matches_simulate(tmp_path):
     end = int(np.searchsorted(tr.t, 15.0))
     theta_fmu = np.array([result[a][-1] for a in angles])
     assert np.max(np.abs(theta_fmu - tr.x[end, :4])) < 1e-6
+
+
+@pytest.mark.slow
+def test_the_rig_reaction_of_two_wings_is_both_roots_together():
+    """A two-wing ground test: the whole load the clamped bus puts on the array (both roots' forces
+    in bus axes, summed: metrics.rig_load) equals the rate of change of the array's linear momentum
+    (the chain rule through ``momentum`` and ``forward_dynamics``) at the run's samples, and the
+    summary's per-root peaks are the two roots' own."""
+    from solardeploy.runtime.metrics import rig_load
+
+    cfg = config_from_dict(with_wing_count(_ground_test(), 2))
+    ensure_model(cfg)  # generated on first use
+    result = evaluate_scenario(cfg, SCENARIOS["friction"], IntegratorOptions(output_step=0.05))
+    model, tr, p = result.model, result.trajectory, result.setup.p
+    force, _ = rig_load(tr, model.structure, model, p)
+    x = ca.SX.sym("x", model.n_x)
+    momentum_rate = ca.Function("rate", [x], [ca.jacobian(model.function("momentum")(x, p)[0], x)])
+    fd = model.function("forward_dynamics")
+    rows = np.linspace(0, len(tr.t) - 1, 40).astype(int)
+    for i in rows:
+        p_now = p.copy()  # the pawls engaged by then (the core's discrete latch states)
+        for k in np.flatnonzero(tr.latch_time <= tr.t[i]):
+            p_now[model.parameter_position(f"latch.engaged[{k}]")] = 1.0
+        x_dot = np.asarray(fd(tr.x[i], np.zeros(3), p_now)[0]).ravel()
+        rate = np.asarray(momentum_rate(tr.x[i])) @ x_dot
+        assert np.max(np.abs(rate - force[i])) <= 1e-8 * max(1.0, np.max(np.abs(force[i]))), tr.t[i]
+    d = result.summary
+    assert len(d["rig_root_peak_force_N"]) == 2 and d["rig_peak_force_N"] == max(d["rig_root_peak_force_N"])
+    assert d["rig_total_peak_force_N"] > 0.0

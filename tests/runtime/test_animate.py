@@ -30,9 +30,9 @@ def test_a_gif_of_the_run_moves_from_stowed_to_latched(short_run):
     assert not list(short_run.glob(".deploy*"))  # no partial file left
 
 
-@pytest.mark.parametrize("args, message", [(("--out", "deploy.avi"), "the suffix must be one of .gif, .mp4"),
-                                           (("--out", "d.gif", "--scenario", "free"), "--scenario 'free': allowed "
-                                                                                     "friction")])
+@pytest.mark.parametrize("args, message", [
+    (("--out", "deploy.avi"), "the suffix must be one of .gif, .mp4"),
+    (("--out", "d.gif", "--scenario", "free"), "--scenario 'free': allowed friction")])
 def test_a_bad_request_is_refused_by_name(short_run, args, message):
     proc = solardeploy_cli("animate", "run", *args, cwd=short_run)
     assert proc.returncode != 0 and message in proc.stderr, proc.stderr
