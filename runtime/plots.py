@@ -5,8 +5,9 @@ scenarios' latch impacts (from 0.1 s before the first to 0.4 s after the last), 
 the friction and the attitude kick happen. Scenarios are told apart by colour and line style
 (where they overlap, the dashed line shows through the solid one); the summary's peaks are
 marked on the load figures; hinges are named by the bodies they join (hinge 0 is bus-yoke, as in
-``theta[0]``); the motorization ratio is drawn between 0.1 and 100, with values beyond marked at
-the edge. Layouts are constrained, so no label is cut (:func:`text_outside_canvas` checks).
+``theta[0]``); the motorization ratio's axis spans the values drawn (up to RATIO_CAP times the
+required ratio, beyond it marked at the edge). Layouts are constrained, so no label is cut
+(:func:`text_outside_canvas` checks).
 """
 
 from __future__ import annotations
@@ -29,10 +30,13 @@ from solardeploy.runtime.metrics import Series, hinge_margins_of
 Runs = Mapping[str, tuple[Trajectory, Series]]
 #: one line style per scenario, in order (with matplotlib's colour cycle)
 LINE_STYLES = ("-", "--", "-.", ":", (0, (5, 1, 1, 1, 1, 1)))
+#: and one marker per scenario
+MARKERS = ("o", "s", "^", "x", "d")
 #: the latch window: this long before the first latch event and after the last [s]
 WINDOW_BEFORE, WINDOW_AFTER = 0.1, 0.4
-#: the range of the motorization-ratio axis
-RATIO_RANGE = (0.1, 100.0)
+#: the motorization-ratio axis reaches up to this many times the required ratio (larger values are
+#: drawn at that edge and marked); below, it reaches the smallest value plotted
+RATIO_CAP = 1000.0
 
 
 def new_figure(rows: int, cols: int, size: tuple[float, float], sharex: bool | str = False
@@ -61,8 +65,26 @@ def _drawn_texts(fig: Figure) -> list:
                 if lo - 1e-9 * abs(hi - lo) <= tick.get_loc() <= hi + 1e-9 * abs(hi - lo):
                     texts += [t for t in (tick.label1, tick.label2) if t.get_visible()]
     for legend in fig.legends:
-        texts += legend.get_texts()
+        texts += [*legend.get_texts(), legend.get_title()]
     return texts
+
+
+def overlapping_labels(fig: Figure) -> list[str]:
+    """Every pair of the figure's labels (titles, axis labels, annotations and figure texts; the
+    tick labels and a legend's entries, laid out by matplotlib, are left out) whose drawn boxes
+    intersect, as 'a / b'; empty when none does."""
+    canvas = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
+    canvas.draw()
+    renderer = canvas.get_renderer()
+    labels = list(fig.texts) + ([fig._suptitle] if fig._suptitle is not None else [])
+    for ax in fig.axes:
+        if ax.get_visible():
+            labels += [ax.title, ax.xaxis.label, ax.yaxis.label, *ax.texts]
+    unique = list({id(t): t for t in labels}.values())  # the suptitle is among fig.texts too
+    boxes = [(t.get_text(), t.get_window_extent(renderer)) for t in unique
+             if t.get_visible() and t.get_text().strip()]
+    return [f"{a!r} / {b!r}" for i, (a, box_a) in enumerate(boxes) for b, box_b in boxes[i + 1:]
+            if box_a.overlaps(box_b)]
 
 
 def text_outside_canvas(fig: Figure) -> list[str]:
@@ -83,7 +105,34 @@ def text_outside_canvas(fig: Figure) -> list[str]:
 
 
 def _style(i: int) -> dict:
-    return {"ls": LINE_STYLES[i % len(LINE_STYLES)], "lw": 1.2 if i == 0 else 1.0}
+    """Scenario i's line: its colour (the cycle's), line style, and a marker every tenth of the
+    axes' diagonal, staggered per scenario, so that curves that coincide stay told apart."""
+    return {"color": f"C{i % 10}", "ls": LINE_STYLES[i % len(LINE_STYLES)], "lw": 1.2 if i == 0 else 1.0,
+            "marker": MARKERS[i % len(MARKERS)], "ms": 3.5, "markevery": (0.02 + 0.023 * i, 0.1),
+            "markerfacecolor": "none"}
+
+
+def _short(label: str) -> str:
+    """'(2)' of '(2) friction, no control' (the label itself when it has no number)."""
+    return label.split(" ", 1)[0] if label.startswith("(") else label
+
+
+def _peak_list(ax: Axes, peaks: list[tuple[str, float, str]]) -> None:
+    """The scenarios' peaks as a list in the axes' upper left corner, one line each in its colour:
+    stacked, so no two labels overlap, whatever the values."""
+    for j, (label, value, colour) in enumerate(peaks):
+        ax.text(0.01, 0.97 - 0.12 * j, f"{_short(label)} peak {value:.4g}", transform=ax.transAxes,
+                ha="left", va="top", fontsize=7, color=colour,
+                bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.7, "pad": 0.5})
+
+
+def _figure_legend(fig: Figure, ax: Axes, note: str | None = None) -> None:
+    """One legend for the figure, under it (outside every axes: it hides no curve or label), with
+    ``note`` as its title."""
+    handles, labels = ax.get_legend_handles_labels()
+    legend = fig.legend(handles, labels, loc="outside lower center", ncol=min(len(labels), 3), fontsize=7,
+                        title=note, title_fontsize=7)
+    legend.set_in_layout(True)
 
 
 def _title(ax: Axes, text: str) -> None:
@@ -155,6 +204,7 @@ def per_hinge_figure(runs: Runs, *, title: str, ylabel: str, values, peaks: bool
     for k in range(n_h):
         w, row = divmod(k, rows)
         whole, zoom = axes[row][2 * w], axes[row][2 * w + 1]
+        listed = []
         for i, (label, (tr, s)) in enumerate(runs.items()):
             y = values(tr, s)[:, k]
             for ax in (whole, zoom):
@@ -163,9 +213,11 @@ def per_hinge_figure(runs: Runs, *, title: str, ylabel: str, values, peaks: bool
                     j = int(np.argmax(y))
                     ax.plot(tr.t[j], y[j], marker="v", ms=5, color=line.get_color(), ls="none")
             if peaks:
-                j = int(np.argmax(y))
-                whole.annotate(f"{y[j]:.4g}", (tr.t[j], y[j]), xytext=(3, 2), textcoords="offset points",
-                               fontsize=7, color=whole.get_lines()[-1].get_color())
+                listed.append((label, float(np.max(y)), line.get_color()))
+        if listed:
+            _peak_list(whole, listed)
+            low, high = whole.get_ylim()
+            whole.set_ylim(low, high + 0.12 * len(listed) * (high - low))  # room for the list above the curves
         _title(whole, structure.label(k))
         whole.set_ylabel(ylabel)
         _zoom(zoom, latch_window(runs, k), end)
@@ -173,7 +225,7 @@ def per_hinge_figure(runs: Runs, *, title: str, ylabel: str, values, peaks: bool
         _mark_engagements(zoom, runs, k, float(levels(first)[k]) if levels else None)
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
-    axes[0][0].legend(fontsize=7, loc="best")
+    _figure_legend(fig, axes[0][0])
     return fig
 
 
@@ -193,13 +245,21 @@ def per_axis_figure(runs: Runs, *, title: str, ylabel: str, values) -> Figure:
         _mark_engagements(zoom, runs, None)
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
-    axes[0][0].legend(fontsize=7)
+    _figure_legend(fig, axes[0][0])
     return fig
 
 
+def _fixed_bus(runs: Runs) -> bool:
+    """The runs' bus is clamped (bus.fixed: the state has no bus blocks)."""
+    tr = next(iter(runs.values()))[0]
+    quat = tr.state_blocks.get("quat")
+    return quat is None or quat.stop == quat.start
+
+
 def energy_momentum_figure(runs: Runs) -> Figure:
-    """T + V, |p| and |H_cm| over time. The bus floats free, so p and H_cm are conserved: what
-    they show is the integrator's error, largest at the latch impacts, given in the titles."""
+    """T + V, |p| and |H_cm| over time. A free-floating bus conserves p (and H_cm without control):
+    what they show is the integrator's error, largest at the latch impacts, given in the titles; on
+    a clamped bus (a ground test) they are the array's, changed by the rig's force and moment."""
     fig, axes = new_figure(3, 1, (9.0, 8.0), sharex=True)
     axes = axes[:, 0]
     fig.suptitle("Energy and momentum")
@@ -217,12 +277,17 @@ def energy_momentum_figure(runs: Runs) -> Figure:
     axes[1].set_ylabel("|p| [kg m/s]")
     axes[2].set_ylabel("|H_cm| [kg m^2/s]")
     _title(axes[0], "total energy (falls by the friction, latch and control work)")
-    _title(axes[1], f"linear momentum, conserved (free-floating): its largest value, {drift_p:.2g} kg m/s,\n"
-                    "is the integrator's error at the latch impacts")
-    _title(axes[2], f"angular momentum about the system CoM: conserved without control (at most "
-                    f"{drift_h:.2g} kg m^2/s),\nchanged by the control torque with it")
+    if _fixed_bus(runs):
+        _title(axes[1], f"linear momentum of the array (the bus is clamped): the rig's impulse on it, "
+                        f"at most {drift_p:.2g} kg m/s")
+        _title(axes[2], "angular momentum of the array about its CoM: changed by the rig's moment")
+    else:
+        _title(axes[1], f"linear momentum, conserved (free-floating): its largest value, "
+                        f"{drift_p:.2g} kg m/s,\nis the integrator's error at the latch impacts")
+        _title(axes[2], f"angular momentum about the system CoM: conserved without control (at most "
+                        f"{drift_h:.2g} kg m^2/s),\nchanged by the control torque with it")
     axes[2].set_xlabel("t [s]")
-    axes[0].legend(fontsize=7)
+    _figure_legend(fig, axes[0])
     return fig
 
 
@@ -265,35 +330,49 @@ def _draw(name: str, runs: Runs, margins: MarginsConfig, folder: Folder) -> Path
 
 
 def motorization_figure(runs: Runs, margins: MarginsConfig) -> Figure:
-    """The motorization ratio along each hinge's travel (start to first latch), log scale from 0.1
-    to 100 with the required ratio; values beyond the range are drawn at its edge and marked."""
+    """The motorization ratio along each hinge's travel (start to first latch), log scale, the
+    required ratio dashed. The axis spans the plotted values and the required ratio (above
+    RATIO_CAP times the required ratio, values are drawn at that edge and marked ^); a run without
+    friction (no resistance: an unbounded ratio) is left out, and a note says so."""
     n_h = next(iter(runs.values()))[0]["tau_friction"].shape[1]
     cols = min(n_h, 2)
     rows = (n_h + cols - 1) // cols
-    fig, axes = new_figure(rows, cols, (5.6 * cols, 2.9 * rows + 0.6))
+    fig, axes = new_figure(rows, cols, (5.6 * cols, 2.9 * rows + 0.9))
     axes = axes.flat
     for ax in axes[n_h:]:
         ax.set_visible(False)
     fig.suptitle("Motorization ratio along the travel (drive / factored resistance)")
-    lo, hi = RATIO_RANGE
+    required = margins.required_ratio
+    cap = RATIO_CAP * required
+    left_out, curves = [], []
     for i, (label, (tr, s)) in enumerate(runs.items()):
+        if not np.any(tr["tau_friction"]):
+            left_out.append(label)
+            continue
         for k, m in enumerate(hinge_margins_of(tr, s, margins)):
             finite = ~np.isnan(m.ratio)
-            if not finite.any():
-                continue
-            x, r = np.degrees(m.theta[finite]), m.ratio[finite]
-            line = axes[k].semilogy(x, np.clip(r, lo, hi), label=label, **_style(i))[0]
-            for beyond, edge, marker in ((r > hi, hi, "^"), (r < lo, lo, "v")):
-                if beyond.any():
-                    axes[k].plot(x[beyond], np.full(int(beyond.sum()), edge), marker=marker, ms=3, ls="none",
-                                 color=line.get_color())
+            if finite.any():
+                curves.append((i, label, k, np.degrees(m.theta[finite]), m.ratio[finite]))
+    shown = [r[np.isfinite(r)] for *_, r in curves]
+    values = np.concatenate(shown) if shown else np.array([required])
+    lo = min(float(values.min()), required) / 1.6
+    above = any(np.any(r > cap) for *_, r in curves)  # drawn at the cap (an infinite ratio too)
+    hi = 1.6 * (cap if above else max(float(values.max()), required))
+    for i, label, k, x, r in curves:
+        line = axes[k].semilogy(x, np.minimum(r, cap), label=label, **_style(i))[0]
+        beyond = r > cap
+        if beyond.any():
+            axes[k].plot(x[beyond], np.full(int(beyond.sum()), cap), marker="^", ms=3, ls="none",
+                         color=line.get_color())
     for k, ax in enumerate(axes[:n_h]):
-        ax.axhline(margins.required_ratio, color="k", ls="--", lw=1, label="required")
+        ax.axhline(required, color="k", ls="--", lw=1, label="required")
         ax.set_ylim(lo, hi)
         _title(ax, _structure(runs).label(k))
-        ax.set_ylabel("ratio (off-scale: ^ v)")
+        ax.set_ylabel("ratio (above the cap: ^)")
         ax.set_xlabel("theta [deg]")
-    axes[0].legend(fontsize=7)
+    note = (f"left out: {', '.join(left_out)} (no friction: nothing resists the drive, the ratio is unbounded)"
+            if left_out else None)
+    _figure_legend(fig, axes[0], note)
     return fig
 
 

@@ -28,7 +28,7 @@ from solardeploy.runtime.metrics import derived_series
 from solardeploy.runtime.model_store import find_model
 from solardeploy.runtime.montecarlo.dispersions import Dispersion
 from solardeploy.runtime.montecarlo.statistics import SweepColumns, figures, statistics
-from solardeploy.runtime.plots import FIGURES, text_outside_canvas
+from solardeploy.runtime.plots import FIGURES, overlapping_labels, text_outside_canvas
 from solardeploy.runtime.scenarios import DEFAULT_SCENARIOS, SCENARIOS, run_scenario, scenario_parameters
 from solardeploy.tests.conftest import solardeploy_cli
 from solardeploy.validation.validate import brute_force_figure, mujoco_figure
@@ -271,6 +271,14 @@ def test_every_figure_has_its_labels_inside_and_a_legend(runs, tmp_path):
     for name, fig in made:
         assert text_outside_canvas(fig) == [], name
         assert not _without_legend(fig), name
+        assert overlapping_labels(fig) == [], name
+    # the motorization axis holds every plotted value up to its cap, the smallest ones included
+    motorization = dict(made)["motorization_margin.png"]
+    for ax in motorization.axes:
+        if ax.get_visible():
+            low, high = ax.get_ylim()
+            values = np.concatenate([line.get_ydata() for line in ax.get_lines() if len(line.get_ydata()) > 2])
+            assert low <= float(np.min(values)) and float(np.max(values)) <= high
     # the Monte Carlo figures, from a small synthetic sweep
     records = [{"run": i, "status": "ok", "reason": "", "samples": {"panel.mass": 10.0 + i},
                 "outcomes": {"all_latched": 1.0, "deployment_time": 10.0 + 0.1 * i, "peak_attitude": 1.0,
