@@ -350,6 +350,18 @@ def _cmd_animate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_examples(args: argparse.Namespace) -> int:
+    from solardeploy.runtime.examples import EXAMPLE_FOLDERS, shipped_examples, write_examples
+
+    written = write_examples(Path(args.out))
+    total = len(shipped_examples())
+    print(f"wrote {len(written)} of the {total} shipped examples to {args.out}/ ({total - len(written)} "
+          "were there already):")
+    for folder, what in EXAMPLE_FOLDERS.items():
+        print(f"  {folder + '/':<10} {what}")
+    return 0
+
+
 def _cmd_config(args: argparse.Namespace) -> int:
     from solardeploy.modeling.config import default_config_text, load_config_for
 
@@ -409,6 +421,7 @@ EXAMPLES = {
     "validate": "solardeploy validate --out check     # needs: pip install 'solardeploy[test]'",
     "report": 'solardeploy report run',
     "animate": 'solardeploy animate run --scenario friction --out deploy.gif',
+    "examples": 'solardeploy examples --out ex && solardeploy simulate --config ex/arrays/ground_test.toml',
     "linearize": 'solardeploy linearize --at "angles=[1.5, 1.5, 3.0, 3.0]" --out lin',
     "config": 'solardeploy config my.toml',
 }
@@ -552,6 +565,11 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--speed", type=float, default=4.0,
                    help="seconds of deployment shown per second of the file (default 4)")
     a.set_defaults(func=_cmd_animate)
+
+    e = sub.add_parser("examples", help="write the shipped example arrays, tuning files and scripts to a "
+                                        "folder")
+    e.add_argument("--out", required=True, help="the folder (created; existing files are kept, never replaced)")
+    e.set_defaults(func=_cmd_examples)
 
     c = sub.add_parser("config", help="validate a configuration file, print the default or describe every key")
     c.add_argument("file", nargs="?", help="TOML file (default: the shipped default)")

@@ -244,6 +244,7 @@ def test_parameters_set_one_at_a_time_are_checked_before_the_next_step(fmu_path,
     slave.freeInstance()
 
 
+@pytest.mark.slow  # default-run time: CI's slow set runs it
 def test_the_source_fmu_rebuilds_with_cmake(fmu_path, tmp_path):
     if shutil.which("cmake") is None:
         pytest.skip("cmake is not installed")

@@ -160,6 +160,7 @@ def test_simulate_the_fmu_and_a_c_program_agree(c_program, tmp_path):
     assert np.max(np.abs(fmu_peak / tr.step_peaks["radial_load"] - 1)) < 1e-9
 
 
+@pytest.mark.slow  # default-run time: CI's slow set runs it
 def test_the_portable_fmu_differs_only_by_rounding():
     """Built without the runtime's host flags (no -march=native, no contraction: the FMU as
     shipped), the 15 s hinge angles stay within 1e-7 rad of simulate's at rtol 1e-8."""

@@ -33,6 +33,7 @@ def _random_expr(rng: np.random.Generator, depth: int) -> sp.Expr:
     ][choice]()
 
 
+@pytest.mark.slow  # default-run time: CI's slow set runs it
 def test_random_expressions_match_sympy():
     rng = np.random.default_rng(1)
     syms = [ca.SX.sym(str(x)) for x in X]

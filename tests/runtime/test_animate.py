@@ -18,11 +18,11 @@ def short_run(tmp_path_factory):
 
 
 def test_a_gif_of_the_run_moves_from_stowed_to_latched(short_run):
-    proc = solardeploy_cli("animate", "run", "--out", "deploy.gif", "--fps", "5", "--speed", "2", cwd=short_run)
+    proc = solardeploy_cli("animate", "run", "--out", "deploy.gif", "--fps", "2", "--speed", "4", cwd=short_run)
     assert proc.returncode == 0, proc.stderr
-    assert "wrote deploy.gif: friction, 31 frames, 12 s of deployment" in proc.stdout
+    assert "wrote deploy.gif: friction, 7 frames, 12 s of deployment" in proc.stdout
     with Image.open(short_run / "deploy.gif") as gif:
-        assert gif.n_frames == 31
+        assert gif.n_frames == 7
         first = gif.convert("RGB")
         gif.seek(gif.n_frames - 1)
         last = gif.convert("RGB")
