@@ -616,17 +616,21 @@ BOUND_FLAG_FRACTION = 0.01
 
 
 def bound_flags(spec: TuningSpec, values: Sequence[float]) -> dict[str, str]:
-    """Each tuned parameter that ended within 1 % of the range of a bound, with the advice: the
-    optimum may lie beyond it."""
+    """Each tuned parameter whose value (as written to the tuned file) ended within 1 % of its
+    range from a bound, with the advice: the optimum may lie beyond it. A range of positive values
+    spanning two decades or more is measured in log10 (1e-5 to 0.05: 4.68e-4 is 45 % of the way up,
+    not within 1 % of the lower bound)."""
     flags = {}
     for name, v in zip(spec.params, values, strict=True):
         lo, hi = spec.bound(name)
-        margin = BOUND_FLAG_FRACTION * (hi - lo)
+        logarithmic = lo > 0.0 and hi / lo >= 100.0 and v > 0.0
+        scale = (lambda x: float(np.log10(x))) if logarithmic else float
+        margin = BOUND_FLAG_FRACTION * (scale(hi) - scale(lo))
         for side, bound in (("lower", lo), ("upper", hi)):
-            if abs(v - bound) <= margin:
-                flags[name] = (f"AT ITS {side.upper()} BOUND {bound:g} (within 1 % of the range "
-                               f"[{lo:g}, {hi:g}]): the optimum may lie beyond it; widen tuning.bounds.{name} "
-                               "if that is allowed")
+            if abs(scale(v) - scale(bound)) <= margin:
+                flags[name] = (f"= {float(v):.6g} AT ITS {side.upper()} BOUND {bound:g} (within 1 % of the "
+                               f"range [{lo:g}, {hi:g}]{' in log10' if logarithmic else ''}): the optimum may "
+                               f"lie beyond it; widen tuning.bounds.{name} if that is allowed")
     return flags
 
 

@@ -91,26 +91,54 @@ def compare(config: Config, spec: TuningSpec, method: str, max_iter: int, fuzzy_
     return out
 
 
-def comparison_table(results: dict[str, dict]) -> str:
-    """The side-by-side text table of :func:`compare`'s results."""
+def verdict(results: dict[str, dict]) -> str:
+    """The line that concludes: which law has the lower cost J after tuning (each re-simulated
+    with its tuning law on the tuning path), by how much of the other's J, and on which terms."""
     laws = list(results)
-    head = f"  {'':<34s}" + "".join(f"{LABELS.get(law, law) + ' before':>18s}"
-                                    f"{LABELS.get(law, law) + ' after':>18s}" for law in laws)
-    lines = [head]
+    if len(laws) != 2:
+        return ""
+    costs = {law: results[law]["simulated_cost"] for law in laws}
+    win, lose = sorted(laws, key=lambda law: costs[law])
+    if costs[win] == costs[lose]:
+        return f"VERDICT: a tie: both laws tune to J = {costs[win]:.5g}"
+    share = (costs[lose] - costs[win]) / abs(costs[lose]) if costs[lose] else float("inf")
+    gains = sorted(((results[lose]["terms"][t] - results[win]["terms"][t], t) for t in results[win]["terms"]),
+                   reverse=True)
+    where = ", ".join(f"{t} {d:+.3g}" for d, t in gains if d != 0.0)
+    return (f"VERDICT: the {LABELS.get(win, win)} law wins: J = {costs[win]:.5g} against {costs[lose]:.5g} for "
+            f"{LABELS.get(lose, lose)} ({100 * share:.1f} % lower); the terms by which it is lower "
+            f"({LABELS.get(lose, lose)} minus {LABELS.get(win, win)}): {where}")
+
+
+def comparison_table(results: dict[str, dict]) -> str:
+    """:func:`compare`'s results: the verdict, then two labelled tables kept apart (the exact laws'
+    metrics from simulate's path; the tuning laws' cost terms on the tuning path), the evaluations
+    used and the bound flags of the values written."""
+    laws = list(results)
 
     def cell(v) -> str:
         return f"{'never':>18s}" if v is None else f"{v:18.5g}"
 
+    def head(title: str) -> str:
+        return f"  {title:<34s}" + "".join(f"{LABELS.get(law, law) + ' before':>18s}"
+                                           f"{LABELS.get(law, law) + ' after':>18s}" for law in laws)
+
+    lines = [verdict(results), "",
+             "exact laws, re-simulated on simulate's path (the fuzzy law without its smoothing):",
+             head("metric")]
     for key, label in METRICS:
         lines.append(f"  {label:<34s}" + "".join(
             cell(results[law]["before"][key]) + cell(results[law]["after"][key]) for law in laws))
-    lines.append(f"  {'cost (tuned law, re-simulated)':<34s}" + "".join(
+    lines += ["", "tuning laws (smooth fuzzy), re-simulated on the tuning path: the cost J and its terms",
+              head("cost")]
+    lines.append(f"  {'J':<34s}" + "".join(
         cell(sum(results[law]["terms0"].values())) + cell(results[law]["simulated_cost"]) for law in laws))
     for term in results[laws[0]]["terms"]:
-        lines.append(f"  {'  cost term ' + term:<34s}" + "".join(
+        lines.append(f"  {'  term ' + term:<34s}" + "".join(
             cell(results[law]["terms0"][term]) + cell(results[law]["terms"][term]) for law in laws))
     lines.append(f"  {'evaluations used':<34s}" + "".join(f"{'':>18s}{results[law]['evaluations']:>18d}"
                                                           for law in laws))
+    lines.append("")
     for law in laws:
         for name, flag in results[law]["at_bound"].items():
             lines.append(f"  {law}: {name} {flag}")

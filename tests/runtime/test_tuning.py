@@ -147,6 +147,18 @@ def test_a_parameter_that_ends_at_a_bound_is_flagged():
     assert bound_flags(spec, [40.0, 400.0, 20.0, 0.05, 0.005]) == {}
 
 
+def test_a_bound_over_decades_is_judged_in_log10():
+    """control.rate_scale in [1e-5, 0.05]: 4.68e-4 lies 45 % of the way up in log10 (a linear 1 %
+    of the range, 5e-4, would flag it); 1.05e-5 is within 1 % of the lower bound and flagged with
+    the value as written."""
+    from solardeploy.runtime.tuning import bound_flags
+
+    spec = TuningSpec(params=("control.rate_scale",), bounds={"control.rate_scale": (1e-5, 0.05)})
+    assert bound_flags(spec, [4.68e-4]) == {}
+    flag = bound_flags(spec, [1.05e-5])["control.rate_scale"]
+    assert flag.startswith("= 1.05e-05 AT ITS LOWER BOUND 1e-05") and "in log10" in flag
+
+
 @pytest.mark.slow  # default-run time (issue 35): CI's slow set runs it
 def test_cost_and_gradient_are_finite_at_every_corner_of_the_bounds():
     """The reported non-finite cost inside the bounds came from the smooth gain floor: a base gain
@@ -181,7 +193,12 @@ def test_compare_tunes_both_laws_under_one_cost_and_reports_what_simulation_give
     assert tuned.control.kp == cfg.control.kp and tuned.control.kd == cfg.control.kd  # the fuzzy gains stay
     assert exact_metrics(tuned, "pd") == pd["after"]
     table = comparison_table(results)
-    assert "PD after" in table and "fuzzy after" in table and "cost term final" in table
+    assert "PD after" in table and "fuzzy after" in table and "  term final" in table
+    winner = min(results, key=lambda law: results[law]["simulated_cost"])
+    first = table.splitlines()[0]
+    assert first.startswith(f"VERDICT: the {'PD' if winner == 'pd' else 'fuzzy'} law wins: J = "), first
+    exact, smooth = table.index("exact laws, re-simulated"), table.index("tuning laws (smooth fuzzy)")
+    assert exact < table.index("peak attitude error") < smooth < table.index("  term final")
 
 
 MECHANISM = ("springs.k_drive", "ccl.cable_stiffness")
