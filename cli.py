@@ -328,12 +328,12 @@ def _cmd_linearize(args: argparse.Namespace) -> int:
 def _cmd_report(args: argparse.Namespace) -> int:
     from solardeploy.runtime.studies.report import rebuild_report
 
-    result = rebuild_report(Path(args.folder))
+    result = rebuild_report(Path(args.folder), pdf=args.pdf)
     for key in ("command_line", "solardeploy_version", "model", "structure_hash",
                 "generated_tree_manifest_sha256", "date_utc"):
         print(f"  {key:<32s} {result.provenance.get(key, '(not recorded)')}")
     print(f"  {'status':<32s} {result.record.get('status')}")
-    print(f"wrote {result.path}")
+    print(f"wrote {result.path}" + (f" and {result.pdf}" if result.pdf else ""))
     return 0
 
 
@@ -555,6 +555,7 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("report", help="rebuild report.html of a finished simulate or montecarlo folder")
     r.add_argument("folder", help="the output folder (its run.json, summary or statistics, config.toml, "
                                   "figures)")
+    r.add_argument("--pdf", action="store_true", help="print it to report.pdf too (headless Chromium)")
     r.set_defaults(func=_cmd_report)
 
     a = sub.add_parser("animate", help="the deployment of a simulate folder as a GIF or MP4 (for slides)")
@@ -625,7 +626,8 @@ def _reported_failure(exc: BaseException) -> bool:
     from solardeploy.runtime.model_store import ModelFilesError, ModelNotGeneratedError
     from solardeploy.runtime.montecarlo.sweep import SweepInterruptedError
     from solardeploy.runtime.native.compiler import CompileError
+    from solardeploy.runtime.report_pdf import PdfError
     from solardeploy.runtime.tuning import TuningError
 
     return isinstance(exc, (ModelFilesError, ModelNotGeneratedError, CompileError, IntegrationError,
-                            TuningError, SweepInterruptedError, FileWriteError))
+                            TuningError, SweepInterruptedError, FileWriteError, PdfError))

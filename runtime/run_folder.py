@@ -43,9 +43,9 @@ RUNNING = "running"
 #: the files each command writes into its --out folder (glob patterns), besides run.json
 OUTPUTS: dict[str, tuple[str, ...]] = {
     "simulate": ("summary.json", "events.csv", "trajectory_*.csv", "trajectory_*.npz", "*.png", "config.toml",
-                 "report.html"),
+                 "report.html", "report.pdf"),
     "montecarlo": ("runs.jsonl", "runs.rejected.jsonl", "sweep.json", "runs.csv", "statistics.json",
-                   "*.png", "config.toml", "report.html"),
+                   "*.png", "config.toml", "report.html", "report.pdf"),
     "linearize": ("linear.npz", "linear.mat", "modes.json", "config.toml"),
 }
 

@@ -14,6 +14,7 @@ class ReportResult:
 
     path: Path
     record: dict
+    pdf: Path | None = None  #: report.pdf, when asked for
 
     @property
     def provenance(self) -> dict:
@@ -21,10 +22,11 @@ class ReportResult:
         return origin if isinstance(origin, dict) else {}
 
 
-def rebuild_report(folder: Path) -> ReportResult:
-    """``report.html`` of the finished run in ``folder``; ValueError (bad input) naming the folder
-    and what is wrong when it holds no finished run, or a recorded file is missing, changed, not
-    a regular file of the folder or not of its shape."""
+def rebuild_report(folder: Path, pdf: bool = False) -> ReportResult:
+    """``report.html`` of the finished run in ``folder`` (and with ``pdf`` its print, report.pdf, by
+    headless Chromium: RuntimeError saying so where there is none); ValueError (bad input) naming
+    the folder and what is wrong when it holds no finished run, or a recorded file is missing,
+    changed, not a regular file of the folder or not of its shape."""
     from solardeploy.runtime.report_html import build_report
     from solardeploy.runtime.run_folder import RunFolderError, add_to_record, read_run
 
@@ -33,6 +35,12 @@ def rebuild_report(folder: Path) -> ReportResult:
         record = read_run(folder)
         path = build_report(folder)
         add_to_record(folder, [path])
+        printed = None
+        if pdf:
+            from solardeploy.runtime.report_pdf import PDF, print_pdf
+
+            printed = print_pdf(path, folder / PDF)
+            add_to_record(folder, [printed])
     except RunFolderError as exc:
         raise ValueError(f"solardeploy report: {exc}") from None
-    return ReportResult(path, record)
+    return ReportResult(path, record, printed)

@@ -219,6 +219,30 @@ def test_the_report_renders_in_a_browser_with_every_figure_and_nothing_overflowi
     assert shot.stat().st_size > 10_000
 
 
+@pytest.mark.skipif(_chromium() is None,
+                    reason="no headless Chromium here (.ci/run installs Debian's chromium)")
+def test_the_report_prints_to_a_recorded_pdf(default_run, tmp_path):
+    copy = tmp_path / "run"
+    shutil.copytree(default_run, copy)
+    proc = solardeploy_cli("report", str(copy), "--pdf", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    data = (copy / "report.pdf").read_bytes()
+    assert data.startswith(b"%PDF-") and len(data) > 50_000
+    assert "report.pdf" in json.loads((copy / "run.json").read_text())["files"]
+
+
+def test_without_chromium_the_pdf_is_refused_saying_what_to_install(default_run, tmp_path):
+    import os
+
+    copy = tmp_path / "run"
+    shutil.copytree(default_run, copy)
+    env = {**os.environ, "SOLARDEPLOY_CHROMIUM": str(tmp_path / "no-such-browser")}
+    proc = solardeploy_cli("report", str(copy), "--pdf", cwd=tmp_path, env=env)
+    assert proc.returncode != 0 and "the PDF needs headless Chromium" in proc.stderr, proc.stderr
+    assert "Traceback" not in proc.stderr and not (copy / "report.pdf").exists()
+    assert (copy / "report.html").is_file()
+
+
 def test_set_equals_the_same_values_in_a_file(tmp_path):
     (tmp_path / "c.toml").write_text("[springs]\nk_drive = 0.36\n[scenario]\nduration = 20.0\n")
     common = ("simulate", "--scenario", "friction", "--no-plots")
