@@ -109,7 +109,10 @@ def _provenance(record: Mapping) -> str:
             ("date (UTC)", origin.get("date_utc", "")),
             ("machine", ", ".join(f"{k} {v}" for k, v in sorted(machine.items()))),
             ("status", record.get("status", ""))]
-    return f"<h2>What was run</h2>{_table(('', ''), ((_td(k), _td(v)) for k, v in rows))}"
+    table = _table(("", ""), ((_td(k), _td(v)) for k, v in rows))
+    return (f"<h2>What was run</h2><details><summary>{_e(origin.get('command_line', ''))} (solardeploy "
+            f"{_e(origin.get('solardeploy_version', ''))}, {_e(origin.get('date_utc', ''))}): the model, "
+            f"its hashes and the machine</summary>{table}</details>")
 
 
 def _configuration(config: str | None) -> str:
