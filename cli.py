@@ -41,10 +41,13 @@ def _configuration(args: argparse.Namespace):
 
 
 def _integrator_settings(args: argparse.Namespace):
-    """The integrator options of a command's --rtol and --method (atol is rtol * 1e-2)."""
+    """The integrator options of a command's --rtol, --method and --step (atol is rtol * 1e-2)."""
     from solardeploy.runtime.integrator_options import IntegratorOptions
 
-    return IntegratorOptions(rtol=args.rtol, atol=args.rtol * 1e-2, method=args.method)
+    options = IntegratorOptions(rtol=args.rtol, atol=args.rtol * 1e-2, method=args.method,
+                                step=getattr(args, "step", 0.0))
+    options.check()
+    return options
 
 
 def _cmd_derive(args: argparse.Namespace) -> int:
@@ -392,7 +395,11 @@ def _integrator_options(parser: argparse.ArgumentParser) -> None:
                         help="integrator relative tolerance; atol is 1e-2 times it (default: %(default)g)")
     parser.add_argument("--method", choices=tuple(METHODS), default=default.method,
                         help="integration method: dopri5 (explicit), ros34pw2 (Rosenbrock-W, linearly "
-                             "implicit) or auto (DOPRI5, ROS34PW2 while stiff) (default: %(default)s)")
+                             "implicit), auto (DOPRI5, ROS34PW2 while stiff) (default: %(default)s); or at a "
+                             "fixed --step, as a GNC simulator steps: rk4 (explicit) or frame (one L-stable "
+                             "ROS34PW2 step per frame, substepped around the latch impacts)")
+    parser.add_argument("--step", type=float, default=0.0, metavar="H",
+                        help="the fixed step of --method rk4 or frame [s], e.g. 0.001")
 
 
 def _structure_options(parser: argparse.ArgumentParser, config_help: str,

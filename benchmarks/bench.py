@@ -325,35 +325,47 @@ def bench_fmu(results: dict) -> None:
 
 
 def bench_fixed_step(results: dict) -> None:
-    """The fixed-step (real-time) mode at 1 ms on the reference array: the generated example
-    ``examples/realtime.c`` built with the model's library (-O2, as CMake's Release builds it),
-    40 s of the friction deployment under the fuzzy controller, best of three runs: the mean and
-    worst-case wall time of one step and the worst step against the 1 ms budget."""
+    """The fixed-step (real-time) modes at 1 ms on the reference array, side by side: the generated
+    example ``examples/realtime.c`` built with the model's library (-O2, as CMake's Release builds
+    it), 40 s of the friction deployment under the fuzzy controller, each method best of three runs,
+    pinned to one core with ``taskset`` where it exists: the mean, p99, p99.9 and worst wall time of
+    one frame against the 1 ms budget. frame: one ROS34PW2 step, substepped (at most
+    FRAME_SUBSTEPS) around the latch impacts; rk4: four right-hand sides a step."""
+    from solardeploy.codegen.sim_tables import FRAME_SUBSTEPS
     from solardeploy.pipeline import ensure_model
     from solardeploy.runtime.native.compiler import compile_executable
 
     model = ensure_model(load_config())
+    pin = ["taskset", "-c", "0"] if shutil.which("taskset") else []
+    results["fixed_step_pinned_to_one_core"] = bool(pin)
+    results["fixed_step_frame_substeps_at_most"] = FRAME_SUBSTEPS
     with tempfile.TemporaryDirectory() as tmp:
         exe = Path(tmp) / "realtime"
         compile_executable([model.folder / "examples" / "realtime.c",
                             *(model.folder.parent / rel for rel in model.entry["c_sources"])], exe,
                            include_dirs=[model.folder])
-        runs = []
-        for _ in range(3):
-            text = subprocess.run([str(exe), "40", "0.001", "fuzzy"], capture_output=True, text=True,
-                                  check=True).stdout
-            words = text.split()
-            mean, worst = float(words[words.index("mean") + 1]), float(words[words.index("worst") + 1])
-            p99, p999 = float(words[words.index("p99") + 1]), float(words[words.index("p99.9") + 1])
-            runs.append((worst, mean, p99, p999, text.strip().splitlines()))
-    worst, mean, p99, p999, lines = min(runs)
-    results["fixed_step_1ms_mean_step_us"] = mean
-    results["fixed_step_1ms_p99_step_us"] = p99
-    results["fixed_step_1ms_p99.9_step_us"] = p999
-    results["fixed_step_1ms_worst_step_us"] = worst
-    results["fixed_step_1ms_worst_over_budget"] = worst * 1e-6 / 1e-3
-    results["fixed_step_1ms_times_faster_than_real_time_at_worst"] = 1e-3 / (worst * 1e-6)
-    results["fixed_step_1ms_latch_times_s"] = lines[1].split()[1:]
+        for method in ("frame", "rk4"):
+            runs = []
+            for _ in range(3):
+                text = subprocess.run([*pin, str(exe), "40", "0.001", "fuzzy", method], capture_output=True,
+                                      text=True, check=True).stdout
+                words = text.split()
+                mean, worst = float(words[words.index("mean") + 1]), float(words[words.index("worst") + 1])
+                p99, p999 = float(words[words.index("p99") + 1]), float(words[words.index("p99.9") + 1])
+                substepped = int(words[words.index("frames") + 1].rstrip(","))
+                latch = next(line for line in text.splitlines() if line.startswith("latch_time"))
+                peaks = next(line for line in text.splitlines() if line.startswith("peak_radial"))
+                runs.append((worst, mean, p99, p999, substepped, latch, peaks))
+            worst, mean, p99, p999, substepped, latch, peaks = min(runs)
+            key = f"fixed_step_1ms_{method}"
+            results[f"{key}_mean_step_us"] = mean
+            results[f"{key}_p99_step_us"] = p99
+            results[f"{key}_p99.9_step_us"] = p999
+            results[f"{key}_worst_step_us"] = worst
+            results[f"{key}_worst_over_budget"] = worst * 1e-6 / 1e-3
+            results[f"{key}_substepped_frames"] = substepped
+            results[f"{key}_latch_times_s"] = latch.split()[1:]
+            results[f"{key}_peak_radial_N"] = peaks.split()[1:]
 
 
 def bench_basilisk(results: dict, quick: bool = False) -> None:

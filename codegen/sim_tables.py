@@ -30,7 +30,7 @@ from solardeploy.codegen.templates import render
 from solardeploy.modeling.results import QUADRATURES, core_outputs
 
 #: bumped whenever the core's C API or the layout of its structs changes
-CORE_VERSION = 3
+CORE_VERSION = 4
 
 
 #: integration methods of the adaptive mode: name -> (number, doc)
@@ -38,7 +38,15 @@ METHODS: dict[str, tuple[int, str]] = {
     "dopri5": (0, "Dormand-Prince 5(4), explicit, dense output of order 4"),
     "ros34pw2": (1, "Rosenbrock-W ROS34PW2 (Rang, Angermann 2005), L-stable, order 3"),
     "auto": (2, "DOPRI5 while not stiff, ROS34PW2 while stiff (Hairer's stiffness test)"),
+    "rk4": (3, "fixed steps of options.fixed_step: classical RK4 (explicit: the step must suit the stiffness)"),
+    "frame": (4, "fixed frames of options.fixed_step: one ROS34PW2 step (L-stable, linearly implicit), split "
+                 "into FRAME_SUBSTEPS substeps where a latch crossing or a stop contact lies in the frame"),
 }
+#: the substeps of a frame (method frame) that holds a latch crossing or a stop contact: its work is
+#: bounded by this many ROS34PW2 steps (4 right-hand sides and one output evaluation each) and one W
+FRAME_SUBSTEPS = 16
+#: frames a W matrix serves at most in the frame method (it is formed anew for a substepped frame)
+FRAME_W_AGE = 20
 
 #: the events the core locates and logs (<model>_sim_events): name -> (number, doc). Engagement,
 #: fall-back, re-latch and overload change the dynamics or the outcome (a step ends on them);
@@ -135,6 +143,8 @@ OPTION_FIELDS: tuple[Field, ...] = (
           "accepted steps of one advance call at most, then status budget (default 0: no limit)"),
     Field("int", "control_mode", 1, "1", "a <MODEL>_SIM_CONTROL_* number (default none)"),
     Field("int", "method", 1, "1", "a <MODEL>_SIM_METHOD_* number (default auto)"),
+    Field("double", "fixed_step", 1, "s", "the step of the fixed methods rk4 and frame (advance takes them; "
+          "default 0: unset)"),
     Field("int", "energy_outputs", 1, "1",
           "1: energies and momenta in the outputs (default); 0: left 0 (one evaluation less per output)"),
 )
@@ -226,6 +236,7 @@ def public_header(name: str, entry: Mapping[str, Any]) -> str:
         n_p=len(entry["parameters"]), n_h=n_h, fixed_base=int(bool(entry.get("fixed_base"))),
         n_outputs=n_outputs(n_h), status=constants(STATUS), methods=constants(METHODS),
         events=constants(EVENTS), max_events=MAX_EVENTS, n_indicators=EVENT_INDICATORS_PER_HINGE * n_h,
+        frame_substeps=FRAME_SUBSTEPS,
         control_modes=[{"id": c_identifier(m.name), "number": m.number, "doc": m.doc} for m in CONTROL_MODES],
         quadratures=[{"id": c_identifier(q.name), "unit": q.unit, "doc": q.doc} for q in QUADRATURES],
         outputs=[{"id": c_identifier(s.name), "offset": offsets[s.name][0], "size": offsets[s.name][1],
@@ -285,7 +296,8 @@ def tables_header(name: str, entry: Mapping[str, Any], sizes: Mapping[str, Mappi
               f"#define SD_P_STOWED {contiguous('hinges.stowed_angle', n_h)}",
               f"#define SD_P_STOWED_OFFSET {names.index('stowed_stop.offset')}",
               f"#define SD_MAX_EVENTS {MAX_EVENTS}",
-              f"#define SD_INDICATORS_PER_HINGE {EVENT_INDICATORS_PER_HINGE}"]
+              f"#define SD_INDICATORS_PER_HINGE {EVENT_INDICATORS_PER_HINGE}",
+              f"#define SD_FRAME_SUBSTEPS {FRAME_SUBSTEPS}", f"#define SD_FRAME_W_AGE {FRAME_W_AGE}"]
     lines += [f"#define SD_EV_{c_identifier(k)} {up}_SIM_EVENT_{c_identifier(k)}" for k in EVENTS]
     used = core_functions(entry)
     for size in ("arg", "res", "iw", "w"):  # +1: no zero-length arrays

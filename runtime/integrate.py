@@ -220,6 +220,7 @@ def core_options(model: GeneratedModel, library: SimulationLibrary, options: Int
     opts.t_stop, opts.sample_time, opts.max_steps = t_stop, sample_time, options.max_steps
     opts.control_mode = model.control_modes[control]["number"]
     opts.method = model.simulation["methods"][options.method]
+    opts.fixed_step = options.step
     return opts
 
 

@@ -21,7 +21,11 @@ ATOL_MIN = 1e-300  #: atol must be positive (1e-2 rtol by default)
 
 #: the integration methods of the simulation core by name (their numbers: the manifest's
 #: simulation.methods, from codegen/sim_tables.py; tests/runtime/test_integrators.py holds them equal)
-METHODS = ("dopri5", "ros34pw2", "auto")
+METHODS = ("dopri5", "ros34pw2", "auto", "rk4", "frame")
+#: the fixed-step methods (they take ``step``; the tolerances do not apply): rk4, classical explicit
+#: RK4; frame, one L-stable ROS34PW2 step per frame, substepped around the latch impacts (a
+#: GNC simulator's fixed frame; codegen/sim_core/sim_api.c step_frame)
+FIXED_METHODS = ("rk4", "frame")
 
 
 @dataclass(frozen=True)
@@ -36,10 +40,21 @@ class IntegratorOptions:
     max_steps: int = 5_000_000
     output_step: float = 0.01  #: s, spacing of the returned samples (dense output)
     method: str = "auto"  #: one of METHODS
+    step: float = 0.0  #: s, the step of a fixed method (rk4, frame); 0 for the adaptive ones
 
     def check(self) -> None:
         if self.method not in METHODS:
             raise ValueError(f"integrator.method = {self.method!r}: allowed {', '.join(METHODS)}")
+        if self.method in FIXED_METHODS:
+            if not (math.isfinite(self.step) and self.step > 0):
+                raise ValueError(f"integrator.step (--step) = {self.step!r}: the fixed method {self.method} "
+                                 "needs a finite step > 0 s (e.g. --step 0.001)")
+            if self.output_step < self.step * (1 - 1e-9):
+                raise ValueError(f"integrator.output_step = {self.output_step!r}: must not be shorter than the "
+                                 f"fixed step {self.step!r} s")
+        elif self.step != 0.0:
+            raise ValueError(f"integrator.step (--step) = {self.step!r}: only the fixed methods "
+                             f"({', '.join(FIXED_METHODS)}) take a step; {self.method} chooses its own")
         for name in ("rtol", "atol", "h_init", "h_max", "h_min", "output_step"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):

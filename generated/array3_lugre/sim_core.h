@@ -45,6 +45,7 @@ struct SD_SIM {
     unsigned char engaged_once[SD_NH];  /* the hinge has reached x2 at least once */
     unsigned char above_x2[SD_NH];      /* the side of x2 it is on (changed at its crossings) */
     unsigned char contact[SD_NH];       /* bits: 1 below x3, 2 above x4, 4 below the stowed stop */
+    int frame_hot;                      /* method frame: frames still substepped after a contact change */
     double next_event;                  /* the located event the next step ends on (HUGE_VAL: none) */
     int event_hinge, event_kind;
     signed char event_set[SD_NH];       /* per hinge the kind of the located event(s) at next_event, or -1:
@@ -127,5 +128,6 @@ int SD_PREFIX(dopri_attempt)(SD_SIM *c, double h, double *err, double *stiff_rat
 int SD_PREFIX(rosw_attempt)(SD_SIM *c, double h, double *err);
 int SD_PREFIX(form_w)(SD_SIM *c);
 int SD_PREFIX(fixed_attempt)(SD_SIM *c, double h);
+int SD_PREFIX(frame_attempt)(SD_SIM *c, double h);
 
 #endif

@@ -265,3 +265,18 @@ int SD_PREFIX(fixed_attempt)(SD_SIM *c, double h) {
     c->residual = c->out[SD_OUT_FRICTION_RESIDUAL];
     return 0;
 }
+
+/* one ROS34PW2 step over h with the current W (method frame): y1 (quaternion projected) and k[6] =
+ * f(y1) with the step end's outputs, as fixed_attempt leaves them (so the step's Hermite dense
+ * output and its events are found the same way); 1: a non-finite stage, 2: a singular I - h gamma W */
+int SD_PREFIX(frame_attempt)(SD_SIM *c, double h) {
+    double err;
+    int status = SD_PREFIX(rosw_attempt)(c, h, &err);
+    if (status) return status;
+    SD_PREFIX(normalise_quaternion)(c->y1);
+    if (SD_PREFIX(rhs_outputs)(c, c->y1, c->k[6])) return 1;
+    memcpy(c->wrench, c->out + SD_OUT_WRENCH, sizeof c->wrench);
+    memcpy(c->tau_latch_end, c->out + SD_OUT_TAU_LATCH, sizeof c->tau_latch_end);
+    c->residual = c->out[SD_OUT_FRICTION_RESIDUAL];
+    return 0;
+}

@@ -17,8 +17,8 @@
 extern "C" {
 #endif
 
-#define ARRAY3_STRIBECK_SIM_CORE_VERSION 3
-#define ARRAY3_STRIBECK_SIM_STRUCTURE_HASH "19c66e69f95403aa"
+#define ARRAY3_STRIBECK_SIM_CORE_VERSION 4
+#define ARRAY3_STRIBECK_SIM_STRUCTURE_HASH "2f729b38b223ddda"
 #define ARRAY3_STRIBECK_SIM_N_X 21  /* states (the model's layout, array3_stribeck_parameters.h) */
 #define ARRAY3_STRIBECK_SIM_N_P 151  /* parameters */
 #define ARRAY3_STRIBECK_SIM_N_HINGES 4
@@ -26,6 +26,7 @@ extern "C" {
 #define ARRAY3_STRIBECK_SIM_N_QUADRATURES 8
 #define ARRAY3_STRIBECK_SIM_N_OUTPUTS 87
 #define ARRAY3_STRIBECK_SIM_N_EVENT_INDICATORS 20  /* Model Exchange (array3_stribeck_sim_latch_indicators) */
+#define ARRAY3_STRIBECK_SIM_FRAME_SUBSTEPS 16  /* substeps of a frame at most (array3_stribeck_sim_step_frame) */
 
 /* return codes */
 #define ARRAY3_STRIBECK_SIM_OK 0  /* done */
@@ -40,6 +41,8 @@ extern "C" {
 #define ARRAY3_STRIBECK_SIM_METHOD_DOPRI5 0  /* Dormand-Prince 5(4), explicit, dense output of order 4 */
 #define ARRAY3_STRIBECK_SIM_METHOD_ROS34PW2 1  /* Rosenbrock-W ROS34PW2 (Rang, Angermann 2005), L-stable, order 3 */
 #define ARRAY3_STRIBECK_SIM_METHOD_AUTO 2  /* DOPRI5 while not stiff, ROS34PW2 while stiff (Hairer's stiffness test) */
+#define ARRAY3_STRIBECK_SIM_METHOD_RK4 3  /* fixed steps of options.fixed_step: classical RK4 (explicit: the step must suit the stiffness) */
+#define ARRAY3_STRIBECK_SIM_METHOD_FRAME 4  /* fixed frames of options.fixed_step: one ROS34PW2 step (L-stable, linearly implicit), split into FRAME_SUBSTEPS substeps where a latch crossing or a stop contact lies in the frame */
 
 /* control modes (options.control_mode; a model of a clamped bus refuses all but none) */
 #define ARRAY3_STRIBECK_SIM_CONTROL_NONE 0  /* no control torque */
@@ -121,6 +124,7 @@ typedef struct {
     long max_steps_per_call;  /* 1: accepted steps of one advance call at most, then status budget (default 0: no limit) */
     int control_mode;  /* 1: a <MODEL>_SIM_CONTROL_* number (default none) */
     int method;  /* 1: a <MODEL>_SIM_METHOD_* number (default auto) */
+    double fixed_step;  /* s: the step of the fixed methods rk4 and frame (advance takes them; default 0: unset) */
     int energy_outputs;  /* 1: 1: energies and momenta in the outputs (default); 0: left 0 (one evaluation less per output) */
 } array3_stribeck_sim_options;
 
@@ -162,6 +166,11 @@ int array3_stribeck_sim_run(array3_stribeck_sim *sim, int n_out, const double *t
 /* one fixed step of dt with the fixed-step method (RK4): bounded work (four right-hand sides,
  * the outputs, no allocation), for real-time use; the step must suit the stiffness */
 int array3_stribeck_sim_step_fixed(array3_stribeck_sim *sim, double dt);
+/* one frame of dt with the frame method: one ROS34PW2 step (L-stable, linearly implicit, W from
+ * forward differences of the generated dynamics, reused over frames), split into ARRAY3_STRIBECK_SIM_FRAME_SUBSTEPS
+ * substeps where a latch crossing or a stop contact lies in the frame (the latch impacts), each
+ * split again at a located overload or engagement: bounded work, no allocation */
+int array3_stribeck_sim_step_frame(array3_stribeck_sim *sim, double dt);
 /* an external torque on the bus (N m, bus axes; added to the control law's) from now on */
 int array3_stribeck_sim_set_torque(array3_stribeck_sim *sim, const double *tau);
 /* new parameters from now on (the integration restarts at the current time) */

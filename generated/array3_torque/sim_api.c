@@ -30,6 +30,8 @@
 #define SD_BACK_RATIO 2.0      /* W-method step inside DOPRI5's stability (h rho(W) below this) ... */
 #define SD_NONSTIFF_COUNT 10   /* ... on this many consecutive accepted steps: back to DOPRI5 */
 
+static int advance_fixed(SD_SIM *c, double t_end);
+
 static int bad_handle(const SD_SIM *c) {
     return !c || c->magic != SD_MAGIC || c->version != SD_CORE_VERSION
         || strncmp(c->structure, SD_STRUCTURE, sizeof c->structure) != 0;
@@ -74,9 +76,13 @@ static const char *check_options(const SD_OPTIONS *o, char *why, size_t n) {
                  "allowed only 0 (no attitude control)", o->control_mode);
     else if (o->control_mode < 0 || o->control_mode >= SD_N_MODES)
         snprintf(why, n, "options.control_mode = %d: allowed 0 to %d", o->control_mode, SD_N_MODES - 1);
-    else if (o->method != SD_METHOD_DOPRI5 && o->method != SD_METHOD_ROS34PW2 && o->method != SD_METHOD_AUTO)
-        snprintf(why, n, "options.method = %d: allowed %d (dopri5), %d (ros34pw2), %d (auto)", o->method,
-                 SD_METHOD_DOPRI5, SD_METHOD_ROS34PW2, SD_METHOD_AUTO);
+    else if (o->method != SD_METHOD_DOPRI5 && o->method != SD_METHOD_ROS34PW2 && o->method != SD_METHOD_AUTO
+             && o->method != SD_METHOD_RK4 && o->method != SD_METHOD_FRAME)
+        snprintf(why, n, "options.method = %d: allowed %d (dopri5), %d (ros34pw2), %d (auto), %d (rk4), %d (frame)",
+                 o->method, SD_METHOD_DOPRI5, SD_METHOD_ROS34PW2, SD_METHOD_AUTO, SD_METHOD_RK4, SD_METHOD_FRAME);
+    else if ((o->method == SD_METHOD_RK4 || o->method == SD_METHOD_FRAME) && !(o->fixed_step > 0.0 && isfinite(o->fixed_step)))
+        snprintf(why, n, "options.fixed_step = %g s: the fixed methods (rk4, frame) need a finite step > 0",
+                 o->fixed_step);
     else return NULL;
     return why;
 }
@@ -387,6 +393,9 @@ int SD_API(advance)(SD_SIM *c, double t_end) {
     c->msg[0] = '\0';
     if (!(t_end >= c->t) || !isfinite(t_end)) return refuse(c, "advance: t_end = %.17g s must be finite and not before the current time", t_end);
     if (t_end > c->opt.t_stop) return refuse(c, "advance: t_end = %.17g s is past options.t_stop", t_end);
+    if (c->opt.method == SD_METHOD_RK4 || c->opt.method == SD_METHOD_FRAME) {
+        if ((status = advance_fixed(c, t_end)) != SD_ST_OK) return status;
+    }
     while (c->t_int < t_end) {
         if (c->opt.max_steps_per_call > 0 && steps_call >= c->opt.max_steps_per_call) {
             c->t = c->t_int;
@@ -445,13 +454,20 @@ static int restart(SD_SIM *c) {
     return start_at(c);
 }
 
-int SD_API(step_fixed)(SD_SIM *c, double dt) {
-    int status = usable(c), i;
+/* the checks of a fixed step and the sampled law's instant at its start; SD_ST_OK to go on */
+static int fixed_begin(SD_SIM *c, double dt, const char *call) {
+    int status = usable(c);
     double e[3];
     if (status) return status;
     c->msg[0] = '\0';
-    if (!(dt > 0.0) || !isfinite(dt)) return refuse(c, "step_fixed: dt = %.17g s must be finite and > 0", dt);
-    if (c->t + dt > c->opt.t_stop) return refuse(c, "step_fixed: dt = %.17g s passes options.t_stop", dt);
+    if (!(dt > 0.0) || !isfinite(dt)) {
+        snprintf(c->msg, sizeof c->msg, "%s: dt = %.17g s must be finite and > 0", call, dt);
+        return SD_ST_BAD_ARGUMENT;
+    }
+    if (c->t + dt > c->opt.t_stop * (1.0 + 1e-15)) {
+        snprintf(c->msg, sizeof c->msg, "%s: dt = %.17g s passes options.t_stop", call, dt);
+        return SD_ST_BAD_ARGUMENT;
+    }
     if (c->cancel) return fail(c, SD_ST_CANCELLED, "cancelled");
     if (c->s.steps >= c->opt.max_steps) return fail(c, SD_ST_FAILED, "maximum number of steps reached");
     if (c->t_int != c->t && (status = restart(c)) != SD_ST_OK) return status;
@@ -461,49 +477,130 @@ int SD_API(step_fixed)(SD_SIM *c, double dt) {
         while (c->next_sample <= c->t * (1.0 + 1e-12)) c->next_sample = (double)(++c->sample_index) * c->opt.sample_time;
         if (SD_PREFIX(rhs)(c, c->y, c->k1, NULL, NULL, NULL, NULL, NULL, NULL)) return fail(c, SD_ST_FAILED, "non-finite derivative");
     }
-    {
-        /* the step, split where an overload lies inside it (the latch torque is cut there): the call
-         * still advances exactly dt, in at most N_HINGES + 1 pieces; the crossings of x2 are located
-         * inside it and applied at its end (sim_events.c step_end_crossings) */
-        const double t0 = c->t;
-        double done = 0.0;
-        int pieces = 0;
-        for (;;) {
-            const double h = dt - done;
-            const double *kp[7];
-            double s;
-            int hinge, kind, split;
-            if (SD_PREFIX(fixed_attempt)(c, h)) return fail(c, SD_ST_FAILED, "non-finite derivative in a fixed "
-                                                            "step (the step may be too long for the stiffness)");
-            for (i = 0; i < 7; ++i) kp[i] = c->k[i];
-            SD_PREFIX(dense_coefficients)(c->y, c->y1, c->k1, kp, h, 1, c->rc_try);
-            split = pieces < SD_NH + 1
-                    && SD_PREFIX(find_event)(c, c->rc_try, c->y, c->y1, 0, &s, &hinge, &kind) && s < 1.0;
-            if (split && SD_PREFIX(fixed_attempt)(c, s * h))
-                return fail(c, SD_ST_FAILED, "non-finite derivative in a fixed step up to a latch event");
-            SD_PREFIX(latch_crossings)(c, c->y, c->y1, t0 + done, split ? s * h : h, 0);
-            SD_PREFIX(log_contacts)(c, NULL, c->y, c->y1, t0 + done, split ? s * h : h);
-            SD_PREFIX(step_end_crossings)(c, split ? NULL : c->rc_try, c->y, c->y1, t0 + done, split ? s * h : h);
-            memcpy(c->tau_latch_start, c->tau_latch_end, sizeof c->tau_latch_start);
-            memcpy(c->y, c->y1, sizeof c->y);
-            memcpy(c->k1, c->k[6], sizeof c->k1);
-            if (!split) break;
-            done += s * h;
-            ++pieces;
-            SD_PREFIX(apply_events)(c, t0 + done);
-            if (SD_PREFIX(rhs)(c, c->y, c->k1, NULL, NULL, NULL, NULL, NULL, NULL))
-                return fail(c, SD_ST_FAILED, "non-finite derivative after a latch event");
-            SD_PREFIX(track_loads)(c, c->wrench);
-        }
-        c->t_int = c->t = t0 + dt;
+    return SD_ST_OK;
+}
+
+/* exactly dt from the current state with RK4 (frame 0) or one ROS34PW2 step (frame 1), split where
+ * an overload or a latch crossing lies inside it (in at most N_HINGES + 1 pieces: the latch torque
+ * changes there); the crossings of x2 are located inside it and the contacts logged */
+static int fixed_pieces(SD_SIM *c, double dt, int frame) {
+    const double t0 = c->t_int;
+    double done = 0.0;
+    int pieces = 0, i;
+    for (;;) {
+        const double h = dt - done;
+        const double *kp[7];
+        double s;
+        int hinge, kind, split;
+        if ((frame ? SD_PREFIX(frame_attempt)(c, h) : SD_PREFIX(fixed_attempt)(c, h)) != 0)
+            return fail(c, SD_ST_FAILED, "non-finite derivative in a fixed step (the step may be too long for the "
+                        "stiffness)");
+        for (i = 0; i < 7; ++i) kp[i] = c->k[i];
+        SD_PREFIX(dense_coefficients)(c->y, c->y1, c->k1, kp, h, 1, c->rc_try);
+        split = pieces < SD_NH + 1
+                && SD_PREFIX(find_event)(c, c->rc_try, c->y, c->y1, 0, &s, &hinge, &kind) && s < 1.0;
+        if (split && (frame ? SD_PREFIX(frame_attempt)(c, s * h) : SD_PREFIX(fixed_attempt)(c, s * h)) != 0)
+            return fail(c, SD_ST_FAILED, "non-finite derivative in a fixed step up to a latch event");
+        SD_PREFIX(latch_crossings)(c, c->y, c->y1, t0 + done, split ? s * h : h, 0);
+        SD_PREFIX(log_contacts)(c, NULL, c->y, c->y1, t0 + done, split ? s * h : h);
+        SD_PREFIX(step_end_crossings)(c, split ? NULL : c->rc_try, c->y, c->y1, t0 + done, split ? s * h : h);
+        memcpy(c->tau_latch_start, c->tau_latch_end, sizeof c->tau_latch_start);
+        memcpy(c->y, c->y1, sizeof c->y);
+        memcpy(c->k1, c->k[6], sizeof c->k1);
+        if (!split) break;
+        done += s * h;
+        ++pieces;
+        SD_PREFIX(apply_events)(c, t0 + done);
+        if (SD_PREFIX(rhs)(c, c->y, c->k1, NULL, NULL, NULL, NULL, NULL, NULL))
+            return fail(c, SD_ST_FAILED, "non-finite derivative after a latch event");
+        SD_PREFIX(track_loads)(c, c->wrench);
     }
+    SD_PREFIX(track_loads)(c, c->wrench);
+    c->t_int = c->t = t0 + dt;
+    return SD_ST_OK;
+}
+
+/* the bookkeeping of a finished fixed step: counts, peaks of the residual and the attitude error */
+static void fixed_end(SD_SIM *c) {
+    int i;
     c->have_prev = 0;  /* no peak refinement: the work of a step is bounded */
     c->s.steps++;
     c->progress_t = c->t;
-    SD_PREFIX(track_loads)(c, c->wrench);
     if (c->residual > c->s.peak_friction_residual) c->s.peak_friction_residual = c->residual;
     for (i = 0; i < 3; ++i) if (fabs(c->out[SD_OUT_E + i]) > c->s.peak_error[i]) c->s.peak_error[i] = fabs(c->out[SD_OUT_E + i]);
+}
+
+/* method frame: whether the frame from the current state needs its substeps: a hinge whose angle,
+ * moved by up to twice its rate times dt either way, reaches a level where something happens (x2
+ * while its crossing matters, x3 once engaged, x4, the stowed stop), or a contact that began or
+ * ended in the last frames (the impact's load peak follows the contact's start) */
+static int frame_substeps(const SD_SIM *c, double dt) {
+    int k, b;
+    if (c->frame_hot > 0) return SD_FRAME_SUBSTEPS;
+    for (k = 0; k < SD_NH; ++k) {
+        const double th = c->y[SD_X_THETA + k], reach = 2.0 * fabs(c->y[SD_X_THETA_DOT + k]) * dt;
+        const double level[4] = {c->latch_on[k], c->latch_x3[k], c->latch_x4[k], c->stowed_x0[k]};
+        for (b = 0; b < 4; ++b) {
+            if (b == 0 && c->p[SD_P_LATCH_MODEL] == 0.0 && c->p[SD_P_ENGAGED + k] != 0.0) continue;
+            if (b == 1 && !c->engaged_once[k]) continue;
+            if (fabs(th - level[b]) <= reach) return SD_FRAME_SUBSTEPS;
+        }
+    }
+    return 1;
+}
+
+/* one frame of dt with the frame method, without the output sample (advance's and step_frame's) */
+static int frame_core(SD_SIM *c, double dt) {
+    unsigned char before[SD_NH];
+    const double t0 = c->t;
+    int n = frame_substeps(c, dt), j, status, changed = 0, k;
+    memcpy(before, c->contact, sizeof before);
+    if ((n > 1 || c->im.age < 0 || c->im.age >= SD_FRAME_W_AGE) && SD_PREFIX(form_w)(c))
+        return fail(c, SD_ST_FAILED, "non-finite derivative while forming W (frame method)");
+    for (j = 0; j < n; ++j) {
+        const double h = j + 1 < n ? dt / n : dt - (c->t - t0);  /* the frame ends exactly at t0 + dt */
+        if ((status = fixed_pieces(c, h, 1)) != SD_ST_OK) return status;
+    }
+    c->t_int = c->t = t0 + dt;
+    ++c->im.age;
+    for (k = 0; k < SD_NH; ++k) changed |= before[k] != c->contact[k];
+    c->frame_hot = changed ? 2 : (c->frame_hot > 0 ? c->frame_hot - 1 : 0);
+    if (n > 1) c->s.steps_stiff++;  /* substepped frames, counted (summary.steps_stiff) */
+    fixed_end(c);
+    return SD_ST_OK;
+}
+
+int SD_API(step_fixed)(SD_SIM *c, double dt) {
+    int status = fixed_begin(c, dt, "step_fixed");
+    if (status) return status;
+    if ((status = fixed_pieces(c, dt, 0)) != SD_ST_OK) return status;
+    fixed_end(c);
     SD_PREFIX(finish_sample)(c, c->y);
+    return SD_ST_OK;
+}
+
+int SD_API(step_frame)(SD_SIM *c, double dt) {
+    int status = fixed_begin(c, dt, "step_frame");
+    if (status) return status;
+    if ((status = frame_core(c, dt)) != SD_ST_OK) return status;
+    SD_PREFIX(finish_sample)(c, c->y);
+    return SD_ST_OK;
+}
+
+/* advance with a fixed method (options.method rk4 or frame): steps of options.fixed_step, the last
+ * one shortened to land on t_end (a remainder below 1e-9 of a step is rounding: t_end is reached) */
+static int advance_fixed(SD_SIM *c, double t_end) {
+    const double h = c->opt.fixed_step;
+    int status;
+    while (c->t_int < t_end) {
+        double dt = t_end - c->t_int;
+        if (dt <= 1e-9 * h) { c->t_int = c->t = t_end; break; }
+        if (dt > h) dt = h;
+        if ((status = fixed_begin(c, dt, "advance")) != SD_ST_OK) return status;
+        if (c->opt.method == SD_METHOD_FRAME) status = frame_core(c, dt);
+        else if ((status = fixed_pieces(c, dt, 0)) == SD_ST_OK) fixed_end(c);
+        if (status) return status;
+    }
     return SD_ST_OK;
 }
 

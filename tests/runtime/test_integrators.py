@@ -125,9 +125,10 @@ def test_ros34pw2_alone_holds_the_conservation_bounds():
 
 
 def test_unknown_method_is_named():
-    with pytest.raises(ValueError, match=r"integrator\.method = 'rk4': allowed dopri5, ros34pw2, auto"):
-        IntegratorOptions(method="rk4").check()
-    assert set(METHODS) == {"dopri5", "ros34pw2", "auto"}
+    with pytest.raises(ValueError,
+                       match=r"integrator\.method = 'rk45': allowed dopri5, ros34pw2, auto, rk4, frame"):
+        IntegratorOptions(method="rk45").check()
+    assert set(METHODS) == {"dopri5", "ros34pw2", "auto", "rk4", "frame"}
     assert set(METHODS) == set(ensure_model(load_config()).simulation["methods"])  # the core's table
 
 

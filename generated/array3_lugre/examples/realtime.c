@@ -1,10 +1,13 @@
 /*
  * array3_lugre: the fixed-step (real-time) mode of the simulation core (generated example).
  *
- *   array3_lugre_realtime [duration_s=40] [step_s=0.001] [control=none|pd|fuzzy|fuzzy_smooth]
+ *   array3_lugre_realtime [duration_s=40] [step_s=0.001] [control=none|pd|fuzzy|fuzzy_smooth] [method=frame|rk4]
  *
- * From the stowed state with the default parameters, one array3_lugre_sim_step_fixed per step (RK4:
- * bounded work, no allocation after create); reports the mean and worst-case wall time per step
+ * From the stowed state with the default parameters, one step per frame, bounded work and no
+ * allocation after create: array3_lugre_sim_step_frame (the default: one L-stable ROS34PW2 step, split
+ * into at most ARRAY3_LUGRE_SIM_FRAME_SUBSTEPS substeps around a latch impact, which RK4 at a 1 ms frame
+ * cannot resolve) or array3_lugre_sim_step_fixed (RK4, four right-hand sides: the cheap method for the
+ * smooth phases); reports the mean and worst-case wall time per step
  * against the step (the real-time budget), the 99th and 99.9th percentiles (the worst step of a
  * desktop machine is often an interrupt, not the model), the first latch times and the peak
  * radial loads.
@@ -35,7 +38,8 @@ int main(int argc, char **argv) {
     const int numbers[] = {ARRAY3_LUGRE_SIM_CONTROL_NONE, ARRAY3_LUGRE_SIM_CONTROL_PD, ARRAY3_LUGRE_SIM_CONTROL_FUZZY,
                            ARRAY3_LUGRE_SIM_CONTROL_FUZZY_SMOOTH};
     double duration = argc > 1 ? atof(argv[1]) : 40.0, dt = argc > 2 ? atof(argv[2]) : 1e-3;
-    const char *control = argc > 3 ? argv[3] : "none";
+    const char *control = argc > 3 ? argv[3] : "none", *method = argc > 4 ? argv[4] : "frame";
+    int frame;
     double worst = 0.0, total = 0.0, t_worst = 0.0, *walls;
     long n, i;
     int k;
@@ -44,6 +48,8 @@ int main(int argc, char **argv) {
     array3_lugre_sim *sim;
     char msg[256];
     if (!(dt > 0.0) || !(duration > 0.0)) { fprintf(stderr, "duration and step must be > 0\n"); return 2; }
+    frame = strcmp(method, "frame") == 0;
+    if (!frame && strcmp(method, "rk4") != 0) { fprintf(stderr, "method %s: allowed frame, rk4\n", method); return 2; }
     array3_lugre_sim_options_default(&options);
     options.control_mode = -1;
     for (k = 0; k < 4; ++k) if (strcmp(control, modes[k]) == 0) options.control_mode = numbers[k];
@@ -57,7 +63,7 @@ int main(int argc, char **argv) {
     if (!walls) { fprintf(stderr, "out of memory\n"); return 2; }
     for (i = 0; i < n; ++i) {
         double t0 = now(), wall;
-        int status = array3_lugre_sim_step_fixed(sim, dt);
+        int status = frame ? array3_lugre_sim_step_frame(sim, dt) : array3_lugre_sim_step_fixed(sim, dt);
         wall = now() - t0;
         if (status != ARRAY3_LUGRE_SIM_OK) {
             fprintf(stderr, "step %ld: %s\n", i, array3_lugre_sim_message(sim));
@@ -72,6 +78,7 @@ int main(int argc, char **argv) {
     array3_lugre_sim_get_summary(sim, &s);
     qsort(walls, (size_t)n, sizeof *walls, by_value);
     /* the ratio to real time, said the right way round on either side of 1 */
+    printf("method %s, substepped frames %ld\n", method, frame ? (long)s.steps_stiff : 0L);
     printf("steps %ld of %.6g s: mean %.3f us, worst %.3f us (at t = %.3f s) = %.4f of the step "
            "(%.3gx %s than real time at the worst step); p99 %.3f us, p99.9 %.3f us\n", n, dt,
            1e6 * total / (double)n, 1e6 * worst, t_worst, worst / dt, worst <= dt ? dt / worst : worst / dt,
