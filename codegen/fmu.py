@@ -36,7 +36,7 @@ from pathlib import Path
 from typing import Any
 
 from solardeploy.codegen.library_files import CORE_TEMPLATES
-from solardeploy.codegen.sim_tables import EVENT_INDICATORS_PER_HINGE, output_offsets
+from solardeploy.codegen.sim_tables import EVENT_INDICATORS_PER_HINGE, METHODS, output_offsets
 from solardeploy.codegen.templates import render
 from solardeploy.modeling.results import QUADRATURES, core_outputs
 from solardeploy.modeling.structure import Structure
@@ -178,6 +178,12 @@ class FmuLayout:
         return state.quadrature or state.name.startswith(("theta[", "theta_dot["))
 
 
+def method_names() -> str:
+    """'0 (dopri5), 1 (ros34pw2), ...': the core's integration methods by number."""
+    ordered = sorted(METHODS.items(), key=lambda kv: kv[1][0])
+    return ", ".join(f"{number} ({name})" for name, (number, _) in ordered)
+
+
 def state_description(name: str, lay: FmuLayout) -> str:
     """'state: angle of hinge 0 (bus-yoke)' for a hinge's state, 'state' otherwise."""
     for base, what in (("theta[", "angle"), ("theta_dot[", "rate")):
@@ -228,6 +234,9 @@ def model_header(name: str, entry: Mapping[str, Any], start: list[float], p_star
              "/* the control modes control_mode takes (a clamped bus: none alone), and their names */",
              f"#define FMU_CONTROL_MODES {{{', '.join(str(m['number']) for m in lay.control_modes())}}}",
              f'#define FMU_CONTROL_MODE_NAMES "{lay.control_mode_names()}"',
+             "/* the core's integration methods (Co-Simulation's Integer parameter integration_method) */",
+             f"#define FMU_N_METHODS {len(METHODS)}", f'#define FMU_METHOD_NAMES "{method_names()}"',
+             f"#define FMU_METHOD_DEFAULT {METHODS['auto'][0]}",
              "/* for each FMU output, its index in the core's outputs */",
              f"#define FMU_OUT_INDEX {{{', '.join(str(i) for i in lay.output_index())}}}",
              "/* the core's output blocks the FMU layer reads: quadratures, loads and their held peaks */",
@@ -308,6 +317,7 @@ def model_description(name: str, entry: Mapping[str, Any], start: list[float], p
                   tolerance=repr(DEFAULT_TOLERANCE), variables=variables, dostep_max_steps=DOSTEP_MAX_STEPS,
                   outputs=outputs, derivatives=derivatives, unknowns=unknowns,
                   control_modes=lay.control_mode_names(), vr_sample_time=lay.vr_sample_time,
+                  methods=method_names(), method_default=METHODS["auto"][0],
                   sample_time=repr(float(sample_time)),
                   event_indicators=EVENT_INDICATORS_PER_HINGE * lay.n_h)
 

@@ -44,8 +44,10 @@
 #define N_OUT FMU_N_OUT
 #define VR_END (FMU_VR_P + FMU_N_P)
 #define VR_SAMPLE_TIME VR_END      /* the Real parameter control.sample_time, after p */
+#define VR_FIXED_STEP (VR_END + 1)  /* the Real parameter fixed_step (s) of the fixed methods */
 #define VR_INT_DOSTEP_MAX_STEPS 0 /* the Integer parameter dostep_max_steps */
 #define VR_INT_CONTROL_MODE 1     /* the Integer parameter control_mode */
+#define VR_INT_METHOD 2           /* the Integer parameter integration_method (Co-Simulation) */
 
 typedef enum { S_INSTANTIATED = 1, S_INIT = 2, S_EVENT = 4, S_CONT = 8, S_STEP = 16, S_TERMINATED = 32,
                S_ERROR = 64 } Mode;
@@ -69,6 +71,8 @@ typedef struct Instance {
     long dostep_max_steps;
     int control_mode;           /* the law the FMU closes the loop with (0: none, the tau_c inputs alone) */
     double sample_time;         /* s, its zero-order hold (0: continuous) */
+    int method;                 /* Co-Simulation: the core's method number (FMU_METHOD_NAMES) */
+    double fixed_step;          /* s, the step of the fixed methods (rk4, frame) */
     int p_pending;              /* p was set since the core last took it */
     struct Instance *next_live; /* the list of live instances */
 } Instance;
@@ -171,6 +175,7 @@ static int core_options(Instance *c, FMU_SIM_OPTIONS *o) {
     o->max_steps_per_call = c->type == fmi2CoSimulation ? c->dostep_max_steps : 0;
     o->control_mode = c->control_mode;  /* the tau_c inputs add to the law's torque */
     o->sample_time = c->control_mode ? c->sample_time : 0.0;
+    if (c->type == fmi2CoSimulation) { o->method = c->method; o->fixed_step = c->fixed_step; }
     return 0;
 }
 
@@ -305,6 +310,8 @@ static void reset(Instance *c) {
     c->dostep_max_steps = FMU_DOSTEP_MAX_STEPS;
     c->control_mode = 0;
     c->sample_time = FMU_SAMPLE_TIME_START;
+    c->method = FMU_METHOD_DEFAULT;
+    c->fixed_step = 0.0;
     c->mode = S_INSTANTIATED;
 }
 
@@ -417,6 +424,7 @@ fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
     for (i = 0; i < nvr; ++i) {
         unsigned r = vr[i];
         if (r == VR_SAMPLE_TIME) { value[i] = c->sample_time; continue; }
+        if (r == VR_FIXED_STEP) { value[i] = c->fixed_step; continue; }
         if (r >= VR_END) { log_message(c, fmi2Error, "fmi2GetReal: unknown value reference %u", r); return fmi2Error; }
         if (r >= FMU_VR_DX && r < FMU_VR_P && refresh(c)) return fmi2Error;
         if (r >= FMU_VR_DX && r < FMU_VR_TAU && c->type == fmi2CoSimulation && !dx_done) {
@@ -446,7 +454,13 @@ fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
     for (i = 0; i < nvr; ++i) {
         unsigned r = vr[i];
         int start_only = c->mode & (S_INSTANTIATED | S_INIT);
-        if (r == VR_SAMPLE_TIME && start_only && value[i] >= 0.0) c->sample_time = value[i];
+        if (r == VR_FIXED_STEP && start_only && value[i] >= 0.0) c->fixed_step = value[i];
+        else if (r == VR_FIXED_STEP) {
+            log_message(c, fmi2Error, "fmi2SetReal: fixed_step = %g: must be >= 0 s, set before "
+                        "fmi2ExitInitializationMode", value[i]);
+            return fmi2Error;
+        }
+        else if (r == VR_SAMPLE_TIME && start_only && value[i] >= 0.0) c->sample_time = value[i];
         else if (r == VR_SAMPLE_TIME) {
             log_message(c, fmi2Error, "fmi2SetReal: control.sample_time = %g: must be >= 0 s, set before "
                         "fmi2ExitInitializationMode", value[i]);
@@ -485,6 +499,7 @@ fmi2Status fmi2GetInteger(fmi2Component comp, const fmi2ValueReference vr[], siz
     for (i = 0; i < nvr; ++i) {
         if (vr[i] == VR_INT_DOSTEP_MAX_STEPS) value[i] = (fmi2Integer)c->dostep_max_steps;
         else if (vr[i] == VR_INT_CONTROL_MODE) value[i] = (fmi2Integer)c->control_mode;
+        else if (vr[i] == VR_INT_METHOD) value[i] = (fmi2Integer)c->method;
         else {
             log_message(c, fmi2Error, "fmi2GetInteger: unknown value reference %u", (unsigned)vr[i]);
             return fmi2Error;
@@ -513,6 +528,14 @@ fmi2Status fmi2SetInteger(fmi2Component comp, const fmi2ValueReference vr[], siz
                         FMU_CONTROL_MODE_NAMES);
             return fmi2Error;
         }
+        if (vr[i] == VR_INT_METHOD) {
+            if (value[i] < 0 || value[i] >= FMU_N_METHODS) {
+                log_message(c, fmi2Error, "fmi2SetInteger: integration_method = %d: allowed %s", (int)value[i],
+                            FMU_METHOD_NAMES);
+                return fmi2Error;
+            }
+            continue;
+        }
         if ((vr[i] != VR_INT_DOSTEP_MAX_STEPS && vr[i] != VR_INT_CONTROL_MODE)
             || (vr[i] == VR_INT_DOSTEP_MAX_STEPS && value[i] < 1)) {
             log_message(c, fmi2Error, "fmi2SetInteger: value reference %u = %d: dostep_max_steps (0) takes >= 1, "
@@ -522,6 +545,7 @@ fmi2Status fmi2SetInteger(fmi2Component comp, const fmi2ValueReference vr[], siz
     }
     for (i = 0; i < nvr; ++i) {
         if (vr[i] == VR_INT_DOSTEP_MAX_STEPS) c->dostep_max_steps = value[i];
+        else if (vr[i] == VR_INT_METHOD) c->method = (int)value[i];
         else c->control_mode = (int)value[i];
     }
     return fmi2OK;

@@ -563,3 +563,22 @@ def test_a_model_exchange_state_restored_gives_the_same_continuation_bit_for_bit
     model.freeInstance()
     assert first == second
     assert first[n_x + 1] == 1.0 and events >= 2  # hinge 1 engaged and hit its over-travel stop
+
+
+def test_co_simulation_steps_the_frame_method_as_simulate_does(fmu_path):
+    """integration_method = 4 (frame) and fixed_step = 1 ms: FMPy's Co-Simulation at 10 ms
+    communication steps gives simulate --method frame --step 0.001's latch times (the same core and
+    frames: to 1e-9 s); an unknown method is refused by name."""
+    md = fmpy.read_model_description(str(fmu_path))
+    methods = next(v for v in md.modelVariables if v.name == "integration_method")
+    assert "4 (frame)" in methods.description and "3 (rk4)" in methods.description
+    outputs = [f"latch_time[{k}]" for k in range(4)]
+    cs = fmpy.simulate_fmu(str(fmu_path), fmi_type="CoSimulation", stop_time=15.0, output_interval=0.01,
+                           start_values={"integration_method": 4, "fixed_step": 1e-3}, output=outputs)
+    tr = run_scenario(load_config(), SCENARIOS["friction"],
+                      IntegratorOptions(method="frame", step=1e-3, output_step=0.01))
+    fmu_latch = np.array([cs[name][-1] for name in outputs])
+    assert np.max(np.abs(fmu_latch - tr.latch_time)) < 1e-9, (fmu_latch, tr.latch_time)
+    with pytest.raises(Exception):
+        fmpy.simulate_fmu(str(fmu_path), fmi_type="CoSimulation", stop_time=1.0,
+                          start_values={"integration_method": 9})
