@@ -579,6 +579,6 @@ def test_co_simulation_steps_the_frame_method_as_simulate_does(fmu_path):
                       IntegratorOptions(method="frame", step=1e-3, output_step=0.01))
     fmu_latch = np.array([cs[name][-1] for name in outputs])
     assert np.max(np.abs(fmu_latch - tr.latch_time)) < 1e-9, (fmu_latch, tr.latch_time)
-    with pytest.raises(Exception):
+    with pytest.raises(FMICallException):
         fmpy.simulate_fmu(str(fmu_path), fmi_type="CoSimulation", stop_time=1.0,
                           start_values={"integration_method": 9})

@@ -29,7 +29,7 @@ def _agreement(run, reference) -> dict[str, float]:
                                     / np.linalg.norm(reference.final_attitude))}
 
 
-@pytest.mark.parametrize("scenario", ["friction", "friction_fuzzy"])
+@pytest.mark.parametrize("scenario", [pytest.param("friction", marks=pytest.mark.slow), "friction_fuzzy"])
 def test_the_frame_method_at_1_ms_holds_the_latch_and_rk4_does_not(scenario):
     """Frame method at 1 ms: engagement times within 1e-4 s, every hinge's peak radial load within
     5 %, peak and final bus attitude within 2 % of the adaptive core at rtol 1e-8 (measured, friction
