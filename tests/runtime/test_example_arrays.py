@@ -1,21 +1,23 @@
-"""The example arrays under examples/arrays/: each is a configuration that simulate --config runs,
-and each deploys."""
+"""The example arrays (examples/arrays/, shipped with the package: solardeploy examples writes them
+out): each is a configuration that simulate --config runs, and each deploys."""
 
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
+import solardeploy
 from solardeploy.modeling.config import load_config
-from solardeploy.tests.conftest import solardeploy_cli, source_checkout
+from solardeploy.tests.conftest import solardeploy_cli
+
+#: the shipped examples of the installed package (the checkout's examples/ in an editable install)
+EXAMPLES = Path(solardeploy.__file__).parent / "examples" / "arrays"
 
 
 def _examples():
-    checkout = source_checkout()
-    if checkout is None:
-        return []
-    return sorted((checkout / "examples" / "arrays").glob("*.toml"))
+    return sorted(EXAMPLES.glob("*.toml"))
 
 
 #: examples whose CLI run is in the slow set (each about 8 s; their numbers are tested in-process below)
@@ -34,18 +36,13 @@ def test_an_example_array_simulates_and_deploys(path, tmp_path):
 
 
 def test_the_examples_are_found():
-    if source_checkout() is None:
-        pytest.skip("examples/ is in the source checkout only")
     assert {p.stem for p in _examples()} >= {"reference", "hinge_specification", "margin_compliant",
                                                  "ground_test"}
 
 
 def test_the_ground_test_is_the_margin_compliant_array_on_its_rig():
     """ground_test.toml is margin_compliant.toml with the bus clamped, and nothing else changed."""
-    checkout = source_checkout()
-    if checkout is None:
-        pytest.skip("examples/ is in the source checkout only")
-    folder = checkout / "examples" / "arrays"
+    folder = EXAMPLES
     ground = load_config(folder / "ground_test.toml").to_dict()
     flight = load_config(folder / "margin_compliant.toml").to_dict()
     assert ground["bus"].pop("fixed") is True and flight["bus"].pop("fixed") is False
@@ -56,12 +53,9 @@ def test_the_margin_compliant_array_meets_the_ratio_and_the_reference_reports_as
     """Every hinge of margin_compliant.toml at or above the required ratio (the quasi-static ECSS
     ratio it was sized by: (0.003 + 0.90) / 0.45), its latches holding; the reference array still
     below on both ratios, its simulated minima what they were before the static ratio existed."""
-    checkout = source_checkout()
-    if checkout is None:
-        pytest.skip("examples/ is in the source checkout only")
     from solardeploy.runtime.scenarios import SCENARIOS, evaluate_scenario
 
-    folder = checkout / "examples" / "arrays"
+    folder = EXAMPLES
     compliant = evaluate_scenario(load_config(folder / "margin_compliant.toml"), SCENARIOS["friction"]).summary
     assert compliant["static_motorization_ok"] and compliant["all_latched_and_stay_latched"]
     assert compliant["static_motorization_ratio"] == pytest.approx([0.903 / 0.45] * 4, rel=1e-12)
