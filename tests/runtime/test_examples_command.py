@@ -32,5 +32,3 @@ def test_a_folder_with_other_contents_is_refused_before_anything_is_written(tmp_
     proc = solardeploy_cli("examples", "--out", "ex", cwd=tmp_path)
     assert proc.returncode != 0 and "arrays/reference.toml exist with other contents" in proc.stderr
     assert folder_bytes(tmp_path / "ex") == {"arrays/reference.toml": b"# my own\n"}
-
-
