@@ -226,9 +226,13 @@ def test_fixed_step_mode_matches_an_independent_rk4_and_its_example_runs(tmp_pat
     sources = [folder / "examples" / "realtime.c",
                *(folder.parent / r for r in model.entry["simulation_c_sources"])]
     exe = compile_executable(sources, tmp_path / "realtime", include_dirs=[folder], optimisation="-O1")
-    out = subprocess.run([str(exe), str(t_end), str(h)], capture_output=True, text=True, check=True).stdout
-    latch = [float(v) for v in out.splitlines()[1].split()[1:]]
-    assert len(latch) == model.n_hinges and all(0.0 < v < t_end for v in latch)
+    for method in ("rk4", "frame"):  # both fixed methods of the example deploy
+        out = subprocess.run([str(exe), str(t_end), str(h), "none", method], capture_output=True, text=True,
+                             check=True).stdout
+        assert out.startswith(f"method {method}, substepped frames "), out
+        latch_line = next(line for line in out.splitlines() if line.startswith("latch_time"))
+        latch = [float(v) for v in latch_line.split()[1:]]
+        assert len(latch) == model.n_hinges and all(0.0 < v < t_end for v in latch)
     # the timing line states the ratio to real time the right way round
     timing = re.search(r"worst ([0-9.]+) us .*?\(([0-9.e+]+)x (faster|slower) than real time", out)
     assert timing, out
