@@ -57,6 +57,7 @@ from solardeploy.modeling.config import Config, load_config_for
 from solardeploy.pipeline import ensure_model
 from solardeploy.runtime.core_handle import CoreHandle
 from solardeploy.runtime.integrator_options import IntegratorOptions
+from solardeploy.runtime.rotations import quaternion_rotation
 from solardeploy.runtime.scenarios import SCENARIOS
 
 #: the history the module records at each update: name -> what it holds
@@ -89,14 +90,6 @@ def mrp_to_quaternion(sigma: Sequence[float]) -> np.ndarray:
     s = np.asarray(sigma, dtype=float)
     s2 = float(s @ s)
     return np.concatenate([[(1.0 - s2) / (1.0 + s2)], 2.0 * s / (1.0 + s2)])
-
-
-def bus_to_inertial(quat: Sequence[float]) -> np.ndarray:
-    """R_NB (bus components to N components) of the quaternion (w, x, y, z)."""
-    w, x, y, z = (float(c) for c in quat)
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
 
 
 def _configuration(config: Config | str | Path | None, friction: str | None, sets: Sequence[str]) -> Config:
@@ -245,7 +238,7 @@ class DeployingArray(sysModel.SysModel):
         if shadow != self._shadow:
             self._switches += 1
             self._shadow = shadow
-        rot = bus_to_inertial(quat / np.linalg.norm(quat))
+        rot = quaternion_rotation(quat)
         payload = self._state_payload
         payload.r_BN_N = x[slice(*blocks["r"])].tolist()
         payload.v_BN_N = (rot @ x[slice(*blocks["v"])]).tolist()

@@ -23,6 +23,7 @@ import numpy as np
 
 from solardeploy.modeling.array_tree import array_tree
 from solardeploy.modeling.config import Config
+from solardeploy.runtime.rotations import axis_rotation, quaternion_rotation
 
 #: m, the yoke's drawn cross-section (the configuration gives its length alone)
 YOKE_BAR = 0.06
@@ -77,19 +78,6 @@ def drawn_bodies(cfg: Config) -> list[DrawnBody]:
     return bodies
 
 
-def _rotation(axis: Sequence[float], angle: float) -> np.ndarray:
-    a = np.asarray(axis, float)
-    k = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
-    return np.cos(angle) * np.eye(3) + np.sin(angle) * k + (1.0 - np.cos(angle)) * np.outer(a, a)
-
-
-def _quaternion_rotation(q: Sequence[float]) -> np.ndarray:
-    w, x, y, z = np.asarray(q, float) / np.linalg.norm(q)
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
-
-
 def body_poses(bodies: Sequence[DrawnBody], r: Sequence[float], quat: Sequence[float],
                theta: Sequence[float]) -> list[tuple[np.ndarray, np.ndarray]]:
     """Each body's frame origin (N, m) and rotation (body to N) for the bus CoM at r (N, m), the
@@ -97,11 +85,11 @@ def body_poses(bodies: Sequence[DrawnBody], r: Sequence[float], quat: Sequence[f
     poses: list[tuple[np.ndarray, np.ndarray]] = []
     for b in bodies:
         if b.parent < 0:
-            poses.append((np.asarray(r, float), _quaternion_rotation(quat)))
+            poses.append((np.asarray(r, float), quaternion_rotation(quat)))
             continue
         p_parent, r_parent = poses[b.parent]
         poses.append((p_parent + r_parent @ np.asarray(b.offset),
-                      r_parent @ _rotation(b.axis, float(theta[b.hinge]) - b.deployed)))
+                      r_parent @ axis_rotation(b.axis, float(theta[b.hinge]) - b.deployed)))
     return poses
 
 

@@ -21,6 +21,7 @@ from solardeploy.runtime.margins import (
 )
 from solardeploy.runtime.model_store import GeneratedModel
 from solardeploy.runtime.native.simulation_library import sample_series
+from solardeploy.runtime.rotations import axis_rotation
 
 
 @dataclass
@@ -201,14 +202,6 @@ def wing_summary(latch_time: np.ndarray, wings: int) -> dict:
             "wing_latch_spread": float(np.max(np.ptp(per_wing, axis=0))) if both else None}
 
 
-def _axis_rotations(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
-    """(n, 3, 3): Rot(axis, angle_i), child components to parent components (Rodrigues)."""
-    a = axis / np.linalg.norm(axis)
-    k = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
-    c, s = np.cos(angle)[:, None, None], np.sin(angle)[:, None, None]
-    return c * np.eye(3) + s * k + (1.0 - c) * np.outer(a, a)
-
-
 def rig_load(tr: Trajectory, structure: Structure, model: GeneratedModel, p: np.ndarray
              ) -> tuple[np.ndarray, np.ndarray]:
     """(F, M), each (n, 3), bus axes: the whole force the clamped bus puts on the array through
@@ -220,7 +213,7 @@ def rig_load(tr: Trajectory, structure: Structure, model: GeneratedModel, p: np.
     total_f, total_m = np.zeros((len(tr.t), 3)), np.zeros((len(tr.t), 3))
     for w, k in enumerate(structure.root_hinges):
         axis = np.array([parameter(model, p, f"hinges.axes[{k},{i}]") for i in range(3)])
-        rot = _axis_rotations(axis, theta[:, k] - parameter(model, p, f"hinges.deployed_angle[{k}]"))
+        rot = axis_rotation(axis, theta[:, k] - parameter(model, p, f"hinges.deployed_angle[{k}]"))
         force = np.einsum("nij,nj->ni", rot, wrench[:, :3, k])
         point = root_point * (np.array([1.0, -1.0, 1.0]) if w % 2 else 1.0)  # wing 2: the mirror image
         total_f += force

@@ -210,29 +210,30 @@ static int push_parameters(Instance *c, const char *call) {
 
 static int refresh(Instance *c);
 
+/* the core's output blocks of the loads and of their held peaks: radial, axial, bending */
+static const int LOAD_BLOCK[3] = {FMU_SIM_OUT_RADIAL_LOAD, FMU_SIM_OUT_AXIAL_LOAD, FMU_SIM_OUT_BENDING_MOMENT};
+static const int PEAK_BLOCK[3] = {FMU_SIM_OUT_RADIAL_LOAD_PEAK, FMU_SIM_OUT_AXIAL_LOAD_PEAK,
+                                  FMU_SIM_OUT_BENDING_MOMENT_PEAK};
+
 /* Model Exchange: the held peaks in the outputs' peak slots (the loads themselves until the first
  * completed step or event) */
 static void show_held_peaks(Instance *c) {
-    static const int load[3] = {FMU_SIM_OUT_RADIAL_LOAD, FMU_SIM_OUT_AXIAL_LOAD, FMU_SIM_OUT_BENDING_MOMENT};
-    static const int peak[3] = {FMU_SIM_OUT_RADIAL_LOAD_PEAK, FMU_SIM_OUT_AXIAL_LOAD_PEAK,
-                                FMU_SIM_OUT_BENDING_MOMENT_PEAK};
     int b, k;
     for (b = 0; b < 3; ++b)
         for (k = 0; k < FMU_N_H; ++k) {
             const double held = c->held[b * FMU_N_H + k];
-            c->out[peak[b] + k] = held >= 0.0 ? held : c->out[load[b] + k];
+            c->out[PEAK_BLOCK[b] + k] = held >= 0.0 ? held : c->out[LOAD_BLOCK[b] + k];
         }
 }
 
 /* Model Exchange: the loads at the instance's (t, x) into the held peaks (a completed step, an event) */
 static int hold_peaks(Instance *c) {
-    static const int load[3] = {FMU_SIM_OUT_RADIAL_LOAD, FMU_SIM_OUT_AXIAL_LOAD, FMU_SIM_OUT_BENDING_MOMENT};
     int b, k;
     if (refresh(c)) return 1;
     for (b = 0; b < 3; ++b)
         for (k = 0; k < FMU_N_H; ++k) {
             double *held = &c->held[b * FMU_N_H + k];
-            if (c->out[load[b] + k] > *held) *held = c->out[load[b] + k];
+            if (c->out[LOAD_BLOCK[b] + k] > *held) *held = c->out[LOAD_BLOCK[b] + k];
         }
     show_held_peaks(c);
     return 0;
