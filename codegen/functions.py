@@ -76,10 +76,10 @@ def recursive_forward_dynamics(b: _Builder, law: HingeFrictionLaw, scale: ca.SX
     with the friction loop closed inside (:mod:`codegen.recursive_dynamics`)."""
     model = b.model
     chain = b.chain()
-    applied = b.tr.matrix(model.hinge_torque)
+    applied = b.applied_torques()
     if friction_law(model.friction_law).friction_loop == "none":  # the torque does not depend on W
         tf = law.torque(ca.SX.zeros(6 * model.n_hinges, 1))
-        motion = chain.solve(applied + tf, (ca.SX.zeros(3, 1), b.tau_c), with_velocity_terms=True)
+        motion = chain.solve(applied + b.with_flex(tf), (ca.SX.zeros(3, 1), b.tau_c), with_velocity_terms=True)
         return b.u_rates(motion.u_dot), motion.wrench, tf, ca.SX(0.0)  # no loop: the residual is exactly 0
     rigid = chain.solve(applied, (ca.SX.zeros(3, 1), b.tau_c), with_velocity_terms=True)
     loop = friction_loop_of(model)(chain, rigid, law, scale)
@@ -118,7 +118,7 @@ class _Builder:
     def __init__(self, model: SymbolicModel) -> None:
         self.model = model
         s = model.states
-        self.layout = StateLayout(model.n_hinges, model.n_z, model.fixed_base)
+        self.layout = StateLayout(model.n_hinges, model.n_z, model.fixed_base, model.flex_joints, model.wings)
         self.x = ca.SX.sym("x", self.layout.n_x)
         self.tau_c = ca.SX.sym("tau_c", 3)
         self.p = ca.SX.sym("p", len(model.params))
@@ -139,6 +139,27 @@ class _Builder:
     def theta(self) -> ca.SX:
         return self.x[self.layout.slice("theta")]
 
+    def joint_angles(self) -> ca.SX:
+        """[theta; flex]: the joint coordinates (the hinge angles alone for rigid panels)."""
+        if not self.layout.n_flex:
+            return self.theta()
+        return ca.vertcat(self.theta(), self.x[self.layout.slice("flex")])
+
+    def joint_rates(self) -> ca.SX:
+        """[theta_dot; flex_rate]."""
+        rates = self.x[self.layout.slice("theta_dot")]
+        return rates if not self.layout.n_flex else ca.vertcat(rates, self.x[self.layout.slice("flex_rate")])
+
+    def with_flex(self, hinge: ca.SX) -> ca.SX:
+        """Per-hinge torques as joint torques (zeros at the flexible rotations)."""
+        return hinge if not self.layout.n_flex else ca.vertcat(hinge, ca.SX.zeros(self.layout.n_flex, 1))
+
+    def applied_torques(self) -> ca.SX:
+        """The applied joint torques without friction: the hinges' (drive + cable + latch + stowed
+        stop) and the flexible rotations' springs and dampers (N m)."""
+        hinge = self.tr.matrix(self.model.hinge_torque)
+        return hinge if not self.layout.n_flex else ca.vertcat(hinge, self.tr.matrix(self.model.flex_torque))
+
     def bus_velocity(self) -> tuple[ca.SX, ca.SX]:
         """(v, omega) of the bus, bus axes (zero for a fixed bus)."""
         if self.model.fixed_base:
@@ -149,8 +170,8 @@ class _Builder:
     def chain(self, theta_dot: ca.SX | None = None) -> ArticulatedChain:
         """The articulated-body recursion at the state x (hinge rates ``theta_dot`` if given)."""
         v, omega = self.bus_velocity()
-        rates = self.x[self.layout.slice("theta_dot")] if theta_dot is None else theta_dot
-        return ArticulatedChain(build_topology(self.model.params), self.tr, self.theta(), rates, v, omega,
+        rates = self.joint_rates() if theta_dot is None else theta_dot
+        return ArticulatedChain(build_topology(self.model.params), self.tr, self.joint_angles(), rates, v, omega,
                                 fixed_base=self.model.fixed_base)
 
     def u_rates(self, u_dot: ca.SX) -> ca.SX:
@@ -167,10 +188,12 @@ def build_functions(model: SymbolicModel) -> dict[str, ca.Function]:
     tr, x, p, lay = b.tr, b.x, b.p, b.layout
     n_h = model.n_hinges
 
-    theta_in = ca.SX.sym("theta", n_h)
+    n_flex = lay.n_flex  # with flexible panels M is a function of the joint coordinates [theta; flex]
+    angles_name = "joint_angles" if n_flex else "theta"
+    theta_in = ca.SX.sym(angles_name, n_h + n_flex)
     mass = composite_mass_matrix(build_topology(model.params), tr, theta_in)
-    mass_matrix = ca.Function(  # a fixed bus: the hinge block only (u = theta_dot)
-        "mass_matrix", [theta_in, p], [mass[6:, 6:] if model.fixed_base else mass], ["theta", "p"], ["M"])
+    mass_matrix = ca.Function(  # a fixed bus: the joint block only (u = theta_dot)
+        "mass_matrix", [theta_in, p], [mass[6:, 6:] if model.fixed_base else mass], [angles_name, "p"], ["M"])
 
     law_expr = tr.matrix(list(model.friction_torque))
     at = model.params.index
@@ -178,7 +201,7 @@ def build_functions(model: SymbolicModel) -> dict[str, ca.Function]:
     hinge_law = HingeFrictionLaw(law_expr, b.wrench_in, ca.vertcat(x, p))
 
     kinematics = ca.vertcat(tr.matrix(model.position_rate), tr.matrix(model.quaternion_rate),
-                            x[lay.slice("theta_dot")])
+                            b.joint_rates())
     bristle_rate = tr.matrix(model.bristle_rate)
     potential = tr(model.potential_energy)
     tau_latch = tr.matrix(model.hinge_torque) + ca.jacobian(potential, b.theta()).T
@@ -236,7 +259,7 @@ def build_rigid_dynamics(model: SymbolicModel) -> ca.Function:
     for given hinge torques (no loads, no friction loop): what Pinocchio's ``aba`` computes, the
     frictionless baseline of the speed benchmark."""
     b = _Builder(model)
-    tau_hinge = ca.SX.sym("tau_hinge", model.n_hinges)
+    tau_hinge = ca.SX.sym("tau_hinge", model.n_hinges + b.layout.n_flex)  # joint torques [hinges; flex]
     rigid = b.chain().solve(tau_hinge, (ca.SX.zeros(3, 1), b.tau_c), with_velocity_terms=True)
     u_dot = b.u_rates(rigid.u_dot)
     return ca.Function("rigid_dynamics", [b.x, tau_hinge, b.tau_c, b.p], [u_dot],
@@ -261,13 +284,11 @@ def implicit_residual(b: _Builder, x_dot: ca.SX, kinematics: ca.SX, bristle_rate
     model, lay = b.model, b.layout
     v, omega = b.bus_velocity()
     u_dot = x_dot[lay.n_q: lay.n_q + lay.n_u]
-    n_bus = lay.n_u - model.n_hinges
+    n_bus = lay.n_u - model.n_hinges - lay.n_flex
     chain = b.chain()
     acc0 = ca.SX.zeros(6, 1) if model.fixed_base else ca.vertcat(u_dot[:3] + ca.cross(omega, v), u_dot[3:6])
-    bus_wrench, wrench = inverse_dynamics(chain, acc0, u_dot[n_bus:])
-    transmitted = ca.vertcat(*[ca.dot(chain.axis[j], wrench[6 * j + 3: 6 * j + 6])
-                               for j in range(model.n_hinges)])
-    applied = b.tr.matrix(model.hinge_torque) + law(wrench)
+    bus_wrench, wrench, transmitted = inverse_dynamics(chain, acc0, u_dot[n_bus:])
+    applied = b.applied_torques() + b.with_flex(law(wrench))
     # a fixed bus has no bus rows: the rig takes the bus wrench
     bus_rows = ca.SX(0, 1) if model.fixed_base else bus_wrench - ca.vertcat(ca.SX.zeros(3, 1), b.tau_c)
     return ca.vertcat(x_dot[:lay.n_q] - kinematics, bus_rows,

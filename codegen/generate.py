@@ -103,7 +103,8 @@ def render_model(config: Config, progress: Progress | None = None) -> RenderedMo
     name = config.model_name
     model = _timed(progress, f"{name}: derive (cached)",  # the generated code needs no Kane equations
                    lambda: derive_cached(config.hinge_count, config.friction.law, with_kane=False,
-                                         fixed_base=config.bus.fixed, wings=config.wings.count))
+                                         fixed_base=config.bus.fixed, wings=config.wings.count,
+                                         flex_joints=config.panel_flex.joints))
     functions = _timed(progress, f"{name}: translate to CasADi", lambda: build_functions(model))
     # C symbols carry the model's name, so that several models link into one program
     c_functions = {fname: with_name(f, f"{name}_{fname}") for fname, f in functions.items()}
@@ -120,7 +121,7 @@ def render_model(config: Config, progress: Progress | None = None) -> RenderedMo
              for fn in core_functions(entry)}
     h_text += identity_declarations(name)
     library = [Path(rel).name for rel in entry["c_sources"]]
-    layout = StateLayout(model.n_hinges, model.n_z, model.fixed_base)
+    layout = StateLayout(model.n_hinges, model.n_z, model.fixed_base, model.flex_joints, model.wings)
     stowed = Structure.of(config).start_state({b.name: (b.start, b.stop) for b in layout.blocks()},
                                               config.hinges.stowed_angle)
     files = {**{f"{name}/{f}": text.encode() for f, text in c_files.items()},

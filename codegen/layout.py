@@ -5,7 +5,12 @@ State x = [r(3); quat(4); theta(n); v(3); omega(3); theta_dot(n); z(n_z)], SI un
 r (m, bus CoM in N), quat (w, x, y, z; bus to N), theta (rad, hinge angles), v (m/s, bus CoM
 velocity in bus axes), omega (rad/s, bus angular velocity in bus axes), theta_dot (rad/s) and z
 (m, LuGre bristle deflections at the pin surface; none for memoryless laws). With a fixed bus
-(ground test) the r, quat, v and omega blocks are empty: x = [theta; theta_dot; z].
+(ground test) the r, quat, v and omega blocks are empty: x = [theta; theta_dot; z]. With
+flexible panels (M flexible joints per panel) a block ``flex`` of the flexible rotations (rad)
+follows theta and a block ``flex_rate`` (rad/s) follows theta_dot: per panel (hinge k >= 1 of its
+wing), per joint j = 0..M-1 from its hinge, the bending then the torsion rotation, named
+``flex_bend[k,j]``, ``flex_twist[k,j]`` (rates ``flex_bend_rate[k,j]``, ...); rigid models have
+no such blocks.
 """
 
 from __future__ import annotations
@@ -39,20 +44,37 @@ class StateLayout:
     n_hinges: int
     n_z: int
     fixed_base: bool = False
+    flex_joints: int = 0  #: M flexible joints per panel
+    wings: int = 1
+
+    @property
+    def n_flex(self) -> int:
+        """Flexible rotations: 2 per flexible joint of every panel."""
+        return 2 * self.flex_joints * (self.n_hinges - self.wings)
+
+    def flex_coordinates(self) -> list[tuple[str, int, int]]:
+        """("bend" or "twist", hinge k of the panel, joint j) of each flexible rotation, in state order."""
+        per_wing = self.n_hinges // self.wings
+        return [(kind, w * per_wing + p, j) for w in range(self.wings) for p in range(1, per_wing)
+                for j in range(self.flex_joints) for kind in ("bend", "twist")]
 
     def blocks(self) -> tuple[StateBlock, ...]:
         n, out, start = self.n_hinges, [], 0
         bus = 0 if self.fixed_base else 1
+        flex = (("flex", self.n_flex, "rad", "flexible panel joints' rotations (bend, twist)", 0.01),)
+        flex_rate = (("flex_rate", self.n_flex, "rad/s", "their rates", 0.1),)
+        if not self.n_flex:
+            flex = flex_rate = ()
         # nominals: the reference deployment's magnitudes, rounded to a power of ten (the bus drifts by
         # centimetres at centimetres per second and turns at milliradians per second, hinges turn
         # by radians at radians per second; a bristle deflects by a tenth of a millimetre)
         for name, size, unit, doc, nominal in (
                 ("r", 3 * bus, "m", "bus CoM position, N axes", 0.1),
                 ("quat", 4 * bus, "1", "bus attitude quaternion (w, x, y, z), bus to N", 1.0),
-                ("theta", n, "rad", "hinge angles", 1.0),
+                ("theta", n, "rad", "hinge angles", 1.0), *flex,
                 ("v", 3 * bus, "m/s", "bus CoM velocity, bus axes", 0.01),
                 ("omega", 3 * bus, "rad/s", "bus angular velocity, bus axes", 0.01),
-                ("theta_dot", n, "rad/s", "hinge rates", 1.0),
+                ("theta_dot", n, "rad/s", "hinge rates", 1.0), *flex_rate,
                 ("z", self.n_z, "m", "LuGre bristle deflections at the pin surface", 1e-4)):
             out.append(StateBlock(name, start, start + size, unit, doc, nominal))
             start += size
@@ -101,6 +123,9 @@ class StateLayout:
         for b in self.blocks():
             if b.name == "quat":
                 out += [f"quat_{c}" for c in "wxyz"[:b.size]]
+            elif b.name in ("flex", "flex_rate"):
+                rate = "_rate" if b.name == "flex_rate" else ""
+                out += [f"flex_{kind}{rate}[{k},{j}]" for kind, k, j in self.flex_coordinates()]
             else:
                 out += [f"{b.name}[{i}]" for i in range(b.size)]
         return out

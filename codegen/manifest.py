@@ -21,6 +21,8 @@ from solardeploy.modeling.structure import Structure
 FUNCTION_DOCS: dict[str, tuple[str, dict[str, tuple[str, str]]]] = {
     "mass_matrix": ("mass matrix M(theta) of T = 0.5 u^T M u", {
         "theta": ("rad", "hinge angles"),
+        "joint_angles": ("rad", "the joint coordinates [theta; flex]: hinge angles, then the flexible panels' "
+                                "rotations in state order"),
         "M": ("SI (kg, kg*m, kg*m^2)", "symmetric positive definite mass matrix, u order"),
     }),
     "forward_dynamics": (
@@ -140,7 +142,7 @@ def model_entry(name: str, model: SymbolicModel, config: Config,
             "outputs": [_io(function, i, False, io_docs) for i in range(function.n_out())],
         })
     values = model.params.values(config)
-    layout = StateLayout(model.n_hinges, model.n_z, model.fixed_base)
+    layout = StateLayout(model.n_hinges, model.n_z, model.fixed_base, model.flex_joints, model.wings)
     parameter_names = list(model.params.names)
     structure = {"name": name, "state": layout.names(), "parameters": parameter_names,
                  "functions": [(e["name"], [i["shape"] for i in e["inputs"]],
@@ -151,7 +153,7 @@ def model_entry(name: str, model: SymbolicModel, config: Config,
         "structure_hash": hashlib.sha256(json.dumps(structure, sort_keys=True).encode()).hexdigest()[:16],
         "parameter_order_hash": hashlib.sha256("\n".join(parameter_names).encode()).hexdigest()[:16],
     }
-    built = Structure.from_hinges(model.n_hinges, model.wings, model.fixed_base)
+    built = Structure(model.wings, model.n_hinges // model.wings - 1, model.fixed_base, model.flex_joints)
     return {
         "identity": identity,
         "structure": built.to_entry(),

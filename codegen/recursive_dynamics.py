@@ -266,29 +266,30 @@ def _solve_lu(low: list[list[ca.SX]], up: list[list[ca.SX]], inv_diag: list[ca.S
 
 
 def joint_frames(topo: Topology, tr: SxTranslator, theta: ca.SX) -> tuple[list[Vec], list[Mat], list[Vec]]:
-    """Per hinge j: the axis a_j, R_j = Rot(a_j, theta_j - deployed_j) (R_parent_child) and the
-    arm h_j (H_j from the parent's frame origin, parent axes)."""
-    hinges = topo.hinges
-    axis = [tr.matrix(h.axis) for h in hinges]
+    """Per joint j (tree order; the hinges, and the flexible rotations of flexible panels): the axis
+    a_j, R_j = Rot(a_j, q_j - deployed_j) (R_parent_child) and the arm h_j (the joint point from the
+    parent's frame origin, parent axes); ``theta`` holds the joint coordinates [theta; flex]."""
+    joints = topo.joints
+    axis = [tr.matrix(h.axis) for h in joints]
     rot, arm = [], []
-    for j, hinge in enumerate(hinges):
+    for j, hinge in enumerate(joints):
         a = axis[j]
-        phi = theta[j] - tr(hinge.deployed)
+        phi = theta[hinge.index] - tr(hinge.deployed)
         cp, sp_ = ca.cos(phi), ca.sin(phi)
         rot.append(cp * ca.SX.eye(3) + sp_ * _skew(a) + (1 - cp) * ca.mtimes(a, a.T))
         point = tr.matrix(hinge.point_in_parent)
-        # the parent's frame origin: the bus CoM, or the parent's own hinge point (parent body p is
-        # the child of hinge p - 1)
-        arm.append(point if hinge.parent == 0 else tr.matrix(hinges[hinge.parent - 1].com_in_child) + point)
+        # the parent's frame origin: the bus CoM, or the parent's own joint point (parent body p is
+        # the child of joint p - 1)
+        arm.append(point if hinge.parent == 0 else tr.matrix(joints[hinge.parent - 1].com_in_child) + point)
     return axis, rot, arm
 
 
 def parent_bodies(topo: Topology) -> list[int]:
-    """The parent body of each hinge (hinge j's child is body j + 1): j in a chain, the bus (0) at
-    every wing root of a tree. Hinges are ordered parents first."""
-    parents = [h.parent for h in topo.hinges]
-    if any(h.child != j + 1 or not 0 <= h.parent <= j for j, h in enumerate(topo.hinges)):
-        raise AssertionError("hinge j must join an earlier body (its parent) to body j + 1")
+    """The parent body of each joint (joint j's child is body j + 1): j in a chain, the bus (0) at
+    every wing root of a tree. Joints are ordered parents first."""
+    parents = [h.parent for h in topo.joints]
+    if any(h.child != j + 1 or not 0 <= h.parent <= j for j, h in enumerate(topo.joints)):
+        raise AssertionError("joint j must join an earlier body (its parent) to body j + 1")
     return parents
 
 
@@ -298,7 +299,7 @@ def body_inertias(topo: Topology, tr: SxTranslator) -> list[SpatialInertia]:
     for k, body in enumerate(topo.bodies):
         m = tr(body.mass)
         i_c = tr.matrix(body.inertia)
-        c = ca.SX.zeros(3, 1) if k == 0 else tr.matrix(topo.hinges[k - 1].com_in_child)
+        c = ca.SX.zeros(3, 1) if k == 0 else tr.matrix(topo.joints[k - 1].com_in_child)
         cc = ca.dot(c, c)
         i_o = _symmetric({(i, jj): i_c[i, jj] + m * ((cc if i == jj else 0) - c[i] * c[jj])
                           for i in range(3) for jj in range(i, 3)})
@@ -308,29 +309,32 @@ def body_inertias(topo: Topology, tr: SxTranslator) -> list[SpatialInertia]:
 
 def composite_mass_matrix(topo: Topology, tr: SxTranslator, theta: ca.SX) -> ca.SX:
     """M(theta) of T = 0.5 u^T M u by the composite-rigid-body algorithm: O(n) composite
-    inertias, then one inward force sweep per hinge (the n_u^2 entries themselves)."""
-    n_h = topo.n_hinges
+    inertias, then one inward force sweep per joint (the n_u^2 entries themselves); ``theta``:
+    the joint coordinates, rows and columns in their order after the bus's six."""
+    n_j = topo.n_joints
     parents = parent_bodies(topo)
+    coord = [h.index for h in topo.joints]
     axis, rot, arm = joint_frames(topo, tr, theta)
     composite = body_inertias(topo, tr)
-    for j in reversed(range(n_h)):
+    for j in reversed(range(n_j)):
         composite[parents[j]] = composite[parents[j]] + composite[j + 1].to_parent(rot[j], arm[j])
-    n_u = 6 + n_h
+    n_u = 6 + n_j
     mass = ca.SX(n_u, n_u)
     mass[:6, :6] = composite[0].matrix()
-    for j in range(n_h):
+    for j in range(n_j):
+        cj = 6 + coord[j]
         f_lin, f_ang = composite[j + 1].apply(ca.SX.zeros(3, 1), axis[j])
-        mass[6 + j, 6 + j] = ca.dot(axis[j], f_ang)
-        below = j  # the force moves inward hinge by hinge; off its path the entries are zero
+        mass[cj, cj] = ca.dot(axis[j], f_ang)
+        below = j  # the force moves inward joint by joint; off its path the entries are zero
         while parents[below] != 0:
             i = parents[below] - 1
             f_lin, f_ang = force_to_parent(rot[below], arm[below], f_lin, f_ang)
-            mass[6 + i, 6 + j] = mass[6 + j, 6 + i] = ca.dot(axis[i], f_ang)
+            mass[6 + coord[i], cj] = mass[cj, 6 + coord[i]] = ca.dot(axis[i], f_ang)
             below = i
         f_lin, f_ang = force_to_parent(rot[below], arm[below], f_lin, f_ang)
         column = ca.vertcat(f_lin, f_ang)
-        mass[:6, 6 + j] = column
-        mass[6 + j, :6] = column.T
+        mass[:6, cj] = column
+        mass[cj, :6] = column.T
     return mass
 
 
@@ -345,17 +349,24 @@ class RecursionResult:
 class ArticulatedChain:
     """The articulated-body recursion of the chain at one state (all SX).
 
-    ``theta``, ``theta_dot`` (n_h), ``v``, ``omega`` (3): the state; the topology's parameter
+    ``theta``, ``theta_dot``: the joint coordinates and rates (n_j: the hinges, then the flexible
+    rotations of flexible panels); ``v``, ``omega`` (3): the bus. The topology's parameter
     expressions are translated with ``tr``. Building it computes the kinematics, the velocity
     terms and the articulated inertias once; :meth:`solve` then runs the torque-dependent sweeps.
+    Internally every list is by joint in tree order (joint j's child is body j + 1); the torques in
+    and the accelerations out are by coordinate, the wrenches out those of the n_h hinges.
     ``fixed_base``: the bus is clamped to the inertial frame (give v = omega = 0); its acceleration
     is then zero instead of the root solve, and the bus rows of u_dot are zeros.
     """
 
     def __init__(self, topo: Topology, tr: SxTranslator, theta: ca.SX, theta_dot: ca.SX,
                  v: ca.SX, omega: ca.SX, fixed_base: bool = False) -> None:
-        n_h = topo.n_hinges
-        self.n_h = n_h
+        n_j = topo.n_joints
+        self.n_h = topo.n_hinges  #: the hinges: the friction loop's torques and wrenches
+        self.n_j = n_j
+        self.coord = [h.index for h in topo.joints]  #: each joint's coordinate
+        #: the tree position of each hinge, by hinge index
+        self.hinge_joint = [j for j, h in enumerate(topo.joints) if h.kind == "hinge"]
         self.fixed_base = fixed_base
         self.parents = parents = parent_bodies(topo)
         self.axis, rot, arm = joint_frames(topo, tr, theta)
@@ -363,12 +374,12 @@ class ArticulatedChain:
         # angular velocities and the velocity-product accelerations and forces, body by body
         # outward (classical accelerations need no linear velocities beyond the bus's, see bus_rates)
         omegas = [omega]
-        bias_acc: list[tuple[Vec, Vec]] = []  # c_j of hinge j's child
-        for j in range(n_h):
+        bias_acc: list[tuple[Vec, Vec]] = []  # c_j of joint j's child
+        for j in range(n_j):
             r, h, a = rot[j], arm[j], self.axis[j]
             w_p = omegas[parents[j]]
             w_p_child = ca.mtimes(r.T, w_p)
-            spin = a * theta_dot[j]
+            spin = a * theta_dot[self.coord[j]]
             omegas.append(w_p_child + spin)
             bias_acc.append((ca.mtimes(r.T, ca.cross(w_p, ca.cross(w_p, h))), ca.cross(w_p_child, spin)))
         self.bias_acc = bias_acc
@@ -380,10 +391,10 @@ class ArticulatedChain:
         self.body_inertia = inertia
         # articulated inertias, tip to root
         art: list[SpatialInertia] = list(inertia)
-        self.u_vec: list[tuple[Vec, Vec]] = [(ca.SX(), ca.SX())] * n_h
-        self.inv_d: list[ca.SX] = [ca.SX()] * n_h
-        self.projected: list[SpatialInertia] = [inertia[0]] * n_h
-        for j in reversed(range(n_h)):
+        self.u_vec: list[tuple[Vec, Vec]] = [(ca.SX(), ca.SX())] * n_j
+        self.inv_d: list[ca.SX] = [ca.SX()] * n_j
+        self.projected: list[SpatialInertia] = [inertia[0]] * n_j
+        for j in reversed(range(n_j)):
             k = j + 1
             a = self.axis[j]
             u_lin, u_ang = ca.mtimes(art[k].b, a), ca.mtimes(art[k].c, a)
@@ -394,30 +405,44 @@ class ArticulatedChain:
         self.articulated = art
         self.root_factor = None if fixed_base else factor_spd(art[0].matrix())
 
+    def by_coordinate(self, per_joint: list[ca.SX]) -> list[ca.SX]:
+        """A per-joint list (tree order) in coordinate order."""
+        out: list[ca.SX] = [ca.SX()] * self.n_j
+        for j, value in enumerate(per_joint):
+            out[self.coord[j]] = value
+        return out
+
+    def hinge_wrenches(self, per_joint: list[ca.SX]) -> list[ca.SX]:
+        """The hinges' entries, by hinge index, of a per-joint list of (F, M) pairs flattened."""
+        return [part for j in self.hinge_joint for part in per_joint[2 * j: 2 * j + 2]]
+
     def respond(self, hinge_torque: ca.SX) -> RecursionResult:
-        """L(T): the torque-only pass (:meth:`solve` without velocity terms or root force)."""
+        """L(T): the torque-only pass (:meth:`solve` without velocity terms or root force) for the
+        n_h hinge torques T (the flexible rotations' torques zero)."""
+        if self.n_j > self.n_h:
+            hinge_torque = ca.vertcat(hinge_torque, ca.SX.zeros(self.n_j - self.n_h, 1))
         return self.solve(hinge_torque, None, with_velocity_terms=False)
 
     def solve(self, hinge_torque: ca.SX, root_force: tuple[Vec, Vec] | None,
               with_velocity_terms: bool) -> RecursionResult:
-        """u_dot and the hinge wrenches for applied hinge torques ``hinge_torque`` (n_h, N m, on
-        the child about a_j) and an external force on the bus (at its CoM, bus axes).
+        """u_dot and the hinge wrenches for applied joint torques ``hinge_torque`` (n_j by coordinate,
+        N m, on the child about a_j) and an external force on the bus (at its CoM, bus axes).
 
         ``with_velocity_terms=False`` drops every velocity-product term: the response L(T) of
         the friction loop (then ``root_force`` is None)."""
-        n_h = self.n_h
+        n_j, coord = self.n_j, self.coord
         zero = ca.SX.zeros(3, 1)
         if with_velocity_terms:
             p_lin = [f[0] for f in self.bias_force]
             p_ang = [f[1] for f in self.bias_force]
         else:
-            p_lin, p_ang = [zero] * (n_h + 1), [zero] * (n_h + 1)
-        u_scalar: list[ca.SX] = [ca.SX()] * n_h
-        for j in reversed(range(n_h)):
+            p_lin, p_ang = [zero] * (n_j + 1), [zero] * (n_j + 1)
+        u_scalar: list[ca.SX] = [ca.SX()] * n_j
+        for j in reversed(range(n_j)):
             k = j + 1
             a = self.axis[j]
             u_lin, u_ang = self.u_vec[j]
-            u_j = hinge_torque[j] - ca.dot(a, p_ang[k])
+            u_j = hinge_torque[coord[j]] - ca.dot(a, p_ang[k])
             u_scalar[j] = u_j
             gain = u_j * self.inv_d[j]
             pa_lin, pa_ang = p_lin[k] + u_lin * gain, p_ang[k] + u_ang * gain
@@ -434,7 +459,7 @@ class ArticulatedChain:
         acc0 = ca.SX.zeros(6, 1) if self.root_factor is None else solve_factored(*self.root_factor, rhs)
         acc = [(acc0[:3], acc0[3:])]  # each body's frame acceleration, its own axes
         theta_ddot, wrench = [], []
-        for j in range(n_h):
+        for j in range(n_j):
             k = j + 1
             a = self.axis[j]
             acc_lin, acc_ang = motion_to_child(self.rot[j], self.arm[j], *acc[self.parents[j]])
@@ -445,36 +470,45 @@ class ArticulatedChain:
             acc_ang = acc_ang + a * qdd
             acc.append((acc_lin, acc_ang))
             theta_ddot.append(qdd)
-            f_lin, f_ang = self.articulated[k].apply(acc_lin, acc_ang)
-            wrench += [f_lin + p_lin[k], f_ang + p_ang[k]]
-        return RecursionResult(ca.vertcat(acc0, *theta_ddot), ca.vertcat(*wrench))
+            if self.n_j == self.n_h or j in self.hinge_joint:
+                f_lin, f_ang = self.articulated[k].apply(acc_lin, acc_ang)
+                wrench += [f_lin + p_lin[k], f_ang + p_ang[k]]
+            else:
+                wrench += [None, None]
+        if self.n_j > self.n_h:
+            wrench = self.hinge_wrenches(wrench)
+        return RecursionResult(ca.vertcat(acc0, *self.by_coordinate(theta_ddot)), ca.vertcat(*wrench))
 
 
-def inverse_dynamics(chain: ArticulatedChain, acc0: ca.SX, theta_ddot: ca.SX) -> tuple[ca.SX, ca.SX]:
+def inverse_dynamics(chain: ArticulatedChain, acc0: ca.SX, theta_ddot: ca.SX
+                     ) -> tuple[ca.SX, ca.SX, ca.SX]:
     """Recursive Newton-Euler: for the bus's classical acceleration ``acc0`` (6, CoM, bus axes)
-    and the hinge accelerations, (the wrench the bus needs from outside, at its CoM in bus axes
-    (6); the hinge wrenches W (6 n_h) at H_j, child axes). The hinge torques the motion needs are
-    the W_j moments about a_j. O(n); the rows of M u_dot - f of the Kane form, recursively."""
-    n_h, parents = chain.n_h, chain.parents
+    and the joint accelerations (by coordinate), (the wrench the bus needs from outside, at its CoM
+    in bus axes (6); the hinge wrenches W (6 n_h) at H_j, child axes; the torque each joint
+    transmits about its axis, by coordinate (n_j)). The hinge torques the motion needs are the W_j
+    moments about a_j. O(n); the rows of M u_dot - f of the Kane form, recursively."""
+    n_j, parents = chain.n_j, chain.parents
     acc = [(acc0[:3], acc0[3:6])]
-    for j in range(n_h):
+    for j in range(n_j):
         lin, ang = motion_to_child(chain.rot[j], chain.arm[j], *acc[parents[j]])
         c_lin, c_ang = chain.bias_acc[j]
-        acc.append((lin + c_lin, ang + c_ang + chain.axis[j] * theta_ddot[j]))
+        acc.append((lin + c_lin, ang + c_ang + chain.axis[j] * theta_ddot[chain.coord[j]]))
     force = []
-    for k in range(n_h + 1):
+    for k in range(n_j + 1):
         f_lin, f_ang = chain.body_inertia[k].apply(*acc[k])
         force.append((f_lin + chain.bias_force[k][0], f_ang + chain.bias_force[k][1]))
-    # each body's own force plus what its outboard hinges transmit, tip to root
+    # each body's own force plus what its outboard joints transmit, tip to root
     total = list(force)
-    wrench: list[ca.SX] = [ca.SX()] * n_h
-    for j in reversed(range(n_h)):
+    wrench: list[ca.SX] = [ca.SX()] * n_j
+    for j in reversed(range(n_j)):
         f_lin, f_ang = total[j + 1]
         wrench[j] = ca.vertcat(f_lin, f_ang)
         t_lin, t_ang = force_to_parent(chain.rot[j], chain.arm[j], f_lin, f_ang)
         total[parents[j]] = (total[parents[j]][0] + t_lin, total[parents[j]][1] + t_ang)
     b_lin, b_ang = total[0]
-    return ca.vertcat(b_lin, b_ang), ca.vertcat(*wrench)
+    transmitted = chain.by_coordinate([ca.dot(chain.axis[j], wrench[j][3:6]) for j in range(n_j)])
+    hinges = [wrench[j] for j in chain.hinge_joint]
+    return ca.vertcat(b_lin, b_ang), ca.vertcat(*hinges), ca.vertcat(*transmitted)
 
 
 class NewtonSweep:
@@ -486,17 +520,23 @@ class NewtonSweep:
     of the articulated-body recursion with the force projection S~ = S - G_j^T in place of S (the
     motion subspace stays S). The articulated inertias then lose their symmetry, and the sweep
     below is the recursion for that joint equation: O(n), with no n_h x n_h matrix anywhere.
+    A flexible rotation carries no friction: its row keeps S and a zero residual.
     """
 
     def __init__(self, chain: ArticulatedChain, gain: list[ca.SX]) -> None:
         self.chain = chain
-        n_h = chain.n_h
-        art: list[GeneralInertia] = [GeneralInertia.of(chain.body_inertia[k]) for k in range(n_h + 1)]
-        self.u_vec: list[tuple[Vec, Vec]] = [(ca.SX(), ca.SX())] * n_h
-        self.w_vec: list[tuple[Vec, Vec]] = [(ca.SX(), ca.SX())] * n_h
-        self.inv_d: list[ca.SX] = [ca.SX()] * n_h
-        self.proj = [(-gain[j][:3], chain.axis[j] - gain[j][3:]) for j in range(n_h)]
-        for j in reversed(range(n_h)):
+        n_j = chain.n_j
+        art: list[GeneralInertia] = [GeneralInertia.of(chain.body_inertia[k]) for k in range(n_j + 1)]
+        self.u_vec: list[tuple[Vec, Vec]] = [(ca.SX(), ca.SX())] * n_j
+        self.w_vec: list[tuple[Vec, Vec]] = [(ca.SX(), ca.SX())] * n_j
+        self.inv_d: list[ca.SX] = [ca.SX()] * n_j
+        #: each joint's hinge index (None: a flexible rotation)
+        self.hinge_of: list[int | None] = [None] * n_j
+        for k, j in enumerate(chain.hinge_joint):
+            self.hinge_of[j] = k
+        self.proj = [(-gain[h][:3], chain.axis[j] - gain[h][3:]) if h is not None
+                     else (ca.SX.zeros(3, 1), chain.axis[j]) for j, h in enumerate(self.hinge_of)]
+        for j in reversed(range(n_j)):
             k = j + 1
             a = chain.axis[j]
             u = (ca.mtimes(art[k].b, a), ca.mtimes(art[k].d, a))
@@ -510,14 +550,16 @@ class NewtonSweep:
 
     def step(self, residual: ca.SX) -> tuple[ca.SX, RecursionResult]:
         """The Newton step: (delta (n_h), its motion du_dot and wrench change dW)."""
-        chain, n_h = self.chain, self.chain.n_h
+        chain, n_j = self.chain, self.chain.n_j
         zero = ca.SX.zeros(3, 1)
-        p_lin, p_ang = [zero] * (n_h + 1), [zero] * (n_h + 1)
-        u_scalar: list[ca.SX] = [ca.SX()] * n_h
-        for j in reversed(range(n_h)):
+        p_lin, p_ang = [zero] * (n_j + 1), [zero] * (n_j + 1)
+        u_scalar: list[ca.SX] = [ca.SX()] * n_j
+        for j in reversed(range(n_j)):
             k = j + 1
             sl, sa = self.proj[j]
-            u_j = -residual[j] - ca.dot(sl, p_lin[k]) - ca.dot(sa, p_ang[k])
+            h = self.hinge_of[j]
+            r_j = residual[h] if h is not None else 0
+            u_j = -r_j - ca.dot(sl, p_lin[k]) - ca.dot(sa, p_ang[k])
             u_scalar[j] = u_j
             gain = u_j * self.inv_d[j]
             pa_lin, pa_ang = p_lin[k] + self.u_vec[j][0] * gain, p_ang[k] + self.u_vec[j][1] * gain
@@ -528,7 +570,7 @@ class NewtonSweep:
                 else _solve_lu(*self.root_factor, ca.vertcat(-p_lin[0], -p_ang[0])))
         acc = [(acc0[:3], acc0[3:])]
         theta_ddot, wrench, delta = [], [], []
-        for j in range(n_h):
+        for j in range(n_j):
             k = j + 1
             a = chain.axis[j]
             acc_lin, acc_ang = motion_to_child(chain.rot[j], chain.arm[j], *acc[chain.parents[j]])
@@ -537,11 +579,13 @@ class NewtonSweep:
             acc_ang = acc_ang + a * qdd
             acc.append((acc_lin, acc_ang))
             theta_ddot.append(qdd)
-            f_lin, f_ang = self.articulated[k].apply(acc_lin, acc_ang)
-            f_lin, f_ang = f_lin + p_lin[k], f_ang + p_ang[k]
-            wrench += [f_lin, f_ang]
-            delta.append(ca.dot(a, f_ang))
-        return ca.vertcat(*delta), RecursionResult(ca.vertcat(acc0, *theta_ddot), ca.vertcat(*wrench))
+            if self.hinge_of[j] is not None:
+                f_lin, f_ang = self.articulated[k].apply(acc_lin, acc_ang)
+                f_lin, f_ang = f_lin + p_lin[k], f_ang + p_ang[k]
+                wrench += [f_lin, f_ang]
+                delta.append(ca.dot(a, f_ang))
+        return ca.vertcat(*delta), RecursionResult(ca.vertcat(acc0, *chain.by_coordinate(theta_ddot)),
+                                                   ca.vertcat(*wrench))
 
 
 class HingeFrictionLaw:

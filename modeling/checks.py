@@ -139,6 +139,29 @@ def _panel_count(key: str, value: Any) -> int:
     return count
 
 
+#: the flexible joints a panel takes at most ([panel.flex] joints; MODEL.md "Flexible panels"): 16 joints
+#: x 2 rotations per panel keep the generated code and the highest discrete mode (about 5 kHz at M = 16
+#: on the reference panel) within what the implicit integrator takes in a deployment
+MAX_FLEX_JOINTS = 16
+
+
+def _flex_joint_count(key: str, value: Any) -> int:
+    """M >= 0 flexible joints per panel (0: rigid panels)."""
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise _fail(key, value, f"must be an integer from 0 (rigid panels) to {MAX_FLEX_JOINTS}")
+    if not 0 <= value <= MAX_FLEX_JOINTS:
+        raise _fail(key, value, f"must be an integer from 0 (rigid panels) to {MAX_FLEX_JOINTS}")
+    return value
+
+
+def _damping_ratio(key: str, value: Any) -> float:
+    """A modal damping ratio, 0 <= zeta < 1."""
+    x = _real(key, value)
+    if not 0.0 <= x < 1.0:
+        raise _fail(key, value, "must be >= 0 and < 1 (a damping ratio of an underdamped mode)")
+    return x
+
+
 #: the wings a bus carries at most (MODEL.md "Wings": one, or a mirror pair)
 MAX_WINGS = 2
 

@@ -82,6 +82,7 @@ BusConfig = SECTION_CLASSES["bus"]
 YokeConfig = SECTION_CLASSES["yoke"]
 WingsConfig = SECTION_CLASSES["wings"]
 PanelConfig = SECTION_CLASSES["panel"]
+PanelFlexConfig = SECTION_CLASSES["panel.flex"]
 HingesConfig = SECTION_CLASSES["hinges"]
 SpringsConfig = SECTION_CLASSES["springs"]
 CclConfig = SECTION_CLASSES["ccl"]
@@ -102,6 +103,7 @@ class Config:
     yoke: YokeConfig
     wings: WingsConfig
     panel: PanelConfig
+    panel_flex: PanelFlexConfig  #: [panel.flex]
     hinges: HingesConfig
     springs: SpringsConfig
     ccl: CclConfig
@@ -119,7 +121,9 @@ class Config:
         ``array<panels>_<friction law>``, ``array<panels>x2_...`` for two wings, with ``_fixed`` for a
         clamped bus (``bus.fixed``)."""
         wings = f"x{self.wings.count}" if self.wings.count > 1 else ""
-        return f"array{self.panel.count}{wings}_{self.friction.law}" + ("_fixed" if self.bus.fixed else "")
+        flex = f"_flex{self.panel_flex.joints}" if self.panel_flex.joints else ""
+        return (f"array{self.panel.count}{wings}_{self.friction.law}{flex}"
+                + ("_fixed" if self.bus.fixed else ""))
 
     @property
     def hinges_per_wing(self) -> int:
@@ -134,14 +138,48 @@ class Config:
     def to_dict(self) -> dict[str, dict[str, Any]]:
         """Plain nested dict (TOML layout) of every value."""
         out: dict[str, dict[str, Any]] = {}
-        for section in fields(self):
-            sec = getattr(self, section.name)
+        for section in SECTIONS:
+            sec = getattr(self, attribute_name(section.name))
             out[section.name] = {f.name: _to_plain(getattr(sec, f.name)) for f in fields(sec)}
         return out
 
+    def section(self, name: str) -> Any:
+        """The section ``name`` as the schema names it (``panel.flex`` is the attribute ``panel_flex``)."""
+        return getattr(self, attribute_name(name))
 
-if tuple(f.name for f in fields(Config)) != tuple(s.name for s in SECTIONS):
+
+def attribute_name(section: str) -> str:
+    """The :class:`Config` attribute of a schema section: ``panel.flex`` -> ``panel_flex``."""
+    return section.replace(".", "_")
+
+
+if tuple(f.name for f in fields(Config)) != tuple(attribute_name(s.name) for s in SECTIONS):
     raise AssertionError("Config's sections must be the schema's (modeling/schema.py SECTIONS)")
+
+
+def flattened_sections(data: Mapping[str, Any]) -> dict[str, Any]:
+    """TOML as parsed (``[panel.flex]`` nested in ``panel``) in the schema's flat layout (a section
+    ``panel.flex`` beside ``panel``); a layout that is already flat stays."""
+    out = {k: dict(v) if isinstance(v, Mapping) else v for k, v in data.items()}
+    for sec in SECTIONS:
+        parent, _, child = sec.name.partition(".")
+        if child and isinstance(out.get(parent), dict) and isinstance(out[parent].get(child), Mapping):
+            sub = dict(out[parent].pop(child))
+            out[sec.name] = {**sub, **out.get(sec.name, {})}
+    return out
+
+
+def nested_sections(data: Mapping[str, Any]) -> dict[str, Any]:
+    """The flat layout back in TOML's nesting (``panel.flex`` inside ``panel``), as tomllib reads
+    a written configuration."""
+    out: dict[str, Any] = {}
+    for name, table in data.items():
+        parent, _, child = name.partition(".")
+        if child:
+            out.setdefault(parent, {})[child] = table
+        else:
+            out[name] = {**table, **out.get(name, {})} if isinstance(table, Mapping) else table
+    return out
 
 
 def _to_plain(value: Any) -> Any:
@@ -184,6 +222,7 @@ def config_from_dict(data: Mapping[str, Any]) -> Config:
     of the schema (modeling/schema.py) checked by its field, unknown sections and keys refused,
     every per-hinge list of a wrong length named at once, then the checks across keys."""
     sections = [sec.name for sec in SECTIONS]
+    data = flattened_sections(data)
     for name in data:
         if name not in sections:
             raise _fail(name, "[section]", f"unknown section (allowed: {', '.join(sorted(sections))})")
@@ -212,7 +251,7 @@ def config_from_dict(data: Mapping[str, Any]) -> Config:
         if unknown:
             raise _fail(f"{sec.name}.{unknown[0]}", table[unknown[0]],
                         f"unknown key (allowed: {', '.join(sorted(values))})")
-        built[sec.name] = SECTION_CLASSES[sec.name](**values)
+        built[attribute_name(sec.name)] = SECTION_CLASSES[sec.name](**values)
     config = Config(**built)
     _check_across_keys(config)
     return config
@@ -274,7 +313,7 @@ def _merge(base: Mapping[str, Any], override: Mapping[str, Any]) -> dict[str, An
 def parse_toml(text: str, source: str = "<string>") -> dict[str, Any]:
     """Parse TOML text, turning syntax errors into :class:`ConfigError`."""
     try:
-        return tomllib.loads(text)
+        return flattened_sections(tomllib.loads(text))
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{source}: not valid TOML: {str(exc)[:200]}") from None
 
@@ -296,6 +335,8 @@ def config_from_text(text: str, source: str) -> Config:
 
 def _config_over_default(user: Mapping[str, Any] | None, overrides: Mapping[str, Any] | None = None) -> Config:
     data = parse_toml(default_config_text(), "default_config.toml")
+    user = flattened_sections(user) if user is not None else None
+    overrides = flattened_sections(overrides) if overrides is not None else None
     if user is not None:
         data = _resized_defaults(data, user)
         data = _merge(data, user)

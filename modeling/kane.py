@@ -65,7 +65,7 @@ class ChainKinematics:
     rotation_to_parent: list[sp.Matrix]  #: R_parent_child (3x3), index by child body
     rotation_to_bus: list[sp.Matrix]  #: R_bus_body (3x3)
     com_in_bus: list[sp.Matrix]  #: CoM position relative to the bus CoM, bus axes, m
-    hinge_in_bus: list[sp.Matrix]  #: hinge k point relative to bus CoM, bus axes (index by hinge)
+    hinge_in_bus: list[sp.Matrix]  #: joint point relative to bus CoM, bus axes (index by joint, tree order)
     omega: list[sp.Matrix]  #: angular velocity, body axes, rad/s
     velocity: list[sp.Matrix]  #: CoM velocity (inertial), body axes, m/s
     jac_v: list[sp.Matrix]  #: 3 x n_u partial velocities of the CoM
@@ -90,10 +90,11 @@ def chain_kinematics(topo: Topology, s: StateSymbols, defs: Definitions) -> Chai
         hinge_in_bus=[], omega=[omega0], velocity=[v0], jac_v=[jv0], jac_w=[jw0],
         bias_v=[defs.name_matrix(omega0.cross(v0), "zv0")], bias_w=[zero3],
     )
-    for hinge in topo.hinges:
+    angles, rates = s.joint_angles, s.joint_rates
+    for hinge in topo.joints:  # the hinges and, with flexible panels, the flexible rotations
         k, p = hinge.child, hinge.parent
         a, h, c = hinge.axis, hinge.point_in_parent, hinge.com_in_child
-        theta, theta_dot = s.theta[hinge.index], s.theta_dot[hinge.index]
+        theta, theta_dot = angles[hinge.index], rates[hinge.index]
         phi = theta - hinge.deployed
         cos_phi = defs.name(sp.cos(phi), f"cos_phi{k}")
         sin_phi = defs.name(sp.sin(phi), f"sin_phi{k}")
@@ -164,16 +165,16 @@ def kane_equations(topo: Topology, kin: ChainKinematics, defs: Definitions,
 
     if not with_wrenches:
         return KaneEquations(mass, forcing, sp.zeros(0, n_u), sp.zeros(0, 1))
-    rows_a: list[sp.Matrix] = [sp.zeros(0, n_u)] * topo.n_hinges
-    rows_b: list[sp.Matrix] = [sp.zeros(0, 1)] * topo.n_hinges
-    for hinge in reversed(topo.hinges):  # tip to root: every outboard wrench is named before it is moved
+    rows_a: list[sp.Matrix] = [sp.zeros(0, n_u)] * topo.n_joints
+    rows_b: list[sp.Matrix] = [sp.zeros(0, 1)] * topo.n_joints
+    for hinge in reversed(topo.joints):  # tip to root: every outboard wrench is named before it is moved
         k = hinge.child
         c = hinge.com_in_child
         f_a, f_b, m_a, m_b = inertial_force[k]
         force_a, force_b = f_a, f_b
         moment_a = m_a + skew(c) * f_a
         moment_b = m_b + skew(c) * f_b
-        for nxt in (h for h in topo.hinges if h.parent == k):  # the hinges outboard of body k
+        for nxt in (h for h in topo.joints if h.parent == k):  # the joints outboard of body k
             rot = kin.rotation_to_parent[nxt.child]
             arm = c + nxt.point_in_parent  # H_next relative to H_k, body-k axes
             outboard_a, outboard_b = rows_a[nxt.index], rows_b[nxt.index]
@@ -185,6 +186,7 @@ def kane_equations(topo: Topology, kin: ChainKinematics, defs: Definitions,
         a_k = defs.name_matrix(force_a.col_join(moment_a), f"A{hinge.index}")
         b_k = defs.name_matrix(force_b.col_join(moment_b), f"b{hinge.index}")
         rows_a[hinge.index], rows_b[hinge.index] = a_k, b_k
-    wrench_a = sp.Matrix.vstack(*rows_a)
-    wrench_b = sp.Matrix.vstack(*rows_b)
+    # the hinges' wrenches (a flexible joint's wrench is named, not exported)
+    wrench_a = sp.Matrix.vstack(*rows_a[:topo.n_hinges])
+    wrench_b = sp.Matrix.vstack(*rows_b[:topo.n_hinges])
     return KaneEquations(mass, forcing, wrench_a, wrench_b)

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import sympy as sp
@@ -20,7 +20,7 @@ from solardeploy.modeling.friction_laws import friction_law as friction_law_entr
 from solardeploy.modeling.intermediates import Definitions
 from solardeploy.modeling.kane import KaneEquations, chain_kinematics, kane_equations
 from solardeploy.modeling.parameters import ParameterSet
-from solardeploy.modeling.quantities import quantities
+from solardeploy.modeling.quantities import flex_torques, quantities
 from solardeploy.modeling.states import StateSymbols, quaternion_matrix, quaternion_rate, state_symbols
 from solardeploy.modeling.topology import build_topology
 
@@ -69,6 +69,10 @@ class SymbolicModel:
     has_kane: bool = True  #: whether mass_matrix, forcing, wrench_a, wrench_b were derived
     fixed_base: bool = False  #: the bus clamped to N (ground test): q = theta, u = theta_dot
     wings: int = 1  #: chains on the bus; hinges numbered wing by wing
+    flex_joints: int = 0  #: M flexible joints per panel (0: rigid panels)
+    #: the flexible rotations' spring + damper torques, -k q - c q_dot (N m; empty for rigid panels)
+    flex_torque: sp.Matrix = field(default_factory=lambda: sp.zeros(0, 1))
+    structural_damping_power: sp.Expr = sp.Integer(0)  #: W, sum c q_dot^2 of the flexible rotations
 
     @property
     def n_u(self) -> int:
@@ -109,7 +113,7 @@ def _friction_law(law: FrictionLaw, params: ParameterSet, s: StateSymbols, topo_
 
 def derive(n_hinges: int, friction_law: str, progress: Progress | None = None,
            with_wrenches: bool = True, with_kane: bool = True, fixed_base: bool = False,
-           wings: int = 1) -> SymbolicModel:
+           wings: int = 1, flex_joints: int = 0) -> SymbolicModel:
     """Derive the model for ``n_hinges`` hinges (N = n_hinges - 1 panels) from scratch;
     ``fixed_base``: the bus clamped to the inertial frame (docs/model.md, ground-test configuration).
 
@@ -124,9 +128,9 @@ def derive(n_hinges: int, friction_law: str, progress: Progress | None = None,
     law = friction_law_entry(friction_law, "friction_law")
     report = progress or (lambda stage, seconds: None)
     t0 = time.perf_counter()
-    params = ParameterSet(n_hinges, friction_law, wings)
-    s = state_symbols(n_hinges, fixed_base)
+    params = ParameterSet(n_hinges, friction_law, wings, flex_joints)
     topo = build_topology(params)
+    s = state_symbols(n_hinges, fixed_base, topo.n_flex)
     defs = Definitions()
     kin = chain_kinematics(topo, s, defs)
     report("kinematics", time.perf_counter() - t0)
@@ -148,6 +152,9 @@ def derive(n_hinges: int, friction_law: str, progress: Progress | None = None,
         generalized[3 + i] = s.tau_c[i]
     for k in range(n_hinges):
         generalized[s.n_bus + k] = hinge_torque[k] + s.tau_f[k]
+    flex = flex_torques(topo, s)
+    for i in range(s.n_flex):
+        generalized[s.n_bus + n_hinges + i] = flex[i]
     forcing = eqs.inertial_forcing + generalized if with_kane else sp.zeros(0, 1)
     report("kane equations and wrenches", time.perf_counter() - t0)
 
@@ -169,15 +176,27 @@ def derive(n_hinges: int, friction_law: str, progress: Progress | None = None,
         linear_momentum=q.linear_momentum, angular_momentum=q.angular_momentum,
         com_positions=q.com_positions, hinge_positions=q.hinge_positions,
         rotations=tuple(q.rotations), has_kane=with_kane, fixed_base=fixed_base, wings=wings,
+        flex_joints=flex_joints, flex_torque=flex,
+        structural_damping_power=_damping_power(topo, s),
     )
 
 
+def _damping_power(topo, s: StateSymbols) -> sp.Expr:
+    """sum c q_dot^2 over the flexible rotations (W): the power the structural dampers dissipate."""
+    out = sp.Integer(0)
+    for f in topo.flex:
+        for coordinate, c in ((f.bend, f.c_bend), (f.twist, f.c_twist)):
+            out += c * s.flex_rate[coordinate - s.n_hinges] ** 2
+    return out
+
+
 # ----------------------------------------------------------------------------- caching
-_MEMORY: dict[tuple[int, str, bool, bool, int], SymbolicModel] = {}
+_MEMORY: dict[tuple[int, str, bool, bool, int, int], SymbolicModel] = {}
 
 
 def derive_cached(n_hinges: int, friction_law: str, progress: Progress | None = None,
-                  with_kane: bool = True, fixed_base: bool = False, wings: int = 1) -> SymbolicModel:
+                  with_kane: bool = True, fixed_base: bool = False, wings: int = 1,
+                  flex_joints: int = 0) -> SymbolicModel:
     """:func:`derive`, once per process and structure.
 
     Derivations are not cached on disk: a SymbolicModel holds SymPy objects, whose only complete
@@ -185,8 +204,8 @@ def derive_cached(n_hinges: int, friction_law: str, progress: Progress | None = 
     must not be able to run code as the user. The runtime never needs a derivation (it reads the
     generated tree, which is verified by hash), so only ``generate`` pays for one.
     """
-    key = (n_hinges, friction_law, with_kane, fixed_base, wings)
+    key = (n_hinges, friction_law, with_kane, fixed_base, wings, flex_joints)
     if key not in _MEMORY:
         _MEMORY[key] = derive(n_hinges, friction_law, progress, with_kane=with_kane, fixed_base=fixed_base,
-                              wings=wings)
+                              wings=wings, flex_joints=flex_joints)
     return _MEMORY[key]

@@ -42,18 +42,19 @@ def _symbol_name(name: str) -> str:
 class ParameterSet:
     """The ordered parameters of one model structure, with lookup by dotted name."""
 
-    def __init__(self, n_hinges: int, friction_law: str, wings: int = 1) -> None:
+    def __init__(self, n_hinges: int, friction_law: str, wings: int = 1, flex_joints: int = 0) -> None:
         if n_hinges % wings:
             raise ValueError(f"n_hinges = {n_hinges}: must be a multiple of wings = {wings}")
         self.n_hinges = n_hinges  #: of every wing
         self.wings = wings
         self.friction_law = friction_law
+        self.flex_joints = flex_joints  #: M flexible joints per panel (0: rigid panels)
         entries: list[Parameter] = []
         law = friction_law_entry(friction_law, "friction_law")
         claimed = {f"friction.{key}" for entry in FRICTION_LAWS.values() for key in entry.parameters}
         own = {f"friction.{key}" for key in law.parameters}
         for f in FIELDS:  # the schema's keys that enter p, in its order
-            if not f.in_p or (f.name in claimed and f.name not in own):
+            if not f.in_p or (f.name in claimed and f.name not in own) or (f.in_p == "flex" and not flex_joints):
                 continue
             for name in indexed_names(f.section, f.key, f.p_shape(n_hinges, wings)):
                 entries.append(Parameter(name, sp.Symbol(_symbol_name(name), real=True), f.unit))
@@ -110,10 +111,11 @@ class ParameterSet:
     def values(self, config: Config) -> np.ndarray:
         """Numeric p for ``config`` (which must have this structure)."""
         if (config.hinge_count != self.n_hinges or config.friction.law != self.friction_law
-                or config.wings.count != self.wings):
+                or config.wings.count != self.wings or config.panel_flex.joints != self.flex_joints):
             raise ValueError(
                 f"configuration has {config.hinge_count} hinges and friction law "
-                f"{config.friction.law!r}; this parameter set is for {self.n_hinges} hinges and "
-                f"{self.friction_law!r}")
+                f"{config.friction.law!r} ({config.panel_flex.joints} flexible joints per panel); this "
+                f"parameter set is for {self.n_hinges} hinges and {self.friction_law!r} "
+                f"({self.flex_joints} flexible joints per panel)")
         data = config.to_dict()
         return np.array([value_at(data, e.name) for e in self.entries], dtype=float)

@@ -20,7 +20,7 @@ from solardeploy.modeling.topology import Topology
 @dataclass(frozen=True)
 class Quantities:
     kinetic: sp.Expr  #: J, sum over bodies of 1/2 m v.v + 1/2 w.I.w
-    potential: sp.Expr  #: J, drive springs + cable loops
+    potential: sp.Expr  #: J, drive springs + cable loops (+ the flexible joints' strain energy)
     linear_momentum: sp.Matrix  #: kg m/s, N components
     angular_momentum: sp.Matrix  #: kg m^2/s, about the system CoM, N components
     com_positions: sp.Matrix  #: 3 x n_bodies, body CoMs in N, m
@@ -39,9 +39,24 @@ def spring_potential(params: ParameterSet, s: StateSymbols) -> sp.Expr:
     return out
 
 
-def potential_energy(params: ParameterSet, s: StateSymbols) -> sp.Expr:
-    """Drive springs + closed cable loops, J (the latch is not conservative)."""
-    return spring_potential(params, s) + all_ccl_potential(list(s.theta), params)
+def potential_energy(params: ParameterSet, s: StateSymbols, topo: Topology | None = None) -> sp.Expr:
+    """Drive springs + closed cable loops + the flexible joints' strain energy, J (the latch is
+    not conservative)."""
+    strain = sp.Integer(0)
+    for f in topo.flex if topo is not None else ():
+        strain += f.k_bend * s.flex[f.bend - s.n_hinges] ** 2 / 2 + f.k_twist * s.flex[f.twist - s.n_hinges] ** 2 / 2
+    return spring_potential(params, s) + all_ccl_potential(list(s.theta), params) + strain
+
+
+def flex_torques(topo: Topology, s: StateSymbols) -> sp.Matrix:
+    """The flexible joints' spring and damper torques on their children, -k q - c q_dot per flexible
+    rotation (N m), in the order of s.flex."""
+    out = [sp.Integer(0)] * s.n_flex
+    for f in topo.flex:
+        for coordinate, k, c in ((f.bend, f.k_bend, f.c_bend), (f.twist, f.k_twist, f.c_twist)):
+            i = coordinate - s.n_hinges
+            out[i] = -k * s.flex[i] - c * s.flex_rate[i]
+    return sp.Matrix(out) if out else sp.zeros(0, 1)
 
 
 def quantities(topo: Topology, kin: ChainKinematics, params: ParameterSet,
@@ -65,10 +80,12 @@ def quantities(topo: Topology, kin: ChainKinematics, params: ParameterSet,
     rq = sp.eye(3) if s.fixed_base else quaternion_matrix(s.quat)  # a fixed bus: its axes are N
     r = sp.zeros(3, 1) if s.fixed_base else sp.Matrix(s.r)
     com_positions = sp.Matrix.hstack(*[r + rq * pos for pos in kin.com_in_bus])
-    hinge_positions = sp.Matrix.hstack(*[r + rq * pos for pos in kin.hinge_in_bus])
+    hinge_positions = sp.Matrix.hstack(*[r + rq * pos for pos, joint in zip(kin.hinge_in_bus, topo.joints,
+                                                                              strict=True)
+                                         if joint.kind == "hinge"])
     return Quantities(
         kinetic=kinetic,
-        potential=potential_energy(params, s),
+        potential=potential_energy(params, s, topo),
         linear_momentum=rq * lin_bus,
         angular_momentum=rq * ang_bus,
         com_positions=com_positions,

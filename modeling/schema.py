@@ -34,7 +34,9 @@ from solardeploy.modeling.checks import (
     _choice,
     _duration,
     _factor,
+    _damping_ratio,
     _fail,
+    _flex_joint_count,
     _flag,
     _inertia,
     _nonnegative,
@@ -67,7 +69,9 @@ class Field:
     default: Any
     doc: str
     check: Callable[[str, Any], Any] = _real  #: the check of one number (of each entry of a list)
-    in_p: bool = True  #: a numeric entry of the parameter vector p (False: structural or runtime only)
+    #: a numeric entry of the parameter vector p (False: structural or runtime only; "flex": in p of the
+    #: models with flexible panels only, so that a rigid model's p is unchanged)
+    in_p: bool | str = True
     choices: tuple[str, ...] = ()
     #: a gain of a control law the tuner adjusts: (the law, lower bound, upper bound of its default
     #: box, in the key's unit); runtime/tuning.py takes its laws' parameters and bounds from here
@@ -194,6 +198,9 @@ SECTIONS: tuple[Section, ...] = (
     Section("wings", "WingsConfig", "wings on the bus: wing 2 is the mirror image of wing 1 through the bus "
                                     "x-z plane unless per-hinge lists make them differ"),
     Section("panel", "PanelConfig", "the solar panels (identical)"),
+    Section("panel.flex", "PanelFlexConfig", "flexible panels (MODEL.md): joints = 0 is the rigid "
+                                             "reference; M >= 1 flexible joints per panel, each a bending "
+                                             "and a torsion rotation with spring and damper"),
     Section("hinges", "HingesConfig", "hinge geometry: hinge k joins body k-1 (parent) to body k (child)"),
     Section("springs", "SpringsConfig", "drive torsion springs, eq. (1): T = k_drive (deployed_angle - theta)"),
     Section("ccl", "CclConfig", "closed cable loops, eqs. (2)-(3): k_1 = cable_stiffness r1^2, k_j = k_1/4"),
@@ -249,6 +256,16 @@ FIELDS: tuple[Field, ...] = (
     _f("panel", "thickness", "per_panel_or_scalar", "m", 0.03, "along x (drawing only)", _positive, in_p=False),
     _f("panel", "inertia", "per_panel_or_matrix3", _I, _PLATE, "inertia about the CoM (panel centre), panel "
        "axes; one 3x3 matrix for every panel or a list of one per panel"),
+    _f("panel.flex", "joints", "count", "1", 0, "M flexible joints per panel at (j + 1/2) L/M from its hinge "
+       "(M + 1 rigid pieces, a Hencky bar chain); 0: rigid panels (the reference); at most 16",
+       _flex_joint_count, in_p=False),
+    _f("panel.flex", "bending_stiffness", "per_panel_or_scalar", "N*m^2", 7200.0, "EI of the out-of-plane "
+       "bending (about the axis parallel to the panel's hinge axis); one for every panel or one per panel",
+       _positive, in_p="flex"),
+    _f("panel.flex", "torsion_stiffness", "per_panel_or_scalar", "N*m^2", 4000.0, "GJ of the torsion about "
+       "the span axis; one for every panel or one per panel", _positive, in_p="flex"),
+    _f("panel.flex", "damping_ratio", "scalar", "1", 0.005, "zeta of the clamped panel's first bending mode "
+       "(stiffness-proportional damping of every flexible joint)", _damping_ratio, in_p="flex"),
     _f("hinges", "root_point", "vector3", "m", [-0.40, 1.00, 0.30],
        "hinge 0 (bus -> yoke) point, bus axes relative to the bus CoM, deployed"),
     _f("hinges", "axes", "per_hinge_axis", "1", [[0, 0, 1], [0, 0, -1], [0, 0, 1], [0, 0, -1]],
@@ -401,7 +418,7 @@ RESIZED_FIELDS: tuple[Field, ...] = tuple(f for f in FIELDS
 
 
 # ----------------------------------------------------------------------------- dotted names
-_NAME = re.compile(r"^(?P<section>[a-z_]+)\.(?P<key>[a-z_0-9]+)(\[(?P<index>[0-9]+(,[0-9]+)*)\])?$")
+_NAME = re.compile(r"^(?P<section>[a-z_]+(?:\.[a-z_]+)?)\.(?P<key>[a-z_0-9]+)(\[(?P<index>[0-9]+(,[0-9]+)*)\])?$")
 
 
 def parse_name(name: str) -> tuple[str, str, tuple[int, ...]] | None:
@@ -555,4 +572,4 @@ def describe() -> str:
 
 
 #: the keys that select a model's structure (a change generates a new model)
-STRUCTURAL = ("panel.count", "friction.law", "bus.fixed", "wings.count")
+STRUCTURAL = ("panel.count", "friction.law", "bus.fixed", "wings.count", "panel.flex.joints")

@@ -3,6 +3,8 @@
 q = [r (3, m, N frame); quat (4, w x y z, bus -> N); theta (n_hinges, rad)]
 u = [v (3, m/s, bus axes); omega (3, rad/s, bus axes); theta_dot (n_hinges, rad/s)]
 z = bristle deflections (n_hinges, m), LuGre law only.
+With flexible panels q ends with flex (the flexible joints' rotations, rad) and u with their rates
+(rad/s), docs/model.md "Flexible panels".
 
 With a fixed bus (``bus.fixed``, the ground-test rig) the bus blocks are empty: q = theta,
 u = theta_dot, and the bus frame is the inertial frame N.
@@ -36,14 +38,29 @@ class StateSymbols:
     u_dot: tuple[sp.Symbol, ...]
     tau_c: tuple[sp.Symbol, ...]
     tau_f: tuple[sp.Symbol, ...]
+    flex: tuple[sp.Symbol, ...] = ()  #: flexible rotations, rad (after the hinge angles)
+    flex_rate: tuple[sp.Symbol, ...] = ()  #: their rates, rad/s
 
     @property
     def q(self) -> tuple[sp.Symbol, ...]:
-        return self.r + self.quat + self.theta
+        return self.r + self.quat + self.theta + self.flex
 
     @property
     def u(self) -> tuple[sp.Symbol, ...]:
-        return self.v + self.omega + self.theta_dot
+        return self.v + self.omega + self.theta_dot + self.flex_rate
+
+    @property
+    def joint_angles(self) -> tuple[sp.Symbol, ...]:
+        """The joint coordinates [theta; flex] (a joint's ``index`` in modeling/topology.py)."""
+        return self.theta + self.flex
+
+    @property
+    def joint_rates(self) -> tuple[sp.Symbol, ...]:
+        return self.theta_dot + self.flex_rate
+
+    @property
+    def n_flex(self) -> int:
+        return len(self.flex)
 
     @property
     def n_bus(self) -> int:
@@ -52,11 +69,12 @@ class StateSymbols:
 
     @property
     def n_u(self) -> int:
-        return self.n_bus + self.n_hinges
+        return self.n_bus + self.n_hinges + self.n_flex
 
 
-def state_symbols(n_hinges: int, fixed_base: bool = False) -> StateSymbols:
-    """Create the symbols (names are stable: they appear in generated code)."""
+def state_symbols(n_hinges: int, fixed_base: bool = False, n_flex: int = 0) -> StateSymbols:
+    """Create the symbols (names are stable: they appear in generated code); ``n_flex`` flexible
+    rotations (2 per flexible joint, 0 for rigid panels)."""
     n_bus = 0 if fixed_base else 6
     return StateSymbols(
         n_hinges=n_hinges,
@@ -68,9 +86,11 @@ def state_symbols(n_hinges: int, fixed_base: bool = False) -> StateSymbols:
         omega=() if fixed_base else _symbols("omega", 3),
         theta_dot=_symbols("theta_dot", n_hinges),
         z=_symbols("z", n_hinges),
-        u_dot=_symbols("u_dot", n_bus + n_hinges),
+        u_dot=_symbols("u_dot", n_bus + n_hinges + n_flex),
         tau_c=_symbols("tau_c", 3),
         tau_f=_symbols("tau_f", n_hinges),
+        flex=_symbols("flex", n_flex),
+        flex_rate=_symbols("flex_rate", n_flex),
     )
 
 

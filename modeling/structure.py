@@ -30,16 +30,20 @@ class Structure:
     wings: int = 1
     panels: int = 3  #: per wing
     fixed_base: bool = False
+    flex_joints: int = 0  #: M flexible joints per panel ([panel.flex] joints; 0: rigid panels)
 
     def __post_init__(self) -> None:
         if self.wings < 1 or self.panels < 1:
             raise ValueError(f"Structure(wings = {self.wings}, panels = {self.panels}): both must be >= 1")
+        if self.flex_joints < 0:
+            raise ValueError(f"Structure(flex_joints = {self.flex_joints}): must be >= 0")
 
     # -- built from ------------------------------------------------------------------------------
     @classmethod
     def of(cls, config: Config) -> Structure:
         """The structure of a validated configuration."""
-        return cls(int(config.wings.count), int(config.panel.count), bool(config.bus.fixed))
+        return cls(int(config.wings.count), int(config.panel.count), bool(config.bus.fixed),
+                   int(config.panel_flex.joints))
 
     @classmethod
     def from_hinges(cls, n_hinges: int, wings: int = 1, fixed_base: bool = False) -> Structure:
@@ -54,7 +58,8 @@ class Structure:
         ``hinges``, ``wings`` and ``fixed_base``)."""
         s = entry.get("structure")
         if isinstance(s, Mapping):
-            return cls(int(s["wings"]), int(s["panels_per_wing"]), bool(s["fixed_base"]))
+            return cls(int(s["wings"]), int(s["panels_per_wing"]), bool(s["fixed_base"]),
+                       int(s.get("flex_joints", 0)))
         return cls.from_hinges(int(entry["hinges"]), int(entry.get("wings", 1)), bool(entry.get("fixed_base")))
 
     @classmethod
@@ -80,6 +85,16 @@ class Structure:
     def n_panels(self) -> int:
         """Panels of every wing."""
         return self.wings * self.panels
+
+    @property
+    def n_flex(self) -> int:
+        """Flexible rotations of every panel (a bend and a twist per flexible joint)."""
+        return 2 * self.flex_joints * self.n_panels
+
+    @property
+    def panel_hinges(self) -> tuple[int, ...]:
+        """The hinges that carry a panel (hinge k >= 1 of its wing carries panel k)."""
+        return tuple(k for k in range(self.n_hinges) if self.in_wing(k) >= 1)
 
     @property
     def n_loops(self) -> int:
@@ -146,7 +161,8 @@ class Structure:
     # -- the manifest ----------------------------------------------------------------------------
     def to_entry(self) -> dict[str, Any]:
         """What a manifest entry carries as ``structure`` (:meth:`from_entry` reads it back)."""
-        return {"wings": self.wings, "panels_per_wing": self.panels, "hinges": self.n_hinges,
+        flex = {"flex_joints": self.flex_joints} if self.flex_joints else {}  # rigid entries as before
+        return {**flex, "wings": self.wings, "panels_per_wing": self.panels, "hinges": self.n_hinges,
                 "fixed_base": self.fixed_base, "root_hinges": list(self.root_hinges),
                 "wing_hinges": [[r.start, r.stop] for r in map(self.hinges, range(self.wings))],
                 "hinge_names": list(self.hinge_names), "numbering": NUMBERING}

@@ -4,6 +4,15 @@ B0 is the bus, B1 the yoke, B2..B(N+1) the panels; hinge k (k = 1..N+1, index k-
 joins parent B(k-1) to child Bk. Every body frame is parallel to the bus frame in the
 deployed configuration, CoMs sit mid-length, and the array extends along +y. All geometry
 is symbolic in the parameters of :class:`~modeling.parameters.ParameterSet`.
+
+Flexible panels (docs/model.md "Flexible panels", ``ParameterSet.flex_joints`` = M >= 1): each
+panel is M + 1 rigid pieces (half-length pieces at both ends) joined by M flexible joints, each a
+bending rotation about the panel's hinge axis into a massless link, then a torsion rotation about
+the span axis (+y of the deployed bus frame, both wings: the mirror image of an axial vector). The
+tree's joints (:attr:`Topology.joints`) are then the hinges and the flexible rotations in tree
+order, joint i's child being body i + 1; a joint's ``index`` is its place in the joint
+coordinates [theta (the hinges); flex (the flexible rotations, panel by panel, joint by joint,
+bend then twist)]. With M = 0 the joints are the hinges, in the same order.
 """
 
 from __future__ import annotations
@@ -27,7 +36,9 @@ class Body:
 
 @dataclass(frozen=True)
 class Hinge:
-    """Revolute hinge ``index`` (0-based; hinge index+1 of docs/model.md) from ``parent`` to ``child``.
+    """Revolute hinge ``index`` (0-based; hinge index+1 of docs/model.md) from ``parent`` to ``child``;
+    also a flexible rotation (``kind`` "bend" or "twist"), whose ``index`` is its place in the joint
+    coordinates [theta; flex] (n_hinges and up).
 
     ``point_in_parent`` is H relative to the parent CoM (parent axes, m); ``com_in_child`` is
     the child CoM relative to H (child axes, m); ``axis`` the unit axis, the same in both frames.
@@ -41,6 +52,8 @@ class Hinge:
     axis: sp.Matrix
     deployed: sp.Expr  #: rad
     stowed: sp.Expr  #: rad
+    #: "hinge" (a panel hinge, with its loads and friction), "bend" or "twist" (a flexible rotation)
+    kind: str = "hinge"
 
     def rotation(self, theta: sp.Expr) -> sp.Matrix:
         """R_parent_child = Rot(axis, theta - deployed) (child components -> parent components).
@@ -54,15 +67,47 @@ class Hinge:
 
 
 @dataclass(frozen=True)
+class FlexJoint:
+    """Flexible joint j of the panel of hinge ``hinge``: its two coordinates (bend, twist), their
+    spring rates (N m/rad) and damping coefficients (N m s/rad)."""
+
+    hinge: int
+    j: int
+    bend: int  #: coordinate of the bending rotation
+    twist: int  #: coordinate of the torsion rotation
+    k_bend: sp.Expr
+    k_twist: sp.Expr
+    c_bend: sp.Expr
+    c_twist: sp.Expr
+
+
+@dataclass(frozen=True)
 class Topology:
-    """The serial chain: bodies[0] is the bus, hinges[k] has child bodies[k+1]."""
+    """The tree: bodies[0] is the bus, joints[i] has child bodies[i + 1]; ``hinges`` are the panel
+    hinges among them, by index (all of the joints for rigid panels)."""
 
     bodies: tuple[Body, ...]
     hinges: tuple[Hinge, ...]
+    joints: tuple[Hinge, ...] = ()
+    flex: tuple[FlexJoint, ...] = ()
+
+    def __post_init__(self) -> None:
+        if not self.joints:
+            object.__setattr__(self, "joints", self.hinges)
 
     @property
     def n_hinges(self) -> int:
         return len(self.hinges)
+
+    @property
+    def n_joints(self) -> int:
+        """Hinges plus flexible rotations: the joint coordinates."""
+        return len(self.joints)
+
+    @property
+    def n_flex(self) -> int:
+        """Flexible rotations (2 per flexible joint)."""
+        return 2 * len(self.flex)
 
 
 def skew(a: sp.Matrix) -> sp.Matrix:
@@ -75,42 +120,107 @@ MIRROR = sp.diag(1, -1, 1)
 
 
 def build_topology(params: ParameterSet) -> Topology:
-    """Bodies and hinges for ``params.n_hinges`` hinges: ``params.wings`` chains of N + 1 hinges on
+    """Bodies and joints for ``params.n_hinges`` hinges: ``params.wings`` chains of N + 1 hinges on
     the bus (N = hinges per wing - 1 panels), numbered wing by wing. Wing 2 extends along -y: its
     root point is wing 1's mirrored (x, -y, z) and its yoke's inertia M I M; its panels, axes and
-    angles are its own entries of p (a configuration mirrors them, modeling/schema.py)."""
+    angles are its own entries of p (a configuration mirrors them, modeling/schema.py). With
+    ``params.flex_joints`` = M >= 1 each panel is M + 1 pieces (module docstring)."""
     h = params.hinges_per_wing
+    n_flex_joints = params.flex_joints
     bodies = [Body("bus", params["bus.mass"], params.inertia("bus.inertia"), sp.Integer(0))]
+    joints: list[Hinge] = []
     hinges: list[Hinge] = []
+    flex: list[FlexJoint] = []
     for w in range(params.wings):
         mirror = MIRROR if w else sp.eye(3)
         side = -1 if w else 1  # the array extends along +y (wing 1) or -y (wing 2)
         prefix = f"wing{w + 1}_" if params.wings > 1 else ""
-        first = len(bodies)
         yoke_inertia = params.inertia("yoke.inertia")
         if w:
             yoke_inertia = mirror * yoke_inertia * mirror
-        bodies.append(Body(f"{prefix}yoke", params["yoke.mass"], yoke_inertia, params["yoke.length"]))
-        for j in range(1, h):  # panel j: its own entries of the per-panel keys (panel 1 next to the yoke)
-            e = w * (h - 1) + j - 1
-            bodies.append(Body(f"{prefix}panel{j}", params[f"panel.mass[{e}]"],
-                               params.inertia("panel.inertia", e), params[f"panel.length[{e}]"]))
+        parent = 0
         for j in range(h):
             k = w * h + j
-            child = first + j
-            parent = 0 if j == 0 else child - 1
+            axis = sp.Matrix([params[f"hinges.axes[{k},{i}]"] for i in range(3)])
             if j == 0:
+                body = Body(f"{prefix}yoke", params["yoke.mass"], yoke_inertia, params["yoke.length"])
+                pieces = [body]
                 point = mirror * params.vector("hinges.root_point", 3)
-            else:
+            else:  # panel j: its own entries of the per-panel keys (panel 1 next to the yoke)
+                e = w * (h - 1) + j - 1
+                body = Body(f"{prefix}panel{j}", params[f"panel.mass[{e}]"], params.inertia("panel.inertia", e),
+                            params[f"panel.length[{e}]"])
+                pieces = panel_pieces(body, n_flex_joints)
                 point = sp.Matrix([0, side * bodies[parent].length / 2, 0])
-            hinges.append(Hinge(
-                index=k, parent=parent, child=child, point_in_parent=point,
-                com_in_child=sp.Matrix([0, side * bodies[child].length / 2, 0]),
-                axis=sp.Matrix([params[f"hinges.axes[{k},{i}]"] for i in range(3)]),
+            bodies.append(pieces[0])
+            hinge = Hinge(
+                index=k, parent=parent, child=len(bodies) - 1, point_in_parent=point,
+                com_in_child=sp.Matrix([0, side * pieces[0].length / 2, 0]), axis=axis,
                 deployed=params[f"hinges.deployed_angle[{k}]"],
-                stowed=params[f"hinges.stowed_angle[{k}]"],
-            ))
-    return Topology(tuple(bodies), tuple(hinges))
+                stowed=params[f"hinges.stowed_angle[{k}]"])
+            joints.append(hinge)
+            hinges.append(hinge)
+            parent = len(bodies) - 1
+            if j == 0 or not n_flex_joints:
+                continue
+            rates = flex_rates(params, e, body)
+            for i in range(n_flex_joints):
+                bend = params.n_hinges + 2 * (len(flex))
+                flex.append(FlexJoint(k, i, bend, bend + 1, *rates))
+                link = Body(f"{pieces[i].name}_link", sp.Integer(0), sp.zeros(3, 3), sp.Integer(0))
+                bodies.append(link)
+                joints.append(Hinge(
+                    index=bend, parent=parent, child=len(bodies) - 1,
+                    point_in_parent=sp.Matrix([0, side * pieces[i].length / 2, 0]), com_in_child=sp.zeros(3, 1),
+                    axis=axis, deployed=sp.Integer(0), stowed=sp.Integer(0), kind="bend"))
+                bodies.append(pieces[i + 1])
+                joints.append(Hinge(
+                    index=bend + 1, parent=len(bodies) - 2, child=len(bodies) - 1, point_in_parent=sp.zeros(3, 1),
+                    com_in_child=sp.Matrix([0, side * pieces[i + 1].length / 2, 0]), axis=SPAN_AXIS,
+                    deployed=sp.Integer(0), stowed=sp.Integer(0), kind="twist"))
+                parent = len(bodies) - 1
+    return Topology(tuple(bodies), tuple(hinges), tuple(joints), tuple(flex))
+
+
+#: the torsion axis of a flexible joint: the span axis, +y of the deployed bus frame (both wings)
+SPAN_AXIS = sp.Matrix([0, 1, 0])
+#: the projector onto the two axes normal to the span (x and z of the panel)
+NORMAL_TO_SPAN = sp.diag(1, 0, 1)
+#: beta L of the clamped-free beam's first bending mode
+FIRST_MODE_BETA_L = sp.Float("1.8751040687119611")
+
+
+def panel_pieces(panel: Body, joints: int) -> list[Body]:
+    """The M + 1 rigid pieces of a panel with M flexible joints (half-length pieces at both ends,
+    M - 1 of length L/M between; the panel itself for M = 0): a piece of length l has mass m l / L
+    and inertia (I - (m L^2/12) P) l / L + (m l / L)(l^2/12) P about its CoM (P: NORMAL_TO_SPAN),
+    so that the straight assembly has the panel's mass, CoM and inertia (docs/model.md)."""
+    if not joints:
+        return [panel]
+    m, big_l, inertia = panel.mass, panel.length, panel.inertia
+    fractions = [sp.Rational(1, 2 * joints)] + [sp.Rational(1, joints)] * (joints - 1) + [sp.Rational(1, 2 * joints)]
+    plate = inertia - m * big_l**2 / 12 * NORMAL_TO_SPAN
+    out = []
+    for i, f in enumerate(fractions):
+        length = f * big_l
+        out.append(Body(f"{panel.name}_piece{i}", m * f,
+                        plate * f + m * f * length**2 / 12 * NORMAL_TO_SPAN, length))
+    return out
+
+
+def flex_rates(params: ParameterSet, panel: int, body: Body) -> tuple[sp.Expr, sp.Expr, sp.Expr, sp.Expr]:
+    """(k_bend, k_twist, c_bend, c_twist) of each flexible joint of panel ``panel`` (0-based over
+    every wing): k = EI / (L/M), GJ / (L/M); c = (2 zeta / omega_1) k with omega_1 the clamped-free
+    panel's first bending frequency 1.8751^2 sqrt(EI / ((m/L) L^4)) (docs/model.md)."""
+    joints = params.flex_joints
+    ei = params[f"panel.flex.bending_stiffness[{panel}]"]
+    gj = params[f"panel.flex.torsion_stiffness[{panel}]"]
+    zeta = params["panel.flex.damping_ratio"]
+    m, big_l = body.mass, body.length
+    omega_1 = FIRST_MODE_BETA_L**2 * sp.sqrt(ei / (m / big_l * big_l**4))
+    k_bend, k_twist = ei * joints / big_l, gj * joints / big_l
+    factor = 2 * zeta / omega_1
+    return k_bend, k_twist, factor * k_bend, factor * k_twist
 
 
 def substitute(topo: Topology, values: dict) -> Topology:
@@ -123,6 +233,8 @@ def substitute(topo: Topology, values: dict) -> Topology:
         return sp.sympify(x).xreplace(values)
 
     bodies = tuple(Body(b.name, sub(b.mass), sub(b.inertia), sub(b.length)) for b in topo.bodies)
-    hinges = tuple(Hinge(h.index, h.parent, h.child, sub(h.point_in_parent), sub(h.com_in_child),
-                         sub(h.axis), sub(h.deployed), sub(h.stowed)) for h in topo.hinges)
-    return Topology(bodies, hinges)
+    joints = tuple(Hinge(h.index, h.parent, h.child, sub(h.point_in_parent), sub(h.com_in_child),
+                         sub(h.axis), sub(h.deployed), sub(h.stowed), h.kind) for h in topo.joints)
+    flex = tuple(FlexJoint(f.hinge, f.j, f.bend, f.twist, sub(f.k_bend), sub(f.k_twist), sub(f.c_bend),
+                           sub(f.c_twist)) for f in topo.flex)
+    return Topology(bodies, tuple(h for h in joints if h.kind == "hinge"), joints, flex)
