@@ -171,8 +171,8 @@ class _Builder:
         """The articulated-body recursion at the state x (hinge rates ``theta_dot`` if given)."""
         v, omega = self.bus_velocity()
         rates = self.joint_rates() if theta_dot is None else theta_dot
-        return ArticulatedChain(build_topology(self.model.params), self.tr, self.joint_angles(), rates, v, omega,
-                                fixed_base=self.model.fixed_base)
+        return ArticulatedChain(build_topology(self.model.params), self.tr, self.joint_angles(), rates, v,
+                                omega, fixed_base=self.model.fixed_base)
 
     def u_rates(self, u_dot: ca.SX) -> ca.SX:
         """du/dt from a recursion's u_dot (bus part the classical acceleration; none for a fixed bus)."""

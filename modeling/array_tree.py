@@ -8,6 +8,12 @@ deployed configuration; joint k sits at H_k. Wing 1 extends along +y; wing 2 of 
 its bodies along -y, its yoke's inertia and any inertia given once for every panel M I M
 (M = diag(1, -1, 1)); hinge axes, angles and per-panel values come from the configuration's
 lists, which hold every wing's entries.
+
+Flexible panels ([panel.flex] joints = M >= 1, docs/model.md "Flexible panels"): each panel is
+M + 1 rigid pieces (half-length at both ends) and each flexible joint two joints at one point, a
+bending rotation about the panel's hinge axis into a massless link, then a torsion rotation about
++y; the list then holds the hinges and these joints in tree order, each with its ``coordinate`` in
+the joint coordinates [theta; flex] and its ``parent`` the position of its parent in the list.
 """
 
 from __future__ import annotations
@@ -20,6 +26,8 @@ from solardeploy.modeling.config import Config
 from solardeploy.modeling.schema import is_matrix
 
 MIRROR = np.diag([1.0, -1.0, 1.0])
+#: a flexible joint's torsion axis: +y, the span (both wings)
+SPAN_AXIS = np.array([0.0, 1.0, 0.0])
 
 
 @dataclass(frozen=True)
@@ -28,13 +36,29 @@ class TreeJoint:
 
     index: int
     wing: int  #: 0 or 1
-    parent: int  #: the parent joint's index, -1 for the bus
+    parent: int  #: the parent joint's position in the list, -1 for the bus
     offset: np.ndarray  #: H_k from the parent's frame origin (bus CoM or the parent's joint), parent axes, m
     axis: np.ndarray  #: unit axis (parent and child axes)
     mass: float  #: kg, the child body
     com: np.ndarray  #: child CoM from H_k, child axes, m
     inertia: np.ndarray  #: about the child CoM, child axes, kg m^2
-    length: float  #: m, hinge to hinge
+    length: float  #: m, hinge to hinge (a panel piece: its own length)
+    kind: str = "hinge"  #: "hinge", or "bend" / "twist" (a flexible panel's joint)
+    coordinate: int = -1  #: its place in [theta; flex] (a hinge: its index)
+    deployed: float = 0.0  #: rad, the joint angle of the straight array (a flexible joint: 0)
+
+
+def panel_pieces(mass: float, length: float, inertia: np.ndarray, joints: int
+                 ) -> list[tuple[float, float, np.ndarray]]:
+    """(mass, length, inertia about its CoM) of each of the M + 1 pieces of a panel (docs/model.md:
+    a piece of length l has mass m l / L and inertia (I - (m L^2/12) P) l / L + (m l / L)(l^2/12) P,
+    P = diag(1, 0, 1))."""
+    if not joints:
+        return [(mass, length, inertia)]
+    normal = np.diag([1.0, 0.0, 1.0])
+    plate = inertia - mass * length**2 / 12 * normal
+    fractions = [1 / (2 * joints)] + [1 / joints] * (joints - 1) + [1 / (2 * joints)]
+    return [(mass * f, length * f, plate * f + mass * f * (length * f) ** 2 / 12 * normal) for f in fractions]
 
 
 def _panel_values(value, n_panels: int, wings: int) -> list:
@@ -50,11 +74,13 @@ def _panel_values(value, n_panels: int, wings: int) -> list:
 def array_tree(cfg: Config) -> list[TreeJoint]:
     """Every joint of the configuration's array, parents first."""
     wings, n_panels = cfg.wings.count, cfg.panel.count
+    flex_joints = cfg.panel_flex.joints
     h = n_panels + 1
     masses = _panel_values(cfg.panel.mass, n_panels, wings)
     lengths = _panel_values(cfg.panel.length, n_panels, wings)
     inertias = _panel_values(cfg.panel.inertia, n_panels, wings)
     out: list[TreeJoint] = []
+    flex_coordinate = cfg.hinge_count
     for w in range(wings):
         mirror = MIRROR if w else np.eye(3)
         side = -1.0 if w else 1.0
@@ -62,14 +88,30 @@ def array_tree(cfg: Config) -> list[TreeJoint]:
         bodies = [(cfg.yoke.mass, cfg.yoke.length, mirror @ yoke @ mirror)] + [
             (masses[w * n_panels + j], lengths[w * n_panels + j], inertias[w * n_panels + j])
             for j in range(n_panels)]
+        parent, reach = -1, 0.0  # the previous joint's position and its body's length to the next joint
         for j in range(h):
             k = w * h + j
             mass, length, inertia = bodies[j]
+            pieces = panel_pieces(float(mass), float(length), np.array(inertia, float), flex_joints if j else 0)
             if j == 0:
-                parent, offset = -1, mirror @ np.array(cfg.hinges.root_point, float)
+                offset = mirror @ np.array(cfg.hinges.root_point, float)
             else:
-                parent, offset = k - 1, np.array([0.0, side * bodies[j - 1][1], 0.0])
-            com = np.array([0.0, side * length / 2, 0.0])
-            out.append(TreeJoint(k, w, parent, offset, np.array(cfg.hinges.axes[k], float), float(mass), com,
-                                 np.array(inertia, float), float(length)))
+                offset = np.array([0.0, side * reach, 0.0])
+            axis = np.array(cfg.hinges.axes[k], float)
+            m0, l0, i0 = pieces[0]
+            out.append(TreeJoint(k, w, parent, offset, axis, m0, np.array([0.0, side * l0 / 2, 0.0]), i0, l0,
+                                 coordinate=k, deployed=float(cfg.hinges.deployed_angle[k])))
+            parent, reach = len(out) - 1, l0
+            for mi, li, ii in pieces[1:]:
+                out.append(TreeJoint(flex_coordinate, w, parent, np.array([0.0, side * reach, 0.0]), axis, 0.0,
+                                     np.zeros(3), np.zeros((3, 3)), 0.0, "bend", flex_coordinate))
+                out.append(TreeJoint(flex_coordinate + 1, w, len(out) - 1, np.zeros(3), SPAN_AXIS, mi,
+                                     np.array([0.0, side * li / 2, 0.0]), ii, li, "twist", flex_coordinate + 1))
+                flex_coordinate += 2
+                parent, reach = len(out) - 1, li
     return out
+
+
+def hinge_joints(tree: list[TreeJoint]) -> list[TreeJoint]:
+    """The hinges of a tree (its joints for rigid panels), by index."""
+    return [j for j in tree if j.kind == "hinge"]

@@ -22,6 +22,8 @@ from dataclasses import dataclass, fields, make_dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from solardeploy.modeling.checks import (  # noqa: F401  (re-exported: the configuration's API)
     ECHO_CHARS,
     MAX_FILE_BYTES,
@@ -58,6 +60,7 @@ from solardeploy.modeling.schema import (
     field,
     is_matrix,
     parse_name,
+    per_panel,
     section_fields,
     value_at,
 )
@@ -270,9 +273,29 @@ def _check_across_keys(config: Config) -> None:
         raise _fail("friction.mu_static", friction.mu_static,
                     f"must be >= friction.mu_dynamic = {friction.mu_dynamic!r}")
     _check_travel(config.hinges, latch, config.scenario.initial_angles, "scenario.initial_angles")
+    if config.panel_flex.joints:
+        _check_splittable_inertia(config)
     for i, extra in enumerate(config.scenario.extra):
         if extra.initial_angles is not None:
             _check_travel(config.hinges, latch, extra.initial_angles, f"scenario.extra[{i}].initial_angles")
+
+
+def _check_splittable_inertia(config: Config) -> None:
+    """Flexible panels spread each panel's inertia along its span (docs/model.md): I - (m L^2/12) P
+    (P = diag(1, 0, 1), the axes normal to the span) must be positive semidefinite."""
+    n = config.wings.count * config.panel.count
+    masses, lengths = per_panel(config.panel.mass, n), per_panel(config.panel.length, n)
+    inertias = per_panel(config.panel.inertia, n)
+    for i, (m, length, inertia) in enumerate(zip(masses, lengths, inertias, strict=True)):
+        rod = float(m) * float(length) ** 2 / 12
+        rest = np.array(inertia, float) - rod * np.diag([1.0, 0.0, 1.0])
+        smallest = float(np.linalg.eigvalsh((rest + rest.T) / 2)[0])
+        if smallest < -1e-12 * rod:
+            raise _fail("panel.inertia" if is_matrix(config.panel.inertia) else f"panel.inertia[{i}]", inertia,
+                        f"cannot be spread along the span of a flexible panel (panel.flex.joints = "
+                        f"{config.panel_flex.joints}): I - (m L^2/12) diag(1, 0, 1) must be positive "
+                        f"semidefinite, m L^2/12 = {rod:.6g} kg*m^2 for panel {i + 1}, smallest eigenvalue "
+                        f"{smallest:.6g}")
 
 
 def _check_travel(hinges: HingesConfig, latch: LatchConfig, initial_angles: Sequence[float], key: str) -> None:

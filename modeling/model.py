@@ -72,7 +72,6 @@ class SymbolicModel:
     flex_joints: int = 0  #: M flexible joints per panel (0: rigid panels)
     #: the flexible rotations' spring + damper torques, -k q - c q_dot (N m; empty for rigid panels)
     flex_torque: sp.Matrix = field(default_factory=lambda: sp.zeros(0, 1))
-    structural_damping_power: sp.Expr = sp.Integer(0)  #: W, sum c q_dot^2 of the flexible rotations
 
     @property
     def n_u(self) -> int:
@@ -177,17 +176,7 @@ def derive(n_hinges: int, friction_law: str, progress: Progress | None = None,
         com_positions=q.com_positions, hinge_positions=q.hinge_positions,
         rotations=tuple(q.rotations), has_kane=with_kane, fixed_base=fixed_base, wings=wings,
         flex_joints=flex_joints, flex_torque=flex,
-        structural_damping_power=_damping_power(topo, s),
     )
-
-
-def _damping_power(topo, s: StateSymbols) -> sp.Expr:
-    """sum c q_dot^2 over the flexible rotations (W): the power the structural dampers dissipate."""
-    out = sp.Integer(0)
-    for f in topo.flex:
-        for coordinate, c in ((f.bend, f.c_bend), (f.twist, f.c_twist)):
-            out += c * s.flex_rate[coordinate - s.n_hinges] ** 2
-    return out
 
 
 # ----------------------------------------------------------------------------- caching

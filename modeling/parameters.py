@@ -54,7 +54,8 @@ class ParameterSet:
         claimed = {f"friction.{key}" for entry in FRICTION_LAWS.values() for key in entry.parameters}
         own = {f"friction.{key}" for key in law.parameters}
         for f in FIELDS:  # the schema's keys that enter p, in its order
-            if not f.in_p or (f.name in claimed and f.name not in own) or (f.in_p == "flex" and not flex_joints):
+            rigid_only = f.in_p == "flex" and not flex_joints  # a flexible panel's key, in a rigid model
+            if not f.in_p or (f.name in claimed and f.name not in own) or rigid_only:
                 continue
             for name in indexed_names(f.section, f.key, f.p_shape(n_hinges, wings)):
                 entries.append(Parameter(name, sp.Symbol(_symbol_name(name), real=True), f.unit))

@@ -44,7 +44,8 @@ def potential_energy(params: ParameterSet, s: StateSymbols, topo: Topology | Non
     not conservative)."""
     strain = sp.Integer(0)
     for f in topo.flex if topo is not None else ():
-        strain += f.k_bend * s.flex[f.bend - s.n_hinges] ** 2 / 2 + f.k_twist * s.flex[f.twist - s.n_hinges] ** 2 / 2
+        bend, twist = s.flex[f.bend - s.n_hinges], s.flex[f.twist - s.n_hinges]
+        strain += f.k_bend * bend**2 / 2 + f.k_twist * twist**2 / 2
     return spring_potential(params, s) + all_ccl_potential(list(s.theta), params) + strain
 
 

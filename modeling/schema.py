@@ -32,12 +32,12 @@ from typing import Any
 from solardeploy.modeling.checks import (
     ConfigError,
     _choice,
+    _damping_ratio,
     _duration,
     _factor,
-    _damping_ratio,
     _fail,
-    _flex_joint_count,
     _flag,
+    _flex_joint_count,
     _inertia,
     _nonnegative,
     _panel_count,
@@ -418,7 +418,8 @@ RESIZED_FIELDS: tuple[Field, ...] = tuple(f for f in FIELDS
 
 
 # ----------------------------------------------------------------------------- dotted names
-_NAME = re.compile(r"^(?P<section>[a-z_]+(?:\.[a-z_]+)?)\.(?P<key>[a-z_0-9]+)(\[(?P<index>[0-9]+(,[0-9]+)*)\])?$")
+_NAME = re.compile(  # a section may be a sub-table: panel.flex.joints
+    r"^(?P<section>[a-z_]+(?:\.[a-z_]+)?)\.(?P<key>[a-z_0-9]+)(\[(?P<index>[0-9]+(,[0-9]+)*)\])?$")
 
 
 def parse_name(name: str) -> tuple[str, str, tuple[int, ...]] | None:

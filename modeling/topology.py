@@ -175,7 +175,8 @@ def build_topology(params: ParameterSet) -> Topology:
                     axis=axis, deployed=sp.Integer(0), stowed=sp.Integer(0), kind="bend"))
                 bodies.append(pieces[i + 1])
                 joints.append(Hinge(
-                    index=bend + 1, parent=len(bodies) - 2, child=len(bodies) - 1, point_in_parent=sp.zeros(3, 1),
+                    index=bend + 1, parent=len(bodies) - 2, child=len(bodies) - 1,
+                    point_in_parent=sp.zeros(3, 1),
                     com_in_child=sp.Matrix([0, side * pieces[i + 1].length / 2, 0]), axis=SPAN_AXIS,
                     deployed=sp.Integer(0), stowed=sp.Integer(0), kind="twist"))
                 parent = len(bodies) - 1
@@ -198,7 +199,8 @@ def panel_pieces(panel: Body, joints: int) -> list[Body]:
     if not joints:
         return [panel]
     m, big_l, inertia = panel.mass, panel.length, panel.inertia
-    fractions = [sp.Rational(1, 2 * joints)] + [sp.Rational(1, joints)] * (joints - 1) + [sp.Rational(1, 2 * joints)]
+    end = sp.Rational(1, 2 * joints)
+    fractions = [end] + [sp.Rational(1, joints)] * (joints - 1) + [end]
     plate = inertia - m * big_l**2 / 12 * NORMAL_TO_SPAN
     out = []
     for i, f in enumerate(fractions):

@@ -32,8 +32,9 @@ def pinocchio_tree(cfg: Config) -> pin.Model:
     ids: list[int] = []
     for joint in array_tree(cfg):
         parent = bus if joint.parent < 0 else ids[joint.parent]
+        name = f"hinge{joint.index + 1}" if joint.kind == "hinge" else f"flex{joint.coordinate}"
         j = model.addJoint(parent, pin.JointModelRevoluteUnaligned(joint.axis),
-                           pin.SE3(np.eye(3), joint.offset), f"hinge{joint.index + 1}")
+                           pin.SE3(np.eye(3), joint.offset), name)
         model.appendBodyToJoint(j, pin.Inertia(joint.mass, joint.com, joint.inertia), pin.SE3.Identity())
         ids.append(j)
     return model
@@ -48,4 +49,19 @@ def hinge_joint_offset(cfg: Config) -> int:
 def pinocchio_configuration(cfg: Config, theta: np.ndarray) -> np.ndarray:
     """Pinocchio's q for hinge angles ``theta`` (the bus at the origin, identity attitude)."""
     joints = np.asarray(theta) - np.array(cfg.hinges.deployed_angle)
+    return joints if cfg.bus.fixed else np.concatenate([np.zeros(3), [0, 0, 0, 1], joints])
+
+
+def tree_order(cfg: Config) -> list[int]:
+    """The joint coordinate ([theta; flex], docs/model.md) of each of Pinocchio's revolute joints in
+    its order (the hinges' indices alone for rigid panels)."""
+    return [joint.coordinate for joint in array_tree(cfg)]
+
+
+def pinocchio_joint_configuration(cfg: Config, joint_angles: np.ndarray) -> np.ndarray:
+    """Pinocchio's q for the joint coordinates [theta; flex] (the bus at the origin, identity
+    attitude): each joint's angle less its deployed angle (a flexible joint's is 0), in tree order."""
+    tree = array_tree(cfg)
+    angles = np.asarray(joint_angles, float)
+    joints = np.array([angles[j.coordinate] - j.deployed for j in tree])
     return joints if cfg.bus.fixed else np.concatenate([np.zeros(3), [0, 0, 0, 1], joints])

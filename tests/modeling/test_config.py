@@ -10,6 +10,7 @@ import pytest
 from solardeploy.modeling.config import (
     ConfigError,
     default_config_text,
+    flattened_sections,
     load_config,
     load_config_for,
     parse_toml,
@@ -19,22 +20,24 @@ REFERENCE = Path(__file__).resolve().parents[1] / "data" / "reference.toml"
 #: keys of the reference that are not built yet, with the tracker issue that builds them (the pawl
 #: latch, 36; flexible panels, 37); each must still be absent from the default (so that it is
 #: removed from here when it is built)
-PENDING: dict[str, int] = {"panel.flex": 37}
+#: reference keys not built yet (name -> issue): none since [panel.flex] (issue 37)
+PENDING: dict[str, int] = {}
 
 
 def _without_pending(data: dict) -> dict:
-    out = {name: dict(table) for name, table in data.items()}
+    """The reference in the schema's flat layout ([panel.flex] beside [panel]), pending keys left out."""
+    out = {name: dict(table) for name, table in flattened_sections(data).items()}
     for dotted in PENDING:
-        section, key = dotted.split(".")
+        section, _, key = dotted.rpartition(".")
         out.get(section, {}).pop(key, None)
     return {name: table for name, table in out.items() if table}
 
 
 def test_pending_reference_keys_are_not_built_yet():
-    reference = tomllib.loads(REFERENCE.read_text())
-    default = tomllib.loads(default_config_text())
+    reference = flattened_sections(tomllib.loads(REFERENCE.read_text()))
+    default = flattened_sections(tomllib.loads(default_config_text()))
     for dotted in PENDING:
-        section, key = dotted.split(".")
+        section, _, key = dotted.rpartition(".")
         assert key in reference[section], f"{dotted} is not in the reference: remove it from PENDING"
         assert key not in default.get(section, {}), f"{dotted} is built: remove it from PENDING"
 
@@ -44,13 +47,13 @@ def test_default_equals_reference():
     # every key the reference holds, equal; the default may hold more (e.g. [margins], scenario.extra)
     default = load_config().to_dict()
     assert {name: {k: default[name].get(k) for k in table} for name, table in reference.items()} == reference
-    text = tomllib.loads(default_config_text())
+    text = flattened_sections(tomllib.loads(default_config_text()))
     assert {name: {k: text[name].get(k) for k in table} for name, table in reference.items()} == reference
 
 
 def test_default_has_every_reference_section():
     reference = _without_pending(tomllib.loads(REFERENCE.read_text()))
-    assert set(reference) <= set(tomllib.loads(default_config_text()))
+    assert set(reference) <= set(flattened_sections(tomllib.loads(default_config_text())))
 
 
 def test_reference_copy_is_current(shared_dir):
