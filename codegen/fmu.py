@@ -36,9 +36,9 @@ from pathlib import Path
 from typing import Any
 
 from solardeploy.codegen.library_files import CORE_TEMPLATES
-from solardeploy.codegen.sim_tables import EVENT_INDICATORS_PER_HINGE, METHODS, output_offsets
+from solardeploy.codegen.sim_tables import EVENT_INDICATORS_PER_HINGE, METHODS, entry_outputs, output_offsets
 from solardeploy.codegen.templates import render
-from solardeploy.modeling.results import QUADRATURES, core_outputs
+from solardeploy.modeling.results import QUADRATURES
 from solardeploy.modeling.structure import Structure
 
 #: the generic FMI layer and the FMI 2.0 headers, shipped in every source FMU
@@ -121,9 +121,10 @@ class FmuLayout:
 
     def _outputs(self) -> list[tuple[Output, int]]:
         n = self.n_h
-        offsets = output_offsets(n)
+        slots = entry_outputs(self.entry)
+        offsets = output_offsets(n, slots)
         out: list[tuple[Output, int]] = []
-        for slot in core_outputs():
+        for slot in slots:
             if slot.name in LEFT_OUT:
                 continue
             at = offsets[slot.name][0]

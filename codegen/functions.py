@@ -246,12 +246,56 @@ def build_functions(model: SymbolicModel) -> dict[str, ca.Function]:
                               [ca.vertcat(*(lk[j] for lk in loads)) for j in range(3)],
                               ["wrench", "p"], ["radial", "axial", "bending"])
     names = model.params.names
-    return {"mass_matrix": mass_matrix, "hinge_loads": hinge_loads, "forward_dynamics": forward_dynamics,
+    flexible = {"panel_loads": build_panel_loads(b)} if n_flex else {}
+    return {**flexible, "mass_matrix": mass_matrix, "hinge_loads": hinge_loads, "forward_dynamics": forward_dynamics,
             "implicit_dynamics": implicit_dynamics, "implicit_dynamics_jvp": implicit_jvp,
             "energy": energy, "momentum": momentum, "hinge_torques": hinge_torques,
             "controller": build_controller(p, names), "pd_controller": build_pd_controller(p, names),
             "controller_smooth": build_controller(p, names, smooth=True, name="controller_smooth"),
             "attitude_error": build_attitude_error()}
+
+
+def build_panel_loads(b: _Builder) -> ca.Function:
+    """``panel_loads(x, wrench, p) -> (bending_moment, torsion_moment, tip_deflection, tip_twist)``
+    of a model with flexible panels (docs/model.md "Flexible panels"). Per panel, sections 0..M:
+    the root (the hinge: the moments of its wrench W_k about a_k and about the span axis, child
+    axes) and each flexible joint (the joint's transmitted torques, its spring + damper); the tip
+    from the joint rotations by the pieces' kinematics, in the root piece's axes."""
+    topo = build_topology(b.model.params)
+    tr, n_h = b.tr, b.model.n_hinges
+    wrench = ca.SX.sym("wrench", 6, n_h)
+    angles = b.joint_angles()
+    flex_torque = tr.matrix(b.model.flex_torque)
+    span = ca.DM([0.0, 1.0, 0.0])
+    twist_joint = {j.index: j for j in topo.joints if j.kind == "twist"}
+    bending, torsion, deflection, twist = [], [], [], []
+    for hinge in topo.hinges:
+        joints = [f for f in topo.flex if f.hinge == hinge.index]
+        if not joints:  # the yoke
+            continue
+        a = tr.matrix(hinge.axis)
+        bending.append(ca.dot(a, wrench[3:, hinge.index]))
+        torsion.append(ca.dot(span, wrench[3:, hinge.index]))
+        rot = ca.SX.eye(3)
+        tip = 2 * tr.matrix(hinge.com_in_child)  # the root piece's far end (its CoM at mid-length)
+        for f in joints:
+            bending.append(flex_torque[f.bend - n_h])
+            torsion.append(flex_torque[f.twist - n_h])
+            rot = ca.mtimes(rot, ca.mtimes(_axis_rotation(a, angles[f.bend]), _axis_rotation(span, angles[f.twist])))
+            tip = tip + 2 * ca.mtimes(rot, tr.matrix(twist_joint[f.twist].com_in_child))
+        normal = ca.cross(a, span)  # a positive bending rotation moves the tip along +normal
+        deflection.append(ca.dot(normal / ca.norm_2(normal), tip))
+        twist.append(ca.atan2(rot[0, 2] - rot[2, 0], rot[0, 0] + rot[2, 2]))
+    return ca.Function("panel_loads", [b.x, wrench, b.p],
+                       [ca.vertcat(*bending), ca.vertcat(*torsion), ca.vertcat(*deflection), ca.vertcat(*twist)],
+                       ["x", "wrench", "p"], ["bending_moment", "torsion_moment", "tip_deflection", "tip_twist"])
+
+
+def _axis_rotation(a: ca.SX, angle: ca.SX) -> ca.SX:
+    """Rot(a, angle) by Rodrigues' formula (a a unit vector)."""
+    c, s = ca.cos(angle), ca.sin(angle)
+    skew = ca.vertcat(ca.horzcat(0, -a[2], a[1]), ca.horzcat(a[2], 0, -a[0]), ca.horzcat(-a[1], a[0], 0))
+    return c * ca.SX.eye(3) + s * skew + (1 - c) * ca.mtimes(a, a.T)
 
 
 def build_rigid_dynamics(model: SymbolicModel) -> ca.Function:

@@ -73,6 +73,17 @@ FUNCTION_DOCS: dict[str, tuple[str, dict[str, tuple[str, str]]]] = {
         "axial": ("N", "|F_a|, the force along the hinge axis"),
         "bending": ("N*m", "|M_b|, the moment normal to the hinge axis"),
     }),
+    "panel_loads": ("flexible panels: section moments and tip motion of each panel (docs/model.md)", {
+        "x": ("SI, see state layout", "state [q; u; z]"),
+        "wrench": ("N (rows 0-2), N*m (rows 3-5)", "column k: [F; M] parent on child at hinge k, child axes"),
+        "bending_moment": ("N*m", "per panel, its root (section 0) then each flexible joint: the out-of-plane "
+                                  "bending moment (about the axis parallel to a_k) the inboard part exerts on "
+                                  "the outboard one"),
+        "torsion_moment": ("N*m", "the same sections: the torsion moment about the span axis"),
+        "tip_deflection": ("m", "per panel: its tip's out-of-plane displacement from the straight panel along "
+                                "a_k x span (a positive bending rotation's way), in the root piece's axes"),
+        "tip_twist": ("rad", "per panel: its tip piece's rotation about the span relative to its root piece"),
+    }),
     "controller": ("fuzzy adaptive PD attitude law (docs/model.md), saturated", {
         "e": ("rad", "attitude error rotation vector, bus axes"),
         "e_dot": ("rad/s", "attitude error rate (omega), bus axes"),

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
 from typing import Any
@@ -27,7 +27,7 @@ from typing import Any
 from solardeploy.codegen.layout import CONTROL_MODES
 from solardeploy.codegen.library_files import c_identifier
 from solardeploy.codegen.templates import render
-from solardeploy.modeling.results import QUADRATURES, core_outputs
+from solardeploy.modeling.results import QUADRATURES, TimeSeries, core_outputs
 
 #: bumped whenever the core's C API or the layout of its structs changes
 CORE_VERSION = 4
@@ -173,24 +173,34 @@ def summary_fields() -> tuple[Field, ...]:
     )
 
 
-def output_offsets(n_hinges: int) -> dict[str, tuple[int, int]]:
-    """slot name -> (offset, size) in the output vector."""
+def entry_outputs(entry: Mapping[str, Any]) -> tuple[TimeSeries, ...]:
+    """The core's output slots of a model (its manifest entry): with flexible panels, the panel
+    series after the rigid ones."""
+    structure = entry.get("structure") or {}
+    joints = int(structure.get("flex_joints", 0))
+    panels = int(structure.get("panels_per_wing", 0)) * int(structure.get("wings", 1))
+    return core_outputs(panels, joints)
+
+
+def output_offsets(n_hinges: int, slots: Sequence[TimeSeries] | None = None) -> dict[str, tuple[int, int]]:
+    """slot name -> (offset, size) in the output vector (``slots``: a model's, default the rigid ones)."""
     out, at = {}, 0
-    for slot in core_outputs():
+    for slot in slots or core_outputs():
         out[slot.name] = (at, slot.size(n_hinges))
         at += slot.size(n_hinges)
     return out
 
 
-def n_outputs(n_hinges: int) -> int:
-    return sum(s.size(n_hinges) for s in core_outputs())
+def n_outputs(n_hinges: int, slots: Sequence[TimeSeries] | None = None) -> int:
+    return sum(s.size(n_hinges) for s in slots or core_outputs())
 
 
-def core_structure_hash(model_structure_hash: str, n_hinges: int) -> str:
+def core_structure_hash(model_structure_hash: str, n_hinges: int, slots: Sequence[TimeSeries] | None = None) -> str:
     """The hash every handle carries: the model's structure and the core's tables."""
     record = {"model": model_structure_hash, "core": CORE_VERSION, "options": [f.name for f in OPTION_FIELDS],
               "summary": [(f.name, f.size(n_hinges)) for f in summary_fields()],
-              "outputs": list(output_offsets(n_hinges).items()), "quadratures": [q.name for q in QUADRATURES],
+              "outputs": list(output_offsets(n_hinges, slots).items()),
+              "quadratures": [q.name for q in QUADRATURES],
               "fixed": FIXED_STEP_TABLEAU.as_floats()}
     return hashlib.sha256(json.dumps(record, sort_keys=True).encode()).hexdigest()[:16]
 
@@ -198,9 +208,10 @@ def core_structure_hash(model_structure_hash: str, n_hinges: int) -> str:
 def manifest_entry(entry: Mapping[str, Any]) -> dict[str, Any]:
     """``models.<name>.simulation`` of the manifest: every table above, for the runtime."""
     n_h = int(entry["hinges"])
+    slots = entry_outputs(entry)
     return {
         "core_version": CORE_VERSION,
-        "structure_hash": core_structure_hash(entry["identity"]["structure_hash"], n_h),
+        "structure_hash": core_structure_hash(entry["identity"]["structure_hash"], n_h, slots),
         "quadratures": [{"name": q.name, "unit": q.unit, "doc": q.doc} for q in QUADRATURES],
         "events": {k: v[0] for k, v in EVENTS.items()},
         "methods": {k: v[0] for k, v in METHODS.items()},
@@ -208,9 +219,9 @@ def manifest_entry(entry: Mapping[str, Any]) -> dict[str, Any]:
         "fixed_step": FIXED_STEP_TABLEAU.as_floats(),
         "options": [[f.ctype, f.name, f.size(n_h)] for f in OPTION_FIELDS],
         "summary": [[f.ctype, f.name, f.size(n_h)] for f in summary_fields()],
-        "outputs": [{"name": s.name, "offset": output_offsets(n_h)[s.name][0], "size": s.size(n_h),
-                     "unit": s.unit, "doc": s.doc} for s in core_outputs()],
-        "n_outputs": n_outputs(n_h),
+        "outputs": [{"name": s.name, "offset": output_offsets(n_h, slots)[s.name][0], "size": s.size(n_h),
+                     "unit": s.unit, "doc": s.doc} for s in slots],
+        "n_outputs": n_outputs(n_h, slots),
     }
 
 
@@ -224,7 +235,8 @@ def public_header(name: str, entry: Mapping[str, Any]) -> str:
     """``<model>_sim.h``: the simulation core's API, its constants and structs (the tables above,
     rendered by ``templates/sim.h.j2``)."""
     n_h = int(entry["hinges"])
-    offsets = output_offsets(n_h)
+    slots = entry_outputs(entry)
+    offsets = output_offsets(n_h, slots)
     sim = f"{name}_sim"
 
     def constants(table: Mapping[str, tuple[int, str]]) -> list[dict[str, Any]]:
@@ -232,15 +244,15 @@ def public_header(name: str, entry: Mapping[str, Any]) -> str:
 
     return render(
         "sim.h", name=name, up=c_identifier(name), sim=sim, core_version=CORE_VERSION,
-        structure_hash=core_structure_hash(entry["identity"]["structure_hash"], n_h), n_x=len(entry["state"]),
+        structure_hash=core_structure_hash(entry["identity"]["structure_hash"], n_h, slots), n_x=len(entry["state"]),
         n_p=len(entry["parameters"]), n_h=n_h, fixed_base=int(bool(entry.get("fixed_base"))),
-        n_outputs=n_outputs(n_h), status=constants(STATUS), methods=constants(METHODS),
+        n_outputs=n_outputs(n_h, slots), status=constants(STATUS), methods=constants(METHODS),
         events=constants(EVENTS), max_events=MAX_EVENTS, n_indicators=EVENT_INDICATORS_PER_HINGE * n_h,
         frame_substeps=FRAME_SUBSTEPS,
         control_modes=[{"id": c_identifier(m.name), "number": m.number, "doc": m.doc} for m in CONTROL_MODES],
         quadratures=[{"id": c_identifier(q.name), "unit": q.unit, "doc": q.doc} for q in QUADRATURES],
         outputs=[{"id": c_identifier(s.name), "offset": offsets[s.name][0], "size": offsets[s.name][1],
-                  "unit": s.unit, "doc": s.doc} for s in core_outputs()],
+                  "unit": s.unit, "doc": s.doc} for s in slots],
         structs=[(f"{sim}_options", _struct_fields(OPTION_FIELDS, n_h)),
                  (f"{sim}_summary", _struct_fields(summary_fields(), n_h))])
 
@@ -249,10 +261,19 @@ def public_header(name: str, entry: Mapping[str, Any]) -> str:
 CORE_FUNCTIONS = ("forward_dynamics", "attitude_error", "energy", "momentum", "hinge_torques", "hinge_loads")
 
 
+#: what the core calls besides, for a model with flexible panels
+FLEX_FUNCTIONS = ("panel_loads",)
+
+
 def core_functions(entry: Mapping[str, Any]) -> list[str]:
-    """The exported functions the simulation core calls: CORE_FUNCTIONS and the control laws."""
+    """The exported functions the simulation core calls: CORE_FUNCTIONS (and FLEX_FUNCTIONS of a
+    model with flexible panels) and the control laws."""
     laws = [m["function"] for m in entry["control_modes"].values() if m["function"]]
-    return [*CORE_FUNCTIONS, *laws]
+    return [*CORE_FUNCTIONS, *_flex_functions(entry), *laws]
+
+
+def _flex_functions(entry: Mapping[str, Any]) -> tuple[str, ...]:
+    return FLEX_FUNCTIONS if (entry.get("structure") or {}).get("flex_joints") else ()
 
 
 def tables_header(name: str, entry: Mapping[str, Any], sizes: Mapping[str, Mapping[str, int]]) -> str:
@@ -280,7 +301,7 @@ def tables_header(name: str, entry: Mapping[str, Any], sizes: Mapping[str, Mappi
         lines.append(f"#define SD_X_{block.upper()} {b['start']}")
     lines += [f"#define SD_Q_{c_identifier(q.name)} {up}_SIM_Q_{c_identifier(q.name)}" for q in QUADRATURES]
     lines += [f"#define SD_OUT_{c_identifier(s.name)} {up}_SIM_OUT_{c_identifier(s.name)}"
-              for s in core_outputs()]
+              for s in entry_outputs(entry)]
     lines += [f"#define SD_ST_{c_identifier(k)} {up}_SIM_{c_identifier(k)}" for k in STATUS]
     lines += [f"#define SD_METHOD_{c_identifier(k)} {up}_SIM_METHOD_{c_identifier(k)}" for k in METHODS]
     lines += [f"#define SD_P_AXES {contiguous('hinges.axes', n_h, 3)}  /* hinges.axes[k,i] at + 3 k + i */",
@@ -302,8 +323,13 @@ def tables_header(name: str, entry: Mapping[str, Any], sizes: Mapping[str, Mappi
     used = core_functions(entry)
     for size in ("arg", "res", "iw", "w"):  # +1: no zero-length arrays
         lines.append(f"#define SD_SZ_{size.upper()} {max(sizes[f][f'sz_{size}'] for f in used) + 1}")
-    for fn in CORE_FUNCTIONS:
+    for fn in (*CORE_FUNCTIONS, *_flex_functions(entry)):
         lines.append(f"#define SD_{fn.upper()} {name}_{fn}")
+    if _flex_functions(entry):  # the core's panel series (sim_observers.c), flexible panels only
+        structure = entry["structure"]
+        panels = int(structure["panels_per_wing"]) * int(structure["wings"])
+        lines += [f"#define SD_N_PANELS {panels}",
+                  f"#define SD_N_PANEL_SECTIONS {panels * (int(structure['flex_joints']) + 1)}"]
     lines += io_positions(entry)
     modes = sorted(m["number"] for m in entry["control_modes"].values())
     if modes != list(range(len(modes))):
@@ -398,7 +424,7 @@ def io_positions(entry: Mapping[str, Any]) -> list[str]:
     if len(signatures) != 1:
         raise AssertionError(f"the control laws must share one signature: {sorted(signatures)}")
     lines = []
-    for tag, fn in [*((f.upper(), f) for f in CORE_FUNCTIONS), ("LAW", laws[0])]:
+    for tag, fn in [*((f.upper(), f) for f in (*CORE_FUNCTIONS, *_flex_functions(entry))), ("LAW", laws[0])]:
         f = functions[fn]
         lines += [f"#define SD_ARG_{tag}_{c_identifier(i['name'])} {k}" for k, i in enumerate(f["inputs"])]
         lines += [f"#define SD_RES_{tag}_{c_identifier(o['name'])} {k}" for k, o in enumerate(f["outputs"])]

@@ -28,12 +28,13 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from solardeploy.modeling.checks import _factor, _nonnegative, _positive, _zero_or_one
+from solardeploy.modeling.checks import _damping_ratio, _factor, _nonnegative, _positive, _zero_or_one
 from solardeploy.modeling.friction_laws import FRICTION_LAWS
 from solardeploy.modeling.schema import FIELDS, RULE, parse_name
 
 #: the lower bound each of the schema's number checks implies: (minimum, exclusive)
-_BOUND_OF_CHECK = {_positive: (0.0, True), _nonnegative: (0.0, False), _factor: (1.0, False)}
+_BOUND_OF_CHECK = {_positive: (0.0, True), _nonnegative: (0.0, False), _factor: (1.0, False),
+                   _damping_ratio: (0.0, False)}
 #: (a, b, strict): p[a] < p[b] when strict, else p[a] <= p[b]
 ORDERED = (("latch.x1_offset", "latch.x2_offset", True), ("latch.x3_offset", "latch.x4_offset", True),
            ("friction.mu_dynamic", "friction.mu_static", False))

@@ -116,18 +116,42 @@ TIME_SERIES: tuple[TimeSeries, ...] = (
 )
 
 
-def core_outputs() -> tuple[TimeSeries, ...]:
-    """The core's output slots, in order (the table is read at call time, here and below, so that
-    a table extended by a test reaches the generator and the runtime)."""
-    return tuple(s for s in TIME_SERIES if s.source == "core")
+#: the outputs of a model with flexible panels, after TIME_SERIES' (counts per panel, or per panel
+#: section: its root, then each of its M flexible joints; panel by panel over every wing)
+PANEL_SERIES: tuple[TimeSeries, ...] = (
+    TimeSeries("panel_bending_moment", "panel_sections", "N*m",
+               "out-of-plane bending moment the inboard part exerts on the outboard one, about the axis "
+               "parallel to a_k: at the panel root (the hinge), then at each flexible joint (not the hinge's "
+               "bending_moment |M_b|, which is normal to a_k)"),
+    TimeSeries("panel_torsion_moment", "panel_sections", "N*m", "torsion moment about the span axis, same sections"),
+    TimeSeries("panel_tip_deflection", "panels", "m", "the panel tip's out-of-plane displacement from the "
+               "straight panel (along a_k x span), root piece axes"),
+    TimeSeries("panel_tip_twist", "panels", "rad", "the tip's rotation about the span relative to the root"),
+    TimeSeries("panel_bending_moment_peak", "panel_sections", "N*m",
+               "largest |panel_bending_moment| since the previous output time (every step end)"),
+    TimeSeries("panel_torsion_moment_peak", "panel_sections", "N*m", "largest |panel_torsion_moment| since then"),
+    TimeSeries("panel_tip_deflection_peak", "panels", "m", "largest |panel_tip_deflection| since then"),
+    TimeSeries("panel_tip_twist_peak", "panels", "rad", "largest |panel_tip_twist| since then"),
+)
+
+
+def core_outputs(panels: int = 0, flex_joints: int = 0) -> tuple[TimeSeries, ...]:
+    """The core's output slots, in order, for a model with ``panels`` panels (every wing) of
+    ``flex_joints`` flexible joints each (0: rigid, no panel series). The table is read at call
+    time, here and below, so that a table extended by a test reaches the generator and the runtime."""
+    rigid = tuple(s for s in TIME_SERIES if s.source == "core")
+    if not flex_joints:
+        return rigid
+    counts = {"panels": panels, "panel_sections": panels * (flex_joints + 1)}
+    return rigid + tuple(dataclasses.replace(s, count=counts[str(s.count)]) for s in PANEL_SERIES)
 
 
 def time_series(name: str) -> TimeSeries:
     """The table row of ``name`` (KeyError naming the known ones)."""
-    for s in TIME_SERIES:
+    for s in TIME_SERIES + PANEL_SERIES:
         if s.name == name:
             return s
-    raise KeyError(f"no time series {name!r}: known {', '.join(s.name for s in TIME_SERIES)}")
+    raise KeyError(f"no time series {name!r}: known {', '.join(s.name for s in TIME_SERIES + PANEL_SERIES)}")
 
 
 # -- one run's summary --------------------------------------------------------------------------
@@ -135,7 +159,7 @@ def time_series(name: str) -> TimeSeries:
 #: where a summary value applies: every run, a free bus's (its motion and control; summary.json
 #: holds them for a clamped bus too, as zeros), a clamped bus's (the rig), two or more wings', a
 #: run with motorization margins
-SECTIONS = ("run", "bus", "rig", "wings", "margins")
+SECTIONS = ("run", "bus", "rig", "wings", "margins", "flex")
 #: the JSON kinds of a summary value
 KINDS = ("number_or_null", "numbers", "integer", "count", "boolean", "string_or_null", "objects")
 
@@ -253,6 +277,25 @@ class RunSummary:
     ros34pw2_steps: int = _value("1", "accepted steps taken by ROS34PW2", "integer")
     w_matrices: int = _value("1", "W matrices formed", "integer")
     wall_time: float = _value("s", "wall time of the integration", "number_or_null", key="wall_time_s")
+    peak_panel_root_bending_moment: list | None = _value(
+        "N*m", "per panel: largest |out-of-plane bending moment| at its root (about the axis parallel to a_k)",
+        "numbers", key="peak_panel_root_bending_moment_Nm", per="panels", section="flex")
+    peak_panel_root_torsion_moment: list | None = _value(
+        "N*m", "per panel: largest |torsion moment| at its root", "numbers",
+        key="peak_panel_root_torsion_moment_Nm", per="panels", section="flex")
+    peak_panel_joint_bending_moment: list | None = _value(
+        "N*m", "per panel: largest |out-of-plane bending moment| at its flexible joints", "numbers",
+        key="peak_panel_joint_bending_moment_Nm", per="panels", section="flex")
+    peak_panel_joint_torsion_moment: list | None = _value(
+        "N*m", "per panel: largest |torsion moment| at its flexible joints", "numbers",
+        key="peak_panel_joint_torsion_moment_Nm", per="panels", section="flex")
+    peak_panel_tip_deflection: list | None = _value("m", "per panel: largest |out-of-plane tip deflection|",
+                                                    "numbers", key="peak_panel_tip_deflection_m", per="panels",
+                                                    section="flex")
+    peak_panel_tip_twist: list | None = _value("deg", "per panel: largest |tip twist|", "numbers",
+                                               key="peak_panel_tip_twist_deg", per="panels", section="flex")
+    flex_joints: int | None = _value("1", "flexible joints per panel (panel.flex.joints)", "count",
+                                     section="flex")
     min_motorization_ratio: list | None = _value("1", "smallest simulated motorization ratio per hinge",
                                                  "numbers", per="hinges", section="margins")
     min_motorization_at: list | None = _value("deg", "hinge angle of that minimum", "numbers",
@@ -275,6 +318,8 @@ class RunSummary:
             out.add("wings")
         if self.min_motorization_ratio is not None:
             out.add("margins")
+        if self.flex_joints:
+            out.add("flex")
         return out
 
     def to_json(self) -> dict[str, Any]:

@@ -390,6 +390,9 @@ FIELDS: tuple[Field, ...] = (
        _positive, in_p=False),
     _f("requirements", "peak_bending_moment", "scalar", "N*m", 500.0, "allowable bending moment of every hinge",
        _positive, in_p=False),
+    _f("requirements", "peak_panel_root_bending_moment", "scalar", "N*m", 1000.0, "allowable out-of-plane "
+       "bending moment at every panel's root (about the axis parallel to its hinge axis; flexible panels)",
+       _positive, in_p=False),
     _f("requirements", "deployment_time", "scalar", "s", 30.0, "every hinge latched by then", _positive,
        in_p=False),
     _f("requirements", "peak_attitude", "scalar", "deg", 5.0, "largest bus attitude error (controlled "

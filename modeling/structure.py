@@ -65,11 +65,15 @@ class Structure:
     @classmethod
     def from_summary(cls, summary: Any) -> Structure:
         """The structure of a run's summary (modeling/results.py RunSummary, or its summary.json
-        object): its ``hinges``, ``wings`` and ``bus_fixed``."""
+        object): its ``hinges``, ``wings``, ``bus_fixed`` and ``flex_joints``."""
         if isinstance(summary, Mapping):
-            return cls.from_hinges(int(summary["hinges"]), int(summary.get("wings", 1)),
+            base = cls.from_hinges(int(summary["hinges"]), int(summary.get("wings", 1)),
                                    bool(summary.get("bus_fixed", False)))
-        return cls.from_hinges(int(summary.hinges), int(summary.wings or 1), bool(summary.bus_fixed))
+            joints = int(summary.get("flex_joints") or 0)
+        else:
+            base = cls.from_hinges(int(summary.hinges), int(summary.wings or 1), bool(summary.bus_fixed))
+            joints = int(summary.flex_joints or 0)
+        return cls(base.wings, base.panels, base.fixed_base, joints)
 
     # -- counts and ranges -----------------------------------------------------------------------
     @property
@@ -95,6 +99,11 @@ class Structure:
     def panel_hinges(self) -> tuple[int, ...]:
         """The hinges that carry a panel (hinge k >= 1 of its wing carries panel k)."""
         return tuple(k for k in range(self.n_hinges) if self.in_wing(k) >= 1)
+
+    def panel_section_names(self, series: str) -> list[str]:
+        """``series[k,s]`` for each panel (the hinge k that carries it) and section s = 0 (its root)
+        .. M (its flexible joints from the hinge outward), in the core's order."""
+        return [f"{series}[{k},{s}]" for k in self.panel_hinges for s in range(self.flex_joints + 1)]
 
     @property
     def n_loops(self) -> int:
@@ -135,6 +144,13 @@ class Structure:
         if j == 1:
             return prefix + "yoke-panel 1"
         return prefix + f"panel {j - 1}-panel {j}"
+
+    def panel_label(self, k: int) -> str:
+        """'panel 2' (two wings: 'wing 2 panel 2'): the panel hinge k (>= 1 in its wing) carries."""
+        j = self.in_wing(k)
+        if j == 0:
+            raise ValueError(f"hinge {k} carries the yoke, not a panel")
+        return (f"wing {self.wing_of(k) + 1} " if self.wings > 1 else "") + f"panel {j}"
 
     def label(self, k: int) -> str:
         """'hinge 0 (bus-yoke)': the index of its columns and the bodies it joins."""

@@ -54,27 +54,32 @@ def _per_panel(value, count: int) -> list[float]:
 
 
 def drawn_bodies(cfg: Config) -> list[DrawnBody]:
-    """The bus, then the body of each hinge in hinge order (parents first)."""
+    """The bus, then the body of each joint in tree order (parents first): each hinge's, and with
+    flexible panels each panel piece and each flexible joint's massless link (drawn as nothing);
+    a body's ``hinge`` is its joint's coordinate in [theta; flex]."""
     wings, panels = cfg.wings.count, cfg.panel.count
     widths = _per_panel(cfg.panel.width, wings * panels)
     thicknesses = _per_panel(cfg.panel.thickness, wings * panels)
     size = np.array(cfg.bus.size, float)
     bodies = [DrawnBody("bus", -1, -1, (0.0, 0.0, 0.0), (0.0, 0.0, 1.0), 0.0, (0.0, 0.0, 0.0),
                         tuple(size / 2))]
+    j = e = 0
     for joint in array_tree(cfg):
-        j = joint.index % (panels + 1)
         side = -1.0 if joint.wing else 1.0
+        if joint.kind == "hinge":
+            j = joint.index % (panels + 1)
+            e = joint.wing * panels + j - 1
         if j == 0:
             name, half = "yoke", (YOKE_BAR / 2, joint.length / 2, YOKE_BAR / 2)
-        else:
-            e = joint.wing * panels + j - 1
+        elif joint.kind == "bend":  # the massless link of a flexible joint: nothing to draw
+            name, half = f"panel {j} joint", (0.0, 0.0, 0.0)
+        else:  # a panel, or a piece of a flexible one
             name, half = f"panel {j}", (thicknesses[e] / 2, joint.length / 2, widths[e] / 2)
         if wings > 1:
             name = f"wing {joint.wing + 1} {name}"
-        bodies.append(DrawnBody(name, 0 if joint.parent < 0 else joint.parent + 1, joint.index,
+        bodies.append(DrawnBody(name, 0 if joint.parent < 0 else joint.parent + 1, joint.coordinate,
                                 tuple(joint.offset), tuple(joint.axis / np.linalg.norm(joint.axis)),
-                                float(cfg.hinges.deployed_angle[joint.index]),
-                                (0.0, side * joint.length / 2, 0.0), half))
+                                joint.deployed, (0.0, side * joint.length / 2, 0.0), half))
     return bodies
 
 
@@ -104,7 +109,8 @@ def box_corners(body: DrawnBody, pose: tuple[np.ndarray, np.ndarray]) -> np.ndar
 
 def columns_of(columns: Sequence[str], data: np.ndarray, n_hinges: int) -> dict[str, np.ndarray]:
     """t, r, quat and theta of a trajectory table (the npz's ``columns``, headers with units, and
-    ``data``); a clamped bus (no r, quat columns) at the origin with identity attitude."""
+    ``data``); a clamped bus (no r, quat columns) at the origin with identity attitude; theta holds
+    the joint coordinates [theta; flex] (the hinge angles for rigid panels)."""
     index = {str(c).split(" [")[0]: i for i, c in enumerate(columns)}
     n = len(data)
 
@@ -113,9 +119,11 @@ def columns_of(columns: Sequence[str], data: np.ndarray, n_hinges: int) -> dict[
             return data[:, [index[name] for name in names]]
         return np.tile(default, (n, 1))
 
+    # with flexible panels the flexible rotations follow (state order): theta holds [theta; flex]
+    flex = [name for name in index if name.startswith(("flex_bend[", "flex_twist["))]
     return {"t": data[:, index["t"]], "r": take([f"r[{i}]" for i in range(3)], [0.0, 0.0, 0.0]),
             "quat": take([f"quat_{c}" for c in "wxyz"], [1.0, 0.0, 0.0, 0.0]),
-            "theta": data[:, [index[f"theta[{k}]"] for k in range(n_hinges)]]}
+            "theta": data[:, [index[f"theta[{k}]"] for k in range(n_hinges)] + [index[name] for name in flex]]}
 
 
 def _frames(run: Mapping[str, np.ndarray], limit: int) -> dict:

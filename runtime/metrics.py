@@ -238,6 +238,25 @@ def rig_reaction(tr: Trajectory, structure: Structure, model: GeneratedModel, p:
             "rig_total_peak_moment": float(np.linalg.norm(total_m, axis=1).max())}
 
 
+def panel_summary(tr: Trajectory, flex_joints: int) -> dict:
+    """RunSummary's fields of the section "flex" (flexible panels): per panel, the peaks of its
+    root's and its flexible joints' moments and of its tip's motion, from the core's held peaks
+    (every accepted step end and every sample)."""
+    sections = flex_joints + 1
+
+    def per_section(name: str) -> np.ndarray:  # panels x sections
+        return np.max(tr[f"{name}_peak"], axis=0).reshape(-1, sections)
+
+    bending, torsion = per_section("panel_bending_moment"), per_section("panel_torsion_moment")
+    return {"flex_joints": flex_joints,
+            "peak_panel_root_bending_moment": bending[:, 0].tolist(),
+            "peak_panel_joint_bending_moment": bending[:, 1:].max(axis=1).tolist(),
+            "peak_panel_root_torsion_moment": torsion[:, 0].tolist(),
+            "peak_panel_joint_torsion_moment": torsion[:, 1:].max(axis=1).tolist(),
+            "peak_panel_tip_deflection": np.max(tr["panel_tip_deflection_peak"], axis=0).tolist(),
+            "peak_panel_tip_twist": np.degrees(np.max(tr["panel_tip_twist_peak"], axis=0)).tolist()}
+
+
 def series_peak(tr: Trajectory, value: SummaryValue) -> list[float]:
     """A peak of the summary: the largest |value| of its time series per entry, over the samples
     and (where the core tracks one) every accepted step; in deg where the series is in rad."""
@@ -297,6 +316,7 @@ def summary(model: GeneratedModel, p: np.ndarray, tr: Trajectory, series: Series
         wings=model.wings,
         **(wing_summary(tr.latch_time, model.wings) if model.wings > 1 else {}),
         **(rig_reaction(tr, model.structure, model, p) if model.fixed_base else {}),
+        **(panel_summary(tr, model.structure.flex_joints) if model.structure.flex_joints else {}),
         integrator_steps=tr.steps,
         rejected_steps=tr.rejected,
         function_evaluations=tr.evaluations,

@@ -229,6 +229,45 @@ def per_hinge_figure(runs: Runs, *, title: str, ylabel: str, values, peaks: bool
     return fig
 
 
+def per_panel_figure(runs: Runs, *, title: str, ylabel: str, values, peaks: bool = False) -> Figure:
+    """Flexible panels: one row per panel, the whole run (left) and the latch window of the panel's
+    hinge (right, its engagement times marked); ``values(tr)`` gives one column per panel."""
+    structure = _structure(runs)
+    panel_hinges = structure.panel_hinges
+    fig, axes = new_figure(len(panel_hinges), 2, (11.0, 2.3 * len(panel_hinges) + 0.6))
+    fig.suptitle(title)
+    end = min(float(tr.t[-1]) for tr, _ in runs.values())
+    for row, k in enumerate(panel_hinges):
+        whole, zoom = axes[row]
+        listed = []
+        for i, (label, (tr, _)) in enumerate(runs.items()):
+            y = values(tr)[:, row]
+            for ax in (whole, zoom):
+                line = ax.plot(tr.t, y, label=label, **_style(i))[0]
+            if peaks:
+                j = int(np.argmax(np.abs(y)))
+                whole.plot(tr.t[j], y[j], marker="v", ms=5, color=line.get_color(), ls="none")
+                listed.append((label, float(np.max(np.abs(y))), line.get_color()))
+        if listed:
+            _peak_list(whole, listed)
+            low, high = whole.get_ylim()
+            whole.set_ylim(low, high + 0.12 * len(listed) * (high - low))
+        _title(whole, f"{structure.panel_label(k)} (hinge {k})")
+        whole.set_ylabel(ylabel)
+        _zoom(zoom, latch_window(runs, k), end)
+        _mark_engagements(zoom, runs, k)
+    for ax in axes[-1]:
+        ax.set_xlabel("t [s]")
+    _figure_legend(fig, axes[0][0])
+    return fig
+
+
+def _root_section(tr: Trajectory, name: str) -> np.ndarray:
+    """A per-section panel series at each panel's root (section 0)."""
+    values = tr[name]
+    return values[:, :: values.shape[1] // tr["panel_tip_deflection"].shape[1]]
+
+
 def per_axis_figure(runs: Runs, *, title: str, ylabel: str, values) -> Figure:
     """One row per bus axis x, y, z: the whole run (left) and the latch window of every hinge (right)."""
     fig, axes = new_figure(3, 2, (11.0, 7.2))
@@ -320,6 +359,12 @@ FIGURES: dict[str, Callable[[Runs, MarginsConfig], Figure]] = {
     "hinge_bending_moment.png": lambda runs, m: per_hinge_figure(
         runs, title="Hinge bending moment |M_b| (peak per 0.01 s interval)", ylabel="[N m]",
         values=lambda tr, s: tr["bending_moment_peak"], peaks=True),
+    "panel_deflection.png": lambda runs, m: per_panel_figure(
+        runs, title="Flexible panels: out-of-plane tip deflection", ylabel="[mm]",
+        values=lambda tr: 1e3 * tr["panel_tip_deflection"], peaks=True),
+    "panel_root_bending_moment.png": lambda runs, m: per_panel_figure(
+        runs, title="Flexible panels: root bending moment about a_k (peak per 0.01 s interval)", ylabel="[N m]",
+        values=lambda tr: _root_section(tr, "panel_bending_moment_peak"), peaks=True),
     "energy_momentum.png": lambda runs, m: energy_momentum_figure(runs),
     "motorization_margin.png": lambda runs, m: motorization_figure(runs, m),
 }
@@ -379,16 +424,23 @@ def motorization_figure(runs: Runs, margins: MarginsConfig) -> Figure:
 def _structure(runs: Runs) -> Structure:
     """The runs' structure (one configuration: every run's the same)."""
     tr, series = next(iter(runs.values()))
-    return Structure.from_hinges(tr["tau_friction"].shape[1], series.wings)
+    base = Structure.from_hinges(tr["tau_friction"].shape[1], series.wings)
+    if "panel_tip_deflection" not in tr.outputs:
+        return base
+    joints = tr["panel_bending_moment"].shape[1] // tr["panel_tip_deflection"].shape[1] - 1
+    return Structure(base.wings, base.panels, base.fixed_base, joints)
 
 
 #: the figures of the bus's motion and control, which a clamped bus (bus.fixed, a ground test) has none of
 BUS_FIGURES = ("bus_attitude.png", "control_torque.png")
+#: the figures of flexible panels, which rigid panels have none of
+PANEL_FIGURES = ("panel_deflection.png", "panel_root_bending_moment.png")
 
 
 def figure_jobs(runs: Runs, folder: Folder, margins: MarginsConfig, fixed_base: bool = False
                 ) -> list[Callable[[], Path]]:
     """One zero-argument job per figure of :data:`FIGURES` (without :data:`BUS_FIGURES` for a
     clamped bus), each writing its PNG into ``folder``."""
+    flexible = "panel_tip_deflection" in next(iter(runs.values()))[0].outputs
     return [partial(_draw, name, runs, margins, folder) for name in FIGURES
-            if not (fixed_base and name in BUS_FIGURES)]
+            if not (fixed_base and name in BUS_FIGURES) and (flexible or name not in PANEL_FIGURES)]

@@ -27,9 +27,16 @@ def trajectory_columns(model: GeneratedModel, tr: Trajectory) -> tuple[list[str]
     n_h = model.n_hinges
     heads = ["t [s]"] + [f"{st['name']} [{st['unit']}]" for st in model.entry["state"]]
     cols = [tr.t[:, None], tr.x]
+    structure = model.structure
     for series in results.TIME_SERIES:  # the table as it stands (a test may extend it)
         if series.csv and series.name in tr.outputs:
             heads += [f"{name} [{unit}]" for name, unit in series.columns(n_h)]
+            cols.append(tr[series.name])
+    for series in results.PANEL_SERIES:  # flexible panels: name[k,s] (panel of hinge k, section s), name[k]
+        if series.name in tr.outputs:
+            names = (structure.panel_section_names(series.name) if series.count == "panel_sections"
+                     else [f"{series.name}[{k}]" for k in structure.panel_hinges])
+            heads += [f"{name} [{series.unit}]" for name in names]
             cols.append(tr[series.name])
     return heads, np.hstack(cols)
 
@@ -125,6 +132,17 @@ def summary_rows() -> list[Row]:
         Row("peak radial load per hinge", ("peak_radial_load",), _values("peak_radial_load", ".1f")),
         Row("peak axial load per hinge", ("peak_axial_load",), _values("peak_axial_load", ".1f")),
         Row("peak bending moment per hinge", ("peak_bending_moment",), _values("peak_bending_moment", ".1f")),
+        Row("flexible panels: peak root bending moment per panel (about a_k)",
+            ("peak_panel_root_bending_moment",), _values("peak_panel_root_bending_moment", ".1f")),
+        Row("  peak bending moment at its flexible joints", ("peak_panel_joint_bending_moment",),
+            _values("peak_panel_joint_bending_moment", ".1f")),
+        Row("  peak root / joint torsion moment per panel [N m]",
+            ("peak_panel_root_torsion_moment", "peak_panel_joint_torsion_moment"),
+            lambda s: _fmt(s.peak_panel_root_torsion_moment, ".2f") + " / "
+            + _fmt(s.peak_panel_joint_torsion_moment, ".2f"), unit=False),
+        Row("  peak tip deflection per panel", ("peak_panel_tip_deflection",),
+            lambda s: _fmt([1e3 * v for v in s.peak_panel_tip_deflection], ".2f") + " mm", unit=False),
+        Row("  peak tip twist per panel", ("peak_panel_tip_twist",), _values("peak_panel_tip_twist", ".3f")),
         Row("motorization ratio, simulated (min)", ("min_motorization_ratio",),
             _ratio("min_motorization_ratio", "motorization_ok")),
         Row("  at hinge angle", ("min_motorization_at",), _values("min_motorization_at", ".1f")),

@@ -77,6 +77,14 @@ def requirement_rows(summaries: Mapping[str, RunSummary], controlled: Mapping[st
             for field, label in LOAD_ROWS:  # the requirement of the same name as the summary field
                 rows.append(RequirementRow(name, f"{hinge}: {label}", getattr(d, field)[k], getattr(rq, field),
                                            _unit(field), "max", _source(config, field)))
+        if d.peak_panel_root_bending_moment is not None:  # flexible panels
+            structure = Structure.from_summary(d)
+            for i, k in enumerate(structure.panel_hinges):
+                rows.append(RequirementRow(
+                    name, f"{structure.panel_label(k)}: peak root bending moment (about a_k)",
+                    d.peak_panel_root_bending_moment[i], rq.peak_panel_root_bending_moment,
+                    _unit("peak_panel_root_bending_moment"), "max",
+                    _source(config, "peak_panel_root_bending_moment")))
         rows.append(RequirementRow(name, "deployment time (every hinge latched)", d.deployment_time,
                                    rq.deployment_time, _unit("deployment_time"), "max",
                                    _source(config, "deployment_time")))

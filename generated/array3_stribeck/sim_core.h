@@ -18,6 +18,16 @@
 #define SD_MAX_FRICTION_RESIDUAL 1e-6
 
 /* the W matrix of ROS34PW2: W, the LU factors of I - h gamma W, pivots, work vectors */
+/* flexible panels (SD_PANEL_LOADS defined by their models' tables): the panel series the core
+ * outputs and holds the peaks of, [bending (sections); torsion (sections); tip deflection (panels);
+ * tip twist (panels)] */
+#ifdef SD_PANEL_LOADS
+#define SD_N_PANEL_LOADS (2 * SD_N_PANEL_SECTIONS + 2 * SD_N_PANELS)
+#else
+#define SD_N_PANEL_LOADS 0
+#endif
+#define SD_N_HOLD (3 * SD_NH + SD_N_PANEL_LOADS)
+
 typedef struct {
     double w[SD_NX * SD_NX], lu[SD_NX * SD_NX], v[SD_NX], fx[SD_NX];
     int piv[SD_NX];
@@ -73,7 +83,7 @@ struct SD_SIM {
     double rc[5 * SD_NY], rc_prev[5 * SD_NY], rc_try[5 * SD_NY], t_last, h_last, t_prev, h_prev;
     int have_prev;                /* 0, 1 or 2 steps of loads kept */
     double loads_prev2[3 * SD_NH], loads_prev[3 * SD_NH];
-    double hold[3 * SD_NH];       /* peaks since the last output time */
+    double hold[SD_N_HOLD];       /* peaks since the last output time (hinge loads, then panel series) */
     double wrench[6 * SD_NH], residual;
     SdImplicit im;
     /* stage vectors */
@@ -101,7 +111,7 @@ int SD_PREFIX(dynamics)(SD_SIM *c, const double *x, const double *tau, double *x
 int SD_PREFIX(rhs)(SD_SIM *c, const double *y, double *dy, double *wrench, double *tau_f, double *tau_l,
                    double *tau_c, double *residual, double *e_out);
 void SD_PREFIX(hinge_loads)(SD_SIM *c, const double *wrench, double *loads);
-void SD_PREFIX(track_loads)(SD_SIM *c, const double *wrench);
+void SD_PREFIX(track_loads)(SD_SIM *c, const double *y, const double *wrench);
 int SD_PREFIX(refine_peaks)(SD_SIM *c);
 void SD_PREFIX(latch_crossings)(SD_SIM *c, const double *y0, const double *y1, double t0, double h, int dense);
 int SD_PREFIX(rhs_outputs)(SD_SIM *c, const double *y, double *dy);

@@ -239,7 +239,7 @@ int SD_API(create)(const double *p, const double *x0, const SD_OPTIONS *options,
         c->next_sample = c->opt.sample_time;
     }
     if (c->status == SD_ST_OK && start_at(c) == SD_ST_OK) {
-        SD_PREFIX(track_loads)(c, c->wrench);
+        SD_PREFIX(track_loads)(c, c->y, c->wrench);
         if (SD_PREFIX(sample)(c, c->y)) fail(c, SD_ST_FAILED, "non-finite output at the start state");
     }
     if (c->status != SD_ST_OK) {
@@ -513,9 +513,9 @@ static int fixed_pieces(SD_SIM *c, double dt, int frame) {
         SD_PREFIX(apply_events)(c, t0 + done);
         if (SD_PREFIX(rhs)(c, c->y, c->k1, NULL, NULL, NULL, NULL, NULL, NULL))
             return fail(c, SD_ST_FAILED, "non-finite derivative after a latch event");
-        SD_PREFIX(track_loads)(c, c->wrench);
+        SD_PREFIX(track_loads)(c, c->y, c->wrench);
     }
-    SD_PREFIX(track_loads)(c, c->wrench);
+    SD_PREFIX(track_loads)(c, c->y, c->wrench);
     c->t_int = c->t = t0 + dt;
     return SD_ST_OK;
 }
@@ -635,7 +635,7 @@ int SD_API(set_parameters)(SD_SIM *c, const double *p) {
 
 /* the right-hand side and the outputs at y = [x; quadratures], the handle's run unchanged */
 static int evaluate_y(SD_SIM *c, const double *y, double *y_dot, int n_dot, double *out) {
-    double dy[SD_NY], saved_out[SD_NOUT], saved_hold[3 * SD_NH], saved_y[SD_NY];
+    double dy[SD_NY], saved_out[SD_NOUT], saved_hold[SD_N_HOLD], saved_y[SD_NY];
     int status;
     memcpy(saved_out, c->out, sizeof saved_out);
     memcpy(saved_hold, c->hold, sizeof saved_hold);

@@ -128,10 +128,38 @@ void SD_PREFIX(hinge_loads)(SD_SIM *c, const double *wrench, double *loads) {
     (void)SD_HINGE_LOADS(c->arg, c->res, c->iw, c->w, 0);  /* plain arithmetic: it cannot fail */
 }
 
-/* loads at a point of the trajectory into the run's peaks and the peaks held since the last output */
-void SD_PREFIX(track_loads)(SD_SIM *c, const double *wrench) {
+#ifdef SD_PANEL_LOADS
+/* the panel series at the state y with hinge wrenches ``wrench`` (SD_N_PANEL_LOADS values) */
+static void panel_loads(SD_SIM *c, const double *y, const double *wrench, double *values) {
+    c->arg[SD_ARG_PANEL_LOADS_X] = y; c->arg[SD_ARG_PANEL_LOADS_WRENCH] = wrench;
+    c->arg[SD_ARG_PANEL_LOADS_P] = c->p;
+    c->res[SD_RES_PANEL_LOADS_BENDING_MOMENT] = values;
+    c->res[SD_RES_PANEL_LOADS_TORSION_MOMENT] = values + SD_N_PANEL_SECTIONS;
+    c->res[SD_RES_PANEL_LOADS_TIP_DEFLECTION] = values + 2 * SD_N_PANEL_SECTIONS;
+    c->res[SD_RES_PANEL_LOADS_TIP_TWIST] = values + 2 * SD_N_PANEL_SECTIONS + SD_N_PANELS;
+    (void)SD_PANEL_LOADS(c->arg, c->res, c->iw, c->w, 0);  /* plain arithmetic: it cannot fail */
+}
+
+/* the panel series at y into the peaks held since the last output */
+static void hold_panel_loads(SD_SIM *c, const double *y, const double *wrench) {
+    double values[SD_N_PANEL_LOADS];
+    int k;
+    panel_loads(c, y, wrench, values);
+    for (k = 0; k < SD_N_PANEL_LOADS; ++k)
+        if (fabs(values[k]) > c->hold[3 * SD_NH + k]) c->hold[3 * SD_NH + k] = fabs(values[k]);
+}
+#endif
+
+/* loads at a point y of the trajectory (its hinge wrenches ``wrench``) into the run's peaks and
+ * the peaks held since the last output */
+void SD_PREFIX(track_loads)(SD_SIM *c, const double *y, const double *wrench) {
     int k;
     double loads[3 * SD_NH];
+#ifdef SD_PANEL_LOADS
+    hold_panel_loads(c, y, wrench);
+#else
+    (void)y;
+#endif
     SD_PREFIX(hinge_loads)(c, wrench, loads);
     for (k = 0; k < SD_NH; ++k) {
         if (loads[k] > c->s.peak_radial[k]) c->s.peak_radial[k] = loads[k];
@@ -160,7 +188,7 @@ static int loads_on_dense(SD_SIM *c, double tau, int k, double *value) {
     for (i = 0; i < SD_NY; ++i) c->yt[i] = SD_PREFIX(dense)(rc, i, th);
     SD_PREFIX(normalise_quaternion)(c->yt);
     if (SD_PREFIX(rhs)(c, c->yt, c->k[5], wrench, NULL, NULL, NULL, NULL, NULL)) return 1;
-    SD_PREFIX(track_loads)(c, wrench);
+    SD_PREFIX(track_loads)(c, c->yt, wrench);
     SD_PREFIX(hinge_loads)(c, wrench, loads);
     *value = loads[k];
     return 0;
@@ -200,7 +228,7 @@ int SD_PREFIX(refine_peaks)(SD_SIM *c) {
                 c->loads_prev[k] >= SD_PEAK_FRACTION * run_peak(c, k) && refine_peak(c, k)) return 1;
         }
     }
-    SD_PREFIX(track_loads)(c, c->wrench);
+    SD_PREFIX(track_loads)(c, c->y, c->wrench);
     memcpy(c->loads_prev2, c->loads_prev, sizeof c->loads_prev);
     memcpy(c->loads_prev, loads_now, sizeof loads_now);
     if (c->have_prev < 2) ++c->have_prev;
@@ -258,7 +286,15 @@ int SD_PREFIX(finish_sample)(SD_SIM *c, const double *y) {
         out[SD_OUT_AXIAL_LOAD_PEAK + k] = c->hold[SD_NH + k];
         out[SD_OUT_BENDING_MOMENT_PEAK + k] = c->hold[2 * SD_NH + k];
     }
-    for (k = 0; k < 3 * SD_NH; ++k) c->hold[k] = 0.0;
+#ifdef SD_PANEL_LOADS
+    panel_loads(c, y, out + SD_OUT_WRENCH, out + SD_OUT_PANEL_BENDING_MOMENT);
+    for (k = 0; k < SD_N_PANEL_LOADS; ++k) {
+        const double v = fabs(out[SD_OUT_PANEL_BENDING_MOMENT + k]);
+        if (v > c->hold[3 * SD_NH + k]) c->hold[3 * SD_NH + k] = v;
+        out[SD_OUT_PANEL_BENDING_MOMENT_PEAK + k] = c->hold[3 * SD_NH + k];
+    }
+#endif
+    for (k = 0; k < SD_N_HOLD; ++k) c->hold[k] = 0.0;
     if (c->opt.energy_outputs) {
         c->arg[SD_ARG_ENERGY_X] = y; c->arg[SD_ARG_ENERGY_P] = c->p;
         c->res[SD_RES_ENERGY_KINETIC] = &kin; c->res[SD_RES_ENERGY_POTENTIAL] = &pot;
