@@ -247,7 +247,8 @@ def build_functions(model: SymbolicModel) -> dict[str, ca.Function]:
                               ["wrench", "p"], ["radial", "axial", "bending"])
     names = model.params.names
     flexible = {"panel_loads": build_panel_loads(b)} if n_flex else {}
-    return {**flexible, "mass_matrix": mass_matrix, "hinge_loads": hinge_loads, "forward_dynamics": forward_dynamics,
+    return {**flexible, "mass_matrix": mass_matrix, "hinge_loads": hinge_loads,
+            "forward_dynamics": forward_dynamics,
             "implicit_dynamics": implicit_dynamics, "implicit_dynamics_jvp": implicit_jvp,
             "energy": energy, "momentum": momentum, "hinge_torques": hinge_torques,
             "controller": build_controller(p, names), "pd_controller": build_pd_controller(p, names),
@@ -281,14 +282,15 @@ def build_panel_loads(b: _Builder) -> ca.Function:
         for f in joints:
             bending.append(flex_torque[f.bend - n_h])
             torsion.append(flex_torque[f.twist - n_h])
-            rot = ca.mtimes(rot, ca.mtimes(_axis_rotation(a, angles[f.bend]), _axis_rotation(span, angles[f.twist])))
+            joint = ca.mtimes(_axis_rotation(a, angles[f.bend]), _axis_rotation(span, angles[f.twist]))
+            rot = ca.mtimes(rot, joint)
             tip = tip + 2 * ca.mtimes(rot, tr.matrix(twist_joint[f.twist].com_in_child))
         normal = ca.cross(a, span)  # a positive bending rotation moves the tip along +normal
         deflection.append(ca.dot(normal / ca.norm_2(normal), tip))
         twist.append(ca.atan2(rot[0, 2] - rot[2, 0], rot[0, 0] + rot[2, 2]))
-    return ca.Function("panel_loads", [b.x, wrench, b.p],
-                       [ca.vertcat(*bending), ca.vertcat(*torsion), ca.vertcat(*deflection), ca.vertcat(*twist)],
-                       ["x", "wrench", "p"], ["bending_moment", "torsion_moment", "tip_deflection", "tip_twist"])
+    outputs = [ca.vertcat(*bending), ca.vertcat(*torsion), ca.vertcat(*deflection), ca.vertcat(*twist)]
+    return ca.Function("panel_loads", [b.x, wrench, b.p], outputs, ["x", "wrench", "p"],
+                       ["bending_moment", "torsion_moment", "tip_deflection", "tip_twist"])
 
 
 def _axis_rotation(a: ca.SX, angle: ca.SX) -> ca.SX:

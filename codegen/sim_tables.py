@@ -195,7 +195,8 @@ def n_outputs(n_hinges: int, slots: Sequence[TimeSeries] | None = None) -> int:
     return sum(s.size(n_hinges) for s in slots or core_outputs())
 
 
-def core_structure_hash(model_structure_hash: str, n_hinges: int, slots: Sequence[TimeSeries] | None = None) -> str:
+def core_structure_hash(model_structure_hash: str, n_hinges: int,
+                        slots: Sequence[TimeSeries] | None = None) -> str:
     """The hash every handle carries: the model's structure and the core's tables."""
     record = {"model": model_structure_hash, "core": CORE_VERSION, "options": [f.name for f in OPTION_FIELDS],
               "summary": [(f.name, f.size(n_hinges)) for f in summary_fields()],
@@ -244,7 +245,8 @@ def public_header(name: str, entry: Mapping[str, Any]) -> str:
 
     return render(
         "sim.h", name=name, up=c_identifier(name), sim=sim, core_version=CORE_VERSION,
-        structure_hash=core_structure_hash(entry["identity"]["structure_hash"], n_h, slots), n_x=len(entry["state"]),
+        structure_hash=core_structure_hash(entry["identity"]["structure_hash"], n_h, slots),
+        n_x=len(entry["state"]),
         n_p=len(entry["parameters"]), n_h=n_h, fixed_base=int(bool(entry.get("fixed_base"))),
         n_outputs=n_outputs(n_h, slots), status=constants(STATUS), methods=constants(METHODS),
         events=constants(EVENTS), max_events=MAX_EVENTS, n_indicators=EVENT_INDICATORS_PER_HINGE * n_h,

@@ -163,12 +163,17 @@ if tuple(f.name for f in fields(Config)) != tuple(attribute_name(s.name) for s i
 def flattened_sections(data: Mapping[str, Any]) -> dict[str, Any]:
     """TOML as parsed (``[panel.flex]`` nested in ``panel``) in the schema's flat layout (a section
     ``panel.flex`` beside ``panel``); a layout that is already flat stays."""
-    out = {k: dict(v) if isinstance(v, Mapping) else v for k, v in data.items()}
-    for sec in SECTIONS:
-        parent, _, child = sec.name.partition(".")
-        if child and isinstance(out.get(parent), dict) and isinstance(out[parent].get(child), Mapping):
-            sub = dict(out[parent].pop(child))
-            out[sec.name] = {**sub, **out.get(sec.name, {})}
+    nested = {sec.name.partition(".") for sec in SECTIONS if "." in sec.name}
+    out: dict[str, Any] = {}
+    for name, value in data.items():
+        table = dict(value) if isinstance(value, Mapping) else value
+        if isinstance(table, dict) and isinstance(out.get(name), dict):  # a flat sub-table given beside
+            table = {**out[name], **table}
+        out[name] = table
+        for parent, _, child in sorted(nested):
+            if parent == name and isinstance(table, dict) and isinstance(table.get(child), Mapping):
+                sub = dict(table.pop(child))  # right after its parent, as the schema orders them
+                out[f"{parent}.{child}"] = {**sub, **data.get(f"{parent}.{child}", {})}
     return out
 
 

@@ -123,13 +123,15 @@ PANEL_SERIES: tuple[TimeSeries, ...] = (
                "out-of-plane bending moment the inboard part exerts on the outboard one, about the axis "
                "parallel to a_k: at the panel root (the hinge), then at each flexible joint (not the hinge's "
                "bending_moment |M_b|, which is normal to a_k)"),
-    TimeSeries("panel_torsion_moment", "panel_sections", "N*m", "torsion moment about the span axis, same sections"),
+    TimeSeries("panel_torsion_moment", "panel_sections", "N*m",
+               "torsion moment about the span axis, same sections"),
     TimeSeries("panel_tip_deflection", "panels", "m", "the panel tip's out-of-plane displacement from the "
                "straight panel (along a_k x span), root piece axes"),
     TimeSeries("panel_tip_twist", "panels", "rad", "the tip's rotation about the span relative to the root"),
     TimeSeries("panel_bending_moment_peak", "panel_sections", "N*m",
                "largest |panel_bending_moment| since the previous output time (every step end)"),
-    TimeSeries("panel_torsion_moment_peak", "panel_sections", "N*m", "largest |panel_torsion_moment| since then"),
+    TimeSeries("panel_torsion_moment_peak", "panel_sections", "N*m",
+               "largest |panel_torsion_moment| since then"),
     TimeSeries("panel_tip_deflection_peak", "panels", "m", "largest |panel_tip_deflection| since then"),
     TimeSeries("panel_tip_twist_peak", "panels", "rad", "largest |panel_tip_twist| since then"),
 )

@@ -138,10 +138,11 @@ def summary_rows() -> list[Row]:
             _values("peak_panel_joint_bending_moment", ".1f")),
         Row("  peak root / joint torsion moment per panel [N m]",
             ("peak_panel_root_torsion_moment", "peak_panel_joint_torsion_moment"),
-            lambda s: _fmt(s.peak_panel_root_torsion_moment, ".2f") + " / "
-            + _fmt(s.peak_panel_joint_torsion_moment, ".2f"), unit=False),
+            lambda s: _fmt(s.peak_panel_root_torsion_moment or [None], ".2f") + " / "
+            + _fmt(s.peak_panel_joint_torsion_moment or [None], ".2f"), unit=False),
         Row("  peak tip deflection per panel", ("peak_panel_tip_deflection",),
-            lambda s: _fmt([1e3 * v for v in s.peak_panel_tip_deflection], ".2f") + " mm", unit=False),
+            lambda s: _fmt([1e3 * v for v in s.peak_panel_tip_deflection or []] or [None], ".2f") + " mm",
+            unit=False),
         Row("  peak tip twist per panel", ("peak_panel_tip_twist",), _values("peak_panel_tip_twist", ".3f")),
         Row("motorization ratio, simulated (min)", ("min_motorization_ratio",),
             _ratio("min_motorization_ratio", "motorization_ok")),

@@ -34,8 +34,10 @@ CAPTIONS = {
     "hinge_radial_load.png": "Hinge radial load, peak held per output interval, peaks marked",
     "hinge_axial_load.png": "Hinge axial load, peak held per output interval, peaks marked",
     "hinge_bending_moment.png": "Hinge bending moment, peak held per output interval, peaks marked",
-    "panel_deflection.png": "Flexible panels: out-of-plane tip deflection; right: the latch window of each panel's hinge",
-    "panel_root_bending_moment.png": "Flexible panels: root bending moment about a_k, peak held per output interval",
+    "panel_deflection.png": "Flexible panels: out-of-plane tip deflection; right: the latch window of each "
+                            "panel's hinge",
+    "panel_root_bending_moment.png": "Flexible panels: root bending moment about a_k, peak held per output "
+                                     "interval",
     "energy_momentum.png": "Energy and momentum",
     "motorization_margin.png": "Motorization ratio along the travel against the required ratio",
     "distributions.png": "Distributions of the outcomes over the runs",

@@ -11,6 +11,7 @@ from solardeploy.modeling.config import (
     ConfigError,
     config_from_dict,
     default_config_text,
+    flattened_sections,
     load_config,
     with_panel_count,
 )
@@ -27,7 +28,7 @@ from solardeploy.modeling.schema import (
 
 
 def test_every_key_of_the_default_is_a_field_and_every_field_a_key():
-    text = tomllib.loads(default_config_text())
+    text = flattened_sections(tomllib.loads(default_config_text()))  # [panel.flex] nests in [panel]
     assert [s.name for s in SECTIONS] == list(text)
     assert {f.name for f in FIELDS} == {f"{s}.{k}" for s, table in text.items() for k in table}
     assert text == default_data()
@@ -39,7 +40,9 @@ def test_the_parameter_vector_is_the_fields_marked_in_p():
     """p's entries are the in_p fields' scalars (with their units), the law's own keys only."""
     params = ParameterSet(4, "stribeck")
     names = {n.split("[")[0] for n in params.names}
-    in_p = {f.name for f in FIELDS if f.in_p}
+    in_p = {f.name for f in FIELDS if f.in_p is True}  # "flex": a flexible model's only
+    flexible = {n.split("[")[0] for n in ParameterSet(4, "stribeck", 1, 2).names}
+    assert flexible - names == {f.name for f in FIELDS if f.in_p == "flex"}
     others = {"friction.sigma0", "friction.sigma1", "friction.static_torque", "friction.dynamic_torque",
               "friction.stribeck_rate", "friction.tanh_rate"}  # the LuGre and torque laws' keys
     assert names == in_p - others
