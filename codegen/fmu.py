@@ -38,8 +38,11 @@ from typing import Any
 from solardeploy.codegen.library_files import CORE_TEMPLATES
 from solardeploy.codegen.sim_tables import EVENT_INDICATORS_PER_HINGE, METHODS, entry_outputs, output_offsets
 from solardeploy.codegen.templates import render
-from solardeploy.modeling.results import QUADRATURES
+from solardeploy.modeling.results import PANEL_SERIES, QUADRATURES
 from solardeploy.modeling.structure import Structure
+
+#: the flexible panels' output slots (named by panel hinge and section)
+PANEL_SERIES_NAMES = frozenset(s.name for s in PANEL_SERIES)
 
 #: the generic FMI layer and the FMI 2.0 headers, shipped in every source FMU
 FMI_SOURCES = ("fmu_runtime.c", "fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
@@ -135,6 +138,11 @@ class FmuLayout:
                 doc = HELD_PEAK_DOC if slot.name.endswith("_peak") else ""
                 out += [(Output(f"{slot.name}[{k}]", slot.unit, f"{slot.doc}, {self.hinge(k)}{doc}"), at + k)
                         for k in range(n)]
+            elif slot.name in PANEL_SERIES_NAMES:  # flexible panels: [k, s] (panel of hinge k, section s), [k]
+                structure = Structure.from_entry(self.entry)
+                names = (structure.panel_section_names(slot.name) if size > structure.n_panels
+                         else [f"{slot.name}[{k}]" for k in structure.panel_hinges])
+                out += [(Output(n, slot.unit, slot.doc), at + i) for i, n in enumerate(names)]
             elif size == 1:
                 out.append((Output(slot.name, slot.unit, slot.doc), at))
             else:

@@ -44,8 +44,9 @@ class ModelNotGeneratedError(LookupError):
     """No generated tree holds the model; ``cache_tree`` is where the CLI generates it."""
 
     def __init__(self, name: str, cache_tree: Path, panels: int, law: str, fixed: bool = False,
-                 wings: int = 1) -> None:
-        fixed_option = (" --set bus.fixed=true" if fixed else "") + (f" --wings {wings}" if wings > 1 else "")
+                 wings: int = 1, flex_joints: int = 0) -> None:
+        fixed_option = ((" --set bus.fixed=true" if fixed else "") + (f" --wings {wings}" if wings > 1 else "")
+                        + (f" --set panel.flex.joints={flex_joints}" if flex_joints else ""))
         super().__init__(
             f"model {name} is not generated: it is neither in {COMMITTED_TREE} nor in {cache_tree}; "
             f"generate it with `solardeploy generate --panels {panels} --friction {law}{fixed_option} --out "
@@ -240,7 +241,7 @@ def find_model(config: Config) -> GeneratedModel:
     if found is not None:
         return found
     raise ModelNotGeneratedError(name, tree, config.panel.count, config.friction.law, config.bus.fixed,
-                                 config.wings.count)
+                                 config.wings.count, config.panel_flex.joints)
 
 
 def parameter_vector(config: Config, model: GeneratedModel) -> np.ndarray:
