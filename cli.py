@@ -20,7 +20,7 @@ tqdm.monitor_interval = 0
 
 #: the sections of ``solardeploy bench``, in order (benchmarks.bench.section_table holds their code)
 BENCH_SECTIONS = ("derivation", "generation", "c_speed", "simulation", "tuning", "fmu", "fixed_step",
-                  "basilisk", "montecarlo", "scale", "wings")
+                  "basilisk", "montecarlo", "scale", "wings", "flexible")
 
 # OpenBLAS's idle worker threads spin and take cores from the C integrator's scenario threads;
 # numpy's matrices here are tiny, so one BLAS thread loses nothing (set before numpy loads)

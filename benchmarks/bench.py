@@ -36,6 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
+from solardeploy.benchmarks.bench_flexible import bench_flexible
 from solardeploy.codegen.c_emission import emit_c_files
 from solardeploy.codegen.functions import build_functions
 from solardeploy.codegen.layout import StateLayout
@@ -468,11 +469,16 @@ def _aba_inputs(cfg: Config, layout: StateLayout, x: np.ndarray, tau_c: np.ndarr
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Pinocchio's q, v and tau of state x (:func:`pinocchio_configuration`: the bus at the origin,
     identity attitude), the control torque tau_c (N m, bus axes) and hinge torques tau_hinge."""
-    from solardeploy.validation.pinocchio_tree import pinocchio_configuration
+    from solardeploy.validation.pinocchio_tree import pinocchio_joint_configuration, tree_order
 
-    q = pinocchio_configuration(cfg, x[layout.slice("theta")])
+    angles = x[layout.slice("theta")]
+    if layout.n_flex:  # the joint coordinates [theta; flex], in Pinocchio's (tree) order below
+        angles = np.concatenate([angles, x[layout.slice("flex")]])
+    order = tree_order(cfg)
+    q = pinocchio_joint_configuration(cfg, angles)
     v = x[layout.n_q:layout.n_q + layout.n_u]
-    return q, v, np.concatenate([np.zeros(3), tau_c, tau_hinge])
+    v = np.concatenate([v[:6], v[6:][order]])
+    return q, v, np.concatenate([np.zeros(3), tau_c, np.asarray(tau_hinge)[order]])
 
 
 def _state_at(layout: StateLayout, n: int, seed: int = 0) -> np.ndarray:
@@ -566,7 +572,8 @@ def section_table(calls: int, full_o2: bool) -> dict[str, Callable[[dict], None]
             "basilisk": lambda r: bench_basilisk(r, quick),
             "montecarlo": lambda r: bench_montecarlo(r, 40 if quick else 200),
             "scale": lambda r: bench_scale(r, SCALE_PANELS[:2] if quick else SCALE_PANELS),
-            "wings": lambda r: bench_wings(r, calls, full_o2)}
+            "wings": lambda r: bench_wings(r, calls, full_o2),
+            "flexible": lambda r: bench_flexible(r, calls, SPEED_FLAGS, quick)}
 
 
 def run_bench(out: Path, calls: int, full_o2: bool, sections: list[str]) -> dict:

@@ -38,14 +38,15 @@ def harness_source(cfg: Config, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -
     """C++ timing ``aba(model, data, q, v, tau)`` ``argv[1]`` times; prints ns per call. The tree
     is :func:`~solardeploy.modeling.array_tree.array_tree`'s (every wing a branch on the bus)."""
     body = []
-    for joint in array_tree(cfg):
+    tree = array_tree(cfg)  # with flexible panels their joints too (joint[i]: the i-th in tree order)
+    for i, joint in enumerate(tree):
         parent = "bus" if joint.parent < 0 else f"joint[{joint.parent}]"
         body.append(f"""  {{
     Eigen::Matrix3d I; I << {_vec(joint.inertia)};
     Eigen::Vector3d axis({_vec(joint.axis)}), point({_vec(joint.offset)}), com({_vec(joint.com)});
-    joint[{joint.index}] = model.addJoint({parent}, JointModelRevoluteUnaligned(axis),
-                                  SE3(Eigen::Matrix3d::Identity(), point), "h{joint.index}");
-    model.appendBodyToJoint(joint[{joint.index}], Inertia({joint.mass!r}, com, I), SE3::Identity());
+    joint[{i}] = model.addJoint({parent}, JointModelRevoluteUnaligned(axis),
+                                  SE3(Eigen::Matrix3d::Identity(), point), "j{i}");
+    model.appendBodyToJoint(joint[{i}], Inertia({joint.mass!r}, com, I), SE3::Identity());
   }}""")
     return f"""#include <pinocchio/multibody.hpp>
 #include <pinocchio/spatial.hpp>
@@ -61,7 +62,7 @@ int main(int argc, char **argv) {{
   Eigen::Matrix3d Ib; Ib << {_vec(cfg.bus.inertia)};
   JointIndex bus = model.addJoint(0, JointModelFreeFlyer(), SE3::Identity(), "bus");
   model.appendBodyToJoint(bus, Inertia({cfg.bus.mass!r}, Eigen::Vector3d::Zero(), Ib), SE3::Identity());
-  JointIndex joint[{cfg.hinge_count}];
+  JointIndex joint[{len(tree)}];
 {chr(10).join(body)}
   Data data(model);
   Eigen::VectorXd q(model.nq), v(model.nv), tau(model.nv);

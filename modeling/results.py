@@ -435,6 +435,12 @@ OUTCOMES: tuple[Outcome, ...] = (
             doc="latch.model paper: hinges that fell back below x2 and did not re-latch"),
     Outcome("latches_relatched", "1", lambda s: float(_count(s, "re-latched")),
             doc="latch.model paper: hinges that fell back below x2 and re-latched"),
+    Outcome("peak_panel_root_bending_moment", _unit("peak_panel_root_bending_moment"),
+            lambda s: float(max(s.peak_panel_root_bending_moment)) if s.peak_panel_root_bending_moment
+            else float("nan"), doc="flexible panels: the largest panel root bending moment (nan: rigid)"),
+    Outcome("peak_panel_tip_deflection", _unit("peak_panel_tip_deflection"),
+            lambda s: float(max(s.peak_panel_tip_deflection)) if s.peak_panel_tip_deflection else float("nan"),
+            doc="flexible panels: the largest tip deflection (nan: rigid panels)"),
     Outcome("wing_deployment_spread", _unit("wing_deployment_spread"),
             lambda s: _nan(s.wing_deployment_spread)),
     *(Outcome(f"deployment_time_wing{w + 1}", _unit("deployment_time"), lambda s, w=w: _wing_time(s, w))
