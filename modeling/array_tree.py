@@ -46,6 +46,8 @@ class TreeJoint:
     kind: str = "hinge"  #: "hinge", or "bend" / "twist" (a flexible panel's joint)
     coordinate: int = -1  #: its place in [theta; flex] (a hinge: its index)
     deployed: float = 0.0  #: rad, the joint angle of the straight array (a flexible joint: 0)
+    stiffness: float = 0.0  #: N m/rad, a flexible joint's spring (a hinge's springs are the loads')
+    damping: float = 0.0  #: N m s/rad, a flexible joint's damper
 
 
 def panel_pieces(mass: float, length: float, inertia: np.ndarray, joints: int
@@ -79,6 +81,8 @@ def array_tree(cfg: Config) -> list[TreeJoint]:
     masses = _panel_values(cfg.panel.mass, n_panels, wings)
     lengths = _panel_values(cfg.panel.length, n_panels, wings)
     inertias = _panel_values(cfg.panel.inertia, n_panels, wings)
+    bending = _panel_values(cfg.panel_flex.bending_stiffness, n_panels, wings)
+    torsion = _panel_values(cfg.panel_flex.torsion_stiffness, n_panels, wings)
     out: list[TreeJoint] = []
     flex_coordinate = cfg.hinge_count
     for w in range(wings):
@@ -102,14 +106,36 @@ def array_tree(cfg: Config) -> list[TreeJoint]:
             out.append(TreeJoint(k, w, parent, offset, axis, m0, np.array([0.0, side * l0 / 2, 0.0]), i0, l0,
                                  coordinate=k, deployed=float(cfg.hinges.deployed_angle[k])))
             parent, reach = len(out) - 1, l0
+            if j:
+                rates = flexible_joint_rates(float(mass), float(length), bending[w * n_panels + j - 1],
+                                             torsion[w * n_panels + j - 1], flex_joints,
+                                             float(cfg.panel_flex.damping_ratio))
             for mi, li, ii in pieces[1:]:
+                (k_b, c_b), (k_t, c_t) = rates
                 out.append(TreeJoint(flex_coordinate, w, parent, np.array([0.0, side * reach, 0.0]), axis, 0.0,
-                                     np.zeros(3), np.zeros((3, 3)), 0.0, "bend", flex_coordinate))
+                                     np.zeros(3), np.zeros((3, 3)), 0.0, "bend", flex_coordinate, 0.0, k_b,
+                                     c_b))
                 out.append(TreeJoint(flex_coordinate + 1, w, len(out) - 1, np.zeros(3), SPAN_AXIS, mi,
-                                     np.array([0.0, side * li / 2, 0.0]), ii, li, "twist", flex_coordinate + 1))
+                                     np.array([0.0, side * li / 2, 0.0]), ii, li, "twist", flex_coordinate + 1,
+                                     0.0, k_t, c_t))
                 flex_coordinate += 2
                 parent, reach = len(out) - 1, li
     return out
+
+
+#: beta L of the clamped-free beam's first bending mode
+FIRST_MODE_BETA_L = 1.8751040687119611
+
+
+def flexible_joint_rates(mass: float, length: float, ei: float, gj: float, joints: int,
+                         zeta: float) -> tuple[tuple[float, float], tuple[float, float]]:
+    """((k, c) of the bending rotation, (k, c) of the torsion) of each flexible joint of a panel
+    (docs/model.md): k = EI / (L/M), GJ / (L/M); c = (2 zeta / omega_1) k, omega_1 = 1.8751^2
+    sqrt(EI / ((m/L) L^4))."""
+    omega_1 = FIRST_MODE_BETA_L**2 * np.sqrt(ei / (mass / length * length**4))
+    k_b, k_t = ei * joints / length, gj * joints / length
+    factor = 2 * zeta / omega_1
+    return (k_b, factor * k_b), (k_t, factor * k_t)
 
 
 def hinge_joints(tree: list[TreeJoint]) -> list[TreeJoint]:

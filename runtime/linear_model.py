@@ -17,7 +17,19 @@ and the linear model about rest (attitude error e as a rotation vector, rate ome
     d/dt [e; omega] = [[0, I], [0, 0]] [e; omega] + [[0], [J^-1]] tau_c,   y = [e; omega].
 
 Its modes are the three rigid-body rotations about the principal axes of J, at 0 Hz (damping
-undefined: null). Flexible panels (issue 37) add their modes here when they land.
+undefined: null).
+
+Flexible panels (docs/model.md "Flexible panels"): the hinges stay locked and the flexible
+rotations q_f (bend and twist of every flexible joint) are free, about the straight panels. The
+coordinates are then [omega; q_f] with the bus translation eliminated the same way (the Schur
+complement of the v rows of the mass matrix at [theta; 0]: M_r), and with the joints' stiffness K
+and damping C (diagonal, on q_f)
+
+    d/dt [e; q_f; omega; q_f_dot] = [[0, I], [-M_r^-1 K~, -M_r^-1 C~]] [...] + [[0], [M_r^-1 [I; 0]]] tau_c
+
+(K~, C~: K and C padded with zeros on the omega rows), y = [e; omega]. The modes are then the
+three rigid rotations (0 Hz) and the flexible modes of the free-floating, locked array, each with
+its frequency (|lambda| / 2 pi of its eigenvalue pair) and damping ratio (-Re lambda / |lambda|).
 """
 
 from __future__ import annotations
@@ -75,29 +87,78 @@ def locked_inertia(model: GeneratedModel, p: np.ndarray, theta: np.ndarray) -> t
     theta = np.asarray(theta, dtype=float)
     if theta.shape != (model.n_hinges,) or not np.all(np.isfinite(theta)):
         raise ValueError(f"hinge angles {theta.tolist()}: need {model.n_hinges} finite angles (rad)")
-    m = np.asarray(model.function("mass_matrix")(theta, p))
+    blocks = model.entry["state_blocks"]
+    n_flex = blocks["flex"]["stop"] - blocks["flex"]["start"] if "flex" in blocks else 0
+    m = np.asarray(model.function("mass_matrix")(np.concatenate([theta, np.zeros(n_flex)]), p))  # straight
     m_vv, m_vw, m_ww = m[:3, :3], m[:3, 3:6], m[3:6, 3:6]
     inertia = m_ww - m_vw.T @ np.linalg.solve(m_vv, m_vw)
     return float(np.trace(m_vv) / 3.0), 0.5 * (inertia + inertia.T)
 
 
-def linearize_locked(model: GeneratedModel, p: np.ndarray, theta: np.ndarray) -> LinearModel:
-    """The linear model of the array locked at ``theta`` (module docstring)."""
+def linearize_locked(model: GeneratedModel, p: np.ndarray, theta: np.ndarray,
+                     flexible: tuple[np.ndarray, np.ndarray] | None = None) -> LinearModel:
+    """The linear model of the array locked at ``theta`` (module docstring); ``flexible``: the
+    flexible rotations' stiffness [N m/rad] and damping [N m s/rad] in state order, for a model with
+    flexible panels (their modes then join the rigid rotations)."""
+    if flexible is not None and len(flexible[0]):
+        return _linearize_flexible(model, p, np.asarray(theta, dtype=float), *flexible)
     mass, inertia = locked_inertia(model, p, theta)
     a = np.zeros((6, 6))
     a[:3, 3:] = np.eye(3)
     b = np.zeros((6, 3))
     b[3:, :] = np.linalg.inv(inertia)
+    return LinearModel(a, b, np.eye(6), np.zeros((6, 3)), ATTITUDE_STATES, TORQUE_INPUTS, ATTITUDE_STATES,
+                       np.asarray(theta, dtype=float), inertia, mass, tuple(_rigid_modes(inertia, 6)))
+
+
+def _linearize_flexible(model: GeneratedModel, p: np.ndarray, theta: np.ndarray, stiffness: np.ndarray,
+                        damping: np.ndarray) -> LinearModel:
+    """The locked array with its flexible rotations free (module docstring)."""
+    mass, inertia = locked_inertia(model, p, theta)
+    n_f = len(stiffness)
+    m = np.asarray(model.function("mass_matrix")(np.concatenate([theta, np.zeros(n_f)]), p))
+    keep = np.r_[3:6, 6 + model.n_hinges:6 + model.n_hinges + n_f]  # omega, q_f (hinges locked)
+    m_vv, m_vk, m_kk = m[:3, :3], m[:3, keep], m[np.ix_(keep, keep)]
+    reduced = m_kk - m_vk.T @ np.linalg.solve(m_vv, m_vk)
+    reduced = 0.5 * (reduced + reduced.T)
+    n = 3 + n_f
+    k_full, c_full = np.zeros((n, n)), np.zeros((n, n))
+    k_full[3:, 3:], c_full[3:, 3:] = np.diag(stiffness), np.diag(damping)
+    inv = np.linalg.inv(reduced)
+    a = np.zeros((2 * n, 2 * n))
+    a[:n, n:] = np.eye(n)
+    a[n:, :n], a[n:, n:] = -inv @ k_full, -inv @ c_full
+    b = np.zeros((2 * n, 3))
+    b[n:, :] = inv[:, :3]
+    names = [f"e[{i}]" for i in range(3)] + model.state_names[model.state_slice("flex")]
+    states = (*names, *(f"omega[{i}]" for i in range(3)), *model.state_names[model.state_slice("flex_rate")])
+    c = np.zeros((6, 2 * n))
+    c[:3, :3], c[3:, n:n + 3] = np.eye(3), np.eye(3)
+    modes = list(_rigid_modes(inertia, 2 * n))
+    eigenvalues, vectors = np.linalg.eig(a)
+    for i in np.argsort(np.abs(eigenvalues)):
+        lam = eigenvalues[i]
+        if abs(lam) < 1e-9 * max(1.0, float(np.max(np.abs(eigenvalues)))) or lam.imag < 0:
+            continue  # the rigid rotations (double zeros), and each complex pair once
+        shape = np.real(vectors[:n, i] * np.exp(-1j * np.angle(vectors[np.argmax(np.abs(vectors[:n, i])), i])))
+        shape = shape / np.linalg.norm(shape)
+        dominant = [names[j] for j in np.argsort(-np.abs(shape)) if abs(shape[j]) >= 0.3]
+        modes.append(Mode(float(abs(lam) / (2 * np.pi)), float(-lam.real / abs(lam)), "flexible",
+                          [*shape.tolist(), *([0.0] * n)], dominant))
+    return LinearModel(a, b, c, np.zeros((6, 3)), states, TORQUE_INPUTS, ATTITUDE_STATES, theta, inertia, mass,
+                       tuple(modes))
+
+
+def _rigid_modes(inertia: np.ndarray, n_states: int) -> list[Mode]:
+    """The three rigid rotations about J's principal axes (shapes over the first three states)."""
     moments, axes = np.linalg.eigh(inertia)
-    modes = []
+    out = []
     for j in range(3):
         shape = axes[:, j] / np.linalg.norm(axes[:, j])
-        order = np.argsort(-np.abs(shape))
-        dominant = [f"e[{i}]" for i in order if abs(shape[i]) >= 0.3]
-        modes.append(Mode(0.0, None, "rigid rotation", [*shape.tolist(), 0.0, 0.0, 0.0], dominant,
-                          float(moments[j])))
-    return LinearModel(a, b, np.eye(6), np.zeros((6, 3)), ATTITUDE_STATES, TORQUE_INPUTS, ATTITUDE_STATES,
-                       np.asarray(theta, dtype=float), inertia, mass, tuple(modes))
+        dominant = [f"e[{i}]" for i in np.argsort(-np.abs(shape)) if abs(shape[i]) >= 0.3]
+        out.append(Mode(0.0, None, "rigid rotation", [*shape.tolist(), *([0.0] * (n_states - 3))], dominant,
+                        float(moments[j])))
+    return out
 
 
 def modes_table(lin: LinearModel) -> str:

@@ -44,13 +44,25 @@ def mjcf(cfg: Config, timestep: float) -> str:
     joints = array_tree(cfg)
     for w in range(cfg.wings.count):
         chain = [j for j in joints if j.wing == w]
+        opened = 0
         for j in chain:
             k = j.index
-            body += (f'<body name="b{k + 1}" pos="{_vec(j.offset)}">'
-                     f'<joint name="h{k + 1}" type="hinge" axis="{_vec(j.axis)}" pos="0 0 0" '
-                     f'stiffness="{k_drive[k]!r}" springref="0" damping="0" armature="0"/>'
-                     f'<inertial pos="{_vec(j.com)}" mass="{j.mass!r}" fullinertia="{full(j.inertia)}"/>')
-        body += "</body>" * len(chain)
+            if j.kind == "bend":  # a flexible joint: one body, its piece, with both rotations (in order)
+                body += (f'<body name="p{k}" pos="{_vec(j.offset)}">'
+                         f'<joint name="f{k}" type="hinge" axis="{_vec(j.axis)}" pos="0 0 0" '
+                         f'stiffness="{float(j.stiffness)!r}" springref="0" damping="{float(j.damping)!r}" armature="0"/>')
+                opened += 1
+                continue
+            if j.kind == "twist":
+                body += (f'<joint name="f{k}" type="hinge" axis="{_vec(j.axis)}" pos="0 0 0" '
+                         f'stiffness="{float(j.stiffness)!r}" springref="0" damping="{float(j.damping)!r}" armature="0"/>')
+            else:
+                body += (f'<body name="b{k + 1}" pos="{_vec(j.offset)}">'
+                         f'<joint name="h{k + 1}" type="hinge" axis="{_vec(j.axis)}" pos="0 0 0" '
+                         f'stiffness="{k_drive[k]!r}" springref="0" damping="0" armature="0"/>')
+                opened += 1
+            body += f'<inertial pos="{_vec(j.com)}" mass="{j.mass!r}" fullinertia="{full(j.inertia)}"/>'
+        body += "</body>" * opened
     loops = loop_stiffnesses(cfg)
     rho = cfg.ccl.yoke_ratio  # tendon length rho phi_1 - phi_2 = rho theta_1 - theta_2 - (rho d_1 - d_2)
     h = cfg.hinges_per_wing
@@ -90,7 +102,9 @@ def mujoco_deployment(cfg: Config, duration: float, timestep: float = 1e-4,
     dep = np.array(cfg.hinges.deployed_angle)
     residual = np.array(per_hinge(cfg.springs.residual_torque, n))  # the drive's constant part
     bus_q, bus_v = (0, 0) if cfg.bus.fixed else (7, 6)  # the free joint's coordinates, if any
-    hinges_q, hinges_v = slice(bus_q, bus_q + n), slice(bus_v, bus_v + n)
+    # MuJoCo's joints in tree order (with flexible panels their joints between the hinges)
+    at = np.array([i for i, j in enumerate(array_tree(cfg)) if j.kind == "hinge"])
+    hinges_q, hinges_v = bus_q + at, bus_v + at
     data.qpos[hinges_q] = np.array(cfg.scenario.initial_angles) - dep
     mujoco.mj_forward(model, data)
     every = round(output_step / timestep)

@@ -65,7 +65,8 @@ def _col(x: np.ndarray) -> np.ndarray:
 class NewtonEuler:
     """The bus + wings (yoke + panels each) tree in numpy. ``u_dot`` may carry leading batch axes.
     Its bodies and joints are read from the configuration (:mod:`.array_tree`); body 0 is the bus,
-    body k + 1 the child of hinge k."""
+    body k + 1 the child of joint k in tree order (the hinges, and with flexible panels their
+    joints between); angles, speeds and wrenches here are in that order."""
 
     def __init__(self, config: Config) -> None:
         c = config
@@ -76,7 +77,7 @@ class NewtonEuler:
         self.masses = [c.bus.mass] + [j.mass for j in joints]
         self.inertias = [np.array(c.bus.inertia)] + [j.inertia for j in joints]
         self.axes = [j.axis for j in joints]
-        self.deployed = np.array(c.hinges.deployed_angle)
+        self.deployed = np.array([j.deployed for j in joints])  #: per joint (a flexible joint: 0)
 
     def poses(self, theta):
         """Body rotations R_bus_body, CoM positions and hinge points (bus axes, m)."""
@@ -273,37 +274,57 @@ class BruteForceDynamics:
         self.chain = NewtonEuler(self.config)
         self.law = FrictionLaw(self.config)
         self.n = self.config.hinge_count
+        tree = self.chain.joints
+        self.n_q = len(tree)  #: joint coordinates [theta; flex] (the hinges alone for rigid panels)
+        #: each tree joint's coordinate, and the tree positions of the hinges (by index)
+        self.order = np.array([j.coordinate for j in tree])
+        self.hinge_at = np.array([i for i, j in enumerate(tree) if j.kind == "hinge"])
+        self.flex_at = np.array([i for i, j in enumerate(tree) if j.kind != "hinge"], dtype=int)
+        self.flex_k = np.array([j.stiffness for j in tree if j.kind != "hinge"])
+        self.flex_c = np.array([j.damping for j in tree if j.kind != "hinge"])
         self.fixed = self.config.bus.fixed
-        self.n_u = (0 if self.fixed else 6) + self.n  #: speeds of the state (theta_dot only when fixed)
-        self._probe = np.vstack([np.zeros(6 + self.n), np.eye(6 + self.n)])
+        self.n_u = (0 if self.fixed else 6) + self.n_q  #: speeds of the state (no bus ones when fixed)
+        self._probe = np.vstack([np.zeros(6 + self.n_q), np.eye(6 + self.n_q)])
         self.iterations = 0
         self.rejected_stages = 0  #: trial stages whose friction loop did not converge
 
     def accelerations(self, theta, u, tau_c, z=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(u_dot, W as (n, 6) child axes, T_f) at (theta, u) with control torque tau_c; u and
-        u_dot are the 6 + n speeds of the free chain (a fixed bus: its six are zero)."""
+        """(u_dot, W as (n, 6) child axes, T_f) at (theta, u) with control torque tau_c; theta holds
+        the joint coordinates [theta; flex] (the hinge angles for rigid panels), u and u_dot the
+        6 + n_q speeds of the free chain (a fixed bus: its six are zero), W the hinges'."""
         probe = self._probe
-        g, w = self.chain.equations_and_wrenches(theta, u, probe)
+        n = self.n
+        tree_theta = np.asarray(theta)[self.order]  # the tree's order
+        tree_u = np.concatenate([u[:6], np.asarray(u[6:])[self.order]])
+        g, w = self.chain.equations_and_wrenches(tree_theta, tree_u, probe)
+        w = w[:, self.hinge_at]
         bias, mass = g[0], (g[1:] - g[0]).T
         w0, w_a = w[0], w[1:] - w[0]
         free = slice(6, None) if self.fixed else slice(None)  # the unknowns of u_dot
         inverse = np.linalg.inv(mass[free, free])
-        applied = np.concatenate([np.zeros(3), tau_c, hinge_torques(self.config, theta, u[6:], self.engaged,
-                                                                    self.overloaded)])
+        joint = np.zeros(self.n_q)
+        joint[self.hinge_at] = hinge_torques(self.config, theta[:n], u[6:6 + n], self.engaged, self.overloaded)
+        if self.flex_at.size:  # the flexible joints' springs and dampers
+            joint[self.flex_at] = (-self.flex_k * tree_theta[self.flex_at]
+                                   - self.flex_c * tree_u[6 + self.flex_at])
+        applied = np.concatenate([np.zeros(3), tau_c, joint])
 
         def motion_with(t_f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             rhs = applied.copy()
-            rhs[6:] += t_f
-            u_dot = np.zeros(6 + self.n)
+            rhs[6 + self.hinge_at] += t_f
+            u_dot = np.zeros(6 + self.n_q)
             u_dot[free] = inverse @ (rhs - bias)[free]
-            return u_dot, w0 + np.einsum("i,ikl->kl", u_dot, w_a)
+            wrench = w0 + np.einsum("i,ikl->kl", u_dot, w_a)
+            out = u_dot.copy()  # back in coordinate order
+            out[6 + self.order] = u_dot[6:]
+            return out, wrench
 
         t_f = np.zeros(self.n)
         u_dot, wrench = motion_with(t_f)
         if not self.friction:
             return u_dot, wrench, t_f
         for i in range(FRICTION_MAX_ITERATIONS):
-            t_new = self.law.torque(wrench, u[6:], z)
+            t_new = self.law.torque(wrench, u[6:6 + n], z)
             change = np.max(np.abs(t_new - t_f))
             t_f = t_new
             u_dot, wrench = motion_with(t_f)
@@ -321,12 +342,12 @@ class BruteForceDynamics:
         does not converge)."""
         if not np.all(np.abs(y) < 1e6):
             return np.full_like(y, np.inf)
-        n = self.n
-        theta, u = y[:n], y[n:n + self.n_u]
+        n, n_q = self.n, self.n_q
+        theta, u = y[:n_q], y[n_q:n_q + self.n_u]
         if self.fixed:
             u = np.concatenate([np.zeros(6), u])
         lugre = self.law.has_bristles
-        z = y[n + self.n_u:] if lugre else None
+        z = y[n_q + self.n_u:] if lugre else None
         try:
             u_dot, _, _ = self.accelerations(theta, u, np.zeros(3), z)
         except FrictionLoopError:
@@ -337,7 +358,7 @@ class BruteForceDynamics:
             return np.full_like(y, np.inf)
         parts = [u[6:], u_dot[6:] if self.fixed else u_dot]
         if lugre:
-            parts.append(self.law.bristle_rate(u[6:], z) if self.friction else np.zeros(n))
+            parts.append(self.law.bristle_rate(u[6:6 + n], z) if self.friction else np.zeros(n))
         return np.concatenate(parts)
 
 
@@ -361,8 +382,8 @@ def reference_deployment(cfg: Config, duration: float, output_step: float = 0.01
     pawl = cfg.latch.model == "pawl"
     dyn = BruteForceDynamics(cfg, friction=friction, engaged=np.zeros(n, dtype=bool),
                              overloaded=np.zeros(n, dtype=bool))
-    y0 = np.zeros(n + dyn.n_u + (n if dyn.law.has_bristles else 0))
-    y0[:n] = cfg.scenario.initial_angles
+    y0 = np.zeros(dyn.n_q + dyn.n_u + (n if dyn.law.has_bristles else 0))
+    y0[:n] = cfg.scenario.initial_angles  # the flexible joints (after the hinges) straight
     t_out = np.arange(0.0, duration + 0.5 * output_step, output_step)
     dep = np.array(cfg.hinges.deployed_angle)
     x2 = dep + cfg.latch.x2_offset
@@ -376,7 +397,7 @@ def reference_deployment(cfg: Config, duration: float, output_step: float = 0.01
         def overload(_t, y, k=k):
             if dyn.overloaded[k] or not (dyn.engaged[k] or not pawl):
                 return -1.0
-            torque = latch_torques(cfg, y[:n], _speeds(y, n, dyn)[6:], dyn.engaged, dyn.overloaded)
+            torque = latch_torques(cfg, y[:n], _speeds(y, dyn)[6:6 + n], dyn.engaged, dyn.overloaded)
             return torque[k] - hold[k]
         overload.terminal, overload.direction = True, 1.0
         events += [engage] if pawl else []
@@ -413,10 +434,11 @@ def reference_deployment(cfg: Config, duration: float, output_step: float = 0.01
         bad = int(np.argmax(~np.all(np.isfinite(y), axis=0)))
         raise RuntimeError(f"reference integration gave a non-finite state at t = {t[bad]:.6f} s")
     y = y.T
-    return ReferenceRun(t, y[:, :n], y[:, n:n + dyn.n_u], nfev, dyn.iterations, time.perf_counter() - start)
+    return ReferenceRun(t, y[:, :n], y[:, dyn.n_q:dyn.n_q + dyn.n_u], nfev, dyn.iterations,
+                        time.perf_counter() - start)
 
 
-def _speeds(y: np.ndarray, n: int, dyn: BruteForceDynamics) -> np.ndarray:
-    """The 6 + n speeds of the state y (a fixed bus: zeros for its six)."""
-    u = y[n:n + dyn.n_u]
+def _speeds(y: np.ndarray, dyn: BruteForceDynamics) -> np.ndarray:
+    """The 6 + n_q speeds of the state y (a fixed bus: zeros for its six)."""
+    u = y[dyn.n_q:dyn.n_q + dyn.n_u]
     return np.concatenate([np.zeros(6), u]) if dyn.fixed else u

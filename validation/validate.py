@@ -47,21 +47,44 @@ def _rel(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.max(np.abs(a - b)) / max(float(np.max(np.abs(b))), 1e-300))
 
 
+def _joint_blocks(model) -> tuple[slice, slice | None, slice]:
+    """x's hinge angles, flexible rotations (None for rigid panels) and speeds (the bus's, the
+    hinges', the flexible ones')."""
+    blocks = model.entry["state_blocks"]
+    flex = model.state_slice("flex") if "flex" in blocks else None
+    last = "flex_rate" if flex is not None else "theta_dot"
+    return (model.state_slice("theta"), flex,
+            slice(model.state_slice("v").start, model.state_slice(last).stop))
+
+
 def pinocchio_comparison(cfg: Config, samples: int = 20, seed: int = 0) -> list[dict]:
+    """M, u_dot and the hinge wrenches against Pinocchio's crba, aba and rnea on the same tree (with
+    flexible panels the segmented one: Pinocchio's joints in tree order, ours in [theta; flex])."""
     import pinocchio as pin
 
+    from solardeploy.modeling.array_tree import array_tree
     from solardeploy.validation.pinocchio_tree import (
         hinge_joint_offset,
-        pinocchio_configuration,
+        pinocchio_joint_configuration,
         pinocchio_tree,
+        tree_order,
     )
 
     model = find_model(cfg)
     p = scenario_parameters(cfg, model, SCENARIOS["free"])
     n = model.n_hinges
     mass_fn, fd = model.function("mass_matrix"), model.function("forward_dynamics")
-    speeds = slice(model.state_slice("v").start, model.state_slice("theta_dot").stop)
-    n_bus = speeds.stop - speeds.start - n  # 6, or 0 for a fixed bus
+    theta_at, flex_at, speeds = _joint_blocks(model)
+    n_flex = 0 if flex_at is None else flex_at.stop - flex_at.start
+    n_bus = speeds.stop - speeds.start - n - n_flex  # 6, or 0 for a fixed bus
+    tree = array_tree(cfg)
+    order = np.array(tree_order(cfg))  # Pinocchio's joints' coordinates
+    hinge_at = [i for i, j in enumerate(tree) if j.kind == "hinge"]
+    stiffness = np.zeros(n + n_flex)
+    damping = np.zeros(n + n_flex)
+    for j in tree:
+        stiffness[j.coordinate], damping[j.coordinate] = j.stiffness, j.damping
+    perm = np.concatenate([np.arange(n_bus), n_bus + order])  # our speeds in Pinocchio's order
     joint0 = hinge_joint_offset(cfg)
     pm = pinocchio_tree(cfg)
     data = pm.createData()
@@ -71,29 +94,35 @@ def pinocchio_comparison(cfg: Config, samples: int = 20, seed: int = 0) -> list[
              "hinge wrenches (rnea data.f)": 0.0}
     for _ in range(samples):
         theta = dep + rng.uniform(-2.5, 0.02, n)
-        u = rng.normal(scale=0.3, size=n_bus + n)
+        angles = np.concatenate([theta, rng.normal(scale=0.05, size=n_flex)])
+        u = rng.normal(scale=0.3, size=n_bus + n + n_flex)
         tau_c = rng.normal(size=3) if n_bus else np.zeros(3)
         quat = rng.normal(size=4)
         quat /= np.linalg.norm(quat)
         x = np.zeros(model.n_x)  # bristle states (LuGre) stay zero: frictionless scenario
         if n_bus:
             x[model.state_slice("r")], x[model.state_slice("quat")] = rng.normal(size=3), quat
-        x[model.state_slice("theta")], x[speeds] = theta, u
-        q_pin = pinocchio_configuration(cfg, theta)
-        m = np.asarray(mass_fn(theta, p))
+        x[theta_at], x[speeds] = theta, u
+        if n_flex:
+            x[flex_at] = angles[n:]
+        q_pin = pinocchio_joint_configuration(cfg, angles)
+        u_pin = u[perm]
+        m = np.asarray(mass_fn(angles, p))[np.ix_(perm, perm)]
         m_pin = pin.crba(pm, data, q_pin)
         m_pin = np.triu(m_pin) + np.triu(m_pin, 1).T
         worst["mass matrix (crba)"] = max(worst["mass matrix (crba)"], _rel(m, m_pin))
         x_dot, wrench, _, _, tau_latch = (np.asarray(v) for v in fd(x, tau_c, p))
-        u_dot = x_dot[speeds].ravel()
-        # generalized forces: control on the bus, hinge torques = drive + CCL + latch (friction zero)
-        hinge = drive_torques(cfg, theta) + cable_loop_torques(cfg, theta) + tau_latch.ravel()
-        tau_pin = np.concatenate([np.zeros(3), tau_c, hinge]) if n_bus else hinge
-        u_dot_pin = pin.aba(pm, data, q_pin, u, tau_pin)
+        u_dot = x_dot[speeds].ravel()[perm]
+        # generalized forces: control on the bus, hinge torques = drive + CCL + latch (friction zero),
+        # a flexible joint's its spring and damper
+        joint = -stiffness * angles - damping * u[n_bus:]
+        joint[:n] = drive_torques(cfg, theta) + cable_loop_torques(cfg, theta) + tau_latch.ravel()
+        tau_pin = np.concatenate([np.zeros(3), tau_c, joint[order]]) if n_bus else joint[order]
+        u_dot_pin = pin.aba(pm, data, q_pin, u_pin, tau_pin)
         worst["accelerations vs aba (springs, CCL, latch, control)"] = max(
             worst["accelerations vs aba (springs, CCL, latch, control)"], _rel(u_dot, u_dot_pin))
-        pin.rnea(pm, data, q_pin, u, u_dot)
-        w_pin = np.column_stack([data.f[joint0 + k].vector for k in range(n)])
+        pin.rnea(pm, data, q_pin, u_pin, u_dot)
+        w_pin = np.column_stack([data.f[joint0 + hinge_at[k]].vector for k in range(n)])
         worst["hinge wrenches (rnea data.f)"] = max(worst["hinge wrenches (rnea data.f)"], _rel(wrench, w_pin))
     return [{"comparison": f"Pinocchio: {k}", "max_relative_difference": v, "tolerance": PINOCCHIO_TOLERANCE,
              "pass": v <= PINOCCHIO_TOLERANCE, "samples": samples} for k, v in worst.items()]
@@ -194,25 +223,34 @@ def brute_force_state_comparison(cfg: Config, samples: int = 20, seed: int = 0) 
     fd = model.function("forward_dynamics")
     ref = BruteForceDynamics(cfg)
     n = model.n_hinges
-    speeds = slice(model.state_slice("v").start, model.state_slice("theta_dot").stop)
-    n_bus = speeds.stop - speeds.start - n  # 6, or 0 for a fixed bus
+    theta_at, flex_at, speeds = _joint_blocks(model)
+    n_flex = 0 if flex_at is None else flex_at.stop - flex_at.start
+    n_bus = speeds.stop - speeds.start - n - n_flex  # 6, or 0 for a fixed bus
     lugre = friction_law(cfg.friction.law).has_bristles  # the law's bristle states z
     rng = np.random.default_rng(seed)
     dep = np.array(cfg.hinges.deployed_angle)
     worst = {"accelerations": 0.0, "hinge wrenches": 0.0, "friction torques": 0.0}
     for _ in range(samples):
         theta = dep + rng.uniform(-2.5, 0.008, n)
+        flex = rng.normal(scale=0.02, size=n_flex)
         # hinge rates from stick (|s| << v_t) to slip, so both branches of the law are exercised
         u = np.concatenate([rng.normal(scale=0.05, size=6) * (n_bus > 0),
-                            rng.normal(size=n) * 10.0 ** rng.uniform(-4, 0, n)])
+                            rng.normal(size=n) * 10.0 ** rng.uniform(-4, 0, n),
+                            rng.normal(scale=0.3, size=n_flex)])
         tau_c = rng.normal(size=3) * (n_bus > 0)
         z = rng.normal(scale=1e-6, size=n) if lugre else None
         quat = rng.normal(size=4)
-        bus = [rng.normal(size=3), quat / np.linalg.norm(quat)] if n_bus else []
-        x = np.concatenate([*bus, theta, u[6 - n_bus:]]
-                           + ([z] if lugre else []))  # the layout's block order: r, quat, theta, u, z
+        x = np.zeros(model.n_x)
+        if n_bus:
+            x[model.state_slice("r")] = rng.normal(size=3)
+            x[model.state_slice("quat")] = quat / np.linalg.norm(quat)
+        x[theta_at], x[speeds] = theta, u[6 - n_bus:]
+        if n_flex:
+            x[flex_at] = flex
+        if lugre:
+            x[model.state_slice("z")] = z
         x_dot, wrench, t_f, _, _ = (np.asarray(v) for v in fd(x, tau_c, p))
-        u_dot_ref, w_ref, t_f_ref = ref.accelerations(theta, u, tau_c, z)
+        u_dot_ref, w_ref, t_f_ref = ref.accelerations(np.concatenate([theta, flex]), u, tau_c, z)
         worst["accelerations"] = max(worst["accelerations"], _rel(x_dot[speeds].ravel(), u_dot_ref[6 - n_bus:]))
         worst["hinge wrenches"] = max(worst["hinge wrenches"], _rel(wrench, w_ref.T))
         worst["friction torques"] = max(worst["friction torques"], _rel(t_f.ravel(), t_f_ref))

@@ -69,6 +69,15 @@ def locked_angles(at: str, config: Config) -> np.ndarray:
                      "rad (hinges numbered from 0)")
 
 
+def flexible_rates(config: Config) -> tuple[np.ndarray, np.ndarray]:
+    """Flexible panels: each flexible rotation's stiffness and damping (state order; empty for rigid
+    panels), from docs/model.md's rule (modeling/array_tree.py)."""
+    from solardeploy.modeling.array_tree import array_tree
+
+    joints = sorted((j for j in array_tree(config) if j.kind != "hinge"), key=lambda j: j.coordinate)
+    return np.array([j.stiffness for j in joints]), np.array([j.damping for j in joints])
+
+
 def linearize_into_folder(request: LinearizeRequest) -> LinearizeResult:
     """Compute the linear model and write it into ``request.out`` (claimed first, recorded last)."""
     from solardeploy.runtime.provenance import provenance, write_config
@@ -81,7 +90,8 @@ def linearize_into_folder(request: LinearizeRequest) -> LinearizeResult:
     run = claim(request.out, "linearize")
     try:
         model = request.model_provider(request.config)
-        lin = linearize_locked(model, parameter_vector(request.config, model), theta)
+        lin = linearize_locked(model, parameter_vector(request.config, model), theta,
+                               flexible_rates(request.config))
         run.start()
         origin = provenance(model, list(request.command_line))
         written = [_write_npz(run.files, lin), _write_mat(run.files, lin), run.files.write_text(

@@ -7,6 +7,7 @@ import json
 
 import numpy as np
 import pytest
+import scipy.linalg
 
 from solardeploy.modeling.config import load_config, load_config_for
 from solardeploy.runtime.linear_model import linearize_locked
@@ -80,3 +81,40 @@ def test_two_wings_linearize_to_one_locked_body(tmp_path):
     request = LinearizeRequest(two, tmp_path / "c", model_provider=ensure_model)
     inertia = linearize_into_folder(request).linear.inertia
     assert np.allclose(inertia, inertia.T) and np.all(np.linalg.eigvalsh(inertia) > 0)
+
+
+@pytest.mark.slow
+def test_the_flexible_modes_are_those_of_pinocchios_mass_matrix_and_the_joint_springs():
+    """Flexible panels, hinges locked: the linear model's flexible modes (undamped frequencies
+    sqrt(lambda) of K against the reduced mass) equal those of Pinocchio's crba on the same segmented
+    tree, with the translation eliminated by zero momentum; each damping ratio is the stiffness-
+    proportional one, zeta_i = zeta omega_i / omega_1 (docs/model.md), to first order."""
+    from solardeploy.pipeline import ensure_model
+    from solardeploy.runtime.studies.linearize import flexible_rates
+    from solardeploy.validation.pinocchio_tree import pinocchio_joint_configuration, pinocchio_tree, tree_order
+
+    cfg = load_config_for(None, sets=["panel.flex.joints=2"])
+    model = ensure_model(cfg)
+    stiffness, damping = flexible_rates(cfg)
+    theta = np.asarray(cfg.hinges.deployed_angle)
+    lin = linearize_locked(model, parameter_vector(cfg, model), theta, (stiffness, damping))
+    flexible = [m for m in lin.modes if m.kind == "flexible"]
+    assert len(flexible) == len(stiffness) and len(lin.modes) == 3 + len(stiffness)
+    pm = pinocchio_tree(cfg)
+    n_h = cfg.hinge_count
+    q = pinocchio_joint_configuration(cfg, np.r_[theta, np.zeros(len(stiffness))])
+    m = pin.crba(pm, pm.createData(), q)
+    m = np.triu(m) + np.triu(m, 1).T
+    order = np.array(tree_order(cfg))
+    flex_rows = 6 + np.flatnonzero(order >= n_h)  # Pinocchio's flexible joints, ours in order[...] - n_h
+    keep = np.r_[3:6, flex_rows]
+    reduced = m[np.ix_(keep, keep)] - m[:3, keep].T @ np.linalg.solve(m[:3, :3], m[:3, keep])
+    k = np.zeros(len(keep))
+    k[3:] = stiffness[order[order >= n_h] - n_h]
+    w2 = scipy.linalg.eigh(np.diag(k), reduced, eigvals_only=True)
+    expected = np.sqrt(np.clip(w2[3:], 0.0, None)) / (2 * np.pi)
+    # with stiffness-proportional damping each eigenvalue pair's |lambda| is the undamped frequency
+    assert np.allclose(sorted(f.frequency_hz for f in flexible), expected, rtol=1e-8)
+    ratio = damping[0] / stiffness[0]  # c = (2 zeta / omega_1) k on every joint
+    for f in flexible:
+        assert f.damping_ratio == pytest.approx(ratio * 2 * np.pi * f.frequency_hz / 2, rel=1e-6)
