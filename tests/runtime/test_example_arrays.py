@@ -21,7 +21,7 @@ def _examples():
 
 
 #: examples whose CLI run is in the slow set (each about 8 s; their numbers are tested in-process below)
-SLOW_EXAMPLES = ("hinge_specification", "margin_compliant")
+SLOW_EXAMPLES = ("hinge_specification", "margin_compliant", "flexible")
 
 
 @pytest.mark.parametrize("path", [pytest.param(p, marks=pytest.mark.slow) if p.stem in SLOW_EXAMPLES else p
@@ -37,7 +37,7 @@ def test_an_example_array_simulates_and_deploys(path, tmp_path):
 
 def test_the_examples_are_found():
     assert {p.stem for p in _examples()} >= {"reference", "hinge_specification", "margin_compliant",
-                                                 "ground_test"}
+                                                 "ground_test", "flexible"}
 
 
 def test_the_ground_test_is_the_margin_compliant_array_on_its_rig():
