@@ -206,11 +206,15 @@ def build_functions(model: SymbolicModel) -> dict[str, ca.Function]:
     potential = tr(model.potential_energy)
     tau_latch = tr.matrix(model.hinge_torque) + ca.jacobian(potential, b.theta()).T
 
+    # flexible panels: the dampers' power, for the core's energy balance (rigid models: no such output)
+    damping = [tr(model.structural_damping_power)] if lay.n_flex else []
+
     def fd_outputs(u_dot: ca.SX, w: ca.SX, tf: ca.SX, residual: ca.SX) -> list[ca.SX]:
         x_dot = ca.vertcat(kinematics, u_dot, ca.substitute(bristle_rate, b.wrench_in, w))
-        return [x_dot, ca.reshape(w, 6, n_h), tf, residual, tau_latch]
+        return [x_dot, ca.reshape(w, 6, n_h), tf, residual, tau_latch, *damping]
 
-    fd_names = (["x", "tau_c", "p"], ["x_dot", "wrench", "tau_friction", "friction_residual", "tau_latch"])
+    fd_names = (["x", "tau_c", "p"], ["x_dot", "wrench", "tau_friction", "friction_residual", "tau_latch"]
+                + ["damping_power"] * len(damping))
     forward_dynamics = ca.Function("forward_dynamics", [x, b.tau_c, p],
                                    fd_outputs(*recursive_forward_dynamics(b, hinge_law, scale)), *fd_names)
 

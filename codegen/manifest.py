@@ -36,6 +36,8 @@ FUNCTION_DOCS: dict[str, tuple[str, dict[str, tuple[str, str]]]] = {
             "tau_friction": ("N*m", "friction torque on each child about its hinge axis"),
             "friction_residual": ("1", "relative residual of the friction loop (convergence check)"),
             "tau_latch": ("N*m", "latch (STEP*BISTOP) torque on each child about its hinge axis"),
+            "damping_power": ("W", "flexible panels: the power the flexible joints' dampers dissipate, "
+                                   "sum c q_dot^2"),
         }),
     "implicit_dynamics": ("residual that is zero when x_dot is the motion (friction loop included)", {
         "x": ("SI, see state layout", "state"),

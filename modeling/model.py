@@ -22,7 +22,7 @@ from solardeploy.modeling.kane import KaneEquations, chain_kinematics, kane_equa
 from solardeploy.modeling.parameters import ParameterSet
 from solardeploy.modeling.quantities import flex_torques, quantities
 from solardeploy.modeling.states import StateSymbols, quaternion_matrix, quaternion_rate, state_symbols
-from solardeploy.modeling.topology import build_topology
+from solardeploy.modeling.topology import Topology, build_topology
 
 Progress = Callable[[str, float], None]
 
@@ -72,6 +72,8 @@ class SymbolicModel:
     flex_joints: int = 0  #: M flexible joints per panel (0: rigid panels)
     #: the flexible rotations' spring + damper torques, -k q - c q_dot (N m; empty for rigid panels)
     flex_torque: sp.Matrix = field(default_factory=lambda: sp.zeros(0, 1))
+    #: W, sum c q_dot^2: the power the flexible joints' dampers dissipate (0 for rigid panels)
+    structural_damping_power: sp.Expr = field(default_factory=lambda: sp.Integer(0))
 
     @property
     def n_u(self) -> int:
@@ -175,8 +177,17 @@ def derive(n_hinges: int, friction_law: str, progress: Progress | None = None,
         linear_momentum=q.linear_momentum, angular_momentum=q.angular_momentum,
         com_positions=q.com_positions, hinge_positions=q.hinge_positions,
         rotations=tuple(q.rotations), has_kane=with_kane, fixed_base=fixed_base, wings=wings,
-        flex_joints=flex_joints, flex_torque=flex,
+        flex_joints=flex_joints, flex_torque=flex, structural_damping_power=damping_power(topo, s),
     )
+
+
+def damping_power(topo: Topology, s: StateSymbols) -> sp.Expr:
+    """sum c q_dot^2 over the flexible rotations (W)."""
+    out = sp.Integer(0)
+    for f in topo.flex:
+        for coordinate, c in ((f.bend, f.c_bend), (f.twist, f.c_twist)):
+            out += c * s.flex_rate[coordinate - s.n_hinges] ** 2
+    return out
 
 
 # ----------------------------------------------------------------------------- caching

@@ -48,6 +48,8 @@ QUADRATURES: tuple[Quadrature, ...] = (
     Quadrature("control_abs_power_integral", "J", "integral of |tau_c . omega|"),
     Quadrature("error_square_integral", "rad^2*s", "integral of |e|^2 (attitude error)"),
     Quadrature("error_eighth_power_integral", "rad^8*s", "integral of |e|^8"),
+    Quadrature("structural_damping_work", "J",
+               "integral of the flexible panels' damper power, -sum c q_dot^2 (0 for rigid panels)"),
 )
 
 
@@ -298,6 +300,9 @@ class RunSummary:
                                                key="peak_panel_tip_twist_deg", per="panels", section="flex")
     flex_joints: int | None = _value("1", "flexible joints per panel (panel.flex.joints)", "count",
                                      section="flex")
+    structural_damping_work: float | None = _value("J", "integral of the flexible panels' damper power "
+                                                   "(-sum c q_dot^2)", "number_or_null",
+                                                   key="structural_damping_work_J", section="flex")
     min_motorization_ratio: list | None = _value("1", "smallest simulated motorization ratio per hinge",
                                                  "numbers", per="hinges", section="margins")
     min_motorization_at: list | None = _value("deg", "hinge angle of that minimum", "numbers",

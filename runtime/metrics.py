@@ -238,7 +238,7 @@ def rig_reaction(tr: Trajectory, structure: Structure, model: GeneratedModel, p:
             "rig_total_peak_moment": float(np.linalg.norm(total_m, axis=1).max())}
 
 
-def panel_summary(tr: Trajectory, flex_joints: int) -> dict:
+def panel_summary(tr: Trajectory, flex_joints: int, quadratures: dict[str, float]) -> dict:
     """RunSummary's fields of the section "flex" (flexible panels): per panel, the peaks of its
     root's and its flexible joints' moments and of its tip's motion, from the core's held peaks
     (every accepted step end and every sample)."""
@@ -248,7 +248,7 @@ def panel_summary(tr: Trajectory, flex_joints: int) -> dict:
         return np.max(tr[f"{name}_peak"], axis=0).reshape(-1, sections)
 
     bending, torsion = per_section("panel_bending_moment"), per_section("panel_torsion_moment")
-    return {"flex_joints": flex_joints,
+    return {"flex_joints": flex_joints, "structural_damping_work": quadratures.get("structural_damping_work"),
             "peak_panel_root_bending_moment": bending[:, 0].tolist(),
             "peak_panel_joint_bending_moment": bending[:, 1:].max(axis=1).tolist(),
             "peak_panel_root_torsion_moment": torsion[:, 0].tolist(),
@@ -316,7 +316,7 @@ def summary(model: GeneratedModel, p: np.ndarray, tr: Trajectory, series: Series
         wings=model.wings,
         **(wing_summary(tr.latch_time, model.wings) if model.wings > 1 else {}),
         **(rig_reaction(tr, model.structure, model, p) if model.fixed_base else {}),
-        **(panel_summary(tr, model.structure.flex_joints) if model.structure.flex_joints else {}),
+        **(panel_summary(tr, model.structure.flex_joints, q) if model.structure.flex_joints else {}),
         integrator_steps=tr.steps,
         rejected_steps=tr.rejected,
         function_evaluations=tr.evaluations,

@@ -315,7 +315,8 @@ def energy_momentum_figure(runs: Runs) -> Figure:
     axes[0].set_ylabel("T + V [J]")
     axes[1].set_ylabel("|p| [kg m/s]")
     axes[2].set_ylabel("|H_cm| [kg m^2/s]")
-    _title(axes[0], "total energy (falls by the friction, latch and control work)")
+    _title(axes[0], "total energy (falls by the friction, latch and control work, and the flexible "
+                    "panels' damping)")
     if _fixed_bus(runs):
         _title(axes[1], f"linear momentum of the array (the bus is clamped): the rig's impulse on it, "
                         f"at most {drift_p:.2g} kg m/s")

@@ -144,6 +144,8 @@ def summary_rows() -> list[Row]:
             lambda s: _fmt([1e3 * v for v in s.peak_panel_tip_deflection or []] or [None], ".2f") + " mm",
             unit=False),
         Row("  peak tip twist per panel", ("peak_panel_tip_twist",), _values("peak_panel_tip_twist", ".3f")),
+        Row("  structural damping work", ("structural_damping_work",),
+            _values("structural_damping_work", ".4f")),
         Row("motorization ratio, simulated (min)", ("min_motorization_ratio",),
             _ratio("min_motorization_ratio", "motorization_ok")),
         Row("  at hinge angle", ("min_motorization_at",), _values("min_motorization_at", ".1f")),

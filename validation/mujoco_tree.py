@@ -47,15 +47,17 @@ def mjcf(cfg: Config, timestep: float) -> str:
         opened = 0
         for j in chain:
             k = j.index
+            spring = (f'stiffness="{float(j.stiffness)!r}" springref="0" damping="{float(j.damping)!r}" '
+                      'armature="0"')
             if j.kind == "bend":  # a flexible joint: one body, its piece, with both rotations (in order)
                 body += (f'<body name="p{k}" pos="{_vec(j.offset)}">'
                          f'<joint name="f{k}" type="hinge" axis="{_vec(j.axis)}" pos="0 0 0" '
-                         f'stiffness="{float(j.stiffness)!r}" springref="0" damping="{float(j.damping)!r}" armature="0"/>')
+                         f'{spring}/>')
                 opened += 1
                 continue
             if j.kind == "twist":
                 body += (f'<joint name="f{k}" type="hinge" axis="{_vec(j.axis)}" pos="0 0 0" '
-                         f'stiffness="{float(j.stiffness)!r}" springref="0" damping="{float(j.damping)!r}" armature="0"/>')
+                         f'{spring}/>')
             else:
                 body += (f'<body name="b{k + 1}" pos="{_vec(j.offset)}">'
                          f'<joint name="h{k + 1}" type="hinge" axis="{_vec(j.axis)}" pos="0 0 0" '

@@ -18,13 +18,13 @@ extern "C" {
 #endif
 
 #define ARRAY3_LUGRE_SIM_CORE_VERSION 4
-#define ARRAY3_LUGRE_SIM_STRUCTURE_HASH "0d72eee52adcff8b"
+#define ARRAY3_LUGRE_SIM_STRUCTURE_HASH "a49fa1b156df3b7e"
 #define ARRAY3_LUGRE_SIM_N_X 25  /* states (the model's layout, array3_lugre_parameters.h) */
 #define ARRAY3_LUGRE_SIM_N_P 152  /* parameters */
 #define ARRAY3_LUGRE_SIM_N_HINGES 4
 #define ARRAY3_LUGRE_SIM_FIXED_BASE 0  /* 1: the bus is clamped (ground test): no bus states, no control */
-#define ARRAY3_LUGRE_SIM_N_QUADRATURES 8
-#define ARRAY3_LUGRE_SIM_N_OUTPUTS 87
+#define ARRAY3_LUGRE_SIM_N_QUADRATURES 9
+#define ARRAY3_LUGRE_SIM_N_OUTPUTS 88
 #define ARRAY3_LUGRE_SIM_N_EVENT_INDICATORS 20  /* Model Exchange (array3_lugre_sim_latch_indicators) */
 #define ARRAY3_LUGRE_SIM_FRAME_SUBSTEPS 16  /* substeps of a frame at most (array3_lugre_sim_step_frame) */
 
@@ -71,6 +71,7 @@ extern "C" {
 #define ARRAY3_LUGRE_SIM_Q_CONTROL_ABS_POWER_INTEGRAL 5  /* J: integral of |tau_c . omega| */
 #define ARRAY3_LUGRE_SIM_Q_ERROR_SQUARE_INTEGRAL 6  /* rad^2*s: integral of |e|^2 (attitude error) */
 #define ARRAY3_LUGRE_SIM_Q_ERROR_EIGHTH_POWER_INTEGRAL 7  /* rad^8*s: integral of |e|^8 */
+#define ARRAY3_LUGRE_SIM_Q_STRUCTURAL_DAMPING_WORK 8  /* J: integral of the flexible panels' damper power, -sum c q_dot^2 (0 for rigid panels) */
 
 /* outputs (array3_lugre_sim_outputs): offset and size of each block */
 #define ARRAY3_LUGRE_SIM_OUT_E 0  /* 3 x rad: attitude error rotation vector from the start attitude, bus axes */
@@ -107,9 +108,9 @@ extern "C" {
 #define ARRAY3_LUGRE_SIM_OUT_LATCH_TIME_SIZE 4
 #define ARRAY3_LUGRE_SIM_OUT_LATCH_ENGAGED 51  /* 4 x 1: 1 while the hinge's latch holds: latch.model pawl, from its engagement until an overload; paper, while theta is at or above x2 after an engagement */
 #define ARRAY3_LUGRE_SIM_OUT_LATCH_ENGAGED_SIZE 4
-#define ARRAY3_LUGRE_SIM_OUT_QUADRATURES 55  /* 8 x see quadratures: the quadratures, in QUADRATURES order */
-#define ARRAY3_LUGRE_SIM_OUT_QUADRATURES_SIZE 8
-#define ARRAY3_LUGRE_SIM_OUT_WRENCH 63  /* 24 x N, N*m: [F; M] parent on child at hinge k, child axes (6 per hinge) */
+#define ARRAY3_LUGRE_SIM_OUT_QUADRATURES 55  /* 9 x see quadratures: the quadratures, in QUADRATURES order */
+#define ARRAY3_LUGRE_SIM_OUT_QUADRATURES_SIZE 9
+#define ARRAY3_LUGRE_SIM_OUT_WRENCH 64  /* 24 x N, N*m: [F; M] parent on child at hinge k, child axes (6 per hinge) */
 #define ARRAY3_LUGRE_SIM_OUT_WRENCH_SIZE 24
 
 typedef struct {

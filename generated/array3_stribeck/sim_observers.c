@@ -82,7 +82,7 @@ int SD_PREFIX(dynamics)(SD_SIM *c, const double *x, const double *tau, double *x
 int SD_PREFIX(rhs)(SD_SIM *c, const double *y, double *dy, double *wrench, double *tau_f_out,
                    double *tau_l_out, double *tau_c_out, double *residual_out, double *e_out) {
     int i;
-    double tau[3], tau_f[SD_NH], tau_l[SD_NH], residual = 0.0, pf = 0.0, pl = 0.0, pc = 0.0, e[3], e2;
+    double tau[3], tau_f[SD_NH], tau_l[SD_NH], residual = 0.0, pf = 0.0, pl = 0.0, pc = 0.0, pd = 0.0, e[3], e2;
     const double *theta_dot = y + SD_X_THETA_DOT;
 #if !SD_FIXED_BASE
     const double *omega = y + SD_X_OMEGA;
@@ -94,6 +94,9 @@ int SD_PREFIX(rhs)(SD_SIM *c, const double *y, double *dy, double *wrench, doubl
     c->res[SD_RES_FORWARD_DYNAMICS_X_DOT] = dy; c->res[SD_RES_FORWARD_DYNAMICS_WRENCH] = wrench;
     c->res[SD_RES_FORWARD_DYNAMICS_TAU_FRICTION] = tau_f; c->res[SD_RES_FORWARD_DYNAMICS_FRICTION_RESIDUAL] = &residual;
     c->res[SD_RES_FORWARD_DYNAMICS_TAU_LATCH] = tau_l;
+#ifdef SD_RES_FORWARD_DYNAMICS_DAMPING_POWER
+    c->res[SD_RES_FORWARD_DYNAMICS_DAMPING_POWER] = &pd;  /* flexible panels: their dampers */
+#endif
     if (SD_FORWARD_DYNAMICS(c->arg, c->res, c->iw, c->w, 0)) return 1;
     c->s.evaluations++;
     if (!(residual <= SD_MAX_FRICTION_RESIDUAL)) { c->loop_unconverged = 1; return 2; }
@@ -110,6 +113,7 @@ int SD_PREFIX(rhs)(SD_SIM *c, const double *y, double *dy, double *wrench, doubl
     dy[SD_NX + SD_Q_CONTROL_ABS_POWER_INTEGRAL] = fabs(pc);
     dy[SD_NX + SD_Q_ERROR_SQUARE_INTEGRAL] = e2;
     dy[SD_NX + SD_Q_ERROR_EIGHTH_POWER_INTEGRAL] = e2 * e2 * e2 * e2;
+    dy[SD_NX + SD_Q_STRUCTURAL_DAMPING_WORK] = -pd;
     for (i = 0; i < SD_NY; ++i) if (!isfinite(dy[i])) return 2;
     if (tau_f_out) memcpy(tau_f_out, tau_f, sizeof tau_f);
     if (tau_l_out) memcpy(tau_l_out, tau_l, sizeof tau_l);

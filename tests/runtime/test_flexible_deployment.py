@@ -112,3 +112,21 @@ def test_the_fmu_carries_the_flexible_states_and_panel_outputs(tmp_path):
     assert abs(result["latch_time[1]"][-1] - reference.first_latch_time[1]) < 1e-5
     peak = np.max(result["panel_tip_deflection_peak[1]"])
     assert peak == pytest.approx(reference.peak_panel_tip_deflection[0], rel=0.02)
+
+
+def test_the_cores_energy_balance_books_the_structural_damping_and_momentum_is_conserved():
+    """Scenario free (no friction, no control), M = 1: T + V changes by exactly the latch and stop
+    work and the flexible joints' damper work (both quadratures of the core), to 1e-6 of the energy
+    moved; the linear momentum stays that of the start (zero) to the integrator's error."""
+    result = _run("panel.flex.joints=1", scenario="free")
+    tr = result.trajectory
+    names = list(result.model.quadrature_names)
+    energy = tr["kinetic_energy"][:, 0] + tr["potential_energy"][:, 0]
+    latch = tr.quadratures[:, names.index("latch_work")]
+    damping = tr.quadratures[:, names.index("structural_damping_work")]
+    assert damping[-1] < -1e-3 and np.all(np.diff(damping) <= 1e-12)  # the dampers only dissipate
+    balance = energy - energy[0] - latch - damping
+    assert np.max(np.abs(balance)) < 1e-6 * np.max(np.abs(energy - energy[0]))
+    assert result.summary.structural_damping_work == pytest.approx(damping[-1])
+    momentum = np.linalg.norm(tr["linear_momentum"], axis=1)
+    assert np.max(momentum) < 1e-6
