@@ -66,6 +66,15 @@ void SD_PREFIX(dense_coefficients)(const double *y, const double *y1, const doub
     }
 }
 
+/* the components the error norm averages over: every one of y, but on rigid panels the structural
+ * damping work, which is identically zero there (so that a rigid model steps as it did before the
+ * quadrature existed) */
+#ifdef SD_PANEL_LOADS
+#define SD_NY_ERROR SD_NY
+#else
+#define SD_NY_ERROR (SD_NY - 1)
+#endif
+
 static double error_norm(const SD_SIM *c, const double *y, const double *y1, const double *e_raw) {
     double e2 = 0.0, err;
     int i;
@@ -74,7 +83,7 @@ static double error_norm(const SD_SIM *c, const double *y, const double *y1, con
         double e = e_raw[i] / sc;
         e2 += e * e;
     }
-    err = sqrt(e2 / SD_NY);
+    err = sqrt(e2 / SD_NY_ERROR);
     return isfinite(err) ? err : 1e10;
 }
 
