@@ -373,8 +373,10 @@ class ReferenceRun:
 
 
 def reference_deployment(cfg: Config, duration: float, output_step: float = 0.01,
-                         friction: bool = True, rtol: float = 1e-11, atol: float = 1e-13) -> ReferenceRun:
-    """Integrate the brute-force dynamics from rest at the scenario's initial angles, no control,
+                         friction: bool = True, rtol: float = 1e-11, atol: float = 1e-13,
+                         start: tuple[float, np.ndarray] | None = None) -> ReferenceRun:
+    """Integrate the brute-force dynamics from rest at the scenario's initial angles (or from
+    ``start`` = (t0, y0), y0 = [joint coordinates; speeds; z], no pawl engaged yet), no control,
     with scipy's DOP853 (an integrator independent of the project's DOPRI5). The pawl
     (latch.model pawl) is scipy's terminal events: each hinge's first crossing of x2 engages it, the
     restoring torque reaching latch.hold_torque overloads it, and the integration restarts there."""
@@ -384,7 +386,10 @@ def reference_deployment(cfg: Config, duration: float, output_step: float = 0.01
                              overloaded=np.zeros(n, dtype=bool))
     y0 = np.zeros(dyn.n_q + dyn.n_u + (n if dyn.law.has_bristles else 0))
     y0[:n] = cfg.scenario.initial_angles  # the flexible joints (after the hinges) straight
-    t_out = np.arange(0.0, duration + 0.5 * output_step, output_step)
+    first = 0.0
+    if start is not None:
+        first, y0 = float(start[0]), np.array(start[1], dtype=float)
+    t_out = first + np.arange(0.0, duration + 0.5 * output_step, output_step)
     dep = np.array(cfg.hinges.deployed_angle)
     x2 = dep + cfg.latch.x2_offset
     hold = np.array(per_hinge(cfg.latch.hold_torque, n), dtype=float)
@@ -402,12 +407,12 @@ def reference_deployment(cfg: Config, duration: float, output_step: float = 0.01
         overload.terminal, overload.direction = True, 1.0
         events += [engage] if pawl else []
         events.append(overload)
-    start = time.perf_counter()
-    ts, ys, nfev, t0 = [], [], 0, 0.0
+    clock = time.perf_counter()
+    ts, ys, nfev, t0 = [], [], 0, first
     while True:
         # a trial stage of a too-long step can overflow (the stiff LuGre bristles): its inf makes
         # scipy's error norm nan and the step is rejected; an accepted state is checked finite below
-        wanted = t_out[(t_out >= t0) & ((t_out > t0) | (t0 == 0.0))]
+        wanted = t_out[(t_out >= t0) & ((t_out > t0) | (t0 == first))]
         with np.errstate(invalid="ignore", over="ignore"):
             sol = solve_ivp(lambda _t, y: dyn.rate(y), (t0, float(t_out[-1])), y0, method="DOP853",
                             t_eval=wanted, rtol=rtol, atol=atol, events=events)
@@ -435,7 +440,7 @@ def reference_deployment(cfg: Config, duration: float, output_step: float = 0.01
         raise RuntimeError(f"reference integration gave a non-finite state at t = {t[bad]:.6f} s")
     y = y.T
     return ReferenceRun(t, y[:, :n], y[:, dyn.n_q:dyn.n_q + dyn.n_u], nfev, dyn.iterations,
-                        time.perf_counter() - start)
+                        time.perf_counter() - clock)
 
 
 def _speeds(y: np.ndarray, dyn: BruteForceDynamics) -> np.ndarray:

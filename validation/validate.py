@@ -259,31 +259,53 @@ def brute_force_state_comparison(cfg: Config, samples: int = 20, seed: int = 0) 
              "pass": v <= BRUTE_FORCE_STATE_TOLERANCE, "samples": samples} for k, v in worst.items()]
 
 
+#: flexible panels: the brute force (numpy, explicit) over this window through the latch impacts,
+#: from solardeploy's state FLEX_WINDOW_BEFORE s before the first engagement (the whole 15 s would
+#: take it hours: its modes ring at tens of hertz after the latch)
+FLEX_WINDOW, FLEX_WINDOW_BEFORE = 1.0, 0.3
+
+
 def brute_force_comparison(cfg: Config, out_dir: Path | None, duration: float = BRUTE_FORCE_DURATION,
                            rtol: float = 1e-11) -> list[dict]:
-    """The friction deployment (no control) against the brute-force Newton-Euler reference."""
-    print(f"validate: brute-force Newton-Euler friction deployment, {duration:g} s (about a minute) ...",
-          flush=True)
-    ref = reference_deployment(cfg, duration, rtol=rtol, atol=rtol * 1e-2)
+    """The friction deployment (no control) against the brute-force Newton-Euler reference; with
+    flexible panels over a window through the latch impacts, the reference started from
+    solardeploy's state there (FLEX_WINDOW)."""
     model = find_model(cfg)
     p = scenario_parameters(cfg, model, SCENARIOS["friction"])
     tr = simulate(model, p, initial_state(cfg, model), duration, "none", 0.0,
                   IntegratorOptions(rtol=rtol, atol=rtol * 1e-2))
-    m = min(len(ref.t), len(tr.t))
-    if np.max(np.abs(ref.t[:m] - tr.t[:m])) > 1e-9:
+    theta_at, flex_at, speeds = _joint_blocks(model)
+    begin = 0
+    if flex_at is None:
+        print(f"validate: brute-force Newton-Euler friction deployment, {duration:g} s (about a minute) ...",
+              flush=True)
+        ref = reference_deployment(cfg, duration, rtol=rtol, atol=rtol * 1e-2)
+    else:
+        first = float(np.nanmin(tr.latch_time))
+        begin = int(np.floor((first - FLEX_WINDOW_BEFORE) / (tr.t[1] - tr.t[0])))
+        x = tr.x[begin]
+        z = [x[model.state_slice("z")]] if "z" in model.entry["state_blocks"] else []
+        y0 = np.concatenate([x[theta_at], x[flex_at], x[speeds], *z])
+        print(f"validate: brute-force Newton-Euler friction deployment, {FLEX_WINDOW:g} s from "
+              f"{tr.t[begin]:.2f} s (the flexible panels' latch window; a few minutes) ...", flush=True)
+        ref = reference_deployment(cfg, FLEX_WINDOW, rtol=rtol, atol=rtol * 1e-2,
+                                   start=(float(tr.t[begin]), y0))
+    m = min(len(ref.t), len(tr.t) - begin)
+    if np.max(np.abs(ref.t[:m] - tr.t[begin:begin + m])) > 1e-9:
         raise RuntimeError("brute-force reference and solardeploy sample times differ")
-    th_sd = tr.x[:m, model.state_slice("theta")]
+    th_sd = tr.x[begin:begin + m, theta_at]
     diff = np.abs(th_sd - ref.theta[:m])
     worst = float(diff.max())
+    span = f"{tr.t[begin]:g}-{tr.t[begin + m - 1]:g} s"
     rows = [{"comparison": f"Newton-Euler brute force ({cfg.friction.law}): hinge angles with friction, "
-                           f"0-{duration:g} s [rad]",
+                           f"{span} [rad]",
              "max_difference": worst, "tolerance": BRUTE_FORCE_ANGLE_TOLERANCE,
              "pass": worst <= BRUTE_FORCE_ANGLE_TOLERANCE,
-             "at_time": float(tr.t[int(np.argmax(diff.max(axis=1)))]),
+             "at_time": float(tr.t[begin + int(np.argmax(diff.max(axis=1)))]),
              "reference_evaluations": ref.evaluations, "reference_wall_time": ref.wall_time,
              "friction_iterations_max": ref.friction_iterations}]
     if out_dir is not None:
-        _plot_brute_force(out_dir, tr.t[:m], th_sd, ref.theta[:m])
+        _plot_brute_force(out_dir, tr.t[begin:begin + m], th_sd, ref.theta[:m])
     return rows
 
 
