@@ -144,7 +144,7 @@ def test_recursion_with_friction_equals_kanes_equations(law):
     for _ in range(5):
         x = _random_state(rng, lay, cfg)
         tau = rng.normal(size=3)
-        x_dot, wrench, tau_f, residual, _ = fns["forward_dynamics"](x, tau, p)
+        x_dot, wrench, tau_f, residual = fns["forward_dynamics"](x, tau, p)[:4]
         u_dot = np.array(x_dot).ravel()[lay.n_q:lay.n_q + lay.n_u]
         k_u_dot, k_wrench, k_tau_f, _ = kane(x, tau, p)
         assert float(residual) < 1e-10
