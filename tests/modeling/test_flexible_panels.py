@@ -134,7 +134,7 @@ def _random_state(rng: np.random.Generator, lay: StateLayout, cfg: Config) -> np
     return x
 
 
-@pytest.mark.parametrize("law", ["stribeck", "lugre"])
+@pytest.mark.parametrize("law", ["stribeck", pytest.param("lugre", marks=pytest.mark.slow)])
 def test_recursion_with_friction_equals_kanes_equations(law):
     cfg, model, fns = _flexible_model(2, law)
     kane = build_kane_forward_dynamics(model)
