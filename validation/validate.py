@@ -111,7 +111,7 @@ def pinocchio_comparison(cfg: Config, samples: int = 20, seed: int = 0) -> list[
         m_pin = pin.crba(pm, data, q_pin)
         m_pin = np.triu(m_pin) + np.triu(m_pin, 1).T
         worst["mass matrix (crba)"] = max(worst["mass matrix (crba)"], _rel(m, m_pin))
-        x_dot, wrench, _, _, tau_latch = (np.asarray(v) for v in fd(x, tau_c, p))
+        x_dot, wrench, _, _, tau_latch = (np.asarray(v) for v in fd(x, tau_c, p)[:5])
         u_dot = x_dot[speeds].ravel()[perm]
         # generalized forces: control on the bus, hinge torques = drive + CCL + latch (friction zero),
         # a flexible joint's its spring and damper
@@ -249,7 +249,7 @@ def brute_force_state_comparison(cfg: Config, samples: int = 20, seed: int = 0) 
             x[flex_at] = flex
         if lugre:
             x[model.state_slice("z")] = z
-        x_dot, wrench, t_f, _, _ = (np.asarray(v) for v in fd(x, tau_c, p))
+        x_dot, wrench, t_f, _, _ = (np.asarray(v) for v in fd(x, tau_c, p)[:5])
         u_dot_ref, w_ref, t_f_ref = ref.accelerations(np.concatenate([theta, flex]), u, tau_c, z)
         worst["accelerations"] = max(worst["accelerations"], _rel(x_dot[speeds].ravel(), u_dot_ref[6 - n_bus:]))
         worst["hinge wrenches"] = max(worst["hinge wrenches"], _rel(wrench, w_ref.T))

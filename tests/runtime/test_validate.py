@@ -8,13 +8,15 @@ from solardeploy.modeling.config import load_config_for
 from solardeploy.pipeline import ensure_model
 
 
-@pytest.mark.parametrize(("panels", "law"), [(1, "stribeck"), (3, "stribeck"), (3, "lugre")])
-def test_generated_functions_match_pinocchio(panels, law):
-    """Also LuGre, whose state carries the bristle block after the speeds."""
+@pytest.mark.parametrize(("panels", "law", "flex"), [(1, "stribeck", 0), (3, "stribeck", 0), (3, "lugre", 0),
+                                                    (3, "stribeck", 1)])
+def test_generated_functions_match_pinocchio(panels, law, flex):
+    """Also LuGre, whose state carries the bristle block after the speeds, and flexible panels (one
+    flexible joint per panel: the tree of hinges and panel pieces as `solardeploy validate` builds it)."""
     pytest.importorskip("pinocchio", reason="pinocchio (pip package 'pin') is not installed")
     from solardeploy.validation.validate import pinocchio_comparison
 
-    cfg = load_config_for(panels=panels, friction_law=law)
+    cfg = load_config_for(panels=panels, friction_law=law, sets=[f"panel.flex.joints={flex}"])
     ensure_model(cfg)
     rows = pinocchio_comparison(cfg, samples=20, seed=panels)
     assert len(rows) == 3
@@ -39,13 +41,16 @@ def test_frictionless_deployment_matches_mujoco(tmp_path):
     assert by_name["MuJoCo: hinge angles, 0-40 s"]["max_difference"] < 1e-3
 
 
-@pytest.mark.parametrize("law", ["stribeck", "lugre"])
-def test_forward_dynamics_with_friction_matches_brute_force_newton_euler(law):
+@pytest.mark.parametrize(("law", "flex"), [("stribeck", 0), ("lugre", 0), ("stribeck", 1)])
+def test_forward_dynamics_with_friction_matches_brute_force_newton_euler(law, flex):
     """Accelerations, hinge wrenches and friction torques of the generated friction loop equal the
-    numpy Newton-Euler reference's (fixed point iterated to round-off) at stick and slip states."""
+    numpy Newton-Euler reference's (fixed point iterated to round-off) at stick and slip states; with
+    a flexible joint per panel too (its springs and dampers in the reference's tree)."""
     from solardeploy.validation.validate import brute_force_state_comparison
 
-    rows = brute_force_state_comparison(load_config_for(friction_law=law), samples=20, seed=7)
+    cfg = load_config_for(friction_law=law, sets=[f"panel.flex.joints={flex}"])
+    ensure_model(cfg)
+    rows = brute_force_state_comparison(cfg, samples=20, seed=7)
     assert len(rows) == 3
     for row in rows:
         assert row["max_relative_difference"] < 1e-9, row
