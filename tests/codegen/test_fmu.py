@@ -59,6 +59,26 @@ def test_validator_reports_no_problem(fmu_path):
             "sources/array3_stribeck.c", "sources/CMakeLists.txt"} <= names
 
 
+def test_the_binary_holds_a_baseline_and_an_avx2_forward_dynamics_and_the_sources_stay_c99(fmu_path):
+    """The portable binary's kernel is multi-versioned (pipeline.FMU_CLONE_TARGETS): both clones are
+    in its symbol table and the loader resolves the exported name through an IFUNC; the shipped
+    sources hold no trace of the GNU-only declaration (they rebuild anywhere)."""
+    archive = zipfile.ZipFile(fmu_path)
+    binary = archive.read("binaries/linux64/array3_stribeck.so")
+    for target in (b"arch_x86_64_v3", b"default"):
+        assert b"array3_stribeck_forward_dynamics." + target in binary, target
+    readelf = shutil.which("readelf")
+    if readelf:
+        with_clones = Path(archive.extract("binaries/linux64/array3_stribeck.so", fmu_path.parent / "unzipped"))
+        symbols = subprocess.run([readelf, "--dyn-syms", "-W", str(with_clones)], capture_output=True,
+                                 text=True, check=True).stdout
+        exported = [line for line in symbols.splitlines() if line.endswith(" array3_stribeck_forward_dynamics")]
+        assert exported and "IFUNC" in exported[0], exported
+    for name in archive.namelist():
+        if name.startswith("sources/"):
+            assert b"target_clones" not in archive.read(name), name
+
+
 @pytest.mark.parametrize("fmi_type", ["CoSimulation", "ModelExchange"])
 def test_both_interfaces_match_solardeploy_over_15_s(fmu_path, reference, fmi_type):
     cfg, tr = reference
