@@ -37,6 +37,13 @@ MUJOCO_ANGLE_TOLERANCE = 1e-3
 #: before the latches the hinges touch only their stowed stops, whose torque MuJoCo also holds over
 #: each step: measured 2.1e-6 rad (1e-11 rad without the stop)
 MUJOCO_PRE_CONTACT_TOLERANCE = 1e-5
+#: flexible panels: the stops meet the panels' light root pieces, whose contacts last a fraction of
+#: a millisecond, so MuJoCo's held latch torque needs a shorter step; over 0-40 s at M = 2 the hinge
+#: angles differ by 1.5e-2 rad at 1e-4 s, 1.7e-3 at 2.5e-5 s and 1.0e-3 at 1e-5 s (MuJoCo converging
+#: on solardeploy; 2.5 minutes at 2.5e-5 s), before the first contact by 9e-7 rad, the bus attitude
+#: by 9e-5 rad and its position by 1.3e-5 m at 2.5e-5 s
+MUJOCO_FLEX_TIMESTEP = 2.5e-5
+MUJOCO_FLEX_ANGLE_TOLERANCE = 5e-3
 #: both integrators at rtol 1e-11 (measured difference in the note / validate.json)
 BRUTE_FORCE_ANGLE_TOLERANCE = 1e-6
 BRUTE_FORCE_DURATION = 15.0
@@ -129,8 +136,16 @@ def pinocchio_comparison(cfg: Config, samples: int = 20, seed: int = 0) -> list[
 
 
 def mujoco_comparison(cfg: Config, out_dir: Path | None, duration: float = 40.0,
-                      timestep: float = 1e-4) -> list[dict]:
+                      timestep: float | None = None) -> list[dict]:
+    """The frictionless deployment against MuJoCo's RK4 at ``timestep`` (default 1e-4 s, with
+    flexible panels :data:`MUJOCO_FLEX_TIMESTEP`): hinge angles over the run and before the first
+    latch contact, bus attitude and position."""
     from solardeploy.validation.mujoco_tree import mujoco_deployment
+
+    flexible = cfg.panel_flex.joints > 0
+    if timestep is None:
+        timestep = MUJOCO_FLEX_TIMESTEP if flexible else 1e-4
+    angle_tolerance = MUJOCO_FLEX_ANGLE_TOLERANCE if flexible else MUJOCO_ANGLE_TOLERANCE
 
     mj = mujoco_deployment(cfg, duration, timestep)
     tr = run_scenario(cfg, SCENARIOS["free"], IntegratorOptions(rtol=1e-11, atol=1e-13))
@@ -153,7 +168,7 @@ def mujoco_comparison(cfg: Config, out_dir: Path | None, duration: float = 40.0,
         r_sd, r_mj = tr.x[:n, r], mj.position[:n]
     rows = [
         {"comparison": f"MuJoCo: hinge angles, 0-{duration:g} s [rad]", "max_difference": float(d_theta.max()),
-         "tolerance": MUJOCO_ANGLE_TOLERANCE, "pass": float(d_theta.max()) <= MUJOCO_ANGLE_TOLERANCE},
+         "tolerance": angle_tolerance, "pass": float(d_theta.max()) <= angle_tolerance},
         {"comparison": f"MuJoCo: hinge angles before the first latch contact ({tr.t[first]:.2f} s) [rad]",
          "max_difference": float(d_theta[:first].max()), "tolerance": MUJOCO_PRE_CONTACT_TOLERANCE,
          "pass": float(d_theta[:first].max()) <= MUJOCO_PRE_CONTACT_TOLERANCE},

@@ -41,6 +41,23 @@ def test_frictionless_deployment_matches_mujoco(tmp_path):
     assert by_name["MuJoCo: hinge angles, 0-40 s"]["max_difference"] < 1e-3
 
 
+@pytest.mark.slow
+def test_a_flexible_deployment_matches_mujoco():
+    """One flexible joint per panel in MuJoCo (bend and twist hinges in one body, joint springs and
+    dampers), 15 s through the latch window, MuJoCo's RK4 at 2.5e-5 s (the light root pieces' stop
+    contacts): hinge angles within 5e-3 rad (measured 1.7e-3), before the first contact within
+    1e-5 rad (8e-7), the bus attitude within 1e-3 rad (8.8e-5). 55 s."""
+    pytest.importorskip("mujoco", reason="mujoco is not installed")
+    from solardeploy.validation.validate import mujoco_comparison
+
+    cfg = load_config_for(sets=["panel.flex.joints=1"])
+    ensure_model(cfg)
+    rows = mujoco_comparison(cfg, None, duration=15.0)
+    assert len(rows) == 4
+    for row in rows:
+        assert row["pass"], row
+
+
 @pytest.mark.parametrize(("law", "flex"), [("stribeck", 0), ("lugre", 0), ("stribeck", 1)])
 def test_forward_dynamics_with_friction_matches_brute_force_newton_euler(law, flex):
     """Accelerations, hinge wrenches and friction torques of the generated friction loop equal the
