@@ -38,7 +38,7 @@ from typing import Any
 from solardeploy.codegen.library_files import CORE_TEMPLATES
 from solardeploy.codegen.sim_tables import EVENT_INDICATORS_PER_HINGE, METHODS, entry_outputs, output_offsets
 from solardeploy.codegen.templates import render
-from solardeploy.modeling.results import PANEL_SERIES, QUADRATURES
+from solardeploy.modeling.results import PANEL_SERIES, QUADRATURES, quadrature_columns
 from solardeploy.modeling.structure import Structure
 
 #: the flexible panels' output slots (named by panel hinge and section)
@@ -90,13 +90,19 @@ class FmuLayout:
         """The model's states (manifest order), then the quadratures (QUADRATURES order)."""
         model = [FmuState(s["name"], s["unit"], state_description(s["name"], self),
                           float(s.get("nominal", 1.0)), False) for s in self.entry["state"]]
-        return model + [FmuState(q.name, q.unit, f"{q.doc} (a state: Model Exchange's importer integrates it)",
-                                 1.0, True) for q in QUADRATURES]
+        n_h = int(self.entry["hinges"])
+        return model + [FmuState(name, q.unit, f"{q.doc} (a state: Model Exchange's importer integrates it)",
+                                 1.0, True) for q in QUADRATURES for name in q.columns(n_h)]
+
+    @property
+    def n_quadratures(self) -> int:
+        """The quadratures' entries (a per-hinge one counts once per hinge)."""
+        return len(quadrature_columns(int(self.entry["hinges"])))
 
     @property
     def n_x(self) -> int:
         """The FMU's continuous states: the model's and the quadratures."""
-        return len(self.entry["state"]) + len(QUADRATURES)
+        return len(self.entry["state"]) + self.n_quadratures
 
     @property
     def n_model_x(self) -> int:
@@ -235,7 +241,7 @@ def model_header(name: str, entry: Mapping[str, Any], start: list[float], p_star
              f"#define FMU_VR_X {lay.vr_x}", f"#define FMU_VR_DX {lay.vr_dx}",
              f"#define FMU_VR_TAU {lay.vr_tau}",
              f"#define FMU_VR_OUT {lay.vr_out}", f"#define FMU_VR_P {lay.vr_p}",
-             f"#define FMU_X_START {_c_list(list(start) + [0.0] * len(QUADRATURES))}",
+             f"#define FMU_X_START {_c_list(list(start) + [0.0] * lay.n_quadratures)}",
              f"#define FMU_NOMINALS {_c_list([st.nominal for st in lay.states()])}",
              f"#define FMU_P_START {_c_list(p_start)}",
              f"#define FMU_DOSTEP_MAX_STEPS {DOSTEP_MAX_STEPS}L",

@@ -27,10 +27,10 @@ from typing import Any
 from solardeploy.codegen.layout import CONTROL_MODES
 from solardeploy.codegen.library_files import c_identifier
 from solardeploy.codegen.templates import render
-from solardeploy.modeling.results import QUADRATURES, TimeSeries, core_outputs
+from solardeploy.modeling.results import QUADRATURES, TimeSeries, core_outputs, quadrature_columns
 
 #: bumped whenever the core's C API or the layout of its structs changes
-CORE_VERSION = 4
+CORE_VERSION = 5
 
 
 #: integration methods of the adaptive mode: name -> (number, doc)
@@ -191,6 +191,16 @@ def output_offsets(n_hinges: int, slots: Sequence[TimeSeries] | None = None) -> 
     return out
 
 
+def quadrature_table(n_hinges: int) -> list[dict[str, Any]]:
+    """Each quadrature's C identifier, offset in the quadrature block, size, unit and doc."""
+    table, at = [], 0
+    for q in QUADRATURES:
+        size = n_hinges if q.per_hinge else 1
+        table.append({"id": c_identifier(q.name), "offset": at, "size": size, "unit": q.unit, "doc": q.doc})
+        at += size
+    return table
+
+
 def n_outputs(n_hinges: int, slots: Sequence[TimeSeries] | None = None) -> int:
     return sum(s.size(n_hinges) for s in slots or core_outputs())
 
@@ -201,7 +211,7 @@ def core_structure_hash(model_structure_hash: str, n_hinges: int,
     record = {"model": model_structure_hash, "core": CORE_VERSION, "options": [f.name for f in OPTION_FIELDS],
               "summary": [(f.name, f.size(n_hinges)) for f in summary_fields()],
               "outputs": list(output_offsets(n_hinges, slots).items()),
-              "quadratures": [q.name for q in QUADRATURES],
+              "quadratures": [name for name, _ in quadrature_columns(n_hinges)],
               "fixed": FIXED_STEP_TABLEAU.as_floats()}
     return hashlib.sha256(json.dumps(record, sort_keys=True).encode()).hexdigest()[:16]
 
@@ -213,7 +223,8 @@ def manifest_entry(entry: Mapping[str, Any]) -> dict[str, Any]:
     return {
         "core_version": CORE_VERSION,
         "structure_hash": core_structure_hash(entry["identity"]["structure_hash"], n_h, slots),
-        "quadratures": [{"name": q.name, "unit": q.unit, "doc": q.doc} for q in QUADRATURES],
+        "quadratures": [{"name": name, "unit": q.unit, "doc": q.doc} for q in QUADRATURES
+                        for name in q.columns(n_h)],
         "events": {k: v[0] for k, v in EVENTS.items()},
         "methods": {k: v[0] for k, v in METHODS.items()},
         "status": {k: v[0] for k, v in STATUS.items()},
@@ -252,7 +263,7 @@ def public_header(name: str, entry: Mapping[str, Any]) -> str:
         events=constants(EVENTS), max_events=MAX_EVENTS, n_indicators=EVENT_INDICATORS_PER_HINGE * n_h,
         frame_substeps=FRAME_SUBSTEPS,
         control_modes=[{"id": c_identifier(m.name), "number": m.number, "doc": m.doc} for m in CONTROL_MODES],
-        quadratures=[{"id": c_identifier(q.name), "unit": q.unit, "doc": q.doc} for q in QUADRATURES],
+        quadratures=quadrature_table(n_h), n_quadratures=len(quadrature_columns(n_h)),
         outputs=[{"id": c_identifier(s.name), "offset": offsets[s.name][0], "size": offsets[s.name][1],
                   "unit": s.unit, "doc": s.doc} for s in slots],
         structs=[(f"{sim}_options", _struct_fields(OPTION_FIELDS, n_h)),
@@ -301,7 +312,13 @@ def tables_header(name: str, entry: Mapping[str, Any], sizes: Mapping[str, Mappi
              f"#define SD_STRUCTURE {up}_SIM_STRUCTURE_HASH", f"#define SD_CORE_VERSION {up}_SIM_CORE_VERSION"]
     for block, b in entry["state_blocks"].items():
         lines.append(f"#define SD_X_{block.upper()} {b['start']}")
-    lines += [f"#define SD_Q_{c_identifier(q.name)} {up}_SIM_Q_{c_identifier(q.name)}" for q in QUADRATURES]
+    lines += [f"#define SD_Q_{q['id']} {up}_SIM_Q_{q['id']}" for q in quadrature_table(n_h)]
+    # the step-size control's components: x and the scalar quadratures (the per-hinge ones feed nothing
+    # back); on rigid panels also not the structural damping work, identically zero there
+    n_error = len(entry["state"]) + sum(1 for q in QUADRATURES if not q.per_hinge)
+    if not _flex_functions(entry):
+        n_error -= 1
+    lines.append(f"#define SD_NY_ERROR {n_error}  /* the components the error norm averages over */")
     lines += [f"#define SD_OUT_{c_identifier(s.name)} {up}_SIM_OUT_{c_identifier(s.name)}"
               for s in entry_outputs(entry)]
     lines += [f"#define SD_ST_{c_identifier(k)} {up}_SIM_{c_identifier(k)}" for k in STATUS]

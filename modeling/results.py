@@ -30,11 +30,17 @@ from solardeploy.modeling.checks import MAX_WINGS
 
 @dataclass(frozen=True)
 class Quadrature:
-    """An integral the core accumulates beside the state (one of its extra states)."""
+    """An integral the core accumulates beside the state (one of its extra states, or one per hinge
+    with ``per_hinge``)."""
 
     name: str
     unit: str
     doc: str
+    per_hinge: bool = False  #: one integral per hinge, named ``name[k]``
+
+    def columns(self, n_hinges: int) -> list[str]:
+        """Its entries' names: ``name``, or ``name[k]`` per hinge."""
+        return [f"{self.name}[{k}]" for k in range(n_hinges)] if self.per_hinge else [self.name]
 
 
 #: column order of the core's quadratures (the time series ``quadratures``, the trajectory's
@@ -50,7 +56,17 @@ QUADRATURES: tuple[Quadrature, ...] = (
     Quadrature("error_eighth_power_integral", "rad^8*s", "integral of |e|^8"),
     Quadrature("structural_damping_work", "J",
                "integral of the flexible panels' damper power, -sum c q_dot^2 (0 for rigid panels)"),
+    # per hinge, after the scalars; the core's step-size control leaves them out (they feed nothing back)
+    Quadrature("latch_impulse", "N*m*s",
+               "integral of tau_latch_k: the latch's angular impulse on the child since the start (it "
+               "grows only in a stop contact, so its change over a contact is that impact's impulse)",
+               per_hinge=True),
 )
+
+
+def quadrature_columns(n_hinges: int) -> list[tuple[str, str]]:
+    """The core's quadratures' entries (name, unit) in column order, for ``n_hinges`` hinges."""
+    return [(name, q.unit) for q in QUADRATURES for name in q.columns(n_hinges)]
 
 
 @dataclass(frozen=True)
@@ -74,14 +90,14 @@ class TimeSeries:
         if self.count == "wrench":
             return 6 * n_hinges
         if self.count == "quadratures":
-            return len(QUADRATURES)
+            return len(quadrature_columns(n_hinges))
         return int(self.count)
 
     def columns(self, n_hinges: int) -> list[tuple[str, str]]:
         """Its entries' (name, unit): ``name`` for one, ``name[i]`` for several; the quadratures by
         their own names and units."""
         if self.count == "quadratures":
-            return [(q.name, q.unit) for q in QUADRATURES]
+            return quadrature_columns(n_hinges)
         if self.count == 1:
             return [(self.name, self.unit)]
         return [(f"{self.name}[{i}]", self.unit) for i in range(self.size(n_hinges))]

@@ -114,6 +114,7 @@ int SD_PREFIX(rhs)(SD_SIM *c, const double *y, double *dy, double *wrench, doubl
     dy[SD_NX + SD_Q_ERROR_SQUARE_INTEGRAL] = e2;
     dy[SD_NX + SD_Q_ERROR_EIGHTH_POWER_INTEGRAL] = e2 * e2 * e2 * e2;
     dy[SD_NX + SD_Q_STRUCTURAL_DAMPING_WORK] = -pd;
+    for (i = 0; i < SD_NH; ++i) dy[SD_NX + SD_Q_LATCH_IMPULSE + i] = tau_l[i];
     for (i = 0; i < SD_NY; ++i) if (!isfinite(dy[i])) return 2;
     if (tau_f_out) memcpy(tau_f_out, tau_f, sizeof tau_f);
     if (tau_l_out) memcpy(tau_l_out, tau_l, sizeof tau_l);

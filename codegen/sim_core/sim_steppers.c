@@ -66,19 +66,14 @@ void SD_PREFIX(dense_coefficients)(const double *y, const double *y1, const doub
     }
 }
 
-/* the components the error norm averages over: every one of y, but on rigid panels the structural
- * damping work, which is identically zero there (so that a rigid model steps as it did before the
- * quadrature existed) */
-#ifdef SD_PANEL_LOADS
-#define SD_NY_ERROR SD_NY
-#else
-#define SD_NY_ERROR (SD_NY - 1)
-#endif
-
+/* the scaled RMS error over the first SD_NY_ERROR components of y (sim_tables.h): the state and the
+ * scalar quadratures; not the per-hinge latch impulses, which feed nothing back, nor on rigid panels
+ * the structural damping work, identically zero there (so that a rigid model steps as it did before
+ * either quadrature existed) */
 static double error_norm(const SD_SIM *c, const double *y, const double *y1, const double *e_raw) {
     double e2 = 0.0, err;
     int i;
-    for (i = 0; i < SD_NY; ++i) {
+    for (i = 0; i < SD_NY_ERROR; ++i) {
         double sc = c->opt.atol + c->opt.rtol * fmax(fabs(y[i]), fabs(y1[i]));
         double e = e_raw[i] / sc;
         e2 += e * e;

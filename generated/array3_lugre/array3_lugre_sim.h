@@ -17,14 +17,14 @@
 extern "C" {
 #endif
 
-#define ARRAY3_LUGRE_SIM_CORE_VERSION 4
-#define ARRAY3_LUGRE_SIM_STRUCTURE_HASH "a49fa1b156df3b7e"
+#define ARRAY3_LUGRE_SIM_CORE_VERSION 5
+#define ARRAY3_LUGRE_SIM_STRUCTURE_HASH "86c9ce079a06346c"
 #define ARRAY3_LUGRE_SIM_N_X 25  /* states (the model's layout, array3_lugre_parameters.h) */
 #define ARRAY3_LUGRE_SIM_N_P 152  /* parameters */
 #define ARRAY3_LUGRE_SIM_N_HINGES 4
 #define ARRAY3_LUGRE_SIM_FIXED_BASE 0  /* 1: the bus is clamped (ground test): no bus states, no control */
-#define ARRAY3_LUGRE_SIM_N_QUADRATURES 9
-#define ARRAY3_LUGRE_SIM_N_OUTPUTS 88
+#define ARRAY3_LUGRE_SIM_N_QUADRATURES 13
+#define ARRAY3_LUGRE_SIM_N_OUTPUTS 92
 #define ARRAY3_LUGRE_SIM_N_EVENT_INDICATORS 20  /* Model Exchange (array3_lugre_sim_latch_indicators) */
 #define ARRAY3_LUGRE_SIM_FRAME_SUBSTEPS 16  /* substeps of a frame at most (array3_lugre_sim_step_frame) */
 
@@ -62,7 +62,7 @@ extern "C" {
 #define ARRAY3_LUGRE_SIM_EVENT_STOWED_STOP_BEGINS 8  /* theta went below the stowed stop angle */
 #define ARRAY3_LUGRE_SIM_EVENT_STOWED_STOP_ENDS 9  /* theta came back above the stowed stop angle */
 
-/* quadratures: offset in the output block quadratures */
+/* quadratures: offset in the output block quadratures (a per-hinge one: its first, hinge 0) */
 #define ARRAY3_LUGRE_SIM_Q_FRICTION_WORK 0  /* J: integral of sum_k tau_friction_k theta_dot_k */
 #define ARRAY3_LUGRE_SIM_Q_LATCH_WORK 1  /* J: integral of sum_k tau_latch_k theta_dot_k */
 #define ARRAY3_LUGRE_SIM_Q_CONTROL_WORK 2  /* J: integral of tau_c . omega */
@@ -72,6 +72,7 @@ extern "C" {
 #define ARRAY3_LUGRE_SIM_Q_ERROR_SQUARE_INTEGRAL 6  /* rad^2*s: integral of |e|^2 (attitude error) */
 #define ARRAY3_LUGRE_SIM_Q_ERROR_EIGHTH_POWER_INTEGRAL 7  /* rad^8*s: integral of |e|^8 */
 #define ARRAY3_LUGRE_SIM_Q_STRUCTURAL_DAMPING_WORK 8  /* J: integral of the flexible panels' damper power, -sum c q_dot^2 (0 for rigid panels) */
+#define ARRAY3_LUGRE_SIM_Q_LATCH_IMPULSE 9  /* N*m*s, 4 (per hinge): integral of tau_latch_k: the latch's angular impulse on the child since the start (it grows only in a stop contact, so its change over a contact is that impact's impulse) */
 
 /* outputs (array3_lugre_sim_outputs): offset and size of each block */
 #define ARRAY3_LUGRE_SIM_OUT_E 0  /* 3 x rad: attitude error rotation vector from the start attitude, bus axes */
@@ -108,9 +109,9 @@ extern "C" {
 #define ARRAY3_LUGRE_SIM_OUT_LATCH_TIME_SIZE 4
 #define ARRAY3_LUGRE_SIM_OUT_LATCH_ENGAGED 51  /* 4 x 1: 1 while the hinge's latch holds: latch.model pawl, from its engagement until an overload; paper, while theta is at or above x2 after an engagement */
 #define ARRAY3_LUGRE_SIM_OUT_LATCH_ENGAGED_SIZE 4
-#define ARRAY3_LUGRE_SIM_OUT_QUADRATURES 55  /* 9 x see quadratures: the quadratures, in QUADRATURES order */
-#define ARRAY3_LUGRE_SIM_OUT_QUADRATURES_SIZE 9
-#define ARRAY3_LUGRE_SIM_OUT_WRENCH 64  /* 24 x N, N*m: [F; M] parent on child at hinge k, child axes (6 per hinge) */
+#define ARRAY3_LUGRE_SIM_OUT_QUADRATURES 55  /* 13 x see quadratures: the quadratures, in QUADRATURES order */
+#define ARRAY3_LUGRE_SIM_OUT_QUADRATURES_SIZE 13
+#define ARRAY3_LUGRE_SIM_OUT_WRENCH 68  /* 24 x N, N*m: [F; M] parent on child at hinge k, child axes (6 per hinge) */
 #define ARRAY3_LUGRE_SIM_OUT_WRENCH_SIZE 24
 
 typedef struct {
