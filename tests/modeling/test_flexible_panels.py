@@ -134,7 +134,8 @@ def _random_state(rng: np.random.Generator, lay: StateLayout, cfg: Config) -> np
     return x
 
 
-@pytest.mark.parametrize("law", ["stribeck", pytest.param("lugre", marks=pytest.mark.slow)])
+@pytest.mark.slow
+@pytest.mark.parametrize("law", ["stribeck", "lugre"])
 def test_recursion_with_friction_equals_kanes_equations(law):
     cfg, model, fns = _flexible_model(2, law)
     kane = build_kane_forward_dynamics(model)
@@ -154,6 +155,7 @@ def test_recursion_with_friction_equals_kanes_equations(law):
         assert np.max(np.abs(tau_f - k_tau_f)) < 1e-10 * (np.max(np.abs(tau_f)) + 1)
 
 
+@pytest.mark.slow
 def test_segmented_tree_matches_pinocchio():
     pin = pytest.importorskip("pinocchio", reason="pinocchio (pip package 'pin') is not installed")
     from solardeploy.validation.pinocchio_tree import pinocchio_joint_configuration, pinocchio_tree, tree_order

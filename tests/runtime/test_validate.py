@@ -9,7 +9,7 @@ from solardeploy.pipeline import ensure_model
 
 
 @pytest.mark.parametrize(("panels", "law", "flex"), [(1, "stribeck", 0), (3, "stribeck", 0), (3, "lugre", 0),
-                                                    (3, "stribeck", 1)])
+                                                    pytest.param(3, "stribeck", 1, marks=pytest.mark.slow)])
 def test_generated_functions_match_pinocchio(panels, law, flex):
     """Also LuGre, whose state carries the bristle block after the speeds, and flexible panels (one
     flexible joint per panel: the tree of hinges and panel pieces as `solardeploy validate` builds it)."""
@@ -58,7 +58,8 @@ def test_a_flexible_deployment_matches_mujoco():
         assert row["pass"], row
 
 
-@pytest.mark.parametrize(("law", "flex"), [("stribeck", 0), ("lugre", 0), ("stribeck", 1)])
+@pytest.mark.parametrize(("law", "flex"), [("stribeck", 0), ("lugre", 0),
+                                           pytest.param("stribeck", 1, marks=pytest.mark.slow)])
 def test_forward_dynamics_with_friction_matches_brute_force_newton_euler(law, flex):
     """Accelerations, hinge wrenches and friction torques of the generated friction loop equal the
     numpy Newton-Euler reference's (fixed point iterated to round-off) at stick and slip states; with
