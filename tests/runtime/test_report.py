@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from solardeploy import __version__
-from solardeploy.modeling.config import load_config
+from solardeploy.modeling.config import load_config, load_config_for
 from solardeploy.modeling.structure import Structure
 from solardeploy.runtime.deployment_view import body_poses, box_corners, columns_of, drawn_bodies
 from solardeploy.runtime.folder_files import Folder
@@ -28,7 +28,7 @@ from solardeploy.runtime.metrics import derived_series
 from solardeploy.runtime.model_store import find_model
 from solardeploy.runtime.montecarlo.dispersions import Dispersion
 from solardeploy.runtime.montecarlo.statistics import SweepColumns, figures, statistics
-from solardeploy.runtime.plots import FIGURES, overlapping_labels, text_outside_canvas
+from solardeploy.runtime.plots import FIGURES, PANEL_FIGURES, overlapping_labels, text_outside_canvas
 from solardeploy.runtime.scenarios import DEFAULT_SCENARIOS, SCENARIOS, run_scenario, scenario_parameters
 from solardeploy.tests.conftest import solardeploy_cli
 from solardeploy.validation.validate import brute_force_figure, mujoco_figure
@@ -282,10 +282,29 @@ def _without_legend(fig) -> bool:
     return len(labels) > 1 and not legends
 
 
+@pytest.mark.slow
+def test_the_panel_figures_of_a_flexible_run_have_their_labels_inside_and_a_legend():
+    """One flexible joint per panel, the friction scenario: the panel deflection and root bending
+    moment figures, per panel, keep their text on the canvas, unlabelled by overlap, with a legend."""
+    from solardeploy.pipeline import ensure_model
+
+    cfg = load_config_for(sets=["panel.flex.joints=1"])
+    model = ensure_model(cfg)
+    sc = SCENARIOS["friction"]
+    tr = run_scenario(cfg, sc, IntegratorOptions())
+    data = {sc.title: (tr, derived_series(model, scenario_parameters(cfg, model, sc), tr))}
+    for name in PANEL_FIGURES:
+        fig = FIGURES[name](data, cfg.margins)
+        assert len(fig.axes) >= 2 * 3, name  # a row (whole run, latch window) per panel of the array
+        assert text_outside_canvas(fig) == [], name
+        assert overlapping_labels(fig) == [], name
+
+
 @pytest.mark.slow  # default-run time (issue 35): CI's slow set runs it
 def test_every_figure_has_its_labels_inside_and_a_legend(runs, tmp_path):
     cfg, data = runs
-    made = [(name, make(data, cfg.margins)) for name, make in FIGURES.items()]
+    # rigid panels: the figures a run writes (figure_jobs leaves the panel figures to flexible ones)
+    made = [(name, make(data, cfg.margins)) for name, make in FIGURES.items() if name not in PANEL_FIGURES]
     assert len(made) == 9
     t = np.linspace(0.0, 10.0, 50)
     th = np.outer(t, np.ones(4)) * 0.1
