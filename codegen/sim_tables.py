@@ -313,11 +313,13 @@ def tables_header(name: str, entry: Mapping[str, Any], sizes: Mapping[str, Mappi
     for block, b in entry["state_blocks"].items():
         lines.append(f"#define SD_X_{block.upper()} {b['start']}")
     lines += [f"#define SD_Q_{q['id']} {up}_SIM_Q_{q['id']}" for q in quadrature_table(n_h)]
-    # the step-size control's components: x and the scalar quadratures (the per-hinge ones feed nothing
-    # back); on rigid panels also not the structural damping work, identically zero there
-    n_error = len(entry["state"]) + sum(1 for q in QUADRATURES if not q.per_hinge)
-    if not _flex_functions(entry):
-        n_error -= 1
+    # the step-size control's components, a leading run of y: x and the scalar quadratures (the
+    # per-hinge ones, last, feed nothing back); on rigid panels not the structural damping work, the
+    # last scalar, identically zero there
+    scalars = [q.name for q in QUADRATURES if not q.per_hinge]
+    if [q.name for q in QUADRATURES[:len(scalars)]] != scalars or scalars[-1] != "structural_damping_work":
+        raise AssertionError("QUADRATURES: the scalars first, structural_damping_work the last of them")
+    n_error = len(entry["state"]) + len(scalars) - (0 if _flex_functions(entry) else 1)
     lines.append(f"#define SD_NY_ERROR {n_error}  /* the components the error norm averages over */")
     lines += [f"#define SD_OUT_{c_identifier(s.name)} {up}_SIM_OUT_{c_identifier(s.name)}"
               for s in entry_outputs(entry)]

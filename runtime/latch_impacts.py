@@ -6,8 +6,9 @@ modeling/results.py QUADRATURES) and locates each stop contact (the events ``lat
 ... ``stowed_stop_ends``, codegen/sim_tables.py EVENTS). The latch torque is zero outside a stop
 (BISTOP is zero between x3 and x4, and the stowed stop acts only below its angle), so the
 quadrature is constant between contacts and its change from the last sample before a contact to
-the first sample after it is exactly that contact's impulse, whatever the output step. Contacts
-of one hinge that no sample separates are one impact.
+the first sample after it is that contact's impulse, whatever the output step (up to the dense
+output's interpolation error, of the order of the quadratures' atol, where a sample falls in the
+step that holds the contact's end). Contacts of one hinge that no sample separates are one impact.
 """
 
 from __future__ import annotations
@@ -34,8 +35,7 @@ class LatchImpact:
     impulse: float  #: N m s, the integral of the latch torque on the child over it
 
 
-def _contacts(events: list[tuple[float, int, str]], n_hinges: int,
-              t_end: float) -> list[tuple[int, str, float, float]]:
+def _contacts(events: list[tuple[float, int, str]], t_end: float) -> list[tuple[int, str, float, float]]:
     """(hinge, stop, begins, ends) of every contact in time order of its start."""
     open_at: dict[tuple[int, str], float] = {}
     contacts = []
@@ -45,7 +45,7 @@ def _contacts(events: list[tuple[float, int, str]], n_hinges: int,
                 open_at[(hinge, stop)] = t
             elif kind == f"{prefix}_ends" and (hinge, stop) in open_at:
                 contacts.append((hinge, stop, open_at.pop((hinge, stop)), t))
-    contacts += [(hinge, stop, t0, t_end) for (hinge, stop), t0 in open_at.items() if hinge < n_hinges]
+    contacts += [(hinge, stop, t0, t_end) for (hinge, stop), t0 in open_at.items()]
     return sorted(contacts, key=lambda c: (c[2], c[0]))
 
 
@@ -55,19 +55,21 @@ def latch_impacts(tr: Trajectory, n_hinges: int) -> list[LatchImpact]:
     first = names.index("latch_impulse[0]")
     impulse = tr.quadratures[:, first:first + n_hinges]
     impacts: list[LatchImpact] = []
-    last: dict[int, int] = {}  # hinge -> its latest impact in ``impacts``
-    for hinge, stop, begins, ends in _contacts(tr.events, n_hinges, float(tr.t[-1])):
-        before = max(int(np.searchsorted(tr.t, begins, side="right")) - 1, 0)
-        after = min(int(np.searchsorted(tr.t, ends, side="left")), len(tr.t) - 1)
-        j = last.get(hinge)
-        if j is not None and begins <= tr.t[min(int(np.searchsorted(tr.t, impacts[j].ends, side="left")),
-                                                len(tr.t) - 1)]:
-            # no sample between the two: one impact (the stop of the first named)
-            start = max(int(np.searchsorted(tr.t, impacts[j].begins, side="right")) - 1, 0)
-            impacts[j] = LatchImpact(hinge, impacts[j].stop, impacts[j].begins, max(ends, impacts[j].ends),
-                                     float(impulse[after, hinge] - impulse[start, hinge]))
-            continue
-        last[hinge] = len(impacts)
-        impacts.append(LatchImpact(hinge, stop, begins, ends,
-                                   float(impulse[after, hinge] - impulse[before, hinge])))
+    # hinge -> (its latest impact's place in ``impacts``, its samples before and after)
+    latest: dict[int, tuple[int, int, int]] = {}
+    for hinge, stop, begins, ends in _contacts(tr.events, float(tr.t[-1])):
+        before = max(int(np.searchsorted(tr.t, begins, side="right")) - 1, 0)  # last sample <= begins
+        after = min(int(np.searchsorted(tr.t, ends, side="left")), len(tr.t) - 1)  # first sample >= ends
+        merged = hinge in latest and before < latest[hinge][2]
+        if merged:  # no sample between this contact and the hinge's previous one: one impact
+            j, before, previous_after = latest[hinge]
+            after = max(after, previous_after)
+            stop, begins, ends = impacts[j].stop, impacts[j].begins, max(ends, impacts[j].ends)
+        impact = LatchImpact(hinge, stop, begins, ends, float(impulse[after, hinge] - impulse[before, hinge]))
+        if merged:
+            impacts[j] = impact
+        else:
+            j = len(impacts)
+            impacts.append(impact)
+        latest[hinge] = (j, before, after)
     return impacts

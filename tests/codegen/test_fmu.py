@@ -464,7 +464,7 @@ def exchange_and_co_simulation(fmu_path):
     20 s with a 1 ms output grid (Model Exchange: its step ends), with their event rows."""
     outputs = ([f"latch_time[{k}]" for k in range(4)] + [f"latch_engaged[{k}]" for k in range(4)] + ANGLES
                + [f"radial_load[{k}]" for k in range(4)] + [f"radial_load_peak[{k}]" for k in range(4)]
-               + ["friction_work", "latch_work"])
+               + ["friction_work", "latch_work"] + [f"latch_impulse[{k}]" for k in range(4)])
     me = fmpy.simulate_fmu(str(fmu_path), fmi_type="ModelExchange", solver="CVode", relative_tolerance=1e-8,
                            stop_time=20.0, output_interval=1e-3, output=outputs)
     cs = fmpy.simulate_fmu(str(fmu_path), fmi_type="CoSimulation", relative_tolerance=1e-8, stop_time=20.0,
@@ -477,16 +477,17 @@ def test_model_exchange_gives_the_latch_times_works_and_held_peaks_of_co_simulat
     FMU's nominals) against Co-Simulation (the core's DOPRI5 at rtol 1e-8, itself 1e-8 s from
     rtol 1e-12): every pawl engages and holds; the latch times agree to 1e-5 s (measured 2.6-5.3 us:
     CVode's global error over the 11 s of deployment, a few microradians of theta, not the event
-    location, which the next test checks); the friction and latch works, integrated by CVode as
-    continuous states, to 1e-5 relative (measured 4e-7); the held peaks, sampled at CVode's step
-    ends (the 1 ms grid and the events), within 1 % of Co-Simulation's loads on the same grid
+    location, which the next test checks); the friction and latch works and the latch impulses,
+    integrated by CVode as continuous states, to 1e-5 relative (measured 4e-7 for the works); the
+    held peaks, sampled at CVode's step ends (the 1 ms grid and the events), within 1 % of
+    Co-Simulation's loads on the same grid
     (measured 0.65 %) and never above Co-Simulation's refined peaks."""
     me, cs = exchange_and_co_simulation
     me_latch = np.array([me[f"latch_time[{k}]"][-1] for k in range(4)])
     cs_latch = np.array([cs[f"latch_time[{k}]"][-1] for k in range(4)])
     assert np.all(cs_latch > 10.0) and np.max(np.abs(me_latch - cs_latch)) < 1e-5, (me_latch, cs_latch)
     assert all(me[f"latch_engaged[{k}]"][-1] == 1.0 for k in range(4))
-    for work in ("friction_work", "latch_work"):
+    for work in ("friction_work", "latch_work", *(f"latch_impulse[{k}]" for k in range(4))):
         assert abs(cs[work][-1]) > 1e-2
         assert abs(me[work][-1] / cs[work][-1] - 1.0) < 1e-5, (work, me[work][-1], cs[work][-1])
     held = np.array([me[f"radial_load_peak[{k}]"][-1] for k in range(4)])

@@ -98,6 +98,29 @@ def test_event_times_do_not_depend_on_where_the_outputs_fall():
         assert a[1:] == b[1:] and abs(a[0] - b[0]) <= 1e-12
 
 
+def test_an_impacts_latch_impulse_does_not_depend_on_the_output_step():
+    """The latch impulse is a quadrature, constant between stop contacts: sampled every 0.1 s,
+    contacts that no sample separates are one impact, whose impulse is the sum of the impulses
+    the 1 ms samples give the contacts inside it: the same integration, the outputs only read it,
+    so they differ by the dense output's interpolation error where a sample falls in the step
+    that holds a contact's end (measured 7.8e-9 N m s at most, under the quadratures' atol 1e-8;
+    bound 1e-7); the latch-up's contacts carry N m s, not round-off."""
+    from solardeploy.runtime.latch_impacts import latch_impacts
+
+    cfg = load_config_for()
+    ensure_model(cfg)
+    fine, coarse = (run_scenario(cfg, SCENARIOS["friction"], IntegratorOptions(output_step=step))
+                    for step in (1e-3, 0.1))
+    fine_impacts, coarse_impacts = latch_impacts(fine, cfg.hinge_count), latch_impacts(coarse, cfg.hinge_count)
+    assert len(coarse_impacts) < len(fine_impacts)  # some contacts merged at 0.1 s
+    assert max(abs(i.impulse) for i in fine_impacts) > 1.0
+    for impact in coarse_impacts:
+        inside = [i.impulse for i in fine_impacts
+                  if i.hinge == impact.hinge and impact.begins <= i.begins and i.ends <= impact.ends]
+        assert inside, impact
+        assert abs(sum(inside) - impact.impulse) <= 1e-7, (impact, inside)
+
+
 def test_the_fixed_step_mode_locates_the_engagement_inside_its_step():
     """The fixed-step mode: each call advances exactly dt; an engagement inside a step is located
     there (the latch time is not a step end) and the pawl's state is set at the step's end (the law
