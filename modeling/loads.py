@@ -19,13 +19,6 @@ if TYPE_CHECKING:  # annotations only: the friction registry imports this module
 _TWO = sp.Integer(2)  #: the seed paper's pulley ratio r1/r2 at the yoke
 
 
-def drive_spring_torque(theta: sp.Expr, deployed: sp.Expr, k_drive: sp.Expr,
-                        residual_torque: sp.Expr = sp.S.Zero) -> sp.Expr:
-    """Eq. (1) with the residual torque of a real mechanism: T_drive = k_drive (deployed - theta)
-    + residual_torque, N m (the torque left at the deployed angle; 0 in the seed paper)."""
-    return k_drive * (deployed - theta) + residual_torque
-
-
 def ccl_stiffnesses(n_hinges: int, cable_stiffness: sp.Expr, r1: sp.Expr,
                     loop_stiffness: list[sp.Expr] | None = None) -> list[sp.Expr]:
     """Eqs. (2)-(3): k_1 = cable_stiffness r1^2 and k_j = k_1 / 4 (r_j = r1 / 2), N m/rad; where

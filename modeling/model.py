@@ -19,6 +19,7 @@ from solardeploy.modeling.friction_laws import FrictionLaw
 from solardeploy.modeling.friction_laws import friction_law as friction_law_entry
 from solardeploy.modeling.intermediates import Definitions
 from solardeploy.modeling.kane import KaneEquations, chain_kinematics, kane_equations
+from solardeploy.modeling.motorization import drive_spring_torque
 from solardeploy.modeling.parameters import ParameterSet
 from solardeploy.modeling.quantities import flex_torques, quantities
 from solardeploy.modeling.states import StateSymbols, quaternion_matrix, quaternion_rate, state_symbols
@@ -141,7 +142,7 @@ def derive(n_hinges: int, friction_law: str, progress: Progress | None = None,
            KaneEquations(sp.zeros(0, s.n_u), sp.zeros(0, 1), sp.zeros(0, s.n_u), sp.zeros(0, 1)))
     hinge_torque = []
     ccl = loads.all_ccl_torques(list(s.theta), params)
-    drive = [loads.drive_spring_torque(s.theta[k], hinge.deployed, params[f"springs.k_drive[{k}]"],
+    drive = [drive_spring_torque(s.theta[k], hinge.deployed, params[f"springs.k_drive[{k}]"],
                                        params[f"springs.residual_torque[{k}]"])
              for k, hinge in enumerate(topo.hinges)]
     for k, hinge in enumerate(topo.hinges):

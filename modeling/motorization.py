@@ -1,11 +1,20 @@
-"""The motorization law, once: what resists a hinge's drive (ECSS-E-ST-33-01C 4.7.4), as one
-function of any array backend. The runtime's margins (numpy, exact) and the tuning graph (CasADi,
-smoothed) both call it, with their own ``magnitude`` and ``positive``."""
+"""The drive law and the motorization law, once, as functions of any backend (SymPy in the
+derivation, floats and numpy in the runtime, CasADi in the tuning graph): the drive spring's
+torque, eq. (1), and what resists it (ECSS-E-ST-33-01C 4.7.4). The runtime's margins (numpy,
+exact) and the tuning graph (CasADi, smoothed) both call the resistance, with their own
+``magnitude`` and ``positive``."""
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from typing import Any, Protocol
+
+
+def drive_spring_torque(theta: Any, deployed: Any, k_drive: Any, residual_torque: Any = 0) -> Any:
+    """Eq. (1) with the residual torque of a real mechanism: T_drive = k_drive (deployed - theta)
+    + residual_torque, N m (the torque left at the deployed angle; 0 in the seed paper), on the
+    child about its hinge axis, positive deploying; angles in rad."""
+    return k_drive * (deployed - theta) + residual_torque
 
 
 class MotorizationFactors(Protocol):

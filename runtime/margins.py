@@ -36,7 +36,7 @@ import numpy as np
 
 from solardeploy.modeling.config import MarginsConfig
 from solardeploy.modeling.friction_laws import friction_law
-from solardeploy.modeling.motorization import motorization_resistance
+from solardeploy.modeling.motorization import drive_spring_torque, motorization_resistance
 
 #: points of the per-hinge curve on the travel fraction 0 (start) .. 1 (where the latch acts)
 CURVE_POINTS = 21
@@ -112,10 +112,14 @@ def static_margins(law: str, value: Callable[[str], float], n_hinges: int,
     entry = friction_law(law)
     out = []
     for k in range(n_hinges):
-        travel_end_drive = value(f"springs.k_drive[{k}]") * -value("latch.x1_offset")
-        drive = travel_end_drive + value(f"springs.residual_torque[{k}]")
+        # the drive law depends on the travel deployed - theta alone: at the travel's end it is
+        # -x1_offset (theta measured from the deployed angle, so no rounding of deployed enters)
+        drive = drive_spring_torque(value("latch.x1_offset"), 0.0, value(f"springs.k_drive[{k}]"),
+                                    value(f"springs.residual_torque[{k}]"))
         breakaway = entry.breakaway(k, value)
-        resist = margins.friction_factor * breakaway + margins.harness_factor * margins.harness_torque
+        # quasi-static: no cable-loop or latch torque, the friction at rest
+        resist = motorization_resistance(breakaway, 0.0, 0.0, margins, magnitude=abs,
+                                         positive=lambda v: max(0.0, v))
         out.append(StaticMargin(drive, breakaway, drive / resist if resist > 0.0 else float("inf")))
     return out
 

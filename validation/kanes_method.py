@@ -20,6 +20,7 @@ import sympy as sp
 import sympy.physics.mechanics as me
 
 from solardeploy.modeling import loads
+from solardeploy.modeling.motorization import drive_spring_torque
 from solardeploy.modeling.parameters import ParameterSet
 from solardeploy.modeling.states import StateSymbols
 from solardeploy.modeling.topology import Topology
@@ -44,7 +45,7 @@ def applied_loads(chain: MechanicsChain, topo: Topology, params: ParameterSet, s
     out = []
     for hinge in topo.hinges:
         k = hinge.index
-        torque = (loads.drive_spring_torque(th[k], hinge.deployed, params[f"springs.k_drive[{k}]"],
+        torque = (drive_spring_torque(th[k], hinge.deployed, params[f"springs.k_drive[{k}]"],
                                             params[f"springs.residual_torque[{k}]"])
                   + ccl[k] + loads.latch_torque(th[k], thd[k], hinge.deployed, params, k)
                   + loads.stowed_stop_torque(th[k], thd[k], hinge.stowed, params) + s.tau_f[k])
