@@ -16,9 +16,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 import sympy as sp
 
-from solardeploy.modeling.friction_laws import FRICTION_LAWS
 from solardeploy.modeling.friction_laws import friction_law as friction_law_entry
-from solardeploy.modeling.schema import FIELDS, indexed_names, value_at
+from solardeploy.modeling.schema import FIELDS, base_name, parameter_names, value_at
 
 if TYPE_CHECKING:  # annotations only (config imports the friction registry, which reaches here lazily)
     from solardeploy.modeling.config import Config
@@ -49,16 +48,10 @@ class ParameterSet:
         self.wings = wings
         self.friction_law = friction_law
         self.flex_joints = flex_joints  #: M flexible joints per panel (0: rigid panels)
-        entries: list[Parameter] = []
-        law = friction_law_entry(friction_law, "friction_law")
-        claimed = {f"friction.{key}" for entry in FRICTION_LAWS.values() for key in entry.parameters}
-        own = {f"friction.{key}" for key in law.parameters}
-        for f in FIELDS:  # the schema's keys that enter p, in its order
-            rigid_only = f.in_p == "flex" and not flex_joints  # a flexible panel's key, in a rigid model
-            if not f.in_p or (f.name in claimed and f.name not in own) or rigid_only:
-                continue
-            for name in indexed_names(f.section, f.key, f.p_shape(n_hinges, wings)):
-                entries.append(Parameter(name, sp.Symbol(_symbol_name(name), real=True), f.unit))
+        friction_law_entry(friction_law, "friction_law")  # refused by name when unknown
+        units = {f.name: f.unit for f in FIELDS}
+        entries = [Parameter(name, sp.Symbol(_symbol_name(name), real=True), units[base_name(name)])
+                   for name in parameter_names(n_hinges, friction_law, wings, flex_joints)]
         self.entries: tuple[Parameter, ...] = tuple(entries)
         self._by_name = {e.name: e.symbol for e in entries}
 

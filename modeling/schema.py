@@ -23,6 +23,7 @@ every wing, or a list of one per wing).
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 from collections.abc import Callable, Mapping, Sequence
@@ -452,6 +453,22 @@ def indexed_names(section: str, key: str, shape: tuple[int, ...]) -> list[str]:
     import itertools
 
     return [format_name(section, key, index) for index in itertools.product(*(range(n) for n in shape))]
+
+
+@functools.cache
+def parameter_names(n_hinges: int, friction_law: str, wings: int = 1, flex_joints: int = 0) -> tuple[str, ...]:
+    """The dotted names of p for a structure, in p's order: the schema's keys that enter p (a
+    friction key only of its own law, a flexible panel's key only with flexible joints), each
+    expanded over its shape. ``n_hinges`` counts every wing's hinges."""
+    claimed = {f"friction.{key}" for entry in FRICTION_LAWS.values() for key in entry.parameters}
+    own = {f"friction.{key}" for key in FRICTION_LAWS[friction_law].parameters}
+    names: list[str] = []
+    for f in FIELDS:
+        rigid_only = f.in_p == "flex" and not flex_joints  # a flexible panel's key, in a rigid model
+        if not f.in_p or (f.name in claimed and f.name not in own) or rigid_only:
+            continue
+        names += indexed_names(f.section, f.key, f.p_shape(n_hinges, wings))
+    return tuple(names)
 
 
 def value_at(data: Mapping[str, Any], name: str) -> float:

@@ -32,6 +32,7 @@ import numpy as np
 
 from solardeploy.modeling.cache import cache_dir, source_files_digest
 from solardeploy.modeling.config import Config, parameter_value
+from solardeploy.modeling.schema import parameter_names
 from solardeploy.modeling.structure import Structure
 
 #: the committed tree installed with the package
@@ -250,6 +251,16 @@ def parameter_vector(config: Config, model: GeneratedModel) -> np.ndarray:
     if config.hinge_count != model.n_hinges:
         raise ValueError(f"configuration has {config.hinge_count} hinges; model {model.name} has "
                          f"{model.n_hinges}")
+    wanted = parameter_names(config.hinge_count, config.friction.law, config.wings.count,
+                             config.panel_flex.joints)
+    if tuple(model.parameter_names) != wanted:
+        missing = sorted(set(wanted) - set(model.parameter_names))
+        extra = sorted(set(model.parameter_names) - set(wanted))
+        what = (f"lacks {', '.join(missing[:3])}{' ...' if len(missing) > 3 else ''}" if missing else
+                f"has {', '.join(extra[:3])}{' ...' if len(extra) > 3 else ''}, which the schema has not"
+                if extra else "orders p otherwise than the schema")
+        raise RuntimeError(f"model {model.name} in {model.folder}: its parameter vector {what}; the tree "
+                           "is older than solardeploy's modeling/: regenerate it with `solardeploy generate`")
     data = config.to_dict()
     try:
         return np.array([parameter_value(data, n) for n in model.parameter_names], dtype=float)

@@ -45,6 +45,20 @@ def nominal():
     return cfg, model, scenario_parameters(cfg, model, SCENARIOS["friction"])
 
 
+def test_a_tree_older_than_the_schema_is_refused_not_run_without_the_new_key(nominal, monkeypatch):
+    """A key the schema puts in p that the model's manifest lacks (modeling/ changed, the tree not
+    regenerated) would be dropped silently: p is refused, naming the key and the fix."""
+    from solardeploy.modeling import schema
+    from solardeploy.runtime import model_store
+
+    cfg, model, _ = nominal
+    assert model_store.parameter_vector(cfg, model).shape == (len(model.parameter_names),)
+    newer = (*schema.parameter_names(cfg.hinge_count, cfg.friction.law), "springs.hardening[0]")
+    monkeypatch.setattr(model_store, "parameter_names", lambda *args: newer)
+    with pytest.raises(RuntimeError, match=r"lacks springs\.hardening\[0\].*solardeploy generate"):
+        model_store.parameter_vector(cfg, model)
+
+
 @pytest.mark.parametrize(("name", "value", "named"), NON_PHYSICAL)
 def test_the_python_api_refuses_a_non_physical_p_by_name(nominal, name, value, named):
     cfg, model, p0 = nominal
