@@ -104,12 +104,20 @@ def text_outside_canvas(fig: Figure) -> list[str]:
     return outside
 
 
-def _style(i: int) -> dict:
-    """Scenario i's line: its colour (the cycle's), line style, and a marker every tenth of the
-    axes' diagonal, staggered per scenario, so that curves that coincide stay told apart."""
+def _style(i: int, x: np.ndarray) -> dict:
+    """Scenario i's line over the abscissa ``x``: its colour (the cycle's), line style, and a marker
+    every tenth of the x range, staggered per scenario, so that curves that coincide stay told
+    apart. The markers are sample indices (found in O(n)): matplotlib's fractional ``markevery``
+    measures the path and takes memory of samples x markers, gigabytes on a chattering curve."""
+    x = np.asarray(x, dtype=float)
+    marks: list[int] = []
+    if x.size:
+        rising = np.maximum.accumulate(x)
+        span = rising[-1] - rising[0]
+        at = rising[0] + span * np.arange(0.02 + 0.023 * i, 1.0, 0.1)
+        marks = sorted(set(np.minimum(np.searchsorted(rising, at), x.size - 1).tolist())) if span > 0 else [0]
     return {"color": f"C{i % 10}", "ls": LINE_STYLES[i % len(LINE_STYLES)], "lw": 1.2 if i == 0 else 1.0,
-            "marker": MARKERS[i % len(MARKERS)], "ms": 3.5, "markevery": (0.02 + 0.023 * i, 0.1),
-            "markerfacecolor": "none"}
+            "marker": MARKERS[i % len(MARKERS)], "ms": 3.5, "markevery": marks, "markerfacecolor": "none"}
 
 
 def _short(label: str) -> str:
@@ -208,7 +216,7 @@ def per_hinge_figure(runs: Runs, *, title: str, ylabel: str, values, peaks: bool
         for i, (label, (tr, s)) in enumerate(runs.items()):
             y = values(tr, s)[:, k]
             for ax in (whole, zoom):
-                line = ax.plot(tr.t, y, label=label, **_style(i))[0]
+                line = ax.plot(tr.t, y, label=label, **_style(i, tr.t))[0]
                 if peaks:
                     j = int(np.argmax(y))
                     ax.plot(tr.t[j], y[j], marker="v", ms=5, color=line.get_color(), ls="none")
@@ -243,7 +251,7 @@ def per_panel_figure(runs: Runs, *, title: str, ylabel: str, values, peaks: bool
         for i, (label, (tr, _)) in enumerate(runs.items()):
             y = values(tr)[:, row]
             for ax in (whole, zoom):
-                line = ax.plot(tr.t, y, label=label, **_style(i))[0]
+                line = ax.plot(tr.t, y, label=label, **_style(i, tr.t))[0]
             if peaks:
                 j = int(np.argmax(np.abs(y)))
                 whole.plot(tr.t[j], y[j], marker="v", ms=5, color=line.get_color(), ls="none")
@@ -278,7 +286,7 @@ def per_axis_figure(runs: Runs, *, title: str, ylabel: str, values) -> Figure:
         whole, zoom = axes[a]
         for i, (label, (tr, s)) in enumerate(runs.items()):
             for ax in (whole, zoom):
-                ax.plot(tr.t, values(tr, s)[:, a], label=label, **_style(i))
+                ax.plot(tr.t, values(tr, s)[:, a], label=label, **_style(i, tr.t))
         whole.set_ylabel(f"{ylabel} {'xyz'[a]}")
         _zoom(zoom, window, end)
         _mark_engagements(zoom, runs, None)
@@ -309,9 +317,9 @@ def energy_momentum_figure(runs: Runs) -> Figure:
         drift_p = max(drift_p, float(p.max()))
         if not np.any(tr["tau_c"]):  # without control H_cm is conserved too
             drift_h = max(drift_h, float(h.max()))
-        axes[0].plot(tr.t, s.kinetic + s.potential, label=label, **_style(i))
-        axes[1].plot(tr.t, p, label=label, **_style(i))
-        axes[2].plot(tr.t, h, label=label, **_style(i))
+        axes[0].plot(tr.t, s.kinetic + s.potential, label=label, **_style(i, tr.t))
+        axes[1].plot(tr.t, p, label=label, **_style(i, tr.t))
+        axes[2].plot(tr.t, h, label=label, **_style(i, tr.t))
     axes[0].set_ylabel("T + V [J]")
     axes[1].set_ylabel("|p| [kg m/s]")
     axes[2].set_ylabel("|H_cm| [kg m^2/s]")
@@ -405,7 +413,7 @@ def motorization_figure(runs: Runs, margins: MarginsConfig) -> Figure:
     above = any(np.any(r > cap) for *_, r in curves)  # drawn at the cap (an infinite ratio too)
     hi = 1.6 * (cap if above else max(float(values.max()), required))
     for i, label, k, x, r in curves:
-        line = axes[k].semilogy(x, np.minimum(r, cap), label=label, **_style(i))[0]
+        line = axes[k].semilogy(x, np.minimum(r, cap), label=label, **_style(i, x))[0]
         beyond = r > cap
         if beyond.any():
             axes[k].plot(x[beyond], np.full(int(beyond.sum()), cap), marker="^", ms=3, ls="none",

@@ -300,6 +300,33 @@ def test_the_panel_figures_of_a_flexible_run_have_their_labels_inside_and_a_lege
         assert overlapping_labels(fig) == [], name
 
 
+def test_line_markers_sit_at_tenths_of_the_time_axis_and_a_chattering_curve_draws_in_little_memory():
+    """Markers are sample indices at every tenth of the abscissa, staggered per scenario; a curve
+    that chatters (40 s, 4001 samples, +-1e4) draws within 200 MB. matplotlib's fractional
+    markevery measured the path instead and took samples x markers of memory: a 4-panel friction
+    run (springs.k_drive = 0.36) asked for 22.6 GiB in one hinge figure and was OOM-killed."""
+    import io
+    import tracemalloc
+
+    from matplotlib.figure import Figure
+
+    from solardeploy.runtime.plots import _style
+
+    t = np.linspace(0.0, 40.0, 4001)
+    for i in range(4):
+        marks = _style(i, t)["markevery"]
+        assert np.allclose(t[marks], 40.0 * np.arange(0.02 + 0.023 * i, 1.0, 0.1), atol=0.01), i
+    fig = Figure()
+    fig.add_subplot().plot(t, 1e4 * (-1.0) ** np.arange(t.size), **_style(0, t))
+    tracemalloc.start()
+    try:
+        fig.savefig(io.BytesIO(), format="png")
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 200e6, peak
+
+
 @pytest.mark.slow  # default-run time (issue 35): CI's slow set runs it
 def test_every_figure_has_its_labels_inside_and_a_legend(runs, tmp_path):
     cfg, data = runs
