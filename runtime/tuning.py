@@ -41,6 +41,7 @@ from solardeploy.modeling.config import Config, ConfigError, read_toml_file, sho
 from solardeploy.modeling.loads import split_wrench, squared_norm
 from solardeploy.modeling.motorization import motorization_resistance
 from solardeploy.modeling.schema import FIELDS, base_name, parse_name
+from solardeploy.runtime.contact_step_limit import contact_step_limit
 from solardeploy.runtime.integrate import IntegratorOptions, simulate
 from solardeploy.runtime.model_store import GeneratedModel, find_model
 from solardeploy.runtime.native.library_cache import host_library
@@ -294,6 +295,15 @@ class ClosedLoop:
         self.n_steps = round(self.duration / spec.step)
         if abs(self.n_steps * spec.step - self.duration) > 1e-9 * self.duration:
             raise ConfigError(f"tuning.step = {spec.step!r}: must divide the duration {self.duration!r}")
+        limit = contact_step_limit(self.model, self.p0)
+        if spec.step > limit.step:
+            raise ConfigError(
+                f"tuning.step = {spec.step!r}: above the RK4 stability limit {limit.step:.3g} s of the "
+                f"stiffest stop contact (hinge {limit.hinge} in its {limit.stop}: eigenvalue "
+                f"{limit.eigenvalue.real:.4g}{limit.eigenvalue.imag:+.4g}j 1/s): RK4 is unstable there, the "
+                "horizon may diverge in that contact and its gradient mean nothing; set "
+                f"tuning.step <= {limit.rounded_down():.2g} s (flexible panels' light root pieces lower the "
+                "limit, docs/tuning.md)")
         # the pawls' states after the quadratures (docs/model.md "Tuning": the engagement sampled at
         # the fixed step's ends)
         self.engaged_at = [self.model.parameter_position(f"latch.engaged[{k}]")

@@ -304,3 +304,65 @@ def test_each_law_tunes_exactly_the_gains_its_generated_controller_reads(law, fu
     for name in LAW_PARAMETERS[law]:
         lo, hi = DEFAULT_BOUNDS[name.split("[")[0]]
         assert lo <= p0[model.parameter_position(name)] <= hi
+
+
+def test_a_step_above_rk4s_limit_in_the_stiffest_stop_contact_is_refused_by_name():
+    """The reference's stiffest contact (hinge 1 against its latch's overtravel stop) decays at
+    about latch.cmax over the hinge's effective inertia (1/(M^-1)_kk, from the mass matrix; the
+    friction adds up to a quarter): RK4 is stable there up to ~1.1 ms, so the default 1 ms passes
+    and 2 ms is refused, naming the step, the contact and a step that holds."""
+    from solardeploy.pipeline import ensure_model
+    from solardeploy.runtime.contact_step_limit import contact_step_limit, rk4_stable_step
+    from solardeploy.runtime.model_store import parameter_vector
+
+    assert rk4_stable_step(-1.0 + 0j) == pytest.approx(2.785, abs=1e-3)  # RK4 on the real axis
+    assert rk4_stable_step(1j) == pytest.approx(2 * np.sqrt(2), abs=1e-3)  # and on the imaginary one
+    cfg = load_config()
+    model = ensure_model(cfg)
+    p = parameter_vector(cfg, model)
+    limit = contact_step_limit(model, p)
+    mass_matrix = model.function("mass_matrix")
+    q = np.zeros(mass_matrix.size1_in(0))
+    q[:model.n_hinges] = cfg.hinges.deployed_angle
+    inverse = np.linalg.inv(np.array(mass_matrix(q, p)))
+    rate = cfg.latch.cmax * inverse[6 + limit.hinge, 6 + limit.hinge]
+    assert limit.stop == "latch overtravel stop" and 1.0 <= -limit.eigenvalue.real / rate <= 1.25
+    assert 1e-3 < limit.step < 1.2e-3
+    ClosedLoop(cfg, TuningSpec(step=1e-3), compiled=False)
+    refused = (r"tuning\.step = 0\.002: above the RK4 stability limit 0\.00111 s .*hinge 1 in its latch "
+               r"overtravel stop.*set tuning\.step <= 0\.0011 s")
+    with pytest.raises(ConfigError, match=refused):
+        ClosedLoop(cfg, TuningSpec(step=2e-3), compiled=False)
+
+
+@pytest.mark.slow  # a flexible model's tuning graph (about 40 s to compile)
+def test_the_gradient_in_a_panels_bending_stiffness_matches_central_differences():
+    """Tuning with EI as a parameter (one flexible joint per panel, 2 s from 0.25 rad short of
+    deployed, the latch impacts inside): the adjoint against fourth-order central differences, for
+    EI and the drive spring, at the step the contact limit allows (2e-4 s; 2.5e-4 is refused)."""
+    from solardeploy.runtime.tuning import mechanism_spec
+
+    d = load_config().to_dict()
+    d["panel.flex"]["joints"] = 1
+    d["scenario"]["initial_angles"] = [a - 0.25 for a in d["hinges"]["deployed_angle"]]
+    d["scenario"]["duration"] = 2.0
+    cfg = config_from_dict(d)
+    params = ("panel.flex.bending_stiffness", "springs.k_drive")
+    bounds = {params[0]: (1000.0, 50000.0), params[1]: (0.1, 1.0)}
+    with pytest.raises(ConfigError, match=r"tuning\.step = 0\.00025: above the RK4 stability limit"):
+        ClosedLoop(cfg, mechanism_spec(params=params, step=2.5e-4, bounds=bounds), compiled=False)
+    loop = ClosedLoop(cfg, mechanism_spec(params=params, step=2e-4, bounds=bounds))
+    theta = np.array([7200.0, 0.3])
+    cost, grad = loop.evaluate(theta)
+    assert np.isfinite(cost) and np.all(np.isfinite(grad))
+    for i in range(len(theta)):
+        d_i = 1e-6 * theta[i]
+
+        def at(step: float, i: int = i) -> float:
+            shifted = theta.copy()
+            shifted[i] += step
+            return float(loop.cost(shifted))
+        fd = (8 * (at(d_i) - at(-d_i)) - (at(2 * d_i) - at(-2 * d_i))) / (12 * d_i)
+        # 1e-4: the cost moves by 7e-3 of itself over the whole EI, so EI's difference quotient keeps
+        # 2.6e-5 of round-off (k_drive's agrees to 2e-7); larger steps meet the contacts' kinks
+        assert abs(grad[i] - fd) <= 1e-4 * abs(fd), (params[i], grad[i], fd)
