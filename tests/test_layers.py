@@ -99,3 +99,39 @@ def test_the_study_commands_go_through_the_use_cases():
     source = ast.get_source_segment((ROOT / "cli.py").read_text(encoding="utf-8"), handlers["_cmd_generate"])
     assert "GenerateRequest" in source and "FmuRequest" in ast.get_source_segment(
         (ROOT / "cli.py").read_text(encoding="utf-8"), handlers["_cmd_fmu"])
+
+
+#: what each command's handler may import besides the use-cases (runtime/studies, pipeline.py's
+#: generate and FMU, validation.validate, the bench): the argument types and printing helpers
+HANDLER_HELPERS = {
+    "solardeploy.modeling.config",  # the configuration the arguments name (load_config_for, ConfigError)
+    "solardeploy.modeling.schema",  # config --describe
+    "solardeploy.modeling.model",  # derive (the derivation is its use-case)
+    "solardeploy.runtime.integrator_options",  # the integrator's arguments
+    "solardeploy.runtime.integrate",  # IntegratorOptions, IntegrationError
+    "solardeploy.runtime.report",  # the summary table printed
+    "solardeploy.runtime.linear_model",  # the modes table printed
+    "solardeploy.runtime.montecarlo.cluster_security",  # the TLS arguments
+    "solardeploy.runtime.examples",  # the shipped examples (examples is that use-case)
+    "solardeploy.codegen.generate",  # the reference configurations generate lists
+}
+USE_CASES = ("solardeploy.runtime.studies", "solardeploy.pipeline", "solardeploy.validation.validate",
+             "solardeploy.benchmarks.bench")
+
+
+def test_every_command_handler_imports_only_use_cases_and_argument_helpers():
+    modules = _modules()
+    cli = ast.parse((ROOT / "cli.py").read_text(encoding="utf-8"))
+    handlers = [node for node in cli.body
+                if isinstance(node, ast.FunctionDef) and node.name.startswith("_cmd_")]
+    assert len(handlers) >= 13  # derive, generate, simulate, fmu, montecarlo, bench, tune, validate, ...
+    for handler in handlers:
+        used = _imports(ROOT / "cli.py", modules, handler)
+        deep = {m for m in used if not m.startswith(USE_CASES) and m not in HANDLER_HELPERS}
+        assert not deep, f"{handler.name} imports {sorted(deep)}"
+    # and the module itself, at its top, only light tables (the help is built without the runtime)
+    top = {f"{n.module}.{a.name}" if f"{n.module}.{a.name}" in modules else n.module
+           for n in cli.body if isinstance(n, ast.ImportFrom) and (n.module or "").startswith("solardeploy")
+           for a in n.names}
+    assert top <= {"solardeploy.modeling.friction_laws", "solardeploy.modeling.structure",
+                   "solardeploy.runtime.scenario_table"}, top
