@@ -58,8 +58,9 @@ def rk4_stable_step(eigenvalue: complex) -> float:
     z = s * direction
     growth = np.abs(1 + z + z**2 / 2 + z**3 / 6 + z**4 / 24)
     beyond = np.nonzero(growth > 1.0 + 1e-12)[0]
-    first = s[beyond[0] - 1] if beyond.size else s[-1]
-    return float(first / abs(eigenvalue))
+    if not beyond.size:
+        return float(s[-1] / abs(eigenvalue))
+    return float(s[beyond[0] - 1] / abs(eigenvalue)) if beyond[0] > 0 else 0.0
 
 
 def contact_step_limit(model: GeneratedModel, p: np.ndarray) -> ContactStepLimit:
