@@ -23,20 +23,22 @@ torque and nothing else (a synchronised, quasi-static travel loads no cable loop
 after the travel), each times its factor. The drive decreases along the travel, so its minimum is
 at the travel's end, deployed + latch.x1_offset:
 
-    static ratio_k = (k_drive_k (-x1_offset) + residual_torque_k)
-                     / (f_friction T_breakaway_k + f_harness T_harness)
+    static ratio_k = T_drive_k(deployed_k + x1_offset) / (f_friction T_breakaway_k + f_harness T_harness)
+
+with the model's own drive law (its generated hinge_torques), which eq. (1) makes
+k_drive_k (-x1_offset) + residual_torque_k there.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from solardeploy.modeling.config import MarginsConfig
 from solardeploy.modeling.friction_laws import friction_law
-from solardeploy.modeling.motorization import drive_spring_torque, motorization_resistance
+from solardeploy.modeling.motorization import motorization_resistance
 
 #: points of the per-hinge curve on the travel fraction 0 (start) .. 1 (where the latch acts)
 CURVE_POINTS = 21
@@ -105,22 +107,20 @@ class StaticMargin:
     ratio: float
 
 
-def static_margins(law: str, value: Callable[[str], float], n_hinges: int,
+def static_margins(law: str, value: Callable[[str], float], travel_end_drive: Sequence[float],
                    margins: MarginsConfig) -> list[StaticMargin]:
     """The quasi-static motorization ratio of every hinge (module docstring); ``value(name)`` gives
-    a p entry by its dotted name, ``law`` is the model's friction law."""
+    a p entry by its dotted name, ``law`` is the model's friction law, ``travel_end_drive`` each
+    hinge's drive spring torque at deployed + latch.x1_offset, N m (the model's own drive law:
+    metrics.travel_end_drive evaluates its generated hinge_torques there)."""
     entry = friction_law(law)
     out = []
-    for k in range(n_hinges):
-        # the drive law depends on the travel deployed - theta alone: at the travel's end it is
-        # -x1_offset (theta measured from the deployed angle, so no rounding of deployed enters)
-        drive = drive_spring_torque(value("latch.x1_offset"), 0.0, value(f"springs.k_drive[{k}]"),
-                                    value(f"springs.residual_torque[{k}]"))
+    for k, drive in enumerate(travel_end_drive):
         breakaway = entry.breakaway(k, value)
         # quasi-static: no cable-loop or latch torque, the friction at rest
         resist = motorization_resistance(breakaway, 0.0, 0.0, margins, magnitude=abs,
                                          positive=lambda v: max(0.0, v))
-        out.append(StaticMargin(drive, breakaway, drive / resist if resist > 0.0 else float("inf")))
+        out.append(StaticMargin(float(drive), breakaway, drive / resist if resist > 0.0 else float("inf")))
     return out
 
 

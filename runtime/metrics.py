@@ -48,6 +48,20 @@ def parameter(model: GeneratedModel, p: np.ndarray, name: str) -> float:
     return float(p[model.parameter_position(name)])
 
 
+def travel_end_drive(model: GeneratedModel, p: np.ndarray) -> np.ndarray:
+    """Each hinge's drive spring torque at the end of its travel, deployed + latch.x1_offset, N m:
+    the drive output of the model's generated hinge_torques (so any drive law the derivation holds),
+    every hinge there at once (each drive depends on its own angle alone)."""
+    x = np.zeros(model.n_x)
+    names = model.state_names
+    if "quat_w" in names:
+        x[names.index("quat_w")] = 1.0
+    for k in range(model.n_hinges):
+        x[names.index(f"theta[{k}]")] = (parameter(model, p, f"hinges.deployed_angle[{k}]")
+                                        + parameter(model, p, "latch.x1_offset"))
+    return np.asarray(model.function("hinge_torques")(x, p)[0], dtype=float).ravel()
+
+
 def derived_series(model: GeneratedModel, p: np.ndarray, tr: Trajectory) -> Series:
     """The series a run's summary and figures use: the attitude error, energies, momenta and hinge
     loads are the core's output slots (its one evaluation of each: sim_observers.c); the drive and
@@ -272,8 +286,8 @@ def _margin_values(model: GeneratedModel, p: np.ndarray, tr: Trajectory, series:
                    margins: MarginsConfig) -> dict:
     """RunSummary's fields of the section "margins": the simulated and the static ratios."""
     found = hinge_margins_of(tr, series, margins)
-    static = static_margins(model.entry["friction_law"], lambda name: parameter(model, p, name), model.n_hinges,
-                            margins)
+    static = static_margins(model.entry["friction_law"], lambda name: parameter(model, p, name),
+                            travel_end_drive(model, p), margins)
     return {**margin_summary(found, margins), **static_margin_summary(static, margins)}
 
 
