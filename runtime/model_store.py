@@ -66,6 +66,16 @@ class ModelFilesError(RuntimeError):
         self.tree, self.problem = tree, problem
 
 
+class StaleModelError(ModelFilesError):
+    """A generated model whose parameter vector is not the schema's for its structure: the tree was
+    generated before modeling/ changed (a developer's checkout, not a package or cache entry)."""
+
+    def __init__(self, tree: Path, problem: str) -> None:
+        RuntimeError.__init__(self, f"generated tree {tree}: {problem}; the tree is older than solardeploy's "
+                              "modeling/: regenerate it with `solardeploy generate`")
+        self.tree, self.problem = tree, problem
+
+
 @dataclass(frozen=True, eq=False)
 class GeneratedModel:
     """One model of a generated tree: its folder, its manifest entry and its CasADi functions."""
@@ -259,8 +269,7 @@ def parameter_vector(config: Config, model: GeneratedModel) -> np.ndarray:
         what = (f"lacks {', '.join(missing[:3])}{' ...' if len(missing) > 3 else ''}" if missing else
                 f"has {', '.join(extra[:3])}{' ...' if len(extra) > 3 else ''}, which the schema has not"
                 if extra else "orders p otherwise than the schema")
-        raise RuntimeError(f"model {model.name} in {model.folder}: its parameter vector {what}; the tree "
-                           "is older than solardeploy's modeling/: regenerate it with `solardeploy generate`")
+        raise StaleModelError(model.folder.parent, f"model {model.name}'s parameter vector {what}")
     data = config.to_dict()
     try:
         return np.array([parameter_value(data, n) for n in model.parameter_names], dtype=float)
