@@ -1,6 +1,6 @@
-"""The drive law and the motorization law, once, as functions of any backend (SymPy in the
-derivation, floats and numpy in the runtime, CasADi in the tuning graph): the drive spring's
-torque, eq. (1), and what resists it (ECSS-E-ST-33-01C 4.7.4). The runtime's margins (numpy,
+"""The drive law and the motorization law, once, as functions of any backend: the drive spring's
+torque, eq. (1) (SymPy in the derivation and its cross-check; the runtime evaluates it through the
+generated hinge_torques), and what resists it (ECSS-E-ST-33-01C 4.7.4). The runtime's margins (numpy,
 exact) and the tuning graph (CasADi, smoothed) both call the resistance, with their own
 ``magnitude`` and ``positive``."""
 

@@ -67,7 +67,7 @@ def contact_step_limit(model: GeneratedModel, p: np.ndarray) -> ContactStepLimit
     """The limit for the parameters ``p`` (module docstring)."""
     dynamics = model.function("forward_dynamics")
     x = ca.SX.sym("x", model.n_x)
-    names, n_h = model.state_names, model.n_hinges
+    n_h = model.n_hinges
     engaged = np.array(p, dtype=float)
     for k in range(n_h):
         engaged[model.parameter_position(f"latch.engaged[{k}]")] = 1.0
@@ -85,13 +85,11 @@ def contact_step_limit(model: GeneratedModel, p: np.ndarray) -> ContactStepLimit
         kind = "latch" if stop.startswith("latch") else "stowed"
         angles = "hinges.deployed_angle" if kind == "latch" else "hinges.stowed_angle"
         depth = 2.0 * value("latch.d" if kind == "latch" else "stowed_stop.d")
+        held = [value(f"{angles}[{j}]") for j in range(n_h)]
         for k in range(n_h):
-            state = np.zeros(model.n_x)
-            if "quat_w" in names:  # a free bus: the identity attitude
-                state[names.index("quat_w")] = 1.0
-            for j in range(n_h):
-                state[names.index(f"theta[{j}]")] = value(f"{angles}[{j}]")
-            state[names.index(f"theta[{k}]")] += value(offset) + side * depth
+            into_stop = list(held)
+            into_stop[k] += value(offset) + side * depth
+            state = model.structure.start_state(model.block_ranges, into_stop)  # at rest, bus at identity
             for ev in np.linalg.eigvals(np.array(jacobians[kind](state))):
                 found.append(ContactStepLimit(rk4_stable_step(complex(ev)), complex(ev), k, stop))
     return min(found, key=lambda limit: limit.step)

@@ -52,13 +52,9 @@ def travel_end_drive(model: GeneratedModel, p: np.ndarray) -> np.ndarray:
     """Each hinge's drive spring torque at the end of its travel, deployed + latch.x1_offset, N m:
     the drive output of the model's generated hinge_torques (so any drive law the derivation holds),
     every hinge there at once (each drive depends on its own angle alone)."""
-    x = np.zeros(model.n_x)
-    names = model.state_names
-    if "quat_w" in names:
-        x[names.index("quat_w")] = 1.0
-    for k in range(model.n_hinges):
-        x[names.index(f"theta[{k}]")] = (parameter(model, p, f"hinges.deployed_angle[{k}]")
-                                        + parameter(model, p, "latch.x1_offset"))
+    angles = [parameter(model, p, f"hinges.deployed_angle[{k}]") + parameter(model, p, "latch.x1_offset")
+              for k in range(model.n_hinges)]
+    x = model.structure.start_state(model.block_ranges, angles)
     return np.asarray(model.function("hinge_torques")(x, p)[0], dtype=float).ravel()
 
 

@@ -347,6 +347,9 @@ def test_the_gradient_in_a_panels_bending_stiffness_matches_central_differences(
     d["scenario"]["initial_angles"] = [a - 0.25 for a in d["hinges"]["deployed_angle"]]
     d["scenario"]["duration"] = 2.0
     cfg = config_from_dict(d)
+    from solardeploy.pipeline import ensure_model
+
+    ensure_model(cfg)  # the flexible model, generated on first use (ClosedLoop only looks it up)
     params = ("panel.flex.bending_stiffness", "springs.k_drive")
     bounds = {params[0]: (1000.0, 50000.0), params[1]: (0.1, 1.0)}
     with pytest.raises(ConfigError, match=r"tuning\.step = 0\.00025: above the RK4 stability limit"):
