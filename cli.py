@@ -145,6 +145,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         print(summary_table(result.summaries, result.titles))
     for name, f in result.failures.items():
         print(f"== [{name}] FAILED at t = {f.t:.3f} s: {f.reason}; {f.diagnosis}")
+    print(f"verdict: {result.verdict}")
     trajectories = f"{result.trajectories} trajector{'y' if result.trajectories == 1 else 'ies'}"
     together = "of the scenarios, side by side" if len(result.titles) > 1 else ""
     print(f"wrote {out / 'report.html'}, summary.json, {trajectories} (CSV + npz), {result.figures} plot"

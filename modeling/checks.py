@@ -74,6 +74,13 @@ def _zero_or_one(key: str, value: Any) -> float:
     return x
 
 
+def _probability(key: str, value: Any) -> float:
+    x = _real(key, value)
+    if not 0.0 < x < 1.0:
+        raise _fail(key, value, "must be a probability in (0, 1)")
+    return x
+
+
 def _nonnegative(key: str, value: Any) -> float:
     x = _real(key, value)
     if x < 0.0:
@@ -139,7 +146,7 @@ def _panel_count(key: str, value: Any) -> int:
     return count
 
 
-#: the flexible joints a panel takes at most ([panel.flex] joints; MODEL.md "Flexible panels"): 16 joints
+#: the flexible joints a panel takes at most ([panel.flex] joints; docs/model.md "Flexible panels"): 16 joints
 #: x 2 rotations per panel keep the generated code and the highest discrete mode (about 5 kHz at M = 16
 #: on the reference panel) within what the implicit integrator takes in a deployment
 MAX_FLEX_JOINTS = 16
@@ -162,7 +169,7 @@ def _damping_ratio(key: str, value: Any) -> float:
     return x
 
 
-#: the wings a bus carries at most (MODEL.md "Wings": one, or a mirror pair)
+#: the wings a bus carries at most (docs/model.md "Wings": one, or a mirror pair)
 MAX_WINGS = 2
 
 

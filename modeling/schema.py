@@ -18,7 +18,8 @@ fold); ``per_loop`` (empty, or one entry per cable loop, panel.count; in p one e
 value for every panel, or a list of one per panel; in p always one per panel); ``choice`` (one
 of ``choices``); ``count`` (an integer); ``flag`` (true or false); ``scenarios`` (a list of
 ``[[scenario.extra]]`` tables, :mod:`.user_scenarios`); ``per_wing_or_scalar`` (one number for
-every wing, or a list of one per wing).
+every wing, or a list of one per wing); ``limit``, ``limit_per_hinge``, ``limit_per_panel`` (a
+requirement: ``[]`` unset, a number, or a list of one per hinge or panel).
 """
 
 from __future__ import annotations
@@ -47,6 +48,7 @@ from solardeploy.modeling.checks import (
     _unit_axis,
     _vector,
     _wing_count,
+    _probability,
     _zero_or_one,
 )
 from solardeploy.modeling.friction_laws import FRICTION_LAWS
@@ -54,7 +56,10 @@ from solardeploy.modeling.user_scenarios import check_user_scenarios
 
 SHAPES = ("scalar", "vector3", "matrix3", "per_hinge", "per_hinge_or_scalar", "per_hinge_axis",
           "per_loop", "per_panel_or_scalar", "per_panel_or_matrix3", "choice", "count", "flag",
-          "scenarios", "per_wing_or_scalar")
+          "scenarios", "per_wing_or_scalar", "limit", "limit_per_hinge", "limit_per_panel")
+#: the shapes of a requirement: [] (unset: no requirement), a number (every hinge's or panel's), or
+#: (limit_per_hinge, limit_per_panel) a list of one per hinge or per panel
+LIMIT_SHAPES = ("limit", "limit_per_hinge", "limit_per_panel")
 #: what p holds for a per_loop key the configuration leaves empty: "use the rule" (docs/model.md)
 RULE = -1.0
 
@@ -109,6 +114,8 @@ class Field:
                 raise _fail(key, value, f"must be a number (every wing) or a list of {wings} (one per wing: "
                                         f"wings.count){_given(value)}")
             return tuple(self.check(f"{key}[{i}]", v) for i, v in enumerate(value))
+        if self.shape in LIMIT_SHAPES:
+            return self._limit(value, n_hinges, wings)
         if self.shape == "choice":
             return _choice(key, value, self.choices)
         if self.shape == "vector3":
@@ -140,6 +147,21 @@ class Field:
                                     f"panel.count + 1{each}){_given(value)}")
         element = _unit_axis if self.shape == "per_hinge_axis" else self.check
         return tuple(element(f"{key}[{i}]", v) for i, v in enumerate(value))
+
+    def _limit(self, value: Any, n_hinges: int, wings: int) -> Any:
+        """A requirement: () where unset ([]), a number, or a tuple of one per hinge or panel."""
+        key = self.name
+        if isinstance(value, list) and not value:
+            return ()
+        if not isinstance(value, list):
+            return self.check(key, value)
+        n, what = ((n_hinges, "hinge: panel.count + 1") if self.shape == "limit_per_hinge" else
+                   (n_hinges - wings, "panel: panel.count"))
+        if self.shape == "limit" or len(value) != n:
+            each = f"or a list of {n} (one per {what}{', for each wing' if wings > 1 else ''}), " if (
+                self.shape != "limit") else ""
+            raise _fail(key, value, f"must be a number, {each}or [] (no requirement){_given(value)}")
+        return tuple(self.check(f"{key}[{i}]", v) for i, v in enumerate(value))
 
     def entries(self, n_hinges: int, wings: int = 1) -> int:
         """How many entries a list of this key has (hinges, cable loops or panels, of every wing)."""
@@ -199,10 +221,11 @@ SECTIONS: tuple[Section, ...] = (
     Section("wings", "WingsConfig", "wings on the bus: wing 2 is the mirror image of wing 1 through the bus "
                                     "x-z plane unless per-hinge lists make them differ"),
     Section("panel", "PanelConfig", "the solar panels (identical)"),
-    Section("panel.flex", "PanelFlexConfig", "flexible panels (MODEL.md): joints = 0 is the rigid "
+    Section("panel.flex", "PanelFlexConfig", "flexible panels (docs/model.md): joints = 0 is the rigid "
                                              "reference; M >= 1 flexible joints per panel, each a bending "
                                              "and a torsion rotation with spring and damper"),
-    Section("hinges", "HingesConfig", "hinge geometry: hinge k joins body k-1 (parent) to body k (child)"),
+    Section("hinges", "HingesConfig", "hinge geometry, hinges from 0: hinge 0 joins the bus (parent) and the yoke "
+                                        "(child), hinge k >= 1 panel k-1 (the yoke for k = 1) and panel k"),
     Section("springs", "SpringsConfig", "drive torsion springs, eq. (1): T = k_drive (deployed_angle - theta)"),
     Section("ccl", "CclConfig", "closed cable loops, eqs. (2)-(3): k_1 = cable_stiffness r1^2, k_j = k_1/4"),
     Section("latch", "LatchConfig", "latch, eqs. (4)-(5): STEP x BISTOP, offsets from each deployed angle"),
@@ -214,8 +237,10 @@ SECTIONS: tuple[Section, ...] = (
     Section("margins", "MarginsConfig", "motorization margin of the hinge drives (ECSS-E-ST-33-01C): the "
                                         "drive torque against the resistive torques, each times its "
                                         "uncertainty factor"),
-    Section("requirements", "RequirementsConfig", "the report's pass/fail limits; placeholders of this "
-                                                  "project, not from a standard: set your own"),
+    Section("requirements", "RequirementsConfig", "your pass/fail limits (a hinge specification, the "
+                                                  "mission's): [] is unset, no requirement; the report judges "
+                                                  "the limits you set, and the standard's motorization margin "
+                                                  "([margins])"),
 )
 
 _I = "kg*m^2"
@@ -385,21 +410,27 @@ FIELDS: tuple[Field, ...] = (
     _f("margins", "required_ratio", "scalar", "1", 2.0,
        "the motorization ratio the drive must reach everywhere "
        "on the travel", _factor, in_p=False),
-    _f("requirements", "peak_radial_load", "scalar", "N", 5000.0, "allowable radial load of every hinge",
+    _f("requirements", "min_motorization_ratio", "limit", "1", [], "your required simulated motorization ratio "
+       "along the travel (every load of the run; the standard's is the static one, margins.required_ratio)",
        _positive, in_p=False),
-    _f("requirements", "peak_axial_load", "scalar", "N", 2000.0, "allowable axial load of every hinge",
-       _positive, in_p=False),
-    _f("requirements", "peak_bending_moment", "scalar", "N*m", 500.0, "allowable bending moment of every hinge",
-       _positive, in_p=False),
-    _f("requirements", "peak_panel_root_bending_moment", "scalar", "N*m", 1000.0, "allowable out-of-plane "
-       "bending moment at every panel's root (about the axis parallel to its hinge axis; flexible panels)",
-       _positive, in_p=False),
-    _f("requirements", "deployment_time", "scalar", "s", 30.0, "every hinge latched by then", _positive,
+    _f("requirements", "peak_radial_load", "limit_per_hinge", "N", [], "allowable radial load: one for every "
+       "hinge, or one per hinge", _positive, in_p=False),
+    _f("requirements", "peak_axial_load", "limit_per_hinge", "N", [], "allowable axial load: one for every hinge, "
+       "or one per hinge", _positive, in_p=False),
+    _f("requirements", "peak_bending_moment", "limit_per_hinge", "N*m", [], "allowable bending moment: one for "
+       "every hinge, or one per hinge", _positive, in_p=False),
+    _f("requirements", "peak_panel_root_bending_moment", "limit_per_panel", "N*m", [], "allowable out-of-plane "
+       "bending moment at a panel's root (about the axis parallel to its hinge axis; flexible panels): one for "
+       "every panel, or one per panel", _positive, in_p=False),
+    _f("requirements", "deployment_time", "limit", "s", [], "every hinge latched by then", _positive,
        in_p=False),
-    _f("requirements", "peak_attitude", "scalar", "deg", 5.0, "largest bus attitude error (controlled "
+    _f("requirements", "peak_attitude", "limit", "deg", [], "largest bus attitude error (controlled "
        "scenarios)", _positive, in_p=False),
-    _f("requirements", "final_attitude", "scalar", "deg", 0.1, "bus attitude error at the end (controlled "
+    _f("requirements", "final_attitude", "limit", "deg", [], "bus attitude error at the end (controlled "
        "scenarios)", _positive, in_p=False),
+    _f("requirements", "latch_probability", "limit", "1", [], "Monte Carlo: the probability that every hinge "
+       "latches and stays latched, judged by the lower end of its Clopper-Pearson interval", _probability,
+       in_p=False),
 )
 
 
@@ -573,7 +604,8 @@ def default_toml() -> str:
     for s in SECTIONS:
         lines += ["", f"[{s.name}]  # {s.doc}"]
         for f in section_fields(s.name):
-            lines.append(f"{f.key} = {_toml_value(f.default)}  # [{f.unit}] {f.doc}")
+            unset = " (unset: no requirement)" if f.shape in LIMIT_SHAPES and f.default == [] else ""
+            lines.append(f"{f.key} = {_toml_value(f.default)}  # [{f.unit}]{unset} {f.doc}")
     return "\n".join(lines) + "\n"
 
 
@@ -585,7 +617,9 @@ def describe() -> str:
         out += ["", f"[{s.name}]  {s.doc}"]
         for f in section_fields(s.name):
             where = "p" if f.in_p else ("structure" if f.name in STRUCTURAL else "runtime")
-            out.append(f"  {f.key:<22s} {f.shape:<15s} [{f.unit}]  default {_toml_value(f.default)}  ({where})")
+            default = ("[] (unset: no requirement)" if f.shape in LIMIT_SHAPES and f.default == []
+                       else _toml_value(f.default))
+            out.append(f"  {f.key:<22s} {f.shape:<15s} [{f.unit}]  default {default}  ({where})")
             out.append(f"      {f.doc}")
     legend = ("(p): an entry of the parameter vector, changed without regeneration; (structure): a new model "
               "is generated; (runtime): read by the runtime only")

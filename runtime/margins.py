@@ -40,17 +40,23 @@ from solardeploy.modeling.config import MarginsConfig
 from solardeploy.modeling.friction_laws import friction_law
 from solardeploy.modeling.motorization import motorization_resistance
 
+#: a resistance below this fraction of the drive is rounding (a frictionless run's cable loops in step
+#: give ~1e-15 of it), not a resistance: the ratio there is inf, "no resistance", not drive / noise
+NO_RESISTANCE = 1e-12
+
 #: points of the per-hinge curve on the travel fraction 0 (start) .. 1 (where the latch acts)
 CURVE_POINTS = 21
 
 
 def motorization_ratio(drive: np.ndarray, friction: np.ndarray, cable_loop: np.ndarray,
                        latch: np.ndarray, margins: MarginsConfig) -> np.ndarray:
-    """The ratio at each sample (arrays of equal shape, N m); inf where nothing resists."""
+    """The ratio at each sample (arrays of equal shape, N m); inf where nothing resists (a
+    resistance below NO_RESISTANCE of the drive)."""
     resist = motorization_resistance(friction, cable_loop, latch, margins, magnitude=np.abs,
                                      positive=lambda v: np.maximum(0.0, v))
+    resists = resist > NO_RESISTANCE * np.abs(drive)
     with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(resist > 0.0, drive / np.where(resist > 0.0, resist, 1.0), np.inf)
+        return np.where(resists, drive / np.where(resists, resist, 1.0), np.inf)
 
 
 @dataclass(frozen=True)

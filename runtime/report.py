@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import io
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -93,11 +94,21 @@ def _pair(first: str, second: str, fmt: str) -> Callable[[RunSummary], str]:
     return lambda s: _fmt([getattr(s, first), getattr(s, second)], fmt)
 
 
-def _ratio(ratio: str, ok: str) -> Callable[[RunSummary], str]:
-    # 3 significant digits: a frictionless run's ratio is the drive over rounding noise (1e15)
+def _ratio(ratio: str, ok: str | None) -> Callable[[RunSummary], str]:
+    """A motorization ratio per hinge (3 significant digits; 'no resistance' where nothing resists),
+    with the standard's verdict where ``ok`` names it."""
     def show(s: RunSummary) -> str:
-        verdict = "  (ok)" if getattr(s, ok) else f"  BELOW the required {s.required_motorization_ratio:g}"
-        return _fmt(getattr(s, ratio), ".3g") + verdict
+        values = getattr(s, ratio)
+        if values and all(v is not None and math.isinf(v) for v in values):
+            return "no resistance at any hinge (nothing resists the drive)"
+        text = " ".join("-" if v is None else "no-resistance" if math.isinf(v) else format(v, ".3g")
+                        for v in values)
+        if ok is None:
+            return text
+        required = s.required_motorization_ratio
+        verdict = (f"  (meets the required {required:g})" if getattr(s, ok)
+                   else f"  BELOW the required {required:g}")
+        return text + verdict
     return show
 
 
@@ -147,9 +158,9 @@ def summary_rows() -> list[Row]:
         Row("  structural damping work", ("structural_damping_work",),
             _values("structural_damping_work", ".4f")),
         Row("motorization ratio, simulated (min)", ("min_motorization_ratio",),
-            _ratio("min_motorization_ratio", "motorization_ok")),
+            _ratio("min_motorization_ratio", None)),
         Row("  at hinge angle", ("min_motorization_at",), _values("min_motorization_at", ".1f")),
-        Row("motorization ratio, ECSS static", ("static_motorization_ratio",),
+        Row("motorization ratio, static (ECSS-E-ST-33-01C)", ("static_motorization_ratio",),
             _ratio("static_motorization_ratio", "static_motorization_ok")),
         Row("friction work", ("friction_work",), _values("friction_work", ".4f")),
         Row("latch work", ("latch_work",), _values("latch_work", ".4f")),

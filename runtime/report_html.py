@@ -20,7 +20,15 @@ from solardeploy.modeling.results import RunSummary
 from solardeploy.modeling.structure import NUMBERING
 from solardeploy.runtime.provenance import CONFIG_FILE
 from solardeploy.runtime.record_schemas import STATISTICS, SUMMARY, parse_json
-from solardeploy.runtime.requirements import RequirementRow, requirement_rows
+from solardeploy.runtime.requirements import (
+    STANDARD,
+    YOURS,
+    RequirementRow,
+    requirement_rows,
+    unset_requirements,
+    verdict_line,
+    verdict_passed,
+)
 from solardeploy.runtime.run_folder import RecordedRun, open_run
 
 REPORT = "report.html"
@@ -54,6 +62,7 @@ td, th { border: 1px solid #ccc; padding: 2px 6px; text-align: left; vertical-al
 th { hyphens: none; overflow-wrap: normal; }
 .verdict { font-size: 1.1em; padding: 0.5em; border: 2px solid; }
 .verdict.pass { border-color: #06600a; } .verdict.fail { border-color: #b00000; }
+.verdict.none { border-color: #999; }
 td.num { text-align: right; font-variant-numeric: tabular-nums; white-space: nowrap; }
 td.tag { white-space: nowrap; }
 .pass { color: #06600a; } .fail { color: #b00000; font-weight: bold; }
@@ -127,45 +136,23 @@ def _configuration(config: str | None) -> str:
             f"<pre>{_e(config)}</pre></details>")
 
 
-def _excess(r: RequirementRow) -> float:
-    """How far a row is from its limit, relative to it: > 0 fails by that fraction, < 0 passes with
-    that margin; a row without a value fails worst."""
-    if r.value is None or r.value != r.value:
-        return float("inf")
-    scale = abs(r.limit) or 1.0
-    return (r.value - r.limit) / scale if r.kind == "max" else (r.limit - r.value) / scale
-
-
 def _verdict(rows: Sequence[RequirementRow], failures: Mapping[str, str]) -> str:
-    """One line a reviewer reads first: does the design pass, and where is it worst."""
+    """One line a reviewer reads first: does the design pass (yours and the standard's apart), and
+    where is it worst (runtime/requirements.py verdict_line)."""
     if not rows and not failures:
-        return ""
-    failed = [r for r in rows if not r.passed]
-    worst = max(rows, key=_excess) if rows else None
-    if failures:
-        head = f"INCOMPLETE: {len(failures)} scenario(s) failed to run ({', '.join(failures)})"
-    elif failed:
-        head = f"FAIL: {len(failed)} of {len(rows)} requirements fail"
-    else:
-        head = f"PASS: all {len(rows)} requirements pass"
-    detail = ""
-    if worst is not None:
-        relation = "<=" if worst.kind == "max" else ">="
-        how = ("no value" if _excess(worst) == float("inf") else
-               f"{100 * abs(_excess(worst)):.1f} % {'beyond' if _excess(worst) > 0 else 'inside'} the limit")
-        unit = "" if worst.unit in ("1", "-") else f" {worst.unit}"
-        detail = (f"; {'worst' if failed else 'closest'}: {worst.item} in {worst.scenario}, "
-                  f"{_num(worst.value)}{unit} against {relation} {_num(worst.limit)}{unit} ({how})")
-    cls = "pass" if not failed and not failures else "fail"
-    return f'<p class="verdict {cls}" id="verdict">{_e(head + detail)}</p>'
+        return f'<p class="verdict none" id="verdict">{_e(verdict_line(rows))}</p>'
+    cls = "pass" if verdict_passed(rows, failures) else "fail"
+    return f'<p class="verdict {cls}" id="verdict">{_e(verdict_line(rows, failures))}</p>'
 
 
-def _requirements(rows: Sequence[RequirementRow], titles: Mapping[str, str]) -> str:
+def _requirements(rows: Sequence[RequirementRow], titles: Mapping[str, str], unset: Sequence[str] = ()) -> str:
     """The requirements matrix: one row per requirement (with its hinge), its limit, and one column
     per scenario whose cell is the value (red, FAIL, where it does not meet the limit; '-' where the
     scenario has no such requirement); the limits' sources folded below it."""
+    note = (f"<p>Not set, no requirement (their values are in the summary, with no pass/fail): "
+            f"{_e(', '.join(unset))}.</p>" if unset else "")
     if not rows:
-        return ""
+        return f"<h2>Requirements</h2><p>None of yours is set ([requirements]).</p>{note}"
     passed = sum(r.passed for r in rows)
     scenarios = list(dict.fromkeys(r.scenario for r in rows))
     items: dict[str, dict[str, RequirementRow]] = {}
@@ -175,7 +162,9 @@ def _requirements(rows: Sequence[RequirementRow], titles: Mapping[str, str]) -> 
     for item, by_scenario in items.items():
         first = next(iter(by_scenario.values()))
         relation = "<=" if first.kind == "max" else ">="
-        cells = [_td(item), _td(f"{relation} {_num(first.limit)}", "num"), _td(first.unit, "tag")]
+        whose = "yours" if first.owner == YOURS else STANDARD
+        cells = [_td(item), _td(f"{relation} {_num(first.limit)}", "num"), _td(first.unit, "tag"),
+                 _td(whose, "tag")]
         for name in scenarios:
             r = by_scenario.get(name)
             if r is None:
@@ -186,12 +175,14 @@ def _requirements(rows: Sequence[RequirementRow], titles: Mapping[str, str]) -> 
             text = _num(r.value) if r.passed else f"FAIL {_num(r.value)}"
             cells.append(_td(text, "num pass" if r.passed else "num fail", data=data))
         body.append(cells)
-    head = ("requirement", "limit", "unit", *[titles.get(n, n) for n in scenarios])
+    head = ("requirement", "limit", "unit", "whose", *[titles.get(n, n) for n in scenarios])
     table = _table(head, body, "requirements")
     sources = sorted({(r.item.split(": ")[-1], r.source) for r in rows})
     folded = _table(("requirement", "limit from"), ((_td(a), _td(b)) for a, b in sources))
     return (f"<h2>Requirements</h2><p>{passed} of {len(rows)} pass ({len(items)} requirements x "
-            f"{len(scenarios)} scenarios; a red cell does not meet its limit). {_e(NUMBERING)}.</p>{table}"
+            f"{len(scenarios)} scenarios; a red cell does not meet its limit; the worst is ranked by the factor "
+            f"beyond its limit: value / limit for an upper limit, limit / value for a lower one). "
+            f"{_e(NUMBERING)}.</p>{table}{note}"
             f"<details><summary>Where each limit comes from</summary>{folded}</details>")
 
 
@@ -285,8 +276,9 @@ def report_text(run: RecordedRun) -> str:
         known = scenarios_of(config)  # the built-in scenarios and the configuration's own
         controlled = {n: known[n].control != "none" for n in summaries if n in known}
         titles = {n: known[n].title for n in summaries if n in known}
-        rows = requirement_rows(summaries, controlled, config)
-        body = [_verdict(rows, record.get("failures", {})), _requirements(rows, titles),
+        frictional = {n: known[n].friction for n in summaries if n in known}
+        rows = requirement_rows(summaries, controlled, config, frictional)
+        body = [_verdict(rows, record.get("failures", {})), _requirements(rows, titles, unset_requirements(config)),
                 _summary(summaries, titles), _failures(record.get("failures", {})),
                 _deployment_view(run, config, summaries, titles)]
     elif command == "montecarlo":

@@ -66,6 +66,8 @@ class SimulateResult:
     integration_wall_s: float
     wall_s: float
     left_out: dict[str, str]  #: the configuration's scenarios the default run leaves out, and why
+    verdict: str = ""  #: the report's verdict line (runtime/requirements.py verdict_line)
+    passed: bool = False  #: every requirement (yours and the standard's) met, every scenario run
 
     @property
     def complete(self) -> bool:
@@ -120,6 +122,7 @@ def _simulate(run, request: SimulateRequest, model: GeneratedModel, scenarios: l
     from solardeploy.runtime.provenance import provenance, write_config
     from solardeploy.runtime.report import write_events, write_summary, write_trajectory
     from solardeploy.runtime.report_html import build_report
+    from solardeploy.runtime.requirements import requirement_rows, verdict_line, verdict_passed
     from solardeploy.runtime.run_folder import add_to_record, finish_run
     from solardeploy.runtime.side_by_side import run_side_by_side
 
@@ -152,6 +155,10 @@ def _simulate(run, request: SimulateRequest, model: GeneratedModel, scenarios: l
     finish_run(run, written, {n: f"{f.reason}; {f.diagnosis}" for n, f in failures.items()},
                {"model": model.name, "scenarios": [sc.name for sc in scenarios], "provenance": origin})
     add_to_record(out, [build_report(out)])
+    failed = {n: f.reason for n, f in failures.items()}
+    rows = requirement_rows(summaries, {sc.name: sc.control != "none" for sc in scenarios}, cfg,
+                            {sc.name: sc.friction for sc in scenarios})
     return SimulateResult(out, model.name, model.structure, {sc.name: sc.title for sc in scenarios}, summaries,
                           failures, tuple(written), len(plots), len(outputs), integration_wall,
-                          time.perf_counter() - t_start, left_out)
+                          time.perf_counter() - t_start, left_out, verdict_line(rows, failed),
+                          verdict_passed(rows, failed))
