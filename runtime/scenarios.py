@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from solardeploy.modeling.checks import ConfigError
 from solardeploy.modeling.config import Config
 from solardeploy.modeling.friction_laws import friction_law
 from solardeploy.modeling.results import RunSummary
@@ -57,11 +58,29 @@ class Scenario:
             raise ValueError(f"scenario {self.name!r} scales one wing's friction: it needs two wings "
                              f"(wings.count = {config.wings.count}; use --wings 2)")
 
+    def check_friction(self, config: Config) -> None:
+        """ConfigError naming the keys when the scenario has hinge friction but the law's levels are
+        all zero (e.g. ``friction.law = "torque"`` with no torque levels set): the run would be
+        frictionless without a word. A frictionless run is asked for by a scenario without
+        friction (``free``, or a ``[[scenario.extra]]`` with ``friction = false``)."""
+        if not self.friction:
+            return
+        law = friction_law(config.friction.law)
+        values = {name: getattr(config.section(name.split(".")[0]), name.split(".")[1])
+                  for name in law.zero_friction}
+        if all(_all_zero(v) for v in values.values()):
+            shown = ", ".join(f"{n} = {_shown(v)}" for n, v in values.items())
+            raise ConfigError(f"scenario {self.name!r} has hinge friction, but friction.law = "
+                              f"{config.friction.law!r} has every level zero ({shown}): the run would be "
+                              "frictionless; set the levels (e.g. --set friction.static_torque=0.05), or run a "
+                              "scenario without friction (free, or a [[scenario.extra]] with friction = false)")
+
     def setup(self, config: Config, model: GeneratedModel) -> RunSetup:
         """p with the friction switched off when the scenario says so, the initial state (the
         scenario's angles or the configuration's), the duration and sample time, and this scenario's
         control mode; ValueError where the configuration cannot run it (:meth:`check`)."""
         self.check(config)
+        self.check_friction(config)
         x0 = initial_state(config, model, self.initial_angles)
         duration = config.scenario.duration if self.duration is None else self.duration
         p = scenario_parameters(config, model, self)
@@ -131,6 +150,15 @@ def scenario(name: str, config: Config | None = None) -> Scenario:
 #: a stuck root hinge's friction, times its own (wings.release_delay): a seized hinge creeps at about
 #: 1e-4 of its stick creep (tanh regularisation), 1e-7 rad/s at the reference values
 STUCK_FRICTION_FACTOR = 1e4
+
+
+def _all_zero(value: object) -> bool:
+    return all(float(v) == 0.0 for v in value) if isinstance(value, tuple | list) else float(value) == 0.0
+
+
+def _shown(value: object) -> str:
+    return "[" + ", ".join(f"{float(v):g}" for v in value) + "]" if isinstance(value, tuple | list) else \
+        f"{float(value):g}"
 
 
 def release_delays(config: Config) -> list[float]:

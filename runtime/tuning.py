@@ -589,6 +589,8 @@ def tune(config: Config, spec: TuningSpec, method: str = "lbfgs", max_iter: int 
                               f"finite at {shown}; the optimiser would go on with it, so tuning stops "
                               "here (narrow the bounds of these parameters or tune fewer of them)")
         last["cost"], last["gradient"] = c, g
+        if "best_cost" not in last or c < last["best_cost"]:  # every evaluation is within the bounds
+            last["best_cost"], last["best_gains"], last["best_eval"] = c, gains.copy(), len(history) + 1
         step = float(np.linalg.norm(gains - last["gains"]))
         last["gains"] = gains
         history.append({"cost": c, "grad_norm": float(np.linalg.norm(g * scale)), "step": step})
@@ -616,8 +618,16 @@ def tune(config: Config, spec: TuningSpec, method: str = "lbfgs", max_iter: int 
         z_best = np.asarray(sol["x"]).ravel()
     gains = z_best * scale
     cost_final, _ = loop.evaluate(gains)
+    # the optimiser's last point is not always the best it evaluated (a line search that ended on a
+    # kink of the fixed-step cost): the best evaluated point is returned, and the result says so
+    returned_from = "the optimiser's final point"
+    if last["best_cost"] < cost_final:
+        returned_from = (f"evaluation {last['best_eval']} (cost {last['best_cost']:.6e}), the best evaluated: "
+                         f"the optimiser ended at cost {cost_final:.6e}")
+        gains, cost_final = last["best_gains"], last["best_cost"]
     return {"params": list(spec.params), "gains0": gains0.tolist(), "gains": gains.tolist(),
             "cost0": cost0, "cost": cost_final, "evaluations": len(history), "history": history,
+            "returned_from": returned_from,
             "build_s": t_build, "wall_s": time.perf_counter() - t0, "loop": loop}
 
 

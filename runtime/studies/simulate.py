@@ -85,6 +85,7 @@ def check_request(request: SimulateRequest) -> list:
     scenarios = [scenario(n, cfg) for n in names]
     for sc in scenarios:
         sc.check(cfg)
+        sc.check_friction(cfg)
     request.options.check()
     if not (request.max_wall > 0 and request.max_wall < float("inf")):
         raise ValueError(f"--max-wall = {request.max_wall!r}: must be a positive number of seconds")

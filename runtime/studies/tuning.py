@@ -116,6 +116,7 @@ def _tune(request: TuningRequest, spec) -> tuple[dict, Any, np.ndarray]:
     result = tune(request.config, spec, request.method, request.max_iter, progress=request.progress,
                   ftol=request.ftol)
     loop = result.pop("loop")
+    request.progress(f"returned: {result['returned_from']}")
     return result, loop, np.array(result["gains"])
 
 

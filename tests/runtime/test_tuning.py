@@ -268,6 +268,8 @@ def test_a_mechanism_tune_lowers_the_load_peak_confirmed_by_simulate():
     loop = result["loop"]
     before, after = loop.graph_terms(np.array(result["gains0"])), loop.graph_terms(np.array(result["gains"]))
     assert after["smooth_load_peak_N"] < before["smooth_load_peak_N"]
+    # the point returned is the best the optimiser evaluated (all its evaluations are within the bounds)
+    assert result["cost"] <= min(h["cost"] for h in result["history"])
     sized = config_from_dict(apply_sets(cfg.to_dict(), [f"{n}={float(v)!r}" for n, v in
                                                         zip(MECHANISM, result["gains"], strict=True)]))
     m0, m1 = mechanism_metrics(cfg), mechanism_metrics(sized)
