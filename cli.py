@@ -192,6 +192,7 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
     latched = (f"all hinges latched in {p_all['count']} of {completed} completed runs (P = "
                f"{p_all['probability']:.4f}, {100 * p_all['confidence']:.0f}% CI [{lo:.4f}, {hi:.4f}])"
                if completed else "no run completed")
+    print(f"verdict: {stats['verdict']}")
     print(f"{args.runs} runs in {result.wall_s:.1f} s: {latched}")
     dep = stats["outcomes"]["deployment_time"]
     if dep["count"]:
@@ -207,7 +208,8 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
             if o["count"]:
                 print(f"{label}: P5 {o['p5']:.4g}, P50 {o['p50']:.4g}, P95 {o['p95']:.4g}, P99 {o['p99']:.4g}")
     mot = stats["motorization"]
-    print(f"motorization: {mot['runs_below_required']} runs below the required ratio {mot['required_ratio']:g}")
+    print(f"motorization: the simulated ratio along the travel below {mot['required_ratio']:g} (the standard's "
+          f"required ratio, margins.required_ratio) in {mot['runs_below_required']} runs")
     for reason, count in stats["failures_by_reason"].items():
         print(f"  {count} x {reason}")
     print(f"wrote runs.csv, statistics.json and figures to {out}/")

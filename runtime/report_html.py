@@ -228,10 +228,24 @@ def _statistics(stats: Mapping) -> str:
             ("incomplete runs (wall-clock budget)", stats.get("incomplete_runs", 0)),
             ("all hinges latched", f"{p['count']} (P = {_num(p['probability'], 4)}, "
                                    f"{100 * p['confidence']:.0f}% Clopper-Pearson CI [{lo:.4f}, {hi:.4f}])"),
-            ("runs below the required motorization ratio",
+            ("runs whose simulated motorization ratio falls below the standard's required ratio",
              f"{stats['motorization']['runs_below_required']} "
              f"(required {stats['motorization']['required_ratio']:g})")]
-    parts = ["<h2>Statistics</h2>", _table(("", ""), ((_td(k), _td(v)) for k, v in rows))]
+    parts = []
+    if "verdict" in stats:
+        need = stats.get("latch_requirement")
+        failed = (need is not None and not need["shown"]) or any(
+            r["passed_runs"] < r["runs"] for r in stats.get("requirements", []))
+        cls = "fail" if failed else ("pass" if need is not None or stats.get("requirements") else "none")
+        parts.append(f'<p class="verdict {cls}" id="verdict">{_e(stats["verdict"])}</p>')
+        if stats.get("requirements"):
+            parts.append("<h2>Requirements, run by run</h2>" + _table(
+                ("requirement", "runs passing", f"{100 * stats['all_latched']['confidence']:.0f}% Clopper-Pearson "
+                 "interval of the pass rate"),
+                ((_td(r["item"]), _td(f"{r['passed_runs']} of {r['runs']}", "num"),
+                  _td(f"[{r['clopper_pearson'][0]:.4f}, {r['clopper_pearson'][1]:.4f}]", "num"))
+                 for r in stats["requirements"])))
+    parts += ["<h2>Statistics</h2>", _table(("", ""), ((_td(k), _td(v)) for k, v in rows))]
     outcome_rows = [(_td(name), *[_td(_num(d.get(key)), "num") for key in ("count", "mean", "std", "p1", "p5",
                                                                             "p50", "p95", "p99")])
                     for name, d in stats["outcomes"].items()]

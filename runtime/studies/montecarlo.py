@@ -110,6 +110,8 @@ def _write_results(run, request: MonteCarloRequest, model: GeneratedModel, recor
         write_statistics,
     )
     from solardeploy.runtime.montecarlo.sweep import DEFINITION, RECORDS, REJECTED
+    from solardeploy.runtime.montecarlo.verdict import latch_requirement, requirement_rates, verdict_line
+    from solardeploy.runtime.scenarios import scenario
     from solardeploy.runtime.provenance import provenance, write_config
     from solardeploy.runtime.report_html import build_report
     from solardeploy.runtime.run_folder import add_to_record, finish_run
@@ -118,6 +120,10 @@ def _write_results(run, request: MonteCarloRequest, model: GeneratedModel, recor
     origin = provenance(model, list(request.command_line))
     columns = SweepColumns(records.in_order(), dispersions, model.n_hinges, request.runs)
     stats = statistics(columns, dispersions, model.n_hinges, cfg.margins.required_ratio)
+    controlled = scenario(request.scenario, cfg).control != "none"
+    stats["requirements"] = requirement_rates(columns, cfg, model.n_hinges, controlled)
+    stats["latch_requirement"] = latch_requirement(stats, cfg)
+    stats["verdict"] = verdict_line(stats)
     units = {entry["name"]: entry["unit"] for entry in model.entry["parameters"]}
     written = [write_runs_csv(run.files, records.in_order(), dispersions, model.n_hinges, units),
                write_statistics(run.files, stats), out / RECORDS, out / DEFINITION,
