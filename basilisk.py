@@ -2,7 +2,7 @@
 a Basilisk module whose dynamics are solardeploy's C core, so that Basilisk's navigation and
 flight-software modules fly the spacecraft while the array deploys.
 
-Install: ``pip install "solardeploy[basilisk]"`` (checked with bsk 2.12.1).
+Install: ``pip install bsk`` (or the checkout's extra, ``pip install ".[basilisk]"``) (checked with bsk 2.12.1).
 
 :class:`DeployingArray` is a Python ``SysModel``. It owns the whole spacecraft's dynamics (bus +
 array, free-floating); do not add a Basilisk ``Spacecraft`` for the same vehicle.
@@ -51,7 +51,7 @@ try:
     from Basilisk.architecture import messaging, sysModel
 except ImportError as missing:  # pragma: no cover - exercised where bsk is absent
     raise ImportError("solardeploy.basilisk needs Basilisk (the bsk wheel): "
-                      "pip install \"solardeploy[basilisk]\"") from missing
+                      "pip install bsk") from missing
 
 from solardeploy.modeling.config import Config, load_config_for
 from solardeploy.pipeline import ensure_model

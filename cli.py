@@ -13,7 +13,7 @@ from tqdm import tqdm
 
 from solardeploy.modeling.friction_laws import FRICTION_LAWS
 from solardeploy.modeling.structure import Structure
-from solardeploy.runtime.scenario_table import DEFAULT_SCENARIOS, SCENARIO_NAMES
+from solardeploy.runtime.scenario_table import DEFAULT_SCENARIOS, SCENARIO_NAMES, TWO_WING_SCENARIOS
 
 # no tqdm monitor thread: `simulate` forks its output writers, and forking leaves other threads behind
 tqdm.monitor_interval = 0
@@ -287,11 +287,12 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     needed = {"pinocchio": "pin", "mujoco": "mujoco"}
     missing = [module for module in needed if importlib.util.find_spec(module) is None]
     print("validate: compares the model with Pinocchio, MuJoCo and a Newton-Euler brute force; the first two "
-          "come with the test extra: pip install 'solardeploy[test]'", file=sys.stderr)
+          "are the PyPI packages pin and mujoco (pip install pin mujoco; the checkout's test extra, "
+          "pip install '.[test]', brings them too)", file=sys.stderr)
     if missing:
         print(f"solardeploy validate: {', '.join(missing)} not installed (PyPI: "
-              f"{', '.join(needed[m] for m in missing)}); install them with pip install 'solardeploy[test]' "
-              "and run again (nothing was compared)", file=sys.stderr)
+              f"{', '.join(needed[m] for m in missing)}); install them with pip install "
+              f"{' '.join(needed[m] for m in missing)} and run again (nothing was compared)", file=sys.stderr)
         return EXIT_FAILED
     from solardeploy.validation.validate import validate
 
@@ -309,7 +310,10 @@ def _cmd_validate(args: argparse.Namespace) -> int:
         status = "PASS" if r["pass"] else "FAIL"
         failed += not r["pass"]
         print(f"{status}  {r['comparison']:<70s} {kind} {value:.3e}  (tolerance {r['tolerance']:.0e})")
-    print(f"wrote {Path(args.out) / 'validate.json'}")
+    from solardeploy.validation.validate import FIGURES
+
+    written = ["validate.json", *(f for f in FIGURES if (Path(args.out) / f).is_file())]
+    print(f"wrote {', '.join(written)} to {Path(args.out)}/")
     return 1 if failed else 0
 
 
@@ -428,7 +432,7 @@ EXAMPLES = {
     "montecarlo": 'solardeploy montecarlo --runs 1000 --seed 1 --out mc',
     "bench": 'solardeploy bench --quick --section simulation',
     "tune": 'solardeploy tune --params control.kp[0],control.kd[0] --max-iter 5 --out tuned.toml',
-    "validate": "solardeploy validate --out check     # needs: pip install 'solardeploy[test]'",
+    "validate": "solardeploy validate --out check     # needs: pip install pin mujoco",
     "report": 'solardeploy report run',
     "animate": 'solardeploy animate run --scenario friction --out deploy.gif',
     "examples": 'solardeploy examples --out ex && solardeploy simulate --config ex/arrays/ground_test.toml',
@@ -475,8 +479,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--scenario", action="extend", nargs="+", metavar="NAME",
                    help=f"scenarios to run (one or more names): {', '.join(SCENARIO_NAMES)} or one the "
                         f"configuration declares ([[scenario.extra]]) (default: "
-                        f"{', '.join(DEFAULT_SCENARIOS)} and the configuration's own; with bus.fixed only "
-                        "those without control)")
+                        f"{', '.join(DEFAULT_SCENARIOS)}, with two wings also {', '.join(TWO_WING_SCENARIOS)}, "
+                        "and the configuration's own; with bus.fixed only those without control)")
     s.add_argument("--out", default="solardeploy-out", help="output directory (default: %(default)s)")
     _integrator_options(s)
     s.add_argument("--no-plots", action="store_true", help="skip the PNG figures")

@@ -588,8 +588,9 @@ def run_bench(out: Path, calls: int, full_o2: bool, sections: list[str]) -> dict
         try:
             table[name](results)
         except ImportError as exc:  # an independent code of the test extra is missing
-            raise RuntimeError(f"bench section {name!r} needs {exc.name}: install the test extra "
-                               "(pip install 'solardeploy[test]')") from exc
+            raise RuntimeError(f"bench section {name!r} needs {exc.name}: install it "
+                               f"(pip install {exc.name}, or the checkout's test extra: "
+                               "pip install '.[test]')") from exc
         print(f"bench: {name} done in {time.perf_counter() - t0:.1f} s", file=sys.stderr, flush=True)
     rows = list(_flat(results))
     width = max(len(k) for k, _ in rows) + 2

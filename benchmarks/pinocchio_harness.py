@@ -89,8 +89,8 @@ def cmeel_include_dirs() -> list[Path]:
     missing = [str(d) for d, probe in ((candidates[0], "pinocchio/algorithm/aba.hpp"),
                                        (candidates[1], "Eigen/Core")) if not (d / probe).is_file()]
     if missing:
-        raise RuntimeError(f"Pinocchio or Eigen headers not found under {missing}: install the test "
-                           "extra (pip install 'solardeploy[test]', which brings pin and cmeel-eigen)")
+        raise RuntimeError(f"Pinocchio or Eigen headers not found under {missing}: install them "
+                           "(pip install pin cmeel-eigen, or the checkout's test extra: pip install '.[test]')")
     return candidates
 
 

@@ -44,11 +44,11 @@ from solardeploy.modeling.checks import (
     _nonnegative,
     _panel_count,
     _positive,
+    _probability,
     _real,
     _unit_axis,
     _vector,
     _wing_count,
-    _probability,
     _zero_or_one,
 )
 from solardeploy.modeling.friction_laws import FRICTION_LAWS
@@ -224,10 +224,12 @@ SECTIONS: tuple[Section, ...] = (
     Section("panel.flex", "PanelFlexConfig", "flexible panels (docs/model.md): joints = 0 is the rigid "
                                              "reference; M >= 1 flexible joints per panel, each a bending "
                                              "and a torsion rotation with spring and damper"),
-    Section("hinges", "HingesConfig", "hinge geometry, hinges from 0: hinge 0 joins the bus (parent) and the yoke "
-                                        "(child), hinge k >= 1 panel k-1 (the yoke for k = 1) and panel k"),
+    Section("hinges", "HingesConfig", "hinge geometry, hinges from 0: hinge 0 joins the bus (parent) and "
+                                      "the yoke (child), hinge k >= 1 panel k-1 (the yoke for k = 1) and "
+                                      "panel k"),
     Section("springs", "SpringsConfig", "drive torsion springs, eq. (1): T = k_drive (deployed_angle - theta)"),
-    Section("ccl", "CclConfig", "closed cable loops, eqs. (2)-(3): k_1 = cable_stiffness r1^2, k_j = k_1/4"),
+    Section("ccl", "CclConfig", "closed cable loops, eqs. (2)-(3), loop j coupling hinges j and j+1: "
+                                "k_0 = cable_stiffness r1^2, k_j = k_0/4"),
     Section("latch", "LatchConfig", "latch, eqs. (4)-(5): STEP x BISTOP, offsets from each deployed angle"),
     Section("stowed_stop", "StowedStopConfig", "one-sided contact at each hinge's stowed angle (the stack "
                                                "is solid): BISTOP's lower half"),
@@ -415,8 +417,8 @@ FIELDS: tuple[Field, ...] = (
        _positive, in_p=False),
     _f("requirements", "peak_radial_load", "limit_per_hinge", "N", [], "allowable radial load: one for every "
        "hinge, or one per hinge", _positive, in_p=False),
-    _f("requirements", "peak_axial_load", "limit_per_hinge", "N", [], "allowable axial load: one for every hinge, "
-       "or one per hinge", _positive, in_p=False),
+    _f("requirements", "peak_axial_load", "limit_per_hinge", "N", [], "allowable axial load: one for every "
+       "hinge, or one per hinge", _positive, in_p=False),
     _f("requirements", "peak_bending_moment", "limit_per_hinge", "N*m", [], "allowable bending moment: one for "
        "every hinge, or one per hinge", _positive, in_p=False),
     _f("requirements", "peak_panel_root_bending_moment", "limit_per_panel", "N*m", [], "allowable out-of-plane "

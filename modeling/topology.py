@@ -1,7 +1,7 @@
 """Bodies, hinges and frames of the bus + yoke + N panel chain (docs/model.md topology).
 
-B0 is the bus, B1 the yoke, B2..B(N+1) the panels; hinge k (k = 1..N+1, index k-1 here)
-joins parent B(k-1) to child Bk. Every body frame is parallel to the bus frame in the
+B0 is the bus, B1 the yoke, B2..B(N+1) the panels; hinge k (k = 0..N, numbered from 0 as
+theta[k]) joins parent Bk to child B(k+1). Every body frame is parallel to the bus frame in the
 deployed configuration, CoMs sit mid-length, and the array extends along +y. All geometry
 is symbolic in the parameters of :class:`~modeling.parameters.ParameterSet`.
 

@@ -11,7 +11,7 @@ from pathlib import Path
 EXAMPLE_FOLDERS = {
     "arrays": "configurations: simulate --config arrays/NAME.toml",
     "tuning": "tuning specifications: tune --tuning tuning/NAME.toml",
-    "basilisk": "Basilisk scripts: python basilisk/NAME.py (pip install 'solardeploy[basilisk]')",
+    "basilisk": "Basilisk scripts: python basilisk/NAME.py (pip install bsk)",
 }
 
 

@@ -180,7 +180,8 @@ def _requirements(rows: Sequence[RequirementRow], titles: Mapping[str, str], uns
     sources = sorted({(r.item.split(": ")[-1], r.source) for r in rows})
     folded = _table(("requirement", "limit from"), ((_td(a), _td(b)) for a, b in sources))
     return (f"<h2>Requirements</h2><p>{passed} of {len(rows)} pass ({len(items)} requirements x "
-            f"{len(scenarios)} scenarios; a red cell does not meet its limit; the worst is ranked by the factor "
+            f"{len(scenarios)} scenarios; a red cell does not meet its limit; the worst is ranked by the "
+            "factor "
             f"beyond its limit: value / limit for an upper limit, limit / value for a lower one). "
             f"{_e(NUMBERING)}.</p>{table}{note}"
             f"<details><summary>Where each limit comes from</summary>{folded}</details>")
@@ -240,8 +241,8 @@ def _statistics(stats: Mapping) -> str:
         parts.append(f'<p class="verdict {cls}" id="verdict">{_e(stats["verdict"])}</p>')
         if stats.get("requirements"):
             parts.append("<h2>Requirements, run by run</h2>" + _table(
-                ("requirement", "runs passing", f"{100 * stats['all_latched']['confidence']:.0f}% Clopper-Pearson "
-                 "interval of the pass rate"),
+                ("requirement", "runs passing",
+                 f"{100 * stats['all_latched']['confidence']:.0f}% Clopper-Pearson interval of the pass rate"),
                 ((_td(r["item"]), _td(f"{r['passed_runs']} of {r['runs']}", "num"),
                   _td(f"[{r['clopper_pearson'][0]:.4f}, {r['clopper_pearson'][1]:.4f}]", "num"))
                  for r in stats["requirements"])))
@@ -292,7 +293,8 @@ def report_text(run: RecordedRun) -> str:
         titles = {n: known[n].title for n in summaries if n in known}
         frictional = {n: known[n].friction for n in summaries if n in known}
         rows = requirement_rows(summaries, controlled, config, frictional)
-        body = [_verdict(rows, record.get("failures", {})), _requirements(rows, titles, unset_requirements(config)),
+        body = [_verdict(rows, record.get("failures", {})),
+                _requirements(rows, titles, unset_requirements(config)),
                 _summary(summaries, titles), _failures(record.get("failures", {})),
                 _deployment_view(run, config, summaries, titles)]
     elif command == "montecarlo":

@@ -115,7 +115,8 @@ def requirement_rows(summaries: Mapping[str, RunSummary], controlled: Mapping[st
             static = d.static_motorization_ratio
             if static and (frictional is None or frictional.get(name, True)):
                 rows.append(RequirementRow(name, f"{hinge}: static ({STANDARD}) motorization ratio", static[k],
-                                           config.margins.required_ratio, "1", "min", ratio_source, STANDARDS, k))
+                                           config.margins.required_ratio, "1", "min", ratio_source, STANDARDS,
+                                           k))
             own_ratio = limit_at(rq.min_motorization_ratio, k)
             if d.min_motorization_ratio and own_ratio is not None:
                 rows.append(RequirementRow(name, f"{hinge}: min motorization ratio along the travel",
@@ -179,7 +180,7 @@ def describe_factor(row: RequirementRow) -> str:
         return f"{f:.3g}x the limit, over it" if f > 1.0 else f"at {f:.3g} of the limit"
     if f == 0.0:
         return "nothing resists"
-    return f"{f:.3g}x short of the limit" if f > 1.0 else f"{1 / f:.3g}x the limit"
+    return f"{f:.3g}x short of the limit" if f > 1.0 else f"{1 / f:.4g}x the limit"
 
 
 def worst_row(rows: Sequence[RequirementRow]) -> RequirementRow | None:

@@ -5,7 +5,7 @@ origin, placed at the bus CoM, and its acceleration their time derivative: exact
 Each revolute joint sits at H_k with identity placement rotation and joint angle
 theta_k - deployed_k. rnea's data.f[k] is the spatial force that the parent transmits to the
 subtree of joint k, at the joint origin, in joint axes: docs/model.md's W_k. Gravity is zero.
-With ``bus.fixed`` (the ground-test rig) there is no free flyer: hinge 1 hangs from the universe
+With ``bus.fixed`` (the ground-test rig) there is no free flyer: hinge 0 hangs from the universe
 at the root point, so q = theta - deployed and v = theta_dot.
 """
 
@@ -41,7 +41,7 @@ def pinocchio_tree(cfg: Config) -> pin.Model:
 
 
 def hinge_joint_offset(cfg: Config) -> int:
-    """Index of hinge 1's joint in the Pinocchio model (data.f[offset + k] is W_k): 2 with the
+    """Index of hinge 0's joint in the Pinocchio model (data.f[offset + k] is W_k): 2 with the
     free flyer, 1 for a fixed bus."""
     return 1 if cfg.bus.fixed else 2
 

@@ -348,7 +348,12 @@ def brute_force_figure(t, th_sd, th_ref):
     return fig
 
 
+#: the figures validate writes beside validate.json (where their comparison ran)
+FIGURES = ("validate_mujoco.png", "validate_friction.png")
+
+
 def validate(cfg: Config, out_dir: Path) -> list[dict]:
+    """Every comparison's row; writes validate.json and the FIGURES of the comparisons that ran."""
     rows: list[dict] = []
     for name, fn in (("pinocchio", lambda: pinocchio_comparison(cfg)),
                      ("mujoco", lambda: mujoco_comparison(cfg, out_dir)),

@@ -1,6 +1,6 @@
 """Basilisk's flight software holds the bus inertially while solardeploy's array deploys (40 s).
 
-    pip install "solardeploy[basilisk]"
+    pip install bsk      # Basilisk (checked with bsk 2.12.1), beside solardeploy
     python deploy_with_mrp_feedback.py [--config array.toml] [--rate 0.01] [--out DIR]
 
 The chain is Basilisk's usual one: the array module's SCStatesMsg -> simpleNav -> inertial3D

@@ -371,6 +371,9 @@ def run_sweep(spec: SweepSpec, runs: int, folder: Path, scheduler: str = "local"
                                                     allow_nan=False) + "\n")
             done = set(records)
             pending_count = runs - len(done)
+            if resume:
+                print(f"montecarlo --resume: {len(done)} of {runs} runs reused from {RECORDS}, {pending_count} "
+                      "to run", file=sys.stderr, flush=True)
             pending = (i for i in range(runs) if i not in done)
             batches = _batches(pending, batch_size or default_batch_size(pending_count, workers))
             finished = len(done)

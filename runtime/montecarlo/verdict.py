@@ -98,7 +98,8 @@ def verdict_line(stats: Mapping[str, Any]) -> str:
     rates = stats.get("requirements", [])
     for r in rates:
         low, high = r["clopper_pearson"]
-        parts.append(f"{r['item']}: {r['passed_runs']} of {r['runs']} runs pass ({conf} [{low:.4f}, {high:.4f}])")
+        parts.append(f"{r['item']}: {r['passed_runs']} of {r['runs']} runs pass "
+                     f"({conf} [{low:.4f}, {high:.4f}])")
     if not rates:
         parts.append("no requirement of yours set to judge run by run ([requirements])")
     return "; ".join(parts)

@@ -111,10 +111,10 @@ def _write_results(run, request: MonteCarloRequest, model: GeneratedModel, recor
     )
     from solardeploy.runtime.montecarlo.sweep import DEFINITION, RECORDS, REJECTED
     from solardeploy.runtime.montecarlo.verdict import latch_requirement, requirement_rates, verdict_line
-    from solardeploy.runtime.scenarios import scenario
     from solardeploy.runtime.provenance import provenance, write_config
     from solardeploy.runtime.report_html import build_report
     from solardeploy.runtime.run_folder import add_to_record, finish_run
+    from solardeploy.runtime.scenarios import scenario
 
     cfg, out = request.config, request.out
     origin = provenance(model, list(request.command_line))

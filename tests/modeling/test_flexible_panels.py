@@ -81,7 +81,7 @@ def test_clamped_panel_frequencies_converge_to_the_continuous_beam():
     # the Hencky chain converges as 1/M^2: each error 3x to 5x smaller at M = 8 than at M = 4
     for at_4, at_8 in zip(errors[4], errors[8], strict=True):
         assert 3.0 < abs(at_4 / at_8) < 5.0, errors
-    # MODEL.md's figures for this rule: +0.35 %, +1.19 %, -0.16 %
+    # the physics contract's figures for this rule: +0.35 %, +1.19 %, -0.16 %
     assert np.allclose([first, second, twist], [0.0035, 0.0119, -0.0016], atol=5e-4), errors
 
 

@@ -73,10 +73,10 @@ def test_the_fixed_mass_matrix_is_the_hinge_block_of_the_free_one():
         assert np.max(np.abs(m_fixed - m_free[6:, 6:])) <= 1e-14 * np.max(np.abs(m_free))
 
 
-def test_the_rig_takes_the_hinge_1_wrench():
-    """With the bus clamped, the only external force on the array is hinge 1's: the rate of change
+def test_the_rig_takes_the_hinge_0_wrench():
+    """With the bus clamped, the only external force on the array is hinge 0's: the rate of change
     of the system's linear momentum (exact, by the chain rule through ``momentum``) equals the
-    hinge 1 force turned from yoke axes into the (bus = inertial) axes, at random states."""
+    hinge 0 force turned from yoke axes into the (bus = inertial) axes, at random states."""
     cfg = config_from_dict(_ground_test())
     model = ensure_model(cfg)
     p = parameter_vector(cfg, model)

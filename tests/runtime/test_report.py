@@ -47,10 +47,17 @@ class _Rows(HTMLParser):
             self.rows.append(a)
 
 
+#: a reviewer's requirements (the default sets none)
+REQUIREMENTS = ("--set", "requirements.peak_radial_load=5000.0", "--set", "requirements.peak_axial_load=2000",
+                "--set", "requirements.peak_bending_moment=[500, 400, 300, 200]", "--set",
+                "requirements.deployment_time=30", "--set", "requirements.peak_attitude=5", "--set",
+                "requirements.final_attitude=0.1", "--set", "requirements.min_motorization_ratio=2")
+
+
 @pytest.fixture(scope="module")
 def default_run(tmp_path_factory) -> Path:
     folder = tmp_path_factory.mktemp("report")
-    proc = solardeploy_cli("simulate", "--out", "run", cwd=folder)
+    proc = solardeploy_cli("simulate", "--out", "run", *REQUIREMENTS, cwd=folder)
     assert proc.returncode == 0, proc.stderr
     return folder / "run"
 
@@ -63,7 +70,8 @@ def test_the_report_holds_what_was_run_and_requirements_equal_to_the_summary(def
     assert origin["structure_hash"] in text and len(origin["structure_hash"]) == 16
     assert "solardeploy simulate --out run" in text
     config_text = (default_run / "config.toml").read_text()
-    assert load_config(default_run / "config.toml") == load_config()  # the configuration as run
+    as_run = load_config_for(sets=[REQUIREMENTS[i + 1] for i in range(0, len(REQUIREMENTS), 2)])
+    assert load_config(default_run / "config.toml") == as_run  # the configuration as run
     assert "[requirements]" in config_text and "peak_radial_load = 5000.0" in text
     summary = json.loads((default_run / "summary.json").read_text())["scenarios"]
     parser = _Rows()
@@ -72,7 +80,7 @@ def test_the_report_holds_what_was_run_and_requirements_equal_to_the_summary(def
     keys = {"peak radial load": "peak_radial_load_N", "peak axial load": "peak_axial_load_N",
             "peak bending moment": "peak_bending_moment_Nm",
             "min motorization ratio along the travel": "min_motorization_ratio",
-            "static (ECSS) motorization ratio": "static_motorization_ratio"}
+            "static (ECSS-E-ST-33-01C) motorization ratio": "static_motorization_ratio"}
     checked = 0
     for row in parser.rows:
         d = summary[row["data-scenario"]]
@@ -108,18 +116,29 @@ def test_the_report_opens_with_its_verdict_and_the_worst_requirement(default_run
     parser = _Rows()
     parser.feed(text)
     words = html.unescape(verdict[2])
-    n_rows = len(parser.rows)
-    if verdict[1] == "fail":
-        assert re.match(rf"FAIL: \d+ of {n_rows} requirements fail; worst: ", words), words
-    else:
-        assert words.startswith(f"PASS: all {n_rows} requirements pass; closest: ")
+    yours = [r for r in parser.rows if "ECSS" not in r["data-item"]]
+    standard = [r for r in parser.rows if "ECSS" in r["data-item"]]
+    assert yours and standard
 
-    def excess(row: dict) -> float:  # relative to the limit; the ratio rows are minima, the others maxima
+    def factor(row: dict) -> float:  # beyond the limit as a factor: the ratio rows are minima
         value, limit = float(row["data-value"]), float(row["data-limit"])
-        return (limit - value if "motorization" in row["data-item"] else value - limit) / abs(limit)
+        return limit / value if "motorization" in row["data-item"] else value / limit
 
-    worst = max(parser.rows, key=excess)  # the row named is the one furthest beyond its limit
-    assert f"{worst['data-item']} in {worst['data-scenario']}" in words
+    def passes(row: dict) -> bool:
+        return factor(row) <= 1.0
+
+    failed = sum(not passes(r) for r in yours)
+    n = len(yours)
+    head = f"FAIL: {failed} of {n} of yours fail" if failed else f"PASS: {n} of {n} of yours"
+    standard_fails = "; FAIL: motorization margin (ECSS-E-ST-33-01C) at hinges 0-3; worst: "
+    assert words.startswith(head + standard_fails), words
+    assert verdict[1] == "fail"
+    worst = max(parser.rows, key=factor)  # the row named is the one furthest beyond its limit
+    assert f"worst: {worst['data-item']} in {worst['data-scenario']}" in words
+    # the default bending limits are per hinge: each hinge's row carries its own
+    limits = {r["data-item"].split(":")[0]: float(r["data-limit"]) for r in parser.rows
+              if r["data-item"].endswith("peak bending moment")}
+    assert list(limits.values()) == [500.0, 400.0, 300.0, 200.0]
     heads = re.findall(r"<th>([^<]*)</th>", text[text.index("<h2>Summary"):])
     order = [h.rsplit("[", 1)[1].rstrip("]") for h in heads if h.endswith("]")]
     assert order == record["scenarios"]
