@@ -410,8 +410,9 @@ FIELDS: tuple[Field, ...] = (
     _f("margins", "harness_torque", "scalar", "N*m", 0.0, "constant resistive harness torque at every hinge",
        _nonnegative, in_p=False),
     _f("margins", "required_ratio", "scalar", "1", 2.0,
-       "the motorization ratio the drive must reach everywhere "
-       "on the travel", _factor, in_p=False),
+       "the motorization ratio ECSS-E-ST-33-01C requires: the report judges the static ratio (the drive at the "
+       "travel's end against the factored resistances, docs/model.md \"Margins\") against it", _factor,
+       in_p=False),
     _f("requirements", "min_motorization_ratio", "limit", "1", [], "your required simulated motorization ratio "
        "along the travel (every load of the run; the standard's is the static one, margins.required_ratio)",
        _positive, in_p=False),

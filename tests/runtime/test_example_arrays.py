@@ -3,6 +3,7 @@ out): each is a configuration that simulate --config runs, and each deploys."""
 
 from __future__ import annotations
 
+import html
 import json
 from pathlib import Path
 
@@ -20,19 +21,33 @@ def _examples():
     return sorted(EXAMPLES.glob("*.toml"))
 
 
-#: examples whose CLI run is in the slow set (each about 8 s; their numbers are tested in-process below)
-SLOW_EXAMPLES = ("hinge_specification", "margin_compliant", "flexible")
+#: examples whose CLI run is in the slow set (flexible panels: a model of their own, generated on first use;
+#: the clamped bus and the torque law too)
+SLOW_EXAMPLES = ("flexible", "ground_test", "hinge_specification")
+
+
+def stated_verdict(path: Path) -> str:
+    """The verdict an example's header states (the line after '# Verdict (...):')."""
+    lines = path.read_text().splitlines()
+    at = next(i for i, line in enumerate(lines) if line.startswith("# Verdict ("))
+    return lines[at + 1].removeprefix("#").strip()
 
 
 @pytest.mark.parametrize("path", [pytest.param(p, marks=pytest.mark.slow) if p.stem in SLOW_EXAMPLES else p
                                   for p in _examples()], ids=lambda p: p.stem)
-def test_an_example_array_simulates_and_deploys(path, tmp_path):
+def test_an_example_array_deploys_and_gets_the_verdict_its_header_states(path, tmp_path):
+    """Each shipped example runs as written (its default scenarios), every hinge latches in the
+    friction scenario, and the verdict line (console and report) begins as its header says."""
     cfg = load_config(path)  # valid as written
-    proc = solardeploy_cli("simulate", "--config", str(path), "--scenario", "friction", "--no-plots",
-                           "--out", "run", cwd=tmp_path)
+    proc = solardeploy_cli("simulate", "--config", str(path), "--no-plots", "--out", "run", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-2000:]
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())["scenarios"]["friction"]
     assert summary["all_latched_and_stay_latched"], (cfg.model_name, summary["latch_failure"])
+    verdict = next(line for line in proc.stdout.splitlines() if line.startswith("verdict: "))
+    stated = stated_verdict(path)
+    assert verdict.removeprefix("verdict: ").startswith(stated + ";"), (verdict, stated)
+    report = (tmp_path / "run" / "report.html").read_text()
+    assert html.escape(stated, quote=True) in report
 
 
 def test_the_examples_are_found():
@@ -51,14 +66,14 @@ def test_the_ground_test_is_the_margin_compliant_array_on_its_rig():
 
 def test_the_margin_compliant_array_meets_the_ratio_and_the_reference_reports_as_before():
     """Every hinge of margin_compliant.toml at or above the required ratio (the quasi-static ECSS
-    ratio it was sized by: (0.003 + 0.90) / 0.45), its latches holding; the reference array still
+    ratio it was sized by: (1.0 * 0.01 + 0.90) / 0.45), its latches holding; the reference array still
     below on both ratios, its simulated minima what they were before the static ratio existed."""
     from solardeploy.runtime.scenarios import SCENARIOS, evaluate_scenario
 
     folder = EXAMPLES
     compliant = evaluate_scenario(load_config(folder / "margin_compliant.toml"), SCENARIOS["friction"]).summary
     assert compliant["static_motorization_ok"] and compliant["all_latched_and_stay_latched"]
-    assert compliant["static_motorization_ratio"] == pytest.approx([0.903 / 0.45] * 4, rel=1e-12)
+    assert compliant["static_motorization_ratio"] == pytest.approx([0.91 / 0.45] * 4, rel=1e-12)
     assert min(compliant["static_motorization_ratio"]) >= compliant["required_motorization_ratio"]
     reference = evaluate_scenario(load_config(folder / "reference.toml"), SCENARIOS["friction"]).summary
     assert not reference["static_motorization_ok"] and not reference["motorization_ok"]
