@@ -282,7 +282,12 @@ def build_panel_loads(b: _Builder) -> ca.Function:
         bending.append(ca.dot(a, wrench[3:, hinge.index]))
         torsion.append(ca.dot(span, wrench[3:, hinge.index]))
         rot = ca.SX.eye(3)
-        tip = 2 * tr.matrix(hinge.com_in_child)  # the root piece's far end (its CoM at mid-length)
+        root_piece = topo.bodies[hinge.child]
+        if root_piece.com is None:  # the root piece's far end (its CoM at mid-length)
+            tip = 2 * tr.matrix(hinge.com_in_child)
+        else:  # a root fitting: its CoM off mid-length, the far end at the first flexible joint
+            first_bend = next(j for j in topo.joints if j.index == joints[0].bend)
+            tip = tr.matrix(hinge.com_in_child) + tr.matrix(first_bend.point_in_parent)
         for f in joints:
             bending.append(flex_torque[f.bend - n_h])
             torsion.append(flex_torque[f.twist - n_h])

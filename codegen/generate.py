@@ -104,7 +104,8 @@ def render_model(config: Config, progress: Progress | None = None) -> RenderedMo
     model = _timed(progress, f"{name}: derive (cached)",  # the generated code needs no Kane equations
                    lambda: derive_cached(config.hinge_count, config.friction.law, with_kane=False,
                                          fixed_base=config.bus.fixed, wings=config.wings.count,
-                                         flex_joints=config.panel_flex.joints))
+                                         flex_joints=config.panel_flex.joints,
+                                         root_fitting=config.root_fitting))
     functions = _timed(progress, f"{name}: translate to CasADi", lambda: build_functions(model))
     # C symbols carry the model's name, so that several models link into one program
     c_functions = {fname: with_name(f, f"{name}_{fname}") for fname, f in functions.items()}

@@ -166,7 +166,8 @@ def model_entry(name: str, model: SymbolicModel, config: Config,
         "structure_hash": hashlib.sha256(json.dumps(structure, sort_keys=True).encode()).hexdigest()[:16],
         "parameter_order_hash": hashlib.sha256("\n".join(parameter_names).encode()).hexdigest()[:16],
     }
-    built = Structure(model.wings, model.n_hinges // model.wings - 1, model.fixed_base, model.flex_joints)
+    built = Structure(model.wings, model.n_hinges // model.wings - 1, model.fixed_base, model.flex_joints,
+                      model.root_fitting)
     return {
         "identity": identity,
         "structure": built.to_entry(),

@@ -23,6 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from solardeploy.modeling.config import Config
+from solardeploy.modeling.panel_pieces import Piece, chain_span
+from solardeploy.modeling.panel_pieces import panel_pieces as piece_rule
 from solardeploy.modeling.schema import is_matrix
 
 MIRROR = np.diag([1.0, -1.0, 1.0])
@@ -50,17 +52,12 @@ class TreeJoint:
     damping: float = 0.0  #: N m s/rad, a flexible joint's damper
 
 
-def panel_pieces(mass: float, length: float, inertia: np.ndarray, joints: int
-                 ) -> list[tuple[float, float, np.ndarray]]:
-    """(mass, length, inertia about its CoM) of each of the M + 1 pieces of a panel (docs/model.md:
-    a piece of length l has mass m l / L and inertia (I - (m L^2/12) P) l / L + (m l / L)(l^2/12) P,
-    P = diag(1, 0, 1))."""
-    if not joints:
-        return [(mass, length, inertia)]
-    normal = np.diag([1.0, 0.0, 1.0])
-    plate = inertia - mass * length**2 / 12 * normal
-    fractions = [1 / (2 * joints)] + [1 / joints] * (joints - 1) + [1 / (2 * joints)]
-    return [(mass * f, length * f, plate * f + mass * f * (length * f) ** 2 / 12 * normal) for f in fractions]
+def panel_pieces(mass: float, length: float, inertia: np.ndarray, joints: int,
+                 root_length: float | None = None, root_mass: float | None = None) -> list[Piece]:
+    """The M + 1 pieces of a panel (modeling/panel_pieces.py, the derivation's rule in numbers): each
+    with its mass, length, CoM from its proximal joint and inertia about its CoM."""
+    return piece_rule(mass, length, np.asarray(inertia, float), joints, np.diag([1.0, 0.0, 1.0]),
+                      lambda n, d: n / d, root_length, root_mass)
 
 
 def _panel_values(value, n_panels: int, wings: int) -> list:
@@ -77,6 +74,8 @@ def array_tree(cfg: Config) -> list[TreeJoint]:
     """Every joint of the configuration's array, parents first."""
     wings, n_panels = cfg.wings.count, cfg.panel.count
     flex_joints = cfg.panel_flex.joints
+    fitting = ((float(cfg.panel_flex.root_length), float(cfg.panel_flex.root_mass)) if cfg.root_fitting
+               else (None, None))
     h = n_panels + 1
     masses = _panel_values(cfg.panel.mass, n_panels, wings)
     lengths = _panel_values(cfg.panel.length, n_panels, wings)
@@ -96,21 +95,25 @@ def array_tree(cfg: Config) -> list[TreeJoint]:
         for j in range(h):
             k = w * h + j
             mass, length, inertia = bodies[j]
-            pieces = panel_pieces(float(mass), float(length), np.array(inertia, float), flex_joints if j else 0)
+            pieces = panel_pieces(float(mass), float(length), np.array(inertia, float), flex_joints if j else 0,
+                                  *(fitting if j else (None, None)))
             if j == 0:
                 offset = mirror @ np.array(cfg.hinges.root_point, float)
             else:
                 offset = np.array([0.0, side * reach, 0.0])
             axis = np.array(cfg.hinges.axes[k], float)
-            m0, l0, i0 = pieces[0]
-            out.append(TreeJoint(k, w, parent, offset, axis, m0, np.array([0.0, side * l0 / 2, 0.0]), i0, l0,
+            root = pieces[0]
+            m0, l0, i0 = root.mass, root.length, root.inertia
+            c0 = l0 / 2 if root.com is None else root.com
+            out.append(TreeJoint(k, w, parent, offset, axis, m0, np.array([0.0, side * c0, 0.0]), i0, l0,
                                  coordinate=k, deployed=float(cfg.hinges.deployed_angle[k])))
             parent, reach = len(out) - 1, l0
             if j:
                 rates = flexible_joint_rates(float(mass), float(length), bending[w * n_panels + j - 1],
                                              torsion[w * n_panels + j - 1], flex_joints,
-                                             float(cfg.panel_flex.damping_ratio))
-            for mi, li, ii in pieces[1:]:
+                                             float(cfg.panel_flex.damping_ratio), fitting[0])
+            for piece in pieces[1:]:
+                mi, li, ii = piece.mass, piece.length, piece.inertia
                 (k_b, c_b), (k_t, c_t) = rates
                 out.append(TreeJoint(flex_coordinate, w, parent, np.array([0.0, side * reach, 0.0]), axis, 0.0,
                                      np.zeros(3), np.zeros((3, 3)), 0.0, "bend", flex_coordinate, 0.0, k_b,
@@ -128,12 +131,14 @@ FIRST_MODE_BETA_L = 1.8751040687119611
 
 
 def flexible_joint_rates(mass: float, length: float, ei: float, gj: float, joints: int,
-                         zeta: float) -> tuple[tuple[float, float], tuple[float, float]]:
+                         zeta: float, root_length: float | None = None
+                         ) -> tuple[tuple[float, float], tuple[float, float]]:
     """((k, c) of the bending rotation, (k, c) of the torsion) of each flexible joint of a panel
-    (docs/model.md): k = EI / (L/M), GJ / (L/M); c = (2 zeta / omega_1) k, omega_1 = 1.8751^2
-    sqrt(EI / ((m/L) L^4))."""
-    omega_1 = FIRST_MODE_BETA_L**2 * np.sqrt(ei / (mass / length * length**4))
-    k_b, k_t = ei * joints / length, gj * joints / length
+    (docs/model.md): k = EI / (L_r/M), GJ / (L_r/M) over the chain's span L_r (L, or L - root_length);
+    c = (2 zeta / omega_1) k, omega_1 = 1.8751^2 sqrt(EI / ((m/L) L_r^4))."""
+    span = chain_span(length, root_length)
+    omega_1 = FIRST_MODE_BETA_L**2 * np.sqrt(ei / (mass / length * span**4))
+    k_b, k_t = ei * joints / span, gj * joints / span
     factor = 2 * zeta / omega_1
     return (k_b, factor * k_b), (k_t, factor * k_t)
 

@@ -121,12 +121,21 @@ class Config:
     @property
     def model_name(self) -> str:
         """Name of the generated model of this structure (folder and C prefix):
-        ``array<panels>_<friction law>``, ``array<panels>x2_...`` for two wings, with ``_fixed`` for a
-        clamped bus (``bus.fixed``)."""
+        ``array<panels>_<friction law>``, ``array<panels>x2_...`` for two wings, ``_flex<M>`` for
+        flexible panels (``_root`` with a root fitting), with ``_fixed`` for a clamped bus
+        (``bus.fixed``)."""
         wings = f"x{self.wings.count}" if self.wings.count > 1 else ""
         flex = f"_flex{self.panel_flex.joints}" if self.panel_flex.joints else ""
-        return (f"array{self.panel.count}{wings}_{self.friction.law}{flex}"
+        root = "_root" if self.root_fitting else ""
+        return (f"array{self.panel.count}{wings}_{self.friction.law}{flex}{root}"
                 + ("_fixed" if self.bus.fixed else ""))
+
+    @property
+    def root_fitting(self) -> bool:
+        """Flexible panels with a rigid root fitting (``panel.flex.root_length`` or ``root_mass`` > 0):
+        a model of its own (``..._flex<M>_root``), whose p holds both keys."""
+        flex = self.panel_flex
+        return bool(flex.joints) and (flex.root_length > 0.0 or flex.root_mass > 0.0)
 
     @property
     def hinges_per_wing(self) -> int:
@@ -280,9 +289,27 @@ def _check_across_keys(config: Config) -> None:
     _check_travel(config.hinges, latch, config.scenario.initial_angles, "scenario.initial_angles")
     if config.panel_flex.joints:
         _check_splittable_inertia(config)
+    _check_root_fitting(config)
     for i, extra in enumerate(config.scenario.extra):
         if extra.initial_angles is not None:
             _check_travel(config.hinges, latch, extra.initial_angles, f"scenario.extra[{i}].initial_angles")
+
+
+def _check_root_fitting(config: Config) -> None:
+    """A root fitting needs flexible panels, and must be shorter than every panel."""
+    flex = config.panel_flex
+    if not flex.joints:
+        for key in ("root_length", "root_mass"):
+            if getattr(flex, key):
+                raise _fail(f"panel.flex.{key}", getattr(flex, key), "needs flexible panels: a rigid root "
+                            "fitting splits a flexible panel (panel.flex.joints >= 1); a rigid panel is one "
+                            "rigid piece already (add its mass to panel.mass)")
+        return
+    lengths = per_panel(config.panel.length, config.wings.count * config.panel.count)
+    shortest = min(float(v) for v in lengths)
+    if flex.root_length >= shortest:
+        raise _fail("panel.flex.root_length", flex.root_length, f"must be < panel.length ({shortest!r} m, the "
+                    "shortest panel): the flexible span is what the fitting leaves")
 
 
 def _check_splittable_inertia(config: Config) -> None:

@@ -71,6 +71,7 @@ class SymbolicModel:
     fixed_base: bool = False  #: the bus clamped to N (ground test): q = theta, u = theta_dot
     wings: int = 1  #: chains on the bus; hinges numbered wing by wing
     flex_joints: int = 0  #: M flexible joints per panel (0: rigid panels)
+    root_fitting: bool = False  #: flexible panels with a rigid root fitting (panel.flex.root_length in p)
     #: the flexible rotations' spring + damper torques, -k q - c q_dot (N m; empty for rigid panels)
     flex_torque: sp.Matrix = field(default_factory=lambda: sp.zeros(0, 1))
     #: W, sum c q_dot^2: the power the flexible joints' dampers dissipate (0 for rigid panels)
@@ -115,7 +116,7 @@ def _friction_law(law: FrictionLaw, params: ParameterSet, s: StateSymbols, topo_
 
 def derive(n_hinges: int, friction_law: str, progress: Progress | None = None,
            with_wrenches: bool = True, with_kane: bool = True, fixed_base: bool = False,
-           wings: int = 1, flex_joints: int = 0) -> SymbolicModel:
+           wings: int = 1, flex_joints: int = 0, root_fitting: bool = False) -> SymbolicModel:
     """Derive the model for ``n_hinges`` hinges (N = n_hinges - 1 panels) from scratch;
     ``fixed_base``: the bus clamped to the inertial frame (docs/model.md, ground-test configuration).
 
@@ -130,7 +131,7 @@ def derive(n_hinges: int, friction_law: str, progress: Progress | None = None,
     law = friction_law_entry(friction_law, "friction_law")
     report = progress or (lambda stage, seconds: None)
     t0 = time.perf_counter()
-    params = ParameterSet(n_hinges, friction_law, wings, flex_joints)
+    params = ParameterSet(n_hinges, friction_law, wings, flex_joints, root_fitting)
     topo = build_topology(params)
     s = state_symbols(n_hinges, fixed_base, topo.n_flex)
     defs = Definitions()
@@ -178,7 +179,7 @@ def derive(n_hinges: int, friction_law: str, progress: Progress | None = None,
         linear_momentum=q.linear_momentum, angular_momentum=q.angular_momentum,
         com_positions=q.com_positions, hinge_positions=q.hinge_positions,
         rotations=tuple(q.rotations), has_kane=with_kane, fixed_base=fixed_base, wings=wings,
-        flex_joints=flex_joints, flex_torque=flex, structural_damping_power=damping_power(topo, s),
+        flex_joints=flex_joints, root_fitting=root_fitting, flex_torque=flex, structural_damping_power=damping_power(topo, s),
     )
 
 
@@ -192,12 +193,12 @@ def damping_power(topo: Topology, s: StateSymbols) -> sp.Expr:
 
 
 # ----------------------------------------------------------------------------- caching
-_MEMORY: dict[tuple[int, str, bool, bool, int, int], SymbolicModel] = {}
+_MEMORY: dict[tuple[int, str, bool, bool, int, int, bool], SymbolicModel] = {}
 
 
 def derive_cached(n_hinges: int, friction_law: str, progress: Progress | None = None,
                   with_kane: bool = True, fixed_base: bool = False, wings: int = 1,
-                  flex_joints: int = 0) -> SymbolicModel:
+                  flex_joints: int = 0, root_fitting: bool = False) -> SymbolicModel:
     """:func:`derive`, once per process and structure.
 
     Derivations are not cached on disk: a SymbolicModel holds SymPy objects, whose only complete
@@ -205,8 +206,8 @@ def derive_cached(n_hinges: int, friction_law: str, progress: Progress | None = 
     must not be able to run code as the user. The runtime never needs a derivation (it reads the
     generated tree, which is verified by hash), so only ``generate`` pays for one.
     """
-    key = (n_hinges, friction_law, with_kane, fixed_base, wings, flex_joints)
+    key = (n_hinges, friction_law, with_kane, fixed_base, wings, flex_joints, root_fitting)
     if key not in _MEMORY:
         _MEMORY[key] = derive(n_hinges, friction_law, progress, with_kane=with_kane, fixed_base=fixed_base,
-                              wings=wings, flex_joints=flex_joints)
+                              wings=wings, flex_joints=flex_joints, root_fitting=root_fitting)
     return _MEMORY[key]

@@ -41,17 +41,21 @@ def _symbol_name(name: str) -> str:
 class ParameterSet:
     """The ordered parameters of one model structure, with lookup by dotted name."""
 
-    def __init__(self, n_hinges: int, friction_law: str, wings: int = 1, flex_joints: int = 0) -> None:
+    def __init__(self, n_hinges: int, friction_law: str, wings: int = 1, flex_joints: int = 0,
+                 root_fitting: bool = False) -> None:
         if n_hinges % wings:
             raise ValueError(f"n_hinges = {n_hinges}: must be a multiple of wings = {wings}")
         self.n_hinges = n_hinges  #: of every wing
         self.wings = wings
         self.friction_law = friction_law
         self.flex_joints = flex_joints  #: M flexible joints per panel (0: rigid panels)
+        if root_fitting and not flex_joints:
+            raise ValueError("root_fitting: a rigid root fitting needs flexible panels (flex_joints >= 1)")
+        self.root_fitting = root_fitting  #: flexible panels with a rigid root fitting
         friction_law_entry(friction_law, "friction_law")  # refused by name when unknown
         units = {f.name: f.unit for f in FIELDS}
         entries = [Parameter(name, sp.Symbol(_symbol_name(name), real=True), units[base_name(name)])
-                   for name in parameter_names(n_hinges, friction_law, wings, flex_joints)]
+                   for name in parameter_names(n_hinges, friction_law, wings, flex_joints, root_fitting)]
         self.entries: tuple[Parameter, ...] = tuple(entries)
         self._by_name = {e.name: e.symbol for e in entries}
 
@@ -105,7 +109,8 @@ class ParameterSet:
     def values(self, config: Config) -> np.ndarray:
         """Numeric p for ``config`` (which must have this structure)."""
         if (config.hinge_count != self.n_hinges or config.friction.law != self.friction_law
-                or config.wings.count != self.wings or config.panel_flex.joints != self.flex_joints):
+                or config.wings.count != self.wings or config.panel_flex.joints != self.flex_joints
+                or config.root_fitting != self.root_fitting):
             raise ValueError(
                 f"configuration has {config.hinge_count} hinges and friction law "
                 f"{config.friction.law!r} ({config.panel_flex.joints} flexible joints per panel); this "

@@ -76,7 +76,8 @@ class Field:
     doc: str
     check: Callable[[str, Any], Any] = _real  #: the check of one number (of each entry of a list)
     #: a numeric entry of the parameter vector p (False: structural or runtime only; "flex": in p of the
-    #: models with flexible panels only, so that a rigid model's p is unchanged)
+    #: models with flexible panels only, so that a rigid model's p is unchanged; "fitting": in p of the
+    #: models with a rigid root fitting only, so that a flexible model without one is unchanged)
     in_p: bool | str = True
     choices: tuple[str, ...] = ()
     #: a gain of a control law the tuner adjusts: (the law, lower bound, upper bound of its default
@@ -294,6 +295,12 @@ FIELDS: tuple[Field, ...] = (
        "the span axis; one for every panel or one per panel", _positive, in_p="flex"),
     _f("panel.flex", "damping_ratio", "scalar", "1", 0.005, "zeta of the clamped panel's first bending mode "
        "(stiffness-proportional damping of every flexible joint)", _damping_ratio, in_p="flex"),
+    _f("panel.flex", "root_length", "scalar", "m", 0.0, "a rigid root fitting: the panel's first root_length "
+       "(the hinge fitting, the pawl's bracket, the edge frame) is one rigid piece, the Hencky chain spans the "
+       "rest (0: the chain over the whole span, the reference); every panel; < panel.length", _nonnegative,
+       in_p="fitting"),
+    _f("panel.flex", "root_mass", "scalar", "kg", 0.0, "the fitting's own mass, added at its centre, beside "
+       "the panel's mass over root_length (0: none); every panel", _nonnegative, in_p="fitting"),
     _f("hinges", "root_point", "vector3", "m", [-0.40, 1.00, 0.30],
        "hinge 0 (bus -> yoke) point, bus axes relative to the bus CoM, deployed"),
     _f("hinges", "axes", "per_hinge_axis", "1", [[0, 0, 1], [0, 0, -1], [0, 0, 1], [0, 0, -1]],
@@ -490,16 +497,19 @@ def indexed_names(section: str, key: str, shape: tuple[int, ...]) -> list[str]:
 
 
 @functools.cache
-def parameter_names(n_hinges: int, friction_law: str, wings: int = 1, flex_joints: int = 0) -> tuple[str, ...]:
+def parameter_names(n_hinges: int, friction_law: str, wings: int = 1, flex_joints: int = 0,
+                    root_fitting: bool = False) -> tuple[str, ...]:
     """The dotted names of p for a structure, in p's order: the schema's keys that enter p (a
-    friction key only of its own law, a flexible panel's key only with flexible joints), each
-    expanded over its shape. ``n_hinges`` counts every wing's hinges."""
+    friction key only of its own law, a flexible panel's key only with flexible joints, a root
+    fitting's only with a root fitting), each expanded over its shape. ``n_hinges`` counts every
+    wing's hinges."""
     claimed = {f"friction.{key}" for entry in FRICTION_LAWS.values() for key in entry.parameters}
     own = {f"friction.{key}" for key in FRICTION_LAWS[friction_law].parameters}
     names: list[str] = []
     for f in FIELDS:
         rigid_only = f.in_p == "flex" and not flex_joints  # a flexible panel's key, in a rigid model
-        if not f.in_p or (f.name in claimed and f.name not in own) or rigid_only:
+        unfitted = f.in_p == "fitting" and not root_fitting  # a root fitting's key, in a model without one
+        if not f.in_p or (f.name in claimed and f.name not in own) or rigid_only or unfitted:
             continue
         names += indexed_names(f.section, f.key, f.p_shape(n_hinges, wings))
     return tuple(names)
@@ -619,7 +629,8 @@ def describe() -> str:
     for s in SECTIONS:
         out += ["", f"[{s.name}]  {s.doc}"]
         for f in section_fields(s.name):
-            where = "p" if f.in_p else ("structure" if f.name in STRUCTURAL else "runtime")
+            where = ("p; from 0 to non-zero: a model with a root fitting" if f.in_p == "fitting" else
+                     "p" if f.in_p else ("structure" if f.name in STRUCTURAL else "runtime"))
             default = ("[] (unset: no requirement)" if f.shape in LIMIT_SHAPES and f.default == []
                        else _toml_value(f.default))
             out.append(f"  {f.key:<22s} {f.shape:<15s} [{f.unit}]  default {default}  ({where})")

@@ -31,19 +31,23 @@ class Structure:
     panels: int = 3  #: per wing
     fixed_base: bool = False
     flex_joints: int = 0  #: M flexible joints per panel ([panel.flex] joints; 0: rigid panels)
+    #: flexible panels with a rigid root fitting ([panel.flex] root_length or root_mass > 0)
+    root_fitting: bool = False
 
     def __post_init__(self) -> None:
         if self.wings < 1 or self.panels < 1:
             raise ValueError(f"Structure(wings = {self.wings}, panels = {self.panels}): both must be >= 1")
         if self.flex_joints < 0:
             raise ValueError(f"Structure(flex_joints = {self.flex_joints}): must be >= 0")
+        if self.root_fitting and not self.flex_joints:
+            raise ValueError("Structure(root_fitting = True): a root fitting needs flexible panels")
 
     # -- built from ------------------------------------------------------------------------------
     @classmethod
     def of(cls, config: Config) -> Structure:
         """The structure of a validated configuration."""
         return cls(int(config.wings.count), int(config.panel.count), bool(config.bus.fixed),
-                   int(config.panel_flex.joints))
+                   int(config.panel_flex.joints), bool(config.root_fitting))
 
     @classmethod
     def from_hinges(cls, n_hinges: int, wings: int = 1, fixed_base: bool = False) -> Structure:
@@ -59,7 +63,7 @@ class Structure:
         s = entry.get("structure")
         if isinstance(s, Mapping):
             return cls(int(s["wings"]), int(s["panels_per_wing"]), bool(s["fixed_base"]),
-                       int(s.get("flex_joints", 0)))
+                       int(s.get("flex_joints", 0)), bool(s.get("root_fitting", False)))
         return cls.from_hinges(int(entry["hinges"]), int(entry.get("wings", 1)), bool(entry.get("fixed_base")))
 
     @classmethod
@@ -178,6 +182,8 @@ class Structure:
     def to_entry(self) -> dict[str, Any]:
         """What a manifest entry carries as ``structure`` (:meth:`from_entry` reads it back)."""
         flex = {"flex_joints": self.flex_joints} if self.flex_joints else {}  # rigid entries as before
+        if self.root_fitting:  # entries without one as before
+            flex["root_fitting"] = True
         return {**flex, "wings": self.wings, "panels_per_wing": self.panels, "hinges": self.n_hinges,
                 "fixed_base": self.fixed_base, "root_hinges": list(self.root_hinges),
                 "wing_hinges": [[r.start, r.stop] for r in map(self.hinges, range(self.wings))],

@@ -21,6 +21,8 @@ from dataclasses import dataclass
 
 import sympy as sp
 
+from solardeploy.modeling.panel_pieces import chain_span
+from solardeploy.modeling.panel_pieces import panel_pieces as piece_rule
 from solardeploy.modeling.parameters import ParameterSet
 
 
@@ -32,11 +34,24 @@ class Body:
     mass: sp.Expr
     inertia: sp.Matrix
     length: sp.Expr  #: m, hinge-to-hinge length (0 for the bus)
+    #: m, the CoM's distance from the proximal joint along the span (None: mid-length; a flexible
+    #: panel's root piece with a root fitting, docs/model.md)
+    com: sp.Expr | None = None
+
+    @property
+    def com_from_start(self) -> sp.Expr:
+        """The CoM's distance from the proximal joint along the span, m."""
+        return self.length / 2 if self.com is None else self.com
+
+    @property
+    def com_to_end(self) -> sp.Expr:
+        """The distal joint's distance from the CoM along the span, m."""
+        return self.length / 2 if self.com is None else self.length - self.com
 
 
 @dataclass(frozen=True)
 class Hinge:
-    """Revolute hinge ``index`` (0-based; hinge index+1 of docs/model.md) from ``parent`` to ``child``;
+    """Revolute hinge ``index`` (from 0, as theta[k] and docs/model.md) from ``parent`` to ``child``;
     also a flexible rotation (``kind`` "bend" or "twist"), whose ``index`` is its place in the joint
     coordinates [theta; flex] (n_hinges and up).
 
@@ -127,6 +142,9 @@ def build_topology(params: ParameterSet) -> Topology:
     ``params.flex_joints`` = M >= 1 each panel is M + 1 pieces (module docstring)."""
     h = params.hinges_per_wing
     n_flex_joints = params.flex_joints
+    #: (root_length, root_mass) symbols of a model with a rigid root fitting; (None, None) without
+    root = ((params["panel.flex.root_length"], params["panel.flex.root_mass"]) if params.root_fitting
+            else (None, None))
     bodies = [Body("bus", params["bus.mass"], params.inertia("bus.inertia"), sp.Integer(0))]
     joints: list[Hinge] = []
     hinges: list[Hinge] = []
@@ -150,12 +168,12 @@ def build_topology(params: ParameterSet) -> Topology:
                 e = w * (h - 1) + j - 1
                 body = Body(f"{prefix}panel{j}", params[f"panel.mass[{e}]"], params.inertia("panel.inertia", e),
                             params[f"panel.length[{e}]"])
-                pieces = panel_pieces(body, n_flex_joints)
-                point = sp.Matrix([0, side * bodies[parent].length / 2, 0])
+                pieces = panel_pieces(body, n_flex_joints, *root)
+                point = sp.Matrix([0, side * bodies[parent].com_to_end, 0])
             bodies.append(pieces[0])
             hinge = Hinge(
                 index=k, parent=parent, child=len(bodies) - 1, point_in_parent=point,
-                com_in_child=sp.Matrix([0, side * pieces[0].length / 2, 0]), axis=axis,
+                com_in_child=sp.Matrix([0, side * pieces[0].com_from_start, 0]), axis=axis,
                 deployed=params[f"hinges.deployed_angle[{k}]"],
                 stowed=params[f"hinges.stowed_angle[{k}]"])
             joints.append(hinge)
@@ -163,7 +181,7 @@ def build_topology(params: ParameterSet) -> Topology:
             parent = len(bodies) - 1
             if j == 0 or not n_flex_joints:
                 continue
-            rates = flex_rates(params, e, body)
+            rates = flex_rates(params, e, body, root[0])
             for i in range(n_flex_joints):
                 bend = params.n_hinges + 2 * (len(flex))
                 flex.append(FlexJoint(k, i, bend, bend + 1, *rates))
@@ -171,7 +189,7 @@ def build_topology(params: ParameterSet) -> Topology:
                 bodies.append(link)
                 joints.append(Hinge(
                     index=bend, parent=parent, child=len(bodies) - 1,
-                    point_in_parent=sp.Matrix([0, side * pieces[i].length / 2, 0]), com_in_child=sp.zeros(3, 1),
+                    point_in_parent=sp.Matrix([0, side * pieces[i].com_to_end, 0]), com_in_child=sp.zeros(3, 1),
                     axis=axis, deployed=sp.Integer(0), stowed=sp.Integer(0), kind="bend"))
                 bodies.append(pieces[i + 1])
                 joints.append(Hinge(
@@ -191,35 +209,34 @@ NORMAL_TO_SPAN = sp.diag(1, 0, 1)
 FIRST_MODE_BETA_L = sp.Float("1.8751040687119611")
 
 
-def panel_pieces(panel: Body, joints: int) -> list[Body]:
-    """The M + 1 rigid pieces of a panel with M flexible joints (half-length pieces at both ends,
-    M - 1 of length L/M between; the panel itself for M = 0): a piece of length l has mass m l / L
-    and inertia (I - (m L^2/12) P) l / L + (m l / L)(l^2/12) P about its CoM (P: NORMAL_TO_SPAN),
-    so that the straight assembly has the panel's mass, CoM and inertia (docs/model.md)."""
+def panel_pieces(panel: Body, joints: int, root_length: sp.Expr | None = None,
+                 root_mass: sp.Expr | None = None) -> list[Body]:
+    """The M + 1 rigid pieces of a panel with M flexible joints (modeling/panel_pieces.py: half-length
+    pieces at both ends, M - 1 of length L/M between; with a root fitting of ``root_length`` the rule
+    over the rest of the span, the fitting and ``root_mass`` in the root piece; the panel itself for
+    M = 0): the straight assembly has the panel's mass, CoM and inertia, plus the fitting's mass
+    (docs/model.md)."""
     if not joints:
         return [panel]
-    m, big_l, inertia = panel.mass, panel.length, panel.inertia
-    end = sp.Rational(1, 2 * joints)
-    fractions = [end] + [sp.Rational(1, joints)] * (joints - 1) + [end]
-    plate = inertia - m * big_l**2 / 12 * NORMAL_TO_SPAN
-    out = []
-    for i, f in enumerate(fractions):
-        length = f * big_l
-        out.append(Body(f"{panel.name}_piece{i}", m * f,
-                        plate * f + m * f * length**2 / 12 * NORMAL_TO_SPAN, length))
-    return out
+    pieces = piece_rule(panel.mass, panel.length, panel.inertia, joints, NORMAL_TO_SPAN, sp.Rational,
+                        root_length, root_mass)
+    return [Body(f"{panel.name}_piece{i}", piece.mass, piece.inertia, piece.length, piece.com)
+            for i, piece in enumerate(pieces)]
 
 
-def flex_rates(params: ParameterSet, panel: int, body: Body) -> tuple[sp.Expr, sp.Expr, sp.Expr, sp.Expr]:
+def flex_rates(params: ParameterSet, panel: int, body: Body, root_length: sp.Expr | None = None
+               ) -> tuple[sp.Expr, sp.Expr, sp.Expr, sp.Expr]:
     """(k_bend, k_twist, c_bend, c_twist) of each flexible joint of panel ``panel`` (0-based over
-    every wing): k = EI / (L/M), GJ / (L/M); c = (2 zeta / omega_1) k with omega_1 the clamped-free
-    panel's first bending frequency 1.8751^2 sqrt(EI / ((m/L) L^4)) (docs/model.md)."""
+    every wing): k = EI / (L_r/M), GJ / (L_r/M) over the chain's span L_r (L, or L - root_length
+    with a root fitting); c = (2 zeta / omega_1) k with omega_1 the first bending frequency of the
+    span clamped at its root end, 1.8751^2 sqrt(EI / ((m/L) L_r^4)) (docs/model.md)."""
     joints = params.flex_joints
     ei = params[f"panel.flex.bending_stiffness[{panel}]"]
     gj = params[f"panel.flex.torsion_stiffness[{panel}]"]
     zeta = params["panel.flex.damping_ratio"]
-    m, big_l = body.mass, body.length
-    omega_1 = FIRST_MODE_BETA_L**2 * sp.sqrt(ei / (m / big_l * big_l**4))
+    m, big_l = body.mass, chain_span(body.length, root_length)
+    per_length = m / body.length if root_length is not None else m / big_l
+    omega_1 = FIRST_MODE_BETA_L**2 * sp.sqrt(ei / (per_length * big_l**4))
     k_bend, k_twist = ei * joints / big_l, gj * joints / big_l
     factor = 2 * zeta / omega_1
     return k_bend, k_twist, factor * k_bend, factor * k_twist
@@ -234,7 +251,8 @@ def substitute(topo: Topology, values: dict) -> Topology:
     def sub(x):
         return sp.sympify(x).xreplace(values)
 
-    bodies = tuple(Body(b.name, sub(b.mass), sub(b.inertia), sub(b.length)) for b in topo.bodies)
+    bodies = tuple(Body(b.name, sub(b.mass), sub(b.inertia), sub(b.length), None if b.com is None else sub(b.com))
+                   for b in topo.bodies)
     joints = tuple(Hinge(h.index, h.parent, h.child, sub(h.point_in_parent), sub(h.com_in_child),
                          sub(h.axis), sub(h.deployed), sub(h.stowed), h.kind) for h in topo.joints)
     flex = tuple(FlexJoint(f.hinge, f.j, f.bend, f.twist, sub(f.k_bend), sub(f.k_twist), sub(f.c_bend),

@@ -45,9 +45,11 @@ class ModelNotGeneratedError(LookupError):
     """No generated tree holds the model; ``cache_tree`` is where the CLI generates it."""
 
     def __init__(self, name: str, cache_tree: Path, panels: int, law: str, fixed: bool = False,
-                 wings: int = 1, flex_joints: int = 0) -> None:
+                 wings: int = 1, flex_joints: int = 0, root_fitting: tuple[float, float] | None = None) -> None:
         fixed_option = ((" --set bus.fixed=true" if fixed else "") + (f" --wings {wings}" if wings > 1 else "")
-                        + (f" --set panel.flex.joints={flex_joints}" if flex_joints else ""))
+                        + (f" --set panel.flex.joints={flex_joints}" if flex_joints else "")
+                        + (f" --set panel.flex.root_length={root_fitting[0]!r} --set panel.flex.root_mass="
+                           f"{root_fitting[1]!r}" if root_fitting else ""))
         super().__init__(
             f"model {name} is not generated: it is neither in {COMMITTED_TREE} nor in {cache_tree}; "
             f"generate it with `solardeploy generate --panels {panels} --friction {law}{fixed_option} --out "
@@ -251,8 +253,9 @@ def find_model(config: Config) -> GeneratedModel:
     found = read_tree(tree, name)
     if found is not None:
         return found
+    fitting = ((config.panel_flex.root_length, config.panel_flex.root_mass) if config.root_fitting else None)
     raise ModelNotGeneratedError(name, tree, config.panel.count, config.friction.law, config.bus.fixed,
-                                 config.wings.count, config.panel_flex.joints)
+                                 config.wings.count, config.panel_flex.joints, fitting)
 
 
 def parameter_vector(config: Config, model: GeneratedModel) -> np.ndarray:
@@ -262,7 +265,7 @@ def parameter_vector(config: Config, model: GeneratedModel) -> np.ndarray:
         raise ValueError(f"configuration has {config.hinge_count} hinges; model {model.name} has "
                          f"{model.n_hinges}")
     wanted = parameter_names(config.hinge_count, config.friction.law, config.wings.count,
-                             config.panel_flex.joints)
+                             config.panel_flex.joints, config.root_fitting)
     if tuple(model.parameter_names) != wanted:
         missing = sorted(set(wanted) - set(model.parameter_names))
         extra = sorted(set(model.parameter_names) - set(wanted))

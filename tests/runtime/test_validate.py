@@ -8,15 +8,22 @@ from solardeploy.modeling.config import load_config_for
 from solardeploy.pipeline import ensure_model
 
 
+#: one flexible joint per panel with a rigid root fitting of 5 % of the span and 0.5 kg (issue 50)
+FITTED = ("panel.flex.joints=1", "panel.flex.root_length=0.07", "panel.flex.root_mass=0.5")
+
+
 @pytest.mark.parametrize(("panels", "law", "flex"), [(1, "stribeck", 0), (3, "stribeck", 0), (3, "lugre", 0),
-                                                    pytest.param(3, "stribeck", 1, marks=pytest.mark.slow)])
+                                                    pytest.param(3, "stribeck", 1, marks=pytest.mark.slow),
+                                                    pytest.param(3, "stribeck", FITTED, marks=pytest.mark.slow)])
 def test_generated_functions_match_pinocchio(panels, law, flex):
     """Also LuGre, whose state carries the bristle block after the speeds, and flexible panels (one
-    flexible joint per panel: the tree of hinges and panel pieces as `solardeploy validate` builds it)."""
+    flexible joint per panel: the tree of hinges and panel pieces as `solardeploy validate` builds it;
+    also with a rigid root fitting, its CoM off the root piece's middle)."""
     pytest.importorskip("pinocchio", reason="pinocchio (pip package 'pin') is not installed")
     from solardeploy.validation.validate import pinocchio_comparison
 
-    cfg = load_config_for(panels=panels, friction_law=law, sets=[f"panel.flex.joints={flex}"])
+    sets = list(flex) if isinstance(flex, tuple) else [f"panel.flex.joints={flex}"]
+    cfg = load_config_for(panels=panels, friction_law=law, sets=sets)
     ensure_model(cfg)
     rows = pinocchio_comparison(cfg, samples=20, seed=panels)
     assert len(rows) == 3
@@ -59,14 +66,16 @@ def test_a_flexible_deployment_matches_mujoco():
 
 
 @pytest.mark.parametrize(("law", "flex"), [("stribeck", 0), ("lugre", 0),
-                                           pytest.param("stribeck", 1, marks=pytest.mark.slow)])
+                                           pytest.param("stribeck", 1, marks=pytest.mark.slow),
+                                           pytest.param("stribeck", FITTED, marks=pytest.mark.slow)])
 def test_forward_dynamics_with_friction_matches_brute_force_newton_euler(law, flex):
     """Accelerations, hinge wrenches and friction torques of the generated friction loop equal the
     numpy Newton-Euler reference's (fixed point iterated to round-off) at stick and slip states; with
     a flexible joint per panel too (its springs and dampers in the reference's tree)."""
     from solardeploy.validation.validate import brute_force_state_comparison
 
-    cfg = load_config_for(friction_law=law, sets=[f"panel.flex.joints={flex}"])
+    sets = list(flex) if isinstance(flex, tuple) else [f"panel.flex.joints={flex}"]
+    cfg = load_config_for(friction_law=law, sets=sets)
     ensure_model(cfg)
     rows = brute_force_state_comparison(cfg, samples=20, seed=7)
     assert len(rows) == 3
