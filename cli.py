@@ -136,7 +136,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     cfg = _configuration(args)
     request = SimulateRequest(cfg, Path(args.out), tuple(args.scenario or ()),
                               _integrator_settings(args),
-                              args.max_wall, not args.no_plots, args.command_line, ensure_model)
+                              args.max_wall, not args.no_plots, args.command_line, ensure_model,
+                              args.check_discretisation)
     result = simulate_into_folder(request)
     out = result.folder
     print(f"{result.model}: {result.structure.description}, friction law {cfg.friction.law!r}, "
@@ -146,6 +147,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     for name, f in result.failures.items():
         print(f"== [{name}] FAILED at t = {f.t:.3f} s: {f.reason}; {f.diagnosis}")
     print(f"verdict: {result.verdict}")
+    if result.discretisation is not None:
+        print(f"discretisation: {result.discretisation['verdict']}")
     trajectories = f"{result.trajectories} trajector{'y' if result.trajectories == 1 else 'ies'}"
     together = "of the scenarios, side by side" if len(result.titles) > 1 else ""
     print(f"wrote {out / 'report.html'}, summary.json, {trajectories} (CSV + npz), {result.figures} plot"
@@ -484,6 +487,11 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", default="solardeploy-out", help="output directory (default: %(default)s)")
     _integrator_options(s)
     s.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    s.add_argument("--check-discretisation", nargs="?", type=float, const=5.0, default=None, metavar="PERCENT",
+                   help="flexible panels: run every scenario again with twice panel.flex.joints and compare "
+                        "the "
+                        "peak loads, root bending moments, tip deflections and latch times; PERCENT is the "
+                        "relative change you accept (default when given without a value: 5)")
     s.add_argument("--max-wall", type=float, default=120.0,
                    help="wall-clock budget of each scenario in seconds; a run past it stops and is "
                         "reported as failed (default: %(default)s)")

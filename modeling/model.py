@@ -179,7 +179,8 @@ def derive(n_hinges: int, friction_law: str, progress: Progress | None = None,
         linear_momentum=q.linear_momentum, angular_momentum=q.angular_momentum,
         com_positions=q.com_positions, hinge_positions=q.hinge_positions,
         rotations=tuple(q.rotations), has_kane=with_kane, fixed_base=fixed_base, wings=wings,
-        flex_joints=flex_joints, root_fitting=root_fitting, flex_torque=flex, structural_damping_power=damping_power(topo, s),
+        flex_joints=flex_joints, root_fitting=root_fitting, flex_torque=flex,
+        structural_damping_power=damping_power(topo, s),
     )
 
 

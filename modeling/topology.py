@@ -251,8 +251,8 @@ def substitute(topo: Topology, values: dict) -> Topology:
     def sub(x):
         return sp.sympify(x).xreplace(values)
 
-    bodies = tuple(Body(b.name, sub(b.mass), sub(b.inertia), sub(b.length), None if b.com is None else sub(b.com))
-                   for b in topo.bodies)
+    bodies = tuple(Body(b.name, sub(b.mass), sub(b.inertia), sub(b.length),
+                        None if b.com is None else sub(b.com)) for b in topo.bodies)
     joints = tuple(Hinge(h.index, h.parent, h.child, sub(h.point_in_parent), sub(h.com_in_child),
                          sub(h.axis), sub(h.deployed), sub(h.stowed), h.kind) for h in topo.joints)
     flex = tuple(FlexJoint(f.hinge, f.j, f.bend, f.twist, sub(f.k_bend), sub(f.k_twist), sub(f.c_bend),

@@ -80,6 +80,15 @@ SUMMARY: dict[str, Any] = {
         "failed": {"type": "object", "additionalProperties": {"type": "object"}},
         "status": {"type": "string"},
         "non_finite": {"type": "object", "additionalProperties": {"type": "string"}},
+        # simulate --check-discretisation (runtime/discretisation.py)
+        "discretisation": {"type": "object", "required": ["verdict", "rows"], "properties": {
+            "verdict": {"type": "string"}, "joints": _INTEGER,
+            "rows": {"type": "array", "items": {
+                "type": "object",
+                "required": ["scenario", "output", "unit", "at_m", "at_2m", "relative_change"],
+                "properties": {"scenario": {"type": "string"}, "output": {"type": "string"},
+                               "unit": {"type": "string"}, "at_m": _NUMBER_OR_NULL, "at_2m": _NUMBER_OR_NULL,
+                               "relative_change": _NUMBER_OR_NULL}}}}},
     },
 }
 

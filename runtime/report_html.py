@@ -145,6 +145,26 @@ def _verdict(rows: Sequence[RequirementRow], failures: Mapping[str, str]) -> str
     return f'<p class="verdict {cls}" id="verdict">{_e(verdict_line(rows, failures))}</p>'
 
 
+def _discretisation(check: Mapping | None) -> str:
+    """simulate --check-discretisation: its verdict, and each output at M, at 2M and its change."""
+    if not check:
+        return ""
+    head = f"<h2>Discretisation check</h2><p>{_e(check['verdict'])}</p>"
+    if not check["rows"]:
+        return head
+    joints = check.get("joints", 0)
+
+    def change(value: float | None) -> str:
+        return "no value in one run" if value is None else f"{100 * value:.3g} %"
+
+    table = _table(("scenario", "output", "unit", f"M = {joints}", f"M = {2 * joints}", "relative change"),
+                   ((_td(r["scenario"]), _td(r["output"]), _td(r["unit"], "tag"),
+                     _td(_num(r["at_m"], 6), "num"),
+                     _td(_num(r["at_2m"], 6), "num"), _td(change(r["relative_change"]), "num"))
+                    for r in check["rows"]))
+    return head + f"<details><summary>Every output compared ({len(check['rows'])})</summary>{table}</details>"
+
+
 def _requirements(rows: Sequence[RequirementRow], titles: Mapping[str, str], unset: Sequence[str] = ()) -> str:
     """The requirements matrix: one row per requirement (with its hinge), its limit, and one column
     per scenario whose cell is the value (red, FAIL, where it does not meet the limit; '-' where the
@@ -293,7 +313,7 @@ def report_text(run: RecordedRun) -> str:
         titles = {n: known[n].title for n in summaries if n in known}
         frictional = {n: known[n].friction for n in summaries if n in known}
         rows = requirement_rows(summaries, controlled, config, frictional)
-        body = [_verdict(rows, record.get("failures", {})),
+        body = [_verdict(rows, record.get("failures", {})), _discretisation(summary.get("discretisation")),
                 _requirements(rows, titles, unset_requirements(config)),
                 _summary(summaries, titles), _failures(record.get("failures", {})),
                 _deployment_view(run, config, summaries, titles)]

@@ -8,6 +8,7 @@ progress bars (stderr) and the notices a user must see (a scenario left out, fil
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -39,6 +40,9 @@ class SimulateRequest:
     command_line: Sequence[str] = ()  #: recorded in the provenance
     #: finds (or generates) the configuration's model; the command line passes the generator's
     model_provider: Callable[[Config], GeneratedModel] = find_model
+    #: flexible panels: run every scenario again at twice the flexible joints and compare the
+    #: outputs (runtime/discretisation.py), accepting this relative change [%]; None: no check
+    check_discretisation: float | None = None
 
 
 @dataclass(frozen=True)
@@ -68,6 +72,7 @@ class SimulateResult:
     left_out: dict[str, str]  #: the configuration's scenarios the default run leaves out, and why
     verdict: str = ""  #: the report's verdict line (runtime/requirements.py verdict_line)
     passed: bool = False  #: every requirement (yours and the standard's) met, every scenario run
+    discretisation: dict | None = None  #: the discretisation check's record (summary.json's), if asked
 
     @property
     def complete(self) -> bool:
@@ -77,6 +82,7 @@ class SimulateResult:
 def check_request(request: SimulateRequest) -> list:
     """The request's scenarios, refused (ValueError naming what is wrong) before anything is
     written: unknown or unrunnable scenarios, integrator options, the wall budget, the folder."""
+    from solardeploy.runtime.discretisation import refined_joints
     from solardeploy.runtime.run_folder import check_output_folder
     from solardeploy.runtime.scenarios import default_scenarios, scenario
 
@@ -89,6 +95,13 @@ def check_request(request: SimulateRequest) -> list:
     request.options.check()
     if not (request.max_wall > 0 and request.max_wall < float("inf")):
         raise ValueError(f"--max-wall = {request.max_wall!r}: must be a positive number of seconds")
+    tolerance = request.check_discretisation
+    if tolerance is not None:
+        if not (isinstance(tolerance, int | float) and math.isfinite(tolerance) and tolerance > 0):
+            raise ValueError(f"--check-discretisation = {tolerance!r}: the relative change you accept, a "
+                             "percentage > 0")
+        if cfg.panel_flex.joints:
+            refined_joints(cfg.panel_flex.joints)
     check_output_folder(request.out)
     return scenarios
 
@@ -144,6 +157,8 @@ def _simulate(run, request: SimulateRequest, model: GeneratedModel, scenarios: l
         summaries[sc.name] = summary(model, p, tr, series, cfg.margins)
         runs[sc.title] = (tr, series)
         outputs.append(partial(write_trajectory, run.files, f"trajectory_{sc.name}", model, tr))
+    discretisation = (_discretisation_check(request, scenarios, summaries)
+                      if request.check_discretisation is not None else None)
     plots = figure_jobs(runs, run.files, cfg.margins, cfg.bus.fixed) if request.plots and runs else []
     written = [p for job in run_forked(plots + outputs) for p in (job if isinstance(job, list) else [job])]
     written.append(write_config(run.files, cfg, origin))
@@ -152,7 +167,8 @@ def _simulate(run, request: SimulateRequest, model: GeneratedModel, scenarios: l
         "model": model.name, "rtol": request.options.rtol, "method": request.options.method,
         "simulation_wall_time_s": integration_wall, "provenance": origin,
         "failed": {n: {"reason": f.reason, "t_s": f.t, "diagnosis": f.diagnosis} for n, f in failures.items()},
-        "status": "partial" if failures else "complete"}))
+        "status": "partial" if failures else "complete",
+        **({"discretisation": discretisation} if discretisation is not None else {})}))
     finish_run(run, written, {n: f"{f.reason}; {f.diagnosis}" for n, f in failures.items()},
                {"model": model.name, "scenarios": [sc.name for sc in scenarios], "provenance": origin})
     add_to_record(out, [build_report(out)])
@@ -162,4 +178,42 @@ def _simulate(run, request: SimulateRequest, model: GeneratedModel, scenarios: l
     return SimulateResult(out, model.name, model.structure, {sc.name: sc.title for sc in scenarios}, summaries,
                           failures, tuple(written), len(plots), len(outputs), integration_wall,
                           time.perf_counter() - t_start, left_out, verdict_line(rows, failed),
-                          verdict_passed(rows, failed))
+                          verdict_passed(rows, failed), discretisation)
+
+
+def _discretisation_check(request: SimulateRequest, scenarios: list, summaries: dict[str, RunSummary]) -> dict:
+    """Every scenario that ran, again at 2M flexible joints per panel, compared output by output
+    (runtime/discretisation.py); a rigid model has nothing to check."""
+    from solardeploy.modeling.config import apply_sets, config_from_dict
+    from solardeploy.runtime.discretisation import (
+        NOTHING_TO_CHECK,
+        discretisation_record,
+        discretisation_rows,
+        refined_joints,
+    )
+    from solardeploy.runtime.metrics import derived_series, summary
+    from solardeploy.runtime.native.simulation_library import simulation_library
+    from solardeploy.runtime.side_by_side import run_side_by_side
+
+    cfg, joints = request.config, request.config.panel_flex.joints
+    if not joints:
+        return {"joints": 0, "converged": None, "verdict": NOTHING_TO_CHECK, "rows": []}
+    refined = config_from_dict(apply_sets(cfg.to_dict(), [f"panel.flex.joints={refined_joints(joints)}"]))
+    print(f"solardeploy: the discretisation check: every scenario again at panel.flex.joints = "
+          f"{refined.panel_flex.joints} ({refined.model_name})", file=sys.stderr, flush=True)
+    model = request.model_provider(refined)
+    simulation_library(model)
+    ran = [sc for sc in scenarios if sc.name in summaries]
+    results = run_side_by_side(refined, ran, request.options, request.max_wall)
+    refined_summaries = {}
+    for sc in ran:
+        tr = results[sc.name]
+        if isinstance(tr, IntegrationError):
+            print(f"solardeploy: the discretisation check's run of {sc.name!r} at 2M failed at "
+                  f"t = {tr.t:.3f} s: "
+                  f"{tr.reason}", file=sys.stderr)
+            continue
+        p = sc.setup(refined, model).p
+        refined_summaries[sc.name] = summary(model, p, tr, derived_series(model, p, tr), refined.margins)
+    rows = discretisation_rows(summaries, refined_summaries)
+    return discretisation_record(rows, float(request.check_discretisation), joints)

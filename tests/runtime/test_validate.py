@@ -7,14 +7,14 @@ import pytest
 from solardeploy.modeling.config import load_config_for
 from solardeploy.pipeline import ensure_model
 
-
 #: one flexible joint per panel with a rigid root fitting of 5 % of the span and 0.5 kg (issue 50)
 FITTED = ("panel.flex.joints=1", "panel.flex.root_length=0.07", "panel.flex.root_mass=0.5")
 
 
-@pytest.mark.parametrize(("panels", "law", "flex"), [(1, "stribeck", 0), (3, "stribeck", 0), (3, "lugre", 0),
-                                                    pytest.param(3, "stribeck", 1, marks=pytest.mark.slow),
-                                                    pytest.param(3, "stribeck", FITTED, marks=pytest.mark.slow)])
+@pytest.mark.parametrize(("panels", "law", "flex"), [
+    (1, "stribeck", 0), (3, "stribeck", 0), (3, "lugre", 0),
+    pytest.param(3, "stribeck", 1, marks=pytest.mark.slow),
+    pytest.param(3, "stribeck", FITTED, marks=pytest.mark.slow)])
 def test_generated_functions_match_pinocchio(panels, law, flex):
     """Also LuGre, whose state carries the bristle block after the speeds, and flexible panels (one
     flexible joint per panel: the tree of hinges and panel pieces as `solardeploy validate` builds it;
