@@ -145,3 +145,20 @@ def test_a_fitted_model_has_a_name_and_parameters_of_its_own():
     plain = ParameterSet(cfg.hinge_count, cfg.friction.law, 1, 2)
     assert set(params.names) - set(plain.names) == {"panel.flex.root_length", "panel.flex.root_mass"}
     assert "panel.flex.root_length" not in plain
+
+
+@pytest.mark.slow  # generates the M = 2 model with a root fitting on first use
+def test_the_stiff_limit_with_a_fitting_is_the_rigid_panel():
+    """EI and GJ x 1e4 at M = 2 with a fitting of 5 % of the span (its own mass only): the rigid
+    panels' latch times within 2e-4 s and the root hinge's peak radial load within 1 % (the friction
+    scenario)."""
+    from solardeploy.pipeline import ensure_model
+    from solardeploy.runtime.scenarios import SCENARIOS, evaluate_scenario
+
+    rigid = evaluate_scenario(load_config_for(), SCENARIOS["friction"]).summary
+    cfg = load_config_for(sets=["panel.flex.joints=2", "panel.flex.root_length=0.07",
+                                "panel.flex.bending_stiffness=7.2e7", "panel.flex.torsion_stiffness=4e7"])
+    ensure_model(cfg)
+    stiff = evaluate_scenario(cfg, SCENARIOS["friction"]).summary
+    assert max(abs(a - b) for a, b in zip(stiff.first_latch_time, rigid.first_latch_time, strict=True)) < 2e-4
+    assert abs(stiff.peak_radial_load[0] / rigid.peak_radial_load[0] - 1) < 0.01
