@@ -58,7 +58,8 @@ def _cmd_derive(args: argparse.Namespace) -> int:
     print(f"deriving {cfg.model_name}: {cfg.wings.count} x {cfg.panel.count}-panel wing(s) ({n} hinges, "
           f"friction law {cfg.friction.law!r})", file=sys.stderr)
     t0 = time.perf_counter()
-    model = derive(n, cfg.friction.law, _stage_printer(), fixed_base=cfg.bus.fixed, wings=cfg.wings.count)
+    model = derive(n, cfg.friction.law, _stage_printer(), fixed_base=cfg.bus.fixed, wings=cfg.wings.count,
+                   flex_joints=cfg.panel_flex.joints, root_fitting=cfg.root_fitting)
     elapsed = time.perf_counter() - t0
     print(f"derived in {elapsed:.3f} s: {model.n_u} generalized speeds, "
           f"{len(model.definitions)} named intermediates, {len(model.params)} parameters")

@@ -162,3 +162,22 @@ def test_the_stiff_limit_with_a_fitting_is_the_rigid_panel():
     stiff = evaluate_scenario(cfg, SCENARIOS["friction"]).summary
     assert max(abs(a - b) for a, b in zip(stiff.first_latch_time, rigid.first_latch_time, strict=True)) < 2e-4
     assert abs(stiff.peak_radial_load[0] / rigid.peak_radial_load[0] - 1) < 0.01
+
+
+def test_derive_takes_the_flexible_structure_and_the_fitting(tmp_path):
+    """`solardeploy derive` derives the model the configuration names (it derived the rigid one
+    for a flexible configuration before): its speeds and parameter count are the fitted flexible
+    model's."""
+    import re
+
+    from solardeploy.modeling.schema import parameter_names
+    from solardeploy.tests.conftest import solardeploy_cli
+
+    proc = solardeploy_cli("derive", "--set", "panel.flex.joints=1", "--set", "panel.flex.root_length=0.07",
+                           cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "deriving array3_stribeck_flex1_root" in proc.stderr
+    found = re.search(r"(\d+) generalized speeds, \d+ named intermediates, (\d+) parameters", proc.stdout)
+    assert found, proc.stdout
+    assert int(found[1]) == 6 + 4 + 2 * 3  # bus, hinges, a bend and a twist per panel
+    assert int(found[2]) == len(parameter_names(4, "stribeck", 1, 1, True))
