@@ -169,13 +169,28 @@ def scene_of_run(run, config: Config, summaries: Mapping, titles: Mapping[str, s
     return scene(config, runs, events, titles, limit)
 
 
+#: the characters JSON inside an HTML <script> escapes so that no name can end the block, open a
+#: comment ("<!--" makes the rest of the page script text under the HTML parsing rules) or break a
+#: line for a JavaScript parser: <, >, & and U+2028 / U+2029, each as its \u escape (still JSON)
+_INERT = {"<": "\\u003c", ">": "\\u003e", "&": "\\u0026", "\u2028": "\\u2028", "\u2029": "\\u2029"}
+
+
+def inert_json(data: object) -> str:
+    """``data`` as JSON that is inert inside an HTML ``<script>`` element (the same value to
+    JSON.parse)."""
+    text = json.dumps(data, separators=(",", ":"))
+    for char, escaped in _INERT.items():
+        text = text.replace(char, escaped)
+    return text
+
+
 def view_html(data: dict) -> str:
     """The report's section: the canvas, its controls, the scene as JSON and the renderer (the
     page's own script, runtime/deployment_view.js; no network); '' for a scene without scenarios."""
     if not data["scenarios"]:
         return ""
     script = resources.files("solardeploy.runtime").joinpath("deployment_view.js").read_text(encoding="utf-8")
-    payload = json.dumps(data, separators=(",", ":")).replace("</", "<\\/")
+    payload = inert_json(data)
     options = "".join(f'<option value="{html.escape(name)}">{html.escape(s["title"])}</option>'
                       for name, s in data["scenarios"].items())
     return (

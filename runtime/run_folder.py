@@ -170,9 +170,16 @@ class RunFolder:
         sweep's records), which stay whatever their state."""
         files, folder = self.files, self.folder
         self.check_names(keep)
-        self.started = True
         record = _read_record(files) or {}
         recorded = {safe_name(folder, name): digest for name, digest in record.get("files", {}).items()}
+        patterns = OUTPUTS.get(self.command, ())
+        foreign = sorted(n for n in recorded if n not in keep and not _matches(n, patterns))
+        if foreign:  # a planted record: nothing it names outside this command's outputs is removed
+            shown = ", ".join(repr(n) for n in foreign[:5]) + (", ..." if len(foreign) > 5 else "")
+            raise RunFolderBusyError(f"{folder / RECORD}: records {shown}, which {self.command} never writes; "
+                                     "the record is not a run of solardeploy's and is refused (nothing was "
+                                     "moved or removed; move it away to reuse the folder)")
+        self.started = True
         unchanged, edited = [], []
         for name, digest in sorted(recorded.items()):
             if name in keep or name == RECORD or not files.is_file(name):
@@ -181,7 +188,6 @@ class RunFolder:
         for name in unchanged:
             files.unlink(name)
         present = [n for n in files.names() if files.is_file(n) and not n.startswith(".")]
-        patterns = OUTPUTS.get(self.command, ())
         colliding = [n for n in present if n not in recorded and n not in keep and n != RECORD
                      and _matches(n, patterns)]
         moved = edited + colliding

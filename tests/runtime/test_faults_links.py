@@ -247,3 +247,21 @@ def test_every_json_of_a_run_and_a_sweep_is_strict_json(finished_run, tmp_path):
     # solardeploy's own reader puts the values back: the report shows them as before
     assert "inf" in (finished_run / "report.html").read_text()
     assert read_run(finished_run)["status"] == "complete"
+
+
+def test_a_planted_record_removes_nothing_it_names_outside_the_commands_outputs(tmp_path, capsys):
+    """run.json planted to list notes.txt (a name simulate never writes) with that file's true hash:
+    the next simulate refuses the record by name and removes nothing (it deleted notes.txt before)."""
+    out = tmp_path / "out"
+    out.mkdir()
+    notes = out / "notes.txt"
+    notes.write_text("my notes\n")
+    digest = hashlib.sha256(notes.read_bytes()).hexdigest()
+    (out / "run.json").write_text(json.dumps({"command": "simulate", "status": "complete",
+                                              "files": {"notes.txt": digest}}))
+    before = folder_bytes(out)
+    code, err = _run(capsys, *SIMULATE, "--out", str(out))
+    assert code == 2
+    line = err.strip().splitlines()[-1]
+    assert "records 'notes.txt', which simulate never writes" in line and "nothing was moved or removed" in line
+    assert folder_bytes(out) == before
