@@ -164,6 +164,7 @@ def test_the_stiff_limit_with_a_fitting_is_the_rigid_panel():
     assert abs(stiff.peak_radial_load[0] / rigid.peak_radial_load[0] - 1) < 0.01
 
 
+@pytest.mark.slow  # a whole derivation (7 s)
 def test_derive_takes_the_flexible_structure_and_the_fitting(tmp_path):
     """`solardeploy derive` derives the model the configuration names (it derived the rigid one
     for a flexible configuration before): its speeds and parameter count are the fitted flexible
