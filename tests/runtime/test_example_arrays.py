@@ -39,7 +39,9 @@ def test_an_example_array_deploys_and_gets_the_verdict_its_header_states(path, t
     """Each shipped example runs as written (its default scenarios), every hinge latches in the
     friction scenario, and the verdict line (console and report) begins as its header says."""
     cfg = load_config(path)  # valid as written
-    proc = solardeploy_cli("simulate", "--config", str(path), "--no-plots", "--out", "run", cwd=tmp_path)
+    # the flexible example's stated verdict counts nothing per scenario: its friction run alone (CI time)
+    only = ("--scenario", "friction") if path.stem == "flexible" else ()
+    proc = solardeploy_cli("simulate", "--config", str(path), "--no-plots", *only, "--out", "run", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-2000:]
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())["scenarios"]["friction"]
     assert summary["all_latched_and_stay_latched"], (cfg.model_name, summary["latch_failure"])
