@@ -83,9 +83,14 @@ def discretisation_rows(at_m: Mapping[str, RunSummary], at_2m: Mapping[str, RunS
     return rows
 
 
-def discretisation_verdict(rows: Sequence[DiscretisationRow], tolerance: float, joints: int) -> str:
+def discretisation_verdict(rows: Sequence[DiscretisationRow], tolerance: float, joints: int,
+                           failed: Mapping[str, str] | None = None) -> str:
     """'converged within 3.1 % (M = 4 -> 8; ...)' or 'not converged: <output> in <scenario> changes by
-    45 % (M = 4 -> 8; your tolerance 5 %)'; ``tolerance`` in percent."""
+    45 % (M = 4 -> 8; your tolerance 5 %)'; ``tolerance`` in percent. A scenario whose 2M run failed
+    (``failed``: name -> reason) makes the check incomplete, whatever the others show."""
+    if failed:
+        return (f"not checked: the run at M = {2 * joints} failed in "
+                + "; ".join(f"{name} ({reason})" for name, reason in failed.items()))
     if not rows:
         return "nothing to compare (no scenario ran at both M and 2M)"
     worst = max(rows, key=lambda r: r.relative_change)
@@ -101,12 +106,14 @@ def discretisation_verdict(rows: Sequence[DiscretisationRow], tolerance: float, 
     return f"not converged: {where} {shown} ({refined}{values}; your tolerance {tolerance:g} %)"
 
 
-def discretisation_record(rows: Sequence[DiscretisationRow], tolerance: float, joints: int) -> dict[str, Any]:
-    """summary.json's ``discretisation``."""
+def discretisation_record(rows: Sequence[DiscretisationRow], tolerance: float, joints: int,
+                          failed: Mapping[str, str] | None = None) -> dict[str, Any]:
+    """summary.json's ``discretisation`` (``failed``: the scenarios whose 2M run failed, and why)."""
     worst = max((r.relative_change for r in rows), default=0.0)
     return {"joints": joints, "refined_joints": 2 * joints, "tolerance_percent": tolerance,
-            "converged": bool(rows) and 100 * worst <= tolerance,
-            "verdict": discretisation_verdict(rows, tolerance, joints), "rows": [r.as_dict() for r in rows]}
+            "converged": bool(rows) and not failed and 100 * worst <= tolerance,
+            "verdict": discretisation_verdict(rows, tolerance, joints, failed), "failed": dict(failed or {}),
+            "rows": [r.as_dict() for r in rows]}
 
 
 NOTHING_TO_CHECK = "rigid panels (panel.flex.joints = 0): there is no discretisation to check"

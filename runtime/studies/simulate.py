@@ -205,15 +205,13 @@ def _discretisation_check(request: SimulateRequest, scenarios: list, summaries: 
     simulation_library(model)
     ran = [sc for sc in scenarios if sc.name in summaries]
     results = run_side_by_side(refined, ran, request.options, request.max_wall)
-    refined_summaries = {}
+    refined_summaries, failed = {}, {}
     for sc in ran:
         tr = results[sc.name]
-        if isinstance(tr, IntegrationError):
-            print(f"solardeploy: the discretisation check's run of {sc.name!r} at 2M failed at "
-                  f"t = {tr.t:.3f} s: "
-                  f"{tr.reason}", file=sys.stderr)
+        if isinstance(tr, IntegrationError):  # the check is then incomplete, and says so
+            failed[sc.name] = f"at t = {tr.t:.3f} s: {tr.reason}"
             continue
         p = sc.setup(refined, model).p
         refined_summaries[sc.name] = summary(model, p, tr, derived_series(model, p, tr), refined.margins)
     rows = discretisation_rows(summaries, refined_summaries)
-    return discretisation_record(rows, float(request.check_discretisation), joints)
+    return discretisation_record(rows, float(request.check_discretisation), joints, failed)

@@ -53,6 +53,11 @@ def test_a_known_change_is_reported_and_the_worst_named():
                                 "load, hinge 0 (bus-yoke)")
     record = discretisation_record(rows, 5.0, 2)
     assert record["converged"] is False and record["refined_joints"] == 4 and len(record["rows"]) == len(rows)
+    # a scenario whose run at 2M failed: never "converged", whatever the others show
+    failed = discretisation_record(rows, 50.0, 2, {"friction": "at t = 11.081 s: the friction loop ..."})
+    assert failed["converged"] is False
+    assert failed["verdict"] == ("not checked: the run at M = 4 failed in friction (at t = 11.081 s: the "
+                                 "friction loop ...)")
     # a hinge latched in one run only: no value to compare, named as such
     never = {"friction": _summary(first_latch_time=[11.0, 11.1, 11.2, None], flex_joints=4)}
     assert "first latch time, hinge 3 (panel 2-panel 3) in friction no value in one of the runs" in (
