@@ -38,8 +38,9 @@ def ccl_potential(theta: list[sp.Expr], cable_stiffness: sp.Expr, r1: sp.Expr,
                   yoke_ratio: sp.Expr = _TWO, loop_stiffness: list[sp.Expr] | None = None) -> sp.Expr:
     """Closed-cable-loop potential, J (docs/model.md, conservative form).
 
-    V = 1/2 k_1 (rho theta_1 - theta_2)^2 + sum_{j>=2} 1/2 k_j (theta_j - theta_{j+1})^2, with rho
-    the pulley ratio r1/r2 at the yoke (``ccl.yoke_ratio``, 2 in the seed paper).
+    V = 1/2 k_0 (rho theta_0 - theta_1)^2 + sum_{j>=1} 1/2 k_j (theta_j - theta_{j+1})^2 (hinges and
+    loops from 0, loop j coupling hinges j and j+1), with rho the pulley ratio r1/r2 at the yoke
+    (``ccl.yoke_ratio``, 2 in the seed paper).
     """
     n = len(theta)
     ks = ccl_stiffnesses(n, cable_stiffness, r1, loop_stiffness)

@@ -318,7 +318,7 @@ FIELDS: tuple[Field, ...] = (
     _f("ccl", "r1", "scalar", "m", 0.06, "pulley radius at hinge 0 (the paper's r1 = 2 r2 = 2 r3, its hinges "
        "counted from 1)", _positive),
     _f("ccl", "yoke_ratio", "scalar", "1", 2.0,
-       "pulley ratio r1/r2 at the yoke: the 2 in (2 theta_1 - theta_2)", _positive),
+       "pulley ratio r1/r2 at the yoke: the 2 in (2 theta_0 - theta_1), hinges from 0", _positive),
     _f("ccl", "loop_stiffness", "per_loop", "N*m/rad", [],
        "stiffness of each cable loop (loop 0 couples hinges 0 and 1); [] = the 4500 r^2 rule", _nonnegative),
     _f("latch", "x1_offset", "scalar", "rad", -0.010, "step starts (the release angle)"),

@@ -66,7 +66,7 @@ def mjcf(cfg: Config, timestep: float) -> str:
             body += f'<inertial pos="{_vec(j.com)}" mass="{j.mass!r}" fullinertia="{full(j.inertia)}"/>'
         body += "</body>" * opened
     loops = loop_stiffnesses(cfg)
-    rho = cfg.ccl.yoke_ratio  # tendon length rho phi_1 - phi_2 = rho theta_1 - theta_2 - (rho d_1 - d_2)
+    rho = cfg.ccl.yoke_ratio  # tendon length rho phi_0 - phi_1 = rho theta_0 - theta_1 - (rho d_0 - d_1)
     h = cfg.hinges_per_wing
     tendons = []
     for w in range(cfg.wings.count):
