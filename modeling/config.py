@@ -210,23 +210,39 @@ def _to_plain(value: Any) -> Any:
 # ----------------------------------------------------------------------------- files
 def read_toml_file(path: str | Path, option: str) -> dict[str, Any]:
     """The TOML file given by ``option`` (``--config``, ``--dispersions``, ``--tuning``), parsed;
-    ConfigError naming the option and the file when it is missing, a folder, larger than
-    MAX_FILE_BYTES, not UTF-8 text or not TOML."""
+    ConfigError naming the option and the file when it is missing, a folder, not a regular file (a
+    FIFO, a device: opened without blocking, never read), larger than MAX_FILE_BYTES, not UTF-8
+    text or not TOML."""
+    import os
+    import stat as stat_module
+
     p = Path(path)
     where = f"{option} = {shown(str(p))}"
     try:
-        size = p.stat().st_size
+        fd = os.open(p, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    except IsADirectoryError:
+        raise ConfigError(f"{where}: is a folder, not a TOML file") from None
     except OSError as exc:
         raise ConfigError(f"{where}: cannot read the file: {exc.strerror}") from None
-    if p.is_dir():
-        raise ConfigError(f"{where}: is a folder, not a TOML file")
-    if size > MAX_FILE_BYTES:
-        raise ConfigError(f"{where}: {size} bytes; a configuration file may hold at most "
+    info = os.fstat(fd)
+    if not stat_module.S_ISREG(info.st_mode):
+        os.close(fd)
+        if stat_module.S_ISDIR(info.st_mode):
+            raise ConfigError(f"{where}: is a folder, not a TOML file")
+        raise ConfigError(f"{where}: is not a regular file (a FIFO, socket or device); give a TOML file")
+    with os.fdopen(fd, "rb") as fh:
+        if info.st_size > MAX_FILE_BYTES:
+            raise ConfigError(f"{where}: {info.st_size} bytes; a configuration file may hold at most "
+                              f"{MAX_FILE_BYTES} bytes")
+        try:
+            data = fh.read(MAX_FILE_BYTES + 1)
+        except OSError as exc:
+            raise ConfigError(f"{where}: cannot read the file: {exc.strerror}") from None
+    if len(data) > MAX_FILE_BYTES:
+        raise ConfigError(f"{where}: more than {MAX_FILE_BYTES} bytes; a configuration file may hold at most "
                           f"{MAX_FILE_BYTES} bytes")
     try:
-        text = p.read_bytes().decode("utf-8")
-    except OSError as exc:
-        raise ConfigError(f"{where}: cannot read the file: {exc.strerror}") from None
+        text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise ConfigError(f"{where}: not a text file (byte {exc.start} is not UTF-8); give a TOML "
                           "file") from None

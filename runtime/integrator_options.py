@@ -66,5 +66,5 @@ class IntegratorOptions:
             raise ValueError(f"integrator.atol = {self.atol!r}: must be >= {ATOL_MIN:g}")
         if not self.h_min < self.h_max:
             raise ValueError(f"integrator.h_min = {self.h_min!r}: must be < h_max = {self.h_max!r}")
-        if self.max_steps < 1:
-            raise ValueError(f"integrator.max_steps = {self.max_steps!r}: must be >= 1")
+        if isinstance(self.max_steps, bool) or not isinstance(self.max_steps, int) or self.max_steps < 1:
+            raise ValueError(f"integrator.max_steps = {self.max_steps!r}: must be an integer >= 1")

@@ -116,8 +116,10 @@ def check_output_folder(folder: Path, option: str = "--out") -> None:
                                  "writable folder")
 
 
-def check_output_file(path: Path, option: str = "--out") -> None:
-    """Refuse (RunFolderBusyError) an output file path that is a folder or cannot be written."""
+def check_output_file(path: Path, option: str = "--out", written_by: str | None = None) -> None:
+    """Refuse (RunFolderBusyError) an output file path that is a folder or cannot be written, or an
+    existing file solardeploy did not write: one whose first line does not name ``written_by``
+    (e.g. "solardeploy tune", the header of the files it writes; None: every existing file)."""
     if path.is_dir():
         raise RunFolderBusyError(f"{option} = {str(path)!r}: is a folder; give a file name (e.g. "
                                  f"{str(path / 'tuned.toml')!r})")
@@ -126,6 +128,21 @@ def check_output_file(path: Path, option: str = "--out") -> None:
         raise RunFolderBusyError(f"{option} = {str(path)!r}: the folder {str(parent)!r} does not exist")
     if not os.access(parent, os.W_OK | os.X_OK) or (path.exists() and not os.access(path, os.W_OK)):
         raise RunFolderBusyError(f"{option} = {str(path)!r}: cannot be written here; choose a writable place")
+    if path.is_file() and not path.is_symlink() and not _written_by(path, written_by):
+        raise RunFolderBusyError(f"{option} = {str(path)!r}: exists, and solardeploy did not write it; it is "
+                                 "not replaced: give another name, or remove it yourself")
+
+
+def _written_by(path: Path, marker: str | None) -> bool:
+    """Whether the file's first line (a TOML comment) names ``marker``."""
+    if marker is None:
+        return False
+    try:
+        with path.open("rb") as fh:
+            first = fh.readline(400)
+    except OSError:
+        return False
+    return first.startswith(b"# ") and marker.encode() in first
 
 
 class RunFolder:

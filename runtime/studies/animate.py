@@ -27,9 +27,15 @@ def animate_run(folder: Path, out: Path, scenario: str | None = None, fps: int =
     from solardeploy.runtime.deployment_view import drawn_bodies, scene_of_run
     from solardeploy.runtime.provenance import CONFIG_FILE
     from solardeploy.runtime.record_schemas import SUMMARY, parse_json
-    from solardeploy.runtime.run_folder import RunFolderError, open_run
+    from solardeploy.runtime.run_folder import RunFolderBusyError, RunFolderError, check_output_file, open_run
 
     folder = Path(folder)
+    if isinstance(fps, bool) or not isinstance(fps, int) or not 1 <= fps <= 120:
+        raise ValueError(f"--fps = {fps!r}: must be an integer from 1 to 120 (frames per second)")
+    try:  # before the work: the animation never replaces a file of the user's
+        check_output_file(Path(out))
+    except RunFolderBusyError as exc:
+        raise ValueError(str(exc)) from None
     if not seconds_per_second > 0:
         raise ValueError(f"--speed = {seconds_per_second!r}: must be > 0 (seconds of deployment per second)")
     try:

@@ -9,6 +9,7 @@ progress bars (stderr) and the notices a user must see (a scenario left out, fil
 from __future__ import annotations
 
 import math
+import os
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -29,7 +30,7 @@ REPORT_FILE = "report.html"
 
 @dataclass(frozen=True)
 class SimulateRequest:
-    """What to simulate and where to write it."""
+    """What to simulate and where to write it (``out``: a str or a path-like)."""
 
     config: Config
     out: Path
@@ -43,6 +44,10 @@ class SimulateRequest:
     #: flexible panels: run every scenario again at twice the flexible joints and compare the
     #: outputs (runtime/discretisation.py), accepting this relative change [%]; None: no check
     check_discretisation: float | None = None
+
+    def __post_init__(self) -> None:
+        if isinstance(self.out, str | os.PathLike) and not isinstance(self.out, Path):
+            object.__setattr__(self, "out", Path(self.out))  # as the standard library takes paths
 
 
 @dataclass(frozen=True)
@@ -87,6 +92,10 @@ def check_request(request: SimulateRequest) -> list:
     from solardeploy.runtime.scenarios import default_scenarios, scenario
 
     cfg = request.config
+    if not isinstance(cfg, Config):
+        raise TypeError(f"SimulateRequest.config = {cfg!r}: must be a Config (load_config, load_config_for)")
+    if not isinstance(request.out, Path):
+        raise TypeError(f"SimulateRequest.out = {request.out!r}: must be a str or a path-like")
     names = list(request.scenarios) or default_scenarios(cfg)
     scenarios = [scenario(n, cfg) for n in names]
     for sc in scenarios:

@@ -83,7 +83,8 @@ def tune_study(request: TuningRequest) -> TuningResult:
     from solardeploy.runtime.run_folder import check_output_file
     from solardeploy.runtime.tuning import load_tuning_spec
 
-    check_output_file(request.out)  # before the work: a tuning is never lost to an unwritable --out
+    # before the work: a tuning is never lost to an unwritable --out, nor replaces a file of the user's
+    check_output_file(request.out, written_by="solardeploy tune")
     with Folder.open(request.out.parent if str(request.out.parent) else Path(".")) as folder:
         folder.require_regular_or_absent(request.out.name, "the tuned TOML")  # a link is not written through
     request.model_provider(request.config)

@@ -36,3 +36,20 @@ def test_a_gif_of_the_run_moves_from_stowed_to_latched(short_run):
 def test_a_bad_request_is_refused_by_name(short_run, args, message):
     proc = solardeploy_cli("animate", "run", *args, cwd=short_run)
     assert proc.returncode != 0 and message in proc.stderr, proc.stderr
+
+
+@pytest.mark.parametrize("fps", ["0", "-3", "1000"])
+def test_a_frame_rate_out_of_range_is_refused_by_name(short_run, fps):
+    """--fps 0 raised ZeroDivisionError."""
+    proc = solardeploy_cli("animate", "run", "--out", "f.gif", "--fps", fps, cwd=short_run)
+    assert proc.returncode == 2 and f"--fps = {int(fps)}: must be an integer from 1 to 120" in proc.stderr
+    assert "Traceback" not in proc.stderr and not (short_run / "f.gif").exists()
+
+
+def test_an_existing_file_of_the_users_is_not_replaced(short_run):
+    mine = short_run / "mine.gif"
+    mine.write_bytes(b"the user's own picture")
+    proc = solardeploy_cli("animate", "run", "--out", "mine.gif", cwd=short_run)
+    assert proc.returncode == 2, proc.stderr
+    assert "'mine.gif': exists, and solardeploy did not write it; it is not replaced" in proc.stderr
+    assert mine.read_bytes() == b"the user's own picture"

@@ -273,3 +273,45 @@ def test_temporaries_of_killed_builds_are_removed_on_the_next_build(tmp_path, mo
     host_library("probe", {"probe.c": PROBE_C})
     assert not any(p.exists() for p in stale) and not build_dir.exists()
     assert live.exists() and mine.exists()  # a live process's temporary, and a file not of ours
+
+
+@pytest.mark.parametrize("option", ["--config", "--dispersions"])
+@pytest.mark.parametrize("kind", ["FIFO", "device"])
+def test_an_input_that_is_not_a_regular_file_is_refused_at_once(tmp_path, option, kind):
+    """A FIFO nobody writes (it hung --config and --dispersions) and a device (/dev/zero raised
+    MemoryError) are refused by name, before any read, exit 2."""
+    if kind == "FIFO":
+        path = tmp_path / "input.toml"
+        os.mkfifo(path)
+    else:
+        path = Path("/dev/zero")
+    command = ("montecarlo", "--runs", "1", "--scheduler", "serial") if option == "--dispersions" else FREE
+    t0 = time.perf_counter()
+    proc = solardeploy_cli(*command, option, str(path), "--out", "run", cwd=tmp_path, timeout=60)
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    assert time.perf_counter() - t0 < 30
+    line = proc.stderr.strip().splitlines()[-1]
+    assert f"{option} = '{path}': is not a regular file" in line and "Traceback" not in proc.stderr
+    assert not (tmp_path / "run").exists()
+
+
+def test_tune_does_not_replace_a_file_of_the_users(tmp_path):
+    """tune --out t.toml replaced the user's file; one it wrote itself (its header) it may replace."""
+    mine = tmp_path / "t.toml"
+    mine.write_text("[panel]\ncount = 3\n")
+    proc = solardeploy_cli("tune", "--out", "t.toml", "--max-iter", "1", cwd=tmp_path)
+    assert proc.returncode == 2
+    assert "exists, and solardeploy did not write it; it is not replaced" in proc.stderr
+    assert mine.read_text() == "[panel]\ncount = 3\n"
+
+
+def test_the_python_api_takes_str_paths_and_names_a_bad_argument(tmp_path):
+    from solardeploy.runtime.integrator_options import IntegratorOptions
+    from solardeploy.runtime.studies.simulate import SimulateRequest, check_request
+
+    request = SimulateRequest(load_config(), str(tmp_path / "run"), ("free",))
+    assert request.out == tmp_path / "run"
+    with pytest.raises(TypeError, match=r"SimulateRequest.config = None: must be a Config"):
+        check_request(SimulateRequest(None, tmp_path / "run"))
+    with pytest.raises(ValueError, match=r"integrator.max_steps = nan: must be an integer >= 1"):
+        IntegratorOptions(max_steps=float("nan")).check()
