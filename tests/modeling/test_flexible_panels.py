@@ -35,12 +35,13 @@ def _numbers(cfg: Config, params: ParameterSet) -> dict:
     return dict(zip(params.symbols, params.values(cfg), strict=True))
 
 
-def clamped_panel_frequencies(joints: int, ei_factor: float = 1.0) -> tuple[list[float], list[float]]:
+def clamped_panel_frequencies(joints: int, sets: tuple[str, ...] = ()) -> tuple[list[float], list[float]]:
     """(bending, torsion) natural frequencies [Hz] of one reference panel clamped at its hinge (bus
-    fixed, hinges 0 and 1 locked): the generated mass matrix's flexible block against the joints'
-    stiffness, each mode classed by where its eigenvector lives."""
-    cfg = _config(joints, panels=1, sets=("bus.fixed=true",))
-    params = ParameterSet(cfg.hinge_count, cfg.friction.law, 1, joints)
+    fixed, hinges 0 and 1 locked; ``sets``: more keys, e.g. a root fitting): the generated mass
+    matrix's flexible block against the joints' stiffness, each mode classed by where its
+    eigenvector lives."""
+    cfg = _config(joints, panels=1, sets=("bus.fixed=true", *sets))
+    params = ParameterSet(cfg.hinge_count, cfg.friction.law, 1, joints, cfg.root_fitting)
     topo = build_topology(params)
     values = _numbers(cfg, params)
     tr = SxTranslator({s: ca.SX(v) for s, v in values.items()})

@@ -5,18 +5,15 @@ with the reference chain (a fitting of length 0 is the chain without one)."""
 
 from __future__ import annotations
 
-import casadi as ca
 import numpy as np
 import pytest
-import scipy.linalg
 
-from solardeploy.codegen.recursive_dynamics import composite_mass_matrix
-from solardeploy.codegen.sympy_to_casadi import SxTranslator
 from solardeploy.modeling.array_tree import array_tree, panel_pieces
 from solardeploy.modeling.checks import ConfigError
 from solardeploy.modeling.config import load_config_for
 from solardeploy.modeling.parameters import ParameterSet
 from solardeploy.modeling.topology import build_topology
+from solardeploy.tests.modeling.test_flexible_panels import clamped_panel_frequencies
 
 #: beta L of the clamped-free beam's first two bending modes
 BETA_L = (1.8751040687119611, 4.6940911329741746)
@@ -83,30 +80,6 @@ def test_a_fitting_of_zero_length_and_mass_is_the_reference_chain():
     assert cfg.model_name == "array1_stribeck_flex3" and not cfg.root_fitting
 
 
-def _clamped_frequencies(joints: int, root_length: float) -> tuple[list[float], list[float]]:
-    """(bending, torsion) [Hz] of one panel with a fitting clamped at its hinge (bus fixed, hinges
-    locked): the generated mass matrix's flexible block against the joints' stiffness."""
-    cfg = _fitted(joints, root_length, 0.0)
-    params = ParameterSet(cfg.hinge_count, cfg.friction.law, 1, joints, root_fitting=True)
-    topo = build_topology(params)
-    values = dict(zip(params.symbols, params.values(cfg), strict=True))
-    tr = SxTranslator({s: ca.SX(v) for s, v in values.items()})
-    q = ca.SX.sym("q", topo.n_joints)
-    mass = ca.Function("m", [q], [composite_mass_matrix(topo, tr, q)])
-    angles = np.zeros(topo.n_joints)
-    angles[:2] = cfg.hinges.deployed_angle
-    m_ff = np.array(mass(angles))[6 + 2:, 6 + 2:]  # after the bus (free) and the two hinges
-    stiffness = np.zeros(topo.n_flex)
-    for f in topo.flex:
-        stiffness[f.bend - 2] = float(f.k_bend.xreplace(values))
-        stiffness[f.twist - 2] = float(f.k_twist.xreplace(values))
-    w2, vectors = scipy.linalg.eigh(np.diag(stiffness), m_ff)
-    freq = np.sqrt(w2) / (2 * np.pi)
-    share = np.sum(vectors[0::2] ** 2, axis=0) / np.sum(vectors**2, axis=0)
-    return ([float(f) for f, s in zip(freq, share, strict=True) if s > 0.5],
-            [float(f) for f, s in zip(freq, share, strict=True) if s <= 0.5])
-
-
 def test_the_clamped_frequencies_are_the_remaining_spans():
     """With a fitting of 10 % of the span, the clamped panel's first two bending and first torsion
     frequencies are those of the continuous beam of span L - r clamped at the fitting's end, within
@@ -118,11 +91,11 @@ def test_the_clamped_frequencies_are_the_remaining_spans():
     span = length - 0.14
     bending = [b**2 / (2 * np.pi) * np.sqrt(ei / (m / length * span**4)) for b in BETA_L]
     torsion = 1 / (4 * span) * np.sqrt(gj / (i_span / length))
-    b, t = _clamped_frequencies(8, 0.14)
+    b, t = clamped_panel_frequencies(8, ("panel.flex.root_length=0.14",))
     errors = (b[0] / bending[0] - 1, b[1] / bending[1] - 1, t[0] / torsion - 1)
     assert np.allclose(errors, [0.0035, 0.0119, -0.0016], atol=5e-4), errors
     # a rigid fitting raises every frequency against the panel without one (a shorter span)
-    b0, t0 = _clamped_frequencies(8, 1e-9)
+    b0, t0 = clamped_panel_frequencies(8, ("panel.flex.root_length=1e-9",))
     assert b[0] > 1.2 * b0[0] and t[0] > 1.05 * t0[0]
 
 
