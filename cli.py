@@ -12,15 +12,18 @@ from pathlib import Path
 from tqdm import tqdm
 
 from solardeploy.modeling.friction_laws import FRICTION_LAWS
-from solardeploy.modeling.structure import Structure
-from solardeploy.runtime.scenario_table import DEFAULT_SCENARIOS, SCENARIO_NAMES, TWO_WING_SCENARIOS
+from solardeploy.modeling.name_tables import (
+    BENCH_SECTIONS,
+    BUILT_IN_SCENARIOS,
+    DEFAULT_SCENARIOS,
+    INTEGRATOR_METHODS,
+    TWO_WING_SCENARIOS,
+)
+
+SCENARIO_LIST = ", ".join(BUILT_IN_SCENARIOS.names)
 
 # no tqdm monitor thread: `simulate` forks its output writers, and forking leaves other threads behind
 tqdm.monitor_interval = 0
-
-#: the sections of ``solardeploy bench``, in order (benchmarks.bench.section_table holds their code)
-BENCH_SECTIONS = ("derivation", "generation", "c_speed", "simulation", "tuning", "fmu", "fixed_step",
-                  "basilisk", "montecarlo", "scale", "wings", "flexible")
 
 # OpenBLAS's idle worker threads spin and take cores from the C integrator's scenario threads;
 # numpy's matrices here are tiny, so one BLAS thread loses nothing (set before numpy loads)
@@ -58,8 +61,7 @@ def _cmd_derive(args: argparse.Namespace) -> int:
     print(f"deriving {cfg.model_name}: {cfg.wings.count} x {cfg.panel.count}-panel wing(s) ({n} hinges, "
           f"friction law {cfg.friction.law!r})", file=sys.stderr)
     t0 = time.perf_counter()
-    model = derive(n, cfg.friction.law, _stage_printer(), fixed_base=cfg.bus.fixed, wings=cfg.wings.count,
-                   flex_joints=cfg.panel_flex.joints, root_fitting=cfg.root_fitting)
+    model = derive(cfg.model_spec, _stage_printer())
     elapsed = time.perf_counter() - t0
     print(f"derived in {elapsed:.3f} s: {model.n_u} generalized speeds, "
           f"{len(model.definitions)} named intermediates, {len(model.params)} parameters")
@@ -131,7 +133,7 @@ def _cmd_generate(args: argparse.Namespace) -> int:
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from solardeploy.pipeline import ensure_model
-    from solardeploy.runtime.report import summary_table
+    from solardeploy.runtime.report.run_outputs import summary_table
     from solardeploy.runtime.studies.simulate import SimulateRequest, simulate_into_folder
 
     cfg = _configuration(args)
@@ -229,19 +231,16 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
 def _cmd_bench(args: argparse.Namespace) -> int:
     from solardeploy.benchmarks.bench import run_bench
 
-    sections = args.section or list(BENCH_SECTIONS)
+    sections = args.section or list(BENCH_SECTIONS.names)
     out = Path(args.out)
     calls = args.calls or (100_000 if args.quick else 1_000_000)
     run_bench(out / "results.json", calls, not args.quick, sections)
     return 0
 
 
-DEFAULT_FTOL = 1e-4  # runtime.tuning.DEFAULT_FTOL (not imported here: it would load CasADi for --help)
-
-
 def _cmd_tune(args: argparse.Namespace) -> int:
     from solardeploy.pipeline import ensure_model
-    from solardeploy.runtime.studies.tuning import TuningRequest, tune_study
+    from solardeploy.runtime.studies.tune import TuningRequest, tune_study
 
     cfg = _configuration(args)
     params = tuple(p.strip() for p in args.params.split(",")) if args.params else None
@@ -388,7 +387,7 @@ def _cmd_config(args: argparse.Namespace) -> int:
         sys.stdout.write(describe())
         return 0
     cfg = load_config_for(args.file, args.panels, args.friction, args.set, args.wings)
-    array = Structure.of(cfg).description
+    array = cfg.structure.description
     changed = [f"--{name} {value}" for name, value in (("panels", args.panels), ("wings", args.wings),
                                                        ("friction", args.friction)) if value is not None]
     changed += [f"--set {item}" for item in args.set]
@@ -399,12 +398,12 @@ def _cmd_config(args: argparse.Namespace) -> int:
 
 def _integrator_options(parser: argparse.ArgumentParser) -> None:
     """--rtol and --method, defaults from IntegratorOptions (atol is rtol * 1e-2)."""
-    from solardeploy.runtime.integrator_options import METHODS, IntegratorOptions
+    from solardeploy.runtime.integrator_options import IntegratorOptions
 
     default = IntegratorOptions()
     parser.add_argument("--rtol", type=float, default=default.rtol,
                         help="integrator relative tolerance; atol is 1e-2 times it (default: %(default)g)")
-    parser.add_argument("--method", choices=tuple(METHODS), default=default.method,
+    parser.add_argument("--method", choices=INTEGRATOR_METHODS.names, default=default.method,
                         help="integration method: dopri5 (explicit), ros34pw2 (Rosenbrock-W, linearly "
                              "implicit), auto (DOPRI5, ROS34PW2 while stiff) (default: %(default)s); or at a "
                              "fixed --step, as a GNC simulator steps: rk4 (explicit) or frame (one L-stable "
@@ -481,7 +480,7 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("simulate", help="simulate the deployment scenarios, print a summary, plot")
     _structure_options(s, "TOML configuration read over the default")
     s.add_argument("--scenario", action="extend", nargs="+", metavar="NAME",
-                   help=f"scenarios to run (one or more names): {', '.join(SCENARIO_NAMES)} or one the "
+                   help=f"scenarios to run (one or more names): {SCENARIO_LIST} or one the "
                         f"configuration declares ([[scenario.extra]]) (default: "
                         f"{', '.join(DEFAULT_SCENARIOS)}, with two wings also {', '.join(TWO_WING_SCENARIOS)}, "
                         "and the configuration's own; with bus.fixed only those without control)")
@@ -503,7 +502,7 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--dispersions", help="TOML file of [dispersions.\"name\"] tables (default: the shipped "
                                          "default_dispersions.toml)")
     m.add_argument("--scenario", default="friction", metavar="NAME",
-                   help=f"scenario of every run: {', '.join(SCENARIO_NAMES)} or one the configuration declares "
+                   help=f"scenario of every run: {SCENARIO_LIST} or one the configuration declares "
                         "([[scenario.extra]]) (default: %(default)s)")
     m.add_argument("--runs", type=int, default=200, help="number of runs (default: %(default)s)")
     m.add_argument("--seed", type=int, default=0, help="seed: run i draws from (seed, i) alone (default: 0)")
@@ -535,7 +534,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--quick", action="store_true",
                    help="each section cut to a few seconds (fewer repeats and runs, no whole tuning run, scale "
                         "at 1 and 3 panels, no -O2 compile of the full model C): under a minute")
-    b.add_argument("--section", action="append", choices=BENCH_SECTIONS,
+    b.add_argument("--section", action="append", choices=BENCH_SECTIONS.names,
                    help="run only these sections (repeatable)")
     b.set_defaults(func=_cmd_bench)
 
@@ -546,6 +545,8 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--method", default="lbfgs", choices=("lbfgs", "ipopt"),
                    help="optimiser: lbfgs (scipy L-BFGS-B) or ipopt (casadi.nlpsol) (default: %(default)s)")
     t.add_argument("--max-iter", type=int, default=15, help="optimiser iterations (default: %(default)s)")
+    from solardeploy.runtime.tuning.spec import DEFAULT_FTOL  # light: no CasADi for --help
+
     t.add_argument("--ftol", type=float, default=DEFAULT_FTOL,
                    help="stop when an iteration lowers the cost by less than this, relative "
                         "(default: %(default)s)")
@@ -653,8 +654,8 @@ def _reported_failure(exc: BaseException) -> bool:
     from solardeploy.runtime.model_store import ModelFilesError, ModelNotGeneratedError
     from solardeploy.runtime.montecarlo.sweep import SweepInterruptedError
     from solardeploy.runtime.native.compiler import CompileError
-    from solardeploy.runtime.report_pdf import PdfError
-    from solardeploy.runtime.tuning import TuningError
+    from solardeploy.runtime.report.pdf import PdfError
+    from solardeploy.runtime.tuning.spec import TuningError
 
     return isinstance(exc, (ModelFilesError, ModelNotGeneratedError, CompileError, IntegrationError,
                             TuningError, SweepInterruptedError, FileWriteError, PdfError))

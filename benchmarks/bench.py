@@ -39,10 +39,10 @@ import numpy as np
 from solardeploy.benchmarks.bench_flexible import bench_flexible
 from solardeploy.codegen.c_emission import emit_c_files
 from solardeploy.codegen.functions import build_functions
-from solardeploy.codegen.layout import StateLayout
 from solardeploy.codegen.library_files import CORE_SOURCES
 from solardeploy.modeling.config import Config, load_config, load_config_for
 from solardeploy.modeling.model import derive_cached
+from solardeploy.modeling.model_spec import StateLayout
 from solardeploy.runtime.native.compiler import compile_shared
 
 
@@ -157,11 +157,11 @@ def bench_c_speed(results: dict, calls: int) -> None:
     )
 
     cfg = load_config()
-    model = derive_cached(cfg.hinge_count, cfg.friction.law)
+    model = derive_cached(cfg.model_spec)
     fns = build_functions(model)
     p = model.params.values(cfg)
     n = model.n_hinges
-    layout = StateLayout(n, model.n_z, model.fixed_base)
+    layout = model.spec.layout
     theta, speeds = layout.slice("theta"), slice(layout.n_q, layout.n_x)
     rng = np.random.default_rng(0)
     x = np.zeros(layout.n_x)
@@ -246,7 +246,7 @@ def bench_simulation(results: dict, quick: bool = False) -> None:
 
 
 def bench_tuning(results: dict, quick: bool = False) -> None:
-    from solardeploy.runtime.tuning import gradient_cost_ratio
+    from solardeploy.benchmarks.tuning_gradient_cost import gradient_cost_ratio
 
     # --quick: the largest set alone (each set compiles its own tuning graph, about 15 s)
     results.update(gradient_cost_ratio(load_config(), repeats=1, counts=(10,)) if quick
@@ -501,10 +501,10 @@ def bench_wings(results: dict, calls: int, full: bool) -> None:
     calls_by_name, configs, layouts = {}, {}, {}
     for wings in (1, 2):
         cfg = load_config_for(wings=wings)
-        model = derive_cached(cfg.hinge_count, cfg.friction.law, with_kane=False, wings=wings)
+        model = derive_cached(cfg.model_spec, with_kane=False)
         functions = build_functions(model)
         fd = functions["forward_dynamics"]
-        layout = StateLayout(model.n_hinges, model.n_z, model.fixed_base)
+        layout = model.spec.layout
         x = _state_at(layout, model.n_hinges)
         inputs = [x, np.array([0.1, -0.2, 0.05]), model.params.values(cfg)]
         calls_by_name[f"wings{wings}"] = TimedCall(fd, inputs, layout.block("theta").start)

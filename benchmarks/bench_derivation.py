@@ -18,17 +18,19 @@ import sys
 CHILD = r"""
 import json, resource, sys, time
 n, law, mode = int(sys.argv[1]), sys.argv[2], sys.argv[3]
+from solardeploy.modeling.model_spec import ModelSpec
 t0 = time.perf_counter()
 if mode == "kanesmethod":
     from solardeploy.validation.kanes_method import kanes_method
     from solardeploy.modeling.parameters import ParameterSet
     from solardeploy.modeling.states import state_symbols
     from solardeploy.modeling.topology import build_topology
-    params = ParameterSet(n, law)
-    kanes_method(build_topology(params), params, state_symbols(n))
+    spec = ModelSpec.from_hinges(n, law)
+    params = ParameterSet(spec)
+    kanes_method(build_topology(params), params, state_symbols(spec))
 else:
     from solardeploy.modeling.model import derive
-    derive(n, law, with_wrenches=(mode == "wrenches"))
+    derive(ModelSpec.from_hinges(n, law), with_wrenches=(mode == "wrenches"))
 elapsed = time.perf_counter() - t0
 peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 print(json.dumps({"seconds": elapsed, "peak_mb": peak}))

@@ -22,9 +22,9 @@ import numpy as np
 
 from solardeploy.codegen.c_emission import emit_c_files
 from solardeploy.codegen.functions import build_functions
-from solardeploy.codegen.layout import StateLayout
 from solardeploy.modeling.config import Config, load_config_for
 from solardeploy.modeling.model import derive_cached
+from solardeploy.modeling.model_spec import StateLayout
 
 #: flexible joints per panel of the convergence study (--quick: the first three)
 CONVERGENCE_JOINTS = (0, 1, 2, 4, 8)
@@ -80,9 +80,9 @@ def bench_speed(results: dict, calls: int, flags: tuple[str, ...]) -> None:
     from solardeploy.benchmarks.pinocchio_harness import time_pinocchio_aba
 
     cfg = flexible_config(SPEED_JOINTS)
-    model = derive_cached(cfg.hinge_count, cfg.friction.law, with_kane=False, flex_joints=SPEED_JOINTS)
+    model = derive_cached(cfg.model_spec, with_kane=False)
     fns = build_functions(model)
-    layout = StateLayout(model.n_hinges, model.n_z, False, SPEED_JOINTS, 1)
+    layout = model.spec.layout
     x = _state(layout)
     tau_c = np.array([0.1, -0.2, 0.05])
     call = TimedCall(fns["forward_dynamics"], [x, tau_c, model.params.values(cfg)], layout.block("theta").start)
@@ -134,9 +134,9 @@ def bench_code_growth(results: dict, joints: tuple[int, ...] = (0, 1, 2, 4)) -> 
     """SX instructions and C lines of forward_dynamics per joint coordinate."""
     for m in joints:
         cfg = flexible_config(m)
-        model = derive_cached(cfg.hinge_count, cfg.friction.law, with_kane=False, flex_joints=m)
+        model = derive_cached(cfg.model_spec, with_kane=False)
         fns = build_functions(model)
-        coordinates = model.n_hinges + StateLayout(model.n_hinges, model.n_z, False, m, 1).n_flex
+        coordinates = model.n_hinges + model.spec.n_flex
         c_text = emit_c_files({"forward_dynamics": fns["forward_dynamics"]}, cfg.model_name)[0]
         results[f"M{m}_forward_dynamics_sx_instructions_per_coordinate"] = (
             fns["forward_dynamics"].n_instructions() / coordinates)

@@ -24,7 +24,6 @@ from solardeploy.benchmarks.pinocchio_harness import time_pinocchio_aba
 from solardeploy.codegen import functions
 from solardeploy.codegen import recursive_dynamics as rd
 from solardeploy.codegen.functions import build_functions, build_rigid_dynamics
-from solardeploy.codegen.layout import StateLayout
 from solardeploy.modeling.config import load_config
 from solardeploy.modeling.model import derive_cached
 
@@ -45,10 +44,10 @@ def main() -> None:
     parser.add_argument("--calls", type=int, default=1_000_000)
     args = parser.parse_args()
     cfg = load_config()
-    model = derive_cached(cfg.hinge_count, cfg.friction.law, with_kane=False)
+    model = derive_cached(cfg.model_spec, with_kane=False)
     p = model.params.values(cfg)
     n = model.n_hinges
-    layout = StateLayout(n, model.n_z, model.fixed_base)
+    layout = model.spec.layout
     rng = np.random.default_rng(0)
     x = np.zeros(layout.n_x)
     x[layout.block("quat").start] = 1.0

@@ -31,15 +31,17 @@ import os
 import zipfile
 from collections.abc import Mapping
 from dataclasses import dataclass
+from functools import cached_property
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
 from solardeploy.codegen.library_files import CORE_TEMPLATES
-from solardeploy.codegen.sim_tables import EVENT_INDICATORS_PER_HINGE, METHODS, entry_outputs, output_offsets
+from solardeploy.codegen.sim_tables import EVENT_INDICATORS_PER_HINGE, entry_outputs, output_offsets
 from solardeploy.codegen.templates import render
+from solardeploy.modeling.model_spec import ModelSpec
+from solardeploy.modeling.name_tables import INTEGRATOR_METHODS, method_list
 from solardeploy.modeling.results import PANEL_SERIES, QUADRATURES, quadrature_columns
-from solardeploy.modeling.structure import Structure
 
 #: the flexible panels' output slots (named by panel hinge and section)
 PANEL_SERIES_NAMES = frozenset(s.name for s in PANEL_SERIES)
@@ -86,18 +88,23 @@ class FmuLayout:
 
     entry: Mapping[str, Any]
 
+    @cached_property
+    def spec(self) -> ModelSpec:
+        """The model (the entry's ``structure``)."""
+        return ModelSpec.from_entry(self.entry)
+
     def states(self) -> list[FmuState]:
         """The model's states (manifest order), then the quadratures (QUADRATURES order)."""
         model = [FmuState(s["name"], s["unit"], state_description(s["name"], self),
                           float(s.get("nominal", 1.0)), False) for s in self.entry["state"]]
-        n_h = int(self.entry["hinges"])
+        n_h = self.spec.n_hinges
         return model + [FmuState(name, q.unit, f"{q.doc} (a state: Model Exchange's importer integrates it)",
                                  1.0, True) for q in QUADRATURES for name in q.columns(n_h)]
 
     @property
     def n_quadratures(self) -> int:
         """The quadratures' entries (a per-hinge one counts once per hinge)."""
-        return len(quadrature_columns(int(self.entry["hinges"])))
+        return len(quadrature_columns(self.spec.n_hinges))
 
     @property
     def n_x(self) -> int:
@@ -110,7 +117,7 @@ class FmuLayout:
 
     @property
     def n_h(self) -> int:
-        return int(self.entry["hinges"])
+        return self.spec.n_hinges
 
     @property
     def n_p(self) -> int:
@@ -118,7 +125,7 @@ class FmuLayout:
 
     def hinge(self, k: int) -> str:
         """'hinge 4 (wing 2 bus-yoke)': hinge k named by the bodies it joins (its wing with two)."""
-        return Structure.from_entry(self.entry).label(k)
+        return self.spec.structure.label(k)
 
     def outputs(self) -> list[Output]:
         """The FMU's outputs: the core's output slots in its order, LEFT_OUT left out."""
@@ -145,7 +152,7 @@ class FmuLayout:
                 out += [(Output(f"{slot.name}[{k}]", slot.unit, f"{slot.doc}, {self.hinge(k)}{doc}"), at + k)
                         for k in range(n)]
             elif slot.name in PANEL_SERIES_NAMES:  # flexible panels: [k, s] (panel of hinge k, section s), [k]
-                structure = Structure.from_entry(self.entry)
+                structure = self.spec.structure
                 names = (structure.panel_section_names(slot.name) if size > structure.n_panels
                          else [f"{slot.name}[{k}]" for k in structure.panel_hinges])
                 out += [(Output(n, slot.unit, slot.doc), at + i) for i, n in enumerate(names)]
@@ -191,12 +198,6 @@ class FmuLayout:
 
     def state_is_output(self, state: FmuState) -> bool:
         return state.quadrature or state.name.startswith(("theta[", "theta_dot["))
-
-
-def method_names() -> str:
-    """'0 (dopri5), 1 (ros34pw2), ...': the core's integration methods by number."""
-    ordered = sorted(METHODS.items(), key=lambda kv: kv[1][0])
-    return ", ".join(f"{number} ({name})" for name, (number, _) in ordered)
 
 
 def state_description(name: str, lay: FmuLayout) -> str:
@@ -250,8 +251,8 @@ def model_header(name: str, entry: Mapping[str, Any], start: list[float], p_star
              f"#define FMU_CONTROL_MODES {{{', '.join(str(m['number']) for m in lay.control_modes())}}}",
              f'#define FMU_CONTROL_MODE_NAMES "{lay.control_mode_names()}"',
              "/* the core's integration methods (Co-Simulation's Integer parameter integration_method) */",
-             f"#define FMU_N_METHODS {len(METHODS)}", f'#define FMU_METHOD_NAMES "{method_names()}"',
-             f"#define FMU_METHOD_DEFAULT {METHODS['auto'][0]}",
+             f"#define FMU_N_METHODS {len(INTEGRATOR_METHODS)}", f'#define FMU_METHOD_NAMES "{method_list()}"',
+             f"#define FMU_METHOD_DEFAULT {INTEGRATOR_METHODS['auto'].number}",
              "/* for each FMU output, its index in the core's outputs */",
              f"#define FMU_OUT_INDEX {{{', '.join(str(i) for i in lay.output_index())}}}",
              "/* the core's output blocks the FMU layer reads: quadratures, loads and their held peaks */",
@@ -308,7 +309,7 @@ def model_description(name: str, entry: Mapping[str, Any], start: list[float], p
         unit = f"{st.unit}/s" if st.unit != "1" else "1/s"
         add(Variable(f"der({st.name})", lay.vr_dx + i, "local", "continuous", unit,
                      f"time derivative of {st.name}", "calculated", derivative=index_of[lay.vr_x + i]))
-    for i in range(0 if entry.get("fixed_base") else 3):  # a clamped bus takes no torque: no inputs
+    for i in range(0 if lay.spec.fixed_base else 3):  # a clamped bus takes no torque: no inputs
         add(Variable(f"tau_c[{i}]", lay.vr_tau + i, "input", "continuous", "N*m",
                      "control torque on the bus, bus axes", start=repr(0.0)))
     for j, o in enumerate(lay.outputs()):
@@ -325,14 +326,14 @@ def model_description(name: str, entry: Mapping[str, Any], start: list[float], p
     calculated_states = [index_of[lay.vr_x + i] for i, st in enumerate(states) if st.quadrature]
     unknowns = sorted(set([index_of[lay.vr_out + j] for j in range(len(lay.outputs()))] + derivatives
                           + calculated_states))
-    array = Structure.from_entry(entry).description
-    description = f"solardeploy {name}: spacecraft bus with {array}, {entry['friction_law']} hinge friction"
+    description = (f"solardeploy {name}: spacecraft bus with {lay.spec.structure.description}, "
+                   f"{lay.spec.friction_law} hinge friction")
     return render("modelDescription.xml", name=name, guid=guid, generator=generator, description=description,
                   sources=[f for f in sources if f.endswith(".c")], units=units,
                   tolerance=repr(DEFAULT_TOLERANCE), variables=variables, dostep_max_steps=DOSTEP_MAX_STEPS,
                   outputs=outputs, derivatives=derivatives, unknowns=unknowns,
                   control_modes=lay.control_mode_names(), vr_sample_time=lay.vr_sample_time,
-                  methods=method_names(), method_default=METHODS["auto"][0],
+                  methods=method_list(), method_default=INTEGRATOR_METHODS["auto"].number,
                   sample_time=repr(float(sample_time)),
                   event_indicators=EVENT_INDICATORS_PER_HINGE * lay.n_h)
 

@@ -43,7 +43,6 @@ from collections.abc import Callable
 import casadi as ca
 
 from solardeploy.codegen.control_laws import build_attitude_error, build_controller, build_pd_controller
-from solardeploy.codegen.layout import StateLayout
 from solardeploy.codegen.recursive_dynamics import (
     FIXED_POINT_PASSES,
     RESPONSE_MATRIX_MAX_HINGES,
@@ -63,9 +62,9 @@ from solardeploy.codegen.recursive_dynamics import (
 from solardeploy.codegen.recursive_dynamics import NEWTON_STEPS as LOOP_NEWTON_STEPS
 from solardeploy.codegen.sympy_to_casadi import SxTranslator
 from solardeploy.modeling.friction_laws import friction_law
-from solardeploy.modeling.loads import hinge_load_magnitudes
 from solardeploy.modeling.model import SymbolicModel
 from solardeploy.modeling.topology import build_topology
+from solardeploy.modeling.wrench_split import hinge_load_magnitudes
 
 NEWTON_STEPS = 2
 
@@ -118,7 +117,7 @@ class _Builder:
     def __init__(self, model: SymbolicModel) -> None:
         self.model = model
         s = model.states
-        self.layout = StateLayout(model.n_hinges, model.n_z, model.fixed_base, model.flex_joints, model.wings)
+        self.layout = model.spec.layout
         self.x = ca.SX.sym("x", self.layout.n_x)
         self.tau_c = ca.SX.sym("tau_c", 3)
         self.p = ca.SX.sym("p", len(model.params))

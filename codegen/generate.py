@@ -30,7 +30,6 @@ import numpy as np
 
 from solardeploy.codegen.c_emission import emit_c_files, with_name
 from solardeploy.codegen.functions import build_functions
-from solardeploy.codegen.layout import StateLayout
 from solardeploy.codegen.library_files import (
     CORE_SOURCES,
     CORE_TEMPLATES,
@@ -54,7 +53,7 @@ from solardeploy.codegen.sim_tables import (
 )
 from solardeploy.modeling.config import FRICTION_LAWS, Config, load_config_for
 from solardeploy.modeling.model import SymbolicModel, derive_cached
-from solardeploy.modeling.structure import Structure
+from solardeploy.modeling.name_tables import MANIFEST_FORMAT
 
 Progress = Callable[[str, float], None]
 _INIT = '"""Generated models (written by `solardeploy generate`; see manifest.json)."""\n'
@@ -102,10 +101,7 @@ def render_model(config: Config, progress: Progress | None = None) -> RenderedMo
     """Derive (cached), translate and render every file of one model, in memory."""
     name = config.model_name
     model = _timed(progress, f"{name}: derive (cached)",  # the generated code needs no Kane equations
-                   lambda: derive_cached(config.hinge_count, config.friction.law, with_kane=False,
-                                         fixed_base=config.bus.fixed, wings=config.wings.count,
-                                         flex_joints=config.panel_flex.joints,
-                                         root_fitting=config.root_fitting))
+                   lambda: derive_cached(config.model_spec, with_kane=False))
     functions = _timed(progress, f"{name}: translate to CasADi", lambda: build_functions(model))
     # C symbols carry the model's name, so that several models link into one program
     c_functions = {fname: with_name(f, f"{name}_{fname}") for fname, f in functions.items()}
@@ -122,8 +118,8 @@ def render_model(config: Config, progress: Progress | None = None) -> RenderedMo
              for fn in core_functions(entry)}
     h_text += identity_declarations(name)
     library = [Path(rel).name for rel in entry["c_sources"]]
-    layout = StateLayout(model.n_hinges, model.n_z, model.fixed_base, model.flex_joints, model.wings)
-    stowed = Structure.of(config).start_state({b.name: (b.start, b.stop) for b in layout.blocks()},
+    layout = model.spec.layout
+    stowed = model.spec.structure.start_state({b.name: (b.start, b.stop) for b in layout.blocks()},
                                               config.hinges.stowed_angle)
     files = {**{f"{name}/{f}": text.encode() for f, text in c_files.items()},
              f"{name}/{name}.h": h_text.encode(),
@@ -153,7 +149,7 @@ def render_tree(configs: Sequence[Config], progress: Progress | None = None
     """All files of a generated tree; the first configuration's model is the manifest's default."""
     rendered = [render_model(c, progress) for c in configs]
     manifest = {
-        "format": 2,
+        "format": MANIFEST_FORMAT,
         "generator": "solardeploy generate",
         "casadi_version": ca.__version__,
         "default": rendered[0].name,

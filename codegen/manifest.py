@@ -10,12 +10,12 @@ from typing import Any
 import casadi as ca
 
 from solardeploy import __version__ as _package_version
-from solardeploy.codegen.layout import CONTROL_MODES, StateBlock, StateLayout
 from solardeploy.codegen.library_files import function_source
 from solardeploy.modeling.config import Config
 from solardeploy.modeling.model import SymbolicModel
+from solardeploy.modeling.model_spec import StateBlock, StateLayout
+from solardeploy.modeling.name_tables import CONTROL_MODES
 from solardeploy.modeling.physical_checks import physical_checks
-from solardeploy.modeling.structure import Structure
 
 #: (doc, {io name: (unit, doc)}) per exported function
 FUNCTION_DOCS: dict[str, tuple[str, dict[str, tuple[str, str]]]] = {
@@ -128,10 +128,10 @@ def _state_blocks(layout: StateLayout) -> dict[str, dict[str, Any]]:
     return {b.name: _block_entry(b) for b in layout.blocks()}
 
 
-def _wing_blocks(layout: StateLayout, wings: int) -> dict[str, dict[str, dict[str, Any]]]:
+def _wing_blocks(layout: StateLayout) -> dict[str, dict[str, dict[str, Any]]]:
     """Each wing's part of the per-hinge state blocks (two or more wings only)."""
     return {wing: {name: _block_entry(b) for name, b in blocks.items()}
-            for wing, blocks in layout.wing_blocks(wings).items()}
+            for wing, blocks in layout.wing_blocks().items()}
 
 
 def _io(function: ca.Function, index: int, is_input: bool, docs: Mapping[str, tuple[str, str]]
@@ -155,7 +155,7 @@ def model_entry(name: str, model: SymbolicModel, config: Config,
             "outputs": [_io(function, i, False, io_docs) for i in range(function.n_out())],
         })
     values = model.params.values(config)
-    layout = StateLayout(model.n_hinges, model.n_z, model.fixed_base, model.flex_joints, model.wings)
+    layout = model.spec.layout
     parameter_names = list(model.params.names)
     structure = {"name": name, "state": layout.names(), "parameters": parameter_names,
                  "functions": [(e["name"], [i["shape"] for i in e["inputs"]],
@@ -166,19 +166,13 @@ def model_entry(name: str, model: SymbolicModel, config: Config,
         "structure_hash": hashlib.sha256(json.dumps(structure, sort_keys=True).encode()).hexdigest()[:16],
         "parameter_order_hash": hashlib.sha256("\n".join(parameter_names).encode()).hexdigest()[:16],
     }
-    built = Structure(model.wings, model.n_hinges // model.wings - 1, model.fixed_base, model.flex_joints,
-                      model.root_fitting)
     return {
         "identity": identity,
-        "structure": built.to_entry(),
-        "panels": built.panels,  # per wing
-        "hinges": model.n_hinges, "friction_law": model.friction_law,
-        "fixed_base": model.fixed_base, "wings": model.wings,
-        "hinge_names": list(built.hinge_names),
+        "structure": model.spec.to_entry(),  # the model, recorded once
         "c_header": f"{name}/{name}.h",
         "state": _state_entries(layout),
         "state_blocks": _state_blocks(layout),
-        **({"wing_blocks": _wing_blocks(layout, model.wings)} if model.wings > 1 else {}),
+        **({"wing_blocks": _wing_blocks(layout)} if model.wings > 1 else {}),
         "control_modes": {m.name: {"number": m.number, "function": m.function, "doc": m.doc}
                           for m in CONTROL_MODES if m.function is None or not model.fixed_base},
         "parameters": [{"name": e.name, "default": float(v), "unit": e.unit}

@@ -6,10 +6,10 @@ Nothing here imports SymPy: these are plain tables and their renderers.
 
 - the quadratures (the integrals the core accumulates beside the state) and the output slots are
   the results table's (modeling/results.py QUADRATURES, TIME_SERIES of source "core").
-- :data:`METHODS`: the integration methods by number.
+- the integration methods (modeling/name_tables.py INTEGRATOR_METHODS) by number.
 - :data:`STATUS`: the return codes of every core call.
 - :data:`FIXED_STEP_TABLEAU`: the explicit Runge-Kutta method of the fixed-step (real-time) mode;
-  the tuning graph (runtime/tuning.py) is built from the same table, so what is tuned is what the
+  the tuning graph (runtime/tuning/graph.py) is built from the same table, so what is tuned is what the
   fixed-step mode simulates.
 - :data:`OPTION_FIELDS`, :func:`summary_fields`: the C structs ``<model>_sim_options`` and
   ``<model>_sim_summary``, field by field.
@@ -24,24 +24,16 @@ from dataclasses import dataclass
 from fractions import Fraction
 from typing import Any
 
-from solardeploy.codegen.layout import CONTROL_MODES
 from solardeploy.codegen.library_files import c_identifier
 from solardeploy.codegen.templates import render
+from solardeploy.modeling.model_spec import ModelSpec
+from solardeploy.modeling.name_tables import CONTROL_MODES, INTEGRATOR_METHODS, method_list
 from solardeploy.modeling.results import QUADRATURES, TimeSeries, core_outputs, quadrature_columns
 
 #: bumped whenever the core's C API or the layout of its structs changes
 CORE_VERSION = 5
 
 
-#: integration methods of the adaptive mode: name -> (number, doc)
-METHODS: dict[str, tuple[int, str]] = {
-    "dopri5": (0, "Dormand-Prince 5(4), explicit, dense output of order 4"),
-    "ros34pw2": (1, "Rosenbrock-W ROS34PW2 (Rang, Angermann 2005), L-stable, order 3"),
-    "auto": (2, "DOPRI5 while not stiff, ROS34PW2 while stiff (Hairer's stiffness test)"),
-    "rk4": (3, "fixed steps of options.fixed_step: classical RK4 (explicit: the step must suit the stiffness)"),
-    "frame": (4, "fixed frames of options.fixed_step: one ROS34PW2 step (L-stable, linearly implicit), split "
-                 "into FRAME_SUBSTEPS substeps where a latch crossing or a stop contact lies in the frame"),
-}
 #: the substeps of a frame (method frame) that holds a latch crossing or a stop contact: its work is
 #: bounded by this many ROS34PW2 steps (4 right-hand sides and one output evaluation each) and one W
 FRAME_SUBSTEPS = 16
@@ -176,10 +168,8 @@ def summary_fields() -> tuple[Field, ...]:
 def entry_outputs(entry: Mapping[str, Any]) -> tuple[TimeSeries, ...]:
     """The core's output slots of a model (its manifest entry): with flexible panels, the panel
     series after the rigid ones."""
-    structure = entry.get("structure") or {}
-    joints = int(structure.get("flex_joints", 0))
-    panels = int(structure.get("panels_per_wing", 0)) * int(structure.get("wings", 1))
-    return core_outputs(panels, joints)
+    spec = ModelSpec.from_entry(entry)
+    return core_outputs(spec.structure.n_panels, spec.flex_joints)
 
 
 def output_offsets(n_hinges: int, slots: Sequence[TimeSeries] | None = None) -> dict[str, tuple[int, int]]:
@@ -218,7 +208,7 @@ def core_structure_hash(model_structure_hash: str, n_hinges: int,
 
 def manifest_entry(entry: Mapping[str, Any]) -> dict[str, Any]:
     """``models.<name>.simulation`` of the manifest: every table above, for the runtime."""
-    n_h = int(entry["hinges"])
+    n_h = ModelSpec.from_entry(entry).n_hinges
     slots = entry_outputs(entry)
     return {
         "core_version": CORE_VERSION,
@@ -226,7 +216,7 @@ def manifest_entry(entry: Mapping[str, Any]) -> dict[str, Any]:
         "quadratures": [{"name": name, "unit": q.unit, "doc": q.doc} for q in QUADRATURES
                         for name in q.columns(n_h)],
         "events": {k: v[0] for k, v in EVENTS.items()},
-        "methods": {k: v[0] for k, v in METHODS.items()},
+        "methods": {m.name: m.number for m in INTEGRATOR_METHODS},
         "status": {k: v[0] for k, v in STATUS.items()},
         "fixed_step": FIXED_STEP_TABLEAU.as_floats(),
         "options": [[f.ctype, f.name, f.size(n_h)] for f in OPTION_FIELDS],
@@ -246,7 +236,7 @@ def _struct_fields(fields: tuple[Field, ...], n_h: int) -> list[dict[str, str]]:
 def public_header(name: str, entry: Mapping[str, Any]) -> str:
     """``<model>_sim.h``: the simulation core's API, its constants and structs (the tables above,
     rendered by ``templates/sim.h.j2``)."""
-    n_h = int(entry["hinges"])
+    n_h = ModelSpec.from_entry(entry).n_hinges
     slots = entry_outputs(entry)
     offsets = output_offsets(n_h, slots)
     sim = f"{name}_sim"
@@ -258,8 +248,9 @@ def public_header(name: str, entry: Mapping[str, Any]) -> str:
         "sim.h", name=name, up=c_identifier(name), sim=sim, core_version=CORE_VERSION,
         structure_hash=core_structure_hash(entry["identity"]["structure_hash"], n_h, slots),
         n_x=len(entry["state"]),
-        n_p=len(entry["parameters"]), n_h=n_h, fixed_base=int(bool(entry.get("fixed_base"))),
-        n_outputs=n_outputs(n_h, slots), status=constants(STATUS), methods=constants(METHODS),
+        n_p=len(entry["parameters"]), n_h=n_h, fixed_base=int(ModelSpec.from_entry(entry).fixed_base),
+        n_outputs=n_outputs(n_h, slots), status=constants(STATUS),
+        methods=[{"id": c_identifier(m.name), "number": m.number, "doc": m.doc} for m in INTEGRATOR_METHODS],
         events=constants(EVENTS), max_events=MAX_EVENTS, n_indicators=EVENT_INDICATORS_PER_HINGE * n_h,
         frame_substeps=FRAME_SUBSTEPS,
         control_modes=[{"id": c_identifier(m.name), "number": m.number, "doc": m.doc} for m in CONTROL_MODES],
@@ -292,7 +283,7 @@ def _flex_functions(entry: Mapping[str, Any]) -> tuple[str, ...]:
 def tables_header(name: str, entry: Mapping[str, Any], sizes: Mapping[str, Mapping[str, int]]) -> str:
     """``<model>_sim_tables.h``: the model's constants for the core's C (internal)."""
     up = c_identifier(name)
-    n_h = int(entry["hinges"])
+    n_h = ModelSpec.from_entry(entry).n_hinges
     names = [q["name"] for q in entry["parameters"]]
 
     def contiguous(base: str, count: int, width: int = 1) -> int:
@@ -324,7 +315,14 @@ def tables_header(name: str, entry: Mapping[str, Any], sizes: Mapping[str, Mappi
     lines += [f"#define SD_OUT_{c_identifier(s.name)} {up}_SIM_OUT_{c_identifier(s.name)}"
               for s in entry_outputs(entry)]
     lines += [f"#define SD_ST_{c_identifier(k)} {up}_SIM_{c_identifier(k)}" for k in STATUS]
-    lines += [f"#define SD_METHOD_{c_identifier(k)} {up}_SIM_METHOD_{c_identifier(k)}" for k in METHODS]
+    lines += [f"#define SD_METHOD_{c_identifier(m.name)} {up}_SIM_METHOD_{c_identifier(m.name)}"
+              for m in INTEGRATOR_METHODS]
+    fixed = [m for m in INTEGRATOR_METHODS if m.fixed_step]
+    lines += [f"#define SD_N_METHODS {len(INTEGRATOR_METHODS)}",
+              f'#define SD_METHOD_NAMES "{method_list()}"',
+              "#define SD_METHOD_IS_FIXED(m) (" + " || ".join(f"(m) == SD_METHOD_{c_identifier(f.name)}"
+                                                          for f in fixed) + ")",
+              f'#define SD_FIXED_METHOD_NAMES "{", ".join(f.name for f in fixed)}"']
     lines += [f"#define SD_P_AXES {contiguous('hinges.axes', n_h, 3)}  /* hinges.axes[k,i] at + 3 k + i */",
               f"#define SD_P_DEPLOYED {contiguous('hinges.deployed_angle', n_h)}",
               f"#define SD_P_LATCH_ON {names.index('latch.x2_offset')}  /* engagement: deployed + x2_offset */",
@@ -347,10 +345,10 @@ def tables_header(name: str, entry: Mapping[str, Any], sizes: Mapping[str, Mappi
     for fn in (*CORE_FUNCTIONS, *_flex_functions(entry)):
         lines.append(f"#define SD_{fn.upper()} {name}_{fn}")
     if _flex_functions(entry):  # the core's panel series (sim_observers.c), flexible panels only
-        structure = entry["structure"]
-        panels = int(structure["panels_per_wing"]) * int(structure["wings"])
+        spec = ModelSpec.from_entry(entry)
+        panels = spec.structure.n_panels
         lines += [f"#define SD_N_PANELS {panels}",
-                  f"#define SD_N_PANEL_SECTIONS {panels * (int(structure['flex_joints']) + 1)}"]
+                  f"#define SD_N_PANEL_SECTIONS {panels * (spec.flex_joints + 1)}"]
     lines += io_positions(entry)
     modes = sorted(m["number"] for m in entry["control_modes"].values())
     if modes != list(range(len(modes))):

@@ -1,6 +1,6 @@
 """The array's bodies and joints as plain numbers, read from the configuration alone (not from
 the model's topology), for the independent references (Pinocchio, MuJoCo, Newton-Euler) and the
-drawings of the deployment (runtime/deployment_view.py).
+drawings of the deployment (runtime/report/deployment_view.py).
 
 One joint per hinge, numbered wing by wing. Every body frame is parallel to the bus frame in the
 deployed configuration; joint k sits at H_k. Wing 1 extends along +y; wing 2 of a pair is wing

@@ -49,6 +49,7 @@ from solardeploy.modeling.checks import (  # noqa: F401  (re-exported: the confi
     shown,
 )
 from solardeploy.modeling.friction_laws import FRICTION_LAWS as FRICTION_LAW_REGISTRY
+from solardeploy.modeling.model_spec import ModelSpec
 from solardeploy.modeling.schema import (
     PER_HINGE_FIELDS,
     RESIZED_FIELDS,
@@ -64,6 +65,7 @@ from solardeploy.modeling.schema import (
     section_fields,
     value_at,
 )
+from solardeploy.modeling.structure import Structure
 from solardeploy.modeling.user_scenarios import UserScenario
 
 #: the registered friction-law names (modeling/friction_laws.py is the registry)
@@ -119,16 +121,20 @@ class Config:
     requirements: RequirementsConfig
 
     @property
+    def structure(self) -> Structure:
+        """The array as built: wings, panels per wing, a free or clamped bus, flexible joints."""
+        return Structure(int(self.wings.count), int(self.panel.count), bool(self.bus.fixed),
+                         int(self.panel_flex.joints), self.root_fitting)
+
+    @property
+    def model_spec(self) -> ModelSpec:
+        """The model of this configuration: its structure and friction law."""
+        return ModelSpec(self.structure, self.friction.law)
+
+    @property
     def model_name(self) -> str:
-        """Name of the generated model of this structure (folder and C prefix):
-        ``array<panels>_<friction law>``, ``array<panels>x2_...`` for two wings, ``_flex<M>`` for
-        flexible panels (``_root`` with a root fitting), with ``_fixed`` for a clamped bus
-        (``bus.fixed``)."""
-        wings = f"x{self.wings.count}" if self.wings.count > 1 else ""
-        flex = f"_flex{self.panel_flex.joints}" if self.panel_flex.joints else ""
-        root = "_root" if self.root_fitting else ""
-        return (f"array{self.panel.count}{wings}_{self.friction.law}{flex}{root}"
-                + ("_fixed" if self.bus.fixed else ""))
+        """Name of the generated model of this configuration (:attr:`ModelSpec.model_name`)."""
+        return self.model_spec.model_name
 
     @property
     def root_fitting(self) -> bool:

@@ -7,7 +7,8 @@ wrench (-r_p mu N, docs/model.md); the torque law friction torque levels that do
 the wrenches (so forward_dynamics needs no friction loop for it).
 
 Adding a law is one new :class:`FrictionLaw` in :data:`FRICTION_LAWS` (its keys are fields of
-``[friction]`` in modeling/schema.py) and its line in the Newton-Euler reference's table
+``[friction]`` in modeling/schema.py), its torque function in modeling/loads.py and its line in
+the Newton-Euler reference's table
 (validation/newton_euler.py); an unknown name is an error everywhere, never a fallback.
 This module is light (no SymPy at import): the configuration reads the names from it.
 """
@@ -16,18 +17,19 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
 
 
 @dataclass(frozen=True)
 class FrictionLaw:
     """One friction law.
 
-    ``torque(k, theta_dot, wrench, axis, z, params)`` returns (T_f, z_rate) of hinge k as SymPy
-    expressions: the friction torque on the child about its axis [N m] (the damper's
-    -viscous_k theta_dot included) from the hinge rate theta_dot [rad/s], the hinge wrench W_k (6,
-    child axes), the unit axis, the bristle deflection z (None without bristles) and the model's
-    ParameterSet; z_rate is None for laws without bristles.
+    ``torque`` names the law's function in modeling/loads.py: ``loads.<torque>(k, theta_dot,
+    wrench, axis, z, params)`` returns (T_f, z_rate) of hinge k as SymPy expressions: the friction
+    torque on the child about its axis [N m] (the damper's -viscous_k theta_dot included) from the
+    hinge rate theta_dot [rad/s], the hinge wrench W_k (6, child axes), the unit axis, the bristle
+    deflection z (None without bristles) and the model's ParameterSet; z_rate is None for laws
+    without bristles. (A name, not the function: this registry stays free of SymPy, and the
+    symbolic laws import nothing of it.)
     """
 
     name: str
@@ -35,7 +37,7 @@ class FrictionLaw:
     has_bristles: bool  #: one bristle state z per hinge (in x after theta_dot)
     parameters: tuple[str, ...]  #: [friction] keys only this law uses (in p only for it)
     zero_friction: tuple[str, ...]  #: parameters (or arrays: every entry) that, all 0, make the torque vanish
-    torque: Callable[..., tuple[Any, Any]]
+    torque: str  #: its torque function's name in modeling/loads.py
     #: ``breakaway(k, value)``: hinge k's friction torque at rest under no load but the bearing
     #: preload [N m], the resistive friction of the quasi-static (ECSS) motorization ratio;
     #: ``value(name)`` gives a p entry by its dotted name
@@ -50,30 +52,6 @@ class FrictionLaw:
         return n_hinges if self.has_bristles else 0
 
 
-def _coulomb(coefficient: Callable[[Any, Any, Any], tuple[Any, Any]]) -> Callable[..., tuple[Any, Any]]:
-    """The load-dependent torque of a coefficient law: T = -r_p N(W) mu(s, z) - viscous_k theta_dot,
-    s = r_p theta_dot (docs/model.md)."""
-    def torque(k: int, theta_dot: Any, wrench: Any, axis: Any, z: Any, params: Any) -> tuple[Any, Any]:
-        from solardeploy.modeling import loads
-
-        radial = loads.equivalent_radial_load(wrench, axis, params)
-        mu, z_rate = coefficient(params["friction.pin_radius"] * theta_dot, z, params)
-        return loads.friction_torque(theta_dot, radial, mu, params, k), z_rate
-    return torque
-
-
-def _stribeck(s: Any, z: Any, params: Any) -> tuple[Any, Any]:
-    from solardeploy.modeling import loads
-
-    return loads.stribeck_coefficient(s, params), None
-
-
-def _lugre(s: Any, z: Any, params: Any) -> tuple[Any, Any]:
-    from solardeploy.modeling import loads
-
-    return loads.lugre_coefficient(s, z, params), loads.lugre_bristle_rate(s, z, params)
-
-
 def _pin_breakaway(k: int, value: Callable[[str], float]) -> float:
     """A coefficient law at rest: mu_static at the pin under the radial preload alone (no gravity)."""
     return (value(f"friction.factor[{k}]") * value("friction.mu_static") * value("friction.pin_radius")
@@ -85,22 +63,16 @@ def _level_breakaway(k: int, value: Callable[[str], float]) -> float:
     return value(f"friction.factor[{k}]") * value(f"friction.static_torque[{k}]")
 
 
-def _torque_levels(k: int, theta_dot: Any, wrench: Any, axis: Any, z: Any, params: Any) -> tuple[Any, Any]:
-    from solardeploy.modeling import loads
-
-    return loads.torque_law_friction(k, theta_dot, params), None
-
-
 FRICTION_LAWS: dict[str, FrictionLaw] = {law.name: law for law in (
     FrictionLaw("stribeck", "memoryless Stribeck curve times tanh(s / tanh_velocity)", False,
                 ("tanh_velocity",), ("friction.mu_static", "friction.mu_dynamic", "friction.viscous"),
-                _coulomb(_stribeck), _pin_breakaway, friction_loop="fixed_point"),
+                "stribeck_law_torque", _pin_breakaway, friction_loop="fixed_point"),
     FrictionLaw("lugre", "LuGre bristle model (one bristle deflection per hinge)", True,
                 ("sigma0", "sigma1"), ("friction.sigma0", "friction.sigma1", "friction.viscous"),
-                _coulomb(_lugre), _pin_breakaway),
+                "lugre_law_torque", _pin_breakaway),
     FrictionLaw("torque", "load-independent friction torque levels per hinge, as hinge tests specify them",
                 False, ("static_torque", "dynamic_torque", "stribeck_rate", "tanh_rate"),
-                ("friction.static_torque", "friction.dynamic_torque", "friction.viscous"), _torque_levels,
+                ("friction.static_torque", "friction.dynamic_torque", "friction.viscous"), "level_law_torque",
                 _level_breakaway, friction_loop="none"),
 )}
 

@@ -8,13 +8,12 @@ Angles in rad, torques in N m, speeds in rad/s (joint) or m/s (pin surface).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import sympy as sp
 
-if TYPE_CHECKING:  # annotations only: the friction registry imports this module's laws lazily
-    from solardeploy.modeling.parameters import ParameterSet
+from solardeploy.modeling.parameters import ParameterSet
+from solardeploy.modeling.wrench_split import split_wrench
 
 _TWO = sp.Integer(2)  #: the seed paper's pulley ratio r1/r2 at the yoke
 
@@ -128,36 +127,6 @@ def smooth_norm(v: sp.Matrix, eps: sp.Expr) -> sp.Expr:
     return sp.sqrt((v.T * v)[0, 0] + eps**2) - eps
 
 
-def split_wrench(wrench: Any, axis: Any) -> tuple[list, Any, list]:
-    """The hinge wrench apart: (F_r, F_a, M_b), the force normal to the axis (3 components), the
-    force along it, the moment normal to it (3), in the wrench's components (docs/model.md).
-
-    ``wrench`` = [F; M] (6 entries) is the interaction wrench of the parent on the child at the
-    hinge point, child components; ``axis`` the unit hinge axis (3) in the same components. Plain
-    arithmetic on indexable entries, so that the one formula serves SymPy (the friction law),
-    CasADi (the exported ``hinge_loads`` the C core calls, the tuning graph) and floats alike.
-    """
-    f = [wrench[i] for i in range(3)]
-    m = [wrench[3 + i] for i in range(3)]
-    a = [axis[i] for i in range(3)]
-    f_axial = f[0] * a[0] + f[1] * a[1] + f[2] * a[2]
-    m_axial = m[0] * a[0] + m[1] * a[1] + m[2] * a[2]
-    return ([f[i] - f_axial * a[i] for i in range(3)], f_axial, [m[i] - m_axial * a[i] for i in range(3)])
-
-
-def squared_norm(v: Sequence[Any]) -> Any:
-    """|v|^2 of a few entries, summed in order."""
-    return v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
-
-
-def hinge_load_magnitudes(wrench: Any, axis: Any, sqrt: Callable[[Any], Any],
-                          absolute: Callable[[Any], Any]) -> tuple[Any, Any, Any]:
-    """(|F_r|, |F_a|, |M_b|) of a hinge wrench, N, N, N m: :func:`split_wrench`'s parts measured
-    with the backend's ``sqrt`` and ``absolute``."""
-    f_radial, f_axial, m_bending = split_wrench(wrench, axis)
-    return sqrt(squared_norm(f_radial)), absolute(f_axial), sqrt(squared_norm(m_bending))
-
-
 def equivalent_radial_load(wrench: sp.Matrix, axis: sp.Matrix, params: ParameterSet) -> sp.Expr:
     """N_k = preload + |F_r| + (r_a/r_p) |F_a| + (2/l_p) |M_b|, N (docs/model.md), each |.| the
     smooth norm; the wrench split is :func:`split_wrench`."""
@@ -208,14 +177,14 @@ def loop_stiffness_symbols(params: ParameterSet, n_hinges: int, wing: int = 0) -
 
 def wing_slices(params: ParameterSet) -> list[slice]:
     """The hinges of each wing (hinges are numbered wing by wing)."""
-    h = params.hinges_per_wing
-    return [slice(w * h, (w + 1) * h) for w in range(params.wings)]
+    h = params.per_wing
+    return [slice(w * h, (w + 1) * h) for w in range(params.spec.wings)]
 
 
 def all_ccl_potential(theta: list[sp.Expr], params: ParameterSet) -> sp.Expr:
     """Every wing's cable-loop potential (the loops couple the hinges of one wing only), J."""
     k, r1, rho = params["ccl.cable_stiffness"], params["ccl.r1"], params["ccl.yoke_ratio"]
-    return sum((ccl_potential(theta[w], k, r1, rho, loop_stiffness_symbols(params, params.hinges_per_wing, i))
+    return sum((ccl_potential(theta[w], k, r1, rho, loop_stiffness_symbols(params, params.per_wing, i))
                 for i, w in enumerate(wing_slices(params))), sp.Integer(0))
 
 
@@ -224,8 +193,32 @@ def all_ccl_torques(theta: list[sp.Expr], params: ParameterSet) -> list[sp.Expr]
     out: list[sp.Expr] = []
     for i, w in enumerate(wing_slices(params)):
         out += ccl_torques(theta[w], params["ccl.cable_stiffness"], params["ccl.r1"], params["ccl.yoke_ratio"],
-                           loop_stiffness_symbols(params, params.hinges_per_wing, i))
+                           loop_stiffness_symbols(params, params.per_wing, i))
     return out
+
+
+def stribeck_law_torque(k: int, theta_dot: sp.Expr, wrench: sp.Matrix, axis: sp.Matrix, z: Any,
+                        params: ParameterSet) -> tuple[sp.Expr, None]:
+    """The Stribeck law (modeling/friction_laws.py): T = -r_p N(W) mu(s) - viscous_k theta_dot,
+    s = r_p theta_dot (docs/model.md)."""
+    radial = equivalent_radial_load(wrench, axis, params)
+    mu = stribeck_coefficient(params["friction.pin_radius"] * theta_dot, params)
+    return friction_torque(theta_dot, radial, mu, params, k), None
+
+
+def lugre_law_torque(k: int, theta_dot: sp.Expr, wrench: sp.Matrix, axis: sp.Matrix, z: sp.Expr,
+                     params: ParameterSet) -> tuple[sp.Expr, sp.Expr]:
+    """The LuGre law: T = -r_p N(W) mu(s, z) - viscous_k theta_dot and the bristle rate z_dot (m/s)."""
+    s = params["friction.pin_radius"] * theta_dot
+    radial = equivalent_radial_load(wrench, axis, params)
+    return (friction_torque(theta_dot, radial, lugre_coefficient(s, z, params), params, k),
+            lugre_bristle_rate(s, z, params))
+
+
+def level_law_torque(k: int, theta_dot: sp.Expr, wrench: sp.Matrix, axis: sp.Matrix, z: Any,
+                     params: ParameterSet) -> tuple[sp.Expr, None]:
+    """The torque law: the hinge's friction torque levels, whatever the wrench."""
+    return torque_law_friction(k, theta_dot, params), None
 
 
 def torque_law_friction(hinge: int, theta_dot: sp.Expr, params: ParameterSet) -> sp.Expr:

@@ -1,7 +1,7 @@
 """The :class:`SymbolicModel`: everything codegen needs, derived for one model structure.
 
-The structure is the hinge count and the friction law; every number is a parameter symbol
-(:mod:`modeling.parameters`). Derivations are cached in memory by structure, never by numeric
+The model is a :class:`~solardeploy.modeling.model_spec.ModelSpec`; every number is a parameter
+symbol (:mod:`modeling.parameters`). Derivations are cached in memory by model, never by numeric
 values; a parameter change needs no derivation at all (numbers enter the generated code as p).
 """
 
@@ -16,9 +16,9 @@ import sympy as sp
 
 from solardeploy.modeling import loads
 from solardeploy.modeling.friction_laws import FrictionLaw
-from solardeploy.modeling.friction_laws import friction_law as friction_law_entry
 from solardeploy.modeling.intermediates import Definitions
 from solardeploy.modeling.kane import KaneEquations, chain_kinematics, kane_equations
+from solardeploy.modeling.model_spec import ModelSpec
 from solardeploy.modeling.motorization import drive_spring_torque
 from solardeploy.modeling.parameters import ParameterSet
 from solardeploy.modeling.quantities import flex_torques, quantities
@@ -30,7 +30,7 @@ Progress = Callable[[str, float], None]
 
 @dataclass(frozen=True)
 class SymbolicModel:
-    """Exact equations of one structure (n_hinges, friction_law), in terms of:
+    """Exact equations of one model (``spec``), in terms of:
     states (:class:`StateSymbols`), parameters ``params`` and the named ``definitions``.
 
     Rigid-body part (Kane's equations, present when ``has_kane``): ``mass_matrix`` u_dot =
@@ -44,8 +44,7 @@ class SymbolicModel:
     of ``wrench_symbols`` (6 x n_hinges), theta_dot, z and params (p).
     """
 
-    n_hinges: int
-    friction_law: str
+    spec: ModelSpec  #: the model derived
     params: ParameterSet
     states: StateSymbols
     definitions: tuple[tuple[sp.Symbol, sp.Expr], ...]
@@ -68,10 +67,6 @@ class SymbolicModel:
     hinge_positions: sp.Matrix  #: 3 x n_hinges, N axes
     rotations: tuple[sp.Matrix, ...]  #: R_N_body per body
     has_kane: bool = True  #: whether mass_matrix, forcing, wrench_a, wrench_b were derived
-    fixed_base: bool = False  #: the bus clamped to N (ground test): q = theta, u = theta_dot
-    wings: int = 1  #: chains on the bus; hinges numbered wing by wing
-    flex_joints: int = 0  #: M flexible joints per panel (0: rigid panels)
-    root_fitting: bool = False  #: flexible panels with a rigid root fitting (panel.flex.root_length in p)
     #: the flexible rotations' spring + damper torques, -k q - c q_dot (N m; empty for rigid panels)
     flex_torque: sp.Matrix = field(default_factory=lambda: sp.zeros(0, 1))
     #: W, sum c q_dot^2: the power the flexible joints' dampers dissipate (0 for rigid panels)
@@ -81,9 +76,31 @@ class SymbolicModel:
     def n_u(self) -> int:
         return self.states.n_u
 
+    # the model value's parts, read from ``spec`` (never stored twice)
+    @property
+    def n_hinges(self) -> int:
+        return self.spec.n_hinges
+
+    @property
+    def friction_law(self) -> str:
+        return self.spec.friction_law
+
+    @property
+    def fixed_base(self) -> bool:
+        """The bus clamped to N (ground test): q = theta, u = theta_dot."""
+        return self.spec.fixed_base
+
+    @property
+    def wings(self) -> int:
+        return self.spec.wings
+
+    @property
+    def flex_joints(self) -> int:
+        return self.spec.flex_joints
+
     @property
     def n_z(self) -> int:
-        return friction_law_entry(self.friction_law).bristle_states(self.n_hinges)
+        return self.spec.n_z
 
     def required_definitions(self, exprs: Sequence[sp.Expr]) -> list[tuple[sp.Symbol, sp.Expr]]:
         defs = Definitions()
@@ -106,7 +123,7 @@ def _friction_law(law: FrictionLaw, params: ParameterSet, s: StateSymbols, topo_
                   wrench: sp.Matrix) -> tuple[sp.Matrix, sp.Matrix]:
     torques, rates = [], []
     for k in range(s.n_hinges):
-        torque, z_rate = law.torque(k, s.theta_dot[k], wrench[:, k], topo_axes[k],
+        torque, z_rate = getattr(loads, law.torque)(k, s.theta_dot[k], wrench[:, k], topo_axes[k],
                                     s.z[k] if law.has_bristles else None, params)
         if law.has_bristles:
             rates.append(z_rate)
@@ -114,26 +131,22 @@ def _friction_law(law: FrictionLaw, params: ParameterSet, s: StateSymbols, topo_
     return sp.Matrix(torques), sp.Matrix(rates) if rates else sp.zeros(0, 1)
 
 
-def derive(n_hinges: int, friction_law: str, progress: Progress | None = None,
-           with_wrenches: bool = True, with_kane: bool = True, fixed_base: bool = False,
-           wings: int = 1, flex_joints: int = 0, root_fitting: bool = False) -> SymbolicModel:
-    """Derive the model for ``n_hinges`` hinges (N = n_hinges - 1 panels) from scratch;
-    ``fixed_base``: the bus clamped to the inertial frame (docs/model.md, ground-test configuration).
+def derive(spec: ModelSpec, progress: Progress | None = None, with_wrenches: bool = True,
+           with_kane: bool = True) -> SymbolicModel:
+    """Derive model ``spec`` from scratch (a clamped bus: docs/model.md, ground-test configuration).
 
     ``with_wrenches=False`` skips the hinge-wrench pass (benchmarks only: such a model cannot
     close the friction loop). ``with_kane=False`` skips Kane's equations altogether (mass matrix,
     forcing, wrench map: empty matrices, ``has_kane`` False), the O(n^2) part of the derivation
     that the generated functions do not use.
     """
-    if n_hinges < 2 * wings or n_hinges % wings:
-        raise ValueError(f"n_hinges = {n_hinges}: must be wings ({wings}) x (panel.count + 1), "
-                         "panel.count >= 1")
-    law = friction_law_entry(friction_law, "friction_law")
+    n_hinges = spec.n_hinges
+    law = spec.law
     report = progress or (lambda stage, seconds: None)
     t0 = time.perf_counter()
-    params = ParameterSet(n_hinges, friction_law, wings, flex_joints, root_fitting)
+    params = ParameterSet(spec)
     topo = build_topology(params)
-    s = state_symbols(n_hinges, fixed_base, topo.n_flex)
+    s = state_symbols(spec)
     defs = Definitions()
     kin = chain_kinematics(topo, s, defs)
     report("kinematics", time.perf_counter() - t0)
@@ -168,18 +181,17 @@ def derive(n_hinges: int, friction_law: str, progress: Progress | None = None,
     q = quantities(topo, kin, params, s)
     report("friction law, energy, momentum, poses", time.perf_counter() - t0)
     return SymbolicModel(
-        n_hinges=n_hinges, friction_law=friction_law, params=params, states=s,
+        spec=spec, params=params, states=s,
         definitions=tuple(defs.items), mass_matrix=eqs.mass_matrix, forcing=forcing,
         hinge_torque=sp.Matrix(hinge_torque), drive_torque=sp.Matrix(drive),
         wrench_a=eqs.wrench_a, wrench_b=eqs.wrench_b,
         wrench_symbols=wrench_symbols, friction_torque=friction, bristle_rate=rates,
-        position_rate=sp.zeros(0, 1) if fixed_base else quaternion_matrix(s.quat) * sp.Matrix(s.v),
-        quaternion_rate=sp.zeros(0, 1) if fixed_base else quaternion_rate(s.quat, s.omega),
+        position_rate=sp.zeros(0, 1) if spec.fixed_base else quaternion_matrix(s.quat) * sp.Matrix(s.v),
+        quaternion_rate=sp.zeros(0, 1) if spec.fixed_base else quaternion_rate(s.quat, s.omega),
         kinetic_energy=q.kinetic, potential_energy=q.potential,
         linear_momentum=q.linear_momentum, angular_momentum=q.angular_momentum,
         com_positions=q.com_positions, hinge_positions=q.hinge_positions,
-        rotations=tuple(q.rotations), has_kane=with_kane, fixed_base=fixed_base, wings=wings,
-        flex_joints=flex_joints, root_fitting=root_fitting, flex_torque=flex,
+        rotations=tuple(q.rotations), has_kane=with_kane, flex_torque=flex,
         structural_damping_power=damping_power(topo, s),
     )
 
@@ -194,21 +206,19 @@ def damping_power(topo: Topology, s: StateSymbols) -> sp.Expr:
 
 
 # ----------------------------------------------------------------------------- caching
-_MEMORY: dict[tuple[int, str, bool, bool, int, int, bool], SymbolicModel] = {}
+_MEMORY: dict[tuple[ModelSpec, bool], SymbolicModel] = {}
 
 
-def derive_cached(n_hinges: int, friction_law: str, progress: Progress | None = None,
-                  with_kane: bool = True, fixed_base: bool = False, wings: int = 1,
-                  flex_joints: int = 0, root_fitting: bool = False) -> SymbolicModel:
-    """:func:`derive`, once per process and structure.
+def derive_cached(spec: ModelSpec, progress: Progress | None = None, with_kane: bool = True) -> SymbolicModel:
+    """:func:`derive`, once per process and model (the cache key is the model value and whether
+    Kane's equations are derived).
 
     Derivations are not cached on disk: a SymbolicModel holds SymPy objects, whose only complete
     serialisations (pickle, srepr) execute code when read, and whoever can write a cache folder
     must not be able to run code as the user. The runtime never needs a derivation (it reads the
     generated tree, which is verified by hash), so only ``generate`` pays for one.
     """
-    key = (n_hinges, friction_law, with_kane, fixed_base, wings, flex_joints, root_fitting)
+    key = (spec, with_kane)
     if key not in _MEMORY:
-        _MEMORY[key] = derive(n_hinges, friction_law, progress, with_kane=with_kane, fixed_base=fixed_base,
-                              wings=wings, flex_joints=flex_joints, root_fitting=root_fitting)
+        _MEMORY[key] = derive(spec, progress, with_kane=with_kane)
     return _MEMORY[key]

@@ -52,6 +52,7 @@ from solardeploy.modeling.checks import (
     _zero_or_one,
 )
 from solardeploy.modeling.friction_laws import FRICTION_LAWS
+from solardeploy.modeling.model_spec import ModelSpec
 from solardeploy.modeling.user_scenarios import check_user_scenarios
 
 SHAPES = ("scalar", "vector3", "matrix3", "per_hinge", "per_hinge_or_scalar", "per_hinge_axis",
@@ -81,7 +82,7 @@ class Field:
     in_p: bool | str = True
     choices: tuple[str, ...] = ()
     #: a gain of a control law the tuner adjusts: (the law, lower bound, upper bound of its default
-    #: box, in the key's unit); runtime/tuning.py takes its laws' parameters and bounds from here
+    #: box, in the key's unit); runtime/tuning/spec.py takes its laws' parameters and bounds from here
     tuning: tuple[str, float, float] | None = None
 
     @property
@@ -497,12 +498,12 @@ def indexed_names(section: str, key: str, shape: tuple[int, ...]) -> list[str]:
 
 
 @functools.cache
-def parameter_names(n_hinges: int, friction_law: str, wings: int = 1, flex_joints: int = 0,
-                    root_fitting: bool = False) -> tuple[str, ...]:
-    """The dotted names of p for a structure, in p's order: the schema's keys that enter p (a
+def parameter_names(spec: ModelSpec) -> tuple[str, ...]:
+    """The dotted names of p for model ``spec``, in p's order: the schema's keys that enter p (a
     friction key only of its own law, a flexible panel's key only with flexible joints, a root
-    fitting's only with a root fitting), each expanded over its shape. ``n_hinges`` counts every
-    wing's hinges."""
+    fitting's only with a root fitting), each expanded over its shape."""
+    friction_law, flex_joints, root_fitting = spec.friction_law, spec.flex_joints, spec.root_fitting
+    n_hinges, wings = spec.n_hinges, spec.wings
     claimed = {f"friction.{key}" for entry in FRICTION_LAWS.values() for key in entry.parameters}
     own = {f"friction.{key}" for key in FRICTION_LAWS[friction_law].parameters}
     names: list[str] = []

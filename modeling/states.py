@@ -16,6 +16,8 @@ from dataclasses import dataclass
 
 import sympy as sp
 
+from solardeploy.modeling.model_spec import ModelSpec
+
 
 def _symbols(prefix: str, n: int) -> tuple[sp.Symbol, ...]:
     return tuple(sp.Symbol(f"{prefix}{i}", real=True) for i in range(n))
@@ -72,9 +74,10 @@ class StateSymbols:
         return self.n_bus + self.n_hinges + self.n_flex
 
 
-def state_symbols(n_hinges: int, fixed_base: bool = False, n_flex: int = 0) -> StateSymbols:
-    """Create the symbols (names are stable: they appear in generated code); ``n_flex`` flexible
-    rotations (2 per flexible joint, 0 for rigid panels)."""
+def state_symbols(spec: ModelSpec) -> StateSymbols:
+    """Create the symbols of model ``spec`` (names are stable: they appear in generated code),
+    with its flexible rotations (2 per flexible joint, none for rigid panels)."""
+    n_hinges, fixed_base, n_flex = spec.n_hinges, spec.fixed_base, spec.n_flex
     n_bus = 0 if fixed_base else 6
     return StateSymbols(
         n_hinges=n_hinges,

@@ -1,7 +1,8 @@
 """The array as built: wings, panels per wing, the hinges numbered from 0 wing by wing, each
-hinge's wing and the bodies it joins. One value, built once from the configuration (or read from
-a model's manifest entry, which carries it as ``structure``); the state layout, the figures, the
-FMU's variable names, the report and the console take their hinge names and ranges from it.
+hinge's wing and the bodies it joins. One value, built once from the configuration
+(``Config.structure``) or read with its friction law from a model's manifest entry
+(modeling/model_spec.py); the state layout, the figures, the FMU's variable names, the report
+and the console take their hinge names and ranges from it.
 
 Hinge k is numbered from 0, as its columns and variables are (``theta[k]``, ``radial_load[k]``):
 in each wing, its hinge 0 joins the bus and the yoke, its hinge 1 the yoke and panel 1, its
@@ -13,10 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
-
-if TYPE_CHECKING:
-    from solardeploy.modeling.config import Config
+from typing import Any
 
 NUMBERING = ("hinges are numbered from 0 as in theta[k]: hinge 0 joins the bus and the yoke, "
              "hinge 1 the yoke and panel 1, hinge k the panels k-1 and k")
@@ -44,27 +42,11 @@ class Structure:
 
     # -- built from ------------------------------------------------------------------------------
     @classmethod
-    def of(cls, config: Config) -> Structure:
-        """The structure of a validated configuration."""
-        return cls(int(config.wings.count), int(config.panel.count), bool(config.bus.fixed),
-                   int(config.panel_flex.joints), bool(config.root_fitting))
-
-    @classmethod
     def from_hinges(cls, n_hinges: int, wings: int = 1, fixed_base: bool = False) -> Structure:
         """The structure of ``n_hinges`` hinges over ``wings`` wings (ValueError when they do not divide)."""
         if wings < 1 or n_hinges % wings or n_hinges // wings < 2:
             raise ValueError(f"n_hinges = {n_hinges}: must be wings = {wings} times (panels + 1), panels >= 1")
         return cls(wings, n_hinges // wings - 1, fixed_base)
-
-    @classmethod
-    def from_entry(cls, entry: Mapping[str, Any]) -> Structure:
-        """The structure a model's manifest entry carries (``structure``; older entries: their
-        ``hinges``, ``wings`` and ``fixed_base``)."""
-        s = entry.get("structure")
-        if isinstance(s, Mapping):
-            return cls(int(s["wings"]), int(s["panels_per_wing"]), bool(s["fixed_base"]),
-                       int(s.get("flex_joints", 0)), bool(s.get("root_fitting", False)))
-        return cls.from_hinges(int(entry["hinges"]), int(entry.get("wings", 1)), bool(entry.get("fixed_base")))
 
     @classmethod
     def from_summary(cls, summary: Any) -> Structure:
@@ -108,11 +90,6 @@ class Structure:
         """``series[k,s]`` for each panel (the hinge k that carries it) and section s = 0 (its root)
         .. M (its flexible joints from the hinge outward), in the core's order."""
         return [f"{series}[{k},{s}]" for k in self.panel_hinges for s in range(self.flex_joints + 1)]
-
-    @property
-    def n_loops(self) -> int:
-        """Cable loops of every wing (one per panel: loop j of a wing couples its hinges j and j + 1)."""
-        return self.wings * self.panels
 
     def hinges(self, wing: int) -> range:
         """The hinge numbers of ``wing`` (0-based)."""
@@ -177,17 +154,6 @@ class Structure:
             return f"a {self.panels}-panel solar array"
         count = {2: "two"}.get(self.wings, str(self.wings))
         return f"{count} {self.panels}-panel solar array wings"
-
-    # -- the manifest ----------------------------------------------------------------------------
-    def to_entry(self) -> dict[str, Any]:
-        """What a manifest entry carries as ``structure`` (:meth:`from_entry` reads it back)."""
-        flex = {"flex_joints": self.flex_joints} if self.flex_joints else {}  # rigid entries as before
-        if self.root_fitting:  # entries without one as before
-            flex["root_fitting"] = True
-        return {**flex, "wings": self.wings, "panels_per_wing": self.panels, "hinges": self.n_hinges,
-                "fixed_base": self.fixed_base, "root_hinges": list(self.root_hinges),
-                "wing_hinges": [[r.start, r.stop] for r in map(self.hinges, range(self.wings))],
-                "hinge_names": list(self.hinge_names), "numbering": NUMBERING}
 
     # -- states ----------------------------------------------------------------------------------
     def start_state(self, blocks: Mapping[str, tuple[int, int]], angles: Sequence[float]) -> list[float]:

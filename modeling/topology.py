@@ -119,11 +119,6 @@ class Topology:
         """Hinges plus flexible rotations: the joint coordinates."""
         return len(self.joints)
 
-    @property
-    def n_flex(self) -> int:
-        """Flexible rotations (2 per flexible joint)."""
-        return 2 * len(self.flex)
-
 
 def skew(a: sp.Matrix) -> sp.Matrix:
     """Cross-product matrix: skew(a) b = a x b."""
@@ -140,19 +135,19 @@ def build_topology(params: ParameterSet) -> Topology:
     root point is wing 1's mirrored (x, -y, z) and its yoke's inertia M I M; its panels, axes and
     angles are its own entries of p (a configuration mirrors them, modeling/schema.py). With
     ``params.flex_joints`` = M >= 1 each panel is M + 1 pieces (module docstring)."""
-    h = params.hinges_per_wing
-    n_flex_joints = params.flex_joints
+    h = params.spec.structure.hinges_per_wing
+    n_flex_joints = params.spec.flex_joints
     #: (root_length, root_mass) symbols of a model with a rigid root fitting; (None, None) without
-    root = ((params["panel.flex.root_length"], params["panel.flex.root_mass"]) if params.root_fitting
+    root = ((params["panel.flex.root_length"], params["panel.flex.root_mass"]) if params.spec.root_fitting
             else (None, None))
     bodies = [Body("bus", params["bus.mass"], params.inertia("bus.inertia"), sp.Integer(0))]
     joints: list[Hinge] = []
     hinges: list[Hinge] = []
     flex: list[FlexJoint] = []
-    for w in range(params.wings):
+    for w in range(params.spec.wings):
         mirror = MIRROR if w else sp.eye(3)
         side = -1 if w else 1  # the array extends along +y (wing 1) or -y (wing 2)
-        prefix = f"wing{w + 1}_" if params.wings > 1 else ""
+        prefix = f"wing{w + 1}_" if params.spec.wings > 1 else ""
         yoke_inertia = params.inertia("yoke.inertia")
         if w:
             yoke_inertia = mirror * yoke_inertia * mirror
@@ -183,7 +178,7 @@ def build_topology(params: ParameterSet) -> Topology:
                 continue
             rates = flex_rates(params, e, body, root[0])
             for i in range(n_flex_joints):
-                bend = params.n_hinges + 2 * (len(flex))
+                bend = params.spec.n_hinges + 2 * (len(flex))
                 flex.append(FlexJoint(k, i, bend, bend + 1, *rates))
                 link = Body(f"{pieces[i].name}_link", sp.Integer(0), sp.zeros(3, 3), sp.Integer(0))
                 bodies.append(link)
@@ -230,7 +225,7 @@ def flex_rates(params: ParameterSet, panel: int, body: Body, root_length: sp.Exp
     every wing): k = EI / (L_r/M), GJ / (L_r/M) over the chain's span L_r (L, or L - root_length
     with a root fitting); c = (2 zeta / omega_1) k with omega_1 the first bending frequency of the
     span clamped at its root end, 1.8751^2 sqrt(EI / ((m/L) L_r^4)) (docs/model.md)."""
-    joints = params.flex_joints
+    joints = params.spec.flex_joints
     ei = params[f"panel.flex.bending_stiffness[{panel}]"]
     gj = params[f"panel.flex.torsion_stiffness[{panel}]"]
     zeta = params["panel.flex.damping_ratio"]

@@ -15,13 +15,8 @@ from dataclasses import dataclass
 from typing import Any
 
 from solardeploy.modeling.checks import _duration, _fail, _flag, _real
+from solardeploy.modeling.name_tables import BUILT_IN_SCENARIOS, CONTROL_MODES
 
-#: the attitude control modes a scenario may name (codegen/layout.py CONTROL_MODES; a test holds them equal)
-CONTROL_MODE_NAMES = ("none", "pd", "fuzzy", "fuzzy_smooth")
-#: the scenarios the runtime defines (runtime/scenario_table.py; a test holds them equal): a user's may not
-#: take their names
-BUILT_IN_NAMES = ("free", "friction", "friction_pd", "friction_fuzzy", "friction_fuzzy_smooth", "lagging_wing",
-                  "lagging_wing_fuzzy")
 _NAME = re.compile(r"^[a-z][a-z0-9_]{0,39}$")
 _KEYS = ("name", "friction", "control", "initial_angles", "duration")
 
@@ -67,13 +62,13 @@ def check_user_scenarios(key: str, value: Any, n_hinges: int) -> tuple[UserScena
         name = entry["name"]
         if not isinstance(name, str) or not _NAME.match(name):
             raise _fail(f"{where}.name", name, "must be 1 to 40 of a-z, 0-9, _ (starting with a letter)")
-        if name in BUILT_IN_NAMES or name in [s.name for s in out]:
-            taken = "a built-in scenario" if name in BUILT_IN_NAMES else "an earlier entry"
+        if name in BUILT_IN_SCENARIOS or name in [s.name for s in out]:
+            taken = "a built-in scenario" if name in BUILT_IN_SCENARIOS else "an earlier entry"
             raise _fail(f"{where}.name", name, f"is {taken}'s name: choose another (built-in: "
-                                               f"{', '.join(BUILT_IN_NAMES)})")
+                                               f"{', '.join(BUILT_IN_SCENARIOS.names)})")
         control = entry["control"]
-        if not isinstance(control, str) or control not in CONTROL_MODE_NAMES:
-            raise _fail(f"{where}.control", control, f"must be one of {', '.join(CONTROL_MODE_NAMES)}")
+        if not isinstance(control, str) or control not in CONTROL_MODES:
+            raise _fail(f"{where}.control", control, f"must be one of {', '.join(CONTROL_MODES.names)}")
         angles = entry.get("initial_angles")
         if angles is not None:
             if not isinstance(angles, list | tuple) or len(angles) != n_hinges:

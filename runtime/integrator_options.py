@@ -14,18 +14,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from solardeploy.modeling.name_tables import FIXED_STEP_METHODS, INTEGRATOR_METHODS
+
 #: the relative tolerances the integrator can meet: double precision ends near 1e-16, and the
 #: error estimate of a step needs a few digits above that; past 0.1 there is no accuracy at all
 RTOL_RANGE = (1e-13, 0.1)
 ATOL_MIN = 1e-300  #: atol must be positive (1e-2 rtol by default)
 
-#: the integration methods of the simulation core by name (their numbers: the manifest's
-#: simulation.methods, from codegen/sim_tables.py; tests/runtime/test_integrators.py holds them equal)
-METHODS = ("dopri5", "ros34pw2", "auto", "rk4", "frame")
-#: the fixed-step methods (they take ``step``; the tolerances do not apply): rk4, classical explicit
-#: RK4; frame, one L-stable ROS34PW2 step per frame, substepped around the latch impacts (a
-#: GNC simulator's fixed frame; codegen/sim_core/sim_api.c step_frame)
-FIXED_METHODS = ("rk4", "frame")
 
 
 @dataclass(frozen=True)
@@ -39,13 +34,11 @@ class IntegratorOptions:
     h_min: float = 1e-12
     max_steps: int = 5_000_000
     output_step: float = 0.01  #: s, spacing of the returned samples (dense output)
-    method: str = "auto"  #: one of METHODS
+    method: str = "auto"  #: one of INTEGRATOR_METHODS (modeling/name_tables.py)
     step: float = 0.0  #: s, the step of a fixed method (rk4, frame); 0 for the adaptive ones
 
     def check(self) -> None:
-        if self.method not in METHODS:
-            raise ValueError(f"integrator.method = {self.method!r}: allowed {', '.join(METHODS)}")
-        if self.method in FIXED_METHODS:
+        if INTEGRATOR_METHODS.get(self.method).fixed_step:
             if not (math.isfinite(self.step) and self.step > 0):
                 raise ValueError(f"integrator.step (--step) = {self.step!r}: the fixed method {self.method} "
                                  "needs a finite step > 0 s (e.g. --step 0.001)")
@@ -54,7 +47,7 @@ class IntegratorOptions:
                                  f"fixed step {self.step!r} s")
         elif self.step != 0.0:
             raise ValueError(f"integrator.step (--step) = {self.step!r}: only the fixed methods "
-                             f"({', '.join(FIXED_METHODS)}) take a step; {self.method} chooses its own")
+                             f"({', '.join(FIXED_STEP_METHODS)}) take a step; {self.method} chooses its own")
         for name in ("rtol", "atol", "h_init", "h_max", "h_min", "output_step"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):

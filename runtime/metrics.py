@@ -282,7 +282,7 @@ def _margin_values(model: GeneratedModel, p: np.ndarray, tr: Trajectory, series:
                    margins: MarginsConfig) -> dict:
     """RunSummary's fields of the section "margins": the simulated and the static ratios."""
     found = hinge_margins_of(tr, series, margins)
-    static = static_margins(model.entry["friction_law"], lambda name: parameter(model, p, name),
+    static = static_margins(model.spec.friction_law, lambda name: parameter(model, p, name),
                             travel_end_drive(model, p), margins)
     return {**margin_summary(found, margins), **static_margin_summary(static, margins)}
 

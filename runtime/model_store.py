@@ -32,30 +32,31 @@ import numpy as np
 
 from solardeploy.modeling.cache import cache_dir, source_files_digest
 from solardeploy.modeling.config import Config, parameter_value
+from solardeploy.modeling.model_spec import ManifestDisagreementError, ModelSpec
+from solardeploy.modeling.name_tables import MANIFEST_FORMAT
 from solardeploy.modeling.schema import parameter_names
 from solardeploy.modeling.structure import Structure
 
 #: the committed tree installed with the package
 COMMITTED_TREE = Path(str(resources.files("solardeploy.generated")))
-#: the manifest format this runtime reads (2: with the simulation core's tables and C files)
-MANIFEST_FORMAT = 2
 
 
 class ModelNotGeneratedError(LookupError):
     """No generated tree holds the model; ``cache_tree`` is where the CLI generates it."""
 
-    def __init__(self, name: str, cache_tree: Path, panels: int, law: str, fixed: bool = False,
-                 wings: int = 1, flex_joints: int = 0, root_fitting: tuple[float, float] | None = None) -> None:
-        fixed_option = ((" --set bus.fixed=true" if fixed else "") + (f" --wings {wings}" if wings > 1 else "")
-                        + (f" --set panel.flex.joints={flex_joints}" if flex_joints else "")
-                        + (f" --set panel.flex.root_length={root_fitting[0]!r} --set panel.flex.root_mass="
-                           f"{root_fitting[1]!r}" if root_fitting else ""))
+    def __init__(self, spec: ModelSpec, cache_tree: Path,
+                 root_fitting: tuple[float, float] | None = None) -> None:
+        """``root_fitting``: the configuration's (root_length, root_mass), m and kg, for the command."""
+        options = ((" --set bus.fixed=true" if spec.fixed_base else "")
+                   + (f" --wings {spec.wings}" if spec.wings > 1 else "")
+                   + (f" --set panel.flex.joints={spec.flex_joints}" if spec.flex_joints else "")
+                   + (f" --set panel.flex.root_length={root_fitting[0]!r} --set panel.flex.root_mass="
+                      f"{root_fitting[1]!r}" if root_fitting else ""))
         super().__init__(
-            f"model {name} is not generated: it is neither in {COMMITTED_TREE} nor in {cache_tree}; "
-            f"generate it with `solardeploy generate --panels {panels} --friction {law}{fixed_option} --out "
-            f"{cache_tree}` "
-            "(any solardeploy command generates it there on first use)")
-        self.name, self.cache_tree = name, cache_tree
+            f"model {spec.model_name} is not generated: it is neither in {COMMITTED_TREE} nor in {cache_tree}; "
+            f"generate it with `solardeploy generate --panels {spec.panels} --friction {spec.friction_law}"
+            f"{options} --out {cache_tree}` (any solardeploy command generates it there on first use)")
+        self.name, self.spec, self.cache_tree = spec.model_name, spec, cache_tree
 
 
 class ModelFilesError(RuntimeError):
@@ -87,9 +88,14 @@ class GeneratedModel:
     entry: dict
     tree_files: dict = field(default_factory=dict)  #: the tree manifest's files: path -> SHA-256
 
+    @cached_property
+    def spec(self) -> ModelSpec:
+        """The model (the manifest's ``structure``, checked against the rest of the entry)."""
+        return ModelSpec.from_entry(self.entry, self.name)
+
     @property
     def n_hinges(self) -> int:
-        return int(self.entry["hinges"])
+        return self.spec.n_hinges
 
     @property
     def n_x(self) -> int:
@@ -98,17 +104,17 @@ class GeneratedModel:
     @property
     def wings(self) -> int:
         """Chains on the bus (hinges numbered wing by wing)."""
-        return int(self.entry.get("wings", 1))
+        return self.spec.wings
 
-    @cached_property
+    @property
     def structure(self) -> Structure:
-        """Wings, panels per wing, hinge names (the manifest's ``structure``)."""
-        return Structure.from_entry(self.entry)
+        """Wings, panels per wing, hinge names."""
+        return self.spec.structure
 
     @property
     def fixed_base(self) -> bool:
         """Whether the bus is clamped (``bus.fixed``, a ground test): no bus states, no control."""
-        return bool(self.entry.get("fixed_base", False))
+        return self.spec.fixed_base
 
     @property
     def state_names(self) -> list[str]:
@@ -234,7 +240,12 @@ def read_tree(tree: Path, name: str) -> GeneratedModel | None:
     _verified_files(tree, name, manifest)  # every lookup: a few ms, and nothing stale is trusted
     key = (tree, name, text)
     if key not in _FOUND:
-        _FOUND[key] = GeneratedModel(name, tree / name, entry, dict(manifest["files"]))
+        found = GeneratedModel(name, tree / name, entry, dict(manifest["files"]))
+        try:
+            found.spec  # noqa: B018  (read now: a manifest that disagrees with itself is refused here)
+        except ManifestDisagreementError as exc:
+            raise ModelFilesError(tree, str(exc)) from None
+        _FOUND[key] = found
     return _FOUND[key]
 
 
@@ -254,18 +265,15 @@ def find_model(config: Config) -> GeneratedModel:
     if found is not None:
         return found
     fitting = ((config.panel_flex.root_length, config.panel_flex.root_mass) if config.root_fitting else None)
-    raise ModelNotGeneratedError(name, tree, config.panel.count, config.friction.law, config.bus.fixed,
-                                 config.wings.count, config.panel_flex.joints, fitting)
+    raise ModelNotGeneratedError(config.model_spec, tree, fitting)
 
 
 def parameter_vector(config: Config, model: GeneratedModel) -> np.ndarray:
     """p for the configuration, in the order of the model's manifest (each entry looked up by its
     dotted name; ``solardeploy generate --check`` guards the manifest against modeling/)."""
-    if config.hinge_count != model.n_hinges:
-        raise ValueError(f"configuration has {config.hinge_count} hinges; model {model.name} has "
-                         f"{model.n_hinges}")
-    wanted = parameter_names(config.hinge_count, config.friction.law, config.wings.count,
-                             config.panel_flex.joints, config.root_fitting)
+    if config.model_spec != model.spec:
+        raise ValueError(f"configuration is of model {config.model_name}; this is model {model.name}")
+    wanted = parameter_names(model.spec)
     if tuple(model.parameter_names) != wanted:
         missing = sorted(set(wanted) - set(model.parameter_names))
         extra = sorted(set(model.parameter_names) - set(wanted))

@@ -13,10 +13,9 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from solardeploy.modeling.config import Config, config_toml
+from solardeploy.modeling.name_tables import CONFIG_COPY_FILE
 from solardeploy.runtime.folder_files import Folder
 from solardeploy.runtime.model_store import GeneratedModel
-
-CONFIG_FILE = "config.toml"
 
 
 def provenance(model: GeneratedModel, command_line: Sequence[str] | None = None) -> dict[str, object]:
@@ -35,12 +34,12 @@ def provenance(model: GeneratedModel, command_line: Sequence[str] | None = None)
         "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "machine": {"host": platform.node(), "system": f"{platform.system()} {platform.release()}",
                     "processor": platform.machine(), "python": platform.python_version()},
-        "configuration_file": CONFIG_FILE,
+        "configuration_file": CONFIG_COPY_FILE,
     }
 
 
 def write_config(folder: Folder, config: Config, origin: dict[str, object]) -> Path:
     """``config.toml`` in ``folder``: the whole configuration as run (``--config`` reads it back)."""
-    return folder.write_text(CONFIG_FILE, config_toml(config, f"the configuration of this run, as run by "
+    return folder.write_text(CONFIG_COPY_FILE, config_toml(config, f"the configuration of this run, as run by "
                                                               f"solardeploy {origin['solardeploy_version']}:\n"
                                                               f"{origin['command_line']}"))

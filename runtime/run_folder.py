@@ -33,21 +33,13 @@ import sys
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path, PurePosixPath
 
+from solardeploy.modeling.name_tables import COMMAND_OUTPUTS, RUN_RECORD_FILE, RUNS_FILE, SWEEP_FILE
 from solardeploy.runtime.folder_files import Folder, UnsafeFileError
-from solardeploy.runtime.record_schemas import RUN_RECORD, RecordShapeError, parse_json
+from solardeploy.runtime.report.record_schemas import RUN_RECORD, RecordShapeError, parse_json
 
-RECORD = "run.json"
 SUPERSEDED = "superseded"
 RUNNING = "running"
 
-#: the files each command writes into its --out folder (glob patterns), besides run.json
-OUTPUTS: dict[str, tuple[str, ...]] = {
-    "simulate": ("summary.json", "events.csv", "trajectory_*.csv", "trajectory_*.npz", "*.png", "config.toml",
-                 "report.html", "report.pdf"),
-    "montecarlo": ("runs.jsonl", "runs.rejected.jsonl", "sweep.json", "runs.csv", "statistics.json",
-                   "*.png", "config.toml", "report.html", "report.pdf"),
-    "linearize": ("linear.npz", "linear.mat", "modes.json", "config.toml"),
-}
 
 
 class RunFolderError(RuntimeError):
@@ -64,16 +56,16 @@ def safe_name(folder: Path, name: object) -> str:
     else RunFolderBusyError naming the record."""
     if (not isinstance(name, str) or not name or name in (".", "..") or "/" in name or "\\" in name
             or "\0" in name or PurePosixPath(name).is_absolute()):
-        raise RunFolderBusyError(f"{folder / RECORD}: lists the path {name!r}, which is not a file of the "
-                                 "folder; the record is refused (move it away to reuse the folder)")
+        raise RunFolderBusyError(f"{folder / RUN_RECORD_FILE}: lists the path {name!r}, which is not a file "
+                                 "of the folder; the record is refused (move it away to reuse the folder)")
     return name
 
 
 def _read_record(folder: Folder) -> dict | None:
     """The folder's run.json, validated (:data:`RUN_RECORD`), or None when there is none."""
-    path = folder.path / RECORD
+    path = folder.path / RUN_RECORD_FILE
     try:
-        data = folder.read_bytes(RECORD, "the run record")
+        data = folder.read_bytes(RUN_RECORD_FILE, "the run record")
     except FileNotFoundError:
         return None
     except UnsafeFileError:
@@ -94,7 +86,7 @@ def owner_of(folder: Folder) -> str | None:
     if record is not None:
         command = record.get("command")
         return command if isinstance(command, str) else "an unknown command"
-    if folder.mode("sweep.json") is not None or folder.mode("runs.jsonl") is not None:
+    if folder.mode(SWEEP_FILE) is not None or folder.mode(RUNS_FILE) is not None:
         return "montecarlo"
     return None
 
@@ -169,7 +161,7 @@ class RunFolder:
         """UnsafeFileError naming the first entry named like an output of this command (or like
         ``keep``, the record, ``superseded``) that is not a regular file (a real folder for
         ``superseded``): nothing is followed, replaced or moved through it."""
-        patterns = OUTPUTS.get(self.command, ())
+        patterns = COMMAND_OUTPUTS.get(self.command, ())
         for name in self.files.names():
             mode = self.files.mode(name)
             if mode is None:
@@ -189,23 +181,23 @@ class RunFolder:
         self.check_names(keep)
         record = _read_record(files) or {}
         recorded = {safe_name(folder, name): digest for name, digest in record.get("files", {}).items()}
-        patterns = OUTPUTS.get(self.command, ())
+        patterns = COMMAND_OUTPUTS.get(self.command, ())
         foreign = sorted(n for n in recorded if n not in keep and not _matches(n, patterns))
         if foreign:  # a planted record: nothing it names outside this command's outputs is removed
             shown = ", ".join(repr(n) for n in foreign[:5]) + (", ..." if len(foreign) > 5 else "")
-            raise RunFolderBusyError(f"{folder / RECORD}: records {shown}, which {self.command} never writes; "
-                                     "the record is not a run of solardeploy's and is refused (nothing was "
-                                     "moved or removed; move it away to reuse the folder)")
+            raise RunFolderBusyError(f"{folder / RUN_RECORD_FILE}: records {shown}, which {self.command} never "
+                                     "writes; the record is not a run of solardeploy's and is refused (nothing "
+                                     "was moved or removed; move it away to reuse the folder)")
         self.started = True
         unchanged, edited = [], []
         for name, digest in sorted(recorded.items()):
-            if name in keep or name == RECORD or not files.is_file(name):
+            if name in keep or name == RUN_RECORD_FILE or not files.is_file(name):
                 continue
             (unchanged if files.sha256(name) == digest else edited).append(name)
         for name in unchanged:
             files.unlink(name)
         present = [n for n in files.names() if files.is_file(n) and not n.startswith(".")]
-        colliding = [n for n in present if n not in recorded and n not in keep and n != RECORD
+        colliding = [n for n in present if n not in recorded and n not in keep and n != RUN_RECORD_FILE
                      and _matches(n, patterns)]
         moved = edited + colliding
         if moved:
@@ -216,11 +208,11 @@ class RunFolder:
                   f"{', ...' if len(moved) > 5 else ''}); "
                   f"moved to {target}/ rather than replaced", file=sys.stderr)
         others = [n for n in present if n not in moved and n not in unchanged and n not in keep
-                  and n != RECORD and n not in recorded]
+                  and n != RUN_RECORD_FILE and n not in recorded]
         if others:
             shown = ", ".join(others[:5]) + (", ..." if len(others) > 5 else "")
             print(f"solardeploy: {folder} holds {len(others)} file(s) no solardeploy run recorded ({shown}); "
-                  f"they are left alone and are not part of this run (see {RECORD})", file=sys.stderr)
+                  f"they are left alone and are not part of this run (see {RUN_RECORD_FILE})", file=sys.stderr)
         write_record(files, {"command": self.command, "status": RUNNING, "pid": os.getpid(),
                              "files": {n: recorded[n] for n in keep if n in recorded}})
 
@@ -234,7 +226,7 @@ def _take_lock(folder: Folder) -> None:
         if exc.errno not in (errno.EAGAIN, errno.EACCES, errno.EWOULDBLOCK):
             raise
         try:
-            pid = json.loads(folder.read_bytes(RECORD)).get("pid")
+            pid = json.loads(folder.read_bytes(RUN_RECORD_FILE)).get("pid")
         except (OSError, ValueError, AttributeError):
             pid = None
         holder = f"pid {pid}" if isinstance(pid, int) else "another process"
@@ -243,7 +235,7 @@ def _take_lock(folder: Folder) -> None:
 
 
 def _matches(name: str, patterns: Sequence[str]) -> bool:
-    return name == RECORD or any(fnmatch.fnmatchcase(name, p) for p in patterns)
+    return name == RUN_RECORD_FILE or any(fnmatch.fnmatchcase(name, p) for p in patterns)
 
 
 def _supersede(folder: Folder, names: Sequence[str]) -> Path:
@@ -261,7 +253,8 @@ def _supersede(folder: Folder, names: Sequence[str]) -> Path:
 
 def write_record(folder: Folder, record: Mapping[str, object]) -> Path:
     """``run.json`` written atomically (a new temporary, then rename), strict JSON."""
-    return folder.write_text(RECORD, json.dumps(record, indent=1, sort_keys=True, allow_nan=False) + "\n")
+    text = json.dumps(record, indent=1, sort_keys=True, allow_nan=False) + "\n"
+    return folder.write_text(RUN_RECORD_FILE, text)
 
 
 def claim(folder: Path, command: str) -> RunFolder:
@@ -275,8 +268,8 @@ def claim(folder: Path, command: str) -> RunFolder:
         owner = owner_of(files)
         if owner is not None and owner != command:
             raise RunFolderBusyError(f"--out = {str(folder)!r}: holds the output of `solardeploy {owner}` "
-                                     f"(see {RECORD}); `solardeploy {command}` does not write there, so "
-                                     "nothing of it is lost: choose another folder")
+                                     f"(see {RUN_RECORD_FILE}); `solardeploy {command}` does not write there, "
+                                     "so nothing of it is lost: choose another folder")
         _take_lock(files)
         run = RunFolder(folder, command, files, created)
         owner = owner_of(files)  # again under the lock: a run that started meanwhile
@@ -377,10 +370,10 @@ def open_run(folder: Path) -> RecordedRun:
         except (RunFolderBusyError, UnsafeFileError) as exc:
             raise RunFolderError(str(exc)) from None
         if record is None:
-            raise RunFolderError(f"{folder}: no {RECORD}: no run finished there")
+            raise RunFolderError(f"{folder}: no {RUN_RECORD_FILE}: no run finished there")
         if record.get("status") == RUNNING:
-            raise RunFolderError(f"{folder}: the run there was interrupted or is still running ({RECORD} says "
-                                 f"{RUNNING!r})")
+            raise RunFolderError(f"{folder}: the run there was interrupted or is still running "
+                                 f"({RUN_RECORD_FILE} says {RUNNING!r})")
         run = RecordedRun(handle, record)
         for name in record.get("files", {}):
             try:

@@ -1,4 +1,5 @@
-"""The deployment scenarios (the registry: runtime/scenario_table.py) and what a run of each needs."""
+"""The deployment scenarios (the registry: modeling/name_tables.py BUILT_IN_SCENARIOS) and what a run of each
+needs."""
 
 from __future__ import annotations
 
@@ -9,11 +10,11 @@ import numpy as np
 from solardeploy.modeling.checks import ConfigError
 from solardeploy.modeling.config import Config
 from solardeploy.modeling.friction_laws import friction_law
+from solardeploy.modeling.name_tables import BUILT_IN_SCENARIOS, DEFAULT_SCENARIOS, TWO_WING_SCENARIOS
 from solardeploy.modeling.results import RunSummary
 from solardeploy.runtime.integrate import IntegratorOptions, RunMonitor, Trajectory, simulate
 from solardeploy.runtime.metrics import Series, derived_series, summary
 from solardeploy.runtime.model_store import GeneratedModel, find_model, parameter_vector
-from solardeploy.runtime.scenario_table import DEFAULT_SCENARIOS, SCENARIO_TABLE, TWO_WING_SCENARIOS
 
 
 @dataclass(frozen=True)
@@ -88,8 +89,9 @@ class Scenario:
                         release_schedule(config, model, p, duration))
 
 
-#: every built-in scenario by name (the rows of runtime/scenario_table.py)
-SCENARIOS: dict[str, Scenario] = {row[0]: Scenario(*row) for row in SCENARIO_TABLE}
+#: every built-in scenario by name (the rows of modeling/name_tables.py BUILT_IN_SCENARIOS)
+SCENARIOS: dict[str, Scenario] = {row.name: Scenario(row.name, row.title, row.friction, row.control,
+                                                     row.lagging_wing) for row in BUILT_IN_SCENARIOS}
 
 
 def scenarios_of(config: Config | None) -> dict[str, Scenario]:

@@ -1,6 +1,7 @@
-"""The import graph of the installed package: no circle in modeling (lazy imports counted,
-annotation-only ones not), no layer importing one above it, and the command line's study
-commands going through the use-cases (runtime/studies) alone."""
+"""The import graph of the installed package: no circle in modeling (every import statement
+counted: at the top, inside functions, and under ``if TYPE_CHECKING:``), no layer importing one
+above it, and the command line's study commands going through the use-cases (runtime/studies)
+alone."""
 
 from __future__ import annotations
 
@@ -29,12 +30,14 @@ def _modules() -> dict[str, Path]:
     return out
 
 
-def _imports(path: Path, modules: dict[str, Path], within: ast.AST | None = None) -> set[str]:
+def _imports(path: Path, modules: dict[str, Path], within: ast.AST | None = None,
+             annotations: bool = False) -> set[str]:
     """The solardeploy modules ``path`` (or the node ``within`` of it) imports, at the top or lazily
-    in a function; imports under ``if TYPE_CHECKING:`` (annotations only) are not counted."""
+    in a function; imports under ``if TYPE_CHECKING:`` (annotations only) count with ``annotations``."""
     tree = within or ast.parse(path.read_text(encoding="utf-8"))
-    skip = {id(n) for node in ast.walk(tree) if isinstance(node, ast.If)
-            and getattr(node.test, "id", None) == "TYPE_CHECKING" for b in node.body for n in ast.walk(b)}
+    skip = set() if annotations else {
+        id(n) for node in ast.walk(tree) if isinstance(node, ast.If)
+        and getattr(node.test, "id", None) == "TYPE_CHECKING" for b in node.body for n in ast.walk(b)}
     out = set()
     for node in ast.walk(tree):
         if id(node) in skip:
@@ -50,7 +53,7 @@ def _imports(path: Path, modules: dict[str, Path], within: ast.AST | None = None
 
 def test_modeling_has_no_circle():
     modules = _modules()
-    graph = {m: {i for i in _imports(p, modules) if i.startswith("solardeploy.modeling.")}
+    graph = {m: {i for i in _imports(p, modules, annotations=True) if i.startswith("solardeploy.modeling.")}
              for m, p in modules.items() if m.startswith("solardeploy.modeling.")}
     done: set[str] = set()
 
@@ -84,7 +87,7 @@ def test_the_study_commands_go_through_the_use_cases():
     modules = _modules()
     cli = ast.parse((ROOT / "cli.py").read_text(encoding="utf-8"))
     allowed = {"solardeploy.modeling.config", "solardeploy.pipeline", "solardeploy.runtime.integrate",
-               "solardeploy.runtime.montecarlo.cluster_security", "solardeploy.runtime.report"}
+               "solardeploy.runtime.montecarlo.cluster_security", "solardeploy.runtime.report.run_outputs"}
     handlers = {node.name: node for node in cli.body if isinstance(node, ast.FunctionDef)}
     for name in ("_cmd_simulate", "_cmd_montecarlo", "_cmd_report", "_cmd_tune"):
         used = _imports(ROOT / "cli.py", modules, handlers[name])
@@ -109,7 +112,7 @@ HANDLER_HELPERS = {
     "solardeploy.modeling.model",  # derive (the derivation is its use-case)
     "solardeploy.runtime.integrator_options",  # the integrator's arguments
     "solardeploy.runtime.integrate",  # IntegratorOptions, IntegrationError
-    "solardeploy.runtime.report",  # the summary table printed
+    "solardeploy.runtime.report.run_outputs",  # the summary table printed
     "solardeploy.runtime.linear_model",  # the modes table printed
     "solardeploy.runtime.montecarlo.cluster_security",  # the TLS arguments
     "solardeploy.runtime.examples",  # the shipped examples (examples is that use-case)
@@ -133,5 +136,4 @@ def test_every_command_handler_imports_only_use_cases_and_argument_helpers():
     top = {f"{n.module}.{a.name}" if f"{n.module}.{a.name}" in modules else n.module
            for n in cli.body if isinstance(n, ast.ImportFrom) and (n.module or "").startswith("solardeploy")
            for a in n.names}
-    assert top <= {"solardeploy.modeling.friction_laws", "solardeploy.modeling.structure",
-                   "solardeploy.runtime.scenario_table"}, top
+    assert top <= {"solardeploy.modeling.friction_laws", "solardeploy.modeling.name_tables"}, top

@@ -206,7 +206,7 @@ def _compared(ax, t, ours, theirs, what: str, other: str, names: str) -> None:
 
 def mujoco_figure(t, th_sd, th_mj, e_sd, e_mj, r_sd, r_mj):
     """The frictionless deployment of solardeploy against MuJoCo: values and differences."""
-    from solardeploy.runtime.plots import new_figure
+    from solardeploy.runtime.report.figures import new_figure
 
     fig, axes = new_figure(3, 2, (12, 8.5), sharex=True)
     hinges = [f"theta[{k}]" for k in range(th_sd.shape[1])]
@@ -331,7 +331,7 @@ def _plot_brute_force(out_dir: Path, t, th_sd, th_ref) -> None:
 
 def brute_force_figure(t, th_sd, th_ref):
     """The friction deployment of solardeploy against the Newton-Euler brute force."""
-    from solardeploy.runtime.plots import new_figure
+    from solardeploy.runtime.report.figures import new_figure
 
     fig, axes = new_figure(2, 1, (9, 6.5), sharex=True)
     axes = axes[:, 0]

@@ -19,6 +19,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from scipy import stats as scipy_stats
 
+from solardeploy.modeling.name_tables import RUNS_TABLE_FILE, STATISTICS_FILE
 from solardeploy.modeling.structure import Structure
 from solardeploy.runtime import strict_json
 from solardeploy.runtime.folder_files import Folder
@@ -31,7 +32,7 @@ from solardeploy.runtime.montecarlo.runs import (
     csv_columns,
     csv_row,
 )
-from solardeploy.runtime.plots import new_figure
+from solardeploy.runtime.report.figures import new_figure
 
 PERCENTILES = (1, 5, 50, 95, 99)
 CONFIDENCE = 0.95
@@ -150,8 +151,6 @@ def statistics(records: Iterable[Mapping[str, Any]] | SweepColumns, dispersions:
     }
 
 
-RUNS_CSV = "runs.csv"
-STATISTICS_FILE = "statistics.json"
 
 
 def write_runs_csv(folder: Folder, records: Iterable[Mapping[str, Any]], dispersions: Sequence[Dispersion],
@@ -168,7 +167,7 @@ def write_runs_csv(folder: Folder, records: Iterable[Mapping[str, Any]], dispers
         text.flush()
         text.detach()
 
-    return folder.write(RUNS_CSV, fill)
+    return folder.write(RUNS_TABLE_FILE, fill)
 
 
 def write_statistics(folder: Folder, stats: Mapping[str, Any]) -> Path:

@@ -35,6 +35,7 @@ import numpy as np
 from tqdm import tqdm
 
 from solardeploy.modeling.config import ConfigError
+from solardeploy.modeling.name_tables import REJECTED_RUNS_FILE, RUNS_FILE, SWEEP_FILE
 from solardeploy.runtime import strict_json
 from solardeploy.runtime.folder_files import Folder
 from solardeploy.runtime.montecarlo.cluster_security import TlsFiles, refusal_causes, scheduler_scheme
@@ -47,7 +48,7 @@ from solardeploy.runtime.montecarlo.runs import (
     definition_digest,
     run_batch,
 )
-from solardeploy.runtime.record_schemas import (
+from solardeploy.runtime.report.record_schemas import (
     SWEEP_DEFINITION,
     SWEEP_RECORD,
     RecordShapeError,
@@ -56,9 +57,6 @@ from solardeploy.runtime.record_schemas import (
 )
 from solardeploy.runtime.run_folder import RunFolder, claim
 
-RECORDS = "runs.jsonl"
-DEFINITION = "sweep.json"
-REJECTED = "runs.rejected.jsonl"
 #: how long to wait for a remote Dask scheduler to answer, s
 CONNECT_TIMEOUT_S = 10.0
 
@@ -121,7 +119,7 @@ class SweepRecords(Mapping[int, dict]):
 
     def __init__(self, folder: Folder, offsets: np.ndarray) -> None:
         self._folder = Folder(folder.path, os.dup(folder.fd))
-        self.path, self._offsets = folder.path / RECORDS, offsets
+        self.path, self._offsets = folder.path / RUNS_FILE, offsets
 
     def __del__(self) -> None:
         folder = getattr(self, "_folder", None)
@@ -131,7 +129,7 @@ class SweepRecords(Mapping[int, dict]):
     def __getitem__(self, index: int) -> dict:
         if not 0 <= index < self._offsets.size or self._offsets[index] < 0:
             raise KeyError(index)
-        with self._folder.reading(RECORDS) as fh:
+        with self._folder.reading(RUNS_FILE) as fh:
             fh.seek(int(self._offsets[index]))
             return strict_json.restore(json.loads(fh.readline()))
 
@@ -145,7 +143,7 @@ class SweepRecords(Mapping[int, dict]):
         """Every record, by run index, with one open file."""
         if not np.any(self._offsets >= 0):
             return
-        with self._folder.reading(RECORDS) as fh:
+        with self._folder.reading(RUNS_FILE) as fh:
             for offset in self._offsets[self._offsets >= 0]:
                 fh.seek(int(offset))
                 yield strict_json.restore(json.loads(fh.readline()))
@@ -185,9 +183,9 @@ def _content_key(line: bytes) -> str:
 def scan_records(folder: Folder, digest: str, runs: int, limit: int) -> SweepRecords:
     """Index ``runs.jsonl`` (see the module docstring): bad lines are moved to runs.rejected.jsonl
     and reported, identical duplicates kept once, conflicting ones refused (ConfigError)."""
-    path = folder.path / RECORDS
+    path = folder.path / RUNS_FILE
     offsets = np.full(runs, -1, dtype=np.int64)
-    if folder.mode(RECORDS) is None:
+    if folder.mode(RUNS_FILE) is None:
         return SweepRecords(folder, offsets)
     first_line: dict[int, int] = {}
     first_offset: dict[int, int] = {}  # byte offset of each run's first record line
@@ -195,7 +193,7 @@ def scan_records(folder: Folder, digest: str, runs: int, limit: int) -> SweepRec
     keep_lines: dict[int, int] = {}  # line number -> run of the kept line
     rejected: list[tuple[int, str]] = []
     dropped, offset = 0, 0
-    with folder.reading(RECORDS) as fh:
+    with folder.reading(RUNS_FILE) as fh:
         for number, line in enumerate(fh, start=1):
             here, offset = offset, offset + len(line)
             problem, record = _record_problem(line, digest, limit)
@@ -230,13 +228,14 @@ def scan_records(folder: Folder, digest: str, runs: int, limit: int) -> SweepRec
         if rejected:
             shown = "; ".join(f"line {n}: {why}" for n, why in rejected[:5])
             print(f"solardeploy: {path}: {len(rejected)} line(s) that are not records of this sweep were moved "
-                  f"to {folder.path / REJECTED}; runs without a valid record are computed again ({shown}"
+                  f"to {folder.path / REJECTED_RUNS_FILE}; runs without a valid record are computed again "
+                  f"({shown}"
                   f"{'; ...' if len(rejected) > 5 else ''})", file=sys.stderr)
         if dropped:
             print(f"solardeploy: {path}: {dropped} repeated record(s) of a run kept once", file=sys.stderr)
         offsets[:] = -1
         offset = 0
-        with folder.reading(RECORDS) as fh:
+        with folder.reading(RUNS_FILE) as fh:
             for line in fh:
                 run = json.loads(line)["run"]
                 if run < runs:
@@ -246,7 +245,7 @@ def scan_records(folder: Folder, digest: str, runs: int, limit: int) -> SweepRec
 
 
 def _line_from(folder: Folder, offset: int) -> bytes:
-    with folder.reading(RECORDS) as fh:
+    with folder.reading(RUNS_FILE) as fh:
         fh.seek(offset)
         return fh.readline()
 
@@ -254,7 +253,7 @@ def _line_from(folder: Folder, offset: int) -> bytes:
 def _rewrite(folder: Folder, keep: Mapping[int, int], rejected: set[int]) -> None:
     """runs.jsonl with only the kept lines (atomically); the rejected ones appended to their file."""
     def fill(good) -> None:
-        with folder.reading(RECORDS) as src, folder.appending(REJECTED) as bad:
+        with folder.reading(RUNS_FILE) as src, folder.appending(REJECTED_RUNS_FILE) as bad:
             for number, line in enumerate(src, start=1):
                 if number in keep:
                     good.write(line)
@@ -265,13 +264,13 @@ def _rewrite(folder: Folder, keep: Mapping[int, int], rejected: set[int]) -> Non
         good.flush()
         os.fsync(good.fileno())
 
-    folder.write(RECORDS, fill)
+    folder.write(RUNS_FILE, fill)
 
 
 def _read_definition(folder: Folder) -> dict | None:
-    path = folder.path / DEFINITION
+    path = folder.path / SWEEP_FILE
     try:
-        data = folder.read_bytes(DEFINITION, "the sweep definition")
+        data = folder.read_bytes(SWEEP_FILE, "the sweep definition")
     except FileNotFoundError:
         return None
     except OSError as exc:
@@ -288,10 +287,10 @@ def check_folder(folder: Folder, spec: SweepSpec, runs: int, resume: bool) -> in
     """Check, without writing, that the folder can take the sweep; returns the largest run count
     of the sweep's definitions (the range of valid run indices)."""
     existing = _read_definition(folder)
-    has_records = folder.mode(RECORDS) is not None
+    has_records = folder.mode(RUNS_FILE) is not None
     if resume:
         if existing is None:
-            what = f"{RECORDS} without a {DEFINITION}" if has_records else f"no sweep ({DEFINITION} missing)"
+            what = f"{RUNS_FILE} without a {SWEEP_FILE}" if has_records else f"no sweep ({SWEEP_FILE} missing)"
             raise ConfigError(f"--resume: {folder.path} holds {what}; nothing can be resumed there: start the "
                               "sweep in another folder")
         if existing["definition_sha256"] != definition_digest(spec):
@@ -299,13 +298,13 @@ def check_folder(folder: Folder, spec: SweepSpec, runs: int, resume: bool) -> in
                               "dispersions, scenario, options or seed; start a new one with another --out")
         old_runs = existing["runs"]
         if existing != json.loads(json.dumps(sweep_definition(spec, old_runs))):
-            raise ConfigError(f"--resume: {folder.path / DEFINITION} differs from the definition its records "
+            raise ConfigError(f"--resume: {folder.path / SWEEP_FILE} differs from the definition its records "
                               f"carry (sha256 {existing['definition_sha256'][:12]}...): it was edited since "
                               "the sweep wrote it; it is left as it is: restore it, or start the sweep in "
                               "another folder")
         return max(runs, old_runs)
     if has_records and existing is None:
-        raise ConfigError(f"--out = {str(folder.path)!r} holds {RECORDS} without a {DEFINITION}, so its "
+        raise ConfigError(f"--out = {str(folder.path)!r} holds {RUNS_FILE} without a {SWEEP_FILE}, so its "
                           "records cannot be matched to a sweep; start the sweep in another folder (the files "
                           "are left as they are)")
     if existing is not None:
@@ -360,26 +359,26 @@ def run_sweep(spec: SweepSpec, runs: int, folder: Path, scheduler: str = "local"
         run = claim(folder, "montecarlo")
     try:
         files = run.files
-        run.check_names(keep=(RECORDS, DEFINITION, REJECTED))
+        run.check_names(keep=(RUNS_FILE, SWEEP_FILE, REJECTED_RUNS_FILE))
         limit = check_folder(files, spec, runs, resume)
         with contextlib.ExitStack() as stack:
             client = (None if scheduler == "serial" else
                       stack.enter_context(_dask_client(scheduler, workers, security)))
             records = scan_records(files, definition_digest(spec), runs, limit)  # may refuse: nothing written
-            run.start(keep=(RECORDS, DEFINITION, REJECTED) if resume else ())
-            files.write_text(DEFINITION, json.dumps(sweep_definition(spec, limit), indent=1, sort_keys=True,
+            run.start(keep=(RUNS_FILE, SWEEP_FILE, REJECTED_RUNS_FILE) if resume else ())
+            files.write_text(SWEEP_FILE, json.dumps(sweep_definition(spec, limit), indent=1, sort_keys=True,
                                                     allow_nan=False) + "\n")
             done = set(records)
             pending_count = runs - len(done)
             if resume:
-                print(f"montecarlo --resume: {len(done)} of {runs} runs reused from {RECORDS}, {pending_count} "
-                      "to run", file=sys.stderr, flush=True)
+                print(f"montecarlo --resume: {len(done)} of {runs} runs reused from {RUNS_FILE}, "
+                      f"{pending_count} to run", file=sys.stderr, flush=True)
             pending = (i for i in range(runs) if i not in done)
             batches = _batches(pending, batch_size or default_batch_size(pending_count, workers))
             finished = len(done)
             bar = tqdm(total=runs, initial=finished, desc="runs", unit="run", disable=None, file=sys.stderr)
             stack.callback(bar.close)
-            out = stack.enter_context(files.appending(RECORDS))
+            out = stack.enter_context(files.appending(RUNS_FILE))
 
             def take(batch_records: Iterable[dict]) -> None:
                 nonlocal finished
@@ -486,5 +485,5 @@ def _lost(scheduler: str, progress: tuple[int, int], exc: BaseException) -> Swee
     done, runs = progress
     return SweepInterruptedError(
         f"the Dask scheduler {scheduler} or its workers went away after {done} of {runs} runs "
-        f"({type(exc).__name__}: {str(exc)[:200]}); the {done} finished records are kept in {RECORDS}: "
+        f"({type(exc).__name__}: {str(exc)[:200]}); the {done} finished records are kept in {RUNS_FILE}: "
         "continue with --resume")

@@ -18,7 +18,7 @@ import numpy as np
 
 from solardeploy.modeling.config import Config
 from solardeploy.runtime.montecarlo.statistics import CONFIDENCE, SweepColumns, clopper_pearson
-from solardeploy.runtime.requirements import limit_at
+from solardeploy.runtime.report.requirements import limit_at
 
 #: [requirements] keys judged per run: (key, outcome column, "max"/"min", per hinge, label, unit)
 _JUDGED = (

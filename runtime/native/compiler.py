@@ -16,10 +16,7 @@ from functools import cache
 from pathlib import Path
 from typing import IO
 
-WARNING_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror")
-#: the runtime's libraries compile CasADi's C as CasADi writes it: its kernels take parameters
-#: they may not use (the committed C of generated/ silences those with (void) casts instead)
-RUNTIME_WARNING_FLAGS = (*WARNING_FLAGS, "-Wno-unused-parameter")
+from solardeploy.modeling.name_tables import RUNTIME_WARNING_FLAGS, STRICT_FLAGS
 
 
 class CompileError(RuntimeError):
@@ -132,7 +129,7 @@ def _run_compilers(commands: Sequence[list[str]], jobs: int) -> None:
 
 def compile_shared(sources: Sequence[Path], output: Path, include_dirs: Sequence[Path] = (),
                    optimisation: str = "-O2", extra_flags: Sequence[str] = (),
-                   warning_flags: Sequence[str] = WARNING_FLAGS) -> Path:
+                   warning_flags: Sequence[str] = STRICT_FLAGS) -> Path:
     """Compile ``sources`` into the shared library ``output`` with -Wall -Wextra -Werror.
 
     Several sources compile to objects in parallel (:func:`compile_jobs` at a time) and are then
@@ -165,7 +162,7 @@ def compile_executable(sources: Sequence[Path], output: Path, include_dirs: Sequ
     """Compile and link a C99 program with -Wall -Wextra -Werror (``extra_flags`` after the
     sources: libraries such as -ldl)."""
     output.parent.mkdir(parents=True, exist_ok=True)
-    cmd = [c_compiler(), *WARNING_FLAGS, optimisation, *(f"-I{d}" for d in include_dirs),
+    cmd = [c_compiler(), *STRICT_FLAGS, optimisation, *(f"-I{d}" for d in include_dirs),
            *map(str, sources), "-o", str(output), *extra_flags, "-lm"]
     proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
     if proc.returncode != 0:

@@ -23,8 +23,8 @@ from solardeploy.modeling.cache import (
     remove_stale_temporaries,
     writable_cache_dir,
 )
+from solardeploy.modeling.name_tables import RUNTIME_WARNING_FLAGS
 from solardeploy.runtime.native.compiler import (
-    RUNTIME_WARNING_FLAGS,
     compile_host_library,
     host_flags,
     host_signature,

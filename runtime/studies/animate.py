@@ -22,11 +22,11 @@ def animate_run(folder: Path, out: Path, scenario: str | None = None, fps: int =
     second showing ``seconds_per_second`` seconds of the deployment each second; ValueError naming
     what is wrong (no finished simulate run, an unknown scenario, a bad suffix, no ffmpeg for .mp4)."""
     from solardeploy.modeling.config import config_from_text
+    from solardeploy.modeling.name_tables import CONFIG_COPY_FILE
     from solardeploy.modeling.results import RunSummary
-    from solardeploy.runtime.animation import write_animation
-    from solardeploy.runtime.deployment_view import drawn_bodies, scene_of_run
-    from solardeploy.runtime.provenance import CONFIG_FILE
-    from solardeploy.runtime.record_schemas import SUMMARY, parse_json
+    from solardeploy.runtime.report.animation import write_animation
+    from solardeploy.runtime.report.deployment_view import drawn_bodies, scene_of_run
+    from solardeploy.runtime.report.record_schemas import SUMMARY, parse_json
     from solardeploy.runtime.run_folder import RunFolderBusyError, RunFolderError, check_output_file, open_run
 
     folder = Path(folder)
@@ -49,7 +49,7 @@ def animate_run(folder: Path, out: Path, scenario: str | None = None, fps: int =
             if name not in summary["scenarios"]:
                 allowed = ", ".join(names) or "(none in the folder)"
                 raise ValueError(f"--scenario {scenario!r}: allowed {allowed}")
-            config = config_from_text(run.read(CONFIG_FILE).decode(), str(folder / CONFIG_FILE))
+            config = config_from_text(run.read(CONFIG_COPY_FILE).decode(), str(folder / CONFIG_COPY_FILE))
             summaries = {name: RunSummary.from_json(summary["scenarios"][name])}
             data = scene_of_run(run, config, summaries, {name: name}, limit=10**9)
     except RunFolderError as exc:

@@ -14,10 +14,11 @@ from pathlib import Path
 import numpy as np
 
 from solardeploy.modeling.config import Config
+from solardeploy.modeling.name_tables import COMMAND_OUTPUTS
 from solardeploy.runtime.linear_model import LinearModel, linearize_locked
 from solardeploy.runtime.model_store import GeneratedModel, find_model, parameter_vector
 
-OUTPUT_FILES = ("linear.npz", "linear.mat", "modes.json", "config.toml")
+OUTPUT_FILES = COMMAND_OUTPUTS["linearize"]
 
 
 @dataclass(frozen=True)

@@ -109,10 +109,10 @@ def _write_results(run, request: MonteCarloRequest, model: GeneratedModel, recor
         write_runs_csv,
         write_statistics,
     )
-    from solardeploy.runtime.montecarlo.sweep import DEFINITION, RECORDS, REJECTED
+    from solardeploy.runtime.montecarlo.sweep import REJECTED_RUNS_FILE, RUNS_FILE, SWEEP_FILE
     from solardeploy.runtime.montecarlo.verdict import latch_requirement, requirement_rates, verdict_line
     from solardeploy.runtime.provenance import provenance, write_config
-    from solardeploy.runtime.report_html import build_report
+    from solardeploy.runtime.report.html import build_report
     from solardeploy.runtime.run_folder import add_to_record, finish_run
     from solardeploy.runtime.scenarios import scenario
 
@@ -126,10 +126,10 @@ def _write_results(run, request: MonteCarloRequest, model: GeneratedModel, recor
     stats["verdict"] = verdict_line(stats)
     units = {entry["name"]: entry["unit"] for entry in model.entry["parameters"]}
     written = [write_runs_csv(run.files, records.in_order(), dispersions, model.n_hinges, units),
-               write_statistics(run.files, stats), out / RECORDS, out / DEFINITION,
+               write_statistics(run.files, stats), out / RUNS_FILE, out / SWEEP_FILE,
                write_config(run.files, cfg, origin)]
-    if run.files.is_file(REJECTED):
-        written.append(out / REJECTED)
+    if run.files.is_file(REJECTED_RUNS_FILE):
+        written.append(out / REJECTED_RUNS_FILE)
     if request.plots:
         written += figures(run.files, columns, dispersions, model.structure, cfg.margins.required_ratio, stats)
     failed = {reason: f"{count} run(s)" for reason, count in stats["failures_by_reason"].items()}

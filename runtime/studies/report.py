@@ -27,7 +27,7 @@ def rebuild_report(folder: Path, pdf: bool = False) -> ReportResult:
     headless Chromium: RuntimeError saying so where there is none); ValueError (bad input) naming
     the folder and what is wrong when it holds no finished run, or a recorded file is missing,
     changed, not a regular file of the folder or not of its shape."""
-    from solardeploy.runtime.report_html import build_report
+    from solardeploy.runtime.report.html import build_report
     from solardeploy.runtime.run_folder import RunFolderError, add_to_record, read_run
 
     folder = Path(folder)
@@ -37,9 +37,10 @@ def rebuild_report(folder: Path, pdf: bool = False) -> ReportResult:
         add_to_record(folder, [path])
         printed = None
         if pdf:
-            from solardeploy.runtime.report_pdf import PDF, print_pdf
+            from solardeploy.modeling.name_tables import REPORT_PDF_FILE
+            from solardeploy.runtime.report.pdf import print_pdf
 
-            printed = print_pdf(path, folder / PDF)
+            printed = print_pdf(path, folder / REPORT_PDF_FILE)
             add_to_record(folder, [printed])
     except RunFolderError as exc:
         raise ValueError(f"solardeploy report: {exc}") from None

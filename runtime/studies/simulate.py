@@ -24,9 +24,6 @@ from solardeploy.runtime.integrate import IntegrationError, IntegratorOptions
 from solardeploy.runtime.model_store import GeneratedModel, find_model
 from solardeploy.runtime.side_by_side import DEFAULT_MAX_WALL
 
-SUMMARY_FILE = "summary.json"
-REPORT_FILE = "report.html"
-
 
 @dataclass(frozen=True)
 class SimulateRequest:
@@ -75,7 +72,7 @@ class SimulateResult:
     integration_wall_s: float
     wall_s: float
     left_out: dict[str, str]  #: the configuration's scenarios the default run leaves out, and why
-    verdict: str = ""  #: the report's verdict line (runtime/requirements.py verdict_line)
+    verdict: str = ""  #: the report's verdict line (runtime/report/requirements.py verdict_line)
     passed: bool = False  #: every requirement (yours and the standard's) met, every scenario run
     discretisation: dict | None = None  #: the discretisation check's record (summary.json's), if asked
 
@@ -141,11 +138,15 @@ def _simulate(run, request: SimulateRequest, model: GeneratedModel, scenarios: l
               t_start: float) -> SimulateResult:
     from solardeploy.runtime.forked import run_forked
     from solardeploy.runtime.metrics import derived_series, summary
-    from solardeploy.runtime.plots import figure_jobs
     from solardeploy.runtime.provenance import provenance, write_config
-    from solardeploy.runtime.report import write_events, write_summary, write_trajectory
-    from solardeploy.runtime.report_html import build_report
-    from solardeploy.runtime.requirements import requirement_rows, verdict_line, verdict_passed
+    from solardeploy.runtime.report.figures import figure_jobs
+    from solardeploy.runtime.report.html import build_report
+    from solardeploy.runtime.report.requirements import (
+        requirement_rows,
+        verdict_line,
+        verdict_passed,
+    )
+    from solardeploy.runtime.report.run_outputs import write_events, write_summary, write_trajectory
     from solardeploy.runtime.run_folder import add_to_record, finish_run
     from solardeploy.runtime.side_by_side import run_side_by_side
 

@@ -245,7 +245,8 @@ def test_the_tuning_graph_computes_what_the_fixed_step_mode_simulates():
     """The tuning horizon (CasADi graph built from the manifest's fixed-step tableau) and
     <model>_sim_step_fixed of the C core at the same step, law and gains: the same states over 3 s
     to 1e-11 (relative to each state's scale)."""
-    from solardeploy.runtime.tuning import ClosedLoop, TuningSpec
+    from solardeploy.runtime.tuning.graph import ClosedLoop
+    from solardeploy.runtime.tuning.spec import TuningSpec
 
     cfg = load_config()
     spec = TuningSpec(duration=3.0, step=1e-3)

@@ -264,7 +264,7 @@ def test_the_per_hinge_figures_put_the_wings_side_by_side():
     repeated wing fails), titled with its wing."""
     from solardeploy.modeling.structure import Structure
     from solardeploy.runtime.model_store import parameter_vector
-    from solardeploy.runtime.plots import FIGURES
+    from solardeploy.runtime.report.figures import FIGURES
     from solardeploy.runtime.scenarios import run_scenario
 
     cfg = load_config_for(wings=2)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from solardeploy.modeling.config import load_config_for
-from solardeploy.runtime.deployment_view import body_poses, box_corners, drawn_bodies, scene
+from solardeploy.runtime.report.deployment_view import body_poses, box_corners, drawn_bodies, scene
 
 pin = pytest.importorskip("pinocchio", reason="pinocchio (test extra) is not installed")
 from solardeploy.validation.pinocchio_tree import pinocchio_tree  # noqa: E402

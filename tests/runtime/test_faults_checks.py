@@ -21,7 +21,8 @@ from solardeploy.runtime.integrate import simulate
 from solardeploy.runtime.native.simulation_library import double_pointer, simulation_library
 from solardeploy.runtime.run_folder import RunFolderError, read_run
 from solardeploy.runtime.scenarios import SCENARIOS, initial_state, scenario_parameters
-from solardeploy.runtime.tuning import ClosedLoop, TuningSpec
+from solardeploy.runtime.tuning.graph import ClosedLoop
+from solardeploy.runtime.tuning.spec import TuningSpec
 from solardeploy.tests.conftest import solardeploy_cli
 
 FREE = ("simulate", "--scenario", "free", "--no-plots")

@@ -23,7 +23,7 @@ from solardeploy.runtime.native import compiler
 from solardeploy.runtime.native.library_cache import host_library
 from solardeploy.runtime.native.simulation_library import simulation_library
 from solardeploy.runtime.scenarios import SCENARIOS, initial_state, scenario_parameters
-from solardeploy.runtime.tuning import load_tuning_spec
+from solardeploy.runtime.tuning.spec import load_tuning_spec
 from solardeploy.tests.conftest import solardeploy_cli, unprivileged
 
 PROBE_C = "double probe_twice(double x);\ndouble probe_twice(double x) { return 2.0 * x; }\n"

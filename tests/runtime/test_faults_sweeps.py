@@ -22,7 +22,7 @@ from solardeploy.runtime.integrate import IntegratorOptions
 from solardeploy.runtime.montecarlo import runs as runs_module
 from solardeploy.runtime.montecarlo.dispersions import load_dispersions
 from solardeploy.runtime.montecarlo.runs import SweepSpec, run_batch
-from solardeploy.runtime.montecarlo.sweep import REJECTED, run_sweep
+from solardeploy.runtime.montecarlo.sweep import REJECTED_RUNS_FILE, run_sweep
 from solardeploy.runtime.native import simulation_library as simulation_library_module
 from solardeploy.tests.conftest import folder_bytes, solardeploy_cli
 
@@ -63,8 +63,8 @@ def test_a_bad_line_is_set_aside_and_every_valid_record_is_kept(tmp_path, clean)
     (out / "runs.jsonl").write_bytes(b"".join(damaged))
     proc = solardeploy_cli(*ARGS, "--out", "mc", "--resume", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
-    assert "line 11: not JSON" in proc.stderr and REJECTED in proc.stderr
-    assert (out / REJECTED).read_bytes() == b"this is not a record\n"
+    assert "line 11: not JSON" in proc.stderr and REJECTED_RUNS_FILE in proc.stderr
+    assert (out / REJECTED_RUNS_FILE).read_bytes() == b"this is not a record\n"
     assert (out / "runs.jsonl").read_bytes() == clean["runs.jsonl"]  # nothing recomputed, nothing cut
     _assert_results_equal_clean(out, clean)
 
@@ -92,7 +92,7 @@ def test_records_that_are_not_of_this_sweep_are_set_aside_and_recomputed(tmp_pat
     proc = solardeploy_cli(*ARGS, "--out", "mc", "--resume", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert "Traceback" not in proc.stderr
-    assert ("kept once" if mutation == "identical duplicate" else REJECTED) in proc.stderr
+    assert ("kept once" if mutation == "identical duplicate" else REJECTED_RUNS_FILE) in proc.stderr
     _assert_results_equal_clean(out, clean)
     stats = json.loads((out / "statistics.json").read_text())
     assert stats["runs"] == 12

@@ -179,7 +179,8 @@ def test_the_tuning_graphs_pawl_engages_within_a_millisecond_of_the_exact_laws()
     "Tuning"): on the tuning scenario its engagement times are the exact law's to 1e-3 s, and the
     graph's cost equals the exact-law re-simulation (the test_tuning suite holds that to 1e-6)."""
     from solardeploy.modeling.config import config_from_dict, load_config
-    from solardeploy.runtime.tuning import ClosedLoop, TuningSpec
+    from solardeploy.runtime.tuning.graph import ClosedLoop
+    from solardeploy.runtime.tuning.spec import TuningSpec
 
     d = load_config().to_dict()
     d["scenario"]["initial_angles"] = [a - 0.25 for a in d["hinges"]["deployed_angle"]]

@@ -20,7 +20,6 @@ import pytest
 from solardeploy import __version__
 from solardeploy.modeling.config import load_config, load_config_for
 from solardeploy.modeling.structure import Structure
-from solardeploy.runtime.deployment_view import body_poses, box_corners, columns_of, drawn_bodies
 from solardeploy.runtime.folder_files import Folder
 from solardeploy.runtime.integrate import IntegratorOptions
 from solardeploy.runtime.margins import CURVE_POINTS
@@ -28,7 +27,13 @@ from solardeploy.runtime.metrics import derived_series
 from solardeploy.runtime.model_store import find_model
 from solardeploy.runtime.montecarlo.dispersions import Dispersion
 from solardeploy.runtime.montecarlo.statistics import SweepColumns, figures, statistics
-from solardeploy.runtime.plots import FIGURES, PANEL_FIGURES, overlapping_labels, text_outside_canvas
+from solardeploy.runtime.report.deployment_view import (
+    body_poses,
+    box_corners,
+    columns_of,
+    drawn_bodies,
+)
+from solardeploy.runtime.report.figures import FIGURES, PANEL_FIGURES, overlapping_labels, text_outside_canvas
 from solardeploy.runtime.scenarios import DEFAULT_SCENARIOS, SCENARIOS, run_scenario, scenario_parameters
 from solardeploy.tests.conftest import solardeploy_cli
 from solardeploy.validation.validate import brute_force_figure, mujoco_figure
@@ -329,7 +334,7 @@ def test_line_markers_sit_at_tenths_of_the_time_axis_and_a_chattering_curve_draw
 
     from matplotlib.figure import Figure
 
-    from solardeploy.runtime.plots import _style
+    from solardeploy.runtime.report.figures import _style
 
     t = np.linspace(0.0, 40.0, 4001)
     for i in range(4):

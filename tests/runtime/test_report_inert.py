@@ -8,7 +8,7 @@ import json
 
 import pytest
 
-from solardeploy.runtime.deployment_view import inert_json, view_html
+from solardeploy.runtime.report.deployment_view import inert_json, view_html
 
 HOSTILE = ("a<!--<script>", "x</script><p id=\"injected\">", "q&amp;\u2028\u2029", "--><!--")
 

@@ -22,8 +22,8 @@ from solardeploy.runtime.folder_files import Folder
 from solardeploy.runtime.metrics import derived_series, summary
 from solardeploy.runtime.model_store import read_tree
 from solardeploy.runtime.montecarlo.runs import HINGE_OUTCOMES, SCALAR_OUTCOMES
-from solardeploy.runtime.record_schemas import SUMMARY, parse_json
-from solardeploy.runtime.report import summary_rows, write_trajectory
+from solardeploy.runtime.report.record_schemas import SUMMARY, parse_json
+from solardeploy.runtime.report.run_outputs import summary_rows, write_trajectory
 from solardeploy.runtime.scenarios import SCENARIOS, evaluate_scenario, scenario_parameters, simulate_setup
 
 #: a time series of the test alone: an output slot the core does not fill (its entries stay 0),

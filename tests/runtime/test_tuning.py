@@ -3,13 +3,18 @@ simulate path reproduces the cost, bad input is named."""
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from functools import cache
 
 import numpy as np
 import pytest
 
 from solardeploy.modeling.config import ConfigError, config_from_dict, load_config
-from solardeploy.runtime.tuning import ClosedLoop, TuningSpec, controller_toml, load_tuning_spec, tune
+from solardeploy.runtime.tuning.graph import ClosedLoop
+from solardeploy.runtime.tuning.optimiser import tune
+from solardeploy.runtime.tuning.spec import TuningSpec, load_tuning_spec
+from solardeploy.runtime.tuning.toml_output import controller_toml
 
 PARAMS = ("control.kp[0]", "control.kd[2]", "control.dkp_scale", "control.error_scale",
           "control.rate_scale")
@@ -90,7 +95,8 @@ def test_ipopt_gradient_is_the_adjoint():
     """The Function handed to IPOPT differentiates to the hand-swept adjoint gradient."""
     import casadi as ca
 
-    from solardeploy.runtime.tuning import AdjointCost, ClosedLoop
+    from solardeploy.runtime.tuning.graph import ClosedLoop
+    from solardeploy.runtime.tuning.optimiser import AdjointCost
 
     loop = ClosedLoop(_short_config(), SPEC)
     fn = AdjointCost(loop)
@@ -109,17 +115,18 @@ def test_ipopt_lowers_cost_too():
     assert lo <= result["gains"][1] <= hi
 
 
-def test_cli_default_ftol_is_the_tuning_default():
-    """The CLI keeps its own copy (so --help does not load CasADi); the two must agree."""
-    from solardeploy import cli
-    from solardeploy.runtime import tuning
-
-    assert cli.DEFAULT_FTOL == tuning.DEFAULT_FTOL
+def test_cli_default_ftol_is_the_tuning_default_and_help_loads_no_casadi():
+    """--ftol's default is the tuning spec's own, and reading it does not load CasADi."""
+    code = ("import sys; from solardeploy import cli; p = cli.build_parser(); "
+            "a = p.parse_args(['tune']); from solardeploy.runtime.tuning.spec import DEFAULT_FTOL; "
+            "print(a.ftol == DEFAULT_FTOL, 'casadi' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.split() == ["True", "False"]
 
 
 def test_a_non_finite_gradient_stops_tuning_and_names_the_point(monkeypatch):
     """The reported case: |grad| nan at one evaluation and the optimiser went on."""
-    from solardeploy.runtime import tuning
+    from solardeploy.runtime.tuning import spec as tuning
 
     real = ClosedLoop.evaluate
     calls = {"n": 0}
@@ -137,7 +144,7 @@ def test_a_non_finite_gradient_stops_tuning_and_names_the_point(monkeypatch):
 def test_a_parameter_that_ends_at_a_bound_is_flagged():
     """kd[2] boxed tightly around its start: the optimiser ends on a bound, and the flag says which
     and what to do; values far inside their bounds are not flagged."""
-    from solardeploy.runtime.tuning import bound_flags
+    from solardeploy.runtime.tuning.optimiser import bound_flags
 
     spec = TuningSpec(params=PARAMS, step=2.5e-4, bounds={"control.kd[2]": (399.0, 401.0)})
     result = tune(_short_config(), spec, "lbfgs", max_iter=3, progress=lambda m: None)
@@ -151,7 +158,7 @@ def test_a_bound_over_decades_is_judged_in_log10():
     """control.rate_scale in [1e-5, 0.05]: 4.68e-4 lies 45 % of the way up in log10 (a linear 1 %
     of the range, 5e-4, would flag it); 1.05e-5 is within 1 % of the lower bound and flagged with
     the value as written."""
-    from solardeploy.runtime.tuning import bound_flags
+    from solardeploy.runtime.tuning.optimiser import bound_flags
 
     spec = TuningSpec(params=("control.rate_scale",), bounds={"control.rate_scale": (1e-5, 0.05)})
     assert bound_flags(spec, [4.68e-4]) == {}
@@ -177,7 +184,7 @@ def test_compare_tunes_both_laws_under_one_cost_and_reports_what_simulation_give
     """tune --compare on the shortened scenario: each law's reported cost equals the re-simulation
     of its tuned gains (simulate's path, that law) to 1e-6; the PD law tuned its own gains only;
     a bound made tight on purpose is flagged; the exact-law metrics are those of a fresh run."""
-    from solardeploy.runtime.tuning_compare import compare, comparison_table, exact_metrics, with_tuned
+    from solardeploy.runtime.tuning.compare import compare, comparison_table, exact_metrics, with_tuned
 
     cfg = _short_config()
     spec = TuningSpec(params=PARAMS, step=2.5e-4, bounds={"control.pd_kd[2]": (399.0, 401.0)})
@@ -207,7 +214,7 @@ MECHANISM_BOUNDS = {"springs.k_drive": (0.1, 1.0), "ccl.cable_stiffness": (1000.
 
 @cache
 def _mechanism_loop() -> ClosedLoop:
-    from solardeploy.runtime.tuning import mechanism_spec
+    from solardeploy.runtime.tuning.spec import mechanism_spec
 
     return ClosedLoop(_short_config(), mechanism_spec(params=MECHANISM, step=2.5e-4, bounds=MECHANISM_BOUNDS))
 
@@ -240,7 +247,7 @@ def test_the_mechanism_gradient_matches_central_differences(point):
 
 
 def test_structural_and_switching_entries_are_refused_by_name():
-    from solardeploy.runtime.tuning import mechanism_spec
+    from solardeploy.runtime.tuning.spec import mechanism_spec
 
     for name, words in (("hinges.axes[1,2]", "structural"), ("latch.x1_offset", "not differentiable"),
                         ("panel.inertia[0,0]", "symmetric positive definite")):
@@ -259,8 +266,8 @@ def test_a_mechanism_tune_lowers_the_load_peak_confirmed_by_simulate():
     load without lowering any hinge's minimum motorization ratio below the lesser of the required
     ratio and what it was."""
     from solardeploy.modeling.config import apply_sets
-    from solardeploy.runtime.tuning import mechanism_spec
-    from solardeploy.runtime.tuning_compare import mechanism_metrics
+    from solardeploy.runtime.tuning.compare import mechanism_metrics
+    from solardeploy.runtime.tuning.spec import mechanism_spec
 
     cfg = _short_config()
     spec = mechanism_spec(params=MECHANISM, step=2.5e-4, bounds=MECHANISM_BOUNDS, w_margin=5e-2)
@@ -289,7 +296,7 @@ def test_each_law_tunes_exactly_the_gains_its_generated_controller_reads(law, fu
 
     from solardeploy.pipeline import ensure_model
     from solardeploy.runtime.model_store import parameter_vector
-    from solardeploy.runtime.tuning import DEFAULT_BOUNDS, LAW_PARAMETERS
+    from solardeploy.runtime.tuning.spec import DEFAULT_BOUNDS, LAW_PARAMETERS
 
     cfg = load_config()
     model = ensure_model(cfg)
@@ -314,8 +321,8 @@ def test_a_step_above_rk4s_limit_in_the_stiffest_stop_contact_is_refused_by_name
     friction adds up to a quarter): RK4 is stable there up to ~1.1 ms, so the default 1 ms passes
     and 2 ms is refused, naming the step, the contact and a step that holds."""
     from solardeploy.pipeline import ensure_model
-    from solardeploy.runtime.contact_step_limit import contact_step_limit, rk4_stable_step
     from solardeploy.runtime.model_store import parameter_vector
+    from solardeploy.runtime.tuning.contact_step_limit import contact_step_limit, rk4_stable_step
 
     assert rk4_stable_step(-1.0 + 0j) == pytest.approx(2.785, abs=1e-3)  # RK4 on the real axis
     assert rk4_stable_step(1j) == pytest.approx(2 * np.sqrt(2), abs=1e-3)  # and on the imaginary one
@@ -342,7 +349,7 @@ def test_the_gradient_in_a_panels_bending_stiffness_matches_central_differences(
     """Tuning with EI as a parameter (one flexible joint per panel, 2 s from 0.25 rad short of
     deployed, the latch impacts inside): the adjoint against fourth-order central differences, for
     EI and the drive spring, at the step the contact limit allows (2e-4 s; 2.5e-4 is refused)."""
-    from solardeploy.runtime.tuning import mechanism_spec
+    from solardeploy.runtime.tuning.spec import mechanism_spec
 
     d = load_config().to_dict()
     d["panel.flex"]["joints"] = 1

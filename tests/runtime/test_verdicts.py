@@ -14,7 +14,13 @@ import solardeploy
 from solardeploy.modeling.config import load_config, load_config_for
 from solardeploy.modeling.schema import LIMIT_SHAPES, section_fields
 from solardeploy.runtime.montecarlo.statistics import clopper_pearson
-from solardeploy.runtime.requirements import STANDARDS, YOURS, RequirementRow, verdict_line, worst_row
+from solardeploy.runtime.report.requirements import (
+    STANDARDS,
+    YOURS,
+    RequirementRow,
+    verdict_line,
+    worst_row,
+)
 from solardeploy.tests.conftest import solardeploy_cli, source_checkout
 
 PACKAGE = Path(solardeploy.__file__).parent

@@ -11,7 +11,6 @@ from pathlib import Path
 
 #: the browsers tried, in order (Debian's chromium first)
 CHROMIUM_NAMES = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable")
-PDF = "report.pdf"
 
 
 class PdfError(RuntimeError):

@@ -17,14 +17,9 @@ import numpy as np
 
 from solardeploy.modeling.config import Config, config_from_dict
 from solardeploy.runtime.scenarios import SCENARIOS, evaluate_scenario
-from solardeploy.runtime.tuning import (
-    LAW_PARAMETERS,
-    LAW_SCENARIO,
-    TuningSpec,
-    bound_flags,
-    controller_toml,
-    tune,
-)
+from solardeploy.runtime.tuning.optimiser import bound_flags, tune
+from solardeploy.runtime.tuning.spec import LAW_PARAMETERS, LAW_SCENARIO, TuningSpec
+from solardeploy.runtime.tuning.toml_output import controller_toml
 
 #: the column heads of the laws
 LABELS = {"pd": "PD", "fuzzy_smooth": "fuzzy"}

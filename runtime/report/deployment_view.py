@@ -186,10 +186,11 @@ def inert_json(data: object) -> str:
 
 def view_html(data: dict) -> str:
     """The report's section: the canvas, its controls, the scene as JSON and the renderer (the
-    page's own script, runtime/deployment_view.js; no network); '' for a scene without scenarios."""
+    page's own script, runtime/report/deployment_view.js; no network); '' for a scene without scenarios."""
     if not data["scenarios"]:
         return ""
-    script = resources.files("solardeploy.runtime").joinpath("deployment_view.js").read_text(encoding="utf-8")
+    script = (resources.files("solardeploy.runtime.report").joinpath("deployment_view.js")
+              .read_text(encoding="utf-8"))
     payload = inert_json(data)
     options = "".join(f'<option value="{html.escape(name)}">{html.escape(s["title"])}</option>'
                       for name, s in data["scenarios"].items())

@@ -16,11 +16,11 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 
 from solardeploy.modeling.config import Config, config_from_text
+from solardeploy.modeling.name_tables import CONFIG_COPY_FILE, REPORT_FILE
 from solardeploy.modeling.results import RunSummary
 from solardeploy.modeling.structure import NUMBERING
-from solardeploy.runtime.provenance import CONFIG_FILE
-from solardeploy.runtime.record_schemas import STATISTICS, SUMMARY, parse_json
-from solardeploy.runtime.requirements import (
+from solardeploy.runtime.report.record_schemas import STATISTICS, SUMMARY, parse_json
+from solardeploy.runtime.report.requirements import (
     STANDARD,
     YOURS,
     RequirementRow,
@@ -30,8 +30,6 @@ from solardeploy.runtime.requirements import (
     verdict_passed,
 )
 from solardeploy.runtime.run_folder import RecordedRun, open_run
-
-REPORT = "report.html"
 
 #: captions of the figures, by file name (others are shown under their file name)
 CAPTIONS = {
@@ -106,9 +104,9 @@ def _td(text: str, cls: str = "", raw: bool = False, data: str = "") -> str:
 
 
 def _config_text(run: RecordedRun) -> str | None:
-    if CONFIG_FILE not in run.record.get("files", {}):
+    if CONFIG_COPY_FILE not in run.record.get("files", {}):
         return None
-    return run.read(CONFIG_FILE).decode("utf-8", errors="replace")
+    return run.read(CONFIG_COPY_FILE).decode("utf-8", errors="replace")
 
 
 def _provenance(record: Mapping) -> str:
@@ -131,14 +129,15 @@ def _provenance(record: Mapping) -> str:
 def _configuration(config: str | None) -> str:
     """The configuration in full, folded (it is long; the verdict and the results come first)."""
     config = "(no config.toml)" if config is None else config
-    return (f"<h2>Configuration</h2><details><summary>The configuration in full ({_e(CONFIG_FILE)} in this "
-            f"folder; <code>solardeploy simulate --config {_e(CONFIG_FILE)}</code> runs it again)</summary>"
+    return (f"<h2>Configuration</h2><details><summary>The configuration in full ({_e(CONFIG_COPY_FILE)} in "
+            f"this folder; <code>solardeploy simulate --config {_e(CONFIG_COPY_FILE)}</code> runs it "
+            "again)</summary>"
             f"<pre>{_e(config)}</pre></details>")
 
 
 def _verdict(rows: Sequence[RequirementRow], failures: Mapping[str, str]) -> str:
     """One line a reviewer reads first: does the design pass (yours and the standard's apart), and
-    where is it worst (runtime/requirements.py verdict_line)."""
+    where is it worst (runtime/report/requirements.py verdict_line)."""
     if not rows and not failures:
         return f'<p class="verdict none" id="verdict">{_e(verdict_line(rows))}</p>'
     cls = "pass" if verdict_passed(rows, failures) else "fail"
@@ -208,7 +207,7 @@ def _requirements(rows: Sequence[RequirementRow], titles: Mapping[str, str], uns
 
 
 def _summary(summaries: Mapping[str, RunSummary], titles: Mapping[str, str]) -> str:
-    from solardeploy.runtime.report import rows_for
+    from solardeploy.runtime.report.run_outputs import rows_for
 
     parts = ["<h2>Summary</h2>"]
     names = list(summaries)
@@ -237,7 +236,7 @@ def _figures(run: RecordedRun, names: Sequence[str]) -> str:
 def _deployment_view(run: RecordedRun, config: Config, summaries: Mapping[str, RunSummary],
                      titles: Mapping[str, str]) -> str:
     """The interactive 3-D view of every scenario whose trajectory the folder holds (npz)."""
-    from solardeploy.runtime.deployment_view import scene_of_run, view_html
+    from solardeploy.runtime.report.deployment_view import scene_of_run, view_html
 
     return view_html(scene_of_run(run, config, summaries, titles))
 
@@ -285,7 +284,7 @@ def build_report(folder: Path) -> Path:
     one is not of its shape)."""
     with open_run(folder) as run:
         text = report_text(run)
-        return run.files.write_text(REPORT, text)
+        return run.files.write_text(REPORT_FILE, text)
 
 
 def report_text(run: RecordedRun) -> str:
@@ -306,8 +305,9 @@ def report_text(run: RecordedRun) -> str:
         order += [n for n in summary["scenarios"] if n not in order]
         summaries = {name: RunSummary.from_json(summary["scenarios"][name]) for name in order}
         if config_text is None:
-            raise ValueError(f"{folder}: run.json lists no {CONFIG_FILE}; the report needs the configuration")
-        config = config_from_text(config_text, str(folder / CONFIG_FILE))
+            raise ValueError(f"{folder}: run.json lists no {CONFIG_COPY_FILE}; the report needs the "
+                             "configuration")
+        config = config_from_text(config_text, str(folder / CONFIG_COPY_FILE))
         known = scenarios_of(config)  # the built-in scenarios and the configuration's own
         controlled = {n: known[n].control != "none" for n in summaries if n in known}
         titles = {n: known[n].title for n in summaries if n in known}

@@ -1,5 +1,5 @@
 """``solardeploy animate``: the deployment of a recorded run as a GIF or MP4 for slides, the boxes
-of the report's 3-D view (runtime/deployment_view.py) drawn by matplotlib's 3-D axes and written
+of the report's 3-D view (runtime/report/deployment_view.py) drawn by matplotlib's 3-D axes and written
 by its animation writers (Pillow for .gif; ffmpeg, where installed, for .mp4)."""
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from solardeploy.runtime.deployment_view import DrawnBody, body_poses, box_corners
+from solardeploy.runtime.report.deployment_view import DrawnBody, body_poses, box_corners
 
 #: the writers by suffix, and what each needs
 WRITERS = {".gif": "pillow", ".mp4": "ffmpeg"}

@@ -81,7 +81,7 @@ def tune_study(request: TuningRequest) -> TuningResult:
     be written)."""
     from solardeploy.runtime.folder_files import Folder
     from solardeploy.runtime.run_folder import check_output_file
-    from solardeploy.runtime.tuning import load_tuning_spec
+    from solardeploy.runtime.tuning.spec import load_tuning_spec
 
     # before the work: a tuning is never lost to an unwritable --out, nor replaces a file of the user's
     check_output_file(request.out, written_by="solardeploy tune")
@@ -112,7 +112,7 @@ def write_tuned(out: Path, text: str) -> Path:
 
 
 def _tune(request: TuningRequest, spec) -> tuple[dict, Any, np.ndarray]:
-    from solardeploy.runtime.tuning import tune
+    from solardeploy.runtime.tuning.optimiser import tune
 
     result = tune(request.config, spec, request.method, request.max_iter, progress=request.progress,
                   ftol=request.ftol)
@@ -125,7 +125,8 @@ def _control(request: TuningRequest, spec) -> TuningResult:
     from solardeploy.modeling.config import config_from_dict
     from solardeploy.runtime.integrate import IntegratorOptions
     from solardeploy.runtime.scenarios import evaluate_scenario, scenario
-    from solardeploy.runtime.tuning import bound_flags, controller_toml
+    from solardeploy.runtime.tuning.optimiser import bound_flags
+    from solardeploy.runtime.tuning.toml_output import controller_toml
 
     cfg = request.config
     request.progress(f"tuning {', '.join(spec.params)} by {request.method} on {cfg.scenario.duration:g} s "
@@ -155,8 +156,8 @@ def _control(request: TuningRequest, spec) -> TuningResult:
 def _mechanism(request: TuningRequest, spec) -> TuningResult:
     """The mechanism's entries of p sized; the whole configuration written."""
     from solardeploy.modeling.config import apply_sets, config_from_dict, config_toml
-    from solardeploy.runtime.tuning import bound_flags
-    from solardeploy.runtime.tuning_compare import mechanism_metrics
+    from solardeploy.runtime.tuning.compare import mechanism_metrics
+    from solardeploy.runtime.tuning.optimiser import bound_flags
 
     cfg = request.config
     request.progress(f"tuning the mechanism: {', '.join(spec.params)} by {request.method} on "
@@ -175,8 +176,8 @@ def _mechanism(request: TuningRequest, spec) -> TuningResult:
 
 
 def _compare(request: TuningRequest, spec) -> TuningResult:
-    from solardeploy.runtime.tuning import controller_toml
-    from solardeploy.runtime.tuning_compare import compare, comparison_table
+    from solardeploy.runtime.tuning.compare import compare, comparison_table
+    from solardeploy.runtime.tuning.toml_output import controller_toml
 
     named: Sequence[str] | None = (list(request.params) if request.params else
                                    (spec.params if spec.params != type(spec)().params else None))

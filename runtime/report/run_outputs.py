@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from solardeploy.modeling import results
+from solardeploy.modeling.name_tables import EVENTS_FILE, SUMMARY_FILE
 from solardeploy.modeling.results import RunSummary, summary_value
 from solardeploy.modeling.structure import Structure
 from solardeploy.runtime import strict_json
@@ -196,10 +197,8 @@ def summary_table(summaries: Mapping[str, RunSummary], titles: Mapping[str, str]
     return "\n".join(lines)
 
 
-SUMMARY_FILE = "summary.json"
 
 
-EVENTS_FILE = "events.csv"
 
 
 def write_events(folder: Folder, summaries: Mapping[str, RunSummary]) -> Path:
