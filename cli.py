@@ -19,6 +19,7 @@ from solardeploy.modeling.name_tables import (
     INTEGRATOR_METHODS,
     TWO_WING_SCENARIOS,
 )
+from solardeploy.modeling.schema import default_toml
 
 SCENARIO_LIST = ", ".join(BUILT_IN_SCENARIOS.names)
 
@@ -376,10 +377,10 @@ def _cmd_examples(args: argparse.Namespace) -> int:
 
 
 def _cmd_config(args: argparse.Namespace) -> int:
-    from solardeploy.modeling.config import default_config_text, load_config_for
+    from solardeploy.modeling.config import load_config_for
 
     if args.print_default:
-        sys.stdout.write(default_config_text())
+        sys.stdout.write(default_toml())
         return 0
     if args.describe:
         from solardeploy.modeling.schema import describe

@@ -38,21 +38,6 @@ from solardeploy.runtime.native.compiler import CompileError, compile_shared
 #: the FMU binary's option for local binding of its functions in the shared library (the kernels
 #: call casadi_sq and friends thousands of times: without it, through the PLT)
 LOCAL_BINDING = ("-fno-semantic-interposition",)
-#: the instruction sets the FMU binary's forward_dynamics is compiled for besides the baseline
-#: x86-64 (GCC function multi-versioning: the loader picks the best the CPU has; the rest of the
-#: binary stays baseline). Measured: co-simulation 1.12x simulate with the baseline alone, 0.89x
-#: with x86-64-v3 (AVX2, FMA) for the whole binary, which is what the clone gives on such a CPU
-FMU_CLONE_TARGETS = ("arch=x86-64-v3", "default")
-
-
-def fmu_clone_declarations(model_name: str) -> str:
-    """A header forced into the FMU binary's compile (never shipped in its sources): forward_dynamics
-    (the function every right-hand side calls) declared with ``target_clones`` over
-    :data:`FMU_CLONE_TARGETS` and ``flatten``, so that each clone holds the kernel inlined into it."""
-    targets = ", ".join(f'"{t}"' for t in FMU_CLONE_TARGETS)
-    return (f"/* solardeploy fmu: function multi-versioning of the hot kernel (GCC) */\n"
-            f"int {model_name}_forward_dynamics(const double** arg, double** res, long long int* iw,\n"
-            f"    double* w, int mem) __attribute__((target_clones({targets}), flatten));\n")
 
 if TYPE_CHECKING:
     from solardeploy.codegen.generate import RenderedModel
@@ -225,7 +210,7 @@ def _build_fmu(config: Config, out: Path, progress: Progress | None, extra_flags
     import platform
 
     from solardeploy import __version__
-    from solardeploy.codegen.fmu import fmu_c_sources, fmu_sources, write_fmu_archive
+    from solardeploy.codegen.fmu import fmu_c_sources, fmu_clone_declarations, fmu_sources, write_fmu_archive
     from solardeploy.runtime.model_store import parameter_vector
 
     model = ensure_model(config)

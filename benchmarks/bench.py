@@ -46,7 +46,7 @@ from solardeploy.modeling.model_spec import StateLayout
 from solardeploy.runtime.native.compiler import compile_shared
 
 
-def _timed_run(cmd: list[str], env: dict | None = None) -> tuple[float, str]:
+def timed_run(cmd: list[str], env: dict | None = None) -> tuple[float, str]:
     """Wall seconds of the command and its stderr; RuntimeError with the stderr if it fails."""
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, capture_output=True, env=env, text=True, check=False)
@@ -56,7 +56,7 @@ def _timed_run(cmd: list[str], env: dict | None = None) -> tuple[float, str]:
 
 
 def _timed_process(cmd: list[str], env: dict | None = None) -> float:
-    return _timed_run(cmd, env)[0]
+    return timed_run(cmd, env)[0]
 
 
 def bench_derivation(results: dict) -> None:
@@ -183,7 +183,7 @@ def bench_c_speed(results: dict, calls: int) -> None:
     for name, ns in timed.items():
         results[f"c_{name}_ns"] = ns
     results["c_forward_dynamics_O2_ns"] = timed_o2["forward_dynamics"]
-    aba_ns = time_pinocchio_aba(cfg, *_aba_inputs(cfg, layout, x, tau_c, tau_hinge), calls, SPEED_FLAGS)
+    aba_ns = time_pinocchio_aba(cfg, *aba_inputs(cfg, layout, x, tau_c, tau_hinge), calls, SPEED_FLAGS)
     results["pinocchio_aba_cpp_ns"] = aba_ns
     results["speed_flags"] = " ".join(SPEED_FLAGS)
     results["ratio_forward_dynamics_over_pinocchio_aba"] = timed["forward_dynamics"] / aba_ns
@@ -465,7 +465,7 @@ def _flat(results: dict, prefix: str = ""):
             yield f"{prefix}{key}", value
 
 
-def _aba_inputs(cfg: Config, layout: StateLayout, x: np.ndarray, tau_c: np.ndarray, tau_hinge: np.ndarray
+def aba_inputs(cfg: Config, layout: StateLayout, x: np.ndarray, tau_c: np.ndarray, tau_hinge: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Pinocchio's q, v and tau of state x (:func:`pinocchio_configuration`: the bus at the origin,
     identity attitude), the control torque tau_c (N m, bus axes) and hinge torques tau_hinge."""
@@ -527,7 +527,7 @@ def bench_wings(results: dict, calls: int, full: bool) -> None:
         for wings, cfg in configs.items():
             x, tau_c = calls_by_name[f"wings{wings}"].inputs[:2]
             tau_hinge = np.random.default_rng(1).normal(size=cfg.hinge_count)
-            inputs = _aba_inputs(cfg, layouts[wings], x, tau_c, tau_hinge)
+            inputs = aba_inputs(cfg, layouts[wings], x, tau_c, tau_hinge)
             aba = time_pinocchio_aba(cfg, *inputs, calls, SPEED_FLAGS)
             results[f"pinocchio_aba_wings{wings}_ns"] = aba
             results[f"ratio_forward_dynamics_over_pinocchio_aba_wings{wings}"] = timed[f"wings{wings}"] / aba
@@ -546,7 +546,7 @@ def bench_wings(results: dict, calls: int, full: bool) -> None:
     for label, panels, wings in (("2x7", 7, 2), ("1x15", 15, 1)):
         with tempfile.TemporaryDirectory() as tmp:
             env = {**os.environ, "SOLARDEPLOY_CACHE": tmp}
-            seconds, stderr = _timed_run(
+            seconds, stderr = timed_run(
                 [sys.executable, "-m", "solardeploy", "simulate", "--panels", str(panels), "--wings",
                  str(wings), "--scenario", "free", "--set", "scenario.duration=1", "--no-plots", "--out",
                  str(Path(tmp) / "run")], env)

@@ -75,7 +75,7 @@ def _state(layout: StateLayout, seed: int = 0) -> np.ndarray:
 
 def bench_speed(results: dict, calls: int, flags: tuple[str, ...]) -> None:
     """forward_dynamics (friction loop) at M = SPEED_JOINTS against Pinocchio's aba on its tree."""
-    from solardeploy.benchmarks.bench import _aba_inputs
+    from solardeploy.benchmarks.bench import aba_inputs
     from solardeploy.benchmarks.c_timing import TimedCall, time_functions
     from solardeploy.benchmarks.pinocchio_harness import time_pinocchio_aba
 
@@ -88,7 +88,7 @@ def bench_speed(results: dict, calls: int, flags: tuple[str, ...]) -> None:
     call = TimedCall(fns["forward_dynamics"], [x, tau_c, model.params.values(cfg)], layout.block("theta").start)
     ns = time_functions({"forward_dynamics": call}, calls, flags)["forward_dynamics"]
     tau_joint = np.random.default_rng(1).normal(size=model.n_hinges + layout.n_flex)
-    aba = time_pinocchio_aba(cfg, *_aba_inputs(cfg, layout, x, tau_c, tau_joint), calls, flags)
+    aba = time_pinocchio_aba(cfg, *aba_inputs(cfg, layout, x, tau_c, tau_joint), calls, flags)
     results[f"M{SPEED_JOINTS}_joint_coordinates"] = model.n_hinges + layout.n_flex
     results[f"M{SPEED_JOINTS}_c_forward_dynamics_ns"] = ns
     results[f"M{SPEED_JOINTS}_pinocchio_aba_cpp_ns"] = aba
@@ -117,11 +117,11 @@ def bench_scenario4(results: dict, quick: bool) -> None:
 def bench_first_use(results: dict) -> None:
     """Generation and compile of the M = SPEED_JOINTS model in a fresh cache (the whole simulate
     command of a 1 s free run, as a user's first use)."""
-    from solardeploy.benchmarks.bench import _timed_run
+    from solardeploy.benchmarks.bench import timed_run
 
     with tempfile.TemporaryDirectory() as tmp:
         env = {**os.environ, "SOLARDEPLOY_CACHE": tmp}
-        seconds, stderr = _timed_run(
+        seconds, stderr = timed_run(
             [sys.executable, "-m", "solardeploy", "simulate", "--set", f"panel.flex.joints={SPEED_JOINTS}",
              "--scenario", "free", "--set", "scenario.duration=1", "--no-plots", "--out",
              str(Path(tmp) / "run")], env)

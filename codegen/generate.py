@@ -51,7 +51,8 @@ from solardeploy.codegen.sim_tables import (
     tables_header,
     tables_source,
 )
-from solardeploy.modeling.config import FRICTION_LAWS, Config, load_config_for
+from solardeploy.modeling.config import Config, load_config_for
+from solardeploy.modeling.friction_laws import FRICTION_LAWS
 from solardeploy.modeling.model import SymbolicModel, derive_cached
 from solardeploy.modeling.name_tables import MANIFEST_FORMAT
 

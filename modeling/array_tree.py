@@ -141,8 +141,3 @@ def flexible_joint_rates(mass: float, length: float, ei: float, gj: float, joint
     k_b, k_t = ei * joints / span, gj * joints / span
     factor = 2 * zeta / omega_1
     return (k_b, factor * k_b), (k_t, factor * k_t)
-
-
-def hinge_joints(tree: list[TreeJoint]) -> list[TreeJoint]:
-    """The hinges of a tree (its joints for rigid panels), by index."""
-    return [j for j in tree if j.kind == "hinge"]

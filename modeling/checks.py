@@ -35,23 +35,23 @@ def shown(value: Any) -> str:
     return text if len(text) <= ECHO_CHARS else f"{text[:ECHO_CHARS - 20]}... ({len(text)} characters)"
 
 
-def _fail(key: str, value: Any, allowed: str) -> ConfigError:
+def bad_value(key: str, value: Any, allowed: str) -> ConfigError:
     return ConfigError(f"{key} = {shown(value)}: {allowed}")
 
 
-def _real(key: str, value: Any) -> float:
+def check_real(key: str, value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
-        raise _fail(key, value, "must be a number")
+        raise bad_value(key, value, "must be a number")
     x = float(value)
     if not math.isfinite(x):
-        raise _fail(key, value, "must be finite")
+        raise bad_value(key, value, "must be finite")
     return x
 
 
-def _positive(key: str, value: Any) -> float:
-    x = _real(key, value)
+def check_positive(key: str, value: Any) -> float:
+    x = check_real(key, value)
     if x <= 0.0:
-        raise _fail(key, value, "must be > 0")
+        raise bad_value(key, value, "must be > 0")
     return x
 
 
@@ -60,89 +60,90 @@ def _positive(key: str, value: Any) -> float:
 MIN_DURATION = 1e-3
 
 
-def _duration(key: str, value: Any) -> float:
-    x = _real(key, value)
+def check_duration(key: str, value: Any) -> float:
+    x = check_real(key, value)
     if not x >= MIN_DURATION:
-        raise _fail(key, value, f"must be >= {MIN_DURATION:g} s (a deployment lasts seconds)")
+        raise bad_value(key, value, f"must be >= {MIN_DURATION:g} s (a deployment lasts seconds)")
     return x
 
 
-def _zero_or_one(key: str, value: Any) -> float:
-    x = _real(key, value)
+def check_zero_or_one(key: str, value: Any) -> float:
+    x = check_real(key, value)
     if x not in (0.0, 1.0):
-        raise _fail(key, value, "must be 0 or 1")
+        raise bad_value(key, value, "must be 0 or 1")
     return x
 
 
-def _probability(key: str, value: Any) -> float:
-    x = _real(key, value)
+def check_probability(key: str, value: Any) -> float:
+    x = check_real(key, value)
     if not 0.0 < x < 1.0:
-        raise _fail(key, value, "must be a probability in (0, 1)")
+        raise bad_value(key, value, "must be a probability in (0, 1)")
     return x
 
 
-def _nonnegative(key: str, value: Any) -> float:
-    x = _real(key, value)
+def check_nonnegative(key: str, value: Any) -> float:
+    x = check_real(key, value)
     if x < 0.0:
-        raise _fail(key, value, "must be >= 0")
+        raise bad_value(key, value, "must be >= 0")
     return x
 
 
-def _vector(key: str, value: Any, length: int, element: Callable[[str, Any], float] = _real) -> tuple:
+def check_vector(key: str, value: Any, length: int, element: Callable[[str, Any], float] = check_real) -> tuple:
     if not isinstance(value, list) or len(value) != length:
-        raise _fail(key, value, f"must be a list of {length} numbers")
+        raise bad_value(key, value, f"must be a list of {length} numbers")
     return tuple(element(f"{key}[{i}]", v) for i, v in enumerate(value))
 
 
-def _inertia(key: str, value: Any) -> Matrix3:
+def check_inertia(key: str, value: Any) -> Matrix3:
     if not isinstance(value, list) or len(value) != 3:
-        raise _fail(key, value, "must be a 3x3 list of lists")
-    rows = tuple(_vector(f"{key}[{i}]", row, 3) for i, row in enumerate(value))
+        raise bad_value(key, value, "must be a 3x3 list of lists")
+    rows = tuple(check_vector(f"{key}[{i}]", row, 3) for i, row in enumerate(value))
     a = np.array(rows)
     scale = max(float(np.max(np.abs(a))), 1e-300)
     for i in range(3):
         for j in range(i + 1, 3):
             if abs(a[i, j] - a[j, i]) > 1e-12 * scale:
-                raise _fail(f"{key}[{i},{j}]", float(a[i, j]),
+                raise bad_value(f"{key}[{i},{j}]", float(a[i, j]),
                             f"must equal {key}[{j},{i}] = {float(a[j, i])!r} (symmetric)")
     eig = np.linalg.eigvalsh(a)
     if eig[0] <= 0.0:
-        raise _fail(key, value, f"must be positive definite (eigenvalues {[float(f'{e:.6g}') for e in eig]})")
+        shown = [float(f"{e:.6g}") for e in eig]
+        raise bad_value(key, value, f"must be positive definite (eigenvalues {shown})")
     # principal moments of a physical body satisfy the triangle inequality
     for i in range(3):
         others = eig.sum() - eig[i]
         if eig[i] > others * (1.0 + 1e-12):
-            raise _fail(key, value, f"principal moments {eig.tolist()} violate the triangle inequality")
+            raise bad_value(key, value, f"principal moments {eig.tolist()} violate the triangle inequality")
     return rows
 
 
-def _unit_axis(key: str, value: Any) -> Vector3:
-    axis = _vector(key, value, 3)
+def check_unit_axis(key: str, value: Any) -> Vector3:
+    axis = check_vector(key, value, 3)
     norm = math.sqrt(sum(c * c for c in axis))
     if abs(norm - 1.0) > 1e-9:
-        raise _fail(key, value, f"must be a unit vector (norm is {norm!r})")
+        raise bad_value(key, value, f"must be a unit vector (norm is {norm!r})")
     return axis
 
 
-def _count(key: str, value: Any) -> int:
+def check_count(key: str, value: Any) -> int:
     if isinstance(value, bool) or not isinstance(value, int):
-        raise _fail(key, value, "must be an integer >= 1")
+        raise bad_value(key, value, "must be an integer >= 1")
     if value < 1:
-        raise _fail(key, value, "must be an integer >= 1")
+        raise bad_value(key, value, "must be an integer >= 1")
     return value
 
 
-def _factor(key: str, value: Any) -> float:
-    value = _real(key, value)
+def check_factor(key: str, value: Any) -> float:
+    value = check_real(key, value)
     if not value >= 1.0:
-        raise _fail(key, value, "must be >= 1 (an uncertainty factor or required ratio)")
+        raise bad_value(key, value, "must be >= 1 (an uncertainty factor or required ratio)")
     return value
 
 
-def _panel_count(key: str, value: Any) -> int:
-    count = _count(key, value)
+def check_panel_count(key: str, value: Any) -> int:
+    count = check_count(key, value)
     if count > MAX_PANELS:
-        raise _fail(key, value, f"must be <= {MAX_PANELS} (the largest array the C integrator takes)")
+        raise bad_value(key, value, f"must be <= {MAX_PANELS} (the largest array the C integrator takes)")
     return count
 
 
@@ -152,20 +153,20 @@ def _panel_count(key: str, value: Any) -> int:
 MAX_FLEX_JOINTS = 16
 
 
-def _flex_joint_count(key: str, value: Any) -> int:
+def check_flex_joint_count(key: str, value: Any) -> int:
     """M >= 0 flexible joints per panel (0: rigid panels)."""
     if isinstance(value, bool) or not isinstance(value, int):
-        raise _fail(key, value, f"must be an integer from 0 (rigid panels) to {MAX_FLEX_JOINTS}")
+        raise bad_value(key, value, f"must be an integer from 0 (rigid panels) to {MAX_FLEX_JOINTS}")
     if not 0 <= value <= MAX_FLEX_JOINTS:
-        raise _fail(key, value, f"must be an integer from 0 (rigid panels) to {MAX_FLEX_JOINTS}")
+        raise bad_value(key, value, f"must be an integer from 0 (rigid panels) to {MAX_FLEX_JOINTS}")
     return value
 
 
-def _damping_ratio(key: str, value: Any) -> float:
+def check_damping_ratio(key: str, value: Any) -> float:
     """A modal damping ratio, 0 <= zeta < 1."""
-    x = _real(key, value)
+    x = check_real(key, value)
     if not 0.0 <= x < 1.0:
-        raise _fail(key, value, "must be >= 0 and < 1 (a damping ratio of an underdamped mode)")
+        raise bad_value(key, value, "must be >= 0 and < 1 (a damping ratio of an underdamped mode)")
     return x
 
 
@@ -173,20 +174,20 @@ def _damping_ratio(key: str, value: Any) -> float:
 MAX_WINGS = 2
 
 
-def _wing_count(key: str, value: Any) -> int:
-    count = _count(key, value)
+def check_wing_count(key: str, value: Any) -> int:
+    count = check_count(key, value)
     if count > MAX_WINGS:
-        raise _fail(key, value, f"must be 1 or {MAX_WINGS} (one wing, or a pair on the bus)")
+        raise bad_value(key, value, f"must be 1 or {MAX_WINGS} (one wing, or a pair on the bus)")
     return count
 
 
-def _flag(key: str, value: Any) -> bool:
+def check_flag(key: str, value: Any) -> bool:
     if not isinstance(value, bool):
-        raise _fail(key, value, "must be true or false")
+        raise bad_value(key, value, "must be true or false")
     return value
 
 
-def _choice(key: str, value: Any, allowed: tuple[str, ...]) -> str:
+def check_choice(key: str, value: Any, allowed: tuple[str, ...]) -> str:
     if not isinstance(value, str) or value not in allowed:
-        raise _fail(key, value, f"must be one of {', '.join(allowed)}")
+        raise bad_value(key, value, f"must be one of {', '.join(allowed)}")
     return value

@@ -33,22 +33,22 @@ from solardeploy.modeling.checks import (  # noqa: F401  (re-exported: the confi
     ConfigError,
     Matrix3,
     Vector3,
-    _choice,
-    _count,
-    _duration,
-    _factor,
-    _fail,
-    _inertia,
-    _nonnegative,
-    _panel_count,
-    _positive,
-    _real,
-    _unit_axis,
-    _vector,
-    _wing_count,
+    bad_value,
+    check_choice,
+    check_count,
+    check_duration,
+    check_factor,
+    check_inertia,
+    check_nonnegative,
+    check_panel_count,
+    check_positive,
+    check_real,
+    check_unit_axis,
+    check_vector,
+    check_wing_count,
     shown,
 )
-from solardeploy.modeling.friction_laws import FRICTION_LAWS as FRICTION_LAW_REGISTRY
+from solardeploy.modeling.friction_laws import FRICTION_LAWS
 from solardeploy.modeling.model_spec import ModelSpec
 from solardeploy.modeling.schema import (
     PER_HINGE_FIELDS,
@@ -56,20 +56,18 @@ from solardeploy.modeling.schema import (
     SECTIONS,
     Field,
     Section,
-    _toml_value,
     default_toml,
     field,
     is_matrix,
     parse_name,
     per_panel,
     section_fields,
-    value_at,
+    toml_value,
 )
 from solardeploy.modeling.structure import Structure
 from solardeploy.modeling.user_scenarios import UserScenario
 
 #: the registered friction-law names (modeling/friction_laws.py is the registry)
-FRICTION_LAWS = tuple(FRICTION_LAW_REGISTRY)
 
 
 # ----------------------------------------------------------------------------- dataclasses
@@ -192,18 +190,6 @@ def flattened_sections(data: Mapping[str, Any]) -> dict[str, Any]:
     return out
 
 
-def nested_sections(data: Mapping[str, Any]) -> dict[str, Any]:
-    """The flat layout back in TOML's nesting (``panel.flex`` inside ``panel``), as tomllib reads
-    a written configuration."""
-    out: dict[str, Any] = {}
-    for name, table in data.items():
-        parent, _, child = name.partition(".")
-        if child:
-            out.setdefault(parent, {})[child] = table
-        else:
-            out[name] = {**table, **out.get(name, {})} if isinstance(table, Mapping) else table
-    return out
-
 
 def _to_plain(value: Any) -> Any:
     if isinstance(value, tuple):
@@ -264,9 +250,9 @@ def config_from_dict(data: Mapping[str, Any]) -> Config:
     data = flattened_sections(data)
     for name in data:
         if name not in sections:
-            raise _fail(name, "[section]", f"unknown section (allowed: {', '.join(sorted(sections))})")
+            raise bad_value(name, "[section]", f"unknown section (allowed: {', '.join(sorted(sections))})")
         if not isinstance(data[name], Mapping):
-            raise _fail(name, data[name], "must be a TOML table")
+            raise bad_value(name, data[name], "must be a TOML table")
     for name in sections:
         if name not in data:
             raise ConfigError(f"[{name}] is missing: it is required")
@@ -288,7 +274,7 @@ def config_from_dict(data: Mapping[str, Any]) -> Config:
             values[f.key] = f.validate(table[f.key], n_hinges, wings)
         unknown = sorted(set(table) - set(values))
         if unknown:
-            raise _fail(f"{sec.name}.{unknown[0]}", table[unknown[0]],
+            raise bad_value(f"{sec.name}.{unknown[0]}", table[unknown[0]],
                         f"unknown key (allowed: {', '.join(sorted(values))})")
         built[attribute_name(sec.name)] = SECTION_CLASSES[sec.name](**values)
     config = Config(**built)
@@ -300,13 +286,13 @@ def _check_across_keys(config: Config) -> None:
     """The checks that involve more than one key."""
     latch, friction = config.latch, config.friction
     if not latch.x1_offset < latch.x2_offset:
-        raise _fail("latch.x1_offset", latch.x1_offset,
+        raise bad_value("latch.x1_offset", latch.x1_offset,
                     f"must be < latch.x2_offset = {latch.x2_offset!r} (x1 < x2)")
     if not latch.x3_offset < latch.x4_offset:
-        raise _fail("latch.x3_offset", latch.x3_offset,
+        raise bad_value("latch.x3_offset", latch.x3_offset,
                     f"must be < latch.x4_offset = {latch.x4_offset!r} (x3 < x4)")
     if friction.mu_static < friction.mu_dynamic:
-        raise _fail("friction.mu_static", friction.mu_static,
+        raise bad_value("friction.mu_static", friction.mu_static,
                     f"must be >= friction.mu_dynamic = {friction.mu_dynamic!r}")
     _check_travel(config.hinges, latch, config.scenario.initial_angles, "scenario.initial_angles")
     if config.panel_flex.joints:
@@ -323,15 +309,16 @@ def _check_root_fitting(config: Config) -> None:
     if not flex.joints:
         for key in ("root_length", "root_mass"):
             if getattr(flex, key):
-                raise _fail(f"panel.flex.{key}", getattr(flex, key), "needs flexible panels: a rigid root "
+                raise bad_value(f"panel.flex.{key}", getattr(flex, key), "needs flexible panels: a rigid root "
                             "fitting splits a flexible panel (panel.flex.joints >= 1); a rigid panel is one "
                             "rigid piece already (add its mass to panel.mass)")
         return
     lengths = per_panel(config.panel.length, config.wings.count * config.panel.count)
     shortest = min(float(v) for v in lengths)
     if flex.root_length >= shortest:
-        raise _fail("panel.flex.root_length", flex.root_length, f"must be < panel.length ({shortest!r} m, the "
-                    "shortest panel): the flexible span is what the fitting leaves")
+        raise bad_value("panel.flex.root_length", flex.root_length,
+                        f"must be < panel.length ({shortest!r} m, the shortest panel): the flexible span is "
+                        "what the fitting leaves")
 
 
 def _check_splittable_inertia(config: Config) -> None:
@@ -345,7 +332,8 @@ def _check_splittable_inertia(config: Config) -> None:
         rest = np.array(inertia, float) - rod * np.diag([1.0, 0.0, 1.0])
         smallest = float(np.linalg.eigvalsh((rest + rest.T) / 2)[0])
         if smallest < -1e-12 * rod:
-            raise _fail("panel.inertia" if is_matrix(config.panel.inertia) else f"panel.inertia[{i}]", inertia,
+            key = "panel.inertia" if is_matrix(config.panel.inertia) else f"panel.inertia[{i}]"
+            raise bad_value(key, inertia,
                         f"cannot be spread along the span of a flexible panel (panel.flex.joints = "
                         f"{config.panel_flex.joints}): I - (m L^2/12) diag(1, 0, 1) must be positive "
                         f"semidefinite, m L^2/12 = {rod:.6g} kg*m^2 for panel {i + 1}, smallest eigenvalue "
@@ -360,21 +348,16 @@ def _check_travel(hinges: HingesConfig, latch: LatchConfig, initial_angles: Sequ
                                                       initial_angles, strict=True)):
         release = deployed + latch.x1_offset
         if not release < deployed:
-            raise _fail("latch.x1_offset", latch.x1_offset, "must be < 0 (the latch engages before the "
+            raise bad_value("latch.x1_offset", latch.x1_offset, "must be < 0 (the latch engages before the "
                         "deployed angle)")
         if not stowed < release:
-            raise _fail(f"hinges.deployed_angle[{k}]", deployed,
+            raise bad_value(f"hinges.deployed_angle[{k}]", deployed,
                         f"must exceed hinges.stowed_angle[{k}] = {stowed!r} by more than -latch.x1_offset "
                         f"= {-latch.x1_offset!r} (stowed < latch release < deployed)")
         if not stowed <= start < release:
-            raise _fail(f"{key}[{k}]", start,
+            raise bad_value(f"{key}[{k}]", start,
                         f"must be within the travel [{stowed!r}, {release!r}) rad: from the stowed angle "
                         "up to where the latch engages")
-
-
-def default_config_text() -> str:
-    """The default configuration as commented TOML (written from modeling/schema.py)."""
-    return default_toml()
 
 
 def _merge(base: Mapping[str, Any], override: Mapping[str, Any]) -> dict[str, Any]:
@@ -411,7 +394,7 @@ def config_from_text(text: str, source: str) -> Config:
 
 
 def _config_over_default(user: Mapping[str, Any] | None, overrides: Mapping[str, Any] | None = None) -> Config:
-    data = parse_toml(default_config_text(), "default_config.toml")
+    data = parse_toml(default_toml(), "default_config.toml")
     user = flattened_sections(user) if user is not None else None
     overrides = flattened_sections(overrides) if overrides is not None else None
     if user is not None:
@@ -506,7 +489,7 @@ def load_config_for(path: str | Path | None = None, panels: int | None = None,
     apply the ``--set KEY=VALUE`` items to that structure (:func:`apply_sets`), and optionally
     change the friction law. The options' order does not matter: the structure comes first. A
     list of the file longer than the structure is refused (:func:`check_not_cut`), never cut."""
-    data = parse_toml(default_config_text(), "default_config.toml")
+    data = parse_toml(default_toml(), "default_config.toml")
     given: dict[str, str] = {}
     if path is not None:
         user = read_toml_file(path, "--config")
@@ -516,23 +499,23 @@ def load_config_for(path: str | Path | None = None, panels: int | None = None,
     parsed = [(item, parse_set(item)) for item in sets]
     structural = {(s, k): value for _, (s, k, index, value) in parsed if not index and (s, k) in STRUCTURE_KEYS}
     if wings is None and ("wings", "count") in structural:
-        wings = _wing_count("--set wings.count", structural["wings", "count"])
+        wings = check_wing_count("--set wings.count", structural["wings", "count"])
     if panels is None and ("panel", "count") in structural:
-        _count("--set panel.count", structural["panel", "count"])
-        panels = _panel_count("--set panel.count", structural["panel", "count"])
+        check_count("--set panel.count", structural["panel", "count"])
+        panels = check_panel_count("--set panel.count", structural["panel", "count"])
     if wings is not None:
-        _wing_count("--wings", wings)
+        check_wing_count("--wings", wings)
         check_not_cut(data, given, data["panel"]["count"], wings, "--wings")
         data = with_wing_count(data, wings)
     if panels is not None:
-        _count("--panels", panels)
+        check_count("--panels", panels)
         check_not_cut(data, given, panels, data["wings"]["count"], "--panels")
         data = with_panel_count(data, panels)
     others = [item for item, (s, k, index, _) in parsed if index or (s, k) not in STRUCTURE_KEYS]
     if others:
         data = apply_sets(data, others)
     if friction_law is not None:
-        _choice("--friction", friction_law, FRICTION_LAWS)
+        check_choice("--friction", friction_law, tuple(FRICTION_LAWS))
         data = _merge(data, {"friction": {"law": friction_law}})
     return config_from_dict(data)
 
@@ -567,12 +550,6 @@ def check_not_cut(data: Mapping[str, Any], given: Mapping[str, str], panels: int
                               "have the default resized")
 
 
-def parameter_value(data: Mapping[str, Any], name: str) -> float:
-    """The number a parameter-vector entry names (dotted TOML path, index suffix for arrays:
-    ``control.kp[0]``, ``hinges.axes[1,2]``) in ``Config.to_dict()`` data."""
-    return value_at(data, name)
-
-
 # ----------------------------------------------------------------------------- writing, --set
 def config_toml(config: Config, header: str = "") -> str:
     """The whole configuration as TOML that :func:`load_config` reads back to the same Config
@@ -580,7 +557,7 @@ def config_toml(config: Config, header: str = "") -> str:
     lines = [f"# {line}" for line in header.splitlines()]
     for section, table in config.to_dict().items():
         lines += ["", f"[{section}]"]
-        lines += [f"{key} = {_toml_value(value)}" for key, value in table.items()]
+        lines += [f"{key} = {toml_value(value)}" for key, value in table.items()]
     return "\n".join(lines).lstrip("\n") + "\n"
 
 

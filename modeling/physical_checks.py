@@ -28,13 +28,19 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from solardeploy.modeling.checks import _damping_ratio, _factor, _nonnegative, _positive, _zero_or_one
+from solardeploy.modeling.checks import (
+    check_damping_ratio,
+    check_factor,
+    check_nonnegative,
+    check_positive,
+    check_zero_or_one,
+)
 from solardeploy.modeling.friction_laws import FRICTION_LAWS
 from solardeploy.modeling.schema import FIELDS, RULE, parse_name
 
 #: the lower bound each of the schema's number checks implies: (minimum, exclusive)
-_BOUND_OF_CHECK = {_positive: (0.0, True), _nonnegative: (0.0, False), _factor: (1.0, False),
-                   _damping_ratio: (0.0, False)}
+_BOUND_OF_CHECK = {check_positive: (0.0, True), check_nonnegative: (0.0, False), check_factor: (1.0, False),
+                   check_damping_ratio: (0.0, False)}
 #: (a, b, strict): p[a] < p[b] when strict, else p[a] <= p[b]
 ORDERED = (("latch.x1_offset", "latch.x2_offset", True), ("latch.x3_offset", "latch.x4_offset", True),
            ("friction.mu_dynamic", "friction.mu_static", False))
@@ -62,7 +68,7 @@ def physical_checks(names: Sequence[str]) -> dict[str, Any]:
         if bound is not None and f.name in _ZERO_FRICTION:  # 0: the frictionless scenarios' p
             bound = (0.0, False)
         entry = None if bound is None else {"min": bound[0], "exclusive": bound[1]}
-        if f is not None and (f.check is _zero_or_one or (f.shape == "choice" and len(f.choices) == 2)):
+        if f is not None and (f.check is check_zero_or_one or (f.shape == "choice" and len(f.choices) == 2)):
             entry = {"min": 0.0, "exclusive": False, "binary": True}
         if entry is not None and f.shape == "per_loop":
             entry["or"] = RULE  # an empty list in the configuration: the rule's stiffness

@@ -422,7 +422,7 @@ def _wing_time(s: RunSummary, wing: int) -> float:
     return _nan(times[wing]) if wing < len(times) else float("nan")
 
 
-def _count(s: RunSummary, outcome: str) -> float:
+def check_count(s: RunSummary, outcome: str) -> float:
     """Hinges of the run with this latch outcome (a summary without outcomes: nan)."""
     if s.latch_outcomes is None:
         return float("nan")
@@ -449,12 +449,12 @@ OUTCOMES: tuple[Outcome, ...] = (
             lambda s: float(max(s.peak_attitude[0], s.peak_attitude[2]))),
     Outcome("final_attitude_xz", _unit("final_attitude"), lambda s: float(np.hypot(s.final_attitude[0],
                                                                                    s.final_attitude[2]))),
-    Outcome("latches_never_engaged", "1", lambda s: float(_count(s, "never engaged")),
+    Outcome("latches_never_engaged", "1", lambda s: float(check_count(s, "never engaged")),
             doc="hinges whose latch never engaged"),
-    Outcome("latches_overloaded", "1", lambda s: float(_count(s, "overloaded")), doc="pawls that failed"),
-    Outcome("latches_fell_back", "1", lambda s: float(_count(s, "fell back")),
+    Outcome("latches_overloaded", "1", lambda s: float(check_count(s, "overloaded")), doc="pawls that failed"),
+    Outcome("latches_fell_back", "1", lambda s: float(check_count(s, "fell back")),
             doc="latch.model paper: hinges that fell back below x2 and did not re-latch"),
-    Outcome("latches_relatched", "1", lambda s: float(_count(s, "re-latched")),
+    Outcome("latches_relatched", "1", lambda s: float(check_count(s, "re-latched")),
             doc="latch.model paper: hinges that fell back below x2 and re-latched"),
     Outcome("peak_panel_root_bending_moment", _unit("peak_panel_root_bending_moment"),
             lambda s: float(max(s.peak_panel_root_bending_moment)) if s.peak_panel_root_bending_moment

@@ -33,23 +33,23 @@ from typing import Any
 
 from solardeploy.modeling.checks import (
     ConfigError,
-    _choice,
-    _damping_ratio,
-    _duration,
-    _factor,
-    _fail,
-    _flag,
-    _flex_joint_count,
-    _inertia,
-    _nonnegative,
-    _panel_count,
-    _positive,
-    _probability,
-    _real,
-    _unit_axis,
-    _vector,
-    _wing_count,
-    _zero_or_one,
+    bad_value,
+    check_choice,
+    check_damping_ratio,
+    check_duration,
+    check_factor,
+    check_flag,
+    check_flex_joint_count,
+    check_inertia,
+    check_nonnegative,
+    check_panel_count,
+    check_positive,
+    check_probability,
+    check_real,
+    check_unit_axis,
+    check_vector,
+    check_wing_count,
+    check_zero_or_one,
 )
 from solardeploy.modeling.friction_laws import FRICTION_LAWS
 from solardeploy.modeling.model_spec import ModelSpec
@@ -75,7 +75,7 @@ class Field:
     unit: str
     default: Any
     doc: str
-    check: Callable[[str, Any], Any] = _real  #: the check of one number (of each entry of a list)
+    check: Callable[[str, Any], Any] = check_real  #: the check of one number (of each entry of a list)
     #: a numeric entry of the parameter vector p (False: structural or runtime only; "flex": in p of the
     #: models with flexible panels only, so that a rigid model's p is unchanged; "fitting": in p of the
     #: models with a rigid root fitting only, so that a flexible model without one is unchanged)
@@ -113,41 +113,41 @@ class Field:
             if not isinstance(value, list):
                 return self.check(key, value)
             if len(value) != wings:
-                raise _fail(key, value, f"must be a number (every wing) or a list of {wings} (one per wing: "
-                                        f"wings.count){_given(value)}")
+                raise bad_value(key, value, f"must be a number (every wing) or a list of {wings} (one per "
+                                            f"wing: wings.count){_given(value)}")
             return tuple(self.check(f"{key}[{i}]", v) for i, v in enumerate(value))
         if self.shape in LIMIT_SHAPES:
             return self._limit(value, n_hinges, wings)
         if self.shape == "choice":
-            return _choice(key, value, self.choices)
+            return check_choice(key, value, self.choices)
         if self.shape == "vector3":
-            return _vector(key, value, 3, self.check)
+            return check_vector(key, value, 3, self.check)
         if self.shape == "matrix3":
-            return _inertia(key, value)
+            return check_inertia(key, value)
         if self.shape == "per_panel_or_scalar" and not isinstance(value, list):
             return self.check(key, value)
         if self.shape == "per_panel_or_matrix3" and is_matrix(value):
-            return _inertia(key, value)
+            return check_inertia(key, value)
         if self.per_panel:
             n_panels = n_hinges - wings
             if not isinstance(value, list) or len(value) != n_panels:
                 one = "a 3x3 matrix" if self.shape == "per_panel_or_matrix3" else "a number"
-                raise _fail(key, value, f"must be {one} (every panel) or a list of {n_panels} (one per panel: "
-                                        f"panel.count{each}){_given(value)}")
-            element = _inertia if self.shape == "per_panel_or_matrix3" else self.check
+                raise bad_value(key, value, f"must be {one} (every panel) or a list of {n_panels} (one per "
+                                            f"panel: panel.count{each}){_given(value)}")
+            element = check_inertia if self.shape == "per_panel_or_matrix3" else self.check
             return tuple(element(f"{key}[{i}]", v) for i, v in enumerate(value))
         if self.shape == "per_hinge_or_scalar" and not isinstance(value, list):
             return self.check(key, value)
         if self.shape == "per_loop":
             if not isinstance(value, list) or len(value) not in (0, n_hinges - wings):
-                raise _fail(key, value, f"must be [] (the rule) or a list of {n_hinges - wings} entries (one "
-                                        f"per cable loop: panel.count{each}){_given(value)}")
+                raise bad_value(key, value, f"must be [] (the rule) or a list of {n_hinges - wings} entries "
+                                            f"(one per cable loop: panel.count{each}){_given(value)}")
             return tuple(self.check(f"{key}[{i}]", v) for i, v in enumerate(value))
         if not isinstance(value, list) or len(value) != n_hinges:
             one = "a number (every hinge) or " if self.shape == "per_hinge_or_scalar" else ""
-            raise _fail(key, value, f"must be {one}a list of {n_hinges} entries (one per hinge: "
+            raise bad_value(key, value, f"must be {one}a list of {n_hinges} entries (one per hinge: "
                                     f"panel.count + 1{each}){_given(value)}")
-        element = _unit_axis if self.shape == "per_hinge_axis" else self.check
+        element = check_unit_axis if self.shape == "per_hinge_axis" else self.check
         return tuple(element(f"{key}[{i}]", v) for i, v in enumerate(value))
 
     def _limit(self, value: Any, n_hinges: int, wings: int) -> Any:
@@ -162,7 +162,7 @@ class Field:
         if self.shape == "limit" or len(value) != n:
             each = f"or a list of {n} (one per {what}{', for each wing' if wings > 1 else ''}), " if (
                 self.shape != "limit") else ""
-            raise _fail(key, value, f"must be a number, {each}or [] (no requirement){_given(value)}")
+            raise bad_value(key, value, f"must be a number, {each}or [] (no requirement){_given(value)}")
         return tuple(self.check(f"{key}[{i}]", v) for i, v in enumerate(value))
 
     def entries(self, n_hinges: int, wings: int = 1) -> int:
@@ -253,55 +253,57 @@ _PLATE = [[2.641666666666667, 0.0, 0.0], [0.0, 1.009083333333333, 0.0], [0.0, 0.
 _HALF_PI, _PI = 1.5707963267948966, 3.141592653589793
 
 
-def _f(section: str, key: str, shape: str, unit: str, default: Any, doc: str, check=_real, **kw: Any) -> Field:
+def _f(section: str, key: str, shape: str, unit: str, default: Any, doc: str, check=check_real,
+       **kw: Any) -> Field:
     return Field(section, key, shape, unit, default, doc, check, **kw)
 
 
 #: every key of the configuration, section by section, in the order of the default TOML
 FIELDS: tuple[Field, ...] = (
-    _f("bus", "mass", "scalar", "kg", 1000.0, "mass", _positive),
+    _f("bus", "mass", "scalar", "kg", 1000.0, "mass", check_positive),
     _f("bus", "inertia", "matrix3", _I, [[700.0, 12.0, -8.0], [12.0, 650.0, 15.0], [-8.0, 15.0, 720.0]],
        "inertia about the CoM, bus axes"),
-    _f("bus", "size", "vector3", "m", [2.0, 2.0, 2.0], "box edge lengths (drawing only)", _positive,
+    _f("bus", "size", "vector3", "m", [2.0, 2.0, 2.0], "box edge lengths (drawing only)", check_positive,
        in_p=False),
     _f("bus", "fixed", "flag", "-", False, "true: the bus is clamped to the inertial frame, as on a ground "
        "deployment rig (q = theta only; the hinge 0 wrench is the load the rig takes; no attitude control)",
-       _flag, in_p=False),
-    _f("yoke", "mass", "scalar", "kg", 5.0, "mass", _positive),
-    _f("yoke", "length", "scalar", "m", 0.80, "hinge 0 -> hinge 1, along +y when deployed", _positive),
+       check_flag, in_p=False),
+    _f("yoke", "mass", "scalar", "kg", 5.0, "mass", check_positive),
+    _f("yoke", "length", "scalar", "m", 0.80, "hinge 0 -> hinge 1, along +y when deployed", check_positive),
     _f("yoke", "inertia", "matrix3", _I, [[0.30, 0.0, 0.0], [0.0, 0.05, 0.0], [0.0, 0.0, 0.30]],
        "inertia about its CoM (mid-length), yoke axes"),
     _f("wings", "count", "count", "1", 1, "number of wings (1 or 2); hinges are numbered wing by wing, every "
-       "per-hinge list has wings x (panel.count + 1) entries", _wing_count, in_p=False),
+       "per-hinge list has wings x (panel.count + 1) entries", check_wing_count, in_p=False),
     _f("wings", "release_delay", "per_wing_or_scalar", "s", 0.0, "each wing's root hinge stuck (held by its "
        "friction, times 1e4) until then, in the scenarios with friction; one for every wing or one per wing",
-       _nonnegative, in_p=False),
-    _f("panel", "count", "count", "1", 3, "number of panels N (1 to 31)", _panel_count, in_p=False),
+       check_nonnegative, in_p=False),
+    _f("panel", "count", "count", "1", 3, "number of panels N (1 to 31)", check_panel_count, in_p=False),
     _f("panel", "mass", "per_panel_or_scalar", "kg", 10.0,
-       "mass, one for every panel or one per panel (panel 1 next to the yoke first)", _positive),
+       "mass, one for every panel or one per panel (panel 1 next to the yoke first)", check_positive),
     _f("panel", "length", "per_panel_or_scalar", "m", 1.40,
-       "hinge to hinge, along +y when deployed; one for every panel or one per panel", _positive),
+       "hinge to hinge, along +y when deployed; one for every panel or one per panel", check_positive),
     _f("panel", "width", "per_panel_or_scalar", "m", 1.10, "along the hinge line, z (drawing only)",
-       _positive, in_p=False),
-    _f("panel", "thickness", "per_panel_or_scalar", "m", 0.03, "along x (drawing only)", _positive, in_p=False),
+       check_positive, in_p=False),
+    _f("panel", "thickness", "per_panel_or_scalar", "m", 0.03, "along x (drawing only)", check_positive,
+       in_p=False),
     _f("panel", "inertia", "per_panel_or_matrix3", _I, _PLATE, "inertia about the CoM (panel centre), panel "
        "axes; one 3x3 matrix for every panel or a list of one per panel"),
     _f("panel.flex", "joints", "count", "1", 0, "M flexible joints per panel at (j + 1/2) L/M from its hinge "
        "(M + 1 rigid pieces, a Hencky bar chain); 0: rigid panels (the reference); at most 16",
-       _flex_joint_count, in_p=False),
+       check_flex_joint_count, in_p=False),
     _f("panel.flex", "bending_stiffness", "per_panel_or_scalar", "N*m^2", 7200.0, "EI of the out-of-plane "
        "bending (about the axis parallel to the panel's hinge axis); one for every panel or one per panel",
-       _positive, in_p="flex"),
+       check_positive, in_p="flex"),
     _f("panel.flex", "torsion_stiffness", "per_panel_or_scalar", "N*m^2", 4000.0, "GJ of the torsion about "
-       "the span axis; one for every panel or one per panel", _positive, in_p="flex"),
+       "the span axis; one for every panel or one per panel", check_positive, in_p="flex"),
     _f("panel.flex", "damping_ratio", "scalar", "1", 0.005, "zeta of the clamped panel's first bending mode "
-       "(stiffness-proportional damping of every flexible joint)", _damping_ratio, in_p="flex"),
+       "(stiffness-proportional damping of every flexible joint)", check_damping_ratio, in_p="flex"),
     _f("panel.flex", "root_length", "scalar", "m", 0.0, "a rigid root fitting: the panel's first root_length "
        "(the hinge fitting, the pawl's bracket, the edge frame) is one rigid piece, the Hencky chain spans the "
-       "rest (0: the chain over the whole span, the reference); every panel; < panel.length", _nonnegative,
+       "rest (0: the chain over the whole span, the reference); every panel; < panel.length", check_nonnegative,
        in_p="fitting"),
     _f("panel.flex", "root_mass", "scalar", "kg", 0.0, "the fitting's own mass, added at its centre, beside "
-       "the panel's mass over root_length (0: none); every panel", _nonnegative, in_p="fitting"),
+       "the panel's mass over root_length (0: none); every panel", check_nonnegative, in_p="fitting"),
     _f("hinges", "root_point", "vector3", "m", [-0.40, 1.00, 0.30],
        "hinge 0 (bus -> yoke) point, bus axes relative to the bus CoM, deployed"),
     _f("hinges", "axes", "per_hinge_axis", "1", [[0, 0, 1], [0, 0, -1], [0, 0, 1], [0, 0, -1]],
@@ -310,28 +312,29 @@ FIELDS: tuple[Field, ...] = (
        "joint angle of the straight, deployed array"),
     _f("hinges", "stowed_angle", "per_hinge", "rad", [0.0, 0.0, 0.0, 0.0], "joint angle of the stowed stack"),
     _f("springs", "k_drive", "per_hinge_or_scalar", "N*m/rad", 0.30, "drive spring rate, one for every hinge "
-       "or one per hinge", _nonnegative),
+       "or one per hinge", check_nonnegative),
     _f("springs", "residual_torque", "per_hinge_or_scalar", "N*m", 0.0,
        "drive torque left at the deployed angle (T = k_drive (deployed - theta) + residual_torque), one for "
        "every hinge or one per hinge"),
     _f("ccl", "cable_stiffness", "scalar", "N/m", 4500.0, "cable stiffness, so that k = 4500 r^2 in N*m/rad",
-       _nonnegative),
+       check_nonnegative),
     _f("ccl", "r1", "scalar", "m", 0.06, "pulley radius at hinge 0 (the paper's r1 = 2 r2 = 2 r3, its hinges "
-       "counted from 1)", _positive),
+       "counted from 1)", check_positive),
     _f("ccl", "yoke_ratio", "scalar", "1", 2.0,
-       "pulley ratio r1/r2 at the yoke: the 2 in (2 theta_0 - theta_1), hinges from 0", _positive),
+       "pulley ratio r1/r2 at the yoke: the 2 in (2 theta_0 - theta_1), hinges from 0", check_positive),
     _f("ccl", "loop_stiffness", "per_loop", "N*m/rad", [],
-       "stiffness of each cable loop (loop 0 couples hinges 0 and 1); [] = the 4500 r^2 rule", _nonnegative),
+       "stiffness of each cable loop (loop 0 couples hinges 0 and 1); [] = the 4500 r^2 rule",
+       check_nonnegative),
     _f("latch", "x1_offset", "scalar", "rad", -0.010, "step starts (the release angle)"),
     _f("latch", "x2_offset", "scalar", "rad", -0.005, "step complete (the latch engaged)"),
     _f("latch", "x3_offset", "scalar", "rad", -0.005, "lower stop of bistop"),
     _f("latch", "x4_offset", "scalar", "rad", 0.005, "upper stop of bistop"),
-    _f("latch", "k", "scalar", "N*m/rad^e", 2.0e4, "stop stiffness", _nonnegative),
-    _f("latch", "e", "scalar", "1", 1.5, "stiffness exponent", _positive),
+    _f("latch", "k", "scalar", "N*m/rad^e", 2.0e4, "stop stiffness", check_nonnegative),
+    _f("latch", "e", "scalar", "1", 1.5, "stiffness exponent", check_positive),
     _f("latch", "cmax", "scalar", "N*m*s/rad", 2000.0,
        "maximum stop damping (published latch models: 1e3-2.5e3)",
-       _nonnegative),
-    _f("latch", "d", "scalar", "rad", 1.0e-3, "penetration at which cmax is reached", _positive),
+       check_nonnegative),
+    _f("latch", "d", "scalar", "rad", 1.0e-3, "penetration at which cmax is reached", check_positive),
     _f("latch", "model", "choice", "-", "pawl",
        "pawl: the latch engages the first time theta reaches x2 and stays engaged (the STEP factor held "
        "at 1); paper: eqs. (4)-(5) memoryless (a hinge back below x2 loses its latch torque). In p: its "
@@ -339,108 +342,109 @@ FIELDS: tuple[Field, ...] = (
     _f("latch", "hold_torque", "per_hinge_or_scalar", "N*m", 1.0e6,
        "the largest restoring torque an engaged pawl carries (either model): past it the pawl fails (the "
        "latch overloaded: no restoring torque below x3 from then on; the stop above x4 stays); 1e6 is "
-       "unbreakable for the reference; one for every hinge or one per hinge", _positive),
+       "unbreakable for the reference; one for every hinge or one per hinge", check_positive),
     _f("latch", "engaged", "per_hinge_or_scalar", "1", 0.0,
        "1: the hinge's pawl is engaged at t = 0 (a run that starts deployed); 0: not yet. The core sets "
        "it at the located engagement (theta reaching x2) from then on; one for every hinge or one per hinge",
-       _zero_or_one),
+       check_zero_or_one),
     _f("latch", "overloaded", "per_hinge_or_scalar", "1", 0.0,
        "1: the hinge's pawl has failed at t = 0; 0: intact. The core sets it at the located overload "
-       "(the restoring torque reaching hold_torque); one for every hinge or one per hinge", _zero_or_one),
+       "(the restoring torque reaching hold_torque); one for every hinge or one per hinge", check_zero_or_one),
     _f("stowed_stop", "offset", "scalar", "rad", 0.0, "from the stowed angle"),
-    _f("stowed_stop", "k", "scalar", "N*m/rad^e", 2.0e4, "stop stiffness", _nonnegative),
-    _f("stowed_stop", "e", "scalar", "1", 1.5, "stiffness exponent", _positive),
-    _f("stowed_stop", "cmax", "scalar", "N*m*s/rad", 2000.0, "maximum stop damping", _nonnegative),
-    _f("stowed_stop", "d", "scalar", "rad", 1.0e-3, "penetration at which cmax is reached", _positive),
+    _f("stowed_stop", "k", "scalar", "N*m/rad^e", 2.0e4, "stop stiffness", check_nonnegative),
+    _f("stowed_stop", "e", "scalar", "1", 1.5, "stiffness exponent", check_positive),
+    _f("stowed_stop", "cmax", "scalar", "N*m*s/rad", 2000.0, "maximum stop damping", check_nonnegative),
+    _f("stowed_stop", "d", "scalar", "rad", 1.0e-3, "penetration at which cmax is reached", check_positive),
     _f("friction", "law", "choice", "-", "stribeck", "the friction law: " + ", ".join(
         f"{name} ({law.doc})" for name, law in FRICTION_LAWS.items()), in_p=False, choices=_LAWS),
-    _f("friction", "mu_static", "scalar", "1", 0.15, "static friction coefficient", _nonnegative),
-    _f("friction", "mu_dynamic", "scalar", "1", 0.10, "dynamic (Coulomb) friction coefficient", _nonnegative),
+    _f("friction", "mu_static", "scalar", "1", 0.15, "static friction coefficient", check_nonnegative),
+    _f("friction", "mu_dynamic", "scalar", "1", 0.10, "dynamic (Coulomb) friction coefficient",
+       check_nonnegative),
     _f("friction", "stribeck_velocity", "scalar", "m/s", 1.0e-4, "Stribeck sliding speed at the pin surface",
-       _positive),
+       check_positive),
     _f("friction", "tanh_velocity", "scalar", "m/s", 1.0e-5, "regularisation of sign(v) (stribeck law)",
-       _positive),
-    _f("friction", "pin_radius", "scalar", "m", 0.010, "pin radius r_p", _positive),
+       check_positive),
+    _f("friction", "pin_radius", "scalar", "m", 0.010, "pin radius r_p", check_positive),
     _f("friction", "thrust_radius", "scalar", "m", 0.012, "radius r_a at which the axial load acts",
-       _nonnegative),
+       check_nonnegative),
     _f("friction", "bearing_span", "scalar", "m", 0.80, "distance l_p between the two hinge brackets",
-       _positive),
-    _f("friction", "preload", "scalar", "N", 100.0, "radial preload of the hinge bearings", _nonnegative),
-    _f("friction", "norm_epsilon", "scalar", "N", 1.0e-3, "smoothing of |.| in the load norms", _positive),
+       check_positive),
+    _f("friction", "preload", "scalar", "N", 100.0, "radial preload of the hinge bearings", check_nonnegative),
+    _f("friction", "norm_epsilon", "scalar", "N", 1.0e-3, "smoothing of |.| in the load norms", check_positive),
     _f("friction", "sigma0", "scalar", "1/m", 1.0e5, "LuGre bristle stiffness (friction coefficient per metre "
-       "of bristle deflection at the pin surface)", _positive),
-    _f("friction", "sigma1", "scalar", "s/m", 300.0, "LuGre bristle damping", _nonnegative),
+       "of bristle deflection at the pin surface)", check_positive),
+    _f("friction", "sigma1", "scalar", "s/m", 300.0, "LuGre bristle damping", check_nonnegative),
     _f("friction", "viscous", "per_hinge_or_scalar", "N*m*s/rad", 0.0,
-       "viscous hinge damping (a rotary damper), one for every hinge or one per hinge", _nonnegative),
+       "viscous hinge damping (a rotary damper), one for every hinge or one per hinge", check_nonnegative),
     _f("friction", "factor", "per_hinge_or_scalar", "1", 1.0,
        "multiplies the hinge's friction torque (not its damper): a sensitivity case, e.g. one wing's friction "
-       "x 3; one for every hinge or one per hinge", _nonnegative),
+       "x 3; one for every hinge or one per hinge", check_nonnegative),
     _f("friction", "static_torque", "per_hinge_or_scalar", "N*m", 0.0,
-       "torque law: static friction torque Ts, one for every hinge or one per hinge", _nonnegative),
+       "torque law: static friction torque Ts, one for every hinge or one per hinge", check_nonnegative),
     _f("friction", "dynamic_torque", "per_hinge_or_scalar", "N*m", 0.0,
-       "torque law: dynamic friction torque Td, one for every hinge or one per hinge", _nonnegative),
-    _f("friction", "stribeck_rate", "scalar", "rad/s", 1.0e-2, "torque law: Stribeck rate w_s", _positive),
+       "torque law: dynamic friction torque Td, one for every hinge or one per hinge", check_nonnegative),
+    _f("friction", "stribeck_rate", "scalar", "rad/s", 1.0e-2, "torque law: Stribeck rate w_s", check_positive),
     _f("friction", "tanh_rate", "scalar", "rad/s", 1.0e-3,
-       "torque law: regularisation w_t of sign(theta_dot)", _positive),
+       "torque law: regularisation w_t of sign(theta_dot)", check_positive),
     _f("control", "kp", "vector3", "N*m/rad", [40.0, 40.0, 40.0], "base proportional gains per bus axis",
-       _nonnegative, tuning=("fuzzy_smooth", 0.0, 1000.0)),
+       check_nonnegative, tuning=("fuzzy_smooth", 0.0, 1000.0)),
     _f("control", "kd", "vector3", "N*m*s/rad", [400.0, 400.0, 400.0], "base derivative gains per bus axis",
-       _nonnegative, tuning=("fuzzy_smooth", 0.0, 10000.0)),
-    _f("control", "torque_limit", "scalar", "N*m", 2.0, "torque limit per axis", _positive),
-    _f("control", "error_scale", "scalar", "rad", 0.05, "|e| mapped to the fuzzy universe edge 3", _positive,
-       tuning=("fuzzy_smooth", 1e-4, 1.0)),
+       check_nonnegative, tuning=("fuzzy_smooth", 0.0, 10000.0)),
+    _f("control", "torque_limit", "scalar", "N*m", 2.0, "torque limit per axis", check_positive),
+    _f("control", "error_scale", "scalar", "rad", 0.05, "|e| mapped to the fuzzy universe edge 3",
+       check_positive, tuning=("fuzzy_smooth", 1e-4, 1.0)),
     _f("control", "rate_scale", "scalar", "rad/s", 0.005, "|e_dot| mapped to the fuzzy universe edge 3",
-       _positive, tuning=("fuzzy_smooth", 1e-5, 0.1)),
+       check_positive, tuning=("fuzzy_smooth", 1e-5, 0.1)),
     _f("control", "dkp_scale", "scalar", "N*m/rad", 20.0, "kp added per fuzzy output unit (outputs on [-3, 3])",
-       _nonnegative, tuning=("fuzzy_smooth", 0.0, 500.0)),
-    _f("control", "dkd_scale", "scalar", "N*m*s/rad", 200.0, "kd added per fuzzy output unit", _nonnegative,
-       tuning=("fuzzy_smooth", 0.0, 5000.0)),
+       check_nonnegative, tuning=("fuzzy_smooth", 0.0, 500.0)),
+    _f("control", "dkd_scale", "scalar", "N*m*s/rad", 200.0, "kd added per fuzzy output unit",
+       check_nonnegative, tuning=("fuzzy_smooth", 0.0, 5000.0)),
     _f("control", "sample_time", "scalar", "s", 0.0, "0: continuous control, > 0: zero-order hold",
-       _nonnegative, in_p=False),
+       check_nonnegative, in_p=False),
     _f("control", "pd_kp", "vector3", "N*m/rad", [40.0, 40.0, 40.0],
-       "gains of the plain PD law (its own: tuning one law never moves the other)", _nonnegative,
+       "gains of the plain PD law (its own: tuning one law never moves the other)", check_nonnegative,
        tuning=("pd", 0.0, 1000.0)),
     _f("control", "pd_kd", "vector3", "N*m*s/rad", [400.0, 400.0, 400.0],
-       "derivative gains of the plain PD law", _nonnegative, tuning=("pd", 0.0, 10000.0)),
-    _f("scenario", "duration", "scalar", "s", 40.0, "simulated time", _duration, in_p=False),
+       "derivative gains of the plain PD law", check_nonnegative, tuning=("pd", 0.0, 10000.0)),
+    _f("scenario", "duration", "scalar", "s", 40.0, "simulated time", check_duration, in_p=False),
     _f("scenario", "initial_angles", "per_hinge", "rad", [0.0, 0.0, 0.0, 0.0], "joint angles at t = 0",
        in_p=False),
     _f("scenario", "lagging_friction_factor", "scalar", "1", 3.0, "two wings, the lagging_wing scenarios: the "
-       "last wing's friction times this (3: the ECSS friction uncertainty factor)", _factor, in_p=False),
+       "last wing's friction times this (3: the ECSS friction uncertainty factor)", check_factor, in_p=False),
     _f("scenario", "extra", "scenarios", "-", [], "your own scenarios, each a [[scenario.extra]] table: name, "
        "friction (true/false), control (none, pd, fuzzy, fuzzy_smooth), optional initial_angles [rad] and "
        "duration [s] (default: the two keys above)", in_p=False),
     _f("margins", "friction_factor", "scalar", "1", 3.0, "uncertainty factor on the hinge friction torque",
-       _factor, in_p=False),
+       check_factor, in_p=False),
     _f("margins", "spring_factor", "scalar", "1", 1.2, "on resistive springs (a cable loop that resists, the "
-       "latch before lock)", _factor, in_p=False),
-    _f("margins", "harness_factor", "scalar", "1", 3.0, "on the harness torque", _factor, in_p=False),
+       "latch before lock)", check_factor, in_p=False),
+    _f("margins", "harness_factor", "scalar", "1", 3.0, "on the harness torque", check_factor, in_p=False),
     _f("margins", "harness_torque", "scalar", "N*m", 0.0, "constant resistive harness torque at every hinge",
-       _nonnegative, in_p=False),
+       check_nonnegative, in_p=False),
     _f("margins", "required_ratio", "scalar", "1", 2.0,
        "the motorization ratio ECSS-E-ST-33-01C requires: the report judges the static ratio (the drive at the "
-       "travel's end against the factored resistances, docs/model.md \"Margins\") against it", _factor,
+       "travel's end against the factored resistances, docs/model.md \"Margins\") against it", check_factor,
        in_p=False),
     _f("requirements", "min_motorization_ratio", "limit", "1", [], "your required simulated motorization ratio "
        "along the travel (every load of the run; the standard's is the static one, margins.required_ratio)",
-       _positive, in_p=False),
+       check_positive, in_p=False),
     _f("requirements", "peak_radial_load", "limit_per_hinge", "N", [], "allowable radial load: one for every "
-       "hinge, or one per hinge", _positive, in_p=False),
+       "hinge, or one per hinge", check_positive, in_p=False),
     _f("requirements", "peak_axial_load", "limit_per_hinge", "N", [], "allowable axial load: one for every "
-       "hinge, or one per hinge", _positive, in_p=False),
+       "hinge, or one per hinge", check_positive, in_p=False),
     _f("requirements", "peak_bending_moment", "limit_per_hinge", "N*m", [], "allowable bending moment: one for "
-       "every hinge, or one per hinge", _positive, in_p=False),
+       "every hinge, or one per hinge", check_positive, in_p=False),
     _f("requirements", "peak_panel_root_bending_moment", "limit_per_panel", "N*m", [], "allowable out-of-plane "
        "bending moment at a panel's root (about the axis parallel to its hinge axis; flexible panels): one for "
-       "every panel, or one per panel", _positive, in_p=False),
-    _f("requirements", "deployment_time", "limit", "s", [], "every hinge latched by then", _positive,
+       "every panel, or one per panel", check_positive, in_p=False),
+    _f("requirements", "deployment_time", "limit", "s", [], "every hinge latched by then", check_positive,
        in_p=False),
     _f("requirements", "peak_attitude", "limit", "deg", [], "largest bus attitude error (controlled "
-       "scenarios)", _positive, in_p=False),
+       "scenarios)", check_positive, in_p=False),
     _f("requirements", "final_attitude", "limit", "deg", [], "bus attitude error at the end (controlled "
-       "scenarios)", _positive, in_p=False),
+       "scenarios)", check_positive, in_p=False),
     _f("requirements", "latch_probability", "limit", "1", [], "Monte Carlo: the probability that every hinge "
-       "latches and stays latched, judged by the lower end of its Clopper-Pearson interval", _probability,
+       "latches and stays latched, judged by the lower end of its Clopper-Pearson interval", check_probability,
        in_p=False),
 )
 
@@ -585,7 +589,7 @@ def default_data() -> dict[str, dict[str, Any]]:
     return {s.name: {f.key: copy.deepcopy(f.default) for f in section_fields(s.name)} for s in SECTIONS}
 
 
-def _toml_value(value: Any) -> str:
+def toml_value(value: Any) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, int):
@@ -598,9 +602,9 @@ def _toml_value(value: Any) -> str:
 
         return json.dumps(value)  # a TOML basic string for what a configuration holds
     if isinstance(value, list | tuple):
-        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+        return "[" + ", ".join(toml_value(v) for v in value) + "]"
     if isinstance(value, Mapping):  # an inline table (a [[scenario.extra]] entry)
-        return "{" + ", ".join(f"{k} = {_toml_value(v)}" for k, v in value.items()) + "}"
+        return "{" + ", ".join(f"{k} = {toml_value(v)}" for k, v in value.items()) + "}"
     raise TypeError(f"cannot write {type(value).__name__} as TOML")
 
 
@@ -619,7 +623,7 @@ def default_toml() -> str:
         lines += ["", f"[{s.name}]  # {s.doc}"]
         for f in section_fields(s.name):
             unset = " (unset: no requirement)" if f.shape in LIMIT_SHAPES and f.default == [] else ""
-            lines.append(f"{f.key} = {_toml_value(f.default)}  # [{f.unit}]{unset} {f.doc}")
+            lines.append(f"{f.key} = {toml_value(f.default)}  # [{f.unit}]{unset} {f.doc}")
     return "\n".join(lines) + "\n"
 
 
@@ -633,7 +637,7 @@ def describe() -> str:
             where = ("p; from 0 to non-zero: a model with a root fitting" if f.in_p == "fitting" else
                      "p" if f.in_p else ("structure" if f.name in STRUCTURAL else "runtime"))
             default = ("[] (unset: no requirement)" if f.shape in LIMIT_SHAPES and f.default == []
-                       else _toml_value(f.default))
+                       else toml_value(f.default))
             out.append(f"  {f.key:<22s} {f.shape:<15s} [{f.unit}]  default {default}  ({where})")
             out.append(f"      {f.doc}")
     legend = ("(p): an entry of the parameter vector, changed without regeneration; (structure): a new model "

@@ -31,10 +31,10 @@ import casadi as ca
 import numpy as np
 
 from solardeploy.modeling.cache import cache_dir, source_files_digest
-from solardeploy.modeling.config import Config, parameter_value
+from solardeploy.modeling.config import Config
 from solardeploy.modeling.model_spec import ManifestDisagreementError, ModelSpec
 from solardeploy.modeling.name_tables import MANIFEST_FORMAT
-from solardeploy.modeling.schema import parameter_names
+from solardeploy.modeling.schema import parameter_names, value_at
 from solardeploy.modeling.structure import Structure
 
 #: the committed tree installed with the package
@@ -283,7 +283,7 @@ def parameter_vector(config: Config, model: GeneratedModel) -> np.ndarray:
         raise StaleModelError(model.folder.parent, f"model {model.name}'s parameter vector {what}")
     data = config.to_dict()
     try:
-        return np.array([parameter_value(data, n) for n in model.parameter_names], dtype=float)
+        return np.array([value_at(data, n) for n in model.parameter_names], dtype=float)
     except (KeyError, IndexError) as exc:
         raise RuntimeError(f"model {model.name}: its manifest names parameter {exc} that this "
                            "configuration lacks; regenerate it with `solardeploy generate`") from exc

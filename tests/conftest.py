@@ -15,6 +15,7 @@ import pytest
 
 from solardeploy.modeling.config import Config, load_config_for
 from solardeploy.modeling.model import SymbolicModel, derive_cached
+from solardeploy.modeling.model_spec import ModelSpec
 
 
 def source_checkout() -> Path | None:
@@ -62,7 +63,7 @@ def config_for(panels: int, law: str = "stribeck", wings: int = 1) -> Config:
 
 def model_for(panels: int, law: str = "stribeck", wings: int = 1) -> SymbolicModel:
     """The symbolic model of :func:`config_for`'s structure (derived once per process)."""
-    return derive_cached(wings * (panels + 1), law, wings=wings)
+    return derive_cached(ModelSpec.of(wings, panels, law))
 
 
 def solardeploy_cli(*args: str, cwd: Path, env: dict | None = None, timeout: float = 600

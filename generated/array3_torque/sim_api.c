@@ -76,13 +76,11 @@ static const char *check_options(const SD_OPTIONS *o, char *why, size_t n) {
                  "allowed only 0 (no attitude control)", o->control_mode);
     else if (o->control_mode < 0 || o->control_mode >= SD_N_MODES)
         snprintf(why, n, "options.control_mode = %d: allowed 0 to %d", o->control_mode, SD_N_MODES - 1);
-    else if (o->method != SD_METHOD_DOPRI5 && o->method != SD_METHOD_ROS34PW2 && o->method != SD_METHOD_AUTO
-             && o->method != SD_METHOD_RK4 && o->method != SD_METHOD_FRAME)
-        snprintf(why, n, "options.method = %d: allowed %d (dopri5), %d (ros34pw2), %d (auto), %d (rk4), %d (frame)",
-                 o->method, SD_METHOD_DOPRI5, SD_METHOD_ROS34PW2, SD_METHOD_AUTO, SD_METHOD_RK4, SD_METHOD_FRAME);
-    else if ((o->method == SD_METHOD_RK4 || o->method == SD_METHOD_FRAME) && !(o->fixed_step > 0.0 && isfinite(o->fixed_step)))
-        snprintf(why, n, "options.fixed_step = %g s: the fixed methods (rk4, frame) need a finite step > 0",
-                 o->fixed_step);
+    else if (o->method < 0 || o->method >= SD_N_METHODS)  /* the methods: modeling/name_tables.py */
+        snprintf(why, n, "options.method = %d: allowed " SD_METHOD_NAMES, o->method);
+    else if (SD_METHOD_IS_FIXED(o->method) && !(o->fixed_step > 0.0 && isfinite(o->fixed_step)))
+        snprintf(why, n, "options.fixed_step = %g s: the fixed methods (" SD_FIXED_METHOD_NAMES ") need a finite "
+                 "step > 0", o->fixed_step);
     else return NULL;
     return why;
 }
@@ -393,7 +391,7 @@ int SD_API(advance)(SD_SIM *c, double t_end) {
     c->msg[0] = '\0';
     if (!(t_end >= c->t) || !isfinite(t_end)) return refuse(c, "advance: t_end = %.17g s must be finite and not before the current time", t_end);
     if (t_end > c->opt.t_stop) return refuse(c, "advance: t_end = %.17g s is past options.t_stop", t_end);
-    if (c->opt.method == SD_METHOD_RK4 || c->opt.method == SD_METHOD_FRAME) {
+    if (SD_METHOD_IS_FIXED(c->opt.method)) {
         if ((status = advance_fixed(c, t_end)) != SD_ST_OK) return status;
     }
     while (c->t_int < t_end) {

@@ -17,6 +17,7 @@ import hashlib
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -119,6 +120,16 @@ def sample_series(model: GeneratedModel, p: np.ndarray, x: np.ndarray, quat_ref:
     return out
 
 
+def _c_types(options_type: type, summary_type: type) -> dict[str, Any]:
+    """The ctypes type of each C type the core's interface uses (``SIM``: the opaque handle)."""
+    dbl, handle = ctypes.POINTER(ctypes.c_double), ctypes.c_void_p
+    return {"void": None, "int": ctypes.c_int, "double": ctypes.c_double, "unsigned long": ctypes.c_ulong,
+            "const char *": ctypes.c_char_p, "char *": ctypes.c_char_p, "double *": dbl, "const double *": dbl,
+            "int *": ctypes.POINTER(ctypes.c_int), "SIM *": handle, "const SIM *": handle,
+            "SIM **": ctypes.POINTER(handle), "SIM_options *": ctypes.POINTER(options_type),
+            "const SIM_options *": ctypes.POINTER(options_type), "SIM_summary *": ctypes.POINTER(summary_type)}
+
+
 @cache
 def _library(model: GeneratedModel) -> SimulationLibrary:
     files = library_files(model)
@@ -128,31 +139,10 @@ def _library(model: GeneratedModel) -> SimulationLibrary:
     tables = model.entry["simulation"]
     options_type = _structure(f"{model.name}_sim_options", tables["options"])
     summary_type = _structure(f"{model.name}_sim_summary", tables["summary"])
-    dbl, handle = ctypes.POINTER(ctypes.c_double), ctypes.c_void_p
+    types = _c_types(options_type, summary_type)
     prefix = f"{model.name}_sim_"
-    signatures = {
-        "options_default": (None, [ctypes.POINTER(options_type)]),
-        "create": (ctypes.c_int, [dbl, dbl, ctypes.POINTER(options_type), ctypes.POINTER(handle),
-                                  ctypes.c_char_p, ctypes.c_int]),
-        "advance": (ctypes.c_int, [handle, ctypes.c_double]),
-        "run": (ctypes.c_int, [handle, ctypes.c_int, dbl, dbl, dbl]),
-        "step_fixed": (ctypes.c_int, [handle, ctypes.c_double]),
-        "set_torque": (ctypes.c_int, [handle, dbl]),
-        "set_parameters": (ctypes.c_int, [handle, dbl]),
-        "state": (ctypes.c_int, [handle, dbl, dbl]),
-        "outputs": (ctypes.c_int, [handle, dbl]),
-        "get_summary": (ctypes.c_int, [handle, ctypes.POINTER(summary_type)]),
-        "cancel": (None, [handle]),
-        "message": (ctypes.c_char_p, [handle]),
-        "progress": (ctypes.c_double, [handle]),
-        "size": (ctypes.c_ulong, []),
-        "copy": (ctypes.c_int, [handle, handle]),
-        "free": (None, [handle]),
-        "series": (ctypes.c_int, [ctypes.c_int, *[dbl] * 10, ctypes.c_char_p, ctypes.c_int]),
-        "events": (ctypes.c_int, [handle, ctypes.c_int, ctypes.c_int, dbl, ctypes.POINTER(ctypes.c_int),
-                                  ctypes.POINTER(ctypes.c_int)]),
-    }
-    for call, (restype, argtypes) in signatures.items():
-        fn = getattr(lib, prefix + call)
-        fn.restype, fn.argtypes = restype, argtypes
+    for call in tables["api"]:  # the core's interface, as the manifest records it (codegen/core_api.py)
+        fn = getattr(lib, prefix + call["name"])
+        fn.restype = types[call["returns"]]
+        fn.argtypes = [types[t] for t in call["params"]]
     return SimulationLibrary(model, lib, options_type, summary_type)

@@ -40,16 +40,6 @@ class LinearizeResult:
     linear: LinearModel
     written: tuple[Path, ...]
 
-    def state_space(self):
-        """The model as a python-control StateSpace (ImportError naming the package if absent)."""
-        try:
-            import control
-        except ImportError as exc:
-            raise ImportError("python-control is not installed (pip install control); linear.npz and "
-                              "linear.mat hold A, B, C, D") from exc
-        lin = self.linear
-        return control.ss(lin.A, lin.B, lin.C, lin.D, states=list(lin.states), inputs=list(lin.inputs),
-                          outputs=list(lin.outputs))
 
 
 def locked_angles(at: str, config: Config) -> np.ndarray:

@@ -60,7 +60,7 @@ def test_validator_reports_no_problem(fmu_path):
 
 
 def test_the_binary_holds_a_baseline_and_an_avx2_forward_dynamics_and_the_sources_stay_c99(fmu_path):
-    """The portable binary's kernel is multi-versioned (pipeline.FMU_CLONE_TARGETS): both clones are
+    """The portable binary's kernel is multi-versioned (codegen.fmu.FMU_CLONE_TARGETS): both clones are
     in its symbol table and the loader resolves the exported name through an IFUNC; the shipped
     sources hold no trace of the GNU-only declaration (they rebuild anywhere)."""
     archive = zipfile.ZipFile(fmu_path)

@@ -12,6 +12,7 @@ import pytest
 from solardeploy.codegen.c_emission import emit_c
 from solardeploy.codegen.functions import build_functions, build_kane_forward_dynamics, build_rigid_dynamics
 from solardeploy.modeling.model import derive
+from solardeploy.modeling.model_spec import ModelSpec
 from solardeploy.tests.codegen.test_functions import _law_function, _rel, _state
 from solardeploy.tests.conftest import config_for, model_for
 from solardeploy.tests.modeling.numeric import NumericModel
@@ -131,7 +132,7 @@ def test_rigid_recursion_equals_pinocchio_aba():
 
 
 def _c_lines(panels: int) -> int:
-    return emit_c(build_functions(derive(panels + 1, "stribeck")), "m")[0].count("\n")
+    return emit_c(build_functions(derive(ModelSpec.of(1, panels))), "m")[0].count("\n")
 
 
 @pytest.mark.slow
@@ -148,7 +149,7 @@ def test_generated_code_grows_linearly():
 def test_generation_needs_no_kane_equations():
     """A model derived without Kane's equations gives the same exported functions, bit for bit
     on the same inputs, and refuses to build the dense reference forms."""
-    full, lean = derive(4, "lugre"), derive(4, "lugre", with_kane=False)
+    full, lean = derive(ModelSpec.of(law="lugre")), derive(ModelSpec.of(law="lugre"), with_kane=False)
     assert lean.mass_matrix.shape[0] == 0 and full.mass_matrix.shape == (10, 10)
     fns_full, fns_lean = build_functions(full), build_functions(lean)
     p = full.params.values(config_for(3, "lugre"))

@@ -9,12 +9,12 @@ import pytest
 
 from solardeploy.modeling.config import (
     ConfigError,
-    default_config_text,
     flattened_sections,
     load_config,
     load_config_for,
     parse_toml,
 )
+from solardeploy.modeling.schema import default_toml
 
 REFERENCE = Path(__file__).resolve().parents[1] / "data" / "reference.toml"
 #: keys of the reference that are not built yet, with the tracker issue that builds them (the ground
@@ -35,7 +35,7 @@ def _without_pending(data: dict) -> dict:
 
 def test_pending_reference_keys_are_not_built_yet():
     reference = flattened_sections(tomllib.loads(REFERENCE.read_text()))
-    default = flattened_sections(tomllib.loads(default_config_text()))
+    default = flattened_sections(tomllib.loads(default_toml()))
     for dotted in PENDING:
         section, _, key = dotted.rpartition(".")
         assert key in reference[section], f"{dotted} is not in the reference: remove it from PENDING"
@@ -47,13 +47,13 @@ def test_default_equals_reference():
     # every key the reference holds, equal; the default may hold more (e.g. [margins], scenario.extra)
     default = load_config().to_dict()
     assert {name: {k: default[name].get(k) for k in table} for name, table in reference.items()} == reference
-    text = flattened_sections(tomllib.loads(default_config_text()))
+    text = flattened_sections(tomllib.loads(default_toml()))
     assert {name: {k: text[name].get(k) for k in table} for name, table in reference.items()} == reference
 
 
 def test_default_has_every_reference_section():
     reference = _without_pending(tomllib.loads(REFERENCE.read_text()))
-    assert set(reference) <= set(flattened_sections(tomllib.loads(default_config_text())))
+    assert set(reference) <= set(flattened_sections(tomllib.loads(default_toml())))
 
 
 def test_reference_copy_is_current(shared_dir):

@@ -13,12 +13,12 @@ import scipy.linalg
 from scipy.integrate import solve_ivp
 
 from solardeploy.codegen.functions import build_functions, build_kane_forward_dynamics, build_rigid_dynamics
-from solardeploy.codegen.layout import StateLayout
 from solardeploy.codegen.recursive_dynamics import composite_mass_matrix
 from solardeploy.codegen.sympy_to_casadi import SxTranslator
 from solardeploy.modeling.checks import ConfigError
 from solardeploy.modeling.config import Config, load_config_for
 from solardeploy.modeling.model import derive
+from solardeploy.modeling.model_spec import ModelSpec, StateLayout
 from solardeploy.modeling.parameters import ParameterSet
 from solardeploy.modeling.topology import build_topology
 
@@ -41,7 +41,7 @@ def clamped_panel_frequencies(joints: int, sets: tuple[str, ...] = ()) -> tuple[
     matrix's flexible block against the joints' stiffness, each mode classed by where its
     eigenvector lives."""
     cfg = _config(joints, panels=1, sets=("bus.fixed=true", *sets))
-    params = ParameterSet(cfg.hinge_count, cfg.friction.law, 1, joints, cfg.root_fitting)
+    params = ParameterSet(cfg.model_spec)
     topo = build_topology(params)
     values = _numbers(cfg, params)
     tr = SxTranslator({s: ca.SX(v) for s, v in values.items()})
@@ -50,7 +50,7 @@ def clamped_panel_frequencies(joints: int, sets: tuple[str, ...] = ()) -> tuple[
     angles = np.zeros(topo.n_joints)
     angles[:2] = cfg.hinges.deployed_angle
     m_ff = np.array(mass(angles))[6 + 2:, 6 + 2:]
-    stiffness = np.zeros(topo.n_flex)
+    stiffness = np.zeros(cfg.model_spec.n_flex)
     for f in topo.flex:
         stiffness[f.bend - 2] = float(f.k_bend.xreplace(values))
         stiffness[f.twist - 2] = float(f.k_twist.xreplace(values))
@@ -89,10 +89,10 @@ def test_clamped_panel_frequencies_converge_to_the_continuous_beam():
 def test_the_straight_segmented_panel_has_the_rigid_panels_mass_and_inertia():
     for joints in (1, 3):
         cfg = _config(joints, panels=1, sets=("bus.fixed=true",))
-        params = ParameterSet(cfg.hinge_count, cfg.friction.law, 1, joints)
+        params = ParameterSet(cfg.model_spec)
         topo = build_topology(params)
         values = _numbers(cfg, params)
-        rigid = build_topology(ParameterSet(cfg.hinge_count, cfg.friction.law, 1, 0))
+        rigid = build_topology(ParameterSet(ModelSpec.of(1, 1, cfg.friction.law, True)))
         pieces = topo.bodies[2:]
         masses = [float(b.mass.xreplace(values)) for b in pieces]
         assert np.isclose(sum(masses), float(cfg.panel.mass), rtol=1e-14)
@@ -106,16 +106,16 @@ def test_the_straight_segmented_panel_has_the_rigid_panels_mass_and_inertia():
         inertia = sum(np.array(b.inertia.xreplace(values), dtype=float) for b in pieces if b.mass != 0)
         steiner = sum(m * (c - com) ** 2 for m, c in zip(pmasses, centres, strict=True))
         inertia = inertia + steiner * np.diag([1, 0, 1])
-        reference = np.array(rigid.bodies[2].inertia.xreplace(_numbers(_config(0, 1, ("bus.fixed=true",)),
-                                                                           ParameterSet(2, "stribeck", 1, 0))),
-                             dtype=float)
+        rigid_params = ParameterSet(ModelSpec.of(1, 1, "stribeck", True))
+        rigid_values = _numbers(_config(0, 1, ("bus.fixed=true",)), rigid_params)
+        reference = np.array(rigid.bodies[2].inertia.xreplace(rigid_values), dtype=float)
         assert np.allclose(inertia, reference, rtol=1e-13, atol=1e-13)
 
 
 @cache
 def _flexible_model(joints: int, law: str = "stribeck"):
     cfg = _config(joints, law=law)
-    model = derive(cfg.hinge_count, law, flex_joints=joints)
+    model = derive(cfg.model_spec)
     return cfg, model, build_functions(model)
 
 
@@ -141,7 +141,7 @@ def test_recursion_with_friction_equals_kanes_equations(law):
     cfg, model, fns = _flexible_model(2, law)
     kane = build_kane_forward_dynamics(model)
     p = model.params.values(cfg)
-    lay = StateLayout(model.n_hinges, model.n_z, False, 2, 1)
+    lay = model.spec.layout
     rng = np.random.default_rng(7)
     for _ in range(5):
         x = _random_state(rng, lay, cfg)
@@ -164,7 +164,7 @@ def test_segmented_tree_matches_pinocchio():
     cfg, model, fns = _flexible_model(2)
     rigid_dynamics = build_rigid_dynamics(model)
     p = model.params.values(cfg)
-    lay = StateLayout(model.n_hinges, model.n_z, False, 2, 1)
+    lay = model.spec.layout
     pm = pinocchio_tree(cfg)
     data = pm.createData()
     order = tree_order(cfg)  # the joint coordinate of each Pinocchio joint after the free flyer
@@ -195,10 +195,10 @@ def _energy_balance_run(joints: int, duration: float) -> tuple[np.ndarray, np.nd
     """A frictionless, uncontrolled free motion of the flexible array mid-deployment (no latch or
     stop contact): (t, E_kin + E_pot, the work of the structural dampers, linear momentum)."""
     cfg = _config(joints, sets=("friction.mu_static=0.0", "friction.mu_dynamic=0.0", "friction.preload=0.0"))
-    model = derive(cfg.hinge_count, "stribeck", flex_joints=joints, with_kane=False)
+    model = derive(cfg.model_spec, with_kane=False)
     fns = build_functions(model)
     p = model.params.values(cfg)
-    lay = StateLayout(model.n_hinges, model.n_z, False, joints, 1)
+    lay = model.spec.layout
     x0 = np.zeros(lay.n_x)
     x0[lay.slice("quat")] = [1.0, 0.0, 0.0, 0.0]
     x0[lay.slice("theta")] = [0.5, 1.0, 1.0, 1.0]
@@ -254,7 +254,7 @@ def test_a_panel_inertia_thinner_than_a_rod_is_refused_with_flexible_joints():
 
 
 def test_flexible_state_names_follow_the_panels_hinges():
-    lay = StateLayout(8, 0, False, 2, 2)  # two wings of 3 panels
+    lay = ModelSpec.of(2, 3, "stribeck", flex_joints=2).layout  # two wings of 3 panels
     names = lay.names()
     flex = names[lay.block("flex").start:lay.block("flex").stop]
     assert flex[:4] == ["flex_bend[1,0]", "flex_twist[1,0]", "flex_bend[1,1]", "flex_twist[1,1]"]

@@ -11,6 +11,7 @@ import pytest
 from solardeploy.modeling.array_tree import array_tree, panel_pieces
 from solardeploy.modeling.checks import ConfigError
 from solardeploy.modeling.config import load_config_for
+from solardeploy.modeling.model_spec import ModelSpec
 from solardeploy.modeling.parameters import ParameterSet
 from solardeploy.modeling.topology import build_topology
 from solardeploy.tests.modeling.test_flexible_panels import clamped_panel_frequencies
@@ -32,7 +33,7 @@ def test_the_assembly_is_the_panel_plus_the_fitting(joints):
     (m + m_f), inertia about it I + the parallel-axis terms of both, to 1e-12; the numeric pieces (the
     references') equal them."""
     cfg = _fitted(joints)
-    params = ParameterSet(cfg.hinge_count, cfg.friction.law, 1, joints, root_fitting=True)
+    params = ParameterSet(cfg.model_spec)
     topo = build_topology(params)
     values = dict(zip(params.symbols, params.values(cfg), strict=True))
     pieces = [b for b in topo.bodies[2:] if b.mass != 0]
@@ -114,8 +115,8 @@ def test_bad_root_fittings_are_refused_by_name(sets, name):
 def test_a_fitted_model_has_a_name_and_parameters_of_its_own():
     cfg = load_config_for(sets=["panel.flex.joints=2", "panel.flex.root_length=0.07"])
     assert cfg.model_name == "array3_stribeck_flex2_root" and cfg.root_fitting
-    params = ParameterSet(cfg.hinge_count, cfg.friction.law, 1, 2, root_fitting=True)
-    plain = ParameterSet(cfg.hinge_count, cfg.friction.law, 1, 2)
+    params = ParameterSet(cfg.model_spec)
+    plain = ParameterSet(ModelSpec.of(1, 3, cfg.friction.law, flex_joints=2))
     assert set(params.names) - set(plain.names) == {"panel.flex.root_length", "panel.flex.root_mass"}
     assert "panel.flex.root_length" not in plain
 
@@ -154,4 +155,5 @@ def test_derive_takes_the_flexible_structure_and_the_fitting(tmp_path):
     found = re.search(r"(\d+) generalized speeds, \d+ named intermediates, (\d+) parameters", proc.stdout)
     assert found, proc.stdout
     assert int(found[1]) == 6 + 4 + 2 * 3  # bus, hinges, a bend and a twist per panel
-    assert int(found[2]) == len(parameter_names(4, "stribeck", 1, 1, True))
+    fitted = ModelSpec.of(1, 3, "stribeck", flex_joints=1, root_fitting=True)
+    assert int(found[2]) == len(parameter_names(fitted))

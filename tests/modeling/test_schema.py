@@ -10,16 +10,17 @@ from solardeploy.modeling.config import (
     PER_HINGE_KEYS,
     ConfigError,
     config_from_dict,
-    default_config_text,
     flattened_sections,
     load_config,
     with_panel_count,
 )
+from solardeploy.modeling.model_spec import ModelSpec
 from solardeploy.modeling.parameters import ParameterSet
 from solardeploy.modeling.schema import (
     FIELDS,
     SECTIONS,
     default_data,
+    default_toml,
     describe,
     field,
     format_name,
@@ -28,7 +29,7 @@ from solardeploy.modeling.schema import (
 
 
 def test_every_key_of_the_default_is_a_field_and_every_field_a_key():
-    text = flattened_sections(tomllib.loads(default_config_text()))  # [panel.flex] nests in [panel]
+    text = flattened_sections(tomllib.loads(default_toml()))  # [panel.flex] nests in [panel]
     assert [s.name for s in SECTIONS] == list(text)
     assert {f.name for f in FIELDS} == {f"{s}.{k}" for s, table in text.items() for k in table}
     assert text == default_data()
@@ -38,15 +39,15 @@ def test_every_key_of_the_default_is_a_field_and_every_field_a_key():
 
 def test_the_parameter_vector_is_the_fields_marked_in_p():
     """p's entries are the in_p fields' scalars (with their units), the law's own keys only."""
-    params = ParameterSet(4, "stribeck")
+    params = ParameterSet(ModelSpec.of())
     names = {n.split("[")[0] for n in params.names}
     in_p = {f.name for f in FIELDS if f.in_p is True}  # "flex": a flexible model's only
-    flexible = {n.split("[")[0] for n in ParameterSet(4, "stribeck", 1, 2).names}
+    flexible = {n.split("[")[0] for n in ParameterSet(ModelSpec.of(flex_joints=2)).names}
     assert flexible - names == {f.name for f in FIELDS if f.in_p == "flex"}
     others = {"friction.sigma0", "friction.sigma1", "friction.static_torque", "friction.dynamic_torque",
               "friction.stribeck_rate", "friction.tanh_rate"}  # the LuGre and torque laws' keys
     assert names == in_p - others
-    assert "friction.tanh_velocity" not in {n for n in ParameterSet(4, "lugre").names}
+    assert "friction.tanh_velocity" not in {n for n in ParameterSet(ModelSpec.of(law="lugre")).names}
     units = {e.name.split("[")[0]: e.unit for e in params.entries}
     assert all(units[f.name] == f.unit for f in FIELDS if f.name in units)
     assert [n for n in params.names if n.startswith("hinges.axes")][:4] == [

@@ -6,10 +6,12 @@ from __future__ import annotations
 import numpy as np
 
 from solardeploy.codegen.functions import build_functions
-from solardeploy.modeling.config import config_from_dict, parameter_value
+from solardeploy.modeling import loads
+from solardeploy.modeling.config import config_from_dict
 from solardeploy.modeling.friction_laws import FRICTION_LAWS, FrictionLaw
 from solardeploy.modeling.model import derive
-from solardeploy.modeling.schema import default_data
+from solardeploy.modeling.model_spec import ModelSpec
+from solardeploy.modeling.schema import default_data, value_at
 from solardeploy.pipeline import ensure_model
 from solardeploy.runtime.model_store import parameter_vector
 from solardeploy.runtime.scenarios import SCENARIOS, evaluate_scenario
@@ -73,15 +75,16 @@ def test_a_law_added_through_the_registry_alone_runs_forward_dynamics(monkeypatc
     def damper(k, theta_dot, wrench, axis, z, params):
         return -params[f"friction.viscous[{k}]"] * theta_dot, None
 
+    monkeypatch.setattr(loads, "damper_only_torque", damper, raising=False)
     monkeypatch.setitem(FRICTION_LAWS, "damper_only", FrictionLaw(
-        "damper_only", "viscous damping alone", False, (), ("friction.viscous",), damper,
+        "damper_only", "viscous damping alone", False, (), ("friction.viscous",), "damper_only_torque",
         lambda k, value: 0.0, friction_loop="none"))
-    model = derive(4, "damper_only", with_kane=False)
+    model = derive(ModelSpec.of(law="damper_only"), with_kane=False)
     fd = build_functions(model)["forward_dynamics"]
     data = default_data()
     data["friction"]["viscous"] = [0.4, 0.2, 0.1, 0.05]
     data["friction"]["mu_static"] = data["friction"]["mu_dynamic"] = 0.0
-    p = np.array([parameter_value(data, n) for n in model.params.names])
+    p = np.array([value_at(data, n) for n in model.params.names])
     reference = ensure_model(config_from_dict(data))
     p_ref = parameter_vector(config_from_dict(data), reference)
     fd_ref = reference.function("forward_dynamics")

@@ -64,21 +64,21 @@ def test_every_command_that_takes_a_configuration_takes_wings(tmp_path):
 def test_each_wing_owns_its_run_of_every_per_hinge_state_block():
     """Wing w's part of theta, theta_dot and LuGre's z is the w-th run of n / wings entries: the
     parts tile each block without overlap, and a memoryless law (no z) has no z part."""
-    from solardeploy.codegen.layout import StateLayout
+    from solardeploy.modeling.model_spec import ModelSpec
 
-    layout = StateLayout(8, 8)
-    lugre = layout.wing_blocks(2)
+    layout = ModelSpec.of(2, 3, "lugre").layout
+    lugre = layout.wing_blocks()
     for block in ("theta", "theta_dot", "z"):
         per_hinge = layout.block(block)
         one, two = lugre["wing1"][block], lugre["wing2"][block]
         assert (one.start, one.stop, two.start, two.stop) == (
             per_hinge.start, per_hinge.start + 4, per_hinge.start + 4, per_hinge.stop)
         assert one.unit == per_hinge.unit and two.doc.endswith("of wing 2")
-    assert set(StateLayout(8, 0).wing_blocks(2)["wing1"]) == {"theta", "theta_dot"}
-    fixed = StateLayout(8, 0, fixed_base=True).wing_blocks(2)
+    assert set(ModelSpec.of(2, 3).layout.wing_blocks()["wing1"]) == {"theta", "theta_dot"}
+    fixed = ModelSpec.of(2, 3, fixed_base=True).layout.wing_blocks()
     assert (fixed["wing2"]["theta"].start, fixed["wing2"]["theta_dot"].start) == (4, 12)
-    with pytest.raises(ValueError, match=r"wings = 3: must divide the hinge count 8"):
-        StateLayout(8, 0).wing_blocks(3)
+    with pytest.raises(ValueError, match=r"n_hinges = 8: must be wings = 3 times"):
+        ModelSpec.from_hinges(8, "stribeck", wings=3)
 
 
 @pytest.mark.slow  # each law's two-wing model is generated and compiled here (about 15 s each)

@@ -54,7 +54,7 @@ def test_a_tree_older_than_the_schema_is_refused_not_run_without_the_new_key(nom
 
     cfg, model, _ = nominal
     assert model_store.parameter_vector(cfg, model).shape == (len(model.parameter_names),)
-    newer = (*schema.parameter_names(cfg.hinge_count, cfg.friction.law), "springs.hardening[0]")
+    newer = (*schema.parameter_names(cfg.model_spec), "springs.hardening[0]")
     monkeypatch.setattr(model_store, "parameter_names", lambda *args: newer)
     stale = r"lacks springs\.hardening\[0\].*solardeploy generate"
     with pytest.raises(model_store.StaleModelError, match=stale):

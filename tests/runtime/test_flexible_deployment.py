@@ -130,3 +130,23 @@ def test_the_cores_energy_balance_books_the_structural_damping_and_momentum_is_c
     assert result.summary.structural_damping_work == pytest.approx(damping[-1])
     momentum = np.linalg.norm(tr["linear_momentum"], axis=1)
     assert np.max(momentum) < 1e-6
+
+
+def test_derive_with_flexible_joints_derives_the_flexible_model(tmp_path):
+    """``derive --set panel.flex.joints=2`` derives the flexible model (it once derived the rigid one,
+    10 speeds and 151 parameters): its speeds and parameter count are the generated flexible tree's."""
+    import re
+
+    from solardeploy.tests.conftest import solardeploy_cli
+
+    tree = ensure_model(_config("panel.flex.joints=2"))
+    proc = solardeploy_cli("derive", "--set", "panel.flex.joints=2", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "deriving array3_stribeck_flex2" in proc.stderr
+    found = re.search(r"(\d+) generalized speeds, \d+ named intermediates, (\d+) parameters", proc.stdout)
+    assert found, proc.stdout
+    blocks = tree.block_ranges
+    speeds = sum(stop - start for name, (start, stop) in blocks.items()
+                 if name in ("v", "omega", "theta_dot", "flex_rate"))
+    assert (int(found[1]), int(found[2])) == (speeds, len(tree.parameter_names))
+    assert speeds == 6 + 4 + 2 * 2 * 3 and len(tree.parameter_names) > 151  # the rigid model's 151

@@ -12,9 +12,9 @@ import pytest
 import scipy.integrate
 
 from solardeploy.modeling.config import load_config
+from solardeploy.modeling.name_tables import INTEGRATOR_METHODS
 from solardeploy.pipeline import ensure_model
 from solardeploy.runtime.integrate import IntegratorOptions
-from solardeploy.runtime.integrator_options import METHODS
 from solardeploy.runtime.metrics import derived_series, parameter, summary
 from solardeploy.runtime.scenarios import SCENARIOS, run_scenario, scenario_parameters
 
@@ -128,8 +128,8 @@ def test_unknown_method_is_named():
     with pytest.raises(ValueError,
                        match=r"integrator\.method = 'rk45': allowed dopri5, ros34pw2, auto, rk4, frame"):
         IntegratorOptions(method="rk45").check()
-    assert set(METHODS) == {"dopri5", "ros34pw2", "auto", "rk4", "frame"}
-    assert set(METHODS) == set(ensure_model(load_config()).simulation["methods"])  # the core's table
+    assert set(INTEGRATOR_METHODS.names) == {"dopri5", "ros34pw2", "auto", "rk4", "frame"}
+    assert ensure_model(load_config()).simulation["methods"] == {m.name: m.number for m in INTEGRATOR_METHODS}
 
 
 def test_unconverged_friction_loop_fails_the_run_by_name(tmp_path):

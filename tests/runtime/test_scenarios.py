@@ -7,15 +7,15 @@ import pytest
 
 from solardeploy.modeling.config import load_config
 from solardeploy.modeling.friction_laws import friction_law
+from solardeploy.modeling.name_tables import BUILT_IN_SCENARIOS
 from solardeploy.pipeline import ensure_model
 from solardeploy.runtime.model_store import parameter_vector
-from solardeploy.runtime.scenario_table import SCENARIO_NAMES, SCENARIO_TABLE
 from solardeploy.runtime.scenarios import SCENARIOS, evaluate_scenario, run_scenario
 
 
 def test_every_row_is_a_scenario_of_the_models_control_modes():
     model = ensure_model(load_config())
-    assert tuple(SCENARIOS) == SCENARIO_NAMES == tuple(row[0] for row in SCENARIO_TABLE)
+    assert tuple(SCENARIOS) == BUILT_IN_SCENARIOS.names
     for sc in SCENARIOS.values():
         assert sc.control in model.control_modes
 
@@ -92,10 +92,3 @@ def test_a_bad_declared_scenario_is_refused_by_its_key(entry, message):
         _with_extra(entry)
 
 
-def test_the_configurations_lists_of_modes_and_scenarios_are_the_registries():
-    from solardeploy.codegen.layout import CONTROL_MODES
-    from solardeploy.modeling.user_scenarios import BUILT_IN_NAMES, CONTROL_MODE_NAMES
-    from solardeploy.runtime.scenario_table import SCENARIO_NAMES
-
-    assert CONTROL_MODE_NAMES == tuple(m.name for m in CONTROL_MODES)
-    assert BUILT_IN_NAMES == SCENARIO_NAMES
