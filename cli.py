@@ -19,7 +19,6 @@ from solardeploy.modeling.name_tables import (
     INTEGRATOR_METHODS,
     TWO_WING_SCENARIOS,
 )
-from solardeploy.modeling.schema import default_toml
 
 SCENARIO_LIST = ", ".join(BUILT_IN_SCENARIOS.names)
 
@@ -378,6 +377,7 @@ def _cmd_examples(args: argparse.Namespace) -> int:
 
 def _cmd_config(args: argparse.Namespace) -> int:
     from solardeploy.modeling.config import load_config_for
+    from solardeploy.modeling.schema import default_toml
 
     if args.print_default:
         sys.stdout.write(default_toml())

@@ -13,6 +13,7 @@ they need codegen.
 
 from __future__ import annotations
 
+import json
 import os
 import sys
 import tempfile
@@ -20,6 +21,7 @@ import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
+from importlib import resources
 from itertools import pairwise
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -69,20 +71,24 @@ def ensure_model(config: Config) -> GeneratedModel:
     return find_model(config)
 
 
-#: first use as measured on a 2-core machine (benchmarks/results_first_use.json): hinges ->
-#: (seconds, MB of cache); one wing of 7, 15 and 30 panels (two wings of 7: 16.3 s, 11.8 MB)
-FIRST_USE_MEASURED = ((8, 7.6, 6.4), (16, 17.9, 12.2), (31, 24.0, 23.7))
+def first_use_record() -> tuple[tuple[int, float, float], ...]:
+    """(hinges, seconds, MB of cache) of each one-wing structure's first use, as the benchmark
+    records it (benchmarks/results_first_use.json, installed with the package), by hinge count."""
+    record = json.loads(resources.files("solardeploy.benchmarks").joinpath("results_first_use.json")
+                        .read_text(encoding="utf-8"))
+    return tuple(sorted((int(panels) + 1, float(r["total_s"]), float(r["cache_mb"]))
+                        for panels, r in record["one_wing"].items()))
 
 
 def generation_estimate(hinges: int) -> str:
     """', a ...-hinge model: expect about ... s and ... MB' for a large structure: its first use
     (generation into the cache, then the simulation library's -O2 build), interpolated in the
-    hinge count between FIRST_USE_MEASURED (beyond it, along its last segment), else ''."""
+    hinge count between the benchmark's records (beyond them, along the last segment), else ''."""
     if hinges <= 8:
         return ""
+    measured = first_use_record()
     (h0, s0, m0), (h1, s1, m1) = next(
-        ((a, b) for a, b in pairwise(FIRST_USE_MEASURED) if hinges <= b[0]),
-        FIRST_USE_MEASURED[-2:])
+        ((a, b) for a, b in pairwise(measured) if hinges <= b[0] and a[0] >= 8), measured[-2:])
     f = (hinges - h0) / (h1 - h0)
     seconds, megabytes = s0 + f * (s1 - s0), m0 + f * (m1 - m0)
     return f"; a {hinges}-hinge model: expect roughly {seconds:.0f} s and {megabytes:.0f} MB of cache"
@@ -231,7 +237,7 @@ def _build_fmu(config: Config, out: Path, progress: Progress | None, extra_flags
         sources = [Path(tmp) / rel for rel in fmu_c_sources(files)]
         clones = Path(tmp) / "fmu_clones.h"
         clones.write_text(fmu_clone_declarations(model.name), encoding="utf-8")
-        # local calls to the kernels' small helpers (portable; measured 9 % faster co-simulation) and
+        # local calls to the kernels' small helpers (portable; docs/measured.md) and
         # the kernel's clones; a compiler without either builds the plain portable binary
         for options in ((*LOCAL_BINDING, "-include", str(clones)), LOCAL_BINDING, ()):
             try:

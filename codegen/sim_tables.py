@@ -108,7 +108,7 @@ FIXED_STEP_TABLEAU = ButcherTableau(
 
 
 @dataclass(frozen=True)
-class Field:
+class CField:
     """One field of a C struct: C type, name, count (an int or 'hinges'), unit, doc."""
 
     ctype: str
@@ -122,46 +122,47 @@ class Field:
 
 
 #: <model>_sim_options: what <model>_sim_options_default sets is in the doc
-OPTION_FIELDS: tuple[Field, ...] = (
-    Field("double", "rtol", 1, "1", "relative tolerance of the adaptive mode (default 1e-6)"),
-    Field("double", "atol", 1, "SI", "absolute tolerance (default 1e-8)"),
-    Field("double", "h_init", 1, "s", "first step (default 1e-4)"),
-    Field("double", "h_max", 1, "s", "largest step (default 0.05)"),
-    Field("double", "h_min", 1, "s", "smallest step: below it the run fails (default 1e-12)"),
-    Field("double", "t_stop", 1, "s", "no step passes this time (default: none, HUGE_VAL)"),
-    Field("double", "sample_time", 1, "s", "0: continuous control; > 0: the law is sampled and held"),
-    Field("long", "max_steps", 1, "1", "accepted steps of the whole run at most (default 5e6)"),
-    Field("long", "max_steps_per_call", 1, "1",
+OPTION_FIELDS: tuple[CField, ...] = (
+    CField("double", "rtol", 1, "1", "relative tolerance of the adaptive mode (default 1e-6)"),
+    CField("double", "atol", 1, "SI", "absolute tolerance (default 1e-8)"),
+    CField("double", "h_init", 1, "s", "first step (default 1e-4)"),
+    CField("double", "h_max", 1, "s", "largest step (default 0.05)"),
+    CField("double", "h_min", 1, "s", "smallest step: below it the run fails (default 1e-12)"),
+    CField("double", "t_stop", 1, "s", "no step passes this time (default: none, HUGE_VAL)"),
+    CField("double", "sample_time", 1, "s", "0: continuous control; > 0: the law is sampled and held"),
+    CField("long", "max_steps", 1, "1", "accepted steps of the whole run at most (default 5e6)"),
+    CField("long", "max_steps_per_call", 1, "1",
           "accepted steps of one advance call at most, then status budget (default 0: no limit)"),
-    Field("int", "control_mode", 1, "1", "a <MODEL>_SIM_CONTROL_* number (default none)"),
-    Field("int", "method", 1, "1", "a <MODEL>_SIM_METHOD_* number (default auto)"),
-    Field("double", "fixed_step", 1, "s", "the step of the fixed methods rk4 and frame (advance takes them; "
+    CField("int", "control_mode", 1, "1", "a <MODEL>_SIM_CONTROL_* number (default none)"),
+    CField("int", "method", 1, "1", "a <MODEL>_SIM_METHOD_* number (default auto)"),
+    CField("double", "fixed_step", 1, "s", "the step of the fixed methods rk4 and frame (advance takes them; "
           "default 0: unset)"),
-    Field("int", "energy_outputs", 1, "1",
+    CField("int", "energy_outputs", 1, "1",
           "1: energies and momenta in the outputs (default); 0: left 0 (one evaluation less per output)"),
 )
 
 
-def summary_fields() -> tuple[Field, ...]:
+def summary_fields() -> tuple[CField, ...]:
     """<model>_sim_summary: what the run tracked over every accepted step."""
     return (
-        Field("long", "steps", 1, "1", "accepted steps"),
-        Field("long", "rejected", 1, "1", "rejected step attempts"),
-        Field("long", "evaluations", 1, "1", "right-hand sides (W differences included)"),
-        Field("long", "steps_stiff", 1, "1", "accepted steps taken by ROS34PW2"),
-        Field("long", "jacobians", 1, "1", "W matrices formed"),
-        Field("long", "switches", 1, "1", "method changes of the auto mode"),
-        Field("double", "latch_time", "hinges", "s", "first crossing of the latch engagement angle, -1: never"),
-        Field("double", "min_margin", "hinges", "rad", "min of theta - release angle after latching"),
-        Field("double", "overload_time", "hinges", "s",
+        CField("long", "steps", 1, "1", "accepted steps"),
+        CField("long", "rejected", 1, "1", "rejected step attempts"),
+        CField("long", "evaluations", 1, "1", "right-hand sides (W differences included)"),
+        CField("long", "steps_stiff", 1, "1", "accepted steps taken by ROS34PW2"),
+        CField("long", "jacobians", 1, "1", "W matrices formed"),
+        CField("long", "switches", 1, "1", "method changes of the auto mode"),
+        CField("double", "latch_time", "hinges", "s",
+               "first crossing of the latch engagement angle, -1: never"),
+        CField("double", "min_margin", "hinges", "rad", "min of theta - release angle after latching"),
+        CField("double", "overload_time", "hinges", "s",
               "when the hinge's pawl failed (latch.hold_torque), -1: never"),
-        Field("long", "events", 1, "1", "events located so far (the handle keeps the first SD_MAX_EVENTS)"),
-        Field("double", "peak_error", 3, "rad", "max |e_i| of the attitude error, per axis"),
-        Field("double", "peak_radial", "hinges", "N", "max |F_r|, refined between steps on the dense output"),
-        Field("double", "peak_axial", "hinges", "N", "max |F_a|"),
-        Field("double", "peak_bending", "hinges", "N*m", "max |M_b|"),
-        Field("double", "peak_friction_residual", 1, "1", "largest friction-loop residual of a step end"),
-        Field("double", "fail_t", 1, "s", "time of the failure (status failed or cancelled)"),
+        CField("long", "events", 1, "1", "events located so far (the handle keeps the first SD_MAX_EVENTS)"),
+        CField("double", "peak_error", 3, "rad", "max |e_i| of the attitude error, per axis"),
+        CField("double", "peak_radial", "hinges", "N", "max |F_r|, refined between steps on the dense output"),
+        CField("double", "peak_axial", "hinges", "N", "max |F_a|"),
+        CField("double", "peak_bending", "hinges", "N*m", "max |M_b|"),
+        CField("double", "peak_friction_residual", 1, "1", "largest friction-loop residual of a step end"),
+        CField("double", "fail_t", 1, "s", "time of the failure (status failed or cancelled)"),
     )
 
 
@@ -228,7 +229,7 @@ def manifest_entry(entry: Mapping[str, Any]) -> dict[str, Any]:
     }
 
 
-def _struct_fields(fields: tuple[Field, ...], n_h: int) -> list[dict[str, str]]:
+def _struct_fields(fields: tuple[CField, ...], n_h: int) -> list[dict[str, str]]:
     """A C struct's fields as the header declares them: type, declarator, unit, doc."""
     return [{"ctype": f.ctype, "decl": f"{f.name}[{f.size(n_h)}]" if f.count != 1 else f.name, "unit": f.unit,
              "doc": f.doc} for f in fields]

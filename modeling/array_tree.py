@@ -23,13 +23,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from solardeploy.modeling.config import Config
+from solardeploy.modeling.geometry import FIRST_MODE_BETA_L, MIRROR_DIAGONAL
+from solardeploy.modeling.geometry import SPAN_AXIS as SPAN_AXIS_COMPONENTS
 from solardeploy.modeling.panel_pieces import Piece, chain_span
 from solardeploy.modeling.panel_pieces import panel_pieces as piece_rule
 from solardeploy.modeling.schema import is_matrix
 
-MIRROR = np.diag([1.0, -1.0, 1.0])
-#: a flexible joint's torsion axis: +y, the span (both wings)
-SPAN_AXIS = np.array([0.0, 1.0, 0.0])
+MIRROR = np.diag(np.array(MIRROR_DIAGONAL, dtype=float))
+SPAN_AXIS = np.array(SPAN_AXIS_COMPONENTS, dtype=float)
 
 
 @dataclass(frozen=True)
@@ -127,7 +128,6 @@ def array_tree(cfg: Config) -> list[TreeJoint]:
 
 
 #: beta L of the clamped-free beam's first bending mode
-FIRST_MODE_BETA_L = 1.8751040687119611
 
 
 def flexible_joint_rates(mass: float, length: float, ei: float, gj: float, joints: int,

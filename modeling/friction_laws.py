@@ -47,6 +47,8 @@ class FrictionLaw:
     #: measured), "newton" where it can approach 1 (LuGre's sigma1 z_dot: contraction up to 0.1),
     #: "none" for a torque that does not depend on the wrenches (no loop is emitted)
     friction_loop: str = "newton"
+    #: (unit, doc, nominal) of its internal states, the state block ``z`` (one per hinge with bristles)
+    internal_state: tuple[str, str, float] = ("1", "none: the law has no internal states", 1.0)
 
     def bristle_states(self, n_hinges: int) -> int:
         return n_hinges if self.has_bristles else 0
@@ -69,7 +71,8 @@ FRICTION_LAWS: dict[str, FrictionLaw] = {law.name: law for law in (
                 "stribeck_law_torque", _pin_breakaway, friction_loop="fixed_point"),
     FrictionLaw("lugre", "LuGre bristle model (one bristle deflection per hinge)", True,
                 ("sigma0", "sigma1"), ("friction.sigma0", "friction.sigma1", "friction.viscous"),
-                "lugre_law_torque", _pin_breakaway),
+                "lugre_law_torque", _pin_breakaway,
+                internal_state=("m", "LuGre bristle deflections at the pin surface", 1e-4)),
     FrictionLaw("torque", "load-independent friction torque levels per hinge, as hinge tests specify them",
                 False, ("static_torque", "dynamic_torque", "stribeck_rate", "tanh_rate"),
                 ("friction.static_torque", "friction.dynamic_torque", "friction.viscous"), "level_law_torque",

@@ -11,7 +11,8 @@ take a ModelSpec, as every algorithm of Pinocchio takes one constant Model.
 State x = [r(3); quat(4); theta(n); v(3); omega(3); theta_dot(n); z(n_z)], SI units:
 r (m, bus CoM in N), quat (w, x, y, z; bus to N), theta (rad, hinge angles), v (m/s, bus CoM
 velocity in bus axes), omega (rad/s, bus angular velocity in bus axes), theta_dot (rad/s) and z
-(m, LuGre bristle deflections at the pin surface; none for memoryless laws). With a fixed bus
+(the friction law's internal states: LuGre's bristle deflections at the pin surface, m; none for
+memoryless laws). With a fixed bus
 (ground test) the r, quat, v and omega blocks are empty: x = [theta; theta_dot; z]. With
 flexible panels (M flexible joints per panel) a block ``flex`` of the flexible rotations (rad)
 follows theta and a block ``flex_rate`` (rad/s) follows theta_dot: per panel (hinge k >= 1 of its
@@ -184,7 +185,7 @@ BLOCKS: tuple[tuple[str, str, str, float], ...] = (
     ("omega", "rad/s", "bus angular velocity, bus axes", 0.01),
     ("theta_dot", "rad/s", "hinge rates", 1.0),
     ("flex_rate", "rad/s", "their rates", 0.1),
-    ("z", "m", "LuGre bristle deflections at the pin surface", 1e-4),
+    ("z", "", "", 1.0),  # the friction law's internal states: its registry entry says what they are
 )
 
 
@@ -230,6 +231,8 @@ class StateLayout:
         for name, unit, doc, nominal in BLOCKS:
             if name in ("flex", "flex_rate") and not self.n_flex:
                 continue  # rigid models have no such blocks
+            if name == "z":
+                unit, doc, nominal = self.spec.law.internal_state
             out.append(StateBlock(name, start, start + sizes[name], unit, doc, nominal))
             start += sizes[name]
         return tuple(out)

@@ -17,6 +17,14 @@ def drive_spring_torque(theta: Any, deployed: Any, k_drive: Any, residual_torque
     return k_drive * (deployed - theta) + residual_torque
 
 
+def drive_spring_potential(theta: Any, deployed: Any, k_drive: Any, residual_torque: Any = 0) -> Any:
+    """The drive spring's potential, J: 1/2 k (deployed - theta)^2 + r (deployed - theta), zero at the
+    deployed angle, whose -d/dtheta is :func:`drive_spring_torque` (tests/modeling check it
+    symbolically)."""
+    travel = deployed - theta
+    return k_drive * travel**2 / 2 + residual_torque * travel
+
+
 class MotorizationFactors(Protocol):
     """The [margins] factors the law needs (modeling/config.py MarginsConfig)."""
 

@@ -12,6 +12,7 @@ import sympy as sp
 
 from solardeploy.modeling.kane import ChainKinematics
 from solardeploy.modeling.loads import all_ccl_potential
+from solardeploy.modeling.motorization import drive_spring_potential
 from solardeploy.modeling.parameters import ParameterSet
 from solardeploy.modeling.states import StateSymbols, quaternion_matrix
 from solardeploy.modeling.topology import Topology
@@ -33,9 +34,8 @@ def spring_potential(params: ParameterSet, s: StateSymbols) -> sp.Expr:
     (r_k the residual torque: -dV/dtheta_k = k_k (deployed_k - theta_k) + r_k, zero at deployed)."""
     out = sp.Integer(0)
     for i, th in enumerate(s.theta):
-        travel = params[f"hinges.deployed_angle[{i}]"] - th
-        out += (params[f"springs.k_drive[{i}]"] * travel**2 / 2
-                + params[f"springs.residual_torque[{i}]"] * travel)
+        deployed, k_drive = params[f"hinges.deployed_angle[{i}]"], params[f"springs.k_drive[{i}]"]
+        out += drive_spring_potential(th, deployed, k_drive, params[f"springs.residual_torque[{i}]"])
     return out
 
 

@@ -52,6 +52,7 @@ from solardeploy.modeling.checks import (
     check_zero_or_one,
 )
 from solardeploy.modeling.friction_laws import FRICTION_LAWS
+from solardeploy.modeling.geometry import MIRROR_DIAGONAL
 from solardeploy.modeling.model_spec import ModelSpec
 from solardeploy.modeling.user_scenarios import check_user_scenarios
 
@@ -536,7 +537,7 @@ def value_at(data: Mapping[str, Any], name: str) -> float:
     if len(index) == 3 and is_matrix(value):  # one inertia for every panel (wing 2: its mirror image)
         panels = int(data["panel"]["count"])
         if index[0] >= panels:
-            sign = MIRROR[index[1]] * MIRROR[index[2]]
+            sign = MIRROR_DIAGONAL[index[1]] * MIRROR_DIAGONAL[index[2]]
         index = index[1:]
     for i in index:
         if not isinstance(value, list | tuple):
@@ -546,7 +547,6 @@ def value_at(data: Mapping[str, Any], name: str) -> float:
 
 
 #: the mirror through the bus x-z plane, M = diag(1, -1, 1)
-MIRROR = (1.0, -1.0, 1.0)
 
 
 def _rows(m: Any) -> list[list[float]]:
@@ -560,7 +560,7 @@ def _given(value: Any) -> str:
 
 def mirrored_inertia(m: Any) -> list[list[float]]:
     """M I M for M = diag(1, -1, 1): the xy and yz products change sign."""
-    return [[MIRROR[i] * MIRROR[j] * float(m[i][j]) for j in range(3)] for i in range(3)]
+    return [[MIRROR_DIAGONAL[i] * MIRROR_DIAGONAL[j] * float(m[i][j]) for j in range(3)] for i in range(3)]
 
 
 def is_matrix(value: Any) -> bool:

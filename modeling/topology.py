@@ -21,6 +21,8 @@ from dataclasses import dataclass
 
 import sympy as sp
 
+from solardeploy.modeling.geometry import FIRST_MODE_BETA_L_DIGITS, MIRROR_DIAGONAL
+from solardeploy.modeling.geometry import SPAN_AXIS as SPAN_AXIS_COMPONENTS
 from solardeploy.modeling.panel_pieces import chain_span
 from solardeploy.modeling.panel_pieces import panel_pieces as piece_rule
 from solardeploy.modeling.parameters import ParameterSet
@@ -125,8 +127,7 @@ def skew(a: sp.Matrix) -> sp.Matrix:
     return sp.Matrix([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
 
 
-#: the mirror through the bus x-z plane, M = diag(1, -1, 1) (wing 2 of a pair, docs/model.md "Wings")
-MIRROR = sp.diag(1, -1, 1)
+MIRROR = sp.diag(*MIRROR_DIAGONAL)
 
 
 def build_topology(params: ParameterSet) -> Topology:
@@ -196,12 +197,10 @@ def build_topology(params: ParameterSet) -> Topology:
     return Topology(tuple(bodies), tuple(hinges), tuple(joints), tuple(flex))
 
 
-#: the torsion axis of a flexible joint: the span axis, +y of the deployed bus frame (both wings)
-SPAN_AXIS = sp.Matrix([0, 1, 0])
+SPAN_AXIS = sp.Matrix(SPAN_AXIS_COMPONENTS)
 #: the projector onto the two axes normal to the span (x and z of the panel)
 NORMAL_TO_SPAN = sp.diag(1, 0, 1)
-#: beta L of the clamped-free beam's first bending mode
-FIRST_MODE_BETA_L = sp.Float("1.8751040687119611")
+FIRST_MODE_BETA_L = sp.Float(FIRST_MODE_BETA_L_DIGITS)
 
 
 def panel_pieces(panel: Body, joints: int, root_length: sp.Expr | None = None,

@@ -1,12 +1,8 @@
 """The integrator's options (a light module: the command line reads its defaults without loading
 the runtime).
 
-The default tolerance, rtol 1e-6 with atol 1e-8, with the ``auto`` method: measured against
-DOPRI5 at rtol 1e-10 on every scenario of the default configuration, the LuGre law and 1 and 7
-panels, it moves first-latch times by at most 5e-5 s and peak attitudes by at most 3e-6 deg, 20
-and 30 times inside the bounds the tests hold the tolerance-independence of the results to
-(1 ms, 1e-4 deg), at 0.36 of the wall time of DOPRI5 at rtol 1e-8 on the default deployment
-(tests/runtime/test_integrators.py; solardeploy bench --section simulation).
+The default tolerance is rtol 1e-6 with atol 1e-8 and the ``auto`` method; what it costs and how
+close it comes to tighter ones: docs/measured.md.
 """
 
 from __future__ import annotations

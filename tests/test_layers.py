@@ -137,3 +137,34 @@ def test_every_command_handler_imports_only_use_cases_and_argument_helpers():
            for n in cli.body if isinstance(n, ast.ImportFrom) and (n.module or "").startswith("solardeploy")
            for a in n.names}
     assert top <= {"solardeploy.modeling.friction_laws", "solardeploy.modeling.name_tables"}, top
+
+
+def _imports_sympy(path: Path) -> bool:
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    return any((isinstance(n, ast.Import) and any(a.name.split(".")[0] == "sympy" for a in n.names))
+               or (isinstance(n, ast.ImportFrom) and (n.module or "").split(".")[0] == "sympy")
+               for n in ast.walk(tree))
+
+
+def test_the_runtime_never_reaches_sympy():
+    """docs/layout.md: the runtime is numbers only. No runtime module reaches, through any chain of
+    imports (lazy ones and annotation-only ones counted), a module that imports SymPy."""
+    modules = _modules()
+    graph = {m: _imports(p, modules, annotations=True) for m, p in modules.items()}
+    symbolic = {m for m, p in modules.items() if _imports_sympy(p)}
+    bad = []
+    for start in sorted(m for m in modules if m.startswith("solardeploy.runtime")):
+        seen, todo, parent = {start}, [start], {start: None}
+        while todo:
+            node = todo.pop()
+            for nxt in sorted(graph.get(node, ())):
+                if nxt in modules and nxt not in seen:
+                    seen.add(nxt)
+                    parent[nxt] = node
+                    todo.append(nxt)
+        for hit in sorted(seen & symbolic):
+            chain = [hit]
+            while parent[chain[-1]] is not None:
+                chain.append(parent[chain[-1]])
+            bad.append(" -> ".join(reversed(chain)))
+    assert bad == []

@@ -84,11 +84,11 @@ def test_no_production_module_imports_validation_benchmarks_or_tests():
         "solardeploy.validation.validate", "solardeploy.benchmarks.bench"}
 
 
-def test_the_command_line_lists_the_bench_sections_in_their_order():
+def test_the_bench_runs_the_registrys_sections_in_their_order():
     from solardeploy.benchmarks.bench import section_table
-    from solardeploy.cli import BENCH_SECTIONS
+    from solardeploy.modeling.name_tables import BENCH_SECTIONS
 
-    assert tuple(section_table(1, False)) == BENCH_SECTIONS
+    assert tuple(section_table(1, False)) == BENCH_SECTIONS.names
 
 
 def test_simulate_imports_no_sympy(tmp_path):

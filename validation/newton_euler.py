@@ -195,7 +195,7 @@ def _smooth_norm(x: np.ndarray, eps: float) -> np.ndarray:
     return np.sqrt(np.sum(x * x, axis=-1) + eps * eps) - eps
 
 
-class FrictionLaw:
+class ReferenceFriction:
     """The 3-D revolute-joint friction of docs/model.md from the hinge wrenches (numpy), with its
     own table of coefficient laws by name (an unknown law is an error)."""
 
@@ -272,7 +272,7 @@ class BruteForceDynamics:
 
     def __post_init__(self) -> None:
         self.chain = NewtonEuler(self.config)
-        self.law = FrictionLaw(self.config)
+        self.law = ReferenceFriction(self.config)
         self.n = self.config.hinge_count
         tree = self.chain.joints
         self.n_q = len(tree)  #: joint coordinates [theta; flex] (the hinges alone for rigid panels)

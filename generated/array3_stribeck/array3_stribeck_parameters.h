@@ -25,7 +25,7 @@
 #define ARRAY3_STRIBECK_N_OMEGA 3
 #define ARRAY3_STRIBECK_X_THETA_DOT 17  /* hinge rates [rad/s] */
 #define ARRAY3_STRIBECK_N_THETA_DOT 4
-#define ARRAY3_STRIBECK_X_Z 21  /* LuGre bristle deflections at the pin surface [m] */
+#define ARRAY3_STRIBECK_X_Z 21  /* none: the law has no internal states [1] */
 #define ARRAY3_STRIBECK_N_Z 0
 
 /* every state entry: x[NAME_X_<ENTRY>] */

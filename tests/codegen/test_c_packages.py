@@ -17,17 +17,14 @@ from solardeploy.codegen.library_files import CORE_SOURCES
 from solardeploy.runtime.model_store import COMMITTED_TREE, read_tree
 from solardeploy.runtime.native.compiler import compile_executable
 from solardeploy.tests.conftest import solardeploy_cli
+from solardeploy.tests.numeric import random_x
 
 MODELS = ("array3_stribeck", "array3_lugre")
 
 
 def _state(model, rng: np.random.Generator) -> np.ndarray:
-    x = np.zeros(model.n_x)
-    quat = rng.normal(size=4)
-    x[model.state_slice("quat")] = quat / np.linalg.norm(quat)
-    x[model.state_slice("theta")] = rng.uniform(0.2, 1.2, model.n_hinges)
-    x[model.state_slice("v").start:] = rng.normal(scale=0.05, size=model.n_x - model.state_slice("v").start)
-    return x
+    return random_x(model.block_ranges, rng, np.zeros(model.n_hinges), angles=(0.2, 1.2), position=0.0,
+                    velocity=0.05, rate=0.05, hinge_rates=0.05, bristles=0.05)
 
 
 def _consumer_source(names: tuple[str, ...], states: dict[str, np.ndarray]) -> str:

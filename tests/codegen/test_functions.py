@@ -13,7 +13,7 @@ import sympy as sp
 from solardeploy.codegen.functions import build_functions
 from solardeploy.modeling.config import config_from_dict
 from solardeploy.tests.conftest import config_for, model_for
-from solardeploy.tests.modeling.numeric import NewtonEuler, NumericModel, hinge_torques, random_state
+from solardeploy.tests.numeric import NewtonEuler, NumericModel, hinge_torques, random_state
 
 
 @cache

@@ -15,7 +15,7 @@ from solardeploy.modeling.model import derive
 from solardeploy.modeling.model_spec import ModelSpec
 from solardeploy.tests.codegen.test_functions import _law_function, _rel, _state
 from solardeploy.tests.conftest import config_for, model_for
-from solardeploy.tests.modeling.numeric import NumericModel
+from solardeploy.tests.numeric import NumericModel
 
 REGIMES = ("random", "near_stick", "latch_impact")
 

@@ -113,6 +113,7 @@ def test_panels_of_their_own_mass_length_and_inertia_match_the_references():
     """A root panel with the harness and a shorter outer panel: forward_dynamics against the
     Newton-Euler reference to 1e-10 and mass matrix, accelerations and wrenches against Pinocchio
     to 1e-12, at random states."""
+    pytest.importorskip("pinocchio", reason="pinocchio (pip package 'pin', the test extra) is not installed")
     from solardeploy.validation.validate import pinocchio_comparison
 
     data = default_data()
@@ -132,3 +133,25 @@ def test_panels_of_their_own_mass_length_and_inertia_match_the_references():
     wrong = r"panel\.mass = \[14\.0, 10\.0\]: must be a number \(every panel\) or a list of 3"
     with pytest.raises(ValueError, match=wrong):
         config_from_dict(data)
+
+
+def test_the_potential_energy_is_the_integral_of_the_drive_and_cable_loop_laws():
+    """Laws once: the energy function's potential is the drive spring's and the cable loops', so
+    -dV/dtheta_k is exactly the drive torque (modeling/motorization.py's law) plus the cable-loop
+    torque the dynamics apply, symbolically, and V vanishes with the drive at the deployed angles."""
+    import sympy as sp
+
+    from solardeploy.modeling import loads
+    from solardeploy.modeling.model import derive_cached
+    from solardeploy.modeling.model_spec import ModelSpec
+    from solardeploy.modeling.motorization import drive_spring_potential, drive_spring_torque
+
+    th, dep, k, r = sp.symbols("theta deployed k r", real=True)
+    potential = drive_spring_potential(th, dep, k, r)
+    assert sp.expand(-sp.diff(potential, th) - drive_spring_torque(th, dep, k, r)) == 0
+    model = derive_cached(ModelSpec.of(1, 2), with_kane=False)
+    theta = list(model.states.theta)
+    ccl = loads.all_ccl_torques(theta, model.params)
+    for i, angle in enumerate(theta):
+        applied = model.drive_torque[i] + ccl[i]
+        assert sp.expand(-sp.diff(model.potential_energy, angle) - applied) == 0, i

@@ -21,6 +21,7 @@ from solardeploy.modeling.model import derive
 from solardeploy.modeling.model_spec import ModelSpec, StateLayout
 from solardeploy.modeling.parameters import ParameterSet
 from solardeploy.modeling.topology import build_topology
+from solardeploy.tests.numeric import blocks_of, random_x
 
 #: beta L of the clamped-free beam's first two bending modes
 BETA_L = (1.8751040687119611, 4.6940911329741746)
@@ -120,19 +121,7 @@ def _flexible_model(joints: int, law: str = "stribeck"):
 
 
 def _random_state(rng: np.random.Generator, lay: StateLayout, cfg: Config) -> np.ndarray:
-    x = np.zeros(lay.n_x)
-    x[lay.slice("r")] = rng.normal(size=3)
-    quat = rng.normal(size=4)
-    x[lay.slice("quat")] = quat / np.linalg.norm(quat)
-    x[lay.slice("theta")] = np.array(cfg.hinges.deployed_angle) + rng.uniform(-1.0, 0.2, lay.n_hinges)
-    x[lay.slice("flex")] = rng.normal(size=lay.n_flex) * 0.05
-    x[lay.slice("v")] = rng.normal(size=3) * 0.1
-    x[lay.slice("omega")] = rng.normal(size=3) * 0.05
-    x[lay.slice("theta_dot")] = rng.normal(size=lay.n_hinges) * 0.5
-    x[lay.slice("flex_rate")] = rng.normal(size=lay.n_flex) * 0.5
-    if lay.n_z:
-        x[lay.slice("z")] = rng.normal(size=lay.n_z) * 1e-6
-    return x
+    return random_x(blocks_of(lay), rng, cfg.hinges.deployed_angle)
 
 
 @pytest.mark.slow

@@ -15,6 +15,7 @@ from solardeploy.modeling.schema import default_data, value_at
 from solardeploy.pipeline import ensure_model
 from solardeploy.runtime.model_store import parameter_vector
 from solardeploy.runtime.scenarios import SCENARIOS, evaluate_scenario
+from solardeploy.tests.numeric import random_x
 from solardeploy.validation.validate import brute_force_state_comparison
 
 
@@ -31,12 +32,8 @@ def _random_states(model, n: int, seed: int):
     rng = np.random.default_rng(seed)
     deployed = np.array([1.5707963267948966, 3.141592653589793, 3.141592653589793, 3.141592653589793])
     for _ in range(n):
-        x = np.zeros(model.n_x)
-        quat = rng.normal(size=4)
-        x[model.state_slice("quat")] = quat / np.linalg.norm(quat)
-        x[model.state_slice("theta")] = deployed + rng.uniform(-2.5, 0.008, model.n_hinges)
-        speeds = slice(model.state_slice("v").start, model.state_slice("theta_dot").stop)
-        x[speeds] = rng.normal(size=6 + model.n_hinges)
+        x = random_x(model.block_ranges, rng, deployed, angles=(-2.5, 0.008), position=0.0, velocity=1.0,
+                     rate=1.0, hinge_rates=1.0, bristles=0.0)
         yield x, rng.normal(size=3)
 
 

@@ -3,23 +3,25 @@ state puts it, for one wing and two, free-floating and clamped."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from solardeploy.modeling.config import load_config_for
+from solardeploy.modeling.model_spec import ModelSpec
 from solardeploy.runtime.report.deployment_view import body_poses, box_corners, drawn_bodies, scene
+from solardeploy.tests.numeric import blocks_of, random_x
 
 pin = pytest.importorskip("pinocchio", reason="pinocchio (test extra) is not installed")
 from solardeploy.validation.pinocchio_tree import pinocchio_tree  # noqa: E402
 
 
 def _random_state(cfg, rng):
-    n = cfg.hinge_count
-    r = rng.normal(size=3)
-    quat = rng.normal(size=4)
-    quat /= np.linalg.norm(quat)
-    theta = np.array(cfg.hinges.deployed_angle) + rng.uniform(-2.0, 2.0, size=n)
-    return r, quat, theta
+    """The bus pose and hinge angles of a random free-floating state (a clamped bus ignores the pose)."""
+    layout = ModelSpec(dataclasses.replace(cfg.structure, fixed_base=False), cfg.friction.law).layout
+    x = random_x(blocks_of(layout), rng, cfg.hinges.deployed_angle, angles=(-2.0, 2.0))
+    return x[layout.slice("r")], x[layout.slice("quat")], x[layout.slice("theta")]
 
 
 @pytest.mark.parametrize("sets", [(), ("wings.count=2",), ("bus.fixed=true",)], ids=["one_wing", "two_wings",

@@ -14,7 +14,7 @@ import sympy as sp
 from solardeploy.modeling.config import config_from_dict, load_config_for
 from solardeploy.modeling.topology import build_topology, substitute
 from solardeploy.tests.conftest import config_for, model_for
-from solardeploy.tests.modeling.numeric import NumericModel, random_state
+from solardeploy.tests.numeric import NumericModel, random_state
 from solardeploy.validation.kanes_method import auxiliary_leaks, kanes_method
 from solardeploy.validation.lagrange import lagrange
 

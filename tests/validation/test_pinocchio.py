@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from solardeploy.tests.conftest import config_for, model_for
-from solardeploy.tests.modeling.numeric import NumericModel, hinge_torques, random_state
+from solardeploy.tests.numeric import NumericModel, hinge_torques, random_state
 
 pin = pytest.importorskip("pinocchio", reason="pinocchio (pip package 'pin') is not installed")
 from solardeploy.validation.pinocchio_tree import pinocchio_tree  # noqa: E402

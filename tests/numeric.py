@@ -1,9 +1,11 @@
-"""Numeric wrappers of the symbolic model, and the independent numpy Newton-Euler and hinge
-torques (solardeploy.validation, which share no code with modeling/) re-exported for the tests.
+"""Numeric wrappers of the symbolic model, the independent numpy Newton-Euler and hinge torques
+(solardeploy.validation, which share no code with modeling/) re-exported for the tests, and the
+random states every test draws (:func:`random_state`'s parts, :func:`random_x`'s whole states).
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from functools import cached_property
 
 import numpy as np
@@ -12,7 +14,7 @@ from solardeploy.modeling.model import SymbolicModel
 from solardeploy.validation.hinge_torques import hinge_torques
 from solardeploy.validation.newton_euler import NewtonEuler
 
-__all__ = ["NewtonEuler", "NumericModel", "hinge_torques", "random_state"]
+__all__ = ["NewtonEuler", "NumericModel", "hinge_torques", "random_state", "random_x"]
 
 
 class NumericModel:
@@ -68,6 +70,37 @@ class NumericModel:
     def energy(self, theta, u) -> tuple[float, float]:
         t, v = self._call(self._energy, theta, u)
         return float(t), float(v)
+
+
+def random_x(blocks: Mapping[str, tuple[int, int]], rng: np.random.Generator, deployed: Sequence[float], *,
+             angles: tuple[float, float] = (-1.0, 0.2), position: float = 1.0, velocity: float = 0.1,
+             rate: float = 0.05, hinge_rates: float = 0.5, flex: float = 0.05, flex_rates: float = 0.5,
+             bristles: float = 1e-6) -> np.ndarray:
+    """A random state x of a model whose state ``blocks`` map a name to (start, stop) (a
+    StateLayout's or a generated model's ``block_ranges``), drawn block by block in x's order: the
+    bus position normal with ``position`` m (not drawn when 0), a uniformly random attitude, the
+    hinges at ``deployed`` plus a uniform offset in ``angles`` rad, then normal speeds of the given
+    scales (m/s, rad/s) and bristle deflections (m)."""
+    stop = max(b for _, b in blocks.values())
+    x = np.zeros(stop)
+    scales = {"r": position, "v": velocity, "omega": rate, "theta_dot": hinge_rates, "flex": flex,
+              "flex_rate": flex_rates, "z": bristles}
+    for name, (a, b) in sorted(blocks.items(), key=lambda kv: kv[1]):
+        if b == a:
+            continue
+        if name == "quat":
+            quat = rng.normal(size=4)
+            x[a:b] = quat / np.linalg.norm(quat)
+        elif name == "theta":
+            x[a:b] = np.asarray(deployed, dtype=float) + rng.uniform(angles[0], angles[1], b - a)
+        elif scales[name]:
+            x[a:b] = rng.normal(size=b - a) * scales[name]
+    return x
+
+
+def blocks_of(layout) -> dict[str, tuple[int, int]]:
+    """(start, stop) of each block of a StateLayout."""
+    return {b.name: (b.start, b.stop) for b in layout.blocks()}
 
 
 def random_state(rng: np.random.Generator, n: int) -> tuple[np.ndarray, ...]:
