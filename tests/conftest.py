@@ -66,6 +66,22 @@ def model_for(panels: int, law: str = "stribeck", wings: int = 1) -> SymbolicMod
     return derive_cached(ModelSpec.of(wings, panels, law))
 
 
+@pytest.fixture(scope="session")
+def generated_model():
+    """The generated model of a configuration, generated into the cache on first use as every
+    command does, once per model value (its ModelSpec) for the session: each test obtains the model
+    it needs itself, never one an earlier test happened to leave."""
+    from solardeploy.pipeline import ensure_model
+
+    models: dict[ModelSpec, object] = {}
+
+    def get(config: Config):
+        if config.model_spec not in models:
+            models[config.model_spec] = ensure_model(config)
+        return models[config.model_spec]
+    return get
+
+
 def solardeploy_cli(*args: str, cwd: Path, env: dict | None = None, timeout: float = 600
                     ) -> subprocess.CompletedProcess:
     """``python -m solardeploy ARGS`` in ``cwd``: its exit code, stdout and stderr (text)."""

@@ -10,7 +10,6 @@ import pytest
 
 from solardeploy.modeling.config import config_from_dict, with_wing_count
 from solardeploy.modeling.schema import default_data
-from solardeploy.pipeline import ensure_model
 from solardeploy.runtime.integrate import IntegratorOptions, simulate
 from solardeploy.runtime.metrics import derived_series
 from solardeploy.runtime.model_store import parameter_vector
@@ -31,9 +30,9 @@ def _ground_test(law: str = "stribeck") -> dict:
     return data
 
 
-def test_the_clamped_bus_is_a_model_of_its_own_with_hinge_states_only():
+def test_the_clamped_bus_is_a_model_of_its_own_with_hinge_states_only(generated_model):
     cfg = config_from_dict(_ground_test())
-    model = ensure_model(cfg)
+    model = generated_model(cfg)
     assert cfg.model_name == model.name == "array3_stribeck_fixed"
     assert model.fixed_base
     n = model.n_hinges
@@ -42,7 +41,7 @@ def test_the_clamped_bus_is_a_model_of_its_own_with_hinge_states_only():
 
 
 @pytest.mark.parametrize("law", ["stribeck", "torque", pytest.param("lugre", marks=pytest.mark.slow)])
-def test_fixed_base_matches_pinocchio_and_newton_euler(law):
+def test_fixed_base_matches_pinocchio_and_newton_euler(law, generated_model):
     """Mass matrix, accelerations and hinge wrenches against Pinocchio's fixed-base tree (crba,
     aba, rnea) to 1e-12, and forward dynamics with friction, residual torques and dampers against
     the Newton-Euler reference with its bus held, to 1e-10, at random stick and slip states."""
@@ -50,19 +49,19 @@ def test_fixed_base_matches_pinocchio_and_newton_euler(law):
     from solardeploy.validation.validate import pinocchio_comparison
 
     cfg = config_from_dict(_ground_test(law))
-    ensure_model(cfg)
+    generated_model(cfg)
     for row in pinocchio_comparison(cfg, samples=10, seed=3):
         assert row["max_relative_difference"] < 1e-12, row
     for row in brute_force_state_comparison(cfg, samples=15, seed=4):
         assert row["max_relative_difference"] < 1e-10, row
 
 
-def test_the_fixed_mass_matrix_is_the_hinge_block_of_the_free_one():
+def test_the_fixed_mass_matrix_is_the_hinge_block_of_the_free_one(generated_model):
     fixed_cfg = config_from_dict(_ground_test())
     free_data = _ground_test()
     free_data["bus"]["fixed"] = False
     free_cfg = config_from_dict(free_data)
-    fixed, free = ensure_model(fixed_cfg), ensure_model(free_cfg)
+    fixed, free = generated_model(fixed_cfg), generated_model(free_cfg)
     p_fixed, p_free = parameter_vector(fixed_cfg, fixed), parameter_vector(free_cfg, free)
     rng = np.random.default_rng(7)
     for _ in range(5):
@@ -73,12 +72,12 @@ def test_the_fixed_mass_matrix_is_the_hinge_block_of_the_free_one():
         assert np.max(np.abs(m_fixed - m_free[6:, 6:])) <= 1e-14 * np.max(np.abs(m_free))
 
 
-def test_the_rig_takes_the_hinge_0_wrench():
+def test_the_rig_takes_the_hinge_0_wrench(generated_model):
     """With the bus clamped, the only external force on the array is hinge 0's: the rate of change
     of the system's linear momentum (exact, by the chain rule through ``momentum``) equals the
     hinge 0 force turned from yoke axes into the (bus = inertial) axes, at random states."""
     cfg = config_from_dict(_ground_test())
-    model = ensure_model(cfg)
+    model = generated_model(cfg)
     p = parameter_vector(cfg, model)
     x = ca.SX.sym("x", model.n_x)
     linear = model.function("momentum")(x, p)[0]
@@ -115,9 +114,9 @@ def test_ground_test_energy_balance_books_dampers_and_torque_law_friction():
     assert d["peak_attitude_deg"] == [0.0, 0.0, 0.0] and d["max_bus_position_drift_m"] == 0.0
 
 
-def test_attitude_control_on_a_clamped_bus_is_refused_by_name():
+def test_attitude_control_on_a_clamped_bus_is_refused_by_name(generated_model):
     cfg = config_from_dict(_ground_test())
-    model = ensure_model(cfg)
+    model = generated_model(cfg)
     for name in ("friction_pd", "friction_fuzzy", "friction_fuzzy_smooth"):
         with pytest.raises(ValueError, match=f"{name}.*bus.fixed"):
             SCENARIOS[name].setup(cfg, model)
@@ -152,7 +151,7 @@ def test_the_ground_test_fmu_has_no_bus_and_matches_simulate(tmp_path):
 
 
 @pytest.mark.slow
-def test_the_rig_reaction_of_two_wings_is_both_roots_together():
+def test_the_rig_reaction_of_two_wings_is_both_roots_together(generated_model):
     """A two-wing ground test: the whole load the clamped bus puts on the array (both roots' forces
     in bus axes, summed: metrics.rig_load) equals the rate of change of the array's linear momentum
     (the chain rule through ``momentum`` and ``forward_dynamics``) at the run's samples, and the
@@ -160,7 +159,7 @@ def test_the_rig_reaction_of_two_wings_is_both_roots_together():
     from solardeploy.runtime.metrics import rig_load
 
     cfg = config_from_dict(with_wing_count(_ground_test(), 2))
-    ensure_model(cfg)  # generated on first use
+    generated_model(cfg)  # generated on first use
     result = evaluate_scenario(cfg, SCENARIOS["friction"], IntegratorOptions(output_step=0.05))
     model, tr, p = result.model, result.trajectory, result.setup.p
     force, _ = rig_load(tr, model.structure, model, p)

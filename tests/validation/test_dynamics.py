@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from solardeploy.tests.conftest import config_for, model_for
-from solardeploy.tests.validation.test_references import random_geometry_config
 from solardeploy.tests.numeric import NewtonEuler, NumericModel, hinge_torques, random_state
+from solardeploy.tests.validation.test_references import random_geometry_config
 
 
 def _setup(panels: int, random_geometry: bool = False):
