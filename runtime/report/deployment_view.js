@@ -1,4 +1,4 @@
-/* The report's 3-D view of the deployment (solardeploy, runtime/deployment_view.py): boxes moved
+/* The report's 3-D view of the deployment (solardeploy, runtime/report/deployment_view.py): boxes moved
  * by the run's frames, drawn on a 2-D canvas (orthographic, painter's order, Lambert shading).
  * No library, no network. window.deploymentView exposes the kinematics for tests. */
 (function () {
