@@ -27,7 +27,7 @@ from typing import Any
 from solardeploy.codegen.core_api import api_entry, header_calls
 from solardeploy.codegen.templates import c_double, c_identifier, render
 from solardeploy.modeling.model_spec import ModelSpec
-from solardeploy.modeling.name_tables import CONTROL_MODES, INTEGRATOR_METHODS, method_list
+from solardeploy.modeling.name_tables import CONTROL_MODES, FIXED_STEP_RANGE, INTEGRATOR_METHODS, method_list
 from solardeploy.modeling.results import QUADRATURES, TimeSeries, core_outputs, quadrature_columns
 
 #: bumped whenever the core's C API or the layout of its structs changes
@@ -313,7 +313,7 @@ def tables_header(name: str, entry: Mapping[str, Any], sizes: Mapping[str, Mappi
         n_error=len(entry["state"]) + len(scalars) - (0 if flexible else 1),
         outputs=[s.name for s in entry_outputs(entry)], status=list(STATUS), events=list(EVENTS),
         methods=INTEGRATOR_METHODS.entries, fixed_methods=[m for m in INTEGRATOR_METHODS if m.fixed_step],
-        method_names=method_list(),
+        method_names=method_list(), fixed_step_range=FIXED_STEP_RANGE,
         p={"axes": contiguous("hinges.axes", n_h, 3), "deployed": contiguous("hinges.deployed_angle", n_h),
            "latch_on": names.index("latch.x2_offset"), "latch_off": names.index("latch.x1_offset"),
            "x3": names.index("latch.x3_offset"), "x4": names.index("latch.x4_offset"),

@@ -141,6 +141,9 @@ INTEGRATOR_METHODS: Registry[IntegratorMethod] = Registry("integrator.method", (
                                        "crossing or a stop contact lies in the frame"),
 ))
 FIXED_STEP_METHODS = tuple(m.name for m in INTEGRATOR_METHODS if m.fixed_step)
+#: the steps the fixed methods take, s: below 1e-9 s a deployment of seconds is 1e9 steps (no budget
+#: is that large), above 1 s a frame spans a whole latch-up; the core and the runtime refuse others
+FIXED_STEP_RANGE: tuple[float, float] = (1e-9, 1.0)
 if [m.number for m in INTEGRATOR_METHODS] != list(range(len(INTEGRATOR_METHODS))):
     raise AssertionError("INTEGRATOR_METHODS: numbered 0, 1, ... in order (the core checks 0 <= method < n)")
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from solardeploy.modeling.name_tables import FIXED_STEP_METHODS, INTEGRATOR_METHODS
+from solardeploy.modeling.name_tables import FIXED_STEP_METHODS, FIXED_STEP_RANGE, INTEGRATOR_METHODS
 
 #: the relative tolerances the integrator can meet: double precision ends near 1e-16, and the
 #: error estimate of a step needs a few digits above that; past 0.1 there is no accuracy at all
@@ -35,9 +35,10 @@ class IntegratorOptions:
 
     def check(self) -> None:
         if INTEGRATOR_METHODS.get(self.method).fixed_step:
-            if not (math.isfinite(self.step) and self.step > 0):
+            low, high = FIXED_STEP_RANGE
+            if not (isinstance(self.step, int | float) and low <= self.step <= high):
                 raise ValueError(f"integrator.step (--step) = {self.step!r}: the fixed method {self.method} "
-                                 "needs a finite step > 0 s (e.g. --step 0.001)")
+                                 f"takes a step from {low!r} s to {high!r} s (e.g. --step 0.001)")
             if self.output_step < self.step * (1 - 1e-9):
                 raise ValueError(f"integrator.output_step = {self.output_step!r}: must not be shorter than the "
                                  f"fixed step {self.step!r} s")

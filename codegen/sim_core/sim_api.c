@@ -37,6 +37,12 @@ static int bad_handle(const SD_SIM *c) {
         || strncmp(c->structure, SD_STRUCTURE, sizeof c->structure) != 0;
 }
 
+/* the tag cleared by a store the compiler must keep (a plain one before free is a dead store that
+   -O1 and above remove, and a freed handle would then still pass bad_handle) */
+static void forget(SD_SIM *c) {
+    *(volatile unsigned *)&c->magic = 0u;
+}
+
 static int refuse(SD_SIM *c, const char *fmt, double value) {
     snprintf(c->msg, sizeof c->msg, fmt, value);
     return SD_ST_BAD_ARGUMENT;
@@ -78,9 +84,9 @@ static const char *check_options(const SD_OPTIONS *o, char *why, size_t n) {
         snprintf(why, n, "options.control_mode = %d: allowed 0 to %d", o->control_mode, SD_N_MODES - 1);
     else if (o->method < 0 || o->method >= SD_N_METHODS)  /* the methods: modeling/name_tables.py */
         snprintf(why, n, "options.method = %d: allowed " SD_METHOD_NAMES, o->method);
-    else if (SD_METHOD_IS_FIXED(o->method) && !(o->fixed_step > 0.0 && isfinite(o->fixed_step)))
-        snprintf(why, n, "options.fixed_step = %g s: the fixed methods (" SD_FIXED_METHOD_NAMES ") need a finite "
-                 "step > 0", o->fixed_step);
+    else if (SD_METHOD_IS_FIXED(o->method) && !(o->fixed_step >= SD_FIXED_STEP_MIN && o->fixed_step <= SD_FIXED_STEP_MAX))
+        snprintf(why, n, "options.fixed_step = %g s: the fixed methods (" SD_FIXED_METHOD_NAMES ") take a step "
+                 "from %g s to %g s", o->fixed_step, SD_FIXED_STEP_MIN, SD_FIXED_STEP_MAX);
     else return NULL;
     return why;
 }
@@ -242,7 +248,7 @@ int SD_API(create)(const double *p, const double *x0, const SD_OPTIONS *options,
     }
     if (c->status != SD_ST_OK) {
         if (msg && msg_len > 0) snprintf(msg, (size_t)msg_len, "%s", c->msg);
-        c->magic = 0;
+        forget(c);
         free(c);
         return SD_ST_FAILED;
     }
@@ -589,11 +595,19 @@ int SD_API(step_frame)(SD_SIM *c, double dt) {
  * one shortened to land on t_end (a remainder below 1e-9 of a step is rounding: t_end is reached) */
 static int advance_fixed(SD_SIM *c, double t_end) {
     const double h = c->opt.fixed_step;
+    long steps_call = 0;
     int status;
     while (c->t_int < t_end) {
         double dt = t_end - c->t_int;
         if (dt <= 1e-9 * h) { c->t_int = c->t = t_end; break; }
         if (dt > h) dt = h;
+        if (c->opt.max_steps_per_call > 0 && steps_call >= c->opt.max_steps_per_call) {  /* as the adaptive */
+            c->t = c->t_int;
+            snprintf(c->msg, sizeof c->msg, "%ld fixed steps (options.max_steps_per_call) reached t = %.9g s of "
+                     "the requested %.9g s", c->opt.max_steps_per_call, c->t, t_end);
+            return SD_ST_BUDGET;
+        }
+        ++steps_call;
         if ((status = fixed_begin(c, dt, "advance")) != SD_ST_OK) return status;
         if (c->opt.method == SD_METHOD_FRAME) status = frame_core(c, dt);
         else if ((status = fixed_pieces(c, dt, 0)) == SD_ST_OK) fixed_end(c);
@@ -712,7 +726,7 @@ int SD_API(copy)(SD_SIM *to, const SD_SIM *from) {
 
 void SD_API(free)(SD_SIM *c) {
     if (bad_handle(c)) return;
-    c->magic = 0;
+    forget(c);
     free(c);
 }
 
@@ -724,7 +738,17 @@ int SD_API(series)(int n, const double *x, const double *p, const double *quat_r
     casadi_int iw[SD_SZ_IW];
     casadi_real w[SD_SZ_W];
     int i, j;
-    const char *name = "";
+    const char *name = "", *problem = NULL;
+    char why[220];
+    if (n < 0) problem = "n must be >= 0";
+    else if (!x || !p || !err || !kinetic || !potential || !linear || !angular || !drive || !cable_loop
+             || (!SD_FIXED_BASE && !quat_ref))
+        problem = "x, p, quat_ref and every output array must not be NULL";
+    else problem = physical_problem(p, why, sizeof why);
+    if (problem) {
+        if (msg && msg_len > 0) snprintf(msg, (size_t)msg_len, "%s", problem);
+        return SD_ST_BAD_ARGUMENT;
+    }
     for (j = 0; j < n; ++j) {
         const double *xj = x + (size_t)j * SD_NX;
 #if SD_FIXED_BASE

@@ -65,6 +65,8 @@
 #define SD_METHOD_NAMES "0 (dopri5), 1 (ros34pw2), 2 (auto), 3 (rk4), 4 (frame)"
 #define SD_METHOD_IS_FIXED(m) ((m) == SD_METHOD_RK4 || (m) == SD_METHOD_FRAME)
 #define SD_FIXED_METHOD_NAMES "rk4, frame"
+#define SD_FIXED_STEP_MIN 1e-09
+#define SD_FIXED_STEP_MAX 1.0
 #define SD_P_AXES 57  /* hinges.axes[k,i] at + 3 k + i */
 #define SD_P_DEPLOYED 69
 #define SD_P_LATCH_ON 92  /* engagement: deployed + x2_offset */

@@ -603,3 +603,39 @@ def test_co_simulation_steps_the_frame_method_as_simulate_does(fmu_path):
     with pytest.raises(FMICallException):
         fmpy.simulate_fmu(str(fmu_path), fmi_type="CoSimulation", stop_time=1.0,
                           start_values={"integration_method": 9})
+
+
+@pytest.mark.parametrize("method", [3, 4], ids=["rk4", "frame"])
+def test_the_fixed_methods_keep_the_do_step_budget(fmu_path, tmp_path, method):
+    """integration_method rk4 or frame at fixed_step = 1e-4 s with dostep_max_steps = 1000:
+    doStep(0, 1 s) stops at the budget (fmi2Discard) at t = 0.1 s, and the next doStep goes on
+    from there; a fixed_step of 1e-300 s is refused at initialization, naming the option."""
+    from fmpy.fmi2 import fmi2LastSuccessfulTime
+
+    md = fmpy.read_model_description(str(fmu_path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    slave, _ = _slave(fmu_path, tmp_path)
+    slave.instantiate()
+    slave.setupExperiment(startTime=0.0)
+    slave.setInteger([vr["integration_method"], vr["dostep_max_steps"]], [method, 1000])
+    slave.setReal([vr["fixed_step"]], [1e-4])
+    slave.enterInitializationMode()
+    slave.exitInitializationMode()
+    with pytest.raises(FMICallException):
+        slave.doStep(0.0, 1.0)
+    reached = slave.getRealStatus(fmi2LastSuccessfulTime)
+    assert abs(reached - 0.1) < 1e-9
+    with pytest.raises(FMICallException):
+        slave.doStep(reached, 1.0 - reached)
+    assert abs(slave.getRealStatus(fmi2LastSuccessfulTime) - 0.2) < 1e-9
+    slave.terminate()
+    slave.freeInstance()
+    tiny, _ = _slave(fmu_path, tmp_path / "tiny")
+    tiny.instantiate()
+    tiny.setupExperiment(startTime=0.0)
+    tiny.setInteger([vr["integration_method"]], [method])
+    tiny.setReal([vr["fixed_step"]], [1e-300])
+    with pytest.raises(FMICallException):
+        tiny.enterInitializationMode()
+        tiny.exitInitializationMode()
+    tiny.freeInstance()

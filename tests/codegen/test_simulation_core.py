@@ -200,6 +200,39 @@ def test_the_fixed_step_mode_allocates_nothing_after_create(tmp_path):
     assert "allocations 0" in proc.stdout
 
 
+def _hostile_core(tmp_path: Path, flags: list[str]) -> subprocess.CompletedProcess:
+    """tests/data/core_hostile.c against the default model's simulation core, built with ``flags``."""
+    model = ensure_model(load_config())
+    text = _data("core_hostile.c").replace("@MODEL@", model.name).replace("@UPPER@", model.name.upper())
+    (tmp_path / "core_hostile.c").write_text(text)
+    core = [model.folder.parent / rel for rel in model.entry["simulation_c_sources"]]
+    sources = [tmp_path / "core_hostile.c", *core]
+    exe = tmp_path / "core_hostile"
+    _compile(sources, exe, [model.folder], flags)
+    return subprocess.run([str(exe)], capture_output=True, text=True, timeout=600)
+
+
+def test_the_c_apis_hostile_calls_are_refused_at_the_shipped_optimisation(tmp_path):
+    """At -O2 (the Makefile's and CMake's default): a handle freed twice is refused, not freed
+    again, and calls on a freed handle return BAD_HANDLE (the tag's clearing is a store the compiler
+    keeps); sim_series refuses NULL pointers and a NaN parameter; rk4 and frame stop at
+    max_steps_per_call with the time reached; a fixed step outside [1e-9, 1] s is refused by name."""
+    proc = _hostile_core(tmp_path, ["-O2", "-Wl,--wrap=free"])
+    assert proc.returncode == 0 and "0 failures" in proc.stdout, proc.stdout + proc.stderr[-3000:]
+
+
+@pytest.mark.slow
+def test_the_c_apis_hostile_calls_run_clean_under_sanitizers(tmp_path):
+    """The same calls (but those on a freed handle, which ASan reports as the use-after-free they
+    are) under -fsanitize=address,undefined: every status as stated, no sanitizer report."""
+    if not _asan_available(tmp_path):
+        pytest.skip("the compiler cannot build and run -fsanitize=address,undefined programs here")
+    proc = _hostile_core(tmp_path, ["-O1", "-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
+                                    "-DNO_FREED_HANDLES"])
+    assert proc.returncode == 0 and "0 failures" in proc.stdout, proc.stdout + proc.stderr[-3000:]
+    assert "ERROR: AddressSanitizer" not in proc.stderr and "runtime error" not in proc.stderr
+
+
 def _asan_available(tmp_path: Path) -> bool:
     probe = tmp_path / "probe.c"
     probe.write_text("int main(void) { return 0; }\n")

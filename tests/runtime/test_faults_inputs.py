@@ -315,3 +315,13 @@ def test_the_python_api_takes_str_paths_and_names_a_bad_argument(tmp_path):
         check_request(SimulateRequest(None, tmp_path / "run"))
     with pytest.raises(ValueError, match=r"integrator.max_steps = nan: must be an integer >= 1"):
         IntegratorOptions(max_steps=float("nan")).check()
+
+
+@pytest.mark.parametrize("step", ["1e-300", "5", "nan"])
+def test_a_fixed_step_outside_what_the_core_can_take_is_refused_by_name(tmp_path, step):
+    """1e-300 s once made a doStep of 1 s run for a minute: the fixed methods take 1e-9 s to 1 s,
+    and anything else is refused before a model is loaded, naming the option and the range."""
+    proc = solardeploy_cli(*FREE, "--method", "rk4", "--step", step, "--out", "out", cwd=tmp_path)
+    err = _one_line_error(proc)
+    assert "integrator.step (--step)" in err and "from 1e-09 s to 1.0 s" in err
+    assert not (tmp_path / "out").exists()
