@@ -47,13 +47,15 @@ def write_trajectory(folder: Folder, stem: str, model: GeneratedModel, tr: Traje
     """``<stem>.csv`` (headers with units) and ``<stem>.npz`` of one trajectory in ``folder``."""
     heads, data = trajectory_columns(model, tr)
 
-    def csv(fh) -> None:
+    def write_csv(fh) -> None:
         text = io.TextIOWrapper(fh, encoding="utf-8", newline="")
-        np.savetxt(text, data, delimiter=",", header=",".join(heads), comments="", fmt="%.10g")
+        # RFC 4180 quoting: a flexible panel's names hold commas ("flex_bend[1,0] [rad]")
+        csv.writer(text, lineterminator="\n").writerow(heads)
+        np.savetxt(text, data, delimiter=",", comments="", fmt="%.10g")
         text.flush()
         text.detach()
 
-    return [folder.write(f"{stem}.csv", csv),
+    return [folder.write(f"{stem}.csv", write_csv),
             folder.write(f"{stem}.npz", lambda fh: np.savez(fh, data=data, columns=np.array(heads)))]
 
 

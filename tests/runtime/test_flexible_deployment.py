@@ -150,3 +150,24 @@ def test_derive_with_flexible_joints_derives_the_flexible_model(tmp_path):
                  if name in ("v", "omega", "theta_dot", "flex_rate"))
     assert (int(found[1]), int(found[2])) == (speeds, len(tree.parameter_names))
     assert speeds == 6 + 4 + 2 * 2 * 3 and len(tree.parameter_names) > 151  # the rigid model's 151
+
+
+def test_a_flexible_runs_trajectory_csv_reads_as_csv(tmp_path):
+    """The panel series' names hold commas (flex_bend[1,0], panel_bending[1,0]): the header is quoted
+    by RFC 4180, so csv.reader gives as many fields in the header as in every row, and pandas reads
+    the npz's column names."""
+    import csv
+
+    from solardeploy.runtime.folder_files import Folder
+    from solardeploy.runtime.report.run_outputs import write_trajectory
+
+    pandas = pytest.importorskip("pandas", reason="pandas is not installed")
+    result = _run("panel.flex.joints=2")
+    csv_path, npz_path = write_trajectory(Folder.open(tmp_path / "out", create=True), "trajectory",
+                                          result.model, result.trajectory)
+    with open(csv_path, newline="", encoding="utf-8") as fh:
+        rows = list(csv.reader(fh))
+    assert "flex_bend[1,0] [rad]" in rows[0] and len(rows) > 100
+    assert {len(r) for r in rows} == {len(rows[0])}
+    columns = list(np.load(npz_path)["columns"])
+    assert list(pandas.read_csv(csv_path).columns) == columns == rows[0]
