@@ -205,3 +205,16 @@ def test_every_test_that_needs_the_test_extra_skips_without_it():
         if _uses(top) - module_skips:
             bad.append(f"{path.name} imports {sorted(_uses(top) - module_skips)} at its top")
     assert bad == []
+
+
+def test_the_installed_package_holds_the_data_files_it_reads():
+    """Every package-data file the code opens through importlib.resources is installed with it (a
+    package-data key that names no package drops its files from the wheel, silently)."""
+    from importlib import resources
+
+    for package, name in (("solardeploy.runtime.report", "deployment_view.js"),
+                          ("solardeploy.benchmarks", "results_first_use.json"),
+                          ("solardeploy.runtime.montecarlo", "default_dispersions.toml"),
+                          ("solardeploy.codegen", "templates/sim_tables.h.j2"),
+                          ("solardeploy.codegen", "templates/parameters.h.j2")):
+        assert resources.files(package).joinpath(name).is_file(), (package, name)
