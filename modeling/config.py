@@ -16,6 +16,7 @@ names the dotted key, the value and what is allowed.
 from __future__ import annotations
 
 import json
+import sys
 import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields, make_dataclass
@@ -186,7 +187,11 @@ def flattened_sections(data: Mapping[str, Any]) -> dict[str, Any]:
         for parent, _, child in sorted(nested):
             if parent == name and isinstance(table, dict) and isinstance(table.get(child), Mapping):
                 sub = dict(table.pop(child))  # right after its parent, as the schema orders them
-                out[f"{parent}.{child}"] = {**sub, **data.get(f"{parent}.{child}", {})}
+                flat = data.get(f"{parent}.{child}", {})
+                if not isinstance(flat, Mapping):
+                    raise ConfigError(f"{parent}.{child} = {shown(flat)}: must be the table [{parent}.{child}] "
+                                      f"(its keys are set inside it, e.g. {parent}.{child}.joints = 2)")
+                out[f"{parent}.{child}"] = {**sub, **flat}
     return out
 
 
@@ -370,12 +375,41 @@ def _merge(base: Mapping[str, Any], override: Mapping[str, Any]) -> dict[str, An
     return out
 
 
-def parse_toml(text: str, source: str = "<string>") -> dict[str, Any]:
-    """Parse TOML text, turning syntax errors into :class:`ConfigError`."""
+def loads_toml(text: str, source: str) -> dict[str, Any]:
+    """TOML text parsed, every number in the range of a double; ConfigError naming ``source`` for
+    a syntax error, arrays or tables nested deeper than the parser can follow, an integer of more
+    digits than Python converts, or one beyond the double range (named by its key)."""
     try:
-        return flattened_sections(tomllib.loads(text))
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{source}: not valid TOML: {str(exc)[:200]}") from None
+    except RecursionError:
+        raise ConfigError(f"{source}: arrays or tables nested too deep to read (a configuration nests "
+                          "a few levels)") from None
+    except ValueError:  # an integer of more digits than int() converts (sys.int_info)
+        raise ConfigError(f"{source}: a number of more than {sys.get_int_max_str_digits()} digits, more than a "
+                          "number of the configuration ever holds") from None
+    _check_number_range(data, "", source)
+    return data
+
+
+def _check_number_range(value: Any, where: str, source: str) -> None:
+    """ConfigError naming the key of an integer beyond the double range (float() would overflow)."""
+    if isinstance(value, Mapping):
+        for k, v in value.items():
+            _check_number_range(v, f"{where}.{k}" if where else str(k), source)
+    elif isinstance(value, list):
+        for i, v in enumerate(value):
+            _check_number_range(v, f"{where}[{i}]", source)
+    elif isinstance(value, int) and not isinstance(value, bool) and abs(value) > 2**1023:
+        digits = len(str(abs(value)))
+        raise ConfigError(f"{source}: {where} = an integer of {digits} digits: beyond the range of a double "
+                          "(about 1.8e308)")
+
+
+def parse_toml(text: str, source: str = "<string>") -> dict[str, Any]:
+    """Parse TOML text in the schema's flat layout, turning every problem into :class:`ConfigError`."""
+    return flattened_sections(loads_toml(text, source))
 
 
 def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | None = None) -> Config:
@@ -416,6 +450,8 @@ def _resized_defaults(defaults: dict[str, Any], user: Mapping[str, Any]) -> dict
     count = user.get("panel", {}).get("count") if isinstance(user.get("panel"), Mapping) else None
     wings = user.get("wings", {}).get("count") if isinstance(user.get("wings"), Mapping) else None
     resized = defaults
+    if count is not None:
+        check_panel_count("panel.count", count)  # the bound before anything is sized by it
     if isinstance(count, int) and not isinstance(count, bool) and count >= 1:
         resized = with_panel_count(resized, count)
     if isinstance(wings, int) and not isinstance(wings, bool) and 1 <= wings <= MAX_WINGS:
@@ -508,7 +544,7 @@ def load_config_for(path: str | Path | None = None, panels: int | None = None,
         check_not_cut(data, given, data["panel"]["count"], wings, "--wings")
         data = with_wing_count(data, wings)
     if panels is not None:
-        check_count("--panels", panels)
+        check_panel_count("--panels", panels)  # the bound before anything is sized by it
         check_not_cut(data, given, panels, data["wings"]["count"], "--panels")
         data = with_panel_count(data, panels)
     others = [item for item, (s, k, index, _) in parsed if index or (s, k) not in STRUCTURE_KEYS]
@@ -571,8 +607,10 @@ def parse_set(item: str) -> tuple[str, str, tuple[int, ...], Any]:
         raise ConfigError(f"--set {shown(item)}: must be KEY=VALUE with a dotted configuration key, e.g. "
                           "springs.k_drive=0.36 or control.kp[0]=50")
     try:
-        value = tomllib.loads(f"v = {text.strip()}")["v"]
-    except tomllib.TOMLDecodeError:
+        value = loads_toml(f"v = {text.strip()}", f"--set {name}")["v"]
+    except ConfigError as exc:
+        if "not valid TOML" not in str(exc):
+            raise ConfigError(str(exc).replace(f"--set {name}: v = ", f"--set {name} = ")) from None
         value = text.strip()
     section, key, index = parsed
     return section, key, index, value

@@ -325,3 +325,40 @@ def test_a_fixed_step_outside_what_the_core_can_take_is_refused_by_name(tmp_path
     err = _one_line_error(proc)
     assert "integrator.step (--step)" in err and "from 1e-09 s to 1.0 s" in err
     assert not (tmp_path / "out").exists()
+
+
+HUGE = "1" + "0" * 400  #: an integer beyond the double range
+HOSTILE_NUMBERS = [
+    ("huge_integer_in_toml", ("--config", "a.toml"), "[bus]\nmass = " + HUGE + "\n",
+     r"a\.toml: bus\.mass = an integer of 401 digits: beyond the range of a double"),
+    ("huge_integer_in_set", ("--set", "panel.mass[0]=" + HUGE), None,
+     r"--set panel\.mass\[0\] = an integer of 401 digits: beyond the range of a double"),
+    ("100000_digits", ("--set", "bus.mass=" + "1" * 100_000), None,
+     r"--set bus\.mass: a number of more than \d+ digits"),
+    ("nested_3000_deep", ("--config", "a.toml"), "[bus]\nmass = " + "[" * 3000 + "1" + "]" * 3000 + "\n",
+     r"a\.toml: arrays or tables nested too deep to read"),
+    ("quoted_key_beside_its_table", ("--config", "a.toml"), '"panel.flex" = 3\n[panel.flex]\njoints = 1\n',
+     r"panel\.flex = 3: must be the table \[panel\.flex\]"),
+    ("huge_panel_count_in_toml", ("--config", "a.toml"), "[panel]\ncount = 99999999999999999999\n",
+     r"panel\.count = 99999999999999999999: must be <= 31"),
+    ("huge_panels_option", ("--panels", "99999999999999999999"), None,
+     r"--panels = 99999999999999999999: must be <= 31"),
+]
+
+
+@pytest.mark.parametrize(("args", "text", "message"), [c[1:] for c in HOSTILE_NUMBERS],
+                         ids=[c[0] for c in HOSTILE_NUMBERS])
+def test_numbers_are_parsed_with_their_bounds_first(tmp_path, args, text, message):
+    """Each once raised OverflowError, RecursionError, TypeError, Python's 4300-digit message or
+    MemoryError after half a minute (it sized arrays before checking the count): now one line
+    naming the key, at once, and no folder written."""
+    import re
+
+    if text is not None:
+        (tmp_path / "a.toml").write_text(text)
+    t0 = time.perf_counter()
+    proc = solardeploy_cli("simulate", "--scenario", "free", "--no-plots", *args, "--out", "out", cwd=tmp_path,
+                           timeout=60)
+    err = _one_line_error(proc)
+    assert re.search(message, err), err
+    assert len(err) < 600 and time.perf_counter() - t0 < 30 and not (tmp_path / "out").exists()
