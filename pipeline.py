@@ -181,13 +181,20 @@ def generate_tree(request: GenerateRequest, progress: Progress | None = None) ->
 
 @dataclass(frozen=True)
 class FmuRequest:
-    """An FMU of ``config``'s model at ``out``; ``native``: the binary for this CPU (the runtime's
-    flags); ``extra_flags``: more compiler flags (e.g. sanitizers)."""
+    """An FMU of ``config``'s model at ``out`` (a file name, str or PathLike); ``native``: the binary
+    for this CPU (the runtime's flags); ``extra_flags``: more compiler flags (e.g. sanitizers)."""
 
     config: Config
     out: Path
     native: bool = False
     extra_flags: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.config, Config):
+            raise TypeError(f"FmuRequest(config = {self.config!r}): must be a Config (load_config ...)")
+        if not isinstance(self.out, str | os.PathLike):
+            raise TypeError(f"FmuRequest(out = {self.out!r}): must be a file name (str or PathLike)")
+        object.__setattr__(self, "out", Path(self.out))
 
 
 @dataclass(frozen=True)
@@ -205,7 +212,12 @@ def build_fmu(request: FmuRequest, progress: Progress | None = None) -> FmuResul
     the binary compiled here with the runtime's compiler). Start values: the stowed state and the
     configuration's parameters."""
     from solardeploy.runtime.native.compiler import host_flags
+    from solardeploy.runtime.run_folder import RunFolderBusyError, check_path_names
 
+    check_path_names(request.out)
+    if request.out.is_dir():
+        raise RunFolderBusyError(f"--out = {str(request.out)!r}: is a folder; give the FMU's file name (e.g. "
+                                 f"{str(request.out / (request.config.model_name + '.fmu'))!r})")
     t_start = time.perf_counter()
     flags = (*(host_flags() if request.native else ()), *request.extra_flags)
     path = _build_fmu(request.config, request.out, progress, flags)

@@ -7,6 +7,8 @@ from __future__ import annotations
 from importlib import resources
 from pathlib import Path
 
+from solardeploy.runtime.run_folder import check_output_folder
+
 #: the example folders, and what each holds
 EXAMPLE_FOLDERS = {
     "arrays": "configurations: simulate --config arrays/NAME.toml",
@@ -37,6 +39,7 @@ def write_examples(out: Path) -> list[Path]:
     if not examples:
         raise RuntimeError("this installation holds no examples (solardeploy's package data is missing)")
     out = Path(out)
+    check_output_folder(out)  # a file, a dangling link, a name too long: one line, nothing written
     clashes = [rel for rel, data in examples.items() if (out / rel).exists()
                and (not (out / rel).is_file() or (out / rel).read_bytes() != data)]
     if clashes:

@@ -91,9 +91,40 @@ def owner_of(folder: Folder) -> str | None:
     return None
 
 
+def check_path_names(path: Path, option: str = "--out") -> None:
+    """Refuse (RunFolderBusyError) an output path the file system cannot hold: a name longer than
+    its NAME_MAX bytes (255 on Linux) or a path longer than PATH_MAX; and a link to nothing."""
+    def limits(folder: str) -> tuple[int, int]:
+        try:
+            return os.pathconf(folder, "PC_NAME_MAX"), os.pathconf(folder, "PC_PATH_MAX")
+        except (OSError, ValueError):
+            return 255, 4096
+
+    name_max, path_max = limits(".")
+    for part in Path(path).parts:  # first: stat itself fails on a name too long
+        if len(os.fsencode(part)) > name_max:
+            raise RunFolderBusyError(f"{option} = {str(path)[:60]!r}...: the name {part[:20]!r}... has "
+                                     f"{len(os.fsencode(part))} bytes; a name holds at most {name_max} here")
+    existing = Path(path)
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    name_max, path_max = limits(str(existing))
+    for part in Path(path).parts:
+        if len(os.fsencode(part)) > name_max:
+            raise RunFolderBusyError(f"{option} = {str(path)[:60]!r}...: the name {part[:20]!r}... has "
+                                     f"{len(os.fsencode(part))} bytes; a name holds at most {name_max} here")
+    if len(os.fsencode(os.path.abspath(path))) >= path_max:
+        raise RunFolderBusyError(f"{option} = {str(path)[:60]!r}...: a path of {len(str(path))} characters; "
+                                 f"a path holds fewer than {path_max} bytes here")
+    if Path(path).is_symlink() and not Path(path).exists():
+        raise RunFolderBusyError(f"{option} = {str(path)!r}: is a link to {os.readlink(path)!r}, which does "
+                                 "not exist; give a folder or a new name (the link is left as it is)")
+
+
 def check_output_folder(folder: Path, option: str = "--out") -> None:
     """Refuse (RunFolderBusyError) an output path that is a file or a folder this process cannot
-    create or write: before any work is done."""
+    create or write, a name the file system cannot hold or a dangling link: before any work is done."""
+    check_path_names(folder, option)
     if folder.exists() and not folder.is_dir():
         raise RunFolderBusyError(f"{option} = {str(folder)!r}: is an existing file, not a folder; "
                                  "choose a folder")
@@ -112,6 +143,7 @@ def check_output_file(path: Path, option: str = "--out", written_by: str | None 
     """Refuse (RunFolderBusyError) an output file path that is a folder or cannot be written, or an
     existing file solardeploy did not write: one whose first line does not name ``written_by``
     (e.g. "solardeploy tune", the header of the files it writes; None: every existing file)."""
+    check_path_names(path, option)
     if path.is_dir():
         raise RunFolderBusyError(f"{option} = {str(path)!r}: is a folder; give a file name (e.g. "
                                  f"{str(path / 'tuned.toml')!r})")

@@ -265,3 +265,46 @@ def test_a_planted_record_removes_nothing_it_names_outside_the_commands_outputs(
     line = err.strip().splitlines()[-1]
     assert "records 'notes.txt', which simulate never writes" in line and "nothing was moved or removed" in line
     assert folder_bytes(out) == before
+
+
+OUTPUT_PATH_CASES = [
+    ("dangling_link_out", ("simulate", "--scenario", "free", "--no-plots"), "lnk",
+     "is a link to '/nonexistent/target', which does not exist"),
+    ("name_of_300_characters", ("simulate", "--scenario", "free", "--no-plots"), "x" * 300,
+     "has 300 bytes; a name holds at most 255 here"),
+    ("montecarlo_name_of_300_characters", ("montecarlo", "--runs", "2", "--scheduler", "serial"), "y" * 300,
+     "has 300 bytes; a name holds at most 255 here"),
+    ("examples_into_a_file", ("examples",), "afile", "is an existing file, not a folder"),
+    ("examples_into_a_dangling_link", ("examples",), "lnk", "which does not exist"),
+    ("fmu_into_a_folder", ("fmu",), "adir",
+     "is a folder; give the FMU's file name (e.g. 'adir/array3_stribeck.fmu')"),
+    ("tune_into_a_name_of_300_characters", ("tune",), "z" * 296 + ".toml", "a name holds at most 255 here"),
+]
+
+
+@pytest.mark.parametrize(("command", "out", "message"), [c[1:] for c in OUTPUT_PATH_CASES],
+                         ids=[c[0] for c in OUTPUT_PATH_CASES])
+def test_an_output_path_the_file_system_cannot_take_is_refused_in_one_line(tmp_path, command, out, message):
+    """Each raised FileExistsError, OSError (name too long), NotADirectoryError or IsADirectoryError:
+    now exit 2 and one line, and the link, the file and the folder are left as they were."""
+    (tmp_path / "lnk").symlink_to("/nonexistent/target")
+    (tmp_path / "afile").write_text("the user's\n")
+    (tmp_path / "adir").mkdir()
+    before = sorted(p.name for p in tmp_path.iterdir())
+    proc = solardeploy_cli(*command, "--out", out, cwd=tmp_path)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr[-2000:]
+    assert message in proc.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == before
+    assert (tmp_path / "afile").read_text() == "the user's\n"
+    assert os.readlink(tmp_path / "lnk") == "/nonexistent/target"
+
+
+def test_an_fmu_request_takes_str_paths_and_names_a_wrong_type():
+    from solardeploy.modeling.config import load_config
+    from solardeploy.pipeline import FmuRequest
+
+    assert FmuRequest(load_config(), "model.fmu").out == Path("model.fmu")
+    with pytest.raises(TypeError, match=r"FmuRequest\(out = None\): must be a file name"):
+        FmuRequest(load_config(), None)
+    with pytest.raises(TypeError, match=r"FmuRequest\(config = 'x'\): must be a Config"):
+        FmuRequest("x", "model.fmu")
