@@ -23,6 +23,7 @@ import numpy as np
 
 from solardeploy.modeling.array_tree import array_tree
 from solardeploy.modeling.config import Config
+from solardeploy.runtime.report.record_schemas import read_trajectory
 from solardeploy.runtime.rotations import axis_rotation, quaternion_rotation
 
 #: m, the yoke's drawn cross-section (the configuration gives its length alone)
@@ -156,15 +157,14 @@ def scene_of_run(run, config: Config, summaries: Mapping, titles: Mapping[str, s
     """The scene of a recorded simulate run (a :class:`~solardeploy.runtime.run_folder.RecordedRun`):
     every scenario of ``summaries`` (RunSummary by name) whose trajectory (npz) the folder holds,
     each file read through the run's record (its hash checked)."""
-    import io
 
     runs, events = {}, {}
     for name, summary in summaries.items():
         file = f"trajectory_{name}.npz"
         if file not in run.record.get("files", {}):
             continue
-        with np.load(io.BytesIO(run.read(file)), allow_pickle=False) as table:
-            runs[name] = columns_of(list(table["columns"]), table["data"], int(summary.hinges))
+        columns, values = read_trajectory(run.folder / file, run.read(file))
+        runs[name] = columns_of(columns, values, int(summary.hinges))
         events[name] = [(e["t_s"], e["hinge"], e["event"]) for e in (summary.events or [])]
     return scene(config, runs, events, titles, limit)
 

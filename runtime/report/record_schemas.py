@@ -15,6 +15,8 @@ from functools import cache
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from solardeploy.modeling.results import SUMMARY_VALUES, SummaryValue
 from solardeploy.runtime import strict_json
 
@@ -49,11 +51,33 @@ RUN_RECORD: dict[str, Any] = {
     },
 }
 
+#: the objects of a summary's lists of objects, by key, as the readers use them (report, events.csv, 3-D view)
+SUMMARY_OBJECTS: dict[str, dict[str, Any]] = {
+    "events": {"type": "object", "required": ["t_s", "hinge", "event"],
+               "properties": {"t_s": _NUMBER, "hinge": _INTEGER, "event": {"type": "string"},
+                              "bodies": {"type": "string"}}},
+    "latch_outcomes": {"type": "object", "required": ["hinge", "outcome"],
+                       "properties": {"hinge": _INTEGER, "outcome": {"type": "string"},
+                                      "bodies": {"type": "string"}, "engaged_s": _NUMBER_OR_NULL,
+                                      "overloaded_s": _NUMBER_OR_NULL, "fell_back_s": _NUMBERS,
+                                      "relatched_s": _NUMBERS}},
+}
+#: strict JSON's record of the non-finite values: a JSON Pointer -> what the null stands for
+_NON_FINITE = {"type": "object", "propertyNames": {"pattern": "^/"},
+               "additionalProperties": {"enum": ["Infinity", "-Infinity", "NaN"]}}
+#: where a result was made (runtime/provenance.py), as the report shows it
+_PROVENANCE = {"type": "object", "properties": {
+    "machine": {"type": "object", "properties": {k: {"type": "string"}
+                                                 for k in ("host", "system", "processor", "python")}},
+    "command_line": {"type": "string"}, "date_utc": {"type": "string"},
+    "solardeploy_version": {"type": "string"}}}
+
+
 def _summary_value_schema(v: SummaryValue) -> dict[str, Any]:
+    objects = {"type": "array", "items": SUMMARY_OBJECTS.get(v.key, {"type": "object"})}
     kind = {"number_or_null": _NUMBER_OR_NULL, "numbers": _NUMBERS, "integer": _INTEGER,
             "count": {"type": "integer", "minimum": 1}, "boolean": {"type": "boolean"},
-            "string_or_null": {"type": ["string", "null"]},
-            "objects": {"type": "array", "items": {"type": "object"}}}[v.kind]
+            "string_or_null": {"type": ["string", "null"]}, "objects": objects}[v.kind]
     return {**kind, "minItems": 3, "maxItems": 3} if v.per == "axes" else kind
 
 
@@ -76,10 +100,10 @@ SUMMARY: dict[str, Any] = {
         "model": {"type": "string"},
         "rtol": _NUMBER,
         "method": {"type": "string"},
-        "provenance": {"type": "object"},
+        "provenance": _PROVENANCE,
         "failed": {"type": "object", "additionalProperties": {"type": "object"}},
         "status": {"type": "string"},
-        "non_finite": {"type": "object", "additionalProperties": {"type": "string"}},
+        "non_finite": _NON_FINITE,
         # simulate --check-discretisation (runtime/discretisation.py)
         "discretisation": {"type": "object", "required": ["verdict", "rows"], "properties": {
             "verdict": {"type": "string"}, "joints": _INTEGER,
@@ -145,7 +169,7 @@ SWEEP_RECORD: dict[str, Any] = {
         "outcomes": {"type": "object", "additionalProperties": _OUTCOME_VALUE},
         "margin_curves": {"type": "array", "items": _NUMBERS},
         "wall_time_s": _NUMBER_OR_NULL,
-        "non_finite": {"type": "object", "additionalProperties": {"type": "string"}},
+        "non_finite": _NON_FINITE,
     },
 }
 
@@ -193,6 +217,9 @@ def parse_json(path: Path, data: bytes, schema: Mapping[str, Any]) -> dict[str, 
         raise RecordShapeError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
     except json.JSONDecodeError as exc:
         raise RecordShapeError(f"{path}: not valid JSON (at line {exc.lineno}, column {exc.colno})") from None
+    except RecursionError:
+        raise RecordShapeError(f"{path}: arrays or objects nested too deep to read (a record nests a few "
+                               "levels)") from None
     check_shape(path, document, schema)
     if schema is SUMMARY:
         for name, scenario in document["scenarios"].items():
@@ -202,3 +229,31 @@ def parse_json(path: Path, data: bytes, schema: Mapping[str, Any]) -> dict[str, 
                     raise RecordShapeError(f"{path}: key 'scenarios/{name}/{key}': holds {len(scenario[key])} "
                                            f"values for {n} hinges")
     return strict_json.restore(document)
+
+
+def read_trajectory(path: Path, data: bytes) -> tuple[list[str], np.ndarray]:
+    """The column names and the (samples x columns) float table of a trajectory's npz (its bytes
+    ``data``), read without unpickling; RecordShapeError naming ``path`` when it is not an npz,
+    holds objects, lacks ``columns`` or ``data`` or their shapes disagree."""
+    import io
+    import zipfile
+
+    try:
+        with np.load(io.BytesIO(data), allow_pickle=False) as table:
+            missing = sorted({"columns", "data"} - set(table.files))
+            if missing:
+                raise RecordShapeError(f"{path}: holds no {' and no '.join(missing)} (a trajectory holds both)")
+            columns, values = table["columns"], table["data"]
+    except RecordShapeError:
+        raise
+    except ValueError as exc:  # object arrays, pickled data: never unpickled
+        raise RecordShapeError(f"{path}: not a trajectory solardeploy wrote (it holds Python objects, which "
+                               f"are never loaded: {str(exc)[:80]})") from None
+    except (OSError, EOFError, zipfile.BadZipFile) as exc:
+        raise RecordShapeError(f"{path}: not an npz archive ({str(exc)[:80]})") from None
+    if (columns.ndim != 1 or columns.dtype.kind != "U" or values.ndim != 2 or values.dtype.kind != "f"
+            or values.shape[1] != columns.size):
+        raise RecordShapeError(f"{path}: columns {columns.dtype}{list(columns.shape)} and data "
+                               f"{values.dtype}{list(values.shape)} are not a trajectory's (names and a float "
+                               "table of as many columns)")
+    return [str(c) for c in columns], values
