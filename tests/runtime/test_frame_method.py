@@ -65,7 +65,8 @@ def test_the_frame_method_at_1_ms_holds_the_latch_and_rk4_does_not(scenario):
 
 
 def test_a_fixed_method_needs_its_step_and_an_adaptive_one_refuses_it():
-    with pytest.raises(ValueError, match=r"integrator.step \(--step\) = 0.0: the fixed method frame needs"):
+    wanted = r"integrator.step \(--step\) = 0.0: the fixed method frame takes a step from"
+    with pytest.raises(ValueError, match=wanted):
         IntegratorOptions(method="frame").check()
     with pytest.raises(ValueError, match="only the fixed methods"):
         IntegratorOptions(method="auto", step=1e-3).check()
