@@ -157,6 +157,8 @@ def _record_problem(line: bytes, digest: str, limit: int) -> tuple[str | None, d
         record = json.loads(line)
     except ValueError:
         return "not JSON", None
+    except RecursionError:
+        return "nested deeper than a record ever is", None
     if not isinstance(record, dict):
         return f"a JSON {type(record).__name__}, not a record", None
     run = record.get("run")

@@ -69,6 +69,18 @@ def test_a_bad_line_is_set_aside_and_every_valid_record_is_kept(tmp_path, clean)
     _assert_results_equal_clean(out, clean)
 
 
+def test_a_line_nested_50000_deep_is_set_aside_not_a_recursion_error(tmp_path, clean):
+    out = _sweep_copy(tmp_path, clean)
+    lines = _lines(clean)
+    deep = b'{"run": 3, "x": ' + b"[" * 50_000 + b"]" * 50_000 + b"}\n"
+    (out / "runs.jsonl").write_bytes(b"".join([*lines[:4], deep, *lines[4:]]))
+    proc = solardeploy_cli(*ARGS, "--out", "mc", "--resume", cwd=tmp_path)
+    assert proc.returncode == 0 and "Traceback" not in proc.stderr, proc.stderr[-2000:]
+    assert "line 5: nested deeper than a record ever is" in proc.stderr
+    assert (out / REJECTED_RUNS_FILE).read_bytes() == deep
+    _assert_results_equal_clean(out, clean)
+
+
 @pytest.mark.parametrize("mutation", ["run -1", "no run", "a list", "string index", "another sweep",
                                       "torn last line", "identical duplicate", "a string outcome",
                                       "a sample that is no number"])
