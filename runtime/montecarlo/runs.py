@@ -97,6 +97,16 @@ def nominal_values(spec: SweepSpec) -> dict[str, float]:
     return {d.name: float(p[model.parameter_position(d.name)]) for d in spec.dispersions}
 
 
+class WallBudgetExceededError(Exception):
+    """A run that ended after its wall-clock budget although the budget's stop did not reach it (the
+    timer thread woke late): incomplete like one the stop cut, so the budget does not depend on
+    when a thread is scheduled."""
+
+    def __init__(self, reason: str, t: float) -> None:
+        super().__init__(reason)
+        self.reason, self.t = reason, t
+
+
 def _simulate_within_budget(spec: SweepSpec, model: GeneratedModel, cfg: Config):
     setup = scenario(spec.scenario, cfg).setup(cfg, model)
     simulation_library(model)  # built or loaded before the clock starts: not charged to the run
@@ -104,11 +114,15 @@ def _simulate_within_budget(spec: SweepSpec, model: GeneratedModel, cfg: Config)
     reason = f"wall-clock budget of {spec.max_wall:g} s exceeded"
     timer = threading.Timer(spec.max_wall, monitor.cancel, (reason,))
     timer.daemon = True
+    started = time.perf_counter()
     timer.start()
     try:
         tr = simulate_setup(model, setup, spec.options, monitor)
     finally:
         timer.cancel()
+    elapsed = time.perf_counter() - started
+    if elapsed > spec.max_wall:
+        raise WallBudgetExceededError(f"{reason} (the run took {elapsed:.3g} s)", float(tr.t[-1]))
     return setup.p, tr
 
 
@@ -133,6 +147,9 @@ def run_one(spec: SweepSpec, index: int, nominal: dict[str, float],
         p, tr = _simulate_within_budget(spec, model, cfg)
     except IntegrationCancelledError as exc:
         record.update(status=INCOMPLETE, reason=f"{exc.reason} at t = {exc.t:.3f} s; {exc.diagnosis}")
+        return record
+    except WallBudgetExceededError as exc:
+        record.update(status=INCOMPLETE, reason=f"{exc.reason}, ending at t = {exc.t:.3f} s")
         return record
     except IntegrationError as exc:
         record.update(status="failed", reason=f"{exc.reason} at t = {exc.t:.3f} s; {exc.diagnosis}")

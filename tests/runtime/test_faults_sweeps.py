@@ -347,3 +347,16 @@ def test_run_sweep_refuses_bad_options_by_name(tmp_path):
     with pytest.raises(ConfigError, match="--seed = -1"):
         run_sweep(spec, 2, tmp_path / "mc", "serial")
     assert not (tmp_path / "mc").exists()
+
+
+def test_a_wall_budget_shorter_than_any_run_makes_every_run_incomplete(tmp_path):
+    """--max-wall 1e-6: every run is incomplete, whether the budget's stop cut it or the timer woke
+    after the run had ended (it once marked 1 of 3, depending on when the thread was scheduled)."""
+    proc = solardeploy_cli("montecarlo", "--scheduler", "serial", "--runs", "3", "--max-wall", "1e-6",
+                           "--no-plots", "--out", "mc", cwd=tmp_path)
+    assert proc.returncode == 1, proc.stderr[-2000:]
+    assert "3 of 3 runs met their wall-clock budget" in proc.stderr
+    records = [json.loads(line) for line in (tmp_path / "mc" / "runs.jsonl").read_text().splitlines()]
+    assert [r["status"] for r in records] == ["incomplete"] * 3
+    assert all("wall-clock budget of 1e-06 s exceeded" in r["reason"] for r in records)
+    assert json.loads((tmp_path / "mc" / "statistics.json").read_text())["incomplete_runs"] == 3
