@@ -11,6 +11,7 @@ import math
 from dataclasses import dataclass
 
 from solardeploy.modeling.name_tables import FIXED_STEP_METHODS, FIXED_STEP_RANGE, INTEGRATOR_METHODS
+from solardeploy.runtime.request_fields import check_fields
 
 #: the relative tolerances the integrator can meet: double precision ends near 1e-16, and the
 #: error estimate of a step needs a few digits above that; past 0.1 there is no accuracy at all
@@ -58,3 +59,6 @@ class IntegratorOptions:
             raise ValueError(f"integrator.h_min = {self.h_min!r}: must be < h_max = {self.h_max!r}")
         if isinstance(self.max_steps, bool) or not isinstance(self.max_steps, int) or self.max_steps < 1:
             raise ValueError(f"integrator.max_steps = {self.max_steps!r}: must be an integer >= 1")
+
+    def __post_init__(self) -> None:
+        check_fields(self)  # TypeError / ValueError naming the field, as the standard library's types

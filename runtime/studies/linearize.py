@@ -17,6 +17,7 @@ from solardeploy.modeling.config import Config
 from solardeploy.modeling.name_tables import COMMAND_OUTPUTS
 from solardeploy.runtime.linear_model import LinearModel, linearize_locked
 from solardeploy.runtime.model_store import GeneratedModel, find_model, parameter_vector
+from solardeploy.runtime.request_fields import check_fields
 
 OUTPUT_FILES = COMMAND_OUTPUTS["linearize"]
 
@@ -31,6 +32,9 @@ class LinearizeRequest:
     at: str = "deployed"
     command_line: Sequence[str] = ()
     model_provider: Callable[[Config], GeneratedModel] = find_model
+
+    def __post_init__(self) -> None:
+        check_fields(self)  # TypeError / ValueError naming the field, as the standard library's types
 
 
 @dataclass(frozen=True)

@@ -20,6 +20,7 @@ from solardeploy.modeling.structure import Structure
 from solardeploy.runtime.integrate import IntegratorOptions
 from solardeploy.runtime.model_store import GeneratedModel, find_model
 from solardeploy.runtime.montecarlo.cluster_security import TlsFiles
+from solardeploy.runtime.request_fields import check_fields
 
 
 @dataclass(frozen=True)
@@ -42,6 +43,9 @@ class MonteCarloRequest:
     plots: bool = True
     command_line: Sequence[str] = ()
     model_provider: Callable[[Config], GeneratedModel] = find_model
+
+    def __post_init__(self) -> None:
+        check_fields(self)  # TypeError / ValueError naming the field, as the standard library's types
 
 
 @dataclass(frozen=True)

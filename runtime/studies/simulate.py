@@ -9,7 +9,6 @@ progress bars (stderr) and the notices a user must see (a scenario left out, fil
 from __future__ import annotations
 
 import math
-import os
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -22,6 +21,7 @@ from solardeploy.modeling.results import RunSummary
 from solardeploy.modeling.structure import Structure
 from solardeploy.runtime.integrate import IntegrationError, IntegratorOptions
 from solardeploy.runtime.model_store import GeneratedModel, find_model
+from solardeploy.runtime.request_fields import check_fields
 from solardeploy.runtime.side_by_side import DEFAULT_MAX_WALL
 
 
@@ -43,8 +43,7 @@ class SimulateRequest:
     check_discretisation: float | None = None
 
     def __post_init__(self) -> None:
-        if isinstance(self.out, str | os.PathLike) and not isinstance(self.out, Path):
-            object.__setattr__(self, "out", Path(self.out))  # as the standard library takes paths
+        check_fields(self)  # TypeError / ValueError naming the field, as the standard library's types
 
 
 @dataclass(frozen=True)

@@ -20,6 +20,7 @@ import numpy as np
 
 from solardeploy.modeling.config import Config
 from solardeploy.runtime.model_store import GeneratedModel, find_model
+from solardeploy.runtime.request_fields import check_fields
 
 
 def _stderr(message: str) -> None:
@@ -41,6 +42,9 @@ class TuningRequest:
     compare: bool = False
     progress: Callable[[str], None] = _stderr
     model_provider: Callable[[Config], GeneratedModel] = find_model
+
+    def __post_init__(self) -> None:
+        check_fields(self)  # TypeError / ValueError naming the field, as the standard library's types
 
 
 @dataclass(frozen=True)

@@ -306,15 +306,50 @@ def test_tune_does_not_replace_a_file_of_the_users(tmp_path):
 
 
 def test_the_python_api_takes_str_paths_and_names_a_bad_argument(tmp_path):
+    """Every request and options dataclass checks its fields when made: str or PathLike paths (made
+    Paths), lists for tuples, and a TypeError or ValueError naming the class, the field and the
+    value for None, NaN and wrong types (an AttributeError far inside, before)."""
+    from solardeploy.pipeline import FmuRequest
     from solardeploy.runtime.integrator_options import IntegratorOptions
-    from solardeploy.runtime.studies.simulate import SimulateRequest, check_request
+    from solardeploy.runtime.studies.linearize import LinearizeRequest
+    from solardeploy.runtime.studies.montecarlo import MonteCarloRequest
+    from solardeploy.runtime.studies.simulate import SimulateRequest
+    from solardeploy.runtime.studies.tune import TuningRequest
 
-    request = SimulateRequest(load_config(), str(tmp_path / "run"), ("free",))
-    assert request.out == tmp_path / "run"
-    with pytest.raises(TypeError, match=r"SimulateRequest.config = None: must be a Config"):
-        check_request(SimulateRequest(None, tmp_path / "run"))
-    with pytest.raises(ValueError, match=r"integrator.max_steps = nan: must be an integer >= 1"):
-        IntegratorOptions(max_steps=float("nan")).check()
+    cfg = load_config()
+    request = SimulateRequest(cfg, str(tmp_path / "run"), ["free"])
+    assert request.out == tmp_path / "run" and request.scenarios == ("free",)
+    assert MonteCarloRequest(cfg, str(tmp_path / "mc"), dispersions=str(tmp_path / "d.toml")).dispersions == (
+        tmp_path / "d.toml")
+    refused = [
+        (lambda: SimulateRequest(None, tmp_path / "run"), TypeError,
+         r"SimulateRequest\(config = None\): must be a Config"),
+        (lambda: SimulateRequest(cfg, None), TypeError, r"SimulateRequest\(out = None\): must be a path"),
+        (lambda: SimulateRequest(cfg, "r", max_wall=float("nan")), ValueError,
+         r"SimulateRequest\(max_wall = nan\): must be a finite number"),
+        (lambda: SimulateRequest(cfg, "r", scenarios="free"), TypeError,
+         r"scenarios = 'free'\): must be a tuple"),
+        (lambda: SimulateRequest(cfg, "r", plots="no"), TypeError, r"plots = 'no'\): must be True or False"),
+        (lambda: MonteCarloRequest(cfg, "mc", runs=2.5), TypeError,
+         r"MonteCarloRequest\(runs = 2.5\): must be an integer"),
+        (lambda: MonteCarloRequest(cfg, "mc", runs=True), TypeError, r"runs = True\): must be an integer"),
+        (lambda: MonteCarloRequest(cfg, "mc", options=None), TypeError,
+         r"options = None\): must be a IntegratorOptions"),
+        (lambda: TuningRequest(cfg, "t.toml", ftol=float("inf")), ValueError, r"TuningRequest\(ftol = inf\)"),
+        (lambda: TuningRequest(cfg, "t.toml", max_iter=None), TypeError,
+         r"max_iter = None\): must be an integer"),
+        (lambda: LinearizeRequest(cfg, 3), TypeError, r"LinearizeRequest\(out = 3\): must be a path"),
+        (lambda: IntegratorOptions(max_steps=float("nan")), TypeError,
+         r"IntegratorOptions\(max_steps = nan\): must be an integer"),
+        (lambda: IntegratorOptions(rtol=float("nan")), ValueError,
+         r"IntegratorOptions\(rtol = nan\): must be a finite number"),
+        (lambda: IntegratorOptions(method=None), TypeError,
+         r"IntegratorOptions\(method = None\): must be a string"),
+        (lambda: FmuRequest(cfg, None), TypeError, r"FmuRequest\(out = None\)"),
+    ]
+    for make, kind, message in refused:
+        with pytest.raises(kind, match=message):
+            make()
 
 
 @pytest.mark.parametrize("step", ["1e-300", "5", "nan"])
