@@ -358,7 +358,10 @@ def test_a_fixed_step_outside_what_the_core_can_take_is_refused_by_name(tmp_path
     and anything else is refused before a model is loaded, naming the option and the range."""
     proc = solardeploy_cli(*FREE, "--method", "rk4", "--step", step, "--out", "out", cwd=tmp_path)
     err = _one_line_error(proc)
-    assert "integrator.step (--step)" in err and "from 1e-09 s to 1.0 s" in err
+    if step == "nan":  # refused when the options are made: not a finite number at all
+        assert "IntegratorOptions(step = nan): must be a finite number" in err
+    else:
+        assert "integrator.step (--step)" in err and "from 1e-09 s to 1.0 s" in err
     assert not (tmp_path / "out").exists()
 
 
