@@ -13,10 +13,9 @@ from array import array
 from collections import Counter
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from matplotlib.figure import Figure
 from scipy import stats as scipy_stats
 
 from solardeploy.modeling.name_tables import RUNS_TABLE_FILE, STATISTICS_FILE
@@ -32,7 +31,9 @@ from solardeploy.runtime.montecarlo.runs import (
     csv_columns,
     csv_row,
 )
-from solardeploy.runtime.report.figures import new_figure
+
+if TYPE_CHECKING:  # annotations only: matplotlib is loaded when figures are drawn
+    from matplotlib.figure import Figure
 
 PERCENTILES = (1, 5, 50, 95, 99)
 CONFIDENCE = 0.95
@@ -177,6 +178,8 @@ def write_statistics(folder: Folder, stats: Mapping[str, Any]) -> Path:
 
 
 def _figure(rows: int, cols: int, size: tuple[float, float]) -> tuple[Figure, np.ndarray]:
+    from solardeploy.runtime.report.figures import new_figure  # matplotlib only when figures are drawn
+
     return new_figure(rows, cols, size)
 
 

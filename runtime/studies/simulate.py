@@ -138,7 +138,6 @@ def _simulate(run, request: SimulateRequest, model: GeneratedModel, scenarios: l
     from solardeploy.runtime.forked import run_forked
     from solardeploy.runtime.metrics import derived_series, summary
     from solardeploy.runtime.provenance import provenance, write_config
-    from solardeploy.runtime.report.figures import figure_jobs
     from solardeploy.runtime.report.html import build_report
     from solardeploy.runtime.report.requirements import (
         requirement_rows,
@@ -168,7 +167,11 @@ def _simulate(run, request: SimulateRequest, model: GeneratedModel, scenarios: l
         outputs.append(partial(write_trajectory, run.files, f"trajectory_{sc.name}", model, tr))
     discretisation = (_discretisation_check(request, scenarios, summaries)
                       if request.check_discretisation is not None else None)
-    plots = figure_jobs(runs, run.files, cfg.margins, cfg.bus.fixed) if request.plots and runs else []
+    plots = []
+    if request.plots and runs:  # matplotlib is loaded only when figures are drawn
+        from solardeploy.runtime.report.figures import figure_jobs
+
+        plots = figure_jobs(runs, run.files, cfg.margins, cfg.bus.fixed)
     written = [p for job in run_forked(plots + outputs) for p in (job if isinstance(job, list) else [job])]
     written.append(write_config(run.files, cfg, origin))
     written.append(write_events(run.files, summaries))

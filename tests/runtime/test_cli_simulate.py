@@ -4,6 +4,8 @@ written by forked workers; what lands on disk must equal a direct serial run of 
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -57,3 +59,17 @@ def test_every_figure_is_a_png(out_dir):
 def test_unknown_scenario_is_named(tmp_path, capsys):
     assert main(["simulate", "--scenario", "frictionless", "--out", str(tmp_path)]) == 2
     assert "scenario = 'frictionless': allowed free, friction" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("command", [("simulate", "--scenario", "free"),
+                                     ("montecarlo", "--scheduler", "serial", "--runs", "2")],
+                         ids=["simulate", "montecarlo"])
+def test_no_plots_loads_no_plotting_library(tmp_path, command):
+    """--no-plots (issue 48): the run is written without importing matplotlib at all (it took 2 s of
+    imports under load)."""
+    code = ("import sys; from solardeploy.cli import main; "
+            f"rc = main({[*command, '--no-plots', '--out', 'out']!r}); "
+            "print('RESULT', rc, sorted(m for m in sys.modules if m.split('.')[0] == 'matplotlib')[:3])")
+    proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True,
+                          timeout=600)
+    assert "RESULT 0 []" in proc.stdout, proc.stdout[-1000:] + proc.stderr[-2000:]
