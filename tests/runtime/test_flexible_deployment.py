@@ -171,3 +171,28 @@ def test_a_flexible_runs_trajectory_csv_reads_as_csv(tmp_path):
     assert {len(r) for r in rows} == {len(rows[0])}
     columns = list(np.load(npz_path)["columns"])
     assert list(pandas.read_csv(csv_path).columns) == columns == rows[0]
+
+
+@pytest.mark.parametrize("sets", [("--set", "panel.flex.joints=2"), ("--wings", "2")],
+                         ids=["flexible", "two_wings"])
+def test_every_csv_of_a_run_reads_as_csv(tmp_path, sets):
+    """Every CSV simulate writes (the trajectories, events.csv) of a flexible and a two-wing run:
+    csv.reader gives as many fields in the header as in every row (RFC 4180 quoting), and pandas
+    reads each trajectory's names as its npz records them."""
+    import csv
+
+    from solardeploy.tests.conftest import solardeploy_cli
+
+    pandas = pytest.importorskip("pandas", reason="pandas is not installed")
+    proc = solardeploy_cli("simulate", *sets, "--scenario", "friction", "--no-plots", "--out", "run",
+                           cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    files = sorted((tmp_path / "run").glob("*.csv"))
+    assert {f.name for f in files} >= {"events.csv", "trajectory_friction.csv"}
+    for path in files:
+        with open(path, newline="", encoding="utf-8") as fh:
+            rows = list(csv.reader(fh))
+        assert len(rows) > 1 and {len(r) for r in rows} == {len(rows[0])}, path.name
+        if path.name.startswith("trajectory_"):
+            columns = list(np.load(path.with_suffix(".npz"))["columns"])
+            assert list(pandas.read_csv(path).columns) == columns == rows[0]
