@@ -164,7 +164,7 @@ def test_the_two_wing_package_installs_with_its_wing_layout_and_matches_casadi(t
     assert proc.returncode == 0, proc.stderr[-2000:]
     name = "array3x2_stribeck"
     model = read_tree(tree, name)
-    assert model.wings == 2 and model.n_hinges == 8 and model.entry["panels"] == 3
+    assert model.wings == 2 and model.n_hinges == 8 and model.spec.panels == 3
     prefix = _install(tree / name, name, tmp_path / "cmake")
     states = _states((name,), tree)
     out = _find_package_consumer(name, _consumer_source((name,), states), prefix, tmp_path / "fd")
@@ -178,7 +178,7 @@ def test_the_two_wing_package_installs_with_its_wing_layout_and_matches_casadi(t
         start = int(printed[f"wing{w + 1} theta"])
         assert start == theta.start + 4 * w
         assert int(printed[f"wing{w + 1} theta_dot"]) == theta_dot.start + 4 * w
-        names = model.entry["hinge_names"][start - theta.start:start - theta.start + 4]
+        names = list(model.structure.hinge_names)[start - theta.start:start - theta.start + 4]
         assert all(label in n for n in names), names
         assert model.entry["wing_blocks"][f"wing{w + 1}"]["theta"] == {
             "start": start, "stop": start + 4, "unit": "rad", "doc": f"hinge angles of wing {w + 1}",
