@@ -16,7 +16,7 @@ How they are computed
 ---------------------
 ``forward_dynamics`` and ``implicit_dynamics`` are the O(n) recursions of
 :mod:`codegen.recursive_dynamics` (articulated-body forward dynamics with the friction loop closed
-by chord-Newton articulated sweeps, or by substitution for laws whose registry entry says so,
+by Newton articulated sweeps, or by substitution for laws whose registry entry says so,
 and for small arrays by Newton on the explicit n_h x n_h system; recursive Newton-Euler for the
 residual), so their generated
 code grows linearly with the panel count; ``mass_matrix`` is the composite-rigid-body algorithm
@@ -89,11 +89,12 @@ def friction_loop_of(model: SymbolicModel) -> Callable[..., FrictionLoopSolution
     """How forward_dynamics closes the friction loop for this structure (chosen by measurement,
     :mod:`codegen.recursive_dynamics`): Newton on the explicit n_h x n_h system up to
     RESPONSE_MATRIX_MAX_HINGES hinges, else the O(n) loop the law's registry entry names
-    (substitution, or chord-Newton articulated sweeps)."""
+    (substitution, or Newton articulated sweeps)."""
+    loop_class = friction_law(model.friction_law).friction_loop
     if model.n_hinges <= RESPONSE_MATRIX_MAX_HINGES:
         return lambda chain, rigid, law, scale: response_matrix_friction_loop(
-            chain, rigid, law, scale, RESPONSE_NEWTON_STEPS)
-    if friction_law(model.friction_law).friction_loop == "fixed_point":
+            chain, rigid, law, scale, RESPONSE_NEWTON_STEPS[loop_class])
+    if loop_class == "fixed_point":
         return lambda chain, rigid, law, scale: fixed_point_friction_loop(
             chain, rigid, law, scale, FIXED_POINT_PASSES)
     return lambda chain, rigid, law, scale: closed_friction_loop(

@@ -27,7 +27,7 @@ FUNCTION_DOCS: dict[str, tuple[str, dict[str, tuple[str, str]]]] = {
     }),
     "forward_dynamics": (
         "state derivative by the O(n) articulated-body recursion, the hinge friction loop closed "
-        "by chord-Newton articulated sweeps in the code", {
+        "by Newton steps in the code", {
             "x": ("SI, see state layout", "state [q; u; z]"),
             "tau_c": ("N*m", "control torque on the bus, bus axes"),
             "x_dot": ("SI per second", "time derivative of x"),

@@ -29,14 +29,17 @@ All of the recursion is linear in the hinge torques: with the rigid-body solutio
 torques T_f = 0) u_dot0, W0, the motion for friction torques T is u_dot0 + du(T), W0 + dW(T),
 where (du, dW) = L(T) is the same recursion with the velocity terms, the applied torques and the
 control torque set to zero; the articulated inertias are computed once. The loop
-F(T) = T - law(W0 + L(T)) = 0 starts from T_0 = law(W0) and takes chord-Newton steps. The Newton
+F(T) = T - law(W0 + L(T)) = 0 starts from T_0 = law(W0) and takes Newton steps. The Newton
 matrix I - G L (G = d law / d W, block diagonal) is never formed: a Newton step is itself an
 articulated-body recursion in which hinge j's joint equation S^T W_j = T_j becomes
 (S - G_j^T)^T dW_j = -r_j (:class:`NewtonSweep`), so every step costs O(n) and no n_h x n_h
 matrix or dense mass-matrix factorisation appears. Measured contraction of plain fixed-point
-substitution: 4e-3 (Stribeck) and up to 0.1 (LuGre transients, where sigma1 z_dot makes mu ~ 1);
-the chord steps (``NEWTON_STEPS``) reach a relative residual below 1e-12 at random, near-stick
-and latch-impact states for both laws (tests), and ``friction_residual`` reports it per call.
+substitution: 4e-3 (Stribeck) and up to 0.1 (LuGre transients, where sigma1 z_dot makes mu ~ 1).
+Away from the bristles' steady state (an integrator's trial states, where z is several times
+mu_static / sigma0) the LuGre loop is far stronger and T_0 far from T: a chord step (the Newton
+matrix kept from T_0) then converges slowly, so every step takes the matrix at its own W
+(``NEWTON_STEPS`` of them; measured in ``NEWTON_STEPS``' comment), and ``friction_residual``
+reports what is left per call.
 For a law whose coefficient cannot exceed mu_static (Stribeck) the contraction is small enough
 that plain substitution (:func:`fixed_point_friction_loop`, ``FIXED_POINT_PASSES`` passes of L,
 no Newton matrix) reaches the same accuracy with 10 % fewer instructions; the law registry says
@@ -56,9 +59,16 @@ import casadi as ca
 from solardeploy.codegen.sympy_to_casadi import SxTranslator
 from solardeploy.modeling.topology import Topology
 
-#: chord-Newton steps of the friction loop after T_0 = law(W0): with 2, Stribeck runs reach 1.7e-11
-#: (the C example's RK4 deployment) and LuGre random states 3e-10; with 3 both stay below 1e-12
-NEWTON_STEPS = 3
+#: Newton steps of the O(n) loop (laws with friction_loop = "newton", past
+#: RESPONSE_MATRIX_MAX_HINGES) after T_0 = law(W0), each with the Newton matrix at its own W.
+#: Measured at 5 panels, LuGre, 300 random states with hinge rates N(0, 1 rad/s) and bristle
+#: deflections N(0, s): the share below 1e-10 relative for s = 1e-6 / 2e-6 / 5e-6 / 1e-5 m
+#: (mu_static / sigma0 = 1.5e-6 m) is 300 / 300 / 297 / 251 of 300 with 4 full steps, against
+#: 258 / 207 / 64 / 18 for the 3 chord steps taken before (the matrix kept from T_0), 293 / 264 /
+#: 153 / 47 for 4 and 299 / 287 / 213 / 90 for 5; 3 full steps reach 300 / 297 / 280 / 196. The
+#: rest have no fixed point Newton reaches (20 steps find no more). 4 full steps cost 1.83 times
+#: the 3 chord steps' SX instructions (30046 against 16442), LuGre past 5 hinges only
+NEWTON_STEPS = 4
 #: passes of L after T_0 = law(W0) in the fixed-point loop (laws with friction_loop = "fixed_point"):
 #: the error falls by the contraction c per pass, about c^(passes + 1) relative; measured against
 #: the Kane form at 1, 3 and 5 panels: 4 passes reach 3e-11 (1.6e-10 with mu five times the
@@ -72,9 +82,15 @@ FIXED_POINT_PASSES = 5
 #: 1.77 vs 2.34 us at 4, 3.36 vs 3.14 us at 6, where the O(n) loops win and the O(n^2) matrix
 #: grows past them
 RESPONSE_MATRIX_MAX_HINGES = 5
-#: Newton steps on the explicit system after T_0 = law(W0): 2 reach 1e-12 relative at random,
-#: near-stick and latch-impact states for both laws (1, 3 and 5 panels)
-RESPONSE_NEWTON_STEPS = 2
+#: Newton steps on the explicit system after T_0 = law(W0), by the law's loop class
+#: (``FrictionLaw.friction_loop``): 2 reach 1e-12 relative at random, near-stick and latch-impact
+#: states for both laws (1, 3 and 5 panels), and stay the Stribeck law's (its numbers unchanged).
+#: LuGre takes 4: at an integrator's trial state (CVode's, of the FMU in Model Exchange, t = 11.16 s
+#: of the default deployment, z = -1.6e-5 m) 2 steps leave 6.4e-5, 3 leave 8.6e-10 and 4 1.2e-16;
+#: of 300 random states at 3 panels with bristle deflections N(0, s), s = 2e-6 / 5e-6 / 1e-5 m,
+#: 239 / 127 / 49 reach 1e-10 with 2 steps, 299 / 277 / 215 with 3, 300 / 294 / 261 with 4 and
+#: 300 / 295 / 267 with 6 or 20 (the rest have no fixed point Newton reaches)
+RESPONSE_NEWTON_STEPS: dict[str, int] = {"fixed_point": 2, "newton": 4}
 
 Vec = ca.SX  # 3 x 1
 Mat = ca.SX  # 3 x 3
@@ -645,18 +661,17 @@ def closed_friction_loop(chain: ArticulatedChain, rigid: RecursionResult, law: H
                          scale: ca.SX, newton_steps: int) -> FrictionLoopSolution:
     """Solve T = law(W0 + L(T)).
 
-    T_0 = law(W0), its motion by one pass of L; then ``newton_steps`` chord-Newton steps, the
-    Newton matrix (:class:`NewtonSweep`) taken once at W(T_0). Every returned quantity is the
+    T_0 = law(W0), its motion by one pass of L; then ``newton_steps`` Newton steps, each with the
+    Newton matrix (:class:`NewtonSweep`) at the step's own W. Every returned quantity is the
     exact rigid-body motion for the returned T (superposition), so only T - law(W) is left, and
     it is returned as the relative ``residual``.
     """
     tf = law.torque(rigid.wrench)
     response = chain.respond(tf)
     u_dot, wrench = rigid.u_dot + response.u_dot, rigid.wrench + response.wrench
-    at_wrench, gain = law.torque_and_gradient(wrench)
-    sweep = NewtonSweep(chain, gain)
-    for step in range(newton_steps):
-        delta, change = sweep.step(tf - (at_wrench if step == 0 else law.torque(wrench)))
+    for _ in range(newton_steps):
+        at_wrench, gain = law.torque_and_gradient(wrench)
+        delta, change = NewtonSweep(chain, gain).step(tf - at_wrench)
         tf, u_dot, wrench = tf + delta, u_dot + change.u_dot, wrench + change.wrench
     return _loop_solution(u_dot, wrench, tf, law, scale)
 

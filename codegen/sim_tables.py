@@ -352,8 +352,8 @@ def _c_double(v: Fraction) -> str:
 
 
 def tables_source(name: str, entry: Mapping[str, Any]) -> str:
-    """``<model>_sim_tables.c``: the control-law table (from the control-mode registry) and the
-    fixed-step tableau."""
+    """``<model>_sim_tables.c``: the control-law table (from the control-mode registry), the
+    fixed-step tableau, the parameters' checks and names, and the names of y = [x; quadratures]."""
     checks = entry["physical_checks"]
     kinds, minima = [], []
     for bound in checks["bounds"]:  # kind 0: none, 1: >= min, 2: > min, 3: >= min or the rule's -1, 4: 0 or 1
@@ -371,4 +371,5 @@ def tables_source(name: str, entry: Mapping[str, Any]) -> str:
         tableau=tab, tableau_b=[_c_double(v) for v in tab.b],
         tableau_a=[[_c_double(tab.a[i][j]) if j < len(tab.a[i]) else "0.0" for j in range(tab.stages)]
                    for i in range(tab.stages)],
-        kinds=kinds, minima=minima, names=[q["name"] for q in entry["parameters"]], checks=checks)
+        kinds=kinds, minima=minima, names=[q["name"] for q in entry["parameters"]], checks=checks,
+        y_names=[s["name"] for s in entry["state"]] + [q["name"] for q in entry["simulation"]["quadratures"]])

@@ -246,7 +246,14 @@ static void take_core_state(Instance *c) {
     memcpy(c->x + FMU_N_XM, c->out + FMU_SIM_OUT_QUADRATURES, FMU_SIM_N_Q * sizeof(double));
 }
 
-/* Model Exchange: derivatives and outputs at (x, p, tau) by the core's right-hand side;
+/* a refresh's result as the status of the call that asked for it: 0 fmi2OK, 2 fmi2Discard (the
+ * equations at the master's state failed, a smaller step may not), else fmi2Error */
+static fmi2Status refresh_status(int refreshed) {
+    return refreshed == 0 ? fmi2OK : refreshed == 2 ? fmi2Discard : fmi2Error;
+}
+
+/* Model Exchange: derivatives and outputs at (x, p, tau) by the core's right-hand side; 2 where the
+ * equations fail at the master's state (logged with fmi2Discard), 1 for any other failure;
  * Co-Simulation: the outputs of the last communication point. In Initialization Mode (no core
  * yet) both at the start values as they stand, from a core made for that evaluation and freed
  * again, so that every variable is readable whenever FMI 2.0 allows fmi2GetReal. */
@@ -259,12 +266,21 @@ static int refresh(Instance *c) {
     }
     if (push_parameters(c, "the parameters")) return 1;
     if (c->type == fmi2ModelExchange || temporary) {
-        if (FMU_SIM_SET_TORQUE(c->sim, c->tau) != 0
-            || FMU_SIM_EVALUATE_WITH_QUADRATURES(c->sim, c->x, c->dx, c->out) != 0) {
-            log_message(c, fmi2Error, "non-finite derivatives or outputs at t = %.9g s: %s", c->t,
-                        FMU_SIM_MESSAGE(c->sim));
+        if (FMU_SIM_SET_TORQUE(c->sim, c->tau) != 0) {
+            log_message(c, fmi2Error, "the input torque at t = %.9g s: %s", c->t, FMU_SIM_MESSAGE(c->sim));
             if (temporary) { FMU_SIM_FREE(c->sim); c->sim = NULL; }
             return 1;
+        }
+        if (FMU_SIM_EVALUATE_WITH_QUADRATURES(c->sim, c->x, c->dx, c->out) != 0) {
+            if (temporary) {
+                log_message(c, fmi2Error, "the start values at t = %.9g s: %s", c->t, FMU_SIM_MESSAGE(c->sim));
+                FMU_SIM_FREE(c->sim); c->sim = NULL;
+                return 1;
+            }
+            /* the master's (trial) state: FMI 2.0 2.1.3 prescribes fmi2Discard, so that it retries
+             * with a smaller step; the instance stays usable */
+            log_message(c, fmi2Discard, "the model equations at t = %.9g s: %s", c->t, FMU_SIM_MESSAGE(c->sim));
+            return 2;
         }
         if (c->type == fmi2ModelExchange) show_held_peaks(c);
     } else {
@@ -419,7 +435,7 @@ fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
     static const int out_index[FMU_N_OUT] = FMU_OUT_INDEX;
     Instance *c = live(comp);
     size_t i;
-    int dx_done = 0;
+    int dx_done = 0, refreshed;
     if (!allowed(c, "fmi2GetReal", READABLE)) return fmi2Error;
     if (nvr > 0 && (!vr || !value)) return fmi2Error;
     for (i = 0; i < nvr; ++i) {
@@ -427,7 +443,7 @@ fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
         if (r == VR_SAMPLE_TIME) { value[i] = c->sample_time; continue; }
         if (r == VR_FIXED_STEP) { value[i] = c->fixed_step; continue; }
         if (r >= VR_END) { log_message(c, fmi2Error, "fmi2GetReal: unknown value reference %u", r); return fmi2Error; }
-        if (r >= FMU_VR_DX && r < FMU_VR_P && refresh(c)) return fmi2Error;
+        if (r >= FMU_VR_DX && r < FMU_VR_P && (refreshed = refresh(c)) != 0) return refresh_status(refreshed);
         if (r >= FMU_VR_DX && r < FMU_VR_TAU && c->type == fmi2CoSimulation && !dx_done) {
             if (cosimulation_derivatives(c)) return fmi2Error;  /* once per call */
             dx_done = 1;
@@ -732,9 +748,10 @@ fmi2Status fmi2SetContinuousStates(fmi2Component comp, const fmi2Real x[], size_
 
 fmi2Status fmi2GetDerivatives(fmi2Component comp, fmi2Real derivatives[], size_t nx) {
     Instance *c = live(comp);
+    int refreshed;
     if (!allowed(c, "fmi2GetDerivatives", S_INIT | S_EVENT | S_CONT | S_TERMINATED) || nx != FMU_N_X
         || !derivatives) return fmi2Error;
-    if (refresh(c)) return fmi2Error;
+    if ((refreshed = refresh(c)) != 0) return refresh_status(refreshed);
     memcpy(derivatives, c->dx, sizeof c->dx);
     return fmi2OK;
 }
@@ -749,9 +766,10 @@ fmi2Status fmi2GetEventIndicators(fmi2Component comp, fmi2Real indicators[], siz
         temporary = 1;
         c->fresh = 0;
     }
-    status = refresh(c) || FMU_SIM_LATCH_INDICATORS(c->sim, c->x, c->out, indicators) != 0;
+    status = refresh(c);
+    if (!status && FMU_SIM_LATCH_INDICATORS(c->sim, c->x, c->out, indicators) != 0) status = 1;
     if (temporary) { FMU_SIM_FREE(c->sim); c->sim = NULL; c->fresh = 0; }
-    return status ? fmi2Error : fmi2OK;
+    return refresh_status(status);
 }
 
 fmi2Status fmi2GetContinuousStates(fmi2Component comp, fmi2Real x[], size_t nx) {

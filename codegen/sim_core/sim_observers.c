@@ -73,7 +73,7 @@ int SD_PREFIX(dynamics)(SD_SIM *c, const double *x, const double *tau, double *x
     c->res[SD_RES_FORWARD_DYNAMICS_X_DOT] = x_dot; c->res[SD_RES_FORWARD_DYNAMICS_FRICTION_RESIDUAL] = &residual;
     if (SD_FORWARD_DYNAMICS(c->arg, c->res, c->iw, c->w, 0)) return 1;
     c->s.evaluations++;
-    if (!(residual <= SD_MAX_FRICTION_RESIDUAL)) { c->loop_unconverged = 1; return 2; }
+    if (!(residual <= SD_MAX_FRICTION_RESIDUAL)) { c->loop_unconverged = 1; c->unconverged_residual = residual; return 2; }
     for (i = 0; i < SD_NX; ++i) if (!isfinite(x_dot[i])) return 2;
     return 0;
 }
@@ -99,7 +99,7 @@ int SD_PREFIX(rhs)(SD_SIM *c, const double *y, double *dy, double *wrench, doubl
 #endif
     if (SD_FORWARD_DYNAMICS(c->arg, c->res, c->iw, c->w, 0)) return 1;
     c->s.evaluations++;
-    if (!(residual <= SD_MAX_FRICTION_RESIDUAL)) { c->loop_unconverged = 1; return 2; }
+    if (!(residual <= SD_MAX_FRICTION_RESIDUAL)) { c->loop_unconverged = 1; c->unconverged_residual = residual; return 2; }
     for (i = 0; i < SD_NH; ++i) { pf += tau_f[i] * theta_dot[i]; pl += tau_l[i] * theta_dot[i]; }
 #if !SD_FIXED_BASE
     pc = tau[0] * omega[0] + tau[1] * omega[1] + tau[2] * omega[2];

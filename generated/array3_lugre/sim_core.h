@@ -95,6 +95,7 @@ struct SD_SIM {
     volatile int cancel;
     volatile double progress_t;
     int loop_unconverged;         /* a friction-loop residual above SD_MAX_FRICTION_RESIDUAL was met */
+    double unconverged_residual;  /* the last such residual (relative, 1) */
     char msg[256];
     /* work arrays of the generated functions */
     const casadi_real *arg[SD_SZ_ARG];

@@ -167,6 +167,7 @@ extern const double SD_PREFIX(fixed_b)[SD_FIXED_STAGES];
 extern const double SD_PREFIX(p_min)[SD_NP];
 extern const signed char SD_PREFIX(p_min_kind)[SD_NP];
 extern const char *const SD_PREFIX(p_names)[SD_NP];
+extern const char *const SD_PREFIX(y_names)[SD_NY];  /* the states, then the quadratures */
 extern const int SD_PREFIX(p_inertias)[SD_N_INERTIAS + 1];
 extern const char *const SD_PREFIX(p_inertia_names)[SD_N_INERTIAS + 1];
 extern const int SD_PREFIX(p_ordered)[SD_N_ORDERED + 1][3];

@@ -645,23 +645,36 @@ int SD_API(set_parameters)(SD_SIM *c, const double *p) {
     return SD_ST_OK;
 }
 
-/* the right-hand side and the outputs at y = [x; quadratures], the handle's run unchanged */
+/* the right-hand side and the outputs at y = [x; quadratures], the handle's run unchanged; a
+ * failure names its cause: the friction loop left unconverged at this state (with its residual),
+ * or the first non-finite entry of the derivative (by name) or of the outputs */
 static int evaluate_y(SD_SIM *c, const double *y, double *y_dot, int n_dot, double *out) {
     double dy[SD_NY], saved_out[SD_NOUT], saved_hold[SD_N_HOLD], saved_y[SD_NY];
-    int status;
+    int status, i, saved_unconverged = c->loop_unconverged;
     memcpy(saved_out, c->out, sizeof saved_out);
     memcpy(saved_hold, c->hold, sizeof saved_hold);
     memcpy(saved_y, c->y_at_t, sizeof saved_y);
+    c->loop_unconverged = 0;
+    for (i = 0; i < SD_NY; ++i) dy[i] = 0.0;
     status = SD_PREFIX(rhs_outputs)(c, y, dy) || SD_PREFIX(finish_sample)(c, y);
     if (!status) {
         if (y_dot) memcpy(y_dot, dy, (size_t)n_dot * sizeof(double));
         if (out) memcpy(out, c->out, sizeof c->out);
+    } else if (c->loop_unconverged) {
+        snprintf(c->msg, sizeof c->msg, "the friction loop did not converge at the given state (relative residual "
+                 "%.3g above %g); an integrator's trial state: retry with a smaller step", c->unconverged_residual,
+                 SD_MAX_FRICTION_RESIDUAL);
+    } else {
+        for (i = 0; i < SD_NY && isfinite(dy[i]); ++i) {}
+        if (i < SD_NY) snprintf(c->msg, sizeof c->msg, "non-finite derivative of %s (%g) at the given state",
+                                SD_PREFIX(y_names)[i], dy[i]);
+        else snprintf(c->msg, sizeof c->msg, "non-finite output at the given state (the derivative is finite)");
     }
     memcpy(c->out, saved_out, sizeof saved_out);
     memcpy(c->hold, saved_hold, sizeof saved_hold);
     memcpy(c->y_at_t, saved_y, sizeof saved_y);
-    if (status) { snprintf(c->msg, sizeof c->msg, "non-finite derivative or output at the given state"); return SD_ST_FAILED; }
-    return SD_ST_OK;
+    c->loop_unconverged = saved_unconverged;
+    return status ? SD_ST_FAILED : SD_ST_OK;
 }
 
 int SD_API(evaluate)(SD_SIM *c, const double *x, double *x_dot, double *out) {

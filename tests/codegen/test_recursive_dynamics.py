@@ -192,5 +192,27 @@ def test_each_structure_takes_the_loop_chosen_for_it():
     assert model_for(4).n_hinges == RESPONSE_MATRIX_MAX_HINGES  # 4 panels: the largest small array
     small = {law: _pair(3, law)[1]["forward_dynamics"].n_instructions() for law in ("stribeck", "lugre")}
     large = {law: _pair(5, law)[1]["forward_dynamics"].n_instructions() for law in ("stribeck", "lugre")}
-    assert abs(small["stribeck"] - small["lugre"]) < 0.01 * small["lugre"]  # the same loop
+    # the same loop, LuGre with two more Newton steps on the explicit system (RESPONSE_NEWTON_STEPS)
+    assert small["stribeck"] < small["lugre"] < 1.3 * small["stribeck"]
     assert large["stribeck"] < 0.95 * large["lugre"]  # substitution vs Newton sweeps
+
+
+@pytest.mark.parametrize("panels", [3, 5])
+def test_the_lugre_loop_converges_away_from_the_bristles_steady_state(panels):
+    """An integrator's trial states: hinge rates N(0, 1 rad/s) and bristle deflections N(0, 2e-6 m)
+    (up to several times mu_static / sigma0 = 1.5e-6 m, where sigma1 z_dot makes mu exceed 1). The
+    loop the structure takes (4 Newton steps on the explicit system at 3 panels, 4 Newton sweeps
+    past RESPONSE_MATRIX_MAX_HINGES at 5) reaches 1e-10 relative at all 100 of them (measured:
+    2 steps on the explicit system reached it at 239 of 300, the 3 chord sweeps taken before at
+    207 of 300)."""
+    model, fns, _ = _pair(panels, "lugre")
+    cfg = config_for(panels, "lugre")
+    p = model.params.values(cfg)
+    n = model.n_hinges
+    rng = np.random.default_rng(1)
+    worst = 0.0
+    for _ in range(100):
+        x, tau_c = _state(rng, n, "lugre", None, rng.normal(0, 1.0, n))
+        x[x.size - n:] = rng.normal(0, 2e-6, n)
+        worst = max(worst, float(fns["forward_dynamics"](x, tau_c, p)[3]))
+    assert worst < 1e-10
