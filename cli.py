@@ -16,6 +16,7 @@ from solardeploy.modeling.name_tables import (
     BENCH_SECTIONS,
     BUILT_IN_SCENARIOS,
     DEFAULT_SCENARIOS,
+    ERROR_CONTROLS,
     INTEGRATOR_METHODS,
     TWO_WING_SCENARIOS,
 )
@@ -48,7 +49,8 @@ def _integrator_settings(args: argparse.Namespace):
     from solardeploy.runtime.integrator_options import IntegratorOptions
 
     options = IntegratorOptions(rtol=args.rtol, atol=args.rtol * 1e-2, method=args.method,
-                                step=getattr(args, "step", 0.0))
+                                step=getattr(args, "step", 0.0),
+                                error_control=getattr(args, "error_control", "all"))
     options.check()
     return options
 
@@ -411,6 +413,10 @@ def _integrator_options(parser: argparse.ArgumentParser) -> None:
                              "ROS34PW2 step per frame, substepped around the latch impacts)")
     parser.add_argument("--step", type=float, default=0.0, metavar="H",
                         help="the fixed step of --method rk4 or frame [s], e.g. 0.001")
+    parser.add_argument("--error-control", choices=ERROR_CONTROLS.names, default=default.error_control,
+                        help="the states the adaptive methods' error norm covers: all (default), or "
+                             "positions: not the rates, as ADAMS' GSTIFF/I3 (with flexible panels about 4x "
+                             "fewer steps, but peak loads off by up to 5 %%: docs/measured.md)")
 
 
 def _structure_options(parser: argparse.ArgumentParser, config_help: str,

@@ -6,7 +6,8 @@
 - Speed, side by side in one run, at M = 4 (4 hinges + 12 flexible joints x 2 rotations = 28 joint
   coordinates): first use (generation and compile, a fresh cache, in a subprocess);
   ``forward_dynamics`` with the friction loop against Pinocchio's ``aba`` on the same frictionless
-  tree (both at the bench's flags); scenario (4) against the rigid array's, interleaved.
+  tree (both at the bench's flags); scenario (4) against the rigid array's, interleaved; scenario
+  (4) with the error norm on every state and on the positions only, against rtol 1e-9.
 - Code growth: SX instructions and C lines of forward_dynamics per joint coordinate, M = 0, 1, 2, 4.
 """
 
@@ -112,6 +113,36 @@ def bench_scenario4(results: dict, quick: bool) -> None:
         results[f"scenario4_{k}_wall_s"] = min(w)
     flexible, rigid = min(walls[f"M{SPEED_JOINTS}"]), min(walls["rigid"])
     results[f"ratio_scenario4_M{SPEED_JOINTS}_over_rigid"] = flexible / rigid
+    results[f"scenario4_M{SPEED_JOINTS}_error_control"] = error_control_table(configs[f"M{SPEED_JOINTS}"])
+
+
+#: the peaks the error-control table compares (summary fields, one entry per hinge or panel)
+ERROR_CONTROL_FIGURES = ("first_latch_time", "peak_radial_load", "peak_axial_load", "peak_bending_moment",
+                         "peak_panel_root_bending_moment", "peak_panel_tip_deflection")
+
+
+def error_control_table(cfg: Config) -> dict:
+    """Scenario (4) with --error-control all and positions (rtol 1e-6) against a full-norm run at
+    rtol 1e-9: steps, wall time and, per figure, the largest difference over hinges or panels
+    (seconds for the latch times, relative for the peaks)."""
+    from solardeploy.runtime.integrator_options import IntegratorOptions
+    from solardeploy.runtime.scenarios import SCENARIOS, evaluate_scenario
+
+    def run(options: IntegratorOptions):
+        return evaluate_scenario(cfg, SCENARIOS["friction_fuzzy"], options, with_margins=False).summary
+
+    reference = run(IntegratorOptions(rtol=1e-9, atol=1e-11))
+    table = {}
+    for control in ("all", "positions"):
+        s = run(IntegratorOptions(error_control=control))
+        row = {"steps": s.integrator_steps, "wall_s": s.wall_time}
+        for name in ERROR_CONTROL_FIGURES:
+            got = np.asarray(getattr(s, name), dtype=float)
+            want = np.asarray(getattr(reference, name), dtype=float)
+            diff = np.abs(got - want)
+            row[name] = float(np.nanmax(diff if name.endswith("time") else diff / np.abs(want)))
+        table[control] = row
+    return table
 
 
 def bench_first_use(results: dict) -> None:

@@ -18,6 +18,7 @@ Nothing here imports SymPy: these are plain tables and their renderers.
 from __future__ import annotations
 
 import hashlib
+import itertools
 import json
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -31,7 +32,7 @@ from solardeploy.modeling.name_tables import CONTROL_MODES, FIXED_STEP_RANGE, IN
 from solardeploy.modeling.results import QUADRATURES, TimeSeries, core_outputs, quadrature_columns
 
 #: bumped whenever the core's C API or the layout of its structs changes
-CORE_VERSION = 5
+CORE_VERSION = 6
 
 
 #: the substeps of a frame (method frame) that holds a latch crossing or a stop contact: its work is
@@ -139,6 +140,10 @@ OPTION_FIELDS: tuple[CField, ...] = (
           "default 0: unset)"),
     CField("int", "energy_outputs", 1, "1",
           "1: energies and momenta in the outputs (default); 0: left 0 (one evaluation less per output)"),
+    CField("int", "error_control", 1, "1",
+          "the adaptive methods' error norm: 0 every state and the scalar quadratures (default); 1 not "
+          "the rates (positions, internal states, quadratures: as ADAMS' GSTIFF/I3; fewer steps, the "
+          "loads less accurate)"),
 )
 
 
@@ -308,9 +313,17 @@ def tables_header(name: str, entry: Mapping[str, Any], sizes: Mapping[str, Mappi
     spec = ModelSpec.from_entry(entry)
     flexible = bool(_flex_functions(entry))
     used = core_functions(entry)
+    # the rates (error_control 1 leaves them out of the error norm): v, omega, theta_dot and the
+    # flexible joints' rates, one run of x
+    blocks = entry["state_blocks"]
+    rates = [blocks[b] for b in ("v", "omega", "theta_dot", "flex_rate") if b in blocks]
+    rates = [b for b in rates if b["stop"] > b["start"]]
+    if any(a["stop"] != b["start"] for a, b in itertools.pairwise(rates)):
+        raise AssertionError("the rate blocks of x must be one run (modeling/model_spec.py BLOCKS)")
     return render(
         "sim_tables.h", name=name, up=up, state_blocks=entry["state_blocks"], quadratures=quadrature_table(n_h),
         n_error=len(entry["state"]) + len(scalars) - (0 if flexible else 1),
+        rates=(rates[0]["start"], rates[-1]["stop"]),
         outputs=[s.name for s in entry_outputs(entry)], status=list(STATUS), events=list(EVENTS),
         methods=INTEGRATOR_METHODS.entries, fixed_methods=[m for m in INTEGRATOR_METHODS if m.fixed_step],
         method_names=method_list(), fixed_step_range=FIXED_STEP_RANGE,

@@ -148,6 +148,32 @@ if [m.number for m in INTEGRATOR_METHODS] != list(range(len(INTEGRATOR_METHODS))
     raise AssertionError("INTEGRATOR_METHODS: numbered 0, 1, ... in order (the core checks 0 <= method < n)")
 
 
+# ----------------------------------------------------------------------------- error control
+@dataclass(frozen=True)
+class ErrorControl:
+    """Which components of y = [x; quadratures] the adaptive methods' error norm averages over:
+    its number in the core's ``options.error_control`` and what it is."""
+
+    name: str
+    number: int
+    doc: str
+
+
+#: integrator.error_control (--error-control). "positions" is what ADAMS' GSTIFF/I3 does by default
+#: (its integration error is monitored on the displacements, not the velocities). It is not the
+#: default, for rigid or flexible panels: measured (docs/measured.md, "Error control on the
+#: positions") at M = 4, scenario (4), it takes 10.1k steps against 41.9k, but the peak hinge axial
+#: loads and bending moments move by 5 % and the panel root bending moments by 0.9 % (19 % and 18 %
+#: at M = 2), where the full norm stays within 1e-4 of a run at rtol 1e-9: the loads follow the
+#: accelerations, which the uncontrolled rates carry
+ERROR_CONTROLS: Registry[ErrorControl] = Registry("integrator.error_control", (
+    ErrorControl("all", 0, "every state and the scalar quadratures (the default)"),
+    ErrorControl("positions", 1, "the positions (bus position and attitude, hinge angles, flexible joints' "
+                                 "rotations), the friction law's internal states and the quadratures; not "
+                                 "the rates (faster, with flexible panels about 4x; the loads less accurate)"),
+))
+
+
 def method_list() -> str:
     """'0 (dopri5), 1 (ros34pw2), ...': the integration methods by number (the C core's and the FMU's
     error messages)."""

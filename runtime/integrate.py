@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from solardeploy.modeling.config import MIN_DURATION
+from solardeploy.modeling.name_tables import ERROR_CONTROLS
 from solardeploy.modeling.results import core_outputs, time_series
 from solardeploy.runtime.integrator_options import IntegratorOptions
 from solardeploy.runtime.model_store import GeneratedModel
@@ -221,6 +222,7 @@ def core_options(model: GeneratedModel, library: SimulationLibrary, options: Int
     opts.control_mode = model.control_modes[control]["number"]
     opts.method = model.simulation["methods"][options.method]
     opts.fixed_step = options.step
+    opts.error_control = ERROR_CONTROLS.get(options.error_control, "integrator.error_control").number
     return opts
 
 

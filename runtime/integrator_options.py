@@ -10,7 +10,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from solardeploy.modeling.name_tables import FIXED_STEP_METHODS, FIXED_STEP_RANGE, INTEGRATOR_METHODS
+from solardeploy.modeling.name_tables import (
+    ERROR_CONTROLS,
+    FIXED_STEP_METHODS,
+    FIXED_STEP_RANGE,
+    INTEGRATOR_METHODS,
+)
 from solardeploy.runtime.request_fields import check_fields
 
 #: the relative tolerances the integrator can meet: double precision ends near 1e-16, and the
@@ -33,8 +38,11 @@ class IntegratorOptions:
     output_step: float = 0.01  #: s, spacing of the returned samples (dense output)
     method: str = "auto"  #: one of INTEGRATOR_METHODS (modeling/name_tables.py)
     step: float = 0.0  #: s, the step of a fixed method (rk4, frame); 0 for the adaptive ones
+    #: the states the adaptive methods' error norm covers: one of ERROR_CONTROLS (modeling/name_tables.py)
+    error_control: str = "all"
 
     def check(self) -> None:
+        ERROR_CONTROLS.get(self.error_control, "integrator.error_control (--error-control)")
         if INTEGRATOR_METHODS.get(self.method).fixed_step:
             low, high = FIXED_STEP_RANGE
             if not (isinstance(self.step, int | float) and low <= self.step <= high):

@@ -62,7 +62,7 @@ void SD_API(options_default)(SD_OPTIONS *o) {
     memset(o, 0, sizeof *o);
     o->rtol = 1e-6; o->atol = 1e-8; o->h_init = 1e-4; o->h_max = 0.05; o->h_min = 1e-12;
     o->t_stop = HUGE_VAL; o->sample_time = 0.0; o->max_steps = 5000000L; o->max_steps_per_call = 0;
-    o->control_mode = 0; o->method = SD_METHOD_AUTO; o->energy_outputs = 1;
+    o->control_mode = 0; o->method = SD_METHOD_AUTO; o->energy_outputs = 1; o->error_control = 0;
 }
 
 static const char *check_options(const SD_OPTIONS *o, char *why, size_t n) {
@@ -75,6 +75,8 @@ static const char *check_options(const SD_OPTIONS *o, char *why, size_t n) {
     else if (!(o->sample_time >= 0.0 && isfinite(o->sample_time)))
         snprintf(why, n, "options.sample_time = %g: must be >= 0", o->sample_time);
     else if (o->max_steps < 1) snprintf(why, n, "options.max_steps = %ld: must be >= 1", o->max_steps);
+    else if (o->error_control != 0 && o->error_control != 1)
+        snprintf(why, n, "options.error_control = %d: allowed 0 (every state) or 1 (not the rates)", o->error_control);
     else if (o->max_steps_per_call < 0)
         snprintf(why, n, "options.max_steps_per_call = %ld: must be >= 0 (0: no limit)", o->max_steps_per_call);
     else if (SD_FIXED_BASE && o->control_mode != 0)

@@ -69,16 +69,22 @@ void SD_PREFIX(dense_coefficients)(const double *y, const double *y1, const doub
 /* the scaled RMS error over the first SD_NY_ERROR components of y (sim_tables.h): the state and the
  * scalar quadratures; not the per-hinge latch impulses, which feed nothing back, nor on rigid panels
  * the structural damping work, identically zero there (so that a rigid model steps as it did before
- * either quadrature existed) */
+ * either quadrature existed). options.error_control 1 leaves out the rates too (x's
+ * [SD_RATES_START, SD_RATES_STOP)): the error is controlled on the positions, the friction law's
+ * internal states and the quadratures, as ADAMS' GSTIFF/I3 controls the displacements */
 static double error_norm(const SD_SIM *c, const double *y, const double *y1, const double *e_raw) {
     double e2 = 0.0, err;
-    int i;
+    int i, n = 0;
+    const int skip_rates = c->opt.error_control == 1;
     for (i = 0; i < SD_NY_ERROR; ++i) {
-        double sc = c->opt.atol + c->opt.rtol * fmax(fabs(y[i]), fabs(y1[i]));
-        double e = e_raw[i] / sc;
+        double sc, e;
+        if (skip_rates && i >= SD_RATES_START && i < SD_RATES_STOP) continue;
+        sc = c->opt.atol + c->opt.rtol * fmax(fabs(y[i]), fabs(y1[i]));
+        e = e_raw[i] / sc;
         e2 += e * e;
+        ++n;
     }
-    err = sqrt(e2 / SD_NY_ERROR);
+    err = sqrt(e2 / n);
     return isfinite(err) ? err : 1e10;
 }
 

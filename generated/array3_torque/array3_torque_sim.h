@@ -17,8 +17,8 @@
 extern "C" {
 #endif
 
-#define ARRAY3_TORQUE_SIM_CORE_VERSION 5
-#define ARRAY3_TORQUE_SIM_STRUCTURE_HASH "d177e395dfc75be6"
+#define ARRAY3_TORQUE_SIM_CORE_VERSION 6
+#define ARRAY3_TORQUE_SIM_STRUCTURE_HASH "b30f5b8b6335b688"
 #define ARRAY3_TORQUE_SIM_N_X 21  /* states (the model's layout, array3_torque_parameters.h) */
 #define ARRAY3_TORQUE_SIM_N_P 160  /* parameters */
 #define ARRAY3_TORQUE_SIM_N_HINGES 4
@@ -128,6 +128,7 @@ typedef struct {
     int method;  /* 1: a <MODEL>_SIM_METHOD_* number (default auto) */
     double fixed_step;  /* s: the step of the fixed methods rk4 and frame (advance takes them; default 0: unset) */
     int energy_outputs;  /* 1: 1: energies and momenta in the outputs (default); 0: left 0 (one evaluation less per output) */
+    int error_control;  /* 1: the adaptive methods' error norm: 0 every state and the scalar quadratures (default); 1 not the rates (positions, internal states, quadratures: as ADAMS' GSTIFF/I3; fewer steps, the loads less accurate) */
 } array3_torque_sim_options;
 
 typedef struct {

@@ -30,6 +30,8 @@
 #define SD_Q_STRUCTURAL_DAMPING_WORK ARRAY3_TORQUE_SIM_Q_STRUCTURAL_DAMPING_WORK
 #define SD_Q_LATCH_IMPULSE ARRAY3_TORQUE_SIM_Q_LATCH_IMPULSE
 #define SD_NY_ERROR 29  /* the components the error norm averages over */
+#define SD_RATES_START 11  /* the rates in x: [start, stop), left out by error_control 1 */
+#define SD_RATES_STOP 21
 #define SD_OUT_E ARRAY3_TORQUE_SIM_OUT_E
 #define SD_OUT_TAU_C ARRAY3_TORQUE_SIM_OUT_TAU_C
 #define SD_OUT_TAU_FRICTION ARRAY3_TORQUE_SIM_OUT_TAU_FRICTION

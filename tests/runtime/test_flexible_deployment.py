@@ -196,3 +196,22 @@ def test_every_csv_of_a_run_reads_as_csv(tmp_path, sets):
         if path.name.startswith("trajectory_"):
             columns = list(np.load(path.with_suffix(".npz"))["columns"])
             assert list(pandas.read_csv(path).columns) == columns == rows[0]
+
+
+def test_error_control_on_the_positions_takes_fewer_steps_and_moves_the_loads_as_measured():
+    """M = 1, the friction scenario, rtol 1e-6: --error-control positions (the rates out of the
+    error norm, as ADAMS' GSTIFF/I3) takes under half the accepted steps of the default full norm
+    (measured 5.9k against 14.7k); the latch times stay within 1e-4 s and the peak radial loads
+    within 1e-3 relative of the full norm's (measured 3e-5 s, 7e-4), but the panel root bending
+    moments move by more than 1e-3 (measured 2.6e-2 against a run at rtol 1e-9, where the full
+    norm is within 1.7e-4): why it is not the default (docs/measured.md)."""
+    cfg = _config("panel.flex.joints=1")
+    ensure_model(cfg)
+    full, positions = (evaluate_scenario(cfg, SCENARIOS["friction"], IntegratorOptions(error_control=ec),
+                                         with_margins=False).summary for ec in ("all", "positions"))
+    assert positions.integrator_steps < 0.5 * full.integrator_steps
+    assert np.max(np.abs(np.subtract(positions.first_latch_time, full.first_latch_time))) < 1e-4
+    radial = np.asarray(full.peak_radial_load)
+    assert np.max(np.abs(np.asarray(positions.peak_radial_load) - radial) / radial) < 1e-3
+    root = np.asarray(full.peak_panel_root_bending_moment)
+    assert np.max(np.abs(np.asarray(positions.peak_panel_root_bending_moment) - root) / root) > 1e-3

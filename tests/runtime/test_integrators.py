@@ -165,3 +165,33 @@ def test_latch_load_peaks_do_not_depend_on_the_step_spacing(name):
         assert np.max(np.abs(a - b) / b) < 5e-4, (peak, a, b)
     # the held peaks of the samples carry the refined values: their maximum is the run's peak
     assert np.array_equal(tr["radial_load_peak"].max(axis=0), tr.step_peaks["radial_load"])
+
+
+def test_error_control_is_checked_by_name_and_the_core_refuses_a_number_outside_its_table():
+    """integrator.error_control: one of ERROR_CONTROLS (ValueError naming the option and the allowed
+    names); the core's options.error_control outside 0/1 is refused at create by name."""
+    import ctypes
+
+    from solardeploy.modeling.name_tables import ERROR_CONTROLS
+    from solardeploy.runtime.integrate import core_options
+    from solardeploy.runtime.model_store import parameter_vector
+    from solardeploy.runtime.native.simulation_library import double_pointer, simulation_library
+
+    assert IntegratorOptions().error_control == "all" == ERROR_CONTROLS.entries[0].name
+    with pytest.raises(ValueError,
+                       match=r"integrator.error_control \(--error-control\) = 'rates': allowed all, positions"):
+        IntegratorOptions(error_control="rates").check()
+    cfg = load_config()
+    model = ensure_model(cfg)
+    library = simulation_library(model)
+    opts = core_options(model, library, IntegratorOptions(error_control="positions"), 1.0, "none", 0.0)
+    assert opts.error_control == 1
+    opts.error_control = 2
+    p = np.ascontiguousarray(parameter_vector(cfg, model), dtype=float)
+    x0 = np.ascontiguousarray(model.structure.start_state(model.block_ranges, cfg.hinges.stowed_angle),
+                              dtype=float)
+    handle, msg = ctypes.c_void_p(), ctypes.create_string_buffer(512)
+    status = library.symbol("create")(double_pointer(p), double_pointer(x0), ctypes.byref(opts),
+                                      ctypes.byref(handle), msg, len(msg))
+    assert library.status_name(status) == "bad_argument"
+    assert "options.error_control = 2: allowed 0 (every state) or 1 (not the rates)" in msg.value.decode()
