@@ -133,22 +133,56 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _output_progress():
+    """(done, total) -> a progress line on stderr while the figures and files are written: a bar on
+    a terminal, one line at the start and the end elsewhere."""
+    state: dict = {}
+
+    def show(done: int, total: int) -> None:
+        from tqdm import tqdm
+
+        if "bar" not in state:
+            state["bar"] = tqdm(total=total, desc="writing figures and trajectories", unit="file",
+                                file=sys.stderr, disable=None, leave=False, mininterval=0.1)
+            if state["bar"].disable:
+                print(f"solardeploy: writing {total} figures and trajectory files ...", file=sys.stderr,
+                      flush=True)
+        state["bar"].update(done - state["bar"].n)
+        if done == total:
+            state["bar"].close()
+
+    return show
+
+
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from solardeploy.pipeline import ensure_model
     from solardeploy.runtime.report.run_outputs import summary_table
     from solardeploy.runtime.studies.simulate import SimulateRequest, simulate_into_folder
 
     cfg = _configuration(args)
+    printed: list[str] = []
+
+    def print_summary(name: str, title: str, summary) -> None:
+        """Each scenario's summary as soon as it is integrated (the hinge names before the first)."""
+        text = summary_table({name: summary}, {name: title})
+        if printed:  # the hinge numbering line once
+            text = text.split("\n", 1)[1]
+        else:
+            print(f"{cfg.model_name}: {cfg.structure.description}, friction law {cfg.friction.law!r}, "
+                  f"{cfg.scenario.duration:g} s, {args.method} at rtol {args.rtol:g}")
+        printed.append(name)
+        print(text, flush=True)
+
     request = SimulateRequest(cfg, Path(args.out), tuple(args.scenario or ()),
                               _integrator_settings(args),
                               args.max_wall, not args.no_plots, args.command_line, ensure_model,
-                              args.check_discretisation)
+                              args.check_discretisation, on_summary=print_summary,
+                              on_output=_output_progress())
     result = simulate_into_folder(request)
     out = result.folder
-    print(f"{result.model}: {result.structure.description}, friction law {cfg.friction.law!r}, "
-          f"{cfg.scenario.duration:g} s, {args.method} at rtol {args.rtol:g}")
-    if result.summaries:
-        print(summary_table(result.summaries, result.titles))
+    if not printed:
+        print(f"{result.model}: {result.structure.description}, friction law {cfg.friction.law!r}, "
+              f"{cfg.scenario.duration:g} s, {args.method} at rtol {args.rtol:g}")
     for name, f in result.failures.items():
         print(f"== [{name}] FAILED at t = {f.t:.3f} s: {f.reason}; {f.diagnosis}")
     print(f"verdict: {result.verdict}")

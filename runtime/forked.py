@@ -14,7 +14,7 @@ import os
 import signal
 import sys
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import TypeVar
 
 T = TypeVar("T")
@@ -35,18 +35,30 @@ def _run_job(index: int) -> object:
     return _JOBS[index]()
 
 
-def run_forked(jobs: Sequence[Callable[[], T]], workers: int | None = None) -> list[T]:
-    """Results of ``jobs`` in order; ``workers`` processes (default: one per core)."""
+def run_forked(jobs: Sequence[Callable[[], T]], workers: int | None = None,
+               progress: Callable[[int, int], None] | None = None) -> list[T]:
+    """Results of ``jobs`` in order; ``workers`` processes (default: one per core);
+    ``progress(done, total)`` after each job ends (in the calling process)."""
     global _JOBS
-    workers = min(workers or os.cpu_count() or 1, len(jobs))
+    total = len(jobs)
+    workers = min(workers or os.cpu_count() or 1, total)
     # fork only where it is the platform's own model (Linux); macOS frameworks are not fork-safe
     if workers <= 1 or not sys.platform.startswith("linux"):
-        return [job() for job in jobs]
+        results = []
+        for job in jobs:
+            results.append(job())
+            if progress is not None:
+                progress(len(results), total)
+        return results
     _JOBS = jobs
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork"),
                                initializer=_worker_init, initargs=(os.getpid(),))
     try:
-        results = list(pool.map(_run_job, range(len(jobs))))
+        futures = [pool.submit(_run_job, i) for i in range(total)]
+        for done, _ in enumerate(as_completed(futures), start=1):
+            if progress is not None:
+                progress(done, total)
+        results = [f.result() for f in futures]
     except BaseException:  # Ctrl-C or a failed job: stop the workers now, not after their jobs
         for process in list(getattr(pool, "_processes", {}).values()):
             process.kill()

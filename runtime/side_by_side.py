@@ -13,6 +13,7 @@ from __future__ import annotations
 import os
 import sys
 import time
+from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
 from typing import TextIO
 
@@ -37,10 +38,20 @@ def _next_poll(started: dict[str, float], futures: dict[str, Future], max_wall: 
     return max(1e-3, min(_POLL, *left)) if left else _POLL
 
 
+def _outcome(future: Future) -> Trajectory | IntegrationError:
+    try:
+        return future.result()
+    except IntegrationError as exc:
+        return exc
+
+
 def run_side_by_side(config: Config, scenarios: list[Scenario], options: IntegratorOptions,
-                     max_wall: float = DEFAULT_MAX_WALL, stream: TextIO | None = None
+                     max_wall: float = DEFAULT_MAX_WALL, stream: TextIO | None = None,
+                     on_finished: Callable[[str, Trajectory | IntegrationError], None] | None = None
                      ) -> dict[str, Trajectory | IntegrationError]:
-    """Trajectory or the IntegrationError of every scenario, by name (costliest started first)."""
+    """Trajectory or the IntegrationError of every scenario, by name (costliest started first).
+    ``on_finished(name, outcome)`` is called in the calling thread as each scenario ends, while
+    the others still run (a summary printed at once; the progress bars are cleared around it)."""
     if not (max_wall > 0):
         raise ValueError(f"--max-wall = {max_wall!r}: must be a positive number of seconds")
     stream = stream or sys.stderr
@@ -59,11 +70,19 @@ def run_side_by_side(config: Config, scenarios: list[Scenario], options: Integra
     workers = max(1, min(len(scenarios), os.cpu_count() or 1))
     pool = ThreadPoolExecutor(max_workers=workers)
     futures: dict[str, Future] = {sc.name: pool.submit(run, sc) for sc in reversed(scenarios)}
+    reported: set[str] = set()
     try:
         pending = set(futures.values())
         while pending:
             timeout = _next_poll(started, futures, max_wall)
             _, pending = wait(pending, timeout=timeout, return_when=FIRST_COMPLETED)
+            if on_finished is not None:
+                for sc in scenarios:
+                    if sc.name not in reported and futures[sc.name].done():
+                        reported.add(sc.name)
+                        outcome = _outcome(futures[sc.name])  # a bug's exception propagates from here
+                        with tqdm.external_write_mode(file=stream):
+                            on_finished(sc.name, outcome)
             now = time.perf_counter()
             for name, monitor in monitors.items():
                 finished = futures[name].done() and futures[name].exception() is None
@@ -80,10 +99,4 @@ def run_side_by_side(config: Config, scenarios: list[Scenario], options: Integra
         for bar in bars.values():
             bar.close()
     pool.shutdown(wait=True)
-    results: dict[str, Trajectory | IntegrationError] = {}
-    for sc in scenarios:
-        try:
-            results[sc.name] = futures[sc.name].result()
-        except IntegrationError as exc:
-            results[sc.name] = exc
-    return results
+    return {sc.name: _outcome(futures[sc.name]) for sc in scenarios}

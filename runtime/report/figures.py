@@ -20,12 +20,14 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 
 from solardeploy.modeling.config import MarginsConfig
 from solardeploy.modeling.structure import Structure
 from solardeploy.runtime.folder_files import Folder
 from solardeploy.runtime.integrate import Trajectory
 from solardeploy.runtime.metrics import Series, hinge_margins_of
+from solardeploy.runtime.report.decimate import columns_for, envelope_indices
 
 Runs = Mapping[str, tuple[Trajectory, Series]]
 #: one line style per scenario, in order (with matplotlib's colour cycle)
@@ -34,6 +36,8 @@ LINE_STYLES = ("-", "--", "-.", ":", (0, (5, 1, 1, 1, 1, 1)))
 MARKERS = ("o", "s", "^", "x", "d")
 #: the latch window: this long before the first latch event and after the last [s]
 WINDOW_BEFORE, WINDOW_AFTER = 0.1, 0.4
+#: the figures' resolution [dots per inch] (the decimation's pixel columns follow from it)
+DPI = 100
 #: the motorization-ratio axis reaches up to this many times the required ratio (larger values are
 #: drawn at that edge and marked); below, it reaches the smallest value plotted
 RATIO_CAP = 1000.0
@@ -147,11 +151,30 @@ def _title(ax: Axes, text: str) -> None:
     ax.set_title(text, fontsize=9)
 
 
+def _plot_whole(ax: Axes, t: np.ndarray, y: np.ndarray, i: int, label: str, panels_across: int) -> Line2D:
+    """Scenario i's series over the whole run, decimated to the axes' pixel columns by the
+    extremum-preserving rule (runtime/report/decimate.py: every plotted peak is the data's)."""
+    fig = ax.get_figure()
+    idx = envelope_indices(t, y, columns_for(fig.get_figwidth(), DPI, panels_across))
+    return ax.plot(t[idx], y[idx], label=label, **_style(i, t[idx]))[0]
+
+
+def _plot_window(ax: Axes, t: np.ndarray, y: np.ndarray, i: int, label: str,
+                 window: tuple[float, float] | None, panels_across: int) -> Line2D:
+    """Scenario i's series in the latch window at full resolution (every sample in it, and one
+    either side so the line reaches the window's edges); without a window as the whole run's."""
+    if window is None:
+        return _plot_whole(ax, t, y, i, label, panels_across)
+    first = max(int(np.searchsorted(t, window[0], side="left")) - 1, 0)
+    last = min(int(np.searchsorted(t, window[1], side="right")) + 1, t.size)
+    return ax.plot(t[first:last], y[first:last], label=label, **_style(i, t[first:last]))[0]
+
+
 def _save(fig: Figure, folder: Folder, name: str) -> Path:
     for ax in fig.axes:
         if ax.get_visible():
             ax.grid(True, alpha=0.3)
-    return folder.write(name, lambda fh: fig.savefig(fh, format="png", dpi=100,
+    return folder.write(name, lambda fh: fig.savefig(fh, format="png", dpi=DPI,
                                                      pil_kwargs={"compress_level": 3}))
 
 
@@ -213,22 +236,23 @@ def per_hinge_figure(runs: Runs, *, title: str, ylabel: str, values, peaks: bool
         w, row = divmod(k, rows)
         whole, zoom = axes[row][2 * w], axes[row][2 * w + 1]
         listed = []
+        window = latch_window(runs, k)
         for i, (label, (tr, s)) in enumerate(runs.items()):
             y = values(tr, s)[:, k]
-            for ax in (whole, zoom):
-                line = ax.plot(tr.t, y, label=label, **_style(i, tr.t))[0]
-                if peaks:
-                    j = int(np.argmax(y))
-                    ax.plot(tr.t[j], y[j], marker="v", ms=5, color=line.get_color(), ls="none")
+            lines = (_plot_whole(whole, tr.t, y, i, label, 2 * wings),
+                     _plot_window(zoom, tr.t, y, i, label, window, 2 * wings))
             if peaks:
-                listed.append((label, float(np.max(y)), line.get_color()))
+                j = int(np.argmax(y))
+                for ax, line in zip((whole, zoom), lines, strict=True):
+                    ax.plot(tr.t[j], y[j], marker="v", ms=5, color=line.get_color(), ls="none")
+                listed.append((label, float(np.max(y)), lines[0].get_color()))
         if listed:
             _peak_list(whole, listed)
             low, high = whole.get_ylim()
             whole.set_ylim(low, high + 0.12 * len(listed) * (high - low))  # room for the list above the curves
         _title(whole, structure.label(k))
         whole.set_ylabel(ylabel)
-        _zoom(zoom, latch_window(runs, k), end)
+        _zoom(zoom, window, end)
         first = next(iter(runs.values()))[1]
         _mark_engagements(zoom, runs, k, float(levels(first)[k]) if levels else None)
     for ax in axes[-1]:
@@ -248,10 +272,11 @@ def per_panel_figure(runs: Runs, *, title: str, ylabel: str, values, peaks: bool
     for row, k in enumerate(panel_hinges):
         whole, zoom = axes[row]
         listed = []
+        window = latch_window(runs, k)
         for i, (label, (tr, _)) in enumerate(runs.items()):
             y = values(tr)[:, row]
-            for ax in (whole, zoom):
-                line = ax.plot(tr.t, y, label=label, **_style(i, tr.t))[0]
+            line = _plot_whole(whole, tr.t, y, i, label, 2)
+            _plot_window(zoom, tr.t, y, i, label, window, 2)
             if peaks:
                 j = int(np.argmax(np.abs(y)))
                 whole.plot(tr.t[j], y[j], marker="v", ms=5, color=line.get_color(), ls="none")
@@ -262,7 +287,7 @@ def per_panel_figure(runs: Runs, *, title: str, ylabel: str, values, peaks: bool
             whole.set_ylim(low, high + 0.12 * len(listed) * (high - low))
         _title(whole, f"{structure.panel_label(k)} (hinge {k})")
         whole.set_ylabel(ylabel)
-        _zoom(zoom, latch_window(runs, k), end)
+        _zoom(zoom, window, end)
         _mark_engagements(zoom, runs, k)
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
@@ -285,8 +310,9 @@ def per_axis_figure(runs: Runs, *, title: str, ylabel: str, values) -> Figure:
     for a in range(3):
         whole, zoom = axes[a]
         for i, (label, (tr, s)) in enumerate(runs.items()):
-            for ax in (whole, zoom):
-                ax.plot(tr.t, values(tr, s)[:, a], label=label, **_style(i, tr.t))
+            y = values(tr, s)[:, a]
+            _plot_whole(whole, tr.t, y, i, label, 2)
+            _plot_window(zoom, tr.t, y, i, label, window, 2)
         whole.set_ylabel(f"{ylabel} {'xyz'[a]}")
         _zoom(zoom, window, end)
         _mark_engagements(zoom, runs, None)
@@ -317,9 +343,8 @@ def energy_momentum_figure(runs: Runs) -> Figure:
         drift_p = max(drift_p, float(p.max()))
         if not np.any(tr["tau_c"]):  # without control H_cm is conserved too
             drift_h = max(drift_h, float(h.max()))
-        axes[0].plot(tr.t, s.kinetic + s.potential, label=label, **_style(i, tr.t))
-        axes[1].plot(tr.t, p, label=label, **_style(i, tr.t))
-        axes[2].plot(tr.t, h, label=label, **_style(i, tr.t))
+        for ax, y in zip(axes, (s.kinetic + s.potential, p, h), strict=True):
+            _plot_whole(ax, tr.t, y, i, label, 1)
     axes[0].set_ylabel("T + V [J]")
     axes[1].set_ylabel("|p| [kg m/s]")
     axes[2].set_ylabel("|H_cm| [kg m^2/s]")

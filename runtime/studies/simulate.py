@@ -41,6 +41,11 @@ class SimulateRequest:
     #: flexible panels: run every scenario again at twice the flexible joints and compare the
     #: outputs (runtime/discretisation.py), accepting this relative change [%]; None: no check
     check_discretisation: float | None = None
+    #: called with (name, title, summary) as soon as each scenario is integrated, while the others
+    #: still run (the command line prints it at once); None: nothing is called
+    on_summary: Callable[[str, str, RunSummary], None] | None = None
+    #: called with (done, total) as the figures and trajectory files are written; None: nothing
+    on_output: Callable[[int, int], None] | None = None
 
     def __post_init__(self) -> None:
         check_fields(self)  # TypeError / ValueError naming the field, as the standard library's types
@@ -136,7 +141,8 @@ def simulate_into_folder(request: SimulateRequest) -> SimulateResult:
 def _simulate(run, request: SimulateRequest, model: GeneratedModel, scenarios: list, left_out: dict[str, str],
               t_start: float) -> SimulateResult:
     from solardeploy.runtime.forked import run_forked
-    from solardeploy.runtime.metrics import derived_series, summary
+    from solardeploy.runtime.integrate import Trajectory
+    from solardeploy.runtime.metrics import Series, derived_series, summary
     from solardeploy.runtime.provenance import provenance, write_config
     from solardeploy.runtime.report.html import build_report
     from solardeploy.runtime.report.requirements import (
@@ -152,17 +158,29 @@ def _simulate(run, request: SimulateRequest, model: GeneratedModel, scenarios: l
     run.start()  # the previous run's files go first: nothing old can pass for this run's
     origin = provenance(model, list(request.command_line))
     t_integration = time.perf_counter()
-    results = run_side_by_side(cfg, scenarios, request.options, request.max_wall)
+    by_name = {sc.name: sc for sc in scenarios}
+    finished: dict[str, tuple[Series, RunSummary]] = {}
+
+    def summarise(name: str, tr: Trajectory | IntegrationError) -> None:
+        """A scenario's series and summary as soon as it is integrated (the others still running)."""
+        if isinstance(tr, IntegrationError):
+            return
+        sc = by_name[name]
+        p = sc.setup(cfg, model).p
+        series = derived_series(model, p, tr)
+        finished[name] = (series, summary(model, p, tr, series, cfg.margins))
+        if request.on_summary is not None:
+            request.on_summary(name, sc.title, finished[name][1])
+
+    results = run_side_by_side(cfg, scenarios, request.options, request.max_wall, on_finished=summarise)
     integration_wall = time.perf_counter() - t_integration
     runs, summaries, failures, outputs = {}, {}, {}, []
-    for sc in scenarios:
+    for sc in scenarios:  # in the order asked, whatever the order they ended in
         tr = results[sc.name]
         if isinstance(tr, IntegrationError):
             failures[sc.name] = ScenarioFailure(tr.reason, tr.t, tr.diagnosis)
             continue
-        p = sc.setup(cfg, model).p
-        series = derived_series(model, p, tr)
-        summaries[sc.name] = summary(model, p, tr, series, cfg.margins)
+        series, summaries[sc.name] = finished[sc.name]
         runs[sc.title] = (tr, series)
         outputs.append(partial(write_trajectory, run.files, f"trajectory_{sc.name}", model, tr))
     discretisation = (_discretisation_check(request, scenarios, summaries)
@@ -172,7 +190,8 @@ def _simulate(run, request: SimulateRequest, model: GeneratedModel, scenarios: l
         from solardeploy.runtime.report.figures import figure_jobs
 
         plots = figure_jobs(runs, run.files, cfg.margins, cfg.bus.fixed)
-    written = [p for job in run_forked(plots + outputs) for p in (job if isinstance(job, list) else [job])]
+    written = [p for job in run_forked(plots + outputs, progress=request.on_output)
+               for p in (job if isinstance(job, list) else [job])]
     written.append(write_config(run.files, cfg, origin))
     written.append(write_events(run.files, summaries))
     written.append(write_summary(run.files, summaries, {

@@ -73,3 +73,34 @@ def test_no_plots_loads_no_plotting_library(tmp_path, command):
     proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True,
                           timeout=600)
     assert "RESULT 0 []" in proc.stdout, proc.stdout[-1000:] + proc.stderr[-2000:]
+
+
+@pytest.mark.slow  # 20 s: 4000 s of deployments and their 100k-row trajectories
+def test_each_summary_is_printed_as_soon_as_its_scenario_is_integrated(tmp_path):
+    """The four default scenarios over 1000 s (about 1 s of integration each) on this machine's
+    cores, read from the pipe as they come: with fewer cores than scenarios they run in waves, and
+    the first summary arrives while the last wave still integrates, at least 0.4 s before the last
+    summary (printed together at the end they came within milliseconds); every summary comes before
+    the closing 'wrote ...' line."""
+    import os
+    import time
+
+    from solardeploy.modeling.name_tables import DEFAULT_SCENARIOS
+
+    proc = subprocess.Popen([sys.executable, "-m", "solardeploy", "simulate", "--set", "scenario.duration=1000",
+                             "--no-plots", "--out", "run"], cwd=tmp_path, stdout=subprocess.PIPE,
+                            stderr=subprocess.DEVNULL, text=True, bufsize=1)
+    arrivals = {}
+    for line in proc.stdout:
+        for name in DEFAULT_SCENARIOS:
+            if line.startswith("== ") and line.rstrip().endswith(f"[{name}]"):
+                arrivals[name] = time.perf_counter()
+        if line.startswith("wrote "):
+            arrivals["wrote"] = time.perf_counter()
+    assert proc.wait(timeout=600) == 0
+    assert set(arrivals) == {*DEFAULT_SCENARIOS, "wrote"}, arrivals
+    summaries = sorted(arrivals[n] for n in DEFAULT_SCENARIOS)
+    assert arrivals["wrote"] >= summaries[-1]
+    if (os.cpu_count() or 1) >= len(DEFAULT_SCENARIOS):
+        pytest.skip("as many cores as scenarios: they all end together (the order is checked above)")
+    assert summaries[-1] - summaries[0] > 0.4, arrivals
