@@ -17,6 +17,7 @@ import numpy as np
 
 from solardeploy.modeling.config import Config, config_from_dict
 from solardeploy.runtime.scenarios import SCENARIOS, evaluate_scenario
+from solardeploy.runtime.tuning.graph import prepare_compiled_steps
 from solardeploy.runtime.tuning.optimiser import bound_flags, tune
 from solardeploy.runtime.tuning.spec import LAW_PARAMETERS, LAW_SCENARIO, TuningSpec
 from solardeploy.runtime.tuning.toml_output import controller_toml
@@ -70,6 +71,7 @@ def compare(config: Config, spec: TuningSpec, method: str, max_iter: int, fuzzy_
     base = config_from_dict({**config.to_dict(), "scenario": {**config.to_dict()["scenario"],
                                                               "duration": duration}})
     out: dict[str, dict] = {}
+    prepare_compiled_steps(config, list(specs.values()))  # both compiles at once, before the first law
     for law, law_spec in specs.items():
         progress(f"tune --compare: the {law} law, {len(law_spec.params)} parameters")
         result = tune(config, law_spec, method, max_iter, progress=progress, **options)

@@ -32,12 +32,14 @@ The latch keeps its exact form (its Max guard is C1 at contact for e = 1.5).
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import os
+from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 
 import casadi as ca
 import numpy as np
 
-from solardeploy.modeling.config import Config, ConfigError
+from solardeploy.modeling.config import Config, ConfigError, MarginsConfig
 from solardeploy.modeling.motorization import motorization_resistance
 from solardeploy.modeling.wrench_split import split_wrench, squared_norm
 from solardeploy.runtime.integrate import IntegratorOptions, simulate
@@ -75,6 +77,118 @@ def fixed_step(tableau: dict, rate: Callable[[ca.SX], ca.SX], y: ca.SX, h: float
     return ca.vertcat(y_next[:quat.start], q / ca.norm_2(q), y_next[quat.stop:])
 
 
+def quadratures_of(mechanism: bool) -> int:
+    """The cost quadratures in y after x: int |e|^2, int |tau|^2, int |e|^8, and with the mechanism
+    objective the load, travel and margin integrals."""
+    return 6 if mechanism else 3
+
+
+def general_step(model: GeneratedModel, law_name: str, mechanism: bool, margins: MarginsConfig) -> ca.Function:
+    """tuning_step(y, p, quat_ref, h) -> y_next: one fixed step of [x; cost quadratures; the
+    pawls' states] under the law ``law_name``, for any parameter vector p, start attitude quat_ref
+    and step h [s]: nothing of the configuration's values in it but the margins' (the mechanism
+    objective's motorization terms)."""
+    m = model
+    quat, omega = m.state_slice("quat"), m.state_slice("omega")
+    law = m.control_modes[law_name]["function"]
+    fd, ctrl, att = (m.function(k) for k in ("forward_dynamics", law, "attitude_error"))
+    n_h, n_y = m.n_hinges, m.n_x + quadratures_of(mechanism)
+    engaged_at = [m.parameter_position(f"latch.engaged[{k}]") for k in range(n_h)]
+    y = ca.SX.sym("y", n_y + n_h)
+    p_in = ca.SX.sym("p", len(m.parameter_names))
+    quat_ref = ca.SX.sym("quat_ref", quat.stop - quat.start)
+    h = ca.SX.sym("h")
+    # the pawl (latch.model pawl, p's index 0): each hinge's latch.engaged is the graph's state
+    # y[n_y + k], set at the first step end at or past x2 and kept; the law is continuous there
+    # (STEP = 1 at x2), so this equals the core's located engagement unless a hinge crosses x2
+    # and falls back inside one step. The paper law (latch.model 1) keeps them as they are. No
+    # overload: hold_torque is not in the graph (a tuned result is re-simulated with the exact
+    # law, which has it).
+    pawl = p_in[m.parameter_position("latch.model")] == 0.0
+    x2 = [p_in[m.parameter_position(f"hinges.deployed_angle[{k}]")] + p_in[m.parameter_position(
+        "latch.x2_offset")] for k in range(n_h)]
+    theta = m.state_slice("theta")
+    p = ca.SX(p_in)
+    for k, i in enumerate(engaged_at):
+        p[i] = y[n_y + k]
+    mechanism_terms = mechanism_rates(m, margins, p) if mechanism else None
+
+    def rate(z: ca.SX) -> ca.SX:
+        x = z[:m.n_x]
+        e = att(x[quat], quat_ref)
+        tau = ctrl(e, x[omega], p)
+        e2 = ca.sumsqr(e)
+        x_dot, wrench, tau_friction = fd(x, tau, p)[:3]
+        rates = [x_dot, e2, ca.sumsqr(tau), (e2 * e2) * (e2 * e2)]
+        if mechanism_terms is not None:
+            rates.append(mechanism_terms(x, wrench, tau_friction))
+        return ca.vertcat(*rates, ca.SX.zeros(n_h))  # the pawls' states change at step ends only
+    y_next = fixed_step(m.simulation["fixed_step"], rate, y, h, quat)
+    engaged = [ca.if_else(pawl, ca.fmax(y[n_y + k], ca.if_else(y_next[theta][k] >= x2[k], 1.0, 0.0)),
+                          y[n_y + k]) for k in range(n_h)]
+    y_next = ca.vertcat(y_next[:n_y], *engaged)
+    return ca.Function("tuning_step", [y, p_in, quat_ref, h], [y_next], ["y", "p", "quat_ref", "h"],
+                       ["y_next"])
+
+def mechanism_rates(model: GeneratedModel, margins: MarginsConfig, p: ca.SX
+                    ) -> Callable[[ca.SX, ca.SX, ca.SX], ca.SX]:
+    """The integrands of the mechanism terms (docs/model.md "Tuning the mechanism"): the 8th
+    power of each hinge's radial load over LOAD_SCALE (its smooth peak), the squared travel
+    still to go (a smooth stand-in for the deployment time), and the squared motorization
+    shortfall softplus(required * resistance - drive) while the hinge travels (a smooth gate
+    closes it at the latch release angle); summed over the hinges."""
+    m = model
+    theta = m.state_slice("theta")
+    torques = m.function("hinge_torques")
+    value = {n: p[m.parameter_position(n)] for n in m.parameter_names}
+    n_h = m.n_hinges
+    axes = [ca.vertcat(*(value[f"hinges.axes[{k},{i}]"] for i in range(3))) for k in range(n_h)]
+    deployed = [value[f"hinges.deployed_angle[{k}]"] for k in range(n_h)]
+    release = [d + value["latch.x1_offset"] for d in deployed]
+
+    def soft_positive(x: ca.SX, width: float) -> ca.SX:
+        return ca.fmax(x, 0.0) + width * ca.log1p(ca.exp(-ca.fabs(x) / width))
+
+    def rates(x: ca.SX, wrench: ca.SX, tau_friction: ca.SX) -> ca.SX:
+        drive, cable_loop, latch = torques(x, p)
+        load = travel = shortfall = 0.0
+        for k in range(n_h):
+            radial, _, _ = split_wrench(wrench[:, k], axes[k])  # the one split (modeling/loads.py)
+            f_r = ca.sqrt(squared_norm(radial) + 1.0) / LOAD_SCALE  # N, smooth at 0
+            load += f_r ** LOAD_NORM
+            travel += (deployed[k] - x[theta][k]) ** 2
+            resist = motorization_resistance(  # the one law (modeling/motorization.py), smoothed
+                tau_friction[k], cable_loop[k], latch[k], margins,
+                magnitude=lambda v: ca.sqrt(v ** 2 + 1e-8), positive=lambda v: soft_positive(v, 1e-3))
+            gate = 0.5 * (1.0 - ca.tanh((x[theta][k] - release[k]) / 0.01))
+            short = soft_positive(margins.required_ratio * resist - drive[k], 1e-3)
+            shortfall += gate * short * short
+        return ca.vertcat(load, travel, shortfall)
+    return rates
+
+
+def compiled_step(step: ca.Function) -> ca.Function:
+    """``step`` and its reverse as C, compiled once per machine (the cache key is the code)."""
+    gen = ca.CodeGenerator("tuning_step.c")
+    gen.add(step)
+    gen.add(step.reverse(1))
+    lib = host_library("tuning_step", {"tuning_step.c": gen.dump()}, optimisation=TUNING_OPTIMISATION)
+    return ca.external(step.name(), str(lib))
+
+
+def prepare_compiled_steps(config: Config, specs: Sequence[TuningSpec]) -> None:
+    """The compiled steps of ``specs`` (``tune --compare``: both laws), built side by side: the
+    graphs one after the other, the compiles in parallel (each at most once per machine)."""
+    model = find_model(config)
+    steps = {}
+    for spec in specs:
+        key = (spec.law, spec.objective == "mechanism")
+        if key not in steps:
+            steps[key] = general_step(model, spec.law, key[1], config.margins)
+    with ThreadPoolExecutor(max_workers=max(1, min(len(steps), os.cpu_count() or 1))) as pool:
+        list(pool.map(compiled_step, steps.values()))
+
+
 class ClosedLoop:
     """Cost and gradient of the deployment under the tuned law (``spec.law``: the smooth fuzzy law
     or the plain PD law) as compiled CasADi functions."""
@@ -104,7 +218,7 @@ class ClosedLoop:
                     raise ConfigError(f"tuning.bounds.{n} = {list(spec.bound(n))}: the {which} bound is not "
                                       f"physical ({problem})")
         self.mechanism = spec.objective == "mechanism"
-        self.n_quad = 6 if self.mechanism else 3
+        self.n_quad = quadratures_of(self.mechanism)
         self.duration = spec.duration or config.scenario.duration
         self.n_steps = round(self.duration / spec.step)
         if abs(self.n_steps * spec.step - self.duration) > 1e-9 * self.duration:
@@ -122,13 +236,31 @@ class ClosedLoop:
         # the fixed step's ends)
         self.engaged_at = [self.model.parameter_position(f"latch.engaged[{k}]")
                            for k in range(self.model.n_hinges)]
-        step = self._step_function()
+        # one compiled step per model, law and objective, whatever the tuned selection, the
+        # configuration's values, the start attitude or the step: p, quat_ref and h are its inputs
+        # (keyed by its content, so compiled once per machine); the selection is the sparse map
+        # gains -> p below, outside the compiled code
+        general = general_step(self.model, spec.law, self.mechanism, config.margins)
         if compiled:
-            step = self._compiled(step)
+            general = compiled_step(general)
         n_gains = len(spec.params)
-        gains = ca.MX.sym("gains", n_gains)
         self.y0 = np.concatenate([self.x0, np.zeros(self.n_quad), self.p0[self.engaged_at]])
-        self._horizon = step.mapaccum("horizon", self.n_steps)
+        quat = self.model.state_slice("quat")
+        y_sym, p_sym = ca.MX.sym("y", self.y0.size), ca.MX.sym("p", self.p0.size)
+        step = ca.Function("step", [y_sym, p_sym],
+                           [general(y_sym, p_sym, ca.DM(self.x0[quat]), spec.step)], ["y", "p"], ["y_next"])
+        selection = np.zeros((self.p0.size, n_gains))
+        fixed = self.p0.copy()
+        for k, group in enumerate(self.groups):
+            selection[group, k] = 1.0
+            fixed[group] = 0.0
+        self._selection = ca.sparsify(ca.DM(selection))  #: S: p = fixed + S gains
+        gains = ca.MX.sym("gains", n_gains)
+        p_of_gains = ca.DM(fixed) + ca.mtimes(self._selection, gains)
+        horizon = step.mapaccum("horizon", self.n_steps)  # p is the same at every step
+        #: the states over the horizon for given gains (every step's y_next, as columns)
+        y0_sym = ca.MX.sym("y0", self.y0.size)
+        self._horizon = ca.Function("horizon_of_gains", [y0_sym, gains], [horizon(y0_sym, p_of_gains)])
         final = self._horizon(self.y0, gains)[:, -1]
         cost = self._cost(final)
         #: cost alone (and through CasADi's own AD of the mapaccum: IPOPT's path)
@@ -137,20 +269,22 @@ class ClosedLoop:
         j_final = self._cost(y_final)
         self._terminal = ca.Function("terminal", [y_final], [j_final, ca.gradient(j_final, y_final)])
         # the discrete adjoint, swept backwards by hand: lambda_k = (d y_k+1 / d y_k)^T lambda_k+1 and
-        # g += (d y_k+1 / d gains)^T lambda_k+1, one adj1_step per step over the stored states
-        reverse = step.reverse(1)  # adj1_step(y, gains, y_next, adj_y_next): y_next is not read (0 nnz)
+        # g += S^T (d y_k+1 / d p)^T lambda_k+1 (S the selection), one adj1 step per step over the
+        # stored states
+        reverse = step.reverse(1)  # adj1_step(y, p, y_next, adj_y_next): y_next is not read (0 nnz)
         acc, y_k = ca.MX.sym("acc", self.y0.size + n_gains), ca.MX.sym("y_k", self.y0.size)
+        p_in = ca.MX.sym("p", self.p0.size)
         unused_output = ca.MX(reverse.sparsity_in(2))
-        adj_y, adj_gains = reverse(y_k, gains, unused_output, acc[:self.y0.size])
-        adjoint_step = ca.Function("adjoint_step", [acc, y_k, gains],
-                                   [ca.vertcat(adj_y, acc[self.y0.size:] + adj_gains)])
+        adj_y, adj_p = reverse(y_k, p_in, unused_output, acc[:self.y0.size])
+        adj_gains = acc[self.y0.size:] + ca.mtimes(self._selection.T, adj_p)
+        adjoint_step = ca.Function("adjoint_step", [acc, y_k, p_in], [ca.vertcat(adj_y, adj_gains)])
         adjoint = adjoint_step.fold(self.n_steps)  # only the final accumulator is returned
         # one graph: forward sweep storing every state, terminal seed, backward sweep over the
         # states latest first (a gather inside CasADi: no copies through Python)
-        states = self._horizon(self.y0, gains)
+        states = horizon(self.y0, p_of_gains)
         j_end, seed = self._terminal(states[:, -1])
         before = ca.horzcat(states[:, self.n_steps - 2::-1], ca.DM(self.y0))
-        acc_end = adjoint(ca.vertcat(seed, ca.MX.zeros(n_gains)), before, gains)
+        acc_end = adjoint(ca.vertcat(seed, ca.MX.zeros(n_gains)), before, p_of_gains)
         self._cost_and_gradient = ca.Function("tuning_cost_gradient", [gains],
                                               [j_end, acc_end[self.y0.size:]])
 
@@ -177,92 +311,6 @@ class ClosedLoop:
         for k, group in enumerate(self.groups):
             p[group] = gains[k]
         return p
-
-    def _step_function(self) -> ca.Function:
-        m = self.model
-        quat, omega = m.state_slice("quat"), m.state_slice("omega")
-        law = m.control_modes[self.spec.law]["function"]
-        fd, ctrl, att = (m.function(k) for k in ("forward_dynamics", law, "attitude_error"))
-        n_h, n_y = m.n_hinges, m.n_x + self.n_quad
-        y = ca.SX.sym("y", n_y + n_h)
-        gains = ca.SX.sym("gains", len(self.index))
-        p_fixed = ca.SX(ca.DM(self.p0))
-        for k, group in enumerate(self.groups):
-            for i in group:
-                p_fixed[i] = gains[k]
-        # the pawl (latch.model pawl, p's index 0): each hinge's latch.engaged is the graph's state
-        # y[n_y + k], set at the first step end at or past x2 and kept; the law is continuous there
-        # (STEP = 1 at x2), so this equals the core's located engagement unless a hinge crosses x2
-        # and falls back inside one step. The paper law keeps them 0. No overload: hold_torque is not
-        # in the graph (a tuned result is re-simulated with the exact law, which has it).
-        pawl = float(self.p0[m.parameter_position("latch.model")]) == 0.0
-        x2 = [p_fixed[m.parameter_position(f"hinges.deployed_angle[{k}]")] + p_fixed[m.parameter_position(
-            "latch.x2_offset")] for k in range(n_h)]
-        theta = m.state_slice("theta")
-        quat_ref = ca.DM(self.x0[quat])
-        p = ca.SX(p_fixed)
-        for k, i in enumerate(self.engaged_at):
-            p[i] = y[n_y + k]
-        mechanism = self._mechanism_rates(p) if self.mechanism else None
-
-        def rate(z: ca.SX) -> ca.SX:
-            x = z[:m.n_x]
-            e = att(x[quat], quat_ref)
-            tau = ctrl(e, x[omega], p)
-            e2 = ca.sumsqr(e)
-            x_dot, wrench, tau_friction = fd(x, tau, p)[:3]
-            rates = [x_dot, e2, ca.sumsqr(tau), (e2 * e2) * (e2 * e2)]
-            if mechanism is not None:
-                rates.append(mechanism(x, wrench, tau_friction))
-            return ca.vertcat(*rates, ca.SX.zeros(n_h))  # the pawls' states change at step ends only
-        y_next = fixed_step(m.simulation["fixed_step"], rate, y, self.spec.step, quat)
-        if pawl:
-            reached = [ca.if_else(y_next[theta][k] >= x2[k], 1.0, 0.0) for k in range(n_h)]
-            y_next = ca.vertcat(y_next[:n_y], *(ca.fmax(y[n_y + k], reached[k]) for k in range(n_h)))
-        return ca.Function("step", [y, gains], [y_next], ["y", "gains"], ["y_next"])
-
-    def _mechanism_rates(self, p: ca.SX) -> Callable[[ca.SX, ca.SX, ca.SX], ca.SX]:
-        """The integrands of the mechanism terms (docs/model.md "Tuning the mechanism"): the 8th
-        power of each hinge's radial load over LOAD_SCALE (its smooth peak), the squared travel
-        still to go (a smooth stand-in for the deployment time), and the squared motorization
-        shortfall softplus(required * resistance - drive) while the hinge travels (a smooth gate
-        closes it at the latch release angle); summed over the hinges."""
-        m, margins = self.model, self.config.margins
-        theta = m.state_slice("theta")
-        torques = m.function("hinge_torques")
-        value = {n: p[m.parameter_position(n)] for n in m.parameter_names}
-        n_h = m.n_hinges
-        axes = [ca.vertcat(*(value[f"hinges.axes[{k},{i}]"] for i in range(3))) for k in range(n_h)]
-        deployed = [value[f"hinges.deployed_angle[{k}]"] for k in range(n_h)]
-        release = [d + value["latch.x1_offset"] for d in deployed]
-
-        def soft_positive(x: ca.SX, width: float) -> ca.SX:
-            return ca.fmax(x, 0.0) + width * ca.log1p(ca.exp(-ca.fabs(x) / width))
-
-        def rates(x: ca.SX, wrench: ca.SX, tau_friction: ca.SX) -> ca.SX:
-            drive, cable_loop, latch = torques(x, p)
-            load = travel = shortfall = 0.0
-            for k in range(n_h):
-                radial, _, _ = split_wrench(wrench[:, k], axes[k])  # the one split (modeling/loads.py)
-                f_r = ca.sqrt(squared_norm(radial) + 1.0) / LOAD_SCALE  # N, smooth at 0
-                load += f_r ** LOAD_NORM
-                travel += (deployed[k] - x[theta][k]) ** 2
-                resist = motorization_resistance(  # the one law (modeling/motorization.py), smoothed
-                    tau_friction[k], cable_loop[k], latch[k], margins,
-                    magnitude=lambda v: ca.sqrt(v ** 2 + 1e-8), positive=lambda v: soft_positive(v, 1e-3))
-                gate = 0.5 * (1.0 - ca.tanh((x[theta][k] - release[k]) / 0.01))
-                short = soft_positive(margins.required_ratio * resist - drive[k], 1e-3)
-                shortfall += gate * short * short
-            return ca.vertcat(load, travel, shortfall)
-        return rates
-
-    def _compiled(self, step: ca.Function) -> ca.Function:
-        gen = ca.CodeGenerator("tuning_step.c")
-        gen.add(step)
-        gen.add(step.reverse(1))
-        lib = host_library("tuning_step", {"tuning_step.c": gen.dump()},
-                           optimisation=TUNING_OPTIMISATION)
-        return ca.external("step", str(lib))
 
     def _terms(self, final: ca.MX) -> dict[str, ca.MX]:
         """Each weighted term of the cost from the final augmented state."""

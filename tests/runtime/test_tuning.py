@@ -378,3 +378,31 @@ def test_the_gradient_in_a_panels_bending_stiffness_matches_central_differences(
         # 1e-4: the cost moves by 7e-3 of itself over the whole EI, so EI's difference quotient keeps
         # 2.6e-5 of round-off (k_drive's agrees to 2e-7); larger steps meet the contacts' kinks
         assert abs(grad[i] - fd) <= 1e-4 * abs(fd), (params[i], grad[i], fd)
+
+
+def test_a_new_parameter_selection_or_start_compiles_nothing(capfd):
+    """The compiled step takes p, the start attitude and the step as inputs (issue 48): after the
+    tests' loop, a different selection, a different step and a different configuration value build
+    their loops from the same library (no compile message, no new cache folder), and the new
+    selection's adjoint gradient still equals central differences."""
+    from solardeploy.modeling.cache import cache_dir
+
+    _loop()
+    capfd.readouterr()
+    folders = sorted((cache_dir() / "lib").glob("tuning_step-*"))
+    d = _short_config().to_dict()
+    d["panel"]["mass"] = 12.5
+    params = ("control.kd[2]", "control.error_scale")
+    loop = ClosedLoop(config_from_dict(d), TuningSpec(params=params, step=2e-4, w_torque=1e-2, w_peak=10.0,
+                                                      w_final=1e5))
+    assert "compiling tuning_step" not in capfd.readouterr().err
+    assert sorted((cache_dir() / "lib").glob("tuning_step-*")) == folders
+    theta = loop.gains0()
+    _, grad = loop.evaluate(theta)
+    for i in range(len(theta)):
+        step = 1e-5 * abs(theta[i])
+        up, down = theta.copy(), theta.copy()
+        up[i] += step
+        down[i] -= step
+        fd = (float(loop.cost(up)) - float(loop.cost(down))) / (2 * step)
+        assert abs(grad[i] - fd) <= 1e-5 * max(abs(fd), 1e-3 * np.max(np.abs(grad))), (params[i], grad[i], fd)
