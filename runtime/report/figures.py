@@ -43,12 +43,56 @@ DPI = 100
 RATIO_CAP = 1000.0
 
 
-def new_figure(rows: int, cols: int, size: tuple[float, float], sharex: bool | str = False
-               ) -> tuple[Figure, np.ndarray]:
-    """A figure of axes on the Agg canvas (no pyplot: nothing global), with a constrained layout."""
-    fig = Figure(figsize=size, layout="constrained")
+def new_figure(rows: int, cols: int, size: tuple[float, float], sharex: bool | str = False,
+               layout: str | None = "constrained") -> tuple[Figure, np.ndarray]:
+    """A figure of axes on the Agg canvas (no pyplot: nothing global), with a constrained layout;
+    ``layout=None``: none (the run's figures take :func:`fixed_layout`, at half the drawing cost)."""
+    fig = Figure(figsize=size, layout=layout, dpi=DPI)
     FigureCanvasAgg(fig)
     return fig, fig.subplots(rows, cols, sharex=sharex, squeeze=False)
+
+
+#: the fixed layout's allowances [inches]: beside each axes its y tick labels and label, under it its x
+#: tick labels (and on the bottom row the x label), right of the last column half a tick label, and
+#: the gaps around the measured titles
+Y_LABELS_WIDTH, X_TICKS_HEIGHT, X_LABEL_HEIGHT, RIGHT, PAD = 0.95, 0.22, 0.24, 0.32, 0.12
+
+
+def fixed_layout(fig: Figure) -> None:
+    """Place the figure's grid of axes by measured titles and legend and fixed allowances for the
+    tick labels, once, without the constrained layout's repeated tick and extent passes (which took
+    half of each figure's drawing: 10.4 of 20.5 s over the nine figures of a run, profiled). The
+    labels stay on the canvas and apart (:func:`text_outside_canvas`, :func:`overlapping_labels`)."""
+    renderer = fig.canvas.get_renderer()
+    width, height = fig.get_size_inches()
+
+    def inches(text) -> float:
+        if text is None or not text.get_visible() or not text.get_text().strip():
+            return 0.0
+        return text.get_window_extent(renderer).height / fig.dpi
+
+    axes = [ax for ax in fig.axes if ax.get_subplotspec() is not None]
+    rows, cols = axes[0].get_subplotspec().get_gridspec().get_geometry()
+    titles = [0.0] * rows
+    for ax in axes:
+        row = ax.get_subplotspec().rowspan.start
+        titles[row] = max(titles[row], inches(ax.title))
+    top = PAD + inches(fig._suptitle) + PAD + titles[0] + (PAD if titles[0] else 0.0)
+    legend = 0.0
+    for box in fig.legends:
+        legend = max(legend, box.get_window_extent(renderer).height / fig.dpi)
+    bottom = X_TICKS_HEIGHT + X_LABEL_HEIGHT + PAD + legend + (PAD if legend else 0.0)
+    labelled_above = any(ax.get_subplotspec().rowspan.start < rows - 1 and inches(ax.xaxis.label) > 0.0
+                         for ax in axes)  # x labels on every row (the motorization figure's)
+    gap = (X_TICKS_HEIGHT + (X_LABEL_HEIGHT if labelled_above else 0.0) + PAD + max(titles[1:], default=0.0)
+           + PAD)
+    axes_height = (height - top - bottom - (rows - 1) * gap) / rows
+    axes_width = (width - Y_LABELS_WIDTH - RIGHT - (cols - 1) * Y_LABELS_WIDTH) / cols
+    fig.subplots_adjust(left=Y_LABELS_WIDTH / width, right=1.0 - RIGHT / width, bottom=bottom / height,
+                        top=1.0 - top / height, hspace=gap / axes_height if rows > 1 else 0.0,
+                        wspace=Y_LABELS_WIDTH / axes_width if cols > 1 else 0.0)
+    for box in fig.legends:  # centred in the bottom margin, under the x labels
+        box.set_bbox_to_anchor((0.5, PAD / height), transform=fig.transFigure)
 
 
 def _drawn_texts(fig: Figure) -> list:
@@ -140,8 +184,13 @@ def _peak_list(ax: Axes, peaks: list[tuple[str, float, str]]) -> None:
 
 def _figure_legend(fig: Figure, ax: Axes, note: str | None = None) -> None:
     """One legend for the figure, under it (outside every axes: it hides no curve or label), with
-    ``note`` as its title."""
+    ``note`` as its title; then the figure's layout (constrained, or :func:`fixed_layout`)."""
     handles, labels = ax.get_legend_handles_labels()
+    if fig.get_layout_engine() is None:
+        fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 3), fontsize=7, title=note,
+                   title_fontsize=7)
+        fixed_layout(fig)
+        return
     legend = fig.legend(handles, labels, loc="outside lower center", ncol=min(len(labels), 3), fontsize=7,
                         title=note, title_fontsize=7)
     legend.set_in_layout(True)
@@ -229,7 +278,7 @@ def per_hinge_figure(runs: Runs, *, title: str, ylabel: str, values, peaks: bool
     structure = _structure(runs)
     n_h, wings = structure.n_hinges, structure.wings
     rows = structure.hinges_per_wing
-    fig, axes = new_figure(rows, 2 * wings, (11.0 * wings, 2.3 * rows + 0.6))
+    fig, axes = new_figure(rows, 2 * wings, (11.0 * wings, 2.3 * rows + 0.6), layout=None)
     fig.suptitle(title)
     end = min(float(tr.t[-1]) for tr, _ in runs.values())
     for k in range(n_h):
@@ -266,7 +315,7 @@ def per_panel_figure(runs: Runs, *, title: str, ylabel: str, values, peaks: bool
     hinge (right, its engagement times marked); ``values(tr)`` gives one column per panel."""
     structure = _structure(runs)
     panel_hinges = structure.panel_hinges
-    fig, axes = new_figure(len(panel_hinges), 2, (11.0, 2.3 * len(panel_hinges) + 0.6))
+    fig, axes = new_figure(len(panel_hinges), 2, (11.0, 2.3 * len(panel_hinges) + 0.6), layout=None)
     fig.suptitle(title)
     end = min(float(tr.t[-1]) for tr, _ in runs.values())
     for row, k in enumerate(panel_hinges):
@@ -303,7 +352,7 @@ def _root_section(tr: Trajectory, name: str) -> np.ndarray:
 
 def per_axis_figure(runs: Runs, *, title: str, ylabel: str, values) -> Figure:
     """One row per bus axis x, y, z: the whole run (left) and the latch window of every hinge (right)."""
-    fig, axes = new_figure(3, 2, (11.0, 7.2))
+    fig, axes = new_figure(3, 2, (11.0, 7.2), layout=None)
     fig.suptitle(title)
     end = min(float(tr.t[-1]) for tr, _ in runs.values())
     window = latch_window(runs)
@@ -333,7 +382,7 @@ def energy_momentum_figure(runs: Runs) -> Figure:
     """T + V, |p| and |H_cm| over time. A free-floating bus conserves p (and H_cm without control):
     what they show is the integrator's error, largest at the latch impacts, given in the titles; on
     a clamped bus (a ground test) they are the array's, changed by the rig's force and moment."""
-    fig, axes = new_figure(3, 1, (9.0, 8.0), sharex=True)
+    fig, axes = new_figure(3, 1, (9.0, 8.0), sharex=True, layout=None)
     axes = axes[:, 0]
     fig.suptitle("Energy and momentum")
     drift_p, drift_h = 0.0, 0.0
@@ -416,7 +465,7 @@ def motorization_figure(runs: Runs, margins: MarginsConfig) -> Figure:
     n_h = next(iter(runs.values()))[0]["tau_friction"].shape[1]
     cols = min(n_h, 2)
     rows = (n_h + cols - 1) // cols
-    fig, axes = new_figure(rows, cols, (5.6 * cols, 2.9 * rows + 0.9))
+    fig, axes = new_figure(rows, cols, (5.6 * cols, 2.9 * rows + 0.9), layout=None)
     axes = axes.flat
     for ax in axes[n_h:]:
         ax.set_visible(False)
