@@ -267,7 +267,7 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
 def _cmd_bench(args: argparse.Namespace) -> int:
     from solardeploy.benchmarks.bench import run_bench
 
-    sections = args.section or list(BENCH_SECTIONS.names)
+    sections = args.section or [s.name for s in BENCH_SECTIONS if s.in_default]
     out = Path(args.out)
     calls = args.calls or (100_000 if args.quick else 1_000_000)
     run_bench(out / "results.json", calls, not args.quick, sections)

@@ -30,13 +30,15 @@ import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from solardeploy.benchmarks.bench_flexible import bench_flexible
+from solardeploy.benchmarks.bench_user import bench_user
 from solardeploy.codegen.c_emission import emit_c_files
 from solardeploy.codegen.functions import build_functions
 from solardeploy.codegen.library_files import CORE_SOURCES
@@ -248,7 +250,7 @@ def bench_simulation(results: dict, quick: bool = False) -> None:
 def bench_tuning(results: dict, quick: bool = False) -> None:
     from solardeploy.benchmarks.tuning_gradient_cost import gradient_cost_ratio
 
-    # --quick: the largest set alone (each set compiles its own tuning graph, about 15 s)
+    # --quick: the largest set alone (every set shares one compiled step; the sets cost their graphs)
     results.update(gradient_cost_ratio(load_config(), repeats=1, counts=(10,)) if quick
                    else gradient_cost_ratio(load_config()))
     if quick:
@@ -573,7 +575,35 @@ def section_table(calls: int, full_o2: bool) -> dict[str, Callable[[dict], None]
             "montecarlo": lambda r: bench_montecarlo(r, 40 if quick else 200),
             "scale": lambda r: bench_scale(r, SCALE_PANELS[:2] if quick else SCALE_PANELS),
             "wings": lambda r: bench_wings(r, calls, full_o2),
-            "flexible": lambda r: bench_flexible(r, calls, SPEED_FLAGS, quick)}
+            "flexible": lambda r: bench_flexible(r, calls, SPEED_FLAGS, quick), "user": bench_user}
+
+
+#: the sections that time Pinocchio's aba (its harness: about a minute of g++ on first use)
+PINOCCHIO_SECTIONS = ("c_speed", "wings", "flexible")
+
+
+def first_use_builds(sections: Sequence[str]) -> list[Future]:
+    """The first-use compiles the chosen sections need (the Pinocchio harness; the tuning steps
+    of the default configuration), started at once in threads: on a cold cache they run side by
+    side on the cores before the timed sections (each is cached after: a warm bench skips them)."""
+    from solardeploy.benchmarks.pinocchio_harness import harness
+    from solardeploy.benchmarks.tuning_gradient_cost import MECHANISM_SPEC
+    from solardeploy.runtime.tuning.graph import prepare_compiled_steps
+    from solardeploy.runtime.tuning.spec import TUNABLE, TuningSpec
+
+    jobs: list[Callable[[], object]] = []
+    if any(s in sections for s in PINOCCHIO_SECTIONS):
+        jobs.append(lambda: harness(SPEED_FLAGS))
+    if "tuning" in sections:
+        from solardeploy.pipeline import ensure_model
+
+        config = load_config()
+        ensure_model(config)
+        jobs.append(lambda: prepare_compiled_steps(config, [TuningSpec(params=TUNABLE), MECHANISM_SPEC]))
+    pool = ThreadPoolExecutor(max_workers=max(1, len(jobs)), thread_name_prefix="bench-build")
+    futures = [pool.submit(job) for job in jobs]
+    pool.shutdown(wait=False)
+    return futures
 
 
 def run_bench(out: Path, calls: int, full_o2: bool, sections: list[str]) -> dict:
@@ -582,6 +612,15 @@ def run_bench(out: Path, calls: int, full_o2: bool, sections: list[str]) -> dict
         raise RuntimeError("no C compiler: the benchmark needs gcc (or $CC)")
     results: dict = {"machine_cpus": os.cpu_count()}
     table = section_table(calls, full_o2)
+    t0 = time.perf_counter()
+    builds = first_use_builds(sections)
+    if builds:
+        print("bench: the first-use builds, side by side ...", file=sys.stderr, flush=True)
+        for build in builds:
+            build.result()  # before any timing: a compile beside a timed section would slow it
+        results["first_use_builds_s"] = time.perf_counter() - t0
+        print(f"bench: the first-use builds done in {results['first_use_builds_s']:.1f} s", file=sys.stderr,
+              flush=True)
     for name in sections:
         t0 = time.perf_counter()
         print(f"bench: {name} ...", file=sys.stderr, flush=True)

@@ -1,10 +1,11 @@
 """Pinocchio's ``aba`` on the array's tree, timed by a C++ program (the bench's reference speed).
 
 The tree is the one of :mod:`solardeploy.validation.pinocchio_tree` (free flyer at the bus CoM,
-one ``JointModelRevoluteUnaligned`` per hinge at H_k, every wing a branch), written out as C++ with
-the configuration's numbers. Pinocchio is used header-only, so ``aba`` is compiled with exactly
-the flags given (the bench passes the ones its own C harness uses). Headers: the ``pin`` wheel's
-cmeel prefix, and Eigen from ``cmeel-eigen`` (both in the test extra).
+one ``JointModelRevoluteUnaligned`` per hinge at H_k, every wing a branch), read by the C++
+program from a file of the configuration's numbers (one build for every configuration).
+Pinocchio is used header-only, so ``aba`` is compiled with exactly the flags given (the bench
+passes the ones its own C harness uses). Headers: the ``pin`` wheel's cmeel prefix, and Eigen
+from ``cmeel-eigen`` (both in the test extra).
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import os
 import subprocess
 import sys
 import tempfile
+import threading
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -30,54 +32,76 @@ _DEFINES = ("-DNDEBUG", "-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VEC
             "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "-DBOOST_FUSION_INVOKE_MAX_ARITY=12")
 
 
-def _vec(v) -> str:
-    return ", ".join(repr(float(x)) for x in np.ravel(v))
+def _row(v) -> str:
+    return " ".join(repr(float(x)) for x in np.ravel(v))
 
 
-def harness_source(cfg: Config, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> str:
-    """C++ timing ``aba(model, data, q, v, tau)`` ``argv[1]`` times; prints ns per call. The tree
-    is :func:`~solardeploy.modeling.array_tree.array_tree`'s (every wing a branch on the bus)."""
-    body = []
-    tree = array_tree(cfg)  # with flexible panels their joints too (joint[i]: the i-th in tree order)
-    for i, joint in enumerate(tree):
-        parent = "bus" if joint.parent < 0 else f"joint[{joint.parent}]"
-        body.append(f"""  {{
-    Eigen::Matrix3d I; I << {_vec(joint.inertia)};
-    Eigen::Vector3d axis({_vec(joint.axis)}), point({_vec(joint.offset)}), com({_vec(joint.com)});
-    joint[{i}] = model.addJoint({parent}, JointModelRevoluteUnaligned(axis),
-                                  SE3(Eigen::Matrix3d::Identity(), point), "j{i}");
-    model.appendBodyToJoint(joint[{i}], Inertia({joint.mass!r}, com, I), SE3::Identity());
-  }}""")
-    return f"""#include <pinocchio/multibody.hpp>
+#: the C++ timing program: it reads the tree and the state from the file argv[2] (so one build
+#: serves every configuration: the model is Pinocchio's run-time data, not compiled constants) and
+#: times ``aba(model, data, q, v, tau)`` argv[1] times; prints ns per call
+HARNESS_SOURCE = r"""#include <pinocchio/multibody.hpp>
 #include <pinocchio/spatial.hpp>
 #include <pinocchio/algorithm/aba.hpp>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <fstream>
+#include <vector>
 using namespace pinocchio;
-int main(int argc, char **argv) {{
-  long n = argc > 1 ? atol(argv[1]) : 100000L;
+static Eigen::Matrix3d matrix3(std::ifstream &in) {
+  Eigen::Matrix3d m;
+  for (int i = 0; i < 3; ++i) for (int j = 0; j < 3; ++j) in >> m(i, j);
+  return m;
+}
+static Eigen::Vector3d vector3(std::ifstream &in) { Eigen::Vector3d v; in >> v[0] >> v[1] >> v[2]; return v; }
+int main(int argc, char **argv) {
+  if (argc != 3) { std::fprintf(stderr, "usage: aba CALLS TREE_FILE\n"); return 2; }
+  long n = atol(argv[1]);
+  std::ifstream in(argv[2]);
   Model model;
   model.gravity.setZero();
-  Eigen::Matrix3d Ib; Ib << {_vec(cfg.bus.inertia)};
+  double bus_mass; in >> bus_mass;
+  Eigen::Matrix3d Ib = matrix3(in);
   JointIndex bus = model.addJoint(0, JointModelFreeFlyer(), SE3::Identity(), "bus");
-  model.appendBodyToJoint(bus, Inertia({cfg.bus.mass!r}, Eigen::Vector3d::Zero(), Ib), SE3::Identity());
-  JointIndex joint[{len(tree)}];
-{chr(10).join(body)}
+  model.appendBodyToJoint(bus, Inertia(bus_mass, Eigen::Vector3d::Zero(), Ib), SE3::Identity());
+  long joints; in >> joints;
+  std::vector<JointIndex> joint(joints);
+  for (long i = 0; i < joints; ++i) {
+    long parent; in >> parent;
+    Eigen::Vector3d axis = vector3(in), point = vector3(in), com = vector3(in);
+    double mass; in >> mass;
+    Eigen::Matrix3d I = matrix3(in);
+    joint[i] = model.addJoint(parent < 0 ? bus : joint[parent], JointModelRevoluteUnaligned(axis),
+                              SE3(Eigen::Matrix3d::Identity(), point), "j" + std::to_string(i));
+    model.appendBodyToJoint(joint[i], Inertia(mass, com, I), SE3::Identity());
+  }
   Data data(model);
   Eigen::VectorXd q(model.nq), v(model.nv), tau(model.nv);
-  q << {_vec(q)};
-  v << {_vec(v)};
-  tau << {_vec(tau)};
+  for (int i = 0; i < model.nq; ++i) in >> q[i];
+  for (int i = 0; i < model.nv; ++i) in >> v[i];
+  for (int i = 0; i < model.nv; ++i) in >> tau[i];
+  if (!in) { std::fprintf(stderr, "aba: %s is short of numbers\n", argv[2]); return 2; }
   double acc = 0.0;
   for (long i = 0; i < 1000; ++i) aba(model, data, q, v, tau);
   auto t0 = std::chrono::steady_clock::now();
-  for (long i = 0; i < n; ++i) {{ q[7] += 1e-12; aba(model, data, q, v, tau); acc += data.ddq[0]; }}
+  for (long i = 0; i < n; ++i) { q[7] += 1e-12; aba(model, data, q, v, tau); acc += data.ddq[0]; }
   auto t1 = std::chrono::steady_clock::now();
-  std::printf("%.4f %g\\n", std::chrono::duration<double, std::nano>(t1 - t0).count() / n, acc);
+  std::printf("%.4f %g\n", std::chrono::duration<double, std::nano>(t1 - t0).count() / n, acc);
   return 0;
-}}
+}
 """
+
+
+def tree_file_text(cfg: Config, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> str:
+    """The harness's input: the bus, the tree of :func:`~solardeploy.modeling.array_tree.array_tree`
+    (every wing a branch on the bus; with flexible panels their joints too), then q, v and tau."""
+    tree = array_tree(cfg)
+    lines = [f"{float(cfg.bus.mass)!r} {_row(cfg.bus.inertia)}", str(len(tree))]
+    for joint in tree:
+        lines.append(f"{joint.parent} {_row(joint.axis)} {_row(joint.offset)} {_row(joint.com)} "
+                     f"{float(joint.mass)!r} {_row(joint.inertia)}")
+    lines += [_row(q), _row(v), _row(tau)]
+    return "\n".join(lines) + "\n"
 
 
 def cmeel_include_dirs() -> list[Path]:
@@ -97,16 +121,29 @@ def cmeel_include_dirs() -> list[Path]:
 def time_pinocchio_aba(cfg: Config, q: np.ndarray, v: np.ndarray, tau: np.ndarray, calls: int,
                        flags: Sequence[str], repeats: int = 3) -> float:
     """ns per ``aba`` call (best of ``repeats`` runs), compiled with ``flags``."""
-    exe = _harness(harness_source(cfg, q, v, tau), flags)
-    runs = [float(subprocess.run([str(exe), str(calls)], check=True, capture_output=True,
-                                 text=True).stdout.split()[0]) for _ in range(repeats)]
+    exe = harness(flags)
+    with tempfile.TemporaryDirectory() as tmp:
+        tree = Path(tmp) / "tree.txt"
+        tree.write_text(tree_file_text(cfg, q, v, tau))
+        runs = [float(subprocess.run([str(exe), str(calls), str(tree)], check=True, capture_output=True,
+                                     text=True).stdout.split()[0]) for _ in range(repeats)]
     return min(runs)
 
 
-def _harness(source: str, flags: Sequence[str]) -> Path:
-    """The compiled harness of ``source``, cached (about a minute of g++ and 2.6 GB the first
-    time) in ``$SOLARDEPLOY_CACHE/bench`` under the digest of its source, flags, include folders
-    and host, and checked against its recorded SHA-256 before it is run."""
+_BUILDING = threading.Lock()  # one build at a time: a second caller waits for the first's
+
+
+def harness(flags: Sequence[str]) -> Path:
+    """The compiled harness (one for every configuration), cached (about a minute of g++ and 2.6 GB
+    the first time) in ``$SOLARDEPLOY_CACHE/bench`` under the digest of its source, flags, include
+    folders and host, and checked against its recorded SHA-256 before it is run; safe to call from
+    threads (the bench builds it in the background while its first sections run)."""
+    with _BUILDING:
+        return _built_harness(flags)
+
+
+def _built_harness(flags: Sequence[str]) -> Path:
+    source = HARNESS_SOURCE
     includes = [f"-I{p}" for p in cmeel_include_dirs()]
     key = hashlib.sha256("\0".join([source, *flags, *_DEFINES, *includes, host_signature()]).encode())
     folder = writable_cache_dir("the Pinocchio harness of the bench is built there") / "bench" / \

@@ -183,10 +183,12 @@ def method_list() -> str:
 # ----------------------------------------------------------------------------- bench sections
 @dataclass(frozen=True)
 class BenchSection:
-    """A section of ``solardeploy bench`` (benchmarks/bench.py runs it)."""
+    """A section of ``solardeploy bench`` (benchmarks/bench.py runs it); ``in_default``: run by a
+    bench without --section (the user section runs only when named)."""
 
     name: str
     doc: str
+    in_default: bool = True
 
 
 BENCH_SECTIONS: Registry[BenchSection] = Registry("bench --section", (
@@ -202,6 +204,8 @@ BENCH_SECTIONS: Registry[BenchSection] = Registry("bench --section", (
     BenchSection("scale", "cost against the panel count"),
     BenchSection("wings", "two wings against one"),
     BenchSection("flexible", "flexible panels against rigid ones"),
+    BenchSection("user", "the README's commands as a user runs them, cold and warm: the record the README "
+                         "and docs quote (benchmarks/user_timings.json)", in_default=False),
 ))
 
 
