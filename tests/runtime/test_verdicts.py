@@ -87,7 +87,9 @@ def test_a_default_run_judges_only_the_standards_margin(placeholder_free_run):
     keys = {k for s in summary["scenarios"].values() for k in s}
     assert not {k for k in keys if "requirement" in k or k.endswith("_passed")}
     # the frictionless scenario prints no ratio of drive over rounding noise
-    free_block = stdout[stdout.index("[free]"):stdout.index("[friction]")]
+    start = stdout.index("[free]")  # its block, up to the next one (they print as each ends)
+    end = stdout.find("\n== ", start)
+    free_block = stdout[start:end if end >= 0 else None]
     assert "no resistance at any hinge" in free_block
 
 
