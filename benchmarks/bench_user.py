@@ -54,10 +54,12 @@ def bench_user(results: dict) -> None:
         env = {**os.environ, "SOLARDEPLOY_CACHE": str(work / "cache")}  # cold: nothing compiled yet
 
         printed: dict[tuple[str, ...], list[str]] = {}
+        stages: dict[tuple[str, ...], str] = {}
 
         def run(*args: str) -> float:
-            seconds, stdout = _timed(args, env, work)
+            seconds, stdout, stderr = _timed(args, env, work)
             printed.setdefault(args, []).append(stdout)
+            stages[args] = stderr
             return seconds
 
         out["simulate_cold_s"] = run("simulate", "--out", "cold")
@@ -82,11 +84,18 @@ def bench_user(results: dict) -> None:
             "--out", "stiffer")
         out["animate_s"] = run("animate", "stiffer", "--out", "deploy.gif")
         out["montecarlo_200_s"] = run("montecarlo", "--config", "my_array.toml", "--runs", "200", "--out", "mc")
-        out["generate_s"] = run("generate", "--config", "my_array.toml", "--out", "tree")
-        out["fmu_s"] = run("fmu", "--config", "my_array.toml", "--out", "my_array.fmu")
+        generate = ("generate", "--config", "my_array.toml", "--out", "tree")
+        fmu = ("fmu", "--config", "my_array.toml", "--out", "my_array.fmu")
+        out["generate_s"] = run(*generate)
+        out["fmu_s"] = run(*fmu)
+        # the compiles they cannot avoid, from their own stage lines (side by side, the same runs)
+        out["generate_compile_s"] = compile_seconds(stages[generate])
+        out["fmu_compile_s"] = compile_seconds(stages[fmu])
     ratios = {"simulate_plots_over_no_plots": out["simulate_warm_s"] / out["simulate_no_plots_warm_s"],
               "wings2_plots_over_no_plots": (out["simulate_wings2_warm_s"]
-                                             / out["simulate_wings2_no_plots_warm_s"])}
+                                             / out["simulate_wings2_no_plots_warm_s"]),
+              "generate_over_its_compile": out["generate_s"] / out["generate_compile_s"],
+              "fmu_over_its_compile": out["fmu_s"] / out["fmu_compile_s"]}
     results["user"] = {**out, **{f"ratio_{k}": v for k, v in ratios.items()}}
     results["user_record"] = {
         "machine": {"cpus": os.cpu_count(), "processor": platform.processor() or platform.machine(),
@@ -97,13 +106,21 @@ def bench_user(results: dict) -> None:
         "ratios": {k: round(v, 2) for k, v in ratios.items()}}
 
 
-def _timed(args: tuple[str, ...], env: dict, work: Path) -> tuple[float, str]:
-    """Wall seconds and stdout of ``solardeploy <args>`` run in ``work``; RuntimeError with its
-    stderr if it fails."""
+def compile_seconds(stderr: str) -> float:
+    """The seconds of a command's compile stages (its stage lines: '  compile ... 6.134 s')."""
+    found = [float(m) for m in re.findall(r"^\s+compile .*?\s([0-9.]+) s$", stderr, flags=re.M)]
+    if not found:
+        raise RuntimeError(f"no compile stage in the command's output:\n{stderr[-1000:]}")
+    return sum(found)
+
+
+def _timed(args: tuple[str, ...], env: dict, work: Path) -> tuple[float, str, str]:
+    """Wall seconds, stdout and stderr of ``solardeploy <args>`` run in ``work``; RuntimeError
+    with its stderr if it fails."""
     t0 = time.perf_counter()
     proc = subprocess.run(_solardeploy(*args), cwd=work, env=env, capture_output=True, text=True,
                           check=False)
     if proc.returncode != 0:
         raise RuntimeError(f"solardeploy {' '.join(args)} failed (exit {proc.returncode}):\n"
                            f"{proc.stderr[-2000:]}")
-    return time.perf_counter() - t0, proc.stdout
+    return time.perf_counter() - t0, proc.stdout, proc.stderr

@@ -278,8 +278,11 @@ def test_the_per_hinge_figures_put_the_wings_side_by_side():
     assert np.max(np.abs(theta[:, :per_wing] - theta[:, per_wing:])) > 1.0  # the wings differ
     for k in range(n_h):
         wing, row = divmod(k, per_wing)
-        for col in (2 * wing, 2 * wing + 1):  # the whole run and its latch window
-            ax = fig.axes[row * 4 + col]
-            np.testing.assert_array_equal(ax.get_lines()[0].get_ydata(), theta[:, k])
+        for col in (2 * wing, 2 * wing + 1):  # the whole run (decimated) and its latch window
+            line = fig.axes[row * 4 + col].get_lines()[0]
+            at = np.searchsorted(tr.t, np.asarray(line.get_xdata()))
+            np.testing.assert_array_equal(line.get_ydata(), theta[at, k])  # this hinge's own samples
+        whole = fig.axes[row * 4 + 2 * wing].get_lines()[0].get_ydata()
+        assert whole.max() == theta[:, k].max() and whole.min() == theta[:, k].min()
         assert fig.axes[row * 4 + 2 * wing].get_title() == Structure.from_hinges(n_h, 2).label(k)
         assert f"wing {wing + 1}" in Structure.from_hinges(n_h, 2).label(k)
