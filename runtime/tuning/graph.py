@@ -5,13 +5,17 @@ the tableau the manifest carries, :func:`fixed_step`) of [x; cost quadratures] w
 controller evaluated at each stage (continuous control), built from the model's saved
 forward_dynamics, controller and attitude_error, then ``mapaccum``-ed over the horizon: the
 states are those ``<model>_sim_step_fixed`` gives (tests/runtime/test_tuning.py). The step
-and its reverse-mode derivative ``adj1_step`` are compiled to C (cached) and loaded with
-``casadi.external``. The gradient is the discrete adjoint swept by hand, in one CasADi graph: a
-forward mapaccum that stores every state, the states gathered latest first, and a backward fold
-of adj1_step over them, accumulating lambda_k = (dy_k+1/dy_k)^T lambda_k+1 and the parameter
-gradient. (CasADi's own reverse mode of the mapaccum measured twice as slow.) Both L-BFGS-B and
-IPOPT (through :class:`AdjointCost`) use it; both sweeps run in compiled code, and the gradient
-costs a fixed multiple (measured 3.3-3.9) of one simulation whatever the number of parameters.
+``tuning_step(y, p, quat_ref, h)`` and its reverse-mode derivative are compiled to C with the
+whole parameter vector, the start attitude and the step as inputs (:func:`general_step`: one
+library per model, law and objective, cached by its content, so compiled once per machine) and
+loaded with ``casadi.external``; the tuned selection is a sparse map from the gains into p in the
+graph around it, so a new selection compiles nothing. The gradient is the discrete adjoint
+swept by hand, in one CasADi graph: a forward mapaccum that stores every state, the states
+gathered latest first, and a backward fold of the step's reverse over them, accumulating
+lambda_k = (dy_k+1/dy_k)^T lambda_k+1 and the parameter gradient. (CasADi's own reverse mode of
+the mapaccum measured twice as slow.) Both L-BFGS-B and IPOPT (through :class:`AdjointCost`) use
+it; both sweeps run in compiled code, and the gradient costs a fixed multiple (measured 3.3-3.9)
+of one simulation whatever the number of parameters.
 
 Cost (weights from TOML, see :class:`TuningSpec`):
 J = w_error int |e|^2 dt + w_torque int |tau|^2 dt + w_peak (int |e|^8 dt / T)^(1/8) + w_final |e(T)|^2,
