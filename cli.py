@@ -374,6 +374,36 @@ def _cmd_linearize(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_fit(args: argparse.Namespace) -> int:
+    from solardeploy.pipeline import ensure_model
+    from solardeploy.runtime.studies.fit import FitRequest, fit_into_folder
+
+    params = tuple(p.strip() for p in args.params.split(",") if p.strip())
+    result = fit_into_folder(FitRequest(_configuration(args), Path(args.data), params, Path(args.out),
+                                        tuple(args.bounds), args.scenario, args.drop_nan, args.workers,
+                                        args.max_iter, ["solardeploy", *sys.argv[1:]],
+                                        model_provider=ensure_model))
+    outcome, stats = result.outcome, result.outcome.statistics
+    print(f"{result.model}: {len(result.measured.t)} samples of {', '.join(result.measured.names)}; "
+          f"{outcome.status}")
+    print(f"{'parameter':<32} {'start':>14} {'fitted':>14} {'std. error':>11}")
+    for par, v, e in zip(outcome.parameters, outcome.values, stats.standard_errors, strict=True):
+        print(f"{par.name:<32} {par.start:>14.8g} {v:>14.8g} {e:>11.3g}  {par.unit}")
+    names = [p.name for p in outcome.parameters]
+    if len(names) > 1:
+        print("correlation: " + "; ".join(f"{names[i]} / {names[j]} {stats.correlation[i, j]:+.3f}"
+                                          for i in range(len(names)) for j in range(i + 1, len(names))))
+    for weak in stats.weak_directions:
+        print(f"warning: not identifiable from these data: a combination of {', '.join(weak['parameters'])} "
+              f"(scaled singular value {weak['ratio']:.2g} of the largest)", file=sys.stderr)
+    print(f"residual RMS {stats.residual_rms:.4g} rad; {outcome.evaluations.runs} model runs "
+          f"({outcome.evaluations.jacobian_runs} for {outcome.evaluations.jacobians} Jacobians) in "
+          f"{outcome.wall_time:.1f} s")
+    print(f"wrote {', '.join(p.name for p in result.written)} to {result.folder}/ "
+          f"(simulate --config {result.folder / 'fitted.toml'})")
+    return 0
+
+
 def _cmd_report(args: argparse.Namespace) -> int:
     from solardeploy.runtime.studies.report import rebuild_report
 
@@ -482,6 +512,8 @@ EXAMPLES = {
     "examples": 'solardeploy examples --out ex && solardeploy simulate --config ex/arrays/ground_test.toml',
     "linearize": 'solardeploy linearize --at "angles=[1.5, 1.5, 3.0, 3.0]" --out lin',
     "config": 'solardeploy config my.toml',
+    "fit": 'solardeploy fit --config ex/arrays/ground_test.toml --data ex/ground/measured_deployment.csv '
+           '--params friction.mu_static,springs.k_drive[1],springs.residual_torque[2] --out fit',
 }
 
 
@@ -616,6 +648,25 @@ def build_parser() -> argparse.ArgumentParser:
                          "'angles=[a0, a1, ...]' in rad, one per hinge (an array held part-way)")
     lz.add_argument("--out", default="solardeploy-linear", help="output directory (default: %(default)s)")
     lz.set_defaults(func=_cmd_linearize)
+
+    ft = sub.add_parser("fit", help="fit entries of p to a ground test's measured hinge angles (least squares)")
+    _structure_options(ft, "TOML configuration of the tested array (the start values), read over the default")
+    ft.add_argument("--data", required=True,
+                    help="measured CSV: a header 'name [unit]' per column: t [s], theta[k] [deg or rad], "
+                         "theta_dot[k] [deg/s or rad/s] (any hinges, numbered from 0), on any increasing times")
+    ft.add_argument("--params", required=True,
+                    help="comma-separated entries of p to fit, e.g. friction.mu_static,springs.k_drive[1]")
+    ft.add_argument("--bounds", action="append", default=[], metavar="NAME=LOWER:UPPER",
+                    help="bounds of a fitted entry over the schema's (repeatable; a side may be empty)")
+    ft.add_argument("--scenario", help="the scenario the test ran (default: the first with friction and no "
+                                       "attitude control)")
+    ft.add_argument("--drop-nan", action="store_true",
+                    help="drop rows with a missing value (counted) instead of refusing the file")
+    ft.add_argument("--workers", type=int, default=0,
+                    help="parallel model runs for the Jacobian (default 0: one per core)")
+    ft.add_argument("--max-iter", type=int, default=50, help="cost evaluations at most (default %(default)s)")
+    ft.add_argument("--out", default="solardeploy-fit", help="output directory (default: %(default)s)")
+    ft.set_defaults(func=_cmd_fit)
 
     r = sub.add_parser("report", help="rebuild report.html of a finished simulate or montecarlo folder")
     r.add_argument("folder", help="the output folder (its run.json, summary or statistics, config.toml, "

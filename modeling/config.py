@@ -210,6 +210,15 @@ def read_toml_file(path: str | Path, option: str) -> dict[str, Any]:
     ConfigError naming the option and the file when it is missing, a folder, not a regular file (a
     FIFO, a device: opened without blocking, never read), larger than MAX_FILE_BYTES, not UTF-8
     text or not TOML."""
+    return parse_toml(read_text_file(path, option), str(Path(path)))
+
+
+def read_text_file(path: str | Path, option: str, kind: str = "TOML", limit: int = MAX_FILE_BYTES,
+                   role: str = "a configuration file") -> str:
+    """The UTF-8 text of the file ``option`` names; ConfigError naming the option and the file when
+    it is missing, a folder, not a regular file (a FIFO, a device: opened without blocking, never
+    read), larger than ``limit`` bytes or not UTF-8 (``kind``: the format named in the messages,
+    ``role``: what the file is, e.g. "a configuration file")."""
     import os
     import stat as stat_module
 
@@ -218,32 +227,29 @@ def read_toml_file(path: str | Path, option: str) -> dict[str, Any]:
     try:
         fd = os.open(p, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
     except IsADirectoryError:
-        raise ConfigError(f"{where}: is a folder, not a TOML file") from None
+        raise ConfigError(f"{where}: is a folder, not a {kind} file") from None
     except OSError as exc:
         raise ConfigError(f"{where}: cannot read the file: {exc.strerror}") from None
     info = os.fstat(fd)
     if not stat_module.S_ISREG(info.st_mode):
         os.close(fd)
         if stat_module.S_ISDIR(info.st_mode):
-            raise ConfigError(f"{where}: is a folder, not a TOML file")
-        raise ConfigError(f"{where}: is not a regular file (a FIFO, socket or device); give a TOML file")
+            raise ConfigError(f"{where}: is a folder, not a {kind} file")
+        raise ConfigError(f"{where}: is not a regular file (a FIFO, socket or device); give a {kind} file")
     with os.fdopen(fd, "rb") as fh:
-        if info.st_size > MAX_FILE_BYTES:
-            raise ConfigError(f"{where}: {info.st_size} bytes; a configuration file may hold at most "
-                              f"{MAX_FILE_BYTES} bytes")
+        if info.st_size > limit:
+            raise ConfigError(f"{where}: {info.st_size} bytes; {role} may hold at most {limit} bytes")
         try:
-            data = fh.read(MAX_FILE_BYTES + 1)
+            data = fh.read(limit + 1)
         except OSError as exc:
             raise ConfigError(f"{where}: cannot read the file: {exc.strerror}") from None
-    if len(data) > MAX_FILE_BYTES:
-        raise ConfigError(f"{where}: more than {MAX_FILE_BYTES} bytes; a configuration file may hold at most "
-                          f"{MAX_FILE_BYTES} bytes")
+    if len(data) > limit:
+        raise ConfigError(f"{where}: more than {limit} bytes; {role} may hold at most {limit} bytes")
     try:
-        text = data.decode("utf-8")
+        return data.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise ConfigError(f"{where}: not a text file (byte {exc.start} is not UTF-8); give a TOML "
+        raise ConfigError(f"{where}: not a text file (byte {exc.start} is not UTF-8); give a {kind} "
                           "file") from None
-    return parse_toml(text, str(p))
 
 
 # ----------------------------------------------------------------------------- building

@@ -241,6 +241,7 @@ COMMAND_OUTPUTS: dict[str, tuple[str, ...]] = {
     "montecarlo": (RUNS_FILE, REJECTED_RUNS_FILE, SWEEP_FILE, RUNS_TABLE_FILE, STATISTICS_FILE, "*.png",
                    CONFIG_COPY_FILE, REPORT_FILE, REPORT_PDF_FILE),
     "linearize": ("linear.npz", "linear.mat", "modes.json", CONFIG_COPY_FILE),
+    "fit": ("fitted.toml", "fit.json", "fit_residuals.csv", "fit.png", CONFIG_COPY_FILE, REPORT_FILE),
 }
 MANIFEST_FILE = "manifest.json"  #: a generated tree's record of its models and files' hashes
 #: the format of manifest.json that generate writes and the runtime reads (3: each model recorded once,

@@ -14,6 +14,8 @@ EXAMPLE_FOLDERS = {
     "arrays": "configurations: simulate --config arrays/NAME.toml",
     "tuning": "tuning specifications: tune --tuning tuning/NAME.toml",
     "basilisk": "Basilisk scripts: python basilisk/NAME.py (pip install bsk)",
+    "ground": "a measured-looking ground test: fit --data ground/measured_deployment.csv (and the script "
+              "that made it)",
 }
 
 
@@ -26,7 +28,7 @@ def shipped_examples() -> dict[str, bytes]:
         if not base.is_dir():
             continue
         for entry in base.iterdir():
-            if entry.is_file() and entry.name.endswith((".toml", ".py")):
+            if entry.is_file() and entry.name.endswith((".toml", ".py", ".csv")):
                 out[f"{folder}/{entry.name}"] = entry.read_bytes()
     return dict(sorted(out.items()))
 

@@ -229,11 +229,13 @@ def core_options(model: GeneratedModel, library: SimulationLibrary, options: Int
 def simulate(model: GeneratedModel, p: np.ndarray, x0: np.ndarray, duration: float,
              control: str = "none", sample_time: float = 0.0,
              options: IntegratorOptions | None = None, monitor: RunMonitor | None = None,
-             schedule: Sequence[tuple[float, np.ndarray]] = ()) -> Trajectory:
+             schedule: Sequence[tuple[float, np.ndarray]] = (),
+             sample_times: np.ndarray | None = None) -> Trajectory:
     """Integrate from x0 over [0, duration] with the given control mode (one of the model's
     ``control_modes``: none, pd, fuzzy, fuzzy_smooth). ``schedule``: (t_k, p_k) in time order, p_k
     acting before t_k and ``p`` after the last (the core restarts at each change; samples at t_k are
-    taken before it)."""
+    taken before it). ``sample_times``: the times of the samples [s], increasing within [0,
+    duration] (measured data's; the core's dense output), instead of every ``options.output_step``."""
     options = options or IntegratorOptions()
     check_run_inputs(model, p, x0, control, sample_time, options)
     if not (np.isfinite(duration) and duration >= MIN_DURATION):
@@ -266,11 +268,18 @@ def simulate(model: GeneratedModel, p: np.ndarray, x0: np.ndarray, duration: flo
             f"scenario.duration = {duration!r} s at an output step of {options.output_step!r} s needs "
             f"{n_samples:.3g} samples ({n_samples * sample_bytes / 2**30:.3g} GiB); allowed up to "
             f"{MAX_OUTPUT_BYTES / 2**30:.0f} GiB of samples: shorten the duration or lengthen the output step")
-    n_out = int(np.floor(duration / options.output_step + 1e-9)) + 1
-    t_out = np.ascontiguousarray(np.minimum(np.arange(n_out) * options.output_step, duration))
-    if t_out[-1] < duration:
-        t_out = np.append(t_out, duration)
-        n_out += 1
+    if sample_times is not None:
+        t_out = np.ascontiguousarray(sample_times, dtype=float)
+        if t_out.ndim != 1 or not len(t_out) or not np.all(np.isfinite(t_out)) or t_out[0] < 0.0 \
+                or t_out[-1] > duration or np.any(np.diff(t_out) <= 0.0):
+            raise ValueError(f"sample_times: must increase within [0, duration = {duration!r}] s")
+        n_out = len(t_out)
+    else:
+        n_out = int(np.floor(duration / options.output_step + 1e-9)) + 1
+        t_out = np.ascontiguousarray(np.minimum(np.arange(n_out) * options.output_step, duration))
+        if t_out[-1] < duration:
+            t_out = np.append(t_out, duration)
+            n_out += 1
     x_out = np.zeros((n_out, n_x))
     out = np.zeros((n_out, n_out_core))
     opts = core_options(model, library, options, duration, control, sample_time)

@@ -1,0 +1,31 @@
+"""Makes measured_deployment.csv: a measured-looking ground test for `solardeploy fit`.
+
+The array of ../arrays/ground_test.toml (clamped bus, 3 panels, Stribeck friction), with three
+values changed to the "true" ones below, deployed 40 s in the `friction` scenario; the four hinge
+angles sampled at 100 Hz on a jittered clock (each sample moved by up to 20 % of a period) with
+Gaussian noise of 0.05 deg (a good encoder on a rig). A fit from ground_test.toml's values should
+find the true ones within about two standard errors:
+
+    solardeploy fit --config ../arrays/ground_test.toml --data measured_deployment.csv \\
+        --params friction.mu_static,springs.k_drive[1],springs.residual_torque[2] --out fit
+
+Run from this folder: python make_measured_deployment.py (it writes the CSV beside itself).
+"""
+
+from pathlib import Path
+
+from solardeploy.modeling.config import load_config
+from solardeploy.pipeline import ensure_model
+from solardeploy.runtime.fitting.synthetic import synthetic_measurement, with_values
+
+TRUE_VALUES = {"friction.mu_static": 0.18, "springs.k_drive[1]": 1.1, "springs.residual_torque[2]": 0.8}
+NOISE_DEG, RATE_HZ, JITTER, SEED, DURATION = 0.05, 100.0, 0.2, 1, 40.0
+
+if __name__ == "__main__":
+    here = Path(__file__).resolve().parent
+    config = load_config(here.parent / "arrays" / "ground_test.toml")
+    truth = with_values(config, TRUE_VALUES)
+    text = synthetic_measurement(truth, ensure_model(truth), "friction", [0, 1, 2, 3], DURATION, RATE_HZ,
+                                 NOISE_DEG, JITTER, SEED)
+    (here / "measured_deployment.csv").write_text(text, encoding="utf-8")
+    print(f"wrote {here / 'measured_deployment.csv'}")
