@@ -127,6 +127,8 @@ def _columns(header: Sequence[str], n_hinges: int, where: str) -> tuple[list[str
     units: dict[str, str] = {}
     for c, cell in enumerate(header):
         m = _HEADER.match(cell)
+        if m is not None and m["index"] is None and m["unit"].strip().isdigit():
+            m = None  # "theta[0]": an index with no unit after it
         if m is None:
             raise ConfigError(f"{where}: header column {c} is {cell!r}; each column is named 'name [unit]', "
                               "e.g. 't [s]', 'theta[0] [deg]', 'theta_dot[1] [rad/s]'")
