@@ -37,6 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
+from solardeploy.benchmarks.bench_fit import bench_fit
 from solardeploy.benchmarks.bench_flexible import bench_flexible
 from solardeploy.benchmarks.bench_user import bench_user
 from solardeploy.codegen.c_emission import emit_c_files
@@ -575,7 +576,8 @@ def section_table(calls: int, full_o2: bool) -> dict[str, Callable[[dict], None]
             "montecarlo": lambda r: bench_montecarlo(r, 40 if quick else 200),
             "scale": lambda r: bench_scale(r, SCALE_PANELS[:2] if quick else SCALE_PANELS),
             "wings": lambda r: bench_wings(r, calls, full_o2),
-            "flexible": lambda r: bench_flexible(r, calls, SPEED_FLAGS, quick), "user": bench_user}
+            "flexible": lambda r: bench_flexible(r, calls, SPEED_FLAGS, quick), "user": bench_user,
+            "fit": bench_fit}
 
 
 #: the sections that time Pinocchio's aba (its harness: about a minute of g++ on first use)

@@ -206,6 +206,8 @@ BENCH_SECTIONS: Registry[BenchSection] = Registry("bench --section", (
     BenchSection("flexible", "flexible panels against rigid ones"),
     BenchSection("user", "the README's commands as a user runs them, cold and warm: the record the README "
                          "and docs quote (benchmarks/user_timings.json)", in_default=False),
+    BenchSection("fit", "solardeploy fit on the shipped ground-test example, warm, with the model runs "
+                        "counted", in_default=False),
 ))
 
 
