@@ -49,3 +49,20 @@ def test_every_timing_the_readme_quotes_is_the_records():
         found = re.search(pattern.replace(r"\s+", " "), text)
         assert found, f"README.md quotes no {key} ({pattern!r})"
         assert found.group(1) == f"{timings[key]:.1f}", (key, found.group(1), timings[key])
+
+
+def test_the_fit_figures_docs_fitting_quotes_are_its_records():
+    """docs/fitting.md quotes ``bench --section fit`` (benchmarks/results_fit.json): the wall time
+    and the runs counted."""
+    checkout = source_checkout()
+    if checkout is None:
+        pytest.skip("needs the source checkout's docs/fitting.md (set SOLARDEPLOY_SOURCE)")
+    record = json.loads(resources.files("solardeploy.benchmarks").joinpath("results_fit.json").read_text())
+    assert record["command"] == "solardeploy bench --section fit" and record["fit"]["target_s"] == 30.0
+    text = " ".join((checkout / "docs" / "fitting.md").read_text().split())
+    found = re.search(r"\(benchmarks/results_fit.json, 2 cores, warm\): (\S+) s, (\d+) model runs \((\d+) of "
+                      r"them for (\d+) Jacobians\)", text)
+    assert found, "docs/fitting.md quotes no bench --section fit figures"
+    fit = record["fit"]
+    assert found.groups() == (f"{fit['wall_s']:.1f}", str(fit["model_runs"]), str(fit["jacobian_runs"]),
+                              str(fit["jacobians"]))
