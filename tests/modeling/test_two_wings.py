@@ -54,8 +54,9 @@ def test_every_command_that_takes_a_configuration_takes_wings(tmp_path):
     with_panels = [name for name, sub in commands.choices.items()
                    if "--panels" in {o for a in sub._actions for o in a.option_strings}]
     assert {"derive", "generate", "fmu", "simulate", "montecarlo", "tune", "validate"} <= set(with_panels)
+    required = {"fit": ["--data", "m.csv", "--params", "friction.mu_static"]}  # the options a command needs
     for name in with_panels:
-        assert parser.parse_args([name, "--wings", "2"]).wings == 2, name
+        assert parser.parse_args([name, *required.get(name, []), "--wings", "2"]).wings == 2, name
     proc = solardeploy_cli("simulate", "--wings", "3", "--scenario", "free", "--out", "w3", cwd=tmp_path)
     assert proc.returncode == 2 and "--wings = 3: must be 1 or 2" in proc.stderr
     assert not (tmp_path / "w3").exists()
