@@ -361,9 +361,15 @@ def _cmd_linearize(args: argparse.Namespace) -> int:
     from solardeploy.runtime.linear_model import modes_table
     from solardeploy.runtime.studies.linearize import LinearizeRequest, linearize_into_folder
 
-    result = linearize_into_folder(LinearizeRequest(_configuration(args), Path(args.out), args.at,
+    result = linearize_into_folder(LinearizeRequest(_configuration(args), Path(args.out), args.at, args.free,
                                                     ["solardeploy", *sys.argv[1:]], ensure_model))
     lin = result.linear
+    if not lin.inputs:  # the rig's modes (a clamped bus)
+        print(f"{result.model} on its rig (clamped bus) at {args.at}, coordinates {', '.join(lin.outputs)} "
+              f"(hinges numbered from 0; the others locked; hinge friction left out):")
+        print(modes_table(lin))
+        print(f"wrote {', '.join(p.name for p in result.written)} to {result.folder}/")
+        return 0
     print(f"{result.model} locked at {args.at} (hinges numbered from 0): system mass {lin.mass:.3f} kg; "
           "inertia about the system CoM [kg m^2, bus axes]:")
     for row in lin.inertia:
@@ -646,6 +652,10 @@ def build_parser() -> argparse.ArgumentParser:
     lz.add_argument("--at", default="deployed",
                     help="the hinge angles it is locked at: deployed (the default: a latched array) or "
                          "'angles=[a0, a1, ...]' in rad, one per hinge (an array held part-way)")
+    lz.add_argument("--free", default="",
+                    help="on the rig (bus.fixed = true): hinges left free with their springs, e.g. 1,2 "
+                         "(numbered from 0; the others locked): the modes of a modal survey, with effective "
+                         "masses")
     lz.add_argument("--out", default="solardeploy-linear", help="output directory (default: %(default)s)")
     lz.set_defaults(func=_cmd_linearize)
 

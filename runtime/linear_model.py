@@ -51,10 +51,17 @@ class Mode:
     shape: list[float]  #: the mode shape in the model's coordinates (unit length)
     dominant: list[str]  #: the coordinates that carry most of it
     principal_moment: float | None = None  #: kg m^2, a rigid rotation's inertia about its axis
+    #: the rig's modes (runtime/rig_modes.py): modal effective masses along the bus axes [kg] and
+    #: inertias about axes through the bus CoM [kg m^2], six values (None: not computed)
+    effective_mass: list[float] | None = None
 
     def as_dict(self) -> dict:
-        return {"frequency_hz": self.frequency_hz, "damping_ratio": self.damping_ratio, "kind": self.kind,
-                "shape": self.shape, "dominant": self.dominant, "principal_moment_kgm2": self.principal_moment}
+        out = {"frequency_hz": self.frequency_hz, "damping_ratio": self.damping_ratio, "kind": self.kind,
+               "shape": self.shape, "dominant": self.dominant, "principal_moment_kgm2": self.principal_moment}
+        if self.effective_mass is not None:
+            out["effective_mass_kg"] = self.effective_mass[:3]
+            out["effective_inertia_kgm2"] = self.effective_mass[3:]
+        return out
 
 
 @dataclass(frozen=True)
@@ -163,6 +170,16 @@ def _rigid_modes(inertia: np.ndarray, n_states: int) -> list[Mode]:
 
 def modes_table(lin: LinearModel) -> str:
     """The modes as a person reads them."""
+    if any(m.effective_mass is not None for m in lin.modes):
+        lines = [f"{'mode':>4}  {'f [Hz]':>9}  {'zeta':>7}  {'kind':<10} {'m_eff x, y, z [kg]':>26}  "
+                 f"{'I_eff x, y, z [kg m^2]':>26}  dominant"]
+        for i, m in enumerate(lin.modes):
+            zeta = "-" if m.damping_ratio is None else f"{m.damping_ratio:.4f}"
+            eff = m.effective_mass or [float("nan")] * 6
+            masses, inertias = (" ".join(f"{v:8.3f}" for v in part) for part in (eff[:3], eff[3:]))
+            lines.append(f"{i:>4}  {m.frequency_hz:>9.4f}  {zeta:>7}  {m.kind:<10} {masses:>26}  "
+                         f"{inertias:>26}  {', '.join(m.dominant)}")
+        return "\n".join(lines)
     lines = [f"{'mode':>4}  {'f [Hz]':>8}  {'zeta':>6}  {'kind':<15} {'I [kg m^2]':>10}  dominant"]
     for i, m in enumerate(lin.modes):
         zeta = "-" if m.damping_ratio is None else f"{m.damping_ratio:.4f}"

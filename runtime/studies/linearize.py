@@ -13,11 +13,13 @@ from pathlib import Path
 
 import numpy as np
 
-from solardeploy.modeling.config import Config
+from solardeploy.modeling.config import Config, apply_sets, config_from_dict
+from solardeploy.modeling.friction_laws import friction_law
 from solardeploy.modeling.name_tables import COMMAND_OUTPUTS
 from solardeploy.runtime.linear_model import LinearModel, linearize_locked
 from solardeploy.runtime.model_store import GeneratedModel, find_model, parameter_vector
 from solardeploy.runtime.request_fields import check_fields
+from solardeploy.runtime.rig_modes import NOTHING_TO_LINEARISE, free_hinge_list, rig_modes
 
 OUTPUT_FILES = COMMAND_OUTPUTS["linearize"]
 
@@ -30,6 +32,9 @@ class LinearizeRequest:
     config: Config
     out: Path
     at: str = "deployed"
+    #: a clamped bus (the rig): the hinges left free with their springs, "1,2" (numbered from 0; the
+    #: others locked at ``at``); its modes are the rig's (runtime/rig_modes.py)
+    free: str = ""
     command_line: Sequence[str] = ()
     model_provider: Callable[[Config], GeneratedModel] = find_model
 
@@ -78,20 +83,34 @@ def linearize_into_folder(request: LinearizeRequest) -> LinearizeResult:
     from solardeploy.runtime.provenance import provenance, write_config
     from solardeploy.runtime.run_folder import check_output_folder, claim, finish_run
 
-    theta = locked_angles(request.at, request.config)
-    if request.config.bus.fixed:
-        raise ValueError("bus.fixed = true: the bus is clamped, so there is no attitude to linearise")
+    config = request.config
+    theta = locked_angles(request.at, config)
+    free = free_hinge_list(request.free, config.hinge_count)
+    if free and not config.bus.fixed:
+        raise ValueError(f"--free = {request.free!r}: free hinges are linearised on the rig, a clamped bus "
+                         "(bus.fixed = true); the free-floating array is linearised locked")
+    if config.bus.fixed and not free and config.model_spec.n_flex == 0:
+        raise ValueError(NOTHING_TO_LINEARISE)
     check_output_folder(request.out)
     run = claim(request.out, "linearize")
     try:
-        model = request.model_provider(request.config)
-        lin = linearize_locked(model, parameter_vector(request.config, model), theta,
-                               flexible_rates(request.config))
+        model = request.model_provider(config)
+        p = parameter_vector(config, model)
+        if config.bus.fixed:
+            flight = config_from_dict(apply_sets(config.to_dict(), ["bus.fixed=false"]))
+            flight_model = request.model_provider(flight)
+            zero_friction = friction_law(config.friction.law).zero_friction
+            lin = rig_modes(model, p, theta, free, zero_friction, flight_model,
+                            parameter_vector(flight, flight_model))
+            document = _rig_document(lin, model.name, free)
+        else:
+            lin = linearize_locked(model, p, theta, flexible_rates(config))
+            document = _modes_document(lin, model.name)
         run.start()
         origin = provenance(model, list(request.command_line))
         written = [_write_npz(run.files, lin), _write_mat(run.files, lin), run.files.write_text(
-            "modes.json", json.dumps(_modes_document(lin, model.name), indent=1, sort_keys=True) + "\n"),
-            write_config(run.files, request.config, origin)]
+            "modes.json", json.dumps(document, indent=1, sort_keys=True, allow_nan=False) + "\n"),
+            write_config(run.files, config, origin)]
         finish_run(run, written, {}, {"model": model.name, "provenance": origin, "at": request.at})
     finally:
         run.release()
@@ -116,6 +135,16 @@ def _write_mat(files, lin: LinearModel) -> Path:
              (("states", lin.states), ("inputs", lin.inputs), ("outputs", lin.outputs))}
     scipy.io.savemat(buffer, {**_arrays(lin), **cells}, do_compression=False, oned_as="column")
     return files.write_bytes("linear.mat", buffer.getvalue())
+
+
+def _rig_document(lin: LinearModel, model: str, free: Sequence[int]) -> dict:
+    return {"model": model, "bus": "clamped (bus.fixed = true): the modes of the array on its rig",
+            "hinge_angles_rad": lin.theta.tolist(), "free_hinges": list(free), "coordinates": list(lin.outputs),
+            "system_mass_kg": lin.mass, "mass_matrix": lin.inertia.tolist(),
+            "effective_mass_note": "Gamma^2 per mode from L = M[v, omega; free coordinates] of the "
+                                   "free-floating model: kg along the bus axes, kg m^2 about axes through the "
+                                   "bus CoM (runtime/rig_modes.py)",
+            "modes": [m.as_dict() for m in lin.modes]}
 
 
 def _modes_document(lin: LinearModel, model: str) -> dict:
