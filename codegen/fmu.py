@@ -41,7 +41,7 @@ from solardeploy.codegen.library_files import CORE_TEMPLATES
 from solardeploy.codegen.sim_tables import EVENT_INDICATORS_PER_HINGE, entry_outputs, output_offsets
 from solardeploy.codegen.templates import render
 from solardeploy.modeling.model_spec import ModelSpec
-from solardeploy.modeling.name_tables import INTEGRATOR_METHODS, method_list
+from solardeploy.modeling.name_tables import ERROR_CONTROLS, INTEGRATOR_METHODS, error_control_list, method_list
 from solardeploy.modeling.results import PANEL_SERIES, QUADRATURES, quadrature_columns
 
 #: the flexible panels' output slots (named by panel hinge and section)
@@ -233,6 +233,7 @@ def model_header(name: str, entry: Mapping[str, Any], start: list[float], p_star
         sample_time=sample_time, control_modes=[m["number"] for m in lay.control_modes()],
         control_mode_names=lay.control_mode_names(), n_methods=len(INTEGRATOR_METHODS),
         method_names=method_list(), method_default=INTEGRATOR_METHODS["auto"].number,
+        n_error_controls=len(ERROR_CONTROLS), error_control_names=error_control_list(),
         output_index=lay.output_index(),
         load_blocks=("RADIAL_LOAD", "AXIAL_LOAD", "BENDING_MOMENT", "RADIAL_LOAD_PEAK", "AXIAL_LOAD_PEAK",
                      "BENDING_MOMENT_PEAK"),
@@ -315,7 +316,7 @@ def model_description(name: str, entry: Mapping[str, Any], start: list[float], p
                   outputs=outputs, derivatives=derivatives, unknowns=unknowns,
                   control_modes=lay.control_mode_names(), vr_sample_time=lay.vr_sample_time,
                   methods=method_list(), method_default=INTEGRATOR_METHODS["auto"].number,
-                  sample_time=repr(float(sample_time)),
+                  error_controls=error_control_list(), sample_time=repr(float(sample_time)),
                   event_indicators=EVENT_INDICATORS_PER_HINGE * lay.n_h)
 
 

@@ -180,6 +180,11 @@ def method_list() -> str:
     return ", ".join(f"{m.number} ({m.name})" for m in INTEGRATOR_METHODS)
 
 
+def error_control_list() -> str:
+    """'0 (all), 1 (positions)': the error controls by number (the FMU's parameter and messages)."""
+    return ", ".join(f"{e.number} ({e.name})" for e in ERROR_CONTROLS)
+
+
 # ----------------------------------------------------------------------------- bench sections
 @dataclass(frozen=True)
 class BenchSection:

@@ -48,6 +48,7 @@
 #define VR_INT_DOSTEP_MAX_STEPS 0 /* the Integer parameter dostep_max_steps */
 #define VR_INT_CONTROL_MODE 1     /* the Integer parameter control_mode */
 #define VR_INT_METHOD 2           /* the Integer parameter integration_method (Co-Simulation) */
+#define VR_INT_ERROR_CONTROL 3    /* the Integer parameter error_control (Co-Simulation) */
 
 typedef enum { S_INSTANTIATED = 1, S_INIT = 2, S_EVENT = 4, S_CONT = 8, S_STEP = 16, S_TERMINATED = 32,
                S_ERROR = 64 } Mode;
@@ -73,6 +74,7 @@ typedef struct Instance {
     double sample_time;         /* s, its zero-order hold (0: continuous) */
     int method;                 /* Co-Simulation: the core's method number (FMU_METHOD_NAMES) */
     double fixed_step;          /* s, the step of the fixed methods (rk4, frame) */
+    int error_control;          /* Co-Simulation: the adaptive methods' error norm (FMU_ERROR_CONTROL_NAMES) */
     int p_pending;              /* p was set since the core last took it */
     struct Instance *next_live; /* the list of live instances */
 } Instance;
@@ -175,7 +177,9 @@ static int core_options(Instance *c, FMU_SIM_OPTIONS *o) {
     o->max_steps_per_call = c->type == fmi2CoSimulation ? c->dostep_max_steps : 0;
     o->control_mode = c->control_mode;  /* the tau_c inputs add to the law's torque */
     o->sample_time = c->control_mode ? c->sample_time : 0.0;
-    if (c->type == fmi2CoSimulation) { o->method = c->method; o->fixed_step = c->fixed_step; }
+    if (c->type == fmi2CoSimulation) {
+        o->method = c->method; o->fixed_step = c->fixed_step; o->error_control = c->error_control;
+    }
     return 0;
 }
 
@@ -329,6 +333,7 @@ static void reset(Instance *c) {
     c->sample_time = FMU_SAMPLE_TIME_START;
     c->method = FMU_METHOD_DEFAULT;
     c->fixed_step = 0.0;
+    c->error_control = 0;
     c->mode = S_INSTANTIATED;
 }
 
@@ -517,6 +522,7 @@ fmi2Status fmi2GetInteger(fmi2Component comp, const fmi2ValueReference vr[], siz
         if (vr[i] == VR_INT_DOSTEP_MAX_STEPS) value[i] = (fmi2Integer)c->dostep_max_steps;
         else if (vr[i] == VR_INT_CONTROL_MODE) value[i] = (fmi2Integer)c->control_mode;
         else if (vr[i] == VR_INT_METHOD) value[i] = (fmi2Integer)c->method;
+        else if (vr[i] == VR_INT_ERROR_CONTROL) value[i] = (fmi2Integer)c->error_control;
         else {
             log_message(c, fmi2Error, "fmi2GetInteger: unknown value reference %u", (unsigned)vr[i]);
             return fmi2Error;
@@ -553,6 +559,14 @@ fmi2Status fmi2SetInteger(fmi2Component comp, const fmi2ValueReference vr[], siz
             }
             continue;
         }
+        if (vr[i] == VR_INT_ERROR_CONTROL) {
+            if (value[i] < 0 || value[i] >= FMU_N_ERROR_CONTROLS) {
+                log_message(c, fmi2Error, "fmi2SetInteger: error_control = %d: allowed %s", (int)value[i],
+                            FMU_ERROR_CONTROL_NAMES);
+                return fmi2Error;
+            }
+            continue;
+        }
         if ((vr[i] != VR_INT_DOSTEP_MAX_STEPS && vr[i] != VR_INT_CONTROL_MODE)
             || (vr[i] == VR_INT_DOSTEP_MAX_STEPS && value[i] < 1)) {
             log_message(c, fmi2Error, "fmi2SetInteger: value reference %u = %d: dostep_max_steps (0) takes >= 1, "
@@ -563,6 +577,7 @@ fmi2Status fmi2SetInteger(fmi2Component comp, const fmi2ValueReference vr[], siz
     for (i = 0; i < nvr; ++i) {
         if (vr[i] == VR_INT_DOSTEP_MAX_STEPS) c->dostep_max_steps = value[i];
         else if (vr[i] == VR_INT_METHOD) c->method = (int)value[i];
+        else if (vr[i] == VR_INT_ERROR_CONTROL) c->error_control = (int)value[i];
         else c->control_mode = (int)value[i];
     }
     return fmi2OK;

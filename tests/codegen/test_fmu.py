@@ -605,6 +605,30 @@ def test_co_simulation_steps_the_frame_method_as_simulate_does(fmu_path):
                           start_values={"integration_method": 9})
 
 
+def test_co_simulation_takes_the_error_control_simulate_takes(fmu_path):
+    """error_control = 1 (positions) reaches the core: FMPy's Co-Simulation latches at other times
+    than with the full norm (measured: 0.8 ms apart at hinge 0), each near simulate's with the same
+    norm (the FMU restarts the core at every communication point, so the steps are not the same:
+    measured 2.5e-7 s with the full norm, 0.8 ms with positions, which controls the rates' error
+    less); an unknown error control is refused by name."""
+    md = fmpy.read_model_description(str(fmu_path))
+    control = next(v for v in md.modelVariables if v.name == "error_control")
+    assert "1 (positions)" in control.description and "0 (all)" in control.description
+    outputs = [f"latch_time[{k}]" for k in range(4)]
+    latch, gap = {}, {}
+    for number, name in ((0, "all"), (1, "positions")):
+        cs = fmpy.simulate_fmu(str(fmu_path), fmi_type="CoSimulation", stop_time=15.0, output_interval=0.01,
+                               start_values={"error_control": number}, output=outputs)
+        tr = run_scenario(load_config(), SCENARIOS["friction"], IntegratorOptions(error_control=name))
+        latch[name] = np.array([cs[o][-1] for o in outputs])
+        gap[name] = np.max(np.abs(latch[name] - tr.latch_time))
+    assert gap["all"] < 1e-6 and gap["positions"] < 2e-3, gap
+    assert np.max(np.abs(latch["all"] - latch["positions"])) > 1e-5  # another norm, other steps
+    with pytest.raises(FMICallException):
+        fmpy.simulate_fmu(str(fmu_path), fmi_type="CoSimulation", stop_time=1.0,
+                          start_values={"error_control": 2})
+
+
 @pytest.mark.parametrize("method", [3, 4], ids=["rk4", "frame"])
 def test_the_fixed_methods_keep_the_do_step_budget(fmu_path, tmp_path, method):
     """integration_method rk4 or frame at fixed_step = 1e-4 s with dostep_max_steps = 1000:
