@@ -608,9 +608,9 @@ def test_co_simulation_steps_the_frame_method_as_simulate_does(fmu_path):
 def test_co_simulation_takes_the_error_control_simulate_takes(fmu_path):
     """error_control = 1 (positions) reaches the core: FMPy's Co-Simulation latches at other times
     than with the full norm (measured: 0.8 ms apart at hinge 0), each near simulate's with the same
-    norm (the FMU restarts the core at every communication point, so the steps are not the same:
-    measured 2.5e-7 s with the full norm, 0.8 ms with positions, which controls the rates' error
-    less); an unknown error control is refused by name."""
+    norm (the two paths' adaptive steps are not the same: measured 2.5e-7 s apart with the full norm,
+    0.8 ms with positions, which controls the rates' error less); an unknown error control is
+    refused by name."""
     md = fmpy.read_model_description(str(fmu_path))
     control = next(v for v in md.modelVariables if v.name == "error_control")
     assert "1 (positions)" in control.description and "0 (all)" in control.description
