@@ -230,8 +230,8 @@ def build_functions(model: SymbolicModel) -> dict[str, ca.Function]:
         [ca.jtimes(residual_sym, ca.vertcat(x, x_dot_in), ca.vertcat(dx, dx_dot))],
         ["x", "x_dot", "tau_c", "p", "dx", "dx_dot"], ["d_residual"])
 
-    energy = ca.Function("energy", [x, p],
-                         [tr(model.kinetic_energy), tr(model.potential_energy)],
+    energy = ca.Function("energy", [x, p],  # on the rig the potential holds its part (modeling/rig.py)
+                         [tr(model.kinetic_energy), tr(model.potential_energy + model.rig_potential)],
                          ["x", "p"], ["kinetic", "potential"])
     momentum = ca.Function("momentum", [x, p],
                            [tr.matrix(model.linear_momentum), tr.matrix(model.angular_momentum)],

@@ -310,17 +310,66 @@ def parent_bodies(topo: Topology) -> list[int]:
 
 
 def body_inertias(topo: Topology, tr: SxTranslator) -> list[SpatialInertia]:
-    """Each body's spatial inertia about its frame origin (bus: CoM; others: their hinge point)."""
+    """Each body's spatial inertia about its frame origin (bus: CoM; others: their hinge point); on
+    the rig (a clamped bus) with its support's moving mass, a particle at the support point."""
     out = []
     for k, body in enumerate(topo.bodies):
         m = tr(body.mass)
         i_c = tr.matrix(body.inertia)
         c = ca.SX.zeros(3, 1) if k == 0 else tr.matrix(topo.joints[k - 1].com_in_child)
-        cc = ca.dot(c, c)
-        i_o = _symmetric({(i, jj): i_c[i, jj] + m * ((cc if i == jj else 0) - c[i] * c[jj])
-                          for i in range(3) for jj in range(i, 3)})
-        out.append(SpatialInertia(m * ca.SX.eye(3), -m * _skew(c), i_o))
+        inertia = _point_inertia(m, c, i_c)
+        if body.support is not None and topo.gravity is not None:
+            inertia = inertia + _point_inertia(tr(body.support.mass), c + tr.matrix(body.support.offset),
+                                               ca.SX.zeros(3, 3))
+        out.append(inertia)
     return out
+
+
+def _point_inertia(m: ca.SX, c: Vec, i_c: Mat) -> SpatialInertia:
+    """The spatial inertia about an origin of mass ``m`` with its CoM at ``c`` and central inertia
+    ``i_c`` (the parallel-axis theorem)."""
+    cc = ca.dot(c, c)
+    i_o = _symmetric({(i, jj): i_c[i, jj] + m * ((cc if i == jj else 0) - c[i] * c[jj])
+                      for i in range(3) for jj in range(i, 3)})
+    return SpatialInertia(m * ca.SX.eye(3), -m * _skew(c), i_o)
+
+
+def rig_loads(topo: Topology, tr: SxTranslator, rot: list[Mat], arm: list[Vec], parents: list[int],
+              omegas: list[Vec]) -> tuple[list[tuple[Vec, Vec] | None], ca.SX]:
+    """On the rig (a clamped bus), each body's load from gravity and its support about its frame
+    origin, body axes (modeling/rig.py, the one formula: translated, not rewritten), and the
+    supports' friction power [W]; (None per body, 0) without a rig."""
+    n_b = len(topo.bodies)
+    if topo.gravity is None:
+        return [None] * n_b, ca.SX(0)
+    import sympy as sp
+
+    from solardeploy.modeling.rig import body_load
+
+    to_bus = [ca.SX.eye(3)]
+    origin_velocity = [ca.SX.zeros(3, 1)]  # each body's frame origin, its axes; the bus is clamped
+    for j in range(n_b - 1):
+        p = parents[j]
+        to_bus.append(ca.mtimes(to_bus[p], rot[j]))
+        origin_velocity.append(ca.mtimes(rot[j].T, origin_velocity[p] + ca.cross(omegas[p], arm[j])))
+    loads: list[tuple[Vec, Vec] | None] = [None] * n_b
+    power = ca.SX(0)
+    r_sym = sp.Matrix(3, 3, lambda i, jj: sp.Symbol(f"rig_R{i}{jj}", real=True))
+    v_sym = sp.Matrix([sp.Symbol(f"rig_v{i}", real=True) for i in range(3)])
+    w_sym = sp.Matrix([sp.Symbol(f"rig_w{i}", real=True) for i in range(3)])
+    for k in range(1, n_b):
+        body = topo.bodies[k]
+        c = tr.matrix(topo.joints[k - 1].com_in_child)
+        v_com = origin_velocity[k] + ca.cross(omegas[k], c)
+        load = body_load(body, topo.gravity, topo.support_velocity, r_sym, v_sym, w_sym)
+        state = {**{r_sym[i, jj]: to_bus[k][i, jj] for i in range(3) for jj in range(3)},
+                 **{v_sym[i]: v_com[i] for i in range(3)}, **{w_sym[i]: omegas[k][i] for i in range(3)}}
+        local = SxTranslator({**tr.env, **state})
+        at_com, at_point = local.matrix(load.at_com), local.matrix(load.at_point)
+        point = c if body.support is None else c + tr.matrix(body.support.offset)
+        loads[k] = (at_com + at_point, ca.cross(c, at_com) + ca.cross(point, at_point))
+        power = power + local(load.power)
+    return loads, power
 
 
 def composite_mass_matrix(topo: Topology, tr: SxTranslator, theta: ca.SX) -> ca.SX:
@@ -403,6 +452,11 @@ class ArticulatedChain:
         # (m w x (w x c), w x I_o w): B w = -m [c]x w = m w x c, so the force is w x (B w)
         bias_force = [(ca.cross(w, ca.mtimes(body.b, w)), ca.cross(w, ca.mtimes(body.c, w)))
                       for w, body in zip(omegas, inertia, strict=True)]
+        # the rig (a clamped bus): gravity and the supports act as external forces, less in the bias
+        external, self.rig_power = rig_loads(topo, tr, rot, arm, parents, omegas)
+        for k, load in enumerate(external):
+            if load is not None:
+                bias_force[k] = (bias_force[k][0] - load[0], bias_force[k][1] - load[1])
         self.bias_force = bias_force
         self.body_inertia = inertia
         # articulated inertias, tip to root

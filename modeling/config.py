@@ -97,6 +97,8 @@ ControlConfig = SECTION_CLASSES["control"]
 ScenarioConfig = SECTION_CLASSES["scenario"]
 MarginsConfig = SECTION_CLASSES["margins"]
 RequirementsConfig = SECTION_CLASSES["requirements"]
+RigConfig = SECTION_CLASSES["rig"]
+RigSupportConfig = SECTION_CLASSES["rig.support"]
 
 
 @dataclass(frozen=True)
@@ -118,6 +120,8 @@ class Config:
     scenario: ScenarioConfig
     margins: MarginsConfig
     requirements: RequirementsConfig
+    rig: RigConfig  #: the ground-test rig of a clamped bus
+    rig_support: RigSupportConfig  #: [rig.support]
 
     @property
     def structure(self) -> Structure:
@@ -308,6 +312,7 @@ def _check_across_keys(config: Config) -> None:
     _check_travel(config.hinges, latch, config.scenario.initial_angles, "scenario.initial_angles")
     if config.panel_flex.joints:
         _check_splittable_inertia(config)
+    _check_rig_on_the_ground(config)
     _check_root_fitting(config)
     for i, extra in enumerate(config.scenario.extra):
         if extra.initial_angles is not None:
@@ -330,6 +335,22 @@ def _check_root_fitting(config: Config) -> None:
         raise bad_value("panel.flex.root_length", flex.root_length,
                         f"must be < panel.length ({shortest!r} m, the shortest panel): the flexible span is "
                         "what the fitting leaves")
+
+
+def _check_rig_on_the_ground(config: Config) -> None:
+    """[rig] acts on a clamped bus only (bus.fixed = true): a free-floating model has no rig, so a
+    value other than the default there would be dropped; it is refused by name instead."""
+    if config.bus.fixed:
+        return
+    data = config.to_dict()
+    for f in (*section_fields("rig"), *section_fields("rig.support")):
+        value = data[f.section][f.key]
+        listed = isinstance(value, list) and not f.single(value) and f.shape != "vector3"
+        entries = value if listed else [value]
+        if any(entry != f.default for entry in entries):
+            raise bad_value(f.name, value, "applies to a ground test, a clamped bus (bus.fixed = true); "
+                            "a free-floating model has no rig: set bus.fixed = true, or leave [rig] at its "
+                            "defaults (simulate --flight does that for you)")
 
 
 def _check_splittable_inertia(config: Config) -> None:
@@ -517,7 +538,7 @@ def with_wing_count(data: Mapping[str, Any], wings: int) -> dict[str, Any]:
         value = out[f.section][f.key]
         if now == 1 and wings == 2:
             value = f.mirrored(value)
-        elif isinstance(value, list | tuple) and value and not is_matrix(value):
+        elif isinstance(value, list | tuple) and value and not f.single(value):
             value = list(value[:len(value) // now])  # wing 1's entries
         out[f.section] = {**out[f.section], f.key: value}
     return out
@@ -582,7 +603,7 @@ def check_not_cut(data: Mapping[str, Any], given: Mapping[str, str], panels: int
     for f in RESIZED_FIELDS:
         dotted = f"{f.section}.{f.key}"
         value = data.get(f.section, {}).get(f.key)
-        if dotted not in given or not isinstance(value, list | tuple) or not value or is_matrix(value):
+        if dotted not in given or not isinstance(value, list | tuple) or not value or f.single(value):
             continue
         wanted = structure_length(f, panels, wings)
         if len(value) > wanted:

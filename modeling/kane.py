@@ -54,6 +54,7 @@ from dataclasses import dataclass
 import sympy as sp
 
 from solardeploy.modeling.intermediates import Definitions
+from solardeploy.modeling.rig import body_load
 from solardeploy.modeling.states import StateSymbols
 from solardeploy.modeling.topology import Topology, skew
 
@@ -142,6 +143,8 @@ class KaneEquations:
     inertial_forcing: sp.Matrix  #: -sum J^T (velocity-product inertia forces), n_u
     wrench_a: sp.Matrix  #: 6 n_hinges x n_u; rows 6k..6k+5 are W_k
     wrench_b: sp.Matrix  #: 6 n_hinges
+    #: the rig's generalized forces (a clamped bus: gravity, the supports' weight and friction), n_u
+    rig_forcing: sp.Matrix | None = None
 
 
 def kane_equations(topo: Topology, kin: ChainKinematics, defs: Definitions,
@@ -151,7 +154,11 @@ def kane_equations(topo: Topology, kin: ChainKinematics, defs: Definitions,
     n_u = kin.jac_v[0].shape[1]
     mass = sp.zeros(n_u, n_u)
     forcing = sp.zeros(n_u, 1)
+    rig = sp.zeros(n_u, 1) if topo.gravity is not None else None
     inertial_force: list[tuple[sp.Matrix, sp.Matrix, sp.Matrix, sp.Matrix]] = []
+    #: per body on the rig: the support particle's (m_s Jv_S, m_s zv_S), gravity at the CoM, the support's
+    #: force at S; None elsewhere
+    supported: list[tuple[sp.Matrix, sp.Matrix, sp.Matrix, sp.Matrix] | None] = []
     for k, body in enumerate(topo.bodies):
         m, inertia = body.mass, body.inertia
         jv, jw = kin.jac_v[k], kin.jac_w[k]
@@ -161,10 +168,28 @@ def kane_equations(topo: Topology, kin: ChainKinematics, defs: Definitions,
         mass += m * (jv.T * jv) + jw.T * i_jw
         forcing -= m * (jv.T * kin.bias_v[k]) + jw.T * gyro
         inertial_force.append((m * jv, m * kin.bias_v[k], i_jw, gyro))
+        supported.append(None)
+        if rig is None or k == 0:  # the rig acts on a clamped bus's yoke and panels
+            continue
+        load = body_load(body, topo.gravity, topo.support_velocity, kin.rotation_to_bus[k], kin.velocity[k], w)
+        at_com = defs.name_matrix(load.at_com, f"FG{k}")
+        rig += jv.T * at_com
+        if body.support is None:
+            supported[k] = (sp.zeros(3, n_u), sp.zeros(3, 1), at_com, sp.zeros(3, 1))
+            continue
+        # the support point S = C + r: its moving mass (a particle) and the support's force there
+        r, m_s = body.support.offset, body.support.mass
+        jv_s = defs.name_matrix(jv - skew(r) * jw, f"JvS{k}")
+        zv_s = defs.name_matrix(kin.bias_v[k] + kin.bias_w[k].cross(r) + w.cross(w.cross(r)), f"zvS{k}")
+        mass += m_s * (jv_s.T * jv_s)
+        forcing -= m_s * (jv_s.T * zv_s)
+        at_point = defs.name_matrix(load.at_point, f"FS{k}")
+        rig += jv_s.T * at_point
+        supported[k] = (m_s * jv_s, m_s * zv_s, at_com, at_point)
     mass = sp.Matrix(n_u, n_u, lambda i, j: mass[min(i, j), max(i, j)])
 
     if not with_wrenches:
-        return KaneEquations(mass, forcing, sp.zeros(0, n_u), sp.zeros(0, 1))
+        return KaneEquations(mass, forcing, sp.zeros(0, n_u), sp.zeros(0, 1), rig)
     rows_a: list[sp.Matrix] = [sp.zeros(0, n_u)] * topo.n_joints
     rows_b: list[sp.Matrix] = [sp.zeros(0, 1)] * topo.n_joints
     for hinge in reversed(topo.joints):  # tip to root: every outboard wrench is named before it is moved
@@ -174,6 +199,13 @@ def kane_equations(topo: Topology, kin: ChainKinematics, defs: Definitions,
         force_a, force_b = f_a, f_b
         moment_a = m_a + skew(c) * f_a
         moment_b = m_b + skew(c) * f_b
+        if supported[k] is not None:  # the support particle's inertia force, less the rig's loads
+            ps_a, ps_b, at_com, at_point = supported[k]
+            support = topo.bodies[k].support
+            arm_s = c + (support.offset if support is not None else sp.zeros(3, 1))  # S from H_k, body axes
+            force_a, force_b = force_a + ps_a, force_b + ps_b - at_com - at_point
+            moment_a = moment_a + skew(arm_s) * ps_a
+            moment_b = moment_b + skew(arm_s) * (ps_b - at_point) - skew(c) * at_com
         for nxt in (h for h in topo.joints if h.parent == k):  # the joints outboard of body k
             rot = kin.rotation_to_parent[nxt.child]
             arm = c + nxt.point_in_parent  # H_next relative to H_k, body-k axes
@@ -189,4 +221,4 @@ def kane_equations(topo: Topology, kin: ChainKinematics, defs: Definitions,
     # the hinges' wrenches (a flexible joint's wrench is named, not exported)
     wrench_a = sp.Matrix.vstack(*rows_a[:topo.n_hinges])
     wrench_b = sp.Matrix.vstack(*rows_b[:topo.n_hinges])
-    return KaneEquations(mass, forcing, wrench_a, wrench_b)
+    return KaneEquations(mass, forcing, wrench_a, wrench_b, rig)

@@ -71,6 +71,11 @@ class SymbolicModel:
     flex_torque: sp.Matrix = field(default_factory=lambda: sp.zeros(0, 1))
     #: W, sum c q_dot^2: the power the flexible joints' dampers dissipate (0 for rigid panels)
     structural_damping_power: sp.Expr = field(default_factory=lambda: sp.Integer(0))
+    #: J, the rig's potential (gravity and the supports' weight, modeling/rig.py; 0 without a rig),
+    #: apart from ``potential_energy`` (whose gradient the latch torque's output subtracts)
+    rig_potential: sp.Expr = field(default_factory=lambda: sp.Integer(0))
+    #: W, the supports' friction power (<= 0; 0 without a rig)
+    rig_power: sp.Expr = field(default_factory=lambda: sp.Integer(0))
 
     @property
     def n_u(self) -> int:
@@ -172,6 +177,8 @@ def derive(spec: ModelSpec, progress: Progress | None = None, with_wrenches: boo
     for i in range(s.n_flex):
         generalized[s.n_bus + n_hinges + i] = flex[i]
     forcing = eqs.inertial_forcing + generalized if with_kane else sp.zeros(0, 1)
+    if with_kane and eqs.rig_forcing is not None:
+        forcing += eqs.rig_forcing
     report("kane equations and wrenches", time.perf_counter() - t0)
 
     t0 = time.perf_counter()
@@ -192,7 +199,8 @@ def derive(spec: ModelSpec, progress: Progress | None = None, with_wrenches: boo
         linear_momentum=q.linear_momentum, angular_momentum=q.angular_momentum,
         com_positions=q.com_positions, hinge_positions=q.hinge_positions,
         rotations=tuple(q.rotations), has_kane=with_kane, flex_torque=flex,
-        structural_damping_power=damping_power(topo, s),
+        structural_damping_power=damping_power(topo, s), rig_potential=q.rig_potential,
+        rig_power=q.rig_power,
     )
 
 

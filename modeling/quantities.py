@@ -14,6 +14,8 @@ from solardeploy.modeling.kane import ChainKinematics
 from solardeploy.modeling.loads import all_ccl_potential
 from solardeploy.modeling.motorization import drive_spring_potential
 from solardeploy.modeling.parameters import ParameterSet
+from solardeploy.modeling.rig import body_load
+from solardeploy.modeling.rig import rig_potential as potential_of
 from solardeploy.modeling.states import StateSymbols, quaternion_matrix
 from solardeploy.modeling.topology import Topology
 
@@ -27,6 +29,8 @@ class Quantities:
     com_positions: sp.Matrix  #: 3 x n_bodies, body CoMs in N, m
     rotations: list[sp.Matrix]  #: R_N_body (body components -> N), per body
     hinge_positions: sp.Matrix  #: 3 x n_hinges, hinge points in N, m
+    rig_potential: sp.Expr = sp.S.Zero  #: J, modeling/rig.py (a clamped bus's rig)
+    rig_power: sp.Expr = sp.S.Zero  #: W, the supports' friction power
 
 
 def spring_potential(params: ParameterSet, s: StateSymbols) -> sp.Expr:
@@ -67,6 +71,7 @@ def quantities(topo: Topology, kin: ChainKinematics, params: ParameterSet,
     ang_bus = sp.zeros(3, 1)
     mass_total = sp.Integer(0)
     first_moment = sp.zeros(3, 1)
+    rig_potential, rig_power = sp.Integer(0), sp.Integer(0)
     for k, body in enumerate(topo.bodies):
         v, w = kin.velocity[k], kin.omega[k]
         kinetic += body.mass * (v.T * v)[0, 0] / 2 + (w.T * body.inertia * w)[0, 0] / 2
@@ -76,6 +81,22 @@ def quantities(topo: Topology, kin: ChainKinematics, params: ParameterSet,
         ang_bus += body.mass * pos.cross(v_bus) + kin.rotation_to_bus[k] * (body.inertia * w)
         mass_total += body.mass
         first_moment += body.mass * pos
+        if topo.gravity is None or k == 0:
+            continue
+        # the rig (a clamped bus): the support's moving mass at S, the loads' potential and power
+        rotation = kin.rotation_to_bus[k]
+        rig_potential += potential_of(body, topo.gravity, pos, rotation)
+        if body.support is None:
+            continue
+        load = body_load(body, topo.gravity, topo.support_velocity, rotation, v, w)
+        m_s, vs_bus = body.support.mass, rotation * load.point_velocity
+        pos_s = pos + rotation * body.support.offset
+        kinetic += m_s * (load.point_velocity.T * load.point_velocity)[0, 0] / 2
+        lin_bus += m_s * vs_bus
+        ang_bus += m_s * pos_s.cross(vs_bus)
+        mass_total += m_s
+        first_moment += m_s * pos_s
+        rig_power += load.power
     # about the system CoM: H_c = H_O - r_c x L
     ang_bus -= (first_moment / mass_total).cross(lin_bus)
     rq = sp.eye(3) if s.fixed_base else quaternion_matrix(s.quat)  # a fixed bus: its axes are N
@@ -91,5 +112,5 @@ def quantities(topo: Topology, kin: ChainKinematics, params: ParameterSet,
         angular_momentum=rq * ang_bus,
         com_positions=com_positions,
         rotations=[rq * rb for rb in kin.rotation_to_bus],
-        hinge_positions=hinge_positions,
+        hinge_positions=hinge_positions, rig_potential=rig_potential, rig_power=rig_power,
     )

@@ -12,6 +12,8 @@ Shapes: ``scalar``; ``vector3``; ``matrix3`` (an inertia: symmetric positive def
 ``per_hinge`` (one entry per hinge, panel.count + 1; resized by repeating the last entry);
 ``per_hinge_or_scalar`` (one number for every hinge, or a per-hinge list; in p always one entry
 per hinge, a scalar broadcast);
+``per_hinge_or_vector3`` (one vector for every hinge's child body, or a list of one per hinge;
+in p one per hinge, wing 2 taking a single vector's mirror image (x, -y, z));
 ``per_hinge_axis`` (one unit vector per hinge; resized by flipping the last one: the accordion
 fold); ``per_loop`` (empty, or one entry per cable loop, panel.count; in p one entry per loop,
 :data:`RULE` where the list is empty); ``per_panel_or_scalar`` and ``per_panel_or_matrix3`` (one
@@ -57,6 +59,7 @@ from solardeploy.modeling.model_spec import ModelSpec
 from solardeploy.modeling.user_scenarios import check_user_scenarios
 
 SHAPES = ("scalar", "vector3", "matrix3", "per_hinge", "per_hinge_or_scalar", "per_hinge_axis",
+          "per_hinge_or_vector3",
           "per_loop", "per_panel_or_scalar", "per_panel_or_matrix3", "choice", "count", "flag",
           "scenarios", "per_wing_or_scalar", "limit", "limit_per_hinge", "limit_per_panel")
 #: the shapes of a requirement: [] (unset: no requirement), a number (every hinge's or panel's), or
@@ -97,7 +100,15 @@ class Field:
     @property
     def per_hinge(self) -> bool:
         """A list of one entry per hinge (a per_hinge_or_scalar key given as a list is one too)."""
-        return self.shape in ("per_hinge", "per_hinge_axis", "per_hinge_or_scalar")
+        return self.shape in ("per_hinge", "per_hinge_axis", "per_hinge_or_scalar", "per_hinge_or_vector3")
+
+    def single(self, value: Any) -> bool:
+        """``value`` is one entry for every hinge or panel (a matrix, a vector), not a list of them."""
+        if self.shape == "per_panel_or_matrix3":
+            return is_matrix(value)
+        if self.shape == "per_hinge_or_vector3":
+            return is_vector(value)
+        return False
 
     def validate(self, value: Any, n_hinges: int, wings: int = 1) -> Any:
         """The checked value (tuples for lists) or ConfigError naming the key; ``n_hinges`` counts
@@ -139,6 +150,14 @@ class Field:
             return tuple(element(f"{key}[{i}]", v) for i, v in enumerate(value))
         if self.shape == "per_hinge_or_scalar" and not isinstance(value, list):
             return self.check(key, value)
+        if self.shape == "per_hinge_or_vector3":
+            if is_vector(value):
+                return check_vector(key, value, 3, self.check)
+            if not isinstance(value, list) or len(value) != n_hinges:
+                raise bad_value(key, value, f"must be a vector [x, y, z] (every hinge's child body) or a list "
+                                            f"of {n_hinges} vectors (one per hinge: panel.count + 1{each})"
+                                            f"{_given(value)}")
+            return tuple(check_vector(f"{key}[{i}]", v, 3, self.check) for i, v in enumerate(value))
         if self.shape == "per_loop":
             if not isinstance(value, list) or len(value) not in (0, n_hinges - wings):
                 raise bad_value(key, value, f"must be [] (the rule) or a list of {n_hinges - wings} entries "
@@ -175,6 +194,7 @@ class Field:
         panels = n_hinges - wings
         return {"scalar": (), "choice": (), "vector3": (3,), "matrix3": (3, 3), "per_hinge": (n_hinges,),
                 "per_hinge_or_scalar": (n_hinges,), "per_hinge_axis": (n_hinges, 3),
+                "per_hinge_or_vector3": (n_hinges, 3),
                 "per_loop": (panels,), "per_panel_or_scalar": (panels,),
                 "per_panel_or_matrix3": (panels, 3, 3)}[self.shape]
 
@@ -182,8 +202,7 @@ class Field:
         """A per-hinge list made ``n_hinges`` long (``wings`` blocks, each resized alike):
         truncated, or extended by the last entry (an axis: the last one flipped, the accordion
         fold); a scalar stays (it is every hinge's)."""
-        if not isinstance(value, list | tuple) or not value or (self.shape == "per_panel_or_matrix3"
-                                                                and is_matrix(value)):
+        if not isinstance(value, list | tuple) or not value or self.single(value):
             return value if not isinstance(value, tuple) else list(value)
         length = (n_hinges - wings if self.shape == "per_loop" or self.per_panel else n_hinges) // wings
         blocks = [list(value)] if len(value) % wings else [
@@ -201,9 +220,10 @@ class Field:
         bus x-z plane (an axis, an axial vector, (a_x, a_y, a_z) -> (-a_x, a_y, -a_z); an inertia
         M I M with M = diag(1, -1, 1); every other entry the same). A scalar, a single matrix (wing 2
         takes its mirror image, see :func:`value_at`) and an empty list stay."""
-        if not isinstance(value, list | tuple) or not value or (self.shape == "per_panel_or_matrix3"
-                                                                and is_matrix(value)):
+        if not isinstance(value, list | tuple) or not value or self.single(value):
             return value if not isinstance(value, tuple) else list(value)
+        if self.shape == "per_hinge_or_vector3":  # a polar vector: (x, y, z) -> (x, -y, z)
+            return [list(a) for a in value] + [[a[0], -a[1], a[2]] for a in value]
         if self.shape == "per_hinge_axis":
             return [list(a) for a in value] + [[-a[0], a[1], -a[2]] for a in value]
         if self.shape == "per_panel_or_matrix3":
@@ -246,6 +266,11 @@ SECTIONS: tuple[Section, ...] = (
                                                   "mission's): [] is unset, no requirement; the report judges "
                                                   "the limits you set, and the standard's motorization margin "
                                                   "([margins])"),
+    Section("rig", "RigConfig", "the ground-test rig of a clamped bus (bus.fixed = true; a free-floating "
+                                "model has none): gravity and an offload support under every body "
+                                "(docs/model.md \"The rig\")"),
+    Section("rig.support", "RigSupportConfig", "the offload supports, one under each body of a wing "
+                                               "(docs/model.md \"The rig\")"),
 )
 
 _I = "kg*m^2"
@@ -447,6 +472,24 @@ FIELDS: tuple[Field, ...] = (
     _f("requirements", "latch_probability", "limit", "1", [], "Monte Carlo: the probability that every hinge "
        "latches and stays latched, judged by the lower end of its Clopper-Pearson interval", check_probability,
        in_p=False),
+    # the rig (in p of clamped-bus models only: a flight model's p and numbers are unchanged)
+    _f("rig", "gravity", "vector3", "m/s^2", [0.0, 0.0, 0.0], "gravity in bus axes: each body's weight m g at "
+       "its centre of mass (0: flight); the vertical is its opposite, e.g. [0, 0, -9.80665] with the hinge "
+       "axes along z", in_p="rig"),
+    _f("rig.support", "offset", "per_hinge_or_vector3", "m", [0.0, 0.0, 0.0], "the offload support's point "
+       "under each body of a wing (hinge k's child: the yoke for hinge 0, then each panel), from the body's "
+       "centre of mass, body axes; a flexible panel's support is on the piece that holds the point; one "
+       "vector for every body or one per hinge", in_p="rig"),
+    _f("rig.support", "mass", "per_hinge_or_scalar", "kg", 0.0, "the support's moving mass (air-bearing pad, "
+       "trolley), carried with its point: it adds to the inertia, not to the weight", check_nonnegative,
+       in_p="rig"),
+    _f("rig.support", "friction", "per_hinge_or_scalar", "1", 0.0, "Coulomb coefficient of the support, times "
+       "the supported weight |m g|, against its point's velocity normal to g (smoothed: friction_velocity)",
+       check_nonnegative, in_p="rig"),
+    _f("rig.support", "viscous", "per_hinge_or_scalar", "N*s/m", 0.0, "viscous drag of the support against "
+       "its point's velocity normal to g", check_nonnegative, in_p="rig"),
+    _f("rig.support", "friction_velocity", "scalar", "m/s", 1e-3, "the support friction's smoothing, as the "
+       "hinge friction's tanh: F = -mu |m g| v_h / sqrt(|v_h|^2 + v_s^2)", check_positive, in_p="rig"),
 )
 
 
@@ -515,7 +558,8 @@ def parameter_names(spec: ModelSpec) -> tuple[str, ...]:
     for f in FIELDS:
         rigid_only = f.in_p == "flex" and not flex_joints  # a flexible panel's key, in a rigid model
         unfitted = f.in_p == "fitting" and not root_fitting  # a root fitting's key, in a model without one
-        if not f.in_p or (f.name in claimed and f.name not in own) or rigid_only or unfitted:
+        flying = f.in_p == "rig" and not spec.fixed_base  # the rig's keys, in a free-floating model
+        if not f.in_p or (f.name in claimed and f.name not in own) or rigid_only or unfitted or flying:
             continue
         names += indexed_names(f.section, f.key, f.p_shape(n_hinges, wings))
     return tuple(names)
@@ -539,6 +583,10 @@ def value_at(data: Mapping[str, Any], name: str) -> float:
         if index[0] >= panels:
             sign = MIRROR_DIAGONAL[index[1]] * MIRROR_DIAGONAL[index[2]]
         index = index[1:]
+    elif len(index) == 2 and is_vector(value):  # one vector for every hinge (wing 2: its mirror image)
+        if index[0] >= int(data["panel"]["count"]) + 1:
+            sign = MIRROR_DIAGONAL[index[1]]
+        index = index[1:]
     for i in index:
         if not isinstance(value, list | tuple):
             break  # a scalar given for every hinge
@@ -561,6 +609,12 @@ def _given(value: Any) -> str:
 def mirrored_inertia(m: Any) -> list[list[float]]:
     """M I M for M = diag(1, -1, 1): the xy and yz products change sign."""
     return [[MIRROR_DIAGONAL[i] * MIRROR_DIAGONAL[j] * float(m[i][j]) for j in range(3)] for i in range(3)]
+
+
+def is_vector(value: Any) -> bool:
+    """A list of 3 numbers, not a list of vectors."""
+    return (isinstance(value, list | tuple) and len(value) == 3
+            and all(not isinstance(v, list | tuple) for v in value))
 
 
 def is_matrix(value: Any) -> bool:

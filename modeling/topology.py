@@ -29,6 +29,19 @@ from solardeploy.modeling.parameters import ParameterSet
 
 
 @dataclass(frozen=True)
+class Support:
+    """The rig's offload support under a body (docs/model.md "The rig"): it carries the body's
+    weight, a constant force opposite to gravity at its point; its moving mass goes with the point;
+    its friction acts against the point's horizontal velocity."""
+
+    offset: sp.Matrix  #: m, the support point from the body's CoM, body axes
+    mass: sp.Expr  #: kg, the moving mass at the point (pad, trolley)
+    friction: sp.Expr  #: 1, Coulomb coefficient, times the supported weight
+    viscous: sp.Expr  #: N s/m, against the point's horizontal velocity
+    carried: sp.Expr  #: kg, the mass whose weight it carries (the body's; a flexible panel's whole mass)
+
+
+@dataclass(frozen=True)
 class Body:
     """A rigid body: mass (kg) and inertia about its CoM in its own axes (kg m^2)."""
 
@@ -39,6 +52,7 @@ class Body:
     #: m, the CoM's distance from the proximal joint along the span (None: mid-length; a flexible
     #: panel's root piece with a root fitting, docs/model.md)
     com: sp.Expr | None = None
+    support: Support | None = None  #: the rig's support under it (a clamped bus's yoke and panels)
 
     @property
     def com_from_start(self) -> sp.Expr:
@@ -107,6 +121,10 @@ class Topology:
     hinges: tuple[Hinge, ...]
     joints: tuple[Hinge, ...] = ()
     flex: tuple[FlexJoint, ...] = ()
+    #: the rig (a clamped bus): gravity in bus axes (m/s^2) and the support friction's smoothing
+    #: velocity (m/s); None for a free-floating model
+    gravity: sp.Matrix | None = None
+    support_velocity: sp.Expr | None = None
 
     def __post_init__(self) -> None:
         if not self.joints:
@@ -166,6 +184,7 @@ def build_topology(params: ParameterSet) -> Topology:
                             params[f"panel.length[{e}]"])
                 pieces = panel_pieces(body, n_flex_joints, *root)
                 point = sp.Matrix([0, side * bodies[parent].com_to_end, 0])
+            pieces = _supported(params, k, pieces)
             bodies.append(pieces[0])
             hinge = Hinge(
                 index=k, parent=parent, child=len(bodies) - 1, point_in_parent=point,
@@ -194,7 +213,49 @@ def build_topology(params: ParameterSet) -> Topology:
                     com_in_child=sp.Matrix([0, side * pieces[i + 1].length / 2, 0]), axis=SPAN_AXIS,
                     deployed=sp.Integer(0), stowed=sp.Integer(0), kind="twist"))
                 parent = len(bodies) - 1
-    return Topology(tuple(bodies), tuple(hinges), tuple(joints), tuple(flex))
+    if not params.spec.fixed_base:
+        return Topology(tuple(bodies), tuple(hinges), tuple(joints), tuple(flex))
+    return Topology(tuple(bodies), tuple(hinges), tuple(joints), tuple(flex), params.vector("rig.gravity", 3),
+                    params["rig.support.friction_velocity"])
+
+
+def _supported(params: ParameterSet, k: int, pieces: list[Body]) -> list[Body]:
+    """A clamped bus's rig: hinge k's child (the yoke or a panel) with its support; a flexible
+    panel's support is on the piece that holds its point (the outboard one where the point is a
+    piece boundary), carrying the whole panel's weight, its offset taken from that piece's CoM."""
+    if not params.spec.fixed_base:
+        return pieces
+    offset = sp.Matrix([params[f"rig.support.offset[{k},{i}]"] for i in range(3)])
+    values = [params[f"rig.support.{key}[{k}]"] for key in ("mass", "friction", "viscous")]
+    total = sum((piece.mass for piece in pieces), sp.Integer(0))
+    if len(pieces) == 1:
+        return [_with_support(pieces[0], Support(offset, *values, total))]
+    # the pieces along the span (the panel's axes: +y of wing 1, -y of wing 2 the mirror image, alike in
+    # span distance): the point's distance from the hinge, L/2 + offset_y (wing 2: - offset_y)
+    side = 1 if k < params.spec.structure.hinges_per_wing else -1
+    start, length = sp.Integer(0), sum((piece.length for piece in pieces), sp.Integer(0))
+    at = length / 2 + side * offset[1]
+    out = []
+    for i, piece in enumerate(pieces):
+        end = start + piece.length
+        inside = sp.And(sp.Ge(at, start), sp.Lt(at, end)) if 0 < i < len(pieces) - 1 else (
+            sp.Lt(at, end) if i == 0 else sp.Ge(at, start))
+        shift = sp.Matrix([0, side * (length / 2 - start - piece.com_from_start), 0])
+        out.append(_with_support(piece, Support(offset + shift, *values, total), inside))
+        start = end
+    return out
+
+
+def _with_support(body: Body, support: Support, holds: sp.Basic = sp.true) -> Body:
+    """``body`` with ``support`` where it holds the point (``holds``, numbers: known when the
+    parameters are; symbolic: the support rides on the piece whose span interval the point is in)."""
+    if holds is sp.false:
+        return body
+    if holds is not sp.true:
+        scale = sp.Piecewise((1, holds), (0, True))
+        support = Support(support.offset, support.mass * scale, support.friction * scale,
+                          support.viscous * scale, support.carried * scale)
+    return Body(body.name, body.mass, body.inertia, body.length, body.com, support)
 
 
 SPAN_AXIS = sp.Matrix(SPAN_AXIS_COMPONENTS)
@@ -246,9 +307,15 @@ def substitute(topo: Topology, values: dict) -> Topology:
         return sp.sympify(x).xreplace(values)
 
     bodies = tuple(Body(b.name, sub(b.mass), sub(b.inertia), sub(b.length),
-                        None if b.com is None else sub(b.com)) for b in topo.bodies)
+                        None if b.com is None else sub(b.com),
+                        None if b.support is None else Support(sub(b.support.offset), sub(b.support.mass),
+                                                               sub(b.support.friction), sub(b.support.viscous),
+                                                               sub(b.support.carried)))
+                   for b in topo.bodies)
     joints = tuple(Hinge(h.index, h.parent, h.child, sub(h.point_in_parent), sub(h.com_in_child),
                          sub(h.axis), sub(h.deployed), sub(h.stowed), h.kind) for h in topo.joints)
     flex = tuple(FlexJoint(f.hinge, f.j, f.bend, f.twist, sub(f.k_bend), sub(f.k_twist), sub(f.c_bend),
                            sub(f.c_twist)) for f in topo.flex)
-    return Topology(bodies, tuple(h for h in joints if h.kind == "hinge"), joints, flex)
+    return Topology(bodies, tuple(h for h in joints if h.kind == "hinge"), joints, flex,
+                    None if topo.gravity is None else sub(topo.gravity),
+                    None if topo.support_velocity is None else sub(topo.support_velocity))

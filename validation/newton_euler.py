@@ -78,6 +78,7 @@ class NewtonEuler:
         self.inertias = [np.array(c.bus.inertia)] + [j.inertia for j in joints]
         self.axes = [j.axis for j in joints]
         self.deployed = np.array([j.deployed for j in joints])  #: per joint (a flexible joint: 0)
+        self.rig = _RigSupports(c, joints) if c.bus.fixed else None  #: the ground rig (docs/model.md)
 
     def poses(self, theta):
         """Body rotations R_bus_body, CoM positions and hinge points (bus axes, m)."""
@@ -123,13 +124,31 @@ class NewtonEuler:
         return t
 
     def body_wrenches(self, theta, u, u_dot):
-        """Rate of change of momentum of each body (force; moment about its CoM), inertial axes."""
-        rots, coms, hinges, w_b, a_w, _v_b, a_v = self.motion(theta, u, u_dot)
+        """Rate of change of momentum of each body (force; moment about its CoM), inertial axes; on
+        the rig, less the rig's loads and with the support's moving mass (so the balances below
+        read "momentum rate minus external loads")."""
+        rots, coms, hinges, w_b, a_w, v_b, a_v = self.motion(theta, u, u_dot)
         out = []
         for j in range(self.n + 1):
             i_world = rots[j] @ self.inertias[j] @ rots[j].T
-            out.append((self.masses[j] * a_v[j], a_w[j] @ i_world.T + _cross(w_b[j], i_world @ w_b[j])))
+            force, moment = self.masses[j] * a_v[j], a_w[j] @ i_world.T + _cross(w_b[j], i_world @ w_b[j])
+            if self.rig is not None and j:
+                force, moment = self.rig.less_loads(j, self.masses[j], rots[j], w_b[j], a_w[j], v_b[j], a_v[j],
+                                                    force, moment)
+            out.append((force, moment))
         return rots, coms, hinges, out
+
+    def rig_power(self, theta, u) -> float:
+        """The supports' friction power [W] (0 without a rig)."""
+        if self.rig is None:
+            return 0.0
+        rots, _, _, w_b, _, v_b, _ = self.motion(theta, u, np.zeros_like(u))
+        total = 0.0
+        for j in range(1, self.n + 1):
+            if self.rig.supports[j] is not None:
+                force, v_s = self.rig.friction(j, rots[j], w_b[j], v_b[j])
+                total += float(force @ v_s)
+        return total
 
     def _subtree_wrenches(self, coms, hinges, rates) -> list[tuple[np.ndarray, np.ndarray]]:
         """W_k in inertial axes: the outboard subtree's momentum rate about H_k, summed inward
@@ -189,6 +208,68 @@ class NewtonEuler:
         lin = sum(f for f, _ in rates)
         ang = sum(mo + _cross(c - cm, f) for (f, mo), c in zip(rates, coms, strict=True))
         return lin, ang
+
+
+class _RigSupports:
+    """The rig of a clamped bus (docs/model.md "The rig"), in numbers: gravity at every body's CoM,
+    and under each body of a wing its support: the offset from the CoM (body axes), the moving mass,
+    the Coulomb coefficient and the viscous drag, on a flexible panel on the piece whose span interval
+    holds the point (the outboard one at a boundary), carrying the whole panel's weight."""
+
+    def __init__(self, c: Config, joints) -> None:
+        support, n_h = c.rig_support, c.hinge_count
+        offset = np.array(support.offset, float)
+        offsets = np.tile(offset, (n_h, 1)) if offset.ndim == 1 else offset
+        values = {key: per_hinge(getattr(support, key), n_h) for key in ("mass", "friction", "viscous")}
+        self.gravity = np.array(c.rig.gravity, float)
+        self.smoothing = float(support.friction_velocity)
+        hinge_of = []  # the hinge each tree body hangs from (a piece: its panel's hinge)
+        for joint in joints:
+            hinge_of.append(joint.index if joint.kind == "hinge" else hinge_of[joint.parent])
+        self.supports: list = [None] * (len(joints) + 1)
+        per_wing = c.panel.count + 1
+        for k in range(n_h):
+            pieces = [i for i, (joint, h) in enumerate(zip(joints, hinge_of, strict=True))
+                      if h == k and joint.mass > 0.0]
+            carried = sum(joints[i].mass for i in pieces)
+            side = 1.0 if k < per_wing else -1.0
+            span = sum(joints[i].length for i in pieces)
+            at, start = span / 2 + side * offsets[k][1], 0.0
+            for n, i in enumerate(pieces):
+                end = start + joints[i].length
+                last = n == len(pieces) - 1
+                if (at < end or last) and (at >= start or n == 0):
+                    com_from_start = abs(joints[i].com[1])  # the CoM from its proximal joint, along the span
+                    shift = np.array([0.0, side * (span / 2 - start - com_from_start), 0.0])
+                    self.supports[i + 1] = (offsets[k] + shift, float(values["mass"][k]),
+                                            float(values["friction"][k]), float(values["viscous"][k]), carried)
+                    break
+                start = end
+
+    def point_velocity(self, j, rot, w, v):
+        return v + _cross(w, rot @ self.supports[j][0])
+
+    def friction(self, j, rot, w, v):
+        """(the support's friction force at S, inertial axes; S's velocity)."""
+        _, _, mu, c, carried = self.supports[j]
+        g = self.gravity
+        v_s = self.point_velocity(j, rot, w, v)
+        g2 = float(g @ g)
+        v_h = v_s - g * (g @ v_s) / (g2 + 1e-300)
+        speed = np.sqrt(v_h @ v_h + self.smoothing**2)
+        return -mu * carried * np.sqrt(g2) * v_h / speed - c * v_h, v_s
+
+    def less_loads(self, j, mass, rot, w, a_w, v, a_v, force, moment):
+        """A body's (momentum rate - rig loads), its support particle's rate included."""
+        force = force - mass * self.gravity  # its weight at the CoM
+        if self.supports[j] is None:
+            return force, moment
+        offset, m_s, _, _, carried = self.supports[j]
+        r = rot @ offset
+        a_s = a_v + _cross(a_w, r) + _cross(w, _cross(w, r))
+        f_friction, _ = self.friction(j, rot, w, v)
+        particle = m_s * a_s - (-carried * self.gravity + f_friction)
+        return force + particle, moment + _cross(r, particle)
 
 
 def _smooth_norm(x: np.ndarray, eps: float) -> np.ndarray:
