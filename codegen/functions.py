@@ -208,13 +208,15 @@ def build_functions(model: SymbolicModel) -> dict[str, ca.Function]:
 
     # flexible panels: the dampers' power, for the core's energy balance (rigid models: no such output)
     damping = [tr(model.structural_damping_power)] if lay.n_flex else []
+    # a clamped bus on its rig: the supports' friction power, booked with the hinge friction's work
+    rig = [tr(model.rig_power)] if model.fixed_base else []
 
     def fd_outputs(u_dot: ca.SX, w: ca.SX, tf: ca.SX, residual: ca.SX) -> list[ca.SX]:
         x_dot = ca.vertcat(kinematics, u_dot, ca.substitute(bristle_rate, b.wrench_in, w))
-        return [x_dot, ca.reshape(w, 6, n_h), tf, residual, tau_latch, *damping]
+        return [x_dot, ca.reshape(w, 6, n_h), tf, residual, tau_latch, *damping, *rig]
 
     fd_names = (["x", "tau_c", "p"], ["x_dot", "wrench", "tau_friction", "friction_residual", "tau_latch"]
-                + ["damping_power"] * len(damping))
+                + ["damping_power"] * len(damping) + ["rig_power"] * len(rig))
     forward_dynamics = ca.Function("forward_dynamics", [x, b.tau_c, p],
                                    fd_outputs(*recursive_forward_dynamics(b, hinge_law, scale)), *fd_names)
 

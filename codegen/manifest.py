@@ -38,6 +38,7 @@ FUNCTION_DOCS: dict[str, tuple[str, dict[str, tuple[str, str]]]] = {
             "tau_latch": ("N*m", "latch (STEP*BISTOP) torque on each child about its hinge axis"),
             "damping_power": ("W", "flexible panels: the power the flexible joints' dampers dissipate, "
                                    "sum c q_dot^2"),
+            "rig_power": ("W", "a clamped bus on its rig: the offload supports' friction power (<= 0)"),
         }),
     "implicit_dynamics": ("residual that is zero when x_dot is the motion (friction loop included)", {
         "x": ("SI, see state layout", "state"),

@@ -502,9 +502,9 @@ def _check_per_hinge_lengths(data: Mapping[str, Any]) -> None:
     if not isinstance(wings, int) or isinstance(wings, bool) or not 1 <= wings <= MAX_WINGS:
         return
     n = wings * (count + 1)
-    wrong = [f"{section}.{key} ({len(data[section][key])} entries)" for section, key in PER_HINGE_KEYS
-             if isinstance(data.get(section), Mapping) and isinstance(data[section].get(key), list)
-             and len(data[section][key]) != n]
+    wrong = [f"{f.section}.{f.key} ({len(data[f.section][f.key])} entries)" for f in PER_HINGE_FIELDS
+             if isinstance(data.get(f.section), Mapping) and isinstance(data[f.section].get(f.key), list)
+             and not f.single(data[f.section][f.key]) and len(data[f.section][f.key]) != n]
     if len(wrong) > 1:
         where = f"panel.count = {count}" + (f" and wings.count = {wings}" if wings > 1 else "")
         raise ConfigError(f"{where} needs {n} entries (one per hinge) in every per-hinge "

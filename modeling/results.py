@@ -46,7 +46,8 @@ class Quadrature:
 #: column order of the core's quadratures (the time series ``quadratures``, the trajectory's
 #: columns after the outputs)
 QUADRATURES: tuple[Quadrature, ...] = (
-    Quadrature("friction_work", "J", "integral of sum_k tau_friction_k theta_dot_k"),
+    Quadrature("friction_work", "J", "integral of sum_k tau_friction_k theta_dot_k (on the rig, plus the "
+                                     "offload supports' friction power)"),
     Quadrature("latch_work", "J", "integral of sum_k tau_latch_k theta_dot_k"),
     Quadrature("control_work", "J", "integral of tau_c . omega"),
     Quadrature("control_abs_integral", "N*m*s", "integral of |tau_c|_1"),

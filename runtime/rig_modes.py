@@ -13,6 +13,8 @@ so the stiffness K = -dQ/dq and damping C = -dQ/du restricted to the free coordi
 block there, give M_r q'' + C_r q' + K_r q = 0. The hinge friction is left out: its smoothed
 Coulomb law has at rest a slope set by its regularisation (friction.tanh_velocity), not a physical
 damping, and a modal survey is of the linear structure; rotary dampers (friction.viscous) stay in.
+So for the rig's supports (docs/model.md "The rig"): their Coulomb friction is left out, their viscous
+drag stays; gravity and the supports' weight enter K (a support off the CoM makes a pendulum).
 
 Modes: the undamped problem K_r phi = w^2 M_r phi (K_r symmetrised; it is symmetric to rounding for
 springs with a potential), each mode mass-normalised (phi^T M_r phi = 1), its frequency w / 2 pi
@@ -59,9 +61,10 @@ def free_hinge_list(text: str, n_hinges: int) -> list[int]:
 
 
 def linear_parameters(model: GeneratedModel, p: np.ndarray, zero_friction: Sequence[str]) -> np.ndarray:
-    """p with the friction law's coefficients zeroed (the rotary dampers kept): module docstring."""
+    """p with the friction law's coefficients zeroed (the rotary dampers kept), and the rig supports'
+    Coulomb friction (their viscous drag kept): module docstring."""
     out = np.array(p, dtype=float)
-    for name in zero_friction:
+    for name in (*zero_friction, "rig.support.friction"):
         if name == "friction.viscous":
             continue
         for entry in model.parameter_names:

@@ -82,7 +82,8 @@ int SD_PREFIX(dynamics)(SD_SIM *c, const double *x, const double *tau, double *x
 int SD_PREFIX(rhs)(SD_SIM *c, const double *y, double *dy, double *wrench, double *tau_f_out,
                    double *tau_l_out, double *tau_c_out, double *residual_out, double *e_out) {
     int i;
-    double tau[3], tau_f[SD_NH], tau_l[SD_NH], residual = 0.0, pf = 0.0, pl = 0.0, pc = 0.0, pd = 0.0, e[3], e2;
+    double tau[3], tau_f[SD_NH], tau_l[SD_NH], residual = 0.0, pf = 0.0, pl = 0.0, pc = 0.0, pd = 0.0, pr = 0.0;
+    double e[3], e2;
     const double *theta_dot = y + SD_X_THETA_DOT;
 #if !SD_FIXED_BASE
     const double *omega = y + SD_X_OMEGA;
@@ -97,10 +98,14 @@ int SD_PREFIX(rhs)(SD_SIM *c, const double *y, double *dy, double *wrench, doubl
 #ifdef SD_RES_FORWARD_DYNAMICS_DAMPING_POWER
     c->res[SD_RES_FORWARD_DYNAMICS_DAMPING_POWER] = &pd;  /* flexible panels: their dampers */
 #endif
+#ifdef SD_RES_FORWARD_DYNAMICS_RIG_POWER
+    c->res[SD_RES_FORWARD_DYNAMICS_RIG_POWER] = &pr;  /* a clamped bus on its rig: the supports' friction */
+#endif
     if (SD_FORWARD_DYNAMICS(c->arg, c->res, c->iw, c->w, 0)) return 1;
     c->s.evaluations++;
     if (!(residual <= SD_MAX_FRICTION_RESIDUAL)) { c->loop_unconverged = 1; c->unconverged_residual = residual; return 2; }
     for (i = 0; i < SD_NH; ++i) { pf += tau_f[i] * theta_dot[i]; pl += tau_l[i] * theta_dot[i]; }
+    pf += pr;  /* the rig's supports (0 without): friction_work books every friction of the test */
 #if !SD_FIXED_BASE
     pc = tau[0] * omega[0] + tau[1] * omega[1] + tau[2] * omega[2];
 #endif

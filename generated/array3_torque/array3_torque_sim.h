@@ -63,7 +63,7 @@ extern "C" {
 #define ARRAY3_TORQUE_SIM_EVENT_STOWED_STOP_ENDS 9  /* theta came back above the stowed stop angle */
 
 /* quadratures: offset in the output block quadratures (a per-hinge one: its first, hinge 0) */
-#define ARRAY3_TORQUE_SIM_Q_FRICTION_WORK 0  /* J: integral of sum_k tau_friction_k theta_dot_k */
+#define ARRAY3_TORQUE_SIM_Q_FRICTION_WORK 0  /* J: integral of sum_k tau_friction_k theta_dot_k (on the rig, plus the offload supports' friction power) */
 #define ARRAY3_TORQUE_SIM_Q_LATCH_WORK 1  /* J: integral of sum_k tau_latch_k theta_dot_k */
 #define ARRAY3_TORQUE_SIM_Q_CONTROL_WORK 2  /* J: integral of tau_c . omega */
 #define ARRAY3_TORQUE_SIM_Q_CONTROL_ABS_INTEGRAL 3  /* N*m*s: integral of |tau_c|_1 */
