@@ -337,6 +337,16 @@ def _check_root_fitting(config: Config) -> None:
                         "what the fitting leaves")
 
 
+def flight_configuration(config: Config) -> Config:
+    """The same array in flight: the bus free-floating (``bus.fixed = false``) and no rig ([rig],
+    [rig.support] at their defaults: no gravity, no supports); everything else as given."""
+    data = config.to_dict()
+    data["bus"] = {**data["bus"], "fixed": False}
+    for section in ("rig", "rig.support"):
+        data[section] = {f.key: json.loads(json.dumps(f.default)) for f in section_fields(section)}
+    return config_from_dict(data)
+
+
 def _check_rig_on_the_ground(config: Config) -> None:
     """[rig] acts on a clamped bus only (bus.fixed = true): a free-floating model has no rig, so a
     value other than the default there would be dropped; it is refused by name instead."""

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from solardeploy.modeling.config import Config, apply_sets, config_from_dict
+from solardeploy.modeling.config import Config, flight_configuration
 from solardeploy.modeling.friction_laws import friction_law
 from solardeploy.modeling.name_tables import COMMAND_OUTPUTS
 from solardeploy.runtime.linear_model import LinearModel, linearize_locked
@@ -97,7 +97,7 @@ def linearize_into_folder(request: LinearizeRequest) -> LinearizeResult:
         model = request.model_provider(config)
         p = parameter_vector(config, model)
         if config.bus.fixed:
-            flight = config_from_dict(apply_sets(config.to_dict(), ["bus.fixed=false"]))
+            flight = flight_configuration(config)
             flight_model = request.model_provider(flight)
             zero_friction = friction_law(config.friction.law).zero_friction
             lin = rig_modes(model, p, theta, free, zero_friction, flight_model,
