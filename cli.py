@@ -160,6 +160,14 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from solardeploy.runtime.studies.simulate import SimulateRequest, simulate_into_folder
 
     cfg = _configuration(args)
+    if args.flight:  # the flight prediction of a ground-test configuration (a fitted one, say)
+        from solardeploy.modeling.config import flight_configuration
+
+        ground = cfg
+        cfg = flight_configuration(cfg)
+        print(f"flight prediction of {args.config or 'the configuration'}: the bus free-floating"
+              f"{' (it was clamped)' if ground.bus.fixed else ''}, no rig (gravity and supports removed); "
+              "everything else as given")
     printed: list[str] = []
 
     def print_summary(name: str, title: str, summary) -> None:
@@ -518,8 +526,8 @@ EXAMPLES = {
     "examples": 'solardeploy examples --out ex && solardeploy simulate --config ex/arrays/ground_test.toml',
     "linearize": 'solardeploy linearize --at "angles=[1.5, 1.5, 3.0, 3.0]" --out lin',
     "config": 'solardeploy config my.toml',
-    "fit": 'solardeploy fit --config ex/arrays/ground_test.toml --data ex/ground/measured_deployment.csv '
-           '--params friction.mu_static,springs.k_drive[1],springs.residual_torque[2] --out fit',
+    "fit": 'solardeploy fit --config ex/arrays/ground_rig.toml --data ex/ground/measured_deployment.csv '
+           '--params friction.mu_static,springs.k_drive[1],rig.support.friction[2] --out fit',
 }
 
 
@@ -566,6 +574,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", default="solardeploy-out", help="output directory (default: %(default)s)")
     _integrator_options(s)
     s.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    s.add_argument("--flight", action="store_true",
+                   help="the flight prediction of a ground-test configuration (e.g. fit's fitted.toml): the "
+                        "bus free-floating and the rig removed (no gravity, no supports), all else as given")
     s.add_argument("--check-discretisation", nargs="?", type=float, const=5.0, default=None, metavar="PERCENT",
                    help="flexible panels: run every scenario again with twice panel.flex.joints and compare "
                         "the "

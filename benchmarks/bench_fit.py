@@ -1,4 +1,4 @@
-"""``bench --section fit``: ``solardeploy fit`` on the shipped ground-test example (3 parameters,
+"""``bench --section fit``: ``solardeploy fit`` on the shipped ground-test example (the rig; 3 parameters,
 40 s of 4 hinge angles at 100 Hz), warm (the clamped-bus model generated and compiled before the
 clock starts), with the model runs counted. Target (issue 49): at most 30 s on 2 cores."""
 
@@ -10,7 +10,7 @@ import time
 from pathlib import Path
 
 #: the example's fitted entries (examples/ground/make_measured_deployment.py's TRUE_VALUES)
-FIT_PARAMS = ("friction.mu_static", "springs.k_drive[1]", "springs.residual_torque[2]")
+FIT_PARAMS = ("friction.mu_static", "springs.k_drive[1]", "rig.support.friction[2]")
 TARGET_S = 30.0
 
 
@@ -24,7 +24,7 @@ def bench_fit(results: dict) -> None:
         for rel, data in shipped_examples().items():
             (Path(tmp) / rel).parent.mkdir(parents=True, exist_ok=True)
             (Path(tmp) / rel).write_bytes(data)
-        config = load_config(Path(tmp) / "arrays" / "ground_test.toml")
+        config = load_config(Path(tmp) / "arrays" / "ground_rig.toml")
         ensure_model(config)  # warm: generated and compiled before the clock starts
         t0 = time.perf_counter()
         result = fit_into_folder(FitRequest(config, Path(tmp) / "ground" / "measured_deployment.csv",

@@ -1,15 +1,17 @@
 """Makes measured_deployment.csv: a measured-looking ground test for `solardeploy fit`.
 
-The array of ../arrays/ground_test.toml (clamped bus, 3 panels, Stribeck friction), with three
-values changed to the "true" ones below, deployed 40 s in the `friction` scenario; the four hinge
+The array of ../arrays/ground_rig.toml (clamped bus on its rig: gravity, an air-bearing pad under
+each body; 3 panels, Stribeck friction), with three values changed to the "true" ones below,
+deployed 40 s in the `friction` scenario; the four hinge
 angles sampled at 100 Hz on a jittered clock (each sample moved by up to 20 % of a period) with
-Gaussian noise of 0.05 deg (a good encoder on a rig). A fit from ground_test.toml's values finds
-the true ones within two standard errors (with the seed below, within 1.1; the standard errors are
-calibrated: over 24 seeds the errors divided by them have an RMS of 0.90, 1.05 and 0.94, and 3 of
-the 24 k_drive[1] errors lie beyond two, where a normal distribution expects 1.2):
+Gaussian noise of 0.05 deg (a good encoder on a rig). A fit from ground_rig.toml's values finds
+the true ones within two standard errors (with the seed below, within 1.3; the standard errors are
+calibrated: tests/runtime/test_fit.py checks it over noise realisations, and on the array without
+the rig 24 seeds gave errors over standard errors with an RMS of 0.90, 1.05 and 0.94). The hinge
+friction and the pad's friction trade off (correlation -0.87): the data separate them, barely:
 
-    solardeploy fit --config ../arrays/ground_test.toml --data measured_deployment.csv \\
-        --params friction.mu_static,springs.k_drive[1],springs.residual_torque[2] --out fit
+    solardeploy fit --config ../arrays/ground_rig.toml --data measured_deployment.csv \\
+        --params friction.mu_static,springs.k_drive[1],rig.support.friction[2] --out fit
 
 Run from this folder: python make_measured_deployment.py (it writes the CSV beside itself).
 """
@@ -20,12 +22,12 @@ from solardeploy.modeling.config import load_config
 from solardeploy.pipeline import ensure_model
 from solardeploy.runtime.fitting.synthetic import synthetic_measurement, with_values
 
-TRUE_VALUES = {"friction.mu_static": 0.18, "springs.k_drive[1]": 1.1, "springs.residual_torque[2]": 0.8}
+TRUE_VALUES = {"friction.mu_static": 0.18, "springs.k_drive[1]": 1.1, "rig.support.friction[2]": 0.0012}
 NOISE_DEG, RATE_HZ, JITTER, SEED, DURATION = 0.05, 100.0, 0.2, 2, 40.0
 
 if __name__ == "__main__":
     here = Path(__file__).resolve().parent
-    config = load_config(here.parent / "arrays" / "ground_test.toml")
+    config = load_config(here.parent / "arrays" / "ground_rig.toml")
     truth = with_values(config, TRUE_VALUES)
     text = synthetic_measurement(truth, ensure_model(truth), "friction", [0, 1, 2, 3], DURATION, RATE_HZ,
                                  NOISE_DEG, JITTER, SEED)

@@ -23,7 +23,7 @@ def _examples():
 
 #: examples whose CLI run is in the slow set (flexible panels: a model of their own, generated on first use;
 #: the clamped bus and the torque law too)
-SLOW_EXAMPLES = ("flexible", "ground_test", "hinge_specification")
+SLOW_EXAMPLES = ("flexible", "ground_test", "ground_rig", "hinge_specification")
 
 
 def stated_verdict(path: Path) -> str:
@@ -54,7 +54,7 @@ def test_an_example_array_deploys_and_gets_the_verdict_its_header_states(path, t
 
 def test_the_examples_are_found():
     assert {p.stem for p in _examples()} >= {"reference", "hinge_specification", "margin_compliant",
-                                                 "ground_test", "flexible"}
+                                                 "ground_test", "ground_rig", "flexible"}
 
 
 def test_the_ground_test_is_the_margin_compliant_array_on_its_rig():
@@ -64,6 +64,26 @@ def test_the_ground_test_is_the_margin_compliant_array_on_its_rig():
     flight = load_config(folder / "margin_compliant.toml").to_dict()
     assert ground["bus"].pop("fixed") is True and flight["bus"].pop("fixed") is False
     assert ground == flight
+
+
+def test_the_ground_rig_is_the_ground_test_with_gravity_and_pads_and_its_flight_is_the_free_array(tmp_path):
+    """ground_rig.toml is ground_test.toml plus [rig] and [rig.support]; `simulate --flight` of it runs
+    the free-floating array without a rig (margin_compliant.toml's), its controlled scenarios too, and
+    records that configuration."""
+    rig = load_config(EXAMPLES / "ground_rig.toml").to_dict()
+    ground = load_config(EXAMPLES / "ground_test.toml").to_dict()
+    assert rig["rig"]["gravity"] != ground["rig"]["gravity"] and rig["rig.support"] != ground["rig.support"]
+    for section in ("rig", "rig.support"):
+        rig.pop(section), ground.pop(section)
+    assert rig == ground
+    proc = solardeploy_cli("simulate", "--config", str(EXAMPLES / "ground_rig.toml"), "--flight", "--no-plots",
+                           "--scenario", "friction", "friction_fuzzy", "--out", "flight", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert proc.stdout.startswith("flight prediction of ")
+    recorded = load_config(tmp_path / "flight" / "config.toml").to_dict()
+    assert recorded == load_config(EXAMPLES / "margin_compliant.toml").to_dict()
+    summary = json.loads((tmp_path / "flight" / "summary.json").read_text())["scenarios"]
+    assert summary["friction_fuzzy"]["all_latched_and_stay_latched"] and not summary["friction"]["bus_fixed"]
 
 
 def test_the_margin_compliant_array_meets_the_ratio_and_the_reference_reports_as_before():

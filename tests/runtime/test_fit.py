@@ -171,11 +171,12 @@ def test_bad_parameters_and_bounds_are_refused_by_name(generated_model, tmp_path
     assert lower == 0.0 and fit_parameters(model, p, ["friction.mu_static"])[0].upper == upper  # the schema's
 
 
-@pytest.mark.slow  # the clamped-bus model is generated on first use, and 40 s of 4 angles are fitted (~25 s)
+@pytest.mark.slow  # the clamped-bus model is generated on first use, and 40 s of 4 angles are fitted (~15 s)
 def test_the_shipped_example_fit_recovers_its_true_values_within_two_standard_errors(tmp_path):
-    """`solardeploy fit` on examples/ground/measured_deployment.csv (made from known values with
-    0.05 deg noise): every true value within two standard errors, the residual RMS the noise's, and
-    the fitted.toml that simulate reads holds the fitted values."""
+    """`solardeploy fit` on examples/ground/measured_deployment.csv (made on the rig of
+    arrays/ground_rig.toml from known values with 0.05 deg noise): every true value within two
+    standard errors, the residual RMS the noise's, and the fitted.toml that simulate reads holds
+    the fitted values."""
     from solardeploy.runtime.examples import shipped_examples
 
     for rel, data in shipped_examples().items():
@@ -185,7 +186,7 @@ def test_the_shipped_example_fit_recovers_its_true_values_within_two_standard_er
     namespace: dict = {}
     exec(compile(script.read_text().split('if __name__ == "__main__":')[0], str(script), "exec"), namespace)
     truth = namespace["TRUE_VALUES"]
-    out = solardeploy_cli("fit", "--config", "arrays/ground_test.toml", "--data",
+    out = solardeploy_cli("fit", "--config", "arrays/ground_rig.toml", "--data",
                           "ground/measured_deployment.csv", "--params", ",".join(truth), "--out", "fit",
                           cwd=tmp_path)
     assert out.returncode == 0, out.stderr
@@ -198,6 +199,7 @@ def test_the_shipped_example_fit_recovers_its_true_values_within_two_standard_er
     assert fitted["friction"]["mu_static"] == pytest.approx(document["parameters"][0]["value"], rel=1e-12)
     config = load_config(tmp_path / "fit" / "fitted.toml")
     assert config.springs.k_drive[1] == pytest.approx(document["parameters"][1]["value"], rel=1e-12)
+    assert config.rig_support.friction[2] == pytest.approx(document["parameters"][2]["value"], rel=1e-12)
     record = json.loads((tmp_path / "fit" / "run.json").read_text())
     assert record["status"] == "complete" and set(record["files"]) >= {"fitted.toml", "fit.json", "report.html"}
     assert np.isfinite(document["correlation"]).all()
