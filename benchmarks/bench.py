@@ -39,6 +39,7 @@ import numpy as np
 
 from solardeploy.benchmarks.bench_fit import bench_fit
 from solardeploy.benchmarks.bench_flexible import bench_flexible
+from solardeploy.benchmarks.bench_rig import bench_rig
 from solardeploy.benchmarks.bench_user import bench_user
 from solardeploy.codegen.c_emission import emit_c_files
 from solardeploy.codegen.functions import build_functions
@@ -577,7 +578,7 @@ def section_table(calls: int, full_o2: bool) -> dict[str, Callable[[dict], None]
             "scale": lambda r: bench_scale(r, SCALE_PANELS[:2] if quick else SCALE_PANELS),
             "wings": lambda r: bench_wings(r, calls, full_o2),
             "flexible": lambda r: bench_flexible(r, calls, SPEED_FLAGS, quick), "user": bench_user,
-            "fit": bench_fit}
+            "fit": bench_fit, "rig": lambda r: bench_rig(r, calls, SPEED_FLAGS)}
 
 
 #: the sections that time Pinocchio's aba (its harness: about a minute of g++ on first use)

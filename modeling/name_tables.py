@@ -213,6 +213,8 @@ BENCH_SECTIONS: Registry[BenchSection] = Registry("bench --section", (
                          "and docs quote (benchmarks/user_timings.json)", in_default=False),
     BenchSection("fit", "solardeploy fit on the shipped ground-test example, warm, with the model runs "
                         "counted", in_default=False),
+    BenchSection("rig", "the ground rig's cost in forward_dynamics against the flight model's",
+                 in_default=False),
 ))
 
 
