@@ -309,9 +309,10 @@ def parent_bodies(topo: Topology) -> list[int]:
     return parents
 
 
-def body_inertias(topo: Topology, tr: SxTranslator) -> list[SpatialInertia]:
+def body_inertias(topo: Topology, tr: SxTranslator, with_air: bool = True) -> list[SpatialInertia]:
     """Each body's spatial inertia about its frame origin (bus: CoM; others: their hinge point); on
-    the rig (a clamped bus) with its support's moving mass, a particle at the support point."""
+    the rig (a clamped bus) with its support's moving mass, a particle at the support point, and
+    (``with_air``) the air's added mass (modeling/rig.py)."""
     out = []
     for k, body in enumerate(topo.bodies):
         m = tr(body.mass)
@@ -321,8 +322,35 @@ def body_inertias(topo: Topology, tr: SxTranslator) -> list[SpatialInertia]:
         if body.support is not None and topo.gravity is not None:
             inertia = inertia + _point_inertia(tr(body.support.mass), c + tr.matrix(body.support.offset),
                                                ca.SX.zeros(3, 3))
+        added = _added_mass_at_origin(topo, tr, k) if with_air else None
+        if added is not None:
+            inertia = inertia + added
         out.append(inertia)
     return out
+
+
+def _added_mass_at_origin(topo: Topology, tr: SxTranslator, k: int) -> SpatialInertia | None:
+    """Body k's added mass (modeling/rig.py, about its CoM) about its frame origin: X^T A X with
+    [v_C; omega] = X [v_O; omega], X = [[I, -[c]x], [0, I]]."""
+    from solardeploy.modeling.rig import added_mass
+
+    added = added_mass(topo.bodies[k], topo.air) if k else None
+    if added is None:
+        return None
+    a = tr.matrix(added)
+    x = ca.SX.eye(6)
+    x[:3, 3:] = -_skew(tr.matrix(topo.joints[k - 1].com_in_child))
+    a_o = ca.mtimes(ca.mtimes(x.T, a), x)
+    return SpatialInertia(a_o[:3, :3], a_o[:3, 3:], a_o[3:, 3:])
+
+
+def _added_mass_bias(inertia: SpatialInertia, v: Vec, w: Vec) -> tuple[Vec, Vec]:
+    """Kirchhoff's velocity terms of an added mass about a point of velocity ``v`` (modeling/rig.py
+    added_mass_bias, in the recursion's classical form)."""
+    p_v, p_w = inertia.apply(v, w)
+    spin = ca.cross(w, v)
+    return (ca.cross(w, p_v) - ca.mtimes(inertia.a, spin),
+            ca.cross(w, p_w) + ca.cross(v, p_v) - ca.mtimes(inertia.b.T, spin))
 
 
 def _point_inertia(m: ca.SX, c: Vec, i_c: Mat) -> SpatialInertia:
@@ -354,6 +382,11 @@ def rig_loads(topo: Topology, tr: SxTranslator, rot: list[Mat], arm: list[Vec], 
         origin_velocity.append(ca.mtimes(rot[j].T, origin_velocity[p] + ca.cross(omegas[p], arm[j])))
     loads: list[tuple[Vec, Vec] | None] = [None] * n_b
     power = ca.SX(0)
+    for k in range(1, n_b):  # the air's added mass: Kirchhoff's terms, with the origin's velocity
+        added = _added_mass_at_origin(topo, tr, k)
+        if added is not None:
+            bias = _added_mass_bias(added, origin_velocity[k], omegas[k])
+            loads[k] = (-bias[0], -bias[1])  # a load of minus the bias: subtracted from the bias below
     r_sym = sp.Matrix(3, 3, lambda i, jj: sp.Symbol(f"rig_R{i}{jj}", real=True))
     v_sym = sp.Matrix([sp.Symbol(f"rig_v{i}", real=True) for i in range(3)])
     w_sym = sp.Matrix([sp.Symbol(f"rig_w{i}", real=True) for i in range(3)])
@@ -361,13 +394,19 @@ def rig_loads(topo: Topology, tr: SxTranslator, rot: list[Mat], arm: list[Vec], 
         body = topo.bodies[k]
         c = tr.matrix(topo.joints[k - 1].com_in_child)
         v_com = origin_velocity[k] + ca.cross(omegas[k], c)
-        load = body_load(body, topo.gravity, topo.support_velocity, r_sym, v_sym, w_sym)
+        load = body_load(body, topo.gravity, topo.support_velocity, r_sym, v_sym, w_sym, topo.air)
         state = {**{r_sym[i, jj]: to_bus[k][i, jj] for i in range(3) for jj in range(3)},
                  **{v_sym[i]: v_com[i] for i in range(3)}, **{w_sym[i]: omegas[k][i] for i in range(3)}}
         local = SxTranslator({**tr.env, **state})
         at_com, at_point = local.matrix(load.at_com), local.matrix(load.at_point)
         point = c if body.support is None else c + tr.matrix(body.support.offset)
-        loads[k] = (at_com + at_point, ca.cross(c, at_com) + ca.cross(point, at_point))
+        force, moment = at_com + at_point, ca.cross(c, at_com) + ca.cross(point, at_point)
+        for r, f in load.air:  # the air's drag at its quadrature points
+            f_air = local.matrix(f)
+            force, moment = force + f_air, moment + ca.cross(c + local.matrix(r), f_air)
+        if loads[k] is not None:
+            force, moment = force + loads[k][0], moment + loads[k][1]
+        loads[k] = (force, moment)
         power = power + local(load.power)
     return loads, power
 
@@ -449,9 +488,11 @@ class ArticulatedChain:
             bias_acc.append((ca.mtimes(r.T, ca.cross(w_p, ca.cross(w_p, h))), ca.cross(w_p_child, spin)))
         self.bias_acc = bias_acc
         inertia = body_inertias(topo, tr)
-        # (m w x (w x c), w x I_o w): B w = -m [c]x w = m w x c, so the force is w x (B w)
+        # (m w x (w x c), w x I_o w): B w = -m [c]x w = m w x c, so the force is w x (B w); the
+        # rigid bodies' (an added mass's velocity terms are Kirchhoff's, with the rig's loads below)
+        rigid = body_inertias(topo, tr, with_air=False) if topo.air is not None else inertia
         bias_force = [(ca.cross(w, ca.mtimes(body.b, w)), ca.cross(w, ca.mtimes(body.c, w)))
-                      for w, body in zip(omegas, inertia, strict=True)]
+                      for w, body in zip(omegas, rigid, strict=True)]
         # the rig (a clamped bus): gravity and the supports act as external forces, less in the bias
         external, self.rig_power = rig_loads(topo, tr, rot, arm, parents, omegas)
         for k, load in enumerate(external):

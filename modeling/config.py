@@ -99,6 +99,7 @@ MarginsConfig = SECTION_CLASSES["margins"]
 RequirementsConfig = SECTION_CLASSES["requirements"]
 RigConfig = SECTION_CLASSES["rig"]
 RigSupportConfig = SECTION_CLASSES["rig.support"]
+AirConfig = SECTION_CLASSES["air"]
 
 
 @dataclass(frozen=True)
@@ -122,6 +123,7 @@ class Config:
     requirements: RequirementsConfig
     rig: RigConfig  #: the ground-test rig of a clamped bus
     rig_support: RigSupportConfig  #: [rig.support]
+    air: AirConfig  #: the air on the rig
 
     @property
     def structure(self) -> Structure:
@@ -342,7 +344,7 @@ def flight_configuration(config: Config) -> Config:
     [rig.support] at their defaults: no gravity, no supports); everything else as given."""
     data = config.to_dict()
     data["bus"] = {**data["bus"], "fixed": False}
-    for section in ("rig", "rig.support"):
+    for section in ("rig", "rig.support", "air"):
         data[section] = {f.key: json.loads(json.dumps(f.default)) for f in section_fields(section)}
     return config_from_dict(data)
 
@@ -353,7 +355,7 @@ def _check_rig_on_the_ground(config: Config) -> None:
     if config.bus.fixed:
         return
     data = config.to_dict()
-    for f in (*section_fields("rig"), *section_fields("rig.support")):
+    for f in (*section_fields("rig"), *section_fields("rig.support"), *section_fields("air")):
         value = data[f.section][f.key]
         listed = isinstance(value, list) and not f.single(value) and f.shape != "vector3"
         entries = value if listed else [value]

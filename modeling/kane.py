@@ -54,7 +54,7 @@ from dataclasses import dataclass
 import sympy as sp
 
 from solardeploy.modeling.intermediates import Definitions
-from solardeploy.modeling.rig import body_load
+from solardeploy.modeling.rig import added_mass, added_mass_bias, body_load
 from solardeploy.modeling.states import StateSymbols
 from solardeploy.modeling.topology import Topology, skew
 
@@ -159,6 +159,8 @@ def kane_equations(topo: Topology, kin: ChainKinematics, defs: Definitions,
     #: per body on the rig: the support particle's (m_s Jv_S, m_s zv_S), gravity at the CoM, the support's
     #: force at S; None elsewhere
     supported: list[tuple[sp.Matrix, sp.Matrix, sp.Matrix, sp.Matrix] | None] = []
+    air_loads: dict[int, tuple[tuple[sp.Matrix, sp.Matrix], ...]] = {}  #: the air's (point, force) per body
+    added_forces: dict[int, tuple[sp.Matrix, sp.Matrix]] = {}  #: the air's added mass: (A J, A z + bias)
     for k, body in enumerate(topo.bodies):
         m, inertia = body.mass, body.inertia
         jv, jw = kin.jac_v[k], kin.jac_w[k]
@@ -171,9 +173,23 @@ def kane_equations(topo: Topology, kin: ChainKinematics, defs: Definitions,
         supported.append(None)
         if rig is None or k == 0:  # the rig acts on a clamped bus's yoke and panels
             continue
-        load = body_load(body, topo.gravity, topo.support_velocity, kin.rotation_to_bus[k], kin.velocity[k], w)
+        load = body_load(body, topo.gravity, topo.support_velocity, kin.rotation_to_bus[k], kin.velocity[k],
+                         w, topo.air)
         at_com = defs.name_matrix(load.at_com, f"FG{k}")
         rig += jv.T * at_com
+        drag = tuple((r, defs.name_matrix(f, f"FA{k}_{i}")) for i, (r, f) in enumerate(load.air))
+        for r, f in drag:  # the air's drag at its quadrature points
+            rig += (jv - skew(r) * jw).T * f
+        air_loads[k] = drag
+        added = added_mass(body, topo.air)
+        if added is not None:  # the air's added mass about the CoM: inertia and Kirchhoff's terms
+            jac = jv.col_join(jw)
+            a_jac = defs.name_matrix(added * jac, f"AJ{k}")
+            bias = defs.name_matrix(added * kin.bias_v[k].col_join(kin.bias_w[k])
+                                    + added_mass_bias(added, kin.velocity[k], w), f"Ab{k}")
+            mass += jac.T * a_jac
+            forcing -= jac.T * bias
+            added_forces[k] = (a_jac, bias)
         if body.support is None:
             supported[k] = (sp.zeros(3, n_u), sp.zeros(3, 1), at_com, sp.zeros(3, 1))
             continue
@@ -206,6 +222,14 @@ def kane_equations(topo: Topology, kin: ChainKinematics, defs: Definitions,
             force_a, force_b = force_a + ps_a, force_b + ps_b - at_com - at_point
             moment_a = moment_a + skew(arm_s) * ps_a
             moment_b = moment_b + skew(arm_s) * (ps_b - at_point) - skew(c) * at_com
+            for r, f in air_loads.get(k, ()):
+                force_b = force_b - f
+                moment_b = moment_b - skew(c + r) * f
+            if k in added_forces:  # the added mass's inertia wrench about the CoM, moved to H_k
+                a_jac, bias = added_forces[k]
+                force_a, force_b = force_a + a_jac[:3, :], force_b + bias[:3, 0]
+                moment_a = moment_a + a_jac[3:, :] + skew(c) * a_jac[:3, :]
+                moment_b = moment_b + bias[3:, 0] + skew(c) * bias[:3, 0]
         for nxt in (h for h in topo.joints if h.parent == k):  # the joints outboard of body k
             rot = kin.rotation_to_parent[nxt.child]
             arm = c + nxt.point_in_parent  # H_next relative to H_k, body-k axes

@@ -14,7 +14,7 @@ from solardeploy.modeling.kane import ChainKinematics
 from solardeploy.modeling.loads import all_ccl_potential
 from solardeploy.modeling.motorization import drive_spring_potential
 from solardeploy.modeling.parameters import ParameterSet
-from solardeploy.modeling.rig import body_load
+from solardeploy.modeling.rig import added_mass, body_load
 from solardeploy.modeling.rig import rig_potential as potential_of
 from solardeploy.modeling.states import StateSymbols, quaternion_matrix
 from solardeploy.modeling.topology import Topology
@@ -86,9 +86,14 @@ def quantities(topo: Topology, kin: ChainKinematics, params: ParameterSet,
         # the rig (a clamped bus): the support's moving mass at S, the loads' potential and power
         rotation = kin.rotation_to_bus[k]
         rig_potential += potential_of(body, topo.gravity, pos, rotation)
+        load = body_load(body, topo.gravity, topo.support_velocity, rotation, v, w, topo.air)
+        added = added_mass(body, topo.air)
+        if added is not None:  # the air's added mass: its kinetic energy (not the body's momentum)
+            nu = v.col_join(w)
+            kinetic += (nu.T * added * nu)[0, 0] / 2
         if body.support is None:
+            rig_power += load.power  # the air's alone
             continue
-        load = body_load(body, topo.gravity, topo.support_velocity, rotation, v, w)
         m_s, vs_bus = body.support.mass, rotation * load.point_velocity
         pos_s = pos + rotation * body.support.offset
         kinetic += m_s * (load.point_velocity.T * load.point_velocity)[0, 0] / 2

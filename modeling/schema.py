@@ -271,6 +271,8 @@ SECTIONS: tuple[Section, ...] = (
                                 "(docs/model.md \"The rig\")"),
     Section("rig.support", "RigSupportConfig", "the offload supports, one under each body of a wing "
                                                "(docs/model.md \"The rig\")"),
+    Section("air", "AirConfig", "the air around the panels on the rig of a clamped bus (docs/model.md \"The "
+                                "rig\"); vacuum by default"),
 )
 
 _I = "kg*m^2"
@@ -308,8 +310,8 @@ FIELDS: tuple[Field, ...] = (
        "mass, one for every panel or one per panel (panel 1 next to the yoke first)", check_positive),
     _f("panel", "length", "per_panel_or_scalar", "m", 1.40,
        "hinge to hinge, along +y when deployed; one for every panel or one per panel", check_positive),
-    _f("panel", "width", "per_panel_or_scalar", "m", 1.10, "along the hinge line, z (drawing only)",
-       check_positive, in_p=False),
+    _f("panel", "width", "per_panel_or_scalar", "m", 1.10, "along the hinge line, z (the drawing; and on the "
+       "rig, the width the air acts on)", check_positive, in_p="rig"),
     _f("panel", "thickness", "per_panel_or_scalar", "m", 0.03, "along x (drawing only)", check_positive,
        in_p=False),
     _f("panel", "inertia", "per_panel_or_matrix3", _I, _PLATE, "inertia about the CoM (panel centre), panel "
@@ -488,6 +490,15 @@ FIELDS: tuple[Field, ...] = (
        check_nonnegative, in_p="rig"),
     _f("rig.support", "viscous", "per_hinge_or_scalar", "N*s/m", 0.0, "viscous drag of the support against "
        "its point's velocity normal to g", check_nonnegative, in_p="rig"),
+    _f("air", "density", "scalar", "kg/m^3", 0.0, "air density rho (0: vacuum; 1.225 at sea level, 15 C)",
+       check_nonnegative, in_p="rig"),
+    _f("air", "drag_coefficient", "scalar", "1", 1.2, "C_d of a flat plate normal to the flow: the pressure "
+       "drag per unit area -1/2 rho C_d v_n |v_n| n on each panel", check_nonnegative, in_p="rig"),
+    _f("air", "added_mass_coefficient", "scalar", "1", 1.0, "c_a: the added mass per unit span for motion "
+       "along the panel's normal is c_a rho pi w^2 / 4 (strip theory: a flat plate's potential-flow added "
+       "mass, J. N. Newman, Marine Hydrodynamics, MIT Press 1977)", check_nonnegative, in_p="rig"),
+    _f("air", "smoothing_velocity", "scalar", "m/s", 1e-3, "|v_n| smoothed as sqrt(v_n^2 + v_s^2), as the "
+       "friction's", check_positive, in_p="rig"),
     _f("rig.support", "friction_velocity", "scalar", "m/s", 1e-3, "the support friction's smoothing, as the "
        "hinge friction's tanh: F = -mu |m g| v_h / sqrt(|v_h|^2 + v_s^2)", check_positive, in_p="rig"),
 )

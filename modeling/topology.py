@@ -42,6 +42,19 @@ class Support:
 
 
 @dataclass(frozen=True)
+class AirSurface:
+    """A panel (or a flexible panel's piece) the rig's air acts on: its normal and span axis (body
+    axes), its span from ``start`` to ``end`` along the span axis measured from its CoM (m), and its
+    width (m)."""
+
+    normal: sp.Matrix
+    span_axis: sp.Matrix
+    start: sp.Expr
+    end: sp.Expr
+    width: sp.Expr
+
+
+@dataclass(frozen=True)
 class Body:
     """A rigid body: mass (kg) and inertia about its CoM in its own axes (kg m^2)."""
 
@@ -53,6 +66,7 @@ class Body:
     #: panel's root piece with a root fitting, docs/model.md)
     com: sp.Expr | None = None
     support: Support | None = None  #: the rig's support under it (a clamped bus's yoke and panels)
+    air: AirSurface | None = None  #: the surface the rig's air acts on (a clamped bus's panels)
 
     @property
     def com_from_start(self) -> sp.Expr:
@@ -125,6 +139,9 @@ class Topology:
     #: velocity (m/s); None for a free-floating model
     gravity: sp.Matrix | None = None
     support_velocity: sp.Expr | None = None
+    #: the rig's air: (density kg/m^3, drag coefficient, smoothing velocity m/s, added-mass
+    #: coefficient); None for a free bus
+    air: tuple[sp.Expr, sp.Expr, sp.Expr, sp.Expr] | None = None
 
     def __post_init__(self) -> None:
         if not self.joints:
@@ -185,6 +202,8 @@ def build_topology(params: ParameterSet) -> Topology:
                 pieces = panel_pieces(body, n_flex_joints, *root)
                 point = sp.Matrix([0, side * bodies[parent].com_to_end, 0])
             pieces = _supported(params, k, pieces)
+            if j and params.spec.fixed_base:  # a panel on the rig: the air acts on each piece
+                pieces = _in_air(params[f"panel.width[{e}]"], side, pieces)
             bodies.append(pieces[0])
             hinge = Hinge(
                 index=k, parent=parent, child=len(bodies) - 1, point_in_parent=point,
@@ -216,7 +235,17 @@ def build_topology(params: ParameterSet) -> Topology:
     if not params.spec.fixed_base:
         return Topology(tuple(bodies), tuple(hinges), tuple(joints), tuple(flex))
     return Topology(tuple(bodies), tuple(hinges), tuple(joints), tuple(flex), params.vector("rig.gravity", 3),
-                    params["rig.support.friction_velocity"])
+                    params["rig.support.friction_velocity"],
+                    (params["air.density"], params["air.drag_coefficient"], params["air.smoothing_velocity"],
+                     params["air.added_mass_coefficient"]))
+
+
+def _in_air(width: sp.Expr, side: int, pieces: list[Body]) -> list[Body]:
+    """A panel's pieces with the surface the air acts on: normal x (the panel's thickness), span
+    axis +-y (wing 1, wing 2), each piece from its proximal to its distal joint."""
+    normal, span = sp.Matrix([1, 0, 0]), sp.Matrix([0, side, 0])
+    return [Body(p.name, p.mass, p.inertia, p.length, p.com, p.support,
+                 AirSurface(normal, span, -p.com_from_start, p.com_to_end, width)) for p in pieces]
 
 
 def _supported(params: ParameterSet, k: int, pieces: list[Body]) -> list[Body]:
@@ -255,7 +284,7 @@ def _with_support(body: Body, support: Support, holds: sp.Basic = sp.true) -> Bo
         scale = sp.Piecewise((1, holds), (0, True))
         support = Support(support.offset, support.mass * scale, support.friction * scale,
                           support.viscous * scale, support.carried * scale)
-    return Body(body.name, body.mass, body.inertia, body.length, body.com, support)
+    return Body(body.name, body.mass, body.inertia, body.length, body.com, support, body.air)
 
 
 SPAN_AXIS = sp.Matrix(SPAN_AXIS_COMPONENTS)
@@ -310,7 +339,9 @@ def substitute(topo: Topology, values: dict) -> Topology:
                         None if b.com is None else sub(b.com),
                         None if b.support is None else Support(sub(b.support.offset), sub(b.support.mass),
                                                                sub(b.support.friction), sub(b.support.viscous),
-                                                               sub(b.support.carried)))
+                                                               sub(b.support.carried)),
+                        None if b.air is None else AirSurface(b.air.normal, b.air.span_axis, sub(b.air.start),
+                                                              sub(b.air.end), sub(b.air.width)))
                    for b in topo.bodies)
     joints = tuple(Hinge(h.index, h.parent, h.child, sub(h.point_in_parent), sub(h.com_in_child),
                          sub(h.axis), sub(h.deployed), sub(h.stowed), h.kind) for h in topo.joints)
@@ -318,4 +349,5 @@ def substitute(topo: Topology, values: dict) -> Topology:
                            sub(f.c_twist)) for f in topo.flex)
     return Topology(bodies, tuple(h for h in joints if h.kind == "hinge"), joints, flex,
                     None if topo.gravity is None else sub(topo.gravity),
-                    None if topo.support_velocity is None else sub(topo.support_velocity))
+                    None if topo.support_velocity is None else sub(topo.support_velocity),
+                    None if topo.air is None else tuple(sub(a) for a in topo.air))

@@ -139,7 +139,7 @@ class NewtonEuler:
         return rots, coms, hinges, out
 
     def rig_power(self, theta, u) -> float:
-        """The supports' friction power [W] (0 without a rig)."""
+        """The supports' friction and the air's drag power [W] (0 without a rig)."""
         if self.rig is None:
             return 0.0
         rots, _, _, w_b, _, v_b, _ = self.motion(theta, u, np.zeros_like(u))
@@ -148,6 +148,8 @@ class NewtonEuler:
             if self.rig.supports[j] is not None:
                 force, v_s = self.rig.friction(j, rots[j], w_b[j], v_b[j])
                 total += float(force @ v_s)
+            for r, f in self.rig.drag(j, rots[j], w_b[j], v_b[j]):
+                total += float(f @ (v_b[j] + _cross(w_b[j], r)))
         return total
 
     def _subtree_wrenches(self, coms, hinges, rates) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -228,6 +230,18 @@ class _RigSupports:
             hinge_of.append(joint.index if joint.kind == "hinge" else hinge_of[joint.parent])
         self.supports: list = [None] * (len(joints) + 1)
         per_wing = c.panel.count + 1
+        # the air on the panels' pieces: (span axis, start, end from the CoM, width) per tree body
+        self.air = (float(c.air.density), float(c.air.drag_coefficient), float(c.air.smoothing_velocity))
+        self.added_coefficient = float(c.air.added_mass_coefficient)
+        widths = per_hinge(c.panel.width, c.wings.count * c.panel.count)
+        self.surfaces: list = [None] * (len(joints) + 1)
+        for i, (joint, k) in enumerate(zip(joints, hinge_of, strict=True)):
+            if k % per_wing and joint.mass > 0.0:
+                side = 1.0 if k < per_wing else -1.0
+                com = abs(joint.com[1])
+                panel = (k // per_wing) * c.panel.count + k % per_wing - 1
+                self.surfaces[i + 1] = (np.array([0.0, side, 0.0]), -com, joint.length - com,
+                                        float(widths[panel]))
         for k in range(n_h):
             pieces = [i for i, (joint, h) in enumerate(zip(joints, hinge_of, strict=True))
                       if h == k and joint.mass > 0.0]
@@ -259,9 +273,50 @@ class _RigSupports:
         speed = np.sqrt(v_h @ v_h + self.smoothing**2)
         return -mu * carried * np.sqrt(g2) * v_h / speed - c * v_h, v_s
 
+    def drag(self, j, rot, w, v):
+        """The air's drag on tree body j at the 4 Gauss-Legendre points: [(point from the CoM, force)],
+        inertial axes."""
+        if self.surfaces[j] is None:
+            return []
+        density, coefficient, smoothing = self.air
+        span, start, end, width = self.surfaces[j]
+        half, middle = (end - start) / 2, (end + start) / 2
+        normal = rot @ np.array([1.0, 0.0, 0.0])
+        out = []
+        for node, weight in zip(*np.polynomial.legendre.leggauss(4), strict=True):
+            r = rot @ (span * (middle + half * node))
+            v_n = normal @ (v + _cross(w, r))
+            per_span = -density * coefficient * width / 2 * v_n * np.sqrt(v_n**2 + smoothing**2)
+            out.append((r, normal * (per_span * half * weight)))
+        return out
+
+    def added_mass(self, j) -> np.ndarray | None:
+        """Tree body j's added mass about its CoM, body axes ([v; omega] order): c_a rho pi w^2 / 4
+        times the integral of e e^T, e = [n; r x n], along its span (n = x, r = s * span axis)."""
+        if self.surfaces[j] is None or self.air[0] == 0.0:
+            return None
+        span, start, end, width = self.surfaces[j]
+        n = np.array([1.0, 0.0, 0.0])
+        per_span = self.added_coefficient * self.air[0] * np.pi * width**2 / 4
+        e0, e1 = np.concatenate([n, np.zeros(3)]), np.concatenate([np.zeros(3), np.cross(span, n)])
+        m0, m1, m2 = end - start, (end**2 - start**2) / 2, (end**3 - start**3) / 3
+        return per_span * (m0 * np.outer(e0, e0) + m1 * (np.outer(e0, e1) + np.outer(e1, e0))
+                           + m2 * np.outer(e1, e1))
+
     def less_loads(self, j, mass, rot, w, a_w, v, a_v, force, moment):
-        """A body's (momentum rate - rig loads), its support particle's rate included."""
+        """A body's (momentum rate - rig loads), its support particle's and added mass's rates included."""
+        added = self.added_mass(j)
+        if added is not None:  # Kirchhoff: A nu_dot + the velocity terms, body axes, then inertial
+            vb, wb = v @ rot, w @ rot
+            p = added @ np.concatenate([vb, wb])
+            spin = np.cross(wb, vb)
+            bias = np.concatenate([np.cross(wb, p[:3]) - added[:3, :3] @ spin,
+                                   np.cross(wb, p[3:]) + np.cross(vb, p[:3]) - added[3:, :3] @ spin])
+            rate = np.concatenate([a_v @ rot, a_w @ rot], axis=-1) @ added.T + bias
+            force, moment = force + rate[..., :3] @ rot.T, moment + rate[..., 3:] @ rot.T
         force = force - mass * self.gravity  # its weight at the CoM
+        for r, f in self.drag(j, rot, w, v):
+            force, moment = force - f, moment - _cross(r, f)
         if self.supports[j] is None:
             return force, moment
         offset, m_s, _, _, carried = self.supports[j]

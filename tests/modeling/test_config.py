@@ -17,10 +17,10 @@ from solardeploy.modeling.config import (
 from solardeploy.modeling.schema import default_toml
 
 REFERENCE = Path(__file__).resolve().parents[1] / "data" / "reference.toml"
-#: keys of the reference that are not built yet, with the tracker issue that builds them (the air,
-#: 49); each must still be absent from the default (so that it is removed from here when it is built;
-#: the flexible panels' root fitting, 50, and the rig's gravity, 49, are built)
-PENDING: dict[str, int] = {"air.density": 49, "air.drag_coefficient": 49, "air.added_mass_coefficient": 49}
+#: keys of the reference that are not built yet, with the tracker issue that builds them; each must
+#: still be absent from the default (so that it is removed from here when it is built: the flexible
+#: panels' root fitting, 50, the rig's gravity and the air, 49, are)
+PENDING: dict[str, int] = {}
 
 
 def _without_pending(data: dict) -> dict:

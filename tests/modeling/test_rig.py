@@ -25,7 +25,7 @@ from solardeploy.validation.newton_euler import BruteForceDynamics, NewtonEuler
 G = [0.0, 0.0, -9.80665]  #: down along -z: the hinge axes (+-z) vertical
 RIG = [f"rig.gravity={G}", "rig.support.offset=[[0.02, -0.03, 0.0], [0.05, 0.1, 0.01], [-0.04, 0.0, 0.0], "
        "[0.0, -0.2, 0.02]]", "rig.support.mass=[1.5, 0.8, 0.8, 2.0]", "rig.support.friction=0.002",
-       "rig.support.viscous=0.3"]
+       "rig.support.viscous=0.3", "air.density=1.225"]
 
 
 def _rig(*sets: str, panels: int | None = None):
@@ -74,10 +74,11 @@ def test_a_support_off_the_centre_of_mass_gives_the_hand_couple_at_the_start(gen
 @pytest.mark.parametrize("panels, joints", [(1, 0), (3, 0), (1, 2)], ids=["1-panel", "3-panel", "flexible-M2"])
 def test_the_generated_functions_equal_the_newton_euler_reference_on_the_rig(panels, joints):
     """forward_dynamics with gravity tilted from the axes, supports off the CoM (on a flexible
-    panel, on the piece that holds the point), pads and friction, against the brute-force
-    Newton-Euler reference at random states: accelerations and hinge wrenches to 1e-10."""
+    panel, on the piece that holds the point), pads and friction, and the air's drag on the panels,
+    against the brute-force Newton-Euler reference at random states: accelerations and hinge
+    wrenches to 1e-10."""
     n_h = panels + 1
-    sets = ["rig.gravity=[0.4, -0.3, -9.80665]", f"panel.flex.joints={joints}",
+    sets = ["rig.gravity=[0.4, -0.3, -9.80665]", f"panel.flex.joints={joints}", "air.density=1.225",
             f"rig.support.offset={[[0.03 * k, 0.05 - 0.04 * k, 0.01] for k in range(n_h)]}",
             f"rig.support.mass={[1.0 + k for k in range(n_h)]}", "rig.support.friction=0.01",
             "rig.support.viscous=0.5"]
@@ -99,10 +100,10 @@ def test_the_generated_functions_equal_the_newton_euler_reference_on_the_rig(pan
 
 
 def test_the_energy_balance_closes_with_the_supports_friction_work(generated_model):
-    """Over the 40 s deployment with pads, offsets, support friction and drag: kinetic + potential
-    (springs, cable loops, gravity and the supports' weight) changes by the friction work (hinges
-    and supports, the core's quadrature) plus the latch work, to 1e-6 J; and the supports' power the
-    core books equals the reference's at a state of the run (the instantaneous balance)."""
+    """Over the 40 s deployment with pads, offsets, support friction and drag, and air at sea
+    level: kinetic + potential (springs, cable loops, gravity and the supports' weight) changes by
+    the friction work (hinges, supports and the air's drag: the core's quadrature) plus the latch
+    work, to 1e-6 J; and the power the core books equals the reference's at a state of the run."""
     config = _rig(*RIG)
     model, tr = _run(generated_model, config)
     energy = (tr["kinetic_energy"] + tr["potential_energy"]).ravel()
@@ -120,6 +121,40 @@ def test_the_energy_balance_closes_with_the_supports_friction_work(generated_mod
     rig_power = float(np.asarray(model.function("forward_dynamics")(x, np.zeros(3), p)[5]).item())
     reference = NewtonEuler(config).rig_power(x[:n], np.concatenate([np.zeros(6), x[n:]]))
     assert rig_power < 0 and rig_power == pytest.approx(reference, rel=1e-12)
+
+
+def test_the_air_on_a_panel_turning_about_its_hinge_dissipates_the_hand_integral(generated_model):
+    """The tip panel turning alone at theta_dot (every other rate zero): its surface moves along its
+    normal at theta_dot s (s from the hinge line), so the drag's power is -1/2 rho C_d w |theta_dot|^3
+    integral_0^L s^3 ds = -1/2 rho C_d w |theta_dot|^3 L^4 / 4 (4-point Gauss-Legendre integrates
+    the cubic exactly; the smoothing moves it by (v_eps / v)^2 / 2 < 1e-6 here)."""
+    config = _rig("air.density=1.225", "air.drag_coefficient=1.17")
+    model = generated_model(config)
+    p = parameter_vector(config, model)
+    rate = 5.0
+    x = np.concatenate([[0.3, 1.1, 2.0, 2.7], [0.0, 0.0, 0.0, rate]])
+    power = float(np.asarray(model.function("forward_dynamics")(x, np.zeros(3), p)[5]).item())
+    width, length = float(p[model.parameter_position("panel.width[2]")]), float(p[model.parameter_position(
+        "panel.length[2]")])
+    hand = -0.5 * 1.225 * 1.17 * width * rate**3 * length**4 / 4
+    assert power == pytest.approx(hand, rel=1e-6)
+
+
+def test_the_air_adds_the_strip_theory_mass_to_the_mass_matrix(generated_model):
+    """With the air, the tip panel's hinge row of M gains the added mass of its strips: each moves
+    along the normal at theta_dot s (s from the hinge line), so M_33 grows by c_a rho pi w^2 / 4
+    integral_0^L s^2 ds = c_a rho pi w^2 L^3 / 12; the yoke (no air) and every row without a panel
+    turning keep theirs where no panel moves (M_00 grows by the panels' strips about hinge 0's line)."""
+    vacuum, air = _rig(), _rig("air.density=1.225", "air.added_mass_coefficient=0.9")
+    model = generated_model(vacuum)
+    theta = np.array(load_config_for(None).hinges.deployed_angle)
+    mass = {name: np.asarray(model.function("mass_matrix")(theta, parameter_vector(cfg, model)))
+            for name, cfg in (("vacuum", vacuum), ("air", air))}
+    p = parameter_vector(air, model)
+    width, length = (float(p[model.parameter_position(f"panel.{key}[2]")]) for key in ("width", "length"))
+    hand = 0.9 * 1.225 * math.pi * width**2 * length**3 / 12
+    assert mass["air"][3, 3] - mass["vacuum"][3, 3] == pytest.approx(hand, rel=1e-12)
+    assert mass["air"][0, 0] > mass["vacuum"][0, 0]
 
 
 def test_the_pads_change_the_mass_matrix_by_their_point_masses(generated_model):
@@ -175,7 +210,8 @@ def test_a_support_off_the_centre_of_mass_is_a_torsion_pendulum(generated_model,
 
 
 def test_rig_values_on_a_free_floating_bus_are_refused_by_name():
-    for item in (f"rig.gravity={G}", "rig.support.mass=1.0", "rig.support.offset=[0.1, 0, 0]"):
-        with pytest.raises(ConfigError, match=r"rig\..*clamped bus \(bus.fixed = true\)"):
+    for item in (f"rig.gravity={G}", "rig.support.mass=1.0", "rig.support.offset=[0.1, 0, 0]",
+                 "air.density=1.2"):
+        with pytest.raises(ConfigError, match=r"(rig|air)\..*clamped bus \(bus.fixed = true\)"):
             load_config_for(None, sets=[item])
     load_config_for(None, sets=["rig.support.mass=0.0"])  # the default is no rig at all
