@@ -67,13 +67,14 @@ def test_the_ground_test_is_the_margin_compliant_array_on_its_rig():
 
 
 def test_the_ground_rig_is_the_ground_test_with_gravity_and_pads_and_its_flight_is_the_free_array(tmp_path):
-    """ground_rig.toml is ground_test.toml plus [rig] and [rig.support]; `simulate --flight` of it runs
+    """ground_rig.toml is ground_test.toml plus [rig], [rig.support] and [air]; `simulate --flight` of it runs
     the free-floating array without a rig (margin_compliant.toml's), its controlled scenarios too, and
     records that configuration."""
     rig = load_config(EXAMPLES / "ground_rig.toml").to_dict()
     ground = load_config(EXAMPLES / "ground_test.toml").to_dict()
     assert rig["rig"]["gravity"] != ground["rig"]["gravity"] and rig["rig.support"] != ground["rig.support"]
-    for section in ("rig", "rig.support"):
+    assert rig["air"]["density"] == 1.225 and ground["air"]["density"] == 0.0
+    for section in ("rig", "rig.support", "air"):
         rig.pop(section), ground.pop(section)
     assert rig == ground
     proc = solardeploy_cli("simulate", "--config", str(EXAMPLES / "ground_rig.toml"), "--flight", "--no-plots",
