@@ -185,7 +185,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                               _integrator_settings(args),
                               args.max_wall, not args.no_plots, args.command_line, ensure_model,
                               args.check_discretisation, on_summary=print_summary,
-                              on_output=_output_progress())
+                              on_output=_output_progress(), flight_prediction=args.flight_prediction)
     result = simulate_into_folder(request)
     out = result.folder
     if not printed:
@@ -577,6 +577,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--flight", action="store_true",
                    help="the flight prediction of a ground-test configuration (e.g. fit's fitted.toml): the "
                         "bus free-floating and the rig removed (no gravity, no supports), all else as given")
+    s.add_argument("--flight-prediction", action=argparse.BooleanOptionalAction, default=None,
+                   help="a clamped bus: also run the flight configuration's scenarios (the bus free, no rig, "
+                        "no air) and show them beside the ground test's in the summary and the report "
+                        "(default: on for a ground test, one with [rig] gravity or [air])")
     s.add_argument("--check-discretisation", nargs="?", type=float, const=5.0, default=None, metavar="PERCENT",
                    help="flexible panels: run every scenario again with twice panel.flex.joints and compare "
                         "the "

@@ -235,6 +235,9 @@ class RunSummary:
                                  required=False)
     deployment_time: float | None = _value("s", "the last hinge's first latch (null: one never latched)",
                                            "number_or_null", key="deployment_time_s")
+    latch_up_rate: list | None = _value("deg/s", "per hinge: its rate at its first latch engagement (null: "
+                                        "never engaged), interpolated from the samples beside it", "numbers",
+                                        key="latch_up_rate_deg_s", per="hinges", required=False)
     peak_attitude: list = _value("deg", "largest |e_i| per bus axis over every accepted step", "numbers",
                                  key="peak_attitude_deg", per="axes", section="bus",
                                  peak_of="e")

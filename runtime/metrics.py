@@ -194,6 +194,41 @@ def describe_latch_failures(failures: list[dict]) -> str | None:
     return "; ".join(parts)
 
 
+#: the events that bound a window in which every hinge rate is smooth (a stop contact begins or ends)
+_CONTACT_EVENT = "_stop_"
+#: samples taken on each side of an engagement for the rate's interpolation
+_RATE_SAMPLES = 2
+
+
+def latch_up_rates(model: GeneratedModel, tr: Trajectory) -> list[float | None]:
+    """Per hinge, its rate at its first latch engagement [deg/s] (None: never engaged): the samples'
+    theta_dot interpolated at the located engagement time by the polynomial through up to
+    :data:`_RATE_SAMPLES` samples on each side of it, taken only between the stop contacts (of any
+    hinge) around it, where every rate is smooth. The engagement is the pawl dropping in at x2 (the
+    rate is continuous there; the latch stop acts below x3 and the overtravel stop above x4), so the
+    error is the interpolation's, O(output_step^4) with four samples (docs/model.md "Latch model")."""
+    theta_dot = tr.x[:, model.state_slice("theta_dot")]
+    contacts = np.array(sorted(t for t, _, kind in tr.events if _CONTACT_EVENT in kind))
+    out: list[float | None] = []
+    for k, t_e in enumerate(tr.latch_time):
+        if not np.isfinite(t_e):
+            out.append(None)
+            continue
+        before, after = contacts[contacts < t_e], contacts[contacts > t_e]
+        start = before[-1] if len(before) else -np.inf
+        end = after[0] if len(after) else np.inf
+        inside = np.flatnonzero((tr.t > start) & (tr.t < end))
+        left = inside[tr.t[inside] <= t_e][-_RATE_SAMPLES:]
+        right = inside[tr.t[inside] > t_e][:_RATE_SAMPLES]
+        chosen = np.concatenate([left, right])
+        if len(chosen) == 0:  # no sample in the smooth window: the nearest one
+            chosen = np.array([int(np.argmin(np.abs(tr.t - t_e)))])
+        tc, rate = tr.t[chosen] - t_e, theta_dot[chosen, k]
+        value = rate[0] if len(chosen) == 1 else np.polyval(np.polyfit(tc, rate, len(chosen) - 1), 0.0)
+        out.append(float(np.degrees(value)))
+    return out
+
+
 def event_records(model: GeneratedModel, tr: Trajectory) -> list[dict]:
     """The run's events as summary.json and events.csv hold them: time [s], hinge, its bodies, event."""
     return [{"t_s": t, "hinge": k, "bodies": model.structure.joined_bodies(k), "event": kind}
@@ -310,6 +345,7 @@ def summary(model: GeneratedModel, p: np.ndarray, tr: Trajectory, series: Series
         latch_outcomes=latch_outcomes(model, p, tr),
         events=event_records(model, tr),
         deployment_time=float(np.max(tr.latch_time)) if np.all(latched) else None,
+        latch_up_rate=latch_up_rates(model, tr),
         final_attitude=np.degrees(series.attitude_error[-1]).tolist(),
         settling_time=settling_time(tr.t, series.attitude_error),
         final_bus_position_drift=float(drift[-1]),

@@ -218,6 +218,16 @@ def _summary(summaries: Mapping[str, RunSummary], titles: Mapping[str, str]) -> 
     return "\n".join(parts)
 
 
+def _ground_and_flight(record: Mapping | None, summaries: Mapping[str, RunSummary],
+                       titles: Mapping[str, str]) -> str:
+    """A ground test's flight prediction beside it (runtime/report/ground_flight.py)."""
+    if not record:
+        return ""
+    from solardeploy.runtime.report.ground_flight import ground_flight_section
+
+    return ground_flight_section(record, summaries, titles)
+
+
 def _failures(failures: Mapping[str, str]) -> str:
     if not failures:
         return ""
@@ -315,7 +325,9 @@ def report_text(run: RecordedRun) -> str:
         rows = requirement_rows(summaries, controlled, config, frictional)
         body = [_verdict(rows, record.get("failures", {})), _discretisation(summary.get("discretisation")),
                 _requirements(rows, titles, unset_requirements(config)),
-                _summary(summaries, titles), _failures(record.get("failures", {})),
+                _summary(summaries, titles),
+                _ground_and_flight(summary.get("flight_prediction"), summaries, titles),
+                _failures(record.get("failures", {})),
                 _deployment_view(run, config, summaries, titles)]
     elif command == "montecarlo":
         stats = parse_json(folder / "statistics.json", run.read("statistics.json"), STATISTICS)

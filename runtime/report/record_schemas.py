@@ -113,6 +113,16 @@ SUMMARY: dict[str, Any] = {
                 "properties": {"scenario": {"type": "string"}, "output": {"type": "string"},
                                "unit": {"type": "string"}, "at_m": _NUMBER_OR_NULL, "at_2m": _NUMBER_OR_NULL,
                                "relative_change": _NUMBER_OR_NULL}}}}},
+        # a ground test's flight prediction (runtime/flight_prediction.py)
+        "flight_prediction": {"type": "object", "required": ["model", "changes", "titles", "scenarios"],
+                              "properties": {
+                                  "model": {"type": "string"}, "changes": {"type": "string"},
+                                  "titles": {"type": "object", "additionalProperties": {"type": "string"}},
+                                  "order": {"type": "array", "items": {"type": "string"}},
+                                  "scenarios": {"type": "object", "additionalProperties": _SCENARIO_SUMMARY},
+                                  "failed": {"type": "object", "additionalProperties": {
+                                      "type": "object", "required": ["reason", "t_s"],
+                                      "properties": {"reason": {"type": "string"}, "t_s": _NUMBER}}}}},
     },
 }
 

@@ -126,6 +126,7 @@ def summary_rows() -> list[Row]:
             lambda s: "yes" if s.all_latched_and_stay_latched
             else f"NO: {s.latch_failure or 'see the trajectory'}"),
         Row("deployment time", ("deployment_time",), _values("deployment_time", ".3f")),
+        Row("latch-up rate per hinge", ("latch_up_rate",), _values("latch_up_rate", ".2f")),
         Row("peak attitude x y z", ("peak_attitude",), _values("peak_attitude", ".4f")),
         Row("final attitude x y z", ("final_attitude",), _values("final_attitude", ".4f")),
         Row(f"settled within {SETTLING_BAND_DEG:g} deg from", ("settling_time",),

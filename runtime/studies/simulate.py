@@ -46,6 +46,10 @@ class SimulateRequest:
     on_summary: Callable[[str, str, RunSummary], None] | None = None
     #: called with (done, total) as the figures and trajectory files are written; None: nothing
     on_output: Callable[[int, int], None] | None = None
+    #: a clamped bus: also run the flight configuration's scenarios (bus free, no rig, no air) and
+    #: record their summaries for the report, side by side with the ground test's
+    #: (runtime/flight_prediction.py); None: for a ground test (gravity or air), not otherwise
+    flight_prediction: bool | None = None
 
     def __post_init__(self) -> None:
         check_fields(self)  # TypeError / ValueError naming the field, as the standard library's types
@@ -79,6 +83,8 @@ class SimulateResult:
     verdict: str = ""  #: the report's verdict line (runtime/report/requirements.py verdict_line)
     passed: bool = False  #: every requirement (yours and the standard's) met, every scenario run
     discretisation: dict | None = None  #: the discretisation check's record (summary.json's), if asked
+    #: the flight prediction's record (summary.json's ``flight_prediction``), if made
+    flight_prediction: dict | None = None
 
     @property
     def complete(self) -> bool:
@@ -112,6 +118,9 @@ def check_request(request: SimulateRequest) -> list:
                              "percentage > 0")
         if cfg.panel_flex.joints:
             refined_joints(cfg.panel_flex.joints)
+    from solardeploy.runtime.flight_prediction import check_flight_prediction
+
+    check_flight_prediction(cfg, request.flight_prediction)
     check_output_folder(request.out)
     return scenarios
 
@@ -140,6 +149,7 @@ def simulate_into_folder(request: SimulateRequest) -> SimulateResult:
 
 def _simulate(run, request: SimulateRequest, model: GeneratedModel, scenarios: list, left_out: dict[str, str],
               t_start: float) -> SimulateResult:
+    from solardeploy.runtime.flight_prediction import check_flight_prediction, flight_prediction
     from solardeploy.runtime.forked import run_forked
     from solardeploy.runtime.integrate import Trajectory
     from solardeploy.runtime.metrics import Series, derived_series, summary
@@ -185,6 +195,10 @@ def _simulate(run, request: SimulateRequest, model: GeneratedModel, scenarios: l
         outputs.append(partial(write_trajectory, run.files, f"trajectory_{sc.name}", model, tr))
     discretisation = (_discretisation_check(request, scenarios, summaries)
                       if request.check_discretisation is not None else None)
+    prediction = None
+    if check_flight_prediction(cfg, request.flight_prediction):
+        prediction = flight_prediction(cfg, request.options, request.max_wall, request.model_provider,
+                                       request.on_summary)
     plots = []
     if request.plots and runs:  # matplotlib is loaded only when figures are drawn
         from solardeploy.runtime.report.figures import figure_jobs
@@ -199,7 +213,8 @@ def _simulate(run, request: SimulateRequest, model: GeneratedModel, scenarios: l
         "simulation_wall_time_s": integration_wall, "provenance": origin,
         "failed": {n: {"reason": f.reason, "t_s": f.t, "diagnosis": f.diagnosis} for n, f in failures.items()},
         "status": "partial" if failures else "complete",
-        **({"discretisation": discretisation} if discretisation is not None else {})}))
+        **({"discretisation": discretisation} if discretisation is not None else {}),
+        **({"flight_prediction": prediction} if prediction is not None else {})}))
     finish_run(run, written, {n: f"{f.reason}; {f.diagnosis}" for n, f in failures.items()},
                {"model": model.name, "scenarios": [sc.name for sc in scenarios], "provenance": origin})
     add_to_record(out, [build_report(out)])
@@ -209,7 +224,7 @@ def _simulate(run, request: SimulateRequest, model: GeneratedModel, scenarios: l
     return SimulateResult(out, model.name, model.structure, {sc.name: sc.title for sc in scenarios}, summaries,
                           failures, tuple(written), len(plots), len(outputs), integration_wall,
                           time.perf_counter() - t_start, left_out, verdict_line(rows, failed),
-                          verdict_passed(rows, failed), discretisation)
+                          verdict_passed(rows, failed), discretisation, prediction)
 
 
 def _discretisation_check(request: SimulateRequest, scenarios: list, summaries: dict[str, RunSummary]) -> dict:
