@@ -396,7 +396,7 @@ def _cmd_fit(args: argparse.Namespace) -> int:
     result = fit_into_folder(FitRequest(_configuration(args), Path(args.data), params, Path(args.out),
                                         tuple(args.bounds), args.scenario, args.drop_nan, args.workers,
                                         args.max_iter, ["solardeploy", *sys.argv[1:]],
-                                        model_provider=ensure_model))
+                                        model_provider=ensure_model, sigma=tuple(args.sigma)))
     outcome, stats = result.outcome, result.outcome.statistics
     print(f"{result.model}: {len(result.measured.t)} samples of {', '.join(result.measured.names)}; "
           f"{outcome.status}")
@@ -410,7 +410,11 @@ def _cmd_fit(args: argparse.Namespace) -> int:
     for weak in stats.weak_directions:
         print(f"warning: not identifiable from these data: a combination of {', '.join(weak['parameters'])} "
               f"(scaled singular value {weak['ratio']:.2g} of the largest)", file=sys.stderr)
-    print(f"residual RMS {stats.residual_rms:.4g} rad; {outcome.evaluations.runs} model runs "
+    for j, (name, value) in enumerate(result.measured.scalars.items()):
+        print(f"{name:<32} measured {value:.6g}, start {outcome.start_predicted.scalars[j]:.6g}, fitted "
+              f"{outcome.predicted.scalars[j]:.6g} (SI)")
+    weighted = "(in units of the given sigmas)" if args.sigma else "rad"
+    print(f"residual RMS {stats.residual_rms:.4g} {weighted}; {outcome.evaluations.runs} model runs "
           f"({outcome.evaluations.jacobian_runs} for {outcome.evaluations.jacobians} Jacobians) in "
           f"{outcome.wall_time:.1f} s")
     print(f"wrote {', '.join(p.name for p in result.written)} to {result.folder}/ "
@@ -683,6 +687,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="comma-separated entries of p to fit, e.g. friction.mu_static,springs.k_drive[1]")
     ft.add_argument("--bounds", action="append", default=[], metavar="NAME=LOWER:UPPER",
                     help="bounds of a fitted entry over the schema's (repeatable; a side may be empty)")
+    ft.add_argument("--sigma", action="append", default=[], metavar="NAME=VALUE",
+                    help="a measured column's standard deviation in its unit (repeatable); needed for every "
+                         "column when latch_time[k] or peak loads are fitted, else 1 in SI unless given")
     ft.add_argument("--scenario", help="the scenario the test ran (default: the first with friction and no "
                                        "attitude control)")
     ft.add_argument("--drop-nan", action="store_true",

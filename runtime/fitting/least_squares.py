@@ -2,9 +2,14 @@
 
 Residuals: for each measured signal s (a hinge angle or rate) and sample time t_i,
 r = (y_model(t_i; p) - y_measured(t_i)) / sigma_s, y_model sampled by the C core's dense output at
-the measured times (no interpolation of the data), sigma_s the signal's weight (rad or rad/s; 1
-unless given). The run is the configuration's scenario (a ground test: clamped bus, friction, no
-attitude control) from its initial state, as ``simulate`` runs it.
+the measured times (no interpolation of the data), sigma_s the signal's standard deviation (rad or
+rad/s; 1 unless given); then for each measured event or peak (a hinge's latch time, its peak radial
+or axial load or bending moment) one residual (model - measured) / sigma, the model's latch time the
+core's located engagement and its peak the largest over every accepted step (the core's step peak)
+and the samples. Where events or peaks are fitted, every signal's sigma must be given (they weigh
+quantities of different units against each other). The run is the configuration's scenario (a
+ground test: clamped bus, friction, no attitude control) from its initial state, as ``simulate``
+runs it, to the last sample or :data:`LATCH_TIME_MARGIN` past the latest measured latch time.
 
 Method: scipy.optimize.least_squares, trust-region reflective ("trf") within the bounds, in scaled
 variables x / s (s: the start value's magnitude), so parameters of any unit weigh alike.
@@ -63,6 +68,12 @@ FIT_RTOL = 1e-10
 REJECTED_RESIDUAL_FACTOR = 10.0
 #: a component of a weak direction's unit singular vector at or above this names its parameter
 NAMED_COMPONENT = 0.3
+#: s, how far past the latest measured latch time the runs go (a trial whose hinge latches later than
+#: the test's still gives its latch time)
+LATCH_TIME_MARGIN = 2.0
+#: each measured event's or peak's source in a run: the latch time, or the time series whose peak it is
+SCALAR_SOURCES = {"latch_time": None, "peak_radial_load": "radial_load", "peak_axial_load": "axial_load",
+                  "peak_bending_moment": "bending_moment"}
 #: the bounds of the schema's checks (an entry of p is in p as its key's check allows it)
 CHECK_BOUNDS: dict[Callable, tuple[float, float]] = {
     check_positive: (0.0, math.inf),
@@ -75,6 +86,19 @@ CHECK_BOUNDS: dict[Callable, tuple[float, float]] = {
 class FitError(RuntimeError):
     """The fit could not go on (a run failed at every trial, a non-finite residual): the message
     names the parameters' values."""
+
+
+class NotLatchedError(FitError):
+    """A run in which a hinge whose latch time is measured never latched."""
+
+
+@dataclass(frozen=True)
+class Prediction:
+    """The model's side of the residuals: the signals at the measured times (n_times, n_signals) and
+    the events and peaks (n_scalars,), SI units."""
+
+    series: np.ndarray
+    scalars: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -145,6 +169,26 @@ class Evaluations:
                 self.jacobians += 1
 
 
+def run_scalar(tr, name: str) -> float:
+    """A run's measured event or peak ``name`` (module docstring), SI; nan: the hinge never latched."""
+    signal, k = MeasuredData.kind(name)
+    source = SCALAR_SOURCES[signal]
+    if source is None:
+        return float(tr.latch_time[k])
+    peak = float(np.max(np.abs(tr[source][:, k])))
+    return max(peak, float(tr.step_peaks[source][k])) if source in tr.step_peaks else peak
+
+
+def check_sigma(measured: MeasuredData, sigma: Mapping[str, float]) -> None:
+    """Every signal weighted where events or peaks are fitted (module docstring): ValueError naming
+    the signals without a sigma."""
+    unweighted = [n for n in (*measured.names, *measured.scalars) if n not in sigma]
+    if measured.scalars and unweighted:
+        raise ValueError(f"--sigma: give the standard deviation of every measured signal when latch times or "
+                         f"peaks are fitted (they weigh quantities of different units); missing: "
+                         f"{', '.join(unweighted)} (e.g. --sigma {unweighted[0]}=..., in its column's unit)")
+
+
 class DeploymentResiduals:
     """The residual vector r(values) of the fit (module docstring) and its Jacobian, by parallel runs
     of the C core; ``values`` are the fitted entries of p in their own units."""
@@ -160,15 +204,21 @@ class DeploymentResiduals:
         kinds = [MeasuredData.kind(name) for name in measured.names]
         self._columns = [(name, model.state_slice(signal).start + k)
                          for name, (signal, k) in zip(measured.names, kinds, strict=True)]
-        self._sigma = np.array([float((sigma or {}).get(name, 1.0)) for name in measured.names])
+        sigma = dict(sigma or {})
+        check_sigma(measured, sigma)
+        self._sigma = np.array([float(sigma.get(name, 1.0)) for name in measured.names])
+        self._scalar_names = list(measured.scalars)
+        self._scalar_sigma = np.array([float(sigma[n]) for n in self._scalar_names])
+        self._scalar_data = np.array([measured.scalars[n] for n in self._scalar_names])
         self._data = np.column_stack([measured.signals[name] for name in measured.names])
-        self._duration = float(measured.t[-1])
+        latch = [v for n, v in measured.scalars.items() if n.startswith("latch_time[")]
+        self._duration = max(float(measured.t[-1]), max(latch, default=0.0) + LATCH_TIME_MARGIN)
         self._monitors: set[RunMonitor] = set()
         self._lock = threading.Lock()
 
     @property
     def size(self) -> int:
-        return self._data.size
+        return self._data.size + self._scalar_data.size
 
     def p_of(self, values: Sequence[float]) -> np.ndarray:
         """The run's p with the fitted entries at ``values``."""
@@ -180,8 +230,8 @@ class DeploymentResiduals:
             p[par.position] = v
         return p
 
-    def predicted(self, values: Sequence[float]) -> np.ndarray:
-        """The model's signals at the measured times, (n_times, n_signals), SI units."""
+    def predicted(self, values: Sequence[float]) -> Prediction:
+        """The model's signals at the measured times and its events and peaks, SI units."""
         setup = self.setup
         schedule = tuple((t, self._p(values, q)) for t, q in setup.schedule)
         monitor = RunMonitor()
@@ -193,11 +243,22 @@ class DeploymentResiduals:
         finally:
             with self._lock:
                 self._monitors.discard(monitor)
-        return tr.x[:, [column for _, column in self._columns]]
+        scalars = np.array([self._scalar(tr, name, values) for name in self._scalar_names])
+        return Prediction(tr.x[:, [column for _, column in self._columns]], scalars)
 
-    def residuals_of(self, predicted: np.ndarray) -> np.ndarray:
-        """r, signal by signal over the times (column-major: every sample of the first signal first)."""
-        return ((predicted - self._data) / self._sigma).ravel(order="F")
+    def _scalar(self, tr, name: str, values: Sequence[float]) -> float:
+        value = run_scalar(tr, name)
+        if not math.isfinite(value):
+            hinge = MeasuredData.kind(name)[1]
+            raise NotLatchedError(f"hinge {hinge} does not latch by t = {self._duration:g} s "
+                                  f"at {_shown(self.parameters, np.asarray(values))}")
+        return value
+
+    def residuals_of(self, predicted: Prediction) -> np.ndarray:
+        """r, signal by signal over the times (column-major: every sample of the first signal first),
+        then the events and peaks."""
+        series = ((predicted.series - self._data) / self._sigma).ravel(order="F")
+        return np.concatenate([series, (predicted.scalars - self._scalar_data) / self._scalar_sigma])
 
     def cancel(self, reason: str) -> None:
         """Stop every run under way (Ctrl-C)."""
@@ -205,7 +266,7 @@ class DeploymentResiduals:
             for monitor in self._monitors:
                 monitor.cancel(reason)
 
-    def _runs(self, points: Sequence[np.ndarray], jacobian: bool) -> list[np.ndarray]:
+    def _runs(self, points: Sequence[np.ndarray], jacobian: bool) -> list[Prediction]:
         if len(points) == 1 or self.workers == 1:
             out = [self.predicted(x) for x in points]
         else:
@@ -292,8 +353,8 @@ class FitOutcome:
     parameters: list[FitParameter]
     values: np.ndarray  #: the fitted values, each its unit
     statistics: FitStatistics
-    predicted: np.ndarray  #: (n_times, n_signals) the fitted model at the measured times, SI
-    start_predicted: np.ndarray  #: the same with the start values
+    predicted: Prediction  #: the fitted model at the measured times and its events and peaks, SI
+    start_predicted: Prediction  #: the same with the start values
     cost_start: float  #: 1/2 |r|^2 at the start
     cost: float  #: at the optimum
     iterations: int  #: least_squares' function evaluations (nfev)
@@ -327,6 +388,8 @@ def fit(residuals: DeploymentResiduals, progress: Callable[[str], None] | None =
                 r = residuals.residuals(x)
             except IntegrationError as exc:
                 problem = f"the run failed at t = {exc.t:.6g} s ({exc.reason})"
+            except NotLatchedError as exc:
+                problem = str(exc)
         if problem is not None:  # outside the model's domain: a rejected trial, the trust region shrinks
             rejected.append(f"{_shown(pars, x)}: {problem}")
             if progress:

@@ -9,14 +9,21 @@ Columns:
   hinge angle (0 stowed-flat reference, the deployed angle at lock).
 - ``theta_dot[k] [rad/s]`` or ``[deg/s]``: the rate of hinge k.
 
-Any subset of the hinges is allowed; every value is converted to SI (rad, rad/s, s). An empty cell
-or ``nan`` is a missing value: a row holding one is refused unless ``drop_nan`` (then it is dropped
-and counted). Everything else that cannot be fitted is refused by name, before any model is run: a
-file that is not a regular text file or too large, a header that does not parse, an unknown or
-duplicate column, a unit that is not one of the signal's, a row of the wrong length, a number that
-does not parse or is infinite, times that do not increase, a hinge the model does not have, and an
-angle outside the hinge's travel by more than :data:`TRAVEL_SLACK` (the usual cause: degrees read
-as radians).
+Measured events and peaks, each given once (its value in one row, the column's other cells empty):
+
+- ``latch_time[k] [s]`` (or ``[ms]``): when hinge k latched (the pawl's engagement);
+- ``peak_radial_load[k] [N]``, ``peak_axial_load[k] [N]`` (or ``[kN]``), ``peak_bending_moment[k]
+  [N m]`` (or ``[kN m]``): the largest load of hinge k over the test (a load cell's latch-up peak).
+
+Any subset of the hinges is allowed; every value is converted to SI (rad, rad/s, s, N, N m). An
+empty cell or ``nan`` in a time series is a missing value: a row holding one is refused unless
+``drop_nan`` (then it is dropped and counted). Everything else that cannot be fitted is refused by
+name, before any model is run: a file that is not a regular text file or too large, a header that
+does not parse, an unknown or duplicate column, a unit that is not one of the signal's, a measured
+event or peak given in no row or in several, a latch time not after the release or a negative peak,
+a row of the wrong length, a number that does not parse or is infinite, times that do not increase,
+a hinge the model does not have, and an angle outside the hinge's travel by more than
+:data:`TRAVEL_SLACK` (the usual cause: degrees read as radians).
 """
 
 from __future__ import annotations
@@ -26,7 +33,7 @@ import io
 import math
 import re
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -44,7 +51,15 @@ UNITS = {
     "theta": {"rad": 1.0, "deg": math.pi / 180.0},
     "theta_dot": {"rad/s": 1.0, "deg/s": math.pi / 180.0},
 }
-SI_UNIT = {"t": "s", "theta": "rad", "theta_dot": "rad/s"}
+#: the measured events and peaks (one value each), their units and factors to SI
+SCALAR_UNITS = {
+    "latch_time": {"s": 1.0, "ms": 1e-3},
+    "peak_radial_load": {"N": 1.0, "kN": 1e3},
+    "peak_axial_load": {"N": 1.0, "kN": 1e3},
+    "peak_bending_moment": {"N m": 1.0, "N*m": 1.0, "kN m": 1e3},
+}
+SI_UNIT = {"t": "s", "theta": "rad", "theta_dot": "rad/s", "latch_time": "s", "peak_radial_load": "N",
+           "peak_axial_load": "N", "peak_bending_moment": "N*m"}
 _HEADER = re.compile(r"^\s*(?P<signal>[A-Za-z_]+)(?:\[(?P<index>\d+)\])?\s*\[(?P<unit>[^\]]*)\]\s*$")
 
 
@@ -55,8 +70,10 @@ class MeasuredData:
     source: str  #: the file, for messages and the report
     t: np.ndarray  #: s, increasing
     signals: dict[str, np.ndarray]  #: "theta[0]" -> rad (or rad/s for theta_dot), one per time
-    units: dict[str, str]  #: the unit each column was given in ("t" included)
+    units: dict[str, str]  #: the unit each column was given in ("t" and the scalars included)
     dropped_rows: int = 0  #: rows with a missing value dropped (``drop_nan``)
+    #: the measured events and peaks: "latch_time[3]" -> s, "peak_radial_load[0]" -> N, ...
+    scalars: dict[str, float] = field(default_factory=dict)
 
     @property
     def names(self) -> list[str]:
@@ -81,12 +98,18 @@ def read_measured(path: str | Path, n_hinges: int, travel: Sequence[tuple[float,
     if not rows:
         raise ConfigError(f"{where}: empty; the first row names the columns, e.g. 't [s],theta[0] [deg]'")
     names, factors, units = _columns(rows[0], n_hinges, where)
-    values = np.empty((len(rows) - 1, len(names)))
+    table = np.empty((len(rows) - 1, len(names)))
     for r, row in enumerate(rows[1:], start=2):
         if len(row) != len(names):
             raise ConfigError(f"{where}: row {r} has {len(row)} fields; the header names {len(names)}")
         for c, cell in enumerate(row):
-            values[r - 2, c] = _number(cell, where, r, names[c])
+            table[r - 2, c] = _number(cell, where, r, names[c])
+    is_scalar = [MeasuredData.kind(n)[0] in SCALAR_UNITS if n != "t" else False for n in names]
+    scalars = {name: _scalar(table[:, c], where, name) * factors[c]
+               for c, name in enumerate(names) if is_scalar[c]}
+    keep = [c for c in range(len(names)) if not is_scalar[c]]
+    names, factors = [names[c] for c in keep], [factors[c] for c in keep]
+    values = table[:, keep]
     missing = ~np.isfinite(values)
     bad_rows = np.flatnonzero(missing.any(axis=1))
     if len(bad_rows) and not drop_nan:
@@ -117,7 +140,26 @@ def read_measured(path: str | Path, n_hinges: int, travel: Sequence[tuple[float,
                     f"outside "
                     f"hinge {k}'s travel [{low:.6g}, {high:.6g}] rad by more than "
                     f"{math.degrees(TRAVEL_SLACK):g} deg; check the unit in its header ([rad] or [deg])")
-    return MeasuredData(str(path), t, signals, units, len(bad_rows))
+    for name, value in scalars.items():
+        signal, k = MeasuredData.kind(name)
+        if signal == "latch_time" and not (0.0 < value):
+            raise ConfigError(f"{where}: column {name!r} is {value!r} s; a latch time is after the release "
+                              "(t > 0)")
+        if signal != "latch_time" and value < 0.0:
+            raise ConfigError(f"{where}: column {name!r} is {value!r} {SI_UNIT[signal]}; a peak load is the "
+                              "largest magnitude (>= 0)")
+    return MeasuredData(str(path), t, signals, units, len(bad_rows), scalars)
+
+
+def _scalar(column: np.ndarray, where: str, name: str) -> float:
+    """The one value of a measured event's or peak's column; ConfigError if it has none or several."""
+    given = np.flatnonzero(np.isfinite(column))
+    if len(given) != 1:
+        rows = ", ".join(str(int(i) + 2) for i in given[:4])
+        rows = f" (rows {rows})" if rows else ""
+        raise ConfigError(f"{where}: column {name!r} holds {len(given)} values{rows}; a measured event or peak "
+                          "is given once, in one row, the column's other cells empty")
+    return float(column[given[0]])
 
 
 def _columns(header: Sequence[str], n_hinges: int, where: str) -> tuple[list[str], list[float], dict[str, str]]:
@@ -132,28 +174,31 @@ def _columns(header: Sequence[str], n_hinges: int, where: str) -> tuple[list[str
         if m is None:
             raise ConfigError(f"{where}: header column {c} is {cell!r}; each column is named 'name [unit]', "
                               "e.g. 't [s]', 'theta[0] [deg]', 'theta_dot[1] [rad/s]'")
-        signal, index, unit = m["signal"], m["index"], m["unit"].strip()
-        if signal not in UNITS or (signal == "t") != (index is None):
+        signal, index, unit = m["signal"], m["index"], " ".join(m["unit"].split())
+        allowed_units = UNITS.get(signal) or SCALAR_UNITS.get(signal)
+        if allowed_units is None or (signal == "t") != (index is None):
             raise ConfigError(f"{where}: header column {c} is {cell!r}: unknown signal; allowed t [s], "
-                              f"theta[k] and theta_dot[k] with k from 0 to {n_hinges - 1} (hinges from 0)")
+                              f"theta[k] and theta_dot[k], and once each {', '.join(SCALAR_UNITS)}[k] "
+                              f"with k from 0 to {n_hinges - 1} (hinges from 0)")
         name = signal if index is None else f"{signal}[{int(index)}]"
         if index is not None and int(index) >= n_hinges:
             raise ConfigError(f"{where}: column {name!r}: the model has {n_hinges} hinges, numbered 0 to "
                               f"{n_hinges - 1}")
-        if unit not in UNITS[signal]:
+        if unit not in allowed_units:
             raise ConfigError(f"{where}: column {name!r} is in {unit!r}; allowed units: "
-                              f"{', '.join(UNITS[signal])}")
+                              f"{', '.join(allowed_units)}")
         if name in units:
             raise ConfigError(f"{where}: column {name!r} appears twice in the header (columns "
                               f"{names.index(name)} and {c})")
         names.append(name)
-        factors.append(UNITS[signal][unit])
+        factors.append(allowed_units[unit])
         units[name] = unit
     if not names or names[0] != "t":
         raise ConfigError(f"{where}: the first column must be the time, 't [s]' (found "
                           f"{names[0] if names else 'none'!r})")
-    if len(names) < 2:
-        raise ConfigError(f"{where}: no measured signal beside the time; give theta[k] or theta_dot[k] columns")
+    if not any(n.partition("[")[0] in UNITS for n in names[1:]):
+        raise ConfigError(f"{where}: no measured time series beside the time; give theta[k] or theta_dot[k] "
+                          "columns (latch times and peaks are fitted beside them)")
     return names, factors, units
 
 

@@ -36,9 +36,15 @@ def sample_times(duration: float, rate_hz: float, jitter: float, rng: np.random.
 
 def synthetic_measurement(config: Config, model: GeneratedModel, scenario_name: str,
                           hinges: Sequence[int], duration: float, rate_hz: float = 100.0,
-                          noise_deg: float = 0.05, jitter: float = 0.2, seed: int = 1) -> str:
+                          noise_deg: float = 0.05, jitter: float = 0.2, seed: int = 1,
+                          scalars: Sequence[str] = ()) -> str:
     """The CSV text of hinge angles ``hinges`` [deg] of ``scenario_name`` run on ``config`` (its
-    values are the truth), sampled at ``rate_hz`` with ``jitter`` and N(0, noise_deg) noise."""
+    values are the truth), sampled at ``rate_hz`` with ``jitter`` and N(0, noise_deg) noise; and the
+    measured events and peaks ``scalars`` ("latch_time[3]", "peak_radial_load[0]", ...) as the run
+    gives them (no noise), in SI units in the first data row."""
+    from solardeploy.runtime.fitting.least_squares import run_scalar
+    from solardeploy.runtime.fitting.measured import SI_UNIT, MeasuredData
+
     rng = np.random.default_rng(seed)
     sc = scenario(scenario_name, config)
     setup = sc.setup(config, model)
@@ -46,11 +52,18 @@ def synthetic_measurement(config: Config, model: GeneratedModel, scenario_name: 
     tr = simulate(model, setup.p, setup.x0, duration, setup.control, setup.sample_time,
                   IntegratorOptions(rtol=1e-10, atol=1e-12), None, setup.schedule, sample_times=t)
     theta = tr.x[:, model.state_slice("theta")]
+    values = [run_scalar(tr, name) for name in scalars]
+    for name, value in zip(scalars, values, strict=True):
+        if not math.isfinite(value):
+            raise ValueError(f"{name}: the hinge does not latch within the {duration:g} s of the data")
     out = io.StringIO(newline="")
     writer = csv.writer(out, lineterminator="\n")
-    writer.writerow(["t [s]", *(f"theta[{k}] [deg]" for k in hinges)])
+    units = [SI_UNIT[MeasuredData.kind(name)[0]].replace("*", " ") for name in scalars]
+    writer.writerow(["t [s]", *(f"theta[{k}] [deg]" for k in hinges),
+                     *(f"{name} [{unit}]" for name, unit in zip(scalars, units, strict=True))])
     for i, ti in enumerate(t):
         angles = [math.degrees(theta[i, k]) + rng.normal(0.0, noise_deg) if noise_deg > 0 else
                   math.degrees(theta[i, k]) for k in hinges]
-        writer.writerow([f"{ti:.6f}", *(f"{a:.6f}" for a in angles)])
+        extra = [repr(v) for v in values] if i == 0 else [""] * len(values)
+        writer.writerow([f"{ti:.6f}", *(f"{a:.6f}" for a in angles), *extra])
     return out.getvalue()

@@ -23,13 +23,14 @@ def fit_figure(outcome, measured) -> bytes:
     fig, axes = new_figure(2, 1, (9.0, 6.5), sharex=True)
     top, bottom = axes[0, 0], axes[1, 0]
     t = measured.t
+    start, fitted = outcome.start_predicted.series, outcome.predicted.series
     for j, name in enumerate(measured.names):
         colour = f"C{j % 10}"
         top.plot(t, measured.signals[name] * DEG, ".", ms=1.5, color=colour, alpha=0.5,
                  label=f"{name} measured")
-        top.plot(t, outcome.start_predicted[:, j] * DEG, ":", lw=1.0, color=colour, label=f"{name} start")
-        top.plot(t, outcome.predicted[:, j] * DEG, "-", lw=1.2, color=colour, label=f"{name} fitted")
-        bottom.plot(t, (outcome.predicted[:, j] - measured.signals[name]) * DEG, "-", lw=0.6, color=colour,
+        top.plot(t, start[:, j] * DEG, ":", lw=1.0, color=colour, label=f"{name} start")
+        top.plot(t, fitted[:, j] * DEG, "-", lw=1.2, color=colour, label=f"{name} fitted")
+        bottom.plot(t, (fitted[:, j] - measured.signals[name]) * DEG, "-", lw=0.6, color=colour,
                     label=name)
     top.set_ylabel("hinge angle [deg] (rates [deg/s])")
     top.set_title("Measured, start model and fitted model")
@@ -76,6 +77,12 @@ def fit_page(document: dict, origin: dict, figure: bytes) -> str:
                  _td(_num(r["max_abs"] * DEG, 4), "num")] for name, r in document["residuals"].items()]
     residual_table = _table(["signal", "RMS at start [deg]", "RMS fitted [deg]", "largest fitted [deg]"],
                             res_rows)
+    scalars = document.get("events_and_peaks", {})
+    scalar_table = ("<h2>Latch times and peak loads</h2>" + _table(
+        ["measured", "unit", "measured value", "start model", "fitted model", "fitted - measured", "sigma"],
+        [[_td(name), _td(r["unit"], "tag"), _td(_num(r["measured"], 6), "num"), _td(_num(r["start"], 6), "num"),
+          _td(_num(r["fitted"], 6), "num"), _td(_num(r["residual"], 3), "num"), _td(_num(r["sigma"], 3), "num")]
+         for name, r in scalars.items()])) if scalars else ""
     run_rows = [[_td(k), _td(str(v))] for k, v in (
         ("command", origin["command_line"]), ("data", document["data"]),
         ("samples", f"{document['samples']} ({document['dropped_rows']} rows with a missing value dropped)"),
@@ -96,7 +103,7 @@ def fit_page(document: dict, origin: dict, figure: bytes) -> str:
         "<sup>-1</sup> with s<sup>2</sup> = |r|<sup>2</sup> / (m - n): the usual nonlinear regression "
         "estimate, valid where the residuals are independent noise.</p>",
         "<h2>Correlation of the fitted parameters</h2>", corr,
-        "<h2>Residuals per signal</h2>", residual_table,
+        "<h2>Residuals per signal</h2>", residual_table, scalar_table,
         f'<figure><img alt="fit.png" src="data:image/png;base64,{image}"><figcaption>Measured against fitted '
         "(top) and the residuals (bottom) (fit.png)</figcaption></figure>",
         "<h2>What was run</h2>", _table(["", ""], run_rows), "</body></html>", ""])

@@ -53,6 +53,9 @@ class FitRequest:
     command_line: Sequence[str] = ()
     progress: Callable[[str], None] = _stderr
     model_provider: Callable[[Config], GeneratedModel] = find_model
+    #: "name=value" items: a measured signal's standard deviation in its column's unit (every signal's
+    #: when latch times or peaks are fitted; otherwise 1 in SI unless given)
+    sigma: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         check_fields(self)  # TypeError / ValueError naming the field, as the standard library's types
@@ -85,6 +88,36 @@ def parse_bounds(items: Sequence[str]) -> dict[str, tuple[float, float]]:
         if not sep or not colon or bounds is None or any(math.isnan(b) for b in bounds):
             raise ValueError(f"--bounds {item!r}: must be NAME=LOWER:UPPER, e.g. friction.mu_static=0.05:0.5")
         out[name.strip()] = bounds
+    return out
+
+
+def parse_sigma(items: Sequence[str], measured) -> dict[str, float]:
+    """"name=value" items, each a measured column's standard deviation in that column's unit, as SI
+    values by name; ValueError naming an item that does not parse, is not a measured column or is not
+    a positive finite number."""
+    from solardeploy.runtime.fitting.least_squares import check_sigma
+    from solardeploy.runtime.fitting.measured import SCALAR_UNITS, UNITS
+
+    columns = [*measured.names, *measured.scalars]
+    out: dict[str, float] = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        name = name.strip()
+        try:
+            value = float(text)
+        except ValueError:
+            value = math.nan
+        if not sep or not (math.isfinite(value) and value > 0):
+            raise ValueError(f"--sigma {item!r}: must be NAME=VALUE with VALUE > 0 in the column's unit, e.g. "
+                             f"theta[0]=0.05 (deg, as its header says)")
+        if name not in columns:
+            raise ValueError(f"--sigma {item!r}: {name!r} is not a measured column; allowed: "
+                             f"{', '.join(columns)}")
+        if name in out:
+            raise ValueError(f"--sigma {item!r}: {name!r} given twice")
+        signal = name.partition("[")[0]
+        out[name] = value * {**UNITS, **SCALAR_UNITS}[signal][measured.units[name]]
+    check_sigma(measured, out)
     return out
 
 
@@ -126,6 +159,7 @@ def fit_into_folder(request: FitRequest) -> FitResult:
                                                    strict=True)]
     measured = read_measured(request.data, config.hinge_count, travel, request.drop_nan)
     bounds = parse_bounds(request.bounds)
+    sigma = parse_sigma(request.sigma, measured)
     name = fit_scenario(config, request.scenario)
     if measured.t[-1] < MIN_DURATION:
         raise ConfigError(f"--data = {str(request.data)!r}: the samples end at t = {measured.t[-1]!r} s; a "
@@ -134,12 +168,15 @@ def fit_into_folder(request: FitRequest) -> FitResult:
     model = request.model_provider(config)
     setup = scenario(name, config).setup(config, model)
     parameters = fit_parameters(model, setup.p, list(request.params), bounds)
-    residuals = DeploymentResiduals(model, setup, measured, parameters, workers=request.workers or None)
+    residuals = DeploymentResiduals(model, setup, measured, parameters, sigma,
+                                    workers=request.workers or None)
     if measured.dropped_rows:
         request.progress(f"{request.data}: dropped {measured.dropped_rows} row(s) with a missing value "
                          "(--drop-nan)")
     request.progress(f"fitting {', '.join(request.params)} of {model.name} to {len(measured.t)} samples of "
-                     f"{', '.join(measured.names)} ({residuals.size} residuals), scenario {name}, "
+                     f"{', '.join(measured.names)}"
+                     f"{' and ' + ', '.join(measured.scalars) if measured.scalars else ''} ({residuals.size} "
+                     f"residuals), scenario {name}, "
                      f"{residuals.workers} parallel runs")
     run = claim(request.out, "fit")
     try:
@@ -152,7 +189,7 @@ def fit_into_folder(request: FitRequest) -> FitResult:
         fitted = fitted_configuration(config, request.params, values)
         run.start()
         origin = provenance(model, list(request.command_line))
-        document = fit_document(outcome, measured, name, model.name, str(request.data))
+        document = fit_document(outcome, measured, name, model.name, str(request.data), sigma)
         from solardeploy.runtime.report.fit_page import fit_figure, fit_page
 
         figure = fit_figure(outcome, measured)
@@ -185,14 +222,28 @@ def signal_residuals(outcome, measured) -> dict[str, dict[str, float]]:
     out = {}
     for j, name in enumerate(measured.names):
         data = measured.signals[name]
-        fitted, start = outcome.predicted[:, j] - data, outcome.start_predicted[:, j] - data
+        fitted, start = outcome.predicted.series[:, j] - data, outcome.start_predicted.series[:, j] - data
         out[name] = {"rms": float(np.sqrt(np.mean(fitted**2))), "max_abs": float(np.max(np.abs(fitted))),
                      "rms_start": float(np.sqrt(np.mean(start**2))), "unit": "rad" if name.startswith("theta[")
                      else "rad/s"}
     return out
 
 
-def fit_document(outcome, measured, scenario_name: str, model: str, data: str) -> dict:
+def scalar_residuals(outcome, measured, sigma: dict[str, float]) -> dict[str, dict[str, float]]:
+    """Per measured event or peak: measured, start and fitted model values, the fitted residual and
+    its sigma, SI units."""
+    from solardeploy.runtime.fitting.measured import SI_UNIT
+
+    out = {}
+    for j, name in enumerate(measured.scalars):
+        value, fitted = measured.scalars[name], float(outcome.predicted.scalars[j])
+        out[name] = {"measured": value, "start": float(outcome.start_predicted.scalars[j]), "fitted": fitted,
+                     "residual": fitted - value, "sigma": sigma[name], "unit": SI_UNIT[name.partition("[")[0]]}
+    return out
+
+
+def fit_document(outcome, measured, scenario_name: str, model: str, data: str,
+                 sigma: dict[str, float] | None = None) -> dict:
     """fit.json's content (strict JSON: an unbounded standard error is null)."""
     stats = outcome.statistics
 
@@ -215,6 +266,8 @@ def fit_document(outcome, measured, scenario_name: str, model: str, data: str) -
         "runs": outcome.evaluations.runs, "jacobian_runs": outcome.evaluations.jacobian_runs,
         "jacobians": outcome.evaluations.jacobians, "wall_time_s": outcome.wall_time,
         "residuals": signal_residuals(outcome, measured),
+        "events_and_peaks": scalar_residuals(outcome, measured, sigma or {}),
+        "sigma": dict(sigma or {}),
         "method": "scipy.optimize.least_squares (trf), Jacobian by central differences of the C core in "
                   "parallel runs (runtime/fitting/least_squares.py)",
     }
@@ -240,7 +293,7 @@ def residuals_csv(outcome, measured) -> str:
         row = [repr(float(t))]
         for j, name in enumerate(measured.names):
             f = factors[measured.units[name]]
-            data, model = measured.signals[name][i] * f, outcome.predicted[i, j] * f
+            data, model = measured.signals[name][i] * f, outcome.predicted.series[i, j] * f
             row += [repr(float(data)), repr(float(model)), repr(float(model - data))]
         writer.writerow(row)
     return out.getvalue()

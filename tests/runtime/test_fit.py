@@ -115,6 +115,15 @@ BAD_DATA = {
     "infinite value": ("t [s],theta[0] [deg]\n0,0\n1,1e400\n", "is not finite"),
     "negative time": ("t [s],theta[0] [deg]\n-1,0\n1,1\n", "t >= 0"),
     "empty file": ("", "empty"),
+    "a latch time given twice": ("t [s],theta[0] [deg],latch_time[3] [s]\n0,0,4.9\n1,1,5.0\n",
+                                 "holds 2 values (rows 2, 3)"),
+    "a latch time given nowhere": ("t [s],theta[0] [deg],latch_time[3] [s]\n0,0,\n1,1,\n", "holds 0 values"),
+    "a peak load in a unit that does not parse": ("t [s],theta[0] [deg],peak_radial_load[0] [lbf]\n0,0,9\n1,1,\n",
+                                                  "allowed units: N, kN"),
+    "a negative peak load": ("t [s],theta[0] [deg],peak_bending_moment[1] [N m]\n0,0,-3\n1,1,\n",
+                             "a peak load is the largest magnitude"),
+    "a latch at the release": ("t [s],theta[0] [deg],latch_time[2] [ms]\n0,0,0\n1,1,\n", "after the release"),
+    "events without a time series": ("t [s],latch_time[3] [s]\n0,4.9\n1,\n", "no measured time series"),
 }
 
 
@@ -203,3 +212,46 @@ def test_the_shipped_example_fit_recovers_its_true_values_within_two_standard_er
     record = json.loads((tmp_path / "fit" / "run.json").read_text())
     assert record["status"] == "complete" and set(record["files"]) >= {"fitted.toml", "fit.json", "report.html"}
     assert np.isfinite(document["correlation"]).all()
+
+
+def test_latch_times_and_a_peak_load_are_fitted_beside_the_angles(generated_model, tmp_path):
+    """Noise-free data (13 s: the reference array latches after 11 s) of one hinge angle, hinge 3's
+    latch time and hinge 0's peak radial load, each
+    weighted by its sigma: the drive spring of hinge 1 comes back to 1 %, the fitted model's latch
+    time and peak match the measured ones, and fit.json and the report list them."""
+    config = load_config()
+    model = generated_model(config)
+    truth = {"springs.k_drive[1]": 0.36}
+    data = tmp_path / "data.csv"
+    data.write_text(synthetic_measurement(with_values(config, truth), model, "friction", [0], 13.0, 20.0, 0.0,
+                                          0.2, 7, scalars=("latch_time[3]", "peak_radial_load[0]")))
+    measured = read_measured(data, model.n_hinges, list(zip(config.hinges.stowed_angle,
+                                                            config.hinges.deployed_angle, strict=True)))
+    assert list(measured.scalars) == ["latch_time[3]", "peak_radial_load[0]"] and measured.names == ["theta[0]"]
+    sigma = ("theta[0]=0.05", "latch_time[3]=0.002", "peak_radial_load[0]=5")
+    result = fit_into_folder(FitRequest(config, data, tuple(truth), tmp_path / "fit", sigma=sigma,
+                                        model_provider=generated_model, progress=lambda _: None))
+    outcome = result.outcome
+    assert outcome.values[0] == pytest.approx(0.36, rel=1e-2)
+    assert outcome.predicted.scalars == pytest.approx([measured.scalars["latch_time[3]"],
+                                                       measured.scalars["peak_radial_load[0]"]], rel=1e-3)
+    # the start model (k_drive 0.30) latches hinge 3 at another time: the latch time carried information
+    assert abs(outcome.start_predicted.scalars[0] - measured.scalars["latch_time[3]"]) > 0.01
+    document = json.loads((tmp_path / "fit" / "fit.json").read_text())
+    assert document["events_and_peaks"]["latch_time[3]"]["sigma"] == 0.002
+    assert document["sigma"]["theta[0]"] == pytest.approx(math.radians(0.05), rel=1e-15)
+    assert "Latch times and peak loads" in (tmp_path / "fit" / "report.html").read_text()
+
+
+def test_events_and_peaks_need_every_sigma_and_bad_sigmas_are_refused(tmp_path):
+    path = _csv(tmp_path, "t [s],theta[0] [deg],latch_time[3] [s]\n0,0,4.9\n1,1,\n")
+    for sigma, message in (((), "--sigma: give the standard deviation of every measured signal"),
+                           (("latch_time[3]=0.01",), "missing: theta[0]"),
+                           (("theta[0]=zero",), "must be NAME=VALUE with VALUE > 0"),
+                           (("theta[0]=-1",), "must be NAME=VALUE with VALUE > 0"),
+                           (("theta[5]=1",), "'theta[5]' is not a measured column")):
+        request = FitRequest(load_config(), path, ("springs.k_drive[1]",), tmp_path / "fit", sigma=sigma,
+                             model_provider=_no_model)
+        with pytest.raises(ValueError, match=_escaped(message)):
+            fit_into_folder(request)
+        assert not (tmp_path / "fit").exists()
