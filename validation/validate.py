@@ -142,6 +142,7 @@ def mujoco_comparison(cfg: Config, out_dir: Path | None, duration: float = 40.0,
     latch contact, bus attitude and position."""
     from solardeploy.validation.mujoco_tree import mujoco_deployment
 
+    cfg, note = _without_added_mass(cfg)
     flexible = cfg.panel_flex.joints > 0
     if timestep is None:
         timestep = MUJOCO_FLEX_TIMESTEP if flexible else 1e-4
@@ -167,9 +168,10 @@ def mujoco_comparison(cfg: Config, out_dir: Path | None, duration: float = 40.0,
         e_mj = np.asarray(att.map(n)(mj.quat[:n].T, np.repeat(mj.quat[0][:, None], n, 1))).T
         r_sd, r_mj = tr.x[:n, r], mj.position[:n]
     rows = [
-        {"comparison": f"MuJoCo: hinge angles, 0-{duration:g} s [rad]", "max_difference": float(d_theta.max()),
+        {"comparison": f"MuJoCo{note}: hinge angles, 0-{duration:g} s [rad]",
+         "max_difference": float(d_theta.max()),
          "tolerance": angle_tolerance, "pass": float(d_theta.max()) <= angle_tolerance},
-        {"comparison": f"MuJoCo: hinge angles before the first latch contact ({tr.t[first]:.2f} s) [rad]",
+        {"comparison": f"MuJoCo{note}: hinge angles before the first latch contact ({tr.t[first]:.2f} s) [rad]",
          "max_difference": float(d_theta[:first].max()), "tolerance": MUJOCO_PRE_CONTACT_TOLERANCE,
          "pass": float(d_theta[:first].max()) <= MUJOCO_PRE_CONTACT_TOLERANCE},
     ]
@@ -185,6 +187,17 @@ def mujoco_comparison(cfg: Config, out_dir: Path | None, duration: float = 40.0,
     if out_dir is not None:
         _plot_mujoco(out_dir, tr.t[:n], tr.x[:n, theta], mj.theta[:n], e_sd, e_mj, r_sd, r_mj)
     return rows
+
+
+def _without_added_mass(cfg: Config) -> tuple[Config, str]:
+    """The configuration MuJoCo can hold and what the comparison's name says of it: on the rig in air
+    the air's strip-theory added mass left out of both sides (MuJoCo has none: mujoco_tree.py)."""
+    from solardeploy.modeling.config import apply_sets, config_from_dict
+
+    if not (cfg.bus.fixed and cfg.air.density > 0.0 and cfg.air.added_mass_coefficient > 0.0):
+        return cfg, " on the rig" if cfg.bus.fixed and any(g != 0.0 for g in cfg.rig.gravity) else ""
+    stripped = config_from_dict(apply_sets(cfg.to_dict(), ["air.added_mass_coefficient=0.0"]))
+    return stripped, " on the rig (the air's added mass left out of both)"
 
 
 def _plot_mujoco(out_dir: Path, t, th_sd, th_mj, e_sd, e_mj, r_sd, r_mj) -> None:

@@ -118,8 +118,8 @@ BAD_DATA = {
     "a latch time given twice": ("t [s],theta[0] [deg],latch_time[3] [s]\n0,0,4.9\n1,1,5.0\n",
                                  "holds 2 values (rows 2, 3)"),
     "a latch time given nowhere": ("t [s],theta[0] [deg],latch_time[3] [s]\n0,0,\n1,1,\n", "holds 0 values"),
-    "a peak load in a unit that does not parse": ("t [s],theta[0] [deg],peak_radial_load[0] [lbf]\n0,0,9\n1,1,\n",
-                                                  "allowed units: N, kN"),
+    "a peak load in a unit that does not parse": (
+        "t [s],theta[0] [deg],peak_radial_load[0] [lbf]\n0,0,9\n1,1,\n", "allowed units: N, kN"),
     "a negative peak load": ("t [s],theta[0] [deg],peak_bending_moment[1] [N m]\n0,0,-3\n1,1,\n",
                              "a peak load is the largest magnitude"),
     "a latch at the release": ("t [s],theta[0] [deg],latch_time[2] [ms]\n0,0,0\n1,1,\n", "after the release"),

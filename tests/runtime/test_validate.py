@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from solardeploy.modeling.config import load_config_for
@@ -46,6 +48,24 @@ def test_frictionless_deployment_matches_mujoco(tmp_path):
     assert (tmp_path / "validate_mujoco.png").exists()
     by_name = {r["comparison"].split(" [")[0]: r for r in rows}
     assert by_name["MuJoCo: hinge angles, 0-40 s"]["max_difference"] < 1e-3
+
+
+@pytest.mark.slow
+def test_the_ground_rig_deploys_as_mujoco_does():
+    """The shipped rig (gravity, pads 6 mm off each CoM, the air film's friction, air at sea level;
+    the air's added mass left out of both, MuJoCo has none) 8 s through the latch window, MuJoCo's
+    RK4 at 1e-4 s with the supports' friction and the drag at every stage: hinge angles within
+    1e-3 rad (measured 1.6e-4), before the first contact within 1e-5 rad (5.5e-7). About 20 s."""
+    pytest.importorskip("mujoco", reason="mujoco is not installed")
+    import solardeploy
+    from solardeploy.modeling.config import load_config
+    from solardeploy.validation.validate import mujoco_comparison
+
+    cfg = load_config(Path(solardeploy.__file__).parent / "examples" / "arrays" / "ground_rig.toml")
+    rows = mujoco_comparison(cfg, None, duration=8.0)
+    assert len(rows) == 2 and all("added mass left out" in r["comparison"] for r in rows)
+    for row in rows:
+        assert row["pass"], row
 
 
 @pytest.mark.slow
@@ -105,3 +125,32 @@ def test_lugre_friction_deployment_matches_brute_force_reference(tmp_path):
     (row,) = brute_force_comparison(load_config_for(friction_law="lugre"), tmp_path, duration=15.0,
                                     rtol=1e-10)
     assert row["max_difference"] < 1e-6, row
+
+
+def test_mujoco_gives_the_rigs_hinge_accelerations(generated_model):
+    """MuJoCo (its own gravity, pads as bodies, supports by gravity compensation, the supports'
+    friction and the air's drag applied at its points through its Jacobians) against the generated
+    forward_dynamics on the rig, at random states of a frictionless run: equal to 1e-10."""
+    pytest.importorskip("mujoco", reason="mujoco is not installed")
+    import numpy as np
+
+    from solardeploy.runtime.scenarios import SCENARIOS
+    from solardeploy.validation.mujoco_tree import mujoco_hinge_accelerations
+
+    n_h = 4
+    offsets = [[0.03 * k, 0.05 - 0.04 * k, 0.01] for k in range(n_h)]
+    config = load_config_for(None, sets=[
+        "bus.fixed=true", "rig.gravity=[0.4, -0.3, -9.80665]", "air.density=1.225",
+        "air.added_mass_coefficient=0.0", f"rig.support.offset={offsets}",
+        f"rig.support.mass={[1.0 + k for k in range(n_h)]}", "rig.support.friction=0.01",
+        "rig.support.viscous=0.5"])
+    model = generated_model(config)
+    p = SCENARIOS["free"].setup(config, model).p
+    rng = np.random.default_rng(3)
+    for _ in range(4):
+        theta, theta_dot = rng.uniform(0.2, 1.4, n_h), rng.normal(0, 0.3, n_h)
+        x_dot = np.asarray(model.function("forward_dynamics")(np.concatenate([theta, theta_dot]), np.zeros(3),
+                                                               p)[0]).ravel()
+        ours = x_dot[model.state_slice("theta_dot")]
+        theirs = mujoco_hinge_accelerations(config, theta, theta_dot, np.zeros(n_h, dtype=bool))
+        assert np.max(np.abs(ours - theirs)) <= 1e-10 * np.max(np.abs(ours)), (ours, theirs)
