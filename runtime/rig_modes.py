@@ -26,7 +26,9 @@ Modal effective masses (base excitation): with the free-floating model of the sa
 mass matrix couples the bus speeds [v (bus CoM velocity); omega] (bus axes) to the coordinates by
 L = M_[v omega], q (6 x n_r), mode i's participation is Gamma_i = L phi_i and its effective masses
 Gamma_i^2: kg along the bus axes, kg m^2 about axes through the bus CoM. Over all modes they sum
-to diag(L M_r^-1 L^T), the part of the array the free coordinates carry.
+to diag(L M_r^-1 L^T), the part of the array the free coordinates carry. They are the array's own:
+the free-floating model has no pads and no air, so the pads' masses and the air's added mass (in
+M_r, so in the frequencies) are not in L.
 """
 
 from __future__ import annotations
