@@ -185,7 +185,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                               _integrator_settings(args),
                               args.max_wall, not args.no_plots, args.command_line, ensure_model,
                               args.check_discretisation, on_summary=print_summary,
-                              on_output=_output_progress(), flight_prediction=args.flight_prediction)
+                              on_output=_output_progress(), flight_prediction=args.flight_prediction,
+                              png=args.png)
     result = simulate_into_folder(request)
     out = result.folder
     if not printed:
@@ -577,7 +578,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "and the configuration's own; with bus.fixed only those without control)")
     s.add_argument("--out", default="solardeploy-out", help="output directory (default: %(default)s)")
     _integrator_options(s)
-    s.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    s.add_argument("--no-plots", action="store_true", help="skip the figures (SVG, in the report)")
+    s.add_argument("--png", action="store_true",
+                   help="also write each figure as a PNG file (matplotlib; for slides), beside its SVG")
     s.add_argument("--flight", action="store_true",
                    help="the flight prediction of a ground-test configuration (e.g. fit's fitted.toml): the "
                         "bus free-floating and the rig removed (no gravity, no supports), all else as given")

@@ -245,8 +245,8 @@ RUNS_TABLE_FILE = "runs.csv"  #: montecarlo: the runs as a table
 STATISTICS_FILE = "statistics.json"  #: montecarlo: the statistics and the verdict
 #: the files each command writes into its --out folder (glob patterns), besides run.json
 COMMAND_OUTPUTS: dict[str, tuple[str, ...]] = {
-    "simulate": (SUMMARY_FILE, EVENTS_FILE, "trajectory_*.csv", "trajectory_*.npz", "*.png", CONFIG_COPY_FILE,
-                 REPORT_FILE, REPORT_PDF_FILE),
+    "simulate": (SUMMARY_FILE, EVENTS_FILE, "trajectory_*.csv", "trajectory_*.npz", "*.svg", "*.png",
+                 CONFIG_COPY_FILE, REPORT_FILE, REPORT_PDF_FILE),
     "montecarlo": (RUNS_FILE, REJECTED_RUNS_FILE, SWEEP_FILE, RUNS_TABLE_FILE, STATISTICS_FILE, "*.png",
                    CONFIG_COPY_FILE, REPORT_FILE, REPORT_PDF_FILE),
     "linearize": ("linear.npz", "linear.mat", "modes.json", CONFIG_COPY_FILE),

@@ -15,12 +15,9 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from functools import partial
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-from matplotlib.axes import Axes
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
-from matplotlib.lines import Line2D
 
 from solardeploy.modeling.config import MarginsConfig
 from solardeploy.modeling.structure import Structure
@@ -28,6 +25,11 @@ from solardeploy.runtime.folder_files import Folder
 from solardeploy.runtime.integrate import Trajectory
 from solardeploy.runtime.metrics import Series, hinge_margins_of
 from solardeploy.runtime.report.decimate import columns_for, envelope_indices
+
+if TYPE_CHECKING:  # matplotlib is imported where a PNG is drawn, never for the report's SVG figures
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
 
 Runs = Mapping[str, tuple[Trajectory, Series]]
 #: one line style per scenario, in order (with matplotlib's colour cycle)
@@ -47,6 +49,9 @@ def new_figure(rows: int, cols: int, size: tuple[float, float], sharex: bool | s
                layout: str | None = "constrained") -> tuple[Figure, np.ndarray]:
     """A figure of axes on the Agg canvas (no pyplot: nothing global), with a constrained layout;
     ``layout=None``: none (the run's figures take :func:`fixed_layout`, at half the drawing cost)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
     fig = Figure(figsize=size, layout=layout, dpi=DPI)
     FigureCanvasAgg(fig)
     return fig, fig.subplots(rows, cols, sharex=sharex, squeeze=False)
@@ -121,6 +126,8 @@ def overlapping_labels(fig: Figure) -> list[str]:
     """Every pair of the figure's labels (titles, axis labels, annotations and figure texts; the
     tick labels and a legend's entries, laid out by matplotlib, are left out) whose drawn boxes
     intersect, as 'a / b'; empty when none does."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
     canvas = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
     canvas.draw()
     renderer = canvas.get_renderer()
@@ -138,6 +145,10 @@ def overlapping_labels(fig: Figure) -> list[str]:
 def text_outside_canvas(fig: Figure) -> list[str]:
     """Every text the figure draws (:func:`_drawn_texts`) that reaches outside its canvas, as
     'text: extent'; empty when no label is cut."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    if getattr(fig, "is_svg", False):
+        return fig.text_outside()
     canvas = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
     canvas.draw()
     renderer = canvas.get_renderer()
@@ -186,6 +197,9 @@ def _figure_legend(fig: Figure, ax: Axes, note: str | None = None) -> None:
     """One legend for the figure, under it (outside every axes: it hides no curve or label), with
     ``note`` as its title; then the figure's layout (constrained, or :func:`fixed_layout`)."""
     handles, labels = ax.get_legend_handles_labels()
+    if getattr(fig, "is_svg", False):  # laid out by itself (runtime/report/svg_figure.py)
+        fig.legend(handles, labels, ncol=min(len(labels), 3), title=note)
+        return
     if fig.get_layout_engine() is None:
         fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 3), fontsize=7, title=note,
                    title_fontsize=7)
@@ -220,6 +234,8 @@ def _plot_window(ax: Axes, t: np.ndarray, y: np.ndarray, i: int, label: str,
 
 
 def _save(fig: Figure, folder: Folder, name: str) -> Path:
+    if getattr(fig, "is_svg", False):
+        return folder.write_text(svg_name(name), fig.to_svg())
     for ax in fig.axes:
         if ax.get_visible():
             ax.grid(True, alpha=0.3)
@@ -271,14 +287,15 @@ def _mark_engagements(ax: Axes, runs: Runs, hinge: int | None, level: float | No
 
 
 def per_hinge_figure(runs: Runs, *, title: str, ylabel: str, values, peaks: bool = False,
-                     levels: Callable[[Series], np.ndarray] | None = None) -> Figure:
+                     levels: Callable[[Series], np.ndarray] | None = None,
+                     canvas: Callable = new_figure) -> Figure:
     """One row per hinge: the whole run (left) and its latch window (right, the engagement times
     marked; with ``levels``, a per-hinge level such as the engagement angle too); with two wings the
     wings side by side, a row per hinge position (wing 1's two columns, then wing 2's)."""
     structure = _structure(runs)
     n_h, wings = structure.n_hinges, structure.wings
     rows = structure.hinges_per_wing
-    fig, axes = new_figure(rows, 2 * wings, (11.0 * wings, 2.3 * rows + 0.6), layout=None)
+    fig, axes = canvas(rows, 2 * wings, (11.0 * wings, 2.3 * rows + 0.6), layout=None)
     fig.suptitle(title)
     end = min(float(tr.t[-1]) for tr, _ in runs.values())
     for k in range(n_h):
@@ -310,12 +327,13 @@ def per_hinge_figure(runs: Runs, *, title: str, ylabel: str, values, peaks: bool
     return fig
 
 
-def per_panel_figure(runs: Runs, *, title: str, ylabel: str, values, peaks: bool = False) -> Figure:
+def per_panel_figure(runs: Runs, *, title: str, ylabel: str, values, peaks: bool = False,
+                     canvas: Callable = new_figure) -> Figure:
     """Flexible panels: one row per panel, the whole run (left) and the latch window of the panel's
     hinge (right, its engagement times marked); ``values(tr)`` gives one column per panel."""
     structure = _structure(runs)
     panel_hinges = structure.panel_hinges
-    fig, axes = new_figure(len(panel_hinges), 2, (11.0, 2.3 * len(panel_hinges) + 0.6), layout=None)
+    fig, axes = canvas(len(panel_hinges), 2, (11.0, 2.3 * len(panel_hinges) + 0.6), layout=None)
     fig.suptitle(title)
     end = min(float(tr.t[-1]) for tr, _ in runs.values())
     for row, k in enumerate(panel_hinges):
@@ -350,9 +368,9 @@ def _root_section(tr: Trajectory, name: str) -> np.ndarray:
     return values[:, :: values.shape[1] // tr["panel_tip_deflection"].shape[1]]
 
 
-def per_axis_figure(runs: Runs, *, title: str, ylabel: str, values) -> Figure:
+def per_axis_figure(runs: Runs, *, title: str, ylabel: str, values, canvas: Callable = new_figure) -> Figure:
     """One row per bus axis x, y, z: the whole run (left) and the latch window of every hinge (right)."""
-    fig, axes = new_figure(3, 2, (11.0, 7.2), layout=None)
+    fig, axes = canvas(3, 2, (11.0, 7.2), layout=None)
     fig.suptitle(title)
     end = min(float(tr.t[-1]) for tr, _ in runs.values())
     window = latch_window(runs)
@@ -378,11 +396,11 @@ def _fixed_bus(runs: Runs) -> bool:
     return quat is None or quat.stop == quat.start
 
 
-def energy_momentum_figure(runs: Runs) -> Figure:
+def energy_momentum_figure(runs: Runs, canvas: Callable = new_figure) -> Figure:
     """T + V, |p| and |H_cm| over time. A free-floating bus conserves p (and H_cm without control):
     what they show is the integrator's error, largest at the latch impacts, given in the titles; on
     a clamped bus (a ground test) they are the array's, changed by the rig's force and moment."""
-    fig, axes = new_figure(3, 1, (9.0, 8.0), sharex=True, layout=None)
+    fig, axes = canvas(3, 1, (9.0, 8.0), sharex=True, layout=None)
     axes = axes[:, 0]
     fig.suptitle("Energy and momentum")
     drift_p, drift_h = 0.0, 0.0
@@ -418,46 +436,57 @@ def _hinge_angles(tr: Trajectory, s: Series) -> np.ndarray:
 
 
 #: every figure: file name and how to make it from the runs and the margins configuration
-FIGURES: dict[str, Callable[[Runs, MarginsConfig], Figure]] = {
-    "hinge_angles.png": lambda runs, m: per_hinge_figure(runs, title="Hinge angles", ylabel="theta [deg]",
-                                                         values=_hinge_angles,
-                                                         levels=lambda s: np.degrees(s.engage_angle)),
-    "bus_attitude.png": lambda runs, m: per_axis_figure(runs, title="Bus attitude error (rotation vector)",
-                                                        ylabel="e [deg]",
-                                                        values=lambda tr, s: np.degrees(s.attitude_error)),
-    "control_torque.png": lambda runs, m: per_axis_figure(runs, title="Control torque on the bus",
-                                                          ylabel="tau_c [N m]",
-                                                          values=lambda tr, s: tr["tau_c"]),
-    "friction_torque.png": lambda runs, m: per_hinge_figure(runs, title="Hinge friction torque",
-                                                            ylabel="T_f [N m]",
-                                                            values=lambda tr, s: tr["tau_friction"]),
+FIGURES: dict[str, Callable[..., Figure]] = {
+    "hinge_angles.png": lambda runs, m, canvas=new_figure: per_hinge_figure(
+        runs, title="Hinge angles", ylabel="theta [deg]", values=_hinge_angles,
+        levels=lambda s: np.degrees(s.engage_angle), canvas=canvas),
+    "bus_attitude.png": lambda runs, m, canvas=new_figure: per_axis_figure(
+        runs, title="Bus attitude error (rotation vector)", ylabel="e [deg]",
+        values=lambda tr, s: np.degrees(s.attitude_error), canvas=canvas),
+    "control_torque.png": lambda runs, m, canvas=new_figure: per_axis_figure(
+        runs, title="Control torque on the bus", ylabel="tau_c [N m]", values=lambda tr, s: tr["tau_c"],
+        canvas=canvas),
+    "friction_torque.png": lambda runs, m, canvas=new_figure: per_hinge_figure(
+        runs, title="Hinge friction torque", ylabel="T_f [N m]", values=lambda tr, s: tr["tau_friction"],
+        canvas=canvas),
     # the loads as peaks held over each sample interval: the latch impacts last milliseconds and
     # would fall between the samples of the plain series
-    "hinge_radial_load.png": lambda runs, m: per_hinge_figure(
+    "hinge_radial_load.png": lambda runs, m, canvas=new_figure: per_hinge_figure(
         runs, title="Hinge radial load |F_r| (peak per 0.01 s interval)", ylabel="[N]",
-        values=lambda tr, s: tr["radial_load_peak"], peaks=True),
-    "hinge_axial_load.png": lambda runs, m: per_hinge_figure(
+        values=lambda tr, s: tr["radial_load_peak"], peaks=True, canvas=canvas),
+    "hinge_axial_load.png": lambda runs, m, canvas=new_figure: per_hinge_figure(
         runs, title="Hinge axial load |F_a| (peak per 0.01 s interval)", ylabel="[N]",
-        values=lambda tr, s: tr["axial_load_peak"], peaks=True),
-    "hinge_bending_moment.png": lambda runs, m: per_hinge_figure(
+        values=lambda tr, s: tr["axial_load_peak"], peaks=True, canvas=canvas),
+    "hinge_bending_moment.png": lambda runs, m, canvas=new_figure: per_hinge_figure(
         runs, title="Hinge bending moment |M_b| (peak per 0.01 s interval)", ylabel="[N m]",
-        values=lambda tr, s: tr["bending_moment_peak"], peaks=True),
-    "panel_deflection.png": lambda runs, m: per_panel_figure(
+        values=lambda tr, s: tr["bending_moment_peak"], peaks=True, canvas=canvas),
+    "panel_deflection.png": lambda runs, m, canvas=new_figure: per_panel_figure(
         runs, title="Flexible panels: out-of-plane tip deflection", ylabel="[mm]",
-        values=lambda tr: 1e3 * tr["panel_tip_deflection"], peaks=True),
-    "panel_root_bending_moment.png": lambda runs, m: per_panel_figure(
+        values=lambda tr: 1e3 * tr["panel_tip_deflection"], peaks=True, canvas=canvas),
+    "panel_root_bending_moment.png": lambda runs, m, canvas=new_figure: per_panel_figure(
         runs, title="Flexible panels: root bending moment about a_k (peak per 0.01 s interval)", ylabel="[N m]",
-        values=lambda tr: _root_section(tr, "panel_bending_moment_peak"), peaks=True),
-    "energy_momentum.png": lambda runs, m: energy_momentum_figure(runs),
-    "motorization_margin.png": lambda runs, m: motorization_figure(runs, m),
+        values=lambda tr: _root_section(tr, "panel_bending_moment_peak"), peaks=True, canvas=canvas),
+    "energy_momentum.png": lambda runs, m, canvas=new_figure: energy_momentum_figure(runs, canvas=canvas),
+    "motorization_margin.png": lambda runs, m, canvas=new_figure: motorization_figure(runs, m, canvas=canvas),
 }
 
 
-def _draw(name: str, runs: Runs, margins: MarginsConfig, folder: Folder) -> Path:
+def svg_name(name: str) -> str:
+    """The SVG file of a figure named by its PNG ('hinge_angles.png' -> 'hinge_angles.svg')."""
+    return name.removesuffix(".png") + ".svg"
+
+
+def _draw(name: str, runs: Runs, margins: MarginsConfig, folder: Folder, svg: bool = False) -> Path:
+    """Figure ``name`` written into ``folder``: as its PNG (matplotlib), or with ``svg`` as SVG text
+    drawn by runtime/report/svg_figure.py (no plotting library: the report's figures)."""
+    if svg:
+        from solardeploy.runtime.report.svg_figure import new_svg_figure
+
+        return _save(FIGURES[name](runs, margins, new_svg_figure), folder, name)
     return _save(FIGURES[name](runs, margins), folder, name)
 
 
-def motorization_figure(runs: Runs, margins: MarginsConfig) -> Figure:
+def motorization_figure(runs: Runs, margins: MarginsConfig, canvas: Callable = new_figure) -> Figure:
     """The motorization ratio along each hinge's travel (start to first latch), log scale, the
     required ratio dashed. The axis spans the plotted values and the required ratio (above
     RATIO_CAP times the required ratio, values are drawn at that edge and marked ^); a run without
@@ -465,7 +494,7 @@ def motorization_figure(runs: Runs, margins: MarginsConfig) -> Figure:
     n_h = next(iter(runs.values()))[0]["tau_friction"].shape[1]
     cols = min(n_h, 2)
     rows = (n_h + cols - 1) // cols
-    fig, axes = new_figure(rows, cols, (5.6 * cols, 2.9 * rows + 0.9), layout=None)
+    fig, axes = canvas(rows, cols, (5.6 * cols, 2.9 * rows + 0.9), layout=None)
     axes = axes.flat
     for ax in axes[n_h:]:
         ax.set_visible(False)
@@ -520,10 +549,12 @@ BUS_FIGURES = ("bus_attitude.png", "control_torque.png")
 PANEL_FIGURES = ("panel_deflection.png", "panel_root_bending_moment.png")
 
 
-def figure_jobs(runs: Runs, folder: Folder, margins: MarginsConfig, fixed_base: bool = False
-                ) -> list[Callable[[], Path]]:
+def figure_jobs(runs: Runs, folder: Folder, margins: MarginsConfig, fixed_base: bool = False,
+                formats: tuple[str, ...] = ("svg",)) -> list[Callable[[], Path]]:
     """One zero-argument job per figure of :data:`FIGURES` (without :data:`BUS_FIGURES` for a
-    clamped bus), each writing its PNG into ``folder``."""
+    clamped bus) and format ("svg": the report's, drawn without a plotting library; "png":
+    matplotlib's, for slides), each writing its file into ``folder``."""
     flexible = "panel_tip_deflection" in next(iter(runs.values()))[0].outputs
-    return [partial(_draw, name, runs, margins, folder) for name in FIGURES
-            if not (fixed_base and name in BUS_FIGURES) and (flexible or name not in PANEL_FIGURES)]
+    names = [name for name in FIGURES
+             if not (fixed_base and name in BUS_FIGURES) and (flexible or name not in PANEL_FIGURES)]
+    return [partial(_draw, name, runs, margins, folder, kind == "svg") for kind in formats for name in names]

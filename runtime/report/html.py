@@ -234,12 +234,22 @@ def _failures(failures: Mapping[str, str]) -> str:
     return "<h2>Failures</h2>" + _table(("what", "reason"), ((_td(k), _td(v)) for k, v in failures.items()))
 
 
+def report_figures(files: Iterable[str]) -> list[str]:
+    """The figures a report shows of a folder's files: each SVG, and each PNG that has no SVG of the
+    same name (``simulate --png`` writes both: the report shows the SVG), in name order."""
+    names = set(files)
+    return sorted(n for n in names if n.endswith(".svg")
+                  or (n.endswith(".png") and n.removesuffix(".png") + ".svg" not in names))
+
+
 def _figures(run: RecordedRun, names: Sequence[str]) -> str:
     parts = ["<h2>Figures</h2>"]
     for name in names:
         data = base64.b64encode(run.read(name)).decode()
-        parts.append(f'<figure><img alt="{_e(name)}" src="data:image/png;base64,{data}">'
-                     f"<figcaption>{_e(CAPTIONS.get(name, name))} ({_e(name)})</figcaption></figure>")
+        kind = "svg+xml" if name.endswith(".svg") else "png"
+        caption = CAPTIONS.get(name.removesuffix(".svg") + ".png" if name.endswith(".svg") else name, name)
+        parts.append(f'<figure><img alt="{_e(name)}" src="data:image/{kind};base64,{data}">'
+                     f"<figcaption>{_e(caption)} ({_e(name)})</figcaption></figure>")
     return "\n".join(parts) if names else ""
 
 
@@ -303,7 +313,7 @@ def report_text(run: RecordedRun) -> str:
 
     record, folder = run.record, run.folder
     command = record.get("command")
-    figures = sorted(n for n in record.get("files", {}) if n.endswith(".png"))
+    figures = report_figures(record.get("files", {}))
     config_text = _config_text(run)
     head = [f"<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\"><title>solardeploy {_e(command)} "
             f"report: {_e(record.get('model', ''))}</title><style>{_STYLE}</style></head><body>",

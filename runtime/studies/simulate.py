@@ -34,7 +34,7 @@ class SimulateRequest:
     scenarios: tuple[str, ...] = ()  #: names; () the default ones (those the configuration can run)
     options: IntegratorOptions = field(default_factory=IntegratorOptions)
     max_wall: float = DEFAULT_MAX_WALL  #: s, wall-clock budget of each scenario
-    plots: bool = True
+    plots: bool = True  #: the figures as SVG (the report's), drawn without a plotting library
     command_line: Sequence[str] = ()  #: recorded in the provenance
     #: finds (or generates) the configuration's model; the command line passes the generator's
     model_provider: Callable[[Config], GeneratedModel] = find_model
@@ -50,6 +50,7 @@ class SimulateRequest:
     #: record their summaries for the report, side by side with the ground test's
     #: (runtime/flight_prediction.py); None: for a ground test (gravity or air), not otherwise
     flight_prediction: bool | None = None
+    png: bool = False  #: the figures as PNG files too (matplotlib; for slides), beside the SVGs
 
     def __post_init__(self) -> None:
         check_fields(self)  # TypeError / ValueError naming the field, as the standard library's types
@@ -200,10 +201,11 @@ def _simulate(run, request: SimulateRequest, model: GeneratedModel, scenarios: l
         prediction = flight_prediction(cfg, request.options, request.max_wall, request.model_provider,
                                        request.on_summary)
     plots = []
-    if request.plots and runs:  # matplotlib is loaded only when figures are drawn
+    if request.plots and runs:  # SVG without a plotting library; matplotlib only for --png
         from solardeploy.runtime.report.figures import figure_jobs
 
-        plots = figure_jobs(runs, run.files, cfg.margins, cfg.bus.fixed)
+        formats = ("svg", "png") if request.png else ("svg",)
+        plots = figure_jobs(runs, run.files, cfg.margins, cfg.bus.fixed, formats)
     written = [p for job in run_forked(plots + outputs, progress=request.on_output)
                for p in (job if isinstance(job, list) else [job])]
     written.append(write_config(run.files, cfg, origin))

@@ -15,14 +15,14 @@ from solardeploy.modeling.config import load_config
 from solardeploy.runtime.integrate import IntegratorOptions
 from solardeploy.runtime.scenarios import SCENARIOS, run_scenario
 
-FIGURES = ("hinge_angles.png", "bus_attitude.png", "control_torque.png", "friction_torque.png",
-           "hinge_radial_load.png", "hinge_bending_moment.png", "energy_momentum.png")
+FIGURES = ("hinge_angles", "bus_attitude", "control_torque", "friction_torque", "hinge_radial_load",
+           "hinge_bending_moment", "energy_momentum")
 
 
 @pytest.fixture(scope="module")
 def out_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("simulate")
-    assert main(["simulate", "--scenario", "free", "friction_pd", "--out", str(out)]) == 0
+    assert main(["simulate", "--scenario", "free", "friction_pd", "--png", "--out", str(out)]) == 0
     return out
 
 
@@ -49,11 +49,20 @@ def test_summary_and_trajectories_equal_a_serial_run(out_dir):
         assert np.allclose(np.loadtxt(csv, delimiter=",", skiprows=1), data, rtol=1e-9, atol=1e-300)
 
 
-def test_every_figure_is_a_png(out_dir):
+def test_every_figure_is_an_svg_and_with_png_a_png_too(out_dir):
+    """The report's figures are SVG documents (XML that parses, a line per scenario and panel); --png
+    writes each as a PNG file too (matplotlib, for slides)."""
+    import xml.etree.ElementTree as ElementTree
+
     for name in FIGURES:
-        data = (out_dir / name).read_bytes()
+        root = ElementTree.fromstring((out_dir / f"{name}.svg").read_text())
+        assert root.tag.endswith("svg"), name
+        assert len(root.findall(".//{http://www.w3.org/2000/svg}polyline")) >= 2, name
+        data = (out_dir / f"{name}.png").read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n", name
         assert len(data) > 20_000, name  # axes, lines and labels were drawn, not an empty canvas
+    record = json.loads((out_dir / "run.json").read_text())["files"]
+    assert {f"{n}.svg" for n in FIGURES} <= set(record) and {f"{n}.png" for n in FIGURES} <= set(record)
 
 
 def test_unknown_scenario_is_named(tmp_path, capsys):
@@ -73,6 +82,19 @@ def test_no_plots_loads_no_plotting_library(tmp_path, command):
     proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True,
                           timeout=600)
     assert "RESULT 0 []" in proc.stdout, proc.stdout[-1000:] + proc.stderr[-2000:]
+
+
+def test_the_figures_and_report_of_a_run_load_no_plotting_library(tmp_path):
+    """The default simulate draws its figures as SVG without matplotlib (issue 48: the nine PNGs took
+    2.7 of the 3.9 s of a warm run): none of it is imported, and the report embeds every figure."""
+    code = ("import sys; from solardeploy.cli import main; "
+            "rc = main(['simulate', '--scenario', 'free', 'friction', '--out', 'out']); "
+            "print('RESULT', rc, sorted(m for m in sys.modules if m.split('.')[0] == 'matplotlib')[:3])")
+    proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True,
+                          timeout=600)
+    assert "RESULT 0 []" in proc.stdout, proc.stdout[-1000:] + proc.stderr[-2000:]
+    report = (tmp_path / "out" / "report.html").read_text()
+    assert report.count("data:image/svg+xml;base64,") == len(list((tmp_path / "out").glob("*.svg"))) == 9
 
 
 @pytest.mark.slow  # 20 s: 4000 s of deployments and their 100k-row trajectories

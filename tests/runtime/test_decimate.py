@@ -47,10 +47,15 @@ def test_a_short_or_unordered_series_is_kept_whole_and_bad_arguments_are_named()
         envelope_indices(t, t[:5], 10)
 
 
-def test_the_load_figure_plots_the_peaks_of_the_data_and_the_latch_window_in_full():
-    """The default friction run's hinge radial-load figure (4001 samples on 550 columns: decimated):
-    each whole-run line's maximum and minimum equal the series', exactly, with fewer samples than
-    the series; each latch-window line holds every sample of the series in the window."""
+@pytest.mark.parametrize("kind", ["svg", "png"])
+def test_the_load_figure_plots_the_peaks_of_the_data_and_the_latch_window_in_full(kind):
+    """The default friction run's hinge radial-load figure (4001 samples on 550 columns: decimated),
+    as the report's SVG and as matplotlib's PNG: each whole-run line's maximum and minimum equal the
+    series', exactly, with fewer samples than the series; each latch-window line holds every sample
+    of the series in the window."""
+    from solardeploy.runtime.report.figures import new_figure
+    from solardeploy.runtime.report.svg_figure import new_svg_figure
+
     from solardeploy.modeling.config import load_config
     from solardeploy.runtime.integrate import IntegratorOptions
     from solardeploy.runtime.metrics import derived_series
@@ -63,7 +68,7 @@ def test_the_load_figure_plots_the_peaks_of_the_data_and_the_latch_window_in_ful
     sc = SCENARIOS["friction"]
     tr = run_scenario(cfg, sc, IntegratorOptions())
     runs = {sc.title: (tr, derived_series(model, scenario_parameters(cfg, model, sc), tr))}
-    fig = FIGURES["hinge_radial_load.png"](runs, cfg.margins)
+    fig = FIGURES["hinge_radial_load.png"](runs, cfg.margins, new_svg_figure if kind == "svg" else new_figure)
     data = tr["radial_load_peak"]
     for k in range(model.n_hinges):
         whole, zoom = fig.axes[2 * k], fig.axes[2 * k + 1]

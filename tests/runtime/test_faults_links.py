@@ -21,7 +21,7 @@ from solardeploy.tests.conftest import folder_bytes, solardeploy_cli
 SIMULATE = ("simulate", "--scenario", "free", "--no-plots")
 MONTECARLO = ("montecarlo", "--scheduler", "serial", "--runs", "2", "--no-plots")
 #: a name of every kind of file each command writes (or, resuming, reads)
-SIMULATE_NAMES = ("summary.json", "trajectory_free.csv", "trajectory_free.npz", "hinge_angles.png",
+SIMULATE_NAMES = ("summary.json", "trajectory_free.csv", "trajectory_free.npz", "hinge_angles.svg",
                   "config.toml", "report.html", "run.json")
 MONTECARLO_NAMES = ("runs.jsonl", "sweep.json", "runs.csv", "statistics.json", "runs.rejected.jsonl",
                     "distributions.png", "config.toml", "report.html", "run.json")
@@ -155,7 +155,7 @@ def _rerecord(folder: Path, name: str) -> None:
     (folder / "run.json").write_text(json.dumps(record))
 
 
-@pytest.mark.parametrize("name", ["hinge_angles.png", "summary.json", "config.toml"])
+@pytest.mark.parametrize("name", ["hinge_angles.svg", "summary.json", "config.toml"])
 def test_report_does_not_follow_a_recorded_file_that_is_a_link(finished_run, tmp_path, capsys, name):
     """The link's target holds the recorded bytes: only the link rule stops the read."""
     out = _copy(finished_run, tmp_path)
@@ -245,7 +245,8 @@ def test_every_json_of_a_run_and_a_sweep_is_strict_json(finished_run, tmp_path):
     assert free["static_motorization_ratio"] == [None] * 4
     assert summary["non_finite"]["/scenarios/free/static_motorization_ratio/0"] == "Infinity"
     # solardeploy's own reader puts the values back: the report shows them as before
-    assert "inf" in (finished_run / "report.html").read_text()
+    # (None read as a number would show '-'; the restored infinities read 'no resistance')
+    assert "no resistance at any hinge" in (finished_run / "report.html").read_text()
     assert read_run(finished_run)["status"] == "complete"
 
 

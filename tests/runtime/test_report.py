@@ -219,7 +219,7 @@ def test_the_report_renders_in_a_browser_with_every_figure_and_nothing_overflowi
     assert dom.returncode == 0, dom.stderr[-2000:]
     start = dom.stdout.index('<pre id="check">') + len('<pre id="check">')
     result = json.loads(dom.stdout[start:dom.stdout.index("</pre>", start)].replace("&quot;", '"'))
-    figures_written = sorted(p.name for p in default_run.glob("*.png"))
+    figures_written = sorted(p.name for p in default_run.glob("*.svg"))
     assert result["images"] == len(figures_written) == 9
     assert result["broken"] == [] and result["wide"] == [], result
     assert result["page"] <= result["view"]
@@ -349,6 +349,33 @@ def test_line_markers_sit_at_tenths_of_the_time_axis_and_a_chattering_curve_draw
     finally:
         tracemalloc.stop()
     assert peak < 200e6, peak
+
+
+def test_every_svg_figure_keeps_its_labels_inside_plots_the_data_and_has_a_legend(runs):
+    """The report's SVG figures (runtime/report/svg_figure.py) of the four default scenarios: XML
+    that parses, no label leaving the canvas (the estimated text boxes), a legend naming every
+    scenario (the motorization figure: those with friction), and the motorization axis holding every
+    plotted value (tests/runtime/test_decimate.py: the plotted peaks are the data's)."""
+    import xml.etree.ElementTree as ElementTree
+
+    from solardeploy.runtime.report.svg_figure import new_svg_figure
+
+    cfg, data = runs
+    for name, make in FIGURES.items():
+        if name in PANEL_FIGURES:
+            continue
+        fig = make(data, cfg.margins, new_svg_figure)
+        ElementTree.fromstring(fig.to_svg())
+        assert fig.text_outside() == [], name
+        labels = [label for _, label in fig.legend_entries]
+        assert set(data) <= set(labels) or name == "motorization_margin.png", (name, labels)
+        if name == "motorization_margin.png":
+            for ax in fig.axes:
+                if ax.get_visible() and ax.get_lines():
+                    low, high = ax.get_ylim()
+                    values = np.concatenate([line.get_ydata() for line in ax.get_lines()
+                                             if len(line.get_ydata()) > 2])
+                    assert low <= float(np.min(values)) and float(np.max(values)) <= high
 
 
 @pytest.mark.slow  # default-run time (issue 35): CI's slow set runs it
