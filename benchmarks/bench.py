@@ -249,12 +249,24 @@ def bench_simulation(results: dict, quick: bool = False) -> None:
     results["mujoco_mj_step_40s_at_1e-4_s"] = (time.perf_counter() - t0) * 400_000 / steps
 
 
+#: a fresh process to its first cost and gradient with a tuned selection no run used before (issue
+#: 48: the first iteration within 5 s, warm cache): the graph and one adjoint sweep, no compile
+FIRST_GRADIENT = """
+from solardeploy.modeling.config import load_config
+from solardeploy.runtime.tuning.graph import ClosedLoop
+from solardeploy.runtime.tuning.spec import load_tuning_spec
+loop = ClosedLoop(load_config(), load_tuning_spec(None, ["control.kp[1]", "control.kd[2]", "control.kp[0]"]))
+loop.evaluate(loop.gains0())
+"""
+
+
 def bench_tuning(results: dict, quick: bool = False) -> None:
     from solardeploy.benchmarks.tuning_gradient_cost import gradient_cost_ratio
 
     # --quick: the largest set alone (every set shares one compiled step; the sets cost their graphs)
     results.update(gradient_cost_ratio(load_config(), repeats=1, counts=(10,)) if quick
                    else gradient_cost_ratio(load_config()))
+    results["tune_first_gradient_new_selection_s"] = _timed_process([sys.executable, "-c", FIRST_GRADIENT])
     if quick:
         results["tune_cli_default_s"] = "not run with --quick (a whole default tune run)"
         return

@@ -171,6 +171,62 @@ def mechanism_rates(model: GeneratedModel, margins: MarginsConfig, p: ca.SX
     return rates
 
 
+#: steps a mapaccum of the tuning graph spans at most; longer horizons nest blocks of it. CasADi's
+#: mapaccum of N steps takes long to build: at 40000 steps 1.7 s (its fold 2.3 s); as 50 blocks of
+#: 800, 0.20 s (0.27 s); blocks of 50, 200 or 2000 took 0.5-0.7 s (measured on the default step)
+BLOCK = 800
+
+
+def _accumulated(f: ca.Function, n: int, name: str) -> ca.Function:
+    """``f(y, p) -> (y_next, *mapped)`` run ``n`` times from y, p the same each time, as
+    ``f.mapaccum(n, [0], [0])`` gives it (every y_next as a column, each mapped output stacked), in
+    nested blocks of at most :data:`BLOCK` steps (the same operations in the same order)."""
+    if n <= BLOCK:
+        return f.mapaccum(name, n, [0], [0])
+    y, p = ca.MX.sym("y", f.sparsity_in(0)), ca.MX.sym("p", f.sparsity_in(1))
+    b, r = divmod(n, BLOCK)
+    inner = _accumulated(f, BLOCK, f"{name}_in")(y, p)
+    inner = inner if isinstance(inner, (list, tuple)) else [inner]
+    block = ca.Function(f"{name}_block", [y, p], [inner[0][:, -1], *inner])
+    outer = _accumulated(block, b, f"{name}_out")(y, p)
+    outs = list(outer[1:])  # the blocks' last states (outer[0]) are in outer[1] already
+    if r:
+        last = outer[0][:, -1]
+        tail = _accumulated(f, r, f"{name}_tail")(last, p)
+        tail = tail if isinstance(tail, (list, tuple)) else [tail]
+        outs = [ca.horzcat(a, t) for a, t in zip(outs, tail, strict=True)]
+    return ca.Function(name, [y, p], outs)
+
+
+def blocked_mapaccum(step: ca.Function, n: int) -> ca.Function:
+    """``step(y, p) -> y_next`` accumulated over ``n`` steps, every y_next as a column: what
+    ``step.mapaccum(n)`` gives, in nested blocks (:data:`BLOCK`)."""
+    return _accumulated(step, n, f"{step.name()}_horizon")
+
+
+def _folded(step: ca.Function, n: int, name: str) -> ca.Function:
+    """``step(acc, y_k, p) -> acc`` over the ``n`` columns y_k of its second input (p the same each
+    time), the last accumulator: what ``step.fold(n)`` gives, in nested blocks (CasADi's fold of a
+    fold took 4.6 s to build, measured; a mapaccum of a wrapped mapaccum a fraction of it)."""
+    acc = ca.MX.sym("acc", step.sparsity_in(0))
+    rows, width = step.sparsity_in(1).size()  # a step's columns of y (a block's: BLOCK of them)
+    ys, p = ca.MX.sym("ys", rows, n * width), ca.MX.sym("p", step.sparsity_in(2))
+    if n <= BLOCK:
+        return ca.Function(name, [acc, ys, p], [step.mapaccum(f"{name}_acc", n, [0], [0])(acc, ys, p)[:, -1]])
+    b, r = divmod(n, BLOCK)
+    block = _folded(step, BLOCK, f"{name}_in")
+    out = _folded(block, b, f"{name}_out")(acc, ys[:, :b * BLOCK * width], p)
+    if r:
+        out = _folded(step, r, f"{name}_tail")(out, ys[:, b * BLOCK * width:], p)
+    return ca.Function(name, [acc, ys, p], [out])
+
+
+def blocked_fold(step: ca.Function, n: int) -> ca.Function:
+    """``step(acc, y_k, p) -> acc`` folded over the ``n`` columns of y, the final accumulator: what
+    ``step.fold(n)`` gives, in nested blocks (:data:`BLOCK`)."""
+    return _folded(step, n, f"{step.name()}_folded")
+
+
 def compiled_step(step: ca.Function) -> ca.Function:
     """``step`` and its reverse as C, compiled once per machine (the cache key is the code)."""
     gen = ca.CodeGenerator("tuning_step.c")
@@ -261,7 +317,7 @@ class ClosedLoop:
         self._selection = ca.sparsify(ca.DM(selection))  #: S: p = fixed + S gains
         gains = ca.MX.sym("gains", n_gains)
         p_of_gains = ca.DM(fixed) + ca.mtimes(self._selection, gains)
-        horizon = step.mapaccum("horizon", self.n_steps)  # p is the same at every step
+        horizon = blocked_mapaccum(step, self.n_steps)  # p is the same at every step
         #: the states over the horizon for given gains (every step's y_next, as columns)
         y0_sym = ca.MX.sym("y0", self.y0.size)
         self._horizon = ca.Function("horizon_of_gains", [y0_sym, gains], [horizon(y0_sym, p_of_gains)])
@@ -282,7 +338,7 @@ class ClosedLoop:
         adj_y, adj_p = reverse(y_k, p_in, unused_output, acc[:self.y0.size])
         adj_gains = acc[self.y0.size:] + ca.mtimes(self._selection.T, adj_p)
         adjoint_step = ca.Function("adjoint_step", [acc, y_k, p_in], [ca.vertcat(adj_y, adj_gains)])
-        adjoint = adjoint_step.fold(self.n_steps)  # only the final accumulator is returned
+        adjoint = blocked_fold(adjoint_step, self.n_steps)  # only the final accumulator is returned
         # one graph: forward sweep storing every state, terminal seed, backward sweep over the
         # states latest first (a gather inside CasADi: no copies through Python)
         states = horizon(self.y0, p_of_gains)

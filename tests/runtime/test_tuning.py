@@ -406,3 +406,23 @@ def test_a_new_parameter_selection_or_start_compiles_nothing(capfd):
         down[i] -= step
         fd = (float(loop.cost(up)) - float(loop.cost(down))) / (2 * step)
         assert abs(grad[i] - fd) <= 1e-5 * max(abs(fd), 1e-3 * np.max(np.abs(grad))), (params[i], grad[i], fd)
+
+
+@pytest.mark.parametrize("n", [7, 800, 801, 2549, 40000])
+def test_the_blocked_horizon_and_adjoint_fold_are_casadis_mapaccum_and_fold(n):
+    """The tuning graph's nested blocks (runtime/tuning/graph.py BLOCK) give what CasADi's own
+    mapaccum and fold give over the same steps, bit for bit (the same operations in the same order),
+    for horizons shorter than a block, a block and one step more, and with a remainder."""
+    import casadi as ca
+
+    from solardeploy.runtime.tuning.graph import blocked_fold, blocked_mapaccum
+
+    x, p = ca.MX.sym("x", 3), ca.MX.sym("p", 2)
+    step = ca.Function("step", [x, p], [x * 0.999 + ca.sin(p[0]) + 1e-3 * x[[1, 2, 0]]])
+    acc, y_k = ca.MX.sym("acc", 3), ca.MX.sym("y_k", 3)
+    adjoint = ca.Function("adjoint", [acc, y_k, p], [acc * 0.99 + y_k * p[1] + 1e-3 * ca.cos(acc)])
+    x0, p0 = np.array([1.0, 2.0, 3.0]), np.array([0.3, 0.7])
+    ys = np.random.default_rng(n).normal(size=(3, n))
+    flat = np.array(step.mapaccum("flat", n)(x0, p0))
+    assert np.array_equal(np.array(blocked_mapaccum(step, n)(x0, p0)), flat)
+    assert np.array_equal(np.array(blocked_fold(adjoint, n)(x0, ys, p0)), np.array(adjoint.fold(n)(x0, ys, p0)))
