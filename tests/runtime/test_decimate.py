@@ -53,14 +53,12 @@ def test_the_load_figure_plots_the_peaks_of_the_data_and_the_latch_window_in_ful
     as the report's SVG and as matplotlib's PNG: each whole-run line's maximum and minimum equal the
     series', exactly, with fewer samples than the series; each latch-window line holds every sample
     of the series in the window."""
-    from solardeploy.runtime.report.figures import new_figure
-    from solardeploy.runtime.report.svg_figure import new_svg_figure
-
     from solardeploy.modeling.config import load_config
     from solardeploy.runtime.integrate import IntegratorOptions
     from solardeploy.runtime.metrics import derived_series
     from solardeploy.runtime.model_store import find_model
-    from solardeploy.runtime.report.figures import FIGURES, latch_window
+    from solardeploy.runtime.report.figures import FIGURES, latch_window, new_figure
+    from solardeploy.runtime.report.svg_figure import new_svg_figure
     from solardeploy.runtime.scenarios import SCENARIOS, run_scenario, scenario_parameters
 
     cfg = load_config()
