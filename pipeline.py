@@ -19,7 +19,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from importlib import resources
 from itertools import pairwise
@@ -94,26 +94,64 @@ def generation_estimate(hinges: int) -> str:
     return f"; a {hinges}-hinge model: expect roughly {seconds:.0f} s and {megabytes:.0f} MB of cache"
 
 
+class StagedCompiles:
+    """Each rendered model's library compiled (C99, -O0, -Wall -Wextra -Werror) from a staging copy of
+    its files, in threads, as soon as it is rendered: generate renders the next model while the
+    compiler works (the staged files are the bytes the tree gets). :meth:`libraries` waits for all."""
+
+    def __init__(self, workers: int | None = None) -> None:
+        self._folder = tempfile.TemporaryDirectory(prefix="solardeploy-generate-")
+        self.folder = Path(self._folder.name)
+        self._pool = ThreadPoolExecutor(max_workers=max(1, workers or os.cpu_count() or 1))
+        self._jobs: dict[str, Future] = {}
+        self._started: float | None = None
+
+    def submit(self, r: RenderedModel) -> None:
+        """Stage ``r``'s files and start compiling its library."""
+        stage = self.folder / "tree"
+        for rel, content in r.files.items():
+            path = stage / rel
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_bytes(content)
+        if self._started is None:
+            self._started = time.perf_counter()
+        sources = [stage / rel for rel in r.entry["c_sources"]]
+        self._jobs[r.name] = self._pool.submit(compile_shared, sources, self.folder / f"lib{r.name}.so",
+                                               optimisation="-O0", extra_flags=["-std=c99"])
+
+    def libraries(self) -> tuple[dict[str, Path], float]:
+        """Every model's library, and the compiles' wall time [s] from the first start to the last end."""
+        libs = {name: job.result() for name, job in self._jobs.items()}
+        return libs, (time.perf_counter() - self._started) if self._started is not None else 0.0
+
+    def close(self) -> None:
+        for job in self._jobs.values():
+            job.cancel()
+        self._pool.shutdown(wait=True)
+        self._folder.cleanup()
+
+
 def compile_and_check(rendered: Sequence[RenderedModel], tree: Path, progress: Progress | None = None,
-                      tolerance: float = 1e-12) -> dict[str, dict[str, float]]:
+                      tolerance: float = 1e-12, staged: StagedCompiles | None = None
+                      ) -> dict[str, dict[str, float]]:
     """Compile each model's library C of ``tree`` (its functions and the simulation core, C99,
-    -Wall -Wextra -Werror), load it back and compare every function with the CasADi evaluation;
+    -Wall -Wextra -Werror), or take ``staged``'s libraries, compiled from the same bytes while the
+    models were rendered; load each back and compare every function with the CasADi evaluation;
     RuntimeError beyond ``tolerance`` (relative)."""
     from solardeploy.codegen.generate import compiled_mismatch
 
-    results = {}
-    with tempfile.TemporaryDirectory() as tmp:
-        libs = {r.name: Path(tmp) / f"lib{r.name}.so" for r in rendered}
-        t0 = time.perf_counter()
-        with ThreadPoolExecutor(max_workers=max(1, min(len(rendered), os.cpu_count() or 1))) as pool:
-            jobs = [pool.submit(compile_shared, [tree / rel for rel in r.entry["c_sources"]], libs[r.name],
-                                optimisation="-O0", extra_flags=["-std=c99"]) for r in rendered]
-            for job in jobs:
-                job.result()
+    own = staged is None
+    if own:
+        staged = StagedCompiles(min(len(rendered), os.cpu_count() or 1))
+    try:
+        if own:
+            for r in rendered:
+                staged.submit(r)
+        libs, seconds = staged.libraries()
         if progress:
             progress(f"compile the C of {len(rendered)} model(s) with the simulation core (-O0, C99, "
-                     "-Wall -Wextra -Werror)",
-                     time.perf_counter() - t0)
+                     "-Wall -Wextra -Werror)", seconds)
+        results = {}
         for r in rendered:
             t0 = time.perf_counter()
             worst = compiled_mismatch(r, tree, libs[r.name])
@@ -123,7 +161,10 @@ def compile_and_check(rendered: Sequence[RenderedModel], tree: Path, progress: P
             if bad:
                 raise RuntimeError(f"{r.name}: compiled C differs from CasADi beyond {tolerance}: {bad}")
             results[r.name] = worst
-    return results
+        return results
+    finally:
+        if own:
+            staged.close()
 
 
 @dataclass(frozen=True)
@@ -161,20 +202,26 @@ def generate_tree(request: GenerateRequest, progress: Progress | None = None) ->
         print(f"solardeploy: generating {len(request.configs)} model(s){estimate} each", file=sys.stderr,
               flush=True)
     t0 = time.perf_counter()
-    files, rendered = render_tree(request.configs, progress)
-    files = merged_with_tree(files, out)  # the models of the tree that are not regenerated stay
-    names = tuple(r.name for r in rendered)
-    if request.check:
-        return GenerateResult(names, len(files), stale=tuple(tree_differences(files, out)),
-                              wall_s=time.perf_counter() - t0)
-    t_write = time.perf_counter()
-    kept = write_tree(files, out)
-    if progress:
-        progress(f"write {len(files)} files to {out}", time.perf_counter() - t_write)
-    compiled = {}
-    if request.compile:
-        worst = compile_and_check(rendered, out, progress)
-        compiled = {name: max(errs.values()) for name, errs in worst.items()}
+    # each model compiles while the next one renders (the staged bytes are the tree's)
+    staged = StagedCompiles() if request.compile and not request.check else None
+    try:
+        files, rendered = render_tree(request.configs, progress, staged.submit if staged else None)
+        files = merged_with_tree(files, out)  # the models of the tree that are not regenerated stay
+        names = tuple(r.name for r in rendered)
+        if request.check:
+            return GenerateResult(names, len(files), stale=tuple(tree_differences(files, out)),
+                                  wall_s=time.perf_counter() - t0)
+        t_write = time.perf_counter()
+        kept = write_tree(files, out)
+        if progress:
+            progress(f"write {len(files)} files to {out}", time.perf_counter() - t_write)
+        compiled = {}
+        if staged is not None:
+            worst = compile_and_check(rendered, out, progress, staged=staged)
+            compiled = {name: max(errs.values()) for name, errs in worst.items()}
+    finally:
+        if staged is not None:
+            staged.close()
     return GenerateResult(names, len(files), kept=tuple(kept), compiled=compiled,
                           wall_s=time.perf_counter() - t0)
 

@@ -145,10 +145,17 @@ def render_model(config: Config, progress: Progress | None = None) -> RenderedMo
     return RenderedModel(name, config, model, functions, files, entry)
 
 
-def render_tree(configs: Sequence[Config], progress: Progress | None = None
+def render_tree(configs: Sequence[Config], progress: Progress | None = None,
+                on_rendered: Callable[[RenderedModel], None] | None = None
                 ) -> tuple[dict[str, bytes], list[RenderedModel]]:
-    """All files of a generated tree; the first configuration's model is the manifest's default."""
-    rendered = [render_model(c, progress) for c in configs]
+    """All files of a generated tree; the first configuration's model is the manifest's default.
+    ``on_rendered(model)`` is called as each model is rendered, before the next one (generate
+    compiles it meanwhile)."""
+    rendered = []
+    for c in configs:
+        rendered.append(render_model(c, progress))
+        if on_rendered is not None:
+            on_rendered(rendered[-1])
     manifest = {
         "format": MANIFEST_FORMAT,
         "generator": "solardeploy generate",

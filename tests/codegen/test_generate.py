@@ -244,3 +244,24 @@ def test_fixed_step_mode_matches_an_independent_rk4_and_its_example_runs(tmp_pat
     out = subprocess.run([str(exe), "15"], capture_output=True, text=True, check=True).stdout
     latch = [float(v) for v in out.splitlines()[1].split()[1:]]
     assert len(latch) == model.n_hinges and all(0.0 < v < t_end for v in latch)
+
+
+def test_generate_compiles_each_model_while_the_next_renders_and_checks_it(tmp_path):
+    """`generate` with its compile (runtime: each model's library built from a staged copy of its
+    files while the next model renders): every model's compiled C equals its CasADi evaluation, the
+    compile stage is reported, and the tree is byte for byte the one `--no-compile` writes."""
+    def run(*extra: str) -> tuple[subprocess.CompletedProcess, dict]:
+        out = tmp_path / ("compiled" if not extra else "plain")
+        proc = subprocess.run([sys.executable, "-m", "solardeploy", "generate", "--panels", "1", *extra,
+                               "--out", str(out)],
+                              env=os.environ, cwd=tmp_path, capture_output=True, text=True, timeout=600)
+        files = {p.relative_to(out): p.read_bytes() for p in out.rglob("*") if p.is_file()}
+        return proc, files
+
+    compiled, with_compile = run()
+    assert compiled.returncode == 0, compiled.stderr[-2000:]
+    assert compiled.stdout.count("compiled C matches CasADi") == 3, compiled.stdout  # the three laws
+    assert "compile the C of 3 model(s)" in compiled.stderr
+    plain, without = run("--no-compile")
+    assert plain.returncode == 0, plain.stderr[-2000:]
+    assert with_compile == without

@@ -63,6 +63,9 @@ def test_every_figure_is_an_svg_and_with_png_a_png_too(out_dir):
         assert len(data) > 20_000, name  # axes, lines and labels were drawn, not an empty canvas
     record = json.loads((out_dir / "run.json").read_text())["files"]
     assert {f"{n}.svg" for n in FIGURES} <= set(record) and {f"{n}.png" for n in FIGURES} <= set(record)
+    report = (out_dir / "report.html").read_text()  # each figure once, as its SVG
+    assert report.count("data:image/svg+xml;base64,") == len(list(out_dir.glob("*.svg")))
+    assert "data:image/png;base64," not in report
 
 
 def test_unknown_scenario_is_named(tmp_path, capsys):
